@@ -1,0 +1,15 @@
+"""``calib-lab bench``: not built yet."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_parser(parser: argparse.ArgumentParser) -> None:
+    pass
+
+
+def run(args: argparse.Namespace) -> int:
+    from calib.errors import CalibError
+
+    raise CalibError("'calib-lab bench' is not built yet")

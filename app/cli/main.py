@@ -1,0 +1,58 @@
+"""``calib-lab``: the console entry point.
+
+Subcommands live in their own modules (``app/cli/<name>.py``), each with
+``add_parser(subparsers)`` and ``run(args) -> int``; they are imported only
+when used, so that ``calib-lab solve`` never loads the browser lab.
+A :class:`calib.errors.CalibError` becomes ``error: <message>`` on stderr and
+exit status 2; no traceback reaches a user.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from calib.errors import CalibError
+
+SUBCOMMANDS = {
+    "serve": "start the browser lab (the default)",
+    "solve": "calibrate from a points file (X Y Z u v a line)",
+    "bench": "time the methods (and the lab) and print figures and ratios",
+    "experiment": "Monte Carlo: bias and spread of every method versus noise",
+    "homework": "generate, key, check and grade the lecture's homework",
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2, as for every bad input
+        self.exit(2, f"error: {message} (see '{self.prog} --help')\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="calib-lab", description="Calib Lab: linear camera calibration from a known 3D rig.")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+    for name, help_text in SUBCOMMANDS.items():
+        module = importlib.import_module(f"app.cli.{name}")
+        module.add_parser(sub.add_parser(name, help=help_text, description=help_text))
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv or ["serve"])
+    module = importlib.import_module(f"app.cli.{args.command}")
+    try:
+        return int(module.run(args) or 0)
+    except CalibError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,36 @@
+"""``calib-lab solve FILE``: calibrate from a points file and print the derivation."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from calib.conventions import ImageAxes, pixels_in_axes
+from calib.methods import METHODS, solve
+from calib.pointsfile import read_points
+
+
+def add_parser(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("file", help="points file: one 'X Y Z u v' a line (mm, pixels); '#' starts a comment")
+    parser.add_argument("--method", default="homogeneous", choices=list(METHODS))
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of the report")
+    parser.add_argument("--image-axes", default=ImageAxes.V_DOWN.value, choices=[a.value for a in ImageAxes],
+                        help="v-down: the file's pixels as they are (origin top-left); v-up: v' = height - v, "
+                             "the frame of the lecture's Figure 1.17")
+    parser.add_argument("--image-size", nargs=2, type=int, default=(768, 576), metavar=("W", "H"))
+
+
+def run(args: argparse.Namespace) -> int:
+    from .report import format_report
+
+    pf = read_points(args.file)
+    width, height = args.image_size
+    pixels = pixels_in_axes(pf.pixels_px, height, args.image_axes)
+    derivation = solve(args.method, pf.points_world_mm, pixels, labels=pf.labels, image_size_px=(width, height))
+    if args.json:
+        out = derivation.summary()
+        out["image_axes"] = args.image_axes
+        print(json.dumps(out, indent=2))
+    else:
+        print(format_report(derivation, source=pf.source, image_axes=args.image_axes))
+    return 0

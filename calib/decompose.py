@@ -1,0 +1,218 @@
+"""Decompositions of a projection matrix into intrinsics and pose.
+
+Shared by the methods and by homework, so that a key and a solve compute every
+number in one place:
+
+- :func:`decompose_homogeneous`: eqs. (3)-(9) and t = rho K^-1 b, for a
+  unit-norm M (the homogeneous method).
+- :func:`decompose_m34`: eqs. (13)-(16), for M with m34 = 1 (the m34 method,
+  the lecture's homework; zero skew by assumption).
+
+Each returns the ordered :class:`~calib.derivation.Step` s and the recovered
+parameters. Frames and units: :mod:`calib.conventions`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .camera import intrinsic_matrix
+from .derivation import Step
+from .rotation import orthonormality_error
+
+__all__ = ["Decomposition", "decompose_homogeneous", "decompose_m34", "epsilon_in_front"]
+
+
+@dataclass(frozen=True, eq=False)
+class Decomposition:
+    """Parameters recovered from M, and the steps that found them."""
+
+    alpha: float
+    beta: float
+    theta: float
+    u0: float
+    v0: float
+    R_cam_world: np.ndarray
+    t_cam_world_mm: np.ndarray
+    scale: float  # rho (eq. 3) or m34 (eq. 14): K [R | t] = scale * M
+    epsilon: int
+    steps: tuple[Step, ...]
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def K(self) -> np.ndarray:
+        return intrinsic_matrix(self.alpha, self.beta, self.theta, self.u0, self.v0)
+
+
+def epsilon_in_front(M: np.ndarray, points_h: np.ndarray | None, tz_positive: bool = True) -> tuple[int, str]:
+    """The sign epsilon (eq. 5) that puts the rig in front of the camera.
+
+    With points: the sign of the median of m3 . P_i (their depth is
+    epsilon / |a3| times it). Without: the sign that makes t_z positive
+    (``tz_positive``), i.e. the world origin in front of the camera.
+    """
+    if points_h is not None:
+        s = float(np.median(points_h @ M[2]))
+        eps = 1 if s > 0 else -1
+        return eps, f"median of m3 . P_i is {s:+.4g}, so epsilon = {eps:+d} puts the rig in front (z > 0)"
+    s = float(M[2, 3])
+    eps = (1 if s > 0 else -1) * (1 if tz_positive else -1)
+    want = "positive" if tz_positive else "negative"
+    return eps, f"m34 = b3 = {s:+.4g}; epsilon = {eps:+d} makes t_z = rho b3 {want} (we know the sign of t_z)"
+
+
+def _checks(K, R, t, scale, M) -> tuple[Step, list[str]]:
+    reproduced = K @ np.column_stack([R, t])
+    err = float(np.max(np.abs(reproduced - scale * M)) / max(np.max(np.abs(scale * M)), 1e-300))
+    ortho = orthonormality_error(R)
+    det = float(np.linalg.det(R))
+    warnings = []
+    if ortho > 1e-3:
+        warnings.append(f"R is not orthonormal: max |R^T R - I| = {ortho:.2e}")
+    if det < 0:
+        warnings.append(f"det R = {det:+.3f} < 0: the image frame is left-handed (is v pointing up?)")
+    elif err > 1e-6:
+        warnings.append(
+            f"K [R | t] does not reproduce the scaled M (relative error {err:.1e}): eq. (9) builds a right-handed R, "
+            "but M comes from a left-handed image frame (v up?); K is still right, R and t_x are not"
+        )
+    step = Step(
+        "", "Checks: R is a rotation, and K [R | t] reproduces the scaled M",
+        r"\max|R^T R - I|,\quad \det R,\quad \frac{\max|K[R\,|\,t] - sM|}{\max|sM|}",
+        {"max_abs_RtR_minus_I": ortho, "det_R": det, "relative_reproduction_error": err},
+    )
+    return step, warnings
+
+
+def decompose_homogeneous(M: np.ndarray, points_h: np.ndarray | None = None, tz_positive: bool = True) -> Decomposition:
+    """Intrinsic and extrinsic parameters from a unit-norm M (eqs. 3-9).
+
+    Parameters
+    ----------
+    M : (3, 4) array_like
+        The projection matrix up to scale (the homogeneous method returns
+        |M| = 1; any scale works).
+    points_h : (N, 4) array_like, optional
+        Homogeneous rig points, to choose epsilon so they are in front.
+    tz_positive : bool
+        Without points: the known sign of t_z.
+
+    Notes
+    -----
+    With M = (A b) and rows a1, a2, a3 of A, rho (A b) = K (R t) (eq. 3) gives
+
+    - rho = epsilon / |a3|, r3 = rho a3, u0 = rho^2 a1 . a3, v0 = rho^2 a2 . a3 (5)
+    - cos theta = -(a1 x a3) . (a2 x a3) / (|a1 x a3| |a2 x a3|),
+      alpha = rho^2 |a1 x a3| sin theta, beta = rho^2 |a2 x a3| sin theta (8)
+    - r1 = (a2 x a3) / |a2 x a3|, r2 = r3 x r1 (9)
+    - t = rho K^-1 b.
+    """
+    M = np.asarray(M, dtype=float)
+    A, b = M[:, :3], M[:, 3]
+    a1, a2, a3 = A
+    eps, why = epsilon_in_front(M, points_h, tz_positive)
+    steps = [Step("3", "Write M = (A b); rho (A b) = K (R t)", r"\mathcal{M} = (\mathcal{A}\;\mathbf{b}),\quad \rho(\mathcal{A}\;\mathbf{b}) = \mathcal{K}(\mathcal{R}\;\mathbf{t})",
+                  {"a1": a1, "a2": a2, "a3": a3, "b": b, "norm_M": float(np.linalg.norm(M))})]
+    rho = eps / np.linalg.norm(a3)
+    r3 = rho * a3
+    u0 = rho**2 * (a1 @ a3)
+    v0 = rho**2 * (a2 @ a3)
+    steps.append(Step("5", "Scale, third row of R and the principal point",
+                      r"\rho = \epsilon/|\mathbf{a}_3|,\ \mathbf{r}_3 = \rho\mathbf{a}_3,\ u_0 = \rho^2(\mathbf{a}_1\cdot\mathbf{a}_3),\ v_0 = \rho^2(\mathbf{a}_2\cdot\mathbf{a}_3)",
+                      {"epsilon": eps, "rho": rho, "r3": r3, "u0": u0, "v0": v0}, note=why))
+    c13, c23 = np.cross(a1, a3), np.cross(a2, a3)
+    n13, n23 = np.linalg.norm(c13), np.linalg.norm(c23)
+    steps.append(Step("6", "Cross products with a3 remove u0 and v0",
+                      r"\rho^2(\mathbf{a}_1\times\mathbf{a}_3) = -\alpha\mathbf{r}_2 - \alpha\cot\theta\,\mathbf{r}_1,\quad \rho^2(\mathbf{a}_2\times\mathbf{a}_3) = \frac{\beta}{\sin\theta}\mathbf{r}_1",
+                      {"a1_x_a3": c13, "a2_x_a3": c23}))
+    steps.append(Step("7", "Their norms", r"\rho^2|\mathbf{a}_1\times\mathbf{a}_3| = \frac{|\alpha|}{\sin\theta},\quad \rho^2|\mathbf{a}_2\times\mathbf{a}_3| = \frac{|\beta|}{\sin\theta}",
+                      {"norm_a1_x_a3": n13, "norm_a2_x_a3": n23}))
+    cos_t = float(np.clip(-(c13 @ c23) / (n13 * n23), -1.0, 1.0))
+    theta = float(np.arccos(cos_t))
+    sin_t = np.sin(theta)
+    alpha = rho**2 * n13 * sin_t
+    beta = rho**2 * n23 * sin_t
+    steps.append(Step("8", "Skew angle and focal lengths",
+                      r"\cos\theta = -\frac{(\mathbf{a}_1\times\mathbf{a}_3)\cdot(\mathbf{a}_2\times\mathbf{a}_3)}{|\mathbf{a}_1\times\mathbf{a}_3|\,|\mathbf{a}_2\times\mathbf{a}_3|},\ \alpha = \rho^2|\mathbf{a}_1\times\mathbf{a}_3|\sin\theta,\ \beta = \rho^2|\mathbf{a}_2\times\mathbf{a}_3|\sin\theta",
+                      {"cos_theta": cos_t, "theta": theta, "theta_deg": float(np.degrees(theta)), "alpha": alpha, "beta": beta}))
+    r1 = c23 / n23
+    r2 = np.cross(r3, r1)
+    steps.append(Step("9", "First two rows of R", r"\mathbf{r}_1 = \frac{\mathbf{a}_2\times\mathbf{a}_3}{|\mathbf{a}_2\times\mathbf{a}_3|},\quad \mathbf{r}_2 = \mathbf{r}_3\times\mathbf{r}_1",
+                      {"r1": r1, "r2": r2}))
+    R = np.stack([r1, r2, r3])
+    K = intrinsic_matrix(alpha, beta, theta, u0, v0)
+    t = rho * np.linalg.solve(K, b)
+    steps.append(Step("", "Translation (after eq. 9)", r"\mathcal{K}\mathbf{t} = \rho\mathbf{b}\ \Rightarrow\ \mathbf{t} = \rho\mathcal{K}^{-1}\mathbf{b}",
+                      {"K": K, "t": t}))
+    check, warnings = _checks(K, R, t, rho, M)
+    steps.append(check)
+    return Decomposition(float(alpha), float(beta), theta, float(u0), float(v0), R, t, float(rho), eps,
+                         tuple(steps), tuple(warnings))
+
+
+def decompose_m34(M: np.ndarray, points_h: np.ndarray | None = None, tz_positive: bool = True) -> Decomposition:
+    """Intrinsic and extrinsic parameters from M with m34 = 1 (eqs. 13-16).
+
+    The model of eq. (13) has no skew: K = [[alpha, 0, u0], [0, beta, v0], [0, 0, 1]].
+
+    Parameters
+    ----------
+    M : (3, 4) array_like
+        Rows (m1^T m14), (m2^T m24), (m3^T 1); any scale is first divided out
+        so that M[2, 3] = 1.
+    points_h : (N, 4) array_like, optional
+        Homogeneous rig points, to choose the sign of m34 so they are in front.
+    tz_positive : bool
+        Without points: the known sign of t_z (= m34).
+
+    Notes
+    -----
+    From eq. (14), m34 m3 = r3 and |r3| = 1, so |m34| = 1 / |m3|; its sign is
+    that of t_z = m34. Then (eq. 15) r3 = m34 m3, alpha = m34^2 |m1 x m3|,
+    beta = m34^2 |m2 x m3|, u0 = m34^2 m1 . m3, v0 = m34^2 m2 . m3 and
+    (eq. 16) r1 = m34 / alpha (m1 - u0 m3), r2 = m34 / beta (m2 - v0 m3),
+    t_x = m34 / alpha (m14 - u0), t_y = m34 / beta (m24 - v0), t_z = m34.
+    """
+    M = np.asarray(M, dtype=float)
+    M = M / M[2, 3]
+    m1, m2, m3 = M[:, :3]
+    m14, m24 = M[0, 3], M[1, 3]
+    steps = [Step("13", "M with m34 = 1 is K [R | t] divided by m34 (no skew)",
+                  r"m_{34}\begin{bmatrix}\mathbf{m}_1^T & m_{14}\\ \mathbf{m}_2^T & m_{24}\\ \mathbf{m}_3^T & 1\end{bmatrix} = \begin{bmatrix}\alpha & 0 & u_0 & 0\\ 0 & \beta & v_0 & 0\\ 0 & 0 & 1 & 0\end{bmatrix}\begin{bmatrix}\mathbf{r}_1^T & t_x\\ \mathbf{r}_2^T & t_y\\ \mathbf{r}_3^T & t_z\\ \mathbf{0}^T & 1\end{bmatrix}",
+                  {"m1": m1, "m2": m2, "m3": m3, "m14": m14, "m24": m24})]
+    eps, why = epsilon_in_front(M, points_h, tz_positive)
+    m34 = eps / np.linalg.norm(m3)
+    steps.append(Step("14", "m34 from |r3| = 1", r"m_{34}\mathbf{m}_3 = \mathbf{r}_3,\ |\mathbf{r}_3| = 1\ \Rightarrow\ m_{34} = \frac{1}{|\mathbf{m}_3|}",
+                      {"norm_m3": float(np.linalg.norm(m3)), "m34": m34},
+                      note=why.replace("epsilon", "the sign of m34")))
+    r3 = m34 * m3
+    c13, c23 = np.cross(m1, m3), np.cross(m2, m3)
+    alpha = m34**2 * np.linalg.norm(c13)
+    beta = m34**2 * np.linalg.norm(c23)
+    u0 = m34**2 * (m1 @ m3)
+    v0 = m34**2 * (m2 @ m3)
+    steps.append(Step("15", "r3, focal lengths and principal point",
+                      r"\mathbf{r}_3 = m_{34}\mathbf{m}_3,\ \alpha = m_{34}^2|\mathbf{m}_1\times\mathbf{m}_3|,\ \beta = m_{34}^2|\mathbf{m}_2\times\mathbf{m}_3|,\ u_0 = m_{34}^2\,\mathbf{m}_1^T\mathbf{m}_3,\ v_0 = m_{34}^2\,\mathbf{m}_2^T\mathbf{m}_3",
+                      {"r3": r3, "alpha": alpha, "beta": beta, "u0": u0, "v0": v0}))
+    r1 = m34 / alpha * (m1 - u0 * m3)
+    r2 = m34 / beta * (m2 - v0 * m3)
+    t = np.array([m34 / alpha * (m14 - u0), m34 / beta * (m24 - v0), m34])
+    steps.append(Step("16", "r1, r2 and the translation",
+                      r"\mathbf{r}_1 = \frac{m_{34}}{\alpha}(\mathbf{m}_1 - u_0\mathbf{m}_3),\ \mathbf{r}_2 = \frac{m_{34}}{\beta}(\mathbf{m}_2 - v_0\mathbf{m}_3),\ t_z = m_{34},\ t_x = \frac{m_{34}}{\alpha}(m_{14} - u_0),\ t_y = \frac{m_{34}}{\beta}(m_{24} - v_0)",
+                      {"r1": r1, "r2": r2, "tx": t[0], "ty": t[1], "tz": t[2]}))
+    R = np.stack([r1, r2, r3])
+    K = intrinsic_matrix(alpha, beta, np.pi / 2, u0, v0)
+    check, warnings = _checks(K, R, t, m34, M)
+    cos_implied = float(np.clip(-(r1 @ r2), -1.0, 1.0))
+    theta_implied = float(np.degrees(np.arccos(cos_implied)))
+    check.values.update({"r1_dot_r2": float(r1 @ r2), "theta_implied_deg": theta_implied})
+    if abs(r1 @ r2) > 1e-3:
+        warnings.append(
+            f"the m34 model has no skew, but r1 . r2 = {r1 @ r2:+.2e}: the data implies theta = {theta_implied:.4f} deg, "
+            "which eq. (13) cannot represent (use the homogeneous method)"
+        )
+    steps.append(check)
+    return Decomposition(float(alpha), float(beta), np.pi / 2, float(u0), float(v0), R, t, float(m34), eps,
+                         tuple(steps), tuple(warnings))

@@ -1,0 +1,159 @@
+"""The lecture's radial distortion model (eqs. 17-18).
+
+The observed point p is the ideal (pinhole) point pulled towards the
+distortion centre c:
+
+    (p - c) = (p_ideal - c) / lambda,    lambda = 1 + sum_{p=1}^{q} kappa_p d^(2p)
+
+with d^2 the squared radius of the *observed* point in normalized coordinates
+(eq. 18, with x = p - c):
+
+    d^2 = u^2 / alpha^2 + v^2 / beta^2 + 2 u v cos(theta) / (alpha beta)
+
+so ``d^2 = |N x|^2`` with ``N = [[1/alpha, cos(theta)/beta], [0, sin(theta)/beta]]``,
+the inverse of K's upper-left 2 x 2 block.
+
+Undistorting (observed -> ideal) is explicit: multiply by lambda. Distorting
+(ideal -> observed) means solving, per point, for the observed radius r:
+
+    f(r) = r (1 + kappa_1 r^2 + kappa_2 r^4 + kappa_3 r^6) = r_ideal
+
+f must increase over the radii the image covers; where it does not, two
+observed points share an ideal one and the model is not invertible there.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import CalibError
+
+__all__ = [
+    "normalizing_matrix",
+    "d2_from_centered",
+    "lambda_from_d2",
+    "undistort",
+    "distort",
+    "max_invertible_radius",
+]
+
+
+def normalizing_matrix(alpha: float, beta: float, theta: float) -> np.ndarray:
+    """N with d^2 = |N (p - c)|^2 (eq. 18); the inverse of K[:2, :2]."""
+    return np.array([[1.0 / alpha, np.cos(theta) / beta], [0.0, np.sin(theta) / beta]])
+
+
+def d2_from_centered(x_px: np.ndarray, alpha: float, beta: float, theta: float) -> np.ndarray:
+    """Eq. (18): squared normalized radius of centred pixels ``x_px`` (N, 2)."""
+    u, v = x_px[:, 0], x_px[:, 1]
+    return u**2 / alpha**2 + v**2 / beta**2 + 2.0 * u * v * np.cos(theta) / (alpha * beta)
+
+
+def lambda_from_d2(d2: np.ndarray, kappa) -> np.ndarray:
+    """lambda = 1 + sum_p kappa_p d^(2p) (eq. 17), Horner's rule."""
+    lam = np.zeros_like(np.asarray(d2, dtype=float))
+    for k in reversed(tuple(kappa)):
+        lam = (lam + k) * d2
+    return 1.0 + lam
+
+
+def undistort(observed_px, center_px, kappa, alpha, beta, theta) -> np.ndarray:
+    """Observed -> ideal pixels: ``c + lambda (p - c)``."""
+    c = np.asarray(center_px, dtype=float)
+    x = np.asarray(observed_px, dtype=float) - c
+    lam = lambda_from_d2(d2_from_centered(x, alpha, beta, theta), kappa)
+    return c + lam[:, None] * x
+
+
+def _f_and_slope(r: np.ndarray, kappa) -> tuple[np.ndarray, np.ndarray]:
+    r2 = r * r
+    f = lambda_from_d2(r2, kappa) * r
+    slope = np.ones_like(r)
+    for p, k in enumerate(kappa, start=1):
+        slope = slope + (2 * p + 1) * k * r2**p
+    return f, slope
+
+
+def max_invertible_radius(kappa, r_limit: float) -> float:
+    """The largest observed radius up to which f(r) increases (at most ``r_limit``).
+
+    f'(r) = 1 + 3 kappa_1 r^2 + 5 kappa_2 r^4 + 7 kappa_3 r^6 is a cubic in
+    s = r^2; its smallest positive root, if any, ends the invertible range.
+    """
+    kappa = tuple(float(k) for k in kappa)
+    if not any(kappa):
+        return float(r_limit)
+    coeffs = [1.0] + [(2 * p + 1) * k for p, k in enumerate(kappa, start=1)]
+    roots = np.roots(coeffs[::-1]) if any(coeffs[1:]) else np.array([])
+    s = [z.real for z in np.atleast_1d(roots) if abs(z.imag) < 1e-12 and z.real > 0]
+    return float(min([np.sqrt(min(s))] + [r_limit])) if s else float(r_limit)
+
+
+def distort(ideal_px, center_px, kappa, alpha, beta, theta, r_max=None) -> np.ndarray:
+    """Ideal -> observed pixels, solving eq. (17) per point.
+
+    Parameters
+    ----------
+    ideal_px : (N, 2) array_like
+        Pinhole projections.
+    center_px : (2,) array_like
+        Distortion centre c.
+    kappa : sequence of float
+        kappa_1 .. kappa_q, q <= 3.
+    alpha, beta, theta : float
+        Intrinsics defining d^2 (eq. 18).
+    r_max : float, optional
+        Normalized radius the model must be invertible up to (the image
+        corners'); by default the largest radius asked for.
+
+    Returns
+    -------
+    (N, 2) ndarray
+        Observed pixels.
+
+    Raises
+    ------
+    CalibError
+        When f(r) stops increasing before ``r_max``, or a point's ideal radius
+        is beyond the largest f can reach.
+
+    Notes
+    -----
+    The observed point lies on the ray from c through the ideal one, since
+    d^2 is a quadratic form: p - c = s (p_ideal - c) with r = s r_ideal. r is
+    found by Newton's method safeguarded with bisection on [0, r_ok], where f
+    increases, so it converges for every point f can reach.
+    """
+    kappa = tuple(float(k) for k in kappa)
+    c = np.asarray(center_px, dtype=float)
+    x = np.asarray(ideal_px, dtype=float) - c
+    if not any(kappa) or len(x) == 0:
+        return x + c
+    r_ideal = np.sqrt(np.maximum(d2_from_centered(x, alpha, beta, theta), 0.0))
+    limit = float(np.max(r_ideal)) * 1.5 + 1e-9 if r_max is None else float(r_max)
+    r_ok = max_invertible_radius(kappa, limit * 4.0 + 10.0)
+    if r_max is not None and r_ok < r_max:
+        raise CalibError(
+            f"kappa = {list(kappa)} makes the distortion non-invertible inside the image: "
+            f"lambda(d) r stops increasing at normalized radius {r_ok:.3f} < {r_max:.3f} (the image corner)"
+        )
+    f_ok, _ = _f_and_slope(np.array([r_ok]), kappa)
+    if np.any(r_ideal > f_ok[0] * (1 + 1e-12)):
+        raise CalibError(
+            f"kappa = {list(kappa)} cannot produce some points: their ideal radius exceeds the largest "
+            f"the distortion reaches ({f_ok[0]:.3f}, normalized)"
+        )
+    lo = np.zeros_like(r_ideal)
+    hi = np.full_like(r_ideal, r_ok)
+    r = np.minimum(r_ideal, r_ok)
+    for _ in range(100):
+        f, slope = _f_and_slope(r, kappa)
+        g = f - r_ideal
+        lo = np.where(g < 0, r, lo)
+        hi = np.where(g > 0, r, hi)
+        step = r - g / np.where(slope > 0, slope, 1.0)
+        r = np.where((step > lo) & (step < hi) & (slope > 0), step, 0.5 * (lo + hi))
+        if np.all(np.abs(g) <= 1e-15 * np.maximum(r_ideal, 1.0)):
+            break
+    scale = np.divide(r, r_ideal, out=np.ones_like(r), where=r_ideal > 0)
+    return c + scale[:, None] * x

@@ -1,0 +1,171 @@
+"""The homogeneous method (eqs. 1-9): P m = 0 solved for the unit vector m.
+
+Each point gives two rows of the 2n x 12 matrix P of eq. (2),
+
+    ( P_i^T   0^T    -u_i P_i^T )
+    ( 0^T     P_i^T  -v_i P_i^T )
+
+and the unit vector m minimising |P m|^2 is P's right singular vector of the
+smallest singular value. M (3 x 4, |M| = 1) is then decomposed by eqs. (5)-(9)
+(:func:`calib.decompose.decompose_homogeneous`).
+
+Examples
+--------
+>>> import numpy as np
+>>> from calib.methods import homogeneous
+>>> from calib.camera import Camera
+>>> rng = np.random.default_rng(0)
+>>> X = rng.uniform(-100, 100, (20, 3))
+>>> cam = Camera(alpha=900., beta=880., u0=380., v0=290., R_cam_world=np.eye(3),
+...              t_cam_world_mm=np.array([0., 0., 800.]))
+>>> d = homogeneous.solve(X, cam.project(X)[0])
+>>> round(d.estimate.camera.alpha, 6), d.estimate.rms_px < 1e-9
+(900.0, True)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..conventions import DEFAULT_HEIGHT_PX, DEFAULT_WIDTH_PX
+from ..decompose import decompose_homogeneous
+from ..derivation import Derivation, Step
+from ..validate import check_correspondences, homogeneous
+from ._linear import estimate_from
+
+__all__ = ["solve", "design_matrix", "null_vector", "MIN_POINTS"]
+
+MIN_POINTS = 6
+
+TYPO_NOTE = (
+    "The lecture's first listing of eq. (2) ends with the row (0^T 0^T -v_n P_n^T): a typo. "
+    "Every v-row is (0^T P_i^T -v_i P_i^T), as the full listing on the next slide shows."
+)
+
+
+def design_matrix(points_h: np.ndarray, pixels_px: np.ndarray) -> np.ndarray:
+    """The 2n x 12 matrix P of eq. (2), rows interleaved (u-row, v-row) per point."""
+    X = np.asarray(points_h, dtype=float)
+    u, v = pixels_px[:, :1], pixels_px[:, 1:2]
+    P = np.zeros((2 * len(X), 12))
+    P[0::2, 0:4] = X
+    P[0::2, 8:12] = -u * X
+    P[1::2, 4:8] = X
+    P[1::2, 8:12] = -v * X
+    return P
+
+
+def _gram(points_h: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """P^T P from four 4 x 4 weighted Gram matrices (one n x 12 product, no 2n x 12 matrix)."""
+    X = points_h
+    Y = np.hstack([X, u[:, None] * X, v[:, None] * X])
+    S = Y.T @ Y
+    XX, XUX, XVX = S[0:4, 0:4], S[0:4, 4:8], S[0:4, 8:12]
+    G = np.zeros((12, 12))
+    G[0:4, 0:4] = G[4:8, 4:8] = XX
+    G[0:4, 8:12] = -XUX
+    G[8:12, 0:4] = -XUX.T
+    G[4:8, 8:12] = -XVX
+    G[8:12, 4:8] = -XVX.T
+    G[8:12, 8:12] = S[4:8, 4:8] + S[8:12, 8:12]
+    return G
+
+
+def _PtP_times(points_h, u, v, m) -> tuple[np.ndarray, float]:
+    """(P^T P m, |P m|^2) evaluated through P m, which keeps P's own accuracy."""
+    X = points_h
+    x3 = X @ m[8:12]
+    eu = X @ m[0:4] - u * x3
+    ev = X @ m[4:8] - v * x3
+    g = np.concatenate([X.T @ eu, X.T @ ev, -(X.T @ (u * eu + v * ev))])
+    return g, float(eu @ eu + ev @ ev)
+
+
+def null_vector(points_h: np.ndarray, pixels_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The unit m minimising |P m| (eq. 2) and P's singular values, descending.
+
+    Notes
+    -----
+    A full SVD of the 2n x 12 matrix costs O(n 12^2) with a large constant.
+    Here P^T P is formed from one n x 12 matrix product and diagonalised
+    (12 x 12). Forming P^T P alone squares the condition number, so the
+    eigenvector is then corrected by two steps of inverse-free refinement:
+    with r = P^T (P m) - lambda m evaluated through P m (as accurate as P
+    itself), m <- m - sum_k v_k (v_k . r) / (w_k - lambda) over the other
+    eigenpairs. Each step gains the digits the Gram matrix lost; the result
+    agrees with the SVD's singular vector to rounding (tested, and compared
+    in ``calib-lab bench``). The smallest singular value is |P m|; the others
+    come from the eigenvalues.
+    """
+    X = np.asarray(points_h, dtype=float)
+    u, v = np.asarray(pixels_px[:, 0], float), np.asarray(pixels_px[:, 1], float)
+    w, V = np.linalg.eigh(_gram(X, u, v))
+    m = V[:, 0]
+    for _ in range(2):
+        g, lam = _PtP_times(X, u, v, m)
+        r = g - lam * m
+        coeffs = (V[:, 1:].T @ r) / (w[1:] - lam)
+        m = m - V[:, 1:] @ coeffs
+        m /= np.linalg.norm(m)
+    _, lam = _PtP_times(X, u, v, m)
+    singular = np.sqrt(np.maximum(w[::-1], 0.0))
+    singular[-1] = np.sqrt(lam)
+    if m[np.argmax(np.abs(m))] < 0:  # a fixed sign makes m reproducible
+        m = -m
+    return m, singular
+
+
+def solve(
+    points_world_mm,
+    pixels_px,
+    *,
+    labels=None,
+    image_size_px: tuple[int, int] = (DEFAULT_WIDTH_PX, DEFAULT_HEIGHT_PX),
+) -> Derivation:
+    """Calibrate by the homogeneous linear method of eqs. (1)-(9).
+
+    Parameters
+    ----------
+    points_world_mm : (N, 3) array_like
+        Rig points, N >= 6, not coplanar.
+    pixels_px : (N, 2) array_like
+        Their observed pixels (frame: :mod:`calib.conventions`).
+    labels : sequence of str, optional
+        Names of the points for messages (e.g. file line numbers).
+    image_size_px : (int, int)
+        Width and height, carried into the estimated camera.
+
+    Returns
+    -------
+    Derivation
+        Steps (2) build, (2) solve, (3), (5)-(9), t, checks, RMS.
+
+    Raises
+    ------
+    CalibError
+        Too few points, non-finite values, repeated points, a planar or
+        collinear rig, or points behind the camera.
+    """
+    X3, uv = check_correspondences(points_world_mm, pixels_px, min_points=MIN_POINTS, method="homogeneous",
+                                   why="2n equations for the 11 degrees of freedom of M up to scale", labels=labels)
+    Xh = homogeneous(X3)
+    n = len(Xh)
+    steps = [Step("1", "Projection: each point gives two equations", r"u = \frac{\mathbf{m}_1\cdot\mathbf{P}}{\mathbf{m}_3\cdot\mathbf{P}},\quad v = \frac{\mathbf{m}_2\cdot\mathbf{P}}{\mathbf{m}_3\cdot\mathbf{P}}\ \Rightarrow\ (\mathbf{m}_1 - u_i\mathbf{m}_3)\cdot\mathbf{P}_i = 0,\ (\mathbf{m}_2 - v_i\mathbf{m}_3)\cdot\mathbf{P}_i = 0",
+                  {"n_points": n})]
+    steps.append(Step("2", f"Stack them: the {2 * n} x 12 system P m = 0",
+                      r"\begin{pmatrix}\mathbf{P}_1^T & \mathbf{0}^T & -u_1\mathbf{P}_1^T\\ \mathbf{0}^T & \mathbf{P}_1^T & -v_1\mathbf{P}_1^T\\ \vdots & \vdots & \vdots\\ \mathbf{P}_n^T & \mathbf{0}^T & -u_n\mathbf{P}_n^T\\ \mathbf{0}^T & \mathbf{P}_n^T & -v_n\mathbf{P}_n^T\end{pmatrix}\begin{pmatrix}\mathbf{m}_1\\ \mathbf{m}_2\\ \mathbf{m}_3\end{pmatrix} = \mathbf{0}",
+                      {"shape": [2 * n, 12], "first_rows": design_matrix(Xh[:2], uv[:2])}, note=TYPO_NOTE))
+    m, singular = null_vector(Xh, uv)
+    M = m.reshape(3, 4)
+    steps.append(Step("2", "Unit m minimising |P m|^2: the right singular vector of the smallest singular value",
+                      r"\min_{|\mathbf{m}|=1}|\mathcal{P}\mathbf{m}|^2\ \Rightarrow\ \mathbf{m} = \mathbf{v}_{12},\quad \mathcal{P} = U\Sigma V^T",
+                      {"singular_values": singular, "smallest_singular_value": float(singular[-1]),
+                       "condition_sigma1_over_sigma11": float(singular[0] / singular[-2]),
+                       "m": m, "residual_norm_Pm": float(singular[-1]), "M": M},
+                      note="The smallest singular value is |P m|: zero for exact data, the noise level otherwise. "
+                           "A second one near zero would mean m is not unique."))
+    dec = decompose_homogeneous(M, Xh)
+    steps.extend(dec.steps)
+    estimate, rms_step = estimate_from(M, dec, Xh, uv, labels, image_size_px)
+    steps.append(rms_step)
+    return Derivation("homogeneous", tuple(steps), estimate, dec.warnings, {"n_points": n})

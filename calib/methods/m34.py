@@ -1,0 +1,86 @@
+"""The m34 method (eqs. 10-16): fix m34 = 1 and solve 2n x 11 least squares.
+
+Dividing the first two lines of eq. (11) by the third gives, per point,
+
+    P_x m11 + P_y m12 + P_z m13 + m14 - u P_x m31 - u P_y m32 - u P_z m33 = u m34
+    P_x m21 + P_y m22 + P_z m23 + m24 - v P_x m31 - v P_y m32 - v P_z m33 = v m34
+
+With m34 = 1 this is K m = U (K: 2n x 11, U: 2n), solved in the least-squares
+sense (eq. 12). M is then decomposed by eqs. (13)-(16), a model without skew
+(:func:`calib.decompose.decompose_m34`). The choice m34 = 1 fails when the
+world origin lies in the camera's focal plane (t_z = 0).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..conventions import DEFAULT_HEIGHT_PX, DEFAULT_WIDTH_PX
+from ..decompose import decompose_m34
+from ..derivation import Derivation, Step
+from ..validate import check_correspondences, homogeneous
+from ._linear import estimate_from
+
+__all__ = ["solve", "design_matrix", "MIN_POINTS"]
+
+MIN_POINTS = 6
+
+
+def design_matrix(points_h: np.ndarray, pixels_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The 2n x 11 matrix (the lecture's K of eq. 12) and the 2n right-hand side U."""
+    X = np.asarray(points_h, dtype=float)
+    u, v = pixels_px[:, :1], pixels_px[:, 1:2]
+    A = np.zeros((2 * len(X), 11))
+    A[0::2, 0:4] = X
+    A[0::2, 8:11] = -u * X[:, :3]
+    A[1::2, 4:8] = X
+    A[1::2, 8:11] = -v * X[:, :3]
+    U = np.empty(2 * len(X))
+    U[0::2], U[1::2] = pixels_px[:, 0], pixels_px[:, 1]
+    return A, U
+
+
+def solve(
+    points_world_mm,
+    pixels_px,
+    *,
+    labels=None,
+    image_size_px: tuple[int, int] = (DEFAULT_WIDTH_PX, DEFAULT_HEIGHT_PX),
+) -> Derivation:
+    """Calibrate by the m34 = 1 linear method of eqs. (10)-(16).
+
+    Parameters and errors as :func:`calib.methods.homogeneous.solve`.
+
+    Notes
+    -----
+    Eq. (12) writes the solution with the normal equations,
+    m = (K^T K)^-1 K^T U; forming K^T K squares the condition number of a
+    system whose columns range from 1 to u P (10^5 here), so the solution is
+    computed by an orthogonal factorisation (``numpy.linalg.lstsq``), which
+    gives the same m without that loss.
+    """
+    X3, uv = check_correspondences(points_world_mm, pixels_px, min_points=MIN_POINTS, method="m34",
+                                   why="2n >= 11 equations for the 11 unknowns with m34 = 1", labels=labels)
+    Xh = homogeneous(X3)
+    n = len(Xh)
+    A, U = design_matrix(Xh, uv)
+    steps = [Step("10", "Projection with the depth z", r"z\begin{bmatrix}u_i\\ v_i\\ 1\end{bmatrix} = \mathcal{M}\begin{bmatrix}P_{ix}\\ P_{iy}\\ P_{iz}\\ 1\end{bmatrix}",
+                  {"n_points": n}),
+             Step("11", f"Divide out z and set m34 = 1: the {2 * n} x 11 system K m = U",
+                  r"P_{ix}m_{11} + P_{iy}m_{12} + P_{iz}m_{13} + m_{14} - u_iP_{ix}m_{31} - u_iP_{iy}m_{32} - u_iP_{iz}m_{33} = u_i m_{34}",
+                  {"shape": [2 * n, 11], "first_rows": A[:4], "first_U": U[:4]})]
+    m, _, rank, singular = np.linalg.lstsq(A, U, rcond=None)
+    M = np.append(m, 1.0).reshape(3, 4)
+    residual = A @ m - U
+    steps.append(Step("12", "Least squares (solved by QR/SVD, not by forming K^T K)",
+                      r"\mathbf{m} = (\mathcal{K}^T\mathcal{K})^{-1}\mathcal{K}^T\mathcal{U}",
+                      {"m": m, "M": M, "rank": int(rank), "singular_values": singular,
+                       "condition": float(singular[0] / singular[-1]),
+                       "condition_of_normal_equations": float((singular[0] / singular[-1]) ** 2),
+                       "algebraic_residual_norm": float(np.linalg.norm(residual))},
+                      note="The normal equations would square the condition number shown here."))
+    dec = decompose_m34(M, Xh)
+    steps.extend(dec.steps)
+    estimate, rms_step = estimate_from(M, dec, Xh, uv, labels, image_size_px)
+    steps.append(rms_step)
+    return Derivation("m34", tuple(steps), estimate, dec.warnings, {"n_points": n})

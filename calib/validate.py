@@ -1,0 +1,119 @@
+"""Checks of user input, each failing with a one-line :class:`CalibError`."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from .errors import CalibError
+
+__all__ = ["check_correspondences", "check_rig_geometry", "check_in_front", "homogeneous"]
+
+# Relative size of a singular value of the centred, scaled rig below which the
+# rig counts as flat in that direction (a tape-measure rig is never 1e-9 thin).
+_FLAT_TOL = 1e-9
+
+
+def homogeneous(points_world_mm: np.ndarray) -> np.ndarray:
+    """(N, 3) -> (N, 4): append the homogeneous 1 (the lecture's P_i)."""
+    X = np.asarray(points_world_mm, dtype=float)
+    return np.column_stack([X, np.ones(len(X))])
+
+
+def _name(i: int, labels: Sequence[str] | None) -> str:
+    return labels[i] if labels is not None else f"point {i + 1}"
+
+
+def check_correspondences(
+    points_world_mm,
+    pixels_px,
+    *,
+    min_points: int,
+    method: str,
+    why: str,
+    labels: Sequence[str] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Validate 3D-2D correspondences and return them as float arrays.
+
+    Parameters
+    ----------
+    points_world_mm : (N, 3) array_like
+    pixels_px : (N, 2) array_like
+    min_points : int
+        The fewest points the method can use.
+    method, why : str
+        For the message: the method's name and why it needs ``min_points``.
+    labels : sequence of str, optional
+        How to name point i in a message (e.g. ``"line 7"``).
+
+    Raises
+    ------
+    CalibError
+        Wrong shapes, too few points, non-finite values, a repeated 3D point,
+        or a rig without depth (see :func:`check_rig_geometry`).
+    """
+    X = np.asarray(points_world_mm, dtype=float)
+    uv = np.asarray(pixels_px, dtype=float)
+    if X.ndim != 2 or X.shape[1] != 3:
+        raise CalibError(f"3D points must be an (N, 3) array, got shape {X.shape}")
+    if uv.ndim != 2 or uv.shape[1] != 2 or len(uv) != len(X):
+        raise CalibError(f"pixels must be an (N, 2) array matching the {len(X)} 3D points, got shape {uv.shape}")
+    if len(X) < min_points:
+        raise CalibError(f"the {method} method needs at least {min_points} points ({why}); got {len(X)}")
+    bad = ~np.isfinite(np.column_stack([X, uv])).all(axis=1)
+    if bad.any():
+        raise CalibError(f"{_name(int(np.argmax(bad)), labels)} has a non-finite value (NaN or infinity)")
+    order = np.lexsort(X.T[::-1])
+    same = np.all(X[order[1:]] == X[order[:-1]], axis=1)
+    if same.any():
+        k = int(np.argmax(same))
+        i, j = sorted((int(order[k]), int(order[k + 1])))
+        raise CalibError(
+            f"{_name(i, labels)} and {_name(j, labels)} are the same 3D point {X[i].tolist()}: "
+            "each fiducial must appear once"
+        )
+    check_rig_geometry(X)
+    return X, uv
+
+
+def check_rig_geometry(points_world_mm: np.ndarray) -> np.ndarray:
+    """Fail for a collinear or planar rig; return the rig's 3 relative singular values.
+
+    For a planar rig every point satisfies one plane equation n . X = d, so
+    (n, -d) placed in the block of m1, of m2 or of m3 solves P m = 0 exactly:
+    the 2n x 12 system of eq. (2) gains three exact null vectors beside the
+    camera's, and no unique m exists. The rig's own singular values (of the
+    centred points) show it: the smallest is zero.
+    """
+    X = np.asarray(points_world_mm, dtype=float)
+    centred = X - X.mean(axis=0)
+    s = np.linalg.svd(centred, compute_uv=False)
+    rel = s / s[0] if s[0] > 0 else np.zeros(3)
+    if rel[1] < _FLAT_TOL:
+        raise CalibError(
+            f"the rig is collinear (its singular values {np.array2string(rel, precision=2)} have two zeros): "
+            "a line of points cannot fix a camera; use points spread in 3D"
+        )
+    if rel[2] < _FLAT_TOL:
+        raise CalibError(
+            f"the rig is planar (relative singular values {np.array2string(rel, precision=2)}): "
+            "every plane equation n.X = d gives P m = 0 for m in the m1, m2 or m3 block, so eq. (2) has a "
+            "4-dimensional null space and m is not unique; use a rig with two or more faces"
+        )
+    return rel
+
+
+def check_in_front(depth: np.ndarray, labels: Sequence[str] | None = None) -> None:
+    """Fail if the points do not all lie on one side of the recovered camera.
+
+    ``depth`` is z in the recovered camera frame with its sign already chosen
+    so that most points are in front (the lecture's epsilon).
+    """
+    behind = np.flatnonzero(np.asarray(depth) <= 0)
+    if behind.size:
+        names = ", ".join(_name(int(i), labels) for i in behind[:5]) + (" ..." if behind.size > 5 else "")
+        raise CalibError(
+            f"{behind.size} point(s) lie behind the recovered camera ({names}) while the others are in front: "
+            "a camera sees only what is in front of it; check those correspondences"
+        )

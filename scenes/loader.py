@@ -1,0 +1,110 @@
+"""Load a rig: its fiducial points (mm, world frame), normals, body mesh and default view.
+
+A scene file holds either ``faces`` (grids of dots: an origin, two in-plane
+axes, the first dot's offset, the spacing and the count along each axis) or
+explicit ``points_mm``; a ``body`` (``panels`` behind each face, or a ``box``);
+a ``view`` (the default orbit of the camera about a target, see
+:func:`calib.rotation.pose_from_orbit`) and default ``intrinsics``.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from calib.errors import CalibError
+
+__all__ = ["Rig", "list_scenes", "load_scene", "DEFAULT_SCENE"]
+
+DATA_DIR = Path(__file__).with_name("data")
+DEFAULT_SCENE = "two-faces"
+
+
+@dataclass(frozen=True, eq=False)
+class Rig:
+    """A calibration rig.
+
+    Attributes
+    ----------
+    name, title, description : str
+    points_world_mm : (N, 3) ndarray
+    normals_world : (N, 3) ndarray
+        The outward normal of the face each dot is on (zero for a cloud).
+    mesh : trimesh.Trimesh
+        The rig body, world frame, mm.
+    view : dict
+        ``target_mm``, ``up``, ``forward``, ``azimuth_deg``, ``elevation_deg``,
+        ``distance_mm``, ``roll_deg``.
+    intrinsics : dict
+        ``alpha``, ``beta``, ``theta_deg``, ``u0``, ``v0``, ``width_px``, ``height_px``.
+    """
+
+    name: str
+    title: str
+    description: str
+    points_world_mm: np.ndarray
+    normals_world: np.ndarray
+    mesh: trimesh.Trimesh
+    view: dict
+    intrinsics: dict
+
+
+def list_scenes() -> list[str]:
+    """Names of the stored rigs, sorted."""
+    return sorted(p.stem for p in DATA_DIR.glob("*.json"))
+
+
+def _face_points(face: dict) -> tuple[np.ndarray, np.ndarray]:
+    o, a, b = (np.asarray(face[k], float) for k in ("origin_mm", "axis_u", "axis_v"))
+    nu, nv = face["count"]
+    s = np.arange(max(nu, nv)) * face["spacing_mm"] + face["first_mm"]
+    iu, iv = np.meshgrid(s[:nu], s[:nv], indexing="ij")
+    pts = o + iu.reshape(-1, 1) * a + iv.reshape(-1, 1) * b
+    return pts, np.tile(np.asarray(face["normal"], float), (len(pts), 1))
+
+
+def _panel(face: dict, thickness: float) -> trimesh.Trimesh:
+    a, b, n = (np.asarray(face[k], float) for k in ("axis_u", "axis_v", "normal"))
+    su, sv = face["size_mm"]
+    box = trimesh.creation.box(extents=[su, sv, thickness])
+    frame = np.eye(4)
+    frame[:3, :3] = np.column_stack([a, b, np.cross(a, b)])
+    # Centre the slab on the face's rectangle, behind the dots (away from the normal).
+    frame[:3, 3] = np.asarray(face["origin_mm"], float) + a * su / 2 + b * sv / 2 - n * thickness / 2
+    box.apply_transform(frame)
+    return box
+
+
+@functools.lru_cache(maxsize=None)
+def load_scene(name: str) -> Rig:
+    """Load a stored rig by name (see :func:`list_scenes`).
+
+    Raises
+    ------
+    CalibError
+        For an unknown name.
+    """
+    path = DATA_DIR / f"{name}.json"
+    if not path.is_file():
+        raise CalibError(f"unknown scene {name!r}; choose one of {', '.join(list_scenes())}")
+    spec = json.loads(path.read_text(encoding="utf-8"))
+    body = spec["body"]
+    if "faces" in spec:
+        parts = [_face_points(f) for f in spec["faces"]]
+        points = np.concatenate([p for p, _ in parts])
+        normals = np.concatenate([n for _, n in parts])
+        mesh = trimesh.util.concatenate([_panel(f, body["thickness_mm"]) for f in spec["faces"]])
+    else:
+        points = np.asarray(spec["points_mm"], float)
+        normals = np.zeros_like(points)
+        lo, hi = np.asarray(body["min_mm"], float), np.asarray(body["max_mm"], float)
+        mesh = trimesh.creation.box(extents=hi - lo)
+        mesh.apply_translation((lo + hi) / 2)
+    points.setflags(write=False)
+    normals.setflags(write=False)
+    return Rig(spec["name"], spec["title"], spec["description"], points, normals, mesh, spec["view"], spec["intrinsics"])

@@ -1,0 +1,39 @@
+"""Shared fixtures.
+
+The real data stays out of the repository. Tests find it through one setting,
+the environment variable ``CALIB_LAB_DATA`` (default: ``../shared/data``
+relative to the repository root), and skip, saying why, only where it is absent.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+DATA_DIR = Path(os.environ.get("CALIB_LAB_DATA", REPO.parent / "shared" / "data")).resolve()
+OULU_POINTS = DATA_DIR / "oulu" / "points.csv"
+
+
+@pytest.fixture(scope="session")
+def oulu_path() -> Path:
+    """The Oulu points file (lecture Figure 1.17), or a skip saying where it was looked for."""
+    if not OULU_POINTS.is_file():
+        pytest.skip(f"Oulu data not found at {OULU_POINTS} (set CALIB_LAB_DATA to the folder holding oulu/)")
+    return OULU_POINTS
+
+
+@pytest.fixture(scope="session")
+def oulu(oulu_path):
+    """The Oulu correspondences as a :class:`calib.pointsfile.PointsFile`."""
+    from calib.pointsfile import read_points
+
+    return read_points(oulu_path)
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(12345)
