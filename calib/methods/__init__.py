@@ -2,13 +2,19 @@
 
 - :mod:`calib.methods.homogeneous`: eqs. (1)-(9), P m = 0 by SVD.
 - :mod:`calib.methods.m34`: eqs. (10)-(16), m34 = 1 and least squares.
+
+Each module's ``solve(points_world_mm, pixels_px, *, labels=None,
+image_size_px=(W, H), **its_own_options)`` validates its input and raises
+:class:`calib.errors.CalibError` for what a user can fix.
 """
 
 from __future__ import annotations
 
+import inspect
 from typing import Callable
 
 from ..derivation import Derivation
+from ..errors import CalibError
 from . import homogeneous, m34
 
 METHODS: dict[str, Callable[..., Derivation]] = {
@@ -16,15 +22,31 @@ METHODS: dict[str, Callable[..., Derivation]] = {
     "m34": m34.solve,
 }
 
-__all__ = ["METHODS", "solve"]
+__all__ = ["METHODS", "solve", "method_options"]
+
+
+def method_options(method: str) -> set[str]:
+    """The keyword options ``method`` accepts (beyond labels and image size)."""
+    params = inspect.signature(_method(method)).parameters
+    return {n for n, p in params.items() if p.kind is p.KEYWORD_ONLY} - {"labels", "image_size_px"}
+
+
+def _method(method: str) -> Callable[..., Derivation]:
+    try:
+        return METHODS[method]
+    except KeyError:
+        raise CalibError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}") from None
 
 
 def solve(method: str, points_world_mm, pixels_px, **options) -> Derivation:
-    """Run ``method`` by name (see :data:`METHODS`)."""
-    from ..errors import CalibError
+    """Run ``method`` by name (see :data:`METHODS`).
 
-    try:
-        fn = METHODS[method]
-    except KeyError:
-        raise CalibError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}") from None
+    Options the method does not take are a user error (e.g. ``fix`` for a
+    linear method), named in the message.
+    """
+    fn = _method(method)
+    unknown = set(options) - method_options(method) - {"labels", "image_size_px"}
+    if unknown:
+        names = ", ".join("--" + n.replace("_", "-") for n in sorted(unknown))
+        raise CalibError(f"the {method} method does not take {names}")
     return fn(points_world_mm, pixels_px, **options)
