@@ -7,6 +7,8 @@ number in one place:
   unit-norm M (the homogeneous method).
 - :func:`decompose_m34`: eqs. (13)-(16), for M with m34 = 1 (the m34 method,
   the lecture's homework; zero skew by assumption).
+- :func:`decompose_radial`: eqs. (21)-(26), for m1, m2 of the radial
+  alignment constraint (eq. 20), up to scale and the sign epsilon.
 
 Each returns the ordered :class:`~calib.derivation.Step` s and the recovered
 parameters. Frames and units: :mod:`calib.conventions`.
@@ -22,7 +24,8 @@ from .camera import intrinsic_matrix
 from .derivation import Step
 from .rotation import orthonormality_error
 
-__all__ = ["Decomposition", "decompose_homogeneous", "decompose_m34", "epsilon_in_front"]
+__all__ = ["Decomposition", "decompose_homogeneous", "decompose_m34", "epsilon_in_front",
+           "RadialDecomposition", "decompose_radial", "epsilon_radial"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -216,3 +219,149 @@ def decompose_m34(M: np.ndarray, points_h: np.ndarray | None = None, tz_positive
     steps.append(check)
     return Decomposition(float(alpha), float(beta), np.pi / 2, float(u0), float(v0), R, t, float(m34), eps,
                          tuple(steps), tuple(warnings))
+
+
+@dataclass(frozen=True, eq=False)
+class RadialDecomposition:
+    """What eqs. (21)-(26) recover from m1, m2 of the radial method (eq. 20).
+
+    alpha and beta are known only up to the scale |rho| (eq. 23), and t_z not
+    at all: the nonlinear stage (eqs. 27-28) finds them.
+    """
+
+    theta: float
+    beta_over_alpha: float
+    alpha_over_rho: float  # |a1| sin(theta): alpha = |rho| times this (eq. 23)
+    beta_over_rho: float  # |a2| sin(theta)
+    R_cam_world: np.ndarray
+    tx_mm: float
+    ty_mm: float
+    epsilon: int
+    a1: np.ndarray
+    a2: np.ndarray
+    b: np.ndarray  # (b1, b2)
+    candidates: dict  # epsilon -> {"R": ..., "tx": ..., "ty": ...}
+    steps: tuple[Step, ...]
+    warnings: tuple[str, ...] = ()
+
+
+def _radial_pose(a1, a2, b, theta: float, eps: int) -> tuple[np.ndarray, float, float]:
+    """Eqs. (24) and (26) for one sign epsilon; r3 = r1 x r2."""
+    n1, n2 = np.linalg.norm(a1), np.linalg.norm(a2)
+    sin_t, cos_t = np.sin(theta), np.cos(theta)
+    r1 = eps / sin_t * (a1 / n1 + cos_t / n2 * a2)
+    r2 = eps / n2 * a2
+    R = np.stack([r1, r2, np.cross(r1, r2)])
+    tx = eps / sin_t * (b[0] / n1 + b[1] * cos_t / n2)
+    ty = eps * b[1] / n2
+    return R, float(tx), float(ty)
+
+
+def epsilon_radial(m12: np.ndarray, points_h: np.ndarray, centred_px: np.ndarray) -> tuple[int, dict, str]:
+    """The sign epsilon (eq. 23) for which the first stage is consistent with lambda > 0.
+
+    The ideal point lambda (u, v) = rho (m1 . P, m2 . P) / z (eqs. 17, 19)
+    lies on the same side of the distortion centre as the observed (u, v)
+    when lambda > 0 (the model is invertible) and z > 0 (the point is in
+    front). So epsilon = sign(rho) is the sign of
+    S = sum_i (u_i m1 . P_i + v_i m2 . P_i): far points weigh most, where the
+    sign is surest; the count of points that agree is reported.
+    """
+    s_i = centred_px[:, 0] * (points_h @ m12[0]) + centred_px[:, 1] * (points_h @ m12[1])
+    total = float(np.sum(s_i))
+    eps = 1 if total > 0 else -1
+    agree = int(np.sum(eps * s_i > 0))
+    values = {"S": total, "points_agreeing": agree, "n_points": int(len(s_i))}
+    why = (
+        f"S = sum_i (u_i m1.P_i + v_i m2.P_i) = {total:+.4g}, so epsilon = {eps:+d}: then the ideal point "
+        f"rho (m1.P, m2.P) / z lies on the observed point's side of the centre (lambda > 0, z > 0) for {agree} "
+        f"of {len(s_i)} points. epsilon = {-eps:+d} satisfies eq. (20) equally well: it is the same camera turned "
+        "by pi about its optical axis (r1, r2, t_x, t_y change sign, r3 does not), whose image is the point "
+        "reflection of this one, so it would need lambda close to -1"
+    )
+    return eps, values, why
+
+
+def decompose_radial(m12: np.ndarray, points_h: np.ndarray | None = None,
+                     centred_px: np.ndarray | None = None) -> RadialDecomposition:
+    """Rotation, t_x, t_y, theta and beta / alpha from m1, m2 (eqs. 21-26).
+
+    Parameters
+    ----------
+    m12 : (2, 4) array_like
+        Rows (m1^T m14) and (m2^T m24) up to scale, pixels centred on the
+        distortion centre (u0 = v0 = 0, the lecture's assumption for eq. 17).
+    points_h : (N, 4) array_like, optional
+        Homogeneous rig points and
+    centred_px : (N, 2) array_like, optional
+        their centred observed pixels, to resolve the sign epsilon
+        (:func:`epsilon_radial`); without them epsilon = +1 is taken.
+
+    Notes
+    -----
+    With a1, a2 the first three entries of m1, m2 and (b1, b2) their last,
+    rho (a1; a2) = (alpha r1 - alpha cot(theta) r2; beta / sin(theta) r2) (21),
+    so
+
+    - beta / alpha = |a2| / |a1|, cos(theta) = -a1 . a2 / (|a1| |a2|) (22)
+    - alpha = epsilon rho |a1| sin(theta), beta = epsilon rho |a2| sin(theta) (23)
+    - r1 = epsilon / sin(theta) (a1 / |a1| + cos(theta) / |a2| a2),
+      r2 = epsilon a2 / |a2|, r3 = r1 x r2 (24)
+    - t_x = epsilon / sin(theta) (b1 / |a1| + b2 cos(theta) / |a2|),
+      t_y = epsilon b2 / |a2| (25, 26)
+
+    with epsilon = sign(rho) = -+1: the twofold ambiguity.
+    """
+    m12 = np.asarray(m12, dtype=float).reshape(2, 4)
+    a1, a2 = m12[0, :3], m12[1, :3]
+    b = m12[:, 3].copy()
+    n1, n2 = float(np.linalg.norm(a1)), float(np.linalg.norm(a2))
+    steps = [Step("21", "Write m1 = (a1, b1), m2 = (a2, b2); like eq. (3), with u0 = v0 = 0 at the centre",
+                  r"\rho\begin{pmatrix}\mathbf{a}_1^T\\ \mathbf{a}_2^T\end{pmatrix} = \begin{pmatrix}\alpha\mathbf{r}_1^T - \alpha\cot\theta\,\mathbf{r}_2^T + u_0\mathbf{r}_3^T\\ \frac{\beta}{\sin\theta}\mathbf{r}_2^T + v_0\mathbf{r}_3^T\end{pmatrix}",
+                  {"a1": a1, "a2": a2, "b1": float(b[0]), "b2": float(b[1])},
+                  note="u0 = v0 = 0 because the pixels are measured from the distortion centre, "
+                       "which the lecture's model takes as the principal point.")]
+    cos_t = float(np.clip(-(a1 @ a2) / (n1 * n2), -1.0, 1.0))
+    theta = float(np.arccos(cos_t))
+    sin_t = float(np.sin(theta))
+    steps.append(Step("22", "Aspect ratio and skew from the norms and the dot product",
+                      r"\frac{\beta}{\alpha} = \frac{|\mathbf{a}_2|}{|\mathbf{a}_1|},\quad \cos\theta = -\frac{\mathbf{a}_1\cdot\mathbf{a}_2}{|\mathbf{a}_1|\,|\mathbf{a}_2|}",
+                      {"norm_a1": n1, "norm_a2": n2, "beta_over_alpha": n2 / n1, "cos_theta": cos_t,
+                       "theta": theta, "theta_deg": float(np.degrees(theta))}))
+    steps.append(Step("23", "Focal lengths up to the unknown scale rho (|r2| = 1)",
+                      r"\alpha = \epsilon\rho|\mathbf{a}_1|\sin\theta,\quad \beta = \epsilon\rho|\mathbf{a}_2|\sin\theta,\quad \epsilon = \mp 1",
+                      {"alpha_over_rho": n1 * sin_t, "beta_over_rho": n2 * sin_t},
+                      note="rho (the scale of m1, m2) is not fixed by eq. (20); the nonlinear stage finds it."))
+    candidates = {}
+    for eps in (1, -1):
+        R, tx, ty = _radial_pose(a1, a2, b, theta, eps)
+        candidates[eps] = {"R": R, "tx": tx, "ty": ty}
+    steps.append(Step("24", "r1, r2 for both signs of epsilon; r3 = r1 x r2",
+                      r"\mathbf{r}_1 = \frac{\epsilon}{\sin\theta}\left(\frac{\mathbf{a}_1}{|\mathbf{a}_1|} + \frac{\cos\theta}{|\mathbf{a}_2|}\mathbf{a}_2\right),\quad \mathbf{r}_2 = \frac{\epsilon}{|\mathbf{a}_2|}\mathbf{a}_2,\quad \mathbf{r}_3 = \mathbf{r}_1\times\mathbf{r}_2",
+                      {"R_epsilon_plus": candidates[1]["R"], "R_epsilon_minus": candidates[-1]["R"]},
+                      note="r3 is the same for both signs: the two candidates differ by a turn of pi about the "
+                           "optical axis."))
+    steps.append(Step("25", "Two of the translations from b = (b1, b2)",
+                      r"\begin{pmatrix}\alpha t_x - \alpha\cot\theta\,t_y\\ \frac{\beta}{\sin\theta}t_y\end{pmatrix} = \rho\begin{pmatrix}b_1\\ b_2\end{pmatrix}",
+                      {"b": b}))
+    steps.append(Step("26", "t_x and t_y for both signs of epsilon",
+                      r"t_x = \frac{\epsilon}{\sin\theta}\left(\frac{b_1}{|\mathbf{a}_1|} + \frac{b_2\cos\theta}{|\mathbf{a}_2|}\right),\quad t_y = \frac{\epsilon b_2}{|\mathbf{a}_2|}",
+                      {"tx_epsilon_plus": candidates[1]["tx"], "ty_epsilon_plus": candidates[1]["ty"],
+                       "tx_epsilon_minus": candidates[-1]["tx"], "ty_epsilon_minus": candidates[-1]["ty"]}))
+    if points_h is not None and centred_px is not None:
+        eps, values, why = epsilon_radial(m12, np.asarray(points_h, float), np.asarray(centred_px, float))
+    else:
+        eps, values, why = 1, {}, "no points given: epsilon = +1 taken (the sign is not resolved)"
+    chosen = candidates[eps]
+    values.update({"epsilon": eps, "R": chosen["R"], "tx": chosen["tx"], "ty": chosen["ty"]})
+    steps.append(Step("", "The twofold ambiguity: the sign epsilon for which lambda > 0",
+                      r"\epsilon = \operatorname{sign}\sum_i\left(u_i\,\mathbf{m}_1\cdot\mathbf{P}_i + v_i\,\mathbf{m}_2\cdot\mathbf{P}_i\right)",
+                      values, note=why))
+    warnings = []
+    if values.get("points_agreeing", 0) and values["points_agreeing"] < values["n_points"]:
+        warnings.append(
+            f"only {values['points_agreeing']} of {values['n_points']} points lie on the side of the distortion "
+            "centre that epsilon predicts: the centre or some correspondences may be wrong"
+        )
+    return RadialDecomposition(theta, n2 / n1, n1 * sin_t, n2 * sin_t, chosen["R"], chosen["tx"], chosen["ty"],
+                               eps, a1, a2, b, candidates, tuple(steps), tuple(warnings))

@@ -1,0 +1,310 @@
+"""The radial method (eqs. 17-28): calibration with radial distortion, in two stages.
+
+With pixels measured from the distortion centre c (the lecture takes it as
+the principal point, u0 = v0 = 0), the model of eq. (17) is
+
+    lambda (u, v) = (m1 . P / m3 . P, m2 . P / m3 . P),
+    lambda = 1 + sum_{p=1}^{q} kappa_p d^(2p),  d^2 of the observed point (18).
+
+Stage 1 (linear). lambda scales both coordinates alike, so the observed point
+lies on the line from c through the ideal one: the radial alignment
+constraint v (m1 . P) - u (m2 . P) = 0 (eq. 19), one equation per point, free
+of lambda, t_z and the scale. Stacked, Q n = 0 with n = (m1, m2) (eq. 20,
+n >= 8), solved by SVD; eqs. (21)-(26) then give theta, beta / alpha, R
+(up to the sign epsilon) and t_x, t_y
+(:func:`calib.decompose.decompose_radial`).
+
+Stage 2 (nonlinear). What is left, the scale rho (equivalently alpha), t_z and
+kappa_1..kappa_q, enters eq. (27), (m1 - lambda u m3) . P = 0, with d^2 from
+eq. (28); it is solved by nonlinear least squares from the start kappa = 0,
+where eq. (27) is linear in (rho, t_z).
+
+Examples
+--------
+>>> import numpy as np
+>>> from calib.camera import Camera
+>>> from calib.methods import radial
+>>> from scenes import load_scene
+>>> X = load_scene("corner").points_world_mm
+>>> from calib.rotation import pose_from_orbit
+>>> R, t = pose_from_orbit([80, 80, 80], 45, 35, 650)
+>>> cam = Camera(alpha=900., beta=880., u0=384., v0=288., R_cam_world=R, t_cam_world_mm=t,
+...              kappa=(0.1,), center_px=(384., 288.))
+>>> d = radial.solve(X, cam.project(X)[0], distortion_terms=1)
+>>> round(d.estimate.camera.kappa[0], 9), round(d.estimate.camera.alpha, 6)
+(0.1, 900.0)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from .. import normalization as hartley
+from ..camera import Camera
+from ..conventions import DEFAULT_HEIGHT_PX, DEFAULT_WIDTH_PX
+from ..decompose import decompose_radial
+from ..derivation import Derivation, Estimate, Step, reprojection
+from ..distortion import lambda_from_d2
+from ..errors import CalibError
+from ..validate import check_correspondences, check_in_front, homogeneous
+
+__all__ = ["solve", "design_matrix", "CENTERS", "MIN_POINTS", "MAX_TERMS"]
+
+MIN_POINTS = 8  # eq. (20): n equations for the 8 entries of m1, m2; overconstrained from n = 8 on
+MAX_TERMS = 3  # the lecture's q <= 3
+CENTERS = ("image", "linear")
+# Stage 2 is a small, smooth problem (2 + q unknowns); tight tolerances let
+# noise-free data come back to rounding, and cost only a few more iterations.
+_TOL = 1e-15
+_MAX_NFEV = 2000
+
+
+def design_matrix(points_h: np.ndarray, centred_px: np.ndarray) -> np.ndarray:
+    """The n x 8 matrix Q of eq. (20): rows (v_i P_i^T, -u_i P_i^T), pixels centred on c."""
+    X = np.asarray(points_h, dtype=float)
+    return np.hstack([centred_px[:, 1:2] * X, -centred_px[:, 0:1] * X])
+
+
+def _check_terms(distortion_terms) -> int:
+    if isinstance(distortion_terms, bool) or not isinstance(distortion_terms, (int, np.integer)) \
+            or not 1 <= distortion_terms <= MAX_TERMS:
+        raise CalibError(f"--distortion-terms must be 1, 2 or 3 (the lecture's q <= {MAX_TERMS}), "
+                         f"got {distortion_terms!r}")
+    return int(distortion_terms)
+
+
+def _centre(center, center_from, X3, uv, labels, image_size_px, normalize) -> tuple[np.ndarray, Step]:
+    """The distortion centre c and the step saying where it came from."""
+    if center is not None and center_from is not None:
+        raise CalibError("give either --center U V or --center-from, not both")
+    if center is not None:
+        c = np.asarray(center, dtype=float).reshape(-1)
+        if c.shape != (2,) or not np.isfinite(c).all():
+            raise CalibError(f"--center must be two finite numbers U V (pixels), got {center!r}")
+        return c, Step("", "Distortion centre: given", r"\mathbf{c} = (c_u, c_v)", {"center_px": c})
+    center_from = "image" if center_from is None else center_from
+    if center_from == "image":
+        width, height = image_size_px
+        c = np.array([width / 2.0, height / 2.0])
+        return c, Step("", "Distortion centre: the image centre (W/2, H/2)", r"\mathbf{c} = (W/2,\ H/2)",
+                       {"center_px": c, "image_size_px": [int(width), int(height)]})
+    if center_from == "linear":
+        from . import homogeneous  # the linear estimate's (u0, v0), eq. (5), computed once there
+
+        lin = homogeneous.solve(X3, uv, labels=labels, image_size_px=image_size_px, normalize=normalize)
+        c = np.array([lin.estimate.camera.u0, lin.estimate.camera.v0])
+        return c, Step("5", "Distortion centre: (u0, v0) of the homogeneous linear estimate",
+                       r"\mathbf{c} = (u_0, v_0) = \rho^2(\mathbf{a}_1\cdot\mathbf{a}_3,\ \mathbf{a}_2\cdot\mathbf{a}_3)",
+                       {"center_px": c, "linear_rms_px": lin.estimate.rms_px, "linear_alpha": lin.estimate.camera.alpha,
+                        "linear_beta": lin.estimate.camera.beta},
+                       note="The linear method ignores distortion, so its principal point is itself biased by it.")
+    raise CalibError(f"--center-from must be one of {', '.join(CENTERS)}, got {center_from!r}")
+
+
+def _null_vector(Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit n minimising |Q n| (eq. 20) and Q's singular values, descending."""
+    _, singular, Vt = np.linalg.svd(Q, full_matrices=False)
+    n = Vt[-1]
+    if n[np.argmax(np.abs(n))] < 0:  # a fixed sign makes n reproducible; epsilon absorbs it
+        n = -n
+    return n, singular
+
+
+def _stage1(Xh, x_px, normalize) -> tuple[np.ndarray, list[Step]]:
+    """m1, m2 (2 x 4, unit norm) from Q n = 0, in the original frames."""
+    steps = []
+    Q = design_matrix(Xh, x_px)
+    if normalize:
+        T_world = hartley.similarity_3d(Xh[:, :3])
+        T_px = hartley.scaling_2d(x_px)
+        Xn = homogeneous(hartley.apply(T_world, Xh[:, :3]))
+        Qn = design_matrix(Xn, hartley.apply(T_px, x_px))
+        steps.append(Step("", "Hartley normalization: rig to centroid 0, mean distance sqrt(3); pixels scaled",
+                          r"\mathbf{P}' = T_w\mathbf{P},\ \mathbf{p}' = s\,\mathbf{p},\ "
+                          r"(\mathbf{m}_1; \mathbf{m}_2) = s^{-1}(\mathbf{m}_1'; \mathbf{m}_2')\,T_w",
+                          {"T_world": T_world, "T_px": T_px,
+                           "condition_before": hartley.condition_number(Q, rank=7),
+                           "condition_after": hartley.condition_number(Qn, rank=7)},
+                          note="The pixels keep the distortion centre at 0 (a translation would break eq. 19), so "
+                               "they are only scaled; that multiplies Q by s and leaves its condition as it is. "
+                               "The gain comes from the rig's translation and scale."))
+        n_norm, singular = _null_vector(Qn)
+        m12 = hartley.denormalize(n_norm.reshape(2, 4), T_px, T_world)
+        m12 /= np.linalg.norm(m12)
+    else:
+        n_norm, singular = _null_vector(Q)
+        m12 = n_norm.reshape(2, 4)
+    values = {"singular_values": singular, "smallest_singular_value": float(singular[-1]),
+              "condition_sigma1_over_sigma7": float(singular[0] / singular[-2]), "n": m12.reshape(-1)}
+    if normalize:
+        values["n_normalized"] = n_norm
+    steps.append(Step("20", "Unit n = (m1, m2) minimising |Q n|: the right singular vector of the smallest singular value",
+                      r"\min_{|\mathbf{n}|=1}|\mathcal{Q}\mathbf{n}|^2,\quad \mathbf{n} = \mathbf{v}_8,\quad \mathcal{Q} = U\Sigma V^T",
+                      values,
+                      note="The smallest singular value is |Q n|: zero for exact data. A second one near zero would "
+                           "mean the rig does not fix m1, m2 (e.g. a planar rig)."))
+    return m12, steps
+
+
+def _stage2_residuals(params, m12, R, Xh, x_px, q, eps, norm_cross):
+    """Eq. (27) divided by m3 . P: lambda(d^2) (u, v) - rho (m1 . P, m2 . P) / (r3 . P + t_z), pixels."""
+    rho, tz = params[0], params[1]
+    kappa = params[2:2 + q]
+    a1, a2 = m12[0, :3], m12[1, :3]
+    d2 = np.sum((x_px[:, :1] * a2 - x_px[:, 1:2] * a1) ** 2, axis=1) / (rho**2 * norm_cross**2)  # eq. (28)
+    lam = lambda_from_d2(d2, kappa)
+    depth = Xh[:, :3] @ R[2] + tz
+    ideal = eps * rho * (Xh @ m12.T) / depth[:, None]
+    return (lam[:, None] * x_px - ideal).reshape(-1)
+
+
+def _initial_rho_tz(m12, R, Xh, x_px, eps) -> tuple[float, float]:
+    """With kappa = 0, eq. (27) is linear: u (r3 . P + t_z) = epsilon |rho| m1 . P (and v with m2)."""
+    r3P = Xh[:, :3] @ R[2]
+    h = eps * (Xh @ m12.T)  # (n, 2): epsilon (m1 . P, m2 . P)
+    A = np.column_stack([h.reshape(-1), -x_px.reshape(-1)])
+    rhs = (x_px * r3P[:, None]).reshape(-1)
+    (rho, tz), *_ = np.linalg.lstsq(A, rhs, rcond=None)
+    return float(rho), float(tz)
+
+
+def _stage2(m12, dec, Xh, x_px, q) -> tuple[float, float, np.ndarray, list[Step]]:
+    """rho, t_z and kappa_1..kappa_q by nonlinear least squares (eqs. 27-28)."""
+    R, eps = dec.R_cam_world, dec.epsilon
+    norm_cross = float(np.linalg.norm(np.cross(m12[0, :3], m12[1, :3])))
+    rho0, tz0 = _initial_rho_tz(m12, R, Xh, x_px, eps)
+    steps = [Step("27", "Start: with kappa = 0, eq. (27) is linear in rho and t_z",
+                  r"(\mathbf{m}_1 - \lambda u\,\mathbf{m}_3)\cdot\mathbf{P} = 0,\ (\mathbf{m}_2 - \lambda v\,\mathbf{m}_3)\cdot\mathbf{P} = 0,"
+                  r"\quad \rho\,\mathbf{m}_3^T = (\mathbf{r}_3^T\ t_z)",
+                  {"rho_start": rho0, "tz_start": tz0, "alpha_start": rho0 * dec.alpha_over_rho},
+                  note="The rho here is the scale of the unit n of eq. (20).")]
+    if not np.isfinite(rho0) or rho0 <= 0:
+        raise CalibError(
+            f"the radial method's first stage is inconsistent (|rho| = {rho0:.3g} <= 0 with kappa = 0): "
+            "the distortion centre or the image frame (v up?) does not fit the data"
+        )
+    x0 = np.concatenate([[rho0, tz0], np.zeros(q)])
+    fit = least_squares(_stage2_residuals, x0, args=(m12, R, Xh, x_px, q, eps, norm_cross), method="lm",
+                        x_scale="jac", ftol=_TOL, xtol=_TOL, gtol=_TOL, max_nfev=_MAX_NFEV)
+    rho, tz = float(fit.x[0]), float(fit.x[1])
+    kappa = fit.x[2:]
+    algebraic_rms = float(np.sqrt(np.mean(np.sum(fit.fun.reshape(-1, 2) ** 2, axis=1))))
+    steps.append(Step("28", f"Nonlinear least squares for rho, t_z and kappa_1..kappa_{q}, d^2 from eq. (28)",
+                      r"d^2 = \frac{1}{\rho^2}\frac{|u\mathbf{a}_2 - v\mathbf{a}_1|^2}{|\mathbf{a}_1\times\mathbf{a}_2|^2},\quad "
+                      r"\min_{\rho, t_z, \kappa}\sum_i\left\|\lambda(d_i^2)\begin{pmatrix}u_i\\ v_i\end{pmatrix} - "
+                      r"\frac{\rho}{\mathbf{r}_3\cdot\mathbf{P}_i + t_z}\begin{pmatrix}\mathbf{m}_1\cdot\mathbf{P}_i\\ \mathbf{m}_2\cdot\mathbf{P}_i\end{pmatrix}\right\|^2",
+                      {"rho": rho, "tz": tz, "kappa": kappa, "alpha": rho * dec.alpha_over_rho,
+                       "beta": rho * dec.beta_over_rho, "residual_rms_px": algebraic_rms,
+                       "evaluations": int(fit.nfev), "converged": bool(fit.success), "solver_message": fit.message},
+                      note="Eq. (27) divided by m3 . P, so the residual is the gap, in pixels, between the "
+                           "undistorted observation lambda (u, v) and the pinhole projection (scipy least_squares, "
+                           "Levenberg-Marquardt). rho is the lecture's epsilon rho, made positive."))
+    return rho, tz, kappa, steps
+
+
+def _reproject(camera: Camera, X3: np.ndarray) -> tuple[np.ndarray, list[str]]:
+    """Camera.project (the full model); kappa non-invertible at the image corners is a warning, not a failure."""
+    try:
+        return camera.project(X3)[0], []
+    except CalibError as exc:
+        from ..distortion import distort
+
+        ideal, _ = camera.project_ideal(X3)
+        observed = distort(ideal, camera.distortion_center_px, camera.kappa, camera.alpha, camera.beta, camera.theta)
+        return observed, [f"the fitted kappa is valid for the points but not up to the image corners: {exc}"]
+
+
+def solve(
+    points_world_mm,
+    pixels_px,
+    *,
+    labels=None,
+    image_size_px: tuple[int, int] = (DEFAULT_WIDTH_PX, DEFAULT_HEIGHT_PX),
+    distortion_terms: int = 2,
+    center_from: str | None = None,
+    center: tuple[float, float] | None = None,
+    normalize: bool = False,
+) -> Derivation:
+    """Calibrate with radial distortion by the two-stage method of eqs. (17)-(28).
+
+    Parameters
+    ----------
+    points_world_mm : (N, 3) array_like
+        Rig points, N >= 8, not coplanar.
+    pixels_px : (N, 2) array_like
+        Their observed pixels (frame: :mod:`calib.conventions`).
+    labels : sequence of str, optional
+        Names of the points for messages.
+    image_size_px : (int, int)
+        Width and height; the default centre is (W/2, H/2).
+    distortion_terms : int
+        q, the number of kappa terms (1, 2 or 3).
+    center_from : {"image", "linear"}, optional
+        Where the distortion centre comes from: the image centre (the
+        default), or (u0, v0) of the homogeneous linear estimate.
+    center : (float, float), optional
+        A given distortion centre (u, v) in pixels (instead of ``center_from``).
+    normalize : bool
+        Hartley-normalize the rig (and scale the pixels) before solving eq. (20).
+
+    Returns
+    -------
+    Derivation
+        Steps: centre, (19), (20) build and solve, (21)-(26), the sign
+        epsilon, (27) start, (28) fit, checks, RMS by the full model.
+        The camera has u0 = v0 = center_px = the centre and the fitted kappa.
+
+    Raises
+    ------
+    CalibError
+        Too few points, a planar rig, a bad option, points behind the camera.
+    """
+    q = _check_terms(distortion_terms)
+    X3, uv = check_correspondences(points_world_mm, pixels_px, min_points=MIN_POINTS, method="radial",
+                                   why="n equations (20) for the 8 entries of m1 and m2", labels=labels)
+    c, centre_step = _centre(center, center_from, X3, uv, labels, image_size_px, normalize)
+    Xh = homogeneous(X3)
+    x_px = uv - c
+    n = len(Xh)
+    steps = [centre_step,
+             Step("19", "Radial alignment: lambda scales (u, v) alike, so the observed point is on the line from "
+                        "the centre through the ideal one",
+                  r"\lambda\begin{pmatrix}u\\ v\end{pmatrix} = \begin{pmatrix}\frac{\mathbf{m}_1\cdot\mathbf{P}}{\mathbf{m}_3\cdot\mathbf{P}}\\ \frac{\mathbf{m}_2\cdot\mathbf{P}}{\mathbf{m}_3\cdot\mathbf{P}}\end{pmatrix}\ \Rightarrow\ v(\mathbf{m}_1\cdot\mathbf{P}) - u(\mathbf{m}_2\cdot\mathbf{P}) = 0",
+                  {"n_points": n, "first_centred_px": x_px[:3]},
+                  note="(u, v) are measured from the distortion centre (eq. 17 takes u0 = v0 = 0 there)."),
+             Step("20", f"Stack them: the {n} x 8 system Q n = 0",
+                  r"\mathcal{Q} = \begin{pmatrix}v_1\mathbf{P}_1^T & -u_1\mathbf{P}_1^T\\ \vdots & \vdots\\ v_n\mathbf{P}_n^T & -u_n\mathbf{P}_n^T\end{pmatrix},\quad \mathbf{n} = \begin{pmatrix}\mathbf{m}_1\\ \mathbf{m}_2\end{pmatrix}",
+                  {"shape": [n, 8], "first_rows": design_matrix(Xh[:2], x_px[:2])})]
+    m12, stage1_steps = _stage1(Xh, x_px, normalize)
+    steps.extend(stage1_steps)
+    dec = decompose_radial(m12, Xh, x_px)
+    steps.extend(dec.steps)
+    rho, tz, kappa, stage2_steps = _stage2(m12, dec, Xh, x_px, q)
+    steps.extend(stage2_steps)
+
+    R = dec.R_cam_world
+    t = np.array([dec.tx_mm, dec.ty_mm, tz])
+    check_in_front(X3 @ R[2] + tz, labels)
+    camera = Camera(alpha=rho * dec.alpha_over_rho, beta=rho * dec.beta_over_rho, theta=dec.theta,
+                    u0=float(c[0]), v0=float(c[1]), R_cam_world=R, t_cam_world_mm=t, kappa=tuple(kappa),
+                    center_px=(float(c[0]), float(c[1])), width_px=int(image_size_px[0]), height_px=int(image_size_px[1]))
+    reprojected, warnings = _reproject(camera, X3)
+    residuals, rms = reprojection(uv, reprojected)
+    norms = np.linalg.norm(residuals, axis=1)
+    steps.append(Step("", "Checks: the camera reproduces m1, m2 up to scale", r"\frac{\max|\epsilon\rho(\mathbf{m}_1; \mathbf{m}_2) - K_c[R\,|\,t]_{1:2}|}{\max|K_c[R\,|\,t]_{1:2}|}",
+                      {"relative_reproduction_error": _reproduction_error(camera, c, m12, dec.epsilon * rho),
+                       "det_R": float(np.linalg.det(R)), "corner_radius": camera.corner_radius()}))
+    steps.append(Step("17", "Reprojection by the full model (distortion included) and the RMS error",
+                      r"\mathrm{RMS} = \sqrt{\tfrac{1}{n}\sum_i\|(u_i, v_i) - \mathbf{p}_i\|^2},\quad \mathbf{p} = \mathbf{c} + \frac{1}{\lambda}\,(\text{pinhole} - \mathbf{c})",
+                      {"rms_px": rms, "max_residual_px": float(norms.max()), "median_residual_px": float(np.median(norms))}))
+    estimate = Estimate(camera=camera, M=camera.M, reprojected_px=reprojected, residuals_px=residuals, rms_px=rms)
+    options = {"n_points": n, "distortion_terms": q, "center_px": c, "normalize": bool(normalize),
+               "center_from": "given" if center is not None else (center_from or "image")}
+    return Derivation("radial", tuple(steps), estimate, dec.warnings + tuple(warnings), options)
+
+
+def _reproduction_error(camera: Camera, c: np.ndarray, m12: np.ndarray, scale: float) -> float:
+    """K_c [R | t] with the centred K (u0 = v0 = 0), rows 1-2, against scale * (m1; m2)."""
+    centred = camera.replace(u0=0.0, v0=0.0).M[:2]
+    return float(np.max(np.abs(centred - scale * m12)) / np.max(np.abs(centred)))
