@@ -1,0 +1,237 @@
+"""LabSession: one browser's lab, its state, and one worker that keeps the views current.
+
+Callbacks only change the state (:meth:`LabSession.update`); the worker thread
+recomputes from the *newest* state and renders it. States that were superseded
+before the worker got to them are never computed (latest value wins), so a
+drag stays smooth however slow one computation is, and the views always end on
+the last state. Longer jobs (the Monte Carlo experiment, parsing an upload) run
+in the same worker (:meth:`LabSession.submit`), never in a callback.
+
+An exception in one lab's computation or rendering is caught, logged, and
+reported to that lab only (``report_error``); the worker, and the server with
+every other lab, carry on.
+
+>>> from app.lab.state import LabState
+>>> seen = []
+>>> lab = LabSession(LabState.from_scene(), render=seen.append).start()
+>>> _ = lab.update(alpha=1000.0); lab.wait_idle(10.0)
+True
+>>> seen[-1].state.alpha
+1000.0
+>>> lab.close()
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import threading
+import time
+from typing import Callable
+
+from calib.pointsfile import PointsFile
+from scenes import Rig
+
+from .compute import LabResult, compute
+from .state import LabState
+
+__all__ = ["LabSession"]
+
+log = logging.getLogger(__name__)
+
+# Latencies kept for the benchmark (a few minutes of dragging at 20 updates per second).
+_LATENCY_HISTORY = 20_000
+
+
+class LabSession:
+    """One lab: state, data, a worker thread, and what it rendered.
+
+    Parameters
+    ----------
+    state : LabState
+        The initial state.
+    render : callable
+        ``render(result)``: pushes a :class:`LabResult` to the views; runs in
+        the worker thread.
+    report_error : callable, optional
+        ``report_error(message)`` shows an internal error in this lab's page;
+        ``report_error(None)`` clears it.
+    data : PointsFile, optional
+        A points file to calibrate (with ``state.use_file``).
+    rig : Rig, optional
+        A rig that is not a stored scene (see :func:`app.lab.compute.compute`).
+    compute_fn : callable
+        ``compute_fn(state, data, rig=rig)``; :func:`compute` by default
+        (tests slow it down or make it fail).
+    name : str
+        For the thread's name and the log.
+    """
+
+    def __init__(
+        self,
+        state: LabState,
+        *,
+        render: Callable[[LabResult], None],
+        report_error: Callable[[str | None], None] | None = None,
+        data: PointsFile | None = None,
+        rig: Rig | None = None,
+        compute_fn: Callable[..., LabResult] = compute,
+        name: str = "lab",
+    ):
+        self._render = render
+        self._report_error = report_error
+        self._compute = compute_fn
+        self._rig = rig
+        self._name = name
+        self._cond = threading.Condition()
+        self._state = state
+        self._data = data
+        self._version = 1  # the initial state is pending
+        self._done = 0
+        self._pending_since: float | None = time.perf_counter()
+        self._jobs: collections.deque[Callable[[], None]] = collections.deque()
+        self._busy = False
+        self._closed = False
+        self._error_shown = False
+        self._thread = threading.Thread(target=self._run, name=f"calib-lab-{name}", daemon=True)
+        self.computed = 0
+        self.rendered = 0
+        self.errors = 0
+        self.latencies_ms: collections.deque[float] = collections.deque(maxlen=_LATENCY_HISTORY)
+        self.last_result: LabResult | None = None
+
+    # -- what callbacks call -------------------------------------------------------------
+    def start(self) -> "LabSession":
+        self._thread.start()
+        return self
+
+    @property
+    def state(self) -> LabState:
+        with self._cond:
+            return self._state
+
+    @property
+    def data(self) -> PointsFile | None:
+        with self._cond:
+            return self._data
+
+    def update(self, **changes) -> LabState:
+        """Replace some fields of the state and mark the lab dirty; returns the new state."""
+        return self.transform(lambda s: s.replace(**changes))
+
+    def set_state(self, state: LabState) -> LabState:
+        return self.transform(lambda _: state)
+
+    def transform(self, fn: Callable[[LabState], LabState]) -> LabState:
+        """state <- fn(state), atomically (for changes that read the state: reset, random camera)."""
+        with self._cond:
+            new = fn(self._state)
+            if new != self._state:
+                self._state = new
+                self._mark_dirty()
+            return new
+
+    def set_data(self, data: PointsFile | None, **changes) -> None:
+        """Replace the points file (and some state fields) and mark the lab dirty."""
+        with self._cond:
+            self._data = data
+            self._state = self._state.replace(**changes)
+            self._mark_dirty()
+
+    def refresh(self) -> None:
+        """Recompute and re-render the current state (e.g. after a view was rebuilt)."""
+        with self._cond:
+            self._mark_dirty()
+
+    def submit(self, job: Callable[[], None]) -> None:
+        """Run ``job()`` in this lab's worker (after any pending recomputation)."""
+        with self._cond:
+            self._jobs.append(job)
+            self._cond.notify()
+
+    def wait_idle(self, timeout: float = 30.0) -> bool:
+        """Block until every change and job so far is done (tests, benchmark); False on timeout."""
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while self._busy or self._jobs or self._done != self._version:
+                left = deadline - time.monotonic()
+                if left <= 0 or self._closed:
+                    return False
+                self._cond.wait(left)
+            return True
+
+    def close(self, timeout: float = 5.0) -> None:
+        """Stop the worker (its current step finishes first)."""
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout)
+
+    # -- the worker ----------------------------------------------------------------------
+    def _mark_dirty(self) -> None:  # holds self._cond
+        self._version += 1
+        if self._pending_since is None:
+            self._pending_since = time.perf_counter()
+        self._cond.notify()
+
+    def _run(self) -> None:
+        while True:
+            with self._cond:
+                while not self._closed and not self._jobs and self._done == self._version:
+                    self._cond.wait()
+                if self._closed:
+                    return
+                self._busy = True
+                if self._done != self._version:  # the newest state first: the views stay live
+                    job = None
+                    state, data, version = self._state, self._data, self._version
+                    since, self._pending_since = self._pending_since, None
+                else:
+                    job = self._jobs.popleft()
+            try:
+                if job is None:
+                    self._recompute(state, data, since)
+                else:
+                    self._guarded("a background job", job)
+            finally:
+                with self._cond:
+                    if job is None:
+                        self._done = version
+                    self._busy = False
+                    self._cond.notify_all()
+
+    def _recompute(self, state: LabState, data: PointsFile | None, since: float | None) -> None:
+        result = self._guarded("the computation", lambda: self._compute(state, data, rig=self._rig))
+        if result is None:
+            return
+        self.computed += 1
+        if self._guarded("updating the page", lambda: self._render(result), ok=True):
+            self.rendered += 1
+            self.last_result = result
+            if since is not None:
+                self.latencies_ms.append((time.perf_counter() - since) * 1e3)
+            if self._error_shown:
+                self._error_shown = False
+                self._call_report(None)
+
+    def _guarded(self, what: str, fn: Callable, ok: bool = False):
+        """Run ``fn``; on any exception log it, show it in this lab only and return None."""
+        try:
+            out = fn()
+            return True if ok else out
+        except Exception as exc:  # one lab's bug must not stop the others: report it and go on
+            self.errors += 1
+            log.exception("calib-lab %s: error in %s", self._name, what)
+            self._error_shown = True
+            self._call_report(f"Internal error in {what}: {type(exc).__name__}: {exc}. "
+                              "The lab keeps running; change a control to retry.")
+            return None
+
+    def _call_report(self, message: str | None) -> None:
+        if self._report_error is None:
+            return
+        try:
+            self._report_error(message)
+        except Exception:  # the page may be gone (browser closed): nothing more to tell
+            log.exception("calib-lab %s: could not show an error", self._name)

@@ -1,0 +1,161 @@
+"""LabState: every control of one browser's lab, as one frozen value.
+
+The defaults come from the scene (its ``view`` and ``intrinsics``, see
+:mod:`scenes.loader`). Units and frames are in the names, as in
+:mod:`calib.conventions`: the UI shows theta in degrees (``theta_deg``); the
+library takes radians.
+
+>>> s = LabState.from_scene("two-faces")
+>>> s.alpha, s.method, s.replace(alpha=1000.0).alpha
+(970.0, 'homogeneous', 1000.0)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from calib.conventions import DEFAULT_HEIGHT_PX, DEFAULT_WIDTH_PX, ImageAxes
+from scenes import DEFAULT_SCENE, load_scene
+
+__all__ = ["LabState", "Range", "RANGES", "IMAGE_SIZES", "KAPPA_FIELDS"]
+
+
+@dataclass(frozen=True)
+class Range:
+    """A slider's bounds and step (one place for the controls, the random camera and clipping)."""
+
+    min: float
+    max: float
+    step: float
+
+    def clip(self, value: float) -> float:
+        return float(min(max(value, self.min), self.max))
+
+
+# Bounds a student can reach with the sliders. alpha, beta: 300 px is a wide-angle lens at
+# 768 px, 4000 px a telephoto; theta within 30 degrees of a right angle (the lecture: "theta is
+# always in the neighborhood of pi/2"); kappa such that lambda stays near 1 at the corners
+# (normalized corner radius ~0.5 for the default camera).
+RANGES: dict[str, Range] = {
+    "alpha": Range(300.0, 4000.0, 1.0),
+    "beta": Range(300.0, 4000.0, 1.0),
+    "theta_deg": Range(60.0, 120.0, 0.1),
+    "u0": Range(0.0, 1920.0, 0.5),
+    "v0": Range(0.0, 1440.0, 0.5),
+    "azimuth_deg": Range(-180.0, 180.0, 0.5),
+    "elevation_deg": Range(-85.0, 85.0, 0.5),
+    "distance_mm": Range(150.0, 4000.0, 5.0),
+    "roll_deg": Range(-180.0, 180.0, 0.5),
+    "kappa1": Range(-1.0, 1.0, 0.005),
+    "kappa2": Range(-1.0, 1.0, 0.005),
+    "kappa3": Range(-1.0, 1.0, 0.005),
+    "sigma_px": Range(0.0, 5.0, 0.05),
+    "outlier_fraction": Range(0.0, 0.5, 0.01),
+    "residual_gain": Range(1.0, 200.0, 1.0),
+}
+
+KAPPA_FIELDS = ("kappa1", "kappa2", "kappa3")
+
+# Image sizes offered (W, H); 768 x 576 is the lecture's (Figure 1.17).
+IMAGE_SIZES: tuple[tuple[int, int], ...] = ((768, 576), (640, 480), (1024, 768), (1280, 960), (1920, 1080))
+
+
+@dataclass(frozen=True)
+class LabState:
+    """Every control of one lab.
+
+    Attributes
+    ----------
+    scene : str
+        The rig (``scenes.list_scenes()``).
+    alpha, beta, theta_deg, u0, v0 : float
+        The true camera's intrinsics (eq. 4), pixels and degrees.
+    width_px, height_px : int
+        Image size.
+    azimuth_deg, elevation_deg, distance_mm, roll_deg : float
+        The true camera's pose as an orbit about the scene's target
+        (:func:`calib.rotation.pose_from_orbit`).
+    kappa1, kappa2, kappa3 : float
+        Radial distortion of the true camera (eq. 17); 0 for a pinhole camera.
+    sigma_px : float
+        Gaussian noise per pixel coordinate.
+    seed : int
+        Seeds the noise and the outliers.
+    outlier_fraction : float
+        Fraction of the visible points given a gross error.
+    max_points : int
+        Use only the first ``max_points`` visible points; 0 uses them all.
+    use_file : bool
+        Calibrate from the loaded points file instead of the synthetic scene.
+    method : str
+        A name in ``calib.methods.METHODS``.
+    normalize : bool
+        Hartley normalization (only for a method that takes ``normalize``).
+    distortion_terms : int
+        q, the number of kappa terms a method estimates (only where taken).
+    image_axes : str
+        ``"v-down"`` (default) or ``"v-up"`` (the lecture's Figure 1.17 frame).
+    residual_gain : float
+        How much the image view magnifies residual vectors.
+    show_rays : bool
+        Draw the rays from the true camera to the points in the 3D view.
+    """
+
+    scene: str = DEFAULT_SCENE
+    alpha: float = 970.0
+    beta: float = 963.0
+    theta_deg: float = 90.0
+    u0: float = 372.0
+    v0: float = 277.0
+    width_px: int = DEFAULT_WIDTH_PX
+    height_px: int = DEFAULT_HEIGHT_PX
+    azimuth_deg: float = 45.0
+    elevation_deg: float = 15.0
+    distance_mm: float = 520.0
+    roll_deg: float = 0.0
+    kappa1: float = 0.0
+    kappa2: float = 0.0
+    kappa3: float = 0.0
+    sigma_px: float = 0.5
+    seed: int = 0
+    outlier_fraction: float = 0.0
+    max_points: int = 0
+    use_file: bool = False
+    method: str = "homogeneous"
+    normalize: bool = False
+    distortion_terms: int = 1
+    image_axes: str = ImageAxes.V_DOWN.value
+    residual_gain: float = 20.0
+    show_rays: bool = False
+
+    @classmethod
+    def from_scene(cls, name: str = DEFAULT_SCENE, **changes) -> "LabState":
+        """The defaults of scene ``name`` (its view and intrinsics), then ``changes``."""
+        return cls().with_scene(name).replace(**changes)
+
+    def with_scene(self, name: str) -> "LabState":
+        """Switch to scene ``name`` with its own camera; noise, method and display stay."""
+        rig = load_scene(name)
+        view, intr = rig.view, rig.intrinsics
+        return self.replace(
+            scene=name,
+            alpha=float(intr["alpha"]), beta=float(intr["beta"]), theta_deg=float(intr["theta_deg"]),
+            u0=float(intr["u0"]), v0=float(intr["v0"]),
+            width_px=int(intr["width_px"]), height_px=int(intr["height_px"]),
+            azimuth_deg=float(view["azimuth_deg"]), elevation_deg=float(view["elevation_deg"]),
+            distance_mm=float(view["distance_mm"]), roll_deg=float(view.get("roll_deg", 0.0)),
+            kappa1=0.0, kappa2=0.0, kappa3=0.0, max_points=0,
+        )
+
+    def replace(self, **changes) -> "LabState":
+        """A copy with some fields changed (unknown names are a bug: TypeError)."""
+        return dataclasses.replace(self, **changes) if changes else self
+
+    @property
+    def kappa(self) -> tuple[float, ...]:
+        """(kappa_1, .., kappa_q) without trailing zeros; () for a pinhole camera."""
+        k = [self.kappa1, self.kappa2, self.kappa3]
+        while k and k[-1] == 0.0:
+            k.pop()
+        return tuple(float(x) for x in k)
