@@ -1,15 +1,126 @@
-"""``calib-lab homework``: not built yet."""
+"""``calib-lab homework``: generate problems, print keys, check answers, grade a class.
+
+    calib-lab homework new --kind decompose-m34 --seed 7 --out p7.json
+    calib-lab homework new --kind dlt --seed 1-30 --out problems/      (a class set)
+    calib-lab homework key p7.json [--json]
+    calib-lab homework check p7.json answers.json [--json]   # exit 0 all right, 1 some wrong, 2 unreadable
+    calib-lab homework grade problems/ submissions/ --out report.csv
+
+Thin: parsing, then one call into :mod:`calib.homework`.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import sys
+from pathlib import Path
+
+from calib.errors import CalibError
+from calib.homework import KINDS, check, key_for, load_answers_file, new_problem, read_problem
+from calib.homework.render import check_text, key_text, problem_text
+
+_MAX_CLASS = 1000  # a range of seeds larger than any class is a typo
 
 
 def add_parser(parser: argparse.ArgumentParser) -> None:
-    pass
+    sub = parser.add_subparsers(dest="homework_command", metavar="{new,key,check,grade}")
+    new = sub.add_parser("new", help="write a problem as JSON (a different one for each seed)")
+    new.add_argument("--kind", required=True, choices=KINDS)
+    new.add_argument("--seed", required=True, help="a whole number, or a range A-B with --out a folder")
+    new.add_argument("--out", help="the problem file (default: print it); a folder for a range of seeds")
+    key = sub.add_parser("key", help="print the worked answer with every step of the derivation")
+    key.add_argument("problem")
+    key.add_argument("--json", action="store_true", help="one JSON object (itself a valid answer file)")
+    chk = sub.add_parser("check", help="check answers (JSON or key,value CSV): exit 0 all right, 1 some wrong")
+    chk.add_argument("problem")
+    chk.add_argument("answers")
+    chk.add_argument("--json", action="store_true")
+    grade = sub.add_parser("grade", help="grade every submission in a folder; one CSV row per submission")
+    grade.add_argument("problems_dir")
+    grade.add_argument("submissions_dir")
+    grade.add_argument("--out", required=True, help="the report, CSV")
+
+
+def _seeds(text: str) -> list[int]:
+    first, sep, last = text.partition("-")
+    try:
+        seeds = list(range(int(first), int(last) + 1)) if sep else [int(first)]
+    except ValueError:
+        raise CalibError(f"--seed must be a whole number or a range A-B, got {text!r}") from None
+    if not seeds or len(seeds) > _MAX_CLASS:
+        raise CalibError(f"--seed {text}: a range of 1 to {_MAX_CLASS} seeds, low-high")
+    return seeds
+
+
+def _write(path: Path, text: str) -> None:
+    try:
+        path.write_text(text, encoding="utf-8")
+    except OSError as exc:
+        raise CalibError(f"{path}: cannot write it ({exc.strerror})") from None
+
+
+def _new(args) -> int:
+    seeds = _seeds(args.seed)
+    if len(seeds) == 1 and not (args.out and Path(args.out).is_dir()):
+        problem = new_problem(args.kind, seeds[0])
+        if args.out:
+            _write(Path(args.out), problem.to_json())
+            print(f"wrote {args.out}: {problem.id}", file=sys.stderr)
+        else:
+            sys.stdout.write(problem.to_json())
+        return 0
+    if not args.out:
+        raise CalibError("a range of seeds needs --out FOLDER")
+    folder = Path(args.out)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CalibError(f"{folder}: cannot make the folder ({exc.strerror})") from None
+    for seed in seeds:
+        problem = new_problem(args.kind, seed)
+        _write(folder / f"{problem.id}.json", problem.to_json())
+    print(f"wrote {len(seeds)} problems to {folder}/ ({args.kind}-{seeds[0]}.json ... {args.kind}-{seeds[-1]}.json)")
+    return 0
+
+
+def _key(args) -> int:
+    key = key_for(read_problem(args.problem))
+    if args.json:
+        print(json.dumps(key.to_dict(), indent=2))
+    else:
+        print(problem_text(key.problem) + "\n\n" + key_text(key))
+    return 0
+
+
+def _check(args) -> int:
+    problem = read_problem(args.problem)
+    result = check(problem, load_answers_file(args.answers))
+    if args.json:
+        print(json.dumps(result.to_dict(), indent=2))
+    else:
+        print(check_text(result))
+    return 0 if result.all_correct else 1
+
+
+def _grade(args) -> int:
+    from calib.homework.grade import grade_directory, write_report
+
+    rows, warnings = grade_directory(args.problems_dir, args.submissions_dir)
+    write_report(rows, args.out)
+    for w in warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    width = max([len(r.student) for r in rows] + [7])
+    for r in rows:
+        detail = r.error if r.result is None else ", ".join(r.result.wrong) or "-"
+        print(f"{r.student:<{width}}  {r.problem_id or '?':<26} {r.status:<11} {r.score:>2}/{r.out_of:<2}  {detail}")
+    n_bad = sum(r.result is None for r in rows)
+    print(f"graded {len(rows) - n_bad} of {len(rows)} submissions ({n_bad} unreadable); report: {args.out}")
+    return 0
 
 
 def run(args: argparse.Namespace) -> int:
-    from calib.errors import CalibError
-
-    raise CalibError("'calib-lab homework' is not built yet")
+    handlers = {"new": _new, "key": _key, "check": _check, "grade": _grade}
+    if args.homework_command is None:
+        raise CalibError("say what to do: calib-lab homework {new,key,check,grade} (see 'calib-lab homework --help')")
+    return handlers[args.homework_command](args)

@@ -1,0 +1,196 @@
+"""Grading a class: every submission in a folder against the problems in another.
+
+Which problem a submission answers, first found wins:
+
+1. a ``problem`` key in the submission (JSON key or CSV line ``problem,<id>``):
+   the problem's ``id`` (e.g. ``decompose-m34-7``) or its file name without
+   ``.json``;
+2. a ``seed`` key (with ``kind`` when several kinds share that seed);
+3. the file name ``<student>__<problem>.json`` or ``.csv`` (two underscores).
+
+The student is the ``student`` key, else the file name before ``__`` (the
+whole name without ``__``). A submission that cannot be read or matched is
+reported on its row with the reason; it never stops the batch.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import CalibError
+from .answers import load_answers_file, parse_answers
+from .check import CORRECT, MISSING, CheckResult, check_answers
+from .items import KINDS, items_of
+from .keys import key_for
+from .problems import Problem, read_problem
+
+__all__ = ["GradeRow", "load_problems", "grade_submission", "grade_directory", "write_report", "REPORT_COLUMNS"]
+
+SEPARATOR = "__"
+REPORT_COLUMNS = ("student", "file", "problem", "kind", "status", "score", "out_of", "percent")
+
+
+@dataclass(frozen=True, eq=False)
+class GradeRow:
+    """One submission's grade: a check result, or the error that prevented it."""
+
+    student: str
+    file: str
+    problem_id: str = ""
+    kind: str = ""
+    result: CheckResult | None = None
+    error: str = ""
+
+    @property
+    def status(self) -> str:
+        if self.result is None:
+            return "error"
+        return "all correct" if self.result.all_correct else "wrong"
+
+    @property
+    def score(self) -> int:
+        return self.result.n_correct if self.result else 0
+
+    @property
+    def out_of(self) -> int:
+        return self.result.n_items if self.result else (len(items_of(self.kind)) if self.kind else 0)
+
+
+def _is_submission(path: Path) -> bool:
+    return path.is_file() and not path.name.startswith(".")
+
+
+def load_problems(problems_dir) -> tuple[dict[str, Problem], list[str]]:
+    """Every ``*.json`` problem in ``problems_dir``, by id and by file stem, and warnings for bad ones.
+
+    Raises
+    ------
+    CalibError
+        When the folder does not exist or holds no readable problem.
+    """
+    folder = Path(problems_dir)
+    if not folder.is_dir():
+        raise CalibError(f"{folder}: not a folder of problem files")
+    problems: dict[str, Problem] = {}
+    warnings = []
+    for path in sorted(folder.glob("*.json")):
+        try:
+            problem = read_problem(path)
+        except CalibError as exc:
+            warnings.append(f"skipped problem {path.name}: {exc}")
+            continue
+        problems[path.stem] = problem
+        problems.setdefault(problem.id, problem)
+    if not problems:
+        raise CalibError(f"{folder}: no readable problem file (*.json) in it" + (f"; {warnings[0]}" if warnings else ""))
+    return problems, warnings
+
+
+def _names_from_file(path: Path) -> tuple[str, str]:
+    stem = path.stem
+    student, sep, problem = stem.partition(SEPARATOR)
+    return (student, problem) if sep else (stem, "")
+
+
+def _find_problem(raw, from_file: str, problems: dict[str, Problem]) -> Problem:
+    named = raw.meta("problem")
+    if named:
+        if named in problems:
+            return problems[named]
+        raise CalibError(f"names problem {named!r}, which is not in the problems folder")
+    seed = raw.meta("seed")
+    if seed:
+        kind = raw.meta("kind")
+        matches = {p.id: p for p in problems.values()
+                   if str(p.seed) == seed.split(".")[0] and (kind is None or p.kind == kind)}
+        if len(matches) == 1:
+            return next(iter(matches.values()))
+        if not matches:
+            raise CalibError(f"names seed {seed}, but no problem in the folder has it")
+        raise CalibError(f"seed {seed} is ambiguous ({', '.join(sorted(matches))}): add a 'problem' or 'kind' key")
+    if from_file:
+        if from_file in problems:
+            return problems[from_file]
+        raise CalibError(f"the file name names problem {from_file!r}, which is not in the problems folder")
+    raise CalibError(f"names no problem: add a 'problem' key or name the file <student>{SEPARATOR}<problem>.json")
+
+
+def grade_submission(path, problems: dict[str, Problem], keys: dict | None = None) -> GradeRow:
+    """Grade one submission file; every failure becomes the row's ``error``."""
+    path = Path(path)
+    student, from_file = _names_from_file(path)
+    problem = None
+    try:
+        raw = load_answers_file(path)
+        student = raw.meta("student") or student
+        problem = _find_problem(raw, from_file, problems)
+        values, notes = parse_answers(raw, problem.kind)
+        keys = {} if keys is None else keys
+        if problem.id not in keys:
+            keys[problem.id] = key_for(problem)
+        result = check_answers(keys[problem.id], values, notes)
+    except CalibError as exc:
+        message = str(exc).removeprefix(f"{path}: ").removeprefix(f"{path} ")
+        return GradeRow(student, path.name, problem.id if problem else from_file,
+                        problem.kind if problem else "", None, message)
+    return GradeRow(student, path.name, problem.id, problem.kind, result)
+
+
+def grade_directory(problems_dir, submissions_dir) -> tuple[list[GradeRow], list[str]]:
+    """Grade every file in ``submissions_dir`` (hidden files skipped), sorted by student.
+
+    Returns
+    -------
+    rows : list of GradeRow
+    warnings : list of str
+        Problem files that could not be read.
+    """
+    problems, warnings = load_problems(problems_dir)
+    folder = Path(submissions_dir)
+    if not folder.is_dir():
+        raise CalibError(f"{folder}: not a folder of submissions")
+    keys: dict = {}
+    rows = [grade_submission(p, problems, keys) for p in sorted(folder.iterdir()) if _is_submission(p)]
+    return sorted(rows, key=lambda r: (r.student.lower(), r.file)), warnings
+
+
+def _item_columns(rows: list[GradeRow]) -> list[str]:
+    kinds = [k for k in KINDS if any(r.kind == k for r in rows)] or list(KINDS[:1])
+    names: list[str] = []
+    for kind in kinds:
+        names += [it.name for it in items_of(kind) if it.name not in names]
+    return names
+
+
+def _cell(result: CheckResult | None, name: str) -> str:
+    if result is None:
+        return ""
+    verdict = next((v for v in result.items if v.name == name), None)
+    if verdict is None:
+        return ""
+    if verdict.status == CORRECT:
+        return "correct"
+    if verdict.status == MISSING:
+        return "missing"
+    return "wrong" + (": " + " ".join(verdict.mistakes) if verdict.mistakes else "")
+
+
+def write_report(rows: list[GradeRow], path) -> list[str]:
+    """Write the class report as CSV, one row per submission; returns the header."""
+    items = _item_columns(rows)
+    header = [*REPORT_COLUMNS, *items, "mistakes", "error"]
+    out = Path(path)
+    try:
+        with out.open("w", newline="", encoding="utf-8") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(header)
+            for r in rows:
+                percent = f"{100.0 * r.score / r.out_of:.0f}" if r.out_of else "0"
+                mistakes = " ".join(m.mistake.name for m in r.result.mistakes) if r.result else ""
+                writer.writerow([r.student, r.file, r.problem_id, r.kind, r.status, r.score, r.out_of, percent,
+                                 *(_cell(r.result, n) for n in items), mistakes, r.error])
+    except OSError as exc:
+        raise CalibError(f"{out}: cannot write the report ({exc.strerror})") from None
+    return header
