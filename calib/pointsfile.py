@@ -89,6 +89,8 @@ def read_points(path: str | Path, max_points: int | None = None) -> PointsFile:
         raise CalibError(f"{p}: not a text file") from None
     except OSError as exc:
         raise CalibError(f"{p}: cannot read ({exc.strerror})") from None
+    if "\x00" in text:  # valid UTF-8 can still be binary (an .npy, a .mat): text has no NUL
+        raise CalibError(f"{p}: not a text file (it contains NUL bytes)")
     return parse_points(text, source=p.name, max_points=max_points)
 
 

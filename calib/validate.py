@@ -11,8 +11,10 @@ from .errors import CalibError
 __all__ = ["check_correspondences", "check_rig_geometry", "check_in_front", "homogeneous"]
 
 # Relative size of a singular value of the centred, scaled rig below which the
-# rig counts as flat in that direction (a tape-measure rig is never 1e-9 thin).
-_FLAT_TOL = 1e-9
+# rig counts as flat in that direction. A points file holds ~9 significant
+# digits, so a plane or a line read from one is flat only to ~1e-9 of its size;
+# a tape-measure rig is never 1e-6 thin (0.25 um across a 250 mm rig).
+_FLAT_TOL = 1e-6
 
 
 def homogeneous(points_world_mm: np.ndarray) -> np.ndarray:
