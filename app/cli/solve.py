@@ -18,6 +18,10 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
                         help="v-down: the file's pixels as they are (origin top-left); v-up: v' = height - v, "
                              "the frame of the lecture's Figure 1.17")
     parser.add_argument("--image-size", nargs=2, type=int, default=(768, 576), metavar=("W", "H"))
+    parser.add_argument("--fix", metavar="NAME,...",
+                        help="refine: parameters held fixed, e.g. theta (no skew), kappa2, u0, rotation, t")
+    parser.add_argument("--start", choices=("homogeneous", "m34", "radial"),
+                        help="refine: the linear method it starts from (default homogeneous)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -26,7 +30,13 @@ def run(args: argparse.Namespace) -> int:
     pf = read_points(args.file)
     width, height = args.image_size
     pixels = pixels_in_axes(pf.pixels_px, height, args.image_axes)
-    derivation = solve(args.method, pf.points_world_mm, pixels, labels=pf.labels, image_size_px=(width, height))
+    options = {}  # only what was given: a method rejects options it does not take
+    if args.fix is not None:
+        options["fix"] = tuple(name.strip() for name in args.fix.split(",") if name.strip())
+    if args.start is not None:
+        options["start"] = args.start
+    derivation = solve(args.method, pf.points_world_mm, pixels, labels=pf.labels, image_size_px=(width, height),
+                       **options)
     if args.json:
         out = derivation.summary()
         out["image_axes"] = args.image_axes

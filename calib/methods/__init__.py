@@ -3,6 +3,7 @@
 - :mod:`calib.methods.homogeneous`: eqs. (1)-(9), P m = 0 by SVD.
 - :mod:`calib.methods.m34`: eqs. (10)-(16), m34 = 1 and least squares.
 - :mod:`calib.methods.radial`: eqs. (17)-(28), radial alignment, then kappa.
+- :mod:`calib.methods.refine`: every parameter by Levenberg-Marquardt on the pixel error (after eq. 18).
 
 Each module's ``solve(points_world_mm, pixels_px, *, labels=None,
 image_size_px=(W, H), **its_own_options)`` validates its input and raises
@@ -16,12 +17,13 @@ from typing import Callable
 
 from ..derivation import Derivation
 from ..errors import CalibError
-from . import homogeneous, m34, radial
+from . import homogeneous, m34, radial, refine
 
 METHODS: dict[str, Callable[..., Derivation]] = {
     "homogeneous": homogeneous.solve,
     "m34": m34.solve,
     "radial": radial.solve,
+    "refine": refine.solve,
 }
 
 __all__ = ["METHODS", "solve", "method_options"]

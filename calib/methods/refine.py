@@ -1,0 +1,431 @@
+"""The refine method: every parameter by nonlinear least squares on the pixel error.
+
+After eq. (18) the lecture notes that lambda makes the projection "highly
+nonlinear constraints on the q + 11 camera parameters" and that "one is using
+nonlinear least-square to solve parameters". This module does exactly that:
+starting from a linear estimate it minimises the reprojection error in pixels
+
+    min  sum_i |p_i - p_hat_i(alpha, beta, theta, u0, v0, R, t, kappa)|^2
+
+of the lecture's model (eqs. 17-18, :mod:`calib.distortion`) by
+Levenberg-Marquardt (``scipy.optimize.least_squares``, trust region
+reflective, which is Levenberg-Marquardt with a trust region), with an analytic
+Jacobian, and reports the covariance of the result (:mod:`calib.uncertainty`).
+
+The model, in normalized coordinates
+------------------------------------
+With X_c = R X + t = (x, y, z), the ideal normalized point is n = (x/z, y/z).
+The distortion centre is the principal point c = (u0, v0), so for an observed
+pixel p, d^2 of eq. (18) is |m|^2 with m = N (p - c) = K2^-1 (p - c) (K2 the
+upper-left 2 x 2 block of K): d^2 does not depend on the intrinsics once
+written in m. Eq. (17), (p - c) = (p_ideal - c) / lambda, becomes
+
+    m lambda(|m|^2) = n,    p = c + K2 m,
+
+so m is n pulled towards the centre, found per point by
+:func:`calib.distortion.distort` (solving f(r) = r lambda(r^2) = |n|).
+
+The Jacobian by implicit differentiation
+----------------------------------------
+Differentiating m lambda(|m|^2) = n gives A dm = dn - m d^(2p) dkappa_p with
+A = lambda I + 2 lambda' m m^T (lambda' = d lambda / d(d^2)), inverted in
+closed form: A^-1 = (I - 2 lambda' m m^T / (lambda + 2 lambda' |m|^2)) / lambda.
+dn / dX_c is the pinhole's, dX_c / dw = -[R X]_x J_l(w) for the rotation
+vector w (J_l the left Jacobian of SO(3)), dX_c / dt = I, and the intrinsics
+enter only p = c + K2 m. A test checks it against central differences.
+
+Parameters (names used by ``fix`` and by ``Estimate.sigma``)
+------------------------------------------------------------
+alpha, beta (px), theta (rad), u0, v0 (px), rx, ry, rz (the rotation vector
+of R_cam_world, radians, as OpenCV's rvec), tx, ty, tz (mm), kappa1..kappaq.
+Groups: ``rotation`` (rx, ry, rz), ``t`` (tx, ty, tz), ``kappa`` (all kappa).
+A fixed parameter keeps its start value, except theta: fixing it means no
+skew, theta = pi/2 (the value anyone fixes it at).
+
+Examples
+--------
+>>> import numpy as np
+>>> from calib.camera import Camera
+>>> from calib.methods import refine
+>>> rng = np.random.default_rng(0)
+>>> X = rng.uniform(-100, 100, (40, 3))
+>>> cam = Camera(alpha=900., beta=880., u0=380., v0=290., R_cam_world=np.eye(3),
+...              t_cam_world_mm=np.array([0., 0., 800.]), kappa=(-0.2, 0.05))
+>>> d = refine.solve(X, cam.project(X)[0])
+>>> np.round(d.estimate.camera.kappa, 9).tolist(), round(d.estimate.camera.alpha, 6)
+([-0.2, 0.05], 900.0)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.spatial.transform import Rotation
+
+from ..camera import Camera
+from ..conventions import DEFAULT_HEIGHT_PX, DEFAULT_WIDTH_PX
+from ..derivation import Derivation, Estimate, Step, reprojection
+from ..distortion import distort, lambda_from_d2, max_invertible_radius
+from ..errors import CalibError
+from ..uncertainty import covariance_from_jacobian, standard_deviations
+from ..validate import check_correspondences, check_in_front
+
+__all__ = [
+    "solve", "parameter_names", "free_mask", "params_from_camera", "camera_from_params",
+    "model_and_jacobian", "BASE_NAMES", "GROUPS", "DEFAULT_DISTORTION_TERMS", "MAX_DISTORTION_TERMS",
+    "START_METHODS", "MIN_POINTS",
+]
+
+BASE_NAMES = ("alpha", "beta", "theta", "u0", "v0", "rx", "ry", "rz", "tx", "ty", "tz")
+GROUPS = {"rotation": ("rx", "ry", "rz"), "t": ("tx", "ty", "tz"), "principal_point": ("u0", "v0")}
+DEFAULT_DISTORTION_TERMS = 2
+MAX_DISTORTION_TERMS = 3  # the lecture's q <= 3
+START_METHODS = ("homogeneous", "m34", "radial")
+MIN_POINTS = 6  # the linear start needs them
+
+# Stopping tolerances of least_squares (relative change of cost, of x, and
+# the scaled gradient): tight, so that a noise-free solve recovers the camera
+# to ~1e-9 and two optimizers of the same cost agree to ~1e-9 px.
+_TOL = 1e-12
+_MAX_NFEV = 200
+# Below this rotation angle (rad) the left Jacobian uses its Taylor series
+# (a - sin a loses digits to cancellation; the series' next term is a^6 / 362880).
+_SMALL_ANGLE = 1e-3
+
+
+def parameter_names(distortion_terms: int) -> tuple[str, ...]:
+    """BASE_NAMES followed by kappa1 .. kappa<q>."""
+    return BASE_NAMES + tuple(f"kappa{p}" for p in range(1, distortion_terms + 1))
+
+
+def free_mask(fix, distortion_terms: int) -> np.ndarray:
+    """Which parameters are optimised, from the names (or groups) held fixed.
+
+    Raises
+    ------
+    CalibError
+        For a name that is not a parameter of the model.
+    """
+    names = parameter_names(distortion_terms)
+    groups = dict(GROUPS, kappa=names[len(BASE_NAMES):])
+    free = np.ones(len(names), dtype=bool)
+    for item in fix:
+        item = str(item).strip()
+        if not item:
+            continue
+        members = groups.get(item, (item,))
+        for name in members:
+            if name not in names:
+                extra = (f" (the model has {distortion_terms} kappa terms; see --distortion-terms)"
+                         if name.startswith("kappa") else "")
+                raise CalibError(f"cannot fix {item!r}: not a parameter{extra}; choose from "
+                                 f"{', '.join(names + tuple(groups))}")
+            free[names.index(name)] = False
+    return free
+
+
+def _nearest_rotation(R: np.ndarray) -> np.ndarray:
+    """The rotation closest to R in the Frobenius norm (a linear R may be slightly off)."""
+    U, _, Vt = np.linalg.svd(np.asarray(R, dtype=float))
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
+    return U @ D @ Vt
+
+
+def params_from_camera(camera: Camera, distortion_terms: int) -> np.ndarray:
+    """The parameter vector (order :func:`parameter_names`) of a camera.
+
+    R is first made a rotation (nearest one); kappa is padded with zeros or cut to q terms.
+    """
+    w = Rotation.from_matrix(_nearest_rotation(camera.R_cam_world)).as_rotvec()
+    kappa = (tuple(camera.kappa) + (0.0,) * distortion_terms)[:distortion_terms]
+    return np.concatenate([[camera.alpha, camera.beta, camera.theta, camera.u0, camera.v0], w,
+                           camera.t_cam_world_mm, kappa]).astype(float)
+
+
+def camera_from_params(params: np.ndarray, distortion_terms: int, *, width_px: int = DEFAULT_WIDTH_PX,
+                       height_px: int = DEFAULT_HEIGHT_PX) -> Camera:
+    """The camera of a parameter vector; the distortion centre is the principal point."""
+    x = np.asarray(params, dtype=float)
+    return Camera(alpha=float(x[0]), beta=float(x[1]), theta=float(x[2]), u0=float(x[3]), v0=float(x[4]),
+                  R_cam_world=Rotation.from_rotvec(x[5:8]).as_matrix(), t_cam_world_mm=x[8:11],
+                  kappa=tuple(x[11:11 + distortion_terms]), width_px=int(width_px), height_px=int(height_px))
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    """[v]_x for (..., 3) vectors: [v]_x a = v x a."""
+    out = np.zeros(v.shape + (3,))
+    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
+    return out
+
+
+def _left_jacobian(w: np.ndarray) -> np.ndarray:
+    """J_l(w) = I + (1 - cos a)/a^2 [w]_x + (a - sin a)/a^3 [w]_x^2, a = |w|.
+
+    exp([w + dw]_x) = exp([J_l(w) dw]_x) exp([w]_x) to first order.
+    """
+    a = np.linalg.norm(w, axis=-1)
+    small = a < _SMALL_ANGLE
+    a_safe = np.where(small, 1.0, a)
+    # 1 - cos a = 2 sin^2(a/2) has no cancellation; a - sin a has, so small angles take its series.
+    c1 = np.where(small, 0.5 - a**2 / 24.0 + a**4 / 720.0, 2.0 * np.sin(a_safe / 2) ** 2 / a_safe**2)
+    c2 = np.where(small, 1.0 / 6.0 - a**2 / 120.0 + a**4 / 5040.0, (a_safe - np.sin(a_safe)) / a_safe**3)
+    W = _skew(w)
+    return np.eye(3) + c1[..., None, None] * W + c2[..., None, None] * (W @ W)
+
+
+def _distort_normalized(n_ideal: np.ndarray, kappa: np.ndarray) -> np.ndarray:
+    """m with m lambda(|m|^2) = n, per trial (eq. 17 in normalized coordinates).
+
+    :func:`calib.distortion.distort` with the identity as K2 (alpha = beta = 1,
+    theta = pi/2: cos theta is 6e-17, a relative 1e-16 in d^2). A trial whose
+    kappa cannot produce its points becomes NaN, so an optimizer step into that
+    region is rejected rather than fatal.
+    """
+    out = np.empty_like(n_ideal)
+    for k in range(len(n_ideal)):
+        if not np.any(kappa[k]):
+            out[k] = n_ideal[k]
+            continue
+        try:
+            out[k] = distort(n_ideal[k], (0.0, 0.0), kappa[k], 1.0, 1.0, np.pi / 2)
+        except CalibError:
+            out[k] = np.nan
+    return out
+
+
+def model_and_jacobian(params: np.ndarray, points_world_mm: np.ndarray, distortion_terms: int, *,
+                       jacobian: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """Projected pixels of the lecture's model and their derivatives, for stacked parameters.
+
+    Parameters
+    ----------
+    params : (T, p) ndarray
+        T parameter vectors (order :func:`parameter_names`).
+    points_world_mm : (n, 3) ndarray
+    distortion_terms : int
+        q, the number of kappa terms (p = 11 + q).
+    jacobian : bool
+        Also return d pixels / d params.
+
+    Returns
+    -------
+    pixels_px : (T, n, 2) ndarray
+        NaN for points at or behind the camera (z <= 0).
+    J : (T, n, 2, p) ndarray or None
+    """
+    x = np.asarray(params, dtype=float)
+    X = np.asarray(points_world_mm, dtype=float)
+    q = distortion_terms
+    alpha, beta, theta, u0, v0 = (x[:, i, None] for i in range(5))
+    w, t, kappa = x[:, 5:8], x[:, 8:11], x[:, 11:11 + q]
+    R = Rotation.from_rotvec(w).as_matrix().reshape(-1, 3, 3)
+    RX = np.einsum("tij,nj->tni", R, X)
+    Xc = RX + t[:, None, :]
+    z = Xc[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        n_ideal = Xc[..., :2] / z[..., None]
+    n_ideal[z <= 0] = np.nan
+    m = _distort_normalized(n_ideal, kappa) if q else n_ideal
+    sin_t, cot_t = np.sin(theta), np.cos(theta) / np.sin(theta)
+    mx, my = m[..., 0], m[..., 1]
+    pixels = np.stack([u0 + alpha * (mx - cot_t * my), v0 + beta / sin_t * my], axis=-1)
+    if not jacobian:
+        return pixels, None
+
+    T, n = m.shape[:2]
+    J = np.zeros((T, n, 2, 11 + q))
+    J[..., 0, 0] = mx - cot_t * my  # d u / d alpha
+    J[..., 1, 1] = my / sin_t  # d v / d beta
+    J[..., 0, 2] = alpha * my / sin_t**2  # d(-cot)/d theta = 1 / sin^2
+    J[..., 1, 2] = -beta * np.cos(theta) / sin_t**2 * my
+    J[..., 0, 3] = 1.0
+    J[..., 1, 4] = 1.0
+
+    d2 = np.sum(m * m, axis=-1)
+    kappa_cols = tuple(kappa.T[:, :, None])  # q arrays (T, 1): lambda_from_d2 broadcasts them
+    lam = lambda_from_d2(d2, kappa_cols)
+    dlam = np.zeros_like(d2)  # d lambda / d(d^2) = sum_p p kappa_p d^(2(p-1))
+    for p in range(q, 0, -1):
+        dlam = dlam * d2 + p * kappa[:, p - 1, None]
+    g = 2.0 * dlam / (lam + 2.0 * dlam * d2)
+
+    def a_inverse(V: np.ndarray) -> np.ndarray:
+        """A^-1 V for (T, n, 2, k) columns V (closed form of the rank-one update)."""
+        mv = np.einsum("tni,tnik->tnk", m, V)
+        return (V - g[..., None, None] * m[..., :, None] * mv[..., None, :]) / lam[..., None, None]
+
+    inv_z = 1.0 / z
+    dn_dXc = np.zeros((T, n, 2, 3))
+    dn_dXc[..., 0, 0] = dn_dXc[..., 1, 1] = inv_z
+    dn_dXc[..., 0, 2] = -Xc[..., 0] * inv_z**2
+    dn_dXc[..., 1, 2] = -Xc[..., 1] * inv_z**2
+    dXc_dw = -_skew(RX) @ _left_jacobian(w)[:, None]
+    dn_pose = np.concatenate([dn_dXc @ dXc_dw, dn_dXc], axis=-1)  # (T, n, 2, 6): w then t
+    dm = a_inverse(dn_pose)
+    if q:
+        powers = d2[..., None] ** np.arange(1, q + 1)  # d^(2p)
+        dm = np.concatenate([dm, a_inverse(-m[..., :, None] * powers[..., None, :])], axis=-1)
+    K2 = np.zeros((T, 1, 2, 2))
+    K2[:, 0, 0, 0] = alpha[:, 0]
+    K2[:, 0, 0, 1] = -(alpha * cot_t)[:, 0]
+    K2[:, 0, 1, 1] = (beta / sin_t)[:, 0]
+    J[..., 5:] = K2 @ dm
+    return pixels, J
+
+
+def _start(start: str, X, uv, labels, image_size_px) -> Derivation:
+    from . import METHODS  # the registry imports this module
+
+    if start not in START_METHODS or start not in METHODS:
+        raise CalibError(f"unknown start {start!r} for refine; choose one of "
+                         f"{', '.join(s for s in START_METHODS if s in METHODS)}")
+    return METHODS[start](X, uv, labels=labels, image_size_px=image_size_px)
+
+
+def solve(
+    points_world_mm,
+    pixels_px,
+    *,
+    labels=None,
+    image_size_px: tuple[int, int] = (DEFAULT_WIDTH_PX, DEFAULT_HEIGHT_PX),
+    distortion_terms: int = DEFAULT_DISTORTION_TERMS,
+    fix: tuple[str, ...] = (),
+    start: str = "homogeneous",
+) -> Derivation:
+    """Refine every parameter of the lecture's model by Levenberg-Marquardt.
+
+    Parameters
+    ----------
+    points_world_mm : (N, 3) array_like
+        Rig points, not coplanar (the linear start needs N >= 6).
+    pixels_px : (N, 2) array_like
+        Observed pixels (frame: :mod:`calib.conventions`).
+    labels : sequence of str, optional
+        Names of the points for messages.
+    image_size_px : (int, int)
+        Width and height, carried into the camera.
+    distortion_terms : int
+        q = 0..3, the number of kappa terms of lambda (eq. 17).
+    fix : tuple of str
+        Parameters (or groups ``rotation``, ``t``, ``kappa``,
+        ``principal_point``) held fixed; see the module docstring.
+    start : {"homogeneous", "m34", "radial"}
+        The linear method giving the start. The radial method also seeds
+        kappa; the others start from kappa = 0.
+
+    Returns
+    -------
+    Derivation
+        Steps: the start, the model (17-18), the iterations (cost and RMS
+        of each), the uncertainty table, the RMS. ``Estimate.sigma`` holds one
+        standard deviation per free parameter (``theta_deg`` too),
+        ``Estimate.covariance`` the covariance in the order ``sigma_names``.
+
+    Raises
+    ------
+    CalibError
+        What the start method raises, q outside 0..3, an unknown name in
+        ``fix``, fewer equations (2N) than free parameters.
+    """
+    q = int(distortion_terms)
+    if not 0 <= q <= MAX_DISTORTION_TERMS:
+        raise CalibError(f"distortion_terms must be 0..{MAX_DISTORTION_TERMS} (the lecture's q <= 3), got {q}")
+    fix = tuple(fix) if not isinstance(fix, str) else tuple(fix.split(","))
+    free = free_mask(fix, q)
+    names = parameter_names(q)
+    X, uv = check_correspondences(points_world_mm, pixels_px, min_points=MIN_POINTS, method="refine",
+                                  why="the linear start needs them", labels=labels)
+    n = len(X)
+    if 2 * n <= free.sum():
+        raise CalibError(f"the refine method needs more than {free.sum()} equations for {free.sum()} free "
+                         f"parameters; {n} points give {2 * n}")
+    start_derivation = _start(start, X, uv, labels, image_size_px)
+    x0 = params_from_camera(start_derivation.estimate.camera, q)
+    if not free[names.index("theta")]:
+        x0[names.index("theta")] = np.pi / 2
+    steps = [Step("", f"Start from the {start} method's linear estimate",
+                  r"\mathbf{x}_0 = (\alpha, \beta, \theta, u_0, v_0, \mathbf{w}, \mathbf{t}, \kappa_1, \dots, \kappa_q)_{\mathrm{linear}}",
+                  {"start": start, "start_rms_px": float(start_derivation.estimate.rms_px),
+                   **{f"start_{k}": float(v) for k, v in zip(names, x0)}},
+                  note="R is replaced by the nearest rotation and written as a rotation vector w = (rx, ry, rz); "
+                       "kappa starts at " + ("the radial method's values." if start == "radial" else "0."))]
+    steps.append(Step("17", "The model: the pinhole point, pulled towards the principal point by lambda",
+                      r"\mathbf{p} = \mathbf{c} + K_2\,\mathbf{m},\quad \mathbf{m}\,\lambda(|\mathbf{m}|^2) = \left(\tfrac{x_c}{z_c}, \tfrac{y_c}{z_c}\right),\quad \lambda = 1 + \sum_{p=1}^{q}\kappa_p d^{2p},\quad d^2 = |\mathbf{m}|^2 = \tfrac{u^2}{\alpha^2} + \tfrac{v^2}{\beta^2} + \tfrac{2uv\cos\theta}{\alpha\beta}",
+                      {"distortion_terms": q, "free": [k for k, f in zip(names, free) if f],
+                       "fixed": [k for k, f in zip(names, free) if not f], "n_points": n},
+                      note="d^2 is eq. (18) of the observed point, written in m = K2^-1 (p - c); c = (u0, v0) moves "
+                           "with the principal point. Fixing theta means no skew (theta = 90 deg)."))
+
+    history: list[float] = []
+
+    def full(xf: np.ndarray) -> np.ndarray:
+        x = x0.copy()
+        x[free] = xf
+        return x
+
+    def fun(xf: np.ndarray) -> np.ndarray:
+        pixels, _ = model_and_jacobian(full(xf)[None], X, q, jacobian=False)
+        return (pixels[0] - uv).ravel()
+
+    def jac(xf: np.ndarray) -> np.ndarray:
+        _, J = model_and_jacobian(full(xf)[None], X, q)
+        return J[0].reshape(2 * n, -1)[:, free]
+
+    def record(intermediate_result) -> None:
+        history.append(float(intermediate_result.cost))
+
+    r0 = fun(x0[free])
+    if not np.all(np.isfinite(r0)):
+        raise CalibError(f"the {start} start puts points behind the camera or outside the distortion model's reach; "
+                         "try --start m34 or homogeneous")
+    history.append(0.5 * float(r0 @ r0))
+    result = least_squares(fun, x0[free], jac=jac, method="trf", x_scale="jac", ftol=_TOL, xtol=_TOL, gtol=_TOL,
+                           max_nfev=_MAX_NFEV, callback=record)
+    x = full(result.x)
+    camera = camera_from_params(x, q, width_px=image_size_px[0], height_px=image_size_px[1])
+    pixels, J = model_and_jacobian(x[None], X, q)
+    reprojected = pixels[0]
+    check_in_front(camera.to_camera(X)[:, 2], labels)
+    residuals, rms = reprojection(uv, reprojected)
+    costs = np.array(history)
+    steps.append(Step("", "Levenberg-Marquardt on the reprojection error in pixels",
+                      r"\min_{\mathbf{x}}\ \tfrac12\sum_i |\mathbf{p}_i - \hat{\mathbf{p}}_i(\mathbf{x})|^2,\quad (J^TJ + \mu D)\,\delta = -J^T\mathbf{r}",
+                      {"iterations": int(len(costs) - 1), "cost_per_iteration": costs,
+                       "rms_px_per_iteration": np.sqrt(2.0 * costs / n), "function_evaluations": int(result.nfev),
+                       "jacobian_evaluations": int(result.njev), "status": int(result.status),
+                       "message": str(result.message), "optimality": float(result.optimality)},
+                      note="scipy.optimize.least_squares (trust-region reflective, x_scale='jac'), analytic "
+                           "Jacobian by implicit differentiation of m lambda(|m|^2) = n. cost = sum |r|^2 / 2, "
+                           "RMS = sqrt(2 cost / n)."))
+    Jf = J[0].reshape(2 * n, -1)[:, free]
+    cov = covariance_from_jacobian(Jf, (reprojected - uv).ravel())
+    free_names = tuple(k for k, f in zip(names, free) if f)
+    sigma = standard_deviations(cov.covariance, free_names)
+    steps.append(Step("", "Uncertainty: the covariance from the Jacobian at the optimum",
+                      r"\Sigma = s^2 (J^TJ)^{-1},\quad s^2 = \frac{\sum_i |\mathbf{r}_i|^2}{2n - p}",
+                      {"sigma_px": cov.sigma_px, "dof": cov.dof, "rank": cov.rank, "n_free": len(free_names),
+                       "estimate": {k: float(x[names.index(k)]) for k in free_names}, "sigma": sigma},
+                      note="One standard deviation beside each free parameter, to first order, for independent "
+                           "Gaussian pixel noise of the estimated size s (theta also in degrees)."))
+    norms = np.linalg.norm(residuals, axis=1)
+    steps.append(Step("", "Reprojection with distortion and the RMS error",
+                      r"\mathrm{RMS} = \sqrt{\tfrac{1}{n}\sum_i |\mathbf{p}_i - \hat{\mathbf{p}}_i|^2}",
+                      {"rms_px": rms, "max_residual_px": float(norms.max()), "median_residual_px": float(np.median(norms)),
+                       "start_rms_px": float(start_derivation.estimate.rms_px)}))
+    warnings = []
+    if result.status <= 0:
+        warnings.append(f"Levenberg-Marquardt stopped before converging ({result.message})")
+    if cov.rank < len(free_names):
+        warnings.append(f"the Jacobian has rank {cov.rank} < {len(free_names)} free parameters: some combination "
+                        "is not determined by the data (fix some parameters)")
+    if q and any(camera.kappa):
+        r_ok = max_invertible_radius(camera.kappa, camera.corner_radius() * 2.0)
+        if r_ok < camera.corner_radius():
+            warnings.append(f"the refined kappa makes the distortion non-invertible beyond normalized radius "
+                            f"{r_ok:.3f}, inside the image (corner at {camera.corner_radius():.3f})")
+    estimate = Estimate(camera=camera, M=camera.M, reprojected_px=reprojected, residuals_px=residuals, rms_px=rms,
+                        sigma=sigma, covariance=cov.covariance, sigma_names=free_names)
+    options = {"n_points": n, "distortion_terms": q, "fix": list(fix), "start": start}
+    return Derivation("refine", tuple(steps), estimate, tuple(warnings), options)

@@ -1,0 +1,215 @@
+"""The refine method against synthetic truth, central differences and its own options."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from app.cli.main import main
+from calib.camera import Camera
+from calib.errors import CalibError
+from calib.methods import METHODS, refine, solve
+from calib.pointsfile import format_points
+from calib.rotation import pose_from_orbit
+from scenes import load_scene
+from strategies import scenarios
+
+REL = 1e-6  # the acceptance bound for noise-free data
+
+
+def _camera(*, kappa=(-0.25, 0.08), theta_deg=89.5, roll_deg=20.0, scene="two-faces") -> Camera:
+    v = load_scene(scene).view
+    R, t = pose_from_orbit(v["target_mm"], v["azimuth_deg"], v["elevation_deg"], v["distance_mm"], roll_deg,
+                           v["up"], v["forward"])
+    return Camera(alpha=970.0, beta=963.0, u0=380.0, v0=270.0, theta=np.radians(theta_deg), R_cam_world=R,
+                  t_cam_world_mm=t, kappa=kappa)
+
+
+def _assert_recovers(est: Camera, truth: Camera, rel: float = REL):
+    for name in ("alpha", "beta", "theta", "u0", "v0"):
+        assert getattr(est, name) == pytest.approx(getattr(truth, name), rel=rel), name
+    np.testing.assert_allclose(est.R_cam_world, truth.R_cam_world, atol=rel)
+    np.testing.assert_allclose(est.t_cam_world_mm, truth.t_cam_world_mm, atol=rel * np.linalg.norm(truth.t_cam_world_mm))
+    np.testing.assert_allclose(est.kappa, truth.kappa, rtol=rel)
+
+
+def test_registered():
+    assert METHODS["refine"] is refine.solve
+
+
+@pytest.mark.parametrize("kappa", [(), (-0.3,), (-0.25, 0.08), (0.2, -0.1, 0.05)])
+@pytest.mark.parametrize("start", ["homogeneous", "m34"])
+def test_noise_free_recovers_every_parameter(kappa, start):
+    """Pixels made by Camera.project (calib.distortion.distort in pixels): everything back to 1e-6."""
+    truth = _camera(kappa=kappa)
+    X = load_scene("two-faces").points_world_mm
+    uv = truth.project(X)[0]
+    d = solve("refine", X, uv, distortion_terms=len(kappa), start=start)
+    _assert_recovers(d.estimate.camera, truth)
+    assert d.estimate.rms_px < 1e-6
+    assert not d.warnings
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(scenarios(min_points=30, max_points=120), st.floats(-0.3, 0.3, allow_subnormal=False),
+       st.floats(-0.1, 0.1, allow_subnormal=False))
+def test_noise_free_random_cameras(s, kappa1, kappa2):
+    truth = s.camera.replace(kappa=(kappa1, kappa2))
+    try:
+        uv = truth.project(s.points_world_mm)[0]
+    except CalibError:  # this kappa folds the image over inside it: no camera has it
+        assume(False)
+    d = solve("refine", s.points_world_mm, uv, image_size_px=(truth.width_px, truth.height_px))
+    est = d.estimate.camera
+    for name in ("alpha", "beta", "theta", "u0", "v0"):
+        assert getattr(est, name) == pytest.approx(getattr(truth, name), rel=REL), name
+    np.testing.assert_allclose(est.R_cam_world, truth.R_cam_world, atol=REL)
+    # kappa is dimensionless, of size ~0.1: compare absolutely at the same 1e-6 relative to its scale.
+    np.testing.assert_allclose(est.kappa, truth.kappa, atol=REL * 0.3)
+    assert d.estimate.rms_px < 1e-6
+
+
+def test_jacobian_matches_central_differences():
+    """The analytic Jacobian (implicit differentiation) against central differences, every column."""
+    truth = _camera(kappa=(-0.25, 0.08, 0.03), theta_deg=87.0)
+    X = load_scene("two-faces").points_world_mm[::7]
+    q = 3
+    x = refine.params_from_camera(truth, q)
+    _, J = refine.model_and_jacobian(x[None], X, q)
+    for j, name in enumerate(refine.parameter_names(q)):
+        h = 1e-6 * max(abs(x[j]), 1.0)
+        up, down = x.copy(), x.copy()
+        up[j] += h
+        down[j] -= h
+        fd = (refine.model_and_jacobian(up[None], X, q, jacobian=False)[0]
+              - refine.model_and_jacobian(down[None], X, q, jacobian=False)[0]) / (2 * h)
+        scale = np.abs(fd).max()
+        assert scale > 0, name
+        np.testing.assert_allclose(J[0, ..., j], fd[0], atol=1e-6 * scale, err_msg=name)
+
+
+def test_left_jacobian_near_zero_and_large_angles():
+    """J_l's series branch and closed form agree across the switch; at 170 degrees, against differences.
+
+    exp([w + h e_j]) exp([w])^T = exp([h J_l(w) e_j]) to first order in h.
+    """
+    from scipy.spatial.transform import Rotation
+
+    from calib.methods.refine import _left_jacobian
+
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    below, above = _left_jacobian(axis * 1e-3 * (1 - 1e-15)), _left_jacobian(axis * 1e-3 * (1 + 1e-15))
+    np.testing.assert_allclose(below, above, rtol=0, atol=1e-15)
+    w = axis * np.radians(170.0)
+    h = 1e-6
+    fd = np.column_stack([
+        (Rotation.from_rotvec(w + h * e) * Rotation.from_rotvec(w - h * e).inv()).as_rotvec() / (2 * h)
+        for e in np.eye(3)])
+    np.testing.assert_allclose(_left_jacobian(w), fd, atol=1e-8)
+
+
+def test_model_is_camera_project():
+    """The normalized-coordinate model reproduces Camera.project (distortion solved in pixels)."""
+    truth = _camera(kappa=(-0.25, 0.08), theta_deg=88.0)
+    X = load_scene("corner").points_world_mm
+    ours, _ = refine.model_and_jacobian(refine.params_from_camera(truth, 2)[None], X, 2, jacobian=False)
+    np.testing.assert_allclose(ours[0], truth.project(X)[0], atol=1e-9)
+
+
+def test_optimum_is_a_minimum():
+    """Nudging any free parameter away from the refined optimum raises the cost (noisy data)."""
+    truth = _camera()
+    X = load_scene("two-faces").points_world_mm
+    rng = np.random.default_rng(3)
+    uv = truth.project(X)[0] + 0.3 * rng.standard_normal((len(X), 2))
+    d = solve("refine", X, uv)
+    x = refine.params_from_camera(d.estimate.camera, 2)
+    cost0 = np.sum((refine.model_and_jacobian(x[None], X, 2, jacobian=False)[0][0] - uv) ** 2)
+    sigma = d.estimate.sigma
+    for j, name in enumerate(refine.parameter_names(2)):
+        for sign in (1, -1):
+            y = x.copy()
+            y[j] += sign * 0.5 * sigma[name]
+            cost = np.sum((refine.model_and_jacobian(y[None], X, 2, jacobian=False)[0][0] - uv) ** 2)
+            assert cost > cost0, name
+
+
+def test_iterations_recorded_and_decreasing():
+    truth = _camera()
+    X = load_scene("two-faces").points_world_mm
+    uv = truth.project(X)[0] + 0.2 * np.random.default_rng(0).standard_normal((len(X), 2))
+    d = solve("refine", X, uv)
+    costs = np.asarray(d.value("cost_per_iteration"))
+    rms = np.asarray(d.value("rms_px_per_iteration"))
+    assert len(costs) >= 3 and np.all(np.diff(costs) <= 1e-12 * costs[0])
+    assert rms[0] == pytest.approx(d.value("start_rms_px"), rel=1e-9)  # the start's RMS, recomputed by the model
+    assert rms[-1] == pytest.approx(d.estimate.rms_px, rel=1e-9)
+    assert d.estimate.rms_px < 0.5 * d.value("start_rms_px")  # distortion the linear start cannot model
+
+
+def test_fix_holds_parameters():
+    truth = _camera(kappa=(-0.25, 0.08), theta_deg=90.0)
+    X = load_scene("two-faces").points_world_mm
+    uv = truth.project(X)[0]
+    d = solve("refine", X, uv, fix=("theta", "kappa2"), start="m34")
+    est = d.estimate.camera
+    assert est.theta == np.pi / 2
+    assert est.kappa[1] == 0.0
+    assert set(d.estimate.sigma_names) == set(refine.parameter_names(2)) - {"theta", "kappa2"}
+    assert "theta" not in d.estimate.sigma and "kappa2" not in d.estimate.sigma
+    start = solve("homogeneous", X, uv).estimate.camera
+    d = solve("refine", X, uv, fix=("rotation", "t", "principal_point"), distortion_terms=2)
+    np.testing.assert_allclose(d.estimate.camera.t_cam_world_mm, start.t_cam_world_mm, rtol=0, atol=0)
+    assert (d.estimate.camera.u0, d.estimate.camera.v0) == (start.u0, start.v0)
+    assert d.estimate.sigma_names == ("alpha", "beta", "theta", "kappa1", "kappa2")
+
+
+@pytest.mark.parametrize("fix, needle", [(("gamma",), "cannot fix 'gamma'"), (("kappa3",), "2 kappa terms")])
+def test_fix_unknown_name(fix, needle):
+    truth = _camera()
+    X = load_scene("two-faces").points_world_mm
+    with pytest.raises(CalibError, match=needle):
+        solve("refine", X, truth.project(X)[0], fix=fix)
+
+
+def test_bad_distortion_terms_and_start():
+    truth = _camera()
+    X = load_scene("two-faces").points_world_mm
+    uv = truth.project(X)[0]
+    with pytest.raises(CalibError, match="q <= 3"):
+        solve("refine", X, uv, distortion_terms=4)
+    with pytest.raises(CalibError, match="unknown start"):
+        solve("refine", X, uv, start="refine")
+    with pytest.raises(CalibError, match="does not take --fix"):
+        solve("homogeneous", X, uv, fix=("theta",))
+
+
+def test_cli_refine_json(tmp_path, capsys):
+    truth = _camera(kappa=(-0.25,), theta_deg=90.0)
+    X = load_scene("two-faces").points_world_mm
+    uv = truth.project(X)[0] + 0.1 * np.random.default_rng(1).standard_normal((len(X), 2))
+    path = tmp_path / "pts.txt"
+    path.write_text(format_points(X, uv))
+    assert main(["solve", str(path), "--method", "refine", "--fix", "theta,kappa2", "--start", "m34", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["method"] == "refine" and out["theta_deg"] == 90.0
+    assert len(out["kappa"]) == 2 and out["kappa"][1] == 0.0
+    assert out["kappa"][0] == pytest.approx(-0.25, abs=5 * out["sigma"]["kappa1"])
+    assert set(out["sigma"]) >= {"alpha", "beta", "u0", "v0", "rx", "ry", "rz", "tx", "ty", "tz", "kappa1"}
+    assert out["options"]["fix"] == ["theta", "kappa2"] and out["options"]["start"] == "m34"
+
+
+def test_cli_bad_fix_is_one_line(tmp_path, capsys):
+    truth = _camera()
+    X = load_scene("two-faces").points_world_mm
+    path = tmp_path / "pts.txt"
+    path.write_text(format_points(X, truth.project(X)[0]))
+    assert main(["solve", str(path), "--method", "refine", "--fix", "nope"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: cannot fix 'nope'") and err.count("\n") == 1
+    assert main(["solve", str(path), "--fix", "theta"]) == 2  # the homogeneous method takes no --fix
+    assert "does not take --fix" in capsys.readouterr().err
