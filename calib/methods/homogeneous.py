@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import normalization as hartley
 from ..conventions import DEFAULT_HEIGHT_PX, DEFAULT_WIDTH_PX
 from ..decompose import decompose_homogeneous
 from ..derivation import Derivation, Step
@@ -121,6 +122,7 @@ def solve(
     *,
     labels=None,
     image_size_px: tuple[int, int] = (DEFAULT_WIDTH_PX, DEFAULT_HEIGHT_PX),
+    normalize: bool = False,
 ) -> Derivation:
     """Calibrate by the homogeneous linear method of eqs. (1)-(9).
 
@@ -134,6 +136,9 @@ def solve(
         Names of the points for messages (e.g. file line numbers).
     image_size_px : (int, int)
         Width and height, carried into the estimated camera.
+    normalize : bool
+        Solve eq. (2) in Hartley's frame (:mod:`calib.normalization`) and map
+        M back; adds a step with the condition before and after.
 
     Returns
     -------
@@ -155,17 +160,37 @@ def solve(
     steps.append(Step("2", f"Stack them: the {2 * n} x 12 system P m = 0",
                       r"\begin{pmatrix}\mathbf{P}_1^T & \mathbf{0}^T & -u_1\mathbf{P}_1^T\\ \mathbf{0}^T & \mathbf{P}_1^T & -v_1\mathbf{P}_1^T\\ \vdots & \vdots & \vdots\\ \mathbf{P}_n^T & \mathbf{0}^T & -u_n\mathbf{P}_n^T\\ \mathbf{0}^T & \mathbf{P}_n^T & -v_n\mathbf{P}_n^T\end{pmatrix}\begin{pmatrix}\mathbf{m}_1\\ \mathbf{m}_2\\ \mathbf{m}_3\end{pmatrix} = \mathbf{0}",
                       {"shape": [2 * n, 12], "first_rows": design_matrix(Xh[:2], uv[:2])}, note=TYPO_NOTE))
-    m, singular = null_vector(Xh, uv)
+    if normalize:
+        m, singular, norm_values = _solve_normalized(X3, uv, Xh, steps)
+    else:
+        m, singular = null_vector(Xh, uv)
+        norm_values = {}
     M = m.reshape(3, 4)
     steps.append(Step("2", "Unit m minimising |P m|^2: the right singular vector of the smallest singular value",
                       r"\min_{|\mathbf{m}|=1}|\mathcal{P}\mathbf{m}|^2\ \Rightarrow\ \mathbf{m} = \mathbf{v}_{12},\quad \mathcal{P} = U\Sigma V^T",
                       {"singular_values": singular, "smallest_singular_value": float(singular[-1]),
                        "condition_sigma1_over_sigma11": float(singular[0] / singular[-2]),
-                       "m": m, "residual_norm_Pm": float(singular[-1]), "M": M},
+                       "m": m, "residual_norm_Pm": float(singular[-1]), "M": M, **norm_values},
                       note="The smallest singular value is |P m|: zero for exact data, the noise level otherwise. "
                            "A second one near zero would mean m is not unique."))
     dec = decompose_homogeneous(M, Xh)
     steps.extend(dec.steps)
     estimate, rms_step = estimate_from(M, dec, Xh, uv, labels, image_size_px)
     steps.append(rms_step)
-    return Derivation("homogeneous", tuple(steps), estimate, dec.warnings, {"n_points": n})
+    options = {"n_points": n, "normalize": True} if normalize else {"n_points": n}
+    return Derivation("homogeneous", tuple(steps), estimate, dec.warnings, options)
+
+
+def _solve_normalized(X3, uv, Xh, steps) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Eq. (2) in Hartley's frame: m of the original frames (unit, sign as :func:`null_vector`),
+    the normalized system's singular values, and m' for the derivation; appends the step."""
+    norm = hartley.normalize(X3, uv)
+    before = hartley.condition_number(design_matrix(Xh, uv), rank=11)
+    after = hartley.condition_number(design_matrix(norm.points_h, norm.pixels), rank=11)
+    steps.append(hartley.normalization_step(norm, before, after, system="P (eq. 2)"))
+    m_normalized, singular = null_vector(norm.points_h, norm.pixels)
+    m = hartley.denormalize(m_normalized.reshape(3, 4), norm.T_px, norm.T_world).reshape(-1)
+    m /= np.linalg.norm(m)
+    if m[np.argmax(np.abs(m))] < 0:
+        m = -m
+    return m, singular, {"m_normalized": m_normalized}

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import normalization as hartley
 from ..conventions import DEFAULT_HEIGHT_PX, DEFAULT_WIDTH_PX
 from ..decompose import decompose_m34
 from ..derivation import Derivation, Step
@@ -46,10 +47,18 @@ def solve(
     *,
     labels=None,
     image_size_px: tuple[int, int] = (DEFAULT_WIDTH_PX, DEFAULT_HEIGHT_PX),
+    normalize: bool = False,
 ) -> Derivation:
     """Calibrate by the m34 = 1 linear method of eqs. (10)-(16).
 
     Parameters and errors as :func:`calib.methods.homogeneous.solve`.
+
+    With ``normalize``, eq. (12) is solved in Hartley's frame with m34' = 1
+    there, i.e. with the depth of the rig's centroid (not of the world
+    origin) fixed: a different constraint, and a different least-squares
+    answer with noise (the same without). M = T_px^-1 M' T_world is then
+    divided by its own m34, so the M returned and decomposed by eqs. (13)-(16)
+    still has m34 = 1.
 
     Notes
     -----
@@ -69,18 +78,33 @@ def solve(
              Step("11", f"Divide out z and set m34 = 1: the {2 * n} x 11 system K m = U",
                   r"P_{ix}m_{11} + P_{iy}m_{12} + P_{iz}m_{13} + m_{14} - u_iP_{ix}m_{31} - u_iP_{iy}m_{32} - u_iP_{iz}m_{33} = u_i m_{34}",
                   {"shape": [2 * n, 11], "first_rows": A[:4], "first_U": U[:4]})]
+    if normalize:
+        norm = hartley.normalize(X3, uv)
+        A, U = design_matrix(norm.points_h, norm.pixels)  # the system actually solved (its rank, residual)
+        steps.append(hartley.normalization_step(
+            norm, hartley.condition_number(design_matrix(Xh, uv)[0], rank=11), hartley.condition_number(A, rank=11),
+            system="K (eq. 12)",
+            note="m34' = 1 in the normalized frame fixes the depth of the rig's centroid, which is in front of "
+                 "the camera, instead of the world origin's; M is divided by its m34 afterwards."))
     m, _, rank, singular = np.linalg.lstsq(A, U, rcond=None)
     M = np.append(m, 1.0).reshape(3, 4)
     residual = A @ m - U
+    norm_values = {}
+    if normalize:
+        norm_values = {"M_normalized": M}
+        M = hartley.denormalize(M, norm.T_px, norm.T_world)
+        M = M / M[2, 3]
+        m = M.reshape(-1)[:11]
     steps.append(Step("12", "Least squares (solved by QR/SVD, not by forming K^T K)",
                       r"\mathbf{m} = (\mathcal{K}^T\mathcal{K})^{-1}\mathcal{K}^T\mathcal{U}",
                       {"m": m, "M": M, "rank": int(rank), "singular_values": singular,
                        "condition": float(singular[0] / singular[-1]),
                        "condition_of_normal_equations": float((singular[0] / singular[-1]) ** 2),
-                       "algebraic_residual_norm": float(np.linalg.norm(residual))},
+                       "algebraic_residual_norm": float(np.linalg.norm(residual)), **norm_values},
                       note="The normal equations would square the condition number shown here."))
     dec = decompose_m34(M, Xh)
     steps.extend(dec.steps)
     estimate, rms_step = estimate_from(M, dec, Xh, uv, labels, image_size_px)
     steps.append(rms_step)
-    return Derivation("m34", tuple(steps), estimate, dec.warnings, {"n_points": n})
+    options = {"n_points": n, "normalize": True} if normalize else {"n_points": n}
+    return Derivation("m34", tuple(steps), estimate, dec.warnings, options)

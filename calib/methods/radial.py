@@ -116,21 +116,14 @@ def _stage1(Xh, x_px, normalize) -> tuple[np.ndarray, list[Step]]:
     steps = []
     Q = design_matrix(Xh, x_px)
     if normalize:
-        T_world = hartley.similarity_3d(Xh[:, :3])
-        T_px = hartley.scaling_2d(x_px)
-        Xn = homogeneous(hartley.apply(T_world, Xh[:, :3]))
-        Qn = design_matrix(Xn, hartley.apply(T_px, x_px))
-        steps.append(Step("", "Hartley normalization: rig to centroid 0, mean distance sqrt(3); pixels scaled",
-                          r"\mathbf{P}' = T_w\mathbf{P},\ \mathbf{p}' = s\,\mathbf{p},\ "
-                          r"(\mathbf{m}_1; \mathbf{m}_2) = s^{-1}(\mathbf{m}_1'; \mathbf{m}_2')\,T_w",
-                          {"T_world": T_world, "T_px": T_px,
-                           "condition_before": hartley.condition_number(Q, rank=7),
-                           "condition_after": hartley.condition_number(Qn, rank=7)},
-                          note="The pixels keep the distortion centre at 0 (a translation would break eq. 19), so "
-                               "they are only scaled; that multiplies Q by s and leaves its condition as it is. "
-                               "The gain comes from the rig's translation and scale."))
+        norm = hartley.normalize(Xh[:, :3], x_px, translate_pixels=False)
+        Qn = design_matrix(norm.points_h, norm.pixels)
+        steps.append(hartley.normalization_step(
+            norm, hartley.condition_number(Q, rank=7), hartley.condition_number(Qn, rank=7), system="Q (eq. 20)",
+            note="Here the pixels are only scaled, about the distortion centre: a translation would break eq. (19). "
+                 "The scale multiplies Q by s and leaves its condition as it is; the gain is the rig's."))
         n_norm, singular = _null_vector(Qn)
-        m12 = hartley.denormalize(n_norm.reshape(2, 4), T_px, T_world)
+        m12 = hartley.denormalize(n_norm.reshape(2, 4), norm.T_px, norm.T_world)
         m12 /= np.linalg.norm(m12)
     else:
         n_norm, singular = _null_vector(Q)
@@ -147,16 +140,23 @@ def _stage1(Xh, x_px, normalize) -> tuple[np.ndarray, list[Step]]:
     return m12, steps
 
 
-def _stage2_residuals(params, m12, R, Xh, x_px, q, eps, norm_cross):
-    """Eq. (27) divided by m3 . P: lambda(d^2) (u, v) - rho (m1 . P, m2 . P) / (r3 . P + t_z), pixels."""
-    rho, tz = params[0], params[1]
-    kappa = params[2:2 + q]
+def _kappa_given(rho, tz, m12, R, Xh, x_px, q, eps, norm_cross) -> tuple[np.ndarray, np.ndarray]:
+    """For fixed rho and t_z, eq. (27) is linear in kappa: solve it; return kappa and the residuals.
+
+    The residual, eq. (27) divided by m3 . P (pixels), is
+    lambda(d^2) (u, v) - rho (m1 . P, m2 . P) / (r3 . P + t_z) = B kappa - y with
+    B[:, p] = d^(2p) (u, v), y = ideal - (u, v), d^2 from eq. (28).
+    """
     a1, a2 = m12[0, :3], m12[1, :3]
     d2 = np.sum((x_px[:, :1] * a2 - x_px[:, 1:2] * a1) ** 2, axis=1) / (rho**2 * norm_cross**2)  # eq. (28)
-    lam = lambda_from_d2(d2, kappa)
     depth = Xh[:, :3] @ R[2] + tz
     ideal = eps * rho * (Xh @ m12.T) / depth[:, None]
-    return (lam[:, None] * x_px - ideal).reshape(-1)
+    y = (ideal - x_px).reshape(-1)
+    B = np.column_stack([((d2**p)[:, None] * x_px).reshape(-1) for p in range(1, q + 1)])
+    scale = np.linalg.norm(B, axis=0)
+    scale[scale == 0] = 1.0  # every point at the centre: kappa is not seen at all
+    kappa = np.linalg.lstsq(B / scale, y, rcond=None)[0] / scale
+    return kappa, B @ kappa - y
 
 
 def _initial_rho_tz(m12, R, Xh, x_px, eps) -> tuple[float, float]:
@@ -181,15 +181,21 @@ def _stage2(m12, dec, Xh, x_px, q) -> tuple[float, float, np.ndarray, list[Step]
                   note="The rho here is the scale of the unit n of eq. (20).")]
     if not np.isfinite(rho0) or rho0 <= 0:
         raise CalibError(
-            f"the radial method's first stage is inconsistent (|rho| = {rho0:.3g} <= 0 with kappa = 0): "
-            "the distortion centre or the image frame (v up?) does not fit the data"
+            f"the radial method's first stage does not fit: with kappa = 0, eq. (27) gives the scale rho = {rho0:.3g}, "
+            "which puts the rig behind the camera; a left-handed image frame (v up) does this: give v-down pixels, "
+            "or check the distortion centre"
         )
-    x0 = np.concatenate([[rho0, tz0], np.zeros(q)])
-    fit = least_squares(_stage2_residuals, x0, args=(m12, R, Xh, x_px, q, eps, norm_cross), method="lm",
-                        x_scale="jac", ftol=_TOL, xtol=_TOL, gtol=_TOL, max_nfev=_MAX_NFEV)
-    rho, tz = float(fit.x[0]), float(fit.x[1])
-    kappa = fit.x[2:]
-    algebraic_rms = float(np.sqrt(np.mean(np.sum(fit.fun.reshape(-1, 2) ** 2, axis=1))))
+    # Variable projection: kappa enters eq. (27) linearly, so it is solved exactly for each (rho, t_z)
+    # and the nonlinear search runs over those two only, scaled to order 1 (rho by its start, t_z by the
+    # rig's median depth): a far better conditioned problem than the joint one when the kappa_p are
+    # nearly collinear over the radii the rig covers.
+    depth0 = float(np.median(Xh[:, :3] @ R[2] + tz0))
+    args = (m12, R, Xh, x_px, q, eps, norm_cross)
+    fit = least_squares(lambda x: _kappa_given(x[0] * rho0, x[1] * depth0, *args)[1], np.array([1.0, tz0 / depth0]),
+                        method="lm", jac="3-point", ftol=_TOL, xtol=_TOL, gtol=_TOL, max_nfev=_MAX_NFEV)
+    rho, tz = float(fit.x[0] * rho0), float(fit.x[1] * depth0)
+    kappa, residual = _kappa_given(rho, tz, *args)
+    algebraic_rms = float(np.sqrt(np.mean(np.sum(residual.reshape(-1, 2) ** 2, axis=1))))
     steps.append(Step("28", f"Nonlinear least squares for rho, t_z and kappa_1..kappa_{q}, d^2 from eq. (28)",
                       r"d^2 = \frac{1}{\rho^2}\frac{|u\mathbf{a}_2 - v\mathbf{a}_1|^2}{|\mathbf{a}_1\times\mathbf{a}_2|^2},\quad "
                       r"\min_{\rho, t_z, \kappa}\sum_i\left\|\lambda(d_i^2)\begin{pmatrix}u_i\\ v_i\end{pmatrix} - "
@@ -198,8 +204,11 @@ def _stage2(m12, dec, Xh, x_px, q) -> tuple[float, float, np.ndarray, list[Step]
                        "beta": rho * dec.beta_over_rho, "residual_rms_px": algebraic_rms,
                        "evaluations": int(fit.nfev), "converged": bool(fit.success), "solver_message": fit.message},
                       note="Eq. (27) divided by m3 . P, so the residual is the gap, in pixels, between the "
-                           "undistorted observation lambda (u, v) and the pinhole projection (scipy least_squares, "
-                           "Levenberg-Marquardt). rho is the lecture's epsilon rho, made positive."))
+                           "undistorted observation lambda (u, v) and the pinhole projection. kappa enters it "
+                           "linearly, so for each (rho, t_z) it is solved exactly by linear least squares and "
+                           "Levenberg-Marquardt (scipy least_squares) searches over rho and t_z alone (variable "
+                           "projection): the same minimum as the joint search, reached reliably. rho is the "
+                           "lecture's epsilon rho, made positive."))
     return rho, tz, kappa, steps
 
 
