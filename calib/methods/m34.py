@@ -41,6 +41,24 @@ def design_matrix(points_h: np.ndarray, pixels_px: np.ndarray) -> tuple[np.ndarr
     return A, U
 
 
+def _least_squares(A: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, int, np.ndarray, float]:
+    """m minimising |A m - U| (eq. 12), A's rank and singular values, and the scaled condition.
+
+    A's columns range from 1 to u P (10^6 for a 2 m rig in a 1920 px image).
+    Solving for the unscaled m loses the digits of its small entries (the
+    m3 block) to that range, 1e-8 relative on realistic cameras; with each
+    column scaled to unit norm (m = D^-1 m', D = diag|a_j|), the same
+    least-squares solution is found to ~1e-12. A's own singular values, for
+    the derivation, are those of R D with A D^-1 = Q R (11 x 11).
+    """
+    scale = np.linalg.norm(A, axis=0)
+    scale[scale == 0] = 1.0  # an all-zero column (impossible for a rig with depth) stays as it is
+    A_scaled = A / scale
+    m_scaled, _, rank, singular_scaled = np.linalg.lstsq(A_scaled, U, rcond=None)
+    singular = np.linalg.svd(np.linalg.qr(A_scaled, mode="r") * scale, compute_uv=False)
+    return m_scaled / scale, int(rank), singular, float(singular_scaled[0] / singular_scaled[-1])
+
+
 def solve(
     points_world_mm,
     pixels_px,
@@ -86,7 +104,7 @@ def solve(
             system="K (eq. 12)",
             note="m34' = 1 in the normalized frame fixes the depth of the rig's centroid, which is in front of "
                  "the camera, instead of the world origin's; M is divided by its m34 afterwards."))
-    m, _, rank, singular = np.linalg.lstsq(A, U, rcond=None)
+    m, rank, singular, condition_scaled = _least_squares(A, U)
     M = np.append(m, 1.0).reshape(3, 4)
     residual = A @ m - U
     norm_values = {}
@@ -100,8 +118,11 @@ def solve(
                       {"m": m, "M": M, "rank": int(rank), "singular_values": singular,
                        "condition": float(singular[0] / singular[-1]),
                        "condition_of_normal_equations": float((singular[0] / singular[-1]) ** 2),
+                       "condition_columns_scaled": condition_scaled,
                        "algebraic_residual_norm": float(np.linalg.norm(residual)), **norm_values},
-                      note="The normal equations would square the condition number shown here."))
+                      note="The normal equations would square the condition number shown here. Scaling each "
+                           "column of K to unit length changes no solution and brings it down to "
+                           "condition_columns_scaled; m is solved that way."))
     dec = decompose_m34(M, Xh)
     steps.extend(dec.steps)
     estimate, rms_step = estimate_from(M, dec, Xh, uv, labels, image_size_px)
