@@ -106,7 +106,7 @@ def load_answers_text(text: str, source: str = "answers", *, csv: bool | None = 
 
 
 def load_answers_file(path) -> RawAnswers:
-    """Read an answer file: ``.csv`` as CSV lines, anything else as JSON."""
+    """Read an answer file: ``.csv`` as CSV lines, ``.json`` as JSON, any other name by its first character."""
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8-sig")  # a spreadsheet's CSV may start with a byte-order mark
@@ -118,7 +118,8 @@ def load_answers_file(path) -> RawAnswers:
         raise CalibError(f"{p}: not a text file (answers are JSON or CSV text)") from None
     except OSError as exc:
         raise CalibError(f"{p}: cannot read it ({exc.strerror})") from None
-    return load_answers_text(text, str(p), csv=True if p.suffix.lower() == ".csv" else None)
+    csv = {".csv": True, ".json": False}.get(p.suffix.lower())  # other names: JSON if it starts with {
+    return load_answers_text(text, str(p), csv=csv)
 
 
 def _number(value: Any, where: str) -> float:
@@ -186,10 +187,10 @@ def parse_answers(raw: RawAnswers, kind: str, *, partial: bool = False) -> tuple
     """
     items = items_of(kind)
     names = [it.name for it in items]
+    values = {it.name: _item_value(raw, it) for it in items if it.name in raw.fields}  # line-numbered errors first
     missing = [n for n in names if n not in raw.fields]
     if missing and not partial:
         raise CalibError(f"{raw.source}: missing {', '.join(missing)} (a {kind} answer has {', '.join(names)})")
-    values = {it.name: _item_value(raw, it) for it in items if it.name in raw.fields}
     notes = [f"ignored {k!r}: not an answer of a {kind} problem" for k in raw.fields
              if k not in names and k not in METADATA_KEYS]
     return values, notes

@@ -106,7 +106,8 @@ KIND_ITEMS: dict[str, tuple[Item, ...]] = {
         Item("t", 3, "relative-to-t", "mm", "t = rho K^-1 b  (after eq. 9)"),
     ),
     "dlt": (
-        Item("M", 12, "up-to-scale", "", "the unit m minimising |P m| over the 2n x 12 system P m = 0  (eq. 2)"),
+        Item("M", 12, "up-to-scale", "", "the unit m minimising |P m|: the right singular vector of P's smallest singular value (eq. 2); "
+                        "forming P^T P squares P's condition number and can cost the digits checked here"),
         *_INTRINSICS_HOMOGENEOUS,
         *_R_ITEMS_HOMOGENEOUS,
         Item("t", 3, "relative-to-t", "mm", "t = rho K^-1 b  (after eq. 9)"),

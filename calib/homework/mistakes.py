@@ -123,12 +123,13 @@ MISTAKES: tuple[Mistake, ...] = (
         ("decompose-homogeneous",), lambda v: _scale(v, ("alpha", "beta", "u0", "v0"), 1.0 / v["rho"] ** 2)),
     Mistake(
         "t_without_rho", "t without the factor rho", "after 9",
-        "K t = rho b, so t = rho K^-1 b: K^-1 b alone is t divided by the scale of the unit-norm M.",
+        "Eq. (3), rho (A b) = K (R t), gives K t = rho b, so t = rho K^-1 b (after eq. 9): K^-1 b alone is t "
+        "divided by rho, the scale of the unit-norm M (|t| would come out near 1 instead of in millimetres).",
         ("decompose-homogeneous",), lambda v: _scale(v, ("t",), 1.0 / v["rho"])),
     Mistake(
         "theta_in_degrees", "theta in degrees where radians are asked", "8",
-        "theta is asked in radians (the library's unit; degrees are only for display): arccos returns radians, "
-        "so the value near 90 is degrees. Multiply by pi/180 (90 deg = 1.5708 rad).",
+        "theta of eq. (8), the arccos of the cosine, is asked in radians (the library's unit; degrees are only "
+        "for display): a value near 90 is degrees. Multiply by pi/180 (90 deg = 1.5708 rad).",
         _HOMOGENEOUS, lambda v: {"theta": float(np.degrees(v["theta"]))}),
     Mistake(
         "cos_theta_sign", "the minus sign of cos theta dropped", "8",

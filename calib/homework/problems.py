@@ -43,7 +43,7 @@ from ..rotation import pose_from_orbit
 from ..validate import check_rig_geometry
 from .items import KINDS, items_of
 
-__all__ = ["Problem", "new_problem", "read_problem", "problem_from_dict", "FORMAT", "VERSION"]
+__all__ = ["Problem", "new_problem", "camera_of", "read_problem", "problem_from_dict", "FORMAT", "VERSION"]
 
 FORMAT = "calib-lab homework problem"
 VERSION = 1
@@ -189,7 +189,8 @@ _STATEMENTS = {
     ),
     "dlt": (
         "The 3D points (mm, world frame) and their pixels (u right, v down, origin top-left) below are exact "
-        "projections of one camera. Compute M (eq. 2: the unit m minimising |P m|; any scale or sign is accepted) "
+        "projections of one camera. Compute M (eq. 2: the unit m minimising |P m|, by the SVD of P; any scale or "
+        "sign is accepted) "
         "and from it, by eqs. (5)-(9), u0, v0, theta (in radians), alpha, beta, the rows r1, r2, r3 of R and t (mm), "
         "with the rig in front of the camera."
     ),
@@ -222,6 +223,25 @@ def _given_dlt(camera: Camera, rig, rng: np.random.Generator) -> dict:
     raise RuntimeError("no rig subset with depth found: the generator's ranges are wrong")
 
 
+def _draw(kind: str, seed: int):
+    if kind not in KINDS:
+        raise CalibError(f"unknown homework kind {kind!r}; choose one of {', '.join(KINDS)}")
+    if int(seed) < 0:
+        raise CalibError(f"the seed must be a whole number >= 0, got {seed}")
+    rng = _rng(kind, seed)
+    camera, rig = _random_camera(rng, skew=kind != "decompose-m34")
+    return camera, rig, rng
+
+
+def camera_of(kind: str, seed: int) -> Camera:
+    """The camera a problem was drawn from: the ground truth, for tests and teachers.
+
+    The problem file does not hold it; its given numbers are this camera's M
+    (rounded to 10 significant digits) or its exact projections.
+    """
+    return _draw(kind, seed)[0]
+
+
 def new_problem(kind: str, seed: int) -> Problem:
     """The problem of ``kind`` for ``seed`` (the same seed always gives the same problem).
 
@@ -230,12 +250,7 @@ def new_problem(kind: str, seed: int) -> Problem:
     CalibError
         For an unknown kind or a negative seed.
     """
-    if kind not in KINDS:
-        raise CalibError(f"unknown homework kind {kind!r}; choose one of {', '.join(KINDS)}")
-    if int(seed) < 0:
-        raise CalibError(f"the seed must be a whole number >= 0, got {seed}")
-    rng = _rng(kind, seed)
-    camera, rig = _random_camera(rng, skew=kind != "decompose-m34")
+    camera, rig, rng = _draw(kind, seed)
     if kind == "decompose-m34":
         given = _given_m34(camera)
     elif kind == "decompose-homogeneous":
