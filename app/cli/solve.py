@@ -22,6 +22,15 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
                         help="refine: parameters held fixed, e.g. theta (no skew), kappa2, u0, rotation, t")
     parser.add_argument("--start", choices=("homogeneous", "m34", "radial"),
                         help="refine: the linear method it starts from (default homogeneous)")
+    parser.add_argument("--distortion-terms", type=int, metavar="q",
+                        help="radial, refine: the number q of kappa terms (radial 1..3, refine 0..3; default 2)")
+    parser.add_argument("--center", nargs=2, type=float, metavar=("U", "V"),
+                        help="radial: the distortion centre in pixels (instead of --center-from)")
+    parser.add_argument("--center-from", choices=("image", "linear"),
+                        help="radial: the distortion centre is the image centre (default) or the homogeneous "
+                             "estimate's (u0, v0)")
+    parser.add_argument("--normalize", action="store_true",
+                        help="homogeneous, m34, radial: Hartley-normalize points and pixels before the linear solve")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -35,6 +44,14 @@ def run(args: argparse.Namespace) -> int:
         options["fix"] = tuple(name.strip() for name in args.fix.split(",") if name.strip())
     if args.start is not None:
         options["start"] = args.start
+    if args.distortion_terms is not None:
+        options["distortion_terms"] = args.distortion_terms
+    if args.center is not None:
+        options["center"] = tuple(args.center)
+    if args.center_from is not None:
+        options["center_from"] = args.center_from
+    if args.normalize:
+        options["normalize"] = True
     derivation = solve(args.method, pf.points_world_mm, pixels, labels=pf.labels, image_size_px=(width, height),
                        **options)
     if args.json:
