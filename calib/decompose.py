@@ -12,6 +12,12 @@ number in one place:
 
 Each returns the ordered :class:`~calib.derivation.Step` s and the recovered
 parameters. Frames and units: :mod:`calib.conventions`.
+
+The formulas of eqs. (5)-(9) and (14)-(16) are written once, as array
+functions that also take a stack of M (:func:`homogeneous_parameters`,
+:func:`m34_parameters`, :func:`depth_signs`): a single decomposition uses them
+with one M, the Monte Carlo experiment (:mod:`calib.experiment`) with one M per
+trial.
 """
 
 from __future__ import annotations
@@ -25,7 +31,8 @@ from .derivation import Step
 from .rotation import orthonormality_error
 
 __all__ = ["Decomposition", "decompose_homogeneous", "decompose_m34", "epsilon_in_front",
-           "RadialDecomposition", "decompose_radial", "epsilon_radial"]
+           "RadialDecomposition", "decompose_radial", "epsilon_radial",
+           "homogeneous_parameters", "m34_parameters", "depth_signs"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,13 +64,90 @@ def epsilon_in_front(M: np.ndarray, points_h: np.ndarray | None, tz_positive: bo
     (``tz_positive``), i.e. the world origin in front of the camera.
     """
     if points_h is not None:
-        s = float(np.median(points_h @ M[2]))
+        s = float(_median_depth(M, points_h))
         eps = 1 if s > 0 else -1
         return eps, f"median of m3 . P_i is {s:+.4g}, so epsilon = {eps:+d} puts the rig in front (z > 0)"
     s = float(M[2, 3])
     eps = (1 if s > 0 else -1) * (1 if tz_positive else -1)
     want = "positive" if tz_positive else "negative"
     return eps, f"m34 = b3 = {s:+.4g}; epsilon = {eps:+d} makes t_z = rho b3 {want} (we know the sign of t_z)"
+
+
+def _median_depth(M: np.ndarray, points_h: np.ndarray) -> np.ndarray:
+    """median_i m3 . P_i for M (3, 4) or a stack (..., 3, 4)."""
+    return np.median(np.einsum("...j,nj->...n", np.asarray(M, dtype=float)[..., 2, :], points_h), axis=-1)
+
+
+def depth_signs(M: np.ndarray, points_h: np.ndarray) -> np.ndarray:
+    """epsilon of eq. (5) (or the sign of m34, eq. 14) that puts the points in front, per M of a stack.
+
+    The sign of the median of m3 . P_i, as :func:`epsilon_in_front` with points.
+    """
+    return np.where(_median_depth(M, points_h) > 0, 1, -1)
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("...i,...i->...", a, b)
+
+
+def _intrinsic_matrices(alpha, beta, theta, u0, v0) -> np.ndarray:
+    """:func:`calib.camera.intrinsic_matrix` (eq. 4) over stacked parameters: (...) -> (..., 3, 3)."""
+    shape = np.shape(alpha)
+    params = np.broadcast_arrays(*(np.ravel(p) for p in (alpha, beta, theta, u0, v0)))
+    return np.array([intrinsic_matrix(*p) for p in zip(*params)]).reshape(shape + (3, 3))
+
+
+def homogeneous_parameters(M: np.ndarray, epsilon) -> dict[str, np.ndarray]:
+    """Eqs. (5)-(9) and t = rho K^-1 b for M (3, 4) or a stack (..., 3, 4), with its epsilon (...).
+
+    Returns every intermediate by the name the steps of
+    :func:`decompose_homogeneous` show (``rho``, ``r3``, ``u0``, ``v0``,
+    ``a1_x_a3``, ``a2_x_a3``, ``norm_a1_x_a3``, ``norm_a2_x_a3``,
+    ``cos_theta``, ``theta``, ``alpha``, ``beta``, ``r1``, ``r2``, ``R``, ``K``, ``t``).
+    """
+    M = np.asarray(M, dtype=float)
+    a1, a2, a3, b = M[..., 0, :3], M[..., 1, :3], M[..., 2, :3], M[..., :, 3]
+    rho = epsilon / np.linalg.norm(a3, axis=-1)
+    r3 = rho[..., None] * a3
+    u0 = rho**2 * _dot(a1, a3)
+    v0 = rho**2 * _dot(a2, a3)
+    c13, c23 = np.cross(a1, a3), np.cross(a2, a3)
+    n13, n23 = np.linalg.norm(c13, axis=-1), np.linalg.norm(c23, axis=-1)
+    cos_t = np.clip(-_dot(c13, c23) / (n13 * n23), -1.0, 1.0)
+    theta = np.arccos(cos_t)
+    sin_t = np.sin(theta)
+    alpha = rho**2 * n13 * sin_t
+    beta = rho**2 * n23 * sin_t
+    r1 = c23 / n23[..., None]
+    r2 = np.cross(r3, r1)
+    K = _intrinsic_matrices(alpha, beta, theta, u0, v0)
+    t = rho[..., None] * np.linalg.solve(K, b[..., None])[..., 0]
+    return {"rho": rho, "r3": r3, "u0": u0, "v0": v0, "a1_x_a3": c13, "a2_x_a3": c23, "norm_a1_x_a3": n13,
+            "norm_a2_x_a3": n23, "cos_theta": cos_t, "theta": theta, "alpha": alpha, "beta": beta, "r1": r1,
+            "r2": r2, "R": np.stack([r1, r2, r3], axis=-2), "K": K, "t": t}
+
+
+def m34_parameters(M: np.ndarray, epsilon) -> dict[str, np.ndarray]:
+    """Eqs. (14)-(16) for M (3, 4) or a stack (..., 3, 4) (each divided by its m34 first), with the sign of m34.
+
+    Returns ``m34``, ``r3``, ``alpha``, ``beta``, ``u0``, ``v0``, ``r1``,
+    ``r2``, ``R``, ``t`` (zero skew: theta = pi/2, eq. 13).
+    """
+    M = np.asarray(M, dtype=float)
+    M = M / M[..., 2:3, 3:4]
+    m1, m2, m3 = M[..., 0, :3], M[..., 1, :3], M[..., 2, :3]
+    m14, m24 = M[..., 0, 3], M[..., 1, 3]
+    m34 = epsilon / np.linalg.norm(m3, axis=-1)
+    r3 = m34[..., None] * m3
+    alpha = m34**2 * np.linalg.norm(np.cross(m1, m3), axis=-1)
+    beta = m34**2 * np.linalg.norm(np.cross(m2, m3), axis=-1)
+    u0 = m34**2 * _dot(m1, m3)
+    v0 = m34**2 * _dot(m2, m3)
+    r1 = (m34 / alpha)[..., None] * (m1 - u0[..., None] * m3)
+    r2 = (m34 / beta)[..., None] * (m2 - v0[..., None] * m3)
+    t = np.stack([m34 / alpha * (m14 - u0), m34 / beta * (m24 - v0), m34], axis=-1)
+    return {"m34": m34, "r3": r3, "alpha": alpha, "beta": beta, "u0": u0, "v0": v0, "r1": r1, "r2": r2,
+            "R": np.stack([r1, r2, r3], axis=-2), "t": t}
 
 
 def _checks(K, R, t, scale, M) -> tuple[Step, list[str]]:
@@ -118,35 +202,26 @@ def decompose_homogeneous(M: np.ndarray, points_h: np.ndarray | None = None, tz_
     eps, why = epsilon_in_front(M, points_h, tz_positive)
     steps = [Step("3", "Write M = (A b); rho (A b) = K (R t)", r"\mathcal{M} = (\mathcal{A}\;\mathbf{b}),\quad \rho(\mathcal{A}\;\mathbf{b}) = \mathcal{K}(\mathcal{R}\;\mathbf{t})",
                   {"a1": a1, "a2": a2, "a3": a3, "b": b, "norm_M": float(np.linalg.norm(M))})]
-    rho = eps / np.linalg.norm(a3)
-    r3 = rho * a3
-    u0 = rho**2 * (a1 @ a3)
-    v0 = rho**2 * (a2 @ a3)
+    p = homogeneous_parameters(M, eps)
+    rho, r3, u0, v0 = p["rho"], p["r3"], p["u0"], p["v0"]
     steps.append(Step("5", "Scale, third row of R and the principal point",
                       r"\rho = \epsilon/|\mathbf{a}_3|,\ \mathbf{r}_3 = \rho\mathbf{a}_3,\ u_0 = \rho^2(\mathbf{a}_1\cdot\mathbf{a}_3),\ v_0 = \rho^2(\mathbf{a}_2\cdot\mathbf{a}_3)",
                       {"epsilon": eps, "rho": rho, "r3": r3, "u0": u0, "v0": v0}, note=why))
-    c13, c23 = np.cross(a1, a3), np.cross(a2, a3)
-    n13, n23 = np.linalg.norm(c13), np.linalg.norm(c23)
+    c13, c23, n13, n23 = p["a1_x_a3"], p["a2_x_a3"], p["norm_a1_x_a3"], p["norm_a2_x_a3"]
     steps.append(Step("6", "Cross products with a3 remove u0 and v0",
                       r"\rho^2(\mathbf{a}_1\times\mathbf{a}_3) = -\alpha\mathbf{r}_2 - \alpha\cot\theta\,\mathbf{r}_1,\quad \rho^2(\mathbf{a}_2\times\mathbf{a}_3) = \frac{\beta}{\sin\theta}\mathbf{r}_1",
                       {"a1_x_a3": c13, "a2_x_a3": c23}))
     steps.append(Step("7", "Their norms", r"\rho^2|\mathbf{a}_1\times\mathbf{a}_3| = \frac{|\alpha|}{\sin\theta},\quad \rho^2|\mathbf{a}_2\times\mathbf{a}_3| = \frac{|\beta|}{\sin\theta}",
                       {"norm_a1_x_a3": n13, "norm_a2_x_a3": n23}))
-    cos_t = float(np.clip(-(c13 @ c23) / (n13 * n23), -1.0, 1.0))
-    theta = float(np.arccos(cos_t))
-    sin_t = np.sin(theta)
-    alpha = rho**2 * n13 * sin_t
-    beta = rho**2 * n23 * sin_t
+    cos_t, theta = float(p["cos_theta"]), float(p["theta"])
+    alpha, beta = p["alpha"], p["beta"]
     steps.append(Step("8", "Skew angle and focal lengths",
                       r"\cos\theta = -\frac{(\mathbf{a}_1\times\mathbf{a}_3)\cdot(\mathbf{a}_2\times\mathbf{a}_3)}{|\mathbf{a}_1\times\mathbf{a}_3|\,|\mathbf{a}_2\times\mathbf{a}_3|},\ \alpha = \rho^2|\mathbf{a}_1\times\mathbf{a}_3|\sin\theta,\ \beta = \rho^2|\mathbf{a}_2\times\mathbf{a}_3|\sin\theta",
                       {"cos_theta": cos_t, "theta": theta, "theta_deg": float(np.degrees(theta)), "alpha": alpha, "beta": beta}))
-    r1 = c23 / n23
-    r2 = np.cross(r3, r1)
+    r1, r2 = p["r1"], p["r2"]
     steps.append(Step("9", "First two rows of R", r"\mathbf{r}_1 = \frac{\mathbf{a}_2\times\mathbf{a}_3}{|\mathbf{a}_2\times\mathbf{a}_3|},\quad \mathbf{r}_2 = \mathbf{r}_3\times\mathbf{r}_1",
                       {"r1": r1, "r2": r2}))
-    R = np.stack([r1, r2, r3])
-    K = intrinsic_matrix(alpha, beta, theta, u0, v0)
-    t = rho * np.linalg.solve(K, b)
+    R, K, t = p["R"], p["K"], p["t"]
     steps.append(Step("", "Translation (after eq. 9)", r"\mathcal{K}\mathbf{t} = \rho\mathbf{b}\ \Rightarrow\ \mathbf{t} = \rho\mathcal{K}^{-1}\mathbf{b}",
                       {"K": K, "t": t}))
     check, warnings = _checks(K, R, t, rho, M)
@@ -186,26 +261,20 @@ def decompose_m34(M: np.ndarray, points_h: np.ndarray | None = None, tz_positive
                   r"m_{34}\begin{bmatrix}\mathbf{m}_1^T & m_{14}\\ \mathbf{m}_2^T & m_{24}\\ \mathbf{m}_3^T & 1\end{bmatrix} = \begin{bmatrix}\alpha & 0 & u_0 & 0\\ 0 & \beta & v_0 & 0\\ 0 & 0 & 1 & 0\end{bmatrix}\begin{bmatrix}\mathbf{r}_1^T & t_x\\ \mathbf{r}_2^T & t_y\\ \mathbf{r}_3^T & t_z\\ \mathbf{0}^T & 1\end{bmatrix}",
                   {"m1": m1, "m2": m2, "m3": m3, "m14": m14, "m24": m24})]
     eps, why = epsilon_in_front(M, points_h, tz_positive)
-    m34 = eps / np.linalg.norm(m3)
+    p = m34_parameters(M, eps)
+    m34 = p["m34"]
     steps.append(Step("14", "m34 from |r3| = 1", r"m_{34}\mathbf{m}_3 = \mathbf{r}_3,\ |\mathbf{r}_3| = 1\ \Rightarrow\ m_{34} = \frac{1}{|\mathbf{m}_3|}",
                       {"norm_m3": float(np.linalg.norm(m3)), "m34": m34},
                       note=why.replace("epsilon", "the sign of m34")))
-    r3 = m34 * m3
-    c13, c23 = np.cross(m1, m3), np.cross(m2, m3)
-    alpha = m34**2 * np.linalg.norm(c13)
-    beta = m34**2 * np.linalg.norm(c23)
-    u0 = m34**2 * (m1 @ m3)
-    v0 = m34**2 * (m2 @ m3)
+    r3, alpha, beta, u0, v0 = p["r3"], p["alpha"], p["beta"], p["u0"], p["v0"]
     steps.append(Step("15", "r3, focal lengths and principal point",
                       r"\mathbf{r}_3 = m_{34}\mathbf{m}_3,\ \alpha = m_{34}^2|\mathbf{m}_1\times\mathbf{m}_3|,\ \beta = m_{34}^2|\mathbf{m}_2\times\mathbf{m}_3|,\ u_0 = m_{34}^2\,\mathbf{m}_1^T\mathbf{m}_3,\ v_0 = m_{34}^2\,\mathbf{m}_2^T\mathbf{m}_3",
                       {"r3": r3, "alpha": alpha, "beta": beta, "u0": u0, "v0": v0}))
-    r1 = m34 / alpha * (m1 - u0 * m3)
-    r2 = m34 / beta * (m2 - v0 * m3)
-    t = np.array([m34 / alpha * (m14 - u0), m34 / beta * (m24 - v0), m34])
+    r1, r2, t = p["r1"], p["r2"], p["t"]
     steps.append(Step("16", "r1, r2 and the translation",
                       r"\mathbf{r}_1 = \frac{m_{34}}{\alpha}(\mathbf{m}_1 - u_0\mathbf{m}_3),\ \mathbf{r}_2 = \frac{m_{34}}{\beta}(\mathbf{m}_2 - v_0\mathbf{m}_3),\ t_z = m_{34},\ t_x = \frac{m_{34}}{\alpha}(m_{14} - u_0),\ t_y = \frac{m_{34}}{\beta}(m_{24} - v_0)",
                       {"r1": r1, "r2": r2, "tx": t[0], "ty": t[1], "tz": t[2]}))
-    R = np.stack([r1, r2, r3])
+    R = p["R"]
     K = intrinsic_matrix(alpha, beta, np.pi / 2, u0, v0)
     check, warnings = _checks(K, R, t, m34, M)
     cos_implied = float(np.clip(-(r1 @ r2), -1.0, 1.0))
