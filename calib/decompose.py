@@ -314,6 +314,11 @@ class RadialDecomposition:
     warnings: tuple[str, ...] = ()
 
 
+# Points closer to the distortion centre than this fraction of the farthest one's radius are not
+# held against the sign epsilon: their side of the centre is within the noise.
+_SIGN_SURE_FRACTION = 0.05
+
+
 def _radial_pose(a1, a2, b, theta: float, eps: int) -> tuple[np.ndarray, float, float]:
     """Eqs. (24) and (26) for one sign epsilon; r3 = r1 x r2."""
     n1, n2 = np.linalg.norm(a1), np.linalg.norm(a2)
@@ -340,7 +345,11 @@ def epsilon_radial(m12: np.ndarray, points_h: np.ndarray, centred_px: np.ndarray
     total = float(np.sum(s_i))
     eps = 1 if total > 0 else -1
     agree = int(np.sum(eps * s_i > 0))
-    values = {"S": total, "points_agreeing": agree, "n_points": int(len(s_i))}
+    # Near the centre, noise alone can carry a point across it; only farther points count as contradicting.
+    radius = np.linalg.norm(centred_px, axis=1)
+    far = radius > _SIGN_SURE_FRACTION * radius.max()
+    values = {"S": total, "points_agreeing": agree, "n_points": int(len(s_i)),
+              "far_points_disagreeing": int(np.sum(far & (eps * s_i <= 0)))}
     why = (
         f"S = sum_i (u_i m1.P_i + v_i m2.P_i) = {total:+.4g}, so epsilon = {eps:+d}: then the ideal point "
         f"rho (m1.P, m2.P) / z lies on the observed point's side of the centre (lambda > 0, z > 0) for {agree} "
@@ -427,10 +436,10 @@ def decompose_radial(m12: np.ndarray, points_h: np.ndarray | None = None,
                       r"\epsilon = \operatorname{sign}\sum_i\left(u_i\,\mathbf{m}_1\cdot\mathbf{P}_i + v_i\,\mathbf{m}_2\cdot\mathbf{P}_i\right)",
                       values, note=why))
     warnings = []
-    if values.get("points_agreeing", 0) and values["points_agreeing"] < values["n_points"]:
+    if values.get("far_points_disagreeing", 0):
         warnings.append(
-            f"only {values['points_agreeing']} of {values['n_points']} points lie on the side of the distortion "
-            "centre that epsilon predicts: the centre or some correspondences may be wrong"
+            f"{values['far_points_disagreeing']} point(s) away from the distortion centre lie on the side opposite "
+            "to the one epsilon predicts (lambda < 0): the centre or those correspondences may be wrong"
         )
     return RadialDecomposition(theta, n2 / n1, n1 * sin_t, n2 * sin_t, chosen["R"], chosen["tx"], chosen["ty"],
                                eps, a1, a2, b, candidates, tuple(steps), tuple(warnings))

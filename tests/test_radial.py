@@ -227,3 +227,17 @@ def test_oulu_radial_q2_about_the_image_centre(oulu):
     assert cam.beta == pytest.approx(K_cv[1, 1], rel=5e-3)
     assert cam.kappa[0] == pytest.approx(-dist_cv.ravel()[0], rel=0.1)
     assert cam.t_cam_world_mm[2] == pytest.approx(t_cv[0].ravel()[2], rel=5e-3)
+
+
+@pytest.mark.parametrize("n_reflected", [1, 5])
+def test_points_on_the_wrong_side_of_the_centre_are_named(n_reflected):
+    """A point reflected through the centre still satisfies eq. (19), but needs lambda < 0: stage 1 sees it
+    (epsilon stays right), and when stage 2 then fails, the message says what stage 1 saw."""
+    truth = _two_faces_camera()
+    X, uv = observe(truth, load_scene("two-faces").points_world_mm).used()
+    c = np.asarray(truth.center_px)
+    far = np.argsort(np.linalg.norm(uv - c, axis=1))[-n_reflected:]
+    uv = uv.copy()
+    uv[far] = 2 * c - uv[far]
+    with pytest.raises(CalibError, match=f"behind the recovered camera.*; {n_reflected} point.*opposite"):
+        radial.solve(X, uv, center=truth.center_px)

@@ -45,7 +45,7 @@ from ..camera import Camera
 from ..conventions import DEFAULT_HEIGHT_PX, DEFAULT_WIDTH_PX
 from ..decompose import decompose_radial
 from ..derivation import Derivation, Estimate, Step, reprojection
-from ..distortion import lambda_from_d2
+from ..distortion import distort
 from ..errors import CalibError
 from ..validate import check_correspondences, check_in_front, homogeneous
 
@@ -54,8 +54,8 @@ __all__ = ["solve", "design_matrix", "CENTERS", "MIN_POINTS", "MAX_TERMS"]
 MIN_POINTS = 8  # eq. (20): n equations for the 8 entries of m1, m2; overconstrained from n = 8 on
 MAX_TERMS = 3  # the lecture's q <= 3
 CENTERS = ("image", "linear")
-# Stage 2 is a small, smooth problem (2 + q unknowns); tight tolerances let
-# noise-free data come back to rounding, and cost only a few more iterations.
+# Stage 2 is a small, smooth problem (rho and t_z once kappa is projected out); tight
+# tolerances let noise-free data come back to rounding, and cost only a few more iterations.
 _TOL = 1e-15
 _MAX_NFEV = 2000
 
@@ -217,8 +217,6 @@ def _reproject(camera: Camera, X3: np.ndarray) -> tuple[np.ndarray, list[str]]:
     try:
         return camera.project(X3)[0], []
     except CalibError as exc:
-        from ..distortion import distort
-
         ideal, _ = camera.project_ideal(X3)
         observed = distort(ideal, camera.distortion_center_px, camera.kappa, camera.alpha, camera.beta, camera.theta)
         return observed, [f"the fitted kappa is valid for the points but not up to the image corners: {exc}"]
@@ -262,7 +260,9 @@ def solve(
     Derivation
         Steps: centre, (19), (20) build and solve, (21)-(26), the sign
         epsilon, (27) start, (28) fit, checks, RMS by the full model.
-        The camera has u0 = v0 = center_px = the centre and the fitted kappa.
+        The camera has u0 = v0 = center_px = the centre and the fitted kappa;
+        ``Estimate.M`` is its K [R | t] (pixels, rho = 1); the residuals are
+        observed - :meth:`Camera.project` (distortion included).
 
     Raises
     ------
@@ -294,7 +294,10 @@ def solve(
 
     R = dec.R_cam_world
     t = np.array([dec.tx_mm, dec.ty_mm, tz])
-    check_in_front(X3 @ R[2] + tz, labels)
+    try:
+        check_in_front(X3 @ R[2] + tz, labels)
+    except CalibError as exc:  # say what stage 1 already saw, if it saw something
+        raise CalibError("; ".join((str(exc),) + dec.warnings)) from None
     camera = Camera(alpha=rho * dec.alpha_over_rho, beta=rho * dec.beta_over_rho, theta=dec.theta,
                     u0=float(c[0]), v0=float(c[1]), R_cam_world=R, t_cam_world_mm=t, kappa=tuple(kappa),
                     center_px=(float(c[0]), float(c[1])), width_px=int(image_size_px[0]), height_px=int(image_size_px[1]))
