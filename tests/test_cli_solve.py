@@ -1,0 +1,105 @@
+"""``calib-lab solve``: the report, ``--json``, ``--method``, ``--image-axes`` and ``--image-size``.
+
+Synthetic files from a known camera, so every printed number has a truth.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from app.cli.main import main
+from calib.methods import solve
+from calib.pointsfile import format_points, read_points
+from scenes import load_scene
+from strategies import scene_camera
+
+
+@pytest.fixture(scope="module")
+def corner_file(tmp_path_factory):
+    """The corner rig seen by its default camera, exact pixels (v down)."""
+    X = np.array(load_scene("corner").points_world_mm)
+    cam = scene_camera("corner")
+    path = tmp_path_factory.mktemp("solve") / "corner.txt"
+    path.write_text(format_points(X, cam.project(X)[0]))
+    return path, cam
+
+
+def cli(capsys, *argv: str) -> str:
+    assert main(list(argv)) == 0
+    out, err = capsys.readouterr()
+    assert err == ""
+    return out
+
+
+def test_report_lists_the_lectures_steps_and_the_truth(corner_file, capsys):
+    path, cam = corner_file
+    out = cli(capsys, "solve", str(path))
+    assert out.startswith("Calib Lab: method 'homogeneous' on corner.txt (300 points, image axes v-down)")
+    eqs = re.findall(r"^\[\d+\] eq\. \((\d+)\)", out, flags=re.M)
+    assert eqs == ["1", "2", "2", "3", "5", "6", "7", "8", "9", "1"]
+    assert f"alpha = {cam.alpha:.4f} px" in out and f"beta = {cam.beta:.4f} px" in out
+    assert f"u0 = {cam.u0:.4f} px" in out and f"v0 = {cam.v0:.4f} px" in out
+    assert "theta = 90.0000 deg" in out
+    assert "RMS reprojection error = 0.0000 px" in out
+    assert "warning" not in out
+
+
+@pytest.mark.parametrize("method", ["homogeneous", "m34"])
+def test_json_is_the_derivations_summary(corner_file, capsys, method):
+    path, cam = corner_file
+    out = json.loads(cli(capsys, "solve", str(path), "--method", method, "--json"))
+    pf = read_points(path)
+    expected = solve(method, pf.points_world_mm, pf.pixels_px, labels=pf.labels).summary()
+    assert out == {**json.loads(json.dumps(expected)), "image_axes": "v-down"}
+    assert out["alpha"] == pytest.approx(cam.alpha, rel=1e-8)
+    assert np.allclose(out["R"], cam.R_cam_world, atol=1e-8)
+    # The file holds 9 digits: t is right to ~1e-9 of its length (its small components are not).
+    assert np.allclose(out["t"], cam.t_cam_world_mm, rtol=0, atol=1e-8 * np.linalg.norm(cam.t_cam_world_mm))
+
+
+@pytest.mark.parametrize("height", [576, 600])
+def test_v_up_flips_v0_about_the_image_height(corner_file, capsys, height):
+    """--image-axes v-up reads v' = H - v, with H from --image-size."""
+    path, cam = corner_file
+    out = json.loads(cli(capsys, "solve", str(path), "--image-axes", "v-up", "--image-size", "768", str(height),
+                         "--json"))
+    assert out["image_axes"] == "v-up"
+    assert out["v0"] == pytest.approx(height - cam.v0, rel=1e-8)
+    assert out["u0"] == pytest.approx(cam.u0, rel=1e-8)
+    assert out["K"][0][1] == pytest.approx(0.0, abs=1e-6)
+    assert any("does not reproduce the scaled M" in w for w in out["warnings"])
+
+
+def test_commas_comments_and_blank_lines(corner_file, tmp_path, capsys):
+    path, cam = corner_file
+    rows = path.read_text().splitlines()[1:]
+    text = "# my rig, measured by hand\n\n" + "\n".join(
+        ", ".join(r.split()) + ("   # a dot" if i % 7 == 0 else "") for i, r in enumerate(rows)) + "\n"
+    csv = tmp_path / "corner.csv"
+    csv.write_text(text)
+    out = json.loads(cli(capsys, "solve", str(csv), "--json"))
+    assert out["n_points"] == 300
+    assert out["alpha"] == pytest.approx(cam.alpha, rel=1e-8)
+
+
+def test_help_exits_zero(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["solve", "--help"])
+    assert info.value.code == 0
+    assert "--image-axes" in capsys.readouterr().out
+
+
+def test_as_a_program(corner_file):
+    """The module entry point prints one JSON object on stdout and nothing on stderr."""
+    path, cam = corner_file
+    proc = subprocess.run([sys.executable, "-m", "app.cli.main", "solve", str(path), "--json"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+    assert json.loads(proc.stdout)["beta"] == pytest.approx(cam.beta, rel=1e-8)

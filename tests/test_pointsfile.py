@@ -1,0 +1,94 @@
+"""Points files: separators, comments, line numbers in every error, and the writer's round trip."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from calib.errors import CalibError
+from calib.pointsfile import format_points, parse_points, read_points
+
+
+def test_separators_comments_and_blank_lines():
+    text = ("# X Y Z u v\n"
+            "1 2 3 4 5\n"
+            "\n"
+            "  6\t7  8 9   10   # spaces and a tab\n"
+            "11,12,13,14,15\n"
+            "16, 17 ,18 , 19,20,\n"  # commas with spaces, a trailing comma
+            "   # an indented comment\n"
+            "-1.5e2 +2 .5 4. 1E-3\r\n")
+    pf = parse_points(text, source="t.txt")
+    assert pf.points_world_mm.tolist() == [[1, 2, 3], [6, 7, 8], [11, 12, 13], [16, 17, 18], [-150, 2, 0.5]]
+    assert pf.pixels_px.tolist() == [[4, 5], [9, 10], [14, 15], [19, 20], [4, 0.001]]
+    assert pf.line_numbers == (2, 4, 5, 6, 8)
+    assert pf.labels == ["t.txt line 2", "t.txt line 4", "t.txt line 5", "t.txt line 6", "t.txt line 8"]
+    assert pf.source == "t.txt"
+
+
+def test_read_points_names_the_file(tmp_path):
+    path = tmp_path / "rig.csv"
+    path.write_text("X_mm,Y_mm,Z_mm,u_px,v_px\n1,2,3,4,5\n")  # a CSV header must be a comment
+    with pytest.raises(CalibError, match=r"^rig.csv line 1: 'X_mm' is not a number$"):
+        read_points(path)
+
+
+@pytest.mark.parametrize("line, message", [
+    ("1 2 3 4", "expected 5 numbers X Y Z u v, got 4: '1 2 3 4'"),
+    ("1 2 3 4 5 6", "expected 5 numbers X Y Z u v, got 6"),
+    ("1 2 3 4 five", "'five' is not a number"),
+    ("1 2 3 4 0x10", "'0x10' is not a number"),
+    ("1 2 nan 4 5", "non-finite value (NaN or infinity)"),
+    ("1 2 3 inf 5", "non-finite value (NaN or infinity)"),
+    ("1;2;3;4;5", "expected 5 numbers X Y Z u v, got 1"),
+])
+def test_errors_name_the_line(line, message):
+    text = "# header\n1 2 3 4 5\n\n" + line + "\n6 7 8 9 10\n"
+    with pytest.raises(CalibError) as info:
+        parse_points(text, source="f.txt")
+    assert str(info.value) == f"f.txt line 4: {message}" or str(info.value).startswith(f"f.txt line 4: {message}")
+    assert "\n" not in str(info.value)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.integers(0, 40), st.integers(0, 40), st.sampled_from(["1 2 3", "a b c d e", "1 2 3 4 5 6 7"]))
+def test_the_named_line_is_the_bad_one(n_before, n_comments, bad):
+    """Whatever comes before it (points, comments, blank lines), the message names the bad line's number."""
+    lines = ["1 2 3 4 5"] * n_before + ["# c", ""] * n_comments
+    rng = np.random.default_rng(n_before * 41 + n_comments)
+    lines = list(rng.permutation(lines)) if lines else []
+    text = "\n".join(lines + [bad, "1 2 3 4 5"])
+    with pytest.raises(CalibError, match=rf"^input line {len(lines) + 1}: "):
+        parse_points(text)
+
+
+def test_empty_and_limits():
+    with pytest.raises(CalibError, match="no points found"):
+        parse_points("# nothing\n\n", source="e.txt")
+    pf = parse_points("1 2 3 4 5\n" * 3, max_points=3)
+    assert len(pf.pixels_px) == 3
+    with pytest.raises(CalibError, match="more than 3 points"):
+        parse_points("1 2 3 4 5\n" * 4, max_points=3)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.tuples(*[st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)] * 5), min_size=1,
+                max_size=30))
+def test_format_then_parse_round_trip(rows):
+    data = np.array(rows, dtype=float)
+    pf = parse_points(format_points(data[:, :3], data[:, 3:]))
+    # format_points writes 9 significant digits.
+    assert np.allclose(np.column_stack([pf.points_world_mm, pf.pixels_px]), data, rtol=1e-8, atol=1e-300)
+    assert pf.line_numbers == tuple(range(2, len(rows) + 2))  # line 1 is the header
+
+
+def test_bad_paths(tmp_path):
+    with pytest.raises(CalibError, match="no such file"):
+        read_points(tmp_path / "missing.txt")
+    with pytest.raises(CalibError, match="is a directory"):
+        read_points(tmp_path)
+    (tmp_path / "latin1.txt").write_bytes("1 2 3 4 5 # caf\xe9\n".encode("latin-1"))
+    with pytest.raises(CalibError, match="not a text file"):
+        read_points(tmp_path / "latin1.txt")
