@@ -365,9 +365,11 @@ def comparison_rows(state: LabState, camera: Camera | None, derivation: Derivati
         sigma = dict(derivation.estimate.sigma or {})
     rows = []
     for name, unit in _UNITS.items():
-        s = sigma.get(_SIGMA_NAMES.get(name, name))
-        if s is not None and name == "theta_deg":
-            s = float(np.degrees(s))
+        s = sigma.get(name)  # a method may give theta's sigma in degrees already
+        if s is None:
+            s = sigma.get(_SIGMA_NAMES.get(name, ""))
+            if s is not None and name == "theta_deg":
+                s = float(np.degrees(s))
         rows.append(ParamRow(name, unit, truth[name], None if est[name] is None else float(est[name]),
                              None if s is None else float(s)))
     true_kappa = camera.kappa if camera is not None else ()

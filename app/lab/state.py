@@ -124,7 +124,7 @@ class LabState:
     use_file: bool = False
     method: str = "homogeneous"
     normalize: bool = False
-    distortion_terms: int = 1
+    distortion_terms: int = 2
     image_axes: str = ImageAxes.V_DOWN.value
     residual_gain: float = 20.0
     show_rays: bool = False

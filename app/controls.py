@@ -1,0 +1,187 @@
+"""The lab's controls, grouped as a student thinks: camera, pose, distortion, data, method, display.
+
+:func:`build_controls` adds them to the current container of one browser's GUI
+and returns their handles. Each callback is tiny: it reads its handle's live
+value and replaces one field of the lab's state (``lab.update``) or calls one
+named action of the lab (reset, random camera, scene, upload, experiment).
+Programmatic changes (``handle.value = x`` in :func:`sync_controls`) also fire
+callbacks, with ``event.client`` None; those are ignored, so syncing never
+feeds back.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+from app.lab.state import IMAGE_SIZES, RANGES, LabState
+
+__all__ = ["Controls", "LabActions", "build_controls", "sync_controls", "show_method_options", "size_label"]
+
+
+class LabActions(Protocol):
+    """What the controls may ask of a lab (see :class:`app.browser_lab.BrowserLab`)."""
+
+    def update(self, **changes) -> None: ...
+    def reset(self) -> None: ...
+    def random_camera(self) -> None: ...
+    def choose_scene(self, name: str) -> None: ...
+    def load_upload(self, name: str, content: bytes) -> None: ...
+
+
+@dataclass
+class Controls:
+    """Handles of one lab's controls."""
+
+    inputs: dict[str, object] = field(default_factory=dict)  # state field -> input handle
+    size: object = None  # image size dropdown (two fields)
+    scene: object = None
+    method: object = None
+    distortion_terms: object = None
+    points_used: object = None
+    reset: object = None
+    random: object = None
+    upload: object = None
+    use_file: object = None
+    file_status: object = None
+
+
+def size_label(width_px: int, height_px: int) -> str:
+    return f"{int(width_px)} x {int(height_px)}"
+
+
+def _slider(gui, label: str, name: str, state: LabState, hint: str):
+    r = RANGES[name]
+    return gui.add_slider(label, min=r.min, max=r.max, step=r.step, initial_value=getattr(state, name), hint=hint)
+
+
+def build_controls(gui, lab: LabActions, state: LabState, *, scenes: list[str], methods: list[str],
+                   n_points: int) -> Controls:
+    """Add the controls to ``gui``'s current container, bound to ``lab``."""
+    c = Controls()
+    c.reset = gui.add_button("Reset the camera", hint="the scene's own camera")
+    c.random = gui.add_button("Random camera", hint="a random camera that sees the whole rig")
+    with gui.add_folder("Camera intrinsics (eq. 4)"):
+        for name, label, hint in (
+            ("alpha", "alpha (px)", "focal length along u, pixels"),
+            ("beta", "beta (px)", "focal length along v, pixels"),
+            ("theta_deg", "theta (deg)", "angle between the image axes; 90: no skew"),
+            ("u0", "u0 (px)", "principal point, u"),
+            ("v0", "v0 (px)", "principal point, v"),
+        ):
+            c.inputs[name] = _slider(gui, label, name, state, hint)
+        sizes = [size_label(w, h) for w, h in IMAGE_SIZES]
+        current = size_label(state.width_px, state.height_px)
+        c.size = gui.add_dropdown("image size", sizes if current in sizes else [current, *sizes],
+                                  initial_value=current, hint="W x H pixels")
+    with gui.add_folder("Pose: orbit about the rig"):
+        for name, label, hint in (
+            ("azimuth_deg", "azimuth (deg)", "turn about the rig's up axis"),
+            ("elevation_deg", "elevation (deg)", "height above the rig's horizon"),
+            ("distance_mm", "distance (mm)", "from the rig's centre to the camera"),
+            ("roll_deg", "roll (deg)", "turn about the optical axis"),
+        ):
+            c.inputs[name] = _slider(gui, label, name, state, hint)
+    with gui.add_folder("Radial distortion (eq. 17)", expand_by_default=False):
+        for p in (1, 2, 3):
+            c.inputs[f"kappa{p}"] = _slider(gui, f"kappa{p}", f"kappa{p}", state,
+                                            f"lambda = 1 + sum kappa_p d^(2p); d in normalized coordinates")
+    with gui.add_folder("Data"):
+        c.scene = gui.add_dropdown("scene", scenes, initial_value=state.scene, hint="the calibration rig")
+        c.inputs["sigma_px"] = _slider(gui, "noise sigma (px)", "sigma_px", state, "Gaussian noise per coordinate")
+        c.inputs["seed"] = gui.add_number("seed", int(state.seed), min=0, max=10**6, step=1,
+                                          hint="another draw of the same noise")
+        c.inputs["outlier_fraction"] = _slider(gui, "outlier fraction", "outlier_fraction", state,
+                                               "points given a gross error of 5-50 px")
+        c.points_used = gui.add_slider("points used", min=3, max=max(n_points, 4), step=1,
+                                       initial_value=state.max_points or max(n_points, 4),
+                                       hint="the first n visible points; the maximum uses them all")
+        c.upload = gui.add_upload_button("Load a points file (X Y Z u v)", icon=None, mime_type="text/*",
+                                         hint="one 'X Y Z u v' a line, mm and pixels; '#' starts a comment")
+        c.use_file = gui.add_checkbox("use the points file", bool(state.use_file), disabled=True,
+                                      hint="calibrate from the loaded file instead of the synthetic scene")
+        c.file_status = gui.add_markdown("No points file loaded.")
+    with gui.add_folder("Method"):
+        c.method = gui.add_dropdown("method", methods, initial_value=state.method if state.method in methods
+                                    else methods[0])
+        c.inputs["normalize"] = gui.add_checkbox("Hartley normalization", bool(state.normalize),
+                                                 hint="centre and scale points and pixels before solving")
+        c.distortion_terms = gui.add_dropdown("kappa terms q", ["1", "2", "3"],
+                                              initial_value=str(state.distortion_terms),
+                                              hint="how many kappa a distortion method estimates")
+        c.inputs["image_axes"] = gui.add_dropdown("image axes", ["v-down", "v-up"], initial_value=state.image_axes,
+                                                  hint="v-down: origin top-left; v-up: Figure 1.17's frame")
+    with gui.add_folder("Display"):
+        c.inputs["residual_gain"] = _slider(gui, "residual magnification", "residual_gain", state,
+                                            "residual vectors in the image view, times this")
+        c.inputs["show_rays"] = gui.add_checkbox("rays to the points", bool(state.show_rays))
+    _bind(c, lab)
+    return c
+
+
+def _bind(c: Controls, lab: LabActions) -> None:
+    """Tiny callbacks: read the live value, replace a field or call one action."""
+
+    def field_setter(name, handle, cast):
+        def cb(event) -> None:
+            if event.client is None:  # a programmatic change (sync): not the user
+                return
+            lab.update(**{name: cast(handle.value)})
+
+        handle.on_update(cb)
+
+    casts = {"seed": lambda v: int(v), "normalize": bool, "show_rays": bool, "image_axes": str}
+    for name, handle in c.inputs.items():
+        field_setter(name, handle, casts.get(name, float))
+
+    def user(fn):
+        def cb(event) -> None:
+            if event.client is not None:
+                fn()
+        return cb
+
+    c.size.on_update(user(lambda: lab.update(**dict(zip(("width_px", "height_px"),
+                                                         map(int, c.size.value.split(" x ")))))))
+    c.scene.on_update(user(lambda: lab.choose_scene(str(c.scene.value))))
+    c.method.on_update(user(lambda: lab.update(method=str(c.method.value))))
+    c.distortion_terms.on_update(user(lambda: lab.update(distortion_terms=int(c.distortion_terms.value))))
+    c.points_used.on_update(user(lambda: lab.update(
+        max_points=0 if c.points_used.value >= c.points_used.max else int(c.points_used.value))))
+    c.use_file.on_update(user(lambda: lab.update(use_file=bool(c.use_file.value))))
+    c.reset.on_click(user(lab.reset))
+    c.random.on_click(user(lab.random_camera))
+    c.upload.on_upload(lambda event: lab.load_upload(c.upload.value.name, c.upload.value.content))
+
+
+def sync_controls(c: Controls, state: LabState, *, n_points: int | None = None) -> None:
+    """Show ``state`` in the controls (after reset, random camera, a scene or a file)."""
+    for name, handle in c.inputs.items():
+        value = getattr(state, name)
+        if handle.value != value:
+            handle.value = value
+    label = size_label(state.width_px, state.height_px)
+    if label not in c.size.options:
+        c.size.options = [label, *c.size.options]
+    if c.size.value != label:
+        c.size.value = label
+    if c.scene.value != state.scene:
+        c.scene.value = state.scene
+    if c.method.value != state.method and state.method in c.method.options:
+        c.method.value = state.method
+    if c.distortion_terms.value != str(state.distortion_terms):
+        c.distortion_terms.value = str(state.distortion_terms)
+    if n_points is not None and c.points_used.max != max(n_points, 4):
+        c.points_used.max = max(n_points, 4)
+    want = state.max_points or c.points_used.max
+    if c.points_used.value != want:
+        c.points_used.value = want
+    if c.use_file.value != state.use_file:
+        c.use_file.value = state.use_file
+
+
+def show_method_options(c: Controls, names: tuple[str, ...]) -> None:
+    """Show only the options the current method takes (``LabResult.method_options``)."""
+    for handle, name in ((c.inputs["normalize"], "normalize"), (c.distortion_terms, "distortion_terms")):
+        visible = name in names
+        if handle.visible != visible:
+            handle.visible = visible

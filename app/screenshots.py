@@ -1,0 +1,119 @@
+"""Screenshots of the lab from a real headless Chromium, for ``docs/``.
+
+    python -m app.screenshots [--out docs] [--width 1920 --height 1080]
+
+Starts a lab server in-process on a free port, opens it in Debian's Chromium
+(``/usr/bin/chromium``, software WebGL), waits until the derivation has numbers,
+and writes ``lab-default.png`` (the first screen), ``lab-derivation.png`` and
+``lab-image.png``. The browser helpers here are shared with ``tests/browser``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+__all__ = ["CHROMIUM", "LAUNCH_ARGS", "launch", "open_lab", "wait_for", "visible_rect", "main"]
+
+CHROMIUM = os.environ.get("CALIB_LAB_CHROMIUM", "/usr/bin/chromium")
+# What Chromium needs as root in a container without a GPU (see the viser notes).
+LAUNCH_ARGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--disable-background-networking",
+               "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-dev-shm-usage"]
+# Hides viser's "software WebGL" toast, which would cover part of a screenshot.
+HIDE_TOASTS_CSS = ".mantine-Notifications-root { display: none !important; }"
+# A loaded 2-core machine can take long to start a browser and render: waits are generous.
+READY_TIMEOUT_S = 90.0
+# Window height for the derivation's screenshot (the left column then holds eqs. 1-9).
+DERIVATION_SHOT_HEIGHT = 3000
+
+
+def launch(playwright, *, headless: bool = True):
+    """Launch the system Chromium (Playwright cannot download browsers here)."""
+    return playwright.chromium.launch(executable_path=CHROMIUM, headless=headless, args=LAUNCH_ARGS)
+
+
+def wait_for(page, js: str, timeout_s: float = READY_TIMEOUT_S, what: str = "the page"):
+    """Poll ``js`` (an expression) in the page until it is truthy; returns its value."""
+    handle = page.wait_for_function(js, timeout=timeout_s * 1e3, polling=200)
+    return handle.json_value()
+
+
+def open_lab(browser, url: str, *, width: int = 1920, height: int = 1080):
+    """A new page on ``url``, ready: the derivation panel shows a computed derivation."""
+    page = browser.new_page(viewport={"width": width, "height": height})
+    page.goto(url, wait_until="domcontentloaded", timeout=READY_TIMEOUT_S * 1e3)
+    page.add_style_tag(content=HIDE_TOASTS_CSS)
+    wait_for(page, "document.querySelector('[data-calib=\"image-view\"][data-rms]') !== null")
+    return page
+
+
+# The part of an element that is on screen: its box cut by every scrolling ancestor and the window.
+_VISIBLE_RECT_JS = """(sel) => {
+  const el = document.querySelector(sel);
+  let r = el.getBoundingClientRect();
+  let box = {l: r.left, t: r.top, r: r.right, b: r.bottom};
+  for (let p = el.parentElement; p; p = p.parentElement) {
+    const st = getComputedStyle(p);
+    if (st.overflowY !== 'visible' || st.overflowX !== 'visible') {
+      const q = p.getBoundingClientRect();
+      box = {l: Math.max(box.l, q.left), t: Math.max(box.t, q.top), r: Math.min(box.r, q.right),
+             b: Math.min(box.b, q.bottom)};
+    }
+  }
+  box = {l: Math.max(box.l, 0), t: Math.max(box.t, 0), r: Math.min(box.r, innerWidth), b: Math.min(box.b, innerHeight)};
+  return {x: box.l, y: box.t, width: Math.max(1, box.r - box.l), height: Math.max(1, box.b - box.t)};
+}"""
+
+
+def visible_rect(page, selector: str) -> dict:
+    """{x, y, width, height} of the on-screen part of ``selector`` (CSS pixels)."""
+    return page.evaluate(_VISIBLE_RECT_JS, selector)
+
+
+def _shoot(page, out: Path, selector: str | None = None) -> Path:
+    if selector is None:
+        page.screenshot(path=str(out))
+    else:
+        page.screenshot(path=str(out), clip=visible_rect(page, selector))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="docs")
+    parser.add_argument("--width", type=int, default=1920)
+    parser.add_argument("--height", type=int, default=1080)
+    args = parser.parse_args(argv)
+    from playwright.sync_api import sync_playwright
+
+    from app.server import LabServer
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    server = LabServer(host="127.0.0.1", port=0)
+    try:
+        with sync_playwright() as p:
+            browser = launch(p)
+            try:
+                page = open_lab(browser, server.url, width=args.width, height=args.height)
+                time.sleep(3.0)  # let the 3D canvas draw its first frames (software WebGL)
+                files = [_shoot(page, out / "lab-default.png"),
+                         _shoot(page, out / "lab-image.png", '[data-calib="image-view"]')]
+                # The derivation is long: a tall window shows more of it at once.
+                page.set_viewport_size({"width": args.width, "height": DERIVATION_SHOT_HEIGHT})
+                time.sleep(2.0)
+                files.append(_shoot(page, out / "lab-derivation.png", '[data-calib="derivation"]'))
+            finally:
+                browser.close()
+    finally:
+        server.stop()
+    for f in files:
+        print(f"wrote {f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,88 @@
+"""The lab's server: one ViserServer, one BrowserLab per connected browser.
+
+>>> srv = LabServer(host="127.0.0.1", port=0)   # doctest: +SKIP
+>>> srv.url                                       # doctest: +SKIP
+'http://127.0.0.1:40123'
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+
+from calib.pointsfile import PointsFile
+from scenes import DEFAULT_SCENE, Rig, load_scene
+
+from .browser_lab import BrowserLab
+
+__all__ = ["LabServer"]
+
+log = logging.getLogger(__name__)
+
+
+class LabServer:
+    """Serve the lab: every browser gets its own :class:`BrowserLab`.
+
+    Parameters
+    ----------
+    host : str
+        127.0.0.1 (this machine only, the default) or 0.0.0.0 (a classroom).
+    port : int
+        0 lets the system choose a free port (see :attr:`port`).
+    scene : str
+        The scene each lab starts on.
+    data : PointsFile, optional
+        A points file each lab starts on.
+    rig : Rig, optional
+        A rig that is not a stored scene (the benchmark).
+    verbose : bool
+        viser's own connection messages.
+    """
+
+    def __init__(self, *, host: str = "127.0.0.1", port: int = 8080, scene: str = DEFAULT_SCENE,
+                 data: PointsFile | None = None, rig: Rig | None = None, verbose: bool = False, homework=None):
+        import viser
+
+        load_scene(scene)  # an unknown scene is a CalibError now, not in every browser
+        self.scene, self.data, self.rig, self.homework = scene, data, rig, homework
+        self.labs: dict[int, BrowserLab] = {}
+        self._lock = threading.Lock()
+        self.server = viser.ViserServer(host=host, port=port, label="Calib Lab", verbose=verbose)
+        self.server.gui.configure_theme(show_share_button=False, control_width="large")
+        self.server.on_client_connect(self._connect)
+        self.server.on_client_disconnect(self._disconnect)
+
+    @property
+    def port(self) -> int:
+        return int(self.server.get_port())
+
+    @property
+    def host(self) -> str:
+        return str(self.server.get_host())
+
+    @property
+    def url(self) -> str:
+        host = self.host
+        return f"http://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{self.port}"
+
+    def _connect(self, client) -> None:
+        try:
+            lab = BrowserLab(client, scene=self.scene, data=self.data, rig=self.rig, homework=self.homework)
+        except Exception:  # one page that cannot be built must not stop the server
+            log.exception("could not build the lab of client %s", client.client_id)
+            return
+        with self._lock:
+            self.labs[client.client_id] = lab
+
+    def _disconnect(self, client) -> None:
+        with self._lock:
+            lab = self.labs.pop(client.client_id, None)
+        if lab is not None:
+            lab.close()
+
+    def stop(self) -> None:
+        with self._lock:
+            labs, self.labs = list(self.labs.values()), {}
+        for lab in labs:
+            lab.close()
+        self.server.stop()

@@ -1,0 +1,134 @@
+"""The derivation panel: the current method's steps, in order, with the live numbers.
+
+Everything shown is read from ``Derivation.steps`` (equation number, title,
+LaTeX rendered as MathML, values, note); nothing is recomputed here. Singular
+values are listed with the smallest highlighted; matrices are shown as small
+bracketed tables, their first rows only when large.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from app.lab.compute import LabResult
+from app.mathml import to_mathml
+from calib.derivation import Derivation, Step
+
+from .style import esc
+
+__all__ = ["DerivationHandles", "build", "update", "render_html"]
+
+# Matrix display limits: enough to see the pattern of eq. (2), small enough for a panel.
+_MAX_ROWS = 4
+_MAX_COLS = 12
+_MAX_VECTOR = 12
+_ARRAY_DIGITS = 5  # significant digits in vectors and matrices (scalars: 6)
+
+# Value names as the lecture writes them (the rest: underscores become spaces).
+_SYMBOLS = {
+    "rho": "ρ", "epsilon": "ε", "theta": "θ (rad)", "theta_deg": "θ (deg)", "cos_theta": "cos θ",
+    "alpha": "α", "beta": "β", "u0": "u₀", "v0": "v₀", "a1_x_a3": "a₁ × a₃", "a2_x_a3": "a₂ × a₃",
+    "norm_a1_x_a3": "|a₁ × a₃|", "norm_a2_x_a3": "|a₂ × a₃|", "a1": "a₁", "a2": "a₂", "a3": "a₃",
+    "r1": "r₁", "r2": "r₂", "r3": "r₃", "m34": "m₃₄", "m1": "m₁", "m2": "m₂", "m3": "m₃", "m14": "m₁₄",
+    "m24": "m₂₄", "norm_m3": "|m₃|", "tx": "t_x", "ty": "t_y", "tz": "t_z", "kappa": "κ",
+    "singular_values": "singular values", "rms_px": "RMS (px)", "n_points": "n",
+}
+
+
+@dataclass
+class DerivationHandles:
+    html: object  # viser GuiHtmlHandle
+    last: str = ""
+
+
+def build(gui) -> DerivationHandles:
+    return DerivationHandles(gui.add_html('<div class="cl" data-calib="derivation">starting…</div>'))
+
+
+def update(handles: DerivationHandles, result: LabResult) -> None:
+    content = render_html(result)
+    if content != handles.last:
+        handles.html.content = content
+        handles.last = content
+
+
+def render_html(result: LabResult) -> str:
+    """The panel for ``result``: a header, the steps, the warnings (or the error)."""
+    d = result.derivation
+    head = (f'<h3>Method <span data-calib="method">{esc(result.state.method)}</span> on {esc(result.source)}, '
+            f'{len(result.points_world_mm)} points</h3>')
+    if d is None:
+        body = '<p>No derivation: the method stopped (see the message above).</p>'
+        return f'<div class="cl" data-calib="derivation" data-steps="0">{head}{body}</div>'
+    options = ", ".join(f"{k} = {v}" for k, v in result.options.items())
+    intro = f"<p>Options: {esc(options)}</p>" if options else ""
+    steps = "".join(_step_html(i, s) for i, s in enumerate(d.steps, start=1))
+    warnings = "".join(f'<p class="cl-note">Warning (also above): {esc(w)}</p>' for w in d.warnings)
+    return (f'<div class="cl" data-calib="derivation" data-steps="{len(d.steps)}" '
+            f'data-method="{esc(d.method)}">{head}{intro}{steps}{warnings}</div>')
+
+
+def _step_html(i: int, step: Step) -> str:
+    eq = f"eq. ({esc(step.eq)})" if step.eq else "check"
+    rows = "".join(f"<tr><th>{esc(_SYMBOLS.get(k, k.replace('_', ' ')))}</th><td>{_value_html(k, v)}</td></tr>"
+                   for k, v in step.values.items())
+    note = f'<p class="cl-note">Note: {esc(step.note)}</p>' if step.note else ""
+    return (f'<div class="cl-step" data-eq="{esc(step.eq)}"><h4><span class="cl-eq">{eq}</span> {i}. '
+            f'{esc(step.title)}</h4>{to_mathml(step.latex)}'
+            f'{"<table class=cl-vals>" + rows + "</table>" if rows else ""}{note}</div>')
+
+
+def _num(x, digits: int = 6) -> str:
+    if isinstance(x, (bool, np.bool_)):
+        return str(bool(x))
+    if isinstance(x, (int, np.integer)):
+        return str(int(x))
+    x = float(x)
+    if x == 0:
+        return "0"
+    return f"{x:.{digits}g}"
+
+
+def _value_html(name: str, value) -> str:
+    if isinstance(value, str):
+        return esc(value)
+    if isinstance(value, dict):
+        return esc(", ".join(f"{k} {_num(v) if np.isscalar(v) else v}" for k, v in value.items()))
+    arr = np.asarray(value) if isinstance(value, (list, tuple, np.ndarray)) else None
+    if arr is None:
+        return f'<span class="cl-num">{esc(_num(value))}</span>' if np.isscalar(value) else esc(value)
+    if arr.dtype.kind not in "fiub":
+        return esc(value)
+    if name == "shape" and arr.ndim == 1:
+        return f'<span class="cl-num">{" × ".join(str(int(x)) for x in arr)}</span>'
+    if arr.ndim == 0:
+        return f'<span class="cl-num">{_num(arr.item())}</span>'
+    if arr.ndim == 1:
+        return _vector_html(name, arr)
+    if arr.ndim == 2:
+        return _matrix_html(arr)
+    return esc(f"array of shape {arr.shape}")
+
+
+def _vector_html(name: str, arr: np.ndarray) -> str:
+    shown = [_num(x, _ARRAY_DIGITS) for x in arr[:_MAX_VECTOR]]
+    if name == "singular_values" and len(arr) and len(arr) <= _MAX_VECTOR:
+        shown[-1] = f'<b class="cl-min" data-calib="smallest-singular-value">{shown[-1]}</b>'
+    more = f", … ({len(arr)} in all)" if len(arr) > _MAX_VECTOR else ""
+    return f'<span class="cl-num">[{", ".join(shown)}{more}]</span>'
+
+
+def _matrix_html(arr: np.ndarray) -> str:
+    rows = arr[:_MAX_ROWS, :_MAX_COLS]
+    body = "".join("<tr>" + "".join(f"<td>{_num(x, _ARRAY_DIGITS)}</td>" for x in row) + "</tr>" for row in rows)
+    more = ""
+    if arr.shape[0] > _MAX_ROWS or arr.shape[1] > _MAX_COLS:
+        more = f'<div class="cl-note">first {len(rows)} of {arr.shape[0]} rows ({arr.shape[0]} × {arr.shape[1]})</div>'
+    return f'<div style="overflow-x:auto"><table class="cl-mat">{body}</table></div>{more}'
+
+
+def step_titles(derivation: Derivation) -> list[str]:
+    """The steps as 'eq. (N) title' lines (for tests and the log)."""
+    return [f"eq. ({s.eq}) {s.title}" if s.eq else f"check {s.title}" for s in derivation.steps]

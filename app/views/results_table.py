@@ -1,0 +1,90 @@
+"""The results table: true versus recovered for every parameter, the errors and the RMS.
+
+Rows come from ``LabResult.rows`` (built once in :mod:`app.lab.compute`); with
+a points file there is no truth and the table shows the estimates, their
+uncertainties (refine) and the residuals only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from app.lab.compute import LabResult, ParamRow
+
+from .style import esc, fmt_num
+
+__all__ = ["ResultsHandles", "build", "update", "render_html"]
+
+_LABELS = {
+    "alpha": "α (px)", "beta": "β (px)", "theta_deg": "θ (deg)", "u0": "u₀ (px)", "v0": "v₀ (px)",
+    "R_x_deg": "R: angle about x (deg)", "R_y_deg": "R: angle about y (deg)", "R_z_deg": "R: angle about z (deg)",
+    "tx_mm": "t_x (mm)", "ty_mm": "t_y (mm)", "tz_mm": "t_z (mm)",
+    "kappa1": "κ₁", "kappa2": "κ₂", "kappa3": "κ₃",
+}
+
+
+@dataclass
+class ResultsHandles:
+    html: object  # viser GuiHtmlHandle
+    last: str = ""
+
+
+def build(gui) -> ResultsHandles:
+    return ResultsHandles(gui.add_html('<div class="cl" data-calib="results">starting…</div>'))
+
+
+def update(handles: ResultsHandles, result: LabResult) -> None:
+    content = render_html(result)
+    if content != handles.last:
+        handles.html.content = content
+        handles.last = content
+
+
+def _cell(name: str, kind: str, value: float | None, digits: int = 7) -> str:
+    data = "" if value is None else f"{value:.10g}"
+    return f'<td data-param="{name}" data-kind="{kind}" data-value="{data}">{fmt_num(value, digits)}</td>'
+
+
+def _rel(row: ParamRow) -> str:
+    r = row.rel_error
+    return f'<td data-param="{row.name}" data-kind="rel">{"—" if r is None else f"{100 * r:.3g} %"}</td>'
+
+
+def render_html(result: LabResult) -> str:
+    d = result.derivation
+    truth = result.has_truth
+    sig = any(r.sigma is not None for r in result.rows)
+    head = ["parameter"] + (["true", "recovered", "error", "rel. error"] if truth else ["estimate"]) + (
+        ["± 1 σ"] if sig else [])
+    lines = ["<tr>" + "".join(f"<th>{h}</th>" for h in head) + "</tr>"]
+    for row in result.rows:
+        cells = [f"<td>{esc(_LABELS.get(row.name, row.name))}</td>"]
+        if truth:
+            cells += [_cell(row.name, "true", row.true), _cell(row.name, "est", row.estimate),
+                      _cell(row.name, "abs", row.abs_error, 3), _rel(row)]
+        else:
+            cells.append(_cell(row.name, "est", row.estimate))
+        if sig:
+            cells.append(_cell(row.name, "sigma", row.sigma, 3))
+        lines.append("<tr>" + "".join(cells) + "</tr>")
+    rms = result.rms_px
+    summary = (f'<p class="cl-big">RMS reprojection error: <span data-calib="results-rms" '
+               f'data-value="{"" if rms is None else f"{rms:.6g}"}">{"—" if rms is None else f"{rms:.4f} px"}</span></p>')
+    extra = []
+    if d is not None:
+        for name, label in (("median_residual_px", "median residual"), ("max_residual_px", "largest residual")):
+            try:
+                extra.append(f"{label}: {float(d.value(name)):.3f} px")
+            except KeyError:
+                pass
+        if result.state.sigma_px > 0 and truth and result.state.use_file is False:
+            extra.append(f"noise σ = {result.state.sigma_px:g} px per coordinate")
+    note = ""
+    if truth and result.state.image_axes == "v-up":
+        note = ('<p class="cl-note">v-up: v₀ and θ are compared in the flipped frame (v₀\' = H − v₀, '
+                'θ\' = 180° − θ); R and t are not comparable in a left-handed frame.</p>')
+    if not truth:
+        note = '<p class="cl-note">Real data: there is no truth to compare with; the residuals are the evidence.</p>'
+    error = f'<p class="cl-error">{esc(result.error)}</p>' if result.error else ""
+    return (f'<div class="cl" data-calib="results">{error}{summary}<p>{esc("; ".join(extra))}</p>'
+            f'<table class="cl-results">{"".join(lines)}</table>{note}</div>')

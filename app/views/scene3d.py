@@ -1,0 +1,288 @@
+"""The 3D view: the rig, its fiducials, the true and the recovered camera, the image they see.
+
+Units: the world is in mm; viser's scene is drawn in metres (``MM``), which
+keeps its default camera, grid and line widths sensible.
+
+The true camera is drawn as the pyramid through the four image corners,
+back-projected with its own K (line segments), so an off-centre principal
+point and skew show; viser's built-in frustum is symmetric. The recovered
+camera is drawn the same way with its recovered K, R, t, in another colour.
+The image the camera sees lies on its image plane (``image_depth`` in front
+of the centre); the quad is the rectangle spanned by the image's axes, which
+with skew (theta != 90 deg) differs slightly from the sheared pyramid base.
+
+Per-scene things (mesh, fiducials' positions) are sent once per scene; each
+update sends only the cameras, the fiducials' colours and a small image.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+import trimesh
+
+from app.lab.compute import LabResult
+from calib.camera import Camera
+from scenes import Rig
+
+from .style import RGB
+
+__all__ = ["Scene3DHandles", "build", "update", "pyramid_segments"]
+
+MM = 1e-3  # metres per millimetre: the scene is drawn in metres
+# The image texture on the 3D image plane: small, it is seen from afar (JPEG ~0.3 ms).
+_TEXTURE_W = 384
+_DOT_RADIUS_TEX = 2
+_TEXTURE_BACKGROUND = (226, 234, 246)
+# The pyramid's depth as a fraction of the camera's distance to the rig.
+_PYRAMID_FRACTION = 0.28
+_FIDUCIAL_SIZE_M = 0.005  # the Oulu dots have a 5 mm radius
+_MAX_RAYS = 600  # more rays than this are a grey wall
+
+
+@dataclass
+class Scene3DHandles:
+    scene: object  # viser SceneApi (the client's)
+    client: object | None = None  # the ClientHandle, to aim the viewer's camera
+    nodes: dict = field(default_factory=dict)
+    rig_key: object = None
+    last_colors: np.ndarray | None = None
+
+
+def build(scene, client=None) -> Scene3DHandles:
+    """The world frame (its axes) and a grid; :func:`update` fills in the rest."""
+    h = Scene3DHandles(scene, client)
+    h.nodes["root"] = scene.add_frame("/w", show_axes=False)
+    h.nodes["axes"] = scene.add_frame("/w/axes", axes_length=0.1, axes_radius=0.002)
+    return h
+
+
+def viewer_from_world(rig: Rig) -> np.ndarray:
+    """The rotation from the rig's world frame to viser's (z up): rows e1, e2, up.
+
+    The rig's ``up`` (e.g. -y for the Oulu-like rig) becomes viser's +z, its
+    ``forward`` (made orthogonal to up) +x, so the grid is the floor.
+    """
+    up = np.asarray(rig.view["up"], float)
+    up = up / np.linalg.norm(up)
+    e1 = np.asarray(rig.view["forward"], float)
+    e1 = e1 - (e1 @ up) * up
+    e1 /= np.linalg.norm(e1)
+    return np.stack([e1, np.cross(up, e1), up])
+
+
+_MESHES: dict[tuple[str, int], trimesh.Trimesh] = {}
+
+
+def _scaled_mesh(rig: Rig) -> trimesh.Trimesh:
+    """The rig body in metres, light beige (cached per rig: every browser shares the conversion)."""
+    key = (rig.name, id(rig.mesh))
+    m = _MESHES.get(key)
+    if m is None:
+        m = rig.mesh.copy()
+        m.apply_scale(MM)
+        m.visual.face_colors = np.array([222, 214, 196, 255], np.uint8)
+        _MESHES[key] = m
+    return m
+
+
+def _rig_nodes(h: Scene3DHandles, rig: Rig) -> None:
+    key = (rig.name, id(rig))
+    if h.rig_key == key:
+        return
+    s = h.scene
+    from viser import transforms as tf
+
+    A = viewer_from_world(rig)
+    h.nodes["root"].wxyz = tuple(tf.SO3.from_matrix(A).wxyz)
+    h.nodes["mesh"] = s.add_mesh_trimesh("/w/rig/body", _scaled_mesh(rig))
+    pts = (rig.points_world_mm + 2.0 * rig.normals_world) * MM  # just off the face, so they are not hidden
+    h.nodes["fiducials"] = s.add_point_cloud("/w/rig/fiducials", pts.astype(np.float32),
+                                            colors=np.tile(np.array(RGB["observed"], np.uint8), (len(pts), 1)),
+                                            point_size=_FIDUCIAL_SIZE_M, point_shape="circle", precision="float32")
+    h.last_colors = None
+    # The floor: a grid under the rig, in viser's frame (z up).
+    floor = float(np.min(rig.points_world_mm @ A[2])) * MM
+    h.nodes["grid"] = s.add_grid("/grid", width=2.0, height=2.0, plane="xy", cell_size=0.05,
+                                 section_size=0.25, position=(0.0, 0.0, floor))
+    h.rig_key = key
+    if h.client is not None:
+        _aim_viewer(h.client, rig, A)
+
+
+def _aim_viewer(client, rig: Rig, A: np.ndarray) -> None:
+    """Look over the default camera's shoulder at the rig: the image plane, the pyramid and the rig show."""
+    from calib.rotation import pose_from_orbit
+
+    v = rig.view
+    target = np.asarray(v["target_mm"], float)
+    R, t = pose_from_orbit(target, v["azimuth_deg"], v["elevation_deg"], v["distance_mm"], 0.0,
+                           up_world=v["up"], forward_world=v["forward"])
+    centre = -R.T @ t
+    up = A[2]
+    eye = centre + 0.45 * (centre - target) + 0.3 * v["distance_mm"] * up + 0.3 * v["distance_mm"] * R[0]
+    look = 0.4 * centre + 0.6 * target
+    client.camera.up_direction = (0.0, 0.0, 1.0)
+    client.camera.position = tuple(A @ eye * MM)
+    client.camera.look_at = tuple(A @ look * MM)
+
+
+def pyramid_segments(camera: Camera, depth_mm: float) -> np.ndarray:
+    """(9, 2, 3) segments in mm: centre to the 4 corners, the 4 edges, the principal ray.
+
+    A corner pixel (u, v) is back-projected with the camera's own K:
+    X_cam = depth K^-1 (u, v, 1), X_world = R^-1 (X_cam - t). For a linear
+    estimate R may be slightly non-orthonormal; its inverse is used as it is.
+    """
+    W, H = camera.width_px, camera.height_px
+    px = np.array([[0, 0, 1], [W, 0, 1], [W, H, 1], [0, H, 1], [camera.u0, camera.v0, 1]], float)
+    rays = np.linalg.solve(camera.K, px.T).T
+    X_cam = depth_mm * rays / rays[:, 2:3]
+    R_inv = np.linalg.inv(camera.R_cam_world)
+    X = (X_cam - camera.t_cam_world_mm) @ R_inv.T
+    C = camera.centre_world_mm
+    segs = [(C, X[i]) for i in range(4)] + [(X[i], X[(i + 1) % 4]) for i in range(4)] + [(C, X[4])]
+    return np.array(segs)
+
+
+def _texture(result: LabResult) -> np.ndarray:
+    """The camera's image, small: observed points as dark dots on white (RGB uint8)."""
+    W, H = result.width_px, result.height_px
+    tw = _TEXTURE_W
+    th = max(1, int(round(tw * H / W)))
+    img = np.empty((th, tw, 3), np.uint8)
+    img[:] = _TEXTURE_BACKGROUND  # not white: the page's background is white
+    cv2.rectangle(img, (0, 0), (tw - 1, th - 1), (40, 40, 40), 2)
+    p = np.asarray(result.observed_px, float)
+    if len(p):
+        q = np.round(p * (tw / W)).astype(int)
+        ok = (q[:, 0] >= 0) & (q[:, 0] < tw) & (q[:, 1] >= 0) & (q[:, 1] < th)
+        q = q[ok]
+        r = _DOT_RADIUS_TEX
+        for dy in range(-r + 1, r):  # a small square stamp per point, vectorised
+            for dx in range(-r + 1, r):
+                yy, xx = np.clip(q[:, 1] + dy, 0, th - 1), np.clip(q[:, 0] + dx, 0, tw - 1)
+                img[yy, xx] = RGB["observed"]
+    return img
+
+
+def _camera_nodes(h: Scene3DHandles, key: str, camera: Camera | None, color, depth_mm: float) -> None:
+    name = f"/w/{key}/pyramid"
+    if camera is None:
+        if name in h.nodes:
+            h.nodes[name].visible = False
+        return
+    segs = (pyramid_segments(camera, depth_mm) * MM).astype(np.float32)
+    if name not in h.nodes:
+        h.nodes[name] = h.scene.add_line_segments(name, segs, colors=color, thickness=3.0,
+                                                  thickness_units="screen")
+    else:
+        h.nodes[name].points = segs
+        h.nodes[name].visible = True
+
+
+def _image_node(h: Scene3DHandles, result: LabResult, camera: Camera, depth_mm: float) -> None:
+    from viser import transforms as tf
+
+    W, H = camera.width_px, camera.height_px
+    centre_cam = depth_mm * np.linalg.solve(camera.K, np.array([W / 2, H / 2, 1.0]))
+    centre_cam = depth_mm * centre_cam / centre_cam[2]
+    pos = camera.R_cam_world.T @ (centre_cam - camera.t_cam_world_mm) * MM
+    # The image's x along the camera's x, its y along the camera's y (down): viser's image quad
+    # shows the picture's top at its local -y, as OpenCV's frame wants.
+    wxyz = tf.SO3.from_matrix(camera.R_cam_world.T).wxyz
+    width_m = W * depth_mm / camera.alpha * MM
+    height_m = H * depth_mm / (camera.beta / np.sin(camera.theta)) * MM
+    tex = _texture(result)
+    node = h.nodes.get("image")
+    if node is None:
+        h.nodes["image"] = h.scene.add_image("/w/true/image", tex, width_m, height_m, format="jpeg",
+                                             jpeg_quality=80, position=tuple(pos), wxyz=tuple(wxyz))
+    else:
+        node.image = tex
+        node.render_width, node.render_height = width_m, height_m
+        node.position, node.wxyz = tuple(pos), tuple(wxyz)
+        node.visible = True
+
+
+def _fiducial_colors(result: LabResult) -> np.ndarray:
+    obs = result.observations
+    n = len(obs.points_world_mm)
+    c = np.tile(np.array(RGB["unused"], np.uint8), (n, 1))
+    c[obs.outside] = RGB["outside"]
+    c[obs.behind] = RGB["error"]
+    if result.used_index is not None:
+        c[result.used_index] = RGB["observed"]
+    c[obs.outlier] = RGB["outlier"]
+    return c
+
+
+def update(h: Scene3DHandles, result: LabResult) -> None:
+    rig, cam = result.rig, result.true_camera
+    if rig is None or cam is None:  # a points file: no rig to draw; show the recovered camera only
+        for key in ("mesh", "fiducials", "image", "/w/true/pyramid", "rays"):
+            if key in h.nodes:
+                h.nodes[key].visible = False
+        h.rig_key = None
+        if result.derivation is not None:
+            est = result.derivation.estimate.camera
+            _camera_nodes(h, "est", est, RGB["recovered_camera"], 0.28 * float(np.linalg.norm(est.t_cam_world_mm)))
+        else:
+            _camera_nodes(h, "est", None, None, 0)
+        _file_points(h, result)
+        return
+    if "file_points" in h.nodes:
+        h.nodes["file_points"].visible = False
+    _rig_nodes(h, rig)
+    h.nodes["mesh"].visible = True
+    h.nodes["fiducials"].visible = True
+    target = np.asarray(rig.view["target_mm"], float)
+    depth = _PYRAMID_FRACTION * float(np.linalg.norm(cam.centre_world_mm - target))
+    _camera_nodes(h, "true", cam, RGB["true_camera"], depth)
+    _image_node(h, result, cam, depth)
+    est = result.derivation.estimate.camera if result.derivation is not None else None
+    # The recovered camera with its own intrinsics; v-up estimates live in another image frame.
+    if est is not None and result.state.image_axes != "v-down":
+        est = None
+    _camera_nodes(h, "est", est, RGB["recovered_camera"], depth)
+    if result.observations is not None:
+        colors = _fiducial_colors(result)
+        if h.last_colors is None or not np.array_equal(colors, h.last_colors):
+            h.nodes["fiducials"].colors = colors
+            h.last_colors = colors
+    _rays(h, result, cam)
+
+
+def _rays(h: Scene3DHandles, result: LabResult, cam: Camera) -> None:
+    node = h.nodes.get("rays")
+    if not result.state.show_rays or not len(result.points_world_mm):
+        if node is not None:
+            node.visible = False
+        return
+    X = result.points_world_mm[:: max(1, len(result.points_world_mm) // _MAX_RAYS)]
+    C = np.broadcast_to(cam.centre_world_mm, X.shape)
+    segs = (np.stack([C, X], axis=1) * MM).astype(np.float32)
+    if node is None:
+        h.nodes["rays"] = h.scene.add_line_segments("/w/true/rays", segs, colors=(120, 140, 190), thickness=1.0,
+                                                    thickness_units="screen")
+    else:
+        node.points = segs
+        node.visible = True
+
+
+def _file_points(h: Scene3DHandles, result: LabResult) -> None:
+    pts = (np.asarray(result.points_world_mm, float) * MM).astype(np.float32)
+    if not len(pts):
+        return
+    node = h.nodes.get("file_points")
+    colors = np.tile(np.array(RGB["observed"], np.uint8), (len(pts), 1))
+    if node is None or len(node.points) != len(pts) or not np.array_equal(node.points, pts):
+        if node is not None:
+            node.remove()
+        h.nodes["file_points"] = h.scene.add_point_cloud("/w/file/points", pts, colors=colors,
+                                                         point_size=_FIDUCIAL_SIZE_M, point_shape="circle",
+                                                         precision="float32")
+    else:
+        node.visible = True
