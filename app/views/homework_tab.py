@@ -1,8 +1,227 @@
-"""The Homework tab (stub: being built)."""
+"""The Homework tab: draw a problem from a seed, type the answers, read feedback that teaches.
+
+Everything here belongs to one call of :func:`build` (one browser): the
+problem, its key and the answer boxes. Callbacks are one line each; the work
+is in :class:`HomeworkTab`'s methods, which read :mod:`calib.homework` (the
+problem, the key's derivation, the checker) and only format what it returns.
+A box that does not hold a number gets a message; the boxes keep what was
+typed.
+"""
 
 from __future__ import annotations
 
+import re
+import threading
 
-def build(gui) -> None:
+from calib.errors import CalibError
+from calib.homework import KINDS, Problem, RawAnswers, check_answers, items_of, key_for, new_problem, parse_answers
+from calib.homework import load_answers_text
+from calib.homework.check import CORRECT, MISSING, CheckResult
+from calib.homework.items import short_tolerance
+from calib.homework.render import format_value
+
+from .derivation_panel import _step_html  # the lab's own rendering of a derivation step (MathML and values)
+from .style import esc
+
+__all__ = ["HomeworkTab", "build"]
+
+_DEFAULT_KIND = "decompose-m34"
+_DEFAULT_SEED = 1
+_MAX_SEED = 10**6
+# Separators a student may type between numbers: commas, semicolons, white space, brackets.
+_SPLIT = re.compile(r"[\s,;\[\]()]+")
+_NAMES = {"alpha": "α", "beta": "β", "theta": "θ", "rho": "ρ", "epsilon": "ε", "u0": "u₀", "v0": "v₀",
+          "m34": "m₃₄", "r1": "r₁", "r2": "r₂", "r3": "r₃", "tx": "t_x", "ty": "t_y", "tz": "t_z"}
+
+
+def _box_label(item) -> str:
+    return f"{item.name} ({item.unit})" if item.unit else item.name
+
+
+class HomeworkTab:
+    """One browser's homework: its controls, its problem and key, its feedback."""
+
+    def __init__(self, gui):
+        self.gui = gui
+        self.lock = threading.Lock()  # callbacks run in a thread pool; one action at a time per browser
+        self.problem: Problem | None = None
+        self.key = None
+        self.boxes: dict = {}
+        gui.add_html('<div class="cl"><p>The lecture\'s homework and its cousins: draw a problem, work it out '
+                     '(on paper, in numpy), type your answers, and <b>Check</b>. The feedback names the usual '
+                     'mistakes and the equation they concern.</p></div>')
+        self.kind = gui.add_dropdown("kind", KINDS, initial_value=_DEFAULT_KIND,
+                                     hint="decompose-m34 is the lecture's homework (eqs. 13-16)")
+        self.seed = gui.add_number("seed", _DEFAULT_SEED, min=0, max=_MAX_SEED, step=1,
+                                   hint="each seed is a different problem; your teacher may give you one")
+        self.new_button = gui.add_button("New problem")
+        self.new_button.on_click(lambda event: self.draw())
+        self.problem_html = gui.add_html("")
+        self.problem_json_folder = gui.add_folder("Problem file (JSON, for calib-lab homework check)",
+                                                  expand_by_default=False)
+        with self.problem_json_folder:
+            self.problem_json = gui.add_text("problem JSON", "", multiline=True,
+                                             hint="copy into a file: calib-lab homework check FILE ANSWERS")
+        self.answers_folder = gui.add_folder("Your answers")
+        self.paste = gui.add_text("or paste answers", "", multiline=True,
+                                  hint="a JSON object or key,value lines; Check moves it into the boxes")
+        self.check_button = gui.add_button("Check", color="blue")
+        self.check_button.on_click(lambda event: self.check())
+        self.feedback = gui.add_html('<div class="cl" data-calib="homework-feedback"></div>')
+        self.key_button = gui.add_button("Show the worked key")
+        self.key_button.on_click(lambda event: self.toggle_key())
+        self.key_html = gui.add_html("")
+        self.draw()
+
+    # -- actions ------------------------------------------------------------------------
+    def draw(self) -> None:
+        """A new problem from the kind and seed boxes; new answer boxes when the kind changes."""
+        with self.lock:
+            try:
+                seed = int(self.seed.value)
+                problem = new_problem(str(self.kind.value), seed)
+            except (CalibError, TypeError, ValueError) as exc:
+                self.feedback.content = _error_html(f"seed: {exc}")
+                return
+            kind_changed = self.problem is None or problem.kind != self.problem.kind
+            self.problem, self.key = problem, None
+            self.problem_html.content = _problem_html(problem)
+            self.problem_json.value = problem.to_json()
+            if kind_changed:
+                self._rebuild_boxes()
+            else:
+                for box in self.boxes.values():
+                    box.value = ""
+            self.feedback.content = '<div class="cl" data-calib="homework-feedback"></div>'
+            self.key_html.content = ""
+            self.key_button.label = "Show the worked key"
+
+    def check(self) -> None:
+        """Check what is typed: one message per bad box, a verdict per item for the rest."""
+        with self.lock:
+            if self.problem is None:
+                return
+            errors = self._fill_from_paste()
+            values, box_errors = self._read_boxes()
+            errors += box_errors
+            if self.key is None:
+                self.key = key_for(self.problem)
+            result = check_answers(self.key, values)
+            self.feedback.content = _feedback_html(result, self.key, errors)
+
+    def toggle_key(self) -> None:
+        """Show or hide the worked key (the derivation's steps, then the answers)."""
+        with self.lock:
+            if self.problem is None:
+                return
+            if self.key_html.content:
+                self.key_html.content = ""
+                self.key_button.label = "Show the worked key"
+                return
+            if self.key is None:
+                self.key = key_for(self.problem)
+            self.key_html.content = _key_html(self.key)
+            self.key_button.label = "Hide the worked key"
+
+    # -- helpers ------------------------------------------------------------------------
+    def _rebuild_boxes(self) -> None:
+        for box in self.boxes.values():
+            box.remove()
+        with self.answers_folder:
+            self.boxes = {it.name: self.gui.add_text(_box_label(it), "", hint=it.shape_text)
+                          for it in items_of(self.problem.kind)}
+
+    def _fill_from_paste(self) -> list[str]:
+        text = str(self.paste.value or "")
+        if not text.strip():
+            return []
+        try:
+            raw = load_answers_text(text, "pasted answers")
+        except CalibError as exc:
+            return [str(exc)]
+        for name, box in self.boxes.items():
+            if name in raw.fields:
+                value = raw.fields[name]
+                box.value = ", ".join(map(str, _flatten(value))) if isinstance(value, list) else str(value)
+        self.paste.value = ""  # it is in the boxes now; a later edit of a box must not be overwritten
+        return []
+
+    def _read_boxes(self) -> tuple[dict, list[str]]:
+        """Each non-empty box parsed on its own, so one bad box costs only its own message."""
+        values, errors = {}, []
+        for name, box in self.boxes.items():
+            cells = [c for c in _SPLIT.split(str(box.value or "")) if c]
+            if not cells:
+                continue
+            raw = RawAnswers({name: cells}, f"the {name} box")
+            try:
+                parsed, _ = parse_answers(raw, self.problem.kind, partial=True)
+            except CalibError as exc:
+                errors.append(str(exc).replace(f"the {name} box: {name!r}", f"the {name} box"))
+                continue
+            values.update(parsed)
+        return values, errors
+
+
+def _flatten(value) -> list:
+    out = []
+    for v in value:
+        out += _flatten(v) if isinstance(v, list) else [v]
+    return out
+
+
+def _error_html(message: str) -> str:
+    return f'<div class="cl" data-calib="homework-feedback"><p class="cl-error">{esc(message)}</p></div>'
+
+
+def _problem_html(problem: Problem) -> str:
+    given = "\n".join(f"{name} = {format_value(value)}" for name, value in problem.given.items())
+    items = ", ".join(esc(it.name) for it in items_of(problem.kind))
+    return (f'<div class="cl" data-calib="homework-problem" data-problem="{esc(problem.id)}">'
+            f'<h3>Problem {esc(problem.id)}</h3><p>{esc(problem.statement)}</p>'
+            f'<pre class="cl-num" data-calib="homework-given" style="white-space:pre-wrap;user-select:text">'
+            f'{esc(given)}</pre><p>Hand in: {items}. Vectors as <code>x, y, z</code>; M as 12 numbers, row by '
+            f'row.</p></div>')
+
+
+def _feedback_html(result: CheckResult, key, errors: list[str]) -> str:
+    items = {it.name: it for it in items_of(result.kind)}
+    answered = [v for v in result.items if v.status != MISSING]
+    if result.all_correct:
+        head = f'<p class="cl-big cl-ok">All correct: {result.n_correct}/{result.n_items}.</p>'
+    else:
+        head = f'<p class="cl-big">{result.n_correct}/{result.n_items} correct.</p>'
+    rows = []
+    for v in answered:
+        verdict = "correct" if v.status == CORRECT else "wrong" + (f" ({', '.join(v.mistakes)})" if v.mistakes else "")
+        cls = "cl-ok" if v.status == CORRECT else "cl-min"
+        rows.append(f'<tr data-item="{esc(v.name)}" data-status="{v.status}"><td>{esc(_NAMES.get(v.name, v.name))}'
+                    f'</td><td class="{cls}">{esc(verdict)}</td><td title="{esc(v.rule)}">'
+                    f'{esc(short_tolerance(items[v.name], key.values))}</td></tr>')
+    table = ('<table class="cl-results"><tr><th>item</th><th>verdict</th><th>tolerance</th></tr>'
+             + "".join(rows) + "</table>") if rows else ""
+    missing = [v.name for v in result.items if v.status == MISSING]
+    left = f'<p>Not answered yet: {esc(", ".join(missing))}.</p>' if missing else ""
+    mistakes = "".join(
+        f'<p class="cl-moment" data-mistake="{esc(f.mistake.name)}"><b>{esc(f.mistake.title)}</b> '
+        f'(eq. {esc(f.mistake.eq)}; {esc(", ".join(f.items))}). {esc(f.mistake.message)}</p>'
+        for f in result.mistakes)
+    hints = "".join(f'<p class="cl-note">{esc(v.name)} is wrong; it is found by {esc(v.hint)}.</p>'
+                    for v in result.items if v.hint)
+    bad = "".join(f'<p class="cl-error" data-calib="homework-input-error">{esc(e)}</p>' for e in errors)
+    return (f'<div class="cl" data-calib="homework-feedback" data-all-correct="{str(result.all_correct).lower()}" '
+            f'data-correct="{result.n_correct}">{bad}{head}{table}{left}{mistakes}{hints}</div>')
+
+
+def _key_html(key) -> str:
+    steps = "".join(_step_html(i, s) for i, s in enumerate(key.steps, start=1))
+    answers = "\n".join(f"{it.name} = {format_value(key.values[it.name])}" for it in items_of(key.kind))
+    warnings = "".join(f'<p class="cl-moment">Warning: {esc(w)}</p>' for w in key.warnings)
+    return (f'<div class="cl" data-calib="homework-key" data-steps="{len(key.steps)}"><h3>Key of '
+            f'{esc(key.problem.id)}</h3>{steps}<h4>Answers</h4><pre class="cl-num" style="white-space:pre-wrap">{esc(answers)}</pre>'
+            f'{warnings}</div>')
+
+
+def build(gui) -> HomeworkTab:
     """Build the Homework tab's controls in the current container of ``gui`` (one browser's)."""
-    gui.add_markdown("The homework tab is being built.")
+    return HomeworkTab(gui)

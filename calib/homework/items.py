@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["RTOL", "UNIT_ATOL", "Item", "KIND_ITEMS", "KINDS", "items_of", "tolerance_of", "compare"]
+__all__ = ["RTOL", "UNIT_ATOL", "Item", "KIND_ITEMS", "KINDS", "items_of", "tolerance_of", "short_tolerance", "compare"]
 
 # Relative tolerance on scalars: generous against rounding in a student's
 # arithmetic (the given numbers carry 10 significant digits), strict enough to
@@ -149,6 +149,14 @@ def tolerance_of(item: Item, key_values: dict) -> tuple[float, str]:
         return RTOL, (f"up to scale and sign; after scaling to the key, each of a1, a2, a3 and b within "
                       f"relative {RTOL:g} of its largest entry")
     raise ValueError(f"unknown tolerance rule {item.rule!r}")
+
+
+def short_tolerance(item: Item, key_values: dict) -> str:
+    """The tolerance in a few characters, for a table cell (``± 0.134 px``)."""
+    tol, _ = tolerance_of(item, key_values)
+    unit = f" {item.unit}" if item.unit else ""
+    return {"relative": f"± {tol:.3g}{unit}", "unit": f"± {tol:g} each", "exact": "exact",
+            "relative-to-t": f"± {tol:.3g}{unit} each", "up-to-scale": f"up to scale, {tol:g} per block"}[item.rule]
 
 
 def _scaled_blocks_error(given: np.ndarray, key: np.ndarray) -> float:
