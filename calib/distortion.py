@@ -79,14 +79,24 @@ def max_invertible_radius(kappa, r_limit: float) -> float:
 
     f'(r) = 1 + 3 kappa_1 r^2 + 5 kappa_2 r^4 + 7 kappa_3 r^6 is a cubic in
     s = r^2; its smallest positive root, if any, ends the invertible range.
+
+    The cubic is solved in x = s / r_limit^2, so that only roots in (0, 1]
+    matter, and a leading term too small to change f' on [0, r_limit] (a
+    kappa_3 of 1e-70, a denormal) is dropped first: left in, it sends
+    ``numpy.roots`` to huge or non-finite roots and spoils the small ones.
     """
     kappa = tuple(float(k) for k in kappa)
     if not any(kappa):
         return float(r_limit)
-    coeffs = [1.0] + [(2 * p + 1) * k for p, k in enumerate(kappa, start=1)]
-    roots = np.roots(coeffs[::-1]) if any(coeffs[1:]) else np.array([])
-    s = [z.real for z in np.atleast_1d(roots) if abs(z.imag) < 1e-12 and z.real > 0]
-    return float(min([np.sqrt(min(s))] + [r_limit])) if s else float(r_limit)
+    s_limit = float(r_limit) ** 2
+    # f'(r) as a polynomial in x, lowest power first: c_p = (2p + 1) kappa_p s_limit^p.
+    coeffs = [1.0] + [(2 * p + 1) * k * s_limit**p for p, k in enumerate(kappa, start=1)]
+    scale = max(abs(c) for c in coeffs)
+    while len(coeffs) > 1 and abs(coeffs[-1]) <= 1e-15 * scale:  # below rounding of the largest term
+        coeffs.pop()
+    roots = np.roots(coeffs[::-1]) if len(coeffs) > 1 else np.array([])
+    x = [z.real for z in np.atleast_1d(roots) if abs(z.imag) <= 1e-9 * max(1.0, abs(z)) and 0 < z.real <= 1]
+    return float(np.sqrt(min(x) * s_limit)) if x else float(r_limit)
 
 
 def distort(ideal_px, center_px, kappa, alpha, beta, theta, r_max=None) -> np.ndarray:
