@@ -45,7 +45,7 @@ RANGES: dict[str, Range] = {
     "v0": Range(0.0, 1440.0, 0.5),
     "azimuth_deg": Range(-180.0, 180.0, 0.5),
     "elevation_deg": Range(-85.0, 85.0, 0.5),
-    "distance_mm": Range(150.0, 4000.0, 5.0),
+    "distance_mm": Range(40.0, 4000.0, 5.0),  # below ~250 mm the camera is inside the rig: points behind it
     "roll_deg": Range(-180.0, 180.0, 0.5),
     "kappa1": Range(-1.0, 1.0, 0.005),
     "kappa2": Range(-1.0, 1.0, 0.005),

@@ -68,10 +68,14 @@ def show_running(h: ExperimentHandles, text: str) -> None:
         h.button.disabled = True
 
 
-def show_figure(h: ExperimentHandles, image_rgb: np.ndarray, text: str) -> None:
-    h.image.image = image_rgb
-    h.image.visible = True
-    h.status.content = f'<div class="cl" data-calib="experiment-status" data-state="done"><p>{esc(text)}</p></div>'
+def show_figure(h: ExperimentHandles, image_rgb: np.ndarray | None, text: str) -> None:
+    if image_rgb is not None:
+        h.image.image = image_rgb
+        h.image.visible = True
+    caption, _, table = text.partition("\n\n")
+    body = f"<p>{esc(caption)}</p>" + (f'<pre style="font-size:0.75em; overflow-x:auto">{esc(table)}</pre>'
+                                         if table else "")
+    h.status.content = f'<div class="cl" data-calib="experiment-status" data-state="done">{body}</div>'
     h.button.disabled = False
 
 
@@ -82,10 +86,48 @@ def show_error(h: ExperimentHandles, message: str) -> None:
         h.button.disabled = False
 
 
-def run(state, rig) -> tuple[np.ndarray, str]:
-    """Run :mod:`calib.experiment` for the camera of ``state`` on ``rig``: (RGB figure, caption)."""
+# A quick run for a lecture: a few seconds on a 2-core machine (50 trials x 4 levels x 4 methods: ~6 s).
+LAB_NOISE_PX = (0.25, 0.5, 1.0, 2.0)
+LAB_TRIALS = 40
+# Names the figure function of calib.experiment may have (it is being written as this is).
+_FIGURE_FUNCTIONS = ("figure_rgb", "figure_png", "figure", "plot_result", "plot")
+
+
+def run(state, rig) -> tuple[np.ndarray | None, str]:
+    """Run :mod:`calib.experiment` for the camera of ``state`` on ``rig``.
+
+    Returns (RGB figure or None, caption); with no figure function in
+    :mod:`calib.experiment` the caption carries its text table instead.
+    """
+    from app.lab.compute import true_camera
     from calib.errors import CalibError
 
     if not available():
         raise CalibError("the experiment is not available: calib.experiment is not installed")
-    raise CalibError("the experiment module's interface is not wired yet")
+    experiment = importlib.import_module("calib.experiment")
+    result = experiment.run_experiment(true_camera(state, rig), rig.points_world_mm, noise_px=LAB_NOISE_PX,
+                                       trials=LAB_TRIALS, methods=experiment.default_methods(),
+                                       seed=int(state.seed), scene=rig.name)
+    for name in _FIGURE_FUNCTIONS:
+        fn = getattr(experiment, name, None)
+        if callable(fn):
+            return _as_rgb(fn(result)), result.caption()
+    return None, result.caption() + "\n\n" + experiment.format_table(result)
+
+
+def _as_rgb(figure) -> np.ndarray:
+    """A figure as an RGB array: from a matplotlib Figure, PNG bytes or an array."""
+    if isinstance(figure, np.ndarray):
+        return figure[..., :3]
+    if isinstance(figure, (bytes, bytearray)):
+        import cv2
+
+        bgr = cv2.imdecode(np.frombuffer(figure, np.uint8), cv2.IMREAD_COLOR)
+        return bgr[..., ::-1].copy()
+    canvas = figure.canvas
+    canvas.draw()
+    rgb = np.asarray(canvas.buffer_rgba())[..., :3].copy()
+    import matplotlib.pyplot as plt
+
+    plt.close(figure)
+    return rgb
