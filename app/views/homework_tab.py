@@ -28,6 +28,7 @@ __all__ = ["HomeworkTab", "build"]
 _DEFAULT_KIND = "decompose-m34"
 _DEFAULT_SEED = 1
 _MAX_SEED = 10**6
+_GIVEN_DIGITS = 6  # enough to recognise one's own number in the feedback table
 # Separators a student may type between numbers: commas, semicolons, white space, brackets.
 _SPLIT = re.compile(r"[\s,;\[\]()]+")
 _NAMES = {"alpha": "α", "beta": "β", "theta": "θ", "rho": "ρ", "epsilon": "ε", "u0": "u₀", "v0": "v₀",
@@ -195,11 +196,13 @@ def _feedback_html(result: CheckResult, key, errors: list[str]) -> str:
     for v in answered:
         verdict = "correct" if v.status == CORRECT else "wrong" + (f" ({', '.join(v.mistakes)})" if v.mistakes else "")
         cls = "cl-ok" if v.status == CORRECT else "cl-min"
+        # What the server received, shown so that a student sees which number was checked.
+        gave = format_value(v.given, _GIVEN_DIGITS).replace("\n", "")
         rows.append(f'<tr data-item="{esc(v.name)}" data-status="{v.status}"><td>{esc(_NAMES.get(v.name, v.name))}'
-                    f'</td><td class="{cls}">{esc(verdict)}</td><td title="{esc(v.rule)}">'
+                    f'</td><td>{esc(gave)}</td><td class="{cls}">{esc(verdict)}</td><td title="{esc(v.rule)}">'
                     f'{esc(short_tolerance(items[v.name], key.values))}</td></tr>')
-    table = ('<table class="cl-results"><tr><th>item</th><th>verdict</th><th>tolerance</th></tr>'
-             + "".join(rows) + "</table>") if rows else ""
+    table = ('<div style="overflow-x:auto"><table class="cl-results"><tr><th>item</th><th>you gave</th><th>verdict</th><th>tolerance</th></tr>'
+             + "".join(rows) + "</table></div>") if rows else ""
     missing = [v.name for v in result.items if v.status == MISSING]
     left = f'<p>Not answered yet: {esc(", ".join(missing))}.</p>' if missing else ""
     mistakes = "".join(

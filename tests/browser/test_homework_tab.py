@@ -117,10 +117,14 @@ def test_draw_type_check_all_correct_and_show_the_key(page, homework_server):
     key = key_for(problem)
     answers = _answers_text(key)
     labels = {it.name: f"{it.name} ({it.unit})" if it.unit else it.name for it in items_of("decompose-m34")}
-    for name, text in answers.items():
-        _fill(page, labels[name], text if name != "alpha" else "about a thousand")
     tab = _tab(homework_server)
-    _wait_until(lambda: tab.boxes["tz"].value == answers["tz"] and tab.boxes["alpha"].value == "about a thousand")
+    for name, text in answers.items():
+        typed = text if name != "alpha" else "about a thousand"
+        _fill(page, labels[name], typed)
+        # One box at a time, at a person's pace: viser 1.1.1 sends GUI updates through one 50 ms
+        # throttle per panel, latest message wins, so a box edited within 50 ms of another's last
+        # change can overwrite that change before it is sent.
+        _wait_until(lambda: tab.boxes[name].value == typed)
     page.get_by_role("button", name="Check").click()
     error = page.locator('[data-calib="homework-input-error"]')
     error.wait_for()
