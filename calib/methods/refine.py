@@ -221,7 +221,7 @@ def model_and_jacobian(params: np.ndarray, points_world_mm: np.ndarray, distorti
     alpha, beta, theta, u0, v0 = (x[:, i, None] for i in range(5))
     w, t, kappa = x[:, 5:8], x[:, 8:11], x[:, 11:11 + q]
     R = Rotation.from_rotvec(w).as_matrix().reshape(-1, 3, 3)
-    RX = np.einsum("tij,nj->tni", R, X)
+    RX = X @ R.transpose(0, 2, 1)
     Xc = RX + t[:, None, :]
     z = Xc[..., 2]
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -243,35 +243,38 @@ def model_and_jacobian(params: np.ndarray, points_world_mm: np.ndarray, distorti
     J[..., 0, 3] = 1.0
     J[..., 1, 4] = 1.0
 
-    d2 = np.sum(m * m, axis=-1)
-    kappa_cols = tuple(kappa.T[:, :, None])  # q arrays (T, 1): lambda_from_d2 broadcasts them
-    lam = lambda_from_d2(d2, kappa_cols)
-    dlam = np.zeros_like(d2)  # d lambda / d(d^2) = sum_p p kappa_p d^(2(p-1))
-    for p in range(q, 0, -1):
-        dlam = dlam * d2 + p * kappa[:, p - 1, None]
-    g = 2.0 * dlam / (lam + 2.0 * dlam * d2)
-
-    def a_inverse(V: np.ndarray) -> np.ndarray:
-        """A^-1 V for (T, n, 2, k) columns V (closed form of the rank-one update)."""
-        mv = np.einsum("tni,tnik->tnk", m, V)
-        return (V - g[..., None, None] * m[..., :, None] * mv[..., None, :]) / lam[..., None, None]
-
+    # dn / dX_c has rows a_u = (1, 0, -nx) / z, a_v = (0, 1, -ny) / z; a^T [v]_x = (a x v)^T,
+    # so dn / dw = -(a x R X)^T J_l(w) row by row (written out), and dn / dt = a^T.
     inv_z = 1.0 / z
-    dn_dXc = np.zeros((T, n, 2, 3))
-    dn_dXc[..., 0, 0] = dn_dXc[..., 1, 1] = inv_z
-    dn_dXc[..., 0, 2] = -Xc[..., 0] * inv_z**2
-    dn_dXc[..., 1, 2] = -Xc[..., 1] * inv_z**2
-    dXc_dw = -_skew(RX) @ _left_jacobian(w)[:, None]
-    dn_pose = np.concatenate([dn_dXc @ dXc_dw, dn_dXc], axis=-1)  # (T, n, 2, 6): w then t
-    dm = a_inverse(dn_pose)
+    nx, ny = n_ideal[..., 0], n_ideal[..., 1]
+    X1, X2, X3 = RX[..., 0], RX[..., 1], RX[..., 2]
+    cross = np.empty((T, n, 2, 3))  # -(a x R X) for a_u, a_v
+    cross[..., 0, 0], cross[..., 0, 1], cross[..., 0, 2] = -nx * X2, nx * X1 + X3, -X2
+    cross[..., 1, 0], cross[..., 1, 1], cross[..., 1, 2] = -(X3 + ny * X2), ny * X1, X1
+    cross *= inv_z[..., None, None]
+    dn = np.empty((T, n, 2, 6 + q))  # columns: w, t, kappa (dm for kappa, added below)
+    dn[..., :3] = (cross.reshape(T, 2 * n, 3) @ _left_jacobian(w)).reshape(T, n, 2, 3)
+    dn[..., 3:6] = 0.0
+    dn[..., 0, 3] = dn[..., 1, 4] = inv_z
+    dn[..., 0, 5], dn[..., 1, 5] = -nx * inv_z, -ny * inv_z
     if q:
+        # Implicit differentiation of m lambda(|m|^2) = n: A dm = dn - m d^(2p) dkappa_p.
+        d2 = np.sum(m * m, axis=-1)
+        kappa_cols = tuple(kappa.T[:, :, None])  # q arrays (T, 1): lambda_from_d2 broadcasts them
+        lam = lambda_from_d2(d2, kappa_cols)
+        dlam = np.zeros_like(d2)  # d lambda / d(d^2) = sum_p p kappa_p d^(2(p-1))
+        for p in range(q, 0, -1):
+            dlam = dlam * d2 + p * kappa[:, p - 1, None]
         powers = d2[..., None] ** np.arange(1, q + 1)  # d^(2p)
-        dm = np.concatenate([dm, a_inverse(-m[..., :, None] * powers[..., None, :])], axis=-1)
-    K2 = np.zeros((T, 1, 2, 2))
-    K2[:, 0, 0, 0] = alpha[:, 0]
-    K2[:, 0, 0, 1] = -(alpha * cot_t)[:, 0]
-    K2[:, 0, 1, 1] = (beta / sin_t)[:, 0]
-    J[..., 5:] = K2 @ dm
+        dn[..., 6:] = -m[..., :, None] * powers[..., None, :]
+        # A^-1 = (I - g m m^T) / lambda, g = 2 lambda' / (lambda + 2 lambda' |m|^2) (a rank-one update)
+        g = 2.0 * dlam / (lam + 2.0 * dlam * d2)
+        mv = mx[..., None] * dn[..., 0, :] + my[..., None] * dn[..., 1, :]
+        dn -= (g[..., None] * mv)[..., None, :] * m[..., :, None]
+        dn /= lam[..., None, None]
+    # p = c + K2 m: d p = K2 d m.
+    J[..., 0, 5:] = alpha[..., None] * (dn[..., 0, :] - cot_t[..., None] * dn[..., 1, :])
+    J[..., 1, 5:] = (beta / sin_t)[..., None] * dn[..., 1, :]
     return pixels, J
 
 
