@@ -49,6 +49,7 @@ import contextlib
 import ctypes
 import functools
 import io
+import threading
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -95,6 +96,11 @@ DISPLAY = {
 _ROTATION = ("rot_x", "rot_y", "rot_z")
 
 
+_blas_lock = threading.Lock()
+_blas_depth = 0
+_blas_saved: list = []
+
+
 @contextlib.contextmanager
 def single_threaded_blas():
     """Run the block with OpenBLAS on one thread (best effort; a no-op where it cannot be set).
@@ -104,17 +110,24 @@ def single_threaded_blas():
     on a busy two-core machine the threads wait for each other and the calls
     take 5-20 times longer than on one thread (measured: the m34 batch 4.9 s
     instead of 0.17 s). numpy and scipy ship their own OpenBLAS; both are set
-    through their exported ``*_set_num_threads`` and restored afterwards.
+    through their exported ``*_set_num_threads`` and restored when the last
+    block that asked (in any thread) ends.
     """
-    libs = []
-    for lib, get, set_ in _openblas_libraries():
-        libs.append((set_, get()))
-        set_(1)
+    global _blas_depth, _blas_saved
+    with _blas_lock:  # the setting is process-wide: the first to enter saves it, the last to leave restores it
+        if _blas_depth == 0:
+            _blas_saved = [(set_, get()) for _, get, set_ in _openblas_libraries()]
+            for set_, _ in _blas_saved:
+                set_(1)
+        _blas_depth += 1
     try:
         yield
     finally:
-        for set_, threads in libs:
-            set_(threads)
+        with _blas_lock:
+            _blas_depth -= 1
+            if _blas_depth == 0:
+                for set_, threads in _blas_saved:
+                    set_(threads)
 
 
 @functools.lru_cache(maxsize=1)

@@ -1,0 +1,140 @@
+"""Benchmark section "refine": the refine method beside OpenCV's calibrateCamera on the same data.
+
+On the Oulu data (``$CALIB_LAB_DATA/oulu/points.csv``, default
+``../shared/data`` beside the repository; a synthetic two-faces image with
+distortion where it is absent): the median wall time of ``refine`` (q = 2)
+and of ``cv2.calibrateCamera`` with k1, k2 (USE_INTRINSIC_GUESS, zero
+tangential, fixed k3, one 3D view), their ratio and their RMS; the same for
+the models made equal (no distortion, no skew); and the radial method's RMS
+with its centre at the image centre and at refine's principal point.
+
+``measure()`` returns the figures by name; ``report(figures)`` formats them;
+``run()`` prints the report (the bench registry's entry point).
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+TITLE = "refine versus OpenCV calibrateCamera"
+REPEATS = 7
+REPO = Path(__file__).resolve().parents[2]
+# OpenCV stops on the iteration count rather than its default epsilon, as in the tests,
+# so both optimizers reach the same minimum.
+CV_CRITERIA_COUNT = 300
+CV_CRITERIA_EPS = 1e-15
+
+
+def _data() -> tuple[np.ndarray, np.ndarray, str]:
+    from calib.pointsfile import read_points
+
+    path = Path(os.environ.get("CALIB_LAB_DATA", REPO.parent / "shared" / "data")) / "oulu" / "points.csv"
+    if path.is_file():
+        pf = read_points(path)
+        return pf.points_world_mm, pf.pixels_px, f"Oulu ({path})"
+    from calib.experiment import scene_camera
+    from scenes import load_scene
+
+    rig = load_scene("two-faces")
+    camera = scene_camera(rig, kappa=(-0.2, 0.05))
+    X = rig.points_world_mm
+    uv = camera.project(X)[0] + 0.07 * np.random.default_rng(0).standard_normal((len(X), 2))
+    return X, uv, "synthetic two-faces with kappa (-0.2, 0.05), 0.07 px noise (Oulu data not found)"
+
+
+def _median_s(fn, repeats: int) -> tuple[float, object]:
+    out, times = None, []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), out
+
+
+def _opencv(X, uv, K0, distortion: bool):
+    import cv2
+
+    flags = cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K3
+    if not distortion:
+        flags |= cv2.CALIB_FIX_K1 | cv2.CALIB_FIX_K2
+    K0 = np.array(K0, dtype=float)
+    K0[0, 1] = 0.0
+    criteria = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, CV_CRITERIA_COUNT, CV_CRITERIA_EPS)
+    rms, K, dist, rvecs, tvecs = cv2.calibrateCamera([X.reshape(-1, 1, 3)], [uv.reshape(-1, 1, 2)], (768, 576), K0,
+                                                     np.zeros(5), flags=flags, criteria=criteria)
+    return float(rms)
+
+
+def measure(repeats: int = REPEATS) -> dict:
+    """The figures: times (s), their ratios, RMS values (px), the data's description.
+
+    The timings are taken twice: with OpenBLAS as the process has it, and on
+    one BLAS thread (:func:`calib.experiment.single_threaded_blas`), because on
+    a busy two-core machine OpenBLAS's thread pool makes the small SVDs of
+    ``least_squares`` many times slower.
+    """
+    from calib.experiment import single_threaded_blas
+
+    figures = _measure(repeats)
+    with single_threaded_blas():
+        one = _measure(repeats)
+    figures.update({f"one_thread_{k}": v for k, v in one.items() if k.endswith("_s") or k.startswith("ratio")})
+    return figures
+
+
+def _measure(repeats: int) -> dict:
+    from calib.methods import METHODS, solve
+
+    X, uv, source = _data()
+    K0 = solve("homogeneous", X, uv).estimate.camera.K
+    figures = {"data": source, "n_points": len(X)}
+    t_ref, d = _median_s(lambda: solve("refine", X, uv, distortion_terms=2), repeats)
+    t_cv, rms_cv = _median_s(lambda: _opencv(X, uv, K0, True), repeats)
+    figures.update(refine_q2_s=t_ref, opencv_k1k2_s=t_cv, ratio_refine_over_opencv=t_ref / t_cv,
+                   refine_q2_rms_px=d.estimate.rms_px, opencv_k1k2_rms_px=rms_cv,
+                   refine_iterations=len(d.value("cost_per_iteration")) - 1)
+    t_ref0, d0 = _median_s(lambda: solve("refine", X, uv, distortion_terms=0, fix=("theta",)), repeats)
+    t_cv0, rms_cv0 = _median_s(lambda: _opencv(X, uv, K0, False), repeats)
+    figures.update(refine_pinhole_s=t_ref0, opencv_pinhole_s=t_cv0, ratio_pinhole=t_ref0 / t_cv0,
+                   refine_pinhole_rms_px=d0.estimate.rms_px, opencv_pinhole_rms_px=rms_cv0)
+    if "radial" in METHODS:
+        cam = d.estimate.camera
+        figures["radial_rms_about_image_centre_px"] = solve("radial", X, uv).estimate.rms_px
+        figures["radial_rms_about_refined_principal_point_px"] = solve(
+            "radial", X, uv, center=(cam.u0, cam.v0)).estimate.rms_px
+        figures["refined_principal_point_px"] = (cam.u0, cam.v0)
+    return figures
+
+
+def report(f: dict) -> str:
+    lines = [f"[{TITLE}] data: {f['data']}, {f['n_points']} points, median of {REPEATS} runs",
+             f"  refine q=2:       {1e3 * f['refine_q2_s']:8.2f} ms  RMS {f['refine_q2_rms_px']:.6f} px "
+             f"({f['refine_iterations']} iterations)",
+             f"  OpenCV k1,k2:     {1e3 * f['opencv_k1k2_s']:8.2f} ms  RMS {f['opencv_k1k2_rms_px']:.6f} px",
+             f"  ratio refine / OpenCV: {f['ratio_refine_over_opencv']:.2f}",
+             f"  refine pinhole, no skew: {1e3 * f['refine_pinhole_s']:8.2f} ms  RMS {f['refine_pinhole_rms_px']:.9f} px",
+             f"  OpenCV pinhole:          {1e3 * f['opencv_pinhole_s']:8.2f} ms  RMS {f['opencv_pinhole_rms_px']:.9f} px",
+             f"  ratio (pinhole): {f['ratio_pinhole']:.2f}",
+             f"  on one BLAS thread: refine q=2 {1e3 * f['one_thread_refine_q2_s']:.2f} ms, OpenCV "
+             f"{1e3 * f['one_thread_opencv_k1k2_s']:.2f} ms, ratio {f['one_thread_ratio_refine_over_opencv']:.2f}; "
+             f"pinhole ratio {f['one_thread_ratio_pinhole']:.2f}"]
+    if "radial_rms_about_image_centre_px" in f:
+        u0, v0 = f["refined_principal_point_px"]
+        lines.append(f"  radial q=2 RMS: about the image centre {f['radial_rms_about_image_centre_px']:.4f} px, "
+                     f"about refine's principal point ({u0:.2f}, {v0:.2f}) "
+                     f"{f['radial_rms_about_refined_principal_point_px']:.4f} px")
+    return "\n".join(lines)
+
+
+def run() -> int:
+    print(report(measure()))
+    return 0
+
+
+if __name__ == "__main__":
+    run()
