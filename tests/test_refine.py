@@ -54,6 +54,16 @@ def test_noise_free_recovers_every_parameter(kappa, start):
     assert not d.warnings
 
 
+def test_start_from_radial_seeds_kappa():
+    """start="radial": the radial method's kappa (about the image centre) seeds kappa; same optimum."""
+    truth = _camera(kappa=(-0.25, 0.08))
+    X = load_scene("two-faces").points_world_mm
+    uv = truth.project(X)[0]
+    d = solve("refine", X, uv, start="radial")
+    assert d.value("start_kappa1") != 0.0
+    _assert_recovers(d.estimate.camera, truth)
+
+
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(scenarios(min_points=30, max_points=120), st.floats(-0.3, 0.3, allow_subnormal=False),
        st.floats(-0.1, 0.1, allow_subnormal=False))
