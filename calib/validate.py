@@ -63,20 +63,48 @@ def check_correspondences(
         raise CalibError(f"pixels must be an (N, 2) array matching the {len(X)} 3D points, got shape {uv.shape}")
     if len(X) < min_points:
         raise CalibError(f"the {method} method needs at least {min_points} points ({why}); got {len(X)}")
-    bad = ~np.isfinite(np.column_stack([X, uv])).all(axis=1)
-    if bad.any():
-        raise CalibError(f"{_name(int(np.argmax(bad)), labels)} has a non-finite value (NaN or infinity)")
-    order = np.lexsort(X.T[::-1])
-    same = np.all(X[order[1:]] == X[order[:-1]], axis=1)
-    if same.any():
-        k = int(np.argmax(same))
-        i, j = sorted((int(order[k]), int(order[k + 1])))
+    # A sum is finite unless some value is not (or it overflows): the row-by-row search runs only then.
+    if not np.isfinite(X.sum() + uv.sum()):
+        bad = ~(np.isfinite(X).all(axis=1) & np.isfinite(uv).all(axis=1))
+        if bad.any():
+            raise CalibError(f"{_name(int(np.argmax(bad)), labels)} has a non-finite value (NaN or infinity)")
+    repeated = _first_repeated_pair(X)
+    if repeated is not None:
+        i, j = repeated
         raise CalibError(
             f"{_name(i, labels)} and {_name(j, labels)} are the same 3D point {X[i].tolist()}: "
             "each fiducial must appear once"
         )
     check_rig_geometry(X)
     return X, uv
+
+
+# Weights of a one-number key per point: equal points get equal keys (same arithmetic).
+_KEY_WEIGHTS = np.array([1.0, np.pi, np.e])
+
+
+def _first_repeated_pair(X: np.ndarray) -> tuple[int, int] | None:
+    """Indices (i < j) of two identical rows of X, or None.
+
+    Sorting one key per point (X @ w) is several times faster than a
+    lexicographic sort of the three columns; only the rows whose keys tie
+    (the repeats, and the rare distinct points sharing a key) are then
+    compared exactly, lexicographically.
+    """
+    key = X @ _KEY_WEIGHTS
+    order = np.argsort(key)
+    ties = np.flatnonzero(key[order[1:]] == key[order[:-1]])
+    if not ties.size:
+        return None
+    candidates = np.unique(np.concatenate([order[ties], order[ties + 1]]))
+    sub = X[candidates]
+    sub_order = np.lexsort(sub.T[::-1])
+    same = np.all(sub[sub_order[1:]] == sub[sub_order[:-1]], axis=1)
+    if not same.any():
+        return None
+    k = int(np.argmax(same))
+    i, j = sorted((int(candidates[sub_order[k]]), int(candidates[sub_order[k + 1]])))
+    return i, j
 
 
 def check_rig_geometry(points_world_mm: np.ndarray) -> np.ndarray:
@@ -90,7 +118,9 @@ def check_rig_geometry(points_world_mm: np.ndarray) -> np.ndarray:
     """
     X = np.asarray(points_world_mm, dtype=float)
     centred = X - X.mean(axis=0)
-    s = np.linalg.svd(centred, compute_uv=False)
+    # Singular values from the 3 x 3 scatter matrix (one pass over the points, not an n x 3 SVD):
+    # relative error ~1e-8 at worst, far below the tolerance.
+    s = np.sqrt(np.maximum(np.linalg.eigvalsh(centred.T @ centred)[::-1], 0.0))
     rel = s / s[0] if s[0] > 0 else np.zeros(3)
     if rel[1] < _FLAT_TOL:
         raise CalibError(

@@ -145,3 +145,24 @@ def test_derivation_steps_follow_the_lecture():
     assert d.step("8").values["theta_deg"] == pytest.approx(90.0, abs=1e-8)
     # The reported residual is |P m| (the smallest singular value) and tiny for exact data.
     assert d.value("residual_norm_Pm") < 1e-9
+
+
+def test_bench_methods_section_and_cli(capsys):
+    """``calib-lab bench --quick --json --only methods``: the rows' shape and the accuracy figure (no timing asserted)."""
+    import json
+
+    from app.bench import SECTIONS
+    from app.cli.main import main
+
+    assert "methods" in SECTIONS
+    assert main(["bench", "--quick", "--json", "--only", "methods"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    rows = out["results"]
+    assert {(r["case"], r["n"]) for r in rows} == {(c, n) for c in ("homogeneous", "m34") for n in (491, 10_000)}
+    for r in rows:
+        assert r["section"] == "methods"
+        assert r["ratio"] == pytest.approx(r["textbook_s"] / r["ours_s"])
+        # Our m is the textbook's (full SVD, or lstsq on the raw columns for m34) to rounding.
+        assert r["max_abs_diff_m"] < 1e-8
+    assert main(["bench", "--only", "methods,nope"]) == 2
+    assert capsys.readouterr().err.startswith("error: unknown bench section 'nope'; choose from methods")

@@ -1,15 +1,81 @@
-"""``calib-lab bench``: not built yet."""
+"""``calib-lab bench``: time the methods (and whatever else registers a section) and print figures and ratios.
+
+Sections are listed in :data:`app.bench.SECTIONS`; ``--only NAME[,NAME]``
+runs some of them. ``--json`` prints one object,
+``{"results": [{"section", "case", "n", "ratio", ...}, ...], ...}``.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import platform
+
+from calib.errors import CalibError
 
 
 def add_parser(parser: argparse.ArgumentParser) -> None:
-    pass
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    parser.add_argument("--only", metavar="NAME[,NAME]", help="run only these sections (default: all)")
+    parser.add_argument("--quick", action="store_true", help="fewer sizes and repeats: a few seconds")
+
+
+def _sections(only: str | None) -> list[str]:
+    from app.bench import SECTIONS
+
+    if only is None:
+        return list(SECTIONS)
+    names = [name.strip() for name in only.split(",") if name.strip()]
+    unknown = [name for name in names if name not in SECTIONS]
+    if unknown or not names:
+        raise CalibError(f"unknown bench section {', '.join(map(repr, unknown)) or repr(only)}; "
+                         f"choose from {', '.join(SECTIONS)}")
+    return names
+
+
+def _cell(key: str, value) -> str:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return str(value)
+    if key.endswith("_s"):
+        return f"{value * 1e3:.3f}"  # shown in ms
+    if key == "ratio":
+        return f"{value:.1f}x"
+    if isinstance(value, int):
+        return f"{value:,}"
+    return f"{value:.3g}"
+
+
+def format_table(rows: list[dict]) -> str:
+    """One table per section: columns in the order they first appear; times in ms."""
+    out = []
+    for section in dict.fromkeys(r["section"] for r in rows):
+        mine = [r for r in rows if r["section"] == section]
+        keys = [k for k in dict.fromkeys(k for r in mine for k in r) if k != "section"]
+        header = [k[:-2] + "_ms" if k.endswith("_s") else k for k in keys]
+        cells = [[_cell(k, r.get(k, "")) for k in keys] for r in mine]
+        widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(header)]
+        out.append(f"[{section}]")
+        out.append("  ".join(h.rjust(w) for h, w in zip(header, widths)))
+        out.extend("  ".join(c.rjust(w) for c, w in zip(row, widths)) for row in cells)
+        out.append("")
+    return "\n".join(out).rstrip()
 
 
 def run(args: argparse.Namespace) -> int:
-    from calib.errors import CalibError
+    import numpy as np
 
-    raise CalibError("'calib-lab bench' is not built yet")
+    from app.bench import SECTIONS
+
+    names = _sections(args.only)
+    rows = []
+    for name in names:
+        rows.extend({"section": name, **row} for row in SECTIONS[name](bool(args.quick)))
+    if args.json:
+        print(json.dumps({"results": rows, "sections": names, "quick": bool(args.quick),
+                          "machine": {"python": platform.python_version(), "numpy": np.__version__,
+                                      "cpus": os.cpu_count()}}, indent=2))
+    else:
+        print(format_table(rows))
+        print("\nratio = reference time / ours (above 1: ours is faster); times are medians, in ms")
+    return 0

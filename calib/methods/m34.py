@@ -47,15 +47,23 @@ def _least_squares(A: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, int, np.nd
     A's columns range from 1 to u P (10^6 for a 2 m rig in a 1920 px image).
     Solving for the unscaled m loses the digits of its small entries (the
     m3 block) to that range, 1e-8 relative on realistic cameras; with each
-    column scaled to unit norm (m = D^-1 m', D = diag|a_j|), the same
-    least-squares solution is found to ~1e-12. A's own singular values, for
-    the derivation, are those of R D with A D^-1 = Q R (11 x 11).
+    column scaled to unit norm (m = D^-1 m', D = diag|a_j|) the same
+    least-squares solution is found to ~1e-12.
+
+    A's own singular values, for the derivation, are those of R D, with R the
+    Cholesky factor of the scaled Gram matrix (A D^-1)^T (A D^-1) = R^T R:
+    that matrix is well conditioned (condition ~10^2-10^4), so R is accurate,
+    and it costs one 11-column product instead of an SVD of A.
     """
     scale = np.linalg.norm(A, axis=0)
     scale[scale == 0] = 1.0  # an all-zero column (impossible for a rig with depth) stays as it is
     A_scaled = A / scale
     m_scaled, _, rank, singular_scaled = np.linalg.lstsq(A_scaled, U, rcond=None)
-    singular = np.linalg.svd(np.linalg.qr(A_scaled, mode="r") * scale, compute_uv=False)
+    if rank == A.shape[1]:
+        R = np.linalg.cholesky(A_scaled.T @ A_scaled).T
+        singular = np.linalg.svd(R * scale, compute_uv=False)
+    else:  # rank deficient: no Cholesky factor; A's singular values the slow way
+        singular = np.linalg.svd(A, compute_uv=False)
     return m_scaled / scale, int(rank), singular, float(singular_scaled[0] / singular_scaled[-1])
 
 

@@ -1,0 +1,65 @@
+"""Sections of ``calib-lab bench``: a registry.
+
+A section is a callable ``run(quick: bool) -> list[dict]`` returning one flat,
+JSON-ready row per measured case. Rows share a few keys so that the table and
+the JSON read the same everywhere:
+
+``case`` (str) and ``n`` (int)
+    What was timed, and on how many points (or trials, or clients).
+``ratio`` (float, optional)
+    Reference time / our time: above 1 means we are faster.
+``*_s`` (float)
+    Times in seconds (median of ``repeats``); the table shows them in ms.
+anything else
+    Accuracies, counts, notes: printed as they are.
+
+``quick`` asks for a run of a few seconds (fewer sizes and repeats), for tests
+and CI; the full run should stay under about a minute.
+
+Adding a section: write ``app/bench/<name>.py`` with ``run(quick)`` and add
+one line to :data:`SECTIONS`, ``"<name>": _lazy("<name>")``. Modules are
+imported only when their section runs, so a section may import heavy things
+(viser, OpenCV) without slowing the others.
+"""
+
+from __future__ import annotations
+
+import importlib
+import statistics
+import time
+from typing import Callable
+
+__all__ = ["SECTIONS", "Section", "median_time_s"]
+
+Section = Callable[[bool], list[dict]]
+
+
+def _lazy(module: str) -> Section:
+    """The ``run`` of ``app.bench.<module>``, imported on first call."""
+
+    def run(quick: bool) -> list[dict]:
+        return importlib.import_module(f"app.bench.{module}").run(quick)
+
+    run.__name__ = f"{module}.run"
+    return run
+
+
+SECTIONS: dict[str, Section] = {
+    "methods": _lazy("methods"),  # each linear solve beside the textbook SVD, n = 491 .. 100,000
+}
+
+
+def median_time_s(fn: Callable[[], object], *, repeats: int, warmup: int = 1) -> float:
+    """Median wall time of ``fn()`` in seconds over ``repeats`` calls, after ``warmup`` untimed ones.
+
+    The median, not the minimum or the mean: the machines this runs on are
+    shared, and one slow call should not move the figure.
+    """
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)

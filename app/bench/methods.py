@@ -1,0 +1,106 @@
+"""Bench section ``methods``: each linear solve beside a textbook implementation.
+
+For every method and n (491 points, the Oulu rig's size; 10,000; 100,000),
+on one synthetic realistic view with 0.5 px noise:
+
+``ours_s``
+    The library's ``solve`` from arrays to Derivation: input validation,
+    the null vector (or least squares), the decomposition, the RMS.
+``textbook_s``
+    What a textbook does: build the system, solve it with a full SVD, then
+    the *same* decomposition and RMS (no input validation).
+
+    - homogeneous: ``np.linalg.svd(P, full_matrices=False)`` of the 2n x 12
+      matrix of eq. (2), m = the last right singular vector.
+    - m34: ``np.linalg.lstsq`` (an SVD solver) of the raw 2n x 11 system of
+      eq. (12), columns as they are.
+``ratio``
+    textbook_s / ours_s.
+``max_abs_diff_m``
+    The accuracy of our m against the textbook's: max |m_ours - m_textbook|
+    over the 12 entries of M scaled to unit norm, up to sign.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from calib.camera import Camera
+from calib.decompose import decompose_homogeneous, decompose_m34
+from calib.methods import homogeneous as homogeneous_method
+from calib.methods import m34 as m34_method
+from calib.methods._linear import estimate_from
+from calib.rotation import pose_from_orbit
+from calib.validate import homogeneous
+
+from . import median_time_s
+
+__all__ = ["run", "SIZES", "textbook_homogeneous", "textbook_m34"]
+
+# n = 491 is the Oulu rig of the lecture's Figure 1.17.
+SIZES = (491, 10_000, 100_000)
+QUICK_SIZES = (491, 10_000)
+NOISE_PX = 0.5
+# Repeats per size: enough for a stable median, the whole section well under a minute.
+REPEATS = {491: 31, 10_000: 11, 100_000: 3}
+QUICK_REPEATS = 3
+SEED = 2
+
+
+def synthetic_view(n: int, *, seed: int = SEED) -> tuple[np.ndarray, np.ndarray]:
+    """n points in a 250 mm box seen whole by a 768 x 576 camera (the lecture's), 0.5 px noise."""
+    rng = np.random.default_rng(seed)
+    X = rng.uniform(0.0, 250.0, (n, 3))
+    R, t = pose_from_orbit(np.full(3, 125.0), azimuth_deg=40.0, elevation_deg=20.0, distance_mm=700.0)
+    camera = Camera(alpha=970.0, beta=963.0, u0=372.0, v0=277.0, R_cam_world=R, t_cam_world_mm=t)
+    return X, camera.project(X)[0] + NOISE_PX * rng.standard_normal((n, 2))
+
+
+def _unit(m: np.ndarray) -> np.ndarray:
+    m = np.asarray(m, float).ravel()
+    m = m / np.linalg.norm(m)
+    return m if m[np.argmax(np.abs(m))] > 0 else -m
+
+
+def textbook_homogeneous(points_world_mm: np.ndarray, pixels_px: np.ndarray) -> np.ndarray:
+    """Eq. (2) by a full SVD, then the library's decomposition and RMS; returns M (unit norm)."""
+    Xh = homogeneous(points_world_mm)
+    P = homogeneous_method.design_matrix(Xh, pixels_px)
+    _, _, Vt = np.linalg.svd(P, full_matrices=False)
+    M = _unit(Vt[-1]).reshape(3, 4)
+    estimate_from(M, decompose_homogeneous(M, Xh), Xh, pixels_px)
+    return M
+
+
+def textbook_m34(points_world_mm: np.ndarray, pixels_px: np.ndarray) -> np.ndarray:
+    """Eq. (12) by ``lstsq`` on the raw columns, then the library's decomposition and RMS; returns M."""
+    Xh = homogeneous(points_world_mm)
+    A, U = m34_method.design_matrix(Xh, pixels_px)
+    m = np.linalg.lstsq(A, U, rcond=None)[0]
+    M = np.append(m, 1.0).reshape(3, 4)
+    estimate_from(M, decompose_m34(M, Xh), Xh, pixels_px)
+    return M
+
+
+CASES = {
+    "homogeneous": (homogeneous_method.solve, textbook_homogeneous),
+    "m34": (m34_method.solve, textbook_m34),
+}
+
+
+def run(quick: bool) -> list[dict]:
+    """One row per (method, n): our time, the textbook's, their ratio and the difference in m."""
+    rows = []
+    for n in QUICK_SIZES if quick else SIZES:
+        X, uv = synthetic_view(n)
+        repeats = QUICK_REPEATS if quick else REPEATS[n]
+        for case, (ours, textbook) in CASES.items():
+            ours_M = ours(X, uv).estimate.M
+            textbook_M = textbook(X, uv)
+            ours_s = median_time_s(lambda: ours(X, uv), repeats=repeats)
+            textbook_s = median_time_s(lambda: textbook(X, uv), repeats=repeats)
+            rows.append({
+                "case": case, "n": n, "ratio": textbook_s / ours_s, "ours_s": ours_s, "textbook_s": textbook_s,
+                "max_abs_diff_m": float(np.max(np.abs(_unit(ours_M) - _unit(textbook_M)))), "repeats": repeats,
+            })
+    return rows
