@@ -113,6 +113,8 @@ def _grade(args) -> int:
     width = max([len(r.student) for r in rows] + [7])
     for r in rows:
         detail = r.error if r.result is None else ", ".join(r.result.wrong) or "-"
+        if r.result is not None and r.result.mistakes:
+            detail += " (" + ", ".join(m.mistake.name for m in r.result.mistakes) + ")"
         print(f"{r.student:<{width}}  {r.problem_id or '?':<26} {r.status:<11} {r.score:>2}/{r.out_of:<2}  {detail}")
     n_bad = sum(r.result is None for r in rows)
     print(f"graded {len(rows) - n_bad} of {len(rows)} submissions ({n_bad} unreadable); report: {args.out}")

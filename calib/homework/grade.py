@@ -133,6 +133,7 @@ def grade_submission(path, problems: dict[str, Problem], keys: dict | None = Non
         result = check_answers(keys[problem.id], values, notes)
     except CalibError as exc:
         message = str(exc).removeprefix(f"{path}: ").removeprefix(f"{path} ")
+        problem = problem or problems.get(from_file)  # an unreadable file may still name its problem
         return GradeRow(student, path.name, problem.id if problem else from_file,
                         problem.kind if problem else "", None, message)
     return GradeRow(student, path.name, problem.id, problem.kind, result)

@@ -1,12 +1,10 @@
-"""Problems, keys and check results as text (command line) and markdown (browser lab).
+"""Problems, keys and check results as text for the command line (the browser tab writes HTML).
 
 Formatting only: every number shown here was computed by the key's
 derivation or the checker.
 """
 
 from __future__ import annotations
-
-from typing import Callable
 
 import numpy as np
 
@@ -15,8 +13,7 @@ from .items import items_of
 from .keys import Key
 from .problems import Problem
 
-__all__ = ["format_number", "format_value", "problem_text", "key_text", "check_text",
-           "problem_markdown", "key_markdown", "check_markdown"]
+__all__ = ["format_number", "format_value", "problem_text", "key_text", "check_text"]
 
 # Digits shown for the given numbers and the key: as many as the problem states.
 _DIGITS = 10
@@ -99,51 +96,3 @@ def check_text(result: CheckResult, *, show_expected: bool = True) -> str:
     else:
         lines.append(f"Score {result.n_correct}/{result.n_items}; wrong: {', '.join(result.wrong)}.")
     return "\n".join(lines)
-
-
-# --- markdown for the browser lab -----------------------------------------------------
-
-def problem_markdown(problem: Problem) -> str:
-    """The statement and the given numbers, in a code block (easy to select and copy)."""
-    given = "\n".join(f"{name} = {text}" for name, text in _given_lines(problem))
-    items = ", ".join(f"`{it.name}`" for it in items_of(problem.kind))
-    return (f"**Problem `{problem.id}`**\n\n{problem.statement}\n\n```\n{given}\n```\n\n"
-            f"Hand in: {items}. Vectors as `x, y, z`; M as 12 numbers, row by row.")
-
-
-def key_markdown(key: Key, latex_to_html: Callable[[str], str] | None = None) -> str:
-    """The worked key as markdown; formulas through ``latex_to_html`` (e.g. MathML) when given."""
-    parts = [f"**Key of `{key.problem.id}`**"]
-    for i, step in enumerate(key.steps, start=1):
-        eq = f"eq. ({step.eq})" if step.eq else "check"
-        formula = latex_to_html(step.latex) if latex_to_html else f"`{step.latex}`"
-        values = "\n".join(f"{name} = {format_value(value)}" for name, value in step.values.items())
-        note = f"\n\n*{step.note}*" if step.note else ""
-        parts.append(f"**[{i}] {eq}: {step.title}**\n\n{formula}\n\n```\n{values}\n```{note}")
-    answers = "\n".join(f"{it.name} = {format_value(key.values[it.name])}" for it in items_of(key.kind))
-    parts.append(f"**Answers**\n\n```\n{answers}\n```")
-    parts += [f"> warning: {w}" for w in key.warnings]
-    return "\n\n".join(parts)
-
-
-def check_markdown(result: CheckResult) -> str:
-    """Per-item feedback for a student (without the expected numbers: the key button shows them)."""
-    rows = ["| item | verdict | tolerance |", "|---|---|---|"]
-    for v in result.items:
-        verdict = {CORRECT: "correct", MISSING: "not answered"}.get(v.status, "**wrong**")
-        if v.mistakes:
-            verdict += " (" + ", ".join(v.mistakes) + ")"
-        rows.append(f"| `{v.name}` | {verdict} | {v.rule.replace('|', chr(92) + '|')} |")  # a bare | ends a cell
-    parts = ["\n".join(rows)]
-    for found in result.mistakes:
-        m = found.mistake
-        parts.append(f"**{m.title}** (eq. {m.eq}; {', '.join(found.items)}): {m.message}")
-    hints = [f"- `{v.name}`: {v.hint}" for v in result.items if v.hint]
-    if hints:
-        parts.append("**Not a usual mistake; how it is found:**\n" + "\n".join(hints))
-    parts += [f"*{n}*" for n in result.notes]
-    if result.all_correct:
-        parts.insert(0, f"**All correct: {result.n_correct}/{result.n_items}.**")
-    else:
-        parts.insert(0, f"**{result.n_correct}/{result.n_items} correct.**")
-    return "\n\n".join(parts)
