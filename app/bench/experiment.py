@@ -6,8 +6,9 @@ ones (radial, when registered) timed on fewer trials and scaled; beside, the
 single-solve refine per trial (on one BLAS thread, as the experiment runs),
 so the batch's gain is a ratio.
 
-``measure()`` returns the figures by name; ``report(figures)`` formats them;
-``run()`` prints the report (the bench registry's entry point).
+``run(quick)`` returns the rows of ``calib-lab bench`` (the registry's entry
+point); ``measure()`` the figures by name and ``report(figures)`` them as text
+(``python -m app.bench.experiment``).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import numpy as np
 
 TITLE = "Monte Carlo experiment"
 TRIALS = 100
+QUICK_TRIALS = 20
 LOOP_TRIALS = 10  # for the methods solved trial by trial
 SINGLE_SOLVES = 10
 REPEATS = 3
@@ -62,6 +64,22 @@ def measure(trials: int = TRIALS, repeats: int = REPEATS) -> dict:
     return figures
 
 
+def run(quick: bool = False) -> list[dict]:
+    """Rows for ``calib-lab bench`` (``ratio`` = single-solve time / batched time per trial)."""
+    f = measure(trials=QUICK_TRIALS if quick else TRIALS, repeats=1 if quick else REPEATS)
+    rows = [{"case": f"Monte Carlo, batched {'+'.join(f['batched_methods'])}, {f['levels']} noise levels",
+             "n": f["trials"], "points": f["n_points"], "wall_s": f["batched_wall_s"],
+             **{f"{m}_s": f[f"{m}_s"] for m in f["batched_methods"]}},
+            {"case": "refine per trial: single solve vs batched", "n": f["trials"] * f["levels"],
+             "single_s": f["refine_single_solve_per_trial_s"], "batched_s": f["refine_batched_per_trial_s"],
+             "ratio": f["ratio_single_over_batched_refine"]}]
+    for key in [k for k in f if k.endswith("_per_trial_s") and not k.startswith("refine")]:
+        m = key[: -len("_per_trial_s")]
+        rows.append({"case": f"Monte Carlo, {m} trial by trial (timed on {LOOP_TRIALS} trials, scaled)",
+                     "n": f["trials"], "per_trial_s": f[key], "scaled_s": f[f"{m}_scaled_s"]})
+    return rows
+
+
 def report(f: dict) -> str:
     lines = [f"[{TITLE}] two-faces ({f['n_points']} points), {f['trials']} trials x {f['levels']} noise levels",
              f"  batched {', '.join(f['batched_methods'])}: {f['batched_wall_s']:.3f} s wall (median of {REPEATS})"]
@@ -75,10 +93,5 @@ def report(f: dict) -> str:
     return "\n".join(lines)
 
 
-def run() -> int:
-    print(report(measure()))
-    return 0
-
-
 if __name__ == "__main__":
-    run()
+    print(report(measure()))

@@ -8,8 +8,9 @@ tangential, fixed k3, one 3D view), their ratio and their RMS; the same for
 the models made equal (no distortion, no skew); and the radial method's RMS
 with its centre at the image centre and at refine's principal point.
 
-``measure()`` returns the figures by name; ``report(figures)`` formats them;
-``run()`` prints the report (the bench registry's entry point).
+``run(quick)`` returns the rows of ``calib-lab bench`` (the registry's entry
+point); ``measure()`` the figures by name and ``report(figures)`` them as text
+(``python -m app.bench.refine``).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import numpy as np
 
 TITLE = "refine versus OpenCV calibrateCamera"
 REPEATS = 7
+QUICK_REPEATS = 2
 REPO = Path(__file__).resolve().parents[2]
 # OpenCV stops on the iteration count rather than its default epsilon, as in the tests,
 # so both optimizers reach the same minimum.
@@ -111,7 +113,32 @@ def _measure(repeats: int) -> dict:
     return figures
 
 
+def run(quick: bool = False) -> list[dict]:
+    """Rows for ``calib-lab bench`` (``ratio`` = OpenCV's time / refine's: above 1, refine is faster)."""
+    f = measure(repeats=QUICK_REPEATS if quick else REPEATS)
+    n = f["n_points"]
+    rows = []
+    for prefix, blas in (("", "default"), ("one_thread_", "one thread")):
+        rows.append({"case": f"refine q=2 vs OpenCV k1,k2, BLAS {blas}", "n": n,
+                     "refine_s": f[prefix + "refine_q2_s"], "opencv_s": f[prefix + "opencv_k1k2_s"],
+                     "ratio": f[prefix + "opencv_k1k2_s"] / f[prefix + "refine_q2_s"],
+                     "refine_rms_px": f["refine_q2_rms_px"], "opencv_rms_px": f["opencv_k1k2_rms_px"],
+                     "iterations": f["refine_iterations"], "data": f["data"]})
+        rows.append({"case": f"refine vs OpenCV, no distortion, no skew, BLAS {blas}", "n": n,
+                     "refine_s": f[prefix + "refine_pinhole_s"], "opencv_s": f[prefix + "opencv_pinhole_s"],
+                     "ratio": f[prefix + "opencv_pinhole_s"] / f[prefix + "refine_pinhole_s"],
+                     "refine_rms_px": f["refine_pinhole_rms_px"], "opencv_rms_px": f["opencv_pinhole_rms_px"]})
+    if "radial_rms_about_image_centre_px" in f:
+        u0, v0 = f["refined_principal_point_px"]
+        rows.append({"case": "radial q=2: centre at the image centre / at refine's (u0, v0)", "n": n,
+                     "rms_image_centre_px": f["radial_rms_about_image_centre_px"],
+                     "rms_refined_centre_px": f["radial_rms_about_refined_principal_point_px"],
+                     "refined_u0_px": u0, "refined_v0_px": v0})
+    return rows
+
+
 def report(f: dict) -> str:
+    """The figures of :func:`measure` as text (``python -m app.bench.refine``)."""
     lines = [f"[{TITLE}] data: {f['data']}, {f['n_points']} points, median of {REPEATS} runs",
              f"  refine q=2:       {1e3 * f['refine_q2_s']:8.2f} ms  RMS {f['refine_q2_rms_px']:.6f} px "
              f"({f['refine_iterations']} iterations)",
@@ -131,10 +158,6 @@ def report(f: dict) -> str:
     return "\n".join(lines)
 
 
-def run() -> int:
-    print(report(measure()))
-    return 0
-
 
 if __name__ == "__main__":
-    run()
+    print(report(measure()))
