@@ -29,7 +29,7 @@ import statistics
 import time
 from typing import Callable
 
-__all__ = ["SECTIONS", "Section", "median_time_s"]
+__all__ = ["SECTIONS", "Section", "median_time_s", "median_times_s"]
 
 Section = Callable[[bool], list[dict]]
 
@@ -65,3 +65,22 @@ def median_time_s(fn: Callable[[], object], *, repeats: int, warmup: int = 1) ->
         fn()
         times.append(time.perf_counter() - start)
     return statistics.median(times)
+
+
+def median_times_s(fns: dict[str, Callable[[], object]], *, repeats: int, warmup: int = 1) -> dict[str, float]:
+    """Median wall times (s) of several callables, run in turn within each repeat.
+
+    Interleaving (ours, reference, ours, reference, ...) exposes every
+    callable to the same load on a shared machine, so their ratio is steadier
+    than that of two separate runs.
+    """
+    for _ in range(warmup):
+        for fn in fns.values():
+            fn()
+    times: dict[str, list[float]] = {name: [] for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            start = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - start)
+    return {name: statistics.median(t) for name, t in times.items()}

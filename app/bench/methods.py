@@ -33,7 +33,7 @@ from calib.methods._linear import estimate_from
 from calib.rotation import pose_from_orbit
 from calib.validate import homogeneous
 
-from . import median_time_s
+from . import median_times_s
 
 __all__ = ["run", "SIZES", "textbook_homogeneous", "textbook_m34"]
 
@@ -97,8 +97,8 @@ def run(quick: bool) -> list[dict]:
         for case, (ours, textbook) in CASES.items():
             ours_M = ours(X, uv).estimate.M
             textbook_M = textbook(X, uv)
-            ours_s = median_time_s(lambda: ours(X, uv), repeats=repeats)
-            textbook_s = median_time_s(lambda: textbook(X, uv), repeats=repeats)
+            t = median_times_s({"ours": lambda: ours(X, uv), "textbook": lambda: textbook(X, uv)}, repeats=repeats)
+            ours_s, textbook_s = t["ours"], t["textbook"]
             rows.append({
                 "case": case, "n": n, "ratio": textbook_s / ours_s, "ours_s": ours_s, "textbook_s": textbook_s,
                 "max_abs_diff_m": float(np.max(np.abs(_unit(ours_M) - _unit(textbook_M)))), "repeats": repeats,
