@@ -153,6 +153,10 @@ def test_malformed_answer_files_exit_2_with_one_clear_line(tmp_path, capsys, nam
     ('{"kind": "decompose-m34", "m1": [1, 2], "m2": [1, 2, 3], "m3": [1, 2, 3], "m14": 1, "m24": 1}',
      "'m1' must be an array of shape 3"),
     ('{"kind": "essay"}', "'kind' must be one of"),
+    ('{"kind": "decompose-m34", "m1": [1, 2, 3], "m2": [1, 2, 3], "m3": [0, 0, 0], "m14": 1, "m24": 1}',
+     "the given numbers describe no camera"),
+    ('{"kind": "dlt", "points_world_mm": [[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [2, 1, 0], [1, 2, 0]], '
+     '"pixels_px": [[1, 1], [2, 1], [1, 2], [2, 2], [3, 2], [2, 3]], "image_size_px": [768, 576]}', "the rig is planar"),
 ])
 def test_malformed_problem_files_exit_2_with_one_clear_line(tmp_path, capsys, text, message):
     problem = tmp_path / "p.json"

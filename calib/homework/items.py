@@ -62,6 +62,8 @@ class Item:
 
     @property
     def shape_text(self) -> str:
+        if self.rule == "exact":
+            return "+1 or -1"
         return {1: "a number", 3: "3 numbers", 12: "12 numbers (M row by row)"}[self.size]
 
 

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..decompose import decompose_homogeneous, decompose_m34
 from ..derivation import Step, jsonable
+from ..errors import CalibError
 from ..methods import solve
 from .items import items_of
 from .problems import Problem
@@ -86,20 +87,35 @@ def _m_from_given(given: dict) -> np.ndarray:
     return np.array([[*given["m1"], given["m14"]], [*given["m2"], given["m24"]], [*given["m3"], 1.0]])
 
 
-def key_for(problem: Problem) -> Key:
-    """The worked key of ``problem`` (see the module docstring)."""
-    names = [it.name for it in items_of(problem.kind)]
+def _derive(problem: Problem) -> tuple[tuple[Step, ...], tuple[str, ...]]:
+    """The steps and warnings of the library's derivation for ``problem``."""
     g = problem.given
     if problem.kind == "decompose-m34":
         dec = decompose_m34(_m_from_given(g), tz_positive=True)
-        steps, warnings = dec.steps, dec.warnings
-    elif problem.kind == "decompose-homogeneous":
+        return tuple(dec.steps), tuple(dec.warnings)
+    if problem.kind == "decompose-homogeneous":
         dec = decompose_homogeneous(g["M"], tz_positive=g["tz_positive"])
-        steps, warnings = dec.steps, dec.warnings
-    else:
-        derivation = solve("homogeneous", g["points_world_mm"], g["pixels_px"], image_size_px=tuple(g["image_size_px"]))
-        steps, warnings = derivation.steps, derivation.warnings
-    values = _read(steps, names)
+        return tuple(dec.steps), tuple(dec.warnings)
+    derivation = solve("homogeneous", g["points_world_mm"], g["pixels_px"], image_size_px=tuple(g["image_size_px"]))
+    return tuple(derivation.steps), tuple(derivation.warnings)
+
+
+def key_for(problem: Problem) -> Key:
+    """The worked key of ``problem`` (see the module docstring).
+
+    Raises
+    ------
+    CalibError
+        When the given numbers describe no camera (an edited file: m3 = 0, a
+        planar rig, ...).
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):  # a degenerate M is reported below, in words
+        steps, warnings = _derive(problem)
+    values = _read(steps, [it.name for it in items_of(problem.kind)])
     for name, value in values.items():
         values[name] = np.asarray(value, dtype=float) if np.ndim(value) else (int(value) if name == "epsilon" else float(value))
-    return Key(problem, values, tuple(steps), tuple(warnings))
+    bad = [n for n, v in values.items() if not np.all(np.isfinite(v))]
+    if bad:
+        raise CalibError(f"problem {problem.id}: the given numbers describe no camera ({', '.join(bad)} "
+                         "come out infinite or undefined)")
+    return Key(problem, values, steps, warnings)
