@@ -38,7 +38,7 @@ def _data() -> tuple[np.ndarray, np.ndarray, str]:
     path = Path(os.environ.get("CALIB_LAB_DATA", REPO.parent / "shared" / "data")) / "oulu" / "points.csv"
     if path.is_file():
         pf = read_points(path)
-        return pf.points_world_mm, pf.pixels_px, f"Oulu ({path})"
+        return pf.points_world_mm, pf.pixels_px, "Oulu"
     from calib.experiment import scene_camera
     from scenes import load_scene
 
