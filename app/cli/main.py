@@ -9,11 +9,18 @@ exit status 2; no traceback reaches a user.
 
 from __future__ import annotations
 
-import argparse
-import importlib
-import sys
+import os
 
-from calib.errors import CalibError
+# Every solve here is small (12 x 12 eigenproblems, n x 12 products, many at once
+# in the lab's per-browser workers): OpenBLAS's own threads only fight over the
+# two cores (measured 10-40x slower on a busy machine). Set before numpy loads.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import importlib  # noqa: E402
+import sys  # noqa: E402
+
+from calib.errors import CalibError  # noqa: E402
 
 SUBCOMMANDS = {
     "serve": "start the browser lab (the default)",
