@@ -89,7 +89,19 @@ CASES = {
 
 
 def run(quick: bool) -> list[dict]:
-    """One row per (method, n): our time, the textbook's, their ratio and the difference in m."""
+    """One row per (method, n): our time, the textbook's, their ratio and the difference in m.
+
+    Timed on one BLAS thread (:func:`calib.experiment.single_threaded_blas`):
+    on a busy two-core machine OpenBLAS's threads wait for each other, and
+    a threaded SVD's time then says more about the load than about the method.
+    """
+    from calib.experiment import single_threaded_blas
+
+    with single_threaded_blas():
+        return _rows(quick)
+
+
+def _rows(quick: bool) -> list[dict]:
     rows = []
     for n in QUICK_SIZES if quick else SIZES:
         X, uv = synthetic_view(n)
@@ -102,5 +114,6 @@ def run(quick: bool) -> list[dict]:
             rows.append({
                 "case": case, "n": n, "ratio": textbook_s / ours_s, "ours_s": ours_s, "textbook_s": textbook_s,
                 "max_abs_diff_m": float(np.max(np.abs(_unit(ours_M) - _unit(textbook_M)))), "repeats": repeats,
+                "blas_threads": 1,
             })
     return rows
