@@ -291,6 +291,17 @@ def test_two_mistakes_at_once_are_both_named():
     assert {f.mistake.name for f in check(problem, answers).mistakes} == {"theta_in_degrees", "u0_v0_swapped"}
 
 
+def test_a_mistake_is_named_only_when_the_answer_matches_it_at_its_own_scale():
+    # |m1 x m3| is ~1e-6 of alpha: held to alpha's tolerance (0.1 px) any small number would match.
+    problem = new_problem("decompose-m34", 7)
+    key = key_for(problem)
+    unscaled = key.values["alpha"] / key.values["m34"] ** 2
+    for factor, named in [(1.0, ["m34_squared_forgotten"]), (1 + 3e-4, []), (3.0, [])]:
+        result = check(problem, {**key.answers_dict(), "alpha": unscaled * factor})
+        assert [f.mistake.name for f in result.mistakes] == named
+        assert result.verdict("alpha").hint == ("" if named else "alpha = m34^2 |m1 x m3|  (eq. 15)")
+
+
 def test_messages_teach_with_an_equation_number():
     for kind in KINDS:
         for m in mistakes_for(kind):

@@ -20,31 +20,20 @@ from calib.homework import items_of, key_for, new_problem
 
 # The README's example, verbatim: a student's answer with numpy only.
 STUDENT_SCRIPT = '''\
-"""Answer a decompose-m34 problem by the lecture's eqs. (14)-(16), with numpy only."""
-import json
-import sys
-
+# solve_m34.py: answer a decompose-m34 problem by the lecture's eqs. (14)-(16), numpy only
+import json, sys
 import numpy as np
-
-problem = json.load(open(sys.argv[1]))
-m1, m2, m3 = (np.array(problem[k]) for k in ("m1", "m2", "m3"))
-m14, m24 = problem["m14"], problem["m24"]
-
-m34 = 1 / np.linalg.norm(m3)          # eq. (14): |r3| = |m34 m3| = 1, and t_z = m34 > 0
-r3 = m34 * m3                         # eq. (15)
-alpha = m34**2 * np.linalg.norm(np.cross(m1, m3))
+p = json.load(open(sys.argv[1]))
+m1, m2, m3 = (np.array(p[k]) for k in ("m1", "m2", "m3"))
+m34 = 1 / np.linalg.norm(m3)                        # eq. (14): |r3| = 1, and t_z = m34 > 0
+alpha = m34**2 * np.linalg.norm(np.cross(m1, m3))   # eq. (15)
 beta = m34**2 * np.linalg.norm(np.cross(m2, m3))
-u0 = m34**2 * m1 @ m3
-v0 = m34**2 * m2 @ m3
-r1 = m34 / alpha * (m1 - u0 * m3)     # eq. (16)
-r2 = m34 / beta * (m2 - v0 * m3)
-tx = m34 / alpha * (m14 - u0)
-ty = m34 / beta * (m24 - v0)
-tz = m34
-
-answers = {"m34": m34, "alpha": alpha, "beta": beta, "u0": u0, "v0": v0,
-           "r1": r1.tolist(), "r2": r2.tolist(), "r3": r3.tolist(), "tx": tx, "ty": ty, "tz": tz}
-json.dump({k: v if isinstance(v, list) else float(v) for k, v in answers.items()}, open(sys.argv[2], "w"), indent=2)
+u0, v0 = m34**2 * m1 @ m3, m34**2 * m2 @ m3
+r1, r2, r3 = m34 / alpha * (m1 - u0 * m3), m34 / beta * (m2 - v0 * m3), m34 * m3   # eqs. (15), (16)
+tx, ty = m34 / alpha * (p["m14"] - u0), m34 / beta * (p["m24"] - v0)             # eq. (16)
+a = dict(m34=m34, alpha=alpha, beta=beta, u0=u0, v0=v0, tx=tx, ty=ty, tz=m34)
+json.dump({**{k: float(v) for k, v in a.items()}, "r1": r1.tolist(), "r2": r2.tolist(), "r3": r3.tolist()},
+          open(sys.argv[2], "w"))
 '''
 
 

@@ -122,7 +122,8 @@ def _explained(items: dict[str, Item], wrong: dict[str, Any], key: Key) -> list[
         predicted = predict(mistake, key.values)
         changed = {n for n in predicted if n in items
                    and not compare(items[n], predicted[n], key.values[n], key.values)[0]}
-        matched = {n for n in changed & set(wrong) if compare(items[n], wrong[n], predicted[n], key.values)[0]}
+        # Held to the prediction's own scale: |m1 x m3| is ~1e-6 of alpha, so alpha's tolerance would match anything.
+        matched = {n for n in changed & set(wrong) if compare(items[n], wrong[n], predicted[n], predicted)[0]}
         if matched:
             out.append((mistake, matched, len(matched) / len(changed)))
     return out

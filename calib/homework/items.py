@@ -172,15 +172,17 @@ def _scaled_blocks_error(given: np.ndarray, key: np.ndarray) -> float:
     return max(float(np.max(np.abs(d)) / np.max(np.abs(k))) for d, k in blocks)
 
 
-def compare(item: Item, given, target, key_values: dict) -> tuple[bool, float]:
+def compare(item: Item, given, target, scale_values: dict) -> tuple[bool, float]:
     """Whether ``given`` matches ``target`` within ``item``'s tolerance, and the deviation.
 
-    ``target`` is the key's value or a mistake model's prediction; the
-    tolerance is always the key's (so a prediction is held to the same rule).
+    ``target`` is the key's value or a mistake model's prediction, and
+    ``scale_values`` the answers it belongs to (the key's, or the whole
+    prediction): the tolerance is taken from them, so a prediction is held
+    to the same rule at its own scale.
     The deviation is the largest absolute one per component (for
     ``up-to-scale``: the largest block-relative one).
     """
-    tol, _ = tolerance_of(item, key_values)
+    tol, _ = tolerance_of(item, scale_values)
     if item.rule == "up-to-scale":
         err = _scaled_blocks_error(given, target)
         return bool(err <= tol), err
