@@ -21,7 +21,7 @@ _DIGITS = 10
 
 def format_number(x: float, digits: int = _DIGITS) -> str:
     """A float with ``digits`` significant digits, no trailing noise (``1335.707089``)."""
-    return f"{float(x):.{digits}g}"
+    return f"{float(x) + 0.0:.{digits}g}"  # + 0.0 turns -0.0 (from -u * 0) into 0
 
 
 def format_value(value, digits: int = _DIGITS) -> str:
