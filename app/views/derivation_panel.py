@@ -72,12 +72,19 @@ def render_html(result: LabResult) -> str:
 
 def _step_html(i: int, step: Step) -> str:
     eq = f"eq. ({esc(step.eq)})" if step.eq else "check"
-    rows = "".join(f"<tr><th>{esc(_SYMBOLS.get(k, k.replace('_', ' ')))}</th><td>{_value_html(k, v)}</td></tr>"
+    rows = "".join(f"<tr><th>{esc(_SYMBOLS.get(k, k.replace('_', ' ')))}</th><td{_data(k, v)}>{_value_html(k, v)}</td></tr>"
                    for k, v in step.values.items())
     note = f'<p class="cl-note">Note: {esc(step.note)}</p>' if step.note else ""
     return (f'<div class="cl-step" data-eq="{esc(step.eq)}"><h4><span class="cl-eq">{eq}</span> {i}. '
             f'{esc(step.title)}</h4>{to_mathml(step.latex)}'
             f'{"<table class=cl-vals>" + rows + "</table>" if rows else ""}{note}</div>')
+
+
+def _data(name: str, value) -> str:
+    """data-name / data-value on a scalar's cell, so that a test (or a script) reads the full number."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        return f' data-name="{esc(name)}"'
+    return f' data-name="{esc(name)}" data-value="{float(value):.12g}"'
 
 
 def _num(x, digits: int = 6) -> str:
