@@ -125,6 +125,15 @@ def test_the_key_agrees_with_opencv(kind, seed):
     np.testing.assert_allclose(-R @ (C_h[:3, 0] / C_h[3, 0]), t, atol=1e-6 * np.linalg.norm(t))
 
 
+def test_a_dlt_problem_fixes_its_camera_uniquely():
+    # Seed 232256 once drew 9 points on one face and 1 on the other: P had two null vectors and the
+    # key's M put 9 points behind the camera. The generator now redraws such a subset.
+    problem = new_problem("dlt", 232256)
+    key = key_for(problem)
+    singular = key.step_for("M").values["singular_values"]
+    assert singular[-2] / singular[0] > 1e-6 and check(problem, key.answers_dict()).all_correct
+
+
 def test_the_dlt_key_reads_the_homogeneous_derivation():
     key = key_for(new_problem("dlt", 2))
     assert [s.eq for s in key.steps][:3] == ["1", "2", "2"]

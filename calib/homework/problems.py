@@ -37,7 +37,9 @@ import numpy as np
 from scenes import load_scene
 
 from ..camera import Camera
+from .. import normalization as hartley
 from ..errors import CalibError
+from ..methods import homogeneous as homogeneous_method
 from ..observations import observe
 from ..rotation import pose_from_orbit
 from ..validate import check_rig_geometry
@@ -69,6 +71,9 @@ _DISTANCE_FACTOR = (0.9, 1.3)
 _DLT_POINTS = (10, 14)
 # A dlt subset must span depth: its smallest relative singular value at least this.
 _DLT_MIN_THICKNESS = 0.08
+# ... and fix m uniquely: sigma_11 / sigma_1 of the normalized P at least this (measured over 300 seeds:
+# >= 0.005 for every good subset; 4e-10 for one with all points but one on a face).
+_DLT_MIN_GAP = 1e-3
 _SIGNIFICANT_DIGITS = 10
 _MAX_TRIES = 200
 
@@ -207,6 +212,17 @@ def _given_homogeneous(camera: Camera, rng: np.random.Generator) -> dict:
     return {"M": _round(sign * camera.M / np.linalg.norm(camera.M)), "tz_positive": True}
 
 
+def _null_space_gap(points_world_mm: np.ndarray, pixels_px: np.ndarray) -> float:
+    """sigma_11 / sigma_1 of eq. (2)'s P in Hartley's frame: near 0 when m is not unique.
+
+    A rig can have depth and still fix no camera, e.g. all points but one on
+    one face: P then has two null vectors.
+    """
+    norm = hartley.normalize(points_world_mm, pixels_px)
+    singular = np.linalg.svd(homogeneous_method.design_matrix(norm.points_h, norm.pixels), compute_uv=False)
+    return float(singular[-2] / singular[0])
+
+
 def _given_dlt(camera: Camera, rig, rng: np.random.Generator) -> dict:
     X_all = rig.points_world_mm
     for _ in range(_MAX_TRIES):
@@ -216,9 +232,11 @@ def _given_dlt(camera: Camera, rig, rng: np.random.Generator) -> dict:
             thickness = check_rig_geometry(X)[2]
         except CalibError:
             continue
-        if thickness >= _DLT_MIN_THICKNESS:
-            pixels = observe(camera, X, sigma_px=0.0).pixels_px
-            return {"points_world_mm": X.copy(), "pixels_px": np.round(pixels, 6),
+        if thickness < _DLT_MIN_THICKNESS:
+            continue
+        pixels = np.round(observe(camera, X, sigma_px=0.0).pixels_px, 6)
+        if _null_space_gap(X, pixels) >= _DLT_MIN_GAP:
+            return {"points_world_mm": X.copy(), "pixels_px": pixels,
                     "image_size_px": [int(camera.width_px), int(camera.height_px)]}
     raise RuntimeError("no rig subset with depth found: the generator's ranges are wrong")
 
