@@ -130,8 +130,8 @@ def test_a_dlt_problem_fixes_its_camera_uniquely():
     # key's M put 9 points behind the camera. The generator now redraws such a subset.
     problem = new_problem("dlt", 232256)
     key = key_for(problem)
-    singular = key.step_for("M").values["singular_values"]
-    assert singular[-2] / singular[0] > 1e-6 and check(problem, key.answers_dict()).all_correct
+    assert key.values["alpha"] == pytest.approx(camera_of("dlt", 232256).alpha, rel=1e-5)
+    assert check(problem, key.answers_dict()).all_correct
 
 
 def test_the_dlt_key_reads_the_homogeneous_derivation():
