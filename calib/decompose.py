@@ -56,34 +56,52 @@ class Decomposition:
         return intrinsic_matrix(self.alpha, self.beta, self.theta, self.u0, self.v0)
 
 
-def epsilon_in_front(M: np.ndarray, points_h: np.ndarray | None, tz_positive: bool = True) -> tuple[int, str]:
-    """The sign epsilon (eq. 5) that puts the rig in front of the camera.
+def epsilon_in_front(M: np.ndarray, points_h: np.ndarray | None, tz_positive: bool = True,
+                     *, symbol: str = "epsilon") -> tuple[int, str]:
+    """The sign epsilon (eq. 5; for the m34 method the sign of m34, eq. 14) that puts the rig in front.
 
-    With points: the sign of the median of m3 . P_i (their depth is
-    epsilon / |a3| times it). Without: the sign that makes t_z positive
-    (``tz_positive``), i.e. the world origin in front of the camera.
+    With points: the sign that puts most of them in front, i.e. the sign of
+    the median of m3 . P_i (their depth is epsilon / |a3| times it). Without:
+    the sign that makes t_z positive (``tz_positive``), i.e. the world origin
+    in front of the camera. ``symbol`` names the sign in the returned note.
     """
     if points_h is not None:
-        s = float(_median_depth(M, points_h))
-        eps = 1 if s > 0 else -1
-        return eps, f"median of m3 . P_i is {s:+.4g}, so epsilon = {eps:+d} puts the rig in front (z > 0)"
+        ahead = int(_count_ahead(M, points_h))
+        n = len(points_h)
+        eps = 1 if 2 * ahead > n else -1
+        return eps, (f"m3 . P_i > 0 for {ahead} of {n} points, so {symbol} = {eps:+d} puts "
+                     f"{'them' if eps > 0 else 'the others'} in front (z > 0)")
     s = float(M[2, 3])
     eps = (1 if s > 0 else -1) * (1 if tz_positive else -1)
     want = "positive" if tz_positive else "negative"
-    return eps, f"m34 = b3 = {s:+.4g}; epsilon = {eps:+d} makes t_z = rho b3 {want} (we know the sign of t_z)"
+    if symbol == "epsilon":
+        return eps, f"b3 = {s:+.4g}; epsilon = {eps:+d} makes t_z = rho b3 {want} (we know the sign of t_z)"
+    return eps, f"t_z = m34, and t_z is known to be {want}: m34 = {eps:+d} / |m3|"
 
 
-def _median_depth(M: np.ndarray, points_h: np.ndarray) -> np.ndarray:
-    """median_i m3 . P_i for M (3, 4) or a stack (..., 3, 4)."""
-    return np.median(np.einsum("...j,nj->...n", np.asarray(M, dtype=float)[..., 2, :], points_h), axis=-1)
+def _count_ahead(M: np.ndarray, points_h: np.ndarray) -> np.ndarray:
+    """How many points have m3 . P_i > 0, for M (3, 4) or a stack (..., 3, 4).
+
+    More than half ahead is the median of m3 . P_i being positive; counting is
+    one pass, without the median's partial sort.
+    """
+    m3 = np.asarray(M, dtype=float)[..., 2, :, None]  # (..., 4, 1)
+    return np.count_nonzero((points_h @ m3)[..., 0] > 0, axis=-1)
 
 
 def depth_signs(M: np.ndarray, points_h: np.ndarray) -> np.ndarray:
     """epsilon of eq. (5) (or the sign of m34, eq. 14) that puts the points in front, per M of a stack.
 
-    The sign of the median of m3 . P_i, as :func:`epsilon_in_front` with points.
+    The sign that puts most points in front, as :func:`epsilon_in_front` with points.
     """
-    return np.where(_median_depth(M, points_h) > 0, 1, -1)
+    return np.where(2 * _count_ahead(M, points_h) > len(points_h), 1, -1)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis; for one pair of 3-vectors several times cheaper than ``np.cross``."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -111,7 +129,7 @@ def homogeneous_parameters(M: np.ndarray, epsilon) -> dict[str, np.ndarray]:
     r3 = rho[..., None] * a3
     u0 = rho**2 * _dot(a1, a3)
     v0 = rho**2 * _dot(a2, a3)
-    c13, c23 = np.cross(a1, a3), np.cross(a2, a3)
+    c13, c23 = _cross(a1, a3), _cross(a2, a3)
     n13, n23 = np.linalg.norm(c13, axis=-1), np.linalg.norm(c23, axis=-1)
     cos_t = np.clip(-_dot(c13, c23) / (n13 * n23), -1.0, 1.0)
     theta = np.arccos(cos_t)
@@ -119,7 +137,7 @@ def homogeneous_parameters(M: np.ndarray, epsilon) -> dict[str, np.ndarray]:
     alpha = rho**2 * n13 * sin_t
     beta = rho**2 * n23 * sin_t
     r1 = c23 / n23[..., None]
-    r2 = np.cross(r3, r1)
+    r2 = _cross(r3, r1)
     K = _intrinsic_matrices(alpha, beta, theta, u0, v0)
     t = rho[..., None] * np.linalg.solve(K, b[..., None])[..., 0]
     return {"rho": rho, "r3": r3, "u0": u0, "v0": v0, "a1_x_a3": c13, "a2_x_a3": c23, "norm_a1_x_a3": n13,
@@ -139,8 +157,8 @@ def m34_parameters(M: np.ndarray, epsilon) -> dict[str, np.ndarray]:
     m14, m24 = M[..., 0, 3], M[..., 1, 3]
     m34 = epsilon / np.linalg.norm(m3, axis=-1)
     r3 = m34[..., None] * m3
-    alpha = m34**2 * np.linalg.norm(np.cross(m1, m3), axis=-1)
-    beta = m34**2 * np.linalg.norm(np.cross(m2, m3), axis=-1)
+    alpha = m34**2 * np.linalg.norm(_cross(m1, m3), axis=-1)
+    beta = m34**2 * np.linalg.norm(_cross(m2, m3), axis=-1)
     u0 = m34**2 * _dot(m1, m3)
     v0 = m34**2 * _dot(m2, m3)
     r1 = (m34 / alpha)[..., None] * (m1 - u0[..., None] * m3)
@@ -260,12 +278,12 @@ def decompose_m34(M: np.ndarray, points_h: np.ndarray | None = None, tz_positive
     steps = [Step("13", "M with m34 = 1 is K [R | t] divided by m34 (no skew)",
                   r"m_{34}\begin{bmatrix}\mathbf{m}_1^T & m_{14}\\ \mathbf{m}_2^T & m_{24}\\ \mathbf{m}_3^T & 1\end{bmatrix} = \begin{bmatrix}\alpha & 0 & u_0 & 0\\ 0 & \beta & v_0 & 0\\ 0 & 0 & 1 & 0\end{bmatrix}\begin{bmatrix}\mathbf{r}_1^T & t_x\\ \mathbf{r}_2^T & t_y\\ \mathbf{r}_3^T & t_z\\ \mathbf{0}^T & 1\end{bmatrix}",
                   {"m1": m1, "m2": m2, "m3": m3, "m14": m14, "m24": m24})]
-    eps, why = epsilon_in_front(M, points_h, tz_positive)
+    eps, why = epsilon_in_front(M, points_h, tz_positive, symbol="the sign of m34")
     p = m34_parameters(M, eps)
     m34 = p["m34"]
     steps.append(Step("14", "m34 from |r3| = 1", r"m_{34}\mathbf{m}_3 = \mathbf{r}_3,\ |\mathbf{r}_3| = 1\ \Rightarrow\ m_{34} = \frac{1}{|\mathbf{m}_3|}",
                       {"norm_m3": float(np.linalg.norm(m3)), "m34": m34},
-                      note=why.replace("epsilon", "the sign of m34")))
+                      note=why))
     r3, alpha, beta, u0, v0 = p["r3"], p["alpha"], p["beta"], p["u0"], p["v0"]
     steps.append(Step("15", "r3, focal lengths and principal point",
                       r"\mathbf{r}_3 = m_{34}\mathbf{m}_3,\ \alpha = m_{34}^2|\mathbf{m}_1\times\mathbf{m}_3|,\ \beta = m_{34}^2|\mathbf{m}_2\times\mathbf{m}_3|,\ u_0 = m_{34}^2\,\mathbf{m}_1^T\mathbf{m}_3,\ v_0 = m_{34}^2\,\mathbf{m}_2^T\mathbf{m}_3",

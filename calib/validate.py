@@ -20,7 +20,10 @@ _FLAT_TOL = 1e-6
 def homogeneous(points_world_mm: np.ndarray) -> np.ndarray:
     """(N, 3) -> (N, 4): append the homogeneous 1 (the lecture's P_i)."""
     X = np.asarray(points_world_mm, dtype=float)
-    return np.column_stack([X, np.ones(len(X))])
+    out = np.empty((len(X), 4), order="F")  # column-major: products over the n points run on long rows
+    out[:, :3] = X
+    out[:, 3] = 1.0
+    return out
 
 
 def _name(i: int, labels: Sequence[str] | None) -> str:
@@ -92,10 +95,13 @@ def _first_repeated_pair(X: np.ndarray) -> tuple[int, int] | None:
     compared exactly, lexicographically.
     """
     key = X @ _KEY_WEIGHTS
+    # Equal points have equal keys in any precision; a float32 sort is ~3x cheaper than argsort, and
+    # only a tie there (a repeat, or points within ~1e-7 relative) needs the exact search below.
+    coarse = np.sort(key.astype(np.float32))
+    if not np.any(coarse[1:] == coarse[:-1]):
+        return None
     order = np.argsort(key)
     ties = np.flatnonzero(key[order[1:]] == key[order[:-1]])
-    if not ties.size:
-        return None
     candidates = np.unique(np.concatenate([order[ties], order[ties + 1]]))
     sub = X[candidates]
     sub_order = np.lexsort(sub.T[::-1])
@@ -116,11 +122,11 @@ def check_rig_geometry(points_world_mm: np.ndarray) -> np.ndarray:
     camera's, and no unique m exists. The rig's own singular values (of the
     centred points) show it: the smallest is zero.
     """
-    X = np.asarray(points_world_mm, dtype=float)
-    centred = X - X.mean(axis=0)
+    Xt = np.ascontiguousarray(np.asarray(points_world_mm, dtype=float).T)  # (3, n): long rows, fast products
+    centred_t = Xt - Xt.mean(axis=1, keepdims=True)
     # Singular values from the 3 x 3 scatter matrix (one pass over the points, not an n x 3 SVD):
     # relative error ~1e-8 at worst, far below the tolerance.
-    s = np.sqrt(np.maximum(np.linalg.eigvalsh(centred.T @ centred)[::-1], 0.0))
+    s = np.sqrt(np.maximum(np.linalg.eigvalsh(centred_t @ centred_t.T)[::-1], 0.0))
     rel = s / s[0] if s[0] > 0 else np.zeros(3)
     if rel[1] < _FLAT_TOL:
         raise CalibError(

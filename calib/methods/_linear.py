@@ -27,7 +27,7 @@ def estimate_from(
     check_in_front(dec.scale * h[:, 2], labels)
     reprojected = h[:, :2] / h[:, 2:3]
     residuals, rms = reprojection(pixels_px, reprojected)
-    norms = np.linalg.norm(residuals, axis=1)
+    norms = np.sqrt(np.einsum("ij,ij->i", residuals, residuals))
     step = Step("1", "Reprojection by M and the RMS error", r"\mathrm{RMS} = \sqrt{\tfrac{1}{n}\sum_i \left\|(u_i, v_i) - \left(\tfrac{\mathbf{m}_1\cdot\mathbf{P}_i}{\mathbf{m}_3\cdot\mathbf{P}_i}, \tfrac{\mathbf{m}_2\cdot\mathbf{P}_i}{\mathbf{m}_3\cdot\mathbf{P}_i}\right)\right\|^2}",
                 {"rms_px": rms, "max_residual_px": float(norms.max()), "median_residual_px": float(np.median(norms))})
     return Estimate(camera=camera, M=M, reprojected_px=reprojected, residuals_px=residuals, rms_px=rms), step

@@ -56,30 +56,40 @@ def design_matrix(points_h: np.ndarray, pixels_px: np.ndarray) -> np.ndarray:
     return P
 
 
-def _gram(points_h: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """P^T P from four 4 x 4 weighted Gram matrices (one n x 12 product, no 2n x 12 matrix)."""
-    X = points_h
-    Y = np.hstack([X, u[:, None] * X, v[:, None] * X])
-    S = Y.T @ Y
-    XX, XUX, XVX = S[0:4, 0:4], S[0:4, 4:8], S[0:4, 8:12]
+def _gram(points_t: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """P^T P from the 4 x 4 blocks X^T X, X^T U X, X^T V X and X^T (U^2 + V^2) X.
+
+    ``points_t`` is (4, n), the homogeneous points as rows (contiguous: BLAS
+    runs several times faster on long rows than on n rows of 4). One
+    (4 x n) (n x 16) product; the 2n x 12 matrix P is never formed.
+    """
+    Xt = points_t
+    Z = np.empty((16, Xt.shape[1]))
+    Z[0:4] = Xt
+    np.multiply(u, Xt, out=Z[4:8])
+    np.multiply(v, Xt, out=Z[8:12])
+    np.multiply(u * u + v * v, Xt, out=Z[12:16])
+    S = Xt @ Z.T
+    XX, XUX, XVX, XWX = S[:, 0:4], S[:, 4:8], S[:, 8:12], S[:, 12:16]
     G = np.zeros((12, 12))
     G[0:4, 0:4] = G[4:8, 4:8] = XX
     G[0:4, 8:12] = -XUX
     G[8:12, 0:4] = -XUX.T
     G[4:8, 8:12] = -XVX
     G[8:12, 4:8] = -XVX.T
-    G[8:12, 8:12] = S[4:8, 4:8] + S[8:12, 8:12]
+    G[8:12, 8:12] = XWX
     return G
 
 
-def _PtP_times(points_h, u, v, m) -> tuple[np.ndarray, float]:
-    """(P^T P m, |P m|^2) evaluated through P m, which keeps P's own accuracy."""
-    X = points_h
-    x3 = X @ m[8:12]
-    eu = X @ m[0:4] - u * x3
-    ev = X @ m[4:8] - v * x3
-    g = np.concatenate([X.T @ eu, X.T @ ev, -(X.T @ (u * eu + v * ev))])
-    return g, float(eu @ eu + ev @ ev)
+def _PtP_times(points_t, u, v, m) -> tuple[np.ndarray, float]:
+    """(P^T P m, |P m|^2) evaluated through P m, which keeps P's own accuracy; points as (4, n) rows."""
+    x = m.reshape(3, 4) @ points_t  # rows m1 . P_i, m2 . P_i, m3 . P_i
+    E = np.empty_like(x)
+    E[0] = x[0] - u * x[2]  # the u-rows of P m
+    E[1] = x[1] - v * x[2]  # the v-rows
+    E[2] = -(u * E[0] + v * E[1])
+    g = (E @ points_t.T).ravel()
+    return g, float(E[0] @ E[0] + E[1] @ E[1])
 
 
 def null_vector(points_h: np.ndarray, pixels_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -98,8 +108,8 @@ def null_vector(points_h: np.ndarray, pixels_px: np.ndarray) -> tuple[np.ndarray
     in ``calib-lab bench``). The smallest singular value is |P m|; the others
     come from the eigenvalues.
     """
-    X = np.asarray(points_h, dtype=float)
-    u, v = np.asarray(pixels_px[:, 0], float), np.asarray(pixels_px[:, 1], float)
+    X = np.ascontiguousarray(np.asarray(points_h, dtype=float).T)  # (4, n): no copy for homogeneous()'s layout
+    u, v = np.ascontiguousarray(pixels_px[:, 0], float), np.ascontiguousarray(pixels_px[:, 1], float)
     w, V = np.linalg.eigh(_gram(X, u, v))
     m = V[:, 0]
     for _ in range(2):
