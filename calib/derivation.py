@@ -135,7 +135,7 @@ class Derivation:
 def reprojection(observed_px: np.ndarray, reprojected_px: np.ndarray) -> tuple[np.ndarray, float]:
     """Residuals (observed - reprojected) and their RMS (per point, Euclidean, pixels)."""
     residuals = np.asarray(observed_px, float) - np.asarray(reprojected_px, float)
-    rms = float(np.sqrt(np.mean(np.sum(residuals**2, axis=1)))) if len(residuals) else float("nan")
+    rms = float(np.sqrt(np.einsum("ij,ij->", residuals, residuals) / len(residuals))) if len(residuals) else float("nan")
     return residuals, rms
 
 

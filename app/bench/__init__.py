@@ -67,12 +67,16 @@ def median_time_s(fn: Callable[[], object], *, repeats: int, warmup: int = 1) ->
     return statistics.median(times)
 
 
-def median_times_s(fns: dict[str, Callable[[], object]], *, repeats: int, warmup: int = 1) -> dict[str, float]:
-    """Median wall times (s) of several callables, run in turn within each repeat.
+def median_times_s(fns: dict[str, Callable[[], object]], *, repeats: int, warmup: int = 1,
+                   number: int = 1) -> dict[str, float]:
+    """Median wall times (s) per call of several callables, run in turn within each repeat.
 
     Interleaving (ours, reference, ours, reference, ...) exposes every
     callable to the same load on a shared machine, so their ratio is steadier
-    than that of two separate runs.
+    than that of two separate runs. Each timing covers ``number`` consecutive
+    calls (as ``timeit`` does): with ``number=1`` every call starts with caches
+    just flushed by the other callable's (a cold start), with more the figure
+    is the steady state of repeated solves.
     """
     for _ in range(warmup):
         for fn in fns.values():
@@ -81,6 +85,7 @@ def median_times_s(fns: dict[str, Callable[[], object]], *, repeats: int, warmup
     for _ in range(repeats):
         for name, fn in fns.items():
             start = time.perf_counter()
-            fn()
-            times[name].append(time.perf_counter() - start)
+            for _ in range(number):
+                fn()
+            times[name].append((time.perf_counter() - start) / number)
     return {name: statistics.median(t) for name, t in times.items()}

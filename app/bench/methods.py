@@ -15,7 +15,11 @@ on one synthetic realistic view with 0.5 px noise:
     - m34: ``np.linalg.lstsq`` (an SVD solver) of the raw 2n x 11 system of
       eq. (12), columns as they are.
 ``ratio``
-    textbook_s / ours_s.
+    textbook_s / ours_s, each the median over repeats of a block of
+    consecutive calls (as ``timeit``): the steady state of repeated solves.
+``ratio_cold``
+    The same from single calls alternating with the other implementation,
+    so that each starts with caches flushed by the other.
 ``max_abs_diff_m``
     The accuracy of our m against the textbook's: max |m_ours - m_textbook|
     over the 12 entries of M scaled to unit norm, up to sign.
@@ -44,6 +48,9 @@ NOISE_PX = 0.5
 # Repeats per size: enough for a stable median, the whole section well under a minute.
 REPEATS = {491: 31, 10_000: 11, 100_000: 3}
 QUICK_REPEATS = 3
+# Consecutive calls per timing (as timeit): ``ratio`` is the steady state of repeated solves;
+# ``ratio_cold`` times single calls alternating with the other implementation (caches flushed).
+NUMBER = {491: 20, 10_000: 10, 100_000: 1}
 SEED = 2
 
 
@@ -109,10 +116,13 @@ def _rows(quick: bool) -> list[dict]:
         for case, (ours, textbook) in CASES.items():
             ours_M = ours(X, uv).estimate.M
             textbook_M = textbook(X, uv)
-            t = median_times_s({"ours": lambda: ours(X, uv), "textbook": lambda: textbook(X, uv)}, repeats=repeats)
+            fns = {"ours": lambda: ours(X, uv), "textbook": lambda: textbook(X, uv)}
+            t = median_times_s(fns, repeats=repeats, number=NUMBER[n])
+            cold = median_times_s(fns, repeats=repeats)
             ours_s, textbook_s = t["ours"], t["textbook"]
             rows.append({
                 "case": case, "n": n, "ratio": textbook_s / ours_s, "ours_s": ours_s, "textbook_s": textbook_s,
+                "ratio_cold": cold["textbook"] / cold["ours"],
                 "max_abs_diff_m": float(np.max(np.abs(_unit(ours_M) - _unit(textbook_M)))), "repeats": repeats,
                 "blas_threads": 1,
             })
