@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import CalibError
+from .textfile import read_text_file
 
 __all__ = ["PointsFile", "parse_points", "read_points", "format_points"]
 
@@ -78,20 +79,8 @@ def _is_float(text: str) -> bool:
 
 def read_points(path: str | Path, max_points: int | None = None) -> PointsFile:
     """Read a points file (see :func:`parse_points`)."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise CalibError(f"{p}: no such file") from None
-    except IsADirectoryError:
-        raise CalibError(f"{p}: is a directory, not a points file") from None
-    except UnicodeDecodeError:
-        raise CalibError(f"{p}: not a text file") from None
-    except OSError as exc:
-        raise CalibError(f"{p}: cannot read ({exc.strerror})") from None
-    if "\x00" in text:  # valid UTF-8 can still be binary (an .npy, a .mat): text has no NUL
-        raise CalibError(f"{p}: not a text file (it contains NUL bytes)")
-    return parse_points(text, source=p.name, max_points=max_points)
+    text = read_text_file(path, "points")
+    return parse_points(text, source=Path(path).name, max_points=max_points)
 
 
 def format_points(points_world_mm: np.ndarray, pixels_px: np.ndarray) -> str:

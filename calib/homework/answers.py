@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import CalibError
+from ..textfile import read_text_file
 from .items import items_of
 
 __all__ = ["RawAnswers", "load_answers_text", "load_answers_file", "parse_answers", "METADATA_KEYS"]
@@ -108,16 +109,7 @@ def load_answers_text(text: str, source: str = "answers", *, csv: bool | None = 
 def load_answers_file(path) -> RawAnswers:
     """Read an answer file: ``.csv`` as CSV lines, ``.json`` as JSON, any other name by its first character."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8-sig")  # a spreadsheet's CSV may start with a byte-order mark
-    except FileNotFoundError:
-        raise CalibError(f"{p}: no such file") from None
-    except IsADirectoryError:
-        raise CalibError(f"{p}: is a directory, not an answer file") from None
-    except UnicodeDecodeError:
-        raise CalibError(f"{p}: not a text file (answers are JSON or CSV text)") from None
-    except OSError as exc:
-        raise CalibError(f"{p}: cannot read it ({exc.strerror})") from None
+    text = read_text_file(p, "answer", encoding="utf-8-sig")  # a spreadsheet's CSV may start with a byte-order mark
     csv = {".csv": True, ".json": False}.get(p.suffix.lower())  # other names: JSON if it starts with {
     return load_answers_text(text, str(p), csv=csv)
 

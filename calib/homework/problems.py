@@ -39,6 +39,7 @@ from scenes import load_scene
 from ..camera import Camera
 from .. import normalization as hartley
 from ..errors import CalibError
+from ..textfile import read_text_file
 from ..methods import homogeneous as homogeneous_method
 from ..observations import observe
 from ..rotation import pose_from_orbit
@@ -340,16 +341,7 @@ def problem_from_dict(data: Any, source: str = "problem") -> Problem:
 def read_json_file(path, what: str) -> Any:
     """Read a JSON file, every failure a one-line :class:`CalibError` naming the file."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise CalibError(f"{p}: no such file") from None
-    except IsADirectoryError:
-        raise CalibError(f"{p}: is a directory, not a {what} file") from None
-    except UnicodeDecodeError:
-        raise CalibError(f"{p}: not a text file (a {what} file is JSON)") from None
-    except OSError as exc:
-        raise CalibError(f"{p}: cannot read it ({exc.strerror})") from None
+    text = read_text_file(p, what)
     if not text.strip():
         raise CalibError(f"{p}: the file is empty (a {what} file is a JSON object)")
     try:
