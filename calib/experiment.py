@@ -45,11 +45,7 @@ True
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
-import functools
 import io
-import threading
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -70,7 +66,7 @@ from .validate import check_correspondences
 from .validate import homogeneous as homogeneous_points
 
 __all__ = ["ExperimentResult", "run_experiment", "scene_camera", "default_methods", "refine_batch", "table_rows",
-           "to_csv", "write_csv", "format_table", "single_threaded_blas", "DEFAULT_NOISE_PX", "DEFAULT_TRIALS", "BATCHED_METHODS", "DISPLAY"]
+           "to_csv", "write_csv", "format_table", "DEFAULT_NOISE_PX", "DEFAULT_TRIALS", "BATCHED_METHODS", "DISPLAY"]
 
 DEFAULT_NOISE_PX = (0.1, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0)
 DEFAULT_TRIALS = 100
@@ -94,67 +90,6 @@ DISPLAY = {
     "tx": ("tx", "mm", 1.0), "ty": ("ty", "mm", 1.0), "tz": ("tz", "mm", 1.0),
 }
 _ROTATION = ("rot_x", "rot_y", "rot_z")
-
-
-_blas_lock = threading.Lock()
-_blas_depth = 0
-_blas_saved: list = []
-
-
-@contextlib.contextmanager
-def single_threaded_blas():
-    """Run the block with OpenBLAS on one thread (best effort; a no-op where it cannot be set).
-
-    The experiment makes thousands of small BLAS calls (a 12 x 12 eigenproblem,
-    an 11 x 1024 product per trial). OpenBLAS hands each to its thread pool;
-    on a busy two-core machine the threads wait for each other and the calls
-    take 5-20 times longer than on one thread (measured: the m34 batch 4.9 s
-    instead of 0.17 s). numpy and scipy ship their own OpenBLAS; both are set
-    through their exported ``*_set_num_threads`` and restored when the last
-    block that asked (in any thread) ends.
-    """
-    global _blas_depth, _blas_saved
-    with _blas_lock:  # the setting is process-wide: the first to enter saves it, the last to leave restores it
-        if _blas_depth == 0:
-            _blas_saved = [(set_, get()) for _, get, set_ in _openblas_libraries()]
-            for set_, _ in _blas_saved:
-                set_(1)
-        _blas_depth += 1
-    try:
-        yield
-    finally:
-        with _blas_lock:
-            _blas_depth -= 1
-            if _blas_depth == 0:
-                for set_, threads in _blas_saved:
-                    set_(threads)
-
-
-@functools.lru_cache(maxsize=1)
-def _openblas_libraries() -> tuple:
-    """(library, get_num_threads, set_num_threads) of each OpenBLAS loaded in this process (Linux)."""
-    try:
-        with open("/proc/self/maps", encoding="utf-8") as fh:
-            paths = sorted({line.split()[-1] for line in fh if "openblas" in line.lower() and "/" in line})
-    except OSError:
-        return ()
-    found = []
-    for path in paths:
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for suffix in ("64_", ""):
-            get = getattr(lib, f"scipy_openblas_get_num_threads{suffix}", None) or \
-                getattr(lib, f"openblas_get_num_threads{suffix}", None)
-            set_ = getattr(lib, f"scipy_openblas_set_num_threads{suffix}", None) or \
-                getattr(lib, f"openblas_set_num_threads{suffix}", None)
-            if get is not None and set_ is not None:
-                get.restype = ctypes.c_int
-                set_.argtypes = [ctypes.c_int]
-                found.append((lib, get, set_))
-                break
-    return tuple(found)
 
 
 def _display(name: str) -> tuple[str, str, float]:
@@ -508,9 +443,8 @@ def run_experiment(
     elapsed = dict.fromkeys(methods, 0.0)
     theta_index = refine_method.parameter_names(q).index("theta")
 
-    with single_threaded_blas():
-        _run_levels(methods, noise, trials, rng, ideal, X, Xh, names, R_true, q, free, theta_index, camera,
-                    estimates, elapsed)
+    _run_levels(methods, noise, trials, rng, ideal, X, Xh, names, R_true, q, free, theta_index, camera,
+                estimates, elapsed)
     failures = np.sum(~np.isfinite(estimates[..., 0]), axis=2)
     bound = _bound(camera, X, names, q, free, noise)
     return ExperimentResult(camera=camera, scene=scene, n_points=n, noise_px=noise, trials=trials, seed=int(seed),

@@ -13,7 +13,7 @@ from calib.decompose import (decompose_homogeneous, decompose_m34, depth_signs, 
                              m34_parameters)
 from calib.errors import CalibError
 from calib.experiment import (_homogeneous_batch, _m34_batch, format_table, refine_batch, run_experiment,
-                              scene_camera, single_threaded_blas, to_csv)
+                              scene_camera, to_csv)
 from calib.methods import refine, solve
 from calib.plot import experiment_figure_png, experiment_image
 from calib.validate import homogeneous as homogeneous_points
@@ -57,8 +57,7 @@ def test_linear_batches_equal_single_solves():
     X = rig.points_world_mm
     uv = _noisy(camera, X, 0.7, 6)
     Xh = homogeneous_points(X)
-    with single_threaded_blas():
-        ph, pm = _homogeneous_batch(Xh, uv), _m34_batch(Xh, uv)
+    ph, pm = _homogeneous_batch(Xh, uv), _m34_batch(Xh, uv)
     for k in range(len(uv)):
         ch, cm = solve("homogeneous", X, uv[k]).estimate.camera, solve("m34", X, uv[k]).estimate.camera
         np.testing.assert_allclose([ph[n][k] for n in ("alpha", "beta", "theta", "u0", "v0")],

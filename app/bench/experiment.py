@@ -27,8 +27,7 @@ REPEATS = 3
 
 
 def measure(trials: int = TRIALS, repeats: int = REPEATS) -> dict:
-    from calib.experiment import (BATCHED_METHODS, DEFAULT_NOISE_PX, default_methods, run_experiment, scene_camera,
-                                  single_threaded_blas)
+    from calib.experiment import BATCHED_METHODS, DEFAULT_NOISE_PX, default_methods, run_experiment, scene_camera
     from calib.methods import solve
     from scenes import load_scene
 
@@ -53,11 +52,10 @@ def measure(trials: int = TRIALS, repeats: int = REPEATS) -> dict:
             figures[f"{m}_per_trial_s"] = res.elapsed_s[m] / (LOOP_TRIALS * levels)
             figures[f"{m}_scaled_s"] = figures[f"{m}_per_trial_s"] * trials * levels
     uv = camera.project(X)[0] + 0.5 * np.random.default_rng(0).standard_normal((SINGLE_SOLVES, len(X), 2))
-    with single_threaded_blas():  # as the experiment runs, so the ratio compares like with like
-        t0 = time.perf_counter()
-        for pixels in uv:
-            solve("refine", X, pixels, distortion_terms=0)
-        single = (time.perf_counter() - t0) / SINGLE_SOLVES
+    t0 = time.perf_counter()
+    for pixels in uv:
+        solve("refine", X, pixels, distortion_terms=0)
+    single = (time.perf_counter() - t0) / SINGLE_SOLVES
     figures["refine_single_solve_per_trial_s"] = single
     figures["refine_batched_per_trial_s"] = figures["refine_s"] / (trials * levels)
     figures["ratio_single_over_batched_refine"] = single / figures["refine_batched_per_trial_s"]

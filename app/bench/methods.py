@@ -98,14 +98,12 @@ CASES = {
 def run(quick: bool) -> list[dict]:
     """One row per (method, n): our time, the textbook's, their ratio and the difference in m.
 
-    Timed on one BLAS thread (:func:`calib.experiment.single_threaded_blas`):
-    on a busy two-core machine OpenBLAS's threads wait for each other, and
-    a threaded SVD's time then says more about the load than about the method.
+    Timed on one BLAS thread, as ``calib-lab`` runs (``OPENBLAS_NUM_THREADS=1``,
+    set in :mod:`app.cli.main`): on a busy two-core machine OpenBLAS's threads
+    wait for each other, and a threaded SVD's time then says more about the
+    load than about the method.
     """
-    from calib.experiment import single_threaded_blas
-
-    with single_threaded_blas():
-        return _rows(quick)
+    return _rows(quick)
 
 
 def _rows(quick: bool) -> list[dict]:

@@ -75,21 +75,10 @@ def _opencv(X, uv, K0, distortion: bool):
 def measure(repeats: int = REPEATS) -> dict:
     """The figures: times (s), their ratios, RMS values (px), the data's description.
 
-    The timings are taken twice: with OpenBLAS as the process has it, and on
-    one BLAS thread (:func:`calib.experiment.single_threaded_blas`), because on
-    a busy two-core machine OpenBLAS's thread pool makes the small SVDs of
-    ``least_squares`` many times slower.
+    On one BLAS thread, as ``calib-lab`` runs (``OPENBLAS_NUM_THREADS=1``, set
+    in :mod:`app.cli.main`): on a busy two-core machine OpenBLAS's thread pool
+    makes the small SVDs of ``least_squares`` many times slower.
     """
-    from calib.experiment import single_threaded_blas
-
-    figures = _measure(repeats)
-    with single_threaded_blas():
-        one = _measure(repeats)
-    figures.update({f"one_thread_{k}": v for k, v in one.items() if k.endswith("_s") or k.startswith("ratio")})
-    return figures
-
-
-def _measure(repeats: int) -> dict:
     from calib.methods import METHODS, solve
 
     X, uv, source = _data()
@@ -118,16 +107,15 @@ def run(quick: bool = False) -> list[dict]:
     f = measure(repeats=QUICK_REPEATS if quick else REPEATS)
     n = f["n_points"]
     rows = []
-    for prefix, blas in (("", "default"), ("one_thread_", "one thread")):
-        rows.append({"case": f"refine q=2 vs OpenCV k1,k2, BLAS {blas}", "n": n,
-                     "refine_s": f[prefix + "refine_q2_s"], "opencv_s": f[prefix + "opencv_k1k2_s"],
-                     "ratio": f[prefix + "opencv_k1k2_s"] / f[prefix + "refine_q2_s"],
-                     "refine_rms_px": f["refine_q2_rms_px"], "opencv_rms_px": f["opencv_k1k2_rms_px"],
-                     "iterations": f["refine_iterations"], "data": f["data"]})
-        rows.append({"case": f"refine vs OpenCV, no distortion, no skew, BLAS {blas}", "n": n,
-                     "refine_s": f[prefix + "refine_pinhole_s"], "opencv_s": f[prefix + "opencv_pinhole_s"],
-                     "ratio": f[prefix + "opencv_pinhole_s"] / f[prefix + "refine_pinhole_s"],
-                     "refine_rms_px": f["refine_pinhole_rms_px"], "opencv_rms_px": f["opencv_pinhole_rms_px"]})
+    rows.append({"case": "refine q=2 vs OpenCV k1,k2", "n": n,
+                 "refine_s": f["refine_q2_s"], "opencv_s": f["opencv_k1k2_s"],
+                 "ratio": f["opencv_k1k2_s"] / f["refine_q2_s"],
+                 "refine_rms_px": f["refine_q2_rms_px"], "opencv_rms_px": f["opencv_k1k2_rms_px"],
+                 "iterations": f["refine_iterations"], "data": f["data"]})
+    rows.append({"case": "refine vs OpenCV, no distortion, no skew", "n": n,
+                 "refine_s": f["refine_pinhole_s"], "opencv_s": f["opencv_pinhole_s"],
+                 "ratio": f["opencv_pinhole_s"] / f["refine_pinhole_s"],
+                 "refine_rms_px": f["refine_pinhole_rms_px"], "opencv_rms_px": f["opencv_pinhole_rms_px"]})
     if "radial_rms_about_image_centre_px" in f:
         u0, v0 = f["refined_principal_point_px"]
         rows.append({"case": "radial q=2: centre at the image centre / at refine's (u0, v0)", "n": n,
@@ -146,10 +134,7 @@ def report(f: dict) -> str:
              f"  ratio refine / OpenCV: {f['ratio_refine_over_opencv']:.2f}",
              f"  refine pinhole, no skew: {1e3 * f['refine_pinhole_s']:8.2f} ms  RMS {f['refine_pinhole_rms_px']:.9f} px",
              f"  OpenCV pinhole:          {1e3 * f['opencv_pinhole_s']:8.2f} ms  RMS {f['opencv_pinhole_rms_px']:.9f} px",
-             f"  ratio (pinhole): {f['ratio_pinhole']:.2f}",
-             f"  on one BLAS thread: refine q=2 {1e3 * f['one_thread_refine_q2_s']:.2f} ms, OpenCV "
-             f"{1e3 * f['one_thread_opencv_k1k2_s']:.2f} ms, ratio {f['one_thread_ratio_refine_over_opencv']:.2f}; "
-             f"pinhole ratio {f['one_thread_ratio_pinhole']:.2f}"]
+             f"  ratio (pinhole): {f['ratio_pinhole']:.2f}"]
     if "radial_rms_about_image_centre_px" in f:
         u0, v0 = f["refined_principal_point_px"]
         lines.append(f"  radial q=2 RMS: about the image centre {f['radial_rms_about_image_centre_px']:.4f} px, "
