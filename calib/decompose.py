@@ -180,8 +180,9 @@ def _checks(K, R, t, scale, M) -> tuple[Step, list[str]]:
         warnings.append(f"det R = {det:+.3f} < 0: the image frame is left-handed (is v pointing up?)")
     elif err > 1e-6:
         warnings.append(
-            f"K [R | t] does not reproduce the scaled M (relative error {err:.1e}): eq. (9) builds a right-handed R, "
-            "but M comes from a left-handed image frame (v up?); K is still right, R and t_x are not"
+            f"K [R | t] does not reproduce the scaled M (relative error {err:.1e}): M comes from a left-handed "
+            "image frame (v up?), whose camera has det R = -1, but eq. (9) forces det R = +1 (r2 = r3 x r1), "
+            "so r1 comes out negated; K is unaffected"
         )
     step = Step(
         "", "Checks: R is a rotation, and K [R | t] reproduces the scaled M",

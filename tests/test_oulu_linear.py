@@ -83,11 +83,16 @@ def test_cli_json_m34(oulu_path, capsys):
 
 
 def test_v_up_warns_homogeneous_R_does_not_reproduce_M(oulu, oulu_path, capsys):
-    """In the left-handed v-up frame eq. (9) still builds a right-handed R: K is right, R and t_x are not."""
+    """In the left-handed v-up frame eq. (9) still builds a right-handed R: K is right, r1 is negated."""
     d = solve("homogeneous", oulu.points_world_mm, _pixels(oulu, "v-up"))
     (warning,) = d.warnings
-    assert "does not reproduce the scaled M" in warning and "v up?" in warning
-    assert np.linalg.det(d.estimate.camera.R_cam_world) == pytest.approx(1.0)
+    assert "does not reproduce the scaled M" in warning and "v up?" in warning and "r1 comes out negated" in warning
+    R_up = d.estimate.camera.R_cam_world
+    assert np.linalg.det(R_up) == pytest.approx(1.0)
+    # The camera that made the v-up M is the v-down one mirrored, diag(1, -1, 1) R (det -1); eq. (9) returns
+    # that with r1 negated too, i.e. the v-down R turned half a turn about the optical axis.
+    R_down = solve("homogeneous", oulu.points_world_mm, _pixels(oulu, "v-down")).estimate.camera.R_cam_world
+    np.testing.assert_allclose(R_up, np.diag([-1.0, -1.0, 1.0]) @ R_down, atol=2e-3)
     assert solve("homogeneous", oulu.points_world_mm, _pixels(oulu, "v-down")).warnings == ()
     # ... and the student sees it in the report.
     assert main(["solve", str(oulu_path), "--image-axes", "v-up"]) == 0
