@@ -45,6 +45,17 @@ class HeadlessClient:
         self._thread = threading.Thread(target=self._drain, name=f"headless-client-{port}", daemon=True)
         self._thread.start()
 
+    def send_gui_update(self, uuid: str, value) -> None:
+        """What a browser sends when a control moves: ``GuiUpdateMessage(uuid, {"value": value})``."""
+        import msgspec
+
+        from viser._messages import GuiUpdateMessage
+
+        msg = GuiUpdateMessage(uuid=uuid, updates={"value": value})
+        payload = msg.as_serializable_dict()
+        payload.setdefault("type", type(msg).__name__)
+        self._ws.send(msgspec.msgpack.encode(payload))
+
     def _drain(self) -> None:
         try:
             while True:

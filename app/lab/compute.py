@@ -21,6 +21,7 @@ anything else is a bug and propagates.
 
 from __future__ import annotations
 
+import functools
 import sys
 import time
 from dataclasses import dataclass, field
@@ -200,7 +201,7 @@ def _options_for(state: LabState) -> tuple[dict, tuple[str, ...]]:
     """The options the method takes, from the lab's controls (never one it does not take)."""
     if state.method not in METHODS:
         raise CalibError(f"unknown method {state.method!r}; choose one of {', '.join(METHODS)}")
-    takes = method_options(state.method)
+    takes = _takes(state.method)
     values = {"normalize": bool(state.normalize), "distortion_terms": int(state.distortion_terms)}
     names = tuple(n for n in LAB_OPTIONS if n in takes)
     return {n: values[n] for n in names}, names
@@ -325,6 +326,18 @@ def _radial_fraction(residuals_px: np.ndarray, observed_px: np.ndarray, centre_p
     return float(np.sum(radial**2) / total) if total > 0 else 0.0
 
 
+@functools.lru_cache(maxsize=256)
+def _euler_deg(R_bytes: bytes) -> tuple[float, float, float]:
+    """Euler angles of a rotation given as its float64 bytes (the true pose repeats while intrinsics move)."""
+    return tuple(float(a) for a in euler_xyz_deg_from_matrix(np.frombuffer(R_bytes).reshape(3, 3)))
+
+
+@functools.lru_cache(maxsize=None)
+def _takes(method: str) -> frozenset[str]:
+    """method_options(method), once per method (it reads the signature)."""
+    return frozenset(method_options(method))
+
+
 def _truth_in_axes(state: LabState, camera: Camera) -> dict[str, float | None]:
     """The true parameters as a method recovers them in the chosen image axes.
 
@@ -333,7 +346,7 @@ def _truth_in_axes(state: LabState, camera: Camera) -> dict[str, float | None]:
     theta' = 180 - theta; R and t are then not comparable (the frame is
     left-handed; the derivation's checks say so).
     """
-    euler = euler_xyz_deg_from_matrix(camera.R_cam_world)
+    euler = _euler_deg(np.ascontiguousarray(camera.R_cam_world, dtype=float).tobytes())
     truth = {"alpha": camera.alpha, "beta": camera.beta, "theta_deg": camera.theta_deg,
              "u0": camera.u0, "v0": camera.v0,
              "R_x_deg": euler[0], "R_y_deg": euler[1], "R_z_deg": euler[2],

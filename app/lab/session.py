@@ -42,6 +42,43 @@ log = logging.getLogger(__name__)
 # Latencies kept for the benchmark (a few minutes of dragging at 20 updates per second).
 _LATENCY_HISTORY = 20_000
 
+# How many labs may compute and render at once, across all browsers. Each lab keeps its own
+# worker, but with 30 labs busy at once, 30 threads sharing the GIL would all finish late
+# (every update taking 30 times as long). One at a time, first come first served, each
+# update is done sooner: 30 clients dragging, p95 527 ms with 1 slot, 583 ms with 2,
+# 830 ms unlimited (``calib-lab bench --only lab``; most of a render holds the GIL).
+class FairSlots:
+    """A semaphore that serves waiters first come, first served (threading's makes no promise).
+
+    Without the order, a few labs are served again and again while one waits
+    for seconds; with it, every lab waits about one round.
+    """
+
+    def __init__(self, n: int):
+        self._free = n
+        self._lock = threading.Lock()
+        self._waiting: collections.deque[threading.Event] = collections.deque()
+
+    def __enter__(self) -> "FairSlots":
+        with self._lock:
+            if self._free > 0 and not self._waiting:
+                self._free -= 1
+                return self
+            ticket = threading.Event()
+            self._waiting.append(ticket)
+        ticket.wait()  # release() hands its slot straight to the first waiter
+        return self
+
+    def __exit__(self, *exc) -> None:
+        with self._lock:
+            if self._waiting:
+                self._waiting.popleft().set()
+            else:
+                self._free += 1
+
+
+CPU_SLOTS = FairSlots(1)
+
 
 class LabSession:
     """One lab: state, data, a worker thread, and what it rendered.
@@ -191,9 +228,10 @@ class LabSession:
                     job = self._jobs.popleft()
             try:
                 if job is None:
-                    self._recompute(state, data, since)
+                    with CPU_SLOTS:
+                        self._recompute(state, data, since)
                 else:
-                    self._guarded("a background job", job)
+                    self._guarded("a background job", job)  # long (an experiment): no slot held
             finally:
                 with self._cond:
                     if job is None:

@@ -8,6 +8,7 @@ bracketed tables, their first rows only when large.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +26,7 @@ _MAX_ROWS = 4
 _MAX_COLS = 12
 _MAX_VECTOR = 12
 _ARRAY_DIGITS = 5  # significant digits in vectors and matrices (scalars: 6)
+_ARRAY_FORMAT = f"%.{_ARRAY_DIGITS}g"
 
 # Value names as the lecture writes them (the rest: underscores become spaces).
 _SYMBOLS = {
@@ -71,13 +73,19 @@ def render_html(result: LabResult) -> str:
 
 
 def _step_html(i: int, step: Step) -> str:
-    eq = f"eq. ({esc(step.eq)})" if step.eq else "check"
     rows = "".join(f"<tr><th>{esc(_SYMBOLS.get(k, k.replace('_', ' ')))}</th><td{_data(k, v)}>{_value_html(k, v)}</td></tr>"
                    for k, v in step.values.items())
     note = f'<p class="cl-note">Note: {esc(step.note)}</p>' if step.note else ""
-    return (f'<div class="cl-step" data-eq="{esc(step.eq)}"><h4><span class="cl-eq">{eq}</span> {i}. '
-            f'{esc(step.title)}</h4>{to_mathml(step.latex)}'
+    return (f'{_step_head(i, step.eq, step.title, step.latex)}'
             f'{"<table class=cl-vals>" + rows + "</table>" if rows else ""}{note}</div>')
+
+
+@functools.lru_cache(maxsize=1024)
+def _step_head(i: int, eq: str, title: str, latex: str) -> str:
+    """The step's heading and formula: the same strings on every update, built once."""
+    label = f"eq. ({esc(eq)})" if eq else "check"
+    return (f'<div class="cl-step" data-eq="{esc(eq)}"><h4><span class="cl-eq">{label}</span> {i}. '
+            f'{esc(title)}</h4>{to_mathml(latex)}')
 
 
 def _data(name: str, value) -> str:
@@ -119,8 +127,15 @@ def _value_html(name: str, value) -> str:
     return esc(f"array of shape {arr.shape}")
 
 
+def _nums(arr: np.ndarray) -> list[str]:
+    """Array entries as text (_ARRAY_DIGITS significant digits; integers as integers), fast."""
+    if arr.dtype.kind in "iub":
+        return [str(int(x)) for x in arr.tolist()]
+    return [("0" if x == 0 else _ARRAY_FORMAT % x) for x in arr.tolist()]
+
+
 def _vector_html(name: str, arr: np.ndarray) -> str:
-    shown = [_num(x, _ARRAY_DIGITS) for x in arr[:_MAX_VECTOR]]
+    shown = _nums(arr[:_MAX_VECTOR])
     if name == "singular_values" and len(arr) and len(arr) <= _MAX_VECTOR:
         shown[-1] = f'<b class="cl-min" data-calib="smallest-singular-value">{shown[-1]}</b>'
     more = f", … ({len(arr)} in all)" if len(arr) > _MAX_VECTOR else ""
@@ -129,7 +144,7 @@ def _vector_html(name: str, arr: np.ndarray) -> str:
 
 def _matrix_html(arr: np.ndarray) -> str:
     rows = arr[:_MAX_ROWS, :_MAX_COLS]
-    body = "".join("<tr>" + "".join(f"<td>{_num(x, _ARRAY_DIGITS)}</td>" for x in row) + "</tr>" for row in rows)
+    body = "".join("<tr><td>" + "</td><td>".join(_nums(row)) + "</td></tr>" for row in rows)
     more = ""
     if arr.shape[0] > _MAX_ROWS or arr.shape[1] > _MAX_COLS:
         more = f'<div class="cl-note">first {len(rows)} of {arr.shape[0]} rows ({arr.shape[0]} × {arr.shape[1]})</div>'

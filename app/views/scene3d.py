@@ -17,6 +17,7 @@ update sends only the cameras, the fiducials' colours and a small image.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import cv2
@@ -32,9 +33,9 @@ from .style import RGB
 __all__ = ["Scene3DHandles", "build", "update", "pyramid_segments"]
 
 MM = 1e-3  # metres per millimetre: the scene is drawn in metres
-# The image texture on the 3D image plane: small, it is seen from afar (JPEG ~0.3 ms).
-_TEXTURE_W = 384
-_DOT_RADIUS_TEX = 2
+# The image texture on the 3D image plane: small, it is seen from afar (drawn and JPEG-encoded in ~0.3 ms).
+_TEXTURE_W = 256
+_DOT_SIZE_TEX = 2  # pixels: a 2 x 2 dot per point
 _TEXTURE_BACKGROUND = (226, 234, 246)
 # The pyramid's depth as a fraction of the camera's distance to the rig.
 _PYRAMID_FRACTION = 0.28
@@ -49,6 +50,9 @@ class Scene3DHandles:
     nodes: dict = field(default_factory=dict)
     rig_key: object = None
     last_colors: np.ndarray | None = None
+    image_size: tuple | None = None
+    pyramid_colors: np.ndarray | None = None
+    image_pose: tuple | None = None
 
 
 def build(scene, client=None) -> Scene3DHandles:
@@ -147,40 +151,55 @@ def pyramid_segments(camera: Camera, depth_mm: float) -> np.ndarray:
     return np.array(segs)
 
 
+@functools.lru_cache(maxsize=8)
+def _blank_texture(tw: int, th: int) -> np.ndarray:
+    """The empty image: a light blue-grey (the page is white) with a dark frame; copied per update."""
+    img = np.empty((th, tw, 3), np.uint8)
+    img[:] = _TEXTURE_BACKGROUND
+    cv2.rectangle(img, (0, 0), (tw - 1, th - 1), (40, 40, 40), 2)
+    img.setflags(write=False)
+    return img
+
+
 def _texture(result: LabResult) -> np.ndarray:
     """The camera's image, small: observed points as dark dots on white (RGB uint8)."""
     W, H = result.width_px, result.height_px
     tw = _TEXTURE_W
     th = max(1, int(round(tw * H / W)))
-    img = np.empty((th, tw, 3), np.uint8)
-    img[:] = _TEXTURE_BACKGROUND  # not white: the page's background is white
-    cv2.rectangle(img, (0, 0), (tw - 1, th - 1), (40, 40, 40), 2)
+    img = _blank_texture(tw, th).copy()
     p = np.asarray(result.observed_px, float)
     if len(p):
         q = np.round(p * (tw / W)).astype(int)
         ok = (q[:, 0] >= 0) & (q[:, 0] < tw) & (q[:, 1] >= 0) & (q[:, 1] < th)
         q = q[ok]
-        r = _DOT_RADIUS_TEX
-        for dy in range(-r + 1, r):  # a small square stamp per point, vectorised
-            for dx in range(-r + 1, r):
-                yy, xx = np.clip(q[:, 1] + dy, 0, th - 1), np.clip(q[:, 0] + dx, 0, tw - 1)
-                img[yy, xx] = RGB["observed"]
+        dot = np.array(RGB["observed"], np.uint8)
+        for dy in range(_DOT_SIZE_TEX):  # a small square stamp per point, vectorised
+            for dx in range(_DOT_SIZE_TEX):
+                img[np.minimum(q[:, 1] + dy, th - 1), np.minimum(q[:, 0] + dx, tw - 1)] = dot
     return img
 
 
-def _camera_nodes(h: Scene3DHandles, key: str, camera: Camera | None, color, depth_mm: float) -> None:
-    name = f"/w/{key}/pyramid"
-    if camera is None:
-        if name in h.nodes:
-            h.nodes[name].visible = False
+def _camera_nodes(h: Scene3DHandles, cameras: list[tuple[Camera, tuple[int, int, int]]], depth_mm: float) -> None:
+    """Both pyramids in one line-segments node (one message per update instead of two)."""
+    node = h.nodes.get("pyramids")
+    if not cameras:
+        if node is not None:
+            _show(node, False)
         return
-    segs = (pyramid_segments(camera, depth_mm) * MM).astype(np.float32)
-    if name not in h.nodes:
-        h.nodes[name] = h.scene.add_line_segments(name, segs, colors=color, thickness=3.0,
-                                                  thickness_units="screen")
-    else:
-        h.nodes[name].points = segs
-        h.nodes[name].visible = True
+    segs = np.concatenate([pyramid_segments(cam, depth_mm) for cam, _ in cameras]) * MM
+    colors = np.concatenate([np.tile(np.array(c, np.uint8), (len(segs) // len(cameras), 2, 1)) for _, c in cameras])
+    segs = segs.astype(np.float32)
+    if node is None:
+        h.nodes["pyramids"] = h.scene.add_line_segments("/w/cameras", segs, colors=colors, thickness=3.0,
+                                                        thickness_units="screen")
+        h.pyramid_colors = colors
+        return
+    if h.pyramid_colors is None or h.pyramid_colors.shape != colors.shape or not np.array_equal(h.pyramid_colors,
+                                                                                                   colors):
+        node.colors = colors
+        h.pyramid_colors = colors
+    node.points = segs
+    _show(node)
 
 
 def _image_node(h: Scene3DHandles, result: LabResult, camera: Camera, depth_mm: float) -> None:
@@ -200,11 +219,22 @@ def _image_node(h: Scene3DHandles, result: LabResult, camera: Camera, depth_mm: 
     if node is None:
         h.nodes["image"] = h.scene.add_image("/w/true/image", tex, width_m, height_m, format="jpeg",
                                              jpeg_quality=80, position=tuple(pos), wxyz=tuple(wxyz))
-    else:
+    else:  # every property assignment is a message: send only what changed
         node.image = tex
-        node.render_width, node.render_height = width_m, height_m
-        node.position, node.wxyz = tuple(pos), tuple(wxyz)
-        node.visible = True
+        size = (width_m, height_m)
+        if h.image_size != size:
+            node.render_width, node.render_height = size
+        pose = (tuple(pos), tuple(wxyz))
+        if h.image_pose != pose:
+            node.position, node.wxyz = pose
+        _show(node)
+    h.image_size = (width_m, height_m)
+    h.image_pose = (tuple(pos), tuple(wxyz))
+
+
+def _show(node, visible: bool = True) -> None:
+    if node.visible != visible:
+        node.visible = visible
 
 
 def _fiducial_colors(result: LabResult) -> np.ndarray:
@@ -222,31 +252,31 @@ def _fiducial_colors(result: LabResult) -> np.ndarray:
 def update(h: Scene3DHandles, result: LabResult) -> None:
     rig, cam = result.rig, result.true_camera
     if rig is None or cam is None:  # a points file: no rig to draw; show the recovered camera only
-        for key in ("mesh", "fiducials", "image", "/w/true/pyramid", "rays"):
+        for key in ("mesh", "fiducials", "image", "rays"):
             if key in h.nodes:
-                h.nodes[key].visible = False
+                _show(h.nodes[key], False)
         h.rig_key = None
         if result.derivation is not None:
             est = result.derivation.estimate.camera
-            _camera_nodes(h, "est", est, RGB["recovered_camera"], 0.28 * float(np.linalg.norm(est.t_cam_world_mm)))
+            _camera_nodes(h, [(est, RGB["recovered_camera"])], _PYRAMID_FRACTION * float(np.linalg.norm(
+                est.t_cam_world_mm)))
         else:
-            _camera_nodes(h, "est", None, None, 0)
+            _camera_nodes(h, [], 0.0)
         _file_points(h, result)
         return
     if "file_points" in h.nodes:
-        h.nodes["file_points"].visible = False
+        _show(h.nodes["file_points"], False)
     _rig_nodes(h, rig)
-    h.nodes["mesh"].visible = True
-    h.nodes["fiducials"].visible = True
+    _show(h.nodes["mesh"])
+    _show(h.nodes["fiducials"])
     target = np.asarray(rig.view["target_mm"], float)
     depth = _PYRAMID_FRACTION * float(np.linalg.norm(cam.centre_world_mm - target))
-    _camera_nodes(h, "true", cam, RGB["true_camera"], depth)
     _image_node(h, result, cam, depth)
-    est = result.derivation.estimate.camera if result.derivation is not None else None
+    cameras = [(cam, RGB["true_camera"])]
     # The recovered camera with its own intrinsics; v-up estimates live in another image frame.
-    if est is not None and result.state.image_axes != "v-down":
-        est = None
-    _camera_nodes(h, "est", est, RGB["recovered_camera"], depth)
+    if result.derivation is not None and result.state.image_axes == "v-down":
+        cameras.append((result.derivation.estimate.camera, RGB["recovered_camera"]))
+    _camera_nodes(h, cameras, depth)
     if result.observations is not None:
         colors = _fiducial_colors(result)
         if h.last_colors is None or not np.array_equal(colors, h.last_colors):
@@ -259,7 +289,7 @@ def _rays(h: Scene3DHandles, result: LabResult, cam: Camera) -> None:
     node = h.nodes.get("rays")
     if not result.state.show_rays or not len(result.points_world_mm):
         if node is not None:
-            node.visible = False
+            _show(node, False)
         return
     X = result.points_world_mm[:: max(1, len(result.points_world_mm) // _MAX_RAYS)]
     C = np.broadcast_to(cam.centre_world_mm, X.shape)
@@ -269,7 +299,7 @@ def _rays(h: Scene3DHandles, result: LabResult, cam: Camera) -> None:
                                                     thickness_units="screen")
     else:
         node.points = segs
-        node.visible = True
+        _show(node)
 
 
 def _file_points(h: Scene3DHandles, result: LabResult) -> None:
@@ -285,4 +315,4 @@ def _file_points(h: Scene3DHandles, result: LabResult) -> None:
                                                          point_size=_FIDUCIAL_SIZE_M, point_shape="circle",
                                                          precision="float32")
     else:
-        node.visible = True
+        _show(node)
