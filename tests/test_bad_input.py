@@ -251,3 +251,18 @@ def test_console_command_has_no_traceback(tmp_path):
     assert proc.stderr.strip().splitlines() == [
         "error: the homogeneous method needs at least 6 points (2n equations for the 11 degrees of freedom "
         "of M up to scale); got 1"]
+
+
+def test_all_points_but_one_on_a_plane_is_not_unique():
+    """A plane plus one point passes the planarity check, but P m = 0 then has two null vectors."""
+    rig = load_scene("two-faces")
+    on_face = rig.points_world_mm[:, 2] == 0
+    idx = np.r_[np.flatnonzero(on_face), np.flatnonzero(~on_face)[:1]]
+    X = rig.points_world_mm[idx]
+    uv = scene_camera("two-faces").project(X)[0]
+    with pytest.raises(CalibError, match="m is not unique"):
+        solve("homogeneous", X, uv)
+    # Two points off the plane fix it again.
+    idx2 = np.r_[np.flatnonzero(on_face), np.flatnonzero(~on_face)[:2]]
+    d = solve("homogeneous", rig.points_world_mm[idx2], scene_camera("two-faces").project(rig.points_world_mm[idx2])[0])
+    assert d.estimate.rms_px < 1e-6

@@ -31,6 +31,7 @@ from .. import normalization as hartley
 from ..conventions import DEFAULT_HEIGHT_PX, DEFAULT_WIDTH_PX
 from ..decompose import decompose_homogeneous
 from ..derivation import Derivation, Step
+from ..errors import CalibError
 from ..validate import check_correspondences, homogeneous
 from ._linear import estimate_from
 
@@ -92,8 +93,38 @@ def _PtP_times(points_t, u, v, m) -> tuple[np.ndarray, float]:
     return g, float(E[0] @ E[0] + E[1] @ E[1])
 
 
-def null_vector(points_h: np.ndarray, pixels_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+# Below this, sigma_11 / sigma_1 of P with unit columns is rounding: a second exact null vector.
+# Rigs with depth measure 1e-2 or more (Oulu 0.04); one face plus a point, 1e-8.
+_UNIQUE_TOL = 1e-7
+
+
+def _check_unique(G: np.ndarray) -> None:
+    """Fail when P m = 0 has more than one independent solution.
+
+    A planar rig is caught earlier (:func:`calib.validate.check_rig_geometry`);
+    this catches the rest, e.g. all points but one on a plane. The test is on
+    P with its columns scaled to unit norm, so that the units of X and u, v
+    do not matter: its Gram matrix is D^-1/2 G D^-1/2 with D = diag(G).
+    """
+    diag = np.diag(G)
+    d = 1.0 / np.sqrt(np.where(diag > 0, diag, 1.0))  # an all-zero column (Z = 0 on a plane) stays zero
+    w = np.linalg.eigvalsh(G * d[:, None] * d[None, :])
+    ratio = np.sqrt(max(w[1], 0.0) / w[-1])
+    if ratio < _UNIQUE_TOL:
+        raise CalibError(
+            f"the points do not fix the camera: P m = 0 (eq. 2) has a second null vector (sigma_11 / sigma_1 = "
+            f"{ratio:.1e} with unit columns), so m is not unique; e.g. all points but one lie on a plane: "
+            "spread the points over two or more faces"
+        )
+
+
+def null_vector(points_h: np.ndarray, pixels_px: np.ndarray, *, require_unique: bool = True
+                ) -> tuple[np.ndarray, np.ndarray]:
     """The unit m minimising |P m| (eq. 2) and P's singular values, descending.
+
+    With ``require_unique`` (the default) a second null vector of P is a
+    :class:`CalibError`; without, the singular values can show a student
+    how they collapse.
 
     Notes
     -----
@@ -110,7 +141,10 @@ def null_vector(points_h: np.ndarray, pixels_px: np.ndarray) -> tuple[np.ndarray
     """
     X = np.ascontiguousarray(np.asarray(points_h, dtype=float).T)  # (4, n): no copy for homogeneous()'s layout
     u, v = np.ascontiguousarray(pixels_px[:, 0], float), np.ascontiguousarray(pixels_px[:, 1], float)
-    w, V = np.linalg.eigh(_gram(X, u, v))
+    G = _gram(X, u, v)
+    if require_unique:
+        _check_unique(G)
+    w, V = np.linalg.eigh(G)
     m = V[:, 0]
     for _ in range(2):
         g, lam = _PtP_times(X, u, v, m)
