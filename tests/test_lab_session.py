@@ -218,3 +218,17 @@ def test_a_bad_upload_keeps_the_previous_lab(server):
     a.load_upload("big.txt", b"0 " * (2 * 1024 * 1024))
     assert a.session.wait_idle(WAIT_S)
     assert "MB" in a.controls.file_status.content and a.session.data is None
+
+
+def test_the_experiment_runs_in_the_worker_and_shows_its_figure(server):
+    from app.views import experiment_tab
+
+    if not experiment_tab.available():
+        pytest.skip("calib.experiment is not installed")
+    srv, clients = server
+    a = _connect(srv, clients, 0)
+    a.run_experiment()
+    assert a.session.wait_idle(WAIT_S)
+    assert 'data-state="done"' in a.experiment.status.content
+    assert a.experiment.image.visible and a.experiment.image.image.ndim == 3
+    assert a.experiment.image.image.std() > 1  # a plot, not a blank

@@ -278,7 +278,8 @@ def _failure_moments(state: LabState, X: np.ndarray, uv: np.ndarray) -> list[str
         try:
             check_rig_geometry(X)
         except CalibError:
-            _, s = null_vector(homogeneous(X), pixels_in_axes(uv, state.height_px, state.image_axes))
+            _, s = null_vector(homogeneous(X), pixels_in_axes(uv, state.height_px, state.image_axes),
+                               require_unique=False)
             rel = s / s[0]
             k = int(np.sum(rel < _COLLAPSED_REL))
             tail = ", ".join(f"{x:.1e}" for x in rel[-5:])

@@ -1,9 +1,9 @@
 """The Experiment tab: the Monte Carlo plot (bias and spread versus noise) for the current camera.
 
-The experiment itself lives in :mod:`calib.experiment` (built by another
-engineer); this tab only asks for it, in the lab's worker, and shows the
-figure it returns. Where the module is absent the tab says so and offers no
-button.
+The experiment itself lives in :mod:`calib.experiment` and its figure in
+:mod:`calib.plot` (built by other engineers); this tab only asks for them, in
+the lab's worker (never in a callback), and shows the figure. Where
+:mod:`calib.experiment` is absent the tab says so and offers no button.
 """
 
 from __future__ import annotations
@@ -89,15 +89,14 @@ def show_error(h: ExperimentHandles, message: str) -> None:
 # A quick run for a lecture: a few seconds on a 2-core machine (50 trials x 4 levels x 4 methods: ~6 s).
 LAB_NOISE_PX = (0.25, 0.5, 1.0, 2.0)
 LAB_TRIALS = 40
-# Names the figure function of calib.experiment may have (it is being written as this is).
-_FIGURE_FUNCTIONS = ("figure_rgb", "figure_png", "figure", "plot_result", "plot")
 
 
 def run(state, rig) -> tuple[np.ndarray | None, str]:
     """Run :mod:`calib.experiment` for the camera of ``state`` on ``rig``.
 
-    Returns (RGB figure or None, caption); with no figure function in
-    :mod:`calib.experiment` the caption carries its text table instead.
+    Returns (RGB figure, caption): the figure of :func:`calib.plot.experiment_figure_png`;
+    where that is missing, (None, caption and the text table of
+    :func:`calib.experiment.format_table`).
     """
     from app.lab.compute import true_camera
     from calib.errors import CalibError
@@ -108,11 +107,11 @@ def run(state, rig) -> tuple[np.ndarray | None, str]:
     result = experiment.run_experiment(true_camera(state, rig), rig.points_world_mm, noise_px=LAB_NOISE_PX,
                                        trials=LAB_TRIALS, methods=experiment.default_methods(),
                                        seed=int(state.seed), scene=rig.name)
-    for name in _FIGURE_FUNCTIONS:
-        fn = getattr(experiment, name, None)
-        if callable(fn):
-            return _as_rgb(fn(result)), result.caption()
-    return None, result.caption() + "\n\n" + experiment.format_table(result)
+    try:
+        from calib.plot import experiment_figure_png
+    except ImportError:  # no plotting here: the table says the same in numbers
+        return None, result.caption() + "\n\n" + experiment.format_table(result)
+    return _as_rgb(experiment_figure_png(result)), result.caption()
 
 
 def _as_rgb(figure) -> np.ndarray:

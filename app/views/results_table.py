@@ -17,7 +17,7 @@ __all__ = ["ResultsHandles", "build", "update", "render_html"]
 
 _LABELS = {
     "alpha": "α (px)", "beta": "β (px)", "theta_deg": "θ (deg)", "u0": "u₀ (px)", "v0": "v₀ (px)",
-    "R_x_deg": "R: angle about x (deg)", "R_y_deg": "R: angle about y (deg)", "R_z_deg": "R: angle about z (deg)",
+    "R_x_deg": "R: x angle (deg)", "R_y_deg": "R: y angle (deg)", "R_z_deg": "R: z angle (deg)",
     "tx_mm": "t_x (mm)", "ty_mm": "t_y (mm)", "tz_mm": "t_z (mm)",
     "kappa1": "κ₁", "kappa2": "κ₂", "kappa3": "κ₃",
 }
