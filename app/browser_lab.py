@@ -110,6 +110,7 @@ class BrowserLab:
                                   name=f"client {client.client_id}")
         if data is not None:
             self._show_file(data)
+            self._sync(state)
         self.session.start()
 
     # -- views ------------------------------------------------------------------------------
@@ -145,6 +146,9 @@ class BrowserLab:
     def update(self, **changes) -> None:
         self.session.update(**changes)
 
+    def set_use_file(self, flag: bool) -> None:
+        self._sync(self.session.update(use_file=bool(flag), max_points=0))
+
     def reset(self) -> None:
         self._sync(self.session.transform(lambda s: s.with_scene(s.scene).replace(max_points=s.max_points)))
 
@@ -168,7 +172,9 @@ class BrowserLab:
 
     # -- jobs, in the lab's worker ------------------------------------------------------------
     def _sync(self, state: LabState) -> None:
-        ctl.sync_controls(self.controls, state, n_points=len(self._rig(state).points_world_mm))
+        data = self.session.data
+        n = len(data.points_world_mm) if state.use_file and data is not None else len(self._rig(state).points_world_mm)
+        ctl.sync_controls(self.controls, state, n_points=n)
 
     def _load(self, name: str, content: bytes) -> None:
         """Parse an upload; on success calibrate from it, on failure say why and keep everything."""

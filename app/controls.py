@@ -27,6 +27,7 @@ class LabActions(Protocol):
     def random_camera(self) -> None: ...
     def choose_scene(self, name: str) -> None: ...
     def load_upload(self, name: str, content: bytes) -> None: ...
+    def set_use_file(self, flag: bool) -> None: ...
 
 
 @dataclass
@@ -147,7 +148,7 @@ def _bind(c: Controls, lab: LabActions) -> None:
     c.distortion_terms.on_update(user(lambda: lab.update(distortion_terms=int(c.distortion_terms.value))))
     c.points_used.on_update(user(lambda: lab.update(
         max_points=0 if c.points_used.value >= c.points_used.max else int(c.points_used.value))))
-    c.use_file.on_update(user(lambda: lab.update(use_file=bool(c.use_file.value))))
+    c.use_file.on_update(user(lambda: lab.set_use_file(bool(c.use_file.value))))
     c.reset.on_click(user(lab.reset))
     c.random.on_click(user(lab.random_camera))
     c.upload.on_upload(lambda event: lab.load_upload(c.upload.value.name, c.upload.value.content))
