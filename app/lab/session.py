@@ -220,21 +220,22 @@ class LabSession:
                 if self._closed:
                     return
                 self._busy = True
-                if self._done != self._version:  # the newest state first: the views stay live
-                    job = None
-                    state, data, version = self._state, self._data, self._version
-                    since, self._pending_since = self._pending_since, None
-                else:
-                    job = self._jobs.popleft()
+                recompute = self._done != self._version  # the newest state first: the views stay live
+                job = None if recompute else self._jobs.popleft()
+            version = None
             try:
-                if job is None:
+                if recompute:
                     with CPU_SLOTS:
+                        # Take the state once the slot is ours: whatever arrived while waiting is included.
+                        with self._cond:
+                            state, data, version = self._state, self._data, self._version
+                            since, self._pending_since = self._pending_since, None
                         self._recompute(state, data, since)
                 else:
                     self._guarded("a background job", job)  # long (an experiment): no slot held
             finally:
                 with self._cond:
-                    if job is None:
+                    if version is not None:
                         self._done = version
                     self._busy = False
                     self._cond.notify_all()

@@ -61,27 +61,51 @@ def _subset(n: int) -> np.ndarray:
     return np.linspace(0, n - 1, MAX_DRAWN_POINTS).round().astype(int)
 
 
+# Mark coordinates are written as integers in tenths of a pixel inside a scale(0.1) group:
+# integer formatting is about 2.5 times faster than "%.1f", and as precise.
+_TENTHS = 10
+
+
+def _ints(p: np.ndarray) -> tuple:
+    q = np.asarray(p, float)
+    q = q[np.isfinite(q).all(axis=1)]
+    return tuple(np.rint(q * _TENTHS).astype(np.int64).ravel().tolist())
+
+
 def _circles(p: np.ndarray, r: float) -> str:
     if not len(p):
         return ""
-    arc = f"m-{r:.2f} 0a{r:.2f} {r:.2f} 0 1 0 {2 * r:.2f} 0a{r:.2f} {r:.2f} 0 1 0 -{2 * r:.2f} 0"
-    return (("M%.1f %.1f" + arc) * len(p)) % tuple(p.ravel())
+    r = int(round(r * _TENTHS))
+    arc = f"m-{r} 0a{r} {r} 0 1 0 {2 * r} 0a{r} {r} 0 1 0 -{2 * r} 0"
+    v = _ints(p)
+    return (("M%d %d" + arc) * (len(v) // 2)) % v
 
 
 def _dots(p: np.ndarray) -> str:
     # A zero-length segment with round caps is a dot: one path for all of them.
-    return ("M%.1f %.1fh0" * len(p)) % tuple(p.ravel()) if len(p) else ""
+    v = _ints(p)
+    return ("M%d %dh0" * (len(v) // 2)) % v if v else ""
 
 
 def _segments(a: np.ndarray, b: np.ndarray) -> str:
-    return ("M%.1f %.1fL%.1f %.1f" * len(a)) % tuple(np.hstack([a, b]).ravel()) if len(a) else ""
+    v = _ints(np.hstack([a, b]).reshape(-1, 2))
+    return ("M%d %dL%d %d" * (len(v) // 4)) % v if v else ""
 
 
 def _crosses(p: np.ndarray, r: float) -> str:
     if not len(p):
         return ""
-    cross = f"m-{r:.1f} -{r:.1f}l{2 * r:.1f} {2 * r:.1f}m0 -{2 * r:.1f}l-{2 * r:.1f} {2 * r:.1f}"
-    return (("M%.1f %.1f" + cross) * len(p)) % tuple(p.ravel())
+    r = int(round(r * _TENTHS))
+    cross = f"m-{r} -{r}l{2 * r} {2 * r}m0 -{2 * r}l-{2 * r} {2 * r}"
+    v = _ints(p)
+    return (("M%d %d" + cross) * (len(v) // 2)) % v
+
+
+def _marks(d: str, color: str, width: float, extra: str = "", clip: bool = False) -> str:
+    """One path of marks (coordinates in tenths), its stroke ``width`` in image pixels."""
+    path = (f'<path transform="scale({1 / _TENTHS:g})" d="{d}" stroke="{color}" '
+            f'stroke-width="{width * _TENTHS:.1f}" fill="none" {extra}/>')
+    return f'<g clip-path="url(#cl-clip)">{path}</g>' if clip else path
 
 
 def render_svg(result: LabResult) -> str:
@@ -112,30 +136,26 @@ def render_svg(result: LabResult) -> str:
     if obs is not None:
         out = obs.ideal_px[obs.outside]
         if len(out):
-            parts.append(f'<path clip-path="url(#cl-clip)" d="{_crosses(out[_subset(len(out))], 4 * s)}" '
-                         f'stroke="{COLORS["outside"]}" stroke-width="{1.5 * s:.2f}" fill="none"/>')
+            parts.append(_marks(_crosses(out[_subset(len(out))], 4 * s), COLORS["outside"], 1.5 * s, clip=True))
         if result.used_index is not None and len(result.used_index) < int(obs.visible.sum()):
             unused = np.setdiff1d(np.flatnonzero(obs.visible), result.used_index)
-            parts.append(f'<path d="{_circles(obs.pixels_px[unused][_subset(len(unused))], _CIRCLE_R * s)}" '
-                         f'stroke="{COLORS["unused"]}" stroke-width="{1.2 * s:.2f}" fill="none"/>')
+            parts.append(_marks(_circles(obs.pixels_px[unused][_subset(len(unused))], _CIRCLE_R * s),
+                                COLORS["unused"], 1.2 * s))
     gain = float(result.state.residual_gain)
     if result.reprojected_px is not None and len(idx):
         rep = result.reprojected_px[idx]
         tip = rep + gain * (observed[idx] - rep)
-        parts.append(f'<path clip-path="url(#cl-clip)" d="{_segments(rep, tip)}" stroke="{COLORS["residual"]}" stroke-width="{1.6 * s:.2f}" '
-                     'fill="none" stroke-linecap="round"/>')
+        parts.append(_marks(_segments(rep, tip), COLORS["residual"], 1.6 * s, 'stroke-linecap="round"', clip=True))
     outlier = np.zeros(len(observed), bool)
     if obs is not None and result.used_index is not None:
         outlier = obs.outlier[result.used_index]
     normal = idx[~outlier[idx]]
-    parts.append(f'<path d="{_circles(observed[normal], _CIRCLE_R * s)}" stroke="{COLORS["observed"]}" '
-                 f'stroke-width="{1.5 * s:.2f}" fill="none"/>')
+    parts.append(_marks(_circles(observed[normal], _CIRCLE_R * s), COLORS["observed"], 1.5 * s))
     if outlier.any():
-        parts.append(f'<path d="{_circles(observed[idx[outlier[idx]]], _CIRCLE_R * 1.6 * s)}" '
-                     f'stroke="{COLORS["outlier"]}" stroke-width="{2.5 * s:.2f}" fill="none"/>')
+        parts.append(_marks(_circles(observed[idx[outlier[idx]]], _CIRCLE_R * 1.6 * s), COLORS["outlier"], 2.5 * s))
     if result.reprojected_px is not None and len(idx):
-        parts.append(f'<path d="{_dots(result.reprojected_px[idx])}" stroke="{COLORS["reprojected"]}" '
-                     f'stroke-width="{2 * _DOT_R * s:.2f}" stroke-linecap="round" fill="none"/>')
+        parts.append(_marks(_dots(result.reprojected_px[idx]), COLORS["reprojected"], 2 * _DOT_R * s,
+                            'stroke-linecap="round"'))
     # The RMS in the corner, on a white plate so that it stays readable over the points.
     rms = result.rms_px
     rms_text = f"RMS {rms:.3f} px" if rms is not None else "no estimate"
