@@ -45,8 +45,9 @@ _LATENCY_HISTORY = 20_000
 # How many labs may compute and render at once, across all browsers. Each lab keeps its own
 # worker, but with 30 labs busy at once, 30 threads sharing the GIL would all finish late
 # (every update taking 30 times as long). One at a time, first come first served, each
-# update is done sooner: 30 clients dragging, p95 527 ms with 1 slot, 583 ms with 2,
-# 830 ms unlimited (``calib-lab bench --only lab``; most of a render holds the GIL).
+# update is done sooner: 30 clients dragging, p95 300 ms with 1 slot, 350 ms with 2, and
+# before slots (and taking the state only once the slot is granted) 830 ms
+# (``calib-lab bench --only lab`` on a loaded 2-core machine; most of a render holds the GIL).
 class FairSlots:
     """A semaphore that serves waiters first come, first served (threading's makes no promise).
 
