@@ -65,10 +65,12 @@ class BrowserLab:
         A rig that is not a stored scene (the benchmark).
     homework : callable, optional
         ``build(gui)`` for the Homework tab; :func:`app.views.homework_tab.build` by default.
+    pool : ComputePool, optional
+        Worker processes to compute in (the server's); by default this process.
     """
 
     def __init__(self, client, *, scene: str, data: PointsFile | None = None, rig: Rig | None = None,
-                 homework=None):
+                 homework=None, pool=None):
         self.client = client
         self.rig = rig
         self.rng = np.random.default_rng()
@@ -106,8 +108,9 @@ class BrowserLab:
         self.image_panel.set_width(_LEFT_WIDTH)
         self.info_panel.dock_below(self.image_panel)
         self.scene = scene3d.build(client.scene, client)
+        remote = {} if pool is None else {"compute_fn": pool.compute, "compute_slots": pool.slots}
         self.session = LabSession(state, render=self._render, report_error=self._show_alert, data=data, rig=rig,
-                                  name=f"client {client.client_id}")
+                                  name=f"client {client.client_id}", **remote)
         if data is not None:
             self._show_file(data)
             self._sync(state)

@@ -120,16 +120,32 @@ def build_controls(gui, lab: LabActions, state: LabState, *, scenes: list[str], 
     return c
 
 
+def _no_echo(handle) -> None:
+    """Do not queue viser's copy of each user change for the other browsers sharing the control.
+
+    These controls are one browser's own (``client.gui``): viser 1.1.1 still queues a
+    GuiUpdateMessage per incoming change, addressed to every client but the sender, which
+    here is nobody; it only wakes the client's send loop (20 times a second per dragging
+    browser). ``sync_cb`` is viser's hook for that copy (``_gui_api.py``, ``_create_gui_input``).
+    """
+    impl = getattr(handle, "_impl", None)
+    if impl is not None and hasattr(impl, "sync_cb"):
+        impl.sync_cb = None
+
+
 def _bind(c: Controls, lab: LabActions) -> None:
     """Tiny callbacks: read the live value, replace a field or call one action."""
 
     def field_setter(name, handle, cast):
-        def cb(event) -> None:
+        # async: run on viser's event loop as the message arrives (microseconds: replace one field,
+        # mark the lab dirty) rather than a hop through its thread pool for each message of a drag.
+        async def cb(event) -> None:
             if event.client is None:  # a programmatic change (sync): not the user
                 return
             lab.update(**{name: cast(handle.value)})
 
         handle.on_update(cb)
+        _no_echo(handle)
 
     casts = {"seed": lambda v: int(v), "normalize": bool, "show_rays": bool, "image_axes": str}
     for name, handle in c.inputs.items():

@@ -14,10 +14,15 @@ from calib.pointsfile import PointsFile
 from scenes import DEFAULT_SCENE, Rig, load_scene
 
 from .browser_lab import BrowserLab
+from .lab.pool import ComputePool
 
 __all__ = ["LabServer"]
 
 log = logging.getLogger(__name__)
+
+# Two processes compute while this one renders and sends: with 30 browsers dragging, one process
+# saturated one core (its GIL) and the second stayed idle (``calib-lab bench --only lab``).
+COMPUTE_WORKERS = 2
 
 
 class LabServer:
@@ -37,15 +42,20 @@ class LabServer:
         A rig that is not a stored scene (the benchmark).
     verbose : bool
         viser's own connection messages.
+    compute_workers : int
+        Processes that compute the labs (:class:`app.lab.pool.ComputePool`), so that
+        this process only renders and sends; 0 computes here.
     """
 
     def __init__(self, *, host: str = "127.0.0.1", port: int = 8080, scene: str = DEFAULT_SCENE,
-                 data: PointsFile | None = None, rig: Rig | None = None, verbose: bool = False, homework=None):
+                 data: PointsFile | None = None, rig: Rig | None = None, verbose: bool = False, homework=None,
+                 compute_workers: int = COMPUTE_WORKERS):
         import viser
 
         load_scene(scene)  # an unknown scene is a CalibError now, not in every browser
         self.scene, self.data, self.rig, self.homework = scene, data, rig, homework
         self.labs: dict[int, BrowserLab] = {}
+        self.pool = ComputePool(compute_workers) if compute_workers > 0 else None
         self._lock = threading.Lock()
         self.server = viser.ViserServer(host=host, port=port, label="Calib Lab", verbose=verbose)
         self.server.gui.configure_theme(show_share_button=False, control_width="large")
@@ -67,7 +77,8 @@ class LabServer:
 
     def _connect(self, client) -> None:
         try:
-            lab = BrowserLab(client, scene=self.scene, data=self.data, rig=self.rig, homework=self.homework)
+            lab = BrowserLab(client, scene=self.scene, data=self.data, rig=self.rig, homework=self.homework,
+                             pool=self.pool)
         except Exception:  # one page that cannot be built must not stop the server
             log.exception("could not build the lab of client %s", client.client_id)
             return
@@ -85,4 +96,6 @@ class LabServer:
             labs, self.labs = list(self.labs.values()), {}
         for lab in labs:
             lab.close()
+        if self.pool is not None:
+            self.pool.close()
         self.server.stop()

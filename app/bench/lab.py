@@ -82,10 +82,26 @@ def _clients_process(port: int, n_clients: int, duration_s: float, conn) -> None
         t.start()
     for t in threads:
         t.join()
-    conn.send((sent, sum(c.bytes_received for c in clients)))
+    conn.send((sent, sum(c.bytes_received for c in clients), time.process_time()))
     conn.recv()  # the server has finished: now the connections may close
     for c in clients:
         c.close()
+
+
+def _pool_cpu_s(server) -> float:
+    """CPU time (user + system) of the server's compute processes so far, from /proc (0 without them)."""
+    import os
+
+    pool = getattr(server, "pool", None)
+    total = 0.0
+    for pid in (pool.pids if pool is not None else []):
+        try:
+            with open(f"/proc/{pid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except OSError:  # not Linux, or the worker is gone
+            continue
+        total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime
+    return total
 
 
 def drag(n_clients: int, n_points: int, duration_s: float) -> dict:
@@ -124,14 +140,14 @@ def drag(n_clients: int, n_points: int, duration_s: float) -> dict:
                 out.append((result.state.alpha, time.perf_counter()))
 
             lab.session._render = render
-        cpu0 = time.process_time()
+        cpu0, pool0 = time.process_time(), _pool_cpu_s(server)
         here.send([lab.controls.inputs["alpha"]._impl.uuid for lab in labs])
         if not here.poll(duration_s + _CONNECT_TIMEOUT_S):
             raise RuntimeError("the headless clients did not finish")
-        sent, n_bytes = here.recv()
+        sent, n_bytes, clients_cpu_s = here.recv()
         for lab in labs:
             lab.session.wait_idle(_CONNECT_TIMEOUT_S)
-        cpu_s = time.process_time() - cpu0
+        cpu_s, pool_cpu_s = time.process_time() - cpu0, _pool_cpu_s(server) - pool0
         latencies, computes = [], []
         for i, lab in enumerate(labs):
             renders = shown[i]
@@ -144,7 +160,7 @@ def drag(n_clients: int, n_points: int, duration_s: float) -> dict:
         rendered = sum(len(r) for r in shown)
         return {"latencies_s": latencies, "sent": sum(len(s) for s in sent), "rendered": rendered,
                 "compute_s": statistics.median(computes) if computes else float("nan"),
-                "bytes": n_bytes, "server_cpu_s": cpu_s}
+                "bytes": n_bytes, "server_cpu_s": cpu_s, "pool_cpu_s": pool_cpu_s, "clients_cpu_s": clients_cpu_s}
     finally:
         server.stop()
         try:
@@ -167,7 +183,8 @@ def run(quick: bool) -> list[dict]:
                "n": n_points, "clients": n_clients,
                "p50_s": _percentile(lat, 50), "p95_s": _percentile(lat, 95),
                "compute_s": out["compute_s"], "sent": out["sent"], "rendered": out["rendered"],
-               "MB_sent": round(out["bytes"] / 1e6, 2), "server_cpu_s": out["server_cpu_s"]}
+               "MB_sent": round(out["bytes"] / 1e6, 2), "server_cpu_s": out["server_cpu_s"],
+               "pool_cpu_s": out["pool_cpu_s"], "clients_cpu_s": out["clients_cpu_s"]}
         target = TARGETS_MS.get(n_clients) if n_points == 491 else None
         if target is not None:
             row["target_p95_ms"] = target

@@ -101,6 +101,13 @@ class LabSession:
     compute_fn : callable
         ``compute_fn(state, data, rig=rig)``; :func:`compute` by default
         (tests slow it down or make it fail).
+    compute_slots : FairSlots, optional
+        When ``compute_fn`` runs in other processes (:class:`app.lab.pool.ComputePool`):
+        a lab computes and renders holding one of these slots (one per worker
+        process) instead of :data:`CPU_SLOTS`, so that this process renders one
+        lab while a worker computes another. By default computing and
+        rendering hold the one :data:`CPU_SLOTS` slot (they share this
+        process's GIL).
     name : str
         For the thread's name and the log.
     """
@@ -114,11 +121,13 @@ class LabSession:
         data: PointsFile | None = None,
         rig: Rig | None = None,
         compute_fn: Callable[..., LabResult] = compute,
+        compute_slots: FairSlots | None = None,
         name: str = "lab",
     ):
         self._render = render
         self._report_error = report_error
         self._compute = compute_fn
+        self._compute_slots = compute_slots
         self._rig = rig
         self._name = name
         self._cond = threading.Condition()
@@ -226,12 +235,7 @@ class LabSession:
             version = None
             try:
                 if recompute:
-                    with CPU_SLOTS:
-                        # Take the state once the slot is ours: whatever arrived while waiting is included.
-                        with self._cond:
-                            state, data, version = self._state, self._data, self._version
-                            since, self._pending_since = self._pending_since, None
-                        self._recompute(state, data, since)
+                    version = self._recompute()
                 else:
                     self._guarded("a background job", job)  # long (an experiment): no slot held
             finally:
@@ -241,11 +245,39 @@ class LabSession:
                     self._busy = False
                     self._cond.notify_all()
 
-    def _recompute(self, state: LabState, data: PointsFile | None, since: float | None) -> None:
+    def _take_state(self):
+        """The newest state, taken once a slot is ours: whatever arrived while waiting is included."""
+        with self._cond:
+            since, self._pending_since = self._pending_since, None
+            return self._state, self._data, self._version, since
+
+    def _recompute(self) -> int:
+        """Compute and render the newest state; returns the version shown."""
+        if self._compute_slots is None:  # computed in this process: one slot for both
+            with CPU_SLOTS:
+                state, data, version, since = self._take_state()
+                result = self._computed(state, data)
+                if result is not None:
+                    self._show(result, since)
+            return version
+        # Computed in a worker process: while this lab waits for its result, another lab holding the
+        # other slot renders with this process's GIL. The slot is kept through the rendering, so the
+        # state is as fresh as when the slot was granted (waiting for a render slot after the
+        # computation made the shown values older: 30 clients, p95 450 ms instead of 250).
+        with self._compute_slots:
+            state, data, version, since = self._take_state()
+            result = self._computed(state, data)
+            if result is not None:
+                self._show(result, since)
+        return version
+
+    def _computed(self, state: LabState, data: PointsFile | None) -> LabResult | None:
         result = self._guarded("the computation", lambda: self._compute(state, data, rig=self._rig))
-        if result is None:
-            return
-        self.computed += 1
+        if result is not None:
+            self.computed += 1
+        return result
+
+    def _show(self, result: LabResult, since: float | None) -> None:
         if self._guarded("updating the page", lambda: self._render(result), ok=True):
             self.rendered += 1
             self.last_result = result

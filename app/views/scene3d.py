@@ -12,7 +12,8 @@ of the centre); the quad is the rectangle spanned by the image's axes, which
 with skew (theta != 90 deg) differs slightly from the sheared pyramid base.
 
 Per-scene things (mesh, fiducials' positions) are sent once per scene; each
-update sends only the cameras, the fiducials' colours and a small image.
+update sends only the cameras, the fiducials' colours (when they change) and
+the image plane's pose, size and dots.
 """
 
 from __future__ import annotations
@@ -33,9 +34,12 @@ from .style import RGB
 __all__ = ["Scene3DHandles", "build", "update", "pyramid_segments"]
 
 MM = 1e-3  # metres per millimetre: the scene is drawn in metres
-# The image texture on the 3D image plane: small, it is seen from afar (drawn and JPEG-encoded in ~0.3 ms).
+# The image plane's picture (its frame): small, it is seen from afar.
 _TEXTURE_W = 256
-_DOT_SIZE_TEX = 2  # pixels: a 2 x 2 dot per point
+# The observed points on the image plane: about the 2 x 2 texels they were on a 256-texel-wide picture
+# of a plane about 0.2 m wide, lifted off the plane by less than that.
+_DOT_SIZE_M = 0.0018
+_DOT_LIFT_M = 0.001
 _TEXTURE_BACKGROUND = (226, 234, 246)
 # The pyramid's depth as a fraction of the camera's distance to the rig.
 _PYRAMID_FRACTION = 0.28
@@ -153,7 +157,7 @@ def pyramid_segments(camera: Camera, depth_mm: float) -> np.ndarray:
 
 @functools.lru_cache(maxsize=8)
 def _blank_texture(tw: int, th: int) -> np.ndarray:
-    """The empty image: a light blue-grey (the page is white) with a dark frame; copied per update."""
+    """The empty image: a light blue-grey (the page is white) with a dark frame; the dots are drawn over it."""
     img = np.empty((th, tw, 3), np.uint8)
     img[:] = _TEXTURE_BACKGROUND
     cv2.rectangle(img, (0, 0), (tw - 1, th - 1), (40, 40, 40), 2)
@@ -162,21 +166,18 @@ def _blank_texture(tw: int, th: int) -> np.ndarray:
 
 
 def _texture(result: LabResult) -> np.ndarray:
-    """The camera's image, small: observed points as dark dots on white (RGB uint8)."""
-    W, H = result.width_px, result.height_px
+    """The image plane's picture: the frame only (the same array while the image size stays)."""
     tw = _TEXTURE_W
-    th = max(1, int(round(tw * H / W)))
-    img = _blank_texture(tw, th).copy()
-    p = np.asarray(result.observed_px, float)
-    if len(p):
-        q = np.round(p * (tw / W)).astype(int)
-        ok = (q[:, 0] >= 0) & (q[:, 0] < tw) & (q[:, 1] >= 0) & (q[:, 1] < th)
-        q = q[ok]
-        dot = np.array(RGB["observed"], np.uint8)
-        for dy in range(_DOT_SIZE_TEX):  # a small square stamp per point, vectorised
-            for dx in range(_DOT_SIZE_TEX):
-                img[np.minimum(q[:, 1] + dy, th - 1), np.minimum(q[:, 0] + dx, tw - 1)] = dot
-    return img
+    return _blank_texture(tw, max(1, int(round(tw * result.height_px / result.width_px))))
+
+
+@functools.lru_cache(maxsize=256)
+def _wxyz(R_bytes: bytes) -> tuple[float, float, float, float]:
+    """viser's quaternion of R^T (camera to world) for R given as float64 bytes (the pose repeats while K moves)."""
+    from viser import transforms as tf
+
+    R = np.frombuffer(R_bytes).reshape(3, 3)
+    return tuple(float(q) for q in tf.SO3.from_matrix(R.T).wxyz)
 
 
 def _camera_nodes(h: Scene3DHandles, cameras: list[tuple[Camera, tuple[int, int, int]]], depth_mm: float) -> None:
@@ -203,33 +204,70 @@ def _camera_nodes(h: Scene3DHandles, cameras: list[tuple[Camera, tuple[int, int,
 
 
 def _image_node(h: Scene3DHandles, result: LabResult, camera: Camera, depth_mm: float) -> None:
-    from viser import transforms as tf
+    """The image on the camera's image plane: a framed quad, and the observed points as dots on it.
 
+    The quad's centre is the image centre back-projected to ``depth_mm``; its
+    axes are the camera's x and y (down), its size W x H pixels at that
+    depth. A pixel (u, v) lies at ((u - W/2) / W, (v - H/2) / H) of the
+    quad's width and height from its centre. The dots are a point cloud (a
+    few KB per update, nothing to encode) instead of a picture re-encoded as
+    JPEG on every update; the quad's picture (the frame) changes only with
+    the image size.
+    """
     W, H = camera.width_px, camera.height_px
+    R = camera.R_cam_world
     centre_cam = depth_mm * np.linalg.solve(camera.K, np.array([W / 2, H / 2, 1.0]))
     centre_cam = depth_mm * centre_cam / centre_cam[2]
-    pos = camera.R_cam_world.T @ (centre_cam - camera.t_cam_world_mm) * MM
+    pos = R.T @ (centre_cam - camera.t_cam_world_mm) * MM
     # The image's x along the camera's x, its y along the camera's y (down): viser's image quad
     # shows the picture's top at its local -y, as OpenCV's frame wants.
-    wxyz = tf.SO3.from_matrix(camera.R_cam_world.T).wxyz
+    wxyz = _wxyz(np.ascontiguousarray(R, dtype=float).tobytes())
     width_m = W * depth_mm / camera.alpha * MM
     height_m = H * depth_mm / (camera.beta / np.sin(camera.theta)) * MM
     tex = _texture(result)
     node = h.nodes.get("image")
+    pose = (tuple(pos), wxyz)
     if node is None:
         h.nodes["image"] = h.scene.add_image("/w/true/image", tex, width_m, height_m, format="jpeg",
-                                             jpeg_quality=80, position=tuple(pos), wxyz=tuple(wxyz))
+                                             jpeg_quality=80, position=pose[0], wxyz=wxyz)
     else:  # every property assignment is a message: send only what changed
-        node.image = tex
+        if node.image is not tex:
+            node.image = tex
         size = (width_m, height_m)
         if h.image_size != size:
             node.render_width, node.render_height = size
-        pose = (tuple(pos), tuple(wxyz))
         if h.image_pose != pose:
-            node.position, node.wxyz = pose
+            if h.image_pose is None or h.image_pose[0] != pose[0]:
+                node.position = pose[0]
+            if h.image_pose is None or h.image_pose[1] != wxyz:
+                node.wxyz = wxyz
         _show(node)
     h.image_size = (width_m, height_m)
-    h.image_pose = (tuple(pos), tuple(wxyz))
+    h.image_pose = pose
+    _image_dots(h, result, R, pos, width_m, height_m)
+
+
+def _image_dots(h: Scene3DHandles, result: LabResult, R: np.ndarray, centre_m: np.ndarray, width_m: float,
+                height_m: float) -> None:
+    """The observed points inside the image, on the image plane (just in front of the quad)."""
+    W, H = result.width_px, result.height_px
+    p = np.asarray(result.observed_px, float)
+    p = p[(p[:, 0] >= 0) & (p[:, 0] < W) & (p[:, 1] >= 0) & (p[:, 1] < H)] if len(p) else p.reshape(0, 2)
+    local = np.empty((len(p), 3))
+    local[:, 0] = (p[:, 0] / W - 0.5) * width_m
+    local[:, 1] = (p[:, 1] / H - 0.5) * height_m
+    local[:, 2] = -_DOT_LIFT_M  # towards the camera's centre, so the quad does not hide them
+    pts = (local @ R + centre_m).astype(np.float32)  # R^T applied to each row: camera axes to world
+    node = h.nodes.get("image_dots")
+    if node is not None and len(node.points) == len(pts):
+        node.points = pts
+        _show(node)
+        return
+    if node is not None:
+        node.remove()
+    h.nodes["image_dots"] = h.scene.add_point_cloud("/w/true/image_dots", pts, colors=RGB["observed"],
+                                                    point_size=_DOT_SIZE_M, point_shape="circle",
+                                                    precision="float32")
 
 
 def _show(node, visible: bool = True) -> None:
@@ -252,7 +290,7 @@ def _fiducial_colors(result: LabResult) -> np.ndarray:
 def update(h: Scene3DHandles, result: LabResult) -> None:
     rig, cam = result.rig, result.true_camera
     if rig is None or cam is None:  # a points file: no rig to draw; show the recovered camera only
-        for key in ("mesh", "fiducials", "image", "rays"):
+        for key in ("mesh", "fiducials", "image", "image_dots", "rays"):
             if key in h.nodes:
                 _show(h.nodes[key], False)
         h.rig_key = None

@@ -1,0 +1,197 @@
+"""ComputePool: :func:`app.lab.compute.compute` in worker processes, so that the server's GIL renders and sends.
+
+One server process holds one GIL: with 30 browsers dragging a slider, the
+computations (about 2 ms each), the rendering of the views and viser's sending
+all took turns on one core while the machine's second core stayed idle. The
+computation is a pure function of picklable values (a :class:`LabState`, a
+points file, a rig), so it runs just as well in another process; the server
+keeps the rendering (the handles live there).
+
+What crosses the process boundary per update: the state (about 0.5 KB) one
+way, the :class:`LabResult` without its rig (the mesh) the other. A rig that
+is not a stored scene and a points file are sent to a worker once and then
+named by a key (:class:`_Ref`); a worker that has not seen the key yet says so
+(:class:`_Missing`) and gets the object with the next call.
+
+>>> from app.lab.state import LabState
+>>> pool = ComputePool(workers=1)              # doctest: +SKIP
+>>> pool.compute(LabState.from_scene()).error  # doctest: +SKIP
+>>> pool.close()                               # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import itertools
+import logging
+import multiprocessing
+import queue
+import threading
+
+from calib.pointsfile import PointsFile
+from scenes import Rig, load_scene
+
+from .compute import LabResult, compute
+from .session import FairSlots
+from .state import LabState
+
+__all__ = ["ComputePool"]
+
+log = logging.getLogger(__name__)
+
+# Objects (rigs, points files) a worker keeps by key: a few labs' files and the benchmark's rigs.
+_WORKER_CACHE_SIZE = 16
+_cache: collections.OrderedDict[int, object] = collections.OrderedDict()  # in a worker process only
+
+
+@dataclasses.dataclass(frozen=True)
+class _Ref:
+    """An object sent by key: ``obj`` is None until a worker asked for it."""
+
+    key: int
+    obj: object = None
+
+
+@dataclasses.dataclass(frozen=True)
+class _Missing:
+    key: int
+
+
+def _resolve(ref: _Ref | None):
+    if ref is None:
+        return None
+    if ref.obj is not None:
+        _cache[ref.key] = ref.obj
+        while len(_cache) > _WORKER_CACHE_SIZE:
+            _cache.popitem(last=False)
+        return ref.obj
+    if ref.key not in _cache:
+        raise KeyError(ref.key)
+    _cache.move_to_end(ref.key)
+    return _cache[ref.key]
+
+
+def _work(state: LabState, data: _Ref | None, rig: _Ref | None):
+    """In a worker: compute, and return the result without its rig (the caller has it)."""
+    try:
+        data_obj, rig_obj = _resolve(data), _resolve(rig)
+    except KeyError as exc:
+        return _Missing(exc.args[0])
+    result = compute(state, data_obj, rig=rig_obj)
+    return dataclasses.replace(result, rig=None), result.rig is not None
+
+
+def _serve(conn) -> None:
+    """A worker process: compute what arrives on ``conn`` until it closes."""
+    while True:
+        try:
+            state, data, rig = conn.recv()
+        except (EOFError, OSError):  # the server has gone
+            return
+        try:
+            out = _work(state, data, rig)
+        except Exception as exc:  # a bug: the server's lab reports it (and the worker carries on)
+            out = _Failed(f"{type(exc).__name__}: {exc}")
+        conn.send(out)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Failed:
+    message: str
+
+
+class ComputeWorkerError(RuntimeError):
+    """An unexpected exception inside a compute worker (a bug), with its message."""
+
+
+class ComputePool:
+    """``compute(state, data, rig=rig)`` in ``workers`` processes; a drop-in for :func:`compute`.
+
+    Each worker is a process with a pipe; a call takes a free worker, sends
+    the state and waits on the pipe (this process's GIL is free meanwhile).
+    A plain pipe per worker instead of ``concurrent.futures``: its manager
+    and feeder threads cost about 0.8 ms of this process per call under the
+    30-client benchmark.
+
+    Parameters
+    ----------
+    workers : int
+        Processes (the machine's cores, less the one the server renders on, is a good number).
+
+    Notes
+    -----
+    If a worker dies, :meth:`compute` logs it once and computes in the
+    calling process from then on: slower, never wrong.
+    """
+
+    def __init__(self, workers: int = 2):
+        self.workers = int(workers)
+        self.slots = FairSlots(self.workers)  # LabSession's compute_slots: one lab per worker at a time
+        ctx = multiprocessing.get_context("spawn")  # not fork: the server's threads (viser's loop) are running
+        self._free: queue.SimpleQueue = queue.SimpleQueue()
+        self._procs = []
+        for _ in range(self.workers):
+            here, there = ctx.Pipe()
+            proc = ctx.Process(target=_serve, args=(there,), name="calib-lab-compute", daemon=True)
+            proc.start()
+            there.close()
+            self._procs.append(proc)
+            self._free.put(here)
+        self._keys: dict[int, tuple[object, int]] = {}  # id(obj) -> (obj, key); obj kept so the id stays its own
+        self._lock = threading.Lock()
+        self._counter = itertools.count(1)
+        self._broken = False
+
+    @property
+    def pids(self) -> list[int]:
+        return [p.pid for p in self._procs]
+
+    def _ref(self, obj) -> _Ref | None:
+        if obj is None:
+            return None
+        with self._lock:
+            entry = self._keys.get(id(obj))
+            if entry is None or entry[0] is not obj:
+                entry = (obj, next(self._counter))
+                self._keys[id(obj)] = entry
+                while len(self._keys) > 4 * _WORKER_CACHE_SIZE:  # forget the oldest (dicts keep order)
+                    self._keys.pop(next(iter(self._keys)))
+        return _Ref(entry[1])
+
+    def compute(self, state: LabState, data: PointsFile | None = None, *, rig: Rig | None = None) -> LabResult:
+        if self._broken:
+            return compute(state, data, rig=rig)
+        data_ref = self._ref(data if state.use_file else None)
+        rig_ref = self._ref(rig)
+        conn = self._free.get()
+        try:
+            for _ in range(3):  # at most: the data missing, then the rig missing
+                conn.send((state, data_ref, rig_ref))
+                out = conn.recv()
+                if not isinstance(out, _Missing):
+                    break
+                if data_ref is not None and out.key == data_ref.key:
+                    data_ref = _Ref(data_ref.key, data)
+                else:
+                    rig_ref = _Ref(rig_ref.key, rig)
+            else:
+                raise ComputeWorkerError("a compute worker kept losing the objects it was sent")
+        except (EOFError, OSError) as exc:  # the worker died, or the pool was closed
+            if not self._broken:
+                log.error("calib-lab: a compute worker is gone (%r); computing in the server process", exc)
+                self._broken = True
+            return compute(state, data, rig=rig)
+        finally:
+            self._free.put(conn)
+        if isinstance(out, _Failed):
+            raise ComputeWorkerError(out.message)
+        result, had_rig = out
+        if had_rig:
+            result = dataclasses.replace(result, rig=rig if rig is not None else load_scene(state.scene))
+        return result
+
+    def close(self) -> None:
+        self._broken = True  # late callers compute in-process
+        for proc in self._procs:
+            proc.terminate()
