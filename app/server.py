@@ -15,6 +15,7 @@ from scenes import DEFAULT_SCENE, Rig, load_scene
 
 from .browser_lab import BrowserLab
 from .lab.pool import ComputePool
+from .views.pages import prerender
 
 __all__ = ["LabServer"]
 
@@ -55,7 +56,7 @@ class LabServer:
         load_scene(scene)  # an unknown scene is a CalibError now, not in every browser
         self.scene, self.data, self.rig, self.homework = scene, data, rig, homework
         self.labs: dict[int, BrowserLab] = {}
-        self.pool = ComputePool(compute_workers) if compute_workers > 0 else None
+        self.pool = ComputePool(compute_workers, prerender=prerender) if compute_workers > 0 else None
         self._lock = threading.Lock()
         self.server = viser.ViserServer(host=host, port=port, label="Calib Lab", verbose=verbose)
         self.server.gui.configure_theme(show_share_button=False, control_width="large")

@@ -119,6 +119,10 @@ class LabResult:
     method_options : tuple of str
         The lab options the current method takes.
     compute_ms : float
+    prerendered : dict
+        View name -> its content, rendered from this result where it was computed
+        (a worker process: :class:`app.lab.pool.ComputePool`), so that the server
+        only sends it; empty when computed in the server (the views render then).
     """
 
     state: LabState
@@ -137,6 +141,7 @@ class LabResult:
     options: dict = field(default_factory=dict)
     method_options: tuple[str, ...] = ()
     compute_ms: float = 0.0
+    prerendered: dict = field(default_factory=dict)
 
     @property
     def has_truth(self) -> bool:

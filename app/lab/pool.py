@@ -72,25 +72,31 @@ def _resolve(ref: _Ref | None):
     return _cache[ref.key]
 
 
-def _work(state: LabState, data: _Ref | None, rig: _Ref | None):
-    """In a worker: compute, and return the result without its rig (the caller has it)."""
+def _work(state: LabState, data: _Ref | None, rig: _Ref | None, prerender=None):
+    """In a worker: compute (and prerender), and return the result without its rig (the caller has it)."""
     try:
         data_obj, rig_obj = _resolve(data), _resolve(rig)
     except KeyError as exc:
         return _Missing(exc.args[0])
     result = compute(state, data_obj, rig=rig_obj)
-    return dataclasses.replace(result, rig=None), result.rig is not None
+    pages = {}
+    if prerender is not None:
+        try:
+            pages = prerender(result)
+        except Exception:  # the server renders it again and reports the error in that lab's page
+            log.exception("calib-lab: prerendering failed in a compute worker")
+    return dataclasses.replace(result, rig=None, prerendered=pages), result.rig is not None
 
 
 def _serve(conn) -> None:
     """A worker process: compute what arrives on ``conn`` until it closes."""
     while True:
         try:
-            state, data, rig = conn.recv()
+            request = conn.recv()
         except (EOFError, OSError):  # the server has gone
             return
         try:
-            out = _work(state, data, rig)
+            out = _work(*request)
         except Exception as exc:  # a bug: the server's lab reports it (and the worker carries on)
             out = _Failed(f"{type(exc).__name__}: {exc}")
         conn.send(out)
@@ -118,6 +124,10 @@ class ComputePool:
     ----------
     workers : int
         Processes (the machine's cores, less the one the server renders on, is a good number).
+    prerender : callable, optional
+        ``prerender(result) -> dict`` run in the worker after the computation, into
+        ``LabResult.prerendered`` (:func:`app.views.pages.prerender`); a module-level
+        function (it is sent by name).
 
     Notes
     -----
@@ -125,8 +135,9 @@ class ComputePool:
     calling process from then on: slower, never wrong.
     """
 
-    def __init__(self, workers: int = 2):
+    def __init__(self, workers: int = 2, *, prerender=None):
         self.workers = int(workers)
+        self._prerender = prerender
         self.slots = FairSlots(self.workers)  # LabSession's compute_slots: one lab per worker at a time
         ctx = multiprocessing.get_context("spawn")  # not fork: the server's threads (viser's loop) are running
         self._free: queue.SimpleQueue = queue.SimpleQueue()
@@ -167,7 +178,7 @@ class ComputePool:
         conn = self._free.get()
         try:
             for _ in range(3):  # at most: the data missing, then the rig missing
-                conn.send((state, data_ref, rig_ref))
+                conn.send((state, data_ref, rig_ref, self._prerender))
                 out = conn.recv()
                 if not isinstance(out, _Missing):
                     break

@@ -21,6 +21,8 @@ from .style import esc
 
 __all__ = ["DerivationHandles", "build", "update", "render_html"]
 
+NAME = "derivation"  # its key in LabResult.prerendered (app.views.pages)
+
 # Matrix display limits: enough to see the pattern of eq. (2), small enough for a panel.
 _MAX_ROWS = 4
 _MAX_COLS = 12
@@ -50,7 +52,7 @@ def build(gui) -> DerivationHandles:
 
 
 def update(handles: DerivationHandles, result: LabResult) -> None:
-    content = render_html(result)
+    content = result.prerendered.get(NAME) or render_html(result)  # rendered in a compute worker, or here
     if content != handles.last:
         handles.html.content = content
         handles.last = content

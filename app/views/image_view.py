@@ -28,6 +28,8 @@ from .style import COLORS, esc
 
 __all__ = ["ImageViewHandles", "build", "update", "render_svg", "MAX_DRAWN_POINTS"]
 
+NAME = "image"  # its key in LabResult.prerendered (app.views.pages)
+
 # More marks than this make the page heavy (10,000 points: ~0.9 MB of SVG) without showing more.
 MAX_DRAWN_POINTS = 2500
 # Marker sizes in image pixels at 768 px width; scaled with the image width.
@@ -49,7 +51,7 @@ def build(gui) -> ImageViewHandles:
 
 
 def update(handles: ImageViewHandles, result: LabResult) -> None:
-    content = render_svg(result)
+    content = result.prerendered.get(NAME) or render_svg(result)  # rendered in a compute worker, or here
     if content != handles.last:  # unchanged pictures are not resent
         handles.html.content = content
         handles.last = content

@@ -15,6 +15,8 @@ from .style import esc, fmt_num
 
 __all__ = ["ResultsHandles", "build", "update", "render_html"]
 
+NAME = "results"  # its key in LabResult.prerendered (app.views.pages)
+
 _LABELS = {
     "alpha": "α (px)", "beta": "β (px)", "theta_deg": "θ (deg)", "u0": "u₀ (px)", "v0": "v₀ (px)",
     "R_x_deg": "R: x angle (deg)", "R_y_deg": "R: y angle (deg)", "R_z_deg": "R: z angle (deg)",
@@ -34,7 +36,7 @@ def build(gui) -> ResultsHandles:
 
 
 def update(handles: ResultsHandles, result: LabResult) -> None:
-    content = render_html(result)
+    content = result.prerendered.get(NAME) or render_html(result)  # rendered in a compute worker, or here
     if content != handles.last:
         handles.html.content = content
         handles.last = content

@@ -40,6 +40,8 @@ _TEXTURE_W = 256
 # of a plane about 0.2 m wide, lifted off the plane by less than that.
 _DOT_SIZE_M = 0.0018
 _DOT_LIFT_M = 0.001
+# More dots than this on a plane this small are a blur (and 12 bytes each per update): an even subset.
+_MAX_IMAGE_DOTS = 2500
 _TEXTURE_BACKGROUND = (226, 234, 246)
 # The pyramid's depth as a fraction of the camera's distance to the rig.
 _PYRAMID_FRACTION = 0.28
@@ -253,6 +255,8 @@ def _image_dots(h: Scene3DHandles, result: LabResult, R: np.ndarray, centre_m: n
     W, H = result.width_px, result.height_px
     p = np.asarray(result.observed_px, float)
     p = p[(p[:, 0] >= 0) & (p[:, 0] < W) & (p[:, 1] >= 0) & (p[:, 1] < H)] if len(p) else p.reshape(0, 2)
+    if len(p) > _MAX_IMAGE_DOTS:
+        p = p[np.linspace(0, len(p) - 1, _MAX_IMAGE_DOTS).round().astype(int)]
     local = np.empty((len(p), 3))
     local[:, 0] = (p[:, 0] / W - 0.5) * width_m
     local[:, 1] = (p[:, 1] / H - 0.5) * height_m

@@ -10,6 +10,8 @@ from .style import esc
 
 __all__ = ["StatusHandles", "build", "update", "render_html"]
 
+NAME = "status"  # its key in LabResult.prerendered (app.views.pages)
+
 
 @dataclass
 class StatusHandles:
@@ -30,7 +32,7 @@ def render_html(result: LabResult) -> str:
 
 
 def update(handles: StatusHandles, result: LabResult) -> None:
-    content = render_html(result)
+    content = result.prerendered.get(NAME) or render_html(result)  # rendered in a compute worker, or here
     if content != handles.last:
         handles.html.content = content
         handles.last = content

@@ -1,0 +1,29 @@
+"""The views' HTML of a result, rendered where the result was computed.
+
+:func:`prerender` runs in a compute worker process (:class:`app.lab.pool.ComputePool`)
+right after :func:`app.lab.compute.compute`: the image view's SVG, the status,
+the derivation and the results table are pure functions of the result, so the
+server process only sends the strings (about 1.2 ms of its one GIL less per
+update). Each view's ``update`` uses ``result.prerendered[NAME]`` when present
+and renders itself otherwise; both give the same string.
+"""
+
+from __future__ import annotations
+
+from app.lab.compute import LabResult
+
+from . import derivation_panel, image_view, results_table, status
+
+__all__ = ["prerender"]
+
+_RENDERERS = {
+    image_view.NAME: image_view.render_svg,
+    status.NAME: status.render_html,
+    derivation_panel.NAME: derivation_panel.render_html,
+    results_table.NAME: results_table.render_html,
+}
+
+
+def prerender(result: LabResult) -> dict[str, str]:
+    """View name -> content for ``result``."""
+    return {name: render(result) for name, render in _RENDERERS.items()}
