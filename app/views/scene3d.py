@@ -36,9 +36,9 @@ __all__ = ["Scene3DHandles", "build", "update", "pyramid_segments"]
 MM = 1e-3  # metres per millimetre: the scene is drawn in metres
 # The image plane's picture (its frame): small, it is seen from afar.
 _TEXTURE_W = 256
-# The observed points on the image plane: about the 2 x 2 texels they were on a 256-texel-wide picture
-# of a plane about 0.2 m wide, lifted off the plane by less than that.
-_DOT_SIZE_M = 0.0018
+# The observed points on the image plane (about 0.2 m wide): small dots, as the 2 x 2 texels of a
+# 256-texel-wide picture looked (viser draws 1.8 mm as blots that touch), lifted off the plane.
+_DOT_SIZE_M = 0.0007
 _DOT_LIFT_M = 0.001
 # More dots than this on a plane this small are a blur (and 12 bytes each per update): an even subset.
 _MAX_IMAGE_DOTS = 2500
