@@ -31,13 +31,14 @@ import numpy as np
 from calib.camera import Camera
 from calib.conventions import ImageAxes, pixels_in_axes
 from calib.derivation import Derivation
+from calib import normalization as hartley
 from calib.errors import CalibError
 from calib.methods import METHODS, method_options, solve
 from calib.methods.homogeneous import null_vector
 from calib.observations import Observations, observe
 from calib.pointsfile import PointsFile
 from calib.rotation import euler_xyz_deg_from_matrix, pose_from_orbit
-from calib.validate import check_rig_geometry, homogeneous
+from calib.validate import check_rig_geometry
 from scenes import Rig, load_scene
 
 from .state import RANGES, LabState
@@ -283,14 +284,17 @@ def _failure_moments(state: LabState, X: np.ndarray, uv: np.ndarray) -> list[str
         try:
             check_rig_geometry(X)
         except CalibError:
-            _, s = null_vector(homogeneous(X), pixels_in_axes(uv, state.height_px, state.image_axes),
-                               require_unique=False)
+            # In Hartley's frame the units of X and u, v drop out: a real rig's smallest ones stay near 1e-2.
+            norm = hartley.normalize(X, pixels_in_axes(uv, state.height_px, state.image_axes))
+            _, s = null_vector(norm.points_h, norm.pixels, require_unique=False)
             rel = s / s[0]
             k = int(np.sum(rel < _COLLAPSED_REL))
             tail = ", ".join(f"{x:.1e}" for x in rel[-5:])
-            out.append(f"A planar rig: the smallest singular values of P (relative to the largest) are {tail}. "
-                       f"{k} of them collapse to zero, so P m = 0 has a {k}-dimensional space of solutions "
-                       "and m is not unique. Use a rig with two faces.")
+            out.append(f"A planar rig: the smallest singular values of P (normalized, relative to the largest) "
+                       f"are {tail}. "
+                       f"{k} of them collapse to zero: the plane's equation n.X = d placed in the block of m1, "
+                       "of m2 or of m3 solves P m = 0 exactly, whatever the camera, so m is not unique "
+                       "(with exact data the camera's own m is a fourth). Use a rig with two faces.")
     return out
 
 

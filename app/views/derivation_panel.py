@@ -19,7 +19,7 @@ from calib.derivation import Derivation, Step
 
 from .style import esc
 
-__all__ = ["DerivationHandles", "build", "update", "render_html"]
+__all__ = ["DerivationHandles", "build", "update", "render_html", "step_html"]
 
 NAME = "derivation"  # its key in LabResult.prerendered (app.views.pages)
 
@@ -68,13 +68,13 @@ def render_html(result: LabResult) -> str:
         return f'<div class="cl" data-calib="derivation" data-steps="0">{head}{body}</div>'
     options = ", ".join(f"{k} = {v}" for k, v in result.options.items())
     intro = f"<p>Options: {esc(options)}</p>" if options else ""
-    steps = "".join(_step_html(i, s) for i, s in enumerate(d.steps, start=1))
+    steps = "".join(step_html(i, s) for i, s in enumerate(d.steps, start=1))
     warnings = "".join(f'<p class="cl-note">Warning (also above): {esc(w)}</p>' for w in d.warnings)
     return (f'<div class="cl" data-calib="derivation" data-steps="{len(d.steps)}" '
             f'data-method="{esc(d.method)}">{head}{intro}{steps}{warnings}</div>')
 
 
-def _step_html(i: int, step: Step) -> str:
+def step_html(i: int, step: Step) -> str:
     rows = "".join(f"<tr><th>{esc(_SYMBOLS.get(k, k.replace('_', ' ')))}</th><td{_data(k, v)}>{_value_html(k, v)}</td></tr>"
                    for k, v in step.values.items())
     note = f'<p class="cl-note">Note: {esc(step.note)}</p>' if step.note else ""

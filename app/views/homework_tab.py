@@ -20,7 +20,7 @@ from calib.homework.check import CORRECT, MISSING, CheckResult
 from calib.homework.items import short_tolerance
 from calib.homework.render import format_value
 
-from .derivation_panel import _step_html  # the lab's own rendering of a derivation step (MathML and values)
+from .derivation_panel import step_html  # the one rendering of a derivation step (MathML and values)
 from .style import esc
 
 __all__ = ["HomeworkTab", "build"]
@@ -217,7 +217,7 @@ def _feedback_html(result: CheckResult, key, errors: list[str]) -> str:
 
 
 def _key_html(key) -> str:
-    steps = "".join(_step_html(i, s) for i, s in enumerate(key.steps, start=1))
+    steps = "".join(step_html(i, s) for i, s in enumerate(key.steps, start=1))
     answers = "\n".join(f"{it.name} = {format_value(key.values[it.name])}" for it in items_of(key.kind))
     warnings = "".join(f'<p class="cl-moment">Warning: {esc(w)}</p>' for w in key.warnings)
     return (f'<div class="cl" data-calib="homework-key" data-steps="{len(key.steps)}"><h3>Key of '
