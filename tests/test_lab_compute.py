@@ -71,8 +71,11 @@ def test_more_noise_means_larger_errors():
 def test_planar_rig_is_an_error_with_collapsing_singular_values():
     r = compute(LabState.from_scene("plane"))
     assert r.derivation is None and "planar" in r.error
-    # Theory: a plane n.X = d adds (n, -d) in each of the m1, m2, m3 blocks to the camera's own null vector.
-    assert any("4 of them collapse" in m and "4-dimensional" in m for m in r.moments), r.moments
+    # Theory: a plane n.X = d gives (n, -d) in each of the m1, m2, m3 blocks, exact null vectors whatever the
+    # noise; with exact data the camera's own m is a fourth, with noise it stays at the noise level.
+    assert any("3 of them collapse" in m for m in r.moments), r.moments
+    exact = compute(LabState.from_scene("plane", sigma_px=0.0))
+    assert any("4 of them collapse" in m for m in exact.moments), exact.moments
 
 
 def test_too_few_points_says_how_many_are_needed():
