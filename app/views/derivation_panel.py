@@ -9,7 +9,6 @@ bracketed tables, their first rows only when large.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -17,9 +16,10 @@ from app.lab.compute import LabResult
 from app.mathml import to_mathml
 from calib.derivation import Derivation, Step
 
+from .html_view import HtmlViewHandles, build_html, show
 from .style import esc
 
-__all__ = ["DerivationHandles", "build", "update", "render_html", "step_html"]
+__all__ = ["build", "update", "render_html", "step_html"]
 
 NAME = "derivation"  # its key in LabResult.prerendered (app.views.pages)
 
@@ -41,21 +41,12 @@ _SYMBOLS = {
 }
 
 
-@dataclass
-class DerivationHandles:
-    html: object  # viser GuiHtmlHandle
-    last: str = ""
+def build(gui) -> HtmlViewHandles:
+    return build_html(gui, "derivation")
 
 
-def build(gui) -> DerivationHandles:
-    return DerivationHandles(gui.add_html('<div class="cl" data-calib="derivation">starting…</div>'))
-
-
-def update(handles: DerivationHandles, result: LabResult) -> None:
-    content = result.prerendered.get(NAME) or render_html(result)  # rendered in a compute worker, or here
-    if content != handles.last:
-        handles.html.content = content
-        handles.last = content
+def update(handles: HtmlViewHandles, result: LabResult) -> None:
+    show(handles, result.prerendered.get(NAME) or render_html(result))  # rendered in a compute worker, or here
 
 
 def render_html(result: LabResult) -> str:

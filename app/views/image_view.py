@@ -17,16 +17,15 @@ the legend); the RMS is always of all points.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from app.lab.compute import LabResult
 from calib.conventions import ImageAxes
 
+from .html_view import HtmlViewHandles, build_html, show
 from .style import COLORS, esc
 
-__all__ = ["ImageViewHandles", "build", "update", "render_svg", "MAX_DRAWN_POINTS"]
+__all__ = ["build", "update", "render_svg", "MAX_DRAWN_POINTS"]
 
 NAME = "image"  # its key in LabResult.prerendered (app.views.pages)
 
@@ -39,22 +38,13 @@ _DOT_R = 1.8
 _OUTSIDE_MARGIN = 0.12
 
 
-@dataclass
-class ImageViewHandles:
-    html: object  # viser GuiHtmlHandle
-    last: str = ""
-
-
-def build(gui) -> ImageViewHandles:
+def build(gui) -> HtmlViewHandles:
     """Add the image view to the current container of ``gui``."""
-    return ImageViewHandles(gui.add_html('<div class="cl" data-calib="image-view">starting…</div>'))
+    return build_html(gui, "image-view")
 
 
-def update(handles: ImageViewHandles, result: LabResult) -> None:
-    content = result.prerendered.get(NAME) or render_svg(result)  # rendered in a compute worker, or here
-    if content != handles.last:  # unchanged pictures are not resent
-        handles.html.content = content
-        handles.last = content
+def update(handles: HtmlViewHandles, result: LabResult) -> None:
+    show(handles, result.prerendered.get(NAME) or render_svg(result))  # rendered in a compute worker, or here
 
 
 def _subset(n: int) -> np.ndarray:

@@ -7,13 +7,12 @@ uncertainties (refine) and the residuals only.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from app.lab.compute import LabResult, ParamRow
 
+from .html_view import HtmlViewHandles, build_html, show
 from .style import esc, fmt_num
 
-__all__ = ["ResultsHandles", "build", "update", "render_html"]
+__all__ = ["build", "update", "render_html"]
 
 NAME = "results"  # its key in LabResult.prerendered (app.views.pages)
 
@@ -25,21 +24,12 @@ _LABELS = {
 }
 
 
-@dataclass
-class ResultsHandles:
-    html: object  # viser GuiHtmlHandle
-    last: str = ""
+def build(gui) -> HtmlViewHandles:
+    return build_html(gui, "results")
 
 
-def build(gui) -> ResultsHandles:
-    return ResultsHandles(gui.add_html('<div class="cl" data-calib="results">starting…</div>'))
-
-
-def update(handles: ResultsHandles, result: LabResult) -> None:
-    content = result.prerendered.get(NAME) or render_html(result)  # rendered in a compute worker, or here
-    if content != handles.last:
-        handles.html.content = content
-        handles.last = content
+def update(handles: HtmlViewHandles, result: LabResult) -> None:
+    show(handles, result.prerendered.get(NAME) or render_html(result))  # rendered in a compute worker, or here
 
 
 def _cell(name: str, kind: str, value: float | None, digits: int = 7) -> str:

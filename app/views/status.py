@@ -2,25 +2,18 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from app.lab.compute import LabResult
 
+from .html_view import HtmlViewHandles, build_html, show
 from .style import esc
 
-__all__ = ["StatusHandles", "build", "update", "render_html"]
+__all__ = ["build", "update", "render_html"]
 
 NAME = "status"  # its key in LabResult.prerendered (app.views.pages)
 
 
-@dataclass
-class StatusHandles:
-    html: object  # viser GuiHtmlHandle
-    last: str = ""
-
-
-def build(gui) -> StatusHandles:
-    return StatusHandles(gui.add_html('<div class="cl" data-calib="status"></div>'))
+def build(gui) -> HtmlViewHandles:
+    return build_html(gui, "status", "")
 
 
 def render_html(result: LabResult) -> str:
@@ -31,8 +24,5 @@ def render_html(result: LabResult) -> str:
     return f'<div class="cl" data-calib="status" data-moments="{len(result.moments)}">' + "".join(parts) + "</div>"
 
 
-def update(handles: StatusHandles, result: LabResult) -> None:
-    content = result.prerendered.get(NAME) or render_html(result)  # rendered in a compute worker, or here
-    if content != handles.last:
-        handles.html.content = content
-        handles.last = content
+def update(handles: HtmlViewHandles, result: LabResult) -> None:
+    show(handles, result.prerendered.get(NAME) or render_html(result))  # rendered in a compute worker, or here
