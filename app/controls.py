@@ -86,7 +86,7 @@ def build_controls(gui, lab: LabActions, state: LabState, *, scenes: list[str], 
     with gui.add_folder("Radial distortion (eq. 17)", expand_by_default=False):
         for p in (1, 2, 3):
             c.inputs[f"kappa{p}"] = _slider(gui, f"kappa{p}", f"kappa{p}", state,
-                                            f"lambda = 1 + sum kappa_p d^(2p); d in normalized coordinates")
+                                            "lambda = 1 + sum kappa_p d^(2p); d in normalized coordinates")
     with gui.add_folder("Data"):
         c.scene = gui.add_dropdown("scene", scenes, initial_value=state.scene, hint="the calibration rig")
         c.inputs["sigma_px"] = _slider(gui, "noise sigma (px)", "sigma_px", state, "Gaussian noise per coordinate")
