@@ -14,6 +14,13 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # as calib-lab itself runs (
 
 import numpy as np
 import pytest
+from hypothesis import settings
+
+# In CI (CI=true) hypothesis draws the same examples every run, so that a green main stays green;
+# locally it explores new ones each run. HYPOTHESIS_PROFILE overrides.
+settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True)
+settings.register_profile("dev", deadline=None, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci" if os.environ.get("CI") else "dev"))
 
 REPO = Path(__file__).resolve().parents[1]
 DATA_DIR = Path(os.environ.get("CALIB_LAB_DATA", REPO.parent / "shared" / "data")).resolve()

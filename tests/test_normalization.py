@@ -99,7 +99,12 @@ def test_radial_noise_free_unchanged(s, q):
     plain = radial.solve(s.points_world_mm, s.pixels_px, distortion_terms=q, center=c)
     normalized = radial.solve(s.points_world_mm, s.pixels_px, distortion_terms=q, center=c, normalize=True)
     _same_camera(normalized.estimate.camera, plain.estimate.camera)
-    np.testing.assert_allclose(normalized.estimate.camera.kappa, plain.estimate.camera.kappa, rtol=0, atol=1e-6)
+    # kappa_p matters through kappa_p d^(2p): compare each term at the image corner's radius, where it is
+    # largest (a far camera sees d ~ 0.2, and kappa3 then moves the image by ~1e-7 px per 1e-6).
+    r = plain.estimate.camera.corner_radius()
+    powers = r ** (2 * np.arange(1, q + 1))
+    np.testing.assert_allclose(np.array(normalized.estimate.camera.kappa) * powers,
+                               np.array(plain.estimate.camera.kappa) * powers, rtol=0, atol=1e-6)
 
 
 def test_m34_normalized_fixes_the_centroid_depth_not_the_origins():
