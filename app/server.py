@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import logging
+import socket
 import threading
 
 from calib.pointsfile import PointsFile
@@ -24,6 +25,18 @@ log = logging.getLogger(__name__)
 # Two processes compute while this one renders and sends: with 30 browsers dragging, one process
 # saturated one core (its GIL) and the second stayed idle (``calib-lab bench --only lab``).
 COMPUTE_WORKERS = 2
+
+
+def _check_address(host: str) -> None:
+    """Raise OSError unless this machine can listen on ``host`` (any port).
+
+    viser takes every OSError while binding for a busy port: it tries the next
+    1000 ports and then waits forever, so an unknown or foreign address would
+    hang ``calib-lab serve`` without a word.
+    """
+    family, kind, proto, _, address = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)[0]
+    with socket.socket(family, kind, proto) as probe:
+        probe.bind(address)
 
 
 class LabServer:
@@ -54,6 +67,7 @@ class LabServer:
         import viser
 
         load_scene(scene)  # an unknown scene is a CalibError now, not in every browser
+        _check_address(host)
         self.scene, self.data, self.rig, self.homework = scene, data, rig, homework
         self.labs: dict[int, BrowserLab] = {}
         self.pool = ComputePool(compute_workers, prerender=prerender) if compute_workers > 0 else None

@@ -266,3 +266,13 @@ def test_all_points_but_one_on_a_plane_is_not_unique():
     idx2 = np.r_[np.flatnonzero(on_face), np.flatnonzero(~on_face)[:2]]
     d = solve("homogeneous", rig.points_world_mm[idx2], scene_camera("two-faces").project(rig.points_world_mm[idx2])[0])
     assert d.estimate.rms_px < 1e-6
+
+
+def test_serve_on_an_address_not_of_this_machine():
+    """viser retries ports forever on such an address: serve says so at once (192.0.2.1: TEST-NET-1)."""
+    proc = subprocess.run([sys.executable, "-m", "app.cli.main", "serve", "--host", "192.0.2.1", "--port", "0"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stdout == ""
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: cannot listen on 192.0.2.1:0"), proc.stderr
