@@ -15,6 +15,9 @@ __all__ = ["check_correspondences", "check_rig_geometry", "check_in_front", "hom
 # digits, so a plane or a line read from one is flat only to ~1e-9 of its size;
 # a tape-measure rig is never 1e-6 thin (0.25 um across a 250 mm rig).
 _FLAT_TOL = 1e-6
+# No rig (1e15 mm is 6,700 au) or image is this large; far below it, squares and products of the
+# coordinates (P, Q, their SVDs) stay finite, where values near 1e300 made numpy's SVD fail.
+MAX_ABS_COORD = 1e15
 
 
 def homogeneous(points_world_mm: np.ndarray) -> np.ndarray:
@@ -55,7 +58,7 @@ def check_correspondences(
     Raises
     ------
     CalibError
-        Wrong shapes, too few points, non-finite values, a repeated 3D point,
+        Wrong shapes, too few points, non-finite or absurdly large values, a repeated 3D point,
         or a rig without depth (see :func:`check_rig_geometry`).
     """
     X = np.asarray(points_world_mm, dtype=float)
@@ -71,6 +74,10 @@ def check_correspondences(
         bad = ~(np.isfinite(X).all(axis=1) & np.isfinite(uv).all(axis=1))
         if bad.any():
             raise CalibError(f"{_name(int(np.argmax(bad)), labels)} has a non-finite value (NaN or infinity)")
+    if max(np.abs(X).max(initial=0.0), np.abs(uv).max(initial=0.0)) > MAX_ABS_COORD:
+        huge = (np.abs(X) > MAX_ABS_COORD).any(axis=1) | (np.abs(uv) > MAX_ABS_COORD).any(axis=1)
+        raise CalibError(f"{_name(int(np.argmax(huge)), labels)} has a coordinate beyond {MAX_ABS_COORD:g} "
+                         "(mm or px): no rig or image is that large")
     repeated = _first_repeated_pair(X)
     if repeated is not None:
         i, j = repeated

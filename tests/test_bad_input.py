@@ -75,6 +75,24 @@ def test_non_finite_library(good, bad, where):
         solve("homogeneous", data[:, :3], data[:, 3:])
 
 
+@pytest.mark.parametrize("method", sorted(METHODS))
+@pytest.mark.parametrize("where", [(3, 2), (7, 4)])  # a 3D coordinate, a pixel coordinate
+def test_absurdly_large_coordinate(good, method, where):
+    """Finite but near the float limit: numpy's SVD failed on it (a traceback) before the check."""
+    X, uv = good
+    data = np.column_stack([X, uv])
+    data[where] = 1e300
+    with pytest.raises(CalibError, match=rf"point {where[0] + 1} has a coordinate beyond 1e\+15"):
+        solve(method, data[:, :3], data[:, 3:])
+
+
+def test_radial_centre_far_away(good, tmp_path, capsys):
+    X, uv = good
+    code, out, err = run_cli(capsys, "solve", write(tmp_path, "p.txt", X, uv), "--method", "radial",
+                             "--center", "1e308", "1e308")
+    assert_one_line_error(code, out, err, "--center must lie within")
+
+
 @pytest.mark.parametrize("text", ["nan", "inf", "-Infinity"])
 def test_non_finite_in_file_names_its_line(good, text, tmp_path, capsys):
     X, uv = good

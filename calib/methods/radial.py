@@ -47,7 +47,7 @@ from ..decompose import decompose_radial
 from ..derivation import Derivation, Estimate, Step, reprojection
 from ..distortion import distort
 from ..errors import CalibError
-from ..validate import check_correspondences, check_in_front, homogeneous
+from ..validate import MAX_ABS_COORD, check_correspondences, check_in_front, homogeneous
 
 __all__ = ["solve", "design_matrix", "CENTERS", "MIN_POINTS", "MAX_TERMS"]
 
@@ -82,6 +82,8 @@ def _centre(center, center_from, X3, uv, labels, image_size_px, normalize) -> tu
         c = np.asarray(center, dtype=float).reshape(-1)
         if c.shape != (2,) or not np.isfinite(c).all():
             raise CalibError(f"--center must be two finite numbers U V (pixels), got {center!r}")
+        if np.abs(c).max() > MAX_ABS_COORD:  # as for the pixels: beyond it, Q (eq. 20) overflows
+            raise CalibError(f"--center must lie within {MAX_ABS_COORD:g} px, got {center!r}")
         return c, Step("", "Distortion centre: given", r"\mathbf{c} = (c_u, c_v)", {"center_px": c})
     center_from = "image" if center_from is None else center_from
     if center_from == "image":
