@@ -125,7 +125,7 @@ def distort(ideal_px, center_px, kappa, alpha, beta, theta, r_max=None) -> np.nd
     ------
     CalibError
         When f(r) stops increasing before ``r_max``, or a point's ideal radius
-        is beyond the largest f can reach.
+        is beyond the largest f can reach, or is not finite.
 
     Notes
     -----
@@ -140,6 +140,8 @@ def distort(ideal_px, center_px, kappa, alpha, beta, theta, r_max=None) -> np.nd
     if not any(kappa) or len(x) == 0:
         return x + c
     r_ideal = np.sqrt(np.maximum(d2_from_centered(x, alpha, beta, theta), 0.0))
+    if not np.all(np.isfinite(r_ideal)):  # a point at z = 0 (an optimizer's trial): no radius to solve for
+        raise CalibError("cannot distort a point with a non-finite ideal pixel (it projects to infinity)")
     limit = float(np.max(r_ideal)) * 1.5 + 1e-9 if r_max is None else float(r_max)
     r_ok = max_invertible_radius(kappa, limit * 4.0 + 10.0)
     if r_max is not None and r_ok < r_max:

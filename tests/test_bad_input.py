@@ -93,6 +93,14 @@ def test_radial_centre_far_away(good, tmp_path, capsys):
     assert_one_line_error(code, out, err, "--center must lie within")
 
 
+def test_distort_a_point_at_infinity():
+    """An optimizer's trial can put a point at z = 0: a CalibError (refine rejects the step), not numpy's."""
+    from calib.distortion import distort
+
+    with pytest.raises(CalibError, match="non-finite ideal pixel"):
+        distort(np.array([[1.0, 2.0], [np.nan, np.inf]]), (0.0, 0.0), (0.1,), 1.0, 1.0, np.pi / 2)
+
+
 @pytest.mark.parametrize("text", ["nan", "inf", "-Infinity"])
 def test_non_finite_in_file_names_its_line(good, text, tmp_path, capsys):
     X, uv = good
