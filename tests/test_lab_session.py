@@ -150,6 +150,23 @@ def test_close_stops_the_worker():
     assert not lab._thread.is_alive()
 
 
+
+def test_a_lab_closed_while_waiting_for_its_slot_computes_nothing():
+    """A browser that left mid-drag: its worker hands the slot on instead of computing for a gone page."""
+    from app.lab.session import FairSlots
+
+    slots, calls = FairSlots(1), []
+    slots.__enter__()  # another lab holds the only slot
+    lab = LabSession(LabState.from_scene(), render=lambda r: None, compute_slots=slots,
+                     compute_fn=lambda *a, **k: calls.append(1)).start()
+    _until(lambda: len(slots._waiting) == 1, what="the lab to wait for the slot")
+    lab.close(timeout=0.0)
+    slots.__exit__(None, None, None)
+    lab._thread.join(WAIT_S)
+    assert not lab._thread.is_alive()
+    assert calls == []
+    assert slots._free == 1 and not slots._waiting  # the slot came back
+
 # -- real viser handles, browser-less websocket clients -------------------------------------------------
 @pytest.fixture
 def server():

@@ -251,20 +251,16 @@ class LabSession:
             since, self._pending_since = self._pending_since, None
             return self._state, self._data, self._version, since
 
-    def _recompute(self) -> int:
-        """Compute and render the newest state; returns the version shown."""
-        if self._compute_slots is None:  # computed in this process: one slot for both
-            with CPU_SLOTS:
-                state, data, version, since = self._take_state()
-                result = self._computed(state, data)
-                if result is not None:
-                    self._show(result, since)
-            return version
-        # Computed in a worker process: while this lab waits for its result, another lab holding the
-        # other slot renders with this process's GIL. The slot is kept through the rendering, so the
-        # state is as fresh as when the slot was granted (waiting for a render slot after the
-        # computation made the shown values older: 30 clients, p95 450 ms instead of 250).
-        with self._compute_slots:
+    def _recompute(self) -> int | None:
+        """Compute and render the newest state; returns the version shown (None: closed meanwhile)."""
+        # Computed in this process: the one CPU_SLOTS slot for both. Computed in a worker process:
+        # while this lab waits for its result, another lab holding the other slot renders with this
+        # process's GIL. The slot is kept through the rendering, so the state is as fresh as when the
+        # slot was granted (waiting for a render slot after the computation made the shown values
+        # older: 30 clients, p95 450 ms instead of 250).
+        with CPU_SLOTS if self._compute_slots is None else self._compute_slots:
+            if self._closed:  # the browser left while this lab waited: give the slot to the next one
+                return None
             state, data, version, since = self._take_state()
             result = self._computed(state, data)
             if result is not None:
