@@ -202,7 +202,9 @@ class ComputePool:
             result = dataclasses.replace(result, rig=rig if rig is not None else load_scene(state.scene))
         return result
 
-    def close(self) -> None:
+    def close(self, timeout: float = 5.0) -> None:
         self._broken = True  # late callers compute in-process
         for proc in self._procs:
             proc.terminate()
+        for proc in self._procs:  # reaped: no zombie outlives the pool
+            proc.join(timeout)
