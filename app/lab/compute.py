@@ -21,6 +21,7 @@ anything else is a bug and propagates.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import sys
 import time
@@ -194,13 +195,7 @@ def compute(state: LabState, data: PointsFile | None = None, *, rig: Rig | None 
         result = _compute_file(state, data)
     else:
         result = _compute_scene(state, rig if rig is not None else load_scene(state.scene))
-    return _replace(result, compute_ms=(time.perf_counter() - t0) * 1e3)
-
-
-def _replace(result: LabResult, **changes) -> LabResult:
-    import dataclasses
-
-    return dataclasses.replace(result, **changes)
+    return dataclasses.replace(result, compute_ms=(time.perf_counter() - t0) * 1e3)
 
 
 def _options_for(state: LabState) -> tuple[dict, tuple[str, ...]]:
@@ -348,6 +343,14 @@ def _takes(method: str) -> frozenset[str]:
     return frozenset(method_options(method))
 
 
+def _table_params(camera: Camera, euler_deg) -> dict[str, float]:
+    """A camera's parameters by the results table's names (the rotation as Euler angles ``euler_deg``)."""
+    t = camera.t_cam_world_mm
+    return {"alpha": camera.alpha, "beta": camera.beta, "theta_deg": camera.theta_deg, "u0": camera.u0,
+            "v0": camera.v0, "R_x_deg": euler_deg[0], "R_y_deg": euler_deg[1], "R_z_deg": euler_deg[2],
+            "tx_mm": t[0], "ty_mm": t[1], "tz_mm": t[2]}
+
+
 def _truth_in_axes(state: LabState, camera: Camera) -> dict[str, float | None]:
     """The true parameters as a method recovers them in the chosen image axes.
 
@@ -356,11 +359,7 @@ def _truth_in_axes(state: LabState, camera: Camera) -> dict[str, float | None]:
     theta' = 180 - theta; R and t are then not comparable (the frame is
     left-handed; the derivation's checks say so).
     """
-    euler = _euler_deg(np.ascontiguousarray(camera.R_cam_world, dtype=float).tobytes())
-    truth = {"alpha": camera.alpha, "beta": camera.beta, "theta_deg": camera.theta_deg,
-             "u0": camera.u0, "v0": camera.v0,
-             "R_x_deg": euler[0], "R_y_deg": euler[1], "R_z_deg": euler[2],
-             "tx_mm": camera.t_cam_world_mm[0], "ty_mm": camera.t_cam_world_mm[1], "tz_mm": camera.t_cam_world_mm[2]}
+    truth = _table_params(camera, _euler_deg(np.ascontiguousarray(camera.R_cam_world, dtype=float).tobytes()))
     if ImageAxes(state.image_axes) is ImageAxes.V_UP:
         truth.update(v0=state.height_px - camera.v0, theta_deg=180.0 - camera.theta_deg)
         truth.update({k: None for k in ("R_x_deg", "R_y_deg", "R_z_deg", "tx_mm", "ty_mm", "tz_mm")})
@@ -381,10 +380,7 @@ def comparison_rows(state: LabState, camera: Camera | None, derivation: Derivati
     sigma: dict[str, float] = {}
     if derivation is not None:
         cam = derivation.estimate.camera
-        euler = euler_xyz_deg_from_matrix(cam.R_cam_world)
-        est = {"alpha": cam.alpha, "beta": cam.beta, "theta_deg": cam.theta_deg, "u0": cam.u0, "v0": cam.v0,
-               "R_x_deg": euler[0], "R_y_deg": euler[1], "R_z_deg": euler[2],
-               "tx_mm": cam.t_cam_world_mm[0], "ty_mm": cam.t_cam_world_mm[1], "tz_mm": cam.t_cam_world_mm[2]}
+        est = _table_params(cam, euler_xyz_deg_from_matrix(cam.R_cam_world))
         sigma = dict(derivation.estimate.sigma or {})
     rows = []
     for name, unit in _UNITS.items():
