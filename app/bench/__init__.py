@@ -29,7 +29,7 @@ import statistics
 import time
 from typing import Callable
 
-__all__ = ["SECTIONS", "Section", "median_time_s", "median_times_s"]
+__all__ = ["SECTIONS", "Section", "median_times_s"]
 
 Section = Callable[[bool], list[dict]]
 
@@ -50,22 +50,6 @@ SECTIONS: dict[str, Section] = {
     "experiment": _lazy("experiment"),  # Monte Carlo: 100 trials x 8 noise levels, batched versus trial by trial
     "lab": _lazy("lab"),  # slider change to all views sent: p50/p95, 491 and 10,000 points, 1 and 30 clients
 }
-
-
-def median_time_s(fn: Callable[[], object], *, repeats: int, warmup: int = 1) -> float:
-    """Median wall time of ``fn()`` in seconds over ``repeats`` calls, after ``warmup`` untimed ones.
-
-    The median, not the minimum or the mean: the machines this runs on are
-    shared, and one slow call should not move the figure.
-    """
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def median_times_s(fns: dict[str, Callable[[], object]], *, repeats: int, warmup: int = 1,

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from calib.conventions import DEFAULT_HEIGHT_PX, DEFAULT_WIDTH_PX, ImageAxes
 from scenes import DEFAULT_SCENE, load_scene
 
-__all__ = ["LabState", "Range", "RANGES", "IMAGE_SIZES", "KAPPA_FIELDS"]
+__all__ = ["LabState", "Range", "RANGES", "IMAGE_SIZES"]
 
 
 @dataclass(frozen=True)
@@ -54,8 +54,6 @@ RANGES: dict[str, Range] = {
     "outlier_fraction": Range(0.0, 0.5, 0.01),
     "residual_gain": Range(1.0, 200.0, 1.0),
 }
-
-KAPPA_FIELDS = ("kappa1", "kappa2", "kappa3")
 
 # Image sizes offered (W, H); 768 x 576 is the lecture's (Figure 1.17).
 IMAGE_SIZES: tuple[tuple[int, int], ...] = ((768, 576), (640, 480), (1024, 768), (1280, 960), (1920, 1080))

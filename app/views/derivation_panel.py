@@ -14,7 +14,7 @@ import numpy as np
 
 from app.lab.compute import LabResult
 from app.mathml import to_mathml
-from calib.derivation import Derivation, Step
+from calib.derivation import Step
 
 from .html_view import HtmlViewHandles, build_html, show
 from .style import esc
@@ -142,8 +142,3 @@ def _matrix_html(arr: np.ndarray) -> str:
     if arr.shape[0] > _MAX_ROWS or arr.shape[1] > _MAX_COLS:
         more = f'<div class="cl-note">first {len(rows)} of {arr.shape[0]} rows ({arr.shape[0]} × {arr.shape[1]})</div>'
     return f'<div style="overflow-x:auto"><table class="cl-mat">{body}</table></div>{more}'
-
-
-def step_titles(derivation: Derivation) -> list[str]:
-    """The steps as 'eq. (N) title' lines (for tests and the log)."""
-    return [f"eq. ({s.eq}) {s.title}" if s.eq else f"check {s.title}" for s in derivation.steps]
