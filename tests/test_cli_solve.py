@@ -103,3 +103,13 @@ def test_as_a_program(corner_file):
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == ""
     assert json.loads(proc.stdout)["beta"] == pytest.approx(cam.beta, rel=1e-8)
+
+
+@pytest.mark.parametrize("size", [("0", "0"), ("-5", "10")])
+def test_image_size_must_be_positive(tmp_path, capsys, size):
+    X = load_scene("corner").points_world_mm
+    path = tmp_path / "pts.txt"
+    path.write_text(format_points(X, scene_camera("corner").project(X)[0]))
+    assert main(["solve", str(path), "--image-size", *size]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: --image-size must be two positive")

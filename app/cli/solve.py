@@ -34,10 +34,14 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from calib.errors import CalibError
+
     from .report import format_report
 
     pf = read_points(args.file)
     width, height = args.image_size
+    if width <= 0 or height <= 0:
+        raise CalibError(f"--image-size must be two positive pixel counts W H, got {width} {height}")
     pixels = pixels_in_axes(pf.pixels_px, height, args.image_axes)
     options = {}  # only what was given: a method rejects options it does not take
     if args.fix is not None:
