@@ -60,7 +60,6 @@ from .methods import METHODS, homogeneous, m34
 from .methods import refine as refine_method
 from .methods import solve
 from .observations import observe
-from .rotation import pose_from_orbit
 from .uncertainty import inverse_normal_matrix
 from .validate import check_correspondences
 from .validate import homogeneous as homogeneous_points
@@ -103,12 +102,7 @@ def default_methods() -> tuple[str, ...]:
 
 def scene_camera(rig, *, kappa=()) -> Camera:
     """The camera of a stored scene: its default intrinsics and orbit view (and optional kappa)."""
-    v, k = rig.view, rig.intrinsics
-    R, t = pose_from_orbit(v["target_mm"], v["azimuth_deg"], v["elevation_deg"], v["distance_mm"],
-                           v.get("roll_deg", 0.0), up_world=v["up"], forward_world=v["forward"])
-    return Camera(alpha=k["alpha"], beta=k["beta"], theta=float(np.radians(k["theta_deg"])), u0=k["u0"], v0=k["v0"],
-                  R_cam_world=R, t_cam_world_mm=t, kappa=tuple(kappa), width_px=int(k["width_px"]),
-                  height_px=int(k["height_px"]))
+    return rig.default_camera(kappa=tuple(kappa))
 
 
 @dataclass(frozen=True, eq=False)

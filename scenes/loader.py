@@ -17,7 +17,9 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from calib.camera import Camera
 from calib.errors import CalibError
+from calib.rotation import pose_from_orbit
 
 __all__ = ["Rig", "list_scenes", "load_scene", "DEFAULT_SCENE"]
 
@@ -52,6 +54,16 @@ class Rig:
     mesh: trimesh.Trimesh
     view: dict
     intrinsics: dict
+
+    def default_camera(self, **changes) -> Camera:
+        """The camera of this rig's default ``view`` and ``intrinsics``; ``changes`` replace its attributes."""
+        v, k = self.view, self.intrinsics
+        R, t = pose_from_orbit(v["target_mm"], v["azimuth_deg"], v["elevation_deg"], v["distance_mm"],
+                               v.get("roll_deg", 0.0), up_world=v["up"], forward_world=v["forward"])
+        camera = Camera(alpha=k["alpha"], beta=k["beta"], theta=float(np.radians(k["theta_deg"])), u0=k["u0"],
+                        v0=k["v0"], R_cam_world=R, t_cam_world_mm=t, width_px=int(k["width_px"]),
+                        height_px=int(k["height_px"]))
+        return camera.replace(**changes) if changes else camera
 
 
 def list_scenes() -> list[str]:

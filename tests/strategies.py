@@ -101,13 +101,7 @@ def scene_camera(name: str, **changes) -> Camera:
     """
     from scenes import load_scene
 
-    rig = load_scene(name)
-    view, k = rig.view, rig.intrinsics
-    R, t = pose_from_orbit(view["target_mm"], view["azimuth_deg"], view["elevation_deg"], view["distance_mm"],
-                           view["roll_deg"], up_world=view["up"], forward_world=view["forward"])
-    camera = Camera(alpha=k["alpha"], beta=k["beta"], theta=float(np.radians(k["theta_deg"])), u0=k["u0"],
-                    v0=k["v0"], R_cam_world=R, t_cam_world_mm=t, width_px=k["width_px"], height_px=k["height_px"])
-    return camera.replace(**changes) if changes else camera
+    return load_scene(name).default_camera(**changes)
 
 
 @st.composite
