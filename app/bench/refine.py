@@ -16,8 +16,6 @@ point); ``measure()`` the figures by name and ``report(figures)`` them as text
 from __future__ import annotations
 
 import os
-import statistics
-import time
 from pathlib import Path
 
 import numpy as np
@@ -49,15 +47,6 @@ def _data() -> tuple[np.ndarray, np.ndarray, str]:
     return X, uv, "synthetic two-faces with kappa (-0.2, 0.05), 0.07 px noise (Oulu data not found)"
 
 
-def _median_s(fn, repeats: int) -> tuple[float, object]:
-    out, times = None, []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
-
-
 def _opencv(X, uv, K0, distortion: bool):
     import cv2
 
@@ -81,16 +70,23 @@ def measure(repeats: int = REPEATS) -> dict:
     """
     from calib.methods import METHODS, solve
 
+    from . import median_times_s
+
     X, uv, source = _data()
     K0 = solve("homogeneous", X, uv).estimate.camera.K
     figures = {"data": source, "n_points": len(X)}
-    t_ref, d = _median_s(lambda: solve("refine", X, uv, distortion_terms=2), repeats)
-    t_cv, rms_cv = _median_s(lambda: _opencv(X, uv, K0, True), repeats)
+    # Each pair is timed alternately (median_times_s), so both see the same load; then run once for the results.
+    refine_q2 = lambda: solve("refine", X, uv, distortion_terms=2)  # noqa: E731
+    opencv_k1k2 = lambda: _opencv(X, uv, K0, True)  # noqa: E731
+    t = median_times_s({"refine": refine_q2, "opencv": opencv_k1k2}, repeats=repeats)
+    t_ref, t_cv, d, rms_cv = t["refine"], t["opencv"], refine_q2(), opencv_k1k2()
     figures.update(refine_q2_s=t_ref, opencv_k1k2_s=t_cv, ratio_refine_over_opencv=t_ref / t_cv,
                    refine_q2_rms_px=d.estimate.rms_px, opencv_k1k2_rms_px=rms_cv,
                    refine_iterations=len(d.value("cost_per_iteration")) - 1)
-    t_ref0, d0 = _median_s(lambda: solve("refine", X, uv, distortion_terms=0, fix=("theta",)), repeats)
-    t_cv0, rms_cv0 = _median_s(lambda: _opencv(X, uv, K0, False), repeats)
+    refine_pinhole = lambda: solve("refine", X, uv, distortion_terms=0, fix=("theta",))  # noqa: E731
+    opencv_pinhole = lambda: _opencv(X, uv, K0, False)  # noqa: E731
+    t = median_times_s({"refine": refine_pinhole, "opencv": opencv_pinhole}, repeats=repeats)
+    t_ref0, t_cv0, d0, rms_cv0 = t["refine"], t["opencv"], refine_pinhole(), opencv_pinhole()
     figures.update(refine_pinhole_s=t_ref0, opencv_pinhole_s=t_cv0, ratio_pinhole=t_ref0 / t_cv0,
                    refine_pinhole_rms_px=d0.estimate.rms_px, opencv_pinhole_rms_px=rms_cv0)
     if "radial" in METHODS:
