@@ -9,13 +9,13 @@ reads a derivation recomputes a step.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
 from .camera import Camera
 
-__all__ = ["Step", "Estimate", "Derivation", "reprojection", "jsonable"]
+__all__ = ["Step", "Line", "Sheet", "Estimate", "Derivation", "reprojection", "residual_summary", "jsonable"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,6 +46,53 @@ class Step:
     def to_dict(self) -> dict:
         return {"eq": self.eq, "title": self.title, "latex": self.latex,
                 "values": jsonable(self.values), "note": self.note}
+
+
+@dataclass(frozen=True)
+class Line:
+    """The words of one step: the lecture's equation number, a title, the formula, a standing note.
+
+    ``title`` may hold ``{name}`` fields, filled when the step is made (e.g.
+    the size of the system).
+    """
+
+    eq: str
+    title: str
+    latex: str
+    note: str = ""
+
+
+class Sheet(Mapping[str, Line]):
+    """A method's words, apart from its arithmetic: key -> :class:`Line`.
+
+    The arithmetic emits ``SHEET.step("5", values)``; the title, the LaTeX and
+    the standing note come from here. A key is the equation number where the
+    step has one of its own (``"5"``), else a name (``"2-solve"``, ``"checks"``).
+
+    >>> sheet = Sheet({"2": Line("2", "The {rows} x 12 system", r"\mathcal{P}\mathbf{m} = 0")})
+    >>> s = sheet.step("2", {"n_points": 6}, rows=12)
+    >>> s.eq, s.title
+    ('2', 'The 12 x 12 system')
+    """
+
+    def __init__(self, lines: Mapping[str, Line]):
+        self._lines = dict(lines)
+
+    def __getitem__(self, key: str) -> Line:
+        return self._lines[key]
+
+    def __iter__(self):
+        return iter(self._lines)
+
+    def __len__(self) -> int:
+        return len(self._lines)
+
+    def step(self, key: str, values: dict[str, Any] | None = None, *, note: str | None = None,
+             **title_fields: Any) -> "Step":
+        """The step ``key`` with its computed ``values``; ``note`` replaces the standing note."""
+        line = self._lines[key]
+        title = line.title.format(**title_fields) if title_fields else line.title
+        return Step(line.eq, title, line.latex, dict(values or {}), line.note if note is None else note)
 
 
 @dataclass(frozen=True, eq=False)
@@ -137,6 +184,16 @@ def reprojection(observed_px: np.ndarray, reprojected_px: np.ndarray) -> tuple[n
     residuals = np.asarray(observed_px, float) - np.asarray(reprojected_px, float)
     rms = float(np.sqrt(np.einsum("ij,ij->", residuals, residuals) / len(residuals))) if len(residuals) else float("nan")
     return residuals, rms
+
+
+def residual_summary(residuals_px: np.ndarray) -> dict[str, float]:
+    """The values of every method's reprojection step: RMS, largest and median residual (px)."""
+    r = np.asarray(residuals_px, float)
+    norms = np.sqrt(np.einsum("ij,ij->i", r, r))
+    if not len(norms):
+        return {"rms_px": float("nan"), "max_residual_px": float("nan"), "median_residual_px": float("nan")}
+    return {"rms_px": float(np.sqrt(np.mean(norms**2))), "max_residual_px": float(norms.max()),
+            "median_residual_px": float(np.median(norms))}
 
 
 def jsonable(value: Any) -> Any:

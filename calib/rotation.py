@@ -14,6 +14,7 @@ __all__ = [
     "euler_xyz_deg_from_matrix",
     "pose_from_orbit",
     "orthonormality_error",
+    "nearest_rotation",
 ]
 
 
@@ -51,11 +52,21 @@ def euler_xyz_deg_from_matrix(R: np.ndarray) -> np.ndarray:
     """
     from scipy.spatial.transform import Rotation
 
+    return Rotation.from_matrix(nearest_rotation(R)).as_euler("xyz", degrees=True)
+
+
+def nearest_rotation(R: np.ndarray) -> np.ndarray:
+    """The rotation nearest (Frobenius) to R, or to each of a stack (..., 3, 3).
+
+    A linear estimate's R is orthonormal only up to noise (m34's eq. 16 builds
+    r1 and r2 separately). With R = U S V^T, the nearest rotation is
+    U diag(1, 1, det(U V^T)) V^T (the last factor keeps det = +1).
+    """
     U, _, Vt = np.linalg.svd(np.asarray(R, dtype=float))
-    Rn = U @ Vt  # nearest rotation: a linear estimate may be slightly off
-    if np.linalg.det(Rn) < 0:
-        Rn = U @ np.diag([1.0, 1.0, -1.0]) @ Vt
-    return Rotation.from_matrix(Rn).as_euler("xyz", degrees=True)
+    d = np.sign(np.linalg.det(U @ Vt))
+    U = U.copy()
+    U[..., :, 2] *= d[..., None]
+    return U @ Vt
 
 
 def pose_from_orbit(
