@@ -63,7 +63,7 @@ class Line:
 
 
 class Sheet(Mapping[str, Line]):
-    """A method's words, apart from its arithmetic: key -> :class:`Line`.
+    r"""A method's words, apart from its arithmetic: key -> :class:`Line`.
 
     The arithmetic emits ``SHEET.step("5", values)``; the title, the LaTeX and
     the standing note come from here. A key is the equation number where the

@@ -1,8 +1,25 @@
-"""Reading and writing correspondence files: one ``X Y Z u v`` a line.
+"""Reading and writing correspondence files: one ``X Y Z u v`` a line, as people have them.
 
-Values are separated by white space or commas; ``#`` starts a comment; blank
-lines are skipped. X, Y, Z in mm (world frame), u, v in pixels (see
-:mod:`calib.conventions` for the image axes).
+X, Y, Z in mm (world frame), u, v in pixels (see :mod:`calib.conventions` for
+the image axes). What a file may look like:
+
+- values separated by white space, commas, semicolons or tabs: detected from the
+  first data line, or given (``delimiter``); with semicolons a decimal comma
+  (``1,5``, a European spreadsheet's export) is read as a decimal point;
+- ``#`` starts a comment; blank lines are skipped; a UTF-8 byte-order mark and
+  Windows line endings are accepted;
+- an optional header line naming the columns, in any order and any case
+  (``X, Y, Z, u, v``; a unit suffix such as ``X_mm`` or ``u_px`` is allowed);
+- more than five columns (e.g. a stereo pair ``X Y Z u1 v1 u2 v2``): ``columns``
+  picks five, by number (counting from 1) or by header name.
+
+Every refusal names the line and says what was expected.
+
+>>> pf = parse_points("x;y;z;u;v\\n0;0;0;384,5;288\\n")
+>>> pf.pixels_px.tolist()
+[[384.5, 288.0]]
+>>> parse_points("X Y Z u1 v1 u2 v2\\n1 2 3 4 5 6 7\\n", columns=("X", "Y", "Z", "u2", "v2")).pixels_px.tolist()
+[[6.0, 7.0]]
 """
 
 from __future__ import annotations
@@ -10,15 +27,24 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 
 from .errors import CalibError
 from .textfile import read_text_file
+from .validate import MAX_ABS_COORD
 
-__all__ = ["PointsFile", "parse_points", "read_points", "format_points"]
+__all__ = ["PointsFile", "parse_points", "read_points", "format_points", "DELIMITERS", "COLUMNS"]
 
-_SPLIT = re.compile(r"[,\s]+")
+COLUMNS = ("X", "Y", "Z", "u", "v")
+# Name -> the separator it stands for; "auto" detects one from the first data line.
+DELIMITERS = {"auto": None, "space": " ", "comma": ",", "semicolon": ";", "tab": "\t"}
+_WHITE_OR_COMMA = re.compile(r"[,\s]+")
+# A number as a points file writes it. Python's float() also takes "1_0", "0x" is refused by both;
+# the strict form keeps a typo from being read as another number.
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
+_HEADER_NAME = re.compile(r"^([a-z]+\d*)(?:[_ ]?\(?(?:mm|px|pixels?|m)\)?)?$", re.IGNORECASE)
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,31 +61,135 @@ class PointsFile:
         return [f"{self.source} line {n}" for n in self.line_numbers]
 
 
-def parse_points(text: str, source: str = "input", max_points: int | None = None) -> PointsFile:
-    """Parse ``X Y Z u v`` lines.
+def _detect(body: str) -> str | None:
+    """The separator of a data line: semicolon or tab when present, else commas and white space."""
+    for sep in (";", "\t"):
+        if sep in body:
+            return sep
+    return None
+
+
+def _split(body: str, sep: str | None) -> list[str]:
+    if sep is None or sep in (",", " "):
+        return [f for f in _WHITE_OR_COMMA.split(body) if f]
+    fields = [f.strip() for f in body.split(sep)]
+    if fields and fields[-1] == "":
+        fields.pop()  # a trailing separator
+    if sep == ";":  # a semicolon file may write decimal commas
+        fields = [f.replace(",", ".") if "." not in f else f for f in fields]
+    return fields
+
+
+def _number(field: str) -> float | None:
+    return float(field) if _NUMBER.fullmatch(field) else None
+
+
+def _header(fields: list[str]) -> list[str] | None:
+    """The column names of a header line (lower-cased, units dropped), or None if it is not one.
+
+    A header names X, Y and Z and at least one u and one v column (``u``, ``u1``, ``u_px``).
+    """
+    names = []
+    for f in fields:
+        m = _HEADER_NAME.match(f.strip())
+        if m is None:
+            return None
+        names.append(m.group(1).lower())
+    has = set(names)
+    if {"x", "y", "z"} <= has and any(n.startswith("u") for n in has) and any(n.startswith("v") for n in has):
+        return names
+    return None
+
+
+def _pick(columns, header: list[str] | None, width: int, where: str) -> list[int]:
+    """Indices (from 0) of the X, Y, Z, u, v columns."""
+    if columns is None:
+        if header is not None and {"x", "y", "z", "u", "v"} <= set(header):
+            return [header.index(c) for c in ("x", "y", "z", "u", "v")]
+        if width != 5:
+            raise CalibError(f"{where}: expected 5 numbers X Y Z u v, got {width} (with more columns, name "
+                             "them in a header X Y Z u v, or pick five with columns)", parameter="columns")
+        return list(range(5))
+    columns = list(columns)
+    if len(columns) != 5:
+        raise CalibError(f"columns must name five columns (X Y Z u v), got {len(columns)}", parameter="columns")
+    out = []
+    for c in columns:
+        if isinstance(c, str) and not c.strip().isdigit():
+            if header is None or c.strip().lower() not in header:
+                known = ", ".join(header) if header else "none: the file has no header"
+                raise CalibError(f"no column named {c!r} (the header's names: {known})", parameter="columns")
+            out.append(header.index(c.strip().lower()))
+        else:
+            k = int(c)
+            if not 1 <= k <= width:
+                raise CalibError(f"column {k} does not exist: the lines have {width} (columns count from 1)",
+                                 parameter="columns")
+            out.append(k - 1)
+    return out
+
+
+def parse_points(text: str, source: str = "input", max_points: int | None = None, *,
+                 delimiter: str = "auto", columns: Sequence[int | str] | None = None) -> PointsFile:
+    """Parse ``X Y Z u v`` lines (see the module's docstring for the forms accepted).
+
+    Parameters
+    ----------
+    text : str
+    source : str
+        The file's name, for messages and labels.
+    max_points : int, optional
+        Refuse more points than this.
+    delimiter : {"auto", "space", "comma", "semicolon", "tab"}
+    columns : sequence of 5 int or str, optional
+        The X, Y, Z, u, v columns by number (from 1) or by header name.
 
     Raises
     ------
     CalibError
-        Naming the line of a malformed or non-finite entry, an empty file, or
-        more than ``max_points`` points.
+        Naming the line of a malformed, non-finite or absurdly large entry, an
+        empty file, or more than ``max_points`` points.
     """
+    if delimiter not in DELIMITERS:
+        raise CalibError(f"delimiter must be one of {', '.join(DELIMITERS)}, got {delimiter!r}",
+                         parameter="delimiter")
+    sep = DELIMITERS[delimiter]
+    text = text.removeprefix("\ufeff")
     rows, lines = [], []
+    header: list[str] | None = None
+    picked: list[int] | None = None
     for number, line in enumerate(text.splitlines(), start=1):
         body = line.split("#", 1)[0].strip()
         if not body:
             continue
-        fields = [f for f in _SPLIT.split(body) if f]
-        if len(fields) != 5:
-            raise CalibError(f"{source} line {number}: expected 5 numbers X Y Z u v, got {len(fields)}: {body[:60]!r}")
-        try:
-            values = [float(f) for f in fields]
-        except ValueError:
-            bad = next(f for f in fields if not _is_float(f))
-            raise CalibError(f"{source} line {number}: {bad[:30]!r} is not a number") from None
-        if not np.all(np.isfinite(values)):
-            raise CalibError(f"{source} line {number}: non-finite value (NaN or infinity)")
-        rows.append(values)
+        if delimiter == "auto" and picked is None and header is None:
+            sep = _detect(body)
+        fields = _split(body, sep)
+        where = f"{source} line {number}"
+        values = [_number(f) for f in fields]
+        if picked is None and header is None and all(v is None for v in values):
+            header = _header(fields)
+            if header is not None:
+                continue
+        if picked is None:
+            picked = _pick(columns, header, len(fields), where)
+        if columns is None and header is None and len(fields) != 5:
+            hint = " (semicolons here, but the first data line set another separator)" if ";" in body else ""
+            raise CalibError(f"{where}: expected 5 numbers X Y Z u v, got {len(fields)}: {body[:60]!r}{hint}")
+        if len(fields) <= max(picked):
+            raise CalibError(f"{where}: expected at least {max(picked) + 1} values (the columns picked for "
+                             f"X Y Z u v), got {len(fields)}: {body[:60]!r}")
+        bad = next((f for f, v in zip(fields, values) if v is None), None)
+        if bad is not None:
+            hint = (" (the values look separated by semicolons: give the delimiter)" if ";" in bad else "")
+            raise CalibError(f"{where}: {bad[:30]!r} is not a number{hint}")
+        row = [values[k] for k in picked]
+        if not np.all(np.isfinite(row)):
+            raise CalibError(f"{where}: non-finite value (NaN or infinity)")
+        if max(abs(x) for x in row) > MAX_ABS_COORD:
+            raise CalibError(f"{where}: a coordinate beyond {MAX_ABS_COORD:g} (mm or px): no rig or image "
+                             "is that large")
+        rows.append(row)
         lines.append(number)
         if max_points is not None and len(rows) > max_points:
             raise CalibError(f"{source}: more than {max_points} points; the limit keeps the lab responsive")
@@ -69,18 +199,12 @@ def parse_points(text: str, source: str = "input", max_points: int | None = None
     return PointsFile(data[:, :3], data[:, 3:], tuple(lines), source)
 
 
-def _is_float(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
-
-
-def read_points(path: str | Path, max_points: int | None = None) -> PointsFile:
+def read_points(path: str | Path, max_points: int | None = None, *, delimiter: str = "auto",
+                columns: Sequence[int | str] | None = None) -> PointsFile:
     """Read a points file (see :func:`parse_points`)."""
     text = read_text_file(path, "points")
-    return parse_points(text, source=Path(path).name, max_points=max_points)
+    return parse_points(text, source=Path(path).name, max_points=max_points, delimiter=delimiter,
+                        columns=columns)
 
 
 def format_points(points_world_mm: np.ndarray, pixels_px: np.ndarray) -> str:

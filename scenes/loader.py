@@ -92,19 +92,31 @@ def _panel(face: dict, thickness: float) -> trimesh.Trimesh:
     return box
 
 
-@functools.lru_cache(maxsize=None)
 def load_scene(name: str) -> Rig:
     """Load a stored rig by name (see :func:`list_scenes`).
+
+    Only a shipped name is accepted: a name is never turned into a path (a
+    browser may send ``../../x``), and the cache holds the shipped scenes only.
 
     Raises
     ------
     CalibError
         For an unknown name.
     """
-    path = DATA_DIR / f"{name}.json"
-    if not path.is_file():
-        raise CalibError(f"unknown scene {name!r}; choose one of {', '.join(list_scenes())}")
-    spec = json.loads(path.read_text(encoding="utf-8"))
+    if not isinstance(name, str) or name not in _shipped():
+        shown = repr(name)[:40]
+        raise CalibError(f"unknown scene {shown}; choose one of {', '.join(list_scenes())}", parameter="scene")
+    return _load(name)
+
+
+@functools.lru_cache(maxsize=1)
+def _shipped() -> frozenset[str]:
+    return frozenset(list_scenes())
+
+
+@functools.lru_cache(maxsize=None)  # bounded by _shipped(): one entry per shipped scene
+def _load(name: str) -> Rig:
+    spec = json.loads((DATA_DIR / f"{name}.json").read_text(encoding="utf-8"))
     body = spec["body"]
     if "faces" in spec:
         parts = [_face_points(f) for f in spec["faces"]]

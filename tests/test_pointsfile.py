@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -30,9 +32,66 @@ def test_separators_comments_and_blank_lines():
 
 def test_read_points_names_the_file(tmp_path):
     path = tmp_path / "rig.csv"
-    path.write_text("X_mm,Y_mm,Z_mm,u_px,v_px\n1,2,3,4,5\n")  # a CSV header must be a comment
-    with pytest.raises(CalibError, match=r"^rig.csv line 1: 'X_mm' is not a number$"):
+    path.write_text("X_mm,Y_mm,Z_mm,u_px,v_px\n1,2,3,4,5\n1,2,3,4,five\n")
+    with pytest.raises(CalibError, match=r"^rig.csv line 3: 'five' is not a number$"):
         read_points(path)
+
+
+ROWS = np.array([[1.5, 2, 3, 384.25, 288], [-4, 5.5, 6, 100, 200.75], [7, 8, 9.125, 1e-3, 5e2]])
+
+
+def _lines(sep: str, rows=ROWS, decimal: str = ".") -> list[str]:
+    return [sep.join(f"{x:g}".replace(".", decimal) for x in row) for row in rows]
+
+
+@pytest.mark.parametrize("sep, decimal", [(";", "."), (";", ","), ("\t", "."), (",", "."), (" ", "."),
+                                          ("; ", ",")])
+def test_separators_detected(sep, decimal):
+    """Semicolon (a European spreadsheet: decimal commas too), tab, comma or space, found from the data."""
+    pf = parse_points("\n".join(_lines(sep, decimal=decimal)) + "\n")
+    assert np.array_equal(np.column_stack([pf.points_world_mm, pf.pixels_px]), ROWS)
+
+
+def test_header_in_any_order_bom_and_crlf():
+    order = [4, 0, 3, 2, 1]  # v X u Z Y
+    names = ["v_px", "X_mm", "U", "z", "Y"]
+    text = "\ufeff" + ";".join(names) + "\r\n" + "\r\n".join(_lines(";", ROWS[:, order])) + "\r\n"
+    pf = parse_points(text, source="excel.csv")
+    assert np.array_equal(np.column_stack([pf.points_world_mm, pf.pixels_px]), ROWS)
+    assert pf.line_numbers == (2, 3, 4)
+
+
+def test_columns_pick_five_of_a_stereo_pair():
+    right = ROWS[:, 3:] + 10.0
+    stereo = np.column_stack([ROWS, right])  # X Y Z u1 v1 u2 v2
+    body = "\n".join(" ".join(f"{x:g}" for x in row) for row in stereo) + "\n"
+    by_number = parse_points(body, columns=(1, 2, 3, 6, 7))
+    by_name = parse_points("X Y Z u1 v1 u2 v2\n" + body, columns=("x", "y", "z", "u2", "v2"))
+    for pf in (by_number, by_name):
+        assert np.array_equal(pf.pixels_px, right) and np.array_equal(pf.points_world_mm, ROWS[:, :3])
+    with pytest.raises(CalibError, match="expected 5 numbers X Y Z u v, got 7 .*columns"):
+        parse_points(body)
+    with pytest.raises(CalibError, match="column 8 does not exist: the lines have 7"):
+        parse_points(body, columns=(1, 2, 3, 6, 8))
+    with pytest.raises(CalibError, match="no column named 'w2'"):
+        parse_points("X Y Z u1 v1 u2 v2\n" + body, columns=("x", "y", "z", "u2", "w2"))
+
+
+@pytest.mark.parametrize("field", ["1_0", "0x10", "1e", "--1", "1.2.3"])
+def test_only_plain_numbers(field):
+    """Python's float() reads '1_0' as 10; a points file's number is plain decimal."""
+    with pytest.raises(CalibError, match=rf"^f line 2: '{re.escape(field)}' is not a number$"):
+        parse_points(f"1 2 3 4 5\n1 2 3 4 {field}\n", source="f")
+
+
+def test_absurd_coordinates_name_their_line():
+    with pytest.raises(CalibError, match=r"^f line 2: a coordinate beyond 1e\+15"):
+        parse_points("1 2 3 4 5\n1 2 3 1e299 5\n", source="f")
+
+
+def test_mixed_separator_gets_a_hint():
+    with pytest.raises(CalibError, match="semicolons here"):
+        parse_points("1 2 3 4 5\n1;2;3;4;5\n")
 
 
 @pytest.mark.parametrize("line, message", [
@@ -92,3 +151,25 @@ def test_bad_paths(tmp_path):
     (tmp_path / "latin1.txt").write_bytes("1 2 3 4 5 # caf\xe9\n".encode("latin-1"))
     with pytest.raises(CalibError, match="not a text file"):
         read_points(tmp_path / "latin1.txt")
+
+
+def test_only_regular_files_are_read(tmp_path):
+    """A FIFO would block and a device never end: both are refused by name, at once."""
+    import os
+
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    with pytest.raises(CalibError, match=r"pipe: is a FIFO, not a points file"):
+        read_points(fifo)
+    with pytest.raises(CalibError, match=r"^/dev/zero: is a device, not a points file"):
+        read_points("/dev/zero")
+
+
+def test_files_are_read_with_a_size_cap(tmp_path):
+    from calib.textfile import read_text_file
+
+    big = tmp_path / "big.txt"
+    big.write_text("1 2 3 4 5\n" * 300)
+    with pytest.raises(CalibError, match="larger than"):
+        read_text_file(big, "points", max_bytes=1000)
+    assert read_text_file(big, "points", max_bytes=3000).count("\n") == 300

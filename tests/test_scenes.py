@@ -91,3 +91,22 @@ def test_default_view_calibrates(name):
 def test_unknown_scene():
     with pytest.raises(CalibError, match="unknown scene 'cube'; choose one of cloud, corner, plane, two-faces"):
         load_scene("cube")
+
+
+@pytest.mark.parametrize("name", ["../scenes/data/two-faces", "../../../../tmp/x/evil", "/etc/passwd",
+                                  "two-faces.json", "", "two-faces/../corner", None, 3])
+def test_a_scene_is_a_shipped_name_never_a_path(name):
+    """A browser can send any string as the scene: none of them reaches the file system."""
+    with pytest.raises(CalibError, match=r"^unknown scene .*; choose one of .*two-faces"):
+        load_scene(name)
+
+
+def test_the_scene_cache_holds_only_shipped_scenes():
+    from scenes.loader import _load
+
+    for name in list_scenes():
+        load_scene(name)
+    for bad in ("a", "b", "../c"):
+        with pytest.raises(CalibError):
+            load_scene(bad)
+    assert _load.cache_info().currsize <= len(list_scenes())
