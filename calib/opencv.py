@@ -1,0 +1,212 @@
+"""OpenCV out and in: export a calibration in OpenCV's layout, and run OpenCV on the same points.
+
+OpenCV users calibrating a 3D rig need what the linear methods compute:
+``cv2.calibrateCamera`` refuses a non-planar rig without an initial K
+("For non-planar calibration rigs the initial intrinsic matrix must be
+specified"), and the linear K is that initial K.
+
+The two distortion models are inverse to each other. The lecture's (eq. 17-18)
+scales the *observed* normalized point by lambda(d^2) to get the ideal one,
+
+    n_ideal = n (1 + kappa_1 |n|^2 + kappa_2 |n|^4 + kappa_3 |n|^6),
+
+OpenCV's scales the *ideal* one to get the observed,
+
+    n = n_ideal (1 + k_1 r^2 + k_2 r^4 + k_3 r^6),  r = |n_ideal|,
+
+with n in the camera's normalized coordinates (n = K2^-1 (p - c), K2 the upper
+left 2 x 2 of K). No k1, k2, k3 reproduce a given kappa exactly; the export
+fits them by least squares over the radii the image covers and reports the
+largest pixel mismatch, measured with ``cv2.projectPoints`` itself. OpenCV's
+projection has no skew (it reads fx, fy, cx, cy of the camera matrix only): a
+camera with theta != 90 deg is exported with its skew entry written, and the
+mismatch then includes the skew's share.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .camera import Camera
+from .errors import CalibError
+
+__all__ = ["OpenCVCalibration", "to_opencv", "write_opencv", "read_opencv", "calibrate_opencv",
+           "EXPORT_SUFFIXES"]
+
+EXPORT_SUFFIXES = (".yml", ".yaml", ".json")
+# Radii sampled for the fit, and the grid of pixels the mismatch is measured on.
+_FIT_SAMPLES = 400
+_GRID = 33
+# calibrateCamera's stopping rule for the comparison: as tight as its optimum is reproducible.
+CRITERIA_COUNT, CRITERIA_EPS = 500, 1e-15
+
+
+@dataclass(frozen=True, eq=False)
+class OpenCVCalibration:
+    """A calibration in OpenCV's terms.
+
+    Attributes
+    ----------
+    camera_matrix : (3, 3) ndarray
+    distortion_coefficients : (5,) ndarray
+        k1, k2, p1, p2, k3 (p1 = p2 = 0: the lecture's model is radial).
+    rvec, tvec : (3,) ndarray
+        Rodrigues vector of R_cam_world, and t (mm).
+    image_width, image_height : int
+    rms : float
+        The calibration's RMS reprojection error (px), as computed by Calib Lab.
+    mismatch_px : float
+        The largest distance over the image between OpenCV's projection with
+        these coefficients and the lecture's model (0 for a pinhole camera
+        without skew).
+    """
+
+    camera_matrix: np.ndarray
+    distortion_coefficients: np.ndarray
+    rvec: np.ndarray
+    tvec: np.ndarray
+    image_width: int
+    image_height: int
+    rms: float
+    mismatch_px: float
+
+
+def _fit_k(kappa: tuple[float, ...], r_max: float) -> np.ndarray:
+    """k1, k2, k3 of OpenCV's model closest to the inverse of lambda over observed radii [0, r_max]."""
+    d = np.linspace(0.0, r_max, _FIT_SAMPLES)[1:]
+    lam = 1.0 + sum(k * d ** (2 * p) for p, k in enumerate(kappa, start=1))
+    r = d * lam  # the ideal radius of each observed one
+    # d = r (1 + k1 r^2 + k2 r^4 + k3 r^6), weighted by r so that the error is in radius (pixels / f).
+    A = np.column_stack([r ** (2 * j + 1) for j in range(1, 4)])
+    k, *_ = np.linalg.lstsq(A, d - r, rcond=None)
+    return k
+
+
+def _grid_points(camera: Camera) -> np.ndarray:
+    """Camera-frame points (z = 1) whose lecture-model images cover the image on a grid."""
+    from .distortion import d2_from_centered, lambda_from_d2
+
+    u, v = np.meshgrid(np.linspace(0, camera.width_px, _GRID), np.linspace(0, camera.height_px, _GRID))
+    observed = np.column_stack([u.ravel(), v.ravel()])
+    x = observed - camera.distortion_center_px
+    lam = lambda_from_d2(d2_from_centered(x, camera.alpha, camera.beta, camera.theta), camera.kappa)
+    ideal = camera.distortion_center_px + lam[:, None] * x
+    n = np.linalg.solve(camera.K, np.column_stack([ideal, np.ones(len(ideal))]).T).T
+    return observed, n
+
+
+def to_opencv(camera: Camera, rms_px: float) -> OpenCVCalibration:
+    """The calibration in OpenCV's layout, with k1..k3 fitted and the mismatch measured.
+
+    Raises
+    ------
+    CalibError
+        A mirrored camera (det R < 0: v-up pixels or a left-handed rig), which
+        no rotation vector describes, or a distortion centre away from the
+        principal point (OpenCV's model has none of its own).
+    """
+    import cv2
+
+    R = np.asarray(camera.R_cam_world, float)
+    if np.linalg.det(R) < 0:
+        raise CalibError("the camera is mirrored (det R < 0: v-up pixels or a left-handed rig); OpenCV needs a "
+                         "rotation: calibrate with v-down pixels or mirror the rig's axis first")
+    if not np.allclose(camera.distortion_center_px, (camera.u0, camera.v0), atol=1e-9):
+        raise CalibError("OpenCV's distortion is centred on the principal point; this camera's distortion centre "
+                         f"{camera.distortion_center_px.round(3).tolist()} is elsewhere (use refine)")
+    q = len(camera.kappa)
+    k = _fit_k(camera.kappa, camera.corner_radius()) if q and any(camera.kappa) else np.zeros(3)
+    dist = np.array([k[0], k[1], 0.0, 0.0, k[2]])
+    rvec, _ = cv2.Rodrigues(R)
+    observed, n = _grid_points(camera)
+    projected, _ = cv2.projectPoints(n.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), camera.K, dist)
+    mismatch = float(np.max(np.linalg.norm(projected[:, 0] - observed, axis=1)))
+    return OpenCVCalibration(camera.K, dist, rvec.ravel(), camera.t_cam_world_mm.copy(), int(camera.width_px),
+                             int(camera.height_px), float(rms_px), mismatch)
+
+
+def _check_suffix(path: Path) -> None:
+    if path.suffix.lower() not in EXPORT_SUFFIXES:
+        raise CalibError(f"{path.name}: an OpenCV calibration file ends in {', '.join(EXPORT_SUFFIXES)}",
+                         parameter="export")
+
+
+def write_opencv(path, calibration: OpenCVCalibration) -> None:
+    """Write ``calibration`` with ``cv2.FileStorage`` (YAML or JSON by the file's extension)."""
+    import cv2
+
+    path = Path(path)
+    _check_suffix(path)
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
+    if not fs.isOpened():
+        raise CalibError(f"{path}: cannot write it", parameter="export")
+    try:
+        fs.write("image_width", calibration.image_width)
+        fs.write("image_height", calibration.image_height)
+        fs.write("camera_matrix", calibration.camera_matrix)
+        fs.write("distortion_coefficients", calibration.distortion_coefficients.reshape(1, 5))
+        fs.write("rvec", calibration.rvec.reshape(3, 1))
+        fs.write("tvec", calibration.tvec.reshape(3, 1))
+        fs.write("rms", calibration.rms)
+        fs.write("model_mismatch_px", calibration.mismatch_px)
+    finally:
+        fs.release()
+
+
+def read_opencv(path) -> dict[str, np.ndarray | float | int]:
+    """Read a file of :func:`write_opencv` (or any with the same keys) through ``cv2.FileStorage``."""
+    import cv2
+
+    path = Path(path)
+    _check_suffix(path)
+    if not path.is_file():
+        raise CalibError(f"{path}: no such file")
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    try:
+        out = {}
+        for key in ("camera_matrix", "distortion_coefficients", "rvec", "tvec"):
+            node = fs.getNode(key)
+            if node.empty():
+                raise CalibError(f"{path.name}: no {key} in it")
+            out[key] = node.mat()
+        for key in ("image_width", "image_height"):
+            out[key] = int(fs.getNode(key).real())
+        out["rms"] = float(fs.getNode("rms").real())
+        return out
+    finally:
+        fs.release()
+
+
+def calibrate_opencv(points_world_mm, pixels_px, K_start: np.ndarray, image_size_px: tuple[int, int],
+                     distortion_terms: int) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``cv2.calibrateCamera`` on one view of a 3D rig, seeded with a linear K.
+
+    OpenCV takes no skew, so K_start's skew entry is dropped; tangential
+    distortion is held at zero (the lecture's model is radial) and
+    k_{q+1}..k_3 at zero.
+
+    Returns
+    -------
+    rms_px, K, dist (5,), rvec (3,), tvec (3,)
+    """
+    import cv2
+
+    q = int(distortion_terms)
+    flags = cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_ZERO_TANGENT_DIST
+    for p, flag in ((1, cv2.CALIB_FIX_K1), (2, cv2.CALIB_FIX_K2), (3, cv2.CALIB_FIX_K3)):
+        if p > q:
+            flags |= flag
+    K0 = np.array(K_start, dtype=float)
+    K0[0, 1] = 0.0
+    X = np.asarray(points_world_mm, dtype=np.float64).reshape(-1, 1, 3)
+    uv = np.asarray(pixels_px, dtype=np.float64).reshape(-1, 1, 2)
+    criteria = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, CRITERIA_COUNT, CRITERIA_EPS)
+    try:
+        rms, K, dist, rvecs, tvecs = cv2.calibrateCamera([X], [uv], tuple(int(s) for s in image_size_px), K0,
+                                                         np.zeros(5), flags=flags, criteria=criteria)
+    except cv2.error as exc:
+        raise CalibError(f"OpenCV's calibrateCamera failed: {str(exc).strip().splitlines()[-1]}") from None
+    return float(rms), K, dist.ravel()[:5], rvecs[0].ravel(), tvecs[0].ravel()
