@@ -66,12 +66,14 @@ def undistort(observed_px, center_px, kappa, alpha, beta, theta) -> np.ndarray:
 
 
 def _f_and_slope(r: np.ndarray, kappa) -> tuple[np.ndarray, np.ndarray]:
+    """f(r) = r lambda(r^2) and f'(r) = 1 + sum_p (2p + 1) kappa_p r^(2p), by Horner's rule in r^2."""
     r2 = r * r
-    f = lambda_from_d2(r2, kappa) * r
-    slope = np.ones_like(r)
-    for p, k in enumerate(kappa, start=1):
-        slope = slope + (2 * p + 1) * k * r2**p
-    return f, slope
+    lam = np.zeros_like(r)
+    slope = np.zeros_like(r)
+    for p in range(len(kappa), 0, -1):
+        lam = (lam + kappa[p - 1]) * r2
+        slope = (slope + (2 * p + 1) * kappa[p - 1]) * r2
+    return (1.0 + lam) * r, 1.0 + slope
 
 
 def max_invertible_radius(kappa, r_limit: float) -> float:
@@ -80,10 +82,13 @@ def max_invertible_radius(kappa, r_limit: float) -> float:
     f'(r) = 1 + 3 kappa_1 r^2 + 5 kappa_2 r^4 + 7 kappa_3 r^6 is a cubic in
     s = r^2; its smallest positive root, if any, ends the invertible range.
 
-    The cubic is solved in x = s / r_limit^2, so that only roots in (0, 1]
-    matter, and a leading term too small to change f' on [0, r_limit] (a
-    kappa_3 of 1e-70, a denormal) is dropped first: left in, it sends
-    ``numpy.roots`` to huge or non-finite roots and spoils the small ones.
+    f' is first evaluated on a grid of s over (0, r_limit^2]: where it stays
+    positive there (every camera a student sets up), that is the answer,
+    without a root finder. Otherwise the cubic is solved in x = s / r_limit^2,
+    so that only roots in (0, 1] matter, and a leading term too small to change
+    f' on [0, r_limit] (a kappa_3 of 1e-70, a denormal) is dropped first: left
+    in, it sends ``numpy.roots`` to huge or non-finite roots and spoils the
+    small ones.
     """
     kappa = tuple(float(k) for k in kappa)
     if not any(kappa):
@@ -91,12 +96,24 @@ def max_invertible_radius(kappa, r_limit: float) -> float:
     s_limit = float(r_limit) ** 2
     # f'(r) as a polynomial in x, lowest power first: c_p = (2p + 1) kappa_p s_limit^p.
     coeffs = [1.0] + [(2 * p + 1) * k * s_limit**p for p, k in enumerate(kappa, start=1)]
+    if _positive_on_unit_interval(coeffs):
+        return float(r_limit)
     scale = max(abs(c) for c in coeffs)
     while len(coeffs) > 1 and abs(coeffs[-1]) <= 1e-15 * scale:  # below rounding of the largest term
         coeffs.pop()
     roots = np.roots(coeffs[::-1]) if len(coeffs) > 1 else np.array([])
     x = [z.real for z in np.atleast_1d(roots) if abs(z.imag) <= 1e-9 * max(1.0, abs(z)) and 0 < z.real <= 1]
     return float(np.sqrt(min(x) * s_limit)) if x else float(r_limit)
+
+
+def _positive_on_unit_interval(coeffs: list[float]) -> bool:
+    """True when sum_p c_p x^p > 0 for every x in [0, 1] is certain (c_0 = 1 > 0).
+
+    The polynomial is bounded below on [0, 1] by c_0 + sum of its negative
+    coefficients; when that is positive no root can lie there. Otherwise the
+    caller solves for the roots.
+    """
+    return coeffs[0] + sum(c for c in coeffs[1:] if c < 0) > 0
 
 
 def distort(ideal_px, center_px, kappa, alpha, beta, theta, r_max=None) -> np.ndarray:
@@ -155,17 +172,52 @@ def distort(ideal_px, center_px, kappa, alpha, beta, theta, r_max=None) -> np.nd
             f"kappa = {list(kappa)} cannot produce some points: their ideal radius exceeds the largest "
             f"the distortion reaches ({f_ok[0]:.3f}, normalized)"
         )
+    r = _newton(r_ideal, kappa, r_ok)
+    if r is None:
+        r = _safeguarded_newton(r_ideal, kappa, r_ok)
+    scale = np.divide(r, r_ideal, out=np.ones_like(r), where=r_ideal > 0)
+    return c + scale[:, None] * x
+
+
+# Plain Newton from r = r_ideal converges in 4-6 steps for every camera a student sets up;
+# after this many it hands over to the safeguarded search.
+_NEWTON_STEPS = 12
+
+
+def _newton(r_ideal: np.ndarray, kappa: tuple[float, ...], r_ok: float) -> np.ndarray | None:
+    """f(r) = r_ideal by plain Newton, or None if a step leaves [0, r_ok] or it does not converge.
+
+    On [0, r_ok] f increases (f' > 0), so a root found there is the one the
+    safeguarded search finds.
+    """
+    r = np.minimum(r_ideal, r_ok)
+    tol = 1e-15 * np.maximum(r_ideal, 1.0)
+    for _ in range(_NEWTON_STEPS):
+        f, slope = _f_and_slope(r, kappa)
+        g = f - r_ideal
+        if np.all(np.abs(g) <= tol):
+            return r
+        r = r - g / slope
+        if not (np.all(r >= 0.0) and np.all(r <= r_ok)):
+            return None
+    return None
+
+
+def _safeguarded_newton(r_ideal: np.ndarray, kappa: tuple[float, ...], r_ok: float) -> np.ndarray:
+    """f(r) = r_ideal by Newton safeguarded with bisection on [0, r_ok], where f increases."""
     lo = np.zeros_like(r_ideal)
     hi = np.full_like(r_ideal, r_ok)
     r = np.minimum(r_ideal, r_ok)
+    tol = 1e-15 * np.maximum(r_ideal, 1.0)
     for _ in range(100):
         f, slope = _f_and_slope(r, kappa)
         g = f - r_ideal
+        if np.all(np.abs(g) <= tol):
+            break
         lo = np.where(g < 0, r, lo)
         hi = np.where(g > 0, r, hi)
         step = r - g / np.where(slope > 0, slope, 1.0)
-        r = np.where((step > lo) & (step < hi) & (slope > 0), step, 0.5 * (lo + hi))
-        if np.all(np.abs(g) <= 1e-15 * np.maximum(r_ideal, 1.0)):
-            break
-    scale = np.divide(r, r_ideal, out=np.ones_like(r), where=r_ideal > 0)
-    return c + scale[:, None] * x
+        # A converged point stays where it is (a bisection step would move it off its root).
+        r = np.where(np.abs(g) <= tol, r,
+                     np.where((step > lo) & (step < hi) & (slope > 0), step, 0.5 * (lo + hi)))
+    return r

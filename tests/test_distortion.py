@@ -126,3 +126,32 @@ def test_unreachable_ideal_point_is_a_calib_error():
     far = CENTRE + np.array([[5 * ALPHA, 0.0]])  # normalized ideal radius 5
     with pytest.raises(CalibError, match="cannot produce some points"):
         distortion.distort(far, CENTRE, (-0.3,), ALPHA, BETA, np.pi / 2)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-0.6, 0.6), min_size=1, max_size=3), st.floats(0.01, 1.5))
+def test_plain_newton_agrees_with_the_safeguarded_search(kappa, r_top):
+    """The fast path (plain Newton) finds the root the bisection-safeguarded search finds, or hands over."""
+    from calib.distortion import _newton, _safeguarded_newton, max_invertible_radius
+
+    kappa = tuple(kappa)
+    assume(any(kappa))  # distort() returns a pinhole camera's points as they are
+    r_ok = max_invertible_radius(kappa, 4 * r_top + 10.0)
+    f_ok = r_ok * (1 + sum(k * r_ok ** (2 * p) for p, k in enumerate(kappa, start=1)))
+    r_ideal = np.linspace(0.0, min(r_top, f_ok * 0.999), 50)
+    fast = _newton(r_ideal, kappa, r_ok)
+    slow = _safeguarded_newton(r_ideal, kappa, r_ok)
+    if fast is not None:
+        np.testing.assert_allclose(fast, slow, rtol=1e-13, atol=1e-14)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-2.0, 2.0), min_size=1, max_size=3), st.floats(0.05, 3.0))
+def test_the_quick_positivity_test_never_hides_a_root(kappa, r_limit):
+    """Where the coefficient bound says f' > 0 on [0, r_limit], no root of f' lies there."""
+    from calib.distortion import max_invertible_radius
+
+    r = np.linspace(0.0, r_limit, 2001)
+    slope = 1 + sum((2 * p + 1) * k * r ** (2 * p) for p, k in enumerate(kappa, start=1))
+    r_ok = max_invertible_radius(tuple(kappa), r_limit)
+    assert np.all(slope[r < r_ok * (1 - 1e-9)] > -1e-12)
