@@ -17,11 +17,13 @@ import logging
 import numpy as np
 
 from calib.errors import CalibError
+from calib.methods import METHODS
 from calib.pointsfile import PointsFile, parse_points
 from scenes import Rig, list_scenes, load_scene
 
 from . import controls as ctl
-from .lab.compute import LabResult, random_camera
+from .lab.cameras import random_camera
+from .lab.result import LabResult
 from .lab.session import LabSession
 from .lab.state import LabState
 from .views import derivation_panel, experiment_tab, image_view, results_table, scene3d, status
@@ -78,14 +80,11 @@ class BrowserLab:
         gui.configure_theme(show_share_button=False, control_width="large", dark_mode=False,
                             brand_color=(31, 78, 158))
         state = LabState.from_scene(scene, use_file=data is not None)
-        from calib.methods import METHODS  # at run time: methods are being added by others
-
-        methods = list(METHODS)
         # The controls panel (viser's main panel), docked right.
         gui.add_html(f"<style>{PAGE_CSS}</style>")
         gui.add_html(INTRO_HTML)
         self.alert = gui.add_html("")
-        self.controls = ctl.build_controls(gui, self, state, scenes=list_scenes(), methods=methods,
+        self.controls = ctl.build_controls(gui, self, state, scenes=list_scenes(), methods=list(METHODS),
                                            n_points=len(self._rig(state).points_world_mm))
         # The image and the status, top left.
         self.image_panel = gui.add_panel()
@@ -137,7 +136,7 @@ class BrowserLab:
 
                 build = homework_tab.build
             build(gui)
-        except Exception as exc:  # another engineer's tab must not take the lab down
+        except Exception as exc:  # a broken tab must not take the lab down
             log.exception("the homework tab failed to build")
             gui.add_html(f'<div class="cl"><p class="cl-error" data-calib="homework-error">The homework tab could '
                          f'not be built: {esc(type(exc).__name__)}: {esc(exc)}</p></div>')

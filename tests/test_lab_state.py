@@ -70,3 +70,14 @@ def test_clip_stays_inside_and_keeps_inside_values(x, lo, width):
     assert r.min <= y <= r.max
     if r.min <= x <= r.max:
         assert y == x
+
+
+def test_camera_sliders_span_the_parameters_limits():
+    from calib.parameters import PARAMETERS
+
+    # The state holds theta in degrees, the unit calib.parameters shows (and bounds) it in.
+    fields = {"alpha": "alpha", "beta": "beta", "theta_deg": "theta", "u0": "u0", "v0": "v0",
+              "kappa1": "kappa1", "kappa2": "kappa2", "kappa3": "kappa3"}
+    assert PARAMETERS["theta"].unit == "deg"
+    for field, name in fields.items():
+        assert (RANGES[field].min, RANGES[field].max) == (PARAMETERS[name].low, PARAMETERS[name].high), field

@@ -32,7 +32,8 @@ import threading
 from calib.pointsfile import PointsFile
 from scenes import Rig, load_scene
 
-from .compute import LabResult, compute
+from .compute import compute
+from .result import LabResult
 from .session import FairSlots
 from .state import LabState
 

@@ -32,7 +32,8 @@ from typing import Callable
 from calib.pointsfile import PointsFile
 from scenes import Rig
 
-from .compute import LabResult, compute
+from .compute import compute
+from .result import LabResult
 from .state import LabState
 
 __all__ = ["LabSession"]

@@ -16,6 +16,7 @@ import dataclasses
 from dataclasses import dataclass
 
 from calib.conventions import DEFAULT_HEIGHT_PX, DEFAULT_WIDTH_PX, ImageAxes
+from calib.parameters import MAX_KAPPA_TERMS, PARAMETERS, kappa_names
 from scenes import DEFAULT_SCENE, load_scene
 
 __all__ = ["LabState", "Range", "RANGES", "IMAGE_SIZES"]
@@ -33,23 +34,25 @@ class Range:
         return float(min(max(value, self.min), self.max))
 
 
-# Bounds a student can reach with the sliders. alpha, beta: 300 px is a wide-angle lens at
-# 768 px, 4000 px a telephoto; theta within 30 degrees of a right angle (the lecture: "theta is
-# always in the neighborhood of pi/2"); kappa such that lambda stays near 1 at the corners
-# (normalized corner radius ~0.5 for the default camera).
+def _camera(name: str, step: float) -> Range:
+    """A camera parameter's slider: the limits of :mod:`calib.parameters` (shown units), the lab's step."""
+    p = PARAMETERS[name]
+    return Range(p.low, p.high, step)
+
+
+# The camera's sliders span calib.parameters' limits (theta's in degrees, as the state holds it);
+# the lab-only controls (pose, noise, display) are bounded here.
 RANGES: dict[str, Range] = {
-    "alpha": Range(300.0, 4000.0, 1.0),
-    "beta": Range(300.0, 4000.0, 1.0),
-    "theta_deg": Range(60.0, 120.0, 0.1),
-    "u0": Range(0.0, 1920.0, 0.5),
-    "v0": Range(0.0, 1440.0, 0.5),
+    "alpha": _camera("alpha", 1.0),
+    "beta": _camera("beta", 1.0),
+    "theta_deg": _camera("theta", 0.1),
+    "u0": _camera("u0", 0.5),
+    "v0": _camera("v0", 0.5),
     "azimuth_deg": Range(-180.0, 180.0, 0.5),
     "elevation_deg": Range(-85.0, 85.0, 0.5),
     "distance_mm": Range(40.0, 4000.0, 5.0),  # below ~250 mm the camera is inside the rig: points behind it
     "roll_deg": Range(-180.0, 180.0, 0.5),
-    "kappa1": Range(-1.0, 1.0, 0.005),
-    "kappa2": Range(-1.0, 1.0, 0.005),
-    "kappa3": Range(-1.0, 1.0, 0.005),
+    **{name: _camera(name, 0.005) for name in kappa_names(MAX_KAPPA_TERMS)},
     "sigma_px": Range(0.0, 5.0, 0.05),
     "outlier_fraction": Range(0.0, 0.5, 0.01),
     "residual_gain": Range(1.0, 200.0, 1.0),

@@ -1,9 +1,12 @@
 """The derivation panel: the current method's steps, in order, with the live numbers.
 
 Everything shown is read from ``Derivation.steps`` (equation number, title,
-LaTeX rendered as MathML, values, note); nothing is recomputed here. Singular
-values are listed with the smallest highlighted; matrices are shown as small
-bracketed tables, their first rows only when large.
+LaTeX rendered as MathML, values, note), or, when the method failed, from the
+steps its error carried (``LabResult.failed_steps``, e.g. eqs. 1-2 for a
+planar rig); nothing is recomputed here. Value names are shown by their
+symbols (:func:`calib.parameters.symbol`). Singular values are listed with the
+smallest highlighted; matrices are shown as small bracketed tables, their
+first rows only when large.
 """
 
 from __future__ import annotations
@@ -12,9 +15,10 @@ import functools
 
 import numpy as np
 
-from app.lab.compute import LabResult
+from app.lab.result import LabResult
 from app.mathml import to_mathml
 from calib.derivation import Step
+from calib.parameters import symbol
 
 from .html_view import HtmlViewHandles, build_html, show
 from .style import esc
@@ -29,16 +33,6 @@ _MAX_COLS = 12
 _MAX_VECTOR = 12
 _ARRAY_DIGITS = 5  # significant digits in vectors and matrices (scalars: 6)
 _ARRAY_FORMAT = f"%.{_ARRAY_DIGITS}g"
-
-# Value names as the lecture writes them (the rest: underscores become spaces).
-_SYMBOLS = {
-    "rho": "ρ", "epsilon": "ε", "theta": "θ (rad)", "theta_deg": "θ (deg)", "cos_theta": "cos θ",
-    "alpha": "α", "beta": "β", "u0": "u₀", "v0": "v₀", "a1_x_a3": "a₁ × a₃", "a2_x_a3": "a₂ × a₃",
-    "norm_a1_x_a3": "|a₁ × a₃|", "norm_a2_x_a3": "|a₂ × a₃|", "a1": "a₁", "a2": "a₂", "a3": "a₃",
-    "r1": "r₁", "r2": "r₂", "r3": "r₃", "m34": "m₃₄", "m1": "m₁", "m2": "m₂", "m3": "m₃", "m14": "m₁₄",
-    "m24": "m₂₄", "norm_m3": "|m₃|", "tx": "t_x", "ty": "t_y", "tz": "t_z", "kappa": "κ",
-    "singular_values": "singular values", "rms_px": "RMS (px)", "n_points": "n",
-}
 
 
 def build(gui) -> HtmlViewHandles:
@@ -55,8 +49,12 @@ def render_html(result: LabResult) -> str:
     head = (f'<h3>Method <span data-calib="method">{esc(result.state.method)}</span> on {esc(result.source)}, '
             f'{len(result.points_world_mm)} points</h3>')
     if d is None:
-        body = '<p>No derivation: the method stopped (see the message above).</p>'
-        return f'<div class="cl" data-calib="derivation" data-steps="0">{head}{body}</div>'
+        steps = result.failed_steps
+        done = "".join(step_html(i, s) for i, s in enumerate(steps, start=1))
+        body = (f'<p>The method stopped after {len(steps)} step(s) (see the message above).</p>{done}' if steps
+                else '<p>No derivation: the method stopped (see the message above).</p>')
+        return (f'<div class="cl" data-calib="derivation" data-steps="{len(steps)}" data-failed="true" '
+                f'data-method="{esc(result.state.method)}">{head}{body}</div>')
     options = ", ".join(f"{k} = {v}" for k, v in result.options.items())
     intro = f"<p>Options: {esc(options)}</p>" if options else ""
     steps = "".join(step_html(i, s) for i, s in enumerate(d.steps, start=1))
@@ -66,7 +64,7 @@ def render_html(result: LabResult) -> str:
 
 
 def step_html(i: int, step: Step) -> str:
-    rows = "".join(f"<tr><th>{esc(_SYMBOLS.get(k, k.replace('_', ' ')))}</th><td{_data(k, v)}>{_value_html(k, v)}</td></tr>"
+    rows = "".join(f"<tr><th>{esc(symbol(k))}</th><td{_data(k, v)}>{_value_html(k, v)}</td></tr>"
                    for k, v in step.values.items())
     note = f'<p class="cl-note">Note: {esc(step.note)}</p>' if step.note else ""
     return (f'{_step_head(i, step.eq, step.title, step.latex)}'

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from app.lab.compute import LabResult
+from app.lab.result import LabResult
 from calib.conventions import ImageAxes
 
 from .html_view import HtmlViewHandles, build_html, show

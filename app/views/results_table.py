@@ -1,13 +1,15 @@
 """The results table: true versus recovered for every parameter, the errors and the RMS.
 
-Rows come from ``LabResult.rows`` (built once in :mod:`app.lab.compute`); with
+Rows come from ``LabResult.rows`` (built once in :mod:`app.lab.table`), keyed
+by the names of :mod:`calib.parameters`, whose labels and units they show; with
 a points file there is no truth and the table shows the estimates, their
 uncertainties (refine) and the residuals only.
 """
 
 from __future__ import annotations
 
-from app.lab.compute import LabResult, ParamRow
+from app.lab.result import LabResult
+from app.lab.table import ParamRow
 
 from .html_view import HtmlViewHandles, build_html, show
 from .style import esc, fmt_num
@@ -15,13 +17,6 @@ from .style import esc, fmt_num
 __all__ = ["build", "update", "render_html"]
 
 NAME = "results"  # its key in LabResult.prerendered (app.views.pages)
-
-_LABELS = {
-    "alpha": "α (px)", "beta": "β (px)", "theta_deg": "θ (deg)", "u0": "u₀ (px)", "v0": "v₀ (px)",
-    "R_x_deg": "R: x angle (deg)", "R_y_deg": "R: y angle (deg)", "R_z_deg": "R: z angle (deg)",
-    "tx_mm": "t_x (mm)", "ty_mm": "t_y (mm)", "tz_mm": "t_z (mm)",
-    "kappa1": "κ₁", "kappa2": "κ₂", "kappa3": "κ₃",
-}
 
 
 def build(gui) -> HtmlViewHandles:
@@ -50,7 +45,7 @@ def render_html(result: LabResult) -> str:
         ["± 1 σ"] if sig else [])
     lines = ["<tr>" + "".join(f"<th>{h}</th>" for h in head) + "</tr>"]
     for row in result.rows:
-        cells = [f"<td>{esc(_LABELS.get(row.name, row.name))}</td>"]
+        cells = [f"<td>{esc(row.label)}</td>"]
         if truth:
             cells += [_cell(row.name, "true", row.true), _cell(row.name, "est", row.estimate),
                       _cell(row.name, "abs", row.abs_error, 3), _rel(row)]

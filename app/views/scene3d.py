@@ -4,11 +4,11 @@ Units: the world is in mm; viser's scene is drawn in metres (``MM``), which
 keeps its default camera, grid and line widths sensible.
 
 The true camera is drawn as the pyramid through the four image corners,
-back-projected with its own K (line segments), so an off-centre principal
+back-projected with its own K (line segments), so an off-center principal
 point and skew show; viser's built-in frustum is symmetric. The recovered
 camera is drawn the same way with its recovered K, R, t, in another colour.
 The image the camera sees lies on its image plane (``image_depth`` in front
-of the centre); the quad is the rectangle spanned by the image's axes, which
+of the center); the quad is the rectangle spanned by the image's axes, which
 with skew (theta != 90 deg) differs slightly from the sheared pyramid base.
 
 Per-scene things (mesh, fiducials' positions) are sent once per scene; each
@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 import trimesh
 
-from app.lab.compute import LabResult
+from app.lab.result import LabResult
 from calib.camera import Camera
 from scenes import Rig
 
@@ -130,17 +130,17 @@ def _aim_viewer(client, rig: Rig, A: np.ndarray) -> None:
     target = np.asarray(v["target_mm"], float)
     R, t = pose_from_orbit(target, v["azimuth_deg"], v["elevation_deg"], v["distance_mm"], 0.0,
                            up_world=v["up"], forward_world=v["forward"])
-    centre = -R.T @ t
+    center = -R.T @ t
     up = A[2]
-    eye = centre + 0.45 * (centre - target) + 0.3 * v["distance_mm"] * up + 0.3 * v["distance_mm"] * R[0]
-    look = 0.4 * centre + 0.6 * target
+    eye = center + 0.45 * (center - target) + 0.3 * v["distance_mm"] * up + 0.3 * v["distance_mm"] * R[0]
+    look = 0.4 * center + 0.6 * target
     client.camera.up_direction = (0.0, 0.0, 1.0)
     client.camera.position = tuple(A @ eye * MM)
     client.camera.look_at = tuple(A @ look * MM)
 
 
 def pyramid_segments(camera: Camera, depth_mm: float) -> np.ndarray:
-    """(9, 2, 3) segments in mm: centre to the 4 corners, the 4 edges, the principal ray.
+    """(9, 2, 3) segments in mm: center to the 4 corners, the 4 edges, the principal ray.
 
     A corner pixel (u, v) is back-projected with the camera's own K:
     X_cam = depth K^-1 (u, v, 1), X_world = R^-1 (X_cam - t). For a linear
@@ -208,19 +208,19 @@ def _camera_nodes(h: Scene3DHandles, cameras: list[tuple[Camera, tuple[int, int,
 def _image_node(h: Scene3DHandles, result: LabResult, camera: Camera, depth_mm: float) -> None:
     """The image on the camera's image plane: a framed quad, and the observed points as dots on it.
 
-    The quad's centre is the image centre back-projected to ``depth_mm``; its
+    The quad's center is the image center back-projected to ``depth_mm``; its
     axes are the camera's x and y (down), its size W x H pixels at that
     depth. A pixel (u, v) lies at ((u - W/2) / W, (v - H/2) / H) of the
-    quad's width and height from its centre. The dots are a point cloud (a
+    quad's width and height from its center. The dots are a point cloud (a
     few KB per update, nothing to encode) instead of a picture re-encoded as
     JPEG on every update; the quad's picture (the frame) changes only with
     the image size.
     """
     W, H = camera.width_px, camera.height_px
     R = camera.R_cam_world
-    centre_cam = depth_mm * np.linalg.solve(camera.K, np.array([W / 2, H / 2, 1.0]))
-    centre_cam = depth_mm * centre_cam / centre_cam[2]
-    pos = R.T @ (centre_cam - camera.t_cam_world_mm) * MM
+    ray = np.linalg.solve(camera.K, np.array([W / 2, H / 2, 1.0]))
+    center_cam = depth_mm * ray / ray[2]
+    pos = R.T @ (center_cam - camera.t_cam_world_mm) * MM
     # The image's x along the camera's x, its y along the camera's y (down): viser's image quad
     # shows the picture's top at its local -y, as OpenCV's frame wants.
     wxyz = _wxyz(np.ascontiguousarray(R, dtype=float).tobytes())
@@ -249,7 +249,7 @@ def _image_node(h: Scene3DHandles, result: LabResult, camera: Camera, depth_mm: 
     _image_dots(h, result, R, pos, width_m, height_m)
 
 
-def _image_dots(h: Scene3DHandles, result: LabResult, R: np.ndarray, centre_m: np.ndarray, width_m: float,
+def _image_dots(h: Scene3DHandles, result: LabResult, R: np.ndarray, center_m: np.ndarray, width_m: float,
                 height_m: float) -> None:
     """The observed points inside the image, on the image plane (just in front of the quad)."""
     W, H = result.width_px, result.height_px
@@ -260,8 +260,8 @@ def _image_dots(h: Scene3DHandles, result: LabResult, R: np.ndarray, centre_m: n
     local = np.empty((len(p), 3))
     local[:, 0] = (p[:, 0] / W - 0.5) * width_m
     local[:, 1] = (p[:, 1] / H - 0.5) * height_m
-    local[:, 2] = -_DOT_LIFT_M  # towards the camera's centre, so the quad does not hide them
-    pts = (local @ R + centre_m).astype(np.float32)  # R^T applied to each row: camera axes to world
+    local[:, 2] = -_DOT_LIFT_M  # towards the camera's center, so the quad does not hide them
+    pts = (local @ R + center_m).astype(np.float32)  # R^T applied to each row: camera axes to world
     node = h.nodes.get("image_dots")
     if node is not None and len(node.points) == len(pts):
         node.points = pts

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from app.lab.compute import LabResult
+from app.lab.result import LabResult
 
 from .html_view import HtmlViewHandles, build_html, show
 from .style import esc
