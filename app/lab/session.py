@@ -167,9 +167,6 @@ class LabSession:
         """Replace some fields of the state and mark the lab dirty; returns the new state."""
         return self.transform(lambda s: s.replace(**changes))
 
-    def set_state(self, state: LabState) -> LabState:
-        return self.transform(lambda _: state)
-
     def transform(self, fn: Callable[[LabState], LabState]) -> LabState:
         """state <- fn(state), atomically (for changes that read the state: reset, random camera)."""
         with self._cond:
@@ -184,11 +181,6 @@ class LabSession:
         with self._cond:
             self._data = data
             self._state = self._state.replace(**changes)
-            self._mark_dirty()
-
-    def refresh(self) -> None:
-        """Recompute and re-render the current state (e.g. after a view was rebuilt)."""
-        with self._cond:
             self._mark_dirty()
 
     def submit(self, job: Callable[[], None]) -> None:
