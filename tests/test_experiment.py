@@ -12,10 +12,11 @@ from app.cli.main import main
 from calib.decompose import (decompose_homogeneous, decompose_m34, depth_signs, homogeneous_parameters,
                              m34_parameters)
 from calib.errors import CalibError
-from calib.experiment import (_homogeneous_batch, _m34_batch, format_table, refine_batch, run_experiment,
-                              scene_camera, to_csv)
-from calib.methods import refine, solve
-from calib.plot import experiment_figure_png, experiment_image
+from calib.methods import solve
+from calib.parameters import PARAMETERS
+from calib.study import format_table, run_experiment, to_csv
+from calib.study.batched import homogeneous_batch, m34_batch
+from calib.study.plot import experiment_figure_png, experiment_image
 from calib.validate import homogeneous as homogeneous_points
 from scenes import load_scene
 
@@ -29,6 +30,10 @@ MC_BAND = 0.15
 
 def _noisy(camera, X, sigma_px, trials, seed=0):
     return camera.project(X)[0] + sigma_px * np.random.default_rng(seed).standard_normal((trials, len(X), 2))
+
+
+def scene_camera(rig, *, kappa=()):
+    return rig.default_camera(kappa=tuple(kappa))
 
 
 def test_stacked_decompositions_equal_single():
@@ -57,42 +62,16 @@ def test_linear_batches_equal_single_solves():
     X = rig.points_world_mm
     uv = _noisy(camera, X, 0.7, 6)
     Xh = homogeneous_points(X)
-    ph, pm = _homogeneous_batch(Xh, uv), _m34_batch(Xh, uv)
+    ph, pm = homogeneous_batch(Xh, uv), m34_batch(Xh, uv)
     for k in range(len(uv)):
         ch, cm = solve("homogeneous", X, uv[k]).estimate.camera, solve("m34", X, uv[k]).estimate.camera
         np.testing.assert_allclose([ph[n][k] for n in ("alpha", "beta", "theta", "u0", "v0")],
                                    [ch.alpha, ch.beta, ch.theta, ch.u0, ch.v0], rtol=1e-12)
         np.testing.assert_allclose(ph["t"][k], ch.t_cam_world_mm, rtol=1e-10)
-        # m34's single solve is unscaled QR/SVD (good to cond eps ~ 1e-10); the batch scales the columns.
+        # m34's single solve is good to cond eps ~ 1e-10; the batch scales the columns.
         np.testing.assert_allclose([pm[n][k] for n in ("alpha", "beta", "u0", "v0")],
                                    [cm.alpha, cm.beta, cm.u0, cm.v0], rtol=1e-8)
         np.testing.assert_allclose(pm["R"][k], cm.R_cam_world, atol=1e-8)
-
-
-@pytest.mark.parametrize("kappa, fix", [((), ()), ((-0.2,), ()), ((), ("theta",))])
-def test_refine_batch_equals_single_solve(kappa, fix):
-    """The batched Levenberg-Marquardt reaches the single solve's optimum, to 1e-4 of a standard deviation."""
-    rig = load_scene("corner")
-    camera = scene_camera(rig, kappa=kappa)
-    X = rig.points_world_mm
-    q = len(kappa)
-    uv = _noisy(camera, X, 0.8, 5, seed=3)
-    singles = [solve("refine", X, uv[k], distortion_terms=q, fix=fix) for k in range(len(uv))]
-    starts = np.stack([refine.params_from_camera(solve("homogeneous", X, uv[k]).estimate.camera, q)
-                       for k in range(len(uv))])
-    free = refine.free_mask(fix, q)
-    if "theta" in fix:
-        starts[:, 2] = np.pi / 2
-    x, ok = refine_batch(starts, X, uv, q, free)
-    assert ok.all()
-    names = refine.parameter_names(q)
-    for k, d in enumerate(singles):
-        xs = refine.params_from_camera(d.estimate.camera, q)
-        for j, name in enumerate(names):
-            if free[j]:
-                assert abs(x[k, j] - xs[j]) < 1e-4 * d.estimate.sigma[name], name
-            else:
-                assert x[k, j] == xs[j], name
 
 
 def test_monte_carlo_spread_matches_the_bound(capsys):
@@ -135,7 +114,8 @@ def test_reproducible_and_outputs(tmp_path):
     np.testing.assert_array_equal(a.estimates, b.estimates)
     rows = list(csv.DictReader(io.StringIO(to_csv(a))))
     assert len(rows) == 2 * 2 * len(a.parameters)
-    theta = next(r for r in rows if r["parameter"] == "theta_deg" and r["method"] == "m34")
+    theta = next(r for r in rows if r["parameter"] == "theta" and r["method"] == "m34")
+    assert theta["unit"] == PARAMETERS["theta"].unit == "deg"
     assert float(theta["truth"]) == pytest.approx(90.0) and float(theta["std"]) == 0.0  # no skew in eq. (13)
     png = experiment_figure_png(a)
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
@@ -146,12 +126,16 @@ def test_reproducible_and_outputs(tmp_path):
 
 @pytest.mark.parametrize("kwargs, needle", [
     (dict(noise_px=(0.0,)), "positive"), (dict(trials=1), "between 2"), (dict(methods=("nope",)), "unknown method"),
-    (dict(fix=("gamma",)), "cannot fix"), (dict(distortion_terms=5), "0..3"),
+    (dict(fix=("gamma",)), "cannot fix"), (dict(distortion_terms=5), "q <= 3"),
+    (dict(radial_center="middle"), "radial_center must be one of image, principal-point"),
 ])
 def test_bad_arguments(kwargs, needle):
     rig = load_scene("corner")
-    with pytest.raises(CalibError, match=needle):
+    with pytest.raises(CalibError, match=needle) as info:
         run_experiment(scene_camera(rig), rig.points_world_mm, **kwargs)
+    assert info.value.parameter == {"noise_px": "noise_px", "trials": "trials", "methods": "methods",
+                                    "fix": "fix", "distortion_terms": "distortion_terms",
+                                    "radial_center": "radial_center"}[next(iter(kwargs))]
 
 
 def test_planar_rig_is_refused():
@@ -174,9 +158,72 @@ def test_cli(tmp_path, capsys):
 @pytest.mark.parametrize("argv, needle", [
     (["--noise", "-1"], "noise levels must be positive"), (["--out", "x.txt"], "must end in .png"),
     (["--scene", "plane", "--trials", "3"], "planar"), (["--method", "nope"], "unknown method"),
-    (["--kappa", "0.1,0.1,0.1,0.1"], "at most three"),
+    (["--kappa", "0.1,0.1,0.1,0.1"], "--kappa gives 4 terms"), (["--distortion-terms", "4"], "--distortion-terms: "),
+    (["--radial-center", "middle"], "--radial-center"),
 ])
 def test_cli_errors_are_one_line(argv, needle, capsys):
     assert main(["experiment", *argv]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and needle in err and err.count("\n") == 1
+
+
+def test_radial_is_in_the_study_with_its_center_recorded():
+    """Radial is a default method; its estimates are radial.solve's on the same images, about the center asked."""
+    from calib.methods import radial
+    from calib.observations import observe
+    from calib.study import default_methods
+
+    assert default_methods() == ("homogeneous", "m34", "radial", "refine")
+    rig = load_scene("corner")
+    camera = scene_camera(rig, kappa=(-0.1,))
+    obs = observe(camera, rig.points_world_mm, sigma_px=0.0)
+    X, ideal = obs.points_world_mm[obs.visible], obs.ideal_px[obs.visible]
+    uv = ideal + 0.4 * np.random.default_rng(5).standard_normal((3, len(X), 2))  # the study's draws, seed 5
+    for center, expected in [("image", (camera.width_px / 2, camera.height_px / 2)),
+                             ("principal-point", (camera.u0, camera.v0)), ((380.0, 290.0), (380.0, 290.0))]:
+        res = run_experiment(camera, rig.points_world_mm, noise_px=(0.4,), trials=3, methods=("radial",),
+                             seed=5, radial_center=center)
+        assert res.radial_options["center_px"] == pytest.approx(expected)
+        assert res.radial_options["center"] == (center if isinstance(center, str) else "given")
+        assert f"({expected[0]:.1f}, {expected[1]:.1f}) px" in res.caption()
+        for k in range(3):
+            cam = radial.solve(X, uv[k], image_size_px=(camera.width_px, camera.height_px), distortion_terms=1,
+                               center=expected).estimate.camera
+            single = [cam.alpha, cam.beta, cam.theta, *cam.t_cam_world_mm, cam.kappa[0]]
+            got = [res.estimates[0, 0, k, res.parameters.index(n)]
+                   for n in ("alpha", "beta", "theta", "tx", "ty", "tz", "kappa1")]
+            np.testing.assert_allclose(got, single, rtol=1e-6, atol=1e-9)
+    linear = run_experiment(camera, rig.points_world_mm, noise_px=(0.4,), trials=2, methods=("m34",))
+    assert linear.radial_options == {} and "radial" not in linear.caption()
+
+
+def test_rotation_vectors_take_the_branch_of_the_truth():
+    """Near a half turn the principal rotation vector flips; the study's estimates stay beside the truth."""
+    from scipy.spatial.transform import Rotation
+
+    from calib.study.runner import _rotvec_near
+
+    axis = np.array([0.6, -0.48, 0.64])
+    truth = (np.pi - 1e-3) * axis
+    rng = np.random.default_rng(0)
+    R = Rotation.from_rotvec(0.01 * rng.standard_normal((50, 3))).as_matrix() @ Rotation.from_rotvec(truth).as_matrix()
+    principal = Rotation.from_matrix(R).as_rotvec()
+    assert np.max(np.linalg.norm(principal - truth, axis=1)) > 6.0  # some flipped to the other side
+    near = _rotvec_near(R, truth)
+    assert np.max(np.linalg.norm(near - truth, axis=1)) < 0.1
+    np.testing.assert_allclose(Rotation.from_rotvec(near).as_matrix(), R, atol=1e-12)
+
+
+def test_the_bound_of_the_rotation_is_refines_sigma():
+    """rx, ry, rz are refine's own parameters: the bound is its predicted sigma, no conversion."""
+    from calib.methods import refine
+
+    rig = load_scene("corner")
+    camera = scene_camera(rig)
+    res = run_experiment(camera, rig.points_world_mm, noise_px=(0.5,), trials=2, methods=("refine",))
+    d = refine.solve(rig.points_world_mm, camera.project(rig.points_world_mm)[0]
+                     + 0.5 * np.random.default_rng(1).standard_normal((len(rig.points_world_mm), 2)),
+                     distortion_terms=0)
+    for name in ("rx", "ry", "rz"):
+        j = res.parameters.index(name)
+        assert res.bound[0, j] == pytest.approx(d.estimate.sigma[name], rel=0.2)

@@ -162,7 +162,8 @@ def test_bench_methods_section_and_cli(capsys):
     for r in rows:
         assert r["section"] == "methods"
         assert r["ratio"] == pytest.approx(r["textbook_s"] / r["ours_s"])
-        # Our m is the textbook's (full SVD, or lstsq on the raw columns for m34) to rounding.
+        assert r["solve_s"] > 0 and r["path"] == "gram"  # a rig with depth: the fast path holds
+        # The study's fast m is the textbook's (full SVD, or lstsq on the raw columns for m34) to rounding.
         assert r["max_abs_diff_m"] < 1e-8
     assert main(["bench", "--only", "methods,nope"]) == 2
     assert capsys.readouterr().err.startswith("error: unknown bench section 'nope'; choose from methods")

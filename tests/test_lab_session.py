@@ -238,10 +238,6 @@ def test_a_bad_upload_keeps_the_previous_lab(server):
 
 
 def test_the_experiment_runs_in_the_worker_and_shows_its_figure(server):
-    from app.views import experiment_tab
-
-    if not experiment_tab.available():
-        pytest.skip("calib.experiment is not installed")
     srv, clients = server
     a = _connect(srv, clients, 0)
     a.run_experiment()

@@ -46,7 +46,7 @@ def _lazy(module: str) -> Section:
 
 SECTIONS: dict[str, Section] = {
     "methods": _lazy("methods"),  # each linear solve beside the textbook SVD, n = 491 .. 100,000
-    "refine": _lazy("refine"),  # refine beside OpenCV calibrateCamera on the Oulu data (and the radial centres)
+    "refine": _lazy("refine"),  # refine beside OpenCV calibrateCamera on the Oulu data (and the radial centers)
     "experiment": _lazy("experiment"),  # Monte Carlo: 100 trials x 8 noise levels, batched versus trial by trial
     "lab": _lazy("lab"),  # slider change to all views sent: p50/p95, 491 and 10,000 points, 1 and 30 clients
 }

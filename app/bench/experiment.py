@@ -1,10 +1,11 @@
-"""Benchmark section "experiment": the Monte Carlo timing.
+"""Benchmark section "experiment": the Monte Carlo timing, batched against trial by trial.
 
-100 trials x 8 noise levels on the two-faces rig: the batched methods
-(homogeneous, m34, refine) with their time per method, and the trial-by-trial
-ones (radial, when registered) timed on fewer trials and scaled; beside, the
-single-solve refine per trial (on one BLAS thread, as the experiment runs),
-so the batch's gain is a ratio.
+100 trials x 8 noise levels on the two-faces rig with all four methods
+(:func:`calib.study.run_experiment`): the wall time and the time per method
+(``homogeneous_s``, ``m34_s``, ``radial_s``, ``refine_s``). Beside, per method,
+the readable single solve (:mod:`calib.methods`) timed trial by trial on
+``LOOP_TRIALS`` images, and the ratio of the two per trial: what the batched
+solvers of :mod:`calib.study.batched` buy.
 
 ``run(quick)`` returns the rows of ``calib-lab bench`` (the registry's entry
 point); ``measure()`` the figures by name and ``report(figures)`` them as text
@@ -19,75 +20,81 @@ import time
 import numpy as np
 
 TITLE = "Monte Carlo experiment"
+SCENE = "two-faces"
 TRIALS = 100
 QUICK_TRIALS = 20
-LOOP_TRIALS = 10  # for the methods solved trial by trial
-SINGLE_SOLVES = 10
+LOOP_TRIALS = 10  # single solves per method, at NOISE_PX
+QUICK_LOOP_TRIALS = 3
+NOISE_PX = 0.5
 REPEATS = 3
 
 
-def measure(trials: int = TRIALS, repeats: int = REPEATS) -> dict:
-    from calib.experiment import BATCHED_METHODS, DEFAULT_NOISE_PX, default_methods, run_experiment, scene_camera
-    from calib.methods import solve
+def _single_solves(camera, X) -> dict:
+    """Each method's readable solve of one image, with the options the study gives it."""
+    from calib.methods import homogeneous, m34, radial, refine
+
+    center = (camera.width_px / 2.0, camera.height_px / 2.0)  # the study's default radial center
+    return {"homogeneous": lambda uv: homogeneous.solve(X, uv),
+            "m34": lambda uv: m34.solve(X, uv),
+            "radial": lambda uv: radial.solve(X, uv, distortion_terms=1, center=center),
+            "refine": lambda uv: refine.solve(X, uv, distortion_terms=0)}
+
+
+def measure(trials: int = TRIALS, repeats: int = REPEATS, loop_trials: int = LOOP_TRIALS) -> dict:
+    from calib.study import DEFAULT_NOISE_PX, default_methods, run_experiment
+    from calib.study import runner
     from scenes import load_scene
 
-    rig = load_scene("two-faces")
-    camera = scene_camera(rig)
+    rig = load_scene(SCENE)
+    camera = rig.default_camera()
     X = rig.points_world_mm
+    methods = default_methods()
     levels = len(DEFAULT_NOISE_PX)
     walls, per_method = [], []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        res = run_experiment(camera, X, trials=trials, methods=BATCHED_METHODS, seed=0)
+        res = run_experiment(camera, X, trials=trials, methods=methods, seed=0)
         walls.append(time.perf_counter() - t0)
         per_method.append(res.elapsed_s)
-    figures = {"trials": trials, "levels": levels, "n_points": res.n_points,
-               "batched_methods": BATCHED_METHODS, "batched_wall_s": statistics.median(walls)}
-    for m in BATCHED_METHODS:
-        figures[f"{m}_s"] = statistics.median(e[m] for e in per_method)
-    looped = [m for m in default_methods() if m not in BATCHED_METHODS]
-    if looped:
-        res = run_experiment(camera, X, trials=LOOP_TRIALS, methods=tuple(looped), seed=0)
-        for m in looped:
-            figures[f"{m}_per_trial_s"] = res.elapsed_s[m] / (LOOP_TRIALS * levels)
-            figures[f"{m}_scaled_s"] = figures[f"{m}_per_trial_s"] * trials * levels
-    uv = camera.project(X)[0] + 0.5 * np.random.default_rng(0).standard_normal((SINGLE_SOLVES, len(X), 2))
-    t0 = time.perf_counter()
-    for pixels in uv:
-        solve("refine", X, pixels, distortion_terms=0)
-    single = (time.perf_counter() - t0) / SINGLE_SOLVES
-    figures["refine_single_solve_per_trial_s"] = single
-    figures["refine_batched_per_trial_s"] = figures["refine_s"] / (trials * levels)
-    figures["ratio_single_over_batched_refine"] = single / figures["refine_batched_per_trial_s"]
+    figures = {"trials": trials, "levels": levels, "n_points": res.n_points, "methods": methods,
+               "wall_s": statistics.median(walls), "radial_batched": runner.radial_batch is not None,
+               "loop_trials": loop_trials}
+    uv = camera.project(X)[0] + NOISE_PX * np.random.default_rng(0).standard_normal((loop_trials, len(X), 2))
+    for method, solve in _single_solves(camera, X).items():
+        batched = statistics.median(e[method] for e in per_method)
+        solve(uv[0])  # warm-up: the first call pays for imports and caches
+        t0 = time.perf_counter()
+        for pixels in uv:
+            solve(pixels)
+        figures[method] = {"batched_s": batched, "batched_per_trial_s": batched / (trials * levels),
+                           "looped_per_trial_s": (time.perf_counter() - t0) / loop_trials}
     return figures
 
 
 def run(quick: bool = False) -> list[dict]:
     """Rows for ``calib-lab bench`` (``ratio`` = single-solve time / batched time per trial)."""
-    f = measure(trials=QUICK_TRIALS if quick else TRIALS, repeats=1 if quick else REPEATS)
-    rows = [{"case": f"Monte Carlo, batched {'+'.join(f['batched_methods'])}, {f['levels']} noise levels",
-             "n": f["trials"], "points": f["n_points"], "wall_s": f["batched_wall_s"],
-             **{f"{m}_s": f[f"{m}_s"] for m in f["batched_methods"]}},
-            {"case": "refine per trial: single solve vs batched", "n": f["trials"] * f["levels"],
-             "single_s": f["refine_single_solve_per_trial_s"], "batched_s": f["refine_batched_per_trial_s"],
-             "ratio": f["ratio_single_over_batched_refine"]}]
-    for key in [k for k in f if k.endswith("_per_trial_s") and not k.startswith("refine")]:
-        m = key[: -len("_per_trial_s")]
-        rows.append({"case": f"Monte Carlo, {m} trial by trial (timed on {LOOP_TRIALS} trials, scaled)",
-                     "n": f["trials"], "per_trial_s": f[key], "scaled_s": f[f"{m}_scaled_s"]})
+    f = measure(trials=QUICK_TRIALS if quick else TRIALS, repeats=1 if quick else REPEATS,
+                loop_trials=QUICK_LOOP_TRIALS if quick else LOOP_TRIALS)
+    rows = [{"case": f"Monte Carlo, batched {'+'.join(f['methods'])}, {f['levels']} noise levels",
+             "n": f["trials"], "points": f["n_points"], "wall_s": f["wall_s"],
+             **{f"{m}_s": f[m]["batched_s"] for m in f["methods"]}, "radial_batched": f["radial_batched"]}]
+    for m in f["methods"]:
+        rows.append({"case": f"{m} per trial: single solve vs batched", "n": f["trials"] * f["levels"],
+                     "single_s": f[m]["looped_per_trial_s"], "batched_s": f[m]["batched_per_trial_s"],
+                     "ratio": f[m]["looped_per_trial_s"] / f[m]["batched_per_trial_s"],
+                     "single_timed_on": f["loop_trials"]})
     return rows
 
 
 def report(f: dict) -> str:
-    lines = [f"[{TITLE}] two-faces ({f['n_points']} points), {f['trials']} trials x {f['levels']} noise levels",
-             f"  batched {', '.join(f['batched_methods'])}: {f['batched_wall_s']:.3f} s wall (median of {REPEATS})"]
-    for m in f["batched_methods"]:
-        lines.append(f"    {m:12s} {f[f'{m}_s']:.3f} s")
-    for key in [k for k in f if k.endswith("_per_trial_s") and not k.startswith("refine")]:
-        m = key[: -len("_per_trial_s")]
-        lines.append(f"  {m} (trial by trial): {1e3 * f[key]:.2f} ms a trial, {f[f'{m}_scaled_s']:.2f} s for the same run")
-    lines.append(f"  refine: single solve {1e3 * f['refine_single_solve_per_trial_s']:.2f} ms a trial, batched "
-                 f"{1e3 * f['refine_batched_per_trial_s']:.3f} ms a trial: ratio {f['ratio_single_over_batched_refine']:.1f}")
+    lines = [f"[{TITLE}] {SCENE} ({f['n_points']} points), {f['trials']} trials x {f['levels']} noise levels",
+             f"  all four methods: {f['wall_s']:.3f} s wall (median of {REPEATS})"
+             + ("" if f["radial_batched"] else "; radial trial by trial (calib.study.batched_radial absent)")]
+    for m in f["methods"]:
+        g = f[m]
+        lines.append(f"    {m:12s} {g['batched_s']:.3f} s batched ({1e3 * g['batched_per_trial_s']:.3f} ms a trial); "
+                     f"single solve {1e3 * g['looped_per_trial_s']:.2f} ms a trial: ratio "
+                     f"{g['looped_per_trial_s'] / g['batched_per_trial_s']:.1f}")
     return "\n".join(lines)
 
 

@@ -1,19 +1,29 @@
-"""Bench section ``methods``: each linear solve beside a textbook implementation.
+"""Bench section ``methods``: the study's fast paths beside the readable solves of the slide.
 
 For every method and n (491 points, the Oulu rig's size; 10,000; 100,000),
-on one synthetic realistic view with 0.5 px noise:
+on one synthetic realistic view with 0.5 px noise, from arrays to the
+decomposition and the RMS (no input validation in either):
 
 ``ours_s``
-    The library's ``solve`` from arrays to Derivation: input validation,
-    the null vector (or least squares), the decomposition, the RMS.
+    The fast path of :mod:`calib.study` that the Monte Carlo uses:
+
+    - homogeneous: the Gram matrix P^T P with two refinement steps
+      (:func:`calib.study.fast_null_vector.null_vector`; ``path`` says
+      whether it fell back to the SVD);
+    - m34: eq. (12) from the same Gram matrix by corrected semi-normal
+      equations (:func:`calib.study.batched.m34_least_squares`).
 ``textbook_s``
-    What a textbook does: build the system, solve it with a full SVD, then
-    the *same* decomposition and RMS (no input validation).
+    The readable path, as the lecture and :mod:`calib.methods` write it:
 
     - homogeneous: ``np.linalg.svd(P, full_matrices=False)`` of the 2n x 12
-      matrix of eq. (2), m = the last right singular vector.
+      matrix of eq. (2), m = the last right singular vector;
     - m34: ``np.linalg.lstsq`` (an SVD solver) of the raw 2n x 11 system of
       eq. (12), columns as they are.
+
+    Both then run the *same* decomposition and RMS.
+``solve_s``
+    The library's ``solve`` (validation, the readable solver, the derivation's
+    steps): what a student's call costs.
 ``ratio``
     textbook_s / ours_s, each the median over repeats of a block of
     consecutive calls (as ``timeit``): the steady state of repeated solves.
@@ -21,7 +31,7 @@ on one synthetic realistic view with 0.5 px noise:
     The same from single calls alternating with the other implementation,
     so that each starts with caches flushed by the other.
 ``max_abs_diff_m``
-    The accuracy of our m against the textbook's: max |m_ours - m_textbook|
+    The accuracy of the fast m against the textbook's: max |m_ours - m_textbook|
     over the 12 entries of M scaled to unit norm, up to sign.
 """
 
@@ -35,11 +45,13 @@ from calib.methods import homogeneous as homogeneous_method
 from calib.methods import m34 as m34_method
 from calib.methods._linear import estimate_from
 from calib.rotation import pose_from_orbit
+from calib.study.batched import m34_least_squares
+from calib.study.fast_null_vector import null_vector
 from calib.validate import homogeneous
 
 from . import median_times_s
 
-__all__ = ["run", "SIZES", "textbook_homogeneous", "textbook_m34"]
+__all__ = ["run", "SIZES", "fast_homogeneous", "fast_m34", "textbook_homogeneous", "textbook_m34"]
 
 # n = 491 is the Oulu rig of the lecture's Figure 1.17.
 SIZES = (491, 10_000, 100_000)
@@ -69,6 +81,15 @@ def _unit(m: np.ndarray) -> np.ndarray:
     return m if m[np.argmax(np.abs(m))] > 0 else -m
 
 
+def fast_homogeneous(points_world_mm: np.ndarray, pixels_px: np.ndarray) -> tuple[np.ndarray, str]:
+    """Eq. (2) by the Gram fast path, then the decomposition and RMS; returns M (unit norm) and the path."""
+    Xh = homogeneous(points_world_mm)
+    m, _, path = null_vector(Xh, pixels_px)
+    M = m.reshape(3, 4)
+    estimate_from(M, decompose_homogeneous(M, Xh), Xh, pixels_px)
+    return M, path
+
+
 def textbook_homogeneous(points_world_mm: np.ndarray, pixels_px: np.ndarray) -> np.ndarray:
     """Eq. (2) by a full SVD, then the library's decomposition and RMS; returns M (unit norm)."""
     Xh = homogeneous(points_world_mm)
@@ -77,6 +98,15 @@ def textbook_homogeneous(points_world_mm: np.ndarray, pixels_px: np.ndarray) -> 
     M = _unit(Vt[-1]).reshape(3, 4)
     estimate_from(M, decompose_homogeneous(M, Xh), Xh, pixels_px)
     return M
+
+
+def fast_m34(points_world_mm: np.ndarray, pixels_px: np.ndarray) -> tuple[np.ndarray, str]:
+    """Eq. (12) from the Gram matrix, then the decomposition and RMS; returns M (m34 = 1)."""
+    Xh = homogeneous(points_world_mm)
+    m = m34_least_squares(Xh, pixels_px[None])[0]
+    M = np.append(m, 1.0).reshape(3, 4)
+    estimate_from(M, decompose_m34(M, Xh), Xh, pixels_px)
+    return M, "gram"
 
 
 def textbook_m34(points_world_mm: np.ndarray, pixels_px: np.ndarray) -> np.ndarray:
@@ -90,38 +120,33 @@ def textbook_m34(points_world_mm: np.ndarray, pixels_px: np.ndarray) -> np.ndarr
 
 
 CASES = {
-    "homogeneous": (homogeneous_method.solve, textbook_homogeneous),
-    "m34": (m34_method.solve, textbook_m34),
+    "homogeneous": (fast_homogeneous, textbook_homogeneous, homogeneous_method.solve),
+    "m34": (fast_m34, textbook_m34, m34_method.solve),
 }
 
 
 def run(quick: bool) -> list[dict]:
-    """One row per (method, n): our time, the textbook's, their ratio and the difference in m.
+    """One row per (method, n): the fast path's time, the textbook's, their ratio and the difference in m.
 
     Timed on one BLAS thread, as ``calib-lab`` runs (``OPENBLAS_NUM_THREADS=1``,
     set in :mod:`app.cli.main`): on a busy two-core machine OpenBLAS's threads
     wait for each other, and a threaded SVD's time then says more about the
     load than about the method.
     """
-    return _rows(quick)
-
-
-def _rows(quick: bool) -> list[dict]:
     rows = []
     for n in QUICK_SIZES if quick else SIZES:
         X, uv = synthetic_view(n)
         repeats = QUICK_REPEATS if quick else REPEATS[n]
-        for case, (ours, textbook) in CASES.items():
-            ours_M = ours(X, uv).estimate.M
+        for case, (ours, textbook, solve) in CASES.items():
+            ours_M, path = ours(X, uv)
             textbook_M = textbook(X, uv)
-            fns = {"ours": lambda: ours(X, uv), "textbook": lambda: textbook(X, uv)}
+            fns = {"ours": lambda: ours(X, uv), "textbook": lambda: textbook(X, uv), "solve": lambda: solve(X, uv)}
             t = median_times_s(fns, repeats=repeats, number=NUMBER[n])
-            cold = median_times_s(fns, repeats=repeats)
-            ours_s, textbook_s = t["ours"], t["textbook"]
+            cold = median_times_s({k: fns[k] for k in ("ours", "textbook")}, repeats=repeats)
             rows.append({
-                "case": case, "n": n, "ratio": textbook_s / ours_s, "ours_s": ours_s, "textbook_s": textbook_s,
-                "ratio_cold": cold["textbook"] / cold["ours"],
-                "max_abs_diff_m": float(np.max(np.abs(_unit(ours_M) - _unit(textbook_M)))), "repeats": repeats,
-                "blas_threads": 1,
+                "case": case, "n": n, "ratio": t["textbook"] / t["ours"], "ours_s": t["ours"],
+                "textbook_s": t["textbook"], "solve_s": t["solve"], "ratio_cold": cold["textbook"] / cold["ours"],
+                "max_abs_diff_m": float(np.max(np.abs(_unit(ours_M) - _unit(textbook_M)))), "path": path,
+                "repeats": repeats, "blas_threads": 1,
             })
     return rows

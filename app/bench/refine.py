@@ -6,7 +6,7 @@ distortion where it is absent): the median wall time of ``refine`` (q = 2)
 and of ``cv2.calibrateCamera`` with k1, k2 (USE_INTRINSIC_GUESS, zero
 tangential, fixed k3, one 3D view), their ratio and their RMS; the same for
 the models made equal (no distortion, no skew); and the radial method's RMS
-with its centre at the image centre and at refine's principal point.
+with its center at the image center and at refine's principal point.
 
 ``run(quick)`` returns the rows of ``calib-lab bench`` (the registry's entry
 point); ``measure()`` the figures by name and ``report(figures)`` them as text
@@ -37,11 +37,10 @@ def _data() -> tuple[np.ndarray, np.ndarray, str]:
     if path.is_file():
         pf = read_points(path)
         return pf.points_world_mm, pf.pixels_px, "Oulu"
-    from calib.experiment import scene_camera
     from scenes import load_scene
 
     rig = load_scene("two-faces")
-    camera = scene_camera(rig, kappa=(-0.2, 0.05))
+    camera = rig.default_camera(kappa=(-0.2, 0.05))
     X = rig.points_world_mm
     uv = camera.project(X)[0] + 0.07 * np.random.default_rng(0).standard_normal((len(X), 2))
     return X, uv, "synthetic two-faces with kappa (-0.2, 0.05), 0.07 px noise (Oulu data not found)"
@@ -91,7 +90,7 @@ def measure(repeats: int = REPEATS) -> dict:
                    refine_pinhole_rms_px=d0.estimate.rms_px, opencv_pinhole_rms_px=rms_cv0)
     if "radial" in METHODS:
         cam = d.estimate.camera
-        figures["radial_rms_about_image_centre_px"] = solve("radial", X, uv).estimate.rms_px
+        figures["radial_rms_about_image_center_px"] = solve("radial", X, uv).estimate.rms_px
         figures["radial_rms_about_refined_principal_point_px"] = solve(
             "radial", X, uv, center=(cam.u0, cam.v0)).estimate.rms_px
         figures["refined_principal_point_px"] = (cam.u0, cam.v0)
@@ -112,11 +111,11 @@ def run(quick: bool = False) -> list[dict]:
                  "refine_s": f["refine_pinhole_s"], "opencv_s": f["opencv_pinhole_s"],
                  "ratio": f["opencv_pinhole_s"] / f["refine_pinhole_s"],
                  "refine_rms_px": f["refine_pinhole_rms_px"], "opencv_rms_px": f["opencv_pinhole_rms_px"]})
-    if "radial_rms_about_image_centre_px" in f:
+    if "radial_rms_about_image_center_px" in f:
         u0, v0 = f["refined_principal_point_px"]
-        rows.append({"case": "radial q=2: centre at the image centre / at refine's (u0, v0)", "n": n,
-                     "rms_image_centre_px": f["radial_rms_about_image_centre_px"],
-                     "rms_refined_centre_px": f["radial_rms_about_refined_principal_point_px"],
+        rows.append({"case": "radial q=2: center at the image center / at refine's (u0, v0)", "n": n,
+                     "rms_image_center_px": f["radial_rms_about_image_center_px"],
+                     "rms_refined_center_px": f["radial_rms_about_refined_principal_point_px"],
                      "refined_u0_px": u0, "refined_v0_px": v0})
     return rows
 
@@ -131,9 +130,9 @@ def report(f: dict) -> str:
              f"  refine pinhole, no skew: {1e3 * f['refine_pinhole_s']:8.2f} ms  RMS {f['refine_pinhole_rms_px']:.9f} px",
              f"  OpenCV pinhole:          {1e3 * f['opencv_pinhole_s']:8.2f} ms  RMS {f['opencv_pinhole_rms_px']:.9f} px",
              f"  ratio (pinhole): {f['ratio_pinhole']:.2f}"]
-    if "radial_rms_about_image_centre_px" in f:
+    if "radial_rms_about_image_center_px" in f:
         u0, v0 = f["refined_principal_point_px"]
-        lines.append(f"  radial q=2 RMS: about the image centre {f['radial_rms_about_image_centre_px']:.4f} px, "
+        lines.append(f"  radial q=2 RMS: about the image center {f['radial_rms_about_image_center_px']:.4f} px, "
                      f"about refine's principal point ({u0:.2f}, {v0:.2f}) "
                      f"{f['radial_rms_about_refined_principal_point_px']:.4f} px")
     return "\n".join(lines)

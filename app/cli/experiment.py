@@ -1,13 +1,18 @@
 """``calib-lab experiment``: Monte Carlo bias and spread of every method versus the pixel noise.
 
-Thin: parse, call :func:`calib.experiment.run_experiment`, print the table,
-write the PNG / CSV asked for.
+Thin: parse, call :func:`calib.study.run_experiment`, print the table,
+write the PNG / CSV asked for. A library error naming one of
+``run_experiment``'s parameters is shown with the flag that set it.
 """
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
+
+# run_experiment's parameters, by the flags that set them (for its errors).
+FLAGS = {"noise_px": "--noise", "trials": "--trials", "methods": "--method", "distortion_terms": "--distortion-terms",
+         "fix": "--fix", "radial_center": "--radial-center"}
 
 
 def _floats(text: str) -> list[float]:
@@ -21,8 +26,16 @@ def _names(text: str) -> list[str]:
     return [x.strip() for x in text.split(",") if x.strip()]
 
 
+def _center(text: str):
+    """A name, or U,V as numbers; run_experiment judges either (its error names --radial-center)."""
+    try:
+        return tuple(float(x) for x in text.split(","))
+    except ValueError:
+        return text
+
+
 def add_parser(parser: argparse.ArgumentParser) -> None:
-    from calib.experiment import DEFAULT_NOISE_PX, DEFAULT_TRIALS
+    from calib.study import DEFAULT_NOISE_PX, DEFAULT_TRIALS, METHODS
     from scenes import DEFAULT_SCENE
 
     parser.add_argument("--trials", type=int, default=DEFAULT_TRIALS, help="noise draws per level (default %(default)s)")
@@ -31,21 +44,25 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
                              + ",".join(f"{x:g}" for x in DEFAULT_NOISE_PX) + ")")
     parser.add_argument("--scene", default=DEFAULT_SCENE, help="rig and its default camera (default %(default)s)")
     parser.add_argument("--method", type=_names, default=None, metavar="LIST",
-                        help="methods, comma-separated (default: homogeneous,m34,refine and radial if present)")
+                        help=f"methods, comma-separated (default: {','.join(METHODS)})")
     parser.add_argument("--out", action="append", default=[], metavar="FILE.png|FILE.csv",
                         help="write the plot (.png) or the table (.csv); may be given twice")
     parser.add_argument("--seed", type=int, default=0, help="seed of the noise (default %(default)s)")
     parser.add_argument("--kappa", type=_floats, default=[], metavar="LIST",
                         help="give the scene's camera radial distortion kappa1[,kappa2,...] (eq. 17)")
     parser.add_argument("--distortion-terms", type=int, default=None, metavar="q",
-                        help="refine's number of kappa terms (default: as many as --kappa)")
+                        help="refine's and radial's number of kappa terms (default: as many as --kappa)")
     parser.add_argument("--fix", type=_names, default=[], metavar="NAME,...",
                         help="parameters refine holds fixed, e.g. theta")
+    parser.add_argument("--radial-center", type=_center, default="image", metavar="image|principal-point|U,V",
+                        help="the radial method's distortion center: the image center (default), the true "
+                             "principal point, or U,V in pixels")
 
 
 def run(args: argparse.Namespace) -> int:
     from calib.errors import CalibError
-    from calib.experiment import format_table, run_experiment, scene_camera, write_csv
+    from calib.parameters import check_distortion_terms
+    from calib.study import format_table, run_experiment, write_csv
     from scenes import load_scene
 
     outputs = [Path(p) for p in args.out]
@@ -53,16 +70,23 @@ def run(args: argparse.Namespace) -> int:
         if path.suffix.lower() not in (".png", ".csv"):
             raise CalibError(f"--out {path}: the file must end in .png (the plot) or .csv (the table)")
     rig = load_scene(args.scene)
-    if len(args.kappa) > 3:
-        raise CalibError(f"--kappa: the lecture's model has at most three terms (q <= 3), got {len(args.kappa)}")
-    camera = scene_camera(rig, kappa=args.kappa)
-    result = run_experiment(camera, rig.points_world_mm, noise_px=args.noise, trials=args.trials,
-                            methods=args.method, seed=args.seed, distortion_terms=args.distortion_terms,
-                            fix=tuple(args.fix), scene=rig.name)
+    try:
+        check_distortion_terms(len(args.kappa))
+    except CalibError as exc:
+        raise CalibError(f"--kappa gives {len(args.kappa)} terms: {exc}") from None
+    camera = rig.default_camera(kappa=tuple(args.kappa))
+    try:
+        result = run_experiment(camera, rig.points_world_mm, noise_px=args.noise, trials=args.trials,
+                                methods=args.method, seed=args.seed, distortion_terms=args.distortion_terms,
+                                fix=tuple(args.fix), radial_center=args.radial_center, scene=rig.name)
+    except CalibError as exc:
+        if exc.parameter in FLAGS:
+            raise CalibError(f"{FLAGS[exc.parameter]}: {exc}", parameter=exc.parameter) from None
+        raise
     for path in outputs:  # files first: a closed pipe on the table must not lose them
         try:
             if path.suffix.lower() == ".png":
-                from calib.plot import experiment_figure_png
+                from calib.study.plot import experiment_figure_png
 
                 path.write_bytes(experiment_figure_png(result))
             else:

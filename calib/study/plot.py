@@ -1,10 +1,11 @@
 """The Monte Carlo plot: error versus noise, one line per method, the bound as a band.
 
-Pure functions of an :class:`calib.experiment.ExperimentResult` (matplotlib's
+Pure functions of an :class:`calib.study.ExperimentResult` (matplotlib's
 Agg canvas, no pyplot state, safe from any thread): the command line writes
 :func:`experiment_figure_png`, the browser lab shows :func:`experiment_image`.
 
-Each panel is one parameter (theta and the rotation in degrees), log-log: the
+Each panel is one parameter (its label and unit from :mod:`calib.parameters`:
+theta and the rotation in degrees), log-log: the
 root-mean-square error about the truth of each method (bias and spread
 together) against the noise per pixel coordinate, and, shaded, refine's
 predicted standard deviation at the truth (the Cramer-Rao bound for Gaussian
@@ -21,7 +22,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullFormatter
 
-from .experiment import ExperimentResult, _display
+from ..parameters import PARAMETERS
+from .runner import ExperimentResult
 
 __all__ = ["experiment_figure", "experiment_figure_png", "experiment_image"]
 
@@ -44,7 +46,8 @@ def experiment_figure(result: ExperimentResult) -> Figure:
     half = BAND_STANDARD_ERRORS * result.std_error
     for j, name in enumerate(result.parameters):
         ax = axes[j]
-        shown, unit, factor = _display(name)
+        parameter = PARAMETERS[name]
+        factor = parameter.factor
         bound = factor * result.bound[:, j]
         if np.all(np.isfinite(bound)):
             ax.fill_between(noise, bound * (1 - half), bound * (1 + half), color="0.85", lw=0,
@@ -54,7 +57,7 @@ def experiment_figure(result: ExperimentResult) -> Figure:
             y = factor * rmse[mi, :, j]
             if np.any(np.isfinite(y)):
                 ax.plot(noise, y, marker=MARKERS[mi % len(MARKERS)], ms=4, lw=1.2, color=f"C{mi}", label=method)
-        ax.set_title(f"{shown}" + (f" ({unit})" if unit else ""), fontsize=10)
+        ax.set_title(parameter.label, fontsize=10)
         ax.set_xlabel("noise σ (px)", fontsize=8)
         # Log-log: an unbiased estimator's error is a line of slope 1, a bias a floor, and a
         # method that breaks down does not flatten the others.
