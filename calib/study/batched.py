@@ -15,7 +15,7 @@ Fast paths, each tested equal to the readable method it stands in for
 - :func:`refine_batch`: Levenberg-Marquardt on the model and Jacobian of
   :mod:`calib.methods.refine` for all trials at once; stands in for
   :func:`calib.methods.refine.solve` (``calib-lab bench --only experiment``
-  measures the gain: about 10x per trial).
+  measures the gain: about 5x per trial on two-faces).
 """
 
 from __future__ import annotations

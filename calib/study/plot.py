@@ -16,6 +16,7 @@ the trials: where an efficient, unbiased estimator's points fall.
 from __future__ import annotations
 
 import io
+import textwrap
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -32,6 +33,7 @@ COLUMNS = 4
 PANEL_INCHES = (3.2, 2.4)
 DPI = 100
 MARKERS = "osD^vP*X"
+TITLE_CHARACTERS = 150  # per line of the title, which fits the four panels' width at fontsize 10
 
 
 def experiment_figure(result: ExperimentResult) -> Figure:
@@ -63,6 +65,7 @@ def experiment_figure(result: ExperimentResult) -> Figure:
         # method that breaks down does not flatten the others.
         ax.set_xscale("log")
         ax.set_yscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())  # minor labels crowd a range under a decade
         ax.yaxis.set_minor_formatter(NullFormatter())
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
@@ -70,7 +73,8 @@ def experiment_figure(result: ExperimentResult) -> Figure:
         ax.set_visible(False)
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncols=len(labels), fontsize=9, frameon=False)
-    fig.suptitle(f"RMS error about the truth versus noise: {result.caption()}", fontsize=10)
+    title = f"RMS error about the truth versus noise: {result.caption()}"
+    fig.suptitle("\n".join(textwrap.wrap(title, TITLE_CHARACTERS)), fontsize=10)
     return fig
 
 
