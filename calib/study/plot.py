@@ -1,10 +1,11 @@
 """The Monte Carlo plot: error versus noise, one line per method, the bound as a band.
 
-Pure functions of an :class:`calib.experiment.ExperimentResult` (matplotlib's
+Pure functions of an :class:`calib.study.ExperimentResult` (matplotlib's
 Agg canvas, no pyplot state, safe from any thread): the command line writes
 :func:`experiment_figure_png`, the browser lab shows :func:`experiment_image`.
 
-Each panel is one parameter (theta and the rotation in degrees), log-log: the
+Each panel is one parameter (its label and unit from :mod:`calib.parameters`:
+theta and the rotation in degrees), log-log: the
 root-mean-square error about the truth of each method (bias and spread
 together) against the noise per pixel coordinate, and, shaded, refine's
 predicted standard deviation at the truth (the Cramer-Rao bound for Gaussian
@@ -15,13 +16,15 @@ the trials: where an efficient, unbiased estimator's points fall.
 from __future__ import annotations
 
 import io
+import textwrap
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullFormatter
 
-from .experiment import ExperimentResult, _display
+from ..parameters import PARAMETERS
+from .runner import ExperimentResult
 
 __all__ = ["experiment_figure", "experiment_figure_png", "experiment_image"]
 
@@ -30,6 +33,7 @@ COLUMNS = 4
 PANEL_INCHES = (3.2, 2.4)
 DPI = 100
 MARKERS = "osD^vP*X"
+TITLE_CHARACTERS = 150  # per line of the title, which fits the four panels' width at fontsize 10
 
 
 def experiment_figure(result: ExperimentResult) -> Figure:
@@ -44,7 +48,8 @@ def experiment_figure(result: ExperimentResult) -> Figure:
     half = BAND_STANDARD_ERRORS * result.std_error
     for j, name in enumerate(result.parameters):
         ax = axes[j]
-        shown, unit, factor = _display(name)
+        parameter = PARAMETERS[name]
+        factor = parameter.factor
         bound = factor * result.bound[:, j]
         if np.all(np.isfinite(bound)):
             ax.fill_between(noise, bound * (1 - half), bound * (1 + half), color="0.85", lw=0,
@@ -54,12 +59,13 @@ def experiment_figure(result: ExperimentResult) -> Figure:
             y = factor * rmse[mi, :, j]
             if np.any(np.isfinite(y)):
                 ax.plot(noise, y, marker=MARKERS[mi % len(MARKERS)], ms=4, lw=1.2, color=f"C{mi}", label=method)
-        ax.set_title(f"{shown}" + (f" ({unit})" if unit else ""), fontsize=10)
+        ax.set_title(parameter.label, fontsize=10)
         ax.set_xlabel("noise σ (px)", fontsize=8)
         # Log-log: an unbiased estimator's error is a line of slope 1, a bias a floor, and a
         # method that breaks down does not flatten the others.
         ax.set_xscale("log")
         ax.set_yscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())  # minor labels crowd a range under a decade
         ax.yaxis.set_minor_formatter(NullFormatter())
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
@@ -67,7 +73,8 @@ def experiment_figure(result: ExperimentResult) -> Figure:
         ax.set_visible(False)
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncols=len(labels), fontsize=9, frameon=False)
-    fig.suptitle(f"RMS error about the truth versus noise: {result.caption()}", fontsize=10)
+    title = f"RMS error about the truth versus noise: {result.caption()}"
+    fig.suptitle("\n".join(textwrap.wrap(title, TITLE_CHARACTERS)), fontsize=10)
     return fig
 
 
