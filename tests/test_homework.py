@@ -18,10 +18,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from calib.errors import CalibError
-from calib.homework import (KINDS, check, items_of, key_for, load_answers_text, mistakes_for, new_problem,
-                            problem_from_dict)
+from calib.homework import (KINDS, RIG_NAMES, check, items_of, key_for, load_answers_text, mistakes_for,
+                            new_problem, problem_from_dict)
 from calib.homework.mistakes import predict
 from calib.homework.problems import camera_of
+from scenes import load_scene
 
 SEEDS = st.integers(min_value=0, max_value=10**6)
 
@@ -35,20 +36,35 @@ def _as_json(values: dict) -> dict:
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_each_seed_gives_a_different_problem_and_the_same_seed_the_same(kind):
-    texts = [new_problem(kind, seed).to_json() for seed in range(8)]
+    texts = [new_problem(kind, seed, load_scene).to_json() for seed in range(8)]
     assert len(set(texts)) == len(texts)
-    assert new_problem(kind, 3).to_json() == texts[3]
+    assert new_problem(kind, 3, load_scene).to_json() == texts[3]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_rig_is_the_callers(seed):
+    # The generator asks the caller for rigs by name, and a dlt problem's points are the given rig's.
+    asked = []
+
+    def load_rig(name):
+        asked.append(name)
+        return load_scene(name)
+
+    problem = new_problem("dlt", seed, load_rig)
+    assert asked and set(asked) <= set(RIG_NAMES)
+    rig_points = {tuple(x) for x in load_scene(asked[-1]).points_world_mm}
+    assert {tuple(x) for x in problem.given["points_world_mm"]} <= rig_points
 
 
 def test_the_same_seed_of_two_kinds_is_two_cameras():
-    alphas = {camera_of(kind, 5).alpha for kind in KINDS}
+    alphas = {camera_of(kind, 5, load_scene).alpha for kind in KINDS}
     assert len(alphas) == len(KINDS)
 
 
 @settings(max_examples=40, deadline=None)
 @given(seed=SEEDS, kind=st.sampled_from(KINDS))
 def test_problem_cameras_are_realistic(seed, kind):
-    cam = camera_of(kind, seed)
+    cam = camera_of(kind, seed, load_scene)
     assert 500 <= cam.alpha <= 2000 and 500 <= cam.beta <= 2000
     assert abs(cam.u0 - cam.width_px / 2) <= 0.05 * cam.width_px + 1e-9
     assert abs(cam.v0 - cam.height_px / 2) <= 0.05 * cam.height_px + 1e-9
@@ -58,7 +74,7 @@ def test_problem_cameras_are_realistic(seed, kind):
 
 
 def test_the_m34_problem_has_the_keys_the_homework_names():
-    data = json.loads(new_problem("decompose-m34", 0).to_json())
+    data = json.loads(new_problem("decompose-m34", 0, load_scene).to_json())
     for name in ("m1", "m2", "m3"):
         assert len(data[name]) == 3 and all(isinstance(x, float) for x in data[name])
     assert isinstance(data["m14"], float) and isinstance(data["m24"], float)
@@ -66,7 +82,7 @@ def test_the_m34_problem_has_the_keys_the_homework_names():
 
 
 def test_the_homogeneous_problems_draw_both_signs_of_M():
-    signs = {int(np.sign(new_problem("decompose-homogeneous", s).given["M"][2, 3])) for s in range(12)}
+    signs = {int(np.sign(new_problem("decompose-homogeneous", s, load_scene).given["M"][2, 3])) for s in range(12)}
     assert signs == {-1, 1}
 
 
@@ -75,7 +91,7 @@ def test_the_homogeneous_problems_draw_both_signs_of_M():
 @settings(max_examples=40, deadline=None)
 @given(seed=SEEDS, kind=st.sampled_from(KINDS))
 def test_the_key_passes_its_own_check(seed, kind):
-    problem = problem_from_dict(json.loads(new_problem(kind, seed).to_json()))  # through the file format
+    problem = problem_from_dict(json.loads(new_problem(kind, seed, load_scene).to_json()))  # through the file format
     key = key_for(problem)
     result = check(problem, _as_json(key.answers_dict()))
     assert result.all_correct, result.wrong
@@ -84,8 +100,8 @@ def test_the_key_passes_its_own_check(seed, kind):
 @settings(max_examples=40, deadline=None)
 @given(seed=SEEDS, kind=st.sampled_from(KINDS))
 def test_the_key_recovers_the_camera_the_problem_was_drawn_from(seed, kind):
-    cam = camera_of(kind, seed)
-    v = key_for(new_problem(kind, seed)).values
+    cam = camera_of(kind, seed, load_scene)
+    v = key_for(new_problem(kind, seed, load_scene)).values
     # The given M carries 10 significant digits: the key is the camera to ~1e-8. The dlt pixels are
     # rounded to 1e-6 px, which a 10-point rig amplifies to ~1e-6 (measured worst 8e-7 over 150 seeds).
     rel = 1e-5 if kind == "dlt" else 1e-7
@@ -100,13 +116,13 @@ def test_the_key_recovers_the_camera_the_problem_was_drawn_from(seed, kind):
     if kind == "decompose-m34":
         assert v["m34"] == pytest.approx(cam.t_cam_world_mm[2], rel=1e-7)
     if kind == "decompose-homogeneous":
-        assert v["epsilon"] == int(np.sign(new_problem(kind, seed).given["M"][2, 3]))
+        assert v["epsilon"] == int(np.sign(new_problem(kind, seed, load_scene).given["M"][2, 3]))
 
 
 @pytest.mark.parametrize("kind", ["decompose-m34", "decompose-homogeneous"])
 @pytest.mark.parametrize("seed", range(6))
 def test_the_key_agrees_with_opencv(kind, seed):
-    problem = new_problem(kind, seed)
+    problem = new_problem(kind, seed, load_scene)
     key = key_for(problem)
     g = problem.given
     M = g["M"] if kind == "decompose-homogeneous" else np.array(
@@ -128,21 +144,21 @@ def test_the_key_agrees_with_opencv(kind, seed):
 def test_a_dlt_problem_fixes_its_camera_uniquely():
     # Seed 232256 once drew 9 points on one face and 1 on the other: P had two null vectors and the
     # key's M put 9 points behind the camera. The generator now redraws such a subset.
-    problem = new_problem("dlt", 232256)
+    problem = new_problem("dlt", 232256, load_scene)
     key = key_for(problem)
-    assert key.values["alpha"] == pytest.approx(camera_of("dlt", 232256).alpha, rel=1e-5)
+    assert key.values["alpha"] == pytest.approx(camera_of("dlt", 232256, load_scene).alpha, rel=1e-5)
     assert check(problem, key.answers_dict()).all_correct
 
 
 def test_the_dlt_key_reads_the_homogeneous_derivation():
-    key = key_for(new_problem("dlt", 2))
+    key = key_for(new_problem("dlt", 2, load_scene))
     assert [s.eq for s in key.steps][:3] == ["1", "2", "2"]
     assert np.linalg.norm(key.values["M"]) == pytest.approx(1.0)
     assert key.step_for("M").eq == "2" and key.step_for("theta").eq == "8" and key.step_for("r1").eq == "9"
 
 
 def test_the_m34_key_reads_every_answer_from_the_step_of_its_equation():
-    key = key_for(new_problem("decompose-m34", 4))
+    key = key_for(new_problem("decompose-m34", 4, load_scene))
     eqs = {it.name: key.step_for(it.name).eq for it in items_of("decompose-m34")}
     assert eqs == {"m34": "14", "alpha": "15", "beta": "15", "u0": "15", "v0": "15", "r3": "15",
                    "r1": "16", "r2": "16", "tx": "16", "ty": "16", "tz": "16"}
@@ -151,7 +167,7 @@ def test_the_m34_key_reads_every_answer_from_the_step_of_its_equation():
 # --- checks: tolerances and M up to scale ---------------------------------------------------
 
 def test_a_change_just_inside_the_tolerance_passes_and_just_outside_fails():
-    problem = new_problem("decompose-m34", 1)
+    problem = new_problem("decompose-m34", 1, load_scene)
     key = key_for(problem)
     alpha = key.values["alpha"]
     ok = check(problem, {**key.answers_dict(), "alpha": alpha * (1 + 0.9e-4)})
@@ -163,14 +179,14 @@ def test_a_change_just_inside_the_tolerance_passes_and_just_outside_fails():
 
 @pytest.mark.parametrize("scale", [1.0, -1.0, 3.7e5, -2.5e-3])
 def test_dlt_accepts_M_up_to_scale_and_sign(scale):
-    problem = new_problem("dlt", 0)
+    problem = new_problem("dlt", 0, load_scene)
     key = key_for(problem)
     answers = {**key.answers_dict(), "M": (scale * key.values["M"]).ravel().tolist()}
     assert check(problem, answers).all_correct
 
 
 def test_dlt_rejects_an_M_with_one_entry_of_its_smallest_row_changed():
-    problem = new_problem("dlt", 0)
+    problem = new_problem("dlt", 0, load_scene)
     key = key_for(problem)
     M = key.values["M"].copy()
     M[2, 0] *= 1.01  # a3 is ~1e-6 of |M|: an absolute tolerance on |M| would miss this
@@ -186,7 +202,7 @@ CASES = [(kind, m.name) for kind in KINDS for m in mistakes_for(kind)]
 @pytest.mark.parametrize("kind,mistake", CASES)
 @pytest.mark.parametrize("seed", range(4))
 def test_each_mistake_model_is_recognised_and_named(kind, mistake, seed):
-    problem = new_problem(kind, seed)
+    problem = new_problem(kind, seed, load_scene)
     key = key_for(problem)
     model = next(m for m in mistakes_for(kind) if m.name == mistake)
     predicted = predict(model, key.values)
@@ -259,7 +275,7 @@ M34_BY_HAND = [
 @pytest.mark.parametrize("mistakes,expected", M34_BY_HAND, ids=[e or "none" for _, e in M34_BY_HAND])
 @pytest.mark.parametrize("seed", [0, 11, 222])
 def test_mistakes_made_by_hand_in_the_lecture_homework_are_named(mistakes, expected, seed):
-    problem = new_problem("decompose-m34", seed)
+    problem = new_problem("decompose-m34", seed, load_scene)
     result = check(problem, _student_m34(problem, **mistakes))
     names = [f.mistake.name for f in result.mistakes]
     assert names == ([expected] if expected else []) and result.all_correct == (expected is None)
@@ -268,7 +284,7 @@ def test_mistakes_made_by_hand_in_the_lecture_homework_are_named(mistakes, expec
 def test_forgetting_m34_squared_propagates_yet_is_named_once():
     # alpha = |m1 x m3| and u0 = m1 . m3 by hand also spoil r1, r2, t_x, t_y downstream;
     # the checker names the cause and leaves the rest as plainly wrong (with their formulas).
-    problem = new_problem("decompose-m34", 2)
+    problem = new_problem("decompose-m34", 2, load_scene)
     result = check(problem, _student_m34(problem, square=0))
     assert [f.mistake.name for f in result.mistakes] == ["m34_squared_forgotten"]
     assert set(result.mistakes[0].items) == {"alpha", "beta", "u0", "v0"}
@@ -281,7 +297,7 @@ HOMOGENEOUS_BY_HAND = [({}, None), ({"epsilon_flip": True}, "epsilon_sign"), ({"
 @pytest.mark.parametrize("mistakes,expected", HOMOGENEOUS_BY_HAND, ids=[e or "none" for _, e in HOMOGENEOUS_BY_HAND])
 @pytest.mark.parametrize("seed", [0, 5, 77])
 def test_mistakes_made_by_hand_in_eqs_5_to_9_are_named(mistakes, expected, seed):
-    problem = new_problem("decompose-homogeneous", seed)
+    problem = new_problem("decompose-homogeneous", seed, load_scene)
     result = check(problem, _student_homogeneous(problem, **mistakes))
     names = [f.mistake.name for f in result.mistakes]
     if expected == "rho_squared_forgotten":  # t = rho K^-1 b with the wrong K is wrong too, unexplained
@@ -291,10 +307,10 @@ def test_mistakes_made_by_hand_in_eqs_5_to_9_are_named(mistakes, expected, seed)
 
 
 def test_two_mistakes_at_once_are_both_named():
-    problem = new_problem("decompose-m34", 9)
+    problem = new_problem("decompose-m34", 9, load_scene)
     result = check(problem, _student_m34(problem, m34_sign=-1, swap_r=True))
     assert {f.mistake.name for f in result.mistakes} >= {"m34_sign"}
-    problem = new_problem("decompose-homogeneous", 9)
+    problem = new_problem("decompose-homogeneous", 9, load_scene)
     answers = {**_student_homogeneous(problem, degrees=True), "u0": _student_homogeneous(problem)["v0"],
                "v0": _student_homogeneous(problem)["u0"]}
     assert {f.mistake.name for f in check(problem, answers).mistakes} == {"theta_in_degrees", "u0_v0_swapped"}
@@ -302,7 +318,7 @@ def test_two_mistakes_at_once_are_both_named():
 
 def test_a_mistake_is_named_only_when_the_answer_matches_it_at_its_own_scale():
     # |m1 x m3| is ~1e-6 of alpha: held to alpha's tolerance (0.1 px) any small number would match.
-    problem = new_problem("decompose-m34", 7)
+    problem = new_problem("decompose-m34", 7, load_scene)
     key = key_for(problem)
     unscaled = key.values["alpha"] / key.values["m34"] ** 2
     for factor, named in [(1.0, ["m34_squared_forgotten"]), (1 + 3e-4, []), (3.0, [])]:
@@ -320,7 +336,7 @@ def test_messages_teach_with_an_equation_number():
 # --- answers: JSON, CSV and the malformed ---------------------------------------------------
 
 def test_csv_answers_are_the_same_as_json():
-    problem = new_problem("decompose-m34", 3)
+    problem = new_problem("decompose-m34", 3, load_scene)
     key = key_for(problem).answers_dict()
     lines = ["key,value,value,value", "# from a spreadsheet", f"problem,{problem.id}"]
     lines += [f"{k}," + ",".join(repr(float(x)) for x in np.atleast_1d(v)) for k, v in key.items()]
@@ -342,7 +358,7 @@ MALFORMED = [
 
 @pytest.mark.parametrize("text,message", MALFORMED)
 def test_malformed_answers_say_what_is_wrong_in_one_line(text, message):
-    problem = new_problem("decompose-m34", 0)
+    problem = new_problem("decompose-m34", 0, load_scene)
     with pytest.raises(CalibError) as err:
         check(problem, load_answers_text(text, "a.json"))
     assert message in str(err.value) and "\n" not in str(err.value)
@@ -351,14 +367,14 @@ def test_malformed_answers_say_what_is_wrong_in_one_line(text, message):
 def test_a_csv_with_a_bad_line_names_the_line():
     with pytest.raises(CalibError, match=r"a.csv line 3: expected 'key,value"):
         load_answers_text("m34,1\nalpha,2\njust-a-word\n", "a.csv", csv=True)
-    problem = new_problem("decompose-m34", 0)
+    problem = new_problem("decompose-m34", 0, load_scene)
     text = "\n".join(f"{it.name}," + ",".join(["1"] * it.size) for it in items_of("decompose-m34"))
     with pytest.raises(CalibError, match=r"a.csv line 2: 'alpha' must be a number, got the text 'x1'"):
         check(problem, load_answers_text(text.replace("alpha,1", "alpha,x1"), "a.csv", csv=True))
 
 
 def test_partial_answers_are_checked_item_by_item():
-    problem = new_problem("decompose-m34", 0)
+    problem = new_problem("decompose-m34", 0, load_scene)
     key = key_for(problem).answers_dict()
     result = check(problem, {"m34": key["m34"], "alpha": 1.0}, partial=True)
     assert result.verdict("m34").status == "correct" and result.verdict("alpha").status == "wrong"
@@ -366,6 +382,6 @@ def test_partial_answers_are_checked_item_by_item():
 
 
 def test_unknown_keys_are_noted_not_fatal():
-    problem = new_problem("decompose-m34", 0)
+    problem = new_problem("decompose-m34", 0, load_scene)
     result = check(problem, {**key_for(problem).answers_dict(), "theta_deg": 90})
     assert result.all_correct and any("theta_deg" in n for n in result.notes)

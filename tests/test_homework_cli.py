@@ -17,6 +17,7 @@ import pytest
 
 from app.cli.main import main
 from calib.homework import items_of, key_for, new_problem
+from scenes import load_scene
 
 # The README's example, verbatim: a student's answer with numpy only.
 STUDENT_SCRIPT = '''\
@@ -72,9 +73,9 @@ def test_new_writes_a_class_set_for_a_range_of_seeds(tmp_path, capsys):
 @pytest.mark.parametrize("kind", ["decompose-m34", "decompose-homogeneous", "dlt"])
 def test_key_prints_every_step_and_its_json_is_a_valid_answer(tmp_path, capsys, kind):
     problem = tmp_path / "p.json"
-    problem.write_text(new_problem(kind, 3).to_json())
+    problem.write_text(new_problem(kind, 3, load_scene).to_json())
     rc, text, _ = _run(capsys, "key", problem)
-    key = key_for(new_problem(kind, 3))
+    key = key_for(new_problem(kind, 3, load_scene))
     assert rc == 0
     for step in key.steps:
         assert step.title in text
@@ -87,8 +88,8 @@ def test_key_prints_every_step_and_its_json_is_a_valid_answer(tmp_path, capsys, 
 
 def test_check_names_the_wrong_items_and_the_mistake_and_exits_1(tmp_path, capsys):
     problem = tmp_path / "p.json"
-    problem.write_text(new_problem("decompose-homogeneous", 2).to_json())
-    answers = key_for(new_problem("decompose-homogeneous", 2)).answers_dict()
+    problem.write_text(new_problem("decompose-homogeneous", 2, load_scene).to_json())
+    answers = key_for(new_problem("decompose-homogeneous", 2, load_scene)).answers_dict()
     answers["theta"] = float(np.degrees(answers["theta"]))
     (tmp_path / "a.json").write_text(json.dumps(answers))
     rc, out, _ = _run(capsys, "check", problem, tmp_path / "a.json")
@@ -103,8 +104,8 @@ def test_check_names_the_wrong_items_and_the_mistake_and_exits_1(tmp_path, capsy
 
 def test_check_reads_csv_answers(tmp_path, capsys):
     problem = tmp_path / "p.json"
-    problem.write_text(new_problem("dlt", 4).to_json())
-    key = key_for(new_problem("dlt", 4)).answers_dict()
+    problem.write_text(new_problem("dlt", 4, load_scene).to_json())
+    key = key_for(new_problem("dlt", 4, load_scene)).answers_dict()
     lines = [f"{k}," + ",".join(f"{float(x)!r}" for x in np.ravel(v)) for k, v in key.items()]
     (tmp_path / "a.csv").write_text("key,value\n" + "\n".join(lines) + "\n")
     assert _run(capsys, "check", problem, tmp_path / "a.csv")[0] == 0
@@ -126,7 +127,7 @@ BAD_ANSWERS = {
 @pytest.mark.parametrize("name", list(BAD_ANSWERS))
 def test_malformed_answer_files_exit_2_with_one_clear_line(tmp_path, capsys, name):
     problem = tmp_path / "p.json"
-    problem.write_text(new_problem("decompose-m34", 0).to_json())
+    problem.write_text(new_problem("decompose-m34", 0, load_scene).to_json())
     text, message = BAD_ANSWERS[name]
     path = tmp_path / ("bad.csv" if name == "badnumber.csv" else name)
     path.write_text(text)
@@ -165,7 +166,7 @@ def test_missing_files_and_folders_exit_2(tmp_path, capsys):
 def test_grade_a_mixed_class(tmp_path, capsys):
     problems, subs = tmp_path / "problems", tmp_path / "submissions"
     assert _run(capsys, "new", "--kind", "decompose-m34", "--seed", "1-3", "--out", problems)[0] == 0
-    keys = {s: key_for(new_problem("decompose-m34", s)).answers_dict() for s in (1, 2, 3)}
+    keys = {s: key_for(new_problem("decompose-m34", s, load_scene)).answers_dict() for s in (1, 2, 3)}
     subs.mkdir()
     # good, by file name
     (subs / "ada__decompose-m34-1.json").write_text(json.dumps(keys[1]))

@@ -19,6 +19,7 @@ from pathlib import Path
 from calib.errors import CalibError
 from calib.homework import KINDS, check, key_for, load_answers_file, new_problem, read_problem
 from calib.homework.render import check_text, key_text, problem_text
+from scenes import load_scene
 
 _MAX_CLASS = 1000  # a range of seeds larger than any class is a typo
 
@@ -63,7 +64,7 @@ def _write(path: Path, text: str) -> None:
 def _new(args) -> int:
     seeds = _seeds(args.seed)
     if len(seeds) == 1 and not (args.out and Path(args.out).is_dir()):
-        problem = new_problem(args.kind, seeds[0])
+        problem = new_problem(args.kind, seeds[0], load_scene)
         if args.out:
             _write(Path(args.out), problem.to_json())
             print(f"wrote {args.out}: {problem.id}", file=sys.stderr)
@@ -78,7 +79,7 @@ def _new(args) -> int:
     except OSError as exc:
         raise CalibError(f"{folder}: cannot make the folder ({exc.strerror})") from None
     for seed in seeds:
-        problem = new_problem(args.kind, seed)
+        problem = new_problem(args.kind, seed, load_scene)
         _write(folder / f"{problem.id}.json", problem.to_json())
     print(f"wrote {len(seeds)} problems to {folder}/ ({args.kind}-{seeds[0]}.json ... {args.kind}-{seeds[-1]}.json)")
     return 0

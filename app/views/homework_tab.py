@@ -5,7 +5,7 @@ problem, its key and the answer boxes. Callbacks are one line each; the work
 is in :class:`HomeworkTab`'s methods, which read :mod:`calib.homework` (the
 problem, the key's derivation, the checker) and only format what it returns.
 A box that does not hold a number gets a message; the boxes keep what was
-typed.
+typed. Problems are drawn on the stored rigs of :mod:`scenes`.
 """
 
 from __future__ import annotations
@@ -19,11 +19,13 @@ from calib.homework import load_answers_text
 from calib.homework.check import CORRECT, MISSING, CheckResult
 from calib.homework.items import short_tolerance
 from calib.homework.render import format_value
+from calib.parameters import symbol
+from scenes import load_scene
 
 from .derivation_panel import step_html  # the one rendering of a derivation step (MathML and values)
 from .style import esc
 
-__all__ = ["HomeworkTab", "build"]
+__all__ = ["HomeworkTab", "build", "problem_for"]
 
 _DEFAULT_KIND = "decompose-m34"
 _DEFAULT_SEED = 1
@@ -31,8 +33,11 @@ _MAX_SEED = 10**6
 _GIVEN_DIGITS = 6  # enough to recognise one's own number in the feedback table
 # Separators a student may type between numbers: commas, semicolons, white space, brackets.
 _SPLIT = re.compile(r"[\s,;\[\]()]+")
-_NAMES = {"alpha": "α", "beta": "β", "theta": "θ", "rho": "ρ", "epsilon": "ε", "u0": "u₀", "v0": "v₀",
-          "m34": "m₃₄", "r1": "r₁", "r2": "r₂", "r3": "r₃", "tx": "t_x", "ty": "t_y", "tz": "t_z"}
+
+
+def problem_for(kind: str, seed: int) -> Problem:
+    """The problem the tab shows for ``kind`` and ``seed``: drawn on the stored rigs."""
+    return new_problem(kind, seed, load_scene)
 
 
 def _box_label(item) -> str:
@@ -80,7 +85,7 @@ class HomeworkTab:
         with self.lock:
             try:
                 seed = int(self.seed.value)
-                problem = new_problem(str(self.kind.value), seed)
+                problem = problem_for(str(self.kind.value), seed)
             except (CalibError, TypeError, ValueError) as exc:
                 self.feedback.content = _error_html(f"seed: {exc}")
                 return
@@ -198,7 +203,7 @@ def _feedback_html(result: CheckResult, key, errors: list[str]) -> str:
         cls = "cl-ok" if v.status == CORRECT else "cl-min"
         # What the server received, shown so that a student sees which number was checked.
         gave = format_value(v.given, _GIVEN_DIGITS).replace("\n", "")
-        rows.append(f'<tr data-item="{esc(v.name)}" data-status="{v.status}"><td>{esc(_NAMES.get(v.name, v.name))}'
+        rows.append(f'<tr data-item="{esc(v.name)}" data-status="{v.status}"><td>{esc(symbol(v.name))}'
                     f'</td><td>{esc(gave)}</td><td class="{cls}">{esc(verdict)}</td><td title="{esc(v.rule)}">'
                     f'{esc(short_tolerance(items[v.name], key.values))}</td></tr>')
     table = ('<div style="overflow-x:auto"><table class="cl-results"><tr><th>item</th><th>you gave</th><th>verdict</th><th>tolerance</th></tr>'

@@ -6,7 +6,8 @@ from eq. (14), given m1, m2, m3, m14 and m24. Three kinds of problem
 ``decompose-homogeneous`` (eqs. 3-9) and ``dlt`` (eqs. 1-9 from
 correspondences).
 
-- :func:`new_problem` draws a problem from a seed (:mod:`.problems`);
+- :func:`new_problem` draws a problem from a seed, on a rig the caller
+  loads (:mod:`.problems`; this package imports no rig files);
 - :func:`key_for` is its worked key: the library's own derivation
   (:mod:`.keys`); nothing here re-derives a number;
 - :func:`check` compares answers with the key, item by item under stated
@@ -17,7 +18,8 @@ correspondences).
 Examples
 --------
 >>> from calib.homework import new_problem, key_for, check
->>> problem = new_problem("decompose-m34", 7)
+>>> from scenes import load_scene
+>>> problem = new_problem("decompose-m34", 7, load_scene)
 >>> key = key_for(problem)
 >>> check(problem, key.answers_dict()).all_correct
 True
@@ -33,9 +35,9 @@ from .check import CheckResult, ItemVerdict, check_answers
 from .items import KINDS, RTOL, UNIT_ATOL, items_of
 from .keys import Key, key_for
 from .mistakes import MISTAKES, Mistake, mistakes_for
-from .problems import Problem, new_problem, problem_from_dict, read_problem
+from .problems import RIG_NAMES, Problem, new_problem, problem_from_dict, read_problem
 
-__all__ = ["KINDS", "RTOL", "UNIT_ATOL", "MISTAKES", "Problem", "Key", "Mistake", "CheckResult", "ItemVerdict",
+__all__ = ["KINDS", "RIG_NAMES", "RTOL", "UNIT_ATOL", "MISTAKES", "Problem", "Key", "Mistake", "CheckResult", "ItemVerdict",
            "RawAnswers", "new_problem", "read_problem", "problem_from_dict", "key_for", "items_of", "mistakes_for",
            "load_answers_file", "load_answers_text", "parse_answers", "check_answers", "check"]
 

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..parameters import PARAMETERS
+
 __all__ = ["RTOL", "UNIT_ATOL", "Item", "KIND_ITEMS", "KINDS", "items_of", "tolerance_of", "short_tolerance", "compare"]
 
 # Relative tolerance on scalars: generous against rounding in a student's
@@ -47,18 +49,25 @@ class Item:
         1 (a number), 3 (a 3-vector) or 12 (the 3 x 4 matrix M).
     rule : str
         The tolerance rule (see the module docstring).
-    unit : str
-        Unit for display ("px", "mm", "rad", "").
     formula : str
         How it is found, in words and the lecture's equation number: the hint
         shown when an answer is wrong for a reason the checker does not know.
+    unit : str
+        The unit the answer is given in ("px", "mm", "rad", ""). For a camera
+        parameter it comes from :mod:`calib.parameters`, in the library's
+        units (an answer is a library value: theta in radians); other items
+        (m34, rho, the rows of R, t, M) state their own.
     """
 
     name: str
     size: int
     rule: str
-    unit: str
     formula: str
+    unit: str | None = None
+
+    def __post_init__(self):
+        if self.unit is None:
+            object.__setattr__(self, "unit", _library_unit(self.name))
 
     @property
     def shape_text(self) -> str:
@@ -67,52 +76,64 @@ class Item:
         return {1: "a number", 3: "3 numbers", 12: "12 numbers (M row by row)"}[self.size]
 
 
+def _library_unit(name: str) -> str:
+    """A camera parameter's unit inside the library (its shown unit; radians where shown in degrees).
+
+    Anything that is not a camera parameter has no unit unless its item states one.
+    """
+    p = PARAMETERS.get(name)
+    if p is None:
+        return ""
+    return p.unit if p.factor == 1.0 else "rad"
+
+
 _R_ITEMS_M34 = (
-    Item("r1", 3, "unit", "", "r1 = m34 / alpha (m1 - u0 m3)  (eq. 16)"),
-    Item("r2", 3, "unit", "", "r2 = m34 / beta (m2 - v0 m3)  (eq. 16)"),
-    Item("r3", 3, "unit", "", "r3 = m34 m3  (eq. 15)"),
+    Item("r1", 3, "unit", "r1 = m34 / alpha (m1 - u0 m3)  (eq. 16)"),
+    Item("r2", 3, "unit", "r2 = m34 / beta (m2 - v0 m3)  (eq. 16)"),
+    Item("r3", 3, "unit", "r3 = m34 m3  (eq. 15)"),
 )
 
 _R_ITEMS_HOMOGENEOUS = (
-    Item("r1", 3, "unit", "", "r1 = (a2 x a3) / |a2 x a3|  (eq. 9)"),
-    Item("r2", 3, "unit", "", "r2 = r3 x r1  (eq. 9)"),
-    Item("r3", 3, "unit", "", "r3 = rho a3  (eq. 5)"),
+    Item("r1", 3, "unit", "r1 = (a2 x a3) / |a2 x a3|  (eq. 9)"),
+    Item("r2", 3, "unit", "r2 = r3 x r1  (eq. 9)"),
+    Item("r3", 3, "unit", "r3 = rho a3  (eq. 5)"),
 )
 
 _INTRINSICS_HOMOGENEOUS = (
-    Item("u0", 1, "relative", "px", "u0 = rho^2 (a1 . a3)  (eq. 5)"),
-    Item("v0", 1, "relative", "px", "v0 = rho^2 (a2 . a3)  (eq. 5)"),
-    Item("theta", 1, "relative", "rad",
+    Item("u0", 1, "relative", "u0 = rho^2 (a1 . a3)  (eq. 5)"),
+    Item("v0", 1, "relative", "v0 = rho^2 (a2 . a3)  (eq. 5)"),
+    Item("theta", 1, "relative",
          "cos theta = -(a1 x a3) . (a2 x a3) / (|a1 x a3| |a2 x a3|), theta in radians  (eq. 8)"),
-    Item("alpha", 1, "relative", "px", "alpha = rho^2 |a1 x a3| sin theta  (eq. 8)"),
-    Item("beta", 1, "relative", "px", "beta = rho^2 |a2 x a3| sin theta  (eq. 8)"),
+    Item("alpha", 1, "relative", "alpha = rho^2 |a1 x a3| sin theta  (eq. 8)"),
+    Item("beta", 1, "relative", "beta = rho^2 |a2 x a3| sin theta  (eq. 8)"),
 )
 
 KIND_ITEMS: dict[str, tuple[Item, ...]] = {
     "decompose-m34": (
-        Item("m34", 1, "relative", "mm", "m34 = 1 / |m3|, positive because t_z = m34 > 0  (eq. 14)"),
-        Item("alpha", 1, "relative", "px", "alpha = m34^2 |m1 x m3|  (eq. 15)"),
-        Item("beta", 1, "relative", "px", "beta = m34^2 |m2 x m3|  (eq. 15)"),
-        Item("u0", 1, "relative", "px", "u0 = m34^2 m1 . m3  (eq. 15)"),
-        Item("v0", 1, "relative", "px", "v0 = m34^2 m2 . m3  (eq. 15)"),
+        Item("m34", 1, "relative", "m34 = 1 / |m3|, positive because t_z = m34 > 0  (eq. 14)", unit="mm"),
+        Item("alpha", 1, "relative", "alpha = m34^2 |m1 x m3|  (eq. 15)"),
+        Item("beta", 1, "relative", "beta = m34^2 |m2 x m3|  (eq. 15)"),
+        Item("u0", 1, "relative", "u0 = m34^2 m1 . m3  (eq. 15)"),
+        Item("v0", 1, "relative", "v0 = m34^2 m2 . m3  (eq. 15)"),
         *_R_ITEMS_M34,
-        Item("tx", 1, "relative-to-t", "mm", "t_x = m34 / alpha (m14 - u0)  (eq. 16)"),
-        Item("ty", 1, "relative-to-t", "mm", "t_y = m34 / beta (m24 - v0)  (eq. 16)"),
-        Item("tz", 1, "relative-to-t", "mm", "t_z = m34  (eq. 16)"),
+        Item("tx", 1, "relative-to-t", "t_x = m34 / alpha (m14 - u0)  (eq. 16)"),
+        Item("ty", 1, "relative-to-t", "t_y = m34 / beta (m24 - v0)  (eq. 16)"),
+        Item("tz", 1, "relative-to-t", "t_z = m34  (eq. 16)"),
     ),
     "decompose-homogeneous": (
-        Item("rho", 1, "relative", "", "rho = epsilon / |a3|  (eq. 5)"),
-        Item("epsilon", 1, "exact", "", "epsilon = +1 or -1, the sign that makes t_z = rho b3 positive  (eq. 5)"),
+        Item("rho", 1, "relative", "rho = epsilon / |a3|  (eq. 5)"),
+        Item("epsilon", 1, "exact", "epsilon = +1 or -1, the sign that makes t_z = rho b3 positive  (eq. 5)"),
         *_INTRINSICS_HOMOGENEOUS,
         *_R_ITEMS_HOMOGENEOUS,
-        Item("t", 3, "relative-to-t", "mm", "t = rho K^-1 b  (after eq. 9)"),
+        Item("t", 3, "relative-to-t", "t = rho K^-1 b  (after eq. 9)", unit="mm"),
     ),
     "dlt": (
-        Item("M", 12, "up-to-scale", "", "the unit m minimising |P m|: the right singular vector of P's smallest singular value (eq. 2); "
-                        "forming P^T P squares P's condition number and can cost the digits checked here"),
+        Item("M", 12, "up-to-scale",
+             "the unit m minimising |P m|: the right singular vector of P's smallest singular value (eq. 2); "
+             "forming P^T P squares P's condition number and can cost the digits checked here"),
         *_INTRINSICS_HOMOGENEOUS,
         *_R_ITEMS_HOMOGENEOUS,
-        Item("t", 3, "relative-to-t", "mm", "t = rho K^-1 b  (after eq. 9)"),
+        Item("t", 3, "relative-to-t", "t = rho K^-1 b  (after eq. 9)", unit="mm"),
     ),
 }
 

@@ -21,6 +21,11 @@ numbers) and ``answer_items`` (what to hand in). The given numbers carry 10
 significant digits and *are* the problem: the key is derived from them, not
 from the camera they came from (which the file does not hold).
 
+The rigs come from the caller: ``new_problem(kind, seed, load_rig)`` draws
+one of :data:`RIG_NAMES` by seed and asks ``load_rig(name)`` for its points
+and stored view (the command line and the lab pass :func:`scenes.load_scene`),
+so this package needs no rig files of its own.
+
 Frames and units: :mod:`calib.conventions` (world mm, camera x right / y
 down / z forward, pixels from the top-left corner, theta in radians).
 """
@@ -30,11 +35,9 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, Protocol
 
 import numpy as np
-
-from scenes import load_scene
 
 from ..camera import Camera
 from .. import normalization as hartley
@@ -46,14 +49,16 @@ from ..rotation import pose_from_orbit
 from ..validate import check_rig_geometry
 from .items import KINDS, items_of
 
-__all__ = ["Problem", "new_problem", "camera_of", "read_problem", "problem_from_dict", "FORMAT", "VERSION"]
+__all__ = ["Problem", "HomeworkRig", "RIG_NAMES", "new_problem", "camera_of", "read_problem", "problem_from_dict",
+           "FORMAT", "VERSION"]
 
 FORMAT = "calib-lab homework problem"
 VERSION = 1
 
-# The rigs a problem may use: every stored scene with depth (the plane rig is
-# the planar failure case of eq. 2, not a homework).
-_SCENES = ("two-faces", "corner", "cloud")
+# The rigs a problem may use, by name: every stored scene with depth (the plane rig
+# is the planar failure case of eq. 2, not a homework). A seed picks one by its
+# index here, so this order is part of what a seed means.
+RIG_NAMES = ("two-faces", "corner", "cloud")
 _IMAGE_SIZES_PX = ((768, 576), (640, 480), (1024, 768))
 _FOCAL_RANGE_PX = (500.0, 2000.0)
 # beta / alpha: pixels a little off square, but far enough from 1 that
@@ -77,6 +82,27 @@ _DLT_MIN_THICKNESS = 0.08
 _DLT_MIN_GAP = 1e-3
 _SIGNIFICANT_DIGITS = 10
 _MAX_TRIES = 200
+
+
+class HomeworkRig(Protocol):
+    """What a problem needs of a rig (:class:`scenes.Rig` has it).
+
+    Attributes
+    ----------
+    points_world_mm : (N, 3) ndarray
+    view : dict
+        The stored view the problem's camera orbits about: ``target_mm``,
+        ``up``, ``forward``, ``azimuth_deg``, ``elevation_deg``, ``distance_mm``.
+    intrinsics : dict
+        The stored camera, of which ``alpha`` scales the distance.
+    """
+
+    points_world_mm: np.ndarray
+    view: dict
+    intrinsics: dict
+
+
+RigLoader = Callable[[str], HomeworkRig]
 
 
 @dataclass(frozen=True, eq=False)
@@ -143,10 +169,10 @@ def _rng(kind: str, seed: int) -> np.random.Generator:
     return np.random.default_rng([KINDS.index(kind), int(seed)])
 
 
-def _random_camera(rng: np.random.Generator, *, skew: bool):
-    """A realistic camera looking at a stored rig, every rig point in the image."""
+def _random_camera(rng: np.random.Generator, load_rig: RigLoader, *, skew: bool):
+    """A realistic camera looking at one of the rigs, every rig point in the image."""
     for _ in range(_MAX_TRIES):
-        rig = load_scene(str(rng.choice(_SCENES)))
+        rig = load_rig(RIG_NAMES[rng.choice(len(RIG_NAMES))])
         width, height = _IMAGE_SIZES_PX[rng.integers(len(_IMAGE_SIZES_PX))]
         alpha = rng.uniform(*_FOCAL_RANGE_PX)
         aspect = rng.uniform(*_ASPECT_RANGE)
@@ -242,34 +268,44 @@ def _given_dlt(camera: Camera, rig, rng: np.random.Generator) -> dict:
     raise RuntimeError("no rig subset with depth found: the generator's ranges are wrong")
 
 
-def _draw(kind: str, seed: int):
+def _draw(kind: str, seed: int, load_rig: RigLoader):
     if kind not in KINDS:
         raise CalibError(f"unknown homework kind {kind!r}; choose one of {', '.join(KINDS)}")
     if int(seed) < 0:
         raise CalibError(f"the seed must be a whole number >= 0, got {seed}")
     rng = _rng(kind, seed)
-    camera, rig = _random_camera(rng, skew=kind != "decompose-m34")
+    camera, rig = _random_camera(rng, load_rig, skew=kind != "decompose-m34")
     return camera, rig, rng
 
 
-def camera_of(kind: str, seed: int) -> Camera:
+def camera_of(kind: str, seed: int, load_rig: RigLoader) -> Camera:
     """The camera a problem was drawn from: the ground truth, for tests and teachers.
 
     The problem file does not hold it; its given numbers are this camera's M
     (rounded to 10 significant digits) or its exact projections.
     """
-    return _draw(kind, seed)[0]
+    return _draw(kind, seed, load_rig)[0]
 
 
-def new_problem(kind: str, seed: int) -> Problem:
+def new_problem(kind: str, seed: int, load_rig: RigLoader) -> Problem:
     """The problem of ``kind`` for ``seed`` (the same seed always gives the same problem).
+
+    Parameters
+    ----------
+    kind : str
+        One of :data:`calib.homework.items.KINDS`.
+    seed : int
+        A whole number >= 0.
+    load_rig : callable
+        ``load_rig(name) -> rig`` for each name in :data:`RIG_NAMES`
+        (:func:`scenes.load_scene`); the seed picks the name.
 
     Raises
     ------
     CalibError
         For an unknown kind or a negative seed.
     """
-    camera, rig, rng = _draw(kind, seed)
+    camera, rig, rng = _draw(kind, seed, load_rig)
     if kind == "decompose-m34":
         given = _given_m34(camera)
     elif kind == "decompose-homogeneous":

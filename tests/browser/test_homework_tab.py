@@ -46,7 +46,7 @@ def lab_server(homework_tabs):
 @pytest.fixture(scope="module")
 def lab_page(browser, lab_server):
     """One lab page for the module (opening the lab is the slow part); each test sets kind and seed."""
-    from app.screenshots import open_lab
+    from app.bench.screenshots import open_lab
 
     page = open_lab(browser, lab_server.url)
     try:
@@ -110,7 +110,8 @@ def _answers_text(key) -> dict[str, str]:
 
 
 def test_draw_type_check_all_correct_and_show_the_key(hw):
-    from calib.homework import items_of, key_for, new_problem
+    from app.views.homework_tab import problem_for as new_problem
+    from calib.homework import items_of, key_for
 
     panel, tab = hw
     _draw(panel, tab, "decompose-m34", 42)
@@ -150,7 +151,8 @@ def test_draw_type_check_all_correct_and_show_the_key(hw):
 
 
 def test_a_usual_mistake_is_named_in_the_page(hw):
-    from calib.homework import key_for, new_problem
+    from app.views.homework_tab import problem_for as new_problem
+    from calib.homework import key_for
 
     panel, tab = hw
     _draw(panel, tab, "decompose-homogeneous", 3)
