@@ -1,4 +1,4 @@
-"""``calib-lab solve``: the report, ``--json``, ``--method``, ``--image-axes`` and ``--image-size``.
+"""``calib-lab solve``: the report, its flags (--json, --method, --image-axes, --image-size), its errors.
 
 Synthetic files from a known camera, so every printed number has a truth.
 """
@@ -113,3 +113,50 @@ def test_image_size_must_be_positive(tmp_path, capsys, size):
     assert main(["solve", str(path), "--image-size", *size]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: --image-size must be two positive")
+
+
+@pytest.mark.parametrize("parameter, flag", [("distortion_terms", "--distortion-terms"), ("center_from", "--center-from"),
+                                             ("image_size_px", "--image-size"), ("fix", "--fix")])
+def test_a_library_error_names_the_flag_of_its_parameter(corner_file, capsys, monkeypatch, parameter, flag):
+    from calib.errors import CalibError
+
+    def failing_solve(*args, **kwargs):
+        raise CalibError("must be one of 1, 2, 3, got 5", parameter=parameter)
+
+    monkeypatch.setattr("app.cli.solve.solve", failing_solve)
+    assert main(["solve", str(corner_file[0])]) == 2
+    assert capsys.readouterr().err == f"error: {flag}: must be one of 1, 2, 3, got 5\n"
+
+
+def test_an_error_about_no_parameter_or_one_without_a_flag_is_printed_as_it_is(corner_file, capsys, monkeypatch):
+    from calib.errors import CalibError
+
+    for parameter in (None, "points_world_mm"):
+        def failing_solve(*args, parameter=parameter, **kwargs):
+            raise CalibError("the rig is planar", parameter=parameter)
+
+        monkeypatch.setattr("app.cli.solve.solve", failing_solve)
+        assert main(["solve", str(corner_file[0])]) == 2
+        assert capsys.readouterr().err == "error: the rig is planar\n"
+
+
+def test_every_flag_of_the_table_is_a_flag_of_the_command_line():
+    import argparse
+
+    from app.cli.main import FLAGS, build_parser
+
+    def options(parser) -> set[str]:
+        found = {s for a in parser._actions for s in a.option_strings}
+        for a in parser._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                for sub in a.choices.values():
+                    found |= options(sub)
+        return found
+
+    assert set(FLAGS.values()) <= options(build_parser())
+
+
+def test_a_bad_distortion_terms_names_its_flag_once(corner_file, capsys):
+    assert main(["solve", str(corner_file[0]), "--method", "radial", "--distortion-terms", "5"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith("error: --distortion-terms") and err[0].count("--distortion-terms") == 1

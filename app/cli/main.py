@@ -4,7 +4,10 @@ Subcommands live in their own modules (``app/cli/<name>.py``), each with
 ``add_parser(subparsers)`` and ``run(args) -> int``; they are imported only
 when used, so that ``calib-lab solve`` never loads the browser lab.
 A :class:`calib.errors.CalibError` becomes ``error: <message>`` on stderr and
-exit status 2; no traceback reaches a user.
+exit status 2; no traceback reaches a user. The library names the parameter
+at fault (``CalibError.parameter``, e.g. ``distortion_terms``); :data:`FLAGS`
+says which flag that is here, and the line reads
+``error: --distortion-terms: <message>``.
 """
 
 from __future__ import annotations
@@ -31,6 +34,24 @@ SUBCOMMANDS = {
 }
 
 
+# The library's parameter names -> this command line's flags (one table for every subcommand).
+FLAGS: dict[str, str] = {
+    "method": "--method", "methods": "--method",
+    "distortion_terms": "--distortion-terms",
+    "center": "--center", "center_from": "--center-from",
+    "fix": "--fix", "start": "--start", "normalize": "--normalize",
+    "image_size_px": "--image-size", "image_axes": "--image-axes",
+    "noise_px": "--noise", "trials": "--trials", "kappa": "--kappa", "scene": "--scene", "seed": "--seed",
+    "kind": "--kind",
+}
+
+
+def error_line(exc: CalibError) -> str:
+    """``error: --flag: message`` for an error about a parameter with a flag, else ``error: message``."""
+    flag = FLAGS.get(exc.parameter or "")
+    return f"error: {flag}: {exc}" if flag else f"error: {exc}"
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, exit 2, as for every bad input
         self.exit(2, f"error: {message} (see '{self.prog} --help')\n")
@@ -53,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(module.run(args) or 0)
     except CalibError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(error_line(exc), file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130
