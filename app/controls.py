@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from app.lab.state import IMAGE_SIZES, RANGES, LabState
+from app.viser_private import stop_cross_client_sync
 
 __all__ = ["Controls", "LabActions", "build_controls", "sync_controls", "show_method_options", "size_label"]
 
@@ -120,19 +121,6 @@ def build_controls(gui, lab: LabActions, state: LabState, *, scenes: list[str], 
     return c
 
 
-def _no_echo(handle) -> None:
-    """Do not queue viser's copy of each user change for the other browsers sharing the control.
-
-    These controls are one browser's own (``client.gui``): viser 1.1.1 still queues a
-    GuiUpdateMessage per incoming change, addressed to every client but the sender, which
-    here is nobody; it only wakes the client's send loop (20 times a second per dragging
-    browser). ``sync_cb`` is viser's hook for that copy (``_gui_api.py``, ``_create_gui_input``).
-    """
-    impl = getattr(handle, "_impl", None)
-    if impl is not None and hasattr(impl, "sync_cb"):
-        impl.sync_cb = None
-
-
 def _bind(c: Controls, lab: LabActions) -> None:
     """Tiny callbacks: read the live value, replace a field or call one action."""
 
@@ -145,7 +133,7 @@ def _bind(c: Controls, lab: LabActions) -> None:
             lab.update(**{name: cast(handle.value)})
 
         handle.on_update(cb)
-        _no_echo(handle)
+        stop_cross_client_sync(handle)  # one browser's control: no copy for the others
 
     casts = {"seed": lambda v: int(v), "normalize": bool, "show_rays": bool, "image_axes": str}
     for name, handle in c.inputs.items():

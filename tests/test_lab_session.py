@@ -1,7 +1,7 @@
 """LabSession without a browser: latest state wins, stale states are dropped, errors stay in their lab.
 
 The last tests use a real ViserServer with two browser-less websocket clients
-(:class:`app.headless_client.HeadlessClient`): each gets its own BrowserLab on
+(:class:`app.bench.headless_client.HeadlessClient`): each gets its own BrowserLab on
 real handles.
 """
 
@@ -181,7 +181,7 @@ def server():
 
 
 def _connect(srv, clients, n_before):
-    from app.headless_client import HeadlessClient
+    from app.bench.headless_client import HeadlessClient
 
     clients.append(HeadlessClient(srv.port))
     _until(lambda: len(srv.labs) == n_before + 1, what="the lab to be built")

@@ -1,7 +1,7 @@
 """Bench section ``lab``: server-side time from a slider change to all views sent.
 
 A real :class:`app.server.LabServer` with browser-less websocket clients
-(:class:`app.headless_client.HeadlessClient`): each connection builds a full
+(:class:`app.bench.headless_client.HeadlessClient`): each connection builds a full
 BrowserLab on real viser handles; each client "drags" the alpha slider by
 sending viser's own GUI update messages at 20 per second. For every value
 sent, the latency is the time from its sending to the end of the first render
@@ -60,7 +60,7 @@ def _percentile(values: list[float], q: float) -> float:
 
 def _clients_process(port: int, n_clients: int, duration_s: float, conn) -> None:
     """In a child process: connect ``n_clients`` headless browsers, drag alpha when told, report when."""
-    from app.headless_client import HeadlessClient
+    from app.bench.headless_client import HeadlessClient
 
     clients = [HeadlessClient(port) for _ in range(n_clients)]  # in order: client ids 0, 1, ...
     conn.send("connected")
@@ -113,6 +113,7 @@ def drag(n_clients: int, n_points: int, duration_s: float) -> dict:
     import multiprocessing as mp
 
     from app.server import LabServer
+    from app.viser_private import control_id
 
     server = LabServer(host="127.0.0.1", port=0, rig=rig_with(n_points))
     ctx = mp.get_context("spawn")  # not fork: the server's threads are running
@@ -141,7 +142,7 @@ def drag(n_clients: int, n_points: int, duration_s: float) -> dict:
 
             lab.session._render = render
         cpu0, pool0 = time.process_time(), _pool_cpu_s(server)
-        here.send([lab.controls.inputs["alpha"]._impl.uuid for lab in labs])
+        here.send([control_id(lab.controls.inputs["alpha"]) for lab in labs])
         if not here.poll(duration_s + _CONNECT_TIMEOUT_S):
             raise RuntimeError("the headless clients did not finish")
         sent, n_bytes, clients_cpu_s = here.recv()

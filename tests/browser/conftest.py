@@ -10,7 +10,7 @@ import os
 
 import pytest
 
-from app.screenshots import CHROMIUM, HIDE_TOASTS_CSS, launch, open_lab
+from app.bench.screenshots import CHROMIUM, HIDE_TOASTS_CSS, launch, open_lab
 
 # A smaller window than a projector's: software WebGL redraws every pixel on the CPU.
 TEST_WIDTH, TEST_HEIGHT = 1280, 800

@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 import pytest
 
-from app.screenshots import open_lab, visible_rect, wait_for
+from app.bench.screenshots import open_lab, visible_rect, wait_for
 from calib.camera import Camera
 from calib.pointsfile import format_points
 from calib.rotation import pose_from_orbit

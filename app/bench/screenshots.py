@@ -1,6 +1,6 @@
 """Screenshots of the lab from a real headless Chromium, for ``docs/``.
 
-    python -m app.screenshots [--out docs] [--width 1920 --height 1080]
+    python -m app.bench.screenshots [--out docs] [--width 1920 --height 1080]
 
 Starts a lab server in-process on a free port, opens it in Debian's Chromium
 (``/usr/bin/chromium``, software WebGL), waits until the derivation has numbers,

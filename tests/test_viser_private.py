@@ -1,0 +1,89 @@
+"""viser's private API, used only in app/viser_private.py: each internal as that module assumes it.
+
+On a real ``ViserServer(port=0)``: a control's state holds its message id and
+the cross-client sync hook; switching the hook off keeps the value and the
+callbacks working; a simulated browser's messages (camera, then a control's
+change) are accepted as a browser's. A viser upgrade that changes one of these
+fails here with the internal's name. And no other file reaches a private name
+of viser.
+"""
+
+from __future__ import annotations
+
+import re
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import viser
+
+from app.viser_private import control_id, stop_cross_client_sync
+
+ROOT = Path(__file__).resolve().parents[1]
+TIMEOUT_S = 30.0
+
+
+@pytest.fixture(scope="module")
+def server():
+    srv = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        yield srv
+    finally:
+        srv.stop()
+
+
+def _wait_until(predicate, what: str) -> None:
+    deadline = time.monotonic() + TIMEOUT_S
+    while not predicate():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.02)
+
+
+def test_a_controls_state_holds_its_id_and_the_sync_hook(server):
+    slider = server.gui.add_slider("s", min=0.0, max=10.0, step=0.1, initial_value=1.0)
+    assert hasattr(slider, "_impl"), f"viser {viser.__version__}: GuiInputHandle._impl (a control's state) is gone"
+    impl = slider._impl
+    assert isinstance(getattr(impl, "uuid", None), str) and impl.uuid, \
+        f"viser {viser.__version__}: _GuiHandleState.uuid (a control's message id) is gone or not a string"
+    assert control_id(slider) == impl.uuid
+    assert callable(getattr(impl, "sync_cb", None)), \
+        f"viser {viser.__version__}: _GuiHandleState.sync_cb (the cross-client copy of a change) is gone or unset"
+    stop_cross_client_sync(slider)
+    assert impl.sync_cb is None
+
+
+def test_a_simulated_browser_moves_a_control_without_the_sync_hook(server):
+    from app.bench.headless_client import HeadlessClient
+
+    connected = threading.Event()
+    server.on_client_connect(lambda client: connected.set())
+    slider = server.gui.add_slider("t", min=0.0, max=10.0, step=0.1, initial_value=1.0)
+    stop_cross_client_sync(slider)
+    seen = []
+    slider.on_update(lambda event: seen.append(slider.value))
+    client = HeadlessClient(server.get_port())
+    try:
+        # viser._messages.ViewerCameraMessage and the "viser-v<version>" subprotocol.
+        assert connected.wait(TIMEOUT_S), (f"viser {viser.__version__} did not take the simulated browser's "
+                                           "ViewerCameraMessage (viser._messages) as a connection")
+        client.send_gui_update(control_id(slider), 7.5)  # viser._messages.GuiUpdateMessage
+        _wait_until(lambda: slider.value == 7.5 and seen,
+                    f"viser {viser.__version__} to apply a GuiUpdateMessage (viser._messages) without sync_cb")
+    finally:
+        client.close()
+    assert seen[-1] == 7.5
+
+
+# Private names of viser: an attribute or module with a leading underscore reached through viser.
+_PRIVATE = re.compile(r"\._impl(\b|_)|\bviser\._|from viser import _|\bviser\.infra\b")
+
+
+def test_no_other_file_reaches_a_private_name_of_viser():
+    allowed = {ROOT / "app" / "viser_private.py", Path(__file__).resolve()}
+    offenders = [f"{path.relative_to(ROOT)}:{i}: {line.strip()}"
+                 for top in ("app", "calib", "scenes", "tests")
+                 for path in sorted((ROOT / top).rglob("*.py")) if path not in allowed
+                 for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1)
+                 if _PRIVATE.search(line)]
+    assert not offenders, "private viser API outside app/viser_private.py:\n" + "\n".join(offenders)
