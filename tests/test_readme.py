@@ -42,3 +42,47 @@ def test_ci_script_is_executable_bash():
     path = REPO / ".ci" / "run"
     assert path.read_text().startswith("#!/usr/bin/env bash\n")
     assert path.stat().st_mode & 0o111
+
+
+# Named in the Layout section, made by branches merged with this one: delete each name here
+# once it exists (test_the_layout_names_files_that_exist says which).
+NOT_YET_MERGED = {"calib/decompose_radial.py", "calib/sheets/", "calib/study/", "app/lab/moments.py",
+                  "app/lab/table.py", "app/lab/result.py", "app/lab/cameras.py"}
+_DESCRIPTION_COLUMN = 20  # a tree line starting further right continues the description above it
+
+
+def layout_paths(markdown: str) -> list[str]:
+    """The files and folders of the Layout section's tree, as paths from the repository root."""
+    section = markdown.split("\n## Layout\n", 1)[1].split("\n## ", 1)[0]
+    tree = re.search(r"^```\n(.*?)^```", section, flags=re.M | re.S).group(1)
+    paths, parents = [], []
+    for line in tree.splitlines():
+        indent = len(line) - len(line.lstrip())
+        if not line.strip() or indent >= _DESCRIPTION_COLUMN:
+            continue
+        depth = indent // 2
+        names = [n.strip() for n in re.split(r"\s{2,}", line.strip())[0].split(",")]
+        parents = parents[:depth]
+        for name in names:
+            paths.append("".join(parents) + name)
+        if names[-1].endswith("/"):
+            parents.append(names[-1])
+    return paths
+
+
+def test_the_layout_names_files_that_exist():
+    paths = layout_paths((REPO / "README.md").read_text(encoding="utf-8"))
+    assert {"calib/methods/homogeneous.py", "calib/decompose.py", "app/controls.py", "calib/homework/check.py",
+            "calib/study/", "app/viser_private.py"} <= set(paths)
+    missing = [p for p in paths if not (REPO / p).exists() and p not in NOT_YET_MERGED]
+    assert not missing, f"README.md's Layout names files that do not exist: {missing}"
+    merged = sorted(p for p in NOT_YET_MERGED if (REPO / p).exists())
+    assert not merged, f"{merged} exist now: delete them from NOT_YET_MERGED in tests/test_readme.py"
+
+
+def test_the_layout_says_where_a_reader_finds_things():
+    section = (REPO / "README.md").read_text(encoding="utf-8").split("\n## Layout\n", 1)[1].split("\n## ", 1)[0]
+    for what, where in (("DLT", "calib/methods/homogeneous.py"), ("decomposition", "calib/decompose.py"),
+                        ("slider wiring", "app/controls.py"), ("homework checker", "calib/homework/check.py"),
+                        ("Monte Carlo study", "calib/study/")):
+        assert re.search(rf"{what}[^\n]*`{re.escape(where)}`", section), (what, where)
