@@ -36,8 +36,16 @@ def launch(playwright, *, headless: bool = True):
 
 
 def wait_for(page, js: str, timeout_s: float = READY_TIMEOUT_S, what: str = "the page"):
-    """Poll ``js`` (an expression) in the page until it is truthy; returns its value."""
-    handle = page.wait_for_function(js, timeout=timeout_s * 1e3, polling=200)
+    """Poll ``js`` (an expression) in the page until it is truthy; returns its value.
+
+    A timeout is a ``TimeoutError`` that says what was awaited.
+    """
+    from playwright.sync_api import TimeoutError as PlaywrightTimeoutError
+
+    try:
+        handle = page.wait_for_function(js, timeout=timeout_s * 1e3, polling=200)
+    except PlaywrightTimeoutError:
+        raise TimeoutError(f"{what} was not ready after {timeout_s:g} s") from None
     return handle.json_value()
 
 
