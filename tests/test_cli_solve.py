@@ -115,8 +115,9 @@ def test_image_size_must_be_positive(tmp_path, capsys, size):
     assert len(err) == 1 and err[0].startswith("error: --image-size must be two positive")
 
 
-@pytest.mark.parametrize("parameter, flag", [("distortion_terms", "--distortion-terms"), ("center_from", "--center-from"),
-                                             ("image_size_px", "--image-size"), ("fix", "--fix")])
+@pytest.mark.parametrize("parameter, flag", [("distortion_terms", "--distortion-terms"),
+                                             ("center_from", "--center-from"), ("image_size_px", "--image-size"),
+                                             ("fix", "--fix")])
 def test_a_library_error_names_the_flag_of_its_parameter(corner_file, capsys, monkeypatch, parameter, flag):
     from calib.errors import CalibError
 
