@@ -2,18 +2,14 @@
 
 Thin: parse, call :func:`calib.study.run_experiment`, print the table,
 write the PNG / CSV asked for. A library error naming one of
-``run_experiment``'s parameters is shown with the flag that set it.
+``run_experiment``'s parameters is shown with the flag that set it
+(:data:`app.cli.main.FLAGS`).
 """
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
-
-# run_experiment's parameters, by the flags that set them (for its errors).
-FLAGS = {"noise_px": "--noise", "trials": "--trials", "methods": "--method", "distortion_terms": "--distortion-terms",
-         "fix": "--fix", "radial_center": "--radial-center"}
-
 
 def _floats(text: str) -> list[float]:
     try:
@@ -75,14 +71,9 @@ def run(args: argparse.Namespace) -> int:
     except CalibError as exc:
         raise CalibError(f"--kappa gives {len(args.kappa)} terms: {exc}") from None
     camera = rig.default_camera(kappa=tuple(args.kappa))
-    try:
-        result = run_experiment(camera, rig.points_world_mm, noise_px=args.noise, trials=args.trials,
-                                methods=args.method, seed=args.seed, distortion_terms=args.distortion_terms,
-                                fix=tuple(args.fix), radial_center=args.radial_center, scene=rig.name)
-    except CalibError as exc:
-        if exc.parameter in FLAGS:
-            raise CalibError(f"{FLAGS[exc.parameter]}: {exc}", parameter=exc.parameter) from None
-        raise
+    result = run_experiment(camera, rig.points_world_mm, noise_px=args.noise, trials=args.trials,
+                            methods=args.method, seed=args.seed, distortion_terms=args.distortion_terms,
+                            fix=tuple(args.fix), radial_center=args.radial_center, scene=rig.name)
     for path in outputs:  # files first: a closed pipe on the table must not lose them
         try:
             if path.suffix.lower() == ".png":

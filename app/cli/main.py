@@ -42,7 +42,7 @@ FLAGS: dict[str, str] = {
     "fix": "--fix", "start": "--start", "normalize": "--normalize",
     "image_size_px": "--image-size", "image_axes": "--image-axes",
     "noise_px": "--noise", "trials": "--trials", "kappa": "--kappa", "scene": "--scene", "seed": "--seed",
-    "kind": "--kind",
+    "kind": "--kind", "radial_center": "--radial-center",
 }
 
 
