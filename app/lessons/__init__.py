@@ -7,9 +7,9 @@ checks a student's text against it (:func:`expected_answer`, :func:`check_answer
 """
 
 from .loader import (EXTRA_FIELDS, REQUIREMENTS, TABS, Lesson, LessonError, Step, StepSetting, list_lessons,
-                     load_lesson, parse_lesson, step_setting)
+                     load_lesson, parse_lesson, split_math, step_setting)
 from .questions import ANSWERS, Question, QuestionError, Tolerance, check_answer, expected_answer
 
 __all__ = ["Lesson", "Step", "Question", "Tolerance", "StepSetting", "LessonError", "QuestionError", "ANSWERS",
-           "TABS", "EXTRA_FIELDS", "REQUIREMENTS", "list_lessons", "load_lesson", "parse_lesson", "step_setting",
+           "TABS", "EXTRA_FIELDS", "REQUIREMENTS", "list_lessons", "load_lesson", "parse_lesson", "step_setting", "split_math",
            "expected_answer", "check_answer"]

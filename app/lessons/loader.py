@@ -48,7 +48,7 @@ from scenes import list_scenes
 from .questions import ANSWERS, Question, Tolerance
 
 __all__ = ["Lesson", "Step", "Question", "StepSetting", "LessonError", "LESSONS_DIR", "TABS", "EXTRA_FIELDS",
-           "REQUIREMENTS", "list_lessons", "load_lesson", "parse_lesson", "step_setting"]
+           "REQUIREMENTS", "list_lessons", "load_lesson", "parse_lesson", "step_setting", "split_math"]
 
 LESSONS_DIR = Path(__file__).resolve().parent
 # The lab's tabs a step may open.
@@ -124,6 +124,16 @@ def step_setting(lesson: Lesson, index: int, state_cls: type = LabState) -> Step
     pending = {k: merged.pop(k) for k in list(merged) if k not in names}
     scene = merged.pop("scene", None) or state_cls().scene
     return StepSetting(state_cls.from_scene(scene, **merged), tab, MappingProxyType(pending))
+
+
+def split_math(text: str) -> list[tuple[str, str]]:
+    """A step's text as ("text", words) and ("math", LaTeX) pieces, for a renderer.
+
+    >>> split_math("so $n = 6$ points")
+    [('text', 'so '), ('math', 'n = 6'), ('text', ' points')]
+    """
+    parts = text.split("$")
+    return [("math" if i % 2 else "text", part) for i, part in enumerate(parts) if part]
 
 
 # ---- reading and validating ----------------------------------------------------------------------
