@@ -86,7 +86,7 @@ def test_report_shows_kappa_and_the_normalization(capsys, points_file):
 @pytest.mark.parametrize("q", [0, 4])
 def test_distortion_terms_out_of_range(capsys, points_file, q):
     _assert_one_error_line(*_run(capsys, points_file, "--method", "radial", "--distortion-terms", q),
-                           "--distortion-terms", "1, 2 or 3")
+                           "distortion terms q must be one of 1, 2, 3")
 
 
 def test_options_a_method_does_not_take(capsys, points_file):

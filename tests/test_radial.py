@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from calib import distortion
 from calib.camera import Camera
-from calib.decompose import decompose_radial
+from calib.decompose_radial import decompose_radial
 from calib.errors import CalibError
 from calib.methods import radial, solve
 from calib.observations import observe
@@ -143,20 +143,27 @@ def test_planar_rig():
 def test_distortion_terms_out_of_range(bad):
     truth = _two_faces_camera()
     X, uv = observe(truth, load_scene("two-faces").points_world_mm).used()
-    with pytest.raises(CalibError, match="distortion-terms must be 1, 2 or 3"):
+    with pytest.raises(CalibError, match="must be one of 1, 2, 3") as info:
         radial.solve(X, uv, distortion_terms=bad)
+    assert info.value.parameter == "distortion_terms"
 
 
 def test_centre_options_are_checked():
     truth = _two_faces_camera()
     X, uv = observe(truth, load_scene("two-faces").points_world_mm).used()
-    with pytest.raises(CalibError, match="not both"):
+    with pytest.raises(CalibError, match="not both") as info:
         radial.solve(X, uv, center=(1.0, 2.0), center_from="linear")
-    with pytest.raises(CalibError, match="center-from must be one of image, linear"):
+    assert info.value.parameter == "center"
+    with pytest.raises(CalibError, match="comes from one of image, linear, got 'middle'") as info:
         radial.solve(X, uv, center_from="middle")
-    with pytest.raises(CalibError, match="two finite numbers"):
+    assert info.value.parameter == "center_from"
+    with pytest.raises(CalibError, match="two finite numbers") as info:
         radial.solve(X, uv, center=(1.0, np.nan))
-    with pytest.raises(CalibError, match="does not take --distortion-terms"):
+    assert info.value.parameter == "center"
+    with pytest.raises(CalibError, match="within 1e\\+15 px") as info:
+        radial.solve(X, uv, center=(1e16, 0.0))
+    assert info.value.parameter == "center"
+    with pytest.raises(CalibError, match="does not take.*distortion.terms"):
         solve("homogeneous", X, uv, distortion_terms=2)
 
 

@@ -194,7 +194,7 @@ def test_bad_distortion_terms_and_start():
         solve("refine", X, uv, distortion_terms=4)
     with pytest.raises(CalibError, match="unknown start"):
         solve("refine", X, uv, start="refine")
-    with pytest.raises(CalibError, match="does not take --fix"):
+    with pytest.raises(CalibError, match="does not take.*fix"):
         solve("homogeneous", X, uv, fix=("theta",))
 
 

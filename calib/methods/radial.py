@@ -1,6 +1,6 @@
 """The radial method (eqs. 17-28): calibration with radial distortion, in two stages.
 
-With pixels measured from the distortion centre c (the lecture takes it as
+With pixels measured from the distortion center c (the lecture takes it as
 the principal point, u0 = v0 = 0), the model of eq. (17) is
 
     lambda (u, v) = (m1 . P / m3 . P, m2 . P / m3 . P),
@@ -12,7 +12,7 @@ constraint v (m1 . P) - u (m2 . P) = 0 (eq. 19), one equation per point, free
 of lambda, t_z and the scale. Stacked, Q n = 0 with n = (m1, m2) (eq. 20,
 n >= 8), solved by SVD; eqs. (21)-(26) then give theta, beta / alpha, R
 (up to the sign epsilon) and t_x, t_y
-(:func:`calib.decompose.decompose_radial`).
+(:func:`calib.decompose_radial.decompose_radial`).
 
 Stage 2 (nonlinear). What is left, the scale rho (equivalently alpha), t_z and
 kappa_1..kappa_q, enters eq. (27), (m1 - lambda u m3) . P = 0, with d^2 from
@@ -43,16 +43,18 @@ from scipy.optimize import least_squares
 from .. import normalization as hartley
 from ..camera import Camera
 from ..conventions import DEFAULT_HEIGHT_PX, DEFAULT_WIDTH_PX
-from ..decompose import decompose_radial
-from ..derivation import Derivation, Estimate, Step, reprojection
+from ..decompose_radial import RadialDecomposition, decompose_radial
+from ..derivation import Derivation, Estimate, Step, reprojection, residual_summary
 from ..distortion import distort
 from ..errors import CalibError
+from ..parameters import MAX_KAPPA_TERMS, check_distortion_terms
+from ..sheets.radial import NORMALIZATION_NOTE, SHEET
 from ..validate import MAX_ABS_COORD, check_correspondences, check_in_front, homogeneous
 
-__all__ = ["solve", "design_matrix", "CENTERS", "MIN_POINTS", "MAX_TERMS"]
+__all__ = ["solve", "design_matrix", "check_center", "CENTERS", "MIN_POINTS", "MAX_TERMS"]
 
 MIN_POINTS = 8  # eq. (20): n equations for the 8 entries of m1, m2; overconstrained from n = 8 on
-MAX_TERMS = 3  # the lecture's q <= 3
+MAX_TERMS = MAX_KAPPA_TERMS
 CENTERS = ("image", "linear")
 # Stage 2 is a small, smooth problem (rho and t_z once kappa is projected out); tight
 # tolerances let noise-free data come back to rounding, and cost only a few more iterations.
@@ -60,52 +62,61 @@ _TOL = 1e-15
 _MAX_NFEV = 2000
 
 
-def design_matrix(points_h: np.ndarray, centred_px: np.ndarray) -> np.ndarray:
-    """The n x 8 matrix Q of eq. (20): rows (v_i P_i^T, -u_i P_i^T), pixels centred on c."""
+def design_matrix(points_h: np.ndarray, centered_px: np.ndarray) -> np.ndarray:
+    """The n x 8 matrix Q of eq. (20): rows (v_i P_i^T, -u_i P_i^T), pixels centered on c.
+
+    Each row is eq. (19), v (m1 . P) - u (m2 . P) = 0, for one point.
+    """
     X = np.asarray(points_h, dtype=float)
-    return np.hstack([centred_px[:, 1:2] * X, -centred_px[:, 0:1] * X])
+    return np.hstack([centered_px[:, 1:2] * X, -centered_px[:, 0:1] * X])
 
 
-def _check_terms(distortion_terms) -> int:
-    if isinstance(distortion_terms, bool) or not isinstance(distortion_terms, (int, np.integer)) \
-            or not 1 <= distortion_terms <= MAX_TERMS:
-        raise CalibError(f"--distortion-terms must be 1, 2 or 3 (the lecture's q <= {MAX_TERMS}), "
-                         f"got {distortion_terms!r}")
-    return int(distortion_terms)
+def check_center(center) -> np.ndarray:
+    """A given distortion center (u, v) as a (2,) array.
+
+    Raises
+    ------
+    CalibError
+        Naming the parameter ``center``: not two finite numbers, or beyond
+        :data:`calib.validate.MAX_ABS_COORD` (as for the pixels: beyond it, Q of eq. 20 overflows).
+    """
+    c = np.asarray(center, dtype=float).reshape(-1)
+    if c.shape != (2,) or not np.isfinite(c).all():
+        raise CalibError(f"the distortion center must be two finite numbers (u, v) in pixels, got {center!r}",
+                         parameter="center")
+    if np.abs(c).max() > MAX_ABS_COORD:
+        raise CalibError(f"the distortion center must lie within {MAX_ABS_COORD:g} px, got {center!r}",
+                         parameter="center")
+    return c
 
 
-def _centre(center, center_from, X3, uv, labels, image_size_px, normalize) -> tuple[np.ndarray, Step]:
-    """The distortion centre c and the step saying where it came from."""
+def _center(center, center_from, X3, uv, labels, image_size_px, normalize) -> tuple[np.ndarray, Step]:
+    """The distortion center c and the step saying where it came from."""
     if center is not None and center_from is not None:
-        raise CalibError("give either --center U V or --center-from, not both")
+        raise CalibError("give either a distortion center or where it comes from (center_from), not both",
+                         parameter="center")
     if center is not None:
-        c = np.asarray(center, dtype=float).reshape(-1)
-        if c.shape != (2,) or not np.isfinite(c).all():
-            raise CalibError(f"--center must be two finite numbers U V (pixels), got {center!r}")
-        if np.abs(c).max() > MAX_ABS_COORD:  # as for the pixels: beyond it, Q (eq. 20) overflows
-            raise CalibError(f"--center must lie within {MAX_ABS_COORD:g} px, got {center!r}")
-        return c, Step("", "Distortion centre: given", r"\mathbf{c} = (c_u, c_v)", {"center_px": c})
+        c = check_center(center)
+        return c, SHEET.step("center-given", {"center_px": c})
     center_from = "image" if center_from is None else center_from
     if center_from == "image":
         width, height = image_size_px
         c = np.array([width / 2.0, height / 2.0])
-        return c, Step("", "Distortion centre: the image centre (W/2, H/2)", r"\mathbf{c} = (W/2,\ H/2)",
-                       {"center_px": c, "image_size_px": [int(width), int(height)]})
+        return c, SHEET.step("center-image", {"center_px": c, "image_size_px": [int(width), int(height)]})
     if center_from == "linear":
         from . import homogeneous  # the linear estimate's (u0, v0), eq. (5), computed once there
 
         lin = homogeneous.solve(X3, uv, labels=labels, image_size_px=image_size_px, normalize=normalize)
         c = np.array([lin.estimate.camera.u0, lin.estimate.camera.v0])
-        return c, Step("5", "Distortion centre: (u0, v0) of the homogeneous linear estimate",
-                       r"\mathbf{c} = (u_0, v_0) = \rho^2(\mathbf{a}_1\cdot\mathbf{a}_3,\ \mathbf{a}_2\cdot\mathbf{a}_3)",
-                       {"center_px": c, "linear_rms_px": lin.estimate.rms_px, "linear_alpha": lin.estimate.camera.alpha,
-                        "linear_beta": lin.estimate.camera.beta},
-                       note="The linear method ignores distortion, so its principal point is itself biased by it.")
-    raise CalibError(f"--center-from must be one of {', '.join(CENTERS)}, got {center_from!r}")
+        return c, SHEET.step("center-linear", {"center_px": c, "linear_rms_px": lin.estimate.rms_px,
+                                               "linear_alpha": lin.estimate.camera.alpha,
+                                               "linear_beta": lin.estimate.camera.beta})
+    raise CalibError(f"the distortion center comes from one of {', '.join(CENTERS)}, got {center_from!r}",
+                     parameter="center_from")
 
 
 def _null_vector(Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unit n minimising |Q n| (eq. 20) and Q's singular values, descending."""
+    """Unit n minimising |Q n| (eq. 20), the last right singular vector, and Q's singular values."""
     _, singular, Vt = np.linalg.svd(Q, full_matrices=False)
     n = Vt[-1]
     if n[np.argmax(np.abs(n))] < 0:  # a fixed sign makes n reproducible; epsilon absorbs it
@@ -114,16 +125,15 @@ def _null_vector(Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _stage1(Xh, x_px, normalize) -> tuple[np.ndarray, list[Step]]:
-    """m1, m2 (2 x 4, unit norm) from Q n = 0, in the original frames."""
+    """m1, m2 (2 x 4, unit norm) from Q n = 0 (eqs. 19-20), in the original frames."""
     steps = []
-    Q = design_matrix(Xh, x_px)
-    if normalize:
+    Q = design_matrix(Xh, x_px)  # Eq. (20).
+    if normalize:  # the same system in Hartley's frame; n is mapped back below
         norm = hartley.normalize(Xh[:, :3], x_px, translate_pixels=False)
         Qn = design_matrix(norm.points_h, norm.pixels)
         steps.append(hartley.normalization_step(
             norm, hartley.condition_number(Q, rank=7), hartley.condition_number(Qn, rank=7), system="Q (eq. 20)",
-            note="Here the pixels are only scaled, about the distortion centre: a translation would break eq. (19). "
-                 "The scale multiplies Q by s and leaves its condition as it is; the gain is the rig's."))
+            note=NORMALIZATION_NOTE))
         n_norm, singular = _null_vector(Qn)
         m12 = hartley.denormalize(n_norm.reshape(2, 4), norm.T_px, norm.T_world)
         m12 /= np.linalg.norm(m12)
@@ -134,11 +144,7 @@ def _stage1(Xh, x_px, normalize) -> tuple[np.ndarray, list[Step]]:
               "condition_sigma1_over_sigma7": float(singular[0] / singular[-2]), "n": m12.reshape(-1)}
     if normalize:
         values["n_normalized"] = n_norm
-    steps.append(Step("20", "Unit n = (m1, m2) minimising |Q n|: the right singular vector of the smallest singular value",
-                      r"\min_{|\mathbf{n}|=1}|\mathcal{Q}\mathbf{n}|^2,\quad \mathbf{n} = \mathbf{v}_8,\quad \mathcal{Q} = U\Sigma V^T",
-                      values,
-                      note="The smallest singular value is |Q n|: zero for exact data. A second one near zero would "
-                           "mean the rig does not fix m1, m2 (e.g. a planar rig)."))
+    steps.append(SHEET.step("20-solve", values))
     return m12, steps
 
 
@@ -150,13 +156,13 @@ def _kappa_given(rho, tz, m12, R, Xh, x_px, q, eps, norm_cross) -> tuple[np.ndar
     B[:, p] = d^(2p) (u, v), y = ideal - (u, v), d^2 from eq. (28).
     """
     a1, a2 = m12[0, :3], m12[1, :3]
-    d2 = np.sum((x_px[:, :1] * a2 - x_px[:, 1:2] * a1) ** 2, axis=1) / (rho**2 * norm_cross**2)  # eq. (28)
+    d2 = np.sum((x_px[:, :1] * a2 - x_px[:, 1:2] * a1) ** 2, axis=1) / (rho**2 * norm_cross**2)  # Eq. (28).
     depth = Xh[:, :3] @ R[2] + tz
     ideal = eps * rho * (Xh @ m12.T) / depth[:, None]
     y = (ideal - x_px).reshape(-1)
     B = np.column_stack([((d2**p)[:, None] * x_px).reshape(-1) for p in range(1, q + 1)])
     scale = np.linalg.norm(B, axis=0)
-    scale[scale == 0] = 1.0  # every point at the centre: kappa is not seen at all
+    scale[scale == 0] = 1.0  # every point at the center: kappa is not seen at all
     kappa = np.linalg.lstsq(B / scale, y, rcond=None)[0] / scale
     return kappa, B @ kappa - y
 
@@ -171,26 +177,22 @@ def _initial_rho_tz(m12, R, Xh, x_px, eps) -> tuple[float, float]:
     return float(rho), float(tz)
 
 
-def _stage2(m12, dec, Xh, x_px, q) -> tuple[float, float, np.ndarray, list[Step]]:
+def _stage2(m12, dec: RadialDecomposition, Xh, x_px, q) -> tuple[float, float, np.ndarray, list[Step]]:
     """rho, t_z and kappa_1..kappa_q by nonlinear least squares (eqs. 27-28)."""
     R, eps = dec.R_cam_world, dec.epsilon
     norm_cross = float(np.linalg.norm(np.cross(m12[0, :3], m12[1, :3])))
+    # Eq. (27) with kappa = 0: the start.
     rho0, tz0 = _initial_rho_tz(m12, R, Xh, x_px, eps)
-    steps = [Step("27", "Start: with kappa = 0, eq. (27) is linear in rho and t_z",
-                  r"(\mathbf{m}_1 - \lambda u\,\mathbf{m}_3)\cdot\mathbf{P} = 0,\ (\mathbf{m}_2 - \lambda v\,\mathbf{m}_3)\cdot\mathbf{P} = 0,"
-                  r"\quad \rho\,\mathbf{m}_3^T = (\mathbf{r}_3^T\ t_z)",
-                  {"rho_start": rho0, "tz_start": tz0, "alpha_start": rho0 * dec.alpha_over_rho},
-                  note="The rho here is the scale of the unit n of eq. (20).")]
+    steps = [SHEET.step("27", {"rho_start": rho0, "tz_start": tz0, "alpha_start": rho0 * dec.alpha_over_rho})]
     if not np.isfinite(rho0) or rho0 <= 0:
         raise CalibError(
-            f"the radial method's first stage does not fit: with kappa = 0, eq. (27) gives the scale rho = {rho0:.3g}, "
-            "which puts the rig behind the camera; a left-handed image frame (v up) does this: give v-down pixels, "
-            "or check the distortion centre"
-        )
-    # Variable projection: kappa enters eq. (27) linearly, so it is solved exactly for each (rho, t_z)
-    # and the nonlinear search runs over those two only, scaled to order 1 (rho by its start, t_z by the
-    # rig's median depth): a far better conditioned problem than the joint one when the kappa_p are
-    # nearly collinear over the radii the rig covers.
+            f"the radial method's first stage does not fit: with kappa = 0, eq. (27) gives the scale rho = "
+            f"{rho0:.3g}, which puts the rig behind the camera; a left-handed image frame (v up) does this: "
+            "give v-down pixels, or check the distortion center")
+    # Eqs. (27)-(28) by variable projection: kappa enters eq. (27) linearly, so it is solved exactly for
+    # each (rho, t_z) and the nonlinear search runs over those two only, scaled to order 1 (rho by its
+    # start, t_z by the rig's median depth): a far better conditioned problem than the joint one when the
+    # kappa_p are nearly collinear over the radii the rig covers.
     depth0 = float(np.median(Xh[:, :3] @ R[2] + tz0))
     args = (m12, R, Xh, x_px, q, eps, norm_cross)
     fit = least_squares(lambda x: _kappa_given(x[0] * rho0, x[1] * depth0, *args)[1], np.array([1.0, tz0 / depth0]),
@@ -198,19 +200,10 @@ def _stage2(m12, dec, Xh, x_px, q) -> tuple[float, float, np.ndarray, list[Step]
     rho, tz = float(fit.x[0] * rho0), float(fit.x[1] * depth0)
     kappa, residual = _kappa_given(rho, tz, *args)
     algebraic_rms = float(np.sqrt(np.mean(np.sum(residual.reshape(-1, 2) ** 2, axis=1))))
-    steps.append(Step("28", f"Nonlinear least squares for rho, t_z and kappa_1..kappa_{q}, d^2 from eq. (28)",
-                      r"d^2 = \frac{1}{\rho^2}\frac{|u\mathbf{a}_2 - v\mathbf{a}_1|^2}{|\mathbf{a}_1\times\mathbf{a}_2|^2},\quad "
-                      r"\min_{\rho, t_z, \kappa}\sum_i\left\|\lambda(d_i^2)\begin{pmatrix}u_i\\ v_i\end{pmatrix} - "
-                      r"\frac{\rho}{\mathbf{r}_3\cdot\mathbf{P}_i + t_z}\begin{pmatrix}\mathbf{m}_1\cdot\mathbf{P}_i\\ \mathbf{m}_2\cdot\mathbf{P}_i\end{pmatrix}\right\|^2",
-                      {"rho": rho, "tz": tz, "kappa": kappa, "alpha": rho * dec.alpha_over_rho,
-                       "beta": rho * dec.beta_over_rho, "residual_rms_px": algebraic_rms,
-                       "evaluations": int(fit.nfev), "converged": bool(fit.success), "solver_message": fit.message},
-                      note="Eq. (27) divided by m3 . P, so the residual is the gap, in pixels, between the "
-                           "undistorted observation lambda (u, v) and the pinhole projection. kappa enters it "
-                           "linearly, so for each (rho, t_z) it is solved exactly by linear least squares and "
-                           "Levenberg-Marquardt (scipy least_squares) searches over rho and t_z alone (variable "
-                           "projection): the same minimum as the joint search, reached reliably. rho is the "
-                           "lecture's epsilon rho, made positive."))
+    steps.append(SHEET.step("28", {"rho": rho, "tz": tz, "kappa": kappa, "alpha": rho * dec.alpha_over_rho,
+                                   "beta": rho * dec.beta_over_rho, "residual_rms_px": algebraic_rms,
+                                   "evaluations": int(fit.nfev), "converged": bool(fit.success),
+                                   "solver_message": fit.message}, q=q))
     return rho, tz, kappa, steps
 
 
@@ -246,23 +239,23 @@ def solve(
     labels : sequence of str, optional
         Names of the points for messages.
     image_size_px : (int, int)
-        Width and height; the default centre is (W/2, H/2).
+        Width and height; the default center is (W/2, H/2).
     distortion_terms : int
         q, the number of kappa terms (1, 2 or 3).
     center_from : {"image", "linear"}, optional
-        Where the distortion centre comes from: the image centre (the
+        Where the distortion center comes from: the image center (the
         default), or (u0, v0) of the homogeneous linear estimate.
     center : (float, float), optional
-        A given distortion centre (u, v) in pixels (instead of ``center_from``).
+        A given distortion center (u, v) in pixels (instead of ``center_from``).
     normalize : bool
         Hartley-normalize the rig (and scale the pixels) before solving eq. (20).
 
     Returns
     -------
     Derivation
-        Steps: centre, (19), (20) build and solve, (21)-(26), the sign
+        Steps: center, (19), (20) build and solve, (21)-(26), the sign
         epsilon, (27) start, (28) fit, checks, RMS by the full model.
-        The camera has u0 = v0 = center_px = the centre and the fitted kappa;
+        The camera has u0 = v0 = center_px = the center and the fitted kappa;
         ``Estimate.M`` is its K [R | t] (pixels, rho = 1); the residuals are
         observed - :meth:`Camera.project` (distortion included).
 
@@ -271,26 +264,22 @@ def solve(
     CalibError
         Too few points, a planar rig, a bad option, points behind the camera.
     """
-    q = _check_terms(distortion_terms)
+    q = check_distortion_terms(distortion_terms, minimum=1)
     X3, uv = check_correspondences(points_world_mm, pixels_px, min_points=MIN_POINTS, method="radial",
                                    why="n equations (20) for the 8 entries of m1 and m2", labels=labels)
-    c, centre_step = _centre(center, center_from, X3, uv, labels, image_size_px, normalize)
+    c, center_step = _center(center, center_from, X3, uv, labels, image_size_px, normalize)
     Xh = homogeneous(X3)
-    x_px = uv - c
+    x_px = uv - c  # eq. (17) measures the pixels from the distortion center
     n = len(Xh)
-    steps = [centre_step,
-             Step("19", "Radial alignment: lambda scales (u, v) alike, so the observed point is on the line from "
-                        "the centre through the ideal one",
-                  r"\lambda\begin{pmatrix}u\\ v\end{pmatrix} = \begin{pmatrix}\frac{\mathbf{m}_1\cdot\mathbf{P}}{\mathbf{m}_3\cdot\mathbf{P}}\\ \frac{\mathbf{m}_2\cdot\mathbf{P}}{\mathbf{m}_3\cdot\mathbf{P}}\end{pmatrix}\ \Rightarrow\ v(\mathbf{m}_1\cdot\mathbf{P}) - u(\mathbf{m}_2\cdot\mathbf{P}) = 0",
-                  {"n_points": n, "first_centred_px": x_px[:3]},
-                  note="(u, v) are measured from the distortion centre (eq. 17 takes u0 = v0 = 0 there)."),
-             Step("20", f"Stack them: the {n} x 8 system Q n = 0",
-                  r"\mathcal{Q} = \begin{pmatrix}v_1\mathbf{P}_1^T & -u_1\mathbf{P}_1^T\\ \vdots & \vdots\\ v_n\mathbf{P}_n^T & -u_n\mathbf{P}_n^T\end{pmatrix},\quad \mathbf{n} = \begin{pmatrix}\mathbf{m}_1\\ \mathbf{m}_2\end{pmatrix}",
-                  {"shape": [n, 8], "first_rows": design_matrix(Xh[:2], x_px[:2])})]
+    steps = [center_step,
+             SHEET.step("19", {"n_points": n, "first_centred_px": x_px[:3]}),
+             SHEET.step("20", {"shape": [n, 8], "first_rows": design_matrix(Xh[:2], x_px[:2])}, n=n)]
+    # Stage 1, eqs. (19)-(26): m1, m2 from Q n = 0, then theta, beta / alpha, R, t_x, t_y and epsilon.
     m12, stage1_steps = _stage1(Xh, x_px, normalize)
     steps.extend(stage1_steps)
     dec = decompose_radial(m12, Xh, x_px)
     steps.extend(dec.steps)
+    # Stage 2, eqs. (27)-(28): rho (so alpha, beta), t_z and kappa.
     rho, tz, kappa, stage2_steps = _stage2(m12, dec, Xh, x_px, q)
     steps.extend(stage2_steps)
 
@@ -302,23 +291,21 @@ def solve(
         raise CalibError("; ".join((str(exc),) + dec.warnings)) from None
     camera = Camera(alpha=rho * dec.alpha_over_rho, beta=rho * dec.beta_over_rho, theta=dec.theta,
                     u0=float(c[0]), v0=float(c[1]), R_cam_world=R, t_cam_world_mm=t, kappa=tuple(kappa),
-                    center_px=(float(c[0]), float(c[1])), width_px=int(image_size_px[0]), height_px=int(image_size_px[1]))
+                    center_px=(float(c[0]), float(c[1])), width_px=int(image_size_px[0]),
+                    height_px=int(image_size_px[1]))
     reprojected, warnings = _reproject(camera, X3)
     residuals, rms = reprojection(uv, reprojected)
-    norms = np.linalg.norm(residuals, axis=1)
-    steps.append(Step("", "Checks: the camera reproduces m1, m2 up to scale", r"\frac{\max|\epsilon\rho(\mathbf{m}_1; \mathbf{m}_2) - K_c[R\,|\,t]_{1:2}|}{\max|K_c[R\,|\,t]_{1:2}|}",
-                      {"relative_reproduction_error": _reproduction_error(camera, c, m12, dec.epsilon * rho),
-                       "det_R": float(np.linalg.det(R)), "corner_radius": camera.corner_radius()}))
-    steps.append(Step("17", "Reprojection by the full model (distortion included) and the RMS error",
-                      r"\mathrm{RMS} = \sqrt{\tfrac{1}{n}\sum_i\|(u_i, v_i) - \mathbf{p}_i\|^2},\quad \mathbf{p} = \mathbf{c} + \frac{1}{\lambda}\,(\text{pinhole} - \mathbf{c})",
-                      {"rms_px": rms, "max_residual_px": float(norms.max()), "median_residual_px": float(np.median(norms))}))
+    steps.append(SHEET.step("checks", {
+        "relative_reproduction_error": _reproduction_error(camera, m12, dec.epsilon * rho),
+        "det_R": float(np.linalg.det(R)), "corner_radius": camera.corner_radius()}))
+    steps.append(SHEET.step("17", residual_summary(residuals)))
     estimate = Estimate(camera=camera, M=camera.M, reprojected_px=reprojected, residuals_px=residuals, rms_px=rms)
     options = {"n_points": n, "distortion_terms": q, "center_px": c, "normalize": bool(normalize),
                "center_from": "given" if center is not None else (center_from or "image")}
     return Derivation("radial", tuple(steps), estimate, dec.warnings + tuple(warnings), options)
 
 
-def _reproduction_error(camera: Camera, c: np.ndarray, m12: np.ndarray, scale: float) -> float:
-    """K_c [R | t] with the centred K (u0 = v0 = 0), rows 1-2, against scale * (m1; m2)."""
-    centred = camera.replace(u0=0.0, v0=0.0).M[:2]
-    return float(np.max(np.abs(centred - scale * m12)) / np.max(np.abs(centred)))
+def _reproduction_error(camera: Camera, m12: np.ndarray, scale: float) -> float:
+    """K_c [R | t] with the centered K (u0 = v0 = 0), rows 1-2, against scale * (m1; m2)."""
+    centered = camera.replace(u0=0.0, v0=0.0).M[:2]
+    return float(np.max(np.abs(centered - scale * m12)) / np.max(np.abs(centered)))
