@@ -10,6 +10,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from app.cli.main import main
+from calib import parameters
 from calib.camera import Camera
 from calib.errors import CalibError
 from calib.methods import METHODS, refine, solve
@@ -182,18 +183,31 @@ def test_fix_holds_parameters():
 def test_fix_unknown_name(fix, needle):
     truth = _camera()
     X = load_scene("two-faces").points_world_mm
-    with pytest.raises(CalibError, match=needle):
+    with pytest.raises(CalibError, match=needle) as info:
         solve("refine", X, truth.project(X)[0], fix=fix)
+    assert info.value.parameter == "fix" and "--" not in str(info.value)
+
+
+@pytest.mark.parametrize("q", [0, 1, 2, 3])
+def test_fix_groups_are_those_of_the_parameters_module(q):
+    """A group fixes what the model has of it: "kappa" is kappa1..kappa<q> (none for q = 0)."""
+    names = refine.parameter_names(q)
+    assert names == parameters.parameter_names(q)
+    for group, members in parameters.GROUPS.items():
+        fixed = {name for name, free in zip(names, refine.free_mask((group,), q)) if not free}
+        assert fixed == set(members) & set(names), group
 
 
 def test_bad_distortion_terms_and_start():
     truth = _camera()
     X = load_scene("two-faces").points_world_mm
     uv = truth.project(X)[0]
-    with pytest.raises(CalibError, match="q <= 3"):
+    with pytest.raises(CalibError, match="q <= 3") as info:
         solve("refine", X, uv, distortion_terms=4)
-    with pytest.raises(CalibError, match="unknown start"):
+    assert info.value.parameter == "distortion_terms"
+    with pytest.raises(CalibError, match="unknown start") as info:
         solve("refine", X, uv, start="refine")
+    assert info.value.parameter == "start"
     with pytest.raises(CalibError, match="does not take.*fix"):
         solve("homogeneous", X, uv, fix=("theta",))
 
@@ -220,6 +234,6 @@ def test_cli_bad_fix_is_one_line(tmp_path, capsys):
     path.write_text(format_points(X, truth.project(X)[0]))
     assert main(["solve", str(path), "--method", "refine", "--fix", "nope"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("error: cannot fix 'nope'") and err.count("\n") == 1
+    assert err.startswith("error: ") and "cannot fix 'nope'" in err and err.count("\n") == 1
     assert main(["solve", str(path), "--fix", "theta"]) == 2  # the homogeneous method takes no --fix
     assert "does not take --fix" in capsys.readouterr().err

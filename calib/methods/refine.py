@@ -15,14 +15,14 @@ Jacobian, and reports the covariance of the result (:mod:`calib.uncertainty`).
 The model, in normalized coordinates
 ------------------------------------
 With X_c = R X + t = (x, y, z), the ideal normalized point is n = (x/z, y/z).
-The distortion centre is the principal point c = (u0, v0), so for an observed
+The distortion center is the principal point c = (u0, v0), so for an observed
 pixel p, d^2 of eq. (18) is |m|^2 with m = N (p - c) = K2^-1 (p - c) (K2 the
 upper-left 2 x 2 block of K): d^2 does not depend on the intrinsics once
 written in m. Eq. (17), (p - c) = (p_ideal - c) / lambda, becomes
 
     m lambda(|m|^2) = n,    p = c + K2 m,
 
-so m is n pulled towards the centre, found per point by
+so m is n pulled towards the center, found per point by
 :func:`calib.distortion.distort` (solving f(r) = r lambda(r^2) = |n|).
 
 The Jacobian by implicit differentiation
@@ -36,9 +36,11 @@ enter only p = c + K2 m. A test checks it against central differences.
 
 Parameters (names used by ``fix`` and by ``Estimate.sigma``)
 ------------------------------------------------------------
+The names of :mod:`calib.parameters` (:func:`calib.parameters.parameter_names`):
 alpha, beta (px), theta (rad), u0, v0 (px), rx, ry, rz (the rotation vector
 of R_cam_world, radians, as OpenCV's rvec), tx, ty, tz (mm), kappa1..kappaq.
-Groups: ``rotation`` (rx, ry, rz), ``t`` (tx, ty, tz), ``kappa`` (all kappa).
+Groups (:data:`calib.parameters.GROUPS`): ``rotation`` (rx, ry, rz), ``t``
+(tx, ty, tz), ``principal_point`` (u0, v0), ``kappa`` (all kappa of the model).
 A fixed parameter keeps its start value, except theta: fixing it means no
 skew, theta = pi/2 (the value anyone fixes it at).
 
@@ -64,22 +66,24 @@ from scipy.spatial.transform import Rotation
 
 from ..camera import Camera
 from ..conventions import DEFAULT_HEIGHT_PX, DEFAULT_WIDTH_PX
-from ..derivation import Derivation, Estimate, Step, reprojection
+from ..derivation import Derivation, Estimate, reprojection, residual_summary
 from ..distortion import distort, lambda_from_d2, max_invertible_radius
 from ..errors import CalibError
+from ..parameters import CAMERA_PARAMETERS, GROUPS, MAX_KAPPA_TERMS, check_distortion_terms, parameter_names
+from ..rotation import nearest_rotation
+from ..sheets.refine import KAPPA_START, KAPPA_START_DEFAULT, SHEET
 from ..uncertainty import covariance_from_jacobian, standard_deviations
 from ..validate import check_correspondences, check_in_front
 
 __all__ = [
     "solve", "parameter_names", "free_mask", "params_from_camera", "camera_from_params",
-    "model_and_jacobian", "BASE_NAMES", "GROUPS", "DEFAULT_DISTORTION_TERMS", "MAX_DISTORTION_TERMS",
-    "START_METHODS", "MIN_POINTS",
+    "model_and_jacobian", "DEFAULT_DISTORTION_TERMS", "START_METHODS", "MIN_POINTS",
 ]
 
-BASE_NAMES = ("alpha", "beta", "theta", "u0", "v0", "rx", "ry", "rz", "tx", "ty", "tz")
-GROUPS = {"rotation": ("rx", "ry", "rz"), "t": ("tx", "ty", "tz"), "principal_point": ("u0", "v0")}
+# The parameters module's names, under the names calib.experiment still reads them by.
+BASE_NAMES = CAMERA_PARAMETERS
+MAX_DISTORTION_TERMS = MAX_KAPPA_TERMS
 DEFAULT_DISTORTION_TERMS = 2
-MAX_DISTORTION_TERMS = 3  # the lecture's q <= 3
 START_METHODS = ("homogeneous", "m34", "radial")
 MIN_POINTS = 6  # the linear start needs them
 
@@ -93,11 +97,6 @@ _MAX_NFEV = 200
 _SMALL_ANGLE = 1e-3
 
 
-def parameter_names(distortion_terms: int) -> tuple[str, ...]:
-    """BASE_NAMES followed by kappa1 .. kappa<q>."""
-    return BASE_NAMES + tuple(f"kappa{p}" for p in range(1, distortion_terms + 1))
-
-
 def free_mask(fix, distortion_terms: int) -> np.ndarray:
     """Which parameters are optimised, from the names (or groups) held fixed.
 
@@ -107,28 +106,21 @@ def free_mask(fix, distortion_terms: int) -> np.ndarray:
         For a name that is not a parameter of the model.
     """
     names = parameter_names(distortion_terms)
-    groups = dict(GROUPS, kappa=names[len(BASE_NAMES):])
+    # A group holds what the model has of it: "kappa" is kappa1..kappa<q>.
+    groups = {group: tuple(m for m in members if m in names) for group, members in GROUPS.items()}
     free = np.ones(len(names), dtype=bool)
     for item in fix:
         item = str(item).strip()
         if not item:
             continue
-        members = groups.get(item, (item,))
-        for name in members:
+        for name in groups.get(item, (item,)):
             if name not in names:
-                extra = (f" (the model has {distortion_terms} kappa terms; see --distortion-terms)"
+                extra = (f" (the model has {distortion_terms} kappa terms: distortion_terms = {distortion_terms})"
                          if name.startswith("kappa") else "")
                 raise CalibError(f"cannot fix {item!r}: not a parameter{extra}; choose from "
-                                 f"{', '.join(names + tuple(groups))}")
+                                 f"{', '.join(names + tuple(groups))}", parameter="fix")
             free[names.index(name)] = False
     return free
-
-
-def _nearest_rotation(R: np.ndarray) -> np.ndarray:
-    """The rotation closest to R in the Frobenius norm (a linear R may be slightly off)."""
-    U, _, Vt = np.linalg.svd(np.asarray(R, dtype=float))
-    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
-    return U @ D @ Vt
 
 
 def params_from_camera(camera: Camera, distortion_terms: int) -> np.ndarray:
@@ -136,7 +128,7 @@ def params_from_camera(camera: Camera, distortion_terms: int) -> np.ndarray:
 
     R is first made a rotation (nearest one); kappa is padded with zeros or cut to q terms.
     """
-    w = Rotation.from_matrix(_nearest_rotation(camera.R_cam_world)).as_rotvec()
+    w = Rotation.from_matrix(nearest_rotation(camera.R_cam_world)).as_rotvec()
     kappa = (tuple(camera.kappa) + (0.0,) * distortion_terms)[:distortion_terms]
     return np.concatenate([[camera.alpha, camera.beta, camera.theta, camera.u0, camera.v0], w,
                            camera.t_cam_world_mm, kappa]).astype(float)
@@ -144,7 +136,7 @@ def params_from_camera(camera: Camera, distortion_terms: int) -> np.ndarray:
 
 def camera_from_params(params: np.ndarray, distortion_terms: int, *, width_px: int = DEFAULT_WIDTH_PX,
                        height_px: int = DEFAULT_HEIGHT_PX) -> Camera:
-    """The camera of a parameter vector; the distortion centre is the principal point."""
+    """The camera of a parameter vector; the distortion center is the principal point."""
     x = np.asarray(params, dtype=float)
     return Camera(alpha=float(x[0]), beta=float(x[1]), theta=float(x[2]), u0=float(x[3]), v0=float(x[4]),
                   R_cam_world=Rotation.from_rotvec(x[5:8]).as_matrix(), t_cam_world_mm=x[8:11],
@@ -283,7 +275,7 @@ def _start(start: str, X, uv, labels, image_size_px) -> Derivation:
 
     if start not in START_METHODS or start not in METHODS:
         raise CalibError(f"unknown start {start!r} for refine; choose one of "
-                         f"{', '.join(s for s in START_METHODS if s in METHODS)}")
+                         f"{', '.join(s for s in START_METHODS if s in METHODS)}", parameter="start")
     return METHODS[start](X, uv, labels=labels, image_size_px=image_size_px)
 
 
@@ -332,9 +324,7 @@ def solve(
         What the start method raises, q outside 0..3, an unknown name in
         ``fix``, fewer equations (2N) than free parameters.
     """
-    q = int(distortion_terms)
-    if not 0 <= q <= MAX_DISTORTION_TERMS:
-        raise CalibError(f"distortion_terms must be 0..{MAX_DISTORTION_TERMS} (the lecture's q <= 3), got {q}")
+    q = check_distortion_terms(distortion_terms)
     fix = tuple(fix) if not isinstance(fix, str) else tuple(fix.split(","))
     free = free_mask(fix, q)
     names = parameter_names(q)
@@ -348,18 +338,12 @@ def solve(
     x0 = params_from_camera(start_derivation.estimate.camera, q)
     if not free[names.index("theta")]:
         x0[names.index("theta")] = np.pi / 2
-    steps = [Step("", f"Start from the {start} method's linear estimate",
-                  r"\mathbf{x}_0 = (\alpha, \beta, \theta, u_0, v_0, \mathbf{w}, \mathbf{t}, \kappa_1, \dots, \kappa_q)_{\mathrm{linear}}",
-                  {"start": start, "start_rms_px": float(start_derivation.estimate.rms_px),
-                   **{f"start_{k}": float(v) for k, v in zip(names, x0)}},
-                  note="R is replaced by the nearest rotation and written as a rotation vector w = (rx, ry, rz); "
-                       "kappa starts at " + ("the radial method's values." if start == "radial" else "0."))]
-    steps.append(Step("17", "The model: the pinhole point, pulled towards the principal point by lambda",
-                      r"\mathbf{p} = \mathbf{c} + K_2\,\mathbf{m},\quad \mathbf{m}\,\lambda(|\mathbf{m}|^2) = \left(\tfrac{x_c}{z_c}, \tfrac{y_c}{z_c}\right),\quad \lambda = 1 + \sum_{p=1}^{q}\kappa_p d^{2p},\quad d^2 = |\mathbf{m}|^2 = \tfrac{u^2}{\alpha^2} + \tfrac{v^2}{\beta^2} + \tfrac{2uv\cos\theta}{\alpha\beta}",
-                      {"distortion_terms": q, "free": [k for k, f in zip(names, free) if f],
-                       "fixed": [k for k, f in zip(names, free) if not f], "n_points": n},
-                      note="d^2 is eq. (18) of the observed point, written in m = K2^-1 (p - c); c = (u0, v0) moves "
-                           "with the principal point. Fixing theta means no skew (theta = 90 deg)."))
+    kappa_start = KAPPA_START.get(start, KAPPA_START_DEFAULT)
+    steps = [SHEET.step("start", {"start": start, "start_rms_px": float(start_derivation.estimate.rms_px),
+                                  **{f"start_{k}": float(v) for k, v in zip(names, x0)}},
+                        note=SHEET["start"].note.format(kappa_start=kappa_start), start=start),
+             SHEET.step("17", {"distortion_terms": q, "free": [k for k, f in zip(names, free) if f],
+                               "fixed": [k for k, f in zip(names, free) if not f], "n_points": n})]
 
     history: list[float] = []
 
@@ -381,8 +365,8 @@ def solve(
 
     r0 = fun(x0[free])
     if not np.all(np.isfinite(r0)):
-        raise CalibError(f"the {start} start puts points behind the camera or outside the distortion model's reach; "
-                         "try --start m34 or homogeneous")
+        raise CalibError(f"the {start} start puts points behind the camera or outside the distortion model's "
+                         "reach; start from m34 or homogeneous instead", parameter="start")
     history.append(0.5 * float(r0 @ r0))
     result = least_squares(fun, x0[free], jac=jac, method="trf", x_scale="jac", ftol=_TOL, xtol=_TOL, gtol=_TOL,
                            max_nfev=_MAX_NFEV, callback=record)
@@ -393,30 +377,20 @@ def solve(
     check_in_front(camera.to_camera(X)[:, 2], labels)
     residuals, rms = reprojection(uv, reprojected)
     costs = np.array(history)
-    steps.append(Step("", "Levenberg-Marquardt on the reprojection error in pixels",
-                      r"\min_{\mathbf{x}}\ \tfrac12\sum_i |\mathbf{p}_i - \hat{\mathbf{p}}_i(\mathbf{x})|^2,\quad (J^TJ + \mu D)\,\delta = -J^T\mathbf{r}",
-                      {"iterations": int(len(costs) - 1), "cost_per_iteration": costs,
-                       "rms_px_per_iteration": np.sqrt(2.0 * costs / n), "function_evaluations": int(result.nfev),
-                       "jacobian_evaluations": int(result.njev), "status": int(result.status),
-                       "message": str(result.message), "optimality": float(result.optimality)},
-                      note="scipy.optimize.least_squares (trust-region reflective, x_scale='jac'), analytic "
-                           "Jacobian by implicit differentiation of m lambda(|m|^2) = n. cost = sum |r|^2 / 2, "
-                           "RMS = sqrt(2 cost / n)."))
+    steps.append(SHEET.step("lm", {
+        "iterations": int(len(costs) - 1), "cost_per_iteration": costs,
+        "rms_px_per_iteration": np.sqrt(2.0 * costs / n), "function_evaluations": int(result.nfev),
+        "jacobian_evaluations": int(result.njev), "status": int(result.status), "message": str(result.message),
+        "optimality": float(result.optimality)}))
     Jf = J[0].reshape(2 * n, -1)[:, free]
     cov = covariance_from_jacobian(Jf, (reprojected - uv).ravel())
     free_names = tuple(k for k, f in zip(names, free) if f)
     sigma = standard_deviations(cov.covariance, free_names)
-    steps.append(Step("", "Uncertainty: the covariance from the Jacobian at the optimum",
-                      r"\Sigma = s^2 (J^TJ)^{-1},\quad s^2 = \frac{\sum_i |\mathbf{r}_i|^2}{2n - p}",
-                      {"sigma_px": cov.sigma_px, "dof": cov.dof, "rank": cov.rank, "n_free": len(free_names),
-                       "estimate": {k: float(x[names.index(k)]) for k in free_names}, "sigma": sigma},
-                      note="One standard deviation beside each free parameter, to first order, for independent "
-                           "Gaussian pixel noise of the estimated size s (theta also in degrees)."))
-    norms = np.linalg.norm(residuals, axis=1)
-    steps.append(Step("", "Reprojection with distortion and the RMS error",
-                      r"\mathrm{RMS} = \sqrt{\tfrac{1}{n}\sum_i |\mathbf{p}_i - \hat{\mathbf{p}}_i|^2}",
-                      {"rms_px": rms, "max_residual_px": float(norms.max()), "median_residual_px": float(np.median(norms)),
-                       "start_rms_px": float(start_derivation.estimate.rms_px)}))
+    steps.append(SHEET.step("uncertainty", {
+        "sigma_px": cov.sigma_px, "dof": cov.dof, "rank": cov.rank, "n_free": len(free_names),
+        "estimate": {k: float(x[names.index(k)]) for k in free_names}, "sigma": sigma}))
+    steps.append(SHEET.step("rms", {**residual_summary(residuals),
+                                    "start_rms_px": float(start_derivation.estimate.rms_px)}))
     warnings = []
     if result.status <= 0:
         warnings.append(f"Levenberg-Marquardt stopped before converging ({result.message})")

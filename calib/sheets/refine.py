@@ -1,0 +1,45 @@
+"""The refine method's words: titles, formulas and standing notes, by step.
+
+The arithmetic (:mod:`calib.methods.refine`) emits ``SHEET.step(key, values)``.
+"""
+
+from __future__ import annotations
+
+from ..derivation import Line, Sheet
+
+__all__ = ["SHEET", "KAPPA_START", "KAPPA_START_DEFAULT"]
+
+SHEET = Sheet({
+    "start": Line(
+        "", "Start from the {start} method's linear estimate",
+        r"\mathbf{x}_0 = (\alpha, \beta, \theta, u_0, v_0, \mathbf{w}, \mathbf{t}, \kappa_1, \dots, "
+        r"\kappa_q)_{\mathrm{linear}}",
+        "R is replaced by the nearest rotation and written as a rotation vector w = (rx, ry, rz); "
+        "kappa starts at {kappa_start}."),
+    "17": Line(
+        "17", "The model: the pinhole point, pulled towards the principal point by lambda",
+        r"\mathbf{p} = \mathbf{c} + K_2\,\mathbf{m},\quad \mathbf{m}\,\lambda(|\mathbf{m}|^2) = "
+        r"\left(\tfrac{x_c}{z_c}, \tfrac{y_c}{z_c}\right),\quad \lambda = 1 + \sum_{p=1}^{q}\kappa_p d^{2p},"
+        r"\quad d^2 = |\mathbf{m}|^2 = \tfrac{u^2}{\alpha^2} + \tfrac{v^2}{\beta^2} + "
+        r"\tfrac{2uv\cos\theta}{\alpha\beta}",
+        "d^2 is eq. (18) of the observed point, written in m = K2^-1 (p - c); c = (u0, v0) moves with the "
+        "principal point. Fixing theta means no skew (theta = 90 deg)."),
+    "lm": Line(
+        "", "Levenberg-Marquardt on the reprojection error in pixels",
+        r"\min_{\mathbf{x}}\ \tfrac12\sum_i |\mathbf{p}_i - \hat{\mathbf{p}}_i(\mathbf{x})|^2,\quad "
+        r"(J^TJ + \mu D)\,\delta = -J^T\mathbf{r}",
+        "scipy.optimize.least_squares (trust-region reflective, x_scale='jac'), analytic Jacobian by "
+        "implicit differentiation of m lambda(|m|^2) = n. cost = sum |r|^2 / 2, RMS = sqrt(2 cost / n)."),
+    "uncertainty": Line(
+        "", "Uncertainty: the covariance from the Jacobian at the optimum",
+        r"\Sigma = s^2 (J^TJ)^{-1},\quad s^2 = \frac{\sum_i |\mathbf{r}_i|^2}{2n - p}",
+        "One standard deviation beside each free parameter, to first order, for independent Gaussian "
+        "pixel noise of the estimated size s (theta also in degrees)."),
+    "rms": Line(
+        "", "Reprojection with distortion and the RMS error",
+        r"\mathrm{RMS} = \sqrt{\tfrac{1}{n}\sum_i |\mathbf{p}_i - \hat{\mathbf{p}}_i|^2}"),
+})
+
+# Where kappa starts ("start" note), by start method; the linear methods have no kappa.
+KAPPA_START = {"radial": "the radial method's values"}
+KAPPA_START_DEFAULT = "0"
