@@ -78,11 +78,11 @@ def radial_parameters(m12: np.ndarray, epsilon) -> dict[str, np.ndarray]:
     eps = np.asarray(epsilon, dtype=float)
     a1, a2 = m12[..., 0, :3], m12[..., 1, :3]
     b1, b2 = m12[..., 0, 3], m12[..., 1, 3]
-    # Eq. (22).
-    n1, n2 = np.linalg.norm(a1, axis=-1), np.linalg.norm(a2, axis=-1)
-    cos_t = np.clip(-np.sum(a1 * a2, axis=-1) / (n1 * n2), -1.0, 1.0)
-    theta = np.arccos(cos_t)
-    sin_t = np.sin(theta)
+    # Eq. (22). (np.vecdot is the dot product a1 @ a2 of one pair, bit for bit, on a stack too.)
+    n1, n2 = np.sqrt(np.vecdot(a1, a1)), np.sqrt(np.vecdot(a2, a2))
+    cos_clipped = np.clip(-np.vecdot(a1, a2) / (n1 * n2), -1.0, 1.0)
+    theta = np.arccos(cos_clipped)
+    sin_t, cos_t = np.sin(theta), np.cos(theta)
     # Eq. (23): alpha and beta are |rho| times these.
     alpha_over_rho, beta_over_rho = n1 * sin_t, n2 * sin_t
     # Eq. (24).
@@ -92,7 +92,7 @@ def radial_parameters(m12: np.ndarray, epsilon) -> dict[str, np.ndarray]:
     # Eqs. (25)-(26).
     tx = eps / sin_t * (b1 / n1 + b2 * cos_t / n2)
     ty = eps * b2 / n2
-    return {"norm_a1": n1, "norm_a2": n2, "beta_over_alpha": n2 / n1, "cos_theta": cos_t, "theta": theta,
+    return {"norm_a1": n1, "norm_a2": n2, "beta_over_alpha": n2 / n1, "cos_theta": cos_clipped, "theta": theta,
             "alpha_over_rho": alpha_over_rho, "beta_over_rho": beta_over_rho,
             "R": np.stack([r1, r2, r3], axis=-2), "tx": tx, "ty": ty}
 

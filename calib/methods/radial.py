@@ -51,7 +51,7 @@ from ..parameters import MAX_KAPPA_TERMS, check_distortion_terms
 from ..sheets.radial import NORMALIZATION_NOTE, SHEET
 from ..validate import MAX_ABS_COORD, check_correspondences, check_in_front, homogeneous
 
-__all__ = ["solve", "design_matrix", "check_center", "CENTERS", "MIN_POINTS", "MAX_TERMS"]
+__all__ = ["solve", "design_matrix", "check_center", "reproject", "CENTERS", "MIN_POINTS", "MAX_TERMS"]
 
 MIN_POINTS = 8  # eq. (20): n equations for the 8 entries of m1, m2; overconstrained from n = 8 on
 MAX_TERMS = MAX_KAPPA_TERMS
@@ -66,9 +66,11 @@ def design_matrix(points_h: np.ndarray, centered_px: np.ndarray) -> np.ndarray:
     """The n x 8 matrix Q of eq. (20): rows (v_i P_i^T, -u_i P_i^T), pixels centered on c.
 
     Each row is eq. (19), v (m1 . P) - u (m2 . P) = 0, for one point.
+    ``centered_px`` may be a stack (..., n, 2) of trials of the rig; Q is then (..., n, 8).
     """
     X = np.asarray(points_h, dtype=float)
-    return np.hstack([centered_px[:, 1:2] * X, -centered_px[:, 0:1] * X])
+    x = np.asarray(centered_px, dtype=float)
+    return np.concatenate(np.broadcast_arrays(x[..., 1:2] * X, -x[..., 0:1] * X), axis=-1)
 
 
 def check_center(center) -> np.ndarray:
@@ -207,7 +209,7 @@ def _stage2(m12, dec: RadialDecomposition, Xh, x_px, q) -> tuple[float, float, n
     return rho, tz, kappa, steps
 
 
-def _reproject(camera: Camera, X3: np.ndarray) -> tuple[np.ndarray, list[str]]:
+def reproject(camera: Camera, X3: np.ndarray) -> tuple[np.ndarray, list[str]]:
     """Camera.project (the full model); kappa non-invertible at the image corners is a warning, not a failure."""
     try:
         return camera.project(X3)[0], []
@@ -293,7 +295,7 @@ def solve(
                     u0=float(c[0]), v0=float(c[1]), R_cam_world=R, t_cam_world_mm=t, kappa=tuple(kappa),
                     center_px=(float(c[0]), float(c[1])), width_px=int(image_size_px[0]),
                     height_px=int(image_size_px[1]))
-    reprojected, warnings = _reproject(camera, X3)
+    reprojected, warnings = reproject(camera, X3)
     residuals, rms = reprojection(uv, reprojected)
     steps.append(SHEET.step("checks", {
         "relative_reproduction_error": _reproduction_error(camera, m12, dec.epsilon * rho),
