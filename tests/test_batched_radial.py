@@ -33,10 +33,11 @@ def _trials(kappa, T=10, sigma_px=0.5, seed=3):
     return truth, X, np.concatenate([uv, [flipped, reflected, missing]])
 
 
+@pytest.mark.parametrize("sigma_px", [0.5, 3.0])
 @pytest.mark.parametrize("kappa", [(), (-0.2, 0.05)], ids=["pinhole", "distorted"])
 @pytest.mark.parametrize("q", [1, 2, 3])
-def test_batch_equals_radial_solve_trial_by_trial(q, kappa):
-    truth, X, uv = _trials(kappa)
+def test_batch_equals_radial_solve_trial_by_trial(q, kappa, sigma_px):
+    truth, X, uv = _trials(kappa, sigma_px=sigma_px)
     size = (truth.width_px, truth.height_px)
     batch = radial_batch(X, uv, image_size_px=size, distortion_terms=q, center_px=truth.center_px)
     assert batch["R"].shape == (len(uv), 3, 3) and batch["t"].shape == (len(uv), 3)

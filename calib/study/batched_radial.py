@@ -12,7 +12,7 @@ across the trials, for a given distortion center and without normalization:
   :func:`calib.decompose_radial.radial_signs`, the very functions the single
   decomposition uses;
 - stage 2, eqs. (27)-(28): the start of eq. (27) with kappa = 0 by a stacked
-  least squares, then rho and t_z by a batched Levenberg-Marquardt with kappa
+  least squares, then rho and t_z by a batched Gauss-Newton with kappa
   projected out (variable projection), and kappa by a stacked least squares.
 
 Stage 2 in the batched form
@@ -22,11 +22,12 @@ residual of eq. (27) divided by m3 . P is B kappa - y with
 B[:, p] = d^(2p) (u, v) = rho^(-2p) B0[:, p], B0[:, p] = D^p (u, v), and
 y = epsilon rho (m1 . P, m2 . P) / (r3 . P + t_z) - (u, v). B spans the columns
 of B0 whatever rho is, so the best kappa leaves the residual
-r(rho, t_z) = (I - P0) y with P0 the projection onto B0's columns (one QR per
-trial, once), and kappa_p = rho^(2p) (B0^+ y)_p. The Jacobian of r over
+r(rho, t_z) = (I - P0) y with P0 the projection onto B0's columns (one thin QR
+per trial, once), and kappa_p = rho^(2p) (B0^+ y)_p. The Jacobian of r over
 (rho, t_z) is (I - P0) (g / z, -rho g / z^2), g = epsilon (m1 . P, m2 . P), z =
-r3 . P + t_z: exact and cheap, so each iteration is a few products of (T, 2n)
-arrays and a 2 x 2 solve per trial. It minimises the same sum of squares as
+r3 . P + t_z: exact, and every product Gauss-Newton needs is a sum over the
+points of a constant times a power of 1 / z (:func:`_fit_rho_tz`), so an
+iteration is a few (T, n) products. It minimises the same sum of squares as
 the single solve's scipy search over (rho, t_z), so both reach the same minimum.
 
 A trial fails, and its row is NaN, exactly where :func:`calib.methods.radial.solve`
@@ -49,14 +50,11 @@ from ..validate import MAX_ABS_COORD, check_correspondences, homogeneous
 
 __all__ = ["radial_batch"]
 
-# Levenberg-Marquardt over (rho, t_z) stops once a step changes neither by more than _STEP_TOL,
-# relative; or once a step that small-but-for-rounding (_STALL_TOL) fails to lower the cost: the
-# cost is then at its rounding floor, which it reaches near 1e-11 (Gauss-Newton converges linearly
-# here, by a factor ~40 per step); or once the damping has grown past _MAX_DAMPING.
-_STEP_TOL = 1e-12
-_STALL_TOL = 1e-10
-_MAX_DAMPING = 1e8
-_MAX_ITERATIONS = 100
+# Gauss-Newton over t_z (rho solved exactly at each) stops once a step moves t_z by less than this,
+# relative. It converges linearly here by a factor of 100 or more per step, so what is left is
+# below 1e-13.
+_STEP_TOL = 1e-11
+_MAX_ITERATIONS = 50
 
 
 def radial_batch(points_world_mm, pixels_px, *, image_size_px, distortion_terms, center_px) -> dict[str, np.ndarray]:
@@ -141,68 +139,74 @@ def _stage2(m12, R, eps, Xh, x, q) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     r3P = (Xh[:, :3] @ R[:, 2, :, None])[..., 0]  # (T, n)
     xf = x.reshape(T, 2 * n)
     # Eq. (27) with kappa = 0: u (r3 . P + t_z) = epsilon rho m1 . P, and v with m2, linear in (rho, t_z).
-    A = np.stack([g, -xf], axis=-1)
+    A = np.stack([g, -xf], axis=1)  # (T, 2, 2n): the two columns as rows
     rhs = (x * r3P[..., None]).reshape(T, 2 * n)
-    rho0, tz0 = _least_squares_2(A, rhs)
+    rho0, tz0 = _least_squares_2(A, rhs)  # tz0 starts the search; rho0 only says whether the rig is ahead
     ok = np.isfinite(rho0) & (rho0 > 0)
     # B0 (eq. 28 with rho^2 d^2) and the projection onto the complement of its columns.
     a1, a2 = m12[:, 0, :3], m12[:, 1, :3]
     cross2 = np.sum(np.cross(a1, a2) ** 2, axis=-1)
-    D = np.sum((x[..., :1] * a2[:, None] - x[..., 1:2] * a1[:, None]) ** 2, axis=-1) / cross2[:, None]
-    B0 = np.stack([((D**p)[..., None] * x).reshape(T, 2 * n) for p in range(1, q + 1)], axis=-1)
-    QbT, Rb, scale = _orthonormal_columns(B0)  # B0 = (QbT^T Rb) diag(scale)
-    Qb = np.swapaxes(QbT, -1, -2)
+    # |u a2 - v a1|^2 = u^2 |a2|^2 - 2 u v a1 . a2 + v^2 |a1|^2, per trial's a1, a2.
+    n11, n12, n22 = (np.vecdot(p, r)[:, None] / cross2[:, None] for p, r in ((a1, a1), (a1, a2), (a2, a2)))
+    u, v = x[..., 0], x[..., 1]
+    D = (u * u * n22 - 2.0 * u * v * n12 + v * v * n11)
+    B0 = np.stack([((D**p)[..., None] * x).reshape(T, 2 * n) for p in range(1, q + 1)], axis=1)  # (T, q, 2n)
+    QbT, Rb, scale = _orthonormal_columns(B0)  # B0 = diag(scale) Rb^T QbT, as rows
+    fit = _fit_rho_tz(g.reshape(T, n, 2), xf, r3P, QbT, tz0, ok)
+    # kappa = diag(rho^(2p)) B0^+ y at the optimum; Qb^T y = rho Qb^T a - Qb^T x.
+    k0 = np.linalg.solve(Rb, (fit["rho"][:, None] * fit["Qa"] - fit["Qx"])[..., None])[..., 0] / scale
+    kappa = k0 * fit["rho"][:, None] ** (2 * np.arange(1, q + 1))
+    return fit["rho"], fit["tz"], kappa, ok
 
-    def along_B0(v):  # Qb^T v for v (T, 2n)
-        return np.vecdot(QbT, v[:, None, :])
 
-    g_points = g.reshape(T, n, 2)
+def _fit_rho_tz(g, xf, r3P, QbT, tz0, ok) -> dict[str, np.ndarray]:
+    """min over (rho, t_z) of |(I - P0) y|^2, y = rho g / (r3 . P + t_z) - x, by Gauss-Newton per trial.
 
-    def evaluate(rho, tz):
-        """The residual r = (I - P0) y, dy / drho = g / z (as ``a``), and 1 / z per point."""
-        w = 1.0 / (r3P + tz[:, None])
-        a = (g_points * w[..., None]).reshape(T, 2 * n)
-        y = rho[:, None] * a - xf
-        r = y - (Qb @ along_B0(y)[..., None])[..., 0]
-        return r, a, w
+    ``g`` (T, n, 2) is epsilon (m1 . P, m2 . P), ``xf`` (T, 2n) the centered
+    pixels, ``r3P`` (T, n), ``QbT`` (T, q, 2n) an orthonormal basis of B0's
+    columns (P0 = Qb Qb^T). With a = g w, w = 1 / (r3 . P + t_z) per point, the
+    residual is r = rho Pa - Px (P = I - P0), so every product Gauss-Newton
+    needs is a sum over the points of a constant times a power of w: the
+    constants (g . Px, |g|^2 and Qb^T g per point) are formed once, and an
+    iteration costs a few (T, n) products. rho enters r linearly and is
+    solved exactly for each t_z (rho = <a, Px> / |Pa|^2, so <Pa, r> = 0); the
+    Gauss-Newton step over (rho, t_z) then moves t_z, at most half way to the
+    nearest point's depth. Trials not ``ok`` are carried along and ignored.
 
-    rho, tz = np.where(ok, rho0, 1.0), np.where(ok, tz0, 0.0)
-    r, a, w = evaluate(rho, tz)
-    cost = np.vecdot(r, r)
-    mu = np.full(T, 1e-3)
+    Returns ``rho``, ``tz``, ``Qa`` = Qb^T a and ``Qx`` = Qb^T x at the optimum.
+    """
+    T, n = r3P.shape
+    Qx = np.vecdot(QbT, xf[:, None, :])  # (T, q)
+    Px = xf - (Qx[:, None, :] @ QbT)[:, 0]
+    c = np.vecdot(g, Px.reshape(T, n, 2))  # g_i . (Px)_i
+    gg = np.vecdot(g, g)  # |g_i|^2
+    h = np.vecdot(QbT.reshape(T, -1, n, 2), g[:, None])  # (T, q, n): Qb^T a = sum_i h_i w_i
+    tz = np.where(ok, tz0, 1.0)
     active = ok.copy()
     for _ in range(_MAX_ITERATIONS):
+        w = 1.0 / (r3P + tz[:, None])
+        w2 = w * w
+        N, N2 = np.vecdot(c, w), np.vecdot(c, w2)  # <a, Px>, -<da/dt_z, Px>
+        Qa, Qa2 = np.vecdot(h, w[:, None]), np.vecdot(h, w2[:, None])
+        Paa = np.vecdot(gg, w2) - np.vecdot(Qa, Qa)  # |Pa|^2
+        rho = N / Paa
         if not active.any():
             break
-        # J = (I - P0) (a, b) with b = dy / dt_z = -rho g / z^2; J^T J from inner products
-        # (<P a, P b> = <a, b> - <Qb^T a, Qb^T b>), J^T r = (<a, r>, <b, r>) as P is a projection.
-        b = -rho[:, None] * (a.reshape(T, n, 2) * w[..., None]).reshape(T, 2 * n)
-        Qa, Qbv = along_B0(a), along_B0(b)
-        JtJ = np.empty((T, 2, 2))
-        JtJ[:, 0, 0] = np.vecdot(a, a) - np.vecdot(Qa, Qa)
-        JtJ[:, 1, 1] = np.vecdot(b, b) - np.vecdot(Qbv, Qbv)
-        JtJ[:, 0, 1] = JtJ[:, 1, 0] = np.vecdot(a, b) - np.vecdot(Qa, Qbv)
-        Jtr = np.stack([np.vecdot(a, r), np.vecdot(b, r)], axis=-1)
-        step = _solve_damped(JtJ, Jtr, mu)
-        rho_try, tz_try = rho + step[:, 0], tz + step[:, 1]
-        r_try, a_try, w_try = evaluate(rho_try, tz_try)
-        cost_try = np.vecdot(r_try, r_try)
-        better = active & (cost_try <= cost)
-        rho, tz, cost = np.where(better, rho_try, rho), np.where(better, tz_try, tz), np.where(better, cost_try, cost)
-        r[better], a[better], w[better] = r_try[better], a_try[better], w_try[better]
-        mu = np.where(better, np.maximum(mu / 3.0, 1e-12), mu * 4.0)
-        size = np.maximum(np.abs(step[:, 0] / rho), np.abs(step[:, 1] / tz))
-        done = (size <= _STEP_TOL) | (~better & (size <= _STALL_TOL))
-        active &= ~done & (mu < _MAX_DAMPING) & np.isfinite(cost)
-    # kappa = diag(rho^(2p)) B0^+ y at the optimum (B0 = Qb Rb, columns scaled).
-    y = rho[:, None] * a - xf
-    k0 = np.linalg.solve(Rb, along_B0(y)[..., None])[..., 0] / scale
-    kappa = k0 * rho[:, None] ** (2 * np.arange(1, q + 1))
-    return rho, tz, kappa, ok
+        # b = dy / dt_z = -rho a w: <Pa, Pb>, |Pb|^2 and <Pb, r> = rho (<Pa, Pb> + sum c w^2).
+        Qb_b = -rho[:, None] * Qa2
+        Pab = -rho * np.vecdot(gg, w2 * w) - np.vecdot(Qa, Qb_b)
+        Pbb = rho**2 * np.vecdot(gg, w2 * w2) - np.vecdot(Qb_b, Qb_b)
+        Jtr_tz = rho * (Pab + N2)
+        step = -Paa * Jtr_tz / (Paa * Pbb - Pab**2)  # the t_z row of -(J^T J)^-1 (0, <Pb, r>)
+        limit = 0.5 * np.min(np.abs(r3P + tz[:, None]), axis=1)
+        step = np.where(active, np.clip(step, -limit, limit), 0.0)
+        tz = tz + step
+        active &= np.isfinite(step) & (np.abs(step) > _STEP_TOL * np.abs(tz))
+    return {"rho": rho, "tz": tz, "Qa": Qa, "Qx": Qx}
 
 
 def _orthonormal_columns(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A = (Q^T R) diag(scale) for a stack A (T, m, k) of a few columns, k <= 3.
+    """A thin QR of a stack of a few columns, given as rows A (T, k, m), k <= 3: A^T = Q^T R diag(scale).
 
     Gram-Schmidt applied twice ("twice is enough": orthogonal to rounding, as
     Householder QR), after scaling each column to unit length. For a handful
@@ -210,16 +214,16 @@ def _orthonormal_columns(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndar
     LAPACK QR per trial. Returns Q as rows (T, k, m), R (T, k, k) upper
     triangular, and the column scales (T, k).
     """
-    T, m, k = A.shape
-    scale = np.linalg.norm(A, axis=1)
+    T, k, m = A.shape
+    scale = np.sqrt(np.vecdot(A, A))
     scale[scale == 0] = 1.0  # a zero column (every point at the center) stays zero
     Q = np.empty((T, k, m))
     R = np.zeros((T, k, k))
     for j in range(k):
-        v = A[:, :, j] / scale[:, j, None]
+        v = A[:, j] / scale[:, j, None]
         for _ in range(2):
             c = np.vecdot(Q[:, :j], v[:, None, :])  # (T, j)
-            v = v - np.einsum("tjm,tj->tm", Q[:, :j], c)
+            v = v - (c[:, None, :] @ Q[:, :j])[:, 0]
             R[:, :j, j] += c
         R[:, j, j] = np.sqrt(np.vecdot(v, v))
         Q[:, j] = v / np.where(R[:, j, j] > 0, R[:, j, j], 1.0)[:, None]
@@ -227,19 +231,10 @@ def _orthonormal_columns(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndar
 
 
 def _least_squares_2(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """min |A x - b| per trial for A (T, m, 2), through its orthonormal columns."""
+    """min |A^T x - b| per trial for the two columns of A given as rows (T, 2, m)."""
     QT, R, scale = _orthonormal_columns(A)
     x = np.linalg.solve(R, np.vecdot(QT, b[:, None, :])[..., None])[..., 0] / scale
     return x[:, 0], x[:, 1]
-
-
-def _solve_damped(JtJ: np.ndarray, Jtr: np.ndarray, mu: np.ndarray) -> np.ndarray:
-    """The Levenberg-Marquardt step -(J^T J + mu diag(J^T J))^-1 J^T r for a stack of 2 x 2 systems."""
-    a = JtJ[:, 0, 0] * (1.0 + mu)
-    d = JtJ[:, 1, 1] * (1.0 + mu)
-    b = JtJ[:, 0, 1]
-    det = a * d - b * b
-    return -np.stack([d * Jtr[:, 0] - b * Jtr[:, 1], a * Jtr[:, 1] - b * Jtr[:, 0]], axis=-1) / det[:, None]
 
 
 def _camera_works(fit: dict, X: np.ndarray, c: np.ndarray, image_size_px) -> np.ndarray:
