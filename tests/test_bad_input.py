@@ -90,7 +90,7 @@ def test_radial_centre_far_away(good, tmp_path, capsys):
     X, uv = good
     code, out, err = run_cli(capsys, "solve", write(tmp_path, "p.txt", X, uv), "--method", "radial",
                              "--center", "1e308", "1e308")
-    assert_one_line_error(code, out, err, "--center must lie within")
+    assert_one_line_error(code, out, err, "center must lie within")
 
 
 def test_distort_a_point_at_infinity():
