@@ -46,7 +46,7 @@ def test_ci_script_is_executable_bash():
 
 # Named in the Layout section, made by branches merged with this one: delete each name here
 # once it exists (test_the_layout_names_files_that_exist says which).
-NOT_YET_MERGED = {"calib/decompose_radial.py", "calib/sheets/"}
+NOT_YET_MERGED: set[str] = set()
 _DESCRIPTION_COLUMN = 20  # a tree line starting further right continues the description above it
 
 

@@ -12,8 +12,8 @@ estimator can have.
 
 The trials are solved in batches (:mod:`calib.study.batched`): homogeneous,
 m34 and refine for all trials of a level at once, radial by
-``calib.study.batched_radial`` (trial by trial with
-:func:`calib.methods.radial.solve` where that is absent).
+:func:`calib.study.batched_radial.radial_batch` (tested equal to
+:func:`calib.methods.radial.solve` trial by trial).
 
 Parameters compared (:func:`calib.parameters.parameter_names`): alpha, beta,
 theta, u0, v0, rx, ry, rz (the rotation vector of R_cam_world; each
@@ -52,10 +52,7 @@ from ..uncertainty import inverse_normal_matrix
 from ..validate import check_correspondences, homogeneous
 from .batched import homogeneous_batch, m34_batch, refine_batch
 
-try:  # written beside this module; until it is there, radial is solved trial by trial
-    from .batched_radial import radial_batch
-except ImportError:
-    radial_batch = None
+from .batched_radial import radial_batch
 
 __all__ = ["ExperimentResult", "run_experiment", "default_methods", "DEFAULT_NOISE_PX", "DEFAULT_TRIALS",
            "METHODS", "RADIAL_CENTERS"]
@@ -376,20 +373,8 @@ class _Study:
         return _rows(self.names, p, self.truth[_ROTATION], kappa=x[:, 11:])
 
     def _radial(self, uv: np.ndarray) -> np.ndarray:
-        """The radial method for every trial: batched where available, else trial by trial."""
+        """The radial method for every trial at once (:func:`calib.study.batched_radial.radial_batch`)."""
         size = (self.camera.width_px, self.camera.height_px)
         qr, center = self.radial_options["distortion_terms"], self.radial_options["center_px"]
-        if radial_batch is not None:
-            p = radial_batch(self.X, uv, image_size_px=size, distortion_terms=qr, center_px=center)
-            return _rows(self.names, p, self.truth[_ROTATION], kappa=p["kappa"])
-        rows = np.full((len(uv), len(self.names)), np.nan)
-        for k, pixels in enumerate(uv):
-            try:
-                cam = radial.solve(self.X, pixels, image_size_px=size, distortion_terms=qr,
-                                   center=center).estimate.camera
-            except CalibError:
-                continue
-            p = {"alpha": [cam.alpha], "beta": [cam.beta], "theta": [cam.theta], "u0": [cam.u0], "v0": [cam.v0],
-                 "R": cam.R_cam_world[None], "t": cam.t_cam_world_mm[None]}
-            rows[k] = _rows(self.names, p, self.truth[_ROTATION], kappa=np.array([cam.kappa]))[0]
-        return rows
+        p = radial_batch(self.X, uv, image_size_px=size, distortion_terms=qr, center_px=center)
+        return _rows(self.names, p, self.truth[_ROTATION], kappa=p["kappa"])
