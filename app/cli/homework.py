@@ -43,15 +43,18 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     grade.add_argument("--out", required=True, help="the report, CSV")
 
 
-def _seeds(text: str) -> list[int]:
+def _seeds(text: str) -> range:
+    """The seeds of ``--seed N`` or ``--seed A-B``, the range's size checked before anything is built."""
     first, sep, last = text.partition("-")
     try:
-        seeds = list(range(int(first), int(last) + 1)) if sep else [int(first)]
+        if len(text) > 40:  # a seed is a short whole number; int() of 5000 digits is slow and then refused
+            raise ValueError(text)
+        low, high = (int(first), int(last)) if sep else (int(first), int(first))
     except ValueError:
-        raise CalibError(f"--seed must be a whole number or a range A-B, got {text!r}") from None
-    if not seeds or len(seeds) > _MAX_CLASS:
+        raise CalibError(f"--seed must be a whole number or a range A-B, got {text[:40]!r}") from None
+    if high < low or high - low + 1 > _MAX_CLASS:
         raise CalibError(f"--seed {text}: a range of 1 to {_MAX_CLASS} seeds, low-high")
-    return seeds
+    return range(low, high + 1)
 
 
 def _write(path: Path, text: str) -> None:

@@ -28,6 +28,7 @@ import numpy as np
 from ..errors import CalibError
 from ..textfile import read_text_file
 from .items import items_of
+from .problems import MAX_ABS_NUMBER, loads_bounded
 
 __all__ = ["RawAnswers", "load_answers_text", "load_answers_file", "parse_answers", "METADATA_KEYS"]
 
@@ -96,11 +97,7 @@ def load_answers_text(text: str, source: str = "answers", *, csv: bool | None = 
         csv = not text.lstrip().startswith(("{", "["))
     if csv:
         return _parse_csv(text, source)
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise CalibError(f"{source}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg}); "
-                         "answers are a JSON object or 'key,value' CSV lines") from None
+    data = loads_bounded(text, source, "answer")  # numbers, NaN and nesting bounded
     if not isinstance(data, dict):
         raise CalibError(f"{source}: answers must be a JSON object (keys and values), got a {type(data).__name__}")
     return RawAnswers(dict(data), source)
@@ -120,6 +117,8 @@ def _number(value: Any, where: str) -> float:
     if isinstance(value, str):
         text = value.strip()
         try:
+            if "_" in text or len(text) > 40:  # Python's 1_0 is no number a spreadsheet writes; 40 digits is none
+                raise ValueError(text)
             x = float(text)
         except ValueError:
             raise CalibError(f"{where} must be a number, got the text {text[:30]!r}") from None
@@ -127,6 +126,8 @@ def _number(value: Any, where: str) -> float:
         x = float(value)
     if not math.isfinite(x):
         raise CalibError(f"{where} must be a finite number, got {value!r}")
+    if abs(x) > MAX_ABS_NUMBER:
+        raise CalibError(f"{where} is beyond {MAX_ABS_NUMBER:g}, more than any homework number")
     return x
 
 

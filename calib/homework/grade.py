@@ -10,7 +10,9 @@ Which problem a submission answers, first found wins:
 
 The student is the ``student`` key, else the file name before ``__`` (the
 whole name without ``__``). A submission that cannot be read or matched is
-reported on its row with the reason; it never stops the batch.
+reported on its row with the reason; it never stops the batch. Every entry of
+the submissions folder but a hidden one gets a row: a folder, a dangling
+symbolic link or a special file a row saying why it was skipped.
 """
 
 from __future__ import annotations
@@ -46,7 +48,7 @@ class GradeRow:
     @property
     def status(self) -> str:
         if self.result is None:
-            return "error"
+            return "skipped" if self.error.startswith("skipped:") else "error"
         return "all correct" if self.result.all_correct else "wrong"
 
     @property
@@ -58,8 +60,15 @@ class GradeRow:
         return self.result.n_items if self.result else (len(items_of(self.kind)) if self.kind else 0)
 
 
-def _is_submission(path: Path) -> bool:
-    return path.is_file() and not path.name.startswith(".")
+def _skipped_because(path: Path) -> str | None:
+    """Why an entry of the submissions folder is not a submission (None: it is one)."""
+    if path.is_symlink() and not path.exists():
+        return "skipped: a symbolic link to nothing (its target does not exist)"
+    if path.is_dir():
+        return "skipped: a folder, not a submission file (submissions are files in the folder itself)"
+    if not path.is_file():
+        return "skipped: not a regular file (a FIFO, device or socket)"
+    return None
 
 
 def load_problems(problems_dir) -> tuple[dict[str, Problem], list[str]]:
@@ -153,8 +162,22 @@ def grade_directory(problems_dir, submissions_dir) -> tuple[list[GradeRow], list
     if not folder.is_dir():
         raise CalibError(f"{folder}: not a folder of submissions")
     keys: dict = {}
-    rows = [grade_submission(p, problems, keys) for p in sorted(folder.iterdir()) if _is_submission(p)]
+    rows = [_row(p, problems, keys) for p in sorted(folder.iterdir()) if not p.name.startswith(".")]
     return sorted(rows, key=lambda r: (r.student.lower(), r.file)), warnings
+
+
+def _row(path: Path, problems: dict[str, Problem], keys: dict) -> GradeRow:
+    """One entry's row: its grade, why it was skipped, or the failure that stopped its grading."""
+    skipped = _skipped_because(path)
+    if skipped is not None:
+        return GradeRow(_names_from_file(path)[0], path.name, error=skipped)
+    try:
+        return grade_submission(path, problems, keys)
+    except (ValueError, TypeError, OverflowError, RecursionError, MemoryError) as exc:
+        # Every known bad input is a CalibError already; should one still slip through, it costs
+        # this submission its grade (the row says why), never the class its report.
+        return GradeRow(_names_from_file(path)[0], path.name,
+                        error=f"could not be graded ({type(exc).__name__}: {str(exc)[:80]})")
 
 
 def _item_columns(rows: list[GradeRow]) -> list[str]:

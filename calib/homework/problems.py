@@ -46,7 +46,7 @@ from ..textfile import read_text_file
 from ..methods import homogeneous as homogeneous_method
 from ..observations import observe
 from ..rotation import pose_from_orbit
-from ..validate import check_rig_geometry
+from ..validate import MAX_ABS_COORD, check_rig_geometry
 from .items import KINDS, items_of
 
 __all__ = ["Problem", "HomeworkRig", "RIG_NAMES", "new_problem", "camera_of", "read_problem", "problem_from_dict",
@@ -337,6 +337,18 @@ def _array(value, shape: tuple, name: str, source: str) -> np.ndarray:
     return arr
 
 
+# The largest image side a problem may name (a 100-megapixel sensor is about 12,000 px wide).
+_MAX_IMAGE_SIDE_PX = 100_000
+
+
+def _image_size(size: np.ndarray, source: str) -> list[int]:
+    """``image_size_px`` as two whole numbers of pixels, each 1 .. :data:`_MAX_IMAGE_SIDE_PX`."""
+    if not all(float(v).is_integer() and 1 <= v <= _MAX_IMAGE_SIDE_PX for v in size):
+        raise CalibError(f"{source}: 'image_size_px' must be two whole numbers of pixels, 1 to "
+                         f"{_MAX_IMAGE_SIDE_PX}, got {[float(v) for v in size]}")
+    return [int(v) for v in size]
+
+
 def problem_from_dict(data: Any, source: str = "problem") -> Problem:
     """Validate a problem object (as read from JSON) and return the :class:`Problem`.
 
@@ -367,11 +379,88 @@ def problem_from_dict(data: Any, source: str = "problem") -> Problem:
     if kind == "dlt":
         if len(given["points_world_mm"]) != len(given["pixels_px"]):
             raise CalibError(f"{source}: {len(given['points_world_mm'])} points but {len(given['pixels_px'])} pixels")
-        given["image_size_px"] = [int(v) for v in given["image_size_px"]]
+        given["image_size_px"] = _image_size(given["image_size_px"], source)
     seed = data.get("seed", -1)
     seed = int(seed) if isinstance(seed, (int, float)) and not isinstance(seed, bool) else -1
     problem_id = str(data.get("id") or (f"{kind}-{seed}" if seed >= 0 else Path(source).stem))
     return Problem(kind, seed, problem_id, str(data.get("statement", _STATEMENTS[kind])), given)
+
+
+# A homework number is a camera's (pixels, mm, matrix entries): far below this. Beyond it a number is
+# a typo or an attack, and Python would fail on it deep inside (OverflowError converting a 400-digit
+# integer to a float, ValueError beyond 4300 digits).
+MAX_ABS_NUMBER = MAX_ABS_COORD
+# Deeper nesting than any problem or answer file has (M as rows: 2); 100k levels ended in RecursionError.
+MAX_JSON_DEPTH = 32
+
+
+class _Refused(ValueError):
+    """A JSON token refused while parsing (its message is the user's line)."""
+
+
+def _bounded_int(text: str) -> int:
+    if len(text.lstrip("-")) > 16 or abs(int(text)) > MAX_ABS_NUMBER:
+        raise _Refused(f"the number {text[:20]}{'...' if len(text) > 20 else ''} ({len(text)} digits) is beyond "
+                       f"{MAX_ABS_NUMBER:g}, more than any homework number")
+    return int(text)
+
+
+def _bounded_float(text: str) -> float:
+    x = float(text)
+    if not abs(x) <= MAX_ABS_NUMBER:
+        raise _Refused(f"the number {text[:20]}{'...' if len(text) > 20 else ''} is beyond {MAX_ABS_NUMBER:g}, "
+                       "more than any homework number")
+    return x
+
+
+def _no_constant(name: str):
+    raise _Refused(f"{name} is not a number a homework file may hold (write a finite number)")
+
+
+def _depth(text: str) -> int:
+    """The deepest nesting of ``[`` and ``{`` outside strings (a linear scan, no recursion)."""
+    depth = deepest = 0
+    in_string = escaped = False
+    for ch in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                in_string = False
+        elif ch == '"':
+            in_string = True
+        elif ch in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif ch in "]}":
+            depth -= 1
+    return deepest
+
+
+def loads_bounded(text: str, source: str, what: str) -> Any:
+    """``json.loads`` for a homework file, every number and the nesting bounded.
+
+    Refused, each with one line naming ``source``: invalid JSON; nesting deeper
+    than :data:`MAX_JSON_DEPTH`; a number beyond :data:`MAX_ABS_NUMBER` (an
+    integer of more than 16 digits is refused before it is converted);
+    ``NaN``, ``Infinity`` and ``-Infinity`` (which Python's json accepts).
+
+    Raises
+    ------
+    CalibError
+    """
+    if _depth(text) > MAX_JSON_DEPTH:
+        raise CalibError(f"{source}: nested deeper than {MAX_JSON_DEPTH} levels; {what} files are flat")
+    try:
+        return json.loads(text, parse_int=_bounded_int, parse_float=_bounded_float, parse_constant=_no_constant)
+    except _Refused as exc:
+        raise CalibError(f"{source}: {exc}") from None
+    except json.JSONDecodeError as exc:
+        raise CalibError(f"{source}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
+    except RecursionError:  # the depth scan above should make this unreachable
+        raise CalibError(f"{source}: nested too deeply; {what} files are flat") from None
 
 
 def read_json_file(path, what: str) -> Any:
@@ -380,10 +469,7 @@ def read_json_file(path, what: str) -> Any:
     text = read_text_file(p, what)
     if not text.strip():
         raise CalibError(f"{p}: the file is empty (a {what} file is a JSON object)")
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise CalibError(f"{p}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
+    return loads_bounded(text, str(p), what)
 
 
 def read_problem(path) -> Problem:
