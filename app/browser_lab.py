@@ -28,6 +28,7 @@ from .lab.session import LabSession
 from .lab.state import LabState
 from .views import derivation_panel, experiment_tab, image_view, results_table, scene3d, status
 from .views.style import PAGE_CSS, esc
+from .viser_private import UploadGuard
 
 __all__ = ["BrowserLab", "MAX_UPLOAD_BYTES", "MAX_FILE_POINTS"]
 
@@ -36,6 +37,8 @@ log = logging.getLogger(__name__)
 # Uploads are bounded: a points file of 20,000 lines is ~1 MB; more would only slow the lab.
 MAX_UPLOAD_BYTES = 2 * 1024 * 1024
 MAX_FILE_POINTS = 20_000
+# Checked as the parts arrive, before viser buffers them; one guard for all labs: the server's memory is one.
+_UPLOADS = UploadGuard(max_bytes=MAX_UPLOAD_BYTES)
 # Panel widths in CSS pixels (the user can drag them).
 _CONTROLS_WIDTH = 400
 _LEFT_WIDTH = 600
@@ -86,6 +89,7 @@ class BrowserLab:
         self.alert = gui.add_html("")
         self.controls = ctl.build_controls(gui, self, state, scenes=list_scenes(), methods=list(METHODS),
                                            n_points=len(self._rig(state).points_world_mm))
+        _UPLOADS.install(client, on_refused=self._file_refused)
         # The image and the status, top left.
         self.image_panel = gui.add_panel()
         with self.image_panel.add_tab("Image the camera sees"):
@@ -170,6 +174,7 @@ class BrowserLab:
         self.session.submit(self._experiment)
 
     def close(self) -> None:
+        _UPLOADS.release_client(self.client.client_id)
         self.session.close()
 
     # -- jobs, in the lab's worker ------------------------------------------------------------
@@ -190,13 +195,16 @@ class BrowserLab:
                 raise CalibError(f"{name}: not a text file (expected lines 'X Y Z u v')") from None
             data = parse_points(text, source=name, max_points=MAX_FILE_POINTS)
         except CalibError as exc:
-            self.controls.file_status.content = f"**Not loaded:** {exc}"
-            self._show_alert(f"The file was not loaded: {exc}. The lab keeps its previous data.")
+            self._file_refused(str(exc))
             return
         self._show_alert(None)
         self.session.set_data(data, use_file=True, max_points=0)
         self._show_file(data)
         self._sync(self.session.state)
+
+    def _file_refused(self, reason: str) -> None:
+        self.controls.file_status.content = f"**Not loaded:** {reason}"
+        self._show_alert(f"The file was not loaded: {reason}. The lab keeps its previous data.")
 
     def _show_file(self, data: PointsFile) -> None:
         self.controls.file_status.content = (f"Loaded **{data.source}**: {len(data.points_world_mm)} points. "

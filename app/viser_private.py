@@ -10,6 +10,11 @@ viser's public API builds and updates a GUI; two things Calib Lab needs are not 
   :func:`gui_update_message`, :func:`control_id`), so that the benchmark and the
   tests can drive 30 labs from simulated browsers (:mod:`app.bench.headless_client`).
 
+- bounding file uploads before they are buffered (:class:`UploadGuard`): viser
+  keeps every part of an upload in memory until the declared number of parts
+  has arrived, and takes any declared size and part count, so one browser
+  could fill the server's memory for the whole class;
+
 Nothing else in the project touches a private name of viser (``tests/test_viser_private.py``
 checks that, and checks each internal used here on a real ``ViserServer``, naming
 the internal that changed if a viser upgrade breaks one).
@@ -17,10 +22,18 @@ the internal that changed if a viser upgrade breaks one).
 
 from __future__ import annotations
 
+import logging
+import threading
+import time
+from dataclasses import dataclass
+from typing import Callable
+
 import viser
 
+log = logging.getLogger(__name__)
+
 __all__ = ["WEBSOCKET_SUBPROTOCOL", "stop_cross_client_sync", "control_id", "viewer_camera_message",
-           "gui_update_message"]
+           "gui_update_message", "UploadGuard", "upload_start_message", "upload_part_message"]
 
 # The subprotocol viser's client asks for when it opens the websocket; the server
 # refuses a connection that names another viser version.
@@ -95,3 +108,179 @@ def gui_update_message(uuid: str, value) -> bytes:
     from viser._messages import GuiUpdateMessage
 
     return _encode(GuiUpdateMessage(uuid=uuid, updates={"value": value}))
+
+
+def upload_start_message(button_id: str, transfer_id: str, filename: str, *, part_count: int,
+                         size_bytes: int) -> bytes:
+    """What a browser sends to begin an upload (``FileTransferStartUpload``): what it *declares*."""
+    from viser._messages import FileTransferStartUpload
+
+    return _encode(FileTransferStartUpload(source_component_uuid=button_id, transfer_uuid=transfer_id,
+                                           filename=filename, mime_type="text/plain", part_count=part_count,
+                                           size_bytes=size_bytes))
+
+
+def upload_part_message(button_id: str, transfer_id: str, index: int, content: bytes) -> bytes:
+    """One part of an upload (``FileTransferPart``)."""
+    from viser._messages import FileTransferPart
+
+    return _encode(FileTransferPart(source_component_uuid=button_id, transfer_uuid=transfer_id,
+                                    part_index=index, content=content))
+
+
+@dataclass
+class _Transfer:
+    client_id: int
+    declared_bytes: int
+    received_bytes: int
+    started: float
+
+
+class UploadGuard:
+    """Bounds on file uploads, checked before viser buffers a byte (viser 1.1.1 has no hook for it).
+
+    Why here: viser receives an upload as a ``FileTransferStartUpload``
+    (declaring a name, ``part_count`` and ``size_bytes``) and then
+    ``FileTransferPart`` messages; ``GuiApi._handle_file_transfer_start`` and
+    ``_handle_file_transfer_part`` (``viser/_gui_api.py``) keep every part in
+    ``GuiApi._current_file_upload_states`` until all declared parts have
+    arrived, for any declared size, and a websocket message may be 50 MB. One
+    client declaring 100 parts and sending 60 x 1 MB took the server from 135
+    to 199 MB. :meth:`install` swaps those two handlers of a client's
+    ``client.gui`` for checks that call the originals only for an upload in
+    bounds:
+
+    - on the first message: the declared size at most ``max_bytes``, the part
+      count at most ``max_parts`` (and no more parts than bytes), fewer than
+      ``per_client`` uploads of this browser and ``overall`` uploads of all
+      browsers in flight (an upload silent for ``stale_s`` seconds no longer
+      counts, and is dropped);
+    - on every part: the bytes so far at most the declared size; an upload
+      over it is dropped at once (its parts released from viser's buffer);
+    - every message of that browser at most ``max_message_bytes`` (websockets
+      closes its connection, not the server, beyond it).
+
+    A refused upload is told to ``on_refused(line)`` (the lab's page) and logged once per browser.
+    """
+
+    def __init__(self, *, max_bytes: int, max_parts: int = 64, per_client: int = 1, overall: int = 4,
+                 max_message_bytes: int = 4 * 1024 * 1024, stale_s: float = 60.0):
+        self.max_bytes, self.max_parts = int(max_bytes), int(max_parts)
+        self.per_client, self.overall = int(per_client), int(overall)
+        self.max_message_bytes, self.stale_s = int(max_message_bytes), float(stale_s)
+        self._lock = threading.Lock()
+        self._active: dict[str, _Transfer] = {}
+        self.refused = 0
+
+    # -- bookkeeping --------------------------------------------------------------------------
+    def in_flight(self, client_id: int | None = None) -> int:
+        with self._lock:
+            return sum(client_id is None or t.client_id == client_id for t in self._active.values())
+
+    def _refusal(self, client_id: int, part_count, size_bytes) -> str | None:
+        """Why an upload may not start (None: it may), from what its first message declares."""
+        if not isinstance(size_bytes, int) or not isinstance(part_count, int) or size_bytes < 0 or part_count < 0:
+            return "its first message declares no valid size"
+        if size_bytes > self.max_bytes:
+            return (f"{size_bytes / 1e6:.1f} MB is more than the {self.max_bytes / 1e6:.0f} MB "
+                    "a file may have here")
+        if part_count > self.max_parts or part_count > size_bytes or (size_bytes and not part_count):
+            return f"it is sent in {part_count} parts for {size_bytes} bytes (at most {self.max_parts})"
+        mine = sum(t.client_id == client_id for t in self._active.values())
+        if mine >= self.per_client:
+            return "another upload from this page is still arriving; wait for it"
+        if len(self._active) >= self.overall:
+            return "the server is receiving other files right now; try again in a moment"
+        return None
+
+    def _sweep(self, gui) -> None:  # holds self._lock
+        now = time.monotonic()
+        for tid in [tid for tid, t in self._active.items() if now - t.started > self.stale_s]:
+            self._active.pop(tid)
+            gui._current_file_upload_states.pop(tid, None)
+
+    def release_client(self, client_id: int) -> None:
+        """Forget a browser's uploads (it left)."""
+        with self._lock:
+            for tid in [tid for tid, t in self._active.items() if t.client_id == client_id]:
+                self._active.pop(tid)
+
+    # -- viser's handlers, wrapped ------------------------------------------------------------
+    def install(self, client, on_refused: Callable[[str], None]) -> None:
+        """Check every upload of ``client`` (a ``viser.ClientHandle``) here before viser buffers it."""
+        from viser._messages import FileTransferPart, FileTransferStartUpload
+
+        gui = client.gui
+        iface = gui._websock_interface
+        original_start, original_part = gui._handle_file_transfer_start, gui._handle_file_transfer_part
+        told: set[str] = set()
+
+        def refuse(filename, reason: str) -> None:
+            self.refused += 1
+            line = f"{str(filename)[:60]}: not received: {reason}"
+            if reason not in told:
+                told.add(reason)
+                log.warning("calib-lab: client %s: an upload refused: %s (not logged again for it)",
+                            client.client_id, line)
+            try:
+                on_refused(line)
+            except Exception:  # the page may be gone: nothing more to tell
+                log.debug("could not show an upload's refusal", exc_info=True)
+
+        def start(client_id, message) -> None:
+            if message.source_component_uuid not in gui._gui_input_handle_from_uuid:
+                return  # not one of this page's upload buttons: viser ignores it too
+            with self._lock:
+                self._sweep(gui)
+                reason = self._refusal(client_id, message.part_count, message.size_bytes)
+                if reason is None:
+                    self._active[message.transfer_uuid] = _Transfer(client_id, message.size_bytes, 0,
+                                                                    time.monotonic())
+            if reason is not None:
+                refuse(message.filename, reason)
+                return
+            original_start(client_id, message)
+            self._release_if_done(gui, message.transfer_uuid)
+
+        def part(client_id, message) -> None:
+            tid = message.transfer_uuid
+            with self._lock:
+                transfer = self._active.get(tid)
+                if transfer is None or transfer.client_id != client_id:
+                    return  # an upload not started (or refused, or dropped): nothing is kept
+                transfer.received_bytes += len(message.content)
+                over = transfer.received_bytes > transfer.declared_bytes
+                if over:
+                    self._active.pop(tid)
+                    state = gui._current_file_upload_states.pop(tid, None)  # its parts, released now
+            if over:
+                name = state["filename"] if state else "a file"
+                refuse(name, f"it sent more than the {transfer.declared_bytes} bytes it declared")
+                return
+            original_part(client_id, message)
+            self._release_if_done(gui, tid)
+
+        iface.unregister_handler(FileTransferStartUpload, original_start)
+        iface.unregister_handler(FileTransferPart, original_part)
+        iface.register_handler(FileTransferStartUpload, start)
+        iface.register_handler(FileTransferPart, part)
+        self._bound_messages(client)
+
+    def _release_if_done(self, gui, tid: str) -> None:
+        """viser removes a finished upload's state: then it is no longer in flight here either."""
+        if tid not in gui._current_file_upload_states:
+            with self._lock:
+                self._active.pop(tid, None)
+
+    def _bound_messages(self, client) -> None:
+        """At most ``max_message_bytes`` per message from this browser (viser allows 50 MB).
+
+        ``ViserServer._websock_server._live_connections[client_id]`` is the
+        browser's websockets connection; its protocol's ``max_message_size``
+        is read for every frame received.
+        """
+        server = client._viser_server
+        connection = server._websock_server._live_connections.get(client.client_id)
+        if connection is not None:
+            connection.protocol.max_message_size = self.max_message_bytes
+

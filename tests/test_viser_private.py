@@ -87,3 +87,73 @@ def test_no_other_file_reaches_a_private_name_of_viser():
                  for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1)
                  if _PRIVATE.search(line)]
     assert not offenders, "private viser API outside app/viser_private.py:\n" + "\n".join(offenders)
+
+
+def test_the_upload_internals_the_guard_wraps_are_there(server):
+    """UploadGuard swaps two handlers of a client's GuiApi and reads its upload buffer and its socket."""
+    from viser._gui_api import GuiApi
+    from viser._messages import FileTransferPart, FileTransferStartUpload
+
+    for name in ("_handle_file_transfer_start", "_handle_file_transfer_part"):
+        assert callable(getattr(GuiApi, name, None)), f"viser {viser.__version__}: GuiApi.{name} is gone"
+    for cls, fields in ((FileTransferStartUpload, {"source_component_uuid", "transfer_uuid", "filename",
+                                                   "part_count", "size_bytes"}),
+                        (FileTransferPart, {"source_component_uuid", "transfer_uuid", "part_index", "content"})):
+        missing = fields - set(cls.__dataclass_fields__)
+        assert not missing, f"viser {viser.__version__}: {cls.__name__} lost {missing}"
+    gui = server.gui
+    for name in ("_current_file_upload_states", "_gui_input_handle_from_uuid", "_websock_interface"):
+        assert hasattr(gui, name), f"viser {viser.__version__}: GuiApi.{name} is gone"
+    handlers = gui._websock_interface._incoming_handlers
+    assert gui._handle_file_transfer_start in handlers.get(FileTransferStartUpload, []), \
+        f"viser {viser.__version__}: the upload start is no longer handled by GuiApi._handle_file_transfer_start"
+    assert gui._handle_file_transfer_part in handlers.get(FileTransferPart, []), \
+        f"viser {viser.__version__}: an upload part is no longer handled by GuiApi._handle_file_transfer_part"
+    assert hasattr(server._websock_server, "_live_connections"), \
+        f"viser {viser.__version__}: WebsockServer._live_connections (a client's socket) is gone"
+
+
+def test_the_guard_drops_a_lying_upload_and_lets_an_honest_one_through(server):
+    """On a real server: the guard's checks happen, viser's buffer stays empty, an honest upload arrives."""
+    import uuid
+
+    from app.bench.headless_client import HeadlessClient
+    from app.viser_private import UploadGuard, upload_part_message, upload_start_message
+
+    guard = UploadGuard(max_bytes=1000, max_parts=4)
+    refused, received, ready = [], [], threading.Event()
+    state = {}
+
+    def connect(client):
+        button = client.gui.add_upload_button("file")
+        button.on_upload(lambda event: received.append(button.value.content))
+        guard.install(client, on_refused=refused.append)
+        state.update(client=client, button=button)
+        ready.set()
+
+    server.on_client_connect(connect)
+    browser = HeadlessClient(server.get_port())
+    try:
+        assert ready.wait(TIMEOUT_S), "no client connected"
+        client, button = state["client"], state["button"]
+        connection = server._websock_server._live_connections[client.client_id]
+        assert connection.protocol.max_message_size == guard.max_message_bytes, \
+            "websockets' protocol.max_message_size did not bound the client's messages"
+        bid, ws = control_id(button), browser._ws
+        lie = uuid.uuid4().hex
+        ws.send(upload_start_message(bid, lie, "lie.txt", part_count=2, size_bytes=100))
+        ws.send(upload_part_message(bid, lie, 0, b"x" * 80))
+        ws.send(upload_part_message(bid, lie, 1, b"x" * 80))  # 160 > the 100 declared: dropped here
+        _wait_until(lambda: refused, "the guard to refuse an upload over its declared size")
+        _wait_until(lambda: guard.in_flight() == 0, "the dropped upload to be released")
+        assert lie not in client.gui._current_file_upload_states, "viser still buffers a dropped upload"
+        ws.send(upload_start_message(bid, uuid.uuid4().hex, "big.txt", part_count=1, size_bytes=10**6))
+        _wait_until(lambda: len(refused) == 2, "the guard to refuse a declared size over its bound")
+        good = uuid.uuid4().hex
+        ws.send(upload_start_message(bid, good, "good.txt", part_count=2, size_bytes=6))
+        ws.send(upload_part_message(bid, good, 0, b"abc"))
+        ws.send(upload_part_message(bid, good, 1, b"def"))
+        _wait_until(lambda: received, "viser to deliver an honest upload through the guard")
+        assert received == [b"abcdef"] and guard.in_flight() == 0
+    finally:
+        browser.close()

@@ -7,9 +7,15 @@ drag stays smooth however slow one computation is, and the views always end on
 the last state. Longer jobs (the Monte Carlo experiment, parsing an upload) run
 in the same worker (:meth:`LabSession.submit`), never in a callback.
 
-An exception in one lab's computation or rendering is caught, logged, and
-reported to that lab only (``report_error``); the worker, and the server with
-every other lab, carry on.
+An exception in one lab's computation or rendering is caught, logged (its
+traceback once per lab and kind of failure, not once per update), and reported
+to that lab only (``report_error``); the worker, and the server with every
+other lab, carry on.
+
+Every change passes the lab's boundary first (:func:`app.lab.boundary.check_state`):
+a value a browser sent outside its control's range is clamped, one that is not
+among its control's options (or not a number) is refused, and the page says so
+in one line (``report_error``), until the next state is shown after it.
 
 >>> from app.lab.state import LabState
 >>> seen = []
@@ -29,9 +35,11 @@ import threading
 import time
 from typing import Callable
 
+from calib.errors import CalibError
 from calib.pointsfile import PointsFile
 from scenes import Rig
 
+from .boundary import Note, check_state
 from .compute import compute
 from .result import LabResult
 from .state import LabState
@@ -141,6 +149,8 @@ class LabSession:
         self._busy = False
         self._closed = False
         self._error_shown = False
+        self._notice: tuple[str, int] | None = None  # a boundary's line, and the version it belongs to
+        self._logged: set[tuple[str, str]] = set()  # (kind, detail) already in the log: once per lab
         self._thread = threading.Thread(target=self._run, name=f"calib-lab-{name}", daemon=True)
         self.computed = 0
         self.rendered = 0
@@ -164,17 +174,37 @@ class LabSession:
             return self._data
 
     def update(self, **changes) -> LabState:
-        """Replace some fields of the state and mark the lab dirty; returns the new state."""
+        """Replace some fields of the state and mark the lab dirty; returns the new state.
+
+        The values are a browser's: each is checked against its control (see
+        :mod:`app.lab.boundary`), clamped or refused with a line in the page.
+        """
         return self.transform(lambda s: s.replace(**changes))
 
     def transform(self, fn: Callable[[LabState], LabState]) -> LabState:
-        """state <- fn(state), atomically (for changes that read the state: reset, random camera)."""
+        """state <- fn(state), atomically (for changes that read the state: reset, random camera).
+
+        The new state passes the boundary as :meth:`update`'s does; a
+        :class:`CalibError` from ``fn`` (a scene that is not shipped) is
+        refused with its line and leaves the state as it was.
+        """
         with self._cond:
-            new = fn(self._state)
-            if new != self._state:
+            old = self._state
+            try:
+                asked = fn(old)
+            except CalibError as exc:
+                new, notes = old, [Note("change", "refused", str(exc))]
+            else:
+                new, notes = check_state(old, asked, has_data=self._data is not None,
+                                         scene_allowed=None if self._rig is None else (lambda name: True))
+            if new != old:
                 self._state = new
                 self._mark_dirty()
-            return new
+            if notes:
+                self._notice = ("Not applied as sent: " + "; ".join(n.message for n in notes) + ".", self._version)
+        if notes:
+            self._tell(notes)
+        return new
 
     def set_data(self, data: PointsFile | None, **changes) -> None:
         """Replace the points file (and some state fields) and mark the lab dirty."""
@@ -257,7 +287,7 @@ class LabSession:
             state, data, version, since = self._take_state()
             result = self._computed(state, data)
             if result is not None:
-                self._show(result, since)
+                self._show(result, since, version)
         return version
 
     def _computed(self, state: LabState, data: PointsFile | None) -> LabResult | None:
@@ -266,13 +296,36 @@ class LabSession:
             self.computed += 1
         return result
 
-    def _show(self, result: LabResult, since: float | None) -> None:
+    def _tell(self, notes: list[Note]) -> None:
+        """Show a boundary's line now (a refused value changes nothing: no render will follow) and log it once."""
+        for note in notes:
+            if (note.action, note.field) not in self._logged:
+                self._logged.add((note.action, note.field))
+                log.warning("calib-lab %s: %s a value from the browser: %s (not logged again for this lab)",
+                            self._name, note.action, note.message)
+        with self._cond:
+            notice = self._notice
+        if notice is not None:
+            self._error_shown = True
+            self._call_report(notice[0])
+
+    def _show(self, result: LabResult, since: float | None, version: int = 0) -> None:
         if self._guarded("updating the page", lambda: self._render(result), ok=True):
             self.rendered += 1
             self.last_result = result
             if since is not None:
                 self.latencies_ms.append((time.perf_counter() - since) * 1e3)
-            if self._error_shown:
+            with self._cond:
+                notice, self._notice = self._notice, None
+                if notice is not None and version < notice[1]:  # an older state: the line stays for the next
+                    self._notice, notice = notice, None
+                    keep = True
+                else:
+                    keep = False
+            if notice is not None:  # the state the line speaks of is shown: the line stays until the next
+                self._error_shown = True
+                self._call_report(notice[0])
+            elif self._error_shown and not keep:
                 self._error_shown = False
                 self._call_report(None)
 
@@ -283,7 +336,11 @@ class LabSession:
             return True if ok else out
         except Exception as exc:  # one lab's bug must not stop the others: report it and go on
             self.errors += 1
-            log.exception("calib-lab %s: error in %s", self._name, what)
+            kind = (what, type(exc).__name__)
+            if kind not in self._logged:  # the traceback once per lab and kind: not once per update of a drag
+                self._logged.add(kind)
+                log.exception("calib-lab %s: error in %s (the same kind of error is not logged again for "
+                              "this lab)", self._name, what)
             self._error_shown = True
             self._call_report(f"Internal error in {what}: {type(exc).__name__}: {exc}. "
                               "The lab keeps running; change a control to retry.")
