@@ -28,6 +28,7 @@ import logging
 import multiprocessing
 import queue
 import threading
+import time
 
 from calib.pointsfile import PointsFile
 from scenes import Rig, load_scene
@@ -37,10 +38,15 @@ from .result import LabResult
 from .session import FairSlots
 from .state import LabState
 
-__all__ = ["ComputePool"]
+__all__ = ["ComputePool", "RESTARTS_PER_MINUTE"]
+
+# A worker dies of a kill or of memory; more than a few a minute means something kills them on purpose.
+RESTARTS_PER_MINUTE = 5
 
 log = logging.getLogger(__name__)
 
+# How long a call waits for a free worker before computing in the calling process (a worker restarting).
+_WAIT_FOR_WORKER_S = 2.0
 # Objects (rigs, points files) a worker keeps by key: a few labs' files and the benchmark's rigs.
 _WORKER_CACHE_SIZE = 16
 _cache: collections.OrderedDict[int, object] = collections.OrderedDict()  # in a worker process only
@@ -132,32 +138,84 @@ class ComputePool:
 
     Notes
     -----
-    If a worker dies, :meth:`compute` logs it once and computes in the
-    calling process from then on: slower, never wrong.
+    A worker that dies (killed, out of memory) is replaced: the call that
+    found it dead computes in the calling process, a new worker is started
+    in the background, and the other workers serve meanwhile; the log says so
+    once per death. At most :data:`RESTARTS_PER_MINUTE` replacements a minute:
+    a worker that keeps dying is not restarted in a loop, and with no worker
+    left every call computes in the calling process (slower, never wrong).
     """
 
     def __init__(self, workers: int = 2, *, prerender=None):
         self.workers = int(workers)
         self._prerender = prerender
         self.slots = FairSlots(self.workers)  # LabSession's compute_slots: one lab per worker at a time
-        ctx = multiprocessing.get_context("spawn")  # not fork: the server's threads (viser's loop) are running
+        self._ctx = multiprocessing.get_context("spawn")  # not fork: the server's threads (viser's loop) are running
         self._free: queue.SimpleQueue = queue.SimpleQueue()
-        self._procs = []
-        for _ in range(self.workers):
-            here, there = ctx.Pipe()
-            proc = ctx.Process(target=_serve, args=(there,), name="calib-lab-compute", daemon=True)
-            proc.start()
-            there.close()
-            self._procs.append(proc)
-            self._free.put(here)
+        self._proc_of: dict[object, multiprocessing.process.BaseProcess] = {}  # a worker's pipe -> its process
         self._keys: dict[int, tuple[object, int]] = {}  # id(obj) -> (obj, key); obj kept so the id stays its own
         self._lock = threading.Lock()
         self._counter = itertools.count(1)
         self._broken = False
+        self._alive = 0  # workers serving or starting
+        self._restarts: collections.deque[float] = collections.deque()
+        self.restarted = 0
+        for _ in range(self.workers):
+            self._free.put(self._start_worker())
+            self._alive += 1
+
+    def _start_worker(self):
+        """A new worker process; returns this end of its pipe."""
+        here, there = self._ctx.Pipe()
+        proc = self._ctx.Process(target=_serve, args=(there,), name="calib-lab-compute", daemon=True)
+        proc.start()
+        there.close()
+        with self._lock:
+            self._proc_of[here] = proc
+        return here
 
     @property
     def pids(self) -> list[int]:
-        return [p.pid for p in self._procs]
+        with self._lock:
+            return [p.pid for p in self._proc_of.values()]
+
+    def _replace(self, conn, exc: BaseException) -> None:
+        """``conn``'s worker is dead: forget it and, within the restart budget, start another in the background."""
+        with self._lock:
+            proc = self._proc_of.pop(conn, None)
+            self._alive -= 1
+            now = time.monotonic()
+            while self._restarts and now - self._restarts[0] > 60.0:
+                self._restarts.popleft()
+            allowed = not self._broken and len(self._restarts) < RESTARTS_PER_MINUTE
+            if allowed:
+                self._restarts.append(now)
+                self._alive += 1
+        conn.close()
+        pid = proc.pid if proc is not None else "?"
+        if proc is not None:
+            proc.join(0.1)  # reaped: no zombie
+        if not allowed:
+            log.error("calib-lab: compute worker %s is gone (%r); not replaced (%d restarts in the last minute); "
+                      "%d worker(s) left%s", pid, exc, RESTARTS_PER_MINUTE, self._alive,
+                      "" if self._alive else ": computing in the server process")
+            return
+        log.warning("calib-lab: compute worker %s is gone (%r); starting another (the others serve meanwhile)",
+                    pid, exc)
+
+        def start() -> None:
+            try:
+                new = self._start_worker()
+            except Exception:  # cannot start a process (out of memory, too many processes): one worker fewer
+                with self._lock:
+                    self._alive -= 1
+                log.exception("calib-lab: could not start a compute worker")
+                return
+            with self._lock:
+                self.restarted += 1
+            self._free.put(new)
+
+        threading.Thread(target=start, name="calib-lab-compute-restart", daemon=True).start()
 
     def _ref(self, obj) -> _Ref | None:
         if obj is None:
@@ -172,11 +230,14 @@ class ComputePool:
         return _Ref(entry[1])
 
     def compute(self, state: LabState, data: PointsFile | None = None, *, rig: Rig | None = None) -> LabResult:
-        if self._broken:
+        if self._broken or self._alive <= 0:
             return compute(state, data, rig=rig)
         data_ref = self._ref(data if state.use_file else None)
         rig_ref = self._ref(rig)
-        conn = self._free.get()
+        try:
+            conn = self._free.get(timeout=_WAIT_FOR_WORKER_S)
+        except queue.Empty:  # every worker died or is starting: do not keep the lab waiting
+            return compute(state, data, rig=rig)
         try:
             for _ in range(3):  # at most: the data missing, then the rig missing
                 conn.send((state, data_ref, rig_ref, self._prerender))
@@ -191,11 +252,12 @@ class ComputePool:
                 raise ComputeWorkerError("a compute worker kept losing the objects it was sent")
         except (EOFError, OSError) as exc:  # the worker died, or the pool was closed
             if not self._broken:
-                log.error("calib-lab: a compute worker is gone (%r); computing in the server process", exc)
-                self._broken = True
+                self._replace(conn, exc)
             return compute(state, data, rig=rig)
-        finally:
+        except BaseException:  # a bug (or an object that does not pickle): the worker itself is fine
             self._free.put(conn)
+            raise
+        self._free.put(conn)
         if isinstance(out, _Failed):
             raise ComputeWorkerError(out.message)
         result, had_rig = out
@@ -205,7 +267,9 @@ class ComputePool:
 
     def close(self, timeout: float = 5.0) -> None:
         self._broken = True  # late callers compute in-process
-        for proc in self._procs:
+        with self._lock:
+            procs = list(self._proc_of.values())
+        for proc in procs:
             proc.terminate()
-        for proc in self._procs:  # reaped: no zombie outlives the pool
+        for proc in procs:  # reaped: no zombie outlives the pool
             proc.join(timeout)
