@@ -1,0 +1,256 @@
+"""Bench section ``soak``: a classroom for a minute and more, with everything the students do.
+
+A real :class:`app.server.LabServer` (with its compute workers) and 30
+browser-less websocket clients (:class:`app.bench.headless_client.HeadlessClient`)
+in another process, as browsers are on other machines. Every few seconds each
+client switches to one of the four methods, now and then to another scene,
+and drags one control at 20 updates a second: alpha, kappa1 (distortion),
+the noise sigma or the distance. A latency is the time from a value's sending
+to the end of the first render that includes it (or a later value of the same
+control), as in :mod:`app.bench.lab`; a method or scene switch is load, not a
+measured value.
+
+Reported: p50 / p95 / p99 / max latency, errors (internal errors in the labs,
+and clients whose connection failed), renders per client, where a render's
+time goes (compute in a worker, the views' render in the server, the rest:
+waiting for a slot and for the GIL), and the memory slope of the server
+process and of the workers (MB/min, a least-squares line through RSS samples
+after the first minute, or after the first half in a quick run).
+
+Targets on a 2-core machine: p95 <= 150 ms, zero errors, memory slope < 1 MB/min.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import threading
+import time
+
+import numpy as np
+
+from .lab import _pool_cpu_s  # the workers' CPU time, from /proc (one piece of code for it)
+
+__all__ = ["run", "soak"]
+
+DRAG_HZ = 20.0
+PHASE_S = 3.0  # one control dragged, one method, for this long
+METHODS = ("homogeneous", "m34", "radial", "refine")
+SCENES = ("two-faces", "corner", "cloud")  # not "plane": it is the planar failure of eq. 2 on purpose
+# The dragged controls: (name, first value, step per update); values never repeat within a client.
+DRAGS = (("alpha", 800.0, 1.0), ("kappa1", -0.3, 0.002), ("sigma_px", 0.2, 0.005), ("distance_mm", 450.0, 1.0))
+TARGET_P95_MS = 150.0
+TARGET_SLOPE_MB_PER_MIN = 1.0
+_CONNECT_TIMEOUT_S = 180.0
+_SAMPLE_S = 2.0
+
+
+def _plan(i: int, phase: int) -> tuple[str, str | None, tuple[str, float, float]]:
+    """Client ``i``'s method, scene switch (or None) and dragged control in ``phase``: all four methods in turn."""
+    method = METHODS[(i + phase) % len(METHODS)]
+    scene = SCENES[(i + phase // 4) % len(SCENES)] if phase % 4 == 0 else None
+    return method, scene, DRAGS[(i + phase + phase // 4) % len(DRAGS)]
+
+
+def _clients_process(port: int, n_clients: int, duration_s: float, conn) -> None:
+    """In a child process: connect, then run every client's plan; report what was sent and when."""
+    from app.bench.headless_client import HeadlessClient
+
+    clients = []
+    for _ in range(n_clients):
+        clients.append(HeadlessClient(port))
+    conn.send("connected")
+    ids = conn.recv()  # per client: {control: uuid}
+    sent: list[list[tuple[str, float, float]]] = [[] for _ in clients]
+    failed = [0]
+
+    def drive(i: int) -> None:
+        rng = np.random.default_rng(i)
+        t0 = time.perf_counter() + rng.uniform(0, PHASE_S)  # the students do not move in step
+        n_phases = int(duration_s / PHASE_S)
+        count = {name: 0 for name, _, _ in DRAGS}
+        try:
+            for phase in range(n_phases):
+                start = t0 + phase * PHASE_S
+                time.sleep(max(0.0, start - time.perf_counter()))
+                method, scene, (name, first, step) = _plan(i, phase)
+                if scene is not None:
+                    clients[i].send_gui_update(ids[i]["scene"], scene)
+                clients[i].send_gui_update(ids[i]["method"], method)
+                for k in range(int(PHASE_S * DRAG_HZ) - 2):
+                    time.sleep(max(0.0, start + (k + 1) / DRAG_HZ - time.perf_counter()))
+                    value = first + step * count[name] + 1e-7 * i
+                    count[name] += 1
+                    sent[i].append((name, value, time.perf_counter()))  # CLOCK_MONOTONIC: same in both processes
+                    clients[i].send_gui_update(ids[i][name], value)
+        except Exception:  # a connection failed: counted as an error
+            failed[0] += 1
+
+    threads = [threading.Thread(target=drive, args=(i,)) for i in range(len(clients))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    conn.send((sent, failed[0], sum(c.bytes_received for c in clients)))
+    conn.recv()
+    for c in clients:
+        c.close()
+
+
+def _rss_mb(pid: int) -> float:
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return float("nan")
+
+
+def _slope_mb_per_min(samples: list[tuple[float, float]], after_s: float) -> float:
+    """Least-squares slope (MB/min) of (t, MB) samples taken after ``after_s``."""
+    pts = np.array([(t, m) for t, m in samples if t >= after_s and np.isfinite(m)])
+    if len(pts) < 3:
+        return float("nan")
+    return float(np.polyfit(pts[:, 0] / 60.0, pts[:, 1], 1)[0])
+
+
+def _latencies(sent, shown) -> list[float]:
+    """Per value sent: time to the first render showing it or a later value of the same control.
+
+    Values never repeat within a client and control, so a render shows message
+    ``j`` of a control when the value it holds is that of message ``j`` or a
+    later one; the first such render of message ``j + 1`` is never earlier than
+    that of message ``j``: one pass per control.
+    """
+    out = []
+    for msgs, renders in zip(sent, shown):
+        for name in {m[0] for m in msgs}:
+            seq = [(value, t) for field, value, t in msgs if field == name]
+            index = {value: j for j, (value, _) in enumerate(seq)}
+            shows = [(index.get(getattr(state, name), -1), t_end) for state, t_end in renders]
+            r = 0
+            for j, (_, t_sent) in enumerate(seq):
+                while r < len(shows) and (shows[r][1] < t_sent or shows[r][0] < j):
+                    r += 1
+                if r == len(shows):
+                    break
+                out.append(shows[r][1] - t_sent)
+    return out
+
+
+def soak(n_clients: int, duration_s: float, *, steady_after_s: float) -> dict:
+    """Run the classroom; every figure of the section, unrounded."""
+    import multiprocessing as mp
+
+    from app.server import LabServer
+    from app.viser_private import control_id
+
+    server = LabServer(host="127.0.0.1", port=0)
+    ctx = mp.get_context("spawn")
+    here, there = ctx.Pipe()
+    child = ctx.Process(target=_clients_process, args=(server.port, n_clients, duration_s, there), daemon=True)
+    child.start()
+    samples: dict[str, list[tuple[float, float]]] = {"server": [], "workers": []}
+    stop = threading.Event()
+    try:
+        if not here.poll(_CONNECT_TIMEOUT_S) or here.recv() != "connected":
+            raise RuntimeError("the headless clients did not connect")
+        deadline = time.monotonic() + _CONNECT_TIMEOUT_S
+        while len(server.labs) < n_clients:
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"only {len(server.labs)} of {n_clients} labs were built")
+            time.sleep(0.05)
+        labs = [server.labs[k] for k in sorted(server.labs)]
+        for lab in labs:
+            lab.session.wait_idle(_CONNECT_TIMEOUT_S)
+        shown: list[list[tuple[object, float]]] = [[] for _ in labs]
+        render_ms: list[float] = []
+        compute_ms: list[float] = []
+        for i, lab in enumerate(labs):
+            real = lab._render
+
+            def render(result, real=real, out=shown[i]):
+                t = time.perf_counter()
+                real(result)
+                end = time.perf_counter()
+                out.append((result.state, end))
+                render_ms.append((end - t) * 1e3)
+                compute_ms.append(result.compute_ms)
+
+            lab.session._render = render
+        errors0 = sum(lab.session.errors for lab in labs)
+        t_start = time.perf_counter()
+
+        def sample() -> None:
+            while not stop.is_set():
+                t = time.perf_counter() - t_start
+                samples["server"].append((t, _rss_mb(os.getpid())))
+                samples["workers"].append((t, sum(_rss_mb(p) for p in (server.pool.pids if server.pool else []))))
+                stop.wait(_SAMPLE_S)
+
+        sampler = threading.Thread(target=sample, daemon=True)
+        sampler.start()
+        cpu0, pool0 = time.process_time(), _pool_cpu_s(server)
+        here.send([{name: control_id(lab.controls.inputs[name]) for name, _, _ in DRAGS}
+                   | {"method": control_id(lab.controls.method), "scene": control_id(lab.controls.scene)}
+                   for lab in labs])
+        if not here.poll(duration_s + _CONNECT_TIMEOUT_S):
+            raise RuntimeError("the headless clients did not finish")
+        sent, failed, n_bytes = here.recv()
+        for lab in labs:
+            lab.session.wait_idle(_CONNECT_TIMEOUT_S)
+        stop.set()
+        sampler.join(5.0)
+        return {"latencies_s": _latencies(sent, shown), "sent": sum(len(s) for s in sent),
+                "rendered": sum(len(r) for r in shown), "clients": n_clients, "duration_s": duration_s,
+                "errors": sum(lab.session.errors for lab in labs) - errors0 + failed,
+                "render_ms": render_ms, "compute_ms": compute_ms, "bytes": n_bytes,
+                "server_cpu_s": time.process_time() - cpu0, "pool_cpu_s": _pool_cpu_s(server) - pool0,
+                "slope_server": _slope_mb_per_min(samples["server"], steady_after_s),
+                "slope_workers": _slope_mb_per_min(samples["workers"], steady_after_s),
+                "rss_server_mb": samples["server"][-1][1] if samples["server"] else float("nan"),
+                "rss_workers_mb": samples["workers"][-1][1] if samples["workers"] else float("nan"),
+                "restarts": server.pool.restarted if server.pool else 0}
+    finally:
+        stop.set()
+        server.stop()
+        try:
+            here.send("done")
+        except (BrokenPipeError, OSError):
+            pass
+        child.join(10.0)
+        if child.is_alive():
+            child.terminate()
+
+
+def _pct(values, q: float) -> float:
+    return float(np.percentile(np.asarray(values), q)) if len(values) else float("nan")
+
+
+def run(quick: bool) -> list[dict]:
+    n_clients, duration, steady = (6, 12.0, 6.0) if quick else (30, 120.0, 60.0)
+    out = soak(n_clients, duration, steady_after_s=steady)
+    lat = out["latencies_s"]
+    p95 = _pct(lat, 95)
+    load1, load5, _ = os.getloadavg()
+    row = {
+        "case": f"soak: {n_clients} clients, {duration:.0f} s, 4 methods, {len(SCENES)} scenes, kappa and noise",
+        "n": n_clients, "clients": n_clients,
+        "p50_s": _pct(lat, 50), "p95_s": p95, "p99_s": _pct(lat, 99), "max_s": max(lat) if lat else float("nan"),
+        "errors": out["errors"], "sent": out["sent"], "rendered": out["rendered"],
+        "renders_per_client_per_30s": round(out["rendered"] / n_clients / duration * 30.0, 1),
+        "compute_p50_s": _pct(out["compute_ms"], 50) / 1e3, "compute_p95_s": _pct(out["compute_ms"], 95) / 1e3,
+        "render_p50_s": _pct(out["render_ms"], 50) / 1e3, "render_p95_s": _pct(out["render_ms"], 95) / 1e3,
+        "server_cpu_s": round(out["server_cpu_s"], 1), "pool_cpu_s": round(out["pool_cpu_s"], 1),
+        "MB_sent": round(out["bytes"] / 1e6, 1),
+        "server_MB_per_min": round(out["slope_server"], 2), "workers_MB_per_min": round(out["slope_workers"], 2),
+        "server_rss_MB": round(out["rss_server_mb"], 0), "workers_rss_MB": round(out["rss_workers_mb"], 0),
+        "slope_after_s": steady, "worker_restarts": out["restarts"],
+        "load_avg": f"{load1:.1f} {load5:.1f}",
+        "target_p95_ms": TARGET_P95_MS,
+        "met": bool(p95 * 1e3 <= TARGET_P95_MS and out["errors"] == 0
+                    and max(out["slope_server"], out["slope_workers"]) < TARGET_SLOPE_MB_PER_MIN),
+    }
+    return [row]
