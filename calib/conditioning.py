@@ -1,0 +1,109 @@
+"""Is the principal point resolved? A one-line warning when the camera is too far for it.
+
+Far from the rig (its depth small against the distance) a camera images it
+almost affinely: every ray is nearly parallel, and the perspective that fixes
+u0 and v0 (eq. 2's third row m3) fades below the noise. The solve still
+returns numbers: a camera at 1e6 mm with the rig filling the image gives u0
+off by 40 to 100 px, with nothing said.
+
+How far is too far follows from first-order error propagation, as for refine's
+sigma (:mod:`calib.uncertainty`): with J the Jacobian of the 2n pixel
+coordinates with respect to the pinhole camera's 11 parameters (alpha, beta,
+theta, u0, v0, the rotation vector, t), at the estimated camera,
+
+    Cov = sigma^2 (J^T J)^-1,
+
+and the principal point is unresolved when sqrt(Cov[u0, u0]) or
+sqrt(Cov[v0, v0]) exceeds a fraction of the image's larger side
+(:data:`MAX_FRACTION`). The noise sigma is the caller's (the residuals' RMS per
+coordinate); it is never taken below a pixel's quantization, 1 / sqrt(12) px,
+so that noise-free synthetic data still gets the warning a real image would.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .camera import Camera
+from .rotation import matrix_from_rotvec
+from .uncertainty import predicted_covariance
+
+__all__ = ["principal_point_warning", "principal_point_sigma_px", "MAX_FRACTION", "QUANTIZATION_SIGMA_PX"]
+
+# One standard deviation of u0 or v0 above 2 % of the image (15 px at 768) is no longer a measurement.
+MAX_FRACTION = 0.02
+# The standard deviation of a uniform rounding to whole pixels.
+QUANTIZATION_SIGMA_PX = 1.0 / np.sqrt(12.0)
+_INTRINSICS = ("alpha", "beta", "theta", "u0", "v0")
+
+
+def _projections(camera: Camera, points_world_mm: np.ndarray, params: np.ndarray) -> np.ndarray:
+    """The 2n ideal pixel coordinates of the pinhole camera with ``params`` changed by the given offsets."""
+    d_intr, d_rot, d_t = params[:5], params[5:8], params[8:]
+    cam = camera.replace(**{n: getattr(camera, n) + d for n, d in zip(_INTRINSICS, d_intr)},
+                         R_cam_world=matrix_from_rotvec(d_rot) @ camera.R_cam_world,
+                         t_cam_world_mm=camera.t_cam_world_mm + d_t, kappa=())
+    return cam.project_ideal(points_world_mm)[0].ravel()
+
+
+def _jacobian(camera: Camera, points_world_mm: np.ndarray) -> np.ndarray:
+    """d pixels / d (alpha, beta, theta, u0, v0, omega, t) by central differences, (2n, 11).
+
+    Each step is relative to its parameter's scale (pixels, radians, mm of
+    the camera's depth), so the differences stay well above rounding at any
+    distance.
+    """
+    depth = max(float(np.linalg.norm(camera.t_cam_world_mm)), 1.0)
+    scale = np.array([camera.alpha, camera.beta, 1.0, camera.alpha, camera.beta, 1.0, 1.0, 1.0,
+                      depth, depth, depth])
+    steps = 1e-6 * scale
+    columns = []
+    for k, h in enumerate(steps):
+        e = np.zeros(11)
+        e[k] = h
+        columns.append((_projections(camera, points_world_mm, e) - _projections(camera, points_world_mm, -e)) / (2 * h))
+    return np.column_stack(columns)
+
+
+def principal_point_sigma_px(camera: Camera, points_world_mm, sigma_px: float) -> tuple[float, float]:
+    """First-order standard deviations of (u0, v0) for noise ``sigma_px`` per coordinate (floored at quantization).
+
+    Parameters
+    ----------
+    camera : Camera
+        The estimated camera (its pinhole part is used).
+    points_world_mm : (N, 3) array_like
+        The points the estimate used.
+    sigma_px : float
+        Noise per pixel coordinate (e.g. the residuals' RMS / sqrt(2)).
+    """
+    X = np.asarray(points_world_mm, dtype=float)
+    sigma = max(float(sigma_px) if np.isfinite(sigma_px) else 0.0, QUANTIZATION_SIGMA_PX)
+    cov = predicted_covariance(_jacobian(camera, X), sigma)
+    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    return float(sd[3]), float(sd[4])
+
+
+def principal_point_warning(camera: Camera, points_world_mm, sigma_px: float) -> str | None:
+    """A one-line warning when u0, v0 are not resolved by these points at this noise, else None.
+
+    Parameters
+    ----------
+    camera : Camera
+        The estimated camera, with its image size.
+    points_world_mm : (N, 3) array_like
+    sigma_px : float
+        Noise per pixel coordinate.
+
+    Returns
+    -------
+    str or None
+    """
+    sd_u0, sd_v0 = principal_point_sigma_px(camera, points_world_mm, sigma_px)
+    limit = MAX_FRACTION * max(camera.width_px, camera.height_px)
+    if not max(sd_u0, sd_v0) > limit:  # NaN (an undetermined fit) is left to the method's own warnings
+        return None
+    return (f"the principal point is not resolved: u0 and v0 are known only to ±{sd_u0:.3g} and ±{sd_v0:.3g} px "
+            f"(1 sigma at {max(sigma_px, QUANTIZATION_SIGMA_PX):.2g} px noise; more than {MAX_FRACTION:.0%} of "
+            "the image): the rig's depth is too small against its distance for perspective to fix them; "
+            "bring the camera closer or use a deeper rig")

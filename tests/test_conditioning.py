@@ -1,0 +1,73 @@
+"""The principal point's conditioning warning against a Monte Carlo of real solves (independent truth).
+
+A camera on the two-faces rig at the scene's distance (520 mm) and at 1e4 and
+1e6 mm, its focal length scaled so that the rig fills the image as before:
+the spread of homogeneous's u0 over noisy trials is what the first-order
+sigma predicts, and the warning speaks exactly when that spread is beyond
+2 % of the image.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from calib.conditioning import MAX_FRACTION, principal_point_sigma_px, principal_point_warning
+from calib.methods import solve
+from calib.observations import observe
+from calib.rotation import pose_from_orbit
+from scenes import load_scene
+
+SIGMA_PX = 0.5
+TRIALS = 40
+
+
+def _camera(distance_mm: float):
+    rig = load_scene("two-faces")
+    v = rig.view
+    R, t = pose_from_orbit(v["target_mm"], v["azimuth_deg"], v["elevation_deg"], distance_mm,
+                           up_world=v["up"], forward_world=v["forward"])
+    scale = distance_mm / v["distance_mm"]
+    base = rig.default_camera()
+    return rig, base.replace(R_cam_world=R, t_cam_world_mm=t, alpha=base.alpha * scale, beta=base.beta * scale)
+
+
+def _u0_spread(rig, camera) -> tuple[float, object]:
+    errors, last = [], None
+    for seed in range(TRIALS):
+        obs = observe(camera, rig.points_world_mm, sigma_px=SIGMA_PX, seed=seed)
+        last = solve("homogeneous", obs.points_world_mm, obs.pixels_px, normalize=True)
+        errors.append(last.estimate.camera.u0 - camera.u0)
+    return float(np.sqrt(np.mean(np.square(errors)))), last
+
+
+@pytest.mark.parametrize("distance_mm", [520.0, 1e4])
+def test_the_predicted_sigma_of_u0_is_the_spread_of_real_solves(distance_mm):
+    rig, camera = _camera(distance_mm)
+    spread, _ = _u0_spread(rig, camera)
+    sd_u0, _ = principal_point_sigma_px(camera, rig.points_world_mm, SIGMA_PX)
+    assert 0.6 < spread / sd_u0 < 1.6, (spread, sd_u0)
+
+
+def test_a_camera_at_the_scenes_distance_gets_no_warning():
+    rig, camera = _camera(520.0)
+    _, derivation = _u0_spread(rig, camera)
+    est = derivation.estimate
+    assert principal_point_warning(est.camera, rig.points_world_mm, est.rms_px / np.sqrt(2)) is None
+
+
+@pytest.mark.parametrize("distance_mm", [1e6, 1e7])
+def test_a_camera_at_a_million_mm_is_warned_of_its_unresolved_principal_point(distance_mm):
+    rig, camera = _camera(distance_mm)
+    spread, derivation = _u0_spread(rig, camera)
+    limit = MAX_FRACTION * max(camera.width_px, camera.height_px)
+    assert spread > limit  # the truth: u0 is not measured
+    est = derivation.estimate
+    line = principal_point_warning(est.camera, rig.points_world_mm, est.rms_px / np.sqrt(2))
+    assert line is not None and "principal point is not resolved" in line
+    assert "\n" not in line
+
+
+def test_noise_free_data_is_judged_at_a_pixels_quantization():
+    rig, camera = _camera(1e6)
+    assert principal_point_warning(camera, rig.points_world_mm, 0.0) is not None
