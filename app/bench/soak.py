@@ -22,8 +22,9 @@ Targets on a 2-core machine: p95 <= 150 ms, zero errors, memory slope < 1 MB/min
 
 from __future__ import annotations
 
+import contextlib
 import os
-import statistics
+import sys
 import threading
 import time
 
@@ -147,7 +148,8 @@ def soak(n_clients: int, duration_s: float, *, steady_after_s: float) -> dict:
     from app.server import LabServer
     from app.viser_private import control_id
 
-    server = LabServer(host="127.0.0.1", port=0)
+    with contextlib.redirect_stdout(sys.stderr):  # viser's banner would break ``--json``'s stdout
+        server = LabServer(host="127.0.0.1", port=0)
     ctx = mp.get_context("spawn")
     here, there = ctx.Pipe()
     child = ctx.Process(target=_clients_process, args=(server.port, n_clients, duration_s, there), daemon=True)
