@@ -29,6 +29,8 @@ import numpy as np
 from .camera import intrinsic_matrix
 from .derivation import Step
 from .rotation import orthonormality_error
+from .sheets.homogeneous import SHEET
+from .sheets.m34 import SHEET as M34
 
 __all__ = ["Decomposition", "decompose_homogeneous", "decompose_m34", "epsilon_in_front",
            "RadialDecomposition", "decompose_radial", "epsilon_radial",
@@ -58,7 +60,7 @@ class Decomposition:
 
 def epsilon_in_front(M: np.ndarray, points_h: np.ndarray | None, tz_positive: bool = True,
                      *, symbol: str = "epsilon") -> tuple[int, str]:
-    """The sign epsilon (eq. 5; for the m34 method the sign of m34, eq. 14) that puts the rig in front.
+    """The sign epsilon (eq. 5; for the m34 method the sign of m34, eq. 14): the rig in front.
 
     With points: the sign that puts most of them in front, i.e. the sign of
     the median of m3 . P_i (their depth is epsilon / |a3| times it). Without:
@@ -75,41 +77,39 @@ def epsilon_in_front(M: np.ndarray, points_h: np.ndarray | None, tz_positive: bo
     eps = (1 if s > 0 else -1) * (1 if tz_positive else -1)
     want = "positive" if tz_positive else "negative"
     if symbol == "epsilon":
-        return eps, f"b3 = {s:+.4g}; epsilon = {eps:+d} makes t_z = rho b3 {want} (we know the sign of t_z)"
+        return eps, (f"b3 = {s:+.4g}; epsilon = {eps:+d} makes t_z = rho b3 {want} "
+                     "(we know the sign of t_z)")
     return eps, f"t_z = m34, and t_z is known to be {want}: m34 = {eps:+d} / |m3|"
 
 
 def _count_ahead(M: np.ndarray, points_h: np.ndarray) -> np.ndarray:
     """How many points have m3 . P_i > 0, for M (3, 4) or a stack (..., 3, 4).
 
-    More than half ahead is the median of m3 . P_i being positive; counting is
-    one pass, without the median's partial sort.
+    More than half ahead is the median of m3 . P_i being positive.
     """
     m3 = np.asarray(M, dtype=float)[..., 2, :, None]  # (..., 4, 1)
     return np.count_nonzero((points_h @ m3)[..., 0] > 0, axis=-1)
 
 
 def depth_signs(M: np.ndarray, points_h: np.ndarray) -> np.ndarray:
-    """epsilon of eq. (5) (or the sign of m34, eq. 14) that puts the points in front, per M of a stack.
+    """epsilon of eq. (5) (or the sign of m34, eq. 14) for each M of a stack: the points in front.
 
     The sign that puts most points in front, as :func:`epsilon_in_front` with points.
     """
     return np.where(2 * _count_ahead(M, points_h) > len(points_h), 1, -1)
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b over the last axis; for one pair of 3-vectors several times cheaper than ``np.cross``."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a . b over the last axis (one pair of vectors, or stacks of them)."""
     return np.einsum("...i,...i->...", a, b)
 
 
+def _norm(a: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(a, axis=-1)
+
+
 def _intrinsic_matrices(alpha, beta, theta, u0, v0) -> np.ndarray:
-    """:func:`calib.camera.intrinsic_matrix` (eq. 4) over stacked parameters: (...) -> (..., 3, 3)."""
+    """:func:`calib.camera.intrinsic_matrix` (eq. 4) stacked: (...) -> (..., 3, 3)."""
     shape = np.shape(alpha)
     params = np.broadcast_arrays(*(np.ravel(p) for p in (alpha, beta, theta, u0, v0)))
     return np.array([intrinsic_matrix(*p) for p in zip(*params)]).reshape(shape + (3, 3))
@@ -120,55 +120,65 @@ def homogeneous_parameters(M: np.ndarray, epsilon) -> dict[str, np.ndarray]:
 
     Returns every intermediate by the name the steps of
     :func:`decompose_homogeneous` show (``rho``, ``r3``, ``u0``, ``v0``,
-    ``a1_x_a3``, ``a2_x_a3``, ``norm_a1_x_a3``, ``norm_a2_x_a3``,
-    ``cos_theta``, ``theta``, ``alpha``, ``beta``, ``r1``, ``r2``, ``R``, ``K``, ``t``).
+    ``a1_x_a3``, ``a2_x_a3``, ``norm_a1_x_a3``, ``norm_a2_x_a3``, ``cos_theta``,
+    ``theta``, ``alpha``, ``beta``, ``r1``, ``r2``, ``R``, ``K``, ``t``).
     """
     M = np.asarray(M, dtype=float)
     a1, a2, a3, b = M[..., 0, :3], M[..., 1, :3], M[..., 2, :3], M[..., :, 3]
-    rho = epsilon / np.linalg.norm(a3, axis=-1)
+
+    rho = epsilon / _norm(a3)                                         # Eq. (5).
     r3 = rho[..., None] * a3
     u0 = rho**2 * _dot(a1, a3)
     v0 = rho**2 * _dot(a2, a3)
-    c13, c23 = _cross(a1, a3), _cross(a2, a3)
-    n13, n23 = np.linalg.norm(c13, axis=-1), np.linalg.norm(c23, axis=-1)
-    cos_t = np.clip(-_dot(c13, c23) / (n13 * n23), -1.0, 1.0)
-    theta = np.arccos(cos_t)
-    sin_t = np.sin(theta)
-    alpha = rho**2 * n13 * sin_t
-    beta = rho**2 * n23 * sin_t
-    r1 = c23 / n23[..., None]
-    r2 = _cross(r3, r1)
-    K = _intrinsic_matrices(alpha, beta, theta, u0, v0)
+
+    a1_x_a3, a2_x_a3 = np.cross(a1, a3), np.cross(a2, a3)             # Eq. (6).
+    n13, n23 = _norm(a1_x_a3), _norm(a2_x_a3)                         # Eq. (7).
+
+    cos_theta = np.clip(-_dot(a1_x_a3, a2_x_a3) / (n13 * n23), -1.0, 1.0)  # Eq. (8).
+    theta = np.arccos(cos_theta)
+    alpha = rho**2 * n13 * np.sin(theta)
+    beta = rho**2 * n23 * np.sin(theta)
+
+    r1 = a2_x_a3 / n23[..., None]                                     # Eq. (9).
+    r2 = np.cross(r3, r1)
+
+    K = _intrinsic_matrices(alpha, beta, theta, u0, v0)               # After eq. (9).
     t = rho[..., None] * np.linalg.solve(K, b[..., None])[..., 0]
-    return {"rho": rho, "r3": r3, "u0": u0, "v0": v0, "a1_x_a3": c13, "a2_x_a3": c23, "norm_a1_x_a3": n13,
-            "norm_a2_x_a3": n23, "cos_theta": cos_t, "theta": theta, "alpha": alpha, "beta": beta, "r1": r1,
-            "r2": r2, "R": np.stack([r1, r2, r3], axis=-2), "K": K, "t": t}
+    return {"rho": rho, "r3": r3, "u0": u0, "v0": v0, "a1_x_a3": a1_x_a3, "a2_x_a3": a2_x_a3,
+            "norm_a1_x_a3": n13, "norm_a2_x_a3": n23, "cos_theta": cos_theta, "theta": theta,
+            "alpha": alpha, "beta": beta, "r1": r1, "r2": r2, "R": np.stack([r1, r2, r3], axis=-2),
+            "K": K, "t": t}
 
 
 def m34_parameters(M: np.ndarray, epsilon) -> dict[str, np.ndarray]:
-    """Eqs. (14)-(16) for M (3, 4) or a stack (..., 3, 4) (each divided by its m34 first), with the sign of m34.
+    """Eqs. (14)-(16) for M (3, 4) or a stack (..., 3, 4), with the sign of m34 (...).
 
-    Returns ``m34``, ``r3``, ``alpha``, ``beta``, ``u0``, ``v0``, ``r1``,
-    ``r2``, ``R``, ``t`` (zero skew: theta = pi/2, eq. 13).
+    Each M is divided by its own m34 first. Returns ``m34``, ``r3``,
+    ``alpha``, ``beta``, ``u0``, ``v0``, ``r1``, ``r2``, ``R``, ``t`` (zero
+    skew: theta = pi/2, eq. 13).
     """
     M = np.asarray(M, dtype=float)
     M = M / M[..., 2:3, 3:4]
     m1, m2, m3 = M[..., 0, :3], M[..., 1, :3], M[..., 2, :3]
     m14, m24 = M[..., 0, 3], M[..., 1, 3]
-    m34 = epsilon / np.linalg.norm(m3, axis=-1)
-    r3 = m34[..., None] * m3
-    alpha = m34**2 * np.linalg.norm(_cross(m1, m3), axis=-1)
-    beta = m34**2 * np.linalg.norm(_cross(m2, m3), axis=-1)
+
+    m34 = epsilon / _norm(m3)                                         # Eq. (14).
+
+    r3 = m34[..., None] * m3                                          # Eq. (15).
+    alpha = m34**2 * _norm(np.cross(m1, m3))
+    beta = m34**2 * _norm(np.cross(m2, m3))
     u0 = m34**2 * _dot(m1, m3)
     v0 = m34**2 * _dot(m2, m3)
-    r1 = (m34 / alpha)[..., None] * (m1 - u0[..., None] * m3)
+
+    r1 = (m34 / alpha)[..., None] * (m1 - u0[..., None] * m3)         # Eq. (16).
     r2 = (m34 / beta)[..., None] * (m2 - v0[..., None] * m3)
     t = np.stack([m34 / alpha * (m14 - u0), m34 / beta * (m24 - v0), m34], axis=-1)
-    return {"m34": m34, "r3": r3, "alpha": alpha, "beta": beta, "u0": u0, "v0": v0, "r1": r1, "r2": r2,
-            "R": np.stack([r1, r2, r3], axis=-2), "t": t}
+    return {"m34": m34, "r3": r3, "alpha": alpha, "beta": beta, "u0": u0, "v0": v0, "r1": r1,
+            "r2": r2, "R": np.stack([r1, r2, r3], axis=-2), "t": t}
 
 
-def _checks(K, R, t, scale, M) -> tuple[Step, list[str]]:
+def _checks(K, R, t, scale, M, sheet) -> tuple[Step, list[str]]:
+    """The ``"checks"`` step of ``sheet`` (R a rotation, K [R | t] = scale M), and warnings."""
     reproduced = K @ np.column_stack([R, t])
     err = float(np.max(np.abs(reproduced - scale * M)) / max(np.max(np.abs(scale * M)), 1e-300))
     ortho = orthonormality_error(R)
@@ -177,22 +187,20 @@ def _checks(K, R, t, scale, M) -> tuple[Step, list[str]]:
     if ortho > 1e-3:
         warnings.append(f"R is not orthonormal: max |R^T R - I| = {ortho:.2e}")
     if det < 0:
-        warnings.append(f"det R = {det:+.3f} < 0: the image frame is left-handed (is v pointing up?)")
+        warnings.append(f"det R = {det:+.3f} < 0: the image frame is left-handed "
+                        "(is v pointing up?)")
     elif err > 1e-6:
         warnings.append(
-            f"K [R | t] does not reproduce the scaled M (relative error {err:.1e}): M comes from a left-handed "
-            "image frame (v up?), whose camera has det R = -1, but eq. (9) forces det R = +1 (r2 = r3 x r1), "
-            "so r1 comes out negated; K is unaffected"
+            f"K [R | t] does not reproduce the scaled M (relative error {err:.1e}): M comes from a "
+            "left-handed image frame (v up?), whose camera has det R = -1, but eq. (9) forces "
+            "det R = +1 (r2 = r3 x r1), so r1 comes out negated; K is unaffected"
         )
-    step = Step(
-        "", "Checks: R is a rotation, and K [R | t] reproduces the scaled M",
-        r"\max|R^T R - I|,\quad \det R,\quad \frac{\max|K[R\,|\,t] - sM|}{\max|sM|}",
-        {"max_abs_RtR_minus_I": ortho, "det_R": det, "relative_reproduction_error": err},
-    )
-    return step, warnings
+    values = {"max_abs_RtR_minus_I": ortho, "det_R": det, "relative_reproduction_error": err}
+    return sheet.step("checks", values), warnings
 
 
-def decompose_homogeneous(M: np.ndarray, points_h: np.ndarray | None = None, tz_positive: bool = True) -> Decomposition:
+def decompose_homogeneous(M: np.ndarray, points_h: np.ndarray | None = None,
+                          tz_positive: bool = True) -> Decomposition:
     """Intrinsic and extrinsic parameters from a unit-norm M (eqs. 3-9).
 
     Parameters
@@ -216,40 +224,29 @@ def decompose_homogeneous(M: np.ndarray, points_h: np.ndarray | None = None, tz_
     - t = rho K^-1 b.
     """
     M = np.asarray(M, dtype=float)
-    A, b = M[:, :3], M[:, 3]
-    a1, a2, a3 = A
+    a1, a2, a3 = M[:, :3]
+    b = M[:, 3]
     eps, why = epsilon_in_front(M, points_h, tz_positive)
-    steps = [Step("3", "Write M = (A b); rho (A b) = K (R t)", r"\mathcal{M} = (\mathcal{A}\;\mathbf{b}),\quad \rho(\mathcal{A}\;\mathbf{b}) = \mathcal{K}(\mathcal{R}\;\mathbf{t})",
-                  {"a1": a1, "a2": a2, "a3": a3, "b": b, "norm_M": float(np.linalg.norm(M))})]
     p = homogeneous_parameters(M, eps)
-    rho, r3, u0, v0 = p["rho"], p["r3"], p["u0"], p["v0"]
-    steps.append(Step("5", "Scale, third row of R and the principal point",
-                      r"\rho = \epsilon/|\mathbf{a}_3|,\ \mathbf{r}_3 = \rho\mathbf{a}_3,\ u_0 = \rho^2(\mathbf{a}_1\cdot\mathbf{a}_3),\ v_0 = \rho^2(\mathbf{a}_2\cdot\mathbf{a}_3)",
-                      {"epsilon": eps, "rho": rho, "r3": r3, "u0": u0, "v0": v0}, note=why))
-    c13, c23, n13, n23 = p["a1_x_a3"], p["a2_x_a3"], p["norm_a1_x_a3"], p["norm_a2_x_a3"]
-    steps.append(Step("6", "Cross products with a3 remove u0 and v0",
-                      r"\rho^2(\mathbf{a}_1\times\mathbf{a}_3) = -\alpha\mathbf{r}_2 - \alpha\cot\theta\,\mathbf{r}_1,\quad \rho^2(\mathbf{a}_2\times\mathbf{a}_3) = \frac{\beta}{\sin\theta}\mathbf{r}_1",
-                      {"a1_x_a3": c13, "a2_x_a3": c23}))
-    steps.append(Step("7", "Their norms", r"\rho^2|\mathbf{a}_1\times\mathbf{a}_3| = \frac{|\alpha|}{\sin\theta},\quad \rho^2|\mathbf{a}_2\times\mathbf{a}_3| = \frac{|\beta|}{\sin\theta}",
-                      {"norm_a1_x_a3": n13, "norm_a2_x_a3": n23}))
-    cos_t, theta = float(p["cos_theta"]), float(p["theta"])
-    alpha, beta = p["alpha"], p["beta"]
-    steps.append(Step("8", "Skew angle and focal lengths",
-                      r"\cos\theta = -\frac{(\mathbf{a}_1\times\mathbf{a}_3)\cdot(\mathbf{a}_2\times\mathbf{a}_3)}{|\mathbf{a}_1\times\mathbf{a}_3|\,|\mathbf{a}_2\times\mathbf{a}_3|},\ \alpha = \rho^2|\mathbf{a}_1\times\mathbf{a}_3|\sin\theta,\ \beta = \rho^2|\mathbf{a}_2\times\mathbf{a}_3|\sin\theta",
-                      {"cos_theta": cos_t, "theta": theta, "theta_deg": float(np.degrees(theta)), "alpha": alpha, "beta": beta}))
-    r1, r2 = p["r1"], p["r2"]
-    steps.append(Step("9", "First two rows of R", r"\mathbf{r}_1 = \frac{\mathbf{a}_2\times\mathbf{a}_3}{|\mathbf{a}_2\times\mathbf{a}_3|},\quad \mathbf{r}_2 = \mathbf{r}_3\times\mathbf{r}_1",
-                      {"r1": r1, "r2": r2}))
-    R, K, t = p["R"], p["K"], p["t"]
-    steps.append(Step("", "Translation (after eq. 9)", r"\mathcal{K}\mathbf{t} = \rho\mathbf{b}\ \Rightarrow\ \mathbf{t} = \rho\mathcal{K}^{-1}\mathbf{b}",
-                      {"K": K, "t": t}))
-    check, warnings = _checks(K, R, t, rho, M)
+    theta = float(p["theta"])
+    steps = [
+        SHEET.step("3", {"a1": a1, "a2": a2, "a3": a3, "b": b, "norm_M": float(np.linalg.norm(M))}),
+        SHEET.step("5", {"epsilon": eps, **_pick(p, "rho", "r3", "u0", "v0")}, note=why),
+        SHEET.step("6", _pick(p, "a1_x_a3", "a2_x_a3")),
+        SHEET.step("7", _pick(p, "norm_a1_x_a3", "norm_a2_x_a3")),
+        SHEET.step("8", {"cos_theta": float(p["cos_theta"]), "theta": theta,
+                         "theta_deg": float(np.degrees(theta)), **_pick(p, "alpha", "beta")}),
+        SHEET.step("9", _pick(p, "r1", "r2")),
+        SHEET.step("translation", _pick(p, "K", "t")),
+    ]
+    check, warnings = _checks(p["K"], p["R"], p["t"], p["rho"], M, SHEET)
     steps.append(check)
-    return Decomposition(float(alpha), float(beta), theta, float(u0), float(v0), R, t, float(rho), eps,
-                         tuple(steps), tuple(warnings))
+    return Decomposition(float(p["alpha"]), float(p["beta"]), theta, float(p["u0"]), float(p["v0"]),
+                         p["R"], p["t"], float(p["rho"]), eps, tuple(steps), tuple(warnings))
 
 
-def decompose_m34(M: np.ndarray, points_h: np.ndarray | None = None, tz_positive: bool = True) -> Decomposition:
+def decompose_m34(M: np.ndarray, points_h: np.ndarray | None = None,
+                  tz_positive: bool = True) -> Decomposition:
     """Intrinsic and extrinsic parameters from M with m34 = 1 (eqs. 13-16).
 
     The model of eq. (13) has no skew: K = [[alpha, 0, u0], [0, beta, v0], [0, 0, 1]].
@@ -276,37 +273,36 @@ def decompose_m34(M: np.ndarray, points_h: np.ndarray | None = None, tz_positive
     M = M / M[2, 3]
     m1, m2, m3 = M[:, :3]
     m14, m24 = M[0, 3], M[1, 3]
-    steps = [Step("13", "M with m34 = 1 is K [R | t] divided by m34 (no skew)",
-                  r"m_{34}\begin{bmatrix}\mathbf{m}_1^T & m_{14}\\ \mathbf{m}_2^T & m_{24}\\ \mathbf{m}_3^T & 1\end{bmatrix} = \begin{bmatrix}\alpha & 0 & u_0 & 0\\ 0 & \beta & v_0 & 0\\ 0 & 0 & 1 & 0\end{bmatrix}\begin{bmatrix}\mathbf{r}_1^T & t_x\\ \mathbf{r}_2^T & t_y\\ \mathbf{r}_3^T & t_z\\ \mathbf{0}^T & 1\end{bmatrix}",
-                  {"m1": m1, "m2": m2, "m3": m3, "m14": m14, "m24": m24})]
     eps, why = epsilon_in_front(M, points_h, tz_positive, symbol="the sign of m34")
     p = m34_parameters(M, eps)
-    m34 = p["m34"]
-    steps.append(Step("14", "m34 from |r3| = 1", r"m_{34}\mathbf{m}_3 = \mathbf{r}_3,\ |\mathbf{r}_3| = 1\ \Rightarrow\ m_{34} = \frac{1}{|\mathbf{m}_3|}",
-                      {"norm_m3": float(np.linalg.norm(m3)), "m34": m34},
-                      note=why))
-    r3, alpha, beta, u0, v0 = p["r3"], p["alpha"], p["beta"], p["u0"], p["v0"]
-    steps.append(Step("15", "r3, focal lengths and principal point",
-                      r"\mathbf{r}_3 = m_{34}\mathbf{m}_3,\ \alpha = m_{34}^2|\mathbf{m}_1\times\mathbf{m}_3|,\ \beta = m_{34}^2|\mathbf{m}_2\times\mathbf{m}_3|,\ u_0 = m_{34}^2\,\mathbf{m}_1^T\mathbf{m}_3,\ v_0 = m_{34}^2\,\mathbf{m}_2^T\mathbf{m}_3",
-                      {"r3": r3, "alpha": alpha, "beta": beta, "u0": u0, "v0": v0}))
     r1, r2, t = p["r1"], p["r2"], p["t"]
-    steps.append(Step("16", "r1, r2 and the translation",
-                      r"\mathbf{r}_1 = \frac{m_{34}}{\alpha}(\mathbf{m}_1 - u_0\mathbf{m}_3),\ \mathbf{r}_2 = \frac{m_{34}}{\beta}(\mathbf{m}_2 - v_0\mathbf{m}_3),\ t_z = m_{34},\ t_x = \frac{m_{34}}{\alpha}(m_{14} - u_0),\ t_y = \frac{m_{34}}{\beta}(m_{24} - v_0)",
-                      {"r1": r1, "r2": r2, "tx": t[0], "ty": t[1], "tz": t[2]}))
-    R = p["R"]
-    K = intrinsic_matrix(alpha, beta, np.pi / 2, u0, v0)
-    check, warnings = _checks(K, R, t, m34, M)
+    steps = [
+        M34.step("13", {"m1": m1, "m2": m2, "m3": m3, "m14": m14, "m24": m24}),
+        M34.step("14", {"norm_m3": float(np.linalg.norm(m3)), "m34": p["m34"]}, note=why),
+        M34.step("15", _pick(p, "r3", "alpha", "beta", "u0", "v0")),
+        M34.step("16", {"r1": r1, "r2": r2, "tx": t[0], "ty": t[1], "tz": t[2]}),
+    ]
+    K = intrinsic_matrix(p["alpha"], p["beta"], np.pi / 2, p["u0"], p["v0"])
+    check, warnings = _checks(K, p["R"], t, p["m34"], M, M34)
+    # Eq. (13) has no skew; r1 . r2 = -cos(theta) says how much the data has.
     cos_implied = float(np.clip(-(r1 @ r2), -1.0, 1.0))
     theta_implied = float(np.degrees(np.arccos(cos_implied)))
     check.values.update({"r1_dot_r2": float(r1 @ r2), "theta_implied_deg": theta_implied})
     if abs(r1 @ r2) > 1e-3:
         warnings.append(
-            f"the m34 model has no skew, but r1 . r2 = {r1 @ r2:+.2e}: the data implies theta = {theta_implied:.4f} deg, "
-            "which eq. (13) cannot represent (use the homogeneous method)"
+            f"the m34 model has no skew, but r1 . r2 = {r1 @ r2:+.2e}: the data implies "
+            f"theta = {theta_implied:.4f} deg, which eq. (13) cannot represent "
+            "(use the homogeneous method)"
         )
     steps.append(check)
-    return Decomposition(float(alpha), float(beta), np.pi / 2, float(u0), float(v0), R, t, float(m34), eps,
-                         tuple(steps), tuple(warnings))
+    return Decomposition(float(p["alpha"]), float(p["beta"]), np.pi / 2, float(p["u0"]),
+                         float(p["v0"]), p["R"], t, float(p["m34"]), eps, tuple(steps),
+                         tuple(warnings))
+
+
+def _pick(values: dict, *names: str) -> dict:
+    """The entries ``names`` of ``values``, in that order (the values a step shows)."""
+    return {name: values[name] for name in names}
 
 
 @dataclass(frozen=True, eq=False)

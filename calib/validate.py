@@ -6,15 +6,17 @@ from typing import Sequence
 
 import numpy as np
 
-from .errors import CalibError
+from .errors import CalibError, DegenerateRigError, TooFewPointsError
 
 __all__ = ["check_correspondences", "check_rig_geometry", "check_in_front", "homogeneous"]
 
-# Relative size of a singular value of the centred, scaled rig below which the
-# rig counts as flat in that direction. A points file holds ~9 significant
-# digits, so a plane or a line read from one is flat only to ~1e-9 of its size;
-# a tape-measure rig is never 1e-6 thin (0.25 um across a 250 mm rig).
-_FLAT_TOL = 1e-6
+# Relative size of the rig's smallest singular value (centred points) below which it counts as
+# planar. Exact planes read from a points file (9 significant digits) measure ~1e-9. Thin rigs
+# measured (noise-free, 200 mm across, 0.3 um to 300 um thick, read back from a 9-digit file, the
+# plain SVD of eq. 2): the homogeneous alpha was off by more than 1e-3 for rigs up to 2.1e-5
+# thick (4.5 um), by at most 4e-4 from 3e-5 on and 1.7e-4 from 1e-4 on; with real noise a rig
+# that thin fails far sooner. No rig with two faces is within 1e-4 of a plane (20 um across 200 mm).
+_FLAT_TOL = 1e-4
 # No rig (1e15 mm is 6,700 au) or image is this large; far below it, squares and products of the
 # coordinates (P, Q, their SVDs) stay finite, where values near 1e300 made numpy's SVD fail.
 MAX_ABS_COORD = 1e15
@@ -68,7 +70,9 @@ def check_correspondences(
     if uv.ndim != 2 or uv.shape[1] != 2 or len(uv) != len(X):
         raise CalibError(f"pixels must be an (N, 2) array matching the {len(X)} 3D points, got shape {uv.shape}")
     if len(X) < min_points:
-        raise CalibError(f"the {method} method needs at least {min_points} points ({why}); got {len(X)}")
+        raise TooFewPointsError(
+            f"the {method} method needs at least {min_points} points ({why}); got {len(X)}",
+            evidence={"needed": int(min_points), "got": len(X)})
     # A sum is finite unless some value is not (or it overflows): the row-by-row search runs only then.
     if not np.isfinite(X.sum() + uv.sum()):
         bad = ~(np.isfinite(X).all(axis=1) & np.isfinite(uv).all(axis=1))
@@ -89,63 +93,51 @@ def check_correspondences(
     return X, uv
 
 
-# Weights of a one-number key per point: equal points get equal keys (same arithmetic).
-_KEY_WEIGHTS = np.array([1.0, np.pi, np.e])
-
-
 def _first_repeated_pair(X: np.ndarray) -> tuple[int, int] | None:
-    """Indices (i < j) of two identical rows of X, or None.
+    """Indices (i < j) of two identical rows of X, the first repeat in reading order; or None.
 
-    Sorting one key per point (X @ w) is several times faster than a
-    lexicographic sort of the three columns; only the rows whose keys tie
-    (the repeats, and the rare distinct points sharing a key) are then
-    compared exactly, lexicographically.
+    Sorted lexicographically (x, then y, then z), identical rows are neighbours,
+    in their original order (``np.lexsort`` is stable).
     """
-    key = X @ _KEY_WEIGHTS
-    # Equal points have equal keys in any precision; a float32 sort is ~3x cheaper than argsort, and
-    # only a tie there (a repeat, or points within ~1e-7 relative) needs the exact search below.
-    coarse = np.sort(key.astype(np.float32))
-    if not np.any(coarse[1:] == coarse[:-1]):
-        return None
-    order = np.argsort(key)
-    ties = np.flatnonzero(key[order[1:]] == key[order[:-1]])
-    candidates = np.unique(np.concatenate([order[ties], order[ties + 1]]))
-    sub = X[candidates]
-    sub_order = np.lexsort(sub.T[::-1])
-    same = np.all(sub[sub_order[1:]] == sub[sub_order[:-1]], axis=1)
+    order = np.lexsort(X.T[::-1])
+    same = np.all(X[order[1:]] == X[order[:-1]], axis=1)
     if not same.any():
         return None
-    k = int(np.argmax(same))
-    i, j = sorted((int(candidates[sub_order[k]]), int(candidates[sub_order[k + 1]])))
-    return i, j
+    first, second = order[:-1][same], order[1:][same]
+    k = int(np.argmin(second))
+    return int(first[k]), int(second[k])
 
 
 def check_rig_geometry(points_world_mm: np.ndarray) -> np.ndarray:
-    """Fail for a collinear or planar rig; return the rig's 3 relative singular values.
+    """Fail for a collinear or (nearly) planar rig; return the rig's 3 relative singular values.
 
     For a planar rig every point satisfies one plane equation n . X = d, so
     (n, -d) placed in the block of m1, of m2 or of m3 solves P m = 0 exactly:
     the 2n x 12 system of eq. (2) gains three exact null vectors beside the
     camera's, and no unique m exists. The rig's own singular values (of the
-    centred points) show it: the smallest is zero.
+    centred points) show it: the smallest is zero, or (``_FLAT_TOL``) too
+    small for the data's digits to fix m.
+
+    Raises
+    ------
+    DegenerateRigError
+        With ``evidence`` ``{"kind": "collinear" | "planar", "rig_singular_values_relative": ...}``.
     """
-    Xt = np.ascontiguousarray(np.asarray(points_world_mm, dtype=float).T)  # (3, n): long rows, fast products
-    centred_t = Xt - Xt.mean(axis=1, keepdims=True)
-    # Singular values from the 3 x 3 scatter matrix (one pass over the points, not an n x 3 SVD):
-    # relative error ~1e-8 at worst, far below the tolerance.
-    s = np.sqrt(np.maximum(np.linalg.eigvalsh(centred_t @ centred_t.T)[::-1], 0.0))
+    X = np.asarray(points_world_mm, dtype=float)
+    s = np.linalg.svd(X - X.mean(axis=0), compute_uv=False)
     rel = s / s[0] if s[0] > 0 else np.zeros(3)
+    shown = np.array2string(rel, precision=2)
     if rel[1] < _FLAT_TOL:
-        raise CalibError(
-            f"the rig is collinear (its singular values {np.array2string(rel, precision=2)} have two zeros): "
-            "a line of points cannot fix a camera; use points spread in 3D"
-        )
+        raise DegenerateRigError(
+            f"the rig is collinear (relative singular values {shown}, two below {_FLAT_TOL:g}): "
+            "a line of points cannot fix a camera; use points spread in 3D",
+            evidence={"kind": "collinear", "rig_singular_values_relative": rel})
     if rel[2] < _FLAT_TOL:
-        raise CalibError(
-            f"the rig is planar (relative singular values {np.array2string(rel, precision=2)}): "
+        raise DegenerateRigError(
+            f"the rig is planar (relative singular values {shown}, the smallest below {_FLAT_TOL:g}): "
             "every plane equation n.X = d gives P m = 0 for m in the m1, m2 or m3 block, so eq. (2) has a "
-            "4-dimensional null space and m is not unique; use a rig with two or more faces"
-        )
+            "4-dimensional null space and m is not unique; use a rig with two or more faces",
+            evidence={"kind": "planar", "rig_singular_values_relative": rel})
     return rel
 
 

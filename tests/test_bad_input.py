@@ -254,8 +254,10 @@ def test_unknown_method(good, tmp_path, capsys):
 
 def test_option_a_method_does_not_take(good):
     X, uv = good
-    with pytest.raises(CalibError, match="the homogeneous method does not take --fix"):
+    with pytest.raises(CalibError, match="the homogeneous method does not take the parameter fix") as info:
         solve("homogeneous", X, uv, fix=("u0",))
+    assert info.value.parameter == "fix"
+    assert "--" not in str(info.value)  # the library speaks of parameters; the command line of flags
 
 
 def test_shape_errors(good):

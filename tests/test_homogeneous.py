@@ -7,12 +7,15 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from calib import normalization as hartley
 from calib.camera import Camera
+from calib.errors import DegenerateRigError, TooFewPointsError
 from calib.methods import homogeneous, solve
 from calib.methods.homogeneous import design_matrix, null_vector
 from calib.rotation import pose_from_orbit
 from calib.validate import homogeneous as to_h
-from strategies import scenarios
+from scenes import load_scene
+from strategies import scenarios, scene_camera
 
 # Noise-free recovery, relative (issue 2): every parameter, every realistic camera.
 EXACT_REL = 1e-8
@@ -79,7 +82,7 @@ def test_minimal_six_points(seed):
 @PROPERTY
 @given(scenarios(skew=True), st.floats(0.0, 2.0), st.integers(0, 2**32 - 1))
 def test_null_vector_equals_full_svd(s, sigma_px, seed):
-    """The fast null vector is the SVD's last right singular vector, to 1e-8, on raw coordinates."""
+    """null_vector is the SVD's last right singular vector (sign fixed), on raw coordinates."""
     noisy = s.pixels_px + sigma_px * np.random.default_rng(seed).standard_normal(s.pixels_px.shape)
     Xh = to_h(s.points_world_mm)
     m, singular = null_vector(Xh, noisy)
@@ -87,8 +90,7 @@ def test_null_vector_equals_full_svd(s, sigma_px, seed):
     _, svd_singular, Vt = np.linalg.svd(P)
     assert np.max(np.abs(m - unit_up_to_sign(Vt[-1]))) < 1e-8
     assert np.linalg.norm(m) == pytest.approx(1.0, abs=1e-14)
-    # Singular values: the smallest is |P m|; the others come from P^T P (absolute error ~ eps sigma_1^2 / sigma).
-    assert np.allclose(singular, svd_singular, rtol=0, atol=1e-8 * svd_singular[0])
+    assert np.allclose(singular, svd_singular, rtol=0, atol=1e-12 * svd_singular[0])
     assert singular[-1] == pytest.approx(np.linalg.norm(P @ m), rel=1e-9, abs=1e-14 * svd_singular[0])
 
 
@@ -166,3 +168,69 @@ def test_bench_methods_section_and_cli(capsys):
         assert r["max_abs_diff_m"] < 1e-8
     assert main(["bench", "--only", "methods,nope"]) == 2
     assert capsys.readouterr().err.startswith("error: unknown bench section 'nope'; choose from methods")
+
+
+@pytest.mark.parametrize("method", ["homogeneous", "m34"])
+@pytest.mark.parametrize("sigma_px, collapsed", [(0.5, 3), (0.0, 4)])
+def test_planar_rig_carries_the_singular_values_of_P(method, sigma_px, collapsed):
+    """Theory: a plane n.X = d gives (n, -d) in each of the m1, m2, m3 blocks, exact null vectors of P
+    whatever the noise; with exact data the camera's own m is a fourth. The error says so by itself."""
+    X = np.array(load_scene("plane").points_world_mm)
+    uv = scene_camera("plane").project(X)[0] + sigma_px * np.random.default_rng(0).standard_normal((len(X), 2))
+    with pytest.raises(DegenerateRigError, match="the rig is planar") as info:
+        solve(method, X, uv)
+    evidence = info.value.evidence
+    assert evidence["kind"] == "planar"
+    assert evidence["rig_singular_values_relative"][2] < 1e-12
+    relative = evidence["singular_values_relative"]
+    assert relative[0] == 1.0
+    assert np.sum(relative < 1e-8) == collapsed and relative[-collapsed - 1] > 1e-4
+    # The derivation up to eq. (2): the build step, and the solve step showing those singular values.
+    steps = info.value.steps
+    assert [s.eq for s in steps] == ["1", "2", "2"]
+    assert steps[1].values["shape"] == [2 * len(X), 12]
+    np.testing.assert_array_equal(steps[2].values["singular_values_relative"], relative)
+    norm = hartley.normalize(X, uv)
+    singular = np.linalg.svd(design_matrix(norm.points_h, norm.pixels), compute_uv=False)
+    np.testing.assert_allclose(steps[2].values["singular_values"], singular, rtol=1e-12)
+    assert "\n" not in str(info.value)
+
+
+def test_second_null_vector_carries_its_evidence():
+    """All points but one on a face: one exact null vector beside the camera's (exact data)."""
+    rig = load_scene("two-faces")
+    on_face = rig.points_world_mm[:, 2] == 0
+    X = rig.points_world_mm[np.r_[np.flatnonzero(on_face), np.flatnonzero(~on_face)[:1]]]
+    with pytest.raises(DegenerateRigError, match="m is not unique") as info:
+        solve("homogeneous", X, scene_camera("two-faces").project(X)[0])
+    assert info.value.evidence["kind"] == "not-unique"
+    assert np.sum(info.value.evidence["singular_values_relative"] < 1e-8) == 2
+    assert [s.eq for s in info.value.steps] == ["1", "2", "2"]
+
+
+@pytest.mark.parametrize("method, needed", [("homogeneous", 6), ("m34", 6), ("radial", 8), ("refine", 6)])
+def test_too_few_points_says_how_many(method, needed):
+    X = np.random.default_rng(0).uniform(0, 100, (needed - 1, 3))
+    with pytest.raises(TooFewPointsError) as info:
+        solve(method, X, X[:, :2])
+    assert info.value.evidence == {"needed": needed, "got": needed - 1}
+
+
+@pytest.mark.parametrize("normalize", [False, True])
+def test_one_svd_of_the_system_solved(normalize, monkeypatch):
+    """The solve takes one full SVD (of P, or of P in Hartley's frame); its check reads the same one."""
+    rng = np.random.default_rng(5)
+    X = rng.uniform(0, 200, (40, 3))
+    R, t = pose_from_orbit(np.full(3, 100.0), 30, 20, 800, 0)
+    cam = Camera(alpha=900.0, beta=880.0, u0=380.0, v0=290.0, R_cam_world=R, t_cam_world_mm=t)
+    calls = []
+    svd = np.linalg.svd
+
+    def counting_svd(a, *args, **kwargs):
+        if kwargs.get("compute_uv", True):
+            calls.append(np.shape(a))
+        return svd(a, *args, **kwargs)
+
+    monkeypatch.setattr(np.linalg, "svd", counting_svd)
+    homogeneous.solve(X, cam.project(X)[0], normalize=normalize)
+    assert calls == [(80, 12)]

@@ -38,7 +38,7 @@ def _assert_recovers(est: Camera, truth: Camera, rel: float = REL):
 
 
 def test_registered():
-    assert METHODS["refine"] is refine.solve
+    assert METHODS["refine"].solve is refine.solve
 
 
 @pytest.mark.parametrize("kappa", [(), (-0.3,), (-0.25, 0.08), (0.2, -0.1, 0.05)])
@@ -194,7 +194,7 @@ def test_bad_distortion_terms_and_start():
         solve("refine", X, uv, distortion_terms=4)
     with pytest.raises(CalibError, match="unknown start"):
         solve("refine", X, uv, start="refine")
-    with pytest.raises(CalibError, match="does not take --fix"):
+    with pytest.raises(CalibError, match="does not take the parameter fix"):
         solve("homogeneous", X, uv, fix=("theta",))
 
 

@@ -3,54 +3,95 @@
 - :mod:`calib.methods.homogeneous`: eqs. (1)-(9), P m = 0 by SVD.
 - :mod:`calib.methods.m34`: eqs. (10)-(16), m34 = 1 and least squares.
 - :mod:`calib.methods.radial`: eqs. (17)-(28), radial alignment, then kappa.
-- :mod:`calib.methods.refine`: every parameter by Levenberg-Marquardt on the pixel error (after eq. 18).
+- :mod:`calib.methods.refine`: every parameter by Levenberg-Marquardt on the
+  pixel error (after eq. 18).
 
 Each module's ``solve(points_world_mm, pixels_px, *, labels=None,
 image_size_px=(W, H), **its_own_options)`` validates its input and raises
-:class:`calib.errors.CalibError` for what a user can fix.
+:class:`calib.errors.CalibError` for what a user can fix. :data:`METHODS`
+says what each takes; :func:`solve` runs one by name.
+
+Examples
+--------
+>>> from calib.methods import METHODS
+>>> METHODS["radial"].options, METHODS["homogeneous"].min_points
+(('distortion_terms', 'center_from', 'center', 'normalize'), 6)
 """
 
 from __future__ import annotations
 
-import inspect
+from dataclasses import dataclass
 from typing import Callable
 
 from ..derivation import Derivation
 from ..errors import CalibError
 from . import homogeneous, m34, radial, refine
 
-METHODS: dict[str, Callable[..., Derivation]] = {
-    "homogeneous": homogeneous.solve,
-    "m34": m34.solve,
-    "radial": radial.solve,
-    "refine": refine.solve,
-}
+__all__ = ["Method", "METHODS", "solve"]
 
-__all__ = ["METHODS", "solve", "method_options"]
+# Every method's solve takes these beside its own options.
+COMMON_OPTIONS = ("labels", "image_size_px")
 
 
-def method_options(method: str) -> set[str]:
-    """The keyword options ``method`` accepts (beyond labels and image size)."""
-    params = inspect.signature(_method(method)).parameters
-    return {n for n, p in params.items() if p.kind is p.KEYWORD_ONLY} - {"labels", "image_size_px"}
+@dataclass(frozen=True)
+class Method:
+    """What a front end needs to know of a method, without running it.
+
+    Attributes
+    ----------
+    name : str
+        The key in :data:`METHODS` (and the ``--method`` of the command line).
+    solve : callable
+        ``solve(points_world_mm, pixels_px, *, labels, image_size_px, **options) -> Derivation``.
+    min_points : int
+        The fewest points it takes (the module's ``MIN_POINTS``).
+    options : tuple of str
+        Its keyword options beyond ``labels`` and ``image_size_px``, by their library names.
+    equations : str
+        The lecture's equations it follows.
+    title : str
+        What it does, in one line.
+    """
+
+    name: str
+    solve: Callable[..., Derivation]
+    min_points: int
+    options: tuple[str, ...]
+    equations: str
+    title: str
 
 
-def _method(method: str) -> Callable[..., Derivation]:
-    try:
-        return METHODS[method]
-    except KeyError:
-        raise CalibError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}") from None
+METHODS: dict[str, Method] = {m.name: m for m in (
+    Method("homogeneous", homogeneous.solve, homogeneous.MIN_POINTS, ("normalize",), "1-9",
+           "P m = 0 for the unit vector m, by the SVD of P; M decomposed with skew"),
+    Method("m34", m34.solve, m34.MIN_POINTS, ("normalize",), "10-16",
+           "m34 = 1 and linear least squares; M decomposed without skew"),
+    Method("radial", radial.solve, radial.MIN_POINTS,
+           ("distortion_terms", "center_from", "center", "normalize"), "17-28",
+           "the radial alignment constraint, then t_z, the focal length and kappa"),
+    Method("refine", refine.solve, refine.MIN_POINTS, ("distortion_terms", "fix", "start"),
+           "after 18",
+           "every parameter by Levenberg-Marquardt on the pixel error, from a linear start"),
+)}
 
 
 def solve(method: str, points_world_mm, pixels_px, **options) -> Derivation:
-    """Run ``method`` by name (see :data:`METHODS`).
+    """Run ``method`` by name (see :data:`METHODS`) with its ``options``.
 
-    Options the method does not take are a user error (e.g. ``fix`` for a
-    linear method), named in the message.
+    Raises
+    ------
+    CalibError
+        An unknown method, or an option the method does not take (e.g.
+        ``fix`` for a linear method); then ``parameter`` is that option's name.
     """
-    fn = _method(method)
-    unknown = set(options) - method_options(method) - {"labels", "image_size_px"}
-    if unknown:
-        names = ", ".join("--" + n.replace("_", "-") for n in sorted(unknown))
-        raise CalibError(f"the {method} method does not take {names}")
-    return fn(points_world_mm, pixels_px, **options)
+    try:
+        entry = METHODS[method]
+    except KeyError:
+        raise CalibError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}",
+                         parameter="method") from None
+    for name in options:
+        if name not in entry.options and name not in COMMON_OPTIONS:
+            takes = ", ".join(entry.options) or "none"
+            raise CalibError(f"the {method} method does not take the parameter {name} "
+                             f"(its parameters: {takes})", parameter=name)
+    return entry.solve(points_world_mm, pixels_px, **options)

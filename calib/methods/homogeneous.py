@@ -6,8 +6,10 @@ Each point gives two rows of the 2n x 12 matrix P of eq. (2),
     ( 0^T     P_i^T  -v_i P_i^T )
 
 and the unit vector m minimising |P m|^2 is P's right singular vector of the
-smallest singular value. M (3 x 4, |M| = 1) is then decomposed by eqs. (5)-(9)
-(:func:`calib.decompose.decompose_homogeneous`).
+smallest singular value (``np.linalg.svd(P)``, the last row of V^T). M
+(3 x 4, |M| = 1) is then decomposed by eqs. (5)-(9)
+(:func:`calib.decompose.decompose_homogeneous`). The words of each step are in
+:mod:`calib.sheets.homogeneous`.
 
 Examples
 --------
@@ -31,18 +33,22 @@ from .. import normalization as hartley
 from ..conventions import DEFAULT_HEIGHT_PX, DEFAULT_WIDTH_PX
 from ..decompose import decompose_homogeneous
 from ..derivation import Derivation, Step
-from ..errors import CalibError
+from ..errors import DegenerateRigError
+from ..sheets.homogeneous import SHEET
 from ..validate import check_correspondences, homogeneous
 from ._linear import estimate_from
 
-__all__ = ["solve", "design_matrix", "null_vector", "MIN_POINTS"]
+__all__ = ["solve", "design_matrix", "null_vector", "degenerate_rig_error", "MIN_POINTS"]
 
 MIN_POINTS = 6
+WHY_MIN_POINTS = "2n equations for the 11 degrees of freedom of M up to scale"
 
-TYPO_NOTE = (
-    "The lecture's first listing of eq. (2) ends with the row (0^T 0^T -v_n P_n^T): a typo. "
-    "Every v-row is (0^T P_i^T -v_i P_i^T), as the full listing on the next slide shows."
-)
+# P m = 0 has a second solution when P's second-smallest right singular vector v_11 solves it
+# too. Its residual is measured with P's columns at unit length, |P v_11| / |D v_11| with D the
+# column norms, so that the units of X and u, v drop out. Measured: realistic rigs (the test
+# scenarios, in mm, m or um; six points) give 3e-4 or more; all points but one on a plane give
+# 3e-16 with exact data and up to 1e-9 read from a 9-digit points file.
+_UNIQUE_TOL = 1e-6
 
 
 def design_matrix(points_h: np.ndarray, pixels_px: np.ndarray) -> np.ndarray:
@@ -57,107 +63,20 @@ def design_matrix(points_h: np.ndarray, pixels_px: np.ndarray) -> np.ndarray:
     return P
 
 
-def _gram(points_t: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """P^T P from the 4 x 4 blocks X^T X, X^T U X, X^T V X and X^T (U^2 + V^2) X.
-
-    ``points_t`` is (4, n), the homogeneous points as rows (contiguous: BLAS
-    runs several times faster on long rows than on n rows of 4). One
-    (4 x n) (n x 16) product; the 2n x 12 matrix P is never formed.
-    """
-    Xt = points_t
-    Z = np.empty((16, Xt.shape[1]))
-    Z[0:4] = Xt
-    np.multiply(u, Xt, out=Z[4:8])
-    np.multiply(v, Xt, out=Z[8:12])
-    np.multiply(u * u + v * v, Xt, out=Z[12:16])
-    S = Xt @ Z.T
-    XX, XUX, XVX, XWX = S[:, 0:4], S[:, 4:8], S[:, 8:12], S[:, 12:16]
-    G = np.zeros((12, 12))
-    G[0:4, 0:4] = G[4:8, 4:8] = XX
-    G[0:4, 8:12] = -XUX
-    G[8:12, 0:4] = -XUX.T
-    G[4:8, 8:12] = -XVX
-    G[8:12, 4:8] = -XVX.T
-    G[8:12, 8:12] = XWX
-    return G
+def _fixed_sign(m: np.ndarray) -> np.ndarray:
+    """m or -m, whichever has its largest entry positive (m is known up to sign; this fixes it)."""
+    return m if m[np.argmax(np.abs(m))] > 0 else -m
 
 
-def _PtP_times(points_t, u, v, m) -> tuple[np.ndarray, float]:
-    """(P^T P m, |P m|^2) evaluated through P m, which keeps P's own accuracy; points as (4, n) rows."""
-    x = m.reshape(3, 4) @ points_t  # rows m1 . P_i, m2 . P_i, m3 . P_i
-    E = np.empty_like(x)
-    E[0] = x[0] - u * x[2]  # the u-rows of P m
-    E[1] = x[1] - v * x[2]  # the v-rows
-    E[2] = -(u * E[0] + v * E[1])
-    g = (E @ points_t.T).ravel()
-    return g, float(E[0] @ E[0] + E[1] @ E[1])
-
-
-# Below this, sigma_11 / sigma_1 of P with unit columns is rounding: a second exact null vector.
-# Rigs with depth measure 1e-2 or more (Oulu 0.04); one face plus a point, 1e-8.
-_UNIQUE_TOL = 1e-7
-
-
-def _check_unique(G: np.ndarray) -> None:
-    """Fail when P m = 0 has more than one independent solution.
-
-    A planar rig is caught earlier (:func:`calib.validate.check_rig_geometry`);
-    this catches the rest, e.g. all points but one on a plane. The test is on
-    P with its columns scaled to unit norm, so that the units of X and u, v
-    do not matter: its Gram matrix is D^-1/2 G D^-1/2 with D = diag(G).
-    """
-    diag = np.diag(G)
-    d = 1.0 / np.sqrt(np.where(diag > 0, diag, 1.0))  # an all-zero column (Z = 0 on a plane) stays zero
-    w = np.linalg.eigvalsh(G * d[:, None] * d[None, :])
-    ratio = np.sqrt(max(w[1], 0.0) / w[-1])
-    if ratio < _UNIQUE_TOL:
-        raise CalibError(
-            f"the points do not fix the camera: P m = 0 (eq. 2) has a second null vector (sigma_11 / sigma_1 = "
-            f"{ratio:.1e} with unit columns), so m is not unique; e.g. all points but one lie on a plane: "
-            "spread the points over two or more faces"
-        )
-
-
-def null_vector(points_h: np.ndarray, pixels_px: np.ndarray, *, require_unique: bool = True
-                ) -> tuple[np.ndarray, np.ndarray]:
+def null_vector(points_h: np.ndarray, pixels_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The unit m minimising |P m| (eq. 2) and P's singular values, descending.
 
-    With ``require_unique`` (the default) a second null vector of P is a
-    :class:`CalibError`; without, the singular values can show a student
-    how they collapse.
-
-    Notes
-    -----
-    A full SVD of the 2n x 12 matrix costs O(n 12^2) with a large constant.
-    Here P^T P is formed from one n x 12 matrix product and diagonalised
-    (12 x 12). Forming P^T P alone squares the condition number, so the
-    eigenvector is then corrected by two steps of inverse-free refinement:
-    with r = P^T (P m) - lambda m evaluated through P m (as accurate as P
-    itself), m <- m - sum_k v_k (v_k . r) / (w_k - lambda) over the other
-    eigenpairs. Each step gains the digits the Gram matrix lost; the result
-    agrees with the SVD's singular vector to rounding (tested, and compared
-    in ``calib-lab bench``). The smallest singular value is |P m|; the others
-    come from the eigenvalues.
+    m is the last right singular vector of ``np.linalg.svd(P)``, its sign
+    fixed (largest entry positive). Nothing is checked: the singular values
+    show a student how they collapse for a rig that does not fix m.
     """
-    X = np.ascontiguousarray(np.asarray(points_h, dtype=float).T)  # (4, n): no copy for homogeneous()'s layout
-    u, v = np.ascontiguousarray(pixels_px[:, 0], float), np.ascontiguousarray(pixels_px[:, 1], float)
-    G = _gram(X, u, v)
-    if require_unique:
-        _check_unique(G)
-    w, V = np.linalg.eigh(G)
-    m = V[:, 0]
-    for _ in range(2):
-        g, lam = _PtP_times(X, u, v, m)
-        r = g - lam * m
-        coeffs = (V[:, 1:].T @ r) / (w[1:] - lam)
-        m = m - V[:, 1:] @ coeffs
-        m /= np.linalg.norm(m)
-    _, lam = _PtP_times(X, u, v, m)
-    singular = np.sqrt(np.maximum(w[::-1], 0.0))
-    singular[-1] = np.sqrt(lam)
-    if m[np.argmax(np.abs(m))] < 0:  # a fixed sign makes m reproducible
-        m = -m
-    return m, singular
+    _, singular, Vt = np.linalg.svd(design_matrix(points_h, pixels_px), full_matrices=False)
+    return _fixed_sign(Vt[-1]), singular
 
 
 def solve(
@@ -187,54 +106,109 @@ def solve(
     Returns
     -------
     Derivation
-        Steps (2) build, (2) solve, (3), (5)-(9), t, checks, RMS.
+        Steps (1), (2) build, [Hartley], (2) solve, (3), (5)-(9), t, checks, RMS.
 
     Raises
     ------
     CalibError
-        Too few points, non-finite values, repeated points, a planar or
-        collinear rig, or points behind the camera.
+        Too few points (:class:`~calib.errors.TooFewPointsError`), non-finite
+        values, repeated points, a planar or collinear rig or one whose m is
+        not unique (:class:`~calib.errors.DegenerateRigError`, with P's
+        singular values as evidence), or points behind the camera.
     """
-    X3, uv = check_correspondences(points_world_mm, pixels_px, min_points=MIN_POINTS, method="homogeneous",
-                                   why="2n equations for the 11 degrees of freedom of M up to scale", labels=labels)
+    X3, uv = check_input(points_world_mm, pixels_px, MIN_POINTS, "homogeneous", WHY_MIN_POINTS,
+                         labels)
     Xh = homogeneous(X3)
     n = len(Xh)
-    steps = [Step("1", "Projection: each point gives two equations", r"u = \frac{\mathbf{m}_1\cdot\mathbf{P}}{\mathbf{m}_3\cdot\mathbf{P}},\quad v = \frac{\mathbf{m}_2\cdot\mathbf{P}}{\mathbf{m}_3\cdot\mathbf{P}}\ \Rightarrow\ (\mathbf{m}_1 - u_i\mathbf{m}_3)\cdot\mathbf{P}_i = 0,\ (\mathbf{m}_2 - v_i\mathbf{m}_3)\cdot\mathbf{P}_i = 0",
-                  {"n_points": n})]
-    steps.append(Step("2", f"Stack them: the {2 * n} x 12 system P m = 0",
-                      r"\begin{pmatrix}\mathbf{P}_1^T & \mathbf{0}^T & -u_1\mathbf{P}_1^T\\ \mathbf{0}^T & \mathbf{P}_1^T & -v_1\mathbf{P}_1^T\\ \vdots & \vdots & \vdots\\ \mathbf{P}_n^T & \mathbf{0}^T & -u_n\mathbf{P}_n^T\\ \mathbf{0}^T & \mathbf{P}_n^T & -v_n\mathbf{P}_n^T\end{pmatrix}\begin{pmatrix}\mathbf{m}_1\\ \mathbf{m}_2\\ \mathbf{m}_3\end{pmatrix} = \mathbf{0}",
-                      {"shape": [2 * n, 12], "first_rows": design_matrix(Xh[:2], uv[:2])}, note=TYPO_NOTE))
-    if normalize:
-        m, singular, norm_values = _solve_normalized(X3, uv, Xh, steps)
+    P = design_matrix(Xh, uv)                                             # Eq. (2).
+    steps = [SHEET.step("1", {"n_points": n}),
+             SHEET.step("2", {"shape": [2 * n, 12], "first_rows": P[:4]}, rows=2 * n)]
+    if normalize:  # the same eq. (2) for the normalized points and pixels
+        norm = hartley.normalize(X3, uv)
+        P_solved = design_matrix(norm.points_h, norm.pixels)
+        steps.append(hartley.normalization_step(
+            norm, hartley.condition_number(P, rank=11), hartley.condition_number(P_solved, rank=11),
+            system="P (eq. 2)"))
     else:
-        m, singular = null_vector(Xh, uv)
-        norm_values = {}
+        P_solved = P
+
+    # P = U Sigma V^T; V is 12 x 12 either way, and U is not needed beyond its first 12 columns.
+    _, singular, Vt = np.linalg.svd(P_solved, full_matrices=False)
+    _check_unique(P_solved, singular, Vt[-2], X3, uv, steps[:2])
+    m = _fixed_sign(Vt[-1])                                               # m = v_12.
+
+    extra = {}
+    if normalize:  # M = T_px^-1 M' T_world, unit norm again
+        extra = {"m_normalized": m}
+        m = hartley.denormalize(m.reshape(3, 4), norm.T_px, norm.T_world).reshape(-1)
+        m = _fixed_sign(m / np.linalg.norm(m))
     M = m.reshape(3, 4)
-    steps.append(Step("2", "Unit m minimising |P m|^2: the right singular vector of the smallest singular value",
-                      r"\min_{|\mathbf{m}|=1}|\mathcal{P}\mathbf{m}|^2\ \Rightarrow\ \mathbf{m} = \mathbf{v}_{12},\quad \mathcal{P} = U\Sigma V^T",
-                      {"singular_values": singular, "smallest_singular_value": float(singular[-1]),
-                       "condition_sigma1_over_sigma11": float(singular[0] / singular[-2]),
-                       "m": m, "residual_norm_Pm": float(singular[-1]), "M": M, **norm_values},
-                      note="The smallest singular value is |P m|: zero for exact data, the noise level otherwise. "
-                           "A second one near zero would mean m is not unique."))
-    dec = decompose_homogeneous(M, Xh)
+    steps.append(SHEET.step("2-solve", {
+        "singular_values": singular, "smallest_singular_value": float(singular[-1]),
+        "condition_sigma1_over_sigma11": float(singular[0] / singular[-2]),
+        "m": m, "residual_norm_Pm": float(singular[-1]), "M": M, **extra}))
+
+    dec = decompose_homogeneous(M, Xh)                                    # Eqs. (3)-(9).
     steps.extend(dec.steps)
-    estimate, rms_step = estimate_from(M, dec, Xh, uv, labels, image_size_px)
+    estimate, rms_step = estimate_from(M, dec, Xh, uv, labels, image_size_px, sheet=SHEET)
     steps.append(rms_step)
     options = {"n_points": n, "normalize": True} if normalize else {"n_points": n}
     return Derivation("homogeneous", tuple(steps), estimate, dec.warnings, options)
 
 
-def _solve_normalized(X3, uv, Xh, steps) -> tuple[np.ndarray, np.ndarray, dict]:
-    """Eq. (2) in Hartley's frame: m of the original frames (unit, sign as :func:`null_vector`),
-    the normalized system's singular values, and m' for the derivation; appends the step."""
+def check_input(points_world_mm, pixels_px, min_points: int, method: str, why: str, labels):
+    """:func:`calib.validate.check_correspondences`, adding eq. (2)'s evidence to a degenerate rig.
+
+    Shared by the linear methods (see :func:`degenerate_rig_error`).
+    """
+    try:
+        return check_correspondences(points_world_mm, pixels_px, min_points=min_points,
+                                     method=method, why=why, labels=labels)
+    except DegenerateRigError as exc:
+        raise degenerate_rig_error(exc, points_world_mm, pixels_px) from None
+
+
+def _check_unique(P: np.ndarray, singular: np.ndarray, v11: np.ndarray, X3, uv, steps) -> None:
+    """Fail when P m = 0 has a second independent solution, v_11 (see ``_UNIQUE_TOL``).
+
+    A planar rig is caught earlier (:func:`calib.validate.check_rig_geometry`);
+    this catches the rest, e.g. all points but one on a plane.
+    """
+    residual = float(singular[-2] / np.linalg.norm(np.linalg.norm(P, axis=0) * v11))
+    if residual < _UNIQUE_TOL:
+        raise _with_evidence(DegenerateRigError(
+            f"the points do not fix the camera: P m = 0 (eq. 2) has a second null vector "
+            f"(|P v11| = {residual:.1e} with unit columns), so m is not unique; e.g. all points "
+            "but one lie on a plane: spread the points over two or more faces",
+            evidence={"kind": "not-unique", "unit_column_residual_v11": residual}), X3, uv, steps)
+
+
+def degenerate_rig_error(exc: DegenerateRigError, points_world_mm, pixels_px) -> DegenerateRigError:
+    """``exc`` (a planar or collinear rig) carrying what eq. (2) shows of it.
+
+    Its evidence gains ``singular_values_relative``, the singular values of P
+    (eq. 2) in Hartley's frame divided by the largest, and its steps are the
+    derivation up to eq. (2), so that a view explains the failure without
+    recomputing it. Used by both linear methods.
+    """
+    if exc.evidence.get("kind") not in ("planar", "collinear"):
+        return exc
+    X3 = np.asarray(points_world_mm, dtype=float)  # validated up to the rig's shape
+    uv = np.asarray(pixels_px, dtype=float)
+    n = len(X3)
+    first_rows = design_matrix(homogeneous(X3[:2]), uv[:2])
+    build = [SHEET.step("1", {"n_points": n}),
+             SHEET.step("2", {"shape": [2 * n, 12], "first_rows": first_rows}, rows=2 * n)]
+    return _with_evidence(exc, X3, uv, build)
+
+
+def _with_evidence(exc: DegenerateRigError, X3, uv, build: list[Step]) -> DegenerateRigError:
+    """A copy of ``exc`` with P's singular values in Hartley's frame and the steps up to eq. (2)."""
     norm = hartley.normalize(X3, uv)
-    before = hartley.condition_number(design_matrix(Xh, uv), rank=11)
-    after = hartley.condition_number(design_matrix(norm.points_h, norm.pixels), rank=11)
-    steps.append(hartley.normalization_step(norm, before, after, system="P (eq. 2)"))
-    m_normalized, singular = null_vector(norm.points_h, norm.pixels)
-    m = hartley.denormalize(m_normalized.reshape(3, 4), norm.T_px, norm.T_world).reshape(-1)
-    m /= np.linalg.norm(m)
-    if m[np.argmax(np.abs(m))] < 0:
-        m = -m
-    return m, singular, {"m_normalized": m_normalized}
+    singular = np.linalg.svd(design_matrix(norm.points_h, norm.pixels), compute_uv=False)
+    relative = singular / singular[0]
+    solve_step = SHEET.step("2-degenerate", {"singular_values": singular,
+                                             "singular_values_relative": relative})
+    return DegenerateRigError(str(exc), parameter=exc.parameter,
+                              evidence={**exc.evidence, "singular_values_relative": relative},
+                              steps=(*build, solve_step))

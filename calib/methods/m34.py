@@ -8,7 +8,8 @@ Dividing the first two lines of eq. (11) by the third gives, per point,
 With m34 = 1 this is K m = U (K: 2n x 11, U: 2n), solved in the least-squares
 sense (eq. 12). M is then decomposed by eqs. (13)-(16), a model without skew
 (:func:`calib.decompose.decompose_m34`). The choice m34 = 1 fails when the
-world origin lies in the camera's focal plane (t_z = 0).
+world origin lies in the camera's focal plane (t_z = 0). The words of each
+step are in :mod:`calib.sheets.m34`.
 """
 
 from __future__ import annotations
@@ -18,13 +19,16 @@ import numpy as np
 from .. import normalization as hartley
 from ..conventions import DEFAULT_HEIGHT_PX, DEFAULT_WIDTH_PX
 from ..decompose import decompose_m34
-from ..derivation import Derivation, Step
-from ..validate import check_correspondences, homogeneous
+from ..derivation import Derivation
+from ..sheets.m34 import NORMALIZATION_NOTE, SHEET
+from ..validate import homogeneous
 from ._linear import estimate_from
+from .homogeneous import check_input
 
 __all__ = ["solve", "design_matrix", "MIN_POINTS"]
 
 MIN_POINTS = 6
+WHY_MIN_POINTS = "2n >= 11 equations for the 11 unknowns with m34 = 1"
 
 
 def design_matrix(points_h: np.ndarray, pixels_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -44,26 +48,18 @@ def design_matrix(points_h: np.ndarray, pixels_px: np.ndarray) -> tuple[np.ndarr
 def _least_squares(A: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, int, np.ndarray, float]:
     """m minimising |A m - U| (eq. 12), A's rank and singular values, and the scaled condition.
 
-    A's columns range from 1 to u P (10^6 for a 2 m rig in a 1920 px image).
-    Solving for the unscaled m loses the digits of its small entries (the
-    m3 block) to that range, 1e-8 relative on realistic cameras; with each
-    column scaled to unit norm (m = D^-1 m', D = diag|a_j|) the same
-    least-squares solution is found to ~1e-12.
-
-    A's own singular values, for the derivation, are those of R D, with R the
-    Cholesky factor of the scaled Gram matrix (A D^-1)^T (A D^-1) = R^T R:
-    that matrix is well conditioned (condition ~10^2-10^4), so R is accurate,
-    and it costs one 11-column product instead of an SVD of A.
+    ``np.linalg.lstsq`` solves it by an orthogonal factorisation, on A with
+    each column scaled to unit norm (m = D^-1 m', D = diag|a_j|). Why scaled:
+    A's columns range from 1 to u P (10^6 for a 2 m rig in a 1920 px image),
+    and unscaled the small entries of m (the m3 block) lose digits to that
+    range; over 2000 noise-free test scenarios the worst parameter error was
+    1e-8 relative unscaled (the limit of tests/test_m34.py), 1e-12 scaled.
+    A's own singular values, for the derivation, are ``np.linalg.svd(A)``'s.
     """
     scale = np.linalg.norm(A, axis=0)
     scale[scale == 0] = 1.0  # an all-zero column (impossible for a rig with depth) stays as it is
-    A_scaled = A / scale
-    m_scaled, _, rank, singular_scaled = np.linalg.lstsq(A_scaled, U, rcond=None)
-    if rank == A.shape[1]:
-        R = np.linalg.cholesky(A_scaled.T @ A_scaled).T
-        singular = np.linalg.svd(R * scale, compute_uv=False)
-    else:  # rank deficient: no Cholesky factor; A's singular values the slow way
-        singular = np.linalg.svd(A, compute_uv=False)
+    m_scaled, _, rank, singular_scaled = np.linalg.lstsq(A / scale, U, rcond=None)
+    singular = np.linalg.svd(A, compute_uv=False)
     return m_scaled / scale, int(rank), singular, float(singular_scaled[0] / singular_scaled[-1])
 
 
@@ -94,46 +90,41 @@ def solve(
     computed by an orthogonal factorisation (``numpy.linalg.lstsq``), which
     gives the same m without that loss.
     """
-    X3, uv = check_correspondences(points_world_mm, pixels_px, min_points=MIN_POINTS, method="m34",
-                                   why="2n >= 11 equations for the 11 unknowns with m34 = 1", labels=labels)
+    X3, uv = check_input(points_world_mm, pixels_px, MIN_POINTS, "m34", WHY_MIN_POINTS, labels)
     Xh = homogeneous(X3)
     n = len(Xh)
-    A, U = design_matrix(Xh, uv)
-    steps = [Step("10", "Projection with the depth z", r"z\begin{bmatrix}u_i\\ v_i\\ 1\end{bmatrix} = \mathcal{M}\begin{bmatrix}P_{ix}\\ P_{iy}\\ P_{iz}\\ 1\end{bmatrix}",
-                  {"n_points": n}),
-             Step("11", f"Divide out z and set m34 = 1: the {2 * n} x 11 system K m = U",
-                  r"P_{ix}m_{11} + P_{iy}m_{12} + P_{iz}m_{13} + m_{14} - u_iP_{ix}m_{31} - u_iP_{iy}m_{32} - u_iP_{iz}m_{33} = u_i m_{34}",
-                  {"shape": [2 * n, 11], "first_rows": A[:4], "first_U": U[:4]})]
-    if normalize:
+    A, U = design_matrix(Xh, uv)                                          # Eq. (11).
+    steps = [SHEET.step("10", {"n_points": n}),
+             SHEET.step("11", {"shape": [2 * n, 11], "first_rows": A[:4], "first_U": U[:4]},
+                        rows=2 * n)]
+    if normalize:  # the system actually solved (its rank, its residual)
         norm = hartley.normalize(X3, uv)
-        A, U = design_matrix(norm.points_h, norm.pixels)  # the system actually solved (its rank, residual)
+        A_raw = A
+        A, U = design_matrix(norm.points_h, norm.pixels)
         steps.append(hartley.normalization_step(
-            norm, hartley.condition_number(design_matrix(Xh, uv)[0], rank=11), hartley.condition_number(A, rank=11),
-            system="K (eq. 12)",
-            note="m34' = 1 in the normalized frame fixes the depth of the rig's centroid, which is in front of "
-                 "the camera, instead of the world origin's; M is divided by its m34 afterwards."))
-    m, rank, singular, condition_scaled = _least_squares(A, U)
+            norm, hartley.condition_number(A_raw, rank=11), hartley.condition_number(A, rank=11),
+            system="K (eq. 12)", note=NORMALIZATION_NOTE))
+
+    m, rank, singular, condition_scaled = _least_squares(A, U)            # Eq. (12).
     M = np.append(m, 1.0).reshape(3, 4)
     residual = A @ m - U
-    norm_values = {}
-    if normalize:
-        norm_values = {"M_normalized": M}
+
+    extra = {}
+    if normalize:  # M = T_px^-1 M' T_world, divided by its own m34
+        extra = {"M_normalized": M}
         M = hartley.denormalize(M, norm.T_px, norm.T_world)
         M = M / M[2, 3]
         m = M.reshape(-1)[:11]
-    steps.append(Step("12", "Least squares (solved by QR/SVD, not by forming K^T K)",
-                      r"\mathbf{m} = (\mathcal{K}^T\mathcal{K})^{-1}\mathcal{K}^T\mathcal{U}",
-                      {"m": m, "M": M, "rank": int(rank), "singular_values": singular,
-                       "condition": float(singular[0] / singular[-1]),
-                       "condition_of_normal_equations": float((singular[0] / singular[-1]) ** 2),
-                       "condition_columns_scaled": condition_scaled,
-                       "algebraic_residual_norm": float(np.linalg.norm(residual)), **norm_values},
-                      note="The normal equations would square the condition number shown here. Scaling each "
-                           "column of K to unit length changes no solution and brings it down to "
-                           "condition_columns_scaled; m is solved that way."))
-    dec = decompose_m34(M, Xh)
+    steps.append(SHEET.step("12", {
+        "m": m, "M": M, "rank": int(rank), "singular_values": singular,
+        "condition": float(singular[0] / singular[-1]),
+        "condition_of_normal_equations": float((singular[0] / singular[-1]) ** 2),
+        "condition_columns_scaled": condition_scaled,
+        "algebraic_residual_norm": float(np.linalg.norm(residual)), **extra}))
+
+    dec = decompose_m34(M, Xh)                                            # Eqs. (13)-(16).
     steps.extend(dec.steps)
-    estimate, rms_step = estimate_from(M, dec, Xh, uv, labels, image_size_px)
+    estimate, rms_step = estimate_from(M, dec, Xh, uv, labels, image_size_px, sheet=SHEET)
     steps.append(rms_step)
     options = {"n_points": n, "normalize": True} if normalize else {"n_points": n}
     return Derivation("m34", tuple(steps), estimate, dec.warnings, options)

@@ -284,7 +284,7 @@ def _start(start: str, X, uv, labels, image_size_px) -> Derivation:
     if start not in START_METHODS or start not in METHODS:
         raise CalibError(f"unknown start {start!r} for refine; choose one of "
                          f"{', '.join(s for s in START_METHODS if s in METHODS)}")
-    return METHODS[start](X, uv, labels=labels, image_size_px=image_size_px)
+    return METHODS[start].solve(X, uv, labels=labels, image_size_px=image_size_px)
 
 
 def solve(
