@@ -19,6 +19,11 @@ from strategies import scenarios, scene_camera
 
 # Noise-free recovery, relative (issue 2): every parameter, every realistic camera.
 EXACT_REL = 1e-8
+# The same for the plain SVD of P on raw coordinates (the slide's eq. 2, normalize=False): P's
+# columns range from 1 to u P, and the SVD's rounding (eps sigma_1) reaches m through the gap
+# sigma_11 ~ 1e-6 sigma_1. Measured over 1500 scenarios: median 2.5e-10, worst 1.3e-8; in
+# Hartley's frame (normalize=True) worst 4e-13, within EXACT_REL.
+RAW_SVD_REL = 1e-7
 PROPERTY = settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
@@ -45,9 +50,11 @@ def assert_recovers(estimate: Camera, truth: Camera, M: np.ndarray, *, tol: floa
 @given(scenarios(skew=True))
 def test_noise_free_recovery_with_skew(s):
     d = solve("homogeneous", s.points_world_mm, s.pixels_px)
-    assert_recovers(d.estimate.camera, s.camera, d.estimate.M)
+    assert_recovers(d.estimate.camera, s.camera, d.estimate.M, tol=RAW_SVD_REL)
     assert d.estimate.rms_px < 1e-6
     assert d.warnings == ()
+    normalized = solve("homogeneous", s.points_world_mm, s.pixels_px, normalize=True)
+    assert_recovers(normalized.estimate.camera, s.camera, normalized.estimate.M)
 
 
 @PROPERTY

@@ -30,8 +30,9 @@ def test_noise_free_recovery_without_skew(s):
 @PROPERTY
 @given(scenarios(skew=False))
 def test_agrees_with_homogeneous_without_noise(s):
+    """Both exact without noise; homogeneous in Hartley's frame, where it keeps every digit (RAW_SVD_REL)."""
     a = solve("m34", s.points_world_mm, s.pixels_px).estimate.camera
-    b = solve("homogeneous", s.points_world_mm, s.pixels_px).estimate.camera
+    b = solve("homogeneous", s.points_world_mm, s.pixels_px, normalize=True).estimate.camera
     assert np.allclose(a.K, b.K, rtol=0, atol=EXACT_REL * a.alpha)
     assert np.allclose(a.R_cam_world, b.R_cam_world, rtol=0, atol=EXACT_REL)
 

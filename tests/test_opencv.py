@@ -164,7 +164,8 @@ def sweep(request):
 def test_both_exact_without_noise(sweep):
     _, cam, rows = sweep
     row = rows[0]
-    assert row["cv_rms"] < 1e-9 and row["linear"].estimate.rms_px < 1e-9
+    # The plain SVD of P on raw coordinates (the slide) loses digits to P's column range: ~2e-9 px here.
+    assert row["cv_rms"] < 1e-9 and row["linear"].estimate.rms_px < 1e-8
     assert row["K"][0, 0] == pytest.approx(cam.alpha, rel=1e-9)
     assert row["gap"] < 1e-9
 

@@ -156,7 +156,7 @@ def test_centre_options_are_checked():
         radial.solve(X, uv, center_from="middle")
     with pytest.raises(CalibError, match="two finite numbers"):
         radial.solve(X, uv, center=(1.0, np.nan))
-    with pytest.raises(CalibError, match="does not take --distortion-terms"):
+    with pytest.raises(CalibError, match="does not take the parameter distortion_terms"):
         solve("homogeneous", X, uv, distortion_terms=2)
 
 
