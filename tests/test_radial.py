@@ -163,7 +163,7 @@ def test_centre_options_are_checked():
     with pytest.raises(CalibError, match="within 1e\\+15 px") as info:
         radial.solve(X, uv, center=(1e16, 0.0))
     assert info.value.parameter == "center"
-    with pytest.raises(CalibError, match="does not take.*distortion.terms"):
+    with pytest.raises(CalibError, match="does not take the parameter distortion_terms"):
         solve("homogeneous", X, uv, distortion_terms=2)
 
 

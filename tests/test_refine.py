@@ -39,7 +39,7 @@ def _assert_recovers(est: Camera, truth: Camera, rel: float = REL):
 
 
 def test_registered():
-    assert METHODS["refine"] is refine.solve
+    assert METHODS["refine"].solve is refine.solve
 
 
 @pytest.mark.parametrize("kappa", [(), (-0.3,), (-0.25, 0.08), (0.2, -0.1, 0.05)])
@@ -208,7 +208,7 @@ def test_bad_distortion_terms_and_start():
     with pytest.raises(CalibError, match="unknown start") as info:
         solve("refine", X, uv, start="refine")
     assert info.value.parameter == "start"
-    with pytest.raises(CalibError, match="does not take.*fix"):
+    with pytest.raises(CalibError, match="does not take the parameter fix"):
         solve("homogeneous", X, uv, fix=("theta",))
 
 
