@@ -65,9 +65,11 @@ def test_linear_batches_equal_single_solves():
     ph, pm = homogeneous_batch(Xh, uv), m34_batch(Xh, uv)
     for k in range(len(uv)):
         ch, cm = solve("homogeneous", X, uv[k]).estimate.camera, solve("m34", X, uv[k]).estimate.camera
+        # The single solve is the slide's plain SVD of the raw P (good to ~1e-10 here, condition 1e5
+        # times rounding); the batch's refined Gram path is tested against it in test_study_fast.py.
         np.testing.assert_allclose([ph[n][k] for n in ("alpha", "beta", "theta", "u0", "v0")],
-                                   [ch.alpha, ch.beta, ch.theta, ch.u0, ch.v0], rtol=1e-12)
-        np.testing.assert_allclose(ph["t"][k], ch.t_cam_world_mm, rtol=1e-10)
+                                   [ch.alpha, ch.beta, ch.theta, ch.u0, ch.v0], rtol=1e-9)
+        np.testing.assert_allclose(ph["t"][k], ch.t_cam_world_mm, rtol=1e-8)
         # m34's single solve is good to cond eps ~ 1e-10; the batch scales the columns.
         np.testing.assert_allclose([pm[n][k] for n in ("alpha", "beta", "u0", "v0")],
                                    [cm.alpha, cm.beta, cm.u0, cm.v0], rtol=1e-8)

@@ -18,34 +18,6 @@ from scenes import list_scenes, load_scene
 EXACT = dict(sigma_px=0.0)
 
 
-def _methods_raise_evidence() -> tuple[bool, bool]:
-    """Whether calib.methods raises the failures that carry evidence (planar rig, too few points).
-
-    The methods branch makes the linear methods raise DegenerateRigError (with the singular
-    values of P) and TooFewPointsError; until it is merged the tests of compute that read that
-    evidence are skipped, saying so. After the merge they must run (pytest -rs shows no skip).
-    """
-    plane = load_scene("plane")
-    s = LabState.from_scene("plane", **EXACT)
-    X, uv = plane.points_world_mm, true_camera(s, plane).project(plane.points_world_mm)[0]
-    raised = []
-    for n in (len(X), 5):
-        try:
-            calib_methods.solve("homogeneous", X[:n], uv[:n])
-            raised.append(None)
-        except CalibError as exc:
-            raised.append(exc)
-    planar = isinstance(raised[0], DegenerateRigError) and "singular_values_relative" in raised[0].evidence
-    return planar, isinstance(raised[1], TooFewPointsError)
-
-
-_PLANAR_EVIDENCE, _TOO_FEW_EVIDENCE = _methods_raise_evidence()
-needs_planar_evidence = pytest.mark.skipif(
-    not _PLANAR_EVIDENCE, reason="calib.methods does not raise DegenerateRigError with evidence yet (methods branch)")
-needs_too_few_evidence = pytest.mark.skipif(
-    not _TOO_FEW_EVIDENCE, reason="calib.methods does not raise TooFewPointsError yet (methods branch)")
-
-
 def _row(result, name):
     return next(r for r in result.rows if r.name == name)
 
@@ -103,7 +75,6 @@ def test_planar_rig_is_an_error():
     assert r.derivation is None and "planar" in r.error
 
 
-@needs_planar_evidence
 def test_planar_rig_says_which_singular_values_collapse_and_keeps_the_steps_to_eq_2():
     r = compute(LabState.from_scene("plane"))
     # Theory: a plane n.X = d gives (n, -d) in each of the m1, m2, m3 blocks, exact null vectors whatever the
@@ -120,7 +91,6 @@ def test_too_few_points_is_an_error():
     assert len(r.points_world_mm) == 5
 
 
-@needs_too_few_evidence
 def test_too_few_points_says_how_many_are_needed():
     r = compute(LabState.from_scene(max_points=5))
     assert any("at least 6 points; only 5" in m for m in r.moments), r.moments

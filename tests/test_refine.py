@@ -236,4 +236,4 @@ def test_cli_bad_fix_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "cannot fix 'nope'" in err and err.count("\n") == 1
     assert main(["solve", str(path), "--fix", "theta"]) == 2  # the homogeneous method takes no --fix
-    assert "does not take --fix" in capsys.readouterr().err
+    assert capsys.readouterr().err.startswith("error: --fix: the homogeneous method does not take the parameter fix")

@@ -28,7 +28,7 @@ import numpy as np
 
 from calib.conventions import pixels_in_axes
 from calib.errors import CalibError
-from calib.methods import solve
+from calib.methods import METHODS, solve
 from calib.observations import observe
 from calib.pointsfile import PointsFile
 from scenes import Rig, load_scene
@@ -38,21 +38,6 @@ from .moments import NOT_INVERTIBLE, failure_moments, observation_moments, succe
 from .result import LabResult
 from .state import LabState
 from .table import ParamRow, comparison_rows
-
-# TEMP until the methods branch is merged: there calib.methods.METHODS is the registry
-# name -> Method(name, solve, min_points, options, equations, title). Delete this block then.
-try:
-    from calib.methods import METHODS, Method  # noqa: F401
-except ImportError:
-    from types import SimpleNamespace as _Method
-
-    from calib import methods as _methods
-
-    METHODS = {name: _Method(name=name, solve=_methods.METHODS[name], min_points=k, options=options)
-               for name, (k, options) in {
-                   "homogeneous": (6, ("normalize",)), "m34": (6, ("normalize",)),
-                   "radial": (8, ("distortion_terms", "center_from", "center", "normalize")),
-                   "refine": (6, ("distortion_terms", "fix", "start"))}.items()}
 
 __all__ = ["LabResult", "ParamRow", "METHODS", "LAB_OPTIONS", "compute", "true_camera", "random_camera",
            "comparison_rows"]
