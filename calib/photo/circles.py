@@ -172,7 +172,7 @@ def _d_dphi(f: np.ndarray) -> np.ndarray:
 
 
 def boundary_centroid(vertices: np.ndarray, *, gradient: bool = False):
-    """Area centroid of regions bounded by smooth closed curves sampled at equal parameter steps.
+    r"""Area centroid of regions bounded by smooth closed curves sampled at equal parameter steps.
 
     Green's theorem turns the area integrals into integrals over the rim,
 
