@@ -1,4 +1,4 @@
-"""The circle-centre bias: where the image of a round dot has its centroid.
+"""The circle-center bias: where the image of a round dot has its centroid.
 
 A dot of radius r on a plate is the disk ``D = {C + s a + t b : s^2 + t^2 <= r^2}``
 (a, b an orthonormal basis of the plate, normal n = a x b). The camera maps it
@@ -7,8 +7,8 @@ region,
 
     c = (1 / |P(D)|) \\int_{P(D)} p dA,
 
-which is not the image P(C) of the dot's centre: perspective alone turns the
-circle into an ellipse whose centre is not the image of the circle's centre,
+which is not the image P(C) of the dot's center: perspective alone turns the
+circle into an ellipse whose center is not the image of the circle's center,
 and the distortion of eq. (17) moves it further (Heikkilä 2000, "Geometric
 camera calibration using circular control points"). The displacement
 ``c - P(C)`` is the bias; it grows with r^2 and with the plate's slant.
@@ -92,21 +92,21 @@ def plate_basis(normals_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return a, np.cross(n, a)
 
 
-def boundary_points_world(centres_world_mm, normals_world, radius_mm: float, n_points: int) -> np.ndarray:
+def boundary_points_world(centers_world_mm, normals_world, radius_mm: float, n_points: int) -> np.ndarray:
     """K points at equal angles on each dot's rim: ``C + r (cos phi_k a + sin phi_k b)``.
 
     Returns
     -------
     (N, K, 3) ndarray
     """
-    C = np.atleast_2d(np.asarray(centres_world_mm, dtype=float))
+    C = np.atleast_2d(np.asarray(centers_world_mm, dtype=float))
     a, b = plate_basis(normals_world)
     phi = 2.0 * np.pi * np.arange(n_points) / n_points
     return (C[:, None, :] + radius_mm * (np.cos(phi)[None, :, None] * a[:, None, :]
                                          + np.sin(phi)[None, :, None] * b[:, None, :]))
 
 
-def exact_centroid_px(camera: Camera, centres_world_mm, normals_world, radius_mm: float, *,
+def exact_centroid_px(camera: Camera, centers_world_mm, normals_world, radius_mm: float, *,
                       n_radial: int = 8, n_angular: int = 32) -> np.ndarray:
     """The area centroid of each projected disk, by integrating over the disk.
 
@@ -120,7 +120,7 @@ def exact_centroid_px(camera: Camera, centres_world_mm, normals_world, radius_mm
     Parameters
     ----------
     camera : Camera
-    centres_world_mm : (N, 3) or (3,) array_like
+    centers_world_mm : (N, 3) or (3,) array_like
     normals_world : (N, 3) or (3,) array_like
         The plate normal at each dot.
     radius_mm : float
@@ -133,7 +133,7 @@ def exact_centroid_px(camera: Camera, centres_world_mm, normals_world, radius_mm
     """
     if not radius_mm > 0:
         raise CalibError(f"the dot radius must be positive, got {radius_mm}", parameter="radius_mm")
-    C = np.atleast_2d(np.asarray(centres_world_mm, dtype=float))
+    C = np.atleast_2d(np.asarray(centers_world_mm, dtype=float))
     a, b = plate_basis(np.atleast_2d(normals_world))
     x, w = np.polynomial.legendre.leggauss(n_radial)
     rho = 0.5 * radius_mm * (x + 1.0)
@@ -221,28 +221,28 @@ def boundary_centroid(vertices: np.ndarray, *, gradient: bool = False):
     return centroid, G
 
 
-def centroid_offsets(params: np.ndarray, centres_world_mm, normals_world, radius_mm: float,
+def centroid_offsets(params: np.ndarray, centers_world_mm, normals_world, radius_mm: float,
                      distortion_terms: int, *, n_boundary: int = DEFAULT_BOUNDARY_POINTS,
                      jacobian: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
-    """Centroid of each projected dot minus the projection of its centre, with its Jacobian.
+    """Centroid of each projected dot minus the projection of its center, with its Jacobian.
 
     The correction of refine's model for round dots: a detector measures
     ``model(C) + offset``, not ``model(C)``. The centroid is that of the
     region bounded by K rim points projected by refine's model (distortion
-    included), taken relative to the projected centre (small numbers, no
+    included), taken relative to the projected center (small numbers, no
     cancellation); its Jacobian follows by the chain rule,
 
         d offset / d x = sum_k G_k J_k - J_C,
 
     G_k the derivative of the rim centroid by rim point k
     (:func:`boundary_centroid`), J_k and J_C refine's analytic Jacobians at the
-    rim points and the centre.
+    rim points and the center.
 
     Parameters
     ----------
     params : (T, p) ndarray
         Stacked parameter vectors, order :func:`calib.methods.refine.parameter_names`.
-    centres_world_mm : (n, 3) array_like
+    centers_world_mm : (n, 3) array_like
     normals_world : (n, 3) array_like
         Each dot's plate normal (its sign does not matter).
     radius_mm : float
@@ -260,13 +260,13 @@ def centroid_offsets(params: np.ndarray, centres_world_mm, normals_world, radius
     if not radius_mm > 0:
         raise CalibError(f"the dot radius must be positive, got {radius_mm}", parameter="radius_mm")
     x = np.atleast_2d(np.asarray(params, dtype=float))
-    C = np.atleast_2d(np.asarray(centres_world_mm, dtype=float))
+    C = np.atleast_2d(np.asarray(centers_world_mm, dtype=float))
     n, K = len(C), int(n_boundary)
     rim = boundary_points_world(C, normals_world, radius_mm, K).reshape(-1, 3)
     pix, J = model_and_jacobian(x, np.concatenate([C, rim]), distortion_terms, jacobian=jacobian)
-    centre_px, rim_px = pix[:, :n], pix[:, n:].reshape(len(x), n, K, 2)
-    offsets, G = boundary_centroid(rim_px - centre_px[:, :, None, :], gradient=jacobian)
+    center_px, rim_px = pix[:, :n], pix[:, n:].reshape(len(x), n, K, 2)
+    offsets, G = boundary_centroid(rim_px - center_px[:, :, None, :], gradient=jacobian)
     if not jacobian:
         return offsets, None
-    J_centre, J_rim = J[:, :n], J[:, n:].reshape(len(x), n, K, 2, -1)
-    return offsets, np.einsum("tnikj,tnkjp->tnip", G, J_rim) - J_centre
+    J_center, J_rim = J[:, :n], J[:, n:].reshape(len(x), n, K, 2, -1)
+    return offsets, np.einsum("tnikj,tnkjp->tnip", G, J_rim) - J_center

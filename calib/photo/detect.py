@@ -278,7 +278,7 @@ def _measure(s: np.ndarray, labels: np.ndarray, mask: np.ndarray, centers: np.nd
     du0, dv0 = u_px - centers[lab, 0], v_px - centers[lab, 1]
     w = np.maximum(flat_s[idx] - (plane[lab, 0] + plane[lab, 1] * du0 + plane[lab, 2] * dv0), 0.0)
     safe = np.maximum(_per_label(lab, w, n), 1e-12)
-    # Moments about the component's centre: small numbers.
+    # Moments about the component's center: small numbers.
     cu = _per_label(lab, w * du0, n) / safe
     cv = _per_label(lab, w * dv0, n) / safe
 
@@ -294,7 +294,7 @@ def _measure(s: np.ndarray, labels: np.ndarray, mask: np.ndarray, centers: np.nd
     euu, evv = suu - blur2, svv - blur2  # the sharp ellipse's moments
     det = np.maximum(euu * evv - suv**2, 1e-12)
     rho = np.sqrt(np.maximum(evv[lab] * du * du - 2 * suv[lab] * du * dv + euu[lab] * dv * dv, 0.0) / det[lab])
-    # Signed distance (pixels) inside the ellipse rho = 2, along the ray from the centre; the
+    # Signed distance (pixels) inside the ellipse rho = 2, along the ray from the center; the
     # edge is a Gaussian-blurred step of the blur plus the pixel's own box (variance 1/12).
     with np.errstate(divide="ignore", invalid="ignore"):
         inside_by = np.where(rho > 0, np.hypot(du, dv) * (2.0 / rho - 1.0), np.inf)

@@ -57,7 +57,7 @@ RIM_POINTS = 64  # rim polygon: its centroid is within ~1e-4 px of the disk's
 EDGE_SEGMENTS = 24  # a plate edge becomes this many chords, so that distortion bends it
 _SHIFT = 6  # fractional bits of cv2.fillPoly's vertex coordinates
 _LIFT_MM = 1e-3  # rays to the camera start this far in front of the plate
-_OCCLUSION_RIM = 8  # rim points (and the centre) checked for occlusion
+_OCCLUSION_RIM = 8  # rim points (and the center) checked for occlusion
 
 HIDDEN_REASONS = ("behind the camera", "its plate faces away from the camera", "hidden by a plate",
                   "outside the image")
@@ -124,8 +124,8 @@ def dot_visibility(camera: Camera, rig, *, dot_radius_mm: float = 5.0) -> Visibi
     """Which of the rig's dots the camera sees, and why the others are not drawn.
 
     A dot is drawn when its whole disk is in front of the camera, its plate
-    faces the camera (n . (O - X) > 0, O the optical centre), no plate of the
-    rig mesh crosses the rays from its centre and from eight rim points to
+    faces the camera (n . (O - X) > 0, O the optical center), no plate of the
+    rig mesh crosses the rays from its center and from eight rim points to
     O, and some of its rim falls inside the image.
 
     Parameters
@@ -170,7 +170,7 @@ def dot_visibility(camera: Camera, rig, *, dot_radius_mm: float = 5.0) -> Visibi
 
 
 def _fixed_point(pixels: np.ndarray) -> np.ndarray:
-    """Pixel coordinates -> cv2.fillPoly vertices with ``_SHIFT`` fractional bits (pixel centres are integers)."""
+    """Pixel coordinates -> cv2.fillPoly vertices with ``_SHIFT`` fractional bits (pixel centers are integers)."""
     return np.rint(np.clip(pixels, -1e5, 1e5) * (1 << _SHIFT)).astype(np.int32)
 
 
