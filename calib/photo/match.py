@@ -5,8 +5,12 @@ through a starting camera (a guess: the lab's own camera, or one a user
 typed), and pair each point with the nearest detection, and that detection
 with its nearest point (mutual nearest neighbours), if they are closer than a
 gate. The gate defaults to 0.4 times the median distance between neighbouring
-predicted points, so that a pair is never halfway to the next dot; a guess off
-by more than that fails for the dots it is off for, and says so.
+predicted points, so that a pair is never halfway to the next dot. A guess
+off by more than that pairs some dots wrongly; so, by default, the camera is
+then refitted to the pairs found (:func:`calib.methods.refine.solve`) and the
+dots matched again with its predictions, until the pairs stop changing (at
+most ``refit_rounds`` times): a guess 2 % off in focal length and without
+distortion still matches all 512 dots of the two-faces rig.
 
 Examples
 --------
@@ -23,6 +27,7 @@ Examples
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,7 +57,11 @@ class Matching:
         Detections without a rig point, and why.
     gate_px : float
     predicted_px : (N, 2) ndarray
-        Every rig point's position under the guess (NaN behind the camera).
+        Every rig point's position under ``camera`` (NaN behind it).
+    camera : Camera
+        The camera of the last predictions: the guess, or its refit.
+    rounds : int
+        Refits done.
     """
 
     detection_index: np.ndarray
@@ -62,10 +71,12 @@ class Matching:
     unmatched: tuple
     gate_px: float
     predicted_px: np.ndarray
+    camera: Camera
+    rounds: int = 0
 
 
 def match_dots(centroids_px, points_world_mm, camera_guess: Camera, *, normals_world=None,
-               gate_px: float | None = None) -> Matching:
+               gate_px: float | None = None, refit_rounds: int = 3, refit_distortion_terms: int = 2) -> Matching:
     """Pair detections with rig points by the nearest predicted position.
 
     Parameters
@@ -82,13 +93,41 @@ def match_dots(centroids_px, points_world_mm, camera_guess: Camera, *, normals_w
     gate_px : float, optional
         Largest accepted distance; default :data:`GATE_FRACTION` times the
         median nearest-neighbour distance of the expected predictions.
+    refit_rounds : int
+        How often at most the camera is refitted to the pairs and the dots
+        matched again (0: the guess alone).
+    refit_distortion_terms : int
+        q of the refitted camera.
 
     Returns
     -------
     Matching
     """
+    from ..methods import refine  # the refit; imported here, as the methods import the core
+
     D = np.asarray(centroids_px, dtype=float).reshape(-1, 2)
     X = np.asarray(points_world_mm, dtype=float).reshape(-1, 3)
+    matching = _match_once(D, X, camera_guess, normals_world, gate_px)
+    for rounds in range(1, refit_rounds + 1):
+        if len(matching.point_index) < 2 * refine.MIN_POINTS:
+            break
+        try:
+            fitted = refine.solve(X[matching.point_index], D[matching.detection_index],
+                                  distortion_terms=refit_distortion_terms,
+                                  image_size_px=(camera_guess.width_px, camera_guess.height_px)).estimate.camera
+        except CalibError:  # pairs that fix no camera (coplanar, too few): keep the guess's matching
+            break
+        again = _match_once(D, X, fitted, normals_world, gate_px)
+        same = (np.array_equal(again.point_index, matching.point_index)
+                and np.array_equal(again.detection_index, matching.detection_index))
+        matching = dataclasses.replace(again, rounds=rounds)
+        if same:
+            break
+    return matching
+
+
+def _match_once(D: np.ndarray, X: np.ndarray, camera_guess: Camera, normals_world, gate_px) -> Matching:
+    """One round: the mutual nearest neighbours of detections and predictions, within the gate."""
     try:
         predicted, depth = camera_guess.project(X)
     except CalibError:  # the guess's kappa cannot reach every point: predict without it
@@ -144,4 +183,4 @@ def match_dots(centroids_px, points_world_mm, camera_guess: Camera, *, normals_w
     return Matching(detection_index=np.asarray(det_idx, dtype=int)[order],
                     point_index=np.asarray(pt_idx, dtype=int)[order],
                     distance_px=np.asarray(dist, dtype=float)[order], missed=missed, unmatched=tuple(unmatched),
-                    gate_px=gate_px, predicted_px=predicted)
+                    gate_px=gate_px, predicted_px=predicted, camera=camera_guess)
