@@ -43,7 +43,6 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy import special
 
 from ..errors import CalibError
 
@@ -110,23 +109,25 @@ def _per_label(labels: np.ndarray, values, n: int) -> np.ndarray:
     return np.bincount(labels, values, minlength=n)[:n]
 
 
-def _ring_planes(ring_labels: np.ndarray, values: np.ndarray, width: int, centers: np.ndarray, n: int) -> np.ndarray:
+def _ring_planes(idx: np.ndarray, lab: np.ndarray, s: np.ndarray, width: int, centers: np.ndarray,
+                 n: int) -> np.ndarray:
     """Per blob, the plane b0 + b1 (u - u_c) + b2 (v - v_c) fitted to its ring by least squares, (n, 3).
 
+    ``idx``, ``lab``, ``s``: the ring pixels' flat indices, labels and signal.
     A plane, not a mean: under an illumination gradient a flat background
     would tilt every weight and move the centroid (~0.01 px at 30 % over the image).
     """
-    idx = np.flatnonzero(ring_labels)
-    lab = ring_labels[idx]
     v, u = np.divmod(idx, width)
-    du, dv, s = u - centers[lab, 0], v - centers[lab, 1], values[idx]
-    basis = (np.ones_like(du), du, dv)
+    du = u - np.take(np.ascontiguousarray(centers[:, 0]), lab)
+    dv = v - np.take(np.ascontiguousarray(centers[:, 1]), lab)
+    basis = (None, du, dv)
     A = np.empty((n, 3, 3))
     rhs = np.empty((n, 3))
     for i in range(3):
-        rhs[:, i] = _per_label(lab, basis[i] * s, n)
+        rhs[:, i] = _per_label(lab, s if i == 0 else basis[i] * s, n)
         for j in range(i, 3):
-            A[:, i, j] = A[:, j, i] = _per_label(lab, basis[i] * basis[j], n)
+            weight = None if i == j == 0 else basis[j] if i == 0 else basis[i] * basis[j]
+            A[:, i, j] = A[:, j, i] = _per_label(lab, weight, n)
     # A ring too thin for a plane (a blob at the border, in a crowd) keeps its mean: tiny slopes.
     A += np.eye(3) * 1e-6 * np.maximum(A[:, :1, :1], 1.0)
     ok = A[:, 0, 0] > 1.0
@@ -252,53 +253,56 @@ def _measure(s: np.ndarray, labels: np.ndarray, mask: np.ndarray, centers: np.nd
     """Levels, centroids and shape of labelled blobs 1 .. n - 1 (steps 3-5 of the module docstring)."""
     H, W = s.shape
     # Zones (mask + margin) and background rings; a pixel two grown blobs both reach takes the larger label.
-    labels_f = labels.astype(np.float32)
-    zone = cv2.dilate(labels_f, _disk(margin_px)).astype(np.int32)
-    ring = cv2.dilate(labels_f, _disk(margin_px + RING_PX)).astype(np.int32)
-    ring[zone > 0] = 0
-    interior = cv2.erode(mask.astype(np.uint8), _disk(1)).astype(bool)
+    small = labels.astype(np.uint16 if n < 2**16 else np.float32)  # types cv2.dilate takes
+    zone_l = cv2.dilate(small, _disk(margin_px)).ravel()
+    ring_l = cv2.dilate(small, _disk(margin_px + RING_PX)).ravel()
+    idx = np.flatnonzero(zone_l)
+    lab = zone_l[idx].astype(np.intp)
+    ring_idx = np.flatnonzero(ring_l * (zone_l == 0))
+    flat_s = s.ravel()
+    plane = _ring_planes(ring_idx, ring_l[ring_idx].astype(np.intp), flat_s[ring_idx].astype(float), W, centers, n)
 
-    flat_s = s.ravel().astype(float)
-    plane = _ring_planes(ring.ravel(), flat_s, W, centers, n)
-    lab_in = labels[interior]
-    in_count = _per_label(lab_in, None, n)
-    in_sum = _per_label(lab_in, s[interior].astype(float), n)
-    lab_mask = labels[mask]
-    mask_count = _per_label(lab_mask, None, n)
-    mask_sum = _per_label(lab_mask, s[mask].astype(float), n)
-    # A blob too thin for an interior takes the mean of its mask.
+    # A blob's level: the mean of its interior (its mask less a pixel), or of its mask if too thin for one.
+    s_zone = flat_s[idx].astype(float)
+    in_mask = mask.ravel()[idx]
+    in_interior = cv2.erode(mask.astype(np.uint8), _disk(1)).ravel()[idx].astype(bool)
+    in_count = _per_label(lab[in_interior], None, n)
+    in_sum = _per_label(lab[in_interior], s_zone[in_interior], n)
+    mask_count = _per_label(lab[in_mask], None, n)
+    mask_sum = _per_label(lab[in_mask], s_zone[in_mask], n)
     level = np.where(in_count > 0, in_sum / np.maximum(in_count, 1), mask_sum / np.maximum(mask_count, 1))
     contrast = level - plane[:, 0]
 
-    # Weighted moments over each zone.
-    zone_l = zone.ravel()
-    idx = np.flatnonzero(zone_l)
-    lab = zone_l[idx]
+    # Weighted moments over each zone, about the component's center (small numbers).
     v_px, u_px = np.divmod(idx, W)
-    du0, dv0 = u_px - centers[lab, 0], v_px - centers[lab, 1]
-    w = np.maximum(flat_s[idx] - (plane[lab, 0] + plane[lab, 1] * du0 + plane[lab, 2] * dv0), 0.0)
+    # np.take on contiguous per-label columns: several times faster than centers[lab, 0].
+    du0 = u_px - np.take(np.ascontiguousarray(centers[:, 0]), lab)
+    dv0 = v_px - np.take(np.ascontiguousarray(centers[:, 1]), lab)
+    b0, b1, b2 = (np.take(np.ascontiguousarray(plane[:, i]), lab) for i in range(3))
+    w = np.maximum(s_zone - (b0 + b1 * du0 + b2 * dv0), 0.0)
     safe = np.maximum(_per_label(lab, w, n), 1e-12)
-    # Moments about the component's center: small numbers.
     cu = _per_label(lab, w * du0, n) / safe
     cv = _per_label(lab, w * dv0, n) / safe
 
     # Shape: coverage against that of a blurred ellipse with the same area and second moments.
-    c = np.clip(w / np.maximum(contrast[lab], 1e-9), 0.0, 1.0)
+    c = np.clip(w / np.take(np.maximum(contrast, 1e-9), lab), 0.0, 1.0)
     area = _per_label(lab, c, n)
     area_safe = np.maximum(area, 1e-12)
-    du, dv = du0 - cu[lab], dv0 - cv[lab]
+    du, dv = du0 - np.take(cu, lab), dv0 - np.take(cv, lab)
     suu = _per_label(lab, c * du * du, n) / area_safe
     svv = _per_label(lab, c * dv * dv, n) / area_safe
     suv = _per_label(lab, c * du * dv, n) / area_safe
     blur2 = _blur_variance(suu, svv, suv, area)
     euu, evv = suu - blur2, svv - blur2  # the sharp ellipse's moments
     det = np.maximum(euu * evv - suv**2, 1e-12)
-    rho = np.sqrt(np.maximum(evv[lab] * du * du - 2 * suv[lab] * du * dv + euu[lab] * dv * dv, 0.0) / det[lab])
+    ivv, iuv, iuu = (np.take(m / det, lab) for m in (evv, suv, euu))
+    rho = np.sqrt(np.maximum(ivv * du * du - 2 * iuv * du * dv + iuu * dv * dv, 0.0))
     # Signed distance (pixels) inside the ellipse rho = 2, along the ray from the center; the
-    # edge is a Gaussian-blurred step of the blur plus the pixel's own box (variance 1/12).
+    # edge is a blurred step (the blur plus the pixel's own box, variance 1/12), taken as the
+    # linear ramp of the Gaussian's slope at the edge (the error function costs 5 ms here).
     with np.errstate(divide="ignore", invalid="ignore"):
-        inside_by = np.where(rho > 0, np.hypot(du, dv) * (2.0 / rho - 1.0), np.inf)
-    e = special.ndtr(inside_by / np.sqrt(blur2[lab] + 1.0 / 12.0))
+        inside_by = np.where(rho > 0, np.sqrt(du * du + dv * dv) * (2.0 / rho - 1.0), np.inf)
+    e = np.clip(0.5 + inside_by / np.take(np.sqrt(2 * np.pi * (blur2 + 1.0 / 12.0)), lab), 0.0, 1.0)
     missed = np.maximum(4.0 * np.pi * np.sqrt(det) - _per_label(lab, e, n), 0.0)
     residual = (_per_label(lab, np.abs(c - e), n) + missed) / area_safe
     half_trace, root = (euu + evv) / 2, np.sqrt(np.maximum(((euu - evv) / 2) ** 2 + suv**2, 0.0))

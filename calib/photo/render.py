@@ -53,11 +53,11 @@ ALBEDO = {"dark": {"plate": 0.85, "dot": 0.10}, "bright": {"plate": 0.30, "dot":
 BACKGROUND = 0.06  # the room behind the rig
 AMBIENT = 0.35  # light a plate gets whatever its direction
 LIGHT_CAM = np.array([-0.35, -0.5, -1.0]) / np.linalg.norm([-0.35, -0.5, -1.0])  # towards the light, camera frame
-RIM_POINTS = 64  # rim polygon: its centroid is within ~1e-4 px of the disk's
+RIM_POINTS = 32  # rim polygon: its centroid is within ~5e-4 px of the disk's (1e-4 at 64, twice the time)
 EDGE_SEGMENTS = 24  # a plate edge becomes this many chords, so that distortion bends it
 _SHIFT = 6  # fractional bits of cv2.fillPoly's vertex coordinates
 _LIFT_MM = 1e-3  # rays to the camera start this far in front of the plate
-_OCCLUSION_RIM = 8  # rim points (and the center) checked for occlusion
+_OCCLUSION_RIM = 4  # rim points (and the center) checked for occlusion and for the image
 
 HIDDEN_REASONS = ("behind the camera", "its plate faces away from the camera", "hidden by a plate",
                   "outside the image")
@@ -159,10 +159,15 @@ def dot_visibility(camera: Camera, rig, *, dot_radius_mm: float = 5.0) -> Visibi
     outside = np.zeros(N, dtype=bool)
     rest = ~behind & ~away & ~hidden
     if rest.any():
-        p = rim_pixels(camera, X[rest], n[rest], dot_radius_mm, _OCCLUSION_RIM * 2)
-        inside = ((p[..., 0] >= -0.5) & (p[..., 0] <= camera.width_px - 0.5)
-                  & (p[..., 1] >= -0.5) & (p[..., 1] <= camera.height_px - 0.5))
-        outside[rest] = ~inside.any(axis=1)
+        try:
+            p, _ = camera.project(samples[rest].reshape(-1, 3))
+        except CalibError:  # beyond the distortion's reach: surely not in the image
+            p = np.full((int(rest.sum()) * samples.shape[1], 2), np.nan)
+        p = p.reshape(-1, samples.shape[1], 2)
+        # Outside when all samples fall beyond one same edge of the image (a bounding-box test).
+        lo, hi = np.nanmin(p, axis=1), np.nanmax(p, axis=1)
+        outside[rest] = ((hi[:, 0] < -0.5) | (lo[:, 0] > camera.width_px - 0.5) | (hi[:, 1] < -0.5)
+                         | (lo[:, 1] > camera.height_px - 0.5) | ~np.all(np.isfinite(p), axis=(1, 2)))
     reasons = []
     for flags in zip(behind, away, hidden, outside):
         reasons.append(next((r for r, f in zip(HIDDEN_REASONS, flags) if f), None))
@@ -219,10 +224,20 @@ def _dot_coverage(shape: tuple[int, int], rims_px: np.ndarray) -> np.ndarray:
     not depend on the rims' orientation. Pixel i spans [i - 1/2, i + 1/2].
     """
     H, W = shape
-    rims = [r for r in rims_px if np.all(np.isfinite(r))]
-    if not rims:
-        return np.zeros((H, W), np.float32)
-    P = np.stack(rims) + 0.5  # (N, K, 2): pixel i now spans [i, i + 1)
+    out = np.zeros((H, W), np.float32)
+    rims_px = np.asarray(rims_px, dtype=float)
+    if rims_px.size == 0:
+        return out
+    P = rims_px[np.all(np.isfinite(rims_px), axis=(1, 2))] + 0.5  # (N, K, 2): pixel i now spans [i, i + 1)
+    if not len(P):
+        return out
+    # Accumulate over the box the rims span only (a pixel left of it is covered by nothing).
+    x_lo, y_lo = np.clip(np.floor(P.reshape(-1, 2).min(axis=0)), 0, [W, H]).astype(int)
+    x_hi, y_hi = np.clip(np.ceil(P.reshape(-1, 2).max(axis=0)), 0, [W, H]).astype(int)
+    if x_hi <= x_lo or y_hi <= y_lo:
+        return out
+    P = P - [x_lo, y_lo]
+    H, W = y_hi - y_lo, x_hi - x_lo
     x0, y0 = P[..., 0].ravel(), P[..., 1].ravel()
     x1, y1 = np.roll(P[..., 0], -1, axis=1).ravel(), np.roll(P[..., 1], -1, axis=1).ravel()
     dx, dy = x1 - x0, y1 - y0
@@ -246,11 +261,12 @@ def _dot_coverage(shape: tuple[int, int], rims_px: np.ndarray) -> np.ndarray:
     own = np.where(left, piece_dy, piece_dy * (ix + 1 - xm))
     cell = iy * (W + 1) + np.maximum(ix, 0)
     acc = np.bincount(np.concatenate([cell, cell + 1]), np.concatenate([own, piece_dy - own]),
-                      minlength=H * (W + 1)).reshape(H, W + 1)
-    np.cumsum(acc, axis=1, out=acc)
-    coverage = np.abs(acc[:, :W]).astype(np.float32)
-    coverage[coverage < 1e-7] = 0.0  # what is left of a row's cancelling sums: rounding
-    return np.minimum(coverage, 1.0, out=coverage)
+                      minlength=H * (W + 1)).astype(np.float32).reshape(H, W + 1)
+    # float32 sums: a row's cancelling terms leave ~1e-6 (of a pixel's area), cleared below.
+    coverage = np.abs(np.cumsum(acc, axis=1)[:, :W])
+    coverage[coverage < 1e-5] = 0.0
+    out[y_lo:y_hi, x_lo:x_hi] = np.minimum(coverage, 1.0, out=coverage)
+    return out
 
 
 def render_photo(camera: Camera, rig, *, dot_radius_mm: float = 5.0, blur_px: float = 0.0, noise: float = 0.0,
@@ -306,6 +322,10 @@ def render_photo(camera: Camera, rig, *, dot_radius_mm: float = 5.0, blur_px: fl
         image = cv2.GaussianBlur(image, (0, 0), sigmaX=float(blur_px), borderType=cv2.BORDER_REPLICATE)
     image *= 255.0
     if noise > 0:
+        # cv2.randn is ~5 x faster than numpy's normal here; its (thread-local) generator is seeded from rng.
         rng = np.random.default_rng() if rng is None else rng
-        image += rng.normal(0.0, noise, image.shape).astype(np.float32)
+        cv2.setRNGSeed(int(rng.integers(2**31 - 1)))
+        grain = np.empty_like(image)
+        cv2.randn(grain, 0.0, float(noise))
+        image += grain
     return np.clip(np.rint(image), 0, 255).astype(np.uint8)
