@@ -48,7 +48,7 @@ from ..errors import CalibError
 
 __all__ = ["detect_dots", "DetectionInfo", "Rejected", "REJECTION_REASONS"]
 
-BLOCK_PX = 41  # adaptive threshold window: larger than a dot, smaller than a plate
+BLOCK_PX = 101  # adaptive threshold window: larger than a dot (76 px across at alpha = 4000), smaller than a plate
 OFFSET = 12.0  # grey levels below the local mean that make a dot pixel
 MIN_AREA_PX = 10.0
 MAX_AREA_FRACTION = 0.02  # of the image: a dot is never this large
