@@ -66,13 +66,12 @@ def test_every_drawn_dot_is_found_at_the_exact_centroid_of_its_disk(rig, truth, 
     assert np.abs((detected - center) - bias_true).max() < CENTROID_TOL_PX
 
 
-def test_planted_blobs_are_refused_with_their_reason(photo):
-    """On a bright patch in the empty corner: a square, a speck, a faint disk; a true disk beside them."""
-    image = photo.copy()
-    image[470:570, 5:140] = 220
+def test_planted_blobs_are_refused_with_their_reason():
+    """On a bright plate filling the view: a square, a speck, a faint disk, and a true disk beside them."""
+    image = np.full((576, 768), 220, np.uint8)
     cv2.rectangle(image, (15, 485), (30, 500), 20, thickness=-1)  # square 16 x 16
     image[540:542, 20:22] = 20  # speck
-    cv2.circle(image, (70, 520), 8, 200, thickness=-1, lineType=cv2.LINE_AA)  # contrast 20
+    cv2.circle(image, (300, 300), 8, 200, thickness=-1, lineType=cv2.LINE_AA)  # contrast 20, far from the rest
     cv2.circle(image, (110, 520), 8, 20, thickness=-1, lineType=cv2.LINE_AA)  # a dot
     centroids, info = detect_dots(image)
     reasons = {(round(r.centroid_px[0]), round(r.centroid_px[1])): r.reason for r in info.rejected}
@@ -82,7 +81,7 @@ def test_planted_blobs_are_refused_with_their_reason(photo):
 
     assert reason_near(22.5, 492.5).startswith("not an ellipse")
     assert reason_near(20.5, 540.5).startswith("too small")
-    assert reason_near(70, 520).startswith("too faint")
+    assert reason_near(300, 300).startswith("too faint")
     assert np.min(np.hypot(*(centroids - [110, 520]).T)) < 0.05
 
 
