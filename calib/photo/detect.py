@@ -48,7 +48,7 @@ from ..errors import CalibError
 
 __all__ = ["detect_dots", "DetectionInfo", "Rejected", "REJECTION_REASONS"]
 
-BLOCK_PX = 101  # adaptive threshold window: larger than a dot (76 px across at alpha = 4000), smaller than a plate
+BLOCK_PX = 51  # threshold window: wider than a dot (else a large dot leaves a ring), narrow near plate edges
 OFFSET = 12.0  # grey levels below the local mean that make a dot pixel
 MIN_AREA_PX = 10.0
 MAX_AREA_FRACTION = 0.02  # of the image: a dot is never this large
@@ -164,7 +164,12 @@ def detect_dots(image: np.ndarray, *, polarity: str = "dark", block_px: int = BL
     polarity : {"dark", "bright"}
         Dark dots on a bright plate, or the reverse.
     block_px : int
-        Odd window of the adaptive threshold, pixels.
+        Odd window of the adaptive threshold, pixels. It must be wider than
+        a dot (a larger dot leaves only its rim above the threshold: pass
+        about twice the largest dot's diameter when a camera predicts it);
+        a wide window, though, reaches past plate edges and shrinks the
+        masks of the dots next to them (0.12 px errors at 101 px and a blur
+        of 1 px, 0.04 px at 41 px).
     offset : float
         Grey levels beyond the local mean that make a dot pixel.
     min_area_px, max_area_px : float
@@ -192,8 +197,8 @@ def detect_dots(image: np.ndarray, *, polarity: str = "dark", block_px: int = BL
     H, W = img.shape
     max_area_px = MAX_AREA_FRACTION * H * W if max_area_px is None else float(max_area_px)
     # The signal s: how much a pixel is "dot", grey levels (dots bright in s).
-    s = (255.0 - img.astype(np.float32)) if polarity == "dark" else img.astype(np.float32)
-    s8 = np.clip(s, 0, 255).astype(np.uint8)
+    img8 = img if img.dtype == np.uint8 else np.clip(np.rint(img), 0, 255).astype(np.uint8)
+    s8 = cv2.bitwise_not(img8) if polarity == "dark" else img8
     mask = cv2.adaptiveThreshold(s8, 1, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY, block_px, -float(offset))
     n, labels, stats, centers = cv2.connectedComponentsWithStats(mask, connectivity=8, ltype=cv2.CV_32S)
     settings = {"polarity": polarity, "block_px": block_px, "offset": offset, "min_area_px": min_area_px,
@@ -214,11 +219,12 @@ def detect_dots(image: np.ndarray, *, polarity: str = "dark", block_px: int = BL
     rejected.pop(0, None)  # label 0 is what is not above the threshold
     candidates = np.array([k for k in range(1, n) if k not in rejected], dtype=int)
     m = len(candidates) + 1  # candidate labels 1 .. m - 1; 0 is none
-    lut = np.zeros(n, dtype=np.int32)
-    lut[candidates] = np.arange(1, m, dtype=np.int32)
+    label_type = np.uint16 if m < 2**16 else np.float32  # types cv2.dilate takes
+    lut = np.zeros(n, dtype=label_type)
+    lut[candidates] = np.arange(1, m)
     cand = lut[labels]
     ctr = np.vstack([[0.0, 0.0], centers[candidates]])
-    mc = _measure(s, cand, (mask > 0) & (cand > 0), ctr, m, margin_px) if m > 1 else None
+    mc = _measure(s8, cand, mask, ctr, m, margin_px) if m > 1 else None
 
     accepted = []
     for i, k in enumerate(candidates, start=1):
@@ -253,9 +259,8 @@ def _measure(s: np.ndarray, labels: np.ndarray, mask: np.ndarray, centers: np.nd
     """Levels, centroids and shape of labelled blobs 1 .. n - 1 (steps 3-5 of the module docstring)."""
     H, W = s.shape
     # Zones (mask + margin) and background rings; a pixel two grown blobs both reach takes the larger label.
-    small = labels.astype(np.uint16 if n < 2**16 else np.float32)  # types cv2.dilate takes
-    zone_l = cv2.dilate(small, _disk(margin_px)).ravel()
-    ring_l = cv2.dilate(small, _disk(margin_px + RING_PX)).ravel()
+    zone_l = cv2.dilate(labels, _disk(margin_px)).ravel()
+    ring_l = cv2.dilate(labels, _disk(margin_px + RING_PX)).ravel()
     idx = np.flatnonzero(zone_l)
     lab = zone_l[idx].astype(np.intp)
     ring_idx = np.flatnonzero(ring_l * (zone_l == 0))
@@ -264,8 +269,9 @@ def _measure(s: np.ndarray, labels: np.ndarray, mask: np.ndarray, centers: np.nd
 
     # A blob's level: the mean of its interior (its mask less a pixel), or of its mask if too thin for one.
     s_zone = flat_s[idx].astype(float)
-    in_mask = mask.ravel()[idx]
-    in_interior = cv2.erode(mask.astype(np.uint8), _disk(1)).ravel()[idx].astype(bool)
+    own = labels.ravel()[idx] == zone_l[idx]  # the pixel is in the blob's own component
+    in_mask = own & mask.ravel()[idx].astype(bool)
+    in_interior = own & cv2.erode(mask, _disk(1)).ravel()[idx].astype(bool)
     in_count = _per_label(lab[in_interior], None, n)
     in_sum = _per_label(lab[in_interior], s_zone[in_interior], n)
     mask_count = _per_label(lab[in_mask], None, n)
