@@ -3,7 +3,7 @@
 What a real calibration starts from: an 8-bit grey image in which each
 fiducial is a round dot of radius r on a plate. Every geometric step goes
 through :meth:`calib.camera.Camera.project`, distortion included, so a dot's
-image is exactly the projected disk (to the rim polygon's ~1e-4 px) and its
+image is the projected disk (its rim polygon's centroid within ~4e-4 px of the disk's) and its
 centroid is the one :func:`calib.photo.circles.exact_centroid_px` integrates.
 
 The photometric chain, each step a control:
@@ -44,8 +44,7 @@ from ..camera import Camera
 from ..errors import CalibError
 from .circles import boundary_points_world
 
-__all__ = ["render_photo", "dot_visibility", "Visibility", "rim_pixels", "ALBEDO", 
-           "RIM_POINTS",
+__all__ = ["render_photo", "dot_visibility", "Visibility", "rim_pixels", "ALBEDO", "RIM_POINTS",
            "HIDDEN_REASONS"]
 
 # Reflectances (fraction of white) of the plate and of a dot, by the dots' polarity.
@@ -53,7 +52,7 @@ ALBEDO = {"dark": {"plate": 0.85, "dot": 0.10}, "bright": {"plate": 0.30, "dot":
 BACKGROUND = 0.06  # the room behind the rig
 AMBIENT = 0.35  # light a plate gets whatever its direction
 LIGHT_CAM = np.array([-0.35, -0.5, -1.0]) / np.linalg.norm([-0.35, -0.5, -1.0])  # towards the light, camera frame
-RIM_POINTS = 32  # rim polygon: its centroid is within ~5e-4 px of the disk's (1e-4 at 64, twice the time)
+RIM_POINTS = 32  # rim polygon: its centroid is within ~4e-4 px of the disk's (1e-4 at 64, twice the time)
 EDGE_SEGMENTS = 24  # a plate edge becomes this many chords, so that distortion bends it
 _SHIFT = 6  # fractional bits of cv2.fillPoly's vertex coordinates
 _LIFT_MM = 1e-3  # rays to the camera start this far in front of the plate
