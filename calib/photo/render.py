@@ -312,11 +312,15 @@ def render_photo(camera: Camera, rig, *, dot_radius_mm: float = 5.0, blur_px: fl
     if drawn.any():
         coverage = _dot_coverage(image.shape, rim_pixels(camera, X[drawn], n[drawn], dot_radius_mm))
         # A dot changes the reflectance under it; the irradiance is its plate's.
-        image *= 1.0 + (albedo["dot"] / albedo["plate"] - 1.0) * coverage
+        coverage *= albedo["dot"] / albedo["plate"] - 1.0
+        coverage += 1.0
+        image *= coverage
     if gradient:
         H, W = image.shape
-        ramp = (np.arange(W)[None, :] / max(W - 1, 1) + np.arange(H)[:, None] / max(H - 1, 1)) / 2.0 - 0.5
-        image *= (1.0 + gradient * ramp).astype(np.float32)
+        # 1 + gradient ((u / (W - 1) + v / (H - 1)) / 2 - 1/2), as an outer sum in float32.
+        along_u = np.linspace(-gradient / 4, gradient / 4, W, dtype=np.float32)
+        along_v = np.linspace(1 - gradient / 4, 1 + gradient / 4, H, dtype=np.float32)
+        image *= np.add.outer(along_v, along_u)
     if blur_px > 0:
         image = cv2.GaussianBlur(image, (0, 0), sigmaX=float(blur_px), borderType=cv2.BORDER_REPLICATE)
     image *= 255.0
