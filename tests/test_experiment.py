@@ -69,7 +69,8 @@ def test_linear_batches_equal_single_solves():
         # times rounding); the batch's refined Gram path is tested against it in test_study_fast.py.
         np.testing.assert_allclose([ph[n][k] for n in ("alpha", "beta", "theta", "u0", "v0")],
                                    [ch.alpha, ch.beta, ch.theta, ch.u0, ch.v0], rtol=1e-9)
-        np.testing.assert_allclose(ph["t"][k], ch.t_cam_world_mm, rtol=1e-8)
+        # t relative to its own size: a t_x of 0.8 mm in a t of 600 mm carries that 1e-10 of |t|.
+        np.testing.assert_allclose(ph["t"][k], ch.t_cam_world_mm, atol=1e-9 * np.linalg.norm(ch.t_cam_world_mm))
         # m34's single solve is good to cond eps ~ 1e-10; the batch scales the columns.
         np.testing.assert_allclose([pm[n][k] for n in ("alpha", "beta", "u0", "v0")],
                                    [cm.alpha, cm.beta, cm.u0, cm.v0], rtol=1e-8)
