@@ -59,16 +59,21 @@ class LabServer:
     compute_workers : int
         Processes that compute the labs (:class:`app.lab.pool.ComputePool`), so that
         this process only renders and sends; 0 computes here.
+    classroom : Classroom, optional
+        Class mode (:class:`app.classroom.Classroom`): a lecturer leads, the students follow.
     """
 
     def __init__(self, *, host: str = "127.0.0.1", port: int = 8080, scene: str = DEFAULT_SCENE,
                  data: PointsFile | None = None, rig: Rig | None = None, verbose: bool = False, homework=None,
-                 compute_workers: int = COMPUTE_WORKERS):
+                 compute_workers: int = COMPUTE_WORKERS, classroom=None):
         import viser
 
         load_scene(scene)  # an unknown scene is a CalibError now, not in every browser
         _check_address(host)
         self.scene, self.data, self.rig, self.homework = scene, data, rig, homework
+        # Class mode (calib-lab serve --class): every lab is a ClassLab of this Classroom.
+        self.classroom = classroom
+        self._new_lab = BrowserLab if classroom is None else classroom.lab
         self.labs: dict[int, BrowserLab] = {}
         self.pool = ComputePool(compute_workers, prerender=prerender) if compute_workers > 0 else None
         self._lock = threading.Lock()
@@ -92,7 +97,7 @@ class LabServer:
 
     def _connect(self, client) -> None:
         try:
-            lab = BrowserLab(client, scene=self.scene, data=self.data, rig=self.rig, homework=self.homework,
+            lab = self._new_lab(client, scene=self.scene, data=self.data, rig=self.rig, homework=self.homework,
                              pool=self.pool)
         except Exception:  # one page that cannot be built must not stop the server
             log.exception("could not build the lab of client %s", client.client_id)
@@ -104,6 +109,8 @@ class LabServer:
         with self._lock:
             lab = self.labs.pop(client.client_id, None)
         if lab is not None:
+            if self.classroom is not None:
+                self.classroom.left(lab)
             lab.close()
 
     def stop(self) -> None:
@@ -111,6 +118,8 @@ class LabServer:
             labs, self.labs = list(self.labs.values()), {}
         for lab in labs:
             lab.close()
+        if self.classroom is not None:
+            self.classroom.close()
         if self.pool is not None:
             self.pool.close()
         self.server.stop()

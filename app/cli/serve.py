@@ -22,6 +22,10 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scene", default=DEFAULT_SCENE, choices=list_scenes(), help="the rig each lab starts on")
     parser.add_argument("--data", metavar="FILE",
                         help="a points file ('X Y Z u v' a line) each lab starts on (no truth: real data)")
+    parser.add_argument("--class", dest="class_mode", action="store_true",
+                        help="a class: the lecturer (with the printed token) leads, the students follow")
+    parser.add_argument("--class-dir", metavar="DIR",
+                        help="with --class: keep every homework hand-in in DIR as it arrives (a restart keeps them)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -34,17 +38,57 @@ def run(args: argparse.Namespace) -> int:
         raise CalibError(f"--port must lie in 0..65535, got {args.port}")
     data = read_points(args.data, max_points=MAX_FILE_POINTS) if args.data else None
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    classroom = _classroom(args)
     try:
-        server = LabServer(host=args.host, port=args.port, scene=args.scene, data=data)
+        server = LabServer(host=args.host, port=args.port, scene=args.scene, data=data, classroom=classroom)
     except OSError as exc:
         raise CalibError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}") from None
     print(f"Calib Lab is running: open {server.url} in a browser", flush=True)
     if args.host in ("0.0.0.0", "::"):
         print(f"  (listening on every network: students open http://<this machine's address>:{server.port})",
               flush=True)
+    if classroom is not None:
+        _print_class(server, classroom, args)
     print("Press Ctrl+C to stop.", flush=True)
     try:
         while True:
             time.sleep(3600)
     finally:
         server.stop()
+
+
+def _classroom(args):
+    """The class of ``--class`` (None without it); ``--class-dir`` alone is an error."""
+    from calib.errors import CalibError
+
+    if not getattr(args, "class_mode", False):
+        if getattr(args, "class_dir", None):
+            raise CalibError("--class-dir keeps a class's hand-ins: add --class")
+        return None
+    from app.classroom import Classroom
+
+    return Classroom(class_dir=args.class_dir)
+
+
+def _lan_address() -> str:
+    """This machine's address on the network a student reaches it by (no packet is sent)."""
+    import socket
+
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.connect(("10.255.255.255", 1))  # UDP connect only picks the outgoing interface
+            return s.getsockname()[0]
+    except OSError:
+        return "<this machine's address>"
+
+
+def _print_class(server, classroom, args) -> None:
+    """The two addresses: the students', and the lecturer's with the token (shown here only)."""
+    everywhere = args.host in ("0.0.0.0", "::")
+    student = f"http://{_lan_address()}:{server.port}" if everywhere else server.url
+    print(f"  students open:     {student}", flush=True)
+    print(f"  lecturer opens:    {server.url}  and types the lecturer token {classroom.token}", flush=True)
+    print("                     (tab Class, 'I am the lecturer'; do not show this terminal on the projector)",
+          flush=True)
+    if args.class_dir:
+        print(f"  hand-ins are kept in {classroom.homework.directory}", flush=True)

@@ -1,0 +1,204 @@
+"""ClassLab: a browser's lab in a class, which follows the lecturer or explores on its own.
+
+A :class:`app.browser_lab.BrowserLab` (the same controls and views) with the
+class panel (:mod:`app.classroom.student_panel`) and, after the token, the
+lecturer's (:mod:`app.classroom.lecturer_panel`). While it follows, the lab's
+own computation is idle: the views show the lecturer's result, computed once
+for the class (:mod:`app.classroom.follow`). Touching a control while
+following detaches first, so the change is the student's own.
+"""
+
+from __future__ import annotations
+
+import logging
+import secrets
+
+from app import controls as ctl
+from app.browser_lab import BrowserLab
+from app.lab.compute import compute
+from app.lab.result import LabResult
+from calib.errors import CalibError
+
+from . import lecturer_panel, student_panel
+from .experiment import Report
+from .roster import RateLimit
+
+__all__ = ["ClassLab"]
+
+log = logging.getLogger(__name__)
+
+_SEED_RANGE = 10**6
+
+
+class ClassLab(BrowserLab):
+    """One browser's lab in a class (``classroom``: the :class:`app.classroom.classroom.Classroom`)."""
+
+    def __init__(self, client, *, classroom, pool=None, **kwargs):
+        self.classroom = classroom
+        self.following = True  # before the lab starts: its first result may arrive at once
+        self.lecturer: lecturer_panel.LecturerPanel | None = None
+        self._pool = pool
+        self._handins = RateLimit(per_s=0.2, burst=3)  # a hand-in each 5 s, three at once
+        self._claims = RateLimit(per_s=0.1, burst=3)
+        self._round_report: Report | None = None
+        self.problem = None
+        super().__init__(client, pool=pool, **kwargs)
+        self.student = student_panel.build(client.gui, self)
+
+    @property
+    def client_id(self) -> int:
+        return int(self.client.client_id)
+
+    @property
+    def is_lecturer(self) -> bool:
+        return self.classroom.roster.is_lecturer(self.client_id)
+
+    # -- the views: own results, or the lecturer's --------------------------------------------
+    def _render(self, result: LabResult) -> None:
+        if self.is_lecturer:
+            BrowserLab._render(self, result)
+            self.classroom.lecturer_result(self, result)
+        elif not self.following or self.classroom.broadcast.latest is None:
+            BrowserLab._render(self, result)
+
+    def show_followed(self, result: LabResult) -> None:
+        """Show the lecturer's result and setting (in the broadcast thread)."""
+        if not self.following or result is None:
+            return
+        ctl.sync_controls(self.controls, result.state, n_points=len(result.points_world_mm)
+                          if result.state.use_file else None)
+        BrowserLab._render(self, result)
+
+    # -- following ----------------------------------------------------------------------------
+    def detach(self) -> None:
+        """Explore on my own: the lab continues from the lecturer's setting, as the student's."""
+        if not self.following:
+            return
+        self.following = False
+        self.classroom.roster.set_following(self.client_id, False)
+        latest = self.classroom.broadcast.latest
+        if latest is not None:
+            self.session.transform(lambda s: latest.state.replace(use_file=False) if not s.use_file else latest.state)
+        self._show_follow()
+
+    def attach(self) -> None:
+        """Back to the lecturer: the lecturer's newest view, and every one after it."""
+        self.following = True
+        self.classroom.roster.set_following(self.client_id, True)
+        self._show_follow()
+        latest = self.classroom.broadcast.latest
+        if latest is not None:
+            self.session.submit(lambda: self.show_followed(latest))
+
+    def _show_follow(self) -> None:
+        s = self.student
+        s.follow.content = student_panel.follow_html(self.following)
+        s.detach.visible, s.attach.visible = self.following, not self.following
+        self.classroom.changed()
+
+    def _own(self) -> None:
+        if self.following and not self.is_lecturer:
+            self.detach()
+
+    # Every action of a control is the student's own: detach first.
+    def update(self, **changes) -> None:
+        self._own()
+        super().update(**changes)
+
+    def set_use_file(self, flag: bool) -> None:
+        self._own()
+        super().set_use_file(flag)
+
+    def reset(self) -> None:
+        self._own()
+        super().reset()
+
+    def choose_scene(self, name: str) -> None:
+        self._own()
+        super().choose_scene(name)
+
+    def random_camera(self) -> None:
+        self._own()
+        super().random_camera()
+
+    def load_upload(self, name: str, content: bytes) -> None:
+        self._own()
+        super().load_upload(name, content)
+
+    # -- the lecturer -------------------------------------------------------------------------
+    def claim(self, text: str) -> None:
+        if not self._claims.allow():
+            self.student.token.value = ""
+            return
+        if self.classroom.claim(self, text):
+            self.following = False
+            self.student.token.value = ""  # the token leaves the page at once (a projector shows it)
+            self.student.lecturer_folder.visible = False
+            self.student.detach.visible = self.student.attach.visible = False
+            self.student.follow.content = '<div class="cl" data-calib="follow-state" data-lecturer="true"><p>You lead the class.</p></div>'
+            self.lecturer = lecturer_panel.build(self.student.panel, self.client.gui, self)
+            self.session.submit(lambda: self.classroom.lecturer_result(self, self.session.last_result))
+        else:
+            self.student.token.value = ""
+
+    def start_round(self) -> None:
+        self.session.submit(lambda: self.classroom.start_round(self))
+
+    def hand_out(self, kind: str) -> None:
+        self.session.submit(lambda: self.classroom.hand_out(self, kind))
+
+    def refresh_class(self) -> None:
+        self.classroom.changed()
+
+    def download_report(self) -> None:
+        if self.is_lecturer:
+            self.client.send_file_download("class-report.csv", self.classroom.homework.report_csv().encode("utf-8"))
+
+    # -- a round of the class experiment, in this lab's worker ---------------------------------
+    def solve_round(self, number: int, state, rig, bound: dict[str, float]) -> None:
+        """Solve the lecturer's camera and method with this lab's own noise; report it to the class."""
+        def job() -> None:
+            own = state.replace(seed=secrets.randbelow(_SEED_RANGE))
+            solve = self._pool.compute if self._pool is not None else compute
+            result = solve(own, None, rig=rig)
+            if result.derivation is None:
+                self.classroom.report(self, number, None, result.error or "the method failed")
+                return
+            est = result.derivation.estimate
+            params = est.camera.parameters()
+            sigma = {k: float(est.sigma[k]) if est.sigma and k in est.sigma else bound.get(k, float("nan"))
+                     for k in params}
+            self.classroom.report(self, number, Report(str(self.client_id), params, sigma), None)
+
+        self.session.submit(job)
+
+    # -- the class homework -------------------------------------------------------------------
+    def get_problem(self, name: str) -> None:
+        self.session.submit(lambda: self._get_problem(name))
+
+    def _get_problem(self, name: str) -> None:
+        tab = self.student.homework
+        try:
+            problem = self.classroom.homework.problem_for(name)
+        except CalibError as exc:
+            tab.say(str(exc))
+            return
+        self.problem, self.problem_name = problem, name
+        tab.show_problem(problem.kind, problem.seed)
+
+    def hand_in(self) -> None:
+        self.session.submit(self._hand_in)
+
+    def _hand_in(self) -> None:
+        tab = self.student.homework
+        if self.problem is None:
+            tab.say("get your problem first (type your name above)")
+            return
+        if not self._handins.allow():
+            tab.say("You handed in a moment ago: wait a few seconds and check again.")
+            return
+        values, errors = tab.check_here()
+        try:
+            self.classroom.submit(self, self.problem_name, self.problem, values)
+        except CalibError as exc:
+            tab.say(str(exc))

@@ -1,0 +1,239 @@
+"""Classroom: the class's shared state: the token, who is here, follow-me, the experiment, the homework.
+
+One object per ``calib-lab serve --class``. Every lecturer action checks the
+caller's role here (a student's browser has no lecturer controls, and a call
+from one is refused). The lecturer's panel and the students' "where you are"
+are refreshed by one thread, at most a few times a second, from the newest
+class state.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+
+from calib.errors import CalibError
+from calib.study import run_experiment
+from scenes import load_scene
+
+from . import lecturer_panel, student_panel
+from .class_lab import ClassLab
+from .experiment import Report, pool_reports
+from .follow import Broadcast
+from .homework import ClassHomework
+from .roster import Roster
+from .token import matches, new_token, redacted
+
+__all__ = ["Classroom"]
+
+log = logging.getLogger(__name__)
+
+_REFRESH_S = 0.25  # the lecturer's panel and the students' positions, at most 4 times a second
+
+
+class Classroom:
+    """The shared state of one class.
+
+    Parameters
+    ----------
+    token : str, optional
+        The lecturer's token; a fresh one by default (:func:`app.classroom.token.new_token`).
+    class_dir : path, optional
+        Where hand-ins are kept (``--class-dir``).
+    """
+
+    def __init__(self, *, token: str | None = None, class_dir=None):
+        self.token = token or new_token()
+        self.roster = Roster()
+        self.labs: dict[int, ClassLab] = {}
+        self.lecturer_id: int | None = None
+        self.homework = ClassHomework(load_scene, class_dir)
+        self.broadcast = Broadcast(self._followers)
+        self._lock = threading.Lock()
+        self.round_no = 0
+        self.round_truth: dict[str, float] = {}
+        self.round_reports: dict[int, Report] = {}
+        self.round_heading = None
+        self._dirty = threading.Event()
+        self._closed = False
+        self._refresher = threading.Thread(target=self._refresh_loop, name="calib-lab-class", daemon=True)
+        self._refresher.start()
+
+    # -- the server's hooks -------------------------------------------------------------------
+    def lab(self, client, **kwargs) -> ClassLab:
+        """Build a browser's lab (the server's ``on_client_connect``)."""
+        self.roster.join(int(client.client_id))
+        try:
+            lab = ClassLab(client, classroom=self, **kwargs)
+        except Exception:
+            self.roster.leave(int(client.client_id))
+            raise
+        with self._lock:
+            self.labs[lab.client_id] = lab
+        if self.broadcast.latest is not None:
+            lab.session.submit(lambda: lab.show_followed(self.broadcast.latest))
+        self._join_round(lab)
+        self.changed()
+        return lab
+
+    def left(self, lab) -> None:
+        with self._lock:
+            self.labs.pop(lab.client_id, None)
+            if self.lecturer_id == lab.client_id:
+                self.lecturer_id = None
+        self.roster.leave(lab.client_id)
+        self.changed()
+
+    def close(self) -> None:
+        self._closed = True
+        self._dirty.set()
+        self.broadcast.close()
+        self.homework.close()
+
+    # -- follow me ----------------------------------------------------------------------------
+    def _followers(self) -> list[ClassLab]:
+        with self._lock:
+            labs = dict(self.labs)
+        return [labs[k] for k in self.roster.followers() if k in labs]
+
+    def lecturer_result(self, lab, result) -> None:
+        if result is not None and lab.client_id == self.lecturer_id:
+            self.broadcast.publish(result)
+
+    def claim(self, lab, text: str) -> bool:
+        """The lecturer's token typed in ``lab``'s page: on a match that browser leads."""
+        if not matches(text, self.token):
+            log.warning("calib-lab class: a wrong lecturer token from client %s", lab.client_id)
+            return False
+        with self._lock:
+            self.lecturer_id = lab.client_id
+        self.roster.make_lecturer(lab.client_id)
+        log.warning("calib-lab class: client %s leads (token %s)", lab.client_id, redacted(self.token))
+        self.changed()
+        return True
+
+    def _is_lecturer(self, lab) -> bool:
+        return lab.client_id == self.lecturer_id and self.roster.is_lecturer(lab.client_id)
+
+    # -- the class experiment ---------------------------------------------------------------
+    def start_round(self, lab) -> None:
+        """A new round on the lecturer's camera and method (in the lecturer's lab's worker)."""
+        if not self._is_lecturer(lab):
+            return
+        panel = lab.lecturer
+        state, result = lab.session.state, lab.session.last_result
+        try:
+            if state.use_file or result is None or result.true_camera is None:
+                raise CalibError("a class experiment needs a synthetic scene (a points file has no truth)")
+            if state.sigma_px <= 0:
+                raise CalibError("set the noise above 0: with none every student gets the same estimate")
+            cam = result.true_camera
+            visible = result.points_world_mm
+            bound_run = run_experiment(cam, visible, noise_px=[state.sigma_px], trials=2, methods=["homogeneous"],
+                                       distortion_terms=len(cam.kappa))
+        except CalibError as exc:
+            panel.round_status.content = f'<div class="cl"><p class="cl-error">{lecturer_panel.esc(exc)}</p></div>'
+            return
+        bound = {name: float(b) for name, b in zip(bound_run.parameters, bound_run.bound[0])}
+        with self._lock:
+            self.round_no += 1
+            self.round_state, self.round_rig, self.round_bound = state, result.rig, bound
+            self.round_truth = cam.parameters()
+            self.round_reports = {}
+            self.round_heading = (f"Round {self.round_no}: {state.method}, noise {state.sigma_px:g} px, "
+                                  f"{len(visible)} points")
+            number, labs = self.round_no, [self.labs[k] for k in self.roster.students() if k in self.labs]
+        panel.round_status.content = f'<div class="cl"><p>{lecturer_panel.esc(self.round_heading)} started.</p></div>'
+        for student in labs:
+            self._join_round(student)
+        self.changed()
+
+    def _join_round(self, lab) -> None:
+        with self._lock:
+            if not self.round_no or lab.client_id == self.lecturer_id:
+                return
+            args = (self.round_no, self.round_state, self.round_rig, self.round_bound)
+        lab.student.position.content = student_panel.position_html({}, None, self.round_heading)
+        lab.solve_round(*args)
+
+    def report(self, lab, number: int, report: Report | None, error: str | None) -> None:
+        with self._lock:
+            if number != self.round_no:
+                return  # a late report of an old round
+            if report is not None:
+                self.round_reports[lab.client_id] = report
+        if error is not None:
+            lab.student.position.content = f'<div class="cl"><p class="cl-error">{student_panel.esc(error)}</p></div>'
+        self.changed()
+
+    def pools(self, names) -> dict:
+        with self._lock:
+            reports, truth = list(self.round_reports.values()), dict(self.round_truth)
+        return pool_reports(reports, truth, names) if truth else {}
+
+    # -- the class homework -------------------------------------------------------------------
+    def hand_out(self, lab, kind: str) -> None:
+        if not self._is_lecturer(lab):
+            return
+        try:
+            number = self.homework.hand_out(kind)
+        except CalibError as exc:
+            lab.lecturer.homework_status.content = f'<div class="cl"><p class="cl-error">{lecturer_panel.esc(exc)}</p></div>'
+            return
+        lab.lecturer.homework_status.content = (f'<div class="cl"><p>Homework round {number} ({lecturer_panel.esc(kind)}) '
+                                                'handed out: each student types a name and gets a problem.</p></div>')
+        with self._lock:
+            labs = [self.labs[k] for k in self.roster.students() if k in self.labs]
+        for student in labs:
+            student.student.homework.problem_html.content = (
+                f'<div class="cl"><p class="cl-big">The lecturer handed out a {lecturer_panel.esc(kind)} homework: '
+                'type your name and <b>Get my problem</b>.</p></div>')
+        self.changed()
+
+    def submit(self, lab, name: str, problem, values: dict):
+        row = self.homework.submit(name, problem, values)
+        self.changed()
+        return row
+
+    # -- refreshing the lecturer's panel and the students' positions -------------------------
+    def changed(self) -> None:
+        self._dirty.set()
+
+    def _refresh_loop(self) -> None:
+        while not self._closed:
+            self._dirty.wait()
+            if self._closed:
+                return
+            self._dirty.clear()
+            try:
+                self._refresh()
+            except Exception:  # a page that went away meanwhile: the next refresh starts afresh
+                log.exception("calib-lab class: refreshing the class views failed")
+            time.sleep(_REFRESH_S)
+
+    def _refresh(self) -> None:
+        with self._lock:
+            lecturer = self.labs.get(self.lecturer_id) if self.lecturer_id is not None else None
+            labs, reports, heading = dict(self.labs), dict(self.round_reports), self.round_heading
+        if lecturer is not None and lecturer.lecturer is not None:
+            panel = lecturer.lecturer
+            names = panel.chosen_names()
+            connected, following = self.roster.counts()
+            panel.counts.content = lecturer_panel.counts_html(connected, following)
+            pools = self.pools(names)
+            panel.pooled.content = lecturer_panel.pool_html(pools, heading)
+            rows = self.homework.rows()
+            panel.table.content = lecturer_panel.homework_html(rows)
+        else:
+            names = lecturer_panel.ROUND_PARAMETERS[:4]
+            pools = self.pools(names)
+        if not reports:
+            return
+        for client_id, report in reports.items():
+            lab = labs.get(client_id)
+            if lab is not None:
+                try:
+                    lab.student.position.content = student_panel.position_html(pools, report.estimate, heading)
+                except Exception:  # that browser left: the others go on
+                    log.exception("calib-lab class: could not update a student's position")

@@ -1,0 +1,97 @@
+"""Who is in the class: every connected browser, its role, whether it follows the lecturer.
+
+Thread-safe (viser's callbacks run in a thread pool). A browser is a member
+from its connection to its disconnection; the lecturer is the member whose
+browser typed the token.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+
+__all__ = ["Roster", "RateLimit"]
+
+
+class RateLimit:
+    """At most ``burst`` actions at once, refilled at ``per_s`` a second (a token bucket).
+
+    >>> r = RateLimit(per_s=0.0, burst=2)
+    >>> r.allow(), r.allow(), r.allow()
+    (True, True, False)
+    """
+
+    def __init__(self, per_s: float, burst: int):
+        self.per_s, self.burst = float(per_s), int(burst)
+        self._tokens = float(burst)
+        self._t = time.monotonic()
+        self._lock = threading.Lock()
+
+    def allow(self) -> bool:
+        with self._lock:
+            now = time.monotonic()
+            self._tokens = min(self.burst, self._tokens + (now - self._t) * self.per_s)
+            self._t = now
+            if self._tokens >= 1.0:
+                self._tokens -= 1.0
+                return True
+            return False
+
+
+@dataclass
+class _Member:
+    following: bool = True
+    lecturer: bool = False
+
+
+class Roster:
+    """client id -> role and following; counts for the lecturer's panel."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._members: dict[int, _Member] = {}
+
+    def join(self, client_id: int) -> None:
+        with self._lock:
+            self._members[client_id] = _Member()
+
+    def leave(self, client_id: int) -> None:
+        with self._lock:
+            self._members.pop(client_id, None)
+
+    def set_following(self, client_id: int, flag: bool) -> None:
+        with self._lock:
+            member = self._members.get(client_id)
+            if member is not None and not member.lecturer:
+                member.following = bool(flag)
+
+    def make_lecturer(self, client_id: int) -> None:
+        with self._lock:
+            member = self._members.get(client_id)
+            if member is not None:
+                member.lecturer, member.following = True, False
+
+    def is_lecturer(self, client_id: int) -> bool:
+        with self._lock:
+            member = self._members.get(client_id)
+            return bool(member and member.lecturer)
+
+    def is_following(self, client_id: int) -> bool:
+        with self._lock:
+            member = self._members.get(client_id)
+            return bool(member and member.following and not member.lecturer)
+
+    def followers(self) -> list[int]:
+        with self._lock:
+            return [k for k, m in self._members.items() if m.following and not m.lecturer]
+
+    def students(self) -> list[int]:
+        with self._lock:
+            return [k for k, m in self._members.items() if not m.lecturer]
+
+    def counts(self) -> tuple[int, int]:
+        """(students connected, students following)."""
+        with self._lock:
+            students = [m for m in self._members.values() if not m.lecturer]
+            return len(students), sum(m.following for m in students)

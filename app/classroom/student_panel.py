@@ -1,0 +1,118 @@
+"""A student's class panel: following or exploring, where their estimate falls, the class homework.
+
+Every browser in a class gets it (the lecturer's too, until the token is
+typed). Callbacks are one line: they call one action of the student's
+:class:`app.classroom.class_lab.ClassLab`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from calib.parameters import PARAMETERS
+
+from app.views.homework_tab import HomeworkTab
+from app.views.style import esc, fmt_num
+
+from .experiment import ParamPool, position
+from .token import MAX_TOKEN_CHARS
+
+__all__ = ["StudentPanel", "ClassHomeworkTab", "build", "follow_html", "position_html"]
+
+
+class ClassHomeworkTab(HomeworkTab):
+    """The Homework tab's boxes and feedback, for the problem the class hands out (no kind, seed or key)."""
+
+    def __init__(self, gui, lab):
+        self.lab = lab
+        gui.add_html('<div class="cl"><p><b>Class homework.</b> Type your name and get your own problem; '
+                     '<b>Check and hand in</b> checks your answers and hands them to the lecturer.</p></div>')
+        self.name = gui.add_text("your name", "", hint="as the lecturer should see it (at most 40 characters)")
+        self.get_button = gui.add_button("Get my problem")
+        self.get_button.on_click(lambda event: lab.get_problem(str(self.name.value)))
+        super().__init__(gui)
+        for handle in (self.kind, self.seed, self.new_button, self.key_button, self.problem_json_folder):
+            handle.visible = False  # the class's problem is handed out; the key is the lecturer's
+        self.check_button.label = "Check and hand in"
+        self.problem = None
+        self.problem_html.content = '<div class="cl"><p>Waiting for the lecturer to hand out a homework.</p></div>'
+
+    def show_problem(self, kind: str, seed: int) -> None:
+        """Draw the class's problem through the tab's own drawing (same kind and seed: same problem)."""
+        self.kind.value, self.seed.value = kind, int(seed)
+        self.draw()
+
+    def check(self) -> None:
+        self.lab.hand_in()
+
+    def check_here(self):
+        """The Homework tab's check (feedback in this page); returns (values, box errors)."""
+        HomeworkTab.check(self)
+        with self.lock:
+            return self._read_boxes()
+
+    def say(self, message: str) -> None:
+        self.feedback.content = f'<div class="cl" data-calib="homework-feedback"><p class="cl-error">{esc(message)}</p></div>'
+
+
+@dataclass
+class StudentPanel:
+    panel: object
+    follow: object
+    detach: object
+    attach: object
+    position: object
+    lecturer_folder: object
+    token: object
+    enter: object
+    homework: ClassHomeworkTab
+
+
+def build(gui, lab) -> StudentPanel:
+    """The class panel, docked above the controls; callbacks call ``lab``."""
+    panel = gui.add_panel()
+    with panel.add_tab("Class"):
+        follow = gui.add_html(follow_html(True))
+        detach = gui.add_button("Explore on my own", hint="your own setting from now on")
+        attach = gui.add_button("Back to the lecturer", visible=False)
+        pos = gui.add_html("")
+        folder = gui.add_folder("I am the lecturer", expand_by_default=False)
+        with folder:
+            token = gui.add_text("lecturer token", "", hint="printed by calib-lab serve --class")
+            enter = gui.add_button("Enter")
+    with panel.add_tab("Class homework"):
+        homework = ClassHomeworkTab(gui, lab)
+    panel.dock_above(gui.main_panel)
+    detach.on_click(lambda event: lab.detach())
+    attach.on_click(lambda event: lab.attach())
+    enter.on_click(lambda event: lab.claim(str(token.value or "")[:MAX_TOKEN_CHARS + 1]))
+    return StudentPanel(panel, follow, detach, attach, pos, folder, token, enter, homework)
+
+
+def follow_html(following: bool) -> str:
+    if following:
+        text = "You follow the lecturer: your lab shows the lecturer's setting."
+    else:
+        text = "You explore on your own: your setting is yours. <b>Back to the lecturer</b> follows again."
+    return f'<div class="cl" data-calib="follow-state" data-following="{str(following).lower()}"><p>{text}</p></div>'
+
+
+def position_html(pools: dict[str, ParamPool], mine: dict[str, float] | None, heading: str) -> str:
+    """Where this student's estimate lies in the class, parameter by parameter."""
+    if mine is None:
+        return (f'<div class="cl" data-calib="class-position"><p>{esc(heading)}: your lab is solving the '
+                f'lecturer\'s camera with its own noise…</p></div>')
+    rows = []
+    for name, pool in pools.items():
+        p = PARAMETERS[name]
+        x = mine.get(name)
+        share = position(pool, x) if x is not None else float("nan")
+        where = "—" if not np.isfinite(share) else f"{100 * share:.0f} % of the class below you"
+        rows.append(f'<tr data-param="{esc(name)}"><td>{esc(p.symbol)}</td><td>{fmt_num(p.shown(x), 7)}</td>'
+                    f'<td>{fmt_num(p.shown(pool.mean), 7) if pool.n else "—"}</td>'
+                    f'<td>{fmt_num(p.shown(pool.truth), 7)}</td><td>{esc(where)}</td></tr>')
+    return (f'<div class="cl" data-calib="class-position"><h4>{esc(heading)}</h4><table class="cl-results">'
+            '<tr><th></th><th>yours</th><th>class mean</th><th>truth</th><th>where you are</th></tr>'
+            + "".join(rows) + "</table></div>")
