@@ -1,0 +1,221 @@
+"""The classroom with real websocket clients (app.bench.headless_client): follow, detach, token, rounds, homework.
+
+The pooling is checked against the students' reports recomputed independently
+(numpy on the reported numbers); the class CSV against ``calib-lab homework
+grade`` run on the same hand-ins; ``--class-dir`` by a second server on the
+same folder.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from app.classroom import Classroom
+from app.classroom.experiment import COVERAGE_EXPECTED, Report, pool_reports, position
+from app.classroom.homework import ClassHomework, clean_name, seed_for
+from app.classroom.token import matches
+from calib.errors import CalibError
+from calib.homework import key_for
+from scenes import load_scene
+
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
+
+
+def _wait(cond, timeout=60.0) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+@pytest.fixture
+def school(tmp_path):
+    """A class server and three headless browsers: the lecturer (token typed) and two students."""
+    from app.bench.headless_client import HeadlessClient
+    from app.server import LabServer
+    from app.viser_private import control_id
+
+    cls = Classroom(class_dir=tmp_path / "class")
+    srv = LabServer(host="127.0.0.1", port=0, classroom=cls, compute_workers=0)
+    clients = []
+    try:
+        clients += [HeadlessClient(srv.port) for _ in range(3)]
+        assert _wait(lambda: len(srv.labs) == 3)
+        labs = [srv.labs[k] for k in sorted(srv.labs)]
+        for lab in labs:
+            assert lab.session.wait_idle(60)
+        send = lambda i, handle, value: clients[i].send_gui_update(control_id(handle), value)  # noqa: E731
+        send(0, labs[0].student.token, cls.token)
+        time.sleep(0.15)  # text boxes: the value arrives before the click
+        send(0, labs[0].student.enter, True)
+        assert _wait(lambda: labs[0].lecturer is not None)
+        yield cls, srv, labs, send
+    finally:
+        for c in clients:
+            c.close()
+        srv.stop()
+
+
+def test_lecturer_slider_moves_followers_and_detached_student_stays(school):
+    cls, srv, (lec, a, b), send = school
+    assert cls.roster.counts() == (2, 2)
+    send(0, lec.controls.inputs["alpha"], 1111.0)
+    assert _wait(lambda: all(s.controls.inputs["alpha"].value == 1111.0 for s in (a, b)))
+    assert _wait(lambda: "1111" in a.derivation.html.content if hasattr(a.derivation, "html") else True)
+    send(2, b.student.detach, True)
+    assert _wait(lambda: cls.roster.counts() == (2, 1))
+    send(0, lec.controls.inputs["alpha"], 1234.0)
+    assert _wait(lambda: a.controls.inputs["alpha"].value == 1234.0)
+    assert cls.broadcast.wait_idle(30)
+    b.session.wait_idle(30)
+    assert b.controls.inputs["alpha"].value == 1111.0 and b.session.state.alpha == 1111.0  # not moved
+    send(2, b.student.attach, True)  # back to the lecturer: the lecturer's newest setting
+    assert _wait(lambda: b.controls.inputs["alpha"].value == 1234.0)
+    assert cls.roster.counts() == (2, 2)
+
+
+def test_a_follower_touching_a_control_explores_on_their_own(school):
+    cls, srv, (lec, a, b), send = school
+    send(1, a.controls.inputs["beta"], 1000.0)
+    assert _wait(lambda: not a.following and a.session.state.beta == 1000.0)
+    send(0, lec.controls.inputs["alpha"], 1300.0)
+    assert _wait(lambda: b.controls.inputs["alpha"].value == 1300.0)
+    assert a.session.state.alpha != 1300.0
+
+
+def test_wrong_or_missing_token_gets_nothing_of_the_lecturers(school):
+    cls, srv, (lec, a, b), send = school
+    for text in ("", "x" * 5000, cls.token[:-1] + ("A" if cls.token[-1] != "A" else "B")):
+        send(1, a.student.token, text)
+        time.sleep(0.15)
+        send(1, a.student.enter, True)
+    time.sleep(0.5)
+    a.session.wait_idle(30)
+    assert a.lecturer is None and not cls.roster.is_lecturer(a.client_id)
+    assert cls.token not in a.student.token.value
+    cls.start_round(a)  # called directly, as a forged message could: refused
+    cls.hand_out(a, "dlt")
+    assert cls.round_no == 0 and cls.homework.kind is None
+    assert not matches("", cls.token) and matches(cls.token, cls.token)
+
+
+def test_class_experiment_pools_the_students_reports(school):
+    cls, srv, (lec, a, b), send = school
+    send(0, lec.controls.inputs["sigma_px"], 1.0)
+    assert _wait(lambda: lec.session.state.sigma_px == 1.0)
+    lec.session.wait_idle(30)
+    send(0, lec.lecturer.start_round, True)
+    assert _wait(lambda: len(cls.round_reports) == 2)
+    reports = list(cls.round_reports.values())
+    truth = lec.session.last_result.true_camera.parameters()
+    assert reports[0].estimate["alpha"] != reports[1].estimate["alpha"]  # each its own noise
+    assert _wait(lambda: 'data-n="2"' in lec.lecturer.pooled.content)
+    for name in ("alpha", "u0"):
+        x = np.array([r.estimate[name] for r in reports])
+        s = np.array([r.sigma[name] for r in reports])
+        covered = int(np.sum(np.abs(x - truth[name]) <= s))
+        assert f'data-param="{name}" data-n="2" data-covered="{covered}"' in lec.lecturer.pooled.content
+        assert f'data-mean="{np.mean(x):.12g}"' in lec.lecturer.pooled.content
+    assert _wait(lambda: "where you are" in a.student.position.content)
+
+
+def test_pooling_matches_an_independent_count():
+    rng = np.random.default_rng(4)
+    truth = {"alpha": 970.0}
+    reports = [Report(str(i), {"alpha": 970.0 + rng.normal(0, 2.0)}, {"alpha": 2.0}) for i in range(500)]
+    p = pool_reports(reports, truth, ("alpha",))["alpha"]
+    x = np.array([r.estimate["alpha"] for r in reports])
+    assert p.n == 500 and p.counts.sum() == 500
+    assert p.mean == pytest.approx(x.mean()) and p.sd == pytest.approx(x.std(ddof=1))
+    assert p.coverage == pytest.approx(np.mean(np.abs(x - 970.0) <= 2.0))
+    assert abs(p.coverage - COVERAGE_EXPECTED) < 0.07  # Gaussian with the right sigma: about 68 %
+    assert np.array_equal(p.counts, np.histogram(np.clip(x, p.edges[0], p.edges[-1]), p.edges)[0])
+    assert position(p, 970.0) == pytest.approx(np.mean(x < 970.0))
+    biased = pool_reports([Report("b", {"alpha": 980.0}, {"alpha": 2.0})], truth, ("alpha",))["alpha"]
+    assert biased.coverage == 0.0 and math.isnan(biased.sd)
+
+
+def test_hostile_name_is_text_and_bounded():
+    assert clean_name("  Ada   Lovelace ") == "Ada Lovelace"
+    for bad in ("", "x" * 41, "=HYPERLINK(1)", "a\x00b"):
+        with pytest.raises(CalibError):
+            clean_name(bad)
+    from app.classroom.lecturer_panel import homework_html
+    from calib.homework.grade import GradeRow
+
+    html = homework_html([GradeRow("<img src=x onerror=alert(1)>", "f", "p<b>", "dlt", None, "<script>")])
+    assert "<img" not in html and "&lt;img src=x onerror=alert(1)&gt;" in html and "<script>" not in html
+    assert seed_for("Ada", 1) == seed_for(" ada ", 1) != seed_for("Ada", 2)
+
+
+def _answers(problem, wrong=False):
+    key = key_for(problem)
+    values = {k: np.asarray(key.values[k], dtype=float) for k in key.values}
+    if wrong:
+        values["alpha"] = values["alpha"] * 2
+        values.pop("tz", None)
+    return values
+
+
+def test_homework_csv_equals_homework_grade_and_survives_a_restart(tmp_path):
+    folder = tmp_path / "class"
+    hw = ClassHomework(load_scene, folder)
+    hw.hand_out("decompose-m34")
+    names = ["Ada", "<img src=x onerror=alert(1)>", "Émile Borel"]
+    for i, name in enumerate(names):
+        p = hw.problem_for(name)
+        hw.submit(name, p, _answers(p, wrong=i == 1))
+        if i == 0:
+            hw.submit(name, p, _answers(p, wrong=True))  # handed in twice: the latest counts, as a file would
+    out = tmp_path / "grade.csv"
+    run = subprocess.run([sys.executable, "-m", "app.cli.main", "homework", "grade", str(folder / "problems"),
+                          str(folder / "submissions"), "--out", str(out)], capture_output=True, text=True)
+    assert run.returncode in (0, 1), run.stderr
+    assert hw.report_csv() == out.read_text(encoding="utf-8")
+    assert len((folder / "submissions.jsonl").read_text().splitlines()) == 4  # every hand-in, as it arrived
+    again = ClassHomework(load_scene, folder)  # a restarted server on the same folder
+    assert again.kind == "decompose-m34" and again.round == 1
+    assert again.report_csv() == hw.report_csv()
+    assert again.problem_for("Ada").id == hw.problem_for("Ada").id
+
+
+def test_class_dir_survives_a_killed_server(tmp_path):
+    """A real ``calib-lab serve --class --class-dir`` process: a hand-in, kill -9, a new server still has it."""
+    folder = tmp_path / "class"
+    code = f"""
+import sys
+from app.classroom.homework import ClassHomework
+from app.server import LabServer
+from app.classroom import Classroom
+from scenes import load_scene
+from calib.homework import key_for
+import numpy as np, time
+cls = Classroom(class_dir={str(folder)!r})
+srv = LabServer(host='127.0.0.1', port=0, classroom=cls, compute_workers=0)
+cls.homework.hand_out('dlt')
+p = cls.homework.problem_for('Ada')
+k = key_for(p)
+cls.homework.submit('Ada', p, {{n: np.asarray(k.values[n]) for n in k.values}})
+print('handed', flush=True)
+time.sleep(600)
+"""
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert any(line.strip() == "handed" for line in proc.stdout)  # viser's banner first
+    finally:
+        proc.kill()
+        proc.wait(30)
+    again = Classroom(class_dir=folder)
+    try:
+        rows = again.homework.rows()
+        assert [r.student for r in rows] == ["Ada"] and rows[0].status == "all correct"
+    finally:
+        again.close()
