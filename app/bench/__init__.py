@@ -48,6 +48,7 @@ SECTIONS: dict[str, Section] = {
     "methods": _lazy("methods"),  # each linear solve beside the textbook SVD, n = 491 .. 100,000
     "refine": _lazy("refine"),  # refine beside OpenCV calibrateCamera on the Oulu data (and the radial centers)
     "experiment": _lazy("experiment"),  # Monte Carlo: 100 trials x 8 noise levels, batched versus trial by trial
+    "class": _lazy("classroom"),  # the lecturer's drag to 1, 30, 100 followers' views; server CPU per update
     "lab": _lazy("lab"),  # slider change to all views sent: p50/p95, 491 and 10,000 points, 1 and 30 clients
 }
 

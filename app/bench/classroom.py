@@ -1,0 +1,148 @@
+"""Bench section ``class``: the lecturer's drag to every follower's views, and the server's CPU per update.
+
+A real class server (:class:`app.server.LabServer` with an
+:class:`app.classroom.Classroom`) and browser-less websocket clients in another
+process (:class:`app.bench.headless_client.HeadlessClient`): one lecturer
+(who typed the token) drags alpha at 20 messages a second; 1, 30 or 100
+students follow. For each value sent and each follower, the latency is the time
+from its sending to the end of the first rendering in that follower's page
+that shows it or a newer value. The server's CPU (this process, and the
+compute workers) per lecturer update shows what following costs: the lecturer's
+state is computed once whatever the class size; what grows is the writing of
+each follower's views.
+
+Targets on a 2-core machine: p95 <= 150 ms (30 followers), <= 300 ms (100).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+
+from .lab import DRAG_HZ, _pool_cpu_s, _percentile
+
+__all__ = ["run", "follow_drag"]
+
+TARGETS_MS = {30: 150.0, 100: 300.0}
+_TIMEOUT_S = 180.0
+
+
+def _clients_process(port: int, n_followers: int, duration_s: float, conn) -> None:
+    """In a child process: the lecturer and the followers connect; the lecturer claims, then drags."""
+    from app.bench.headless_client import HeadlessClient
+
+    lecturer = HeadlessClient(port)
+    time.sleep(0.5)  # the lecturer first: client id 0
+    followers = [HeadlessClient(port) for _ in range(n_followers)]
+    conn.send("connected")
+    token_id, enter_id, token = conn.recv()
+    lecturer.send_gui_update(token_id, token)
+    time.sleep(0.2)
+    lecturer.send_gui_update(enter_id, True)
+    alpha_id = conn.recv()  # the lecturer's panel is there
+    sent = []
+    t0 = time.perf_counter()
+    for k in range(int(duration_s * DRAG_HZ)):
+        time.sleep(max(0.0, t0 + k / DRAG_HZ - time.perf_counter()))
+        value = 800.0 + 2.0 * k
+        sent.append((value, time.perf_counter()))
+        lecturer.send_gui_update(alpha_id, value)
+    conn.send((sent, sum(c.bytes_received for c in followers), time.process_time()))
+    conn.recv()
+    for c in [lecturer, *followers]:
+        c.close()
+
+
+def follow_drag(n_followers: int, duration_s: float) -> dict:
+    """One lecturer drags alpha for ``duration_s`` with ``n_followers`` following; latencies in seconds."""
+    import multiprocessing as mp
+
+    from app.classroom import Classroom
+    from app.server import LabServer
+    from app.viser_private import control_id
+
+    classroom = Classroom()
+    server = LabServer(host="127.0.0.1", port=0, classroom=classroom)
+    ctx = mp.get_context("spawn")
+    here, there = ctx.Pipe()
+    child = ctx.Process(target=_clients_process, args=(server.port, n_followers, duration_s, there), daemon=True)
+    child.start()
+    try:
+        if not here.poll(_TIMEOUT_S) or here.recv() != "connected":
+            raise RuntimeError("the headless clients did not connect")
+        deadline = time.monotonic() + _TIMEOUT_S
+        while len(server.labs) < n_followers + 1:
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"only {len(server.labs)} of {n_followers + 1} labs were built")
+            time.sleep(0.05)
+        labs = [server.labs[k] for k in sorted(server.labs)]
+        lecturer, followers = labs[0], labs[1:]
+        for lab in labs:
+            lab.session.wait_idle(_TIMEOUT_S)
+        here.send((control_id(lecturer.student.token), control_id(lecturer.student.enter), classroom.token))
+        while lecturer.lecturer is None:
+            if time.monotonic() > deadline:
+                raise RuntimeError("the lecturer's token was not accepted")
+            time.sleep(0.05)
+        classroom.broadcast.wait_idle(_TIMEOUT_S)
+        shown: list[list[tuple[float, float]]] = [[] for _ in followers]
+        lock = threading.Lock()
+        for i, lab in enumerate(followers):
+            real = lab.show_followed
+
+            def show(result, real=real, out=shown[i]):
+                real(result)
+                with lock:
+                    out.append((result.state.alpha, time.perf_counter()))
+
+            lab.show_followed = show
+        published0 = classroom.broadcast.rounds
+        computed0 = lecturer.session.computed
+        cpu0, pool0 = time.process_time(), _pool_cpu_s(server)
+        here.send(control_id(lecturer.controls.inputs["alpha"]))
+        if not here.poll(duration_s + _TIMEOUT_S):
+            raise RuntimeError("the headless clients did not finish")
+        sent, n_bytes, clients_cpu_s = here.recv()
+        lecturer.session.wait_idle(_TIMEOUT_S)
+        classroom.broadcast.wait_idle(_TIMEOUT_S)
+        cpu_s, pool_cpu_s = time.process_time() - cpu0, _pool_cpu_s(server) - pool0
+        latencies = []
+        for renders in shown:
+            for value, t_sent in sent:
+                t_end = next((t for a, t in renders if a >= value - 1e-9 and t >= t_sent), None)
+                if t_end is not None:
+                    latencies.append(t_end - t_sent)
+        updates = max(lecturer.session.computed - computed0, 1)
+        return {"latencies_s": latencies, "sent": len(sent), "lecturer_updates": updates,
+                "broadcast_rounds": classroom.broadcast.rounds - published0,
+                "server_cpu_s": cpu_s, "pool_cpu_s": pool_cpu_s, "clients_cpu_s": clients_cpu_s, "bytes": n_bytes}
+    finally:
+        server.stop()
+        try:
+            here.send("done")
+        except (BrokenPipeError, OSError):
+            pass
+        child.join(10.0)
+        if child.is_alive():
+            child.terminate()
+
+
+def run(quick: bool) -> list[dict]:
+    duration = 2.0 if quick else 5.0
+    rows = []
+    for n in ((1, 30) if quick else (1, 30, 100)):
+        out = follow_drag(n, duration)
+        lat = out["latencies_s"]
+        row = {"case": f"lecturer's drag to every follower's views, {n} follower{'s' if n > 1 else ''}",
+               "n": n, "followers": n, "p50_ms": _percentile(lat, 50) * 1e3, "p95_ms": _percentile(lat, 95) * 1e3,
+               "lecturer_updates": out["lecturer_updates"], "broadcast_rounds": out["broadcast_rounds"],
+               "server_cpu_ms_per_update": 1e3 * out["server_cpu_s"] / out["lecturer_updates"],
+               "pool_cpu_ms_per_update": 1e3 * out["pool_cpu_s"] / out["lecturer_updates"],
+               "MB_sent": round(out["bytes"] / 1e6, 2)}
+        if n in TARGETS_MS:
+            row["target_p95_ms"] = TARGETS_MS[n]
+            row["met"] = bool(row["p95_ms"] <= TARGETS_MS[n])
+        rows.append(row)
+    return rows
