@@ -137,6 +137,7 @@ class ClassLab(BrowserLab):
             self.student.detach.visible = self.student.attach.visible = False
             self.student.follow.content = '<div class="cl" data-calib="follow-state" data-lecturer="true"><p>You lead the class.</p></div>'
             self.lecturer = lecturer_panel.build(self.student.panel, self.client.gui, self)
+            self.classroom.changed()  # the new panel's first contents
             self.session.submit(lambda: self.classroom.lecturer_result(self, self.session.last_result))
         else:
             self.student.token.value = ""

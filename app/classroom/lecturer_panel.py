@@ -61,7 +61,7 @@ def build(panel, gui, lab) -> LecturerPanel:
         homework_status = gui.add_html("")
     with panel.add_tab("Class experiment"):
         pooled = gui.add_html(pool_html({}, None))
-    with panel.add_tab("Class homework"):
+    with panel.add_tab("Hand-ins"):
         download = gui.add_button("Download the class report (CSV)",
                                   hint="the same CSV as calib-lab homework grade")
         table = gui.add_html(homework_html([]))
