@@ -51,7 +51,9 @@ import enum
 
 import numpy as np
 
-__all__ = ["ImageAxes", "pixels_in_axes", "DEFAULT_WIDTH_PX", "DEFAULT_HEIGHT_PX"]
+__all__ = ["ImageAxes", "pixels_in_axes", "mirror_world", "WORLD_AXES", "DEFAULT_WIDTH_PX", "DEFAULT_HEIGHT_PX"]
+
+WORLD_AXES = ("X", "Y", "Z")
 
 DEFAULT_WIDTH_PX = 768
 DEFAULT_HEIGHT_PX = 576
@@ -86,4 +88,24 @@ def pixels_in_axes(pixels_px: np.ndarray, height_px: float, axes: ImageAxes | st
     out = np.array(pixels_px, dtype=float, copy=True)
     if ImageAxes(axes) is ImageAxes.V_UP:
         out[:, 1] = height_px - out[:, 1]
+    return out
+
+
+def mirror_world(points_world_mm: np.ndarray, axis: str | None) -> np.ndarray:
+    """The rig's points with one world axis negated (``axis`` ``"X"``, ``"Y"`` or ``"Z"``; None: as given).
+
+    A rig measured with left-handed axes (e.g. Z measured into the rig) pairs
+    with a right-handed image only through a mirror: no rotation maps it, and
+    the methods find det R = -1. Negating one axis makes the world frame
+    right-handed again; the map is its own inverse.
+    """
+    out = np.array(points_world_mm, dtype=float, copy=True)
+    if axis in (None, "", "none"):
+        return out
+    if axis not in WORLD_AXES:
+        from .errors import CalibError
+
+        raise CalibError(f"the world axis to mirror must be one of {', '.join(WORLD_AXES)}, got {axis!r}",
+                         parameter="mirror_world")
+    out[:, WORLD_AXES.index(axis)] *= -1.0
     return out

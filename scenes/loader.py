@@ -9,6 +9,7 @@ a ``view`` (the default orbit of the camera about a target, see
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 from dataclasses import dataclass
@@ -54,6 +55,37 @@ class Rig:
     mesh: trimesh.Trimesh
     view: dict
     intrinsics: dict
+
+    def with_depth(self, fraction: float) -> "Rig":
+        """The rig flattened toward its best-fitting plane: depth scaled by ``fraction`` (1: as built, 0: a plane).
+
+        The depth axis n is the direction in which the rig is thinnest (the last right
+        singular vector of the centred points); each point moves along n to
+        X' = X - (1 - fraction) ((X - c) . n) n, c the centroid, and so does the body.
+        On the way to 0 the smallest singular values of eq. (2) collapse: the
+        lesson of a rig without depth.
+        """
+        f = float(fraction)
+        if f >= 1.0:
+            return self
+        X = self.points_world_mm
+        c = X.mean(axis=0)
+        n = np.linalg.svd(X - c, full_matrices=False)[2][-1]
+        A = np.eye(3) - (1.0 - f) * np.outer(n, n)
+        frame = np.eye(4)
+        frame[:3, :3], frame[:3, 3] = A, c - A @ c
+        points = (X - c) @ A.T + c
+        if f > 1e-6:  # normals map by the inverse transpose
+            normals = self.normals_world @ np.linalg.inv(A)
+        else:  # a plane: every face now faces along n (or against it)
+            normals = np.sign(self.normals_world @ n)[:, None] * n
+        lengths = np.linalg.norm(normals, axis=1, keepdims=True)
+        normals = np.divide(normals, lengths, out=np.zeros_like(normals), where=lengths > 0)
+        mesh = self.mesh.copy()
+        mesh.apply_transform(frame)
+        points.setflags(write=False)
+        normals.setflags(write=False)
+        return dataclasses.replace(self, points_world_mm=points, normals_world=normals, mesh=mesh)
 
     def default_camera(self, **changes) -> Camera:
         """The camera of this rig's default ``view`` and ``intrinsics``; ``changes`` replace its attributes."""

@@ -198,16 +198,11 @@ def test_settings_accumulate_from_the_scene_defaults():
     assert step_setting(lesson, 4).state.max_points == 0
 
 
-def test_step_setting_applies_rig_depth_where_the_lab_has_it():
-    @dataclasses.dataclass(frozen=True)
-    class WithDepth(LabState):
-        rig_depth: float = 1.0
-
+def test_step_setting_applies_rig_depth():
     lesson = load_lesson("degenerate-rigs")
     index = next(i for i, s in enumerate(lesson.steps) if s.setting.get("rig_depth") == 0.01)
-    setting = step_setting(lesson, index, WithDepth)
+    setting = step_setting(lesson, index)
     assert setting.state.rig_depth == 0.01 and not setting.pending
-    assert step_setting(lesson, index).pending == {"rig_depth": 0.01}
 
 
 def test_questions_refuse_what_the_derivation_lacks():

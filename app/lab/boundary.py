@@ -42,7 +42,7 @@ from calib.methods import METHODS
 from calib.parameters import MAX_KAPPA_TERMS
 from scenes import list_scenes, load_scene
 
-from .state import IMAGE_SIZES, RANGES, LabState
+from .state import IMAGE_SIZES, MIRRORS, POINT_SOURCES, RADIAL_CENTERS, RANGES, LabState
 
 __all__ = ["Note", "check_state", "MAX_SEED", "MAX_POINTS_USED"]
 
@@ -121,6 +121,9 @@ def _terms(value, old):
 
 
 _CHOICES = {
+    "radial_center": lambda: RADIAL_CENTERS,
+    "mirror_world": lambda: MIRRORS,
+    "points_source": lambda: POINT_SOURCES,
     "method": lambda: tuple(METHODS),
     "image_axes": lambda: tuple(a.value for a in ImageAxes),
     "scene": lambda: tuple(list_scenes()),

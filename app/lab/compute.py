@@ -26,7 +26,7 @@ import time
 
 import numpy as np
 
-from calib.conventions import pixels_in_axes
+from calib.conventions import mirror_world, pixels_in_axes
 from calib.errors import CalibError
 from calib.methods import METHODS, solve
 from calib.observations import observe
@@ -34,6 +34,7 @@ from calib.pointsfile import PointsFile
 from scenes import Rig, load_scene
 
 from .cameras import random_camera, true_camera
+from .photo import photograph
 from .moments import NOT_INVERTIBLE, failure_moments, observation_moments, success_moments
 from .result import LabResult
 from .state import LabState
@@ -43,7 +44,7 @@ __all__ = ["LabResult", "ParamRow", "METHODS", "LAB_OPTIONS", "compute", "true_c
            "comparison_rows"]
 
 # The method options the lab has controls for (a method gets those among its own options).
-LAB_OPTIONS = ("normalize", "distortion_terms")
+LAB_OPTIONS = ("normalize", "distortion_terms", "center_from", "center")
 
 
 def compute(state: LabState, data: PointsFile | None = None, *, rig: Rig | None = None) -> LabResult:
@@ -76,8 +77,11 @@ def _options_for(state: LabState) -> tuple[dict, tuple[str, ...]]:
     """The lab's options the method takes (never one it does not), from the controls."""
     method = METHODS.get(state.method)  # an unknown one takes nothing, and solve says it is unknown
     takes = method.options if method is not None else ()
-    names = tuple(n for n in LAB_OPTIONS if n in takes)
-    values = {"normalize": bool(state.normalize), "distortion_terms": int(state.distortion_terms)}
+    given = state.radial_center == "given"
+    values = {"normalize": bool(state.normalize), "distortion_terms": int(state.distortion_terms),
+              "center_from": None if given else state.radial_center,
+              "center": (float(state.radial_center_u), float(state.radial_center_v)) if given else None}
+    names = tuple(n for n in LAB_OPTIONS if n in takes and values[n] is not None)
     return {n: values[n] for n in names}, names
 
 
@@ -96,6 +100,7 @@ def _solve(state: LabState, X: np.ndarray, uv_vdown: np.ndarray, labels=None) ->
 
 
 def _compute_scene(state: LabState, rig: Rig) -> LabResult:
+    rig = rig.with_depth(state.rig_depth)
     source, camera = f"scene {rig.name}", true_camera(state, rig)
     try:
         obs = observe(camera, rig.points_world_mm, sigma_px=state.sigma_px, seed=int(state.seed),
@@ -106,18 +111,22 @@ def _compute_scene(state: LabState, rig: Rig) -> LabResult:
                          moments=(NOT_INVERTIBLE,))
     X, uv = obs.used(state.max_points or None)
     used = np.flatnonzero(obs.visible)[: len(X)]  # the same selection as Observations.used
+    photo = None
+    if state.points_source == "photo":
+        photo = photograph(camera, rig, state, used)
+        used, X, uv = photo.used, rig.points_world_mm[photo.used], photo.pixels_px
     fields, failure = _solve(state, X, uv)
-    said = observation_moments(obs) + failure
+    said = observation_moments(obs) + failure + (list(photo.moments) if photo is not None else [])
     d = fields["derivation"]
     if d is not None:
         said += success_moments(state, camera, obs, d, uv, fields["reprojected_px"])
     return LabResult(state, source, rig, camera, obs, used, X, uv,
-                     rows=comparison_rows(state, camera, d), moments=tuple(said), **fields)
+                     rows=comparison_rows(state, camera, d), moments=tuple(said), photo=photo, **fields)
 
 
 def _compute_file(state: LabState, data: PointsFile) -> LabResult:
     n = state.max_points or None
-    X, uv = data.points_world_mm[:n], data.pixels_px[:n]
+    X, uv = mirror_world(data.points_world_mm[:n], state.mirror_world), data.pixels_px[:n]
     fields, said = _solve(state, X, uv, data.labels[: len(X)])
     d = fields["derivation"]
     if d is not None:

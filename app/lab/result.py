@@ -11,6 +11,7 @@ from calib.derivation import Derivation, Step
 from calib.observations import Observations
 from scenes import Rig
 
+from .photo import Photo
 from .state import LabState
 from .table import ParamRow
 
@@ -57,6 +58,8 @@ class LabResult:
     method_options : tuple of str
         The lab options the current method takes.
     compute_ms : float
+    photo : Photo or None
+        The photograph and its dots when the points come from one (:mod:`app.lab.photo`).
     prerendered : dict
         View name -> its content, rendered from this result where it was computed
         (a worker process: :class:`app.lab.pool.ComputePool`), so that the server
@@ -80,6 +83,7 @@ class LabResult:
     options: dict = field(default_factory=dict)
     method_options: tuple[str, ...] = ()
     compute_ms: float = 0.0
+    photo: "Photo | None" = None
     prerendered: dict = field(default_factory=dict)
 
     @property

@@ -15,7 +15,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from calib.conventions import DEFAULT_HEIGHT_PX, DEFAULT_WIDTH_PX, ImageAxes
+from calib.conventions import DEFAULT_HEIGHT_PX, DEFAULT_WIDTH_PX, WORLD_AXES, ImageAxes
 from calib.parameters import MAX_KAPPA_TERMS, PARAMETERS, kappa_names
 from scenes import DEFAULT_SCENE, load_scene
 
@@ -56,7 +56,15 @@ RANGES: dict[str, Range] = {
     "sigma_px": Range(0.0, 5.0, 0.05),
     "outlier_fraction": Range(0.0, 0.5, 0.01),
     "residual_gain": Range(1.0, 200.0, 1.0),
+    "rig_depth": Range(0.0, 1.0, 0.01),
+    "radial_center_u": _camera("u0", 0.5),
+    "radial_center_v": _camera("v0", 0.5),
 }
+
+# The choices of the lab's dropdowns that are not names of scenes, methods or image axes.
+RADIAL_CENTERS = ("image", "linear", "given")  # as the command line's --center-from / --center
+MIRRORS = ("none", *WORLD_AXES)  # a points file's world axis to negate (a left-handed rig)
+POINT_SOURCES = ("exact", "photo")  # the method sees the exact projections, or the dots found in a photo
 
 # Image sizes offered (W, H); 768 x 576 is the lecture's (Figure 1.17).
 IMAGE_SIZES: tuple[tuple[int, int], ...] = ((768, 576), (640, 480), (1024, 768), (1280, 960), (1920, 1080))
@@ -101,6 +109,18 @@ class LabState:
         How much the image view magnifies residual vectors.
     show_rays : bool
         Draw the rays from the true camera to the points in the 3D view.
+    rig_depth : float
+        The rig's depth as built (1) down to a plane (0): :meth:`scenes.Rig.with_depth`.
+    radial_center : str
+        The radial method's distortion center: ``"image"`` (W/2, H/2), ``"linear"``
+        (the homogeneous estimate's u0, v0) or ``"given"`` (``radial_center_u, _v``).
+    radial_center_u, radial_center_v : float
+        The given center, pixels.
+    mirror_world : str
+        A points file's world axis to negate (``"none"``, ``"X"``, ``"Y"``, ``"Z"``).
+    points_source : str
+        ``"exact"``: the projections (with noise); ``"photo"``: the centroids of the
+        dots found in a rendered photograph (:mod:`calib.photo`).
     """
 
     scene: str = DEFAULT_SCENE
@@ -129,6 +149,12 @@ class LabState:
     image_axes: str = ImageAxes.V_DOWN.value
     residual_gain: float = 20.0
     show_rays: bool = False
+    rig_depth: float = 1.0
+    radial_center: str = "image"
+    radial_center_u: float = DEFAULT_WIDTH_PX / 2
+    radial_center_v: float = DEFAULT_HEIGHT_PX / 2
+    mirror_world: str = "none"
+    points_source: str = "exact"
 
     @classmethod
     def from_scene(cls, name: str = DEFAULT_SCENE, **changes) -> "LabState":
@@ -146,7 +172,8 @@ class LabState:
             width_px=int(intr["width_px"]), height_px=int(intr["height_px"]),
             azimuth_deg=float(view["azimuth_deg"]), elevation_deg=float(view["elevation_deg"]),
             distance_mm=float(view["distance_mm"]), roll_deg=float(view.get("roll_deg", 0.0)),
-            kappa1=0.0, kappa2=0.0, kappa3=0.0, max_points=0,
+            kappa1=0.0, kappa2=0.0, kappa3=0.0, max_points=0, rig_depth=1.0,
+            radial_center_u=int(intr["width_px"]) / 2, radial_center_v=int(intr["height_px"]) / 2,
         )
 
     def replace(self, **changes) -> "LabState":
