@@ -27,6 +27,7 @@ from .lab.result import LabResult
 from .lab.session import LabSession
 from .lab.state import LabState
 from .views import derivation_panel, experiment_tab, image_view, results_table, scene3d, status
+from .views import instruments_view, lessons_tab
 from .views.style import PAGE_CSS, esc
 from .viser_private import UploadGuard
 
@@ -72,10 +73,12 @@ class BrowserLab:
         ``build(gui)`` for the Homework tab; :func:`app.views.homework_tab.build` by default.
     pool : ComputePool, optional
         Worker processes to compute in (the server's); by default this process.
+    lesson : str, optional
+        A lesson to open on (``calib-lab serve --lesson``; its tab comes first).
     """
 
     def __init__(self, client, *, scene: str, data: PointsFile | None = None, rig: Rig | None = None,
-                 homework=None, pool=None):
+                 homework=None, pool=None, lesson: str | None = None):
         self.client = client
         self.rig = rig
         self.rng = np.random.default_rng()
@@ -96,15 +99,20 @@ class BrowserLab:
             self.image = image_view.build(gui)
         # The derivation and friends, below it.
         self.info_panel = gui.add_panel()
+        if lesson is not None:  # the first tab is the one shown: the lesson's
+            self._build_lessons(gui, data)
         with self.info_panel.add_tab("Derivation"):
             self.status = status.build(gui)  # the error and the teaching moments, first
             self.derivation = derivation_panel.build(gui)
         with self.info_panel.add_tab("Results"):
             self.results = results_table.build(gui)
+            self.instruments = instruments_view.build(gui)
         with self.info_panel.add_tab("Experiment"):
             self.experiment = experiment_tab.build(gui, self.run_experiment)
         with self.info_panel.add_tab("Homework"):
             self._build_homework(gui, homework)
+        if lesson is None:
+            self._build_lessons(gui, data)
         gui.main_panel.dock_right()
         gui.main_panel.set_width(_CONTROLS_WIDTH)
         self.image_panel.dock_left()
@@ -118,6 +126,8 @@ class BrowserLab:
             self._show_file(data)
             self._sync(state)
         self.session.start()
+        if lesson is not None:
+            self.session.submit(lambda: lessons_tab.open_lesson(self.lessons, self, lesson))
 
     # -- views ------------------------------------------------------------------------------
     def _render(self, result: LabResult) -> None:
@@ -126,6 +136,8 @@ class BrowserLab:
             status.update(self.status, result)
             derivation_panel.update(self.derivation, result)
             results_table.update(self.results, result)
+            instruments_view.update(self.instruments, result)
+            lessons_tab.update(self.lessons, result)
             scene3d.update(self.scene, result)
             ctl.show_method_options(self.controls, result.method_options)
 
@@ -145,6 +157,10 @@ class BrowserLab:
             gui.add_html(f'<div class="cl"><p class="cl-error" data-calib="homework-error">The homework tab could '
                          f'not be built: {esc(type(exc).__name__)}: {esc(exc)}</p></div>')
 
+    def _build_lessons(self, gui, data: PointsFile | None) -> None:
+        with self.info_panel.add_tab("Lessons"):
+            self.lessons = lessons_tab.build(gui, self, data=data)
+
     def _rig(self, state: LabState) -> Rig:
         return self.rig if self.rig is not None else load_scene(state.scene)
 
@@ -154,6 +170,10 @@ class BrowserLab:
 
     def set_use_file(self, flag: bool) -> None:
         self._sync(self.session.update(use_file=bool(flag), max_points=0))
+
+    def apply_state(self, state: LabState) -> None:
+        """Set the whole state (a lesson's step, or the student's setting back) and show it in the controls."""
+        self._sync(self.session.transform(lambda s: state))
 
     def reset(self) -> None:
         self._sync(self.session.transform(lambda s: s.with_scene(s.scene).replace(max_points=s.max_points)))

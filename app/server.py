@@ -61,11 +61,13 @@ class LabServer:
         this process only renders and sends; 0 computes here.
     classroom : Classroom, optional
         Class mode (:class:`app.classroom.Classroom`): a lecturer leads, the students follow.
+    lesson : str, optional
+        A lesson every lab opens on (``calib-lab serve --lesson``).
     """
 
     def __init__(self, *, host: str = "127.0.0.1", port: int = 8080, scene: str = DEFAULT_SCENE,
                  data: PointsFile | None = None, rig: Rig | None = None, verbose: bool = False, homework=None,
-                 compute_workers: int = COMPUTE_WORKERS, classroom=None):
+                 compute_workers: int = COMPUTE_WORKERS, classroom=None, lesson: str | None = None):
         import viser
 
         load_scene(scene)  # an unknown scene is a CalibError now, not in every browser
@@ -73,6 +75,7 @@ class LabServer:
         self.scene, self.data, self.rig, self.homework = scene, data, rig, homework
         # Class mode (calib-lab serve --class): every lab is a ClassLab of this Classroom.
         self.classroom = classroom
+        self.lesson = lesson  # calib-lab serve --lesson: every lab opens on it
         self._new_lab = BrowserLab if classroom is None else classroom.lab
         self.labs: dict[int, BrowserLab] = {}
         self.pool = ComputePool(compute_workers, prerender=prerender) if compute_workers > 0 else None
@@ -98,7 +101,8 @@ class LabServer:
     def _connect(self, client) -> None:
         try:
             lab = self._new_lab(client, scene=self.scene, data=self.data, rig=self.rig, homework=self.homework,
-                             pool=self.pool)
+                             pool=self.pool,
+                             **({} if self.lesson is None else {"lesson": self.lesson}))
         except Exception:  # one page that cannot be built must not stop the server
             log.exception("could not build the lab of client %s", client.client_id)
             return

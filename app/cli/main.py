@@ -31,6 +31,7 @@ SUBCOMMANDS = {
     "bench": "time the methods (and the lab) and print figures and ratios",
     "experiment": "Monte Carlo: bias and spread of every method versus noise",
     "homework": "generate, key, check and grade the lecture's homework",
+    "lessons": "list the guided lessons (open one with serve --lesson NAME)",
 }
 
 
@@ -43,6 +44,7 @@ FLAGS: dict[str, str] = {
     "image_size_px": "--image-size", "image_axes": "--image-axes",
     "noise_px": "--noise", "trials": "--trials", "kappa": "--kappa", "scene": "--scene", "seed": "--seed",
     "kind": "--kind", "radial_center": "--radial-center",
+    "lesson": "--lesson",
 }
 
 

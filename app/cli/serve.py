@@ -22,6 +22,8 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scene", default=DEFAULT_SCENE, choices=list_scenes(), help="the rig each lab starts on")
     parser.add_argument("--data", metavar="FILE",
                         help="a points file ('X Y Z u v' a line) each lab starts on (no truth: real data)")
+    parser.add_argument("--lesson", metavar="NAME",
+                        help="open every lab on this lesson (calib-lab lessons lists them)")
     parser.add_argument("--class", dest="class_mode", action="store_true",
                         help="a class: the lecturer (with the printed token) leads, the students follow")
     parser.add_argument("--class-dir", metavar="DIR",
@@ -39,8 +41,10 @@ def run(args: argparse.Namespace) -> int:
     data = read_points(args.data, max_points=MAX_FILE_POINTS) if args.data else None
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     classroom = _classroom(args)
+    lesson = _lesson(args, data)
     try:
-        server = LabServer(host=args.host, port=args.port, scene=args.scene, data=data, classroom=classroom)
+        server = LabServer(host=args.host, port=args.port, scene=args.scene, data=data, classroom=classroom,
+                           lesson=lesson)
     except OSError as exc:
         raise CalibError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}") from None
     print(f"Calib Lab is running: open {server.url} in a browser", flush=True)
@@ -92,3 +96,23 @@ def _print_class(server, classroom, args) -> None:
           flush=True)
     if args.class_dir:
         print(f"  hand-ins are kept in {classroom.homework.directory}", flush=True)
+
+
+def _lesson(args, data) -> str | None:
+    """The lesson of ``--lesson`` (None without it); an unknown one, or one whose data is absent, is an error."""
+    from app.lessons import REQUIREMENTS, LessonError, load_lesson
+    from app.views.lessons_tab import available
+    from calib.errors import CalibError
+
+    name = getattr(args, "lesson", None)
+    if name is None:
+        return None
+    try:
+        lesson = load_lesson(name)
+    except LessonError as exc:
+        raise CalibError(str(exc), parameter="lesson") from None
+    missing = set(lesson.requires) - available(None if data is None else data.source)
+    if missing:
+        raise CalibError(f"lesson {lesson.name!r} needs {', '.join(REQUIREMENTS[m] for m in sorted(missing))}: "
+                         "add --data FILE", parameter="lesson")
+    return lesson.name

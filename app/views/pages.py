@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from app.lab.compute import LabResult
 
-from . import derivation_panel, image_view, results_table, status
+from . import derivation_panel, image_view, instruments_view, results_table, status
 
 __all__ = ["prerender"]
 
@@ -21,6 +21,7 @@ _RENDERERS = {
     status.NAME: status.render_html,
     derivation_panel.NAME: derivation_panel.render_html,
     results_table.NAME: results_table.render_html,
+    instruments_view.NAME: instruments_view.render_html,
 }
 
 

@@ -1,0 +1,206 @@
+r"""Refine's instruments, under the results: the parameters' correlations and the projection uncertainty.
+
+Both read the covariance :math:`\Sigma` of refine's estimate
+(``Estimate.covariance``, order ``Estimate.sigma_names``); nothing here solves
+anything. :mod:`calib.instruments` does the mathematics:
+
+- the correlation matrix :math:`C_{ij} = \Sigma_{ij} / (\sigma_i \sigma_j)` as a
+  heat map, rows and columns labelled by the parameters' symbols
+  (:func:`calib.parameters.symbol`), blue for -1, white for 0, red for +1;
+- the projection-uncertainty map: for each cell of a grid over the image, the
+  1-sigma semi-major axis (pixels) of where the point seen there, at the rig's
+  median depth, reprojects given :math:`\Sigma` (:func:`calib.instruments.projection_uncertainty_map`),
+  with its colour scale.
+
+The map is the costly part: about 3 ms for a 24 x 18 grid on a 768 x 576
+image (one batched Jacobian); it is rendered with the other views in the
+compute worker (:mod:`app.views.pages`) where there is one. For a linear
+method there is no covariance and the view says so in one line.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from app.lab.result import LabResult
+from calib.instruments import correlation_matrix, image_grid, projection_uncertainty_map, rig_depth_mm
+from calib.methods.refine import params_from_camera
+from calib.parameters import symbol
+
+from .html_view import HtmlViewHandles, build_html, show
+from .style import esc
+
+__all__ = ["build", "update", "render_html", "Maps", "maps_of", "correlation_svg", "uncertainty_svg",
+           "GRID_STEP_PX"]
+
+NAME = "instruments"  # its key in LabResult.prerendered (app.views.pages)
+
+GRID_STEP_PX = 32.0  # a cell of the uncertainty map (pixels of the image)
+_CELL = 30  # heat map cell, SVG units
+_MAP_WIDTH = 560  # uncertainty map drawing width, SVG units
+
+
+@dataclass(frozen=True)
+class Maps:
+    """What the two instruments show for one result.
+
+    Attributes
+    ----------
+    names : tuple of str
+        The covariance's parameters (``Estimate.sigma_names``).
+    correlation : (k, k) ndarray
+    sigma_px : (rows, cols) ndarray
+        One sigma of the reprojection per grid cell (pixels; NaN behind the camera).
+    grid_px : (rows * cols, 2) ndarray
+        The cells' centres (pixels, in the method's image frame).
+    depth_mm : float
+        The camera depth of the back-projected points (the rig's median depth).
+    size_px : (int, int)
+        The image's width and height.
+    """
+
+    names: tuple[str, ...]
+    correlation: np.ndarray
+    sigma_px: np.ndarray
+    grid_px: np.ndarray
+    depth_mm: float
+    size_px: tuple[int, int]
+
+
+def build(gui) -> HtmlViewHandles:
+    return build_html(gui, "instruments", "")
+
+
+def update(handles: HtmlViewHandles, result: LabResult) -> None:
+    show(handles, result.prerendered.get(NAME) or render_html(result))  # rendered in a compute worker, or here
+
+
+def maps_of(result: LabResult) -> Maps | None:
+    """The instruments of ``result``; None without a covariance (a linear method, or a failed solve)."""
+    d = result.derivation
+    est = None if d is None else d.estimate
+    if est is None or est.covariance is None or not est.sigma_names:
+        return None
+    cam = est.camera
+    q = len(tuple(cam.kappa))
+    params = params_from_camera(cam, q)
+    depth = rig_depth_mm(params, result.points_world_mm)
+    grid, shape = image_grid(cam.width_px, cam.height_px, GRID_STEP_PX)
+    sigma = projection_uncertainty_map(params, est.covariance, q, depth, grid, names=est.sigma_names)
+    return Maps(tuple(est.sigma_names), correlation_matrix(est.covariance), sigma.reshape(shape), grid, depth,
+                (int(cam.width_px), int(cam.height_px)))
+
+
+def render_html(result: LabResult) -> str:
+    maps = maps_of(result)
+    if maps is None:
+        return ('<div class="cl" data-calib="instruments" data-available="false"><p class="cl-note">'
+                "Correlations and the projection-uncertainty map need a covariance: choose the method "
+                "<b>refine</b>.</p></div>")
+    return (f'<div class="cl" data-calib="instruments" data-available="true">'
+            f"<h3>Parameter correlations (refine's covariance)</h3>{correlation_svg(maps)}"
+            f"<h3>Projection uncertainty over the image</h3>{uncertainty_svg(maps)}</div>")
+
+
+# ---- colours ------------------------------------------------------------------------------------
+
+def _diverging(c: float) -> str:
+    """-1 blue, 0 white, +1 red; grey for NaN (a parameter without variance)."""
+    if not np.isfinite(c):
+        return "#cccccc"
+    c = float(np.clip(c, -1.0, 1.0))
+    end = (178, 24, 43) if c > 0 else (33, 102, 172)
+    a = abs(c)
+    r, g, b = (round(255 + (e - 255) * a) for e in end)
+    return f"#{r:02x}{g:02x}{b:02x}"
+
+
+# A perceptually ordered sequential scale (viridis at five stops), interpolated.
+_VIRIDIS = np.array([(68, 1, 84), (59, 82, 139), (33, 145, 140), (94, 201, 98), (253, 231, 37)], float)
+
+
+def _sequential(t: float) -> str:
+    if not np.isfinite(t):
+        return "#cccccc"
+    x = float(np.clip(t, 0.0, 1.0)) * (len(_VIRIDIS) - 1)
+    i = min(int(x), len(_VIRIDIS) - 2)
+    rgb = _VIRIDIS[i] + (x - i) * (_VIRIDIS[i + 1] - _VIRIDIS[i])
+    return "#" + "".join(f"{int(round(v)):02x}" for v in rgb)
+
+
+def _short(name: str) -> str:
+    """A parameter's symbol without its unit (the matrix is dimensionless)."""
+    return symbol(name).split(" (")[0]
+
+
+# ---- the two drawings ---------------------------------------------------------------------------
+
+def correlation_svg(maps: Maps) -> str:
+    """The correlation matrix, one coloured cell per pair with its value, and the colour key."""
+    k = len(maps.names)
+    pad, n = 44, k * _CELL
+    cells = []
+    for i in range(k):
+        for j in range(k):
+            c = maps.correlation[i, j]
+            x, y = pad + j * _CELL, pad + i * _CELL
+            ink = "#ffffff" if np.isfinite(c) and abs(c) > 0.6 else "#111111"
+            text = "" if not np.isfinite(c) else f"{c:+.1f}".replace("+0.0", "0").replace("-0.0", "0")
+            cells.append(f'<rect x="{x}" y="{y}" width="{_CELL}" height="{_CELL}" fill="{_diverging(c)}" '
+                         f'data-i="{i}" data-j="{j}" data-value="{c:.6g}"><title>{esc(_short(maps.names[i]))}, '
+                         f'{esc(_short(maps.names[j]))}: {c:.3f}</title></rect>'
+                         f'<text x="{x + _CELL / 2}" y="{y + _CELL / 2 + 4}" font-size="10" text-anchor="middle" '
+                         f'fill="{ink}">{text}</text>')
+    labels = []
+    for i, name in enumerate(maps.names):
+        s = esc(_short(name))
+        labels.append(f'<text x="{pad - 5}" y="{pad + i * _CELL + _CELL / 2 + 5}" font-size="14" '
+                      f'text-anchor="end">{s}</text>'
+                      f'<text x="{pad + i * _CELL + _CELL / 2}" y="{pad - 8}" font-size="14" '
+                      f'text-anchor="middle">{s}</text>')
+    key_x = pad + n + 16
+    stops = "".join(f'<rect x="{key_x}" y="{pad + n * (1 - (v + 1) / 2) - n / 20:.1f}" width="16" '
+                    f'height="{n / 20 + 0.5:.1f}" fill="{_diverging(v)}"/>' for v in np.linspace(-1, 1, 21))
+    ticks = "".join(f'<text x="{key_x + 20}" y="{pad + n * (1 - (v + 1) / 2) + 4:.1f}" font-size="12">{v:+g}</text>'
+                    for v in (-1, -0.5, 0, 0.5, 1))
+    width, height = key_x + 56, pad + n + 8
+    return (f'<svg data-calib="correlation-map" data-n="{k}" viewBox="0 0 {width} {height}" '
+            f'style="width:100%;max-width:{width * 1.3:.0f}px" role="img" '
+            f'aria-label="correlation matrix of the parameters">{"".join(cells)}{"".join(labels)}{stops}{ticks}</svg>')
+
+
+def uncertainty_svg(maps: Maps) -> str:
+    """The image as a grid of cells coloured by one sigma (pixels), with the scale and its range."""
+    rows, cols = maps.sigma_px.shape
+    w_px, h_px = maps.size_px
+    scale = _MAP_WIDTH / w_px
+    finite = maps.sigma_px[np.isfinite(maps.sigma_px)]
+    lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    span = hi - lo if hi > lo else 1.0
+    step = GRID_STEP_PX * scale
+    cells = []
+    for r in range(rows):
+        for c in range(cols):
+            s = maps.sigma_px[r, c]
+            u, v = maps.grid_px[r * cols + c]
+            x, y = (u - GRID_STEP_PX / 2) * scale, (v - GRID_STEP_PX / 2) * scale
+            cells.append(f'<rect x="{x:.1f}" y="{y:.1f}" width="{step + 0.3:.1f}" height="{step + 0.3:.1f}" '
+                         f'fill="{_sequential((s - lo) / span)}" data-u="{u:g}" data-v="{v:g}" '
+                         f'data-value="{s:.6g}"><title>({u:g}, {v:g}) px: {s:.3g} px</title></rect>')
+    h = h_px * scale
+    bar_y = h + 14
+    bar = "".join(f'<rect x="{i * _MAP_WIDTH / 40:.1f}" y="{bar_y}" width="{_MAP_WIDTH / 40 + 0.5:.1f}" '
+                  f'height="14" fill="{_sequential(i / 39)}"/>' for i in range(40))
+    labels = (f'<text x="0" y="{bar_y + 30}" font-size="13">{lo:.3g} px</text>'
+              f'<text x="{_MAP_WIDTH / 2}" y="{bar_y + 30}" font-size="13" text-anchor="middle">'
+              f"one sigma of the reprojection (semi-major axis) at depth {maps.depth_mm:.0f} mm</text>"
+              f'<text x="{_MAP_WIDTH}" y="{bar_y + 30}" font-size="13" text-anchor="end">{hi:.3g} px</text>')
+    frame = f'<rect x="0" y="0" width="{_MAP_WIDTH}" height="{h:.1f}" fill="none" stroke="#333"/>'
+    return (f'<svg data-calib="uncertainty-map" data-min="{lo:.6g}" data-max="{hi:.6g}" data-rows="{rows}" '
+            f'data-cols="{cols}" viewBox="-2 -2 {_MAP_WIDTH + 4} {bar_y + 38:.1f}" style="width:100%;max-width:'
+            f'{_MAP_WIDTH * 1.3:.0f}px" role="img" aria-label="projection uncertainty over the image">'
+            f'{"".join(cells)}{frame}{bar}{labels}</svg>'
+            f'<p class="cl-note">Each cell: how far (pixels, one sigma) the point seen there at the rig\'s depth '
+            f"may reproject given the covariance; small where the rig was seen, growing away from it.</p>")
