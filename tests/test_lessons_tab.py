@@ -219,7 +219,8 @@ def test_serve_on_a_lesson_steps_set_the_lab_and_leaving_restores_it():
         _until(lambda: h.player.lesson is not None, "the lesson to open")
         assert lab.session.wait_idle(60.0)
         assert lab.session.state == step_setting(lesson, 0).state
-        assert 'data-step="1"' in h.view.content and h.next_button.visible and not h.prev_button.visible
+        assert 'data-step="1"' in h.view.content and h.steps.visible and not h.open_button.visible
+        assert h.choose.value == LESSON
         opened_from = h.player.saved
         # Next, up to the step that flattens the rig to 10 %.
         target = next(i for i, s in enumerate(lesson.steps) if s.setting.get("rig_depth") == 0.1)
@@ -241,7 +242,7 @@ def test_serve_on_a_lesson_steps_set_the_lab_and_leaving_restores_it():
         lab.session.submit(lambda: lessons_tab.leave_lesson(h, lab))
         assert lab.session.wait_idle(60.0)
         assert lab.session.state == opened_from and h.player.lesson is None
-        assert 'data-calib="lessons"' in h.view.content and not h.leave_button.visible
+        assert 'data-calib="lessons"' in h.view.content and not h.leave_button.visible and h.open_button.visible
         # The instruments view is in the page and says it needs refine.
         assert 'data-available="false"' in lab.instruments.last
     finally:
@@ -267,3 +268,14 @@ def test_serve_with_an_unknown_lesson_is_one_line_and_exit_2(capsys):
     assert main(["serve", "--port", "0", "--lesson", "no-such-lesson"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("error: --lesson: no lesson 'no-such-lesson'")
+
+
+def test_in_the_v_up_frame_the_map_is_drawn_as_the_screen_shows_the_image():
+    """v-up (the lecture's frame): the cell of the method's v = 16 px lies at the screen's bottom row."""
+    result = compute(LabState.from_scene("two-faces", method="refine", image_axes="v-up"))
+    svg = re.search(r'<svg data-calib="uncertainty-map".*?</svg>', instruments_view.render_html(result), re.S).group(0)
+    ys = {float(v): float(y) for y, v in re.findall(r'<rect x="[^"]*" y="([^"]*)"[^>]*data-v="([^"]*)"', svg)}
+    h = result.state.height_px
+    step = instruments_view.GRID_STEP_PX
+    assert max(ys, key=ys.get) == step / 2 and min(ys, key=ys.get) == max(ys)
+    assert ys[step / 2] == pytest.approx((h - step) * instruments_view._MAP_WIDTH / result.state.width_px, abs=0.1)

@@ -59,6 +59,11 @@ class Maps:
         The camera depth of the back-projected points (the rig's median depth).
     size_px : (int, int)
         The image's width and height.
+    v_up : bool
+        The method's image frame has v up (the lecture's Figure 1.17): the map is drawn flipped, v-down
+        as on the screen.
+    observed_px : (n, 2) ndarray
+        The observed points, screen frame (v down), drawn over the map: where the rig was seen.
     """
 
     names: tuple[str, ...]
@@ -67,6 +72,8 @@ class Maps:
     grid_px: np.ndarray
     depth_mm: float
     size_px: tuple[int, int]
+    v_up: bool = False
+    observed_px: np.ndarray | None = None
 
 
 def build(gui) -> HtmlViewHandles:
@@ -90,7 +97,8 @@ def maps_of(result: LabResult) -> Maps | None:
     grid, shape = image_grid(cam.width_px, cam.height_px, GRID_STEP_PX)
     sigma = projection_uncertainty_map(params, est.covariance, q, depth, grid, names=est.sigma_names)
     return Maps(tuple(est.sigma_names), correlation_matrix(est.covariance), sigma.reshape(shape), grid, depth,
-                (int(cam.width_px), int(cam.height_px)))
+                (int(cam.width_px), int(cam.height_px)), result.state.image_axes == "v-up",
+                np.asarray(result.observed_px, dtype=float))
 
 
 def render_html(result: LabResult) -> str:
@@ -163,8 +171,8 @@ def correlation_svg(maps: Maps) -> str:
     key_x = pad + n + 16
     stops = "".join(f'<rect x="{key_x}" y="{pad + n * (1 - (v + 1) / 2) - n / 20:.1f}" width="16" '
                     f'height="{n / 20 + 0.5:.1f}" fill="{_diverging(v)}"/>' for v in np.linspace(-1, 1, 21))
-    ticks = "".join(f'<text x="{key_x + 20}" y="{pad + n * (1 - (v + 1) / 2) + 4:.1f}" font-size="12">{v:+g}</text>'
-                    for v in (-1, -0.5, 0, 0.5, 1))
+    ticks = "".join(f'<text x="{key_x + 20}" y="{pad + n * (1 - (v + 1) / 2) + 4:.1f}" font-size="12">'
+                    f'{v:+g}</text>'.replace("+0<", "0<") for v in (-1, -0.5, 0, 0.5, 1))
     width, height = key_x + 56, pad + n + 8
     return (f'<svg data-calib="correlation-map" data-n="{k}" viewBox="0 0 {width} {height}" '
             f'style="width:100%;max-width:{width * 1.3:.0f}px" role="img" '
@@ -185,22 +193,27 @@ def uncertainty_svg(maps: Maps) -> str:
         for c in range(cols):
             s = maps.sigma_px[r, c]
             u, v = maps.grid_px[r * cols + c]
-            x, y = (u - GRID_STEP_PX / 2) * scale, (v - GRID_STEP_PX / 2) * scale
-            cells.append(f'<rect x="{x:.1f}" y="{y:.1f}" width="{step + 0.3:.1f}" height="{step + 0.3:.1f}" '
+            v_screen = h_px - v if maps.v_up else v
+            x, y = (u - GRID_STEP_PX / 2) * scale, (v_screen - GRID_STEP_PX / 2) * scale
+            cells.append(f'<rect x="{x:.1f}" y="{y:.1f}" width="{step + 0.6:.1f}" height="{step + 0.6:.1f}" '
                          f'fill="{_sequential((s - lo) / span)}" data-u="{u:g}" data-v="{v:g}" '
                          f'data-value="{s:.6g}"><title>({u:g}, {v:g}) px: {s:.3g} px</title></rect>')
     h = h_px * scale
+    dots = "" if maps.observed_px is None else "".join(
+        f'<circle cx="{u * scale:.1f}" cy="{v * scale:.1f}" r="1.1"/>' for u, v in maps.observed_px)
+    seen = f'<g fill="#ffffff" fill-opacity="0.55" data-calib="uncertainty-points">{dots}</g>'
     bar_y = h + 14
     bar = "".join(f'<rect x="{i * _MAP_WIDTH / 40:.1f}" y="{bar_y}" width="{_MAP_WIDTH / 40 + 0.5:.1f}" '
                   f'height="14" fill="{_sequential(i / 39)}"/>' for i in range(40))
     labels = (f'<text x="0" y="{bar_y + 30}" font-size="13">{lo:.3g} px</text>'
-              f'<text x="{_MAP_WIDTH / 2}" y="{bar_y + 30}" font-size="13" text-anchor="middle">'
-              f"one sigma of the reprojection (semi-major axis) at depth {maps.depth_mm:.0f} mm</text>"
-              f'<text x="{_MAP_WIDTH}" y="{bar_y + 30}" font-size="13" text-anchor="end">{hi:.3g} px</text>')
+              f'<text x="{_MAP_WIDTH}" y="{bar_y + 30}" font-size="13" text-anchor="end">{hi:.3g} px</text>'
+              f'<text x="{_MAP_WIDTH / 2}" y="{bar_y + 48}" font-size="13" text-anchor="middle">'
+              f"one sigma of the reprojection (semi-major axis), points at depth {maps.depth_mm:.0f} mm</text>")
     frame = f'<rect x="0" y="0" width="{_MAP_WIDTH}" height="{h:.1f}" fill="none" stroke="#333"/>'
     return (f'<svg data-calib="uncertainty-map" data-min="{lo:.6g}" data-max="{hi:.6g}" data-rows="{rows}" '
-            f'data-cols="{cols}" viewBox="-2 -2 {_MAP_WIDTH + 4} {bar_y + 38:.1f}" style="width:100%;max-width:'
+            f'data-cols="{cols}" viewBox="-2 -2 {_MAP_WIDTH + 4} {bar_y + 56:.1f}" style="width:100%;max-width:'
             f'{_MAP_WIDTH * 1.3:.0f}px" role="img" aria-label="projection uncertainty over the image">'
-            f'{"".join(cells)}{frame}{bar}{labels}</svg>'
+            f'<g shape-rendering="crispEdges">{"".join(cells)}</g>{seen}{frame}{bar}{labels}</svg>'
             f'<p class="cl-note">Each cell: how far (pixels, one sigma) the point seen there at the rig\'s depth '
-            f"may reproject given the covariance; small where the rig was seen, growing away from it.</p>")
+            f"may reproject given the covariance; the white dots are the observed points: small where the rig "
+            f"was seen, growing away from it.</p>")

@@ -232,21 +232,24 @@ def feedback_html(feedback: tuple[bool, str] | None) -> str:
 
 # ---- the tab ----------------------------------------------------------------------------------
 
+# The two buttons of the step row (one viser button group: one line in the panel).
+PREVIOUS, NEXT = "◀ Previous", "Next ▶"
+
+
 @dataclass
 class LessonsHandles:
     """The tab's handles, its player, and the last result shown (for re-rendering on a step change)."""
 
     player: LessonPlayer
-    view: object
-    feedback: object
     choose: object
     open_button: object
-    prev_button: object
-    next_button: object
-    again_button: object
-    leave_button: object
+    steps: object
+    view: object
     answer: object
     check_button: object
+    feedback: object
+    again_button: object
+    leave_button: object
     result: LabResult | None = None
     last: str = ""
 
@@ -258,6 +261,10 @@ def build(gui, lab, *, data=None, lessons: Sequence[Lesson] | None = None) -> Le
     and ``apply_state(state)`` (it may not have its session yet: the callbacks
     use it later); ``lessons`` defaults to those whose data the lab starts
     with, ``data`` (a :class:`calib.pointsfile.PointsFile`; :func:`available`).
+
+    Inside a lesson the tab reads, top to bottom: Previous | Next, the step,
+    the answer box and its check, Back to this step, Leave the lesson; outside
+    it, the chooser and the list.
     """
     if lessons is None:
         lessons = list_lessons(have=available(None if data is None else data.source))
@@ -267,8 +274,7 @@ def build(gui, lab, *, data=None, lessons: Sequence[Lesson] | None = None) -> Le
         player=player,
         choose=gui.add_dropdown("lesson", names, initial_value=names[0]),
         open_button=gui.add_button("Open the lesson"),
-        prev_button=gui.add_button("◀ Previous step", visible=False),
-        next_button=gui.add_button("Next step ▶", visible=False),
+        steps=gui.add_button_group("step", (PREVIOUS, NEXT), visible=False),
         view=gui.add_html(list_html(player.lessons)),
         answer=gui.add_text("your answer", initial_value="", visible=False),
         check_button=gui.add_button("Check my answer", visible=False),
@@ -281,9 +287,12 @@ def build(gui, lab, *, data=None, lessons: Sequence[Lesson] | None = None) -> Le
     def job(fn: Callable[[], None]) -> Callable[[object], None]:
         return lambda _event: lab.session.submit(fn)
 
+    def step(event) -> None:
+        delta = -1 if event.target.value == PREVIOUS else +1
+        lab.session.submit(lambda: _apply(h, lab, player.go(delta)))
+
     h.open_button.on_click(job(lambda: open_lesson(h, lab, h.choose.value)))
-    h.prev_button.on_click(job(lambda: _apply(h, lab, player.go(-1))))
-    h.next_button.on_click(job(lambda: _apply(h, lab, player.go(+1))))
+    h.steps.on_click(step)
     h.again_button.on_click(job(lambda: _apply(h, lab, player.state() if player.lesson else None)))
     h.leave_button.on_click(job(lambda: leave_lesson(h, lab)))
     h.check_button.on_click(job(lambda: check(h, lab, h.answer.value)))
@@ -324,12 +333,13 @@ def _show(h: LessonsHandles) -> None:
     player = h.player
     inside = player.lesson is not None
     asks = inside and player.step.question is not None
-    for handle, visible in ((h.prev_button, inside and player.index > 0),
-                            (h.next_button, inside and player.index < len(player.lesson.steps) - 1),
+    for handle, visible in ((h.choose, not inside), (h.open_button, not inside), (h.steps, inside),
                             (h.again_button, inside), (h.leave_button, inside),
                             (h.answer, asks), (h.check_button, asks)):
         if handle.visible != visible:
             handle.visible = visible
+    if inside and h.choose.value != player.lesson.name:
+        h.choose.value = player.lesson.name
     h.feedback.content = feedback_html(player.feedback)
     _render(h)
 
