@@ -36,7 +36,7 @@ def test_a_worker_computes_what_this_process_computes(pool):
         np.testing.assert_allclose(there.derivation.estimate.camera.K, here.derivation.estimate.camera.K, rtol=1e-12)
         np.testing.assert_array_equal(there.observed_px, here.observed_px)
         # The HTML came from the worker and is what the views would render here.
-        assert set(there.prerendered) == {"image", "status", "derivation", "results"}
+        assert set(there.prerendered) == {"image", "status", "derivation", "results", "instruments"}
         assert there.prerendered == pages.prerender(here)
         assert f'data-value="{alpha:.10g}"' in there.prerendered["results"]
 

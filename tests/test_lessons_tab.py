@@ -113,10 +113,16 @@ def test_a_question_is_checked_against_the_steps_derivation_not_the_controls(pla
     assert all(s == player.state() for s in calls)  # always the step's setting
 
 
-def test_the_figure_lesson_is_offered_only_with_the_oulu_data():
-    assert "figure-1-17" not in [le.name for le in list_lessons(have=available(None))]
-    assert "figure-1-17" not in [le.name for le in list_lessons(have=available("mine.txt"))]
-    assert "figure-1-17" in [le.name for le in list_lessons(have=available("../shared/data/oulu/points.csv"))]
+def test_the_figure_lesson_is_offered_only_with_the_oulu_data(oulu):
+    from calib.pointsfile import PointsFile
+
+    def names(data):
+        return [le.name for le in list_lessons(have=available(data))]
+
+    other = PointsFile(oulu.points_world_mm[:-1], oulu.pixels_px[:-1], oulu.line_numbers[:-1], "mine.txt")
+    renamed = PointsFile(oulu.points_world_mm, oulu.pixels_px, oulu.line_numbers, "upload.csv")
+    assert "figure-1-17" not in names(None) and "figure-1-17" not in names(other)
+    assert "figure-1-17" in names(oulu) and "figure-1-17" in names(renamed)  # by its points, whatever its name
 
 
 def _attr(html: str, name: str) -> list[str]:
@@ -279,3 +285,32 @@ def test_in_the_v_up_frame_the_map_is_drawn_as_the_screen_shows_the_image():
     step = instruments_view.GRID_STEP_PX
     assert max(ys, key=ys.get) == step / 2 and min(ys, key=ys.get) == max(ys)
     assert ys[step / 2] == pytest.approx((h - step) * instruments_view._MAP_WIDTH / result.state.width_px, abs=0.1)
+
+
+def test_the_figure_lesson_on_the_oulu_data_opens_and_its_question_is_the_files_derivation(oulu_path):
+    from app.bench.headless_client import HeadlessClient
+    from app.browser_lab import MAX_FILE_POINTS
+    from app.server import LabServer
+    from calib.pointsfile import read_points
+
+    data = read_points(oulu_path, max_points=MAX_FILE_POINTS)
+    server = LabServer(host="127.0.0.1", port=0, compute_workers=0, data=data, lesson="figure-1-17")
+    client = None
+    try:
+        client = HeadlessClient(server.port)
+        _until(lambda: len(server.labs) == 1, "the lab")
+        lab = next(iter(server.labs.values()))
+        h = lab.lessons
+        assert "figure-1-17" in h.player.names()
+        _until(lambda: h.player.lesson is not None, "the lesson to open")
+        assert lab.session.wait_idle(60.0)
+        result = lab.session.last_result
+        assert result.state.use_file and result.derivation is not None and len(result.points_world_mm) == len(
+            data.points_world_mm)
+        lesson = load_lesson("figure-1-17")
+        truth = expected_answer(lesson.steps[0].question, compute(step_setting(lesson, 0).state, data))
+        assert lessons_tab.check(h, lab, f"{truth:.8g}")[0] and not lessons_tab.check(h, lab, f"{truth + 5:.8g}")[0]
+    finally:
+        if client is not None:
+            client.close()
+        server.stop()

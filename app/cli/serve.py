@@ -111,7 +111,7 @@ def _lesson(args, data) -> str | None:
         lesson = load_lesson(name)
     except LessonError as exc:
         raise CalibError(str(exc), parameter="lesson") from None
-    missing = set(lesson.requires) - available(None if data is None else data.source)
+    missing = set(lesson.requires) - available(data)
     if missing:
         raise CalibError(f"lesson {lesson.name!r} needs {', '.join(REQUIREMENTS[m] for m in sorted(missing))}: "
                          "add --data FILE", parameter="lesson")

@@ -20,6 +20,7 @@ method there is no covariance and the view says so in one line.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -116,9 +117,9 @@ def render_html(result: LabResult) -> str:
 
 def _diverging(c: float) -> str:
     """-1 blue, 0 white, +1 red; grey for NaN (a parameter without variance)."""
-    if not np.isfinite(c):
+    if not math.isfinite(c):
         return "#cccccc"
-    c = float(np.clip(c, -1.0, 1.0))
+    c = min(max(c, -1.0), 1.0)
     end = (178, 24, 43) if c > 0 else (33, 102, 172)
     a = abs(c)
     r, g, b = (round(255 + (e - 255) * a) for e in end)
@@ -126,16 +127,16 @@ def _diverging(c: float) -> str:
 
 
 # A perceptually ordered sequential scale (viridis at five stops), interpolated.
-_VIRIDIS = np.array([(68, 1, 84), (59, 82, 139), (33, 145, 140), (94, 201, 98), (253, 231, 37)], float)
+_VIRIDIS = ((68, 1, 84), (59, 82, 139), (33, 145, 140), (94, 201, 98), (253, 231, 37))
 
 
 def _sequential(t: float) -> str:
-    if not np.isfinite(t):
+    if not math.isfinite(t):
         return "#cccccc"
-    x = float(np.clip(t, 0.0, 1.0)) * (len(_VIRIDIS) - 1)
+    x = min(max(t, 0.0), 1.0) * (len(_VIRIDIS) - 1)
     i = min(int(x), len(_VIRIDIS) - 2)
-    rgb = _VIRIDIS[i] + (x - i) * (_VIRIDIS[i + 1] - _VIRIDIS[i])
-    return "#" + "".join(f"{int(round(v)):02x}" for v in rgb)
+    f = x - i
+    return "#" + "".join(f"{round(a + f * (b - a)):02x}" for a, b in zip(_VIRIDIS[i], _VIRIDIS[i + 1]))
 
 
 def _short(name: str) -> str:
@@ -150,15 +151,15 @@ def correlation_svg(maps: Maps) -> str:
     k = len(maps.names)
     pad, n = 44, k * _CELL
     cells = []
+    corr = maps.correlation.tolist()
     for i in range(k):
         for j in range(k):
-            c = maps.correlation[i, j]
+            c = corr[i][j]
             x, y = pad + j * _CELL, pad + i * _CELL
-            ink = "#ffffff" if np.isfinite(c) and abs(c) > 0.6 else "#111111"
-            text = "" if not np.isfinite(c) else f"{c:+.1f}".replace("+0.0", "0").replace("-0.0", "0")
+            ink = "#ffffff" if math.isfinite(c) and abs(c) > 0.6 else "#111111"
+            text = "" if not math.isfinite(c) else f"{c:+.1f}".replace("+0.0", "0").replace("-0.0", "0")
             cells.append(f'<rect x="{x}" y="{y}" width="{_CELL}" height="{_CELL}" fill="{_diverging(c)}" '
-                         f'data-i="{i}" data-j="{j}" data-value="{c:.6g}"><title>{esc(_short(maps.names[i]))}, '
-                         f'{esc(_short(maps.names[j]))}: {c:.3f}</title></rect>'
+                         f'data-i="{i}" data-j="{j}" data-value="{c:.6g}"/>'
                          f'<text x="{x + _CELL / 2}" y="{y + _CELL / 2 + 4}" font-size="10" text-anchor="middle" '
                          f'fill="{ink}">{text}</text>')
     labels = []
@@ -189,19 +190,21 @@ def uncertainty_svg(maps: Maps) -> str:
     span = hi - lo if hi > lo else 1.0
     step = GRID_STEP_PX * scale
     cells = []
+    sigma, grid = maps.sigma_px.tolist(), maps.grid_px.tolist()
     for r in range(rows):
         for c in range(cols):
-            s = maps.sigma_px[r, c]
-            u, v = maps.grid_px[r * cols + c]
+            s = sigma[r][c]
+            u, v = grid[r * cols + c]
             v_screen = h_px - v if maps.v_up else v
             x, y = (u - GRID_STEP_PX / 2) * scale, (v_screen - GRID_STEP_PX / 2) * scale
             cells.append(f'<rect x="{x:.1f}" y="{y:.1f}" width="{step + 0.6:.1f}" height="{step + 0.6:.1f}" '
-                         f'fill="{_sequential((s - lo) / span)}" data-u="{u:g}" data-v="{v:g}" '
-                         f'data-value="{s:.6g}"><title>({u:g}, {v:g}) px: {s:.3g} px</title></rect>')
+                         f'fill="{_sequential((s - lo) / span)}" data-u="{u:g}" data-v="{v:g}" data-value="{s:.6g}"/>')
     h = h_px * scale
-    dots = "" if maps.observed_px is None else "".join(
-        f'<circle cx="{u * scale:.1f}" cy="{v * scale:.1f}" r="1.1"/>' for u, v in maps.observed_px)
-    seen = f'<g fill="#ffffff" fill-opacity="0.55" data-calib="uncertainty-points">{dots}</g>'
+    # The observed points as one path of round dots (zero-length segments): a few bytes each.
+    dots = "" if maps.observed_px is None else "".join(f"M{u * scale:.1f} {v * scale:.1f}h0"
+                                                        for u, v in maps.observed_px.tolist())
+    seen = (f'<path d="{dots}" stroke="#ffffff" stroke-opacity="0.6" stroke-width="2.2" stroke-linecap="round" '
+            f'data-calib="uncertainty-points"/>')
     bar_y = h + 14
     bar = "".join(f'<rect x="{i * _MAP_WIDTH / 40:.1f}" y="{bar_y}" width="{_MAP_WIDTH / 40 + 0.5:.1f}" '
                   f'height="14" fill="{_sequential(i / 39)}"/>' for i in range(40))

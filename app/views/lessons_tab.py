@@ -23,9 +23,13 @@ step of one equation, and may ask a question whose answer the lab computes.
 from __future__ import annotations
 
 import html
+import os
 import threading
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable, Sequence
+
+import numpy as np
 
 from app.lab.compute import compute
 from app.lab.result import LabResult
@@ -33,6 +37,7 @@ from app.lab.state import LabState
 from app.lessons import Lesson, QuestionError, check_answer, list_lessons, split_math, step_setting
 from app.mathml import to_mathml
 from calib.errors import CalibError
+from calib.pointsfile import read_points
 
 from .derivation_panel import step_html as derivation_step_html
 from .style import esc
@@ -45,11 +50,33 @@ HIGHLIGHT_CLASS = "cl-lesson-mark"
 _MARK_STYLE = "background: #fff4cc; box-shadow: inset 5px 0 0 #e0a800; padding-left: 0.6em;"
 
 
-def available(data_source: str | None) -> set[str]:
-    """The data a lesson may require that this lab has: ``oulu`` when the loaded file is the Oulu one."""
-    if data_source and "oulu" in data_source.lower():
+def oulu_file() -> Path:
+    """Where the Oulu points file of the lecture's Figure 1.17 is looked for: ``$CALIB_LAB_DATA/oulu/points.csv``
+    (by default ``../shared/data``, beside the repository)."""
+    root = Path(__file__).resolve().parents[2]
+    return Path(os.environ.get("CALIB_LAB_DATA", root.parent / "shared" / "data")) / "oulu" / "points.csv"
+
+
+def available(data) -> set[str]:
+    """The data a lesson may require that a lab with ``data`` (a PointsFile, or None) has.
+
+    ``oulu`` when ``data`` is the Oulu file: its name says so, or its points are
+    those of :func:`oulu_file` (a copy under another name, an upload).
+    """
+    if data is None:
+        return set()
+    if "oulu" in str(data.source).lower():
         return {"oulu"}
-    return set()
+    path = oulu_file()
+    if not path.is_file():
+        return set()
+    try:
+        oulu = read_points(path)
+    except (CalibError, OSError):
+        return set()
+    same = (oulu.points_world_mm.shape == data.points_world_mm.shape
+            and np.array_equal(oulu.points_world_mm, data.points_world_mm) and np.array_equal(oulu.pixels_px, data.pixels_px))
+    return {"oulu"} if same else set()
 
 
 # ---- the logic --------------------------------------------------------------------------------
@@ -267,7 +294,7 @@ def build(gui, lab, *, data=None, lessons: Sequence[Lesson] | None = None) -> Le
     it, the chooser and the list.
     """
     if lessons is None:
-        lessons = list_lessons(have=available(None if data is None else data.source))
+        lessons = list_lessons(have=available(data))
     player = LessonPlayer(list(lessons))
     names = player.names()
     h = LessonsHandles(
