@@ -75,7 +75,8 @@ def available(data) -> set[str]:
     except (CalibError, OSError):
         return set()
     same = (oulu.points_world_mm.shape == data.points_world_mm.shape
-            and np.array_equal(oulu.points_world_mm, data.points_world_mm) and np.array_equal(oulu.pixels_px, data.pixels_px))
+            and np.array_equal(oulu.points_world_mm, data.points_world_mm)
+            and np.array_equal(oulu.pixels_px, data.pixels_px))
     return {"oulu"} if same else set()
 
 
@@ -231,7 +232,9 @@ def step_html(player: LessonPlayer, result: LabResult | None) -> str:
     marked = (f'<p class="cl-note">In the Derivation tab, eq. ({esc(eq)}) is marked; here it is, live:</p>'
               if eq else "")
     tab = player.tab()
-    go_tab = f'<p class="cl-note">Look at the <b>{esc(tab.capitalize())}</b> tab.</p>' if tab and tab != "lessons" else ""
+    go_tab = ""
+    if tab and tab != "lessons":  # viser 1.1.1 cannot switch a browser's tab from the server: say which
+        go_tab = f'<p class="cl-note">Look at the <b>{esc(tab.capitalize())}</b> tab.</p>'
     failure = ""
     if result is not None and result.error:
         kind = "cl-moment" if step.expect_error else "cl-error"
