@@ -21,7 +21,8 @@ import time
 
 import numpy as np
 
-from .lab import DRAG_HZ, _pool_cpu_s, _percentile
+from .harness import clients_in_child, latencies_of_increasing, percentile, pool_cpu_s
+from .lab import DRAG_HZ
 
 __all__ = ["run", "follow_drag"]
 
@@ -57,30 +58,16 @@ def _clients_process(port: int, n_followers: int, duration_s: float, conn) -> No
 
 def follow_drag(n_followers: int, duration_s: float) -> dict:
     """One lecturer drags alpha for ``duration_s`` with ``n_followers`` following; latencies in seconds."""
-    import multiprocessing as mp
-
     from app.classroom import Classroom
     from app.server import LabServer
     from app.viser_private import control_id
 
     classroom = Classroom()
     server = LabServer(host="127.0.0.1", port=0, classroom=classroom)
-    ctx = mp.get_context("spawn")
-    here, there = ctx.Pipe()
-    child = ctx.Process(target=_clients_process, args=(server.port, n_followers, duration_s, there), daemon=True)
-    child.start()
-    try:
-        if not here.poll(_TIMEOUT_S) or here.recv() != "connected":
-            raise RuntimeError("the headless clients did not connect")
+    with clients_in_child(server, _clients_process, n_followers, duration_s, n_labs=n_followers + 1,
+                          timeout_s=_TIMEOUT_S) as (here, labs):
         deadline = time.monotonic() + _TIMEOUT_S
-        while len(server.labs) < n_followers + 1:
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"only {len(server.labs)} of {n_followers + 1} labs were built")
-            time.sleep(0.05)
-        labs = [server.labs[k] for k in sorted(server.labs)]
         lecturer, followers = labs[0], labs[1:]
-        for lab in labs:
-            lab.session.wait_idle(_TIMEOUT_S)
         here.send((control_id(lecturer.student.token), control_id(lecturer.student.enter), classroom.token))
         while lecturer.lecturer is None:
             if time.monotonic() > deadline:
@@ -100,33 +87,19 @@ def follow_drag(n_followers: int, duration_s: float) -> dict:
             lab.show_followed = show
         published0 = classroom.broadcast.rounds
         computed0 = lecturer.session.computed
-        cpu0, pool0 = time.process_time(), _pool_cpu_s(server)
+        cpu0, pool0 = time.process_time(), pool_cpu_s(server)
         here.send(control_id(lecturer.controls.inputs["alpha"]))
         if not here.poll(duration_s + _TIMEOUT_S):
             raise RuntimeError("the headless clients did not finish")
         sent, n_bytes, clients_cpu_s = here.recv()
         lecturer.session.wait_idle(_TIMEOUT_S)
         classroom.broadcast.wait_idle(_TIMEOUT_S)
-        cpu_s, pool_cpu_s = time.process_time() - cpu0, _pool_cpu_s(server) - pool0
-        latencies = []
-        for renders in shown:
-            for value, t_sent in sent:
-                t_end = next((t for a, t in renders if a >= value - 1e-9 and t >= t_sent), None)
-                if t_end is not None:
-                    latencies.append(t_end - t_sent)
+        cpu_s, pool_s = time.process_time() - cpu0, pool_cpu_s(server) - pool0
+        latencies = [x for renders in shown for x in latencies_of_increasing(sent, renders)]
         updates = max(lecturer.session.computed - computed0, 1)
         return {"latencies_s": latencies, "sent": len(sent), "lecturer_updates": updates,
                 "broadcast_rounds": classroom.broadcast.rounds - published0,
-                "server_cpu_s": cpu_s, "pool_cpu_s": pool_cpu_s, "clients_cpu_s": clients_cpu_s, "bytes": n_bytes}
-    finally:
-        server.stop()
-        try:
-            here.send("done")
-        except (BrokenPipeError, OSError):
-            pass
-        child.join(10.0)
-        if child.is_alive():
-            child.terminate()
+                "server_cpu_s": cpu_s, "pool_cpu_s": pool_s, "clients_cpu_s": clients_cpu_s, "bytes": n_bytes}
 
 
 def run(quick: bool) -> list[dict]:
@@ -136,7 +109,7 @@ def run(quick: bool) -> list[dict]:
         out = follow_drag(n, duration)
         lat = out["latencies_s"]
         row = {"case": f"lecturer's drag to every follower's views, {n} follower{'s' if n > 1 else ''}",
-               "n": n, "followers": n, "p50_ms": _percentile(lat, 50) * 1e3, "p95_ms": _percentile(lat, 95) * 1e3,
+               "n": n, "followers": n, "p50_ms": percentile(lat, 50) * 1e3, "p95_ms": percentile(lat, 95) * 1e3,
                "lecturer_updates": out["lecturer_updates"], "broadcast_rounds": out["broadcast_rounds"],
                "server_cpu_ms_per_update": 1e3 * out["server_cpu_s"] / out["lecturer_updates"],
                "pool_cpu_ms_per_update": 1e3 * out["pool_cpu_s"] / out["lecturer_updates"],

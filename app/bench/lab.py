@@ -25,6 +25,8 @@ import numpy as np
 
 from scenes import Rig, load_scene
 
+from .harness import clients_in_child, latencies_of_increasing, percentile, pool_cpu_s
+
 __all__ = ["run", "rig_with", "drag"]
 
 DRAG_HZ = 20.0  # how often a browser sends a dragged slider (viser notes)
@@ -52,10 +54,6 @@ def rig_with(n_points: int) -> Rig:
     normals = np.concatenate([np.tile([0.0, 0.0, -1.0], (len(z0), 1)), np.tile([-1.0, 0.0, 0.0], (len(x0), 1))])
     return Rig(f"two-faces-{n_points}", base.title, base.description, pts, normals[:n_points], base.mesh,
                base.view, base.intrinsics)
-
-
-def _percentile(values: list[float], q: float) -> float:
-    return float(np.percentile(np.asarray(values), q)) if values else float("nan")
 
 
 def _clients_process(port: int, n_clients: int, duration_s: float, conn) -> None:
@@ -88,49 +86,18 @@ def _clients_process(port: int, n_clients: int, duration_s: float, conn) -> None
         c.close()
 
 
-def _pool_cpu_s(server) -> float:
-    """CPU time (user + system) of the server's compute processes so far, from /proc (0 without them)."""
-    import os
-
-    pool = getattr(server, "pool", None)
-    total = 0.0
-    for pid in (pool.pids if pool is not None else []):
-        try:
-            with open(f"/proc/{pid}/stat") as f:
-                fields = f.read().rsplit(")", 1)[1].split()
-        except OSError:  # not Linux, or the worker is gone
-            continue
-        total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime
-    return total
-
-
 def drag(n_clients: int, n_points: int, duration_s: float) -> dict:
     """Connect ``n_clients``, let each drag alpha for ``duration_s``; latencies in seconds.
 
     The clients run in another process, as browsers run on other machines:
     the server's process spends its time on the server only.
     """
-    import multiprocessing as mp
-
     from app.server import LabServer
     from app.viser_private import control_id
 
     server = LabServer(host="127.0.0.1", port=0, rig=rig_with(n_points))
-    ctx = mp.get_context("spawn")  # not fork: the server's threads are running
-    here, there = ctx.Pipe()
-    child = ctx.Process(target=_clients_process, args=(server.port, n_clients, duration_s, there), daemon=True)
-    child.start()
-    try:
-        if not here.poll(_CONNECT_TIMEOUT_S) or here.recv() != "connected":
-            raise RuntimeError("the headless clients did not connect")
-        deadline = time.monotonic() + _CONNECT_TIMEOUT_S
-        while len(server.labs) < n_clients:
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"only {len(server.labs)} of {n_clients} labs were built")
-            time.sleep(0.05)
-        labs = [server.labs[k] for k in sorted(server.labs)]
-        for lab in labs:
-            lab.session.wait_idle(_CONNECT_TIMEOUT_S)
+    with clients_in_child(server, _clients_process, n_clients, duration_s, timeout_s=_CONNECT_TIMEOUT_S) as (
+            here, labs):
         # Record when each render ends, and which alpha it showed.
         shown: list[list[tuple[float, float]]] = [[] for _ in labs]
         for i, lab in enumerate(labs):
@@ -141,36 +108,21 @@ def drag(n_clients: int, n_points: int, duration_s: float) -> dict:
                 out.append((result.state.alpha, time.perf_counter()))
 
             lab.session._render = render
-        cpu0, pool0 = time.process_time(), _pool_cpu_s(server)
+        cpu0, pool0 = time.process_time(), pool_cpu_s(server)
         here.send([control_id(lab.controls.inputs["alpha"]) for lab in labs])
         if not here.poll(duration_s + _CONNECT_TIMEOUT_S):
             raise RuntimeError("the headless clients did not finish")
         sent, n_bytes, clients_cpu_s = here.recv()
         for lab in labs:
             lab.session.wait_idle(_CONNECT_TIMEOUT_S)
-        cpu_s, pool_cpu_s = time.process_time() - cpu0, _pool_cpu_s(server) - pool0
-        latencies, computes = [], []
-        for i, lab in enumerate(labs):
-            renders = shown[i]
-            for value, t_sent in sent[i]:
-                t_end = next((t for a, t in renders if a >= value - 1e-9 and t >= t_sent), None)
-                if t_end is not None:
-                    latencies.append(t_end - t_sent)
-            if lab.session.last_result is not None:
-                computes.append(lab.session.last_result.compute_ms / 1e3)
+        cpu_s, pool_cpu_s_used = time.process_time() - cpu0, pool_cpu_s(server) - pool0
+        latencies = [x for i in range(len(labs)) for x in latencies_of_increasing(sent[i], shown[i])]
+        computes = [lab.session.last_result.compute_ms / 1e3 for lab in labs if lab.session.last_result is not None]
         rendered = sum(len(r) for r in shown)
         return {"latencies_s": latencies, "sent": sum(len(s) for s in sent), "rendered": rendered,
                 "compute_s": statistics.median(computes) if computes else float("nan"),
-                "bytes": n_bytes, "server_cpu_s": cpu_s, "pool_cpu_s": pool_cpu_s, "clients_cpu_s": clients_cpu_s}
-    finally:
-        server.stop()
-        try:
-            here.send("done")
-        except (BrokenPipeError, OSError):
-            pass
-        child.join(10.0)
-        if child.is_alive():
-            child.terminate()
+                "bytes": n_bytes, "server_cpu_s": cpu_s, "pool_cpu_s": pool_cpu_s_used,
+                "clients_cpu_s": clients_cpu_s}
 
 
 def run(quick: bool) -> list[dict]:
@@ -182,7 +134,7 @@ def run(quick: bool) -> list[dict]:
         lat = out["latencies_s"]
         row = {"case": f"slider drag to views sent, {n_clients} client{'s' if n_clients > 1 else ''}",
                "n": n_points, "clients": n_clients,
-               "p50_s": _percentile(lat, 50), "p95_s": _percentile(lat, 95),
+               "p50_s": percentile(lat, 50), "p95_s": percentile(lat, 95),
                "compute_s": out["compute_s"], "sent": out["sent"], "rendered": out["rendered"],
                "MB_sent": round(out["bytes"] / 1e6, 2), "server_cpu_s": out["server_cpu_s"],
                "pool_cpu_s": out["pool_cpu_s"], "clients_cpu_s": out["clients_cpu_s"]}

@@ -30,7 +30,7 @@ import time
 
 import numpy as np
 
-from .lab import _pool_cpu_s  # the workers' CPU time, from /proc (one piece of code for it)
+from .harness import clients_in_child, percentile, pool_cpu_s
 
 __all__ = ["run", "soak"]
 
@@ -143,108 +143,83 @@ def _latencies(sent, shown) -> list[float]:
 
 def soak(n_clients: int, duration_s: float, *, steady_after_s: float) -> dict:
     """Run the classroom; every figure of the section, unrounded."""
-    import multiprocessing as mp
-
     from app.server import LabServer
     from app.viser_private import control_id
 
     with contextlib.redirect_stdout(sys.stderr):  # viser's banner would break ``--json``'s stdout
         server = LabServer(host="127.0.0.1", port=0)
-    ctx = mp.get_context("spawn")
-    here, there = ctx.Pipe()
-    child = ctx.Process(target=_clients_process, args=(server.port, n_clients, duration_s, there), daemon=True)
-    child.start()
     samples: dict[str, list[tuple[float, float]]] = {"server": [], "workers": []}
     stop = threading.Event()
     try:
-        if not here.poll(_CONNECT_TIMEOUT_S) or here.recv() != "connected":
-            raise RuntimeError("the headless clients did not connect")
-        deadline = time.monotonic() + _CONNECT_TIMEOUT_S
-        while len(server.labs) < n_clients:
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"only {len(server.labs)} of {n_clients} labs were built")
-            time.sleep(0.05)
-        labs = [server.labs[k] for k in sorted(server.labs)]
-        for lab in labs:
-            lab.session.wait_idle(_CONNECT_TIMEOUT_S)
-        shown: list[list[tuple[object, float]]] = [[] for _ in labs]
-        render_ms: list[float] = []
-        compute_ms: list[float] = []
-        for i, lab in enumerate(labs):
-            real = lab._render
+        with clients_in_child(server, _clients_process, n_clients, duration_s, timeout_s=_CONNECT_TIMEOUT_S) as (
+                here, labs):
+            shown: list[list[tuple[object, float]]] = [[] for _ in labs]
+            render_ms: list[float] = []
+            compute_ms: list[float] = []
+            for i, lab in enumerate(labs):
+                real = lab._render
 
-            def render(result, real=real, out=shown[i]):
-                t = time.perf_counter()
-                real(result)
-                end = time.perf_counter()
-                out.append((result.state, end))
-                render_ms.append((end - t) * 1e3)
-                compute_ms.append(result.compute_ms)
+                def render(result, real=real, out=shown[i]):
+                    t = time.perf_counter()
+                    real(result)
+                    end = time.perf_counter()
+                    out.append((result.state, end))
+                    render_ms.append((end - t) * 1e3)
+                    compute_ms.append(result.compute_ms)
 
-            lab.session._render = render
-        errors0 = sum(lab.session.errors for lab in labs)
-        t_start = time.perf_counter()
+                lab.session._render = render
+            errors0 = sum(lab.session.errors for lab in labs)
+            t_start = time.perf_counter()
 
-        def sample() -> None:
-            while not stop.is_set():
-                t = time.perf_counter() - t_start
-                samples["server"].append((t, _rss_mb(os.getpid())))
-                samples["workers"].append((t, sum(_rss_mb(p) for p in (server.pool.pids if server.pool else []))))
-                stop.wait(_SAMPLE_S)
+            def sample() -> None:
+                while not stop.is_set():
+                    t = time.perf_counter() - t_start
+                    samples["server"].append((t, _rss_mb(os.getpid())))
+                    pids = server.pool.pids if server.pool else []
+                    samples["workers"].append((t, sum(_rss_mb(p) for p in pids)))
+                    stop.wait(_SAMPLE_S)
 
-        sampler = threading.Thread(target=sample, daemon=True)
-        sampler.start()
-        cpu0, pool0 = time.process_time(), _pool_cpu_s(server)
-        here.send([{name: control_id(lab.controls.inputs[name]) for name, _, _ in DRAGS}
-                   | {"method": control_id(lab.controls.method), "scene": control_id(lab.controls.scene)}
-                   for lab in labs])
-        if not here.poll(duration_s + _CONNECT_TIMEOUT_S):
-            raise RuntimeError("the headless clients did not finish")
-        sent, failed, n_bytes = here.recv()
-        for lab in labs:
-            lab.session.wait_idle(_CONNECT_TIMEOUT_S)
-        stop.set()
-        sampler.join(5.0)
-        return {"latencies_s": _latencies(sent, shown), "sent": sum(len(s) for s in sent),
-                "rendered": sum(len(r) for r in shown), "clients": n_clients, "duration_s": duration_s,
-                "errors": sum(lab.session.errors for lab in labs) - errors0 + failed,
-                "render_ms": render_ms, "compute_ms": compute_ms, "bytes": n_bytes,
-                "server_cpu_s": time.process_time() - cpu0, "pool_cpu_s": _pool_cpu_s(server) - pool0,
-                "slope_server": _slope_mb_per_min(samples["server"], steady_after_s),
-                "slope_workers": _slope_mb_per_min(samples["workers"], steady_after_s),
-                "rss_server_mb": samples["server"][-1][1] if samples["server"] else float("nan"),
-                "rss_workers_mb": samples["workers"][-1][1] if samples["workers"] else float("nan"),
-                "restarts": server.pool.restarted if server.pool else 0}
+            sampler = threading.Thread(target=sample, daemon=True)
+            sampler.start()
+            cpu0, pool0 = time.process_time(), pool_cpu_s(server)
+            here.send([{name: control_id(lab.controls.inputs[name]) for name, _, _ in DRAGS}
+                       | {"method": control_id(lab.controls.method), "scene": control_id(lab.controls.scene)}
+                       for lab in labs])
+            if not here.poll(duration_s + _CONNECT_TIMEOUT_S):
+                raise RuntimeError("the headless clients did not finish")
+            sent, failed, n_bytes = here.recv()
+            for lab in labs:
+                lab.session.wait_idle(_CONNECT_TIMEOUT_S)
+            stop.set()
+            sampler.join(5.0)
+            return {"latencies_s": _latencies(sent, shown), "sent": sum(len(s) for s in sent),
+                    "rendered": sum(len(r) for r in shown), "clients": n_clients, "duration_s": duration_s,
+                    "errors": sum(lab.session.errors for lab in labs) - errors0 + failed,
+                    "render_ms": render_ms, "compute_ms": compute_ms, "bytes": n_bytes,
+                    "server_cpu_s": time.process_time() - cpu0, "pool_cpu_s": pool_cpu_s(server) - pool0,
+                    "slope_server": _slope_mb_per_min(samples["server"], steady_after_s),
+                    "slope_workers": _slope_mb_per_min(samples["workers"], steady_after_s),
+                    "rss_server_mb": samples["server"][-1][1] if samples["server"] else float("nan"),
+                    "rss_workers_mb": samples["workers"][-1][1] if samples["workers"] else float("nan"),
+                    "restarts": server.pool.restarted if server.pool else 0}
     finally:
         stop.set()
-        server.stop()
-        try:
-            here.send("done")
-        except (BrokenPipeError, OSError):
-            pass
-        child.join(10.0)
-        if child.is_alive():
-            child.terminate()
-
-
-def _pct(values, q: float) -> float:
-    return float(np.percentile(np.asarray(values), q)) if len(values) else float("nan")
 
 
 def run(quick: bool) -> list[dict]:
     n_clients, duration, steady = (6, 12.0, 6.0) if quick else (30, 120.0, 60.0)
     out = soak(n_clients, duration, steady_after_s=steady)
     lat = out["latencies_s"]
-    p95 = _pct(lat, 95)
+    p95 = percentile(lat, 95)
     load1, load5, _ = os.getloadavg()
     row = {
         "case": f"soak: {n_clients} clients, {duration:.0f} s, 4 methods, {len(SCENES)} scenes, kappa and noise",
         "n": n_clients, "clients": n_clients,
-        "p50_s": _pct(lat, 50), "p95_s": p95, "p99_s": _pct(lat, 99), "max_s": max(lat) if lat else float("nan"),
+        "p50_s": percentile(lat, 50), "p95_s": p95, "p99_s": percentile(lat, 99), "max_s": max(lat) if lat else float("nan"),
         "errors": out["errors"], "sent": out["sent"], "rendered": out["rendered"],
         "renders_per_client_per_30s": round(out["rendered"] / n_clients / duration * 30.0, 1),
-        "compute_p50_s": _pct(out["compute_ms"], 50) / 1e3, "compute_p95_s": _pct(out["compute_ms"], 95) / 1e3,
-        "render_p50_s": _pct(out["render_ms"], 50) / 1e3, "render_p95_s": _pct(out["render_ms"], 95) / 1e3,
+        "compute_p50_s": percentile(out["compute_ms"], 50) / 1e3, "compute_p95_s": percentile(out["compute_ms"], 95) / 1e3,
+        "render_p50_s": percentile(out["render_ms"], 50) / 1e3, "render_p95_s": percentile(out["render_ms"], 95) / 1e3,
         "server_cpu_s": round(out["server_cpu_s"], 1), "pool_cpu_s": round(out["pool_cpu_s"], 1),
         "MB_sent": round(out["bytes"] / 1e6, 1),
         "server_MB_per_min": round(out["slope_server"], 2), "workers_MB_per_min": round(out["slope_workers"], 2),
