@@ -3,11 +3,15 @@
 Built in ``on_client_connect`` on ``client.gui`` / ``client.scene`` only, so that
 every student has their own camera; dropped in ``on_client_disconnect``.
 
-Layout (a 1920 x 1080 projector; every panel can be moved, resized or
-minimised in the page): the 3D scene fills the window; the controls are docked
-right, after a short "what you are looking at / try this"; on the left, the
-image view over the derivation (with tabs for the results, the experiment and
-the homework).
+Layout, in shares of the window (:data:`app.views.style.LAYOUT_CSS`; good at
+1280 x 720, 1366 x 768 and 1920 x 1080): the controls docked right (a quarter
+of the width), after a collapsible "what you are looking at / try this" and the
+presentation-mode switch; on the left (44 %), the image view (two thirds of the
+height) over the derivation (with tabs for the results, the experiment and the
+homework); the 3D scene between them. Presentation mode (the switch, or
+``calib-lab serve --present``) swaps in :data:`app.views.style.PRESENT_CSS`
+(larger words, dots and derivation, a wider image column) and draws the 3D
+lines thicker.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ from .lab.result import LabResult
 from .lab.session import LabSession
 from .lab.state import LabState
 from .views import derivation_panel, experiment_tab, image_view, results_table, scene3d, status
-from .views.style import PAGE_CSS, esc
+from .views.style import COLORS, canvas_share, esc, page_css
 
 __all__ = ["BrowserLab", "MAX_UPLOAD_BYTES", "MAX_FILE_POINTS"]
 
@@ -36,21 +40,38 @@ log = logging.getLogger(__name__)
 # Uploads are bounded: a points file of 20,000 lines is ~1 MB; more would only slow the lab.
 MAX_UPLOAD_BYTES = 2 * 1024 * 1024
 MAX_FILE_POINTS = 20_000
-# Panel widths in CSS pixels (the user can drag them).
-_CONTROLS_WIDTH = 400
-_LEFT_WIDTH = 600
+# Panel widths in CSS pixels for viser's own layout model: the page's CSS sizes the docked regions
+# in shares of the window (app.views.style.LAYOUT_CSS); these are its shares of a 1920 px window,
+# which viser falls back to when a user minimises a region.
+_CONTROLS_WIDTH = 480
+_LEFT_WIDTH = 845
 
-INTRO_HTML = """<div class="cl cl-intro">
-<h3>Calib Lab: calibrating a camera from a known 3D rig</h3>
-<p><b>What you are looking at.</b> A camera (dark pyramid) photographs a rig of dots on two faces. Left, top:
-its image. <span style="color:#1f4e9e">Blue circles</span> are the observed dots (with noise),
-<span style="color:#d62728">red dots</span> are where the calibrated camera (orange pyramid) puts them, and
-<span style="color:#1b7f3b">green lines</span> are the residuals, magnified. Left, below: the lecture's
-derivation with the live numbers, equation by equation.</p>
+
+def _swatch(key: str, words: str) -> str:
+    return f'<span style="color:{COLORS[key]};font-weight:700">{words}</span>'
+
+
+# The colours named here are the views' own (app.views.style.COLORS), so words and drawing agree.
+INTRO_HTML = f"""<div class="cl"><details class="cl-intro" data-calib="intro">
+<summary>What am I looking at? What to try?</summary>
+<p><b>What you are looking at.</b> In 3D, the {_swatch("true_camera", "true camera")} (a dark blue pyramid)
+photographs a rig of dots; the {_swatch("recovered_camera", "estimate")} (the orange pyramid, drawn a little
+larger so that both show when they agree) is what the method recovers. Left, top: the image.
+{_swatch("observed", "Blue circles")} are the observed dots (with noise), {_swatch("reprojected", "red dots")}
+are where the estimate puts them, and {_swatch("residual", "green lines")} are the residuals, magnified (the
+gain is in the legend). Left, below: the lecture's derivation with the live numbers.</p>
 <p><b>Try this.</b> Drag <i>alpha</i> and watch α of eq. (8) follow it. Raise the <i>noise</i>: the RMS and
 the smallest singular value grow. Set <i>kappa1</i> = 0.3: a linear method cannot fit distortion (see the
 radial residuals). Choose the scene <i>plane</i>: a planar rig breaks eq. (2).</p>
-</div>"""
+</details></div>"""
+
+
+def _window_aspect(client) -> float:
+    """The browser window's width / height: its first camera message came before any panel was docked."""
+    try:
+        return float(client.camera.aspect)
+    except (AssertionError, AttributeError, ZeroDivisionError):  # no camera message (a headless client)
+        return 16 / 9
 
 
 class BrowserLab:
@@ -69,10 +90,12 @@ class BrowserLab:
         ``build(gui)`` for the Homework tab; :func:`app.views.homework_tab.build` by default.
     pool : ComputePool, optional
         Worker processes to compute in (the server's); by default this process.
+    present : bool
+        Start in presentation mode (``calib-lab serve --present``).
     """
 
     def __init__(self, client, *, scene: str, data: PointsFile | None = None, rig: Rig | None = None,
-                 homework=None, pool=None):
+                 homework=None, pool=None, present: bool = False):
         self.client = client
         self.rig = rig
         self.rng = np.random.default_rng()
@@ -81,8 +104,11 @@ class BrowserLab:
                             brand_color=(31, 78, 158))
         state = LabState.from_scene(scene, use_file=data is not None)
         # The controls panel (viser's main panel), docked right.
-        gui.add_html(f"<style>{PAGE_CSS}</style>")
+        self.style = gui.add_html(f"<style>{page_css(present)}</style>")
         gui.add_html(INTRO_HTML)
+        self.present = gui.add_checkbox("presentation mode", initial_value=bool(present),
+                                        hint="Larger words, dots and lines, for the back row of a lecture hall")
+        self.present.on_update(lambda event: self.set_presentation(self.present.value))
         self.alert = gui.add_html("")
         self.controls = ctl.build_controls(gui, self, state, scenes=list_scenes(), methods=list(METHODS),
                                            n_points=len(self._rig(state).points_world_mm))
@@ -106,7 +132,8 @@ class BrowserLab:
         self.image_panel.dock_left()
         self.image_panel.set_width(_LEFT_WIDTH)
         self.info_panel.dock_below(self.image_panel)
-        self.scene = scene3d.build(client.scene, client)
+        self.scene = scene3d.build(client.scene, client, present=present,
+                                   canvas_aspect=_window_aspect(client) * canvas_share(present))
         remote = {} if pool is None else {"compute_fn": pool.compute, "compute_slots": pool.slots}
         self.session = LabSession(state, render=self._render, report_error=self._show_alert, data=data, rig=rig,
                                   name=f"client {client.client_id}", **remote)
@@ -124,6 +151,13 @@ class BrowserLab:
             results_table.update(self.results, result)
             scene3d.update(self.scene, result)
             ctl.show_method_options(self.controls, result.method_options)
+
+    def set_presentation(self, on: bool) -> None:
+        """Presentation mode on or off: the page's CSS and the 3D view's line widths."""
+        self.style.content = f"<style>{page_css(on)}</style>"
+        if on != self.scene.present:  # the 3D view's share of the width changes with the mode
+            self.scene.canvas_aspect *= canvas_share(on) / canvas_share(not on)
+        scene3d.set_presentation(self.scene, on)
 
     def _show_alert(self, message: str | None) -> None:
         self.alert.content = "" if message is None else f'<div class="cl"><p class="cl-error" data-calib="alert">{esc(message)}</p></div>'

@@ -59,17 +59,20 @@ class LabServer:
     compute_workers : int
         Processes that compute the labs (:class:`app.lab.pool.ComputePool`), so that
         this process only renders and sends; 0 computes here.
+    present : bool
+        Every lab starts in presentation mode (``calib-lab serve --present``).
     """
 
     def __init__(self, *, host: str = "127.0.0.1", port: int = 8080, scene: str = DEFAULT_SCENE,
                  data: PointsFile | None = None, rig: Rig | None = None, verbose: bool = False, homework=None,
-                 compute_workers: int = COMPUTE_WORKERS):
+                 compute_workers: int = COMPUTE_WORKERS, present: bool = False):
         import viser
 
         load_scene(scene)  # an unknown scene is a CalibError now, not in every browser
         _check_address(host)
         self.scene, self.data, self.rig, self.homework = scene, data, rig, homework
         self.labs: dict[int, BrowserLab] = {}
+        self.present = bool(present)
         self.pool = ComputePool(compute_workers, prerender=prerender) if compute_workers > 0 else None
         self._lock = threading.Lock()
         self.server = viser.ViserServer(host=host, port=port, label="Calib Lab", verbose=verbose)
@@ -93,7 +96,7 @@ class LabServer:
     def _connect(self, client) -> None:
         try:
             lab = BrowserLab(client, scene=self.scene, data=self.data, rig=self.rig, homework=self.homework,
-                             pool=self.pool)
+                             pool=self.pool, present=self.present)
         except Exception:  # one page that cannot be built must not stop the server
             log.exception("could not build the lab of client %s", client.client_id)
             return

@@ -49,6 +49,7 @@ SECTIONS: dict[str, Section] = {
     "refine": _lazy("refine"),  # refine beside OpenCV calibrateCamera on the Oulu data (and the radial centers)
     "experiment": _lazy("experiment"),  # Monte Carlo: 100 trials x 8 noise levels, batched versus trial by trial
     "lab": _lazy("lab"),  # slider change to all views sent: p50/p95, 491 and 10,000 points, 1 and 30 clients
+    "browser": _lazy("browser"),  # 3D redraws per second while dragging, headless Chromium at 1280 x 720
 }
 
 

@@ -5,7 +5,9 @@
 Starts a lab server in-process on a free port, opens it in Debian's Chromium
 (``/usr/bin/chromium``, software WebGL), waits until the derivation has numbers,
 and writes ``lab-default.png`` (the first screen), ``lab-derivation.png`` and
-``lab-image.png``. The browser helpers here are shared with ``tests/browser``.
+``lab-image.png``, then the classroom sizes: ``lab-1280.png`` (1280 x 720),
+``lab-1920.png`` (1920 x 1080) and both in presentation mode
+(``lab-present-*.png``), each with the image view alone (``lab-image-*.png``). The browser helpers here are shared with ``tests/browser``.
 """
 
 from __future__ import annotations
@@ -16,7 +18,8 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["CHROMIUM", "LAUNCH_ARGS", "launch", "open_lab", "wait_for", "visible_rect", "main"]
+__all__ = ["CHROMIUM", "LAUNCH_ARGS", "SHOTS", "launch", "open_lab", "wait_for", "visible_rect", "set_presentation",
+           "shoot_sizes", "main"]
 
 CHROMIUM = os.environ.get("CALIB_LAB_CHROMIUM", "/usr/bin/chromium")
 # What Chromium needs as root in a container without a GPU (see the viser notes).
@@ -49,9 +52,9 @@ def wait_for(page, js: str, timeout_s: float = READY_TIMEOUT_S, what: str = "the
     return handle.json_value()
 
 
-def open_lab(browser, url: str, *, width: int = 1920, height: int = 1080):
-    """A new page on ``url``, ready: the derivation panel shows a computed derivation."""
-    page = browser.new_page(viewport={"width": width, "height": height})
+def open_lab(browser, url: str, *, width: int = 1920, height: int = 1080, page=None):
+    """A new page (or ``page``) on ``url``, ready: the image view shows a computed result."""
+    page = page if page is not None else browser.new_page(viewport={"width": width, "height": height})
     page.goto(url, wait_until="domcontentloaded", timeout=READY_TIMEOUT_S * 1e3)
     page.add_style_tag(content=HIDE_TOASTS_CSS)
     wait_for(page, "document.querySelector('[data-calib=\"image-view\"][data-rms]') !== null")
@@ -89,11 +92,41 @@ def _shoot(page, out: Path, selector: str | None = None) -> Path:
     return out
 
 
+# The classroom's sizes: (file suffix, width, height, presentation mode).
+SHOTS = (("1280", 1280, 720, False), ("1920", 1920, 1080, False), ("present-1280", 1280, 720, True),
+         ("present-1920", 1920, 1080, True))
+
+
+def set_presentation(page, on: bool) -> None:
+    """Tick or clear the page's presentation-mode switch and wait for its CSS."""
+    box = page.get_by_label("presentation mode")
+    if box.is_checked() != on:
+        box.click()
+    wait_for(page, f"(getComputedStyle(document.documentElement).getPropertyValue('--cl-left').trim() === "
+                   f"'{'50vw' if on else '44vw'}')", what="presentation mode")
+
+
+def shoot_sizes(browser, url: str, out: Path) -> list[Path]:
+    """``lab-<size>.png`` for every entry of :data:`SHOTS`, and the image view alone at each."""
+    files = []
+    for suffix, width, height, present in SHOTS:
+        page = open_lab(browser, url, width=width, height=height)
+        try:
+            set_presentation(page, present)
+            time.sleep(3.0)  # let the 3D canvas draw its first frames (software WebGL)
+            files.append(_shoot(page, out / f"lab-{suffix}.png"))
+            files.append(_shoot(page, out / f"lab-image-{suffix}.png", '[data-calib="image-view"]'))
+        finally:
+            page.close()
+    return files
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="docs")
     parser.add_argument("--width", type=int, default=1920)
     parser.add_argument("--height", type=int, default=1080)
+    parser.add_argument("--sizes-only", action="store_true", help="only the classroom sizes (lab-<size>.png)")
     args = parser.parse_args(argv)
     from playwright.sync_api import sync_playwright
 
@@ -102,18 +135,21 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     server = LabServer(host="127.0.0.1", port=0)
+    files = []
     try:
         with sync_playwright() as p:
             browser = launch(p)
             try:
-                page = open_lab(browser, server.url, width=args.width, height=args.height)
-                time.sleep(3.0)  # let the 3D canvas draw its first frames (software WebGL)
-                files = [_shoot(page, out / "lab-default.png"),
-                         _shoot(page, out / "lab-image.png", '[data-calib="image-view"]')]
-                # The derivation is long: a tall window shows more of it at once.
-                page.set_viewport_size({"width": args.width, "height": DERIVATION_SHOT_HEIGHT})
-                time.sleep(2.0)
-                files.append(_shoot(page, out / "lab-derivation.png", '[data-calib="derivation"]'))
+                files += shoot_sizes(browser, server.url, out)
+                if not args.sizes_only:
+                    page = open_lab(browser, server.url, width=args.width, height=args.height)
+                    time.sleep(3.0)
+                    files += [_shoot(page, out / "lab-default.png"),
+                              _shoot(page, out / "lab-image.png", '[data-calib="image-view"]')]
+                    # The derivation is long: a tall window shows more of it at once.
+                    page.set_viewport_size({"width": args.width, "height": DERIVATION_SHOT_HEIGHT})
+                    time.sleep(2.0)
+                    files.append(_shoot(page, out / "lab-derivation.png", '[data-calib="derivation"]'))
             finally:
                 browser.close()
     finally:

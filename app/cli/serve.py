@@ -22,6 +22,8 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scene", default=DEFAULT_SCENE, choices=list_scenes(), help="the rig each lab starts on")
     parser.add_argument("--data", metavar="FILE",
                         help="a points file ('X Y Z u v' a line) each lab starts on (no truth: real data)")
+    parser.add_argument("--present", action="store_true",
+                        help="start every lab in presentation mode (large words and dots for a lecture hall)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -35,7 +37,8 @@ def run(args: argparse.Namespace) -> int:
     data = read_points(args.data, max_points=MAX_FILE_POINTS) if args.data else None
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
-        server = LabServer(host=args.host, port=args.port, scene=args.scene, data=data)
+        server = LabServer(host=args.host, port=args.port, scene=args.scene, data=data,
+                           present=getattr(args, "present", False))
     except OSError as exc:
         raise CalibError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}") from None
     print(f"Calib Lab is running: open {server.url} in a browser", flush=True)

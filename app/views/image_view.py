@@ -1,8 +1,10 @@
 """The image view: what the true camera sees, and how well the estimate reprojects it.
 
 The lecture's Figure 1.17 (right) for any setting: observed points as circles,
-the estimate's reprojections as dots, the residual vectors magnified by the
-chosen gain, the RMS in the corner. Points that project outside the image are
+the estimate's reprojections as dots, the residual vectors magnified by an
+automatic gain (the median residual drawn about 25 px long whatever the noise;
+the lab's residual control multiplies it, its default being x 1; the gain is
+written in the legend), the RMS in the corner. Points that project outside the image are
 grey crosses; the counts of those and of the points behind the camera are said
 in words.
 
@@ -11,7 +13,9 @@ points): building the SVG string takes about 1.3 ms (one ``<path>`` per kind of
 mark, formatted by a single ``%`` over all coordinates; about 42 KB), the same
 figure drawn with cv2 point by point 4.2 ms plus 1.3 ms for JPEG (160 KB) or
 15 ms for PNG. The SVG is also sharp at any size on a projector, and the
-browser draws it. Above ``MAX_DRAWN_POINTS`` an even subset is drawn (said in
+browser draws it. The words (axes, RMS, legend) are HTML around the SVG, so
+that the page's CSS sizes them in screen pixels whatever the panel's width
+(presentation mode makes them larger), and the legend wraps in a narrow panel. Above ``MAX_DRAWN_POINTS`` an even subset is drawn (said in
 the legend); the RMS is always of all points.
 """
 
@@ -20,22 +24,30 @@ from __future__ import annotations
 import numpy as np
 
 from app.lab.result import LabResult
+from app.lab.state import LabState
 from calib.conventions import ImageAxes
 
 from .html_view import HtmlViewHandles, build_html, show
 from .style import COLORS, esc
 
-__all__ = ["build", "update", "render_svg", "MAX_DRAWN_POINTS"]
+__all__ = ["build", "update", "render_svg", "residual_gain", "typical_residual_px", "MAX_DRAWN_POINTS",
+           "AUTO_TARGET_PX", "MAX_GAIN"]
 
 NAME = "image"  # its key in LabResult.prerendered (app.views.pages)
 
 # More marks than this make the page heavy (10,000 points: ~0.9 MB of SVG) without showing more.
 MAX_DRAWN_POINTS = 2500
-# Marker sizes in image pixels at 768 px width; scaled with the image width.
-_CIRCLE_R = 5.0
-_DOT_R = 1.8
-# Crosses for points outside the image are drawn up to this fraction of the size beyond the border.
-_OUTSIDE_MARGIN = 0.12
+# The observed circles' radius in image pixels at 768 px width (scaled with the image width); the
+# dots' and lines' widths are the page's CSS, in screen pixels.
+_CIRCLE_R = 5.5
+# The margin around the image, a fraction of its size: crosses for points just outside show there.
+_PAD = 0.05
+# The automatic gain draws the median residual this long, in image pixels at 768 px width (about as
+# many screen pixels in the lab's left column); never more than MAX_GAIN.
+AUTO_TARGET_PX = 25.0
+MAX_GAIN = 1000.0
+# The residual control's default is "x 1" of the automatic gain.
+_DEFAULT_GAIN = float(LabState.__dataclass_fields__["residual_gain"].default)
 
 
 def build(gui) -> HtmlViewHandles:
@@ -93,96 +105,136 @@ def _crosses(p: np.ndarray, r: float) -> str:
     return (("M%d %d" + cross) * (len(v) // 2)) % v
 
 
-def _marks(d: str, color: str, width: float, extra: str = "", clip: bool = False) -> str:
-    """One path of marks (coordinates in tenths), its stroke ``width`` in image pixels."""
-    path = (f'<path transform="scale({1 / _TENTHS:g})" d="{d}" stroke="{color}" '
-            f'stroke-width="{width * _TENTHS:.1f}" fill="none" {extra}/>')
+def _marks(d: str, kind: str, extra: str = "", clip: bool = False) -> str:
+    """One path of marks (coordinates in tenths of an image pixel) of ``kind``.
+
+    Colours and stroke widths come from the page's CSS (``.cl-m-<kind>``, in
+    :mod:`app.views.style`) with ``vector-effect: non-scaling-stroke``: a dot
+    is as many screen pixels wide whatever the panel's size, and presentation
+    mode only swaps the CSS.
+    """
+    path = f'<path class="cl-m cl-m-{kind}" transform="scale({1 / _TENTHS:g})" d="{d}" {extra}/>'
     return f'<g clip-path="url(#cl-clip)">{path}</g>' if clip else path
 
 
+def typical_residual_px(observed: np.ndarray, reprojected: np.ndarray) -> float:
+    """The median residual length ``median_i |x_i - x^_i|`` in pixels (0 for none).
+
+    The median, not the RMS: one outlier must not shrink every other vector.
+    """
+    if reprojected is None or not len(observed):
+        return 0.0
+    d = np.linalg.norm(np.asarray(observed, float) - np.asarray(reprojected, float), axis=1)
+    d = d[np.isfinite(d)]
+    return float(np.median(d)) if len(d) else 0.0
+
+
+def residual_gain(typical_px: float, multiplier: float = 1.0) -> float:
+    """The drawn magnification: the typical residual drawn ``AUTO_TARGET_PX`` long, times ``multiplier``.
+
+    ``gain = multiplier * AUTO_TARGET_PX / typical``, rounded to two significant
+    digits (a number a student can read), and at most ``MAX_GAIN``: residuals at
+    rounding level (noise 0, an exact model) stay invisible instead of being
+    blown up into scribbles of round-off.
+    """
+    if not np.isfinite(typical_px) or typical_px <= 0:
+        return float(MAX_GAIN)
+    g = min(AUTO_TARGET_PX / typical_px, MAX_GAIN) * float(multiplier)
+    return float(f"{g:.2g}")
+
+
+def gain_multiplier(state) -> float:
+    """The lab's residual control read as a multiplier of the automatic gain (its default value = x 1)."""
+    return float(state.residual_gain) / _DEFAULT_GAIN
+
+
+def _image_frame(W: int, H: int, v_up: bool) -> str:
+    """Axis labels around the image box, as HTML placed in % of the box (the page's CSS sets their size)."""
+    def lab(text: str, x: float, y: float, cls: str) -> str:
+        return f'<span class="cl-ax {cls}" style="left:{x:.2f}%;top:{y:.2f}%">{esc(text)}</span>'
+
+    px, py = 100 * _PAD / (1 + 2 * _PAD), 100 * _PAD / (1 + 2 * _PAD)  # the image's corners in % of the box
+    return (lab("0", px, 0, "cl-ax-top") + lab("u →", 50, 0, "cl-ax-top cl-ax-mid")
+            + lab(f"u = {W}", 100 - px, 0, "cl-ax-top cl-ax-end")
+            + lab("0", 0, 100 - py if v_up else py, "cl-ax-left") + lab("v ↑" if v_up else "v ↓", 0, 50, "cl-ax-left")
+            + lab(str(H), 0, py if v_up else 100 - py, "cl-ax-left"))
+
+
 def render_svg(result: LabResult) -> str:
-    """The image view of ``result`` as one HTML string (an SVG and a legend)."""
+    """The image view of ``result`` as one HTML string: the marks as an SVG, the words as HTML around it."""
     W, H = result.width_px, result.height_px
-    s = W / 768.0  # marker and text scale
-    fs = 18.0 * s
-    pad_l, pad_t, pad_r, pad_b = 44 * s, 30 * s, 16 * s, 62 * s  # the legend goes under the image
+    s = W / 768.0  # marker scale (image pixels)
+    mx, my = _PAD * W, _PAD * H
     v_up = ImageAxes(result.state.image_axes) is ImageAxes.V_UP
     observed = np.asarray(result.observed_px, float)
     idx = _subset(len(observed))
-    parts = [f'<svg viewBox="{-pad_l:.1f} {-pad_t:.1f} {W + pad_l + pad_r:.1f} {H + pad_t + pad_b:.1f}" '
-             'width="100%" xmlns="http://www.w3.org/2000/svg" '
-             # Fit the panel's width, and half the window's height (the derivation shares the column).
-             'style="display:block; max-height: calc(50vh - 96px)">',
-             f'<defs><clipPath id="cl-clip"><rect x="{-W * _OUTSIDE_MARGIN:.0f}" y="{-H * _OUTSIDE_MARGIN:.0f}" '
-             f'width="{W * (1 + 2 * _OUTSIDE_MARGIN):.0f}" height="{H * (1 + 2 * _OUTSIDE_MARGIN):.0f}"/></clipPath></defs>',
-             f'<rect x="0" y="0" width="{W}" height="{H}" fill="#ffffff" stroke="#222" stroke-width="{1.5 * s:.2f}"/>']
-    # Axes: origin top-left, u right, v down (or v up from the bottom-left: Figure 1.17's frame).
-    parts.append(f'<g font-size="{fs:.1f}" fill="#222">'
-                 f'<text x="0" y="{-8 * s:.1f}">0</text>'
-                 f'<text x="{W}" y="{-8 * s:.1f}" text-anchor="end">u = {W}</text>'
-                 f'<text x="{W / 2:.0f}" y="{-8 * s:.1f}" text-anchor="middle">u →</text>'
-                 f'<text x="{-6 * s:.1f}" y="{(H if v_up else 0) + fs * 0.35:.1f}" text-anchor="end">0</text>'
-                 f'<text x="{-6 * s:.1f}" y="{(0 if v_up else H) + fs * 0.35:.1f}" text-anchor="end">{H}</text>'
-                 f'<text x="{-6 * s:.1f}" y="{H / 2:.0f}" text-anchor="end">v {"↑" if v_up else "↓"}</text></g>')
+    parts = [f'<svg viewBox="{-mx:.1f} {-my:.1f} {W + 2 * mx:.1f} {H + 2 * my:.1f}" '
+             'xmlns="http://www.w3.org/2000/svg" preserveAspectRatio="none">',
+             f'<defs><clipPath id="cl-clip"><rect x="{-mx:.0f}" y="{-my:.0f}" width="{W + 2 * mx:.0f}" '
+             f'height="{H + 2 * my:.0f}"/></clipPath></defs>',
+             f'<rect class="cl-m-frame" x="0" y="0" width="{W}" height="{H}"/>']
     obs = result.observations
     if obs is not None:
         out = obs.ideal_px[obs.outside]
         if len(out):
-            parts.append(_marks(_crosses(out[_subset(len(out))], 4 * s), COLORS["outside"], 1.5 * s, clip=True))
+            parts.append(_marks(_crosses(out[_subset(len(out))], 4 * s), "outside", clip=True))
         if result.used_index is not None and len(result.used_index) < int(obs.visible.sum()):
             unused = np.setdiff1d(np.flatnonzero(obs.visible), result.used_index)
-            parts.append(_marks(_circles(obs.pixels_px[unused][_subset(len(unused))], _CIRCLE_R * s),
-                                COLORS["unused"], 1.2 * s))
-    gain = float(result.state.residual_gain)
-    if result.reprojected_px is not None and len(idx):
-        rep = result.reprojected_px[idx]
+            parts.append(_marks(_circles(obs.pixels_px[unused][_subset(len(unused))], _CIRCLE_R * s), "unused"))
+    rep_all = result.reprojected_px
+    gain = residual_gain(typical_residual_px(observed, rep_all) / s, gain_multiplier(result.state))
+    if rep_all is not None and len(idx):
+        rep = rep_all[idx]
         tip = rep + gain * (observed[idx] - rep)
-        parts.append(_marks(_segments(rep, tip), COLORS["residual"], 1.6 * s, 'stroke-linecap="round"', clip=True))
+        parts.append(_marks(_segments(rep, tip), "residual", clip=True))
     outlier = np.zeros(len(observed), bool)
     if obs is not None and result.used_index is not None:
         outlier = obs.outlier[result.used_index]
     normal = idx[~outlier[idx]]
-    parts.append(_marks(_circles(observed[normal], _CIRCLE_R * s), COLORS["observed"], 1.5 * s))
+    parts.append(_marks(_circles(observed[normal], _CIRCLE_R * s), "observed"))
     if outlier.any():
-        parts.append(_marks(_circles(observed[idx[outlier[idx]]], _CIRCLE_R * 1.6 * s), COLORS["outlier"], 2.5 * s))
-    if result.reprojected_px is not None and len(idx):
-        parts.append(_marks(_dots(result.reprojected_px[idx]), COLORS["reprojected"], 2 * _DOT_R * s,
-                            'stroke-linecap="round"'))
-    # The RMS in the corner, on a white plate so that it stays readable over the points.
+        parts.append(_marks(_circles(observed[idx[outlier[idx]]], _CIRCLE_R * 1.6 * s), "outlier"))
+    if rep_all is not None and len(idx):
+        parts.append(_marks(_dots(rep_all[idx]), "dot"))
+    parts.append("</svg>")
     rms = result.rms_px
     rms_text = f"RMS {rms:.3f} px" if rms is not None else "no estimate"
-    parts.append(f'<g font-size="{fs * 1.35:.1f}" font-weight="700"><rect x="{W - 250 * s:.1f}" y="{6 * s:.1f}" '
-                 f'width="{244 * s:.1f}" height="{fs * 1.9:.1f}" fill="#ffffff" fill-opacity="0.85" stroke="#222" '
-                 f'stroke-width="{s:.2f}"/><text x="{W - 14 * s:.1f}" y="{6 * s + fs * 1.35:.1f}" text-anchor="end" '
-                 f'fill="{COLORS["reprojected"] if rms is None else "#111"}" data-calib="rms-svg">{rms_text}</text></g>')
-    if result.error:
-        parts.append(f'<text x="{W / 2:.0f}" y="{H / 2:.0f}" text-anchor="middle" font-size="{fs * 1.2:.1f}" '
-                     f'fill="{COLORS["error"]}" font-weight="700">No estimate: see the message in the '
-                     'Derivation tab</text>')
-    parts.append(_legend(result, len(idx), gain, H, fs))
-    parts.append("</svg>")
+    # The RMS in the corner on a white plate; a failure says so there too, never over the dots.
+    plate = (f'<div class="cl-rms{" cl-rms-none" if rms is None else ""}" data-calib="rms-svg">'
+             f'{esc(rms_text)}</div>')
+    aspect = f"{(W + 2 * mx) / (H + 2 * my):.4f}"
+    box = (f'<div class="cl-imgframe"><div class="cl-imgbox" style="--cl-aspect:{aspect}">' + "".join(parts)
+           + _image_frame(W, H, v_up) + plate + "</div></div>")
     value = "" if rms is None else f"{rms:.6g}"
-    return (f'<div class="cl" data-calib="image-view" data-rms="{value}" data-n="{len(observed)}">'
-            f'<span data-calib="rms" data-value="{value}" hidden></span>' + "".join(parts) + "</div>")
+    return (f'<div class="cl cl-imageview" data-calib="image-view" data-rms="{value}" data-n="{len(observed)}" '
+            f'data-gain="{gain:g}">'
+            f'<span data-calib="rms" data-value="{value}" hidden></span>' + box
+            + _legend(result, len(idx), gain) + "</div>")
 
 
-def _legend(result: LabResult, drawn: int, gain: float, H: float, fs: float) -> str:
-    """Two lines of SVG text under the image: what the marks are, and the points left out."""
+def _legend(result: LabResult, drawn: int, gain: float) -> str:
+    """What the marks are, and the points left out: HTML under the image, wrapping at a narrow panel."""
     n = len(result.observed_px)
-    first = [(COLORS["observed"], f"○ observed ({n})"), (COLORS["reprojected"], "● reprojected"),
-             (COLORS["residual"], f"— residual × {gain:g}")]
-    second = [("#222", f"{result.source}, {result.state.method}")]
+    auto = "auto" if gain_multiplier(result.state) == 1.0 else f"auto × {gain_multiplier(result.state):g}"
+    items = [("observed", f"○ observed ({n})"), ("reprojected", "● reprojected"),
+             ("residual", f"— residuals × {gain:g} ({auto})")]
     obs = result.observations
+    if obs is not None and obs.outlier.any():
+        items.append(("outlier", f"○ outliers ({int(obs.outlier.sum())})"))
+    second = [("text", f"{result.source}, {result.state.method}")]
     if obs is not None:
-        if obs.outlier.any():
-            first.append((COLORS["outlier"], f"○ outliers ({int(obs.outlier.sum())})"))
-        second.append((COLORS["outside"], f"× outside the image: {int(obs.outside.sum())}"))
-        second.append(("#222", f"behind the camera: {int(obs.behind.sum())}"))
+        second.append(("outside", f"× outside the image: {int(obs.outside.sum())}"))
+        second.append(("text", f"behind the camera: {int(obs.behind.sum())}"))
     if drawn < n:
-        second.append(("#222", f"(drawn: {drawn} of {n})"))
+        second.append(("text", f"(drawn: {drawn} of {n})"))
 
-    def line(items, y):
-        spans = "".join(f'<tspan fill="{c}">{esc(t)}</tspan><tspan>   </tspan>' for c, t in items)
-        return f'<text x="0" y="{y:.1f}" font-size="{fs:.1f}" xml:space="preserve">{spans}</text>'
+    def line(entries, cls):
+        return (f'<div class="cl-legend {cls}">'
+                + "".join(f'<span style="color:{COLORS[k]}"{_gain_attr(k)}>{esc(t)}</span>' for k, t in entries)
+                + "</div>")
 
-    return line(first, H + fs * 1.4) + line(second, H + fs * 2.8)
+    return line(items, "cl-legend-marks") + line(second, "cl-legend-counts")
+
+
+def _gain_attr(kind: str) -> str:
+    return ' data-calib="residual-gain"' if kind == "residual" else ""

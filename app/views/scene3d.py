@@ -11,6 +11,13 @@ The image the camera sees lies on its image plane (``image_depth`` in front
 of the center); the quad is the rectangle spanned by the image's axes, which
 with skew (theta != 90 deg) differs slightly from the sheared pyramid base.
 
+The two cameras are named in the scene ("true camera" above its centre,
+"estimate" below its own) and drawn in the intro's colours: the true one dark
+blue, the estimate orange and a little larger (``_ESTIMATE_SCALE``), so that
+two cameras that agree are visibly two nested pyramids. When a scene or a
+points file loads, the viewer's camera frames the rig (or the file's points)
+and both cameras.
+
 Per-scene things (mesh, fiducials' positions) are sent once per scene; each
 update sends only the cameras, the fiducials' colours (when they change) and
 the image plane's pose, size and dots.
@@ -31,7 +38,7 @@ from scenes import Rig
 
 from .style import RGB
 
-__all__ = ["Scene3DHandles", "build", "update", "pyramid_segments"]
+__all__ = ["Scene3DHandles", "build", "update", "set_presentation", "frame_viewer", "pyramid_segments", "LABELS"]
 
 MM = 1e-3  # metres per millimetre: the scene is drawn in metres
 # The image plane's picture (its frame): small, it is seen from afar.
@@ -47,6 +54,14 @@ _TEXTURE_BACKGROUND = (226, 234, 246)
 _PYRAMID_FRACTION = 0.28
 _FIDUCIAL_SIZE_M = 0.005  # the Oulu dots have a 5 mm radius
 _MAX_RAYS = 600  # more rays than this are a grey wall
+# The estimate's pyramid is drawn this much deeper than the true one: equal cameras show as two.
+_ESTIMATE_SCALE = 1.15
+# Pyramid line widths in screen pixels (true camera, estimate), and in presentation mode.
+_LINE_PX = {False: (4.0, 3.0), True: (7.0, 5.5)}
+_LABEL_SCALE = {False: 1.5, True: 1.9}
+_DEFAULT_FOV_RAD = np.radians(50.0)
+# The words at the cameras (node name -> text); tests look for them.
+LABELS = {"true": "true camera", "estimate": "estimate"}
 
 
 @dataclass
@@ -59,14 +74,39 @@ class Scene3DHandles:
     image_size: tuple | None = None
     pyramid_colors: np.ndarray | None = None
     image_pose: tuple | None = None
+    present: bool = False
+    viewer_rotation: np.ndarray = field(default_factory=lambda: np.eye(3))  # world -> viser (z up)
+    framed_key: object = None
+    canvas_aspect: float = 0.8  # the 3D view's width / height, for framing (the page's layout sets it)
 
 
-def build(scene, client=None) -> Scene3DHandles:
-    """The world frame (its axes) and a grid; :func:`update` fills in the rest."""
-    h = Scene3DHandles(scene, client)
+def build(scene, client=None, present: bool = False, canvas_aspect: float = 0.8) -> Scene3DHandles:
+    """The world frame (its axes) and the cameras' labels; :func:`update` fills in the rest.
+
+    ``canvas_aspect`` is the 3D view's expected width / height, which the framing fits.
+    """
+    h = Scene3DHandles(scene, client, present=bool(present), canvas_aspect=float(canvas_aspect))
+    # Software WebGL (a classroom PC): no shadow-map pass and no environment map to sample per pixel;
+    # the default lights show the rig's faces well enough (``calib-lab bench --only browser``).
+    scene.configure_default_lights(enabled=True, cast_shadow=False)
+    scene.configure_environment_map(None)
     h.nodes["root"] = scene.add_frame("/w", show_axes=False)
     h.nodes["axes"] = scene.add_frame("/w/axes", axes_length=0.1, axes_radius=0.002)
+    # Beside the apex, away from the pyramid in the default view: one above the other.
+    for key, anchor in (("true", "bottom-right"), ("estimate", "top-right")):
+        h.nodes[f"label_{key}"] = scene.add_label(f"/w/labels/{key}", LABELS[key], anchor=anchor, visible=False,
+                                                 font_screen_scale=_LABEL_SCALE[h.present])
     return h
+
+
+def set_presentation(h: Scene3DHandles, on: bool) -> None:
+    """Thicker pyramid lines and larger labels (presentation mode), or the normal ones."""
+    h.present = bool(on)
+    for i, key in enumerate(("pyramid_true", "pyramid_estimate")):
+        if key in h.nodes:
+            h.nodes[key].thickness = _LINE_PX[h.present][i]
+    for key in LABELS:
+        h.nodes[f"label_{key}"].font_screen_scale = _LABEL_SCALE[h.present]
 
 
 def viewer_from_world(rig: Rig) -> np.ndarray:
@@ -116,14 +156,15 @@ def _rig_nodes(h: Scene3DHandles, rig: Rig) -> None:
     # The floor: a grid under the rig, in viser's frame (z up).
     floor = float(np.min(rig.points_world_mm @ A[2])) * MM
     h.nodes["grid"] = s.add_grid("/grid", width=2.0, height=2.0, plane="xy", cell_size=0.05,
-                                 section_size=0.25, position=(0.0, 0.0, floor))
+                                 section_size=0.25, position=(0.0, 0.0, floor), shadow_opacity=0.0)
     h.rig_key = key
+    h.viewer_rotation = A
     if h.client is not None:
-        _aim_viewer(h.client, rig, A)
+        _aim_viewer(h.client, rig, A, h.canvas_aspect)
 
 
-def _aim_viewer(client, rig: Rig, A: np.ndarray) -> None:
-    """Look over the default camera's shoulder at the rig: the image plane, the pyramid and the rig show."""
+def _aim_viewer(client, rig: Rig, A: np.ndarray, canvas_aspect: float) -> None:
+    """Look over the default camera's shoulder at the rig, framing the rig and the camera's pyramid."""
     from calib.rotation import pose_from_orbit
 
     v = rig.view
@@ -132,11 +173,38 @@ def _aim_viewer(client, rig: Rig, A: np.ndarray) -> None:
                            up_world=v["up"], forward_world=v["forward"])
     center = -R.T @ t
     up = A[2]
-    eye = center + 0.45 * (center - target) + 0.3 * v["distance_mm"] * up + 0.3 * v["distance_mm"] * R[0]
-    look = 0.4 * center + 0.6 * target
+    # From behind the camera, lifted and a little to its right: the pyramid, its image and the rig show.
+    direction = (center - target) / np.linalg.norm(center - target) + 0.45 * up + 0.45 * R[0]
+    seen = np.vstack([rig.points_world_mm, center, center + _PYRAMID_FRACTION * (target - center)])
+    frame_viewer(client, seen @ A.T * MM, A @ direction, canvas_aspect)
+
+
+def _fov_rad(client) -> float:
+    """The viewer's vertical field of view (radians); viser's default before the browser says."""
+    try:
+        return float(client.camera.fov) or _DEFAULT_FOV_RAD
+    except (AssertionError, AttributeError):  # no camera message yet
+        return _DEFAULT_FOV_RAD
+
+
+def frame_viewer(client, points_m: np.ndarray, direction: np.ndarray, canvas_aspect: float) -> None:
+    """Aim the viewer from ``direction`` at ``points_m`` (viser's frame, metres) so that all of them show.
+
+    The points' bounding sphere (centre c, radius r) fits in the narrower of
+    the vertical field of view phi_v and the horizontal one,
+    phi_h = 2 atan(aspect tan(phi_v / 2)): the distance is r / sin(phi / 2).
+    """
+    pts = np.asarray(points_m, float)
+    c = 0.5 * (pts.min(axis=0) + pts.max(axis=0))
+    r = float(np.max(np.linalg.norm(pts - c, axis=1))) or 0.5
+    fov_v = _fov_rad(client)
+    fov_h = 2.0 * np.arctan(max(canvas_aspect, 0.2) * np.tan(fov_v / 2.0))
+    distance = 1.05 * r / np.sin(min(fov_v, fov_h) / 2.0)
+    d = np.asarray(direction, float)
+    d = d / (np.linalg.norm(d) or 1.0)
     client.camera.up_direction = (0.0, 0.0, 1.0)
-    client.camera.position = tuple(A @ eye * MM)
-    client.camera.look_at = tuple(A @ look * MM)
+    client.camera.position = tuple(c + distance * d)
+    client.camera.look_at = tuple(c)
 
 
 def pyramid_segments(camera: Camera, depth_mm: float) -> np.ndarray:
@@ -182,27 +250,33 @@ def _wxyz(R_bytes: bytes) -> tuple[float, float, float, float]:
     return tuple(float(q) for q in tf.SO3.from_matrix(R.T).wxyz)
 
 
-def _camera_nodes(h: Scene3DHandles, cameras: list[tuple[Camera, tuple[int, int, int]]], depth_mm: float) -> None:
-    """Both pyramids in one line-segments node (one message per update instead of two)."""
-    node = h.nodes.get("pyramids")
-    if not cameras:
-        if node is not None:
-            _show(node, False)
-        return
-    segs = np.concatenate([pyramid_segments(cam, depth_mm) for cam, _ in cameras]) * MM
-    colors = np.concatenate([np.tile(np.array(c, np.uint8), (len(segs) // len(cameras), 2, 1)) for _, c in cameras])
-    segs = segs.astype(np.float32)
-    if node is None:
-        h.nodes["pyramids"] = h.scene.add_line_segments("/w/cameras", segs, colors=colors, thickness=3.0,
-                                                        thickness_units="screen")
-        h.pyramid_colors = colors
-        return
-    if h.pyramid_colors is None or h.pyramid_colors.shape != colors.shape or not np.array_equal(h.pyramid_colors,
-                                                                                                   colors):
-        node.colors = colors
-        h.pyramid_colors = colors
-    node.points = segs
-    _show(node)
+def _camera_nodes(h: Scene3DHandles, true_cam: Camera | None, estimate: Camera | None, depth_mm: float) -> None:
+    """The two pyramids (one line-segments node each: their widths differ) and their labels.
+
+    The estimate's pyramid is ``_ESTIMATE_SCALE`` times deeper, so that it
+    shows around the true one when they agree; its label sits under its
+    centre, the true camera's above its own.
+    """
+    for i, (key, cam, color, depth) in enumerate((
+            ("true", true_cam, RGB["true_camera"], depth_mm),
+            ("estimate", estimate, RGB["recovered_camera"], depth_mm * _ESTIMATE_SCALE))):
+        node, label = h.nodes.get(f"pyramid_{key}"), h.nodes[f"label_{key}"]
+        if cam is None:
+            if node is not None:
+                _show(node, False)
+            _show(label, False)
+            continue
+        segs = (pyramid_segments(cam, depth) * MM).astype(np.float32)
+        if node is None:
+            h.nodes[f"pyramid_{key}"] = h.scene.add_line_segments(
+                f"/w/cameras/{key}", segs, colors=color, thickness=_LINE_PX[h.present][i], thickness_units="screen")
+        else:
+            node.points = segs
+            _show(node)
+        position = tuple(float(x) for x in cam.centre_world_mm * MM)
+        if tuple(label.position) != position:
+            label.position = position
+        _show(label)
 
 
 def _image_node(h: Scene3DHandles, result: LabResult, camera: Camera, depth_mm: float) -> None:
@@ -298,27 +372,26 @@ def update(h: Scene3DHandles, result: LabResult) -> None:
             if key in h.nodes:
                 _show(h.nodes[key], False)
         h.rig_key = None
-        if result.derivation is not None:
-            est = result.derivation.estimate.camera
-            _camera_nodes(h, [(est, RGB["recovered_camera"])], _PYRAMID_FRACTION * float(np.linalg.norm(
-                est.t_cam_world_mm)))
-        else:
-            _camera_nodes(h, [], 0.0)
+        est = result.derivation.estimate.camera if result.derivation is not None else None
+        depth = _PYRAMID_FRACTION * float(np.linalg.norm(est.t_cam_world_mm)) if est is not None else 0.0
+        _camera_nodes(h, None, est, depth)
         _file_points(h, result)
+        _frame_file(h, result, est)
         return
     if "file_points" in h.nodes:
         _show(h.nodes["file_points"], False)
+    h.framed_key = None  # a file loaded again is framed again
     _rig_nodes(h, rig)
     _show(h.nodes["mesh"])
     _show(h.nodes["fiducials"])
     target = np.asarray(rig.view["target_mm"], float)
     depth = _PYRAMID_FRACTION * float(np.linalg.norm(cam.centre_world_mm - target))
     _image_node(h, result, cam, depth)
-    cameras = [(cam, RGB["true_camera"])]
     # The recovered camera with its own intrinsics; v-up estimates live in another image frame.
+    est = None
     if result.derivation is not None and result.state.image_axes == "v-down":
-        cameras.append((result.derivation.estimate.camera, RGB["recovered_camera"]))
-    _camera_nodes(h, cameras, depth)
+        est = result.derivation.estimate.camera
+    _camera_nodes(h, cam, est, depth)
     if result.observations is not None:
         colors = _fiducial_colors(result)
         if h.last_colors is None or not np.array_equal(colors, h.last_colors):
@@ -358,3 +431,25 @@ def _file_points(h: Scene3DHandles, result: LabResult) -> None:
                                                          precision="float32")
     else:
         _show(node)
+
+
+def _frame_file(h: Scene3DHandles, result: LabResult, estimate: Camera | None) -> None:
+    """Aim the viewer at a points file's points and its recovered camera, once per file.
+
+    A file's world frame is its own (no rig says which way is up): the viewer
+    looks from behind the recovered camera, lifted along viser's up, so that
+    the points and the camera fit (:func:`frame_viewer`).
+    """
+    pts = np.asarray(result.points_world_mm, float)
+    if h.client is None or not len(pts):
+        return
+    key = (result.source, len(pts), estimate is not None)
+    if h.framed_key == key:
+        return
+    h.framed_key = key
+    A = h.viewer_rotation
+    centre = pts.mean(axis=0)
+    seen = pts if estimate is None else np.vstack([pts, estimate.centre_world_mm])
+    away = A @ (estimate.centre_world_mm - centre) if estimate is not None else np.array([1.0, -1.0, 0.0])
+    away = away / (np.linalg.norm(away) or 1.0) + np.array([0.0, 0.0, 0.45])
+    frame_viewer(h.client, seen @ A.T * MM, away, h.canvas_aspect)

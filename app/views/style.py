@@ -10,7 +10,7 @@ import html
 
 from app.mathml import MATH_FONT_CSS
 
-__all__ = ["COLORS", "RGB", "PAGE_CSS", "esc", "fmt_num"]
+__all__ = ["COLORS", "RGB", "PAGE_CSS", "PRESENT_CSS", "SHARES", "canvas_share", "page_css", "esc", "fmt_num"]
 
 COLORS = {
     "observed": "#1f4e9e",  # circles: the data
@@ -27,6 +27,93 @@ COLORS = {
 }
 
 RGB = {k: tuple(int(v[i:i + 2], 16) for i in (1, 3, 5)) for k, v in COLORS.items()}
+
+# The image view (app.views.image_view): the marks' colours and screen-pixel widths
+# (non-scaling strokes), the words around the image in rem. --cl-img-h is the height the
+# image's box may take: its panel's share of the window, less the tabs, axes and legend.
+IMAGE_VIEW_CSS = f"""
+.cl-imageview {{ font-size: 0.9rem; --cl-img-h: calc(var(--cl-split-share) * 100vh - 9.0rem); }}
+.cl-imgframe {{ padding: 1.45em 0.4em 0.2em 2.9em; }}
+.cl-imgbox {{ position: relative; margin: 0 auto; aspect-ratio: var(--cl-aspect);
+  width: min(100%, calc(var(--cl-img-h) * var(--cl-aspect))); }}
+.cl-imgbox svg {{ position: absolute; inset: 0; width: 100%; height: 100%; display: block; overflow: hidden; }}
+.cl-m {{ fill: none; vector-effect: non-scaling-stroke; stroke-linecap: round; }}
+.cl-m-frame {{ fill: #ffffff; stroke: #222; stroke-width: 1.5px; vector-effect: non-scaling-stroke; }}
+.cl-m-observed {{ stroke: {COLORS["observed"]}; stroke-width: 1.4px; }}
+.cl-m-dot {{ stroke: {COLORS["reprojected"]}; stroke-width: 4px; }}
+.cl-m-residual {{ stroke: {COLORS["residual"]}; stroke-width: 1.6px; }}
+.cl-m-outlier {{ stroke: {COLORS["outlier"]}; stroke-width: 2.5px; }}
+.cl-m-outside {{ stroke: {COLORS["outside"]}; stroke-width: 1.4px; }}
+.cl-m-unused {{ stroke: {COLORS["unused"]}; stroke-width: 1.2px; }}
+.cl-ax {{ position: absolute; white-space: nowrap; line-height: 1.1; color: #222; }}
+.cl-ax-top {{ transform: translate(-0.2em, -115%); }}
+.cl-ax-top.cl-ax-mid {{ transform: translate(-50%, -115%); }}
+.cl-ax-top.cl-ax-end {{ transform: translate(calc(-100% + 0.2em), -115%); }}
+.cl-ax-left {{ transform: translate(calc(-100% - 0.3em), -50%); }}
+.cl-rms {{ position: absolute; top: 6%; right: 6%; padding: 0.1em 0.45em; font-size: 1.2em; font-weight: 700;
+  background: rgba(255, 255, 255, 0.88); border: 1px solid #222; color: #111; }}
+.cl-rms-none {{ color: {COLORS["error"]}; }}
+.cl-legend {{ display: flex; flex-wrap: wrap; column-gap: 1.1em; row-gap: 0; line-height: 1.35;
+  padding-left: 2.9em; }}
+.cl-legend-counts {{ color: #222; font-size: 0.92em; }}
+"""
+
+# The page's layout in shares of the window (viser 1.1.1 sizes docked panels in pixels only: its
+# set_width is px, and a column's split follows its weights). The docked regions and the canvas
+# between them are sized here with !important over viser's inline pixel styles; a region the
+# user has minimised keeps viser's own size. The left column: the image view (a share
+# --cl-split-share of the height) over the derivation.
+# Shares of the window: (left column, controls), and the image view's share of the left column's
+# height; the 3D view has the rest of the width. Normal and presentation mode.
+SHARES = {False: (0.44, 0.25, 0.68), True: (0.50, 0.23, 0.70)}
+
+
+def canvas_share(present: bool = False) -> float:
+    """The 3D view's share of the window's width."""
+    left, right, _ = SHARES[present]
+    return 1.0 - left - right
+
+
+def _share_vars(present: bool) -> str:
+    left, right, split = SHARES[present]
+    return f":root {{ --cl-left: {100 * left:g}vw; --cl-right: {100 * right:g}vw; --cl-split-share: {split:g}; }}"
+
+
+LAYOUT_CSS = _share_vars(False) + """
+[data-dock-region=left]:not(:has([data-dock-collapsed])) { width: var(--cl-left) !important; }
+[data-dock-region=right]:not(:has([data-dock-collapsed])) { width: var(--cl-right) !important; }
+[data-dock-region]:not(:has([data-dock-collapsed])) div:has(> [data-dock-column]) { width: 100% !important; }
+[data-dock-root]:not(:has([data-dock-region=left] [data-dock-collapsed])):has([data-dock-region=left])
+  > div:first-child { left: var(--cl-left) !important; }
+[data-dock-root]:not(:has([data-dock-region=right] [data-dock-collapsed])):has([data-dock-region=right])
+  > div:first-child { right: var(--cl-right) !important; }
+[data-dock-scroll]:has(> div > [data-dock-leaf] [data-calib=image-view]) > div:has(> [data-dock-leaf]) {
+  flex-grow: calc(1 - var(--cl-split-share)) !important; }
+[data-dock-scroll]:has(> div > [data-dock-leaf] [data-calib=image-view])
+  > div:has(> [data-dock-leaf] [data-calib=image-view]) { flex-grow: var(--cl-split-share) !important; }
+/* viser's shadows beside the docked regions keep its pixel widths: hidden. */
+[data-dock-root] > div:not([data-dock-region]):not(:first-child):not(:has(*)) { display: none; }
+[data-calib=derivation], [data-calib=results], [data-calib=homework] { container-type: inline-size; }
+/* A long formula wraps between its top-level terms instead of running out of the panel. */
+math[display=block] > mrow { display: flex; flex-wrap: wrap; align-items: baseline; column-gap: 0.25em; }
+.cl details.cl-intro > summary { cursor: pointer; font-weight: 700; font-size: 1.0rem; padding: 0.2em 0; }
+.cl details.cl-intro[open] > summary { margin-bottom: 0.2em; }
+"""
+
+# Presentation mode (a toggle in the page, ``calib-lab serve --present``): for the back row of a
+# lecture hall. The image view's words at least 19 px, its dots 7 px, the derivation larger,
+# the image column wider.
+PRESENT_CSS = _share_vars(True) + """
+.cl-imageview { font-size: 19px; --cl-img-h: calc(var(--cl-split-share) * 100vh - 10.4rem); }
+.cl-imgframe { padding-left: 3.1em; }
+.cl-legend { padding-left: 0.4em; }
+.cl-m-dot { stroke-width: 5.5px; }
+.cl-m-observed { stroke-width: 2px; }
+.cl-m-residual { stroke-width: 2.6px; }
+.cl-m-frame { stroke-width: 2px; }
+[data-calib=derivation] { font-size: 1.2rem; }
+[data-calib=derivation] math[display=block] { font-size: 1.18em; }
+"""
 
 # Injected once per page. viser 1.1.1 renders add_html with innerHTML, so a <style> element
 # applies to the whole page. Sizes in rem follow the browser's zoom (Ctrl +), which a lecturer
@@ -62,11 +149,17 @@ html { font-size: 17px; }
 .cl table.cl-results th:first-child, .cl table.cl-results td:first-child { text-align: left; }
 .cl table.cl-results td { font-family: 'DejaVu Sans Mono', monospace; font-size: 0.95em; }
 .cl .cl-big { font-size: 1.25rem; font-weight: 700; }
-.cl svg text { font-family: 'DejaVu Sans', sans-serif; }
 """
     + MATH_FONT_CSS
     + "\nmath[display=block] { font-size: 1.12em; margin: 0.25em 0; overflow-x: auto; overflow-y: hidden; }\n"
+    + IMAGE_VIEW_CSS
+    + LAYOUT_CSS
 )
+
+
+def page_css(present: bool = False) -> str:
+    """The page's ``<style>`` content: the classroom CSS, plus presentation mode's when ``present``."""
+    return PAGE_CSS + (PRESENT_CSS if present else "")
 
 
 def esc(text: object) -> str:
