@@ -96,6 +96,9 @@ LAYOUT_CSS = _share_vars(False) + """
 [data-calib=derivation], [data-calib=results], [data-calib=homework] { container-type: inline-size; }
 /* A long formula wraps between its top-level terms instead of running out of the panel. */
 math[display=block] > mrow { display: flex; flex-wrap: wrap; align-items: baseline; column-gap: 0.25em; }
+/* The experiment's full-size window: most of the screen instead of Mantine's 440 px. */
+.mantine-Modal-content:has([data-calib=experiment-full]) { flex: 0 0 min(94vw, 1500px) !important;
+  max-width: 94vw !important; }
 .cl details.cl-intro > summary { cursor: pointer; font-weight: 700; font-size: 1.0rem; padding: 0.2em 0; }
 .cl details.cl-intro[open] > summary { margin-bottom: 0.2em; }
 """
@@ -107,6 +110,7 @@ PRESENT_CSS = _share_vars(True) + """
 .cl-imageview { font-size: 19px; --cl-img-h: calc(var(--cl-split-share) * 100vh - 10.4rem); }
 .cl-imgframe { padding-left: 3.1em; }
 .cl-legend { padding-left: 0.4em; }
+.cl-legend-counts { font-size: 1em; }
 .cl-m-dot { stroke-width: 5.5px; }
 .cl-m-observed { stroke-width: 2px; }
 .cl-m-residual { stroke-width: 2.6px; }
