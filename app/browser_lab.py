@@ -53,7 +53,7 @@ def _swatch(key: str, words: str) -> str:
 
 # The colours named here are the views' own (app.views.style.COLORS), so words and drawing agree.
 INTRO_HTML = f"""<div class="cl"><details class="cl-intro" data-calib="intro">
-<summary>What am I looking at? What to try?</summary>
+<summary>What am I looking at?</summary>
 <p><b>What you are looking at.</b> In 3D, the {_swatch("true_camera", "true camera")} (a dark blue pyramid)
 photographs a rig of dots; the {_swatch("recovered_camera", "estimate")} (the orange pyramid, drawn a little
 larger so that both show when they agree) is what the method recovers. Left, top: the image.

@@ -7,7 +7,7 @@ Starts a lab server in-process on a free port, opens it in Debian's Chromium
 and writes ``lab-default.png`` (the first screen), ``lab-derivation.png`` and
 ``lab-image.png``, then the classroom sizes: ``lab-1280.png`` (1280 x 720),
 ``lab-1920.png`` (1920 x 1080) and both in presentation mode
-(``lab-present-*.png``), each with the image view alone (``lab-image-*.png``). The browser helpers here are shared with ``tests/browser``.
+(``lab-present-*.png``). The browser helpers here are shared with ``tests/browser``.
 """
 
 from __future__ import annotations
@@ -107,7 +107,7 @@ def set_presentation(page, on: bool) -> None:
 
 
 def shoot_sizes(browser, url: str, out: Path) -> list[Path]:
-    """``lab-<size>.png`` for every entry of :data:`SHOTS`, and the image view alone at each."""
+    """``lab-<size>.png`` for every entry of :data:`SHOTS`."""
     files = []
     for suffix, width, height, present in SHOTS:
         page = open_lab(browser, url, width=width, height=height)
@@ -115,7 +115,6 @@ def shoot_sizes(browser, url: str, out: Path) -> list[Path]:
             set_presentation(page, present)
             time.sleep(3.0)  # let the 3D canvas draw its first frames (software WebGL)
             files.append(_shoot(page, out / f"lab-{suffix}.png"))
-            files.append(_shoot(page, out / f"lab-image-{suffix}.png", '[data-calib="image-view"]'))
         finally:
             page.close()
     return files

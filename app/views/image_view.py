@@ -222,9 +222,11 @@ def _legend(result: LabResult, drawn: int, gain: float) -> str:
     if obs is not None and obs.outlier.any():
         items.append(("outlier", f"○ outliers ({int(obs.outlier.sum())})"))
     second = [("text", f"{result.source}, {result.state.method}")]
-    if obs is not None:
-        second.append(("outside", f"× outside the image: {int(obs.outside.sum())}"))
-        second.append(("text", f"behind the camera: {int(obs.behind.sum())}"))
+    if obs is not None:  # said only when there are any
+        if obs.outside.any():
+            second.append(("outside", f"× outside the image: {int(obs.outside.sum())}"))
+        if obs.behind.any():
+            second.append(("text", f"behind the camera: {int(obs.behind.sum())}"))
     if drawn < n:
         second.append(("text", f"(drawn: {drawn} of {n})"))
 

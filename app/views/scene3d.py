@@ -38,7 +38,8 @@ from scenes import Rig
 
 from .style import RGB
 
-__all__ = ["Scene3DHandles", "build", "update", "set_presentation", "frame_viewer", "pyramid_segments", "LABELS"]
+__all__ = ["Scene3DHandles", "build", "update", "set_presentation", "frame_viewer", "pyramid_segments",
+           "label_position", "LABELS"]
 
 MM = 1e-3  # metres per millimetre: the scene is drawn in metres
 # The image plane's picture (its frame): small, it is seen from afar.
@@ -58,7 +59,7 @@ _MAX_RAYS = 600  # more rays than this are a grey wall
 _ESTIMATE_SCALE = 1.15
 # Pyramid line widths in screen pixels (true camera, estimate), and in presentation mode.
 _LINE_PX = {False: (4.0, 3.0), True: (7.0, 5.5)}
-_LABEL_SCALE = {False: 1.5, True: 1.9}
+_LABEL_SCALE = {False: 1.4, True: 1.7}
 _DEFAULT_FOV_RAD = np.radians(50.0)
 # The words at the cameras (node name -> text); tests look for them.
 LABELS = {"true": "true camera", "estimate": "estimate"}
@@ -77,6 +78,7 @@ class Scene3DHandles:
     present: bool = False
     viewer_rotation: np.ndarray = field(default_factory=lambda: np.eye(3))  # world -> viser (z up)
     framed_key: object = None
+    rig: Rig | None = None  # the rig drawn (None for a points file)
     canvas_aspect: float = 0.8  # the 3D view's width / height, for framing (the page's layout sets it)
 
 
@@ -92,8 +94,8 @@ def build(scene, client=None, present: bool = False, canvas_aspect: float = 0.8)
     scene.configure_environment_map(None)
     h.nodes["root"] = scene.add_frame("/w", show_axes=False)
     h.nodes["axes"] = scene.add_frame("/w/axes", axes_length=0.1, axes_radius=0.002)
-    # Beside the apex, away from the pyramid in the default view: one above the other.
-    for key, anchor in (("true", "bottom-right"), ("estimate", "top-right")):
+    # On the pyramids' bases (label_position): over the true one's top edge, under the estimate's bottom edge.
+    for key, anchor in (("true", "bottom-center"), ("estimate", "top-center")):
         h.nodes[f"label_{key}"] = scene.add_label(f"/w/labels/{key}", LABELS[key], anchor=anchor, visible=False,
                                                  font_screen_scale=_LABEL_SCALE[h.present])
     return h
@@ -107,6 +109,8 @@ def set_presentation(h: Scene3DHandles, on: bool) -> None:
             h.nodes[key].thickness = _LINE_PX[h.present][i]
     for key in LABELS:
         h.nodes[f"label_{key}"].font_screen_scale = _LABEL_SCALE[h.present]
+    if h.client is not None and h.rig is not None:  # the 3D view's width changed: frame the rig again
+        _aim_viewer(h.client, h.rig, h.viewer_rotation, h.canvas_aspect)
 
 
 def viewer_from_world(rig: Rig) -> np.ndarray:
@@ -158,6 +162,7 @@ def _rig_nodes(h: Scene3DHandles, rig: Rig) -> None:
     h.nodes["grid"] = s.add_grid("/grid", width=2.0, height=2.0, plane="xy", cell_size=0.05,
                                  section_size=0.25, position=(0.0, 0.0, floor), shadow_opacity=0.0)
     h.rig_key = key
+    h.rig = rig
     h.viewer_rotation = A
     if h.client is not None:
         _aim_viewer(h.client, rig, A, h.canvas_aspect)
@@ -250,6 +255,20 @@ def _wxyz(R_bytes: bytes) -> tuple[float, float, float, float]:
     return tuple(float(q) for q in tf.SO3.from_matrix(R.T).wxyz)
 
 
+def label_position(key: str, segments: np.ndarray) -> np.ndarray:
+    """Where a camera's label goes: the middle of its pyramid's top edge (true) or bottom edge (estimate).
+
+    ``segments`` are :func:`pyramid_segments`' (9, 2, 3): segments 4-7 are
+    the base's edges, starting with the one through the image's corners
+    (0, 0) and (W, 0); with v down, that edge is the top of the picture and
+    segment 6 its bottom. The base lies inside the framed view, so the words
+    do not fall off the canvas's edge, and the two labels do not overlap
+    when the cameras agree.
+    """
+    edge = segments[4] if key == "true" else segments[6]
+    return edge.mean(axis=0)
+
+
 def _camera_nodes(h: Scene3DHandles, true_cam: Camera | None, estimate: Camera | None, depth_mm: float) -> None:
     """The two pyramids (one line-segments node each: their widths differ) and their labels.
 
@@ -273,7 +292,7 @@ def _camera_nodes(h: Scene3DHandles, true_cam: Camera | None, estimate: Camera |
         else:
             node.points = segs
             _show(node)
-        position = tuple(float(x) for x in cam.centre_world_mm * MM)
+        position = tuple(float(x) for x in label_position(key, segs))
         if tuple(label.position) != position:
             label.position = position
         _show(label)
@@ -372,6 +391,7 @@ def update(h: Scene3DHandles, result: LabResult) -> None:
             if key in h.nodes:
                 _show(h.nodes[key], False)
         h.rig_key = None
+        h.rig = None
         est = result.derivation.estimate.camera if result.derivation is not None else None
         depth = _PYRAMID_FRACTION * float(np.linalg.norm(est.t_cam_world_mm)) if est is not None else 0.0
         _camera_nodes(h, None, est, depth)

@@ -34,13 +34,14 @@ RGB = {k: tuple(int(v[i:i + 2], 16) for i in (1, 3, 5)) for k, v in COLORS.items
 IMAGE_VIEW_CSS = f"""
 .cl-imageview {{ font-size: 0.9rem; --cl-img-h: calc(var(--cl-split-share) * 100vh - 9.0rem); }}
 .cl-imgframe {{ padding: 1.45em 0.4em 0.2em 2.9em; }}
-.cl-imgbox {{ position: relative; margin: 0 auto; aspect-ratio: var(--cl-aspect);
+.cl-imgbox {{ position: relative; margin: 0 auto; aspect-ratio: var(--cl-aspect); container-type: inline-size;
   width: min(100%, calc(var(--cl-img-h) * var(--cl-aspect))); }}
 .cl-imgbox svg {{ position: absolute; inset: 0; width: 100%; height: 100%; display: block; overflow: hidden; }}
 .cl-m {{ fill: none; vector-effect: non-scaling-stroke; stroke-linecap: round; }}
 .cl-m-frame {{ fill: #ffffff; stroke: #222; stroke-width: 1.5px; vector-effect: non-scaling-stroke; }}
 .cl-m-observed {{ stroke: {COLORS["observed"]}; stroke-width: 1.4px; }}
-.cl-m-dot {{ stroke: {COLORS["reprojected"]}; stroke-width: 4px; }}
+/* A dot about half an observed circle's width (1.3 % of the box): the circles scale with the image. */
+.cl-m-dot {{ stroke: {COLORS["reprojected"]}; stroke-width: clamp(2px, 0.7cqi, 4.5px); }}
 .cl-m-residual {{ stroke: {COLORS["residual"]}; stroke-width: 1.6px; }}
 .cl-m-outlier {{ stroke: {COLORS["outlier"]}; stroke-width: 2.5px; }}
 .cl-m-outside {{ stroke: {COLORS["outside"]}; stroke-width: 1.4px; }}
@@ -91,6 +92,9 @@ LAYOUT_CSS = _share_vars(False) + """
   flex-grow: calc(1 - var(--cl-split-share)) !important; }
 [data-dock-scroll]:has(> div > [data-dock-leaf] [data-calib=image-view])
   > div:has(> [data-dock-leaf] [data-calib=image-view]) { flex-grow: var(--cl-split-share) !important; }
+/* The results, the experiment and the homework need the room more than the image: it gives some up. */
+[data-dock-scroll]:has([data-calib=results], [data-calib=experiment-status], [data-calib=homework-feedback]) {
+  --cl-split-share: 0.45; }
 /* viser's shadows beside the docked regions keep its pixel widths: hidden. */
 [data-dock-root] > div:not([data-dock-region]):not(:first-child):not(:has(*)) { display: none; }
 [data-calib=derivation], [data-calib=results], [data-calib=homework] { container-type: inline-size; }
@@ -111,7 +115,7 @@ PRESENT_CSS = _share_vars(True) + """
 .cl-imgframe { padding-left: 3.1em; }
 .cl-legend { padding-left: 0.4em; }
 .cl-legend-counts { font-size: 1em; }
-.cl-m-dot { stroke-width: 5.5px; }
+.cl-m-dot { stroke-width: clamp(5px, 0.75cqi, 8px); }
 .cl-m-observed { stroke-width: 2px; }
 .cl-m-residual { stroke-width: 2.6px; }
 .cl-m-frame { stroke-width: 2px; }

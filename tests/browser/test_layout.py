@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from app.bench.screenshots import open_lab, set_presentation, wait_for
-from app.views.scene3d import LABELS, MM
+from app.views.scene3d import LABELS, MM, label_position
 
 pytestmark = pytest.mark.browser
 
@@ -105,9 +105,11 @@ def test_the_3d_view_labels_both_cameras(browser, lab_server):
         result = lab.session.last_result
         nodes = lab.scene.nodes
         for key, camera in (("true", result.true_camera), ("estimate", result.derivation.estimate.camera)):
-            label = nodes[f"label_{key}"]
-            assert label.text == LABELS[key] and label.visible
-            np.testing.assert_allclose(label.position, camera.centre_world_mm * MM, atol=1e-6)
+            label, pyramid = nodes[f"label_{key}"], nodes[f"pyramid_{key}"]
+            assert label.text == LABELS[key] and label.visible and pyramid.visible
+            # On its own pyramid, whose apex is the camera's centre.
+            np.testing.assert_allclose(pyramid.points[0, 0], camera.centre_world_mm * MM, atol=1e-5)
+            np.testing.assert_allclose(label.position, label_position(key, pyramid.points), atol=1e-6)
         # Drawn on the canvas: hiding the labels changes the pixels, showing them again restores them.
         page.wait_for_timeout(3000)
         shown = _canvas_gray(page)
