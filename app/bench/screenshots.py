@@ -4,8 +4,8 @@
 
 Starts a lab server in-process on a free port, opens it in Debian's Chromium
 (``/usr/bin/chromium``, software WebGL), waits until the derivation has numbers,
-and writes ``lab-default.png`` (the first screen), ``lab-derivation.png`` and
-``lab-image.png``, then the classroom sizes: ``lab-1280.png`` (1280 x 720),
+and writes ``lab-derivation.png`` and ``lab-image.png`` (at ``--width`` x
+``--height``), then the classroom sizes: ``lab-1280.png`` (1280 x 720),
 ``lab-1920.png`` (1920 x 1080) and both in presentation mode
 (``lab-present-*.png``). The browser helpers here are shared with ``tests/browser``.
 """
@@ -143,8 +143,7 @@ def main(argv: list[str] | None = None) -> int:
                 if not args.sizes_only:
                     page = open_lab(browser, server.url, width=args.width, height=args.height)
                     time.sleep(3.0)
-                    files += [_shoot(page, out / "lab-default.png"),
-                              _shoot(page, out / "lab-image.png", '[data-calib="image-view"]')]
+                    files.append(_shoot(page, out / "lab-image.png", '[data-calib="image-view"]'))
                     # The derivation is long: a tall window shows more of it at once.
                     page.set_viewport_size({"width": args.width, "height": DERIVATION_SHOT_HEIGHT})
                     time.sleep(2.0)

@@ -15,7 +15,8 @@ figure drawn with cv2 point by point 4.2 ms plus 1.3 ms for JPEG (160 KB) or
 15 ms for PNG. The SVG is also sharp at any size on a projector, and the
 browser draws it. The words (axes, RMS, legend) are HTML around the SVG, so
 that the page's CSS sizes them in screen pixels whatever the panel's width
-(presentation mode makes them larger), and the legend wraps in a narrow panel. Above ``MAX_DRAWN_POINTS`` an even subset is drawn (said in
+(presentation mode makes them larger), and the legend wraps in a narrow panel.
+Above ``MAX_DRAWN_POINTS`` an even subset is drawn (said in
 the legend); the RMS is always of all points.
 """
 
@@ -40,6 +41,8 @@ MAX_DRAWN_POINTS = 2500
 # The observed circles' radius in image pixels at 768 px width (scaled with the image width); the
 # dots' and lines' widths are the page's CSS, in screen pixels.
 _CIRCLE_R = 5.5
+# A mark's kind -> its colour in COLORS (the others are named alike).
+_MARK_COLOR = {"dot": "reprojected"}
 # The margin around the image, a fraction of its size: crosses for points just outside show there.
 _PAD = 0.05
 # The automatic gain draws the median residual this long, in image pixels at 768 px width (about as
@@ -108,12 +111,14 @@ def _crosses(p: np.ndarray, r: float) -> str:
 def _marks(d: str, kind: str, extra: str = "", clip: bool = False) -> str:
     """One path of marks (coordinates in tenths of an image pixel) of ``kind``.
 
-    Colours and stroke widths come from the page's CSS (``.cl-m-<kind>``, in
-    :mod:`app.views.style`) with ``vector-effect: non-scaling-stroke``: a dot
-    is as many screen pixels wide whatever the panel's size, and presentation
-    mode only swaps the CSS.
+    Stroke widths come from the page's CSS (``.cl-m-<kind>``, in
+    :mod:`app.views.style`) in screen pixels (``vector-effect:
+    non-scaling-stroke``), so that presentation mode only swaps the CSS; the
+    colour is also an attribute, for the SVG seen without the page.
     """
-    path = f'<path class="cl-m cl-m-{kind}" transform="scale({1 / _TENTHS:g})" d="{d}" {extra}/>'
+    color = COLORS[_MARK_COLOR.get(kind, kind)]
+    path = (f'<path class="cl-m cl-m-{kind}" transform="scale({1 / _TENTHS:g})" d="{d}" stroke="{color}" '
+            f'fill="none" {extra}/>')
     return f'<g clip-path="url(#cl-clip)">{path}</g>' if clip else path
 
 
@@ -156,7 +161,8 @@ def _image_frame(W: int, H: int, v_up: bool) -> str:
     px, py = 100 * _PAD / (1 + 2 * _PAD), 100 * _PAD / (1 + 2 * _PAD)  # the image's corners in % of the box
     return (lab("0", px, 0, "cl-ax-top") + lab("u →", 50, 0, "cl-ax-top cl-ax-mid")
             + lab(f"u = {W}", 100 - px, 0, "cl-ax-top cl-ax-end")
-            + lab("0", 0, 100 - py if v_up else py, "cl-ax-left") + lab("v ↑" if v_up else "v ↓", 0, 50, "cl-ax-left")
+            + lab("0", 0, 100 - py if v_up else py, "cl-ax-left")
+            + lab("v ↑" if v_up else "v ↓", 0, 50, "cl-ax-left")
             + lab(str(H), 0, py if v_up else 100 - py, "cl-ax-left"))
 
 
@@ -172,7 +178,7 @@ def render_svg(result: LabResult) -> str:
              'xmlns="http://www.w3.org/2000/svg" preserveAspectRatio="none">',
              f'<defs><clipPath id="cl-clip"><rect x="{-mx:.0f}" y="{-my:.0f}" width="{W + 2 * mx:.0f}" '
              f'height="{H + 2 * my:.0f}"/></clipPath></defs>',
-             f'<rect class="cl-m-frame" x="0" y="0" width="{W}" height="{H}"/>']
+             f'<rect class="cl-m-frame" x="0" y="0" width="{W}" height="{H}" fill="#ffffff" stroke="#222"/>']
     obs = result.observations
     if obs is not None:
         out = obs.ideal_px[obs.outside]
@@ -216,8 +222,9 @@ def _legend(result: LabResult, drawn: int, gain: float) -> str:
     """What the marks are, and the points left out: HTML under the image, wrapping at a narrow panel."""
     n = len(result.observed_px)
     auto = "auto" if gain_multiplier(result.state) == 1.0 else f"auto × {gain_multiplier(result.state):g}"
-    items = [("observed", f"○ observed ({n})"), ("reprojected", "● reprojected"),
-             ("residual", f"— residuals × {gain:g} ({auto})")]
+    items = [("observed", f"○ observed ({n})")]
+    if result.reprojected_px is not None:  # no estimate: no dots, no residuals
+        items += [("reprojected", "● reprojected"), ("residual", f"— residuals × {gain:g} ({auto})")]
     obs = result.observations
     if obs is not None and obs.outlier.any():
         items.append(("outlier", f"○ outliers ({int(obs.outlier.sum())})"))
