@@ -26,6 +26,8 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
                         help="a class: the lecturer (with the printed token) leads, the students follow")
     parser.add_argument("--class-dir", metavar="DIR",
                         help="with --class: keep every homework hand-in in DIR as it arrives (a restart keeps them)")
+    parser.add_argument("--present", action="store_true",
+                        help="start every lab in presentation mode (large words and dots for a lecture hall)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -40,7 +42,8 @@ def run(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     classroom = _classroom(args)
     try:
-        server = LabServer(host=args.host, port=args.port, scene=args.scene, data=data, classroom=classroom)
+        server = LabServer(host=args.host, port=args.port, scene=args.scene, data=data, classroom=classroom,
+                           present=getattr(args, "present", False))
     except OSError as exc:
         raise CalibError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}") from None
     print(f"Calib Lab is running: open {server.url} in a browser", flush=True)
