@@ -16,14 +16,18 @@ import scenes
 PACKAGES = (calib, scenes, app.lab, app.lessons)
 
 
-def _modules():
+def _modules_with_examples():
+    """The modules (by name) whose docstrings hold at least one example."""
+    finder = doctest.DocTestFinder()
     for package in PACKAGES:
-        yield package.__name__
-        for info in pkgutil.walk_packages(package.__path__, prefix=package.__name__ + "."):
-            yield info.name
+        names = [package.__name__] + [i.name for i in pkgutil.walk_packages(package.__path__,
+                                                                            prefix=package.__name__ + ".")]
+        for name in names:
+            if any(t.examples for t in finder.find(importlib.import_module(name))):
+                yield name
 
 
-@pytest.mark.parametrize("name", sorted(set(_modules())))
+@pytest.mark.parametrize("name", sorted(set(_modules_with_examples())))
 def test_docstring_examples_run(name):
     module = importlib.import_module(name)
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE, verbose=False)
