@@ -28,6 +28,8 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
                         help="a class: the lecturer (with the printed token) leads, the students follow")
     parser.add_argument("--class-dir", metavar="DIR",
                         help="with --class: keep every homework hand-in in DIR as it arrives (a restart keeps them)")
+    parser.add_argument("--present", action="store_true",
+                        help="start every lab in presentation mode (large words and dots for a lecture hall)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -44,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     lesson = _lesson(args, data)
     try:
         server = LabServer(host=args.host, port=args.port, scene=args.scene, data=data, classroom=classroom,
-                           lesson=lesson)
+                           present=getattr(args, "present", False), lesson=lesson)
     except OSError as exc:
         raise CalibError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}") from None
     print(f"Calib Lab is running: open {server.url} in a browser", flush=True)
