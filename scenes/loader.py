@@ -66,26 +66,7 @@ class Rig:
         lesson of a rig without depth.
         """
         f = float(fraction)
-        if f >= 1.0:
-            return self
-        X = self.points_world_mm
-        c = X.mean(axis=0)
-        n = np.linalg.svd(X - c, full_matrices=False)[2][-1]
-        A = np.eye(3) - (1.0 - f) * np.outer(n, n)
-        frame = np.eye(4)
-        frame[:3, :3], frame[:3, 3] = A, c - A @ c
-        points = (X - c) @ A.T + c
-        if f > 1e-6:  # normals map by the inverse transpose
-            normals = self.normals_world @ np.linalg.inv(A)
-        else:  # a plane: every face now faces along n (or against it)
-            normals = np.sign(self.normals_world @ n)[:, None] * n
-        lengths = np.linalg.norm(normals, axis=1, keepdims=True)
-        normals = np.divide(normals, lengths, out=np.zeros_like(normals), where=lengths > 0)
-        mesh = self.mesh.copy()
-        mesh.apply_transform(frame)
-        points.setflags(write=False)
-        normals.setflags(write=False)
-        return dataclasses.replace(self, points_world_mm=points, normals_world=normals, mesh=mesh)
+        return self if f >= 1.0 else _flattened(self, f)
 
     def default_camera(self, **changes) -> Camera:
         """The camera of this rig's default ``view`` and ``intrinsics``; ``changes`` replace its attributes."""
@@ -96,6 +77,29 @@ class Rig:
                         v0=k["v0"], R_cam_world=R, t_cam_world_mm=t, width_px=int(k["width_px"]),
                         height_px=int(k["height_px"]))
         return camera.replace(**changes) if changes else camera
+
+
+@functools.lru_cache(maxsize=16)  # a slider held at one depth flattens once (and the 3D view keeps its mesh)
+def _flattened(rig: Rig, f: float) -> Rig:
+    """:meth:`Rig.with_depth` below 1 (a Rig hashes by identity; the shipped ones are cached)."""
+    X = rig.points_world_mm
+    c = X.mean(axis=0)
+    n = np.linalg.svd(X - c, full_matrices=False)[2][-1]
+    A = np.eye(3) - (1.0 - f) * np.outer(n, n)
+    frame = np.eye(4)
+    frame[:3, :3], frame[:3, 3] = A, c - A @ c
+    points = (X - c) @ A.T + c
+    if f > 1e-6:  # normals map by the inverse transpose
+        normals = rig.normals_world @ np.linalg.inv(A)
+    else:  # a plane: every face now faces along n (or against it)
+        normals = np.sign(rig.normals_world @ n)[:, None] * n
+    lengths = np.linalg.norm(normals, axis=1, keepdims=True)
+    normals = np.divide(normals, lengths, out=np.zeros_like(normals), where=lengths > 0)
+    mesh = rig.mesh.copy()
+    mesh.apply_transform(frame)
+    points.setflags(write=False)
+    normals.setflags(write=False)
+    return dataclasses.replace(rig, points_world_mm=points, normals_world=normals, mesh=mesh)
 
 
 def list_scenes() -> list[str]:

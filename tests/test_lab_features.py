@@ -96,3 +96,17 @@ def test_the_boundary_checks_the_new_controls(field, value):
     assert [n.field for n in notes] == [field]
     checked = getattr(new, field)
     assert checked == getattr(old, field) or (isinstance(checked, float) and np.isfinite(checked))
+
+
+def test_the_pool_returns_the_flattened_rig_it_computed_with():
+    """The worker drops the rig (its mesh) from the result; the server puts back the one compute used."""
+    from app.lab.pool import ComputePool
+
+    state = LabState.from_scene("two-faces", rig_depth=0.3)
+    pool = ComputePool(workers=1)
+    try:
+        r = pool.compute(state)
+    finally:
+        pool.close()
+    np.testing.assert_allclose(r.rig.points_world_mm, compute(state).rig.points_world_mm)
+    assert r.rig is load_scene("two-faces").with_depth(0.3)  # one flattening per depth, kept

@@ -262,7 +262,8 @@ class ComputePool:
             raise ComputeWorkerError(out.message)
         result, had_rig = out
         if had_rig:
-            result = dataclasses.replace(result, rig=rig if rig is not None else load_scene(state.scene))
+            own = rig if rig is not None else load_scene(state.scene)
+            result = dataclasses.replace(result, rig=own.with_depth(state.rig_depth))  # as compute drew it
         return result
 
     def close(self, timeout: float = 5.0) -> None:
