@@ -174,6 +174,13 @@ def m34_parameters(M: np.ndarray, epsilon) -> dict[str, np.ndarray]:
             "r2": r2, "R": np.stack([r1, r2, r3], axis=-2), "t": t}
 
 
+# What det R = -1 means and which option undoes each of its two causes (the methods' warnings and errors).
+MIRRORED_PAIRING = ("the rig and the image pair through a mirror (det R = -1: no rotation maps this rig onto this "
+                    "image): either the image's v axis points up (switch the image axes, --image-axes v-up, or "
+                    "back to v-down if it was given) or the rig's axes are left-handed, e.g. Z measured into the "
+                    "rig (mirror one world axis, --mirror-world X, Y or Z)")
+
+
 def _checks(K, R, t, scale, M, sheet) -> tuple[Step, list[str]]:
     """The ``"checks"`` step of ``sheet`` (R a rotation, K [R | t] = scale M), and warnings."""
     reproduced = K @ np.column_stack([R, t])
@@ -184,13 +191,11 @@ def _checks(K, R, t, scale, M, sheet) -> tuple[Step, list[str]]:
     if ortho > 1e-3:
         warnings.append(f"R is not orthonormal: max |R^T R - I| = {ortho:.2e}")
     if det < 0:
-        warnings.append(f"det R = {det:+.3f} < 0: the image frame is left-handed "
-                        "(is v pointing up?)")
+        warnings.append(f"det R = {det:+.3f} < 0: {MIRRORED_PAIRING}")
     elif err > 1e-6:
         warnings.append(
-            f"K [R | t] does not reproduce the scaled M (relative error {err:.1e}): M comes from a "
-            "left-handed image frame (v up?), whose camera has det R = -1, but eq. (9) forces "
-            "det R = +1 (r2 = r3 x r1), so r1 comes out negated; K is unaffected"
+            f"K [R | t] does not reproduce the scaled M (relative error {err:.1e}): eq. (9) forces det R = +1 "
+            f"(r2 = r3 x r1), so r1 comes out negated (K is unaffected), and M has det R = -1: {MIRRORED_PAIRING}"
         )
     values = {"max_abs_RtR_minus_I": ortho, "det_R": det, "relative_reproduction_error": err}
     return sheet.step("checks", values), warnings

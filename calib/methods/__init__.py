@@ -69,7 +69,8 @@ METHODS: dict[str, Method] = {m.name: m for m in (
     Method("radial", radial.solve, radial.MIN_POINTS,
            ("distortion_terms", "center_from", "center", "normalize"), "17-28",
            "the radial alignment constraint, then t_z, the focal length and kappa"),
-    Method("refine", refine.solve, refine.MIN_POINTS, ("distortion_terms", "fix", "start"),
+    Method("refine", refine.solve, refine.MIN_POINTS,
+           ("distortion_terms", "fix", "start", "loss", "loss_scale_px", "circle_radius_mm", "normals_world"),
            "after 18",
            "every parameter by Levenberg-Marquardt on the pixel error, from a linear start"),
 )}

@@ -66,6 +66,7 @@ from scipy.spatial.transform import Rotation
 
 from ..camera import Camera
 from ..conventions import DEFAULT_HEIGHT_PX, DEFAULT_WIDTH_PX
+from ..decompose import MIRRORED_PAIRING
 from ..derivation import Derivation, Estimate, reprojection, residual_summary
 from ..distortion import distort, lambda_from_d2, max_invertible_radius
 from ..errors import CalibError
@@ -77,7 +78,8 @@ from ..validate import check_correspondences, check_in_front
 
 __all__ = [
     "solve", "parameter_names", "free_mask", "params_from_camera", "camera_from_params",
-    "model_and_jacobian", "DEFAULT_DISTORTION_TERMS", "START_METHODS", "MIN_POINTS",
+    "model_and_jacobian", "refine_batch", "mirrored_pairing", "loss_weights", "LOSSES",
+    "DEFAULT_DISTORTION_TERMS", "START_METHODS", "MIN_POINTS",
 ]
 
 # The parameters module's names, under the names calib.experiment still reads them by.
@@ -270,6 +272,136 @@ def model_and_jacobian(params: np.ndarray, points_world_mm: np.ndarray, distorti
     return pixels, J
 
 
+# The Levenberg-Marquardt of :func:`refine_batch`: damping mu (times the unit diagonal of the
+# column-scaled J^T J) starts small and moves by these factors; a trial stops when the next
+# step would lower the cost by less than _COST_RTOL (relative: the parameters have then
+# converged to far below their spread) or _COST_ATOL_PX2, when mu passes _MU_MAX, or after max_iterations.
+_MU_START, _MU_DOWN, _MU_UP, _MU_MAX = 1e-8, 0.1, 10.0, 1e8
+_COST_RTOL = 1e-12
+# ... or below this many px^2 per pixel coordinate: noise-free data, whose cost only rounding moves.
+_COST_ATOL_PX2 = 1e-20
+_MAX_ITERATIONS = 50
+LOSSES = ("linear", "huber", "soft_l1", "cauchy")
+
+
+def refine_batch(x0: np.ndarray, points_world_mm: np.ndarray, pixels_px: np.ndarray, distortion_terms: int,
+                 free: np.ndarray, *, model=None, max_iterations: int = _MAX_ITERATIONS,
+                 info: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Levenberg-Marquardt for many images at once (the refine method's cost, model and Jacobian).
+
+    The one optimizer of the refine method: :func:`solve` runs it with T = 1,
+    the Monte Carlo study (:mod:`calib.study.batched`) with T trials.
+
+    Parameters
+    ----------
+    x0 : (T, p) ndarray
+        Start per trial (order :func:`calib.parameters.parameter_names`).
+    points_world_mm : (n, 3) ndarray
+    pixels_px : (T, n, 2) ndarray
+    distortion_terms : int
+    free : (p,) bool ndarray
+        The parameters adjusted; the others keep their start.
+    model : callable, optional
+        ``model(x (T', p)) -> (pixels (T', n, 2), J (T', n, 2, p))``; by default
+        :func:`model_and_jacobian` of the points (the circle-center correction
+        adds its offsets here).
+    max_iterations : int
+    info : dict, optional
+        Filled with ``costs`` (list: |r|^2 / 2 of trial 0 at the start and
+        after each iteration), ``evaluations`` (model evaluations, each with
+        its Jacobian), ``converged`` ((T,) bool: stopped by the cost test
+        or the damping, not by the iteration count), and ``pixels``, ``J``:
+        the model and its Jacobian at trial 0's result (so that the caller
+        need not evaluate it once more).
+
+    Returns
+    -------
+    x : (T, p) ndarray
+        The refined parameters; NaN rows for trials that failed.
+    ok : (T,) bool ndarray
+
+    Notes
+    -----
+    Per trial: with J_s the Jacobian of the free parameters scaled to unit
+    columns, solve (J_s^T J_s + mu I) delta_s = -J_s^T r, accept the step if the
+    cost drops (then mu /= 10) or reject it (mu *= 10). One model evaluation
+    (pixels and Jacobian together) per iteration, and only for trials not yet
+    converged. From a linear start, 4-8 evaluations suffice.
+    """
+    q = distortion_terms
+    X = np.asarray(points_world_mm, dtype=float)
+    uv = np.asarray(pixels_px, dtype=float)
+    T, n = uv.shape[:2]
+    free = np.asarray(free, dtype=bool)
+    if model is None:
+        def model(x_try):
+            return model_and_jacobian(x_try, X, q)
+    evaluations = 0
+
+    last = {}  # the model at trial 0's latest trial point, for info
+
+    def evaluate(x_try: np.ndarray, pixels_try: np.ndarray):
+        """cost |r|^2, J^T J and J^T r of the free parameters (J itself is not kept)."""
+        nonlocal evaluations
+        evaluations += 1
+        pixels, J = model(x_try)
+        last.update(pixels=pixels[:1], J=J[:1])
+        r = (pixels - pixels_try).reshape(len(x_try), 2 * n)
+        Jf = J.reshape(len(x_try), 2 * n, -1)
+        if not free.all():
+            Jf = Jf[:, :, free]
+        JtJ = Jf.transpose(0, 2, 1) @ Jf
+        Jtr = (Jf.transpose(0, 2, 1) @ r[..., None])[..., 0]
+        return np.einsum("tm,tm->t", r, r), JtJ, Jtr
+
+    x = np.array(x0, dtype=float)
+    cost, JtJ, Jtr = evaluate(x, uv)
+    costs = [0.5 * float(cost[0])]
+    at_result = dict(last)
+    ok = np.isfinite(cost)
+    active = ok.copy()
+    converged = np.zeros(T, dtype=bool)
+    mu = np.full(T, _MU_START)
+    diagonal = np.arange(int(free.sum()))
+    for _ in range(max_iterations):
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        # Column scaling D = sqrt(diag(J^T J)): A = D^-1 J^T J D^-1 has a unit diagonal.
+        scale = np.sqrt(np.maximum(JtJ[idx][:, diagonal, diagonal], 1e-300))
+        A = JtJ[idx] / scale[:, :, None] / scale[:, None, :]
+        A[:, diagonal, diagonal] += mu[idx, None]
+        g = Jtr[idx] / scale
+        step_s = -np.linalg.solve(A, g[..., None])[..., 0]
+        # The decrease of |r|^2 the linear model predicts for the step: when that is below
+        # _COST_RTOL of the cost, the trial has converged (no evaluation needed).
+        predicted = -2.0 * np.einsum("ti,ti->t", g, step_s) - np.einsum("ti,tij,tj->t", step_s, A, step_s)
+        done = predicted <= _COST_RTOL * cost[idx] + _COST_ATOL_PX2 * 2 * n
+        active[idx[done]] = False
+        converged[idx[done]] = True
+        keep = ~done
+        idx, step_s, scale = idx[keep], step_s[keep], scale[keep]
+        if idx.size == 0:
+            break
+        x_new = x[idx].copy()
+        x_new[:, free] += step_s / scale
+        cost_new, JtJ_new, Jtr_new = evaluate(x_new, uv[idx])
+        better = np.isfinite(cost_new) & (cost_new <= cost[idx])
+        acc = idx[better]
+        x[acc], cost[acc], JtJ[acc], Jtr[acc] = x_new[better], cost_new[better], JtJ_new[better], Jtr_new[better]
+        if idx[0] == 0 and better[0]:
+            at_result = dict(last)
+        mu[idx] = np.where(better, mu[idx] * _MU_DOWN, mu[idx] * _MU_UP)
+        stalled = idx[mu[idx] >= _MU_MAX]  # the damping has shrunk every step to nothing
+        active[stalled] = False
+        converged[stalled] = True
+        costs.append(0.5 * float(cost[0]))
+    x[~ok] = np.nan
+    if info is not None:
+        info.update(costs=costs, evaluations=evaluations, converged=converged, **at_result)
+    return x, ok
+
+
 def _start(start: str, X, uv, labels, image_size_px) -> Derivation:
     from . import METHODS  # the registry imports this module
 
@@ -277,6 +409,101 @@ def _start(start: str, X, uv, labels, image_size_px) -> Derivation:
         raise CalibError(f"unknown start {start!r} for refine; choose one of "
                          f"{', '.join(s for s in START_METHODS if s in METHODS)}", parameter="start")
     return METHODS[start].solve(X, uv, labels=labels, image_size_px=image_size_px)
+
+
+def mirrored_pairing(M: np.ndarray, points_world_mm: np.ndarray) -> bool:
+    """Whether a projection matrix pairs the rig and the image through a mirror.
+
+    With its sign chosen so that the points are in front (m3 . X + m34 > 0),
+    M = rho K (R | t) with rho > 0, so det M_3x3 = rho^3 det K det R: for
+    alpha, beta > 0 (det K > 0) the sign of det R. Negative: no rotation maps
+    this rig onto this image (the image's v axis points up, or the rig's axes
+    are left-handed), and a camera with det R = +1 fits it only with alpha or
+    beta negative.
+    """
+    M = np.asarray(M, dtype=float)
+    depth = np.asarray(points_world_mm, dtype=float) @ M[2, :3] + M[2, 3]
+    return bool(np.linalg.det(np.sign(np.mean(depth)) * M[:, :3]) < 0)
+
+
+def _check_loss(loss: str, loss_scale_px: float) -> tuple[str, float]:
+    if loss not in LOSSES:
+        raise CalibError(f"unknown loss {loss!r}; choose one of {', '.join(LOSSES)}", parameter="loss")
+    scale = float(loss_scale_px)
+    if not (np.isfinite(scale) and scale > 0):
+        raise CalibError(f"the loss scale must be a positive number of pixels, got {loss_scale_px}",
+                         parameter="loss_scale_px")
+    return loss, scale
+
+
+def loss_weights(residuals: np.ndarray, loss: str, loss_scale_px: float) -> np.ndarray:
+    """rho'(z), z = (r / s)^2, per residual: the weight scipy's robust loss gives it.
+
+    huber: 1 for |r| <= s, s / |r| beyond; soft_l1: 1 / sqrt(1 + z);
+    cauchy: 1 / (1 + z); linear: 1.
+    """
+    z = (np.asarray(residuals, dtype=float) / loss_scale_px) ** 2
+    if loss == "huber":
+        return np.where(z <= 1.0, 1.0, 1.0 / np.sqrt(np.maximum(z, 1.0)))
+    if loss == "soft_l1":
+        return 1.0 / np.sqrt(1.0 + z)
+    if loss == "cauchy":
+        return 1.0 / (1.0 + z)
+    return np.ones_like(z)
+
+
+def _circle_model(X: np.ndarray, q: int, radius_mm: float | None, normals_world):
+    """The model's pixels and Jacobian: the projected points, or the centroids of round dots."""
+    if radius_mm is None:
+        if normals_world is not None:
+            raise CalibError("the dots' normals are given without their radius (circle_radius_mm)",
+                             parameter="circle_radius_mm")
+        return lambda x: model_and_jacobian(x, X, q)
+    from .rim import centroid_offsets  # rim imports this module
+
+    if not (np.isfinite(radius_mm) and radius_mm > 0):
+        raise CalibError(f"the dots' radius must be a positive number of mm, got {radius_mm}",
+                         parameter="circle_radius_mm")
+    if normals_world is None:
+        raise CalibError("the circle-center correction needs each dot's plate normal (normals_world)",
+                         parameter="normals_world")
+    normals = np.asarray(normals_world, dtype=float)
+    if normals.shape != (len(X), 3):
+        raise CalibError(f"normals_world must be one normal (nx, ny, nz) per point: {len(X)} x 3, got "
+                         f"{' x '.join(map(str, normals.shape))}", parameter="normals_world")
+
+    def model(x):
+        pixels, J = model_and_jacobian(x, X, q)
+        offsets, J_off = centroid_offsets(x, X, normals, radius_mm, q)
+        return pixels + offsets, J + J_off
+
+    return model
+
+
+def _robust(model, x0, free, uv, loss, loss_scale_px):
+    """scipy's least_squares with a robust loss (trust region reflective); (x, costs, evaluations, converged).
+
+    ``costs``: the plain |r|^2 / 2 at each iterate (the robust cost is what decreases).
+    """
+    n = len(uv)
+    cache: dict = {}
+
+    def evaluate(xf):  # fun and jac share one model evaluation per x
+        if cache.get("x") is None or not np.array_equal(cache["x"], xf):
+            x = x0.copy()
+            x[free] = xf
+            pixels, J = model(x[None])
+            cache.update(x=xf.copy(), r=(pixels[0] - uv).ravel(), J=J[0].reshape(2 * n, -1)[:, free])
+        return cache
+
+    costs = []
+    result = least_squares(lambda xf: evaluate(xf)["r"], x0[free], jac=lambda xf: evaluate(xf)["J"],
+                           method="trf", x_scale="jac", loss=loss, f_scale=loss_scale_px, ftol=_TOL, xtol=_TOL,
+                           gtol=_TOL, max_nfev=_MAX_NFEV,
+                           callback=lambda res: costs.append(0.5 * float(res.fun @ res.fun)))
+    x = x0.copy()
+    x[free] = result.x
+    return x, costs, int(result.nfev), result.status > 0
 
 
 def solve(
@@ -288,6 +515,10 @@ def solve(
     distortion_terms: int = DEFAULT_DISTORTION_TERMS,
     fix: tuple[str, ...] = (),
     start: str = "homogeneous",
+    loss: str = "linear",
+    loss_scale_px: float = 1.0,
+    circle_radius_mm: float | None = None,
+    normals_world=None,
 ) -> Derivation:
     """Refine every parameter of the lecture's model by Levenberg-Marquardt.
 
@@ -309,32 +540,55 @@ def solve(
     start : {"homogeneous", "m34", "radial"}
         The linear method giving the start. The radial method also seeds
         kappa; the others start from kappa = 0.
+    loss : {"linear", "huber", "soft_l1", "cauchy"}
+        rho of ``min sum rho((r_i / s)^2)`` over the pixel coordinates'
+        residuals r_i (scipy.optimize.least_squares' losses): linear is
+        least squares (by :func:`refine_batch`); the others grow slower for
+        |r| > s, so that a swapped or mistyped point pulls less.
+    loss_scale_px : float
+        s, the residual (px) beyond which a robust loss down-weights.
+    circle_radius_mm : float, optional
+        The points are the centers of round dots of this radius whose image
+        centroids were measured: the model becomes the centroid of each
+        projected dot (:func:`calib.methods.rim.centroid_offsets`), not the
+        projection of its center (Heikkila 2000).
+    normals_world : (N, 3) array_like, optional
+        Each dot's plate normal, with ``circle_radius_mm``.
 
     Returns
     -------
     Derivation
         Steps: the start, the model (17-18), the iterations (cost and RMS
-        of each), the uncertainty table, the RMS. ``Estimate.sigma`` holds one
-        standard deviation per free parameter (``theta_deg`` too),
-        ``Estimate.covariance`` the covariance in the order ``sigma_names``.
+        of each), the down-weighted points (robust loss), the uncertainty
+        table, the RMS. ``Estimate.sigma`` holds one standard deviation per
+        free parameter (``theta_deg`` too), ``Estimate.covariance`` the
+        covariance in the order ``sigma_names``.
 
     Raises
     ------
     CalibError
         What the start method raises, q outside 0..3, an unknown name in
-        ``fix``, fewer equations (2N) than free parameters.
+        ``fix``, fewer equations (2N) than free parameters, an unknown loss;
+        a mirrored pairing of rig and image (det R = -1, see
+        :func:`mirrored_pairing`), which no camera with alpha, beta > 0
+        fits: the message says which option undoes each of its two causes.
     """
     q = check_distortion_terms(distortion_terms)
     fix = tuple(fix) if not isinstance(fix, str) else tuple(fix.split(","))
     free = free_mask(fix, q)
     names = parameter_names(q)
+    loss, loss_scale_px = _check_loss(loss, loss_scale_px)
     X, uv = check_correspondences(points_world_mm, pixels_px, min_points=MIN_POINTS, method="refine",
                                   why="the linear start needs them", labels=labels)
     n = len(X)
     if 2 * n <= free.sum():
         raise CalibError(f"the refine method needs more than {free.sum()} equations for {free.sum()} free "
                          f"parameters; {n} points give {2 * n}")
+    model = _circle_model(X, q, circle_radius_mm, normals_world)
     start_derivation = _start(start, X, uv, labels, image_size_px)
+    if mirrored_pairing(start_derivation.estimate.M, X):
+        raise CalibError(f"refine: {MIRRORED_PAIRING}; refine fits only cameras with alpha, beta > 0 and "
+                         "det R = +1, so it stops here")
     x0 = params_from_camera(start_derivation.estimate.camera, q)
     if not free[names.index("theta")]:
         x0[names.index("theta")] = np.pi / 2
@@ -344,46 +598,55 @@ def solve(
                         note=SHEET["start"].note.format(kappa_start=kappa_start), start=start),
              SHEET.step("17", {"distortion_terms": q, "free": [k for k, f in zip(names, free) if f],
                                "fixed": [k for k, f in zip(names, free) if not f], "n_points": n})]
+    if circle_radius_mm is not None:
+        steps.append(SHEET.step("circles", {"circle_radius_mm": float(circle_radius_mm)}))
 
-    history: list[float] = []
-
-    def full(xf: np.ndarray) -> np.ndarray:
-        x = x0.copy()
-        x[free] = xf
-        return x
-
-    def fun(xf: np.ndarray) -> np.ndarray:
-        pixels, _ = model_and_jacobian(full(xf)[None], X, q, jacobian=False)
-        return (pixels[0] - uv).ravel()
-
-    def jac(xf: np.ndarray) -> np.ndarray:
-        _, J = model_and_jacobian(full(xf)[None], X, q)
-        return J[0].reshape(2 * n, -1)[:, free]
-
-    def record(intermediate_result) -> None:
-        history.append(float(intermediate_result.cost))
-
-    r0 = fun(x0[free])
-    if not np.all(np.isfinite(r0)):
-        raise CalibError(f"the {start} start puts points behind the camera or outside the distortion model's "
-                         "reach; start from m34 or homogeneous instead", parameter="start")
-    history.append(0.5 * float(r0 @ r0))
-    result = least_squares(fun, x0[free], jac=jac, method="trf", x_scale="jac", ftol=_TOL, xtol=_TOL, gtol=_TOL,
-                           max_nfev=_MAX_NFEV, callback=record)
-    x = full(result.x)
+    beyond_reach = CalibError(f"the {start} start puts points behind the camera or outside the distortion "
+                              "model's reach; start from m34 or homogeneous instead", parameter="start")
+    if loss == "linear":
+        info: dict = {}
+        xs, ok = refine_batch(x0[None], X, uv[None], q, free, model=model, max_iterations=_MAX_NFEV, info=info)
+        if not ok[0]:
+            raise beyond_reach
+        x, costs, evaluations, converged = xs[0], info["costs"], info["evaluations"], bool(info["converged"][0])
+        pixels, J = info["pixels"], info["J"]
+    else:
+        r0 = model(x0[None])[0][0] - uv
+        if not np.all(np.isfinite(r0)):
+            raise beyond_reach
+        x, costs, evaluations, converged = _robust(model, x0, free, uv, loss, loss_scale_px)
+        costs = [0.5 * float(np.sum(r0 ** 2))] + costs
+        pixels, J = model(x[None])
     camera = camera_from_params(x, q, width_px=image_size_px[0], height_px=image_size_px[1])
-    pixels, J = model_and_jacobian(x[None], X, q)
+    if not (camera.alpha > 0 and camera.beta > 0):
+        raise CalibError(f"refine: the fit ended at alpha = {camera.alpha:.6g}, beta = {camera.beta:.6g} px, not a "
+                         f"camera; {MIRRORED_PAIRING}")
     reprojected = pixels[0]
     check_in_front(camera.to_camera(X)[:, 2], labels)
     residuals, rms = reprojection(uv, reprojected)
-    costs = np.array(history)
+    costs = np.array(costs)
     steps.append(SHEET.step("lm", {
         "iterations": int(len(costs) - 1), "cost_per_iteration": costs,
-        "rms_px_per_iteration": np.sqrt(2.0 * costs / n), "function_evaluations": int(result.nfev),
-        "jacobian_evaluations": int(result.njev), "status": int(result.status), "message": str(result.message),
-        "optimality": float(result.optimality)}))
+        "rms_px_per_iteration": np.sqrt(2.0 * costs / n), "function_evaluations": int(evaluations),
+        "converged": converged}, note=None if loss == "linear" else SHEET["lm"].note + SHEET["robust"].note.format(
+            loss=loss, loss_scale_px=loss_scale_px)))
+    weights = np.ones(2 * n)
+    if loss != "linear":
+        weights = loss_weights(residuals.ravel(), loss, loss_scale_px)
+        per_point = weights.reshape(n, 2).min(axis=1)
+        # Down-weighted: a coordinate beyond s, where the loss leaves the parabola.
+        edge = float(loss_weights(np.array([loss_scale_px]), loss, loss_scale_px)[0])
+        down = np.flatnonzero(per_point < edge)
+        down = down[np.argsort(per_point[down], kind="stable")]
+        point_names = list(labels) if labels is not None else [f"point {i + 1}" for i in range(n)]
+        steps.append(SHEET.step("down_weighted", {
+            "loss": loss, "loss_scale_px": loss_scale_px, "n_down_weighted": int(len(down)),
+            "down_weighted_indices": [int(i) for i in down],
+            "down_weighted_labels": [str(point_names[i]) for i in down],
+            "down_weighted_weights": [float(per_point[i]) for i in down]}))
+    sw = np.sqrt(weights)
     Jf = J[0].reshape(2 * n, -1)[:, free]
-    cov = covariance_from_jacobian(Jf, (reprojected - uv).ravel())
+    cov = covariance_from_jacobian(sw[:, None] * Jf, sw * (reprojected - uv).ravel())
     free_names = tuple(k for k, f in zip(names, free) if f)
     sigma = standard_deviations(cov.covariance, free_names)
     steps.append(SHEET.step("uncertainty", {
@@ -392,8 +655,8 @@ def solve(
     steps.append(SHEET.step("rms", {**residual_summary(residuals),
                                     "start_rms_px": float(start_derivation.estimate.rms_px)}))
     warnings = []
-    if result.status <= 0:
-        warnings.append(f"Levenberg-Marquardt stopped before converging ({result.message})")
+    if not converged:
+        warnings.append(f"Levenberg-Marquardt stopped before converging ({evaluations} evaluations)")
     if cov.rank < len(free_names):
         warnings.append(f"the Jacobian has rank {cov.rank} < {len(free_names)} free parameters: some combination "
                         "is not determined by the data (fix some parameters)")
@@ -404,5 +667,6 @@ def solve(
                             f"{r_ok:.3f}, inside the image (corner at {camera.corner_radius():.3f})")
     estimate = Estimate(camera=camera, M=camera.M, reprojected_px=reprojected, residuals_px=residuals, rms_px=rms,
                         sigma=sigma, covariance=cov.covariance, sigma_names=free_names)
-    options = {"n_points": n, "distortion_terms": q, "fix": list(fix), "start": start}
+    options = {"n_points": n, "distortion_terms": q, "fix": list(fix), "start": start, "loss": loss,
+               "loss_scale_px": loss_scale_px, "circle_radius_mm": circle_radius_mm}
     return Derivation("refine", tuple(steps), estimate, tuple(warnings), options)

@@ -28,8 +28,27 @@ SHEET = Sheet({
         "", "Levenberg-Marquardt on the reprojection error in pixels",
         r"\min_{\mathbf{x}}\ \tfrac12\sum_i |\mathbf{p}_i - \hat{\mathbf{p}}_i(\mathbf{x})|^2,\quad "
         r"(J^TJ + \mu D)\,\delta = -J^T\mathbf{r}",
-        "scipy.optimize.least_squares (trust-region reflective, x_scale='jac'), analytic Jacobian by "
+        "Levenberg-Marquardt with the columns of J scaled to unit length (mu x 10 on a rejected step, / 10 on "
+        "an accepted one; stop when the predicted decrease is below 1e-12 of the cost), analytic Jacobian by "
         "implicit differentiation of m lambda(|m|^2) = n. cost = sum |r|^2 / 2, RMS = sqrt(2 cost / n)."),
+    "robust": Line(
+        "", "",
+        r"\min_{\mathbf{x}}\ \tfrac{s^2}{2}\sum_j \rho\!\left(r_j^2 / s^2\right)",
+        " Robust loss {loss} with scale s = {loss_scale_px:g} px: scipy.optimize.least_squares (trust-region "
+        "reflective, x_scale='jac') minimises s^2/2 sum rho(r_j^2 / s^2) over the pixel coordinates; the costs "
+        "listed are the plain sum |r|^2 / 2 of each iterate (the robust cost is the one that decreases)."),
+    "down_weighted": Line(
+        "", "The points the robust loss down-weighted",
+        r"w_j = \rho'\!\left(r_j^2 / s^2\right) < \rho'(1)",
+        "A point's weight is the smaller of its two coordinates' (u, v); listed are the points with a "
+        "coordinate beyond s, lowest weight first: the suspects of a swapped or mistyped correspondence."),
+    "circles": Line(
+        "", "Round dots: the model is the centroid of each projected dot, not the projection of its center",
+        r"\hat{\mathbf{p}}_i = \frac{1}{|P(D_i)|}\int_{P(D_i)} \mathbf{p}\,dA,\quad D_i = \{\mathbf{C}_i + "
+        r"s\mathbf{a}_i + t\mathbf{b}_i : s^2 + t^2 \le r^2\}",
+        "A detector measures the area centroid of each dot's image, which perspective and distortion move off "
+        "the image of its center (Heikkila 2000); the centroid comes from the projected rim by Green's theorem "
+        "(32 rim points) and its Jacobian by the chain rule through this model's."),
     "uncertainty": Line(
         "", "Uncertainty: the covariance from the Jacobian at the optimum",
         r"\Sigma = s^2 (J^TJ)^{-1},\quad s^2 = \frac{\sum_i |\mathbf{r}_i|^2}{2n - p}",
