@@ -126,7 +126,7 @@ def check_rig_geometry(points_world_mm: np.ndarray) -> np.ndarray:
     X = np.asarray(points_world_mm, dtype=float)
     s = np.linalg.svd(X - X.mean(axis=0), compute_uv=False)
     rel = s / s[0] if s[0] > 0 else np.zeros(3)
-    shown = np.array2string(rel, precision=2)
+    shown = np.array2string(rel, precision=2) if rel[2] < _FLAT_TOL else ""  # formatted only for a message
     if rel[1] < _FLAT_TOL:
         raise DegenerateRigError(
             f"the rig is collinear (relative singular values {shown}, two below {_FLAT_TOL:g}): "

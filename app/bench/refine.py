@@ -21,8 +21,9 @@ from pathlib import Path
 import numpy as np
 
 TITLE = "refine versus OpenCV calibrateCamera"
-REPEATS = 7
-QUICK_REPEATS = 2
+# Many short alternating runs: on a shared machine a median of a few is at the mercy of the load.
+REPEATS = 25
+QUICK_REPEATS = 5
 REPO = Path(__file__).resolve().parents[2]
 # OpenCV stops on the iteration count rather than its default epsilon, as in the tests,
 # so both optimizers reach the same minimum.
@@ -87,7 +88,9 @@ def measure(repeats: int = REPEATS) -> dict:
     t = median_times_s({"refine": refine_pinhole, "opencv": opencv_pinhole}, repeats=repeats)
     t_ref0, t_cv0, d0, rms_cv0 = t["refine"], t["opencv"], refine_pinhole(), opencv_pinhole()
     figures.update(refine_pinhole_s=t_ref0, opencv_pinhole_s=t_cv0, ratio_pinhole=t_ref0 / t_cv0,
-                   refine_pinhole_rms_px=d0.estimate.rms_px, opencv_pinhole_rms_px=rms_cv0)
+                   refine_pinhole_rms_px=d0.estimate.rms_px, opencv_pinhole_rms_px=rms_cv0,
+                   pinhole_rms_difference_px=abs(d0.estimate.rms_px - rms_cv0),
+                   load_average=os.getloadavg()[0])
     if "radial" in METHODS:
         cam = d.estimate.camera
         figures["radial_rms_about_image_center_px"] = solve("radial", X, uv).estimate.rms_px
@@ -110,7 +113,8 @@ def run(quick: bool = False) -> list[dict]:
     rows.append({"case": "refine vs OpenCV, no distortion, no skew", "n": n,
                  "refine_s": f["refine_pinhole_s"], "opencv_s": f["opencv_pinhole_s"],
                  "ratio": f["opencv_pinhole_s"] / f["refine_pinhole_s"],
-                 "refine_rms_px": f["refine_pinhole_rms_px"], "opencv_rms_px": f["opencv_pinhole_rms_px"]})
+                 "refine_rms_px": f["refine_pinhole_rms_px"], "opencv_rms_px": f["opencv_pinhole_rms_px"],
+                 "rms_difference_px": f["pinhole_rms_difference_px"], "load_average": f["load_average"]})
     if "radial_rms_about_image_center_px" in f:
         u0, v0 = f["refined_principal_point_px"]
         rows.append({"case": "radial q=2: center at the image center / at refine's (u0, v0)", "n": n,
@@ -129,7 +133,8 @@ def report(f: dict) -> str:
              f"  ratio refine / OpenCV: {f['ratio_refine_over_opencv']:.2f}",
              f"  refine pinhole, no skew: {1e3 * f['refine_pinhole_s']:8.2f} ms  RMS {f['refine_pinhole_rms_px']:.9f} px",
              f"  OpenCV pinhole:          {1e3 * f['opencv_pinhole_s']:8.2f} ms  RMS {f['opencv_pinhole_rms_px']:.9f} px",
-             f"  ratio (pinhole): {f['ratio_pinhole']:.2f}"]
+             f"  ratio (pinhole): {f['ratio_pinhole']:.2f}, |RMS difference| {f['pinhole_rms_difference_px']:.1e} px",
+             f"  load average (1 min): {f['load_average']:.2f}"]
     if "radial_rms_about_image_center_px" in f:
         u0, v0 = f["refined_principal_point_px"]
         lines.append(f"  radial q=2 RMS: about the image center {f['radial_rms_about_image_center_px']:.4f} px, "

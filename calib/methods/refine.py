@@ -68,7 +68,8 @@ from ..camera import Camera
 from ..conventions import DEFAULT_HEIGHT_PX, DEFAULT_WIDTH_PX
 from ..decompose import MIRRORED_PAIRING
 from ..derivation import Derivation, Estimate, reprojection, residual_summary
-from ..distortion import distort, lambda_from_d2, max_invertible_radius
+from ..distortion import _newton as _radius_newton  # distort's own Newton step on the radius
+from ..distortion import distort, max_invertible_radius
 from ..errors import CalibError
 from ..parameters import CAMERA_PARAMETERS, GROUPS, MAX_KAPPA_TERMS, check_distortion_terms, parameter_names
 from ..rotation import nearest_rotation
@@ -172,18 +173,32 @@ def _left_jacobian(w: np.ndarray) -> np.ndarray:
 def _distort_normalized(n_ideal: np.ndarray, kappa: np.ndarray) -> np.ndarray:
     """m with m lambda(|m|^2) = n, per trial (eq. 17 in normalized coordinates).
 
-    :func:`calib.distortion.distort` with the identity as K2 (alpha = beta = 1,
-    theta = pi/2: cos theta is 6e-17, a relative 1e-16 in d^2). A trial whose
-    kappa cannot produce its points becomes NaN, so an optimizer step into that
-    region is rejected rather than fatal.
+    In normalized coordinates (alpha = beta = 1, theta = pi/2) d^2 = |m|^2, so m
+    is n scaled by r / |n| with r lambda(r^2) = |n|: Newton's method of
+    :mod:`calib.distortion` on the radius, over the range [0, r_ok] up to
+    1.5 times the largest |n| where f(r) = r lambda(r^2) increases (a cheap
+    test there, where :func:`calib.distortion.distort` first looks for f's
+    turning point far beyond). Where Newton leaves that range,
+    :func:`calib.distortion.distort` decides; a trial whose kappa cannot
+    produce its points becomes NaN, so an optimizer step into that region is
+    rejected rather than fatal. Both give the same root: the one on f's
+    increasing branch from 0.
     """
     out = np.empty_like(n_ideal)
     for k in range(len(n_ideal)):
-        if not np.any(kappa[k]):
+        kappa_k = tuple(float(c) for c in kappa[k])
+        if not any(kappa_k):
             out[k] = n_ideal[k]
             continue
+        r_ideal = np.sqrt(np.einsum("ij,ij->i", n_ideal[k], n_ideal[k]))
+        r = None
+        if np.all(np.isfinite(r_ideal)):
+            r = _radius_newton(r_ideal, kappa_k, max_invertible_radius(kappa_k, 1.5 * float(r_ideal.max()) + 1e-9))
+        if r is not None:
+            out[k] = n_ideal[k] * np.divide(r, r_ideal, out=np.ones_like(r), where=r_ideal > 0)[:, None]
+            continue
         try:
-            out[k] = distort(n_ideal[k], (0.0, 0.0), kappa[k], 1.0, 1.0, np.pi / 2)
+            out[k] = distort(n_ideal[k], (0.0, 0.0), kappa_k, 1.0, 1.0, np.pi / 2)
         except CalibError:
             out[k] = np.nan
     return out
@@ -253,13 +268,12 @@ def model_and_jacobian(params: np.ndarray, points_world_mm: np.ndarray, distorti
     dn[..., 0, 5], dn[..., 1, 5] = -nx * inv_z, -ny * inv_z
     if q:
         # Implicit differentiation of m lambda(|m|^2) = n: A dm = dn - m d^(2p) dkappa_p.
-        d2 = np.sum(m * m, axis=-1)
-        kappa_cols = tuple(kappa.T[:, :, None])  # q arrays (T, 1): lambda_from_d2 broadcasts them
-        lam = lambda_from_d2(d2, kappa_cols)
-        dlam = np.zeros_like(d2)  # d lambda / d(d^2) = sum_p p kappa_p d^(2(p-1))
-        for p in range(q, 0, -1):
-            dlam = dlam * d2 + p * kappa[:, p - 1, None]
-        powers = d2[..., None] ** np.arange(1, q + 1)  # d^(2p)
+        d2 = mx * mx + my * my
+        powers = np.cumprod(np.broadcast_to(d2[..., None], d2.shape + (q,)), axis=-1)  # d^(2p), p = 1..q
+        lam = 1.0 + np.einsum("tnp,tp->tn", powers, kappa)
+        # d lambda / d(d^2) = sum_p p kappa_p d^(2(p-1))
+        dlam = kappa[:, 0, None] + (np.einsum("tnp,tp->tn", powers[..., :-1], kappa[:, 1:] * np.arange(2, q + 1))
+                                    if q > 1 else 0.0)
         dn[..., 6:] = -m[..., :, None] * powers[..., None, :]
         # A^-1 = (I - g m m^T) / lambda, g = 2 lambda' / (lambda + 2 lambda' |m|^2) (a rank-one update)
         g = 2.0 * dlam / (lam + 2.0 * dlam * d2)
@@ -277,7 +291,7 @@ def model_and_jacobian(params: np.ndarray, points_world_mm: np.ndarray, distorti
 # step would lower the cost by less than _COST_RTOL (relative: the parameters have then
 # converged to far below their spread) or _COST_ATOL_PX2, when mu passes _MU_MAX, or after max_iterations.
 _MU_START, _MU_DOWN, _MU_UP, _MU_MAX = 1e-8, 0.1, 10.0, 1e8
-_COST_RTOL = 1e-12
+_COST_RTOL = 1e-10
 # ... or below this many px^2 per pixel coordinate: noise-free data, whose cost only rounding moves.
 _COST_ATOL_PX2 = 1e-20
 _MAX_ITERATIONS = 50
@@ -375,7 +389,7 @@ def refine_batch(x0: np.ndarray, points_world_mm: np.ndarray, pixels_px: np.ndar
         step_s = -np.linalg.solve(A, g[..., None])[..., 0]
         # The decrease of |r|^2 the linear model predicts for the step: when that is below
         # _COST_RTOL of the cost, the trial has converged (no evaluation needed).
-        predicted = -2.0 * np.einsum("ti,ti->t", g, step_s) - np.einsum("ti,tij,tj->t", step_s, A, step_s)
+        predicted = -np.einsum("ti,ti->t", step_s, 2.0 * g + (A @ step_s[..., None])[..., 0])
         done = predicted <= _COST_RTOL * cost[idx] + _COST_ATOL_PX2 * 2 * n
         active[idx[done]] = False
         converged[idx[done]] = True
