@@ -56,7 +56,10 @@ def test_json_is_the_derivations_summary(corner_file, capsys, method):
     out = json.loads(cli(capsys, "solve", str(path), "--method", method, "--json"))
     pf = read_points(path)
     expected = solve(method, pf.points_world_mm, pf.pixels_px, labels=pf.labels).summary()
-    assert out == {**json.loads(json.dumps(expected)), "image_axes": "v-down"}
+    summary = json.loads(json.dumps(expected))
+    assert {k: out[k] for k in summary} == summary
+    assert out["image_axes"] == "v-down" and out["mirror_world"] is None
+    assert set(out) - set(summary) == {"image_axes", "mirror_world", "largest_residuals", "largest_influence"}
     assert out["alpha"] == pytest.approx(cam.alpha, rel=1e-8)
     assert np.allclose(out["R"], cam.R_cam_world, atol=1e-8)
     # The file holds 9 digits: t is right to ~1e-9 of its length (its small components are not).

@@ -38,7 +38,12 @@ def test_a_swapped_pair_is_named_first(oulu, method, seed):
 def test_a_swapped_pair_moves_the_fit_most(oulu, method, pair):
     uv = oulu.pixels_px.copy()
     uv[list(pair)] = uv[list(pair[::-1])]
-    _, by_influence = diagnose(solve(method, oulu.points_world_mm, uv), oulu.points_world_mm, k=2)
+    try:
+        d = solve(method, oulu.points_world_mm, uv)
+    except CalibError as exc:  # (12, 480) bends the linear start into a mirror: refine refuses, says so
+        assert method == "refine" and pair == (12, 480) and "outliers bent the homogeneous start" in str(exc)
+        return
+    _, by_influence = diagnose(d, oulu.points_world_mm, k=2)
     assert {p.index for p in by_influence} == set(pair)
 
 

@@ -86,7 +86,7 @@ def test_v_up_warns_homogeneous_R_does_not_reproduce_M(oulu, oulu_path, capsys):
     """In the left-handed v-up frame eq. (9) still builds a right-handed R: K is right, r1 is negated."""
     d = solve("homogeneous", oulu.points_world_mm, _pixels(oulu, "v-up"))
     (warning,) = d.warnings
-    assert "does not reproduce the scaled M" in warning and "v up?" in warning and "r1 comes out negated" in warning
+    assert "does not reproduce the scaled M" in warning and "v axis points up" in warning and "r1 comes out negated" in warning
     R_up = d.estimate.camera.R_cam_world
     assert np.linalg.det(R_up) == pytest.approx(1.0)
     # The camera that made the v-up M is the v-down one mirrored, diag(1, -1, 1) R (det -1); eq. (9) returns
@@ -103,7 +103,7 @@ def test_v_up_m34_has_det_R_minus_one(oulu, oulu_path, capsys):
     """Eq. (16) builds r2 from m2 directly, so the flip shows as det R = -1."""
     d = solve("m34", oulu.points_world_mm, _pixels(oulu, "v-up"))
     assert np.linalg.det(d.estimate.camera.R_cam_world) == pytest.approx(-1.0, abs=1e-3)
-    assert any("det R = -1.000 < 0: the image frame is left-handed (is v pointing up?)" in w for w in d.warnings)
+    assert any("det R = -1.000 < 0: the rig and the image pair through a mirror" in w for w in d.warnings)
     down = solve("m34", oulu.points_world_mm, _pixels(oulu, "v-down"))
     assert np.linalg.det(down.estimate.camera.R_cam_world) == pytest.approx(1.0, abs=1e-3)
     # v-up R is v-down R with r2 negated (v' = H - v flips the camera's y axis).

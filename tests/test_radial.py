@@ -205,7 +205,7 @@ def test_wrong_image_frame_is_a_clear_error():
     X, uv = observe(truth, load_scene("two-faces").points_world_mm).used()
     flipped = uv.copy()
     flipped[:, 1] = truth.height_px - flipped[:, 1]
-    with pytest.raises(CalibError, match="v up"):
+    with pytest.raises(CalibError, match="v axis points up"):
         radial.solve(X, flipped)
 
 

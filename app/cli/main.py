@@ -43,6 +43,9 @@ FLAGS: dict[str, str] = {
     "image_size_px": "--image-size", "image_axes": "--image-axes",
     "noise_px": "--noise", "trials": "--trials", "kappa": "--kappa", "scene": "--scene", "seed": "--seed",
     "kind": "--kind", "radial_center": "--radial-center",
+    "loss": "--loss", "loss_scale_px": "--loss-scale", "circle_radius_mm": "--circle-radius",
+    "normals_world": "--normals", "mirror_world": "--mirror-world", "delimiter": "--delimiter",
+    "columns": "--columns",
 }
 
 

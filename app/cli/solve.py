@@ -1,22 +1,45 @@
-"""``calib-lab solve FILE``: calibrate from a points file and print the derivation."""
+"""``calib-lab solve FILE``: calibrate from a points file and print the derivation.
+
+Beside the derivation: the points with the largest residuals and the largest
+influence (:func:`calib.influence.diagnose`), by the file's line numbers; the
+conditioning warning (:func:`calib.conditioning.principal_point_warning`);
+``--export`` writes the calibration for OpenCV (:mod:`calib.opencv`);
+``--compare opencv`` runs OpenCV's calibrateCamera on the same points, seeded
+with the linear K, and prints both side by side.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
 
-from calib.conventions import ImageAxes, pixels_in_axes
+import numpy as np
+
+from calib.conventions import WORLD_AXES, ImageAxes, mirror_world, pixels_in_axes
 from calib.methods import METHODS, solve
-from calib.pointsfile import read_points
+from calib.pointsfile import DELIMITERS, read_points
+
+# How many points the report names by residual and by influence.
+DIAGNOSED_POINTS = 5
 
 
 def add_parser(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("file", help="points file: one 'X Y Z u v' a line (mm, pixels); '#' starts a comment")
+    parser.add_argument("file", help="points file: one 'X Y Z u v' a line (mm, pixels), separated by spaces, "
+                                     "commas, semicolons or tabs; an optional header naming the columns; "
+                                     "'#' starts a comment")
     parser.add_argument("--method", default="homogeneous", choices=list(METHODS))
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the report")
+    parser.add_argument("--delimiter", default="auto", choices=list(DELIMITERS),
+                        help="the column separator (default: detected from the first data line)")
+    parser.add_argument("--columns", metavar="C,C,C,C,C",
+                        help="the X, Y, Z, u, v columns by number from 1 (e.g. 1,2,3,6,7: a stereo file's second "
+                             "camera) or by the header's names (e.g. X,Y,Z,u2,v2)")
     parser.add_argument("--image-axes", default=ImageAxes.V_DOWN.value, choices=[a.value for a in ImageAxes],
                         help="v-down: the file's pixels as they are (origin top-left); v-up: v' = height - v, "
                              "the frame of the lecture's Figure 1.17")
+    parser.add_argument("--mirror-world", choices=WORLD_AXES, metavar="X|Y|Z",
+                        help="negate one world axis of the rig (a rig measured with left-handed axes, e.g. Z "
+                             "into the rig, pairs with the image only through a mirror: det R = -1)")
     parser.add_argument("--image-size", nargs=2, type=int, default=(768, 576), metavar=("W", "H"))
     parser.add_argument("--fix", metavar="NAME,...",
                         help="refine: parameters held fixed, e.g. theta (no skew), kappa2, u0, rotation, t")
@@ -24,6 +47,17 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
                         help="refine: the linear method it starts from (default homogeneous)")
     parser.add_argument("--distortion-terms", type=int, metavar="q",
                         help="radial, refine: the number q of kappa terms (radial 1..3, refine 0..3; default 2)")
+    parser.add_argument("--loss", choices=("linear", "huber", "soft_l1", "cauchy"),
+                        help="refine: the robust loss (default linear: least squares); the others down-weight "
+                             "residuals beyond --loss-scale")
+    parser.add_argument("--loss-scale", type=float, metavar="PX",
+                        help="refine: the residual (px) beyond which a robust loss down-weights (default 1)")
+    parser.add_argument("--circle-radius", type=float, metavar="MM",
+                        help="refine: the points are centers of round dots of this radius, whose image centroids "
+                             "were measured (needs --normals)")
+    parser.add_argument("--normals", metavar="FILE",
+                        help="refine with --circle-radius: each dot's plate normal, one 'nx ny nz' a line in the "
+                             "points' order")
     parser.add_argument("--center", nargs=2, type=float, metavar=("U", "V"),
                         help="radial: the distortion centre in pixels (instead of --center-from)")
     parser.add_argument("--center-from", choices=("image", "linear"),
@@ -31,19 +65,57 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
                              "estimate's (u0, v0)")
     parser.add_argument("--normalize", action="store_true",
                         help="homogeneous, m34, radial: Hartley-normalize points and pixels before the linear solve")
+    parser.add_argument("--export", metavar="FILE",
+                        help="write the calibration for OpenCV (.yml, .yaml or .json: camera_matrix, "
+                             "distortion_coefficients with k1..k3 fitted to the lecture's model, rvec, tvec, ...)")
+    parser.add_argument("--compare", choices=("opencv",),
+                        help="also run OpenCV's calibrateCamera on the same points, seeded with the linear K, "
+                             "and print both side by side")
 
 
-def run(args: argparse.Namespace) -> int:
+def _columns(text: str | None):
+    """--columns as numbers where they are numbers, else header names."""
+    if text is None:
+        return None
+    return [int(c) if c.strip().isdigit() else c.strip() for c in text.split(",")]
+
+
+def read_normals(path: str, n_points: int) -> np.ndarray:
+    """One plate normal 'nx ny nz' a line (the points file's separators and comments; a header is skipped).
+
+    Raises
+    ------
+    CalibError
+        Naming the line of a malformed or zero normal, or a count unequal to the points'.
+    """
     from calib.errors import CalibError
+    from calib.pointsfile import _detect, _number, _split
+    from calib.textfile import read_text_file
 
-    from .report import format_report
+    rows = []
+    name = str(path)
+    for number, line in enumerate(read_text_file(path, "normals").removeprefix("\ufeff").splitlines(), start=1):
+        body = line.split("#", 1)[0].strip()
+        if not body:
+            continue
+        values = [_number(f) for f in _split(body, _detect(body))]
+        if not rows and all(v is None for v in values):
+            continue  # a header naming the columns
+        if len(values) != 3 or any(v is None for v in values):
+            raise CalibError(f"{name} line {number}: expected 3 numbers nx ny nz, got {body[:60]!r}",
+                             parameter="normals_world")
+        if not (np.all(np.isfinite(values)) and np.linalg.norm(values) > 0):
+            raise CalibError(f"{name} line {number}: a normal must be finite and not zero", parameter="normals_world")
+        rows.append(values)
+    if len(rows) != n_points:
+        raise CalibError(f"{name}: {len(rows)} normals for {n_points} points (one a line, in the points' order)",
+                         parameter="normals_world")
+    return np.array(rows, dtype=float)
 
-    pf = read_points(args.file)
-    width, height = args.image_size
-    if width <= 0 or height <= 0:
-        raise CalibError(f"--image-size must be two positive pixel counts W H, got {width} {height}")
-    pixels = pixels_in_axes(pf.pixels_px, height, args.image_axes)
-    options = {}  # only what was given: a method rejects options it does not take
+
+def _options(args: argparse.Namespace, n_points: int) -> dict:
+    """The method's options: only what was given (a method rejects options it does not take)."""
+    options = {}
     if args.fix is not None:
         options["fix"] = tuple(name.strip() for name in args.fix.split(",") if name.strip())
     if args.start is not None:
@@ -56,12 +128,88 @@ def run(args: argparse.Namespace) -> int:
         options["center_from"] = args.center_from
     if args.normalize:
         options["normalize"] = True
-    derivation = solve(args.method, pf.points_world_mm, pixels, labels=pf.labels, image_size_px=(width, height),
-                       **options)
+    if args.loss is not None:
+        options["loss"] = args.loss
+    if args.loss_scale is not None:
+        options["loss_scale_px"] = args.loss_scale
+    if args.circle_radius is not None:
+        options["circle_radius_mm"] = args.circle_radius
+    if args.normals is not None:
+        options["normals_world"] = read_normals(args.normals, n_points)
+    return options
+
+
+def _diagnostics(derivation, points_world_mm, labels) -> dict:
+    """The points with the largest residuals and the largest influence, named by their file lines."""
+    from calib.influence import diagnose
+
+    by_residual, by_influence = diagnose(derivation, points_world_mm, DIAGNOSED_POINTS)
+
+    def rows(items):
+        return [{"index": p.index, "label": labels[p.index], "residual_px": p.residual_px,
+                 "shift_px": p.shift_px if np.isfinite(p.shift_px) else None} for p in items]
+
+    return {"largest_residuals": rows(by_residual), "largest_influence": rows(by_influence)}
+
+
+def _compare_opencv(points, pixels, derivation, image_size) -> dict:
+    """OpenCV's calibrateCamera on the same points, seeded with the homogeneous method's K."""
+    from calib.opencv import calibrate_opencv
+
+    K0 = solve("homogeneous", points, pixels, image_size_px=image_size).estimate.camera.K
+    q = len(derivation.estimate.camera.kappa)
+    rms, K, dist, rvec, tvec = calibrate_opencv(points, pixels, K0, image_size, min(q, 3))
+    return {"rms_px": rms, "K": K.tolist(), "distortion_coefficients": dist.tolist(), "rvec": rvec.tolist(),
+            "tvec": tvec.tolist(), "distortion_terms": min(q, 3)}
+
+
+def run(args: argparse.Namespace) -> int:
+    from calib.conditioning import principal_point_warning
+    from calib.errors import CalibError
+
+    from .report import format_comparison, format_diagnostics, format_export, format_report
+
+    pf = read_points(args.file, delimiter=args.delimiter, columns=_columns(args.columns))
+    width, height = args.image_size
+    if width <= 0 or height <= 0:
+        raise CalibError(f"--image-size must be two positive pixel counts W H, got {width} {height}")
+    pixels = pixels_in_axes(pf.pixels_px, height, args.image_axes)
+    points = mirror_world(pf.points_world_mm, args.mirror_world)
+    options = _options(args, len(points))
+    derivation = solve(args.method, points, pixels, labels=pf.labels, image_size_px=(width, height), **options)
+    est = derivation.estimate
+    warnings = list(derivation.warnings)
+    conditioning = principal_point_warning(est.camera, points, est.rms_px / np.sqrt(2.0))
+    if conditioning is not None:
+        warnings.append(conditioning)
+    diagnostics = _diagnostics(derivation, points, pf.labels)
+    export = comparison = None
+    if args.export is not None:
+        from calib.opencv import to_opencv, write_opencv
+
+        export = to_opencv(est.camera, est.rms_px)
+        write_opencv(args.export, export)
+    if args.compare == "opencv":
+        comparison = _compare_opencv(points, pixels, derivation, (width, height))
     if args.json:
         out = derivation.summary()
         out["image_axes"] = args.image_axes
+        out["mirror_world"] = args.mirror_world
+        out["warnings"] = warnings
+        out.update(diagnostics)
+        if export is not None:
+            out["export"] = {"file": args.export, "distortion_coefficients": export.distortion_coefficients.tolist(),
+                             "mismatch_px": export.mismatch_px}
+        if comparison is not None:
+            out["opencv"] = comparison
         print(json.dumps(out, indent=2))
-    else:
-        print(format_report(derivation, source=pf.source, image_axes=args.image_axes))
+        return 0
+    text = format_report(derivation, source=pf.source, image_axes=args.image_axes, warnings=warnings,
+                         mirror_world=args.mirror_world)
+    parts = [text, format_diagnostics(diagnostics)]
+    if export is not None:
+        parts.append(format_export(args.export, export))
+    if comparison is not None:
+        parts.append(format_comparison(derivation, comparison))
+    print("\n".join(parts))
     return 0

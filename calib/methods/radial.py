@@ -43,6 +43,7 @@ from scipy.optimize import least_squares
 from .. import normalization as hartley
 from ..camera import Camera
 from ..conventions import DEFAULT_HEIGHT_PX, DEFAULT_WIDTH_PX
+from ..decompose import MIRRORED_PAIRING
 from ..decompose_radial import RadialDecomposition, decompose_radial
 from ..derivation import Derivation, Estimate, Step, reprojection, residual_summary
 from ..distortion import distort
@@ -189,8 +190,8 @@ def _stage2(m12, dec: RadialDecomposition, Xh, x_px, q) -> tuple[float, float, n
     if not np.isfinite(rho0) or rho0 <= 0:
         raise CalibError(
             f"the radial method's first stage does not fit: with kappa = 0, eq. (27) gives the scale rho = "
-            f"{rho0:.3g}, which puts the rig behind the camera; a left-handed image frame (v up) does this: "
-            "give v-down pixels, or check the distortion center")
+            f"{rho0:.3g}, which puts the rig behind the camera; a wrong distortion center does this, and so does "
+            f"a mirrored pairing: {MIRRORED_PAIRING}")
     # Eqs. (27)-(28) by variable projection: kappa enters eq. (27) linearly, so it is solved exactly for
     # each (rho, t_z) and the nonlinear search runs over those two only, scaled to order 1 (rho by its
     # start, t_z by the rig's median depth): a far better conditioned problem than the joint one when the

@@ -514,7 +514,7 @@ def _robust(model, x0, free, uv, loss, loss_scale_px):
     result = least_squares(lambda xf: evaluate(xf)["r"], x0[free], jac=lambda xf: evaluate(xf)["J"],
                            method="trf", x_scale="jac", loss=loss, f_scale=loss_scale_px, ftol=_TOL, xtol=_TOL,
                            gtol=_TOL, max_nfev=_MAX_NFEV,
-                           callback=lambda res: costs.append(0.5 * float(res.fun @ res.fun)))
+                           callback=lambda xf: costs.append(0.5 * float(evaluate(xf)["r"] @ evaluate(xf)["r"])))
     x = x0.copy()
     x[free] = result.x
     return x, costs, int(result.nfev), result.status > 0
@@ -585,7 +585,8 @@ def solve(
         ``fix``, fewer equations (2N) than free parameters, an unknown loss;
         a mirrored pairing of rig and image (det R = -1, see
         :func:`mirrored_pairing`), which no camera with alpha, beta > 0
-        fits: the message says which option undoes each of its two causes.
+        fits (the fit ends at alpha or beta <= 0): the message says which
+        option undoes each of its two causes.
     """
     q = check_distortion_terms(distortion_terms)
     fix = tuple(fix) if not isinstance(fix, str) else tuple(fix.split(","))
@@ -600,9 +601,9 @@ def solve(
                          f"parameters; {n} points give {2 * n}")
     model = _circle_model(X, q, circle_radius_mm, normals_world)
     start_derivation = _start(start, X, uv, labels, image_size_px)
-    if mirrored_pairing(start_derivation.estimate.M, X):
-        raise CalibError(f"refine: {MIRRORED_PAIRING}; refine fits only cameras with alpha, beta > 0 and "
-                         "det R = +1, so it stops here")
+    # A mirrored start is the symptom of a mirrored pairing, or of a start bent by outliers (a swapped pair
+    # far apart can do it): the fit decides; a camera with alpha or beta <= 0 is never a result.
+    start_mirrored = mirrored_pairing(start_derivation.estimate.M, X)
     x0 = params_from_camera(start_derivation.estimate.camera, q)
     if not free[names.index("theta")]:
         x0[names.index("theta")] = np.pi / 2
@@ -633,8 +634,11 @@ def solve(
         pixels, J = model(x[None])
     camera = camera_from_params(x, q, width_px=image_size_px[0], height_px=image_size_px[1])
     if not (camera.alpha > 0 and camera.beta > 0):
-        raise CalibError(f"refine: the fit ended at alpha = {camera.alpha:.6g}, beta = {camera.beta:.6g} px, not a "
-                         f"camera; {MIRRORED_PAIRING}")
+        bent = (f" - or outliers bent the {start} start (its RMS is {start_derivation.estimate.rms_px:.3g} px: "
+                "check the points the linear method reprojects worst)" if start_mirrored else "")
+        raise CalibError(f"refine: {MIRRORED_PAIRING}{bent}; the fit ends at alpha = {camera.alpha:.6g}, beta = "
+                         f"{camera.beta:.6g} px (a right-handed camera fits a mirrored pairing only with a focal "
+                         "length negated), so refine stops here")
     reprojected = pixels[0]
     check_in_front(camera.to_camera(X)[:, 2], labels)
     residuals, rms = reprojection(uv, reprojected)
@@ -669,6 +673,10 @@ def solve(
     steps.append(SHEET.step("rms", {**residual_summary(residuals),
                                     "start_rms_px": float(start_derivation.estimate.rms_px)}))
     warnings = []
+    if start_mirrored:
+        warnings.append(f"the {start} start was mirrored (det R = -1), yet refine found a right-handed camera "
+                        "(alpha, beta > 0) fitting to RMS {rms:.3g} px: outliers bent the start; see the points with "
+                        "the largest residuals".replace("{rms:.3g}", f"{rms:.3g}"))
     if not converged:
         warnings.append(f"Levenberg-Marquardt stopped before converging ({evaluations} evaluations)")
     if cov.rank < len(free_names):

@@ -29,7 +29,7 @@ SHEET = Sheet({
         r"\min_{\mathbf{x}}\ \tfrac12\sum_i |\mathbf{p}_i - \hat{\mathbf{p}}_i(\mathbf{x})|^2,\quad "
         r"(J^TJ + \mu D)\,\delta = -J^T\mathbf{r}",
         "Levenberg-Marquardt with the columns of J scaled to unit length (mu x 10 on a rejected step, / 10 on "
-        "an accepted one; stop when the predicted decrease is below 1e-12 of the cost), analytic Jacobian by "
+        "an accepted one; stop when the predicted decrease is below 1e-10 of the cost), analytic Jacobian by "
         "implicit differentiation of m lambda(|m|^2) = n. cost = sum |r|^2 / 2, RMS = sqrt(2 cost / n)."),
     "robust": Line(
         "", "",
