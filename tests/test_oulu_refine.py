@@ -163,3 +163,36 @@ def test_radial_about_image_centre_and_refined_principal_point(refined, data):
     # The lecture's model puts the distortion centre at the principal point; the image centre is 25 px off here.
     assert about_refined < 0.2 * about_image
     assert refined.estimate.rms_px <= about_refined
+
+
+CIRCLE_RMS_MAX_PX = 0.060  # the issue's target with the circle-center correction (plain refine: 0.0714)
+
+
+@pytest.fixture(scope="module")
+def normals(oulu_path, oulu):
+    from app.cli.solve import read_normals
+
+    return read_normals(oulu_path.parent / "normals.csv", len(oulu.points_world_mm))
+
+
+def test_circle_center_correction_reaches_its_rms(data, normals, refined):
+    """Oulu's dots are 5 mm circles: modelling their centroids (q = 2) takes the RMS below 0.060 px."""
+    X, uv = data
+    d = solve("refine", X, uv, distortion_terms=2, circle_radius_mm=5.0, normals_world=normals)
+    print(f"\nrefine q=2 with the circle correction, r = 5 mm: RMS {d.estimate.rms_px:.5f} px "
+          f"(plain {refined.estimate.rms_px:.5f} px), {d.value('iterations')} iterations")
+    assert d.estimate.rms_px < CIRCLE_RMS_MAX_PX < refined.estimate.rms_px
+    assert d.options["circle_radius_mm"] == 5.0 and d.value("circle_radius_mm") == 5.0
+
+
+def test_circle_center_correction_on_the_command_line(oulu_path, capsys):
+    import json
+
+    from app.cli.main import main
+
+    normals_file = oulu_path.parent / "normals.csv"
+    argv = ["solve", str(oulu_path), "--method", "refine", "--circle-radius", "5", "--normals", str(normals_file)]
+    assert main(argv + ["--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["rms_px"] < CIRCLE_RMS_MAX_PX
+    assert main(argv[:-2]) == 2  # a radius without normals
+    assert capsys.readouterr().err.startswith("error: --normals: ")

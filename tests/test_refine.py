@@ -237,3 +237,58 @@ def test_cli_bad_fix_is_one_line(tmp_path, capsys):
     assert err.startswith("error: ") and "cannot fix 'nope'" in err and err.count("\n") == 1
     assert main(["solve", str(path), "--fix", "theta"]) == 2  # the homogeneous method takes no --fix
     assert capsys.readouterr().err.startswith("error: --fix: the homogeneous method does not take the parameter fix")
+
+
+def _dot_rig() -> tuple[np.ndarray, np.ndarray]:
+    """Two perpendicular plates of dots (Oulu's layout in small): centers and plate normals."""
+    g = np.arange(15.0, 136.0, 15.0)
+    a, b = np.meshgrid(g, g)
+    face_z = np.column_stack([a.ravel(), b.ravel(), np.zeros(a.size)])  # plate Z = 0
+    face_x = np.column_stack([np.zeros(a.size), b.ravel(), -a.ravel()])  # plate X = 0
+    normals = np.vstack([np.tile([0.0, 0.0, -1.0], (a.size, 1)), np.tile([-1.0, 0.0, 0.0], (a.size, 1))])
+    return np.vstack([face_z, face_x]), normals
+
+
+def test_circle_correction_recovers_the_camera_from_exact_centroids():
+    """Observations: the exact area centroid of each 5 mm dot's image (calib.photo.circles.exact_centroid_px).
+
+    Refine with the correction recovers the camera to 1e-4 relative; without it, the bias shows.
+    """
+    from calib.photo.circles import exact_centroid_px
+
+    C, normals = _dot_rig()
+    # Looking into the corner (x > 0, z < 0) from 400 mm, both plates at about 45 degrees.
+    target = np.array([45.0, 75.0, -45.0])
+    centre = target + 400.0 * np.array([1.0, 0.35, -1.0]) / np.linalg.norm([1.0, 0.35, -1.0])
+    forward = (target - centre) / np.linalg.norm(target - centre)
+    right = np.cross(forward, [0.0, 1.0, 0.0])
+    right /= np.linalg.norm(right)
+    R = np.array([right, np.cross(forward, right), forward])
+    t = -R @ centre
+    truth = Camera(alpha=1000.0, beta=1000.0, u0=380.0, v0=290.0, R_cam_world=R, t_cam_world_mm=t,
+                   kappa=(-0.2, 0.05))
+    assert np.all(truth.to_camera(C)[:, 2] > 0)
+    uv = exact_centroid_px(truth, C, normals, 5.0)
+    corrected = solve("refine", C, uv, circle_radius_mm=5.0, normals_world=normals, fix=("theta",)).estimate
+    plain = solve("refine", C, uv, fix=("theta",)).estimate
+    truth90 = truth.replace(theta=np.pi / 2)
+    _assert_recovers(corrected.camera, truth90, rel=1e-4)
+    assert corrected.rms_px < 1e-4
+    # Without the correction: pixels off by the centroid bias, and the camera with them.
+    assert plain.rms_px > 100 * corrected.rms_px
+    worst = max(abs(getattr(plain.camera, k) / getattr(truth, k) - 1) for k in ("alpha", "beta", "u0", "v0"))
+    assert worst > 1e-4
+
+
+def test_circle_correction_checks_its_inputs():
+    C, normals = _dot_rig()
+    uv = _camera().project(C)[0]
+    with pytest.raises(CalibError) as exc:
+        solve("refine", C, uv, circle_radius_mm=5.0)
+    assert exc.value.parameter == "normals_world"
+    with pytest.raises(CalibError) as exc:
+        solve("refine", C, uv, circle_radius_mm=5.0, normals_world=normals[:-1])
+    assert exc.value.parameter == "normals_world"
+    with pytest.raises(CalibError) as exc:
+        solve("refine", C, uv, circle_radius_mm=-1.0, normals_world=normals)
+    assert exc.value.parameter == "circle_radius_mm"
