@@ -155,19 +155,29 @@ def _skew(v: np.ndarray) -> np.ndarray:
     return out
 
 
-def _left_jacobian(w: np.ndarray) -> np.ndarray:
-    """J_l(w) = I + (1 - cos a)/a^2 [w]_x + (a - sin a)/a^3 [w]_x^2, a = |w|.
+def _rotation_and_left_jacobian(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """R = exp([w]_x) and its left Jacobian J_l(w), from the same [w]_x and [w]_x^2 (a = |w|).
 
+    R = I + (sin a)/a [w]_x + (1 - cos a)/a^2 [w]_x^2 (Rodrigues), and
+    J_l = I + (1 - cos a)/a^2 [w]_x + (a - sin a)/a^3 [w]_x^2, with
     exp([w + dw]_x) = exp([J_l(w) dw]_x) exp([w]_x) to first order.
     """
     a = np.linalg.norm(w, axis=-1)
     small = a < _SMALL_ANGLE
     a_safe = np.where(small, 1.0, a)
     # 1 - cos a = 2 sin^2(a/2) has no cancellation; a - sin a has, so small angles take its series.
+    c0 = np.where(small, 1.0 - a**2 / 6.0 + a**4 / 120.0, np.sin(a_safe) / a_safe)
     c1 = np.where(small, 0.5 - a**2 / 24.0 + a**4 / 720.0, 2.0 * np.sin(a_safe / 2) ** 2 / a_safe**2)
     c2 = np.where(small, 1.0 / 6.0 - a**2 / 120.0 + a**4 / 5040.0, (a_safe - np.sin(a_safe)) / a_safe**3)
     W = _skew(w)
-    return np.eye(3) + c1[..., None, None] * W + c2[..., None, None] * (W @ W)
+    W2 = W @ W
+    R = np.eye(3) + c0[..., None, None] * W + c1[..., None, None] * W2
+    return R, np.eye(3) + c1[..., None, None] * W + c2[..., None, None] * W2
+
+
+def _left_jacobian(w: np.ndarray) -> np.ndarray:
+    """J_l(w) (see :func:`_rotation_and_left_jacobian`)."""
+    return _rotation_and_left_jacobian(w)[1]
 
 
 def _distort_normalized(n_ideal: np.ndarray, kappa: np.ndarray) -> np.ndarray:
@@ -192,8 +202,11 @@ def _distort_normalized(n_ideal: np.ndarray, kappa: np.ndarray) -> np.ndarray:
             continue
         r_ideal = np.sqrt(np.einsum("ij,ij->i", n_ideal[k], n_ideal[k]))
         r = None
-        if np.all(np.isfinite(r_ideal)):
-            r = _radius_newton(r_ideal, kappa_k, max_invertible_radius(kappa_k, 1.5 * float(r_ideal.max()) + 1e-9))
+        r_max = float(r_ideal.max())
+        if np.isfinite(r_max):
+            r_ok = max_invertible_radius(kappa_k, 1.5 * r_max + 1e-9)
+            if r_max < r_ok:  # Newton then starts inside [0, r_ok), where f' > 0
+                r = _radius_newton(r_ideal, kappa_k, r_ok)
         if r is not None:
             out[k] = n_ideal[k] * np.divide(r, r_ideal, out=np.ones_like(r), where=r_ideal > 0)[:, None]
             continue
@@ -229,13 +242,12 @@ def model_and_jacobian(params: np.ndarray, points_world_mm: np.ndarray, distorti
     q = distortion_terms
     alpha, beta, theta, u0, v0 = (x[:, i, None] for i in range(5))
     w, t, kappa = x[:, 5:8], x[:, 8:11], x[:, 11:11 + q]
-    R = Rotation.from_rotvec(w).as_matrix().reshape(-1, 3, 3)
+    R, J_left = _rotation_and_left_jacobian(w)
     RX = X @ R.transpose(0, 2, 1)
     Xc = RX + t[:, None, :]
-    z = Xc[..., 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        n_ideal = Xc[..., :2] / z[..., None]
-    n_ideal[z <= 0] = np.nan
+    # A point at or behind the camera gets z = NaN: NaN propagates without a division warning.
+    z = np.where(Xc[..., 2] > 0, Xc[..., 2], np.nan)
+    n_ideal = Xc[..., :2] / z[..., None]
     m = _distort_normalized(n_ideal, kappa) if q else n_ideal
     sin_t, cot_t = np.sin(theta), np.cos(theta) / np.sin(theta)
     mx, my = m[..., 0], m[..., 1]
@@ -262,7 +274,7 @@ def model_and_jacobian(params: np.ndarray, points_world_mm: np.ndarray, distorti
     cross[..., 1, 0], cross[..., 1, 1], cross[..., 1, 2] = -(X3 + ny * X2), ny * X1, X1
     cross *= inv_z[..., None, None]
     dn = np.empty((T, n, 2, 6 + q))  # columns: w, t, kappa (dm for kappa, added below)
-    dn[..., :3] = (cross.reshape(T, 2 * n, 3) @ _left_jacobian(w)).reshape(T, n, 2, 3)
+    dn[..., :3] = (cross.reshape(T, 2 * n, 3) @ J_left).reshape(T, n, 2, 3)
     dn[..., 3:6] = 0.0
     dn[..., 0, 3] = dn[..., 1, 4] = inv_z
     dn[..., 0, 5], dn[..., 1, 5] = -nx * inv_z, -ny * inv_z
@@ -646,7 +658,7 @@ def solve(
     steps.append(SHEET.step("lm", {
         "iterations": int(len(costs) - 1), "cost_per_iteration": costs,
         "rms_px_per_iteration": np.sqrt(2.0 * costs / n), "function_evaluations": int(evaluations),
-        "converged": converged}, note=None if loss == "linear" else SHEET["lm"].note + SHEET["robust"].note.format(
+        "converged": converged}, note=None if loss == "linear" else SHEET["robust"].note.format(
             loss=loss, loss_scale_px=loss_scale_px)))
     weights = np.ones(2 * n)
     if loss != "linear":

@@ -31,12 +31,13 @@ SHEET = Sheet({
         "Levenberg-Marquardt with the columns of J scaled to unit length (mu x 10 on a rejected step, / 10 on "
         "an accepted one; stop when the predicted decrease is below 1e-10 of the cost), analytic Jacobian by "
         "implicit differentiation of m lambda(|m|^2) = n. cost = sum |r|^2 / 2, RMS = sqrt(2 cost / n)."),
-    "robust": Line(
+    "robust": Line(  # the "lm" step's note under a robust loss
         "", "",
         r"\min_{\mathbf{x}}\ \tfrac{s^2}{2}\sum_j \rho\!\left(r_j^2 / s^2\right)",
-        " Robust loss {loss} with scale s = {loss_scale_px:g} px: scipy.optimize.least_squares (trust-region "
-        "reflective, x_scale='jac') minimises s^2/2 sum rho(r_j^2 / s^2) over the pixel coordinates; the costs "
-        "listed are the plain sum |r|^2 / 2 of each iterate (the robust cost is the one that decreases)."),
+        "Robust loss {loss} with scale s = {loss_scale_px:g} px: scipy.optimize.least_squares (trust-region "
+        "reflective, x_scale='jac', analytic Jacobian) minimises s^2/2 sum rho(r_j^2 / s^2) over the pixel "
+        "coordinates; the costs listed are the plain sum |r|^2 / 2 of each iterate (the robust cost is the one "
+        "that decreases), RMS = sqrt(2 cost / n)."),
     "down_weighted": Line(
         "", "The points the robust loss down-weighted",
         r"w_j = \rho'\!\left(r_j^2 / s^2\right) < \rho'(1)",
