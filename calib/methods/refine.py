@@ -8,9 +8,19 @@ starting from a linear estimate it minimises the reprojection error in pixels
     min  sum_i |p_i - p_hat_i(alpha, beta, theta, u0, v0, R, t, kappa)|^2
 
 of the lecture's model (eqs. 17-18, :mod:`calib.distortion`) by
-Levenberg-Marquardt (``scipy.optimize.least_squares``, trust region
-reflective, which is Levenberg-Marquardt with a trust region), with an analytic
-Jacobian, and reports the covariance of the result (:mod:`calib.uncertainty`).
+Levenberg-Marquardt (:func:`refine_batch`, one model evaluation with its
+analytic Jacobian per iteration, the same code the Monte Carlo study runs for
+many trials at once), and reports the covariance of the result
+(:mod:`calib.uncertainty`). With a robust ``loss`` (huber, soft_l1, cauchy)
+scipy's ``least_squares`` minimises sum rho((r / s)^2) instead and the
+derivation lists the points it down-weighted. With ``circle_radius_mm`` and
+``normals_world`` the model is the centroid of each round dot's image
+(:mod:`calib.methods.rim`), not the projection of its center.
+
+A mirrored pairing of rig and image (det R = -1: the image's v axis up, or
+the rig's axes left-handed) has no camera with alpha, beta > 0 and a
+rotation; refine never returns alpha or beta <= 0, it stops and says which
+option undoes each cause (:data:`calib.decompose.MIRRORED_PAIRING`).
 
 The model, in normalized coordinates
 ------------------------------------
