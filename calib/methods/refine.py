@@ -314,8 +314,9 @@ def model_and_jacobian(params: np.ndarray, points_world_mm: np.ndarray, distorti
 # converged to far below their spread) or _COST_ATOL_PX2, when mu passes _MU_MAX, or after max_iterations.
 _MU_START, _MU_DOWN, _MU_UP, _MU_MAX = 1e-8, 0.1, 10.0, 1e8
 _COST_RTOL = 1e-10
-# ... or below this many px^2 per pixel coordinate: noise-free data, whose cost only rounding moves.
-_COST_ATOL_PX2 = 1e-20
+# ... or below this many px^2 per pixel coordinate (residuals of 1e-12 px, a few roundings of a pixel
+# coordinate): noise-free data, whose cost only rounding moves.
+_COST_ATOL_PX2 = 1e-24
 _MAX_ITERATIONS = 50
 LOSSES = ("linear", "huber", "soft_l1", "cauchy")
 
