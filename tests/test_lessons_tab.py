@@ -276,15 +276,12 @@ def test_serve_with_an_unknown_lesson_is_one_line_and_exit_2(capsys):
     assert err.count("\n") == 1 and err.startswith("error: --lesson: no lesson 'no-such-lesson'")
 
 
-def test_in_the_v_up_frame_the_map_is_drawn_as_the_screen_shows_the_image():
-    """v-up (the lecture's frame): the cell of the method's v = 16 px lies at the screen's bottom row."""
+def test_in_the_v_up_frame_refine_refuses_and_the_maps_stay_away():
+    """v-up pixels of a right-handed rig are a mirrored pairing: refine says so and draws no map (no wrong one)."""
     result = compute(LabState.from_scene("two-faces", method="refine", image_axes="v-up"))
-    svg = re.search(r'<svg data-calib="uncertainty-map".*?</svg>', instruments_view.render_html(result), re.S).group(0)
-    ys = {float(v): float(y) for y, v in re.findall(r'<rect x="[^"]*" y="([^"]*)"[^>]*data-v="([^"]*)"', svg)}
-    h = result.state.height_px
-    step = instruments_view.GRID_STEP_PX
-    assert max(ys, key=ys.get) == step / 2 and min(ys, key=ys.get) == max(ys)
-    assert ys[step / 2] == pytest.approx((h - step) * instruments_view._MAP_WIDTH / result.state.width_px, abs=0.1)
+    assert result.derivation is None and "mirror" in result.error
+    html = instruments_view.render_html(result)
+    assert 'data-calib="uncertainty-map"' not in html and 'data-calib="correlation-map"' not in html
 
 
 def test_the_figure_lesson_on_the_oulu_data_opens_and_its_question_is_the_files_derivation(oulu_path):
