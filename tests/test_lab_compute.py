@@ -243,8 +243,9 @@ def test_planar_moment_counts_the_collapsed_singular_values(values):
     from app.lab.moments import failure_moments
 
     rel = np.sort(np.asarray(values))[::-1] / max(values)
-    (m,) = failure_moments("m34", DegenerateRigError("planar", evidence={"kind": "planar",
-                                                                         "singular_values_relative": rel}))
+    plain, m = failure_moments("m34", DegenerateRigError("planar", evidence={"kind": "planar",
+                                                                             "singular_values_relative": rel}))
+    assert "one plane" in plain and "equally well" in plain  # the plain sentence first
     assert f"{int(np.sum(rel < 1e-6))} of them collapse" in m
     assert m.count("e-") + m.count("e+") >= min(5, len(rel))  # the five smallest are quoted
     assert "P (eq. 2)" in m and "m3" in m
@@ -256,9 +257,9 @@ def test_degenerate_moments_by_kind_and_method():
     def moments(method, **evidence):
         return failure_moments(method, DegenerateRigError("bad rig", evidence=evidence))
 
-    (radial,) = moments("radial", kind="planar", singular_values_relative=[1.0, 0.5, 1e-9, 1e-10])
+    (_, radial) = moments("radial", kind="planar", singular_values_relative=[1.0, 0.5, 1e-9, 1e-10])
     assert "Q (eq. 20)" in radial and "2 of them collapse" in radial and "m3" not in radial
-    (bare,) = moments("homogeneous", kind="planar")
+    (_, bare) = moments("homogeneous", kind="planar")
     assert bare.startswith("A planar rig") and "collapse" not in bare
     assert moments("homogeneous", kind="collinear")[0].startswith("A collinear rig")
     (unique,) = moments("homogeneous", kind="not-unique", singular_values_relative=[1.0, 0.1, 1e-9, 1e-11])

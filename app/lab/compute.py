@@ -35,7 +35,7 @@ from scenes import Rig, load_scene
 
 from .cameras import random_camera, true_camera
 from .photo import photograph
-from .moments import NOT_INVERTIBLE, failure_moments, observation_moments, success_moments
+from .moments import NOT_INVERTIBLE, failure_moments, file_moments, observation_moments, success_moments
 from .result import LabResult
 from .state import LabState
 from .table import ParamRow, comparison_rows
@@ -94,7 +94,7 @@ def _solve(state: LabState, X: np.ndarray, uv_vdown: np.ndarray, labels=None) ->
                   **options)
     except CalibError as exc:
         return (dict(derivation=None, reprojected_px=None, error=str(exc), failed_steps=tuple(exc.steps),
-                     options=options, method_options=names), failure_moments(state.method, exc))
+                     options=options, method_options=names), failure_moments(state.method, exc, state.max_points))
     reprojected = pixels_in_axes(d.estimate.reprojected_px, state.height_px, state.image_axes)
     return dict(derivation=d, reprojected_px=reprojected, options=options, method_options=names), []
 
@@ -119,7 +119,7 @@ def _compute_scene(state: LabState, rig: Rig) -> LabResult:
     said = observation_moments(obs) + failure + (list(photo.moments) if photo is not None else [])
     d = fields["derivation"]
     if d is not None:
-        said += success_moments(state, camera, obs, d, uv, fields["reprojected_px"])
+        said += success_moments(state, camera, obs, d, uv, fields["reprojected_px"], X)
     return LabResult(state, source, rig, camera, obs, used, X, uv,
                      rows=comparison_rows(state, camera, d), moments=tuple(said), photo=photo, **fields)
 
@@ -130,6 +130,6 @@ def _compute_file(state: LabState, data: PointsFile) -> LabResult:
     fields, said = _solve(state, X, uv, data.labels[: len(X)])
     d = fields["derivation"]
     if d is not None:
-        said += list(d.warnings)
+        said += file_moments(state, d, X, uv, fields["reprojected_px"])
     return LabResult(state, f"points file {data.source}", None, None, None, None, X, uv,
                      rows=comparison_rows(state, None, d), moments=tuple(said), **fields)

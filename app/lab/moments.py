@@ -7,7 +7,7 @@ evidence (``TooFewPointsError.evidence`` holds ``needed`` and ``got``;
 of the method's system), so nothing here recomputes a failed step.
 
 >>> from calib.errors import TooFewPointsError
->>> failure_moments("m34", TooFewPointsError("too few", evidence={"needed": 6, "got": 5}))[0][-62:]
+>>> failure_moments("m34", TooFewPointsError("too few", evidence={"needed": 6, "got": 5}), 5)[0][-62:]
 "needs at least 6 points; only 5 are used. Raise 'points used'."
 """
 
@@ -16,14 +16,16 @@ from __future__ import annotations
 import numpy as np
 
 from calib.camera import Camera
+from calib.conditioning import principal_point_warning
+from calib.conventions import ImageAxes
 from calib.derivation import Derivation
 from calib.errors import CalibError, DegenerateRigError, TooFewPointsError
 from calib.observations import Observations
 
 from .state import LabState
 
-__all__ = ["NOT_INVERTIBLE", "observation_moments", "failure_moments", "success_moments",
-           "radial_fraction"]
+__all__ = ["NOT_INVERTIBLE", "observation_moments", "failure_moments", "success_moments", "file_moments",
+           "radial_fraction", "PLANAR_PLAIN", "CENTER_FAR_PX"]
 
 # A radial residual pattern is reported when the RMS exceeds what the noise alone explains by
 # this factor (the noise alone gives about sqrt(2) sigma per point) plus a floor for sigma = 0.
@@ -36,6 +38,13 @@ _FEW_POINTS = 12
 _COLLAPSED_REL = 1e-6
 # How many of the smallest singular values a moment quotes.
 _QUOTED = 5
+# radial's assumed distortion center this far (px) from the principal point biases kappa and alpha
+# visibly: the default camera's 16 px (image center against (372, 277)) costs alpha 2.3 %.
+CENTER_FAR_PX = 5.0
+
+# The planar rig's lesson in one plain sentence, before the singular values that prove it.
+PLANAR_PLAIN = ("All the dots lie on one plane, and then many different cameras explain this image equally "
+                "well: the method cannot choose one. Use a rig with two faces (or raise 'rig depth').")
 
 NOT_INVERTIBLE = ("Eq. (17) must be invertible across the image: each observed point needs exactly "
                   "one ideal point, so lambda(d) d must keep increasing out to the image corners. "
@@ -100,47 +109,149 @@ _WHY_POINTS = {"radial": "Each point gives one equation (eq. 20) for the 8 entri
 _WHY_POINTS_LINEAR = "Each point gives two equations (eq. 2) and M has 11 unknowns up to scale"
 
 
-def failure_moments(method: str, error: CalibError) -> list[str]:
-    """Why ``method`` could not run, in the lecture's terms, from the evidence ``error`` carries."""
+def failure_moments(method: str, error: CalibError, max_points: int = 0) -> list[str]:
+    """Why ``method`` could not run, in the lecture's terms, from the evidence ``error`` carries.
+
+    ``max_points`` is the 'points used' control (0: all), so that the advice for
+    too few points says where more can come from.
+    """
     evidence = error.evidence
     if isinstance(error, TooFewPointsError) and {"needed", "got"} <= evidence.keys():
         why = _WHY_POINTS.get(method, _WHY_POINTS_LINEAR)
-        return [f"{why}, so {method} needs at least {evidence['needed']} points; "
-                f"only {evidence['got']} are used. Raise 'points used'."]
+        return [f"Too few points: {why}, so {method} needs at least {evidence['needed']} points; "
+                f"only {evidence['got']} are used. {_more_points(max_points, int(evidence['got']))}"]
     if isinstance(error, DegenerateRigError) and evidence.get("kind") in _DEGENERATE:
-        return [_DEGENERATE[evidence["kind"]](method, evidence)]
+        said = _DEGENERATE[evidence["kind"]](method, evidence)
+        return [PLANAR_PLAIN, said] if evidence["kind"] == "planar" else [said]
     return []
 
 
+def all_points_used(max_points: int, n_used: int) -> bool:
+    """Whether 'points used' is at its maximum (0: all; fewer used than allowed: all there are)."""
+    return max_points == 0 or n_used < max_points
+
+
+def _more_points(max_points: int, n_used: int) -> str:
+    """Where more points come from: the 'points used' slider, or (at its maximum) the camera."""
+    if not all_points_used(max_points, n_used):
+        return "Raise 'points used'."
+    return ("Every point in view is already used: bring more of the rig into the image "
+            "(move the camera back, or lower alpha), or choose a rig with more dots.")
+
+
 def success_moments(state: LabState, camera: Camera, obs: Observations, derivation: Derivation,
-                    observed_px: np.ndarray, reprojected_px: np.ndarray) -> list[str]:
-    """What a synthetic lab's estimate shows: distortion absorbed, outliers, few points, skew, exact data."""
-    out = []
-    rms = float(derivation.estimate.rms_px)
-    noise_rms = np.sqrt(2.0) * state.sigma_px
-    unexplained = rms > _DISTORTION_RMS_FACTOR * noise_rms + _DISTORTION_RMS_FLOOR_PX
-    if camera.kappa and not any(derivation.estimate.camera.kappa) and unexplained:
-        frac = radial_fraction(observed_px - reprojected_px, observed_px, camera.distortion_center_px)
-        kappa = ", ".join(f"{k:g}" for k in camera.kappa)
-        out.append(f"Radial distortion (kappa = {kappa}) is absorbed by a linear method: its model has no "
-                   f"kappa. The residuals point along rays from the image center ({frac:.0%} of their "
-                   f"energy is radial) and the RMS, {rms:.2f} px, is far above the noise "
-                   f"({noise_rms:.2f} px). Try a method that estimates kappa (eqs. 17-28).")
+                    observed_px: np.ndarray, reprojected_px: np.ndarray,
+                    points_world_mm: np.ndarray | None = None) -> list[str]:
+    """What a synthetic lab's estimate shows: distortion absorbed or hidden, outliers, few points, skew, exact data."""
+    out = _distortion_moments(state, camera, derivation, observed_px, reprojected_px)
     if state.outlier_fraction > 0 and obs.outlier.any():
         out.append(f"{int(obs.outlier.sum())} outlier(s) with errors of 5-50 px pull the least-squares "
                    "solution: every point counts with the square of its residual.")
     n = len(observed_px)
     if n < _FEW_POINTS and state.sigma_px > 0:
-        out.append(f"Only {n} points: {2 * n} equations for 11 unknowns, so the noise is barely averaged "
-                   "out. Compare the errors with 'points used' at its maximum.")
+        compare = ("Compare the errors with 'points used' at its maximum." if not all_points_used(state.max_points, n)
+                   else "Every point in view is used: bring more of the rig into the image to average more.")
+        out.append(f"Only {n} points: {2 * n} equations for 11 unknowns, so the noise is barely averaged out. "
+                   + compare)
     if state.method == "m34" and abs(state.theta_deg - 90.0) > 0.05:
         out.append(f"The m34 decomposition (eqs. 13-16) assumes no skew (theta = 90 deg); the true theta "
                    f"is {state.theta_deg:g} deg, so its alpha, u0 and R absorb the skew.")
     if state.sigma_px == 0 and not camera.kappa and state.outlier_fraction == 0:
         out.append("No noise: the data fit M exactly, so the smallest singular value and the RMS are at "
                    "rounding level and every parameter is recovered to many digits.")
+    truth_pp = _principal_point_in_axes(state, camera)
+    out += _center_moments(derivation, truth_pp, "the true principal point")
+    out += _conditioning_moments(derivation, points_world_mm, state.sigma_px)
     out += list(derivation.warnings)
     return out
+
+
+def file_moments(state: LabState, derivation: Derivation, points_world_mm: np.ndarray, observed_px: np.ndarray,
+                 reprojected_px: np.ndarray) -> list[str]:
+    """What an estimate from a points file shows: the residuals' radial share, radial's center, conditioning.
+
+    There is no truth: the rays start at the image center, radial's center is
+    compared with the estimate's own principal point, and the noise is taken
+    as the RMS shared between the two coordinates (RMS / sqrt 2).
+    """
+    out = []
+    if not any(derivation.estimate.camera.kappa):
+        center = np.array([state.width_px / 2, state.height_px / 2])
+        out.append(_radial_share_line(radial_fraction(observed_px - reprojected_px, observed_px, center),
+                                      "the image center"))
+    est = derivation.estimate.camera
+    out += _center_moments(derivation, np.array([est.u0, est.v0]), "the estimated principal point")
+    out += _conditioning_moments(derivation, points_world_mm, float(derivation.estimate.rms_px) / np.sqrt(2.0))
+    return out + list(derivation.warnings)
+
+
+def _radial_share_line(frac: float, center: str) -> str:
+    return (f"The residuals are {frac:.0%} radial (their energy along rays from {center}): noise alone gives "
+            "about 50 %, distortion a linear method cannot model gives nearly 100 %.")
+
+
+def _distortion_moments(state: LabState, camera: Camera, derivation: Derivation,
+                        observed_px: np.ndarray, reprojected_px: np.ndarray) -> list[str]:
+    """A linear method's residuals: their radial share always; distortion absorbed, or hidden by the noise.
+
+    With noise sigma per coordinate the RMS of a correct model is about
+    sqrt(2) sigma; distortion the model lacks adds in quadrature, so
+    sqrt(RMS^2 - 2 sigma^2) estimates its share of the residuals.
+    """
+    if any(derivation.estimate.camera.kappa):
+        return []
+    frac = radial_fraction(observed_px - reprojected_px, observed_px, camera.distortion_center_px)
+    rms = float(derivation.estimate.rms_px)
+    noise_rms = np.sqrt(2.0) * state.sigma_px
+    unexplained = rms > _DISTORTION_RMS_FACTOR * noise_rms + _DISTORTION_RMS_FLOOR_PX
+    if not camera.kappa:
+        return [_radial_share_line(frac, "the distortion center")]
+    kappa = ", ".join(f"{k:g}" for k in camera.kappa)
+    if unexplained:
+        return [f"Radial distortion (kappa = {kappa}) is absorbed by a linear method: its model has no "
+                f"kappa. The residuals point along rays from the image center ({frac:.0%} of their "
+                f"energy is radial) and the RMS, {rms:.2f} px, is far above the noise "
+                f"({noise_rms:.2f} px). Try a method that estimates kappa (eqs. 17-28)."]
+    extra = np.sqrt(max(rms**2 - noise_rms**2, 0.0))
+    return [f"The true camera has radial distortion (kappa = {kappa}), but the noise hides it: the RMS, "
+            f"{rms:.2f} px, is close to the noise's own {noise_rms:.2f} px (sqrt 2 sigma), the distortion adds "
+            f"only about {extra:.2f} px, and the residuals are {frac:.0%} radial (noise alone: about 50 %). "
+            "Lower the noise to see the radial pattern, or choose radial or refine and compare their RMS "
+            "with the noise level."]
+
+
+def _principal_point_in_axes(state: LabState, camera: Camera) -> np.ndarray:
+    """The true (u0, v0) in the frame the method works in (v0' = H - v0 for v-up)."""
+    v0 = state.height_px - camera.v0 if ImageAxes(state.image_axes) is ImageAxes.V_UP else camera.v0
+    return np.array([camera.u0, v0], dtype=float)
+
+
+def _center_moments(derivation: Derivation, principal_px: np.ndarray, whose: str) -> list[str]:
+    """radial's assumed distortion center against a principal point: far means biased kappa and alpha."""
+    est = derivation.estimate.camera
+    if derivation.method != "radial" or est.center_px is None:
+        return []
+    c = np.asarray(est.center_px, dtype=float)
+    far = float(np.linalg.norm(c - principal_px))
+    if far <= CENTER_FAR_PX:
+        return []
+    if derivation.options.get("center_from") == "linear":
+        why = ("The homogeneous estimate's (u0, v0) is itself pulled by the distortion it cannot model: "
+               "give the center (refine's u0, v0, or the true one) instead.")
+    else:
+        why = "Choose the distortion center 'linear' (the homogeneous estimate's u0, v0) or give it."
+    return [f"radial assumes the distortion center at ({c[0]:.1f}, {c[1]:.1f}) px, {far:.1f} px from {whose} "
+            f"({principal_px[0]:.1f}, {principal_px[1]:.1f}): eq. (17) then measures d from the wrong point, "
+            f"so kappa and alpha come out biased. {why}"]
+
+
+def _conditioning_moments(derivation: Derivation, points_world_mm: np.ndarray | None,
+                          sigma_px: float) -> list[str]:
+    """The principal point not resolved by these points at this noise (:mod:`calib.conditioning`)."""
+    if points_world_mm is None or len(points_world_mm) == 0:
+        return []
+    line = principal_point_warning(derivation.estimate.camera, points_world_mm, sigma_px)
+    return [] if line is None else [line[0].upper() + line[1:] + "."]
 
 
 def radial_fraction(residuals_px: np.ndarray, observed_px: np.ndarray, center_px: np.ndarray) -> float:

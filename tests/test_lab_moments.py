@@ -1,0 +1,90 @@
+"""The teaching moments at realistic settings: each lesson is said where the student looks (the status).
+
+Truth is the synthetic camera: a moment is expected exactly when the lab's own
+ground truth has the property it names (distortion present, a center far from
+the true principal point, a planar rig, every visible point used).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from app.lab.compute import compute
+from app.lab.moments import CENTER_FAR_PX, PLANAR_PLAIN
+from app.lab.state import LabState
+
+
+def _said(result, *words) -> list[str]:
+    return [m for m in result.moments if all(w in m for w in words)]
+
+
+def test_distortion_hidden_by_noise_is_said_with_what_to_try():
+    r = compute(LabState.from_scene(kappa1=-0.2, sigma_px=1.0))
+    (m,) = _said(r, "noise hides it")
+    assert "Lower the noise" in m and "radial" in m
+    rms = r.rms_px
+    assert f"{rms:.2f} px" in m and f"{np.sqrt(2.0):.2f} px" in m  # RMS against sqrt(2) sigma
+
+
+def test_no_distortion_no_distortion_sentence_but_the_radial_share():
+    r = compute(LabState.from_scene(sigma_px=1.0))
+    assert not _said(r, "distortion (kappa")
+    (share,) = _said(r, "% radial")
+    assert "about 50 %" in share  # what noise alone gives, to compare with
+
+
+@pytest.mark.parametrize("method", ["homogeneous", "m34"])
+def test_the_radial_share_is_shown_for_linear_methods_at_any_noise(method):
+    for sigma in (0.0, 0.5, 2.0):
+        r = compute(LabState.from_scene(kappa1=-0.2, sigma_px=sigma, method=method))
+        assert _said(r, "radial"), (sigma, r.moments)
+
+
+def test_radial_center_far_from_the_true_principal_point_is_said():
+    s = LabState.from_scene(kappa1=-0.2, sigma_px=0.0, method="radial")
+    pp = np.array([s.u0, s.v0])
+    center = np.array([s.width_px / 2, s.height_px / 2])
+    far = np.linalg.norm(center - pp)
+    assert far > CENTER_FAR_PX  # the default camera's principal point is off the image center
+    (m,) = _said(compute(s), "distortion center")
+    assert f"{far:.1f} px" in m and "biased" in m
+    # with distortion the homogeneous (u0, v0) is pulled too: the moment says so, not "choose linear"
+    (pulled,) = _said(compute(s.replace(radial_center="linear")), "assumes the distortion center")
+    assert "itself pulled" in pulled
+    # the done-when of issue 9: on the default camera, the linear center gives alpha within 0.5 %
+    default = LabState.from_scene(method="radial", radial_center="linear")
+    linear = compute(default)
+    assert not _said(linear, "assumes the distortion center")
+    assert abs(linear.derivation.estimate.camera.alpha - default.alpha) / default.alpha < 0.005
+    assert _said(compute(default.replace(radial_center="image")), "assumes the distortion center")
+    given = compute(s.replace(radial_center="given", radial_center_u=s.u0, radial_center_v=s.v0))
+    assert not _said(given, "assumes the distortion center")
+
+
+def test_planar_rig_says_why_in_plain_words_first_then_the_singular_values():
+    r = compute(LabState.from_scene(scene="plane"))
+    assert r.error and r.moments[0] == PLANAR_PLAIN
+    assert "collapse" in r.moments[1]
+    assert any(s.eq == "2" for s in r.failed_steps)  # the derivation up to eq. (2) is kept
+
+
+def test_too_few_points_advice_depends_on_the_slider():
+    r = compute(LabState.from_scene(max_points=5))
+    assert _said(r, "Raise 'points used'")
+    visible = int(compute(LabState.from_scene()).observations.visible.sum())
+    # all there are, with a camera so far that few points remain: never advise the slider at its maximum
+    far = LabState.from_scene(max_points=0, alpha=200.0, beta=200.0, distance_mm=4000.0)
+    r = compute(far)
+    assert not _said(r, "Raise 'points used'"), r.moments
+    assert visible > 0
+
+
+def test_the_principal_point_warning_reaches_the_status():
+    from calib.conditioning import principal_point_warning
+
+    for s in (LabState.from_scene(rig_depth=0.1, sigma_px=2.0), LabState.from_scene()):
+        r = compute(s)
+        expected = principal_point_warning(r.derivation.estimate.camera, r.points_world_mm, s.sigma_px)
+        assert (expected is not None) == bool(_said(r, "principal point is not resolved"))
+    assert expected is None  # the default rig resolves it; the flattened one (first) did not
