@@ -33,7 +33,11 @@ from calib.rotation import nearest_rotation
 
 from .state import LabState
 
-__all__ = ["ParamRow", "comparison_rows", "shown_parameters"]
+__all__ = ["ParamRow", "comparison_rows", "shown_parameters", "NEAR_ZERO"]
+
+# A true value below this fraction of its parameter's scale is "about zero": its relative error
+# means nothing (a true t_x of 3.9e-15 mm gave 1.68e+16 %), and the table shows a dash.
+NEAR_ZERO = 1e-3
 
 
 @dataclass(frozen=True)
@@ -44,6 +48,7 @@ class ParamRow:
     true: float | None
     estimate: float | None
     sigma: float | None = None
+    scale: float | None = None  # the size its truth is compared with (|t| for t_x); None: |true| itself
 
     @property
     def unit(self) -> str:
@@ -62,8 +67,9 @@ class ParamRow:
 
     @property
     def rel_error(self) -> float | None:
+        """|error| / |true|; None where the truth is about zero against its scale (NEAR_ZERO)."""
         err = self.abs_error
-        if err is None or self.true == 0:
+        if err is None or abs(self.true) <= NEAR_ZERO * (self.scale or 0.0) or self.true == 0:
             return None
         return float(abs(err) / abs(self.true))
 
@@ -121,11 +127,27 @@ def comparison_rows(state: LabState, camera: Camera | None,
     names = CAMERA_PARAMETERS + kappa_names(q)
     truth.update(zip(kappa_names(q), _padded(true_kappa, q, camera is not None)))
     est.update(zip(kappa_names(q), _padded(est_kappa, q, derivation is not None)))
+    scales = _scales(truth, names)
     return tuple(
         ParamRow(n, _float(truth[n]), _float(est[n]),
-                 None if n not in sigma else abs(PARAMETERS[n].shown(sigma[n])))
+                 None if n not in sigma else abs(PARAMETERS[n].shown(sigma[n])), scales.get(n))
         for n in names
     )
+
+
+def _scales(truth: dict[str, float | None], names: tuple[str, ...]) -> dict[str, float]:
+    """What "about zero" is measured against: a vector's components by the vector's length, kappa by 1.
+
+    t_x, t_y, t_z by |t| and rx, ry, rz by |omega| (a component of a vector is
+    small only against the vector); kappa_p by 1, its range's size.
+    """
+    out: dict[str, float] = {}
+    for group in (ROTATION, TRANSLATION):
+        values = [truth[n] for n in group if truth.get(n) is not None]
+        if len(values) == len(group):
+            out.update(dict.fromkeys(group, float(np.linalg.norm(values))))
+    out.update({n: 1.0 for n in names if n.startswith("kappa")})
+    return out
 
 
 def _float(x) -> float | None:

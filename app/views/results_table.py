@@ -8,8 +8,12 @@ uncertainties (refine) and the residuals only.
 
 from __future__ import annotations
 
+import numpy as np
+
 from app.lab.result import LabResult
 from app.lab.table import ParamRow
+from calib.errors import CalibError
+from calib.influence import diagnose
 
 from .html_view import HtmlViewHandles, build_html, show
 from .style import esc, fmt_num
@@ -17,6 +21,16 @@ from .style import esc, fmt_num
 __all__ = ["build", "update", "render_html"]
 
 NAME = "results"  # its key in LabResult.prerendered (app.views.pages)
+
+# Digits: values short enough for a panel a third of a projector wide, errors and sigmas two.
+_VALUE_DIGITS = 6
+_ERROR_DIGITS = 2
+# How many points the influence list names (largest residuals, largest influence).
+_INFLUENCE_K = 5
+# Below this fraction of its scale a value is rounding noise.
+_ROUNDING = 1e-9
+# Cells never wrap: a number split over two lines is unreadable.
+_TABLE_STYLE = "white-space:nowrap"
 
 
 def build(gui) -> HtmlViewHandles:
@@ -27,14 +41,17 @@ def update(handles: HtmlViewHandles, result: LabResult) -> None:
     show(handles, result.prerendered.get(NAME) or render_html(result))  # rendered in a compute worker, or here
 
 
-def _cell(name: str, kind: str, value: float | None, digits: int = 7) -> str:
+def _cell(name: str, kind: str, value: float | None, digits: int = _VALUE_DIGITS, scale: float | None = None) -> str:
     data = "" if value is None else f"{value:.10g}"
+    if value is not None and scale and abs(value) < _ROUNDING * scale:
+        value = 0.0  # rounding noise (a true t_x of 3.9e-15 mm) shown as what it is
     return f'<td data-param="{name}" data-kind="{kind}" data-value="{data}">{fmt_num(value, digits)}</td>'
 
 
 def _rel(row: ParamRow) -> str:
     r = row.rel_error
-    return f'<td data-param="{row.name}" data-kind="rel">{"—" if r is None else f"{100 * r:.3g} %"}</td>'
+    return (f'<td data-param="{row.name}" data-kind="rel">'
+            f'{"–" if r is None else f"{100 * r:.{_ERROR_DIGITS}g} %"}</td>')
 
 
 def render_html(result: LabResult) -> str:
@@ -47,12 +64,12 @@ def render_html(result: LabResult) -> str:
     for row in result.rows:
         cells = [f"<td>{esc(row.label)}</td>"]
         if truth:
-            cells += [_cell(row.name, "true", row.true), _cell(row.name, "est", row.estimate),
-                      _cell(row.name, "abs", row.abs_error, 3), _rel(row)]
+            cells += [_cell(row.name, "true", row.true, scale=row.scale), _cell(row.name, "est", row.estimate),
+                      _cell(row.name, "abs", row.abs_error, _ERROR_DIGITS), _rel(row)]
         else:
             cells.append(_cell(row.name, "est", row.estimate))
         if sig:
-            cells.append(_cell(row.name, "sigma", row.sigma, 3))
+            cells.append(_cell(row.name, "sigma", row.sigma, _ERROR_DIGITS))
         lines.append("<tr>" + "".join(cells) + "</tr>")
     rms = result.rms_px
     summary = (f'<p class="cl-big">RMS reprojection error: <span data-calib="results-rms" '
@@ -74,4 +91,48 @@ def render_html(result: LabResult) -> str:
         note = '<p class="cl-note">Real data: there is no truth to compare with; the residuals are the evidence.</p>'
     error = f'<p class="cl-error">{esc(result.error)}</p>' if result.error else ""
     return (f'<div class="cl" data-calib="results">{error}{summary}<p>{esc("; ".join(extra))}</p>'
-            f'<table class="cl-results">{"".join(lines)}</table>{note}</div>')
+            f'<div style="overflow-x:auto"><table class="cl-results" style="{_TABLE_STYLE}">{"".join(lines)}'
+            f'</table></div>{note}{influence_html(result)}</div>')
+
+
+def _point_name(result: LabResult, i: int) -> str:
+    """Point i of those given to the method, as the rig numbers it (and whether it is an outlier)."""
+    if result.used_index is None or i >= len(result.used_index):
+        return f"point {i}"
+    j = int(result.used_index[i])
+    outlier = result.observations is not None and bool(np.asarray(result.observations.outlier)[j])
+    return f"rig point {j}" + (" (an outlier)" if outlier else "")
+
+
+def influence_html(result: LabResult) -> str:
+    """The points with the largest residuals and the largest influence (:func:`calib.influence.diagnose`).
+
+    A point's influence is how far (RMS, px) the rig's reprojection moves
+    when the point is left out: a large residual with a small influence is
+    outvoted; a large influence is a point the fit leans on.
+    """
+    d = result.derivation
+    if d is None or len(result.points_world_mm) == 0:
+        return ""
+    try:
+        by_residual, by_influence = diagnose(d, result.points_world_mm, _INFLUENCE_K)
+    except (CalibError, np.linalg.LinAlgError, ValueError):
+        return ""
+
+    def rows(infos, kind: str) -> str:
+        return "".join(f'<tr data-kind="{kind}" data-point="{p.index}"><td>{esc(_point_name(result, p.index))}</td>'
+                       f"<td>{p.residual_px:.2f}</td><td>{_shift(p.shift_px)}</td></tr>" for p in infos)
+
+    head = "<tr><th>point</th><th>residual (px)</th><th>influence (px)</th></tr>"
+    return ('<div data-calib="influence"><h4>Largest residuals</h4>'
+            f'<div style="overflow-x:auto"><table class="cl-results" style="{_TABLE_STYLE}">{head}'
+            f'{rows(by_residual, "residual")}</table></div><h4>Largest influence</h4>'
+            f'<div style="overflow-x:auto"><table class="cl-results" style="{_TABLE_STYLE}">{head}'
+            f'{rows(by_influence, "influence")}</table></div>'
+            '<p class="cl-note">Influence: how far the rig\'s reprojection moves (RMS) when the point is left out. '
+            'A large residual with a small influence is outvoted by the others; a large influence is a point '
+            'the fit leans on.</p></div>')
+
+
+def _shift(x: float) -> str:
+    return "∞" if np.isinf(x) else ("–" if not np.isfinite(x) else f"{x:.3f}")
