@@ -88,3 +88,33 @@ def test_the_principal_point_warning_reaches_the_status():
         expected = principal_point_warning(r.derivation.estimate.camera, r.points_world_mm, s.sigma_px)
         assert (expected is not None) == bool(_said(r, "principal point is not resolved"))
     assert expected is None  # the default rig resolves it; the flattened one (first) did not
+
+
+def test_planar_failure_panels_teach_plain_sentence_then_the_collapsed_values():
+    import re
+
+    from app.views import derivation_panel, status
+
+    r = compute(LabState.from_scene(scene="plane"))
+    html = status.render_html(r)
+    assert html.index(PLANAR_PLAIN[:30]) < html.index("The method says")  # plain words before the jargon
+    panel = derivation_panel.render_html(r)
+    assert 'data-calib="failure-why"' in panel and 'data-eq="2"' in panel
+    rel = np.asarray(next(s.values["singular_values_relative"] for s in r.failed_steps
+                          if "singular_values_relative" in s.values))
+    n_collapsed = int(np.sum(rel < 1e-6))
+    marked = len(re.findall(r'data-calib="collapsed-singular-value"', panel))
+    marked += len(re.findall(r'data-collapsed="true"', panel))
+    assert marked == 2 * n_collapsed  # in both lists of eq. (2): the values and the relative ones
+
+
+def test_k_is_shown_to_four_decimals():
+    import re
+
+    from app.views import derivation_panel
+
+    r = compute(LabState.from_scene())
+    K = next(s.values["K"] for s in r.derivation.steps if "K" in s.values)
+    panel = derivation_panel.render_html(r)
+    assert f"{K[0, 0]:.4f}" in panel and f"{K[1, 2]:.4f}" in panel
+    assert re.search(r"<td>1\.0000</td>", panel)  # K's corner, as the slide prints it

@@ -33,6 +33,11 @@ _MAX_COLS = 12
 _MAX_VECTOR = 12
 _ARRAY_DIGITS = 5  # significant digits in vectors and matrices (scalars: 6)
 _ARRAY_FORMAT = f"%.{_ARRAY_DIGITS}g"
+# Matrices shown as the slides print them: K to four decimals.
+_FIXED_FORMATS = {"K": "%.4f"}
+# Singular values below this fraction of the largest have collapsed (as app.lab.moments counts them).
+_COLLAPSED_REL = 1e-6
+_SINGULAR = ("singular_values", "singular_values_relative")
 
 
 def build(gui) -> HtmlViewHandles:
@@ -51,8 +56,12 @@ def render_html(result: LabResult) -> str:
     if d is None:
         steps = result.failed_steps
         done = "".join(step_html(i, s) for i, s in enumerate(steps, start=1))
-        body = (f'<p>The method stopped after {len(steps)} step(s) (see the message above).</p>{done}' if steps
-                else '<p>No derivation: the method stopped (see the message above).</p>')
+        why = (f'<p class="cl-moment" data-calib="failure-why">{esc(result.moments[0])}</p>'
+               if result.moments else "")
+        collapsed = any(k in _SINGULAR for s in steps for k in s.values)
+        where = (" The singular values in red have collapsed to zero: that is where it fails." if collapsed else "")
+        body = (f'{why}<p>The method stopped after {len(steps)} step(s); here they are.{where}</p>{done}' if steps
+                else f'{why}<p>No derivation: the method stopped before its first step (see the message above).</p>')
         return (f'<div class="cl" data-calib="derivation" data-steps="{len(steps)}" data-failed="true" '
                 f'data-method="{esc(result.state.method)}">{head}{body}</div>')
     options = ", ".join(f"{k} = {v}" for k, v in result.options.items())
@@ -114,28 +123,36 @@ def _value_html(name: str, value) -> str:
     if arr.ndim == 1:
         return _vector_html(name, arr)
     if arr.ndim == 2:
-        return _matrix_html(arr)
+        return _matrix_html(arr, _FIXED_FORMATS.get(name))
     return esc(f"array of shape {arr.shape}")
 
 
-def _nums(arr: np.ndarray) -> list[str]:
-    """Array entries as text (_ARRAY_DIGITS significant digits; integers as integers), fast."""
+def _nums(arr: np.ndarray, fmt: str | None = None) -> list[str]:
+    """Array entries as text (_ARRAY_DIGITS significant digits, or ``fmt``; integers as integers), fast."""
     if arr.dtype.kind in "iub":
         return [str(int(x)) for x in arr.tolist()]
+    if fmt is not None:
+        return [fmt % (x + 0.0) for x in arr.tolist()]
     return [("0" if x == 0 else _ARRAY_FORMAT % x) for x in arr.tolist()]
 
 
 def _vector_html(name: str, arr: np.ndarray) -> str:
     shown = _nums(arr[:_MAX_VECTOR])
-    if name == "singular_values" and len(arr) and len(arr) <= _MAX_VECTOR:
-        shown[-1] = f'<b class="cl-min" data-calib="smallest-singular-value">{shown[-1]}</b>'
+    if name in _SINGULAR and len(arr) and len(arr) <= _MAX_VECTOR:
+        top = float(np.max(np.abs(arr))) or 1.0
+        collapsed = [abs(x) < _COLLAPSED_REL * top for x in arr.tolist()]
+        for i in range(len(arr) - 1):
+            if collapsed[i]:  # collapsed: the lesson of a planar rig, in red
+                shown[i] = f'<b class="cl-min" data-calib="collapsed-singular-value">{shown[i]}</b>'
+        shown[-1] = (f'<b class="cl-min" data-calib="smallest-singular-value" '
+                     f'data-collapsed="{str(collapsed[-1]).lower()}">{shown[-1]}</b>')
     more = f", … ({len(arr)} in all)" if len(arr) > _MAX_VECTOR else ""
     return f'<span class="cl-num">[{", ".join(shown)}{more}]</span>'
 
 
-def _matrix_html(arr: np.ndarray) -> str:
+def _matrix_html(arr: np.ndarray, fmt: str | None = None) -> str:
     rows = arr[:_MAX_ROWS, :_MAX_COLS]
-    body = "".join("<tr><td>" + "</td><td>".join(_nums(row)) + "</td></tr>" for row in rows)
+    body = "".join("<tr><td>" + "</td><td>".join(_nums(row, fmt)) + "</td></tr>" for row in rows)
     more = ""
     if arr.shape[0] > _MAX_ROWS or arr.shape[1] > _MAX_COLS:
         more = f'<div class="cl-note">first {len(rows)} of {arr.shape[0]} rows ({arr.shape[0]} × {arr.shape[1]})</div>'
