@@ -14,10 +14,27 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from app.lab.state import IMAGE_SIZES, RANGES, LabState
+from app.lab.state import IMAGE_SIZES, MIRRORS, RADIAL_CENTERS, RANGES, LabState
 from app.viser_private import stop_cross_client_sync
 
-__all__ = ["Controls", "LabActions", "build_controls", "sync_controls", "show_method_options", "size_label"]
+__all__ = ["Controls", "LabActions", "build_controls", "sync_controls", "show_method_options", "show_data_mode",
+           "size_label", "SYNTHETIC_ONLY", "POINT_SOURCE_LABELS", "DATA_MODE_NOTE"]
+
+# The controls a points file makes meaningless (they shape the synthetic camera and its image):
+# disabled in data mode, back when the file is dropped.
+SYNTHETIC_ONLY = ("alpha", "beta", "theta_deg", "u0", "v0", "azimuth_deg", "elevation_deg", "distance_mm",
+                  "roll_deg", "kappa1", "kappa2", "kappa3", "sigma_px", "seed", "outlier_fraction",
+                  "points_source")
+DATA_MODE_NOTE = ("**Calibrating from the points file.** The synthetic camera, its pose, distortion, noise, "
+                  "outliers, rig depth, photograph and scene do nothing now and are disabled; untick "
+                  "*use the points file* to get them back.")
+# The points' source in words (LabState.points_source's values).
+POINT_SOURCE_LABELS = {"exact": "exact projections (+ noise)", "photo": "the photograph's dots"}
+# viser 1.1.1 disables a slider's track but not the number box beside it: grey it out and out of reach too.
+_DISABLED_SLIDER_CSS = (".mantine-Slider-root:has([aria-disabled='true']) + div input { pointer-events: none; "
+                        "opacity: 0.45; background: #eee; }")
+_RADIAL_CENTER_HINT = ("where eq. (17) measures d from: the image center, the homogeneous estimate's (u0, v0), "
+                       "or a point you give")
 
 
 class LabActions(Protocol):
@@ -46,6 +63,11 @@ class Controls:
     upload: object = None
     use_file: object = None
     file_status: object = None
+    rig_depth: object = None  # a slider in percent; the state holds 0..1
+    points_source: object = None
+    radial_center: object = None
+    mirror_world: object = None
+    data_note: object = None
 
 
 def size_label(width_px: int, height_px: int) -> str:
@@ -61,6 +83,7 @@ def build_controls(gui, lab: LabActions, state: LabState, *, scenes: list[str], 
                    n_points: int) -> Controls:
     """Add the controls to ``gui``'s current container, bound to ``lab``."""
     c = Controls()
+    gui.add_html(f"<style>{_DISABLED_SLIDER_CSS}</style>")
     c.reset = gui.add_button("Reset the camera", hint="the scene's own camera")
     c.random = gui.add_button("Random camera", hint="a random camera that sees the whole rig")
     with gui.add_folder("Camera intrinsics (eq. 4)"):
@@ -90,6 +113,12 @@ def build_controls(gui, lab: LabActions, state: LabState, *, scenes: list[str], 
                                             "lambda = 1 + sum kappa_p d^(2p); d in normalized coordinates")
     with gui.add_folder("Data"):
         c.scene = gui.add_dropdown("scene", scenes, initial_value=state.scene, hint="the calibration rig")
+        c.rig_depth = gui.add_slider("rig depth (%)", min=0.0, max=100.0, step=1.0,
+                                     initial_value=round(100 * state.rig_depth),
+                                     hint="the rig as built (100 %) flattened toward its best plane (0 %: planar)")
+        c.points_source = gui.add_dropdown("points from", list(POINT_SOURCE_LABELS.values()),
+                                           initial_value=POINT_SOURCE_LABELS[state.points_source],
+                                           hint="the exact projections, or the dots found in a rendered photograph")
         c.inputs["sigma_px"] = _slider(gui, "noise sigma (px)", "sigma_px", state, "Gaussian noise per coordinate")
         c.inputs["seed"] = gui.add_number("seed", int(state.seed), min=0, max=10**6, step=1,
                                           hint="another draw of the same noise")
@@ -102,7 +131,10 @@ def build_controls(gui, lab: LabActions, state: LabState, *, scenes: list[str], 
                                          hint="one 'X Y Z u v' a line, mm and pixels; '#' starts a comment")
         c.use_file = gui.add_checkbox("use the points file", bool(state.use_file), disabled=True,
                                       hint="calibrate from the loaded file instead of the synthetic scene")
+        c.mirror_world = gui.add_dropdown("mirror world axis", list(MIRRORS), initial_value=state.mirror_world,
+                                          hint="negate one world axis of the file's points (a left-handed rig)")
         c.file_status = gui.add_markdown("No points file loaded.")
+        c.data_note = gui.add_markdown(DATA_MODE_NOTE, visible=bool(state.use_file))
     with gui.add_folder("Method"):
         c.method = gui.add_dropdown("method", methods, initial_value=state.method if state.method in methods
                                     else methods[0])
@@ -111,6 +143,12 @@ def build_controls(gui, lab: LabActions, state: LabState, *, scenes: list[str], 
         c.distortion_terms = gui.add_dropdown("kappa terms q", ["1", "2", "3"],
                                               initial_value=str(state.distortion_terms),
                                               hint="how many kappa a distortion method estimates")
+        c.radial_center = gui.add_dropdown("distortion center", list(RADIAL_CENTERS),
+                                           initial_value=state.radial_center, hint=_RADIAL_CENTER_HINT,
+                                           visible=False)  # shown for radial (show_method_options)
+        for name, label in (("radial_center_u", "center u (px)"), ("radial_center_v", "center v (px)")):
+            c.inputs[name] = _slider(gui, label, name, state, "the given distortion center")
+            c.inputs[name].visible = False  # shown when the center is given (show_method_options)
         c.inputs["image_axes"] = gui.add_dropdown("image axes", ["v-down", "v-up"], initial_value=state.image_axes,
                                                   hint="v-down: origin top-left; v-up: Figure 1.17's frame")
     with gui.add_folder("Display"):
@@ -153,6 +191,12 @@ def _bind(c: Controls, lab: LabActions) -> None:
     c.points_used.on_update(user(lambda: lab.update(
         max_points=0 if c.points_used.value >= c.points_used.max else int(c.points_used.value))))
     c.use_file.on_update(user(lambda: lab.set_use_file(bool(c.use_file.value))))
+    c.rig_depth.on_update(user(lambda: lab.update(rig_depth=float(c.rig_depth.value) / 100.0)))
+    sources = {label: name for name, label in POINT_SOURCE_LABELS.items()}
+    c.points_source.on_update(user(lambda: lab.update(points_source=sources.get(str(c.points_source.value),
+                                                                                str(c.points_source.value)))))
+    c.radial_center.on_update(user(lambda: lab.update(radial_center=str(c.radial_center.value))))
+    c.mirror_world.on_update(user(lambda: lab.update(mirror_world=str(c.mirror_world.value))))
     c.reset.on_click(user(lab.reset))
     c.random.on_click(user(lab.random_camera))
     c.upload.on_upload(lambda event: lab.load_upload(c.upload.value.name, c.upload.value.content))
@@ -182,11 +226,35 @@ def sync_controls(c: Controls, state: LabState, *, n_points: int | None = None) 
         c.points_used.value = want
     if c.use_file.value != state.use_file:
         c.use_file.value = state.use_file
+    for handle, value in ((c.rig_depth, round(100 * state.rig_depth)),
+                          (c.points_source, POINT_SOURCE_LABELS.get(state.points_source, state.points_source)),
+                          (c.radial_center, state.radial_center), (c.mirror_world, state.mirror_world)):
+        if handle.value != value:
+            handle.value = value
+    show_data_mode(c, bool(state.use_file))
 
+
+def show_data_mode(c: Controls, use_file: bool) -> None:
+    """Disable the controls a points file makes meaningless (with a line saying why), or enable them."""
+    handles = [c.inputs[n] for n in SYNTHETIC_ONLY if n in c.inputs]
+    handles += [c.rig_depth, c.points_source, c.scene, c.reset, c.random]
+    for handle in handles:
+        if handle is not None and handle.disabled != use_file:
+            handle.disabled = use_file
+    if c.data_note is not None and c.data_note.visible != use_file:
+        c.data_note.visible = use_file
 
 def show_method_options(c: Controls, names: tuple[str, ...]) -> None:
-    """Show only the options the current method takes (``LabResult.method_options``)."""
-    for handle, name in ((c.inputs["normalize"], "normalize"), (c.distortion_terms, "distortion_terms")):
-        visible = name in names
-        if handle.visible != visible:
+    """Show only the options the current method takes (``LabResult.method_options``).
+
+    radial's distortion center: the choice whenever the method takes one (its
+    ``center_from`` or ``center``), the point's u, v only when it is given.
+    """
+    takes_center = "center_from" in names or "center" in names
+    for handle, visible in ((c.inputs["normalize"], "normalize" in names),
+                            (c.distortion_terms, "distortion_terms" in names),
+                            (c.radial_center, takes_center),
+                            (c.inputs["radial_center_u"], "center" in names),
+                            (c.inputs["radial_center_v"], "center" in names)):
+        if handle is not None and handle.visible != visible:
             handle.visible = visible
