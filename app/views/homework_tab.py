@@ -13,12 +13,16 @@ from __future__ import annotations
 import re
 import threading
 
+import numpy as np
+
 from calib.errors import CalibError
 from calib.homework import KINDS, Problem, RawAnswers, check_answers, items_of, key_for, new_problem, parse_answers
 from calib.homework import load_answers_text
 from calib.homework.check import CORRECT, MISSING, CheckResult
 from calib.homework.items import short_tolerance
+from calib.homework.mistakes import MISTAKES
 from calib.homework.render import format_value
+from app.mathml import to_mathml
 from calib.parameters import symbol
 from scenes import load_scene
 
@@ -33,6 +37,19 @@ _MAX_SEED = 10**6
 _GIVEN_DIGITS = 6  # enough to recognise one's own number in the feedback table
 # Separators a student may type between numbers: commas, semicolons, white space, brackets.
 _SPLIT = re.compile(r"[\s,;\[\]()]+")
+# The mistakes by their plain names (the verdicts never show an identifier like m34_not_squared).
+_MISTAKE_TITLES = {m.name: m.title for m in MISTAKES}
+# Each kind's relation, as the lecture writes it (MathML in the page; the statement says it in words).
+_RELATION_LATEX = {
+    "decompose-m34": (r"m_{34}\begin{pmatrix}\mathbf{m}_1^T & m_{14}\\ \mathbf{m}_2^T & m_{24}\\ "
+                      r"\mathbf{m}_3^T & 1\end{pmatrix} = \begin{pmatrix}\alpha\mathbf{r}_1^T + u_0\mathbf{r}_3^T "
+                      r"& \alpha t_x + u_0 t_z\\ \beta\mathbf{r}_2^T + v_0\mathbf{r}_3^T & \beta t_y + v_0 t_z\\ "
+                      r"\mathbf{r}_3^T & t_z\end{pmatrix}"),
+    "decompose-homogeneous": r"\rho\begin{pmatrix}A & \mathbf{b}\end{pmatrix} = K\begin{pmatrix}R & \mathbf{t}\end{pmatrix}",
+    "dlt": r"P\mathbf{m} = \mathbf{0},\quad \min_{|\mathbf{m}|=1} |P\mathbf{m}|",
+}
+# Given matrices and vectors up to this many rows are typeset; longer ones (dlt's points) stay as text.
+_TYPESET_ROWS = 4
 
 
 def problem_for(kind: str, seed: int) -> Problem:
@@ -156,8 +173,14 @@ class HomeworkTab:
         """Each non-empty box parsed on its own, so one bad box costs only its own message."""
         values, errors = {}, []
         for name, box in self.boxes.items():
-            cells = [c for c in _SPLIT.split(str(box.value or "")) if c]
+            text = str(box.value or "").strip()
+            cells = [c for c in _SPLIT.split(text) if c]
             if not cells:
+                continue
+            words = [c for c in cells if not _is_number(c)]
+            if words:
+                errors.append(f"the {name} box: {text[:40]!r} is not a number" if len(cells) <= 2 or
+                              len(words) == len(cells) else f"the {name} box: {words[0][:30]!r} is not a number")
                 continue
             raw = RawAnswers({name: cells}, f"the {name} box")
             try:
@@ -167,6 +190,14 @@ class HomeworkTab:
                 continue
             values.update(parsed)
         return values, errors
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text.replace(",", "."))
+    except ValueError:
+        return False
+    return True
 
 
 def _flatten(value) -> list:
@@ -183,11 +214,57 @@ def _error_html(message: str) -> str:
 def _problem_html(problem: Problem) -> str:
     given = "\n".join(f"{name} = {format_value(value)}" for name, value in problem.given.items())
     items = ", ".join(esc(it.name) for it in items_of(problem.kind))
+    relation = _RELATION_LATEX.get(problem.kind)
+    typeset = "".join(_given_mathml(name, value) for name, value in problem.given.items())
     return (f'<div class="cl" data-calib="homework-problem" data-problem="{esc(problem.id)}">'
             f'<h3>Problem {esc(problem.id)}</h3><p>{esc(problem.statement)}</p>'
+            f'{to_mathml(relation) if relation else ""}'
+            f'<div data-calib="homework-given-math" style="overflow-x:auto">{typeset}</div>'
             f'<pre class="cl-num" data-calib="homework-given" style="white-space:pre-wrap;user-select:text">'
             f'{esc(given)}</pre><p>Hand in: {items}. Vectors as <code>x, y, z</code>; M as 12 numbers, row by '
             f'row.</p></div>')
+
+
+def _sci(x) -> str:
+    """A number for LaTeX: 6 significant digits, 1.2e-05 as 1.2 x 10^-5."""
+    text = format_value(x, _GIVEN_DIGITS)
+    if "e" not in text:
+        return text
+    mantissa, exponent = text.split("e")
+    return rf"{mantissa}\times 10^{{{int(exponent)}}}"
+
+
+def _given_mathml(name: str, value) -> str:
+    """One given value typeset (a number, a vector as a row, a small matrix); '' for long tables."""
+    if isinstance(value, (bool, str)) or value is None:
+        return ""
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "fiu" or arr.ndim > 2 or (arr.ndim == 2 and len(arr) > _TYPESET_ROWS):
+        return ""
+    if arr.ndim == 0:
+        body = _sci(arr.item())
+    else:
+        rows = arr.reshape(1, -1) if arr.ndim == 1 else arr
+        body = (r"\begin{pmatrix}" + r"\\ ".join(" & ".join(_sci(x) for x in row) for row in rows)
+                + r"\end{pmatrix}" + ("^T" if arr.ndim == 1 else ""))
+    return to_mathml(f"{_latex_symbol(name)} = {body}")
+
+
+def _latex_symbol(name: str) -> str:
+    """m14 -> m_{14}, m1 -> bold m_{1}, M -> M."""
+    m = re.fullmatch(r"([A-Za-z]+)(\d+)", name)
+    if not m:
+        return name
+    letter, digits = m.groups()
+    return (rf"\mathbf{{{letter}}}_{{{digits}}}" if len(digits) == 1 else f"{letter}_{{{digits}}}")
+
+
+def _verdict(v) -> str:
+    """'correct', or 'wrong' with the mistakes that explain it in plain words."""
+    if v.status == CORRECT:
+        return "correct"
+    names = [_MISTAKE_TITLES.get(m, m.replace("_", " ")) for m in v.mistakes]
+    return "wrong" + (f": {'; '.join(names)}" if names else "")
 
 
 def _feedback_html(result: CheckResult, key, errors: list[str]) -> str:
@@ -199,7 +276,7 @@ def _feedback_html(result: CheckResult, key, errors: list[str]) -> str:
         head = f'<p class="cl-big">{result.n_correct}/{result.n_items} correct.</p>'
     rows = []
     for v in answered:
-        verdict = "correct" if v.status == CORRECT else "wrong" + (f" ({', '.join(v.mistakes)})" if v.mistakes else "")
+        verdict = _verdict(v)
         cls = "cl-ok" if v.status == CORRECT else "cl-min"
         # What the server received, shown so that a student sees which number was checked.
         gave = format_value(v.given, _GIVEN_DIGITS).replace("\n", "")

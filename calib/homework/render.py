@@ -11,7 +11,11 @@ import numpy as np
 from .check import CORRECT, MISSING, CheckResult
 from .items import items_of
 from .keys import Key
+from .mistakes import MISTAKES
 from .problems import Problem
+
+# A mistake by its plain name; its identifier stays in the JSON and CSV exports.
+_TITLES = {m.name: m.title for m in MISTAKES}
 
 __all__ = ["format_number", "format_value", "problem_text", "key_text", "check_text"]
 
@@ -84,12 +88,12 @@ def check_text(result: CheckResult, *, show_expected: bool = True) -> str:
         lines.append(line.replace("\n", " "))
         lines.append(f"        {'':<{width}}  tolerance: {v.rule}")
         if v.mistakes:
-            lines.append(f"        {'':<{width}}  mistake: {', '.join(v.mistakes)}")
+            lines.append(f"        {'':<{width}}  mistake: {'; '.join(_TITLES.get(m, m) for m in v.mistakes)}")
         elif v.hint:
             lines.append(f"        {'':<{width}}  hint: {v.hint}")
     for found in result.mistakes:
         m = found.mistake
-        lines += ["", f"Mistake {m.name} (eq. {m.eq}): {m.title}; explains {', '.join(found.items)}.", f"  {m.message}"]
+        lines += ["", f"Mistake (eq. {m.eq}): {m.title} [{m.name}]; explains {', '.join(found.items)}.", f"  {m.message}"]
     lines += [""] + [f"note: {n}" for n in result.notes]
     if result.all_correct:
         lines.append(f"All correct: {result.n_correct}/{result.n_items}.")

@@ -118,12 +118,14 @@ def test_draw_type_check_all_correct_and_show_the_key(hw):
     problem = new_problem("decompose-m34", 42)
     given = panel.locator('[data-calib="homework-given"]').inner_text()
     assert f"m14 = {problem.given['m14']:.10g}" in given  # the given numbers are shown, readable
+    stated = panel.locator('[data-calib="homework-problem"]')
+    assert stated.locator("math").count() >= 1 + len(problem.given)  # eq. (14) and the givens, typeset
 
     key = key_for(problem)
     answers = _answers_text(key)
     labels = {it.name: f"{it.name} ({it.unit})" if it.unit else it.name for it in items_of("decompose-m34")}
     for name, text in answers.items():
-        typed = text if name != "alpha" else "about a thousand"
+        typed = text if name != "alpha" else "about 1000"
         _fill(panel, labels[name], typed)
         # One box at a time, at a person's pace: viser 1.1.1 sends GUI updates through one 50 ms
         # throttle per panel, latest message wins, so a box edited within 50 ms of another's last
@@ -132,7 +134,7 @@ def test_draw_type_check_all_correct_and_show_the_key(hw):
     panel.get_by_role("button", name="Check").click()
     error = panel.locator('[data-calib="homework-input-error"]')
     error.wait_for()
-    assert "the alpha box must be a number" in error.inner_text()
+    assert "the alpha box: 'about 1000' is not a number" in error.inner_text()
     assert panel.locator('[data-calib="homework-feedback"]').get_attribute("data-correct") == "10"
     assert _box(panel, labels["beta"]).input_value() == answers["beta"]  # nothing lost
 
@@ -168,4 +170,6 @@ def test_a_usual_mistake_is_named_in_the_page(hw):
     mistake.wait_for()
     assert "eq. 8" in mistake.inner_text() and "radians" in mistake.inner_text()
     assert panel.locator('[data-item="theta"]').get_attribute("data-status") == "wrong"
+    verdict = panel.locator('[data-item="theta"]').inner_text()
+    assert "degrees where radians are asked" in verdict and "theta_in_degrees" not in verdict  # plain words
     assert _box(panel, "theta (rad)").input_value() == answers["theta"]
