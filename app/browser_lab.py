@@ -128,6 +128,7 @@ class BrowserLab:
             results_table.update(self.results, result)
             scene3d.update(self.scene, result)
             ctl.show_method_options(self.controls, result.method_options)
+            ctl.show_setting(self.controls, result.state)
 
     def _show_alert(self, message: str | None) -> None:
         self.alert.content = "" if message is None else f'<div class="cl"><p class="cl-error" data-calib="alert">{esc(message)}</p></div>'
@@ -154,6 +155,17 @@ class BrowserLab:
 
     def set_use_file(self, flag: bool) -> None:
         self._sync(self.session.update(use_file=bool(flag), max_points=0))
+
+    def apply_setting(self, text: str) -> None:
+        """A setting's text (from the page's address, local storage or pasted): its fields, checked."""
+        from . import url_state
+
+        try:
+            changes = url_state.decode(text)
+        except CalibError as exc:
+            self._show_alert(str(exc))
+            return
+        self._sync(self.session.transform(lambda s: url_state.apply(s, changes)))
 
     def reset(self) -> None:
         self._sync(self.session.transform(lambda s: s.with_scene(s.scene).replace(max_points=s.max_points)))

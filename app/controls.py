@@ -14,10 +14,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from app import url_state
 from app.lab.state import IMAGE_SIZES, MIRRORS, RADIAL_CENTERS, RANGES, LabState
 from app.viser_private import stop_cross_client_sync
 
 __all__ = ["Controls", "LabActions", "build_controls", "sync_controls", "show_method_options", "show_data_mode",
+           "show_setting",
            "size_label", "SYNTHETIC_ONLY", "POINT_SOURCE_LABELS", "DATA_MODE_NOTE"]
 
 # The controls a points file makes meaningless (they shape the synthetic camera and its image):
@@ -46,6 +48,7 @@ class LabActions(Protocol):
     def choose_scene(self, name: str) -> None: ...
     def load_upload(self, name: str, content: bytes) -> None: ...
     def set_use_file(self, flag: bool) -> None: ...
+    def apply_setting(self, text: str) -> None: ...
 
 
 @dataclass
@@ -68,6 +71,8 @@ class Controls:
     radial_center: object = None
     mirror_world: object = None
     data_note: object = None
+    setting: object = None  # the setting's text (url_state): shown, and pasted into
+    setting_store: object = None  # writes it to the address and local storage
 
 
 def size_label(width_px: int, height_px: int) -> str:
@@ -84,6 +89,8 @@ def build_controls(gui, lab: LabActions, state: LabState, *, scenes: list[str], 
     """Add the controls to ``gui``'s current container, bound to ``lab``."""
     c = Controls()
     gui.add_html(f"<style>{_DISABLED_SLIDER_CSS}</style>")
+    gui.add_html(url_state.restore_html())  # first: it reads the address before anything is stored
+    c.setting_store = gui.add_html("")
     c.reset = gui.add_button("Reset the camera", hint="the scene's own camera")
     c.random = gui.add_button("Random camera", hint="a random camera that sees the whole rig")
     with gui.add_folder("Camera intrinsics (eq. 4)"):
@@ -155,6 +162,11 @@ def build_controls(gui, lab: LabActions, state: LabState, *, scenes: list[str], 
         c.inputs["residual_gain"] = _slider(gui, "residual magnification", "residual_gain", state,
                                             "residual vectors in the image view, times this")
         c.inputs["show_rays"] = gui.add_checkbox("rays to the points", bool(state.show_rays))
+    with gui.add_folder("Share this setting", expand_by_default=False):
+        gui.add_markdown("The page's address holds this setting (after **?**): copy it to hand out, and a "
+                         "reload keeps it. Or paste a setting here:")
+        c.setting = gui.add_text(url_state.PASTE_LABEL, url_state.encode(state),
+                                 hint="name=value pairs joined by &, as after ? in the address")
     _bind(c, lab)
     return c
 
@@ -197,6 +209,7 @@ def _bind(c: Controls, lab: LabActions) -> None:
                                                                                 str(c.points_source.value)))))
     c.radial_center.on_update(user(lambda: lab.update(radial_center=str(c.radial_center.value))))
     c.mirror_world.on_update(user(lambda: lab.update(mirror_world=str(c.mirror_world.value))))
+    c.setting.on_update(user(lambda: lab.apply_setting(str(c.setting.value))))
     c.reset.on_click(user(lab.reset))
     c.random.on_click(user(lab.random_camera))
     c.upload.on_upload(lambda event: lab.load_upload(c.upload.value.name, c.upload.value.content))
@@ -232,6 +245,16 @@ def sync_controls(c: Controls, state: LabState, *, n_points: int | None = None) 
         if handle.value != value:
             handle.value = value
     show_data_mode(c, bool(state.use_file))
+
+
+def show_setting(c: Controls, state: LabState) -> None:
+    """The setting's text in its box, the address and local storage (only when it changed)."""
+    text = url_state.encode(state)
+    if c.setting.value != text:
+        c.setting.value = text
+    html = url_state.store_html(text)
+    if c.setting_store.content != html:
+        c.setting_store.content = html
 
 
 def show_data_mode(c: Controls, use_file: bool) -> None:
