@@ -42,6 +42,10 @@ class Observations:
         gross error.
     sigma_px : float
         The noise's standard deviation per coordinate.
+    away : (N,) bool ndarray
+        In front, but printed on a plate that faces away from the camera
+        (n . (O - X) <= 0): the opaque plate hides it. All False when the
+        rig's normals were not given.
     """
 
     points_world_mm: np.ndarray
@@ -52,11 +56,13 @@ class Observations:
     outside: np.ndarray
     outlier: np.ndarray
     sigma_px: float
+    away: np.ndarray | None = None
 
     @property
     def visible(self) -> np.ndarray:
-        """In front of the camera and inside the image: the points a method gets."""
-        return ~(self.behind | self.outside)
+        """In front of the camera, on a plate facing it, inside the image: the points a method gets."""
+        hidden = self.behind | self.outside
+        return ~(hidden | self.away) if self.away is not None else ~hidden
 
     def used(self, max_points: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(points_world_mm, pixels_px) of the visible points, the first ``max_points`` of them."""
@@ -68,6 +74,9 @@ class Observations:
         out = []
         if self.behind.any():
             out.append(f"{int(self.behind.sum())} point(s) are behind the camera (z <= 0) and cannot be seen")
+        if self.away is not None and self.away.any():
+            out.append(f"{int(self.away.sum())} point(s) are on the back of a plate (it faces away from the "
+                       "camera) and are hidden by it")
         if self.outside.any():
             out.append(f"{int(self.outside.sum())} point(s) project outside the image and are left out")
         return out
@@ -82,6 +91,7 @@ def observe(
     outlier_fraction: float = 0.0,
     outlier_px: tuple[float, float] = (5.0, 50.0),
     rng: np.random.Generator | None = None,
+    normals_world: np.ndarray | None = None,
 ) -> Observations:
     """Project a rig with ``camera`` and add noise.
 
@@ -97,6 +107,12 @@ def observe(
         Fraction of the visible points given a gross error: a displacement in
         a uniformly random direction with a length uniform in ``outlier_px``.
     rng : numpy.random.Generator, optional
+    normals_world : (N, 3) array_like, optional
+        The normals of the plates the points are printed on (facing the side
+        the dots are on): a point whose plate faces away from the camera's
+        center O, n . (O - X) <= 0, is hidden (``Observations.away``). The
+        rig's own occlusion of one plate by another is left to
+        :func:`calib.photo.dot_visibility`.
 
     Raises
     ------
@@ -118,8 +134,15 @@ def observe(
         outside = ~behind & ~(
             (ideal[:, 0] >= 0) & (ideal[:, 0] <= camera.width_px) & (ideal[:, 1] >= 0) & (ideal[:, 1] <= camera.height_px)
         )
+    away = None
+    if normals_world is not None:
+        n = np.asarray(normals_world, dtype=float)
+        on_plate = np.any(n != 0, axis=1)  # a zero normal: a point in the air, no plate to hide it
+        away = ~behind & on_plate & (np.sum(n * (camera.centre_world_mm - X), axis=1) <= 0)
+        outside &= ~away  # one reason per point: hidden by its plate first
     outlier = np.zeros(len(X), dtype=bool)
-    candidates = np.flatnonzero(~behind & ~outside)
+    hidden = behind | outside | (away if away is not None else False)
+    candidates = np.flatnonzero(~hidden)
     k = int(round(outlier_fraction * len(candidates)))
     if k:
         chosen = rng.choice(candidates, size=k, replace=False)
@@ -127,4 +150,4 @@ def observe(
         length = rng.uniform(*outlier_px, k)
         noisy[chosen] += length[:, None] * np.column_stack([np.cos(angle), np.sin(angle)])
         outlier[chosen] = True
-    return Observations(X, ideal, noisy, depth, behind, outside, outlier, float(sigma_px))
+    return Observations(X, ideal, noisy, depth, behind, outside, outlier, float(sigma_px), away)

@@ -102,3 +102,26 @@ def test_bad_arguments():
         observe(CAMERA, X, sigma_px=float("nan"))
     with pytest.raises(ValueError, match="outlier_fraction"):
         observe(CAMERA, X, outlier_fraction=1.5)
+
+
+def test_dots_on_a_plate_facing_away_are_hidden_and_said():
+    """From behind the rig (azimuth -135 deg) the two faces turn their backs: their dots are not seen.
+
+    Truth: calib.photo.dot_visibility, the photograph's own test of which dots a camera sees.
+    """
+    from app.lab.cameras import true_camera
+    from app.lab.state import LabState
+    from calib.observations import observe
+    from calib.photo import dot_visibility
+    from scenes import load_scene
+
+    rig = load_scene("corner")
+    for az in (45.0, -135.0):
+        cam = true_camera(LabState.from_scene("corner", azimuth_deg=az), rig)
+        obs = observe(cam, rig.points_world_mm, normals_world=rig.normals_world)
+        drawn = dot_visibility(cam, rig).drawn
+        assert not np.any(obs.visible & ~drawn & obs.away)  # never seen through its plate
+        assert np.all(obs.away <= ~drawn)  # a dot called hidden is one the photograph does not draw
+    assert obs.away.any() and any("back of a plate" in m for m in obs.messages())
+    plain = observe(cam, rig.points_world_mm)  # without normals: as before
+    assert plain.away is None and plain.visible.sum() >= obs.visible.sum()

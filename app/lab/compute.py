@@ -104,7 +104,7 @@ def _compute_scene(state: LabState, rig: Rig) -> LabResult:
     source, camera = f"scene {rig.name}", true_camera(state, rig)
     try:
         obs = observe(camera, rig.points_world_mm, sigma_px=state.sigma_px, seed=int(state.seed),
-                      outlier_fraction=state.outlier_fraction)
+                      outlier_fraction=state.outlier_fraction, normals_world=getattr(rig, "normals_world", None))
     except CalibError as exc:  # eq. (17) not invertible over the image
         return LabResult(state, source, rig, camera, None, None, np.zeros((0, 3)), np.zeros((0, 2)),
                          None, None, rows=comparison_rows(state, camera, None), error=str(exc),
