@@ -20,7 +20,18 @@ import numpy as np
 
 from .camera import Camera
 
-__all__ = ["Observations", "observe"]
+__all__ = ["Observations", "observe", "facing_away"]
+
+
+def facing_away(camera: Camera, points_world_mm: np.ndarray, normals_world: np.ndarray) -> np.ndarray:
+    """Points printed on a plate that faces away from the camera's center O: n . (O - X) <= 0.
+
+    A zero normal is a point without a plate (in the air): never hidden.
+    """
+    X = np.asarray(points_world_mm, dtype=float)
+    n = np.asarray(normals_world, dtype=float)
+    on_plate = np.any(n != 0, axis=1)
+    return on_plate & (np.sum(n * (camera.centre_world_mm - X), axis=1) <= 0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,9 +147,7 @@ def observe(
         )
     away = None
     if normals_world is not None:
-        n = np.asarray(normals_world, dtype=float)
-        on_plate = np.any(n != 0, axis=1)  # a zero normal: a point in the air, no plate to hide it
-        away = ~behind & on_plate & (np.sum(n * (camera.centre_world_mm - X), axis=1) <= 0)
+        away = ~behind & facing_away(camera, X, normals_world)
         outside &= ~away  # one reason per point: hidden by its plate first
     outlier = np.zeros(len(X), dtype=bool)
     hidden = behind | outside | (away if away is not None else False)

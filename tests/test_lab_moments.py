@@ -118,3 +118,14 @@ def test_k_is_shown_to_four_decimals():
     panel = derivation_panel.render_html(r)
     assert f"{K[0, 0]:.4f}" in panel and f"{K[1, 2]:.4f}" in panel
     assert re.search(r"<td>1\.0000</td>", panel)  # K's corner, as the slide prints it
+
+
+def test_dots_seen_through_a_plate_are_said():
+    from calib.observations import facing_away
+
+    for az in (45.0, -135.0):
+        r = compute(LabState.from_scene(azimuth_deg=az))
+        through = int(np.sum(r.observations.visible & facing_away(r.true_camera, r.rig.points_world_mm,
+                                                                  r.rig.normals_world)))
+        assert bool(_said(r, "opaque plate")) == (through > 0)
+    assert through > 0  # from behind the rig (-135 deg) every dot is on the back of its plate

@@ -104,7 +104,7 @@ def _compute_scene(state: LabState, rig: Rig) -> LabResult:
     source, camera = f"scene {rig.name}", true_camera(state, rig)
     try:
         obs = observe(camera, rig.points_world_mm, sigma_px=state.sigma_px, seed=int(state.seed),
-                      outlier_fraction=state.outlier_fraction, normals_world=getattr(rig, "normals_world", None))
+                      outlier_fraction=state.outlier_fraction)
     except CalibError as exc:  # eq. (17) not invertible over the image
         return LabResult(state, source, rig, camera, None, None, np.zeros((0, 3)), np.zeros((0, 2)),
                          None, None, rows=comparison_rows(state, camera, None), error=str(exc),
@@ -116,7 +116,7 @@ def _compute_scene(state: LabState, rig: Rig) -> LabResult:
         photo = photograph(camera, rig, state, used)
         used, X, uv = photo.used, rig.points_world_mm[photo.used], photo.pixels_px
     fields, failure = _solve(state, X, uv)
-    said = observation_moments(obs) + failure + (list(photo.moments) if photo is not None else [])
+    said = observation_moments(obs, camera, rig) + failure + (list(photo.moments) if photo is not None else [])
     d = fields["derivation"]
     if d is not None:
         said += success_moments(state, camera, obs, d, uv, fields["reprojected_px"], X)

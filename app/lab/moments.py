@@ -20,7 +20,7 @@ from calib.conditioning import principal_point_warning
 from calib.conventions import ImageAxes
 from calib.derivation import Derivation
 from calib.errors import CalibError, DegenerateRigError, TooFewPointsError
-from calib.observations import Observations
+from calib.observations import Observations, facing_away
 
 from .state import LabState
 
@@ -53,9 +53,21 @@ NOT_INVERTIBLE = ("Eq. (17) must be invertible across the image: each observed p
                   "Make kappa smaller (or of the other sign).")
 
 
-def observation_moments(obs: Observations) -> list[str]:
-    """The points left out (behind the camera, outside the image), and a camera looking away."""
+def observation_moments(obs: Observations, camera: Camera | None = None, rig=None) -> list[str]:
+    """The points left out (behind the camera, outside the image), a camera looking away, dots seen through a plate.
+
+    A dot on a plate that faces away from the camera is still given to the
+    method (the lessons use such views), but the status says that a real
+    camera would not see it: the plate is opaque.
+    """
     out = list(obs.messages())
+    normals = getattr(rig, "normals_world", None)
+    if camera is not None and normals is not None:
+        through = int(np.sum(obs.visible & facing_away(camera, obs.points_world_mm, normals)))
+        if through:
+            out.append(f"{through} of the dots used are on the back of a plate that faces away from the camera: "
+                       "a real camera would not see them through the opaque plate (the synthetic one does). "
+                       "Turn the camera toward the printed side.")
     if obs.behind.all():
         out.append("The camera looks away from the rig: every point is behind it (z <= 0). "
                    "Turn the camera back with azimuth and elevation.")
