@@ -168,6 +168,7 @@ class BrowserLab:
             lessons_tab.update(self.lessons, result)
             scene3d.update(self.scene, result)
             ctl.show_method_options(self.controls, result.method_options)
+            ctl.show_setting(self.controls, result.state)
 
     def set_presentation(self, on: bool) -> None:
         """Presentation mode on or off: the page's CSS and the 3D view's line widths."""
@@ -209,6 +210,17 @@ class BrowserLab:
     def apply_state(self, state: LabState) -> None:
         """Set the whole state (a lesson's step, or the student's setting back) and show it in the controls."""
         self._sync(self.session.transform(lambda s: state))
+
+    def apply_setting(self, text: str) -> None:
+        """A setting's text (from the page's address, local storage or pasted): its fields, checked."""
+        from . import url_state
+
+        try:
+            changes = url_state.decode(text)
+        except CalibError as exc:
+            self._show_alert(str(exc))
+            return
+        self._sync(self.session.transform(lambda s: url_state.apply(s, changes)))
 
     def reset(self) -> None:
         self._sync(self.session.transform(lambda s: s.with_scene(s.scene).replace(max_points=s.max_points)))

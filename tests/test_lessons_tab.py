@@ -142,7 +142,7 @@ def test_the_step_shows_its_place_its_math_the_mark_and_the_live_numbers(player)
     eq = player.step.highlight
     assert f'.cl-step[data-eq="{eq}"]' in page  # the page-wide rule marking the derivation's step
     smallest = float(result.derivation.value("singular_values")[-1])
-    shown = re.search(r'data-calib="smallest-singular-value">([^<]+)<', page)
+    shown = re.search(r'data-calib="smallest-singular-value"[^>]*>([^<]+)<', page)
     assert shown is not None and float(shown.group(1)) == pytest.approx(smallest, rel=1e-4)
     assert player.step.question.prompt in page
 
