@@ -256,61 +256,87 @@ def detect_dots(image: np.ndarray, *, polarity: str = "dark", block_px: int = BL
 
 def _measure(s: np.ndarray, labels: np.ndarray, mask: np.ndarray, centers: np.ndarray, n: int,
              margin_px: int) -> dict:
-    """Levels, centroids and shape of labelled blobs 1 .. n - 1 (steps 3-5 of the module docstring)."""
+    """Levels, centroids and shape of labelled blobs 1 .. n - 1 (steps 3-5 of the module docstring).
+
+    Speed: the per-pixel arithmetic is float32 (the sums, by ``np.bincount``, are
+    float64; coordinates are taken about each blob's center, so they stay below
+    ~30 px and float32 keeps ~1e-6 px), and which pixels count for a blob's
+    level is a 0/1 weight rather than a boolean selection of the pixels.
+    """
     H, W = s.shape
+    f4 = np.float32
     # Zones (mask + margin) and background rings; a pixel two grown blobs both reach takes the larger label.
-    zone_l = cv2.dilate(labels, _disk(margin_px)).ravel()
-    ring_l = cv2.dilate(labels, _disk(margin_px + RING_PX)).ravel()
+    zone = cv2.dilate(labels, _disk(margin_px))
+    ring = cv2.dilate(labels, _disk(margin_px + RING_PX))
+    zone_l, ring_l = zone.ravel(), ring.ravel()
     idx = np.flatnonzero(zone_l)
     lab = zone_l[idx].astype(np.intp)
-    ring_idx = np.flatnonzero(ring_l * (zone_l == 0))
+    ring[zone != 0] = 0
+    ring_idx = np.flatnonzero(ring_l)
     flat_s = s.ravel()
     plane = _ring_planes(ring_idx, ring_l[ring_idx].astype(np.intp), flat_s[ring_idx].astype(float), W, centers, n)
 
     # A blob's level: the mean of its interior (its mask less a pixel), or of its mask if too thin for one.
-    s_zone = flat_s[idx].astype(float)
-    own = labels.ravel()[idx] == zone_l[idx]  # the pixel is in the blob's own component
-    in_mask = own & mask.ravel()[idx].astype(bool)
-    in_interior = own & cv2.erode(mask, _disk(1)).ravel()[idx].astype(bool)
-    in_count = _per_label(lab[in_interior], None, n)
-    in_sum = _per_label(lab[in_interior], s_zone[in_interior], n)
-    mask_count = _per_label(lab[in_mask], None, n)
-    mask_sum = _per_label(lab[in_mask], s_zone[in_mask], n)
+    s_zone = flat_s[idx].astype(f4)
+    own = cv2.compare(labels, zone, cv2.CMP_EQ)  # 255 where the pixel is in the blob's own component
+    in_mask = cv2.bitwise_and(own, own, mask=mask).ravel()[idx].astype(f4) * f4(1 / 255)
+    in_interior = cv2.bitwise_and(own, own, mask=cv2.erode(mask, _disk(1))).ravel()[idx].astype(f4) * f4(1 / 255)
+    in_count = _per_label(lab, in_interior, n)
+    in_sum = _per_label(lab, in_interior * s_zone, n)
+    mask_count = _per_label(lab, in_mask, n)
+    mask_sum = _per_label(lab, in_mask * s_zone, n)
     level = np.where(in_count > 0, in_sum / np.maximum(in_count, 1), mask_sum / np.maximum(mask_count, 1))
     contrast = level - plane[:, 0]
 
     # Weighted moments over each zone, about the component's center (small numbers).
     v_px, u_px = np.divmod(idx, W)
-    # np.take on contiguous per-label columns: several times faster than centers[lab, 0].
-    du0 = u_px - np.take(np.ascontiguousarray(centers[:, 0]), lab)
-    dv0 = v_px - np.take(np.ascontiguousarray(centers[:, 1]), lab)
-    b0, b1, b2 = (np.take(np.ascontiguousarray(plane[:, i]), lab) for i in range(3))
-    w = np.maximum(s_zone - (b0 + b1 * du0 + b2 * dv0), 0.0)
+
+    def per_pixel(values: np.ndarray) -> np.ndarray:
+        """A per-blob value at each zone pixel, float32."""
+        return np.take(np.ascontiguousarray(values, dtype=f4), lab)
+
+    du0 = u_px.astype(f4) - per_pixel(centers[:, 0])
+    dv0 = v_px.astype(f4) - per_pixel(centers[:, 1])
+    w = s_zone - per_pixel(plane[:, 0])
+    w -= per_pixel(plane[:, 1]) * du0
+    w -= per_pixel(plane[:, 2]) * dv0
+    np.maximum(w, 0.0, out=w)
     safe = np.maximum(_per_label(lab, w, n), 1e-12)
     cu = _per_label(lab, w * du0, n) / safe
     cv = _per_label(lab, w * dv0, n) / safe
 
     # Shape: coverage against that of a blurred ellipse with the same area and second moments.
-    c = np.clip(w / np.take(np.maximum(contrast, 1e-9), lab), 0.0, 1.0)
+    c = w * per_pixel(1.0 / np.maximum(contrast, 1e-9))
+    np.clip(c, 0.0, 1.0, out=c)
     area = _per_label(lab, c, n)
     area_safe = np.maximum(area, 1e-12)
-    du, dv = du0 - np.take(cu, lab), dv0 - np.take(cv, lab)
-    suu = _per_label(lab, c * du * du, n) / area_safe
-    svv = _per_label(lab, c * dv * dv, n) / area_safe
-    suv = _per_label(lab, c * du * dv, n) / area_safe
+    du = du0 - per_pixel(cu)
+    dv = dv0 - per_pixel(cv)
+    cdu, cdv = c * du, c * dv
+    suu = _per_label(lab, cdu * du, n) / area_safe
+    svv = _per_label(lab, cdv * dv, n) / area_safe
+    suv = _per_label(lab, cdu * dv, n) / area_safe
     blur2 = _blur_variance(suu, svv, suv, area)
     euu, evv = suu - blur2, svv - blur2  # the sharp ellipse's moments
     det = np.maximum(euu * evv - suv**2, 1e-12)
-    ivv, iuv, iuu = (np.take(m / det, lab) for m in (evv, suv, euu))
-    rho = np.sqrt(np.maximum(ivv * du * du - 2 * iuv * du * dv + iuu * dv * dv, 0.0))
+    # rho^2 = [du dv] E^-1 [du dv]^T, the ellipse's own radius (2 on its rim).
+    rho2 = per_pixel(evv / det) * du * du
+    rho2 -= per_pixel(2.0 * suv / det) * du * dv
+    rho2 += per_pixel(euu / det) * dv * dv
     # Signed distance (pixels) inside the ellipse rho = 2, along the ray from the center; the
     # edge is a blurred step (the blur plus the pixel's own box, variance 1/12), taken as the
-    # linear ramp of the Gaussian's slope at the edge (the error function costs 5 ms here).
+    # linear ramp of the Gaussian's slope at the edge (the error function costs 5 ms here):
+    # |d| (2 / rho - 1) = 2 sqrt(|d|^2 / rho^2) - |d|.
+    d2 = du * du + dv * dv
     with np.errstate(divide="ignore", invalid="ignore"):
-        inside_by = np.where(rho > 0, np.sqrt(du * du + dv * dv) * (2.0 / rho - 1.0), np.inf)
-    e = np.clip(0.5 + inside_by / np.take(np.sqrt(2 * np.pi * (blur2 + 1.0 / 12.0)), lab), 0.0, 1.0)
+        inside_by = np.sqrt(d2 / rho2) * f4(2.0) - np.sqrt(d2)
+    inside_by[~(rho2 > 0)] = np.inf
+    e = inside_by * per_pixel(1.0 / np.sqrt(2 * np.pi * (blur2 + 1.0 / 12.0)))
+    e += f4(0.5)
+    np.clip(e, 0.0, 1.0, out=e)
     missed = np.maximum(4.0 * np.pi * np.sqrt(det) - _per_label(lab, e, n), 0.0)
-    residual = (_per_label(lab, np.abs(c - e), n) + missed) / area_safe
+    e -= c
+    residual = (_per_label(lab, np.abs(e, out=e), n) + missed) / area_safe
     half_trace, root = (euu + evv) / 2, np.sqrt(np.maximum(((euu - evv) / 2) ** 2 + suv**2, 0.0))
     axes = 2.0 * np.sqrt(np.maximum(np.stack([half_trace + root, half_trace - root], axis=1), 0.0))
     return {"plane": plane, "contrast": contrast, "centroid": np.column_stack([cu, cv]) + centers,
