@@ -31,6 +31,8 @@ SUBCOMMANDS = {
     "bench": "time the methods (and the lab) and print figures and ratios",
     "experiment": "Monte Carlo: bias and spread of every method versus noise",
     "homework": "generate, key, check and grade the lecture's homework",
+    "render": "a synthetic photograph of a scene's rig as a camera sees it (PNG)",
+    "detect": "find a rig's dots in a photograph and write them as a points file",
 }
 
 
@@ -43,6 +45,7 @@ FLAGS: dict[str, str] = {
     "image_size_px": "--image-size", "image_axes": "--image-axes",
     "noise_px": "--noise", "trials": "--trials", "kappa": "--kappa", "scene": "--scene", "seed": "--seed",
     "kind": "--kind", "radial_center": "--radial-center",
+    "blur_px": "--blur", "dot_radius_mm": "--radius", "polarity": "--polarity",
 }
 
 
