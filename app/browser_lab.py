@@ -27,6 +27,7 @@ from .lab.result import LabResult
 from .lab.session import LabSession
 from .lab.state import LabState
 from .views import derivation_panel, experiment_tab, image_view, results_table, scene3d, status
+from .views import photo_view
 from .views.style import PAGE_CSS, esc
 from .viser_private import UploadGuard
 
@@ -105,6 +106,8 @@ class BrowserLab:
             self.experiment = experiment_tab.build(gui, self.run_experiment)
         with self.info_panel.add_tab("Homework"):
             self._build_homework(gui, homework)
+        with self.info_panel.add_tab("Photo"):
+            self.photo = photo_view.build(gui, lambda source: self.update(points_source=source))
         gui.main_panel.dock_right()
         gui.main_panel.set_width(_CONTROLS_WIDTH)
         self.image_panel.dock_left()
@@ -126,6 +129,7 @@ class BrowserLab:
             status.update(self.status, result)
             derivation_panel.update(self.derivation, result)
             results_table.update(self.results, result)
+            photo_view.update(self.photo, result)
             scene3d.update(self.scene, result)
             ctl.show_method_options(self.controls, result.method_options)
 

@@ -50,6 +50,7 @@ SECTIONS: dict[str, Section] = {
     "experiment": _lazy("experiment"),  # Monte Carlo: 100 trials x 8 noise levels, batched versus trial by trial
     "class": _lazy("classroom"),  # the lecturer's drag to 1, 30, 100 followers' views; server CPU per update
     "lab": _lazy("lab"),  # slider change to all views sent: p50/p95, 491 and 10,000 points, 1 and 30 clients
+    "photo": _lazy("photo"),  # render + detect of a 768 x 576 photo (target 50 ms), the lab's compute in photo mode
     "soak": _lazy("soak"),  # 30 clients for 2 minutes, all methods, scenes, kappa, noise: p95, errors, memory slope
 }
 
