@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from calib.camera import Camera
+from calib.errors import CalibError
 from calib.photo import detect_dots, exact_centroid_px, match_dots, render_photo
 from calib.photo.render import rim_pixels
 from scenes import Rig
@@ -87,6 +88,8 @@ class Photo:
         Where the missed dots that should be in view project (the true camera).
     zoom : Zoom or None
         The dot with the largest bias, up close.
+    error : str or None
+        Why there is no photograph (a rig without plates), else None.
     """
 
     image: np.ndarray
@@ -102,6 +105,7 @@ class Photo:
     rejected_reasons: tuple[str, ...] = ()
     missed_px: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     zoom: Zoom | None = None
+    error: str | None = None
 
 
 def _zoom(camera: Camera, rig: Rig, used: np.ndarray, pixels: np.ndarray, bias: np.ndarray) -> Zoom | None:
@@ -119,8 +123,12 @@ def _zoom(camera: Camera, rig: Rig, used: np.ndarray, pixels: np.ndarray, bias: 
 def photograph(camera: Camera, rig: Rig, state: LabState, visible: np.ndarray) -> Photo:
     """Render, detect and match; the true camera is the matching's guess (the lab knows it)."""
     rng = np.random.default_rng(int(state.seed))
-    image = render_photo(camera, rig, dot_radius_mm=DOT_RADIUS_MM, blur_px=BLUR_PX, noise=NOISE_GREY,
-                         gradient=GRADIENT, rng=rng)
+    try:
+        image = render_photo(camera, rig, dot_radius_mm=DOT_RADIUS_MM, blur_px=BLUR_PX, noise=NOISE_GREY,
+                             gradient=GRADIENT, rng=rng)
+    except CalibError as exc:  # a rig without plates (a point cloud): no photo, so no points; the lab says why
+        return Photo(np.zeros((camera.height_px, camera.width_px), np.uint8), np.zeros((0, 2)), np.zeros(0, int),
+                     np.zeros((0, 2)), 0, 0, (), (f"No photograph: {exc}.",), error=str(exc))
     centroids, info = detect_dots(image)
     matching = match_dots(centroids, rig.points_world_mm, camera, normals_world=rig.normals_world, refit_rounds=0)
     order = np.argsort(matching.point_index, kind="stable")

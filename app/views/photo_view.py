@@ -122,6 +122,9 @@ def render_html(result: LabResult) -> str:
         return (f'<div class="cl" data-calib="photo-view" data-photo="off"><p>No photograph: {esc(why)}. Choose '
                 f'<b>calibrate from: {esc(SOURCES["photo"])}</b> above to render the rig as the camera sees it, '
                 'find its dots in the pixels and calibrate from their centroids.</p></div>')
+    if photo.error is not None:
+        return (f'<div class="cl" data-calib="photo-view" data-photo="error"><p class="cl-error">No photograph: '
+                f'{esc(photo.error)}.</p></div>')
     W, H = result.width_px, result.height_px
     gain = bias_gain(photo.bias_px, W)
     parts = [f'<div class="cl" data-calib="photo-view" data-photo="on" data-n="{len(photo.used)}" '

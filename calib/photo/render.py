@@ -184,7 +184,8 @@ def _plate_shading(camera: Camera, vertices, faces, shading: bool, albedo: float
     image = np.full((H, W), BACKGROUND, dtype=np.float32)
     tri = vertices[faces]  # (F, 3, 3)
     normals = _cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    length = np.linalg.norm(normals, axis=1)
+    normals /= np.where(length > 0, length, 1.0)[:, None]  # a degenerate (flattened) triangle faces nowhere
     centroids = tri.mean(axis=1)
     O = camera.centre_world_mm
     facing = np.sum(normals * (O - centroids), axis=1) > 0
