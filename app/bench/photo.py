@@ -11,7 +11,7 @@ on the same photo without noise or blur, the largest distance of a detected
 centroid from the exact centroid of its projected disk.
 
 ``python -m app.bench.photo --screenshots docs`` takes the Photo view's
-screenshots (``docs/photo-1280x720.png``, ``docs/photo-1920x1080.png``).
+screenshots (``docs/photo-1280x720.png``, ``docs/photo-1920x1080.png``, ``docs/photo-view.png``).
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ __all__ = ["run", "main"]
 REPEATS = 25
 QUICK_REPEATS = 5
 SIZES = ((1280, 720), (1920, 1080))  # the screenshots' windows
+TALL_PX = 2600  # a window this tall shows the whole Photo view
 
 
 def _setting():
@@ -71,11 +72,24 @@ def run(quick: bool) -> list[dict]:
              "lab_compute_exact_s": compute_ms["exact"] / 1e3, "clean_max_centroid_error_px": round(error, 5)}]
 
 
+def _photo_mode(browser, url: str, width: int, height: int):
+    """A lab page at ``width`` x ``height`` with the Photo tab open and the photo's dots chosen."""
+    from app.bench.screenshots import open_lab, wait_for
+
+    page = open_lab(browser, url, width=width, height=height)
+    page.get_by_role("tab", name="Photo").click()
+    page.get_by_label("calibrate from", exact=True).first.click()
+    page.get_by_role("option", name="the photo's dots", exact=True).click()
+    wait_for(page, "document.querySelector('[data-calib=\"photo-view\"][data-photo=\"on\"]')", what="the Photo view")
+    return page
+
+
 def screenshots(out: Path) -> list[Path]:
-    """The Photo view in headless Chromium at each of :data:`SIZES`, the lab in photo mode."""
+    """The lab in photo mode in headless Chromium: the window at each of :data:`SIZES` (the Photo tab
+    scrolled to the photograph), and the whole Photo view in a tall window (``photo-view.png``)."""
     from playwright.sync_api import sync_playwright
 
-    from app.bench.screenshots import launch, open_lab, visible_rect, wait_for
+    from app.bench.screenshots import launch, visible_rect
     from app.server import LabServer
 
     out.mkdir(parents=True, exist_ok=True)
@@ -86,20 +100,18 @@ def screenshots(out: Path) -> list[Path]:
             browser = launch(p)
             try:
                 for width, height in SIZES:
-                    page = open_lab(browser, server.url, width=width, height=height)
-                    page.get_by_role("tab", name="Photo").click()
-                    page.get_by_label("calibrate from", exact=True).first.click()
-                    page.get_by_role("option", name="the photo's dots", exact=True).click()
-                    wait_for(page, "document.querySelector('[data-calib=\"photo-view\"][data-photo=\"on\"]')",
-                             what="the Photo view")
-                    time.sleep(2.0)  # the 3D canvas and the images settle
-                    path = out / f"photo-{width}x{height}.png"
-                    page.screenshot(path=str(path))
-                    files.append(path)
-                    zoom = out / f"photo-view-{width}x{height}.png"
-                    page.screenshot(path=str(zoom), clip=visible_rect(page, '[data-calib="photo-view"]'))
-                    files.append(zoom)
+                    page = _photo_mode(browser, server.url, width, height)
+                    page.locator('[data-calib="photo-summary"]').scroll_into_view_if_needed()
+                    time.sleep(2.5)  # the 3D canvas and the images settle (software WebGL)
+                    files.append(out / f"photo-{width}x{height}.png")
+                    page.screenshot(path=str(files[-1]))
                     page.close()
+                page = _photo_mode(browser, server.url, *SIZES[-1])
+                page.set_viewport_size({"width": SIZES[-1][0], "height": TALL_PX})  # the whole view at once
+                time.sleep(2.5)
+                files.append(out / "photo-view.png")
+                page.screenshot(path=str(files[-1]), clip=visible_rect(page, '[data-calib="photo-view"]'))
+                page.close()
             finally:
                 browser.close()
     finally:

@@ -139,7 +139,8 @@ def _summary(photo: Photo) -> str:
     n = np.linalg.norm(photo.bias_px, axis=1)
     bias = f"; bias median {np.median(n):.3f} px, max {n.max():.3f} px" if len(n) else ""
     return (f'<p data-calib="photo-summary"><b>{len(photo.used)}</b> dots found and matched of '
-            f'{photo.n_detected} detected; {photo.n_rejected} blobs refused, {len(photo.missed)} dots missed{bias}.</p>')
+            f'{photo.n_detected} detected; {photo.n_rejected} blobs refused, {len(photo.missed)} dots '
+            f'missed{bias}.</p>')
 
 
 def _photo_svg(photo: Photo, W: int, H: int, gain: float) -> str:
@@ -156,7 +157,7 @@ def _photo_svg(photo: Photo, W: int, H: int, gain: float) -> str:
         parts.append(_marks(_circles(photo.missed_px, 7 * s), COLORS["error"], 2.0 * s))
     parts.append(_marks(_dots(photo.detected_px), DETECTED_COLOR, 3.0 * s, 'stroke-linecap="round"'))
     if len(center):
-        parts.append(_marks(_segments(center, center + gain * photo.bias_px), BIAS_COLOR, 1.8 * s,
+        parts.append(_marks(_segments(center, center + gain * photo.bias_px), BIAS_COLOR, 2.4 * s,
                             'stroke-linecap="round"'))
     if photo.zoom is not None:
         z = photo.zoom.center_px
@@ -168,7 +169,8 @@ def _photo_svg(photo: Photo, W: int, H: int, gain: float) -> str:
 def _legend(photo: Photo, gain: float) -> str:
     items = [("#0288d1", f"● detected ({photo.n_detected})"),
              (BIAS_COLOR, f"— bias (centroid − projected center) × {gain:g}"),
-             (COLORS["outlier"], f"× refused ({photo.n_rejected})"), (COLORS["error"], f"○ missed ({len(photo.missed)})"),
+             (COLORS["outlier"], f"× refused ({photo.n_rejected})"),
+             (COLORS["error"], f"○ missed ({len(photo.missed)})"),
              ("#8a6d00", "□ the dot up close")]
     return ('<p data-calib="photo-legend" style="margin:0.2em 0">'
             + " &nbsp; ".join(f'<span style="color:{c}">{esc(t)}</span>' for c, t in items) + "</p>")
@@ -209,7 +211,8 @@ def _zoom_block(image: np.ndarray, zoom: Zoom) -> str:
            f'stroke="{ZOOM_CENTER}" stroke-width="3" {scale}/></svg>')
     b, x = d - c, e - c
     text = (f'<div><b>Dot {zoom.point} up close</b> ({w} x {h} px). Its outline is the projected rim '
-            '(an ellipse, bent by the distortion); its image\'s centroid is not the image of its center.'
+            '(an ellipse in perspective, bent further by any distortion); the centroid of its image is '
+            'not the image of its center.'
             f'<br><span style="color:{ZOOM_CENTER}"><b>+</b> projected center</span> '
             f'({c[0]:.2f}, {c[1]:.2f}); from it, magnified × {g:g}:'
             f'<br><span style="color:{ZOOM_DETECTED}"><b>×</b> detected centroid</span> '
