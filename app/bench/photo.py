@@ -4,7 +4,8 @@ The lab's photograph (:mod:`app.lab.photo`: blur 0.7 px, noise 2 grey levels,
 a 30 % illumination gradient) of the scene's camera with kappa1 = -0.2:
 median wall times of :func:`calib.photo.render_photo`, of
 :func:`calib.photo.detect_dots`, of both together (the target: at most 50 ms,
-so that the Photo view follows the sliders), and of the lab's whole
+so that the Photo view follows the sliders; also as this thread's CPU time,
+steadier on a shared machine), and of the lab's whole
 ``compute`` with ``points_source = "photo"`` (render, detect, match, solve)
 beside it with ``"exact"``. Beside the times, the accuracy they must not cost:
 on the same photo without noise or blur, the largest distance of a detected
@@ -57,6 +58,12 @@ def run(quick: bool) -> list[dict]:
     image = render()
     times = median_times_s({"render": render, "detect": lambda: detect_dots(image),
                             "both": lambda: detect_dots(render())}, repeats=repeats)
+    # The CPU time of this thread for both: steadier than the wall time on a machine shared with other jobs.
+    cpu = []
+    for _ in range(repeats):
+        start = time.thread_time()
+        detect_dots(render())
+        cpu.append(time.thread_time() - start)
     compute_ms = {source: float(np.median([compute(state.replace(points_source=source)).compute_ms
                                            for _ in range(repeats)])) for source in ("photo", "exact")}
     # The accuracy on a clean photo (the tests' tolerance: 0.02 px).
@@ -68,6 +75,7 @@ def run(quick: bool) -> list[dict]:
     error = float(np.abs(centroids[m.detection_index] - exact).max())
     return [{"case": "768 x 576, two-faces, kappa1 -0.2, the lab's blur/noise/gradient", "n": len(centroids),
              "render_s": times["render"], "detect_s": times["detect"], "total_s": times["both"],
+             "total_cpu_s": float(np.median(cpu)),
              "target_total_ms": 50.0, "lab_compute_photo_s": compute_ms["photo"] / 1e3,
              "lab_compute_exact_s": compute_ms["exact"] / 1e3, "clean_max_centroid_error_px": round(error, 5)}]
 
