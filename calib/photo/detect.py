@@ -222,7 +222,7 @@ def detect_dots(image: np.ndarray, *, polarity: str = "dark", block_px: int = BL
     label_type = np.uint16 if m < 2**16 else np.float32  # types cv2.dilate takes
     lut = np.zeros(n, dtype=label_type)
     lut[candidates] = np.arange(1, m)
-    cand = lut[labels]
+    cand = np.take(lut, labels)  # twice as fast as lut[labels] on a whole image
     ctr = np.vstack([[0.0, 0.0], centers[candidates]])
     mc = _measure(s8, cand, mask, ctr, m, margin_px) if m > 1 else None
 
