@@ -70,8 +70,9 @@ def build(gui, on_source: Callable[[str], None]) -> PhotoViewHandles:
 
     @dropdown.on_update
     def _(event) -> None:
-        if event.client is not None:  # a value set by update() below is not a user's choice
-            on_source(next(k for k, v in SOURCES.items() if v == dropdown.value))
+        source = {v: k for k, v in SOURCES.items()}.get(dropdown.value)  # a forged value is none of them
+        if event.client is not None and source is not None:  # a value set by update() is not a user's choice
+            on_source(source)
 
     return handles
 
