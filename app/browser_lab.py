@@ -31,7 +31,7 @@ from .lab.result import LabResult
 from .lab.session import LabSession
 from .lab.state import LabState
 from .views import derivation_panel, experiment_tab, image_view, results_table, scene3d, status
-from .views import instruments_view, lessons_tab
+from .views import instruments_view, lessons_tab, photo_view
 from .views.style import COLORS, canvas_share, esc, page_css
 from .viser_private import UploadGuard
 
@@ -138,6 +138,8 @@ class BrowserLab:
             self.experiment = experiment_tab.build(gui, self.run_experiment)
         with self.info_panel.add_tab("Homework"):
             self._build_homework(gui, homework)
+        with self.info_panel.add_tab("Photo"):
+            self.photo = photo_view.build(gui, lambda source: self.update(points_source=source))
         if lesson is None:
             self._build_lessons(gui, data)
         gui.main_panel.dock_right()
@@ -166,6 +168,7 @@ class BrowserLab:
             results_table.update(self.results, result)
             instruments_view.update(self.instruments, result)
             lessons_tab.update(self.lessons, result)
+            photo_view.update(self.photo, result)
             scene3d.update(self.scene, result)
             ctl.show_method_options(self.controls, result.method_options)
             ctl.show_setting(self.controls, result.state)

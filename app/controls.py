@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from app import url_state
-from app.lab.state import IMAGE_SIZES, MIRRORS, RADIAL_CENTERS, RANGES, LabState
+from app.lab.state import IMAGE_SIZES, MIRRORS, POINT_SOURCE_LABELS, RADIAL_CENTERS, RANGES, LabState
 from app.viser_private import stop_cross_client_sync
 
 __all__ = ["Controls", "LabActions", "build_controls", "sync_controls", "show_method_options", "show_data_mode",
@@ -30,8 +30,6 @@ SYNTHETIC_ONLY = ("alpha", "beta", "theta_deg", "u0", "v0", "azimuth_deg", "elev
 DATA_MODE_NOTE = ("**Calibrating from the points file.** The synthetic camera, its pose, distortion, noise, "
                   "outliers, rig depth, photograph and scene do nothing now and are disabled; untick "
                   "*use the points file* to get them back.")
-# The points' source in words (LabState.points_source's values).
-POINT_SOURCE_LABELS = {"exact": "exact projections (+ noise)", "photo": "the photograph's dots"}
 # viser 1.1.1 disables a slider's track but not the number box beside it: grey it out and out of reach too.
 _DISABLED_SLIDER_CSS = (".mantine-Slider-root:has([aria-disabled='true']) + div input { pointer-events: none; "
                         "opacity: 0.45; background: #eee; }")

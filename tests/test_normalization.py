@@ -17,6 +17,7 @@ from scenes import load_scene
 from strategies import scenarios
 
 TOL = 1e-8  # the acceptance bound: normalization leaves noise-free answers unchanged
+PLAIN_TOL = 3e-8  # the raw homogeneous solve's own accuracy on noise-free data (see its test)
 
 
 def _points(dim):
@@ -71,7 +72,9 @@ def _same_camera(a: Camera, b: Camera, rel=TOL):
 def test_homogeneous_noise_free_unchanged(s):
     plain = homogeneous.solve(s.points_world_mm, s.pixels_px)
     normalized = homogeneous.solve(s.points_world_mm, s.pixels_px, normalize=True)
-    _same_camera(normalized.estimate.camera, plain.estimate.camera)
+    # The raw P's SVD (the slide's) is good to cond(P) eps: measured at worst 1.3e-8 over 1,500
+    # noise-free scenarios (median 2.5e-10); normalized, 4e-13. So the two agree to PLAIN_TOL.
+    _same_camera(normalized.estimate.camera, plain.estimate.camera, rel=PLAIN_TOL)
     _same_camera(normalized.estimate.camera, s.camera, rel=1e-6)
     M = normalized.estimate.M
     assert np.linalg.norm(M) == pytest.approx(1.0, rel=1e-14)  # unit norm, as without

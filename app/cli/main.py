@@ -32,6 +32,8 @@ SUBCOMMANDS = {
     "experiment": "Monte Carlo: bias and spread of every method versus noise",
     "homework": "generate, key, check and grade the lecture's homework",
     "lessons": "list the guided lessons (open one with serve --lesson NAME)",
+    "render": "a synthetic photograph of a scene's rig as a camera sees it (PNG)",
+    "detect": "find a rig's dots in a photograph and write them as a points file",
 }
 
 
@@ -48,6 +50,7 @@ FLAGS: dict[str, str] = {
     "loss": "--loss", "loss_scale_px": "--loss-scale", "circle_radius_mm": "--circle-radius",
     "normals_world": "--normals", "mirror_world": "--mirror-world", "delimiter": "--delimiter",
     "columns": "--columns",
+    "blur_px": "--blur", "dot_radius_mm": "--radius", "polarity": "--polarity",
 }
 
 

@@ -64,7 +64,9 @@ RANGES: dict[str, Range] = {
 # The choices of the lab's dropdowns that are not names of scenes, methods or image axes.
 RADIAL_CENTERS = ("image", "linear", "given")  # as the command line's --center-from / --center
 MIRRORS = ("none", *WORLD_AXES)  # a points file's world axis to negate (a left-handed rig)
-POINT_SOURCES = ("exact", "photo")  # the method sees the exact projections, or the dots found in a photo
+# The method sees the exact projections, or the dots found in a photo; the words the page shows for each.
+POINT_SOURCE_LABELS = {"exact": "exact projections (+ noise)", "photo": "the photograph's dots"}
+POINT_SOURCES = tuple(POINT_SOURCE_LABELS)
 
 # Image sizes offered (W, H); 768 x 576 is the lecture's (Figure 1.17).
 IMAGE_SIZES: tuple[tuple[int, int], ...] = ((768, 576), (640, 480), (1024, 768), (1280, 960), (1920, 1080))
