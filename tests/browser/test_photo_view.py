@@ -27,7 +27,7 @@ def test_the_photo_tab_turns_on_shows_the_photograph_and_follows_alpha(page):
     assert _poll(page, PHOTO_STATE_JS, "x === 'off'", "the Photo view's line") == "off"
     assert "calibrate from" in page.locator(VIEW).inner_text()
 
-    choose(page, "calibrate from", "the photo's dots")
+    choose(page, "calibrate from", "the photograph's dots")
     _poll(page, PHOTO_STATE_JS, "x === 'on'", "the Photo view")
     n = int(page.locator(VIEW).get_attribute("data-n"))
     assert n == 512  # the two-faces rig's every dot, found and matched
@@ -46,5 +46,5 @@ def test_the_photo_tab_turns_on_shows_the_photograph_and_follows_alpha(page):
     set_slider(page, "alpha (px)", 1100)
     _poll(page, IMAGE_HREF_JS, f"x && x.length > 100 && x !== {before!r}", "a new photograph after alpha")
 
-    choose(page, "calibrate from", "exact projections")
+    choose(page, "calibrate from", "exact projections (+ noise)")
     _poll(page, PHOTO_STATE_JS, "x === 'off'", "the Photo view off again")
