@@ -108,7 +108,7 @@ def build_controls(gui, lab: LabActions, state: LabState, *, scenes: list[str], 
         for name, label, hint in (
             ("azimuth_deg", "azimuth (deg)", "turn about the rig's up axis"),
             ("elevation_deg", "elevation (deg)", "height above the rig's horizon"),
-            ("distance_mm", "distance (mm)", "from the rig's centre to the camera"),
+            ("distance_mm", "distance (mm)", "from the rig's center to the camera"),
             ("roll_deg", "roll (deg)", "turn about the optical axis"),
         ):
             c.inputs[name] = _slider(gui, label, name, state, hint)
@@ -144,7 +144,7 @@ def build_controls(gui, lab: LabActions, state: LabState, *, scenes: list[str], 
         c.method = gui.add_dropdown("method", methods, initial_value=state.method if state.method in methods
                                     else methods[0])
         c.inputs["normalize"] = gui.add_checkbox("Hartley normalization", bool(state.normalize),
-                                                 hint="centre and scale points and pixels before solving")
+                                                 hint="center and scale points and pixels before solving")
         c.distortion_terms = gui.add_dropdown("kappa terms q", ["1", "2", "3"],
                                               initial_value=str(state.distortion_terms),
                                               hint="how many kappa a distortion method estimates")

@@ -56,7 +56,7 @@ class Camera:
     kappa : tuple of float
         kappa_1 .. kappa_q (q <= 3); empty for a pinhole camera.
     center_px : (2,) tuple or None
-        Distortion centre; ``None`` means the principal point (u0, v0).
+        Distortion center; ``None`` means the principal point (u0, v0).
     width_px, height_px : int
         Image size.
     """
@@ -105,8 +105,8 @@ class Camera:
         return np.array(self.center_px if self.center_px is not None else (self.u0, self.v0), dtype=float)
 
     @property
-    def centre_world_mm(self) -> np.ndarray:
-        """The optical centre in the world frame, -R^-1 t."""
+    def center_world_mm(self) -> np.ndarray:
+        """The optical center in the world frame, -R^-1 t."""
         return -np.linalg.solve(self.R_cam_world, self.t_cam_world_mm)
 
     def to_camera(self, points_world_mm: np.ndarray) -> np.ndarray:
@@ -132,7 +132,7 @@ class Camera:
         return pixels, depth
 
     def corner_radius(self) -> float:
-        """Largest normalized radius (eq. 18) of the image corners about the distortion centre."""
+        """Largest normalized radius (eq. 18) of the image corners about the distortion center."""
         corners = np.array([[0, 0], [self.width_px, 0], [0, self.height_px], [self.width_px, self.height_px]], float)
         d2 = distortion.d2_from_centered(corners - self.distortion_center_px, self.alpha, self.beta, self.theta)
         return float(np.sqrt(d2.max()))

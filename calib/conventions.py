@@ -39,7 +39,7 @@ M
 
 Radial distortion (eqs. 17-18)
 ------------------------------
-The observed point p is the ideal one pulled towards the distortion centre c by
+The observed point p is the ideal one pulled towards the distortion center c by
 lambda: ``(p - c) = (p_ideal - c) / lambda``, with
 ``lambda = 1 + sum_p kappa_p d^(2p)`` (q <= 3) and d^2 the squared radius of the
 *observed* point in normalized coordinates (eq. 18). kappa is dimensionless.

@@ -1,7 +1,7 @@
 """Eqs. (21)-(26): what m1, m2 of the radial alignment constraint (eq. 20) give.
 
 With a1, a2 the first three entries of m1, m2 and (b1, b2) their last, and
-pixels measured from the distortion centre (u0 = v0 = 0, the lecture's
+pixels measured from the distortion center (u0 = v0 = 0, the lecture's
 assumption for eq. 17),
 
     rho (a1; a2) = (alpha r1 - alpha cot(theta) r2; beta / sin(theta) r2)    (21)
@@ -16,7 +16,7 @@ so
   t_y = epsilon b2 / |a2|    (25, 26)
 
 with epsilon = sign(rho) = -+1: the twofold ambiguity, resolved by the side of
-the centre the points are seen on (:func:`epsilon_radial`).
+the center the points are seen on (:func:`epsilon_radial`).
 
 The formulas of eqs. (22)-(26) and the sign are written once, as array
 functions that also take a stack of m1, m2 (:func:`radial_parameters`,
@@ -37,8 +37,8 @@ from .sheets.radial import SHEET, SIGN_NOTE, SIGN_UNRESOLVED_NOTE
 __all__ = ["RadialDecomposition", "decompose_radial", "epsilon_radial", "radial_parameters", "radial_signs",
            "sign_terms"]
 
-# Points closer to the distortion centre than this fraction of the farthest one's radius are not
-# held against the sign epsilon: their side of the centre is within the noise.
+# Points closer to the distortion center than this fraction of the farthest one's radius are not
+# held against the sign epsilon: their side of the center is within the noise.
 _SIGN_SURE_FRACTION = 0.05
 
 
@@ -115,7 +115,7 @@ def epsilon_radial(m12: np.ndarray, points_h: np.ndarray, centered_px: np.ndarra
     """The sign epsilon (eq. 23) for which the first stage is consistent with lambda > 0.
 
     The ideal point lambda (u, v) = rho (m1 . P, m2 . P) / z (eqs. 17, 19)
-    lies on the same side of the distortion centre as the observed (u, v)
+    lies on the same side of the distortion center as the observed (u, v)
     when lambda > 0 (the model is invertible) and z > 0 (the point is in
     front). So epsilon = sign(rho) is the sign of
     S = sum_i (u_i m1 . P_i + v_i m2 . P_i): far points weigh most, where the
@@ -133,7 +133,7 @@ def epsilon_radial(m12: np.ndarray, points_h: np.ndarray, centered_px: np.ndarra
     total = float(np.sum(s_i))
     eps = 1 if total > 0 else -1
     agree = int(np.sum(eps * s_i > 0))
-    # Near the centre, noise alone can carry a point across it; only farther points count as contradicting.
+    # Near the center, noise alone can carry a point across it; only farther points count as contradicting.
     radius = np.linalg.norm(centered_px, axis=1)
     far = radius > _SIGN_SURE_FRACTION * radius.max()
     values = {"S": total, "points_agreeing": agree, "n_points": int(len(s_i)),
@@ -149,7 +149,7 @@ def decompose_radial(m12: np.ndarray, points_h: np.ndarray | None = None,
     ----------
     m12 : (2, 4) array_like
         Rows (m1^T m14) and (m2^T m24) up to scale, pixels centered on the
-        distortion centre (u0 = v0 = 0, the lecture's assumption for eq. 17).
+        distortion center (u0 = v0 = 0, the lecture's assumption for eq. 17).
     points_h : (N, 4) array_like, optional
         Homogeneous rig points and
     centered_px : (N, 2) array_like, optional
@@ -186,8 +186,8 @@ def decompose_radial(m12: np.ndarray, points_h: np.ndarray | None = None,
     warnings = []
     if values.get("far_points_disagreeing", 0):
         warnings.append(
-            f"{values['far_points_disagreeing']} point(s) away from the distortion centre lie on the side opposite "
-            "to the one epsilon predicts (lambda < 0): the centre or those correspondences may be wrong"
+            f"{values['far_points_disagreeing']} point(s) away from the distortion center lie on the side opposite "
+            "to the one epsilon predicts (lambda < 0): the center or those correspondences may be wrong"
         )
     return RadialDecomposition(theta, float(p["beta_over_alpha"]), float(p["alpha_over_rho"]),
                                float(p["beta_over_rho"]), chosen["R"], chosen["tx"], chosen["ty"], eps, a1, a2, b,

@@ -1,7 +1,7 @@
 """The lecture's radial distortion model (eqs. 17-18).
 
 The observed point p is the ideal (pinhole) point pulled towards the
-distortion centre c:
+distortion center c:
 
     (p - c) = (p_ideal - c) / lambda,    lambda = 1 + sum_{p=1}^{q} kappa_p d^(2p)
 
@@ -44,7 +44,7 @@ def normalizing_matrix(alpha: float, beta: float, theta: float) -> np.ndarray:
 
 
 def d2_from_centered(x_px: np.ndarray, alpha: float, beta: float, theta: float) -> np.ndarray:
-    """Eq. (18): squared normalized radius of centred pixels ``x_px`` (N, 2)."""
+    """Eq. (18): squared normalized radius of centered pixels ``x_px`` (N, 2)."""
     u, v = x_px[:, 0], x_px[:, 1]
     return u**2 / alpha**2 + v**2 / beta**2 + 2.0 * u * v * np.cos(theta) / (alpha * beta)
 
@@ -124,7 +124,7 @@ def distort(ideal_px, center_px, kappa, alpha, beta, theta, r_max=None) -> np.nd
     ideal_px : (N, 2) array_like
         Pinhole projections.
     center_px : (2,) array_like
-        Distortion centre c.
+        Distortion center c.
     kappa : sequence of float
         kappa_1 .. kappa_q, q <= 3.
     alpha, beta, theta : float

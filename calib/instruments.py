@@ -116,10 +116,10 @@ def rig_depth_mm(params, points_world_mm) -> float:
 
 
 def image_grid(width_px: int, height_px: int, step_px: float = 32.0) -> tuple[np.ndarray, tuple[int, int]]:
-    """Pixel centres of a regular grid over the image, row by row, and its (rows, columns).
+    """Pixel centers of a regular grid over the image, row by row, and its (rows, columns).
 
     The grid starts half a step in from the top-left corner, so that it is
-    symmetric about the image centre when the step divides the size.
+    symmetric about the image center when the step divides the size.
     """
     us = np.arange(step_px / 2.0, width_px, step_px)
     vs = np.arange(step_px / 2.0, height_px, step_px)

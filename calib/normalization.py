@@ -73,10 +73,10 @@ def similarity_2d(pixels_px: np.ndarray) -> np.ndarray:
     return _similarity(pixels_px, MEAN_DISTANCE_2D, translate=True)
 
 
-def scaling_2d(centred_px: np.ndarray) -> np.ndarray:
-    """A pure scale (3 x 3) giving pixels already centred (e.g. on the distortion
-    centre) mean distance sqrt(2); the radial method must keep its centre at 0."""
-    return _similarity(centred_px, MEAN_DISTANCE_2D, translate=False)
+def scaling_2d(centered_px: np.ndarray) -> np.ndarray:
+    """A pure scale (3 x 3) giving pixels already centered (e.g. on the distortion
+    center) mean distance sqrt(2); the radial method must keep its center at 0."""
+    return _similarity(centered_px, MEAN_DISTANCE_2D, translate=False)
 
 
 def apply(T: np.ndarray, points: np.ndarray) -> np.ndarray:
@@ -118,7 +118,7 @@ def normalize(points_world_mm: np.ndarray, pixels_px: np.ndarray, *, translate_p
     """Both similarities and the normalized data.
 
     ``translate_pixels=False`` only scales the pixels (about 0): for pixels
-    already centred on the distortion centre (the radial method).
+    already centered on the distortion center (the radial method).
     """
     X = np.asarray(points_world_mm, dtype=float)
     T_world = similarity_3d(X)

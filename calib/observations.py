@@ -31,7 +31,7 @@ def facing_away(camera: Camera, points_world_mm: np.ndarray, normals_world: np.n
     X = np.asarray(points_world_mm, dtype=float)
     n = np.asarray(normals_world, dtype=float)
     on_plate = np.any(n != 0, axis=1)
-    return on_plate & (np.sum(n * (camera.centre_world_mm - X), axis=1) <= 0)
+    return on_plate & (np.sum(n * (camera.center_world_mm - X), axis=1) <= 0)
 
 
 @dataclass(frozen=True, eq=False)

@@ -105,7 +105,7 @@ def to_opencv(camera: Camera, rms_px: float) -> OpenCVCalibration:
     ------
     CalibError
         A mirrored camera (det R < 0: v-up pixels or a left-handed rig), which
-        no rotation vector describes, or a distortion centre away from the
+        no rotation vector describes, or a distortion center away from the
         principal point (OpenCV's model has none of its own).
     """
     import cv2
@@ -115,7 +115,7 @@ def to_opencv(camera: Camera, rms_px: float) -> OpenCVCalibration:
         raise CalibError("the camera is mirrored (det R < 0: v-up pixels or a left-handed rig); OpenCV needs a "
                          "rotation: calibrate with v-down pixels or mirror the rig's axis first")
     if not np.allclose(camera.distortion_center_px, (camera.u0, camera.v0), atol=1e-9):
-        raise CalibError("OpenCV's distortion is centred on the principal point; this camera's distortion centre "
+        raise CalibError("OpenCV's distortion is centered on the principal point; this camera's distortion center "
                          f"{camera.distortion_center_px.round(3).tolist()} is elsewhere (use refine)")
     q = len(camera.kappa)
     k = _fit_k(camera.kappa, camera.corner_radius()) if q and any(camera.kappa) else np.zeros(3)

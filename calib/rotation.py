@@ -81,7 +81,7 @@ def pose_from_orbit(
     """A camera on a sphere about ``target_world_mm``, looking at it.
 
     With e1 = ``forward_world``, up = ``up_world`` and e2 = up x e1 (an
-    orthonormal right-handed basis), the camera centre is at
+    orthonormal right-handed basis), the camera center is at
     ``target + distance (cos(el) (cos(az) e1 + sin(az) e2) + sin(el) up)``.
     The camera's z axis points at the target, its y axis (image down) points
     as far from ``up_world`` as it can, then it turns by ``roll_deg`` about its
@@ -101,7 +101,7 @@ def pose_from_orbit(
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(up, e1)
     direction = np.cos(el) * (np.cos(az) * e1 + np.sin(az) * e2) + np.sin(el) * up
-    centre = target + distance_mm * direction
+    center = target + distance_mm * direction
     z = -direction
     x = np.cross(z, up)
     if np.linalg.norm(x) < 1e-9:  # looking straight along up: any x will do
@@ -111,7 +111,7 @@ def pose_from_orbit(
     c, s = np.cos(roll), np.sin(roll)
     R_roll = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
     R_cam_world = R_roll @ np.stack([x, y, z])
-    return R_cam_world, -R_cam_world @ centre
+    return R_cam_world, -R_cam_world @ center
 
 
 def orthonormality_error(R: np.ndarray) -> float:

@@ -10,7 +10,7 @@ from .errors import CalibError, DegenerateRigError, TooFewPointsError
 
 __all__ = ["check_correspondences", "check_rig_geometry", "check_in_front", "homogeneous"]
 
-# Relative size of the rig's smallest singular value (centred points) below which it counts as
+# Relative size of the rig's smallest singular value (centered points) below which it counts as
 # planar. Exact planes read from a points file (9 significant digits) measure ~1e-9. Thin rigs
 # measured (noise-free, 200 mm across, 0.3 um to 300 um thick, read back from a 9-digit file, the
 # plain SVD of eq. 2): the homogeneous alpha was off by more than 1e-3 for rigs up to 2.1e-5
@@ -115,7 +115,7 @@ def check_rig_geometry(points_world_mm: np.ndarray) -> np.ndarray:
     (n, -d) placed in the block of m1, of m2 or of m3 solves P m = 0 exactly:
     the 2n x 12 system of eq. (2) gains three exact null vectors beside the
     camera's, and no unique m exists. The rig's own singular values (of the
-    centred points) show it: the smallest is zero, or (``_FLAT_TOL``) too
+    centered points) show it: the smallest is zero, or (``_FLAT_TOL``) too
     small for the data's digits to fix m.
 
     Raises

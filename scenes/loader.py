@@ -60,7 +60,7 @@ class Rig:
         """The rig flattened toward its best-fitting plane: depth scaled by ``fraction`` (1: as built, 0: a plane).
 
         The depth axis n is the direction in which the rig is thinnest (the last right
-        singular vector of the centred points); each point moves along n to
+        singular vector of the centered points); each point moves along n to
         X' = X - (1 - fraction) ((X - c) . n) n, c the centroid, and so does the body.
         On the way to 0 the smallest singular values of eq. (2) collapse: the
         lesson of a rig without depth.
@@ -122,7 +122,7 @@ def _panel(face: dict, thickness: float) -> trimesh.Trimesh:
     box = trimesh.creation.box(extents=[su, sv, thickness])
     frame = np.eye(4)
     frame[:3, :3] = np.column_stack([a, b, np.cross(a, b)])
-    # Centre the slab on the face's rectangle, behind the dots (away from the normal).
+    # Center the slab on the face's rectangle, behind the dots (away from the normal).
     frame[:3, 3] = np.asarray(face["origin_mm"], float) + a * su / 2 + b * sv / 2 - n * thickness / 2
     box.apply_transform(frame)
     return box

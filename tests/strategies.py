@@ -50,7 +50,7 @@ IMAGE_SIZES_PX = ((768, 576), (640, 480), (1280, 720), (1920, 1080))
 # Stored rigs with depth (``plane`` is the planar counter-example, never a rig here).
 SCENES_3D = ("cloud", "corner", "two-faces")
 # A rig is "non-coplanar enough" when its smallest relative singular value
-# (centred points) is at least this: a real rig with two faces is ~0.3-0.7.
+# (centered points) is at least this: a real rig with two faces is ~0.3-0.7.
 MIN_RIG_THICKNESS = 0.05
 # Points off each face of a scene's subset (see :func:`rigs`).
 MIN_OFF_FACE = 3
@@ -143,8 +143,8 @@ def rigs(draw, min_points: int = 12, max_points: int = 120) -> np.ndarray:
         extents = size_mm * np.array([1.0, draw(st.floats(0.2, 1.0)), draw(st.floats(0.2, 1.0))])
         local = rng.uniform(-0.5, 0.5, (n, 3)) * extents
         R = matrix_from_rotvec(_unit(rng) * rng.uniform(0, np.pi))
-        centre = rng.uniform(-0.4, 0.4, 3) * extents  # the origin stays inside the box
-        points = local @ R.T + R @ centre
+        center = rng.uniform(-0.4, 0.4, 3) * extents  # the origin stays inside the box
+        points = local @ R.T + R @ center
     else:
         from scenes import load_scene
 
@@ -152,7 +152,7 @@ def rigs(draw, min_points: int = 12, max_points: int = 120) -> np.ndarray:
         idx = rng.choice(len(rig.points_world_mm), size=min(n, len(rig.points_world_mm)), replace=False)
         points = rig.points_world_mm[idx]
         # All but one or two points on one face is a critical configuration
-        # (a plane and a line through the camera centre hold them all): P m = 0
+        # (a plane and a line through the camera center hold them all): P m = 0
         # then has a second null vector. Keep MIN_OFF_FACE points off every face.
         faces = rig.normals_world[idx]
         for normal in np.unique(faces, axis=0):

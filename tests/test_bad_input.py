@@ -86,7 +86,7 @@ def test_absurdly_large_coordinate(good, method, where):
         solve(method, data[:, :3], data[:, 3:])
 
 
-def test_radial_centre_far_away(good, tmp_path, capsys):
+def test_radial_center_far_away(good, tmp_path, capsys):
     X, uv = good
     code, out, err = run_cli(capsys, "solve", write(tmp_path, "p.txt", X, uv), "--method", "radial",
                              "--center", "1e308", "1e308")
@@ -179,8 +179,8 @@ def _with_points_behind(X, camera, k: int):
     recovers M exactly, with those points at negative depth: the situation of
     a few 3D coordinates entered with a wrong sign.
     """
-    centre = camera.centre_world_mm
-    behind = centre - 0.5 * (X[:k] - centre)  # mirrored through the centre: depth < 0
+    center = camera.center_world_mm
+    behind = center - 0.5 * (X[:k] - center)  # mirrored through the center: depth < 0
     allX = np.vstack([X, behind])
     h = np.column_stack([allX, np.ones(len(allX))]) @ camera.M.T
     assert np.all(camera.to_camera(behind)[:, 2] < 0)

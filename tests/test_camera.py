@@ -41,8 +41,8 @@ def test_projection_is_eq_1(s):
 
 @PROPERTY
 @given(scenarios(skew=True))
-def test_optical_centre_is_the_null_vector_of_M(s):
-    C = s.camera.centre_world_mm
+def test_optical_center_is_the_null_vector_of_M(s):
+    C = s.camera.center_world_mm
     assert np.allclose(s.camera.M @ np.append(C, 1.0), 0.0, atol=1e-9 * np.abs(s.camera.M).max() * np.linalg.norm(C))
     assert np.allclose(s.camera.to_camera(C[None])[0], 0.0, atol=1e-9 * np.linalg.norm(C))
 
@@ -74,13 +74,13 @@ def test_project_with_kappa_is_distort_of_the_ideal():
     observed, _ = cam.project(X)
     assert np.allclose(observed, distortion.distort(ideal, (380.0, 280.0), cam.kappa, cam.alpha, cam.beta,
                                                     cam.theta), atol=1e-9)
-    # Barrel (kappa1 < 0 in eq. 17 with lambda of the observed point): points move away from the centre.
+    # Barrel (kappa1 < 0 in eq. 17 with lambda of the observed point): points move away from the center.
     r_obs = np.linalg.norm(observed - [380.0, 280.0], axis=1)
     r_ideal = np.linalg.norm(ideal - [380.0, 280.0], axis=1)
     assert np.all(r_obs >= r_ideal - 1e-9)
 
 
-def test_distortion_centre_defaults_to_principal_point():
+def test_distortion_center_defaults_to_principal_point():
     cam = scene_camera("cloud")
     assert cam.distortion_center_px.tolist() == [cam.u0, cam.v0]
     assert cam.replace(center_px=(1.0, 2.0)).distortion_center_px.tolist() == [1.0, 2.0]

@@ -55,7 +55,7 @@ def _assert_one_error_line(rc, out, err, *words):
         assert w in lines[0], (w, lines[0])
 
 
-def test_json_keeps_kappa_and_the_centre(capsys, points_file, truth):
+def test_json_keeps_kappa_and_the_center(capsys, points_file, truth):
     rc, out, _ = _run(capsys, points_file, "--method", "radial", "--center", *CENTRE_PX, "--distortion-terms", 2,
                       "--json")
     assert rc == 0
@@ -68,7 +68,7 @@ def test_json_keeps_kappa_and_the_centre(capsys, points_file, truth):
     assert d["options"]["distortion_terms"] == 2 and d["options"]["center_from"] == "given"
 
 
-def test_distortion_terms_and_centre_from_linear(capsys, points_file):
+def test_distortion_terms_and_center_from_linear(capsys, points_file):
     rc, out, _ = _run(capsys, points_file, "--method", "radial", "--distortion-terms", 3, "--center-from", "linear",
                       "--json")
     assert rc == 0
@@ -96,7 +96,7 @@ def test_options_a_method_does_not_take(capsys, points_file):
     _assert_one_error_line(*_run(capsys, points_file, "--method", "m34", "--center-from", "linear"), "--center-from")
 
 
-def test_bad_centre_arguments(capsys, points_file):
+def test_bad_center_arguments(capsys, points_file):
     _assert_one_error_line(*_run(capsys, points_file, "--method", "radial", "--center", 1, 2, "--center-from",
                                  "linear"), "not both")
     _assert_one_error_line(*_run(capsys, points_file, "--method", "radial", "--center-from", "middle"),

@@ -35,7 +35,7 @@ def test_similarities_put_the_data_in_hartleys_frame(X, uv):
     np.testing.assert_allclose(uvn.mean(axis=0), 0, atol=1e-9)
     assert np.linalg.norm(Xn, axis=1).mean() == pytest.approx(np.sqrt(3.0), rel=1e-9)
     assert np.linalg.norm(uvn, axis=1).mean() == pytest.approx(np.sqrt(2.0), rel=1e-9)
-    # The pure scale keeps 0 where it is (the distortion centre of the radial method).
+    # The pure scale keeps 0 where it is (the distortion center of the radial method).
     T = hartley.scaling_2d(uv)
     np.testing.assert_array_equal(T[:2, 2], 0.0)
     assert np.linalg.norm(hartley.apply(T, uv), axis=1).mean() == pytest.approx(np.sqrt(2.0), rel=1e-9)

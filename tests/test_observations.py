@@ -71,8 +71,8 @@ def test_outliers_only_among_visible_points():
 
 
 def test_behind_and_outside_flags():
-    X = np.array([[0.0, 0.0, 0.0],        # centre of the image
-                  [0.0, 0.0, -1000.0],    # in the camera's centre plane: z = 0 counts as behind
+    X = np.array([[0.0, 0.0, 0.0],        # center of the image
+                  [0.0, 0.0, -1000.0],    # in the camera's center plane: z = 0 counts as behind
                   [0.0, 0.0, -1500.0],    # behind
                   [2000.0, 0.0, 0.0],     # in front, far to the right: outside
                   [0.0, -1000.0, 0.0]])   # in front, above the image: outside

@@ -60,7 +60,7 @@ def opencv_decompose(M: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     """K (K[2, 2] = 1), R and t from ``cv2.decomposeProjectionMatrix``.
 
     OpenCV returns K unnormalised (K[2, 2] = the scale of M) and the camera
-    centre C in homogeneous coordinates; t = -R C / w.
+    center C in homogeneous coordinates; t = -R C / w.
     """
     K, R, C_h, *_ = cv2.decomposeProjectionMatrix(np.asarray(M, float))
     C = C_h[:3, 0] / C_h[3, 0]

@@ -72,7 +72,7 @@ def test_refusals(tmp_path):
     cam = Camera(alpha=900.0, beta=880.0, u0=384.0, v0=288.0, R_cam_world=R, t_cam_world_mm=t)
     with pytest.raises(CalibError, match="mirrored"):
         to_opencv(cam.replace(R_cam_world=np.diag([1.0, -1.0, 1.0]) @ R), 0.0)
-    with pytest.raises(CalibError, match="distortion centre"):
+    with pytest.raises(CalibError, match="distortion center"):
         to_opencv(cam.replace(kappa=(0.1,), center_px=(300.0, 200.0)), 0.0)
     with pytest.raises(CalibError, match=r"ends in \.yml"):
         write_opencv(tmp_path / "c.txt", to_opencv(cam, 0.0))

@@ -68,8 +68,8 @@ def _slope_t(feature: np.ndarray, y: np.ndarray) -> float:
     return float(coef[1] / np.sqrt(cov[1, 1]))
 
 
-def _radial_component(residuals_px, observed_px, centre_px):
-    x = observed_px - centre_px
+def _radial_component(residuals_px, observed_px, center_px):
+    x = observed_px - center_px
     radius = np.linalg.norm(x, axis=1)
     return np.sum(residuals_px * x, axis=1) / radius, radius
 
@@ -92,11 +92,11 @@ def test_no_radial_trend(refined, data):
     """
     X, uv = data
     cam = refined.estimate.camera
-    centre = np.array([cam.u0, cam.v0])
+    center = np.array([cam.u0, cam.v0])
     linear = solve("homogeneous", X, uv)
     figures = {}
     for name, der in (("refine", refined), ("homogeneous", linear)):
-        e, radius = _radial_component(der.estimate.residuals_px, uv, centre)
+        e, radius = _radial_component(der.estimate.residuals_px, uv, center)
         t_r, t_r3 = _slope_t(radius, e), _slope_t(radius**3, e)
         edges = np.quantile(radius, np.linspace(0, 1, RADIAL_BINS + 1))
         which = np.clip(np.digitize(radius, edges[1:-1]), 0, RADIAL_BINS - 1)
@@ -152,15 +152,15 @@ def test_equal_models_match_opencv(data):
 
 
 @pytest.mark.skipif("radial" not in METHODS, reason="the radial method is not registered")
-def test_radial_about_image_centre_and_refined_principal_point(refined, data):
-    """The radial method's RMS with its centre at the image centre and at refine's (u0, v0): print both."""
+def test_radial_about_image_center_and_refined_principal_point(refined, data):
+    """The radial method's RMS with its center at the image center and at refine's (u0, v0): print both."""
     X, uv = data
     cam = refined.estimate.camera
     about_image = solve("radial", X, uv).estimate.rms_px
     about_refined = solve("radial", X, uv, center=(cam.u0, cam.v0)).estimate.rms_px
-    print(f"\nradial (q=2) RMS about the image centre (384, 288): {about_image:.4f} px; about refine's principal point "
+    print(f"\nradial (q=2) RMS about the image center (384, 288): {about_image:.4f} px; about refine's principal point "
           f"({cam.u0:.2f}, {cam.v0:.2f}): {about_refined:.4f} px; refine {refined.estimate.rms_px:.4f} px")
-    # The lecture's model puts the distortion centre at the principal point; the image centre is 25 px off here.
+    # The lecture's model puts the distortion center at the principal point; the image center is 25 px off here.
     assert about_refined < 0.2 * about_image
     assert refined.estimate.rms_px <= about_refined
 

@@ -2,7 +2,7 @@
 
 Truth: the camera the photo was rendered with (the scene's own, with distortion),
 and OpenCV reading the PNG back. Refine without the circle correction is off by
-the circle-centre bias only (~0.05 px at most on this rig), so the camera is
+the circle-center bias only (~0.05 px at most on this rig), so the camera is
 recovered to ~1e-3 relative; the bias is what the correction removes.
 """
 

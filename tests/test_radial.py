@@ -73,14 +73,14 @@ def test_derivation_shows_each_equation_and_both_signs():
 
 
 def test_decompose_radial_of_a_true_m_is_exact():
-    """Eqs. (21)-(26) on K_c [R | t] (centred K), at any scale and sign: R, t_x, t_y, theta, beta / alpha."""
+    """Eqs. (21)-(26) on K_c [R | t] (centered K), at any scale and sign: R, t_x, t_y, theta, beta / alpha."""
     truth = _two_faces_camera(theta_deg=93.0)
     X = load_scene("two-faces").points_world_mm
     Xh = np.column_stack([X, np.ones(len(X))])
     M_c = truth.replace(u0=0.0, v0=0.0).M
-    ideal_centred = (Xh @ M_c[:2].T) / (Xh @ M_c[2])[:, None]
+    ideal_centered = (Xh @ M_c[:2].T) / (Xh @ M_c[2])[:, None]
     for scale in (3.7e-5, -2.0):
-        dec = decompose_radial(scale * M_c[:2], Xh, ideal_centred)
+        dec = decompose_radial(scale * M_c[:2], Xh, ideal_centered)
         np.testing.assert_allclose(dec.R_cam_world, truth.R_cam_world, atol=1e-12)
         assert (dec.tx_mm, dec.ty_mm) == pytest.approx(tuple(truth.t_cam_world_mm[:2]), abs=1e-9)
         assert dec.theta == pytest.approx(truth.theta, rel=1e-12)
@@ -148,7 +148,7 @@ def test_distortion_terms_out_of_range(bad):
     assert info.value.parameter == "distortion_terms"
 
 
-def test_centre_options_are_checked():
+def test_center_options_are_checked():
     truth = _two_faces_camera()
     X, uv = observe(truth, load_scene("two-faces").points_world_mm).used()
     with pytest.raises(CalibError, match="not both") as info:
@@ -167,7 +167,7 @@ def test_centre_options_are_checked():
         solve("homogeneous", X, uv, distortion_terms=2)
 
 
-def test_default_centre_is_the_image_centre_and_linear_uses_the_homogeneous_estimate():
+def test_default_center_is_the_image_center_and_linear_uses_the_homogeneous_estimate():
     truth = _two_faces_camera(kappa=(0.0,))  # no distortion: the linear estimate is exact
     X, uv = observe(truth, load_scene("two-faces").points_world_mm).used()
     d = radial.solve(X, uv, image_size_px=(800, 600))
@@ -175,7 +175,7 @@ def test_default_centre_is_the_image_centre_and_linear_uses_the_homogeneous_esti
     lin = solve("homogeneous", X, uv).estimate.camera
     d = radial.solve(X, uv, center_from="linear")
     assert d.estimate.camera.center_px == pytest.approx((lin.u0, lin.v0), abs=1e-12)
-    # ... and with the true centre found, everything else follows.
+    # ... and with the true center found, everything else follows.
     assert d.estimate.camera.alpha == pytest.approx(truth.alpha, rel=REL)
     assert d.estimate.camera.kappa[0] == pytest.approx(0.0, abs=1e-9)
 
@@ -209,11 +209,11 @@ def test_wrong_image_frame_is_a_clear_error():
         radial.solve(X, flipped)
 
 
-def test_oulu_radial_q2_about_the_image_centre(oulu):
+def test_oulu_radial_q2_about_the_image_center(oulu):
     """The issue: the linear focal length is several percent short of the distortion-aware one.
 
     Second opinion: OpenCV's calibrateCamera with k1, k2, no tangential terms and the principal point
-    fixed at the same image centre (a different distortion model, d of the ideal point, and a full
+    fixed at the same image center (a different distortion model, d of the ideal point, and a full
     nonlinear refinement; to first order kappa_1 = -k1 and the focal lengths agree).
     """
     cv2 = pytest.importorskip("cv2")
@@ -237,8 +237,8 @@ def test_oulu_radial_q2_about_the_image_centre(oulu):
 
 
 @pytest.mark.parametrize("n_reflected", [1, 5])
-def test_points_on_the_wrong_side_of_the_centre_are_named(n_reflected):
-    """A point reflected through the centre still satisfies eq. (19), but needs lambda < 0: stage 1 sees it
+def test_points_on_the_wrong_side_of_the_center_are_named(n_reflected):
+    """A point reflected through the center still satisfies eq. (19), but needs lambda < 0: stage 1 sees it
     (epsilon stays right), and when stage 2 then fails, the message says what stage 1 saw."""
     truth = _two_faces_camera()
     X, uv = observe(truth, load_scene("two-faces").points_world_mm).used()

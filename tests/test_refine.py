@@ -56,7 +56,7 @@ def test_noise_free_recovers_every_parameter(kappa, start):
 
 
 def test_start_from_radial_seeds_kappa():
-    """start="radial": the radial method's kappa (about the image centre) seeds kappa; same optimum."""
+    """start="radial": the radial method's kappa (about the image center) seeds kappa; same optimum."""
     truth = _camera(kappa=(-0.25, 0.08))
     X = load_scene("two-faces").points_world_mm
     uv = truth.project(X)[0]
@@ -259,12 +259,12 @@ def test_circle_correction_recovers_the_camera_from_exact_centroids():
     C, normals = _dot_rig()
     # Looking into the corner (x > 0, z < 0) from 400 mm, both plates at about 45 degrees.
     target = np.array([45.0, 75.0, -45.0])
-    centre = target + 400.0 * np.array([1.0, 0.35, -1.0]) / np.linalg.norm([1.0, 0.35, -1.0])
-    forward = (target - centre) / np.linalg.norm(target - centre)
+    center = target + 400.0 * np.array([1.0, 0.35, -1.0]) / np.linalg.norm([1.0, 0.35, -1.0])
+    forward = (target - center) / np.linalg.norm(target - center)
     right = np.cross(forward, [0.0, 1.0, 0.0])
     right /= np.linalg.norm(right)
     R = np.array([right, np.cross(forward, right), forward])
-    t = -R @ centre
+    t = -R @ center
     truth = Camera(alpha=1000.0, beta=1000.0, u0=380.0, v0=290.0, R_cam_world=R, t_cam_world_mm=t,
                    kappa=(-0.2, 0.05))
     assert np.all(truth.to_camera(C)[:, 2] > 0)

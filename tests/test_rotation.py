@@ -52,11 +52,11 @@ def test_orbit_camera_looks_at_the_target(az, el, distance, roll, up, other):
     assert orthonormality_error(R) < 1e-12 and np.linalg.det(R) == pytest.approx(1.0)
     # The target is on the optical axis at the orbit distance.
     assert np.allclose(R @ target + t, [0.0, 0.0, distance], atol=1e-9 * distance)
-    centre = -R.T @ t
+    center = -R.T @ t
     e1 = forward / np.linalg.norm(forward)
     e1 = e1 - (e1 @ up) * up
     e1 /= np.linalg.norm(e1)
-    direction = (centre - target) / distance
+    direction = (center - target) / distance
     assert direction @ up == pytest.approx(np.sin(np.radians(el)), abs=1e-9)
     assert direction @ e1 == pytest.approx(np.cos(np.radians(el)) * np.cos(np.radians(az)), abs=1e-9)
 

@@ -36,7 +36,7 @@ def test_scene_loads(name):
 
 @pytest.mark.parametrize("name", SCENES)
 def test_depth(name):
-    """Relative singular values of the centred rig: only ``plane`` is flat."""
+    """Relative singular values of the centered rig: only ``plane`` is flat."""
     X = load_scene(name).points_world_mm
     s = np.linalg.svd(X - X.mean(axis=0), compute_uv=False)
     if name == "plane":
@@ -76,7 +76,7 @@ def test_default_camera_sees_every_point(name):
     px = obs.ideal_px
     assert np.all((px >= 0) & (px <= [cam.width_px, cam.height_px]))
     if np.any(rig.normals_world):  # faces turned towards the camera: the dots are not seen from behind
-        to_camera = cam.centre_world_mm - rig.points_world_mm
+        to_camera = cam.center_world_mm - rig.points_world_mm
         assert np.all(np.sum(to_camera * rig.normals_world, axis=1) > 0)
 
 

@@ -59,9 +59,9 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
                         help="refine with --circle-radius: each dot's plate normal, one 'nx ny nz' a line in the "
                              "points' order")
     parser.add_argument("--center", nargs=2, type=float, metavar=("U", "V"),
-                        help="radial: the distortion centre in pixels (instead of --center-from)")
+                        help="radial: the distortion center in pixels (instead of --center-from)")
     parser.add_argument("--center-from", choices=("image", "linear"),
-                        help="radial: the distortion centre is the image centre (default) or the homogeneous "
+                        help="radial: the distortion center is the image center (default) or the homogeneous "
                              "estimate's (u0, v0)")
     parser.add_argument("--normalize", action="store_true",
                         help="homogeneous, m34, radial: Hartley-normalize points and pixels before the linear solve")

@@ -55,7 +55,7 @@ class Maps:
     sigma_px : (rows, cols) ndarray
         One sigma of the reprojection per grid cell (pixels; NaN behind the camera).
     grid_px : (rows * cols, 2) ndarray
-        The cells' centres (pixels, in the method's image frame).
+        The cells' centers (pixels, in the method's image frame).
     depth_mm : float
         The camera depth of the back-projected points (the rig's median depth).
     size_px : (int, int)

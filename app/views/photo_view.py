@@ -1,4 +1,4 @@
-"""The Photo view: the photograph the true camera takes, its dots found, and the circle-centre bias.
+"""The Photo view: the photograph the true camera takes, its dots found, and the circle-center bias.
 
 Shown when the lab calibrates from the photo's dots (``LabState.points_source
 = "photo"``, :mod:`app.lab.photo`); otherwise one line says how to turn it on.

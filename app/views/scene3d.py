@@ -11,7 +11,7 @@ The image the camera sees lies on its image plane (``image_depth`` in front
 of the center); the quad is the rectangle spanned by the image's axes, which
 with skew (theta != 90 deg) differs slightly from the sheared pyramid base.
 
-The two cameras are named in the scene ("true camera" above its centre,
+The two cameras are named in the scene ("true camera" above its center,
 "estimate" below its own) and drawn in the intro's colours: the true one dark
 blue, the estimate orange and a little larger (``_ESTIMATE_SCALE``), so that
 two cameras that agree are visibly two nested pyramids. When a scene or a
@@ -195,7 +195,7 @@ def _fov_rad(client) -> float:
 def frame_viewer(client, points_m: np.ndarray, direction: np.ndarray, canvas_aspect: float) -> None:
     """Aim the viewer from ``direction`` at ``points_m`` (viser's frame, metres) so that all of them show.
 
-    The points' bounding sphere (centre c, radius r) fits in the narrower of
+    The points' bounding sphere (center c, radius r) fits in the narrower of
     the vertical field of view phi_v and the horizontal one,
     phi_h = 2 atan(aspect tan(phi_v / 2)): the distance is r / sin(phi / 2).
     """
@@ -225,7 +225,7 @@ def pyramid_segments(camera: Camera, depth_mm: float) -> np.ndarray:
     X_cam = depth_mm * rays / rays[:, 2:3]
     R_inv = np.linalg.inv(camera.R_cam_world)
     X = (X_cam - camera.t_cam_world_mm) @ R_inv.T
-    C = camera.centre_world_mm
+    C = camera.center_world_mm
     segs = [(C, X[i]) for i in range(4)] + [(X[i], X[(i + 1) % 4]) for i in range(4)] + [(C, X[4])]
     return np.array(segs)
 
@@ -274,7 +274,7 @@ def _camera_nodes(h: Scene3DHandles, true_cam: Camera | None, estimate: Camera |
 
     The estimate's pyramid is ``_ESTIMATE_SCALE`` times deeper, so that it
     shows around the true one when they agree; its label sits under its
-    centre, the true camera's above its own.
+    center, the true camera's above its own.
     """
     for i, (key, cam, color, depth) in enumerate((
             ("true", true_cam, RGB["true_camera"], depth_mm),
@@ -405,7 +405,7 @@ def update(h: Scene3DHandles, result: LabResult) -> None:
     _show(h.nodes["mesh"])
     _show(h.nodes["fiducials"])
     target = np.asarray(rig.view["target_mm"], float)
-    depth = _PYRAMID_FRACTION * float(np.linalg.norm(cam.centre_world_mm - target))
+    depth = _PYRAMID_FRACTION * float(np.linalg.norm(cam.center_world_mm - target))
     _image_node(h, result, cam, depth)
     # The recovered camera with its own intrinsics; v-up estimates live in another image frame.
     est = None
@@ -427,7 +427,7 @@ def _rays(h: Scene3DHandles, result: LabResult, cam: Camera) -> None:
             _show(node, False)
         return
     X = result.points_world_mm[:: max(1, len(result.points_world_mm) // _MAX_RAYS)]
-    C = np.broadcast_to(cam.centre_world_mm, X.shape)
+    C = np.broadcast_to(cam.center_world_mm, X.shape)
     segs = (np.stack([C, X], axis=1) * MM).astype(np.float32)
     if node is None:
         h.nodes["rays"] = h.scene.add_line_segments("/w/true/rays", segs, colors=(120, 140, 190), thickness=1.0,
@@ -468,8 +468,8 @@ def _frame_file(h: Scene3DHandles, result: LabResult, estimate: Camera | None) -
         return
     h.framed_key = key
     A = h.viewer_rotation
-    centre = pts.mean(axis=0)
-    seen = pts if estimate is None else np.vstack([pts, estimate.centre_world_mm])
-    away = A @ (estimate.centre_world_mm - centre) if estimate is not None else np.array([1.0, -1.0, 0.0])
+    center = pts.mean(axis=0)
+    seen = pts if estimate is None else np.vstack([pts, estimate.center_world_mm])
+    away = A @ (estimate.center_world_mm - center) if estimate is not None else np.array([1.0, -1.0, 0.0])
     away = away / (np.linalg.norm(away) or 1.0) + np.array([0.0, 0.0, 0.45])
     frame_viewer(h.client, seen @ A.T * MM, away, h.canvas_aspect)

@@ -65,7 +65,7 @@ _FOCAL_RANGE_PX = (500.0, 2000.0)
 # swapping alpha and beta is a detectable mistake (>> the 1e-4 tolerance).
 _ASPECT_RANGE = (0.92, 1.08)
 _MIN_ASPECT_GAP = 0.01
-# Principal point within this fraction of the image size from the centre.
+# Principal point within this fraction of the image size from the center.
 _PRINCIPAL_OFFSET = 0.05
 # Skew for the homogeneous kinds: theta = 90 deg +- [0.05, 1] deg, so that
 # theta and pi - theta (the sign of eq. 8's cosine) differ by > 10 x tolerance.

@@ -275,7 +275,7 @@ def solve(
     x_px = uv - c  # eq. (17) measures the pixels from the distortion center
     n = len(Xh)
     steps = [center_step,
-             SHEET.step("19", {"n_points": n, "first_centred_px": x_px[:3]}),
+             SHEET.step("19", {"n_points": n, "first_centered_px": x_px[:3]}),
              SHEET.step("20", {"shape": [n, 8], "first_rows": design_matrix(Xh[:2], x_px[:2])}, n=n)]
     # Stage 1, eqs. (19)-(26): m1, m2 from Q n = 0, then theta, beta / alpha, R, t_x, t_y and epsilon.
     m12, stage1_steps = _stage1(Xh, x_px, normalize)

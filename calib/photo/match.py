@@ -137,7 +137,7 @@ def _match_once(D: np.ndarray, X: np.ndarray, camera_guess: Camera, normals_worl
     reason[~(depth > 0)] = "behind the guessed camera"
     if normals_world is not None:
         n = np.asarray(normals_world, dtype=float).reshape(-1, 3)
-        away = np.sum(n * (camera_guess.centre_world_mm - X), axis=1) <= 0
+        away = np.sum(n * (camera_guess.center_world_mm - X), axis=1) <= 0
         reason[away & (reason == None)] = "its plate faces away from the guessed camera"  # noqa: E711
     W, H = camera_guess.width_px, camera_guess.height_px
     inside = np.all(np.isfinite(predicted), axis=1)

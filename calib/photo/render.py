@@ -136,7 +136,7 @@ def dot_visibility(camera: Camera, rig, *, dot_radius_mm: float = 5.0) -> Visibi
     dot_radius_mm : float
     """
     X, n, vertices, faces = _rig_parts(rig)
-    O = camera.centre_world_mm
+    O = camera.center_world_mm
     N = len(X)
     rim = boundary_points_world(X, n, dot_radius_mm, _OCCLUSION_RIM)
     samples = np.concatenate([X[:, None, :], rim], axis=1)  # (N, 9, 3)
@@ -187,7 +187,7 @@ def _plate_shading(camera: Camera, vertices, faces, shading: bool, albedo: float
     length = np.linalg.norm(normals, axis=1)
     normals /= np.where(length > 0, length, 1.0)[:, None]  # a degenerate (flattened) triangle faces nowhere
     centroids = tri.mean(axis=1)
-    O = camera.centre_world_mm
+    O = camera.center_world_mm
     facing = np.sum(normals * (O - centroids), axis=1) > 0
     depth = camera.to_camera(centroids)[:, 2]
     # Painter's order: far triangles first; every vertex of a drawn triangle must be in front.

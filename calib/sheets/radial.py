@@ -17,19 +17,19 @@ _M1P, _M2P = r"\mathbf{m}_1\cdot\mathbf{P}", r"\mathbf{m}_2\cdot\mathbf{P}"
 _A1, _A2 = r"\mathbf{a}_1", r"\mathbf{a}_2"
 
 SHEET = Sheet({
-    "center-given": Line("", "Distortion centre: given", _C + r" = (c_u, c_v)"),
-    "center-image": Line("", "Distortion centre: the image centre (W/2, H/2)", _C + r" = (W/2,\ H/2)"),
+    "center-given": Line("", "Distortion center: given", _C + r" = (c_u, c_v)"),
+    "center-image": Line("", "Distortion center: the image center (W/2, H/2)", _C + r" = (W/2,\ H/2)"),
     "center-linear": Line(
-        "5", "Distortion centre: (u0, v0) of the homogeneous linear estimate",
+        "5", "Distortion center: (u0, v0) of the homogeneous linear estimate",
         _C + r" = (u_0, v_0) = \rho^2(\mathbf{a}_1\cdot\mathbf{a}_3,\ \mathbf{a}_2\cdot\mathbf{a}_3)",
         "The linear method ignores distortion, so its principal point is itself biased by it."),
     "19": Line(
         "19", "Radial alignment: lambda scales (u, v) alike, so the observed point is on the line from the "
-              "centre through the ideal one",
+              "center through the ideal one",
         r"\lambda\begin{pmatrix}u\\ v\end{pmatrix} = \begin{pmatrix}\frac{" + _M1P + r"}{\mathbf{m}_3\cdot"
         + _P + r"}\\ \frac{" + _M2P + r"}{\mathbf{m}_3\cdot" + _P + r"}\end{pmatrix}\ \Rightarrow\ v("
         + _M1P + r") - u(" + _M2P + ") = 0",
-        "(u, v) are measured from the distortion centre (eq. 17 takes u0 = v0 = 0 there)."),
+        "(u, v) are measured from the distortion center (eq. 17 takes u0 = v0 = 0 there)."),
     "20": Line(
         "20", "Stack them: the {n} x 8 system Q n = 0",
         r"\mathcal{Q} = \begin{pmatrix}v_1\mathbf{P}_1^T & -u_1\mathbf{P}_1^T\\ \vdots & \vdots\\ "
@@ -42,11 +42,11 @@ SHEET = Sheet({
         "The smallest singular value is |Q n|: zero for exact data. A second one near zero would mean the "
         "rig does not fix m1, m2 (e.g. a planar rig)."),
     "21": Line(
-        "21", "Write m1 = (a1, b1), m2 = (a2, b2); like eq. (3), with u0 = v0 = 0 at the centre",
+        "21", "Write m1 = (a1, b1), m2 = (a2, b2); like eq. (3), with u0 = v0 = 0 at the center",
         r"\rho\begin{pmatrix}" + _A1 + "^T\\\\ " + _A2 + r"^T\end{pmatrix} = \begin{pmatrix}\alpha"
         r"\mathbf{r}_1^T - \alpha\cot\theta\,\mathbf{r}_2^T + u_0\mathbf{r}_3^T\\ \frac{\beta}{\sin\theta}"
         r"\mathbf{r}_2^T + v_0\mathbf{r}_3^T\end{pmatrix}",
-        "u0 = v0 = 0 because the pixels are measured from the distortion centre, which the lecture's model "
+        "u0 = v0 = 0 because the pixels are measured from the distortion center, which the lecture's model "
         "takes as the principal point."),
     "22": Line(
         "22", "Aspect ratio and skew from the norms and the dot product",
@@ -103,13 +103,13 @@ SHEET = Sheet({
 
 # Added to the Hartley normalization step (calib.normalization.normalization_step) when normalize is on.
 NORMALIZATION_NOTE = (
-    "Here the pixels are only scaled, about the distortion centre: a translation would break eq. (19). "
+    "Here the pixels are only scaled, about the distortion center: a translation would break eq. (19). "
     "The scale multiplies Q by s and leaves its condition as it is; the gain is the rig's.")
 
 # The note of the "sign" step; filled with S, epsilon, the points agreeing and their number.
 SIGN_NOTE = (
     "S = sum_i (u_i m1.P_i + v_i m2.P_i) = {S:+.4g}, so epsilon = {epsilon:+d}: then the ideal point "
-    "rho (m1.P, m2.P) / z lies on the observed point's side of the centre (lambda > 0, z > 0) for {agree} "
+    "rho (m1.P, m2.P) / z lies on the observed point's side of the center (lambda > 0, z > 0) for {agree} "
     "of {n} points. epsilon = {other:+d} satisfies eq. (20) equally well: it is the same camera turned "
     "by pi about its optical axis (r1, r2, t_x, t_y change sign, r3 does not), whose image is the point "
     "reflection of this one, so it would need lambda close to -1")

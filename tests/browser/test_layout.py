@@ -107,8 +107,8 @@ def test_the_3d_view_labels_both_cameras(browser, lab_server):
         for key, camera in (("true", result.true_camera), ("estimate", result.derivation.estimate.camera)):
             label, pyramid = nodes[f"label_{key}"], nodes[f"pyramid_{key}"]
             assert label.text == LABELS[key] and label.visible and pyramid.visible
-            # On its own pyramid, whose apex is the camera's centre.
-            np.testing.assert_allclose(pyramid.points[0, 0], camera.centre_world_mm * MM, atol=1e-5)
+            # On its own pyramid, whose apex is the camera's center.
+            np.testing.assert_allclose(pyramid.points[0, 0], camera.center_world_mm * MM, atol=1e-5)
             np.testing.assert_allclose(label.position, label_position(key, pyramid.points), atol=1e-6)
         # Drawn on the canvas: hiding the labels changes the pixels, showing them again restores them.
         page.wait_for_timeout(3000)
