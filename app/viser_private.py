@@ -14,6 +14,8 @@ viser's public API builds and updates a GUI; two things Calib Lab needs are not 
   keeps every part of an upload in memory until the declared number of parts
   has arrived, and takes any declared size and part count, so one browser
   could fill the server's memory for the whole class;
+- a cheaper cast in viser's property setter (:func:`use_cached_prop_casts`),
+  which a class pays once per follower and view on every lecturer update;
 
 Nothing else in the project touches a private name of viser (``tests/test_viser_private.py``
 checks that, and checks each internal used here on a real ``ViserServer``, naming
@@ -33,7 +35,8 @@ import viser
 log = logging.getLogger(__name__)
 
 __all__ = ["WEBSOCKET_SUBPROTOCOL", "stop_cross_client_sync", "control_id", "viewer_camera_message",
-           "gui_update_message", "UploadGuard", "upload_start_message", "upload_part_message"]
+           "gui_update_message", "UploadGuard", "upload_start_message", "upload_part_message",
+           "use_cached_prop_casts"]
 
 # The subprotocol viser's client asks for when it opens the websocket; the server
 # refuses a connection that names another viser version.
@@ -61,6 +64,67 @@ def stop_cross_client_sync(handle) -> None:
     impl = getattr(handle, "_impl", None)
     if impl is not None and hasattr(impl, "sync_cb"):
         impl.sync_cb = None
+
+
+def _cast_kind(hint):
+    """What viser's ``_cast_value_recursive`` does for ``hint``: a dtype to cast to, "uint8" or None (as is)."""
+    import numpy as np
+    import numpy.typing as npt
+
+    for dtype in (np.float16, np.float32, np.float64):
+        if hint == npt.NDArray[dtype]:
+            return dtype
+    return "uint8" if hint == npt.NDArray[np.uint8] else None
+
+
+def use_cached_prop_casts() -> bool:
+    """Resolve each property's type hint once, not on every assignment; the same casts as viser's.
+
+    Why: every ``handle.prop = value`` (an HTML view's content, a line set's
+    points, ...) goes through ``AssignablePropsBase._cast_value_recursive``
+    (``viser/_assignable_props_api.py``), which builds four numpy typing
+    aliases (``npt.NDArray[np.float16]`` ...) and compares the hint with each:
+    about 11 of the 35-45 microseconds of an assignment on this machine. A
+    class pays it per follower and view on every lecturer update
+    (``calib-lab bench --only class``). Here the comparison is made once per
+    hint and remembered; the cast itself is viser's: a dtype cast for a float
+    array hint, viser's ``colors_to_uint8`` for a uint8 colour, the value as
+    it is otherwise, and viser's own function for a tuple (its recursive case).
+
+    Returns whether it is in use: a viser without that method keeps its own
+    (the test names the change).
+    """
+    from viser import _assignable_props_api as api
+
+    base = getattr(api, "AssignablePropsBase", None)
+    original = getattr(base, "_cast_value_recursive", None)
+    if original is None or not hasattr(api, "colors_to_uint8"):
+        return False
+    if getattr(original, "calib_cached", False):
+        return True
+    kinds: dict = {}
+
+    def cast(self, hint, value, prop_name: str):
+        if isinstance(value, tuple):
+            return original(self, hint, value, prop_name)
+        try:
+            kind = kinds[hint]
+        except KeyError:
+            kind = kinds[hint] = _cast_kind(hint)
+        except TypeError:  # an unhashable hint: viser's own path
+            return original(self, hint, value, prop_name)
+        if kind is None:
+            return value
+        if kind == "uint8":
+            return api.colors_to_uint8(value) if "color" in prop_name else value
+        import numpy as np
+
+        return np.asarray(value).astype(kind)
+
+    cast.calib_cached = True
+    cast.original = original
+    base._cast_value_recursive = cast
+    return True
 
 
 def control_id(handle) -> str:
@@ -284,3 +348,7 @@ class UploadGuard:
         if connection is not None:
             connection.protocol.max_message_size = self.max_message_bytes
 
+
+
+# Every lab assigns through viser's property setter: the cheaper cast is in use wherever this module is.
+use_cached_prop_casts()

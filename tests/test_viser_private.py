@@ -157,3 +157,34 @@ def test_the_guard_drops_a_lying_upload_and_lets_an_honest_one_through(server):
         assert received == [b"abcdef"] and guard.in_flight() == 0
     finally:
         browser.close()
+
+
+def test_the_cached_prop_casts_give_viser_s_own_casts(server):
+    """Each kind of hint viser casts (float arrays, uint8 colours, tuples, plain values): the same value and type."""
+    import numpy as np
+    import numpy.typing as npt
+    from viser import _assignable_props_api as api
+
+    from app.viser_private import use_cached_prop_casts
+
+    assert use_cached_prop_casts(), "viser internal changed: AssignablePropsBase._cast_value_recursive"
+    cast = api.AssignablePropsBase._cast_value_recursive
+    assert getattr(cast, "calib_cached", False)
+    original = cast.original
+    handle = server.scene.add_frame("/cast-probe")
+    cases = [(npt.NDArray[np.float32], np.arange(6.0).reshape(2, 3), "points"),
+             (npt.NDArray[np.float16], [[1.0, 2.0]], "points"),
+             (npt.NDArray[np.float64], np.ones(3, np.float32), "position"),
+             (npt.NDArray[np.uint8], np.array([[0.5, 0.25, 1.0]]), "colors"),
+             (npt.NDArray[np.uint8], np.array([[1, 2, 3]], np.uint8), "mask"),
+             (str, "<p>x</p>", "content"), (float, 2.5, "thickness"), (bool, True, "visible"),
+             (tuple[float, ...], (1, 2.0), "position")]
+    for hint, value, name in cases:
+        for _ in range(2):  # the first call resolves the hint, the second uses what it remembered
+            got, want = cast(handle, hint, value, name), original(handle, hint, value, name)
+            assert type(got) is type(want), (hint, name)
+            if isinstance(want, np.ndarray):
+                assert got.dtype == want.dtype and np.array_equal(got, want), (hint, name)
+            else:
+                assert got == want, (hint, name)
+    handle.remove()

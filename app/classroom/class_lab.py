@@ -65,9 +65,10 @@ class ClassLab(BrowserLab):
         """Show the lecturer's result and setting (in the broadcast thread)."""
         if not self.following or result is None:
             return
-        ctl.sync_controls(self.controls, result.state, n_points=len(result.points_world_mm)
-                          if result.state.use_file else None)
-        BrowserLab._render(self, result)
+        with self.client.atomic():  # the controls and the views in one window: one wake-up of viser's loop
+            ctl.sync_controls(self.controls, result.state, n_points=len(result.points_world_mm)
+                              if result.state.use_file else None)
+            BrowserLab._render(self, result)
 
     # -- following ----------------------------------------------------------------------------
     def detach(self) -> None:

@@ -20,12 +20,17 @@ and both cameras.
 
 Per-scene things (mesh, fiducials' positions) are sent once per scene; each
 update sends only the cameras, the fiducials' colours (when they change) and
-the image plane's pose, size and dots.
+the image plane's pose, size and dots. The geometry of a result (pyramids,
+labels' positions, the image plane, its dots, the fiducials' colours, the
+rays) is computed once however many browsers show it (:func:`_shared`: a
+class's followers all show the lecturer's result), so each browser only
+costs its messages.
 """
 
 from __future__ import annotations
 
 import functools
+import weakref
 from dataclasses import dataclass, field
 
 import cv2
@@ -63,6 +68,24 @@ _LABEL_SCALE = {False: 1.4, True: 1.7}
 _DEFAULT_FOV_RAD = np.radians(50.0)
 # The words at the cameras (node name -> text); tests look for them.
 LABELS = {"true": "true camera", "estimate": "estimate"}
+
+
+# A result -> its geometry by name; an entry goes with its result.
+_GEOMETRY: "weakref.WeakKeyDictionary[LabResult, dict]" = weakref.WeakKeyDictionary()
+
+
+def _shared(result: LabResult, key, make):
+    """``make()``, computed once per ``result`` and ``key`` for every browser that shows that result.
+
+    The value must not be changed by its users: every browser gets the same object.
+    """
+    cache = _GEOMETRY.get(result)
+    if cache is None:
+        cache = _GEOMETRY.setdefault(result, {})
+    value = cache.get(key)
+    if value is None:
+        value = cache[key] = make()
+    return value
 
 
 @dataclass
@@ -269,7 +292,14 @@ def label_position(key: str, segments: np.ndarray) -> np.ndarray:
     return edge.mean(axis=0)
 
 
-def _camera_nodes(h: Scene3DHandles, true_cam: Camera | None, estimate: Camera | None, depth_mm: float) -> None:
+def _pyramid(key: str, cam: Camera, depth_mm: float) -> tuple[np.ndarray, tuple[float, float, float]]:
+    """A camera's pyramid in metres (float32, as sent) and its label's position."""
+    segs = (pyramid_segments(cam, depth_mm) * MM).astype(np.float32)
+    return segs, tuple(float(x) for x in label_position(key, segs))
+
+
+def _camera_nodes(h: Scene3DHandles, result: LabResult, true_cam: Camera | None, estimate: Camera | None,
+                  depth_mm: float) -> None:
     """The two pyramids (one line-segments node each: their widths differ) and their labels.
 
     The estimate's pyramid is ``_ESTIMATE_SCALE`` times deeper, so that it
@@ -285,14 +315,13 @@ def _camera_nodes(h: Scene3DHandles, true_cam: Camera | None, estimate: Camera |
                 _show(node, False)
             _show(label, False)
             continue
-        segs = (pyramid_segments(cam, depth) * MM).astype(np.float32)
+        segs, position = _shared(result, ("pyramid", key, depth), lambda: _pyramid(key, cam, depth))
         if node is None:
             h.nodes[f"pyramid_{key}"] = h.scene.add_line_segments(
                 f"/w/cameras/{key}", segs, colors=color, thickness=_LINE_PX[h.present][i], thickness_units="screen")
         else:
             node.points = segs
             _show(node)
-        position = tuple(float(x) for x in label_position(key, segs))
         if tuple(label.position) != position:
             label.position = position
         _show(label)
@@ -309,16 +338,8 @@ def _image_node(h: Scene3DHandles, result: LabResult, camera: Camera, depth_mm: 
     JPEG on every update; the quad's picture (the frame) changes only with
     the image size.
     """
-    W, H = camera.width_px, camera.height_px
-    R = camera.R_cam_world
-    ray = np.linalg.solve(camera.K, np.array([W / 2, H / 2, 1.0]))
-    center_cam = depth_mm * ray / ray[2]
-    pos = R.T @ (center_cam - camera.t_cam_world_mm) * MM
-    # The image's x along the camera's x, its y along the camera's y (down): viser's image quad
-    # shows the picture's top at its local -y, as OpenCV's frame wants.
-    wxyz = _wxyz(np.ascontiguousarray(R, dtype=float).tobytes())
-    width_m = W * depth_mm / camera.alpha * MM
-    height_m = H * depth_mm / (camera.beta / np.sin(camera.theta)) * MM
+    pos, wxyz, width_m, height_m, dots = _shared(result, ("image", depth_mm),
+                                                 lambda: _image_plane(result, camera, depth_mm))
     tex = _texture(result)
     node = h.nodes.get("image")
     pose = (tuple(pos), wxyz)
@@ -339,12 +360,27 @@ def _image_node(h: Scene3DHandles, result: LabResult, camera: Camera, depth_mm: 
         _show(node)
     h.image_size = (width_m, height_m)
     h.image_pose = pose
-    _image_dots(h, result, R, pos, width_m, height_m)
+    _image_dots(h, dots)
 
 
-def _image_dots(h: Scene3DHandles, result: LabResult, R: np.ndarray, center_m: np.ndarray, width_m: float,
-                height_m: float) -> None:
-    """The observed points inside the image, on the image plane (just in front of the quad)."""
+def _image_plane(result: LabResult, camera: Camera, depth_mm: float) -> tuple:
+    """The image quad's centre (m), its ``wxyz``, its width and height (m), and its dots (float32, m)."""
+    W, H = camera.width_px, camera.height_px
+    R = camera.R_cam_world
+    ray = np.linalg.solve(camera.K, np.array([W / 2, H / 2, 1.0]))
+    center_cam = depth_mm * ray / ray[2]
+    pos = R.T @ (center_cam - camera.t_cam_world_mm) * MM
+    # The image's x along the camera's x, its y along the camera's y (down): viser's image quad
+    # shows the picture's top at its local -y, as OpenCV's frame wants.
+    wxyz = _wxyz(np.ascontiguousarray(R, dtype=float).tobytes())
+    width_m = W * depth_mm / camera.alpha * MM
+    height_m = H * depth_mm / (camera.beta / np.sin(camera.theta)) * MM
+    return tuple(pos), wxyz, width_m, height_m, _dots_on_plane(result, R, pos, width_m, height_m)
+
+
+def _dots_on_plane(result: LabResult, R: np.ndarray, center_m: np.ndarray, width_m: float,
+                   height_m: float) -> np.ndarray:
+    """The observed points inside the image, on the image plane (just in front of the quad), float32 m."""
     W, H = result.width_px, result.height_px
     p = np.asarray(result.observed_px, float)
     p = p[(p[:, 0] >= 0) & (p[:, 0] < W) & (p[:, 1] >= 0) & (p[:, 1] < H)] if len(p) else p.reshape(0, 2)
@@ -354,7 +390,11 @@ def _image_dots(h: Scene3DHandles, result: LabResult, R: np.ndarray, center_m: n
     local[:, 0] = (p[:, 0] / W - 0.5) * width_m
     local[:, 1] = (p[:, 1] / H - 0.5) * height_m
     local[:, 2] = -_DOT_LIFT_M  # towards the camera's center, so the quad does not hide them
-    pts = (local @ R + center_m).astype(np.float32)  # R^T applied to each row: camera axes to world
+    return (local @ R + np.asarray(center_m)).astype(np.float32)  # R^T applied to each row: camera axes to world
+
+
+def _image_dots(h: Scene3DHandles, pts: np.ndarray) -> None:
+    """The image plane's dots (:func:`_dots_on_plane`)."""
     node = h.nodes.get("image_dots")
     if node is not None and len(node.points) == len(pts):
         node.points = pts
@@ -394,7 +434,7 @@ def update(h: Scene3DHandles, result: LabResult) -> None:
         h.rig = None
         est = result.derivation.estimate.camera if result.derivation is not None else None
         depth = _PYRAMID_FRACTION * float(np.linalg.norm(est.t_cam_world_mm)) if est is not None else 0.0
-        _camera_nodes(h, None, est, depth)
+        _camera_nodes(h, result, None, est, depth)
         _file_points(h, result)
         _frame_file(h, result, est)
         return
@@ -411,10 +451,10 @@ def update(h: Scene3DHandles, result: LabResult) -> None:
     est = None
     if result.derivation is not None and result.state.image_axes == "v-down":
         est = result.derivation.estimate.camera
-    _camera_nodes(h, cam, est, depth)
+    _camera_nodes(h, result, cam, est, depth)
     if result.observations is not None:
-        colors = _fiducial_colors(result)
-        if h.last_colors is None or not np.array_equal(colors, h.last_colors):
+        colors = _shared(result, "colors", lambda: _fiducial_colors(result))
+        if h.last_colors is not colors and (h.last_colors is None or not np.array_equal(colors, h.last_colors)):
             h.nodes["fiducials"].colors = colors
             h.last_colors = colors
     _rays(h, result, cam)
@@ -426,15 +466,20 @@ def _rays(h: Scene3DHandles, result: LabResult, cam: Camera) -> None:
         if node is not None:
             _show(node, False)
         return
-    X = result.points_world_mm[:: max(1, len(result.points_world_mm) // _MAX_RAYS)]
-    C = np.broadcast_to(cam.centre_world_mm, X.shape)
-    segs = (np.stack([C, X], axis=1) * MM).astype(np.float32)
+    segs = _shared(result, "rays", lambda: _ray_segments(result, cam))
     if node is None:
         h.nodes["rays"] = h.scene.add_line_segments("/w/true/rays", segs, colors=(120, 140, 190), thickness=1.0,
                                                     thickness_units="screen")
     else:
         node.points = segs
         _show(node)
+
+
+def _ray_segments(result: LabResult, cam: Camera) -> np.ndarray:
+    """Segments from the camera's centre to (at most ``_MAX_RAYS`` of) the points, float32 m."""
+    X = result.points_world_mm[:: max(1, len(result.points_world_mm) // _MAX_RAYS)]
+    C = np.broadcast_to(cam.centre_world_mm, X.shape)
+    return (np.stack([C, X], axis=1) * MM).astype(np.float32)
 
 
 def _file_points(h: Scene3DHandles, result: LabResult) -> None:
