@@ -18,6 +18,12 @@ process and of the workers (MB/min, a least-squares line through RSS samples
 after the first minute, or after the first half in a quick run).
 
 Targets on a 2-core machine: p95 <= 150 ms, zero errors, memory slope < 1 MB/min.
+
+What the section records of each render (the dragged controls' values, when
+it ended, its compute and render times) goes into arrays allocated and
+written before the clock starts (:class:`_Renders`): kept as the lab's
+``LabState`` objects (2.5 KB each once unpickled from a worker) it grew the
+very memory it measures by about 10 MB/min with 30 clients.
 """
 
 from __future__ import annotations
@@ -117,7 +123,45 @@ def _slope_mb_per_min(samples: list[tuple[float, float]], after_s: float) -> flo
     return float(np.polyfit(pts[:, 0] / 60.0, pts[:, 1], 1)[0])
 
 
-def _latencies(sent, shown) -> list[float]:
+class _Renders:
+    """One lab's renders, in arrays of a fixed ``capacity`` allocated and written up front.
+
+    Row ``i``: the dragged controls' values (:data:`DRAGS`' order) of render
+    ``i``'s state, its end time (``time.perf_counter``), its compute and render
+    times (ms). Renders beyond ``capacity`` are only counted (``extra``).
+    """
+
+    def __init__(self, capacity: int):
+        self.values = np.full((capacity, len(DRAGS)), np.nan)
+        self.times = np.full((capacity, 3), np.nan)  # end, compute ms, render ms
+        self.n = 0
+        self.extra = 0
+
+    def add(self, state, end: float, compute_ms: float, render_ms: float) -> None:
+        i = self.n
+        if i == len(self.times):
+            self.extra += 1
+            return
+        for k, (name, _, _) in enumerate(DRAGS):
+            self.values[i, k] = getattr(state, name)
+        self.times[i] = (end, compute_ms, render_ms)
+        self.n = i + 1
+
+    def shows(self, name: str) -> list[tuple[float, float]]:
+        """(value of control ``name``, end time) of each render, in order."""
+        k = [d[0] for d in DRAGS].index(name)
+        return list(zip(self.values[: self.n, k].tolist(), self.times[: self.n, 0].tolist()))
+
+    def column(self, j: int) -> np.ndarray:
+        return self.times[: self.n, j]
+
+
+def _capacity(duration_s: float) -> int:
+    """Renders one lab can make: at most one per message its client sends (a drag's, a method's, a scene's)."""
+    return int(duration_s * (DRAG_HZ + 2.0 / PHASE_S)) + 64
+
+
+def _latencies(sent, shown: list[_Renders]) -> list[float]:
     """Per value sent: time to the first render showing it or a later value of the same control.
 
     Values never repeat within a client and control, so a render shows message
@@ -130,7 +174,7 @@ def _latencies(sent, shown) -> list[float]:
         for name in {m[0] for m in msgs}:
             seq = [(value, t) for field, value, t in msgs if field == name]
             index = {value: j for j, (value, _) in enumerate(seq)}
-            shows = [(index.get(getattr(state, name), -1), t_end) for state, t_end in renders]
+            shows = [(index.get(value, -1), t_end) for value, t_end in renders.shows(name)]
             r = 0
             for j, (_, t_sent) in enumerate(seq):
                 while r < len(shows) and (shows[r][1] < t_sent or shows[r][0] < j):
@@ -153,9 +197,7 @@ def soak(n_clients: int, duration_s: float, *, steady_after_s: float) -> dict:
     try:
         with clients_in_child(server, _clients_process, n_clients, duration_s, timeout_s=_CONNECT_TIMEOUT_S) as (
                 here, labs):
-            shown: list[list[tuple[object, float]]] = [[] for _ in labs]
-            render_ms: list[float] = []
-            compute_ms: list[float] = []
+            shown = [_Renders(_capacity(duration_s)) for _ in labs]
             for i, lab in enumerate(labs):
                 real = lab._render
 
@@ -163,9 +205,7 @@ def soak(n_clients: int, duration_s: float, *, steady_after_s: float) -> dict:
                     t = time.perf_counter()
                     real(result)
                     end = time.perf_counter()
-                    out.append((result.state, end))
-                    render_ms.append((end - t) * 1e3)
-                    compute_ms.append(result.compute_ms)
+                    out.add(result.state, end, result.compute_ms, (end - t) * 1e3)
 
                 lab.session._render = render
             errors0 = sum(lab.session.errors for lab in labs)
@@ -193,9 +233,10 @@ def soak(n_clients: int, duration_s: float, *, steady_after_s: float) -> dict:
             stop.set()
             sampler.join(5.0)
             return {"latencies_s": _latencies(sent, shown), "sent": sum(len(s) for s in sent),
-                    "rendered": sum(len(r) for r in shown), "clients": n_clients, "duration_s": duration_s,
+                    "rendered": sum(r.n + r.extra for r in shown), "clients": n_clients, "duration_s": duration_s,
                     "errors": sum(lab.session.errors for lab in labs) - errors0 + failed,
-                    "render_ms": render_ms, "compute_ms": compute_ms, "bytes": n_bytes,
+                    "render_ms": np.concatenate([r.column(2) for r in shown]),
+                    "compute_ms": np.concatenate([r.column(1) for r in shown]), "bytes": n_bytes,
                     "server_cpu_s": time.process_time() - cpu0, "pool_cpu_s": pool_cpu_s(server) - pool0,
                     "slope_server": _slope_mb_per_min(samples["server"], steady_after_s),
                     "slope_workers": _slope_mb_per_min(samples["workers"], steady_after_s),
