@@ -77,7 +77,8 @@ _GEOMETRY: "weakref.WeakKeyDictionary[LabResult, dict]" = weakref.WeakKeyDiction
 def _shared(result: LabResult, key, make):
     """``make()``, computed once per ``result`` and ``key`` for every browser that shows that result.
 
-    The value must not be changed by its users: every browser gets the same object.
+    The value must not be changed by its users: every browser gets the same object (its arrays
+    are read-only: :func:`_frozen`).
     """
     cache = _GEOMETRY.get(result)
     if cache is None:
@@ -86,6 +87,11 @@ def _shared(result: LabResult, key, make):
     if value is None:
         value = cache[key] = make()
     return value
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
 
 
 @dataclass
@@ -294,7 +300,7 @@ def label_position(key: str, segments: np.ndarray) -> np.ndarray:
 
 def _pyramid(key: str, cam: Camera, depth_mm: float) -> tuple[np.ndarray, tuple[float, float, float]]:
     """A camera's pyramid in metres (float32, as sent) and its label's position."""
-    segs = (pyramid_segments(cam, depth_mm) * MM).astype(np.float32)
+    segs = _frozen((pyramid_segments(cam, depth_mm) * MM).astype(np.float32))
     return segs, tuple(float(x) for x in label_position(key, segs))
 
 
@@ -390,7 +396,7 @@ def _dots_on_plane(result: LabResult, R: np.ndarray, center_m: np.ndarray, width
     local[:, 0] = (p[:, 0] / W - 0.5) * width_m
     local[:, 1] = (p[:, 1] / H - 0.5) * height_m
     local[:, 2] = -_DOT_LIFT_M  # towards the camera's center, so the quad does not hide them
-    return (local @ R + np.asarray(center_m)).astype(np.float32)  # R^T applied to each row: camera axes to world
+    return _frozen((local @ R + np.asarray(center_m)).astype(np.float32))  # R^T applied to each row: camera axes to world
 
 
 def _image_dots(h: Scene3DHandles, pts: np.ndarray) -> None:
@@ -453,7 +459,7 @@ def update(h: Scene3DHandles, result: LabResult) -> None:
         est = result.derivation.estimate.camera
     _camera_nodes(h, result, cam, est, depth)
     if result.observations is not None:
-        colors = _shared(result, "colors", lambda: _fiducial_colors(result))
+        colors = _shared(result, "colors", lambda: _frozen(_fiducial_colors(result)))
         if h.last_colors is not colors and (h.last_colors is None or not np.array_equal(colors, h.last_colors)):
             h.nodes["fiducials"].colors = colors
             h.last_colors = colors
@@ -479,7 +485,7 @@ def _ray_segments(result: LabResult, cam: Camera) -> np.ndarray:
     """Segments from the camera's centre to (at most ``_MAX_RAYS`` of) the points, float32 m."""
     X = result.points_world_mm[:: max(1, len(result.points_world_mm) // _MAX_RAYS)]
     C = np.broadcast_to(cam.centre_world_mm, X.shape)
-    return (np.stack([C, X], axis=1) * MM).astype(np.float32)
+    return _frozen((np.stack([C, X], axis=1) * MM).astype(np.float32))
 
 
 def _file_points(h: Scene3DHandles, result: LabResult) -> None:
