@@ -23,7 +23,8 @@ What the section records of each render (the dragged controls' values, when
 it ended, its compute and render times) goes into arrays allocated and
 written before the clock starts (:class:`_Renders`): kept as the lab's
 ``LabState`` objects (2.5 KB each once unpickled from a worker) it grew the
-very memory it measures by about 10 MB/min with 30 clients.
+very memory it measures by about 10 MB/min with 30 clients. The samples
+end when the clients are done, before their record of what they sent arrives.
 """
 
 from __future__ import annotations
@@ -227,11 +228,13 @@ def soak(n_clients: int, duration_s: float, *, steady_after_s: float) -> dict:
                        for lab in labs])
             if not here.poll(duration_s + _CONNECT_TIMEOUT_S):
                 raise RuntimeError("the headless clients did not finish")
+            # The clients are done: the memory samples end before their record of what was sent
+            # (about 70,000 tuples, 10 MB once unpickled) arrives, which is the bench's, not the server's.
+            stop.set()
+            sampler.join(5.0)
             sent, failed, n_bytes = here.recv()
             for lab in labs:
                 lab.session.wait_idle(_CONNECT_TIMEOUT_S)
-            stop.set()
-            sampler.join(5.0)
             return {"latencies_s": _latencies(sent, shown), "sent": sum(len(s) for s in sent),
                     "rendered": sum(r.n + r.extra for r in shown), "clients": n_clients, "duration_s": duration_s,
                     "errors": sum(lab.session.errors for lab in labs) - errors0 + failed,
