@@ -16,7 +16,6 @@ from scenes import DEFAULT_SCENE, Rig, load_scene
 
 from .browser_lab import BrowserLab
 from .lab.pool import ComputePool
-from .lab.heap import fix_mmap_threshold
 from .views.pages import prerender
 
 __all__ = ["LabServer"]
@@ -72,7 +71,6 @@ class LabServer:
         import viser
 
         load_scene(scene)  # an unknown scene is a CalibError now, not in every browser
-        fix_mmap_threshold()  # the messages' large buffers must not fragment the heap (app.lab.heap)
         _check_address(host)
         self.scene, self.data, self.rig, self.homework = scene, data, rig, homework
         # Class mode (calib-lab serve --class): every lab is a ClassLab of this Classroom.
