@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from .camera import Camera
-from .rotation import matrix_from_rotvec
+from .rotation import nearest_rotation
 from .uncertainty import predicted_covariance
 
 __all__ = ["principal_point_warning", "principal_point_sigma_px", "MAX_FRACTION", "QUANTIZATION_SIGMA_PX"]
@@ -34,35 +34,23 @@ __all__ = ["principal_point_warning", "principal_point_sigma_px", "MAX_FRACTION"
 MAX_FRACTION = 0.02
 # The standard deviation of a uniform rounding to whole pixels.
 QUANTIZATION_SIGMA_PX = 1.0 / np.sqrt(12.0)
-_INTRINSICS = ("alpha", "beta", "theta", "u0", "v0")
-
-
-def _projections(camera: Camera, points_world_mm: np.ndarray, params: np.ndarray) -> np.ndarray:
-    """The 2n ideal pixel coordinates of the pinhole camera with ``params`` changed by the given offsets."""
-    d_intr, d_rot, d_t = params[:5], params[5:8], params[8:]
-    cam = camera.replace(**{n: getattr(camera, n) + d for n, d in zip(_INTRINSICS, d_intr)},
-                         R_cam_world=matrix_from_rotvec(d_rot) @ camera.R_cam_world,
-                         t_cam_world_mm=camera.t_cam_world_mm + d_t, kappa=())
-    return cam.project_ideal(points_world_mm)[0].ravel()
 
 
 def _jacobian(camera: Camera, points_world_mm: np.ndarray) -> np.ndarray:
-    """d pixels / d (alpha, beta, theta, u0, v0, omega, t) by central differences, (2n, 11).
+    """d pixels / d (alpha, beta, theta, u0, v0, omega, t) of the pinhole camera, (2n, 11).
 
-    Each step is relative to its parameter's scale (pixels, radians, mm of
-    the camera's depth), so the differences stay well above rounding at any
-    distance.
+    refine's analytic Jacobian (:func:`calib.methods.refine.model_and_jacobian`,
+    q = 0) at the nearest rotation (a linear R is orthonormal only up to noise).
+    The marginal variance of u0, v0 does not depend on how the rotation is
+    parametrized.
     """
-    depth = max(float(np.linalg.norm(camera.t_cam_world_mm)), 1.0)
-    scale = np.array([camera.alpha, camera.beta, 1.0, camera.alpha, camera.beta, 1.0, 1.0, 1.0,
-                      depth, depth, depth])
-    steps = 1e-6 * scale
-    columns = []
-    for k, h in enumerate(steps):
-        e = np.zeros(11)
-        e[k] = h
-        columns.append((_projections(camera, points_world_mm, e) - _projections(camera, points_world_mm, -e)) / (2 * h))
-    return np.column_stack(columns)
+    from .methods import refine
+
+    if np.linalg.det(camera.R_cam_world) <= 0:  # a mirrored pairing: no rotation, no covariance
+        return np.full((2 * len(points_world_mm), 11), np.nan)
+    pinhole = camera.replace(R_cam_world=nearest_rotation(camera.R_cam_world), kappa=(), center_px=None)
+    _, J = refine.model_and_jacobian(refine.params_from_camera(pinhole, 0)[None], points_world_mm, 0)
+    return J[0].reshape(2 * len(points_world_mm), -1)
 
 
 def principal_point_sigma_px(camera: Camera, points_world_mm, sigma_px: float) -> tuple[float, float]:

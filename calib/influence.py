@@ -84,14 +84,15 @@ def influence(derivation: Derivation, points_world_mm: np.ndarray) -> np.ndarray
     except np.linalg.LinAlgError:
         return np.full(n, np.nan)
     r = derivation.estimate.residuals_px
-    H = np.einsum("nai,ij,nbj->nab", J, N_inv, J)  # (n, 2, 2) diagonal blocks of the hat matrix
+    JN = (Jf @ N_inv).reshape(n, 2, -1)  # J_i (J^T J)^-1, two rows per point
+    H = JN @ J.transpose(0, 2, 1)  # (n, 2, 2) diagonal blocks of the hat matrix
     I_minus_H = np.eye(2) - H
     ok = np.linalg.det(I_minus_H) > 1e-12
     e = np.zeros_like(r)
     e[ok] = np.linalg.solve(I_minus_H[ok], r[ok][..., None])[..., 0]
-    delta = np.einsum("ij,naj,na->ni", N_inv, J, e)  # (n, p): each point's pull on the parameters
+    delta = (JN * e[..., None]).sum(axis=1)  # (n, p): each point's pull on the parameters, (J^T J)^-1 J_i^T e_i
     # sum_j |J_j delta_i|^2 = delta_i^T (J^T J) delta_i: the rig's reprojection change, never formed (n x 2n).
-    shift = np.sqrt(np.einsum("ni,ij,nj->n", delta, N, delta) / n)
+    shift = np.sqrt(np.sum((delta @ N) * delta, axis=1) / n)
     shift[~ok] = np.inf  # a point the fit passes through exactly alone: removing it changes the fit most
     return shift
 
