@@ -31,7 +31,7 @@ from .lab.result import LabResult
 from .lab.session import LabSession
 from .lab.state import LabState
 from .views import derivation_panel, experiment_tab, image_view, results_table, scene3d, status
-from .views import instruments_view, lessons_tab, photo_view
+from .views import instruments_view, lessons_tab, opencv_panel, photo_view
 from .views.style import COLORS, canvas_share, esc, page_css
 from .viser_private import UploadGuard
 
@@ -56,18 +56,44 @@ def _swatch(key: str, words: str) -> str:
 
 
 # The colours named here are the views' own (app.views.style.COLORS), so words and drawing agree.
-INTRO_HTML = f"""<div class="cl"><details class="cl-intro" data-calib="intro">
-<summary>What am I looking at?</summary>
-<p><b>What you are looking at.</b> In 3D, the {_swatch("true_camera", "true camera")} (a dark blue pyramid)
-photographs a rig of dots; the {_swatch("recovered_camera", "estimate")} (the orange pyramid, drawn a little
+_SYNTHETIC_LOOK = f"""<p><b>What you are looking at.</b> In 3D, the {_swatch("true_camera", "true camera")} (a dark blue
+pyramid) photographs a rig of dots; the {_swatch("recovered_camera", "estimate")} (the orange pyramid, drawn a little
 larger so that both show when they agree) is what the method recovers. Left, top: the image.
 {_swatch("observed", "Blue circles")} are the observed dots (with noise), {_swatch("reprojected", "red dots")}
 are where the estimate puts them, and {_swatch("residual", "green lines")} are the residuals, magnified (the
 gain is in the legend). Left, below: the lecture's derivation with the live numbers.</p>
 <p><b>Try this.</b> Drag <i>alpha</i> and watch α of eq. (8) follow it. Raise the <i>noise</i>: the RMS and
 the smallest singular value grow. Set <i>kappa1</i> = 0.3: a linear method cannot fit distortion (see the
-radial residuals). Choose the scene <i>plane</i>: a planar rig breaks eq. (2).</p>
-</details></div>"""
+radial residuals). Choose the scene <i>plane</i>: a planar rig breaks eq. (2).</p>"""
+
+
+def _file_look(source: str) -> str:
+    return (f"""<p><b>What you are looking at.</b> Measured correspondences from <b>{esc(source)}</b>: no true
+camera exists, so nothing is compared with a truth. In 3D, the file's rig points and the
+{_swatch("recovered_camera", "estimate")} (the orange pyramid) that the method recovers from them. Left, top: the
+image. {_swatch("observed", "Blue circles")} are the file's pixels, {_swatch("reprojected", "red dots")} are where
+the estimate puts the rig points, and {_swatch("residual", "green lines")} are the residuals, magnified (the gain
+is in the legend): they are the only evidence of how good the calibration is.</p>
+<p><b>Try this.</b> Switch the <i>method</i> and compare the RMS; under <i>refine</i>, add distortion terms and
+see whether the residuals lose their radial pattern. Untick <i>use the points file</i> to go back to the
+synthetic camera.</p>""")
+
+
+def intro_html(source: str | None = None) -> str:
+    """The collapsible "what am I looking at?", for the synthetic camera or for the points file ``source``.
+
+    With a file in use a line above it says so, visible with the intro closed.
+    """
+    head = ("" if source is None else
+            f'<p class="cl-note" data-calib="intro-file">Calibrating from the points file <b>{esc(source)}</b>: '
+            "there is no true camera.</p>")
+    body = _SYNTHETIC_LOOK if source is None else _file_look(source)
+    return (f'<div class="cl">{head}<details class="cl-intro" data-calib="intro" '
+            f'data-mode="{"synthetic" if source is None else "file"}">'
+            f"<summary>What am I looking at?</summary>\n{body}\n</details></div>")
+
+
+INTRO_HTML = intro_html()
 
 
 def _window_aspect(client) -> float:
@@ -112,7 +138,8 @@ class BrowserLab:
         state = LabState.from_scene(scene, use_file=data is not None)
         # The controls panel (viser's main panel), docked right.
         self.style = gui.add_html(f"<style>{page_css(present)}</style>")
-        gui.add_html(INTRO_HTML)
+        self.intro = gui.add_html(INTRO_HTML)
+        self.intro_source: str | None = None
         self.present = gui.add_checkbox("presentation mode", initial_value=bool(present),
                                         hint="Larger words, dots and lines, for the back row of a lecture hall")
         self.present.on_update(lambda event: self.set_presentation(self.present.value))
@@ -133,6 +160,8 @@ class BrowserLab:
             self.derivation = derivation_panel.build(gui)
         with self.info_panel.add_tab("Results"):
             self.results = results_table.build(gui)
+            self.opencv = opencv_panel.build(gui, on_download=lambda: self.session.submit(self._download_opencv),
+                                             on_compare=lambda: self.session.submit(self._compare_opencv))
             self.instruments = instruments_view.build(gui)
         with self.info_panel.add_tab("Experiment"):
             self.experiment = experiment_tab.build(gui, self.run_experiment)
@@ -162,16 +191,26 @@ class BrowserLab:
     # -- views ------------------------------------------------------------------------------
     def _render(self, result: LabResult) -> None:
         with self.client.atomic():
+            self._show_intro(result)
             image_view.update(self.image, result)
             status.update(self.status, result)
             derivation_panel.update(self.derivation, result)
             results_table.update(self.results, result)
+            opencv_panel.update(self.opencv, result)
             instruments_view.update(self.instruments, result)
             lessons_tab.update(self.lessons, result)
             photo_view.update(self.photo, result)
             scene3d.update(self.scene, result)
             ctl.show_method_options(self.controls, result.method_options)
             ctl.show_setting(self.controls, result.state)
+
+    def _show_intro(self, result: LabResult) -> None:
+        """The intro speaks of the points file while one is in use, of the synthetic camera otherwise."""
+        data = self.session.data
+        source = data.source if result.state.use_file and result.rig is None and data is not None else None
+        if source != self.intro_source:
+            self.intro.content = intro_html(source)
+            self.intro_source = source
 
     def set_presentation(self, on: bool) -> None:
         """Presentation mode on or off: the page's CSS and the 3D view's line widths."""
@@ -281,6 +320,27 @@ class BrowserLab:
                                              "There is no truth for real data.")
         self.controls.use_file.disabled = False
         self.controls.use_file.value = self.session.state.use_file
+
+    def _download_opencv(self) -> None:
+        """Send the current estimate as an OpenCV FileStorage file, and say what k1..k3 it took."""
+        result = self.session.last_result
+        try:
+            name, content, words = opencv_panel.export(result)
+        except CalibError as exc:
+            opencv_panel.show_error(self.opencv, str(exc), result)
+            return
+        self.client.send_file_download(name, content, save_immediately=True)
+        opencv_panel.show(self.opencv, words, result)
+
+    def _compare_opencv(self) -> None:
+        """OpenCV's calibrateCamera on the lab's points, beside the current estimate."""
+        result = self.session.last_result
+        try:
+            words = opencv_panel.compare(result)
+        except CalibError as exc:
+            opencv_panel.show_error(self.opencv, str(exc), result)
+            return
+        opencv_panel.show(self.opencv, words, result)
 
     def _experiment(self) -> None:
         h = self.experiment

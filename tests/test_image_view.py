@@ -15,7 +15,7 @@ import pytest
 
 from app.lab.compute import compute
 from app.lab.state import LabState
-from app.views.image_view import AUTO_TARGET_PX, MAX_GAIN, render_svg
+from app.views.image_view import AUTO_TARGET_PX, MAX_GAIN, pulling_points, render_svg
 
 
 def _drawn_lengths_px(html: str) -> np.ndarray:
@@ -54,3 +54,54 @@ def test_the_residual_control_multiplies_the_automatic_gain():
     doubled = render_svg(compute(base.replace(residual_gain=2 * base.residual_gain)))
     assert _gain(doubled) == pytest.approx(2 * g1, rel=0.05)
     assert "(auto × 2)" in doubled
+
+
+def _ring_centers_px(html: str) -> np.ndarray:
+    """The centres of the influence rings: each ring is ``M x y m-r 0a...``, its centre at (x, y)."""
+    path = re.search(r'class="cl-m cl-m-influence"[^>]*d="([^"]*)"', html).group(1)
+    return np.array([[float(x), float(y)] for x, y in re.findall(r"M(-?\d+) (-?\d+)m", path)]) / 10.0
+
+
+def test_a_failed_method_draws_no_words_over_the_dots():
+    result = compute(LabState.from_scene("plane"))
+    assert result.derivation is None and result.error
+    html = render_svg(result)
+    assert "no estimate" not in html.lower()
+    assert 'data-calib="rms-svg"' not in html  # nothing on a plate over the image
+    assert "cl-m-dot" not in html and "cl-m-influence" not in html
+    assert f"observed ({len(result.observed_px)})" in html  # the data is still drawn
+
+
+def test_a_swapped_pair_of_points_is_ringed_as_pulling_the_fit():
+    from calib.pointsfile import parse_points
+
+    base = LabState.from_scene(sigma_px=0.3)
+    r0 = compute(base)
+    uv = r0.observed_px.copy()
+    far = np.argsort(np.linalg.norm(uv - uv.mean(axis=0), axis=1))[-2:]  # two points far apart, swapped
+    uv[far] = uv[far[::-1]]
+    text = "\n".join(" ".join(f"{x:.6f}" for x in (*X, *p)) for X, p in zip(r0.points_world_mm, uv))
+    result = compute(base.replace(use_file=True), parse_points(text, source="swapped.txt"))
+    html = render_svg(result)
+    centers = _ring_centers_px(html)
+    ringed = [int(np.argmin(np.linalg.norm(uv - c, axis=1))) for c in centers]
+    assert set(far.tolist()) & set(ringed)  # the culprit is among the rings
+    assert ringed == [int(i) for i in pulling_points(result)]
+    assert "pulls the fit most" in html
+
+
+def test_the_rings_read_the_results_diagnosis():
+    import dataclasses
+
+    from calib.influence import PointInfluence
+
+    result = compute(LabState.from_scene(sigma_px=0.5))
+    planted = tuple(PointInfluence(i, 1.0, 9.0 - i) for i in (7, 3, 11))
+    html = render_svg(dataclasses.replace(result, diagnosis=((), planted)))
+    assert re.search(r'cl-m-influence"[^>]*data-points="7 3 11"', html)
+    assert np.allclose(_ring_centers_px(html), np.round(result.observed_px[[7, 3, 11]], 1), atol=0.051)
+
+
+def test_no_rings_where_no_point_pulls_visibly():
+    html = render_svg(compute(LabState.from_scene(sigma_px=0.0)))
+    assert "cl-m-influence" not in html and "pulls the fit most" not in html

@@ -71,3 +71,19 @@ def test_points_file_table_has_no_truth_and_no_influence_failure():
     r = compute(s.replace(use_file=True), parse_points(text, source="t.txt"))
     html = render_html(r)
     assert "Real data" in html and 'data-kind="true"' not in html and "Largest residuals" in html
+
+
+def test_the_influence_list_reads_the_results_diagnosis():
+    import dataclasses
+
+    from calib.influence import PointInfluence, diagnose
+
+    r = compute(LabState.from_scene(sigma_px=0.5))
+    by_residual, by_influence = diagnose(r.derivation, r.points_world_mm, 5)  # what compute stored, independently
+    assert [p.index for p in r.diagnosis[1]] == [p.index for p in by_influence]
+    assert [p.index for p in r.diagnosis[0]] == [p.index for p in by_residual]
+    planted = (PointInfluence(4, 2.5, 0.25),)
+    html = render_html(dataclasses.replace(r, diagnosis=(planted, planted)))
+    assert re.findall(r'data-kind="(residual|influence)" data-point="(\d+)"', html) == [("residual", "4"),
+                                                                                       ("influence", "4")]
+    assert "Largest influence" not in render_html(dataclasses.replace(r, diagnosis=None))

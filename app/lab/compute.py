@@ -28,6 +28,7 @@ import numpy as np
 
 from calib.conventions import mirror_world, pixels_in_axes
 from calib.errors import CalibError
+from calib.influence import diagnose
 from calib.methods import METHODS, solve
 from calib.observations import observe
 from calib.pointsfile import PointsFile
@@ -45,6 +46,8 @@ __all__ = ["LabResult", "ParamRow", "METHODS", "LAB_OPTIONS", "compute", "true_c
 
 # The method options the lab has controls for (a method gets those among its own options).
 LAB_OPTIONS = ("normalize", "distortion_terms", "center_from", "center")
+# How many points the diagnosis names (largest residuals, largest influence).
+DIAGNOSED_POINTS = 5
 
 
 def compute(state: LabState, data: PointsFile | None = None, *, rig: Rig | None = None) -> LabResult:
@@ -96,7 +99,18 @@ def _solve(state: LabState, X: np.ndarray, uv_vdown: np.ndarray, labels=None) ->
         return (dict(derivation=None, reprojected_px=None, error=str(exc), failed_steps=tuple(exc.steps),
                      options=options, method_options=names), failure_moments(state.method, exc, state.max_points))
     reprojected = pixels_in_axes(d.estimate.reprojected_px, state.height_px, state.image_axes)
-    return dict(derivation=d, reprojected_px=reprojected, options=options, method_options=names), []
+    return dict(derivation=d, reprojected_px=reprojected, options=options, method_options=names,
+                diagnosis=_diagnosis(d, X)), []
+
+
+def _diagnosis(d, X: np.ndarray):
+    """The points that pull the fit (:func:`calib.influence.diagnose`), or None where it cannot be had."""
+    if not len(X):
+        return None
+    try:
+        return diagnose(d, X, DIAGNOSED_POINTS)
+    except (CalibError, np.linalg.LinAlgError, ValueError):
+        return None
 
 
 def _compute_scene(state: LabState, rig: Rig) -> LabResult:

@@ -8,6 +8,7 @@ import numpy as np
 
 from calib.camera import Camera
 from calib.derivation import Derivation, Step
+from calib.influence import PointInfluence
 from calib.observations import Observations
 from scenes import Rig
 
@@ -60,6 +61,12 @@ class LabResult:
     compute_ms : float
     photo : Photo or None
         The photograph and its dots when the points come from one (:mod:`app.lab.photo`).
+    diagnosis : tuple or None
+        ``(largest residuals, largest influence)``, each a tuple of
+        :class:`calib.influence.PointInfluence` (indices into the points given
+        to the method), from :func:`calib.influence.diagnose`; computed once in
+        :mod:`app.lab.compute` for the results table and the image view's
+        rings. None without an estimate or when it could not be computed.
     prerendered : dict
         View name -> its content, rendered from this result where it was computed
         (a worker process: :class:`app.lab.pool.ComputePool`), so that the server
@@ -84,6 +91,7 @@ class LabResult:
     method_options: tuple[str, ...] = ()
     compute_ms: float = 0.0
     photo: "Photo | None" = None
+    diagnosis: tuple[tuple[PointInfluence, ...], tuple[PointInfluence, ...]] | None = None
     prerendered: dict = field(default_factory=dict)
 
     @property

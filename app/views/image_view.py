@@ -6,7 +6,9 @@ automatic gain (the median residual drawn about 25 px long whatever the noise;
 the lab's residual control multiplies it, its default being x 1; the gain is
 written in the legend), the RMS in the corner. Points that project outside the image are
 grey crosses; the counts of those and of the points behind the camera are said
-in words.
+in words. The points that pull the fit most (the largest leave-one-out
+influence, ``LabResult.diagnosis``) are ringed. A failed method draws no
+estimate and no words over the dots: the status says what failed.
 
 Rendering: an SVG inside ``add_html``. Measured on this 2-core machine (491
 points): building the SVG string takes about 1.3 ms (one ``<path>`` per kind of
@@ -31,8 +33,8 @@ from calib.conventions import ImageAxes
 from .html_view import HtmlViewHandles, build_html, show
 from .style import COLORS, esc
 
-__all__ = ["build", "update", "render_svg", "residual_gain", "typical_residual_px", "MAX_DRAWN_POINTS",
-           "AUTO_TARGET_PX", "MAX_GAIN"]
+__all__ = ["build", "update", "render_svg", "residual_gain", "typical_residual_px", "pulling_points",
+           "MAX_DRAWN_POINTS", "AUTO_TARGET_PX", "MAX_GAIN", "RINGED_POINTS"]
 
 NAME = "image"  # its key in LabResult.prerendered (app.views.pages)
 
@@ -43,6 +45,12 @@ MAX_DRAWN_POINTS = 2500
 _CIRCLE_R = 5.5
 # A mark's kind -> its colour in COLORS (the others are named alike).
 _MARK_COLOR = {"dot": "reprojected"}
+# The rings around the points that pull the fit most: how many, and their radius in observed circles.
+RINGED_POINTS = 3
+_RING_SCALE = 2.3
+# A pull under this (px, RMS over the rig) moves nothing a student could see: such points are not ringed
+# (at noise 0 every influence is round-off).
+_MIN_PULL_PX = 0.01
 # The margin around the image, a fraction of its size: crosses for points just outside show there.
 _PAD = 0.05
 # The automatic gain draws the median residual this long, in image pixels at 768 px width (about as
@@ -202,12 +210,14 @@ def render_svg(result: LabResult) -> str:
         parts.append(_marks(_circles(observed[idx[outlier[idx]]], _CIRCLE_R * 1.6 * s), "outlier"))
     if rep_all is not None and len(idx):
         parts.append(_marks(_dots(rep_all[idx]), "dot"))
+    pulling = pulling_points(result)
+    if len(pulling):
+        parts.append(_marks(_circles(observed[pulling], _CIRCLE_R * _RING_SCALE * s), "influence",
+                            extra=f'data-points="{" ".join(map(str, pulling.tolist()))}"'))
     parts.append("</svg>")
     rms = result.rms_px
-    rms_text = f"RMS {rms:.3f} px" if rms is not None else "no estimate"
-    # The RMS in the corner on a white plate; a failure says so there too, never over the dots.
-    plate = (f'<div class="cl-rms{" cl-rms-none" if rms is None else ""}" data-calib="rms-svg">'
-             f'{esc(rms_text)}</div>')
+    # The RMS in the corner on a white plate; a failure draws nothing there (the status says it).
+    plate = "" if rms is None else f'<div class="cl-rms" data-calib="rms-svg">{esc(f"RMS {rms:.3f} px")}</div>'
     aspect = f"{(W + 2 * mx) / (H + 2 * my):.4f}"
     box = (f'<div class="cl-imgframe"><div class="cl-imgbox" style="--cl-aspect:{aspect}">' + "".join(parts)
            + _image_frame(W, H, v_up) + plate + "</div></div>")
@@ -215,10 +225,22 @@ def render_svg(result: LabResult) -> str:
     return (f'<div class="cl cl-imageview" data-calib="image-view" data-rms="{value}" data-n="{len(observed)}" '
             f'data-gain="{gain:g}">'
             f'<span data-calib="rms" data-value="{value}" hidden></span>' + box
-            + _legend(result, len(idx), gain) + "</div>")
+            + _legend(result, len(idx), gain, len(pulling)) + "</div>")
 
 
-def _legend(result: LabResult, drawn: int, gain: float) -> str:
+def pulling_points(result: LabResult) -> np.ndarray:
+    """Indices (into the points given to the method) of the ``RINGED_POINTS`` that pull the fit most.
+
+    Read from ``result.diagnosis`` (largest leave-one-out influence first);
+    a point whose pull is under ``_MIN_PULL_PX`` is not named.
+    """
+    if result.diagnosis is None or result.reprojected_px is None:
+        return np.zeros(0, int)
+    _, by_influence = result.diagnosis
+    return np.array([p.index for p in by_influence[:RINGED_POINTS] if p.shift_px >= _MIN_PULL_PX], int)
+
+
+def _legend(result: LabResult, drawn: int, gain: float, ringed: int = 0) -> str:
     """What the marks are, and the points left out: HTML under the image, wrapping at a narrow panel."""
     n = len(result.observed_px)
     auto = "auto" if gain_multiplier(result.state) == 1.0 else f"auto × {gain_multiplier(result.state):g}"
@@ -228,6 +250,8 @@ def _legend(result: LabResult, drawn: int, gain: float) -> str:
     obs = result.observations
     if obs is not None and obs.outlier.any():
         items.append(("outlier", f"○ outliers ({int(obs.outlier.sum())})"))
+    if ringed:
+        items.append(("influence", f"◯ pulls the fit most ({ringed})"))
     second = [("text", f"{result.source}, {result.state.method}")]
     if obs is not None:  # said only when there are any
         if obs.outside.any():

@@ -12,8 +12,6 @@ import numpy as np
 
 from app.lab.result import LabResult
 from app.lab.table import ParamRow
-from calib.errors import CalibError
-from calib.influence import diagnose
 
 from .html_view import HtmlViewHandles, build_html, show
 from .style import esc, fmt_num
@@ -25,8 +23,6 @@ NAME = "results"  # its key in LabResult.prerendered (app.views.pages)
 # Digits: values short enough for a panel a third of a projector wide, errors and sigmas two.
 _VALUE_DIGITS = 6
 _ERROR_DIGITS = 2
-# How many points the influence list names (largest residuals, largest influence).
-_INFLUENCE_K = 5
 # Below this fraction of its scale a value is rounding noise.
 _ROUNDING = 1e-9
 # Cells never wrap: a number split over two lines is unreadable.
@@ -105,19 +101,15 @@ def _point_name(result: LabResult, i: int) -> str:
 
 
 def influence_html(result: LabResult) -> str:
-    """The points with the largest residuals and the largest influence (:func:`calib.influence.diagnose`).
+    """The points with the largest residuals and the largest influence (``LabResult.diagnosis``).
 
     A point's influence is how far (RMS, px) the rig's reprojection moves
     when the point is left out: a large residual with a small influence is
     outvoted; a large influence is a point the fit leans on.
     """
-    d = result.derivation
-    if d is None or len(result.points_world_mm) == 0:
+    if result.diagnosis is None:
         return ""
-    try:
-        by_residual, by_influence = diagnose(d, result.points_world_mm, _INFLUENCE_K)
-    except (CalibError, np.linalg.LinAlgError, ValueError):
-        return ""
+    by_residual, by_influence = result.diagnosis
 
     def rows(infos, kind: str) -> str:
         return "".join(f'<tr data-kind="{kind}" data-point="{p.index}"><td>{esc(_point_name(result, p.index))}</td>'

@@ -17,6 +17,7 @@ COLORS = {
     "reprojected": "#d62728",  # dots: the estimate
     "residual": "#1b7f3b",  # residual vectors, magnified
     "outlier": "#e07b00",
+    "influence": "#7b1fa2",  # rings: the points that pull the fit most
     "outside": "#8a8a8a",
     "unused": "#b8b8b8",
     "true_camera": "#1f2a44",
@@ -44,6 +45,7 @@ IMAGE_VIEW_CSS = f"""
 .cl-m-dot {{ stroke: {COLORS["reprojected"]}; stroke-width: clamp(2px, 0.7cqi, 4.5px); }}
 .cl-m-residual {{ stroke: {COLORS["residual"]}; stroke-width: 1.6px; }}
 .cl-m-outlier {{ stroke: {COLORS["outlier"]}; stroke-width: 2.5px; }}
+.cl-m-influence {{ stroke: {COLORS["influence"]}; stroke-width: 2.2px; stroke-dasharray: 5 3; }}
 .cl-m-outside {{ stroke: {COLORS["outside"]}; stroke-width: 1.4px; }}
 .cl-m-unused {{ stroke: {COLORS["unused"]}; stroke-width: 1.2px; }}
 .cl-ax {{ position: absolute; white-space: nowrap; line-height: 1.1; color: #222; }}
@@ -53,7 +55,6 @@ IMAGE_VIEW_CSS = f"""
 .cl-ax-left {{ transform: translate(calc(-100% - 0.3em), -50%); }}
 .cl-rms {{ position: absolute; top: 6%; right: 6%; padding: 0.1em 0.45em; font-size: 1.2em; font-weight: 700;
   background: rgba(255, 255, 255, 0.88); border: 1px solid #222; color: #111; }}
-.cl-rms-none {{ color: {COLORS["error"]}; }}
 .cl-legend {{ display: flex; flex-wrap: wrap; column-gap: 1.1em; row-gap: 0; line-height: 1.35;
   padding-left: 2.9em; }}
 .cl-legend-counts {{ color: #222; font-size: 0.92em; }}
@@ -119,6 +120,7 @@ PRESENT_CSS = _share_vars(True) + """
 .cl-m-observed { stroke-width: 2px; }
 .cl-m-residual { stroke-width: 2.6px; }
 .cl-m-frame { stroke-width: 2px; }
+.cl-m-influence { stroke-width: 3px; }
 [data-calib=derivation] { font-size: 1.2rem; }
 [data-calib=derivation] math[display=block] { font-size: 1.18em; }
 """
