@@ -96,7 +96,7 @@ def test_the_rings_read_the_results_diagnosis():
     from calib.influence import PointInfluence
 
     result = compute(LabState.from_scene(sigma_px=0.5))
-    planted = tuple(PointInfluence(i, 1.0, 9.0 - i) for i in (7, 3, 11))
+    planted = tuple(PointInfluence(i, 1.0, shift) for i, shift in ((7, 3.0), (3, 2.0), (11, 1.0)))
     html = render_svg(dataclasses.replace(result, diagnosis=((), planted)))
     assert re.search(r'cl-m-influence"[^>]*data-points="7 3 11"', html)
     assert np.allclose(_ring_centers_px(html), np.round(result.observed_px[[7, 3, 11]], 1), atol=0.051)

@@ -49,7 +49,7 @@ def test_the_download_is_the_estimate_in_opencvs_layout(tmp_path):
 
 
 @pytest.mark.parametrize("changes, words", [(dict(scene="plane"), "method failed"),
-                                            (dict(image_axes="v-up"), "mirrored")])
+                                            (dict(image_axes="v-up"), "pair through a mirror")])
 def test_a_failed_method_or_a_mirrored_camera_is_refused_in_one_line(changes, words):
     result = compute(LabState.from_scene(**{k: v for k, v in changes.items() if k == "scene"}).replace(
         **{k: v for k, v in changes.items() if k != "scene"}))

@@ -29,8 +29,10 @@ import numpy as np
 
 from app.lab.result import LabResult
 from calib.conventions import pixels_in_axes
+from calib.decompose import MIRRORED_PAIRING
 from calib.errors import CalibError
 from calib.methods import solve
+from calib.methods.refine import mirrored_pairing
 from calib.opencv import OpenCVCalibration, calibrate_opencv, to_opencv, write_opencv
 
 from .html_view import HtmlViewHandles, build_html, show as show_html
@@ -58,9 +60,11 @@ class OpenCVPanelHandles:
 
 def build(gui, *, on_download: Callable[[], None], on_compare: Callable[[], None]) -> OpenCVPanelHandles:
     """The two buttons and the panel they write to, in the current container of ``gui``."""
-    download = gui.add_button(DOWNLOAD_LABEL, hint="The current estimate in OpenCV's FileStorage layout (YAML)")
+    download = gui.add_button(DOWNLOAD_LABEL, icon="download",
+                              hint="The current estimate in OpenCV's FileStorage layout (YAML)")
     download.on_click(lambda _: on_download())
-    cmp = gui.add_button(COMPARE_LABEL, hint="OpenCV's calibrateCamera on the same points, seeded with the linear K")
+    cmp = gui.add_button(COMPARE_LABEL, icon="git-compare",
+                         hint="OpenCV's calibrateCamera on the same points, seeded with the linear K")
     cmp.on_click(lambda _: on_compare())
     return OpenCVPanelHandles(download, cmp, build_html(gui, "opencv", placeholder=""))
 
@@ -84,9 +88,18 @@ def update(h: OpenCVPanelHandles, result: LabResult) -> None:
 
 
 def _estimate(result: LabResult | None):
+    """The estimate OpenCV can take; refused for a failed method and for a mirrored pairing.
+
+    A linear method forces det R = +1 on a mirrored pairing (and warns): its
+    camera is then not K (R | t) of the data, so M itself is asked
+    (:func:`calib.methods.refine.mirrored_pairing`), not R.
+    """
     if result is None or result.derivation is None:
         raise CalibError(_NO_ESTIMATE)
-    return result.derivation.estimate
+    est = result.derivation.estimate
+    if mirrored_pairing(est.M, result.points_world_mm) or np.linalg.det(est.camera.R_cam_world) < 0:
+        raise CalibError(f"Nothing for OpenCV, which needs a rotation: {MIRRORED_PAIRING}.")
+    return est
 
 
 def _k_text(cal: OpenCVCalibration) -> str:
@@ -99,9 +112,9 @@ def export(result: LabResult | None) -> tuple[str, bytes, str]:
     Raises
     ------
     CalibError
-        No estimate (the method failed), or one OpenCV cannot take
-        (:func:`calib.opencv.to_opencv`: a mirrored camera, an off-center
-        distortion center).
+        No estimate (the method failed), or one OpenCV cannot take: a
+        mirrored pairing, or (:func:`calib.opencv.to_opencv`) an off-center
+        distortion center.
     """
     est = _estimate(result)
     cal = to_opencv(est.camera, est.rms_px)
@@ -139,16 +152,14 @@ def compare(result: LabResult | None) -> str:
     Raises
     ------
     CalibError
-        No estimate, a mirrored camera, or OpenCV failing.
+        No estimate, a mirrored pairing, or OpenCV failing.
     """
     est = _estimate(result)
     camera = est.camera
     try:
         mine: OpenCVCalibration | None = to_opencv(camera, est.rms_px)
         why = ""
-    except CalibError as exc:
-        if np.linalg.det(camera.R_cam_world) < 0:
-            raise  # no rotation: OpenCV cannot be compared with either
+    except CalibError as exc:  # an off-center distortion center: no k of OpenCV's for it
         mine, why = None, str(exc)
     terms = min(len(camera.kappa), len(_K_INDEX))
     rms, K, dist = _opencv_run(result, terms)
