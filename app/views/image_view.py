@@ -47,7 +47,7 @@ _CIRCLE_R = 5.5
 _MARK_COLOR = {"dot": "reprojected"}
 # The rings around the points that pull the fit most: how many, and their radius in observed circles.
 RINGED_POINTS = 3
-_RING_SCALE = 2.3
+_RING_SCALE = 3.0
 # A pull under this (px, RMS over the rig) moves nothing a student could see: such points are not ringed
 # (at noise 0 every influence is round-off).
 _MIN_PULL_PX = 0.01

@@ -175,13 +175,17 @@ def compare(result: LabResult | None) -> str:
 
     body = "".join(f'<tr data-row="{esc(name)}"><td>{esc(name)}</td><td data-kind="lab">{cell(a, spec)}</td>'
                    f'<td data-kind="opencv">{cell(b, spec)}</td></tr>' for name, a, b, spec in rows)
-    kappa = ", ".join(f"{k:.6g}" for k in camera.kappa) or "none"
-    lab_k = (f"the lab's κ = {kappa} converted to OpenCV's polynomial (largest mismatch {mine.mismatch_px:.3g} px)"
-             if mine is not None else f"the lab's κ = {kappa}; no OpenCV k shown: {why}")
+    kappa = ", ".join(f"{k:.6g}" for k in camera.kappa)
+    if mine is None:
+        lab_k = f"the lab's κ = {kappa or 'none'}; no OpenCV k for it: {why}"
+    else:  # the mismatch includes the skew's share: OpenCV's projection has no skew
+        lab_k = (f"the lab's κ = {kappa} as OpenCV's polynomial" if kappa else "the lab's model has no distortion")
+        lab_k += f"; OpenCV's projection of the lab's camera is off by up to {mine.mismatch_px:.3g} px over the image"
+    free = f"k1..k{terms} free" if terms else "no distortion terms (k1..k3 held at 0)"
     return (f'<div class="cl" data-calib="opencv" data-kind="compare" data-rms-opencv="{rms:.10g}">'
             f"<h4>Beside OpenCV calibrateCamera</h4>"
             f'<table class="cl-results" style="white-space:nowrap"><tr><th></th>'
             f"<th>Calib Lab ({esc(result.derivation.method)})</th><th>OpenCV</th></tr>{body}</table>"
             f'<p class="cl-note">The same {len(result.points_world_mm)} points, OpenCV seeded with the '
-            f"{_SEED_METHOD} method's K; k1..k{terms} free, tangential terms and skew held at 0. k1..k3: {esc(lab_k)}."
+            f"{_SEED_METHOD} method's K; {free}, tangential terms and skew held at 0. Calib Lab's k1..k3: {esc(lab_k)}."
             "</p></div>")

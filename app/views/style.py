@@ -45,7 +45,7 @@ IMAGE_VIEW_CSS = f"""
 .cl-m-dot {{ stroke: {COLORS["reprojected"]}; stroke-width: clamp(2px, 0.7cqi, 4.5px); }}
 .cl-m-residual {{ stroke: {COLORS["residual"]}; stroke-width: 1.6px; }}
 .cl-m-outlier {{ stroke: {COLORS["outlier"]}; stroke-width: 2.5px; }}
-.cl-m-influence {{ stroke: {COLORS["influence"]}; stroke-width: 2.2px; stroke-dasharray: 5 3; }}
+.cl-m-influence {{ stroke: {COLORS["influence"]}; stroke-width: 2.6px; stroke-dasharray: 7 3; }}
 .cl-m-outside {{ stroke: {COLORS["outside"]}; stroke-width: 1.4px; }}
 .cl-m-unused {{ stroke: {COLORS["unused"]}; stroke-width: 1.2px; }}
 .cl-ax {{ position: absolute; white-space: nowrap; line-height: 1.1; color: #222; }}
@@ -99,6 +99,9 @@ LAYOUT_CSS = _share_vars(False) + """
 /* viser's shadows beside the docked regions keep its pixel widths: hidden. */
 [data-dock-root] > div:not([data-dock-region]):not(:first-child):not(:has(*)) { display: none; }
 [data-calib=derivation], [data-calib=results], [data-calib=homework] { container-type: inline-size; }
+/* The docked panel's vertical scroll bar lies over the content's right edge (Mantine's ScrollArea, about
+   13 px): the results keep clear of it, so that their last column (± 1 σ) is never under it. */
+[data-calib=results], [data-calib=opencv] { padding-right: 0.9rem; }
 /* A long formula wraps between its top-level terms instead of running out of the panel. */
 math[display=block] > mrow { display: flex; flex-wrap: wrap; align-items: baseline; column-gap: 0.25em; }
 /* The experiment's full-size window: most of the screen instead of Mantine's 440 px. */
