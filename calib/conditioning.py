@@ -67,7 +67,10 @@ def principal_point_sigma_px(camera: Camera, points_world_mm, sigma_px: float) -
     """
     X = np.asarray(points_world_mm, dtype=float)
     sigma = max(float(sigma_px) if np.isfinite(sigma_px) else 0.0, QUANTIZATION_SIGMA_PX)
-    cov = predicted_covariance(_jacobian(camera, X), sigma)
+    J = _jacobian(camera, X)
+    if not np.all(np.isfinite(J)):  # a mirrored pairing, or points at the camera: nothing to propagate
+        return float("nan"), float("nan")
+    cov = predicted_covariance(J, sigma)
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
     return float(sd[3]), float(sd[4])
 

@@ -30,7 +30,7 @@ from .rotation import orthonormality_error
 from .sheets.homogeneous import SHEET
 from .sheets.m34 import SHEET as M34
 
-__all__ = ["Decomposition", "decompose_homogeneous", "decompose_m34", "epsilon_in_front",
+__all__ = ["Decomposition", "decompose_homogeneous", "decompose_m34", "epsilon_in_front", "mirrored_pairing",
            "homogeneous_parameters", "m34_parameters", "depth_signs"]
 
 
@@ -306,3 +306,17 @@ def _pick(values: dict, *names: str) -> dict:
     """The entries ``names`` of ``values``, in that order (the values a step shows)."""
     return {name: values[name] for name in names}
 
+
+def mirrored_pairing(M: np.ndarray, points_world_mm: np.ndarray) -> bool:
+    """Whether a projection matrix pairs the rig and the image through a mirror.
+
+    With its sign chosen so that the points are in front (m3 . X + m34 > 0),
+    M = rho K (R | t) with rho > 0, so det M_3x3 = rho^3 det K det R: for
+    alpha, beta > 0 (det K > 0) the sign of det R. Negative: no rotation maps
+    this rig onto this image (the image's v axis points up, or the rig's axes
+    are left-handed), and a camera with det R = +1 fits it only with alpha or
+    beta negative.
+    """
+    M = np.asarray(M, dtype=float)
+    depth = np.asarray(points_world_mm, dtype=float) @ M[2, :3] + M[2, 3]
+    return bool(np.linalg.det(np.sign(np.mean(depth)) * M[:, :3]) < 0)

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from .camera import Camera
+from .decompose import mirrored_pairing
 from .errors import CalibError
 
 __all__ = ["OpenCVCalibration", "to_opencv", "write_opencv", "read_opencv", "calibrate_opencv",
@@ -98,20 +99,31 @@ def _grid_points(camera: Camera) -> np.ndarray:
     return observed, n
 
 
-def to_opencv(camera: Camera, rms_px: float) -> OpenCVCalibration:
+def to_opencv(camera: Camera, rms_px: float, *, M: np.ndarray | None = None,
+              points_world_mm: np.ndarray | None = None) -> OpenCVCalibration:
     """The calibration in OpenCV's layout, with k1..k3 fitted and the mismatch measured.
+
+    Parameters
+    ----------
+    camera : Camera
+    rms_px : float
+    M, points_world_mm : optional
+        The estimate's projection matrix and the points it used: a linear method
+        forces det R = +1 on a mirrored pairing (and warns), so its camera alone
+        does not show the mirror; M does (:func:`calib.decompose.mirrored_pairing`).
 
     Raises
     ------
     CalibError
-        A mirrored camera (det R < 0: v-up pixels or a left-handed rig), which
+        A mirrored camera or pairing (v-up pixels or a left-handed rig), which
         no rotation vector describes, or a distortion center away from the
         principal point (OpenCV's model has none of its own).
     """
     import cv2
 
     R = np.asarray(camera.R_cam_world, float)
-    if np.linalg.det(R) < 0:
+    mirrored = M is not None and points_world_mm is not None and mirrored_pairing(M, points_world_mm)
+    if np.linalg.det(R) < 0 or mirrored:
         raise CalibError("the camera is mirrored (det R < 0: v-up pixels or a left-handed rig); OpenCV needs a "
                          "rotation: calibrate with v-down pixels or mirror the rig's axis first")
     if not np.allclose(camera.distortion_center_px, (camera.u0, camera.v0), atol=1e-9):

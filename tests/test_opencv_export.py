@@ -89,3 +89,14 @@ def test_opencv_seeded_with_the_linear_k_solves_the_3d_rig(oulu):
     assert abs(rms - ref.estimate.rms_px) < 0.002
     assert K[0, 0] == pytest.approx(ref.estimate.camera.alpha, rel=1e-3)
     assert dist[4] == 0 and dist[2] == dist[3] == 0
+
+
+@pytest.mark.oulu
+def test_a_linear_estimate_of_a_mirrored_pairing_is_not_exported(oulu):
+    """v-up pixels: eq. (9) forces det R = +1 (and warns), so the camera looks fine; M shows the mirror."""
+    uv = oulu.pixels_px.copy()
+    uv[:, 1] = 576 - uv[:, 1]
+    d = solve("homogeneous", oulu.points_world_mm, uv)
+    assert np.linalg.det(d.estimate.camera.R_cam_world) > 0
+    with pytest.raises(CalibError, match="mirrored"):
+        to_opencv(d.estimate.camera, d.estimate.rms_px, M=d.estimate.M, points_world_mm=oulu.points_world_mm)

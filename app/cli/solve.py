@@ -187,7 +187,7 @@ def run(args: argparse.Namespace) -> int:
     if args.export is not None:
         from calib.opencv import to_opencv, write_opencv
 
-        export = to_opencv(est.camera, est.rms_px)
+        export = to_opencv(est.camera, est.rms_px, M=est.M, points_world_mm=points)
         write_opencv(args.export, export)
     if args.compare == "opencv":
         comparison = _compare_opencv(points, pixels, derivation, (width, height))

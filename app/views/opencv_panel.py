@@ -32,7 +32,7 @@ from calib.conventions import pixels_in_axes
 from calib.decompose import MIRRORED_PAIRING
 from calib.errors import CalibError
 from calib.methods import solve
-from calib.methods.refine import mirrored_pairing
+from calib.decompose import mirrored_pairing
 from calib.opencv import OpenCVCalibration, calibrate_opencv, to_opencv, write_opencv
 
 from .html_view import HtmlViewHandles, build_html, show as show_html
@@ -92,7 +92,7 @@ def _estimate(result: LabResult | None):
 
     A linear method forces det R = +1 on a mirrored pairing (and warns): its
     camera is then not K (R | t) of the data, so M itself is asked
-    (:func:`calib.methods.refine.mirrored_pairing`), not R.
+    (:func:`calib.decompose.mirrored_pairing`), not R.
     """
     if result is None or result.derivation is None:
         raise CalibError(_NO_ESTIMATE)

@@ -76,7 +76,7 @@ from scipy.spatial.transform import Rotation
 
 from ..camera import Camera
 from ..conventions import DEFAULT_HEIGHT_PX, DEFAULT_WIDTH_PX
-from ..decompose import MIRRORED_PAIRING
+from ..decompose import MIRRORED_PAIRING, mirrored_pairing
 from ..derivation import Derivation, Estimate, reprojection, residual_summary
 from ..distortion import _newton as _radius_newton  # distort's own Newton step on the radius
 from ..distortion import distort, max_invertible_radius
@@ -446,21 +446,6 @@ def _start(start: str, X, uv, labels, image_size_px) -> Derivation:
         raise CalibError(f"unknown start {start!r} for refine; choose one of "
                          f"{', '.join(s for s in START_METHODS if s in METHODS)}", parameter="start")
     return METHODS[start].solve(X, uv, labels=labels, image_size_px=image_size_px)
-
-
-def mirrored_pairing(M: np.ndarray, points_world_mm: np.ndarray) -> bool:
-    """Whether a projection matrix pairs the rig and the image through a mirror.
-
-    With its sign chosen so that the points are in front (m3 . X + m34 > 0),
-    M = rho K (R | t) with rho > 0, so det M_3x3 = rho^3 det K det R: for
-    alpha, beta > 0 (det K > 0) the sign of det R. Negative: no rotation maps
-    this rig onto this image (the image's v axis points up, or the rig's axes
-    are left-handed), and a camera with det R = +1 fits it only with alpha or
-    beta negative.
-    """
-    M = np.asarray(M, dtype=float)
-    depth = np.asarray(points_world_mm, dtype=float) @ M[2, :3] + M[2, 3]
-    return bool(np.linalg.det(np.sign(np.mean(depth)) * M[:, :3]) < 0)
 
 
 def _check_loss(loss: str, loss_scale_px: float) -> tuple[str, float]:
