@@ -25,7 +25,6 @@ from __future__ import annotations
 import numpy as np
 
 from .camera import Camera
-from .rotation import nearest_rotation
 from .uncertainty import predicted_covariance
 
 __all__ = ["principal_point_warning", "principal_point_sigma_px", "MAX_FRACTION", "QUANTIZATION_SIGMA_PX"]
@@ -39,18 +38,16 @@ QUANTIZATION_SIGMA_PX = 1.0 / np.sqrt(12.0)
 def _jacobian(camera: Camera, points_world_mm: np.ndarray) -> np.ndarray:
     """d pixels / d (alpha, beta, theta, u0, v0, omega, t) of the pinhole camera, (2n, 11).
 
-    refine's analytic Jacobian (:func:`calib.methods.refine.model_and_jacobian`,
-    q = 0) at the nearest rotation (a linear R is orthonormal only up to noise).
-    The marginal variance of u0, v0 does not depend on how the rotation is
+    refine's analytic Jacobian (:func:`calib.methods.refine.jacobian_at`, q = 0)
+    at the nearest rotation (a linear R is orthonormal only up to noise). The
+    marginal variance of u0, v0 does not depend on how the rotation is
     parametrized.
     """
     from .methods import refine
 
     if np.linalg.det(camera.R_cam_world) <= 0:  # a mirrored pairing: no rotation, no covariance
         return np.full((2 * len(points_world_mm), 11), np.nan)
-    pinhole = camera.replace(R_cam_world=nearest_rotation(camera.R_cam_world), kappa=(), center_px=None)
-    _, J = refine.model_and_jacobian(refine.params_from_camera(pinhole, 0)[None], points_world_mm, 0)
-    return J[0].reshape(2 * len(points_world_mm), -1)
+    return refine.jacobian_at(camera, points_world_mm, 0)
 
 
 def principal_point_sigma_px(camera: Camera, points_world_mm, sigma_px: float) -> tuple[float, float]:

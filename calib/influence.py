@@ -28,7 +28,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from .derivation import Derivation
-from .rotation import nearest_rotation
 
 __all__ = ["PointInfluence", "largest_residuals", "influence", "diagnose"]
 
@@ -72,12 +71,9 @@ def influence(derivation: Derivation, points_world_mm: np.ndarray) -> np.ndarray
     n = len(X)
     if np.linalg.det(camera.R_cam_world) <= 0:
         return np.full(n, np.nan)
-    q = len(camera.kappa)
     # m34's R is orthonormal only up to noise (eq. 16); the Jacobian is taken at the nearest rotation.
-    x = refine.params_from_camera(camera.replace(R_cam_world=nearest_rotation(camera.R_cam_world)), q)
-    _, J = refine.model_and_jacobian(x[None], X, q)
-    J = J[0].reshape(n, 2, -1)
-    Jf = J.reshape(2 * n, -1)
+    Jf = refine.jacobian_at(camera, points_world_mm, len(camera.kappa))
+    J = Jf.reshape(n, 2, -1)
     N = Jf.T @ Jf
     try:
         N_inv = np.linalg.inv(N)

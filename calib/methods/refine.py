@@ -89,7 +89,7 @@ from ..validate import check_correspondences, check_in_front
 
 __all__ = [
     "solve", "parameter_names", "free_mask", "params_from_camera", "camera_from_params",
-    "model_and_jacobian", "refine_batch", "mirrored_pairing", "loss_weights", "LOSSES",
+    "model_and_jacobian", "jacobian_at", "refine_batch", "mirrored_pairing", "loss_weights", "LOSSES",
     "DEFAULT_DISTORTION_TERMS", "START_METHODS", "MIN_POINTS",
 ]
 
@@ -145,6 +145,26 @@ def params_from_camera(camera: Camera, distortion_terms: int) -> np.ndarray:
     kappa = (tuple(camera.kappa) + (0.0,) * distortion_terms)[:distortion_terms]
     return np.concatenate([[camera.alpha, camera.beta, camera.theta, camera.u0, camera.v0], w,
                            camera.t_cam_world_mm, kappa]).astype(float)
+
+
+def jacobian_at(camera: Camera, points_world_mm: np.ndarray, distortion_terms: int) -> np.ndarray:
+    """d pixels / d parameters at ``camera`` (R made a rotation first), (2n, 11 + q), kept with the camera.
+
+    The lab asks it twice of one estimate (the principal point's conditioning,
+    :mod:`calib.conditioning`, and the points' influence, :mod:`calib.influence`);
+    it is computed once and kept in the camera's own cache for as long as the
+    same points array is asked about.
+    """
+    key = ("jacobian", distortion_terms)
+    cached = camera._cache.get(key)
+    if cached is not None and cached[0] is points_world_mm:
+        return cached[1]
+    X = np.asarray(points_world_mm, dtype=float)
+    _, J = model_and_jacobian(params_from_camera(camera, distortion_terms)[None], X, distortion_terms)
+    J = J[0].reshape(2 * len(X), -1)
+    J.setflags(write=False)
+    camera._cache[key] = (points_world_mm, J)
+    return J
 
 
 def camera_from_params(params: np.ndarray, distortion_terms: int, *, width_px: int = DEFAULT_WIDTH_PX,
