@@ -35,7 +35,7 @@ from .errors import CalibError
 from .textfile import read_text_file
 from .validate import MAX_ABS_COORD
 
-__all__ = ["PointsFile", "parse_points", "read_points", "format_points", "DELIMITERS", "COLUMNS"]
+__all__ = ["PointsFile", "parse_points", "read_points", "read_normals", "format_points", "DELIMITERS", "COLUMNS"]
 
 COLUMNS = ("X", "Y", "Z", "u", "v")
 # Name -> the separator it stands for; "auto" detects one from the first data line.
@@ -205,6 +205,35 @@ def read_points(path: str | Path, max_points: int | None = None, *, delimiter: s
     text = read_text_file(path, "points")
     return parse_points(text, source=Path(path).name, max_points=max_points, delimiter=delimiter,
                         columns=columns)
+
+
+def read_normals(path: str | Path, n_points: int) -> np.ndarray:
+    """One plate normal 'nx ny nz' a line (the points file's separators and comments; a header is skipped).
+
+    Raises
+    ------
+    CalibError
+        Naming the line of a malformed or zero normal, or a count unequal to the points'.
+    """
+    rows = []
+    name = str(path)
+    for number, line in enumerate(read_text_file(path, "normals").removeprefix("\ufeff").splitlines(), start=1):
+        body = line.split("#", 1)[0].strip()
+        if not body:
+            continue
+        values = [_number(f) for f in _split(body, _detect(body))]
+        if not rows and all(v is None for v in values):
+            continue  # a header naming the columns
+        if len(values) != 3 or any(v is None for v in values):
+            raise CalibError(f"{name} line {number}: expected 3 numbers nx ny nz, got {body[:60]!r}",
+                             parameter="normals_world")
+        if not (np.all(np.isfinite(values)) and np.linalg.norm(values) > 0):
+            raise CalibError(f"{name} line {number}: a normal must be finite and not zero", parameter="normals_world")
+        rows.append(values)
+    if len(rows) != n_points:
+        raise CalibError(f"{name}: {len(rows)} normals for {n_points} points (one a line, in the points' order)",
+                         parameter="normals_world")
+    return np.array(rows, dtype=float)
 
 
 def format_points(points_world_mm: np.ndarray, pixels_px: np.ndarray) -> str:

@@ -170,7 +170,7 @@ CIRCLE_RMS_MAX_PX = 0.060  # the issue's target with the circle-center correctio
 
 @pytest.fixture(scope="module")
 def normals(oulu_path, oulu):
-    from app.cli.solve import read_normals
+    from calib.pointsfile import read_normals
 
     return read_normals(oulu_path.parent / "normals.csv", len(oulu.points_world_mm))
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from calib.conventions import WORLD_AXES, ImageAxes, mirror_world, pixels_in_axes
 from calib.methods import METHODS, solve
-from calib.pointsfile import DELIMITERS, read_points
+from calib.pointsfile import DELIMITERS, read_normals, read_points
 
 # How many points the report names by residual and by influence.
 DIAGNOSED_POINTS = 5
@@ -78,39 +78,6 @@ def _columns(text: str | None):
     if text is None:
         return None
     return [int(c) if c.strip().isdigit() else c.strip() for c in text.split(",")]
-
-
-def read_normals(path: str, n_points: int) -> np.ndarray:
-    """One plate normal 'nx ny nz' a line (the points file's separators and comments; a header is skipped).
-
-    Raises
-    ------
-    CalibError
-        Naming the line of a malformed or zero normal, or a count unequal to the points'.
-    """
-    from calib.errors import CalibError
-    from calib.pointsfile import _detect, _number, _split
-    from calib.textfile import read_text_file
-
-    rows = []
-    name = str(path)
-    for number, line in enumerate(read_text_file(path, "normals").removeprefix("\ufeff").splitlines(), start=1):
-        body = line.split("#", 1)[0].strip()
-        if not body:
-            continue
-        values = [_number(f) for f in _split(body, _detect(body))]
-        if not rows and all(v is None for v in values):
-            continue  # a header naming the columns
-        if len(values) != 3 or any(v is None for v in values):
-            raise CalibError(f"{name} line {number}: expected 3 numbers nx ny nz, got {body[:60]!r}",
-                             parameter="normals_world")
-        if not (np.all(np.isfinite(values)) and np.linalg.norm(values) > 0):
-            raise CalibError(f"{name} line {number}: a normal must be finite and not zero", parameter="normals_world")
-        rows.append(values)
-    if len(rows) != n_points:
-        raise CalibError(f"{name}: {len(rows)} normals for {n_points} points (one a line, in the points' order)",
-                         parameter="normals_world")
-    return np.array(rows, dtype=float)
 
 
 def _options(args: argparse.Namespace, n_points: int) -> dict:
