@@ -80,9 +80,8 @@ def run(args: argparse.Namespace) -> int:
     centroids, info = detect_dots(image, polarity=args.polarity)
     matching = match_dots(centroids, rig.points_world_mm, guess, normals_world=rig.normals_world,
                           refit_rounds=args.refit_rounds)
-    order = np.argsort(matching.point_index, kind="stable")
-    points = rig.points_world_mm[matching.point_index[order]]
-    pixels = centroids[matching.detection_index[order]]
+    matched, pixels = matching.by_point(centroids)
+    points = rig.points_world_mm[matched]
     print(f"{path.name}: {width} x {height} px; {len(centroids)} dots found, {len(info.rejected)} blobs rejected; "
           f"{len(points)} of the {len(rig.points_world_mm)} points of scene {rig.name} matched "
           f"(gate {matching.gate_px:.1f} px, {matching.rounds} refit(s) of the guess)")

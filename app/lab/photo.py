@@ -131,9 +131,7 @@ def photograph(camera: Camera, rig: Rig, state: LabState, visible: np.ndarray) -
                      np.zeros((0, 2)), 0, 0, (), (f"No photograph: {exc}.",), error=str(exc))
     centroids, info = detect_dots(image)
     matching = match_dots(centroids, rig.points_world_mm, camera, normals_world=rig.normals_world, refit_rounds=0)
-    order = np.argsort(matching.point_index, kind="stable")
-    used = np.asarray(matching.point_index, int)[order]
-    pixels = np.asarray(centroids, float)[np.asarray(matching.detection_index, int)[order]]
+    used, pixels = matching.by_point(centroids)
     projected = camera.project(rig.points_world_mm[used])[0]
     bias = pixels - projected
     n_bias = np.linalg.norm(bias, axis=1)

@@ -74,6 +74,12 @@ class Matching:
     camera: Camera
     rounds: int = 0
 
+    def by_point(self, centroids_px) -> tuple[np.ndarray, np.ndarray]:
+        """The matched pairs in the rig's order: (rig point indices ascending, their detected pixels)."""
+        order = np.argsort(self.point_index, kind="stable")
+        points = np.asarray(self.point_index, int)[order]
+        return points, np.asarray(centroids_px, float)[np.asarray(self.detection_index, int)[order]]
+
 
 def match_dots(centroids_px, points_world_mm, camera_guess: Camera, *, normals_world=None,
                gate_px: float | None = None, refit_rounds: int = 3, refit_distortion_terms: int = 2) -> Matching:
