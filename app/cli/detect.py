@@ -65,8 +65,6 @@ def _by_reason(reasons: list[str]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
-
     from calib.errors import CalibError
     from calib.photo import detect_dots, match_dots
     from calib.pointsfile import format_points
