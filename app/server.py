@@ -15,6 +15,7 @@ from calib.pointsfile import PointsFile
 from scenes import DEFAULT_SCENE, Rig, load_scene
 
 from .browser_lab import BrowserLab
+from .lab.allocator import return_large_buffers
 from .lab.pool import ComputePool
 from .views.pages import prerender
 
@@ -74,6 +75,7 @@ class LabServer:
         import viser
 
         load_scene(scene)  # an unknown scene is a CalibError now, not in every browser
+        return_large_buffers()  # a long class: the server's memory levels off (app.lab.allocator)
         _check_address(host)
         self.scene, self.data, self.rig, self.homework = scene, data, rig, homework
         # Class mode (calib-lab serve --class): every lab is a ClassLab of this Classroom.

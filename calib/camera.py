@@ -81,6 +81,11 @@ class Camera:
         if len(self.kappa) > 3:
             raise ValueError("the lecture's model has at most three kappa terms (q <= 3)")
 
+    def __getstate__(self) -> dict:
+        # The cache (e.g. refine's Jacobian at this camera, 2n x 13 floats) is rebuilt where it is needed:
+        # pickled, it was half of what a compute worker sent back per update (210 of 450 KB).
+        return {**self.__dict__, "_cache": {}}
+
     def replace(self, **changes) -> "Camera":
         """A copy with some attributes changed."""
         changes.setdefault("_cache", {})

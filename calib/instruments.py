@@ -183,7 +183,13 @@ def projection_uncertainty_map(params, covariance, distortion_terms: int, depth_
     X = back_project(x, distortion_terms, grid_px, depth_mm)
     _, J = model_and_jacobian(x[None], X, distortion_terms)
     Jp = J[0][..., cols]                                # (G, 2, k)
-    cov_px = np.einsum("gik,kl,gjl->gij", Jp, C, Jp)   # (G, 2, 2)
+    # Sigma_p's three distinct entries, a = var u, c = var v, b = cov(u, v): two matrix products
+    # (a three-operand einsum and a batched eigvalsh took 1.4 ms of the map's 1.8 for 432 cells).
+    JC = (Jp.reshape(-1, len(cols)) @ C).reshape(Jp.shape)  # one (2G, k) product, not G small ones
+    a = np.einsum("gk,gk->g", JC[:, 0], Jp[:, 0])
+    b = np.einsum("gk,gk->g", JC[:, 0], Jp[:, 1])
+    c = np.einsum("gk,gk->g", JC[:, 1], Jp[:, 1])
     if mode == "rms":
-        return np.sqrt(np.maximum(np.trace(cov_px, axis1=1, axis2=2) / 2.0, 0.0))
-    return np.sqrt(np.maximum(np.linalg.eigvalsh(cov_px)[:, -1], 0.0))
+        return np.sqrt(np.maximum((a + c) / 2.0, 0.0))
+    # The larger eigenvalue of [[a, b], [b, c]]: (a + c) / 2 + sqrt(((a - c) / 2)^2 + b^2).
+    return np.sqrt(np.maximum((a + c) / 2.0 + np.hypot((a - c) / 2.0, b), 0.0))

@@ -248,3 +248,31 @@ def test_points_on_the_wrong_side_of_the_center_are_named(n_reflected):
     uv[far] = 2 * c - uv[far]
     with pytest.raises(CalibError, match=f"behind the recovered camera.*; {n_reflected} point.*opposite"):
         radial.solve(X, uv, center=truth.center_px)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(q=st.integers(1, 3), rho_scale=st.floats(0.9, 1.1), tz_scale=st.floats(0.9, 1.1), seed=st.integers(0, 10**6))
+def test_stage2_jacobian_matches_finite_differences(q, rho_scale, tz_scale, seed):
+    """Eq. (27)'s variable-projection Jacobian (Kaufman's) against central differences of the residual.
+
+    Kaufman drops a term orthogonal to the residual, so J^T r (the gradient) must agree to
+    the differences' precision everywhere, and J itself closely near the data.
+    """
+    truth = _two_faces_camera(kappa=(-0.2, 0.05, 0.02)[:q])
+    X = load_scene("two-faces").points_world_mm
+    obs = observe(truth, X, sigma_px=0.3, seed=seed)
+    X3, uv = obs.used(None)
+    Xh = np.column_stack([X3, np.ones(len(X3))])
+    x_px = uv - np.asarray(truth.distortion_center_px)
+    m12, _ = radial._stage1(Xh, x_px, False)
+    dec = decompose_radial(m12, Xh, x_px)
+    args = (m12, dec.R_cam_world, Xh, x_px, q, dec.epsilon, float(np.linalg.norm(np.cross(m12[0, :3], m12[1, :3]))))
+    rho0, tz0 = radial._initial_rho_tz(m12, dec.R_cam_world, Xh, x_px, dec.epsilon)
+    rho, tz = rho0 * rho_scale, tz0 * tz_scale
+    _, r, J = radial._kappa_given(rho, tz, *args, jacobian=True)
+    h = 1e-6
+    J_fd = np.column_stack([
+        (radial._kappa_given(rho * (1 + h), tz, *args)[1] - radial._kappa_given(rho * (1 - h), tz, *args)[1]) / (2 * h * rho),
+        (radial._kappa_given(rho, tz * (1 + h), *args)[1] - radial._kappa_given(rho, tz * (1 - h), *args)[1]) / (2 * h * tz)])
+    np.testing.assert_allclose(J.T @ r, J_fd.T @ r, rtol=1e-5)
+    assert np.linalg.norm(J - J_fd) <= 1e-3 * np.linalg.norm(J_fd)

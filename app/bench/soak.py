@@ -29,9 +29,7 @@ end when the clients are done, before their record of what they sent arrives.
 
 from __future__ import annotations
 
-import contextlib
 import os
-import sys
 import threading
 import time
 
@@ -99,7 +97,7 @@ def _clients_process(port: int, n_clients: int, duration_s: float, conn) -> None
         t.start()
     for t in threads:
         t.join()
-    conn.send((sent, failed[0], sum(c.bytes_received for c in clients)))
+    conn.send((sent, failed[0], sum(c.bytes_received for c in clients), time.process_time()))
     conn.recv()
     for c in clients:
         c.close()
@@ -191,8 +189,7 @@ def soak(n_clients: int, duration_s: float, *, steady_after_s: float) -> dict:
     from app.server import LabServer
     from app.viser_private import control_id
 
-    with contextlib.redirect_stdout(sys.stderr):  # viser's banner would break ``--json``'s stdout
-        server = LabServer(host="127.0.0.1", port=0)
+    server = LabServer(host="127.0.0.1", port=0)
     samples: dict[str, list[tuple[float, float]]] = {"server": [], "workers": []}
     stop = threading.Event()
     try:
@@ -232,7 +229,7 @@ def soak(n_clients: int, duration_s: float, *, steady_after_s: float) -> dict:
             # (about 70,000 tuples, 10 MB once unpickled) arrives, which is the bench's, not the server's.
             stop.set()
             sampler.join(5.0)
-            sent, failed, n_bytes = here.recv()
+            sent, failed, n_bytes, clients_cpu_s = here.recv()
             for lab in labs:
                 lab.session.wait_idle(_CONNECT_TIMEOUT_S)
             return {"latencies_s": _latencies(sent, shown), "sent": sum(len(s) for s in sent),
@@ -241,6 +238,7 @@ def soak(n_clients: int, duration_s: float, *, steady_after_s: float) -> dict:
                     "render_ms": np.concatenate([r.column(2) for r in shown]),
                     "compute_ms": np.concatenate([r.column(1) for r in shown]), "bytes": n_bytes,
                     "server_cpu_s": time.process_time() - cpu0, "pool_cpu_s": pool_cpu_s(server) - pool0,
+                    "clients_cpu_s": clients_cpu_s,
                     "slope_server": _slope_mb_per_min(samples["server"], steady_after_s),
                     "slope_workers": _slope_mb_per_min(samples["workers"], steady_after_s),
                     "rss_server_mb": samples["server"][-1][1] if samples["server"] else float("nan"),
@@ -265,6 +263,7 @@ def run(quick: bool) -> list[dict]:
         "compute_p50_s": percentile(out["compute_ms"], 50) / 1e3, "compute_p95_s": percentile(out["compute_ms"], 95) / 1e3,
         "render_p50_s": percentile(out["render_ms"], 50) / 1e3, "render_p95_s": percentile(out["render_ms"], 95) / 1e3,
         "server_cpu_s": round(out["server_cpu_s"], 1), "pool_cpu_s": round(out["pool_cpu_s"], 1),
+        "clients_cpu_s": round(out["clients_cpu_s"], 1),
         "MB_sent": round(out["bytes"] / 1e6, 1),
         "server_MB_per_min": round(out["slope_server"], 2), "workers_MB_per_min": round(out["slope_workers"], 2),
         "server_rss_MB": round(out["rss_server_mb"], 0), "workers_rss_MB": round(out["rss_workers_mb"], 0),

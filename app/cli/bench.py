@@ -8,9 +8,11 @@ runs some of them. ``--json`` prints one object,
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import platform
+import sys
 
 from calib.errors import CalibError
 
@@ -69,8 +71,11 @@ def run(args: argparse.Namespace) -> int:
 
     names = _sections(args.only)
     rows = []
-    for name in names:
-        rows.extend({"section": name, **row} for row in SECTIONS[name](bool(args.quick)))
+    # What the sections' servers print (viser's banner, "Server stopped") goes to stderr: stdout is the
+    # table, or with --json exactly one JSON object.
+    with contextlib.redirect_stdout(sys.stderr):
+        for name in names:
+            rows.extend({"section": name, **row} for row in SECTIONS[name](bool(args.quick)))
     if args.json:
         print(json.dumps({"results": rows, "sections": names, "quick": bool(args.quick),
                           "machine": {"python": platform.python_version(), "numpy": np.__version__,

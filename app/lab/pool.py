@@ -33,6 +33,7 @@ import time
 from calib.pointsfile import PointsFile
 from scenes import Rig, load_scene
 
+from .allocator import return_large_buffers
 from .compute import compute
 from .result import LabResult
 from .session import FairSlots
@@ -97,6 +98,7 @@ def _work(state: LabState, data: _Ref | None, rig: _Ref | None, prerender=None):
 
 def _serve(conn) -> None:
     """A worker process: compute what arrives on ``conn`` until it closes."""
+    return_large_buffers()  # its memory levels off as the server's does
     while True:
         try:
             request = conn.recv()

@@ -115,28 +115,37 @@ def render_html(result: LabResult) -> str:
 
 # ---- colours ------------------------------------------------------------------------------------
 
-def _diverging(c: float) -> str:
-    """-1 blue, 0 white, +1 red; grey for NaN (a parameter without variance)."""
-    if not math.isfinite(c):
-        return "#cccccc"
-    c = min(max(c, -1.0), 1.0)
-    end = (178, 24, 43) if c > 0 else (33, 102, 172)
-    a = abs(c)
-    r, g, b = (round(255 + (e - 255) * a) for e in end)
-    return f"#{r:02x}{g:02x}{b:02x}"
+_HEX = tuple(f"{i:02x}" for i in range(256))
+
+_RED, _BLUE = np.array((178, 24, 43), float), np.array((33, 102, 172), float)
+
+
+def _diverging(c) -> list[str]:
+    """Colours of the correlations ``c``: -1 blue, 0 white, +1 red (clipped); grey for NaN (no variance)."""
+    c = np.atleast_1d(np.asarray(c, dtype=float))
+    a = np.clip(np.nan_to_num(c), -1.0, 1.0)[:, None]
+    end = np.where(a > 0, _RED, _BLUE)
+    rgb = np.round(255.0 + (end - 255.0) * np.abs(a)).astype(int).tolist()
+    return ["#cccccc" if not math.isfinite(v) else f"#{_HEX[r]}{_HEX[g]}{_HEX[b]}"
+            for v, (r, g, b) in zip(c.tolist(), rgb)]
 
 
 # A perceptually ordered sequential scale (viridis at five stops), interpolated.
-_VIRIDIS = ((68, 1, 84), (59, 82, 139), (33, 145, 140), (94, 201, 98), (253, 231, 37))
+_VIRIDIS = np.array(((68, 1, 84), (59, 82, 139), (33, 145, 140), (94, 201, 98), (253, 231, 37)), float)
 
 
-def _sequential(t: float) -> str:
-    if not math.isfinite(t):
-        return "#cccccc"
-    x = min(max(t, 0.0), 1.0) * (len(_VIRIDIS) - 1)
-    i = min(int(x), len(_VIRIDIS) - 2)
-    f = x - i
-    return "#" + "".join(f"{round(a + f * (b - a)):02x}" for a, b in zip(_VIRIDIS[i], _VIRIDIS[i + 1]))
+def _sequential(t) -> list[str]:
+    """Colours of the values ``t`` in [0, 1] (clipped), as ``#rrggbb``; grey for NaN.
+
+    One array operation for the whole map (432 cells), not a call per cell.
+    """
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    x = np.clip(np.nan_to_num(t, nan=0.0, posinf=1.0, neginf=0.0), 0.0, 1.0) * (len(_VIRIDIS) - 1)
+    i = np.minimum(x.astype(int), len(_VIRIDIS) - 2)
+    f = (x - i)[:, None]
+    rgb = np.round(_VIRIDIS[i] + f * (_VIRIDIS[i + 1] - _VIRIDIS[i])).astype(int).tolist()
+    return ["#cccccc" if not math.isfinite(v) else f"#{_HEX[r]}{_HEX[g]}{_HEX[b]}"
+            for v, (r, g, b) in zip(t.tolist(), rgb)]
 
 
 def _short(name: str) -> str:
@@ -152,13 +161,14 @@ def correlation_svg(maps: Maps) -> str:
     pad, n = 44, k * _CELL
     cells = []
     corr = maps.correlation.tolist()
+    fills = _diverging(maps.correlation.ravel())
     for i in range(k):
         for j in range(k):
             c = corr[i][j]
             x, y = pad + j * _CELL, pad + i * _CELL
             ink = "#ffffff" if math.isfinite(c) and abs(c) > 0.6 else "#111111"
             text = "" if not math.isfinite(c) else f"{c:+.1f}".replace("+0.0", "0").replace("-0.0", "0")
-            cells.append(f'<rect x="{x}" y="{y}" width="{_CELL}" height="{_CELL}" fill="{_diverging(c)}" '
+            cells.append(f'<rect x="{x}" y="{y}" width="{_CELL}" height="{_CELL}" fill="{fills[i * k + j]}" '
                          f'data-i="{i}" data-j="{j}" data-value="{c:.6g}"/>'
                          f'<text x="{x + _CELL / 2}" y="{y + _CELL / 2 + 4}" font-size="10" text-anchor="middle" '
                          f'fill="{ink}">{text}</text>')
@@ -170,8 +180,9 @@ def correlation_svg(maps: Maps) -> str:
                       f'<text x="{pad + i * _CELL + _CELL / 2}" y="{pad - 8}" font-size="14" '
                       f'text-anchor="middle">{s}</text>')
     key_x = pad + n + 16
+    levels = np.linspace(-1, 1, 21)
     stops = "".join(f'<rect x="{key_x}" y="{pad + n * (1 - (v + 1) / 2) - n / 20:.1f}" width="16" '
-                    f'height="{n / 20 + 0.5:.1f}" fill="{_diverging(v)}"/>' for v in np.linspace(-1, 1, 21))
+                    f'height="{n / 20 + 0.5:.1f}" fill="{fill}"/>' for v, fill in zip(levels, _diverging(levels)))
     ticks = "".join(f'<text x="{key_x + 20}" y="{pad + n * (1 - (v + 1) / 2) + 4:.1f}" font-size="12">'
                     f'{v:+g}</text>'.replace("+0<", "0<") for v in (-1, -0.5, 0, 0.5, 1))
     width, height = key_x + 56, pad + n + 8
@@ -189,16 +200,15 @@ def uncertainty_svg(maps: Maps) -> str:
     lo, hi = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
     span = hi - lo if hi > lo else 1.0
     step = GRID_STEP_PX * scale
-    cells = []
-    sigma, grid = maps.sigma_px.tolist(), maps.grid_px.tolist()
-    for r in range(rows):
-        for c in range(cols):
-            s = sigma[r][c]
-            u, v = grid[r * cols + c]
-            v_screen = h_px - v if maps.v_up else v
-            x, y = (u - GRID_STEP_PX / 2) * scale, (v_screen - GRID_STEP_PX / 2) * scale
-            cells.append(f'<rect x="{x:.1f}" y="{y:.1f}" width="{step + 0.6:.1f}" height="{step + 0.6:.1f}" '
-                         f'fill="{_sequential((s - lo) / span)}" data-u="{u:g}" data-v="{v:g}" data-value="{s:.6g}"/>')
+    sigma = maps.sigma_px.ravel()  # row by row, as the grid
+    u, v = maps.grid_px[:, 0], maps.grid_px[:, 1]
+    x = (u - GRID_STEP_PX / 2) * scale
+    y = ((h_px - v if maps.v_up else v) - GRID_STEP_PX / 2) * scale
+    side = f"{step + 0.6:.1f}"
+    cells = [f'<rect x="{xi:.1f}" y="{yi:.1f}" width="{side}" height="{side}" fill="{fill}" data-u="{ui:g}" '
+             f'data-v="{vi:g}" data-value="{si:.6g}"/>'
+             for xi, yi, fill, ui, vi, si in zip(x.tolist(), y.tolist(), _sequential((sigma - lo) / span),
+                                                 u.tolist(), v.tolist(), sigma.tolist())]
     h = h_px * scale
     # The observed points as one path of round dots (zero-length segments): a few bytes each.
     dots = "" if maps.observed_px is None else "".join(f"M{u * scale:.1f} {v * scale:.1f}h0"
@@ -207,7 +217,7 @@ def uncertainty_svg(maps: Maps) -> str:
             f'data-calib="uncertainty-points"/>')
     bar_y = h + 14
     bar = "".join(f'<rect x="{i * _MAP_WIDTH / 40:.1f}" y="{bar_y}" width="{_MAP_WIDTH / 40 + 0.5:.1f}" '
-                  f'height="14" fill="{_sequential(i / 39)}"/>' for i in range(40))
+                  f'height="14" fill="{fill}"/>' for i, fill in enumerate(_sequential(np.arange(40) / 39)))
     labels = (f'<text x="0" y="{bar_y + 30}" font-size="13">{lo:.3g} px</text>'
               f'<text x="{_MAP_WIDTH}" y="{bar_y + 30}" font-size="13" text-anchor="end">{hi:.3g} px</text>'
               f'<text x="{_MAP_WIDTH / 2}" y="{bar_y + 48}" font-size="13" text-anchor="middle">'

@@ -151,12 +151,19 @@ def _stage1(Xh, x_px, normalize) -> tuple[np.ndarray, list[Step]]:
     return m12, steps
 
 
-def _kappa_given(rho, tz, m12, R, Xh, x_px, q, eps, norm_cross) -> tuple[np.ndarray, np.ndarray]:
+def _kappa_given(rho, tz, m12, R, Xh, x_px, q, eps, norm_cross, *, jacobian: bool = False):
     """For fixed rho and t_z, eq. (27) is linear in kappa: solve it; return kappa and the residuals.
 
     The residual, eq. (27) divided by m3 . P (pixels), is
     lambda(d^2) (u, v) - rho (m1 . P, m2 . P) / (r3 . P + t_z) = B kappa - y with
     B[:, p] = d^(2p) (u, v), y = ideal - (u, v), d^2 from eq. (28).
+
+    With ``jacobian``, also d residual / d (rho, t_z) with kappa projected out
+    (Kaufman's variable projection): J = P (dB kappa - dy), P the projector
+    on the complement of B's columns. d^2 goes as 1 / rho^2, so
+    dB_p / d rho = -2p B_p / rho; the ideal point goes as rho / (r3 . P + t_z).
+    The term Kaufman drops is orthogonal to the residual, so J^T r, and with it
+    the minimum, is exact.
     """
     a1, a2 = m12[0, :3], m12[1, :3]
     d2 = np.sum((x_px[:, :1] * a2 - x_px[:, 1:2] * a1) ** 2, axis=1) / (rho**2 * norm_cross**2)  # Eq. (28).
@@ -166,8 +173,17 @@ def _kappa_given(rho, tz, m12, R, Xh, x_px, q, eps, norm_cross) -> tuple[np.ndar
     B = np.column_stack([((d2**p)[:, None] * x_px).reshape(-1) for p in range(1, q + 1)])
     scale = np.linalg.norm(B, axis=0)
     scale[scale == 0] = 1.0  # every point at the center: kappa is not seen at all
-    kappa = np.linalg.lstsq(B / scale, y, rcond=None)[0] / scale
-    return kappa, B @ kappa - y
+    Bs = B / scale
+    kappa = np.linalg.lstsq(Bs, y, rcond=None)[0] / scale
+    residual = B @ kappa - y
+    if not jacobian:
+        return kappa, residual
+    powers = np.arange(1, q + 1)
+    d_rho = -(B * (2.0 * powers / rho)) @ kappa - ideal.reshape(-1) / rho
+    d_tz = (ideal / depth[:, None]).reshape(-1)
+    D = np.column_stack([d_rho, d_tz])
+    J = D - Bs @ np.linalg.lstsq(Bs, D, rcond=None)[0]
+    return kappa, residual, J
 
 
 def _initial_rho_tz(m12, R, Xh, x_px, eps) -> tuple[float, float]:
@@ -198,8 +214,10 @@ def _stage2(m12, dec: RadialDecomposition, Xh, x_px, q) -> tuple[float, float, n
     # kappa_p are nearly collinear over the radii the rig covers.
     depth0 = float(np.median(Xh[:, :3] @ R[2] + tz0))
     args = (m12, R, Xh, x_px, q, eps, norm_cross)
-    fit = least_squares(lambda x: _kappa_given(x[0] * rho0, x[1] * depth0, *args)[1], np.array([1.0, tz0 / depth0]),
-                        method="lm", jac="3-point", ftol=_TOL, xtol=_TOL, gtol=_TOL, max_nfev=_MAX_NFEV)
+    x_scale = np.array([rho0, depth0])
+    fit = least_squares(lambda x: _kappa_given(*(x * x_scale), *args)[1], np.array([1.0, tz0 / depth0]),
+                        jac=lambda x: _kappa_given(*(x * x_scale), *args, jacobian=True)[2] * x_scale,
+                        method="lm", ftol=_TOL, xtol=_TOL, gtol=_TOL, max_nfev=_MAX_NFEV)
     rho, tz = float(fit.x[0] * rho0), float(fit.x[1] * depth0)
     kappa, residual = _kappa_given(rho, tz, *args)
     algebraic_rms = float(np.sqrt(np.mean(np.sum(residual.reshape(-1, 2) ** 2, axis=1))))
