@@ -15,7 +15,7 @@ from calib.pointsfile import PointsFile
 from scenes import DEFAULT_SCENE, Rig, load_scene
 
 from .browser_lab import BrowserLab
-from .lab.allocator import return_large_buffers
+from .lab.allocator import return_large_buffers, trim_periodically
 from .lab.pool import ComputePool
 from .views.pages import prerender
 
@@ -76,6 +76,8 @@ class LabServer:
 
         load_scene(scene)  # an unknown scene is a CalibError now, not in every browser
         return_large_buffers()  # a long class: the server's memory levels off (app.lab.allocator)
+        self._stopped = threading.Event()
+        trim_periodically(self._stopped)
         _check_address(host)
         self.scene, self.data, self.rig, self.homework = scene, data, rig, homework
         # Class mode (calib-lab serve --class): every lab is a ClassLab of this Classroom.
@@ -123,6 +125,7 @@ class LabServer:
             lab.close()
 
     def stop(self) -> None:
+        self._stopped.set()
         with self._lock:
             labs, self.labs = list(self.labs.values()), {}
         for lab in labs:

@@ -12,8 +12,10 @@ from app.lab.allocator import MMAP_THRESHOLD_BYTES, return_large_buffers
 
 _SCRIPT = textwrap.dedent("""
     import sys
+    import threading
+    import time
     import numpy as np
-    from app.lab.allocator import return_large_buffers
+    from app.lab.allocator import return_large_buffers, trim_periodically
 
     def rss_mb():
         with open("/proc/self/status") as f:
@@ -27,6 +29,13 @@ _SCRIPT = textwrap.dedent("""
         keep.append(np.ones(64))
     peak = rss_mb()
     del big
+    if sys.argv[1] == "trim":  # the default threshold, and the server's trimming thread
+        stop = threading.Event()
+        thread = trim_periodically(stop, 0.05)
+        time.sleep(0.3)
+        stop.set()
+        thread.join(1.0)
+        assert not thread.is_alive()
     print(peak - rss_mb())  # MB given back
 """)
 
@@ -45,3 +54,11 @@ def test_freed_large_buffers_return_to_the_system():
     default, ours = _given_back_mb("default"), _given_back_mb("set")
     assert ours > 150.0, ours
     assert default < 0.5 * ours, (default, ours)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux") or not return_large_buffers(),
+                    reason="glibc's malloc_trim (Linux) is what this thread calls")
+def test_the_trimming_thread_gives_back_the_heaps_free_pages_and_stops():
+    default, trimmed = _given_back_mb("default"), _given_back_mb("trim")
+    assert trimmed > 150.0, trimmed
+    assert default < 0.5 * trimmed, (default, trimmed)

@@ -10,6 +10,9 @@ from ``MMAP_THRESHOLD_BYTES`` up taken by ``mmap`` are returned on ``free``:
 glibc's own ``M_MMAP_THRESHOLD`` (also the ``MALLOC_MMAP_THRESHOLD_``
 environment variable), set here once per process. A fixed threshold also stops
 glibc from raising it after each large free, which is what let the heaps grow.
+What smaller buffers leave free inside the heaps is handed back every few
+seconds by ``malloc_trim(0)`` (:func:`trim_periodically`, one thread per
+server: a few milliseconds each time).
 
 Elsewhere (macOS, musl, Windows) nothing is changed.
 """
@@ -18,21 +21,44 @@ from __future__ import annotations
 
 import ctypes
 import sys
+import threading
 
-__all__ = ["return_large_buffers", "MMAP_THRESHOLD_BYTES"]
+__all__ = ["return_large_buffers", "trim_periodically", "MMAP_THRESHOLD_BYTES", "TRIM_INTERVAL_S"]
 
 MMAP_THRESHOLD_BYTES = 64 * 1024
+TRIM_INTERVAL_S = 5.0
 _M_MMAP_THRESHOLD = -3  # mallopt's parameter number, from glibc's malloc.h
+
+
+def _glibc():
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt, libc.malloc_trim  # not glibc (musl): AttributeError
+    except (OSError, AttributeError):
+        return None
+    libc.mallopt.argtypes, libc.mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
+    libc.malloc_trim.argtypes, libc.malloc_trim.restype = (ctypes.c_size_t,), ctypes.c_int
+    return libc
 
 
 def return_large_buffers(threshold_bytes: int = MMAP_THRESHOLD_BYTES) -> bool:
     """Serve allocations of ``threshold_bytes`` and more by ``mmap`` in this process; True where it took effect."""
-    if not sys.platform.startswith("linux"):
-        return False
-    try:
-        libc = ctypes.CDLL("libc.so.6")
-        mallopt = libc.mallopt
-    except (OSError, AttributeError):  # not glibc
-        return False
-    mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
-    return bool(mallopt(_M_MMAP_THRESHOLD, int(threshold_bytes)))
+    libc = _glibc()
+    return libc is not None and bool(libc.mallopt(_M_MMAP_THRESHOLD, int(threshold_bytes)))
+
+
+def trim_periodically(stop: threading.Event, interval_s: float = TRIM_INTERVAL_S) -> threading.Thread | None:
+    """A daemon thread that gives the heaps' free pages back every ``interval_s`` until ``stop`` is set."""
+    libc = _glibc()
+    if libc is None:
+        return None
+
+    def run() -> None:
+        while not stop.wait(interval_s):
+            libc.malloc_trim(0)
+
+    thread = threading.Thread(target=run, name="calib-lab-malloc-trim", daemon=True)
+    thread.start()
+    return thread
