@@ -34,6 +34,7 @@ from .views import derivation_panel, experiment_tab, image_view, results_table, 
 from .views import instruments_view, lessons_tab, opencv_panel, photo_view
 from .views.style import COLORS, canvas_share, esc, page_css
 from .viser_private import UploadGuard
+from .viser_private import guard_gui_updates
 
 __all__ = ["BrowserLab", "MAX_UPLOAD_BYTES", "MAX_FILE_POINTS"]
 
@@ -147,6 +148,7 @@ class BrowserLab:
         self.controls = ctl.build_controls(gui, self, state, scenes=list_scenes(), methods=list(METHODS),
                                            n_points=len(self._rig(state).points_world_mm))
         _UPLOADS.install(client, on_refused=self._file_refused)
+        guard_gui_updates(client, on_refused=self._refuse_value)  # a value viser cannot cast: one line, no traceback
         # The image and the status, top left.
         self.image_panel = gui.add_panel()
         with self.image_panel.add_tab("Image the camera sees"):
@@ -219,6 +221,9 @@ class BrowserLab:
             self.scene.canvas_aspect *= canvas_share(on) / canvas_share(not on)
         scene3d.set_presentation(self.scene, on)
 
+    def _refuse_value(self, field: str, message: str) -> None:
+        self.session.refuse(field, message)
+
     def _show_alert(self, message: str | None) -> None:
         self.alert.content = "" if message is None else f'<div class="cl"><p class="cl-error" data-calib="alert">{esc(message)}</p></div>'
 
@@ -244,7 +249,9 @@ class BrowserLab:
 
     # -- actions (called by the controls' callbacks; each one line of work or a job) --------
     def update(self, **changes) -> None:
-        self.session.update(**changes)
+        state = self.session.update(**changes)
+        if any(getattr(state, name) != value for name, value in changes.items()):
+            self._sync(state)  # clamped or refused at the boundary: the control shows what the lab uses
 
     def set_use_file(self, flag: bool) -> None:
         self._sync(self.session.update(use_file=bool(flag), max_points=0))

@@ -16,6 +16,9 @@ viser's public API builds and updates a GUI; two things Calib Lab needs are not 
   could fill the server's memory for the whole class;
 - a cheaper cast in viser's property setter (:func:`use_cached_prop_casts`),
   which a class pays once per follower and view on every lecturer update;
+- refusing a control value viser cannot cast to the control's type (a word for
+  a slider, a list for a number: :func:`guard_gui_updates`), which viser's
+  handler raises on, one asyncio traceback in the log per message;
 
 Nothing else in the project touches a private name of viser (``tests/test_viser_private.py``
 checks that, and checks each internal used here on a real ``ViserServer``, naming
@@ -36,7 +39,7 @@ log = logging.getLogger(__name__)
 
 __all__ = ["WEBSOCKET_SUBPROTOCOL", "stop_cross_client_sync", "control_id", "viewer_camera_message",
            "gui_update_message", "UploadGuard", "upload_start_message", "upload_part_message",
-           "use_cached_prop_casts"]
+           "use_cached_prop_casts", "guard_gui_updates"]
 
 # The subprotocol viser's client asks for when it opens the websocket; the server
 # refuses a connection that names another viser version.
@@ -163,15 +166,16 @@ def viewer_camera_message() -> bytes:
                                        up_direction=(0.0, 0.0, 1.0)))
 
 
-def gui_update_message(uuid: str, value) -> bytes:
+def gui_update_message(uuid: str, value=None, *, updates: dict | None = None) -> bytes:
     """What a browser sends when a control moves: ``GuiUpdateMessage(uuid, {"value": value})``.
 
     Why: the benchmark's simulated browsers drag a slider as a person does,
     through the socket (the class is in the private ``viser._messages``).
+    ``updates`` sends other properties instead, as a hostile script could.
     """
     from viser._messages import GuiUpdateMessage
 
-    return _encode(GuiUpdateMessage(uuid=uuid, updates={"value": value}))
+    return _encode(GuiUpdateMessage(uuid=uuid, updates={"value": value} if updates is None else dict(updates)))
 
 
 def upload_start_message(button_id: str, transfer_id: str, filename: str, *, part_count: int,
@@ -348,6 +352,46 @@ class UploadGuard:
         if connection is not None:
             connection.protocol.max_message_size = self.max_message_bytes
 
+
+
+def guard_gui_updates(client, on_refused: Callable[[str, str], None]) -> None:
+    """Refuse a value from ``client`` that viser cannot cast to its control's type: ``on_refused(label, line)``.
+
+    viser's ``GuiApi._handle_gui_updates`` casts each value with the type of the
+    control's current one (``float("abc")``) and lets the exception escape into
+    asyncio ("Task exception was never retrieved", a traceback per message). The
+    client's handler is wrapped: such a value changes nothing and the caller
+    says so (the lab: one line in the page, one warning in the log). An update
+    of anything but a control's ``value`` (its label, range, options: the
+    server's to set) is refused the same way.
+    """
+    from viser._messages import GuiUpdateMessage
+
+    gui = client.gui
+    iface = gui._websock_interface
+    original = gui._handle_gui_updates
+
+    def refuse(message, why: str) -> None:
+        handle = gui._gui_input_handle_from_uuid.get(message.uuid)
+        label = str(getattr(handle, "label", None) or "a control")
+        sent = ", ".join(f"{str(k)[:20]} = {str(v)[:40]!r}" for k, v in list(message.updates.items())[:3])
+        try:
+            on_refused(label, f"{label}: {sent} {why}")
+        except Exception:  # the page may be gone: nothing more to tell
+            log.debug("could not show a refused value", exc_info=True)
+
+    async def guarded(client_id, message) -> None:
+        if not isinstance(message.updates, dict) or set(message.updates) - {"value"}:
+            # A browser sends a control's value; its label, range or options are the server's.
+            refuse(message, "is not a control's value")
+            return
+        try:
+            await original(client_id, message)
+        except (TypeError, ValueError, OverflowError) as exc:
+            refuse(message, f"is not a value this control takes ({exc})")
+
+    iface.unregister_handler(GuiUpdateMessage, original)
+    iface.register_handler(GuiUpdateMessage, guarded)
 
 
 # Every lab assigns through viser's property setter: the cheaper cast is in use wherever this module is.

@@ -74,7 +74,35 @@ HOSTILE = [
     ("sigma_px", -1.0), ("sigma_px", float("nan")), ("outlier_fraction", 2.0), ("seed", -1),
     ("image_axes", "sideways"), ("alpha", 0.0), ("size", "0 x 0"), ("residual_gain", 1e308),
     ("method", "unknown"), ("scene", "../../x"),
+    # Values viser itself cannot cast to the control's type (its handler raised into asyncio).
+    ("alpha", "abc"), ("seed", "abc"), ("sigma_px", [1, 2]), ("sigma_px", None),
 ]
+
+
+def test_an_update_of_a_controls_range_or_label_is_refused(classroom, caplog):
+    """A browser sends values; a script sending {"max": ...} or {"label": ...} changes nothing."""
+    server, clients, labs = classroom
+    lab = labs[0]
+    lab._show_alert(None)
+    slider = lab.controls.inputs["alpha"]
+    before = (slider.max, slider.label)
+    with caplog.at_level(logging.WARNING):
+        for updates in ({"max": 1e9}, {"label": "<b>x</b>"}, {"value": 1000.0, "min": -5.0}):
+            clients[0].send_gui_update(control_id(slider), updates=updates)
+        _until(lambda: "Not applied" in lab.alert.content, "a line in the page")
+        assert lab.session.wait_idle(WAIT_S)
+    assert (slider.max, slider.label) == before
+    assert not [r for r in caplog.records if r.exc_info], "a traceback in the log"
+
+
+def test_a_clamped_value_is_shown_back_in_its_control(classroom):
+    server, clients, labs = classroom
+    lab = labs[0]
+    slider = lab.controls.inputs["outlier_fraction"]
+    clients[0].send_gui_update(control_id(slider), 2.0)
+    _until(lambda: lab.session.state.outlier_fraction != 2.0 and slider.value == lab.session.state.outlier_fraction,
+           "the clamped value in the control")
+    assert slider.value <= slider.max
 
 
 @pytest.mark.parametrize("name,value", HOSTILE, ids=[f"{n}={v}" for n, v in HOSTILE])

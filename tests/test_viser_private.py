@@ -113,6 +113,23 @@ def test_the_upload_internals_the_guard_wraps_are_there(server):
         f"viser {viser.__version__}: WebsockServer._live_connections (a client's socket) is gone"
 
 
+def test_the_gui_update_handler_the_value_guard_wraps_is_there(server):
+    """guard_gui_updates swaps a GuiApi's GuiUpdateMessage handler, which raises on a value it cannot cast."""
+    import asyncio
+
+    from viser._messages import GuiUpdateMessage
+
+    gui = server.gui
+    handlers = gui._websock_interface._incoming_handlers
+    assert gui._handle_gui_updates in handlers.get(GuiUpdateMessage, []), \
+        f"viser {viser.__version__}: GUI updates are no longer handled by GuiApi._handle_gui_updates"
+    slider = gui.add_slider("guarded", 0.0, 10.0, 0.1, 1.0)
+    with pytest.raises((TypeError, ValueError)):  # what the guard is for: viser's own cast raises
+        asyncio.run(gui._handle_gui_updates(0, GuiUpdateMessage(slider._impl.uuid, {"value": "abc"})))
+    assert slider.value == 1.0
+    slider.remove()
+
+
 def test_the_guard_drops_a_lying_upload_and_lets_an_honest_one_through(server):
     """On a real server: the guard's checks happen, viser's buffer stays empty, an honest upload arrives."""
     import uuid

@@ -33,9 +33,12 @@ class HeadlessClient:
         self._thread = threading.Thread(target=self._drain, name=f"headless-client-{port}", daemon=True)
         self._thread.start()
 
-    def send_gui_update(self, uuid: str, value) -> None:
-        """What a browser sends when a control moves (its id from :func:`app.viser_private.control_id`)."""
-        self._ws.send(gui_update_message(uuid, value))
+    def send_gui_update(self, uuid: str, value=None, *, updates: dict | None = None) -> None:
+        """What a browser sends when a control moves (its id from :func:`app.viser_private.control_id`).
+
+        ``updates``: other properties of the control instead of its value (what a hostile script may send).
+        """
+        self._ws.send(gui_update_message(uuid, value, updates=updates))
 
     def _drain(self) -> None:
         try:

@@ -217,6 +217,12 @@ class LabSession:
             self._tell(notes)
         return new
 
+    def refuse(self, field: str, message: str) -> None:
+        """A browser's value refused before it could become a state (viser could not read it): said as the boundary's."""
+        with self._cond:
+            self._notice = (f"Not applied as sent: {message}.", self._version)
+        self._tell([Note(field, "refused", message)])
+
     def set_data(self, data: PointsFile | None, **changes) -> None:
         """Replace the points file (and some state fields) and mark the lab dirty."""
         with self._cond:
