@@ -191,6 +191,12 @@ class BrowserLab:
     # -- views ------------------------------------------------------------------------------
     def _render(self, result: LabResult) -> None:
         with self.client.atomic():
+            self._render_views(result)
+            scene3d.update(self.scene, result)
+
+    def _render_views(self, result: LabResult) -> None:
+        """Everything of ``result`` but the 3D scene: the GUI views and the controls' options and setting."""
+        with self.client.atomic():
             self._show_intro(result)
             image_view.update(self.image, result)
             status.update(self.status, result)
@@ -200,7 +206,6 @@ class BrowserLab:
             instruments_view.update(self.instruments, result)
             lessons_tab.update(self.lessons, result)
             photo_view.update(self.photo, result)
-            scene3d.update(self.scene, result)
             ctl.show_method_options(self.controls, result.method_options)
             ctl.show_setting(self.controls, result.state)
 

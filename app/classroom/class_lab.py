@@ -6,6 +6,16 @@ lecturer's (:mod:`app.classroom.lecturer_panel`). While it follows, the lab's
 own computation is idle: the views show the lecturer's result, computed once
 for the class (:mod:`app.classroom.follow`). Touching a control while
 following detaches first, so the change is the student's own.
+
+The 3D view of a follower is the class's: one scene on the server's scene
+API (:attr:`Classroom.scene`, under ``/class/w``) that the broadcast updates
+once per lecturer result for every browser. Each browser has its own frame
+``/class`` above it, the gate: shown while it follows (and its own ``/w``
+scene hidden), hidden while it explores on its own or leads (its own scene
+shown). viser's client draws a node under the variant of its parent's name
+that a browser has, so a browser's own hidden ``/class`` hides the shared
+nodes for that browser only. Per follower there remain its controls, its
+GUI views (prerendered strings) and, when the rig changes, its viewer's aim.
 """
 
 from __future__ import annotations
@@ -13,21 +23,32 @@ from __future__ import annotations
 import logging
 import secrets
 
+import dataclasses
+import threading
+
 from app import controls as ctl
 from app.browser_lab import BrowserLab
 from app.lab.compute import compute
 from app.lab.result import LabResult
+from app.views import scene3d
 from calib.errors import CalibError
 
 from . import lecturer_panel, student_panel
 from .experiment import Report
 from .roster import RateLimit
 
-__all__ = ["ClassLab"]
+__all__ = ["ClassLab", "CLASS_GATE"]
+
+CLASS_GATE = "/class"  # each browser's own frame above the class's shared scene (its root: CLASS_GATE + "/w")
 
 log = logging.getLogger(__name__)
 
 _SEED_RANGE = 10**6
+
+
+def _changed_fields(old, new) -> set[str]:
+    """The names of the fields in which two states differ."""
+    return {f.name for f in dataclasses.fields(new) if getattr(old, f.name) != getattr(new, f.name)}
 
 
 class ClassLab(BrowserLab):
@@ -36,12 +57,17 @@ class ClassLab(BrowserLab):
     def __init__(self, client, *, classroom, pool=None, **kwargs):
         self.classroom = classroom
         self.following = True  # before the lab starts: its first result may arrive at once
+        self._follow_lock = threading.Lock()  # following, the gate and what is shown change together
+        self._gated = False  # the class's scene shown (the gate open, the own scene hidden)
+        self._synced = None  # the lecturer's state last shown in this page's controls
+        self._framed = None  # what this browser's viewer was last aimed at (scene3d.framing_key)
         self.lecturer: lecturer_panel.LecturerPanel | None = None
         self._pool = pool
         self._handins = RateLimit(per_s=0.2, burst=3)  # a hand-in each 5 s, three at once
         self._claims = RateLimit(per_s=0.1, burst=3)
         self._round_report: Report | None = None
         self.problem = None
+        self.gate = client.scene.add_frame(CLASS_GATE, show_axes=False, visible=False)
         super().__init__(client, pool=pool, **kwargs)
         self.student = student_panel.build(client.gui, self)
 
@@ -56,40 +82,99 @@ class ClassLab(BrowserLab):
     # -- the views: own results, or the lecturer's --------------------------------------------
     def _render(self, result: LabResult) -> None:
         if self.is_lecturer:
-            BrowserLab._render(self, result)
+            with self._follow_lock:
+                self._render_own(result)
             self.classroom.lecturer_result(self, result)
-        elif not self.following or self.classroom.broadcast.latest is None:
+            return
+        with self._follow_lock:
+            if not self.following or self.classroom.broadcast.latest is None:
+                self._render_own(result)
+
+    def _render_own(self, result: LabResult | None) -> None:
+        """This lab's own result, in its own scene (the class's hidden for this browser)."""
+        if result is None:
+            return
+        with self.client.atomic():
             BrowserLab._render(self, result)
+            self._gate(False)
+
+    def _show_own(self) -> None:
+        """A job: the own scene again after following (the state may not have changed: no new result)."""
+        with self._follow_lock:
+            if not self.following and self._gated:  # else a new result of its own was shown meanwhile
+                self._render_own(self.session.last_result)
 
     def show_followed(self, result: LabResult) -> None:
-        """Show the lecturer's result and setting (in the broadcast thread)."""
-        if not self.following or result is None:
+        """Show the lecturer's result and setting (in the broadcast thread, after the class's scene)."""
+        if result is None:
             return
-        with self.client.atomic():  # the controls and the views in one window: one wake-up of viser's loop
-            ctl.sync_controls(self.controls, result.state, n_points=len(result.points_world_mm)
-                              if result.state.use_file else None)
-            BrowserLab._render(self, result)
+        with self._follow_lock:
+            if not self.following:
+                return
+            with self.client.atomic():  # the controls and the views in one window: one wake-up of viser's loop
+                self._sync_followed(result)
+                shared = self.classroom.scene
+                if shared is None:  # a class without a server's scene (no LabServer): this page's own
+                    BrowserLab._render(self, result)
+                    return
+                self._render_views(result)
+                key = scene3d.framing_key(shared)
+                if key != self._framed:  # a new rig or file: aim this browser's viewer, once
+                    self._framed = key
+                    scene3d.frame(shared, self.client, self.scene.canvas_aspect, result)
+                self._gate(True)
+
+    def _sync_followed(self, result: LabResult) -> None:
+        """The lecturer's setting in this page's controls, touching only what changed since the last one shown.
+
+        While a page follows, its controls are only ever set from here (a user's
+        touch detaches first), so a drag of one slider writes that slider only;
+        any other change (a scene, the size, a file) goes through
+        :func:`app.controls.sync_controls`, which compares every control.
+        """
+        state, old = result.state, self._synced
+        if state is old:
+            return
+        changed = _changed_fields(old, state) if old is not None else None
+        inputs = self.controls.inputs
+        if changed is not None and changed <= inputs.keys():
+            for name in changed:
+                inputs[name].value = getattr(state, name)
+        else:
+            ctl.sync_controls(self.controls, state, n_points=len(result.points_world_mm) if state.use_file else None)
+        self._synced = state
+
+    def _gate(self, on: bool) -> None:
+        """The class's scene shown for this browser (its own hidden), or the reverse; under ``_follow_lock``."""
+        if on == self._gated:
+            return
+        self._gated = on
+        with self.client.atomic():
+            self.gate.visible = on
+            scene3d.set_shown(self.scene, not on)
 
     # -- following ----------------------------------------------------------------------------
     def detach(self) -> None:
         """Explore on my own: the lab continues from the lecturer's setting, as the student's."""
         if not self.following:
             return
-        self.following = False
+        with self._follow_lock:
+            self.following = False
         self.classroom.roster.set_following(self.client_id, False)
         latest = self.classroom.broadcast.latest
         if latest is not None:
             self.session.transform(lambda s: latest.state.replace(use_file=False) if not s.use_file else latest.state)
+        self.session.submit(self._show_own)
         self._show_follow()
 
     def attach(self) -> None:
         """Back to the lecturer: the lecturer's newest view, and every one after it."""
-        self.following = True
+        with self._follow_lock:
+            self.following = True
+            self._synced = self._framed = None  # the controls and the viewer were the student's own
         self.classroom.roster.set_following(self.client_id, True)
         self._show_follow()
-        latest = self.classroom.broadcast.latest
-        if latest is not None:
-            self.session.submit(lambda: self.show_followed(latest))
+        self.session.submit(lambda: self.show_followed(self.classroom.broadcast.latest))
 
     def _show_follow(self) -> None:
         s = self.student
@@ -126,13 +211,19 @@ class ClassLab(BrowserLab):
         self._own()
         super().load_upload(name, content)
 
+    def apply_setting(self, text: str) -> None:
+        self._own()
+        super().apply_setting(text)
+
     # -- the lecturer -------------------------------------------------------------------------
     def claim(self, text: str) -> None:
         if not self._claims.allow():
             self.student.token.value = ""
             return
         if self.classroom.claim(self, text):
-            self.following = False
+            with self._follow_lock:
+                self.following = False
+            self.session.submit(self._show_own)
             self.student.token.value = ""  # the token leaves the page at once (a projector shows it)
             self.student.lecturer_folder.visible = False
             self.student.detach.visible = self.student.attach.visible = False

@@ -1,7 +1,10 @@
 """Classroom: the class's shared state: the token, who is here, follow-me, the experiment, the homework.
 
-One object per ``calib-lab serve --class``. Every lecturer action checks the
-caller's role here (a student's browser has no lecturer controls, and a call
+One object per ``calib-lab serve --class``. The followers' 3D view is one
+scene for the whole class (:attr:`Classroom.scene`, on the server's scene
+API once the server is bound: :meth:`Classroom.bind`), drawn once per
+lecturer result by the broadcast thread before it writes each follower's
+controls and views. Every lecturer action checks the caller's role here (a student's browser has no lecturer controls, and a call
 from one is refused). The lecturer's panel and the students' "where you are"
 are refreshed by one thread, at most a few times a second, from the newest
 class state.
@@ -13,12 +16,13 @@ import logging
 import threading
 import time
 
+from app.views import scene3d
 from calib.errors import CalibError
 from calib.study import run_experiment
 from scenes import load_scene
 
 from . import lecturer_panel, student_panel
-from .class_lab import ClassLab
+from .class_lab import CLASS_GATE, ClassLab
 from .experiment import Report, pool_reports
 from .follow import Broadcast
 from .homework import ClassHomework
@@ -49,7 +53,9 @@ class Classroom:
         self.labs: dict[int, ClassLab] = {}
         self.lecturer_id: int | None = None
         self.homework = ClassHomework(load_scene, class_dir)
-        self.broadcast = Broadcast(self._followers)
+        self.scene: scene3d.Scene3DHandles | None = None  # the followers' shared 3D scene (bind)
+        self.scene_updates = 0  # how often it was drawn: once per lecturer result shown, whatever the class size
+        self.broadcast = Broadcast(self._followers, shared=self._draw_scene)
         self._lock = threading.Lock()
         self.round_no = 0
         self.round_truth: dict[str, float] = {}
@@ -61,6 +67,15 @@ class Classroom:
         self._refresher.start()
 
     # -- the server's hooks -------------------------------------------------------------------
+    def bind(self, server) -> None:
+        """The class's shared 3D scene on ``server`` (a ``viser.ViserServer``: its scene reaches every browser).
+
+        Every browser gets its messages once (viser's broadcast buffer; a browser
+        that joins later gets them replayed); each shows or hides it with its own
+        gate frame (:data:`app.classroom.class_lab.CLASS_GATE`).
+        """
+        self.scene = scene3d.build(server.scene, None, root=f"{CLASS_GATE}/w")
+
     def lab(self, client, **kwargs) -> ClassLab:
         """Build a browser's lab (the server's ``on_client_connect``)."""
         self.roster.join(int(client.client_id))
@@ -92,6 +107,12 @@ class Classroom:
         self.homework.close()
 
     # -- follow me ----------------------------------------------------------------------------
+    def _draw_scene(self, result) -> None:
+        """The lecturer's result in the shared scene (in the broadcast thread, before the followers' views)."""
+        if self.scene is not None and result is not None:
+            scene3d.update(self.scene, result)
+            self.scene_updates += 1
+
     def _followers(self) -> list[ClassLab]:
         with self._lock:
             labs = dict(self.labs)

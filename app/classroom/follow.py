@@ -2,9 +2,10 @@
 
 The lecturer's lab computes its state once (in the compute pool, with its
 views' HTML prerendered there); :meth:`Broadcast.publish` hands the result
-here and returns at once. One thread takes the *newest* result and shows it
-in every follower's page (their controls set to the lecturer's values, their
-views written from the same prerendered strings). A result superseded while a
+here and returns at once. One thread takes the *newest* result, draws it
+once in the class's shared 3D scene (``shared``: viser sends it to every
+browser), and shows it in every follower's page (their controls set to the
+lecturer's values, their views written from the same prerendered strings). A result superseded while a
 round of rendering runs is never shown (latest value wins), so with many
 followers the views skip intermediate values of a drag rather than fall
 behind. One follower's failure is logged and shown to nobody else.
@@ -30,10 +31,13 @@ class Broadcast:
     targets : callable
         ``targets() -> list`` of objects with ``show_followed(value)``, read at
         the start of each round (who follows now).
+    shared : callable, optional
+        ``shared(value)``, once per round before the targets (what they all show).
     """
 
-    def __init__(self, targets: Callable[[], list]):
+    def __init__(self, targets: Callable[[], list], shared: Callable[[object], None] | None = None):
         self._targets = targets
+        self._shared = shared
         self._cond = threading.Condition()
         self._value = None
         self._version = 0
@@ -79,6 +83,11 @@ class Broadcast:
                 if self._closed:
                     return
                 value, version = self._value, self._version
+            if self._shared is not None:
+                try:
+                    self._shared(value)
+                except Exception:  # the followers' views still follow
+                    log.exception("calib-lab class: could not draw the lecturer's view in the class's scene")
             for target in self._targets():
                 try:
                     target.show_followed(value)

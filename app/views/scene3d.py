@@ -25,6 +25,11 @@ labels' positions, the image plane, its dots, the fiducials' colours, the
 rays) is computed once however many browsers show it (:func:`_shared`: a
 class's followers all show the lecturer's result), so each browser only
 costs its messages.
+
+Every node hangs under one root (``h.root``): a browser's own scene under
+``/w`` on ``client.scene``; a class's shared scene under ``/class/w`` on the
+server's scene (each message sent once for all browsers), which each browser
+shows or hides with a frame of its own above it (:mod:`app.classroom.class_lab`).
 """
 
 from __future__ import annotations
@@ -43,8 +48,8 @@ from scenes import Rig
 
 from .style import RGB
 
-__all__ = ["Scene3DHandles", "build", "update", "set_presentation", "frame_viewer", "pyramid_segments",
-           "label_position", "LABELS"]
+__all__ = ["Scene3DHandles", "build", "update", "set_presentation", "frame_viewer", "frame", "framing_key",
+           "set_shown", "pyramid_segments", "label_position", "LABELS"]
 
 MM = 1e-3  # metres per millimetre: the scene is drawn in metres
 # The image plane's picture (its frame): small, it is seen from afar.
@@ -109,23 +114,37 @@ class Scene3DHandles:
     framed_key: object = None
     rig: Rig | None = None  # the rig drawn (None for a points file)
     canvas_aspect: float = 0.8  # the 3D view's width / height, for framing (the page's layout sets it)
+    root: str = "/w"  # the scene-tree name every node hangs under (a class's shared scene: "/class/w")
+
+    def name(self, path: str) -> str:
+        """A node's scene-tree name: ``path`` under this scene's root."""
+        return f"{self.root}/{path}"
+
+    @property
+    def grid_name(self) -> str:
+        """The floor's name: beside the root (it is in viser's frame, not the rotated world's)."""
+        return f"{self.root.rsplit('/', 1)[0]}/grid"
 
 
-def build(scene, client=None, present: bool = False, canvas_aspect: float = 0.8) -> Scene3DHandles:
+def build(scene, client=None, present: bool = False, canvas_aspect: float = 0.8, root: str = "/w") -> Scene3DHandles:
     """The world frame (its axes) and the cameras' labels; :func:`update` fills in the rest.
 
     ``canvas_aspect`` is the 3D view's expected width / height, which the framing fits.
+    ``scene`` is a browser's (``client.scene``, with ``client`` to aim its
+    viewer) or the server's (``server.scene``: every browser gets the same
+    messages once; a class's followers share it under ``root="/class/w"``,
+    with no ``client`` to aim: :func:`frame` aims each one's viewer).
     """
-    h = Scene3DHandles(scene, client, present=bool(present), canvas_aspect=float(canvas_aspect))
+    h = Scene3DHandles(scene, client, present=bool(present), canvas_aspect=float(canvas_aspect), root=root)
     # Software WebGL (a classroom PC): no shadow-map pass and no environment map to sample per pixel;
     # the default lights show the rig's faces well enough (``calib-lab bench --only browser``).
     scene.configure_default_lights(enabled=True, cast_shadow=False)
     scene.configure_environment_map(None)
-    h.nodes["root"] = scene.add_frame("/w", show_axes=False)
-    h.nodes["axes"] = scene.add_frame("/w/axes", axes_length=0.1, axes_radius=0.002)
+    h.nodes["root"] = scene.add_frame(root, show_axes=False)
+    h.nodes["axes"] = scene.add_frame(h.name("axes"), axes_length=0.1, axes_radius=0.002)
     # On the pyramids' bases (label_position): over the true one's top edge, under the estimate's bottom edge.
     for key, anchor in (("true", "bottom-center"), ("estimate", "top-center")):
-        h.nodes[f"label_{key}"] = scene.add_label(f"/w/labels/{key}", LABELS[key], anchor=anchor, visible=False,
+        h.nodes[f"label_{key}"] = scene.add_label(h.name(f"labels/{key}"), LABELS[key], anchor=anchor, visible=False,
                                                  font_screen_scale=_LABEL_SCALE[h.present])
     return h
 
@@ -180,15 +199,15 @@ def _rig_nodes(h: Scene3DHandles, rig: Rig) -> None:
 
     A = viewer_from_world(rig)
     h.nodes["root"].wxyz = tuple(tf.SO3.from_matrix(A).wxyz)
-    h.nodes["mesh"] = s.add_mesh_trimesh("/w/rig/body", _scaled_mesh(rig))
+    h.nodes["mesh"] = s.add_mesh_trimesh(h.name("rig/body"), _scaled_mesh(rig))
     pts = (rig.points_world_mm + 2.0 * rig.normals_world) * MM  # just off the face, so they are not hidden
-    h.nodes["fiducials"] = s.add_point_cloud("/w/rig/fiducials", pts.astype(np.float32),
+    h.nodes["fiducials"] = s.add_point_cloud(h.name("rig/fiducials"), pts.astype(np.float32),
                                             colors=np.tile(np.array(RGB["observed"], np.uint8), (len(pts), 1)),
                                             point_size=_FIDUCIAL_SIZE_M, point_shape="circle", precision="float32")
     h.last_colors = None
     # The floor: a grid under the rig, in viser's frame (z up).
     floor = float(np.min(rig.points_world_mm @ A[2])) * MM
-    h.nodes["grid"] = s.add_grid("/grid", width=2.0, height=2.0, plane="xy", cell_size=0.05,
+    h.nodes["grid"] = s.add_grid(h.grid_name, width=2.0, height=2.0, plane="xy", cell_size=0.05,
                                  section_size=0.25, position=(0.0, 0.0, floor), shadow_opacity=0.0)
     h.rig_key = key
     h.rig = rig
@@ -324,7 +343,7 @@ def _camera_nodes(h: Scene3DHandles, result: LabResult, true_cam: Camera | None,
         segs, position = _shared(result, ("pyramid", key, depth), lambda: _pyramid(key, cam, depth))
         if node is None:
             h.nodes[f"pyramid_{key}"] = h.scene.add_line_segments(
-                f"/w/cameras/{key}", segs, colors=color, thickness=_LINE_PX[h.present][i], thickness_units="screen")
+                h.name(f"cameras/{key}"), segs, colors=color, thickness=_LINE_PX[h.present][i], thickness_units="screen")
         else:
             node.points = segs
             _show(node)
@@ -350,7 +369,7 @@ def _image_node(h: Scene3DHandles, result: LabResult, camera: Camera, depth_mm: 
     node = h.nodes.get("image")
     pose = (tuple(pos), wxyz)
     if node is None:
-        h.nodes["image"] = h.scene.add_image("/w/true/image", tex, width_m, height_m, format="jpeg",
+        h.nodes["image"] = h.scene.add_image(h.name("true/image"), tex, width_m, height_m, format="jpeg",
                                              jpeg_quality=80, position=pose[0], wxyz=wxyz)
     else:  # every property assignment is a message: send only what changed
         if node.image is not tex:
@@ -408,7 +427,7 @@ def _image_dots(h: Scene3DHandles, pts: np.ndarray) -> None:
         return
     if node is not None:
         node.remove()
-    h.nodes["image_dots"] = h.scene.add_point_cloud("/w/true/image_dots", pts, colors=RGB["observed"],
+    h.nodes["image_dots"] = h.scene.add_point_cloud(h.name("true/image_dots"), pts, colors=RGB["observed"],
                                                     point_size=_DOT_SIZE_M, point_shape="circle",
                                                     precision="float32")
 
@@ -474,7 +493,7 @@ def _rays(h: Scene3DHandles, result: LabResult, cam: Camera) -> None:
         return
     segs = _shared(result, "rays", lambda: _ray_segments(result, cam))
     if node is None:
-        h.nodes["rays"] = h.scene.add_line_segments("/w/true/rays", segs, colors=(120, 140, 190), thickness=1.0,
+        h.nodes["rays"] = h.scene.add_line_segments(h.name("true/rays"), segs, colors=(120, 140, 190), thickness=1.0,
                                                     thickness_units="screen")
     else:
         node.points = segs
@@ -497,7 +516,7 @@ def _file_points(h: Scene3DHandles, result: LabResult) -> None:
     if node is None or len(node.points) != len(pts) or not np.array_equal(node.points, pts):
         if node is not None:
             node.remove()
-        h.nodes["file_points"] = h.scene.add_point_cloud("/w/file/points", pts, colors=colors,
+        h.nodes["file_points"] = h.scene.add_point_cloud(h.name("file/points"), pts, colors=colors,
                                                          point_size=_FIDUCIAL_SIZE_M, point_shape="circle",
                                                          precision="float32")
     else:
@@ -505,22 +524,54 @@ def _file_points(h: Scene3DHandles, result: LabResult) -> None:
 
 
 def _frame_file(h: Scene3DHandles, result: LabResult, estimate: Camera | None) -> None:
-    """Aim the viewer at a points file's points and its recovered camera, once per file.
-
-    A file's world frame is its own (no rig says which way is up): the viewer
-    looks from behind the recovered camera, lifted along viser's up, so that
-    the points and the camera fit (:func:`frame_viewer`).
-    """
+    """Aim the viewer at a points file's points and its recovered camera, once per file (:func:`framing_key`)."""
     pts = np.asarray(result.points_world_mm, float)
-    if h.client is None or not len(pts):
+    if not len(pts):
         return
     key = (result.source, len(pts), estimate is not None)
     if h.framed_key == key:
         return
     h.framed_key = key
-    A = h.viewer_rotation
+    if h.client is not None:
+        _frame_points(h.client, h.viewer_rotation, h.canvas_aspect, pts, estimate)
+
+
+def _frame_points(client, A: np.ndarray, canvas_aspect: float, pts: np.ndarray, estimate: Camera | None) -> None:
+    """Aim the viewer at a file's points ``pts`` (mm) and its recovered camera.
+
+    A file's world frame is its own (no rig says which way is up): the viewer
+    looks from behind the recovered camera, lifted along viser's up, so that
+    the points and the camera fit (:func:`frame_viewer`).
+    """
     center = pts.mean(axis=0)
     seen = pts if estimate is None else np.vstack([pts, estimate.center_world_mm])
     away = A @ (estimate.center_world_mm - center) if estimate is not None else np.array([1.0, -1.0, 0.0])
     away = away / (np.linalg.norm(away) or 1.0) + np.array([0.0, 0.0, 0.45])
-    frame_viewer(h.client, seen @ A.T * MM, away, h.canvas_aspect)
+    frame_viewer(client, seen @ A.T * MM, away, canvas_aspect)
+
+
+def framing_key(h: Scene3DHandles) -> object:
+    """What the viewer is framed on after the last :func:`update`: the rig drawn, or the points file."""
+    return ("rig", h.rig_key) if h.rig is not None else ("file", h.framed_key)
+
+
+def frame(h: Scene3DHandles, client, canvas_aspect: float, result: LabResult) -> None:
+    """Aim ``client``'s viewer at what ``h`` shows of ``result`` (after :func:`update`), as ``h``'s own client is.
+
+    For a scene many browsers share (a class's): each one's viewer is its
+    own, aimed once per :func:`framing_key` (its window's ``canvas_aspect``).
+    """
+    if h.rig is not None:
+        _aim_viewer(client, h.rig, h.viewer_rotation, canvas_aspect)
+        return
+    pts = np.asarray(result.points_world_mm, float)
+    if len(pts):
+        est = result.derivation.estimate.camera if result.derivation is not None else None
+        _frame_points(client, h.viewer_rotation, canvas_aspect, pts, est)
+
+
+def set_shown(h: Scene3DHandles, visible: bool) -> None:
+    """Show or hide everything ``h`` draws (its root and its floor): a follower hides its own scene."""
+    for node in (h.nodes.get("root"), h.nodes.get("grid")):
+        if node is not None:
+            _show(node, visible)
