@@ -2,14 +2,19 @@
 
 The lecturer types the token, moves alpha and the student's page follows; a
 round pools the student's estimate; a hostile name handed in shows as text on
-the lecturer's page. Also writes the README's screenshot of the pooled round
-when ``CALIB_LAB_SHOTS`` names a folder.
+the lecturer's page. The followers' 3D view is the class's shared scene,
+gated per browser: a probe drawn in it shows on every follower's canvas (also
+one that joined after the probe was made) and on no other, and "explore on
+my own" swaps it for the student's own scene. Also writes the README's
+screenshot of the pooled round when ``CALIB_LAB_SHOTS`` names a folder.
 """
 
 from __future__ import annotations
 
 import os
 
+import cv2
+import numpy as np
 import pytest
 
 from app.bench.screenshots import open_lab, wait_for
@@ -43,6 +48,65 @@ def _click(page, text: str) -> None:
 
 def _tab(page, text: str) -> None:
     page.get_by_role("tab", name=text, exact=True).first.click()
+
+
+def _lead(page, server) -> None:
+    """Type the lecturer's token in ``page`` and wait for the lecturer's panel."""
+    page.get_by_text("I am the lecturer", exact=True).first.click()
+    _text_box(page, "lecturer token").fill(server.classroom.token)
+    page.wait_for_timeout(300)
+    _click(page, "Enter")
+    page.get_by_role("tab", name="Lead", exact=True).wait_for(timeout=TIMEOUT_S * 1e3)
+
+
+def _canvas(page) -> np.ndarray:
+    """The 3D view's pixels (BGR)."""
+    png = page.screenshot(clip=page.locator("canvas[data-engine]").bounding_box())
+    return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR).astype(int)
+
+
+# The probe's colour, lit by the scene's lights: red and blue alike and high, no green (nothing else is so).
+_PROBE = (255, 0, 255)
+
+
+def _probe_share(page) -> float:
+    b, g, r = np.moveaxis(_canvas(page), -1, 0)
+    return float(np.mean((r > 90) & (b > 90) & (g < 50) & (np.abs(r - b) < 50)))
+
+
+def _wait_canvas(page, cond, what: str):
+    """Poll the canvas until ``cond(pixels)`` holds (software WebGL draws late); the last pixels."""
+    for _ in range(int(TIMEOUT_S)):
+        pixels = _canvas(page)
+        if cond(pixels):
+            return pixels
+        page.wait_for_timeout(1000)
+    raise AssertionError(f"{what}: not seen on the canvas after {TIMEOUT_S:g} s")
+
+
+def _probe_shown(page, shown: bool, what: str) -> None:
+    for _ in range(int(TIMEOUT_S)):
+        if (_probe_share(page) > 1e-3) == shown:
+            return
+        page.wait_for_timeout(1000)
+    raise AssertionError(f"{what}: the class's probe is {'not ' if shown else ''}on the canvas")
+
+
+def _settled(page) -> np.ndarray:
+    """The canvas once two looks a second apart agree (the scene's messages have all been drawn)."""
+    last = _canvas(page)
+    for _ in range(int(TIMEOUT_S)):
+        page.wait_for_timeout(1000)
+        now = _canvas(page)
+        if _moved(last, now) < 1e-4:
+            return now
+        last = now
+    return last
+
+
+def _moved(a: np.ndarray, b: np.ndarray) -> float:
+    """The share of pixels that changed between two canvases."""
+    return float(np.mean(np.abs(a - b).max(axis=-1) > 40))
 
 
 def test_lecturer_leads_a_student_follows(browser, class_server):
@@ -96,3 +160,66 @@ def test_lecturer_leads_a_student_follows(browser, class_server):
     finally:
         student.close()
         lecturer.close()
+
+
+def test_followers_see_the_class_scene_through_their_own_gate(browser, class_server):
+    cls = class_server.classroom
+    student = open_lab(browser, class_server.url, width=1280, height=720)
+    lecturer = open_lab(browser, class_server.url, width=1280, height=720)
+    late = None
+    try:
+        _lead(lecturer, class_server)
+        set_slider(lecturer, "alpha (px)", 1100)
+        thumb = f'document.querySelector(\'[id="{_slider_id(student, "alpha (px)")}"] [role="slider"]\')'
+        poll(student, f"Number({thumb}.getAttribute('aria-valuenow'))", "x === 1100", "the student's alpha")
+        assert cls.broadcast.wait_idle(TIMEOUT_S)
+        # A probe in the class's shared scene (the server's scene), in the true camera's pyramid (framed in
+        # every follower's view): only a browser whose gate is open draws it.
+        target = np.asarray(cls.scene.nodes["pyramid_true"].points, float).reshape(-1, 3).mean(axis=0)
+        probe = class_server.server.scene.add_icosphere(cls.scene.name("probe"), radius=0.06, color=_PROBE,
+                                                        position=tuple(target))
+        # A browser that joins now gets the shared nodes before its own gate frame exists.
+        late = open_lab(browser, class_server.url, width=1920, height=1080)
+        for page, what in ((student, "a follower"), (late, "a follower who joined late")):
+            _probe_shown(page, True, what)
+        _probe_shown(lecturer, False, "the lecturer (own scene)")
+        shots = os.environ.get("CALIB_LAB_SHOTS")
+        probe.remove()
+        _probe_shown(student, False, "the probe removed")
+        if shots:  # the class's scene as a solo lab shows its own: the rig and both cameras
+            _settled(student)
+            student.screenshot(path=os.path.join(shots, "class-follower-1280.png"))
+            _settled(late)
+            late.screenshot(path=os.path.join(shots, "class-follower-1920.png"))
+
+        # The lecturer turns the camera: the followers' views move with it.
+        before = _settled(student)
+        set_slider(lecturer, "azimuth (deg)", -30)
+        _wait_canvas(student, lambda px: _moved(before, px) > 0.01, "the lecturer's new pose on a follower")
+
+        # Explore on my own: the student's own scene; its own change shows, the lecturer's next does not.
+        probe = class_server.server.scene.add_icosphere(cls.scene.name("probe"), radius=0.06, color=_PROBE,
+                                                        position=tuple(target))
+        _probe_shown(student, True, "a follower, before exploring")
+        _click(student, "Explore on my own")
+        _probe_shown(student, False, "a student exploring on their own")
+        probe.remove()
+        _probe_shown(late, False, "the probe removed")
+        own = _settled(student)
+        set_slider(student, "azimuth (deg)", 60)
+        _wait_canvas(student, lambda px: _moved(own, px) > 0.01, "the student's own pose")
+        own = _settled(student)
+        others = _settled(late)
+        set_slider(lecturer, "azimuth (deg)", 10)
+        _wait_canvas(late, lambda px: _moved(others, px) > 0.01, "the lecturer's pose on a follower")
+        student.wait_for_timeout(1500)
+        assert _moved(own, _settled(student)) < 0.002, "the lecturer's change moved a detached student's view"
+
+        _click(student, "Back to the lecturer")
+        _wait_canvas(student, lambda px: _moved(own, px) > 0.01, "the lecturer's view again")
+        thumb = f'document.querySelector(\'[id="{_slider_id(student, "azimuth (deg)")}"] [role="slider"]\')'
+        poll(student, f"Number({thumb}.getAttribute('aria-valuenow'))", "x === 10", "the student's azimuth, back")
+    finally:
+        for page in (student, lecturer, late):
+            if page is not None:
+                page.close()
