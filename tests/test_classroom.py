@@ -2,12 +2,14 @@
 
 The pooling is checked against the students' reports recomputed independently
 (numpy on the reported numbers); the class CSV against ``calib-lab homework
-grade`` run on the same hand-ins; ``--class-dir`` by a second server on the
-same folder.
+grade`` run on the same hand-ins; ``--class-dir`` by a second homework store on
+the same folder (a killed ``calib-lab serve --class`` process:
+tests/browser/test_classroom.py).
 """
 
 from __future__ import annotations
 
+import collections
 import math
 import subprocess
 import sys
@@ -80,6 +82,54 @@ def test_lecturer_slider_moves_followers_and_detached_student_stays(school):
     send(2, b.student.attach, True)  # back to the lecturer: the lecturer's newest setting
     assert _wait(lambda: b.controls.inputs["alpha"].value == 1234.0)
     assert cls.roster.counts() == (2, 2)
+
+
+def test_followers_share_one_scene_drawn_once_per_lecturer_result(school, monkeypatch):
+    """Five followers: the class's scene is drawn once per broadcast round, no follower's own scene at all."""
+    from app.bench.headless_client import HeadlessClient
+    from app.views import scene3d
+
+    cls, srv, (lec, a, b), send = school
+    more = [HeadlessClient(srv.port) for _ in range(3)]
+    try:
+        assert _wait(lambda: len(srv.labs) == 6)
+        followers = [lab for lab in srv.labs.values() if lab is not lec]
+        for lab in followers:
+            assert lab.session.wait_idle(60)
+        assert cls.broadcast.wait_idle(30)
+        drawn: collections.Counter = collections.Counter()
+        real = scene3d.update
+
+        def counting(h, result):
+            drawn[id(h)] += 1
+            real(h, result)
+
+        monkeypatch.setattr(scene3d, "update", counting)
+        rounds0, computed0 = cls.broadcast.rounds, lec.session.computed
+        for alpha in (1101.0, 1202.0, 1303.0):
+            send(0, lec.controls.inputs["alpha"], alpha)
+            assert _wait(lambda: all(f.controls.inputs["alpha"].value == alpha for f in followers))
+            assert cls.broadcast.wait_idle(30)
+        rounds = cls.broadcast.rounds - rounds0
+        assert 1 <= rounds <= lec.session.computed - computed0
+        assert drawn[id(cls.scene)] == rounds  # once per round, for all five
+        assert all(drawn[id(f.scene)] == 0 for f in followers)
+        # The shared scene shows the lecturer's camera (its pyramid's apex is the camera's center).
+        cam = lec.session.last_result.true_camera
+        np.testing.assert_allclose(cls.scene.nodes["pyramid_true"].points[0, 0], cam.center_world_mm * scene3d.MM,
+                                   atol=1e-5)
+        # Each follower's gate is open and its own scene hidden; the lecturer sees its own.
+        assert all(f.gate.visible and not f.scene.nodes["root"].visible for f in followers)
+        assert not lec.gate.visible and lec.scene.nodes["root"].visible
+
+        send(2, b.student.detach, True)  # explore: the own scene, drawn in its own lab, the gate shut
+        assert _wait(lambda: not b.gate.visible and b.scene.nodes["root"].visible)
+        assert b.session.wait_idle(30) and drawn[id(b.scene)] >= 1 and "mesh" in b.scene.nodes
+        send(2, b.student.attach, True)
+        assert _wait(lambda: b.gate.visible and not b.scene.nodes["root"].visible)
+    finally:
+        for c in more:
+            c.close()
 
 
 def test_a_follower_touching_a_control_explores_on_their_own(school):
@@ -185,37 +235,3 @@ def test_homework_csv_equals_homework_grade_and_survives_a_restart(tmp_path):
     assert again.kind == "decompose-m34" and again.round == 1
     assert again.report_csv() == hw.report_csv()
     assert again.problem_for("Ada").id == hw.problem_for("Ada").id
-
-
-def test_class_dir_survives_a_killed_server(tmp_path):
-    """A real ``calib-lab serve --class --class-dir`` process: a hand-in, kill -9, a new server still has it."""
-    folder = tmp_path / "class"
-    code = f"""
-import sys
-from app.classroom.homework import ClassHomework
-from app.server import LabServer
-from app.classroom import Classroom
-from scenes import load_scene
-from calib.homework import key_for
-import numpy as np, time
-cls = Classroom(class_dir={str(folder)!r})
-srv = LabServer(host='127.0.0.1', port=0, classroom=cls, compute_workers=0)
-cls.homework.hand_out('dlt')
-p = cls.homework.problem_for('Ada')
-k = key_for(p)
-cls.homework.submit('Ada', p, {{n: np.asarray(k.values[n]) for n in k.values}})
-print('handed', flush=True)
-time.sleep(600)
-"""
-    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
-    try:
-        assert any(line.strip() == "handed" for line in proc.stdout)  # viser's banner first
-    finally:
-        proc.kill()
-        proc.wait(30)
-    again = Classroom(class_dir=folder)
-    try:
-        rows = again.homework.rows()
-        assert [r.student for r in rows] == ["Ada"] and rows[0].status == "all correct"
-    finally:
-        again.close()

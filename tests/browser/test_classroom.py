@@ -2,7 +2,9 @@
 
 The lecturer types the token, moves alpha and the student's page follows; a
 round pools the student's estimate; a hostile name handed in shows as text on
-the lecturer's page. The followers' 3D view is the class's shared scene,
+the lecturer's page. A real ``calib-lab serve --class --class-dir``
+killed with SIGKILL and started again still shows every hand-in. The
+followers' 3D view is the class's shared scene,
 gated per browser: a probe drawn in it shows on every follower's canvas (also
 one that joined after the probe was made) and on no other, and "explore on
 my own" swaps it for the student's own scene. Also writes the README's
@@ -12,6 +14,14 @@ screenshot of the pooled round when ``CALIB_LAB_SHOTS`` names a folder.
 from __future__ import annotations
 
 import os
+import queue
+import re
+import signal
+import socket
+import subprocess
+import sys
+import threading
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -50,10 +60,10 @@ def _tab(page, text: str) -> None:
     page.get_by_role("tab", name=text, exact=True).first.click()
 
 
-def _lead(page, server) -> None:
+def _lead(page, token: str) -> None:
     """Type the lecturer's token in ``page`` and wait for the lecturer's panel."""
     page.get_by_text("I am the lecturer", exact=True).first.click()
-    _text_box(page, "lecturer token").fill(server.classroom.token)
+    _text_box(page, "lecturer token").fill(token)
     page.wait_for_timeout(300)
     _click(page, "Enter")
     page.get_by_role("tab", name="Lead", exact=True).wait_for(timeout=TIMEOUT_S * 1e3)
@@ -168,7 +178,7 @@ def test_followers_see_the_class_scene_through_their_own_gate(browser, class_ser
     lecturer = open_lab(browser, class_server.url, width=1280, height=720)
     late = None
     try:
-        _lead(lecturer, class_server)
+        _lead(lecturer, cls.token)
         set_slider(lecturer, "alpha (px)", 1100)
         thumb = f'document.querySelector(\'[id="{_slider_id(student, "alpha (px)")}"] [role="slider"]\')'
         poll(student, f"Number({thumb}.getAttribute('aria-valuenow'))", "x === 1100", "the student's alpha")
@@ -223,3 +233,78 @@ def test_followers_see_the_class_scene_through_their_own_gate(browser, class_ser
         for page in (student, lecturer, late):
             if page is not None:
                 page.close()
+
+
+_REPO = Path(__file__).resolve().parents[2]
+
+
+def _serve(folder: Path, port: int):
+    """``calib-lab serve --class --class-dir folder --port port`` (this tree's), its address and token."""
+    proc = subprocess.Popen([sys.executable, "-m", "app.cli.main", "serve", "--class", "--class-dir", str(folder),
+                             "--port", str(port)], cwd=_REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+    lines: queue.Queue = queue.Queue()
+    threading.Thread(target=lambda: [lines.put(line) for line in proc.stdout], daemon=True).start()
+    url = token = None
+    while token is None:
+        try:
+            line = lines.get(timeout=TIMEOUT_S)
+        except queue.Empty:
+            proc.kill()
+            raise AssertionError("calib-lab serve --class printed no lecturer token") from None
+        found = re.search(r"lecturer opens:\s+(\S+)\s+and types the lecturer token (\S+)", line)
+        if found:
+            url, token = found.groups()
+    return proc, url, token
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _handins(page) -> str:
+    _tab(page, "Hand-ins")
+    return poll(page, "document.querySelector('[data-calib=\"class-homework\"]')?.dataset.rows", "Number(x) > 0",
+                "the hand-ins in the lecturer's table")
+
+
+def test_a_killed_and_restarted_class_server_still_has_every_submission(browser, tmp_path):
+    folder, port = tmp_path / "class", _free_port()
+    proc, url, token = _serve(folder, port)
+    pages = []
+    try:
+        lecturer = open_lab(browser, url, width=1280, height=720)
+        student = open_lab(browser, url, width=1280, height=720)
+        pages += [lecturer, student]
+        _lead(lecturer, token)
+        _tab(lecturer, "Lead")
+        _click(lecturer, "Hand out this homework")
+        _tab(student, "Class homework")
+        _text_box(student, "your name").fill("Ada Lovelace")
+        student.wait_for_timeout(300)
+        _click(student, "Get my problem")
+        wait_for(student, "document.querySelector('[data-calib=\"homework-problem\"]') !== null", TIMEOUT_S,
+                 "the student's problem")
+        _click(student, "Check and hand in")
+        assert _handins(lecturer) == "1"
+        before = lecturer.locator('[data-calib="class-homework-row"]').first.text_content()
+    finally:
+        proc.send_signal(signal.SIGKILL)  # no shutdown of any kind: what was handed in must be on disk already
+        proc.wait(30)
+        for page in pages:
+            page.close()
+    proc, url, token = _serve(folder, port)
+    try:
+        lecturer = open_lab(browser, url, width=1280, height=720)
+        try:
+            _lead(lecturer, token)
+            assert _handins(lecturer) == "1"
+            row = lecturer.locator('[data-calib="class-homework-row"]').first.text_content()
+            assert "Ada Lovelace" in row and row == before  # the same name, score and mistakes
+        finally:
+            lecturer.close()
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(30)
