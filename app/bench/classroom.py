@@ -8,8 +8,14 @@ students follow. For each value sent and each follower, the latency is the time
 from its sending to the end of the first rendering in that follower's page
 that shows it or a newer value. The server's CPU (this process, and the
 compute workers) per lecturer update shows what following costs: the lecturer's
-state is computed once whatever the class size; what grows is the writing of
-each follower's views.
+state is computed once whatever the class size, and drawn once in the class's
+shared 3D scene (``shared_scene_cpu_ms_per_round``: on the server's scene, one
+set of messages for every browser). Per follower there remain the controls that
+changed and the GUI views, written from strings prerendered once
+(``follow_cpu_ms_per_round`` is the whole broadcast thread: the shared scene
+and every follower's page), and what grows with the class is mostly viser's own
+per-browser work in its event loop: encoding (msgpack, zstd) and sending each
+browser's messages, which no sharing on the server side avoids.
 
 Targets on a 2-core machine: p95 <= 150 ms (30 followers), <= 300 ms (100).
 """
@@ -86,6 +92,7 @@ def follow_drag(n_followers: int, duration_s: float) -> dict:
 
             lab.show_followed = show
         published0 = classroom.broadcast.rounds
+        follow0, shared0 = classroom.broadcast.cpu_s, classroom.broadcast.shared_cpu_s
         computed0 = lecturer.session.computed
         cpu0, pool0 = time.process_time(), pool_cpu_s(server)
         here.send(control_id(lecturer.controls.inputs["alpha"]))
@@ -99,7 +106,8 @@ def follow_drag(n_followers: int, duration_s: float) -> dict:
         updates = max(lecturer.session.computed - computed0, 1)
         return {"latencies_s": latencies, "sent": len(sent), "lecturer_updates": updates,
                 "broadcast_rounds": classroom.broadcast.rounds - published0,
-                "server_cpu_s": cpu_s, "pool_cpu_s": pool_s, "clients_cpu_s": clients_cpu_s, "bytes": n_bytes}
+                "server_cpu_s": cpu_s, "pool_cpu_s": pool_s, "follow_cpu_s": classroom.broadcast.cpu_s - follow0,
+                "shared_scene_cpu_s": classroom.broadcast.shared_cpu_s - shared0, "clients_cpu_s": clients_cpu_s, "bytes": n_bytes}
 
 
 def run(quick: bool) -> list[dict]:
@@ -108,11 +116,14 @@ def run(quick: bool) -> list[dict]:
     for n in ((1, 30) if quick else (1, 30, 100)):
         out = follow_drag(n, duration)
         lat = out["latencies_s"]
+        rounds = max(out["broadcast_rounds"], 1)
         row = {"case": f"lecturer's drag to every follower's views, {n} follower{'s' if n > 1 else ''}",
                "n": n, "followers": n, "p50_ms": percentile(lat, 50) * 1e3, "p95_ms": percentile(lat, 95) * 1e3,
                "lecturer_updates": out["lecturer_updates"], "broadcast_rounds": out["broadcast_rounds"],
                "server_cpu_ms_per_update": 1e3 * out["server_cpu_s"] / out["lecturer_updates"],
                "pool_cpu_ms_per_update": 1e3 * out["pool_cpu_s"] / out["lecturer_updates"],
+               "follow_cpu_ms_per_round": 1e3 * out["follow_cpu_s"] / rounds,
+               "shared_scene_cpu_ms_per_round": 1e3 * out["shared_scene_cpu_s"] / rounds,
                "MB_sent": round(out["bytes"] / 1e6, 2)}
         if n in TARGETS_MS:
             row["target_p95_ms"] = TARGETS_MS[n]

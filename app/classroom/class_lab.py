@@ -30,6 +30,7 @@ from app import controls as ctl
 from app.browser_lab import BrowserLab
 from app.lab.compute import compute
 from app.lab.result import LabResult
+from app.lab.state import LabState
 from app.views import scene3d
 from calib.errors import CalibError
 
@@ -46,9 +47,20 @@ log = logging.getLogger(__name__)
 _SEED_RANGE = 10**6
 
 
-def _changed_fields(old, new) -> set[str]:
-    """The names of the fields in which two states differ."""
-    return {f.name for f in dataclasses.fields(new) if getattr(old, f.name) != getattr(new, f.name)}
+_FIELDS = tuple(f.name for f in dataclasses.fields(LabState))
+# The last pair compared and its answer: every follower compares the same two states in a round.
+_last_diff: tuple = (None, None, frozenset())
+
+
+def _changed_fields(old: LabState, new: LabState) -> frozenset[str]:
+    """The names of the fields in which two states differ (computed once per pair for the whole class)."""
+    global _last_diff
+    a, b, changed = _last_diff
+    if a is old and b is new:
+        return changed
+    changed = frozenset(name for name in _FIELDS if getattr(old, name) != getattr(new, name))
+    _last_diff = (old, new, changed)  # one tuple, replaced whole: safe to read from another thread
+    return changed
 
 
 class ClassLab(BrowserLab):

@@ -45,6 +45,8 @@ class Broadcast:
         self._closed = False
         self.rounds = 0
         self.shown = 0
+        self.cpu_s = 0.0  # this thread's CPU time in rounds (``shared_cpu_s`` of it drawing ``shared``)
+        self.shared_cpu_s = 0.0
         self._thread = threading.Thread(target=self._run, name="calib-lab-follow", daemon=True)
         self._thread.start()
 
@@ -83,17 +85,20 @@ class Broadcast:
                 if self._closed:
                     return
                 value, version = self._value, self._version
+            t0 = time.thread_time()
             if self._shared is not None:
                 try:
                     self._shared(value)
                 except Exception:  # the followers' views still follow
                     log.exception("calib-lab class: could not draw the lecturer's view in the class's scene")
+            self.shared_cpu_s += time.thread_time() - t0
             for target in self._targets():
                 try:
                     target.show_followed(value)
                     self.shown += 1
                 except Exception:  # one follower's page must not stop the others
                     log.exception("calib-lab class: could not show the lecturer's view to a follower")
+            self.cpu_s += time.thread_time() - t0
             with self._cond:
                 self._done = version
                 self.rounds += 1
