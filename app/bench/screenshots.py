@@ -8,6 +8,13 @@ and writes ``lab-derivation.png`` and ``lab-image.png`` (at ``--width`` x
 ``--height``), then the classroom sizes: ``lab-1280.png`` (1280 x 720),
 ``lab-1920.png`` (1920 x 1080) and both in presentation mode
 (``lab-present-*.png``). The browser helpers here are shared with ``tests/browser``.
+
+    python -m app.bench.screenshots --class-only [--students 30]
+
+writes ``class-lecturer.png`` (1920 x 1080): a class server whose students are
+headless websocket clients (:mod:`app.bench.headless_client`), each lab solving
+the lecturer's camera with its own noise when the lecturer (in Chromium) starts
+a round; the lecturer's Class experiment tab then pools the students' estimates.
 """
 
 from __future__ import annotations
@@ -19,7 +26,7 @@ import time
 from pathlib import Path
 
 __all__ = ["CHROMIUM", "LAUNCH_ARGS", "SHOTS", "launch", "open_lab", "wait_for", "visible_rect", "set_presentation",
-           "shoot_sizes", "main"]
+           "shoot_sizes", "shoot_class", "main"]
 
 CHROMIUM = os.environ.get("CALIB_LAB_CHROMIUM", "/usr/bin/chromium")
 # What Chromium needs as root in a container without a GPU (see the viser notes).
@@ -120,12 +127,61 @@ def shoot_sizes(browser, url: str, out: Path) -> list[Path]:
     return files
 
 
+def _text_box(page, label: str):
+    """A text input by its label (viser 1.1.1 does not tie the two for ``get_by_label``)."""
+    return page.locator(f'xpath=//label[normalize-space(.)="{label}"]/ancestor::div'
+                        f'[contains(@class, "mantine-Flex-root")][1]').locator("input, textarea").first
+
+
+def shoot_class(browser, out: Path, students: int = 30, sigma_px: float = 1.0) -> Path:
+    """``class-lecturer.png``: the lecturer's pooled round over ``students`` headless students' estimates."""
+    from app.bench.headless_client import HeadlessClient
+    from app.classroom import Classroom
+    from app.server import LabServer
+
+    classroom = Classroom()
+    server = LabServer(host="127.0.0.1", port=0, classroom=classroom)
+    clients = []
+    try:
+        page = open_lab(browser, server.url, width=1920, height=1080)
+        clients = [HeadlessClient(server.port) for _ in range(students)]
+        page.get_by_text("I am the lecturer", exact=True).first.click()
+        _text_box(page, "lecturer token").fill(classroom.token)
+        page.wait_for_timeout(300)
+        page.get_by_role("button", name="Enter", exact=True).first.click()
+        page.get_by_role("tab", name="Lead", exact=True).first.click()
+        wait_for(page, f"document.querySelector('[data-calib=\"class-counts\"][data-connected=\"{students}\"]')",
+                 what=f"{students} students connected")
+        box = page.locator('xpath=//label[normalize-space(.)="noise sigma (px)"]').first
+        number = page.locator(f'[id="{box.get_attribute("for")}"] + div input')
+        number.fill(f"{sigma_px:g}")
+        number.press("Enter")
+        lecturer = next(lab for lab in server.labs.values() if lab.lecturer is not None)
+        deadline = time.monotonic() + READY_TIMEOUT_S
+        while lecturer.session.state.sigma_px != sigma_px or not lecturer.session.wait_idle(1.0):
+            if time.monotonic() > deadline:
+                raise TimeoutError("the lecturer's noise was not applied")
+        page.get_by_role("button", name="Start a class experiment round", exact=True).first.click()
+        page.get_by_role("tab", name="Class experiment", exact=True).first.click()
+        wait_for(page, f"document.querySelector('[data-calib=\"class-pool\"][data-param=\"alpha\"]')?.dataset.n "
+                       f"=== '{students}'", READY_TIMEOUT_S * 2, f"the pooled round of {students} students")
+        time.sleep(3.0)  # the 3D canvas's frames (software WebGL)
+        return _shoot(page, out / "class-lecturer.png")
+    finally:
+        for c in clients:
+            c.close()
+        server.stop()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="docs")
     parser.add_argument("--width", type=int, default=1920)
     parser.add_argument("--height", type=int, default=1080)
     parser.add_argument("--sizes-only", action="store_true", help="only the classroom sizes (lab-<size>.png)")
+    parser.add_argument("--class-only", action="store_true",
+                        help="only the class's screenshot (class-lecturer.png), with --students headless students")
+    parser.add_argument("--students", type=int, default=30)
     args = parser.parse_args(argv)
     from playwright.sync_api import sync_playwright
 
@@ -133,6 +189,14 @@ def main(argv: list[str] | None = None) -> int:
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.class_only:
+        with sync_playwright() as p:
+            browser = launch(p)
+            try:
+                print(f"wrote {shoot_class(browser, out, args.students)}")
+            finally:
+                browser.close()
+        return 0
     server = LabServer(host="127.0.0.1", port=0)
     files = []
     try:

@@ -7,8 +7,9 @@ killed with SIGKILL and started again still shows every hand-in. The
 followers' 3D view is the class's shared scene,
 gated per browser: a probe drawn in it shows on every follower's canvas (also
 one that joined after the probe was made) and on no other, and "explore on
-my own" swaps it for the student's own scene. Also writes the README's
-screenshot of the pooled round when ``CALIB_LAB_SHOTS`` names a folder.
+my own" swaps it for the student's own scene. With ``CALIB_LAB_SHOTS``
+naming a folder, the pages are saved there (the README's screenshot of a
+pooled round of 30 students: ``python -m app.bench.screenshots --class-only``).
 """
 
 from __future__ import annotations
@@ -165,7 +166,7 @@ def test_lecturer_leads_a_student_follows(browser, class_server):
         if shots:
             _tab(lecturer, "Class experiment")
             lecturer.wait_for_timeout(800)
-            lecturer.screenshot(path=os.path.join(shots, "class-lecturer.png"))
+            lecturer.screenshot(path=os.path.join(shots, "class-lecturer-1-student.png"))
             student.screenshot(path=os.path.join(shots, "class-student.png"))
     finally:
         student.close()
