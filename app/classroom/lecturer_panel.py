@@ -19,6 +19,7 @@ from calib.parameters import PARAMETERS
 from app.views.style import esc, fmt_num
 
 from .experiment import COVERAGE_EXPECTED, ParamPool
+from .student_panel import TABLE_CSS, colgroup
 
 __all__ = ["LecturerPanel", "build", "counts_html", "pool_html", "histogram_svg", "homework_html",
            "ROUND_PARAMETERS"]
@@ -151,10 +152,11 @@ def homework_html(rows: list[GradeRow], heading: str = "") -> str:
     body = []
     for r in rows[:_MAX_TABLE_ROWS]:
         mistakes = " ".join(m.mistake.name for m in r.result.mistakes) if r.result else r.error
-        body.append(f'<tr data-calib="class-homework-row"><td>{esc(r.student)}</td><td>{esc(r.problem_id)}</td>'
-                    f'<td>{r.score}/{r.out_of}</td><td style="text-align:left">{esc(mistakes)}</td></tr>')
+        body.append(f'<tr data-calib="class-homework-row"><td class="cl-words">{esc(r.student)}</td>'
+                    f'<td class="cl-words">{esc(r.problem_id)}</td><td>{r.score}/{r.out_of}</td><td class="cl-words">{esc(mistakes)}</td></tr>')
     more = f"<p>… and {len(rows) - _MAX_TABLE_ROWS} more (in the CSV).</p>" if len(rows) > _MAX_TABLE_ROWS else ""
-    table = ('<table class="cl-results"><tr><th>name</th><th>problem</th><th>score</th><th>mistakes</th></tr>'
+    table = (f'{TABLE_CSS}<table class="cl-results cl-class">{colgroup(25, 25, 16, 34)}'
+             '<tr><th>name</th><th>problem</th><th>score</th><th>mistakes</th></tr>'
              + "".join(body) + "</table>") if body else "<p>No hand-ins yet.</p>"
     return (f'<div class="cl" data-calib="class-homework" data-rows="{len(rows)}">'
             f'{f"<h3>{esc(heading)}</h3>" if heading else ""}{table}{more}</div>')

@@ -99,6 +99,23 @@ def follow_html(following: bool) -> str:
     return f'<div class="cl" data-calib="follow-state" data-following="{str(following).lower()}"><p>{text}</p></div>'
 
 
+# The class's tables fit the docked panel (a quarter of a 1280 px window): fixed columns (each
+# table's <colgroup>) whose long words wrap, and smaller figures. Sent inside each table's HTML,
+# so it is there whichever tab shows it.
+TABLE_CSS = ("<style>.cl table.cl-results.cl-class { table-layout: fixed; } "
+             ".cl table.cl-results.cl-class th, .cl table.cl-results.cl-class td { overflow-wrap: anywhere; "
+             "padding: 0.15em 0.2em; font-size: 0.8em; vertical-align: top; } "
+             ".cl table.cl-results.cl-class th { vertical-align: bottom; } "
+             ".cl table.cl-results.cl-class td { white-space: nowrap; overflow: hidden; text-overflow: ellipsis; } "
+             ".cl table.cl-results.cl-class td.cl-words { white-space: normal; font-family: inherit; text-align: left; }"
+             "</style>")
+
+
+def colgroup(*widths_pct: int) -> str:
+    """The columns' shares of a ``cl-class`` table's width."""
+    return "<colgroup>" + "".join(f'<col style="width:{int(w)}%">' for w in widths_pct) + "</colgroup>"
+
+
 def position_html(pools: dict[str, ParamPool], mine: dict[str, float] | None, heading: str) -> str:
     """Where this student's estimate lies in the class, parameter by parameter."""
     if mine is None:
@@ -109,10 +126,11 @@ def position_html(pools: dict[str, ParamPool], mine: dict[str, float] | None, he
         p = PARAMETERS[name]
         x = mine.get(name)
         share = position(pool, x) if x is not None else float("nan")
-        where = "—" if not np.isfinite(share) else f"{100 * share:.0f} % of the class below you"
-        rows.append(f'<tr data-param="{esc(name)}"><td>{esc(p.symbol)}</td><td>{fmt_num(p.shown(x), 7)}</td>'
-                    f'<td>{fmt_num(p.shown(pool.mean), 7) if pool.n else "—"}</td>'
-                    f'<td>{fmt_num(p.shown(pool.truth), 7)}</td><td>{esc(where)}</td></tr>')
-    return (f'<div class="cl" data-calib="class-position"><h4>{esc(heading)}</h4><table class="cl-results">'
+        where = "—" if not np.isfinite(share) else f"{100 * share:.0f} % below you"
+        rows.append(f'<tr data-param="{esc(name)}"><td>{esc(p.symbol)}</td><td>{fmt_num(p.shown(x), 5)}</td>'
+                    f'<td>{fmt_num(p.shown(pool.mean), 5) if pool.n else "—"}</td>'
+                    f'<td>{fmt_num(p.shown(pool.truth), 5)}</td><td class="cl-words">{esc(where)}</td></tr>')
+    return (f'<div class="cl" data-calib="class-position">{TABLE_CSS}<h4>{esc(heading)}</h4>'
+            f'<table class="cl-results cl-class">{colgroup(7, 25, 25, 20, 23)}'
             '<tr><th></th><th>yours</th><th>class mean</th><th>truth</th><th>where you are</th></tr>'
             + "".join(rows) + "</table></div>")
