@@ -127,6 +127,21 @@ def test_followers_share_one_scene_drawn_once_per_lecturer_result(school, monkey
         assert b.session.wait_idle(30) and drawn[id(b.scene)] >= 1 and "mesh" in b.scene.nodes
         send(2, b.student.attach, True)
         assert _wait(lambda: b.gate.visible and not b.scene.nodes["root"].visible)
+
+        # Nobody follows: the class's scene is not drawn (no messages to every browser for no one) ...
+        for f in followers:
+            f.detach()
+        assert _wait(lambda: cls.roster.counts()[1] == 0) and cls.broadcast.wait_idle(30)
+        drawn_before = drawn[id(cls.scene)]
+        send(0, lec.controls.inputs["alpha"], 1404.0)
+        assert _wait(lambda: lec.session.state.alpha == 1404.0) and lec.session.wait_idle(30)
+        assert cls.broadcast.wait_idle(30) and drawn[id(cls.scene)] == drawn_before
+        # ... and one who comes back gets it as the lecturer has it now.
+        b.attach()
+        assert _wait(lambda: b.controls.inputs["alpha"].value == 1404.0 and b.gate.visible)
+        assert drawn[id(cls.scene)] == drawn_before + 1
+        for key in ("pyramid_true", "image_dots"):  # what the lecturer's own scene shows (alpha moved them)
+            np.testing.assert_array_equal(cls.scene.nodes[key].points, lec.scene.nodes[key].points)
     finally:
         for c in more:
             c.close()

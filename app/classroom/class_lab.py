@@ -186,7 +186,7 @@ class ClassLab(BrowserLab):
             self._synced = self._framed = None  # the controls and the viewer were the student's own
         self.classroom.roster.set_following(self.client_id, True)
         self._show_follow()
-        self.session.submit(lambda: self.show_followed(self.classroom.broadcast.latest))
+        self.classroom.broadcast.refresh()  # a round with the lecturer's newest view: this page catches up
 
     def _show_follow(self) -> None:
         s = self.student

@@ -86,8 +86,7 @@ class Classroom:
             raise
         with self._lock:
             self.labs[lab.client_id] = lab
-        if self.broadcast.latest is not None:
-            lab.session.submit(lambda: lab.show_followed(self.broadcast.latest))
+        self.broadcast.refresh()  # the lecturer's newest view, in the class's scene and this page
         self._join_round(lab)
         self.changed()
         return lab

@@ -32,7 +32,8 @@ class Broadcast:
         ``targets() -> list`` of objects with ``show_followed(value)``, read at
         the start of each round (who follows now).
     shared : callable, optional
-        ``shared(value)``, once per round before the targets (what they all show).
+        ``shared(value)``, once per round before the targets (what they all
+        show); skipped while there are none (:meth:`refresh` when one comes).
     """
 
     def __init__(self, targets: Callable[[], list], shared: Callable[[object], None] | None = None):
@@ -61,6 +62,13 @@ class Broadcast:
             self._version += 1
             self._cond.notify_all()
 
+    def refresh(self) -> None:
+        """A round with the newest value again (a follower joined or came back: it and ``shared`` catch up)."""
+        with self._cond:
+            if self._value is not None:
+                self._version += 1
+                self._cond.notify_all()
+
     def wait_idle(self, timeout: float = 30.0) -> bool:
         deadline = time.monotonic() + timeout
         with self._cond:
@@ -86,13 +94,15 @@ class Broadcast:
                     return
                 value, version = self._value, self._version
             t0 = time.thread_time()
-            if self._shared is not None:
+            targets = self._targets()
+            if self._shared is not None and targets:  # nobody to show it to: no messages to every browser
+                t1 = time.thread_time()
                 try:
                     self._shared(value)
                 except Exception:  # the followers' views still follow
                     log.exception("calib-lab class: could not draw the lecturer's view in the class's scene")
-            self.shared_cpu_s += time.thread_time() - t0
-            for target in self._targets():
+                self.shared_cpu_s += time.thread_time() - t1
+            for target in targets:
                 try:
                     target.show_followed(value)
                     self.shown += 1
