@@ -16,6 +16,11 @@ viser's public API builds and updates a GUI; two things Calib Lab needs are not 
   could fill the server's memory for the whole class;
 - a cheaper cast in viser's property setter (:func:`use_cached_prop_casts`),
   which a class pays once per follower and view on every lecturer update;
+- setting a control's value without running its callbacks
+  (:func:`set_value_quietly`): a class's follower gets the lecturer's value
+  in each of its controls on every lecturer update, and viser's setter would
+  schedule each ``async`` callback on the event loop only for it to ignore a
+  change that is not a user's;
 
 Nothing else in the project touches a private name of viser (``tests/test_viser_private.py``
 checks that, and checks each internal used here on a real ``ViserServer``, naming
@@ -36,7 +41,7 @@ log = logging.getLogger(__name__)
 
 __all__ = ["WEBSOCKET_SUBPROTOCOL", "stop_cross_client_sync", "control_id", "viewer_camera_message",
            "gui_update_message", "UploadGuard", "upload_start_message", "upload_part_message",
-           "use_cached_prop_casts"]
+           "use_cached_prop_casts", "set_value_quietly"]
 
 # The subprotocol viser's client asks for when it opens the websocket; the server
 # refuses a connection that names another viser version.
@@ -125,6 +130,40 @@ def use_cached_prop_casts() -> bool:
     cast.original = original
     base._cast_value_recursive = cast
     return True
+
+
+def set_value_quietly(handle, value) -> None:
+    """``handle.value = value`` for the browsers, without running the handle's ``on_update`` callbacks.
+
+    Why: viser's setter (``_GuiInputHandle.value``, ``viser/_gui_handles.py``)
+    queues a ``GuiUpdateMessage``, stores the value and then calls every
+    update callback; an ``async`` callback (the lab's controls': they run on
+    the event loop as a user's message arrives) becomes a coroutine scheduled
+    with ``run_coroutine_threadsafe``: a future and a wake-up of the event
+    loop per control and follower on every lecturer update, for a callback
+    that returns at once (``event.client`` is None: not a user's change).
+    That was about 40 % of the broadcast thread's work per follower
+    (py-spy, ``calib-lab bench --only class``, 100 followers).
+
+    Only for a scalar value of the control's own type (a float slider, an int
+    number, a bool checkbox, a str dropdown): the same conversion and "send
+    only a change" as viser's setter. A viser without these internals gets
+    the public setter (the callbacks then run as before; the test names the
+    change).
+    """
+    impl = getattr(handle, "_impl", None)
+    interface = getattr(getattr(impl, "gui_api", None), "_websock_interface", None)
+    if impl is None or interface is None or not hasattr(impl, "update_timestamp"):
+        handle.value = value
+        return
+    from viser._messages import GuiUpdateMessage
+
+    value = type(impl.value)(value)
+    if impl.value == value:
+        return
+    interface.queue_message(GuiUpdateMessage(impl.uuid, {"value": value}))
+    impl.value = value
+    impl.update_timestamp = time.time()
 
 
 def control_id(handle) -> str:

@@ -188,3 +188,39 @@ def test_the_cached_prop_casts_give_viser_s_own_casts(server):
             else:
                 assert got == want, (hint, name)
     handle.remove()
+
+
+def test_a_quiet_value_reaches_the_browser_without_the_callbacks(server):
+    """set_value_quietly: the value is stored and sent (a headless browser receives it), no callback runs."""
+    from app.bench.headless_client import HeadlessClient
+    from app.viser_private import set_value_quietly
+
+    calls = []
+
+    async def async_cb(event) -> None:
+        calls.append("async")
+
+    slider = server.gui.add_slider("quiet", min=0.0, max=10.0, step=0.1, initial_value=1.0)
+    slider.on_update(async_cb)
+    slider.on_update(lambda event: calls.append("sync"))
+    impl = slider._impl
+    for name in ("value", "uuid", "update_timestamp", "gui_api"):
+        assert hasattr(impl, name), f"viser {viser.__version__}: _GuiHandleState.{name} is gone"
+    assert hasattr(impl.gui_api, "_websock_interface"), f"viser {viser.__version__}: GuiApi._websock_interface is gone"
+    client = HeadlessClient(server.get_port())
+    try:
+        _wait_until(lambda: len(server.get_clients()) > 0, "the headless client")
+        before = -1
+        while client.bytes_received != before:  # the page's first messages, all arrived
+            before = client.bytes_received
+            time.sleep(0.3)
+        set_value_quietly(slider, 7)  # an int for a float slider: stored as the control's type
+        assert slider.value == 7.0 and type(slider.value) is float
+        _wait_until(lambda: client.bytes_received > before, "the value's message")
+        time.sleep(0.2)  # an async callback would have run on the event loop by now
+        assert calls == []
+        slider.value = 8.0  # the public setter still runs both
+        _wait_until(lambda: sorted(calls) == ["async", "sync"], "the public setter's callbacks")
+    finally:
+        client.close()
+        slider.remove()

@@ -32,6 +32,7 @@ from app.lab.compute import compute
 from app.lab.result import LabResult
 from app.lab.state import LabState
 from app.views import scene3d
+from app.viser_private import set_value_quietly
 from calib.errors import CalibError
 
 from . import lecturer_panel, student_panel
@@ -150,8 +151,8 @@ class ClassLab(BrowserLab):
         changed = _changed_fields(old, state) if old is not None else None
         inputs = self.controls.inputs
         if changed is not None and changed <= inputs.keys():
-            for name in changed:
-                inputs[name].value = getattr(state, name)
+            for name in changed:  # no callback to run: they ignore a change that is not a user's
+                set_value_quietly(inputs[name], getattr(state, name))
         else:
             ctl.sync_controls(self.controls, state, n_points=len(result.points_world_mm) if state.use_file else None)
         self._synced = state
