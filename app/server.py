@@ -87,7 +87,7 @@ class LabServer:
         self.server = viser.ViserServer(host=host, port=port, label="Calib Lab", verbose=verbose)
         self.server.gui.configure_theme(show_share_button=False, control_width="large")
         if classroom is not None:  # the followers' shared 3D scene lives on this server's scene
-            classroom.bind(self.server)
+            classroom.bind(self.server, present=self.present)
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)
 

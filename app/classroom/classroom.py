@@ -67,14 +67,16 @@ class Classroom:
         self._refresher.start()
 
     # -- the server's hooks -------------------------------------------------------------------
-    def bind(self, server) -> None:
+    def bind(self, server, present: bool = False) -> None:
         """The class's shared 3D scene on ``server`` (a ``viser.ViserServer``: its scene reaches every browser).
 
         Every browser gets its messages once (viser's broadcast buffer; a browser
         that joins later gets them replayed); each shows or hides it with its own
-        gate frame (:data:`app.classroom.class_lab.CLASS_GATE`).
+        gate frame (:data:`app.classroom.class_lab.CLASS_GATE`). ``present``:
+        the lines and labels of presentation mode (``calib-lab serve --present``),
+        for the whole class (a student's own switch changes its own scene).
         """
-        self.scene = scene3d.build(server.scene, None, root=f"{CLASS_GATE}/w")
+        self.scene = scene3d.build(server.scene, None, present=present, root=f"{CLASS_GATE}/w")
 
     def lab(self, client, **kwargs) -> ClassLab:
         """Build a browser's lab (the server's ``on_client_connect``)."""
