@@ -133,6 +133,13 @@ def _pool_block(pool: ParamPool) -> str:
             f'{histogram_svg(pool)}</div>')
 
 
+# The pooled round in the docked panel (its upper half at 1280 x 720): headings and legend small
+# enough that the first histogram shows without scrolling. Relative sizes: presentation mode scales them.
+_POOL_CSS = ("<style>.cl[data-calib=class-experiment] h3 { font-size: 1.0em; margin: 0.1em 0 0.2em; } "
+             ".cl[data-calib=class-experiment] h4 { font-size: 0.82em; font-weight: 600; margin: 0.3em 0 0.1em; } "
+             ".cl[data-calib=class-experiment] .cl-note { font-size: 0.8em; margin: 0.1em 0; }</style>")
+
+
 def pool_html(pools: dict[str, ParamPool], heading: str | None) -> str:
     """The pooled round: one histogram per chosen parameter, the coverage against 68 %."""
     if heading is None:
@@ -143,7 +150,7 @@ def pool_html(pools: dict[str, ParamPool], heading: str | None) -> str:
               'curve</span>: the predicted spread about the truth; <span style="color:#1b7f3b">green</span>: the '
               f'truth; <span style="color:#d62728">dashed</span>: the class mean. ±1σ should hold the truth for '
               f'{100 * COVERAGE_EXPECTED:.0f} % of the class.</p>')
-    return (f'<div class="cl" data-calib="class-experiment"><h3>{esc(heading)}</h3>{legend}'
+    return (f'<div class="cl" data-calib="class-experiment">{_POOL_CSS}<h3>{esc(heading)}</h3>{legend}'
             + "".join(_pool_block(p) for p in pools.values()) + "</div>")
 
 
