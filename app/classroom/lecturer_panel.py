@@ -19,6 +19,7 @@ from calib.parameters import PARAMETERS
 from app.views.style import esc, fmt_num
 
 from .experiment import COVERAGE_EXPECTED, ParamPool
+from .student_panel import TABLE_CSS, colgroup
 
 __all__ = ["LecturerPanel", "build", "counts_html", "pool_html", "histogram_svg", "homework_html",
            "ROUND_PARAMETERS"]
@@ -132,6 +133,13 @@ def _pool_block(pool: ParamPool) -> str:
             f'{histogram_svg(pool)}</div>')
 
 
+# The pooled round in the docked panel (its upper half at 1280 x 720): headings and legend small
+# enough that the first histogram shows without scrolling. Relative sizes: presentation mode scales them.
+_POOL_CSS = ("<style>.cl[data-calib=class-experiment] h3 { font-size: 1.0em; margin: 0.1em 0 0.2em; } "
+             ".cl[data-calib=class-experiment] h4 { font-size: 0.82em; font-weight: 600; margin: 0.3em 0 0.1em; } "
+             ".cl[data-calib=class-experiment] .cl-note { font-size: 0.8em; margin: 0.1em 0; }</style>")
+
+
 def pool_html(pools: dict[str, ParamPool], heading: str | None) -> str:
     """The pooled round: one histogram per chosen parameter, the coverage against 68 %."""
     if heading is None:
@@ -142,7 +150,7 @@ def pool_html(pools: dict[str, ParamPool], heading: str | None) -> str:
               'curve</span>: the predicted spread about the truth; <span style="color:#1b7f3b">green</span>: the '
               f'truth; <span style="color:#d62728">dashed</span>: the class mean. ±1σ should hold the truth for '
               f'{100 * COVERAGE_EXPECTED:.0f} % of the class.</p>')
-    return (f'<div class="cl" data-calib="class-experiment"><h3>{esc(heading)}</h3>{legend}'
+    return (f'<div class="cl" data-calib="class-experiment">{_POOL_CSS}<h3>{esc(heading)}</h3>{legend}'
             + "".join(_pool_block(p) for p in pools.values()) + "</div>")
 
 
@@ -151,10 +159,11 @@ def homework_html(rows: list[GradeRow], heading: str = "") -> str:
     body = []
     for r in rows[:_MAX_TABLE_ROWS]:
         mistakes = " ".join(m.mistake.name for m in r.result.mistakes) if r.result else r.error
-        body.append(f'<tr data-calib="class-homework-row"><td>{esc(r.student)}</td><td>{esc(r.problem_id)}</td>'
-                    f'<td>{r.score}/{r.out_of}</td><td style="text-align:left">{esc(mistakes)}</td></tr>')
+        body.append(f'<tr data-calib="class-homework-row"><td class="cl-words">{esc(r.student)}</td>'
+                    f'<td class="cl-words">{esc(r.problem_id)}</td><td>{r.score}/{r.out_of}</td><td class="cl-words">{esc(mistakes)}</td></tr>')
     more = f"<p>… and {len(rows) - _MAX_TABLE_ROWS} more (in the CSV).</p>" if len(rows) > _MAX_TABLE_ROWS else ""
-    table = ('<table class="cl-results"><tr><th>name</th><th>problem</th><th>score</th><th>mistakes</th></tr>'
+    table = (f'{TABLE_CSS}<table class="cl-results cl-class">{colgroup(25, 25, 16, 34)}'
+             '<tr><th>name</th><th>problem</th><th>score</th><th>mistakes</th></tr>'
              + "".join(body) + "</table>") if body else "<p>No hand-ins yet.</p>"
     return (f'<div class="cl" data-calib="class-homework" data-rows="{len(rows)}">'
             f'{f"<h3>{esc(heading)}</h3>" if heading else ""}{table}{more}</div>')
