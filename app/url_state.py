@@ -38,6 +38,7 @@ defaults; a points file is never in it (it is not in the address's reach).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import html
 import json
 import urllib.parse
@@ -64,6 +65,7 @@ def _text(value) -> str:
     return str(value)
 
 
+@functools.lru_cache(maxsize=256)  # a class's followers all show the lecturer's state: encoded once per update
 def encode(state: LabState) -> str:
     """``scene=..&field=value..``: the scene, then the fields that differ from its defaults."""
     base = LabState.from_scene(state.scene)
