@@ -51,7 +51,7 @@ SECTIONS: dict[str, Section] = {
     "class": _lazy("classroom"),  # the lecturer's drag to 1, 30, 100 followers' views; server CPU per update
     "lab": _lazy("lab"),  # slider change to all views sent: p50/p95, 491 and 10,000 points, 1 and 30 clients
     "photo": _lazy("photo"),  # render + detect of a 768 x 576 photo (target 50 ms), the lab's compute in photo mode
-    "soak": _lazy("soak"),  # 30 clients for 2 minutes, all methods, scenes, kappa, noise: p95, errors, memory slope
+    "soak": _lazy("soak"),  # 30 clients for 3 minutes, all methods, scenes, kappa, noise: p95, errors, memory slope
     "browser": _lazy("browser"),  # 3D redraws per second while dragging, headless Chromium at 1280 x 720
 }
 

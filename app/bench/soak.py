@@ -43,8 +43,9 @@ DRAG_HZ = 20.0
 PHASE_S = 3.0  # one control dragged, one method, for this long
 METHODS = ("homogeneous", "m34", "radial", "refine")
 SCENES = ("two-faces", "corner", "cloud")  # not "plane": it is the planar failure of eq. 2 on purpose
-# The dragged controls: (name, first value, step per update); values never repeat within a client.
-DRAGS = (("alpha", 800.0, 1.0), ("kappa1", -0.3, 0.002), ("sigma_px", 0.2, 0.005), ("distance_mm", 450.0, 1.0))
+# The dragged controls: (name, first value, step per update); values never repeat within a client, and
+# stay inside their controls' ranges for 5 minutes of dragging (a clamped value would repeat).
+DRAGS = (("alpha", 800.0, 1.0), ("kappa1", -0.3, 0.0005), ("sigma_px", 0.2, 0.002), ("distance_mm", 450.0, 1.0))
 TARGET_P95_MS = 150.0
 TARGET_SLOPE_MB_PER_MIN = 1.0
 _CONNECT_TIMEOUT_S = 180.0
@@ -249,7 +250,9 @@ def soak(n_clients: int, duration_s: float, *, steady_after_s: float) -> dict:
 
 
 def run(quick: bool) -> list[dict]:
-    n_clients, duration, steady = (6, 12.0, 6.0) if quick else (30, 120.0, 60.0)
+    # Three minutes: the slope after the first minute is fitted over two, where one minute's line moved
+    # by +-3 MB/min with the server's few MB of buffers in flight (a 4-minute run: flat within that).
+    n_clients, duration, steady = (6, 12.0, 6.0) if quick else (30, 180.0, 60.0)
     out = soak(n_clients, duration, steady_after_s=steady)
     lat = out["latencies_s"]
     p95 = percentile(lat, 95)
