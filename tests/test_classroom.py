@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from app.classroom import Classroom
+from app.views import lessons_tab
 from app.classroom.experiment import COVERAGE_EXPECTED, Report, pool_reports, position
 from app.classroom.homework import ClassHomework, clean_name, seed_for
 from app.classroom.token import matches
@@ -250,3 +251,24 @@ def test_homework_csv_equals_homework_grade_and_survives_a_restart(tmp_path):
     assert again.kind == "decompose-m34" and again.round == 1
     assert again.report_csv() == hw.report_csv()
     assert again.problem_for("Ada").id == hw.problem_for("Ada").id
+
+
+def test_followers_lessons_tab_follows_the_lecturers_lesson_and_step(school):
+    """The lecturer opens a lesson and steps on: every follower's Lessons tab stands there too; a detached one stays."""
+    cls, srv, (lec, a, b), send = school
+    send(2, b.student.detach, True)
+    assert _wait(lambda: cls.roster.counts() == (2, 1))
+    name = lec.lessons.player.names()[0]
+    send(0, lec.lessons.choose, name)
+    assert _wait(lambda: lec.lessons.choose.value == name)
+    send(0, lec.lessons.open_button, True)
+    assert _wait(lambda: lec.lessons.player.where() == (name, 0))
+    assert _wait(lambda: a.lessons.player.where() == (name, 0))
+    send(0, lec.lessons.steps, lessons_tab.NEXT)
+    assert _wait(lambda: lec.lessons.player.where() == (name, 1))
+    assert _wait(lambda: a.lessons.player.where() == (name, 1) and a.lessons.steps.visible)
+    assert _wait(lambda: a.lessons.last == lessons_tab.step_html(a.lessons.player, a.lessons.result))
+    assert cls.broadcast.wait_idle(30)
+    assert b.lessons.player.where() == (None, 0)  # exploring on their own: not moved
+    send(0, lec.lessons.leave_button, True)
+    assert _wait(lambda: a.lessons.player.where() == (None, 0))

@@ -20,10 +20,9 @@ GUI views (prerendered strings) and, when the rig changes, its viewer's aim.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import secrets
-
-import dataclasses
 import threading
 
 from app import controls as ctl
@@ -31,7 +30,7 @@ from app.browser_lab import BrowserLab
 from app.lab.compute import compute
 from app.lab.result import LabResult
 from app.lab.state import LabState
-from app.views import scene3d
+from app.views import lessons_tab, scene3d
 from app.viser_private import set_value_quietly
 from calib.errors import CalibError
 
@@ -131,11 +130,19 @@ class ClassLab(BrowserLab):
                     BrowserLab._render(self, result)
                     return
                 self._render_views(result)
+                where = self.classroom.lesson_place()
+                if where is not None:  # the lecturer's lesson and step (the setting came with the result)
+                    lessons_tab.follow(self.lessons, where)
                 key = scene3d.framing_key(shared)
                 if key != self._framed:  # a new rig or file: aim this browser's viewer, once
                     self._framed = key
                     scene3d.frame(shared, self.client, self.scene.canvas_aspect, result)
                 self._gate(True)
+
+    def lesson_moved(self) -> None:
+        """The lecturer opened, left or stepped through a lesson: the followers' Lessons tabs follow now."""
+        if self.is_lecturer:
+            self.classroom.broadcast.refresh()
 
     def _sync_followed(self, result: LabResult) -> None:
         """The lecturer's setting in this page's controls, touching only what changed since the last one shown.

@@ -119,6 +119,13 @@ class Classroom:
             labs = dict(self.labs)
         return [labs[k] for k in self.roster.followers() if k in labs]
 
+    def lesson_place(self) -> tuple[str | None, int] | None:
+        """The lecturer's lesson and step (:meth:`app.views.lessons_tab.LessonPlayer.where`); None without a lecturer."""
+        with self._lock:
+            lecturer = self.labs.get(self.lecturer_id) if self.lecturer_id is not None else None
+        lessons = getattr(lecturer, "lessons", None)
+        return None if lessons is None else lessons.player.where()
+
     def lecturer_result(self, lab, result) -> None:
         if result is not None and lab.client_id == self.lecturer_id:
             self.broadcast.publish(result)

@@ -154,6 +154,30 @@ class LessonPlayer:
     def tab(self) -> str | None:
         return None if self.lesson is None else step_setting(self.lesson, self.index).tab
 
+    def where(self) -> tuple[str | None, int]:
+        """The open lesson's name (None: the list) and the step's index."""
+        with self._lock:
+            return (None if self.lesson is None else self.lesson.name), self.index
+
+    def place(self, name: str | None, index: int) -> bool:
+        """Stand at lesson ``name``, step ``index`` (a class follower: the lecturer's place); True if it moved.
+
+        No setting is applied or remembered: a follower's setting is the
+        lecturer's already, and leaving gives nothing back. A lesson this lab
+        does not offer (its data is missing here) leaves it where it was.
+        """
+        lesson = None
+        if name is not None:
+            lesson = next((x for x in self.lessons if x.name == name), None)
+            if lesson is None:
+                return False
+            index = min(max(int(index), 0), len(lesson.steps) - 1)
+        with self._lock:
+            if lesson is self.lesson and (lesson is None or index == self.index):
+                return False
+            self.lesson, self.index, self.saved, self.feedback = lesson, (index if lesson else 0), None, None
+        return True
+
     def leave(self) -> LabState | None:
         """Close the lesson; the student's setting from before it (None if none was open)."""
         with self._lock:
@@ -351,12 +375,26 @@ def check(h: LessonsHandles, lab, text: str) -> tuple[bool, str]:
     return ok, message
 
 
+def follow(h: LessonsHandles, where: tuple[str | None, int]) -> None:
+    """Show the lesson and step ``where`` (the lecturer's :meth:`LessonPlayer.where`) without touching the setting."""
+    if h.player.place(*where):
+        h.answer.value = ""
+        _show(h)
+
+
 def _apply(h: LessonsHandles, lab, state: LabState | None) -> None:
-    """Set the lab to ``state`` (None: nothing moved) and show where the player is."""
+    """Set the lab to ``state`` (None: nothing moved) and show where the player is.
+
+    A lab with ``lesson_moved()`` (a class's lecturer: the followers' Lessons
+    tabs follow) is told after every move.
+    """
     if state is not None:
         lab.apply_state(state)
         h.answer.value = ""
     _show(h)
+    moved = getattr(lab, "lesson_moved", None)
+    if moved is not None:
+        moved()
 
 
 def _show(h: LessonsHandles) -> None:
