@@ -115,9 +115,27 @@ def _settled(page) -> np.ndarray:
     return last
 
 
-def _moved(a: np.ndarray, b: np.ndarray) -> float:
-    """The share of pixels that changed between two canvases."""
-    return float(np.mean(np.abs(a - b).max(axis=-1) > 40))
+def _server_idle(server) -> None:
+    """Every lab's worker and the class's broadcast idle: what the pages will draw has all been sent."""
+    for lab in list(server.labs.values()):
+        assert lab.session.wait_idle(TIMEOUT_S)
+    assert server.classroom.broadcast.wait_idle(TIMEOUT_S)
+
+
+def _moved(a: np.ndarray, b: np.ndarray, shift: int = 0) -> float:
+    """The share of pixels that changed between two canvases; with ``shift``, a nudge of the view forgiven.
+
+    With ``shift`` a pixel counts as changed only when no pixel of ``b`` within ``shift`` px of it
+    matches: for "this view did not change", where the page's layout can nudge the canvas by a pixel
+    (one run in four: 1.6 % of an unchanged view's pixels, its grid lines and label edges, moved).
+    """
+    diff = np.abs(a - b).max(axis=-1)
+    for dy in range(-shift, shift + 1):
+        for dx in range(-shift, shift + 1):
+            if dy or dx:
+                diff = np.minimum(diff, np.abs(a - np.roll(b, (dy, dx), axis=(0, 1))).max(axis=-1))
+    inner = diff[shift:-shift, shift:-shift] if shift else diff
+    return float(np.mean(inner > 40))
 
 
 def test_lecturer_leads_a_student_follows(browser, class_server):
@@ -219,12 +237,13 @@ def test_followers_see_the_class_scene_through_their_own_gate(browser, class_ser
         own = _settled(student)
         set_slider(student, "azimuth (deg)", 60)
         _wait_canvas(student, lambda px: _moved(own, px) > 0.01, "the student's own pose")
+        _server_idle(class_server)  # the student's own update all sent (on a loaded machine it comes in parts)
         own = _settled(student)
         others = _settled(late)
         set_slider(lecturer, "azimuth (deg)", 10)
         _wait_canvas(late, lambda px: _moved(others, px) > 0.01, "the lecturer's pose on a follower")
         student.wait_for_timeout(1500)
-        assert _moved(own, _settled(student)) < 0.002, "the lecturer's change moved a detached student's view"
+        assert _moved(own, _settled(student), shift=2) < 0.002, "the lecturer's change moved a detached student's view"
 
         _click(student, "Back to the lecturer")
         _wait_canvas(student, lambda px: _moved(own, px) > 0.01, "the lecturer's view again")
