@@ -215,8 +215,16 @@ def _stage2(m12, dec: RadialDecomposition, Xh, x_px, q) -> tuple[float, float, n
     depth0 = float(np.median(Xh[:, :3] @ R[2] + tz0))
     args = (m12, R, Xh, x_px, q, eps, norm_cross)
     x_scale = np.array([rho0, depth0])
-    fit = least_squares(lambda x: _kappa_given(*(x * x_scale), *args)[1], np.array([1.0, tz0 / depth0]),
-                        jac=lambda x: _kappa_given(*(x * x_scale), *args, jacobian=True)[2] * x_scale,
+    last: dict = {}  # MINPACK asks for the Jacobian at the point it has just evaluated: solved once for both
+
+    def at(x: np.ndarray):
+        key = x.tobytes()
+        if key not in last:
+            last.clear()
+            last[key] = _kappa_given(*(x * x_scale), *args, jacobian=True)
+        return last[key]
+
+    fit = least_squares(lambda x: at(x)[1], np.array([1.0, tz0 / depth0]), jac=lambda x: at(x)[2] * x_scale,
                         method="lm", ftol=_TOL, xtol=_TOL, gtol=_TOL, max_nfev=_MAX_NFEV)
     rho, tz = float(fit.x[0] * rho0), float(fit.x[1] * depth0)
     kappa, residual = _kappa_given(rho, tz, *args)
