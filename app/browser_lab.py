@@ -33,8 +33,7 @@ from .lab.state import LabState
 from .views import derivation_panel, experiment_tab, image_view, results_table, scene3d, status
 from .views import instruments_view, lessons_tab, opencv_panel, photo_view
 from .views.style import COLORS, canvas_share, esc, page_css
-from .viser_private import UploadGuard
-from .viser_private import guard_gui_updates
+from .viser_private import UploadGuard, guard_gui_updates
 
 __all__ = ["BrowserLab", "MAX_UPLOAD_BYTES", "MAX_FILE_POINTS"]
 

@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 __all__ = ["CHROMIUM", "LAUNCH_ARGS", "SHOTS", "launch", "open_lab", "wait_for", "visible_rect", "set_presentation",
-           "shoot_sizes", "shoot_class", "main"]
+           "shoot_sizes", "shoot_class", "text_box", "lead", "main"]
 
 CHROMIUM = os.environ.get("CALIB_LAB_CHROMIUM", "/usr/bin/chromium")
 # What Chromium needs as root in a container without a GPU (see the viser notes).
@@ -127,10 +127,19 @@ def shoot_sizes(browser, url: str, out: Path) -> list[Path]:
     return files
 
 
-def _text_box(page, label: str):
+def text_box(page, label: str):
     """A text input by its label (viser 1.1.1 does not tie the two for ``get_by_label``)."""
     return page.locator(f'xpath=//label[normalize-space(.)="{label}"]/ancestor::div'
                         f'[contains(@class, "mantine-Flex-root")][1]').locator("input, textarea").first
+
+
+def lead(page, token: str, timeout_s: float = READY_TIMEOUT_S) -> None:
+    """Type the lecturer's token in a class page and wait for the lecturer's panel (its Lead tab)."""
+    page.get_by_text("I am the lecturer", exact=True).first.click()
+    text_box(page, "lecturer token").fill(token)
+    page.wait_for_timeout(300)  # text boxes: the value arrives before the click
+    page.get_by_role("button", name="Enter", exact=True).first.click()
+    page.get_by_role("tab", name="Lead", exact=True).wait_for(timeout=timeout_s * 1e3)
 
 
 def shoot_class(browser, out: Path, students: int = 30, sigma_px: float = 1.0) -> Path:
@@ -145,10 +154,7 @@ def shoot_class(browser, out: Path, students: int = 30, sigma_px: float = 1.0) -
     try:
         page = open_lab(browser, server.url, width=1920, height=1080)
         clients = [HeadlessClient(server.port) for _ in range(students)]
-        page.get_by_text("I am the lecturer", exact=True).first.click()
-        _text_box(page, "lecturer token").fill(classroom.token)
-        page.wait_for_timeout(300)
-        page.get_by_role("button", name="Enter", exact=True).first.click()
+        lead(page, classroom.token)
         page.get_by_role("tab", name="Lead", exact=True).first.click()
         wait_for(page, f"document.querySelector('[data-calib=\"class-counts\"][data-connected=\"{students}\"]')",
                  what=f"{students} students connected")

@@ -128,11 +128,13 @@ class ClassLab(BrowserLab):
                 shared = self.classroom.scene
                 if shared is None:  # a class without a server's scene (no LabServer): this page's own
                     BrowserLab._render(self, result)
-                    return
-                self._render_views(result)
+                else:
+                    self._render_views(result)
                 where = self.classroom.lesson_place()
                 if where is not None:  # the lecturer's lesson and step (the setting came with the result)
                     lessons_tab.follow(self.lessons, where)
+                if shared is None:
+                    return
                 key = scene3d.framing_key(shared)
                 if key != self._framed:  # a new rig or file: aim this browser's viewer, once
                     self._framed = key

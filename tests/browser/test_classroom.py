@@ -28,7 +28,7 @@ import cv2
 import numpy as np
 import pytest
 
-from app.bench.screenshots import open_lab, wait_for
+from app.bench.screenshots import lead, open_lab, text_box, wait_for
 
 from .test_lab_browser import ALPHA_JS, TIMEOUT_S, _slider_id, poll, set_slider
 
@@ -47,27 +47,12 @@ def class_server():
         server.stop()
 
 
-def _text_box(page, label: str):
-    """A text input by its label (viser 1.1.1 does not tie the two for get_by_label)."""
-    return page.locator(f'xpath=//label[normalize-space(.)="{label}"]/ancestor::div'
-                        f'[contains(@class, "mantine-Flex-root")][1]').locator("input, textarea").first
-
-
 def _click(page, text: str) -> None:
     page.get_by_role("button", name=text, exact=True).first.click()
 
 
 def _tab(page, text: str) -> None:
     page.get_by_role("tab", name=text, exact=True).first.click()
-
-
-def _lead(page, token: str) -> None:
-    """Type the lecturer's token in ``page`` and wait for the lecturer's panel."""
-    page.get_by_text("I am the lecturer", exact=True).first.click()
-    _text_box(page, "lecturer token").fill(token)
-    page.wait_for_timeout(300)
-    _click(page, "Enter")
-    page.get_by_role("tab", name="Lead", exact=True).wait_for(timeout=TIMEOUT_S * 1e3)
 
 
 def _canvas(page) -> np.ndarray:
@@ -143,11 +128,7 @@ def test_lecturer_leads_a_student_follows(browser, class_server):
     lecturer = open_lab(browser, class_server.url, width=1920, height=1080)
     try:
         assert lecturer.locator('[data-calib="class-counts"]').count() == 0  # no token: no lecturer panel
-        lecturer.get_by_text("I am the lecturer", exact=True).first.click()
-        _text_box(lecturer, "lecturer token").fill(class_server.classroom.token)
-        lecturer.wait_for_timeout(300)
-        _click(lecturer, "Enter")
-        lecturer.get_by_role("tab", name="Lead", exact=True).wait_for(timeout=TIMEOUT_S * 1e3)
+        lead(lecturer, class_server.classroom.token, TIMEOUT_S)
         _tab(lecturer, "Lead")
         wait_for(lecturer, "document.querySelector('[data-calib=\"class-counts\"][data-following=\"1\"]') !== null",
                  TIMEOUT_S, "the lecturer panel with one follower")
@@ -168,7 +149,7 @@ def test_lecturer_leads_a_student_follows(browser, class_server):
         _tab(lecturer, "Lead")
         _click(lecturer, "Hand out this homework")
         _tab(student, "Class homework")
-        _text_box(student, "your name").fill(HOSTILE)
+        text_box(student, "your name").fill(HOSTILE)
         student.wait_for_timeout(300)
         _click(student, "Get my problem")
         wait_for(student, "document.querySelector('[data-calib=\"homework-problem\"]') !== null", TIMEOUT_S,
@@ -197,7 +178,7 @@ def test_followers_see_the_class_scene_through_their_own_gate(browser, class_ser
     lecturer = open_lab(browser, class_server.url, width=1280, height=720)
     late = None
     try:
-        _lead(lecturer, cls.token)
+        lead(lecturer, cls.token, TIMEOUT_S)
         set_slider(lecturer, "alpha (px)", 1100)
         thumb = f'document.querySelector(\'[id="{_slider_id(student, "alpha (px)")}"] [role="slider"]\')'
         poll(student, f"Number({thumb}.getAttribute('aria-valuenow'))", "x === 1100", "the student's alpha")
@@ -298,11 +279,11 @@ def test_a_killed_and_restarted_class_server_still_has_every_submission(browser,
         lecturer = open_lab(browser, url, width=1280, height=720)
         student = open_lab(browser, url, width=1280, height=720)
         pages += [lecturer, student]
-        _lead(lecturer, token)
+        lead(lecturer, token, TIMEOUT_S)
         _tab(lecturer, "Lead")
         _click(lecturer, "Hand out this homework")
         _tab(student, "Class homework")
-        _text_box(student, "your name").fill("Ada Lovelace")
+        text_box(student, "your name").fill("Ada Lovelace")
         student.wait_for_timeout(300)
         _click(student, "Get my problem")
         wait_for(student, "document.querySelector('[data-calib=\"homework-problem\"]') !== null", TIMEOUT_S,
@@ -319,7 +300,7 @@ def test_a_killed_and_restarted_class_server_still_has_every_submission(browser,
     try:
         lecturer = open_lab(browser, url, width=1280, height=720)
         try:
-            _lead(lecturer, token)
+            lead(lecturer, token, TIMEOUT_S)
             assert _handins(lecturer) == "1"
             row = lecturer.locator('[data-calib="class-homework-row"]').first.text_content()
             assert "Ada Lovelace" in row and row == before  # the same name, score and mistakes
