@@ -31,7 +31,7 @@ from .lab.result import LabResult
 from .lab.session import LabSession
 from .lab.state import LabState
 from .views import derivation_panel, experiment_tab, image_view, results_table, scene3d, status
-from .views import instruments_view, lessons_tab, opencv_panel, photo_view
+from .views import influence_table, instruments_view, lessons_tab, opencv_panel, photo_view
 from .views.style import COLORS, canvas_share, esc, page_css
 from .viser_private import UploadGuard, guard_gui_updates
 
@@ -161,6 +161,7 @@ class BrowserLab:
             self.derivation = derivation_panel.build(gui)
         with self.info_panel.add_tab("Results"):
             self.results = results_table.build(gui)
+            self.influence = influence_table.build(gui)
             self.opencv = opencv_panel.build(gui, on_download=lambda: self.session.submit(self._download_opencv),
                                              on_compare=lambda: self.session.submit(self._compare_opencv))
             self.instruments = instruments_view.build(gui)
@@ -203,12 +204,14 @@ class BrowserLab:
             status.update(self.status, result)
             derivation_panel.update(self.derivation, result)
             results_table.update(self.results, result)
+            influence_table.update(self.influence, result)
             opencv_panel.update(self.opencv, result)
             instruments_view.update(self.instruments, result)
             lessons_tab.update(self.lessons, result)
             photo_view.update(self.photo, result)
             ctl.show_method_options(self.controls, result.method_options)
-            ctl.show_setting(self.controls, result.state)
+            if not result.draft:  # the share box and the address follow once the control rests
+                ctl.show_setting(self.controls, result.state)
 
     def _show_intro(self, result: LabResult) -> None:
         """The intro speaks of the points file while one is in use, of the synthetic camera otherwise."""

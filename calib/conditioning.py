@@ -18,6 +18,14 @@ sqrt(Cov[v0, v0]) exceeds a fraction of the image's larger side
 (:data:`MAX_FRACTION`). The noise sigma is the caller's (the residuals' RMS per
 coordinate); it is never taken below a pixel's quantization, 1 / sqrt(12) px,
 so that noise-free synthetic data still gets the warning a real image would.
+
+The check is screened on a subset of the points first: leaving points out can
+only lose information (a subset's J^T J is below the whole's in the Loewner
+order, so the diagonal of its inverse is above), so a subset that already
+resolves the principal point settles it without the whole Jacobian; only a
+subset that does not (or whose J is rank-deficient, where the pseudo-inverse
+promises nothing) is followed by the whole. The lab asks at every update of a
+drag: about 0.5 ms for 512 points, 0.1 ms screened.
 """
 
 from __future__ import annotations
@@ -25,14 +33,17 @@ from __future__ import annotations
 import numpy as np
 
 from .camera import Camera
-from .uncertainty import predicted_covariance
+from .uncertainty import inverse_normal_matrix
 
-__all__ = ["principal_point_warning", "principal_point_sigma_px", "MAX_FRACTION", "QUANTIZATION_SIGMA_PX"]
+__all__ = ["principal_point_warning", "principal_point_sigma_px", "MAX_FRACTION", "QUANTIZATION_SIGMA_PX",
+           "SCREEN_POINTS"]
 
 # One standard deviation of u0 or v0 above 2 % of the image (15 px at 768) is no longer a measurement.
 MAX_FRACTION = 0.02
 # The standard deviation of a uniform rounding to whole pixels.
 QUANTIZATION_SIGMA_PX = 1.0 / np.sqrt(12.0)
+# About this many points (evenly spread over the given order) screen the check (module docstring).
+SCREEN_POINTS = 64
 
 
 def _jacobian(camera: Camera, points_world_mm: np.ndarray) -> np.ndarray:
@@ -62,14 +73,23 @@ def principal_point_sigma_px(camera: Camera, points_world_mm, sigma_px: float) -
     sigma_px : float
         Noise per pixel coordinate (e.g. the residuals' RMS / sqrt(2)).
     """
+    sd_u0, sd_v0, _ = _principal_point_sd(camera, points_world_mm, sigma_px)
+    return sd_u0, sd_v0
+
+
+def _noise(sigma_px: float) -> float:
+    return max(float(sigma_px) if np.isfinite(sigma_px) else 0.0, QUANTIZATION_SIGMA_PX)
+
+
+def _principal_point_sd(camera: Camera, points_world_mm, sigma_px: float) -> tuple[float, float, int]:
+    """(sd u0, sd v0, rank of J): sigma^2 (J^T J)^-1's diagonal at u0, v0 (a pseudo-inverse where J is deficient)."""
     X = np.asarray(points_world_mm, dtype=float)
-    sigma = max(float(sigma_px) if np.isfinite(sigma_px) else 0.0, QUANTIZATION_SIGMA_PX)
     J = _jacobian(camera, X)
     if not np.all(np.isfinite(J)):  # a mirrored pairing, or points at the camera: nothing to propagate
-        return float("nan"), float("nan")
-    cov = predicted_covariance(J, sigma)
-    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    return float(sd[3]), float(sd[4])
+        return float("nan"), float("nan"), 0
+    inv, rank = inverse_normal_matrix(J)
+    sd = _noise(sigma_px) * np.sqrt(np.maximum(np.diag(inv), 0.0))
+    return float(sd[3]), float(sd[4]), int(rank)
 
 
 def principal_point_warning(camera: Camera, points_world_mm, sigma_px: float) -> str | None:
@@ -87,8 +107,13 @@ def principal_point_warning(camera: Camera, points_world_mm, sigma_px: float) ->
     -------
     str or None
     """
-    sd_u0, sd_v0 = principal_point_sigma_px(camera, points_world_mm, sigma_px)
     limit = MAX_FRACTION * max(camera.width_px, camera.height_px)
+    X = np.asarray(points_world_mm, dtype=float)
+    if len(X) >= 2 * SCREEN_POINTS:
+        sd_u0, sd_v0, rank = _principal_point_sd(camera, X[:: len(X) // SCREEN_POINTS], sigma_px)
+        if rank == 11 and max(sd_u0, sd_v0) <= limit:  # resolved by a subset: by all the more (docstring)
+            return None
+    sd_u0, sd_v0 = principal_point_sigma_px(camera, X, sigma_px)
     if not max(sd_u0, sd_v0) > limit:  # NaN (an undetermined fit) is left to the method's own warnings
         return None
     return (f"the principal point is not resolved: u0 and v0 are known only to ±{sd_u0:.3g} and ±{sd_v0:.3g} px "

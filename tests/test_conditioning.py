@@ -12,7 +12,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from calib.conditioning import MAX_FRACTION, principal_point_sigma_px, principal_point_warning
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from calib.conditioning import MAX_FRACTION, SCREEN_POINTS, principal_point_sigma_px, principal_point_warning
 from calib.methods import solve
 from calib.observations import observe
 from calib.rotation import pose_from_orbit
@@ -71,3 +74,21 @@ def test_a_camera_at_a_million_mm_is_warned_of_its_unresolved_principal_point(di
 def test_noise_free_data_is_judged_at_a_pixels_quantization():
     rig, camera = _camera(1e6)
     assert principal_point_warning(camera, rig.points_world_mm, 0.0) is not None
+
+
+@settings(max_examples=40, deadline=None)
+@given(distance_mm=st.floats(300.0, 3e6), azimuth_deg=st.floats(-60.0, 60.0), sigma_px=st.floats(0.0, 3.0))
+def test_the_screened_check_says_what_all_the_points_say(distance_mm, azimuth_deg, sigma_px):
+    """The subset screen never hides a warning: its verdict is the whole Jacobian's, over distances near and far."""
+    rig = load_scene("two-faces")
+    assert len(rig.points_world_mm) >= 2 * SCREEN_POINTS  # the screen is in play
+    v = rig.view
+    R, t = pose_from_orbit(v["target_mm"], azimuth_deg, v["elevation_deg"], distance_mm,
+                           up_world=v["up"], forward_world=v["forward"])
+    base = rig.default_camera()
+    scale = distance_mm / v["distance_mm"]
+    camera = base.replace(R_cam_world=R, t_cam_world_mm=t, alpha=base.alpha * scale, beta=base.beta * scale)
+    sd_u0, sd_v0 = principal_point_sigma_px(camera, rig.points_world_mm, sigma_px)  # every point, no screen
+    unresolved = max(sd_u0, sd_v0) > MAX_FRACTION * max(camera.width_px, camera.height_px)
+    line = principal_point_warning(camera, rig.points_world_mm, sigma_px)
+    assert (line is not None) == unresolved, (sd_u0, sd_v0, line)

@@ -36,9 +36,23 @@ def test_a_worker_computes_what_this_process_computes(pool):
         np.testing.assert_allclose(there.derivation.estimate.camera.K, here.derivation.estimate.camera.K, rtol=1e-12)
         np.testing.assert_array_equal(there.observed_px, here.observed_px)
         # The HTML came from the worker and is what the views would render here.
-        assert set(there.prerendered) == {"image", "status", "derivation", "results", "instruments"}
+        assert set(there.prerendered) == {"image", "status", "derivation", "results", "influence", "instruments"}
         assert there.prerendered == pages.prerender(here)
         assert f'data-value="{alpha:.10g}"' in there.prerendered["results"]
+
+
+def test_a_draft_is_the_full_result_without_the_diagnosis_and_the_instruments(pool):
+    state = LabState.from_scene("two-faces", method="refine", alpha=1010.0, sigma_px=0.4, seed=2, kappa1=-0.1)
+    full, draft = pool.compute(state), pool.compute(state, draft=True)
+    assert not full.draft and draft.draft
+    assert full.diagnosis is not None and draft.diagnosis is None
+    np.testing.assert_array_equal(draft.derivation.estimate.camera.K, full.derivation.estimate.camera.K)
+    assert [s.values.keys() for s in draft.derivation.steps] == [s.values.keys() for s in full.derivation.steps]
+    assert draft.moments == full.moments and draft.rows == full.rows
+    # What the eye follows is the full result's; the held views are not rendered at all.
+    assert set(draft.prerendered) == {"image", "status", "derivation", "results"}
+    for name in ("status", "derivation", "results"):
+        assert draft.prerendered[name] == full.prerendered[name]
 
 
 def test_a_stored_scene_and_a_points_file(pool):

@@ -13,7 +13,7 @@ import time
 import pytest
 
 from app.lab.compute import compute
-from app.lab.session import LabSession
+from app.lab.session import SETTLE_S, LabSession
 from app.lab.state import LabState
 
 WAIT_S = 60.0  # generous: the machine is shared
@@ -57,9 +57,9 @@ def make_lab():
 
 
 def slow_compute(delay_s: float):
-    def fn(state, data=None, *, rig=None):
+    def fn(state, data=None, *, rig=None, draft=False):
         time.sleep(delay_s)
-        return compute(state, data, rig=rig)
+        return compute(state, data, rig=rig, draft=draft)
     return fn
 
 
@@ -75,14 +75,44 @@ def test_stale_states_are_dropped_and_the_last_one_wins(make_lab):
     assert rendered[-1] == values[-1]  # the views end on the newest state
     assert lab.computed - before < len(values) // 2  # most states were never computed
     assert rendered == sorted(rendered)  # and those shown came in order
-    assert len(lab.latencies_ms) == lab.rendered
+    assert len(lab.latencies_ms) == lab.rendered - lab.settled  # a latency per change shown
+
+
+def test_a_drag_is_drawn_in_drafts_and_ends_on_the_full_result(make_lab):
+    asked = []
+
+    def fn(state, data=None, *, rig=None, draft=False):
+        asked.append((state.alpha, draft, time.perf_counter()))
+        time.sleep(0.02)
+        return compute(state, data, rig=rig, draft=draft)
+
+    lab, rec = make_lab(compute_fn=fn)
+    assert lab.wait_idle(WAIT_S)
+    shown = len(rec.results)
+    lab.update(alpha=1000.0)  # a change on its own: the full result at once
+    assert lab.wait_idle(WAIT_S)
+    assert [(r.state.alpha, r.draft) for r in rec.results[shown:]] == [(1000.0, False)]
+    assert asked[-1][:2] == (1000.0, False)
+    shown, settled = len(rec.results), lab.settled
+    for k in range(12):  # a drag at 25 updates a second
+        time.sleep(0.04)
+        t_last = time.perf_counter()
+        lab.update(alpha=1001.0 + k)
+    assert lab.wait_idle(WAIT_S)  # waits for the full result too
+    during = rec.results[shown:-1]
+    assert during and all(r.draft and r.diagnosis is None for r in during[1:])  # the first may be whole
+    last = rec.results[-1]
+    assert last.state.alpha == 1012.0 and not last.draft and last.diagnosis is not None
+    assert lab.settled == settled + 1 and lab.last_result is last
+    assert asked[-1][:2] == (1012.0, False) and asked[-2][:2] == (1012.0, True)  # the same state, then in full
+    assert asked[-1][2] - t_last >= SETTLE_S  # in full only once the control rested (an order, not a speed)
 
 
 def test_an_internal_error_is_reported_in_its_lab_and_the_worker_goes_on(make_lab):
-    def flaky(state, data=None, *, rig=None):
+    def flaky(state, data=None, *, rig=None, draft=False):
         if state.alpha == 666.0:
             raise RuntimeError("boom")
-        return compute(state, data, rig=rig)
+        return compute(state, data, rig=rig, draft=draft)
 
     lab, rec = make_lab(compute_fn=flaky)
     lab.update(alpha=666.0)

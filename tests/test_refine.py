@@ -292,3 +292,35 @@ def test_circle_correction_checks_its_inputs():
     with pytest.raises(CalibError) as exc:
         solve("refine", C, uv, circle_radius_mm=-1.0, normals_world=normals)
     assert exc.value.parameter == "circle_radius_mm"
+
+
+def test_a_far_noisy_camera_converges_to_minpacks_minimum():
+    """A flat valley (cloud rig, camera 1.3 m away, 1.8 px noise, kappa2 barely determined).
+
+    Damping that fell by 10 on every accepted step and rose by 10 on every
+    rejected one alternated accept / reject here and stopped at the cap of
+    200 evaluations short of the minimum; Nielsen's damping converges. The
+    minimum is checked against scipy's MINPACK Levenberg-Marquardt on the same
+    model, started at refine's result and run to its tightest tolerances.
+    """
+    from scipy.optimize import least_squares
+
+    rig = load_scene("cloud")
+    v = rig.view
+    R, t = pose_from_orbit(v["target_mm"], v["azimuth_deg"], v["elevation_deg"], 1300.0, 0.0, v["up"], v["forward"])
+    truth = rig.default_camera().replace(R_cam_world=R, t_cam_world_mm=t, kappa=(0.1,))
+    X = rig.points_world_mm
+    uv, _ = truth.project(X)
+    uv = uv + 1.8 * np.random.default_rng(0).standard_normal(uv.shape)
+    d = solve("refine", X, uv, distortion_terms=2)
+    assert d.value("converged") and d.value("function_evaluations") < refine._MAX_NFEV
+    x = refine.params_from_camera(d.estimate.camera, 2)
+
+    def residuals(p):
+        return (refine.model_and_jacobian(p[None], X, 2, jacobian=False)[0][0] - uv).ravel()
+
+    best = least_squares(residuals, x, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, x_scale="jac")
+    assert 0.5 * np.sum(residuals(x) ** 2) <= best.cost * (1 + 1e-9)
+    sigma = d.estimate.sigma
+    for j, name in enumerate(refine.parameter_names(2)):
+        assert abs(x[j] - best.x[j]) < 1e-3 * sigma[name], name

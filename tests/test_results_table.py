@@ -13,6 +13,7 @@ import numpy as np
 from app.lab.compute import compute
 from app.lab.state import LabState
 from app.lab.table import NEAR_ZERO, ParamRow
+from app.views import influence_table
 from app.views.results_table import render_html
 
 
@@ -52,7 +53,7 @@ def test_refine_gives_r_angles_with_sigma_and_short_numbers():
 
 def test_influence_list_names_the_largest_residuals_and_the_outliers():
     r = compute(LabState.from_scene(outlier_fraction=0.05, seed=3))
-    html = render_html(r)
+    html = influence_table.render_html(r)
     residual = np.linalg.norm(r.observed_px - r.reprojected_px, axis=1)
     worst = int(np.argmax(residual))
     first = re.search(r'data-kind="residual" data-point="(\d+)"><td>([^<]*)<', html)
@@ -70,7 +71,8 @@ def test_points_file_table_has_no_truth_and_no_influence_failure():
     text = "\n".join(" ".join(f"{x:.6f}" for x in (*X, *uv)) for X, uv in zip(r0.points_world_mm, r0.observed_px))
     r = compute(s.replace(use_file=True), parse_points(text, source="t.txt"))
     html = render_html(r)
-    assert "Real data" in html and 'data-kind="true"' not in html and "Largest residuals" in html
+    assert "Real data" in html and 'data-kind="true"' not in html
+    assert "Largest residuals" in influence_table.render_html(r)
 
 
 def test_the_influence_list_reads_the_results_diagnosis():
@@ -83,7 +85,7 @@ def test_the_influence_list_reads_the_results_diagnosis():
     assert [p.index for p in r.diagnosis[1]] == [p.index for p in by_influence]
     assert [p.index for p in r.diagnosis[0]] == [p.index for p in by_residual]
     planted = (PointInfluence(4, 2.5, 0.25),)
-    html = render_html(dataclasses.replace(r, diagnosis=(planted, planted)))
+    html = influence_table.render_html(dataclasses.replace(r, diagnosis=(planted, planted)))
     assert re.findall(r'data-kind="(residual|influence)" data-point="(\d+)"', html) == [("residual", "4"),
                                                                                        ("influence", "4")]
-    assert "Largest influence" not in render_html(dataclasses.replace(r, diagnosis=None))
+    assert "Largest influence" not in influence_table.render_html(dataclasses.replace(r, diagnosis=None))

@@ -27,14 +27,8 @@ from app.server import LabServer
 from app.viser_private import control_id, upload_part_message, upload_start_message
 from calib.pointsfile import format_points
 
-WAIT_S = 60.0
-
-
-def _until(predicate, what: str, timeout_s: float = WAIT_S) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.02)
+from waiting import WAIT_S
+from waiting import until as _until
 
 
 @pytest.fixture(scope="module")

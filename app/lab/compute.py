@@ -50,7 +50,8 @@ LAB_OPTIONS = ("normalize", "distortion_terms", "center_from", "center")
 DIAGNOSED_POINTS = 5
 
 
-def compute(state: LabState, data: PointsFile | None = None, *, rig: Rig | None = None) -> LabResult:
+def compute(state: LabState, data: PointsFile | None = None, *, rig: Rig | None = None,
+            draft: bool = False) -> LabResult:
     """Run one lab: build the camera and its image (or take the file), solve, compare.
 
     Parameters
@@ -61,6 +62,10 @@ def compute(state: LabState, data: PointsFile | None = None, *, rig: Rig | None 
     rig : Rig, optional
         A rig that is not among the stored scenes (the benchmark's 10,000
         points); by default ``load_scene(state.scene)``.
+    draft : bool
+        A control is moving: leave out the diagnosis (the leave-one-out
+        influence, a Jacobian and its normal matrix per update) and say so in
+        ``LabResult.draft``; the estimate and every step are the full result's.
 
     Returns
     -------
@@ -70,10 +75,10 @@ def compute(state: LabState, data: PointsFile | None = None, *, rig: Rig | None 
     """
     t0 = time.perf_counter()
     if state.use_file and data is not None:
-        result = _compute_file(state, data)
+        result = _compute_file(state, data, draft)
     else:
-        result = _compute_scene(state, rig if rig is not None else load_scene(state.scene))
-    return dataclasses.replace(result, compute_ms=(time.perf_counter() - t0) * 1e3)
+        result = _compute_scene(state, rig if rig is not None else load_scene(state.scene), draft)
+    return dataclasses.replace(result, compute_ms=(time.perf_counter() - t0) * 1e3, draft=draft)
 
 
 def _options_for(state: LabState) -> tuple[dict, tuple[str, ...]]:
@@ -88,7 +93,8 @@ def _options_for(state: LabState) -> tuple[dict, tuple[str, ...]]:
     return {n: values[n] for n in names}, names
 
 
-def _solve(state: LabState, X: np.ndarray, uv_vdown: np.ndarray, labels=None) -> tuple[dict, list[str]]:
+def _solve(state: LabState, X: np.ndarray, uv_vdown: np.ndarray, labels=None, draft: bool = False
+           ) -> tuple[dict, list[str]]:
     """Solve in the chosen image axes: LabResult's fields from ``derivation`` on; a failure's moments."""
     options, names = _options_for(state)
     uv = pixels_in_axes(uv_vdown, state.height_px, state.image_axes)
@@ -100,7 +106,7 @@ def _solve(state: LabState, X: np.ndarray, uv_vdown: np.ndarray, labels=None) ->
                      options=options, method_options=names), failure_moments(state.method, exc, state.max_points))
     reprojected = pixels_in_axes(d.estimate.reprojected_px, state.height_px, state.image_axes)
     return dict(derivation=d, reprojected_px=reprojected, options=options, method_options=names,
-                diagnosis=_diagnosis(d, X)), []
+                diagnosis=None if draft else _diagnosis(d, X)), []
 
 
 def _diagnosis(d, X: np.ndarray):
@@ -113,7 +119,7 @@ def _diagnosis(d, X: np.ndarray):
         return None
 
 
-def _compute_scene(state: LabState, rig: Rig) -> LabResult:
+def _compute_scene(state: LabState, rig: Rig, draft: bool) -> LabResult:
     rig = rig.with_depth(state.rig_depth)
     source, camera = f"scene {rig.name}", true_camera(state, rig)
     try:
@@ -129,7 +135,7 @@ def _compute_scene(state: LabState, rig: Rig) -> LabResult:
     if state.points_source == "photo":
         photo = photograph(camera, rig, state, used)
         used, X, uv = photo.used, rig.points_world_mm[photo.used], photo.pixels_px
-    fields, failure = _solve(state, X, uv)
+    fields, failure = _solve(state, X, uv, draft=draft)
     said = observation_moments(obs, camera, rig) + failure + (list(photo.moments) if photo is not None else [])
     d = fields["derivation"]
     if d is not None:
@@ -138,10 +144,10 @@ def _compute_scene(state: LabState, rig: Rig) -> LabResult:
                      rows=comparison_rows(state, camera, d), moments=tuple(said), photo=photo, **fields)
 
 
-def _compute_file(state: LabState, data: PointsFile) -> LabResult:
+def _compute_file(state: LabState, data: PointsFile, draft: bool) -> LabResult:
     n = state.max_points or None
     X, uv = mirror_world(data.points_world_mm[:n], state.mirror_world), data.pixels_px[:n]
-    fields, said = _solve(state, X, uv, data.labels[: len(X)])
+    fields, said = _solve(state, X, uv, data.labels[: len(X)], draft)
     d = fields["derivation"]
     if d is not None:
         said += file_moments(state, d, X, uv, fields["reprojected_px"])

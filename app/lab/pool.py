@@ -80,13 +80,13 @@ def _resolve(ref: _Ref | None):
     return _cache[ref.key]
 
 
-def _work(state: LabState, data: _Ref | None, rig: _Ref | None, prerender=None):
+def _work(state: LabState, data: _Ref | None, rig: _Ref | None, prerender=None, draft: bool = False):
     """In a worker: compute (and prerender), and return the result without its rig (the caller has it)."""
     try:
         data_obj, rig_obj = _resolve(data), _resolve(rig)
     except KeyError as exc:
         return _Missing(exc.args[0])
-    result = compute(state, data_obj, rig=rig_obj)
+    result = compute(state, data_obj, rig=rig_obj, draft=draft)
     pages = {}
     if prerender is not None:
         try:
@@ -231,18 +231,19 @@ class ComputePool:
                     self._keys.pop(next(iter(self._keys)))
         return _Ref(entry[1])
 
-    def compute(self, state: LabState, data: PointsFile | None = None, *, rig: Rig | None = None) -> LabResult:
+    def compute(self, state: LabState, data: PointsFile | None = None, *, rig: Rig | None = None,
+                draft: bool = False) -> LabResult:
         if self._broken or self._alive <= 0:
-            return compute(state, data, rig=rig)
+            return compute(state, data, rig=rig, draft=draft)
         data_ref = self._ref(data if state.use_file else None)
         rig_ref = self._ref(rig)
         try:
             conn = self._free.get(timeout=_WAIT_FOR_WORKER_S)
         except queue.Empty:  # every worker died or is starting: do not keep the lab waiting
-            return compute(state, data, rig=rig)
+            return compute(state, data, rig=rig, draft=draft)
         try:
             for _ in range(3):  # at most: the data missing, then the rig missing
-                conn.send((state, data_ref, rig_ref, self._prerender))
+                conn.send((state, data_ref, rig_ref, self._prerender, draft))
                 out = conn.recv()
                 if not isinstance(out, _Missing):
                     break
@@ -255,7 +256,7 @@ class ComputePool:
         except (EOFError, OSError) as exc:  # the worker died, or the pool was closed
             if not self._broken:
                 self._replace(conn, exc)
-            return compute(state, data, rig=rig)
+            return compute(state, data, rig=rig, draft=draft)
         except BaseException:  # a bug (or an object that does not pickle): the worker itself is fine
             self._free.put(conn)
             raise

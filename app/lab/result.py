@@ -71,6 +71,11 @@ class LabResult:
         View name -> its content, rendered from this result where it was computed
         (a worker process: :class:`app.lab.pool.ComputePool`), so that the server
         only sends it; empty when computed in the server (the views render then).
+    draft : bool
+        Computed while a control was moving (:mod:`app.lab.session`): without the
+        diagnosis (``diagnosis`` is None) and without refine's instruments, which
+        keep showing the last resting setting, marked so, until the control rests
+        and the full result follows. Everything else is the full result's.
     """
 
     state: LabState
@@ -93,6 +98,7 @@ class LabResult:
     photo: "Photo | None" = None
     diagnosis: tuple[tuple[PointInfluence, ...], tuple[PointInfluence, ...]] | None = None
     prerendered: dict = field(default_factory=dict)
+    draft: bool = False
 
     @property
     def has_truth(self) -> bool:

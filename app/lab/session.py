@@ -12,6 +12,15 @@ traceback once per lab and kind of failure, not once per update), and reported
 to that lab only (``report_error``); the worker, and the server with every
 other lab, carry on.
 
+While a control moves (a change that follows the one before within
+:data:`SETTLE_S`), the newest state is computed as a *draft*
+(``compute_fn(..., draft=True)``): the estimate, every step and the views the
+eye follows, without the diagnosis and refine's instruments (about a quarter
+of a computation, and the largest thing sent); those views keep the last
+resting setting's content, marked so. When no change has come for
+:data:`SETTLE_S`, the same state is computed in full and shown: the views
+always end on the full result of the last state.
+
 Every change passes the lab's boundary first (:func:`app.lab.boundary.check_state`):
 a value a browser sent outside its control's range is clamped, one that is not
 among its control's options (or not a number) is refused, and the page says so
@@ -52,6 +61,10 @@ log = logging.getLogger(__name__)
 
 # Latencies kept for the benchmark (a few minutes of dragging at 20 updates per second).
 _LATENCY_HISTORY = 20_000
+
+# A change within this long of the one before is part of a movement (a drag: a browser sends a slider's
+# values 10-60 times a second); the full result comes once no change has come for this long.
+SETTLE_S = 0.25
 
 # How many labs may compute and render at once, across all browsers. Each lab keeps its own
 # worker, but with 30 labs busy at once, 30 threads sharing the GIL would all finish late
@@ -147,6 +160,8 @@ class LabSession:
         self._version = 1  # the initial state is pending
         self._done = 0
         self._pending_since: float | None = time.perf_counter()
+        self._changed_at = (-float("inf"), -float("inf"))  # the last two changes (perf_counter): a movement?
+        self._draft_of: int | None = None  # the version last shown as a draft, until its full result is shown
         self._jobs: collections.deque[Callable[[], None]] = collections.deque()
         self._busy = False
         self._closed = False
@@ -156,6 +171,7 @@ class LabSession:
         self._thread = threading.Thread(target=self._run, name=f"calib-lab-{name}", daemon=True)
         self.computed = 0
         self.rendered = 0
+        self.settled = 0  # of those rendered: a shown draft's full result, once its control rested
         self.errors = 0
         # Written in place (no allocation per render: a deque of floats grew the server 0.2 MB a minute
         # under the 30-client soak until full); read through latencies_ms.
@@ -237,10 +253,10 @@ class LabSession:
             self._cond.notify()
 
     def wait_idle(self, timeout: float = 30.0) -> bool:
-        """Block until every change and job so far is done (tests, benchmark); False on timeout."""
+        """Block until every change and job so far is done, in full (tests, benchmark); False on timeout."""
         deadline = time.monotonic() + timeout
         with self._cond:
-            while self._busy or self._jobs or self._done != self._version:
+            while self._busy or self._jobs or self._done != self._version or self._draft_of == self._version:
                 left = deadline - time.monotonic()
                 if left <= 0 or self._closed:
                     return False
@@ -258,19 +274,32 @@ class LabSession:
     # -- the worker ----------------------------------------------------------------------
     def _mark_dirty(self) -> None:  # holds self._cond
         self._version += 1
+        now = time.perf_counter()
+        self._changed_at = (self._changed_at[1], now)
         if self._pending_since is None:
-            self._pending_since = time.perf_counter()
+            self._pending_since = now
         self._cond.notify()
+
+    def _full_due_in(self) -> float | None:  # holds self._cond
+        """Seconds until the shown draft is due its full result (<= 0: now); None: no draft waits."""
+        if self._draft_of is None or self._draft_of != self._version:
+            return None
+        return self._changed_at[1] + SETTLE_S - time.perf_counter()
 
     def _run(self) -> None:
         while True:
             with self._cond:
                 while not self._closed and not self._jobs and self._done == self._version:
-                    self._cond.wait()
+                    due = self._full_due_in()
+                    if due is not None and due <= 0:
+                        break
+                    self._cond.wait(due)
                 if self._closed:
                     return
                 self._busy = True
-                recompute = self._done != self._version  # the newest state first: the views stay live
+                due = self._full_due_in()
+                # the newest state first (the views stay live), and a rested draft's full result before any job
+                recompute = self._done != self._version or (due is not None and due <= 0)
                 job = None if recompute else self._jobs.popleft()
             version = None
             try:
@@ -286,29 +315,43 @@ class LabSession:
                     self._cond.notify_all()
 
     def _take_state(self):
-        """The newest state, taken once a slot is ours: whatever arrived while waiting is included."""
+        """The newest state, taken once a slot is ours: whatever arrived while waiting is included.
+
+        Also whether it is a draft: its change followed the one before within
+        :data:`SETTLE_S`, and came less than that ago (a control still moving).
+        """
         with self._cond:
             since, self._pending_since = self._pending_since, None
-            return self._state, self._data, self._version, since
+            before, last = self._changed_at
+            draft = last - before < SETTLE_S and time.perf_counter() - last < SETTLE_S
+            return self._state, self._data, self._version, since, draft
 
     def _recompute(self) -> int | None:
         """Compute and render the newest state; returns the version shown (None: closed meanwhile)."""
-        # Computed in this process: the one CPU_SLOTS slot for both. Computed in a worker process:
-        # while this lab waits for its result, another lab holding the other slot renders with this
-        # process's GIL. The slot is kept through the rendering, so the state is as fresh as when the
-        # slot was granted (waiting for a render slot after the computation made the shown values
-        # older: 30 clients, p95 450 ms instead of 250).
-        with CPU_SLOTS if self._compute_slots is None else self._compute_slots:
+        # The state is taken once the slot is granted, so it is as fresh as can be. Computed in this
+        # process, the one CPU_SLOTS slot covers computing and rendering (they share its GIL). Computed
+        # in a worker process, the slot (the worker) is given back before the rendering: the worker
+        # takes the next lab while this one renders (30 clients dragging: 8,800 renders in 40 s instead
+        # of 7,700-8,100, p95 144-159 ms instead of 160-169). A separate render slot made the shown
+        # values older (p95 450 ms instead of 250).
+        in_process = self._compute_slots is None
+        with CPU_SLOTS if in_process else self._compute_slots:
             if self._closed:  # the browser left while this lab waited: give the slot to the next one
                 return None
-            state, data, version, since = self._take_state()
-            result = self._computed(state, data)
-            if result is not None:
+            state, data, version, since, draft = self._take_state()
+            result = self._computed(state, data, draft)
+            if in_process and result is not None:
                 self._show(result, since, version)
+        if not in_process and result is not None:
+            self._show(result, since, version)
+        with self._cond:
+            if result is not None and self._draft_of == version and not draft:
+                self.settled += 1
+            self._draft_of = version if getattr(result, "draft", False) else None
         return version
 
-    def _computed(self, state: LabState, data: PointsFile | None) -> LabResult | None:
-        result = self._guarded("the computation", lambda: self._compute(state, data, rig=self._rig))
+    def _computed(self, state: LabState, data: PointsFile | None, draft: bool = False) -> LabResult | None:
+        result = self._guarded("the computation", lambda: self._compute(state, data, rig=self._rig, draft=draft))
         if result is not None:
             self.computed += 1
         return result

@@ -1,16 +1,24 @@
-"""What the HTML views share: one ``add_html`` handle, resent only when its content changes."""
+"""What the HTML views share: one ``add_html`` handle, resent only when its content changes.
+
+A view that a draft (``LabResult.draft``: a control moving) does not redo is
+*held*: its last content stays, dimmed under one line that says it belongs
+to the last resting setting, until the full result replaces it.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["HtmlViewHandles", "build_html", "show"]
+__all__ = ["HtmlViewHandles", "build_html", "show", "hold", "HELD_NOTE"]
+
+HELD_NOTE = "For the last setting at rest: redrawn when the control stops moving."
 
 
 @dataclass
 class HtmlViewHandles:
     html: object  # viser GuiHtmlHandle
     last: str = ""
+    held: bool = False
 
 
 def build_html(gui, data_calib: str, placeholder: str = "starting…") -> HtmlViewHandles:
@@ -20,6 +28,17 @@ def build_html(gui, data_calib: str, placeholder: str = "starting…") -> HtmlVi
 
 def show(handles: HtmlViewHandles, content: str) -> None:
     """Send ``content`` unless the browser already has it (an unchanged view costs nothing)."""
-    if content != handles.last:
+    if content != handles.last or handles.held:
         handles.html.content = content
         handles.last = content
+        handles.held = False
+
+
+def hold(handles: HtmlViewHandles) -> None:
+    """Keep what is shown, marked as the last resting setting's (sent once per drag; nothing shown: nothing to hold)."""
+    if handles.held or not handles.last:
+        return
+    # The line overlays the content (no layout shift below the view when a drag starts or ends).
+    handles.html.content = (f'<div class="cl cl-held" data-calib="held"><p class="cl-held-note">{HELD_NOTE}</p>'
+                            f'<div class="cl-held-body">{handles.last}</div></div>')
+    handles.held = True

@@ -30,7 +30,7 @@ from calib.instruments import correlation_matrix, image_grid, projection_uncerta
 from calib.methods.refine import params_from_camera
 from calib.parameters import symbol
 
-from .html_view import HtmlViewHandles, build_html, show
+from .html_view import HtmlViewHandles, build_html, hold, show
 from .style import esc
 
 __all__ = ["build", "update", "render_html", "Maps", "maps_of", "correlation_svg", "uncertainty_svg",
@@ -82,7 +82,10 @@ def build(gui) -> HtmlViewHandles:
 
 
 def update(handles: HtmlViewHandles, result: LabResult) -> None:
-    show(handles, result.prerendered.get(NAME) or render_html(result))  # rendered in a compute worker, or here
+    if result.draft:  # a control is moving: the maps (the costly part) wait until it rests
+        hold(handles)
+    else:
+        show(handles, result.prerendered.get(NAME) or render_html(result))  # rendered in a compute worker, or here
 
 
 def maps_of(result: LabResult) -> Maps | None:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from app.lab.compute import LabResult
 
-from . import derivation_panel, image_view, instruments_view, results_table, status
+from . import derivation_panel, image_view, influence_table, instruments_view, results_table, status
 
 __all__ = ["prerender"]
 
@@ -21,10 +21,14 @@ _RENDERERS = {
     status.NAME: status.render_html,
     derivation_panel.NAME: derivation_panel.render_html,
     results_table.NAME: results_table.render_html,
+    influence_table.NAME: influence_table.render_html,
     instruments_view.NAME: instruments_view.render_html,
 }
+# What a draft (a control moving) leaves as it was: the views hold their last resting content.
+_NOT_IN_DRAFTS = frozenset({influence_table.NAME, instruments_view.NAME})
 
 
 def prerender(result: LabResult) -> dict[str, str]:
-    """View name -> content for ``result``."""
-    return {name: render(result) for name, render in _RENDERERS.items()}
+    """View name -> content for ``result`` (a draft's without the views it holds)."""
+    return {name: render(result) for name, render in _RENDERERS.items()
+            if not (result.draft and name in _NOT_IN_DRAFTS)}

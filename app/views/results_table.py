@@ -3,7 +3,8 @@
 Rows come from ``LabResult.rows`` (built once in :mod:`app.lab.table`), keyed
 by the names of :mod:`calib.parameters`, whose labels and units they show; with
 a points file there is no truth and the table shows the estimates, their
-uncertainties (refine) and the residuals only.
+uncertainties (refine) and the residuals only. The points that pull the fit
+are listed under it (:mod:`app.views.influence_table`).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from app.lab.table import ParamRow
 from .html_view import HtmlViewHandles, build_html, show
 from .style import esc, fmt_num
 
-__all__ = ["build", "update", "render_html"]
+__all__ = ["build", "update", "render_html", "TABLE_STYLE"]
 
 NAME = "results"  # its key in LabResult.prerendered (app.views.pages)
 
@@ -26,7 +27,7 @@ _ERROR_DIGITS = 2
 # Below this fraction of its scale a value is rounding noise.
 _ROUNDING = 1e-9
 # Cells never wrap: a number split over two lines is unreadable.
-_TABLE_STYLE = "white-space:nowrap"
+TABLE_STYLE = "white-space:nowrap"
 
 
 def build(gui) -> HtmlViewHandles:
@@ -87,44 +88,5 @@ def render_html(result: LabResult) -> str:
         note = '<p class="cl-note">Real data: there is no truth to compare with; the residuals are the evidence.</p>'
     error = f'<p class="cl-error">{esc(result.error)}</p>' if result.error else ""
     return (f'<div class="cl" data-calib="results">{error}{summary}<p>{esc("; ".join(extra))}</p>'
-            f'<div style="overflow-x:auto"><table class="cl-results" style="{_TABLE_STYLE}">{"".join(lines)}'
-            f'</table></div>{note}{influence_html(result)}</div>')
-
-
-def _point_name(result: LabResult, i: int) -> str:
-    """Point i of those given to the method, as the rig numbers it (and whether it is an outlier)."""
-    if result.used_index is None or i >= len(result.used_index):
-        return f"point {i}"
-    j = int(result.used_index[i])
-    outlier = result.observations is not None and bool(np.asarray(result.observations.outlier)[j])
-    return f"rig point {j}" + (" (an outlier)" if outlier else "")
-
-
-def influence_html(result: LabResult) -> str:
-    """The points with the largest residuals and the largest influence (``LabResult.diagnosis``).
-
-    A point's influence is how far (RMS, px) the rig's reprojection moves
-    when the point is left out: a large residual with a small influence is
-    outvoted; a large influence is a point the fit leans on.
-    """
-    if result.diagnosis is None:
-        return ""
-    by_residual, by_influence = result.diagnosis
-
-    def rows(infos, kind: str) -> str:
-        return "".join(f'<tr data-kind="{kind}" data-point="{p.index}"><td>{esc(_point_name(result, p.index))}</td>'
-                       f"<td>{p.residual_px:.2f}</td><td>{_shift(p.shift_px)}</td></tr>" for p in infos)
-
-    head = "<tr><th>point</th><th>residual (px)</th><th>influence (px)</th></tr>"
-    return ('<div data-calib="influence"><h4>Largest residuals</h4>'
-            f'<div style="overflow-x:auto"><table class="cl-results" style="{_TABLE_STYLE}">{head}'
-            f'{rows(by_residual, "residual")}</table></div><h4>Largest influence</h4>'
-            f'<div style="overflow-x:auto"><table class="cl-results" style="{_TABLE_STYLE}">{head}'
-            f'{rows(by_influence, "influence")}</table></div>'
-            '<p class="cl-note">Influence: how far the rig\'s reprojection moves (RMS) when the point is left out. '
-            'A large residual with a small influence is outvoted by the others; a large influence is a point '
-            'the fit leans on.</p></div>')
-
-
-def _shift(x: float) -> str:
-    return "∞" if np.isinf(x) else ("–" if not np.isfinite(x) else f"{x:.3f}")
+            f'<div style="overflow-x:auto"><table class="cl-results" style="{TABLE_STYLE}">{"".join(lines)}'
+            f'</table></div>{note}</div>')

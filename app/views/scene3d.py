@@ -345,7 +345,8 @@ def _camera_nodes(h: Scene3DHandles, result: LabResult, true_cam: Camera | None,
             h.nodes[f"pyramid_{key}"] = h.scene.add_line_segments(
                 h.name(f"cameras/{key}"), segs, colors=color, thickness=_LINE_PX[h.present][i], thickness_units="screen")
         else:
-            node.points = segs
+            if node.points is not segs and not np.array_equal(node.points, segs):  # a message only when it moved
+                node.points = segs
             _show(node)
         if tuple(label.position) != position:
             label.position = position

@@ -329,10 +329,11 @@ def model_and_jacobian(params: np.ndarray, points_world_mm: np.ndarray, distorti
 
 
 # The Levenberg-Marquardt of :func:`refine_batch`: damping mu (times the unit diagonal of the
-# column-scaled J^T J) starts small and moves by these factors; a trial stops when the next
-# step would lower the cost by less than _COST_RTOL (relative: the parameters have then
-# converged to far below their spread) or _COST_ATOL_PX2, when mu passes _MU_MAX, or after max_iterations.
-_MU_START, _MU_DOWN, _MU_UP, _MU_MAX = 1e-8, 0.1, 10.0, 1e8
+# column-scaled J^T J) starts small and follows Nielsen's rule (see refine_batch's Notes); a trial
+# stops when the next step would lower the cost by less than _COST_RTOL (relative: the parameters
+# have then converged to far below their spread) or _COST_ATOL_PX2, when mu passes _MU_MAX, or after
+# max_iterations.
+_MU_START, _MU_MAX = 1e-8, 1e8
 _COST_RTOL = 1e-10
 # ... or below this many px^2 per pixel coordinate (residuals of 1e-12 px, a few roundings of a pixel
 # coordinate): noise-free data, whose cost only rounding moves.
@@ -380,10 +381,21 @@ def refine_batch(x0: np.ndarray, points_world_mm: np.ndarray, pixels_px: np.ndar
     Notes
     -----
     Per trial: with J_s the Jacobian of the free parameters scaled to unit
-    columns, solve (J_s^T J_s + mu I) delta_s = -J_s^T r, accept the step if the
-    cost drops (then mu /= 10) or reject it (mu *= 10). One model evaluation
-    (pixels and Jacobian together) per iteration, and only for trials not yet
-    converged. From a linear start, 4-8 evaluations suffice.
+    columns, solve (J_s^T J_s + mu I) delta_s = -J_s^T r and accept the step if
+    the cost drops. The damping follows Nielsen (Madsen, Nielsen and
+    Tingleff, *Methods for non-linear least squares problems*, 2nd ed.,
+    2004, the Levenberg-Marquardt method): with rho the actual decrease over
+    the one the undamped linear model predicts,
+    an accepted step sets mu *= max(1/3, 1 - (2 rho - 1)^3) and nu = 2, a
+    rejected one mu *= nu, nu *= 2. Dividing mu by 10 on every accepted step
+    and multiplying it by 10 on every rejected one (the textbook's first
+    version) alternated accept and reject in flat valleys (a far camera, high
+    noise, kappa2 barely determined) and crept: up to the 200-evaluation cap;
+    over 81 such lab settings 29 evaluations on average, 17 with Nielsen's, at
+    the same minima (within 0.02 sigma; lower costs where the old one stopped
+    at the cap). One model evaluation (pixels and Jacobian together) per
+    iteration, and only for trials not yet converged. From a linear start,
+    4-8 evaluations suffice on a well-posed problem.
     """
     q = distortion_terms
     X = np.asarray(points_world_mm, dtype=float)
@@ -419,6 +431,7 @@ def refine_batch(x0: np.ndarray, points_world_mm: np.ndarray, pixels_px: np.ndar
     active = ok.copy()
     converged = np.zeros(T, dtype=bool)
     mu = np.full(T, _MU_START)
+    nu = np.full(T, 2.0)  # the growth of mu over consecutive rejections (Nielsen)
     diagonal = np.arange(int(free.sum()))
     for _ in range(max_iterations):
         idx = np.flatnonzero(active)
@@ -438,17 +451,23 @@ def refine_batch(x0: np.ndarray, points_world_mm: np.ndarray, pixels_px: np.ndar
         converged[idx[done]] = True
         keep = ~done
         idx, step_s, scale = idx[keep], step_s[keep], scale[keep]
+        # The undamped model's decrease (the damped one's plus mu |step|^2), for the gain ratio below.
+        model_drop = predicted[keep] + mu[idx] * np.einsum("ti,ti->t", step_s, step_s)
         if idx.size == 0:
             break
         x_new = x[idx].copy()
         x_new[:, free] += step_s / scale
         cost_new, JtJ_new, Jtr_new = evaluate(x_new, uv[idx])
         better = np.isfinite(cost_new) & (cost_new <= cost[idx])
+        gain = np.where(better, (cost[idx] - np.where(better, cost_new, 0.0)) / np.maximum(model_drop, 1e-300), 0.0)
         acc = idx[better]
         x[acc], cost[acc], JtJ[acc], Jtr[acc] = x_new[better], cost_new[better], JtJ_new[better], Jtr_new[better]
         if idx[0] == 0 and better[0]:
             at_result = dict(last)
-        mu[idx] = np.where(better, mu[idx] * _MU_DOWN, mu[idx] * _MU_UP)
+        # Nielsen's damping: an accepted step lowers mu by how well the model predicted it (by 3 at most,
+        # raising it when the prediction was poor); rejections raise it by 2, 4, 8, ...
+        mu[idx] = np.where(better, mu[idx] * np.maximum(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3), mu[idx] * nu[idx])
+        nu[idx] = np.where(better, 2.0, nu[idx] * 2.0)
         stalled = idx[mu[idx] >= _MU_MAX]  # the damping has shrunk every step to nothing
         active[stalled] = False
         converged[stalled] = True

@@ -28,8 +28,9 @@ SHEET = Sheet({
         "", "Levenberg-Marquardt on the reprojection error in pixels",
         r"\min_{\mathbf{x}}\ \tfrac12\sum_i |\mathbf{p}_i - \hat{\mathbf{p}}_i(\mathbf{x})|^2,\quad "
         r"(J^TJ + \mu D)\,\delta = -J^T\mathbf{r}",
-        "Levenberg-Marquardt with the columns of J scaled to unit length (mu x 10 on a rejected step, / 10 on "
-        "an accepted one; stop when the predicted decrease is below 1e-10 of the cost), analytic Jacobian by "
+        "Levenberg-Marquardt with the columns of J scaled to unit length (Nielsen's damping: an accepted step "
+        "lowers mu by up to 3 as the actual decrease matches the predicted one, a rejected step raises it by "
+        "2, 4, 8, ...; stop when the predicted decrease is below 1e-10 of the cost), analytic Jacobian by "
         "implicit differentiation of m lambda(|m|^2) = n. cost = sum |r|^2 / 2, RMS = sqrt(2 cost / n)."),
     "robust": Line(  # the "lm" step's note under a robust loss
         "", "",
