@@ -117,6 +117,6 @@ def principal_point_warning(camera: Camera, points_world_mm, sigma_px: float) ->
     if not max(sd_u0, sd_v0) > limit:  # NaN (an undetermined fit) is left to the method's own warnings
         return None
     return (f"the principal point is not resolved: u0 and v0 are known only to ±{sd_u0:.3g} and ±{sd_v0:.3g} px "
-            f"(1 sigma at {max(sigma_px, QUANTIZATION_SIGMA_PX):.2g} px noise; more than {MAX_FRACTION:.0%} of "
+            f"(1 sigma at {_noise(sigma_px):.2g} px noise; more than {MAX_FRACTION:.0%} of "
             "the image): the rig's depth is too small against its distance for perspective to fix them; "
             "bring the camera closer or use a deeper rig")

@@ -15,16 +15,9 @@ import pytest
 from app.lab.compute import compute
 from app.lab.session import SETTLE_S, LabSession
 from app.lab.state import LabState
+from waiting import until as _until
 
 WAIT_S = 60.0  # generous: the machine is shared
-
-
-def _until(predicate, timeout_s: float = WAIT_S, what: str = "condition") -> None:
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.02)
 
 
 class Recorder:
@@ -189,7 +182,7 @@ def test_a_lab_closed_while_waiting_for_its_slot_computes_nothing():
     slots.__enter__()  # another lab holds the only slot
     lab = LabSession(LabState.from_scene(), render=lambda r: None, compute_slots=slots,
                      compute_fn=lambda *a, **k: calls.append(1)).start()
-    _until(lambda: len(slots._waiting) == 1, what="the lab to wait for the slot")
+    _until(lambda: len(slots._waiting) == 1, "the lab to wait for the slot")
     lab.close(timeout=0.0)
     slots.__exit__(None, None, None)
     lab._thread.join(WAIT_S)
@@ -214,7 +207,7 @@ def _connect(srv, clients, n_before):
     from app.bench.headless_client import HeadlessClient
 
     clients.append(HeadlessClient(srv.port))
-    _until(lambda: len(srv.labs) == n_before + 1, what="the lab to be built")
+    _until(lambda: len(srv.labs) == n_before + 1, "the lab to be built")
     lab = srv.labs[max(srv.labs)]
     assert lab.session.wait_idle(WAIT_S)
     return lab

@@ -31,6 +31,7 @@ from app.views.lessons_tab import LessonPlayer, available, step_html
 from calib.instruments import image_grid, projection_uncertainty_map, rig_depth_mm
 from calib.methods.refine import params_from_camera
 from calib.parameters import symbol
+from waiting import until as _until
 
 LESSON = "degenerate-rigs"
 
@@ -202,13 +203,6 @@ def test_a_linear_method_has_no_instruments():
 
 
 # ---- a real server, a browser-less client ---------------------------------------------------------
-
-def _until(predicate, what: str, timeout_s: float = 60.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.02)
-
 
 def test_serve_on_a_lesson_steps_set_the_lab_and_leaving_restores_it():
     from app.bench.headless_client import HeadlessClient

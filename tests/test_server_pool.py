@@ -16,15 +16,9 @@ import pytest
 from app.lab import pool as pool_module
 from app.lab.pool import ComputePool
 from app.lab.state import LabState
+from waiting import until as _until
 
 WAIT_S = 60.0
-
-
-def _until(predicate, what: str) -> None:
-    deadline = time.monotonic() + WAIT_S
-    while not predicate():
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.05)
 
 
 def _alive(pid: int) -> bool:

@@ -19,6 +19,7 @@ import pytest
 import viser
 
 from app.viser_private import control_id, stop_cross_client_sync
+from waiting import until
 
 ROOT = Path(__file__).resolve().parents[1]
 TIMEOUT_S = 30.0
@@ -34,10 +35,7 @@ def server():
 
 
 def _wait_until(predicate, what: str) -> None:
-    deadline = time.monotonic() + TIMEOUT_S
-    while not predicate():
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.02)
+    until(predicate, what, TIMEOUT_S)
 
 
 def test_a_controls_state_holds_its_id_and_the_sync_hook(server):

@@ -282,7 +282,7 @@ class LabSession:
 
     def _full_due_in(self) -> float | None:  # holds self._cond
         """Seconds until the shown draft is due its full result (<= 0: now); None: no draft waits."""
-        if self._draft_of is None or self._draft_of != self._version:
+        if self._draft_of != self._version:
             return None
         return self._changed_at[1] + SETTLE_S - time.perf_counter()
 

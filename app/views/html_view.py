@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["HtmlViewHandles", "build_html", "show", "hold", "HELD_NOTE"]
+__all__ = ["HtmlViewHandles", "build_html", "show", "hold", "show_or_hold", "HELD_NOTE"]
 
 HELD_NOTE = "For the last setting at rest: redrawn when the control stops moving."
 
@@ -42,3 +42,11 @@ def hold(handles: HtmlViewHandles) -> None:
     handles.html.content = (f'<div class="cl cl-held" data-calib="held"><p class="cl-held-note">{HELD_NOTE}</p>'
                             f'<div class="cl-held-body">{handles.last}</div></div>')
     handles.held = True
+
+
+def show_or_hold(handles: HtmlViewHandles, result, name: str, render) -> None:
+    """A view a draft does not redo: a draft holds it, a full result shows its content (prerendered or ``render``)."""
+    if result.draft:
+        hold(handles)
+    else:
+        show(handles, result.prerendered.get(name) or render(result))  # rendered in a compute worker, or here

@@ -12,7 +12,7 @@ import numpy as np
 
 from app.lab.result import LabResult
 
-from .html_view import HtmlViewHandles, build_html, hold, show
+from .html_view import HtmlViewHandles, build_html, show_or_hold
 from .results_table import TABLE_STYLE
 from .style import esc
 
@@ -26,10 +26,7 @@ def build(gui) -> HtmlViewHandles:
 
 
 def update(handles: HtmlViewHandles, result: LabResult) -> None:
-    if result.draft:
-        hold(handles)
-    else:
-        show(handles, result.prerendered.get(NAME) or render_html(result))  # rendered in a compute worker, or here
+    show_or_hold(handles, result, NAME, render_html)
 
 
 def _point_name(result: LabResult, i: int) -> str:

@@ -30,7 +30,7 @@ from calib.instruments import correlation_matrix, image_grid, projection_uncerta
 from calib.methods.refine import params_from_camera
 from calib.parameters import symbol
 
-from .html_view import HtmlViewHandles, build_html, hold, show
+from .html_view import HtmlViewHandles, build_html, show_or_hold
 from .style import esc
 
 __all__ = ["build", "update", "render_html", "Maps", "maps_of", "correlation_svg", "uncertainty_svg",
@@ -82,10 +82,7 @@ def build(gui) -> HtmlViewHandles:
 
 
 def update(handles: HtmlViewHandles, result: LabResult) -> None:
-    if result.draft:  # a control is moving: the maps (the costly part) wait until it rests
-        hold(handles)
-    else:
-        show(handles, result.prerendered.get(NAME) or render_html(result))  # rendered in a compute worker, or here
+    show_or_hold(handles, result, NAME, render_html)  # a draft leaves it as it was (the costly part)
 
 
 def maps_of(result: LabResult) -> Maps | None:

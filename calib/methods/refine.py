@@ -451,10 +451,10 @@ def refine_batch(x0: np.ndarray, points_world_mm: np.ndarray, pixels_px: np.ndar
         converged[idx[done]] = True
         keep = ~done
         idx, step_s, scale = idx[keep], step_s[keep], scale[keep]
-        # The undamped model's decrease (the damped one's plus mu |step|^2), for the gain ratio below.
-        model_drop = predicted[keep] + mu[idx] * np.einsum("ti,ti->t", step_s, step_s)
         if idx.size == 0:
             break
+        # The undamped model's decrease (the damped one's plus mu |step|^2), for the gain ratio below.
+        model_drop = predicted[keep] + mu[idx] * np.einsum("ti,ti->t", step_s, step_s)
         x_new = x[idx].copy()
         x_new[:, free] += step_s / scale
         cost_new, JtJ_new, Jtr_new = evaluate(x_new, uv[idx])
