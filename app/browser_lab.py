@@ -144,6 +144,12 @@ class BrowserLab:
                                         hint="Larger words, dots and lines, for the back row of a lecture hall")
         self.present.on_update(lambda event: self.set_presentation(self.present.value))
         self.alert = gui.add_html("")
+        # The session exists before any control: a browser's first value (the setting its address holds,
+        # written into the share box by the page) can arrive while the rest of the page is being built.
+        # Nothing is computed or rendered before ``start`` below.
+        remote = {} if pool is None else {"compute_fn": pool.compute, "compute_slots": pool.slots}
+        self.session = LabSession(state, render=self._render, report_error=self._show_alert, data=data, rig=rig,
+                                  name=f"client {client.client_id}", **remote)
         self.controls = ctl.build_controls(gui, self, state, scenes=list_scenes(), methods=list(METHODS),
                                            n_points=len(self._rig(state).points_world_mm))
         _UPLOADS.install(client, on_refused=self._file_refused)
@@ -180,9 +186,6 @@ class BrowserLab:
         self.info_panel.dock_below(self.image_panel)
         self.scene = scene3d.build(client.scene, client, present=present,
                                    canvas_aspect=_window_aspect(client) * canvas_share(present))
-        remote = {} if pool is None else {"compute_fn": pool.compute, "compute_slots": pool.slots}
-        self.session = LabSession(state, render=self._render, report_error=self._show_alert, data=data, rig=rig,
-                                  name=f"client {client.client_id}", **remote)
         if data is not None:
             self._show_file(data)
             self._sync(state)

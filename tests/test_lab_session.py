@@ -268,3 +268,22 @@ def test_the_experiment_runs_in_the_worker_and_shows_its_figure(server):
     assert 'data-state="done"' in a.experiment.status.content
     assert a.experiment.image.visible and a.experiment.image.image.ndim == 3
     assert a.experiment.image.image.std() > 1  # a plot, not a blank
+
+
+def test_a_setting_that_arrives_while_the_page_is_built_is_kept(server, monkeypatch):
+    """The page writes its address's setting into the share box as soon as the box exists: that value
+    reaches the lab while the rest of the page is still being built, and is neither an error nor lost."""
+    import app.browser_lab as bl
+
+    real = bl.BrowserLab._build_lessons
+
+    def build_then_send(lab, gui, data):
+        real(lab, gui, data)
+        lab.apply_setting("method=m34&alpha=1001")  # the browser's first message, before the 3D scene exists
+
+    monkeypatch.setattr(bl.BrowserLab, "_build_lessons", build_then_send)
+    srv, clients = server
+    lab = _connect(srv, clients, 0)
+    assert lab.session.state.method == "m34" and lab.session.state.alpha == 1001.0
+    assert lab.session.last_result.state == lab.session.state  # and it is what the views show
+    assert lab.controls.inputs["alpha"].value == 1001.0
