@@ -19,13 +19,28 @@ sqrt(Cov[v0, v0]) exceeds a fraction of the image's larger side
 coordinate); it is never taken below a pixel's quantization, 1 / sqrt(12) px,
 so that noise-free synthetic data still gets the warning a real image would.
 
-The check is screened on a subset of the points first: leaving points out can
-only lose information (a subset's J^T J is below the whole's in the Loewner
-order, so the diagonal of its inverse is above), so a subset that already
-resolves the principal point settles it without the whole Jacobian; only a
-subset that does not (or whose J is rank-deficient, where the pseudo-inverse
-promises nothing) is followed by the whole. The lab asks at every update of a
-drag: about 0.5 ms for 512 points, 0.1 ms screened.
+Only two entries of (J^T J)^-1 are needed, so it is taken from the 11 x 11
+normal matrix of the column-scaled J_s = J D^-1 (D the column norms, the
+scaling of :func:`calib.uncertainty.inverse_normal_matrix`): its eigenvalues
+are the squared singular values of J_s, so with the smallest above
+:data:`NORMAL_EQUATIONS_RTOL` times the largest (J_s's condition number below
+1e4; the lab's are below 2e3) J has full rank and the inverse of the normal
+matrix loses at most ~1e-8 of its digits to rounding. Otherwise the SVD of J
+decides, with its pseudo-inverse where J is rank-deficient
+(:func:`calib.uncertainty.inverse_normal_matrix`).
+
+With many points the check is screened on a subset first: leaving points out
+can only lose information (a subset's J^T J is below the whole's in the
+Loewner order, so the diagonal of its inverse is above), so a subset that
+already resolves the principal point settles it without the whole Jacobian;
+only a subset that does not (or whose J is rank-deficient, where the
+pseudo-inverse promises nothing) is followed by the whole. The check's cost
+is mostly fixed (about 0.26 ms on the subset, 0.34 ms on all of 512 points,
+0.47 ms on 1024, 1.8 ms on 5000), so below :data:`SCREEN_FROM_POINTS` the
+subset would save little when it settles the check and cost a second
+Jacobian when it does not (a far camera, half the time in a classroom's
+benchmark): there the whole is taken at once. The lab asks at every update
+of a drag.
 """
 
 from __future__ import annotations
@@ -36,14 +51,19 @@ from .camera import Camera
 from .uncertainty import inverse_normal_matrix
 
 __all__ = ["principal_point_warning", "principal_point_sigma_px", "MAX_FRACTION", "QUANTIZATION_SIGMA_PX",
-           "SCREEN_POINTS"]
+           "SCREEN_POINTS", "SCREEN_FROM_POINTS", "NORMAL_EQUATIONS_RTOL"]
 
 # One standard deviation of u0 or v0 above 2 % of the image (15 px at 768) is no longer a measurement.
 MAX_FRACTION = 0.02
 # The standard deviation of a uniform rounding to whole pixels.
 QUANTIZATION_SIGMA_PX = 1.0 / np.sqrt(12.0)
-# About this many points (evenly spread over the given order) screen the check (module docstring).
+# About this many points (evenly spread over the given order) screen the check (module docstring)...
 SCREEN_POINTS = 64
+# ... from this many points on; below, the whole Jacobian costs less than twice the subset's.
+SCREEN_FROM_POINTS = 16 * SCREEN_POINTS
+# The smallest eigenvalue of the column-scaled J^T J above this fraction of the largest: full rank, and
+# its inverse accurate to ~1e-8 (module docstring); below, the SVD of J decides.
+NORMAL_EQUATIONS_RTOL = 1e-8
 
 
 def _jacobian(camera: Camera, points_world_mm: np.ndarray) -> np.ndarray:
@@ -87,9 +107,31 @@ def _principal_point_sd(camera: Camera, points_world_mm, sigma_px: float) -> tup
     J = _jacobian(camera, X)
     if not np.all(np.isfinite(J)):  # a mirrored pairing, or points at the camera: nothing to propagate
         return float("nan"), float("nan"), 0
+    variances, rank = _principal_point_variances(J)
+    sd = _noise(sigma_px) * np.sqrt(np.maximum(variances, 0.0))
+    return float(sd[0]), float(sd[1]), int(rank)
+
+
+def _principal_point_variances(J: np.ndarray) -> tuple[np.ndarray, int]:
+    """(J^T J)^-1 at (u0, u0) and (v0, v0), and the rank of J (2n, 11).
+
+    With N = J^T J, D = diag(N)^(1/2) (the column norms of J) and
+    N_s = D^-1 N D^-1 (unit diagonal), (J^T J)^-1 = D^-1 N_s^-1 D^-1. The
+    eigenvalues of N_s are the squared singular values of J D^-1: with the
+    smallest above :data:`NORMAL_EQUATIONS_RTOL` times the largest, N_s is
+    inverted directly; otherwise (nearly deficient, or a zero column) the SVD
+    of :func:`calib.uncertainty.inverse_normal_matrix` decides.
+    """
+    N = J.T @ J
+    d = np.sqrt(np.diag(N))
+    if np.all(d > 0):
+        Ns = N / d[:, None] / d[None, :]
+        eigenvalues = np.linalg.eigvalsh(Ns)  # ascending
+        if eigenvalues[0] > NORMAL_EQUATIONS_RTOL * eigenvalues[-1]:
+            inv = np.linalg.inv(Ns)
+            return np.array([inv[3, 3], inv[4, 4]]) / d[3:5] ** 2, J.shape[1]
     inv, rank = inverse_normal_matrix(J)
-    sd = _noise(sigma_px) * np.sqrt(np.maximum(np.diag(inv), 0.0))
-    return float(sd[3]), float(sd[4]), int(rank)
+    return np.array([inv[3, 3], inv[4, 4]]), int(rank)
 
 
 def principal_point_warning(camera: Camera, points_world_mm, sigma_px: float) -> str | None:
@@ -109,7 +151,7 @@ def principal_point_warning(camera: Camera, points_world_mm, sigma_px: float) ->
     """
     limit = MAX_FRACTION * max(camera.width_px, camera.height_px)
     X = np.asarray(points_world_mm, dtype=float)
-    if len(X) >= 2 * SCREEN_POINTS:
+    if len(X) >= SCREEN_FROM_POINTS:
         sd_u0, sd_v0, rank = _principal_point_sd(camera, X[:: len(X) // SCREEN_POINTS], sigma_px)
         if rank == 11 and max(sd_u0, sd_v0) <= limit:  # resolved by a subset: by all the more (docstring)
             return None

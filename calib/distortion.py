@@ -68,12 +68,34 @@ def undistort(observed_px, center_px, kappa, alpha, beta, theta) -> np.ndarray:
 def _f_and_slope(r: np.ndarray, kappa) -> tuple[np.ndarray, np.ndarray]:
     """f(r) = r lambda(r^2) and f'(r) = 1 + sum_p (2p + 1) kappa_p r^(2p), by Horner's rule in r^2."""
     r2 = r * r
-    lam = np.zeros_like(r)
-    slope = np.zeros_like(r)
-    for p in range(len(kappa), 0, -1):
-        lam = (lam + kappa[p - 1]) * r2
-        slope = (slope + (2 * p + 1) * kappa[p - 1]) * r2
-    return (1.0 + lam) * r, 1.0 + slope
+    return _f(r, r2, kappa), _slope(r2, kappa)
+
+
+# Horner's rule from the highest term ((0 + kappa_q) r^2 is kappa_q r^2), in place: Newton calls these
+# once per step, and the slope only when a step follows.
+def _f(r: np.ndarray, r2: np.ndarray, kappa) -> np.ndarray:
+    """f(r) = r lambda(r^2), given r and r^2."""
+    if not len(kappa):
+        return r * 1.0
+    f = kappa[-1] * r2
+    for p in range(len(kappa) - 1, 0, -1):
+        f += kappa[p - 1]
+        f *= r2
+    f += 1.0
+    f *= r
+    return f
+
+
+def _slope(r2: np.ndarray, kappa) -> np.ndarray:
+    """f'(r) = 1 + sum_p (2p + 1) kappa_p r^(2p), given r^2."""
+    if not len(kappa):
+        return np.ones_like(r2)
+    slope = (2 * len(kappa) + 1) * kappa[-1] * r2
+    for p in range(len(kappa) - 1, 0, -1):
+        slope += (2 * p + 1) * kappa[p - 1]
+        slope *= r2
+    slope += 1.0
+    return slope
 
 
 def max_invertible_radius(kappa, r_limit: float) -> float:
@@ -82,9 +104,9 @@ def max_invertible_radius(kappa, r_limit: float) -> float:
     f'(r) = 1 + 3 kappa_1 r^2 + 5 kappa_2 r^4 + 7 kappa_3 r^6 is a cubic in
     s = r^2; its smallest positive root, if any, ends the invertible range.
 
-    f' is first evaluated on a grid of s over (0, r_limit^2]: where it stays
-    positive there (every camera a student sets up), that is the answer,
-    without a root finder. Otherwise the cubic is solved in x = s / r_limit^2,
+    Where f' is certainly positive on (0, r_limit] (every camera a student
+    sets up, :func:`_positive_on_unit_interval`), that is the answer, without
+    a root finder. Otherwise the cubic is solved in x = s / r_limit^2,
     so that only roots in (0, 1] matter, and a leading term too small to change
     f' on [0, r_limit] (a kappa_3 of 1e-70, a denormal) is dropped first: left
     in, it sends ``numpy.roots`` to huge or non-finite roots and spoils the
@@ -110,10 +132,19 @@ def _positive_on_unit_interval(coeffs: list[float]) -> bool:
     """True when sum_p c_p x^p > 0 for every x in [0, 1] is certain (c_0 = 1 > 0).
 
     The polynomial is bounded below on [0, 1] by c_0 + sum of its negative
-    coefficients; when that is positive no root can lie there. Otherwise the
-    caller solves for the roots.
+    coefficients; when that is positive no root can lie there. Else, if it is
+    concave on [0, 1] (its second derivative is at most 2 c_2 + sum_{p >= 3}
+    p (p - 1) max(c_p, 0) there), it lies above the chord from x = 0 to 1, so
+    a value at x = 1 clearly above zero (beyond rounding) is enough (a
+    positive kappa_1 against a large negative kappa_2, where an optimizer
+    often goes). Otherwise the caller solves for the roots.
     """
-    return coeffs[0] + sum(c for c in coeffs[1:] if c < 0) > 0
+    if coeffs[0] + sum(c for c in coeffs[1:] if c < 0) > 0:
+        return True
+    if len(coeffs) < 3:
+        return False
+    curvature = 2 * coeffs[2] + sum(p * (p - 1) * max(c, 0.0) for p, c in enumerate(coeffs[3:], start=3))
+    return curvature <= 0 and sum(coeffs) > 1e-9 * sum(abs(c) for c in coeffs)
 
 
 def distort(ideal_px, center_px, kappa, alpha, beta, theta, r_max=None) -> np.ndarray:
@@ -192,13 +223,17 @@ def _newton(r_ideal: np.ndarray, kappa: tuple[float, ...], r_ok: float) -> np.nd
     """
     r = np.minimum(r_ideal, r_ok)
     tol = 1e-15 * np.maximum(r_ideal, 1.0)
+    if r.size == 0:
+        return r
     for _ in range(_NEWTON_STEPS):
-        f, slope = _f_and_slope(r, kappa)
-        g = f - r_ideal
-        if np.all(np.abs(g) <= tol):
+        r2 = r * r
+        g = _f(r, r2, kappa)
+        g -= r_ideal  # f - r_ideal
+        if (np.abs(g) <= tol).all():
             return r
-        r = r - g / slope
-        if not (np.all(r >= 0.0) and np.all(r <= r_ok)):
+        g /= _slope(r2, kappa)
+        r = r - g
+        if not (r.min() >= 0.0 and r.max() <= r_ok):  # False for a NaN too
             return None
     return None
 

@@ -15,7 +15,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from calib.conditioning import MAX_FRACTION, SCREEN_POINTS, principal_point_sigma_px, principal_point_warning
+from calib.conditioning import MAX_FRACTION, SCREEN_FROM_POINTS, principal_point_sigma_px, principal_point_warning
 from calib.methods import solve
 from calib.observations import observe
 from calib.rotation import pose_from_orbit
@@ -81,14 +81,35 @@ def test_noise_free_data_is_judged_at_a_pixels_quantization():
 def test_the_screened_check_says_what_all_the_points_say(distance_mm, azimuth_deg, sigma_px):
     """The subset screen never hides a warning: its verdict is the whole Jacobian's, over distances near and far."""
     rig = load_scene("two-faces")
-    assert len(rig.points_world_mm) >= 2 * SCREEN_POINTS  # the screen is in play
+    # The rig's points three times, 2 mm apart: enough points for the screen to be in play.
+    points = np.vstack([rig.points_world_mm + [0.0, 0.0, dz] for dz in (0.0, 2.0, 4.0)])
+    assert len(points) >= SCREEN_FROM_POINTS
     v = rig.view
     R, t = pose_from_orbit(v["target_mm"], azimuth_deg, v["elevation_deg"], distance_mm,
                            up_world=v["up"], forward_world=v["forward"])
     base = rig.default_camera()
     scale = distance_mm / v["distance_mm"]
     camera = base.replace(R_cam_world=R, t_cam_world_mm=t, alpha=base.alpha * scale, beta=base.beta * scale)
-    sd_u0, sd_v0 = principal_point_sigma_px(camera, rig.points_world_mm, sigma_px)  # every point, no screen
+    sd_u0, sd_v0 = principal_point_sigma_px(camera, points, sigma_px)  # every point, no screen
     unresolved = max(sd_u0, sd_v0) > MAX_FRACTION * max(camera.width_px, camera.height_px)
-    line = principal_point_warning(camera, rig.points_world_mm, sigma_px)
+    line = principal_point_warning(camera, points, sigma_px)
     assert (line is not None) == unresolved, (sd_u0, sd_v0, line)
+
+
+@settings(max_examples=40, deadline=None)
+@given(distance_mm=st.floats(300.0, 3e6), azimuth_deg=st.floats(-60.0, 60.0))
+def test_the_normal_equations_give_the_svds_variances(distance_mm, azimuth_deg):
+    """The 11 x 11 shortcut for (J^T J)^-1's u0, v0 entries agrees with the SVD's pseudo-inverse, or defers to it."""
+    from calib.conditioning import _jacobian, _principal_point_variances
+    from calib.uncertainty import inverse_normal_matrix
+
+    rig = load_scene("two-faces")
+    v = rig.view
+    R, t = pose_from_orbit(v["target_mm"], azimuth_deg, v["elevation_deg"], distance_mm,
+                           up_world=v["up"], forward_world=v["forward"])
+    camera = rig.default_camera().replace(R_cam_world=R, t_cam_world_mm=t)
+    J = _jacobian(camera, rig.points_world_mm)
+    variances, rank = _principal_point_variances(J)
+    inv, svd_rank = inverse_normal_matrix(J)
+    assert rank == svd_rank
+    np.testing.assert_allclose(variances, [inv[3, 3], inv[4, 4]], rtol=1e-6)

@@ -151,39 +151,76 @@ def _stage1(Xh, x_px, normalize) -> tuple[np.ndarray, list[Step]]:
     return m12, steps
 
 
-def _kappa_given(rho, tz, m12, R, Xh, x_px, q, eps, norm_cross, *, jacobian: bool = False):
-    """For fixed rho and t_z, eq. (27) is linear in kappa: solve it; return kappa and the residuals.
+class _Eq27:
+    """Eq. (27) as a function of (rho, t_z), for one rig and stage 1's m1, m2, R and epsilon.
 
-    The residual, eq. (27) divided by m3 . P (pixels), is
-    lambda(d^2) (u, v) - rho (m1 . P, m2 . P) / (r3 . P + t_z) = B kappa - y with
-    B[:, p] = d^(2p) (u, v), y = ideal - (u, v), d^2 from eq. (28).
-
-    With ``jacobian``, also d residual / d (rho, t_z) with kappa projected out
-    (Kaufman's variable projection): J = P (dB kappa - dy), P the projector
-    on the complement of B's columns. d^2 goes as 1 / rho^2, so
-    dB_p / d rho = -2p B_p / rho; the ideal point goes as rho / (r3 . P + t_z).
-    The term Kaufman drops is orthogonal to the residual, so J^T r, and with it
-    the minimum, is exact.
+    The search asks for about ten (rho, t_z); what does not depend on them is
+    formed here once: |u a2 - v a1|^2, the numerator of d^2 in eq. (28) (a1, a2
+    the first three entries of m1, m2), r3 . P and epsilon (m1 . P, m2 . P).
     """
-    a1, a2 = m12[0, :3], m12[1, :3]
-    d2 = np.sum((x_px[:, :1] * a2 - x_px[:, 1:2] * a1) ** 2, axis=1) / (rho**2 * norm_cross**2)  # Eq. (28).
-    depth = Xh[:, :3] @ R[2] + tz
-    ideal = eps * rho * (Xh @ m12.T) / depth[:, None]
-    y = (ideal - x_px).reshape(-1)
-    B = np.column_stack([((d2**p)[:, None] * x_px).reshape(-1) for p in range(1, q + 1)])
-    scale = np.linalg.norm(B, axis=0)
-    scale[scale == 0] = 1.0  # every point at the center: kappa is not seen at all
-    Bs = B / scale
-    kappa = np.linalg.lstsq(Bs, y, rcond=None)[0] / scale
-    residual = B @ kappa - y
-    if not jacobian:
-        return kappa, residual
-    powers = np.arange(1, q + 1)
-    d_rho = -(B * (2.0 * powers / rho)) @ kappa - ideal.reshape(-1) / rho
-    d_tz = (ideal / depth[:, None]).reshape(-1)
-    D = np.column_stack([d_rho, d_tz])
-    J = D - Bs @ np.linalg.lstsq(Bs, D, rcond=None)[0]
-    return kappa, residual, J
+
+    def __init__(self, m12, R, Xh, x_px, q, eps, norm_cross):
+        a1, a2 = m12[0, :3], m12[1, :3]
+        self.d2_numerator = np.sum((x_px[:, :1] * a2 - x_px[:, 1:2] * a1) ** 2, axis=1)
+        self.norm_cross2 = norm_cross**2
+        self.r3P = Xh[:, :3] @ R[2]
+        self.h = eps * (Xh @ m12.T)  # epsilon is +-1: rho h is epsilon rho (m . P) exactly
+        self.x_px = x_px
+        self.q = q
+
+    def kappa_given(self, rho, tz) -> "_KappaGiven":
+        """For fixed rho and t_z, eq. (27) is linear in kappa: solve it.
+
+        The residual, eq. (27) divided by m3 . P (pixels), is
+        lambda(d^2) (u, v) - rho (m1 . P, m2 . P) / (r3 . P + t_z) = B kappa - y with
+        B[:, p] = d^(2p) (u, v), y = ideal - (u, v), d^2 from eq. (28).
+        """
+        x_px = self.x_px
+        d2 = self.d2_numerator / (rho**2 * self.norm_cross2)  # Eq. (28).
+        depth = self.r3P + tz
+        ideal = rho * self.h / depth[:, None]
+        y = (ideal - x_px).reshape(-1)
+        B = np.column_stack([((d2**p)[:, None] * x_px).reshape(-1) for p in range(1, self.q + 1)])
+        scale = np.linalg.norm(B, axis=0)
+        scale[scale == 0] = 1.0  # every point at the center: kappa is not seen at all
+        Bs = B / scale
+        kappa = np.linalg.lstsq(Bs, y, rcond=None)[0] / scale
+        residual = B @ kappa - y
+        return _KappaGiven(rho, kappa, residual, B, Bs, ideal, depth)
+
+
+class _KappaGiven:
+    """kappa and the residuals of eq. (27) at one (rho, t_z), and what their Jacobian reuses."""
+
+    __slots__ = ("rho", "kappa", "residual", "B", "Bs", "ideal", "depth", "_jacobian")
+
+    def __init__(self, rho, kappa, residual, B, Bs, ideal, depth):
+        self.rho, self.kappa, self.residual = rho, kappa, residual
+        self.B, self.Bs, self.ideal, self.depth = B, Bs, ideal, depth
+        self._jacobian = None
+
+    def jacobian(self) -> np.ndarray:
+        """d residual / d (rho, t_z) with kappa projected out (Kaufman's variable projection), once.
+
+        J = P (dB kappa - dy), P the projector on the complement of B's
+        columns. d^2 goes as 1 / rho^2, so dB_p / d rho = -2p B_p / rho; the
+        ideal point goes as rho / (r3 . P + t_z). The term Kaufman drops is
+        orthogonal to the residual, so J^T r, and with it the minimum, is exact.
+        """
+        if self._jacobian is None:
+            rho, B, Bs = self.rho, self.B, self.Bs
+            powers = np.arange(1, B.shape[1] + 1)
+            d_rho = -(B * (2.0 * powers / rho)) @ self.kappa - self.ideal.reshape(-1) / rho
+            d_tz = (self.ideal / self.depth[:, None]).reshape(-1)
+            D = np.column_stack([d_rho, d_tz])
+            self._jacobian = D - Bs @ np.linalg.lstsq(Bs, D, rcond=None)[0]
+        return self._jacobian
+
+
+def _kappa_given(rho, tz, m12, R, Xh, x_px, q, eps, norm_cross, *, jacobian: bool = False):
+    """kappa and the residuals of eq. (27) at one (rho, t_z), with ``jacobian`` also J (:class:`_Eq27`)."""
+    solved = _Eq27(m12, R, Xh, x_px, q, eps, norm_cross).kappa_given(rho, tz)
+    return (solved.kappa, solved.residual, solved.jacobian()) if jacobian else (solved.kappa, solved.residual)
 
 
 def _initial_rho_tz(m12, R, Xh, x_px, eps) -> tuple[float, float]:
@@ -212,22 +249,30 @@ def _stage2(m12, dec: RadialDecomposition, Xh, x_px, q) -> tuple[float, float, n
     # each (rho, t_z) and the nonlinear search runs over those two only, scaled to order 1 (rho by its
     # start, t_z by the rig's median depth): a far better conditioned problem than the joint one when the
     # kappa_p are nearly collinear over the radii the rig covers.
-    depth0 = float(np.median(Xh[:, :3] @ R[2] + tz0))
-    args = (m12, R, Xh, x_px, q, eps, norm_cross)
+    eq27 = _Eq27(m12, R, Xh, x_px, q, eps, norm_cross)
+    depth0 = float(np.median(eq27.r3P + tz0))
     x_scale = np.array([rho0, depth0])
-    last: dict = {}  # MINPACK asks for the Jacobian at the point it has just evaluated: solved once for both
+    # MINPACK asks for the Jacobian at the point it has just evaluated (at the start and after an accepted
+    # step), and once more at the end at its iterate: the newest point and the iterate are kept, each
+    # solved once, its Jacobian formed only if asked for (not at a rejected step).
+    kept = {"newest": (None, None), "iterate": (None, None)}
 
-    def at(x: np.ndarray):
+    def at(x: np.ndarray, slot: str) -> _KappaGiven:
         key = x.tobytes()
-        if key not in last:
-            last.clear()
-            last[key] = _kappa_given(*(x * x_scale), *args, jacobian=True)
-        return last[key]
+        for k, solved in kept.values():
+            if k == key:
+                break
+        else:
+            solved = eq27.kappa_given(*(x * x_scale))
+        kept[slot] = (key, solved)
+        return solved
 
-    fit = least_squares(lambda x: at(x)[1], np.array([1.0, tz0 / depth0]), jac=lambda x: at(x)[2] * x_scale,
+    fit = least_squares(lambda x: at(x, "newest").residual, np.array([1.0, tz0 / depth0]),
+                        jac=lambda x: at(x, "iterate").jacobian() * x_scale,
                         method="lm", ftol=_TOL, xtol=_TOL, gtol=_TOL, max_nfev=_MAX_NFEV)
     rho, tz = float(fit.x[0] * rho0), float(fit.x[1] * depth0)
-    kappa, residual = _kappa_given(rho, tz, *args)
+    solved = at(fit.x, "iterate")
+    kappa, residual = solved.kappa, solved.residual
     algebraic_rms = float(np.sqrt(np.mean(np.sum(residual.reshape(-1, 2) ** 2, axis=1))))
     steps.append(SHEET.step("28", {"rho": rho, "tz": tz, "kappa": kappa, "alpha": rho * dec.alpha_over_rho,
                                    "beta": rho * dec.beta_over_rho, "residual_rms_px": algebraic_rms,

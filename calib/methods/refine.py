@@ -70,6 +70,8 @@ Examples
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.optimize import least_squares
 from scipy.spatial.transform import Rotation
@@ -176,13 +178,22 @@ def camera_from_params(params: np.ndarray, distortion_terms: int, *, width_px: i
                   kappa=tuple(x[11:11 + distortion_terms]), width_px=int(width_px), height_px=int(height_px))
 
 
+# The generators of rotations, [v]_x = v_0 G_0 + v_1 G_1 + v_2 G_2, as one (3, 9) matrix: one matrix
+# product builds [v]_x, each entry exactly +-v_k or 0.
+_GENERATORS = np.array([[[0, 0, 0], [0, 0, -1], [0, 1, 0]],
+                        [[0, 0, 1], [0, 0, 0], [-1, 0, 0]],
+                        [[0, -1, 0], [1, 0, 0], [0, 0, 0]]], dtype=float).reshape(3, 9)
+_GENERATORS.setflags(write=False)
+
+
 def _skew(v: np.ndarray) -> np.ndarray:
     """[v]_x for (..., 3) vectors: [v]_x a = v x a."""
-    out = np.zeros(v.shape + (3,))
-    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
-    return out
+    return (v @ _GENERATORS).reshape(v.shape + (3,))
+
+
+_I3 = np.eye(3)
+_I3.setflags(write=False)
+_P_FROM_2 = np.arange(2, MAX_KAPPA_TERMS + 1)  # the p of p kappa_p d^(2(p-1)) in d lambda / d(d^2), p >= 2
 
 
 def _rotation_and_left_jacobian(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -194,15 +205,21 @@ def _rotation_and_left_jacobian(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
     a = np.linalg.norm(w, axis=-1)
     small = a < _SMALL_ANGLE
-    a_safe = np.where(small, 1.0, a)
+    any_small = small.any()
+    a_safe = np.where(small, 1.0, a) if any_small else a
+    sin_a = np.sin(a_safe)
     # 1 - cos a = 2 sin^2(a/2) has no cancellation; a - sin a has, so small angles take its series.
-    c0 = np.where(small, 1.0 - a**2 / 6.0 + a**4 / 120.0, np.sin(a_safe) / a_safe)
-    c1 = np.where(small, 0.5 - a**2 / 24.0 + a**4 / 720.0, 2.0 * np.sin(a_safe / 2) ** 2 / a_safe**2)
-    c2 = np.where(small, 1.0 / 6.0 - a**2 / 120.0 + a**4 / 5040.0, (a_safe - np.sin(a_safe)) / a_safe**3)
+    c0 = sin_a / a_safe
+    c1 = 2.0 * np.sin(a_safe / 2) ** 2 / a_safe**2
+    c2 = (a_safe - sin_a) / a_safe**3
+    if any_small:  # rare: the series only where they are needed
+        c0 = np.where(small, 1.0 - a**2 / 6.0 + a**4 / 120.0, c0)
+        c1 = np.where(small, 0.5 - a**2 / 24.0 + a**4 / 720.0, c1)
+        c2 = np.where(small, 1.0 / 6.0 - a**2 / 120.0 + a**4 / 5040.0, c2)
     W = _skew(w)
     W2 = W @ W
-    R = np.eye(3) + c0[..., None, None] * W + c1[..., None, None] * W2
-    return R, np.eye(3) + c1[..., None, None] * W + c2[..., None, None] * W2
+    c0, c1, c2 = c0[..., None, None], c1[..., None, None], c2[..., None, None]
+    return _I3 + c0 * W + c1 * W2, _I3 + c1 * W + c2 * W2
 
 
 def _left_jacobian(w: np.ndarray) -> np.ndarray:
@@ -225,20 +242,25 @@ def _distort_normalized(n_ideal: np.ndarray, kappa: np.ndarray) -> np.ndarray:
     increasing branch from 0.
     """
     out = np.empty_like(n_ideal)
-    for k in range(len(n_ideal)):
-        kappa_k = tuple(float(c) for c in kappa[k])
+    radii = np.sqrt(np.einsum("tij,tij->ti", n_ideal, n_ideal))
+    for k, kappa_k in enumerate(kappa.tolist()):
         if not any(kappa_k):
             out[k] = n_ideal[k]
             continue
-        r_ideal = np.sqrt(np.einsum("ij,ij->i", n_ideal[k], n_ideal[k]))
+        r_ideal = radii[k]
         r = None
         r_max = float(r_ideal.max())
-        if np.isfinite(r_max):
+        if math.isfinite(r_max):  # not NaN: no point behind the camera
             r_ok = max_invertible_radius(kappa_k, 1.5 * r_max + 1e-9)
             if r_max < r_ok:  # Newton then starts inside [0, r_ok), where f' > 0
                 r = _radius_newton(r_ideal, kappa_k, r_ok)
         if r is not None:
-            out[k] = n_ideal[k] * np.divide(r, r_ideal, out=np.ones_like(r), where=r_ideal > 0)[:, None]
+            # m = n r / |n|; a point at the center (|n| = 0) stays there.
+            if r_ideal.min() > 0:
+                scale = r / r_ideal
+            else:
+                scale = np.divide(r, r_ideal, out=np.ones_like(r), where=r_ideal > 0)
+            np.multiply(n_ideal[k], scale[:, None], out=out[k])
             continue
         try:
             out[k] = distort(n_ideal[k], (0.0, 0.0), kappa_k, 1.0, 1.0, np.pi / 2)
@@ -277,54 +299,78 @@ def model_and_jacobian(params: np.ndarray, points_world_mm: np.ndarray, distorti
     Xc = RX + t[:, None, :]
     # A point at or behind the camera gets z = NaN: NaN propagates without a division warning.
     z = np.where(Xc[..., 2] > 0, Xc[..., 2], np.nan)
-    n_ideal = Xc[..., :2] / z[..., None]
+    n_ideal = np.empty(Xc.shape[:2] + (2,))  # x / z, y / z: one division over the points each, not over pairs
+    np.divide(Xc[..., 0], z, out=n_ideal[..., 0])
+    np.divide(Xc[..., 1], z, out=n_ideal[..., 1])
     m = _distort_normalized(n_ideal, kappa) if q else n_ideal
-    sin_t, cot_t = np.sin(theta), np.cos(theta) / np.sin(theta)
+    sin_t, cos_t = np.sin(theta), np.cos(theta)
+    cot_t = cos_t / sin_t
     mx, my = m[..., 0], m[..., 1]
-    pixels = np.stack([u0 + alpha * (mx - cot_t * my), v0 + beta / sin_t * my], axis=-1)
+    du_dalpha = mx - cot_t * my
+    pixels = np.empty(m.shape)
+    pixels[..., 0] = u0 + alpha * du_dalpha
+    pixels[..., 1] = v0 + beta / sin_t * my
     if not jacobian:
         return pixels, None
 
     T, n = m.shape[:2]
     J = np.zeros((T, n, 2, 11 + q))
-    J[..., 0, 0] = mx - cot_t * my  # d u / d alpha
+    J[..., 0, 0] = du_dalpha  # d u / d alpha
     J[..., 1, 1] = my / sin_t  # d v / d beta
-    J[..., 0, 2] = alpha * my / sin_t**2  # d(-cot)/d theta = 1 / sin^2
-    J[..., 1, 2] = -beta * np.cos(theta) / sin_t**2 * my
+    sin2_t = sin_t**2
+    J[..., 0, 2] = alpha * my / sin2_t  # d(-cot)/d theta = 1 / sin^2
+    J[..., 1, 2] = -beta * cos_t / sin2_t * my
     J[..., 0, 3] = 1.0
     J[..., 1, 4] = 1.0
 
     # dn / dX_c has rows a_u = (1, 0, -nx) / z, a_v = (0, 1, -ny) / z; a^T [v]_x = (a x v)^T,
     # so dn / dw = -(a x R X)^T J_l(w) row by row (written out), and dn / dt = a^T.
+    # Each entry is a (T, n) array, and dn is laid out (T, 2, 6 + q, n): numpy's loops then run over the
+    # points, not over 2 or 3 components.
     inv_z = 1.0 / z
+    minus_inv_z = -inv_z  # saves negations: (-a) (1 / z) and a (-1 / z) are the same number
     nx, ny = n_ideal[..., 0], n_ideal[..., 1]
     X1, X2, X3 = RX[..., 0], RX[..., 1], RX[..., 2]
     cross = np.empty((T, n, 2, 3))  # -(a x R X) for a_u, a_v
-    cross[..., 0, 0], cross[..., 0, 1], cross[..., 0, 2] = -nx * X2, nx * X1 + X3, -X2
-    cross[..., 1, 0], cross[..., 1, 1], cross[..., 1, 2] = -(X3 + ny * X2), ny * X1, X1
-    cross *= inv_z[..., None, None]
-    dn = np.empty((T, n, 2, 6 + q))  # columns: w, t, kappa (dm for kappa, added below)
-    dn[..., :3] = (cross.reshape(T, 2 * n, 3) @ J_left).reshape(T, n, 2, 3)
-    dn[..., 3:6] = 0.0
-    dn[..., 0, 3] = dn[..., 1, 4] = inv_z
-    dn[..., 0, 5], dn[..., 1, 5] = -nx * inv_z, -ny * inv_z
+    cross[..., 0, 0] = nx * X2 * minus_inv_z
+    cross[..., 0, 1] = (nx * X1 + X3) * inv_z
+    cross[..., 0, 2] = X2 * minus_inv_z
+    cross[..., 1, 0] = (X3 + ny * X2) * minus_inv_z
+    cross[..., 1, 1] = ny * X1 * inv_z
+    cross[..., 1, 2] = X1 * inv_z
+    dn = np.empty((T, 2, 6 + q, n))  # dn[:, i, j] = d n_i / d (w, t, kappa)_j; dm for kappa, added below
+    dn[:, :, :3] = (cross.reshape(T, 2 * n, 3) @ J_left).reshape(T, n, 2, 3).transpose(0, 2, 3, 1)
+    dn[:, 0, 3] = dn[:, 1, 4] = inv_z
+    dn[:, 0, 4] = dn[:, 1, 3] = 0.0
+    np.multiply(n_ideal.transpose(0, 2, 1), minus_inv_z[:, None], out=dn[:, :, 5])
     if q:
         # Implicit differentiation of m lambda(|m|^2) = n: A dm = dn - m d^(2p) dkappa_p.
         d2 = mx * mx + my * my
-        powers = np.cumprod(np.broadcast_to(d2[..., None], d2.shape + (q,)), axis=-1)  # d^(2p), p = 1..q
+        # d^(2p), p = 1..q, laid out (T, n, q): einsum's order of additions over p depends on the layout.
+        powers = np.empty((T, n, q))
+        powers[..., 0] = d2
+        for p in range(1, q):
+            powers[..., p] = powers[..., p - 1] * d2
         lam = 1.0 + np.einsum("tnp,tp->tn", powers, kappa)
         # d lambda / d(d^2) = sum_p p kappa_p d^(2(p-1))
-        dlam = kappa[:, 0, None] + (np.einsum("tnp,tp->tn", powers[..., :-1], kappa[:, 1:] * np.arange(2, q + 1))
-                                    if q > 1 else 0.0)
-        dn[..., 6:] = -m[..., :, None] * powers[..., None, :]
+        dlam = kappa[:, 0, None] + (
+            np.einsum("tnp,tp->tn", powers[..., :-1], kappa[:, 1:] * _P_FROM_2[:q - 1]) if q > 1 else 0.0)
+        mx_, my_ = mx[:, None], my[:, None]  # (T, 1, n), against the (T, 6 + q, n) rows of dn
+        powers_by_p = powers.transpose(0, 2, 1)
+        np.multiply(-mx_, powers_by_p, out=dn[:, 0, 6:])
+        np.multiply(-my_, powers_by_p, out=dn[:, 1, 6:])
         # A^-1 = (I - g m m^T) / lambda, g = 2 lambda' / (lambda + 2 lambda' |m|^2) (a rank-one update)
         g = 2.0 * dlam / (lam + 2.0 * dlam * d2)
-        mv = mx[..., None] * dn[..., 0, :] + my[..., None] * dn[..., 1, :]
-        dn -= (g[..., None] * mv)[..., None, :] * m[..., :, None]
-        dn /= lam[..., None, None]
-    # p = c + K2 m: d p = K2 d m.
-    J[..., 0, 5:] = alpha[..., None] * (dn[..., 0, :] - cot_t[..., None] * dn[..., 1, :])
-    J[..., 1, 5:] = (beta / sin_t)[..., None] * dn[..., 1, :]
+        g_mv = mx_ * dn[:, 0]
+        g_mv += my_ * dn[:, 1]
+        g_mv *= g[:, None]
+        dn[:, 0] -= g_mv * mx_
+        dn[:, 1] -= g_mv * my_
+        dn /= lam[:, None, None]
+    # p = c + K2 m: d p = K2 d m, written into J's (T, n, 6 + q) rows of u and v.
+    dn[:, 0] -= cot_t[..., None] * dn[:, 1]
+    np.multiply(alpha[..., None], dn[:, 0].transpose(0, 2, 1), out=J[..., 0, 5:])
+    np.multiply((beta / sin_t)[..., None], dn[:, 1].transpose(0, 2, 1), out=J[..., 1, 5:])
     return pixels, J
 
 
@@ -402,6 +448,7 @@ def refine_batch(x0: np.ndarray, points_world_mm: np.ndarray, pixels_px: np.ndar
     uv = np.asarray(pixels_px, dtype=float)
     T, n = uv.shape[:2]
     free = np.asarray(free, dtype=bool)
+    all_free = bool(free.all())
     if model is None:
         def model(x_try):
             return model_and_jacobian(x_try, X, q)
@@ -417,11 +464,15 @@ def refine_batch(x0: np.ndarray, points_world_mm: np.ndarray, pixels_px: np.ndar
         last.update(pixels=pixels[:1], J=J[:1])
         r = (pixels - pixels_try).reshape(len(x_try), 2 * n)
         Jf = J.reshape(len(x_try), 2 * n, -1)
-        if not free.all():
+        if not all_free:
             Jf = Jf[:, :, free]
         JtJ = Jf.transpose(0, 2, 1) @ Jf
         Jtr = (Jf.transpose(0, 2, 1) @ r[..., None])[..., 0]
         return np.einsum("tm,tm->t", r, r), JtJ, Jtr
+
+    def diagonal(A: np.ndarray) -> np.ndarray:
+        """The diagonals of stacked square matrices (C-contiguous, as all here), as a writable view."""
+        return A.reshape(len(A), -1)[:, ::A.shape[-1] + 1]
 
     x = np.array(x0, dtype=float)
     cost, JtJ, Jtr = evaluate(x, uv)
@@ -432,43 +483,60 @@ def refine_batch(x0: np.ndarray, points_world_mm: np.ndarray, pixels_px: np.ndar
     converged = np.zeros(T, dtype=bool)
     mu = np.full(T, _MU_START)
     nu = np.full(T, 2.0)  # the growth of mu over consecutive rejections (Nielsen)
-    diagonal = np.arange(int(free.sum()))
     for _ in range(max_iterations):
-        idx = np.flatnonzero(active)
+        idx = active.nonzero()[0]
         if idx.size == 0:
             break
         # Column scaling D = sqrt(diag(J^T J)): A = D^-1 J^T J D^-1 has a unit diagonal.
-        scale = np.sqrt(np.maximum(JtJ[idx][:, diagonal, diagonal], 1e-300))
-        A = JtJ[idx] / scale[:, :, None] / scale[:, None, :]
-        A[:, diagonal, diagonal] += mu[idx, None]
+        A = JtJ[idx]  # a copy (idx is an index array), scaled in place
+        scale = np.sqrt(np.maximum(diagonal(A), 1e-300))
+        A /= scale[:, :, None]
+        A /= scale[:, None, :]
+        diag = diagonal(A)
+        diag += mu[idx, None]
         g = Jtr[idx] / scale
         step_s = -np.linalg.solve(A, g[..., None])[..., 0]
         # The decrease of |r|^2 the linear model predicts for the step: when that is below
         # _COST_RTOL of the cost, the trial has converged (no evaluation needed).
         predicted = -np.einsum("ti,ti->t", step_s, 2.0 * g + (A @ step_s[..., None])[..., 0])
-        done = predicted <= _COST_RTOL * cost[idx] + _COST_ATOL_PX2 * 2 * n
-        active[idx[done]] = False
-        converged[idx[done]] = True
-        keep = ~done
-        idx, step_s, scale = idx[keep], step_s[keep], scale[keep]
-        if idx.size == 0:
-            break
+        cost_idx = cost[idx]
+        done = predicted <= _COST_RTOL * cost_idx + _COST_ATOL_PX2 * 2 * n
+        if done.any():
+            active[idx[done]] = False
+            converged[idx[done]] = True
+            keep = ~done
+            idx, step_s, scale = idx[keep], step_s[keep], scale[keep]
+            predicted, cost_idx = predicted[keep], cost_idx[keep]
+            if idx.size == 0:
+                break
+        mu_idx = mu[idx]
         # The undamped model's decrease (the damped one's plus mu |step|^2), for the gain ratio below.
-        model_drop = predicted[keep] + mu[idx] * np.einsum("ti,ti->t", step_s, step_s)
-        x_new = x[idx].copy()
-        x_new[:, free] += step_s / scale
+        model_drop = predicted + mu_idx * np.einsum("ti,ti->t", step_s, step_s)
+        x_new = x[idx]  # a copy
+        if all_free:
+            x_new += step_s / scale
+        else:
+            x_new[:, free] += step_s / scale
         cost_new, JtJ_new, Jtr_new = evaluate(x_new, uv[idx])
-        better = np.isfinite(cost_new) & (cost_new <= cost[idx])
-        gain = np.where(better, (cost[idx] - np.where(better, cost_new, 0.0)) / np.maximum(model_drop, 1e-300), 0.0)
-        acc = idx[better]
-        x[acc], cost[acc], JtJ[acc], Jtr[acc] = x_new[better], cost_new[better], JtJ_new[better], Jtr_new[better]
+        better = np.isfinite(cost_new) & (cost_new <= cost_idx)
+        drop = cost_idx - np.where(better, cost_new, 0.0)
+        gain = np.where(better, drop / np.maximum(model_drop, 1e-300), 0.0)
+        if idx.size == T and better.all():  # every trial moved (a single trial's usual step): no copies
+            x, cost, JtJ, Jtr = x_new, cost_new, JtJ_new, Jtr_new
+        else:
+            acc = idx[better]
+            x[acc], cost[acc] = x_new[better], cost_new[better]
+            JtJ[acc], Jtr[acc] = JtJ_new[better], Jtr_new[better]
         if idx[0] == 0 and better[0]:
             at_result = dict(last)
         # Nielsen's damping: an accepted step lowers mu by how well the model predicted it (by 3 at most,
         # raising it when the prediction was poor); rejections raise it by 2, 4, 8, ...
-        mu[idx] = np.where(better, mu[idx] * np.maximum(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3), mu[idx] * nu[idx])
-        nu[idx] = np.where(better, 2.0, nu[idx] * 2.0)
-        stalled = idx[mu[idx] >= _MU_MAX]  # the damping has shrunk every step to nothing
+        nu_idx = nu[idx]
+        mu_idx = np.where(better, mu_idx * np.maximum(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3),
+                          mu_idx * nu_idx)
+        mu[idx] = mu_idx
+        nu[idx] = np.where(better, 2.0, nu_idx * 2.0)
+        stalled = idx[mu_idx >= _MU_MAX]  # the damping has shrunk every step to nothing
         active[stalled] = False
         converged[stalled] = True
         costs.append(0.5 * float(cost[0]))
