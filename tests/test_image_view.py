@@ -105,3 +105,13 @@ def test_the_rings_read_the_results_diagnosis():
 def test_no_rings_where_no_point_pulls_visibly():
     html = render_svg(compute(LabState.from_scene(sigma_px=0.0)))
     assert "cl-m-influence" not in html and "pulls the fit most" not in html
+
+
+def test_a_drafts_legend_keeps_the_rings_entry_waiting():
+    """While a control moves there is no diagnosis: no rings, but their legend entry keeps its place."""
+    state = LabState.from_scene(sigma_px=0.5)
+    full, draft = render_svg(compute(state)), render_svg(compute(state, draft=True))
+    assert "cl-m-influence" in full and "cl-m-influence" not in draft
+    assert re.search(r"pulls the fit most \(\d\)", full) and "pulls the fit most (…)" in draft
+    noise_free = render_svg(compute(LabState.from_scene(sigma_px=0.0), draft=True))
+    assert "pulls the fit most" not in noise_free  # none at rest either: nothing to wait for

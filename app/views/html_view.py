@@ -38,8 +38,10 @@ def hold(handles: HtmlViewHandles) -> None:
     """Keep what is shown, marked as the last resting setting's (sent once per drag; nothing shown: nothing to hold)."""
     if handles.held or not handles.last:
         return
-    # The line overlays the content (no layout shift below the view when a drag starts or ends).
-    handles.html.content = (f'<div class="cl cl-held" data-calib="held"><p class="cl-held-note">{HELD_NOTE}</p>'
+    # The line overlays the content (no layout shift below the view when a drag starts or ends), and sticks
+    # to the top of the panel while the view is scrolled under it (a long list is never dimmed unexplained).
+    handles.html.content = (f'<div class="cl cl-held" data-calib="held"><p class="cl-held-note">'
+                            f'<span>{HELD_NOTE}</span></p>'
                             f'<div class="cl-held-body">{handles.last}</div></div>')
     handles.held = True
 

@@ -149,8 +149,9 @@ html { font-size: 17px; }
 .cl .cl-note { font-style: italic; color: #444; margin: 0.2em 0; }
 .cl-held { position: relative; }
 .cl-held > .cl-held-body { opacity: 0.35; }
-.cl-held > .cl-held-note { position: absolute; top: 0.3em; left: 0; right: 0; z-index: 1; margin: 0;
-  padding: 0.2em 0.5em; font-style: italic; color: #222; background: rgba(255, 255, 255, 0.9); text-align: center; }
+.cl-held > .cl-held-note { position: sticky; top: 0; height: 0; z-index: 1; margin: 0; overflow: visible; }
+.cl-held > .cl-held-note > span { display: block; padding: 0.2em 0.5em; margin-top: 0.3em; font-style: italic;
+  color: #222; background: rgba(255, 255, 255, 0.9); text-align: center; }
 .cl table { border-collapse: collapse; }
 .cl table.cl-vals { width: 100%; table-layout: fixed; }
 .cl table.cl-vals td, .cl table.cl-vals th { padding: 0.05em 0.5em 0.05em 0; vertical-align: top; text-align: left; }
