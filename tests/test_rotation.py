@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from calib.rotation import (euler_xyz_deg_from_matrix, matrix_from_rotvec, orthonormality_error, pose_from_orbit,
-                            rotvec_from_matrix)
+from calib.rotation import (euler_xyz_deg_from_matrix, matrix_from_rotvec, nearest_rotation, orthonormality_error,
+                            pose_from_orbit, rotvec_from_matrix)
 
 PROPERTY = settings(max_examples=80, deadline=None)
 rotvecs = st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3).map(np.array)
@@ -87,3 +87,16 @@ def test_looking_straight_down_the_up_axis_is_defined():
 def test_orthonormality_error():
     assert orthonormality_error(np.eye(3)) == 0.0
     assert orthonormality_error(np.diag([1.0, 1.0, 1.01])) == pytest.approx(0.0201)
+
+
+@settings(max_examples=300, deadline=None)
+@given(unit_vectors, st.one_of(st.floats(0.0, 1e-3), st.floats(1e-3, np.pi), st.floats(np.pi - 1e-6, np.pi)),
+       st.floats(0.0, 1e-6))
+def test_rotvec_from_matrix_is_scipys(axis, angle, noise):
+    """The quaternion path gives scipy's rotation vector to rounding: tiny angles, near pi, a noisy linear R's nearest."""
+    R = nearest_rotation(Rotation.from_rotvec(axis * angle).as_matrix() + noise * np.outer(axis, axis[::-1]))
+    w, expected = rotvec_from_matrix(R), Rotation.from_matrix(R).as_rotvec()
+    if np.pi - np.linalg.norm(expected) < 1e-6:  # w and -w are the same rotation at pi
+        assert np.allclose(w, expected, atol=1e-9) or np.allclose(w, -expected, atol=1e-9)
+    else:
+        np.testing.assert_allclose(w, expected, rtol=1e-12, atol=1e-15)

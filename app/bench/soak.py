@@ -4,8 +4,9 @@ A real :class:`app.server.LabServer` (with its compute workers) and 30
 browser-less websocket clients (:class:`app.bench.headless_client.HeadlessClient`)
 in another process, as browsers are on other machines. Every few seconds each
 client switches to one of the four methods, now and then to another scene,
-and drags one control at 20 updates a second: alpha, kappa1 (distortion),
-the noise sigma or the distance. A latency is the time from a value's sending
+and drags one control at 20 updates a second, back and forth over its range
+(:func:`dragged_value`): alpha, kappa1 (distortion), the noise sigma or the
+distance. A latency is the time from a value's sending
 to the end of the first render that includes it (or a later value of the same
 control), as in :mod:`app.bench.lab`; a method or scene switch is load, not a
 measured value.
@@ -37,15 +38,19 @@ import numpy as np
 
 from .harness import clients_in_child, percentile, pool_cpu_s
 
-__all__ = ["run", "soak"]
+__all__ = ["run", "soak", "dragged_value"]
 
 DRAG_HZ = 20.0
 PHASE_S = 3.0  # one control dragged, one method, for this long
 METHODS = ("homogeneous", "m34", "radial", "refine")
 SCENES = ("two-faces", "corner", "cloud")  # not "plane": it is the planar failure of eq. 2 on purpose
-# The dragged controls: (name, first value, step per update); values never repeat within a client, and
-# stay inside their controls' ranges for 5 minutes of dragging (a clamped value would repeat).
-DRAGS = (("alpha", 800.0, 1.0), ("kappa1", -0.3, 0.0005), ("sigma_px", 0.2, 0.002), ("distance_mm", 450.0, 1.0))
+# The dragged controls: (name, low, high). A student drags back and forth: from low to high and back in
+# SWEEP_UPDATES updates each way, so the classroom is the same in every minute of the run (a one-way
+# drift, the first version of this bench, put every client's every control at its far end together by
+# the third minute: a far, noisy, long-focal camera for all, refine's evaluations up 3-5 times, and the
+# figures depended on the run's length). The ranges are those the drift covered in 3 minutes.
+DRAGS = (("alpha", 800.0, 1670.0), ("kappa1", -0.3, 0.135), ("sigma_px", 0.2, 1.94), ("distance_mm", 450.0, 1320.0))
+SWEEP_UPDATES = 116  # two phases of one control: low to high in about 6 s of dragging
 TARGET_P95_MS = 150.0
 TARGET_SLOPE_MB_PER_MIN = 1.0
 _CONNECT_TIMEOUT_S = 180.0
@@ -57,6 +62,19 @@ def _plan(i: int, phase: int) -> tuple[str, str | None, tuple[str, float, float]
     method = METHODS[(i + phase) % len(METHODS)]
     scene = SCENES[(i + phase // 4) % len(SCENES)] if phase % 4 == 0 else None
     return method, scene, DRAGS[(i + phase + phase // 4) % len(DRAGS)]
+
+
+def dragged_value(low: float, high: float, count: int, client: int) -> float:
+    """Update ``count`` of a sweep from ``low`` to ``high`` and back (:data:`SWEEP_UPDATES` each way).
+
+    A value never repeats within a client and control (the latencies match a
+    render to the message whose value it shows): every update adds 1e-9 and
+    every client its own 1e-7, far below the controls' steps and far apart from
+    the sweep's (``(high - low) / SWEEP_UPDATES``).
+    """
+    leg, k = divmod(count, SWEEP_UPDATES)
+    fraction = k / SWEEP_UPDATES if leg % 2 == 0 else 1.0 - k / SWEEP_UPDATES
+    return low + (high - low) * fraction + 1e-9 * count + 1e-7 * client
 
 
 def _clients_process(port: int, n_clients: int, duration_s: float, conn) -> None:
@@ -80,13 +98,13 @@ def _clients_process(port: int, n_clients: int, duration_s: float, conn) -> None
             for phase in range(n_phases):
                 start = t0 + phase * PHASE_S
                 time.sleep(max(0.0, start - time.perf_counter()))
-                method, scene, (name, first, step) = _plan(i, phase)
+                method, scene, (name, low, high) = _plan(i, phase)
                 if scene is not None:
                     clients[i].send_gui_update(ids[i]["scene"], scene)
                 clients[i].send_gui_update(ids[i]["method"], method)
                 for k in range(int(PHASE_S * DRAG_HZ) - 2):
                     time.sleep(max(0.0, start + (k + 1) / DRAG_HZ - time.perf_counter()))
-                    value = first + step * count[name] + 1e-7 * i
+                    value = dragged_value(low, high, count[name], i)
                     count[name] += 1
                     sent[i].append((name, value, time.perf_counter()))  # CLOCK_MONOTONIC: same in both processes
                     clients[i].send_gui_update(ids[i][name], value)

@@ -23,13 +23,12 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from calib.camera import Camera
 from calib.conventions import ImageAxes
 from calib.derivation import Derivation
 from calib.parameters import CAMERA_PARAMETERS, PARAMETERS, ROTATION, TRANSLATION, kappa_names, label
-from calib.rotation import nearest_rotation
+from calib.rotation import nearest_rotation, rotvec_from_matrix
 
 from .state import LabState
 
@@ -78,7 +77,7 @@ class ParamRow:
 def _rotation_vector(R_bytes: bytes) -> tuple[float, float, float]:
     """rx, ry, rz (radians) of a 3 x 3 matrix as float64 bytes (the true pose repeats while K moves)."""
     R = nearest_rotation(np.frombuffer(R_bytes).reshape(3, 3))
-    return tuple(float(w) for w in Rotation.from_matrix(R).as_rotvec())
+    return tuple(float(w) for w in rotvec_from_matrix(R))
 
 
 def shown_parameters(camera: Camera) -> dict[str, float]:

@@ -84,7 +84,7 @@ from ..distortion import _newton as _radius_newton  # distort's own Newton step 
 from ..distortion import distort, max_invertible_radius
 from ..errors import CalibError
 from ..parameters import CAMERA_PARAMETERS, GROUPS, MAX_KAPPA_TERMS, check_distortion_terms, parameter_names
-from ..rotation import nearest_rotation
+from ..rotation import nearest_rotation, rotvec_from_matrix
 from ..sheets.refine import KAPPA_START, KAPPA_START_DEFAULT, SHEET
 from ..uncertainty import covariance_from_jacobian, standard_deviations
 from ..validate import check_correspondences, check_in_front
@@ -143,7 +143,7 @@ def params_from_camera(camera: Camera, distortion_terms: int) -> np.ndarray:
 
     R is first made a rotation (nearest one); kappa is padded with zeros or cut to q terms.
     """
-    w = Rotation.from_matrix(nearest_rotation(camera.R_cam_world)).as_rotvec()
+    w = rotvec_from_matrix(nearest_rotation(camera.R_cam_world))
     kappa = (tuple(camera.kappa) + (0.0,) * distortion_terms)[:distortion_terms]
     return np.concatenate([[camera.alpha, camera.beta, camera.theta, camera.u0, camera.v0], w,
                            camera.t_cam_world_mm, kappa]).astype(float)
