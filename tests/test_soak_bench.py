@@ -18,3 +18,22 @@ def test_a_drag_sweeps_its_range_back_and_forth_and_never_repeats_a_value():
             assert values.min() < low + 1e-4 and values.max() > high - 1e-4
             turns = np.flatnonzero(np.diff(np.sign(np.diff(values))))  # back and forth, at the sweep's ends
             assert len(turns) >= updates // SWEEP_UPDATES - 1
+
+
+def test_a_value_reset_by_a_scene_switch_is_served_by_the_new_scenes_first_render():
+    """The last values of a drag before a scene switch are superseded (the switch resets the control)."""
+    from types import SimpleNamespace
+
+    from app.bench.soak import SCENE_SWITCH, SCENES, _latencies, _Renders
+
+    def state(kappa1, scene):
+        return SimpleNamespace(alpha=970.0, kappa1=kappa1, sigma_px=0.5, distance_mm=520.0, scene=scene)
+
+    old, new = SCENES[0], SCENES[1]
+    sent = [[("kappa1", -0.2, 1.00), ("kappa1", -0.1, 1.05), (SCENE_SWITCH, 1.0, 1.10), ("kappa1", -0.3, 7.00)]]
+    renders = _Renders(16)
+    renders.add(state(-0.2, old), 1.02, 0.0, 0.0)  # shows message 0
+    renders.add(state(0.0, new), 1.30, 0.0, 0.0)  # the new scene's kappa1: message 1 will never be shown
+    renders.add(state(0.0, new), 4.00, 0.0, 0.0)
+    renders.add(state(-0.3, new), 7.10, 0.0, 0.0)  # message 2
+    assert np.allclose(_latencies(sent, [renders]), [0.02, 0.25, 0.10])

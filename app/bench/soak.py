@@ -38,7 +38,7 @@ import numpy as np
 
 from .harness import clients_in_child, percentile, pool_cpu_s
 
-__all__ = ["run", "soak", "dragged_value"]
+__all__ = ["run", "soak", "dragged_value", "SCENE_SWITCH"]
 
 DRAG_HZ = 20.0
 PHASE_S = 3.0  # one control dragged, one method, for this long
@@ -49,11 +49,13 @@ SCENES = ("two-faces", "corner", "cloud")  # not "plane": it is the planar failu
 # drift, the first version of this bench, put every client's every control at its far end together by
 # the third minute: a far, noisy, long-focal camera for all, refine's evaluations up 3-5 times, and the
 # figures depended on the run's length). The ranges are those the drift covered in 3 minutes.
-DRAGS = (("alpha", 800.0, 1670.0), ("kappa1", -0.3, 0.135), ("sigma_px", 0.2, 1.94), ("distance_mm", 450.0, 1320.0))
+DRAGS = (("alpha", 800.0, 1670.0), ("kappa1", -0.3, 0.135), ("sigma_px", 0.2, 1.94),
+         ("distance_mm", 450.0, 1320.0))
 SWEEP_UPDATES = 116  # two phases of one control: low to high in about 6 s of dragging
 TARGET_P95_MS = 150.0
 TARGET_SLOPE_MB_PER_MIN = 1.0
 _CONNECT_TIMEOUT_S = 180.0
+SCENE_SWITCH = "scene"  # its entries in a client's record of what it sent: (SCENE_SWITCH, index in SCENES, t)
 _SAMPLE_S = 2.0
 
 
@@ -99,7 +101,8 @@ def _clients_process(port: int, n_clients: int, duration_s: float, conn) -> None
                 start = t0 + phase * PHASE_S
                 time.sleep(max(0.0, start - time.perf_counter()))
                 method, scene, (name, low, high) = _plan(i, phase)
-                if scene is not None:
+                if scene is not None:  # it resets the camera's controls to the scene's: recorded (_latencies)
+                    sent[i].append((SCENE_SWITCH, float(SCENES.index(scene)), time.perf_counter()))
                     clients[i].send_gui_update(ids[i]["scene"], scene)
                 clients[i].send_gui_update(ids[i]["method"], method)
                 for k in range(int(PHASE_S * DRAG_HZ) - 2):
@@ -151,6 +154,7 @@ class _Renders:
 
     def __init__(self, capacity: int):
         self.values = np.full((capacity, len(DRAGS)), np.nan)
+        self.scenes = np.full(capacity, -1)  # index into SCENES (-1: another)
         self.times = np.full((capacity, 3), np.nan)  # end, compute ms, render ms
         self.n = 0
         self.extra = 0
@@ -162,13 +166,15 @@ class _Renders:
             return
         for k, (name, _, _) in enumerate(DRAGS):
             self.values[i, k] = getattr(state, name)
+        self.scenes[i] = SCENES.index(state.scene) if state.scene in SCENES else -1
         self.times[i] = (end, compute_ms, render_ms)
         self.n = i + 1
 
-    def shows(self, name: str) -> list[tuple[float, float]]:
-        """(value of control ``name``, end time) of each render, in order."""
+    def shows(self, name: str) -> list[tuple[float, float, int]]:
+        """(value of control ``name``, end time, scene) of each render, in order."""
         k = [d[0] for d in DRAGS].index(name)
-        return list(zip(self.values[: self.n, k].tolist(), self.times[: self.n, 0].tolist()))
+        return list(zip(self.values[: self.n, k].tolist(), self.times[: self.n, 0].tolist(),
+                        self.scenes[: self.n].tolist()))
 
     def column(self, j: int) -> np.ndarray:
         return self.times[: self.n, j]
@@ -180,22 +186,33 @@ def _capacity(duration_s: float) -> int:
 
 
 def _latencies(sent, shown: list[_Renders]) -> list[float]:
-    """Per value sent: time to the first render showing it or a later value of the same control.
+    """Per value sent: time to the first render showing it, a later value of its control, or the next scene.
 
     Values never repeat within a client and control, so a render shows message
     ``j`` of a control when the value it holds is that of message ``j`` or a
-    later one; the first such render of message ``j + 1`` is never earlier than
-    that of message ``j``: one pass per control.
+    later one. A scene switch sets the camera's controls to the new scene's
+    values, so a value sent before it and not yet shown never will be: it is
+    superseded as by a later value, and served by the first render of the new
+    scene (counted so, the last values of a drag before a switch waited for
+    the next drag of their control, 6.4 s). The first render serving message
+    ``j + 1`` is never earlier than that of message ``j``: one pass per control.
     """
     out = []
     for msgs, renders in zip(sent, shown):
-        for name in {m[0] for m in msgs}:
+        switches = [(t, int(value)) for field, value, t in msgs if field == SCENE_SWITCH]
+        for name in {m[0] for m in msgs} - {SCENE_SWITCH}:
             seq = [(value, t) for field, value, t in msgs if field == name]
             index = {value: j for j, (value, _) in enumerate(seq)}
-            shows = [(index.get(value, -1), t_end) for value, t_end in renders.shows(name)]
-            r = 0
+            shows = [(index.get(value, -1), t_end, scene) for value, t_end, scene in renders.shows(name)]
+            r, s = 0, 0
             for j, (_, t_sent) in enumerate(seq):
-                while r < len(shows) and (shows[r][1] < t_sent or shows[r][0] < j):
+                while s < len(switches) and switches[s][0] < t_sent:
+                    s += 1
+                t_switch, new_scene = switches[s] if s < len(switches) else (float("inf"), -2)
+                while r < len(shows):
+                    shown_j, t_end, scene = shows[r]
+                    if t_end >= t_sent and (shown_j >= j or (t_end >= t_switch and scene == new_scene)):
+                        break
                     r += 1
                 if r == len(shows):
                     break
@@ -251,7 +268,8 @@ def soak(n_clients: int, duration_s: float, *, steady_after_s: float) -> dict:
             sent, failed, n_bytes, clients_cpu_s = here.recv()
             for lab in labs:
                 lab.session.wait_idle(_CONNECT_TIMEOUT_S)
-            return {"latencies_s": _latencies(sent, shown), "sent": sum(len(s) for s in sent),
+            n_sent = sum(m[0] != SCENE_SWITCH for s in sent for m in s)
+            return {"latencies_s": _latencies(sent, shown), "sent": n_sent,
                     "rendered": sum(r.n + r.extra for r in shown), "clients": n_clients, "duration_s": duration_s,
                     "errors": sum(lab.session.errors for lab in labs) - errors0 + failed,
                     "render_ms": np.concatenate([r.column(2) for r in shown]),
