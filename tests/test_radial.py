@@ -269,10 +269,16 @@ def test_stage2_jacobian_matches_finite_differences(q, rho_scale, tz_scale, seed
     args = (m12, dec.R_cam_world, Xh, x_px, q, dec.epsilon, float(np.linalg.norm(np.cross(m12[0, :3], m12[1, :3]))))
     rho0, tz0 = radial._initial_rho_tz(m12, dec.R_cam_world, Xh, x_px, dec.epsilon)
     rho, tz = rho0 * rho_scale, tz0 * tz_scale
-    _, r, J = radial._kappa_given(rho, tz, *args, jacobian=True)
+    eq27 = radial._Eq27(*args)
+    solved = eq27.kappa_given(rho, tz)
+    r, J = solved.residual, solved.jacobian()
     h = 1e-6
+
+    def residual(rho_, tz_):
+        return eq27.kappa_given(rho_, tz_).residual
+
     J_fd = np.column_stack([
-        (radial._kappa_given(rho * (1 + h), tz, *args)[1] - radial._kappa_given(rho * (1 - h), tz, *args)[1]) / (2 * h * rho),
-        (radial._kappa_given(rho, tz * (1 + h), *args)[1] - radial._kappa_given(rho, tz * (1 - h), *args)[1]) / (2 * h * tz)])
+        (residual(rho * (1 + h), tz) - residual(rho * (1 - h), tz)) / (2 * h * rho),
+        (residual(rho, tz * (1 + h)) - residual(rho, tz * (1 - h))) / (2 * h * tz)])
     np.testing.assert_allclose(J.T @ r, J_fd.T @ r, rtol=1e-5)
     assert np.linalg.norm(J - J_fd) <= 1e-3 * np.linalg.norm(J_fd)

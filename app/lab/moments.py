@@ -25,14 +25,14 @@ from calib.observations import Observations, facing_away
 from .state import LabState
 
 __all__ = ["NOT_INVERTIBLE", "observation_moments", "failure_moments", "success_moments", "file_moments",
-           "radial_fraction", "PLANAR_PLAIN", "CENTER_FAR_PX"]
+           "radial_fraction", "PLANAR_PLAIN", "CENTER_FAR_PX", "ROUNDING_RMS_PX"]
 
 # A radial residual pattern is reported when the RMS exceeds what the noise alone explains by
 # this factor (the noise alone gives about sqrt(2) sigma per point) plus a floor for sigma = 0.
 _DISTORTION_RMS_FACTOR = 1.5
 _DISTORTION_RMS_FLOOR_PX = 0.1
 # Residuals below this RMS are rounding: their direction says nothing.
-_ROUNDING_RMS_PX = 1e-6
+ROUNDING_RMS_PX = 1e-6
 # Fewer points than this leave few equations beyond the 11 unknowns: say so when noisy.
 _FEW_POINTS = 12
 # Singular values below this fraction of the largest count as "collapsed". In Hartley's frame the
@@ -189,7 +189,7 @@ def file_moments(state: LabState, derivation: Derivation, points_world_mm: np.nd
     as the RMS shared between the two coordinates (RMS / sqrt 2).
     """
     out = []
-    if not any(derivation.estimate.camera.kappa) and derivation.estimate.rms_px > _ROUNDING_RMS_PX:
+    if not any(derivation.estimate.camera.kappa) and derivation.estimate.rms_px > ROUNDING_RMS_PX:
         center = np.array([state.width_px / 2, state.height_px / 2])
         out.append(_radial_share_line(radial_fraction(observed_px - reprojected_px, observed_px, center),
                                       "the image center"))
@@ -219,7 +219,7 @@ def _distortion_moments(state: LabState, camera: Camera, derivation: Derivation,
     noise_rms = np.sqrt(2.0) * state.sigma_px
     unexplained = rms > _DISTORTION_RMS_FACTOR * noise_rms + _DISTORTION_RMS_FLOOR_PX
     if not camera.kappa:
-        return [_radial_share_line(frac, "the distortion center")] if rms > _ROUNDING_RMS_PX else []
+        return [_radial_share_line(frac, "the distortion center")] if rms > ROUNDING_RMS_PX else []
     kappa = ", ".join(f"{k:g}" for k in camera.kappa)
     if unexplained:
         return [f"Radial distortion (kappa = {kappa}) is absorbed by a linear method: its model has no "

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from app.lab.moments import ROUNDING_RMS_PX
 from app.lab.result import LabResult
 from app.lab.state import LabState
 from calib.conventions import ImageAxes
@@ -51,8 +52,6 @@ _RING_SCALE = 3.0
 # A pull under this (px, RMS over the rig) moves nothing a student could see: such points are not ringed
 # (at noise 0 every influence is round-off).
 _MIN_PULL_PX = 0.01
-# An RMS below this (px) is round-off: no point pulls the fit visibly, so a draft expects no rings either.
-_ROUNDING_RMS_PX = 1e-6
 # The margin around the image, a fraction of its size: crosses for points just outside show there.
 _PAD = 0.05
 # The automatic gain draws the median residual this long, in image pixels at 768 px width (about as
@@ -254,9 +253,10 @@ def _legend(result: LabResult, drawn: int, gain: float, ringed: int = 0) -> str:
         items.append(("outlier", f"○ outliers ({int(obs.outlier.sum())})"))
     if ringed:
         items.append(("influence", f"◯ pulls the fit most ({ringed})"))
-    elif result.draft and result.rms_px is not None and result.rms_px > _ROUNDING_RMS_PX:
+    elif result.draft and result.rms_px is not None and result.rms_px > ROUNDING_RMS_PX:
         # A draft has no diagnosis: the entry waits for the rest in the same room, so the legend (and the
-        # panel's scrollbar at 1280 x 720) does not change height when a drag starts and ends.
+        # panel's scrollbar at 1280 x 720) does not change height when a drag starts and ends. At round-off
+        # no point pulls the fit visibly: no rings at rest either, so no entry waits.
         items.append(("influence", "◯ pulls the fit most (…)"))
     second = [("text", f"{result.source}, {result.state.method}")]
     if obs is not None:  # said only when there are any

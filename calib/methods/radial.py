@@ -217,12 +217,6 @@ class _KappaGiven:
         return self._jacobian
 
 
-def _kappa_given(rho, tz, m12, R, Xh, x_px, q, eps, norm_cross, *, jacobian: bool = False):
-    """kappa and the residuals of eq. (27) at one (rho, t_z), with ``jacobian`` also J (:class:`_Eq27`)."""
-    solved = _Eq27(m12, R, Xh, x_px, q, eps, norm_cross).kappa_given(rho, tz)
-    return (solved.kappa, solved.residual, solved.jacobian()) if jacobian else (solved.kappa, solved.residual)
-
-
 def _initial_rho_tz(m12, R, Xh, x_px, eps) -> tuple[float, float]:
     """With kappa = 0, eq. (27) is linear: u (r3 . P + t_z) = epsilon |rho| m1 . P (and v with m2)."""
     r3P = Xh[:, :3] @ R[2]
