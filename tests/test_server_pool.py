@@ -1,7 +1,8 @@
 """A self-healing compute pool: a killed worker is replaced, the survivor serves meanwhile, the log says so once.
 
 Real worker processes (:class:`app.lab.pool.ComputePool`), killed with SIGKILL
-as the out-of-memory killer or a student's script would.
+as the out-of-memory killer or a student's script would; a worker holds its
+next request in its pipe while it computes, and each caller gets its own answer.
 """
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ from __future__ import annotations
 import logging
 import os
 import signal
+import threading
 import time
 
 import pytest
@@ -55,13 +57,11 @@ def test_a_killed_worker_is_replaced_and_the_pool_serves_from_two_again(pool, ca
     now = pool.pids
     assert first[0] not in now and first[1] in now
     assert all(_alive(pid) for pid in now)
-    # Both workers serve: two calls held at once reach two different processes.
-    seen = set()
-    conns = [pool._free.get(timeout=WAIT_S) for _ in range(2)]
-    for conn in conns:
-        seen.add(pool._proc_of[conn].pid)
-        pool._free.put(conn)
-    assert seen == set(now)
+    # Both workers serve: the pool's free seats (PIPELINE_DEPTH per worker) reach the two processes.
+    seats = [pool._free.get(timeout=WAIT_S) for _ in range(2 * pool_module.PIPELINE_DEPTH)]
+    for channel in seats:
+        pool._free.put(channel)
+    assert sorted(pool._proc_of[c].pid for c in seats) == sorted(now * pool_module.PIPELINE_DEPTH)
     for k in range(4):
         assert pool.compute(state.replace(alpha=1000.0 + k)).error is None
     gone = [r for r in caplog.records if "is gone" in r.getMessage()]
@@ -82,3 +82,62 @@ def test_a_worker_that_keeps_dying_is_not_restarted_in_a_loop(pool, monkeypatch,
     assert pool.restarted == 1
     assert pool._alive <= 1
     assert pool.compute(state).error is None
+
+
+def slow_prerender(result) -> dict:
+    """A prerender that keeps the worker busy, so that the next request waits in its pipe."""
+    time.sleep(0.3)
+    return {}
+
+
+def _in_flight(pool: ComputePool) -> int:
+    (channel,) = pool._proc_of
+    return channel._sent - channel._read
+
+
+def _ask_together(pool: ComputePool, alphas) -> tuple[dict, list[threading.Thread]]:
+    """``pool.compute`` of each alpha, from a thread each (started); the results by alpha, and the threads."""
+    out = {}
+
+    def ask(alpha: float) -> None:
+        out[alpha] = pool.compute(LabState.from_scene().replace(alpha=alpha))
+
+    threads = [threading.Thread(target=ask, args=(a,)) for a in alphas]
+    for t in threads:
+        t.start()
+    return out, threads
+
+
+def test_a_worker_takes_its_next_request_while_it_computes_and_answers_each_caller_its_own():
+    pool = ComputePool(workers=1, prerender=slow_prerender)
+    try:
+        alphas = [900.0 + k for k in range(6)]
+        out, threads = _ask_together(pool, alphas)
+        seen = 0
+        while any(t.is_alive() for t in threads):
+            seen = max(seen, _in_flight(pool))
+            time.sleep(0.01)
+        assert seen == pool_module.PIPELINE_DEPTH  # the next state waited in the pipe, never more
+        assert {a: r.state.alpha for a, r in out.items()} == {a: a for a in alphas}
+        assert all(r.error is None for r in out.values())
+    finally:
+        pool.close()
+
+
+def test_both_callers_of_a_worker_killed_mid_computation_get_their_results(caplog):
+    pool = ComputePool(workers=1, prerender=slow_prerender)
+    try:
+        with caplog.at_level(logging.WARNING, logger="app.lab.pool"):
+            out, threads = _ask_together(pool, [950.0, 960.0])
+            _until(lambda: _in_flight(pool) == 2, "two requests in the worker's pipe")
+            _kill(pool.pids[0])
+            for t in threads:
+                t.join(WAIT_S)
+            assert {a: r.state.alpha for a, r in out.items()} == {950.0: 950.0, 960.0: 960.0}
+            assert all(r.error is None for r in out.values())  # computed here meanwhile
+            _until(lambda: len(pool.pids) == 1 and pool.restarted == 1, "the dead worker to be replaced")
+        assert pool.compute(LabState.from_scene()).error is None
+        gone = [r for r in caplog.records if "is gone" in r.getMessage()]
+        assert len(gone) == 1, [r.getMessage() for r in gone]
+    finally:
+        pool.close()

@@ -39,10 +39,15 @@ from .result import LabResult
 from .session import FairSlots
 from .state import LabState
 
-__all__ = ["ComputePool", "RESTARTS_PER_MINUTE"]
+__all__ = ["ComputePool", "RESTARTS_PER_MINUTE", "PIPELINE_DEPTH"]
 
 # A worker dies of a kill or of memory; more than a few a minute means something kills them on purpose.
 RESTARTS_PER_MINUTE = 5
+# Requests a worker has at once: the one it computes and the next, already in its pipe. With one, a
+# worker waited after each result for the server's threads (the GIL) to send it the next state: under
+# the 30-client soak the workers were busy 51 % of the time; the next request waiting in the pipe costs
+# that lab a state older by one computation (about 6 ms).
+PIPELINE_DEPTH = 2
 
 log = logging.getLogger(__name__)
 
@@ -120,14 +125,65 @@ class ComputeWorkerError(RuntimeError):
     """An unexpected exception inside a compute worker (a bug), with its message."""
 
 
+class _Channel:
+    """One worker's pipe, shared by the callers it serves in turn (:data:`PIPELINE_DEPTH` at once).
+
+    A worker answers in the order it was asked: each caller takes a ticket as
+    it sends and reads the answer with its ticket's number, in turn, so no
+    thread sits between the pipe and the caller. Once the worker is gone
+    (``dead``) every caller, waiting or to come, gets the same exception.
+    """
+
+    def __init__(self, conn):
+        self.conn = conn
+        self._send_lock = threading.Lock()
+        self._turn = threading.Condition()
+        self._sent = 0
+        self._read = 0
+        self.dead: BaseException | None = None
+
+    def ask(self, request):
+        """Send ``request`` and return the worker's answer to it (raises EOFError/OSError once the worker is gone)."""
+        with self._send_lock:
+            if self.dead is not None:
+                raise self.dead
+            try:
+                self.conn.send(request)
+            except (EOFError, OSError) as exc:
+                self._die(exc)
+                raise
+            ticket, self._sent = self._sent, self._sent + 1
+        with self._turn:
+            while self._read != ticket and self.dead is None:
+                self._turn.wait()
+            if self.dead is not None:
+                raise self.dead
+        try:
+            return self.conn.recv()  # only this ticket's caller reads now
+        except (EOFError, OSError) as exc:
+            self._die(exc)
+            raise
+        finally:
+            with self._turn:
+                self._read += 1
+                self._turn.notify_all()
+
+    def _die(self, exc: BaseException) -> None:
+        with self._turn:
+            if self.dead is None:
+                self.dead = exc
+            self._turn.notify_all()
+
+
 class ComputePool:
     """``compute(state, data, rig=rig)`` in ``workers`` processes; a drop-in for :func:`compute`.
 
-    Each worker is a process with a pipe; a call takes a free worker, sends
-    the state and waits on the pipe (this process's GIL is free meanwhile).
-    A plain pipe per worker instead of ``concurrent.futures``: its manager
-    and feeder threads cost about 0.8 ms of this process per call under the
-    30-client benchmark.
+    Each worker is a process with a pipe; a call takes one of a worker's
+    :data:`PIPELINE_DEPTH` seats, sends the state and waits on the pipe
+    (this process's GIL is free meanwhile), so that a worker finds its next
+    request waiting when it finishes one. A plain pipe per worker instead of
+    ``concurrent.futures``: its manager and feeder threads cost about 0.8 ms
+    of this process per call under the 30-client benchmark.
 
     Parameters
     ----------
@@ -151,10 +207,10 @@ class ComputePool:
     def __init__(self, workers: int = 2, *, prerender=None):
         self.workers = int(workers)
         self._prerender = prerender
-        self.slots = FairSlots(self.workers)  # LabSession's compute_slots: one lab per worker at a time
+        self.slots = FairSlots(self.workers * PIPELINE_DEPTH)  # LabSession's compute_slots: one lab per seat
         self._ctx = multiprocessing.get_context("spawn")  # not fork: the server's threads (viser's loop) are running
-        self._free: queue.SimpleQueue = queue.SimpleQueue()
-        self._proc_of: dict[object, multiprocessing.process.BaseProcess] = {}  # a worker's pipe -> its process
+        self._free: queue.SimpleQueue = queue.SimpleQueue()  # free seats: a channel once per seat
+        self._proc_of: dict[_Channel, multiprocessing.process.BaseProcess] = {}  # a worker's channel -> its process
         self._keys: dict[int, tuple[object, int]] = {}  # id(obj) -> (obj, key); obj kept so the id stays its own
         self._lock = threading.Lock()
         self._counter = itertools.count(1)
@@ -162,29 +218,41 @@ class ComputePool:
         self._alive = 0  # workers serving or starting
         self._restarts: collections.deque[float] = collections.deque()
         self.restarted = 0
-        for _ in range(self.workers):
-            self._free.put(self._start_worker())
-            self._alive += 1
+        channels = [self._start_worker() for _ in range(self.workers)]
+        self._alive = len(channels)
+        for _ in range(PIPELINE_DEPTH):  # the first calls spread over the workers
+            for channel in channels:
+                self._free.put(channel)
 
-    def _start_worker(self):
-        """A new worker process; returns this end of its pipe."""
+    def _start_worker(self) -> _Channel:
+        """A new worker process; returns the channel to it."""
         here, there = self._ctx.Pipe()
         proc = self._ctx.Process(target=_serve, args=(there,), name="calib-lab-compute", daemon=True)
         proc.start()
         there.close()
+        channel = _Channel(here)
         with self._lock:
-            self._proc_of[here] = proc
-        return here
+            self._proc_of[channel] = proc
+        return channel
+
+    def _seat(self, channel: _Channel) -> None:
+        for _ in range(PIPELINE_DEPTH):
+            self._free.put(channel)
 
     @property
     def pids(self) -> list[int]:
         with self._lock:
             return [p.pid for p in self._proc_of.values()]
 
-    def _replace(self, conn, exc: BaseException) -> None:
-        """``conn``'s worker is dead: forget it and, within the restart budget, start another in the background."""
+    def _replace(self, channel: _Channel, exc: BaseException) -> None:
+        """``channel``'s worker is dead: forget it and, within the restart budget, start another in the background.
+
+        Each of its callers comes here; the first one does it.
+        """
         with self._lock:
-            proc = self._proc_of.pop(conn, None)
+            if channel not in self._proc_of:
+                return
+            proc = self._proc_of.pop(channel)
             self._alive -= 1
             now = time.monotonic()
             while self._restarts and now - self._restarts[0] > 60.0:
@@ -193,10 +261,9 @@ class ComputePool:
             if allowed:
                 self._restarts.append(now)
                 self._alive += 1
-        conn.close()
-        pid = proc.pid if proc is not None else "?"
-        if proc is not None:
-            proc.join(0.1)  # reaped: no zombie
+        channel.conn.close()
+        pid = proc.pid
+        proc.join(0.1)  # reaped: no zombie
         if not allowed:
             log.error("calib-lab: compute worker %s is gone (%r); not replaced (%d restarts in the last minute); "
                       "%d worker(s) left%s", pid, exc, RESTARTS_PER_MINUTE, self._alive,
@@ -215,7 +282,7 @@ class ComputePool:
                 return
             with self._lock:
                 self.restarted += 1
-            self._free.put(new)
+            self._seat(new)
 
         threading.Thread(target=start, name="calib-lab-compute-restart", daemon=True).start()
 
@@ -237,14 +304,12 @@ class ComputePool:
             return compute(state, data, rig=rig, draft=draft)
         data_ref = self._ref(data if state.use_file else None)
         rig_ref = self._ref(rig)
-        try:
-            conn = self._free.get(timeout=_WAIT_FOR_WORKER_S)
-        except queue.Empty:  # every worker died or is starting: do not keep the lab waiting
+        channel = self._seat_taken()
+        if channel is None:  # every worker died or is starting: do not keep the lab waiting
             return compute(state, data, rig=rig, draft=draft)
         try:
             for _ in range(3):  # at most: the data missing, then the rig missing
-                conn.send((state, data_ref, rig_ref, self._prerender, draft))
-                out = conn.recv()
+                out = channel.ask((state, data_ref, rig_ref, self._prerender, draft))
                 if not isinstance(out, _Missing):
                     break
                 if data_ref is not None and out.key == data_ref.key:
@@ -255,12 +320,12 @@ class ComputePool:
                 raise ComputeWorkerError("a compute worker kept losing the objects it was sent")
         except (EOFError, OSError) as exc:  # the worker died, or the pool was closed
             if not self._broken:
-                self._replace(conn, exc)
+                self._replace(channel, exc)
             return compute(state, data, rig=rig, draft=draft)
         except BaseException:  # a bug (or an object that does not pickle): the worker itself is fine
-            self._free.put(conn)
+            self._free.put(channel)
             raise
-        self._free.put(conn)
+        self._free.put(channel)
         if isinstance(out, _Failed):
             raise ComputeWorkerError(out.message)
         result, had_rig = out
@@ -268,6 +333,17 @@ class ComputePool:
             own = rig if rig is not None else load_scene(state.scene)
             result = dataclasses.replace(result, rig=own.with_depth(state.rig_depth))  # as compute drew it
         return result
+
+    def _seat_taken(self) -> _Channel | None:
+        """A free seat of a live worker, waiting up to ``_WAIT_FOR_WORKER_S``; None if none comes."""
+        deadline = time.monotonic() + _WAIT_FOR_WORKER_S
+        while True:
+            try:
+                channel = self._free.get(timeout=max(0.0, deadline - time.monotonic()))
+            except queue.Empty:
+                return None
+            if channel.dead is None:
+                return channel  # a dead worker's seats are dropped as they come up
 
     def close(self, timeout: float = 5.0) -> None:
         self._broken = True  # late callers compute in-process
