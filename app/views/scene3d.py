@@ -268,14 +268,30 @@ def pyramid_segments(camera: Camera, depth_mm: float) -> np.ndarray:
     estimate R may be slightly non-orthonormal; its inverse is used as it is.
     """
     W, H = camera.width_px, camera.height_px
-    px = np.array([[0, 0, 1], [W, 0, 1], [W, H, 1], [0, H, 1], [camera.u0, camera.v0, 1]], float)
-    rays = np.linalg.solve(camera.K, px.T).T
-    X_cam = depth_mm * rays / rays[:, 2:3]
+    X_cam = depth_mm * _rays_cam(camera, np.array([0.0, W, W, 0.0, camera.u0]), np.array([0.0, 0.0, H, H, camera.v0]))
     R_inv = np.linalg.inv(camera.R_cam_world)
-    X = (X_cam - camera.t_cam_world_mm) @ R_inv.T
-    C = camera.center_world_mm
-    segs = [(C, X[i]) for i in range(4)] + [(X[i], X[(i + 1) % 4]) for i in range(4)] + [(C, X[4])]
-    return np.array(segs)
+    t = camera.t_cam_world_mm
+    ends = np.empty((6, 3))
+    ends[0] = -(R_inv @ t)  # the center, -R^-1 t
+    ends[1:] = (X_cam - t) @ R_inv.T
+    return ends[_PYRAMID_ENDS]
+
+
+# pyramid_segments' (9, 2) ends among (center, the 4 corners, the principal point's ray at depth).
+_PYRAMID_ENDS = np.array([[0, 1], [0, 2], [0, 3], [0, 4], [1, 2], [2, 3], [3, 4], [4, 1], [0, 5]])
+
+
+def _rays_cam(camera: Camera, u_px: np.ndarray, v_px: np.ndarray) -> np.ndarray:
+    """K^-1 (u, v, 1) for pixels (n,), as (n, 3) with z = 1: eq. (4)'s K inverted by hand (it is upper triangular).
+
+    y = (v - v0) / (beta / sin theta), x = (u - u0 + alpha cot theta y) / alpha; a few array operations
+    instead of a linear solve per call (the 3D view asks for three per update).
+    """
+    y = (v_px - camera.v0) * (np.sin(camera.theta) / camera.beta)
+    x = (u_px - camera.u0 + camera.alpha * (np.cos(camera.theta) / np.sin(camera.theta)) * y) / camera.alpha
+    rays = np.ones((len(u_px), 3))
+    rays[:, 0], rays[:, 1] = x, y
+    return rays
 
 
 @functools.lru_cache(maxsize=8)
@@ -393,8 +409,7 @@ def _image_plane(result: LabResult, camera: Camera, depth_mm: float) -> tuple:
     """The image quad's center (m), its ``wxyz``, its width and height (m), and its dots (float32, m)."""
     W, H = camera.width_px, camera.height_px
     R = camera.R_cam_world
-    ray = np.linalg.solve(camera.K, np.array([W / 2, H / 2, 1.0]))
-    center_cam = depth_mm * ray / ray[2]
+    center_cam = depth_mm * _rays_cam(camera, np.array([W / 2]), np.array([H / 2]))[0]
     pos = R.T @ (center_cam - camera.t_cam_world_mm) * MM
     # The image's x along the camera's x, its y along the camera's y (down): viser's image quad
     # shows the picture's top at its local -y, as OpenCV's frame wants.
@@ -406,17 +421,26 @@ def _image_plane(result: LabResult, camera: Camera, depth_mm: float) -> tuple:
 
 def _dots_on_plane(result: LabResult, R: np.ndarray, center_m: np.ndarray, width_m: float,
                    height_m: float) -> np.ndarray:
-    """The observed points inside the image, on the image plane (just in front of the quad), float32 m."""
+    """The observed points inside the image, on the image plane (just in front of the quad), float32 m.
+
+    A pixel (u, v) lies at ((u / W - 1/2) width, (v / H - 1/2) height, -lift) in the camera's axes from
+    the quad's center: R^T of that, the rows of R being the camera's axes in the world.
+    """
     W, H = result.width_px, result.height_px
-    p = np.asarray(result.observed_px, float)
-    p = p[(p[:, 0] >= 0) & (p[:, 0] < W) & (p[:, 1] >= 0) & (p[:, 1] < H)] if len(p) else p.reshape(0, 2)
+    p = np.asarray(result.observed_px, float).reshape(-1, 2)
+    p = p[(p[:, 0] >= 0) & (p[:, 0] < W) & (p[:, 1] >= 0) & (p[:, 1] < H)]
     if len(p) > _MAX_IMAGE_DOTS:
         p = p[np.linspace(0, len(p) - 1, _MAX_IMAGE_DOTS).round().astype(int)]
-    local = np.empty((len(p), 3))
-    local[:, 0] = (p[:, 0] / W - 0.5) * width_m
-    local[:, 1] = (p[:, 1] / H - 0.5) * height_m
-    local[:, 2] = -_DOT_LIFT_M  # towards the camera's center, so the quad does not hide them
-    return _frozen((local @ R + np.asarray(center_m)).astype(np.float32))  # R^T applied to each row: camera axes to world
+    # As many dots in every update of a rig (its points, at most _MAX_IMAGE_DOTS), the last one repeated
+    # (drawn twice, seen once): a count that changed (a point leaving the image) replaced the node, three
+    # messages and a new point cloud instead of one update.
+    capacity = min(len(result.rig.points_world_mm) if result.rig is not None else 0, _MAX_IMAGE_DOTS)
+    if 0 < len(p) < capacity:
+        p = p[np.minimum(np.arange(capacity), len(p) - 1)]
+    axes = R[:2] * np.array([[width_m / W], [height_m / H]])  # a pixel's step along u and v, in the world (m)
+    # towards the camera's center, so the quad does not hide them
+    origin = np.asarray(center_m) - 0.5 * (width_m * R[0] + height_m * R[1]) - _DOT_LIFT_M * R[2]
+    return _frozen((p @ axes + origin).astype(np.float32))
 
 
 def _image_dots(h: Scene3DHandles, pts: np.ndarray) -> None:
