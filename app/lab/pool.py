@@ -26,6 +26,7 @@ import dataclasses
 import itertools
 import logging
 import multiprocessing
+import os
 import queue
 import threading
 import time
@@ -85,6 +86,23 @@ def _resolve(ref: _Ref | None):
     return _cache[ref.key]
 
 
+def _schedule_as_batch() -> None:
+    """Tell Linux's scheduler this process is CPU-bound (``SCHED_BATCH``, the same share of the CPU).
+
+    Why: a worker woken by a request no longer preempts the server's threads,
+    which wait on sockets and the GIL and are on every update's path (the
+    views' render, the messages to the browsers), and it runs in longer
+    slices (warmer caches). Under the 30-client soak: 233 renders per client
+    per 30 s instead of 206-214, p95 169 ms instead of 181-201. Elsewhere
+    (macOS, Windows) nothing changes.
+    """
+    if hasattr(os, "sched_setscheduler") and hasattr(os, "SCHED_BATCH"):
+        try:
+            os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+        except OSError:  # refused (a sandbox): the default policy serves as before
+            pass
+
+
 def _work(state: LabState, data: _Ref | None, rig: _Ref | None, prerender=None, draft: bool = False):
     """In a worker: compute (and prerender), and return the result without its rig (the caller has it)."""
     try:
@@ -104,6 +122,7 @@ def _work(state: LabState, data: _Ref | None, rig: _Ref | None, prerender=None, 
 def _serve(conn) -> None:
     """A worker process: compute what arrives on ``conn`` until it closes."""
     return_large_buffers()  # its memory levels off as the server's does
+    _schedule_as_batch()
     while True:
         try:
             request = conn.recv()
