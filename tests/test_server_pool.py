@@ -144,9 +144,11 @@ def test_both_callers_of_a_worker_killed_mid_computation_get_their_results(caplo
 
 
 @pytest.mark.skipif(not hasattr(os, "SCHED_BATCH"), reason="SCHED_BATCH is Linux's: elsewhere the workers keep the default policy")
-def test_the_workers_are_scheduled_as_batch_and_this_process_is_not(pool):
-    """A CPU-bound worker does not preempt the server's threads on waking (pool._schedule_as_batch)."""
+def test_the_workers_give_way_to_this_process(pool):
+    """Batch tasks, and nicer than the server by WORKER_NICENESS (pool._schedule_in_the_background)."""
     assert pool.compute(LabState.from_scene()).error is None  # the workers are up and have served
+    here = os.getpriority(os.PRIO_PROCESS, 0)
     for pid in pool.pids:
         assert os.sched_getscheduler(pid) == os.SCHED_BATCH
+        assert os.getpriority(os.PRIO_PROCESS, pid) == min(19, here + pool_module.WORKER_NICENESS)
     assert os.sched_getscheduler(0) == os.SCHED_OTHER

@@ -40,7 +40,7 @@ from .result import LabResult
 from .session import FairSlots
 from .state import LabState
 
-__all__ = ["ComputePool", "RESTARTS_PER_MINUTE", "PIPELINE_DEPTH"]
+__all__ = ["ComputePool", "RESTARTS_PER_MINUTE", "PIPELINE_DEPTH", "WORKER_NICENESS"]
 
 # A worker dies of a kill or of memory; more than a few a minute means something kills them on purpose.
 RESTARTS_PER_MINUTE = 5
@@ -49,6 +49,8 @@ RESTARTS_PER_MINUTE = 5
 # the 30-client soak the workers were busy 51 % of the time; the next request waiting in the pipe costs
 # that lab a state older by one computation (about 6 ms).
 PIPELINE_DEPTH = 2
+# How much a worker gives way to the server's threads when both want a core (see _schedule_in_the_background).
+WORKER_NICENESS = 6
 
 log = logging.getLogger(__name__)
 
@@ -86,20 +88,30 @@ def _resolve(ref: _Ref | None):
     return _cache[ref.key]
 
 
-def _schedule_as_batch() -> None:
-    """Tell Linux's scheduler this process is CPU-bound (``SCHED_BATCH``, the same share of the CPU).
+def _schedule_in_the_background() -> None:
+    """Give way to the server's threads: ``SCHED_BATCH`` (Linux) and a niceness of :data:`WORKER_NICENESS`.
 
-    Why: a worker woken by a request no longer preempts the server's threads,
-    which wait on sockets and the GIL and are on every update's path (the
-    views' render, the messages to the browsers), and it runs in longer
-    slices (warmer caches). Under the 30-client soak: 233 renders per client
-    per 30 s instead of 206-214, p95 169 ms instead of 181-201. Elsewhere
-    (macOS, Windows) nothing changes.
+    Why: the server's threads wait on sockets and the GIL and are on every
+    update's path (the state sent, the result read, the views rendered, the
+    messages to the browsers); the workers only need the CPU the server
+    leaves, which is most of it (the server is one GIL: under a core). As
+    batch tasks, a worker woken by a request no longer preempts the server's
+    threads, and runs in longer slices (warmer caches); niceness makes the
+    server win when both want a core (and the lecturer's browser, on the
+    same laptop). Under the 30-client soak (p95, renders per client per 30 s):
+    181-201 ms and 206-214 before, 169-173 ms and 227-233 as batch, 150.6 ms
+    and 235 with niceness 6 too (155 ms with 3 and with 10).
+    Where a call is refused or missing (macOS has no SCHED_BATCH, Windows neither), the rest still applies.
     """
     if hasattr(os, "sched_setscheduler") and hasattr(os, "SCHED_BATCH"):
         try:
             os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
         except OSError:  # refused (a sandbox): the default policy serves as before
+            pass
+    if hasattr(os, "nice"):
+        try:
+            os.nice(WORKER_NICENESS)
+        except OSError:
             pass
 
 
@@ -122,7 +134,7 @@ def _work(state: LabState, data: _Ref | None, rig: _Ref | None, prerender=None, 
 def _serve(conn) -> None:
     """A worker process: compute what arrives on ``conn`` until it closes."""
     return_large_buffers()  # its memory levels off as the server's does
-    _schedule_as_batch()
+    _schedule_in_the_background()
     while True:
         try:
             request = conn.recv()
