@@ -286,9 +286,10 @@ def soak(n_clients: int, duration_s: float, *, steady_after_s: float) -> dict:
 
 
 def run(quick: bool) -> list[dict]:
-    # Three minutes: the slope after the first minute is fitted over two, where one minute's line moved
-    # by +-3 MB/min with the server's few MB of buffers in flight (a 4-minute run: flat within that).
-    n_clients, duration, steady = (6, 12.0, 6.0) if quick else (30, 180.0, 60.0)
+    # Six minutes: the slope after the first minute is fitted over five. The server's heaps fill for about
+    # three (glibc's free chunks of 16-64 KB between the live ones); a three-minute run measured only
+    # that (1.6-1.8 MB/min where the same classroom's six minutes gave 0.83, levelling off).
+    n_clients, duration, steady = (6, 12.0, 6.0) if quick else (30, 360.0, 60.0)
     out = soak(n_clients, duration, steady_after_s=steady)
     lat = out["latencies_s"]
     p95 = percentile(lat, 95)
