@@ -146,7 +146,11 @@ def test_both_callers_of_a_worker_killed_mid_computation_get_their_results(caplo
 @pytest.mark.skipif(not hasattr(os, "SCHED_BATCH"), reason="SCHED_BATCH is Linux's: elsewhere the workers keep the default policy")
 def test_the_workers_give_way_to_this_process(pool):
     """Batch tasks, and nicer than the server by WORKER_NICENESS (pool._schedule_in_the_background)."""
-    assert pool.compute(LabState.from_scene()).error is None  # the workers are up and have served
+    # Calls at once: the first seats are one per worker, so each worker has served (and so has set its policy).
+    out, threads = _ask_together(pool, [900.0 + k for k in range(2 * pool_module.PIPELINE_DEPTH)])
+    for t in threads:
+        t.join(WAIT_S)
+    assert len(out) == 2 * pool_module.PIPELINE_DEPTH and all(r.error is None for r in out.values())
     here = os.getpriority(os.PRIO_PROCESS, 0)
     for pid in pool.pids:
         assert os.sched_getscheduler(pid) == os.SCHED_BATCH
