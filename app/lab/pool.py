@@ -251,9 +251,7 @@ class ComputePool:
         self.restarted = 0
         channels = [self._start_worker() for _ in range(self.workers)]
         self._alive = len(channels)
-        for _ in range(PIPELINE_DEPTH):  # the first calls spread over the workers
-            for channel in channels:
-                self._free.put(channel)
+        self._seat(*channels)
 
     def _start_worker(self) -> _Channel:
         """A new worker process; returns the channel to it."""
@@ -266,9 +264,11 @@ class ComputePool:
             self._proc_of[channel] = proc
         return channel
 
-    def _seat(self, channel: _Channel) -> None:
+    def _seat(self, *channels: _Channel) -> None:
+        """Each channel's PIPELINE_DEPTH seats made free, a seat of each in turn (the first calls spread over them)."""
         for _ in range(PIPELINE_DEPTH):
-            self._free.put(channel)
+            for channel in channels:
+                self._free.put(channel)
 
     @property
     def pids(self) -> list[int]:

@@ -44,6 +44,7 @@ import trimesh
 
 from app.lab.result import LabResult
 from calib.camera import Camera
+from calib.distortion import normalizing_matrix
 from scenes import Rig
 
 from .style import RGB
@@ -282,15 +283,13 @@ _PYRAMID_ENDS = np.array([[0, 1], [0, 2], [0, 3], [0, 4], [1, 2], [2, 3], [3, 4]
 
 
 def _rays_cam(camera: Camera, u_px: np.ndarray, v_px: np.ndarray) -> np.ndarray:
-    """K^-1 (u, v, 1) for pixels (n,), as (n, 3) with z = 1: eq. (4)'s K inverted by hand (it is upper triangular).
+    """K^-1 (u, v, 1) for pixels (n,), as (n, 3) with z = 1: N (p - (u0, v0)), N = K[:2, :2]^-1 of eq. (18).
 
-    y = (v - v0) / (beta / sin theta), x = (u - u0 + alpha cot theta y) / alpha; a few array operations
-    instead of a linear solve per call (the 3D view asks for three per update).
+    One 2 x 2 product instead of a linear solve per call (the 3D view asks for three per update).
     """
-    y = (v_px - camera.v0) * (np.sin(camera.theta) / camera.beta)
-    x = (u_px - camera.u0 + camera.alpha * (np.cos(camera.theta) / np.sin(camera.theta)) * y) / camera.alpha
+    N = normalizing_matrix(camera.alpha, camera.beta, camera.theta)
     rays = np.ones((len(u_px), 3))
-    rays[:, 0], rays[:, 1] = x, y
+    rays[:, :2] = np.column_stack([u_px - camera.u0, v_px - camera.v0]) @ N.T
     return rays
 
 
