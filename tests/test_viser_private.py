@@ -239,3 +239,35 @@ def test_a_quiet_value_reaches_the_browser_without_the_callbacks(server):
     finally:
         client.close()
         slider.remove()
+
+
+def test_a_browser_s_socket_is_read_in_small_chunks_and_large_messages_still_arrive(server):
+    """read_in_small_chunks sets asyncio's per-read size on the browser's transport; a 200 KB value arrives whole."""
+    import asyncio.selector_events
+
+    from app.bench.headless_client import HeadlessClient
+    from app.viser_private import READ_CHUNK_BYTES, read_in_small_chunks
+
+    assert isinstance(getattr(asyncio.selector_events._SelectorSocketTransport, "max_size", None), int), \
+        "asyncio's _SelectorSocketTransport.max_size (its bytes per read) is gone"
+    state, ready, got = {}, threading.Event(), []
+
+    def connect(client) -> None:
+        text = client.gui.add_text("long", "")
+        text.on_update(lambda event: got.append(text.value))
+        state["text"], state["took"] = text, read_in_small_chunks(client)
+        state["client"] = client
+        ready.set()
+
+    server.on_client_connect(connect)
+    browser = HeadlessClient(server.get_port())
+    try:
+        assert ready.wait(TIMEOUT_S), "no client connected"
+        connection = server._websock_server._live_connections[state["client"].client_id]
+        assert state["took"] and connection.transport.max_size == READ_CHUNK_BYTES
+        long_value = "x" * (12 * READ_CHUNK_BYTES + 5)
+        browser.send_gui_update(control_id(state["text"]), long_value)
+        _wait_until(lambda: got, "a value 12 read chunks long to reach its callback")
+        assert got == [long_value]
+    finally:
+        browser.close()
