@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 
+from .vectors import cross
+
 __all__ = [
     "matrix_from_rotvec",
     "rotvec_from_matrix",
@@ -135,15 +137,15 @@ def pose_from_orbit(
     e1 = np.asarray(forward_world, dtype=float)
     e1 = e1 - (e1 @ up) * up
     e1 /= np.linalg.norm(e1)
-    e2 = np.cross(up, e1)
+    e2 = cross(up, e1)
     direction = np.cos(el) * (np.cos(az) * e1 + np.sin(az) * e2) + np.sin(el) * up
     center = target + distance_mm * direction
     z = -direction
-    x = np.cross(z, up)
+    x = cross(z, up)
     if np.linalg.norm(x) < 1e-9:  # looking straight along up: any x will do
-        x = np.cross(z, e1)
+        x = cross(z, e1)
     x /= np.linalg.norm(x)
-    y = np.cross(z, x)
+    y = cross(z, x)
     c, s = np.cos(roll), np.sin(roll)
     R_roll = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
     R_cam_world = R_roll @ np.stack([x, y, z])

@@ -51,6 +51,7 @@ from ..errors import CalibError
 from ..parameters import MAX_KAPPA_TERMS, check_distortion_terms
 from ..sheets.radial import NORMALIZATION_NOTE, SHEET
 from ..validate import MAX_ABS_COORD, check_correspondences, check_in_front, homogeneous
+from ..vectors import cross
 
 __all__ = ["solve", "design_matrix", "check_center", "reproject", "CENTERS", "MIN_POINTS", "MAX_TERMS"]
 
@@ -230,7 +231,7 @@ def _initial_rho_tz(m12, R, Xh, x_px, eps) -> tuple[float, float]:
 def _stage2(m12, dec: RadialDecomposition, Xh, x_px, q) -> tuple[float, float, np.ndarray, list[Step]]:
     """rho, t_z and kappa_1..kappa_q by nonlinear least squares (eqs. 27-28)."""
     R, eps = dec.R_cam_world, dec.epsilon
-    norm_cross = float(np.linalg.norm(np.cross(m12[0, :3], m12[1, :3])))
+    norm_cross = float(np.linalg.norm(cross(m12[0, :3], m12[1, :3])))
     # Eq. (27) with kappa = 0: the start.
     rho0, tz0 = _initial_rho_tz(m12, R, Xh, x_px, eps)
     steps = [SHEET.step("27", {"rho_start": rho0, "tz_start": tz0, "alpha_start": rho0 * dec.alpha_over_rho})]

@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import CalibError
+from ..vectors import cross
 from .refine import model_and_jacobian
 
 __all__ = ["plate_basis", "boundary_points_world", "boundary_centroid", "centroid_offsets",
@@ -51,9 +52,9 @@ def plate_basis(normals_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n = n / length[:, None]
     # Cross with the world axis least aligned with n: never parallel to it.
     helper = np.eye(3)[np.argmin(np.abs(n), axis=1)]
-    a = np.cross(helper, n)
+    a = cross(helper, n)
     a /= np.linalg.norm(a, axis=1)[:, None]
-    return a, np.cross(n, a)
+    return a, cross(n, a)
 
 
 def boundary_points_world(centers_world_mm, normals_world, radius_mm: float, n_points: int) -> np.ndarray:
