@@ -131,16 +131,17 @@ def _marks(d: str, kind: str, extra: str = "", clip: bool = False) -> str:
     return f'<g clip-path="url(#cl-clip)">{path}</g>' if clip else path
 
 
-def typical_residual_px(observed: np.ndarray, reprojected: np.ndarray) -> float:
+def typical_residual_px(result: LabResult) -> float:
     """The median residual length ``median_i |x_i - x^_i|`` in pixels (0 for none).
 
     The median, not the RMS: one outlier must not shrink every other vector.
+    It is the method's own (``median_residual_px`` of its reprojection step,
+    :func:`calib.derivation.residual_summary`), not computed a second time.
     """
-    if reprojected is None or not len(observed):
+    if result.derivation is None or result.reprojected_px is None:
         return 0.0
-    d = np.linalg.norm(np.asarray(observed, float) - np.asarray(reprojected, float), axis=1)
-    d = d[np.isfinite(d)]
-    return float(np.median(d)) if len(d) else 0.0
+    value = float(result.derivation.value("median_residual_px"))
+    return value if np.isfinite(value) else 0.0
 
 
 def residual_gain(typical_px: float, multiplier: float = 1.0) -> float:
@@ -197,7 +198,7 @@ def render_svg(result: LabResult) -> str:
             unused = np.setdiff1d(np.flatnonzero(obs.visible), result.used_index)
             parts.append(_marks(_circles(obs.pixels_px[unused][_subset(len(unused))], _CIRCLE_R * s), "unused"))
     rep_all = result.reprojected_px
-    gain = residual_gain(typical_residual_px(observed, rep_all) / s, gain_multiplier(result.state))
+    gain = residual_gain(typical_residual_px(result) / s, gain_multiplier(result.state))
     if rep_all is not None and len(idx):
         rep = rep_all[idx]
         tip = rep + gain * (observed[idx] - rep)
