@@ -115,3 +115,11 @@ def test_a_drafts_legend_keeps_the_rings_entry_waiting():
     assert re.search(r"pulls the fit most \(\d\)", full) and "pulls the fit most (…)" in draft
     noise_free = render_svg(compute(LabState.from_scene(sigma_px=0.0), draft=True))
     assert "pulls the fit most" not in noise_free  # none at rest either: nothing to wait for
+
+
+def test_a_mark_with_a_coordinate_that_is_not_finite_is_left_out():
+    from app.views.image_view import _ints
+
+    p = np.array([[1.0, 2.04], [np.nan, 3.0], [4.0, np.inf], [-0.35, 5.0]])
+    assert _ints(p) == (10, 20, -4, 50)  # tenths of a pixel, rounded half to even (-3.5 -> -4)
+    assert _ints(p[[0, 3]]) == (10, 20, -4, 50)
