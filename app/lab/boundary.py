@@ -161,7 +161,7 @@ def _check_field(name: str, value, old):
     raise KeyError(f"the lab's boundary has no rule for the field {name!r}")  # a new field: add its rule
 
 
-def check_state(old: LabState, new: LabState, *, has_data: bool = True, scene_allowed=None
+def check_state(old: LabState, new: LabState, *, has_data: bool = True, scene_allowed=None, fields=None
                 ) -> tuple[LabState, list[Note]]:
     """``new`` with each field that differs from ``old`` checked: clamped, refused (old value), or kept.
 
@@ -175,6 +175,9 @@ def check_state(old: LabState, new: LabState, *, has_data: bool = True, scene_al
         Whether the lab holds a points file (``use_file`` is refused without one).
     scene_allowed : callable, optional
         ``scene_allowed(name) -> bool`` replacing the shipped names (a lab on a rig of its own).
+    fields : collection of str, optional
+        The only fields in which ``new`` may differ from ``old`` (a control's
+        one value: one field checked instead of all 32); all by default.
 
     Returns
     -------
@@ -185,8 +188,7 @@ def check_state(old: LabState, new: LabState, *, has_data: bool = True, scene_al
     """
     fixed: dict = {}
     notes: list[Note] = []
-    for f in dataclasses.fields(LabState):
-        name = f.name
+    for name in _NAMES if fields is None else [n for n in _NAMES if n in fields]:
         value, before = getattr(new, name), getattr(old, name)
         if name in ("width_px", "height_px") or value == before and type(value) is type(before):
             continue
@@ -205,3 +207,6 @@ def check_state(old: LabState, new: LabState, *, has_data: bool = True, scene_al
         if note is not None:
             notes.append(note)
     return (new.replace(**fixed) if fixed else new), notes
+
+
+_NAMES = tuple(f.name for f in dataclasses.fields(LabState))  # the state's order: the notes' order

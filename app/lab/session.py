@@ -206,14 +206,15 @@ class LabSession:
         The values are a browser's: each is checked against its control (see
         :mod:`app.lab.boundary`), clamped or refused with a line in the page.
         """
-        return self.transform(lambda s: s.replace(**changes))
+        return self.transform(lambda s: s.replace(**changes), fields=changes.keys())
 
-    def transform(self, fn: Callable[[LabState], LabState]) -> LabState:
+    def transform(self, fn: Callable[[LabState], LabState], *, fields=None) -> LabState:
         """state <- fn(state), atomically (for changes that read the state: reset, random camera).
 
         The new state passes the boundary as :meth:`update`'s does; a
         :class:`CalibError` from ``fn`` (a scene that is not shipped) is
-        refused with its line and leaves the state as it was.
+        refused with its line and leaves the state as it was. ``fields``: the
+        only fields ``fn`` changes, if known (:func:`app.lab.boundary.check_state`).
         """
         with self._cond:
             old = self._state
@@ -222,7 +223,7 @@ class LabSession:
             except CalibError as exc:
                 new, notes = old, [Note("change", "refused", str(exc))]
             else:
-                new, notes = check_state(old, asked, has_data=self._data is not None,
+                new, notes = check_state(old, asked, has_data=self._data is not None, fields=fields,
                                          scene_allowed=None if self._rig is None else (lambda name: True))
             if new != old:
                 self._state = new
