@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from app.lab.boundary import check_state
 from app.lab.state import IMAGE_SIZES, RANGES, LabState, Range
 from scenes import list_scenes
 from scenes.loader import DATA_DIR
@@ -81,3 +83,25 @@ def test_camera_sliders_span_the_parameters_limits():
     assert PARAMETERS["theta"].unit == "deg"
     for field, name in fields.items():
         assert (RANGES[field].min, RANGES[field].max) == (PARAMETERS[name].low, PARAMETERS[name].high), field
+
+
+_FIELDS = [f.name for f in dataclasses.fields(LabState)]
+_ANY_VALUE = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**6, 10**6), st.booleans(),
+                       st.sampled_from(["v-up", "sideways", "refine", "two-faces", "../x", "", "given"]), st.none())
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.dictionaries(st.sampled_from(_FIELDS), _ANY_VALUE, max_size=4))
+def test_replace_is_dataclasses_replace(changes):
+    s = LabState.from_scene("corner")
+    got, expected = s.replace(**changes), dataclasses.replace(s, **changes)
+    assert got == expected and hash(got) == hash(expected) and type(got) is LabState
+    assert s == LabState.from_scene("corner")  # the original is untouched
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.sampled_from(_FIELDS), _ANY_VALUE, st.booleans())
+def test_checking_only_the_changed_field_gives_what_checking_all_gives(name, value, has_data):
+    old = LabState.from_scene("two-faces")
+    asked = old.replace(**{name: value})
+    assert check_state(old, asked, has_data=has_data, fields=(name,)) == check_state(old, asked, has_data=has_data)
