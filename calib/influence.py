@@ -77,6 +77,7 @@ def influence(derivation: Derivation, points_world_mm: np.ndarray) -> np.ndarray
     N = Jf.T @ Jf
     try:
         N_inv = np.linalg.inv(N)
+        L = np.linalg.cholesky(N)  # N = L L^T: the quadratic form below as a sum of squares
     except np.linalg.LinAlgError:
         return np.full(n, np.nan)
     r = derivation.estimate.residuals_px
@@ -87,8 +88,9 @@ def influence(derivation: Derivation, points_world_mm: np.ndarray) -> np.ndarray
     e = np.zeros_like(r)
     e[ok] = np.linalg.solve(I_minus_H[ok], r[ok][..., None])[..., 0]
     delta = (JN * e[..., None]).sum(axis=1)  # (n, p): each point's pull on the parameters, (J^T J)^-1 J_i^T e_i
-    # sum_j |J_j delta_i|^2 = delta_i^T (J^T J) delta_i: the rig's reprojection change, never formed (n x 2n).
-    shift = np.sqrt(np.sum((delta @ N) * delta, axis=1) / n)
+    # sum_j |J_j delta_i|^2 = delta_i^T (J^T J) delta_i = |L^T delta_i|^2: the rig's reprojection change, never
+    # formed (n x 2n); as |L^T delta_i|^2 it cannot come out negative where N is nearly singular (a far camera).
+    shift = np.sqrt(np.sum((delta @ L) ** 2, axis=1) / n)
     shift[~ok] = np.inf  # a point the fit passes through exactly alone: removing it changes the fit most
     return shift
 
