@@ -19,6 +19,10 @@ viser's public API builds and updates a GUI; two things Calib Lab needs are not 
 - refusing a control value viser cannot cast to the control's type (a word for
   a slider, a list for a number: :func:`guard_gui_updates`), which viser's
   handler raises on, one asyncio traceback in the log per message;
+- waking viser's message sender only from its event loop's thread
+  (:func:`wake_from_the_loop_only`): viser's ``push`` calls ``asyncio.Event.set``
+  from whichever thread queues a message, which iterates the event's waiters
+  while the loop may be adding or removing one;
 - reading each browser's socket in chunks of at most :data:`READ_CHUNK_BYTES`
   (:func:`read_in_small_chunks`) instead of asyncio's 256 KiB;
 - setting a control's value without running its callbacks
@@ -34,6 +38,7 @@ the internal that changed if a viser upgrade breaks one).
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import threading
 import time
@@ -47,7 +52,7 @@ log = logging.getLogger(__name__)
 __all__ = ["WEBSOCKET_SUBPROTOCOL", "stop_cross_client_sync", "control_id", "viewer_camera_message",
            "gui_update_message", "UploadGuard", "upload_start_message", "upload_part_message",
            "use_cached_prop_casts", "guard_gui_updates", "set_value_quietly", "read_in_small_chunks",
-           "READ_CHUNK_BYTES"]
+           "READ_CHUNK_BYTES", "wake_from_the_loop_only"]
 
 # The subprotocol viser's client asks for when it opens the websocket; the server
 # refuses a connection that names another viser version.
@@ -459,6 +464,41 @@ def read_in_small_chunks(client, chunk_bytes: int = READ_CHUNK_BYTES) -> bool:
         return False
     transport.max_size = int(chunk_bytes)
     return True
+
+
+class _LoopThreadEvent(asyncio.Event):
+    """An ``asyncio.Event`` whose ``set`` does nothing outside its event loop's thread.
+
+    viser's ``AsyncMessageBuffer.push`` calls ``message_event.set()`` in the
+    thread that queues the message, and then, for the sender waiting on the
+    event, ``loop.call_soon_threadsafe(message_event.set)``. The first is not
+    thread-safe: ``set`` iterates the event's waiters (a deque) while the loop's
+    thread may add or remove one in ``wait``, and under the 30-client soak on a
+    slow machine a lab's render thread got "RuntimeError: deque mutated during
+    iteration" about once in 15,000 renders. The second alone wakes the sender.
+    """
+
+    _viser_loop: asyncio.AbstractEventLoop
+
+    def set(self) -> None:
+        if asyncio._get_running_loop() is self._viser_loop:
+            super().set()
+
+
+def wake_from_the_loop_only(handle) -> None:
+    """Make the message buffer of ``handle`` (a ``ViserServer`` or a ``ClientHandle``) wake its sender from its loop only.
+
+    The server's buffer holds what goes to every browser (a class's shared
+    scene); a client's, that browser's page. The event object stays the same
+    (its class is swapped, its waiters kept), so this may be applied while
+    viser's sender is waiting on it.
+    """
+    interface = handle._websock_server if isinstance(handle, viser.ViserServer) else handle._websock_connection
+    buffer = interface.get_message_buffer()
+    event = buffer.message_event
+    if type(event) is asyncio.Event:
+        event._viser_loop = buffer.event_loop
+        event.__class__ = _LoopThreadEvent
 
 
 # Every lab assigns through viser's property setter: the cheaper cast is in use wherever this module is.

@@ -38,6 +38,17 @@ def _wait_until(predicate, what: str) -> None:
     until(predicate, what, TIMEOUT_S)
 
 
+def _on_next_client(server, cb) -> None:
+    """Run ``cb`` for the clients that connect from now on.
+
+    viser also runs a new callback for every client still connected, and an
+    earlier test's browser, closed, may not have left yet: that one would be
+    taken for this test's (seen as a KeyError on its gone connection).
+    """
+    _wait_until(lambda: not server.get_clients(), "the earlier tests' browsers to leave")
+    server.on_client_connect(cb)
+
+
 def test_a_controls_state_holds_its_id_and_the_sync_hook(server):
     slider = server.gui.add_slider("s", min=0.0, max=10.0, step=0.1, initial_value=1.0)
     assert hasattr(slider, "_impl"), f"viser {viser.__version__}: GuiInputHandle._impl (a control's state) is gone"
@@ -55,7 +66,7 @@ def test_a_simulated_browser_moves_a_control_without_the_sync_hook(server):
     from app.bench.headless_client import HeadlessClient
 
     connected = threading.Event()
-    server.on_client_connect(lambda client: connected.set())
+    _on_next_client(server, lambda client: connected.set())
     slider = server.gui.add_slider("t", min=0.0, max=10.0, step=0.1, initial_value=1.0)
     stop_cross_client_sync(slider)
     seen = []
@@ -146,7 +157,7 @@ def test_the_guard_drops_a_lying_upload_and_lets_an_honest_one_through(server):
         state.update(client=client, button=button)
         ready.set()
 
-    server.on_client_connect(connect)
+    _on_next_client(server, connect)
     browser = HeadlessClient(server.get_port())
     try:
         assert ready.wait(TIMEOUT_S), "no client connected"
@@ -259,7 +270,7 @@ def test_a_browser_s_socket_is_read_in_small_chunks_and_large_messages_still_arr
         state["client"] = client
         ready.set()
 
-    server.on_client_connect(connect)
+    _on_next_client(server, connect)
     browser = HeadlessClient(server.get_port())
     try:
         assert ready.wait(TIMEOUT_S), "no client connected"
@@ -271,3 +282,60 @@ def test_a_browser_s_socket_is_read_in_small_chunks_and_large_messages_still_arr
         assert got == [long_value]
     finally:
         browser.close()
+
+
+def test_the_message_event_is_set_from_its_loop_only_and_threads_messages_still_arrive(server):
+    """wake_from_the_loop_only: a set() from another thread leaves the event alone; viser's own wake-up delivers."""
+    import asyncio
+
+    from app.bench.headless_client import HeadlessClient
+    from app.viser_private import wake_from_the_loop_only
+
+    state, ready = {}, threading.Event()
+
+    def connect(client) -> None:
+        state["text"] = client.gui.add_text("from threads", "")
+        state["client"] = client
+        ready.set()
+
+    _on_next_client(server, connect)
+    browser = HeadlessClient(server.get_port())
+    try:
+        assert ready.wait(TIMEOUT_S), "no client connected"
+        client = state["client"]
+        for handle, buffer in ((server, server._websock_server.get_message_buffer()),
+                               (client, client._websock_connection.get_message_buffer())):
+            event = buffer.message_event
+            assert type(event) is asyncio.Event, f"viser {viser.__version__}: AsyncMessageBuffer.message_event changed"
+            assert hasattr(buffer, "event_loop"), f"viser {viser.__version__}: AsyncMessageBuffer.event_loop is gone"
+            wake_from_the_loop_only(handle)
+            wake_from_the_loop_only(handle)  # twice: the same
+            assert buffer.message_event is event and isinstance(event, asyncio.Event)
+            event.clear()
+            event.set()  # this thread runs no loop: nothing happens here
+            assert not event.is_set()
+            woken = asyncio.run_coroutine_threadsafe(_set_in_loop(event), buffer.event_loop).result(TIMEOUT_S)
+            assert woken  # in its loop it is an asyncio.Event
+        before = browser.bytes_received
+        values = [f"value {k}" for k in range(400)]
+
+        def write(part: list[str]) -> None:
+            for v in part:
+                state["text"].value = v
+
+        threads = [threading.Thread(target=write, args=(values[k::4],)) for k in range(4)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+        _wait_until(lambda: browser.bytes_received > before, "the threads' messages to be sent")
+        state["text"].value = "last"
+        b = browser.bytes_received
+        _wait_until(lambda: browser.bytes_received > b, "a message queued from this thread to be sent")
+    finally:
+        browser.close()
+
+
+async def _set_in_loop(event) -> bool:
+    event.set()
+    return event.is_set()
