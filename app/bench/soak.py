@@ -31,6 +31,7 @@ end when the clients are done, before their record of what they sent arrives.
 from __future__ import annotations
 
 import os
+import sys
 import threading
 import time
 
@@ -96,6 +97,7 @@ def _clients_process(port: int, n_clients: int, duration_s: float, conn) -> None
         t0 = time.perf_counter() + rng.uniform(0, PHASE_S)  # the students do not move in step
         n_phases = int(duration_s / PHASE_S)
         count = {name: 0 for name, _, _ in DRAGS}
+        phase = -1
         try:
             for phase in range(n_phases):
                 start = t0 + phase * PHASE_S
@@ -111,8 +113,10 @@ def _clients_process(port: int, n_clients: int, duration_s: float, conn) -> None
                     count[name] += 1
                     sent[i].append((name, value, time.perf_counter()))  # CLOCK_MONOTONIC: same in both processes
                     clients[i].send_gui_update(ids[i][name], value)
-        except Exception:  # a connection failed: counted as an error
+        except Exception as exc:  # a connection failed: counted as an error, and said
             failed[0] += 1
+            print(f"soak: client {i}'s connection failed in phase {phase}: {type(exc).__name__}: {exc}",
+                  file=sys.stderr, flush=True)
 
     threads = [threading.Thread(target=drive, args=(i,)) for i in range(len(clients))]
     for t in threads:
