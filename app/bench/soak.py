@@ -308,6 +308,9 @@ def run(quick: bool) -> list[dict]:
         "render_p50_s": percentile(out["render_ms"], 50) / 1e3, "render_p95_s": percentile(out["render_ms"], 95) / 1e3,
         "server_cpu_s": round(out["server_cpu_s"], 1), "pool_cpu_s": round(out["pool_cpu_s"], 1),
         "clients_cpu_s": round(out["clients_cpu_s"], 1),
+        # CPU per render: what moves a classroom's latency from one machine to another (the two cores are full).
+        "server_cpu_ms_per_render": round(out["server_cpu_s"] / max(out["rendered"], 1) * 1e3, 2),
+        "workers_cpu_ms_per_render": round(out["pool_cpu_s"] / max(out["rendered"], 1) * 1e3, 2),
         "MB_sent": round(out["bytes"] / 1e6, 1),
         "server_MB_per_min": round(out["slope_server"], 2), "workers_MB_per_min": round(out["slope_workers"], 2),
         "server_rss_MB": round(out["rss_server_mb"], 0), "workers_rss_MB": round(out["rss_workers_mb"], 0),

@@ -64,6 +64,18 @@ def format_table(rows: list[dict]) -> str:
     return "\n".join(out).rstrip()
 
 
+def _cpu_model() -> str:
+    """The processor's name as the kernel gives it (Linux), else the platform's: the figures depend on it."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.partition(":")[2].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
@@ -79,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({"results": rows, "sections": names, "quick": bool(args.quick),
                           "machine": {"python": platform.python_version(), "numpy": np.__version__,
-                                      "cpus": os.cpu_count()}}, indent=2))
+                                      "cpus": os.cpu_count(), "cpu": _cpu_model()}}, indent=2))
     else:
         print(format_table(rows))
         print("\nratio = reference time / ours (above 1: ours is faster); times are medians, in ms")
