@@ -33,7 +33,7 @@ from .lab.state import LabState
 from .views import derivation_panel, experiment_tab, image_view, results_table, scene3d, status
 from .views import influence_table, instruments_view, lessons_tab, opencv_panel, photo_view
 from .views.style import COLORS, canvas_share, esc, page_css
-from .viser_private import UploadGuard, guard_gui_updates, read_in_small_chunks, wake_from_the_loop_only
+from .viser_private import UploadGuard, guard_gui_updates, read_in_small_chunks
 
 __all__ = ["BrowserLab", "MAX_UPLOAD_BYTES", "MAX_FILE_POINTS"]
 
@@ -155,7 +155,6 @@ class BrowserLab:
         _UPLOADS.install(client, on_refused=self._file_refused)
         guard_gui_updates(client, on_refused=self._refuse_value)  # a value viser cannot cast: one line, no traceback
         read_in_small_chunks(client)
-        wake_from_the_loop_only(client)  # this lab's threads queue its page's messages
         # The image and the status, top left.
         self.image_panel = gui.add_panel()
         with self.image_panel.add_tab("Image the camera sees"):

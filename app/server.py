@@ -18,7 +18,6 @@ from .browser_lab import BrowserLab
 from .lab.allocator import return_large_buffers, trim_periodically
 from .lab.pool import ComputePool
 from .views.pages import prerender
-from .viser_private import wake_from_the_loop_only
 
 __all__ = ["LabServer"]
 
@@ -91,7 +90,6 @@ class LabServer:
         self._lock = threading.Lock()
         self.server = viser.ViserServer(host=host, port=port, label="Calib Lab", verbose=verbose)
         self.server.gui.configure_theme(show_share_button=False, control_width="large")
-        wake_from_the_loop_only(self.server)  # the labs' threads queue messages for every browser too (a class's scene)
         if classroom is not None:  # the followers' shared 3D scene lives on this server's scene
             classroom.bind(self.server, present=self.present)
         self.server.on_client_connect(self._connect)

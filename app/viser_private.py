@@ -475,7 +475,7 @@ class _LoopThreadEvent(asyncio.Event):
     thread-safe: ``set`` iterates the event's waiters (a deque) while the loop's
     thread may add or remove one in ``wait``, and under the 30-client soak on a
     slow machine a lab's render thread got "RuntimeError: deque mutated during
-    iteration" about once in 15,000 renders. The second alone wakes the sender.
+    iteration" (3 in about 210,000 renders). The second alone wakes the sender.
     """
 
     _viser_loop: asyncio.AbstractEventLoop
@@ -485,21 +485,41 @@ class _LoopThreadEvent(asyncio.Event):
             super().set()
 
 
-def wake_from_the_loop_only(handle) -> None:
-    """Make the message buffer of ``handle`` (a ``ViserServer`` or a ``ClientHandle``) wake its sender from its loop only.
+def wake_from_the_loop_only() -> bool:
+    """Make every viser message buffer built from now on wake its sender from its event loop only.
 
-    The server's buffer holds what goes to every browser (a class's shared
-    scene); a client's, that browser's page. The event object stays the same
-    (its class is swapped, its waiters kept), so this may be applied while
-    viser's sender is waiting on it.
+    Every buffer, the server's (what goes to every browser: a class's shared
+    scene) and each browser's (its page), gets a :class:`_LoopThreadEvent` as
+    its ``message_event`` when it is built: the labs' threads queue messages
+    on both. Returns whether it is in use: a viser whose buffer has no
+    ``message_event`` and ``event_loop`` keeps its own (the test names the change).
     """
-    interface = handle._websock_server if isinstance(handle, viser.ViserServer) else handle._websock_connection
-    buffer = interface.get_message_buffer()
-    event = buffer.message_event
-    if type(event) is asyncio.Event:
-        event._viser_loop = buffer.event_loop
-        event.__class__ = _LoopThreadEvent
+    import dataclasses
+
+    from viser.infra import _async_message_buffer as buffers
+
+    cls = getattr(buffers, "AsyncMessageBuffer", None)
+    names = {f.name for f in dataclasses.fields(cls)} if dataclasses.is_dataclass(cls) else set()
+    if not {"message_event", "event_loop"} <= names:
+        return False
+    original = cls.__init__
+    if getattr(original, "calib_wakes_from_the_loop", False):
+        return True
+
+    def __init__(self, *args, **kwargs) -> None:
+        original(self, *args, **kwargs)
+        event = self.message_event
+        if type(event) is asyncio.Event:
+            event._viser_loop = self.event_loop
+            event.__class__ = _LoopThreadEvent
+
+    __init__.calib_wakes_from_the_loop = True
+    __init__.original = original
+    cls.__init__ = __init__
+    return True
 
 
 # Every lab assigns through viser's property setter: the cheaper cast is in use wherever this module is.
 use_cached_prop_casts()
+# Every lab's threads queue messages: the buffers are built safe for them wherever this module is.
+wake_from_the_loop_only()

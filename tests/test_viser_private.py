@@ -10,6 +10,7 @@ of viser.
 
 from __future__ import annotations
 
+import contextlib
 import re
 import threading
 import time
@@ -47,6 +48,26 @@ def _on_next_client(server, cb) -> None:
     """
     _wait_until(lambda: not server.get_clients(), "the earlier tests' browsers to leave")
     server.on_client_connect(cb)
+
+
+@contextlib.contextmanager
+def _browser(server, build):
+    """A headless browser on ``server``, and what ``build(client)`` returned, run for its client before it is used."""
+    from app.bench.headless_client import HeadlessClient
+
+    built, ready = {}, threading.Event()
+
+    def connect(client) -> None:
+        built["client"] = build(client)
+        ready.set()
+
+    _on_next_client(server, connect)
+    browser = HeadlessClient(server.get_port())
+    try:
+        assert ready.wait(TIMEOUT_S), "no client connected"
+        yield browser, built["client"]
+    finally:
+        browser.close()
 
 
 def test_a_controls_state_holds_its_id_and_the_sync_hook(server):
@@ -143,25 +164,18 @@ def test_the_guard_drops_a_lying_upload_and_lets_an_honest_one_through(server):
     """On a real server: the guard's checks happen, viser's buffer stays empty, an honest upload arrives."""
     import uuid
 
-    from app.bench.headless_client import HeadlessClient
     from app.viser_private import UploadGuard, upload_part_message, upload_start_message
 
     guard = UploadGuard(max_bytes=1000, max_parts=4)
-    refused, received, ready = [], [], threading.Event()
-    state = {}
+    refused, received = [], []
 
-    def connect(client):
+    def build(client):
         button = client.gui.add_upload_button("file")
         button.on_upload(lambda event: received.append(button.value.content))
         guard.install(client, on_refused=refused.append)
-        state.update(client=client, button=button)
-        ready.set()
+        return client, button
 
-    _on_next_client(server, connect)
-    browser = HeadlessClient(server.get_port())
-    try:
-        assert ready.wait(TIMEOUT_S), "no client connected"
-        client, button = state["client"], state["button"]
+    with _browser(server, build) as (browser, (client, button)):
         connection = server._websock_server._live_connections[client.client_id]
         assert connection.protocol.max_message_size == guard.max_message_bytes, \
             "websockets' protocol.max_message_size did not bound the client's messages"
@@ -181,8 +195,6 @@ def test_the_guard_drops_a_lying_upload_and_lets_an_honest_one_through(server):
         ws.send(upload_part_message(bid, good, 1, b"def"))
         _wait_until(lambda: received, "viser to deliver an honest upload through the guard")
         assert received == [b"abcdef"] and guard.in_flight() == 0
-    finally:
-        browser.close()
 
 
 def test_the_cached_prop_casts_give_viser_s_own_casts(server):
@@ -256,61 +268,46 @@ def test_a_browser_s_socket_is_read_in_small_chunks_and_large_messages_still_arr
     """read_in_small_chunks sets asyncio's per-read size on the browser's transport; a 200 KB value arrives whole."""
     import asyncio.selector_events
 
-    from app.bench.headless_client import HeadlessClient
     from app.viser_private import READ_CHUNK_BYTES, read_in_small_chunks
 
     assert isinstance(getattr(asyncio.selector_events._SelectorSocketTransport, "max_size", None), int), \
         "asyncio's _SelectorSocketTransport.max_size (its bytes per read) is gone"
-    state, ready, got = {}, threading.Event(), []
+    got = []
 
-    def connect(client) -> None:
+    def build(client):
         text = client.gui.add_text("long", "")
         text.on_update(lambda event: got.append(text.value))
-        state["text"], state["took"] = text, read_in_small_chunks(client)
-        state["client"] = client
-        ready.set()
+        return client, text, read_in_small_chunks(client)
 
-    _on_next_client(server, connect)
-    browser = HeadlessClient(server.get_port())
-    try:
-        assert ready.wait(TIMEOUT_S), "no client connected"
-        connection = server._websock_server._live_connections[state["client"].client_id]
-        assert state["took"] and connection.transport.max_size == READ_CHUNK_BYTES
+    with _browser(server, build) as (browser, (client, text, took)):
+        connection = server._websock_server._live_connections[client.client_id]
+        assert took and connection.transport.max_size == READ_CHUNK_BYTES
         long_value = "x" * (12 * READ_CHUNK_BYTES + 5)
-        browser.send_gui_update(control_id(state["text"]), long_value)
+        browser.send_gui_update(control_id(text), long_value)
         _wait_until(lambda: got, "a value 12 read chunks long to reach its callback")
         assert got == [long_value]
-    finally:
-        browser.close()
 
 
-def test_the_message_event_is_set_from_its_loop_only_and_threads_messages_still_arrive(server):
-    """wake_from_the_loop_only: a set() from another thread leaves the event alone; viser's own wake-up delivers."""
+def test_every_message_buffer_is_set_from_its_loop_only_and_threads_messages_still_arrive(server):
+    """wake_from_the_loop_only, installed at import: a set() from another thread leaves the event alone; viser's
+    own wake-up delivers what four threads queue."""
     import asyncio
+    import dataclasses
 
-    from app.bench.headless_client import HeadlessClient
+    from viser.infra._async_message_buffer import AsyncMessageBuffer
+
     from app.viser_private import wake_from_the_loop_only
 
-    state, ready = {}, threading.Event()
-
-    def connect(client) -> None:
-        state["text"] = client.gui.add_text("from threads", "")
-        state["client"] = client
-        ready.set()
-
-    _on_next_client(server, connect)
-    browser = HeadlessClient(server.get_port())
-    try:
-        assert ready.wait(TIMEOUT_S), "no client connected"
-        client = state["client"]
-        for handle, buffer in ((server, server._websock_server.get_message_buffer()),
-                               (client, client._websock_connection.get_message_buffer())):
-            event = buffer.message_event
-            assert type(event) is asyncio.Event, f"viser {viser.__version__}: AsyncMessageBuffer.message_event changed"
-            assert hasattr(buffer, "event_loop"), f"viser {viser.__version__}: AsyncMessageBuffer.event_loop is gone"
-            wake_from_the_loop_only(handle)
-            wake_from_the_loop_only(handle)  # twice: the same
-            assert buffer.message_event is event and isinstance(event, asyncio.Event)
+    assert {"message_event", "event_loop"} <= {f.name for f in dataclasses.fields(AsyncMessageBuffer)}, \
+        f"viser {viser.__version__}: AsyncMessageBuffer.message_event or .event_loop is gone"
+    assert wake_from_the_loop_only(), "viser internal changed: AsyncMessageBuffer"
+    assert wake_from_the_loop_only()  # twice: installed once
+    assert not getattr(AsyncMessageBuffer.__init__.original, "calib_wakes_from_the_loop", False)
+    with _browser(server, lambda client: (client, client.gui.add_text("from threads", ""))) as (
+            browser, (client, text)):
+        for buffer in (server._websock_server.get_message_buffer(), client._websock_connection.get_message_buffer()):
+            event = buffer.message_event  # the server's (built after the import) and this browser's
+            assert isinstance(event, asyncio.Event) and type(event) is not asyncio.Event
             event.clear()
             event.set()  # this thread runs no loop: nothing happens here
             assert not event.is_set()
@@ -321,7 +318,7 @@ def test_the_message_event_is_set_from_its_loop_only_and_threads_messages_still_
 
         def write(part: list[str]) -> None:
             for v in part:
-                state["text"].value = v
+                text.value = v
 
         threads = [threading.Thread(target=write, args=(values[k::4],)) for k in range(4)]
         for t in threads:
@@ -329,11 +326,9 @@ def test_the_message_event_is_set_from_its_loop_only_and_threads_messages_still_
         for t in threads:
             t.join()
         _wait_until(lambda: browser.bytes_received > before, "the threads' messages to be sent")
-        state["text"].value = "last"
+        text.value = "last"
         b = browser.bytes_received
         _wait_until(lambda: browser.bytes_received > b, "a message queued from this thread to be sent")
-    finally:
-        browser.close()
 
 
 async def _set_in_loop(event) -> bool:
