@@ -282,3 +282,56 @@ def test_stage2_jacobian_matches_finite_differences(q, rho_scale, tz_scale, seed
         (residual(rho, tz * (1 + h)) - residual(rho, tz * (1 - h))) / (2 * h * tz)])
     np.testing.assert_allclose(J.T @ r, J_fd.T @ r, rtol=1e-5)
     assert np.linalg.norm(J - J_fd) <= 1e-3 * np.linalg.norm(J_fd)
+
+
+def _through_least_squares(monkeypatch):
+    """radial's stage 2 run by scipy's least_squares(method="lm") instead of leastsq (the same lmder)."""
+    from scipy.optimize import least_squares
+
+    def leastsq(fun, x0, *, Dfun, full_output, ftol, xtol, gtol, maxfev, factor):
+        fit = least_squares(fun, x0, jac=Dfun, method="lm", ftol=ftol, xtol=xtol, gtol=gtol, max_nfev=maxfev)
+        minpack_info = {2: 1, 3: 2, 4: 3, 1: 4, 0: 5}.get(fit.status, 0)  # least_squares' status -> MINPACK's
+        return fit.x, None, {"nfev": fit.nfev}, fit.message, minpack_info
+
+    monkeypatch.setattr(radial, "leastsq", leastsq)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                                  HealthCheck.function_scoped_fixture])
+@given(kappa1=st.floats(-0.3, 0.15), sigma_px=st.floats(0.0, 2.0), distance=st.floats(0.6, 1.6),
+       q=st.integers(1, 3), seed=st.integers(0, 10**6))
+def test_stage2_is_least_squares_lm_to_the_last_bit(monkeypatch, kappa1, sigma_px, distance, q, seed):
+    """leastsq and least_squares(method="lm") run one MINPACK lmder: every number of the derivation agrees bitwise.
+
+    The step of eq. (28) says why the search stopped in least_squares' words (its status and message).
+    """
+    truth = _two_faces_camera(kappa=(kappa1, 0.02)[: min(q, 2)] + (0.0,) * max(q - 2, 0))
+    truth = truth.replace(t_cam_world_mm=truth.t_cam_world_mm * distance)
+    X, uv = observe(truth, load_scene("two-faces").points_world_mm, sigma_px=sigma_px, seed=seed).used()
+    try:
+        ours = radial.solve(X, uv, distortion_terms=q)
+    except CalibError as exc:
+        with monkeypatch.context() as m:
+            _through_least_squares(m)
+            with pytest.raises(CalibError, match=str(exc)[:40].replace("(", r"\(").replace(")", r"\)")):
+                radial.solve(X, uv, distortion_terms=q)
+        return
+    with monkeypatch.context() as m:
+        _through_least_squares(m)
+        theirs = radial.solve(X, uv, distortion_terms=q)
+    assert [s.eq for s in ours.steps] == [s.eq for s in theirs.steps]
+    for a, b in zip(ours.steps, theirs.steps):
+        assert a.values.keys() == b.values.keys()
+        for k in a.values:
+            np.testing.assert_array_equal(np.asarray(a.values[k], dtype=object), np.asarray(b.values[k], dtype=object),
+                                          err_msg=f"eq. ({a.eq}) {k}")
+    np.testing.assert_array_equal(ours.estimate.reprojected_px, theirs.estimate.reprojected_px)
+
+
+def test_solver_messages_are_least_squares_own():
+    from scipy.optimize._lsq.least_squares import FROM_MINPACK_TO_COMMON, TERMINATION_MESSAGES  # scipy's private tables
+
+    for code, status in FROM_MINPACK_TO_COMMON.items():
+        assert radial._STATUS_FROM_MINPACK[code] == status
+    for status, message in radial.SOLVER_MESSAGES.items():
+        assert TERMINATION_MESSAGES[status] == message

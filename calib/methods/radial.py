@@ -38,7 +38,7 @@ Examples
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import leastsq
 
 from .. import normalization as hartley
 from ..camera import Camera
@@ -62,6 +62,17 @@ CENTERS = ("image", "linear")
 # tolerances let noise-free data come back to rounding, and cost only a few more iterations.
 _TOL = 1e-15
 _MAX_NFEV = 2000
+# MINPACK's info code -> least_squares' status (-1 improper input, 0 out of evaluations, 1-4 converged)
+# and its message, in scipy's words: eq. (28)'s step says why the search stopped as least_squares did.
+_STATUS_FROM_MINPACK = {0: -1, 1: 2, 2: 3, 3: 4, 4: 1, 5: 0}
+SOLVER_MESSAGES = {
+    -1: "Improper input parameters status returned from `leastsq`",
+    0: "The maximum number of function evaluations is exceeded.",
+    1: "`gtol` termination condition is satisfied.",
+    2: "`ftol` termination condition is satisfied.",
+    3: "`xtol` termination condition is satisfied.",
+    4: "Both `ftol` and `xtol` termination conditions are satisfied.",
+}
 
 
 def design_matrix(points_h: np.ndarray, centered_px: np.ndarray) -> np.ndarray:
@@ -262,17 +273,22 @@ def _stage2(m12, dec: RadialDecomposition, Xh, x_px, q) -> tuple[float, float, n
         kept[slot] = (key, solved)
         return solved
 
-    fit = least_squares(lambda x: at(x, "newest").residual, np.array([1.0, tz0 / depth0]),
-                        jac=lambda x: at(x, "iterate").jacobian() * x_scale,
-                        method="lm", ftol=_TOL, xtol=_TOL, gtol=_TOL, max_nfev=_MAX_NFEV)
-    rho, tz = float(fit.x[0] * rho0), float(fit.x[1] * depth0)
-    solved = at(fit.x, "iterate")
+    # MINPACK's lmder (Levenberg-Marquardt) through leastsq: least_squares(method="lm") calls the same
+    # lmder with the same arguments (the same iterates, bit for bit) behind a wrapper per evaluation,
+    # which cost about an eighth of the whole radial method in the lab (6.0 -> 5.1-5.7 ms, interleaved).
+    x, _, info, _, minpack_info = leastsq(
+        lambda x: at(x, "newest").residual, np.array([1.0, tz0 / depth0]),
+        Dfun=lambda x: at(x, "iterate").jacobian() * x_scale, full_output=True,
+        ftol=_TOL, xtol=_TOL, gtol=_TOL, maxfev=_MAX_NFEV, factor=100.0)
+    status = _STATUS_FROM_MINPACK.get(minpack_info, -1)
+    rho, tz = float(x[0] * rho0), float(x[1] * depth0)
+    solved = at(x, "iterate")
     kappa, residual = solved.kappa, solved.residual
     algebraic_rms = float(np.sqrt(np.mean(np.sum(residual.reshape(-1, 2) ** 2, axis=1))))
     steps.append(SHEET.step("28", {"rho": rho, "tz": tz, "kappa": kappa, "alpha": rho * dec.alpha_over_rho,
                                    "beta": rho * dec.beta_over_rho, "residual_rms_px": algebraic_rms,
-                                   "evaluations": int(fit.nfev), "converged": bool(fit.success),
-                                   "solver_message": fit.message}, q=q))
+                                   "evaluations": int(info["nfev"]), "converged": status > 0,
+                                   "solver_message": SOLVER_MESSAGES[status]}, q=q))
     return rho, tz, kappa, steps
 
 
