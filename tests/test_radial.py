@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
@@ -290,7 +292,7 @@ def _through_least_squares(monkeypatch):
 
     def leastsq(fun, x0, *, Dfun, full_output, ftol, xtol, gtol, maxfev, factor):
         fit = least_squares(fun, x0, jac=Dfun, method="lm", ftol=ftol, xtol=xtol, gtol=gtol, max_nfev=maxfev)
-        minpack_info = {2: 1, 3: 2, 4: 3, 1: 4, 0: 5}.get(fit.status, 0)  # least_squares' status -> MINPACK's
+        minpack_info = {status: info for info, status in radial._STATUS_FROM_MINPACK.items()}[fit.status]
         return fit.x, None, {"nfev": fit.nfev}, fit.message, minpack_info
 
     monkeypatch.setattr(radial, "leastsq", leastsq)
@@ -313,7 +315,7 @@ def test_stage2_is_least_squares_lm_to_the_last_bit(monkeypatch, kappa1, sigma_p
     except CalibError as exc:
         with monkeypatch.context() as m:
             _through_least_squares(m)
-            with pytest.raises(CalibError, match=str(exc)[:40].replace("(", r"\(").replace(")", r"\)")):
+            with pytest.raises(CalibError, match=re.escape(str(exc))):
                 radial.solve(X, uv, distortion_terms=q)
         return
     with monkeypatch.context() as m:
@@ -333,5 +335,5 @@ def test_solver_messages_are_least_squares_own():
 
     for code, status in FROM_MINPACK_TO_COMMON.items():
         assert radial._STATUS_FROM_MINPACK[code] == status
-    for status, message in radial.SOLVER_MESSAGES.items():
+    for status, message in radial._SOLVER_MESSAGES.items():
         assert TERMINATION_MESSAGES[status] == message

@@ -65,7 +65,7 @@ _MAX_NFEV = 2000
 # MINPACK's info code -> least_squares' status (-1 improper input, 0 out of evaluations, 1-4 converged)
 # and its message, in scipy's words: eq. (28)'s step says why the search stopped as least_squares did.
 _STATUS_FROM_MINPACK = {0: -1, 1: 2, 2: 3, 3: 4, 4: 1, 5: 0}
-SOLVER_MESSAGES = {
+_SOLVER_MESSAGES = {
     -1: "Improper input parameters status returned from `leastsq`",
     0: "The maximum number of function evaluations is exceeded.",
     1: "`gtol` termination condition is satisfied.",
@@ -288,7 +288,7 @@ def _stage2(m12, dec: RadialDecomposition, Xh, x_px, q) -> tuple[float, float, n
     steps.append(SHEET.step("28", {"rho": rho, "tz": tz, "kappa": kappa, "alpha": rho * dec.alpha_over_rho,
                                    "beta": rho * dec.beta_over_rho, "residual_rms_px": algebraic_rms,
                                    "evaluations": int(info["nfev"]), "converged": status > 0,
-                                   "solver_message": SOLVER_MESSAGES[status]}, q=q))
+                                   "solver_message": _SOLVER_MESSAGES[status]}, q=q))
     return rho, tz, kappa, steps
 
 
