@@ -6,10 +6,12 @@ the image axes). What a file may look like:
 - values separated by white space, commas, semicolons or tabs: detected from the
   first data line, or given (``delimiter``); with semicolons a decimal comma
   (``1,5``, a European spreadsheet's export) is read as a decimal point;
-- ``#`` starts a comment; blank lines are skipped; a UTF-8 byte-order mark and
-  Windows line endings are accepted;
+- ``#`` starts a comment; blank lines, and lines of separators only (a spreadsheet's
+  ``,,,,,``), are skipped; a UTF-8 byte-order mark and Windows line endings are accepted;
+- fields may be quoted (``"1.5"``, a spreadsheet's CSV);
 - an optional header line naming the columns, in any order and any case
-  (``X, Y, Z, u, v``; a unit suffix such as ``X_mm`` or ``u_px`` is allowed);
+  (``X, Y, Z, u, v``; a unit suffix such as ``X_mm`` or ``u_px`` is allowed; quoted names;
+  also as a comment before the data, ``# X_mm,Y_mm,Z_mm,u_px,v_px``, as the Oulu file has it);
 - more than five columns (e.g. a stereo pair ``X Y Z u1 v1 u2 v2``): ``columns``
   picks five, by number (counting from 1) or by header name.
 
@@ -69,10 +71,17 @@ def _detect(body: str) -> str | None:
     return None
 
 
+def _unquote(field: str) -> str:
+    """A field without the double or single quotes a spreadsheet's CSV puts around it."""
+    if len(field) >= 2 and field[0] == field[-1] and field[0] in "\"'":
+        return field[1:-1].strip()
+    return field
+
+
 def _split(body: str, sep: str | None) -> list[str]:
     if sep is None or sep in (",", " "):
-        return [f for f in _WHITE_OR_COMMA.split(body) if f]
-    fields = [f.strip() for f in body.split(sep)]
+        return [_unquote(f) for f in _WHITE_OR_COMMA.split(body) if f]
+    fields = [_unquote(f.strip()) for f in body.split(sep)]
     if fields and fields[-1] == "":
         fields.pop()  # a trailing separator
     if sep == ";":  # a semicolon file may write decimal commas
@@ -107,8 +116,9 @@ def _pick(columns, header: list[str] | None, width: int, where: str) -> list[int
         if header is not None and {"x", "y", "z", "u", "v"} <= set(header):
             return [header.index(c) for c in ("x", "y", "z", "u", "v")]
         if width != 5:
-            raise CalibError(f"{where}: expected 5 numbers X Y Z u v, got {width} (with more columns, name "
-                             "them in a header X Y Z u v, or pick five with columns)", parameter="columns")
+            hint = (" (with more columns, name them in a header line X Y Z u v, or pick five: the "
+                    "command line's --columns)" if width > 5 else "")
+            raise CalibError(f"{where}: expected 5 numbers X Y Z u v, got {width}{hint}")
         return list(range(5))
     columns = list(columns)
     if len(columns) != 5:
@@ -159,12 +169,16 @@ def parse_points(text: str, source: str = "input", max_points: int | None = None
     header: list[str] | None = None
     picked: list[int] | None = None
     for number, line in enumerate(text.splitlines(), start=1):
-        body = line.split("#", 1)[0].strip()
-        if not body:
+        body, _, comment = line.partition("#")
+        body = body.strip()
+        if not body and picked is None and header is None and comment.strip():
+            header = _header(_split(comment.strip(), _detect(comment)))  # '# X_mm,Y_mm,...'
             continue
         if delimiter == "auto" and picked is None and header is None:
             sep = _detect(body)
         fields = _split(body, sep)
+        if not fields or not any(fields):
+            continue  # blank, or separators only (',,,,,')
         where = f"{source} line {number}"
         values = [_number(f) for f in fields]
         if picked is None and header is None and all(v is None for v in values):
@@ -173,9 +187,12 @@ def parse_points(text: str, source: str = "input", max_points: int | None = None
                 continue
         if picked is None:
             picked = _pick(columns, header, len(fields), where)
-        if columns is None and header is None and len(fields) != 5:
+        width = len(header) if header is not None else 5
+        if columns is None and len(fields) != width:
             hint = " (semicolons here, but the first data line set another separator)" if ";" in body else ""
-            raise CalibError(f"{where}: expected 5 numbers X Y Z u v, got {len(fields)}: {body[:60]!r}{hint}")
+            names = "X Y Z u v" if width == 5 else "the header's " + " ".join(header)
+            raise CalibError(f"{where}: expected {width} numbers {names}, got {len(fields)}: "
+                             f"{body[:60]!r}{hint}")
         if len(fields) <= max(picked):
             raise CalibError(f"{where}: expected at least {max(picked) + 1} values (the columns picked for "
                              f"X Y Z u v), got {len(fields)}: {body[:60]!r}")

@@ -173,3 +173,39 @@ def test_files_are_read_with_a_size_cap(tmp_path):
     with pytest.raises(CalibError, match="larger than"):
         read_text_file(big, "points", max_bytes=1000)
     assert read_text_file(big, "points", max_bytes=3000).count("\n") == 300
+
+
+# --- files as spreadsheets and the Oulu toolbox write them (issue 24, item 8) ----------------------
+
+def test_quoted_header_and_fields_are_read():
+    pf = parse_points('"X","Y","Z","u","v"\n"1.5","2","3","400.25","300"\n')
+    assert pf.points_world_mm.tolist() == [[1.5, 2.0, 3.0]]
+    assert pf.pixels_px.tolist() == [[400.25, 300.0]]
+
+
+@pytest.mark.parametrize("sep, tail", [(",", ",,,,,,\n"), (",", ",,,,\n,,,,\n"), (";", ";;;;\n"),
+                                       ("\t", "\t\t\t\n")])
+def test_rows_of_separators_only_are_skipped(sep, tail):
+    pf = parse_points(sep.join("12345") + "\n" + tail + sep.join("67890") + "\n")
+    assert pf.line_numbers == (1, 2 + tail.count("\n"))
+
+
+def test_a_commented_header_names_the_columns():
+    """Oulu's own style: '# X_mm,Y_mm,...' before the data; its names pick columns."""
+    text = "# X_mm,Y_mm,Z_mm,u_px,v_px,w\n1,2,3,4,5,6\n"
+    pf = parse_points(text, columns=("X", "Y", "Z", "u", "w"))
+    assert pf.pixels_px.tolist() == [[4.0, 6.0]]
+    assert parse_points("# just a note\n1 2 3 4 5\n").pixels_px.tolist() == [[4.0, 5.0]]
+
+
+def test_too_few_columns_blame_no_flag():
+    with pytest.raises(CalibError) as info:
+        parse_points("1 2\n3 4\n")
+    assert info.value.parameter is None and "expected 5 numbers X Y Z u v, got 2" in str(info.value)
+    assert "columns" not in str(info.value)
+
+
+def test_too_many_columns_say_what_works_in_the_page_too():
+    with pytest.raises(CalibError, match="header line X Y Z u v") as info:
+        parse_points("1 2 3 4 5 6 7\n")
+    assert info.value.parameter is None
