@@ -12,6 +12,7 @@ the image axes). What a file may look like:
 - an optional header line naming the columns, in any order and any case
   (``X, Y, Z, u, v``; a unit suffix such as ``X_mm`` or ``u_px`` is allowed; quoted names;
   also as a comment before the data, ``# X_mm,Y_mm,Z_mm,u_px,v_px``, as the Oulu file has it);
+- a comment stating the image size, ``# image size: 3000 x 3000`` (the writer puts one);
 - more than five columns (e.g. a stereo pair ``X Y Z u1 v1 u2 v2``): ``columns``
   picks five, by number (counting from 1) or by header name.
 
@@ -37,7 +38,8 @@ from .errors import CalibError
 from .textfile import read_text_file
 from .validate import MAX_ABS_COORD
 
-__all__ = ["PointsFile", "parse_points", "read_points", "read_normals", "format_points", "DELIMITERS", "COLUMNS"]
+__all__ = ["PointsFile", "parse_points", "read_points", "read_normals", "format_points",
+           "image_size_for", "outside_image", "DELIMITERS", "COLUMNS", "DEFAULT_IMAGE_SIZE_PX"]
 
 COLUMNS = ("X", "Y", "Z", "u", "v")
 # Name -> the separator it stands for; "auto" detects one from the first data line.
@@ -46,6 +48,11 @@ _WHITE_OR_COMMA = re.compile(r"[,\s]+")
 # A number as a points file writes it. Python's float() also takes "1_0", "0x" is refused by both;
 # the strict form keeps a typo from being read as another number.
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
+# '# image size: W x H' (also 'image_size = W, H'); only a comment's first characters are searched.
+_IMAGE_SIZE = re.compile(r"image[ _-]?size\s?[:=]?\s?(\d{1,6})\s?[x\u00d7,]?\s?(\d{1,6})", re.IGNORECASE)
+_IMAGE_SIZE_SEARCHED = 120
+# The lecture's example camera (Figure 1.17): the size taken where a file says none and its points fit.
+DEFAULT_IMAGE_SIZE_PX = (768, 576)
 _HEADER_NAME = re.compile(r"^([a-z]+\d*)(?:[_ ]?\(?(?:mm|px|pixels?|m)\)?)?$", re.IGNORECASE)
 
 
@@ -57,6 +64,7 @@ class PointsFile:
     pixels_px: np.ndarray
     line_numbers: tuple[int, ...]
     source: str
+    image_size_px: tuple[int, int] | None = None  # as a comment of the file states it
 
     @property
     def labels(self) -> list[str]:
@@ -166,11 +174,18 @@ def parse_points(text: str, source: str = "input", max_points: int | None = None
     sep = DELIMITERS[delimiter]
     text = text.removeprefix("\ufeff")
     rows, lines = [], []
+    image_size: tuple[int, int] | None = None
     header: list[str] | None = None
     picked: list[int] | None = None
     for number, line in enumerate(text.splitlines(), start=1):
         body, _, comment = line.partition("#")
         body = body.strip()
+        stated = _IMAGE_SIZE.search(comment[:_IMAGE_SIZE_SEARCHED]) if comment else None
+        if stated is not None and image_size is None:
+            image_size = (int(stated.group(1)), int(stated.group(2)))
+            if min(image_size) < 1:
+                raise CalibError(f"{source} line {number}: the image size must be two positive pixel "
+                                 f"counts W x H, got {image_size[0]} x {image_size[1]}")
         if not body and picked is None and header is None and comment.strip():
             header = _header(_split(comment.strip(), _detect(comment)))  # '# X_mm,Y_mm,...'
             continue
@@ -213,7 +228,7 @@ def parse_points(text: str, source: str = "input", max_points: int | None = None
     if not rows:
         raise CalibError(f"{source}: no points found (expected lines 'X Y Z u v')")
     data = np.array(rows)
-    return PointsFile(data[:, :3], data[:, 3:], tuple(lines), source)
+    return PointsFile(data[:, :3], data[:, 3:], tuple(lines), source, image_size)
 
 
 def read_points(path: str | Path, max_points: int | None = None, *, delimiter: str = "auto",
@@ -253,8 +268,44 @@ def read_normals(path: str | Path, n_points: int) -> np.ndarray:
     return np.array(rows, dtype=float)
 
 
-def format_points(points_world_mm: np.ndarray, pixels_px: np.ndarray) -> str:
-    """The inverse of :func:`parse_points`: a header and one line a point."""
-    lines = ["# X_mm Y_mm Z_mm u_px v_px"]
+def image_size_for(pixels_px: np.ndarray,
+                   stated: tuple[int, int] | None = None) -> tuple[tuple[int, int], str]:
+    """The image size (W, H) in pixels for data that may not say it, and where it came from.
+
+    ``stated`` (the file's comment, or the user's) wins; otherwise the lecture's
+    768 x 576 where every point lies inside it; otherwise the points' extent,
+    rounded up to a multiple of 8 pixels.
+
+    Returns
+    -------
+    size : (int, int)
+    source : {"stated", "default", "extent"}
+
+    >>> image_size_for(np.array([[10.0, 20.0], [2999.5, 2000.0]]))
+    ((3000, 2008), 'extent')
+    """
+    if stated is not None:
+        return (int(stated[0]), int(stated[1])), "stated"
+    uv = np.asarray(pixels_px, dtype=float)
+    w, h = DEFAULT_IMAGE_SIZE_PX
+    finite = uv[np.all(np.isfinite(uv), axis=1)]
+    if finite.size == 0 or (finite.min() >= 0 and finite[:, 0].max() < w and finite[:, 1].max() < h):
+        return DEFAULT_IMAGE_SIZE_PX, "default"
+    extent = np.maximum(np.floor(finite.max(axis=0)) + 1, 1)  # the last pixel column and row
+    return (int(-(-extent[0] // 8) * 8), int(-(-extent[1] // 8) * 8)), "extent"
+
+
+def outside_image(pixels_px: np.ndarray, image_size_px: tuple[int, int]) -> np.ndarray:
+    """Which pixels lie outside ``[0, W) x [0, H)`` (a boolean per point)."""
+    uv = np.asarray(pixels_px, dtype=float)
+    w, h = image_size_px
+    return ~((uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h))
+
+
+def format_points(points_world_mm: np.ndarray, pixels_px: np.ndarray,
+                  image_size_px: tuple[int, int] | None = None) -> str:
+    """The inverse of :func:`parse_points`: a header, one line a point (and the image size if given)."""
+    lines = [] if image_size_px is None else [f"# image size: {image_size_px[0]} x {image_size_px[1]}"]
+    lines += ["# X_mm Y_mm Z_mm u_px v_px"]
     lines += [" ".join(f"{x:.9g}" for x in row) for row in np.column_stack([points_world_mm, pixels_px])]
     return "\n".join(lines) + "\n"

@@ -59,7 +59,9 @@ def test_json_is_the_derivations_summary(corner_file, capsys, method):
     summary = json.loads(json.dumps(expected))
     assert {k: out[k] for k in summary} == summary
     assert out["image_axes"] == "v-down" and out["mirror_world"] is None
-    assert set(out) - set(summary) == {"image_axes", "mirror_world", "largest_residuals", "largest_influence"}
+    assert set(out) - set(summary) == {"image_axes", "mirror_world", "largest_residuals", "largest_influence",
+                                       "image_size_px", "image_size_from"}
+    assert out["image_size_px"] == [768, 576] and out["image_size_from"] == "default"
     assert out["alpha"] == pytest.approx(cam.alpha, rel=1e-8)
     assert np.allclose(out["R"], cam.R_cam_world, atol=1e-8)
     # The file holds 9 digits: t is right to ~1e-9 of its length (its small components are not).
@@ -164,3 +166,51 @@ def test_a_bad_distortion_terms_names_its_flag_once(corner_file, capsys):
     assert main(["solve", str(corner_file[0]), "--method", "radial", "--distortion-terms", "5"]) == 2
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1 and err[0].startswith("error: --distortion-terms") and err[0].count("--distortion-terms") == 1
+
+
+# --- the image size: stated by the file, taken from the points, or points outside it (issue 24.3) --
+
+@pytest.fixture(scope="module")
+def large_image_file(tmp_path_factory):
+    """The corner rig seen by a 3000 x 3000 camera (principal point at its center), exact pixels."""
+    X = np.array(load_scene("corner").points_world_mm)
+    cam0 = scene_camera("corner")
+    scale = 3000 / cam0.width_px
+    cam = cam0.replace(alpha=cam0.alpha * scale, beta=cam0.beta * scale, u0=1500.0, v0=1500.0,
+                       width_px=3000, height_px=3000)
+    uv = cam.project(X)[0]
+    assert uv.max() > 768 and uv.min() >= 0 and uv.max() < 3000
+    folder = tmp_path_factory.mktemp("large")
+    plain, stated = folder / "plain.txt", folder / "stated.txt"
+    plain.write_text(format_points(X, uv))
+    stated.write_text(format_points(X, uv, image_size_px=(3000, 3000)))
+    return plain, stated, cam
+
+
+def test_a_large_image_without_a_size_says_the_size_it_took(large_image_file, capsys):
+    plain, _, cam = large_image_file
+    out = json.loads(cli(capsys, "solve", str(plain), "--json"))
+    w, h = out["image_size_px"]
+    uv = read_points(plain).pixels_px
+    assert out["image_size_from"] == "extent"
+    assert uv[:, 0].max() < w <= uv[:, 0].max() + 9 and uv[:, 1].max() < h <= uv[:, 1].max() + 9
+    assert any(f"took {w} x {h} from their extent" in x for x in out["warnings"])
+    assert not any("outside" in x for x in out["warnings"])
+    assert out["K"][0][0] == pytest.approx(cam.alpha, rel=1e-8)
+
+
+def test_a_stated_image_size_is_read_from_the_file(large_image_file, capsys):
+    _, stated, cam = large_image_file
+    out = json.loads(cli(capsys, "solve", str(stated), "--json"))
+    assert out["image_size_px"] == [3000, 3000] and out["image_size_from"] == "stated"
+    assert not any("image" in x for x in out["warnings"])
+
+
+def test_points_outside_a_given_image_are_named(large_image_file, capsys):
+    plain, _, _ = large_image_file
+    out = json.loads(cli(capsys, "solve", str(plain), "--json", "--image-size", "768", "576"))
+    uv = read_points(plain).pixels_px
+    n_out = int(np.sum((uv[:, 0] >= 768) | (uv[:, 1] >= 576)))
+    assert out["image_size_from"] == "option" and n_out > 0
+    (note,) = [x for x in out["warnings"] if "outside" in x]
+    assert note.startswith(f"{n_out} of {len(uv)} points lie outside the 768 x 576 image (--image-size)")

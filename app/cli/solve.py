@@ -17,7 +17,7 @@ import numpy as np
 
 from calib.conventions import WORLD_AXES, ImageAxes, mirror_world, pixels_in_axes
 from calib.methods import METHODS, solve
-from calib.pointsfile import DELIMITERS, read_normals, read_points
+from calib.pointsfile import DELIMITERS, image_size_for, outside_image, read_normals, read_points
 
 # How many points the report names by residual and by influence.
 DIAGNOSED_POINTS = 5
@@ -40,7 +40,10 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mirror-world", choices=WORLD_AXES, metavar="X|Y|Z",
                         help="negate one world axis of the rig (a rig measured with left-handed axes, e.g. Z "
                              "into the rig, pairs with the image only through a mirror: det R = -1)")
-    parser.add_argument("--image-size", nargs=2, type=int, default=(768, 576), metavar=("W", "H"))
+    parser.add_argument("--image-size", nargs=2, type=int, metavar=("W", "H"),
+                        help="the image's size in pixels (default: the file's '# image size: W x H' comment; "
+                             "else 768 x 576 where every point fits, else the points' extent; the report says "
+                             "which)")
     parser.add_argument("--fix", metavar="NAME,...",
                         help="refine: parameters held fixed, e.g. theta (no skew), kappa2, u0, rotation, t")
     parser.add_argument("--start", choices=("homogeneous", "m34", "radial"),
@@ -119,6 +122,22 @@ def _diagnostics(derivation, points_world_mm, labels) -> dict:
     return {"largest_residuals": rows(by_residual), "largest_influence": rows(by_influence)}
 
 
+def _image_size_notes(pf, size: tuple[int, int], size_from: str, *, given: bool) -> list[str]:
+    """What the report says of the image size: taken from the points' extent, points outside it."""
+    notes = []
+    if size_from == "extent":
+        notes.append(f"the file states no image size and its points do not fit in 768 x 576: took "
+                     f"{size[0]} x {size[1]} from their extent (give --image-size W H)")
+    outside = np.flatnonzero(outside_image(pf.pixels_px, size))
+    if outside.size:
+        lines = ", ".join(str(pf.line_numbers[i]) for i in outside[:5]) + (", ..." if outside.size > 5 else "")
+        said = {"option": "--image-size", "stated": "the file's image size", "default": "768 x 576",
+                "extent": "the points' extent"}["option" if given else size_from]
+        notes.append(f"{outside.size} of {len(pf.line_numbers)} points lie outside the {size[0]} x {size[1]} "
+                     f"image ({said}): lines {lines}")
+    return notes
+
+
 def _compare_opencv(points, pixels, derivation, image_size) -> dict:
     """OpenCV's calibrateCamera on the same points, seeded with the homogeneous method's K."""
     from calib.opencv import calibrate_opencv
@@ -137,15 +156,16 @@ def run(args: argparse.Namespace) -> int:
     from .report import format_comparison, format_diagnostics, format_export, format_report
 
     pf = read_points(args.file, delimiter=args.delimiter, columns=_columns(args.columns))
-    width, height = args.image_size
+    (width, height), size_from = image_size_for(pf.pixels_px, args.image_size or pf.image_size_px)
     if width <= 0 or height <= 0:
         raise CalibError(f"--image-size must be two positive pixel counts W H, got {width} {height}")
+    size_notes = _image_size_notes(pf, (width, height), size_from, given=args.image_size is not None)
     pixels = pixels_in_axes(pf.pixels_px, height, args.image_axes)
     points = mirror_world(pf.points_world_mm, args.mirror_world)
     options = _options(args, len(points))
     derivation = solve(args.method, points, pixels, labels=pf.labels, image_size_px=(width, height), **options)
     est = derivation.estimate
-    warnings = list(derivation.warnings)
+    warnings = list(derivation.warnings) + size_notes
     conditioning = principal_point_warning(est.camera, points, est.rms_px / np.sqrt(2.0))
     if conditioning is not None:
         warnings.append(conditioning)
@@ -161,6 +181,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         out = derivation.summary()
         out["image_axes"] = args.image_axes
+        out["image_size_px"] = [width, height]
+        out["image_size_from"] = "option" if args.image_size is not None else size_from
         out["mirror_world"] = args.mirror_world
         out["warnings"] = warnings
         out.update(diagnostics)
