@@ -18,6 +18,7 @@ from .browser_lab import BrowserLab
 from .lab.allocator import return_large_buffers, trim_periodically
 from .lab.pool import ComputePool
 from .views.pages import prerender
+from .viser_private import close_share_tunnel
 
 __all__ = ["LabServer"]
 
@@ -90,6 +91,9 @@ class LabServer:
         self._lock = threading.Lock()
         self.server = viser.ViserServer(host=host, port=port, label="Calib Lab", verbose=verbose)
         self.server.gui.configure_theme(show_share_button=False, control_width="large")
+        # The button hidden is not enough: viser's handler would open its public tunnel on one message.
+        if not close_share_tunnel(self.server):
+            log.warning("viser's share-URL handlers were not found: its request_share_url refused instead")
         if classroom is not None:  # the followers' shared 3D scene lives on this server's scene
             classroom.bind(self.server, present=self.present)
         self.server.on_client_connect(self._connect)

@@ -10,6 +10,9 @@ viser's public API builds and updates a GUI; two things Calib Lab needs are not 
   :func:`gui_update_message`, :func:`control_id`), so that the benchmark and the
   tests can drive 30 labs from simulated browsers (:mod:`app.bench.headless_client`).
 
+- keeping the server off viser's public share service: no message from a
+  browser opens its tunnel (:func:`close_share_tunnel`);
+
 - bounding file uploads before they are buffered (:class:`UploadGuard`): viser
   keeps every part of an upload in memory until the declared number of parts
   has arrived, and takes any declared size and part count, so one browser
@@ -191,6 +194,68 @@ def control_id(handle) -> str:
     except AttributeError:
         raise RuntimeError("viser internal changed: GuiInputHandle._impl.uuid (a control's message id) "
                            f"is gone in viser {viser.__version__}; see app/viser_private.py") from None
+
+
+# -- what a browser may not make the server do --------------------------------------------------
+__all__ += ["close_share_tunnel", "share_url_request_message", "server_messages"]
+
+
+def close_share_tunnel(server) -> bool:
+    """Remove viser's share-URL handlers from ``server``: no message can open its public tunnel.
+
+    Why: viser 1.1.1 registers, on every ``ViserServer``, handlers for the
+    client messages ``ShareUrlRequest`` and ``ShareUrlDisconnect``
+    (``ViserServer.__init__``, ``viser/_viser.py``); the first calls
+    ``request_share_url``, which opens a ``ViserTunnel`` to viser's public
+    share service and sends every browser the public address of the lab.
+    Hiding the share button (``configure_theme(show_share_button=False)``)
+    leaves the handler: one message from any client, or any script, did it.
+    Both handlers are unregistered from the server's websocket interface
+    (``ViserServer._websock_server``); and, should a viser keep another path to
+    it, this server's ``request_share_url`` is replaced by one that refuses.
+
+    Returns whether viser's handlers were found and removed (False: a viser
+    that registers them elsewhere; the refusing ``request_share_url`` still holds).
+    """
+    from viser import _messages
+
+    def refuse(*_args, **_kwargs) -> None:
+        log.warning("calib-lab: a share URL was requested; this server has no public tunnel")
+        return None
+
+    server.request_share_url = refuse
+    server.disconnect_share_url = lambda *_args, **_kwargs: None
+    interface = getattr(server, "_websock_server", None)
+    handlers = getattr(interface, "_incoming_handlers", {})
+    removed = False
+    for kind in (getattr(_messages, "ShareUrlRequest", None), getattr(_messages, "ShareUrlDisconnect", None)):
+        if kind is not None and kind in handlers:
+            interface.unregister_handler(kind)  # every handler of that message, viser's lambdas
+            removed = True
+    return removed
+
+
+def share_url_request_message() -> bytes:
+    """What viser's share button sends (``ShareUrlRequest``): what a hostile script may send too."""
+    from viser._messages import ShareUrlRequest
+
+    return _encode(ShareUrlRequest())
+
+
+def server_messages(frame: bytes) -> list[dict]:
+    """The messages of one websocket frame the server sent: each a dict with its ``type``.
+
+    viser's wire format (``_message_producer``, ``viser/infra/_infra.py``): the
+    msgpack's length (8 bytes, little-endian), its zstd-compressed length, the
+    compressed msgpack ``{"messages": [...], ...}``, then raw binary buffers.
+    """
+    import msgspec
+    import zstandard
+
+    size = int.from_bytes(frame[0:8], "little")
+    compressed = int.from_bytes(frame[8:16], "little")
+    inner = zstandard.ZstdDecompressor().decompress(frame[16:16 + compressed], max_output_size=size)
+    return list(msgspec.msgpack.decode(inner).get("messages", ()))
 
 
 def _encode(message) -> bytes:

@@ -334,3 +334,131 @@ def test_every_message_buffer_is_set_from_its_loop_only_and_threads_messages_sti
 async def _set_in_loop(event) -> bool:
     event.set()
     return event.is_set()
+
+
+# -- viser's share tunnel: closed on the lab's server -------------------------------------------
+
+_RECORDED_URL = "https://share.recorded.invalid/lab"
+
+
+class _RecordedTunnel:
+    """Stands in for viser's ``ViserTunnel``: records that it was built and connects at once, to nowhere.
+
+    Built instead of the real one, nothing can reach viser's share service; it
+    "connects" with an address under ``.invalid`` so that what viser would tell
+    the browsers is seen.
+    """
+
+    calls: list = []
+
+    def __init__(self, share_domain: str, local_port: int) -> None:
+        type(self).calls.append((share_domain, local_port))
+
+    def on_connect(self, callback) -> None:
+        threading.Thread(target=callback, args=(1,), daemon=True).start()
+
+    def on_disconnect(self, callback) -> None:
+        pass
+
+    def get_url(self) -> str:
+        return _RECORDED_URL
+
+    def get_status(self) -> str:
+        return "connected"
+
+    def close(self) -> None:
+        pass
+
+
+@pytest.fixture
+def recorded_tunnel(monkeypatch):
+    """viser's tunnel replaced by :class:`_RecordedTunnel` where viser builds it (and where it is defined)."""
+    import viser._tunnel
+    import viser._viser
+
+    _RecordedTunnel.calls = []
+    monkeypatch.setattr(viser._viser, "ViserTunnel", _RecordedTunnel)
+    monkeypatch.setattr(viser._tunnel, "ViserTunnel", _RecordedTunnel)
+    return _RecordedTunnel
+
+
+class _ListeningBrowser:
+    """A browser-less client that keeps the type (and any share URL) of every message it receives."""
+
+    def __init__(self, port: int):
+        import websockets.sync.client
+
+        from app.viser_private import WEBSOCKET_SUBPROTOCOL, viewer_camera_message
+
+        self.types: list[str] = []
+        self.share_urls: list = []
+        self.ws = websockets.sync.client.connect(f"ws://127.0.0.1:{port}", subprotocols=[WEBSOCKET_SUBPROTOCOL],
+                                                 max_size=None, compression=None, proxy=None, open_timeout=30)
+        self.ws.send(viewer_camera_message())
+        self._thread = threading.Thread(target=self._listen, daemon=True)
+        self._thread.start()
+
+    def _listen(self) -> None:
+        from websockets.exceptions import ConnectionClosed
+
+        from app.viser_private import server_messages
+
+        try:
+            while True:
+                for message in server_messages(self.ws.recv()):
+                    self.types.append(message.get("type"))
+                    if message.get("type") == "ShareUrlUpdated":
+                        self.share_urls.append(message.get("share_url"))
+        except (ConnectionClosed, OSError):
+            return
+
+    def close(self) -> None:
+        self.ws.close()
+        self._thread.join(5.0)
+
+
+def test_without_the_fix_one_message_opens_viser_s_tunnel_and_every_browser_gets_its_url(recorded_tunnel):
+    """The probe itself: on a plain ViserServer, the share button hidden, a ShareUrlRequest builds the tunnel."""
+    from app.viser_private import share_url_request_message
+
+    srv = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    srv.gui.configure_theme(show_share_button=False)
+    browsers = []
+    try:
+        browsers = [_ListeningBrowser(srv.get_port()) for _ in range(2)]
+        _wait_until(lambda: len(srv.get_clients()) == 2, "two browsers")
+        browsers[0].ws.send(share_url_request_message())
+        _wait_until(lambda: recorded_tunnel.calls, "viser to build its tunnel")
+        _wait_until(lambda: all(_RECORDED_URL in b.share_urls for b in browsers), "every browser to get the URL")
+    finally:
+        for b in browsers:
+            b.close()
+        srv.stop()
+    assert recorded_tunnel.calls == [("share.viser.studio", srv.get_port())]
+
+
+def test_a_share_request_to_the_lab_spawns_nothing_and_reaches_no_browser(recorded_tunnel):
+    from app.server import LabServer
+    from app.viser_private import gui_update_message, share_url_request_message
+
+    server = LabServer(host="127.0.0.1", port=0, compute_workers=0)
+    browsers = []
+    try:
+        browsers = [_ListeningBrowser(server.port) for _ in range(2)]
+        _wait_until(lambda: len(server.labs) == 2, "two labs")
+        lab = server.labs[min(server.labs)]
+        assert lab.session.wait_idle(TIMEOUT_S)
+        sender = browsers[sorted(server.labs).index(lab.client.client_id)]
+        for _ in range(3):
+            sender.ws.send(share_url_request_message())
+        # A message after them, applied: the server has read the requests.
+        sender.ws.send(gui_update_message(control_id(lab.controls.inputs["alpha"]), 1234.0))
+        _wait_until(lambda: lab.session.state.alpha == 1234.0, "the message after the requests")
+        time.sleep(1.0)  # what viser's handler would do runs in its thread pool: time for it to show
+        assert recorded_tunnel.calls == [], "viser's share tunnel was built"
+        assert not any(b.share_urls for b in browsers), [b.share_urls for b in browsers]
+        assert not any("ShareUrlUpdated" in b.types for b in browsers)
+    finally:
+        for b in browsers:
+            b.close()
+        server.stop()
