@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import socket
 import threading
+from collections.abc import Sequence
 
 from calib.pointsfile import PointsFile
 from scenes import DEFAULT_SCENE, Rig, load_scene
@@ -17,8 +18,9 @@ from scenes import DEFAULT_SCENE, Rig, load_scene
 from .browser_lab import BrowserLab
 from .lab.allocator import return_large_buffers, trim_periodically
 from .lab.pool import ComputePool
+from .connections import Admission
 from .views.pages import prerender
-from .viser_private import close_share_tunnel
+from .viser_private import close_share_tunnel, gated_handshakes
 
 __all__ = ["LabServer"]
 
@@ -67,12 +69,15 @@ class LabServer:
         Every lab starts in presentation mode (``calib-lab serve --present``).
     lesson : str, optional
         A lesson every lab opens on (``calib-lab serve --lesson``).
+    allowed_origins : sequence of str
+        Origins (URLs) besides this server's own whose pages may open a lab
+        (``calib-lab serve --allow-origin``; see :mod:`app.connections`).
     """
 
     def __init__(self, *, host: str = "127.0.0.1", port: int = 8080, scene: str = DEFAULT_SCENE,
                  data: PointsFile | None = None, rig: Rig | None = None, verbose: bool = False, homework=None,
                  compute_workers: int = COMPUTE_WORKERS, classroom=None, present: bool = False,
-                 lesson: str | None = None):
+                 lesson: str | None = None, allowed_origins: Sequence[str] = ()):
         import viser
 
         load_scene(scene)  # an unknown scene is a CalibError now, not in every browser
@@ -80,6 +85,8 @@ class LabServer:
         self._stopped = threading.Event()
         trim_periodically(self._stopped)
         _check_address(host)
+        # Every handshake checked before viser accepts it (app.connections): a foreign page is refused.
+        self.admission = Admission(host=host, allowed_origins=allowed_origins)
         self.scene, self.data, self.rig, self.homework = scene, data, rig, homework
         # Class mode (calib-lab serve --class): every lab is a ClassLab of this Classroom.
         self.classroom = classroom
@@ -89,7 +96,12 @@ class LabServer:
         self.present = bool(present)
         self.pool = ComputePool(compute_workers, prerender=prerender) if compute_workers > 0 else None
         self._lock = threading.Lock()
-        self.server = viser.ViserServer(host=host, port=port, label="Calib Lab", verbose=verbose)
+        with gated_handshakes(self.admission.check) as gated:
+            self.server = viser.ViserServer(host=host, port=port, label="Calib Lab", verbose=verbose)
+        if not gated:
+            self.server.stop()
+            raise RuntimeError("viser no longer builds its websockets server through websockets.asyncio.server.serve:"
+                               " the handshake checks are not in place (see app/viser_private.py)")
         self.server.gui.configure_theme(show_share_button=False, control_width="large")
         # The button hidden is not enough: viser's handler would open its public tunnel on one message.
         if not close_share_tunnel(self.server):

@@ -12,6 +12,8 @@ viser's public API builds and updates a GUI; two things Calib Lab needs are not 
 
 - keeping the server off viser's public share service: no message from a
   browser opens its tunnel (:func:`close_share_tunnel`);
+- checking every websocket handshake before viser accepts it
+  (:func:`gated_handshakes`): its Origin (:mod:`app.connections`);
 
 - bounding file uploads before they are buffered (:class:`UploadGuard`): viser
   keeps every part of an upload in memory until the declared number of parts
@@ -42,6 +44,7 @@ the internal that changed if a viser upgrade breaks one).
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 import threading
 import time
@@ -197,7 +200,7 @@ def control_id(handle) -> str:
 
 
 # -- what a browser may not make the server do --------------------------------------------------
-__all__ += ["close_share_tunnel", "share_url_request_message", "server_messages"]
+__all__ += ["close_share_tunnel", "gated_handshakes", "share_url_request_message", "server_messages"]
 
 
 def close_share_tunnel(server) -> bool:
@@ -233,6 +236,54 @@ def close_share_tunnel(server) -> bool:
             interface.unregister_handler(kind)  # every handler of that message, viser's lambdas
             removed = True
     return removed
+
+
+_SERVE_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def gated_handshakes(process_request: Callable):
+    """Every ``ViserServer`` built inside this block runs ``process_request`` before viser's, on every request.
+
+    Why: the websocket handshake is where a connection can be refused with an
+    HTTP status before it is accepted (a foreign ``Origin``, too many
+    connections); viser 1.1.1 builds its websockets server inside its own
+    thread (``WebsockServer._background_worker``, ``viser/infra/_infra.py``)
+    with its own ``process_request`` (the page's files) and keeps no handle on
+    it. That thread calls ``websockets.asyncio.server.serve`` while the
+    ``ViserServer`` is being built (the constructor waits for it to listen), so
+    for the length of this block ``serve`` is wrapped: ``process_request(connection,
+    request)`` first, and viser's only if it returned None. The lock keeps two
+    servers built at once from sharing a wrapper; outside the block ``serve`` is
+    websockets' own.
+
+    Yields a list that holds True once a server was built through the wrapper
+    (empty: this viser builds its server another way; the caller says so).
+    """
+    import websockets.asyncio.server as ws_server
+
+    applied: list[bool] = []
+    with _SERVE_LOCK:
+        original = ws_server.serve
+
+        def serve(handler, *args, **kwargs):
+            viser_process = kwargs.get("process_request")
+
+            def gated(connection, request):
+                response = process_request(connection, request)
+                if response is None and viser_process is not None:
+                    response = viser_process(connection, request)
+                return response
+
+            kwargs["process_request"] = gated
+            applied.append(True)
+            return original(handler, *args, **kwargs)
+
+        ws_server.serve = serve
+        try:
+            yield applied
+        finally:
+            ws_server.serve = original
 
 
 def share_url_request_message() -> bytes:

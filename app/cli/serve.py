@@ -28,25 +28,32 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
                         help="a class: the lecturer (with the printed token) leads, the students follow")
     parser.add_argument("--class-dir", metavar="DIR",
                         help="with --class: keep every homework hand-in in DIR as it arrives (a restart keeps them)")
+    parser.add_argument("--allow-origin", metavar="URL", action="append", default=[],
+                        help="also let pages of URL open the lab (repeatable; e.g. a reverse proxy's "
+                             "https://lab.example.edu); pages of this server are always allowed")
     parser.add_argument("--present", action="store_true",
                         help="start every lab in presentation mode (large words and dots for a lecture hall)")
 
 
 def run(args: argparse.Namespace) -> int:
     from app.browser_lab import MAX_FILE_POINTS
+    from app.connections import normalized_origin
     from app.server import LabServer
     from calib.errors import CalibError
     from calib.pointsfile import read_points
 
     if not 0 <= args.port <= 65535:
         raise CalibError(f"--port must lie in 0..65535, got {args.port}")
+    for url in getattr(args, "allow_origin", []):
+        normalized_origin(url)  # a bad one is an error line now, before anything is started
     data = read_points(args.data, max_points=MAX_FILE_POINTS) if args.data else None
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     classroom = _classroom(args)
     lesson = _lesson(args, data)
     try:
         server = LabServer(host=args.host, port=args.port, scene=args.scene, data=data, classroom=classroom,
-                           present=getattr(args, "present", False), lesson=lesson)
+                           present=getattr(args, "present", False), lesson=lesson,
+                           allowed_origins=getattr(args, "allow_origin", []))
     except OSError as exc:
         raise CalibError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}") from None
     print(f"Calib Lab is running: open {server.url} in a browser", flush=True)
