@@ -42,6 +42,7 @@ log = logging.getLogger(__name__)
 # Uploads are bounded: a points file of 20,000 lines is ~1 MB; more would only slow the lab.
 MAX_UPLOAD_BYTES = 2 * 1024 * 1024
 MAX_FILE_POINTS = 20_000
+MAX_FILE_NAME_CHARS = 120
 # Checked as the parts arrive, before viser buffers them; one guard for all labs: the server's memory is one.
 _UPLOADS = UploadGuard(max_bytes=MAX_UPLOAD_BYTES)
 # Panel widths in CSS pixels for viser's own layout model: the page's CSS sizes the docked regions
@@ -295,6 +296,8 @@ class BrowserLab:
         self.session.submit(job)
 
     def load_upload(self, name: str, content: bytes) -> None:
+        name = str(name)  # a browser names the file: shown in the page and the log, so bounded
+        name = name if len(name) <= MAX_FILE_NAME_CHARS else name[:MAX_FILE_NAME_CHARS - 1] + "…"
         self.session.submit(lambda: self._load(name, content))
 
     def run_experiment(self) -> None:

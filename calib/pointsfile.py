@@ -42,8 +42,11 @@ COLUMNS = ("X", "Y", "Z", "u", "v")
 DELIMITERS = {"auto": None, "space": " ", "comma": ",", "semicolon": ";", "tab": "\t"}
 _WHITE_OR_COMMA = re.compile(r"[,\s]+")
 # A number as a points file writes it. Python's float() also takes "1_0", "0x" is refused by both;
-# the strict form keeps a typo from being read as another number.
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
+# the strict form keeps a typo from being read as another number. Possessive quantifiers (++, *+)
+# never give back what they took: linear in a field's length (``\d+\.?\d*`` was quadratic on a
+# long run of digits ending in a letter, a 2 MB upload's worth of work for hours).
+_NUMBER = re.compile(r"[+-]?+(?:\d++(?:\.\d*+)?+|\.\d++)(?:[eE][+-]?+\d++)?+|[+-]?+(?:nan|inf|infinity)",
+                     re.IGNORECASE)
 _HEADER_NAME = re.compile(r"^([a-z]+\d*)(?:[_ ]?\(?(?:mm|px|pixels?|m)\)?)?$", re.IGNORECASE)
 
 

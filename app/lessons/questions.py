@@ -28,7 +28,7 @@ from calib.derivation import Derivation
 from calib.instruments import correlation_matrix
 
 __all__ = ["Tolerance", "Question", "Quantity", "ANSWERS", "QuestionError", "expected_answer", "check_answer",
-           "parse_number", "typed_answer"]
+           "parse_number", "typed_answer", "MAX_ANSWER_CHARS"]
 
 
 class QuestionError(ValueError):
@@ -268,7 +268,16 @@ def expected_answer(question: Question, derivation_or_result) -> float:
     return value
 
 
-_TIMES_TEN = re.compile(r"\s*(?:[x×*·]|\\times|\\cdot)\s*10\s*\^\s*\{?\s*([+-]?\d+)\s*\}?\s*$")
+# A number as a student types it, matched in one pass: possessive quantifiers (``++``, ``*+``) never
+# give back what they took, so the work is linear in the text (the old two-pattern parse was
+# quadratic: "1" + 24,000 spaces + "x" held the GIL, and every lab, for 13 s).
+_NUMBER = re.compile(r"(?P<mantissa>[+-]?+(?:\d++(?:[.,]\d*+)?+|[.,]\d++))"
+                     r"(?:[eE](?P<e>[+-]?+\d++)"
+                     r"|\s*+(?:[x×*·]|\\times|\\cdot)\s*+10\s*+\^\s*+\{?+\s*+(?P<power>[+-]?+\d++)\s*+\}?+)?+")
+# Digit groups a student separates with a space ("1 024"): the space dropped before parsing.
+_DIGIT_GROUP_SPACE = re.compile(r"(?<=\d) (?=\d{3}\b)")
+# An answer is one number: "-1.234 567 x 10^{-12}" has 21 characters; a longer text is not parsed.
+MAX_ANSWER_CHARS = 64
 
 
 def parse_number(text: str) -> float | None:
@@ -276,18 +285,16 @@ def parse_number(text: str) -> float | None:
 
     Accepts ``970.3``, ``-1.2e-3``, ``1.2 x 10^-3`` (also ``×``, ``*``, ``·``,
     ``\\times``), a decimal comma (``0,5``), a Unicode minus and thin spaces
-    between digit groups (``1 024``). Refuses NaN and infinity.
+    between digit groups (``1 024``). Refuses NaN and infinity. Linear in the
+    length of ``text`` (callers bound it first: :data:`MAX_ANSWER_CHARS`).
     """
     s = str(text).strip().replace("\u2212", "-").replace("\u2009", "").replace("\u202f", "")
-    s = re.sub(r"(?<=\d) (?=\d{3}\b)", "", s)
-    m = _TIMES_TEN.search(s)
-    if m:
-        s = f"{s[:m.start()]}e{m.group(1)}"
-    if "," in s and "." not in s and s.count(",") == 1:
-        s = s.replace(",", ".")
-    if not re.fullmatch(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?", s):
+    m = _NUMBER.fullmatch(_DIGIT_GROUP_SPACE.sub("", s))
+    if m is None:
         return None
-    value = float(s)
+    mantissa = m.group("mantissa").replace(",", ".")
+    exponent = m.group("e") or m.group("power")
+    value = float(mantissa if exponent is None else f"{mantissa}e{exponent}")
     return value if math.isfinite(value) else None
 
 
@@ -309,6 +316,9 @@ def check_answer(question: Question, given_text: str, result) -> tuple[bool, str
         The message says what was wrong: not a number, too high or too low
         (with the question's explanation), or confirms the lab's value.
     """
+    if len(str(given_text)) > MAX_ANSWER_CHARS:
+        return False, (f"an answer is one number, at most {MAX_ANSWER_CHARS} characters; this one has "
+                       f"{len(str(given_text)):,}: type the number only")
     given = parse_number(given_text)
     if given is None:
         shown = str(given_text).strip()

@@ -29,12 +29,16 @@ from scenes import load_scene
 from .derivation_panel import step_html  # the one rendering of a derivation step (MathML and values)
 from .style import esc
 
-__all__ = ["HomeworkTab", "build", "problem_for"]
+__all__ = ["HomeworkTab", "build", "problem_for", "MAX_BOX_CHARS", "MAX_PASTE_CHARS"]
 
 _DEFAULT_KIND = "decompose-m34"
 _DEFAULT_SEED = 1
 _MAX_SEED = 10**6
 _GIVEN_DIGITS = 6  # enough to recognise one's own number in the feedback table
+# The longest text each box takes, checked before it is parsed: M is 12 numbers (~300 characters),
+# a whole answer sheet of the largest kind a few hundred more.
+MAX_BOX_CHARS = 2_000
+MAX_PASTE_CHARS = 20_000
 # Separators a student may type between numbers: commas, semicolons, white space, brackets.
 _SPLIT = re.compile(r"[\s,;\[\]()]+")
 # The mistakes by their plain names (the verdicts never show an identifier like m34_not_squared).
@@ -156,6 +160,9 @@ class HomeworkTab:
 
     def _fill_from_paste(self) -> list[str]:
         text = str(self.paste.value or "")
+        if len(text) > MAX_PASTE_CHARS:  # kept in its box: the student sees what was too long
+            return [f"pasted answers: {len(text):,} characters is more than an answer sheet "
+                    f"(at most {MAX_PASTE_CHARS:,}); nothing was read from it"]
         if not text.strip():
             return []
         try:
@@ -173,7 +180,12 @@ class HomeworkTab:
         """Each non-empty box parsed on its own, so one bad box costs only its own message."""
         values, errors = {}, []
         for name, box in self.boxes.items():
-            text = str(box.value or "").strip()
+            text = str(box.value or "")
+            if len(text) > MAX_BOX_CHARS:
+                errors.append(f"the {name} box: {len(text):,} characters is more than an answer "
+                              f"(at most {MAX_BOX_CHARS:,})")
+                continue
+            text = text.strip()
             cells = [c for c in _SPLIT.split(text) if c]
             if not cells:
                 continue
