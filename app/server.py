@@ -29,6 +29,9 @@ log = logging.getLogger(__name__)
 # Two processes compute while this one renders and sends: with 30 browsers dragging, one process
 # saturated one core (its GIL) and the second stayed idle (``calib-lab bench --only lab``).
 COMPUTE_WORKERS = 2
+# The largest websocket message a browser may send, from a connection's first byte: viser's client
+# sends a file in parts of 512 KB, a control's value in about 150 bytes (viser itself allows 50 MB).
+MAX_MESSAGE_BYTES = 4 * 1024 * 1024
 
 
 def _check_address(host: str) -> None:
@@ -96,7 +99,8 @@ class LabServer:
         self.present = bool(present)
         self.pool = ComputePool(compute_workers, prerender=prerender) if compute_workers > 0 else None
         self._lock = threading.Lock()
-        with gated_handshakes(self.admission.check) as gated:
+        self._gone: dict[int, bool] = {}  # browsers that left before their lab was in self.labs
+        with gated_handshakes(self.admission.check, max_message_bytes=MAX_MESSAGE_BYTES) as gated:
             self.server = viser.ViserServer(host=host, port=port, label="Calib Lab", verbose=verbose)
         if not gated:
             self.server.stop()
@@ -125,6 +129,9 @@ class LabServer:
         return f"http://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{self.port}"
 
     def _connect(self, client) -> None:
+        with self._lock:
+            if self._gone.pop(client.client_id, None):  # it left before its lab was begun
+                return
         try:
             lab = self._new_lab(client, scene=self.scene, data=self.data, rig=self.rig, homework=self.homework,
                                 pool=self.pool, present=self.present, lesson=self.lesson)
@@ -132,15 +139,26 @@ class LabServer:
             log.exception("could not build the lab of client %s", client.client_id)
             return
         with self._lock:
-            self.labs[client.client_id] = lab
+            gone = self._gone.pop(client.client_id, None)
+            if not gone:
+                self.labs[client.client_id] = lab
+        if gone:  # it left while its lab was being built: nobody else would ever close that lab
+            self._close(lab)
 
     def _disconnect(self, client) -> None:
+        # viser runs both callbacks in its thread pool: a browser that leaves at once (a refused
+        # frame, a script) can be gone before its lab is built, which _connect then closes.
         with self._lock:
             lab = self.labs.pop(client.client_id, None)
+            if lab is None:
+                self._gone[client.client_id] = True
         if lab is not None:
-            if self.classroom is not None:
-                self.classroom.left(lab)
-            lab.close()
+            self._close(lab)
+
+    def _close(self, lab) -> None:
+        if self.classroom is not None:
+            self.classroom.left(lab)
+        lab.close()
 
     def stop(self) -> None:
         self._stopped.set()

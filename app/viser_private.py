@@ -13,7 +13,8 @@ viser's public API builds and updates a GUI; two things Calib Lab needs are not 
 - keeping the server off viser's public share service: no message from a
   browser opens its tunnel (:func:`close_share_tunnel`);
 - checking every websocket handshake before viser accepts it
-  (:func:`gated_handshakes`): its Origin (:mod:`app.connections`);
+  (:func:`gated_handshakes`): its Origin (:mod:`app.connections`), and the
+  size of every message from its first;
 
 - bounding file uploads before they are buffered (:class:`UploadGuard`): viser
   keeps every part of an upload in memory until the declared number of parts
@@ -242,7 +243,7 @@ _SERVE_LOCK = threading.Lock()
 
 
 @contextlib.contextmanager
-def gated_handshakes(process_request: Callable):
+def gated_handshakes(process_request: Callable, *, max_message_bytes: int | None = None):
     """Every ``ViserServer`` built inside this block runs ``process_request`` before viser's, on every request.
 
     Why: the websocket handshake is where a connection can be refused with an
@@ -256,6 +257,13 @@ def gated_handshakes(process_request: Callable):
     request)`` first, and viser's only if it returned None. The lock keeps two
     servers built at once from sharing a wrapper; outside the block ``serve`` is
     websockets' own.
+
+    ``max_message_bytes`` replaces viser's ``max_size`` (50 MB) for every
+    connection from its first frame: websockets reads a frame's length from its
+    header and closes the connection (1009) on a larger one before buffering
+    it. Set per browser once its lab was built (as :class:`UploadGuard` does),
+    8 connections that each sent a 45 MB frame before their first camera
+    message took the server from 140 to 861 MB.
 
     Yields a list that holds True once a server was built through the wrapper
     (empty: this viser builds its server another way; the caller says so).
@@ -276,6 +284,8 @@ def gated_handshakes(process_request: Callable):
                 return response
 
             kwargs["process_request"] = gated
+            if max_message_bytes is not None:
+                kwargs["max_size"] = int(max_message_bytes)
             applied.append(True)
             return original(handler, *args, **kwargs)
 

@@ -105,3 +105,13 @@ def test_websockets_own_serve_is_back_once_the_server_is_built(server):
     import websockets.asyncio.server as ws_server
 
     assert ws_server.serve.__module__ == "websockets.asyncio.server" and isinstance(ws_server.serve, type)
+
+
+def test_a_browser_that_leaves_while_its_lab_is_built_leaves_no_lab_behind(server):
+    """viser runs connect and disconnect callbacks in its thread pool: a quick leaver's lab was kept for good."""
+    before = set(server.labs)
+    for _ in range(12):
+        ws = _open(server.port, None)
+        ws.send(viewer_camera_message())
+        ws.close()
+    until(lambda: not set(server.labs) - before, "every quick leaver's lab to be closed")
