@@ -17,6 +17,8 @@ lines thicker.
 from __future__ import annotations
 
 import logging
+import threading
+from typing import Callable
 
 import numpy as np
 
@@ -133,6 +135,10 @@ class BrowserLab:
         self.client = client
         self.rig = rig
         self.rng = np.random.default_rng()
+        # What the browser does before the lab is built waits for it (act): no action meets half a lab.
+        self._built = False
+        self._early: list[Callable[[], None]] = []
+        self._early_lock = threading.Lock()
         gui = client.gui
         gui.configure_theme(show_share_button=False, control_width="large", dark_mode=False,
                             brand_color=(31, 78, 158))
@@ -143,7 +149,7 @@ class BrowserLab:
         self.intro_source: str | None = None
         self.present = gui.add_checkbox("presentation mode", initial_value=bool(present),
                                         hint="Larger words, dots and lines, for the back row of a lecture hall")
-        self.present.on_update(lambda event: self.set_presentation(self.present.value))
+        self.present.on_update(lambda event: self.act(lambda: self.set_presentation(self.present.value)))
         self.alert = gui.add_html("")
         # The session exists before any control: a browser's first value (the setting its address holds,
         # written into the share box by the page) can arrive while the rest of the page is being built.
@@ -178,7 +184,7 @@ class BrowserLab:
         with self.info_panel.add_tab("Homework"):
             self._build_homework(gui, homework)
         with self.info_panel.add_tab("Photo"):
-            self.photo = photo_view.build(gui, lambda source: self.update(points_source=source))
+            self.photo = photo_view.build(gui, lambda source: self.act(lambda: self.update(points_source=source)))
         if lesson is None:
             self._build_lessons(gui, data)
         gui.main_panel.dock_right()
@@ -191,9 +197,44 @@ class BrowserLab:
         if data is not None:
             self._show_file(data)
             self._sync(state)
+        self._build_more(client)
         self.session.start()
         if lesson is not None:
             self.session.submit(lambda: lessons_tab.open_lesson(self.lessons, self, lesson))
+        self._open()
+
+    def _build_more(self, client) -> None:
+        """Panels of another kind of lab (a class's), built before any action of the browser runs."""
+
+    # -- a browser's actions, once the lab is built ---------------------------------------------
+    def act(self, action: Callable[[], None]) -> None:
+        """Run ``action`` (a control's callback's work) now, or as soon as the lab is built.
+
+        viser runs a control's callbacks as soon as the control exists, while
+        the rest of the page is still being built (the page types a link's
+        setting into its box at once): such an action waits, in order, and runs
+        when the lab is complete (:meth:`_open`); nothing the browser sent is lost.
+        """
+        if not self._built:
+            with self._early_lock:
+                if not self._built:
+                    self._early.append(action)
+                    return
+        action()
+
+    def _open(self) -> None:
+        """The lab is built: run what the browser did meanwhile, then every action as it comes."""
+        while True:
+            with self._early_lock:
+                early, self._early = self._early, []
+                if not early:
+                    self._built = True
+                    return
+            for action in early:
+                try:
+                    action()
+                except Exception:  # as viser would for the callback: logged, the lab still opens
+                    log.exception("an action of client %s before its lab was built failed", self.client.client_id)
 
     # -- views ------------------------------------------------------------------------------
     def _render(self, result: LabResult) -> None:

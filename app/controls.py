@@ -17,6 +17,7 @@ from typing import Protocol
 from app import url_state
 from app.lab.state import IMAGE_SIZES, MIRRORS, POINT_SOURCE_LABELS, RADIAL_CENTERS, RANGES, LabState
 from app.viser_private import stop_cross_client_sync
+from calib.parameters import MAX_KAPPA_TERMS
 
 __all__ = ["Controls", "LabActions", "build_controls", "sync_controls", "show_method_options", "show_data_mode",
            "show_setting",
@@ -47,6 +48,7 @@ class LabActions(Protocol):
     def load_upload(self, name: str, content: bytes) -> None: ...
     def set_use_file(self, flag: bool) -> None: ...
     def apply_setting(self, text: str) -> None: ...
+    def act(self, action) -> None: ...
 
 
 @dataclass
@@ -75,6 +77,22 @@ class Controls:
 
 def size_label(width_px: int, height_px: int) -> str:
     return f"{int(width_px)} x {int(height_px)}"
+
+
+def _size_fields(label) -> dict:
+    """The state's fields of an image size's label; a text that is no size goes as it is, for the boundary.
+
+    The boundary (:func:`app.lab.boundary.check_state`) refuses it with its line; nothing here raises.
+    """
+    width, sep, height = str(label).partition(" x ")
+    if sep and width.isascii() and width.isdigit() and height.isascii() and height.isdigit():
+        return {"width_px": int(width), "height_px": int(height)}
+    return {"width_px": label, "height_px": label}
+
+
+def _terms_field(text):
+    """The kappa terms dropdown's text as q (1, 2 or 3); any other text as it is, for the boundary."""
+    return {str(q): q for q in range(1, MAX_KAPPA_TERMS + 1)}.get(text, text)
 
 
 def _slider(gui, label: str, name: str, state: LabState, hint: str):
@@ -170,38 +188,47 @@ def build_controls(gui, lab: LabActions, state: LabState, *, scenes: list[str], 
 
 
 def _bind(c: Controls, lab: LabActions) -> None:
-    """Tiny callbacks: read the live value, replace a field or call one action."""
+    """Tiny callbacks: read the live value, replace a field or call one action.
 
-    def field_setter(name, handle, cast):
+    No callback converts a value in a way that can raise: what a browser sent
+    goes to the lab's boundary (:mod:`app.lab.boundary`), which refuses what is
+    not a value of its control with one line in the page. Each action runs
+    through ``lab.act``: a browser can move a control before the rest of its
+    page (and of the lab) exists, and the action then waits for it.
+    """
+
+    def field_setter(name, handle):
         # async: run on viser's event loop as the message arrives (microseconds: replace one field,
         # mark the lab dirty) rather than a hop through its thread pool for each message of a drag.
         async def cb(event) -> None:
             if event.client is None:  # a programmatic change (sync): not the user
                 return
-            lab.update(**{name: cast(handle.value)})
+            value = handle.value  # viser cast it to the control's type (app.viser_private.guard_gui_updates)
+            lab.act(lambda: lab.update(**{name: value}))
 
         handle.on_update(cb)
         stop_cross_client_sync(handle)  # one browser's control: no copy for the others
 
-    casts = {"seed": lambda v: int(v), "normalize": bool, "show_rays": bool, "image_axes": str}
     for name, handle in c.inputs.items():
-        field_setter(name, handle, casts.get(name, float))
+        field_setter(name, handle)
 
     def user(fn):
         def cb(event) -> None:
             if event.client is not None:
-                fn()
+                lab.act(fn)
         return cb
 
-    c.size.on_update(user(lambda: lab.update(**dict(zip(("width_px", "height_px"),
-                                                         map(int, c.size.value.split(" x ")))))))
+    def points_used() -> None:
+        value = c.points_used.value  # NaN is not >= the maximum: it goes on, to be refused
+        lab.update(max_points=0 if value >= c.points_used.max else value)
+
+    c.size.on_update(user(lambda: lab.update(**_size_fields(c.size.value))))
     c.scene.on_update(user(lambda: lab.choose_scene(str(c.scene.value))))
     c.method.on_update(user(lambda: lab.update(method=str(c.method.value))))
-    c.distortion_terms.on_update(user(lambda: lab.update(distortion_terms=int(c.distortion_terms.value))))
-    c.points_used.on_update(user(lambda: lab.update(
-        max_points=0 if c.points_used.value >= c.points_used.max else int(c.points_used.value))))
+    c.distortion_terms.on_update(user(lambda: lab.update(distortion_terms=_terms_field(c.distortion_terms.value))))
+    c.points_used.on_update(user(points_used))
     c.use_file.on_update(user(lambda: lab.set_use_file(bool(c.use_file.value))))
-    c.rig_depth.on_update(user(lambda: lab.update(rig_depth=float(c.rig_depth.value) / 100.0)))
+    c.rig_depth.on_update(user(lambda: lab.update(rig_depth=c.rig_depth.value / 100.0)))
     sources = {label: name for name, label in POINT_SOURCE_LABELS.items()}
     c.points_source.on_update(user(lambda: lab.update(points_source=sources.get(str(c.points_source.value),
                                                                                 str(c.points_source.value)))))
@@ -210,7 +237,7 @@ def _bind(c: Controls, lab: LabActions) -> None:
     c.setting.on_update(user(lambda: lab.apply_setting(str(c.setting.value))))
     c.reset.on_click(user(lab.reset))
     c.random.on_click(user(lab.random_camera))
-    c.upload.on_upload(lambda event: lab.load_upload(c.upload.value.name, c.upload.value.content))
+    c.upload.on_upload(lambda event: lab.act(lambda: lab.load_upload(c.upload.value.name, c.upload.value.content)))
 
 
 def sync_controls(c: Controls, state: LabState, *, n_points: int | None = None) -> None:

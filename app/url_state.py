@@ -41,6 +41,7 @@ import dataclasses
 import functools
 import html
 import json
+import math
 import urllib.parse
 
 from calib.errors import CalibError
@@ -82,7 +83,10 @@ def _typed(name: str, text: str):
             if text not in ("0", "1", "true", "false"):
                 raise ValueError(text)
             return text in ("1", "true")
-        return kind(float(text)) if kind is int else kind(text)
+        if kind is int:  # 1e400, 1.5, nan go on as numbers: the boundary refuses them with its line
+            number = float(text)
+            return int(number) if math.isfinite(number) and number.is_integer() else number
+        return kind(text)
     except ValueError:
         raise CalibError(f"setting: {name}={text[:30]!r} is not a {kind.__name__}", parameter=name) from None
 

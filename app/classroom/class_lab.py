@@ -81,6 +81,9 @@ class ClassLab(BrowserLab):
         self.problem = None
         self.gate = client.scene.add_frame(CLASS_GATE, show_axes=False, visible=False)
         super().__init__(client, pool=pool, **kwargs)
+
+    def _build_more(self, client) -> None:
+        """The class panel, before any action of the browser runs (they detach, which shows it)."""
         self.student = student_panel.build(client.gui, self)
 
     @property

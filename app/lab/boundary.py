@@ -142,8 +142,10 @@ def _size(old: LabState, new: LabState) -> tuple[dict, Note | None]:
     if all(_whole(v) is not None for v in size) and tuple(int(v) for v in size) in allowed:
         return {"width_px": int(size[0]), "height_px": int(size[1])}, None
     offered = ", ".join(f"{w} x {h}" for w, h in IMAGE_SIZES)
+    # A label that is no size at all (a dropdown's forged text) stands in both fields: said once.
+    sent = _show(size[0]) if size[0] is size[1] else f"{_show(size[0])} x {_show(size[1])}"
     return ({"width_px": old.width_px, "height_px": old.height_px},
-            Note("image_size", "refused", f"image size {_show(size[0])} x {_show(size[1])} is not one of "
+            Note("image_size", "refused", f"image size {sent} is not one of "
                                           f"{offered}; kept {old.width_px} x {old.height_px}"))
 
 

@@ -82,7 +82,6 @@ class HomeworkTab:
         self.seed = gui.add_number("seed", _DEFAULT_SEED, min=0, max=_MAX_SEED, step=1,
                                    hint="each seed is a different problem; your teacher may give you one")
         self.new_button = gui.add_button("New problem")
-        self.new_button.on_click(lambda event: self.draw())
         self.problem_html = gui.add_html("")
         self.problem_json_folder = gui.add_folder("Problem file (JSON, for calib-lab homework check)",
                                                   expand_by_default=False)
@@ -93,11 +92,13 @@ class HomeworkTab:
         self.paste = gui.add_text("or paste answers", "", multiline=True,
                                   hint="a JSON object or key,value lines; Check moves it into the boxes")
         self.check_button = gui.add_button("Check", color="blue")
-        self.check_button.on_click(lambda event: self.check())
         self.feedback = gui.add_html('<div class="cl" data-calib="homework-feedback"></div>')
         self.key_button = gui.add_button("Show the worked key")
-        self.key_button.on_click(lambda event: self.toggle_key())
         self.key_html = gui.add_html("")
+        # Bound once every handle exists: a browser can click a button as soon as it is drawn.
+        self.new_button.on_click(lambda event: self.draw())
+        self.check_button.on_click(lambda event: self.check())
+        self.key_button.on_click(lambda event: self.toggle_key())
         self.draw()
 
     # -- actions ------------------------------------------------------------------------
