@@ -18,7 +18,7 @@ from scenes import DEFAULT_SCENE, Rig, load_scene
 from .browser_lab import BrowserLab
 from .lab.allocator import return_large_buffers, trim_periodically
 from .lab.pool import ComputePool
-from .connections import Admission
+from .connections import MAX_CONNECTIONS, MAX_CONNECTIONS_PER_ADDRESS, Admission
 from .views.pages import prerender
 from .viser_private import close_share_tunnel, gated_handshakes
 
@@ -75,12 +75,17 @@ class LabServer:
     allowed_origins : sequence of str
         Origins (URLs) besides this server's own whose pages may open a lab
         (``calib-lab serve --allow-origin``; see :mod:`app.connections`).
+    max_connections, max_connections_per_address : int
+        Websockets open at once, overall and from one address; beyond them a
+        connection is refused with one line (:mod:`app.connections`).
     """
 
     def __init__(self, *, host: str = "127.0.0.1", port: int = 8080, scene: str = DEFAULT_SCENE,
                  data: PointsFile | None = None, rig: Rig | None = None, verbose: bool = False, homework=None,
                  compute_workers: int = COMPUTE_WORKERS, classroom=None, present: bool = False,
-                 lesson: str | None = None, allowed_origins: Sequence[str] = ()):
+                 lesson: str | None = None, allowed_origins: Sequence[str] = (),
+                 max_connections: int = MAX_CONNECTIONS,
+                 max_connections_per_address: int = MAX_CONNECTIONS_PER_ADDRESS):
         import viser
 
         load_scene(scene)  # an unknown scene is a CalibError now, not in every browser
@@ -88,8 +93,10 @@ class LabServer:
         self._stopped = threading.Event()
         trim_periodically(self._stopped)
         _check_address(host)
-        # Every handshake checked before viser accepts it (app.connections): a foreign page is refused.
-        self.admission = Admission(host=host, allowed_origins=allowed_origins)
+        # Every handshake checked before viser accepts it (app.connections): a foreign page is
+        # refused, and so is a connection beyond the caps.
+        self.admission = Admission(host=host, allowed_origins=allowed_origins, max_connections=max_connections,
+                                   max_per_address=max_connections_per_address)
         self.scene, self.data, self.rig, self.homework = scene, data, rig, homework
         # Class mode (calib-lab serve --class): every lab is a ClassLab of this Classroom.
         self.classroom = classroom

@@ -115,3 +115,141 @@ def test_a_browser_that_leaves_while_its_lab_is_built_leaves_no_lab_behind(serve
         ws.send(viewer_camera_message())
         ws.close()
     until(lambda: not set(server.labs) - before, "every quick leaver's lab to be closed")
+
+
+# -- the connection caps ----------------------------------------------------------------------
+
+ATTACKER = "127.0.0.2"  # the whole of 127/8 is this machine: another address for the same server
+
+
+def _flood(port: int, n: int, seconds: float, conn) -> None:
+    """In another process, from ATTACKER: up to ``n`` connections within ``seconds``, each held open."""
+    import time
+
+    import websockets.sync.client
+    from websockets.exceptions import InvalidStatus
+
+    from app.viser_private import WEBSOCKET_SUBPROTOCOL, viewer_camera_message
+
+    held, refused, failed = [], {}, 0
+    deadline = time.monotonic() + seconds
+    for _ in range(n):
+        if time.monotonic() > deadline:
+            break
+        try:
+            ws = websockets.sync.client.connect(f"ws://127.0.0.1:{port}", subprotocols=[WEBSOCKET_SUBPROTOCOL],
+                                                compression=None, proxy=None, open_timeout=10,
+                                                source_address=(ATTACKER, 0))
+            ws.send(viewer_camera_message())
+            held.append(ws)
+        except InvalidStatus as exc:
+            key = (exc.response.status_code, exc.response.body.decode())
+            refused[key] = refused.get(key, 0) + 1
+        except OSError:
+            failed += 1
+    conn.send({"held": len(held), "refused": refused, "failed": failed, "tried": len(held) + failed +
+               sum(refused.values())})
+    conn.recv()
+    for ws in held:
+        ws.close()
+
+
+@pytest.fixture(scope="module")
+def capped():
+    """A server with the default caps and three benign browsers (from 127.0.0.1), their labs computed."""
+    srv = LabServer(host="127.0.0.1", port=0, compute_workers=0)
+    clients = []
+    try:
+        for n in (1, 2, 3):
+            clients.append(HeadlessClient(srv.port))
+            until(lambda: len(srv.labs) >= n, f"benign lab {n}")
+        labs = [srv.labs[k] for k in sorted(srv.labs)]
+        for lab in labs:
+            assert lab.session.wait_idle(60)
+        yield srv, clients, labs
+    finally:
+        for c in clients:
+            c.close()
+        srv.stop()
+
+
+def _served(client, lab, alpha: float) -> None:
+    from app.viser_private import control_id
+
+    client.send_gui_update(control_id(lab.controls.inputs["alpha"]), alpha)
+    until(lambda: lab.session.last_result is not None and lab.session.last_result.state.alpha == alpha,
+          f"a benign lab to compute alpha = {alpha}")
+
+
+def test_300_connections_in_10_s_are_capped_with_a_refusal_and_benign_clients_are_still_served(capped):
+    import multiprocessing
+
+    from app.connections import MAX_CONNECTIONS_PER_ADDRESS
+
+    srv, clients, labs = capped
+    ctx = multiprocessing.get_context("spawn")
+    here, there = ctx.Pipe()
+    child = ctx.Process(target=_flood, args=(srv.port, 300, 10.0, there), daemon=True)
+    child.start()
+    try:
+        _served(clients[0], labs[0], 1111.0)  # while the flood comes
+        assert here.poll(120), "the flood did not report"
+        report = here.recv()
+        assert report["tried"] >= 100, report  # a flood it was
+        assert report["held"] == MAX_CONNECTIONS_PER_ADDRESS, report
+        line = f"Calib Lab: {MAX_CONNECTIONS_PER_ADDRESS} pages of the lab are open from {ATTACKER}; close one first\n"
+        assert report["refused"] == {(429, line): report["tried"] - report["held"]}, report
+        assert len(srv.labs) <= MAX_CONNECTIONS_PER_ADDRESS + len(clients)
+        # Benign browsers are served, and a new one still connects.
+        _served(clients[1], labs[1], 1222.0)
+        before = set(srv.labs)
+        newcomer = HeadlessClient(srv.port)
+        try:
+            until(lambda: set(srv.labs) - before, "a new benign browser's lab")
+        finally:
+            newcomer.close()
+    finally:
+        here.send("done")
+        child.join(30)
+        if child.is_alive():
+            child.terminate()
+    until(lambda: srv.admission.open_connections(ATTACKER) == 0, "the flood's connections to be given back")
+
+
+def test_beyond_the_overall_cap_a_connection_and_the_page_are_refused_with_one_line():
+    import http.client
+
+    srv = LabServer(host="127.0.0.1", port=0, compute_workers=0, max_connections=3)
+    held = []
+    try:
+        for k in range(3):  # three addresses, one each: the overall cap, not the address's
+            held.append(websockets.sync.client.connect(
+                f"ws://127.0.0.1:{srv.port}", subprotocols=[WEBSOCKET_SUBPROTOCOL], compression=None,
+                proxy=None, open_timeout=30, source_address=(f"127.0.0.{10 + k}", 0)))
+        with pytest.raises(InvalidStatus) as caught:
+            _open(srv.port, None).close()
+        assert caught.value.response.status_code == 503
+        assert caught.value.response.body.decode() == \
+            "Calib Lab: the lab has its 3 connections; try again in a minute\n"
+        page = http.client.HTTPConnection("127.0.0.1", srv.port, timeout=30)
+        page.request("GET", "/")
+        response = page.getresponse()
+        assert response.status == 503 and response.read().decode().startswith("Calib Lab: the lab has its 3")
+        page.close()
+        held.pop().close()
+        until(lambda: srv.admission.open_connections() == 2, "a connection given back")
+        _open(srv.port, None).close()  # a place again
+    finally:
+        for ws in held:
+            ws.close()
+        srv.stop()
+
+
+@pytest.mark.parametrize("flag", ["--max-connections", "--max-connections-per-address"])
+def test_a_cap_out_of_range_is_one_error_line(capsys, flag):
+    from app.cli.main import main
+
+    for value in ("0", "-5", "1000000"):
+        assert main(["serve", "--port", "0", flag, value]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith(f"error: {flag} must lie in 1..100000"), err

@@ -229,7 +229,9 @@ def soak(n_clients: int, duration_s: float, *, steady_after_s: float) -> dict:
     from app.server import LabServer
     from app.viser_private import control_id
 
-    server = LabServer(host="127.0.0.1", port=0)
+    # Every simulated browser comes from 127.0.0.1: the caps sized for them (app.connections).
+    server = LabServer(host="127.0.0.1", port=0, max_connections=n_clients + 10,
+                       max_connections_per_address=n_clients + 10)
     samples: dict[str, list[tuple[float, float]]] = {"server": [], "workers": []}
     stop = threading.Event()
     try:

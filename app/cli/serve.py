@@ -31,6 +31,10 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--allow-origin", metavar="URL", action="append", default=[],
                         help="also let pages of URL open the lab (repeatable; e.g. a reverse proxy's "
                              "https://lab.example.edu); pages of this server are always allowed")
+    parser.add_argument("--max-connections", metavar="N", type=int, default=None,
+                        help="browsers connected at once, at most (default 100: a class of 40 and a margin)")
+    parser.add_argument("--max-connections-per-address", metavar="N", type=int, default=None,
+                        help="browsers connected at once from one address, at most (default 16)")
     parser.add_argument("--present", action="store_true",
                         help="start every lab in presentation mode (large words and dots for a lecture hall)")
 
@@ -46,6 +50,7 @@ def run(args: argparse.Namespace) -> int:
         raise CalibError(f"--port must lie in 0..65535, got {args.port}")
     for url in getattr(args, "allow_origin", []):
         normalized_origin(url)  # a bad one is an error line now, before anything is started
+    caps = _connection_caps(args)
     data = read_points(args.data, max_points=MAX_FILE_POINTS) if args.data else None
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     classroom = _classroom(args)
@@ -53,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         server = LabServer(host=args.host, port=args.port, scene=args.scene, data=data, classroom=classroom,
                            present=getattr(args, "present", False), lesson=lesson,
-                           allowed_origins=getattr(args, "allow_origin", []))
+                           allowed_origins=getattr(args, "allow_origin", []), **caps)
     except OSError as exc:
         raise CalibError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}") from None
     print(f"Calib Lab is running: open {server.url} in a browser", flush=True)
@@ -68,6 +73,23 @@ def run(args: argparse.Namespace) -> int:
             time.sleep(3600)
     finally:
         server.stop()
+
+
+def _connection_caps(args) -> dict:
+    """LabServer's connection caps from --max-connections and --max-connections-per-address (each >= 1)."""
+    from app.connections import MAX_CONNECTIONS, MAX_CONNECTIONS_PER_ADDRESS
+    from calib.errors import CalibError
+
+    caps = {}
+    for flag, name, default in (("--max-connections", "max_connections", MAX_CONNECTIONS),
+                                ("--max-connections-per-address", "max_connections_per_address",
+                                 MAX_CONNECTIONS_PER_ADDRESS)):
+        value = getattr(args, name, None)
+        value = default if value is None else value
+        if not 1 <= value <= 100_000:
+            raise CalibError(f"{flag} must lie in 1..100000, got {value}")
+        caps[name] = value
+    return caps
 
 
 def _classroom(args):
