@@ -135,7 +135,8 @@ class BrowserLab:
         self.client = client
         self.rig = rig
         self.rng = np.random.default_rng()
-        # What the browser does before the lab is built waits for it (act): no action meets half a lab.
+        # What the browser does before the lab is built waits for it (act): no action meets half
+        # a lab.
         self._built = False
         self._early: list[Callable[[], None]] = []
         self._early_lock = threading.Lock()
@@ -149,7 +150,8 @@ class BrowserLab:
         self.intro_source: str | None = None
         self.present = gui.add_checkbox("presentation mode", initial_value=bool(present),
                                         hint="Larger words, dots and lines, for the back row of a lecture hall")
-        self.present.on_update(lambda event: self.act(lambda: self.set_presentation(self.present.value)))
+        self.present.on_update(
+            lambda event: self.act(lambda: self.set_presentation(self.present.value)))
         self.alert = gui.add_html("")
         # The session exists before any control: a browser's first value (the setting its address holds,
         # written into the share box by the page) can arrive while the rest of the page is being built.
@@ -184,7 +186,8 @@ class BrowserLab:
         with self.info_panel.add_tab("Homework"):
             self._build_homework(gui, homework)
         with self.info_panel.add_tab("Photo"):
-            self.photo = photo_view.build(gui, lambda source: self.act(lambda: self.update(points_source=source)))
+            self.photo = photo_view.build(
+                gui, lambda source: self.act(lambda: self.update(points_source=source)))
         if lesson is None:
             self._build_lessons(gui, data)
         gui.main_panel.dock_right()
@@ -204,7 +207,7 @@ class BrowserLab:
         self._open()
 
     def _build_more(self, client) -> None:
-        """Panels of another kind of lab (a class's), built before any action of the browser runs."""
+        """Panels of another kind of lab (a class's), built before the browser's actions run."""
 
     # -- a browser's actions, once the lab is built ---------------------------------------------
     def act(self, action: Callable[[], None]) -> None:
@@ -234,7 +237,8 @@ class BrowserLab:
                 try:
                     action()
                 except Exception:  # as viser would for the callback: logged, the lab still opens
-                    log.exception("an action of client %s before its lab was built failed", self.client.client_id)
+                    log.exception("an action of client %s before its lab was built failed",
+                                  self.client.client_id)
 
     # -- views ------------------------------------------------------------------------------
     def _render(self, result: LabResult) -> None:

@@ -65,7 +65,7 @@ _WILDCARDS = ("", "0.0.0.0", "::")
 
 
 def normalized_origin(url: str) -> tuple[str, str, int]:
-    """``(scheme, host, port)`` of an origin or a URL (``http://Lab.example:80/x`` -> http, lab.example, 80).
+    """``(scheme, host, port)`` of an origin: ``http://Lab.example/x`` -> http, lab.example, 80.
 
     Raises
     ------
@@ -76,11 +76,14 @@ def normalized_origin(url: str) -> tuple[str, str, int]:
         parts = urllib.parse.urlsplit(str(url).strip())
         port = parts.port
     except ValueError:
-        raise CalibError(f"--allow-origin {str(url)[:60]!r}: not a URL (e.g. http://lab.example.edu:8080)") from None
+        raise CalibError(f"--allow-origin {str(url)[:60]!r}: not a URL "
+                         "(e.g. http://lab.example.edu:8080)") from None
     if parts.scheme not in _DEFAULT_PORTS or not parts.hostname:
-        raise CalibError(f"--allow-origin {str(url)[:60]!r}: expected http:// or https:// and a host "
+        raise CalibError(f"--allow-origin {str(url)[:60]!r}: expected http:// or https:// "
+                         "and a host "
                          "(e.g. http://lab.example.edu:8080)")
-    return parts.scheme, parts.hostname.lower(), port if port is not None else _DEFAULT_PORTS[parts.scheme]
+    port = port if port is not None else _DEFAULT_PORTS[parts.scheme]
+    return parts.scheme, parts.hostname.lower(), port
 
 
 def _host_of(host_header: str | None) -> str | None:
@@ -121,15 +124,16 @@ class Admission:
         Websockets open at once, overall and from one address.
     """
 
-    def __init__(self, *, host: str, allowed_origins: Iterable[str] = (), max_connections: int = MAX_CONNECTIONS,
+    def __init__(self, *, host: str, allowed_origins: Iterable[str] = (),
+                 max_connections: int = MAX_CONNECTIONS,
                  max_per_address: int = MAX_CONNECTIONS_PER_ADDRESS):
         self.names = _own_names(str(host))
         self.allowed = frozenset(normalized_origin(o) for o in allowed_origins)
         self.max_connections, self.max_per_address = int(max_connections), int(max_per_address)
-        self._lock = threading.Lock()  # the counts are read by tests and the bench from other threads
+        self._lock = threading.Lock()  # the counts are read from other threads (tests, the bench)
         self._open: Counter[str] = Counter()
         self._told: set[str] = set()
-        self._watchers: set[asyncio.Task] = set()  # the loop keeps only weak references to its tasks
+        self._watchers: set[asyncio.Task] = set()  # the loop holds its tasks weakly only
         self.refused: Counter[str] = Counter()
 
     def origin_refusal(self, origin: str | None, host_header: str | None, port: int) -> str | None:
@@ -142,7 +146,8 @@ class Admission:
             return f"a page of {origin[:60]} may not open this lab (not an http(s) origin)"
         if (scheme, host, origin_port) in self.allowed:
             return None
-        if origin_port == port and (host in self.names or _is_address(host) and host == _host_of(host_header)):
+        own = host in self.names or _is_address(host) and host == _host_of(host_header)
+        if origin_port == port and own:
             return None
         return f"a page of {origin[:60]} may not open this lab (only pages of this server)"
 
@@ -157,14 +162,16 @@ class Admission:
                     f"the lab has its {self.max_connections} connections; try again in a minute")
         if self._open[address] >= self.max_per_address:
             return (http.HTTPStatus.TOO_MANY_REQUESTS,
-                    f"{self.max_per_address} pages of the lab are open from {address}; close one first")
+                    f"{self.max_per_address} pages of the lab are open from {address}; "
+                    "close one first")
         return None
 
     def _refuse(self, connection, kind: str, status: http.HTTPStatus, why: str):
         self.refused[kind] += 1
         if kind not in self._told:
             self._told.add(kind)
-            log.warning("calib-lab: refused a connection from %s: %s (%s; not logged again for this kind)",
+            log.warning("calib-lab: refused a connection from %s: %s (%s; not logged again for "
+                        "this kind)",
                         _address(connection), why, int(status))
         return connection.respond(status, f"Calib Lab: {why}\n")
 
@@ -177,7 +184,8 @@ class Admission:
         upgrade = request.headers.get("Upgrade", "").lower() == "websocket"
         if upgrade:
             port = connection.local_address[1]
-            why = self.origin_refusal(request.headers.get("Origin"), request.headers.get("Host"), port)
+            headers = request.headers
+            why = self.origin_refusal(headers.get("Origin"), headers.get("Host"), port)
             if why is not None:
                 return self._refuse(connection, "origin", http.HTTPStatus.FORBIDDEN, why)
         elif request.path.partition("?")[0] not in _PAGES:
@@ -190,7 +198,8 @@ class Admission:
         if full is not None:
             return self._refuse(connection, "full" if upgrade else "page", *full)
         if upgrade:
-            watcher = asyncio.get_running_loop().create_task(self._give_back_when_closed(connection, address))
+            watcher = asyncio.get_running_loop().create_task(
+                self._give_back_when_closed(connection, address))
             self._watchers.add(watcher)
             watcher.add_done_callback(self._watchers.discard)
         return None

@@ -80,9 +80,10 @@ def size_label(width_px: int, height_px: int) -> str:
 
 
 def _size_fields(label) -> dict:
-    """The state's fields of an image size's label; a text that is no size goes as it is, for the boundary.
+    """The state's fields of an image size's label; a text that is no size goes on as it is.
 
-    The boundary (:func:`app.lab.boundary.check_state`) refuses it with its line; nothing here raises.
+    The boundary (:func:`app.lab.boundary.check_state`) refuses it with its line; nothing here
+    raises.
     """
     width, sep, height = str(label).partition(" x ")
     if sep and width.isascii() and width.isdigit() and height.isascii() and height.isdigit():
@@ -91,7 +92,7 @@ def _size_fields(label) -> dict:
 
 
 def _terms_field(text):
-    """The kappa terms dropdown's text as q (1, 2 or 3); any other text as it is, for the boundary."""
+    """The kappa terms dropdown's text as q (1, 2 or 3); other texts as they are."""
     return {str(q): q for q in range(1, MAX_KAPPA_TERMS + 1)}.get(text, text)
 
 
@@ -203,7 +204,7 @@ def _bind(c: Controls, lab: LabActions) -> None:
         async def cb(event) -> None:
             if event.client is None:  # a programmatic change (sync): not the user
                 return
-            value = handle.value  # viser cast it to the control's type (app.viser_private.guard_gui_updates)
+            value = handle.value  # of the control's type (app.viser_private.guard_gui_updates)
             lab.act(lambda: lab.update(**{name: value}))
 
         handle.on_update(cb)
@@ -225,7 +226,8 @@ def _bind(c: Controls, lab: LabActions) -> None:
     c.size.on_update(user(lambda: lab.update(**_size_fields(c.size.value))))
     c.scene.on_update(user(lambda: lab.choose_scene(str(c.scene.value))))
     c.method.on_update(user(lambda: lab.update(method=str(c.method.value))))
-    c.distortion_terms.on_update(user(lambda: lab.update(distortion_terms=_terms_field(c.distortion_terms.value))))
+    c.distortion_terms.on_update(
+        user(lambda: lab.update(distortion_terms=_terms_field(c.distortion_terms.value))))
     c.points_used.on_update(user(points_used))
     c.use_file.on_update(user(lambda: lab.set_use_file(bool(c.use_file.value))))
     c.rig_depth.on_update(user(lambda: lab.update(rig_depth=c.rig_depth.value / 100.0)))
@@ -237,7 +239,8 @@ def _bind(c: Controls, lab: LabActions) -> None:
     c.setting.on_update(user(lambda: lab.apply_setting(str(c.setting.value))))
     c.reset.on_click(user(lab.reset))
     c.random.on_click(user(lab.random_camera))
-    c.upload.on_upload(lambda event: lab.act(lambda: lab.load_upload(c.upload.value.name, c.upload.value.content)))
+    c.upload.on_upload(
+        lambda event: lab.act(lambda: lab.load_upload(c.upload.value.name, c.upload.value.content)))
 
 
 def sync_controls(c: Controls, state: LabState, *, n_points: int | None = None) -> None:

@@ -95,7 +95,8 @@ class LabServer:
         _check_address(host)
         # Every handshake checked before viser accepts it (app.connections): a foreign page is
         # refused, and so is a connection beyond the caps.
-        self.admission = Admission(host=host, allowed_origins=allowed_origins, max_connections=max_connections,
+        self.admission = Admission(host=host, allowed_origins=allowed_origins,
+                                   max_connections=max_connections,
                                    max_per_address=max_connections_per_address)
         self.scene, self.data, self.rig, self.homework = scene, data, rig, homework
         # Class mode (calib-lab serve --class): every lab is a ClassLab of this Classroom.
@@ -108,15 +109,18 @@ class LabServer:
         self._lock = threading.Lock()
         self._gone: dict[int, bool] = {}  # browsers that left before their lab was in self.labs
         with gated_handshakes(self.admission.check, max_message_bytes=MAX_MESSAGE_BYTES) as gated:
-            self.server = viser.ViserServer(host=host, port=port, label="Calib Lab", verbose=verbose)
+            self.server = viser.ViserServer(host=host, port=port, label="Calib Lab",
+                                            verbose=verbose)
         if not gated:
             self.server.stop()
-            raise RuntimeError("viser no longer builds its websockets server through websockets.asyncio.server.serve:"
-                               " the handshake checks are not in place (see app/viser_private.py)")
+            raise RuntimeError("viser no longer builds its websockets server through "
+                               "websockets.asyncio.server.serve: the handshake checks are not in "
+                               "place (see app/viser_private.py)")
         self.server.gui.configure_theme(show_share_button=False, control_width="large")
-        # The button hidden is not enough: viser's handler would open its public tunnel on one message.
+        # The button hidden is not enough: viser's handler opens its public tunnel on one message.
         if not close_share_tunnel(self.server):
-            log.warning("viser's share-URL handlers were not found: its request_share_url refused instead")
+            log.warning("viser's share-URL handlers were not found: its request_share_url "
+                        "refused instead")
         if classroom is not None:  # the followers' shared 3D scene lives on this server's scene
             classroom.bind(self.server, present=self.present)
         self.server.on_client_connect(self._connect)

@@ -201,7 +201,8 @@ def control_id(handle) -> str:
 
 
 # -- what a browser may not make the server do --------------------------------------------------
-__all__ += ["close_share_tunnel", "gated_handshakes", "share_url_request_message", "server_messages"]
+__all__ += ["close_share_tunnel", "gated_handshakes", "share_url_request_message",
+            "server_messages"]
 
 
 def close_share_tunnel(server) -> bool:
@@ -232,7 +233,8 @@ def close_share_tunnel(server) -> bool:
     interface = getattr(server, "_websock_server", None)
     handlers = getattr(interface, "_incoming_handlers", {})
     removed = False
-    for kind in (getattr(_messages, "ShareUrlRequest", None), getattr(_messages, "ShareUrlDisconnect", None)):
+    for name in ("ShareUrlRequest", "ShareUrlDisconnect"):
+        kind = getattr(_messages, name, None)
         if kind is not None and kind in handlers:
             interface.unregister_handler(kind)  # every handler of that message, viser's lambdas
             removed = True
@@ -244,7 +246,7 @@ _SERVE_LOCK = threading.Lock()
 
 @contextlib.contextmanager
 def gated_handshakes(process_request: Callable, *, max_message_bytes: int | None = None):
-    """Every ``ViserServer`` built inside this block runs ``process_request`` before viser's, on every request.
+    """Each ``ViserServer`` built in this block runs ``process_request`` first, on every request.
 
     Why: the websocket handshake is where a connection can be refused with an
     HTTP status before it is accepted (a foreign ``Origin``, too many

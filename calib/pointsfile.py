@@ -45,8 +45,8 @@ _WHITE_OR_COMMA = re.compile(r"[,\s]+")
 # the strict form keeps a typo from being read as another number. Possessive quantifiers (++, *+)
 # never give back what they took: linear in a field's length (``\d+\.?\d*`` was quadratic on a
 # long run of digits ending in a letter, a 2 MB upload's worth of work for hours).
-_NUMBER = re.compile(r"[+-]?+(?:\d++(?:\.\d*+)?+|\.\d++)(?:[eE][+-]?+\d++)?+|[+-]?+(?:nan|inf|infinity)",
-                     re.IGNORECASE)
+_NUMBER = re.compile(r"[+-]?+(?:\d++(?:\.\d*+)?+|\.\d++)(?:[eE][+-]?+\d++)?+"
+                     r"|[+-]?+(?:nan|inf|infinity)", re.IGNORECASE)
 _HEADER_NAME = re.compile(r"^([a-z]+\d*)(?:[_ ]?\(?(?:mm|px|pixels?|m)\)?)?$", re.IGNORECASE)
 
 

@@ -1,4 +1,4 @@
-"""Who may open a websocket to a real lab server: a page of this server (its Origin), within the caps.
+"""Who may open a websocket to a real lab server: a page of this server (its Origin), within caps.
 
 A real :class:`app.server.LabServer` on 127.0.0.1 and websockets clients that
 send the ``Origin`` a browser would: a foreign page gets no handshake (no 101:
@@ -34,8 +34,9 @@ def server():
 
 
 def _open(port: int, origin: str | None, host: str = "127.0.0.1"):
-    return websockets.sync.client.connect(f"ws://{host}:{port}", origin=origin, subprotocols=[WEBSOCKET_SUBPROTOCOL],
-                                          max_size=None, compression=None, proxy=None, open_timeout=30)
+    return websockets.sync.client.connect(f"ws://{host}:{port}", origin=origin,
+                                          subprotocols=[WEBSOCKET_SUBPROTOCOL], max_size=None,
+                                          compression=None, proxy=None, open_timeout=30)
 
 
 def _refusal(port: int, origin: str | None) -> InvalidStatus:
@@ -45,7 +46,8 @@ def _refusal(port: int, origin: str | None) -> InvalidStatus:
 
 
 @pytest.mark.parametrize("origin", ["http://evil.example.com", "https://evil.example.com:{port}",
-                                    "http://127.0.0.1:{other}", "http://localhost.evil.example.com:{port}",
+                                    "http://127.0.0.1:{other}",
+                                    "http://localhost.evil.example.com:{port}",
                                     "null", "file://", "http://10.1.2.3:{port}"])
 def test_a_foreign_origin_gets_no_handshake(server, origin):
     port = server.port
@@ -57,7 +59,8 @@ def test_a_foreign_origin_gets_no_handshake(server, origin):
     assert len(server.labs) == before
 
 
-@pytest.mark.parametrize("origin", ["http://127.0.0.1:{port}", "http://localhost:{port}", "http://[::1]:{port}",
+@pytest.mark.parametrize("origin", ["http://127.0.0.1:{port}", "http://localhost:{port}",
+                                    "http://[::1]:{port}",
                                     f"http://{socket.gethostname()}:{{port}}", ALLOWED_PROXY])
 def test_a_page_of_this_server_or_an_allowed_origin_connects(server, origin):
     before = set(server.labs)
@@ -70,7 +73,7 @@ def test_a_page_of_this_server_or_an_allowed_origin_connects(server, origin):
 
 
 def test_a_program_without_an_origin_connects(server):
-    """Browsers always send an Origin; a client without one is a program (the benchmark's headless clients)."""
+    """Browsers always send an Origin; a client without one is a program (the benchmark's)."""
     before = set(server.labs)
     client = HeadlessClient(server.port)
     try:
@@ -80,15 +83,21 @@ def test_a_program_without_an_origin_connects(server):
 
 
 def test_an_address_is_allowed_only_as_the_host_the_browser_connected_to():
-    """A classroom opens http://10.0.0.5:8080: its page's Origin is the Host it connected to. A name is not enough."""
+    """A classroom opens http://10.0.0.5:8080: its page's Origin is the Host it connected to.
+
+    A name is not enough (a foreign DNS can point it here).
+    """
     gate = Admission(host="0.0.0.0")
     assert gate.origin_refusal("http://10.0.0.5:8080", "10.0.0.5:8080", 8080) is None
     assert gate.origin_refusal("http://[fe80::1]:8080", "[fe80::1]:8080", 8080) is None
     assert gate.origin_refusal("http://10.0.0.6:8080", "10.0.0.5:8080", 8080) is not None
-    assert gate.origin_refusal("http://10.0.0.5:9090", "10.0.0.5:9090", 8080) is not None  # another port
-    # DNS rebinding: a foreign name pointed at this machine has Origin == Host, and is still refused.
-    assert gate.origin_refusal("http://rebind.example.com:8080", "rebind.example.com:8080", 8080) is not None
-    assert Admission(host="lab-host.local").origin_refusal("http://LAB-HOST.local:8080", "x", 8080) is None
+    # Another port: another server's page.
+    assert gate.origin_refusal("http://10.0.0.5:9090", "10.0.0.5:9090", 8080) is not None
+    # DNS rebinding: a foreign name pointed at this machine has Origin == Host, still refused.
+    rebound = "rebind.example.com:8080"
+    assert gate.origin_refusal(f"http://{rebound}", rebound, 8080) is not None
+    named = Admission(host="lab-host.local")
+    assert named.origin_refusal("http://LAB-HOST.local:8080", "x", 8080) is None
 
 
 def test_a_bad_allow_origin_is_one_error_line(capsys):
@@ -101,14 +110,18 @@ def test_a_bad_allow_origin_is_one_error_line(capsys):
 
 
 def test_websockets_own_serve_is_back_once_the_server_is_built(server):
-    """The handshake check wraps websockets' serve only while viser builds its server (app.viser_private)."""
+    """The check wraps websockets' serve only while viser builds its server (app.viser_private)."""
     import websockets.asyncio.server as ws_server
 
-    assert ws_server.serve.__module__ == "websockets.asyncio.server" and isinstance(ws_server.serve, type)
+    assert ws_server.serve.__module__ == "websockets.asyncio.server"
+    assert isinstance(ws_server.serve, type)
 
 
 def test_a_browser_that_leaves_while_its_lab_is_built_leaves_no_lab_behind(server):
-    """viser runs connect and disconnect callbacks in its thread pool: a quick leaver's lab was kept for good."""
+    """viser runs connect and disconnect callbacks in its thread pool.
+
+    (Before: a lab whose browser left while it was built was kept for good.)
+    """
     before = set(server.labs)
     for _ in range(12):
         ws = _open(server.port, None)
@@ -123,7 +136,7 @@ ATTACKER = "127.0.0.2"  # the whole of 127/8 is this machine: another address fo
 
 
 def _flood(port: int, n: int, seconds: float, conn) -> None:
-    """In another process, from ATTACKER: up to ``n`` connections within ``seconds``, each held open."""
+    """In another process, from ATTACKER: up to ``n`` connections within ``seconds``, held open."""
     import time
 
     import websockets.sync.client
@@ -137,7 +150,8 @@ def _flood(port: int, n: int, seconds: float, conn) -> None:
         if time.monotonic() > deadline:
             break
         try:
-            ws = websockets.sync.client.connect(f"ws://127.0.0.1:{port}", subprotocols=[WEBSOCKET_SUBPROTOCOL],
+            ws = websockets.sync.client.connect(f"ws://127.0.0.1:{port}",
+                                                subprotocols=[WEBSOCKET_SUBPROTOCOL],
                                                 compression=None, proxy=None, open_timeout=10,
                                                 source_address=(ATTACKER, 0))
             ws.send(viewer_camera_message())
@@ -147,8 +161,8 @@ def _flood(port: int, n: int, seconds: float, conn) -> None:
             refused[key] = refused.get(key, 0) + 1
         except OSError:
             failed += 1
-    conn.send({"held": len(held), "refused": refused, "failed": failed, "tried": len(held) + failed +
-               sum(refused.values())})
+    tried = len(held) + failed + sum(refused.values())
+    conn.send({"held": len(held), "refused": refused, "failed": failed, "tried": tried})
     conn.recv()
     for ws in held:
         ws.close()
@@ -156,7 +170,7 @@ def _flood(port: int, n: int, seconds: float, conn) -> None:
 
 @pytest.fixture(scope="module")
 def capped():
-    """A server with the default caps and three benign browsers (from 127.0.0.1), their labs computed."""
+    """A server with the default caps and three benign browsers (from 127.0.0.1), computed."""
     srv = LabServer(host="127.0.0.1", port=0, compute_workers=0)
     clients = []
     try:
@@ -177,11 +191,14 @@ def _served(client, lab, alpha: float) -> None:
     from app.viser_private import control_id
 
     client.send_gui_update(control_id(lab.controls.inputs["alpha"]), alpha)
-    until(lambda: lab.session.last_result is not None and lab.session.last_result.state.alpha == alpha,
-          f"a benign lab to compute alpha = {alpha}")
+    def shown() -> bool:
+        result = lab.session.last_result
+        return result is not None and result.state.alpha == alpha
+
+    until(shown, f"a benign lab to compute alpha = {alpha}")
 
 
-def test_300_connections_in_10_s_are_capped_with_a_refusal_and_benign_clients_are_still_served(capped):
+def test_300_connections_in_10_s_are_capped_with_a_refusal_and_benign_ones_served(capped):
     import multiprocessing
 
     from app.connections import MAX_CONNECTIONS_PER_ADDRESS
@@ -197,7 +214,8 @@ def test_300_connections_in_10_s_are_capped_with_a_refusal_and_benign_clients_ar
         report = here.recv()
         assert report["tried"] >= 100, report  # a flood it was
         assert report["held"] == MAX_CONNECTIONS_PER_ADDRESS, report
-        line = f"Calib Lab: {MAX_CONNECTIONS_PER_ADDRESS} pages of the lab are open from {ATTACKER}; close one first\n"
+        line = (f"Calib Lab: {MAX_CONNECTIONS_PER_ADDRESS} pages of the lab are open from "
+                f"{ATTACKER}; close one first\n")
         assert report["refused"] == {(429, line): report["tried"] - report["held"]}, report
         assert len(srv.labs) <= MAX_CONNECTIONS_PER_ADDRESS + len(clients)
         # Benign browsers are served, and a new one still connects.
@@ -213,7 +231,8 @@ def test_300_connections_in_10_s_are_capped_with_a_refusal_and_benign_clients_ar
         child.join(30)
         if child.is_alive():
             child.terminate()
-    until(lambda: srv.admission.open_connections(ATTACKER) == 0, "the flood's connections to be given back")
+    until(lambda: srv.admission.open_connections(ATTACKER) == 0,
+          "the flood's connections to be given back")
 
 
 def test_beyond_the_overall_cap_a_connection_and_the_page_are_refused_with_one_line():
@@ -224,8 +243,9 @@ def test_beyond_the_overall_cap_a_connection_and_the_page_are_refused_with_one_l
     try:
         for k in range(3):  # three addresses, one each: the overall cap, not the address's
             held.append(websockets.sync.client.connect(
-                f"ws://127.0.0.1:{srv.port}", subprotocols=[WEBSOCKET_SUBPROTOCOL], compression=None,
-                proxy=None, open_timeout=30, source_address=(f"127.0.0.{10 + k}", 0)))
+                f"ws://127.0.0.1:{srv.port}", subprotocols=[WEBSOCKET_SUBPROTOCOL],
+                compression=None, proxy=None, open_timeout=30,
+                source_address=(f"127.0.0.{10 + k}", 0)))
         with pytest.raises(InvalidStatus) as caught:
             _open(srv.port, None).close()
         assert caught.value.response.status_code == 503
@@ -234,7 +254,8 @@ def test_beyond_the_overall_cap_a_connection_and_the_page_are_refused_with_one_l
         page = http.client.HTTPConnection("127.0.0.1", srv.port, timeout=30)
         page.request("GET", "/")
         response = page.getresponse()
-        assert response.status == 503 and response.read().decode().startswith("Calib Lab: the lab has its 3")
+        assert response.status == 503
+        assert response.read().decode().startswith("Calib Lab: the lab has its 3")
         page.close()
         held.pop().close()
         until(lambda: srv.admission.open_connections() == 2, "a connection given back")

@@ -52,7 +52,7 @@ class _PeakRss:
 
 
 def _big_message() -> bytes:
-    """45 MB as one valid message (a control's value) that viser, given 50 MB, would read and ignore."""
+    """45 MB as one valid message (a control's value), which viser, allowing 50 MB, reads."""
     from app.viser_private import gui_update_message
 
     return gui_update_message("no-such-control", "x" * FRAME_BYTES)
@@ -72,7 +72,8 @@ def _send_and_see(ws, payload: bytes, first: bytes | None) -> str:
         if first is None:
             ws.send(payload)
         else:
-            with ws.protocol_mutex:  # websockets' Sans-I/O protocol makes the frames; one sendall sends both
+            # websockets' Sans-I/O protocol makes the frames; one sendall sends both.
+            with ws.protocol_mutex:
                 ws.protocol.send_binary(first)
                 ws.protocol.send_binary(payload)
                 ws.socket.sendall(b"".join(ws.protocol.data_to_send()))
@@ -90,14 +91,15 @@ def _send_and_see(ws, payload: bytes, first: bytes | None) -> str:
 
 
 def _senders(port: int, camera_first: bool, conn) -> None:
-    """In another process: CONNECTIONS sockets (1 if ``camera_first``), each sending one 45 MB frame at once."""
+    """In another process: CONNECTIONS sockets (1 if ``camera_first``), each sending 45 MB."""
     import websockets.sync.client
 
     from app.viser_private import WEBSOCKET_SUBPROTOCOL, viewer_camera_message
 
     payload = _big_message()
-    sockets = [websockets.sync.client.connect(f"ws://127.0.0.1:{port}", subprotocols=[WEBSOCKET_SUBPROTOCOL],
-                                              max_size=None, compression=None, proxy=None, open_timeout=60)
+    sockets = [websockets.sync.client.connect(f"ws://127.0.0.1:{port}",
+                                              subprotocols=[WEBSOCKET_SUBPROTOCOL], max_size=None,
+                                              compression=None, proxy=None, open_timeout=60)
                for _ in range(1 if camera_first else CONNECTIONS)]
     first = viewer_camera_message() if camera_first else None
     outcomes = [None] * len(sockets)
@@ -155,6 +157,7 @@ def test_a_camera_message_followed_at_once_by_a_45_mb_frame_is_refused(server):
     with _PeakRss() as rss:
         outcomes = _attack(server.port, camera_first=True)
     assert outcomes[0] != "open", "the 45 MB frame was accepted: the connection stayed open"
-    assert outcomes[0] in ("closed 1009", "closed without a close frame", "closed by a reset"), outcomes
+    refused = ("closed 1009", "closed without a close frame", "closed by a reset")
+    assert outcomes[0] in refused, outcomes
     until(lambda: not set(server.labs) - before, "the refused browser's lab to be gone")
     assert rss.peak - rss.start < 50.0, f"the server grew from {rss.start:.0f} to {rss.peak:.0f} MB"

@@ -46,8 +46,11 @@ def _reference_parse(text: str) -> float | None:
 
 
 # The pieces a student's answer is made of, and the ones that break it.
-_PIECES = ["0", "1", "7", "10", "024", " ", ".", ",", "e", "E", "-", "+", "\u2212", "\u2009", "x", "×", "*", "·",
-           "\\times", "\\cdot", "^", "{", "}", "a", "nan", "inf", "_"]
+_PIECES = ["0", "1", "7", "10", "024", " ", ".", ",", "e", "E", "-", "+", "\u2212", "\u2009",
+           "x", "×", "*", "·", "\\times", "\\cdot", "^", "{", "}", "a", "nan", "inf", "_"]
+# The points file's number pattern before issue 28 (quadratic on a digit run ending in a letter).
+_OLD_POINTS_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?"
+                                r"|[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
 
 
 @settings(max_examples=3000, deadline=None)
@@ -67,7 +70,8 @@ def test_parse_number_reads_a_power_of_ten_as_the_reference(mantissa, times, pow
 
 def test_a_50000_character_answer_is_refused_by_its_length_with_one_line():
     result = compute(LabState.from_scene("two-faces", sigma_px=0.0))
-    question = Question("How many equations?", "n_equations", Tolerance("absolute", 0.0), "Two per point.")
+    question = Question("How many equations?", "n_equations", Tolerance("absolute", 0.0),
+                        "Two per point.")
     for text in ("1" + " " * 49_998 + "x", "1" * 50_000, " " * 50_000):
         ok, message = check_answer(question, text, result)
         assert not ok and "\n" not in message
@@ -80,10 +84,9 @@ def test_a_50000_character_answer_is_refused_by_its_length_with_one_line():
 def test_the_points_file_pattern_accepts_what_the_old_one_did_and_reads_long_digit_runs():
     from calib.pointsfile import _NUMBER
 
-    old = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
-    for text in ("1", "-1.5", "1.", ".5", "1e3", "1.5E-3", "+.5e+2", "nan", "-Inf", "infinity", "1.2.3", "1e",
-                 "e3", ".", "1_0", "0x10", "1,5", "--1", "1e3.5"):
-        assert bool(_NUMBER.fullmatch(text)) == bool(old.fullmatch(text)), text
+    for text in ("1", "-1.5", "1.", ".5", "1e3", "1.5E-3", "+.5e+2", "nan", "-Inf", "infinity",
+                 "1.2.3", "1e", "e3", ".", "1_0", "0x10", "1,5", "--1", "1e3.5"):
+        assert bool(_NUMBER.fullmatch(text)) == bool(_OLD_POINTS_NUMBER.fullmatch(text)), text
     assert _NUMBER.fullmatch("1" * 200_000)
     assert not _NUMBER.fullmatch("1" * 200_000 + "x")
 
@@ -93,12 +96,11 @@ def test_the_points_file_pattern_accepts_what_the_old_one_did_and_reads_long_dig
 def test_the_points_file_pattern_agrees_with_the_old_one(text):
     from calib.pointsfile import _NUMBER
 
-    old = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
-    assert bool(_NUMBER.fullmatch(text)) == bool(old.fullmatch(text))
+    assert bool(_NUMBER.fullmatch(text)) == bool(_OLD_POINTS_NUMBER.fullmatch(text))
 
 
 def test_a_homework_box_and_a_pasted_sheet_beyond_their_bounds_get_a_line_and_are_kept():
-    """On a real viser GUI (a server's, no browser needed): the tab's check reads the boxes as a browser set them."""
+    """On a real viser GUI (a server's, no browser needed): the check reads what a browser set."""
     import viser
 
     from app.views.homework_tab import MAX_BOX_CHARS, MAX_PASTE_CHARS, HomeworkTab

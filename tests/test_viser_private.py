@@ -342,7 +342,7 @@ _RECORDED_URL = "https://share.recorded.invalid/lab"
 
 
 class _RecordedTunnel:
-    """Stands in for viser's ``ViserTunnel``: records that it was built and connects at once, to nowhere.
+    """Stands in for viser's ``ViserTunnel``: records that it was built; connects to nowhere.
 
     Built instead of the real one, nothing can reach viser's share service; it
     "connects" with an address under ``.invalid`` so that what viser would tell
@@ -372,7 +372,7 @@ class _RecordedTunnel:
 
 @pytest.fixture
 def recorded_tunnel(monkeypatch):
-    """viser's tunnel replaced by :class:`_RecordedTunnel` where viser builds it (and where it is defined)."""
+    """viser's tunnel replaced by :class:`_RecordedTunnel` where viser builds it and defines it."""
     import viser._tunnel
     import viser._viser
 
@@ -383,7 +383,7 @@ def recorded_tunnel(monkeypatch):
 
 
 class _ListeningBrowser:
-    """A browser-less client that keeps the type (and any share URL) of every message it receives."""
+    """A browser-less client that keeps the type (and any share URL) of every message it gets."""
 
     def __init__(self, port: int):
         import websockets.sync.client
@@ -392,8 +392,9 @@ class _ListeningBrowser:
 
         self.types: list[str] = []
         self.share_urls: list = []
-        self.ws = websockets.sync.client.connect(f"ws://127.0.0.1:{port}", subprotocols=[WEBSOCKET_SUBPROTOCOL],
-                                                 max_size=None, compression=None, proxy=None, open_timeout=30)
+        self.ws = websockets.sync.client.connect(
+            f"ws://127.0.0.1:{port}", subprotocols=[WEBSOCKET_SUBPROTOCOL], max_size=None,
+            compression=None, proxy=None, open_timeout=30)
         self.ws.send(viewer_camera_message())
         self._thread = threading.Thread(target=self._listen, daemon=True)
         self._thread.start()
@@ -417,8 +418,9 @@ class _ListeningBrowser:
         self._thread.join(5.0)
 
 
-def test_without_the_fix_one_message_opens_viser_s_tunnel_and_every_browser_gets_its_url(recorded_tunnel):
-    """The probe itself: on a plain ViserServer, the share button hidden, a ShareUrlRequest builds the tunnel."""
+def test_without_the_fix_one_message_opens_the_tunnel_and_every_browser_gets_the_url(
+        recorded_tunnel):
+    """The probe itself: on a plain ViserServer, its share button hidden, one request opens it."""
     from app.viser_private import share_url_request_message
 
     srv = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
@@ -429,7 +431,8 @@ def test_without_the_fix_one_message_opens_viser_s_tunnel_and_every_browser_gets
         _wait_until(lambda: len(srv.get_clients()) == 2, "two browsers")
         browsers[0].ws.send(share_url_request_message())
         _wait_until(lambda: recorded_tunnel.calls, "viser to build its tunnel")
-        _wait_until(lambda: all(_RECORDED_URL in b.share_urls for b in browsers), "every browser to get the URL")
+        _wait_until(lambda: all(_RECORDED_URL in b.share_urls for b in browsers),
+                    "every browser to get the URL")
     finally:
         for b in browsers:
             b.close()
@@ -454,7 +457,7 @@ def test_a_share_request_to_the_lab_spawns_nothing_and_reaches_no_browser(record
         # A message after them, applied: the server has read the requests.
         sender.ws.send(gui_update_message(control_id(lab.controls.inputs["alpha"]), 1234.0))
         _wait_until(lambda: lab.session.state.alpha == 1234.0, "the message after the requests")
-        time.sleep(1.0)  # what viser's handler would do runs in its thread pool: time for it to show
+        time.sleep(1.0)  # viser's handler would run in its thread pool: time for it to show
         assert recorded_tunnel.calls == [], "viser's share tunnel was built"
         assert not any(b.share_urls for b in browsers), [b.share_urls for b in browsers]
         assert not any("ShareUrlUpdated" in b.types for b in browsers)

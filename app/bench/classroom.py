@@ -70,8 +70,9 @@ def follow_drag(n_followers: int, duration_s: float) -> dict:
 
     classroom = Classroom()
     # Every simulated browser comes from 127.0.0.1: the caps sized for them (app.connections).
-    server = LabServer(host="127.0.0.1", port=0, classroom=classroom, max_connections=n_followers + 10,
-                       max_connections_per_address=n_followers + 10)
+    caps = n_followers + 10
+    server = LabServer(host="127.0.0.1", port=0, classroom=classroom, max_connections=caps,
+                       max_connections_per_address=caps)
     with clients_in_child(server, _clients_process, n_followers, duration_s, n_labs=n_followers + 1,
                           timeout_s=_TIMEOUT_S) as (here, labs):
         deadline = time.monotonic() + _TIMEOUT_S

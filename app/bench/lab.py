@@ -96,8 +96,8 @@ def drag(n_clients: int, n_points: int, duration_s: float) -> dict:
     from app.viser_private import control_id
 
     # Every simulated browser comes from 127.0.0.1: the caps sized for them (app.connections).
-    server = LabServer(host="127.0.0.1", port=0, rig=rig_with(n_points), max_connections=n_clients + 10,
-                       max_connections_per_address=n_clients + 10)
+    server = LabServer(host="127.0.0.1", port=0, rig=rig_with(n_points),
+                       max_connections=n_clients + 10, max_connections_per_address=n_clients + 10)
     with clients_in_child(server, _clients_process, n_clients, duration_s, timeout_s=_CONNECT_TIMEOUT_S) as (
             here, labs):
         # Record when each render ends, and which alpha it showed.

@@ -31,7 +31,8 @@ class ClassHomeworkTab(HomeworkTab):
                      '<b>Check and hand in</b> checks your answers and hands them to the lecturer.</p></div>')
         self.name = gui.add_text("your name", "", hint="as the lecturer should see it (at most 40 characters)")
         self.get_button = gui.add_button("Get my problem")
-        self.get_button.on_click(lambda event: lab.act(lambda: lab.get_problem(str(self.name.value))))
+        self.get_button.on_click(
+            lambda event: lab.act(lambda: lab.get_problem(str(self.name.value))))
         super().__init__(gui)
         for handle in (self.kind, self.seed, self.new_button, self.key_button, self.problem_json_folder):
             handle.visible = False  # the class's problem is handed out; the key is the lecturer's
@@ -87,7 +88,8 @@ def build(gui, lab) -> StudentPanel:
     panel.dock_above(gui.main_panel)
     detach.on_click(lambda event: lab.act(lab.detach))
     attach.on_click(lambda event: lab.act(lab.attach))
-    enter.on_click(lambda event: lab.act(lambda: lab.claim(str(token.value or "")[:MAX_TOKEN_CHARS + 1])))
+    enter.on_click(
+        lambda event: lab.act(lambda: lab.claim(str(token.value or "")[:MAX_TOKEN_CHARS + 1])))
     return StudentPanel(panel, follow, detach, attach, pos, folder, token, enter, homework)
 
 

@@ -29,10 +29,11 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--class-dir", metavar="DIR",
                         help="with --class: keep every homework hand-in in DIR as it arrives (a restart keeps them)")
     parser.add_argument("--allow-origin", metavar="URL", action="append", default=[],
-                        help="also let pages of URL open the lab (repeatable; e.g. a reverse proxy's "
-                             "https://lab.example.edu); pages of this server are always allowed")
+                        help="also let pages of URL open the lab (repeatable; e.g. a reverse "
+                             "proxy's https://lab.example.edu); this server's pages always may")
     parser.add_argument("--max-connections", metavar="N", type=int, default=None,
-                        help="browsers connected at once, at most (default 100: a class of 40 and a margin)")
+                        help="browsers connected at once, at most (default 100: a class of 40 and "
+                             "a margin)")
     parser.add_argument("--max-connections-per-address", metavar="N", type=int, default=None,
                         help="browsers connected at once from one address, at most (default 16)")
     parser.add_argument("--present", action="store_true",
@@ -76,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _connection_caps(args) -> dict:
-    """LabServer's connection caps from --max-connections and --max-connections-per-address (each >= 1)."""
+    """LabServer's caps from --max-connections and --max-connections-per-address (each >= 1)."""
     from app.connections import MAX_CONNECTIONS, MAX_CONNECTIONS_PER_ADDRESS
     from calib.errors import CalibError
 

@@ -273,7 +273,8 @@ def expected_answer(question: Question, derivation_or_result) -> float:
 # quadratic: "1" + 24,000 spaces + "x" held the GIL, and every lab, for 13 s).
 _NUMBER = re.compile(r"(?P<mantissa>[+-]?+(?:\d++(?:[.,]\d*+)?+|[.,]\d++))"
                      r"(?:[eE](?P<e>[+-]?+\d++)"
-                     r"|\s*+(?:[x×*·]|\\times|\\cdot)\s*+10\s*+\^\s*+\{?+\s*+(?P<power>[+-]?+\d++)\s*+\}?+)?+")
+                     r"|\s*+(?:[x×*·]|\\times|\\cdot)\s*+10\s*+\^"
+                     r"\s*+\{?+\s*+(?P<power>[+-]?+\d++)\s*+\}?+)?+")
 # Digit groups a student separates with a space ("1 024"): the space dropped before parsing.
 _DIGIT_GROUP_SPACE = re.compile(r"(?<=\d) (?=\d{3}\b)")
 # An answer is one number: "-1.234 567 x 10^{-12}" has 21 characters; a longer text is not parsed.
@@ -317,8 +318,8 @@ def check_answer(question: Question, given_text: str, result) -> tuple[bool, str
         (with the question's explanation), or confirms the lab's value.
     """
     if len(str(given_text)) > MAX_ANSWER_CHARS:
-        return False, (f"an answer is one number, at most {MAX_ANSWER_CHARS} characters; this one has "
-                       f"{len(str(given_text)):,}: type the number only")
+        return False, (f"an answer is one number, at most {MAX_ANSWER_CHARS} characters; this one "
+                       f"has {len(str(given_text)):,}: type the number only")
     given = parse_number(given_text)
     if given is None:
         shown = str(given_text).strip()
