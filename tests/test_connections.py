@@ -19,6 +19,7 @@ from app.connections import Admission
 from app.server import LabServer
 from app.viser_private import WEBSOCKET_SUBPROTOCOL, viewer_camera_message
 
+from one_lab import a_new_lab
 from waiting import until
 
 ALLOWED_PROXY = "https://lab.example.edu"
@@ -74,12 +75,8 @@ def test_a_page_of_this_server_or_an_allowed_origin_connects(server, origin):
 
 def test_a_program_without_an_origin_connects(server):
     """Browsers always send an Origin; a client without one is a program (the benchmark's)."""
-    before = set(server.labs)
-    client = HeadlessClient(server.port)
-    try:
-        until(lambda: set(server.labs) - before, "a lab for the headless client")
-    finally:
-        client.close()
+    with a_new_lab(server, "a lab for the headless client"):
+        pass
 
 
 def test_an_address_is_allowed_only_as_the_host_the_browser_connected_to():
@@ -220,12 +217,8 @@ def test_300_connections_in_10_s_are_capped_with_a_refusal_and_benign_ones_serve
         assert len(srv.labs) <= MAX_CONNECTIONS_PER_ADDRESS + len(clients)
         # Benign browsers are served, and a new one still connects.
         _served(clients[1], labs[1], 1222.0)
-        before = set(srv.labs)
-        newcomer = HeadlessClient(srv.port)
-        try:
-            until(lambda: set(srv.labs) - before, "a new benign browser's lab")
-        finally:
-            newcomer.close()
+        with a_new_lab(srv, "a new benign browser's lab"):
+            pass
     finally:
         here.send("done")
         child.join(30)

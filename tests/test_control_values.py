@@ -22,28 +22,20 @@ import pytest
 import websockets.sync.client
 
 from app import url_state
-from app.bench.headless_client import HeadlessClient
 from app.lab.boundary import check_state
 from app.lab.state import LabState
 from app.server import LabServer
 from app.viser_private import (WEBSOCKET_SUBPROTOCOL, control_id, gui_update_message,
                                server_messages, viewer_camera_message)
 
+from one_lab import one_lab
 from waiting import WAIT_S, until
 
 
 @pytest.fixture(scope="module")
 def lab_and_client():
-    server = LabServer(host="127.0.0.1", port=0, compute_workers=0)
-    client = HeadlessClient(server.port)
-    try:
-        until(lambda: server.labs, "the lab")
-        lab = next(iter(server.labs.values()))
-        assert lab.session.wait_idle(WAIT_S)
+    with one_lab(compute_workers=0) as (lab, client):
         yield lab, client
-    finally:
-        client.close()
-        server.stop()
 
 
 def _handle(lab, name: str):

@@ -16,25 +16,16 @@ import time
 import pytest
 
 from app import url_state
-from app.bench.headless_client import HeadlessClient
-from app.server import LabServer
 from app.viser_private import control_id
+from one_lab import one_lab
 from waiting import WAIT_S
 from waiting import until as _until
 
 
 @pytest.fixture
 def lab_and_client():
-    server = LabServer(host="127.0.0.1", port=0, compute_workers=1)
-    client = HeadlessClient(server.port)
-    try:
-        _until(lambda: len(server.labs) == 1, "the lab to be built")
-        lab = next(iter(server.labs.values()))
-        assert lab.session.wait_idle(WAIT_S)
+    with one_lab(compute_workers=1) as (lab, client):
         yield lab, client
-    finally:
-        client.close()
-        server.stop()
 
 
 def test_a_drag_holds_the_diagnosis_and_the_instruments_until_the_slider_rests(lab_and_client):
