@@ -9,7 +9,7 @@ calls :meth:`Admission.check` for every HTTP request):
   opens could drive a lab on ``127.0.0.1`` (and read what it sends). Allowed:
   a page of this server, i.e. an Origin whose port is the port connected to
   and whose host is one of the server's names (``127.0.0.1``, ``localhost``,
-  ``::1``, the ``--host`` value, the machine's host name and its full name),
+  ``::1``, the ``--host`` value, the machine's host name),
   or an address (an IP literal, as a classroom types ``http://10.0.0.5:8080``)
   equal to the host the browser connected to (its ``Host`` header: a page
   served by another machine has another address, and names, which a foreign
@@ -105,7 +105,9 @@ def _is_address(host: str) -> bool:
 
 
 def _own_names(host: str) -> frozenset[str]:
-    names = {"127.0.0.1", "localhost", "::1", socket.gethostname(), socket.getfqdn()}
+    # The host name only: its full name (socket.getfqdn) can cost a DNS query; pass it with --host
+    # or --allow-origin where students type it.
+    names = {"127.0.0.1", "localhost", "::1", socket.gethostname()}
     if host not in _WILDCARDS:
         names.add(host)
     return frozenset(n.lower() for n in names if n)
