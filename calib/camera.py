@@ -16,7 +16,7 @@ Examples
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -72,7 +72,6 @@ class Camera:
     center_px: tuple[float, float] | None = None
     width_px: int = DEFAULT_WIDTH_PX
     height_px: int = DEFAULT_HEIGHT_PX
-    _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self):
         object.__setattr__(self, "R_cam_world", np.asarray(self.R_cam_world, dtype=float).reshape(3, 3))
@@ -81,14 +80,8 @@ class Camera:
         if len(self.kappa) > 3:
             raise ValueError("the lecture's model has at most three kappa terms (q <= 3)")
 
-    def __getstate__(self) -> dict:
-        # The cache (e.g. refine's Jacobian at this camera, 2n x 13 floats) is rebuilt where it is needed:
-        # pickled, it was half of what a compute worker sent back per update (210 of 450 KB).
-        return {**self.__dict__, "_cache": {}}
-
     def replace(self, **changes) -> "Camera":
         """A copy with some attributes changed."""
-        changes.setdefault("_cache", {})
         return dataclasses.replace(self, **changes)
 
     @property

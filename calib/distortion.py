@@ -191,13 +191,18 @@ def distort(ideal_px, center_px, kappa, alpha, beta, theta, r_max=None) -> np.nd
     if not np.all(np.isfinite(r_ideal)):  # a point at z = 0 (an optimizer's trial): no radius to solve for
         raise CalibError("cannot distort a point with a non-finite ideal pixel (it projects to infinity)")
     limit = float(np.max(r_ideal)) * 1.5 + 1e-9 if r_max is None else float(r_max)
-    r_ok = max_invertible_radius(kappa, limit * 4.0 + 10.0)
-    if r_max is not None and r_ok < r_max:
-        raise CalibError(
-            f"kappa = {list(kappa)} makes the distortion non-invertible inside the image: "
-            f"lambda(d) r stops increasing at normalized radius {r_ok:.3f} < {r_max:.3f} (the image corner)"
-        )
+    r_ok = max_invertible_radius(kappa, limit)
     f_ok, _ = _f_and_slope(np.array([r_ok]), kappa)
+    if r_max is not None or np.any(r_ideal > f_ok[0]):
+        # f's turning point may lie beyond the first range: look much further.
+        r_ok = max_invertible_radius(kappa, limit * 4.0 + 10.0)
+        if r_max is not None and r_ok < r_max:
+            raise CalibError(
+                f"kappa = {list(kappa)} makes the distortion non-invertible inside the image: "
+                f"lambda(d) r stops increasing at normalized radius {r_ok:.3f} < {r_max:.3f} "
+                "(the image corner)"
+            )
+        f_ok, _ = _f_and_slope(np.array([r_ok]), kappa)
     if np.any(r_ideal > f_ok[0] * (1 + 1e-12)):
         raise CalibError(
             f"kappa = {list(kappa)} cannot produce some points: their ideal radius exceeds the largest "

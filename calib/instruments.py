@@ -181,8 +181,8 @@ def projection_uncertainty_map(params, covariance, distortion_terms: int, depth_
     if C.shape != (len(cols), len(cols)):
         raise ValueError(f"the covariance is {C.shape} but {len(cols)} parameters are named")
     X = back_project(x, distortion_terms, grid_px, depth_mm)
-    _, J = model_and_jacobian(x[None], X, distortion_terms)
-    Jp = J[0][..., cols]                                # (G, 2, k)
+    _, J = model_and_jacobian(x, X, distortion_terms)
+    Jp = J[..., cols]                                   # (G, 2, k)
     # Sigma_p's three distinct entries, a = var u, c = var v, b = cov(u, v): two matrix products
     # (a three-operand einsum and a batched eigvalsh took 1.4 ms of the map's 1.8 for 432 cells).
     JC = (Jp.reshape(-1, len(cols)) @ C).reshape(Jp.shape)  # one (2G, k) product, not G small ones

@@ -6,15 +6,15 @@ into the camera frame (x right, y down, z forward).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-
-from .vectors import cross
+from scipy.spatial.transform import Rotation
 
 __all__ = [
     "matrix_from_rotvec",
     "rotvec_from_matrix",
+    "cross_matrix",
+    "left_jacobian",
+    "matrix_and_left_jacobian",
     "euler_xyz_deg_from_matrix",
     "pose_from_orbit",
     "orthonormality_error",
@@ -22,38 +22,36 @@ __all__ = [
 ]
 
 
+# Below this angle (rad) Rodrigues' coefficients and the left Jacobian's take their Taylor
+# series: a - sin a loses digits to cancellation (the series' next term is a^6 / 362880, far
+# below rounding there).
+_SMALL_ANGLE = 1e-3
+
+
 def matrix_from_rotvec(rotvec: np.ndarray) -> np.ndarray:
-    """Rodrigues' formula: the rotation by |w| radians about w / |w|.
+    """Rodrigues' formula: the rotation by a = |w| radians about w / |w|.
+
+    R = I + (sin a / a) [w]_x + ((1 - cos a) / a^2) [w]_x^2, near a = 0 by the
+    coefficients' series (1 - a^2/6 + a^4/120, 1/2 - a^2/24 + a^4/720). The same
+    matrix as scipy's ``Rotation.from_rotvec(w).as_matrix()`` (a test compares),
+    without its conversions through a quaternion: refine's model asks for it at every
+    evaluation.
 
     Parameters
     ----------
-    rotvec : (3,) array_like
+    rotvec : (3,) or (..., 3) array_like
         Axis times angle, radians.
 
     Returns
     -------
-    (3, 3) ndarray
+    (3, 3) or (..., 3, 3) ndarray
     """
-    w = np.asarray(rotvec, dtype=float)
-    angle = float(np.linalg.norm(w))
-    W = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-    if angle < 1e-12:
-        return np.eye(3) + W
-    return np.eye(3) + np.sin(angle) / angle * W + (1.0 - np.cos(angle)) / angle**2 * (W @ W)
+    W, (c0, c1, _) = _cross_matrix_and_coefficients(rotvec)
+    return np.eye(3) + c0 * W + c1 * (W @ W)
 
 
 def rotvec_from_matrix(R: np.ndarray) -> np.ndarray:
-    """The inverse of :func:`matrix_from_rotvec` (angle in [0, pi]), by way of the unit quaternion.
-
-    The quaternion (x, y, z, w) is read from the largest of R's diagonal
-    entries and its trace (Markley's choice: the one component that cannot be
-    small, then the others from sums and differences of off-diagonal pairs),
-    normalized, and taken with w >= 0; then angle = 2 atan2(|(x, y, z)|, w) and
-    w_vec = angle (x, y, z) / sin(angle / 2), with the series of
-    angle / sin(angle / 2) below 1e-3 rad. That is scipy's
-    ``Rotation.from_matrix(R).as_rotvec()`` to rounding (a test compares), in
-    plain floats for one matrix: 4 us instead of scipy's 45 (the lab asks a
-    few times per update).
+    """The inverse of :func:`matrix_from_rotvec`, angle in [0, pi] (by scipy).
 
     Parameters
     ----------
@@ -65,22 +63,57 @@ def rotvec_from_matrix(R: np.ndarray) -> np.ndarray:
     (3,) ndarray
         Axis times angle, radians.
     """
-    m = np.asarray(R, dtype=float).tolist()
-    trace = m[0][0] + m[1][1] + m[2][2]
-    diagonal = (m[0][0], m[1][1], m[2][2])
-    if trace >= max(diagonal):
-        q = [m[2][1] - m[1][2], m[0][2] - m[2][0], m[1][0] - m[0][1], 1.0 + trace]
-    else:
-        i = diagonal.index(max(diagonal))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        q = [0.0, 0.0, 0.0, m[k][j] - m[j][k]]
-        q[i], q[j], q[k] = 1.0 - trace + 2.0 * m[i][i], m[j][i] + m[i][j], m[k][i] + m[i][k]
-    norm = math.sqrt(sum(c * c for c in q))
-    sign = -1.0 if q[3] < 0 else 1.0  # the angle in [0, pi]
-    x, y, z, w = (sign * c / norm for c in q)
-    angle = 2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), w)
-    scale = 2.0 + angle**2 / 12.0 + 7.0 * angle**4 / 2880.0 if angle <= 1e-3 else angle / math.sin(angle / 2.0)
-    return np.array([scale * x, scale * y, scale * z])
+    return Rotation.from_matrix(np.asarray(R, dtype=float)).as_rotvec()
+
+
+def _cross_matrix_and_coefficients(rotvec):
+    """[w]_x and sin a / a, (1 - cos a) / a^2, (a - sin a) / a^3 (a = |w|), shaped (..., 1, 1).
+
+    Near a = 0 the coefficients' series; 1 - cos a = 2 sin^2(a/2) has no cancellation.
+    """
+    w = np.asarray(rotvec, dtype=float)
+    a = np.linalg.norm(w, axis=-1)
+    small = a < _SMALL_ANGLE
+    b = np.where(small, 1.0, a)  # a where the closed forms are used
+    c0 = np.where(small, 1.0 - a**2 / 6.0 + a**4 / 120.0, np.sin(b) / b)
+    c1 = np.where(small, 0.5 - a**2 / 24.0 + a**4 / 720.0, 2.0 * np.sin(b / 2) ** 2 / b**2)
+    c2 = np.where(small, 1.0 / 6.0 - a**2 / 120.0 + a**4 / 5040.0, (b - np.sin(b)) / b**3)
+    return cross_matrix(w), tuple(c[..., None, None] for c in (c0, c1, c2))
+
+
+def cross_matrix(v: np.ndarray) -> np.ndarray:
+    """[v]_x, the matrix with [v]_x a = v x a, for a (3,) vector or a stack (..., 3)."""
+    v = np.asarray(v, dtype=float)
+    zero = np.zeros(v.shape[:-1])
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    rows = [zero, -z, y, z, zero, -x, -y, x, zero]
+    return np.stack(rows, axis=-1).reshape(v.shape + (3,))
+
+
+def left_jacobian(rotvec: np.ndarray) -> np.ndarray:
+    """J_l(w), with exp([w + dw]_x) = exp([J_l(w) dw]_x) exp([w]_x) to first order.
+
+    J_l = I + (1 - cos a) / a^2 [w]_x + (a - sin a) / a^3 [w]_x^2, a = |w|; near a = 0
+    the coefficients' series (1/2 - a^2/24 + a^4/720, 1/6 - a^2/120 + a^4/5040).
+    So d(R X) / dw = -[R X]_x J_l(w) for R = exp([w]_x).
+
+    Parameters
+    ----------
+    rotvec : (3,) or (..., 3) array_like
+
+    Returns
+    -------
+    (3, 3) or (..., 3, 3) ndarray
+    """
+    W, (_, c1, c2) = _cross_matrix_and_coefficients(rotvec)
+    return np.eye(3) + c1 * W + c2 * (W @ W)
+
+
+def matrix_and_left_jacobian(rotvec: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`matrix_from_rotvec` and :func:`left_jacobian` together, from one [w]_x and [w]_x^2."""
+    W, (c0, c1, c2) = _cross_matrix_and_coefficients(rotvec)
+    W2 = W @ W
+    return np.eye(3) + c0 * W + c1 * W2, np.eye(3) + c1 * W + c2 * W2
 
 
 def euler_xyz_deg_from_matrix(R: np.ndarray) -> np.ndarray:
@@ -88,8 +121,6 @@ def euler_xyz_deg_from_matrix(R: np.ndarray) -> np.ndarray:
 
     ``R = Rz(c) @ Ry(b) @ Rx(a)``; returns (a, b, c).
     """
-    from scipy.spatial.transform import Rotation
-
     return Rotation.from_matrix(nearest_rotation(R)).as_euler("xyz", degrees=True)
 
 
@@ -137,15 +168,15 @@ def pose_from_orbit(
     e1 = np.asarray(forward_world, dtype=float)
     e1 = e1 - (e1 @ up) * up
     e1 /= np.linalg.norm(e1)
-    e2 = cross(up, e1)
+    e2 = np.cross(up, e1)
     direction = np.cos(el) * (np.cos(az) * e1 + np.sin(az) * e2) + np.sin(el) * up
     center = target + distance_mm * direction
     z = -direction
-    x = cross(z, up)
+    x = np.cross(z, up)
     if np.linalg.norm(x) < 1e-9:  # looking straight along up: any x will do
-        x = cross(z, e1)
+        x = np.cross(z, e1)
     x /= np.linalg.norm(x)
-    y = cross(z, x)
+    y = np.cross(z, x)
     c, s = np.cos(roll), np.sin(roll)
     R_roll = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
     R_cam_world = R_roll @ np.stack([x, y, z])

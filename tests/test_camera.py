@@ -109,21 +109,3 @@ def test_corner_radius_is_eq_18_at_the_farthest_corner():
     corners = np.array([[0, 0], [768, 0], [0, 576], [768, 576]]) - [372.0, 277.0]
     expected = np.sqrt(np.max(corners[:, 0] ** 2 / 970.0**2 + corners[:, 1] ** 2 / 963.0**2))
     assert cam.corner_radius() == pytest.approx(expected, rel=1e-12)
-
-
-def test_a_pickled_camera_leaves_its_cache_behind():
-    """What a compute worker sends back: the camera, not the Jacobians kept with it (rebuilt where needed)."""
-    import pickle
-
-    from calib.methods import refine
-    from scenes import load_scene
-
-    X = load_scene("two-faces").points_world_mm
-    cam = Camera(alpha=900.0, beta=880.0, u0=384.0, v0=288.0, R_cam_world=np.eye(3),
-                 t_cam_world_mm=[0.0, 0.0, 900.0], kappa=(-0.1,))
-    bare = len(pickle.dumps(cam))
-    J = refine.jacobian_at(cam, X, 1)
-    assert cam._cache and len(pickle.dumps(cam)) < bare + 1000 < J.nbytes
-    back = pickle.loads(pickle.dumps(cam))
-    assert back._cache == {} and back.parameters() == cam.parameters()
-    np.testing.assert_array_equal(refine.jacobian_at(back, X, 1), J)

@@ -47,7 +47,7 @@ def monte_carlo(setup):
         derivation = refine.solve(Xu, uv, distortion_terms=Q)
         first = first or derivation
         params = refine.params_from_camera(derivation.estimate.camera, Q)
-        reprojections.append(refine.model_and_jacobian(params[None], Xg, Q, jacobian=False)[0][0])
+        reprojections.append(refine.model_and_jacobian(params, Xg, Q, jacobian=False)[0])
     dev = np.array(reprojections) - np.mean(reprojections, axis=0)
     cov = np.einsum("tgi,tgj->gij", dev, dev) / (TRIALS - 1)
     return np.sqrt(np.linalg.eigvalsh(cov)[:, -1]), first
@@ -57,8 +57,8 @@ def test_back_project_inverts_the_model(setup):
     rig, camera, X, truth, grid = setup
     depth = np.linspace(300.0, 900.0, len(grid))
     Xw = back_project(truth, Q, grid, depth)
-    pixels, _ = refine.model_and_jacobian(truth[None], Xw, Q, jacobian=False)
-    np.testing.assert_allclose(pixels[0], grid, atol=1e-9)
+    pixels, _ = refine.model_and_jacobian(truth, Xw, Q, jacobian=False)
+    np.testing.assert_allclose(pixels, grid, atol=1e-9)
     np.testing.assert_allclose(camera.to_camera(Xw)[:, 2], depth, rtol=1e-12)
     np.testing.assert_allclose(camera.project(Xw)[0], grid, atol=1e-6)  # the library's own projection agrees
 
@@ -67,8 +67,8 @@ def test_uncertainty_map_matches_monte_carlo_at_the_truth(setup, monte_carlo):
     """The Cramer-Rao covariance at the truth, propagated, against the spread of refine's reprojections."""
     _, _, X, truth, grid = setup
     mc, _ = monte_carlo
-    _, J = refine.model_and_jacobian(truth[None], X, Q)
-    C = predicted_covariance(J[0].reshape(2 * len(X), -1), SIGMA_PX)
+    _, J = refine.model_and_jacobian(truth, X, Q)
+    C = predicted_covariance(J.reshape(2 * len(X), -1), SIGMA_PX)
     predicted = projection_uncertainty_map(truth, C, Q, rig_depth_mm(truth, X), grid)
     ratio = predicted / mc
     assert np.all(np.abs(ratio - 1.0) < MAP_TOLERANCE), (ratio.min(), ratio.max())
@@ -89,8 +89,8 @@ def test_uncertainty_map_from_an_estimate_matches_monte_carlo(setup, monte_carlo
 
 def test_uncertainty_map_modes_and_fixed_parameters(setup):
     _, _, X, truth, grid = setup
-    _, J = refine.model_and_jacobian(truth[None], X, Q)
-    C = predicted_covariance(J[0].reshape(2 * len(X), -1), SIGMA_PX)
+    _, J = refine.model_and_jacobian(truth, X, Q)
+    C = predicted_covariance(J.reshape(2 * len(X), -1), SIGMA_PX)
     depth = rig_depth_mm(truth, X)
     worst = projection_uncertainty_map(truth, C, Q, depth, grid, mode="max")
     rms = projection_uncertainty_map(truth, C, Q, depth, grid, mode="rms")
@@ -141,8 +141,8 @@ def _alpha_tz_correlation(distance_mm: float) -> float:
                     R_cam_world=R, t_cam_world_mm=t, width_px=intr["width_px"], height_px=intr["height_px"])
     q = 2
     x = refine.params_from_camera(camera, q)
-    _, J = refine.model_and_jacobian(x[None], rig.points_world_mm, q)
-    corr = correlation_matrix(predicted_covariance(J[0].reshape(-1, 11 + q), SIGMA_PX))
+    _, J = refine.model_and_jacobian(x, rig.points_world_mm, q)
+    corr = correlation_matrix(predicted_covariance(J.reshape(-1, 11 + q), SIGMA_PX))
     names = refine.parameter_names(q)
     np.testing.assert_allclose(np.diag(corr), 1.0)
     return float(corr[names.index("alpha"), names.index("tz")])

@@ -42,9 +42,9 @@ def test_rim_integral_agrees_with_the_disk_integral(kappa):
     X, N = _dots()
     q = len(kappa)
     exact_bias = exact_centroid_px(cam, X, N, RADIUS_MM) - cam.project(X)[0]
-    offsets, _ = centroid_offsets(params_from_camera(cam, q)[None], X, N, RADIUS_MM, q, jacobian=False)
+    offsets, _ = centroid_offsets(params_from_camera(cam, q), X, N, RADIUS_MM, q, jacobian=False)
     assert np.abs(exact_bias).max() > 0.01  # a bias worth modelling
-    assert np.abs(offsets[0] - exact_bias).max() < AGREE_PX
+    assert np.abs(offsets - exact_bias).max() < AGREE_PX
 
 
 def test_without_distortion_the_centroid_is_the_center_of_the_image_conic():
@@ -66,7 +66,7 @@ def test_a_disk_facing_the_camera_has_no_bias():
     cam = Camera(alpha=900.0, beta=900.0, u0=380.0, v0=290.0, R_cam_world=np.eye(3),
                  t_cam_world_mm=np.array([0.0, 0.0, 500.0]))
     X = np.array([[80.0, -60.0, 0.0], [0.0, 0.0, 0.0]])
-    offsets, _ = centroid_offsets(params_from_camera(cam, 0)[None], X, [[0, 0, 1.0]] * 2, RADIUS_MM, 0)
+    offsets, _ = centroid_offsets(params_from_camera(cam, 0), X, [[0, 0, 1.0]] * 2, RADIUS_MM, 0)
     assert np.abs(offsets).max() < 1e-10
 
 
@@ -74,26 +74,15 @@ def test_offset_jacobian_matches_central_differences():
     cam = _camera((-0.25, 0.08))
     X, N = _dots()
     x = params_from_camera(cam, 2)
-    _, J = centroid_offsets(x[None], X, N, RADIUS_MM, 2)
+    _, J = centroid_offsets(x, X, N, RADIUS_MM, 2)
     for i, name in enumerate(parameter_names(2)):
         h = 1e-6 * max(1.0, abs(x[i]))
         up, down = x.copy(), x.copy()
         up[i] += h
         down[i] -= h
-        numeric = (centroid_offsets(up[None], X, N, RADIUS_MM, 2, jacobian=False)[0]
-                   - centroid_offsets(down[None], X, N, RADIUS_MM, 2, jacobian=False)[0]) / (2 * h)
+        numeric = (centroid_offsets(up, X, N, RADIUS_MM, 2, jacobian=False)[0]
+                   - centroid_offsets(down, X, N, RADIUS_MM, 2, jacobian=False)[0]) / (2 * h)
         assert np.abs(J[..., i] - numeric).max() < 1e-6 * max(1.0, np.abs(numeric).max()), name
-
-
-def test_offsets_are_batched_over_parameter_vectors():
-    X, N = _dots()
-    cams = [_camera((-0.2,)), _camera((0.1,), azimuth_deg=30.0)]
-    params = np.stack([params_from_camera(c, 1) for c in cams])
-    together, J = centroid_offsets(params, X, N, RADIUS_MM, 1)
-    for k, p in enumerate(params):
-        alone, J_alone = centroid_offsets(p[None], X, N, RADIUS_MM, 1)
-        assert np.allclose(together[k], alone[0], atol=1e-12)
-        assert np.allclose(J[k], J_alone[0], atol=1e-12)
 
 
 def test_boundary_centroid_of_an_ellipse_and_its_orientation():

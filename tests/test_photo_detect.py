@@ -112,14 +112,14 @@ def test_dots_on_a_plate_facing_away_are_not_drawn(rig, truth):
 def _fit(X, N, uv, x0, q, corrected: bool) -> np.ndarray:
     """Least squares on refine's model, plus the circle offsets when corrected (analytic Jacobian)."""
     def fun(x):
-        pixels, _ = refine.model_and_jacobian(x[None], X, q, jacobian=False)
-        offsets = centroid_offsets(x[None], X, N, RADIUS_MM, q, jacobian=False)[0] if corrected else 0.0
-        return (pixels[0] + offsets - uv).ravel()
+        pixels, _ = refine.model_and_jacobian(x, X, q, jacobian=False)
+        offsets = centroid_offsets(x, X, N, RADIUS_MM, q, jacobian=False)[0] if corrected else 0.0
+        return (pixels + offsets - uv).ravel()
 
     def jac(x):
-        _, J = refine.model_and_jacobian(x[None], X, q)
-        J_off = centroid_offsets(x[None], X, N, RADIUS_MM, q)[1] if corrected else 0.0
-        return (J[0] + J_off).reshape(2 * len(X), -1)
+        _, J = refine.model_and_jacobian(x, X, q)
+        J_off = centroid_offsets(x, X, N, RADIUS_MM, q)[1] if corrected else 0.0
+        return (J + J_off).reshape(2 * len(X), -1)
 
     return least_squares(fun, x0, jac=jac, method="trf", x_scale="jac", ftol=1e-12, xtol=1e-12, gtol=1e-12).x
 

@@ -90,45 +90,25 @@ def test_jacobian_matches_central_differences():
     X = load_scene("two-faces").points_world_mm[::7]
     q = 3
     x = refine.params_from_camera(truth, q)
-    _, J = refine.model_and_jacobian(x[None], X, q)
+    _, J = refine.model_and_jacobian(x, X, q)
     for j, name in enumerate(refine.parameter_names(q)):
         h = 1e-6 * max(abs(x[j]), 1.0)
         up, down = x.copy(), x.copy()
         up[j] += h
         down[j] -= h
-        fd = (refine.model_and_jacobian(up[None], X, q, jacobian=False)[0]
-              - refine.model_and_jacobian(down[None], X, q, jacobian=False)[0]) / (2 * h)
+        fd = (refine.model_and_jacobian(up, X, q, jacobian=False)[0]
+              - refine.model_and_jacobian(down, X, q, jacobian=False)[0]) / (2 * h)
         scale = np.abs(fd).max()
         assert scale > 0, name
-        np.testing.assert_allclose(J[0, ..., j], fd[0], atol=1e-6 * scale, err_msg=name)
-
-
-def test_left_jacobian_near_zero_and_large_angles():
-    """J_l's series branch and closed form agree across the switch; at 170 degrees, against differences.
-
-    exp([w + h e_j]) exp([w])^T = exp([h J_l(w) e_j]) to first order in h.
-    """
-    from scipy.spatial.transform import Rotation
-
-    from calib.methods.refine import _left_jacobian
-
-    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
-    below, above = _left_jacobian(axis * 1e-3 * (1 - 1e-15)), _left_jacobian(axis * 1e-3 * (1 + 1e-15))
-    np.testing.assert_allclose(below, above, rtol=0, atol=1e-15)
-    w = axis * np.radians(170.0)
-    h = 1e-6
-    fd = np.column_stack([
-        (Rotation.from_rotvec(w + h * e) * Rotation.from_rotvec(w - h * e).inv()).as_rotvec() / (2 * h)
-        for e in np.eye(3)])
-    np.testing.assert_allclose(_left_jacobian(w), fd, atol=1e-8)
+        np.testing.assert_allclose(J[..., j], fd, atol=1e-6 * scale, err_msg=name)
 
 
 def test_model_is_camera_project():
     """The normalized-coordinate model reproduces Camera.project (distortion solved in pixels)."""
     truth = _camera(kappa=(-0.25, 0.08), theta_deg=88.0)
     X = load_scene("corner").points_world_mm
-    ours, _ = refine.model_and_jacobian(refine.params_from_camera(truth, 2)[None], X, 2, jacobian=False)
-    np.testing.assert_allclose(ours[0], truth.project(X)[0], atol=1e-9)
+    ours, _ = refine.model_and_jacobian(refine.params_from_camera(truth, 2), X, 2, jacobian=False)
+    np.testing.assert_allclose(ours, truth.project(X)[0], atol=1e-9)
 
 
 def test_optimum_is_a_minimum():
@@ -139,13 +119,13 @@ def test_optimum_is_a_minimum():
     uv = truth.project(X)[0] + 0.3 * rng.standard_normal((len(X), 2))
     d = solve("refine", X, uv)
     x = refine.params_from_camera(d.estimate.camera, 2)
-    cost0 = np.sum((refine.model_and_jacobian(x[None], X, 2, jacobian=False)[0][0] - uv) ** 2)
+    cost0 = np.sum((refine.model_and_jacobian(x, X, 2, jacobian=False)[0] - uv) ** 2)
     sigma = d.estimate.sigma
     for j, name in enumerate(refine.parameter_names(2)):
         for sign in (1, -1):
             y = x.copy()
             y[j] += sign * 0.5 * sigma[name]
-            cost = np.sum((refine.model_and_jacobian(y[None], X, 2, jacobian=False)[0][0] - uv) ** 2)
+            cost = np.sum((refine.model_and_jacobian(y, X, 2, jacobian=False)[0] - uv) ** 2)
             assert cost > cost0, name
 
 
@@ -317,7 +297,7 @@ def test_a_far_noisy_camera_converges_to_minpacks_minimum():
     x = refine.params_from_camera(d.estimate.camera, 2)
 
     def residuals(p):
-        return (refine.model_and_jacobian(p[None], X, 2, jacobian=False)[0][0] - uv).ravel()
+        return (refine.model_and_jacobian(p, X, 2, jacobian=False)[0] - uv).ravel()
 
     best = least_squares(residuals, x, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, x_scale="jac")
     assert 0.5 * np.sum(residuals(x) ** 2) <= best.cost * (1 + 1e-9)

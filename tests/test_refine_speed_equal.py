@@ -1,8 +1,8 @@
-"""The refine model's fast paths give the same numbers as the plain ones.
+"""The refine model's fast path (calib.study.batched_refine) gives the plain model's numbers.
 
 - a stack of trials gives each trial's pixels and Jacobian to the last bit, whatever the others do
-  (a tiny rotation, points behind the camera, a kappa Newton cannot invert, no kappa);
-- [v]_x from the generators is the cross product;
+  (a tiny rotation, points behind the camera, a kappa that cannot produce the points, no kappa),
+  and those of the plain model (:func:`calib.methods.refine.model_and_jacobian`) to rounding;
 - the concave branch of the positivity test never claims f' > 0 where f' has a root.
 """
 
@@ -12,6 +12,7 @@ import numpy as np
 
 from calib.distortion import _positive_on_unit_interval, max_invertible_radius
 from calib.methods import refine
+from calib.study import batched_refine
 
 
 def _stack(rng: np.random.Generator, q: int) -> np.ndarray:
@@ -27,25 +28,26 @@ def _stack(rng: np.random.Generator, q: int) -> np.ndarray:
     return x
 
 
-def test_a_stack_of_trials_equals_each_trial_alone():
+def test_a_stack_of_trials_equals_each_trial_alone_and_the_plain_model():
     rng = np.random.default_rng(7)
     X = rng.uniform(-100.0, 100.0, (40, 3))
     for q in range(4):
         x = _stack(rng, q)
-        pixels, J = refine.model_and_jacobian(x, X, q)
+        pixels, J = batched_refine.model_and_jacobian(x, X, q)
         assert np.isnan(pixels[2]).any() and not np.isnan(pixels[0]).any()
         assert np.isnan(pixels[3]).all() == (q > 0)
         for k in range(len(x)):
-            alone, J_alone = refine.model_and_jacobian(x[k:k + 1], X, q)
+            alone, J_alone = batched_refine.model_and_jacobian(x[k:k + 1], X, q)
             np.testing.assert_array_equal(pixels[k], alone[0])
             np.testing.assert_array_equal(J[k], J_alone[0])
-        np.testing.assert_array_equal(refine.model_and_jacobian(x, X, q, jacobian=False)[0], pixels)
-
-
-def test_skew_is_the_cross_product():
-    rng = np.random.default_rng(8)
-    v, a = rng.standard_normal((6, 3)), rng.standard_normal((6, 3))
-    np.testing.assert_allclose(np.einsum("tij,tj->ti", refine._skew(v), a), np.cross(v, a), rtol=1e-15, atol=1e-15)
+            plain, J_plain = refine.model_and_jacobian(x[k], X, q)
+            np.testing.assert_array_equal(np.isnan(plain), np.isnan(pixels[k]))
+            np.testing.assert_allclose(pixels[k], plain, rtol=1e-13, atol=1e-10)
+            if not np.isnan(plain).any():
+                scale = np.abs(J_plain).max(axis=(0, 1))
+                np.testing.assert_allclose(J[k], J_plain, rtol=0, atol=1e-12 * scale.max())
+        np.testing.assert_array_equal(
+            batched_refine.model_and_jacobian(x, X, q, jacobian=False)[0], pixels)
 
 
 def test_the_concave_positivity_branch_never_hides_a_root():

@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from calib.rotation import (euler_xyz_deg_from_matrix, matrix_from_rotvec, nearest_rotation, orthonormality_error,
-                            pose_from_orbit, rotvec_from_matrix)
+from calib.rotation import (cross_matrix, euler_xyz_deg_from_matrix, left_jacobian, matrix_from_rotvec,
+                            nearest_rotation, orthonormality_error, pose_from_orbit, rotvec_from_matrix)
 
 PROPERTY = settings(max_examples=80, deadline=None)
 rotvecs = st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3).map(np.array)
@@ -89,14 +89,36 @@ def test_orthonormality_error():
     assert orthonormality_error(np.diag([1.0, 1.0, 1.01])) == pytest.approx(0.0201)
 
 
-@settings(max_examples=300, deadline=None)
-@given(unit_vectors, st.one_of(st.floats(0.0, 1e-3), st.floats(1e-3, np.pi), st.floats(np.pi - 1e-6, np.pi)),
-       st.floats(0.0, 1e-6))
-def test_rotvec_from_matrix_is_scipys(axis, angle, noise):
-    """The quaternion path gives scipy's rotation vector to rounding: tiny angles, near pi, a noisy linear R's nearest."""
-    R = nearest_rotation(Rotation.from_rotvec(axis * angle).as_matrix() + noise * np.outer(axis, axis[::-1]))
-    w, expected = rotvec_from_matrix(R), Rotation.from_matrix(R).as_rotvec()
-    if np.pi - np.linalg.norm(expected) < 1e-6:  # w and -w are the same rotation at pi
-        assert np.allclose(w, expected, atol=1e-9) or np.allclose(w, -expected, atol=1e-9)
-    else:
-        np.testing.assert_allclose(w, expected, rtol=1e-12, atol=1e-15)
+@PROPERTY
+@given(rotvecs)
+def test_matrix_from_rotvec_on_a_stack_is_each_alone(w):
+    """Rodrigues on a stack (..., 3), small angles among them, is each vector's own rotation."""
+    stack = np.stack([w, w * 1e-4, -w, np.zeros(3)])
+    R = matrix_from_rotvec(stack)
+    for k, v in enumerate(stack):
+        np.testing.assert_allclose(R[k], Rotation.from_rotvec(v).as_matrix(), atol=1e-12)
+
+
+def test_cross_matrix_is_the_cross_product():
+    rng = np.random.default_rng(8)
+    v, a = rng.standard_normal((6, 3)), rng.standard_normal((6, 3))
+    np.testing.assert_allclose(np.einsum("tij,tj->ti", cross_matrix(v), a), np.cross(v, a),
+                               rtol=1e-15, atol=1e-15)
+
+
+def test_left_jacobian_near_zero_and_large_angles():
+    """J_l's series branch and closed form agree across the switch; at 170 degrees, against differences.
+
+    exp([w + h e_j]) exp([w])^T = exp([h J_l(w) e_j]) to first order in h.
+    """
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    below = left_jacobian(axis * 1e-3 * (1 - 1e-15))
+    above = left_jacobian(axis * 1e-3 * (1 + 1e-15))
+    np.testing.assert_allclose(below, above, rtol=0, atol=1e-15)
+    w = axis * np.radians(170.0)
+    h = 1e-6
+    fd = np.column_stack([
+        (Rotation.from_rotvec(w + h * e) * Rotation.from_rotvec(w - h * e).inv()).as_rotvec() / (2 * h)
+        for e in np.eye(3)])
+    np.testing.assert_allclose(left_jacobian(w), fd, atol=1e-8)
+    np.testing.assert_allclose(left_jacobian(np.stack([w, axis * 1e-4]))[0], left_jacobian(w))

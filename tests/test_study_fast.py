@@ -4,20 +4,23 @@
   vector to 1e-8 up to sign, on random cameras and rigs, and on nearly planar
   rigs through its fall-back to the SVD;
 - the batched m34 least squares equals ``np.linalg.lstsq``;
-- the batched Levenberg-Marquardt equals :func:`calib.methods.refine.solve`.
+- the batched Levenberg-Marquardt (the lab's refine, and the Monte Carlo's on a stack of
+  trials) equals :func:`calib.methods.refine.solve` (least_squares): random cameras, Oulu.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from calib.camera import Camera
 from calib.methods import homogeneous, m34, refine
 from calib.methods.homogeneous import design_matrix
 from calib.rotation import pose_from_orbit
+from calib.errors import CalibError
+from calib.study import batched_refine
 from calib.study.batched import homogeneous_batch, m34_least_squares, refine_batch
 from calib.study.fast_null_vector import null_vector, null_vectors
 from calib.validate import homogeneous as to_h
@@ -106,15 +109,86 @@ def test_batched_m34_least_squares_equals_lstsq(s, sigma_px, seed):
         np.testing.assert_allclose(m[k], raw, rtol=1e-6, atol=1e-8 * np.abs(raw).max())
 
 
-@pytest.mark.parametrize("kappa, fix", [((), ()), ((-0.2,), ()), ((), ("theta",)), ((-0.2, 0.05), ("u0", "v0"))])
+# The fast refine and the plain one reach the same optimum: 1e-8 relative to each of alpha,
+# beta, u0, v0; to |t| for t's entries; to one radian for the angles (theta, the rotation vector)
+# and to one for kappa (dimensionless, of size ~0.1). On a small, ill-conditioned rig a direction
+# the data hardly fix (kappa against the focal length and t_z, 12 points 1 m away) moves the cost
+# by 1e-14 of itself over 1e-7 of a parameter (sigma of u0 16 px): there two optimizers stopped
+# at their tolerances agree to EQUAL_REFINE_SIGMA of its standard deviation instead.
+EQUAL_REFINE = 1e-8
+EQUAL_REFINE_SIGMA = 1e-4
+
+
+def _refine_scale(x: np.ndarray) -> np.ndarray:
+    scale = np.ones_like(x)
+    scale[[0, 1, 3, 4]] = np.abs(x[[0, 1, 3, 4]])
+    scale[8:11] = np.linalg.norm(x[8:11])
+    return scale
+
+
+def _assert_same_refine(fast, plain, q, *, sigma_too: bool = True):
+    x_fast = refine.params_from_camera(fast.estimate.camera, q)
+    x_plain = refine.params_from_camera(plain.estimate.camera, q)
+    allowed = EQUAL_REFINE * _refine_scale(x_plain)
+    if sigma_too:
+        sigma = np.array([plain.estimate.sigma.get(k, 0.0) for k in refine.parameter_names(q)])
+        allowed = np.maximum(allowed, EQUAL_REFINE_SIGMA * sigma)
+    np.testing.assert_array_less(np.abs(x_fast - x_plain), allowed)
+    assert fast.estimate.rms_px == pytest.approx(plain.estimate.rms_px, rel=1e-10)
+    assert fast.estimate.sigma_names == plain.estimate.sigma_names
+    for name in plain.estimate.sigma_names:
+        assert fast.estimate.sigma[name] == pytest.approx(plain.estimate.sigma[name], rel=1e-4)
+
+
+@PROPERTY
+@given(s=scenarios(min_points=20), kappa=st.sampled_from([(), (-0.2,), (-0.25, 0.08), (0.1, -0.05, 0.01)]),
+       fix=st.sampled_from([(), ("theta",), ("u0", "v0")]), sigma_px=st.sampled_from([0.05, 0.1, 0.3]),
+       seed=st.integers(0, 2**16))
+def test_the_labs_refine_equals_the_plain_one_on_random_cameras(s, kappa, fix, sigma_px, seed):
+    """batched_refine.solve (the lab's path) and refine.solve (least_squares) on one noisy image.
+
+    Where the plain fit is a proper one (RMS within twice the noise: the minimum near the truth,
+    not a far local one, which two optimizers need not share) and kappa is determined.
+    """
+    camera = s.camera.replace(kappa=kappa)
+    q = len(kappa)
+    try:
+        uv = camera.project(s.points_world_mm)[0]
+    except CalibError:  # this kappa is not invertible over this camera's image
+        return
+    uv = uv + sigma_px * np.random.default_rng(seed).standard_normal(uv.shape)
+    try:
+        plain = refine.solve(s.points_world_mm, uv, distortion_terms=q, fix=fix)
+    except CalibError:
+        return
+    assume(plain.estimate.rms_px < 2.0 * np.sqrt(2.0) * sigma_px)
+    # kappa seen at all: a far, long-focal camera sees the rig within d^2 ~ 1e-3, where kappa's
+    # valley is flat over whole units and Levenberg-Marquardt creeps (either may stop early).
+    assume(all(plain.estimate.sigma.get(f"kappa{p}", 0.0) < 0.1 for p in range(1, q + 1)))
+    fast = batched_refine.solve("refine", s.points_world_mm, uv, distortion_terms=q, fix=fix)
+    _assert_same_refine(fast, plain, q)
+
+
+@pytest.mark.oulu
+@pytest.mark.parametrize("q, fix", [(0, ("theta",)), (1, ()), (2, ()), (3, ()), (2, ("u0", "v0"))])
+def test_the_labs_refine_equals_the_plain_one_on_oulu(oulu, q, fix):
+    X, uv = oulu.points_world_mm, oulu.pixels_px
+    plain = refine.solve(X, uv, distortion_terms=q, fix=fix)
+    fast = batched_refine.solve("refine", X, uv, distortion_terms=q, fix=fix)
+    _assert_same_refine(fast, plain, q, sigma_too=False)  # 491 points: 1e-8 relative, no less
+
+
+@pytest.mark.parametrize("kappa, fix", [((), ()), ((-0.2,), ()), ((), ("theta",)),
+                                        ((-0.2, 0.05), ("u0", "v0"))])
 def test_refine_batch_equals_refine_solve(kappa, fix):
-    """The batched Levenberg-Marquardt reaches refine.solve's optimum on the same trials (1e-6 relative)."""
+    """The batched Levenberg-Marquardt on a stack of trials reaches refine.solve's optimum on each."""
     rig = load_scene("corner")
     camera = rig.default_camera(kappa=kappa)
     X = rig.points_world_mm
     q = len(kappa)
     uv = camera.project(X)[0] + 0.8 * np.random.default_rng(3).standard_normal((6, len(X), 2))
-    starts = np.stack([refine.params_from_camera(homogeneous.solve(X, pixels).estimate.camera, q) for pixels in uv])
+    starts = np.stack([refine.params_from_camera(homogeneous.solve(X, pixels).estimate.camera, q)
+                       for pixels in uv])
     free = refine.free_mask(fix, q)
     if "theta" in fix:
         starts[:, 2] = np.pi / 2
@@ -123,14 +197,9 @@ def test_refine_batch_equals_refine_solve(kappa, fix):
     for k, pixels in enumerate(uv):
         d = refine.solve(X, pixels, distortion_terms=q, fix=fix)
         xs = refine.params_from_camera(d.estimate.camera, q)
-        # 1e-6 relative: to each of alpha, beta, u0, v0; to |t| for t's entries; to one radian for the
-        # angles (theta, the rotation vector) and to one for kappa; or, for a parameter the data hardly
-        # fix (kappa2 on this rig: sigma 0.6), 1e-4 of its standard deviation (the costs agree to 1e-14).
-        scale = np.ones_like(xs)
-        scale[[0, 1, 3, 4]] = np.abs(xs[[0, 1, 3, 4]])
-        scale[8:11] = np.linalg.norm(xs[8:11])
         sigma = np.array([d.estimate.sigma.get(name, 0.0) for name in refine.parameter_names(q)])
-        np.testing.assert_array_less(np.abs(x[k] - xs), np.maximum(1e-6 * scale, 1e-4 * sigma))
+        allowed = np.maximum(EQUAL_REFINE * _refine_scale(xs), EQUAL_REFINE_SIGMA * sigma)
+        np.testing.assert_array_less(np.abs(x[k] - xs), allowed)
         np.testing.assert_array_equal(x[k, ~free], xs[~free])
 
 

@@ -29,7 +29,8 @@ import numpy as np
 from calib.conventions import mirror_world, pixels_in_axes
 from calib.errors import CalibError
 from calib.influence import diagnose
-from calib.methods import METHODS, solve
+from calib.methods import METHODS
+from calib.study.batched_refine import solve  # the methods by name; refine's fit by the fast path
 from calib.observations import observe
 from calib.pointsfile import PointsFile
 from scenes import Rig, load_scene

@@ -3,8 +3,8 @@
 - :mod:`calib.methods.homogeneous`: eqs. (1)-(9), P m = 0 by SVD.
 - :mod:`calib.methods.m34`: eqs. (10)-(16), m34 = 1 and least squares.
 - :mod:`calib.methods.radial`: eqs. (17)-(28), radial alignment, then kappa.
-- :mod:`calib.methods.refine`: every parameter by Levenberg-Marquardt on the
-  pixel error (after eq. 18).
+- :mod:`calib.methods.refine`: every parameter by nonlinear least squares on the
+  pixel error (after eq. 18), scipy's least_squares.
 
 Each module's ``solve(points_world_mm, pixels_px, *, labels=None,
 image_size_px=(W, H), **its_own_options)`` validates its input and raises
@@ -27,7 +27,7 @@ from ..derivation import Derivation
 from ..errors import CalibError
 from . import homogeneous, m34, radial, refine
 
-__all__ = ["Method", "METHODS", "solve"]
+__all__ = ["Method", "METHODS", "solve", "check_options"]
 
 # Every method's solve takes these beside its own options.
 COMMON_OPTIONS = ("labels", "image_size_px")
@@ -76,8 +76,8 @@ METHODS: dict[str, Method] = {m.name: m for m in (
 )}
 
 
-def solve(method: str, points_world_mm, pixels_px, **options) -> Derivation:
-    """Run ``method`` by name (see :data:`METHODS`) with its ``options``.
+def check_options(method: str, options) -> Method:
+    """The registry's entry of ``method``, once each of ``options`` is one it takes.
 
     Raises
     ------
@@ -95,4 +95,15 @@ def solve(method: str, points_world_mm, pixels_px, **options) -> Derivation:
             takes = ", ".join(entry.options) or "none"
             raise CalibError(f"the {method} method does not take the parameter {name} "
                              f"(its parameters: {takes})", parameter=name)
-    return entry.solve(points_world_mm, pixels_px, **options)
+    return entry
+
+
+def solve(method: str, points_world_mm, pixels_px, **options) -> Derivation:
+    """Run ``method`` by name (see :data:`METHODS`) with its ``options``.
+
+    Raises
+    ------
+    CalibError
+        As :func:`check_options`, and whatever the method raises.
+    """
+    return check_options(method, options).solve(points_world_mm, pixels_px, **options)

@@ -7,7 +7,8 @@ refine method needs inside its least squares, in the methods layer so that
 refine can use it: the rim points (:func:`boundary_points_world`), the
 centroid of a region from its rim by Green's theorem
 (:func:`boundary_centroid`), and the offset centroid - projected center with
-its Jacobian (:func:`centroid_offsets`), through refine's model.
+its Jacobian (:func:`centroid_offsets`), through a projection it is given
+(refine passes its model).
 """
 
 from __future__ import annotations
@@ -15,8 +16,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import CalibError
-from ..vectors import cross
-from .refine import model_and_jacobian
 
 __all__ = ["plate_basis", "boundary_points_world", "boundary_centroid", "centroid_offsets",
            "DEFAULT_BOUNDARY_POINTS"]
@@ -52,9 +51,9 @@ def plate_basis(normals_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n = n / length[:, None]
     # Cross with the world axis least aligned with n: never parallel to it.
     helper = np.eye(3)[np.argmin(np.abs(n), axis=1)]
-    a = cross(helper, n)
+    a = np.cross(helper, n)
     a /= np.linalg.norm(a, axis=1)[:, None]
-    return a, cross(n, a)
+    return a, np.cross(n, a)
 
 
 def boundary_points_world(centers_world_mm, normals_world, radius_mm: float, n_points: int) -> np.ndarray:
@@ -134,52 +133,49 @@ def boundary_centroid(vertices: np.ndarray, *, gradient: bool = False):
     return centroid, G
 
 
-def centroid_offsets(params: np.ndarray, centers_world_mm, normals_world, radius_mm: float,
-                     distortion_terms: int, *, n_boundary: int = DEFAULT_BOUNDARY_POINTS,
+def centroid_offsets(project, centers_world_mm, normals_world, radius_mm: float, *,
+                     n_boundary: int = DEFAULT_BOUNDARY_POINTS,
                      jacobian: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
     """Centroid of each projected dot minus the projection of its center, with its Jacobian.
 
-    The correction of refine's model for round dots: a detector measures
+    The correction of a point model for round dots: a detector measures
     ``model(C) + offset``, not ``model(C)``. The centroid is that of the
-    region bounded by K rim points projected by refine's model (distortion
-    included), taken relative to the projected center (small numbers, no
-    cancellation); its Jacobian follows by the chain rule,
+    region bounded by K rim points projected by ``project`` (refine's model,
+    distortion included), taken relative to the projected center (small
+    numbers, no cancellation); its Jacobian follows by the chain rule,
 
         d offset / d x = sum_k G_k J_k - J_C,
 
     G_k the derivative of the rim centroid by rim point k
-    (:func:`boundary_centroid`), J_k and J_C refine's analytic Jacobians at the
+    (:func:`boundary_centroid`), J_k and J_C the projection's Jacobians at the
     rim points and the center.
 
     Parameters
     ----------
-    params : (T, p) ndarray
-        Stacked parameter vectors, order :func:`calib.methods.refine.parameter_names`.
+    project : callable
+        ``project(points_world_mm (m, 3), jacobian: bool) -> (pixels (m, 2), J (m, 2, p) or None)``.
     centers_world_mm : (n, 3) array_like
     normals_world : (n, 3) array_like
         Each dot's plate normal (its sign does not matter).
     radius_mm : float
-    distortion_terms : int
-        q (p = 11 + q).
     n_boundary : int
         K, rim points per dot.
     jacobian : bool
 
     Returns
     -------
-    offsets_px : (T, n, 2) ndarray
-    J : (T, n, 2, p) ndarray or None
+    offsets_px : (n, 2) ndarray
+    J : (n, 2, p) ndarray or None
     """
     if not radius_mm > 0:
         raise CalibError(f"the dot radius must be positive, got {radius_mm}", parameter="radius_mm")
-    x = np.atleast_2d(np.asarray(params, dtype=float))
     C = np.atleast_2d(np.asarray(centers_world_mm, dtype=float))
     n, K = len(C), int(n_boundary)
     rim = boundary_points_world(C, normals_world, radius_mm, K).reshape(-1, 3)
-    pix, J = model_and_jacobian(x, np.concatenate([C, rim]), distortion_terms, jacobian=jacobian)
-    center_px, rim_px = pix[:, :n], pix[:, n:].reshape(len(x), n, K, 2)
-    offsets, G = boundary_centroid(rim_px - center_px[:, :, None, :], gradient=jacobian)
+    pix, J = project(np.concatenate([C, rim]), jacobian)
+    center_px, rim_px = pix[:n], pix[n:].reshape(n, K, 2)
+    offsets, G = boundary_centroid(rim_px - center_px[:, None, :], gradient=jacobian)
     if not jacobian:
         return offsets, None
-    J_center, J_rim = J[:, :n], J[:, n:].reshape(len(x), n, K, 2, -1)
-    return offsets, np.einsum("tnikj,tnkjp->tnip", G, J_rim) - J_center
+    J_center, J_rim = J[:n], J[n:].reshape(n, K, 2, -1)
+    return offsets, np.einsum("nikj,nkjp->nip", G, J_rim) - J_center

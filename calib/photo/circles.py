@@ -23,9 +23,9 @@ Two ways to compute c, kept apart so that each checks the other:
 * :func:`centroid_offsets`: Green's theorem on the rim. K rim points at equal
   angles are projected by :mod:`calib.methods.refine`'s model, and the area
   and first moments are rim integrals (:func:`boundary_centroid`, spectrally
-  accurate: K = 32 gives ~1e-9 px), vectorised over dots and over stacked
-  parameter vectors, with the Jacobian by the chain rule through refine's
-  analytic one, so that it can sit inside least squares.
+  accurate: K = 32 gives ~1e-9 px), vectorised over dots, with the Jacobian
+  by the chain rule through refine's analytic one, so that it can sit inside
+  least squares.
 
 Examples
 --------
@@ -37,7 +37,7 @@ Examples
 ...              t_cam_world_mm=np.array([0., 0., 500.]), kappa=(-0.3,))
 >>> C, n = np.array([[100., 60., 0.]]), np.array([[0.3, 0., -1.]])
 >>> exact = exact_centroid_px(cam, C, n, 5.0) - cam.project(C)[0]
->>> poly, _ = centroid_offsets(params_from_camera(cam, 1)[None], C, n, 5.0, 1)
+>>> poly, _ = centroid_offsets(params_from_camera(cam, 1), C, n, 5.0, 1)
 >>> bool(np.abs(poly[0] - exact).max() < 1e-5)
 True
 """
@@ -48,8 +48,9 @@ import numpy as np
 
 from ..camera import Camera
 from ..errors import CalibError
-from ..methods.rim import (DEFAULT_BOUNDARY_POINTS, boundary_centroid, boundary_points_world,  # noqa: F401
-                          centroid_offsets, plate_basis)
+from ..methods import refine, rim
+from ..methods.rim import (DEFAULT_BOUNDARY_POINTS, boundary_centroid,  # noqa: F401
+                           boundary_points_world, plate_basis)
 
 __all__ = ["plate_basis", "boundary_points_world", "exact_centroid_px", "boundary_centroid",
            "centroid_offsets", "DEFAULT_BOUNDARY_POINTS"]
@@ -109,3 +110,25 @@ def exact_centroid_px(camera: Camera, centers_world_mm, normals_world, radius_mm
     J_t = (p[:, :, 3] - p[:, :, 4]) / (2.0 * h)
     area_factor = np.abs(J_s[..., 0] * J_t[..., 1] - J_s[..., 1] * J_t[..., 0]) * weight
     return np.einsum("nk,nkc->nc", area_factor, p[:, :, 0]) / area_factor.sum(axis=1)[:, None]
+
+
+def centroid_offsets(params, centers_world_mm, normals_world, radius_mm: float,
+                     distortion_terms: int, *, n_boundary: int = DEFAULT_BOUNDARY_POINTS,
+                     jacobian: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """Centroid of each projected dot minus the projection of its center, through refine's model.
+
+    :func:`calib.methods.rim.centroid_offsets` with the projection
+    :func:`calib.methods.refine.model_and_jacobian` at ``params`` (order
+    :func:`calib.parameters.parameter_names`, q = ``distortion_terms``).
+
+    Returns
+    -------
+    offsets_px : (n, 2) ndarray
+    J : (n, 2, 11 + q) ndarray or None
+    """
+    def project(points_world_mm, with_jacobian):
+        return refine.model_and_jacobian(params, points_world_mm, distortion_terms,
+                                         jacobian=with_jacobian)
+
+    return rim.centroid_offsets(project, centers_world_mm, normals_world, radius_mm,
+                                n_boundary=n_boundary, jacobian=jacobian)

@@ -25,13 +25,13 @@ SHEET = Sheet({
         "d^2 is eq. (18) of the observed point, written in m = K2^-1 (p - c); c = (u0, v0) moves with the "
         "principal point. Fixing theta means no skew (theta = 90 deg)."),
     "lm": Line(
-        "", "Levenberg-Marquardt on the reprojection error in pixels",
+        "", "Nonlinear least squares on the reprojection error in pixels",
         r"\min_{\mathbf{x}}\ \tfrac12\sum_i |\mathbf{p}_i - \hat{\mathbf{p}}_i(\mathbf{x})|^2,\quad "
-        r"(J^TJ + \mu D)\,\delta = -J^T\mathbf{r}",
-        "Levenberg-Marquardt with the columns of J scaled to unit length (Nielsen's damping: an accepted step "
-        "lowers mu by up to 3 as the actual decrease matches the predicted one, a rejected step raises it by "
-        "2, 4, 8, ...; stop when the predicted decrease is below 1e-10 of the cost), analytic Jacobian by "
-        "implicit differentiation of m lambda(|m|^2) = n. cost = sum |r|^2 / 2, RMS = sqrt(2 cost / n)."),
+        r"(J^TJ + \mu D^TD)\,\delta = -J^T\mathbf{r}",
+        "scipy.optimize.least_squares, Levenberg-Marquardt (MINPACK's lmder, columns of J scaled "
+        "by their norms), with the model's analytic Jacobian by the chain rule through projection "
+        "and distortion (implicit differentiation of m lambda(|m|^2) = n). cost = sum |r|^2 / 2 "
+        "at the start and at each accepted step, RMS = sqrt(2 cost / n)."),
     "robust": Line(  # the "lm" step's note under a robust loss
         "", "",
         r"\min_{\mathbf{x}}\ \tfrac{s^2}{2}\sum_j \rho\!\left(r_j^2 / s^2\right)",
@@ -51,11 +51,15 @@ SHEET = Sheet({
         "A detector measures the area centroid of each dot's image, which perspective and distortion move off "
         "the image of its center (Heikkila 2000); the centroid comes from the projected rim by Green's theorem "
         "(32 rim points) and its Jacobian by the chain rule through this model's."),
-    "uncertainty": Line(
-        "", "Uncertainty: the covariance from the Jacobian at the optimum",
+    "covariance": Line(
+        "", "The covariance from the Jacobian at the optimum",
         r"\Sigma = s^2 (J^TJ)^{-1},\quad s^2 = \frac{\sum_i |\mathbf{r}_i|^2}{2n - p}",
-        "One standard deviation beside each free parameter, to first order, for independent Gaussian "
-        "pixel noise of the estimated size s (theta also in degrees)."),
+        "To first order, for independent Gaussian pixel noise of the estimated size s; J is the "
+        "Jacobian of the free parameters (p of them), its rank says whether each is determined."),
+    "sigma": Line(
+        "", "One standard deviation per free parameter",
+        r"\sigma_j = \sqrt{\Sigma_{jj}}",
+        "Beside each free parameter's estimate (theta also in degrees)."),
     "rms": Line(
         "", "Reprojection with distortion and the RMS error",
         r"\mathrm{RMS} = \sqrt{\tfrac{1}{n}\sum_i |\mathbf{p}_i - \hat{\mathbf{p}}_i|^2}"),

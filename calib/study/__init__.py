@@ -4,7 +4,9 @@ Built on the methods (:mod:`calib.methods`), never beside them:
 
 - :mod:`calib.study.runner`: :func:`run_experiment` and its :class:`ExperimentResult`;
 - :mod:`calib.study.batched`: the batched homogeneous, m34 and Levenberg-Marquardt
-  solvers the runner uses, each tested equal to the readable method;
+  solvers the runner uses, each tested equal to the readable method
+  (:mod:`calib.study.batched_refine`: refine's model and its Levenberg-Marquardt for
+  a stack of trials; :mod:`calib.study.batched_radial`: the radial method's);
 - :mod:`calib.study.fast_null_vector`: the Gram-matrix null vector of eq. (2), with
   its fall-back to the SVD on nearly planar rigs;
 - :mod:`calib.study.report`: table rows, CSV and the text table;

@@ -12,11 +12,10 @@ Fast paths, each tested equal to the readable method it stands in for
   same Gram matrix (:func:`m34_least_squares`), then eqs. (14)-(16) at once
   (:func:`calib.decompose.m34_parameters`); stands in for
   :func:`calib.methods.m34.solve`.
-- :func:`refine_batch` (:func:`calib.methods.refine.refine_batch`, which refine
-  itself runs with T = 1): Levenberg-Marquardt on the model and Jacobian of
-  :mod:`calib.methods.refine` for all trials at once; stands in for
+- :func:`refine_batch` (:mod:`calib.study.batched_refine`): Levenberg-Marquardt
+  on refine's model and Jacobian for all trials at once; stands in for
   :func:`calib.methods.refine.solve` (``calib-lab bench --only experiment``
-  measures the gain: about 5x per trial on two-faces).
+  measures the gain).
 """
 
 from __future__ import annotations
@@ -24,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..decompose import depth_signs, homogeneous_parameters, m34_parameters
-from ..methods.refine import refine_batch  # noqa: F401 (the one Levenberg-Marquardt, re-exported)
+from .batched_refine import refine_batch  # noqa: F401 (re-exported beside the linear ones)
 from .fast_null_vector import gram_matrices, gram_times, null_vectors
 
 __all__ = ["homogeneous_batch", "m34_batch", "m34_least_squares", "refine_batch"]

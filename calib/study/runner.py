@@ -208,8 +208,8 @@ def _bound(camera: Camera, X: np.ndarray, q: int, free: np.ndarray, noise_px: np
     covariance bounds them directly.
     """
     x_true = refine.params_from_camera(camera, q)
-    _, J = refine.model_and_jacobian(x_true[None], X, q)
-    inv, _ = inverse_normal_matrix(J[0].reshape(2 * len(X), -1)[:, free])
+    _, J = refine.model_and_jacobian(x_true, X, q)
+    inv, _ = inverse_normal_matrix(J.reshape(2 * len(X), -1)[:, free])
     sigma = np.full(len(free), np.nan)
     sigma[free] = np.sqrt(np.diag(inv))
     return noise_px[:, None] * sigma[None, :]
