@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import re
 
 import numpy as np
 import pytest
@@ -255,11 +254,7 @@ def test_points_on_the_wrong_side_of_the_center_are_named(n_reflected):
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(q=st.integers(1, 3), rho_scale=st.floats(0.9, 1.1), tz_scale=st.floats(0.9, 1.1), seed=st.integers(0, 10**6))
 def test_stage2_jacobian_matches_finite_differences(q, rho_scale, tz_scale, seed):
-    """Eq. (27)'s variable-projection Jacobian (Kaufman's) against central differences of the residual.
-
-    Kaufman drops a term orthogonal to the residual, so J^T r (the gradient) must agree to
-    the differences' precision everywhere, and J itself closely near the data.
-    """
+    """Eq. (27)'s Jacobian over (rho, t_z, kappa) against central differences of its residual."""
     truth = _two_faces_camera(kappa=(-0.2, 0.05, 0.02)[:q])
     X = load_scene("two-faces").points_world_mm
     obs = observe(truth, X, sigma_px=0.3, seed=seed)
@@ -268,72 +263,23 @@ def test_stage2_jacobian_matches_finite_differences(q, rho_scale, tz_scale, seed
     x_px = uv - np.asarray(truth.distortion_center_px)
     m12, _ = radial._stage1(Xh, x_px, False)
     dec = decompose_radial(m12, Xh, x_px)
-    args = (m12, dec.R_cam_world, Xh, x_px, q, dec.epsilon, float(np.linalg.norm(np.cross(m12[0, :3], m12[1, :3]))))
     rho0, tz0 = radial._initial_rho_tz(m12, dec.R_cam_world, Xh, x_px, dec.epsilon)
-    rho, tz = rho0 * rho_scale, tz0 * tz_scale
-    eq27 = radial._Eq27(*args)
-    solved = eq27.kappa_given(rho, tz)
-    r, J = solved.residual, solved.jacobian()
-    h = 1e-6
-
-    def residual(rho_, tz_):
-        return eq27.kappa_given(rho_, tz_).residual
-
-    J_fd = np.column_stack([
-        (residual(rho * (1 + h), tz) - residual(rho * (1 - h), tz)) / (2 * h * rho),
-        (residual(rho, tz * (1 + h)) - residual(rho, tz * (1 - h))) / (2 * h * tz)])
-    np.testing.assert_allclose(J.T @ r, J_fd.T @ r, rtol=1e-5)
-    assert np.linalg.norm(J - J_fd) <= 1e-3 * np.linalg.norm(J_fd)
+    eq27 = radial.Eq27(m12, dec.R_cam_world, Xh, x_px, dec.epsilon)
+    x = np.concatenate([[rho0 * rho_scale, tz0 * tz_scale], np.array([-0.2, 0.05, 0.02])[:q]])
+    J = eq27.jacobian(x)
+    for j in range(len(x)):
+        step = 1e-6 * max(abs(x[j]), 1.0)
+        up, down = x.copy(), x.copy()
+        up[j] += step
+        down[j] -= step
+        fd = (eq27.residual(up) - eq27.residual(down)) / (2 * step)
+        np.testing.assert_allclose(J[:, j], fd, rtol=1e-5, atol=1e-7 * np.abs(fd).max())
 
 
-def _through_least_squares(monkeypatch):
-    """radial's stage 2 run by scipy's least_squares(method="lm") instead of leastsq (the same lmder)."""
-    from scipy.optimize import least_squares
-
-    def leastsq(fun, x0, *, Dfun, full_output, ftol, xtol, gtol, maxfev, factor):
-        fit = least_squares(fun, x0, jac=Dfun, method="lm", ftol=ftol, xtol=xtol, gtol=gtol, max_nfev=maxfev)
-        minpack_info = {status: info for info, status in radial._STATUS_FROM_MINPACK.items()}[fit.status]
-        return fit.x, None, {"nfev": fit.nfev}, fit.message, minpack_info
-
-    monkeypatch.setattr(radial, "leastsq", leastsq)
-
-
-@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow,
-                                                                  HealthCheck.function_scoped_fixture])
-@given(kappa1=st.floats(-0.3, 0.15), sigma_px=st.floats(0.0, 2.0), distance=st.floats(0.6, 1.6),
-       q=st.integers(1, 3), seed=st.integers(0, 10**6))
-def test_stage2_is_least_squares_lm_to_the_last_bit(monkeypatch, kappa1, sigma_px, distance, q, seed):
-    """leastsq and least_squares(method="lm") run one MINPACK lmder: every number of the derivation agrees bitwise.
-
-    The step of eq. (28) says why the search stopped in least_squares' words (its status and message).
-    """
-    truth = _two_faces_camera(kappa=(kappa1, 0.02)[: min(q, 2)] + (0.0,) * max(q - 2, 0))
-    truth = truth.replace(t_cam_world_mm=truth.t_cam_world_mm * distance)
-    X, uv = observe(truth, load_scene("two-faces").points_world_mm, sigma_px=sigma_px, seed=seed).used()
-    try:
-        ours = radial.solve(X, uv, distortion_terms=q)
-    except CalibError as exc:
-        with monkeypatch.context() as m:
-            _through_least_squares(m)
-            with pytest.raises(CalibError, match=re.escape(str(exc))):
-                radial.solve(X, uv, distortion_terms=q)
-        return
-    with monkeypatch.context() as m:
-        _through_least_squares(m)
-        theirs = radial.solve(X, uv, distortion_terms=q)
-    assert [s.eq for s in ours.steps] == [s.eq for s in theirs.steps]
-    for a, b in zip(ours.steps, theirs.steps):
-        assert a.values.keys() == b.values.keys()
-        for k in a.values:
-            np.testing.assert_array_equal(np.asarray(a.values[k], dtype=object), np.asarray(b.values[k], dtype=object),
-                                          err_msg=f"eq. ({a.eq}) {k}")
-    np.testing.assert_array_equal(ours.estimate.reprojected_px, theirs.estimate.reprojected_px)
-
-
-def test_solver_messages_are_least_squares_own():
-    from scipy.optimize._lsq.least_squares import FROM_MINPACK_TO_COMMON, TERMINATION_MESSAGES  # scipy's private tables
-
-    for code, status in FROM_MINPACK_TO_COMMON.items():
-        assert radial._STATUS_FROM_MINPACK[code] == status
-    for status, message in radial._SOLVER_MESSAGES.items():
-        assert TERMINATION_MESSAGES[status] == message
+def test_stage2_says_why_least_squares_stopped():
+    """Eq. (28)'s step carries scipy's own status and message, not a copy of them."""
+    truth = _two_faces_camera(kappa=(-0.2, 0.05))
+    X, uv = observe(truth, load_scene("two-faces").points_world_mm, sigma_px=0.3, seed=4).used()
+    d = radial.solve(X, uv)
+    assert d.value("converged") is True and d.value("evaluations") > 1
+    assert "termination condition is satisfied" in d.value("solver_message")

@@ -16,7 +16,8 @@ n >= 8), solved by SVD; eqs. (21)-(26) then give theta, beta / alpha, R
 
 Stage 2 (nonlinear). What is left, the scale rho (equivalently alpha), t_z and
 kappa_1..kappa_q, enters eq. (27), (m1 - lambda u m3) . P = 0, with d^2 from
-eq. (28); it is solved by nonlinear least squares from the start kappa = 0,
+eq. (28); it is solved by nonlinear least squares in (rho, t_z, kappa)
+(``scipy.optimize.least_squares``, :class:`Eq27`) from the start kappa = 0,
 where eq. (27) is linear in (rho, t_z).
 
 Examples
@@ -38,7 +39,7 @@ Examples
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import leastsq
+from scipy.optimize import least_squares
 
 from .. import normalization as hartley
 from ..camera import Camera
@@ -51,28 +52,17 @@ from ..errors import CalibError
 from ..parameters import MAX_KAPPA_TERMS, check_distortion_terms
 from ..sheets.radial import NORMALIZATION_NOTE, SHEET
 from ..validate import MAX_ABS_COORD, check_correspondences, check_in_front, homogeneous
-from ..vectors import cross
 
-__all__ = ["solve", "design_matrix", "check_center", "reproject", "CENTERS", "MIN_POINTS", "MAX_TERMS"]
+__all__ = ["solve", "design_matrix", "check_center", "reproject", "Eq27", "CENTERS", "MIN_POINTS",
+           "MAX_TERMS"]
 
 MIN_POINTS = 8  # eq. (20): n equations for the 8 entries of m1, m2; overconstrained from n = 8 on
 MAX_TERMS = MAX_KAPPA_TERMS
 CENTERS = ("image", "linear")
-# Stage 2 is a small, smooth problem (rho and t_z once kappa is projected out); tight
-# tolerances let noise-free data come back to rounding, and cost only a few more iterations.
+# Stage 2 is a small, smooth problem; tight tolerances let noise-free data come back to
+# rounding, and cost only a few more iterations.
 _TOL = 1e-15
 _MAX_NFEV = 2000
-# MINPACK's info code -> least_squares' status (-1 improper input, 0 out of evaluations, 1-4 converged)
-# and its message, in scipy's words: eq. (28)'s step says why the search stopped as least_squares did.
-_STATUS_FROM_MINPACK = {0: -1, 1: 2, 2: 3, 3: 4, 4: 1, 5: 0}
-_SOLVER_MESSAGES = {
-    -1: "Improper input parameters status returned from `leastsq`",
-    0: "The maximum number of function evaluations is exceeded.",
-    1: "`gtol` termination condition is satisfied.",
-    2: "`ftol` termination condition is satisfied.",
-    3: "`xtol` termination condition is satisfied.",
-    4: "Both `ftol` and `xtol` termination conditions are satisfied.",
-}
 
 
 def design_matrix(points_h: np.ndarray, centered_px: np.ndarray) -> np.ndarray:
@@ -163,70 +153,47 @@ def _stage1(Xh, x_px, normalize) -> tuple[np.ndarray, list[Step]]:
     return m12, steps
 
 
-class _Eq27:
-    """Eq. (27) as a function of (rho, t_z), for one rig and stage 1's m1, m2, R and epsilon.
+class Eq27:
+    """Eq. (27) divided by m3 . P, for one rig and stage 1's m1, m2, R and epsilon: the residual
+    in pixels of the undistorted observation against the pinhole projection,
 
-    The search asks for about ten (rho, t_z); what does not depend on them is
-    formed here once: |u a2 - v a1|^2, the numerator of d^2 in eq. (28) (a1, a2
-    the first three entries of m1, m2), r3 . P and epsilon (m1 . P, m2 . P).
+        r_i(rho, t_z, kappa) = lambda(d_i^2) (u_i, v_i) - rho epsilon (m1 . P_i, m2 . P_i) / (r3 . P_i + t_z),
+
+    with d^2 from eq. (28), and its Jacobian over x = (rho, t_z, kappa_1..kappa_q).
     """
 
-    def __init__(self, m12, R, Xh, x_px, q, eps, norm_cross):
+    def __init__(self, m12, R, Xh, x_px, eps):
         a1, a2 = m12[0, :3], m12[1, :3]
-        self.d2_numerator = np.sum((x_px[:, :1] * a2 - x_px[:, 1:2] * a1) ** 2, axis=1)
-        self.norm_cross2 = norm_cross**2
+        # Eq. (28) times rho^2: |u a2 - v a1|^2 / |a1 x a2|^2, free of rho.
+        self.rho2_d2 = np.sum((x_px[:, :1] * a2 - x_px[:, 1:2] * a1) ** 2, axis=1)
+        self.rho2_d2 /= np.sum(np.cross(a1, a2) ** 2)
         self.r3P = Xh[:, :3] @ R[2]
-        self.h = eps * (Xh @ m12.T)  # epsilon is +-1: rho h is epsilon rho (m . P) exactly
+        self.h = eps * (Xh @ m12.T)  # epsilon (m1 . P, m2 . P); epsilon is +-1
         self.x_px = x_px
-        self.q = q
 
-    def kappa_given(self, rho, tz) -> "_KappaGiven":
-        """For fixed rho and t_z, eq. (27) is linear in kappa: solve it.
-
-        The residual, eq. (27) divided by m3 . P (pixels), is
-        lambda(d^2) (u, v) - rho (m1 . P, m2 . P) / (r3 . P + t_z) = B kappa - y with
-        B[:, p] = d^(2p) (u, v), y = ideal - (u, v), d^2 from eq. (28).
-        """
-        x_px = self.x_px
-        d2 = self.d2_numerator / (rho**2 * self.norm_cross2)  # Eq. (28).
+    def _terms(self, x):
+        rho, tz, kappa = x[0], x[1], x[2:]
+        d2 = self.rho2_d2 / rho**2  # Eq. (28).
+        powers = d2[:, None] ** np.arange(1, len(kappa) + 1)  # d^(2p), p = 1..q
         depth = self.r3P + tz
-        ideal = rho * self.h / depth[:, None]
-        y = (ideal - x_px).reshape(-1)
-        B = np.column_stack([((d2**p)[:, None] * x_px).reshape(-1) for p in range(1, self.q + 1)])
-        scale = np.linalg.norm(B, axis=0)
-        scale[scale == 0] = 1.0  # every point at the center: kappa is not seen at all
-        Bs = B / scale
-        kappa = np.linalg.lstsq(Bs, y, rcond=None)[0] / scale
-        residual = B @ kappa - y
-        return _KappaGiven(rho, kappa, residual, B, Bs, ideal, depth)
+        return rho, kappa, powers, depth
 
+    def residual(self, x) -> np.ndarray:
+        """r (2n,) at x = (rho, t_z, kappa)."""
+        rho, kappa, powers, depth = self._terms(x)
+        lam = 1.0 + powers @ kappa  # Eq. (17).
+        return (lam[:, None] * self.x_px - rho * self.h / depth[:, None]).ravel()
 
-class _KappaGiven:
-    """kappa and the residuals of eq. (27) at one (rho, t_z), and what their Jacobian reuses."""
-
-    __slots__ = ("rho", "kappa", "residual", "B", "Bs", "ideal", "depth", "_jacobian")
-
-    def __init__(self, rho, kappa, residual, B, Bs, ideal, depth):
-        self.rho, self.kappa, self.residual = rho, kappa, residual
-        self.B, self.Bs, self.ideal, self.depth = B, Bs, ideal, depth
-        self._jacobian = None
-
-    def jacobian(self) -> np.ndarray:
-        """d residual / d (rho, t_z) with kappa projected out (Kaufman's variable projection), once.
-
-        J = P (dB kappa - dy), P the projector on the complement of B's
-        columns. d^2 goes as 1 / rho^2, so dB_p / d rho = -2p B_p / rho; the
-        ideal point goes as rho / (r3 . P + t_z). The term Kaufman drops is
-        orthogonal to the residual, so J^T r, and with it the minimum, is exact.
-        """
-        if self._jacobian is None:
-            rho, B, Bs = self.rho, self.B, self.Bs
-            powers = np.arange(1, B.shape[1] + 1)
-            d_rho = -(B * (2.0 * powers / rho)) @ self.kappa - self.ideal.reshape(-1) / rho
-            d_tz = (self.ideal / self.depth[:, None]).reshape(-1)
-            D = np.column_stack([d_rho, d_tz])
-            self._jacobian = D - Bs @ np.linalg.lstsq(Bs, D, rcond=None)[0]
-        return self._jacobian
+    def jacobian(self, x) -> np.ndarray:
+        """dr / d(rho, t_z, kappa) (2n, 2 + q): d^(2p) goes as rho^(-2p), the projection as
+        rho / (r3 . P + t_z)."""
+        rho, kappa, powers, depth = self._terms(x)
+        p = np.arange(1, len(kappa) + 1)
+        d_rho = -(2.0 / rho) * (powers @ (p * kappa))[:, None] * self.x_px - self.h / depth[:, None]
+        d_tz = rho * self.h / depth[:, None] ** 2
+        d_kappa = powers[:, None, :] * self.x_px[:, :, None]  # (n, 2, q)
+        return np.concatenate([d_rho[:, :, None], d_tz[:, :, None], d_kappa], axis=2).reshape(
+            2 * len(depth), -1)
 
 
 def _initial_rho_tz(m12, R, Xh, x_px, eps) -> tuple[float, float]:
@@ -242,53 +209,27 @@ def _initial_rho_tz(m12, R, Xh, x_px, eps) -> tuple[float, float]:
 def _stage2(m12, dec: RadialDecomposition, Xh, x_px, q) -> tuple[float, float, np.ndarray, list[Step]]:
     """rho, t_z and kappa_1..kappa_q by nonlinear least squares (eqs. 27-28)."""
     R, eps = dec.R_cam_world, dec.epsilon
-    norm_cross = float(np.linalg.norm(cross(m12[0, :3], m12[1, :3])))
     # Eq. (27) with kappa = 0: the start.
     rho0, tz0 = _initial_rho_tz(m12, R, Xh, x_px, eps)
-    steps = [SHEET.step("27", {"rho_start": rho0, "tz_start": tz0, "alpha_start": rho0 * dec.alpha_over_rho})]
+    steps = [SHEET.step("27", {"rho_start": rho0, "tz_start": tz0,
+                               "alpha_start": rho0 * dec.alpha_over_rho})]
     if not np.isfinite(rho0) or rho0 <= 0:
         raise CalibError(
-            f"the radial method's first stage does not fit: with kappa = 0, eq. (27) gives the scale rho = "
-            f"{rho0:.3g}, which puts the rig behind the camera; a wrong distortion center does this, and so does "
-            f"a mirrored pairing: {MIRRORED_PAIRING}")
-    # Eqs. (27)-(28) by variable projection: kappa enters eq. (27) linearly, so it is solved exactly for
-    # each (rho, t_z) and the nonlinear search runs over those two only, scaled to order 1 (rho by its
-    # start, t_z by the rig's median depth): a far better conditioned problem than the joint one when the
-    # kappa_p are nearly collinear over the radii the rig covers.
-    eq27 = _Eq27(m12, R, Xh, x_px, q, eps, norm_cross)
-    depth0 = float(np.median(eq27.r3P + tz0))
-    x_scale = np.array([rho0, depth0])
-    # MINPACK asks for the Jacobian at the point it has just evaluated (at the start and after an accepted
-    # step), and once more at the end at its iterate: the newest point and the iterate are kept, each
-    # solved once, its Jacobian formed only if asked for (not at a rejected step).
-    kept = {"newest": (None, None), "iterate": (None, None)}
-
-    def at(x: np.ndarray, slot: str) -> _KappaGiven:
-        key = x.tobytes()
-        for k, solved in kept.values():
-            if k == key:
-                break
-        else:
-            solved = eq27.kappa_given(*(x * x_scale))
-        kept[slot] = (key, solved)
-        return solved
-
-    # MINPACK's lmder (Levenberg-Marquardt) through leastsq: least_squares(method="lm") calls the same
-    # lmder with the same arguments (the same iterates, bit for bit) behind a wrapper per evaluation,
-    # which cost about an eighth of the whole radial method in the lab (6.0 -> 5.1-5.7 ms, interleaved).
-    x, _, info, _, minpack_info = leastsq(
-        lambda x: at(x, "newest").residual, np.array([1.0, tz0 / depth0]),
-        Dfun=lambda x: at(x, "iterate").jacobian() * x_scale, full_output=True,
-        ftol=_TOL, xtol=_TOL, gtol=_TOL, maxfev=_MAX_NFEV, factor=100.0)
-    status = _STATUS_FROM_MINPACK.get(minpack_info, -1)
-    rho, tz = float(x[0] * rho0), float(x[1] * depth0)
-    solved = at(x, "iterate")
-    kappa, residual = solved.kappa, solved.residual
-    algebraic_rms = float(np.sqrt(np.mean(np.sum(residual.reshape(-1, 2) ** 2, axis=1))))
-    steps.append(SHEET.step("28", {"rho": rho, "tz": tz, "kappa": kappa, "alpha": rho * dec.alpha_over_rho,
+            f"the radial method's first stage does not fit: with kappa = 0, eq. (27) gives the scale "
+            f"rho = {rho0:.3g}, which puts the rig behind the camera; a wrong distortion center does "
+            f"this, and so does a mirrored pairing: {MIRRORED_PAIRING}")
+    # Eqs. (27)-(28): nonlinear least squares in rho, t_z and kappa.
+    eq27 = Eq27(m12, R, Xh, x_px, eps)
+    fit = least_squares(eq27.residual, np.concatenate([[rho0, tz0], np.zeros(q)]),
+                        jac=eq27.jacobian, method="lm", x_scale="jac", ftol=_TOL, xtol=_TOL,
+                        gtol=_TOL, max_nfev=_MAX_NFEV)
+    rho, tz, kappa = float(fit.x[0]), float(fit.x[1]), fit.x[2:]
+    algebraic_rms = float(np.sqrt(np.mean(np.sum(fit.fun.reshape(-1, 2) ** 2, axis=1))))
+    steps.append(SHEET.step("28", {"rho": rho, "tz": tz, "kappa": kappa,
+                                   "alpha": rho * dec.alpha_over_rho,
                                    "beta": rho * dec.beta_over_rho, "residual_rms_px": algebraic_rms,
-                                   "evaluations": int(info["nfev"]), "converged": status > 0,
-                                   "solver_message": _SOLVER_MESSAGES[status]}, q=q))
+                                   "evaluations": int(fit.nfev), "converged": bool(fit.status > 0),
+                                   "solver_message": fit.message}, q=q))
     return rho, tz, kappa, steps
 
 
@@ -368,26 +309,32 @@ def solve(
     rho, tz, kappa, stage2_steps = _stage2(m12, dec, Xh, x_px, q)
     steps.extend(stage2_steps)
 
-    R = dec.R_cam_world
-    t = np.array([dec.tx_mm, dec.ty_mm, tz])
-    try:
-        check_in_front(X3 @ R[2] + tz, labels)
-    except CalibError as exc:  # say what stage 1 already saw, if it saw something
-        raise CalibError("; ".join((str(exc),) + dec.warnings)) from None
-    camera = Camera(alpha=rho * dec.alpha_over_rho, beta=rho * dec.beta_over_rho, theta=dec.theta,
-                    u0=float(c[0]), v0=float(c[1]), R_cam_world=R, t_cam_world_mm=t, kappa=tuple(kappa),
-                    center_px=(float(c[0]), float(c[1])), width_px=int(image_size_px[0]),
-                    height_px=int(image_size_px[1]))
+    camera = _camera(dec, rho, tz, kappa, c, X3, labels, image_size_px)
     reprojected, warnings = reproject(camera, X3)
     residuals, rms = reprojection(uv, reprojected)
     steps.append(SHEET.step("checks", {
         "relative_reproduction_error": _reproduction_error(camera, m12, dec.epsilon * rho),
-        "det_R": float(np.linalg.det(R)), "corner_radius": camera.corner_radius()}))
+        "det_R": float(np.linalg.det(camera.R_cam_world)), "corner_radius": camera.corner_radius()}))
     steps.append(SHEET.step("17", residual_summary(residuals)))
-    estimate = Estimate(camera=camera, M=camera.M, reprojected_px=reprojected, residuals_px=residuals, rms_px=rms)
+    estimate = Estimate(camera=camera, M=camera.M, reprojected_px=reprojected,
+                        residuals_px=residuals, rms_px=rms)
     options = {"n_points": n, "distortion_terms": q, "center_px": c, "normalize": bool(normalize),
                "center_from": "given" if center is not None else (center_from or "image")}
     return Derivation("radial", tuple(steps), estimate, dec.warnings + tuple(warnings), options)
+
+
+def _camera(dec: RadialDecomposition, rho, tz, kappa, c, X3, labels, image_size_px) -> Camera:
+    """The camera of both stages, once every point is in front of it."""
+    R = dec.R_cam_world
+    try:
+        check_in_front(X3 @ R[2] + tz, labels)
+    except CalibError as exc:  # say what stage 1 already saw, if it saw something
+        raise CalibError("; ".join((str(exc),) + dec.warnings)) from None
+    return Camera(alpha=rho * dec.alpha_over_rho, beta=rho * dec.beta_over_rho, theta=dec.theta,
+                  u0=float(c[0]), v0=float(c[1]), R_cam_world=R,
+                  t_cam_world_mm=np.array([dec.tx_mm, dec.ty_mm, tz]), kappa=tuple(kappa),
+                  center_px=(float(c[0]), float(c[1])), width_px=int(image_size_px[0]),
+                  height_px=int(image_size_px[1]))
 
 
 def _reproduction_error(camera: Camera, m12: np.ndarray, scale: float) -> float:

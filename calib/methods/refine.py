@@ -338,10 +338,8 @@ def solve(
     ----------
     points_world_mm, pixels_px : (N, 3) and (N, 2) array_like
         Rig points, not coplanar (N >= 6), and their observed pixels (:mod:`calib.conventions`).
-    labels : sequence of str, optional
-        Names of the points for messages.
-    image_size_px : (int, int)
-        Width and height, carried into the camera.
+    labels, image_size_px : sequence of str (optional), (int, int)
+        Names of the points for messages; width and height, carried into the camera.
     distortion_terms : int
         q = 0..3, the number of kappa terms of lambda (eq. 17).
     fix : tuple of str
@@ -371,9 +369,8 @@ def solve(
     Raises
     ------
     CalibError
-        What the start method raises, q outside 0..3, an unknown name in ``fix``, fewer
-        equations (2N) than free parameters, an unknown loss; a mirrored pairing (det R =
-        -1, :func:`mirrored_pairing`): its message says which option undoes each cause.
+        What the start raises, a bad option, 2N <= free parameters; a mirrored pairing
+        (:func:`mirrored_pairing`): the message says which option undoes each cause.
     """
     q = check_distortion_terms(distortion_terms)
     fix = tuple(fix) if not isinstance(fix, str) else tuple(fix.split(","))

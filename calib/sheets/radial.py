@@ -87,11 +87,10 @@ SHEET = Sheet({
         r"\end{pmatrix} - \frac{\rho}{\mathbf{r}_3\cdot\mathbf{P}_i + t_z}\begin{pmatrix}\mathbf{m}_1\cdot"
         r"\mathbf{P}_i\\ \mathbf{m}_2\cdot\mathbf{P}_i\end{pmatrix}\right\|^2",
         "Eq. (27) divided by m3 . P, so the residual is the gap, in pixels, between the undistorted "
-        "observation lambda (u, v) and the pinhole projection. kappa enters it linearly, so for each "
-        "(rho, t_z) it is solved exactly by linear least squares and Levenberg-Marquardt (MINPACK's, "
-        "through scipy's leastsq, with the Jacobian of the projected residual written out) searches over rho "
-        "and t_z alone (variable projection): the same minimum as the joint search, reached reliably. rho is "
-        "the lecture's epsilon rho, made positive."),
+        "observation lambda (u, v) and the pinhole projection; scipy.optimize.least_squares "
+        "(Levenberg-Marquardt, MINPACK's, the columns of J scaled) searches over rho, t_z and kappa "
+        "from eq. (27)'s start with the Jacobian written out. rho is the lecture's epsilon rho, made "
+        "positive."),
     "checks": Line(
         "", "Checks: the camera reproduces m1, m2 up to scale",
         r"\frac{\max|\epsilon\rho(\mathbf{m}_1; \mathbf{m}_2) - K_c[R\,|\,t]_{1:2}|}"

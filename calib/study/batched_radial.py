@@ -28,7 +28,7 @@ per trial, once), and kappa_p = rho^(2p) (B0^+ y)_p. The Jacobian of r over
 r3 . P + t_z: exact, and every product Gauss-Newton needs is a sum over the
 points of a constant times a power of 1 / z (:func:`_fit_rho_tz`), so an
 iteration is a few (T, n) products. It minimises the same sum of squares as
-the single solve's scipy search over (rho, t_z), so both reach the same minimum.
+the single solve's least squares over (rho, t_z, kappa), so both reach the same minimum.
 
 A trial fails, and its row is NaN, exactly where :func:`calib.methods.radial.solve`
 raises a :class:`calib.errors.CalibError`: non-finite or absurd pixels, a start
