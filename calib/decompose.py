@@ -14,8 +14,7 @@ parameters. Frames and units: :mod:`calib.conventions`.
 The formulas of eqs. (5)-(9) and (14)-(16) are written once, as array
 functions that also take a stack of M (:func:`homogeneous_parameters`,
 :func:`m34_parameters`, :func:`depth_signs`): a single decomposition uses them
-with one M, the Monte Carlo experiment (:mod:`calib.experiment`) with one M per
-trial.
+with one M, the Monte Carlo study (:mod:`calib.study`) with one M per trial.
 """
 
 from __future__ import annotations
@@ -29,7 +28,6 @@ from .derivation import Step
 from .rotation import orthonormality_error
 from .sheets.homogeneous import SHEET
 from .sheets.m34 import SHEET as M34
-from .vectors import cross
 
 __all__ = ["Decomposition", "decompose_homogeneous", "decompose_m34", "epsilon_in_front", "mirrored_pairing",
            "homogeneous_parameters", "m34_parameters", "depth_signs"]
@@ -129,7 +127,7 @@ def homogeneous_parameters(M: np.ndarray, epsilon) -> dict[str, np.ndarray]:
     u0 = rho**2 * _dot(a1, a3)
     v0 = rho**2 * _dot(a2, a3)
 
-    a1_x_a3, a2_x_a3 = cross(a1, a3), cross(a2, a3)             # Eq. (6).
+    a1_x_a3, a2_x_a3 = np.cross(a1, a3), np.cross(a2, a3)             # Eq. (6).
     n13, n23 = _norm(a1_x_a3), _norm(a2_x_a3)                         # Eq. (7).
 
     cos_theta = np.clip(-_dot(a1_x_a3, a2_x_a3) / (n13 * n23), -1.0, 1.0)  # Eq. (8).
@@ -138,7 +136,7 @@ def homogeneous_parameters(M: np.ndarray, epsilon) -> dict[str, np.ndarray]:
     beta = rho**2 * n23 * np.sin(theta)
 
     r1 = a2_x_a3 / n23[..., None]                                     # Eq. (9).
-    r2 = cross(r3, r1)
+    r2 = np.cross(r3, r1)
 
     K = _intrinsic_matrices(alpha, beta, theta, u0, v0)               # After eq. (9).
     t = rho[..., None] * np.linalg.solve(K, b[..., None])[..., 0]
@@ -163,8 +161,8 @@ def m34_parameters(M: np.ndarray, epsilon) -> dict[str, np.ndarray]:
     m34 = epsilon / _norm(m3)                                         # Eq. (14).
 
     r3 = m34[..., None] * m3                                          # Eq. (15).
-    alpha = m34**2 * _norm(cross(m1, m3))
-    beta = m34**2 * _norm(cross(m2, m3))
+    alpha = m34**2 * _norm(np.cross(m1, m3))
+    beta = m34**2 * _norm(np.cross(m2, m3))
     u0 = m34**2 * _dot(m1, m3)
     v0 = m34**2 * _dot(m2, m3)
 

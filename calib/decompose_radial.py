@@ -33,7 +33,6 @@ import numpy as np
 
 from .derivation import Step
 from .sheets.radial import SHEET, SIGN_NOTE, SIGN_UNRESOLVED_NOTE
-from .vectors import cross
 
 __all__ = ["RadialDecomposition", "decompose_radial", "epsilon_radial", "radial_parameters", "radial_signs",
            "sign_terms"]
@@ -89,7 +88,7 @@ def radial_parameters(m12: np.ndarray, epsilon) -> dict[str, np.ndarray]:
     # Eq. (24).
     r1 = (eps / sin_t)[..., None] * (a1 / n1[..., None] + (cos_t / n2)[..., None] * a2)
     r2 = (eps / n2)[..., None] * a2
-    r3 = cross(r1, r2)
+    r3 = np.cross(r1, r2)
     # Eqs. (25)-(26).
     tx = eps / sin_t * (b1 / n1 + b2 * cos_t / n2)
     ty = eps * b2 / n2

@@ -12,7 +12,7 @@ sigma known and J taken at the true parameters, sigma^2 (J^T J)^-1 is the
 Cramer-Rao bound: no unbiased estimator has a smaller covariance.
 
 Every function accepts stacked inputs (a leading trials axis), so that the
-Monte Carlo experiment (:mod:`calib.experiment`) uses the same code as a solve.
+Monte Carlo study (:mod:`calib.study`) uses the same code as a solve.
 """
 
 from __future__ import annotations

@@ -45,7 +45,6 @@ import trimesh
 from app.lab.result import LabResult
 from calib.camera import Camera
 from calib.distortion import normalizing_matrix
-from calib.vectors import cross
 from scenes import Rig
 
 from .style import RGB
@@ -174,7 +173,7 @@ def viewer_from_world(rig: Rig) -> np.ndarray:
     e1 = np.asarray(rig.view["forward"], float)
     e1 = e1 - (e1 @ up) * up
     e1 /= np.linalg.norm(e1)
-    return np.stack([e1, cross(up, e1), up])
+    return np.stack([e1, np.cross(up, e1), up])
 
 
 _MESHES: dict[tuple[str, int], trimesh.Trimesh] = {}

@@ -406,9 +406,9 @@ def _derivation(fit: dict, linear: Derivation, X, uv, labels, image_size_px, fre
     loss_scale_px, n = options["loss_scale_px"], len(X)
     camera = camera_from_params(fit["x"], q, width_px=image_size_px[0], height_px=image_size_px[1])
     start_mirrored = mirrored_pairing(linear.estimate.M, X)
-    _check_right_handed(camera, start, linear, start_mirrored)
-    check_in_front(camera.to_camera(X)[:, 2], labels)
     residuals, rms = reprojection(uv, fit["pixels"])
+    _check_right_handed(camera, start, linear, start_mirrored, rms)
+    check_in_front(camera.to_camera(X)[:, 2], labels)
     steps = _start_steps(start, linear, x0, free, q, n, options["circle_radius_mm"])
     costs = np.array(fit["costs"])
     steps.append(SHEET.step("lm", {
@@ -525,17 +525,25 @@ def _least_squares(model, x0, free, uv, loss, loss_scale_px) -> dict:
             "evaluations": int(result.nfev), "converged": bool(result.status > 0)}
 
 
-def _check_right_handed(camera: Camera, start: str, linear: Derivation, start_mirrored: bool):
-    """A mirrored pairing ends the fit at alpha or beta <= 0: never a result (module docstring)."""
-    if camera.alpha > 0 and camera.beta > 0:
+def _check_right_handed(camera: Camera, start: str, linear: Derivation, start_mirrored: bool,
+                        rms: float):
+    """A mirrored pairing is never a result (module docstring).
+
+    Its fit ends at alpha or beta <= 0, or, from a mirrored start, at a right-handed camera
+    that reprojects worse than that start (outliers that bent a start are the other way).
+    """
+    worse = start_mirrored and rms > linear.estimate.rms_px
+    if camera.alpha > 0 and camera.beta > 0 and not worse:
         return
     # A mirrored start is the symptom of a mirrored pairing, or of a start bent by outliers (a
     # swapped pair far apart can do it).
     bent = (f" - or outliers bent the {start} start (its RMS is {linear.estimate.rms_px:.3g} px: "
             "check the points the linear method reprojects worst)" if start_mirrored else "")
-    raise CalibError(f"refine: {MIRRORED_PAIRING}{bent}; the fit ends at alpha = "
-                     f"{camera.alpha:.6g}, beta = {camera.beta:.6g} px (a right-handed camera fits "
-                     "a mirrored pairing only with a focal length negated), so refine stops here")
+    ends = (f"the fit ends at alpha = {camera.alpha:.6g}, beta = {camera.beta:.6g} px (a "
+            "right-handed camera fits a mirrored pairing only with a focal length negated)"
+            if not worse else f"the right-handed camera it finds reprojects to RMS {rms:.3g} px, "
+            f"worse than the mirrored start's {linear.estimate.rms_px:.3g} px")
+    raise CalibError(f"refine: {MIRRORED_PAIRING}{bent}; {ends}, so refine stops here")
 
 
 def _down_weighted_step(weights, loss, loss_scale_px, labels):
