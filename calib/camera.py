@@ -74,8 +74,12 @@ class Camera:
     height_px: int = DEFAULT_HEIGHT_PX
 
     def __post_init__(self):
-        object.__setattr__(self, "R_cam_world", np.asarray(self.R_cam_world, dtype=float).reshape(3, 3))
-        object.__setattr__(self, "t_cam_world_mm", np.asarray(self.t_cam_world_mm, dtype=float).reshape(3))
+        object.__setattr__(
+            self, "R_cam_world", np.asarray(self.R_cam_world, dtype=float).reshape(3, 3)
+        )
+        object.__setattr__(
+            self, "t_cam_world_mm", np.asarray(self.t_cam_world_mm, dtype=float).reshape(3)
+        )
         object.__setattr__(self, "kappa", tuple(float(k) for k in self.kappa))
         if len(self.kappa) > 3:
             raise ValueError("the lecture's model has at most three kappa terms (q <= 3)")
@@ -100,7 +104,9 @@ class Camera:
 
     @property
     def distortion_center_px(self) -> np.ndarray:
-        return np.array(self.center_px if self.center_px is not None else (self.u0, self.v0), dtype=float)
+        return np.array(
+            self.center_px if self.center_px is not None else (self.u0, self.v0), dtype=float
+        )
 
     @property
     def center_world_mm(self) -> np.ndarray:
@@ -131,8 +137,13 @@ class Camera:
 
     def corner_radius(self) -> float:
         """Largest normalized radius (eq. 18) of the image corners about the distortion center."""
-        corners = np.array([[0, 0], [self.width_px, 0], [0, self.height_px], [self.width_px, self.height_px]], float)
-        d2 = distortion.d2_from_centered(corners - self.distortion_center_px, self.alpha, self.beta, self.theta)
+        corners = np.array(
+            [[0, 0], [self.width_px, 0], [0, self.height_px], [self.width_px, self.height_px]],
+            float,
+        )
+        d2 = distortion.d2_from_centered(
+            corners - self.distortion_center_px, self.alpha, self.beta, self.theta
+        )
         return float(np.sqrt(d2.max()))
 
     def project(self, points_world_mm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -146,15 +157,30 @@ class Camera:
             return pixels, depth
         out = np.full_like(pixels, np.nan)
         ok = depth > 0
-        out[ok] = distortion.distort(
-            pixels[ok], self.distortion_center_px, self.kappa, self.alpha, self.beta, self.theta,
-            r_max=self.corner_radius(),
-        ) if ok.any() else out[ok]
+        out[ok] = (
+            distortion.distort(
+                pixels[ok],
+                self.distortion_center_px,
+                self.kappa,
+                self.alpha,
+                self.beta,
+                self.theta,
+                r_max=self.corner_radius(),
+            )
+            if ok.any()
+            else out[ok]
+        )
         return out, depth
 
     def parameters(self) -> dict[str, float]:
         """The scalar parameters by the lecture's names (theta in radians)."""
-        out = {"alpha": self.alpha, "beta": self.beta, "theta": self.theta, "u0": self.u0, "v0": self.v0}
+        out = {
+            "alpha": self.alpha,
+            "beta": self.beta,
+            "theta": self.theta,
+            "u0": self.u0,
+            "v0": self.v0,
+        }
         out.update({f"t{a}": float(t) for a, t in zip("xyz", self.t_cam_world_mm)})
         out.update({f"kappa{p}": k for p, k in enumerate(self.kappa, start=1)})
         return {k: float(v) for k, v in out.items()}
@@ -162,10 +188,18 @@ class Camera:
     def to_dict(self) -> dict:
         """JSON-ready description (lists, floats; theta also in degrees)."""
         return {
-            "alpha": float(self.alpha), "beta": float(self.beta), "theta": float(self.theta),
-            "theta_deg": self.theta_deg, "u0": float(self.u0), "v0": float(self.v0),
-            "K": self.K.tolist(), "R": self.R_cam_world.tolist(), "t": self.t_cam_world_mm.tolist(),
-            "M": self.M.tolist(), "kappa": list(self.kappa),
+            "alpha": float(self.alpha),
+            "beta": float(self.beta),
+            "theta": float(self.theta),
+            "theta_deg": self.theta_deg,
+            "u0": float(self.u0),
+            "v0": float(self.v0),
+            "K": self.K.tolist(),
+            "R": self.R_cam_world.tolist(),
+            "t": self.t_cam_world_mm.tolist(),
+            "M": self.M.tolist(),
+            "kappa": list(self.kappa),
             "center_px": self.distortion_center_px.tolist(),
-            "width_px": int(self.width_px), "height_px": int(self.height_px),
+            "width_px": int(self.width_px),
+            "height_px": int(self.height_px),
         }

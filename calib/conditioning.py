@@ -50,10 +50,18 @@ import numpy as np
 from .camera import Camera
 from .uncertainty import inverse_normal_matrix
 
-__all__ = ["principal_point_warning", "principal_point_sigma_px", "MAX_FRACTION", "QUANTIZATION_SIGMA_PX",
-           "SCREEN_POINTS", "SCREEN_FROM_POINTS", "NORMAL_EQUATIONS_RTOL"]
+__all__ = [
+    "principal_point_warning",
+    "principal_point_sigma_px",
+    "MAX_FRACTION",
+    "QUANTIZATION_SIGMA_PX",
+    "SCREEN_POINTS",
+    "SCREEN_FROM_POINTS",
+    "NORMAL_EQUATIONS_RTOL",
+]
 
-# One standard deviation of u0 or v0 above 2 % of the image (15 px at 768) is no longer a measurement.
+# One standard deviation of u0 or v0 above 2 % of the image (15 px at 768) is no longer a
+# measurement.
 MAX_FRACTION = 0.02
 # The standard deviation of a uniform rounding to whole pixels.
 QUANTIZATION_SIGMA_PX = 1.0 / np.sqrt(12.0)
@@ -61,7 +69,8 @@ QUANTIZATION_SIGMA_PX = 1.0 / np.sqrt(12.0)
 SCREEN_POINTS = 64
 # ... from this many points on; below, the whole Jacobian costs less than twice the subset's.
 SCREEN_FROM_POINTS = 16 * SCREEN_POINTS
-# The smallest eigenvalue of the column-scaled J^T J above this fraction of the largest: full rank, and
+# The smallest eigenvalue of the column-scaled J^T J above this fraction of the largest: full rank,
+# and
 # its inverse accurate to ~1e-8 (module docstring); below, the SVD of J decides.
 NORMAL_EQUATIONS_RTOL = 1e-8
 
@@ -81,8 +90,11 @@ def _jacobian(camera: Camera, points_world_mm: np.ndarray) -> np.ndarray:
     return refine.jacobian_at(camera, points_world_mm, 0)
 
 
-def principal_point_sigma_px(camera: Camera, points_world_mm, sigma_px: float) -> tuple[float, float]:
-    """First-order standard deviations of (u0, v0) for noise ``sigma_px`` per coordinate (floored at quantization).
+def principal_point_sigma_px(
+    camera: Camera, points_world_mm, sigma_px: float
+) -> tuple[float, float]:
+    """First-order standard deviations of (u0, v0) for noise ``sigma_px`` per coordinate (floored
+    at quantization).
 
     Parameters
     ----------
@@ -101,11 +113,16 @@ def _noise(sigma_px: float) -> float:
     return max(float(sigma_px) if np.isfinite(sigma_px) else 0.0, QUANTIZATION_SIGMA_PX)
 
 
-def _principal_point_sd(camera: Camera, points_world_mm, sigma_px: float) -> tuple[float, float, int]:
-    """(sd u0, sd v0, rank of J): sigma^2 (J^T J)^-1's diagonal at u0, v0 (a pseudo-inverse where J is deficient)."""
+def _principal_point_sd(
+    camera: Camera, points_world_mm, sigma_px: float
+) -> tuple[float, float, int]:
+    """(sd u0, sd v0, rank of J): sigma^2 (J^T J)^-1's diagonal at u0, v0 (a pseudo-inverse where J
+    is deficient)."""
     X = np.asarray(points_world_mm, dtype=float)
     J = _jacobian(camera, X)
-    if not np.all(np.isfinite(J)):  # a mirrored pairing, or points at the camera: nothing to propagate
+    if not np.all(
+        np.isfinite(J)
+    ):  # a mirrored pairing, or points at the camera: nothing to propagate
         return float("nan"), float("nan"), 0
     variances, rank = _principal_point_variances(J)
     sd = _noise(sigma_px) * np.sqrt(np.maximum(variances, 0.0))
@@ -153,12 +170,20 @@ def principal_point_warning(camera: Camera, points_world_mm, sigma_px: float) ->
     X = np.asarray(points_world_mm, dtype=float)
     if len(X) >= SCREEN_FROM_POINTS:
         sd_u0, sd_v0, rank = _principal_point_sd(camera, X[:: len(X) // SCREEN_POINTS], sigma_px)
-        if rank == 11 and max(sd_u0, sd_v0) <= limit:  # resolved by a subset: by all the more (docstring)
+        if (
+            rank == 11 and max(sd_u0, sd_v0) <= limit
+        ):  # resolved by a subset: by all the more (docstring)
             return None
     sd_u0, sd_v0 = principal_point_sigma_px(camera, X, sigma_px)
-    if not max(sd_u0, sd_v0) > limit:  # NaN (an undetermined fit) is left to the method's own warnings
+    if (
+        not max(sd_u0, sd_v0) > limit
+    ):  # NaN (an undetermined fit) is left to the method's own warnings
         return None
-    return (f"the principal point is not resolved: u0 and v0 are known only to ±{sd_u0:.3g} and ±{sd_v0:.3g} px "
-            f"(1 sigma at {_noise(sigma_px):.2g} px noise; more than {MAX_FRACTION:.0%} of "
-            "the image): the rig's depth is too small against its distance for perspective to fix them; "
-            "bring the camera closer or use a deeper rig")
+    return (
+        f"the principal point is not resolved: u0 and v0 are known only to ±{sd_u0:.3g} and "
+        f"±{sd_v0:.3g} px "
+        f"(1 sigma at {_noise(sigma_px):.2g} px noise; more than {MAX_FRACTION:.0%} of "
+        "the image): the rig's depth is too small against its distance for perspective to fix "
+        "them; "
+        "bring the camera closer or use a deeper rig"
+    )

@@ -51,7 +51,14 @@ import enum
 
 import numpy as np
 
-__all__ = ["ImageAxes", "pixels_in_axes", "mirror_world", "WORLD_AXES", "DEFAULT_WIDTH_PX", "DEFAULT_HEIGHT_PX"]
+__all__ = [
+    "ImageAxes",
+    "pixels_in_axes",
+    "mirror_world",
+    "WORLD_AXES",
+    "DEFAULT_WIDTH_PX",
+    "DEFAULT_HEIGHT_PX",
+]
 
 WORLD_AXES = ("X", "Y", "Z")
 
@@ -92,7 +99,8 @@ def pixels_in_axes(pixels_px: np.ndarray, height_px: float, axes: ImageAxes | st
 
 
 def mirror_world(points_world_mm: np.ndarray, axis: str | None) -> np.ndarray:
-    """The rig's points with one world axis negated (``axis`` ``"X"``, ``"Y"`` or ``"Z"``; None: as given).
+    """The rig's points with one world axis negated (``axis`` ``"X"``, ``"Y"`` or ``"Z"``; None: as
+    given).
 
     A rig measured with left-handed axes (e.g. Z measured into the rig) pairs
     with a right-handed image only through a mirror: no rotation maps it, and
@@ -105,7 +113,9 @@ def mirror_world(points_world_mm: np.ndarray, axis: str | None) -> np.ndarray:
     if axis not in WORLD_AXES:
         from .errors import CalibError
 
-        raise CalibError(f"the world axis to mirror must be one of {', '.join(WORLD_AXES)}, got {axis!r}",
-                         parameter="mirror_world")
+        raise CalibError(
+            f"the world axis to mirror must be one of {', '.join(WORLD_AXES)}, got {axis!r}",
+            parameter="mirror_world",
+        )
     out[:, WORLD_AXES.index(axis)] *= -1.0
     return out

@@ -29,8 +29,16 @@ from .rotation import orthonormality_error
 from .sheets.homogeneous import SHEET
 from .sheets.m34 import SHEET as M34
 
-__all__ = ["Decomposition", "decompose_homogeneous", "decompose_m34", "epsilon_in_front", "mirrored_pairing",
-           "homogeneous_parameters", "m34_parameters", "depth_signs"]
+__all__ = [
+    "Decomposition",
+    "decompose_homogeneous",
+    "decompose_m34",
+    "epsilon_in_front",
+    "mirrored_pairing",
+    "homogeneous_parameters",
+    "m34_parameters",
+    "depth_signs",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,8 +62,9 @@ class Decomposition:
         return intrinsic_matrix(self.alpha, self.beta, self.theta, self.u0, self.v0)
 
 
-def epsilon_in_front(M: np.ndarray, points_h: np.ndarray | None, tz_positive: bool = True,
-                     *, symbol: str = "epsilon") -> tuple[int, str]:
+def epsilon_in_front(
+    M: np.ndarray, points_h: np.ndarray | None, tz_positive: bool = True, *, symbol: str = "epsilon"
+) -> tuple[int, str]:
     """The sign epsilon (eq. 5; for the m34 method the sign of m34, eq. 14): the rig in front.
 
     With points: the sign that puts most of them in front, i.e. the sign of
@@ -67,14 +76,17 @@ def epsilon_in_front(M: np.ndarray, points_h: np.ndarray | None, tz_positive: bo
         ahead = int(_count_ahead(M, points_h))
         n = len(points_h)
         eps = 1 if 2 * ahead > n else -1
-        return eps, (f"m3 . P_i > 0 for {ahead} of {n} points, so {symbol} = {eps:+d} puts "
-                     f"{'them' if eps > 0 else 'the others'} in front (z > 0)")
+        return eps, (
+            f"m3 . P_i > 0 for {ahead} of {n} points, so {symbol} = {eps:+d} puts "
+            f"{'them' if eps > 0 else 'the others'} in front (z > 0)"
+        )
     s = float(M[2, 3])
     eps = (1 if s > 0 else -1) * (1 if tz_positive else -1)
     want = "positive" if tz_positive else "negative"
     if symbol == "epsilon":
-        return eps, (f"b3 = {s:+.4g}; epsilon = {eps:+d} makes t_z = rho b3 {want} "
-                     "(we know the sign of t_z)")
+        return eps, (
+            f"b3 = {s:+.4g}; epsilon = {eps:+d} makes t_z = rho b3 {want} (we know the sign of t_z)"
+        )
     return eps, f"t_z = m34, and t_z is known to be {want}: m34 = {eps:+d} / |m3|"
 
 
@@ -122,28 +134,43 @@ def homogeneous_parameters(M: np.ndarray, epsilon) -> dict[str, np.ndarray]:
     M = np.asarray(M, dtype=float)
     a1, a2, a3, b = M[..., 0, :3], M[..., 1, :3], M[..., 2, :3], M[..., :, 3]
 
-    rho = epsilon / _norm(a3)                                         # Eq. (5).
+    rho = epsilon / _norm(a3)  # Eq. (5).
     r3 = rho[..., None] * a3
     u0 = rho**2 * _dot(a1, a3)
     v0 = rho**2 * _dot(a2, a3)
 
-    a1_x_a3, a2_x_a3 = np.cross(a1, a3), np.cross(a2, a3)             # Eq. (6).
-    n13, n23 = _norm(a1_x_a3), _norm(a2_x_a3)                         # Eq. (7).
+    a1_x_a3, a2_x_a3 = np.cross(a1, a3), np.cross(a2, a3)  # Eq. (6).
+    n13, n23 = _norm(a1_x_a3), _norm(a2_x_a3)  # Eq. (7).
 
     cos_theta = np.clip(-_dot(a1_x_a3, a2_x_a3) / (n13 * n23), -1.0, 1.0)  # Eq. (8).
     theta = np.arccos(cos_theta)
     alpha = rho**2 * n13 * np.sin(theta)
     beta = rho**2 * n23 * np.sin(theta)
 
-    r1 = a2_x_a3 / n23[..., None]                                     # Eq. (9).
+    r1 = a2_x_a3 / n23[..., None]  # Eq. (9).
     r2 = np.cross(r3, r1)
 
-    K = _intrinsic_matrices(alpha, beta, theta, u0, v0)               # After eq. (9).
+    K = _intrinsic_matrices(alpha, beta, theta, u0, v0)  # After eq. (9).
     t = rho[..., None] * np.linalg.solve(K, b[..., None])[..., 0]
-    return {"rho": rho, "r3": r3, "u0": u0, "v0": v0, "a1_x_a3": a1_x_a3, "a2_x_a3": a2_x_a3,
-            "norm_a1_x_a3": n13, "norm_a2_x_a3": n23, "cos_theta": cos_theta, "theta": theta,
-            "alpha": alpha, "beta": beta, "r1": r1, "r2": r2, "R": np.stack([r1, r2, r3], axis=-2),
-            "K": K, "t": t}
+    return {
+        "rho": rho,
+        "r3": r3,
+        "u0": u0,
+        "v0": v0,
+        "a1_x_a3": a1_x_a3,
+        "a2_x_a3": a2_x_a3,
+        "norm_a1_x_a3": n13,
+        "norm_a2_x_a3": n23,
+        "cos_theta": cos_theta,
+        "theta": theta,
+        "alpha": alpha,
+        "beta": beta,
+        "r1": r1,
+        "r2": r2,
+        "R": np.stack([r1, r2, r3], axis=-2),
+        "K": K,
+        "t": t,
+    }
 
 
 def m34_parameters(M: np.ndarray, epsilon) -> dict[str, np.ndarray]:
@@ -158,26 +185,39 @@ def m34_parameters(M: np.ndarray, epsilon) -> dict[str, np.ndarray]:
     m1, m2, m3 = M[..., 0, :3], M[..., 1, :3], M[..., 2, :3]
     m14, m24 = M[..., 0, 3], M[..., 1, 3]
 
-    m34 = epsilon / _norm(m3)                                         # Eq. (14).
+    m34 = epsilon / _norm(m3)  # Eq. (14).
 
-    r3 = m34[..., None] * m3                                          # Eq. (15).
+    r3 = m34[..., None] * m3  # Eq. (15).
     alpha = m34**2 * _norm(np.cross(m1, m3))
     beta = m34**2 * _norm(np.cross(m2, m3))
     u0 = m34**2 * _dot(m1, m3)
     v0 = m34**2 * _dot(m2, m3)
 
-    r1 = (m34 / alpha)[..., None] * (m1 - u0[..., None] * m3)         # Eq. (16).
+    r1 = (m34 / alpha)[..., None] * (m1 - u0[..., None] * m3)  # Eq. (16).
     r2 = (m34 / beta)[..., None] * (m2 - v0[..., None] * m3)
     t = np.stack([m34 / alpha * (m14 - u0), m34 / beta * (m24 - v0), m34], axis=-1)
-    return {"m34": m34, "r3": r3, "alpha": alpha, "beta": beta, "u0": u0, "v0": v0, "r1": r1,
-            "r2": r2, "R": np.stack([r1, r2, r3], axis=-2), "t": t}
+    return {
+        "m34": m34,
+        "r3": r3,
+        "alpha": alpha,
+        "beta": beta,
+        "u0": u0,
+        "v0": v0,
+        "r1": r1,
+        "r2": r2,
+        "R": np.stack([r1, r2, r3], axis=-2),
+        "t": t,
+    }
 
 
-# What det R = -1 means and which option undoes each of its two causes (the methods' warnings and errors).
-MIRRORED_PAIRING = ("the rig and the image pair through a mirror (det R = -1: no rotation maps this rig onto this "
-                    "image): either the image's v axis points up (switch the image axes, --image-axes v-up, or "
-                    "back to v-down if it was given) or the rig's axes are left-handed, e.g. Z measured into the "
-                    "rig (mirror one world axis, --mirror-world X, Y or Z)")
+# What det R = -1 means and which option undoes each of its two causes (the methods' warnings and
+# errors).
+MIRRORED_PAIRING = (
+    "the rig and the image pair through a mirror (det R = -1: no rotation maps this rig onto this "
+    "image): either the image's v axis points up (switch the image axes, --image-axes v-up, or "
+    "back to v-down if it was given) or the rig's axes are left-handed, e.g. Z measured into the "
+    "rig (mirror one world axis, --mirror-world X, Y or Z)"
+)
 
 
 def _checks(K, R, t, scale, M, sheet) -> tuple[Step, list[str]]:
@@ -193,15 +233,18 @@ def _checks(K, R, t, scale, M, sheet) -> tuple[Step, list[str]]:
         warnings.append(f"det R = {det:+.3f} < 0: {MIRRORED_PAIRING}")
     elif err > 1e-6:
         warnings.append(
-            f"K [R | t] does not reproduce the scaled M (relative error {err:.1e}): eq. (9) forces det R = +1 "
-            f"(r2 = r3 x r1), so r1 comes out negated (K is unaffected), and M has det R = -1: {MIRRORED_PAIRING}"
+            f"K [R | t] does not reproduce the scaled M (relative error {err:.1e}): eq. (9) forces "
+            "det R = +1 "
+            "(r2 = r3 x r1), so r1 comes out negated (K is unaffected), and M has det R = -1: "
+            f"{MIRRORED_PAIRING}"
         )
     values = {"max_abs_RtR_minus_I": ortho, "det_R": det, "relative_reproduction_error": err}
     return sheet.step("checks", values), warnings
 
 
-def decompose_homogeneous(M: np.ndarray, points_h: np.ndarray | None = None,
-                          tz_positive: bool = True) -> Decomposition:
+def decompose_homogeneous(
+    M: np.ndarray, points_h: np.ndarray | None = None, tz_positive: bool = True
+) -> Decomposition:
     """Intrinsic and extrinsic parameters from a unit-norm M (eqs. 3-9).
 
     Parameters
@@ -235,19 +278,38 @@ def decompose_homogeneous(M: np.ndarray, points_h: np.ndarray | None = None,
         SHEET.step("5", {"epsilon": eps, **_pick(p, "rho", "r3", "u0", "v0")}, note=why),
         SHEET.step("6", _pick(p, "a1_x_a3", "a2_x_a3")),
         SHEET.step("7", _pick(p, "norm_a1_x_a3", "norm_a2_x_a3")),
-        SHEET.step("8", {"cos_theta": float(p["cos_theta"]), "theta": theta,
-                         "theta_deg": float(np.degrees(theta)), **_pick(p, "alpha", "beta")}),
+        SHEET.step(
+            "8",
+            {
+                "cos_theta": float(p["cos_theta"]),
+                "theta": theta,
+                "theta_deg": float(np.degrees(theta)),
+                **_pick(p, "alpha", "beta"),
+            },
+        ),
         SHEET.step("9", _pick(p, "r1", "r2")),
         SHEET.step("translation", _pick(p, "K", "t")),
     ]
     check, warnings = _checks(p["K"], p["R"], p["t"], p["rho"], M, SHEET)
     steps.append(check)
-    return Decomposition(float(p["alpha"]), float(p["beta"]), theta, float(p["u0"]), float(p["v0"]),
-                         p["R"], p["t"], float(p["rho"]), eps, tuple(steps), tuple(warnings))
+    return Decomposition(
+        float(p["alpha"]),
+        float(p["beta"]),
+        theta,
+        float(p["u0"]),
+        float(p["v0"]),
+        p["R"],
+        p["t"],
+        float(p["rho"]),
+        eps,
+        tuple(steps),
+        tuple(warnings),
+    )
 
 
-def decompose_m34(M: np.ndarray, points_h: np.ndarray | None = None,
-                  tz_positive: bool = True) -> Decomposition:
+def decompose_m34(
+    M: np.ndarray, points_h: np.ndarray | None = None, tz_positive: bool = True
+) -> Decomposition:
     """Intrinsic and extrinsic parameters from M with m34 = 1 (eqs. 13-16).
 
     The model of eq. (13) has no skew: K = [[alpha, 0, u0], [0, beta, v0], [0, 0, 1]].
@@ -296,9 +358,19 @@ def decompose_m34(M: np.ndarray, points_h: np.ndarray | None = None,
             "(use the homogeneous method)"
         )
     steps.append(check)
-    return Decomposition(float(p["alpha"]), float(p["beta"]), np.pi / 2, float(p["u0"]),
-                         float(p["v0"]), p["R"], t, float(p["m34"]), eps, tuple(steps),
-                         tuple(warnings))
+    return Decomposition(
+        float(p["alpha"]),
+        float(p["beta"]),
+        np.pi / 2,
+        float(p["u0"]),
+        float(p["v0"]),
+        p["R"],
+        t,
+        float(p["m34"]),
+        eps,
+        tuple(steps),
+        tuple(warnings),
+    )
 
 
 def _pick(values: dict, *names: str) -> dict:

@@ -34,8 +34,14 @@ import numpy as np
 from .derivation import Step
 from .sheets.radial import SHEET, SIGN_NOTE, SIGN_UNRESOLVED_NOTE
 
-__all__ = ["RadialDecomposition", "decompose_radial", "epsilon_radial", "radial_parameters", "radial_signs",
-           "sign_terms"]
+__all__ = [
+    "RadialDecomposition",
+    "decompose_radial",
+    "epsilon_radial",
+    "radial_parameters",
+    "radial_signs",
+    "sign_terms",
+]
 
 # Points closer to the distortion center than this fraction of the farthest one's radius are not
 # held against the sign epsilon: their side of the center is within the noise.
@@ -92,9 +98,18 @@ def radial_parameters(m12: np.ndarray, epsilon) -> dict[str, np.ndarray]:
     # Eqs. (25)-(26).
     tx = eps / sin_t * (b1 / n1 + b2 * cos_t / n2)
     ty = eps * b2 / n2
-    return {"norm_a1": n1, "norm_a2": n2, "beta_over_alpha": n2 / n1, "cos_theta": cos_clipped, "theta": theta,
-            "alpha_over_rho": alpha_over_rho, "beta_over_rho": beta_over_rho,
-            "R": np.stack([r1, r2, r3], axis=-2), "tx": tx, "ty": ty}
+    return {
+        "norm_a1": n1,
+        "norm_a2": n2,
+        "beta_over_alpha": n2 / n1,
+        "cos_theta": cos_clipped,
+        "theta": theta,
+        "alpha_over_rho": alpha_over_rho,
+        "beta_over_rho": beta_over_rho,
+        "R": np.stack([r1, r2, r3], axis=-2),
+        "tx": tx,
+        "ty": ty,
+    }
 
 
 def sign_terms(m12: np.ndarray, points_h: np.ndarray, centered_px: np.ndarray) -> np.ndarray:
@@ -102,7 +117,8 @@ def sign_terms(m12: np.ndarray, points_h: np.ndarray, centered_px: np.ndarray) -
 
     ``centered_px`` is (n, 2), or (..., n, 2) with the stack.
     """
-    h = np.asarray(points_h, dtype=float) @ np.swapaxes(m12, -1, -2)  # (..., n, 2): (m1 . P_i, m2 . P_i)
+    # (..., n, 2): (m1 . P_i, m2 . P_i)
+    h = np.asarray(points_h, dtype=float) @ np.swapaxes(m12, -1, -2)
     return np.sum(centered_px * h, axis=-1)
 
 
@@ -111,7 +127,9 @@ def radial_signs(m12: np.ndarray, points_h: np.ndarray, centered_px: np.ndarray)
     return np.where(np.sum(sign_terms(m12, points_h, centered_px), axis=-1) > 0, 1, -1)
 
 
-def epsilon_radial(m12: np.ndarray, points_h: np.ndarray, centered_px: np.ndarray) -> tuple[int, dict, str]:
+def epsilon_radial(
+    m12: np.ndarray, points_h: np.ndarray, centered_px: np.ndarray
+) -> tuple[int, dict, str]:
     """The sign epsilon (eq. 23) for which the first stage is consistent with lambda > 0.
 
     The ideal point lambda (u, v) = rho (m1 . P, m2 . P) / z (eqs. 17, 19)
@@ -133,17 +151,24 @@ def epsilon_radial(m12: np.ndarray, points_h: np.ndarray, centered_px: np.ndarra
     total = float(np.sum(s_i))
     eps = 1 if total > 0 else -1
     agree = int(np.sum(eps * s_i > 0))
-    # Near the center, noise alone can carry a point across it; only farther points count as contradicting.
+    # Near the center, noise alone can carry a point across it; only farther points count as
+    # contradicting.
     radius = np.linalg.norm(centered_px, axis=1)
     far = radius > _SIGN_SURE_FRACTION * radius.max()
-    values = {"S": total, "points_agreeing": agree, "n_points": int(len(s_i)),
-              "far_points_disagreeing": int(np.sum(far & (eps * s_i <= 0)))}
+    values = {
+        "S": total,
+        "points_agreeing": agree,
+        "n_points": int(len(s_i)),
+        "far_points_disagreeing": int(np.sum(far & (eps * s_i <= 0))),
+    }
     return eps, values, SIGN_NOTE.format(S=total, epsilon=eps, agree=agree, n=len(s_i), other=-eps)
 
 
-def decompose_radial(m12: np.ndarray, points_h: np.ndarray | None = None,
-                     centered_px: np.ndarray | None = None) -> RadialDecomposition:
-    """Rotation, t_x, t_y, theta and beta / alpha from m1, m2 (eqs. 21-26; see the module docstring).
+def decompose_radial(
+    m12: np.ndarray, points_h: np.ndarray | None = None, centered_px: np.ndarray | None = None
+) -> RadialDecomposition:
+    """Rotation, t_x, t_y, theta and beta / alpha from m1, m2 (eqs. 21-26; see the module
+    docstring).
 
     Parameters
     ----------
@@ -163,21 +188,53 @@ def decompose_radial(m12: np.ndarray, points_h: np.ndarray | None = None,
     both = radial_parameters(np.stack([m12, m12]), np.array([1, -1]))  # eqs. (22)-(26), each sign
     p = {k: v[0] for k, v in both.items()}  # what does not depend on the sign
     theta = float(p["theta"])
-    steps.append(SHEET.step("22", {"norm_a1": float(p["norm_a1"]), "norm_a2": float(p["norm_a2"]),
-                                   "beta_over_alpha": float(p["beta_over_alpha"]),
-                                   "cos_theta": float(p["cos_theta"]), "theta": theta,
-                                   "theta_deg": float(np.degrees(theta))}))
-    steps.append(SHEET.step("23", {"alpha_over_rho": float(p["alpha_over_rho"]),
-                                   "beta_over_rho": float(p["beta_over_rho"])}))
-    candidates = {eps: {"R": both["R"][k], "tx": float(both["tx"][k]), "ty": float(both["ty"][k])}
-                  for k, eps in enumerate((1, -1))}
-    steps.append(SHEET.step("24", {"R_epsilon_plus": candidates[1]["R"], "R_epsilon_minus": candidates[-1]["R"]}))
+    steps.append(
+        SHEET.step(
+            "22",
+            {
+                "norm_a1": float(p["norm_a1"]),
+                "norm_a2": float(p["norm_a2"]),
+                "beta_over_alpha": float(p["beta_over_alpha"]),
+                "cos_theta": float(p["cos_theta"]),
+                "theta": theta,
+                "theta_deg": float(np.degrees(theta)),
+            },
+        )
+    )
+    steps.append(
+        SHEET.step(
+            "23",
+            {
+                "alpha_over_rho": float(p["alpha_over_rho"]),
+                "beta_over_rho": float(p["beta_over_rho"]),
+            },
+        )
+    )
+    candidates = {
+        eps: {"R": both["R"][k], "tx": float(both["tx"][k]), "ty": float(both["ty"][k])}
+        for k, eps in enumerate((1, -1))
+    }
+    steps.append(
+        SHEET.step(
+            "24", {"R_epsilon_plus": candidates[1]["R"], "R_epsilon_minus": candidates[-1]["R"]}
+        )
+    )
     steps.append(SHEET.step("25", {"b": b}))
-    steps.append(SHEET.step("26", {"tx_epsilon_plus": candidates[1]["tx"], "ty_epsilon_plus": candidates[1]["ty"],
-                                   "tx_epsilon_minus": candidates[-1]["tx"],
-                                   "ty_epsilon_minus": candidates[-1]["ty"]}))
+    steps.append(
+        SHEET.step(
+            "26",
+            {
+                "tx_epsilon_plus": candidates[1]["tx"],
+                "ty_epsilon_plus": candidates[1]["ty"],
+                "tx_epsilon_minus": candidates[-1]["tx"],
+                "ty_epsilon_minus": candidates[-1]["ty"],
+            },
+        )
+    )
     if points_h is not None and centered_px is not None:
-        eps, values, why = epsilon_radial(m12, np.asarray(points_h, float), np.asarray(centered_px, float))
+        eps, values, why = epsilon_radial(
+            m12, np.asarray(points_h, float), np.asarray(centered_px, float)
+        )
     else:
         eps, values, why = 1, {}, SIGN_UNRESOLVED_NOTE
     chosen = candidates[eps]
@@ -186,9 +243,24 @@ def decompose_radial(m12: np.ndarray, points_h: np.ndarray | None = None,
     warnings = []
     if values.get("far_points_disagreeing", 0):
         warnings.append(
-            f"{values['far_points_disagreeing']} point(s) away from the distortion center lie on the side opposite "
-            "to the one epsilon predicts (lambda < 0): the center or those correspondences may be wrong"
+            f"{values['far_points_disagreeing']} point(s) away from the distortion center lie on "
+            "the side opposite "
+            "to the one epsilon predicts (lambda < 0): the center or those correspondences may be "
+            "wrong"
         )
-    return RadialDecomposition(theta, float(p["beta_over_alpha"]), float(p["alpha_over_rho"]),
-                               float(p["beta_over_rho"]), chosen["R"], chosen["tx"], chosen["ty"], eps, a1, a2, b,
-                               candidates, tuple(steps), tuple(warnings))
+    return RadialDecomposition(
+        theta,
+        float(p["beta_over_alpha"]),
+        float(p["alpha_over_rho"]),
+        float(p["beta_over_rho"]),
+        chosen["R"],
+        chosen["tx"],
+        chosen["ty"],
+        eps,
+        a1,
+        a2,
+        b,
+        candidates,
+        tuple(steps),
+        tuple(warnings),
+    )

@@ -15,7 +15,16 @@ import numpy as np
 
 from .camera import Camera
 
-__all__ = ["Step", "Line", "Sheet", "Estimate", "Derivation", "reprojection", "residual_summary", "jsonable"]
+__all__ = [
+    "Step",
+    "Line",
+    "Sheet",
+    "Estimate",
+    "Derivation",
+    "reprojection",
+    "residual_summary",
+    "jsonable",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -44,8 +53,13 @@ class Step:
     note: str = ""
 
     def to_dict(self) -> dict:
-        return {"eq": self.eq, "title": self.title, "latex": self.latex,
-                "values": jsonable(self.values), "note": self.note}
+        return {
+            "eq": self.eq,
+            "title": self.title,
+            "latex": self.latex,
+            "values": jsonable(self.values),
+            "note": self.note,
+        }
 
 
 @dataclass(frozen=True)
@@ -87,12 +101,20 @@ class Sheet(Mapping[str, Line]):
     def __len__(self) -> int:
         return len(self._lines)
 
-    def step(self, key: str, values: dict[str, Any] | None = None, *, note: str | None = None,
-             **title_fields: Any) -> "Step":
+    def step(
+        self,
+        key: str,
+        values: dict[str, Any] | None = None,
+        *,
+        note: str | None = None,
+        **title_fields: Any,
+    ) -> "Step":
         """The step ``key`` with its computed ``values``; ``note`` replaces the standing note."""
         line = self._lines[key]
         title = line.title.format(**title_fields) if title_fields else line.title
-        return Step(line.eq, title, line.latex, dict(values or {}), line.note if note is None else note)
+        return Step(
+            line.eq, title, line.latex, dict(values or {}), line.note if note is None else note
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -158,11 +180,18 @@ class Derivation:
         out = {
             "method": self.method,
             "n_points": int(len(self.estimate.residuals_px)),
-            "K": cam.K.tolist(), "R": cam.R_cam_world.tolist(), "t": cam.t_cam_world_mm.tolist(),
+            "K": cam.K.tolist(),
+            "R": cam.R_cam_world.tolist(),
+            "t": cam.t_cam_world_mm.tolist(),
             "M": self.estimate.M.tolist(),
-            "alpha": float(cam.alpha), "beta": float(cam.beta), "theta": float(cam.theta),
-            "theta_deg": cam.theta_deg, "u0": float(cam.u0), "v0": float(cam.v0),
-            "kappa": list(cam.kappa), "center_px": cam.distortion_center_px.tolist(),
+            "alpha": float(cam.alpha),
+            "beta": float(cam.beta),
+            "theta": float(cam.theta),
+            "theta_deg": cam.theta_deg,
+            "u0": float(cam.u0),
+            "v0": float(cam.v0),
+            "kappa": list(cam.kappa),
+            "center_px": cam.distortion_center_px.tolist(),
             "rms_px": float(self.estimate.rms_px),
             "options": jsonable(self.options),
             "warnings": list(self.warnings),
@@ -182,7 +211,11 @@ class Derivation:
 def reprojection(observed_px: np.ndarray, reprojected_px: np.ndarray) -> tuple[np.ndarray, float]:
     """Residuals (observed - reprojected) and their RMS (per point, Euclidean, pixels)."""
     residuals = np.asarray(observed_px, float) - np.asarray(reprojected_px, float)
-    rms = float(np.sqrt(np.einsum("ij,ij->", residuals, residuals) / len(residuals))) if len(residuals) else float("nan")
+    rms = (
+        float(np.sqrt(np.einsum("ij,ij->", residuals, residuals) / len(residuals)))
+        if len(residuals)
+        else float("nan")
+    )
     return residuals, rms
 
 
@@ -191,9 +224,16 @@ def residual_summary(residuals_px: np.ndarray) -> dict[str, float]:
     r = np.asarray(residuals_px, float)
     norms = np.sqrt(np.einsum("ij,ij->i", r, r))
     if not len(norms):
-        return {"rms_px": float("nan"), "max_residual_px": float("nan"), "median_residual_px": float("nan")}
-    return {"rms_px": float(np.sqrt(np.mean(norms**2))), "max_residual_px": float(norms.max()),
-            "median_residual_px": float(np.median(norms))}
+        return {
+            "rms_px": float("nan"),
+            "max_residual_px": float("nan"),
+            "median_residual_px": float("nan"),
+        }
+    return {
+        "rms_px": float(np.sqrt(np.mean(norms**2))),
+        "max_residual_px": float(norms.max()),
+        "median_residual_px": float(np.median(norms)),
+    }
 
 
 def jsonable(value: Any) -> Any:

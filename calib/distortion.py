@@ -66,12 +66,14 @@ def undistort(observed_px, center_px, kappa, alpha, beta, theta) -> np.ndarray:
 
 
 def _f_and_slope(r: np.ndarray, kappa) -> tuple[np.ndarray, np.ndarray]:
-    """f(r) = r lambda(r^2) and f'(r) = 1 + sum_p (2p + 1) kappa_p r^(2p), by Horner's rule in r^2."""
+    """f(r) = r lambda(r^2) and f'(r) = 1 + sum_p (2p + 1) kappa_p r^(2p), by Horner's rule in
+    r^2."""
     r2 = r * r
     return _f(r, r2, kappa), _slope(r2, kappa)
 
 
-# Horner's rule from the highest term ((0 + kappa_q) r^2 is kappa_q r^2), in place: Newton calls these
+# Horner's rule from the highest term ((0 + kappa_q) r^2 is kappa_q r^2), in place: Newton calls
+# these
 # once per step, and the slope only when a step follows.
 def _f(r: np.ndarray, r2: np.ndarray, kappa) -> np.ndarray:
     """f(r) = r lambda(r^2), given r and r^2."""
@@ -121,10 +123,16 @@ def max_invertible_radius(kappa, r_limit: float) -> float:
     if _positive_on_unit_interval(coeffs):
         return float(r_limit)
     scale = max(abs(c) for c in coeffs)
-    while len(coeffs) > 1 and abs(coeffs[-1]) <= 1e-15 * scale:  # below rounding of the largest term
+    while (
+        len(coeffs) > 1 and abs(coeffs[-1]) <= 1e-15 * scale
+    ):  # below rounding of the largest term
         coeffs.pop()
     roots = np.roots(coeffs[::-1]) if len(coeffs) > 1 else np.array([])
-    x = [z.real for z in np.atleast_1d(roots) if abs(z.imag) <= 1e-9 * max(1.0, abs(z)) and 0 < z.real <= 1]
+    x = [
+        z.real
+        for z in np.atleast_1d(roots)
+        if abs(z.imag) <= 1e-9 * max(1.0, abs(z)) and 0 < z.real <= 1
+    ]
     return float(np.sqrt(min(x) * s_limit)) if x else float(r_limit)
 
 
@@ -143,7 +151,9 @@ def _positive_on_unit_interval(coeffs: list[float]) -> bool:
         return True
     if len(coeffs) < 3:
         return False
-    curvature = 2 * coeffs[2] + sum(p * (p - 1) * max(c, 0.0) for p, c in enumerate(coeffs[3:], start=3))
+    curvature = 2 * coeffs[2] + sum(
+        p * (p - 1) * max(c, 0.0) for p, c in enumerate(coeffs[3:], start=3)
+    )
     return curvature <= 0 and sum(coeffs) > 1e-9 * sum(abs(c) for c in coeffs)
 
 
@@ -188,8 +198,12 @@ def distort(ideal_px, center_px, kappa, alpha, beta, theta, r_max=None) -> np.nd
     if not any(kappa) or len(x) == 0:
         return x + c
     r_ideal = np.sqrt(np.maximum(d2_from_centered(x, alpha, beta, theta), 0.0))
-    if not np.all(np.isfinite(r_ideal)):  # a point at z = 0 (an optimizer's trial): no radius to solve for
-        raise CalibError("cannot distort a point with a non-finite ideal pixel (it projects to infinity)")
+    if not np.all(
+        np.isfinite(r_ideal)
+    ):  # a point at z = 0 (an optimizer's trial): no radius to solve for
+        raise CalibError(
+            "cannot distort a point with a non-finite ideal pixel (it projects to infinity)"
+        )
     limit = float(np.max(r_ideal)) * 1.5 + 1e-9 if r_max is None else float(r_max)
     r_ok = max_invertible_radius(kappa, limit)
     f_ok, _ = _f_and_slope(np.array([r_ok]), kappa)
@@ -205,7 +219,8 @@ def distort(ideal_px, center_px, kappa, alpha, beta, theta, r_max=None) -> np.nd
         f_ok, _ = _f_and_slope(np.array([r_ok]), kappa)
     if np.any(r_ideal > f_ok[0] * (1 + 1e-12)):
         raise CalibError(
-            f"kappa = {list(kappa)} cannot produce some points: their ideal radius exceeds the largest "
+            f"kappa = {list(kappa)} cannot produce some points: their ideal radius exceeds the "
+            "largest "
             f"the distortion reaches ({f_ok[0]:.3f}, normalized)"
         )
     r = _newton(r_ideal, kappa, r_ok)
@@ -258,6 +273,9 @@ def _safeguarded_newton(r_ideal: np.ndarray, kappa: tuple[float, ...], r_ok: flo
         hi = np.where(g > 0, r, hi)
         step = r - g / np.where(slope > 0, slope, 1.0)
         # A converged point stays where it is (a bisection step would move it off its root).
-        r = np.where(np.abs(g) <= tol, r,
-                     np.where((step > lo) & (step < hi) & (slope > 0), step, 0.5 * (lo + hi)))
+        r = np.where(
+            np.abs(g) <= tol,
+            r,
+            np.where((step > lo) & (step < hi) & (slope > 0), step, 0.5 * (lo + hi)),
+        )
     return r

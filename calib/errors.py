@@ -29,8 +29,14 @@ class CalibError(ValueError):
         The derivation as far as it got before failing.
     """
 
-    def __init__(self, message: str, *, parameter: str | None = None, evidence: dict[str, Any] | None = None,
-                 steps: tuple = ()):
+    def __init__(
+        self,
+        message: str,
+        *,
+        parameter: str | None = None,
+        evidence: dict[str, Any] | None = None,
+        steps: tuple = (),
+    ):
         super().__init__(" ".join(str(message).split()))
         self.parameter = parameter
         self.evidence = dict(evidence or {})

@@ -71,7 +71,8 @@ def influence(derivation: Derivation, points_world_mm: np.ndarray) -> np.ndarray
     n = len(X)
     if np.linalg.det(camera.R_cam_world) <= 0:
         return np.full(n, np.nan)
-    # m34's R is orthonormal only up to noise (eq. 16); the Jacobian is taken at the nearest rotation.
+    # m34's R is orthonormal only up to noise (eq. 16); the Jacobian is taken at the nearest
+    # rotation.
     Jf = refine.jacobian_at(camera, points_world_mm, len(camera.kappa))
     J = Jf.reshape(n, 2, -1)
     N = Jf.T @ Jf
@@ -87,22 +88,32 @@ def influence(derivation: Derivation, points_world_mm: np.ndarray) -> np.ndarray
     ok = np.linalg.det(I_minus_H) > 1e-12
     e = np.zeros_like(r)
     e[ok] = np.linalg.solve(I_minus_H[ok], r[ok][..., None])[..., 0]
-    delta = (JN * e[..., None]).sum(axis=1)  # (n, p): each point's pull on the parameters, (J^T J)^-1 J_i^T e_i
-    # sum_j |J_j delta_i|^2 = delta_i^T (J^T J) delta_i = |L^T delta_i|^2: the rig's reprojection change, never
-    # formed (n x 2n); as |L^T delta_i|^2 it cannot come out negative where N is nearly singular (a far camera).
+    # (n, p): each point's pull on the parameters, (J^T J)^-1 J_i^T e_i
+    delta = (JN * e[..., None]).sum(axis=1)
+    # sum_j |J_j delta_i|^2 = delta_i^T (J^T J) delta_i = |L^T delta_i|^2: the rig's reprojection
+    # change, never
+    # formed (n x 2n); as |L^T delta_i|^2 it cannot come out negative where N is nearly singular (a
+    # far camera).
     shift = np.sqrt(np.sum((delta @ L) ** 2, axis=1) / n)
-    shift[~ok] = np.inf  # a point the fit passes through exactly alone: removing it changes the fit most
+    # a point the fit passes through exactly alone: removing it changes the fit most
+    shift[~ok] = np.inf
     return shift
 
 
-def diagnose(derivation: Derivation, points_world_mm: np.ndarray, k: int = 5
-             ) -> tuple[tuple[PointInfluence, ...], tuple[PointInfluence, ...]]:
+def diagnose(
+    derivation: Derivation, points_world_mm: np.ndarray, k: int = 5
+) -> tuple[tuple[PointInfluence, ...], tuple[PointInfluence, ...]]:
     """The ``k`` points with the largest residuals, and the ``k`` with the largest influence."""
     r = np.linalg.norm(derivation.estimate.residuals_px, axis=1)
     shift = influence(derivation, points_world_mm)
-    by_residual = tuple(PointInfluence(int(i), float(r[i]), float(shift[i]))
-                        for i in largest_residuals(derivation.estimate.residuals_px, k))
+    by_residual = tuple(
+        PointInfluence(int(i), float(r[i]), float(shift[i]))
+        for i in largest_residuals(derivation.estimate.residuals_px, k)
+    )
     order = np.argsort(-np.nan_to_num(shift, nan=-1.0), kind="stable")[:k]
-    by_influence = tuple(PointInfluence(int(i), float(r[i]), float(shift[i])) for i in order
-                         if np.isfinite(shift[i]) or np.isinf(shift[i]))
+    by_influence = tuple(
+        PointInfluence(int(i), float(r[i]), float(shift[i]))
+        for i in order
+        if np.isfinite(shift[i]) or np.isinf(shift[i])
+    )
     return by_residual, by_influence

@@ -34,11 +34,18 @@ from scipy.spatial.transform import Rotation
 from .distortion import lambda_from_d2
 from .methods.refine import model_and_jacobian, parameter_names
 
-__all__ = ["correlation_matrix", "back_project", "rig_depth_mm", "image_grid", "projection_uncertainty_map",
-           "MAP_MODES"]
+__all__ = [
+    "correlation_matrix",
+    "back_project",
+    "rig_depth_mm",
+    "image_grid",
+    "projection_uncertainty_map",
+    "MAP_MODES",
+]
 
 # How the 2 x 2 pixel covariance of a grid point is read as one number (pixels, one sigma):
-# "max": the semi-major axis of the 1-sigma ellipse, sqrt(largest eigenvalue) (mrcal's worst direction);
+# "max": the semi-major axis of the 1-sigma ellipse, sqrt(largest eigenvalue) (mrcal's worst
+# direction);
 # "rms": sqrt(trace / 2), the RMS over the two image axes.
 MAP_MODES = ("max", "rms")
 
@@ -99,7 +106,7 @@ def back_project(params, distortion_terms: int, pixels_px, depth_mm) -> np.ndarr
     x = np.asarray(params, dtype=float)
     uv = np.asarray(pixels_px, dtype=float).reshape(-1, 2)
     alpha, beta, theta, u0, v0 = x[:5]
-    kappa = x[11:11 + distortion_terms]
+    kappa = x[11 : 11 + distortion_terms]
     my = (uv[:, 1] - v0) * np.sin(theta) / beta
     mx = (uv[:, 0] - u0) / alpha + np.cos(theta) / np.sin(theta) * my
     lam = lambda_from_d2(mx**2 + my**2, kappa) if len(kappa) else 1.0
@@ -115,7 +122,9 @@ def rig_depth_mm(params, points_world_mm) -> float:
     return float(np.median((np.asarray(points_world_mm, dtype=float) @ R.T + t)[:, 2]))
 
 
-def image_grid(width_px: int, height_px: int, step_px: float = 32.0) -> tuple[np.ndarray, tuple[int, int]]:
+def image_grid(
+    width_px: int, height_px: int, step_px: float = 32.0
+) -> tuple[np.ndarray, tuple[int, int]]:
     """Pixel centers of a regular grid over the image, row by row, and its (rows, columns).
 
     The grid starts half a step in from the top-left corner, so that it is
@@ -134,13 +143,24 @@ def _columns(names: Sequence[str] | None, distortion_terms: int) -> np.ndarray:
         return np.arange(len(full))
     unknown = [n for n in names if n not in full]
     if unknown:
-        raise ValueError(f"unknown parameter name(s) {unknown} for q = {distortion_terms}; known: {full}")
+        raise ValueError(
+            f"unknown parameter name(s) {unknown} for q = {distortion_terms}; known: {full}"
+        )
     return np.array([full.index(n) for n in names], dtype=int)
 
 
-def projection_uncertainty_map(params, covariance, distortion_terms: int, depth_mm, grid_px, *,
-                               names: Sequence[str] | None = None, mode: str = "max") -> np.ndarray:
-    r"""One sigma, in pixels, of the reprojection of the point seen at each grid pixel at ``depth_mm``.
+def projection_uncertainty_map(
+    params,
+    covariance,
+    distortion_terms: int,
+    depth_mm,
+    grid_px,
+    *,
+    names: Sequence[str] | None = None,
+    mode: str = "max",
+) -> np.ndarray:
+    r"""One sigma, in pixels, of the reprojection of the point seen at each grid pixel at
+    ``depth_mm``.
 
     Each grid pixel is back-projected with the estimate to the world point at
     that camera depth (:func:`back_project`); that point is held fixed and its
@@ -182,7 +202,7 @@ def projection_uncertainty_map(params, covariance, distortion_terms: int, depth_
         raise ValueError(f"the covariance is {C.shape} but {len(cols)} parameters are named")
     X = back_project(x, distortion_terms, grid_px, depth_mm)
     _, J = model_and_jacobian(x, X, distortion_terms)
-    Jp = J[..., cols]                                   # (G, 2, k)
+    Jp = J[..., cols]  # (G, 2, k)
     # Sigma_p's three distinct entries, a = var u, c = var v, b = cov(u, v): two matrix products
     # (a three-operand einsum and a batched eigvalsh took 1.4 ms of the map's 1.8 for 432 cells).
     JC = (Jp.reshape(-1, len(cols)) @ C).reshape(Jp.shape)  # one (2G, k) product, not G small ones

@@ -34,8 +34,17 @@ import numpy as np
 
 from .derivation import Step
 
-__all__ = ["similarity_3d", "similarity_2d", "scaling_2d", "apply", "denormalize", "condition_number",
-           "Normalized", "normalize", "normalization_step"]
+__all__ = [
+    "similarity_3d",
+    "similarity_2d",
+    "scaling_2d",
+    "apply",
+    "denormalize",
+    "condition_number",
+    "Normalized",
+    "normalize",
+    "normalization_step",
+]
 
 MEAN_DISTANCE_3D = np.sqrt(3.0)  # Hartley: the 'average' point is (1, 1, 1)
 MEAN_DISTANCE_2D = np.sqrt(2.0)  # Hartley: the 'average' pixel is (1, 1)
@@ -114,7 +123,9 @@ class Normalized:
     pixels: np.ndarray  # (N, 2) normalized pixels
 
 
-def normalize(points_world_mm: np.ndarray, pixels_px: np.ndarray, *, translate_pixels: bool = True) -> Normalized:
+def normalize(
+    points_world_mm: np.ndarray, pixels_px: np.ndarray, *, translate_pixels: bool = True
+) -> Normalized:
     """Both similarities and the normalized data.
 
     ``translate_pixels=False`` only scales the pixels (about 0): for pixels
@@ -124,18 +135,38 @@ def normalize(points_world_mm: np.ndarray, pixels_px: np.ndarray, *, translate_p
     T_world = similarity_3d(X)
     T_px = similarity_2d(pixels_px) if translate_pixels else scaling_2d(pixels_px)
     Xn = apply(T_world, X)
-    return Normalized(T_world, T_px, np.column_stack([Xn, np.ones(len(Xn))]), apply(T_px, pixels_px))
+    return Normalized(
+        T_world, T_px, np.column_stack([Xn, np.ones(len(Xn))]), apply(T_px, pixels_px)
+    )
 
 
-def normalization_step(norm: Normalized, condition_before: float, condition_after: float, *,
-                       system: str, note: str = "") -> Step:
+def normalization_step(
+    norm: Normalized,
+    condition_before: float,
+    condition_after: float,
+    *,
+    system: str,
+    note: str = "",
+) -> Step:
     """The derivation's "Hartley normalization" step: both transforms and both condition numbers."""
-    text = (f"The condition of {system} drops from {condition_before:.3g} to {condition_after:.3g}; the "
-            "singular values shown next are the normalized system's, and M is mapped back by "
-            "M = T_px^-1 M' T_world.")
-    return Step("", "Hartley normalization: points to centroid 0, mean distance sqrt(3); pixels to mean distance sqrt(2)",
-                r"\mathbf{P}' = T_w\mathbf{P},\quad \mathbf{p}' = T_p\mathbf{p},\quad \mathcal{M} = T_p^{-1}\mathcal{M}'T_w",
-                {"T_world": norm.T_world, "T_px": norm.T_px, "condition_before": float(condition_before),
-                 "condition_after": float(condition_after),
-                 "condition_ratio": float(condition_before / condition_after)},
-                note=(text + " " + note).strip())
+    text = (
+        f"The condition of {system} drops from {condition_before:.3g} to {condition_after:.3g}; "
+        "the "
+        "singular values shown next are the normalized system's, and M is mapped back by "
+        "M = T_px^-1 M' T_world."
+    )
+    return Step(
+        "",
+        "Hartley normalization: points to centroid 0, mean distance sqrt(3); pixels to mean "
+        "distance sqrt(2)",
+        r"\mathbf{P}' = T_w\mathbf{P},\quad \mathbf{p}' = T_p\mathbf{p},\quad \mathcal{M} = "
+        r"T_p^{-1}\mathcal{M}'T_w",
+        {
+            "T_world": norm.T_world,
+            "T_px": norm.T_px,
+            "condition_before": float(condition_before),
+            "condition_after": float(condition_after),
+            "condition_ratio": float(condition_before / condition_after),
+        },
+        note=(text + " " + note).strip(),
+    )

@@ -23,7 +23,9 @@ from .camera import Camera
 __all__ = ["Observations", "observe", "facing_away"]
 
 
-def facing_away(camera: Camera, points_world_mm: np.ndarray, normals_world: np.ndarray) -> np.ndarray:
+def facing_away(
+    camera: Camera, points_world_mm: np.ndarray, normals_world: np.ndarray
+) -> np.ndarray:
     """Points printed on a plate that faces away from the camera's center O: n . (O - X) <= 0.
 
     A zero normal is a point without a plate (in the air): never hidden.
@@ -71,7 +73,8 @@ class Observations:
 
     @property
     def visible(self) -> np.ndarray:
-        """In front of the camera, on a plate facing it, inside the image: the points a method gets."""
+        """In front of the camera, on a plate facing it, inside the image: the points a method
+        gets."""
         hidden = self.behind | self.outside
         return ~(hidden | self.away) if self.away is not None else ~hidden
 
@@ -84,12 +87,20 @@ class Observations:
         """What a student should be told about the points left out."""
         out = []
         if self.behind.any():
-            out.append(f"{int(self.behind.sum())} point(s) are behind the camera (z <= 0) and cannot be seen")
+            out.append(
+                f"{int(self.behind.sum())} point(s) are behind the camera (z <= 0) and cannot be "
+                "seen"
+            )
         if self.away is not None and self.away.any():
-            out.append(f"{int(self.away.sum())} point(s) are on the back of a plate (it faces away from the "
-                       "camera) and are hidden by it")
+            out.append(
+                f"{int(self.away.sum())} point(s) are on the back of a plate (it faces away from "
+                "the "
+                "camera) and are hidden by it"
+            )
         if self.outside.any():
-            out.append(f"{int(self.outside.sum())} point(s) project outside the image and are left out")
+            out.append(
+                f"{int(self.outside.sum())} point(s) project outside the image and are left out"
+            )
         return out
 
 
@@ -143,7 +154,10 @@ def observe(
     noisy = ideal + sigma_px * rng.standard_normal(ideal.shape)
     with np.errstate(invalid="ignore"):
         outside = ~behind & ~(
-            (ideal[:, 0] >= 0) & (ideal[:, 0] <= camera.width_px) & (ideal[:, 1] >= 0) & (ideal[:, 1] <= camera.height_px)
+            (ideal[:, 0] >= 0)
+            & (ideal[:, 0] <= camera.width_px)
+            & (ideal[:, 1] >= 0)
+            & (ideal[:, 1] <= camera.height_px)
         )
     away = None
     if normals_world is not None:

@@ -34,8 +34,14 @@ from .camera import Camera
 from .decompose import mirrored_pairing
 from .errors import CalibError
 
-__all__ = ["OpenCVCalibration", "to_opencv", "write_opencv", "read_opencv", "calibrate_opencv",
-           "EXPORT_SUFFIXES"]
+__all__ = [
+    "OpenCVCalibration",
+    "to_opencv",
+    "write_opencv",
+    "read_opencv",
+    "calibrate_opencv",
+    "EXPORT_SUFFIXES",
+]
 
 EXPORT_SUFFIXES = (".yml", ".yaml", ".json")
 # Radii sampled for the fit, and the grid of pixels the mismatch is measured on.
@@ -76,11 +82,13 @@ class OpenCVCalibration:
 
 
 def _fit_k(kappa: tuple[float, ...], r_max: float) -> np.ndarray:
-    """k1, k2, k3 of OpenCV's model closest to the inverse of lambda over observed radii [0, r_max]."""
+    """k1, k2, k3 of OpenCV's model closest to the inverse of lambda over observed radii [0,
+    r_max]."""
     d = np.linspace(0.0, r_max, _FIT_SAMPLES)[1:]
     lam = 1.0 + sum(k * d ** (2 * p) for p, k in enumerate(kappa, start=1))
     r = d * lam  # the ideal radius of each observed one
-    # d = r (1 + k1 r^2 + k2 r^4 + k3 r^6), weighted by r so that the error is in radius (pixels / f).
+    # d = r (1 + k1 r^2 + k2 r^4 + k3 r^6), weighted by r so that the error is in radius (pixels /
+    # f).
     A = np.column_stack([r ** (2 * j + 1) for j in range(1, 4)])
     k, *_ = np.linalg.lstsq(A, d - r, rcond=None)
     return k
@@ -90,7 +98,9 @@ def _grid_points(camera: Camera) -> np.ndarray:
     """Camera-frame points (z = 1) whose lecture-model images cover the image on a grid."""
     from .distortion import d2_from_centered, lambda_from_d2
 
-    u, v = np.meshgrid(np.linspace(0, camera.width_px, _GRID), np.linspace(0, camera.height_px, _GRID))
+    u, v = np.meshgrid(
+        np.linspace(0, camera.width_px, _GRID), np.linspace(0, camera.height_px, _GRID)
+    )
     observed = np.column_stack([u.ravel(), v.ravel()])
     x = observed - camera.distortion_center_px
     lam = lambda_from_d2(d2_from_centered(x, camera.alpha, camera.beta, camera.theta), camera.kappa)
@@ -99,8 +109,13 @@ def _grid_points(camera: Camera) -> np.ndarray:
     return observed, n
 
 
-def to_opencv(camera: Camera, rms_px: float, *, M: np.ndarray | None = None,
-              points_world_mm: np.ndarray | None = None) -> OpenCVCalibration:
+def to_opencv(
+    camera: Camera,
+    rms_px: float,
+    *,
+    M: np.ndarray | None = None,
+    points_world_mm: np.ndarray | None = None,
+) -> OpenCVCalibration:
     """The calibration in OpenCV's layout, with k1..k3 fitted and the mismatch measured.
 
     Parameters
@@ -122,13 +137,20 @@ def to_opencv(camera: Camera, rms_px: float, *, M: np.ndarray | None = None,
     import cv2
 
     R = np.asarray(camera.R_cam_world, float)
-    mirrored = M is not None and points_world_mm is not None and mirrored_pairing(M, points_world_mm)
+    mirrored = (
+        M is not None and points_world_mm is not None and mirrored_pairing(M, points_world_mm)
+    )
     if np.linalg.det(R) < 0 or mirrored:
-        raise CalibError("the camera is mirrored (det R < 0: v-up pixels or a left-handed rig); OpenCV needs a "
-                         "rotation: calibrate with v-down pixels or mirror the rig's axis first")
+        raise CalibError(
+            "the camera is mirrored (det R < 0: v-up pixels or a left-handed rig); OpenCV needs a "
+            "rotation: calibrate with v-down pixels or mirror the rig's axis first"
+        )
     if not np.allclose(camera.distortion_center_px, (camera.u0, camera.v0), atol=1e-9):
-        raise CalibError("OpenCV's distortion is centered on the principal point; this camera's distortion center "
-                         f"{camera.distortion_center_px.round(3).tolist()} is elsewhere (use refine)")
+        raise CalibError(
+            "OpenCV's distortion is centered on the principal point; this camera's distortion "
+            "center "
+            f"{camera.distortion_center_px.round(3).tolist()} is elsewhere (use refine)"
+        )
     q = len(camera.kappa)
     k = _fit_k(camera.kappa, camera.corner_radius()) if q and any(camera.kappa) else np.zeros(3)
     dist = np.array([k[0], k[1], 0.0, 0.0, k[2]])
@@ -136,14 +158,24 @@ def to_opencv(camera: Camera, rms_px: float, *, M: np.ndarray | None = None,
     observed, n = _grid_points(camera)
     projected, _ = cv2.projectPoints(n.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), camera.K, dist)
     mismatch = float(np.max(np.linalg.norm(projected[:, 0] - observed, axis=1)))
-    return OpenCVCalibration(camera.K, dist, rvec.ravel(), camera.t_cam_world_mm.copy(), int(camera.width_px),
-                             int(camera.height_px), float(rms_px), mismatch)
+    return OpenCVCalibration(
+        camera.K,
+        dist,
+        rvec.ravel(),
+        camera.t_cam_world_mm.copy(),
+        int(camera.width_px),
+        int(camera.height_px),
+        float(rms_px),
+        mismatch,
+    )
 
 
 def _check_suffix(path: Path) -> None:
     if path.suffix.lower() not in EXPORT_SUFFIXES:
-        raise CalibError(f"{path.name}: an OpenCV calibration file ends in {', '.join(EXPORT_SUFFIXES)}",
-                         parameter="export")
+        raise CalibError(
+            f"{path.name}: an OpenCV calibration file ends in {', '.join(EXPORT_SUFFIXES)}",
+            parameter="export",
+        )
 
 
 def write_opencv(path, calibration: OpenCVCalibration) -> None:
@@ -169,7 +201,8 @@ def write_opencv(path, calibration: OpenCVCalibration) -> None:
 
 
 def read_opencv(path) -> dict[str, np.ndarray | float | int]:
-    """Read a file of :func:`write_opencv` (or any with the same keys) through ``cv2.FileStorage``."""
+    """Read a file of :func:`write_opencv` (or any with the same keys) through
+    ``cv2.FileStorage``."""
     import cv2
 
     path = Path(path)
@@ -192,8 +225,13 @@ def read_opencv(path) -> dict[str, np.ndarray | float | int]:
         fs.release()
 
 
-def calibrate_opencv(points_world_mm, pixels_px, K_start: np.ndarray, image_size_px: tuple[int, int],
-                     distortion_terms: int) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def calibrate_opencv(
+    points_world_mm,
+    pixels_px,
+    K_start: np.ndarray,
+    image_size_px: tuple[int, int],
+    distortion_terms: int,
+) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``cv2.calibrateCamera`` on one view of a 3D rig, seeded with a linear K.
 
     OpenCV takes no skew, so K_start's skew entry is dropped; tangential
@@ -217,8 +255,17 @@ def calibrate_opencv(points_world_mm, pixels_px, K_start: np.ndarray, image_size
     uv = np.asarray(pixels_px, dtype=np.float64).reshape(-1, 1, 2)
     criteria = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, CRITERIA_COUNT, CRITERIA_EPS)
     try:
-        rms, K, dist, rvecs, tvecs = cv2.calibrateCamera([X], [uv], tuple(int(s) for s in image_size_px), K0,
-                                                         np.zeros(5), flags=flags, criteria=criteria)
+        rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(
+            [X],
+            [uv],
+            tuple(int(s) for s in image_size_px),
+            K0,
+            np.zeros(5),
+            flags=flags,
+            criteria=criteria,
+        )
     except cv2.error as exc:
-        raise CalibError(f"OpenCV's calibrateCamera failed: {str(exc).strip().splitlines()[-1]}") from None
+        raise CalibError(
+            f"OpenCV's calibrateCamera failed: {str(exc).strip().splitlines()[-1]}"
+        ) from None
     return float(rms), K, dist.ravel()[:5], rvecs[0].ravel(), tvecs[0].ravel()

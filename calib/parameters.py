@@ -27,9 +27,23 @@ import numpy as np
 
 from .errors import CalibError
 
-__all__ = ["Parameter", "PARAMETERS", "CAMERA_PARAMETERS", "ROTATION", "TRANSLATION", "INTRINSICS",
-           "MAX_KAPPA_TERMS", "GROUPS", "SYMBOLS", "kappa_names", "parameter_names", "shown", "label",
-           "symbol", "check_distortion_terms"]
+__all__ = [
+    "Parameter",
+    "PARAMETERS",
+    "CAMERA_PARAMETERS",
+    "ROTATION",
+    "TRANSLATION",
+    "INTRINSICS",
+    "MAX_KAPPA_TERMS",
+    "GROUPS",
+    "SYMBOLS",
+    "kappa_names",
+    "parameter_names",
+    "shown",
+    "label",
+    "symbol",
+    "check_distortion_terms",
+]
 
 # The lecture: lambda = 1 + sum_{p=1}^{q} kappa_p d^(2p), "with q <= 3".
 MAX_KAPPA_TERMS = 3
@@ -84,8 +98,16 @@ class Parameter:
 
 def _kappa(p: int) -> Parameter:
     sub = "₁₂₃"[p - 1]
-    return Parameter(f"kappa{p}", f"κ{sub}", rf"\kappa_{p}", "", 1.0,
-                     f"radial distortion coefficient of d^{2 * p} (eq. 17)", -1.0, 1.0)
+    return Parameter(
+        f"kappa{p}",
+        f"κ{sub}",
+        rf"\kappa_{p}",
+        "",
+        1.0,
+        f"radial distortion coefficient of d^{2 * p} (eq. 17)",
+        -1.0,
+        1.0,
+    )
 
 
 _ALL = (
@@ -93,8 +115,16 @@ _ALL = (
     # theta within 30 degrees of a right angle ("theta is always in the neighborhood of pi/2").
     Parameter("alpha", "α", r"\alpha", "px", 1.0, "focal length along u, pixels", 300.0, 4000.0),
     Parameter("beta", "β", r"\beta", "px", 1.0, "focal length along v, pixels", 300.0, 4000.0),
-    Parameter("theta", "θ", r"\theta", "deg", _DEG, "angle between the image axes (90 deg: no skew)",
-              60.0, 120.0),
+    Parameter(
+        "theta",
+        "θ",
+        r"\theta",
+        "deg",
+        _DEG,
+        "angle between the image axes (90 deg: no skew)",
+        60.0,
+        120.0,
+    ),
     Parameter("u0", "u₀", "u_0", "px", 1.0, "principal point, u", 0.0, 1920.0),
     Parameter("v0", "v₀", "v_0", "px", 1.0, "principal point, v", 0.0, 1440.0),
     Parameter("rx", "ω_x", r"\omega_x", "deg", _DEG, "rotation vector of R, x component"),
@@ -113,19 +143,46 @@ TRANSLATION = ("tx", "ty", "tz")
 CAMERA_PARAMETERS = INTRINSICS + ROTATION + TRANSLATION
 # Names for several parameters at once (refine's fix option).
 GROUPS: dict[str, tuple[str, ...]] = {
-    "rotation": ROTATION, "t": TRANSLATION, "principal_point": ("u0", "v0"),
+    "rotation": ROTATION,
+    "t": TRANSLATION,
+    "principal_point": ("u0", "v0"),
     "kappa": tuple(f"kappa{p}" for p in range(1, MAX_KAPPA_TERMS + 1)),
 }
 
 # Symbols of the other quantities a derivation shows (its intermediates), by their value names.
 SYMBOLS: dict[str, str] = {
     **{p.name: p.symbol for p in _ALL},
-    "theta": "θ (rad)", "theta_deg": "θ (deg)", "rho": "ρ", "epsilon": "ε", "cos_theta": "cos θ",
-    "a1": "a₁", "a2": "a₂", "a3": "a₃", "b": "b", "a1_x_a3": "a₁ × a₃", "a2_x_a3": "a₂ × a₃",
-    "norm_a1_x_a3": "|a₁ × a₃|", "norm_a2_x_a3": "|a₂ × a₃|", "r1": "r₁", "r2": "r₂", "r3": "r₃",
-    "m34": "m₃₄", "m1": "m₁", "m2": "m₂", "m3": "m₃", "m14": "m₁₄", "m24": "m₂₄", "norm_m3": "|m₃|",
-    "kappa": "κ", "singular_values": "singular values", "rms_px": "RMS (px)", "n_points": "n",
-    "R": "R", "K": "K", "M": "M", "t": "t",
+    "theta": "θ (rad)",
+    "theta_deg": "θ (deg)",
+    "rho": "ρ",
+    "epsilon": "ε",
+    "cos_theta": "cos θ",
+    "a1": "a₁",
+    "a2": "a₂",
+    "a3": "a₃",
+    "b": "b",
+    "a1_x_a3": "a₁ × a₃",
+    "a2_x_a3": "a₂ × a₃",
+    "norm_a1_x_a3": "|a₁ × a₃|",
+    "norm_a2_x_a3": "|a₂ × a₃|",
+    "r1": "r₁",
+    "r2": "r₂",
+    "r3": "r₃",
+    "m34": "m₃₄",
+    "m1": "m₁",
+    "m2": "m₂",
+    "m3": "m₃",
+    "m14": "m₁₄",
+    "m24": "m₂₄",
+    "norm_m3": "|m₃|",
+    "kappa": "κ",
+    "singular_values": "singular values",
+    "rms_px": "RMS (px)",
+    "n_points": "n",
+    "R": "R",
+    "K": "K",
+    "M": "M",
+    "t": "t",
 }
 
 
@@ -163,9 +220,16 @@ def check_distortion_terms(q, *, minimum: int = 0) -> int:
     CalibError
         Naming the parameter ``distortion_terms`` (the command line maps it to its flag).
     """
-    ok = isinstance(q, (int, np.integer)) and not isinstance(q, bool) and minimum <= q <= MAX_KAPPA_TERMS
+    ok = (
+        isinstance(q, (int, np.integer))
+        and not isinstance(q, bool)
+        and minimum <= q <= MAX_KAPPA_TERMS
+    )
     if not ok:
         choices = ", ".join(str(k) for k in range(minimum, MAX_KAPPA_TERMS + 1))
-        raise CalibError(f"the number of distortion terms q must be one of {choices} "
-                         f"(the lecture's q <= {MAX_KAPPA_TERMS}), got {q!r}", parameter="distortion_terms")
+        raise CalibError(
+            f"the number of distortion terms q must be one of {choices} "
+            f"(the lecture's q <= {MAX_KAPPA_TERMS}), got {q!r}",
+            parameter="distortion_terms",
+        )
     return int(q)

@@ -18,7 +18,8 @@ Every refusal names the line and says what was expected.
 >>> pf = parse_points("x;y;z;u;v\\n0;0;0;384,5;288\\n")
 >>> pf.pixels_px.tolist()
 [[384.5, 288.0]]
->>> parse_points("X Y Z u1 v1 u2 v2\\n1 2 3 4 5 6 7\\n", columns=("X", "Y", "Z", "u2", "v2")).pixels_px.tolist()
+>>> two = parse_points("X Y Z u1 v1 u2 v2\\n1 2 3 4 5 6 7\\n", columns=("X", "Y", "Z", "u2", "v2"))
+>>> two.pixels_px.tolist()
 [[6.0, 7.0]]
 """
 
@@ -35,7 +36,15 @@ from .errors import CalibError
 from .textfile import read_text_file
 from .validate import MAX_ABS_COORD
 
-__all__ = ["PointsFile", "parse_points", "read_points", "read_normals", "format_points", "DELIMITERS", "COLUMNS"]
+__all__ = [
+    "PointsFile",
+    "parse_points",
+    "read_points",
+    "read_normals",
+    "format_points",
+    "DELIMITERS",
+    "COLUMNS",
+]
 
 COLUMNS = ("X", "Y", "Z", "u", "v")
 # Name -> the separator it stands for; "auto" detects one from the first data line.
@@ -43,7 +52,9 @@ DELIMITERS = {"auto": None, "space": " ", "comma": ",", "semicolon": ";", "tab":
 _WHITE_OR_COMMA = re.compile(r"[,\s]+")
 # A number as a points file writes it. Python's float() also takes "1_0", "0x" is refused by both;
 # the strict form keeps a typo from being read as another number.
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
+_NUMBER = re.compile(
+    r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:nan|inf|infinity)", re.IGNORECASE
+)
 _HEADER_NAME = re.compile(r"^([a-z]+\d*)(?:[_ ]?\(?(?:mm|px|pixels?|m)\)?)?$", re.IGNORECASE)
 
 
@@ -96,7 +107,11 @@ def _header(fields: list[str]) -> list[str] | None:
             return None
         names.append(m.group(1).lower())
     has = set(names)
-    if {"x", "y", "z"} <= has and any(n.startswith("u") for n in has) and any(n.startswith("v") for n in has):
+    if (
+        {"x", "y", "z"} <= has
+        and any(n.startswith("u") for n in has)
+        and any(n.startswith("v") for n in has)
+    ):
         return names
     return None
 
@@ -107,30 +122,45 @@ def _pick(columns, header: list[str] | None, width: int, where: str) -> list[int
         if header is not None and {"x", "y", "z", "u", "v"} <= set(header):
             return [header.index(c) for c in ("x", "y", "z", "u", "v")]
         if width != 5:
-            raise CalibError(f"{where}: expected 5 numbers X Y Z u v, got {width} (with more columns, name "
-                             "them in a header X Y Z u v, or pick five with columns)", parameter="columns")
+            raise CalibError(
+                f"{where}: expected 5 numbers X Y Z u v, got {width} (with more columns, name "
+                "them in a header X Y Z u v, or pick five with columns)",
+                parameter="columns",
+            )
         return list(range(5))
     columns = list(columns)
     if len(columns) != 5:
-        raise CalibError(f"columns must name five columns (X Y Z u v), got {len(columns)}", parameter="columns")
+        raise CalibError(
+            f"columns must name five columns (X Y Z u v), got {len(columns)}", parameter="columns"
+        )
     out = []
     for c in columns:
         if isinstance(c, str) and not c.strip().isdigit():
             if header is None or c.strip().lower() not in header:
                 known = ", ".join(header) if header else "none: the file has no header"
-                raise CalibError(f"no column named {c!r} (the header's names: {known})", parameter="columns")
+                raise CalibError(
+                    f"no column named {c!r} (the header's names: {known})", parameter="columns"
+                )
             out.append(header.index(c.strip().lower()))
         else:
             k = int(c)
             if not 1 <= k <= width:
-                raise CalibError(f"column {k} does not exist: the lines have {width} (columns count from 1)",
-                                 parameter="columns")
+                raise CalibError(
+                    f"column {k} does not exist: the lines have {width} (columns count from 1)",
+                    parameter="columns",
+                )
             out.append(k - 1)
     return out
 
 
-def parse_points(text: str, source: str = "input", max_points: int | None = None, *,
-                 delimiter: str = "auto", columns: Sequence[int | str] | None = None) -> PointsFile:
+def parse_points(
+    text: str,
+    source: str = "input",
+    max_points: int | None = None,
+    *,
+    delimiter: str = "auto",
+    columns: Sequence[int | str] | None = None,
+) -> PointsFile:
     """Parse ``X Y Z u v`` lines (see the module's docstring for the forms accepted).
 
     Parameters
@@ -151,8 +181,10 @@ def parse_points(text: str, source: str = "input", max_points: int | None = None
         empty file, or more than ``max_points`` points.
     """
     if delimiter not in DELIMITERS:
-        raise CalibError(f"delimiter must be one of {', '.join(DELIMITERS)}, got {delimiter!r}",
-                         parameter="delimiter")
+        raise CalibError(
+            f"delimiter must be one of {', '.join(DELIMITERS)}, got {delimiter!r}",
+            parameter="delimiter",
+        )
     sep = DELIMITERS[delimiter]
     text = text.removeprefix("\ufeff")
     rows, lines = [], []
@@ -174,41 +206,64 @@ def parse_points(text: str, source: str = "input", max_points: int | None = None
         if picked is None:
             picked = _pick(columns, header, len(fields), where)
         if columns is None and header is None and len(fields) != 5:
-            hint = " (semicolons here, but the first data line set another separator)" if ";" in body else ""
-            raise CalibError(f"{where}: expected 5 numbers X Y Z u v, got {len(fields)}: {body[:60]!r}{hint}")
+            hint = (
+                " (semicolons here, but the first data line set another separator)"
+                if ";" in body
+                else ""
+            )
+            raise CalibError(
+                f"{where}: expected 5 numbers X Y Z u v, got {len(fields)}: {body[:60]!r}{hint}"
+            )
         if len(fields) <= max(picked):
-            raise CalibError(f"{where}: expected at least {max(picked) + 1} values (the columns picked for "
-                             f"X Y Z u v), got {len(fields)}: {body[:60]!r}")
+            raise CalibError(
+                f"{where}: expected at least {max(picked) + 1} values (the columns picked for "
+                f"X Y Z u v), got {len(fields)}: {body[:60]!r}"
+            )
         bad = next((f for f, v in zip(fields, values) if v is None), None)
         if bad is not None:
-            hint = (" (the values look separated by semicolons: give the delimiter)" if ";" in bad else "")
+            hint = (
+                " (the values look separated by semicolons: give the delimiter)"
+                if ";" in bad
+                else ""
+            )
             raise CalibError(f"{where}: {bad[:30]!r} is not a number{hint}")
         row = [values[k] for k in picked]
         if not np.all(np.isfinite(row)):
             raise CalibError(f"{where}: non-finite value (NaN or infinity)")
         if max(abs(x) for x in row) > MAX_ABS_COORD:
-            raise CalibError(f"{where}: a coordinate beyond {MAX_ABS_COORD:g} (mm or px): no rig or image "
-                             "is that large")
+            raise CalibError(
+                f"{where}: a coordinate beyond {MAX_ABS_COORD:g} (mm or px): no rig or image "
+                "is that large"
+            )
         rows.append(row)
         lines.append(number)
         if max_points is not None and len(rows) > max_points:
-            raise CalibError(f"{source}: more than {max_points} points; the limit keeps the lab responsive")
+            raise CalibError(
+                f"{source}: more than {max_points} points; the limit keeps the lab responsive"
+            )
     if not rows:
         raise CalibError(f"{source}: no points found (expected lines 'X Y Z u v')")
     data = np.array(rows)
     return PointsFile(data[:, :3], data[:, 3:], tuple(lines), source)
 
 
-def read_points(path: str | Path, max_points: int | None = None, *, delimiter: str = "auto",
-                columns: Sequence[int | str] | None = None) -> PointsFile:
+def read_points(
+    path: str | Path,
+    max_points: int | None = None,
+    *,
+    delimiter: str = "auto",
+    columns: Sequence[int | str] | None = None,
+) -> PointsFile:
     """Read a points file (see :func:`parse_points`)."""
     text = read_text_file(path, "points")
-    return parse_points(text, source=Path(path).name, max_points=max_points, delimiter=delimiter,
-                        columns=columns)
+    return parse_points(
+        text, source=Path(path).name, max_points=max_points, delimiter=delimiter, columns=columns
+    )
 
 
 def read_normals(path: str | Path, n_points: int) -> np.ndarray:
-    """One plate normal 'nx ny nz' a line (the points file's separators and comments; a header is skipped).
+    """One plate normal 'nx ny nz' a line (the points file's separators and comments; a header is
+    skipped).
 
     Raises
     ------
@@ -217,7 +272,9 @@ def read_normals(path: str | Path, n_points: int) -> np.ndarray:
     """
     rows = []
     name = str(path)
-    for number, line in enumerate(read_text_file(path, "normals").removeprefix("\ufeff").splitlines(), start=1):
+    for number, line in enumerate(
+        read_text_file(path, "normals").removeprefix("\ufeff").splitlines(), start=1
+    ):
         body = line.split("#", 1)[0].strip()
         if not body:
             continue
@@ -225,19 +282,28 @@ def read_normals(path: str | Path, n_points: int) -> np.ndarray:
         if not rows and all(v is None for v in values):
             continue  # a header naming the columns
         if len(values) != 3 or any(v is None for v in values):
-            raise CalibError(f"{name} line {number}: expected 3 numbers nx ny nz, got {body[:60]!r}",
-                             parameter="normals_world")
+            raise CalibError(
+                f"{name} line {number}: expected 3 numbers nx ny nz, got {body[:60]!r}",
+                parameter="normals_world",
+            )
         if not (np.all(np.isfinite(values)) and np.linalg.norm(values) > 0):
-            raise CalibError(f"{name} line {number}: a normal must be finite and not zero", parameter="normals_world")
+            raise CalibError(
+                f"{name} line {number}: a normal must be finite and not zero",
+                parameter="normals_world",
+            )
         rows.append(values)
     if len(rows) != n_points:
-        raise CalibError(f"{name}: {len(rows)} normals for {n_points} points (one a line, in the points' order)",
-                         parameter="normals_world")
+        raise CalibError(
+            f"{name}: {len(rows)} normals for {n_points} points (one a line, in the points' order)",
+            parameter="normals_world",
+        )
     return np.array(rows, dtype=float)
 
 
 def format_points(points_world_mm: np.ndarray, pixels_px: np.ndarray) -> str:
     """The inverse of :func:`parse_points`: a header and one line a point."""
     lines = ["# X_mm Y_mm Z_mm u_px v_px"]
-    lines += [" ".join(f"{x:.9g}" for x in row) for row in np.column_stack([points_world_mm, pixels_px])]
+    lines += [
+        " ".join(f"{x:.9g}" for x in row) for row in np.column_stack([points_world_mm, pixels_px])
+    ]
     return "\n".join(lines) + "\n"

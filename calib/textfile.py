@@ -15,7 +15,9 @@ __all__ = ["read_text_file", "MAX_TEXT_BYTES"]
 MAX_TEXT_BYTES = 64 * 1024 * 1024
 
 
-def read_text_file(path, what: str, *, encoding: str = "utf-8", max_bytes: int = MAX_TEXT_BYTES) -> str:
+def read_text_file(
+    path, what: str, *, encoding: str = "utf-8", max_bytes: int = MAX_TEXT_BYTES
+) -> str:
     """The text of ``path``, a ``what`` file (for the messages: "points", "answer", ...).
 
     Only a regular file is read (a FIFO would block, a device never end), and
@@ -38,8 +40,15 @@ def read_text_file(path, what: str, *, encoding: str = "utf-8", max_bytes: int =
     if stat.S_ISDIR(mode):
         raise CalibError(f"{p}: is a directory, not a {what} file")
     if not stat.S_ISREG(mode):
-        kind = ("a FIFO" if stat.S_ISFIFO(mode) else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
-                else "a socket" if stat.S_ISSOCK(mode) else "a special file")
+        kind = (
+            "a FIFO"
+            if stat.S_ISFIFO(mode)
+            else "a device"
+            if stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
+            else "a socket"
+            if stat.S_ISSOCK(mode)
+            else "a special file"
+        )
         raise CalibError(f"{p}: is {kind}, not a {what} file (give a regular file)")
     try:
         # O_NONBLOCK: should the path have become a FIFO since the check, opening it does not hang.

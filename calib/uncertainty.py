@@ -21,8 +21,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Covariance", "inverse_normal_matrix", "covariance_from_jacobian", "predicted_covariance",
-           "standard_deviations", "RANK_RTOL"]
+__all__ = [
+    "Covariance",
+    "inverse_normal_matrix",
+    "covariance_from_jacobian",
+    "predicted_covariance",
+    "standard_deviations",
+    "RANK_RTOL",
+]
 
 # A singular value of the column-normalised Jacobian below this fraction of the
 # largest one counts as zero: that combination of parameters is not determined.

@@ -25,7 +25,8 @@ MAX_ABS_COORD = 1e15
 def homogeneous(points_world_mm: np.ndarray) -> np.ndarray:
     """(N, 3) -> (N, 4): append the homogeneous 1 (the lecture's P_i)."""
     X = np.asarray(points_world_mm, dtype=float)
-    out = np.empty((len(X), 4), order="F")  # column-major: products over the n points run on long rows
+    # column-major: products over the n points run on long rows
+    out = np.empty((len(X), 4), order="F")
     out[:, :3] = X
     out[:, 3] = 1.0
     return out
@@ -68,20 +69,28 @@ def check_correspondences(
     if X.ndim != 2 or X.shape[1] != 3:
         raise CalibError(f"3D points must be an (N, 3) array, got shape {X.shape}")
     if uv.ndim != 2 or uv.shape[1] != 2 or len(uv) != len(X):
-        raise CalibError(f"pixels must be an (N, 2) array matching the {len(X)} 3D points, got shape {uv.shape}")
+        raise CalibError(
+            f"pixels must be an (N, 2) array matching the {len(X)} 3D points, got shape {uv.shape}"
+        )
     if len(X) < min_points:
         raise TooFewPointsError(
             f"the {method} method needs at least {min_points} points ({why}); got {len(X)}",
-            evidence={"needed": int(min_points), "got": len(X)})
-    # A sum is finite unless some value is not (or it overflows): the row-by-row search runs only then.
+            evidence={"needed": int(min_points), "got": len(X)},
+        )
+    # A sum is finite unless some value is not (or it overflows): the row-by-row search runs only
+    # then.
     if not np.isfinite(X.sum() + uv.sum()):
         bad = ~(np.isfinite(X).all(axis=1) & np.isfinite(uv).all(axis=1))
         if bad.any():
-            raise CalibError(f"{_name(int(np.argmax(bad)), labels)} has a non-finite value (NaN or infinity)")
+            raise CalibError(
+                f"{_name(int(np.argmax(bad)), labels)} has a non-finite value (NaN or infinity)"
+            )
     if max(np.abs(X).max(initial=0.0), np.abs(uv).max(initial=0.0)) > MAX_ABS_COORD:
         huge = (np.abs(X) > MAX_ABS_COORD).any(axis=1) | (np.abs(uv) > MAX_ABS_COORD).any(axis=1)
-        raise CalibError(f"{_name(int(np.argmax(huge)), labels)} has a coordinate beyond {MAX_ABS_COORD:g} "
-                         "(mm or px): no rig or image is that large")
+        raise CalibError(
+            f"{_name(int(np.argmax(huge)), labels)} has a coordinate beyond {MAX_ABS_COORD:g} "
+            "(mm or px): no rig or image is that large"
+        )
     repeated = _first_repeated_pair(X)
     if repeated is not None:
         i, j = repeated
@@ -126,18 +135,23 @@ def check_rig_geometry(points_world_mm: np.ndarray) -> np.ndarray:
     X = np.asarray(points_world_mm, dtype=float)
     s = np.linalg.svd(X - X.mean(axis=0), compute_uv=False)
     rel = s / s[0] if s[0] > 0 else np.zeros(3)
-    shown = np.array2string(rel, precision=2) if rel[2] < _FLAT_TOL else ""  # formatted only for a message
+    # formatted only for a message
+    shown = np.array2string(rel, precision=2) if rel[2] < _FLAT_TOL else ""
     if rel[1] < _FLAT_TOL:
         raise DegenerateRigError(
             f"the rig is collinear (relative singular values {shown}, two below {_FLAT_TOL:g}): "
             "a line of points cannot fix a camera; use points spread in 3D",
-            evidence={"kind": "collinear", "rig_singular_values_relative": rel})
+            evidence={"kind": "collinear", "rig_singular_values_relative": rel},
+        )
     if rel[2] < _FLAT_TOL:
         raise DegenerateRigError(
-            f"the rig is planar (relative singular values {shown}, the smallest below {_FLAT_TOL:g}): "
-            "every plane equation n.X = d gives P m = 0 for m in the m1, m2 or m3 block, so eq. (2) has a "
+            f"the rig is planar (relative singular values {shown}, the smallest below "
+            f"{_FLAT_TOL:g}): "
+            "every plane equation n.X = d gives P m = 0 for m in the m1, m2 or m3 block, so eq. "
+            "(2) has a "
             "4-dimensional null space and m is not unique; use a rig with two or more faces",
-            evidence={"kind": "planar", "rig_singular_values_relative": rel})
+            evidence={"kind": "planar", "rig_singular_values_relative": rel},
+        )
     return rel
 
 
@@ -149,8 +163,11 @@ def check_in_front(depth: np.ndarray, labels: Sequence[str] | None = None) -> No
     """
     behind = np.flatnonzero(np.asarray(depth) <= 0)
     if behind.size:
-        names = ", ".join(_name(int(i), labels) for i in behind[:5]) + (" ..." if behind.size > 5 else "")
+        names = ", ".join(_name(int(i), labels) for i in behind[:5]) + (
+            " ..." if behind.size > 5 else ""
+        )
         raise CalibError(
-            f"{behind.size} point(s) lie behind the recovered camera ({names}) while the others are in front: "
+            f"{behind.size} point(s) lie behind the recovered camera ({names}) while the others "
+            "are in front: "
             "a camera sees only what is in front of it; check those correspondences"
         )

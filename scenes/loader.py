@@ -57,7 +57,8 @@ class Rig:
     intrinsics: dict
 
     def with_depth(self, fraction: float) -> "Rig":
-        """The rig flattened toward its best-fitting plane: depth scaled by ``fraction`` (1: as built, 0: a plane).
+        """The rig flattened toward its best-fitting plane: depth scaled by ``fraction`` (1: as
+        built, 0: a plane).
 
         The depth axis n is the direction in which the rig is thinnest (the last right
         singular vector of the centered points); each point moves along n to
@@ -69,17 +70,34 @@ class Rig:
         return self if f >= 1.0 else _flattened(self, f)
 
     def default_camera(self, **changes) -> Camera:
-        """The camera of this rig's default ``view`` and ``intrinsics``; ``changes`` replace its attributes."""
+        """The camera of this rig's default ``view`` and ``intrinsics``; ``changes`` replace its
+        attributes."""
         v, k = self.view, self.intrinsics
-        R, t = pose_from_orbit(v["target_mm"], v["azimuth_deg"], v["elevation_deg"], v["distance_mm"],
-                               v.get("roll_deg", 0.0), up_world=v["up"], forward_world=v["forward"])
-        camera = Camera(alpha=k["alpha"], beta=k["beta"], theta=float(np.radians(k["theta_deg"])), u0=k["u0"],
-                        v0=k["v0"], R_cam_world=R, t_cam_world_mm=t, width_px=int(k["width_px"]),
-                        height_px=int(k["height_px"]))
+        R, t = pose_from_orbit(
+            v["target_mm"],
+            v["azimuth_deg"],
+            v["elevation_deg"],
+            v["distance_mm"],
+            v.get("roll_deg", 0.0),
+            up_world=v["up"],
+            forward_world=v["forward"],
+        )
+        camera = Camera(
+            alpha=k["alpha"],
+            beta=k["beta"],
+            theta=float(np.radians(k["theta_deg"])),
+            u0=k["u0"],
+            v0=k["v0"],
+            R_cam_world=R,
+            t_cam_world_mm=t,
+            width_px=int(k["width_px"]),
+            height_px=int(k["height_px"]),
+        )
         return camera.replace(**changes) if changes else camera
 
 
-@functools.lru_cache(maxsize=16)  # a slider held at one depth flattens once (and the 3D view keeps its mesh)
+# a slider held at one depth flattens once (and the 3D view keeps its mesh)
+@functools.lru_cache(maxsize=16)
 def _flattened(rig: Rig, f: float) -> Rig:
     """:meth:`Rig.with_depth` below 1 (a Rig hashes by identity; the shipped ones are cached)."""
     X = rig.points_world_mm
@@ -123,7 +141,9 @@ def _panel(face: dict, thickness: float) -> trimesh.Trimesh:
     frame = np.eye(4)
     frame[:3, :3] = np.column_stack([a, b, np.cross(a, b)])
     # Center the slab on the face's rectangle, behind the dots (away from the normal).
-    frame[:3, 3] = np.asarray(face["origin_mm"], float) + a * su / 2 + b * sv / 2 - n * thickness / 2
+    frame[:3, 3] = (
+        np.asarray(face["origin_mm"], float) + a * su / 2 + b * sv / 2 - n * thickness / 2
+    )
     box.apply_transform(frame)
     return box
 
@@ -141,7 +161,9 @@ def load_scene(name: str) -> Rig:
     """
     if not isinstance(name, str) or name not in _shipped():
         shown = repr(name)[:40]
-        raise CalibError(f"unknown scene {shown}; choose one of {', '.join(list_scenes())}", parameter="scene")
+        raise CalibError(
+            f"unknown scene {shown}; choose one of {', '.join(list_scenes())}", parameter="scene"
+        )
     return _load(name)
 
 
@@ -167,4 +189,13 @@ def _load(name: str) -> Rig:
         mesh.apply_translation((lo + hi) / 2)
     points.setflags(write=False)
     normals.setflags(write=False)
-    return Rig(spec["name"], spec["title"], spec["description"], points, normals, mesh, spec["view"], spec["intrinsics"])
+    return Rig(
+        spec["name"],
+        spec["title"],
+        spec["description"],
+        points,
+        normals,
+        mesh,
+        spec["view"],
+        spec["intrinsics"],
+    )

@@ -46,3 +46,15 @@ def oulu(oulu_path):
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+# The Monte Carlo experiment, the lab session and the worker pool tests: 30 of the suite's 50 s
+# without a browser (a session test alone takes 6 s). Marked here, by file, so that
+# `pytest -m "not slow and not browser"` is a quick everyday run; the README's command runs all.
+SLOW_FILES = ("test_experiment.py", "test_lab_session.py", "test_lab_pool.py", "test_server_pool.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.path.name in SLOW_FILES:
+            item.add_marker(pytest.mark.slow)

@@ -9,6 +9,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 # What .ci/run may do besides the README's command: shell options, go to the repository, set variables.
 SETUP = re.compile(r"^(set( [-+]?\w+)+|cd .+|export \w+=\S*)$")
+# ... and after it, the linter the test command installed (its settings in pyproject.toml).
+LINT = re.compile(r"^\.venv/bin/ruff check( [\w./-]+)*$")
 
 
 def bash_blocks(markdown: str) -> list[str]:
@@ -26,9 +28,11 @@ def test_ci_runs_the_readme_test_command():
     assert len(blocks) >= 2, "README.md: expected a bash block to run the lab, then one to run the tests"
     readme_command = " ".join(blocks[1].split())
     commands = ci_commands((REPO / ".ci" / "run").read_text(encoding="utf-8"))
-    *setup, last = commands
-    assert " ".join(last.split()) == readme_command
+    runs = [i for i, line in enumerate(commands) if " ".join(line.split()) == readme_command]
+    assert len(runs) == 1, commands
+    setup, lint = commands[:runs[0]], commands[runs[0] + 1:]
     assert all(SETUP.match(line) for line in setup), setup  # nothing else runs in CI
+    assert lint and all(LINT.match(line) for line in lint), lint
 
 
 def test_the_test_command_runs_pytest_on_everything():

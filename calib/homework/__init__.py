@@ -37,13 +37,35 @@ from .keys import Key, key_for
 from .mistakes import MISTAKES, Mistake, mistakes_for
 from .problems import RIG_NAMES, Problem, new_problem, problem_from_dict, read_problem
 
-__all__ = ["KINDS", "RIG_NAMES", "RTOL", "UNIT_ATOL", "MISTAKES", "Problem", "Key", "Mistake",
-           "CheckResult", "ItemVerdict", "RawAnswers", "new_problem", "read_problem",
-           "problem_from_dict", "key_for", "items_of", "mistakes_for", "load_answers_file",
-           "load_answers_text", "parse_answers", "check_answers", "check"]
+__all__ = [
+    "KINDS",
+    "RIG_NAMES",
+    "RTOL",
+    "UNIT_ATOL",
+    "MISTAKES",
+    "Problem",
+    "Key",
+    "Mistake",
+    "CheckResult",
+    "ItemVerdict",
+    "RawAnswers",
+    "new_problem",
+    "read_problem",
+    "problem_from_dict",
+    "key_for",
+    "items_of",
+    "mistakes_for",
+    "load_answers_file",
+    "load_answers_text",
+    "parse_answers",
+    "check_answers",
+    "check",
+]
 
 
-def check(problem: Problem, answers: dict | RawAnswers, *, partial: bool = False, key: Key | None = None) -> CheckResult:
+def check(
+    problem: Problem, answers: dict | RawAnswers, *, partial: bool = False, key: Key | None = None
+) -> CheckResult:
     """Check answers (a dict as read from JSON, or :class:`RawAnswers`) against the problem's key.
 
     Raises

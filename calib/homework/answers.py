@@ -79,9 +79,13 @@ def _parse_csv(text: str, source: str) -> RawAnswers:
             continue  # a header line
         seen_content = True
         if not key or len(cells) < 2:
-            raise CalibError(f"{source} line {number}: expected 'key,value[,value,value]', got {body[:60]!r}")
+            raise CalibError(
+                f"{source} line {number}: expected 'key,value[,value,value]', got {body[:60]!r}"
+            )
         if key in fields:
-            raise CalibError(f"{source} line {number}: {key!r} appears twice (first on line {lines[key]})")
+            raise CalibError(
+                f"{source} line {number}: {key!r} appears twice (first on line {lines[key]})"
+            )
         fields[key] = cells[1:]
         lines[key] = number
     if not fields:
@@ -92,22 +96,30 @@ def _parse_csv(text: str, source: str) -> RawAnswers:
 def load_answers_text(text: str, source: str = "answers", *, csv: bool | None = None) -> RawAnswers:
     """Parse answers from text: JSON, or CSV lines (``csv=None``: JSON if it starts with ``{``)."""
     if not text.strip():
-        raise CalibError(f"{source}: the file is empty (answers are a JSON object or 'key,value' CSV lines)")
+        raise CalibError(
+            f"{source}: the file is empty (answers are a JSON object or 'key,value' CSV lines)"
+        )
     if csv is None:
         csv = not text.lstrip().startswith(("{", "["))
     if csv:
         return _parse_csv(text, source)
     data = loads_bounded(text, source, "answer")  # numbers, NaN and nesting bounded
     if not isinstance(data, dict):
-        raise CalibError(f"{source}: answers must be a JSON object (keys and values), got a {type(data).__name__}")
+        raise CalibError(
+            f"{source}: answers must be a JSON object (keys and values), got a "
+            f"{type(data).__name__}"
+        )
     return RawAnswers(dict(data), source)
 
 
 def load_answers_file(path) -> RawAnswers:
-    """Read an answer file: ``.csv`` as CSV lines, ``.json`` as JSON, any other name by its first character."""
+    """Read an answer file: ``.csv`` as CSV lines, ``.json`` as JSON, any other name by its first
+    character."""
     p = Path(path)
-    text = read_text_file(p, "answer", encoding="utf-8-sig")  # a spreadsheet's CSV may start with a byte-order mark
-    csv = {".csv": True, ".json": False}.get(p.suffix.lower())  # other names: JSON if it starts with {
+    # a spreadsheet's CSV may start with a byte-order mark
+    text = read_text_file(p, "answer", encoding="utf-8-sig")
+    # other names: JSON if it starts with {
+    csv = {".csv": True, ".json": False}.get(p.suffix.lower())
     return load_answers_text(text, str(p), csv=csv)
 
 
@@ -117,7 +129,9 @@ def _number(value: Any, where: str) -> float:
     if isinstance(value, str):
         text = value.strip()
         try:
-            if "_" in text or len(text) > 40:  # Python's 1_0 is no number a spreadsheet writes; 40 digits is none
+            if (
+                "_" in text or len(text) > 40
+            ):  # Python's 1_0 is no number a spreadsheet writes; 40 digits is none
                 raise ValueError(text)
             x = float(text)
         except ValueError:
@@ -155,7 +169,9 @@ def _item_value(raw: RawAnswers, item) -> float | np.ndarray:
     return arr.reshape(3, 4) if item.size == 12 else arr
 
 
-def parse_answers(raw: RawAnswers, kind: str, *, partial: bool = False) -> tuple[dict[str, Any], list[str]]:
+def parse_answers(
+    raw: RawAnswers, kind: str, *, partial: bool = False
+) -> tuple[dict[str, Any], list[str]]:
     """Check ``raw`` against ``kind``'s items and return (values, notes).
 
     Parameters
@@ -180,10 +196,16 @@ def parse_answers(raw: RawAnswers, kind: str, *, partial: bool = False) -> tuple
     """
     items = items_of(kind)
     names = [it.name for it in items]
-    values = {it.name: _item_value(raw, it) for it in items if it.name in raw.fields}  # line-numbered errors first
+    # line-numbered errors first
+    values = {it.name: _item_value(raw, it) for it in items if it.name in raw.fields}
     missing = [n for n in names if n not in raw.fields]
     if missing and not partial:
-        raise CalibError(f"{raw.source}: missing {', '.join(missing)} (a {kind} answer has {', '.join(names)})")
-    notes = [f"ignored {k!r}: not an answer of a {kind} problem" for k in raw.fields
-             if k not in names and k not in METADATA_KEYS]
+        raise CalibError(
+            f"{raw.source}: missing {', '.join(missing)} (a {kind} answer has {', '.join(names)})"
+        )
+    notes = [
+        f"ignored {k!r}: not an answer of a {kind} problem"
+        for k in raw.fields
+        if k not in names and k not in METADATA_KEYS
+    ]
     return values, notes

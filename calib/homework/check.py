@@ -58,9 +58,16 @@ class ItemVerdict:
     hint: str = ""
 
     def to_dict(self, *, show_expected: bool = True) -> dict:
-        out = {"name": self.name, "status": self.status, "given": jsonable(self.given),
-               "deviation": None if np.isnan(self.deviation) else self.deviation,
-               "tolerance": self.tolerance, "rule": self.rule, "mistakes": list(self.mistakes), "hint": self.hint}
+        out = {
+            "name": self.name,
+            "status": self.status,
+            "given": jsonable(self.given),
+            "deviation": None if np.isnan(self.deviation) else self.deviation,
+            "tolerance": self.tolerance,
+            "rule": self.rule,
+            "mistakes": list(self.mistakes),
+            "hint": self.hint,
+        }
         if show_expected:
             out["expected"] = jsonable(self.expected)
         return out
@@ -75,7 +82,13 @@ class FoundMistake:
 
     def to_dict(self) -> dict:
         m = self.mistake
-        return {"name": m.name, "title": m.title, "eq": m.eq, "message": m.message, "items": list(self.items)}
+        return {
+            "name": m.name,
+            "title": m.title,
+            "eq": m.eq,
+            "message": m.message,
+            "items": list(self.items),
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,21 +122,40 @@ class CheckResult:
         return next(v for v in self.items if v.name == name)
 
     def to_dict(self, *, show_expected: bool = True) -> dict:
-        return {"problem": self.problem_id, "kind": self.kind, "all_correct": self.all_correct,
-                "score": f"{self.n_correct}/{self.n_items}", "n_correct": self.n_correct, "n_items": self.n_items,
-                "wrong": self.wrong, "items": [v.to_dict(show_expected=show_expected) for v in self.items],
-                "mistakes": [m.to_dict() for m in self.mistakes], "notes": list(self.notes)}
+        return {
+            "problem": self.problem_id,
+            "kind": self.kind,
+            "all_correct": self.all_correct,
+            "score": f"{self.n_correct}/{self.n_items}",
+            "n_correct": self.n_correct,
+            "n_items": self.n_items,
+            "wrong": self.wrong,
+            "items": [v.to_dict(show_expected=show_expected) for v in self.items],
+            "mistakes": [m.to_dict() for m in self.mistakes],
+            "notes": list(self.notes),
+        }
 
 
-def _explained(items: dict[str, Item], wrong: dict[str, Any], key: Key) -> list[tuple[Mistake, set[str], float]]:
-    """For each mistake: the wrong items matching its prediction, and the fraction of its changes matched."""
+def _explained(
+    items: dict[str, Item], wrong: dict[str, Any], key: Key
+) -> list[tuple[Mistake, set[str], float]]:
+    """For each mistake: the wrong items matching its prediction, and the fraction of its changes
+    matched."""
     out = []
     for mistake in mistakes_for(key.kind):
         predicted = predict(mistake, key.values)
-        changed = {n for n in predicted if n in items
-                   and not compare(items[n], predicted[n], key.values[n], key.values)[0]}
-        # Held to the prediction's own scale: |m1 x m3| is ~1e-6 of alpha, so alpha's tolerance would match anything.
-        matched = {n for n in changed & set(wrong) if compare(items[n], wrong[n], predicted[n], predicted)[0]}
+        changed = {
+            n
+            for n in predicted
+            if n in items and not compare(items[n], predicted[n], key.values[n], key.values)[0]
+        }
+        # Held to the prediction's own scale: |m1 x m3| is ~1e-6 of alpha, so alpha's tolerance
+        # would match anything.
+        matched = {
+            n
+            for n in changed & set(wrong)
+            if compare(items[n], wrong[n], predicted[n], predicted)[0]
+        }
         if matched:
             out.append((mistake, matched, len(matched) / len(changed)))
     return out
@@ -160,7 +192,9 @@ def check_answers(key: Key, answers: dict[str, Any], notes=()) -> CheckResult:
             verdicts[name] = dict(status=MISSING, given=None, deviation=float("nan"))
         else:
             ok, dev = compare(item, answers[name], expected, key.values)
-            verdicts[name] = dict(status=CORRECT if ok else WRONG, given=answers[name], deviation=dev)
+            verdicts[name] = dict(
+                status=CORRECT if ok else WRONG, given=answers[name], deviation=dev
+            )
             if not ok:
                 wrong[name] = answers[name]
         verdicts[name].update(expected=expected, tolerance=tol, rule=rule)
@@ -175,5 +209,10 @@ def check_answers(key: Key, answers: dict[str, Any], notes=()) -> CheckResult:
         if v["status"] == WRONG and name not in by_item:
             hint = items[name].formula
         out.append(ItemVerdict(name, mistakes=tuple(by_item.get(name, ())), hint=hint, **v))
-    return CheckResult(key.problem.id, key.kind, tuple(out),
-                       tuple(FoundMistake(m, names) for m, names in found), tuple(notes))
+    return CheckResult(
+        key.problem.id,
+        key.kind,
+        tuple(out),
+        tuple(FoundMistake(m, names) for m, names in found),
+        tuple(notes),
+    )

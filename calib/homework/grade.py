@@ -28,7 +28,14 @@ from .items import KINDS, items_of
 from .keys import key_for
 from .problems import Problem, read_problem
 
-__all__ = ["GradeRow", "load_problems", "grade_submission", "grade_directory", "write_report", "REPORT_COLUMNS"]
+__all__ = [
+    "GradeRow",
+    "load_problems",
+    "grade_submission",
+    "grade_directory",
+    "write_report",
+    "REPORT_COLUMNS",
+]
 
 SEPARATOR = "__"
 REPORT_COLUMNS = ("student", "file", "problem", "kind", "status", "score", "out_of", "percent")
@@ -57,7 +64,9 @@ class GradeRow:
 
     @property
     def out_of(self) -> int:
-        return self.result.n_items if self.result else (len(items_of(self.kind)) if self.kind else 0)
+        return (
+            self.result.n_items if self.result else (len(items_of(self.kind)) if self.kind else 0)
+        )
 
 
 def _skipped_because(path: Path) -> str | None:
@@ -65,14 +74,17 @@ def _skipped_because(path: Path) -> str | None:
     if path.is_symlink() and not path.exists():
         return "skipped: a symbolic link to nothing (its target does not exist)"
     if path.is_dir():
-        return "skipped: a folder, not a submission file (submissions are files in the folder itself)"
+        return (
+            "skipped: a folder, not a submission file (submissions are files in the folder itself)"
+        )
     if not path.is_file():
         return "skipped: not a regular file (a FIFO, device or socket)"
     return None
 
 
 def load_problems(problems_dir) -> tuple[dict[str, Problem], list[str]]:
-    """Every ``*.json`` problem in ``problems_dir``, by id and by file stem, and warnings for bad ones.
+    """Every ``*.json`` problem in ``problems_dir``, by id and by file stem, and warnings for bad
+    ones.
 
     Raises
     ------
@@ -93,7 +105,10 @@ def load_problems(problems_dir) -> tuple[dict[str, Problem], list[str]]:
         problems[path.stem] = problem
         problems.setdefault(problem.id, problem)
     if not problems:
-        raise CalibError(f"{folder}: no readable problem file (*.json) in it" + (f"; {warnings[0]}" if warnings else ""))
+        raise CalibError(
+            f"{folder}: no readable problem file (*.json) in it"
+            + (f"; {warnings[0]}" if warnings else "")
+        )
     return problems, warnings
 
 
@@ -112,18 +127,28 @@ def _find_problem(raw, from_file: str, problems: dict[str, Problem]) -> Problem:
     seed = raw.meta("seed")
     if seed:
         kind = raw.meta("kind")
-        matches = {p.id: p for p in problems.values()
-                   if str(p.seed) == seed.split(".")[0] and (kind is None or p.kind == kind)}
+        matches = {
+            p.id: p
+            for p in problems.values()
+            if str(p.seed) == seed.split(".")[0] and (kind is None or p.kind == kind)
+        }
         if len(matches) == 1:
             return next(iter(matches.values()))
         if not matches:
             raise CalibError(f"names seed {seed}, but no problem in the folder has it")
-        raise CalibError(f"seed {seed} is ambiguous ({', '.join(sorted(matches))}): add a 'problem' or 'kind' key")
+        raise CalibError(
+            f"seed {seed} is ambiguous ({', '.join(sorted(matches))}): add a 'problem' or 'kind' "
+            "key"
+        )
     if from_file:
         if from_file in problems:
             return problems[from_file]
-        raise CalibError(f"the file name names problem {from_file!r}, which is not in the problems folder")
-    raise CalibError(f"names no problem: add a 'problem' key or name the file <student>{SEPARATOR}<problem>.json")
+        raise CalibError(
+            f"the file name names problem {from_file!r}, which is not in the problems folder"
+        )
+    raise CalibError(
+        f"names no problem: add a 'problem' key or name the file <student>{SEPARATOR}<problem>.json"
+    )
 
 
 def grade_submission(path, problems: dict[str, Problem], keys: dict | None = None) -> GradeRow:
@@ -142,9 +167,16 @@ def grade_submission(path, problems: dict[str, Problem], keys: dict | None = Non
         result = check_answers(keys[problem.id], values, notes)
     except CalibError as exc:
         message = str(exc).removeprefix(f"{path}: ").removeprefix(f"{path} ")
-        problem = problem or problems.get(from_file)  # an unreadable file may still name its problem
-        return GradeRow(student, path.name, problem.id if problem else from_file,
-                        problem.kind if problem else "", None, message)
+        # an unreadable file may still name its problem
+        problem = problem or problems.get(from_file)
+        return GradeRow(
+            student,
+            path.name,
+            problem.id if problem else from_file,
+            problem.kind if problem else "",
+            None,
+            message,
+        )
     return GradeRow(student, path.name, problem.id, problem.kind, result)
 
 
@@ -176,8 +208,11 @@ def _row(path: Path, problems: dict[str, Problem], keys: dict) -> GradeRow:
     except (ValueError, TypeError, OverflowError, RecursionError, MemoryError) as exc:
         # Every known bad input is a CalibError already; should one still slip through, it costs
         # this submission its grade (the row says why), never the class its report.
-        return GradeRow(_names_from_file(path)[0], path.name,
-                        error=f"could not be graded ({type(exc).__name__}: {str(exc)[:80]})")
+        return GradeRow(
+            _names_from_file(path)[0],
+            path.name,
+            error=f"could not be graded ({type(exc).__name__}: {str(exc)[:80]})",
+        )
 
 
 def _item_columns(rows: list[GradeRow]) -> list[str]:
@@ -213,8 +248,21 @@ def write_report(rows: list[GradeRow], path) -> list[str]:
             for r in rows:
                 percent = f"{100.0 * r.score / r.out_of:.0f}" if r.out_of else "0"
                 mistakes = " ".join(m.mistake.name for m in r.result.mistakes) if r.result else ""
-                writer.writerow([r.student, r.file, r.problem_id, r.kind, r.status, r.score, r.out_of, percent,
-                                 *(_cell(r.result, n) for n in items), mistakes, r.error])
+                writer.writerow(
+                    [
+                        r.student,
+                        r.file,
+                        r.problem_id,
+                        r.kind,
+                        r.status,
+                        r.score,
+                        r.out_of,
+                        percent,
+                        *(_cell(r.result, n) for n in items),
+                        mistakes,
+                        r.error,
+                    ]
+                )
     except OSError as exc:
         raise CalibError(f"{out}: cannot write the report ({exc.strerror})") from None
     return header

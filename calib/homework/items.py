@@ -27,7 +27,17 @@ import numpy as np
 
 from ..parameters import PARAMETERS
 
-__all__ = ["RTOL", "UNIT_ATOL", "Item", "KIND_ITEMS", "KINDS", "items_of", "tolerance_of", "short_tolerance", "compare"]
+__all__ = [
+    "RTOL",
+    "UNIT_ATOL",
+    "Item",
+    "KIND_ITEMS",
+    "KINDS",
+    "items_of",
+    "tolerance_of",
+    "short_tolerance",
+    "compare",
+]
 
 # Relative tolerance on scalars: generous against rounding in a student's
 # arithmetic (the given numbers carry 10 significant digits), strict enough to
@@ -77,7 +87,8 @@ class Item:
 
 
 def _library_unit(name: str) -> str:
-    """A camera parameter's unit inside the library (its shown unit; radians where shown in degrees).
+    """A camera parameter's unit inside the library (its shown unit; radians where shown in
+    degrees).
 
     Anything that is not a camera parameter has no unit unless its item states one.
     """
@@ -102,15 +113,25 @@ _R_ITEMS_HOMOGENEOUS = (
 _INTRINSICS_HOMOGENEOUS = (
     Item("u0", 1, "relative", "u0 = rho^2 (a1 . a3)  (eq. 5)"),
     Item("v0", 1, "relative", "v0 = rho^2 (a2 . a3)  (eq. 5)"),
-    Item("theta", 1, "relative",
-         "cos theta = -(a1 x a3) . (a2 x a3) / (|a1 x a3| |a2 x a3|), theta in radians  (eq. 8)"),
+    Item(
+        "theta",
+        1,
+        "relative",
+        "cos theta = -(a1 x a3) . (a2 x a3) / (|a1 x a3| |a2 x a3|), theta in radians  (eq. 8)",
+    ),
     Item("alpha", 1, "relative", "alpha = rho^2 |a1 x a3| sin theta  (eq. 8)"),
     Item("beta", 1, "relative", "beta = rho^2 |a2 x a3| sin theta  (eq. 8)"),
 )
 
 KIND_ITEMS: dict[str, tuple[Item, ...]] = {
     "decompose-m34": (
-        Item("m34", 1, "relative", "m34 = 1 / |m3|, positive because t_z = m34 > 0  (eq. 14)", unit="mm"),
+        Item(
+            "m34",
+            1,
+            "relative",
+            "m34 = 1 / |m3|, positive because t_z = m34 > 0  (eq. 14)",
+            unit="mm",
+        ),
         Item("alpha", 1, "relative", "alpha = m34^2 |m1 x m3|  (eq. 15)"),
         Item("beta", 1, "relative", "beta = m34^2 |m2 x m3|  (eq. 15)"),
         Item("u0", 1, "relative", "u0 = m34^2 m1 . m3  (eq. 15)"),
@@ -122,15 +143,25 @@ KIND_ITEMS: dict[str, tuple[Item, ...]] = {
     ),
     "decompose-homogeneous": (
         Item("rho", 1, "relative", "rho = epsilon / |a3|  (eq. 5)"),
-        Item("epsilon", 1, "exact", "epsilon = +1 or -1, the sign that makes t_z = rho b3 positive  (eq. 5)"),
+        Item(
+            "epsilon",
+            1,
+            "exact",
+            "epsilon = +1 or -1, the sign that makes t_z = rho b3 positive  (eq. 5)",
+        ),
         *_INTRINSICS_HOMOGENEOUS,
         *_R_ITEMS_HOMOGENEOUS,
         Item("t", 3, "relative-to-t", "t = rho K^-1 b  (after eq. 9)", unit="mm"),
     ),
     "dlt": (
-        Item("M", 12, "up-to-scale",
-             "the unit m minimising |P m|: the right singular vector of P's smallest singular value (eq. 2); "
-             "forming P^T P squares P's condition number and can cost the digits checked here"),
+        Item(
+            "M",
+            12,
+            "up-to-scale",
+            "the unit m minimising |P m|: the right singular vector of P's smallest singular value "
+            "(eq. 2); "
+            "forming P^T P squares P's condition number and can cost the digits checked here",
+        ),
         *_INTRINSICS_HOMOGENEOUS,
         *_R_ITEMS_HOMOGENEOUS,
         Item("t", 3, "relative-to-t", "t = rho K^-1 b  (after eq. 9)", unit="mm"),
@@ -169,8 +200,10 @@ def tolerance_of(item: Item, key_values: dict) -> tuple[float, str]:
         tol = RTOL * _t_norm(key_values)
         return tol, f"relative {RTOL:g} of |t|: |given - key| <= {tol:.3g}{unit} per component"
     if item.rule == "up-to-scale":
-        return RTOL, (f"up to scale and sign; after scaling to the key, each of a1, a2, a3 and b within "
-                      f"relative {RTOL:g} of its largest entry")
+        return RTOL, (
+            f"up to scale and sign; after scaling to the key, each of a1, a2, a3 and b within "
+            f"relative {RTOL:g} of its largest entry"
+        )
     raise ValueError(f"unknown tolerance rule {item.rule!r}")
 
 
@@ -178,8 +211,13 @@ def short_tolerance(item: Item, key_values: dict) -> str:
     """The tolerance in a few characters, for a table cell (``± 0.134 px``)."""
     tol, _ = tolerance_of(item, key_values)
     unit = f" {item.unit}" if item.unit else ""
-    return {"relative": f"± {tol:.3g}{unit}", "unit": f"± {tol:g} each", "exact": "exact",
-            "relative-to-t": f"± {tol:.3g}{unit} each", "up-to-scale": f"up to scale, {tol:g} per block"}[item.rule]
+    return {
+        "relative": f"± {tol:.3g}{unit}",
+        "unit": f"± {tol:g} each",
+        "exact": "exact",
+        "relative-to-t": f"± {tol:.3g}{unit} each",
+        "up-to-scale": f"up to scale, {tol:g} per block",
+    }[item.rule]
 
 
 def _scaled_blocks_error(given: np.ndarray, key: np.ndarray) -> float:

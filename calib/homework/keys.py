@@ -60,13 +60,23 @@ class Key:
         out = {}
         for it in items_of(self.kind):
             value = self.values[it.name]
-            out[it.name] = jsonable(np.asarray(value)) if it.size > 1 else (int(value) if it.rule == "exact" else float(value))
+            out[it.name] = (
+                jsonable(np.asarray(value))
+                if it.size > 1
+                else (int(value) if it.rule == "exact" else float(value))
+            )
         return out
 
     def to_dict(self) -> dict:
-        """``homework key --json``: the answers at the top level (a valid answer file), then the steps."""
-        return {"problem": self.problem.id, "kind": self.kind, **self.answers_dict(),
-                "steps": [s.to_dict() for s in self.steps], "warnings": list(self.warnings)}
+        """``homework key --json``: the answers at the top level (a valid answer file), then the
+        steps."""
+        return {
+            "problem": self.problem.id,
+            "kind": self.kind,
+            **self.answers_dict(),
+            "steps": [s.to_dict() for s in self.steps],
+            "warnings": list(self.warnings),
+        }
 
 
 def _read(steps, names) -> dict[str, Any]:
@@ -84,7 +94,9 @@ def _read(steps, names) -> dict[str, Any]:
 
 def _m_from_given(given: dict) -> np.ndarray:
     """M with m34 = 1 from the rows (m1^T m14), (m2^T m24), (m3^T 1) of eq. (13)."""
-    return np.array([[*given["m1"], given["m14"]], [*given["m2"], given["m24"]], [*given["m3"], 1.0]])
+    return np.array(
+        [[*given["m1"], given["m14"]], [*given["m2"], given["m24"]], [*given["m3"], 1.0]]
+    )
 
 
 def _derive(problem: Problem) -> tuple[tuple[Step, ...], tuple[str, ...]]:
@@ -96,7 +108,9 @@ def _derive(problem: Problem) -> tuple[tuple[Step, ...], tuple[str, ...]]:
     if problem.kind == "decompose-homogeneous":
         dec = decompose_homogeneous(g["M"], tz_positive=g["tz_positive"])
         return tuple(dec.steps), tuple(dec.warnings)
-    derivation = solve("homogeneous", g["points_world_mm"], g["pixels_px"], image_size_px=tuple(g["image_size_px"]))
+    derivation = solve(
+        "homogeneous", g["points_world_mm"], g["pixels_px"], image_size_px=tuple(g["image_size_px"])
+    )
     return tuple(derivation.steps), tuple(derivation.warnings)
 
 
@@ -109,13 +123,21 @@ def key_for(problem: Problem) -> Key:
         When the given numbers describe no camera (an edited file: m3 = 0, a
         planar rig, ...).
     """
-    with np.errstate(divide="ignore", invalid="ignore"):  # a degenerate M is reported below, in words
+    with np.errstate(
+        divide="ignore", invalid="ignore"
+    ):  # a degenerate M is reported below, in words
         steps, warnings = _derive(problem)
     values = _read(steps, [it.name for it in items_of(problem.kind)])
     for name, value in values.items():
-        values[name] = np.asarray(value, dtype=float) if np.ndim(value) else (int(value) if name == "epsilon" else float(value))
+        values[name] = (
+            np.asarray(value, dtype=float)
+            if np.ndim(value)
+            else (int(value) if name == "epsilon" else float(value))
+        )
     bad = [n for n, v in values.items() if not np.all(np.isfinite(v))]
     if bad:
-        raise CalibError(f"problem {problem.id}: the given numbers describe no camera ({', '.join(bad)} "
-                         "come out infinite or undefined)")
+        raise CalibError(
+            f"problem {problem.id}: the given numbers describe no camera ({', '.join(bad)} "
+            "come out infinite or undefined)"
+        )
     return Key(problem, values, steps, warnings)

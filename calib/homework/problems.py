@@ -49,8 +49,17 @@ from ..rotation import pose_from_orbit
 from ..validate import MAX_ABS_COORD, check_rig_geometry
 from .items import KINDS, items_of
 
-__all__ = ["Problem", "HomeworkRig", "RIG_NAMES", "new_problem", "camera_of", "read_problem", "problem_from_dict",
-           "FORMAT", "VERSION"]
+__all__ = [
+    "Problem",
+    "HomeworkRig",
+    "RIG_NAMES",
+    "new_problem",
+    "camera_of",
+    "read_problem",
+    "problem_from_dict",
+    "FORMAT",
+    "VERSION",
+]
 
 FORMAT = "calib-lab homework problem"
 VERSION = 1
@@ -77,7 +86,8 @@ _DISTANCE_FACTOR = (0.9, 1.3)
 _DLT_POINTS = (10, 14)
 # A dlt subset must span depth: its smallest relative singular value at least this.
 _DLT_MIN_THICKNESS = 0.08
-# ... and fix m uniquely: sigma_11 / sigma_1 of the normalized P at least this (measured over 300 seeds:
+# ... and fix m uniquely: sigma_11 / sigma_1 of the normalized P at least this (measured over 300
+# seeds:
 # >= 0.005 for every good subset; 4e-10 for one with all points but one on a face).
 _DLT_MIN_GAP = 1e-3
 _SIGNIFICANT_DIGITS = 10
@@ -132,11 +142,20 @@ class Problem:
 
     def to_dict(self) -> dict:
         """The JSON object of a problem file."""
-        out: dict[str, Any] = {"format": FORMAT, "version": VERSION, "kind": self.kind, "seed": self.seed,
-                               "id": self.id, "statement": self.statement}
+        out: dict[str, Any] = {
+            "format": FORMAT,
+            "version": VERSION,
+            "kind": self.kind,
+            "seed": self.seed,
+            "id": self.id,
+            "statement": self.statement,
+        }
         for name, value in self.given.items():
             out[name] = value.tolist() if isinstance(value, np.ndarray) else value
-        out["answer_items"] = {it.name: f"{it.shape_text}{', ' + it.unit if it.unit else ''}" for it in items_of(self.kind)}
+        out["answer_items"] = {
+            it.name: f"{it.shape_text}{', ' + it.unit if it.unit else ''}"
+            for it in items_of(self.kind)
+        }
         return out
 
     def to_json(self) -> str:
@@ -151,7 +170,11 @@ def dumps_rows(obj: dict) -> str:
         if isinstance(v, list) and v and isinstance(v[0], list):
             return "[\n    " + ",\n    ".join(json.dumps(row) for row in v) + "\n  ]"
         if isinstance(v, dict):
-            return "{\n" + ",\n".join(f"    {json.dumps(k)}: {json.dumps(x)}" for k, x in v.items()) + "\n  }"
+            return (
+                "{\n"
+                + ",\n".join(f"    {json.dumps(k)}: {json.dumps(x)}" for k, x in v.items())
+                + "\n  }"
+            )
         return json.dumps(v)
 
     return "{\n" + ",\n".join(f"  {json.dumps(k)}: {value(v)}" for k, v in obj.items()) + "\n}\n"
@@ -177,7 +200,10 @@ def _random_camera(rng: np.random.Generator, load_rig: RigLoader, *, skew: bool)
         alpha = rng.uniform(*_FOCAL_RANGE_PX)
         aspect = rng.uniform(*_ASPECT_RANGE)
         beta = alpha * aspect
-        if abs(aspect - 1) < _MIN_ASPECT_GAP or not _FOCAL_RANGE_PX[0] <= beta <= _FOCAL_RANGE_PX[1]:
+        if (
+            abs(aspect - 1) < _MIN_ASPECT_GAP
+            or not _FOCAL_RANGE_PX[0] <= beta <= _FOCAL_RANGE_PX[1]
+        ):
             continue
         u0 = width / 2 + rng.uniform(-_PRINCIPAL_OFFSET, _PRINCIPAL_OFFSET) * width
         v0 = height / 2 + rng.uniform(-_PRINCIPAL_OFFSET, _PRINCIPAL_OFFSET) * height
@@ -186,44 +212,69 @@ def _random_camera(rng: np.random.Generator, load_rig: RigLoader, *, skew: bool)
             theta_deg += rng.choice([-1.0, 1.0]) * rng.uniform(*_SKEW_DEG_RANGE)
         view = rig.view
         # The stored view frames the rig at the stored focal length: scale the distance with alpha.
-        distance = view["distance_mm"] * alpha / rig.intrinsics["alpha"] * rng.uniform(*_DISTANCE_FACTOR)
-        target = np.asarray(view["target_mm"], float) + rng.uniform(-_TARGET_JITTER_MM, _TARGET_JITTER_MM, 3)
+        distance = (
+            view["distance_mm"] * alpha / rig.intrinsics["alpha"] * rng.uniform(*_DISTANCE_FACTOR)
+        )
+        target = np.asarray(view["target_mm"], float) + rng.uniform(
+            -_TARGET_JITTER_MM, _TARGET_JITTER_MM, 3
+        )
         R, t = pose_from_orbit(
             target,
             view["azimuth_deg"] + rng.uniform(-_AZIMUTH_JITTER_DEG, _AZIMUTH_JITTER_DEG),
             view["elevation_deg"] + rng.uniform(-_ELEVATION_JITTER_DEG, _ELEVATION_JITTER_DEG),
             distance,
             roll_deg=rng.uniform(-_ROLL_JITTER_DEG, _ROLL_JITTER_DEG),
-            up_world=view["up"], forward_world=view["forward"],
+            up_world=view["up"],
+            forward_world=view["forward"],
         )
-        camera = Camera(alpha=alpha, beta=beta, u0=u0, v0=v0, theta=np.radians(theta_deg),
-                        R_cam_world=R, t_cam_world_mm=t, width_px=width, height_px=height)
+        camera = Camera(
+            alpha=alpha,
+            beta=beta,
+            u0=u0,
+            v0=v0,
+            theta=np.radians(theta_deg),
+            R_cam_world=R,
+            t_cam_world_mm=t,
+            width_px=width,
+            height_px=height,
+        )
         obs = observe(camera, rig.points_world_mm, sigma_px=0.0)
         if t[2] > 0 and obs.visible.all():
             return camera, rig
-    raise RuntimeError("no camera sees the whole rig after many tries: the generator's ranges are wrong")
+    raise RuntimeError(
+        "no camera sees the whole rig after many tries: the generator's ranges are wrong"
+    )
 
 
 _STATEMENTS = {
     "decompose-m34": (
-        "The lecture's homework (eqs. 13-16). A camera without skew was calibrated by the m34 method: "
+        "The lecture's homework (eqs. 13-16). A camera without skew was calibrated by the m34 "
+        "method: "
         "M is scaled so that m34 = 1, with rows (m1^T m14), (m2^T m24), (m3^T 1) given below. "
         "From m34 [m1^T m14; m2^T m24; m3^T 1] = [alpha r1^T + u0 r3^T, alpha t_x + u0 t_z; "
-        "beta r2^T + v0 r3^T, beta t_y + v0 t_z; r3^T, t_z] (eq. 14), derive m34, the intrinsic parameters "
-        "alpha, beta, u0, v0 (pixels) and the extrinsic ones r1, r2, r3 (the rows of R) and t_x, t_y, t_z (mm). "
+        "beta r2^T + v0 r3^T, beta t_y + v0 t_z; r3^T, t_z] (eq. 14), derive m34, the intrinsic "
+        "parameters "
+        "alpha, beta, u0, v0 (pixels) and the extrinsic ones r1, r2, r3 (the rows of R) and t_x, "
+        "t_y, t_z (mm). "
         "The world origin is in front of the camera (t_z > 0)."
     ),
     "decompose-homogeneous": (
-        "A camera was calibrated by the homogeneous method: M = (A b) below has unit Frobenius norm and is "
-        "known up to its sign. With rho (A b) = K (R t) (eq. 3), derive rho and epsilon (eq. 5), u0, v0, "
-        "theta (in radians), alpha, beta (eqs. 5-8), the rows r1, r2, r3 of R (eqs. 5, 9) and t = rho K^-1 b (mm). "
+        "A camera was calibrated by the homogeneous method: M = (A b) below has unit Frobenius "
+        "norm and is "
+        "known up to its sign. With rho (A b) = K (R t) (eq. 3), derive rho and epsilon (eq. 5), "
+        "u0, v0, "
+        "theta (in radians), alpha, beta (eqs. 5-8), the rows r1, r2, r3 of R (eqs. 5, 9) and t = "
+        "rho K^-1 b (mm). "
         "The world origin is in front of the camera (t_z > 0), which fixes epsilon."
     ),
     "dlt": (
-        "The 3D points (mm, world frame) and their pixels (u right, v down, origin top-left) below are exact "
-        "projections of one camera. Compute M (eq. 2: the unit m minimising |P m|, by the SVD of P; any scale or "
+        "The 3D points (mm, world frame) and their pixels (u right, v down, origin top-left) below "
+        "are exact "
+        "projections of one camera. Compute M (eq. 2: the unit m minimising |P m|, by the SVD of "
+        "P; any scale or "
         "sign is accepted) "
-        "and from it, by eqs. (5)-(9), u0, v0, theta (in radians), alpha, beta, the rows r1, r2, r3 of R and t (mm), "
+        "and from it, by eqs. (5)-(9), u0, v0, theta (in radians), alpha, beta, the rows r1, r2, "
+        "r3 of R and t (mm), "
         "with the rig in front of the camera."
     ),
 }
@@ -231,7 +282,13 @@ _STATEMENTS = {
 
 def _given_m34(camera: Camera) -> dict:
     M = _round(camera.M / camera.M[2, 3])
-    return {"m1": M[0, :3], "m2": M[1, :3], "m3": M[2, :3], "m14": float(M[0, 3]), "m24": float(M[1, 3])}
+    return {
+        "m1": M[0, :3],
+        "m2": M[1, :3],
+        "m3": M[2, :3],
+        "m14": float(M[0, 3]),
+        "m24": float(M[1, 3]),
+    }
 
 
 def _given_homogeneous(camera: Camera, rng: np.random.Generator) -> dict:
@@ -246,14 +303,22 @@ def _null_space_gap(points_world_mm: np.ndarray, pixels_px: np.ndarray) -> float
     one face: P then has two null vectors.
     """
     norm = hartley.normalize(points_world_mm, pixels_px)
-    singular = np.linalg.svd(homogeneous_method.design_matrix(norm.points_h, norm.pixels), compute_uv=False)
+    singular = np.linalg.svd(
+        homogeneous_method.design_matrix(norm.points_h, norm.pixels), compute_uv=False
+    )
     return float(singular[-2] / singular[0])
 
 
 def _given_dlt(camera: Camera, rig, rng: np.random.Generator) -> dict:
     X_all = rig.points_world_mm
     for _ in range(_MAX_TRIES):
-        idx = np.sort(rng.choice(len(X_all), size=int(rng.integers(_DLT_POINTS[0], _DLT_POINTS[1] + 1)), replace=False))
+        idx = np.sort(
+            rng.choice(
+                len(X_all),
+                size=int(rng.integers(_DLT_POINTS[0], _DLT_POINTS[1] + 1)),
+                replace=False,
+            )
+        )
         X = X_all[idx]
         try:
             thickness = check_rig_geometry(X)[2]
@@ -263,8 +328,11 @@ def _given_dlt(camera: Camera, rig, rng: np.random.Generator) -> dict:
             continue
         pixels = np.round(observe(camera, X, sigma_px=0.0).pixels_px, 6)
         if _null_space_gap(X, pixels) >= _DLT_MIN_GAP:
-            return {"points_world_mm": X.copy(), "pixels_px": pixels,
-                    "image_size_px": [int(camera.width_px), int(camera.height_px)]}
+            return {
+                "points_world_mm": X.copy(),
+                "pixels_px": pixels,
+                "image_size_px": [int(camera.width_px), int(camera.height_px)],
+            }
     raise RuntimeError("no rig subset with depth found: the generator's ranges are wrong")
 
 
@@ -329,8 +397,16 @@ def _array(value, shape: tuple, name: str, source: str) -> np.ndarray:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise CalibError(f"{source}: {name!r} must be numbers, got {str(value)[:60]!r}") from None
-    if isinstance(value, bool) or arr.ndim != len(shape) or any(s not in (-1, a) for s, a in zip(shape, arr.shape)):
-        want = "a number" if not shape else "an array of shape " + " x ".join("N" if s == -1 else str(s) for s in shape)
+    if (
+        isinstance(value, bool)
+        or arr.ndim != len(shape)
+        or any(s not in (-1, a) for s, a in zip(shape, arr.shape))
+    ):
+        want = (
+            "a number"
+            if not shape
+            else "an array of shape " + " x ".join("N" if s == -1 else str(s) for s in shape)
+        )
         raise CalibError(f"{source}: {name!r} must be {want}, got {json.dumps(value)[:60]}")
     if not np.all(np.isfinite(arr)):
         raise CalibError(f"{source}: {name!r} has a non-finite value")
@@ -344,8 +420,10 @@ _MAX_IMAGE_SIDE_PX = 100_000
 def _image_size(size: np.ndarray, source: str) -> list[int]:
     """``image_size_px`` as two whole numbers of pixels, each 1 .. :data:`_MAX_IMAGE_SIDE_PX`."""
     if not all(float(v).is_integer() and 1 <= v <= _MAX_IMAGE_SIDE_PX for v in size):
-        raise CalibError(f"{source}: 'image_size_px' must be two whole numbers of pixels, 1 to "
-                         f"{_MAX_IMAGE_SIDE_PX}, got {[float(v) for v in size]}")
+        raise CalibError(
+            f"{source}: 'image_size_px' must be two whole numbers of pixels, 1 to "
+            f"{_MAX_IMAGE_SIDE_PX}, got {[float(v) for v in size]}"
+        )
     return [int(v) for v in size]
 
 
@@ -362,11 +440,16 @@ def problem_from_dict(data: Any, source: str = "problem") -> Problem:
         raise CalibError(f"{source}: a problem file holds a JSON object, got {type(data).__name__}")
     kind = data.get("kind")
     if kind not in KINDS:
-        raise CalibError(f"{source}: 'kind' must be one of {', '.join(KINDS)}, got {kind!r} (is this a problem file?)")
+        raise CalibError(
+            f"{source}: 'kind' must be one of {', '.join(KINDS)}, got {kind!r} (is this a problem "
+            "file?)"
+        )
     shapes = _GIVEN_SHAPES[kind]
     missing = [k for k in shapes if k not in data]
     if missing:
-        raise CalibError(f"{source}: a {kind} problem needs {', '.join(shapes)}; missing {', '.join(missing)}")
+        raise CalibError(
+            f"{source}: a {kind} problem needs {', '.join(shapes)}; missing {', '.join(missing)}"
+        )
     given: dict[str, Any] = {}
     for name, shape in shapes.items():
         arr = _array(data[name], shape, name, source)
@@ -378,7 +461,10 @@ def problem_from_dict(data: Any, source: str = "problem") -> Problem:
         given["tz_positive"] = tz_positive
     if kind == "dlt":
         if len(given["points_world_mm"]) != len(given["pixels_px"]):
-            raise CalibError(f"{source}: {len(given['points_world_mm'])} points but {len(given['pixels_px'])} pixels")
+            raise CalibError(
+                f"{source}: {len(given['points_world_mm'])} points but {len(given['pixels_px'])} "
+                "pixels"
+            )
         given["image_size_px"] = _image_size(given["image_size_px"], source)
     seed = data.get("seed", -1)
     seed = int(seed) if isinstance(seed, (int, float)) and not isinstance(seed, bool) else -1
@@ -386,11 +472,13 @@ def problem_from_dict(data: Any, source: str = "problem") -> Problem:
     return Problem(kind, seed, problem_id, str(data.get("statement", _STATEMENTS[kind])), given)
 
 
-# A homework number is a camera's (pixels, mm, matrix entries): far below this. Beyond it a number is
+# A homework number is a camera's (pixels, mm, matrix entries): far below this. Beyond it a number
+# is
 # a typo or an attack, and Python would fail on it deep inside (OverflowError converting a 400-digit
 # integer to a float, ValueError beyond 4300 digits).
 MAX_ABS_NUMBER = MAX_ABS_COORD
-# Deeper nesting than any problem or answer file has (M as rows: 2); 100k levels ended in RecursionError.
+# Deeper nesting than any problem or answer file has (M as rows: 2); 100k levels ended in
+# RecursionError.
 MAX_JSON_DEPTH = 32
 
 
@@ -400,16 +488,22 @@ class _Refused(ValueError):
 
 def _bounded_int(text: str) -> int:
     if len(text.lstrip("-")) > 16 or abs(int(text)) > MAX_ABS_NUMBER:
-        raise _Refused(f"the number {text[:20]}{'...' if len(text) > 20 else ''} ({len(text)} digits) is beyond "
-                       f"{MAX_ABS_NUMBER:g}, more than any homework number")
+        raise _Refused(
+            f"the number {text[:20]}{'...' if len(text) > 20 else ''} ({len(text)} digits) is "
+            "beyond "
+            f"{MAX_ABS_NUMBER:g}, more than any homework number"
+        )
     return int(text)
 
 
 def _bounded_float(text: str) -> float:
     x = float(text)
     if not abs(x) <= MAX_ABS_NUMBER:
-        raise _Refused(f"the number {text[:20]}{'...' if len(text) > 20 else ''} is beyond {MAX_ABS_NUMBER:g}, "
-                       "more than any homework number")
+        raise _Refused(
+            f"the number {text[:20]}{'...' if len(text) > 20 else ''} is beyond "
+            f"{MAX_ABS_NUMBER:g}, "
+            "more than any homework number"
+        )
     return x
 
 
@@ -452,13 +546,19 @@ def loads_bounded(text: str, source: str, what: str) -> Any:
     CalibError
     """
     if _depth(text) > MAX_JSON_DEPTH:
-        raise CalibError(f"{source}: nested deeper than {MAX_JSON_DEPTH} levels; {what} files are flat")
+        raise CalibError(
+            f"{source}: nested deeper than {MAX_JSON_DEPTH} levels; {what} files are flat"
+        )
     try:
-        return json.loads(text, parse_int=_bounded_int, parse_float=_bounded_float, parse_constant=_no_constant)
+        return json.loads(
+            text, parse_int=_bounded_int, parse_float=_bounded_float, parse_constant=_no_constant
+        )
     except _Refused as exc:
         raise CalibError(f"{source}: {exc}") from None
     except json.JSONDecodeError as exc:
-        raise CalibError(f"{source}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})") from None
+        raise CalibError(
+            f"{source}: not valid JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})"
+        ) from None
     except RecursionError:  # the depth scan above should make this unreachable
         raise CalibError(f"{source}: nested too deeply; {what} files are flat") from None
 

@@ -49,10 +49,19 @@ def _given_lines(problem: Problem) -> list[tuple[str, str]]:
 
 
 def problem_text(problem: Problem) -> str:
-    lines = [f"Problem {problem.id} ({problem.kind}, seed {problem.seed})", "", problem.statement, "", "Given:"]
+    lines = [
+        f"Problem {problem.id} ({problem.kind}, seed {problem.seed})",
+        "",
+        problem.statement,
+        "",
+        "Given:",
+    ]
     for name, text in _given_lines(problem):
         lines.append(f"  {name} = " + text.replace("\n", "\n  " + " " * (len(name) + 3)))
-    lines += ["", "Hand in: " + ", ".join(f"{it.name} ({it.shape_text})" for it in items_of(problem.kind))]
+    lines += [
+        "",
+        "Hand in: " + ", ".join(f"{it.name} ({it.shape_text})" for it in items_of(problem.kind)),
+    ]
     return "\n".join(lines)
 
 
@@ -88,15 +97,24 @@ def check_text(result: CheckResult, *, show_expected: bool = True) -> str:
         lines.append(line.replace("\n", " "))
         lines.append(f"        {'':<{width}}  tolerance: {v.rule}")
         if v.mistakes:
-            lines.append(f"        {'':<{width}}  mistake: {'; '.join(_TITLES.get(m, m) for m in v.mistakes)}")
+            lines.append(
+                f"        {'':<{width}}  mistake: "
+                f"{'; '.join(_TITLES.get(m, m) for m in v.mistakes)}"
+            )
         elif v.hint:
             lines.append(f"        {'':<{width}}  hint: {v.hint}")
     for found in result.mistakes:
         m = found.mistake
-        lines += ["", f"Mistake (eq. {m.eq}): {m.title} [{m.name}]; explains {', '.join(found.items)}.", f"  {m.message}"]
+        lines += [
+            "",
+            f"Mistake (eq. {m.eq}): {m.title} [{m.name}]; explains {', '.join(found.items)}.",
+            f"  {m.message}",
+        ]
     lines += [""] + [f"note: {n}" for n in result.notes]
     if result.all_correct:
         lines.append(f"All correct: {result.n_correct}/{result.n_items}.")
     else:
-        lines.append(f"Score {result.n_correct}/{result.n_items}; wrong: {', '.join(result.wrong)}.")
+        lines.append(
+            f"Score {result.n_correct}/{result.n_items}; wrong: {', '.join(result.wrong)}."
+        )
     return "\n".join(lines)

@@ -27,7 +27,7 @@ from ..derivation import Derivation
 from ..errors import CalibError
 from . import homogeneous, m34, radial, refine
 
-__all__ = ["Method", "METHODS", "solve", "check_options"]
+__all__ = ["Method", "METHODS", "solve"]
 
 # Every method's solve takes these beside its own options.
 COMMON_OPTIONS = ("labels", "image_size_px")
@@ -46,7 +46,8 @@ class Method:
     min_points : int
         The fewest points it takes (the module's ``MIN_POINTS``).
     options : tuple of str
-        Its keyword options beyond ``labels`` and ``image_size_px``, by their library names.
+        Its keyword options beyond ``labels`` and ``image_size_px``, by their library names
+        (refine's ``fit``: a stand-in optimizer, the lab's fast path, not a user's option).
     equations : str
         The lecture's equations it follows.
     title : str
@@ -61,23 +62,56 @@ class Method:
     title: str
 
 
-METHODS: dict[str, Method] = {m.name: m for m in (
-    Method("homogeneous", homogeneous.solve, homogeneous.MIN_POINTS, ("normalize",), "1-9",
-           "P m = 0 for the unit vector m, by the SVD of P; M decomposed with skew"),
-    Method("m34", m34.solve, m34.MIN_POINTS, ("normalize",), "10-16",
-           "m34 = 1 and linear least squares; M decomposed without skew"),
-    Method("radial", radial.solve, radial.MIN_POINTS,
-           ("distortion_terms", "center_from", "center", "normalize"), "17-28",
-           "the radial alignment constraint, then t_z, the focal length and kappa"),
-    Method("refine", refine.solve, refine.MIN_POINTS,
-           ("distortion_terms", "fix", "start", "loss", "loss_scale_px", "circle_radius_mm", "normals_world"),
-           "after 18",
-           "every parameter by Levenberg-Marquardt on the pixel error, from a linear start"),
-)}
+METHODS: dict[str, Method] = {
+    m.name: m
+    for m in (
+        Method(
+            "homogeneous",
+            homogeneous.solve,
+            homogeneous.MIN_POINTS,
+            ("normalize",),
+            "1-9",
+            "P m = 0 for the unit vector m, by the SVD of P; M decomposed with skew",
+        ),
+        Method(
+            "m34",
+            m34.solve,
+            m34.MIN_POINTS,
+            ("normalize",),
+            "10-16",
+            "m34 = 1 and linear least squares; M decomposed without skew",
+        ),
+        Method(
+            "radial",
+            radial.solve,
+            radial.MIN_POINTS,
+            ("distortion_terms", "center_from", "center", "normalize"),
+            "17-28",
+            "the radial alignment constraint, then t_z, the focal length and kappa",
+        ),
+        Method(
+            "refine",
+            refine.solve,
+            refine.MIN_POINTS,
+            (
+                "distortion_terms",
+                "fix",
+                "start",
+                "loss",
+                "loss_scale_px",
+                "circle_radius_mm",
+                "normals_world",
+                "fit",
+            ),
+            "after 18",
+            "every parameter by Levenberg-Marquardt on the pixel error, from a linear start",
+        ),
+    )
+}
 
 
-def check_options(method: str, options) -> Method:
-    """The registry's entry of ``method``, once each of ``options`` is one it takes.
+def solve(method: str, points_world_mm, pixels_px, **options) -> Derivation:
+    """Run ``method`` by name (see :data:`METHODS`) with its ``options``.
 
     Raises
     ------
@@ -88,22 +122,14 @@ def check_options(method: str, options) -> Method:
     try:
         entry = METHODS[method]
     except KeyError:
-        raise CalibError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}",
-                         parameter="method") from None
+        raise CalibError(
+            f"unknown method {method!r}; choose one of {', '.join(METHODS)}", parameter="method"
+        ) from None
     for name in options:
         if name not in entry.options and name not in COMMON_OPTIONS:
             takes = ", ".join(entry.options) or "none"
-            raise CalibError(f"the {method} method does not take the parameter {name} "
-                             f"(its parameters: {takes})", parameter=name)
-    return entry
-
-
-def solve(method: str, points_world_mm, pixels_px, **options) -> Derivation:
-    """Run ``method`` by name (see :data:`METHODS`) with its ``options``.
-
-    Raises
-    ------
-    CalibError
-        As :func:`check_options`, and whatever the method raises.
-    """
-    return check_options(method, options).solve(points_world_mm, pixels_px, **options)
+            raise CalibError(
+                f"the {method} method does not take the parameter {name} (its parameters: {takes})",
+                parameter=name,
+            )
+    return entry.solve(points_world_mm, pixels_px, **options)

@@ -27,14 +27,27 @@ def estimate_from(
     Fails (:func:`calib.validate.check_in_front`) when some points lie behind
     the recovered camera.
     """
-    camera = Camera(alpha=dec.alpha, beta=dec.beta, theta=dec.theta, u0=dec.u0, v0=dec.v0,
-                    R_cam_world=dec.R_cam_world, t_cam_world_mm=dec.t_cam_world_mm,
-                    width_px=int(image_size_px[0]), height_px=int(image_size_px[1]))
+    camera = Camera(
+        alpha=dec.alpha,
+        beta=dec.beta,
+        theta=dec.theta,
+        u0=dec.u0,
+        v0=dec.v0,
+        R_cam_world=dec.R_cam_world,
+        t_cam_world_mm=dec.t_cam_world_mm,
+        width_px=int(image_size_px[0]),
+        height_px=int(image_size_px[1]),
+    )
     h = M @ points_h.T  # (3, n): rows m1 . P_i, m2 . P_i, m3 . P_i
     check_in_front(dec.scale * h[2], labels)
     reprojected = (h[:2] / h[2]).T
     residuals = np.asarray(pixels_px, float) - reprojected
     summary = residual_summary(residuals)
-    estimate = Estimate(camera=camera, M=M, reprojected_px=reprojected, residuals_px=residuals,
-                        rms_px=summary["rms_px"])
+    estimate = Estimate(
+        camera=camera,
+        M=M,
+        reprojected_px=reprojected,
+        residuals_px=residuals,
+        rms_px=summary["rms_px"],
+    )
     return estimate, sheet.step("rms", summary)

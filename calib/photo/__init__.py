@@ -1,4 +1,5 @@
-"""From the photograph: render the rig as the camera sees it, find the dots, model the circle-center bias.
+"""From the photograph: render the rig as the camera sees it, find the dots, model the
+circle-center bias.
 
 - :mod:`calib.photo.render`: :func:`render_photo`, an 8-bit photo of a dotted rig
   (distortion, shading, gradient, blur, noise), and :func:`dot_visibility`.
@@ -19,5 +20,14 @@ from .detect import DetectionInfo, detect_dots
 from .match import Matching, match_dots
 from .render import Visibility, dot_visibility, render_photo
 
-__all__ = ["render_photo", "dot_visibility", "Visibility", "detect_dots", "DetectionInfo", "match_dots",
-           "Matching", "exact_centroid_px", "centroid_offsets"]
+__all__ = [
+    "render_photo",
+    "dot_visibility",
+    "Visibility",
+    "detect_dots",
+    "DetectionInfo",
+    "match_dots",
+    "Matching",
+    "exact_centroid_px",
+    "centroid_offsets",
+]

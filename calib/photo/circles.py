@@ -49,19 +49,36 @@ import numpy as np
 from ..camera import Camera
 from ..errors import CalibError
 from ..methods import refine, rim
-from ..methods.rim import (DEFAULT_BOUNDARY_POINTS, boundary_centroid,  # noqa: F401
-                           boundary_points_world, plate_basis)
+from ..methods.rim import (
+    DEFAULT_BOUNDARY_POINTS,
+    boundary_centroid,  # noqa: F401
+    boundary_points_world,
+    plate_basis,
+)
 
-__all__ = ["plate_basis", "boundary_points_world", "exact_centroid_px", "boundary_centroid",
-           "centroid_offsets", "DEFAULT_BOUNDARY_POINTS"]
+__all__ = [
+    "plate_basis",
+    "boundary_points_world",
+    "exact_centroid_px",
+    "boundary_centroid",
+    "centroid_offsets",
+    "DEFAULT_BOUNDARY_POINTS",
+]
 
 # Step of the central differences in exact_centroid_px, as a fraction of the radius:
 # truncation ~ step^2, rounding ~ 1e-16 |p| / step; both far below 1e-8 px here.
 _FD_STEP = 1e-4
 
 
-def exact_centroid_px(camera: Camera, centers_world_mm, normals_world, radius_mm: float, *,
-                      n_radial: int = 8, n_angular: int = 32) -> np.ndarray:
+def exact_centroid_px(
+    camera: Camera,
+    centers_world_mm,
+    normals_world,
+    radius_mm: float,
+    *,
+    n_radial: int = 8,
+    n_angular: int = 32,
+) -> np.ndarray:
     """The area centroid of each projected disk, by integrating over the disk.
 
     ``c = \\int p(s, t) |det J(s, t)| dA / \\int |det J(s, t)| dA`` over the disk
@@ -102,7 +119,11 @@ def exact_centroid_px(camera: Camera, centers_world_mm, normals_world, radius_mm
     dt = np.array([0.0, 0.0, 0.0, h, -h])
     S = s[None, :, None] + ds[None, None, :]
     T = t[None, :, None] + dt[None, None, :]
-    X = C[:, None, None, :] + S[..., None] * a[:, None, None, :] + T[..., None] * b[:, None, None, :]
+    X = (
+        C[:, None, None, :]
+        + S[..., None] * a[:, None, None, :]
+        + T[..., None] * b[:, None, None, :]
+    )
     p, depth = camera.project(X.reshape(-1, 3))
     p = p.reshape(len(C), len(s), 5, 2)
     p[(depth <= 0).reshape(len(C), len(s), 5)] = np.nan
@@ -112,9 +133,16 @@ def exact_centroid_px(camera: Camera, centers_world_mm, normals_world, radius_mm
     return np.einsum("nk,nkc->nc", area_factor, p[:, :, 0]) / area_factor.sum(axis=1)[:, None]
 
 
-def centroid_offsets(params, centers_world_mm, normals_world, radius_mm: float,
-                     distortion_terms: int, *, n_boundary: int = DEFAULT_BOUNDARY_POINTS,
-                     jacobian: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+def centroid_offsets(
+    params,
+    centers_world_mm,
+    normals_world,
+    radius_mm: float,
+    distortion_terms: int,
+    *,
+    n_boundary: int = DEFAULT_BOUNDARY_POINTS,
+    jacobian: bool = True,
+) -> tuple[np.ndarray, np.ndarray | None]:
     """Centroid of each projected dot minus the projection of its center, through refine's model.
 
     :func:`calib.methods.rim.centroid_offsets` with the projection
@@ -126,9 +154,17 @@ def centroid_offsets(params, centers_world_mm, normals_world, radius_mm: float,
     offsets_px : (n, 2) ndarray
     J : (n, 2, 11 + q) ndarray or None
     """
-    def project(points_world_mm, with_jacobian):
-        return refine.model_and_jacobian(params, points_world_mm, distortion_terms,
-                                         jacobian=with_jacobian)
 
-    return rim.centroid_offsets(project, centers_world_mm, normals_world, radius_mm,
-                                n_boundary=n_boundary, jacobian=jacobian)
+    def project(points_world_mm, with_jacobian):
+        return refine.model_and_jacobian(
+            params, points_world_mm, distortion_terms, jacobian=with_jacobian
+        )
+
+    return rim.centroid_offsets(
+        project,
+        centers_world_mm,
+        normals_world,
+        radius_mm,
+        n_boundary=n_boundary,
+        jacobian=jacobian,
+    )

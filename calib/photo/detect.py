@@ -1,4 +1,5 @@
-"""Find the dots of a photograph and their sub-pixel centroids, saying why each other blob was refused.
+"""Find the dots of a photograph and their sub-pixel centroids, saying why each other blob was
+refused.
 
 The steps, each plain OpenCV or numpy:
 
@@ -48,7 +49,8 @@ from ..errors import CalibError
 
 __all__ = ["detect_dots", "DetectionInfo", "Rejected", "REJECTION_REASONS"]
 
-BLOCK_PX = 51  # threshold window: wider than a dot (else a large dot leaves a ring), narrow near plate edges
+# Threshold window: wider than a dot (else a large dot leaves a ring), narrow near plate edges.
+BLOCK_PX = 51
 OFFSET = 12.0  # grey levels below the local mean that make a dot pixel
 MIN_AREA_PX = 10.0
 MAX_AREA_FRACTION = 0.02  # of the image: a dot is never this large
@@ -57,7 +59,13 @@ MIN_CONTRAST = 25.0  # grey levels
 MARGIN_PX = 2  # the zone of partly covered pixels around a blob's mask
 RING_PX = 3  # width of the background ring beyond the zone
 
-REJECTION_REASONS = ("too small", "too large", "cut by the image border", "too faint", "not an ellipse")
+REJECTION_REASONS = (
+    "too small",
+    "too large",
+    "cut by the image border",
+    "too faint",
+    "not an ellipse",
+)
 
 
 @dataclass(frozen=True)
@@ -71,7 +79,8 @@ class Rejected:
 
 @dataclass(frozen=True)
 class DetectionInfo:
-    """What :func:`detect_dots` measured, per accepted dot (same order as its centroids) and per refusal.
+    """What :func:`detect_dots` measured, per accepted dot (same order as its centroids) and per
+    refusal.
 
     Attributes
     ----------
@@ -109,9 +118,11 @@ def _per_label(labels: np.ndarray, values, n: int) -> np.ndarray:
     return np.bincount(labels, values, minlength=n)[:n]
 
 
-def _ring_planes(idx: np.ndarray, lab: np.ndarray, s: np.ndarray, width: int, centers: np.ndarray,
-                 n: int) -> np.ndarray:
-    """Per blob, the plane b0 + b1 (u - u_c) + b2 (v - v_c) fitted to its ring by least squares, (n, 3).
+def _ring_planes(
+    idx: np.ndarray, lab: np.ndarray, s: np.ndarray, width: int, centers: np.ndarray, n: int
+) -> np.ndarray:
+    """Per blob, the plane b0 + b1 (u - u_c) + b2 (v - v_c) fitted to its ring by least squares,
+    (n, 3).
 
     ``idx``, ``lab``, ``s``: the ring pixels' flat indices, labels and signal.
     A plane, not a mean: under an illumination gradient a flat background
@@ -151,10 +162,18 @@ def _blur_variance(suu, svv, suv, area) -> np.ndarray:
     return np.clip(b, 0.0, 0.9 * np.maximum(smallest, 0.0))
 
 
-def detect_dots(image: np.ndarray, *, polarity: str = "dark", block_px: int = BLOCK_PX, offset: float = OFFSET,
-                min_area_px: float = MIN_AREA_PX, max_area_px: float | None = None,
-                max_shape_residual: float = MAX_SHAPE_RESIDUAL, min_contrast: float = MIN_CONTRAST,
-                margin_px: int = MARGIN_PX) -> tuple[np.ndarray, DetectionInfo]:
+def detect_dots(
+    image: np.ndarray,
+    *,
+    polarity: str = "dark",
+    block_px: int = BLOCK_PX,
+    offset: float = OFFSET,
+    min_area_px: float = MIN_AREA_PX,
+    max_area_px: float | None = None,
+    max_shape_residual: float = MAX_SHAPE_RESIDUAL,
+    min_contrast: float = MIN_CONTRAST,
+    margin_px: int = MARGIN_PX,
+) -> tuple[np.ndarray, DetectionInfo]:
     """Detect round dots and their area centroids.
 
     Parameters
@@ -189,28 +208,47 @@ def detect_dots(image: np.ndarray, *, polarity: str = "dark", block_px: int = BL
     """
     img = np.asarray(image)
     if img.ndim != 2 or img.size == 0:
-        raise CalibError(f"a grey image (H x W) is needed, got shape {img.shape}", parameter="image")
+        raise CalibError(
+            f"a grey image (H x W) is needed, got shape {img.shape}", parameter="image"
+        )
     if polarity not in ("dark", "bright"):
         raise CalibError(f"polarity must be dark or bright, got {polarity!r}", parameter="polarity")
     if block_px < 3 or block_px % 2 == 0:
-        raise CalibError(f"block_px must be odd and at least 3, got {block_px}", parameter="block_px")
+        raise CalibError(
+            f"block_px must be odd and at least 3, got {block_px}", parameter="block_px"
+        )
     H, W = img.shape
     max_area_px = MAX_AREA_FRACTION * H * W if max_area_px is None else float(max_area_px)
     # The signal s: how much a pixel is "dot", grey levels (dots bright in s).
     img8 = img if img.dtype == np.uint8 else np.clip(np.rint(img), 0, 255).astype(np.uint8)
     s8 = cv2.bitwise_not(img8) if polarity == "dark" else img8
-    mask = cv2.adaptiveThreshold(s8, 1, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY, block_px, -float(offset))
-    n, labels, stats, centers = cv2.connectedComponentsWithStats(mask, connectivity=8, ltype=cv2.CV_32S)
-    settings = {"polarity": polarity, "block_px": block_px, "offset": offset, "min_area_px": min_area_px,
-                "max_area_px": max_area_px, "max_shape_residual": max_shape_residual, "min_contrast": min_contrast,
-                "margin_px": margin_px}
-    # Size and border first, from the components' statistics alone (the background, specks of noise).
+    mask = cv2.adaptiveThreshold(
+        s8, 1, cv2.ADAPTIVE_THRESH_MEAN_C, cv2.THRESH_BINARY, block_px, -float(offset)
+    )
+    n, labels, stats, centers = cv2.connectedComponentsWithStats(
+        mask, connectivity=8, ltype=cv2.CV_32S
+    )
+    settings = {
+        "polarity": polarity,
+        "block_px": block_px,
+        "offset": offset,
+        "min_area_px": min_area_px,
+        "max_area_px": max_area_px,
+        "max_shape_residual": max_shape_residual,
+        "min_contrast": min_contrast,
+        "margin_px": margin_px,
+    }
+    # Size and border first, from the components' statistics alone (the background, specks of
+    # noise).
     area_mask = stats[:, cv2.CC_STAT_AREA].astype(float)
     x, y, bw, bh = (stats[:, i] for i in range(4))
     border = (x <= 0) | (y <= 0) | (x + bw >= W) | (y + bh >= H)
     rejected = {}
-    for k in np.flatnonzero(area_mask < min_area_px)[1:] if area_mask[0] < min_area_px else \
-            np.flatnonzero(area_mask < min_area_px):
+    for k in (
+        np.flatnonzero(area_mask < min_area_px)[1:]
+        if area_mask[0] < min_area_px
+        else np.flatnonzero(area_mask < min_area_px)
+    ):
         rejected[k] = f"too small: area {area_mask[k]:.0f} px < {min_area_px:g}"
     for k in np.flatnonzero(area_mask > max_area_px):
         rejected.setdefault(k, f"too large: area {area_mask[k]:.0f} px > {max_area_px:g}")
@@ -229,9 +267,13 @@ def detect_dots(image: np.ndarray, *, polarity: str = "dark", block_px: int = BL
     accepted = []
     for i, k in enumerate(candidates, start=1):
         if mc["contrast"][i] < min_contrast:
-            rejected[k] = f"too faint: contrast {mc['contrast'][i]:.1f} < {min_contrast:g} grey levels"
+            rejected[k] = (
+                f"too faint: contrast {mc['contrast'][i]:.1f} < {min_contrast:g} grey levels"
+            )
         elif mc["residual"][i] > max_shape_residual:
-            rejected[k] = f"not an ellipse: shape residual {mc['residual'][i]:.3f} > {max_shape_residual:g}"
+            rejected[k] = (
+                f"not an ellipse: shape residual {mc['residual'][i]:.3f} > {max_shape_residual:g}"
+            )
         else:
             accepted.append(i)
     a = np.array(accepted, dtype=int)
@@ -239,23 +281,38 @@ def detect_dots(image: np.ndarray, *, polarity: str = "dark", block_px: int = BL
     rejections = []
     for k in sorted(rejected):
         i = where.get(k)
-        centroid = (mc["centroid"][i] if i is not None else centers[k])
+        centroid = mc["centroid"][i] if i is not None else centers[k]
         area = float(mc["area"][i]) if i is not None else float(area_mask[k])
         rejections.append(Rejected((float(centroid[0]), float(centroid[1])), area, rejected[k]))
     if not len(a):
         empty = np.zeros((0, 2))
-        return empty, DetectionInfo(np.zeros(0), np.zeros(0), np.zeros(0), empty, np.zeros(0), np.zeros(0),
-                                    tuple(rejections), settings)
+        return empty, DetectionInfo(
+            np.zeros(0),
+            np.zeros(0),
+            np.zeros(0),
+            empty,
+            np.zeros(0),
+            np.zeros(0),
+            tuple(rejections),
+            settings,
+        )
     plane = mc["plane"][a, 0]
-    info = DetectionInfo(area_px=mc["area"][a], contrast=mc["contrast"][a],
-                         background=255.0 - plane if polarity == "dark" else plane,
-                         axes_px=mc["axes"][a], angle_rad=mc["angle"][a], shape_residual=mc["residual"][a],
-                         rejected=tuple(rejections), settings=settings)
+    info = DetectionInfo(
+        area_px=mc["area"][a],
+        contrast=mc["contrast"][a],
+        background=255.0 - plane if polarity == "dark" else plane,
+        axes_px=mc["axes"][a],
+        angle_rad=mc["angle"][a],
+        shape_residual=mc["residual"][a],
+        rejected=tuple(rejections),
+        settings=settings,
+    )
     return mc["centroid"][a], info
 
 
-def _measure(s: np.ndarray, labels: np.ndarray, mask: np.ndarray, centers: np.ndarray, n: int,
-             margin_px: int) -> dict:
+def _measure(
+    s: np.ndarray, labels: np.ndarray, mask: np.ndarray, centers: np.ndarray, n: int, margin_px: int
+) -> dict:
     """Levels, centroids and shape of labelled blobs 1 .. n - 1 (steps 3-5 of the module docstring).
 
     Speed: the per-pixel arithmetic is float32 (the sums, by ``np.bincount``, are
@@ -265,7 +322,8 @@ def _measure(s: np.ndarray, labels: np.ndarray, mask: np.ndarray, centers: np.nd
     """
     H, W = s.shape
     f4 = np.float32
-    # Zones (mask + margin) and background rings; a pixel two grown blobs both reach takes the larger label.
+    # Zones (mask + margin) and background rings; a pixel two grown blobs both reach takes the
+    # larger label.
     zone = cv2.dilate(labels, _disk(margin_px))
     ring = cv2.dilate(labels, _disk(margin_px + RING_PX))
     zone_l, ring_l = zone.ravel(), ring.ravel()
@@ -274,18 +332,26 @@ def _measure(s: np.ndarray, labels: np.ndarray, mask: np.ndarray, centers: np.nd
     ring[zone != 0] = 0
     ring_idx = np.flatnonzero(ring_l)
     flat_s = s.ravel()
-    plane = _ring_planes(ring_idx, ring_l[ring_idx].astype(np.intp), flat_s[ring_idx].astype(float), W, centers, n)
+    plane = _ring_planes(
+        ring_idx, ring_l[ring_idx].astype(np.intp), flat_s[ring_idx].astype(float), W, centers, n
+    )
 
-    # A blob's level: the mean of its interior (its mask less a pixel), or of its mask if too thin for one.
+    # A blob's level: the mean of its interior (its mask less a pixel), or of its mask if too thin
+    # for one.
     s_zone = flat_s[idx].astype(f4)
-    own = cv2.compare(labels, zone, cv2.CMP_EQ)  # 255 where the pixel is in the blob's own component
+    # 255 where the pixel is in the blob's own component
+    own = cv2.compare(labels, zone, cv2.CMP_EQ)
     in_mask = cv2.bitwise_and(own, own, mask=mask).ravel()[idx].astype(f4) * f4(1 / 255)
-    in_interior = cv2.bitwise_and(own, own, mask=cv2.erode(mask, _disk(1))).ravel()[idx].astype(f4) * f4(1 / 255)
+    in_interior = cv2.bitwise_and(own, own, mask=cv2.erode(mask, _disk(1))).ravel()[idx].astype(
+        f4
+    ) * f4(1 / 255)
     in_count = _per_label(lab, in_interior, n)
     in_sum = _per_label(lab, in_interior * s_zone, n)
     mask_count = _per_label(lab, in_mask, n)
     mask_sum = _per_label(lab, in_mask * s_zone, n)
-    level = np.where(in_count > 0, in_sum / np.maximum(in_count, 1), mask_sum / np.maximum(mask_count, 1))
+    level = np.where(
+        in_count > 0, in_sum / np.maximum(in_count, 1), mask_sum / np.maximum(mask_count, 1)
+    )
     contrast = level - plane[:, 0]
 
     # Weighted moments over each zone, about the component's center (small numbers).
@@ -339,5 +405,12 @@ def _measure(s: np.ndarray, labels: np.ndarray, mask: np.ndarray, centers: np.nd
     residual = (_per_label(lab, np.abs(e, out=e), n) + missed) / area_safe
     half_trace, root = (euu + evv) / 2, np.sqrt(np.maximum(((euu - evv) / 2) ** 2 + suv**2, 0.0))
     axes = 2.0 * np.sqrt(np.maximum(np.stack([half_trace + root, half_trace - root], axis=1), 0.0))
-    return {"plane": plane, "contrast": contrast, "centroid": np.column_stack([cu, cv]) + centers,
-            "area": area, "residual": residual, "axes": axes, "angle": 0.5 * np.arctan2(2 * suv, euu - evv)}
+    return {
+        "plane": plane,
+        "contrast": contrast,
+        "centroid": np.column_stack([cu, cv]) + centers,
+        "area": area,
+        "residual": residual,
+        "axes": axes,
+        "angle": 0.5 * np.arctan2(2 * suv, euu - evv),
+    }

@@ -75,14 +75,23 @@ class Matching:
     rounds: int = 0
 
     def by_point(self, centroids_px) -> tuple[np.ndarray, np.ndarray]:
-        """The matched pairs in the rig's order: (rig point indices ascending, their detected pixels)."""
+        """The matched pairs in the rig's order: (rig point indices ascending, their detected
+        pixels)."""
         order = np.argsort(self.point_index, kind="stable")
         points = np.asarray(self.point_index, int)[order]
         return points, np.asarray(centroids_px, float)[np.asarray(self.detection_index, int)[order]]
 
 
-def match_dots(centroids_px, points_world_mm, camera_guess: Camera, *, normals_world=None,
-               gate_px: float | None = None, refit_rounds: int = 3, refit_distortion_terms: int = 2) -> Matching:
+def match_dots(
+    centroids_px,
+    points_world_mm,
+    camera_guess: Camera,
+    *,
+    normals_world=None,
+    gate_px: float | None = None,
+    refit_rounds: int = 3,
+    refit_distortion_terms: int = 2,
+) -> Matching:
     """Pair detections with rig points by the nearest predicted position.
 
     Parameters
@@ -118,21 +127,29 @@ def match_dots(centroids_px, points_world_mm, camera_guess: Camera, *, normals_w
         if len(matching.point_index) < 2 * refine.MIN_POINTS:
             break
         try:
-            fitted = refine.solve(X[matching.point_index], D[matching.detection_index],
-                                  distortion_terms=refit_distortion_terms,
-                                  image_size_px=(camera_guess.width_px, camera_guess.height_px)).estimate.camera
-        except CalibError:  # pairs that fix no camera (coplanar, too few): keep the guess's matching
+            fitted = refine.solve(
+                X[matching.point_index],
+                D[matching.detection_index],
+                distortion_terms=refit_distortion_terms,
+                image_size_px=(camera_guess.width_px, camera_guess.height_px),
+            ).estimate.camera
+        except (
+            CalibError
+        ):  # pairs that fix no camera (coplanar, too few): keep the guess's matching
             break
         again = _match_once(D, X, fitted, normals_world, gate_px)
-        same = (np.array_equal(again.point_index, matching.point_index)
-                and np.array_equal(again.detection_index, matching.detection_index))
+        same = np.array_equal(again.point_index, matching.point_index) and np.array_equal(
+            again.detection_index, matching.detection_index
+        )
         matching = dataclasses.replace(again, rounds=rounds)
         if same:
             break
     return matching
 
 
-def _match_once(D: np.ndarray, X: np.ndarray, camera_guess: Camera, normals_world, gate_px) -> Matching:
+def _match_once(
+    D: np.ndarray, X: np.ndarray, camera_guess: Camera, normals_world, gate_px
+) -> Matching:
     """One round: the mutual nearest neighbours of detections and predictions, within the gate."""
     try:
         predicted, depth = camera_guess.project(X)
@@ -169,7 +186,10 @@ def _match_once(D: np.ndarray, X: np.ndarray, camera_guess: Camera, normals_worl
             if d_pt[j] > gate_px:
                 reason[i] = f"no detection within {gate_px:.1f} px of its predicted position"
             elif near_pt[k] != j:
-                reason[i] = f"its nearest detection ({d_pt[j]:.1f} px) is nearer to rig point {expected[near_pt[k]]}"
+                reason[i] = (
+                    f"its nearest detection ({d_pt[j]:.1f} px) is nearer to rig point "
+                    f"{expected[near_pt[k]]}"
+                )
             else:
                 det_idx.append(k), pt_idx.append(i), dist.append(d_pt[j])
         paired = set(det_idx)
@@ -177,7 +197,13 @@ def _match_once(D: np.ndarray, X: np.ndarray, camera_guess: Camera, normals_worl
             if k in paired:
                 continue
             if d_det[k] > gate_px:
-                unmatched.append((k, f"no rig point predicted within {gate_px:.1f} px (nearest {d_det[k]:.1f} px)"))
+                unmatched.append(
+                    (
+                        k,
+                        f"no rig point predicted within {gate_px:.1f} px (nearest {d_det[k]:.1f} "
+                        "px)",
+                    )
+                )
             else:
                 unmatched.append((k, f"rig point {expected[near_pt[k]]} took a nearer detection"))
     else:
@@ -186,7 +212,13 @@ def _match_once(D: np.ndarray, X: np.ndarray, camera_guess: Camera, normals_worl
         unmatched = [(k, "no rig point is expected in the image") for k in range(len(D))]
     missed = tuple((int(i), str(reason[i])) for i in range(len(X)) if reason[i] is not None)
     order = np.argsort(pt_idx, kind="stable")
-    return Matching(detection_index=np.asarray(det_idx, dtype=int)[order],
-                    point_index=np.asarray(pt_idx, dtype=int)[order],
-                    distance_px=np.asarray(dist, dtype=float)[order], missed=missed, unmatched=tuple(unmatched),
-                    gate_px=gate_px, predicted_px=predicted, camera=camera_guess)
+    return Matching(
+        detection_index=np.asarray(det_idx, dtype=int)[order],
+        point_index=np.asarray(pt_idx, dtype=int)[order],
+        distance_px=np.asarray(dist, dtype=float)[order],
+        missed=missed,
+        unmatched=tuple(unmatched),
+        gate_px=gate_px,
+        predicted_px=predicted,
+        camera=camera_guess,
+    )

@@ -44,22 +44,36 @@ from ..camera import Camera
 from ..errors import CalibError
 from .circles import boundary_points_world
 
-__all__ = ["render_photo", "dot_visibility", "Visibility", "rim_pixels", "ALBEDO", "RIM_POINTS",
-           "HIDDEN_REASONS"]
+__all__ = [
+    "render_photo",
+    "dot_visibility",
+    "Visibility",
+    "rim_pixels",
+    "ALBEDO",
+    "RIM_POINTS",
+    "HIDDEN_REASONS",
+]
 
 # Reflectances (fraction of white) of the plate and of a dot, by the dots' polarity.
 ALBEDO = {"dark": {"plate": 0.85, "dot": 0.10}, "bright": {"plate": 0.30, "dot": 0.95}}
 BACKGROUND = 0.06  # the room behind the rig
 AMBIENT = 0.35  # light a plate gets whatever its direction
-LIGHT_CAM = np.array([-0.35, -0.5, -1.0]) / np.linalg.norm([-0.35, -0.5, -1.0])  # towards the light, camera frame
-RIM_POINTS = 32  # rim polygon: its centroid is within ~4e-4 px of the disk's (1e-4 at 64, twice the time)
+# towards the light, camera frame
+LIGHT_CAM = np.array([-0.35, -0.5, -1.0]) / np.linalg.norm([-0.35, -0.5, -1.0])
+RIM_POINTS = (
+    32  # rim polygon: its centroid is within ~4e-4 px of the disk's (1e-4 at 64, twice the time)
+)
 EDGE_SEGMENTS = 24  # a plate edge becomes this many chords, so that distortion bends it
 _SHIFT = 6  # fractional bits of cv2.fillPoly's vertex coordinates
 _LIFT_MM = 1e-3  # rays to the camera start this far in front of the plate
 _OCCLUSION_RIM = 4  # rim points (and the center) checked for occlusion and for the image
 
-HIDDEN_REASONS = ("behind the camera", "its plate faces away from the camera", "hidden by a plate",
-                  "outside the image")
+HIDDEN_REASONS = (
+    "behind the camera",
+    "its plate faces away from the camera",
+    "hidden by a plate",
+    "outside the image",
+)
 
 
 @dataclass(frozen=True)
@@ -82,20 +96,35 @@ def _rig_parts(rig):
     points = np.asarray(rig.points_world_mm, dtype=float)
     normals = np.asarray(rig.normals_world, dtype=float)
     if len(points) == 0 or not np.all(np.linalg.norm(normals, axis=1) > 0):
-        raise CalibError("a photo needs dots on plates: this rig has points without a plate normal "
-                         "(a point cloud)", parameter="scene")
+        raise CalibError(
+            "a photo needs dots on plates: this rig has points without a plate normal "
+            "(a point cloud)",
+            parameter="scene",
+        )
     return points, normals, np.asarray(rig.mesh.vertices, float), np.asarray(rig.mesh.faces, int)
 
 
 def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """u x v for broadcasting (..., 3) arrays (numpy.cross is several times slower on small axes)."""
-    return np.stack([u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1], u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2],
-                     u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]], axis=-1)
+    """u x v for broadcasting (..., 3) arrays (numpy.cross is several times slower on small
+    axes)."""
+    return np.stack(
+        [
+            u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1],
+            u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2],
+            u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0],
+        ],
+        axis=-1,
+    )
 
 
 def _segments_hit_triangles(origins, end, triangles) -> np.ndarray:
-    """Whether each segment from ``origins`` (m, 3) to the point ``end`` crosses a triangle (Moller-Trumbore)."""
-    v0, e1, e2 = triangles[:, 0], triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]
+    """Whether each segment from ``origins`` (m, 3) to the point ``end`` crosses a triangle
+    (Moller-Trumbore)."""
+    v0, e1, e2 = (
+        triangles[:, 0],
+        triangles[:, 1] - triangles[:, 0],
+        triangles[:, 2] - triangles[:, 0],
+    )
     d = end - origins  # (m, 3); the segment is origin + s d, 0 < s < 1
     pvec = _cross(d[:, None, :], e2[None])  # (m, F, 3)
     det = np.einsum("fk,mfk->mf", e1, pvec)
@@ -110,8 +139,9 @@ def _segments_hit_triangles(origins, end, triangles) -> np.ndarray:
     return hit.any(axis=1)
 
 
-def rim_pixels(camera: Camera, points_world_mm, normals_world, radius_mm: float,
-               n_points: int = RIM_POINTS) -> np.ndarray:
+def rim_pixels(
+    camera: Camera, points_world_mm, normals_world, radius_mm: float, n_points: int = RIM_POINTS
+) -> np.ndarray:
     """The projected rims, (N, K, 2) pixels (distortion included)."""
     rim = boundary_points_world(points_world_mm, normals_world, radius_mm, n_points)
     pixels, depth = camera.project(rim.reshape(-1, 3))
@@ -136,15 +166,15 @@ def dot_visibility(camera: Camera, rig, *, dot_radius_mm: float = 5.0) -> Visibi
     dot_radius_mm : float
     """
     X, n, vertices, faces = _rig_parts(rig)
-    O = camera.center_world_mm
+    center = camera.center_world_mm
     N = len(X)
     rim = boundary_points_world(X, n, dot_radius_mm, _OCCLUSION_RIM)
     samples = np.concatenate([X[:, None, :], rim], axis=1)  # (N, 9, 3)
     depth = camera.to_camera(samples.reshape(-1, 3))[:, 2].reshape(N, -1)
     behind = np.any(depth <= 0, axis=1)
-    away = np.sum(n * (O - X), axis=1) <= 0
+    away = np.sum(n * (center - X), axis=1) <= 0
     unit_n = n / np.linalg.norm(n, axis=1)[:, None]
-    lift = np.sign(np.sum(unit_n * (O - X), axis=1))[:, None] * unit_n * _LIFT_MM
+    lift = np.sign(np.sum(unit_n * (center - X), axis=1))[:, None] * unit_n * _LIFT_MM
     check = ~behind & ~away
     hidden = np.zeros(N, dtype=bool)
     if check.any():
@@ -152,8 +182,8 @@ def dot_visibility(camera: Camera, rig, *, dot_radius_mm: float = 5.0) -> Visibi
         # The rig is made of closed bodies: a ray that crosses one enters through a face facing O.
         tri = vertices[faces]
         tri_n = _cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-        front = np.sum(tri_n * (O - tri[:, 0]), axis=1) > 0
-        hits = _segments_hit_triangles(origins, O, tri[front])
+        front = np.sum(tri_n * (center - tri[:, 0]), axis=1) > 0
+        hits = _segments_hit_triangles(origins, center, tri[front])
         hidden[check] = hits.reshape(-1, samples.shape[1]).any(axis=1)
     outside = np.zeros(N, dtype=bool)
     rest = ~behind & ~away & ~hidden
@@ -165,8 +195,13 @@ def dot_visibility(camera: Camera, rig, *, dot_radius_mm: float = 5.0) -> Visibi
         p = p.reshape(-1, samples.shape[1], 2)
         # Outside when all samples fall beyond one same edge of the image (a bounding-box test).
         lo, hi = np.nanmin(p, axis=1), np.nanmax(p, axis=1)
-        outside[rest] = ((hi[:, 0] < -0.5) | (lo[:, 0] > camera.width_px - 0.5) | (hi[:, 1] < -0.5)
-                         | (lo[:, 1] > camera.height_px - 0.5) | ~np.all(np.isfinite(p), axis=(1, 2)))
+        outside[rest] = (
+            (hi[:, 0] < -0.5)
+            | (lo[:, 0] > camera.width_px - 0.5)
+            | (hi[:, 1] < -0.5)
+            | (lo[:, 1] > camera.height_px - 0.5)
+            | ~np.all(np.isfinite(p), axis=(1, 2))
+        )
     reasons = []
     for flags in zip(behind, away, hidden, outside):
         reasons.append(next((r for r, f in zip(HIDDEN_REASONS, flags) if f), None))
@@ -174,7 +209,8 @@ def dot_visibility(camera: Camera, rig, *, dot_radius_mm: float = 5.0) -> Visibi
 
 
 def _fixed_point(pixels: np.ndarray) -> np.ndarray:
-    """Pixel coordinates -> cv2.fillPoly vertices with ``_SHIFT`` fractional bits (pixel centers are integers)."""
+    """Pixel coordinates -> cv2.fillPoly vertices with ``_SHIFT`` fractional bits (pixel centers
+    are integers)."""
     return np.rint(np.clip(pixels, -1e5, 1e5) * (1 << _SHIFT)).astype(np.int32)
 
 
@@ -185,29 +221,48 @@ def _plate_shading(camera: Camera, vertices, faces, shading: bool, albedo: float
     tri = vertices[faces]  # (F, 3, 3)
     normals = _cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     length = np.linalg.norm(normals, axis=1)
-    normals /= np.where(length > 0, length, 1.0)[:, None]  # a degenerate (flattened) triangle faces nowhere
+    # a degenerate (flattened) triangle faces nowhere
+    normals /= np.where(length > 0, length, 1.0)[:, None]
     centroids = tri.mean(axis=1)
-    O = camera.center_world_mm
-    facing = np.sum(normals * (O - centroids), axis=1) > 0
+    center = camera.center_world_mm
+    facing = np.sum(normals * (center - centroids), axis=1) > 0
     depth = camera.to_camera(centroids)[:, 2]
     # Painter's order: far triangles first; every vertex of a drawn triangle must be in front.
-    order = [f for f in np.argsort(-depth) if facing[f] and np.all(camera.to_camera(tri[f])[:, 2] > 0)]
+    order = [
+        f for f in np.argsort(-depth) if facing[f] and np.all(camera.to_camera(tri[f])[:, 2] > 0)
+    ]
     if not order:
         return image
     s = np.arange(EDGE_SEGMENTS) / EDGE_SEGMENTS
-    edges = np.concatenate([tri[order][:, k, None, :] + s[None, :, None] * (tri[order][:, (k + 1) % 3, None, :]
-                                                                              - tri[order][:, k, None, :])
-                            for k in range(3)], axis=1)  # (F', 3 * segments, 3)
+    # (F', 3 * segments, 3)
+    edges = np.concatenate(
+        [
+            tri[order][:, k, None, :]
+            + s[None, :, None] * (tri[order][:, (k + 1) % 3, None, :] - tri[order][:, k, None, :])
+            for k in range(3)
+        ],
+        axis=1,
+    )
     try:
         outline, _ = camera.project(edges.reshape(-1, 3))
     except CalibError:  # a plate edge beyond the distortion's reach: draw it undistorted
         outline, _ = camera.project_ideal(edges.reshape(-1, 3))
     outline = outline.reshape(len(order), -1, 2)
     n_cam = normals[order] @ camera.R_cam_world.T
-    irradiance = AMBIENT + (1 - AMBIENT) * np.clip(n_cam @ LIGHT_CAM, 0, None) if shading else np.ones(len(order))
+    irradiance = (
+        AMBIENT + (1 - AMBIENT) * np.clip(n_cam @ LIGHT_CAM, 0, None)
+        if shading
+        else np.ones(len(order))
+    )
     for poly, level in zip(outline, irradiance):
         if np.all(np.isfinite(poly)):
-            cv2.fillPoly(image, [_fixed_point(poly)], float(albedo * level), lineType=cv2.LINE_8, shift=_SHIFT)
+            cv2.fillPoly(
+                image,
+                [_fixed_point(poly)],
+                float(albedo * level),
+                lineType=cv2.LINE_8,
+                shift=_SHIFT,
+            )
     return image
 
 
@@ -228,7 +283,8 @@ def _dot_coverage(shape: tuple[int, int], rims_px: np.ndarray) -> np.ndarray:
     rims_px = np.asarray(rims_px, dtype=float)
     if rims_px.size == 0:
         return out
-    P = rims_px[np.all(np.isfinite(rims_px), axis=(1, 2))] + 0.5  # (N, K, 2): pixel i now spans [i, i + 1)
+    # (N, K, 2): pixel i now spans [i, i + 1)
+    P = rims_px[np.all(np.isfinite(rims_px), axis=(1, 2))] + 0.5
     if not len(P):
         return out
     # Accumulate over the box the rims span only (a pixel left of it is covered by nothing).
@@ -260,8 +316,15 @@ def _dot_coverage(shape: tuple[int, int], rims_px: np.ndarray) -> np.ndarray:
     left = ix < 0  # wholly left of the image: it covers its whole row inside
     own = np.where(left, piece_dy, piece_dy * (ix + 1 - xm))
     cell = iy * (W + 1) + np.maximum(ix, 0)
-    acc = np.bincount(np.concatenate([cell, cell + 1]), np.concatenate([own, piece_dy - own]),
-                      minlength=H * (W + 1)).astype(np.float32).reshape(H, W + 1)
+    acc = (
+        np.bincount(
+            np.concatenate([cell, cell + 1]),
+            np.concatenate([own, piece_dy - own]),
+            minlength=H * (W + 1),
+        )
+        .astype(np.float32)
+        .reshape(H, W + 1)
+    )
     # float32 sums: a row's cancelling terms leave ~1e-6 (of a pixel's area), cleared below.
     coverage = np.abs(np.cumsum(acc, axis=1)[:, :W])
     coverage[coverage < 1e-5] = 0.0
@@ -269,9 +332,18 @@ def _dot_coverage(shape: tuple[int, int], rims_px: np.ndarray) -> np.ndarray:
     return out
 
 
-def render_photo(camera: Camera, rig, *, dot_radius_mm: float = 5.0, blur_px: float = 0.0, noise: float = 0.0,
-                 gradient: float = 0.0, shading: bool = True, polarity: str = "dark",
-                 rng: np.random.Generator | None = None) -> np.ndarray:
+def render_photo(
+    camera: Camera,
+    rig,
+    *,
+    dot_radius_mm: float = 5.0,
+    blur_px: float = 0.0,
+    noise: float = 0.0,
+    gradient: float = 0.0,
+    shading: bool = True,
+    polarity: str = "dark",
+    rng: np.random.Generator | None = None,
+) -> np.ndarray:
     """Render the rig's dots and plates as the camera sees them.
 
     Parameters
@@ -301,11 +373,17 @@ def render_photo(camera: Camera, rig, *, dot_radius_mm: float = 5.0, blur_px: fl
     (H, W) uint8 ndarray
     """
     if polarity not in ALBEDO:
-        raise CalibError(f"polarity must be one of {', '.join(ALBEDO)}, got {polarity!r}", parameter="polarity")
+        raise CalibError(
+            f"polarity must be one of {', '.join(ALBEDO)}, got {polarity!r}", parameter="polarity"
+        )
     if not dot_radius_mm > 0:
-        raise CalibError(f"the dot radius must be positive, got {dot_radius_mm}", parameter="dot_radius_mm")
+        raise CalibError(
+            f"the dot radius must be positive, got {dot_radius_mm}", parameter="dot_radius_mm"
+        )
     if blur_px < 0 or noise < 0:
-        raise CalibError("blur and noise must not be negative", parameter="blur_px" if blur_px < 0 else "noise")
+        raise CalibError(
+            "blur and noise must not be negative", parameter="blur_px" if blur_px < 0 else "noise"
+        )
     X, n, vertices, faces = _rig_parts(rig)
     albedo = ALBEDO[polarity]
     image = _plate_shading(camera, vertices, faces, shading, albedo["plate"])
@@ -323,14 +401,18 @@ def render_photo(camera: Camera, rig, *, dot_radius_mm: float = 5.0, blur_px: fl
         along_v = np.linspace(1 - gradient / 4, 1 + gradient / 4, H, dtype=np.float32)
         image *= np.add.outer(along_v, along_u)
     if blur_px > 0:
-        image = cv2.GaussianBlur(image, (0, 0), sigmaX=float(blur_px), borderType=cv2.BORDER_REPLICATE)
+        image = cv2.GaussianBlur(
+            image, (0, 0), sigmaX=float(blur_px), borderType=cv2.BORDER_REPLICATE
+        )
     image *= 255.0
     if noise > 0:
-        # cv2.randn is ~5 x faster than numpy's normal here; its (thread-local) generator is seeded from rng.
+        # cv2.randn is ~5 x faster than numpy's normal here; its (thread-local) generator is seeded
+        # from rng.
         rng = np.random.default_rng() if rng is None else rng
         cv2.setRNGSeed(int(rng.integers(2**31 - 1)))
         grain = np.empty_like(image)
         cv2.randn(grain, 0.0, float(noise))
         image += grain
-    # Round to nearest and saturate to 0..255 in one pass (as np.clip(np.rint(.)) then uint8, 3 x faster).
+    # Round to nearest and saturate to 0..255 in one pass (as np.clip(np.rint(.)) then uint8, 3 x
+    # faster).
     return cv2.add(image, 0.0, dtype=cv2.CV_8U)

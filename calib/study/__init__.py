@@ -17,8 +17,26 @@ A rig comes in as an argument (points and a camera): nothing here imports
 """
 
 from .report import format_table, table_rows, to_csv, write_csv
-from .runner import DEFAULT_NOISE_PX, DEFAULT_TRIALS, METHODS, RADIAL_CENTERS, ExperimentResult, default_methods, \
-    run_experiment
+from .runner import (
+    DEFAULT_NOISE_PX,
+    DEFAULT_TRIALS,
+    METHODS,
+    RADIAL_CENTERS,
+    ExperimentResult,
+    default_methods,
+    run_experiment,
+)
 
-__all__ = ["run_experiment", "ExperimentResult", "default_methods", "DEFAULT_NOISE_PX", "DEFAULT_TRIALS", "METHODS",
-           "RADIAL_CENTERS", "table_rows", "to_csv", "write_csv", "format_table"]
+__all__ = [
+    "run_experiment",
+    "ExperimentResult",
+    "default_methods",
+    "DEFAULT_NOISE_PX",
+    "DEFAULT_TRIALS",
+    "METHODS",
+    "RADIAL_CENTERS",
+    "table_rows",
+    "to_csv",
+    "write_csv",
+    "format_table",
+]

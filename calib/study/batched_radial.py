@@ -57,8 +57,11 @@ _STEP_TOL = 1e-11
 _MAX_ITERATIONS = 50
 
 
-def radial_batch(points_world_mm, pixels_px, *, image_size_px, distortion_terms, center_px) -> dict[str, np.ndarray]:
-    """The radial method on T trials of one rig, as :func:`calib.methods.radial.solve` with ``center=center_px``.
+def radial_batch(
+    points_world_mm, pixels_px, *, image_size_px, distortion_terms, center_px
+) -> dict[str, np.ndarray]:
+    """The radial method on T trials of one rig, as :func:`calib.methods.radial.solve` with
+    ``center=center_px``.
 
     Parameters
     ----------
@@ -89,16 +92,29 @@ def radial_batch(points_world_mm, pixels_px, *, image_size_px, distortion_terms,
     X = np.asarray(points_world_mm, dtype=float)
     uv = np.asarray(pixels_px, dtype=float)
     if uv.ndim != 3 or uv.shape[2] != 2 or uv.shape[1] != len(X):
-        raise CalibError(f"pixels must be a (T, n, 2) array of the {len(X)} rig points, got shape {uv.shape}")
+        raise CalibError(
+            f"pixels must be a (T, n, 2) array of the {len(X)} rig points, got shape {uv.shape}"
+        )
     T = len(uv)
-    out = {"alpha": np.full(T, np.nan), "beta": np.full(T, np.nan), "theta": np.full(T, np.nan),
-           "u0": np.full(T, np.nan), "v0": np.full(T, np.nan), "R": np.full((T, 3, 3), np.nan),
-           "t": np.full((T, 3), np.nan), "kappa": np.full((T, q), np.nan)}
+    out = {
+        "alpha": np.full(T, np.nan),
+        "beta": np.full(T, np.nan),
+        "theta": np.full(T, np.nan),
+        "u0": np.full(T, np.nan),
+        "v0": np.full(T, np.nan),
+        "R": np.full((T, 3, 3), np.nan),
+        "t": np.full((T, 3), np.nan),
+        "kappa": np.full((T, q), np.nan),
+    }
     try:
-        check_correspondences(X, np.zeros((len(X), 2)), min_points=MIN_POINTS, method="radial", why="eq. (20)")
+        check_correspondences(
+            X, np.zeros((len(X), 2)), min_points=MIN_POINTS, method="radial", why="eq. (20)"
+        )
     except CalibError:
         return out  # the rig fails, whatever the pixels
-    good = np.isfinite(uv).all(axis=(1, 2)) & (np.abs(np.nan_to_num(uv)) <= MAX_ABS_COORD).all(axis=(1, 2))
+    good = np.isfinite(uv).all(axis=(1, 2)) & (np.abs(np.nan_to_num(uv)) <= MAX_ABS_COORD).all(
+        axis=(1, 2)
+    )
     trials = np.flatnonzero(good)
     if not trials.size:
         return out
@@ -113,7 +129,8 @@ def radial_batch(points_world_mm, pixels_px, *, image_size_px, distortion_terms,
 
 
 def _solve(X: np.ndarray, x: np.ndarray, q: int) -> dict[str, np.ndarray]:
-    """Both stages for the centered pixels x (T, n, 2); ``ok`` marks the trials radial.solve would keep."""
+    """Both stages for the centered pixels x (T, n, 2); ``ok`` marks the trials radial.solve would
+    keep."""
     Xh = homogeneous(X)
     # Eqs. (19)-(20): the last right singular vector of each Q.
     Q = design_matrix(Xh, x)
@@ -128,39 +145,57 @@ def _solve(X: np.ndarray, x: np.ndarray, q: int) -> dict[str, np.ndarray]:
     depth = Xh[:, :3] @ np.swapaxes(R[:, 2:3, :], -1, -2)  # (T, n, 1): r3 . P
     ok &= np.all(depth[..., 0] + tz[:, None] > 0, axis=1)  # every point in front (check_in_front)
     t = np.column_stack([p["tx"], p["ty"], tz])
-    return {"alpha": rho * p["alpha_over_rho"], "beta": rho * p["beta_over_rho"], "theta": p["theta"], "R": R,
-            "t": t, "kappa": kappa, "ok": ok}
+    return {
+        "alpha": rho * p["alpha_over_rho"],
+        "beta": rho * p["beta_over_rho"],
+        "theta": p["theta"],
+        "R": R,
+        "t": t,
+        "kappa": kappa,
+        "ok": ok,
+    }
 
 
 def _stage2(m12, R, eps, Xh, x, q) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """rho, t_z, kappa per trial by variable projection (module docstring); ``ok``: the start has rho > 0."""
+    """rho, t_z, kappa per trial by variable projection (module docstring); ``ok``: the start has
+    rho > 0."""
     T, n = x.shape[:2]
-    g = (eps[:, None, None] * (Xh @ np.swapaxes(m12, -1, -2))).reshape(T, 2 * n)  # epsilon (m1 . P, m2 . P)
+    # epsilon (m1 . P, m2 . P)
+    g = (eps[:, None, None] * (Xh @ np.swapaxes(m12, -1, -2))).reshape(T, 2 * n)
     r3P = (Xh[:, :3] @ R[:, 2, :, None])[..., 0]  # (T, n)
     xf = x.reshape(T, 2 * n)
-    # Eq. (27) with kappa = 0: u (r3 . P + t_z) = epsilon rho m1 . P, and v with m2, linear in (rho, t_z).
+    # Eq. (27) with kappa = 0: u (r3 . P + t_z) = epsilon rho m1 . P, and v with m2, linear in (rho,
+    # t_z).
     A = np.stack([g, -xf], axis=1)  # (T, 2, 2n): the two columns as rows
     rhs = (x * r3P[..., None]).reshape(T, 2 * n)
-    rho0, tz0 = _least_squares_2(A, rhs)  # tz0 starts the search; rho0 only says whether the rig is ahead
+    # tz0 starts the search; rho0 only says whether the rig is ahead
+    rho0, tz0 = _least_squares_2(A, rhs)
     ok = np.isfinite(rho0) & (rho0 > 0)
     # B0 (eq. 28 with rho^2 d^2) and the projection onto the complement of its columns.
     a1, a2 = m12[:, 0, :3], m12[:, 1, :3]
     cross2 = np.sum(np.cross(a1, a2) ** 2, axis=-1)
     # |u a2 - v a1|^2 = u^2 |a2|^2 - 2 u v a1 . a2 + v^2 |a1|^2, per trial's a1, a2.
-    n11, n12, n22 = (np.vecdot(p, r)[:, None] / cross2[:, None] for p, r in ((a1, a1), (a1, a2), (a2, a2)))
+    n11, n12, n22 = (
+        np.vecdot(p, r)[:, None] / cross2[:, None] for p, r in ((a1, a1), (a1, a2), (a2, a2))
+    )
     u, v = x[..., 0], x[..., 1]
-    D = (u * u * n22 - 2.0 * u * v * n12 + v * v * n11)
-    B0 = np.stack([((D**p)[..., None] * x).reshape(T, 2 * n) for p in range(1, q + 1)], axis=1)  # (T, q, 2n)
+    D = u * u * n22 - 2.0 * u * v * n12 + v * v * n11
+    # (T, q, 2n)
+    B0 = np.stack([((D**p)[..., None] * x).reshape(T, 2 * n) for p in range(1, q + 1)], axis=1)
     QbT, Rb, scale = _orthonormal_columns(B0)  # B0 = diag(scale) Rb^T QbT, as rows
     fit = _fit_rho_tz(g.reshape(T, n, 2), xf, r3P, QbT, tz0, ok)
     # kappa = diag(rho^(2p)) B0^+ y at the optimum; Qb^T y = rho Qb^T a - Qb^T x.
-    k0 = np.linalg.solve(Rb, (fit["rho"][:, None] * fit["Qa"] - fit["Qx"])[..., None])[..., 0] / scale
+    k0 = (
+        np.linalg.solve(Rb, (fit["rho"][:, None] * fit["Qa"] - fit["Qx"])[..., None])[..., 0]
+        / scale
+    )
     kappa = k0 * fit["rho"][:, None] ** (2 * np.arange(1, q + 1))
     return fit["rho"], fit["tz"], kappa, ok
 
 
 def _fit_rho_tz(g, xf, r3P, QbT, tz0, ok) -> dict[str, np.ndarray]:
-    """min over (rho, t_z) of |(I - P0) y|^2, y = rho g / (r3 . P + t_z) - x, by Gauss-Newton per trial.
+    """min over (rho, t_z) of |(I - P0) y|^2, y = rho g / (r3 . P + t_z) - x, by Gauss-Newton per
+    trial.
 
     ``g`` (T, n, 2) is epsilon (m1 . P, m2 . P), ``xf`` (T, 2n) the centered
     pixels, ``r3P`` (T, n), ``QbT`` (T, q, 2n) an orthonormal basis of B0's
@@ -206,7 +241,8 @@ def _fit_rho_tz(g, xf, r3P, QbT, tz0, ok) -> dict[str, np.ndarray]:
 
 
 def _orthonormal_columns(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """A thin QR of a stack of a few columns, given as rows A (T, k, m), k <= 3: A^T = Q^T R diag(scale).
+    """A thin QR of a stack of a few columns, given as rows A (T, k, m), k <= 3: A^T = Q^T R
+    diag(scale).
 
     Gram-Schmidt applied twice ("twice is enough": orthogonal to rounding, as
     Householder QR), after scaling each column to unit length. For a handful
@@ -245,15 +281,20 @@ def _camera_works(fit: dict, X: np.ndarray, c: np.ndarray, image_size_px) -> np.
     ideal point there, :meth:`Camera.project` succeeds; the other trials (rare:
     a strong kappa) are checked by :func:`calib.methods.radial.reproject` itself.
     """
-    alpha, beta, theta, R, t, kappa = (fit[k] for k in ("alpha", "beta", "theta", "R", "t", "kappa"))
+    alpha, beta, theta, R, t, kappa = (
+        fit[k] for k in ("alpha", "beta", "theta", "R", "t", "kappa")
+    )
     T, q = kappa.shape
     ok = np.isfinite(alpha) & np.isfinite(beta) & np.isfinite(kappa).all(axis=1)
     # The normalized radius of the image corners (eq. 18 about c) and of the ideal points.
     width, height = image_size_px
     corners = np.array([[0, 0], [width, 0], [0, height], [width, height]], float) - c  # (4, 2)
     cos_t = np.cos(theta)[:, None]
-    d2_corner = (corners[:, 0] ** 2 / alpha[:, None] ** 2 + corners[:, 1] ** 2 / beta[:, None] ** 2
-                 + 2.0 * corners[:, 0] * corners[:, 1] * cos_t / (alpha * beta)[:, None])
+    d2_corner = (
+        corners[:, 0] ** 2 / alpha[:, None] ** 2
+        + corners[:, 1] ** 2 / beta[:, None] ** 2
+        + 2.0 * corners[:, 0] * corners[:, 1] * cos_t / (alpha * beta)[:, None]
+    )
     s_corner = d2_corner.max(axis=1)
     Xc = X @ np.swapaxes(R, -1, -2) + t[:, None, :]
     s_ideal = (np.sum(Xc[..., :2] ** 2, axis=-1) / Xc[..., 2] ** 2).max(axis=1)
@@ -262,9 +303,19 @@ def _camera_works(fit: dict, X: np.ndarray, c: np.ndarray, image_size_px) -> np.
     f_corner = np.sqrt(s_corner) * (1.0 + np.sum(kappa * powers, axis=1))
     sure = ok & increasing & (np.sqrt(s_ideal) <= f_corner)
     for k in np.flatnonzero(ok & ~sure):
-        camera = Camera(alpha=alpha[k], beta=beta[k], theta=theta[k], u0=c[0], v0=c[1], R_cam_world=R[k],
-                        t_cam_world_mm=t[k], kappa=tuple(kappa[k]), center_px=(c[0], c[1]), width_px=int(width),
-                        height_px=int(height))
+        camera = Camera(
+            alpha=alpha[k],
+            beta=beta[k],
+            theta=theta[k],
+            u0=c[0],
+            v0=c[1],
+            R_cam_world=R[k],
+            t_cam_world_mm=t[k],
+            kappa=tuple(kappa[k]),
+            center_px=(c[0], c[1]),
+            width_px=int(width),
+            height_px=int(height),
+        )
         try:
             reproject(camera, X)
         except CalibError:

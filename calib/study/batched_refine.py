@@ -18,7 +18,6 @@ import numpy as np
 from ..derivation import Derivation
 from ..distortion import distort
 from ..errors import CalibError
-from ..methods import check_options, refine
 from ..methods import solve as solve_by_name
 from ..parameters import MAX_KAPPA_TERMS
 from ..rotation import matrix_and_left_jacobian
@@ -26,6 +25,8 @@ from ..rotation import matrix_and_left_jacobian
 __all__ = ["model_and_jacobian", "refine_batch", "fit", "solve", "NOTE"]
 
 _P_FROM_2 = np.arange(2, MAX_KAPPA_TERMS + 1)  # the p of p kappa_p d^(2(p-1)) in d lambda / d(d^2)
+
+
 def _distort_normalized(n_ideal: np.ndarray, kappa: np.ndarray) -> np.ndarray:
     """m with m lambda(|m|^2) = n per trial (eq. 17 in normalized coordinates).
 
@@ -43,8 +44,9 @@ def _distort_normalized(n_ideal: np.ndarray, kappa: np.ndarray) -> np.ndarray:
     return out
 
 
-def model_and_jacobian(params: np.ndarray, points_world_mm: np.ndarray, distortion_terms: int, *,
-                       jacobian: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+def model_and_jacobian(
+    params: np.ndarray, points_world_mm: np.ndarray, distortion_terms: int, *, jacobian: bool = True
+) -> tuple[np.ndarray, np.ndarray | None]:
     """Projected pixels of the lecture's model and their derivatives, for stacked parameters.
 
     Parameters
@@ -67,13 +69,14 @@ def model_and_jacobian(params: np.ndarray, points_world_mm: np.ndarray, distorti
     X = np.asarray(points_world_mm, dtype=float)
     q = distortion_terms
     alpha, beta, theta, u0, v0 = (x[:, i, None] for i in range(5))
-    w, t, kappa = x[:, 5:8], x[:, 8:11], x[:, 11:11 + q]
+    w, t, kappa = x[:, 5:8], x[:, 8:11], x[:, 11 : 11 + q]
     R, J_left = matrix_and_left_jacobian(w)
     RX = X @ R.transpose(0, 2, 1)
     Xc = RX + t[:, None, :]
     # A point at or behind the camera gets z = NaN: NaN propagates without a division warning.
     z = np.where(Xc[..., 2] > 0, Xc[..., 2], np.nan)
-    n_ideal = np.empty(Xc.shape[:2] + (2,))  # x / z, y / z: one division over the points each, not over pairs
+    # x / z, y / z: one division over the points each, not over pairs
+    n_ideal = np.empty(Xc.shape[:2] + (2,))
     np.divide(Xc[..., 0], z, out=n_ideal[..., 0])
     np.divide(Xc[..., 1], z, out=n_ideal[..., 1])
     m = _distort_normalized(n_ideal, kappa) if q else n_ideal
@@ -99,7 +102,8 @@ def model_and_jacobian(params: np.ndarray, points_world_mm: np.ndarray, distorti
 
     # dn / dX_c has rows a_u = (1, 0, -nx) / z, a_v = (0, 1, -ny) / z; a^T [v]_x = (a x v)^T,
     # so dn / dw = -(a x R X)^T J_l(w) row by row (written out), and dn / dt = a^T.
-    # Each entry is a (T, n) array, and dn is laid out (T, 2, 6 + q, n): numpy's loops then run over the
+    # Each entry is a (T, n) array, and dn is laid out (T, 2, 6 + q, n): numpy's loops then run over
+    # the
     # points, not over 2 or 3 components.
     inv_z = 1.0 / z
     minus_inv_z = -inv_z  # saves negations: (-a) (1 / z) and a (-1 / z) are the same number
@@ -112,7 +116,8 @@ def model_and_jacobian(params: np.ndarray, points_world_mm: np.ndarray, distorti
     cross[..., 1, 0] = (X3 + ny * X2) * minus_inv_z
     cross[..., 1, 1] = ny * X1 * inv_z
     cross[..., 1, 2] = X1 * inv_z
-    dn = np.empty((T, 2, 6 + q, n))  # dn[:, i, j] = d n_i / d (w, t, kappa)_j; dm for kappa, added below
+    # dn[:, i, j] = d n_i / d (w, t, kappa)_j; dm for kappa, added below
+    dn = np.empty((T, 2, 6 + q, n))
     dn[:, :, :3] = (cross.reshape(T, 2 * n, 3) @ J_left).reshape(T, n, 2, 3).transpose(0, 2, 3, 1)
     dn[:, 0, 3] = dn[:, 1, 4] = inv_z
     dn[:, 0, 4] = dn[:, 1, 3] = 0.0
@@ -120,7 +125,8 @@ def model_and_jacobian(params: np.ndarray, points_world_mm: np.ndarray, distorti
     if q:
         # Implicit differentiation of m lambda(|m|^2) = n: A dm = dn - m d^(2p) dkappa_p.
         d2 = mx * mx + my * my
-        # d^(2p), p = 1..q, laid out (T, n, q): einsum's order of additions over p depends on the layout.
+        # d^(2p), p = 1..q, laid out (T, n, q): einsum's order of additions over p depends on the
+        # layout.
         powers = np.empty((T, n, q))
         powers[..., 0] = d2
         for p in range(1, q):
@@ -128,12 +134,16 @@ def model_and_jacobian(params: np.ndarray, points_world_mm: np.ndarray, distorti
         lam = 1.0 + np.einsum("tnp,tp->tn", powers, kappa)
         # d lambda / d(d^2) = sum_p p kappa_p d^(2(p-1))
         dlam = kappa[:, 0, None] + (
-            np.einsum("tnp,tp->tn", powers[..., :-1], kappa[:, 1:] * _P_FROM_2[:q - 1]) if q > 1 else 0.0)
+            np.einsum("tnp,tp->tn", powers[..., :-1], kappa[:, 1:] * _P_FROM_2[: q - 1])
+            if q > 1
+            else 0.0
+        )
         mx_, my_ = mx[:, None], my[:, None]  # (T, 1, n), against the (T, 6 + q, n) rows of dn
         powers_by_p = powers.transpose(0, 2, 1)
         np.multiply(-mx_, powers_by_p, out=dn[:, 0, 6:])
         np.multiply(-my_, powers_by_p, out=dn[:, 1, 6:])
-        # A^-1 = (I - g m m^T) / lambda, g = 2 lambda' / (lambda + 2 lambda' |m|^2) (a rank-one update)
+        # A^-1 = (I - g m m^T) / lambda, g = 2 lambda' / (lambda + 2 lambda' |m|^2) (a rank-one
+        # update)
         g = 2.0 * dlam / (lam + 2.0 * dlam * d2)
         g_mv = mx_ * dn[:, 0]
         g_mv += my_ * dn[:, 1]
@@ -155,15 +165,23 @@ def model_and_jacobian(params: np.ndarray, points_world_mm: np.ndarray, distorti
 # max_iterations.
 _MU_START, _MU_MAX = 1e-8, 1e8
 _COST_RTOL = 1e-14
-# ... or below this many px^2 per pixel coordinate (residuals of 1e-12 px, a few roundings of a pixel
+# ... or below this many px^2 per pixel coordinate (residuals of 1e-12 px, a few roundings of a
+# pixel
 # coordinate): noise-free data, whose cost only rounding moves.
 _COST_ATOL_PX2 = 1e-24
 _MAX_ITERATIONS = 50
 
 
-def refine_batch(x0: np.ndarray, points_world_mm: np.ndarray, pixels_px: np.ndarray, distortion_terms: int,
-                 free: np.ndarray, *, max_iterations: int = _MAX_ITERATIONS,
-                 info: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
+def refine_batch(
+    x0: np.ndarray,
+    points_world_mm: np.ndarray,
+    pixels_px: np.ndarray,
+    distortion_terms: int,
+    free: np.ndarray,
+    *,
+    max_iterations: int = _MAX_ITERATIONS,
+    info: dict | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Levenberg-Marquardt for many images at once (the refine method's cost, model and Jacobian).
 
     The Monte Carlo study's stand-in for T calls of :func:`calib.methods.refine.solve`
@@ -221,6 +239,7 @@ def refine_batch(x0: np.ndarray, points_world_mm: np.ndarray, pixels_px: np.ndar
 
     def model(x_try):
         return model_and_jacobian(x_try, X, q)
+
     evaluations = 0
 
     last = {}  # the model at trial 0's latest trial point, for info
@@ -240,8 +259,9 @@ def refine_batch(x0: np.ndarray, points_world_mm: np.ndarray, pixels_px: np.ndar
         return np.einsum("tm,tm->t", r, r), JtJ, Jtr
 
     def diagonal(A: np.ndarray) -> np.ndarray:
-        """The diagonals of stacked square matrices (C-contiguous, as all here), as a writable view."""
-        return A.reshape(len(A), -1)[:, ::A.shape[-1] + 1]
+        """The diagonals of stacked square matrices (C-contiguous, as all here), as a writable
+        view."""
+        return A.reshape(len(A), -1)[:, :: A.shape[-1] + 1]
 
     x = np.array(x0, dtype=float)
     cost, JtJ, Jtr = evaluate(x, uv)
@@ -279,7 +299,8 @@ def refine_batch(x0: np.ndarray, points_world_mm: np.ndarray, pixels_px: np.ndar
             if idx.size == 0:
                 break
         mu_idx = mu[idx]
-        # The undamped model's decrease (the damped one's plus mu |step|^2), for the gain ratio below.
+        # The undamped model's decrease (the damped one's plus mu |step|^2), for the gain ratio
+        # below.
         model_drop = predicted + mu_idx * np.einsum("ti,ti->t", step_s, step_s)
         x_new = x[idx]  # a copy
         if all_free:
@@ -290,7 +311,9 @@ def refine_batch(x0: np.ndarray, points_world_mm: np.ndarray, pixels_px: np.ndar
         better = np.isfinite(cost_new) & (cost_new <= cost_idx)
         drop = cost_idx - np.where(better, cost_new, 0.0)
         gain = np.where(better, drop / np.maximum(model_drop, 1e-300), 0.0)
-        if idx.size == T and better.all():  # every trial moved (a single trial's usual step): no copies
+        if (
+            idx.size == T and better.all()
+        ):  # every trial moved (a single trial's usual step): no copies
             x, cost, JtJ, Jtr = x_new, cost_new, JtJ_new, Jtr_new
         else:
             acc = idx[better]
@@ -298,11 +321,13 @@ def refine_batch(x0: np.ndarray, points_world_mm: np.ndarray, pixels_px: np.ndar
             JtJ[acc], Jtr[acc] = JtJ_new[better], Jtr_new[better]
         if idx[0] == 0 and better[0]:
             at_result = dict(last)
-        # Nielsen's damping: an accepted step lowers mu by how well the model predicted it (by 3 at most,
+        # Nielsen's damping: an accepted step lowers mu by how well the model predicted it (by 3 at
+        # most,
         # raising it when the prediction was poor); rejections raise it by 2, 4, 8, ...
         nu_idx = nu[idx]
-        mu_idx = np.where(better, mu_idx * np.maximum(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3),
-                          mu_idx * nu_idx)
+        mu_idx = np.where(
+            better, mu_idx * np.maximum(1.0 / 3.0, 1.0 - (2.0 * gain - 1.0) ** 3), mu_idx * nu_idx
+        )
         mu[idx] = mu_idx
         nu[idx] = np.where(better, 2.0, nu_idx * 2.0)
         stalled = idx[mu_idx >= _MU_MAX]  # the damping has shrunk every step to nothing
@@ -318,40 +343,57 @@ def refine_batch(x0: np.ndarray, points_world_mm: np.ndarray, pixels_px: np.ndar
 # As many as refine's least squares may evaluate the model (its max_nfev).
 _ONE_IMAGE_MAX_ITERATIONS = 200
 # The "lm" step's note when the lab's refine runs :func:`fit`.
-NOTE = ("Levenberg-Marquardt with the columns of J scaled to unit length and Nielsen's damping (an "
-        "accepted step lowers mu by up to 3 as the actual decrease matches the predicted one, a "
-        "rejected step raises it by 2, 4, 8, ...; stop when the predicted decrease is below 1e-14 of "
-        "the cost): the Monte Carlo study's batched solver on this one image, tested equal to "
-        "scipy.optimize.least_squares (calib.study.batched_refine). Analytic Jacobian by the chain "
-        "rule through projection and distortion. cost = sum |r|^2 / 2, RMS = sqrt(2 cost / n).")
+NOTE = (
+    "Levenberg-Marquardt with the columns of J scaled to unit length and Nielsen's damping (an "
+    "accepted step lowers mu by up to 3 as the actual decrease matches the predicted one, a "
+    "rejected step raises it by 2, 4, 8, ...; stop when the predicted decrease is below 1e-14 of "
+    "the cost): the Monte Carlo study's batched solver on this one image, tested equal to "
+    "scipy.optimize.least_squares (calib.study.batched_refine). Analytic Jacobian by the chain "
+    "rule through projection and distortion. cost = sum |r|^2 / 2, RMS = sqrt(2 cost / n)."
+)
 
 
-def fit(points_world_mm, pixels_px, distortion_terms: int, x0, free) -> dict:
+def fit(points_world_mm, pixels_px, distortion_terms: int, x0, free) -> dict | None:
     """refine's least squares for one image by :func:`refine_batch` (T = 1).
 
-    The stand-in :func:`calib.methods.refine.solve` takes as ``fit``; returns its
-    entries: ``x``, ``pixels`` (n, 2), ``J`` (2n, p), ``residuals`` (2n,), ``costs``,
-    ``evaluations``, ``converged`` and the step's ``note``.
+    The stand-in :func:`calib.methods.refine.solve` takes as ``fit``; None where it
+    cannot (a singular step), else its entries: ``x``, ``pixels`` (n, 2), ``J`` (2n, p),
+    ``residuals`` (2n,), ``costs``, ``evaluations``, ``converged``, the step's ``note``.
     """
     uv = np.asarray(pixels_px, dtype=float)
     info: dict = {}
-    x, _ = refine_batch(np.asarray(x0, dtype=float)[None], points_world_mm, uv[None],
-                        distortion_terms, free, max_iterations=_ONE_IMAGE_MAX_ITERATIONS, info=info)
+    try:
+        x, _ = refine_batch(
+            np.asarray(x0, dtype=float)[None],
+            points_world_mm,
+            uv[None],
+            distortion_terms,
+            free,
+            max_iterations=_ONE_IMAGE_MAX_ITERATIONS,
+            info=info,
+        )
+    except np.linalg.LinAlgError:  # a singular step (J^T J + mu I, mu tiny): least squares decides
+        return None
     pixels = info["pixels"][0]
-    return {"x": x[0], "pixels": pixels, "J": info["J"][0].reshape(uv.size, -1),
-            "residuals": (pixels - uv).ravel(), "costs": info["costs"],
-            "evaluations": int(info["evaluations"]), "converged": bool(info["converged"][0]),
-            "note": NOTE}
+    return {
+        "x": x[0],
+        "pixels": pixels,
+        "J": info["J"][0].reshape(uv.size, -1),
+        "residuals": (pixels - uv).ravel(),
+        "costs": info["costs"],
+        "evaluations": int(info["evaluations"]),
+        "converged": bool(info["converged"][0]),
+        "note": NOTE,
+    }
 
 
 def solve(method: str, points_world_mm, pixels_px, **options) -> Derivation:
-    """:func:`calib.methods.solve` by name, refine with :func:`fit`: the lab's path.
+    """:func:`calib.methods.solve` by name, refine with ``fit=`` :func:`fit`: the lab's path.
 
     The same checks and the same derivation as the methods' (refine's words, its
     covariance, its warnings); only refine's least squares under the linear loss runs
     by the batched Levenberg-Marquardt.
     """
-    if method != "refine":
-        return solve_by_name(method, points_world_mm, pixels_px, **options)
-    check_options(method, options)
-    return refine.solve(points_world_mm, pixels_px, fit=fit, **options)
+    if method == "refine":
+        options = {"fit": fit, **options}
+    return solve_by_name(method, points_world_mm, pixels_px, **options)

@@ -45,8 +45,15 @@ import numpy as np
 
 from ..methods.homogeneous import design_matrix
 
-__all__ = ["null_vector", "null_vectors", "svd_null_vector", "gram_matrices", "gram_times", "MIN_RELATIVE_GAP",
-           "MAX_LAST_STEP"]
+__all__ = [
+    "null_vector",
+    "null_vectors",
+    "svd_null_vector",
+    "gram_matrices",
+    "gram_times",
+    "MIN_RELATIVE_GAP",
+    "MAX_LAST_STEP",
+]
 
 # Below this relative gap (w_2 - w_1) / w_max of P^T P, two corrections no longer bring m to the
 # SVD's: each shrinks the error by ~eps / gap. Realistic rigs measure 1e-12 .. 1e-9 (the unscaled
@@ -93,7 +100,9 @@ def gram_matrices(points_t: np.ndarray, pixels_px: np.ndarray) -> np.ndarray:
     return G
 
 
-def gram_times(points_t: np.ndarray, pixels_px: np.ndarray, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def gram_times(
+    points_t: np.ndarray, pixels_px: np.ndarray, m: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """(P^T P m, |P m|^2) per trial, evaluated through P m, which keeps P's own accuracy.
 
     Shapes: points (4, n) rows, pixels (T, n, 2), m (T, 12); returns (T, 12), (T,).
@@ -128,7 +137,9 @@ def svd_null_vector(points_h: np.ndarray, pixels_px: np.ndarray) -> tuple[np.nda
     return _fixed_sign(Vt[-1]), singular
 
 
-def null_vectors(points_h: np.ndarray, pixels_px: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def null_vectors(
+    points_h: np.ndarray, pixels_px: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The unit m minimising |P m| (eq. 2) for each of a stack of images, and P's singular values.
 
     Parameters
@@ -173,6 +184,7 @@ def null_vectors(points_h: np.ndarray, pixels_px: np.ndarray) -> tuple[np.ndarra
 
 
 def null_vector(points_h: np.ndarray, pixels_px: np.ndarray) -> tuple[np.ndarray, np.ndarray, str]:
-    """:func:`null_vectors` for one image (n, 2): m (12,), singular values (12,), and ``"gram"`` or ``"svd"``."""
+    """:func:`null_vectors` for one image (n, 2): m (12,), singular values (12,), and ``"gram"`` or
+    ``"svd"``."""
     m, singular, by_svd = null_vectors(points_h, np.asarray(pixels_px, dtype=float)[None])
     return m[0], singular[0], "svd" if by_svd[0] else "gram"

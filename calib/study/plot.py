@@ -31,8 +31,15 @@ from matplotlib.ticker import FixedLocator, FuncFormatter, LogLocator, NullForma
 from ..parameters import PARAMETERS
 from .runner import ExperimentResult
 
-__all__ = ["experiment_figure", "experiment_figure_png", "experiment_image", "parameter_groups", "conclusion",
-           "GROUP_SIZE", "PANEL_INCHES"]
+__all__ = [
+    "experiment_figure",
+    "experiment_figure_png",
+    "experiment_image",
+    "parameter_groups",
+    "conclusion",
+    "GROUP_SIZE",
+    "PANEL_INCHES",
+]
 
 BAND_STANDARD_ERRORS = 2.0  # half-width of the bound's band, in standard errors of a std estimate
 COLUMNS = 4
@@ -40,7 +47,8 @@ PANEL_INCHES = (3.2, 2.4)  # one panel of the full figure
 DPI = 100
 MARKERS = "osD^vP*X"
 TITLE_CHARACTERS = 150  # per line of the title, which fits the four panels' width at fontsize 10
-# The lab's panel: GROUP_SIZE parameters at a time, two columns, fonts that stay about 12 px when the
+# The lab's panel: GROUP_SIZE parameters at a time, two columns, fonts that stay about 12 px when
+# the
 # figure is shown 560-850 px wide.
 GROUP_SIZE = 4
 LAB_FIGURE_INCHES = (6.4, 5.2)
@@ -51,7 +59,7 @@ _FULL_FONTS = {"title": 10, "label": 8, "ticks": 7, "legend": 9}
 def parameter_groups(result: ExperimentResult, size: int = GROUP_SIZE) -> list[tuple[str, ...]]:
     """The parameters in runs of ``size``, in the library's order (alpha, beta, theta, u0 first)."""
     p = result.parameters
-    return [tuple(p[i:i + size]) for i in range(0, len(p), size)]
+    return [tuple(p[i : i + size]) for i in range(0, len(p), size)]
 
 
 def _plain(value: float, _pos=None) -> str:
@@ -82,14 +90,28 @@ def _panel(ax, result: ExperimentResult, j: int, fonts: dict) -> None:
     half = BAND_STANDARD_ERRORS * result.std_error
     shown = []
     if np.all(np.isfinite(bound)):
-        ax.fill_between(noise, bound * (1 - half), bound * (1 + half), color="0.85", lw=0,
-                        label=f"bound ± {BAND_STANDARD_ERRORS:g} s.e.")
+        ax.fill_between(
+            noise,
+            bound * (1 - half),
+            bound * (1 + half),
+            color="0.85",
+            lw=0,
+            label=f"bound ± {BAND_STANDARD_ERRORS:g} s.e.",
+        )
         ax.plot(noise, bound, color="0.45", lw=1, ls="--")
         shown.append(bound)
     for mi, method in enumerate(result.methods):
         y = factor * result.rmse[mi, :, j]
         if np.any(np.isfinite(y)):
-            ax.plot(noise, y, marker=MARKERS[mi % len(MARKERS)], ms=4, lw=1.2, color=f"C{mi}", label=method)
+            ax.plot(
+                noise,
+                y,
+                marker=MARKERS[mi % len(MARKERS)],
+                ms=4,
+                lw=1.2,
+                color=f"C{mi}",
+                label=method,
+            )
             shown.append(y)
     ax.set_title(parameter.label, fontsize=fonts["title"])
     ax.set_xlabel("noise σ (px)", fontsize=fonts["label"])
@@ -106,8 +128,9 @@ def _panel(ax, result: ExperimentResult, j: int, fonts: dict) -> None:
     ax.grid(alpha=0.3)
 
 
-def experiment_figure(result: ExperimentResult, parameters: tuple[str, ...] | None = None, *,
-                      for_panel: bool = False) -> Figure:
+def experiment_figure(
+    result: ExperimentResult, parameters: tuple[str, ...] | None = None, *, for_panel: bool = False
+) -> Figure:
     """The figure: a grid of panels, one per parameter (``parameters``: a subset, by name).
 
     ``for_panel`` draws the lab's version: two columns, :data:`LAB_FIGURE_INCHES`,
@@ -119,7 +142,11 @@ def experiment_figure(result: ExperimentResult, parameters: tuple[str, ...] | No
     columns = min(2 if for_panel else COLUMNS, P)
     rows = int(np.ceil(P / columns))
     fonts = _LAB_FONTS if for_panel else _FULL_FONTS
-    size = LAB_FIGURE_INCHES if for_panel else (PANEL_INCHES[0] * columns, PANEL_INCHES[1] * rows + 0.8)
+    size = (
+        LAB_FIGURE_INCHES
+        if for_panel
+        else (PANEL_INCHES[0] * columns, PANEL_INCHES[1] * rows + 0.8)
+    )
     fig = Figure(figsize=size, dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(rows, columns, squeeze=False).ravel()
@@ -128,8 +155,14 @@ def experiment_figure(result: ExperimentResult, parameters: tuple[str, ...] | No
     for ax in axes[P:]:
         ax.set_visible(False)
     handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 3 if for_panel else 8),
-               fontsize=fonts["legend"], frameon=False)
+    fig.legend(
+        handles,
+        labels,
+        loc="outside lower center",
+        ncols=min(len(labels), 3 if for_panel else 8),
+        fontsize=fonts["legend"],
+        frameon=False,
+    )
     if not for_panel:
         title = f"RMS error about the truth versus noise: {result.caption()}"
         fig.suptitle("\n".join(textwrap.wrap(title, TITLE_CHARACTERS)), fontsize=10)
@@ -156,8 +189,11 @@ def conclusion(result: ExperimentResult) -> str:
         return f"No method could be compared with the bound at σ = {sigma}."
     ranked = sorted(ratios, key=ratios.get)
     best = ranked[0]
-    text = (f"At σ = {sigma}, {best} comes nearest the bound (its error {ratios[best]:.1f} × the smallest "
-            f"possible, median over the parameters)")
+    text = (
+        f"At σ = {sigma}, {best} comes nearest the bound (its error {ratios[best]:.1f} × the "
+        "smallest "
+        f"possible, median over the parameters)"
+    )
     if len(ranked) > 1:
         worst = ranked[-1]
         text += f"; {worst} is farthest ({ratios[worst]:.1f} ×)"
@@ -171,8 +207,9 @@ def experiment_figure_png(result: ExperimentResult) -> bytes:
     return buffer.getvalue()
 
 
-def experiment_image(result: ExperimentResult, parameters: tuple[str, ...] | None = None, *,
-                     for_panel: bool = False) -> np.ndarray:
+def experiment_image(
+    result: ExperimentResult, parameters: tuple[str, ...] | None = None, *, for_panel: bool = False
+) -> np.ndarray:
     """The figure as an (H, W, 3) uint8 RGB image (for ``gui.add_image``)."""
     fig = experiment_figure(result, parameters, for_panel=for_panel)
     canvas = fig.canvas

@@ -46,7 +46,7 @@ from ..camera import Camera
 from ..errors import CalibError
 from ..methods import radial, refine
 from ..observations import observe
-from ..parameters import ROTATION, check_distortion_terms, parameter_names
+from ..parameters import check_distortion_terms, parameter_names
 from ..rotation import nearest_rotation
 from ..uncertainty import inverse_normal_matrix
 from ..validate import check_correspondences, homogeneous
@@ -54,8 +54,15 @@ from .batched import homogeneous_batch, m34_batch, refine_batch
 
 from .batched_radial import radial_batch
 
-__all__ = ["ExperimentResult", "run_experiment", "default_methods", "DEFAULT_NOISE_PX", "DEFAULT_TRIALS",
-           "METHODS", "RADIAL_CENTERS"]
+__all__ = [
+    "ExperimentResult",
+    "run_experiment",
+    "default_methods",
+    "DEFAULT_NOISE_PX",
+    "DEFAULT_TRIALS",
+    "METHODS",
+    "RADIAL_CENTERS",
+]
 
 DEFAULT_NOISE_PX = (0.1, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0)
 DEFAULT_TRIALS = 100
@@ -128,7 +135,9 @@ class ExperimentResult:
     elapsed_s: dict = field(default_factory=dict)
 
     def _stat(self, fn) -> np.ndarray:
-        with warnings.catch_warnings():  # a parameter a method does not estimate is all NaN: NaN it stays
+        with (
+            warnings.catch_warnings()
+        ):  # a parameter a method does not estimate is all NaN: NaN it stays
             warnings.simplefilter("ignore", RuntimeWarning)
             return fn(self.estimates)
 
@@ -154,19 +163,25 @@ class ExperimentResult:
 
     @property
     def std_error(self) -> float:
-        """Relative standard error of a standard deviation estimated from the trials, ~1 / sqrt(2 (T - 1))."""
+        """Relative standard error of a standard deviation estimated from the trials, ~1 / sqrt(2
+        (T - 1))."""
         return float(1.0 / np.sqrt(2.0 * max(self.trials - 1, 1)))
 
     def caption(self) -> str:
         """One line: the run's size, the rig, the seed, the time, and radial's distortion center."""
         total = sum(self.elapsed_s.values())
-        text = (f"{self.trials} trials x {len(self.noise_px)} noise levels x {len(self.methods)} methods "
-                f"({', '.join(self.methods)}) on {self.scene or 'the rig'} ({self.n_points} points), "
-                f"seed {self.seed}: {total:.2f} s")
+        text = (
+            f"{self.trials} trials x {len(self.noise_px)} noise levels x {len(self.methods)} "
+            "methods "
+            f"({', '.join(self.methods)}) on {self.scene or 'the rig'} ({self.n_points} points), "
+            f"seed {self.seed}: {total:.2f} s"
+        )
         if self.radial_options:
             u, v = self.radial_options["center_px"]
-            where = {"image": "the image center", "principal-point": "the true principal point"}.get(
-                self.radial_options["center"], "a given point")
+            where = {
+                "image": "the image center",
+                "principal-point": "the true principal point",
+            }.get(self.radial_options["center"], "a given point")
             text += f"; radial's distortion center: {where} ({u:.1f}, {v:.1f}) px"
         return text
 
@@ -187,7 +202,8 @@ def _rotvec_near(R: np.ndarray, reference: np.ndarray) -> np.ndarray:
 
 
 def _rows(names, p: dict, w_true: np.ndarray, kappa=None) -> np.ndarray:
-    """(T, P) estimates in the order of ``names`` from stacked parameters (``R`` rotations or NaN)."""
+    """(T, P) estimates in the order of ``names`` from stacked parameters (``R`` rotations or
+    NaN)."""
     T = len(p["alpha"])
     out = np.full((T, len(names)), np.nan)
     out[:, 0:5] = np.column_stack([p[k] for k in ("alpha", "beta", "theta", "u0", "v0")])
@@ -201,8 +217,11 @@ def _rows(names, p: dict, w_true: np.ndarray, kappa=None) -> np.ndarray:
     return out
 
 
-def _bound(camera: Camera, X: np.ndarray, q: int, free: np.ndarray, noise_px: np.ndarray) -> np.ndarray:
-    """(L, P) predicted standard deviations at the truth: sigma sqrt(diag((J^T J)^-1)), NaN where fixed.
+def _bound(
+    camera: Camera, X: np.ndarray, q: int, free: np.ndarray, noise_px: np.ndarray
+) -> np.ndarray:
+    """(L, P) predicted standard deviations at the truth: sigma sqrt(diag((J^T J)^-1)), NaN where
+    fixed.
 
     The parameters are refine's own (rx, ry, rz its rotation vector), so its
     covariance bounds them directly.
@@ -222,29 +241,43 @@ def _radial_center(radial_center, camera: Camera) -> tuple[str, tuple[float, flo
             return "image", (camera.width_px / 2.0, camera.height_px / 2.0)
         if radial_center == "principal-point":
             return "principal-point", (float(camera.u0), float(camera.v0))
-        raise CalibError(f"radial_center must be one of {', '.join(RADIAL_CENTERS)} or a point (u, v) in pixels, "
-                         f"got {radial_center!r}", parameter="radial_center")
+        raise CalibError(
+            f"radial_center must be one of {', '.join(RADIAL_CENTERS)} or a point (u, v) in "
+            "pixels, "
+            f"got {radial_center!r}",
+            parameter="radial_center",
+        )
     uv = np.asarray(radial_center, dtype=float).ravel()
     if uv.shape != (2,) or not np.all(np.isfinite(uv)):
-        raise CalibError(f"radial_center must be one of {', '.join(RADIAL_CENTERS)} or a point (u, v) in pixels, "
-                         f"got {radial_center!r}", parameter="radial_center")
+        raise CalibError(
+            f"radial_center must be one of {', '.join(RADIAL_CENTERS)} or a point (u, v) in "
+            "pixels, "
+            f"got {radial_center!r}",
+            parameter="radial_center",
+        )
     return "given", (float(uv[0]), float(uv[1]))
 
 
 def _check_arguments(noise_px, trials, methods) -> tuple[np.ndarray, int, tuple[str, ...]]:
     noise = np.atleast_1d(np.asarray(noise_px, dtype=float))
     if noise.ndim != 1 or noise.size == 0 or not np.all(np.isfinite(noise)) or np.any(noise <= 0):
-        raise CalibError(f"noise levels must be positive numbers of pixels, got {np.asarray(noise_px).tolist()}",
-                         parameter="noise_px")
+        raise CalibError(
+            f"noise levels must be positive numbers of pixels, got {np.asarray(noise_px).tolist()}",
+            parameter="noise_px",
+        )
     trials = int(trials)
     if not 2 <= trials <= MAX_TRIALS:
-        raise CalibError(f"trials must be between 2 and {MAX_TRIALS} (a spread needs two), got {trials}",
-                         parameter="trials")
+        raise CalibError(
+            f"trials must be between 2 and {MAX_TRIALS} (a spread needs two), got {trials}",
+            parameter="trials",
+        )
     methods = tuple(default_methods() if methods is None else methods)
     unknown = [m for m in methods if m not in METHODS]
     if unknown or not methods:
-        raise CalibError(f"unknown method {', '.join(unknown) or '(none)'}; choose from {', '.join(METHODS)}",
-                         parameter="methods")
+        raise CalibError(
+            f"unknown method {', '.join(unknown) or '(none)'}; choose from {', '.join(METHODS)}",
+            parameter="methods",
+        )
     return noise, trials, methods
 
 
@@ -306,25 +339,46 @@ def run_experiment(
     obs = observe(camera, points_world_mm, sigma_px=0.0)
     X = obs.points_world_mm[obs.visible]
     ideal = obs.ideal_px[obs.visible]
-    check_correspondences(X, ideal, min_points=max(refine.MIN_POINTS, radial.MIN_POINTS), method="experiment",
-                          why="every method must be able to solve", labels=None)
+    check_correspondences(
+        X,
+        ideal,
+        min_points=max(refine.MIN_POINTS, radial.MIN_POINTS),
+        method="experiment",
+        why="every method must be able to solve",
+        labels=None,
+    )
     names = parameter_names(q)
     truth = refine.params_from_camera(camera, q)
     rng = np.random.default_rng(seed)
     estimates = np.full((len(methods), len(noise), trials, len(names)), np.nan)
     elapsed = dict.fromkeys(methods, 0.0)
-    radial_options = {} if center is None else {"distortion_terms": max(q, 1), "center": center[0],
-                                                 "center_px": center[1]}
+    radial_options = (
+        {}
+        if center is None
+        else {"distortion_terms": max(q, 1), "center": center[0], "center_px": center[1]}
+    )
     study = _Study(camera, X, homogeneous(X), names, truth, q, free, radial_options)
     for level, sigma in enumerate(noise):
         uv = ideal + sigma * rng.standard_normal((trials, len(X), 2))
         study.solve_level(methods, uv, estimates[:, level], elapsed)
     failures = np.sum(~np.isfinite(estimates[..., 0]), axis=2)
-    return ExperimentResult(camera=camera, scene=scene, n_points=len(X), noise_px=noise, trials=trials,
-                            seed=int(seed), methods=methods, parameters=names, truth=truth, estimates=estimates,
-                            bound=_bound(camera, X, q, free, noise), failures=failures,
-                            refine_options={"distortion_terms": q, "fix": list(fix)},
-                            radial_options=radial_options, elapsed_s=elapsed)
+    return ExperimentResult(
+        camera=camera,
+        scene=scene,
+        n_points=len(X),
+        noise_px=noise,
+        trials=trials,
+        seed=int(seed),
+        methods=methods,
+        parameters=names,
+        truth=truth,
+        estimates=estimates,
+        bound=_bound(camera, X, q, free, noise),
+        failures=failures,
+        refine_options={"distortion_terms": q, "fix": list(fix)},
+        radial_options=radial_options,
+        elapsed_s=elapsed,
+    )
 
 
 @dataclass(frozen=True)
@@ -341,7 +395,8 @@ class _Study:
     radial_options: dict
 
     def solve_level(self, methods, uv: np.ndarray, out: np.ndarray, elapsed: dict) -> None:
-        """Fill ``out`` (M, T, P) for one level's images ``uv`` (T, n, 2); add each method's time."""
+        """Fill ``out`` (M, T, P) for one level's images ``uv`` (T, n, 2); add each method's
+        time."""
         homog = None
         for mi, method in enumerate(methods):
             t0 = time.perf_counter()
@@ -351,7 +406,9 @@ class _Study:
                 out[mi] = _rows(self.names, homog, self.truth[_ROTATION])
             elif method == "m34":
                 p = m34_batch(self.Xh, uv)
-                out[mi] = _rows(self.names, dict(p, theta=np.full(len(uv), np.pi / 2)), self.truth[_ROTATION])
+                out[mi] = _rows(
+                    self.names, dict(p, theta=np.full(len(uv), np.pi / 2)), self.truth[_ROTATION]
+                )
             elif method == "refine":
                 out[mi] = self._refine(homog, uv)
             else:
@@ -359,11 +416,22 @@ class _Study:
             elapsed[method] += time.perf_counter() - t0
 
     def _refine(self, start: dict, uv: np.ndarray) -> np.ndarray:
-        """refine_batch from the homogeneous estimates; rotation vectors re-branched as the linear ones."""
+        """refine_batch from the homogeneous estimates; rotation vectors re-branched as the linear
+        ones."""
         T, q = len(uv), self.q
         R0 = nearest_rotation(np.nan_to_num(start["R"]))
-        x0 = np.column_stack([start["alpha"], start["beta"], start["theta"], start["u0"], start["v0"],
-                              _rotvec_near(R0, self.truth[_ROTATION]), start["t"], np.zeros((T, q))])
+        x0 = np.column_stack(
+            [
+                start["alpha"],
+                start["beta"],
+                start["theta"],
+                start["u0"],
+                start["v0"],
+                _rotvec_near(R0, self.truth[_ROTATION]),
+                start["t"],
+                np.zeros((T, q)),
+            ]
+        )
         if not self.free[self.names.index("theta")]:
             x0[:, self.names.index("theta")] = np.pi / 2
         x, ok = refine_batch(x0, self.X, uv, q, self.free)
@@ -373,7 +441,8 @@ class _Study:
         return _rows(self.names, p, self.truth[_ROTATION], kappa=x[:, 11:])
 
     def _radial(self, uv: np.ndarray) -> np.ndarray:
-        """The radial method for every trial at once (:func:`calib.study.batched_radial.radial_batch`)."""
+        """The radial method for every trial at once
+        (:func:`calib.study.batched_radial.radial_batch`)."""
         size = (self.camera.width_px, self.camera.height_px)
         qr, center = self.radial_options["distortion_terms"], self.radial_options["center_px"]
         p = radial_batch(self.X, uv, image_size_px=size, distortion_terms=qr, center_px=center)
