@@ -189,8 +189,7 @@ def test_the_registry_says_what_each_method_takes_and_needs(method):
     # The truth is the method itself: its keyword options, and the fewest points it solves with.
     solve_fn = METHODS[method].solve
     params = inspect.signature(solve_fn).parameters
-    # refine's fit is the lab's fast path (calib.study.batched_refine), not a user's option.
-    takes = {n for n, p in params.items() if p.kind is p.KEYWORD_ONLY} - {"labels", "image_size_px", "fit"}
+    takes = {n for n, p in params.items() if p.kind is p.KEYWORD_ONLY} - {"labels", "image_size_px"}
     assert set(METHODS[method].options) == takes
     s = LabState.from_scene("cloud", **EXACT)
     rig = load_scene(s.scene)

@@ -19,6 +19,7 @@ from calib.camera import Camera
 from calib.methods import homogeneous, m34, refine
 from calib.methods.homogeneous import design_matrix
 from calib.rotation import pose_from_orbit
+from calib.conditioning import MAX_FRACTION
 from calib.errors import CalibError
 from calib.study import batched_refine
 from calib.study.batched import homogeneous_batch, m34_least_squares, refine_batch
@@ -140,7 +141,7 @@ def _assert_same_refine(fast, plain, q, *, sigma_too: bool = True):
         assert fast.estimate.sigma[name] == pytest.approx(plain.estimate.sigma[name], rel=1e-4)
 
 
-@PROPERTY
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(s=scenarios(min_points=20), kappa=st.sampled_from([(), (-0.2,), (-0.25, 0.08), (0.1, -0.05, 0.01)]),
        fix=st.sampled_from([(), ("theta",), ("u0", "v0")]), sigma_px=st.sampled_from([0.05, 0.1, 0.3]),
        seed=st.integers(0, 2**16))
@@ -165,6 +166,10 @@ def test_the_labs_refine_equals_the_plain_one_on_random_cameras(s, kappa, fix, s
     # kappa seen at all: a far, long-focal camera sees the rig within d^2 ~ 1e-3, where kappa's
     # valley is flat over whole units and Levenberg-Marquardt creeps (either may stop early).
     assume(all(plain.estimate.sigma.get(f"kappa{p}", 0.0) < 0.1 for p in range(1, q + 1)))
+    # ... and the principal point a measurement (calib.conditioning's bound: sigma within 2 % of
+    # the image), not a valley over tens of pixels traded against the rotation.
+    width = s.camera.width_px
+    assume(all(plain.estimate.sigma.get(k, 0.0) < MAX_FRACTION * width for k in ("u0", "v0")))
     fast = batched_refine.solve("refine", s.points_world_mm, uv, distortion_terms=q, fix=fix)
     _assert_same_refine(fast, plain, q)
 
