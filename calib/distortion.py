@@ -34,6 +34,7 @@ __all__ = [
     "lambda_from_d2",
     "undistort",
     "distort",
+    "observed_radius",
     "max_invertible_radius",
 ]
 
@@ -198,9 +199,25 @@ def distort(ideal_px, center_px, kappa, alpha, beta, theta, r_max=None) -> np.nd
     if not any(kappa) or len(x) == 0:
         return x + c
     r_ideal = np.sqrt(np.maximum(d2_from_centered(x, alpha, beta, theta), 0.0))
-    if not np.all(
-        np.isfinite(r_ideal)
-    ):  # a point at z = 0 (an optimizer's trial): no radius to solve for
+    r = observed_radius(r_ideal, kappa, r_max)
+    scale = np.divide(r, r_ideal, out=np.ones_like(r), where=r_ideal > 0)
+    return c + scale[:, None] * x
+
+
+def observed_radius(r_ideal: np.ndarray, kappa, r_max=None) -> np.ndarray:
+    """The observed radius r of each ideal one: f(r) = r lambda(r^2) = r_ideal (eq. 17).
+
+    The root on f's increasing branch from 0 (see :func:`distort`, which scales each point's
+    ray by r / r_ideal; normalized coordinates, d^2 = r^2).
+
+    Raises
+    ------
+    CalibError
+        As :func:`distort`.
+    """
+    kappa = tuple(float(k) for k in kappa)
+    # A point at z = 0 (an optimizer's trial) has no radius to solve for.
+    if not np.all(np.isfinite(r_ideal)):
         raise CalibError(
             "cannot distort a point with a non-finite ideal pixel (it projects to infinity)"
         )
@@ -224,10 +241,7 @@ def distort(ideal_px, center_px, kappa, alpha, beta, theta, r_max=None) -> np.nd
             f"the distortion reaches ({f_ok[0]:.3f}, normalized)"
         )
     r = _newton(r_ideal, kappa, r_ok)
-    if r is None:
-        r = _safeguarded_newton(r_ideal, kappa, r_ok)
-    scale = np.divide(r, r_ideal, out=np.ones_like(r), where=r_ideal > 0)
-    return c + scale[:, None] * x
+    return _safeguarded_newton(r_ideal, kappa, r_ok) if r is None else r
 
 
 # Plain Newton from r = r_ideal converges in 4-6 steps for every camera a student sets up;

@@ -27,7 +27,7 @@ from ..derivation import Derivation
 from ..errors import CalibError
 from . import homogeneous, m34, radial, refine
 
-__all__ = ["Method", "METHODS", "solve"]
+__all__ = ["Method", "METHODS", "solve", "check_options"]
 
 # Every method's solve takes these beside its own options.
 COMMON_OPTIONS = ("labels", "image_size_px")
@@ -62,56 +62,24 @@ class Method:
     title: str
 
 
-METHODS: dict[str, Method] = {
-    m.name: m
-    for m in (
-        Method(
-            "homogeneous",
-            homogeneous.solve,
-            homogeneous.MIN_POINTS,
-            ("normalize",),
-            "1-9",
-            "P m = 0 for the unit vector m, by the SVD of P; M decomposed with skew",
-        ),
-        Method(
-            "m34",
-            m34.solve,
-            m34.MIN_POINTS,
-            ("normalize",),
-            "10-16",
-            "m34 = 1 and linear least squares; M decomposed without skew",
-        ),
-        Method(
-            "radial",
-            radial.solve,
-            radial.MIN_POINTS,
-            ("distortion_terms", "center_from", "center", "normalize"),
-            "17-28",
-            "the radial alignment constraint, then t_z, the focal length and kappa",
-        ),
-        Method(
-            "refine",
-            refine.solve,
-            refine.MIN_POINTS,
-            (
-                "distortion_terms",
-                "fix",
-                "start",
-                "loss",
-                "loss_scale_px",
-                "circle_radius_mm",
-                "normals_world",
-                "fit",
-            ),
-            "after 18",
-            "every parameter by Levenberg-Marquardt on the pixel error, from a linear start",
-        ),
-    )
-}
+METHODS: dict[str, Method] = {m.name: m for m in (
+    Method("homogeneous", homogeneous.solve, homogeneous.MIN_POINTS, ("normalize",), "1-9",
+           "P m = 0 for the unit vector m, by the SVD of P; M decomposed with skew"),
+    Method("m34", m34.solve, m34.MIN_POINTS, ("normalize",), "10-16",
+           "m34 = 1 and linear least squares; M decomposed without skew"),
+    Method("radial", radial.solve, radial.MIN_POINTS,
+           ("distortion_terms", "center_from", "center", "normalize"), "17-28",
+           "the radial alignment constraint, then t_z, the focal length and kappa"),
+    Method("refine", refine.solve, refine.MIN_POINTS,
+           ("distortion_terms", "fix", "start", "loss", "loss_scale_px", "circle_radius_mm",
+            "normals_world", "fit"),
+           "after 18",
+           "every parameter by Levenberg-Marquardt on the pixel error, from a linear start"),
+)}
 
 
-def solve(method: str, points_world_mm, pixels_px, **options) -> Derivation:
-    """Run ``method`` by name (see :data:`METHODS`) with its ``options``.
+def check_options(method: str, options) -> Method:
+    """The registry's entry of ``method``, once each of ``options`` is one it takes.
 
     Raises
     ------
@@ -122,14 +90,22 @@ def solve(method: str, points_world_mm, pixels_px, **options) -> Derivation:
     try:
         entry = METHODS[method]
     except KeyError:
-        raise CalibError(
-            f"unknown method {method!r}; choose one of {', '.join(METHODS)}", parameter="method"
-        ) from None
+        raise CalibError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}",
+                         parameter="method") from None
     for name in options:
         if name not in entry.options and name not in COMMON_OPTIONS:
             takes = ", ".join(entry.options) or "none"
-            raise CalibError(
-                f"the {method} method does not take the parameter {name} (its parameters: {takes})",
-                parameter=name,
-            )
-    return entry.solve(points_world_mm, pixels_px, **options)
+            raise CalibError(f"the {method} method does not take the parameter {name} "
+                             f"(its parameters: {takes})", parameter=name)
+    return entry
+
+
+def solve(method: str, points_world_mm, pixels_px, **options) -> Derivation:
+    """Run ``method`` by name (see :data:`METHODS`) with its ``options``.
+
+    Raises
+    ------
+    CalibError
+        As :func:`check_options`, and whatever the method raises.
+    """
+    return check_options(method, options).solve(points_world_mm, pixels_px, **options)

@@ -116,34 +116,26 @@ def solve(
         not unique (:class:`~calib.errors.DegenerateRigError`, with P's
         singular values as evidence), or points behind the camera.
     """
-    X3, uv = check_input(
-        points_world_mm, pixels_px, MIN_POINTS, "homogeneous", WHY_MIN_POINTS, labels
-    )
+    X3, uv = check_input(points_world_mm, pixels_px, MIN_POINTS, "homogeneous", WHY_MIN_POINTS,
+                         labels)
     Xh = homogeneous(X3)
     n = len(Xh)
-    P = design_matrix(Xh, uv)  # Eq. (2).
-    steps = [
-        SHEET.step("1", {"n_points": n}),
-        SHEET.step("2", {"shape": [2 * n, 12], "first_rows": P[:4]}, rows=2 * n),
-    ]
+    P = design_matrix(Xh, uv)                                             # Eq. (2).
+    steps = [SHEET.step("1", {"n_points": n}),
+             SHEET.step("2", {"shape": [2 * n, 12], "first_rows": P[:4]}, rows=2 * n)]
     if normalize:  # the same eq. (2) for the normalized points and pixels
         norm = hartley.normalize(X3, uv)
         P_solved = design_matrix(norm.points_h, norm.pixels)
-        steps.append(
-            hartley.normalization_step(
-                norm,
-                hartley.condition_number(P, rank=11),
-                hartley.condition_number(P_solved, rank=11),
-                system="P (eq. 2)",
-            )
-        )
+        steps.append(hartley.normalization_step(
+            norm, hartley.condition_number(P, rank=11), hartley.condition_number(P_solved, rank=11),
+            system="P (eq. 2)"))
     else:
         P_solved = P
 
     # P = U Sigma V^T; V is 12 x 12 either way, and U is not needed beyond its first 12 columns.
     _, singular, Vt = np.linalg.svd(P_solved, full_matrices=False)
     _check_unique(P_solved, singular, Vt[-2], X3, uv, steps[:2])
-    m = _fixed_sign(Vt[-1])  # m = v_12.
+    m = _fixed_sign(Vt[-1])                                               # m = v_12.
 
     extra = {}
     if normalize:  # M = T_px^-1 M' T_world, unit norm again
@@ -151,22 +143,12 @@ def solve(
         m = hartley.denormalize(m.reshape(3, 4), norm.T_px, norm.T_world).reshape(-1)
         m = _fixed_sign(m / np.linalg.norm(m))
     M = m.reshape(3, 4)
-    steps.append(
-        SHEET.step(
-            "2-solve",
-            {
-                "singular_values": singular,
-                "smallest_singular_value": float(singular[-1]),
-                "condition_sigma1_over_sigma11": float(singular[0] / singular[-2]),
-                "m": m,
-                "residual_norm_Pm": float(singular[-1]),
-                "M": M,
-                **extra,
-            },
-        )
-    )
+    steps.append(SHEET.step("2-solve", {
+        "singular_values": singular, "smallest_singular_value": float(singular[-1]),
+        "condition_sigma1_over_sigma11": float(singular[0] / singular[-2]),
+        "m": m, "residual_norm_Pm": float(singular[-1]), "M": M, **extra}))
 
-    dec = decompose_homogeneous(M, Xh)  # Eqs. (3)-(9).
+    dec = decompose_homogeneous(M, Xh)                                    # Eqs. (3)-(9).
     steps.extend(dec.steps)
     estimate, rms_step = estimate_from(M, dec, Xh, uv, labels, image_size_px, sheet=SHEET)
     steps.append(rms_step)
@@ -180,9 +162,8 @@ def check_input(points_world_mm, pixels_px, min_points: int, method: str, why: s
     Shared by the linear methods (see :func:`degenerate_rig_error`).
     """
     try:
-        return check_correspondences(
-            points_world_mm, pixels_px, min_points=min_points, method=method, why=why, labels=labels
-        )
+        return check_correspondences(points_world_mm, pixels_px, min_points=min_points,
+                                     method=method, why=why, labels=labels)
     except DegenerateRigError as exc:
         raise degenerate_rig_error(exc, points_world_mm, pixels_px) from None
 
@@ -195,18 +176,11 @@ def _check_unique(P: np.ndarray, singular: np.ndarray, v11: np.ndarray, X3, uv, 
     """
     residual = float(singular[-2] / np.linalg.norm(np.linalg.norm(P, axis=0) * v11))
     if residual < _UNIQUE_TOL:
-        raise _with_evidence(
-            DegenerateRigError(
-                f"the points do not fix the camera: P m = 0 (eq. 2) has a second null vector "
-                f"(|P v11| = {residual:.1e} with unit columns), so m is not unique; e.g. all "
-                "points "
-                "but one lie on a plane: spread the points over two or more faces",
-                evidence={"kind": "not-unique", "unit_column_residual_v11": residual},
-            ),
-            X3,
-            uv,
-            steps,
-        )
+        raise _with_evidence(DegenerateRigError(
+            f"the points do not fix the camera: P m = 0 (eq. 2) has a second null vector "
+            f"(|P v11| = {residual:.1e} with unit columns), so m is not unique; e.g. all points "
+            "but one lie on a plane: spread the points over two or more faces",
+            evidence={"kind": "not-unique", "unit_column_residual_v11": residual}), X3, uv, steps)
 
 
 def degenerate_rig_error(exc: DegenerateRigError, points_world_mm, pixels_px) -> DegenerateRigError:
@@ -223,10 +197,8 @@ def degenerate_rig_error(exc: DegenerateRigError, points_world_mm, pixels_px) ->
     uv = np.asarray(pixels_px, dtype=float)
     n = len(X3)
     first_rows = design_matrix(homogeneous(X3[:2]), uv[:2])
-    build = [
-        SHEET.step("1", {"n_points": n}),
-        SHEET.step("2", {"shape": [2 * n, 12], "first_rows": first_rows}, rows=2 * n),
-    ]
+    build = [SHEET.step("1", {"n_points": n}),
+             SHEET.step("2", {"shape": [2 * n, 12], "first_rows": first_rows}, rows=2 * n)]
     return _with_evidence(exc, X3, uv, build)
 
 
@@ -235,12 +207,8 @@ def _with_evidence(exc: DegenerateRigError, X3, uv, build: list[Step]) -> Degene
     norm = hartley.normalize(X3, uv)
     singular = np.linalg.svd(design_matrix(norm.points_h, norm.pixels), compute_uv=False)
     relative = singular / singular[0]
-    solve_step = SHEET.step(
-        "2-degenerate", {"singular_values": singular, "singular_values_relative": relative}
-    )
-    return DegenerateRigError(
-        str(exc),
-        parameter=exc.parameter,
-        evidence={**exc.evidence, "singular_values_relative": relative},
-        steps=(*build, solve_step),
-    )
+    solve_step = SHEET.step("2-degenerate", {"singular_values": singular,
+                                             "singular_values_relative": relative})
+    return DegenerateRigError(str(exc), parameter=exc.parameter,
+                              evidence={**exc.evidence, "singular_values_relative": relative},
+                              steps=(*build, solve_step))

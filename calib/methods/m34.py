@@ -93,26 +93,19 @@ def solve(
     X3, uv = check_input(points_world_mm, pixels_px, MIN_POINTS, "m34", WHY_MIN_POINTS, labels)
     Xh = homogeneous(X3)
     n = len(Xh)
-    A, U = design_matrix(Xh, uv)  # Eq. (11).
-    steps = [
-        SHEET.step("10", {"n_points": n}),
-        SHEET.step("11", {"shape": [2 * n, 11], "first_rows": A[:4], "first_U": U[:4]}, rows=2 * n),
-    ]
+    A, U = design_matrix(Xh, uv)                                          # Eq. (11).
+    steps = [SHEET.step("10", {"n_points": n}),
+             SHEET.step("11", {"shape": [2 * n, 11], "first_rows": A[:4], "first_U": U[:4]},
+                        rows=2 * n)]
     if normalize:  # the system actually solved (its rank, its residual)
         norm = hartley.normalize(X3, uv)
         A_raw = A
         A, U = design_matrix(norm.points_h, norm.pixels)
-        steps.append(
-            hartley.normalization_step(
-                norm,
-                hartley.condition_number(A_raw, rank=11),
-                hartley.condition_number(A, rank=11),
-                system="K (eq. 12)",
-                note=NORMALIZATION_NOTE,
-            )
-        )
+        steps.append(hartley.normalization_step(
+            norm, hartley.condition_number(A_raw, rank=11), hartley.condition_number(A, rank=11),
+            system="K (eq. 12)", note=NORMALIZATION_NOTE))
 
-    m, rank, singular, condition_scaled = _least_squares(A, U)  # Eq. (12).
+    m, rank, singular, condition_scaled = _least_squares(A, U)            # Eq. (12).
     M = np.append(m, 1.0).reshape(3, 4)
     residual = A @ m - U
 
@@ -122,24 +115,14 @@ def solve(
         M = hartley.denormalize(M, norm.T_px, norm.T_world)
         M = M / M[2, 3]
         m = M.reshape(-1)[:11]
-    steps.append(
-        SHEET.step(
-            "12",
-            {
-                "m": m,
-                "M": M,
-                "rank": int(rank),
-                "singular_values": singular,
-                "condition": float(singular[0] / singular[-1]),
-                "condition_of_normal_equations": float((singular[0] / singular[-1]) ** 2),
-                "condition_columns_scaled": condition_scaled,
-                "algebraic_residual_norm": float(np.linalg.norm(residual)),
-                **extra,
-            },
-        )
-    )
+    steps.append(SHEET.step("12", {
+        "m": m, "M": M, "rank": int(rank), "singular_values": singular,
+        "condition": float(singular[0] / singular[-1]),
+        "condition_of_normal_equations": float((singular[0] / singular[-1]) ** 2),
+        "condition_columns_scaled": condition_scaled,
+        "algebraic_residual_norm": float(np.linalg.norm(residual)), **extra}))
 
-    dec = decompose_m34(M, Xh)  # Eqs. (13)-(16).
+    dec = decompose_m34(M, Xh)                                            # Eqs. (13)-(16).
     steps.extend(dec.steps)
     estimate, rms_step = estimate_from(M, dec, Xh, uv, labels, image_size_px, sheet=SHEET)
     steps.append(rms_step)

@@ -53,16 +53,8 @@ from ..parameters import MAX_KAPPA_TERMS, check_distortion_terms
 from ..sheets.radial import NORMALIZATION_NOTE, SHEET
 from ..validate import MAX_ABS_COORD, check_correspondences, check_in_front, homogeneous
 
-__all__ = [
-    "solve",
-    "design_matrix",
-    "check_center",
-    "reproject",
-    "Eq27",
-    "CENTERS",
-    "MIN_POINTS",
-    "MAX_TERMS",
-]
+__all__ = ["solve", "design_matrix", "check_center", "reproject", "Eq27", "CENTERS", "MIN_POINTS",
+           "MAX_TERMS"]
 
 MIN_POINTS = 8  # eq. (20): n equations for the 8 entries of m1, m2; overconstrained from n = 8 on
 MAX_TERMS = MAX_KAPPA_TERMS
@@ -95,27 +87,23 @@ def check_center(center) -> np.ndarray:
     """
     c = np.asarray(center, dtype=float).reshape(-1)
     if c.shape != (2,) or not np.isfinite(c).all():
-        raise CalibError(
-            f"the distortion center must be two finite numbers (u, v) in pixels, got {center!r}",
-            parameter="center",
-        )
+        raise CalibError("the distortion center must be two finite numbers (u, v) in pixels, got "
+                         f"{center!r}",
+                         parameter="center")
     if np.abs(c).max() > MAX_ABS_COORD:
-        raise CalibError(
-            f"the distortion center must lie within {MAX_ABS_COORD:g} px, got {center!r}",
-            parameter="center",
-        )
+        raise CalibError(f"the distortion center must lie within {MAX_ABS_COORD:g} px, got "
+                         f"{center!r}",
+                         parameter="center")
     return c
 
 
-def _center(
-    center, center_from, X3, uv, labels, image_size_px, normalize
-) -> tuple[np.ndarray, Step]:
+def _center(center, center_from, X3, uv, labels, image_size_px,
+            normalize) -> tuple[np.ndarray, Step]:
     """The distortion center c and the step saying where it came from."""
     if center is not None and center_from is not None:
-        raise CalibError(
-            "give either a distortion center or where it comes from (center_from), not both",
-            parameter="center",
-        )
+        raise CalibError("give either a distortion center or where it comes from (center_from), "
+                         "not both",
+                         parameter="center")
     if center is not None:
         c = check_center(center)
         return c, SHEET.step("center-given", {"center_px": c})
@@ -123,29 +111,20 @@ def _center(
     if center_from == "image":
         width, height = image_size_px
         c = np.array([width / 2.0, height / 2.0])
-        return c, SHEET.step(
-            "center-image", {"center_px": c, "image_size_px": [int(width), int(height)]}
-        )
+        return c, SHEET.step("center-image", {"center_px": c,
+                                              "image_size_px": [int(width), int(height)]})
     if center_from == "linear":
         from . import homogeneous  # the linear estimate's (u0, v0), eq. (5), computed once there
 
-        lin = homogeneous.solve(
-            X3, uv, labels=labels, image_size_px=image_size_px, normalize=normalize
-        )
+        lin = homogeneous.solve(X3, uv, labels=labels, image_size_px=image_size_px,
+                                normalize=normalize)
         c = np.array([lin.estimate.camera.u0, lin.estimate.camera.v0])
-        return c, SHEET.step(
-            "center-linear",
-            {
-                "center_px": c,
-                "linear_rms_px": lin.estimate.rms_px,
-                "linear_alpha": lin.estimate.camera.alpha,
-                "linear_beta": lin.estimate.camera.beta,
-            },
-        )
-    raise CalibError(
-        f"the distortion center comes from one of {', '.join(CENTERS)}, got {center_from!r}",
-        parameter="center_from",
-    )
+        return c, SHEET.step("center-linear", {"center_px": c, "linear_rms_px": lin.estimate.rms_px,
+                                               "linear_alpha": lin.estimate.camera.alpha,
+                                               "linear_beta": lin.estimate.camera.beta})
+    raise CalibError(f"the distortion center comes from one of {', '.join(CENTERS)}, got "
+                     f"{center_from!r}",
+                     parameter="center_from")
 
 
 def _null_vector(Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -164,27 +143,18 @@ def _stage1(Xh, x_px, normalize) -> tuple[np.ndarray, list[Step]]:
     if normalize:  # the same system in Hartley's frame; n is mapped back below
         norm = hartley.normalize(Xh[:, :3], x_px, translate_pixels=False)
         Qn = design_matrix(norm.points_h, norm.pixels)
-        steps.append(
-            hartley.normalization_step(
-                norm,
-                hartley.condition_number(Q, rank=7),
-                hartley.condition_number(Qn, rank=7),
-                system="Q (eq. 20)",
-                note=NORMALIZATION_NOTE,
-            )
-        )
+        steps.append(hartley.normalization_step(
+            norm, hartley.condition_number(Q, rank=7), hartley.condition_number(Qn, rank=7),
+            system="Q (eq. 20)", note=NORMALIZATION_NOTE))
         n_norm, singular = _null_vector(Qn)
         m12 = hartley.denormalize(n_norm.reshape(2, 4), norm.T_px, norm.T_world)
         m12 /= np.linalg.norm(m12)
     else:
         n_norm, singular = _null_vector(Q)
         m12 = n_norm.reshape(2, 4)
-    values = {
-        "singular_values": singular,
-        "smallest_singular_value": float(singular[-1]),
-        "condition_sigma1_over_sigma7": float(singular[0] / singular[-2]),
-        "n": m12.reshape(-1),
-    }
+    values = {"singular_values": singular, "smallest_singular_value": float(singular[-1]),
+              "condition_sigma1_over_sigma7": float(singular[0] / singular[-2]),
+              "n": m12.reshape(-1)}
     if normalize:
         values["n_normalized"] = n_norm
     steps.append(SHEET.step("20-solve", values))
@@ -232,8 +202,7 @@ class Eq27:
         d_tz = rho * self.h / depth[:, None] ** 2
         d_kappa = powers[:, None, :] * self.x_px[:, :, None]  # (n, 2, q)
         return np.concatenate([d_rho[:, :, None], d_tz[:, :, None], d_kappa], axis=2).reshape(
-            2 * len(depth), -1
-        )
+            2 * len(depth), -1)
 
 
 def _initial_rho_tz(m12, R, Xh, x_px, eps) -> tuple[float, float]:
@@ -247,58 +216,34 @@ def _initial_rho_tz(m12, R, Xh, x_px, eps) -> tuple[float, float]:
     return float(rho), float(tz)
 
 
-def _stage2(
-    m12, dec: RadialDecomposition, Xh, x_px, q
-) -> tuple[float, float, np.ndarray, list[Step]]:
+def _stage2(m12, dec: RadialDecomposition, Xh, x_px,
+            q) -> tuple[float, float, np.ndarray, list[Step]]:
     """rho, t_z and kappa_1..kappa_q by nonlinear least squares (eqs. 27-28)."""
     R, eps = dec.R_cam_world, dec.epsilon
     # Eq. (27) with kappa = 0: the start.
     rho0, tz0 = _initial_rho_tz(m12, R, Xh, x_px, eps)
-    steps = [
-        SHEET.step(
-            "27", {"rho_start": rho0, "tz_start": tz0, "alpha_start": rho0 * dec.alpha_over_rho}
-        )
-    ]
+    steps = [SHEET.step("27", {"rho_start": rho0, "tz_start": tz0,
+                               "alpha_start": rho0 * dec.alpha_over_rho})]
     if not np.isfinite(rho0) or rho0 <= 0:
         raise CalibError(
             "the radial method's first stage does not fit: with kappa = 0, eq. (27) gives the "
             "scale "
             f"rho = {rho0:.3g}, which puts the rig behind the camera; a wrong distortion center "
             "does "
-            f"this, and so does a mirrored pairing: {MIRRORED_PAIRING}"
-        )
+            f"this, and so does a mirrored pairing: {MIRRORED_PAIRING}")
     # Eqs. (27)-(28): nonlinear least squares in rho, t_z and kappa.
     eq27 = Eq27(m12, R, Xh, x_px, eps)
-    fit = least_squares(
-        eq27.residual,
-        np.concatenate([[rho0, tz0], np.zeros(q)]),
-        jac=eq27.jacobian,
-        method="lm",
-        x_scale="jac",
-        ftol=_TOL,
-        xtol=_TOL,
-        gtol=_TOL,
-        max_nfev=_MAX_NFEV,
-    )
+    fit = least_squares(eq27.residual, np.concatenate([[rho0, tz0], np.zeros(q)]),
+                        jac=eq27.jacobian, method="lm", x_scale="jac", ftol=_TOL, xtol=_TOL,
+                        gtol=_TOL, max_nfev=_MAX_NFEV)
     rho, tz, kappa = float(fit.x[0]), float(fit.x[1]), fit.x[2:]
     algebraic_rms = float(np.sqrt(np.mean(np.sum(fit.fun.reshape(-1, 2) ** 2, axis=1))))
-    steps.append(
-        SHEET.step(
-            "28",
-            {
-                "rho": rho,
-                "tz": tz,
-                "kappa": kappa,
-                "alpha": rho * dec.alpha_over_rho,
-                "beta": rho * dec.beta_over_rho,
-                "residual_rms_px": algebraic_rms,
-                "evaluations": int(fit.nfev),
-                "converged": bool(fit.status > 0),
-                "solver_message": fit.message,
-            },
-            q=q,
-        )
-    )
+    steps.append(SHEET.step("28", {"rho": rho, "tz": tz, "kappa": kappa,
+                                   "alpha": rho * dec.alpha_over_rho,
+                                   "beta": rho * dec.beta_over_rho,
+                                   "residual_rms_px": algebraic_rms,
+                                   "evaluations": int(fit.nfev), "converged": bool(fit.status > 0),
+                                   "solver_message": fit.message}, q=q))
     return rho, tz, kappa, steps
 
 
@@ -309,17 +254,10 @@ def reproject(camera: Camera, X3: np.ndarray) -> tuple[np.ndarray, list[str]]:
         return camera.project(X3)[0], []
     except CalibError as exc:
         ideal, _ = camera.project_ideal(X3)
-        observed = distort(
-            ideal,
-            camera.distortion_center_px,
-            camera.kappa,
-            camera.alpha,
-            camera.beta,
-            camera.theta,
-        )
-        return observed, [
-            f"the fitted kappa is valid for the points but not up to the image corners: {exc}"
-        ]
+        observed = distort(ideal, camera.distortion_center_px, camera.kappa, camera.alpha,
+                           camera.beta, camera.theta)
+        return observed, ["the fitted kappa is valid for the points but not up to the image "
+                          f"corners: {exc}"]
 
 
 def solve(
@@ -337,10 +275,8 @@ def solve(
 
     Parameters
     ----------
-    points_world_mm : (N, 3) array_like
-        Rig points, N >= 8, not coplanar.
-    pixels_px : (N, 2) array_like
-        Their observed pixels (frame: :mod:`calib.conventions`).
+    points_world_mm, pixels_px : (N, 3) and (N, 2) array_like
+        Rig points, N >= 8, not coplanar, and their pixels (:mod:`calib.conventions`).
     labels : sequence of str, optional
         Names of the points for messages.
     image_size_px : (int, int)
@@ -360,9 +296,8 @@ def solve(
     Derivation
         Steps: center, (19), (20) build and solve, (21)-(26), the sign
         epsilon, (27) start, (28) fit, checks, RMS by the full model.
-        The camera has u0 = v0 = center_px = the center and the fitted kappa;
-        ``Estimate.M`` is its K [R | t] (pixels, rho = 1); the residuals are
-        observed - :meth:`Camera.project` (distortion included).
+        The camera has u0 = v0 = center_px = the center and the fitted kappa; ``Estimate.M``
+        is its K [R | t]; the residuals are observed - :meth:`Camera.project`.
 
     Raises
     ------
@@ -370,23 +305,17 @@ def solve(
         Too few points, a planar rig, a bad option, points behind the camera.
     """
     q = check_distortion_terms(distortion_terms, minimum=1)
-    X3, uv = check_correspondences(
-        points_world_mm,
-        pixels_px,
-        min_points=MIN_POINTS,
-        method="radial",
-        why="n equations (20) for the 8 entries of m1 and m2",
-        labels=labels,
-    )
+    X3, uv = check_correspondences(points_world_mm, pixels_px, min_points=MIN_POINTS,
+                                   method="radial", labels=labels,
+                                   why="n equations (20) for the 8 entries of m1 and m2")
     c, center_step = _center(center, center_from, X3, uv, labels, image_size_px, normalize)
     Xh = homogeneous(X3)
     x_px = uv - c  # eq. (17) measures the pixels from the distortion center
     n = len(Xh)
-    steps = [
-        center_step,
-        SHEET.step("19", {"n_points": n, "first_centered_px": x_px[:3]}),
-        SHEET.step("20", {"shape": [n, 8], "first_rows": design_matrix(Xh[:2], x_px[:2])}, n=n),
-    ]
+    steps = [center_step,
+             SHEET.step("19", {"n_points": n, "first_centered_px": x_px[:3]}),
+             SHEET.step("20", {"shape": [n, 8],
+                               "first_rows": design_matrix(Xh[:2], x_px[:2])}, n=n)]
     # Stage 1, eqs. (19)-(26): m1, m2 from Q n = 0, then theta, beta / alpha, R, t_x, t_y and
     # epsilon.
     m12, stage1_steps = _stage1(Xh, x_px, normalize)
@@ -400,27 +329,15 @@ def solve(
     camera = _camera(dec, rho, tz, kappa, c, X3, labels, image_size_px)
     reprojected, warnings = reproject(camera, X3)
     residuals, rms = reprojection(uv, reprojected)
-    steps.append(
-        SHEET.step(
-            "checks",
-            {
-                "relative_reproduction_error": _reproduction_error(camera, m12, dec.epsilon * rho),
-                "det_R": float(np.linalg.det(camera.R_cam_world)),
-                "corner_radius": camera.corner_radius(),
-            },
-        )
-    )
+    steps.append(SHEET.step("checks", {
+        "relative_reproduction_error": _reproduction_error(camera, m12, dec.epsilon * rho),
+        "det_R": float(np.linalg.det(camera.R_cam_world)),
+        "corner_radius": camera.corner_radius()}))
     steps.append(SHEET.step("17", residual_summary(residuals)))
-    estimate = Estimate(
-        camera=camera, M=camera.M, reprojected_px=reprojected, residuals_px=residuals, rms_px=rms
-    )
-    options = {
-        "n_points": n,
-        "distortion_terms": q,
-        "center_px": c,
-        "normalize": bool(normalize),
-        "center_from": "given" if center is not None else (center_from or "image"),
-    }
+    estimate = Estimate(camera=camera, M=camera.M, reprojected_px=reprojected,
+                        residuals_px=residuals, rms_px=rms)
+    options = {"n_points": n, "distortion_terms": q, "center_px": c, "normalize": bool(normalize),
+               "center_from": "given" if center is not None else (center_from or "image")}
     return Derivation("radial", tuple(steps), estimate, dec.warnings + tuple(warnings), options)
 
 
@@ -431,19 +348,11 @@ def _camera(dec: RadialDecomposition, rho, tz, kappa, c, X3, labels, image_size_
         check_in_front(X3 @ R[2] + tz, labels)
     except CalibError as exc:  # say what stage 1 already saw, if it saw something
         raise CalibError("; ".join((str(exc),) + dec.warnings)) from None
-    return Camera(
-        alpha=rho * dec.alpha_over_rho,
-        beta=rho * dec.beta_over_rho,
-        theta=dec.theta,
-        u0=float(c[0]),
-        v0=float(c[1]),
-        R_cam_world=R,
-        t_cam_world_mm=np.array([dec.tx_mm, dec.ty_mm, tz]),
-        kappa=tuple(kappa),
-        center_px=(float(c[0]), float(c[1])),
-        width_px=int(image_size_px[0]),
-        height_px=int(image_size_px[1]),
-    )
+    return Camera(alpha=rho * dec.alpha_over_rho, beta=rho * dec.beta_over_rho, theta=dec.theta,
+                  u0=float(c[0]), v0=float(c[1]), R_cam_world=R,
+                  t_cam_world_mm=np.array([dec.tx_mm, dec.ty_mm, tz]), kappa=tuple(kappa),
+                  center_px=(float(c[0]), float(c[1])), width_px=int(image_size_px[0]),
+                  height_px=int(image_size_px[1]))
 
 
 def _reproduction_error(camera: Camera, m12: np.ndarray, scale: float) -> float:

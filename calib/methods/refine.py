@@ -90,23 +90,10 @@ from ..validate import check_correspondences, check_in_front
 from . import rim
 
 __all__ = [
-    "solve",
-    "parameter_names",
-    "free_mask",
-    "params_from_camera",
-    "camera_from_params",
-    "pinhole",
-    "distort_normalized",
-    "to_pixels",
-    "model_and_jacobian",
-    "circle_model_and_jacobian",
-    "jacobian_at",
-    "mirrored_pairing",
-    "loss_weights",
-    "LOSSES",
-    "DEFAULT_DISTORTION_TERMS",
-    "START_METHODS",
-    "MIN_POINTS",
+    "solve", "parameter_names", "free_mask", "params_from_camera", "camera_from_params",
+    "pinhole", "distort_normalized", "to_pixels", "model_and_jacobian",
+    "circle_model_and_jacobian", "jacobian_at", "mirrored_pairing", "loss_weights", "LOSSES",
+    "DEFAULT_DISTORTION_TERMS", "START_METHODS", "MIN_POINTS",
 ]
 
 DEFAULT_DISTORTION_TERMS = 2
@@ -122,7 +109,6 @@ _MAX_NFEV = 200
 
 
 # --- Parameters -------------------------------------------------------------------------------
-
 
 def free_mask(fix, distortion_terms: int) -> np.ndarray:
     """Which parameters are optimised, from the names (or groups) held fixed.
@@ -142,17 +128,11 @@ def free_mask(fix, distortion_terms: int) -> np.ndarray:
             continue
         for name in groups.get(item, (item,)):
             if name not in names:
-                extra = (
+                extra = "" if not name.startswith("kappa") else (
                     f" (the model has {distortion_terms} kappa terms: "
-                    f"distortion_terms = {distortion_terms})"
-                    if name.startswith("kappa")
-                    else ""
-                )
-                raise CalibError(
-                    f"cannot fix {item!r}: not a parameter{extra}; choose from "
-                    f"{', '.join(names + tuple(groups))}",
-                    parameter="fix",
-                )
+                    f"distortion_terms = {distortion_terms})")
+                raise CalibError(f"cannot fix {item!r}: not a parameter{extra}; choose from "
+                                 f"{', '.join(names + tuple(groups))}", parameter="fix")
             free[names.index(name)] = False
     return free
 
@@ -168,32 +148,19 @@ def params_from_camera(camera: Camera, distortion_terms: int) -> np.ndarray:
     return np.concatenate([intrinsics, w, camera.t_cam_world_mm, kappa]).astype(float)
 
 
-def camera_from_params(
-    params: np.ndarray,
-    distortion_terms: int,
-    *,
-    width_px: int = DEFAULT_WIDTH_PX,
-    height_px: int = DEFAULT_HEIGHT_PX,
-) -> Camera:
+def camera_from_params(params: np.ndarray, distortion_terms: int, *,
+                       width_px: int = DEFAULT_WIDTH_PX,
+                       height_px: int = DEFAULT_HEIGHT_PX) -> Camera:
     """The camera of a parameter vector; the distortion center is the principal point."""
     x = np.asarray(params, dtype=float)
     alpha, beta, theta, u0, v0 = (float(v) for v in x[:5])
-    return Camera(
-        alpha=alpha,
-        beta=beta,
-        theta=theta,
-        u0=u0,
-        v0=v0,
-        R_cam_world=matrix_from_rotvec(x[5:8]),
-        t_cam_world_mm=x[8:11],
-        kappa=tuple(x[11 : 11 + distortion_terms]),
-        width_px=int(width_px),
-        height_px=int(height_px),
-    )
+    return Camera(alpha=alpha, beta=beta, theta=theta, u0=u0, v0=v0,
+                  R_cam_world=matrix_from_rotvec(x[5:8]), t_cam_world_mm=x[8:11],
+                  kappa=tuple(x[11:11 + distortion_terms]), width_px=int(width_px),
+                  height_px=int(height_px))
 
 
 # --- The model, one small function per stage ----------------------------------------------------
-
 
 def pinhole(points_cam_mm: np.ndarray) -> np.ndarray:
     """The ideal normalized points n = (x/z, y/z); NaN at or behind the camera (z <= 0)."""
@@ -228,12 +195,11 @@ def to_pixels(m: np.ndarray, alpha: float, beta: float, theta: float, u0: float,
 
 def _split(x: np.ndarray, q: int):
     """(alpha, beta, theta, u0, v0), w, t, kappa of a parameter vector."""
-    return x[:5], x[5:8], x[8:11], x[11 : 11 + q]
+    return x[:5], x[5:8], x[8:11], x[11:11 + q]
 
 
-def model_and_jacobian(
-    params, points_world_mm, distortion_terms: int, *, jacobian: bool = True
-) -> tuple[np.ndarray, np.ndarray | None]:
+def model_and_jacobian(params, points_world_mm, distortion_terms: int, *,
+                       jacobian: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
     """The lecture's model, projection then distortion, and its Jacobian (module docstring).
 
     Parameters
@@ -267,10 +233,8 @@ def model_and_jacobian(
     dm_dn, dm_dkappa = _distortion_jacobian(m, kappa)
     dp_dXc = K2 @ dm_dn @ _pinhole_jacobian(Xc)  # (n, 2, 3)
     dXc_dw = -cross_matrix(RX) @ J_left  # (n, 3, 3)
-    J = np.concatenate(
-        [_intrinsics_jacobian(m, alpha, beta, theta), dp_dXc @ dXc_dw, dp_dXc, K2 @ dm_dkappa],
-        axis=-1,
-    )
+    J = np.concatenate([_intrinsics_jacobian(m, alpha, beta, theta), dp_dXc @ dXc_dw, dp_dXc,
+                        K2 @ dm_dkappa], axis=-1)
     return pixels, J
 
 
@@ -314,28 +278,19 @@ def _intrinsics_jacobian(m: np.ndarray, alpha: float, beta: float, theta: float)
     return J
 
 
-def circle_model_and_jacobian(
-    params,
-    points_world_mm,
-    normals_world,
-    radius_mm: float,
-    distortion_terms: int,
-    *,
-    jacobian: bool = True,
-):
+def circle_model_and_jacobian(params, points_world_mm, normals_world, radius_mm: float,
+                              distortion_terms: int, *, jacobian: bool = True):
     """The model for round dots: the centroid of each projected dot, and its Jacobian.
 
     :func:`model_and_jacobian` at the centers plus :func:`calib.methods.rim.centroid_offsets`
     through the same model at the rims.
     """
-
     def project(P, with_jacobian):
         return model_and_jacobian(params, P, distortion_terms, jacobian=with_jacobian)
 
     pixels, J = project(points_world_mm, jacobian)
-    offsets, J_offsets = rim.centroid_offsets(
-        project, points_world_mm, normals_world, radius_mm, jacobian=jacobian
-    )
+    offsets, J_offsets = rim.centroid_offsets(project, points_world_mm, normals_world, radius_mm,
+                                              jacobian=jacobian)
     return pixels + offsets, (J + J_offsets if jacobian else None)
 
 
@@ -363,7 +318,6 @@ def loss_weights(residuals: np.ndarray, loss: str, loss_scale_px: float) -> np.n
 
 
 # --- The solve, step by step --------------------------------------------------------------------
-
 
 def solve(
     points_world_mm,
@@ -423,50 +377,26 @@ def solve(
     fix = tuple(fix) if not isinstance(fix, str) else tuple(fix.split(","))
     free = free_mask(fix, q)
     loss, loss_scale_px = _check_loss(loss, loss_scale_px)
-    X, uv = check_correspondences(
-        points_world_mm,
-        pixels_px,
-        min_points=MIN_POINTS,
-        method="refine",
-        why="the linear start needs them",
-        labels=labels,
-    )
+    X, uv = check_correspondences(points_world_mm, pixels_px, min_points=MIN_POINTS,
+                                  method="refine", why="the linear start needs them", labels=labels)
     if 2 * len(X) <= free.sum():
-        raise CalibError(
-            f"the refine method needs more than {free.sum()} equations for "
-            f"{free.sum()} free parameters; {len(X)} points give {2 * len(X)}"
-        )
+        raise CalibError(f"the refine method needs more than {free.sum()} equations for "
+                         f"{free.sum()} free parameters; {len(X)} points give {2 * len(X)}")
     model = _model(X, q, circle_radius_mm, normals_world)
     linear = _start(start, X, uv, labels, image_size_px)
     x0 = params_from_camera(linear.estimate.camera, q)
     if not free[parameter_names(q).index("theta")]:
         x0[2] = np.pi / 2  # no skew
-    if not np.all(np.isfinite(model(x0, False)[0])):
-        raise CalibError(
-            f"the {start} start puts points behind the camera or outside the "
-            "distortion model's reach; start from m34 or homogeneous instead",
-            parameter="start",
-        )
-    result = None
-    if fit is not None and loss == "linear" and circle_radius_mm is None:
-        result = fit(X, uv, q, x0, free)  # None where the stand-in cannot
-    if result is None:
-        result = _least_squares(model, x0, free, uv, loss, loss_scale_px)
-    options = {
-        "n_points": len(X),
-        "distortion_terms": q,
-        "fix": list(fix),
-        "start": start,
-        "loss": loss,
-        "loss_scale_px": loss_scale_px,
-        "circle_radius_mm": circle_radius_mm,
-    }
+    if loss != "linear" or circle_radius_mm is not None:
+        fit = None  # the stand-in serves the plain least squares only
+    result = _fit(fit, model, X, uv, q, x0, free, start, loss, loss_scale_px)
+    options = {"n_points": len(X), "distortion_terms": q, "fix": list(fix), "start": start,
+               "loss": loss, "loss_scale_px": loss_scale_px, "circle_radius_mm": circle_radius_mm}
     return _derivation(result, linear, X, uv, labels, image_size_px, free, x0, options)
 
 
-def _derivation(
-    fit: dict, linear: Derivation, X, uv, labels, image_size_px, free, x0, options: dict
-) -> Derivation:
+def _derivation(fit: dict, linear: Derivation, X, uv, labels, image_size_px, free, x0,
+                options: dict) -> Derivation:
     """The steps, the estimate and the warnings of a finished fit."""
     q, start, loss = options["distortion_terms"], options["start"], options["loss"]
     loss_scale_px, n = options["loss_scale_px"], len(X)
@@ -477,57 +407,35 @@ def _derivation(
     check_in_front(camera.to_camera(X)[:, 2], labels)
     steps = _start_steps(start, linear, x0, free, q, n, options["circle_radius_mm"])
     costs = np.array(fit["costs"])
-    steps.append(
-        SHEET.step(
-            "lm",
-            {
-                "iterations": int(len(costs) - 1),
-                "cost_per_iteration": costs,
-                "rms_px_per_iteration": np.sqrt(2.0 * costs / n),
-                "function_evaluations": fit["evaluations"],
-                "converged": fit["converged"],
-            },
-            note=fit.get("note")
-            if loss == "linear"
-            else SHEET["robust"].note.format(loss=loss, loss_scale_px=loss_scale_px),
-        )
-    )
+    steps.append(SHEET.step("lm", {
+        "iterations": int(len(costs) - 1), "cost_per_iteration": costs,
+        "rms_px_per_iteration": np.sqrt(2.0 * costs / n),
+        "function_evaluations": fit["evaluations"], "converged": fit["converged"]},
+        note=fit.get("note") if loss == "linear" else SHEET["robust"].note.format(
+            loss=loss, loss_scale_px=loss_scale_px)))
     weights = np.ones(2 * n)
     if loss != "linear":
         weights = loss_weights(residuals.ravel(), loss, loss_scale_px)
         steps.append(_down_weighted_step(weights, loss, loss_scale_px, labels))
     uncertainty_steps, cov, sigma, free_names = _uncertainty(fit, weights, free, q)
     steps.extend(uncertainty_steps)
-    steps.append(
-        SHEET.step(
-            "rms", {**residual_summary(residuals), "start_rms_px": float(linear.estimate.rms_px)}
-        )
-    )
+    steps.append(SHEET.step("rms", {**residual_summary(residuals),
+                                    "start_rms_px": float(linear.estimate.rms_px)}))
     warnings = _warnings(camera, cov, free_names, fit, start, start_mirrored, rms, q)
-    estimate = Estimate(
-        camera=camera,
-        M=camera.M,
-        reprojected_px=fit["pixels"],
-        residuals_px=residuals,
-        rms_px=rms,
-        sigma=sigma,
-        covariance=cov.covariance,
-        sigma_names=free_names,
-    )
+    estimate = Estimate(camera=camera, M=camera.M, reprojected_px=fit["pixels"],
+                        residuals_px=residuals, rms_px=rms, sigma=sigma,
+                        covariance=cov.covariance, sigma_names=free_names)
     return Derivation("refine", tuple(steps), estimate, tuple(warnings), options)
 
 
 def _check_loss(loss: str, loss_scale_px: float) -> tuple[str, float]:
     if loss not in LOSSES:
-        raise CalibError(
-            f"unknown loss {loss!r}; choose one of {', '.join(LOSSES)}", parameter="loss"
-        )
+        raise CalibError(f"unknown loss {loss!r}; choose one of {', '.join(LOSSES)}",
+                         parameter="loss")
     scale = float(loss_scale_px)
     if not (np.isfinite(scale) and scale > 0):
-        raise CalibError(
-            f"the loss scale must be a positive number of pixels, got {loss_scale_px}",
-            parameter="loss_scale_px",
-        )
+        raise CalibError(f"the loss scale must be a positive number of pixels, got {loss_scale_px}",
+                         parameter="loss_scale_px")
     return loss, scale
 
 
@@ -536,42 +444,30 @@ def _model(X: np.ndarray, q: int, radius_mm: float | None, normals_world):
     dots."""
     if radius_mm is None:
         if normals_world is not None:
-            raise CalibError(
-                "the dots' normals are given without their radius (circle_radius_mm)",
-                parameter="circle_radius_mm",
-            )
+            raise CalibError("the dots' normals are given without their radius (circle_radius_mm)",
+                             parameter="circle_radius_mm")
         return lambda x, jacobian: model_and_jacobian(x, X, q, jacobian=jacobian)
     if not (np.isfinite(radius_mm) and radius_mm > 0):
-        raise CalibError(
-            f"the dots' radius must be a positive number of mm, got {radius_mm}",
-            parameter="circle_radius_mm",
-        )
+        raise CalibError(f"the dots' radius must be a positive number of mm, got {radius_mm}",
+                         parameter="circle_radius_mm")
     if normals_world is None:
-        raise CalibError(
-            "the circle-center correction needs each dot's plate normal (normals_world)",
-            parameter="normals_world",
-        )
+        raise CalibError("the circle-center correction needs each dot's plate normal "
+                         "(normals_world)", parameter="normals_world")
     normals = np.asarray(normals_world, dtype=float)
     if normals.shape != (len(X), 3):
-        raise CalibError(
-            f"normals_world must be one normal (nx, ny, nz) per point: {len(X)} x 3, "
-            f"got {' x '.join(map(str, normals.shape))}",
-            parameter="normals_world",
-        )
-    return lambda x, jacobian: circle_model_and_jacobian(
-        x, X, normals, radius_mm, q, jacobian=jacobian
-    )
+        raise CalibError(f"normals_world must be one normal (nx, ny, nz) per point: {len(X)} x 3, "
+                         f"got {' x '.join(map(str, normals.shape))}", parameter="normals_world")
+    return lambda x, jacobian: circle_model_and_jacobian(x, X, normals, radius_mm, q,
+                                                         jacobian=jacobian)
 
 
 def _start(start: str, X, uv, labels, image_size_px) -> Derivation:
     from . import METHODS  # the registry imports this module
 
     if start not in START_METHODS or start not in METHODS:
-        raise CalibError(
-            f"unknown start {start!r} for refine; choose one of "
-            f"{', '.join(s for s in START_METHODS if s in METHODS)}",
-            parameter="start",
-        )
+        known = ", ".join(s for s in START_METHODS if s in METHODS)
+        raise CalibError(f"unknown start {start!r} for refine; choose one of {known}",
+                         parameter="start")
     return METHODS[start].solve(X, uv, labels=labels, image_size_px=image_size_px)
 
 
@@ -579,30 +475,27 @@ def _start_steps(start, linear: Derivation, x0, free, q, n, circle_radius_mm) ->
     """The start (the linear estimate as a parameter vector) and the model (eq. 17)."""
     names = parameter_names(q)
     kappa_start = KAPPA_START.get(start, KAPPA_START_DEFAULT)
-    steps = [
-        SHEET.step(
-            "start",
-            {
-                "start": start,
-                "start_rms_px": float(linear.estimate.rms_px),
-                **{f"start_{k}": float(v) for k, v in zip(names, x0)},
-            },
-            note=SHEET["start"].note.format(kappa_start=kappa_start),
-            start=start,
-        ),
-        SHEET.step(
-            "17",
-            {
-                "distortion_terms": q,
-                "free": [k for k, f in zip(names, free) if f],
-                "fixed": [k for k, f in zip(names, free) if not f],
-                "n_points": n,
-            },
-        ),
-    ]
+    steps = [SHEET.step("start", {"start": start, "start_rms_px": float(linear.estimate.rms_px),
+                                  **{f"start_{k}": float(v) for k, v in zip(names, x0)}},
+                        note=SHEET["start"].note.format(kappa_start=kappa_start), start=start),
+             SHEET.step("17", {"distortion_terms": q,
+                               "free": [k for k, f in zip(names, free) if f],
+                               "fixed": [k for k, f in zip(names, free) if not f], "n_points": n})]
     if circle_radius_mm is not None:
         steps.append(SHEET.step("circles", {"circle_radius_mm": float(circle_radius_mm)}))
     return steps
+
+
+def _fit(fit, model, X, uv, q, x0, free, start, loss, loss_scale_px) -> dict:
+    """The stand-in ``fit`` where it is given and can, else least squares from x0."""
+    result = None if fit is None else fit(X, uv, q, x0, free)
+    if result is not None:
+        return result
+    if not np.all(np.isfinite(model(x0, False)[0])):
+        raise CalibError(f"the {start} start puts points behind the camera or outside the "
+                         "distortion model's reach; start from m34 or homogeneous instead",
+                         parameter="start")
+    return _least_squares(model, x0, free, uv, loss, loss_scale_px)
 
 
 def _least_squares(model, x0, free, uv, loss, loss_scale_px) -> dict:
@@ -613,7 +506,6 @@ def _least_squares(model, x0, free, uv, loss, loss_scale_px) -> dict:
     iterate (``costs``: least_squares
     evaluates the Jacobian at exactly those points), ``evaluations`` and ``converged``.
     """
-
     def full(xf):
         x = x0.copy()
         x[free] = xf
@@ -631,37 +523,21 @@ def _least_squares(model, x0, free, uv, loss, loss_scale_px) -> dict:
             iterates.append((xf.copy(), 0.5 * float(np.sum((pixels - uv) ** 2)), J))
         return J
 
-    result = least_squares(
-        residuals,
-        x0[free],
-        jac=jacobian,
-        method="lm" if loss == "linear" else "trf",
-        loss=loss,
-        f_scale=loss_scale_px,
-        x_scale="jac",
-        ftol=_TOL,
-        xtol=_TOL,
-        gtol=_TOL,
-        max_nfev=_MAX_NFEV,
-    )
+    result = least_squares(residuals, x0[free], jac=jacobian,
+                           method="lm" if loss == "linear" else "trf", loss=loss,
+                           f_scale=loss_scale_px, x_scale="jac", ftol=_TOL, xtol=_TOL, gtol=_TOL,
+                           max_nfev=_MAX_NFEV)
     if not np.array_equal(iterates[-1][0], result.x):
         jacobian(result.x)
     J = np.zeros((uv.size, len(x0)))
     J[:, free] = iterates[-1][2]
-    return {
-        "x": full(result.x),
-        "pixels": uv + result.fun.reshape(uv.shape),
-        "J": J,
-        "residuals": result.fun,
-        "costs": [cost for _, cost, _ in iterates],
-        "evaluations": int(result.nfev),
-        "converged": bool(result.status > 0),
-    }
+    return {"x": full(result.x), "pixels": uv + result.fun.reshape(uv.shape), "J": J,
+            "residuals": result.fun, "costs": [cost for _, cost, _ in iterates],
+            "evaluations": int(result.nfev), "converged": bool(result.status > 0)}
 
 
-def _check_right_handed(
-    camera: Camera, start: str, linear: Derivation, start_mirrored: bool, rms: float
-):
+def _check_right_handed(camera: Camera, start: str, linear: Derivation, start_mirrored: bool,
+                        rms: float):
     """A mirrored pairing is never a result (module docstring).
 
     Its fit ends at alpha or beta <= 0, or, from a mirrored start, at a right-handed camera
@@ -672,19 +548,12 @@ def _check_right_handed(
         return
     # A mirrored start is the symptom of a mirrored pairing, or of a start bent by outliers (a
     # swapped pair far apart can do it).
-    bent = (
-        f" - or outliers bent the {start} start (its RMS is {linear.estimate.rms_px:.3g} px: "
-        "check the points the linear method reprojects worst)"
-        if start_mirrored
-        else ""
-    )
-    ends = (
-        f"the fit ends at alpha = {camera.alpha:.6g}, beta = {camera.beta:.6g} px (a "
-        "right-handed camera fits a mirrored pairing only with a focal length negated)"
-        if not worse
-        else f"the right-handed camera it finds reprojects to RMS {rms:.3g} px, "
-        f"worse than the mirrored start's {linear.estimate.rms_px:.3g} px"
-    )
+    bent = (f" - or outliers bent the {start} start (its RMS is {linear.estimate.rms_px:.3g} px: "
+            "check the points the linear method reprojects worst)" if start_mirrored else "")
+    ends = (f"the fit ends at alpha = {camera.alpha:.6g}, beta = {camera.beta:.6g} px (a "
+            "right-handed camera fits a mirrored pairing only with a focal length negated)"
+            if not worse else f"the right-handed camera it finds reprojects to RMS {rms:.3g} px, "
+            f"worse than the mirrored start's {linear.estimate.rms_px:.3g} px")
     raise CalibError(f"refine: {MIRRORED_PAIRING}{bent}; {ends}, so refine stops here")
 
 
@@ -696,17 +565,11 @@ def _down_weighted_step(weights, loss, loss_scale_px, labels):
     down = down[np.argsort(per_point[down], kind="stable")]
     n = len(per_point)
     point_names = list(labels) if labels is not None else [f"point {i + 1}" for i in range(n)]
-    return SHEET.step(
-        "down_weighted",
-        {
-            "loss": loss,
-            "loss_scale_px": loss_scale_px,
-            "n_down_weighted": int(len(down)),
-            "down_weighted_indices": [int(i) for i in down],
-            "down_weighted_labels": [str(point_names[i]) for i in down],
-            "down_weighted_weights": [float(per_point[i]) for i in down],
-        },
-    )
+    return SHEET.step("down_weighted", {
+        "loss": loss, "loss_scale_px": loss_scale_px, "n_down_weighted": int(len(down)),
+        "down_weighted_indices": [int(i) for i in down],
+        "down_weighted_labels": [str(point_names[i]) for i in down],
+        "down_weighted_weights": [float(per_point[i]) for i in down]})
 
 
 def _uncertainty(fit: dict, weights, free, q):
@@ -721,15 +584,10 @@ def _uncertainty(fit: dict, weights, free, q):
     # Standard deviations: sigma_j = sqrt(Sigma_jj).
     sigma = standard_deviations(cov.covariance, free_names)
     x = fit["x"]
-    steps = [
-        SHEET.step(
-            "covariance",
-            {"sigma_px": cov.sigma_px, "dof": cov.dof, "rank": cov.rank, "n_free": len(free_names)},
-        ),
-        SHEET.step(
-            "sigma", {"estimate": {k: float(x[names.index(k)]) for k in free_names}, "sigma": sigma}
-        ),
-    ]
+    steps = [SHEET.step("covariance", {"sigma_px": cov.sigma_px, "dof": cov.dof, "rank": cov.rank,
+                                       "n_free": len(free_names)}),
+             SHEET.step("sigma", {"estimate": {k: float(x[names.index(k)]) for k in free_names},
+                                  "sigma": sigma})]
     return steps, cov, sigma, free_names
 
 
@@ -737,26 +595,20 @@ def _warnings(camera, cov, free_names, fit, start, start_mirrored, rms, q) -> li
     """What the student should know about this fit, in words."""
     warnings = []
     if start_mirrored:
-        warnings.append(
-            f"the {start} start was mirrored (det R = -1), yet refine found a "
-            f"right-handed camera (alpha, beta > 0) fitting to RMS {rms:.3g} px: "
-            "outliers bent the start; see the points with the largest residuals"
-        )
+        warnings.append(f"the {start} start was mirrored (det R = -1), yet refine found a "
+                        f"right-handed camera (alpha, beta > 0) fitting to RMS {rms:.3g} px: "
+                        "outliers bent the start; see the points with the largest residuals")
     if not fit["converged"]:
-        warnings.append(
-            f"Levenberg-Marquardt stopped before converging ({fit['evaluations']} evaluations)"
-        )
+        warnings.append(f"Levenberg-Marquardt stopped before converging "
+                        f"({fit['evaluations']} evaluations)")
     if cov.rank < len(free_names):
-        warnings.append(
-            f"the Jacobian has rank {cov.rank} < {len(free_names)} free parameters: "
-            "some combination is not determined by the data (fix some parameters)"
-        )
+        warnings.append(f"the Jacobian has rank {cov.rank} < {len(free_names)} free parameters: "
+                        "some combination is not determined by the data (fix some parameters)")
     if q and any(camera.kappa):
         corner = camera.corner_radius()
         r_ok = max_invertible_radius(camera.kappa, corner * 2.0)
         if r_ok < corner:
-            warnings.append(
-                f"the refined kappa makes the distortion non-invertible beyond "
-                f"normalized radius {r_ok:.3f}, inside the image (corner at {corner:.3f})"
-            )
+            warnings.append(f"the refined kappa makes the distortion non-invertible beyond "
+                            f"normalized radius {r_ok:.3f}, inside the image (corner at "
+                            f"{corner:.3f})")
     return warnings

@@ -17,13 +17,8 @@ import numpy as np
 
 from ..errors import CalibError
 
-__all__ = [
-    "plate_basis",
-    "boundary_points_world",
-    "boundary_centroid",
-    "centroid_offsets",
-    "DEFAULT_BOUNDARY_POINTS",
-]
+__all__ = ["plate_basis", "boundary_points_world", "boundary_centroid", "centroid_offsets",
+           "DEFAULT_BOUNDARY_POINTS"]
 
 # K rim points per dot: the rim integrals converge spectrally; K = 32 is exact to ~1e-9 px
 # for 5 mm dots seen from 0.3-1 m (the quadrature's own floor), where a polygon's shoelace
@@ -51,10 +46,9 @@ def plate_basis(normals_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n = np.atleast_2d(np.asarray(normals_world, dtype=float))
     length = np.linalg.norm(n, axis=1)
     if not np.all(np.isfinite(length)) or np.any(length <= 0):
-        raise CalibError(
-            "every dot needs its plate's normal (a zero or non-finite normal has no disk)",
-            parameter="normals",
-        )
+        raise CalibError("every dot needs its plate's normal (a zero or non-finite normal has no "
+                         "disk)",
+                         parameter="normals")
     n = n / length[:, None]
     # Cross with the world axis least aligned with n: never parallel to it.
     helper = np.eye(3)[np.argmin(np.abs(n), axis=1)]
@@ -63,9 +57,8 @@ def plate_basis(normals_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return a, np.cross(n, a)
 
 
-def boundary_points_world(
-    centers_world_mm, normals_world, radius_mm: float, n_points: int
-) -> np.ndarray:
+def boundary_points_world(centers_world_mm, normals_world, radius_mm: float,
+                          n_points: int) -> np.ndarray:
     """K points at equal angles on each dot's rim: ``C + r (cos phi_k a + sin phi_k b)``.
 
     Returns
@@ -75,9 +68,8 @@ def boundary_points_world(
     C = np.atleast_2d(np.asarray(centers_world_mm, dtype=float))
     a, b = plate_basis(normals_world)
     phi = 2.0 * np.pi * np.arange(n_points) / n_points
-    return C[:, None, :] + radius_mm * (
-        np.cos(phi)[None, :, None] * a[:, None, :] + np.sin(phi)[None, :, None] * b[:, None, :]
-    )
+    return (C[:, None, :] + radius_mm * (np.cos(phi)[None, :, None] * a[:, None, :]
+                                         + np.sin(phi)[None, :, None] * b[:, None, :]))
 
 
 def _d_dphi(f: np.ndarray) -> np.ndarray:
@@ -131,9 +123,8 @@ def boundary_centroid(vertices: np.ndarray, *, gradient: bool = False):
     h = 2.0 * np.pi / P.shape[-2]
     Dx, Dy = _d_dphi(x), _d_dphi(y)
     A = 0.5 * h * np.sum(x * Dy - y * Dx, axis=-1)
-    M = np.stack(
-        [0.5 * h * np.sum(x * x * Dy, axis=-1), -0.5 * h * np.sum(y * y * Dx, axis=-1)], axis=-1
-    )
+    M = np.stack([0.5 * h * np.sum(x * x * Dy, axis=-1), -0.5 * h * np.sum(y * y * Dx, axis=-1)],
+                 axis=-1)
     centroid = M / A[..., None]
     if not gradient:
         return centroid, None
@@ -145,15 +136,9 @@ def boundary_centroid(vertices: np.ndarray, *, gradient: bool = False):
     return centroid, G
 
 
-def centroid_offsets(
-    project,
-    centers_world_mm,
-    normals_world,
-    radius_mm: float,
-    *,
-    n_boundary: int = DEFAULT_BOUNDARY_POINTS,
-    jacobian: bool = True,
-) -> tuple[np.ndarray, np.ndarray | None]:
+def centroid_offsets(project, centers_world_mm, normals_world, radius_mm: float, *,
+                     n_boundary: int = DEFAULT_BOUNDARY_POINTS,
+                     jacobian: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
     """Centroid of each projected dot minus the projection of its center, with its Jacobian.
 
     The correction of a point model for round dots: a detector measures

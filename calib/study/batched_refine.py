@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..derivation import Derivation
-from ..distortion import distort
+from ..distortion import observed_radius
 from ..errors import CalibError
 from ..methods import solve as solve_by_name
 from ..parameters import MAX_KAPPA_TERMS
@@ -30,17 +30,24 @@ _P_FROM_2 = np.arange(2, MAX_KAPPA_TERMS + 1)  # the p of p kappa_p d^(2(p-1)) i
 def _distort_normalized(n_ideal: np.ndarray, kappa: np.ndarray) -> np.ndarray:
     """m with m lambda(|m|^2) = n per trial (eq. 17 in normalized coordinates).
 
-    :func:`calib.distortion.distort` about the origin, trial by trial (kappa
-    differs); NaN for a trial whose kappa cannot produce its points, as in
+    Each point's ray n scaled by r / |n|, r the observed radius of |n|
+    (:func:`calib.distortion.observed_radius`), trial by trial (kappa differs); NaN for a
+    trial whose kappa cannot produce its points, as in
     :func:`calib.methods.refine.distort_normalized`.
     """
     out = np.array(n_ideal, dtype=float)
+    radii = np.sqrt(np.einsum("tij,tij->ti", n_ideal, n_ideal))
     for k, kappa_k in enumerate(kappa.tolist()):
-        if any(kappa_k):
-            try:
-                out[k] = distort(n_ideal[k], (0.0, 0.0), kappa_k, 1.0, 1.0, np.pi / 2)
-            except CalibError:
-                out[k] = np.nan
+        if not any(kappa_k):
+            continue
+        try:
+            r = observed_radius(radii[k], kappa_k)
+        except CalibError:
+            out[k] = np.nan
+            continue
+        # A point at the center (|n| = 0) stays there.
+        scale = np.divide(r, radii[k], out=np.ones_like(r), where=radii[k] > 0)
+        out[k] *= scale[:, None]
     return out
 
 
@@ -357,13 +364,14 @@ def fit(points_world_mm, pixels_px, distortion_terms: int, x0, free) -> dict | N
     """refine's least squares for one image by :func:`refine_batch` (T = 1).
 
     The stand-in :func:`calib.methods.refine.solve` takes as ``fit``; None where it
-    cannot (a singular step), else its entries: ``x``, ``pixels`` (n, 2), ``J`` (2n, p),
-    ``residuals`` (2n,), ``costs``, ``evaluations``, ``converged``, the step's ``note``.
+    cannot (a singular step, a start beyond the model's reach), else its entries: ``x``,
+    ``pixels`` (n, 2), ``J`` (2n, p), ``residuals`` (2n,), ``costs``, ``evaluations``,
+    ``converged``, the step's ``note``.
     """
     uv = np.asarray(pixels_px, dtype=float)
     info: dict = {}
     try:
-        x, _ = refine_batch(
+        x, ok = refine_batch(
             np.asarray(x0, dtype=float)[None],
             points_world_mm,
             uv[None],
@@ -373,6 +381,8 @@ def fit(points_world_mm, pixels_px, distortion_terms: int, x0, free) -> dict | N
             info=info,
         )
     except np.linalg.LinAlgError:  # a singular step (J^T J + mu I, mu tiny): least squares decides
+        return None
+    if not ok[0]:  # the start is beyond the model's reach: refine.solve says so
         return None
     pixels = info["pixels"][0]
     return {
