@@ -69,25 +69,29 @@ def rotvec_from_matrix(R: np.ndarray) -> np.ndarray:
 def _cross_matrix_and_coefficients(rotvec):
     """[w]_x and sin a / a, (1 - cos a) / a^2, (a - sin a) / a^3 (a = |w|), shaped (..., 1, 1).
 
-    Near a = 0 the coefficients' series; 1 - cos a = 2 sin^2(a/2) has no cancellation.
+    Near a = 0 the coefficients' series (only where needed: refine's model asks at every
+    evaluation); 1 - cos a = 2 sin^2(a/2) has no cancellation.
     """
     w = np.asarray(rotvec, dtype=float)
-    a = np.linalg.norm(w, axis=-1)
+    a = np.sqrt(np.sum(w * w, axis=-1))
     small = a < _SMALL_ANGLE
-    b = np.where(small, 1.0, a)  # a where the closed forms are used
-    c0 = np.where(small, 1.0 - a**2 / 6.0 + a**4 / 120.0, np.sin(b) / b)
-    c1 = np.where(small, 0.5 - a**2 / 24.0 + a**4 / 720.0, 2.0 * np.sin(b / 2) ** 2 / b**2)
-    c2 = np.where(small, 1.0 / 6.0 - a**2 / 120.0 + a**4 / 5040.0, (b - np.sin(b)) / b**3)
-    return cross_matrix(w), tuple(c[..., None, None] for c in (c0, c1, c2))
+    b = np.where(small, 1.0, a) if small.any() else a  # a where the closed forms are used
+    sin_b = np.sin(b)
+    c0, c1, c2 = sin_b / b, 2.0 * np.sin(b / 2) ** 2 / b**2, (b - sin_b) / b**3
+    if small.any():
+        c0 = np.where(small, 1.0 - a**2 / 6.0 + a**4 / 120.0, c0)
+        c1 = np.where(small, 0.5 - a**2 / 24.0 + a**4 / 720.0, c1)
+        c2 = np.where(small, 1.0 / 6.0 - a**2 / 120.0 + a**4 / 5040.0, c2)
+    return cross_matrix(w), tuple(np.asarray(c)[..., None, None] for c in (c0, c1, c2))
 
 
 def cross_matrix(v: np.ndarray) -> np.ndarray:
     """[v]_x, the matrix with [v]_x a = v x a, for a (3,) vector or a stack (..., 3)."""
     v = np.asarray(v, dtype=float)
-    zero = np.zeros(v.shape[:-1])
-    x, y, z = v[..., 0], v[..., 1], v[..., 2]
-    rows = [zero, -z, y, z, zero, -x, -y, x, zero]
-    return np.stack(rows, axis=-1).reshape(v.shape + (3,))
+    W = np.zeros(v.shape + (3,))
+    W[..., 0, 1], W[..., 0, 2], W[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    W[..., 1, 0], W[..., 2, 0], W[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    return W
 
 
 def left_jacobian(rotvec: np.ndarray) -> np.ndarray:
