@@ -21,7 +21,8 @@ Every refusal names the line and says what was expected.
 >>> pf = parse_points("x;y;z;u;v\\n0;0;0;384,5;288\\n")
 >>> pf.pixels_px.tolist()
 [[384.5, 288.0]]
->>> parse_points("X Y Z u1 v1 u2 v2\\n1 2 3 4 5 6 7\\n", columns=("X", "Y", "Z", "u2", "v2")).pixels_px.tolist()
+>>> stereo = "X Y Z u1 v1 u2 v2\\n1 2 3 4 5 6 7\\n"
+>>> parse_points(stereo, columns=("X", "Y", "Z", "u2", "v2")).pixels_px.tolist()
 [[6.0, 7.0]]
 """
 
@@ -38,8 +39,18 @@ from .errors import CalibError
 from .textfile import read_text_file
 from .validate import MAX_ABS_COORD
 
-__all__ = ["PointsFile", "parse_points", "read_points", "read_normals", "format_points",
-           "image_size_for", "outside_image", "DELIMITERS", "COLUMNS", "DEFAULT_IMAGE_SIZE_PX"]
+__all__ = [
+    "PointsFile",
+    "parse_points",
+    "read_points",
+    "read_normals",
+    "format_points",
+    "image_size_for",
+    "outside_image",
+    "DELIMITERS",
+    "COLUMNS",
+    "DEFAULT_IMAGE_SIZE_PX",
+]
 
 COLUMNS = ("X", "Y", "Z", "u", "v")
 # Name -> the separator it stands for; "auto" detects one from the first data line.
@@ -49,12 +60,18 @@ _WHITE_OR_COMMA = re.compile(r"[,\s]+")
 # the strict form keeps a typo from being read as another number. Possessive quantifiers (++, *+)
 # never give back what they took: linear in a field's length (``\d+\.?\d*`` was quadratic on a
 # long run of digits ending in a letter, a 2 MB upload's worth of work for hours).
-_NUMBER = re.compile(r"[+-]?+(?:\d++(?:\.\d*+)?+|\.\d++)(?:[eE][+-]?+\d++)?+"
-                     r"|[+-]?+(?:nan|inf|infinity)", re.IGNORECASE)
+_NUMBER = re.compile(
+    r"[+-]?+(?:\d++(?:\.\d*+)?+|\.\d++)(?:[eE][+-]?+\d++)?+"
+    r"|[+-]?+(?:nan|inf|infinity)",
+    re.IGNORECASE,
+)
 # '# image size: W x H' (also 'image_size = W, H'); only a comment's first characters are searched.
-_IMAGE_SIZE = re.compile(r"image[ _-]?size\s?[:=]?\s?(\d{1,6})\s?[x\u00d7,]?\s?(\d{1,6})", re.IGNORECASE)
+_IMAGE_SIZE = re.compile(
+    r"image[ _-]?size\s?[:=]?\s?(\d{1,6})\s?[x\u00d7,]?\s?(\d{1,6})", re.IGNORECASE
+)
 _IMAGE_SIZE_SEARCHED = 120
-# The lecture's example camera (Figure 1.17): the size taken where a file says none and its points fit.
+# The lecture's example camera (Figure 1.17): the size taken where a file says none and its
+# points fit.
 DEFAULT_IMAGE_SIZE_PX = (768, 576)
 _HEADER_NAME = re.compile(r"^([a-z]+\d*)(?:[_ ]?\(?(?:mm|px|pixels?|m)\)?)?$", re.IGNORECASE)
 
@@ -116,7 +133,11 @@ def _header(fields: list[str]) -> list[str] | None:
             return None
         names.append(m.group(1).lower())
     has = set(names)
-    if {"x", "y", "z"} <= has and any(n.startswith("u") for n in has) and any(n.startswith("v") for n in has):
+    if (
+        {"x", "y", "z"} <= has
+        and any(n.startswith("u") for n in has)
+        and any(n.startswith("v") for n in has)
+    ):
         return names
     return None
 
@@ -127,31 +148,47 @@ def _pick(columns, header: list[str] | None, width: int, where: str) -> list[int
         if header is not None and {"x", "y", "z", "u", "v"} <= set(header):
             return [header.index(c) for c in ("x", "y", "z", "u", "v")]
         if width != 5:
-            hint = (" (with more columns, name them in a header line X Y Z u v, or pick five: the "
-                    "command line's --columns)" if width > 5 else "")
+            hint = (
+                " (with more columns, name them in a header line X Y Z u v, or pick five: the "
+                "command line's --columns)"
+                if width > 5
+                else ""
+            )
             raise CalibError(f"{where}: expected 5 numbers X Y Z u v, got {width}{hint}")
         return list(range(5))
     columns = list(columns)
     if len(columns) != 5:
-        raise CalibError(f"columns must name five columns (X Y Z u v), got {len(columns)}", parameter="columns")
+        raise CalibError(
+            f"columns must name five columns (X Y Z u v), got {len(columns)}", parameter="columns"
+        )
     out = []
     for c in columns:
         if isinstance(c, str) and not c.strip().isdigit():
             if header is None or c.strip().lower() not in header:
                 known = ", ".join(header) if header else "none: the file has no header"
-                raise CalibError(f"no column named {c!r} (the header's names: {known})", parameter="columns")
+                raise CalibError(
+                    f"no column named {c!r} (the header's names: {known})", parameter="columns"
+                )
             out.append(header.index(c.strip().lower()))
         else:
             k = int(c)
             if not 1 <= k <= width:
-                raise CalibError(f"column {k} does not exist: the lines have {width} (columns count from 1)",
-                                 parameter="columns")
+                raise CalibError(
+                    f"column {k} does not exist: the lines have {width} (columns count from 1)",
+                    parameter="columns",
+                )
             out.append(k - 1)
     return out
 
 
-def parse_points(text: str, source: str = "input", max_points: int | None = None, *,
-                 delimiter: str = "auto", columns: Sequence[int | str] | None = None) -> PointsFile:
+def parse_points(
+    text: str,
+    source: str = "input",
+    max_points: int | None = None,
+    *,
+    delimiter: str = "auto",
+    columns: Sequence[int | str] | None = None,
+) -> PointsFile:
     """Parse ``X Y Z u v`` lines (see the module's docstring for the forms accepted).
 
     Parameters
@@ -172,8 +209,10 @@ def parse_points(text: str, source: str = "input", max_points: int | None = None
         empty file, or more than ``max_points`` points.
     """
     if delimiter not in DELIMITERS:
-        raise CalibError(f"delimiter must be one of {', '.join(DELIMITERS)}, got {delimiter!r}",
-                         parameter="delimiter")
+        raise CalibError(
+            f"delimiter must be one of {', '.join(DELIMITERS)}, got {delimiter!r}",
+            parameter="delimiter",
+        )
     sep = DELIMITERS[delimiter]
     text = text.removeprefix("\ufeff")
     rows, lines = [], []
@@ -187,8 +226,10 @@ def parse_points(text: str, source: str = "input", max_points: int | None = None
         if stated is not None and image_size is None:
             image_size = (int(stated.group(1)), int(stated.group(2)))
             if min(image_size) < 1:
-                raise CalibError(f"{source} line {number}: the image size must be two positive pixel "
-                                 f"counts W x H, got {image_size[0]} x {image_size[1]}")
+                raise CalibError(
+                    f"{source} line {number}: the image size must be two positive pixel "
+                    f"counts W x H, got {image_size[0]} x {image_size[1]}"
+                )
         if not body and picked is None and header is None and comment.strip():
             header = _header(_split(comment.strip(), _detect(comment)))  # '# X_mm,Y_mm,...'
             continue
@@ -207,43 +248,65 @@ def parse_points(text: str, source: str = "input", max_points: int | None = None
             picked = _pick(columns, header, len(fields), where)
         width = len(header) if header is not None else 5
         if columns is None and len(fields) != width:
-            hint = " (semicolons here, but the first data line set another separator)" if ";" in body else ""
+            hint = (
+                " (semicolons here, but the first data line set another separator)"
+                if ";" in body
+                else ""
+            )
             names = "X Y Z u v" if width == 5 else "the header's " + " ".join(header)
-            raise CalibError(f"{where}: expected {width} numbers {names}, got {len(fields)}: "
-                             f"{body[:60]!r}{hint}")
+            raise CalibError(
+                f"{where}: expected {width} numbers {names}, got {len(fields)}: {body[:60]!r}{hint}"
+            )
         if len(fields) <= max(picked):
-            raise CalibError(f"{where}: expected at least {max(picked) + 1} values (the columns picked for "
-                             f"X Y Z u v), got {len(fields)}: {body[:60]!r}")
+            raise CalibError(
+                f"{where}: expected at least {max(picked) + 1} values (the columns picked for "
+                f"X Y Z u v), got {len(fields)}: {body[:60]!r}"
+            )
         bad = next((f for f, v in zip(fields, values) if v is None), None)
         if bad is not None:
-            hint = (" (the values look separated by semicolons: give the delimiter)" if ";" in bad else "")
+            hint = (
+                " (the values look separated by semicolons: give the delimiter)"
+                if ";" in bad
+                else ""
+            )
             raise CalibError(f"{where}: {bad[:30]!r} is not a number{hint}")
         row = [values[k] for k in picked]
         if not np.all(np.isfinite(row)):
             raise CalibError(f"{where}: non-finite value (NaN or infinity)")
         if max(abs(x) for x in row) > MAX_ABS_COORD:
-            raise CalibError(f"{where}: a coordinate beyond {MAX_ABS_COORD:g} (mm or px): no rig or image "
-                             "is that large")
+            raise CalibError(
+                f"{where}: a coordinate beyond {MAX_ABS_COORD:g} (mm or px): no rig or image "
+                "is that large"
+            )
         rows.append(row)
         lines.append(number)
         if max_points is not None and len(rows) > max_points:
-            raise CalibError(f"{source}: more than {max_points} points; the limit keeps the lab responsive")
+            raise CalibError(
+                f"{source}: more than {max_points} points; the limit keeps the lab responsive"
+            )
     if not rows:
         raise CalibError(f"{source}: no points found (expected lines 'X Y Z u v')")
     data = np.array(rows)
     return PointsFile(data[:, :3], data[:, 3:], tuple(lines), source, image_size)
 
 
-def read_points(path: str | Path, max_points: int | None = None, *, delimiter: str = "auto",
-                columns: Sequence[int | str] | None = None) -> PointsFile:
+def read_points(
+    path: str | Path,
+    max_points: int | None = None,
+    *,
+    delimiter: str = "auto",
+    columns: Sequence[int | str] | None = None,
+) -> PointsFile:
     """Read a points file (see :func:`parse_points`)."""
     text = read_text_file(path, "points")
-    return parse_points(text, source=Path(path).name, max_points=max_points, delimiter=delimiter,
-                        columns=columns)
+    return parse_points(
+        text, source=Path(path).name, max_points=max_points, delimiter=delimiter, columns=columns
+    )
 
 
 def read_normals(path: str | Path, n_points: int) -> np.ndarray:
-    """One plate normal 'nx ny nz' a line (the points file's separators and comments; a header is skipped).
+    """One plate normal 'nx ny nz' a line (the points file's separators and comments; a header
+    is skipped).
 
     Raises
     ------
@@ -252,7 +315,9 @@ def read_normals(path: str | Path, n_points: int) -> np.ndarray:
     """
     rows = []
     name = str(path)
-    for number, line in enumerate(read_text_file(path, "normals").removeprefix("\ufeff").splitlines(), start=1):
+    for number, line in enumerate(
+        read_text_file(path, "normals").removeprefix("\ufeff").splitlines(), start=1
+    ):
         body = line.split("#", 1)[0].strip()
         if not body:
             continue
@@ -260,19 +325,27 @@ def read_normals(path: str | Path, n_points: int) -> np.ndarray:
         if not rows and all(v is None for v in values):
             continue  # a header naming the columns
         if len(values) != 3 or any(v is None for v in values):
-            raise CalibError(f"{name} line {number}: expected 3 numbers nx ny nz, got {body[:60]!r}",
-                             parameter="normals_world")
+            raise CalibError(
+                f"{name} line {number}: expected 3 numbers nx ny nz, got {body[:60]!r}",
+                parameter="normals_world",
+            )
         if not (np.all(np.isfinite(values)) and np.linalg.norm(values) > 0):
-            raise CalibError(f"{name} line {number}: a normal must be finite and not zero", parameter="normals_world")
+            raise CalibError(
+                f"{name} line {number}: a normal must be finite and not zero",
+                parameter="normals_world",
+            )
         rows.append(values)
     if len(rows) != n_points:
-        raise CalibError(f"{name}: {len(rows)} normals for {n_points} points (one a line, in the points' order)",
-                         parameter="normals_world")
+        raise CalibError(
+            f"{name}: {len(rows)} normals for {n_points} points (one a line, in the points' order)",
+            parameter="normals_world",
+        )
     return np.array(rows, dtype=float)
 
 
-def image_size_for(pixels_px: np.ndarray,
-                   stated: tuple[int, int] | None = None) -> tuple[tuple[int, int], str]:
+def image_size_for(
+    pixels_px: np.ndarray, stated: tuple[int, int] | None = None
+) -> tuple[tuple[int, int], str]:
     """The image size (W, H) in pixels for data that may not say it, and where it came from.
 
     ``stated`` (the file's comment, or the user's) wins; otherwise the lecture's
@@ -292,7 +365,9 @@ def image_size_for(pixels_px: np.ndarray,
     uv = np.asarray(pixels_px, dtype=float)
     w, h = DEFAULT_IMAGE_SIZE_PX
     finite = uv[np.all(np.isfinite(uv), axis=1)]
-    if finite.size == 0 or (finite.min() >= 0 and finite[:, 0].max() < w and finite[:, 1].max() < h):
+    if finite.size == 0 or (
+        finite.min() >= 0 and finite[:, 0].max() < w and finite[:, 1].max() < h
+    ):
         return DEFAULT_IMAGE_SIZE_PX, "default"
     extent = np.maximum(np.floor(finite.max(axis=0)) + 1, 1)  # the last pixel column and row
     return (int(-(-extent[0] // 8) * 8), int(-(-extent[1] // 8) * 8)), "extent"
@@ -305,10 +380,15 @@ def outside_image(pixels_px: np.ndarray, image_size_px: tuple[int, int]) -> np.n
     return ~((uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h))
 
 
-def format_points(points_world_mm: np.ndarray, pixels_px: np.ndarray,
-                  image_size_px: tuple[int, int] | None = None) -> str:
-    """The inverse of :func:`parse_points`: a header, one line a point (and the image size if given)."""
-    lines = [] if image_size_px is None else [f"# image size: {image_size_px[0]} x {image_size_px[1]}"]
+def format_points(
+    points_world_mm: np.ndarray, pixels_px: np.ndarray, image_size_px: tuple[int, int] | None = None
+) -> str:
+    """The inverse of :func:`parse_points`: a header, a line a point, the image size if given."""
+    lines = (
+        [] if image_size_px is None else [f"# image size: {image_size_px[0]} x {image_size_px[1]}"]
+    )
     lines += ["# X_mm Y_mm Z_mm u_px v_px"]
-    lines += [" ".join(f"{x:.9g}" for x in row) for row in np.column_stack([points_world_mm, pixels_px])]
+    lines += [
+        " ".join(f"{x:.9g}" for x in row) for row in np.column_stack([points_world_mm, pixels_px])
+    ]
     return "\n".join(lines) + "\n"

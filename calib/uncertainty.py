@@ -12,7 +12,7 @@ sigma known and J taken at the true parameters, sigma^2 (J^T J)^-1 is the
 Cramer-Rao bound: no unbiased estimator has a smaller covariance.
 
 Every function accepts stacked inputs (a leading trials axis), so that the
-Monte Carlo experiment (:mod:`calib.experiment`) uses the same code as a solve.
+Monte Carlo study (:mod:`calib.study`) uses the same code as a solve.
 """
 
 from __future__ import annotations
@@ -21,8 +21,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Covariance", "inverse_normal_matrix", "covariance_from_jacobian", "predicted_covariance",
-           "standard_deviations", "RANK_RTOL"]
+__all__ = [
+    "Covariance",
+    "inverse_normal_matrix",
+    "covariance_from_jacobian",
+    "predicted_covariance",
+    "standard_deviations",
+    "RANK_RTOL",
+]
 
 # A singular value of the column-normalised Jacobian below this fraction of the
 # largest one counts as zero: that combination of parameters is not determined.

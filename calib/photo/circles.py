@@ -23,9 +23,9 @@ Two ways to compute c, kept apart so that each checks the other:
 * :func:`centroid_offsets`: Green's theorem on the rim. K rim points at equal
   angles are projected by :mod:`calib.methods.refine`'s model, and the area
   and first moments are rim integrals (:func:`boundary_centroid`, spectrally
-  accurate: K = 32 gives ~1e-9 px), vectorised over dots and over stacked
-  parameter vectors, with the Jacobian by the chain rule through refine's
-  analytic one, so that it can sit inside least squares.
+  accurate: K = 32 gives ~1e-9 px), vectorised over dots, with the Jacobian
+  by the chain rule through refine's analytic one, so that it can sit inside
+  least squares.
 
 Examples
 --------
@@ -37,7 +37,7 @@ Examples
 ...              t_cam_world_mm=np.array([0., 0., 500.]), kappa=(-0.3,))
 >>> C, n = np.array([[100., 60., 0.]]), np.array([[0.3, 0., -1.]])
 >>> exact = exact_centroid_px(cam, C, n, 5.0) - cam.project(C)[0]
->>> poly, _ = centroid_offsets(params_from_camera(cam, 1)[None], C, n, 5.0, 1)
+>>> poly, _ = centroid_offsets(params_from_camera(cam, 1), C, n, 5.0, 1)
 >>> bool(np.abs(poly[0] - exact).max() < 1e-5)
 True
 """
@@ -48,19 +48,37 @@ import numpy as np
 
 from ..camera import Camera
 from ..errors import CalibError
-from ..methods.rim import (DEFAULT_BOUNDARY_POINTS, boundary_centroid, boundary_points_world,  # noqa: F401
-                          centroid_offsets, plate_basis)
+from ..methods import refine, rim
+from ..methods.rim import (
+    DEFAULT_BOUNDARY_POINTS,
+    boundary_centroid,  # noqa: F401
+    boundary_points_world,
+    plate_basis,
+)
 
-__all__ = ["plate_basis", "boundary_points_world", "exact_centroid_px", "boundary_centroid",
-           "centroid_offsets", "DEFAULT_BOUNDARY_POINTS"]
+__all__ = [
+    "plate_basis",
+    "boundary_points_world",
+    "exact_centroid_px",
+    "boundary_centroid",
+    "centroid_offsets",
+    "DEFAULT_BOUNDARY_POINTS",
+]
 
 # Step of the central differences in exact_centroid_px, as a fraction of the radius:
 # truncation ~ step^2, rounding ~ 1e-16 |p| / step; both far below 1e-8 px here.
 _FD_STEP = 1e-4
 
 
-def exact_centroid_px(camera: Camera, centers_world_mm, normals_world, radius_mm: float, *,
-                      n_radial: int = 8, n_angular: int = 32) -> np.ndarray:
+def exact_centroid_px(
+    camera: Camera,
+    centers_world_mm,
+    normals_world,
+    radius_mm: float,
+    *,
+    n_radial: int = 8,
+    n_angular: int = 32,
+) -> np.ndarray:
     """The area centroid of each projected disk, by integrating over the disk.
 
     ``c = \\int p(s, t) |det J(s, t)| dA / \\int |det J(s, t)| dA`` over the disk
@@ -101,7 +119,11 @@ def exact_centroid_px(camera: Camera, centers_world_mm, normals_world, radius_mm
     dt = np.array([0.0, 0.0, 0.0, h, -h])
     S = s[None, :, None] + ds[None, None, :]
     T = t[None, :, None] + dt[None, None, :]
-    X = C[:, None, None, :] + S[..., None] * a[:, None, None, :] + T[..., None] * b[:, None, None, :]
+    X = (
+        C[:, None, None, :]
+        + S[..., None] * a[:, None, None, :]
+        + T[..., None] * b[:, None, None, :]
+    )
     p, depth = camera.project(X.reshape(-1, 3))
     p = p.reshape(len(C), len(s), 5, 2)
     p[(depth <= 0).reshape(len(C), len(s), 5)] = np.nan
@@ -109,3 +131,40 @@ def exact_centroid_px(camera: Camera, centers_world_mm, normals_world, radius_mm
     J_t = (p[:, :, 3] - p[:, :, 4]) / (2.0 * h)
     area_factor = np.abs(J_s[..., 0] * J_t[..., 1] - J_s[..., 1] * J_t[..., 0]) * weight
     return np.einsum("nk,nkc->nc", area_factor, p[:, :, 0]) / area_factor.sum(axis=1)[:, None]
+
+
+def centroid_offsets(
+    params,
+    centers_world_mm,
+    normals_world,
+    radius_mm: float,
+    distortion_terms: int,
+    *,
+    n_boundary: int = DEFAULT_BOUNDARY_POINTS,
+    jacobian: bool = True,
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Centroid of each projected dot minus the projection of its center, through refine's model.
+
+    :func:`calib.methods.rim.centroid_offsets` with the projection
+    :func:`calib.methods.refine.model_and_jacobian` at ``params`` (order
+    :func:`calib.parameters.parameter_names`, q = ``distortion_terms``).
+
+    Returns
+    -------
+    offsets_px : (n, 2) ndarray
+    J : (n, 2, 11 + q) ndarray or None
+    """
+
+    def project(points_world_mm, with_jacobian):
+        return refine.model_and_jacobian(
+            params, points_world_mm, distortion_terms, jacobian=with_jacobian
+        )
+
+    return rim.centroid_offsets(
+        project,
+        centers_world_mm,
+        normals_world,
+        radius_mm,
+        n_boundary=n_boundary,
+        jacobian=jacobian,
+    )
