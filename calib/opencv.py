@@ -33,9 +33,10 @@ import numpy as np
 from .camera import Camera
 from .decompose import mirrored_pairing
 from .errors import CalibError
+from .textfile import check_output_file, write_output_file
 
-__all__ = ["OpenCVCalibration", "to_opencv", "write_opencv", "read_opencv", "calibrate_opencv",
-           "EXPORT_SUFFIXES"]
+__all__ = ["OpenCVCalibration", "to_opencv", "check_export_path", "opencv_text", "write_opencv",
+           "read_opencv", "calibrate_opencv", "EXPORT_SUFFIXES"]
 
 EXPORT_SUFFIXES = (".yml", ".yaml", ".json")
 # Radii sampled for the fit, and the grid of pixels the mismatch is measured on.
@@ -146,26 +147,35 @@ def _check_suffix(path: Path) -> None:
                          parameter="export")
 
 
-def write_opencv(path, calibration: OpenCVCalibration) -> None:
-    """Write ``calibration`` with ``cv2.FileStorage`` (YAML or JSON by the file's extension)."""
-    import cv2
-
+def check_export_path(path, *, overwrite: bool = True) -> Path:
+    """``path`` if :func:`write_opencv` may write there (suffix, regular file); else CalibError."""
     path = Path(path)
     _check_suffix(path)
-    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
-    if not fs.isOpened():
-        raise CalibError(f"{path}: cannot write it", parameter="export")
-    try:
-        fs.write("image_width", calibration.image_width)
-        fs.write("image_height", calibration.image_height)
-        fs.write("camera_matrix", calibration.camera_matrix)
-        fs.write("distortion_coefficients", calibration.distortion_coefficients.reshape(1, 5))
-        fs.write("rvec", calibration.rvec.reshape(3, 1))
-        fs.write("tvec", calibration.tvec.reshape(3, 1))
-        fs.write("rms", calibration.rms)
-        fs.write("model_mismatch_px", calibration.mismatch_px)
-    finally:
-        fs.release()
+    return check_output_file(path, "OpenCV calibration", overwrite=overwrite)
+
+
+def opencv_text(calibration: OpenCVCalibration, name: str = "calibration.yml") -> str:
+    """``calibration`` as ``cv2.FileStorage`` writes it: YAML or JSON by ``name``'s extension."""
+    import cv2
+
+    _check_suffix(Path(name))
+    fs = cv2.FileStorage(Path(name).name, cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_MEMORY)
+    fs.write("image_width", calibration.image_width)
+    fs.write("image_height", calibration.image_height)
+    fs.write("camera_matrix", calibration.camera_matrix)
+    fs.write("distortion_coefficients", calibration.distortion_coefficients.reshape(1, 5))
+    fs.write("rvec", calibration.rvec.reshape(3, 1))
+    fs.write("tvec", calibration.tvec.reshape(3, 1))
+    fs.write("rms", calibration.rms)
+    fs.write("model_mismatch_px", calibration.mismatch_px)
+    return fs.releaseAndGetString()
+
+
+def write_opencv(path, calibration: OpenCVCalibration, *, overwrite: bool = True) -> None:
+    """Write :func:`opencv_text` to the regular file ``path`` (an existing one with ``overwrite``)."""
+    path = Path(path)
+    write_output_file(path, opencv_text(calibration, path.name), "OpenCV calibration",
+                      overwrite=overwrite)
 
 
 def read_opencv(path) -> dict[str, np.ndarray | float | int]:

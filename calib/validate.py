@@ -20,6 +20,10 @@ _FLAT_TOL = 1e-4
 # No rig (1e15 mm is 6,700 au) or image is this large; far below it, squares and products of the
 # coordinates (P, Q, their SVDs) stay finite, where values near 1e300 made numpy's SVD fail.
 MAX_ABS_COORD = 1e15
+# The smallest rig (its largest coordinate's distance from the centroid): 300 times below the
+# smallest rig fuzzed (0.3 um across), every method recovers the camera; at 2e-10 mm the radial
+# method returned alpha = -1e-21 and at 1e-298 mm numpy's SVD failed (LinAlgError).
+MIN_RIG_EXTENT_MM = 1e-6
 
 
 def homogeneous(points_world_mm: np.ndarray) -> np.ndarray:
@@ -60,8 +64,9 @@ def check_correspondences(
     Raises
     ------
     CalibError
-        Wrong shapes, too few points, non-finite or absurdly large values, a repeated 3D point,
-        or a rig without depth (see :func:`check_rig_geometry`).
+        Wrong shapes, too few points, non-finite or absurdly large values, a rig smaller than
+        :data:`MIN_RIG_EXTENT_MM`, a repeated 3D point, or a rig without depth
+        (see :func:`check_rig_geometry`).
     """
     X = np.asarray(points_world_mm, dtype=float)
     uv = np.asarray(pixels_px, dtype=float)
@@ -82,6 +87,11 @@ def check_correspondences(
         huge = (np.abs(X) > MAX_ABS_COORD).any(axis=1) | (np.abs(uv) > MAX_ABS_COORD).any(axis=1)
         raise CalibError(f"{_name(int(np.argmax(huge)), labels)} has a coordinate beyond {MAX_ABS_COORD:g} "
                          "(mm or px): no rig or image is that large")
+    extent = float(np.abs(X - X.mean(axis=0)).max())
+    if extent < MIN_RIG_EXTENT_MM:
+        raise CalibError(f"the rig spans {extent:.3g} mm: below {MIN_RIG_EXTENT_MM:g} mm (a nanometre) "
+                         "no rig is measured, and the products of eq. (2) lose their digits (are the "
+                         "units right?)")
     repeated = _first_repeated_pair(X)
     if repeated is not None:
         i, j = repeated

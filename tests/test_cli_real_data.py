@@ -99,7 +99,8 @@ def test_export_reads_back_in_opencv_and_reprojects_as_the_lab(oulu, oulu_path, 
     assert main(["solve", str(oulu_path), "--method", "refine", "--fix", "theta", "--export", str(path)]) == 0
     text = capsys.readouterr().out
     assert f"Exported for OpenCV: {path}" in text and "largest mismatch" in text and "k1 = " in text
-    out = _json(capsys, str(oulu_path), "--method", "refine", "--fix", "theta", "--export", str(path))
+    out = _json(capsys, str(oulu_path), "--method", "refine", "--fix", "theta", "--export", str(path),
+                "--force")  # the same file again: overwritten only when asked
     fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
     K, dist = fs.getNode("camera_matrix").mat(), fs.getNode("distortion_coefficients").mat().ravel()
     rvec, tvec = fs.getNode("rvec").mat().ravel(), fs.getNode("tvec").mat().ravel()

@@ -92,9 +92,7 @@ def test_commas_comments_and_blank_lines(corner_file, tmp_path, capsys):
 
 
 def test_help_exits_zero(capsys):
-    with pytest.raises(SystemExit) as info:
-        main(["solve", "--help"])
-    assert info.value.code == 0
+    assert main(["solve", "--help"]) == 0
     assert "--image-axes" in capsys.readouterr().out
 
 
@@ -115,7 +113,8 @@ def test_image_size_must_be_positive(tmp_path, capsys, size):
     path.write_text(format_points(X, scene_camera("corner").project(X)[0]))
     assert main(["solve", str(path), "--image-size", *size]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("error: --image-size must be two positive")
+    assert len(err) == 1
+    assert err[0].startswith("error: argument --image-size: must be a whole number in 1 ..")
 
 
 @pytest.mark.parametrize("parameter, flag", [("distortion_terms", "--distortion-terms"),

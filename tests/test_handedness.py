@@ -105,7 +105,5 @@ def test_mirror_world_gives_the_unmirrored_camera(axis, tmp_path, capsys):
 def test_mirror_world_refuses_an_unknown_axis(tmp_path, capsys):
     path = tmp_path / "p.txt"
     path.write_text("0 0 0 1 1\n")
-    with pytest.raises(SystemExit) as exc:
-        main(["solve", str(path), "--mirror-world", "W"])
-    assert exc.value.code == 2
+    assert main(["solve", str(path), "--mirror-world", "W"]) == 2
     assert "--mirror-world" in capsys.readouterr().err

@@ -88,7 +88,7 @@ def test_detect_says_what_it_found_and_rejected(tmp_path, capsys):
     (["render", "--kappa=1,2,3,4", "--out", "{d}/a.png"], "--kappa"),
     (["render", "--blur", "-1", "--out", "{d}/a.png"], "--blur"),
     (["render", "--radius", "0", "--out", "{d}/a.png"], "--radius"),
-    (["render", "--out", "{d}/missing/a.png"], "could not write"),
+    (["render", "--out", "{d}/missing/a.png"], "cannot write"),
     (["detect", "{d}/none.png", "--out", "{d}/p.csv"], "no such file"),
     (["detect", "{d}/junk.png", "--out", "{d}/p.csv"], "not an image"),
 ])

@@ -132,4 +132,5 @@ def test_cli_loss_scale_names_its_flag(tmp_path, capsys):
     path = tmp_path / "p.txt"
     path.write_text(format_points(X, scene_camera("two-faces").project(X)[0]))
     assert main(["solve", str(path), "--method", "refine", "--loss", "huber", "--loss-scale", "-1"]) == 2
-    assert capsys.readouterr().err.startswith("error: --loss-scale: ")
+    # argparse bounds it, naming the flag
+    assert capsys.readouterr().err.startswith("error: argument --loss-scale: ")

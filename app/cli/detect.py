@@ -1,6 +1,7 @@
 """``calib-lab detect PHOTO``: find a rig's dots in a photograph and write them as a points file.
 
-Thin: ``cv2.imread`` (grey), :func:`calib.photo.detect_dots` (the sub-pixel
+Thin: :func:`calib.photo.imagefile.read_photo_grey` (its size bounded from the header before it
+is decoded), :func:`calib.photo.detect_dots` (the sub-pixel
 centroids, each refused blob with its reason), :func:`calib.photo.match_dots`
 (each detection paired with the rig point predicted nearest by a camera guess,
 refitted to the pairs and matched again), then the matched pairs as ``X Y Z u v``
@@ -21,13 +22,13 @@ import re
 from collections import Counter
 from pathlib import Path
 
+from .numbers import whole
 from .render import add_camera_options, camera_from_args
 
 __all__ = ["add_parser", "run"]
 
 # How many refused blobs and missed dots are listed one by one (all are counted by reason).
 _LISTED = 8
-_MAX_PHOTO_BYTES = 64 * 1024 * 1024
 
 
 def add_parser(parser: argparse.ArgumentParser) -> None:
@@ -36,26 +37,12 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("photo", help="the photograph (a grey or colour image file, e.g. calib-lab render's PNG)")
     parser.add_argument("--scene", default=DEFAULT_SCENE, help="the rig photographed (default %(default)s)")
     parser.add_argument("--out", required=True, metavar="FILE", help="the matched points, 'X Y Z u v' a line")
+    parser.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     parser.add_argument("--polarity", choices=("dark", "bright"), default="dark",
                         help="dark dots on bright plates (default), or the reverse")
-    parser.add_argument("--refit-rounds", type=int, default=3,
+    parser.add_argument("--refit-rounds", type=whole(0, 20), default=3,
                         help="refit the guess to the pairs and match again, at most this often (default 3)")
     add_camera_options(parser, "the camera guess (for the matching)")
-
-
-def _read_grey(path: Path):
-    import cv2
-
-    from calib.errors import CalibError
-
-    if not path.is_file():
-        raise CalibError(f"{path}: no such file")
-    if path.stat().st_size > _MAX_PHOTO_BYTES:
-        raise CalibError(f"{path}: more than {_MAX_PHOTO_BYTES // 2**20} MB, too large for a photograph here")
-    image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-    if image is None:
-        raise CalibError(f"{path}: not an image OpenCV can read")
-    return image
 
 
 def _by_reason(reasons: list[str]) -> str:
@@ -69,10 +56,12 @@ def run(args: argparse.Namespace) -> int:
     from calib.photo import detect_dots, match_dots
     from calib.pointsfile import format_points
 
-    if args.refit_rounds < 0:
-        raise CalibError(f"--refit-rounds must be 0 or more, got {args.refit_rounds}")
+    from calib.photo.imagefile import read_photo_grey
+    from calib.textfile import check_output_file, write_output_file
+
+    check_output_file(args.out, "points", overwrite=args.force)
     path = Path(args.photo)
-    image = _read_grey(path)
+    image = read_photo_grey(path)
     height, width = image.shape
     rig, guess = camera_from_args(args, (width, height))
     centroids, info = detect_dots(image, polarity=args.polarity)
@@ -97,10 +86,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"  dot at ({centroids[k, 0]:.1f}, {centroids[k, 1]:.1f}): {reason}")
     if not len(points):
         raise CalibError(f"{path.name}: no dot matched a rig point (is --scene right? the camera guess?)")
-    try:
-        Path(args.out).write_text(format_points(points, pixels))
-    except OSError as exc:
-        raise CalibError(f"--out {args.out}: {exc.strerror or exc}") from None
+    write_output_file(args.out, format_points(points, pixels), "points", overwrite=args.force)
     print(f"wrote {args.out}: {len(points)} points (X Y Z u v); calibrate with: calib-lab solve {args.out} "
           "--method refine")
     return 0

@@ -11,11 +11,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-def _floats(text: str) -> list[float]:
-    try:
-        return [float(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected numbers separated by commas, got {text!r}") from None
+from .numbers import SEED, reals, whole
+from .render import checked_kappa
 
 
 def _names(text: str) -> list[str]:
@@ -34,8 +31,10 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     from calib.study import DEFAULT_NOISE_PX, DEFAULT_TRIALS, METHODS
     from scenes import DEFAULT_SCENE
 
-    parser.add_argument("--trials", type=int, default=DEFAULT_TRIALS, help="noise draws per level (default %(default)s)")
-    parser.add_argument("--noise", type=_floats, default=list(DEFAULT_NOISE_PX), metavar="LIST",
+    parser.add_argument("--trials", type=whole(), default=DEFAULT_TRIALS,
+                        help="noise draws per level (default %(default)s)")
+    parser.add_argument("--noise", type=reals(max_items=50), default=list(DEFAULT_NOISE_PX),
+                        metavar="LIST",
                         help="noise levels, px per coordinate, comma-separated (default "
                              + ",".join(f"{x:g}" for x in DEFAULT_NOISE_PX) + ")")
     parser.add_argument("--scene", default=DEFAULT_SCENE, help="rig and its default camera (default %(default)s)")
@@ -43,8 +42,10 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
                         help=f"methods, comma-separated (default: {','.join(METHODS)})")
     parser.add_argument("--out", action="append", default=[], metavar="FILE.png|FILE.csv",
                         help="write the plot (.png) or the table (.csv); may be given twice")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the noise (default %(default)s)")
-    parser.add_argument("--kappa", type=_floats, default=[], metavar="LIST",
+    parser.add_argument("--force", action="store_true", help="overwrite an --out file that exists")
+    parser.add_argument("--seed", type=SEED, default=0,
+                        help="seed of the noise (default %(default)s)")
+    parser.add_argument("--kappa", type=reals(), default=[], metavar="LIST",
                         help="give the scene's camera radial distortion kappa1[,kappa2,...] (eq. 17)")
     parser.add_argument("--distortion-terms", type=int, default=None, metavar="q",
                         help="refine's and radial's number of kappa terms (default: as many as --kappa)")
@@ -57,33 +58,27 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from calib.errors import CalibError
-    from calib.parameters import check_distortion_terms
-    from calib.study import format_table, run_experiment, write_csv
+    from calib.study import format_table, run_experiment, to_csv
+    from calib.textfile import check_output_file, write_output_file
     from scenes import load_scene
 
     outputs = [Path(p) for p in args.out]
     for path in outputs:
         if path.suffix.lower() not in (".png", ".csv"):
             raise CalibError(f"--out {path}: the file must end in .png (the plot) or .csv (the table)")
+        check_output_file(path, "experiment", overwrite=args.force)
     rig = load_scene(args.scene)
-    try:
-        check_distortion_terms(len(args.kappa))
-    except CalibError as exc:
-        raise CalibError(f"--kappa gives {len(args.kappa)} terms: {exc}") from None
-    camera = rig.default_camera(kappa=tuple(args.kappa))
+    camera = rig.default_camera(kappa=checked_kappa(args.kappa))
     result = run_experiment(camera, rig.points_world_mm, noise_px=args.noise, trials=args.trials,
                             methods=args.method, seed=args.seed, distortion_terms=args.distortion_terms,
                             fix=tuple(args.fix), radial_center=args.radial_center, scene=rig.name)
     for path in outputs:  # files first: a closed pipe on the table must not lose them
-        try:
-            if path.suffix.lower() == ".png":
-                from calib.study.plot import experiment_figure_png
+        if path.suffix.lower() == ".png":
+            from calib.study.plot import experiment_figure_png
 
-                path.write_bytes(experiment_figure_png(result))
-            else:
-                write_csv(result, path)
-        except OSError as exc:
-            raise CalibError(f"--out {path}: cannot write ({exc.strerror})") from None
+            write_output_file(path, experiment_figure_png(result), "plot", overwrite=args.force)
+        else:
+            write_output_file(path, to_csv(result), "table", overwrite=args.force)
     print(format_table(result))
     for path in outputs:
         print(f"wrote {path}")

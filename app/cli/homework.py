@@ -19,6 +19,7 @@ from pathlib import Path
 from calib.errors import CalibError
 from calib.homework import KINDS, check, key_for, load_answers_file, new_problem, read_problem
 from calib.homework.render import check_text, key_text, problem_text
+from calib.textfile import check_output_file, write_output_file
 from scenes import load_scene
 
 _MAX_CLASS = 1000  # a range of seeds larger than any class is a typo
@@ -30,6 +31,7 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     new.add_argument("--kind", required=True, choices=KINDS)
     new.add_argument("--seed", required=True, help="a whole number, or a range A-B with --out a folder")
     new.add_argument("--out", help="the problem file (default: print it); a folder for a range of seeds")
+    new.add_argument("--force", action="store_true", help="overwrite problem files that exist")
     key = sub.add_parser("key", help="print the worked answer with every step of the derivation")
     key.add_argument("problem")
     key.add_argument("--json", action="store_true", help="one JSON object (itself a valid answer file)")
@@ -41,6 +43,7 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     grade.add_argument("problems_dir")
     grade.add_argument("submissions_dir")
     grade.add_argument("--out", required=True, help="the report, CSV")
+    grade.add_argument("--force", action="store_true", help="overwrite the report if it exists")
 
 
 def _seeds(text: str) -> range:
@@ -57,19 +60,14 @@ def _seeds(text: str) -> range:
     return range(low, high + 1)
 
 
-def _write(path: Path, text: str) -> None:
-    try:
-        path.write_text(text, encoding="utf-8")
-    except OSError as exc:
-        raise CalibError(f"{path}: cannot write it ({exc.strerror})") from None
-
-
 def _new(args) -> int:
     seeds = _seeds(args.seed)
     if len(seeds) == 1 and not (args.out and Path(args.out).is_dir()):
+        if args.out:
+            check_output_file(args.out, "problem", overwrite=args.force)
         problem = new_problem(args.kind, seeds[0], load_scene)
         if args.out:
-            _write(Path(args.out), problem.to_json())
+            write_output_file(args.out, problem.to_json(), "problem", overwrite=args.force)
             print(f"wrote {args.out}: {problem.id}", file=sys.stderr)
         else:
             sys.stdout.write(problem.to_json())
@@ -81,9 +79,12 @@ def _new(args) -> int:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise CalibError(f"{folder}: cannot make the folder ({exc.strerror})") from None
+    for seed in seeds:  # every file checked before the first is written
+        check_output_file(folder / f"{args.kind}-{seed}.json", "problem", overwrite=args.force)
     for seed in seeds:
         problem = new_problem(args.kind, seed, load_scene)
-        _write(folder / f"{problem.id}.json", problem.to_json())
+        write_output_file(folder / f"{problem.id}.json", problem.to_json(), "problem",
+                          overwrite=args.force)
     print(f"wrote {len(seeds)} problems to {folder}/ ({args.kind}-{seeds[0]}.json ... {args.kind}-{seeds[-1]}.json)")
     return 0
 
@@ -110,8 +111,9 @@ def _check(args) -> int:
 def _grade(args) -> int:
     from calib.homework.grade import grade_directory, write_report
 
+    check_output_file(args.out, "report", overwrite=args.force)
     rows, warnings = grade_directory(args.problems_dir, args.submissions_dir)
-    write_report(rows, args.out)
+    write_report(rows, args.out, overwrite=args.force)
     for w in warnings:
         print(f"warning: {w}", file=sys.stderr)
     width = max([len(r.student) for r in rows] + [7])

@@ -77,7 +77,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser()
-    args = parser.parse_args(argv or ["serve"])
+    try:
+        args = parser.parse_args(argv or ["serve"])
+    except SystemExit as exc:  # a bad option has had its one line (status 2); --help its text (0)
+        return int(exc.code or 0)
     module = importlib.import_module(f"app.cli.{args.command}")
     try:
         return int(module.run(args) or 0)

@@ -15,7 +15,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-__all__ = ["add_parser", "run", "add_camera_options", "camera_from_args", "CAMERA_OPTIONS"]
+from .numbers import SEED, real, reals, whole
+
+__all__ = ["add_parser", "run", "add_camera_options", "camera_from_args", "checked_kappa",
+           "CAMERA_OPTIONS"]
 
 # Flag -> (LabState field, help). The values are the lab's sliders' (app.lab.state.RANGES bounds them).
 CAMERA_OPTIONS = {
@@ -29,13 +32,9 @@ CAMERA_OPTIONS = {
     "--distance": ("distance_mm", "distance to the rig's target, mm"),
 }
 _PNG = (".png",)  # lossless: a JPEG's blocks would move the centroids
-
-
-def _floats(text: str) -> list[float]:
-    try:
-        return [float(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected numbers separated by commas, got {text!r}") from None
+MAX_SIDE_PX = 16384
+# A defocus far beyond any photograph's; cv2's kernel grows as 6 sigma (1e6 px: bad_alloc).
+MAX_BLUR_PX = 20.0
 
 
 def add_camera_options(parser: argparse.ArgumentParser, title: str) -> None:
@@ -43,8 +42,26 @@ def add_camera_options(parser: argparse.ArgumentParser, title: str) -> None:
     group = parser.add_argument_group(title, "default: the scene's own camera")
     for flag, (_, help_text) in CAMERA_OPTIONS.items():
         group.add_argument(flag, type=float, default=None, help=help_text)
-    group.add_argument("--kappa", type=_floats, default=[], metavar="LIST",
+    group.add_argument("--kappa", type=reals(), default=[], metavar="LIST",
                        help="radial distortion kappa1[,kappa2[,kappa3]] (eq. 17)")
+
+
+def checked_kappa(kappa: list[float]) -> tuple[float, ...]:
+    """``--kappa``'s terms, as many as the model has (q <= 3), each within its slider's range."""
+    from app.lab.state import RANGES
+    from calib.errors import CalibError
+    from calib.parameters import check_distortion_terms
+
+    try:
+        check_distortion_terms(len(kappa))
+    except CalibError as exc:
+        raise CalibError(f"--kappa gives {len(kappa)} terms: {exc}") from None
+    for i, k in enumerate(kappa, start=1):
+        bounds = RANGES[f"kappa{i}"]
+        if not bounds.min <= k <= bounds.max:
+            raise CalibError(f"--kappa: kappa{i} = {k:g} is outside {bounds.min:g} .. "
+                             f"{bounds.max:g}")
+    return tuple(float(k) for k in kappa)
 
 
 def camera_from_args(args: argparse.Namespace, size_px: tuple[int, int] | None = None):
@@ -52,7 +69,6 @@ def camera_from_args(args: argparse.Namespace, size_px: tuple[int, int] | None =
     from app.lab.cameras import true_camera
     from app.lab.state import RANGES, LabState
     from calib.errors import CalibError
-    from calib.parameters import check_distortion_terms
     from scenes import load_scene
 
     state = LabState.from_scene(args.scene)  # an unknown scene: CalibError naming --scene
@@ -65,15 +81,7 @@ def camera_from_args(args: argparse.Namespace, size_px: tuple[int, int] | None =
         if not bounds.min <= value <= bounds.max:
             raise CalibError(f"{flag} {value:g} is outside {bounds.min:g} .. {bounds.max:g}")
         changes[field] = float(value)
-    try:
-        check_distortion_terms(len(args.kappa))
-    except CalibError as exc:
-        raise CalibError(f"--kappa gives {len(args.kappa)} terms: {exc}") from None
-    for i, k in enumerate(args.kappa, start=1):
-        bounds = RANGES[f"kappa{i}"]
-        if not bounds.min <= k <= bounds.max:
-            raise CalibError(f"--kappa: kappa{i} = {k:g} is outside {bounds.min:g} .. {bounds.max:g}")
-        changes[f"kappa{i}"] = float(k)
+    changes.update((f"kappa{i}", k) for i, k in enumerate(checked_kappa(args.kappa), start=1))
     if size_px is not None:
         changes["width_px"], changes["height_px"] = size_px
     state = state.replace(**changes)
@@ -86,19 +94,25 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
 
     parser.add_argument("--scene", default=DEFAULT_SCENE, help="the rig (default %(default)s)")
     parser.add_argument("--out", required=True, metavar="FILE.png", help="the photograph (8-bit grey PNG)")
-    parser.add_argument("--image-size", nargs=2, type=int, default=None, metavar=("W", "H"),
-                        help="pixels (default: the scene's, 768 576)")
+    parser.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    parser.add_argument("--image-size", nargs=2, type=whole(1, MAX_SIDE_PX, "px"), default=None,
+                        metavar=("W", "H"),
+                        help="pixels (default: the scene's, 768 576; at most what detect reads)")
     add_camera_options(parser, "the camera")
     photo = parser.add_argument_group("the photograph")
-    photo.add_argument("--radius", type=float, default=5.0, help="the dots' radius, mm (default 5, as on the Oulu rig)")
-    photo.add_argument("--blur", type=float, default=0.0, help="defocus: sigma of a Gaussian blur, pixels")
-    photo.add_argument("--noise", type=float, default=0.0, help="sensor noise, grey levels (standard deviation)")
-    photo.add_argument("--gradient", type=float, default=0.0,
+    photo.add_argument("--radius", type=real(0.01, 50.0, "mm"), default=5.0,
+                       help="the dots' radius, mm (default 5, as on the Oulu rig)")
+    photo.add_argument("--blur", type=real(0.0, MAX_BLUR_PX, "px"), default=0.0,
+                       help="defocus: sigma of a Gaussian blur, pixels")
+    photo.add_argument("--noise", type=real(0.0, 255.0, "grey levels"), default=0.0,
+                       help="sensor noise, grey levels (standard deviation)")
+    photo.add_argument("--gradient", type=real(-1.0, 1.0), default=0.0,
                        help="illumination change from the top-left corner to the bottom-right one (0.3: 30 %%)")
     photo.add_argument("--flat", action="store_true", help="no shading: every plate equally lit")
     photo.add_argument("--polarity", choices=("dark", "bright"), default="dark", help="dark dots on bright plates, "
                        "or the reverse")
-    photo.add_argument("--seed", type=int, default=0, help="seed of the noise (default %(default)s)")
+    photo.add_argument("--seed", type=SEED, default=0,
+                       help="seed of the noise (default %(default)s)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -107,24 +121,25 @@ def run(args: argparse.Namespace) -> int:
 
     from calib.errors import CalibError
     from calib.photo import dot_visibility, render_photo
+    from calib.photo.imagefile import MAX_PHOTO_PIXELS
+    from calib.textfile import check_output_file, write_output_file
 
     out = Path(args.out)
     if out.suffix.lower() not in _PNG:
         raise CalibError(f"--out {out}: the photograph is written as PNG (lossless); name it *.png")
-    if args.image_size is not None and min(args.image_size) <= 0:
-        raise CalibError(f"--image-size must be two positive pixel counts W H, got {args.image_size}")
-    if not (args.blur >= 0 and args.noise >= 0):
-        raise CalibError("--blur and --noise must not be negative")
+    check_output_file(out, "photograph", overwrite=args.force)
+    if args.image_size is not None and args.image_size[0] * args.image_size[1] > MAX_PHOTO_PIXELS:
+        width, height = args.image_size
+        raise CalibError(f"--image-size {width} {height} is {width * height / 1e6:.0f} megapixels; "
+                         f"at most {MAX_PHOTO_PIXELS / 1e6:g} (what calib-lab detect reads)")
     rig, camera = camera_from_args(args, tuple(args.image_size) if args.image_size else None)
     image = render_photo(camera, rig, dot_radius_mm=args.radius, blur_px=args.blur, noise=args.noise,
                          gradient=args.gradient, shading=not args.flat, polarity=args.polarity,
                          rng=np.random.default_rng(args.seed))
-    try:
-        written = cv2.imwrite(str(out), image)
-    except cv2.error:
-        written = False
-    if not written:
-        raise CalibError(f"--out {out}: could not write the file")
+    encoded, png = cv2.imencode(".png", image)
+    if not encoded:
+        raise CalibError(f"--out {out}: could not encode the photograph as PNG")
+    write_output_file(out, png.tobytes(), "photograph", overwrite=args.force)
     shown = dot_visibility(camera, rig, dot_radius_mm=args.radius)
     print(f"wrote {out}: {image.shape[1]} x {image.shape[0]} px, {int(shown.drawn.sum())} of "
           f"{len(shown.drawn)} dots of scene {rig.name} in view (radius {args.radius:g} mm)")

@@ -13,11 +13,13 @@ import time
 
 from scenes import DEFAULT_SCENE, list_scenes
 
+from .numbers import whole
+
 
 def add_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--host", default="127.0.0.1",
                         help="address to listen on (default 127.0.0.1: this machine; 0.0.0.0: every network)")
-    parser.add_argument("--port", type=int, default=8080,
+    parser.add_argument("--port", type=whole(0, 65535), default=8080,
                         help="port (default 8080; the next free one if busy; 0: any free port)")
     parser.add_argument("--scene", default=DEFAULT_SCENE, choices=list_scenes(), help="the rig each lab starts on")
     parser.add_argument("--data", metavar="FILE",
@@ -38,8 +40,6 @@ def run(args: argparse.Namespace) -> int:
     from calib.errors import CalibError
     from calib.pointsfile import read_points
 
-    if not 0 <= args.port <= 65535:
-        raise CalibError(f"--port must lie in 0..65535, got {args.port}")
     data = read_points(args.data, max_points=MAX_FILE_POINTS) if args.data else None
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     classroom = _classroom(args)
@@ -49,6 +49,8 @@ def run(args: argparse.Namespace) -> int:
                            present=getattr(args, "present", False), lesson=lesson)
     except OSError as exc:
         raise CalibError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}") from None
+    except UnicodeError:  # the IDNA codec refuses the name (an empty label, one too long)
+        raise CalibError(f"--host {args.host!r}: not a host name or address") from None
     print(f"Calib Lab is running: open {server.url} in a browser", flush=True)
     if args.host in ("0.0.0.0", "::"):
         print(f"  (listening on every network: students open http://<this machine's address>:{server.port})",

@@ -19,8 +19,11 @@ from calib.conventions import WORLD_AXES, ImageAxes, mirror_world, pixels_in_axe
 from calib.methods import METHODS, solve
 from calib.pointsfile import DELIMITERS, read_normals, read_points
 
+from .numbers import real, whole
+
 # How many points the report names by residual and by influence.
 DIAGNOSED_POINTS = 5
+MAX_IMAGE_SIDE_PX = 1_000_000  # beyond any sensor; the size only places the center and corners
 
 
 def add_parser(parser: argparse.ArgumentParser) -> None:
@@ -40,7 +43,8 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mirror-world", choices=WORLD_AXES, metavar="X|Y|Z",
                         help="negate one world axis of the rig (a rig measured with left-handed axes, e.g. Z "
                              "into the rig, pairs with the image only through a mirror: det R = -1)")
-    parser.add_argument("--image-size", nargs=2, type=int, default=(768, 576), metavar=("W", "H"))
+    parser.add_argument("--image-size", nargs=2, type=whole(1, MAX_IMAGE_SIDE_PX, "px"),
+                        default=(768, 576), metavar=("W", "H"))
     parser.add_argument("--fix", metavar="NAME,...",
                         help="refine: parameters held fixed, e.g. theta (no skew), kappa2, u0, rotation, t")
     parser.add_argument("--start", choices=("homogeneous", "m34", "radial"),
@@ -50,9 +54,9 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--loss", choices=("linear", "huber", "soft_l1", "cauchy"),
                         help="refine: the robust loss (default linear: least squares); the others down-weight "
                              "residuals beyond --loss-scale")
-    parser.add_argument("--loss-scale", type=float, metavar="PX",
+    parser.add_argument("--loss-scale", type=real(1e-6, 1e6, "px"), metavar="PX",
                         help="refine: the residual (px) beyond which a robust loss down-weights (default 1)")
-    parser.add_argument("--circle-radius", type=float, metavar="MM",
+    parser.add_argument("--circle-radius", type=real(1e-6, 1e6, "mm"), metavar="MM",
                         help="refine: the points are centers of round dots of this radius, whose image centroids "
                              "were measured (needs --normals)")
     parser.add_argument("--normals", metavar="FILE",
@@ -68,6 +72,8 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--export", metavar="FILE",
                         help="write the calibration for OpenCV (.yml, .yaml or .json: camera_matrix, "
                              "distortion_coefficients with k1..k3 fitted to the lecture's model, rvec, tvec, ...)")
+    parser.add_argument("--force", action="store_true",
+                        help="overwrite the --export file if it exists")
     parser.add_argument("--compare", choices=("opencv",),
                         help="also run OpenCV's calibrateCamera on the same points, seeded with the linear K, "
                              "and print both side by side")
@@ -136,10 +142,12 @@ def run(args: argparse.Namespace) -> int:
 
     from .report import format_comparison, format_diagnostics, format_export, format_report
 
+    if args.export is not None:  # refused before the work, not after it
+        from calib.opencv import check_export_path
+
+        check_export_path(args.export, overwrite=args.force)
     pf = read_points(args.file, delimiter=args.delimiter, columns=_columns(args.columns))
     width, height = args.image_size
-    if width <= 0 or height <= 0:
-        raise CalibError(f"--image-size must be two positive pixel counts W H, got {width} {height}")
     pixels = pixels_in_axes(pf.pixels_px, height, args.image_axes)
     points = mirror_world(pf.points_world_mm, args.mirror_world)
     options = _options(args, len(points))
@@ -155,7 +163,7 @@ def run(args: argparse.Namespace) -> int:
         from calib.opencv import to_opencv, write_opencv
 
         export = to_opencv(est.camera, est.rms_px, M=est.M, points_world_mm=points)
-        write_opencv(args.export, export)
+        write_opencv(args.export, export, overwrite=args.force)
     if args.compare == "opencv":
         comparison = _compare_opencv(points, pixels, derivation, (width, height))
     if args.json:

@@ -18,17 +18,20 @@ symbolic link or a special file a row saying why it was skipped.
 from __future__ import annotations
 
 import csv
+import io
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import CalibError
+from ..textfile import write_output_file
 from .answers import load_answers_file, parse_answers
 from .check import CORRECT, MISSING, CheckResult, check_answers
 from .items import KINDS, items_of
 from .keys import key_for
 from .problems import Problem, read_problem
 
-__all__ = ["GradeRow", "load_problems", "grade_submission", "grade_directory", "write_report", "REPORT_COLUMNS"]
+__all__ = ["GradeRow", "load_problems", "grade_submission", "grade_directory", "report_csv",
+           "write_report", "REPORT_COLUMNS"]
 
 SEPARATOR = "__"
 REPORT_COLUMNS = ("student", "file", "problem", "kind", "status", "score", "out_of", "percent")
@@ -201,20 +204,26 @@ def _cell(result: CheckResult | None, name: str) -> str:
     return "wrong" + (": " + " ".join(verdict.mistakes) if verdict.mistakes else "")
 
 
-def write_report(rows: list[GradeRow], path) -> list[str]:
-    """Write the class report as CSV, one row per submission; returns the header."""
+def _report_header(rows: list[GradeRow]) -> list[str]:
+    return [*REPORT_COLUMNS, *_item_columns(rows), "mistakes", "error"]
+
+
+def report_csv(rows: list[GradeRow]) -> str:
+    """The class report as CSV text, one row per submission."""
     items = _item_columns(rows)
-    header = [*REPORT_COLUMNS, *items, "mistakes", "error"]
-    out = Path(path)
-    try:
-        with out.open("w", newline="", encoding="utf-8") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(header)
-            for r in rows:
-                percent = f"{100.0 * r.score / r.out_of:.0f}" if r.out_of else "0"
-                mistakes = " ".join(m.mistake.name for m in r.result.mistakes) if r.result else ""
-                writer.writerow([r.student, r.file, r.problem_id, r.kind, r.status, r.score, r.out_of, percent,
-                                 *(_cell(r.result, n) for n in items), mistakes, r.error])
-    except OSError as exc:
-        raise CalibError(f"{out}: cannot write the report ({exc.strerror})") from None
-    return header
+    header = _report_header(rows)
+    out = io.StringIO(newline="")
+    writer = csv.writer(out)
+    writer.writerow(header)
+    for r in rows:
+        percent = f"{100.0 * r.score / r.out_of:.0f}" if r.out_of else "0"
+        mistakes = " ".join(m.mistake.name for m in r.result.mistakes) if r.result else ""
+        writer.writerow([r.student, r.file, r.problem_id, r.kind, r.status, r.score, r.out_of,
+                         percent, *(_cell(r.result, n) for n in items), mistakes, r.error])
+    return out.getvalue()
+
+
+def write_report(rows: list[GradeRow], path, *, overwrite: bool = True) -> list[str]:
+    """Write :func:`report_csv` to the regular file ``path``; returns the header."""
+    write_output_file(path, report_csv(rows), "report", overwrite=overwrite)
+    return _report_header(rows)

@@ -64,6 +64,14 @@ METHODS = ("homogeneous", "m34", "radial", "refine")
 # principal point (u0, v0), or a given (u, v) in pixels.
 RADIAL_CENTERS = ("image", "principal-point")
 MAX_TRIALS = 100_000  # beyond this the arrays (trials x points x 2 x params) stop fitting in memory
+# What one noise level's batched solves hold per trial and rig point (Jacobians, their products):
+# measured as peak RSS, 2000 against 200 trials of one level, 660 bytes (two-faces, 512 points) and
+# 650 (corner, 300); the levels run one after another, so their number does not add.
+BYTES_PER_TRIAL_POINT = 700
+MAX_EXPERIMENT_BYTES = 2 * 2**30
+# Beyond 100 px a pixel's noise is larger than what a calibration is for (the image is ~800 px);
+# near 1e308 the solves overflowed (LinAlgError).
+MAX_NOISE_PX = 100.0
 _ROTATION = slice(5, 8)  # rx, ry, rz in parameter_names(q)
 
 
@@ -228,14 +236,19 @@ def _radial_center(radial_center, camera: Camera) -> tuple[str, tuple[float, flo
     if uv.shape != (2,) or not np.all(np.isfinite(uv)):
         raise CalibError(f"radial_center must be one of {', '.join(RADIAL_CENTERS)} or a point (u, v) in pixels, "
                          f"got {radial_center!r}", parameter="radial_center")
+    try:
+        radial.check_center(uv)  # as radial.solve will, but naming this argument
+    except CalibError as exc:
+        raise CalibError(str(exc), parameter="radial_center") from None
     return "given", (float(uv[0]), float(uv[1]))
 
 
 def _check_arguments(noise_px, trials, methods) -> tuple[np.ndarray, int, tuple[str, ...]]:
     noise = np.atleast_1d(np.asarray(noise_px, dtype=float))
-    if noise.ndim != 1 or noise.size == 0 or not np.all(np.isfinite(noise)) or np.any(noise <= 0):
-        raise CalibError(f"noise levels must be positive numbers of pixels, got {np.asarray(noise_px).tolist()}",
-                         parameter="noise_px")
+    if (noise.ndim != 1 or noise.size == 0 or not np.all(np.isfinite(noise)) or np.any(noise <= 0)
+            or np.any(noise > MAX_NOISE_PX)):
+        raise CalibError(f"noise levels must be positive numbers of pixels up to {MAX_NOISE_PX:g}, "
+                         f"got {np.asarray(noise_px).tolist()}", parameter="noise_px")
     trials = int(trials)
     if not 2 <= trials <= MAX_TRIALS:
         raise CalibError(f"trials must be between 2 and {MAX_TRIALS} (a spread needs two), got {trials}",
@@ -246,6 +259,16 @@ def _check_arguments(noise_px, trials, methods) -> tuple[np.ndarray, int, tuple[
         raise CalibError(f"unknown method {', '.join(unknown) or '(none)'}; choose from {', '.join(METHODS)}",
                          parameter="methods")
     return noise, trials, methods
+
+
+def _check_memory(trials: int, n_points: int) -> None:
+    """Refuse a run whose batched solves would not fit in :data:`MAX_EXPERIMENT_BYTES`."""
+    need = BYTES_PER_TRIAL_POINT * trials * n_points
+    if need > MAX_EXPERIMENT_BYTES:
+        most = MAX_EXPERIMENT_BYTES // (BYTES_PER_TRIAL_POINT * n_points)
+        raise CalibError(f"{trials} trials of {n_points} points need about {need / 2**30:.1f} GB "
+                         f"of memory ({BYTES_PER_TRIAL_POINT} bytes a point and trial); at most "
+                         f"{most} trials fit in {MAX_EXPERIMENT_BYTES / 2**30:g} GB", parameter="trials")
 
 
 def run_experiment(
@@ -308,6 +331,7 @@ def run_experiment(
     ideal = obs.ideal_px[obs.visible]
     check_correspondences(X, ideal, min_points=max(refine.MIN_POINTS, radial.MIN_POINTS), method="experiment",
                           why="every method must be able to solve", labels=None)
+    _check_memory(trials, len(X))
     names = parameter_names(q)
     truth = refine.params_from_camera(camera, q)
     rng = np.random.default_rng(seed)
