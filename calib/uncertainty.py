@@ -64,7 +64,15 @@ def inverse_normal_matrix(jacobian: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     J = np.asarray(jacobian, dtype=float)
     scale = np.linalg.norm(J, axis=-2)
     scale = np.where(scale > 0, scale, 1.0)
-    _, s, Vt = np.linalg.svd(J / scale[..., None, :], full_matrices=False)
+    try:
+        _, s, Vt = np.linalg.svd(J / scale[..., None, :], full_matrices=False)
+    except np.linalg.LinAlgError:
+        # LAPACK gives up on a J with non-finite or hopelessly scaled entries (a fit run off to a
+        # camera at 1e17 px): nothing is determined there, so NaN and rank 0, one matrix at a time.
+        if J.ndim == 2 or J.shape[0] == 0:
+            return np.full(J.shape[:-2] + (J.shape[-1],) * 2, np.nan), np.zeros(J.shape[:-2], int)
+        parts = [inverse_normal_matrix(Ji) for Ji in J]
+        return np.stack([inv for inv, _ in parts]), np.stack([rank for _, rank in parts])
     keep = s > RANK_RTOL * s[..., :1]
     inv_s2 = np.where(keep, 1.0 / np.where(keep, s, 1.0) ** 2, 0.0)
     inner = np.einsum("...ki,...k,...kj->...ij", Vt, inv_s2, Vt)

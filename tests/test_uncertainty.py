@@ -88,3 +88,14 @@ def test_sigma_scales_with_the_noise():
     large = solve("refine", X, ideal + 0.1 * z).estimate.sigma
     for name in ("alpha", "u0", "tz", "kappa1"):
         assert large[name] / small[name] == pytest.approx(2.0, rel=0.01), name
+
+
+def test_a_jacobian_lapack_cannot_decompose_is_undetermined_not_an_exception():
+    """A fit run off to a camera at 1e17 px left NaN in J: SVD did not converge (a traceback) before."""
+    J = np.random.default_rng(0).standard_normal((3, 20, 4))
+    J[1, 5, 2] = np.nan
+    inv, rank = inverse_normal_matrix(J)
+    assert rank.tolist() == [4, 0, 4] and np.isnan(inv[1]).all() and np.isfinite(inv[[0, 2]]).all()
+    np.testing.assert_allclose(inv[0], np.linalg.inv(J[0].T @ J[0]), rtol=1e-10)
+    inv2, rank2 = inverse_normal_matrix(J[1])
+    assert rank2 == 0 and np.isnan(inv2).all()

@@ -25,7 +25,7 @@ from typing import Callable
 
 from ..derivation import Derivation
 from ..errors import CalibError
-from . import homogeneous, m34, radial, refine
+from . import homogeneous, m34, plausibility, radial, refine
 
 __all__ = ["Method", "METHODS", "solve"]
 
@@ -95,4 +95,6 @@ def solve(method: str, points_world_mm, pixels_px, **options) -> Derivation:
             takes = ", ".join(entry.options) or "none"
             raise CalibError(f"the {method} method does not take the parameter {name} "
                              f"(its parameters: {takes})", parameter=name)
-    return entry.solve(points_world_mm, pixels_px, **options)
+    derivation = entry.solve(points_world_mm, pixels_px, **options)
+    # Radial's and refine's camera checked against the linear estimate and the mirror.
+    return plausibility.review(derivation, entry.solve, points_world_mm, pixels_px, options)

@@ -1,0 +1,243 @@
+"""Is a nonlinear method's camera plausible? Checked against the linear start, and by the mirror.
+
+Radial (eqs. 17-28) and refine return a camera whatever the data: on a rig
+whose world frame is left-handed relative to the image (a mirrored pairing,
+:data:`calib.decompose.MIRRORED_PAIRING`) radial's stage 2 runs off to an
+almost affine camera (alpha 1e17 px, kappa 1e29, RMS 0.3 px on noise-free
+pixels), and refine can stop in a wrong minimum (alpha 2414 px against 2107 at
+RMS 0.07 px, a held-out point 34 px off). Nothing of that raised or warned.
+:func:`review` looks at the result and says so in a warning that names what
+it found:
+
+- **refine**: fewer than :data:`MIN_REDUNDANCY` equations beyond its free
+  parameters; its own uncertainty (one standard deviation of alpha or beta,
+  from sigma^2 (J^T J)^-1 with sigma the residuals' RMS) above
+  :data:`MAX_RELATIVE_SIGMA`, or an RMS above that of its linear start (from
+  which Levenberg-Marquardt only ever descends on the same model). Either
+  says the points do not fix the camera: many cameras fit them about as well,
+  and points left out can be far off.
+- **radial**: alpha or beta more than :data:`MAX_LINEAR_RATIO` times from the
+  homogeneous (DLT) estimate of the same points, with a larger RMS than the
+  DLT's. Distortion moves the linear alpha by some percent; a far camera
+  (focal 8e5 px) with kappa near its limit put it 1000 times off while radial
+  was exact (RMS 1e-12 px), hence the second condition; the mirrored runs were
+  1e11 to 1e13 times off and fitted 3 to 5 times worse than the DLT.
+
+An implausible result is then solved again with one world axis negated (the
+flip undoes a mirror whichever axis it was on). Only where that fits clearly
+better (:data:`MIRROR_GAIN`) is the warning about a mirror; else it is about
+the points. The DLT's det R alone cannot say it: with a far camera (nearly
+affine) its sign is the noise's, and it called right-handed rigs mirrored.
+
+The check costs nothing more for refine (the numbers are in its derivation)
+and one homogeneous solve for radial; the second solve only for an
+implausible result.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..conventions import mirror_world
+from ..decompose import MIRRORED_PAIRING
+from ..derivation import Derivation
+from ..errors import CalibError
+
+__all__ = ["review", "MAX_RELATIVE_SIGMA", "MIN_REDUNDANCY", "MAX_LINEAR_RATIO", "MIRROR_GAIN"]
+
+# One standard deviation of alpha or beta above 10 % of it: the points do not fix the focal length
+# (on Oulu it is 0.02 %, on the lab's default view with 0.5 px of noise 0.2 %; noise-free fuzzed
+# cases that recover the camera, below 1e-11).
+MAX_RELATIVE_SIGMA = 0.1
+# Fewer equations than this beyond the free parameters (2n - p): the residuals check nothing
+# (7 points for refine's 13: one; the fuzz's wrong cameras there had sigma_alpha 7-9 % from it).
+MIN_REDUNDANCY = 2
+# Radial's focal length this many times from the DLT's: not a camera the data describe.
+MAX_LINEAR_RATIO = 1000.0
+# The mirrored rig fits this much better (RMS ratio) before a warning says the cause is a mirror.
+MIRROR_GAIN = 0.5
+# A refine RMS above its start's by more than rounding.
+_RMS_SLACK = 1e-6
+# Below this RMS a fit is exact (noise-free points): no other minimum fits better.
+_EXACT_RMS_PX = 1e-9
+
+
+def _relative_sigma(derivation: Derivation) -> float:
+    """The larger of sigma_alpha / alpha and sigma_beta / beta (0 where neither is free)."""
+    est = derivation.estimate
+    cam = est.camera
+    ratios = [
+        est.sigma[k] / abs(v)
+        for k, v in (("alpha", cam.alpha), ("beta", cam.beta))
+        if est.sigma and k in est.sigma and v
+    ]
+    return float(max(ratios, default=0.0))
+
+
+def _refine_doubt(derivation: Derivation) -> str | None:
+    """What is implausible about a refine result, in words, or None."""
+    est = derivation.estimate
+    start_rms = float(derivation.value("start_rms_px"))
+    spread = _relative_sigma(derivation)
+    dof, n_free = int(derivation.value("dof")), int(derivation.value("n_free"))
+    if dof < MIN_REDUNDANCY:
+        return (
+            f"{len(est.residuals_px)} points give only {dof} equation(s) more than the {n_free} "
+            "free parameters: nothing in the data checks the fit, and a wrong camera fits as well "
+            "(add points or fix parameters)"
+        )
+    if est.rms_px > start_rms * (1 + _RMS_SLACK) + 1e-12:
+        return (
+            f"refine ended at an RMS of {est.rms_px:.3g} px, above its linear start's "
+            f"{start_rms:.3g} px: a wrong minimum"
+        )
+    if spread > MAX_RELATIVE_SIGMA:
+        return (
+            f"the points do not fix the camera: one standard deviation of the focal length is "
+            f"{100 * spread:.3g} % of it ({len(est.residuals_px)} points, RMS {est.rms_px:.3g} "
+            "px), so other cameras fit about as well and points left out can be far off"
+        )
+    return None
+
+
+def _radial_cross_check(
+    derivation: Derivation, X, uv, options: dict, solve
+) -> tuple[Derivation, bool]:
+    """(refine restarted or warned of a mirror where radial fits better, a mirror named?).
+
+    Radial's camera (principal point at the distortion center, the same q) is
+    a point of refine's parameter space, so refine's optimum fits at least as
+    well: where it does not, Levenberg-Marquardt stopped in a wrong minimum,
+    and refine is restarted from radial's camera. Where radial refuses the
+    points (its first stage puts the rig behind the camera, the symptom of a
+    mirror) and fits them with one world axis negated clearly better than
+    refine did, the cause is a mirror. Only for refine's plain problem
+    (nothing fixed, least squares, points); ``derivation`` as it is where
+    nothing is found.
+    """
+    from . import radial
+
+    plain = not (
+        options.get("fix")
+        or options.get("loss", "linear") != "linear"
+        or options.get("circle_radius_mm") is not None
+        or options.get("start") == "radial"
+    )
+    q = int(derivation.options.get("distortion_terms", 0))
+    rms = derivation.estimate.rms_px
+    if not plain or q < 1 or len(X) < radial.MIN_POINTS or rms < _EXACT_RMS_PX:
+        return derivation, False
+    radial_options = {
+        **{k: options[k] for k in ("labels", "image_size_px") if k in options},
+        "distortion_terms": q,
+    }
+    rival = _solved(radial.solve, X, uv, radial_options)
+    if rival is None:
+        mirrored = _solved(radial.solve, mirror_world(X, "Z"), uv, radial_options)
+        if mirrored is None or not mirrored.estimate.rms_px < MIRROR_GAIN * rms:
+            return derivation, False
+        said = (
+            f"refine's camera (alpha = {derivation.estimate.camera.alpha:.4g} px, RMS {rms:.3g} "
+            f"px) is not these points' camera: {_mirror_words(mirrored)}"
+        )
+        return dataclasses.replace(derivation, warnings=derivation.warnings + (said,)), True
+    if not rival.estimate.rms_px < rms * (1 - _RMS_SLACK):
+        return derivation, False
+    again = _solved(solve, X, uv, {**options, "start": "radial"})
+    if again is None or not again.estimate.rms_px < rms * (1 - _RMS_SLACK):
+        return derivation, False
+    said = (
+        f"refine from the {derivation.options.get('start', 'homogeneous')} start stopped in a "
+        f"wrong minimum (RMS {rms:.3g} px, alpha = {derivation.estimate.camera.alpha:.4g} px): "
+        f"the radial method fits better ({rival.estimate.rms_px:.3g} px), so refine was restarted "
+        f"from it and reaches {again.estimate.rms_px:.3g} px (alpha = "
+        f"{again.estimate.camera.alpha:.4g} px), the camera returned"
+    )
+    return dataclasses.replace(again, warnings=again.warnings + (said,)), False
+
+
+def _mirror_words(flipped: Derivation) -> str:
+    """The warning's end where the rig with one world axis negated fits clearly better."""
+    return (
+        f"with one world axis negated the same points fit to {flipped.estimate.rms_px:.3g} px "
+        f"(alpha = {flipped.estimate.camera.alpha:.4g} px): {MIRRORED_PAIRING}"
+    )
+
+
+def _radial_doubt(derivation: Derivation, linear: Derivation | None) -> str | None:
+    """What is implausible about a radial result against the DLT's, in words, or None.
+
+    Both must hold: alpha or beta far from the DLT's, and a worse fit than the
+    DLT's (a far camera with kappa near its limit can put the DLT 1000 times
+    off while radial is exact).
+    """
+    if linear is None:
+        return None
+    est, lin = derivation.estimate, linear.estimate
+    cam, lin_cam = est.camera, lin.camera
+    ratio = max(
+        cam.alpha / lin_cam.alpha,
+        lin_cam.alpha / cam.alpha,
+        cam.beta / lin_cam.beta,
+        lin_cam.beta / cam.beta,
+    )
+    if np.isfinite(ratio) and ratio <= MAX_LINEAR_RATIO or not est.rms_px > lin.rms_px:
+        return None
+    return (
+        f"radial's focal length (alpha = {cam.alpha:.4g} px) is {ratio:.3g} times from the "
+        f"homogeneous estimate's ({lin_cam.alpha:.4g} px) and fits worse (RMS {est.rms_px:.3g} px "
+        f"against {lin.rms_px:.3g}): not a camera these points describe"
+    )
+
+
+def _solved(solve, X, uv, options) -> Derivation | None:
+    try:
+        return solve(X, uv, **options)
+    except CalibError:
+        return None
+
+
+def review(derivation: Derivation, solve, points_world_mm, pixels_px, options: dict) -> Derivation:
+    """``derivation`` with a warning if its camera is implausible (module docstring).
+
+    Parameters
+    ----------
+    derivation : Derivation
+        A radial or refine result (others are returned as they are).
+    solve : callable
+        The method's ``solve``, for the second solve with the rig mirrored.
+    points_world_mm, pixels_px, options
+        What ``derivation`` was solved from.
+    """
+    from . import homogeneous  # the linear estimate radial is compared with
+
+    X = np.asarray(points_world_mm, dtype=float)
+    if derivation.method == "refine":
+        derivation, mirror_named = _radial_cross_check(derivation, X, pixels_px, options, solve)
+        if mirror_named:
+            return derivation
+
+        def doubt_of(d):
+            return _refine_doubt(d)
+    elif derivation.method == "radial":
+        linear_options = {k: options[k] for k in ("labels", "image_size_px") if k in options}
+        # The DLT's alpha and beta are the same for the rig mirrored (a column of M negated).
+        linear = _solved(homogeneous.solve, X, pixels_px, linear_options)
+
+        def doubt_of(d):
+            return _radial_doubt(d, linear)
+    else:
+        return derivation
+    doubt = doubt_of(derivation)
+    if doubt is None:
+        return derivation
+    flipped = _solved(solve, mirror_world(X, "Z"), pixels_px, options)
+    if (
+        flipped is not None
+        and flipped.estimate.rms_px < MIRROR_GAIN * derivation.estimate.rms_px
+        and doubt_of(flipped) is None
+    ):
+        doubt = f"{doubt}; {_mirror_words(flipped)}"
+    return dataclasses.replace(derivation, warnings=derivation.warnings + (doubt,))
