@@ -91,6 +91,9 @@ def fifo(tmp_path):
 # --- outputs: regular files only, an existing one only with --force ----------------------------
 
 
+EXPERIMENT = ["experiment", "--trials", "2", "--noise", "1", "--method", "homogeneous", "--out"]
+
+
 def _output_commands(points_file, problems, photo):
     """Every subcommand option that writes a file: (argv with {out} for the output, its suffix)."""
     return [
@@ -99,34 +102,8 @@ def _output_commands(points_file, problems, photo):
         (["homework", "grade", problems, problems, "--out", "{out}"], ".csv"),
         (["detect", photo, "--scene", "two-faces", "--out", "{out}"], ".csv"),
         (["render", "--out", "{out}"], ".png"),
-        (
-            [
-                "experiment",
-                "--trials",
-                "2",
-                "--noise",
-                "1",
-                "--method",
-                "homogeneous",
-                "--out",
-                "{out}",
-            ],
-            ".csv",
-        ),
-        (
-            [
-                "experiment",
-                "--trials",
-                "2",
-                "--noise",
-                "1",
-                "--method",
-                "homogeneous",
-                "--out",
-                "{out}",
-            ],
-            ".png",
-        ),
+        ([*EXPERIMENT, "{out}"], ".csv"),
+        ([*EXPERIMENT, "{out}"], ".png"),
     ]
 
 

@@ -71,6 +71,15 @@ def make_case(
     return X[:n], uv[:n], X[n:], uv[n:], camera, bool(mirrored)
 
 
+def random_case_args(rng, *, max_log_alpha: float = 6.0, mirrored_share: float = 0.2) -> tuple:
+    """make_case's arguments drawn as the issue's fuzz drew them (numpy, for fixed sweeps)."""
+    return (int(rng.integers(6, 13)), rng.uniform(np.log10(3e-4), 4), rng.uniform(1, max_log_alpha),
+            rng.uniform(0.9, 1.1), rng.uniform(-180, 180), rng.uniform(-60, 60),
+            rng.uniform(1.05, 3), rng.uniform(0, 0.95), rng.random() < 0.7,
+            rng.random() < mirrored_share, WORLD_AXES[int(rng.integers(3))],
+            int(rng.integers(2**32)))
+
+
 def judge(derivation, X_held, uv_held, truth) -> tuple[float, float]:
     """(relative error of alpha, held-out points' RMS in px: inf where they do not project)."""
     cam = derivation.estimate.camera
@@ -241,20 +250,7 @@ def test_the_warnings_are_not_on_everything():
     counts = {m: [0, 0] for m in ("radial", "refine")}  # [returned, warned]
     made = 0
     while made < 50:
-        case = make_case(
-            int(rng.integers(6, 13)),
-            rng.uniform(np.log10(3e-4), 4),
-            rng.uniform(1, 6),
-            rng.uniform(0.9, 1.1),
-            rng.uniform(-180, 180),
-            rng.uniform(-60, 60),
-            rng.uniform(1.05, 3),
-            rng.uniform(0, 0.95),
-            rng.random() < 0.7,
-            rng.random() < 0.2,
-            WORLD_AXES[int(rng.integers(3))],
-            int(rng.integers(2**32)),
-        )
+        case = make_case(*random_case_args(rng))
         if case is None:
             continue
         made += 1
@@ -316,20 +312,7 @@ def _a_wrong_minimum():
     """The first case of a fixed sweep where refine from the homogeneous start is off by > 10 %."""
     rng = np.random.default_rng(3)
     for _ in range(400):
-        args = (
-            int(rng.integers(6, 13)),
-            rng.uniform(np.log10(3e-4), 4),
-            rng.uniform(1, 4),
-            rng.uniform(0.9, 1.1),
-            rng.uniform(-180, 180),
-            rng.uniform(-60, 60),
-            rng.uniform(1.05, 3),
-            rng.uniform(0, 0.95),
-            rng.random() < 0.7,
-            False,
-            "X",
-            int(rng.integers(2**32)),
-        )
+        args = random_case_args(rng, max_log_alpha=4.0, mirrored_share=0.0)
         case = make_case(*args)
         if case is None or len(case[0]) < 8:
             continue
