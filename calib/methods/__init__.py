@@ -6,6 +6,11 @@
 - :mod:`calib.methods.refine`: every parameter by Levenberg-Marquardt on the
   pixel error (after eq. 18).
 
+:func:`solve` hands radial's and refine's result to
+:func:`calib.methods.plausibility.review`, which warns where the camera is
+implausible against the linear estimate or the mirrored rig (and restarts
+refine from radial's camera where that fits better).
+
 Each module's ``solve(points_world_mm, pixels_px, *, labels=None,
 image_size_px=(W, H), **its_own_options)`` validates its input and raises
 :class:`calib.errors.CalibError` for what a user can fix. :data:`METHODS`
