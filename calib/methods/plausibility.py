@@ -42,7 +42,7 @@ import numpy as np
 
 from ..conventions import mirror_world
 from ..decompose import MIRRORED_PAIRING
-from ..derivation import Derivation
+from ..derivation import Derivation, reprojection
 from ..errors import CalibError
 
 __all__ = ["review", "MAX_RELATIVE_SIGMA", "MIN_REDUNDANCY", "MAX_LINEAR_RATIO", "MIRROR_GAIN"]
@@ -58,6 +58,8 @@ MIN_REDUNDANCY = 2
 MAX_LINEAR_RATIO = 1000.0
 # The mirrored rig fits this much better (RMS ratio) before a warning says the cause is a mirror.
 MIRROR_GAIN = 0.5
+# Radial's cross-check of refine solves at most this many points (an even subset of more).
+CROSS_CHECK_POINTS = 48
 # A refine RMS above its start's by more than rounding.
 _RMS_SLACK = 1e-6
 # Below this RMS a fit is exact (noise-free points): no other minimum fits better.
@@ -133,17 +135,24 @@ def _radial_cross_check(
         **{k: options[k] for k in ("labels", "image_size_px") if k in options},
         "distortion_terms": q,
     }
-    rival = _solved(radial.solve, X, uv, radial_options)
+    # On many points radial is solved on an even subset (its camera is still a point of refine's
+    # space) and judged by its RMS over all of them: the same verdict for a fraction of the cost.
+    every = np.unique(np.linspace(0, len(X) - 1, min(len(X), CROSS_CHECK_POINTS)).astype(int))
+    labels = options.get("labels")
+    subset = radial_options | ({} if labels is None else {"labels": [labels[i] for i in every]})
+    rival = _solved(radial.solve, X[every], np.asarray(uv)[every], subset)
+    rival_rms = np.inf if rival is None else _rms_over(rival, X, uv)
     if rival is None:
-        mirrored = _solved(radial.solve, mirror_world(X, "Z"), uv, radial_options)
-        if mirrored is None or not mirrored.estimate.rms_px < MIRROR_GAIN * rms:
+        mirrored = _solved(radial.solve, mirror_world(X[every], "Z"), np.asarray(uv)[every], subset)
+        mirrored_rms = np.inf if mirrored is None else _rms_over(mirrored, mirror_world(X, "Z"), uv)
+        if not mirrored_rms < MIRROR_GAIN * rms:
             return derivation, False
         said = (
             f"refine's camera (alpha = {derivation.estimate.camera.alpha:.4g} px, RMS {rms:.3g} "
-            f"px) is not these points' camera: {_mirror_words(mirrored)}"
+            f"px) is not these points' camera: {_mirror_words(mirrored_rms, mirrored)}"
         )
         return dataclasses.replace(derivation, warnings=derivation.warnings + (said,)), True
-    if not rival.estimate.rms_px < rms * (1 - _RMS_SLACK):
+    if not rival_rms < rms * (1 - _RMS_SLACK):
         return derivation, False
     again = _solved(solve, X, uv, {**options, "start": "radial"})
     if again is None or not again.estimate.rms_px < rms * (1 - _RMS_SLACK):
@@ -151,19 +160,27 @@ def _radial_cross_check(
     said = (
         f"refine from the {derivation.options.get('start', 'homogeneous')} start stopped in a "
         f"wrong minimum (RMS {rms:.3g} px, alpha = {derivation.estimate.camera.alpha:.4g} px): "
-        f"the radial method fits better ({rival.estimate.rms_px:.3g} px), so refine was restarted "
+        f"the radial method fits better ({rival_rms:.3g} px), so refine was restarted "
         f"from it and reaches {again.estimate.rms_px:.3g} px (alpha = "
         f"{again.estimate.camera.alpha:.4g} px), the camera returned"
     )
     return dataclasses.replace(again, warnings=again.warnings + (said,)), False
 
 
-def _mirror_words(flipped: Derivation) -> str:
+def _mirror_words(rms_px: float, flipped: Derivation) -> str:
     """The warning's end where the rig with one world axis negated fits clearly better."""
     return (
-        f"with one world axis negated the same points fit to {flipped.estimate.rms_px:.3g} px "
+        f"with one world axis negated the same points fit to {rms_px:.3g} px "
         f"(alpha = {flipped.estimate.camera.alpha:.4g} px): {MIRRORED_PAIRING}"
     )
+
+
+def _rms_over(derivation: Derivation, X, uv) -> float:
+    """The RMS of the camera of ``derivation`` over all the points (inf: kappa cannot map them)."""
+    try:
+        return reprojection(uv, derivation.estimate.camera.project(X)[0])[1]
+    except CalibError:
+        return float("inf")
 
 
 def _radial_doubt(derivation: Derivation, linear: Derivation | None) -> str | None:
@@ -239,5 +256,5 @@ def review(derivation: Derivation, solve, points_world_mm, pixels_px, options: d
         and flipped.estimate.rms_px < MIRROR_GAIN * derivation.estimate.rms_px
         and doubt_of(flipped) is None
     ):
-        doubt = f"{doubt}; {_mirror_words(flipped)}"
+        doubt = f"{doubt}; {_mirror_words(flipped.estimate.rms_px, flipped)}"
     return dataclasses.replace(derivation, warnings=derivation.warnings + (doubt,))
