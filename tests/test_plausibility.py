@@ -16,7 +16,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, example, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 from strategies import scenarios
 
@@ -267,7 +267,8 @@ def test_the_warnings_are_not_on_everything():
     )  # radial is warned in about 2 % (mirrored rigs): maybe none of 50
 
 
-@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=15, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(
     scenario=scenarios(min_points=30, max_points=80, skew=False),
     kappa=st.floats(-0.2, 0.1),
@@ -275,14 +276,25 @@ def test_the_warnings_are_not_on_everything():
     seed=st.integers(0, 1000),
 )
 def test_well_posed_cases_get_no_plausibility_warning(scenario, kappa, noise, seed):
-    """A realistic camera, 30-80 points, mild distortion, noise to 0.5 px: nothing added."""
+    """A realistic camera, 30-80 points, mild distortion, noise to 0.5 px: nothing added.
+
+    Well-posed: the points fix the focal length (its Cramer-Rao bound at the truth, refine's
+    model, below 3 %; a narrow view of a small rig can leave it at 14 % with 30 points, and the
+    check rightly says so), and the method itself has nothing to say.
+    """
+    from calib.methods.refine import jacobian_at
+    from calib.uncertainty import predicted_covariance
+
     cam = scenario.camera.replace(
         kappa=(kappa,), center_px=(scenario.camera.u0, scenario.camera.v0)
     )
     X = scenario.points_world_mm
+    bound = predicted_covariance(jacobian_at(cam.replace(kappa=(kappa, 0.0)), X, 2), noise)
+    assume(np.sqrt(bound[0, 0]) < 0.03 * cam.alpha)  # alpha is refine's first parameter
     uv = cam.project(X)[0] + noise * np.random.default_rng(seed).standard_normal((len(X), 2))
     for method in ("radial", "refine"):
         raw = METHODS[method].solve(X, uv, image_size_px=(cam.width_px, cam.height_px))
+        assume(not raw.warnings)
         reviewed = solve(method, X, uv, image_size_px=(cam.width_px, cam.height_px))
         assert reviewed.warnings == raw.warnings, reviewed.warnings[len(raw.warnings) :]
         assert reviewed.estimate.rms_px == raw.estimate.rms_px
