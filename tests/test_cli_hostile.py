@@ -201,6 +201,7 @@ HOSTILE = [
     (["experiment", "--noise", "inf"], "--noise"),
     (["experiment", "--noise", ",".join(["1"] * 500)], "--noise"),
     (["experiment", "--seed", "-1"], "--seed"),
+    (["experiment", "--out", "{d}/t.csv", "--out", "{d}/./t.csv"], "same file twice"),
     (["experiment", "--kappa", "1e300"], "kappa"),
     (["experiment", "--radial-center", "1e308,1e308"], "--radial-center"),
     (["experiment", "--distortion-terms", "99999999999999999999"], "--distortion-terms"),

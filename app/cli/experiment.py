@@ -67,6 +67,8 @@ def run(args: argparse.Namespace) -> int:
         if path.suffix.lower() not in (".png", ".csv"):
             raise CalibError(f"--out {path}: the file must end in .png (the plot) or .csv (the table)")
         check_output_file(path, "experiment", overwrite=args.force)
+    if len({p.resolve() for p in outputs}) < len(outputs):
+        raise CalibError("--out names the same file twice")
     rig = load_scene(args.scene)
     camera = rig.default_camera(kappa=checked_kappa(args.kappa))
     result = run_experiment(camera, rig.points_world_mm, noise_px=args.noise, trials=args.trials,
