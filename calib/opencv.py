@@ -33,10 +33,13 @@ import numpy as np
 from .camera import Camera
 from .decompose import mirrored_pairing
 from .errors import CalibError
+from .textfile import check_output_file, write_output_file
 
 __all__ = [
     "OpenCVCalibration",
     "to_opencv",
+    "check_export_path",
+    "opencv_text",
     "write_opencv",
     "read_opencv",
     "calibrate_opencv",
@@ -82,13 +85,11 @@ class OpenCVCalibration:
 
 
 def _fit_k(kappa: tuple[float, ...], r_max: float) -> np.ndarray:
-    """k1, k2, k3 of OpenCV's model closest to the inverse of lambda over observed radii [0,
-    r_max]."""
+    """k1, k2, k3 of OpenCV's model closest to the inverse of lambda over observed radii [0, r_max]."""
     d = np.linspace(0.0, r_max, _FIT_SAMPLES)[1:]
     lam = 1.0 + sum(k * d ** (2 * p) for p, k in enumerate(kappa, start=1))
     r = d * lam  # the ideal radius of each observed one
-    # d = r (1 + k1 r^2 + k2 r^4 + k3 r^6), weighted by r so that the error is in radius (pixels /
-    # f).
+    # d = r (1 + k1 r^2 + k2 r^4 + k3 r^6), weighted by r so that the error is in radius (pixels / f).
     A = np.column_stack([r ** (2 * j + 1) for j in range(1, 4)])
     k, *_ = np.linalg.lstsq(A, d - r, rcond=None)
     return k
@@ -147,8 +148,7 @@ def to_opencv(
         )
     if not np.allclose(camera.distortion_center_px, (camera.u0, camera.v0), atol=1e-9):
         raise CalibError(
-            "OpenCV's distortion is centered on the principal point; this camera's distortion "
-            "center "
+            "OpenCV's distortion is centered on the principal point; this camera's distortion center "
             f"{camera.distortion_center_px.round(3).tolist()} is elsewhere (use refine)"
         )
     q = len(camera.kappa)
@@ -178,31 +178,40 @@ def _check_suffix(path: Path) -> None:
         )
 
 
-def write_opencv(path, calibration: OpenCVCalibration) -> None:
-    """Write ``calibration`` with ``cv2.FileStorage`` (YAML or JSON by the file's extension)."""
-    import cv2
-
+def check_export_path(path, *, overwrite: bool = True) -> Path:
+    """``path`` if :func:`write_opencv` may write there (suffix, regular file); else CalibError."""
     path = Path(path)
     _check_suffix(path)
-    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
-    if not fs.isOpened():
-        raise CalibError(f"{path}: cannot write it", parameter="export")
-    try:
-        fs.write("image_width", calibration.image_width)
-        fs.write("image_height", calibration.image_height)
-        fs.write("camera_matrix", calibration.camera_matrix)
-        fs.write("distortion_coefficients", calibration.distortion_coefficients.reshape(1, 5))
-        fs.write("rvec", calibration.rvec.reshape(3, 1))
-        fs.write("tvec", calibration.tvec.reshape(3, 1))
-        fs.write("rms", calibration.rms)
-        fs.write("model_mismatch_px", calibration.mismatch_px)
-    finally:
-        fs.release()
+    return check_output_file(path, "OpenCV calibration", overwrite=overwrite)
+
+
+def opencv_text(calibration: OpenCVCalibration, name: str = "calibration.yml") -> str:
+    """``calibration`` as ``cv2.FileStorage`` writes it: YAML or JSON by ``name``'s extension."""
+    import cv2
+
+    _check_suffix(Path(name))
+    fs = cv2.FileStorage(Path(name).name, cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_MEMORY)
+    fs.write("image_width", calibration.image_width)
+    fs.write("image_height", calibration.image_height)
+    fs.write("camera_matrix", calibration.camera_matrix)
+    fs.write("distortion_coefficients", calibration.distortion_coefficients.reshape(1, 5))
+    fs.write("rvec", calibration.rvec.reshape(3, 1))
+    fs.write("tvec", calibration.tvec.reshape(3, 1))
+    fs.write("rms", calibration.rms)
+    fs.write("model_mismatch_px", calibration.mismatch_px)
+    return fs.releaseAndGetString()
+
+
+def write_opencv(path, calibration: OpenCVCalibration, *, overwrite: bool = True) -> None:
+    """Write :func:`opencv_text` to the regular file ``path`` (an existing one with ``overwrite``)."""
+    path = Path(path)
+    write_output_file(
+        path, opencv_text(calibration, path.name), "OpenCV calibration", overwrite=overwrite
+    )
 
 
 def read_opencv(path) -> dict[str, np.ndarray | float | int]:
-    """Read a file of :func:`write_opencv` (or any with the same keys) through
-    ``cv2.FileStorage``."""
+    """Read a file of :func:`write_opencv` (or any with the same keys) through ``cv2.FileStorage``."""
     import cv2
 
     path = Path(path)

@@ -20,13 +20,18 @@ _FLAT_TOL = 1e-4
 # No rig (1e15 mm is 6,700 au) or image is this large; far below it, squares and products of the
 # coordinates (P, Q, their SVDs) stay finite, where values near 1e300 made numpy's SVD fail.
 MAX_ABS_COORD = 1e15
+# The smallest rig (its largest coordinate's distance from the centroid): 300 times below the
+# smallest rig fuzzed (0.3 um across), every method recovers the camera; at 2e-10 mm the radial
+# method returned alpha = -1e-21 and at 1e-298 mm numpy's SVD failed (LinAlgError).
+MIN_RIG_EXTENT_MM = 1e-6
 
 
 def homogeneous(points_world_mm: np.ndarray) -> np.ndarray:
     """(N, 3) -> (N, 4): append the homogeneous 1 (the lecture's P_i)."""
     X = np.asarray(points_world_mm, dtype=float)
-    # column-major: products over the n points run on long rows
-    out = np.empty((len(X), 4), order="F")
+    out = np.empty(
+        (len(X), 4), order="F"
+    )  # column-major: products over the n points run on long rows
     out[:, :3] = X
     out[:, 3] = 1.0
     return out
@@ -61,8 +66,9 @@ def check_correspondences(
     Raises
     ------
     CalibError
-        Wrong shapes, too few points, non-finite or absurdly large values, a repeated 3D point,
-        or a rig without depth (see :func:`check_rig_geometry`).
+        Wrong shapes, too few points, non-finite or absurdly large values, a rig smaller than
+        :data:`MIN_RIG_EXTENT_MM`, a repeated 3D point, or a rig without depth
+        (see :func:`check_rig_geometry`).
     """
     X = np.asarray(points_world_mm, dtype=float)
     uv = np.asarray(pixels_px, dtype=float)
@@ -77,8 +83,7 @@ def check_correspondences(
             f"the {method} method needs at least {min_points} points ({why}); got {len(X)}",
             evidence={"needed": int(min_points), "got": len(X)},
         )
-    # A sum is finite unless some value is not (or it overflows): the row-by-row search runs only
-    # then.
+    # A sum is finite unless some value is not (or it overflows): the row-by-row search runs only then.
     if not np.isfinite(X.sum() + uv.sum()):
         bad = ~(np.isfinite(X).all(axis=1) & np.isfinite(uv).all(axis=1))
         if bad.any():
@@ -90,6 +95,13 @@ def check_correspondences(
         raise CalibError(
             f"{_name(int(np.argmax(huge)), labels)} has a coordinate beyond {MAX_ABS_COORD:g} "
             "(mm or px): no rig or image is that large"
+        )
+    extent = float(np.abs(X - X.mean(axis=0)).max())
+    if extent < MIN_RIG_EXTENT_MM:
+        raise CalibError(
+            f"the rig spans {extent:.3g} mm: below {MIN_RIG_EXTENT_MM:g} mm (a nanometre) "
+            "no rig is measured, and the products of eq. (2) lose their digits (are the "
+            "units right?)"
         )
     repeated = _first_repeated_pair(X)
     if repeated is not None:
@@ -135,8 +147,9 @@ def check_rig_geometry(points_world_mm: np.ndarray) -> np.ndarray:
     X = np.asarray(points_world_mm, dtype=float)
     s = np.linalg.svd(X - X.mean(axis=0), compute_uv=False)
     rel = s / s[0] if s[0] > 0 else np.zeros(3)
-    # formatted only for a message
-    shown = np.array2string(rel, precision=2) if rel[2] < _FLAT_TOL else ""
+    shown = (
+        np.array2string(rel, precision=2) if rel[2] < _FLAT_TOL else ""
+    )  # formatted only for a message
     if rel[1] < _FLAT_TOL:
         raise DegenerateRigError(
             f"the rig is collinear (relative singular values {shown}, two below {_FLAT_TOL:g}): "
@@ -145,10 +158,8 @@ def check_rig_geometry(points_world_mm: np.ndarray) -> np.ndarray:
         )
     if rel[2] < _FLAT_TOL:
         raise DegenerateRigError(
-            f"the rig is planar (relative singular values {shown}, the smallest below "
-            f"{_FLAT_TOL:g}): "
-            "every plane equation n.X = d gives P m = 0 for m in the m1, m2 or m3 block, so eq. "
-            "(2) has a "
+            f"the rig is planar (relative singular values {shown}, the smallest below {_FLAT_TOL:g}): "
+            "every plane equation n.X = d gives P m = 0 for m in the m1, m2 or m3 block, so eq. (2) has a "
             "4-dimensional null space and m is not unique; use a rig with two or more faces",
             evidence={"kind": "planar", "rig_singular_values_relative": rel},
         )
@@ -167,7 +178,6 @@ def check_in_front(depth: np.ndarray, labels: Sequence[str] | None = None) -> No
             " ..." if behind.size > 5 else ""
         )
         raise CalibError(
-            f"{behind.size} point(s) lie behind the recovered camera ({names}) while the others "
-            "are in front: "
+            f"{behind.size} point(s) lie behind the recovered camera ({names}) while the others are in front: "
             "a camera sees only what is in front of it; check those correspondences"
         )

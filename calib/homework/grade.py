@@ -18,10 +18,12 @@ symbolic link or a special file a row saying why it was skipped.
 from __future__ import annotations
 
 import csv
+import io
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import CalibError
+from ..textfile import write_output_file
 from .answers import load_answers_file, parse_answers
 from .check import CORRECT, MISSING, CheckResult, check_answers
 from .items import KINDS, items_of
@@ -33,6 +35,7 @@ __all__ = [
     "load_problems",
     "grade_submission",
     "grade_directory",
+    "report_csv",
     "write_report",
     "REPORT_COLUMNS",
 ]
@@ -83,8 +86,7 @@ def _skipped_because(path: Path) -> str | None:
 
 
 def load_problems(problems_dir) -> tuple[dict[str, Problem], list[str]]:
-    """Every ``*.json`` problem in ``problems_dir``, by id and by file stem, and warnings for bad
-    ones.
+    """Every ``*.json`` problem in ``problems_dir``, by id and by file stem, and warnings for bad ones.
 
     Raises
     ------
@@ -137,8 +139,7 @@ def _find_problem(raw, from_file: str, problems: dict[str, Problem]) -> Problem:
         if not matches:
             raise CalibError(f"names seed {seed}, but no problem in the folder has it")
         raise CalibError(
-            f"seed {seed} is ambiguous ({', '.join(sorted(matches))}): add a 'problem' or 'kind' "
-            "key"
+            f"seed {seed} is ambiguous ({', '.join(sorted(matches))}): add a 'problem' or 'kind' key"
         )
     if from_file:
         if from_file in problems:
@@ -167,8 +168,9 @@ def grade_submission(path, problems: dict[str, Problem], keys: dict | None = Non
         result = check_answers(keys[problem.id], values, notes)
     except CalibError as exc:
         message = str(exc).removeprefix(f"{path}: ").removeprefix(f"{path} ")
-        # an unreadable file may still name its problem
-        problem = problem or problems.get(from_file)
+        problem = problem or problems.get(
+            from_file
+        )  # an unreadable file may still name its problem
         return GradeRow(
             student,
             path.name,
@@ -236,33 +238,39 @@ def _cell(result: CheckResult | None, name: str) -> str:
     return "wrong" + (": " + " ".join(verdict.mistakes) if verdict.mistakes else "")
 
 
-def write_report(rows: list[GradeRow], path) -> list[str]:
-    """Write the class report as CSV, one row per submission; returns the header."""
+def _report_header(rows: list[GradeRow]) -> list[str]:
+    return [*REPORT_COLUMNS, *_item_columns(rows), "mistakes", "error"]
+
+
+def report_csv(rows: list[GradeRow]) -> str:
+    """The class report as CSV text, one row per submission."""
     items = _item_columns(rows)
-    header = [*REPORT_COLUMNS, *items, "mistakes", "error"]
-    out = Path(path)
-    try:
-        with out.open("w", newline="", encoding="utf-8") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(header)
-            for r in rows:
-                percent = f"{100.0 * r.score / r.out_of:.0f}" if r.out_of else "0"
-                mistakes = " ".join(m.mistake.name for m in r.result.mistakes) if r.result else ""
-                writer.writerow(
-                    [
-                        r.student,
-                        r.file,
-                        r.problem_id,
-                        r.kind,
-                        r.status,
-                        r.score,
-                        r.out_of,
-                        percent,
-                        *(_cell(r.result, n) for n in items),
-                        mistakes,
-                        r.error,
-                    ]
-                )
-    except OSError as exc:
-        raise CalibError(f"{out}: cannot write the report ({exc.strerror})") from None
-    return header
+    header = _report_header(rows)
+    out = io.StringIO(newline="")
+    writer = csv.writer(out)
+    writer.writerow(header)
+    for r in rows:
+        percent = f"{100.0 * r.score / r.out_of:.0f}" if r.out_of else "0"
+        mistakes = " ".join(m.mistake.name for m in r.result.mistakes) if r.result else ""
+        writer.writerow(
+            [
+                r.student,
+                r.file,
+                r.problem_id,
+                r.kind,
+                r.status,
+                r.score,
+                r.out_of,
+                percent,
+                *(_cell(r.result, n) for n in items),
+                mistakes,
+                r.error,
+            ]
+        )
+    return out.getvalue()
+
+
+def write_report(rows: list[GradeRow], path, *, overwrite: bool = True) -> list[str]:
+    """Write :func:`report_csv` to the regular file ``path``; returns the header."""
+    write_output_file(path, report_csv(rows), "report", overwrite=overwrite)
+    return _report_header(rows)

@@ -6,6 +6,11 @@
 - :mod:`calib.methods.refine`: every parameter by nonlinear least squares on the
   pixel error (after eq. 18), scipy's least_squares.
 
+:func:`solve` hands radial's and refine's result to
+:func:`calib.methods.plausibility.review`, which warns where the camera is
+implausible against the linear estimate or the mirrored rig (and restarts
+refine from radial's camera where that fits better).
+
 Each module's ``solve(points_world_mm, pixels_px, *, labels=None,
 image_size_px=(W, H), **its_own_options)`` validates its input and raises
 :class:`calib.errors.CalibError` for what a user can fix. :data:`METHODS`
@@ -25,7 +30,7 @@ from typing import Callable
 
 from ..derivation import Derivation
 from ..errors import CalibError
-from . import homogeneous, m34, radial, refine
+from . import homogeneous, m34, plausibility, radial, refine
 
 __all__ = ["Method", "METHODS", "solve", "check_options"]
 
@@ -108,4 +113,7 @@ def solve(method: str, points_world_mm, pixels_px, **options) -> Derivation:
     CalibError
         As :func:`check_options`, and whatever the method raises.
     """
-    return check_options(method, options).solve(points_world_mm, pixels_px, **options)
+    entry = check_options(method, options)
+    derivation = entry.solve(points_world_mm, pixels_px, **options)
+    # Radial's and refine's camera checked against the linear estimate and the mirror.
+    return plausibility.review(derivation, entry.solve, points_world_mm, pixels_px, options)

@@ -71,6 +71,14 @@ METHODS = ("homogeneous", "m34", "radial", "refine")
 # principal point (u0, v0), or a given (u, v) in pixels.
 RADIAL_CENTERS = ("image", "principal-point")
 MAX_TRIALS = 100_000  # beyond this the arrays (trials x points x 2 x params) stop fitting in memory
+# What one noise level's batched solves hold per trial and rig point (Jacobians, their products):
+# measured as peak RSS, 2000 against 200 trials of one level, 660 bytes (two-faces, 512 points) and
+# 650 (corner, 300); the levels run one after another, so their number does not add.
+BYTES_PER_TRIAL_POINT = 700
+MAX_EXPERIMENT_BYTES = 2 * 2**30
+# Beyond 100 px a pixel's noise is larger than what a calibration is for (the image is ~800 px);
+# near 1e308 the solves overflowed (LinAlgError).
+MAX_NOISE_PX = 100.0
 _ROTATION = slice(5, 8)  # rx, ry, rz in parameter_names(q)
 
 
@@ -163,16 +171,14 @@ class ExperimentResult:
 
     @property
     def std_error(self) -> float:
-        """Relative standard error of a standard deviation estimated from the trials, ~1 / sqrt(2
-        (T - 1))."""
+        """Relative standard error of a standard deviation estimated from the trials, ~1 / sqrt(2 (T - 1))."""
         return float(1.0 / np.sqrt(2.0 * max(self.trials - 1, 1)))
 
     def caption(self) -> str:
         """One line: the run's size, the rig, the seed, the time, and radial's distortion center."""
         total = sum(self.elapsed_s.values())
         text = (
-            f"{self.trials} trials x {len(self.noise_px)} noise levels x {len(self.methods)} "
-            "methods "
+            f"{self.trials} trials x {len(self.noise_px)} noise levels x {len(self.methods)} methods "
             f"({', '.join(self.methods)}) on {self.scene or 'the rig'} ({self.n_points} points), "
             f"seed {self.seed}: {total:.2f} s"
         )
@@ -202,8 +208,7 @@ def _rotvec_near(R: np.ndarray, reference: np.ndarray) -> np.ndarray:
 
 
 def _rows(names, p: dict, w_true: np.ndarray, kappa=None) -> np.ndarray:
-    """(T, P) estimates in the order of ``names`` from stacked parameters (``R`` rotations or
-    NaN)."""
+    """(T, P) estimates in the order of ``names`` from stacked parameters (``R`` rotations or NaN)."""
     T = len(p["alpha"])
     out = np.full((T, len(names)), np.nan)
     out[:, 0:5] = np.column_stack([p[k] for k in ("alpha", "beta", "theta", "u0", "v0")])
@@ -220,8 +225,7 @@ def _rows(names, p: dict, w_true: np.ndarray, kappa=None) -> np.ndarray:
 def _bound(
     camera: Camera, X: np.ndarray, q: int, free: np.ndarray, noise_px: np.ndarray
 ) -> np.ndarray:
-    """(L, P) predicted standard deviations at the truth: sigma sqrt(diag((J^T J)^-1)), NaN where
-    fixed.
+    """(L, P) predicted standard deviations at the truth: sigma sqrt(diag((J^T J)^-1)), NaN where fixed.
 
     The parameters are refine's own (rx, ry, rz its rotation vector), so its
     covariance bounds them directly.
@@ -242,27 +246,36 @@ def _radial_center(radial_center, camera: Camera) -> tuple[str, tuple[float, flo
         if radial_center == "principal-point":
             return "principal-point", (float(camera.u0), float(camera.v0))
         raise CalibError(
-            f"radial_center must be one of {', '.join(RADIAL_CENTERS)} or a point (u, v) in "
-            "pixels, "
+            f"radial_center must be one of {', '.join(RADIAL_CENTERS)} or a point (u, v) in pixels, "
             f"got {radial_center!r}",
             parameter="radial_center",
         )
     uv = np.asarray(radial_center, dtype=float).ravel()
     if uv.shape != (2,) or not np.all(np.isfinite(uv)):
         raise CalibError(
-            f"radial_center must be one of {', '.join(RADIAL_CENTERS)} or a point (u, v) in "
-            "pixels, "
+            f"radial_center must be one of {', '.join(RADIAL_CENTERS)} or a point (u, v) in pixels, "
             f"got {radial_center!r}",
             parameter="radial_center",
         )
+    try:
+        radial.check_center(uv)  # as radial.solve will, but naming this argument
+    except CalibError as exc:
+        raise CalibError(str(exc), parameter="radial_center") from None
     return "given", (float(uv[0]), float(uv[1]))
 
 
 def _check_arguments(noise_px, trials, methods) -> tuple[np.ndarray, int, tuple[str, ...]]:
     noise = np.atleast_1d(np.asarray(noise_px, dtype=float))
-    if noise.ndim != 1 or noise.size == 0 or not np.all(np.isfinite(noise)) or np.any(noise <= 0):
+    if (
+        noise.ndim != 1
+        or noise.size == 0
+        or not np.all(np.isfinite(noise))
+        or np.any(noise <= 0)
+        or np.any(noise > MAX_NOISE_PX)
+    ):
         raise CalibError(
-            f"noise levels must be positive numbers of pixels, got {np.asarray(noise_px).tolist()}",
+            f"noise levels must be positive numbers of pixels up to {MAX_NOISE_PX:g}, "
+            f"got {np.asarray(noise_px).tolist()}",
             parameter="noise_px",
         )
     trials = int(trials)
@@ -279,6 +292,19 @@ def _check_arguments(noise_px, trials, methods) -> tuple[np.ndarray, int, tuple[
             parameter="methods",
         )
     return noise, trials, methods
+
+
+def _check_memory(trials: int, n_points: int) -> None:
+    """Refuse a run whose batched solves would not fit in :data:`MAX_EXPERIMENT_BYTES`."""
+    need = BYTES_PER_TRIAL_POINT * trials * n_points
+    if need > MAX_EXPERIMENT_BYTES:
+        most = MAX_EXPERIMENT_BYTES // (BYTES_PER_TRIAL_POINT * n_points)
+        raise CalibError(
+            f"{trials} trials of {n_points} points need about {need / 2**30:.1f} GB "
+            f"of memory ({BYTES_PER_TRIAL_POINT} bytes a point and trial); at most "
+            f"{most} trials fit in {MAX_EXPERIMENT_BYTES / 2**30:g} GB",
+            parameter="trials",
+        )
 
 
 def run_experiment(
@@ -347,6 +373,7 @@ def run_experiment(
         why="every method must be able to solve",
         labels=None,
     )
+    _check_memory(trials, len(X))
     names = parameter_names(q)
     truth = refine.params_from_camera(camera, q)
     rng = np.random.default_rng(seed)
@@ -395,8 +422,7 @@ class _Study:
     radial_options: dict
 
     def solve_level(self, methods, uv: np.ndarray, out: np.ndarray, elapsed: dict) -> None:
-        """Fill ``out`` (M, T, P) for one level's images ``uv`` (T, n, 2); add each method's
-        time."""
+        """Fill ``out`` (M, T, P) for one level's images ``uv`` (T, n, 2); add each method's time."""
         homog = None
         for mi, method in enumerate(methods):
             t0 = time.perf_counter()
@@ -416,8 +442,7 @@ class _Study:
             elapsed[method] += time.perf_counter() - t0
 
     def _refine(self, start: dict, uv: np.ndarray) -> np.ndarray:
-        """refine_batch from the homogeneous estimates; rotation vectors re-branched as the linear
-        ones."""
+        """refine_batch from the homogeneous estimates; rotation vectors re-branched as the linear ones."""
         T, q = len(uv), self.q
         R0 = nearest_rotation(np.nan_to_num(start["R"]))
         x0 = np.column_stack(
@@ -441,8 +466,7 @@ class _Study:
         return _rows(self.names, p, self.truth[_ROTATION], kappa=x[:, 11:])
 
     def _radial(self, uv: np.ndarray) -> np.ndarray:
-        """The radial method for every trial at once
-        (:func:`calib.study.batched_radial.radial_batch`)."""
+        """The radial method for every trial at once (:func:`calib.study.batched_radial.radial_batch`)."""
         size = (self.camera.width_px, self.camera.height_px)
         qr, center = self.radial_options["distortion_terms"], self.radial_options["center_px"]
         p = radial_batch(self.X, uv, image_size_px=size, distortion_terms=qr, center_px=center)
