@@ -184,7 +184,7 @@ def test_grade_a_mixed_class(tmp_path, capsys):
     (subs / "gus.json").write_text(json.dumps(keys[1]))
     report = tmp_path / "report.csv"
     rc, out, _ = _run(capsys, "grade", problems, subs, "--out", report)
-    assert rc == 0 and "graded 3 of 7 submissions (4 unreadable)" in out
+    assert rc == 0 and "graded 4 of 7 submissions (3 unreadable)" in out
     rows = {r["student"]: r for r in csv.DictReader(report.open())}
     assert list(rows) == ["ada", "bob", "cy", "dan", "eve", "fay", "gus"]
     assert rows["ada"]["status"] == "all correct" and rows["ada"]["score"] == "11" and rows["ada"]["percent"] == "100"
@@ -192,6 +192,8 @@ def test_grade_a_mixed_class(tmp_path, capsys):
     assert rows["bob"]["r1"] == "wrong: m34_sign" and rows["bob"]["alpha"] == "correct" and rows["bob"]["mistakes"] == "m34_sign"
     assert rows["cy"]["status"] == "all correct" and rows["cy"]["problem"] == "decompose-m34-3"
     assert rows["dan"]["status"] == "error" and "not valid JSON" in rows["dan"]["error"]
-    assert rows["eve"]["status"] == "error" and "missing alpha" in rows["eve"]["error"] and rows["eve"]["score"] == "0"
+    # A partial hand-in: scored item by item, the unanswered named (as the page's check scores it).
+    assert rows["eve"]["status"] == "wrong" and rows["eve"]["score"] == "1" and rows["eve"]["m34"] == "correct"
+    assert rows["eve"]["alpha"] == "missing" and rows["eve"]["error"] == ""
     assert "decompose-m34-99" in rows["fay"]["error"] and "names no problem" in rows["gus"]["error"]
     assert all(r["error"] == "" for r in rows.values() if r["status"] != "error")

@@ -4,7 +4,7 @@
     calib-lab homework new --kind dlt --seed 1-30 --out problems/      (a class set)
     calib-lab homework key p7.json [--json]
     calib-lab homework check p7.json answers.json [--json]   # exit 0 all right, 1 some wrong, 2 unreadable
-    calib-lab homework grade problems/ submissions/ --out report.csv
+    calib-lab homework grade problems/ submissions/ [--out report.csv]   # no --out: the CSV on stdout
 
 Thin: parsing, then one call into :mod:`calib.homework`.
 """
@@ -40,7 +40,8 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     grade = sub.add_parser("grade", help="grade every submission in a folder; one CSV row per submission")
     grade.add_argument("problems_dir")
     grade.add_argument("submissions_dir")
-    grade.add_argument("--out", required=True, help="the report, CSV")
+    grade.add_argument("--out", help="the report, CSV (default: the CSV on standard output, the summary on "
+                                     "standard error)")
 
 
 def _seeds(text: str) -> range:
@@ -108,20 +109,24 @@ def _check(args) -> int:
 
 
 def _grade(args) -> int:
-    from calib.homework.grade import grade_directory, write_report
+    from calib.homework.grade import grade_directory, report_text, row_detail, write_report
 
     rows, warnings = grade_directory(args.problems_dir, args.submissions_dir)
-    write_report(rows, args.out)
+    if args.out:
+        write_report(rows, args.out)
+        summary = sys.stdout
+    else:  # the README's `homework grade DIR/problems DIR/submissions`: the report itself on stdout
+        sys.stdout.write(report_text(rows))
+        summary = sys.stderr
     for w in warnings:
         print(f"warning: {w}", file=sys.stderr)
     width = max([len(r.student) for r in rows] + [7])
     for r in rows:
-        detail = r.error if r.result is None else ", ".join(r.result.wrong) or "-"
-        if r.result is not None and r.result.mistakes:
-            detail += " (" + ", ".join(m.mistake.name for m in r.result.mistakes) + ")"
-        print(f"{r.student:<{width}}  {r.problem_id or '?':<26} {r.status:<11} {r.score:>2}/{r.out_of:<2}  {detail}")
+        print(f"{r.student:<{width}}  {r.problem_id or '?':<26} {r.status:<11} {r.score:>2}/{r.out_of:<2}  "
+              f"{row_detail(r)}", file=summary)
     n_bad = sum(r.result is None for r in rows)
-    print(f"graded {len(rows) - n_bad} of {len(rows)} submissions ({n_bad} unreadable); report: {args.out}")
+    print(f"graded {len(rows) - n_bad} of {len(rows)} submissions ({n_bad} unreadable); "
+          f"report: {args.out or 'standard output'}", file=summary)
     return 0
 
 

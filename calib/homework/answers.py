@@ -6,8 +6,10 @@ JSON
     for vectors, M as 3 lists of 4 or one list of 12. Optional keys:
     ``problem`` (the problem's id), ``seed``, ``student``. The JSON of
     ``calib-lab homework key --json`` is itself a valid answer file.
-CSV (for a spreadsheet)
-    One ``key,value[,value,value]`` a line; ``#`` starts a comment; blank lines
+CSV (for a spreadsheet), or the key's own lines
+    One ``key,value[,value,value]`` a line, or ``key = value`` as the worked
+    key prints it (``r1 = [0.64, 0.76, 0.02]``, a unit after it, M over
+    three lines); ``#`` starts a comment; blank lines
     and a first line ``key,value,...`` are skipped; ``problem,<id>`` and
     ``student,<name>`` lines are allowed. M is one line of 12 values, row by row.
 
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -62,13 +65,46 @@ class RawAnswers:
         return None if value is None else str(value).strip()
 
 
+# The key's own lines (``calib-lab homework key``, the worked key in the page): ``m34 = 937.39``,
+# ``r1 = [-0.58, 0.81, 0.10]``, ``t = [...] mm``; a matrix goes on over the next lines.
+_ASSIGNMENT = re.compile(r"([A-Za-z][A-Za-z0-9_]*)\s*[=:]\s*(.*)")
+_NUMBERS_SPLIT = re.compile(r"[\s,;\[\]()]+")
+_UNITS = ("px", "mm", "rad")  # the key's units after a value
+
+
+def _assigned_cells(value: str) -> list[str]:
+    """The numbers of a key line's value (brackets, commas and a trailing unit dropped)."""
+    cells = [c for c in _NUMBERS_SPLIT.split(value) if c]
+    while cells and cells[-1] in _UNITS:
+        cells.pop()
+    return cells
+
+
 def _parse_csv(text: str, source: str) -> RawAnswers:
     fields: dict[str, Any] = {}
     lines: dict[str, int] = {}
     seen_content = False
+    open_key = None  # a key line whose brackets are still open (a matrix over several lines)
     for number, line in enumerate(text.splitlines(), start=1):
         body = line.split("#", 1)[0].strip()
         if not body:
+            continue
+        if body == "Answers":  # the heading above the worked key's answers, pasted with them
+            continue
+        if open_key is not None:
+            fields[open_key] += _assigned_cells(body)
+            if body.count("]") >= body.count("["):
+                open_key = None
+            continue
+        assigned = _ASSIGNMENT.fullmatch(body)
+        if assigned:
+            key, value = assigned.groups()
+            if key in fields:
+                raise CalibError(f"{source} line {number}: {key!r} appears twice (first on line {lines[key]})")
+            fields[key], lines[key] = _assigned_cells(value), number
+            if value.count("[") > value.count("]"):
+                open_key = key
+            seen_content = True
             continue
         cells = [c.strip().strip('"').strip() for c in body.split(",")]
         while len(cells) > 1 and cells[-1] == "":  # spreadsheets pad rows with empty cells

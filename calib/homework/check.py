@@ -102,6 +102,11 @@ class CheckResult:
         return [v.name for v in self.items if v.status != CORRECT]
 
     @property
+    def unanswered(self) -> list[str]:
+        """Items not answered (a partial hand-in): counted as not correct, and named as such."""
+        return [v.name for v in self.items if v.status == MISSING]
+
+    @property
     def all_correct(self) -> bool:
         return not self.wrong
 

@@ -18,6 +18,7 @@ symbolic link or a special file a row saying why it was skipped.
 from __future__ import annotations
 
 import csv
+import io
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,7 +29,8 @@ from .items import KINDS, items_of
 from .keys import key_for
 from .problems import Problem, read_problem
 
-__all__ = ["GradeRow", "load_problems", "grade_submission", "grade_directory", "write_report", "REPORT_COLUMNS"]
+__all__ = ["GradeRow", "load_problems", "grade_submission", "grade_directory", "write_report", "report_text",
+           "row_detail", "REPORT_COLUMNS"]
 
 SEPARATOR = "__"
 REPORT_COLUMNS = ("student", "file", "problem", "kind", "status", "score", "out_of", "percent")
@@ -135,7 +137,8 @@ def grade_submission(path, problems: dict[str, Problem], keys: dict | None = Non
         raw = load_answers_file(path)
         student = raw.meta("student") or student
         problem = _find_problem(raw, from_file, problems)
-        values, notes = parse_answers(raw, problem.kind)
+        # Partial: an unanswered item scores nothing and is named, as the page's check names it.
+        values, notes = parse_answers(raw, problem.kind, partial=True)
         keys = {} if keys is None else keys
         if problem.id not in keys:
             keys[problem.id] = key_for(problem)
@@ -201,20 +204,49 @@ def _cell(result: CheckResult | None, name: str) -> str:
     return "wrong" + (": " + " ".join(verdict.mistakes) if verdict.mistakes else "")
 
 
+def row_detail(row: GradeRow) -> str:
+    """A row's verdict in words, as the lecturer's table and ``homework grade`` print it.
+
+    The wrong items, the unanswered ones named apart, and the mistakes
+    recognised; the error for a row that could not be graded.
+    """
+    if row.result is None:
+        return row.error
+    unanswered = row.result.unanswered
+    wrong = [n for n in row.result.wrong if n not in unanswered]
+    parts = ([f"wrong: {', '.join(wrong)}"] if wrong else []) + (
+        [f"not answered: {', '.join(unanswered)}"] if unanswered else [])
+    detail = "; ".join(parts) or "-"
+    if row.result.mistakes:
+        detail += " (" + ", ".join(m.mistake.name for m in row.result.mistakes) + ")"
+    return detail
+
+
+def _report_table(rows: list[GradeRow]) -> list[list]:
+    items = _item_columns(rows)
+    table = [[*REPORT_COLUMNS, *items, "mistakes", "error"]]
+    for r in rows:
+        percent = f"{100.0 * r.score / r.out_of:.0f}" if r.out_of else "0"
+        mistakes = " ".join(m.mistake.name for m in r.result.mistakes) if r.result else ""
+        table.append([r.student, r.file, r.problem_id, r.kind, r.status, r.score, r.out_of, percent,
+                      *(_cell(r.result, n) for n in items), mistakes, r.error])
+    return table
+
+
+def report_text(rows: list[GradeRow]) -> str:
+    """The class report as CSV text, exactly the bytes :func:`write_report` writes (lines end CRLF)."""
+    buffer = io.StringIO(newline="")
+    csv.writer(buffer).writerows(_report_table(rows))
+    return buffer.getvalue()
+
+
 def write_report(rows: list[GradeRow], path) -> list[str]:
     """Write the class report as CSV, one row per submission; returns the header."""
-    items = _item_columns(rows)
-    header = [*REPORT_COLUMNS, *items, "mistakes", "error"]
     out = Path(path)
+    table = _report_table(rows)
     try:
         with out.open("w", newline="", encoding="utf-8") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(header)
-            for r in rows:
-                percent = f"{100.0 * r.score / r.out_of:.0f}" if r.out_of else "0"
-                mistakes = " ".join(m.mistake.name for m in r.result.mistakes) if r.result else ""
-                writer.writerow([r.student, r.file, r.problem_id, r.kind, r.status, r.score, r.out_of, percent,
-                                 *(_cell(r.result, n) for n in items), mistakes, r.error])
+            csv.writer(fh).writerows(table)
     except OSError as exc:
         raise CalibError(f"{out}: cannot write the report ({exc.strerror})") from None
-    return header
+    return table[0]
