@@ -21,7 +21,7 @@ import pytest
 from app.classroom import Classroom
 from app.views import lessons_tab
 from app.classroom.experiment import COVERAGE_EXPECTED, Report, pool_reports, position
-from app.classroom.homework import ClassHomework, clean_name, seed_for
+from app.classroom.homework import ClassHomework, class_seed, clean_name
 from app.classroom.token import matches
 from calib.errors import CalibError
 from calib.homework import key_for
@@ -219,7 +219,8 @@ def test_hostile_name_is_text_and_bounded():
 
     html = homework_html([GradeRow("<img src=x onerror=alert(1)>", "f", "p<b>", "dlt", None, "<script>")])
     assert "<img" not in html and "&lt;img src=x onerror=alert(1)&gt;" in html and "<script>" not in html
-    assert seed_for("Ada", 1) == seed_for(" ada ", 1) != seed_for("Ada", 2)
+    assert class_seed(b"k", 1, "s-1") == class_seed(b"k", 1, "s-1") != class_seed(b"k", 2, "s-1")
+    assert class_seed(b"k", 1, "s-1") != class_seed(b"j", 1, "s-1")  # the secret makes the seed
 
 
 def _answers(problem, wrong=False):
@@ -236,21 +237,27 @@ def test_homework_csv_equals_homework_grade_and_survives_a_restart(tmp_path):
     hw = ClassHomework(load_scene, folder)
     hw.hand_out("decompose-m34")
     names = ["Ada", "<img src=x onerror=alert(1)>", "Émile Borel"]
+    claims, codes = {}, {}
     for i, name in enumerate(names):
-        p = hw.problem_for(name)
-        hw.submit(name, p, _answers(p, wrong=i == 1))
+        claims[name], codes[name] = hw.claim(name)
+        p = hw.problem_for(claims[name])
+        hw.submit(claims[name], p, _answers(p, wrong=i == 1))
         if i == 0:
-            hw.submit(name, p, _answers(p, wrong=True))  # handed in twice: the latest counts, as a file would
+            hw.submit(claims[name], p, _answers(p, wrong=True))  # twice: the latest counts, as a file would
     out = tmp_path / "grade.csv"
     run = subprocess.run([sys.executable, "-m", "app.cli.main", "homework", "grade", str(folder / "problems"),
                           str(folder / "submissions"), "--out", str(out)], capture_output=True, text=True)
     assert run.returncode in (0, 1), run.stderr
-    assert hw.report_csv() == out.read_text(encoding="utf-8")
+    assert hw.report_csv().encode("utf-8") == out.read_bytes()  # byte for byte: CRLF in both
     assert len((folder / "submissions.jsonl").read_text().splitlines()) == 4  # every hand-in, as it arrived
     again = ClassHomework(load_scene, folder)  # a restarted server on the same folder
     assert again.kind == "decompose-m34" and again.round == 1
     assert again.report_csv() == hw.report_csv()
-    assert again.problem_for("Ada").id == hw.problem_for("Ada").id
+    with pytest.raises(CalibError, match="taken"):
+        again.claim("ada")  # the names are kept too: without its code, nobody else is Ada
+    ada, new = again.claim("ADA", codes["Ada"])
+    assert new is None and ada.student_id == claims["Ada"].student_id
+    assert np.array_equal(again.problem_for(ada).given["m1"], hw.problem_for(claims["Ada"]).given["m1"])
 
 
 def test_followers_lessons_tab_follows_the_lecturers_lesson_and_step(school):

@@ -36,9 +36,10 @@ from calib.errors import CalibError
 
 from . import lecturer_panel, student_panel
 from .experiment import Report
+from .identity import name_key
 from .roster import RateLimit
 
-__all__ = ["ClassLab", "CLASS_GATE"]
+__all__ = ["ClassLab", "CLASS_GATE", "lead_html"]
 
 CLASS_GATE = "/class"  # each browser's own frame above the class's shared scene (its root: CLASS_GATE + "/w")
 
@@ -77,8 +78,10 @@ class ClassLab(BrowserLab):
         self._pool = pool
         self._handins = RateLimit(per_s=0.2, burst=3)  # a hand-in each 5 s, three at once
         self._claims = RateLimit(per_s=0.1, burst=3)
+        self._names = RateLimit(per_s=0.1, burst=5)  # name claims and codes tried: a few a minute
         self._round_report: Report | None = None
         self.problem = None
+        self.identity = None  # the name this page claimed (app.classroom.identity.Claim)
         self.gate = client.scene.add_frame(CLASS_GATE, show_axes=False, visible=False)
         super().__init__(client, pool=pool, **kwargs)
         self.student = student_panel.build(client.gui, self)
@@ -237,24 +240,49 @@ class ClassLab(BrowserLab):
         self._own()
         super().apply_setting(text)
 
+    def apply_state(self, state) -> None:
+        self._own()
+        super().apply_state(state)
+
+    def run_experiment(self) -> None:
+        self._own()
+        super().run_experiment()
+
+    def lesson_touched(self) -> None:
+        """A button of the Lessons tab (before its job runs): a follower's own move, so it detaches first."""
+        self._own()
+
     # -- the lecturer -------------------------------------------------------------------------
     def claim(self, text: str) -> None:
-        if not self._claims.allow():
-            self.student.token.value = ""
-            return
-        if self.classroom.claim(self, text):
-            with self._follow_lock:
-                self.following = False
-            self.session.submit(self._show_own)
-            self.student.token.value = ""  # the token leaves the page at once (a projector shows it)
-            self.student.lecturer_folder.visible = False
-            self.student.detach.visible = self.student.attach.visible = False
-            self.student.follow.content = '<div class="cl" data-calib="follow-state" data-lecturer="true"><p>You lead the class.</p></div>'
-            self.lecturer = lecturer_panel.build(self.student.panel, self.client.gui, self)
-            self.classroom.changed()  # the new panel's first contents
-            self.session.submit(lambda: self.classroom.lecturer_result(self, self.session.last_result))
-        else:
-            self.student.token.value = ""
+        self.student.token.value = ""  # the token leaves the page at once (a projector shows it)
+        if self._claims.allow():
+            self.classroom.claim(self, text)
+
+    def take_back(self) -> None:
+        self.classroom.take_back(self)
+
+    def gained_lead(self, from_another: bool) -> None:
+        """This page leads now (the classroom decided); ``from_another``: it took the lead from another page."""
+        with self._follow_lock:
+            self.following = False
+        self.session.submit(self._show_own)
+        s = self.student
+        s.lecturer_folder.visible = False
+        s.detach.visible = s.attach.visible = s.take_back.visible = False
+        s.follow.content = lead_html(True, from_another)
+        if self.lecturer is None:
+            self.lecturer = lecturer_panel.build(s.panel, self.client.gui, self)
+        self.classroom.changed()  # the panel's contents
+        self.session.submit(lambda: self.classroom.lecturer_result(self, self.session.last_result))
+
+    def lost_lead(self) -> None:
+        """Another page took the lead: this one says so, explores on its own, and may take it back."""
+        s = self.student
+        s.follow.content = lead_html(False, True)
+        s.take_back.visible = True
+        s.detach.visible = s.attach.visible = False
+        if self.lecturer is not None:
+            self.lecturer.counts.content = lead_html(False, True)
 
     def start_round(self) -> None:
         self.session.submit(lambda: self.classroom.start_round(self))
@@ -265,9 +293,13 @@ class ClassLab(BrowserLab):
     def refresh_class(self) -> None:
         self.classroom.changed()
 
+    def close_homework(self) -> None:
+        self.session.submit(lambda: self.classroom.close_homework(self))
+
     def download_report(self) -> None:
-        if self.is_lecturer:
-            self.client.send_file_download("class-report.csv", self.classroom.homework.report_csv().encode("utf-8"))
+        if self.is_lecturer:  # saved at once: no notification with a link that stacks on every click
+            self.client.send_file_download("class-report.csv", self.classroom.homework.report_csv().encode("utf-8"),
+                                           save_immediately=True)
 
     # -- a round of the class experiment, in this lab's worker ---------------------------------
     def solve_round(self, number: int, state, rig, bound: dict[str, float]) -> None:
@@ -288,18 +320,28 @@ class ClassLab(BrowserLab):
         self.session.submit(job)
 
     # -- the class homework -------------------------------------------------------------------
-    def get_problem(self, name: str) -> None:
-        self.session.submit(lambda: self._get_problem(name))
+    def get_problem(self, name: str, code: str = "") -> None:
+        self.session.submit(lambda: self._get_problem(name, code))
 
-    def _get_problem(self, name: str) -> None:
+    def _get_problem(self, name: str, code: str) -> None:
+        """Claim the name (or resume it with its code), then show this round's problem for it."""
         tab = self.student.homework
+        homework = self.classroom.homework
         try:
-            problem = self.classroom.homework.problem_for(name)
+            held = self.identity
+            if held is None or name_key(name) != name_key(held.name) or code:
+                if not self._names.allow():
+                    raise CalibError("too many names or codes tried from this page: wait a minute")
+                claim, new_code = homework.claim(name, code)
+                self.identity = claim
+                tab.who.content = student_panel.who_html(claim.name, new_code)
+                tab.code.value = ""
+            problem = homework.problem_for(self.identity)
         except CalibError as exc:
             tab.say(str(exc))
             return
-        self.problem, self.problem_name = problem, name
-        tab.show_problem(problem.kind, problem.seed)
+        self.problem = problem
+        tab.show_class_problem(problem)
 
     def hand_in(self) -> None:
         self.session.submit(self._hand_in)
@@ -313,7 +355,24 @@ class ClassLab(BrowserLab):
             tab.say("You handed in a moment ago: wait a few seconds and check again.")
             return
         values, errors = tab.check_here()
+        if errors:  # a box or a paste that does not parse: nothing is handed in, and the page says why
+            tab.not_handed_in(errors)
+            return
         try:
-            self.classroom.submit(self, self.problem_name, self.problem, values)
+            self.classroom.submit(self, self.identity, self.problem, values)
         except CalibError as exc:
-            tab.say(str(exc))
+            tab.not_handed_in([str(exc)])
+
+
+def lead_html(leads: bool, handed_over: bool) -> str:
+    """What a lecturer's page says of the lead: it leads (taken from another page), or another page took it."""
+    if leads:
+        text = "You lead the class."
+        if handed_over:
+            text += (" <b>You take the lead from another page</b> (the lecturer's other device?): that page is "
+                     "told, and can take it back.")
+    else:
+        text = ("<b>Another page took the lead</b> by typing the lecturer token: your buttons no longer lead the "
+                "class. <b>Take back the lead</b> if that was not you.")
+    return (f'<div class="cl" data-calib="follow-state" data-lecturer="{str(leads).lower()}" '
+            f'data-handed-over="{str(handed_over).lower()}"><p>{text}</p></div>')

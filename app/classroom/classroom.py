@@ -52,6 +52,7 @@ class Classroom:
         self.roster = Roster()
         self.labs: dict[int, ClassLab] = {}
         self.lecturer_id: int | None = None
+        self._proven: set[int] = set()  # pages that typed the token: each may take the lead back
         self.homework = ClassHomework(load_scene, class_dir)
         self.scene: scene3d.Scene3DHandles | None = None  # the followers' shared 3D scene (bind)
         self.scene_updates = 0  # how often it was drawn: once per lecturer result shown, whatever the class size
@@ -96,6 +97,8 @@ class Classroom:
     def left(self, lab) -> None:
         with self._lock:
             self.labs.pop(lab.client_id, None)
+            self._proven.discard(lab.client_id)
+            self.round_reports.pop(lab.client_id, None)  # a round counts the pages connected now
             if self.lecturer_id == lab.client_id:
                 self.lecturer_id = None
         self.roster.leave(lab.client_id)
@@ -136,11 +139,42 @@ class Classroom:
             log.warning("calib-lab class: a wrong lecturer token from client %s", lab.client_id)
             return False
         with self._lock:
-            self.lecturer_id = lab.client_id
-        self.roster.make_lecturer(lab.client_id)
+            self._proven.add(lab.client_id)
+        self._take_lead(lab)
         log.warning("calib-lab class: client %s leads (token %s)", lab.client_id, redacted(self.token))
-        self.changed()
         return True
+
+    def take_back(self, lab) -> bool:
+        """A page that typed the token before takes the lead again (no other page may: checked here)."""
+        with self._lock:
+            allowed = lab.client_id in self._proven and lab.client_id != self.lecturer_id
+        if allowed:
+            self._take_lead(lab)
+            log.warning("calib-lab class: client %s takes the lead back", lab.client_id)
+        return allowed
+
+    def _take_lead(self, lab) -> None:
+        """``lab`` leads; the page that led until now (if any) is told, and offered to take it back."""
+        with self._lock:
+            previous = self.labs.get(self.lecturer_id) if self.lecturer_id not in (None, lab.client_id) else None
+            self.lecturer_id = lab.client_id
+        if previous is not None:
+            self.roster.make_student(previous.client_id)
+        self.roster.make_lecturer(lab.client_id)
+        if previous is not None:
+            previous.lost_lead()
+        lab.gained_lead(from_another=previous is not None)
+        self.changed()
+
+    def _not_leading(self, lab) -> None:
+        """A lecturer-only action from a page that does not lead: refused; a page that led is told why."""
+        log.warning("calib-lab class: a lecturer's action from client %s, which does not lead: refused",
+                    lab.client_id)
+        panel = getattr(lab, "lecturer", None)
+        if panel is not None:
+            panel.homework_status.content = panel.round_status.content = (
+                '<div class="cl"><p class="cl-error">Another page leads the class now: <b>Take back the '
+                'lead</b> (tab Class) first.</p></div>')
 
     def _is_lecturer(self, lab) -> bool:
         return lab.client_id == self.lecturer_id and self.roster.is_lecturer(lab.client_id)
@@ -149,6 +183,7 @@ class Classroom:
     def start_round(self, lab) -> None:
         """A new round on the lecturer's camera and method (in the lecturer's lab's worker)."""
         if not self._is_lecturer(lab):
+            self._not_leading(lab)
             return
         panel = lab.lecturer
         state, result = lab.session.state, lab.session.last_result
@@ -197,13 +232,16 @@ class Classroom:
         self.changed()
 
     def pools(self, names) -> dict:
+        """The round's reports pooled, one per page connected now."""
         with self._lock:
-            reports, truth = list(self.round_reports.values()), dict(self.round_truth)
+            reports = [r for k, r in self.round_reports.items() if k in self.labs]
+            truth = dict(self.round_truth)
         return pool_reports(reports, truth, names) if truth else {}
 
     # -- the class homework -------------------------------------------------------------------
     def hand_out(self, lab, kind: str) -> None:
         if not self._is_lecturer(lab):
+            self._not_leading(lab)
             return
         try:
             number = self.homework.hand_out(kind)
@@ -215,13 +253,33 @@ class Classroom:
         with self._lock:
             labs = [self.labs[k] for k in self.roster.students() if k in self.labs]
         for student in labs:
+            student.student.homework.key_button.visible = False  # a new round: its keys are secret again
+            student.student.homework.key_html.content = ""
             student.student.homework.problem_html.content = (
                 f'<div class="cl"><p class="cl-big">The lecturer handed out a {lecturer_panel.esc(kind)} homework: '
                 'type your name and <b>Get my problem</b>.</p></div>')
         self.changed()
 
-    def submit(self, lab, name: str, problem, values: dict):
-        row = self.homework.submit(name, problem, values)
+    def close_homework(self, lab) -> None:
+        """The lecturer closes the round: no more hand-ins; the worked keys may be shown."""
+        if not self._is_lecturer(lab):
+            self._not_leading(lab)
+            return
+        try:
+            number = self.homework.close_homework()
+        except CalibError as exc:
+            lab.lecturer.homework_status.content = f'<div class="cl"><p class="cl-error">{lecturer_panel.esc(exc)}</p></div>'
+            return
+        lab.lecturer.homework_status.content = (f'<div class="cl"><p>Homework round {number} closed: no more '
+                                                'hand-ins; every student may now see the worked key.</p></div>')
+        with self._lock:
+            labs = [self.labs[k] for k in self.roster.students() if k in self.labs]
+        for student in labs:
+            student.student.homework.key_button.visible = True
+        self.changed()
+
+    def submit(self, lab, claim, problem, values: dict):
+        row = self.homework.submit(claim, problem, values)
         self.changed()
         return row
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from calib.homework import KINDS
-from calib.homework.grade import GradeRow
+from calib.homework.grade import GradeRow, row_detail
 from calib.parameters import PARAMETERS
 
 from app.views.style import esc, fmt_num
@@ -40,6 +40,7 @@ class LecturerPanel:
     pooled: object
     kind: object
     hand_out: object
+    close_homework: object
     homework_status: object
     table: object
     download: object
@@ -59,6 +60,7 @@ def build(panel, gui, lab) -> LecturerPanel:
         round_status = gui.add_html("")
         kind = gui.add_dropdown("homework kind", KINDS, initial_value=KINDS[0])
         hand_out = gui.add_button("Hand out this homework", hint="each student gets a problem of their own")
+        close = gui.add_button("Close the homework", hint="no more hand-ins; the worked keys may be shown")
         homework_status = gui.add_html("")
     with panel.add_tab("Class experiment"):
         pooled = gui.add_html(pool_html({}, None))
@@ -66,7 +68,9 @@ def build(panel, gui, lab) -> LecturerPanel:
         download = gui.add_button("Download the class report (CSV)",
                                   hint="the same CSV as calib-lab homework grade")
         table = gui.add_html(homework_html([]))
-    p = LecturerPanel(counts, start, chosen, round_status, pooled, kind, hand_out, homework_status, table, download)
+    p = LecturerPanel(counts, start, chosen, round_status, pooled, kind, hand_out, close, homework_status, table,
+                      download)
+    close.on_click(lambda event: lab.close_homework())
     start.on_click(lambda event: lab.start_round())
     hand_out.on_click(lambda event: lab.hand_out(str(kind.value)))
     download.on_click(lambda event: lab.download_report())
@@ -158,7 +162,7 @@ def homework_html(rows: list[GradeRow], heading: str = "") -> str:
     """The live table: name, score, the named mistakes (every cell escaped)."""
     body = []
     for r in rows[:_MAX_TABLE_ROWS]:
-        mistakes = " ".join(m.mistake.name for m in r.result.mistakes) if r.result else r.error
+        mistakes = row_detail(r)  # as homework grade prints it: wrong, not answered, the mistakes
         body.append(f'<tr data-calib="class-homework-row"><td class="cl-words">{esc(r.student)}</td>'
                     f'<td class="cl-words">{esc(r.problem_id)}</td><td>{r.score}/{r.out_of}</td><td class="cl-words">{esc(mistakes)}</td></tr>')
     more = f"<p>… and {len(rows) - _MAX_TABLE_ROWS} more (in the CSV).</p>" if len(rows) > _MAX_TABLE_ROWS else ""

@@ -72,6 +72,13 @@ class Roster:
             if member is not None:
                 member.lecturer, member.following = True, False
 
+    def make_student(self, client_id: int) -> None:
+        """A page that led and no longer does: a student exploring on its own (its setting stays)."""
+        with self._lock:
+            member = self._members.get(client_id)
+            if member is not None:
+                member.lecturer, member.following = False, False
+
     def is_lecturer(self, client_id: int) -> bool:
         with self._lock:
             member = self._members.get(client_id)

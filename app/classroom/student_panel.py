@@ -15,6 +15,7 @@ from calib.parameters import PARAMETERS
 
 from app.views.homework_tab import HomeworkTab
 from app.views.style import esc, fmt_num
+from app.viser_private import control_id
 
 from .experiment import ParamPool, position
 from .token import MAX_TOKEN_CHARS
@@ -23,38 +24,77 @@ __all__ = ["StudentPanel", "ClassHomeworkTab", "build", "follow_html", "position
 
 
 class ClassHomeworkTab(HomeworkTab):
-    """The Homework tab's boxes and feedback, for the problem the class hands out (no kind, seed or key)."""
+    """The Homework tab's boxes and feedback, for the problem the class hands out (no kind, seed or key).
+
+    A name is claimed once per class (:mod:`app.classroom.identity`): the page
+    shows the code that resumes it after a reload or on another device.
+    """
 
     def __init__(self, gui, lab):
         self.lab = lab
         gui.add_html('<div class="cl"><p><b>Class homework.</b> Type your name and get your own problem; '
-                     '<b>Check and hand in</b> checks your answers and hands them to the lecturer.</p></div>')
+                     '<b>Check and hand in</b> checks your answers and hands them to the lecturer. '
+                     'Back after a reload or on another device: type your name and your code.</p></div>')
         self.name = gui.add_text("your name", "", hint="as the lecturer should see it (at most 40 characters)")
+        self.code = gui.add_text("your code", "", hint="only to resume a name you claimed: the code shown then")
         self.get_button = gui.add_button("Get my problem")
-        self.get_button.on_click(lambda event: lab.get_problem(str(self.name.value)))
+        self.get_button.on_click(lambda event: lab.get_problem(str(self.name.value), str(self.code.value)))
+        self.who = gui.add_html(who_html(None, None))
         super().__init__(gui)
         for handle in (self.kind, self.seed, self.new_button, self.key_button, self.problem_json_folder):
-            handle.visible = False  # the class's problem is handed out; the key is the lecturer's
+            handle.visible = False  # the class's problem is handed out; its key once the lecturer closes it
         self.check_button.label = "Check and hand in"
         self.problem = None
         self.problem_html.content = '<div class="cl"><p>Waiting for the lecturer to hand out a homework.</p></div>'
 
-    def show_problem(self, kind: str, seed: int) -> None:
-        """Draw the class's problem through the tab's own drawing (same kind and seed: same problem)."""
-        self.kind.value, self.seed.value = kind, int(seed)
-        self.draw()
+    def show_class_problem(self, problem) -> None:
+        """Show the class's problem (no file: its JSON holds the seed, which is the class's secret)."""
+        with self.lock:
+            self.show_problem(problem, with_file=False)
+        self.key_button.visible = self.lab.classroom.homework.key_allowed()
+
+    def draw(self) -> None:
+        """No problem from a kind and seed here: the class's comes from :meth:`show_class_problem`."""
 
     def check(self) -> None:
         self.lab.hand_in()
 
+    def toggle_key(self) -> None:
+        """The worked key, refused on the server while the lecturer's homework is open."""
+        if not self.lab.classroom.homework.key_allowed():
+            self.say("The worked key is shown once the lecturer closes the homework.")
+            return
+        HomeworkTab.toggle_key(self)
+
     def check_here(self):
-        """The Homework tab's check (feedback in this page); returns (values, box errors)."""
-        HomeworkTab.check(self)
+        """The Homework tab's check (feedback in this page); returns (values, box and paste errors)."""
         with self.lock:
-            return self._read_boxes()
+            if self.problem is None:
+                return {}, ["get your problem first"]
+            errors = self._fill_from_paste()
+            values, box_errors = self._read_boxes()
+        HomeworkTab.check(self)
+        return values, errors + box_errors
 
     def say(self, message: str) -> None:
         self.feedback.content = f'<div class="cl" data-calib="homework-feedback"><p class="cl-error">{esc(message)}</p></div>'
+
+    def not_handed_in(self, errors: list[str]) -> None:
+        """The check's feedback stays; above it, why nothing was handed in."""
+        head = (f'<div class="cl" data-calib="homework-not-handed-in"><p class="cl-error">Not handed in: '
+                f'{esc(errors[0])}. Mend it (or empty that box) and hand in again.</p></div>')
+        self.feedback.content = head + self.feedback.content
+
+
+def who_html(name: str | None, code: str | None) -> str:
+    """Whose page this is for the class homework: the claimed name and, once, its code."""
+    if name is None:
+        return '<div class="cl" data-calib="class-identity"></div>'
+    told = (f'<p>Your code: <b class="cl-num" data-calib="class-code">{esc(code)}</b>. Note it: with your name it '
+            'resumes your hand-ins after a reload or on another device; nobody else can hand in as you.</p>'
+            if code else '<p>Welcome back: your hand-ins continue.</p>')
+    return (f'<div class="cl" data-calib="class-identity" data-name="{esc(name)}"><p>You hand in as '
+            f'<b>{esc(name)}</b>.</p>{told}</div>')
 
 
 @dataclass
@@ -67,6 +107,7 @@ class StudentPanel:
     lecturer_folder: object
     token: object
     enter: object
+    take_back: object
     homework: ClassHomeworkTab
 
 
@@ -81,14 +122,24 @@ def build(gui, lab) -> StudentPanel:
         folder = gui.add_folder("I am the lecturer", expand_by_default=False)
         with folder:
             token = gui.add_text("lecturer token", "", hint="printed by calib-lab serve --class")
+            gui.add_html(masked_css(control_id(token)))  # typed on a projected page: dots, not the token
             enter = gui.add_button("Enter")
+        take_back = gui.add_button("Take back the lead", color="red", visible=False,
+                                   hint="this page led the class until another page typed the token")
     with panel.add_tab("Class homework"):
         homework = ClassHomeworkTab(gui, lab)
     panel.dock_above(gui.main_panel)
     detach.on_click(lambda event: lab.detach())
     attach.on_click(lambda event: lab.attach())
     enter.on_click(lambda event: lab.claim(str(token.value or "")[:MAX_TOKEN_CHARS + 1]))
-    return StudentPanel(panel, follow, detach, attach, pos, folder, token, enter, homework)
+    take_back.on_click(lambda event: lab.take_back())
+    return StudentPanel(panel, follow, detach, attach, pos, folder, token, enter, take_back, homework)
+
+
+def masked_css(uuid: str) -> str:
+    """CSS that shows a text box's characters as dots (Chromium's and Safari's text-security)."""
+    return (f'<style>[id="{esc(uuid)}"], [id="{esc(uuid)}"] input '
+            '{ -webkit-text-security: disc; text-security: disc; }</style>')
 
 
 def follow_html(following: bool) -> str:

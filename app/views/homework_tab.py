@@ -102,22 +102,28 @@ class HomeworkTab:
         with self.lock:
             try:
                 seed = int(self.seed.value)
+                if not 0 <= seed <= _MAX_SEED:  # the box's range, held here too: a script can send any number
+                    raise CalibError(f"a seed is a whole number from 0 to {_MAX_SEED}, got {seed}")
                 problem = problem_for(str(self.kind.value), seed)
-            except (CalibError, TypeError, ValueError) as exc:
+            except (CalibError, TypeError, ValueError, OverflowError) as exc:
                 self.feedback.content = _error_html(f"seed: {exc}")
                 return
-            kind_changed = self.problem is None or problem.kind != self.problem.kind
-            self.problem, self.key = problem, None
-            self.problem_html.content = _problem_html(problem)
-            self.problem_json.value = problem.to_json()
-            if kind_changed:
-                self._rebuild_boxes()
-            else:
-                for box in self.boxes.values():
-                    box.value = ""
-            self.feedback.content = '<div class="cl" data-calib="homework-feedback"></div>'
-            self.key_html.content = ""
-            self.key_button.label = "Show the worked key"
+            self.show_problem(problem)
+
+    def show_problem(self, problem: Problem, *, with_file: bool = True) -> None:
+        """Show ``problem`` with empty boxes (``with_file``: its JSON too); the caller holds :attr:`lock`."""
+        kind_changed = self.problem is None or problem.kind != self.problem.kind
+        self.problem, self.key = problem, None
+        self.problem_html.content = _problem_html(problem)
+        self.problem_json.value = problem.to_json() if with_file else ""
+        if kind_changed:
+            self._rebuild_boxes()
+        else:
+            for box in self.boxes.values():
+                box.value = ""
+        self.feedback.content = '<div class="cl" data-calib="homework-feedback"></div>'
+        self.key_html.content = ""
+        self.key_button.label = "Show the worked key"
 
     def check(self) -> None:
         """Check what is typed: one message per bad box, a verdict per item for the rest."""

@@ -338,11 +338,17 @@ def build(gui, lab, *, data=None, lessons: Sequence[Lesson] | None = None) -> Le
         leave_button=gui.add_button("Leave the lesson", visible=False, hint="your own setting comes back"),
     )
 
+    def touched() -> None:  # a class follower detaches before its own move (app.classroom.class_lab)
+        hook = getattr(lab, "lesson_touched", None)
+        if hook is not None:
+            hook()
+
     def job(fn: Callable[[], None]) -> Callable[[object], None]:
-        return lambda _event: lab.session.submit(fn)
+        return lambda _event: (touched(), lab.session.submit(fn))
 
     def step(event) -> None:
         delta = -1 if event.target.value == PREVIOUS else +1
+        touched()
         lab.session.submit(lambda: _apply(h, lab, player.go(delta)))
 
     h.open_button.on_click(job(lambda: open_lesson(h, lab, h.choose.value)))
