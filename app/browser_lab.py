@@ -245,7 +245,7 @@ class BrowserLab:
                 from .views import homework_tab
 
                 build = homework_tab.build
-            build(gui)
+            self.homework = build(gui)
         except Exception as exc:  # a broken tab must not take the lab down
             log.exception("the homework tab failed to build")
             gui.add_html(f'<div class="cl"><p class="cl-error" data-calib="homework-error">The homework tab could '
