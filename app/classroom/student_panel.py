@@ -137,9 +137,14 @@ def build(gui, lab) -> StudentPanel:
 
 
 def masked_css(uuid: str) -> str:
-    """CSS that shows a text box's characters as dots (Chromium's and Safari's text-security)."""
-    return (f'<style>[id="{esc(uuid)}"], [id="{esc(uuid)}"] input '
-            '{ -webkit-text-security: disc; text-security: disc; }</style>')
+    """CSS that shows a text box's characters as dots (Chromium's and Safari's text-security).
+
+    viser 1.1.1 has no password box, and only the box's label carries the
+    control's id (``<label for=ID>``, in a paragraph in a div, beside the input's
+    wrapper in one flex row): the row that holds that label is found with ``:has``.
+    """
+    row = f'.mantine-Flex-root:has(> div > p > label[for="{esc(uuid)}"])'
+    return f"<style>{row} input {{ -webkit-text-security: disc; }}</style>"
 
 
 def follow_html(following: bool) -> str:

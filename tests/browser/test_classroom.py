@@ -309,3 +309,59 @@ def test_a_killed_and_restarted_class_server_still_has_every_submission(browser,
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait(30)
+
+
+def _follow_state(page) -> dict:
+    return page.evaluate("(() => { const e = document.querySelector('[data-calib=\"follow-state\"]');"
+                         " return e ? {...e.dataset, text: e.textContent} : null; })()")
+
+
+def test_a_second_lecturer_page_is_announced_to_both_and_a_taken_name_is_refused(browser, class_server):
+    """Two lecturer pages in Chromium: each told of the other; the token box shows dots; two Annas are one."""
+    cls = class_server.classroom
+    first = open_lab(browser, class_server.url, width=1280, height=800)
+    second = open_lab(browser, class_server.url, width=1280, height=800)
+    anna = open_lab(browser, class_server.url, width=1280, height=800)
+    other = open_lab(browser, class_server.url, width=1280, height=800)
+    try:
+        first.get_by_text("I am the lecturer", exact=True).first.click()
+        box = text_box(first, "lecturer token")
+        assert box.evaluate("e => getComputedStyle(e).webkitTextSecurity") == "disc"  # dots on a projector
+        others = first.evaluate("Array.from(document.querySelectorAll('input')).filter("
+                                "e => getComputedStyle(e).webkitTextSecurity === 'disc').length")
+        assert others == 1  # that box only
+        first.get_by_text("I am the lecturer", exact=True).first.click()  # folded again: lead() opens it
+        lead(first, cls.token, TIMEOUT_S)
+        lead(second, cls.token, TIMEOUT_S)
+        poll(first, "document.querySelector('[data-calib=\"follow-state\"]')?.textContent",
+             "x && x.includes('Another page took the lead')", "the first page told it lost the lead")
+        assert "You take the lead from another page" in _follow_state(second)["text"]
+        _click(first, "Take back the lead")
+        poll(second, "document.querySelector('[data-calib=\"follow-state\"]')?.textContent",
+             "x && x.includes('Another page took the lead')", "the second page told it lost the lead")
+        assert _follow_state(first)["lecturer"] == "true"
+        assert cls.lecturer_id is not None and cls.roster.is_lecturer(cls.lecturer_id)
+
+        _tab(first, "Lead")
+        _click(first, "Hand out this homework")
+        for page, typed in ((anna, "Anna"), (other, "ANNA")):
+            _tab(page, "Class homework")
+            text_box(page, "your name").fill(typed)
+            page.wait_for_timeout(300)
+            _click(page, "Get my problem")
+        wait_for(anna, "document.querySelector('[data-calib=\"class-code\"]') !== null", TIMEOUT_S, "Anna's code")
+        poll(other, "document.querySelector('[data-calib=\"homework-feedback\"]')?.textContent",
+             "x && x.includes('is taken in this class')", "the second Anna refused")
+        assert other.locator('[data-calib="homework-problem"]').count() == 0
+        code = anna.locator('[data-calib="class-code"]').first.text_content()
+        text_box(other, "your name").fill("anna")
+        text_box(other, "your code").fill(code)
+        other.wait_for_timeout(300)
+        _click(other, "Get my problem")  # Anna on her second device: her own problem, resumed
+        wait_for(other, "document.querySelector('[data-calib=\"homework-problem\"]') !== null", TIMEOUT_S,
+                 "Anna's problem on her second device")
+        ids = [p.locator('[data-calib="homework-problem"]').first.get_attribute("data-problem") for p in (anna, other)]
+        assert ids[0] == ids[1]
+    finally:
+        for page in (first, second, anna, other):
+            page.close()
