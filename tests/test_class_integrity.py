@@ -31,17 +31,12 @@ from calib.errors import CalibError
 from calib.homework import key_for
 from calib.homework.render import format_value
 from scenes import load_scene
+from waiting import holds
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
 
-def _wait(cond, timeout=60.0) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if cond():
-            return True
-        time.sleep(0.05)
-    return False
+_wait = holds
 
 
 class School:
@@ -146,14 +141,19 @@ def _row(s: School, name: str):
     return next(r for r in s.cls.homework.rows() if r.student == name)
 
 
-def test_the_class_problems_seed_and_key_stay_secret_until_the_homework_is_closed(school):
+def _a_student_with_a_problem(school, name: str):
+    """A lecturer (page 0) who handed out decompose-m34 and a student (page 1) who claimed ``name``."""
     s = school(2)
     s.lead(0)
     _handed_out(s)
-    _get_problem(s, 1, "Ada")
+    _get_problem(s, 1, name)
     student = s.labs[1]
-    tab = student.student.homework
     assert _wait(lambda: student.problem is not None)
+    return s, student, student.student.homework
+
+
+def test_the_class_problems_seed_and_key_stay_secret_until_the_homework_is_closed(school):
+    s, student, tab = _a_student_with_a_problem(school, "Ada")
     problem = student.problem
     shown = tab.problem_html.content + "".join(str(h.value) for h in (tab.problem_json, tab.seed))
     assert str(problem.seed) not in shown and str(problem.seed) not in problem.id  # the seed is not in the page
@@ -221,13 +221,7 @@ def test_a_name_is_claimed_once_and_nobody_else_can_hand_in_under_it(school):
 
 
 def test_the_page_the_table_the_csv_and_homework_grade_agree_on_a_partial_hand_in(school, tmp_path):
-    s = school(2)
-    s.lead(0)
-    _handed_out(s)
-    _get_problem(s, 1, "Émile")
-    student = s.labs[1]
-    tab = student.student.homework
-    assert _wait(lambda: student.problem is not None)
+    s, student, tab = _a_student_with_a_problem(school, "Émile")
     # A box that does not parse: nothing handed in, and the page says why.
     _hand_in_paste(s, 1, _key_lines(student.problem, skip=("alpha",)) + "\nalpha = nan")
     assert "not-handed-in" in tab.feedback.content and "finite" in tab.feedback.content

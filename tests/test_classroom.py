@@ -26,17 +26,12 @@ from app.classroom.token import matches
 from calib.errors import CalibError
 from calib.homework import key_for
 from scenes import load_scene
+from waiting import holds
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
 
-def _wait(cond, timeout=60.0) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if cond():
-            return True
-        time.sleep(0.05)
-    return False
+_wait = holds
 
 
 @pytest.fixture

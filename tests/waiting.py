@@ -13,3 +13,13 @@ def until(predicate, what: str, timeout_s: float = WAIT_S) -> None:
     while not predicate():
         assert time.monotonic() < deadline, f"timed out waiting for {what}"
         time.sleep(0.02)
+
+
+def holds(predicate, timeout_s: float = WAIT_S) -> bool:
+    """Poll ``predicate()`` every 50 ms; whether it held within ``timeout_s`` (for ``assert holds(...)``)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.05)
+    return False

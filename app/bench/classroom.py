@@ -17,11 +17,19 @@ and every follower's page), and what grows with the class is mostly viser's own
 per-browser work in its event loop: encoding (msgpack, zstd) and sending each
 browser's messages, which no sharing on the server side avoids.
 
-Targets on a 2-core machine: p95 <= 150 ms (30 followers), <= 300 ms (100).
+Each row also says what a page costs the server to join (``join_cpu_ms_per_page``:
+the server process's CPU from before the first page connects until every lab is
+built and idle, per page; ``join_MB_per_page``: its resident memory grown over
+the same span, per page) and the machine's load average (1 minute) at the
+start and the end of the row: the machine is shared, and the load sets the
+latency as much as the code does.
+
+Targets on a 2-core machine: p95 <= 150 ms (30 followers), <= 300 ms (100), when it is quiet.
 """
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 
@@ -70,8 +78,10 @@ def follow_drag(n_followers: int, duration_s: float) -> dict:
 
     classroom = Classroom()
     server = LabServer(host="127.0.0.1", port=0, classroom=classroom)
+    join_cpu0, join_rss0 = time.process_time(), _rss_bytes()
     with clients_in_child(server, _clients_process, n_followers, duration_s, n_labs=n_followers + 1,
                           timeout_s=_TIMEOUT_S) as (here, labs):
+        join_cpu_s, join_bytes = time.process_time() - join_cpu0, _rss_bytes() - join_rss0
         deadline = time.monotonic() + _TIMEOUT_S
         lecturer, followers = labs[0], labs[1:]
         here.send((control_id(lecturer.student.token), control_id(lecturer.student.enter), classroom.token))
@@ -107,13 +117,25 @@ def follow_drag(n_followers: int, duration_s: float) -> dict:
         return {"latencies_s": latencies, "sent": len(sent), "lecturer_updates": updates,
                 "broadcast_rounds": classroom.broadcast.rounds - published0,
                 "server_cpu_s": cpu_s, "pool_cpu_s": pool_s, "follow_cpu_s": classroom.broadcast.cpu_s - follow0,
-                "shared_scene_cpu_s": classroom.broadcast.shared_cpu_s - shared0, "clients_cpu_s": clients_cpu_s, "bytes": n_bytes}
+                "shared_scene_cpu_s": classroom.broadcast.shared_cpu_s - shared0, "clients_cpu_s": clients_cpu_s,
+                "bytes": n_bytes, "join_cpu_s_per_page": join_cpu_s / len(labs),
+                "join_bytes_per_page": join_bytes / len(labs)}
+
+
+def _rss_bytes() -> int:
+    """This process's resident memory (Linux /proc; 0 elsewhere)."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except OSError:
+        return 0
 
 
 def run(quick: bool) -> list[dict]:
     duration = 2.0 if quick else 5.0
     rows = []
     for n in ((1, 30) if quick else (1, 30, 100)):
+        load_before = os.getloadavg()[0]
         out = follow_drag(n, duration)
         lat = out["latencies_s"]
         rounds = max(out["broadcast_rounds"], 1)
@@ -124,7 +146,10 @@ def run(quick: bool) -> list[dict]:
                "pool_cpu_ms_per_update": 1e3 * out["pool_cpu_s"] / out["lecturer_updates"],
                "follow_cpu_ms_per_round": 1e3 * out["follow_cpu_s"] / rounds,
                "shared_scene_cpu_ms_per_round": 1e3 * out["shared_scene_cpu_s"] / rounds,
-               "MB_sent": round(out["bytes"] / 1e6, 2)}
+               "MB_sent": round(out["bytes"] / 1e6, 2),
+               "join_cpu_ms_per_page": 1e3 * out["join_cpu_s_per_page"],
+               "join_MB_per_page": out["join_bytes_per_page"] / 1e6,
+               "load_average_before": load_before, "load_average_after": os.getloadavg()[0]}
         if n in TARGETS_MS:
             row["target_p95_ms"] = TARGETS_MS[n]
             row["met"] = bool(row["p95_ms"] <= TARGETS_MS[n])

@@ -240,19 +240,12 @@ class Classroom:
 
     # -- the class homework -------------------------------------------------------------------
     def hand_out(self, lab, kind: str) -> None:
-        if not self._is_lecturer(lab):
-            self._not_leading(lab)
-            return
-        try:
+        def act() -> str:
             number = self.homework.hand_out(kind)
-        except CalibError as exc:
-            lab.lecturer.homework_status.content = f'<div class="cl"><p class="cl-error">{lecturer_panel.esc(exc)}</p></div>'
-            return
-        lab.lecturer.homework_status.content = (f'<div class="cl"><p>Homework round {number} ({lecturer_panel.esc(kind)}) '
-                                                'handed out: each student types a name and gets a problem.</p></div>')
-        with self._lock:
-            labs = [self.labs[k] for k in self.roster.students() if k in self.labs]
-        for student in labs:
+            return (f"Homework round {number} ({kind}) handed out: each student types a name and gets a "
+                    "problem.")
+
+        for student in self._homework_action(lab, act):
             student.student.homework.key_button.visible = False  # a new round: its keys are secret again
             student.student.homework.key_html.content = ""
             student.student.homework.problem_html.content = (
@@ -262,21 +255,30 @@ class Classroom:
 
     def close_homework(self, lab) -> None:
         """The lecturer closes the round: no more hand-ins; the worked keys may be shown."""
-        if not self._is_lecturer(lab):
-            self._not_leading(lab)
-            return
-        try:
+        def act() -> str:
             number = self.homework.close_homework()
-        except CalibError as exc:
-            lab.lecturer.homework_status.content = f'<div class="cl"><p class="cl-error">{lecturer_panel.esc(exc)}</p></div>'
-            return
-        lab.lecturer.homework_status.content = (f'<div class="cl"><p>Homework round {number} closed: no more '
-                                                'hand-ins; every student may now see the worked key.</p></div>')
-        with self._lock:
-            labs = [self.labs[k] for k in self.roster.students() if k in self.labs]
-        for student in labs:
+            return f"Homework round {number} closed: no more hand-ins; every student may now see the worked key."
+
+        for student in self._homework_action(lab, act):
             student.student.homework.key_button.visible = True
         self.changed()
+
+    def _homework_action(self, lab, act) -> list[ClassLab]:
+        """A lecturer's homework action: ``act()``'s words (or its CalibError) in the lecturer's status.
+
+        Returns the students' labs to tell; none when the action was refused or failed.
+        """
+        if not self._is_lecturer(lab):
+            self._not_leading(lab)
+            return []
+        try:
+            said = act()
+        except CalibError as exc:
+            lab.lecturer.homework_status.content = f'<div class="cl"><p class="cl-error">{lecturer_panel.esc(exc)}</p></div>'
+            return []
+        lab.lecturer.homework_status.content = f'<div class="cl"><p>{lecturer_panel.esc(said)}</p></div>'
+        with self._lock:
+            return [self.labs[k] for k in self.roster.students() if k in self.labs]
 
     def submit(self, lab, claim, problem, values: dict):
         row = self.homework.submit(claim, problem, values)
