@@ -338,3 +338,24 @@ def test_a_round_counts_each_connected_page_once(school):
     assert _wait(lambda: 'data-param="alpha" data-n="1"' in lec.lecturer.pooled.content
                  and len(s.cls.round_reports) == 1 and s.labs[3].client_id in s.cls.round_reports)
     assert s.cls.pools(("alpha",))["alpha"].n == len(s.cls.roster.students()) == 1
+
+
+def test_hand_ins_are_limited_per_name_whichever_page_sends_them(tmp_path, monkeypatch):
+    """Issue 28 item 5: the limit follows the name (two pages holding one claim share it), not the page."""
+    import app.classroom.homework as homework
+
+    hw = ClassHomework(load_scene, tmp_path / "class")
+    hw.hand_out("dlt")
+    anna, code = hw.claim("Anna")
+    again, _ = hw.claim("anna", code)  # Anna's second device: the same claim
+    problem = hw.problem_for(anna)
+    for claim in (anna, again, anna):  # the burst of three, from two pages
+        hw.submit(claim, problem, {})
+    with pytest.raises(CalibError, match="a moment ago"):
+        hw.submit(again, problem, {})
+    bob, _ = hw.claim("Bob")  # another name is not held back by Anna's
+    hw.submit(bob, hw.problem_for(bob), {})
+    monkeypatch.setattr(homework, "MAX_HANDINS_PER_ROUND", 1)
+    with pytest.raises(CalibError, match="the most there may be"):
+        hw.submit(bob, hw.problem_for(bob), {})
+    assert len((tmp_path / "class" / "submissions.jsonl").read_text().splitlines()) == 4
