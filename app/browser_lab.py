@@ -339,9 +339,13 @@ class BrowserLab:
         self.controls.use_file.disabled = False
         self.controls.use_file.value = self.session.state.use_file
 
+    def shown_result(self) -> LabResult | None:
+        """The result this page's views show (a class follower's: the lecturer's)."""
+        return self.session.last_result
+
     def _download_opencv(self) -> None:
         """Send the current estimate as an OpenCV FileStorage file, and say what k1..k3 it took."""
-        result = self.session.last_result
+        result = self.shown_result()
         try:
             name, content, words = opencv_panel.export(result)
         except CalibError as exc:
@@ -352,7 +356,7 @@ class BrowserLab:
 
     def _compare_opencv(self) -> None:
         """OpenCV's calibrateCamera on the lab's points, beside the current estimate."""
-        result = self.session.last_result
+        result = self.shown_result()
         try:
             words = opencv_panel.compare(result)
         except CalibError as exc:

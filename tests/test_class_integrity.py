@@ -359,3 +359,20 @@ def test_hand_ins_are_limited_per_name_whichever_page_sends_them(tmp_path, monke
     with pytest.raises(CalibError, match="the most there may be"):
         hw.submit(bob, hw.problem_for(bob), {})
     assert len((tmp_path / "class" / "submissions.jsonl").read_text().splitlines()) == 4
+
+
+def test_a_followers_opencv_comparison_is_of_the_lecturers_view(school):
+    """A follower's page shows the lecturer's result: OpenCV's comparison there is of that, not its idle own."""
+    s = school(2)
+    s.lead(0)
+    lec, follower = s.labs
+    s.send(0, lec.controls.inputs["alpha"], 1333.0)
+    assert _wait(lambda: follower.controls.inputs["alpha"].value == 1333.0) and s.cls.broadcast.wait_idle(30)
+    assert lec.session.wait_idle(30)
+    shown = lec.session.last_result.derivation.estimate.camera.K[0, 0]
+    own = follower.session.last_result.derivation.estimate.camera.K[0, 0]
+    assert abs(shown - own) > 1.0  # the follower's own lab idles on its first setting
+    s.send(1, follower.opencv.compare, True)
+    assert _wait(lambda: "fx" in follower.opencv.view.html.content)
+    assert f"{shown:.4f}" in follower.opencv.view.html.content
+    assert f"{own:.4f}" not in follower.opencv.view.html.content

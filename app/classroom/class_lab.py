@@ -144,6 +144,13 @@ class ClassLab(BrowserLab):
                     scene3d.frame(shared, self.client, self.scene.canvas_aspect, result)
                 self._gate(True)
 
+    def shown_result(self) -> LabResult | None:
+        """While following, the lecturer's result (what the views show): OpenCV's export and comparison use it."""
+        latest = self.classroom.broadcast.latest
+        if self.following and not self.is_lecturer and latest is not None:
+            return latest
+        return super().shown_result()
+
     def lesson_moved(self) -> None:
         """The lecturer opened, left or stepped through a lesson: the followers' Lessons tabs follow now."""
         if self.is_lecturer:
