@@ -29,6 +29,7 @@ import numpy as np
 import pytest
 
 from app.bench.screenshots import lead, open_lab, text_box, wait_for
+from waiting import holds
 
 from .test_lab_browser import ALPHA_JS, TIMEOUT_S, _slider_id, poll, set_slider
 
@@ -365,3 +366,51 @@ def test_a_second_lecturer_page_is_announced_to_both_and_a_taken_name_is_refused
     finally:
         for page in (first, second, anna, other):
             page.close()
+
+
+def test_a_followers_next_detaches_it_and_a_partial_hand_in_scores_alike_on_both_pages(browser, class_server):
+    """In Chromium: Next in a follower's Lessons makes it explore on its own; 10/11 on the page and the table."""
+    from calib.homework import key_for
+    from calib.homework.render import format_value
+
+    cls = class_server.classroom
+    lecturer = open_lab(browser, class_server.url, width=1280, height=800)
+    student = open_lab(browser, class_server.url, width=1280, height=800)
+    try:
+        lead(lecturer, cls.token, TIMEOUT_S)
+        _tab(lecturer, "Lessons")
+        _click(lecturer, "Open the lesson")
+        _tab(student, "Lessons")
+        student.get_by_role("button", name="Next ▶", exact=True).wait_for(timeout=TIMEOUT_S * 1e3)
+        assert _follow_state(student)["following"] == "true"
+        _server_idle(class_server)
+        student.get_by_role("button", name="Next ▶", exact=True).click()
+        poll(student, "document.querySelector('[data-calib=\"follow-state\"]')?.dataset.following",
+             "x === 'false'", "the follower detached by its own Next")
+        lab = next(v for v in class_server.labs.values() if v.lecturer is None and v.client_id != cls.lecturer_id)
+        assert holds(lambda: lab.lessons.player.where()[1] == 1, TIMEOUT_S)
+
+        _tab(lecturer, "Lead")
+        _click(lecturer, "Hand out this homework")
+        _tab(student, "Class homework")
+        text_box(student, "your name").fill("Émile")
+        student.wait_for_timeout(300)
+        _click(student, "Get my problem")
+        wait_for(student, "document.querySelector('[data-calib=\"homework-problem\"]') !== null", TIMEOUT_S,
+                 "the student's problem")
+        key = key_for(lab.problem)
+        pasted = "\n".join(f"{n} = {format_value(v, 12)}".replace("\n", " ") for n, v in key.values.items()
+                           if n != "alpha")  # the key's own format, alpha left out
+        text_box(student, "or paste answers").fill(pasted)
+        student.wait_for_timeout(300)
+        _click(student, "Check and hand in")
+        poll(student, "document.querySelector('[data-calib=\"homework-feedback\"]')?.dataset.correct",
+             "x === '10'", "10 of 11 on the student's page")
+        assert "Not answered yet: alpha" in student.locator('[data-calib="homework-feedback"]').first.text_content()
+        _tab(lecturer, "Hand-ins")
+        poll(lecturer, "Array.from(document.querySelectorAll('[data-calib=\"class-homework-row\"]'))"
+             ".map(e => e.textContent).find(t => t.includes('Émile'))",
+             "x && x.includes('10/11') && x.includes('not answered: alpha')", "10/11 in the lecturer's table")
+    finally:
+        student.close()
+        lecturer.close()
