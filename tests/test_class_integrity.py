@@ -42,12 +42,12 @@ _wait = holds
 class School:
     """A class server (compute in-process) and headless pages; ``send(i, handle, value)`` as page i's browser."""
 
-    def __init__(self, folder, n: int):
+    def __init__(self, folder, n: int, lesson: str | None = None):
         from app.bench.headless_client import HeadlessClient
         from app.server import LabServer
 
         self.cls = Classroom(class_dir=folder)
-        self.srv = LabServer(host="127.0.0.1", port=0, classroom=self.cls, compute_workers=0)
+        self.srv = LabServer(host="127.0.0.1", port=0, classroom=self.cls, compute_workers=0, lesson=lesson)
         self.clients = []
         self.labs = []
         for _ in range(n):
@@ -95,8 +95,8 @@ class School:
 def school(tmp_path):
     made = []
 
-    def make(n: int) -> School:
-        s = School(tmp_path / "class", n)
+    def make(n: int, lesson: str | None = None) -> School:
+        s = School(tmp_path / "class", n, lesson)
         made.append(s)
         return s
 
@@ -376,3 +376,14 @@ def test_a_followers_opencv_comparison_is_of_the_lecturers_view(school):
     assert _wait(lambda: "fx" in follower.opencv.view.html.content)
     assert f"{shown:.4f}" in follower.opencv.view.html.content
     assert f"{own:.4f}" not in follower.opencv.view.html.content
+
+
+def test_a_lesson_every_page_opens_on_does_not_detach_a_follower(school):
+    """``serve --class --lesson``: the lesson opened as a page joins is no touch of the student's."""
+    from app.lessons import list_lessons
+
+    name = list_lessons(have=lessons_tab.available(None))[0].name
+    s = school(2, lesson=name)
+    assert all(_wait(lambda lab=lab: lab.lessons.player.where() == (name, 0)) for lab in s.labs)
+    assert s.labs[1].session.wait_idle(30) and s.labs[1].following
+    assert s.cls.roster.counts() == (2, 2)

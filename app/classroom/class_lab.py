@@ -247,16 +247,16 @@ class ClassLab(BrowserLab):
         self._own()
         super().apply_setting(text)
 
-    def apply_state(self, state) -> None:
-        self._own()
-        super().apply_state(state)
-
     def run_experiment(self) -> None:
         self._own()
         super().run_experiment()
 
     def lesson_touched(self) -> None:
-        """A button of the Lessons tab (before its job runs): a follower's own move, so it detaches first."""
+        """A button of the Lessons tab (before its job runs): a follower's own move, so it detaches first.
+
+        Not in ``apply_state``: ``serve --lesson`` opens the lesson in every page as it joins, which is
+        no student's touch.
+        """
         self._own()
 
     # -- the lecturer -------------------------------------------------------------------------
