@@ -147,14 +147,7 @@ def test_lecturer_leads_a_student_follows(browser, class_server):
         poll(lecturer, "document.querySelector('[data-calib=\"class-pool\"][data-param=\"alpha\"]')?.dataset.n",
              "x === '1'", "the pooled round")
 
-        _tab(lecturer, "Lead")
-        _click(lecturer, "Hand out this homework")
-        _tab(student, "Class homework")
-        text_box(student, "your name").fill(HOSTILE)
-        student.wait_for_timeout(300)
-        _click(student, "Get my problem")
-        wait_for(student, "document.querySelector('[data-calib=\"homework-problem\"]') !== null", TIMEOUT_S,
-                 "the student's problem")
+        _hand_out_and_get_a_problem(lecturer, student, HOSTILE)
         _click(student, "Check and hand in")
         _tab(lecturer, "Hand-ins")
         poll(lecturer, "document.querySelector('[data-calib=\"class-homework\"]')?.dataset.rows", "x === '1'",
@@ -272,6 +265,18 @@ def _handins(page) -> str:
                 "the hand-ins in the lecturer's table")
 
 
+def _hand_out_and_get_a_problem(lecturer, student, name: str) -> None:
+    """The lecturer hands out the homework; the student claims ``name`` and gets a problem."""
+    _tab(lecturer, "Lead")
+    _click(lecturer, "Hand out this homework")
+    _tab(student, "Class homework")
+    text_box(student, "your name").fill(name)
+    student.wait_for_timeout(300)
+    _click(student, "Get my problem")
+    wait_for(student, "document.querySelector('[data-calib=\"homework-problem\"]') !== null", TIMEOUT_S,
+             "the student's problem")
+
+
 def test_a_killed_and_restarted_class_server_still_has_every_submission(browser, tmp_path):
     folder, port = tmp_path / "class", _free_port()
     proc, url, token = _serve(folder, port)
@@ -281,14 +286,7 @@ def test_a_killed_and_restarted_class_server_still_has_every_submission(browser,
         student = open_lab(browser, url, width=1280, height=720)
         pages += [lecturer, student]
         lead(lecturer, token, TIMEOUT_S)
-        _tab(lecturer, "Lead")
-        _click(lecturer, "Hand out this homework")
-        _tab(student, "Class homework")
-        text_box(student, "your name").fill("Ada Lovelace")
-        student.wait_for_timeout(300)
-        _click(student, "Get my problem")
-        wait_for(student, "document.querySelector('[data-calib=\"homework-problem\"]') !== null", TIMEOUT_S,
-                 "the student's problem")
+        _hand_out_and_get_a_problem(lecturer, student, "Ada Lovelace")
         _click(student, "Check and hand in")
         assert _handins(lecturer) == "1"
         before = lecturer.locator('[data-calib="class-homework-row"]').first.text_content()
@@ -390,14 +388,7 @@ def test_a_followers_next_detaches_it_and_a_partial_hand_in_scores_alike_on_both
         lab = next(v for v in class_server.labs.values() if v.lecturer is None and v.client_id != cls.lecturer_id)
         assert holds(lambda: lab.lessons.player.where()[1] == 1, TIMEOUT_S)
 
-        _tab(lecturer, "Lead")
-        _click(lecturer, "Hand out this homework")
-        _tab(student, "Class homework")
-        text_box(student, "your name").fill("Émile")
-        student.wait_for_timeout(300)
-        _click(student, "Get my problem")
-        wait_for(student, "document.querySelector('[data-calib=\"homework-problem\"]') !== null", TIMEOUT_S,
-                 "the student's problem")
+        _hand_out_and_get_a_problem(lecturer, student, "Émile")
         key = key_for(lab.problem)
         pasted = "\n".join(f"{n} = {format_value(v, 12)}".replace("\n", " ") for n, v in key.values.items()
                            if n != "alpha")  # the key's own format, alpha left out
