@@ -4,7 +4,8 @@
 - :mod:`.roster`: who is connected, who follows; a rate limit;
 - :mod:`.follow`: the lecturer's result rendered to every follower by one thread;
 - :mod:`.experiment`: the class experiment's pooling (pure);
-- :mod:`.homework`: class homework, graded as ``calib-lab homework grade`` grades;
+- :mod:`.identity`: a name claimed once per class, held by a code (hand-ins filed by a safe id);
+- :mod:`.homework`: class homework, seeded by the class's secret, graded as ``calib-lab homework grade`` grades;
 - :mod:`.class_lab`, :mod:`.classroom`: a browser's lab in a class, and the class;
 - :mod:`.lecturer_panel`, :mod:`.student_panel`: the views.
 """

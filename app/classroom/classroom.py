@@ -5,7 +5,9 @@ scene for the whole class (:attr:`Classroom.scene`, on the server's scene
 API once the server is bound: :meth:`Classroom.bind`), drawn once per
 lecturer result by the broadcast thread before it writes each follower's
 controls and views. Every lecturer action checks the caller's role here (a student's browser has no lecturer controls, and a call
-from one is refused). The lecturer's panel and the students' "where you are"
+from one is refused). The lead is handed over, never lost: a page that types the token takes it, the page
+that led is told so and offered "Take back the lead" (any page that typed the token may take it back).
+A round pools one report per page connected now (a page that leaves takes its report with it). The lecturer's panel and the students' "where you are"
 are refreshed by one thread, at most a few times a second, from the newest
 class state.
 """
