@@ -117,7 +117,8 @@ def follow_drag(n_followers: int, duration_s: float) -> dict:
         return {"latencies_s": latencies, "sent": len(sent), "lecturer_updates": updates,
                 "broadcast_rounds": classroom.broadcast.rounds - published0,
                 "server_cpu_s": cpu_s, "pool_cpu_s": pool_s, "follow_cpu_s": classroom.broadcast.cpu_s - follow0,
-                "shared_scene_cpu_s": classroom.broadcast.shared_cpu_s - shared0, "clients_cpu_s": clients_cpu_s,
+                "shared_scene_cpu_s": classroom.broadcast.shared_cpu_s - shared0,
+                "clients_cpu_s": clients_cpu_s,
                 "bytes": n_bytes, "join_cpu_s_per_page": join_cpu_s / len(labs),
                 "join_bytes_per_page": join_bytes / len(labs)}
 

@@ -145,7 +145,7 @@ class ClassLab(BrowserLab):
                 self._gate(True)
 
     def shown_result(self) -> LabResult | None:
-        """While following, the lecturer's result (what the views show): OpenCV's export and comparison use it."""
+        """While following, the lecturer's result (what the views show): OpenCV's buttons use it."""
         latest = self.classroom.broadcast.latest
         if self.following and not self.is_lecturer and latest is not None:
             return latest
@@ -252,10 +252,10 @@ class ClassLab(BrowserLab):
         super().run_experiment()
 
     def lesson_touched(self) -> None:
-        """A button of the Lessons tab (before its job runs): a follower's own move, so it detaches first.
+        """A button of the Lessons tab (before its job runs): a follower's own move: it detaches.
 
-        Not in ``apply_state``: ``serve --lesson`` opens the lesson in every page as it joins, which is
-        no student's touch.
+        Not in ``apply_state``: ``serve --lesson`` opens the lesson in every page as it
+        joins, which is no student's touch.
         """
         self._own()
 
@@ -269,7 +269,7 @@ class ClassLab(BrowserLab):
         self.classroom.take_back(self)
 
     def gained_lead(self, from_another: bool) -> None:
-        """This page leads now (the classroom decided); ``from_another``: it took the lead from another page."""
+        """This page leads now (the classroom decided); ``from_another``: from another page."""
         with self._follow_lock:
             self.following = False
         self.session.submit(self._show_own)
@@ -283,7 +283,7 @@ class ClassLab(BrowserLab):
         self.session.submit(lambda: self.classroom.lecturer_result(self, self.session.last_result))
 
     def lost_lead(self) -> None:
-        """Another page took the lead: this one says so, explores on its own, and may take it back."""
+        """Another page took the lead: this one says so, explores on its own, may take it back."""
         s = self.student
         s.follow.content = lead_html(False, True)
         s.take_back.visible = True
@@ -304,9 +304,9 @@ class ClassLab(BrowserLab):
         self.session.submit(lambda: self.classroom.close_homework(self))
 
     def download_report(self) -> None:
-        if self.is_lecturer:  # saved at once: no notification with a link that stacks on every click
-            self.client.send_file_download("class-report.csv", self.classroom.homework.report_csv().encode("utf-8"),
-                                           save_immediately=True)
+        if self.is_lecturer:  # saved at once: no notification with a link, stacking on every click
+            csv_bytes = self.classroom.homework.report_csv().encode("utf-8")
+            self.client.send_file_download("class-report.csv", csv_bytes, save_immediately=True)
 
     # -- a round of the class experiment, in this lab's worker ---------------------------------
     def solve_round(self, number: int, state, rig, bound: dict[str, float]) -> None:
@@ -362,7 +362,7 @@ class ClassLab(BrowserLab):
             tab.say("You handed in a moment ago: wait a few seconds and check again.")
             return
         values, errors = tab.check_here()
-        if errors:  # a box or a paste that does not parse: nothing is handed in, and the page says why
+        if errors:  # a box or a paste that does not parse: nothing handed in; the page says why
             tab.not_handed_in(errors)
             return
         try:
@@ -372,14 +372,14 @@ class ClassLab(BrowserLab):
 
 
 def lead_html(leads: bool, handed_over: bool) -> str:
-    """What a lecturer's page says of the lead: it leads (taken from another page), or another page took it."""
+    """What a lecturer's page says of the lead: it leads (taken from another page), or lost it."""
     if leads:
         text = "You lead the class."
         if handed_over:
-            text += (" <b>You take the lead from another page</b> (the lecturer's other device?): that page is "
-                     "told, and can take it back.")
+            text += (" <b>You take the lead from another page</b> (the lecturer's other device?): "
+                     "that page is told, and can take it back.")
     else:
-        text = ("<b>Another page took the lead</b> by typing the lecturer token: your buttons no longer lead the "
-                "class. <b>Take back the lead</b> if that was not you.")
+        text = ("<b>Another page took the lead</b> by typing the lecturer token: your buttons no "
+                "longer lead the class. <b>Take back the lead</b> if that was not you.")
     return (f'<div class="cl" data-calib="follow-state" data-lecturer="{str(leads).lower()}" '
             f'data-handed-over="{str(handed_over).lower()}"><p>{text}</p></div>')

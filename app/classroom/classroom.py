@@ -5,9 +5,10 @@ scene for the whole class (:attr:`Classroom.scene`, on the server's scene
 API once the server is bound: :meth:`Classroom.bind`), drawn once per
 lecturer result by the broadcast thread before it writes each follower's
 controls and views. Every lecturer action checks the caller's role here (a student's browser has no lecturer controls, and a call
-from one is refused). The lead is handed over, never lost: a page that types the token takes it, the page
-that led is told so and offered "Take back the lead" (any page that typed the token may take it back).
-A round pools one report per page connected now (a page that leaves takes its report with it). The lecturer's panel and the students' "where you are"
+from one is refused). The lead is handed over, never lost: a page that types the token takes
+it, the page that led is told so and offered "Take back the lead" (any page that typed the
+token may take it back). A round pools one report per page connected now (a page that leaves
+takes its report with it). The lecturer's panel and the students' "where you are"
 are refreshed by one thread, at most a few times a second, from the newest
 class state.
 """
@@ -143,11 +144,12 @@ class Classroom:
         with self._lock:
             self._proven.add(lab.client_id)
         self._take_lead(lab)
-        log.warning("calib-lab class: client %s leads (token %s)", lab.client_id, redacted(self.token))
+        log.warning("calib-lab class: client %s leads (token %s)", lab.client_id,
+                    redacted(self.token))
         return True
 
     def take_back(self, lab) -> bool:
-        """A page that typed the token before takes the lead again (no other page may: checked here)."""
+        """A page that typed the token before takes the lead again (no other page may)."""
         with self._lock:
             allowed = lab.client_id in self._proven and lab.client_id != self.lecturer_id
         if allowed:
@@ -156,9 +158,10 @@ class Classroom:
         return allowed
 
     def _take_lead(self, lab) -> None:
-        """``lab`` leads; the page that led until now (if any) is told, and offered to take it back."""
+        """``lab`` leads; the page that led until now (if any) is told, and may take it back."""
         with self._lock:
-            previous = self.labs.get(self.lecturer_id) if self.lecturer_id not in (None, lab.client_id) else None
+            other = self.lecturer_id not in (None, lab.client_id)
+            previous = self.labs.get(self.lecturer_id) if other else None
             self.lecturer_id = lab.client_id
         if previous is not None:
             self.roster.make_student(previous.client_id)
@@ -169,14 +172,14 @@ class Classroom:
         self.changed()
 
     def _not_leading(self, lab) -> None:
-        """A lecturer-only action from a page that does not lead: refused; a page that led is told why."""
-        log.warning("calib-lab class: a lecturer's action from client %s, which does not lead: refused",
-                    lab.client_id)
+        """A lecturer-only action from a page that does not lead: refused (a past lead told why)."""
+        log.warning("calib-lab class: a lecturer's action from client %s, which does not lead: "
+                    "refused", lab.client_id)
         panel = getattr(lab, "lecturer", None)
         if panel is not None:
             panel.homework_status.content = panel.round_status.content = (
-                '<div class="cl"><p class="cl-error">Another page leads the class now: <b>Take back the '
-                'lead</b> (tab Class) first.</p></div>')
+                '<div class="cl"><p class="cl-error">Another page leads the class now: '
+                '<b>Take back the lead</b> (tab Class) first.</p></div>')
 
     def _is_lecturer(self, lab) -> bool:
         return lab.client_id == self.lecturer_id and self.roster.is_lecturer(lab.client_id)
@@ -244,11 +247,11 @@ class Classroom:
     def hand_out(self, lab, kind: str) -> None:
         def act() -> str:
             number = self.homework.hand_out(kind)
-            return (f"Homework round {number} ({kind}) handed out: each student types a name and gets a "
-                    "problem.")
+            return (f"Homework round {number} ({kind}) handed out: each student types a name "
+                    "and gets a problem.")
 
         for student in self._homework_action(lab, act):
-            student.student.homework.key_button.visible = False  # a new round: its keys are secret again
+            student.student.homework.key_button.visible = False  # a new round: its keys secret
             student.student.homework.key_html.content = ""
             student.student.homework.problem_html.content = (
                 f'<div class="cl"><p class="cl-big">The lecturer handed out a {lecturer_panel.esc(kind)} homework: '
@@ -259,14 +262,15 @@ class Classroom:
         """The lecturer closes the round: no more hand-ins; the worked keys may be shown."""
         def act() -> str:
             number = self.homework.close_homework()
-            return f"Homework round {number} closed: no more hand-ins; every student may now see the worked key."
+            return (f"Homework round {number} closed: no more hand-ins; every student may now "
+                    "see the worked key.")
 
         for student in self._homework_action(lab, act):
             student.student.homework.key_button.visible = True
         self.changed()
 
     def _homework_action(self, lab, act) -> list[ClassLab]:
-        """A lecturer's homework action: ``act()``'s words (or its CalibError) in the lecturer's status.
+        """A lecturer's homework action: ``act()``'s words (or its error) in the lecturer's status.
 
         Returns the students' labs to tell; none when the action was refused or failed.
         """
@@ -276,9 +280,11 @@ class Classroom:
         try:
             said = act()
         except CalibError as exc:
-            lab.lecturer.homework_status.content = f'<div class="cl"><p class="cl-error">{lecturer_panel.esc(exc)}</p></div>'
+            status = f'<p class="cl-error">{lecturer_panel.esc(exc)}</p>'
+            lab.lecturer.homework_status.content = f'<div class="cl">{status}</div>'
             return []
-        lab.lecturer.homework_status.content = f'<div class="cl"><p>{lecturer_panel.esc(said)}</p></div>'
+        said_html = f'<p>{lecturer_panel.esc(said)}</p>'
+        lab.lecturer.homework_status.content = f'<div class="cl">{said_html}</div>'
         with self._lock:
             return [self.labs[k] for k in self.roster.students() if k in self.labs]
 

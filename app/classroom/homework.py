@@ -1,4 +1,4 @@
-"""Class homework: a problem per claimed name, seeded by a server secret; every hand-in graded and kept.
+"""Class homework: a problem per claimed name, seeded by a server secret; every hand-in graded.
 
 The lecturer hands out a kind; a round number makes each hand-out new. A
 student first claims a name (:mod:`app.classroom.identity`: once per class,
@@ -57,7 +57,7 @@ MAX_NAME_CHARS = 40
 # numbers may reach (calib.homework.problems.MAX_ABS_NUMBER): about 2**50 of them.
 _SEED_BASE = 10**6 + 1
 _SEED_SPAN = int(MAX_ABS_NUMBER) - _SEED_BASE
-MAX_HANDINS_PER_ROUND = 50  # per name: enough to correct and hand in again; a script's flood ends here
+MAX_HANDINS_PER_ROUND = 50  # per name: enough to mend and hand in again; a flood ends here
 # A spreadsheet runs a cell that starts with one of these as a formula (CSV injection).
 _FORMULA_START = ("=", "+", "-", "@")
 
@@ -83,8 +83,9 @@ def clean_name(text: object) -> str:
 
 
 def class_seed(secret: bytes, round_no: int, student_id: str) -> int:
-    """The seed of a claim's problem in a round: an HMAC under the class's secret (unguessable without it)."""
-    digest = hmac.new(secret, f"{int(round_no)}:{student_id}".encode("utf-8"), hashlib.sha256).digest()
+    """The seed of a claim's problem in a round: an HMAC under the class's secret (unguessable)."""
+    message = f"{int(round_no)}:{student_id}".encode("utf-8")
+    digest = hmac.new(secret, message, hashlib.sha256).digest()
     return _SEED_BASE + int.from_bytes(digest[:8], "big") % _SEED_SPAN
 
 
@@ -124,7 +125,7 @@ class ClassHomework:
         self.claims = Claims(self.directory)
         self._rows: dict[str, GradeRow] = {}  # submission file name -> its grade
         self._keys: dict = {}
-        self._limits: dict[str, RateLimit] = {}  # student id -> its hand-ins' rate, whichever page sends them
+        self._limits: dict[str, RateLimit] = {}  # student id -> its hand-ins' rate, from any page
         self._counts: dict[tuple[int, str], int] = {}  # (round, student id) -> hand-ins
         self._restore()
 
@@ -139,7 +140,7 @@ class ClassHomework:
             return self.round
 
     def close_homework(self) -> int:
-        """Close the round: no more hand-ins, and its worked keys may be shown. Returns the round."""
+        """Close the round: no more hand-ins; its worked keys may be shown. Returns the round."""
         with self._lock:
             if self.kind is None:
                 raise CalibError("no homework is handed out: there is nothing to close")
@@ -164,7 +165,7 @@ class ClassHomework:
 
     # -- a student ----------------------------------------------------------------------------
     def claim(self, name: str, code: str = "") -> tuple[Claim, str | None]:
-        """Claim ``name`` (checked by :func:`clean_name`) or resume it with its code (:class:`Claims`)."""
+        """Claim ``name`` (:func:`clean_name`) or resume it with its code (:class:`Claims`)."""
         return self.claims.claim(clean_name(name), str(code or "")[:40])
 
     def problem_for(self, claim: Claim) -> Problem:
@@ -173,11 +174,12 @@ class ClassHomework:
             kind, round_no = self.kind, self.round
         if kind is None:
             raise CalibError("the lecturer has not handed out a homework yet")
-        problem = new_problem(kind, class_seed(self._secret, round_no, claim.student_id), self._load_rig)
+        seed = class_seed(self._secret, round_no, claim.student_id)
+        problem = new_problem(kind, seed, self._load_rig)
         return dataclasses.replace(problem, id=f"{kind}-r{round_no}-{claim.student_id}")
 
     def submit(self, claim: Claim, problem: Problem, values: dict) -> GradeRow:
-        """Keep and grade a hand-in: ``values`` item -> float or array, as the Homework tab parses them.
+        """Keep and grade a hand-in: ``values`` item -> float or array (as the Homework tab parses).
 
         Raises
         ------
@@ -186,17 +188,18 @@ class ClassHomework:
             handed in too often (a rate per name, and :data:`MAX_HANDINS_PER_ROUND`).
         """
         if problem.id != self.problem_for(claim).id:
-            raise CalibError("this problem is not yours in the current round: get your problem again")
+            raise CalibError("this problem is not yours in the current round: get yours again")
         names = {it.name for it in items_of(problem.kind)}
         answers = {k: _jsonable(v) for k, v in values.items() if k in names}
         record = {"student": claim.name, "problem": problem.id, **answers}
         path = self.submissions_dir / f"{claim.student_id}{SEPARATOR}{problem.id}.json"
         with self._lock:
             if self.closed:
-                raise CalibError("the lecturer has closed this homework: hand-ins are no longer taken")
+                raise CalibError("the lecturer has closed this homework: no more hand-ins")
             count = self._counts.get((self.round, claim.student_id), 0)
             if count >= MAX_HANDINS_PER_ROUND:
-                raise CalibError(f"{claim.name!r} has handed in {count} times this round, the most there may be")
+                raise CalibError(f"{claim.name!r} has handed in {count} times this round, "
+                                 "the most there may be")
             limit = self._limits.setdefault(claim.student_id, RateLimit(per_s=0.2, burst=3))
             if not limit.allow():
                 raise CalibError("You handed in a moment ago: wait a few seconds and check again.")

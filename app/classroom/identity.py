@@ -14,10 +14,10 @@ so a restarted server knows every name and code.
 
 >>> c = Claims(None)
 >>> anna, code = c.claim("Anna")
->>> c.claim("ANNA")
+>>> c.claim("ANNA")  # doctest: +ELLIPSIS
 Traceback (most recent call last):
 ...
-calib.errors.CalibError: the name 'ANNA' is taken in this class: if it is yours, type the code you were given with it; if not, add your surname or an initial
+calib.errors.CalibError: the name 'ANNA' is taken in this class: ...
 >>> c.claim(" anna ", code.lower())[0].student_id == anna.student_id
 True
 """
@@ -38,7 +38,7 @@ from calib.errors import CalibError
 __all__ = ["Claim", "Claims", "name_key", "MAX_CLAIMS"]
 
 MAX_CLAIMS = 2000  # names in one class: many classes' worth; a script claiming more is refused
-_CODE_ALPHABET = "ABCDEFGHJKLMNPQRSTUVWXYZ23456789"  # no 0/O, 1/I: read off a screen, typed on a phone
+_CODE_ALPHABET = "ABCDEFGHJKLMNPQRSTUVWXYZ23456789"  # no 0/O, 1/I: read off a screen
 _CODE_CHARS = 8  # 40 bits: and each page may try a code only a few times a minute
 
 
@@ -77,7 +77,7 @@ class Claims:
         self._restore()
 
     def claim(self, name: str, code: str = "") -> tuple[Claim, str | None]:
-        """Claim ``name``, or resume it with its ``code``; returns the claim and the new code (None: resumed).
+        """Claim ``name`` or resume it with its ``code``: the claim, its new code (None: resumed).
 
         Raises
         ------
@@ -91,10 +91,11 @@ class Claims:
                 if code and hmac.compare_digest(_digest(code), held.code_digest):
                     return held, None
                 if code:
-                    raise CalibError(f"that is not the code of the name {name!r}: type it as it was shown "
-                                     "(letters and digits; the dash does not matter)")
-                raise CalibError(f"the name {name!r} is taken in this class: if it is yours, type the code "
-                                 "you were given with it; if not, add your surname or an initial")
+                    raise CalibError(f"that is not the code of the name {name!r}: type it as "
+                                     "it was shown (letters and digits; the dash does not matter)")
+                raise CalibError(f"the name {name!r} is taken in this class: if it is yours, "
+                                 "type the code you were given with it; if not, add your "
+                                 "surname or an initial")
             if len(self._by_key) >= MAX_CLAIMS:
                 raise CalibError(f"this class has {MAX_CLAIMS} names already: ask the lecturer")
             new = _new_code()
@@ -103,7 +104,7 @@ class Claims:
             while student_id in taken:
                 student_id = f"s-{secrets.token_hex(5)}"
             claim = Claim(" ".join(str(name).split()), student_id, _digest(new))
-            self._save({**self._by_key, key: claim})  # on disk first: a refused write claims nothing
+            self._save({**self._by_key, key: claim})  # on disk first: a failed write claims nothing
             self._by_key[key] = claim
         return claim, new
 
@@ -117,7 +118,8 @@ class Claims:
             return
         try:
             data = json.loads(self._path.read_text(encoding="utf-8"))
-            claims = [Claim(str(d["name"]), str(d["student_id"]), str(d["code_digest"])) for d in data]
+            claims = [Claim(str(d["name"]), str(d["student_id"]), str(d["code_digest"]))
+                      for d in data]
         except (OSError, ValueError, TypeError, KeyError):
             return  # an unreadable file: names are claimed afresh (the hand-ins are still graded)
         self._by_key = {name_key(c.name): c for c in claims}

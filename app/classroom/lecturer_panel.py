@@ -60,7 +60,8 @@ def build(panel, gui, lab) -> LecturerPanel:
         round_status = gui.add_html("")
         kind = gui.add_dropdown("homework kind", KINDS, initial_value=KINDS[0])
         hand_out = gui.add_button("Hand out this homework", hint="each student gets a problem of their own")
-        close = gui.add_button("Close the homework", hint="no more hand-ins; the worked keys may be shown")
+        close = gui.add_button("Close the homework",
+                               hint="no more hand-ins; the worked keys may be shown")
         homework_status = gui.add_html("")
     with panel.add_tab("Class experiment"):
         pooled = gui.add_html(pool_html({}, None))
@@ -68,8 +69,8 @@ def build(panel, gui, lab) -> LecturerPanel:
         download = gui.add_button("Download the class report (CSV)",
                                   hint="the same CSV as calib-lab homework grade")
         table = gui.add_html(homework_html([]))
-    p = LecturerPanel(counts, start, chosen, round_status, pooled, kind, hand_out, close, homework_status, table,
-                      download)
+    p = LecturerPanel(counts, start, chosen, round_status, pooled, kind, hand_out, close,
+                      homework_status, table, download)
     close.on_click(lambda event: lab.close_homework())
     start.on_click(lambda event: lab.start_round())
     hand_out.on_click(lambda event: lab.hand_out(str(kind.value)))

@@ -73,7 +73,7 @@ class Roster:
                 member.lecturer, member.following = True, False
 
     def make_student(self, client_id: int) -> None:
-        """A page that led and no longer does: a student exploring on its own (its setting stays)."""
+        """A page that led and no longer does: a student exploring on its own (its setting kept)."""
         with self._lock:
             member = self._members.get(client_id)
             if member is not None:

@@ -24,7 +24,7 @@ __all__ = ["StudentPanel", "ClassHomeworkTab", "build", "follow_html", "position
 
 
 class ClassHomeworkTab(HomeworkTab):
-    """The Homework tab's boxes and feedback, for the problem the class hands out (no kind, seed or key).
+    """The Homework tab's boxes and feedback, for the class's problem (no kind, seed or key).
 
     A name is claimed once per class (:mod:`app.classroom.identity`): the page
     shows the code that resumes it after a reload or on another device.
@@ -32,29 +32,35 @@ class ClassHomeworkTab(HomeworkTab):
 
     def __init__(self, gui, lab):
         self.lab = lab
-        gui.add_html('<div class="cl"><p><b>Class homework.</b> Type your name and get your own problem; '
-                     '<b>Check and hand in</b> checks your answers and hands them to the lecturer. '
-                     'Back after a reload or on another device: type your name and your code.</p></div>')
-        self.name = gui.add_text("your name", "", hint="as the lecturer should see it (at most 40 characters)")
-        self.code = gui.add_text("your code", "", hint="only to resume a name you claimed: the code shown then")
+        gui.add_html('<div class="cl"><p><b>Class homework.</b> Type your name and get your own '
+                     'problem; <b>Check and hand in</b> checks your answers and hands them to the '
+                     'lecturer. Back after a reload or on another device: type your name and your '
+                     'code.</p></div>')
+        self.name = gui.add_text("your name", "",
+                                 hint="as the lecturer should see it (at most 40 characters)")
+        self.code = gui.add_text("your code", "",
+                                 hint="only to resume a name you claimed: the code shown then")
         self.get_button = gui.add_button("Get my problem")
-        self.get_button.on_click(lambda event: lab.get_problem(str(self.name.value), str(self.code.value)))
+        self.get_button.on_click(lambda event: lab.get_problem(str(self.name.value),
+                                                               str(self.code.value)))
         self.who = gui.add_html(who_html(None, None))
         super().__init__(gui)
-        for handle in (self.kind, self.seed, self.new_button, self.key_button, self.problem_json_folder):
-            handle.visible = False  # the class's problem is handed out; its key once the lecturer closes it
+        hidden = (self.kind, self.seed, self.new_button, self.key_button, self.problem_json_folder)
+        for handle in hidden:  # the class's problem is handed out; its key once the homework closes
+            handle.visible = False
         self.check_button.label = "Check and hand in"
         self.problem = None
-        self.problem_html.content = '<div class="cl"><p>Waiting for the lecturer to hand out a homework.</p></div>'
+        self.problem_html.content = ('<div class="cl"><p>Waiting for the lecturer to hand out a '
+                                     'homework.</p></div>')
 
     def show_class_problem(self, problem) -> None:
-        """Show the class's problem (no file: its JSON holds the seed, which is the class's secret)."""
+        """Show the class's problem (no file: its JSON holds the seed, the class's secret)."""
         with self.lock:
             self.show_problem(problem, with_file=False)
         self.key_button.visible = self.lab.classroom.homework.key_allowed()
 
     def draw(self) -> None:
-        """No problem from a kind and seed here: the class's comes from :meth:`show_class_problem`."""
+        """No problem from a kind and seed here: the class's comes by :meth:`show_class_problem`."""
 
     def check(self) -> None:
         self.lab.hand_in()
@@ -67,7 +73,7 @@ class ClassHomeworkTab(HomeworkTab):
         HomeworkTab.toggle_key(self)
 
     def check_here(self):
-        """The Homework tab's check (feedback in this page); returns (values, box and paste errors)."""
+        """The Homework tab's check (feedback in this page); (values, box and paste errors)."""
         with self.lock:
             if self.problem is None:
                 return {}, ["get your problem first"]
@@ -81,8 +87,9 @@ class ClassHomeworkTab(HomeworkTab):
 
     def not_handed_in(self, errors: list[str]) -> None:
         """The check's feedback stays; above it, why nothing was handed in."""
-        head = (f'<div class="cl" data-calib="homework-not-handed-in"><p class="cl-error">Not handed in: '
-                f'{esc(errors[0])}. Mend it (or empty that box) and hand in again.</p></div>')
+        head = (f'<div class="cl" data-calib="homework-not-handed-in"><p class="cl-error">'
+                f'Not handed in: {esc(errors[0])}. Mend it (or empty that box) and hand in '
+                'again.</p></div>')
         self.feedback.content = head + self.feedback.content
 
 
@@ -90,11 +97,12 @@ def who_html(name: str | None, code: str | None) -> str:
     """Whose page this is for the class homework: the claimed name and, once, its code."""
     if name is None:
         return '<div class="cl" data-calib="class-identity"></div>'
-    told = (f'<p>Your code: <b class="cl-num" data-calib="class-code">{esc(code)}</b>. Note it: with your name it '
-            'resumes your hand-ins after a reload or on another device; nobody else can hand in as you.</p>'
+    told = (f'<p>Your code: <b class="cl-num" data-calib="class-code">{esc(code)}</b>. Note it: '
+            'with your name it resumes your hand-ins after a reload or on another device; '
+            'nobody else can hand in as you.</p>'
             if code else '<p>Welcome back: your hand-ins continue.</p>')
-    return (f'<div class="cl" data-calib="class-identity" data-name="{esc(name)}"><p>You hand in as '
-            f'<b>{esc(name)}</b>.</p>{told}</div>')
+    return (f'<div class="cl" data-calib="class-identity" data-name="{esc(name)}"><p>'
+            f'You hand in as <b>{esc(name)}</b>.</p>{told}</div>')
 
 
 @dataclass
@@ -122,10 +130,10 @@ def build(gui, lab) -> StudentPanel:
         folder = gui.add_folder("I am the lecturer", expand_by_default=False)
         with folder:
             token = gui.add_text("lecturer token", "", hint="printed by calib-lab serve --class")
-            gui.add_html(masked_css(control_id(token)))  # typed on a projected page: dots, not the token
+            gui.add_html(masked_css(control_id(token)))  # on a projected page: dots, not the token
             enter = gui.add_button("Enter")
         take_back = gui.add_button("Take back the lead", color="red", visible=False,
-                                   hint="this page led the class until another page typed the token")
+                                   hint="this page led until another page typed the token")
     with panel.add_tab("Class homework"):
         homework = ClassHomeworkTab(gui, lab)
     panel.dock_above(gui.main_panel)
@@ -133,7 +141,8 @@ def build(gui, lab) -> StudentPanel:
     attach.on_click(lambda event: lab.attach())
     enter.on_click(lambda event: lab.claim(str(token.value or "")[:MAX_TOKEN_CHARS + 1]))
     take_back.on_click(lambda event: lab.take_back())
-    return StudentPanel(panel, follow, detach, attach, pos, folder, token, enter, take_back, homework)
+    return StudentPanel(panel, follow, detach, attach, pos, folder, token, enter, take_back,
+                        homework)
 
 
 def masked_css(uuid: str) -> str:

@@ -4,7 +4,7 @@
     calib-lab homework new --kind dlt --seed 1-30 --out problems/      (a class set)
     calib-lab homework key p7.json [--json]
     calib-lab homework check p7.json answers.json [--json]   # exit 0 all right, 1 some wrong, 2 unreadable
-    calib-lab homework grade problems/ submissions/ [--out report.csv]   # no --out: the CSV on stdout
+    calib-lab homework grade problems/ submissions/ [--out report.csv]   # no --out: CSV on stdout
 
 Thin: parsing, then one call into :mod:`calib.homework`.
 """
@@ -40,8 +40,8 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     grade = sub.add_parser("grade", help="grade every submission in a folder; one CSV row per submission")
     grade.add_argument("problems_dir")
     grade.add_argument("submissions_dir")
-    grade.add_argument("--out", help="the report, CSV (default: the CSV on standard output, the summary on "
-                                     "standard error)")
+    grade.add_argument("--out", help="the report, CSV (default: the CSV on standard output, "
+                                     "the summary on standard error)")
 
 
 def _seeds(text: str) -> range:
@@ -122,7 +122,8 @@ def _grade(args) -> int:
         print(f"warning: {w}", file=sys.stderr)
     width = max([len(r.student) for r in rows] + [7])
     for r in rows:
-        print(f"{r.student:<{width}}  {r.problem_id or '?':<26} {r.status:<11} {r.score:>2}/{r.out_of:<2}  "
+        score = f"{r.score:>2}/{r.out_of:<2}"
+        print(f"{r.student:<{width}}  {r.problem_id or '?':<26} {r.status:<11} {score}  "
               f"{row_detail(r)}", file=summary)
     n_bad = sum(r.result is None for r in rows)
     print(f"graded {len(rows) - n_bad} of {len(rows)} submissions ({n_bad} unreadable); "

@@ -94,8 +94,8 @@ def _print_class(server, classroom, args) -> None:
     student = f"http://{_lan_address()}:{server.port}" if everywhere else server.url
     print(f"  students open:     {student}", flush=True)
     if not everywhere and args.host in ("127.0.0.1", "localhost", "::1"):
-        print(f"                     ({args.host} is this machine only: no other machine can reach it; "
-              "for a class start with --host 0.0.0.0)", flush=True)
+        print(f"                     ({args.host} is this machine only: no other machine can "
+              "reach it; for a class start with --host 0.0.0.0)", flush=True)
     print(f"  lecturer opens:    {server.url}  and types the lecturer token {classroom.token}", flush=True)
     print("                     (tab Class, 'I am the lecturer'; do not show this terminal on the projector)",
           flush=True)

@@ -149,9 +149,10 @@ def _name_of(path: Path) -> str:
     return m.group(1)
 
 
-# Each lesson file parsed once while it is unchanged (its modification time and size): every page
-# that joins builds a Lessons tab, and parsing the nine files was a quarter of a page's join (about
-# 4 of 16 ms of the server's CPU, in a class of 12 headless pages). A Lesson is frozen: shared safely.
+# Each lesson file parsed once while it is unchanged (its modification time and size): every
+# page that joins builds a Lessons tab, and parsing the nine files was a quarter of a page's
+# join (about 4 of 16 ms of the server's CPU, in a class of 12 headless pages). A Lesson is
+# frozen: shared safely.
 _PARSED: dict[Path, tuple[tuple[int, int], Lesson]] = {}
 
 

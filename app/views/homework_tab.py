@@ -102,7 +102,7 @@ class HomeworkTab:
         with self.lock:
             try:
                 seed = int(self.seed.value)
-                if not 0 <= seed <= _MAX_SEED:  # the box's range, held here too: a script can send any number
+                if not 0 <= seed <= _MAX_SEED:  # the box's range held here: a script sends any
                     raise CalibError(f"a seed is a whole number from 0 to {_MAX_SEED}, got {seed}")
                 problem = problem_for(str(self.kind.value), seed)
             except (CalibError, TypeError, ValueError, OverflowError) as exc:
@@ -111,7 +111,7 @@ class HomeworkTab:
             self.show_problem(problem)
 
     def show_problem(self, problem: Problem, *, with_file: bool = True) -> None:
-        """Show ``problem`` with empty boxes (``with_file``: its JSON too); the caller holds :attr:`lock`."""
+        """Show ``problem`` with empty boxes (``with_file``: its JSON too); holding :attr:`lock`."""
         kind_changed = self.problem is None or problem.kind != self.problem.kind
         self.problem, self.key = problem, None
         self.problem_html.content = _problem_html(problem)

@@ -338,7 +338,7 @@ def build(gui, lab, *, data=None, lessons: Sequence[Lesson] | None = None) -> Le
         leave_button=gui.add_button("Leave the lesson", visible=False, hint="your own setting comes back"),
     )
 
-    def touched() -> None:  # a class follower detaches before its own move (app.classroom.class_lab)
+    def touched() -> None:  # a class follower detaches before its own move (app.classroom)
         hook = getattr(lab, "lesson_touched", None)
         if hook is not None:
             hook()

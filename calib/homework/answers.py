@@ -100,7 +100,8 @@ def _parse_csv(text: str, source: str) -> RawAnswers:
         if assigned:
             key, value = assigned.groups()
             if key in fields:
-                raise CalibError(f"{source} line {number}: {key!r} appears twice (first on line {lines[key]})")
+                raise CalibError(f"{source} line {number}: {key!r} appears twice "
+                                 f"(first on line {lines[key]})")
             fields[key], lines[key] = _assigned_cells(value), number
             if value.count("[") > value.count("]"):
                 open_key = key

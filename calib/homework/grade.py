@@ -29,8 +29,8 @@ from .items import KINDS, items_of
 from .keys import key_for
 from .problems import Problem, read_problem
 
-__all__ = ["GradeRow", "load_problems", "grade_submission", "grade_directory", "write_report", "report_text",
-           "row_detail", "REPORT_COLUMNS"]
+__all__ = ["GradeRow", "load_problems", "grade_submission", "grade_directory", "write_report",
+           "report_text", "row_detail", "REPORT_COLUMNS"]
 
 SEPARATOR = "__"
 REPORT_COLUMNS = ("student", "file", "problem", "kind", "status", "score", "out_of", "percent")
@@ -234,7 +234,7 @@ def _report_table(rows: list[GradeRow]) -> list[list]:
 
 
 def report_text(rows: list[GradeRow]) -> str:
-    """The class report as CSV text, exactly the bytes :func:`write_report` writes (lines end CRLF)."""
+    """The class report as CSV text: the bytes :func:`write_report` writes (lines end CRLF)."""
     buffer = io.StringIO(newline="")
     csv.writer(buffer).writerows(_report_table(rows))
     return buffer.getvalue()
