@@ -1,4 +1,4 @@
-"""A class to grade (issue 25), with real websocket clients: identity, the key's secret, one grading, the lead.
+"""A class to grade (issue 25), by websocket clients: identity, the key's secret, grading, the lead.
 
 Each test reproduces one way a class's grades or lead went wrong and shows it
 refused: the seed shown on a page drew the class problem (and its key) in the
@@ -40,14 +40,16 @@ _wait = holds
 
 
 class School:
-    """A class server (compute in-process) and headless pages; ``send(i, handle, value)`` as page i's browser."""
+    """A class server (computing in-process) and headless pages; ``send(i, handle, value)``."""
 
     def __init__(self, folder, n: int, lesson: str | None = None):
         from app.bench.headless_client import HeadlessClient
         from app.server import LabServer
 
         self.cls = Classroom(class_dir=folder)
-        self.srv = LabServer(host="127.0.0.1", port=0, classroom=self.cls, compute_workers=0, lesson=lesson)
+        self.srv = LabServer(
+            host="127.0.0.1", port=0, classroom=self.cls, compute_workers=0, lesson=lesson
+        )
         self.clients = []
         self.labs = []
         for _ in range(n):
@@ -123,10 +125,13 @@ def _handed_out(s: School, kind: str = "decompose-m34") -> None:
 
 
 def _key_lines(problem, skip=()) -> str:
-    """The answers as the worked key prints them (``m34 = 937.39``, ``r1 = [...]``), some left out."""
+    """The answers as the worked key prints them (``m34 = 937.39``, ``r1 = [...]``), some not."""
     key = key_for(problem)
-    return "\n".join(f"{name} = {format_value(value, 12)}".replace("\n", " ")
-                     for name, value in key.values.items() if name not in skip)
+    return "\n".join(
+        f"{name} = {format_value(value, 12)}".replace("\n", " ")
+        for name, value in key.values.items()
+        if name not in skip
+    )
 
 
 def _hand_in_paste(s: School, i: int, text: str) -> None:
@@ -142,7 +147,7 @@ def _row(s: School, name: str):
 
 
 def _a_student_with_a_problem(school, name: str):
-    """A lecturer (page 0) who handed out decompose-m34 and a student (page 1) who claimed ``name``."""
+    """A lecturer (page 0) who handed out decompose-m34, a student (page 1) who claimed ``name``."""
     s = school(2)
     s.lead(0)
     _handed_out(s)
@@ -156,14 +161,16 @@ def test_the_class_problems_seed_and_key_stay_secret_until_the_homework_is_close
     s, student, tab = _a_student_with_a_problem(school, "Ada")
     problem = student.problem
     shown = tab.problem_html.content + "".join(str(h.value) for h in (tab.problem_json, tab.seed))
-    assert str(problem.seed) not in shown and str(problem.seed) not in problem.id  # the seed is not in the page
-    # The trick of the issue: every number the heading shows, as a seed in the ordinary Homework tab.
+    assert (
+        str(problem.seed) not in shown and str(problem.seed) not in problem.id
+    )  # the seed is not in the page
+    # The issue's trick: every number the heading shows, as a seed in the ordinary Homework tab.
     key = key_for(problem)
     homework = student.homework  # the ordinary Homework tab of the same page
     for number in re.findall(r"\d+", problem.id):
         drawn = problem_for(problem.kind, int(number)) if int(number) <= 10**6 else None
         assert drawn is None or not np.allclose(key_for(drawn).values["m34"], key.values["m34"])
-    # Even knowing the seed (the server's secret), the tab refuses it: it lies outside the tab's range.
+    # Even knowing the seed (the server's secret), the tab refuses it: outside the tab's range.
     s.send(1, homework.kind, problem.kind)
     s.send(1, homework.seed, problem.seed)
     time.sleep(0.15)
@@ -183,7 +190,9 @@ def test_the_class_problems_seed_and_key_stay_secret_until_the_homework_is_close
     assert _wait(lambda: "homework-key" in tab.key_html.content)
     assert format_value(key.values["m34"]) in tab.key_html.content
     _hand_in_paste(s, 1, _key_lines(problem))
-    assert "closed" in tab.feedback.content and not s.cls.homework.rows()  # no hand-ins after closing
+    assert (
+        "closed" in tab.feedback.content and not s.cls.homework.rows()
+    )  # no hand-ins after closing
 
 
 def test_a_name_is_claimed_once_and_nobody_else_can_hand_in_under_it(school):
@@ -193,7 +202,9 @@ def test_a_name_is_claimed_once_and_nobody_else_can_hand_in_under_it(school):
     anna, other, thief = s.labs[1], s.labs[2], s.labs[3]
     _get_problem(s, 1, "Anna")
     assert _wait(lambda: anna.problem is not None)
-    code = re.search(r'data-calib="class-code">([^<]+)<', anna.student.homework.who.content).group(1)
+    code = re.search(r'data-calib="class-code">([^<]+)<', anna.student.homework.who.content).group(
+        1
+    )
     _hand_in_paste(s, 1, _key_lines(anna.problem))
     assert _wait(lambda: len(s.cls.homework.rows()) == 1) and _row(s, "Anna").score == 11
     # A second "Anna", in any case or width: refused, no problem, nothing handed in.
@@ -231,24 +242,28 @@ def test_the_page_the_table_the_csv_and_homework_grade_agree_on_a_partial_hand_i
         s.send(1, box, "")
     _hand_in_paste(s, 1, _key_lines(student.problem, skip=("alpha",)))
     assert _wait(lambda: len(s.cls.homework.rows()) == 1)
-    assert 'data-correct="10"' in tab.feedback.content and "Not answered yet: alpha" in tab.feedback.content
+    assert (
+        'data-correct="10"' in tab.feedback.content
+        and "Not answered yet: alpha" in tab.feedback.content
+    )
     row = _row(s, "Émile")
     assert (row.score, row.out_of, row.result.unanswered) == (10, 11, ["alpha"])
     assert _wait(lambda: "10/11" in s.labs[0].lecturer.table.content)
     assert "not answered: alpha" in s.labs[0].lecturer.table.content
     page_csv = s.cls.homework.report_csv()
     cells = next(csv.DictReader(io.StringIO(page_csv)))
-    assert (cells["score"], cells["out_of"], cells["alpha"], cells["error"]) == ("10", "11", "missing", "")
+    got = (cells["score"], cells["out_of"], cells["alpha"], cells["error"])
+    assert got == ("10", "11", "missing", "")
     out = tmp_path / "grade.csv"
     folder = s.cls.homework.directory
-    run = subprocess.run([sys.executable, "-m", "app.cli.main", "homework", "grade", str(folder / "problems"),
-                          str(folder / "submissions"), "--out", str(out)], capture_output=True, text=True)
+    grade = [sys.executable, "-m", "app.cli.main", "homework", "grade",
+             str(folder / "problems"), str(folder / "submissions")]
+    run = subprocess.run([*grade, "--out", str(out)], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     assert out.read_bytes() == page_csv.encode("utf-8")  # the same bytes, line endings included
     assert re.search(r"Émile\s+\S+\s+wrong\s+10/11\s+not answered: alpha", run.stdout)
     # The README's form, without --out: the same CSV on standard output.
-    bare = subprocess.run([sys.executable, "-m", "app.cli.main", "homework", "grade", str(folder / "problems"),
-                           str(folder / "submissions")], capture_output=True)
+    bare = subprocess.run(grade, capture_output=True)
     assert bare.returncode == 0 and bare.stdout == page_csv.encode("utf-8")
 
 
@@ -262,8 +277,10 @@ def test_names_that_start_with_a_dot_survive_a_restart(tmp_path):
         problem = hw.problem_for(claim)
         key = key_for(problem)
         hw.submit(claim, problem, {k: np.asarray(v, float) for k, v in key.values.items()})
-    assert all(not p.name.startswith(".") and "/" not in p.name and "passwd" not in p.name
-               for p in (folder / "submissions").iterdir())
+    assert all(
+        not p.name.startswith(".") and "/" not in p.name and "passwd" not in p.name
+        for p in (folder / "submissions").iterdir()
+    )
     again = ClassHomework(load_scene, folder)  # a restarted server on the same folder
     assert sorted(r.student for r in again.rows()) == sorted(names)
     assert all(r.score == 11 for r in again.rows())
@@ -308,7 +325,10 @@ def test_a_followers_next_in_lessons_detaches_it(school):
     assert _wait(lambda: follower.lessons.player.where() == (name, 1) and not follower.following)
     assert follower.session.wait_idle(60)
     assert lec.lessons.player.where() == (name, 0)  # the lecturer stays
-    assert s.cls.roster.counts() == (1, 0) and 'data-following="false"' in follower.student.follow.content
+    assert (
+        s.cls.roster.counts() == (1, 0)
+        and 'data-following="false"' in follower.student.follow.content
+    )
     # Its own lab now stands on step 2's setting, and its controls show it (not the lecturer's).
     step2 = follower.lessons.player.state()
     assert follower.session.state == step2 and follower.session.last_result.state == step2
@@ -335,13 +355,18 @@ def test_a_round_counts_each_connected_page_once(school):
     assert _wait(lambda: 'data-param="alpha" data-n="1"' in lec.lecturer.pooled.content)
     s.leave(1)  # ... and one reloads: the new page solves the round once, the old one is gone
     s.join()
-    assert _wait(lambda: 'data-param="alpha" data-n="1"' in lec.lecturer.pooled.content
-                 and len(s.cls.round_reports) == 1 and s.labs[3].client_id in s.cls.round_reports)
+    assert _wait(
+        lambda: (
+            'data-param="alpha" data-n="1"' in lec.lecturer.pooled.content
+            and len(s.cls.round_reports) == 1
+            and s.labs[3].client_id in s.cls.round_reports
+        )
+    )
     assert s.cls.pools(("alpha",))["alpha"].n == len(s.cls.roster.students()) == 1
 
 
 def test_hand_ins_are_limited_per_name_whichever_page_sends_them(tmp_path, monkeypatch):
-    """Issue 28 item 5: the limit follows the name (two pages holding one claim share it), not the page."""
+    """Issue 28 item 5: the limit follows the name (two pages holding one claim share it)."""
     import app.classroom.homework as homework
 
     hw = ClassHomework(load_scene, tmp_path / "class")
@@ -362,12 +387,14 @@ def test_hand_ins_are_limited_per_name_whichever_page_sends_them(tmp_path, monke
 
 
 def test_a_followers_opencv_comparison_is_of_the_lecturers_view(school):
-    """A follower's page shows the lecturer's result: OpenCV's comparison there is of that, not its idle own."""
+    """A follower's page shows the lecturer's result: OpenCV's comparison there is of that."""
     s = school(2)
     s.lead(0)
     lec, follower = s.labs
     s.send(0, lec.controls.inputs["alpha"], 1333.0)
-    assert _wait(lambda: follower.controls.inputs["alpha"].value == 1333.0) and s.cls.broadcast.wait_idle(30)
+    assert _wait(
+        lambda: follower.controls.inputs["alpha"].value == 1333.0
+    ) and s.cls.broadcast.wait_idle(30)
     assert lec.session.wait_idle(30)
     shown = lec.session.last_result.derivation.estimate.camera.K[0, 0]
     own = follower.session.last_result.derivation.estimate.camera.K[0, 0]
@@ -379,7 +406,7 @@ def test_a_followers_opencv_comparison_is_of_the_lecturers_view(school):
 
 
 def test_a_lesson_every_page_opens_on_does_not_detach_a_follower(school):
-    """``serve --class --lesson``: the lesson opened as a page joins is no touch of the student's."""
+    """``serve --class --lesson``: the lesson opened as a page joins is no touch of a student's."""
     from app.lessons import list_lessons
 
     name = list_lessons(have=lessons_tab.available(None))[0].name

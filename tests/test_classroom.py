@@ -238,7 +238,7 @@ def test_homework_csv_equals_homework_grade_and_survives_a_restart(tmp_path):
         p = hw.problem_for(claims[name])
         hw.submit(claims[name], p, _answers(p, wrong=i == 1))
         if i == 0:
-            hw.submit(claims[name], p, _answers(p, wrong=True))  # twice: the latest counts, as a file would
+            hw.submit(claims[name], p, _answers(p, wrong=True))  # twice: the latest counts
     out = tmp_path / "grade.csv"
     run = subprocess.run([sys.executable, "-m", "app.cli.main", "homework", "grade", str(folder / "problems"),
                           str(folder / "submissions"), "--out", str(out)], capture_output=True, text=True)
@@ -252,7 +252,8 @@ def test_homework_csv_equals_homework_grade_and_survives_a_restart(tmp_path):
         again.claim("ada")  # the names are kept too: without its code, nobody else is Ada
     ada, new = again.claim("ADA", codes["Ada"])
     assert new is None and ada.student_id == claims["Ada"].student_id
-    assert np.array_equal(again.problem_for(ada).given["m1"], hw.problem_for(claims["Ada"]).given["m1"])
+    before = hw.problem_for(claims["Ada"]).given["m1"]
+    assert np.array_equal(again.problem_for(ada).given["m1"], before)
 
 
 def test_followers_lessons_tab_follows_the_lecturers_lesson_and_step(school):

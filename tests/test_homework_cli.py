@@ -193,7 +193,8 @@ def test_grade_a_mixed_class(tmp_path, capsys):
     assert rows["cy"]["status"] == "all correct" and rows["cy"]["problem"] == "decompose-m34-3"
     assert rows["dan"]["status"] == "error" and "not valid JSON" in rows["dan"]["error"]
     # A partial hand-in: scored item by item, the unanswered named (as the page's check scores it).
-    assert rows["eve"]["status"] == "wrong" and rows["eve"]["score"] == "1" and rows["eve"]["m34"] == "correct"
+    assert rows["eve"]["status"] == "wrong" and rows["eve"]["score"] == "1"
+    assert rows["eve"]["m34"] == "correct"
     assert rows["eve"]["alpha"] == "missing" and rows["eve"]["error"] == ""
     assert "decompose-m34-99" in rows["fay"]["error"] and "names no problem" in rows["gus"]["error"]
     assert all(r["error"] == "" for r in rows.values() if r["status"] != "error")

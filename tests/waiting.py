@@ -16,7 +16,7 @@ def until(predicate, what: str, timeout_s: float = WAIT_S) -> None:
 
 
 def holds(predicate, timeout_s: float = WAIT_S) -> bool:
-    """Poll ``predicate()`` every 50 ms; whether it held within ``timeout_s`` (for ``assert holds(...)``)."""
+    """Poll ``predicate()`` every 50 ms: whether it held within ``timeout_s``."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if predicate():

@@ -273,8 +273,18 @@ def _hand_out_and_get_a_problem(lecturer, student, name: str) -> None:
     text_box(student, "your name").fill(name)
     student.wait_for_timeout(300)
     _click(student, "Get my problem")
-    wait_for(student, "document.querySelector('[data-calib=\"homework-problem\"]') !== null", TIMEOUT_S,
-             "the student's problem")
+    _shown(student, "homework-problem", "the student's problem")
+
+
+def _shown(page, calib: str, what: str) -> None:
+    """Wait for the element ``data-calib=calib`` in ``page``."""
+    wait_for(page, f"document.querySelector('[data-calib=\"{calib}\"]') !== null", TIMEOUT_S, what)
+
+
+def _text_of(page, calib: str, has: str, what: str) -> None:
+    """Wait until the text of the element ``data-calib=calib`` holds ``has``."""
+    poll(page, f"document.querySelector('[data-calib=\"{calib}\"]')?.textContent",
+         f"x && x.includes({has!r})", what)
 
 
 def test_a_killed_and_restarted_class_server_still_has_every_submission(browser, tmp_path):
@@ -311,33 +321,35 @@ def test_a_killed_and_restarted_class_server_still_has_every_submission(browser,
 
 
 def _follow_state(page) -> dict:
-    return page.evaluate("(() => { const e = document.querySelector('[data-calib=\"follow-state\"]');"
+    return page.evaluate("(() => { const e = document.querySelector("
+                         "'[data-calib=\"follow-state\"]');"
                          " return e ? {...e.dataset, text: e.textContent} : null; })()")
 
 
-def test_a_second_lecturer_page_is_announced_to_both_and_a_taken_name_is_refused(browser, class_server):
-    """Two lecturer pages in Chromium: each told of the other; the token box shows dots; two Annas are one."""
+def _security(locator) -> str:
+    return locator.evaluate("e => getComputedStyle(e).webkitTextSecurity")
+
+
+def test_a_second_lecturer_page_is_announced_to_both_and_a_taken_name_is_refused(
+        browser, class_server):
+    """Two lecturer pages: each told of the other; the token box shows dots; two Annas are one."""
     cls = class_server.classroom
-    first = open_lab(browser, class_server.url, width=1280, height=800)
-    second = open_lab(browser, class_server.url, width=1280, height=800)
-    anna = open_lab(browser, class_server.url, width=1280, height=800)
-    other = open_lab(browser, class_server.url, width=1280, height=800)
+    first, second, anna, other = (open_lab(browser, class_server.url, width=1280, height=800)
+                                  for _ in range(4))
     try:
         first.get_by_text("I am the lecturer", exact=True).first.click()
-        box = text_box(first, "lecturer token")
-        assert box.evaluate("e => getComputedStyle(e).webkitTextSecurity") == "disc"  # dots on a projector
-        others = first.evaluate("Array.from(document.querySelectorAll('input')).filter("
+        assert _security(text_box(first, "lecturer token")) == "disc"  # dots on a projector
+        masked = first.evaluate("Array.from(document.querySelectorAll('input')).filter("
                                 "e => getComputedStyle(e).webkitTextSecurity === 'disc').length")
-        assert others == 1  # that box only
-        first.get_by_text("I am the lecturer", exact=True).first.click()  # folded again: lead() opens it
+        assert masked == 1  # that box only
+        first.get_by_text("I am the lecturer", exact=True).first.click()  # folded: lead() opens it
         lead(first, cls.token, TIMEOUT_S)
         lead(second, cls.token, TIMEOUT_S)
-        poll(first, "document.querySelector('[data-calib=\"follow-state\"]')?.textContent",
-             "x && x.includes('Another page took the lead')", "the first page told it lost the lead")
+        lost = "Another page took the lead"
+        _text_of(first, "follow-state", lost, "the first page told it lost the lead")
         assert "You take the lead from another page" in _follow_state(second)["text"]
         _click(first, "Take back the lead")
-        poll(second, "document.querySelector('[data-calib=\"follow-state\"]')?.textContent",
-             "x && x.includes('Another page took the lead')", "the second page told it lost the lead")
+        _text_of(second, "follow-state", lost, "the second page told it lost the lead")
         assert _follow_state(first)["lecturer"] == "true"
         assert cls.lecturer_id is not None and cls.roster.is_lecturer(cls.lecturer_id)
 
@@ -348,26 +360,25 @@ def test_a_second_lecturer_page_is_announced_to_both_and_a_taken_name_is_refused
             text_box(page, "your name").fill(typed)
             page.wait_for_timeout(300)
             _click(page, "Get my problem")
-        wait_for(anna, "document.querySelector('[data-calib=\"class-code\"]') !== null", TIMEOUT_S, "Anna's code")
-        poll(other, "document.querySelector('[data-calib=\"homework-feedback\"]')?.textContent",
-             "x && x.includes('is taken in this class')", "the second Anna refused")
+        _shown(anna, "class-code", "Anna's code")
+        _text_of(other, "homework-feedback", "is taken in this class", "the second Anna refused")
         assert other.locator('[data-calib="homework-problem"]').count() == 0
         code = anna.locator('[data-calib="class-code"]').first.text_content()
         text_box(other, "your name").fill("anna")
         text_box(other, "your code").fill(code)
         other.wait_for_timeout(300)
         _click(other, "Get my problem")  # Anna on her second device: her own problem, resumed
-        wait_for(other, "document.querySelector('[data-calib=\"homework-problem\"]') !== null", TIMEOUT_S,
-                 "Anna's problem on her second device")
-        ids = [p.locator('[data-calib="homework-problem"]').first.get_attribute("data-problem") for p in (anna, other)]
+        _shown(other, "homework-problem", "Anna's problem on her second device")
+        problem = '[data-calib="homework-problem"]'
+        ids = [p.locator(problem).first.get_attribute("data-problem") for p in (anna, other)]
         assert ids[0] == ids[1]
     finally:
         for page in (first, second, anna, other):
             page.close()
 
 
-def test_a_followers_next_detaches_it_and_a_partial_hand_in_scores_alike_on_both_pages(browser, class_server):
-    """In Chromium: Next in a follower's Lessons makes it explore on its own; 10/11 on the page and the table."""
+def test_a_followers_next_detaches_it_and_a_partial_hand_in_scores_alike(browser, class_server):
+    """Next in a follower's Lessons makes it explore on its own; 10/11 on the page and the table."""
     from calib.homework import key_for
     from calib.homework.render import format_value
 
@@ -385,23 +396,26 @@ def test_a_followers_next_detaches_it_and_a_partial_hand_in_scores_alike_on_both
         student.get_by_role("button", name="Next ▶", exact=True).click()
         poll(student, "document.querySelector('[data-calib=\"follow-state\"]')?.dataset.following",
              "x === 'false'", "the follower detached by its own Next")
-        lab = next(v for v in class_server.labs.values() if v.lecturer is None and v.client_id != cls.lecturer_id)
+        lab = next(v for v in class_server.labs.values()
+                   if v.lecturer is None and v.client_id != cls.lecturer_id)
         assert holds(lambda: lab.lessons.player.where()[1] == 1, TIMEOUT_S)
 
         _hand_out_and_get_a_problem(lecturer, student, "Émile")
         key = key_for(lab.problem)
-        pasted = "\n".join(f"{n} = {format_value(v, 12)}".replace("\n", " ") for n, v in key.values.items()
-                           if n != "alpha")  # the key's own format, alpha left out
+        pasted = "\n".join(f"{n} = {format_value(v, 12)}".replace("\n", " ")
+                           for n, v in key.values.items() if n != "alpha")  # the key's format
         text_box(student, "or paste answers").fill(pasted)
         student.wait_for_timeout(300)
         _click(student, "Check and hand in")
-        poll(student, "document.querySelector('[data-calib=\"homework-feedback\"]')?.dataset.correct",
-             "x === '10'", "10 of 11 on the student's page")
-        assert "Not answered yet: alpha" in student.locator('[data-calib="homework-feedback"]').first.text_content()
+        feedback = '[data-calib="homework-feedback"]'
+        poll(student, f"document.querySelector('{feedback}')?.dataset.correct", "x === '10'",
+             "10 of 11 on the student's page")
+        assert "Not answered yet: alpha" in student.locator(feedback).first.text_content()
         _tab(lecturer, "Hand-ins")
-        poll(lecturer, "Array.from(document.querySelectorAll('[data-calib=\"class-homework-row\"]'))"
-             ".map(e => e.textContent).find(t => t.includes('Émile'))",
-             "x && x.includes('10/11') && x.includes('not answered: alpha')", "10/11 in the lecturer's table")
+        rows = "document.querySelectorAll('[data-calib=\"class-homework-row\"]')"
+        poll(lecturer, f"Array.from({rows}).map(e => e.textContent).find(t => t.includes('Émile'))",
+             "x && x.includes('10/11') && x.includes('not answered: alpha')",
+             "10/11 in the lecturer's table")
     finally:
         student.close()
         lecturer.close()
