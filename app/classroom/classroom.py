@@ -5,7 +5,10 @@ scene for the whole class (:attr:`Classroom.scene`, on the server's scene
 API once the server is bound: :meth:`Classroom.bind`), drawn once per
 lecturer result by the broadcast thread before it writes each follower's
 controls and views. Every lecturer action checks the caller's role here (a student's browser has no lecturer controls, and a call
-from one is refused). The lecturer's panel and the students' "where you are"
+from one is refused). The lead is handed over, never lost: a page that types the token takes
+it, the page that led is told so and offered "Take back the lead" (any page that typed the
+token may take it back). A round pools one report per page connected now (a page that leaves
+takes its report with it). The lecturer's panel and the students' "where you are"
 are refreshed by one thread, at most a few times a second, from the newest
 class state.
 """
@@ -52,6 +55,7 @@ class Classroom:
         self.roster = Roster()
         self.labs: dict[int, ClassLab] = {}
         self.lecturer_id: int | None = None
+        self._proven: set[int] = set()  # pages that typed the token: each may take the lead back
         self.homework = ClassHomework(load_scene, class_dir)
         self.scene: scene3d.Scene3DHandles | None = None  # the followers' shared 3D scene (bind)
         self.scene_updates = 0  # how often it was drawn: once per lecturer result shown, whatever the class size
@@ -96,6 +100,8 @@ class Classroom:
     def left(self, lab) -> None:
         with self._lock:
             self.labs.pop(lab.client_id, None)
+            self._proven.discard(lab.client_id)
+            self.round_reports.pop(lab.client_id, None)  # a round counts the pages connected now
             if self.lecturer_id == lab.client_id:
                 self.lecturer_id = None
         self.roster.leave(lab.client_id)
@@ -136,11 +142,44 @@ class Classroom:
             log.warning("calib-lab class: a wrong lecturer token from client %s", lab.client_id)
             return False
         with self._lock:
-            self.lecturer_id = lab.client_id
-        self.roster.make_lecturer(lab.client_id)
-        log.warning("calib-lab class: client %s leads (token %s)", lab.client_id, redacted(self.token))
-        self.changed()
+            self._proven.add(lab.client_id)
+        self._take_lead(lab)
+        log.warning("calib-lab class: client %s leads (token %s)", lab.client_id,
+                    redacted(self.token))
         return True
+
+    def take_back(self, lab) -> bool:
+        """A page that typed the token before takes the lead again (no other page may)."""
+        with self._lock:
+            allowed = lab.client_id in self._proven and lab.client_id != self.lecturer_id
+        if allowed:
+            self._take_lead(lab)
+            log.warning("calib-lab class: client %s takes the lead back", lab.client_id)
+        return allowed
+
+    def _take_lead(self, lab) -> None:
+        """``lab`` leads; the page that led until now (if any) is told, and may take it back."""
+        with self._lock:
+            other = self.lecturer_id not in (None, lab.client_id)
+            previous = self.labs.get(self.lecturer_id) if other else None
+            self.lecturer_id = lab.client_id
+        if previous is not None:
+            self.roster.make_student(previous.client_id)
+        self.roster.make_lecturer(lab.client_id)
+        if previous is not None:
+            previous.lost_lead()
+        lab.gained_lead(from_another=previous is not None)
+        self.changed()
+
+    def _not_leading(self, lab) -> None:
+        """A lecturer-only action from a page that does not lead: refused (a past lead told why)."""
+        log.warning("calib-lab class: a lecturer's action from client %s, which does not lead: "
+                    "refused", lab.client_id)
+        panel = getattr(lab, "lecturer", None)
+        if panel is not None:
+            panel.homework_status.content = panel.round_status.content = (
+                '<div class="cl"><p class="cl-error">Another page leads the class now: '
+                '<b>Take back the lead</b> (tab Class) first.</p></div>')
 
     def _is_lecturer(self, lab) -> bool:
         return lab.client_id == self.lecturer_id and self.roster.is_lecturer(lab.client_id)
@@ -149,6 +188,7 @@ class Classroom:
     def start_round(self, lab) -> None:
         """A new round on the lecturer's camera and method (in the lecturer's lab's worker)."""
         if not self._is_lecturer(lab):
+            self._not_leading(lab)
             return
         panel = lab.lecturer
         state, result = lab.session.state, lab.session.last_result
@@ -197,31 +237,59 @@ class Classroom:
         self.changed()
 
     def pools(self, names) -> dict:
+        """The round's reports pooled, one per page connected now."""
         with self._lock:
-            reports, truth = list(self.round_reports.values()), dict(self.round_truth)
+            reports = [r for k, r in self.round_reports.items() if k in self.labs]
+            truth = dict(self.round_truth)
         return pool_reports(reports, truth, names) if truth else {}
 
     # -- the class homework -------------------------------------------------------------------
     def hand_out(self, lab, kind: str) -> None:
-        if not self._is_lecturer(lab):
-            return
-        try:
+        def act() -> str:
             number = self.homework.hand_out(kind)
-        except CalibError as exc:
-            lab.lecturer.homework_status.content = f'<div class="cl"><p class="cl-error">{lecturer_panel.esc(exc)}</p></div>'
-            return
-        lab.lecturer.homework_status.content = (f'<div class="cl"><p>Homework round {number} ({lecturer_panel.esc(kind)}) '
-                                                'handed out: each student types a name and gets a problem.</p></div>')
-        with self._lock:
-            labs = [self.labs[k] for k in self.roster.students() if k in self.labs]
-        for student in labs:
+            return (f"Homework round {number} ({kind}) handed out: each student types a name "
+                    "and gets a problem.")
+
+        for student in self._homework_action(lab, act):
+            student.student.homework.key_button.visible = False  # a new round: its keys secret
+            student.student.homework.key_html.content = ""
             student.student.homework.problem_html.content = (
                 f'<div class="cl"><p class="cl-big">The lecturer handed out a {lecturer_panel.esc(kind)} homework: '
                 'type your name and <b>Get my problem</b>.</p></div>')
         self.changed()
 
-    def submit(self, lab, name: str, problem, values: dict):
-        row = self.homework.submit(name, problem, values)
+    def close_homework(self, lab) -> None:
+        """The lecturer closes the round: no more hand-ins; the worked keys may be shown."""
+        def act() -> str:
+            number = self.homework.close_homework()
+            return (f"Homework round {number} closed: no more hand-ins; every student may now "
+                    "see the worked key.")
+
+        for student in self._homework_action(lab, act):
+            student.student.homework.key_button.visible = True
+        self.changed()
+
+    def _homework_action(self, lab, act) -> list[ClassLab]:
+        """A lecturer's homework action: ``act()``'s words (or its error) in the lecturer's status.
+
+        Returns the students' labs to tell; none when the action was refused or failed.
+        """
+        if not self._is_lecturer(lab):
+            self._not_leading(lab)
+            return []
+        try:
+            said = act()
+        except CalibError as exc:
+            status = f'<p class="cl-error">{lecturer_panel.esc(exc)}</p>'
+            lab.lecturer.homework_status.content = f'<div class="cl">{status}</div>'
+            return []
+        said_html = f'<p>{lecturer_panel.esc(said)}</p>'
+        lab.lecturer.homework_status.content = f'<div class="cl">{said_html}</div>'
+        with self._lock:
+            return [self.labs[k] for k in self.roster.students() if k in self.labs]
+
+    def submit(self, lab, claim, problem, values: dict):
+        row = self.homework.submit(claim, problem, values)
         self.changed()
         return row
 

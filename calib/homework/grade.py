@@ -35,8 +35,9 @@ __all__ = [
     "load_problems",
     "grade_submission",
     "grade_directory",
-    "report_csv",
     "write_report",
+    "report_text",
+    "row_detail",
     "REPORT_COLUMNS",
 ]
 
@@ -161,7 +162,8 @@ def grade_submission(path, problems: dict[str, Problem], keys: dict | None = Non
         raw = load_answers_file(path)
         student = raw.meta("student") or student
         problem = _find_problem(raw, from_file, problems)
-        values, notes = parse_answers(raw, problem.kind)
+        # Partial: an unanswered item scores nothing and is named, as the page's check names it.
+        values, notes = parse_answers(raw, problem.kind, partial=True)
         keys = {} if keys is None else keys
         if problem.id not in keys:
             keys[problem.id] = key_for(problem)
@@ -238,39 +240,43 @@ def _cell(result: CheckResult | None, name: str) -> str:
     return "wrong" + (": " + " ".join(verdict.mistakes) if verdict.mistakes else "")
 
 
-def _report_header(rows: list[GradeRow]) -> list[str]:
-    return [*REPORT_COLUMNS, *_item_columns(rows), "mistakes", "error"]
+def row_detail(row: GradeRow) -> str:
+    """A row's verdict in words, as the lecturer's table and ``homework grade`` print it.
+
+    The wrong items, the unanswered ones named apart, and the mistakes
+    recognised; the error for a row that could not be graded.
+    """
+    if row.result is None:
+        return row.error
+    unanswered = row.result.unanswered
+    wrong = [n for n in row.result.wrong if n not in unanswered]
+    parts = ([f"wrong: {', '.join(wrong)}"] if wrong else []) + (
+        [f"not answered: {', '.join(unanswered)}"] if unanswered else [])
+    detail = "; ".join(parts) or "-"
+    if row.result.mistakes:
+        detail += " (" + ", ".join(m.mistake.name for m in row.result.mistakes) + ")"
+    return detail
 
 
-def report_csv(rows: list[GradeRow]) -> str:
-    """The class report as CSV text, one row per submission."""
+def _report_table(rows: list[GradeRow]) -> list[list]:
     items = _item_columns(rows)
-    header = _report_header(rows)
-    out = io.StringIO(newline="")
-    writer = csv.writer(out)
-    writer.writerow(header)
+    table = [[*REPORT_COLUMNS, *items, "mistakes", "error"]]
     for r in rows:
         percent = f"{100.0 * r.score / r.out_of:.0f}" if r.out_of else "0"
         mistakes = " ".join(m.mistake.name for m in r.result.mistakes) if r.result else ""
-        writer.writerow(
-            [
-                r.student,
-                r.file,
-                r.problem_id,
-                r.kind,
-                r.status,
-                r.score,
-                r.out_of,
-                percent,
-                *(_cell(r.result, n) for n in items),
-                mistakes,
-                r.error,
-            ]
-        )
-    return out.getvalue()
+        table.append([r.student, r.file, r.problem_id, r.kind, r.status, r.score, r.out_of, percent,
+                      *(_cell(r.result, n) for n in items), mistakes, r.error])
+    return table
+
+
+def report_text(rows: list[GradeRow]) -> str:
+    """The class report as CSV text: the bytes :func:`write_report` writes (lines end CRLF)."""
+    buffer = io.StringIO(newline="")
+    csv.writer(buffer).writerows(_report_table(rows))
+    return buffer.getvalue()
 
 
 def write_report(rows: list[GradeRow], path, *, overwrite: bool = True) -> list[str]:
-    """Write :func:`report_csv` to the regular file ``path``; returns the header."""
-    write_output_file(path, report_csv(rows), "report", overwrite=overwrite)
-    return _report_header(rows)
+    """Write :func:`report_text` to the regular file ``path``; returns the header."""
+    write_output_file(path, report_text(rows), "report", overwrite=overwrite)
+    return _report_table(rows)[0]
