@@ -16,6 +16,7 @@ lines thicker.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 
 import numpy as np
@@ -27,11 +28,12 @@ from scenes import Rig, list_scenes, load_scene
 
 from . import controls as ctl
 from .lab.cameras import random_camera
+from .mathml import FIT_HTML
 from .lab.result import LabResult
 from .lab.session import LabSession
 from .lab.state import LabState
 from .views import derivation_panel, experiment_tab, image_view, results_table, scene3d, status
-from .views import influence_table, instruments_view, lessons_tab, opencv_panel, photo_view
+from .views import influence_table, instruments_view, lessons_tab, opencv_panel, photo_view, stage
 from .views.style import COLORS, canvas_share, esc, page_css
 from .viser_private import UploadGuard, guard_gui_updates, read_in_small_chunks
 
@@ -138,11 +140,20 @@ class BrowserLab:
         state = LabState.from_scene(scene, use_file=data is not None)
         # The controls panel (viser's main panel), docked right.
         self.style = gui.add_html(f"<style>{page_css(present)}</style>")
+        gui.add_html(FIT_HTML)  # every formula whole: a wide one shrinks to its panel
         self.intro = gui.add_html(INTRO_HTML)
         self.intro_source: str | None = None
         self.present = gui.add_checkbox("presentation mode", initial_value=bool(present),
                                         hint="Larger words, dots and lines, for the back row of a lecture hall")
         self.present.on_update(lambda event: self.set_presentation(self.present.value))
+        # The stage: which panel is big (app.views.stage); a button each, keys 1-9 and 0.
+        self.stage_choice: str | None = "lessons" if lesson is not None else None
+        self.stages = tuple(s.key for s in stage.STAGES if s.key != "class")
+        gui.add_html('<div class="cl cl-stage-head">On stage <span>(keys 1-9, 0)</span></div>')
+        self.stage_buttons = gui.add_button_group(stage.LABEL, [stage.LABELS[k] for k in self.stages])
+        self.stage_buttons.on_click(lambda event: self.set_stage(stage.by_label(str(self.stage_buttons.value))))
+        gui.add_html(stage.keys_html(self.stage_buttons, len(stage.STAGES)))
+        self._window_aspect = _window_aspect(client)
         self.alert = gui.add_html("")
         # The session exists before any control: a browser's first value (the setting its address holds,
         # written into the share box by the page) can arrive while the rest of the page is being built.
@@ -155,38 +166,34 @@ class BrowserLab:
         _UPLOADS.install(client, on_refused=self._file_refused)
         guard_gui_updates(client, on_refused=self._refuse_value)  # a value viser cannot cast: one line, no traceback
         read_in_small_chunks(client)
-        # The image and the status, top left.
-        self.image_panel = gui.add_panel()
-        with self.image_panel.add_tab("Image the camera sees"):
+        # The views, each a docked panel of one column on the left; the stage (app.views.stage) shows
+        # one of them, or two, and gives the rest of the width to the 3D view or to them.
+        self.panels: dict = {}
+        with self._panel("image", "Image the camera sees"):
             self.image = image_view.build(gui)
-        # The derivation and friends, below it.
-        self.info_panel = gui.add_panel()
-        if lesson is not None:  # the first tab is the one shown: the lesson's
-            self._build_lessons(gui, data)
-        with self.info_panel.add_tab("Derivation"):
+        with self._panel("derivation", "Derivation"):
             self.status = status.build(gui)  # the error and the teaching moments, first
             self.derivation = derivation_panel.build(gui)
-        with self.info_panel.add_tab("Results"):
+        with self._panel("lessons", "Lessons"):
+            self.lessons = lessons_tab.build(gui, self, data=data)
+        with self._panel("results", "Results"):
             self.results = results_table.build(gui)
             self.influence = influence_table.build(gui)
             self.opencv = opencv_panel.build(gui, on_download=lambda: self.session.submit(self._download_opencv),
                                              on_compare=lambda: self.session.submit(self._compare_opencv))
             self.instruments = instruments_view.build(gui)
-        with self.info_panel.add_tab("Experiment"):
+        with self._panel("experiment", "Experiment"):
             self.experiment = experiment_tab.build(gui, self.run_experiment)
-        with self.info_panel.add_tab("Homework"):
+        with self._panel("homework", "Homework"):
             self._build_homework(gui, homework)
-        with self.info_panel.add_tab("Photo"):
+        with self._panel("photo", "Photo"):
             self.photo = photo_view.build(gui, lambda source: self.update(points_source=source))
-        if lesson is None:
-            self._build_lessons(gui, data)
         gui.main_panel.dock_right()
         gui.main_panel.set_width(_CONTROLS_WIDTH)
-        self.image_panel.dock_left()
-        self.image_panel.set_width(_LEFT_WIDTH)
-        self.info_panel.dock_below(self.image_panel)
+        self.panels["image"].set_width(_LEFT_WIDTH)
         self.scene = scene3d.build(client.scene, client, present=present,
-                                   canvas_aspect=_window_aspect(client) * canvas_share(present))
+                                   canvas_aspect=self._window_aspect * canvas_share(present))
+        self._show_view()
         if data is not None:
             self._show_file(data)
             self._sync(state)
@@ -215,7 +222,7 @@ class BrowserLab:
             photo_view.update(self.photo, result)
             ctl.show_method_options(self.controls, result.method_options)
             if not result.draft:  # the share box and the address follow once the control rests
-                ctl.show_setting(self.controls, result.state)
+                ctl.show_setting(self.controls, result.state, self.view_setting())
 
     def _show_intro(self, result: LabResult) -> None:
         """The intro speaks of the points file while one is in use, of the synthetic camera otherwise."""
@@ -224,13 +231,6 @@ class BrowserLab:
         if source != self.intro_source:
             self.intro.content = intro_html(source)
             self.intro_source = source
-
-    def set_presentation(self, on: bool) -> None:
-        """Presentation mode on or off: the page's CSS and the 3D view's line widths."""
-        self.style.content = f"<style>{page_css(on)}</style>"
-        if on != self.scene.present:  # the 3D view's share of the width changes with the mode
-            self.scene.canvas_aspect *= canvas_share(on) / canvas_share(not on)
-        scene3d.set_presentation(self.scene, on)
 
     def _refuse_value(self, field: str, message: str) -> None:
         self.session.refuse(field, message)
@@ -251,9 +251,72 @@ class BrowserLab:
             gui.add_html(f'<div class="cl"><p class="cl-error" data-calib="homework-error">The homework tab could '
                          f'not be built: {esc(type(exc).__name__)}: {esc(exc)}</p></div>')
 
-    def _build_lessons(self, gui, data: PointsFile | None) -> None:
-        with self.info_panel.add_tab("Lessons"):
-            self.lessons = lessons_tab.build(gui, self, data=data)
+    @contextlib.contextmanager
+    def _panel(self, key: str, title: str):
+        """A docked panel of the left column, below the last one, holding the stage's mark for ``key``."""
+        gui = self.client.gui
+        panel = gui.add_panel()
+        with panel.add_tab(title):
+            gui.add_html(stage.panel_mark(key))
+            yield panel
+        if self.panels:
+            panel.dock_below(list(self.panels.values())[-1])
+        else:
+            panel.dock_left()
+        self.panels[key] = panel
+
+    def add_stage_panel(self, key: str, title: str):
+        """A panel for the stage ``key`` made after the page (the lecturer's class views); a context."""
+        self.stages = self.stages + (key,) if key not in self.stages else self.stages
+        self.stage_buttons.options = tuple(stage.LABELS[k] for k in self.stages)
+        return self._panel(key, title)
+
+    # -- the stage and presentation mode -------------------------------------------------------
+    @property
+    def stage(self) -> str:
+        """The stage shown: the user's choice, or presentation mode's or the normal mode's default."""
+        return self.stage_choice or stage.default(bool(self.present.value))
+
+    def set_stage(self, key: str | None) -> None:
+        """Put ``key`` on stage (None: the mode's default); the page's CSS, the 3D view's width, the address."""
+        if key is not None and key not in self.stages:
+            return
+        self.stage_choice = key
+        self._show_view()
+
+    def set_presentation(self, on: bool) -> None:
+        """Presentation mode on or off: the page's CSS and the 3D view's line widths."""
+        if bool(self.present.value) != bool(on):
+            self.present.value = bool(on)  # its callback comes back here
+            return
+        scene3d.set_presentation(self.scene, bool(on))
+        self._show_view()
+
+    def _show_view(self) -> None:
+        on = bool(self.present.value)
+        key = self.stage
+        content = (f'<style data-calib="page-style" data-stage="{key}" data-present="{str(on).lower()}">'
+                   f"{page_css(on)}\n{stage.css(key, on, self.stage_buttons, self.stages)}</style>")
+        if self.style.content != content:
+            self.style.content = content
+        share = stage.canvas_share(key, on)
+        if share > 0:  # the 3D view frames the rig for the width it has
+            self.scene.canvas_aspect = self._window_aspect * share
+        result = self.session.last_result
+        if result is not None:
+            ctl.show_setting(self.controls, result.state, self.view_setting())
+
+    def view_setting(self) -> dict:
+        """The page's part of the setting: presentation mode and the stage the user chose."""
+        return {"present": bool(self.present.value), "stage": self.stage_choice}
+
+    def _apply_view(self, view: dict) -> None:
+        if "stage" in view:
+            self.stage_choice = view["stage"] if view["stage"] in self.stages else None
+        if "present" in view and bool(view["present"]) != bool(self.present.value):
+            self.present.value = bool(view["present"])  # its callback shows the view
+        else:
+            self._show_view()
 
     def _rig(self, state: LabState) -> Rig:
         return self.rig if self.rig is not None else load_scene(state.scene)
@@ -280,6 +343,9 @@ class BrowserLab:
         except CalibError as exc:
             self._show_alert(str(exc))
             return
+        changes, view = url_state.split_view(changes)
+        if view:
+            self._apply_view(view)
         self._sync(self.session.transform(lambda s: url_state.apply(s, changes)))
 
     def reset(self) -> None:

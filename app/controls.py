@@ -245,9 +245,9 @@ def sync_controls(c: Controls, state: LabState, *, n_points: int | None = None) 
     show_data_mode(c, bool(state.use_file))
 
 
-def show_setting(c: Controls, state: LabState) -> None:
-    """The setting's text in its box, the address and local storage (only when it changed)."""
-    text = url_state.encode(state)
+def show_setting(c: Controls, state: LabState, view: dict | None = None) -> None:
+    """The setting's text (``view``: the page's part) in its box, the address and local storage, when changed."""
+    text = url_state.encode(state, view)
     if c.setting.value != text:
         c.setting.value = text
     html = url_state.store_html(text)

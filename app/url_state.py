@@ -24,6 +24,9 @@ setting's text, and a pasted one is applied.
 
 The text holds the scene and the fields that differ from the scene's own
 defaults; a points file is never in it (it is not in the address's reach).
+After them come the page's own part, when it is not the default: presentation
+mode (``present=1``) and the panel the user put on stage (``stage=derivation``,
+:mod:`app.views.stage`); :func:`split_view` separates them from the lab's fields.
 
 >>> from app.lab.state import LabState
 >>> text = encode(LabState.from_scene("two-faces", alpha=1000.0, method="radial"))
@@ -33,6 +36,10 @@ defaults; a points file is never in it (it is not in the address's reach).
 {'scene': 'two-faces', 'alpha': 1000.0, 'method': 'radial'}
 >>> apply(LabState(), decode(text)).alpha
 1000.0
+>>> encode(LabState(), {"present": True, "stage": "derivation"})
+'scene=two-faces&present=1&stage=derivation'
+>>> split_view(decode("scene=corner&stage=3d"))
+({'scene': 'corner'}, {'stage': '3d'})
 """
 
 from __future__ import annotations
@@ -47,7 +54,8 @@ from calib.errors import CalibError
 
 from .lab.state import LabState
 
-__all__ = ["encode", "decode", "apply", "store_html", "restore_html", "PASTE_LABEL", "STORAGE_KEY"]
+__all__ = ["encode", "decode", "apply", "split_view", "store_html", "restore_html", "PASTE_LABEL", "STORAGE_KEY",
+           "VIEW_FIELDS"]
 
 PASTE_LABEL = "paste a setting"
 STORAGE_KEY = "calib-lab-setting"
@@ -55,6 +63,8 @@ STORAGE_KEY = "calib-lab-setting"
 _NOT_SHARED = ("use_file",)
 _FIELDS = {f.name: f for f in dataclasses.fields(LabState) if f.name not in _NOT_SHARED}
 _MAX_TEXT = 2000  # a setting is a few hundred characters; more is not one
+# The page's part of a setting (not the lab's state): presentation mode and the stage chosen.
+VIEW_FIELDS = {"present": bool, "stage": str}
 
 
 def _text(value) -> str:
@@ -66,17 +76,29 @@ def _text(value) -> str:
 
 
 @functools.lru_cache(maxsize=256)  # a class's followers all show the lecturer's state: encoded once per update
-def encode(state: LabState) -> str:
-    """``scene=..&field=value..``: the scene, then the fields that differ from its defaults."""
+def _encode_state(state: LabState) -> str:
     base = LabState.from_scene(state.scene)
     pairs = [("scene", state.scene)] + [(name, getattr(state, name)) for name in _FIELDS
                                         if name != "scene" and getattr(state, name) != getattr(base, name)]
     return urllib.parse.urlencode([(k, _text(v)) for k, v in pairs], safe="-,")
 
 
+def encode(state: LabState, view: dict | None = None) -> str:
+    """``scene=..&field=value..``: the scene, the fields that differ from its defaults, then ``view``'s.
+
+    ``view`` (the page's part: ``present``, ``stage``) adds presentation mode when on and a
+    stage when one was chosen (not None).
+    """
+    text = _encode_state(state)
+    view = view or {}
+    extra = [("present", "1")] if view.get("present") else []
+    extra += [("stage", str(view["stage"]))] if view.get("stage") else []
+    return text + ("&" + urllib.parse.urlencode(extra, safe="-,") if extra else "")
+
+
 def _typed(name: str, text: str):
     """``text`` as field ``name``'s type (the boundary then checks its range)."""
-    kind = type(getattr(LabState(), name))
+    kind = VIEW_FIELDS[name] if name in VIEW_FIELDS else type(getattr(LabState(), name))
     try:
         if kind is bool:
             if text not in ("0", "1", "true", "false"):
@@ -96,7 +118,7 @@ def decode(text: str) -> dict:
         text = text.split(mark, 1)[1] if mark in text else text
     out = {}
     for name, value in urllib.parse.parse_qsl(text, keep_blank_values=True, strict_parsing=False):
-        if name not in _FIELDS:
+        if name not in _FIELDS and name not in VIEW_FIELDS:
             raise CalibError(f"setting: {name[:30]!r} is not a control of the lab")
         out[name] = _typed(name, value)
     if not out and text:
@@ -104,8 +126,15 @@ def decode(text: str) -> dict:
     return out
 
 
+def split_view(changes: dict) -> tuple[dict, dict]:
+    """``changes`` as (the lab's fields, the page's: presentation mode and stage)."""
+    return ({k: v for k, v in changes.items() if k not in VIEW_FIELDS},
+            {k: v for k, v in changes.items() if k in VIEW_FIELDS})
+
+
 def apply(state: LabState, changes: dict) -> LabState:
     """``state`` with a setting applied: its scene first (with that scene's camera), then its fields."""
+    changes = split_view(changes)[0]
     scene = changes.get("scene", state.scene)
     rest = {k: v for k, v in changes.items() if k != "scene"}
     return state.with_scene(scene).replace(**rest) if "scene" in changes else state.replace(**rest)

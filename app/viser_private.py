@@ -52,7 +52,8 @@ log = logging.getLogger(__name__)
 __all__ = ["WEBSOCKET_SUBPROTOCOL", "stop_cross_client_sync", "control_id", "viewer_camera_message",
            "gui_update_message", "UploadGuard", "upload_start_message", "upload_part_message",
            "use_cached_prop_casts", "guard_gui_updates", "set_value_quietly", "read_in_small_chunks",
-           "READ_CHUNK_BYTES", "wake_from_the_loop_only"]
+           "READ_CHUNK_BYTES", "wake_from_the_loop_only", "stage_layout_css",
+           "marked_button_css", "button_keys_html"]
 
 # The subprotocol viser's client asks for when it opens the websocket; the server
 # refuses a connection that names another viser version.
@@ -523,3 +524,85 @@ def wake_from_the_loop_only() -> bool:
 use_cached_prop_casts()
 # Every lab's threads queue messages: the buffers are built safe for them wherever this module is.
 wake_from_the_loop_only()
+
+
+# -- the projector's stage (app.views.stage): viser's panels, shown one at a time ------------------
+# viser 1.1.1 can dock, size (in pixels) and minimise a panel, but it cannot show one docked panel
+# and hide the others of its column, lay a column's panels side by side, size a region in shares
+# of the window, say which tab is open, or bind a key. What the stage needs of its page is written
+# here against viser's own markup of the docked layout (``data-dock-*`` attributes of its client,
+# ``src/ControlPanel/dock``) and of an input (its wrapper's ``id`` is the control's uuid). What
+# viser would need to make this public: ``PanelHandle.visible`` that frees its place in the column
+# (today a hidden panel leaves its split weight), a column's direction (stacked or side by side),
+# widths as shares of the window, and a keyboard shortcut on a button.
+
+def stage_layout_css(marks: dict[str, str], shown: tuple[str, ...], *, side_by_side: bool, full: bool,
+                     left: str, split: float) -> str:
+    """CSS that shows only the docked panels ``shown`` (keys of ``marks``) of the left column.
+
+    ``marks`` maps a panel's key to a CSS selector of an element only that panel holds.
+    ``side_by_side`` lays the shown panels in a row (the first ``split`` of the width), else
+    stacked (the first ``split`` of the height); ``full`` gives the left region the whole
+    width left of the controls (the 3D canvas then has none); an empty ``shown`` hides the left
+    region (the canvas gets it). ``left`` is the region's width otherwise (a CSS length). The
+    width is the page's ``--cl-left``, which the canvas's place follows (app.views.style).
+    """
+    region = "[data-dock-region=left]"
+    leaf = "[data-dock-scroll] > div:has(> [data-dock-leaf] {mark})"
+    if not shown:
+        return f":root {{ --cl-left: 0px !important; }}\n{region} {{ display: none !important; }}"
+    width = "calc(100vw - var(--cl-right))" if full else left
+    rules = [f":root {{ --cl-left: {width} !important; }}",
+             f"{region} [data-dock-divider] {{ display: none !important; }}",
+             f"{region} [data-dock-scroll] {{ display: flex !important; "
+             f"flex-direction: {'row' if side_by_side else 'column'} !important; }}"]
+    if len(shown) == 1:  # one panel: its name is on the stage's chosen button; its header gives its room
+        rules.append(f"{region} [data-dock-strip] {{ display: none !important; }}")
+    for key, mark in marks.items():
+        sel = leaf.format(mark=mark)
+        if key not in shown:
+            rules.append(f"{sel} {{ display: none !important; }}")
+            continue
+        grow = split if key == shown[0] and len(shown) > 1 else (1 - split if len(shown) > 1 else 1)
+        basis = "width" if side_by_side else "height"
+        rules.append(f"{sel} {{ display: flex !important; flex: {grow:g} 1 0 !important; min-{basis}: 0 !important; "
+                     f"{'height: auto !important; ' if side_by_side else 'width: 100% !important; '}"
+                     f"max-{basis}: none !important; }}")
+    return "\n".join(rules)
+
+
+def _group_row(handle) -> str:
+    """A selector of the row of a labelled control: viser 1.1.1 puts ``<label for=uuid>`` in its first cell."""
+    return f'div:has(> div > p > label[for="{control_id(handle)}"])'
+
+
+def marked_button_css(handle, index: int, css: str) -> str:
+    """CSS giving the ``index``-th button (0-based) of a button group ``handle`` the declarations ``css``.
+
+    viser 1.1.1's button group shows no chosen option. Its label's cell is hidden too (the page
+    says what the buttons are above them), so that the buttons have the panel's width.
+    """
+    row = _group_row(handle)
+    return (f"{row} > div:first-child {{ display: none !important; }}\n"
+            f"{row} button:nth-of-type({int(index) + 1}) {{ {css} }}")
+
+
+def button_keys_html(handle, keys: str) -> str:
+    """An element that binds the keys ``keys`` (one character each) to the buttons of ``handle`` in order.
+
+    A key pressed outside a text box, without Ctrl, Alt or Meta, clicks that button (the click
+    goes to the server as viser's own). Bound once per page (viser sets HTML with innerHTML: an
+    ``<img onerror>`` runs, a ``<script>`` would not).
+    """
+    import html
+    import json
+
+    buttons = f"{_group_row(handle)} button"
+    js = ("if(!window.__calibLabKeys){window.__calibLabKeys=1;"
+          "document.addEventListener('keydown',function(e){"
+          "if(e.ctrlKey||e.altKey||e.metaKey||e.repeat)return;"
+          "var t=e.target;if(t&&(t.isContentEditable||/^(INPUT|TEXTAREA|SELECT)$/.test(t.tagName)))return;"
+          f"var k={json.dumps(keys)}.indexOf(e.key);if(k<0||e.key.length!==1)return;"
+          f"var b=document.querySelectorAll({json.dumps(buttons)});"
+          "if(b[k]){b[k].click();e.preventDefault();}});}")
+    return f'<img alt="" src="data:," style="display:none" data-calib="stage-keys" onerror="{html.escape(js)}">'

@@ -12,6 +12,7 @@ first rows only when large.
 from __future__ import annotations
 
 import functools
+import re
 
 import numpy as np
 
@@ -65,17 +66,18 @@ def render_html(result: LabResult) -> str:
         return (f'<div class="cl" data-calib="derivation" data-steps="{len(steps)}" data-failed="true" '
                 f'data-method="{esc(result.state.method)}">{head}{body}</div>')
     options = ", ".join(f"{k} = {v}" for k, v in result.options.items())
-    intro = f"<p>Options: {esc(options)}</p>" if options else ""
+    if options:  # on the heading's line: the formulas start higher
+        head = head[:-len("</h3>")] + f'<span class="cl-options">; options: {esc(options)}</span></h3>'
     steps = "".join(step_html(i, s) for i, s in enumerate(d.steps, start=1))
     warnings = "".join(f'<p class="cl-note">Warning (also above): {esc(w)}</p>' for w in d.warnings)
     return (f'<div class="cl" data-calib="derivation" data-steps="{len(d.steps)}" '
-            f'data-method="{esc(d.method)}">{head}{intro}{steps}{warnings}</div>')
+            f'data-method="{esc(d.method)}">{head}{steps}{warnings}</div>')
 
 
 def step_html(i: int, step: Step) -> str:
     rows = "".join(f"<tr><th>{esc(symbol(k))}</th><td{_data(k, v)}>{_value_html(k, v)}</td></tr>"
                    for k, v in step.values.items())
-    note = f'<p class="cl-note">Note: {esc(step.note)}</p>' if step.note else ""
+    note = f'<p class="cl-note">Note: {_note_html(step.note)}</p>' if step.note else ""
     return (f'{_step_head(i, step.eq, step.title, step.latex)}'
             f'{"<table class=cl-vals>" + rows + "</table>" if rows else ""}{note}</div>')
 
@@ -86,6 +88,24 @@ def _step_head(i: int, eq: str, title: str, latex: str) -> str:
     label = f"eq. ({esc(eq)})" if eq else "check"
     return (f'<div class="cl-step" data-eq="{esc(eq)}"><h4><span class="cl-eq">{label}</span> {i}. '
             f'{esc(title)}</h4>{to_mathml(latex)}')
+
+
+# A row of a matrix written in a note as text, "(0^T P_i^T -v_i P_i^T)": shown as mathematics.
+_ROW_IN_NOTE = re.compile(r"\(((?:[^()]*?\^T){2,}[^()]*?)\)")
+_POINT = re.compile(r"\bP_(\w)")
+
+
+@functools.lru_cache(maxsize=64)
+def _note_html(note: str) -> str:
+    """A step's note, escaped, its matrix rows written as text rendered as MathML (inline)."""
+    out, at = [], 0
+    for m in _ROW_IN_NOTE.finditer(note):
+        entries = re.findall(r"\S.*?\^T", m.group(1))  # an entry ends at its transpose: "-v_i P_i^T"
+        latex = r"\begin{pmatrix}" + " & ".join(_POINT.sub(r"\\mathbf{P}_\1", e) for e in entries) \
+            + r"\end{pmatrix}"
+        out += [esc(note[at:m.start()]), to_mathml(latex, display="inline")]
+        at = m.end()
+    return "".join(out) + esc(note[at:])
 
 
 def _data(name: str, value) -> str:
@@ -151,8 +171,13 @@ def _vector_html(name: str, arr: np.ndarray) -> str:
 
 
 def _matrix_html(arr: np.ndarray, fmt: str | None = None) -> str:
-    rows = arr[:_MAX_ROWS, :_MAX_COLS]
-    body = "".join("<tr><td>" + "</td><td>".join(_nums(row, fmt)) + "</td></tr>" for row in rows)
+    """The first rows; of a matrix wider than _MAX_COLS, the first columns, an ellipsis and the last one."""
+    wide = arr.shape[1] > _MAX_COLS
+    rows = arr[:_MAX_ROWS, list(range(_MAX_COLS - 1)) + [-1]] if wide else arr[:_MAX_ROWS]
+    cells = [_nums(row, fmt) for row in rows]
+    if wide:
+        cells = [c[:-1] + ["…"] + c[-1:] for c in cells]
+    body = "".join("<tr><td>" + "</td><td>".join(c) + "</td></tr>" for c in cells)
     more = ""
     if arr.shape[0] > _MAX_ROWS or arr.shape[1] > _MAX_COLS:
         more = f'<div class="cl-note">first {len(rows)} of {arr.shape[0]} rows ({arr.shape[0]} × {arr.shape[1]})</div>'

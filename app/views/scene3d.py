@@ -71,7 +71,7 @@ _MAX_RAYS = 600  # more rays than this are a grey wall
 _ESTIMATE_SCALE = 1.15
 # Pyramid line widths in screen pixels (true camera, estimate), and in presentation mode.
 _LINE_PX = {False: (4.0, 3.0), True: (7.0, 5.5)}
-_LABEL_SCALE = {False: 1.4, True: 1.7}
+_LABEL_SCALE = {False: 1.4, True: 2.0}  # viser's screen em is 12 px: 17 and 24 px
 _DEFAULT_FOV_RAD = np.radians(50.0)
 # The words at the cameras (node name -> text); tests look for them.
 LABELS = {"true": "true camera", "estimate": "estimate"}

@@ -31,9 +31,17 @@ def render_html(result: LabResult) -> str:
     if result.state.use_file and result.true_camera is None:
         parts.insert(0, f'<p class="cl-note" data-calib="data-mode">Calibrating from the {esc(result.source)}: '
                         'real correspondences, no true camera to compare with; the residuals are the evidence.</p>')
-    parts += [f'<p class="cl-moment" data-calib="moment">{esc(m)}</p>' for m in moments]
+    # A radial share without distortion to explain is a remark, not a warning: no box around it.
+    parts += [f'<p class="{"cl-note" if _remark(m, result) else "cl-moment"}" data-calib="moment">{esc(m)}</p>'
+              for m in moments]
     return f'<div class="cl" data-calib="status" data-moments="{len(result.moments)}">' + "".join(parts) + "</div>"
 
 
 def update(handles: HtmlViewHandles, result: LabResult) -> None:
     show(handles, result.prerendered.get(NAME) or render_html(result))  # rendered in a compute worker, or here
+
+
+def _remark(moment: str, result) -> bool:
+    """The residuals' radial share when the true camera has no distortion (nothing is wrong)."""
+    camera = result.true_camera
+    return camera is not None and not any(camera.kappa) and moment.startswith("The residuals are ")

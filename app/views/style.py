@@ -67,7 +67,7 @@ IMAGE_VIEW_CSS = f"""
 # --cl-split-share of the height) over the derivation.
 # Shares of the window: (left column, controls), and the image view's share of the left column's
 # height; the 3D view has the rest of the width. Normal and presentation mode.
-SHARES = {False: (0.44, 0.25, 0.68), True: (0.50, 0.23, 0.70)}
+SHARES = {False: (0.44, 0.25, 0.68), True: (0.46, 0.27, 0.70)}
 
 
 def canvas_share(present: bool = False) -> float:
@@ -89,21 +89,33 @@ LAYOUT_CSS = _share_vars(False) + """
   > div:first-child { left: var(--cl-left) !important; }
 [data-dock-root]:not(:has([data-dock-region=right] [data-dock-collapsed])):has([data-dock-region=right])
   > div:first-child { right: var(--cl-right) !important; }
-[data-dock-scroll]:has(> div > [data-dock-leaf] [data-calib=image-view]) > div:has(> [data-dock-leaf]) {
-  flex-grow: calc(1 - var(--cl-split-share)) !important; }
-[data-dock-scroll]:has(> div > [data-dock-leaf] [data-calib=image-view])
-  > div:has(> [data-dock-leaf] [data-calib=image-view]) { flex-grow: var(--cl-split-share) !important; }
-/* The results, the experiment and the homework need the room more than the image: it gives some up. */
-[data-dock-scroll]:has([data-calib=results], [data-calib=experiment-status], [data-calib=homework-feedback]) {
-  --cl-split-share: 0.45; }
 /* viser's shadows beside the docked regions keep its pixel widths: hidden. */
 [data-dock-root] > div:not([data-dock-region]):not(:first-child):not(:has(*)) { display: none; }
 [data-calib=derivation], [data-calib=results], [data-calib=homework] { container-type: inline-size; }
 /* The docked panel's vertical scroll bar lies over the content's right edge (Mantine's ScrollArea, about
    13 px): the results keep clear of it, so that their last column (± 1 σ) is never under it. */
 [data-calib=results], [data-calib=opencv] { padding-right: 0.9rem; }
-/* A long formula wraps between its top-level terms instead of running out of the panel. */
-math[display=block] > mrow { display: flex; flex-wrap: wrap; align-items: baseline; column-gap: 0.25em; }
+/* On stage, the panels' drag grips go (a panel is chosen with the stage's buttons). */
+[data-dock-region=left] [data-dock-griphandle] { display: none !important; }
+/* A narrow formula (a matrix) beside its step's numbers when the panel is wide (app.mathml's fitter
+   marks the step): more steps in sight. */
+[data-calib=derivation] .cl-step.cl-beside { display: grid; grid-template-columns: max-content minmax(0, 1fr);
+  column-gap: 1.2em; align-items: start; }
+[data-calib=derivation] .cl-step.cl-beside > :not(math):not(table.cl-vals) { grid-column: 1 / -1; }
+[data-calib=derivation] .cl-step.cl-beside > math { grid-column: 1; margin: 0.1em 0; }
+[data-calib=derivation] .cl-step.cl-beside > table.cl-vals { grid-column: 2; }
+/* Seven values or more (refine's start: fifteen numbers) in columns, not one tall column. */
+[data-calib=derivation] table.cl-vals:has(> tbody > tr:nth-child(7)) > tbody { display: grid;
+  grid-template-columns: repeat(auto-fill, minmax(12em, 1fr)); column-gap: 1em; }
+[data-calib=derivation] table.cl-vals:has(> tbody > tr:nth-child(7)) > tbody > tr { display: flex; }
+[data-calib=derivation] table.cl-vals:has(> tbody > tr:nth-child(7)) > tbody > tr > th { flex: none; width: 6.5em; }
+[data-calib=derivation] table.cl-vals:has(> tbody > tr:nth-child(7)) > tbody > tr > td { flex: 1; min-width: 0; }
+[data-calib=derivation] h3 .cl-options { font-weight: 400; font-size: 0.75em; }
+[data-calib=status] .cl-moment { font-size: 0.9em; }
+[data-calib=status] .cl-note, [data-calib=derivation] .cl-step > .cl-note { font-size: 0.85em; line-height: 1.3; }
+[data-calib=derivation] table.cl-vals { line-height: 1.25; }
+.cl-stage-head { font-weight: 700; margin: 0.1em 0 -0.3em; }
+.cl-stage-head span { font-weight: 400; color: #333; }
 /* The experiment's full-size window: most of the screen instead of Mantine's 440 px. */
 .mantine-Modal-content:has([data-calib=experiment-full]) { flex: 0 0 min(94vw, 1500px) !important;
   max-width: 94vw !important; }
@@ -115,7 +127,8 @@ math[display=block] > mrow { display: flex; flex-wrap: wrap; align-items: baseli
 # lecture hall. The image view's words at least 19 px, its dots 7 px, the derivation larger,
 # the image column wider.
 PRESENT_CSS = _share_vars(True) + """
-.cl-imageview { font-size: 19px; --cl-img-h: calc(var(--cl-split-share) * 100vh - 10.4rem); }
+html { font-size: 20px; }
+.cl-imageview { font-size: 20px; --cl-img-h: calc(var(--cl-split-share) * 100vh - 10.4rem); }
 .cl-imgframe { padding-left: 3.1em; }
 .cl-legend { padding-left: 0.4em; }
 .cl-legend-counts { font-size: 1em; }
@@ -124,8 +137,16 @@ PRESENT_CSS = _share_vars(True) + """
 .cl-m-residual { stroke-width: 2.6px; }
 .cl-m-frame { stroke-width: 2px; }
 .cl-m-influence { stroke-width: 3px; }
-[data-calib=derivation] { font-size: 1.2rem; }
-[data-calib=derivation] math[display=block] { font-size: 1.18em; }
+[data-calib=derivation] { font-size: 1rem; }
+/* What a back row reads in viser's own controls: labels, values, buttons, tab and panel names. */
+[data-dock-root] label, [data-dock-root] input, [data-dock-root] button, [data-dock-root] [data-dock-tab],
+[data-dock-root] [data-dock-tab] *, [data-dock-root] .mantine-Select-input, .mantine-Select-option,
+.mantine-Combobox-option, [data-dock-root] summary, [data-dock-root] .mantine-Text-root,
+[data-dock-root] .mantine-Button-label, .cl table:not(.cl-mat), .cl table:not(.cl-mat) > * > tr > td,
+.cl table:not(.cl-mat) > * > tr > th, .cl table.cl-vals .cl-num
+  { font-size: 20px !important; }
+[data-dock-root] button { height: auto !important; min-height: 1.9em; padding-top: 0.15em; padding-bottom: 0.15em; }
+[data-dock-root] input { height: auto !important; min-height: 1.7em; }
 """
 
 # Injected once per page. viser 1.1.1 renders add_html with innerHTML, so a <style> element
