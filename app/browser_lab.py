@@ -174,8 +174,7 @@ class BrowserLab:
         with self._panel("derivation", "Derivation"):
             self.status = status.build(gui)  # the error and the teaching moments, first
             self.derivation = derivation_panel.build(gui)
-        with self._panel("lessons", "Lessons"):
-            self.lessons = lessons_tab.build(gui, self, data=data)
+        self._build_lessons(gui, data)
         with self._panel("results", "Results"):
             self.results = results_table.build(gui)
             self.influence = influence_table.build(gui)
@@ -191,7 +190,7 @@ class BrowserLab:
         gui.main_panel.dock_right()
         gui.main_panel.set_width(_CONTROLS_WIDTH)
         self.panels["image"].set_width(_LEFT_WIDTH)
-        self.scene = scene3d.build(client.scene, client, present=present,
+        self.scene = scene3d.build(client.scene, client, present=bool(self.present.value),
                                    canvas_aspect=self._window_aspect * canvas_share(present))
         self._show_view()
         if data is not None:
@@ -251,6 +250,10 @@ class BrowserLab:
             gui.add_html(f'<div class="cl"><p class="cl-error" data-calib="homework-error">The homework tab could '
                          f'not be built: {esc(type(exc).__name__)}: {esc(exc)}</p></div>')
 
+    def _build_lessons(self, gui, data: PointsFile | None) -> None:
+        with self._panel("lessons", "Lessons"):
+            self.lessons = lessons_tab.build(gui, self, data=data)
+
     @contextlib.contextmanager
     def _panel(self, key: str, title: str):
         """A docked panel of the left column, below the last one, holding the stage's mark for ``key``."""
@@ -289,10 +292,13 @@ class BrowserLab:
         if bool(self.present.value) != bool(on):
             self.present.value = bool(on)  # its callback comes back here
             return
-        scene3d.set_presentation(self.scene, bool(on))
+        if hasattr(self, "scene"):  # else the page is being built: its end shows the view
+            scene3d.set_presentation(self.scene, bool(on))
         self._show_view()
 
     def _show_view(self) -> None:
+        if not hasattr(self, "scene"):  # a setting that arrives while the page is built: shown at its end
+            return
         on = bool(self.present.value)
         key = self.stage
         content = (f'<style data-calib="page-style" data-stage="{key}" data-present="{str(on).lower()}">'

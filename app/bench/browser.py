@@ -48,7 +48,7 @@ _READ_JS = "({frames: window.__clFrames, draws: window.__clDraws, long: window._
 
 
 def _alpha_thumb(page):
-    label = page.locator('xpath=//label[normalize-space(.)="alpha (px)"]').first
+    label = page.locator("[data-dock-region=right]").locator('xpath=.//label[normalize-space(.)="alpha (px)"]').first
     label.wait_for(timeout=90_000)
     return page.locator(f'[id="{label.get_attribute("for")}"] [role="slider"]')
 

@@ -14,7 +14,7 @@ import sys
 import time
 from pathlib import Path
 
-from app.bench.screenshots import launch, open_lab
+from app.bench.screenshots import launch, open_lab, show_panel
 
 LESSON = "degenerate-rigs"
 SIZES = ((1280, 720), (1920, 1080))
@@ -69,7 +69,7 @@ def main(argv: list[str] | None = None) -> int:
                     page.screenshot(path=str(files[-1]))
                     lab = _lab(server)
                     lab.session.submit(lambda: lab.apply_state(lab.session.state.replace(method="refine")))
-                    page.get_by_role("tab", name="Results").click()
+                    show_panel(page, "results")
                     page.locator('[data-calib="instruments"][data-available="true"]').wait_for(timeout=90_000)
                     page.locator('[data-calib="instruments"] h3').first.scroll_into_view_if_needed()
                     time.sleep(1.0)

@@ -82,10 +82,10 @@ def run(quick: bool) -> list[dict]:
 
 def _photo_mode(browser, url: str, width: int, height: int):
     """A lab page at ``width`` x ``height`` with the Photo tab open and the photo's dots chosen."""
-    from app.bench.screenshots import open_lab, wait_for
+    from app.bench.screenshots import open_lab, wait_for, show_panel
 
     page = open_lab(browser, url, width=width, height=height)
-    page.get_by_role("tab", name="Photo").click()
+    show_panel(page, "photo")
     page.get_by_label("calibrate from", exact=True).first.click()
     page.get_by_role("option", name="the photo's dots", exact=True).click()
     wait_for(page, "document.querySelector('[data-calib=\"photo-view\"][data-photo=\"on\"]')", what="the Photo view")

@@ -25,7 +25,7 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["CHROMIUM", "LAUNCH_ARGS", "SHOTS", "launch", "open_lab", "wait_for", "visible_rect", "set_presentation",
+__all__ = ["CHROMIUM", "LAUNCH_ARGS", "SHOTS", "launch", "open_lab", "wait_for", "visible_rect", "set_presentation", "show_panel",
            "shoot_sizes", "shoot_class", "text_box", "lead", "main"]
 
 CHROMIUM = os.environ.get("CALIB_LAB_CHROMIUM", "/usr/bin/chromium")
@@ -109,8 +109,17 @@ def set_presentation(page, on: bool) -> None:
     box = page.get_by_label("presentation mode")
     if box.is_checked() != on:
         box.click()
-    wait_for(page, f"(getComputedStyle(document.documentElement).getPropertyValue('--cl-left').trim() === "
-                   f"'{'50vw' if on else '44vw'}')", what="presentation mode")
+    wait_for(page, f"document.querySelector('[data-calib=page-style]')?.dataset.present === '{str(on).lower()}'",
+             what="presentation mode")
+
+
+def show_panel(page, key: str) -> None:
+    """Put the panel ``key`` (app.views.stage: "results", "derivation", ...) on stage and wait for it."""
+    from app.views.stage import LABELS
+
+    page.get_by_role("button", name=LABELS[key], exact=True).first.click()
+    wait_for(page, f"document.querySelector('[data-calib=page-style]')?.dataset.stage === '{key}'",
+             what=f"the stage {key}")
 
 
 def shoot_sizes(browser, url: str, out: Path) -> list[Path]:
@@ -158,7 +167,7 @@ def shoot_class(browser, out: Path, students: int = 30, sigma_px: float = 1.0) -
         page.get_by_role("tab", name="Lead", exact=True).first.click()
         wait_for(page, f"document.querySelector('[data-calib=\"class-counts\"][data-connected=\"{students}\"]')",
                  what=f"{students} students connected")
-        box = page.locator('xpath=//label[normalize-space(.)="noise sigma (px)"]').first
+        box = page.locator("[data-dock-region=right]").locator('xpath=.//label[normalize-space(.)="noise sigma (px)"]').first
         number = page.locator(f'[id="{box.get_attribute("for")}"] + div input')
         number.fill(f"{sigma_px:g}")
         number.press("Enter")

@@ -43,7 +43,7 @@ def _semicolon_csv(tmp_path, alpha: float = 1100.0):
 
 def _disabled_js(label: str) -> str:
     """Whether the slider labelled ``label`` is disabled: its track, and its number box out of reach."""
-    return (f"(() => {{ const l = Array.from(document.querySelectorAll('label')).find(e => e.textContent.trim() "
+    return (f"(() => {{ const l = Array.from(document.querySelectorAll('[data-dock-region=right] label')).find(e => e.textContent.trim() "
             f"=== {label!r}); if (!l) return null; const r = document.getElementById(l.htmlFor); if (!r) return null; "
             f"const box = r.nextElementSibling && r.nextElementSibling.querySelector('input'); "
             f"const unreachable = !box || box.disabled || getComputedStyle(box).pointerEvents === 'none'; "

@@ -1,9 +1,10 @@
-"""While a control moves, in a real headless Chromium at 1280 x 720: what a draft holds is explained in view.
+"""While a control moves, in a real headless Chromium at 1280 x 380: what a draft holds is explained in view.
 
 Refine's influence lists wait for the control to rest (``app.lab.session``): they
-are dimmed under one line. Scrolled down the Results tab past the lists' top,
-the line stays at the top of the panel; the image's legend keeps its entry for
-the rings, waiting, so the panel does not change height when a drag starts.
+are dimmed under one line. Scrolled down the Results panel past the lists' top
+(a window low enough that the panel on stage scrolls), the line stays at the top
+of the panel; the image's legend keeps its entry for the rings, waiting, so the
+panel does not change height when a drag starts.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import threading
 
 import pytest
 
-from app.bench.screenshots import open_lab, wait_for
+from app.bench.screenshots import open_lab, wait_for, show_panel
 from app.views.html_view import HELD_NOTE
 
 pytestmark = pytest.mark.browser
@@ -39,15 +40,16 @@ _LEGEND_JS = """() => {
 
 
 def test_the_held_line_stays_in_view_and_the_legend_keeps_its_place(browser, lab_server):
-    page = open_lab(browser, lab_server.url + "?method=refine&sigma_px=0.5", width=1280, height=720)
+    page = open_lab(browser, lab_server.url + "?method=refine&sigma_px=0.5", width=1280, height=380)
     page.set_default_timeout(TIMEOUT_MS)
     stop = threading.Event()
     try:
-        page.get_by_role("tab", name="Results").click()
-        wait_for(page, "document.querySelector('[data-calib=\"influence\"]') !== null", what="the influence lists")
+        show_panel(page, "image")
         lab = list(lab_server.labs.values())[-1]
         assert lab.session.wait_idle(60)
         rest_height, rest_text = page.evaluate(_LEGEND_JS)
+        show_panel(page, "results")
+        wait_for(page, "document.querySelector('[data-calib=\"influence\"]') !== null", what="the influence lists")
         assert "pulls the fit most (" in rest_text and "(…)" not in rest_text
 
         def drag() -> None:
@@ -64,6 +66,7 @@ def test_the_held_line_stays_in_view_and_the_legend_keeps_its_place(browser, lab
         box = page.evaluate(_SCROLLED_JS)
         assert box["held_top"] < box["area_top"]  # the view's top (and the line's place in it) is scrolled away
         assert box["area_top"] - 1 <= box["note_top"] and box["note_bottom"] <= box["area_bottom"] + 1, box
+        show_panel(page, "image")
         wait_for(page, f"({_LEGEND_JS})()[1].includes('(…)')", what="the legend's waiting entry")
         assert page.evaluate(_LEGEND_JS)[0] == rest_height
     finally:

@@ -16,6 +16,8 @@ import time
 import numpy as np
 import pytest
 
+from app.bench.screenshots import show_panel
+
 pytestmark = pytest.mark.browser
 
 TIMEOUT_MS = 90_000
@@ -46,7 +48,7 @@ def lab_server(homework_tabs):
 @pytest.fixture(scope="module")
 def lab_page(browser, lab_server):
     """One lab page for the module (opening the lab is the slow part); each test sets kind and seed."""
-    from app.bench.screenshots import open_lab
+    from app.bench.screenshots import open_lab, show_panel
 
     page = open_lab(browser, lab_server.url)
     try:
@@ -60,7 +62,7 @@ def hw(lab_page, homework_tabs):
     """(the Homework tab's panel in the page, its server-side HomeworkTab)."""
     page = lab_page
     page.set_default_timeout(TIMEOUT_MS)
-    page.get_by_role("tab", name="Homework").click()
+    show_panel(page, "homework")
     # The innermost scroll area holding the problem: the Homework tab's content (ancestors come first).
     panel = page.locator(".mantine-ScrollArea-viewport").filter(has=page.locator('[data-calib="homework-problem"]')).last
     panel.wait_for()

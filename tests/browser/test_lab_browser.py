@@ -31,7 +31,7 @@ SOURCE_JS = "document.querySelector('[data-calib=\"derivation\"] h3').textConten
 
 
 def _slider_id(page, label: str) -> str:
-    loc = page.locator(f'xpath=//label[normalize-space(.)="{label}"]').first
+    loc = page.locator("[data-dock-region=right]").locator(f'xpath=.//label[normalize-space(.)="{label}"]').first
     loc.wait_for(timeout=TIMEOUT_S * 1e3)
     return loc.get_attribute("for")
 

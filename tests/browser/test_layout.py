@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 import pytest
 
-from app.bench.screenshots import open_lab, set_presentation, wait_for
+from app.bench.screenshots import open_lab, set_presentation, wait_for, show_panel
 from app.views.scene3d import LABELS, MM, label_position
 
 pytestmark = pytest.mark.browser
@@ -57,9 +57,9 @@ def test_no_panel_overflows_and_the_image_is_large(sized_page):
 
     wait_for(page, "document.querySelectorAll('[data-calib=\"derivation\"] math').length >= 5", what="the formulas")
     o = {"derivation": _overflow(page, '[data-calib="derivation"]')}
-    page.get_by_role("tab", name="Results").click()
+    show_panel(page, "results")
     o["results"] = _overflow(page, '[data-calib="results"]')
-    page.get_by_role("tab", name="Homework").click()
+    show_panel(page, "homework")
     page.get_by_role("button", name="New problem").click()
     page.locator('[data-calib="homework-problem"]').wait_for()
     page.get_by_role("button", name="Show the worked key").click()

@@ -17,6 +17,8 @@ import time
 
 import pytest
 
+from app.bench.screenshots import show_panel
+
 pytestmark = pytest.mark.browser
 
 LESSON = "degenerate-rigs"
@@ -62,7 +64,7 @@ def _derivation_for(page, state, timeout_s: float = 90.0) -> list[float]:
     from app.lab.compute import compute
 
     want = compute(state).derivation.value("singular_values")
-    page.get_by_role("tab", name="Derivation").click()
+    show_panel(page, "derivation")
     deadline = time.monotonic() + timeout_s
     while True:
         got = _singular_values(page) if page.locator('[data-calib="derivation"] td[data-name="singular_values"]'
@@ -95,7 +97,7 @@ def test_the_lesson_opens_and_flattening_the_rig_collapses_the_smallest_singular
         marked = page.locator(f'[data-calib="derivation"] .cl-step[data-eq="{lesson.steps[i].highlight}"]').first
         assert marked.evaluate("e => getComputedStyle(e).backgroundColor") == "rgb(255, 244, 204)"
         seen.append((state.rig_depth, values[-2], smallest))
-        page.get_by_role("tab", name="Lessons").click()
+        show_panel(page, "lessons")
     depths = [d for d, _, _ in seen]
     assert depths == sorted(depths, reverse=True) and depths[0] == 1.0
     sigma11 = [s11 for _, s11, _ in seen]

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 
-from app.bench.screenshots import open_lab, wait_for
+from app.bench.screenshots import open_lab, wait_for, show_panel
 from app.views.opencv_panel import COMPARE_LABEL, DOWNLOAD_LABEL
 from calib.opencv import read_opencv
 
@@ -24,7 +24,7 @@ def test_the_download_button_sends_the_estimate_as_an_opencv_yml(browser, lab_se
     try:
         alpha = wait_for(page, f"(() => {{ const a = {ALPHA_JS}; return Number.isFinite(a) ? a : null; }})()",
                          TIMEOUT_S, "the derivation's alpha")
-        page.get_by_role("tab", name="Results").click()
+        show_panel(page, "results")
         with page.expect_download(timeout=TIMEOUT_S * 1e3) as info:
             page.get_by_role("button", name=DOWNLOAD_LABEL).click()
         download = info.value

@@ -9,7 +9,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from app.bench.screenshots import visible_rect, wait_for
+from app.bench.screenshots import visible_rect, wait_for, show_panel
 
 from .test_lab_browser import TIMEOUT_S, choose, set_slider
 
@@ -23,7 +23,7 @@ def _poll(page, js: str, cond: str, what: str):
 
 
 def test_the_photo_tab_turns_on_shows_the_photograph_and_follows_alpha(page):
-    page.get_by_role("tab", name="Photo").click()
+    show_panel(page, "photo")
     assert _poll(page, PHOTO_STATE_JS, "x === 'off'", "the Photo view's line") == "off"
     assert "calibrate from" in page.locator(VIEW).inner_text()
 
