@@ -34,6 +34,7 @@ from .lab.session import LabSession
 from .lab.state import LabState
 from .views import derivation_panel, experiment_tab, image_view, results_table, scene3d, status
 from .views import influence_table, instruments_view, lessons_tab, opencv_panel, photo_view, stage
+from .views.sortable import SORTABLE_HTML
 from .views.style import COLORS, canvas_share, esc, page_css
 from .viser_private import UploadGuard, guard_gui_updates, read_in_small_chunks
 
@@ -106,6 +107,19 @@ def _window_aspect(client) -> float:
         return 16 / 9
 
 
+class _MarkedPanel:
+    """A viser panel whose every tab begins with the stage's mark of ``key`` (app.views.stage)."""
+
+    def __init__(self, panel, gui, key: str):
+        self.panel, self._gui, self._key = panel, gui, key
+
+    def add_tab(self, label: str, icon=None):
+        tab = self.panel.add_tab(label, icon)
+        with tab:
+            self._gui.add_html(stage.panel_mark(self._key))
+        return tab
+
+
 class BrowserLab:
     """The lab of one browser.
 
@@ -141,6 +155,7 @@ class BrowserLab:
         # The controls panel (viser's main panel), docked right.
         self.style = gui.add_html(f"<style>{page_css(present)}</style>")
         gui.add_html(FIT_HTML)  # every formula whole: a wide one shrinks to its panel
+        gui.add_html(SORTABLE_HTML)  # tables sorted by a click on a heading keep their order when sent anew
         self.intro = gui.add_html(INTRO_HTML)
         self.intro_source: str | None = None
         self.present = gui.add_checkbox("presentation mode", initial_value=bool(present),
@@ -268,11 +283,21 @@ class BrowserLab:
             panel.dock_left()
         self.panels[key] = panel
 
-    def add_stage_panel(self, key: str, title: str):
-        """A panel for the stage ``key`` made after the page (the lecturer's class views); a context."""
-        self.stages = self.stages + (key,) if key not in self.stages else self.stages
-        self.stage_buttons.options = tuple(stage.LABELS[k] for k in self.stages)
-        return self._panel(key, title)
+    def stage_panel(self, key: str):
+        """A docked panel for the stage ``key`` made after the page (the lecturer's class views).
+
+        Its tabs are the caller's (``panel.add_tab``); each holds the stage's mark first. The
+        stage's buttons gain ``key``'s.
+        """
+        gui = self.client.gui
+        panel = _MarkedPanel(gui.add_panel(), gui, key)
+        panel.panel.dock_below(list(self.panels.values())[-1])
+        self.panels[key] = panel.panel
+        if key not in self.stages:
+            self.stages = self.stages + (key,)
+            self.stage_buttons.options = tuple(stage.LABELS[k] for k in self.stages)
+        self._show_view()
+        return panel
 
     # -- the stage and presentation mode -------------------------------------------------------
     @property

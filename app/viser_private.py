@@ -556,8 +556,9 @@ def stage_layout_css(marks: dict[str, str], shown: tuple[str, ...], *, side_by_s
              f"{region} [data-dock-divider] {{ display: none !important; }}",
              f"{region} [data-dock-scroll] {{ display: flex !important; "
              f"flex-direction: {'row' if side_by_side else 'column'} !important; }}"]
-    if len(shown) == 1:  # one panel: its name is on the stage's chosen button; its header gives its room
-        rules.append(f"{region} [data-dock-strip] {{ display: none !important; }}")
+    if len(shown) == 1:  # a panel of one tab alone: its name is on the chosen button, its header's room its own
+        rules.append(f"{region} [data-dock-strip]:not(:has([data-dock-tab] ~ [data-dock-tab])) "
+                     "{ display: none !important; }")
     for key, mark in marks.items():
         sel = leaf.format(mark=mark)
         if key not in shown:
@@ -565,14 +566,15 @@ def stage_layout_css(marks: dict[str, str], shown: tuple[str, ...], *, side_by_s
             continue
         grow = split if key == shown[0] and len(shown) > 1 else (1 - split if len(shown) > 1 else 1)
         basis = "width" if side_by_side else "height"
-        rules.append(f"{sel} {{ display: flex !important; flex: {grow:g} 1 0 !important; min-{basis}: 0 !important; "
+        rules.append(f"{sel} {{ display: flex !important; flex: {grow:g} 1 0 !important; "
+                     f"min-{basis}: 0 !important; "
                      f"{'height: auto !important; ' if side_by_side else 'width: 100% !important; '}"
                      f"max-{basis}: none !important; }}")
     return "\n".join(rules)
 
 
 def _group_row(handle) -> str:
-    """A selector of the row of a labelled control: viser 1.1.1 puts ``<label for=uuid>`` in its first cell."""
+    """A selector of a labelled control's row: viser 1.1.1 puts ``<label for=uuid>`` in its first cell."""
     return f'div:has(> div > p > label[for="{control_id(handle)}"])'
 
 

@@ -148,6 +148,8 @@ def lead(page, token: str, timeout_s: float = READY_TIMEOUT_S) -> None:
     text_box(page, "lecturer token").fill(token)
     page.wait_for_timeout(300)  # text boxes: the value arrives before the click
     page.get_by_role("button", name="Enter", exact=True).first.click()
+    page.get_by_role("button", name="Class", exact=True).wait_for(timeout=timeout_s * 1e3)
+    show_panel(page, "class")  # the lecturer's views are on the stage
     page.get_by_role("tab", name="Lead", exact=True).wait_for(timeout=timeout_s * 1e3)
 
 

@@ -250,7 +250,8 @@ class ClassLab(BrowserLab):
             self.student.lecturer_folder.visible = False
             self.student.detach.visible = self.student.attach.visible = False
             self.student.follow.content = '<div class="cl" data-calib="follow-state" data-lecturer="true"><p>You lead the class.</p></div>'
-            self.lecturer = lecturer_panel.build(self.student.panel, self.client.gui, self)
+            # The lecturer's views on the stage, full width (its button "Class"), not in the docked panel.
+            self.lecturer = lecturer_panel.build(self.stage_panel("class"), self.client.gui, self)
             self.classroom.changed()  # the new panel's first contents
             self.session.submit(lambda: self.classroom.lecturer_result(self, self.session.last_result))
         else:

@@ -16,6 +16,7 @@ from calib.homework import KINDS
 from calib.homework.grade import GradeRow
 from calib.parameters import PARAMETERS
 
+from app.views.sortable import heading_cells
 from app.views.style import esc, fmt_num
 
 from .experiment import COVERAGE_EXPECTED, ParamPool
@@ -154,16 +155,24 @@ def pool_html(pools: dict[str, ParamPool], heading: str | None) -> str:
             + "".join(_pool_block(p) for p in pools.values()) + "</div>")
 
 
-def homework_html(rows: list[GradeRow], heading: str = "") -> str:
-    """The live table: name, score, the named mistakes (every cell escaped)."""
+def homework_html(rows: list[GradeRow], heading: str = "", missing: tuple[str, ...] = ()) -> str:
+    """The live table: name, score, the named mistakes (every cell escaped); sortable by any column.
+
+    ``missing``: the students who have not handed in, listed in the table (score "—") and above it.
+    """
     body = []
     for r in rows[:_MAX_TABLE_ROWS]:
         mistakes = " ".join(m.mistake.name for m in r.result.mistakes) if r.result else r.error
-        body.append(f'<tr data-calib="class-homework-row"><td class="cl-words">{esc(r.student)}</td>'
-                    f'<td class="cl-words">{esc(r.problem_id)}</td><td>{r.score}/{r.out_of}</td><td class="cl-words">{esc(mistakes)}</td></tr>')
+        body.append(f'<tr data-calib="class-homework-row" data-sort-row><td class="cl-words">{esc(r.student)}</td>'
+                    f'<td class="cl-words">{esc(r.problem_id)}</td><td data-key="{r.score / max(r.out_of, 1):.6f}">'
+                    f'{r.score}/{r.out_of}</td><td class="cl-words">{esc(mistakes)}</td></tr>')
+    body += [f'<tr data-calib="class-homework-row" data-sort-row data-missing="true"><td class="cl-words">{esc(name)}</td>'
+             f'<td class="cl-words">—</td><td data-key="-1">not handed in</td><td></td></tr>' for name in missing]
     more = f"<p>… and {len(rows) - _MAX_TABLE_ROWS} more (in the CSV).</p>" if len(rows) > _MAX_TABLE_ROWS else ""
-    table = (f'{TABLE_CSS}<table class="cl-results cl-class">{colgroup(25, 25, 16, 34)}'
-             '<tr><th>name</th><th>problem</th><th>score</th><th>mistakes</th></tr>'
-             + "".join(body) + "</table>") if body else "<p>No hand-ins yet.</p>"
+    table = (f'{TABLE_CSS}<table class="cl-results cl-class" data-sortable="hand-ins">{colgroup(25, 25, 16, 34)}'
+             f'<tr>{heading_cells(("name", "problem", "score", "mistakes"))}</tr>' + "".join(body) + "</table>"
+             ) if body else "<p>No hand-ins yet.</p>"
+    waiting = (f'<p data-calib="class-missing"><b>Not handed in yet ({len(missing)}):</b> '
+               f'{esc(", ".join(missing))}</p>' if missing else "")
     return (f'<div class="cl" data-calib="class-homework" data-rows="{len(rows)}">'
-            f'{f"<h3>{esc(heading)}</h3>" if heading else ""}{table}{more}</div>')
+            f'{f"<h3>{esc(heading)}</h3>" if heading else ""}{waiting}{table}{more}</div>')

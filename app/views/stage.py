@@ -54,7 +54,7 @@ LABEL = "on stage"
 # The panels in the left column, each known by the mark it holds (panel_mark).
 PANELS = ("image", "derivation", "lessons", "results", "experiment", "homework", "photo", "class")
 # The image's share of the stage beside the derivation: both readable at 1280 x 720.
-_SIDE_SPLIT = 0.5
+_SIDE_SPLIT = 0.55
 
 
 def default(present: bool) -> str:

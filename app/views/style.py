@@ -114,6 +114,9 @@ LAYOUT_CSS = _share_vars(False) + """
 [data-calib=status] .cl-moment { font-size: 0.9em; }
 [data-calib=status] .cl-note, [data-calib=derivation] .cl-step > .cl-note { font-size: 0.85em; line-height: 1.3; }
 [data-calib=derivation] table.cl-vals { line-height: 1.25; }
+/* The experiment's figure fits its panel on stage: no scrolling to its bottom row. */
+[data-dock-leaf]:has([data-stage-panel=experiment]) img { max-height: calc(100vh - 17rem); width: auto !important;
+  max-width: 100%; margin: 0 auto; display: block; object-fit: contain; }
 .cl-stage-head { font-weight: 700; margin: 0.1em 0 -0.3em; }
 .cl-stage-head span { font-weight: 400; color: #333; }
 /* The experiment's full-size window: most of the screen instead of Mantine's 440 px. */
@@ -142,7 +145,8 @@ html { font-size: 20px; }
 [data-dock-root] label, [data-dock-root] input, [data-dock-root] button, [data-dock-root] [data-dock-tab],
 [data-dock-root] [data-dock-tab] *, [data-dock-root] .mantine-Select-input, .mantine-Select-option,
 .mantine-Combobox-option, [data-dock-root] summary, [data-dock-root] .mantine-Text-root,
-[data-dock-root] .mantine-Button-label, .cl table:not(.cl-mat), .cl table:not(.cl-mat) > * > tr > td,
+[data-dock-root] .mantine-Button-label, [data-dock-root] legend, [data-dock-root] legend *,
+[data-dock-region=right] p, .cl table:not(.cl-mat), .cl table:not(.cl-mat) > * > tr > td,
 .cl table:not(.cl-mat) > * > tr > th, .cl table.cl-vals .cl-num
   { font-size: 20px !important; }
 [data-dock-root] button { height: auto !important; min-height: 1.9em; padding-top: 0.15em; padding-bottom: 0.15em; }

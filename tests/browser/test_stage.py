@@ -174,3 +174,30 @@ def test_presentation_words_reach_the_back_row(browser, lab_server):
             assert lab.scene.nodes[f"label_{key}"].font_screen_scale * VISER_LABEL_EM_PX >= 20.0
     finally:
         context.close()
+
+
+def test_the_hand_ins_sort_by_a_heading_and_keep_their_order_when_sent_anew(browser, lab_server):
+    from app.classroom.lecturer_panel import homework_html
+    from calib.homework.grade import GradeRow
+
+    rows = [GradeRow(name, f"{name}.json", f"p{i}", "dlt", None, "") for i, name in enumerate(("Cleo", "Ada", "Bo"))]
+    page = open_lab(browser, lab_server.url + "/", width=1280, height=720)
+    try:
+        lab = _lab(lab_server)
+        with lab.stage_panel("class").add_tab("Hand-ins"):  # as the lecturer's views are made
+            table = lab.client.gui.add_html(homework_html(rows, missing=("Dan",)))
+        _stage(page, "class")
+        box = _box(page, "table[data-sortable=hand-ins]")
+        assert box["width"] >= 0.6 * 1280  # the class's table has the stage's width
+        names_js = ("Array.from(document.querySelectorAll('table[data-sortable=hand-ins] tr[data-sort-row]'))"
+                    ".map(r => r.cells[0].textContent)")
+        wait_for(page, f"{names_js}.length === 4", what="the table")
+        assert page.evaluate(names_js) == ["Cleo", "Ada", "Bo", "Dan"]  # as sent: the missing one last
+        page.locator("table[data-sortable=hand-ins] th", has_text="name").click()
+        wait_for(page, f"{names_js}.join() === 'Ada,Bo,Cleo,Dan'", what="sorted by name")
+        page.locator("table[data-sortable=hand-ins] th", has_text="name").click()
+        wait_for(page, f"{names_js}.join() === 'Dan,Cleo,Bo,Ada'", what="sorted by name the other way")
+        table.content = homework_html(rows + [GradeRow("Eve", "e.json", "p9", "dlt", None, "")], missing=("Dan",))
+        wait_for(page, f"{names_js}.join() === 'Eve,Dan,Cleo,Bo,Ada'", what="the order kept for a new table")
+    finally:
+        page.close()
