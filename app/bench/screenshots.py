@@ -7,7 +7,9 @@ Starts a lab server in-process on a free port, opens it in Debian's Chromium
 and writes ``lab-derivation.png`` and ``lab-image.png`` (at ``--width`` x
 ``--height``), then the classroom sizes: ``lab-1280.png`` (1280 x 720),
 ``lab-1920.png`` (1920 x 1080) and both in presentation mode
-(``lab-present-*.png``). The browser helpers here are shared with ``tests/browser``.
+(``lab-present-*.png``: presentation mode's stage, the image beside the derivation), and
+at 1280 x 720 in presentation mode the derivation alone and the 3D view alone on the stage
+(``stage-*.png``). The browser helpers here are shared with ``tests/browser``.
 
     python -m app.bench.screenshots --class-only [--students 30]
 
@@ -26,7 +28,7 @@ import time
 from pathlib import Path
 
 __all__ = ["CHROMIUM", "LAUNCH_ARGS", "SHOTS", "launch", "open_lab", "wait_for", "visible_rect", "set_presentation", "show_panel",
-           "shoot_sizes", "shoot_class", "text_box", "lead", "main"]
+           "shoot_sizes", "STAGE_SHOTS", "shoot_class", "text_box", "lead", "main"]
 
 CHROMIUM = os.environ.get("CALIB_LAB_CHROMIUM", "/usr/bin/chromium")
 # What Chromium needs as root in a container without a GPU (see the viser notes).
@@ -122,8 +124,12 @@ def show_panel(page, key: str) -> None:
              what=f"the stage {key}")
 
 
+# The stage at a projector's size, presentation mode: (file name, stage).
+STAGE_SHOTS = (("stage-derivation-1280.png", "derivation"), ("stage-3d-1280.png", "3d"))
+
+
 def shoot_sizes(browser, url: str, out: Path) -> list[Path]:
-    """``lab-<size>.png`` for every entry of :data:`SHOTS`."""
+    """``lab-<size>.png`` for every entry of :data:`SHOTS` (each mode's own stage), then :data:`STAGE_SHOTS`."""
     files = []
     for suffix, width, height, present in SHOTS:
         page = open_lab(browser, url, width=width, height=height)
@@ -131,6 +137,11 @@ def shoot_sizes(browser, url: str, out: Path) -> list[Path]:
             set_presentation(page, present)
             time.sleep(3.0)  # let the 3D canvas draw its first frames (software WebGL)
             files.append(_shoot(page, out / f"lab-{suffix}.png"))
+            if present and width == 1280:
+                for name, key in STAGE_SHOTS:
+                    show_panel(page, key)
+                    time.sleep(3.0)
+                    files.append(_shoot(page, out / name))
         finally:
             page.close()
     return files
@@ -223,9 +234,11 @@ def main(argv: list[str] | None = None) -> int:
                 files += shoot_sizes(browser, server.url, out)
                 if not args.sizes_only:
                     page = open_lab(browser, server.url, width=args.width, height=args.height)
+                    show_panel(page, "image")
                     time.sleep(3.0)
                     files.append(_shoot(page, out / "lab-image.png", '[data-calib="image-view"]'))
                     # The derivation is long: a tall window shows more of it at once.
+                    show_panel(page, "derivation")
                     page.set_viewport_size({"width": args.width, "height": DERIVATION_SHOT_HEIGHT})
                     time.sleep(2.0)
                     files.append(_shoot(page, out / "lab-derivation.png", '[data-calib="derivation"]'))
