@@ -592,7 +592,8 @@ def marked_button_css(handle, index: int, css: str) -> str:
 def button_keys_html(handle, keys: str) -> str:
     """An element that binds the keys ``keys`` (one character each) to the buttons of ``handle`` in order.
 
-    A key pressed outside a text box, without Ctrl, Alt or Meta, clicks that button (the click
+    A key pressed outside a text box (a ticked checkbox may have the focus), without Ctrl, Alt or
+    Meta, clicks that button (the click
     goes to the server as viser's own). Bound once per page (viser sets HTML with innerHTML: an
     ``<img onerror>`` runs, a ``<script>`` would not).
     """
@@ -603,7 +604,8 @@ def button_keys_html(handle, keys: str) -> str:
     js = ("if(!window.__calibLabKeys){window.__calibLabKeys=1;"
           "document.addEventListener('keydown',function(e){"
           "if(e.ctrlKey||e.altKey||e.metaKey||e.repeat)return;"
-          "var t=e.target;if(t&&(t.isContentEditable||/^(INPUT|TEXTAREA|SELECT)$/.test(t.tagName)))return;"
+          "var t=e.target;if(t&&(t.isContentEditable||/^(TEXTAREA|SELECT)$/.test(t.tagName)||(t.tagName==='INPUT'"
+          "&&!/^(checkbox|radio|button)$/.test(t.type))))return;"
           f"var k={json.dumps(keys)}.indexOf(e.key);if(k<0||e.key.length!==1)return;"
           f"var b=document.querySelectorAll({json.dumps(buttons)});"
           "if(b[k]){b[k].click();e.preventDefault();}});}")

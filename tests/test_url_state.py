@@ -54,3 +54,23 @@ def test_the_page_snippets_carry_the_text_escaped():
     html = store_html('scene=a&alpha=1"><script>')
     assert "<script>" not in html and "&quot;" in html
     assert "location.search" in restore_html()
+
+
+@pytest.mark.parametrize("view", [{}, {"present": True}, {"stage": "derivation"}, {"present": True, "stage": "3d"},
+                                  {"present": False, "stage": None}])
+def test_the_pages_part_travels_beside_the_labs(view):
+    from app.url_state import split_view
+
+    s = LabState.from_scene(alpha=1001.0, method="m34")
+    text = encode(s, view)
+    lab, page = split_view(decode(text))
+    assert apply(LabState(), lab) == s and apply(LabState(), decode(text)) == s  # the lab ignores the page's part
+    assert page == {k: v for k, v in view.items() if v}  # only what differs from the defaults is written
+
+
+def test_a_stage_that_is_not_one_is_refused_by_the_page_not_the_parser():
+    from app.url_state import split_view
+    from app.views import stage
+
+    assert split_view(decode("stage=ceiling"))[1] == {"stage": "ceiling"}
+    assert not stage.known("ceiling") and all(stage.known(s.key) for s in stage.STAGES)

@@ -9,7 +9,8 @@ One page per size and mode (normal, presentation), the methods switched in it:
   scroll box (a formula is shrunk to fit, never cut);
 - the image view's box is the same before and after every panel was on stage;
 - a lesson's step text lies inside the window with the lesson on stage;
-- presentation mode and the staged panel survive a reload;
+- presentation mode and the staged panel survive a reload; a key puts a panel on stage;
+- the Hand-ins sort by a click on a heading and keep that order when sent anew;
 - in presentation mode at 1280 x 720, control labels, panel names, buttons and
   the 3D labels are at least 20 px (the 3D labels are drawn on the canvas: their
   size is viser's screen em, 12 CSS px, times the label's scale).
@@ -172,6 +173,11 @@ def test_presentation_words_reach_the_back_row(browser, lab_server):
         lab = _lab(lab_server)
         for key in ("true", "estimate"):
             assert lab.scene.nodes[f"label_{key}"].font_screen_scale * VISER_LABEL_EM_PX >= 20.0
+        # One key away: 5 puts the 3D view on stage (its button is the fifth), 4 the derivation.
+        for press, key in (("5", "3d"), ("4", "derivation")):
+            page.keyboard.press(press)  # the focus is still on the presentation-mode box
+            wait_for(page, f"document.querySelector('[data-calib=page-style]')?.dataset.stage === '{key}'",
+                     what=f"key {press}")
     finally:
         context.close()
 
