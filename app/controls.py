@@ -73,6 +73,9 @@ class Controls:
     setting_store: object = None  # writes it to the address and local storage
 
 
+RESIDUAL_LABEL = "residual gain (20 = auto)"
+
+
 def size_label(width_px: int, height_px: int) -> str:
     return f"{int(width_px)} x {int(height_px)}"
 
@@ -157,8 +160,10 @@ def build_controls(gui, lab: LabActions, state: LabState, *, scenes: list[str], 
         c.inputs["image_axes"] = gui.add_dropdown("image axes", ["v-down", "v-up"], initial_value=state.image_axes,
                                                   hint="v-down: origin top-left; v-up: Figure 1.17's frame")
     with gui.add_folder("Display"):
-        c.inputs["residual_gain"] = _slider(gui, "residual magnification", "residual_gain", state,
-                                            "residual vectors in the image view, times this")
+        # The image's legend gives the gain drawn ("x 45 (auto)"): the control says its 20 is that auto gain.
+        c.inputs["residual_gain"] = _slider(gui, RESIDUAL_LABEL, "residual_gain", state,
+                                            "the image view's residual vectors: 20 draws them at the legend's "
+                                            "automatic gain, 40 twice as long")
         c.inputs["show_rays"] = gui.add_checkbox("rays to the points", bool(state.show_rays))
     with gui.add_folder("Share this setting", expand_by_default=False):
         gui.add_markdown("The page's address holds this setting (after **?**): copy it to hand out, and a "

@@ -592,10 +592,9 @@ def marked_button_css(handle, index: int, css: str) -> str:
 def button_keys_html(handle, keys: str) -> str:
     """An element that binds the keys ``keys`` (one character each) to the buttons of ``handle`` in order.
 
-    A key pressed outside a text box (a ticked checkbox may have the focus), without Ctrl, Alt or
-    Meta, clicks that button (the click
-    goes to the server as viser's own). Bound once per page (viser sets HTML with innerHTML: an
-    ``<img onerror>`` runs, a ``<script>`` would not).
+    A key pressed outside a text box (a ticked checkbox may have the focus), without Ctrl, Alt
+    or Meta, clicks that button (the click goes to the server as viser's own). Bound once per
+    page (viser sets HTML with innerHTML: an ``<img onerror>`` runs, a ``<script>`` would not).
     """
     import html
     import json

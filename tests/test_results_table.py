@@ -89,3 +89,17 @@ def test_the_influence_list_reads_the_results_diagnosis():
     assert re.findall(r'data-kind="(residual|influence)" data-point="(\d+)"', html) == [("residual", "4"),
                                                                                        ("influence", "4")]
     assert "Largest influence" not in influence_table.render_html(dataclasses.replace(r, diagnosis=None))
+
+
+def test_radials_principal_point_is_said_to_be_assumed_not_recovered():
+    from app.lab.compute import compute
+    from app.lab.state import LabState
+    from app.views.results_table import render_html
+
+    radial = render_html(compute(LabState.from_scene(method="radial", radial_center="image")))
+    for name in ("u0", "v0"):
+        assert f'data-param="{name}" data-kind="assumed"' in radial and "assumed: the image center" in radial
+        assert f'data-param="{name}" data-kind="rel"' not in radial
+    assert 'data-param="alpha" data-kind="rel"' in radial  # what radial does recover keeps its errors
+    plain = render_html(compute(LabState.from_scene(method="homogeneous")))
+    assert 'data-kind="assumed"' not in plain and 'data-param="u0" data-kind="rel"' in plain

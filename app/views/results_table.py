@@ -38,6 +38,10 @@ def update(handles: HtmlViewHandles, result: LabResult) -> None:
     show(handles, result.prerendered.get(NAME) or render_html(result))  # rendered in a compute worker, or here
 
 
+_ASSUMED = ("u0", "v0")
+_CENTER_WORDS = {"image": "image center", "linear": "homogeneous estimate's u0, v0", "given": "center given"}
+
+
 def _cell(name: str, kind: str, value: float | None, digits: int = _VALUE_DIGITS, scale: float | None = None) -> str:
     data = "" if value is None else f"{value:.10g}"
     if value is not None and scale and abs(value) < _ROUNDING * scale:
@@ -58,9 +62,16 @@ def render_html(result: LabResult) -> str:
     head = ["parameter"] + (["true", "recovered", "error", "rel. error"] if truth else ["estimate"]) + (
         ["± 1 σ"] if sig else [])
     lines = ["<tr>" + "".join(f"<th>{h}</th>" for h in head) + "</tr>"]
+    # radial does not recover the principal point: it takes the distortion center for it (eq. 17).
+    assumed = _ASSUMED if d is not None and d.method == "radial" else ()
     for row in result.rows:
         cells = [f"<td>{esc(row.label)}</td>"]
-        if truth:
+        if truth and row.name in assumed:
+            center = _CENTER_WORDS.get(result.state.radial_center, result.state.radial_center)
+            cells += [_cell(row.name, "true", row.true, scale=row.scale), _cell(row.name, "est", row.estimate),
+                      f'<td data-param="{row.name}" data-kind="assumed" colspan="2" style="text-align:left">'
+                      f"assumed: the {esc(center)}</td>"]
+        elif truth:
             cells += [_cell(row.name, "true", row.true, scale=row.scale), _cell(row.name, "est", row.estimate),
                       _cell(row.name, "abs", row.abs_error, _ERROR_DIGITS), _rel(row)]
         else:

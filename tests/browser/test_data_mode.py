@@ -24,7 +24,7 @@ ALPHA_JS = ("(() => { const c = Array.from(document.querySelectorAll('[data-cali
             "[data-name=\"alpha\"]')).pop(); return c ? Number(c.dataset.value) : NaN; })()")
 # Labels of synthetic-only sliders (their number boxes are disabled in data mode) and of one that stays.
 SYNTHETIC = ("alpha (px)", "noise sigma (px)", "kappa1", "rig depth (%)", "distance (mm)")
-STAYS = "residual magnification"
+STAYS = "residual gain (20 = auto)"
 
 
 def _semicolon_csv(tmp_path, alpha: float = 1100.0):
