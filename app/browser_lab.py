@@ -3,15 +3,17 @@
 Built in ``on_client_connect`` on ``client.gui`` / ``client.scene`` only, so that
 every student has their own camera; dropped in ``on_client_disconnect``.
 
-Layout, in shares of the window (:data:`app.views.style.LAYOUT_CSS`; good at
-1280 x 720, 1366 x 768 and 1920 x 1080): the controls docked right (a quarter
-of the width), after a collapsible "what you are looking at / try this" and the
-presentation-mode switch; on the left (44 %), the image view (two thirds of the
-height) over the derivation (with tabs for the results, the experiment and the
-homework); the 3D scene between them. Presentation mode (the switch, or
-``calib-lab serve --present``) swaps in :data:`app.views.style.PRESENT_CSS`
-(larger words, dots and derivation, a wider image column) and draws the 3D
-lines thicker.
+Layout: the controls docked right (a quarter of the width), after a collapsible
+"what you are looking at / try this", the presentation-mode switch and the stage's
+buttons (:mod:`app.views.stage`, keys 1-9 and 0). Every view (the image, the
+derivation, the lessons, results, experiment, homework, photo; the lecturer's class
+views) is a docked panel of one column on the left, and the stage shows one of them
+over the whole area left of the controls, or the image beside the derivation
+(presentation mode's stage), or the 3D view alone, or the desk: the image over the
+derivation beside the 3D view (the normal mode's). The stage and presentation mode
+are in the page's address (:mod:`app.url_state`). Presentation mode (the switch, or
+``calib-lab serve --present``) swaps in :data:`app.views.style.PRESENT_CSS` (words of
+at least 20 px) and draws the 3D lines and labels larger.
 """
 
 from __future__ import annotations

@@ -257,8 +257,9 @@ def step_html(player: LessonPlayer, result: LabResult | None) -> str:
               if eq else "")
     tab = player.tab()
     go_tab = ""
-    if tab and tab != "lessons":  # viser 1.1.1 cannot switch a browser's tab from the server: say which
-        go_tab = f'<p class="cl-note">Look at the <b>{esc(tab.capitalize())}</b> tab.</p>'
+    if tab and tab != "lessons":  # the lesson stays on stage: say which panel to put there
+        go_tab = (f'<p class="cl-note">Put the <b>{esc(tab.capitalize())}</b> on stage (its button above the '
+                  "controls), then come back to the Lesson.</p>")
     failure = ""
     if result is not None and result.error:
         kind = "cl-moment" if step.expect_error else "cl-error"
