@@ -9,8 +9,8 @@ True
 
 Every formula is shown whole: :data:`FIT_HTML`, once in a page, shrinks a display
 formula (and a matrix of numbers, ``table.cl-mat``) that is wider than its box to the
-box's width, whenever the page changes or the window is resized; CSS alone cannot size
-a box's type by its content.
+box's width, whenever the page changes, a panel or the window is resized or a font
+arrives; CSS alone cannot size a box's type by its content.
 """
 
 from __future__ import annotations
@@ -43,7 +43,10 @@ def to_mathml(latex: str, display: str = "block") -> str:
 # size, so the page lays out twice per change whatever the number of formulas). Run from an image
 # that fails to load: viser sets HTML with innerHTML, where a <script> would not run.
 _FIT_JS = ("if(!window.__calibLabFit){window.__calibLabFit=1;var busy=0;"
-           "var fit=function(){busy=0;var els=Array.from(document.querySelectorAll("
+           # a panel that changes width (a stage's change animates) fits its formulas again
+           "var ro=window.ResizeObserver?new ResizeObserver(function(){later()}):null;"
+           "var fit=function(){busy=0;if(ro)document.querySelectorAll('[data-dock-leaf]')"
+           ".forEach(function(l){ro.observe(l)});var els=Array.from(document.querySelectorAll("
            "'math[display=block], table.cl-mat')).filter(function(m){return m.offsetParent!==null});"
            "els.forEach(function(m){m.style.fontSize='';var s=m.parentElement;"
            "if(s.classList.contains('cl-step'))s.classList.remove('cl-beside')});"
@@ -64,6 +67,9 @@ _FIT_JS = ("if(!window.__calibLabFit){window.__calibLabFit=1;var busy=0;"
            "(a[3]*a[1]/a[2]*0.97).toFixed(2)+'px'}})};"
            "var later=function(){if(!busy){busy=1;requestAnimationFrame(fit)}};"
            "new MutationObserver(later).observe(document.body,{childList:true,subtree:true,"
-           "characterData:true});window.addEventListener('resize',later);later();}")
+           "characterData:true});window.addEventListener('resize',later);"
+           # the math font arrives after the first formulas: their widths change without a mutation
+           "if(document.fonts){document.fonts.addEventListener('loadingdone',later);"
+           "document.fonts.ready.then(later)}later();}")
 FIT_HTML = (f'<img alt="" src="data:," style="display:none" data-calib="fit-formulas" '
             f'onerror="{html.escape(_FIT_JS)}">')
