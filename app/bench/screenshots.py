@@ -7,7 +7,9 @@ Starts a lab server in-process on a free port, opens it in Debian's Chromium
 and writes ``lab-derivation.png`` and ``lab-image.png`` (at ``--width`` x
 ``--height``), then the classroom sizes: ``lab-1280.png`` (1280 x 720),
 ``lab-1920.png`` (1920 x 1080) and both in presentation mode
-(``lab-present-*.png``). The browser helpers here are shared with ``tests/browser``.
+(``lab-present-*.png``: presentation mode's stage, the image beside the derivation), and
+at 1280 x 720 in presentation mode the derivation alone and the 3D view alone on the stage
+(``stage-*.png``). The browser helpers here are shared with ``tests/browser``.
 
     python -m app.bench.screenshots --class-only [--students 30]
 
@@ -25,8 +27,8 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["CHROMIUM", "LAUNCH_ARGS", "SHOTS", "launch", "open_lab", "wait_for", "visible_rect", "set_presentation",
-           "shoot_sizes", "shoot_class", "text_box", "lead", "main"]
+__all__ = ["CHROMIUM", "LAUNCH_ARGS", "SHOTS", "launch", "open_lab", "wait_for", "visible_rect", "set_presentation", "show_panel",
+           "shoot_sizes", "STAGE_SHOTS", "shoot_class", "text_box", "lead", "main"]
 
 CHROMIUM = os.environ.get("CALIB_LAB_CHROMIUM", "/usr/bin/chromium")
 # What Chromium needs as root in a container without a GPU (see the viser notes).
@@ -109,12 +111,25 @@ def set_presentation(page, on: bool) -> None:
     box = page.get_by_label("presentation mode")
     if box.is_checked() != on:
         box.click()
-    wait_for(page, f"(getComputedStyle(document.documentElement).getPropertyValue('--cl-left').trim() === "
-                   f"'{'50vw' if on else '44vw'}')", what="presentation mode")
+    wait_for(page, f"document.querySelector('[data-calib=page-style]')?.dataset.present === '{str(on).lower()}'",
+             what="presentation mode")
+
+
+def show_panel(page, key: str) -> None:
+    """Put the panel ``key`` (app.views.stage: "results", "derivation", ...) on stage and wait for it."""
+    from app.views.stage import LABELS
+
+    page.get_by_role("button", name=LABELS[key], exact=True).first.click()
+    wait_for(page, f"document.querySelector('[data-calib=page-style]')?.dataset.stage === '{key}'",
+             what=f"the stage {key}")
+
+
+# The stage at a projector's size, presentation mode: (file name, stage).
+STAGE_SHOTS = (("stage-derivation-1280.png", "derivation"), ("stage-3d-1280.png", "3d"))
 
 
 def shoot_sizes(browser, url: str, out: Path) -> list[Path]:
-    """``lab-<size>.png`` for every entry of :data:`SHOTS`."""
+    """``lab-<size>.png`` for every entry of :data:`SHOTS` (each mode's own stage), then :data:`STAGE_SHOTS`."""
     files = []
     for suffix, width, height, present in SHOTS:
         page = open_lab(browser, url, width=width, height=height)
@@ -122,6 +137,11 @@ def shoot_sizes(browser, url: str, out: Path) -> list[Path]:
             set_presentation(page, present)
             time.sleep(3.0)  # let the 3D canvas draw its first frames (software WebGL)
             files.append(_shoot(page, out / f"lab-{suffix}.png"))
+            if present and width == 1280:
+                for name, key in STAGE_SHOTS:
+                    show_panel(page, key)
+                    time.sleep(3.0)
+                    files.append(_shoot(page, out / name))
         finally:
             page.close()
     return files
@@ -139,6 +159,8 @@ def lead(page, token: str, timeout_s: float = READY_TIMEOUT_S) -> None:
     text_box(page, "lecturer token").fill(token)
     page.wait_for_timeout(300)  # text boxes: the value arrives before the click
     page.get_by_role("button", name="Enter", exact=True).first.click()
+    page.get_by_role("button", name="Class", exact=True).wait_for(timeout=timeout_s * 1e3)
+    show_panel(page, "class")  # the lecturer's views are on the stage
     page.get_by_role("tab", name="Lead", exact=True).wait_for(timeout=timeout_s * 1e3)
 
 
@@ -158,7 +180,7 @@ def shoot_class(browser, out: Path, students: int = 30, sigma_px: float = 1.0) -
         page.get_by_role("tab", name="Lead", exact=True).first.click()
         wait_for(page, f"document.querySelector('[data-calib=\"class-counts\"][data-connected=\"{students}\"]')",
                  what=f"{students} students connected")
-        box = page.locator('xpath=//label[normalize-space(.)="noise sigma (px)"]').first
+        box = page.locator("[data-dock-region=right]").locator('xpath=.//label[normalize-space(.)="noise sigma (px)"]').first
         number = page.locator(f'[id="{box.get_attribute("for")}"] + div input')
         number.fill(f"{sigma_px:g}")
         number.press("Enter")
@@ -212,9 +234,11 @@ def main(argv: list[str] | None = None) -> int:
                 files += shoot_sizes(browser, server.url, out)
                 if not args.sizes_only:
                     page = open_lab(browser, server.url, width=args.width, height=args.height)
+                    show_panel(page, "image")
                     time.sleep(3.0)
                     files.append(_shoot(page, out / "lab-image.png", '[data-calib="image-view"]'))
                     # The derivation is long: a tall window shows more of it at once.
+                    show_panel(page, "derivation")
                     page.set_viewport_size({"width": args.width, "height": DERIVATION_SHOT_HEIGHT})
                     time.sleep(2.0)
                     files.append(_shoot(page, out / "lab-derivation.png", '[data-calib="derivation"]'))

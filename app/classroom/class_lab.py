@@ -281,7 +281,9 @@ class ClassLab(BrowserLab):
         s.detach.visible = s.attach.visible = s.take_back.visible = False
         s.follow.content = lead_html(True, from_another)
         if self.lecturer is None:
-            self.lecturer = lecturer_panel.build(s.panel, self.client.gui, self)
+            # The lecturer's views on the stage, full width (its button "Class"), not in the docked
+            # panel.
+            self.lecturer = lecturer_panel.build(self.stage_panel("class"), self.client.gui, self)
         self.classroom.changed()  # the panel's contents
         self.session.submit(lambda: self.classroom.lecturer_result(self, self.session.last_result))
 

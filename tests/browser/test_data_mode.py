@@ -24,7 +24,7 @@ ALPHA_JS = ("(() => { const c = Array.from(document.querySelectorAll('[data-cali
             "[data-name=\"alpha\"]')).pop(); return c ? Number(c.dataset.value) : NaN; })()")
 # Labels of synthetic-only sliders (their number boxes are disabled in data mode) and of one that stays.
 SYNTHETIC = ("alpha (px)", "noise sigma (px)", "kappa1", "rig depth (%)", "distance (mm)")
-STAYS = "residual magnification"
+STAYS = "residual gain (20 = auto)"
 
 
 def _semicolon_csv(tmp_path, alpha: float = 1100.0):
@@ -43,7 +43,7 @@ def _semicolon_csv(tmp_path, alpha: float = 1100.0):
 
 def _disabled_js(label: str) -> str:
     """Whether the slider labelled ``label`` is disabled: its track, and its number box out of reach."""
-    return (f"(() => {{ const l = Array.from(document.querySelectorAll('label')).find(e => e.textContent.trim() "
+    return (f"(() => {{ const l = Array.from(document.querySelectorAll('[data-dock-region=right] label')).find(e => e.textContent.trim() "
             f"=== {label!r}); if (!l) return null; const r = document.getElementById(l.htmlFor); if (!r) return null; "
             f"const box = r.nextElementSibling && r.nextElementSibling.querySelector('input'); "
             f"const unreachable = !box || box.disabled || getComputedStyle(box).pointerEvents === 'none'; "
