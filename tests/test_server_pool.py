@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import os
+import re
 import signal
 import threading
 import time
@@ -68,20 +69,31 @@ def test_a_killed_worker_is_replaced_and_the_pool_serves_from_two_again(pool, ca
     assert len(gone) == 1, [r.getMessage() for r in gone]
 
 
-def test_a_worker_that_keeps_dying_is_not_restarted_in_a_loop(pool, monkeypatch, caplog):
-    monkeypatch.setattr(pool_module, "RESTARTS_PER_MINUTE", 1)
+def pid_prerender(result) -> dict:
+    """What a worker adds to each result: its process id (which process served a call)."""
+    return {"pid": str(os.getpid())}
+
+
+def test_seven_kills_in_a_minute_end_with_workers_serving_again(caplog):
+    """Beyond RESTARTS_PER_MINUTE deaths a restart waits (1 s, then 2 s) but comes: the pool heals."""
+    pool = ComputePool(workers=2, prerender=pid_prerender)
     state = LabState.from_scene()
-    with caplog.at_level(logging.WARNING, logger="app.lab.pool"):
-        for _ in range(2):
-            pids = pool.pids
-            for pid in pids:
+    try:
+        with caplog.at_level(logging.WARNING, logger="app.lab.pool"):
+            for k in range(7):
+                _until(lambda: pool.pids, "a worker to kill")
+                pid = pool.pids[0]
                 _kill(pid)
-            for _ in range(4):
-                assert pool.compute(state).error is None  # never wrong: computed here when no worker is left
-            _until(lambda: pool._alive == len(pool.pids), "the restart budget to settle")
-    assert pool.restarted == 1
-    assert pool._alive <= 1
-    assert pool.compute(state).error is None
+                while pid in pool.pids:  # a call finds it dead (and computes here, never wrong)
+                    assert pool.compute(state.replace(alpha=900.0 + k)).error is None
+        _until(lambda: pool.restarted == 7 and len(pool.pids) == 2, "both workers to be back", timeout_s=30.0)
+        served = {pool.compute(state.replace(alpha=1000.0 + k)).prerendered.get("pid") for k in range(8)}
+        assert served == {str(pid) for pid in pool.pids}  # both new workers serve; none in this process
+        waits = [re.search(r"starting another (now|in \d+ s)", r.getMessage()).group(1) for r in caplog.records
+                 if "is gone" in r.getMessage()]
+        assert waits == ["now"] * pool_module.RESTARTS_PER_MINUTE + ["in 1 s", "in 2 s"]
+    finally:
+        pool.close()
 
 
 def slow_prerender(result) -> dict:

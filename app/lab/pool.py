@@ -40,10 +40,12 @@ from .result import LabResult
 from .session import FairSlots
 from .state import LabState
 
-__all__ = ["ComputePool", "RESTARTS_PER_MINUTE", "PIPELINE_DEPTH", "WORKER_NICENESS"]
+__all__ = ["ComputePool", "RESTARTS_PER_MINUTE", "MAX_BACKOFF_S", "PIPELINE_DEPTH", "WORKER_NICENESS", "backoff_s"]
 
-# A worker dies of a kill or of memory; more than a few a minute means something kills them on purpose.
+# A worker dies of a kill or of memory; more than a few a minute means something kills them on purpose:
+# beyond these, each restart waits twice as long as the one before (backoff_s), at most MAX_BACKOFF_S.
 RESTARTS_PER_MINUTE = 5
+MAX_BACKOFF_S = 30.0
 # Requests a worker has at once: the one it computes and the next, already in its pipe. With one, a
 # worker waited after each result for the server's threads (the GIL) to send it the next state: under
 # the 30-client soak the workers were busy 51 % of the time; the next request waiting in the pipe costs
@@ -86,6 +88,16 @@ def _resolve(ref: _Ref | None):
         raise KeyError(ref.key)
     _cache.move_to_end(ref.key)
     return _cache[ref.key]
+
+
+def backoff_s(recent: int) -> float:
+    """How long a restart waits after ``recent`` deaths within the last minute: 0, then 1, 2, 4 ... s, never forever.
+
+    >>> [backoff_s(n) for n in (0, 4, 5, 6, 7, 50)]
+    [0.0, 0.0, 1.0, 2.0, 4.0, 30.0]
+    """
+    excess = recent - RESTARTS_PER_MINUTE
+    return 0.0 if excess < 0 else min(MAX_BACKOFF_S, 2.0 ** min(excess, 16))
 
 
 def _schedule_in_the_background() -> None:
@@ -131,10 +143,12 @@ def _work(state: LabState, data: _Ref | None, rig: _Ref | None, prerender=None, 
     return dataclasses.replace(result, rig=None, prerendered=pages), result.rig is not None
 
 
-def _serve(conn) -> None:
+def _serve(conn, background: bool = True, large_buffers_returned: bool = True) -> None:
     """A worker process: compute what arrives on ``conn`` until it closes."""
-    return_large_buffers()  # its memory levels off as the server's does
-    _schedule_in_the_background()
+    if large_buffers_returned:
+        return_large_buffers()  # its memory levels off as the server's does
+    if background:
+        _schedule_in_the_background()
     while True:
         try:
             request = conn.recv()
@@ -230,15 +244,20 @@ class ComputePool:
     A worker that dies (killed, out of memory) is replaced: the call that
     found it dead computes in the calling process, a new worker is started
     in the background, and the other workers serve meanwhile; the log says so
-    once per death. At most :data:`RESTARTS_PER_MINUTE` replacements a minute:
-    a worker that keeps dying is not restarted in a loop, and with no worker
-    left every call computes in the calling process (slower, never wrong).
+    once per death. Beyond :data:`RESTARTS_PER_MINUTE` deaths a minute each
+    restart waits longer (:func:`backoff_s`, at most :data:`MAX_BACKOFF_S`):
+    a worker that keeps dying is not restarted in a loop, yet the pool always
+    heals; with no worker left meanwhile every call computes in the calling
+    process (slower, never wrong).
     """
 
-    def __init__(self, workers: int = 2, *, prerender=None):
+    def __init__(self, workers: int = 2, *, prerender=None, depth: int = PIPELINE_DEPTH, background: bool = True,
+                 large_buffers_returned: bool = True):
         self.workers = int(workers)
         self._prerender = prerender
-        self.slots = FairSlots(self.workers * PIPELINE_DEPTH)  # LabSession's compute_slots: one lab per seat
+        self.depth = int(depth)
+        self._worker_args = (bool(background), bool(large_buffers_returned))
+        self.slots = FairSlots(self.workers * self.depth)  # LabSession's compute_slots: one lab per seat
         self._ctx = multiprocessing.get_context("spawn")  # not fork: the server's threads (viser's loop) are running
         self._free: queue.SimpleQueue = queue.SimpleQueue()  # free seats: a channel once per seat
         self._proc_of: dict[_Channel, multiprocessing.process.BaseProcess] = {}  # a worker's channel -> its process
@@ -246,6 +265,7 @@ class ComputePool:
         self._lock = threading.Lock()
         self._counter = itertools.count(1)
         self._broken = False
+        self._closing = threading.Event()  # close(): no restart waits or starts any more
         self._alive = 0  # workers serving or starting
         self._restarts: collections.deque[float] = collections.deque()
         self.restarted = 0
@@ -256,7 +276,7 @@ class ComputePool:
     def _start_worker(self) -> _Channel:
         """A new worker process; returns the channel to it."""
         here, there = self._ctx.Pipe()
-        proc = self._ctx.Process(target=_serve, args=(there,), name="calib-lab-compute", daemon=True)
+        proc = self._ctx.Process(target=_serve, args=(there, *self._worker_args), name="calib-lab-compute", daemon=True)
         proc.start()
         there.close()
         channel = _Channel(here)
@@ -266,7 +286,7 @@ class ComputePool:
 
     def _seat(self, *channels: _Channel) -> None:
         """Each channel's PIPELINE_DEPTH seats made free, a seat of each in turn (the first calls spread over them)."""
-        for _ in range(PIPELINE_DEPTH):
+        for _ in range(self.depth):
             for channel in channels:
                 self._free.put(channel)
 
@@ -276,7 +296,7 @@ class ComputePool:
             return [p.pid for p in self._proc_of.values()]
 
     def _replace(self, channel: _Channel, exc: BaseException) -> None:
-        """``channel``'s worker is dead: forget it and, within the restart budget, start another in the background.
+        """``channel``'s worker is dead: forget it and start another in the background, after :func:`backoff_s`.
 
         Each of its callers comes here; the first one does it.
         """
@@ -288,34 +308,35 @@ class ComputePool:
             now = time.monotonic()
             while self._restarts and now - self._restarts[0] > 60.0:
                 self._restarts.popleft()
-            allowed = not self._broken and len(self._restarts) < RESTARTS_PER_MINUTE
-            if allowed:
-                self._restarts.append(now)
-                self._alive += 1
+            delay = backoff_s(len(self._restarts))
+            self._restarts.append(now)
         channel.conn.close()
         pid = proc.pid
         proc.join(0.1)  # reaped: no zombie
-        if not allowed:
-            log.error("calib-lab: compute worker %s is gone (%r); not replaced (%d restarts in the last minute); "
-                      "%d worker(s) left%s", pid, exc, RESTARTS_PER_MINUTE, self._alive,
-                      "" if self._alive else ": computing in the server process")
-            return
-        log.warning("calib-lab: compute worker %s is gone (%r); starting another (the others serve meanwhile)",
-                    pid, exc)
+        log.warning("calib-lab: compute worker %s is gone (%r); starting another %s (%d serving meanwhile%s)",
+                    pid, exc, f"in {delay:.0f} s, {len(self._restarts)} gone in a minute" if delay else "now",
+                    self._alive, "" if self._alive else ": computing in the server process")
+        threading.Thread(target=self._restart, args=(delay,), name="calib-lab-compute-restart", daemon=True).start()
 
-        def start() -> None:
+    def _restart(self, delay: float) -> None:
+        """Start a worker after ``delay`` s; one that cannot start is tried again later, until the pool closes."""
+        attempt = 0
+        while not self._closing.wait(delay):
+            with self._lock:
+                self._alive += 1
             try:
                 new = self._start_worker()
-            except Exception:  # cannot start a process (out of memory, too many processes): one worker fewer
+            except Exception:  # cannot start a process (out of memory, too many processes): later
                 with self._lock:
                     self._alive -= 1
-                log.exception("calib-lab: could not start a compute worker")
-                return
+                attempt += 1
+                delay = backoff_s(RESTARTS_PER_MINUTE + attempt)
+                log.exception("calib-lab: could not start a compute worker; trying again in %.0f s", delay)
+                continue
             with self._lock:
                 self.restarted += 1
             self._seat(new)
-
-        threading.Thread(target=start, name="calib-lab-compute-restart", daemon=True).start()
+            return
 
     def _ref(self, obj) -> _Ref | None:
         if obj is None:
@@ -378,6 +399,7 @@ class ComputePool:
 
     def close(self, timeout: float = 5.0) -> None:
         self._broken = True  # late callers compute in-process
+        self._closing.set()
         with self._lock:
             procs = list(self._proc_of.values())
         for proc in procs:
