@@ -33,6 +33,11 @@ COVERAGE_EXPECTED = math.erf(1 / math.sqrt(2))
 # and the class's bars are drawn on one scale.
 _BINS_PER_SIGMA = 2
 _HALF_WIDTH_SIGMA = 4
+# Bounds (issue 28: one estimate alpha = 1e7 made 10 M bins, 1e9 a MemoryError): at most this many bars,
+# and an estimate beyond Tukey's far fences (3 IQR) or this many bins from the truth is counted apart.
+_MAX_BINS = 64
+_FAR_IQR = 3.0
+_FAR_BINS = 10_000
 
 
 @dataclass(frozen=True)
@@ -62,7 +67,9 @@ class ParamPool:
         Share of students with |x_i - truth| <= s_i (NaN without reports).
     edges : (B + 1,) ndarray
     counts : (B,) int ndarray
-        The histogram of ``values`` over ``edges`` (values outside fall in the end bins).
+        The histogram of ``values`` over ``edges`` (:func:`histogram_edges`).
+    below, above : int
+        The outlying estimates, outside ``edges``: counted here, in no bin.
     """
 
     name: str
@@ -75,6 +82,8 @@ class ParamPool:
     coverage: float
     edges: np.ndarray
     counts: np.ndarray
+    below: int = 0
+    above: int = 0
 
     @property
     def n(self) -> int:
@@ -85,18 +94,37 @@ class ParamPool:
         return int(np.sum(np.abs(self.values - self.truth) <= self.sigmas))
 
 
+def _core(values: np.ndarray) -> np.ndarray:
+    """The values inside Tukey's far fences (Q1 - 3 IQR, Q3 + 3 IQR); all of them below four values."""
+    if len(values) < 4:
+        return values
+    q1, q3 = np.percentile(values, [25, 75])
+    reach = _FAR_IQR * (q3 - q1)
+    return values[(values >= q1 - reach) & (values <= q3 + reach)]
+
+
 def histogram_edges(truth: float, predicted: float, values: np.ndarray) -> np.ndarray:
-    """Bin edges: width predicted / 2, about the truth, wide enough for +-4 predicted and every value."""
-    width = predicted / _BINS_PER_SIGMA if np.isfinite(predicted) and predicted > 0 else None
-    if width is None:  # no prediction: bins from the data alone
-        spread = float(np.ptp(values)) if len(values) > 1 else 0.0
-        width = spread / 10 if spread > 0 else max(abs(truth) * 1e-3, 1e-9)
+    """Bin edges about the truth, of width predicted / 2, over +-4 predicted and the class's estimates but outliers.
+
+    An estimate beyond Tukey's far fences of the class, or farther than
+    :data:`_FAR_BINS` bins from the truth, is outlying: it widens no bin and is
+    counted apart (:class:`ParamPool` ``below`` and ``above``). More than
+    :data:`_MAX_BINS` bins are merged into wider ones (a whole number of them).
+    """
+    width = predicted / _BINS_PER_SIGMA if np.isfinite(predicted) and predicted > 0 else math.nan
+    core = _core(values[np.isfinite(values)])
+    if not np.isfinite(width):  # no prediction: bins from the data alone
+        spread = float(np.ptp(core)) if len(core) > 1 else 0.0
+        width = spread / 10 if np.isfinite(spread) and spread > 0 else max(abs(truth) * 1e-3, 1e-9)
+    width = max(width, abs(truth) * 1e-12)  # edges that still increase in floating point
+    core = core[np.abs(core - truth) <= _FAR_BINS * width]
     half = _HALF_WIDTH_SIGMA * _BINS_PER_SIGMA * width
-    lo = min(truth - half, float(np.min(values))) if len(values) else truth - half
-    hi = max(truth + half, float(np.max(values))) if len(values) else truth + half
+    lo = min(truth - half, float(np.min(core))) if len(core) else truth - half
+    hi = max(truth + half, float(np.max(core))) if len(core) else truth + half
     k_lo, k_hi = math.floor((lo - truth) / width), math.ceil((hi - truth) / width)
-    k_hi = max(k_hi, k_lo + 1)
-    return truth + width * np.arange(k_lo, k_hi + 1, dtype=float)
+    merge = max(1, math.ceil((k_hi - k_lo) / _MAX_BINS))
+    k_lo, k_hi = math.floor(k_lo / merge), max(math.ceil(k_hi / merge), math.floor(k_lo / merge) + 1)
+    return truth + width * merge * np.arange(k_lo, k_hi + 1, dtype=float)
 
 
 def _pool_one(name: str, truth: float, reports: list[Report]) -> ParamPool:
@@ -106,13 +134,16 @@ def _pool_one(name: str, truth: float, reports: list[Report]) -> ParamPool:
     values = np.array([x for x, _ in pairs], dtype=float)
     sigmas = np.array([s for _, s in pairs], dtype=float)
     n = len(values)
-    mean = float(np.mean(values)) if n else math.nan
-    sd = float(np.std(values, ddof=1)) if n > 1 else math.nan
+    with np.errstate(over="ignore", invalid="ignore"):  # an estimate near 1e308: the mean and spread say inf
+        mean = float(np.mean(values)) if n else math.nan
+        sd = float(np.std(values, ddof=1)) if n > 1 else math.nan
     predicted = float(np.median(sigmas)) if n else math.nan
     coverage = float(np.mean(np.abs(values - truth) <= sigmas)) if n else math.nan
     edges = histogram_edges(truth, predicted, values)
-    counts = np.histogram(np.clip(values, edges[0], edges[-1]), bins=edges)[0] if n else np.zeros(len(edges) - 1, int)
-    return ParamPool(name, float(truth), values, sigmas, mean, sd, predicted, coverage, edges, counts)
+    inside = (values >= edges[0]) & (values <= edges[-1])
+    counts = np.histogram(values[inside], bins=edges)[0]
+    below, above = int(np.sum(values < edges[0])), int(np.sum(values > edges[-1]))
+    return ParamPool(name, float(truth), values, sigmas, mean, sd, predicted, coverage, edges, counts, below, above)
 
 
 def pool_reports(reports, truth: dict[str, float], names) -> dict[str, ParamPool]:

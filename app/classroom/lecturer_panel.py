@@ -130,7 +130,15 @@ def _pool_block(pool: ParamPool) -> str:
             f'data-covered="{pool.n_covered}" data-coverage="{pool.coverage:.6g}" data-mean="{pool.mean:.12g}">'
             f'<h4>{esc(p.symbol)}: mean {mean}{unit} (truth {fmt_num(_shown(pool.name, pool.truth), 7)}{unit}); '
             f'spread {sd} against {pred} predicted; within ±1σ of the truth: {pool.n_covered}/{pool.n} = {cov}</h4>'
-            f'{histogram_svg(pool)}</div>')
+            f'{_outside(pool)}{histogram_svg(pool)}</div>')
+
+
+def _outside(pool: ParamPool) -> str:
+    """The outlying estimates, drawn in no bar: how many, on which side."""
+    if not pool.below and not pool.above:
+        return ""
+    return (f'<p class="cl-note" data-calib="class-outside" data-below="{pool.below}" data-above="{pool.above}">'
+            f'Outside the plot: {pool.below} below, {pool.above} above (far from the rest of the class).</p>')
 
 
 # The pooled round in the docked panel (its upper half at 1280 x 720): headings and legend small
