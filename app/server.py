@@ -18,6 +18,7 @@ from .browser_lab import BrowserLab
 from .lab.allocator import return_large_buffers, trim_periodically
 from .lab.pool import ComputePool
 from .views.pages import prerender
+from .viser_private import use_cached_prop_casts, wake_from_the_loop_only
 
 __all__ = ["LabServer"]
 
@@ -88,6 +89,9 @@ class LabServer:
         self.present = bool(present)
         self.pool = ComputePool(compute_workers, prerender=prerender) if compute_workers > 0 else None
         self._lock = threading.Lock()
+        # Before the ViserServer: its message buffers are built with it (app.viser_private says why).
+        wake_from_the_loop_only()
+        use_cached_prop_casts()
         self.server = viser.ViserServer(host=host, port=port, label="Calib Lab", verbose=verbose)
         self.server.gui.configure_theme(show_share_button=False, control_width="large")
         if classroom is not None:  # the followers' shared 3D scene lives on this server's scene

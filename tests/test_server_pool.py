@@ -1,8 +1,8 @@
 """A self-healing compute pool: a killed worker is replaced, the survivor serves meanwhile, the log says so once.
 
 Real worker processes (:class:`app.lab.pool.ComputePool`), killed with SIGKILL
-as the out-of-memory killer or a student's script would; a worker holds its
-next request in its pipe while it computes, and each caller gets its own answer.
+as the out-of-memory killer or a student's script would; each caller gets its
+own answer.
 """
 
 from __future__ import annotations
@@ -58,11 +58,11 @@ def test_a_killed_worker_is_replaced_and_the_pool_serves_from_two_again(pool, ca
     now = pool.pids
     assert first[0] not in now and first[1] in now
     assert all(_alive(pid) for pid in now)
-    # Both workers serve: the pool's free seats (PIPELINE_DEPTH per worker) reach the two processes.
-    seats = [pool._free.get(timeout=WAIT_S) for _ in range(2 * pool_module.PIPELINE_DEPTH)]
-    for channel in seats:
-        pool._free.put(channel)
-    assert sorted(pool._proc_of[c].pid for c in seats) == sorted(now * pool_module.PIPELINE_DEPTH)
+    # Both workers serve: the pool's free pipes are the two processes'.
+    pipes = [pool._free.get(timeout=WAIT_S) for _ in range(2)]
+    for pipe in pipes:
+        pool._free.put(pipe)
+    assert sorted(pool._proc_of[p].pid for p in pipes) == sorted(now)
     for k in range(4):
         assert pool.compute(state.replace(alpha=1000.0 + k)).error is None
     gone = [r for r in caplog.records if "is gone" in r.getMessage()]
@@ -97,14 +97,9 @@ def test_seven_kills_in_a_minute_end_with_workers_serving_again(caplog):
 
 
 def slow_prerender(result) -> dict:
-    """A prerender that keeps the worker busy, so that the next request waits in its pipe."""
+    """A prerender that keeps the worker busy, so that the next caller waits for it."""
     time.sleep(0.3)
     return {}
-
-
-def _in_flight(pool: ComputePool) -> int:
-    (channel,) = pool._proc_of
-    return channel._sent - channel._read
 
 
 def _ask_together(pool: ComputePool, alphas) -> tuple[dict, list[threading.Thread]]:
@@ -120,28 +115,13 @@ def _ask_together(pool: ComputePool, alphas) -> tuple[dict, list[threading.Threa
     return out, threads
 
 
-def test_a_worker_takes_its_next_request_while_it_computes_and_answers_each_caller_its_own():
+def test_callers_of_a_worker_killed_mid_computation_get_their_results(caplog):
     pool = ComputePool(workers=1, prerender=slow_prerender)
     try:
-        alphas = [900.0 + k for k in range(6)]
-        out, threads = _ask_together(pool, alphas)
-        seen = 0
-        while any(t.is_alive() for t in threads):
-            seen = max(seen, _in_flight(pool))
-            time.sleep(0.01)
-        assert seen == pool_module.PIPELINE_DEPTH  # the next state waited in the pipe, never more
-        assert {a: r.state.alpha for a, r in out.items()} == {a: a for a in alphas}
-        assert all(r.error is None for r in out.values())
-    finally:
-        pool.close()
-
-
-def test_both_callers_of_a_worker_killed_mid_computation_get_their_results(caplog):
-    pool = ComputePool(workers=1, prerender=slow_prerender)
-    try:
+        assert pool.compute(LabState.from_scene()).error is None  # the worker is up
         with caplog.at_level(logging.WARNING, logger="app.lab.pool"):
             out, threads = _ask_together(pool, [950.0, 960.0])
-            _until(lambda: _in_flight(pool) == 2, "two requests in the worker's pipe")
+            _until(lambda: pool._free.empty(), "a caller to be in the worker")
             _kill(pool.pids[0])
             for t in threads:
                 t.join(WAIT_S)
@@ -158,11 +138,11 @@ def test_both_callers_of_a_worker_killed_mid_computation_get_their_results(caplo
 @pytest.mark.skipif(not hasattr(os, "SCHED_BATCH"), reason="SCHED_BATCH is Linux's: elsewhere the workers keep the default policy")
 def test_the_workers_give_way_to_this_process(pool):
     """Batch tasks, and nicer than the server by WORKER_NICENESS (pool._schedule_in_the_background)."""
-    # Calls at once: the first seats are one per worker, so each worker has served (and so has set its policy).
-    out, threads = _ask_together(pool, [900.0 + k for k in range(2 * pool_module.PIPELINE_DEPTH)])
+    # Calls at once: both workers serve (and so have set their policy first).
+    out, threads = _ask_together(pool, [900.0 + k for k in range(4)])
     for t in threads:
         t.join(WAIT_S)
-    assert len(out) == 2 * pool_module.PIPELINE_DEPTH and all(r.error is None for r in out.values())
+    assert len(out) == 4 and all(r.error is None for r in out.values())
     here = os.getpriority(os.PRIO_PROCESS, 0)
     for pid in pool.pids:
         assert os.sched_getscheduler(pid) == os.SCHED_BATCH

@@ -28,6 +28,9 @@ TIMEOUT_S = 30.0
 
 @pytest.fixture(scope="module")
 def server():
+    from app.viser_private import wake_from_the_loop_only
+
+    wake_from_the_loop_only()  # as LabServer does, before the server builds its message buffers
     srv = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     try:
         yield srv
@@ -289,7 +292,7 @@ def test_a_browser_s_socket_is_read_in_small_chunks_and_large_messages_still_arr
 
 
 def test_every_message_buffer_is_set_from_its_loop_only_and_threads_messages_still_arrive(server):
-    """wake_from_the_loop_only, installed at import: a set() from another thread leaves the event alone; viser's
+    """wake_from_the_loop_only, installed before the server: a set() from another thread leaves the event alone; viser's
     own wake-up delivers what four threads queue."""
     import asyncio
     import dataclasses

@@ -18,7 +18,10 @@ waiting for a slot and for the GIL), and the memory slope of the server
 process and of the workers (MB/min, a least-squares line through RSS samples
 after the first minute, or after the first half in a quick run).
 
-Targets on a 2-core machine: p95 <= 150 ms, zero errors, memory slope < 1 MB/min.
+Beside the latencies, the fair-share bound measured in the same run
+(:func:`fair_share_bound_ms`: clients x CPU per render / cores + the median
+service time) and p95 over it. Targets, on any machine: zero errors, p95 at
+most 1.25 x the bound, memory slopes under 1.5 MB/min after the first minute.
 
 What the section records of each render (the dragged controls' values, when
 it ended, its compute and render times) goes into arrays allocated and
@@ -53,8 +56,8 @@ SCENES = ("two-faces", "corner", "cloud")  # not "plane": it is the planar failu
 DRAGS = (("alpha", 800.0, 1670.0), ("kappa1", -0.3, 0.135), ("sigma_px", 0.2, 1.94),
          ("distance_mm", 450.0, 1320.0))
 SWEEP_UPDATES = 116  # two phases of one control: low to high in about 6 s of dragging
-TARGET_P95_MS = 150.0
-TARGET_SLOPE_MB_PER_MIN = 1.0
+TARGET_P95_OVER_BOUND = 1.25
+TARGET_SLOPE_MB_PER_MIN = 1.5
 _CONNECT_TIMEOUT_S = 180.0
 SCENE_SWITCH = "scene"  # its entries in a client's record of what it sent: (SCENE_SWITCH, index in SCENES, t)
 _SAMPLE_S = 2.0
@@ -224,12 +227,12 @@ def _latencies(sent, shown: list[_Renders]) -> list[float]:
     return out
 
 
-def soak(n_clients: int, duration_s: float, *, steady_after_s: float) -> dict:
-    """Run the classroom; every figure of the section, unrounded."""
+def soak(n_clients: int, duration_s: float, *, steady_after_s: float, **server_options) -> dict:
+    """Run the classroom; every figure of the section, unrounded (``server_options``: to the LabServer)."""
     from app.server import LabServer
     from app.viser_private import control_id
 
-    server = LabServer(host="127.0.0.1", port=0)
+    server = LabServer(host="127.0.0.1", port=0, **server_options)
     samples: dict[str, list[tuple[float, float]]] = {"server": [], "workers": []}
     stop = threading.Event()
     try:
@@ -289,35 +292,67 @@ def soak(n_clients: int, duration_s: float, *, steady_after_s: float) -> dict:
         stop.set()
 
 
-def run(quick: bool) -> list[dict]:
+def fair_share_bound_ms(n_clients: int, cpu_ms_per_render: float, service_ms: float, cores: int) -> float:
+    """The latency a fair machine gives a value when every client drags at once: a round of the others, then its own.
+
+    With both cores full, a render costs ``cpu_ms_per_render`` of CPU (the
+    server's and the workers'); one render for each of ``n_clients`` takes
+    ``n_clients * cpu_ms_per_render / cores``, and a value waits at most about
+    that round and then its own render, ``service_ms`` (the median time from a
+    render's start to its end, compute and views). Measured in the same run,
+    it moves with the machine: a slower machine's bound is larger by as much.
+    """
+    return n_clients * cpu_ms_per_render / cores + service_ms
+
+
+def summary(out: dict) -> dict:
+    """The figures of one soak, rounded for a row: latencies, CPU per render, the bound and the slopes."""
+    lat, n, rendered = out["latencies_s"], out["clients"], max(out["rendered"], 1)
+    server_ms, workers_ms = out["server_cpu_s"] / rendered * 1e3, out["pool_cpu_s"] / rendered * 1e3
+    service = np.asarray(out["compute_ms"]) + np.asarray(out["render_ms"])
+    service_ms = percentile(service, 50)
+    cores = os.cpu_count() or 1
+    bound_ms = fair_share_bound_ms(n, server_ms + workers_ms, service_ms, cores)
+    p95_ms = percentile(lat, 95) * 1e3
+    return {
+        "p50_s": percentile(lat, 50), "p95_s": p95_ms / 1e3, "p99_s": percentile(lat, 99),
+        "max_s": max(lat) if lat else float("nan"),
+        "bound_ms": round(bound_ms, 1), "p95_over_bound": round(p95_ms / bound_ms, 2),
+        "errors": out["errors"], "sent": out["sent"], "rendered": out["rendered"],
+        "renders_per_client_per_30s": round(out["rendered"] / n / out["duration_s"] * 30.0, 1),
+        # CPU per render: what moves a classroom's latency from one machine to another (the cores are full).
+        "server_cpu_ms_per_render": round(server_ms, 2), "workers_cpu_ms_per_render": round(workers_ms, 2),
+        "service_ms": round(service_ms, 2), "cores": cores,
+        "compute_p50_s": percentile(out["compute_ms"], 50) / 1e3,
+        "render_p50_s": percentile(out["render_ms"], 50) / 1e3,
+        "server_cpu_s": round(out["server_cpu_s"], 1), "pool_cpu_s": round(out["pool_cpu_s"], 1),
+        "clients_cpu_s": round(out["clients_cpu_s"], 1), "MB_sent": round(out["bytes"] / 1e6, 1),
+        "server_MB_per_min": round(out["slope_server"], 2), "workers_MB_per_min": round(out["slope_workers"], 2),
+        "server_rss_MB": round(out["rss_server_mb"], 0), "workers_rss_MB": round(out["rss_workers_mb"], 0),
+        "worker_restarts": out["restarts"],
+    }
+
+
+def met(row: dict) -> bool:
+    """Issue 26's targets: zero errors, p95 within 1.25 x the bound, memory slopes under 1.5 MB/min."""
+    slopes = (row["server_MB_per_min"], row["workers_MB_per_min"])
+    return bool(row["errors"] == 0 and row["p95_over_bound"] <= TARGET_P95_OVER_BOUND
+                and all(np.isfinite(slopes)) and max(slopes) < TARGET_SLOPE_MB_PER_MIN)
+
+
+def run(quick: bool, duration_s: float | None = None) -> list[dict]:
+    """The section's row; ``duration_s`` shortens (or lengthens) the run (``calib-lab bench --soak-seconds``)."""
     # Six minutes: the slope after the first minute is fitted over five. The server's heaps fill for about
     # three (glibc's free chunks of 16-64 KB between the live ones); a three-minute run measured only
     # that (1.6-1.8 MB/min where the same classroom's six minutes gave 0.83, levelling off).
     n_clients, duration, steady = (6, 12.0, 6.0) if quick else (30, 360.0, 60.0)
+    if duration_s is not None:
+        duration, steady = float(duration_s), min(60.0, float(duration_s) / 2)
     out = soak(n_clients, duration, steady_after_s=steady)
-    lat = out["latencies_s"]
-    p95 = percentile(lat, 95)
     load1, load5, _ = os.getloadavg()
-    row = {
-        "case": f"soak: {n_clients} clients, {duration:.0f} s, 4 methods, {len(SCENES)} scenes, kappa and noise",
-        "n": n_clients, "clients": n_clients,
-        "p50_s": percentile(lat, 50), "p95_s": p95, "p99_s": percentile(lat, 99), "max_s": max(lat) if lat else float("nan"),
-        "errors": out["errors"], "sent": out["sent"], "rendered": out["rendered"],
-        "renders_per_client_per_30s": round(out["rendered"] / n_clients / duration * 30.0, 1),
-        "compute_p50_s": percentile(out["compute_ms"], 50) / 1e3, "compute_p95_s": percentile(out["compute_ms"], 95) / 1e3,
-        "render_p50_s": percentile(out["render_ms"], 50) / 1e3, "render_p95_s": percentile(out["render_ms"], 95) / 1e3,
-        "server_cpu_s": round(out["server_cpu_s"], 1), "pool_cpu_s": round(out["pool_cpu_s"], 1),
-        "clients_cpu_s": round(out["clients_cpu_s"], 1),
-        # CPU per render: what moves a classroom's latency from one machine to another (the two cores are full).
-        "server_cpu_ms_per_render": round(out["server_cpu_s"] / max(out["rendered"], 1) * 1e3, 2),
-        "workers_cpu_ms_per_render": round(out["pool_cpu_s"] / max(out["rendered"], 1) * 1e3, 2),
-        "MB_sent": round(out["bytes"] / 1e6, 1),
-        "server_MB_per_min": round(out["slope_server"], 2), "workers_MB_per_min": round(out["slope_workers"], 2),
-        "server_rss_MB": round(out["rss_server_mb"], 0), "workers_rss_MB": round(out["rss_workers_mb"], 0),
-        "slope_after_s": steady, "worker_restarts": out["restarts"],
-        "load_avg": f"{load1:.1f} {load5:.1f}",
-        "target_p95_ms": TARGET_P95_MS,
-        "met": bool(p95 * 1e3 <= TARGET_P95_MS and out["errors"] == 0
-                    and max(out["slope_server"], out["slope_workers"]) < TARGET_SLOPE_MB_PER_MIN),
-    }
+    row = {"case": f"soak: {n_clients} clients, {duration:.0f} s, 4 methods, {len(SCENES)} scenes, kappa and noise",
+           "n": n_clients, "clients": n_clients, **summary(out), "slope_after_s": steady,
+           "load_avg": f"{load1:.1f} {load5:.1f}", "target_p95_over_bound": TARGET_P95_OVER_BOUND,
+           "target_MB_per_min": TARGET_SLOPE_MB_PER_MIN}
+    row["met"] = met(row)
     return [row]

@@ -21,6 +21,8 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     parser.add_argument("--only", metavar="NAME[,NAME]", help="run only these sections (default: all)")
     parser.add_argument("--quick", action="store_true", help="fewer sizes and repeats: a few seconds")
+    parser.add_argument("--soak-seconds", type=float, metavar="S",
+                        help="the soak's length (default 360; the memory slope is fitted after min(60, S/2) s)")
 
 
 def _sections(only: str | None) -> list[str]:
@@ -82,12 +84,16 @@ def run(args: argparse.Namespace) -> int:
     from app.bench import SECTIONS
 
     names = _sections(args.only)
+    soak_s = getattr(args, "soak_seconds", None)
+    if soak_s is not None and not 10.0 <= soak_s <= 3600.0:
+        raise CalibError(f"--soak-seconds must lie in 10..3600, got {soak_s:g}")
     rows = []
     # What the sections' servers print (viser's banner, "Server stopped") goes to stderr: stdout is the
     # table, or with --json exactly one JSON object.
     with contextlib.redirect_stdout(sys.stderr):
         for name in names:
-            rows.extend({"section": name, **row} for row in SECTIONS[name](bool(args.quick)))
+            options = {"duration_s": soak_s} if name == "soak" and soak_s is not None else {}
+            rows.extend({"section": name, **row} for row in SECTIONS[name](bool(args.quick), **options))
     if args.json:
         print(json.dumps({"results": rows, "sections": names, "quick": bool(args.quick),
                           "machine": {"python": platform.python_version(), "numpy": np.__version__,

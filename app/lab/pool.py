@@ -40,17 +40,12 @@ from .result import LabResult
 from .session import FairSlots
 from .state import LabState
 
-__all__ = ["ComputePool", "RESTARTS_PER_MINUTE", "MAX_BACKOFF_S", "PIPELINE_DEPTH", "WORKER_NICENESS", "backoff_s"]
+__all__ = ["ComputePool", "RESTARTS_PER_MINUTE", "MAX_BACKOFF_S", "WORKER_NICENESS", "backoff_s"]
 
 # A worker dies of a kill or of memory; more than a few a minute means something kills them on purpose:
 # beyond these, each restart waits twice as long as the one before (backoff_s), at most MAX_BACKOFF_S.
 RESTARTS_PER_MINUTE = 5
 MAX_BACKOFF_S = 30.0
-# Requests a worker has at once: the one it computes and the next, already in its pipe. With one, a
-# worker waited after each result for the server's threads (the GIL) to send it the next state: under
-# the 30-client soak the workers were busy 51 % of the time; the next request waiting in the pipe costs
-# that lab a state older by one computation (about 6 ms).
-PIPELINE_DEPTH = 2
 # How much a worker gives way to the server's threads when both want a core (see _schedule_in_the_background).
 WORKER_NICENESS = 6
 
@@ -170,65 +165,17 @@ class ComputeWorkerError(RuntimeError):
     """An unexpected exception inside a compute worker (a bug), with its message."""
 
 
-class _Channel:
-    """One worker's pipe, shared by the callers it serves in turn (:data:`PIPELINE_DEPTH` at once).
-
-    A worker answers in the order it was asked: each caller takes a ticket as
-    it sends and reads the answer with its ticket's number, in turn, so no
-    thread sits between the pipe and the caller. Once the worker is gone
-    (``dead``) every caller, waiting or to come, gets the same exception.
-    """
-
-    def __init__(self, conn):
-        self.conn = conn
-        self._send_lock = threading.Lock()
-        self._turn = threading.Condition()
-        self._sent = 0
-        self._read = 0
-        self.dead: BaseException | None = None
-
-    def ask(self, request):
-        """Send ``request`` and return the worker's answer to it (raises EOFError/OSError once the worker is gone)."""
-        with self._send_lock:
-            if self.dead is not None:
-                raise self.dead
-            try:
-                self.conn.send(request)
-            except (EOFError, OSError) as exc:
-                self._die(exc)
-                raise
-            ticket, self._sent = self._sent, self._sent + 1
-        with self._turn:
-            while self._read != ticket and self.dead is None:
-                self._turn.wait()
-            if self.dead is not None:
-                raise self.dead
-        try:
-            return self.conn.recv()  # only this ticket's caller reads now
-        except (EOFError, OSError) as exc:
-            self._die(exc)
-            raise
-        finally:
-            with self._turn:
-                self._read += 1
-                self._turn.notify_all()
-
-    def _die(self, exc: BaseException) -> None:
-        with self._turn:
-            if self.dead is None:
-                self.dead = exc
-            self._turn.notify_all()
-
-
 class ComputePool:
     """``compute(state, data, rig=rig)`` in ``workers`` processes; a drop-in for :func:`compute`.
 
-    Each worker is a process with a pipe; a call takes one of a worker's
-    :data:`PIPELINE_DEPTH` seats, sends the state and waits on the pipe
-    (this process's GIL is free meanwhile), so that a worker finds its next
-    request waiting when it finishes one. A plain pipe per worker instead of
-    ``concurrent.futures``: its manager and feeder threads cost about 0.8 ms
-    of this process per call under the 30-client benchmark.
+    Each worker is a process with a pipe; a call takes a free worker's pipe
+    (:attr:`slots` holds a lab to one call per worker), sends the state and
+    waits on the pipe (this process's GIL is free meanwhile). A plain pipe
+    per worker instead of ``concurrent.futures``: its manager and feeder
+    threads cost about 0.8 ms of this process per call under the 30-client
+    benchmark. (A second request waiting in each worker's pipe, tried to
+    keep the workers busy, cost 11 % more CPU per render and tripled the
+    soak's p95: ``calib-lab bench --only machinery``.)
 
     Parameters
     ----------
@@ -251,16 +198,15 @@ class ComputePool:
     process (slower, never wrong).
     """
 
-    def __init__(self, workers: int = 2, *, prerender=None, depth: int = PIPELINE_DEPTH, background: bool = True,
+    def __init__(self, workers: int = 2, *, prerender=None, background: bool = True,
                  large_buffers_returned: bool = True):
         self.workers = int(workers)
         self._prerender = prerender
-        self.depth = int(depth)
         self._worker_args = (bool(background), bool(large_buffers_returned))
-        self.slots = FairSlots(self.workers * self.depth)  # LabSession's compute_slots: one lab per seat
+        self.slots = FairSlots(self.workers)  # LabSession's compute_slots: one lab per worker
         self._ctx = multiprocessing.get_context("spawn")  # not fork: the server's threads (viser's loop) are running
-        self._free: queue.SimpleQueue = queue.SimpleQueue()  # free seats: a channel once per seat
-        self._proc_of: dict[_Channel, multiprocessing.process.BaseProcess] = {}  # a worker's channel -> its process
+        self._free: queue.SimpleQueue = queue.SimpleQueue()  # the pipes of the workers free now
+        self._proc_of: dict = {}  # a worker's pipe (this end) -> its process
         self._keys: dict[int, tuple[object, int]] = {}  # id(obj) -> (obj, key); obj kept so the id stays its own
         self._lock = threading.Lock()
         self._counter = itertools.count(1)
@@ -269,48 +215,37 @@ class ComputePool:
         self._alive = 0  # workers serving or starting
         self._restarts: collections.deque[float] = collections.deque()
         self.restarted = 0
-        channels = [self._start_worker() for _ in range(self.workers)]
-        self._alive = len(channels)
-        self._seat(*channels)
+        pipes = [self._start_worker() for _ in range(self.workers)]
+        self._alive = len(pipes)
+        for pipe in pipes:
+            self._free.put(pipe)
 
-    def _start_worker(self) -> _Channel:
-        """A new worker process; returns the channel to it."""
+    def _start_worker(self):
+        """A new worker process; returns this end of its pipe."""
         here, there = self._ctx.Pipe()
         proc = self._ctx.Process(target=_serve, args=(there, *self._worker_args), name="calib-lab-compute", daemon=True)
         proc.start()
         there.close()
-        channel = _Channel(here)
         with self._lock:
-            self._proc_of[channel] = proc
-        return channel
-
-    def _seat(self, *channels: _Channel) -> None:
-        """Each channel's PIPELINE_DEPTH seats made free, a seat of each in turn (the first calls spread over them)."""
-        for _ in range(self.depth):
-            for channel in channels:
-                self._free.put(channel)
+            self._proc_of[here] = proc
+        return here
 
     @property
     def pids(self) -> list[int]:
         with self._lock:
             return [p.pid for p in self._proc_of.values()]
 
-    def _replace(self, channel: _Channel, exc: BaseException) -> None:
-        """``channel``'s worker is dead: forget it and start another in the background, after :func:`backoff_s`.
-
-        Each of its callers comes here; the first one does it.
-        """
+    def _replace(self, pipe, exc: BaseException) -> None:
+        """``pipe``'s worker is dead: forget it and start another in the background, after :func:`backoff_s`."""
         with self._lock:
-            if channel not in self._proc_of:
-                return
-            proc = self._proc_of.pop(channel)
+            proc = self._proc_of.pop(pipe)
             self._alive -= 1
             now = time.monotonic()
             while self._restarts and now - self._restarts[0] > 60.0:
                 self._restarts.popleft()
             delay = backoff_s(len(self._restarts))
             self._restarts.append(now)
-        channel.conn.close()
+        pipe.close()
         pid = proc.pid
         proc.join(0.1)  # reaped: no zombie
         log.warning("calib-lab: compute worker %s is gone (%r); starting another %s (%d serving meanwhile%s)",
@@ -335,7 +270,7 @@ class ComputePool:
                 continue
             with self._lock:
                 self.restarted += 1
-            self._seat(new)
+            self._free.put(new)
             return
 
     def _ref(self, obj) -> _Ref | None:
@@ -356,12 +291,13 @@ class ComputePool:
             return compute(state, data, rig=rig, draft=draft)
         data_ref = self._ref(data if state.use_file else None)
         rig_ref = self._ref(rig)
-        channel = self._seat_taken()
-        if channel is None:  # every worker died or is starting: do not keep the lab waiting
+        pipe = self._free_pipe()
+        if pipe is None:  # every worker died or is starting: do not keep the lab waiting
             return compute(state, data, rig=rig, draft=draft)
         try:
             for _ in range(3):  # at most: the data missing, then the rig missing
-                out = channel.ask((state, data_ref, rig_ref, self._prerender, draft))
+                pipe.send((state, data_ref, rig_ref, self._prerender, draft))
+                out = pipe.recv()
                 if not isinstance(out, _Missing):
                     break
                 if data_ref is not None and out.key == data_ref.key:
@@ -372,12 +308,12 @@ class ComputePool:
                 raise ComputeWorkerError("a compute worker kept losing the objects it was sent")
         except (EOFError, OSError) as exc:  # the worker died, or the pool was closed
             if not self._broken:
-                self._replace(channel, exc)
+                self._replace(pipe, exc)
             return compute(state, data, rig=rig, draft=draft)
         except BaseException:  # a bug (or an object that does not pickle): the worker itself is fine
-            self._free.put(channel)
+            self._free.put(pipe)
             raise
-        self._free.put(channel)
+        self._free.put(pipe)
         if isinstance(out, _Failed):
             raise ComputeWorkerError(out.message)
         result, had_rig = out
@@ -386,16 +322,12 @@ class ComputePool:
             result = dataclasses.replace(result, rig=own.with_depth(state.rig_depth))  # as compute drew it
         return result
 
-    def _seat_taken(self) -> _Channel | None:
-        """A free seat of a live worker, waiting up to ``_WAIT_FOR_WORKER_S``; None if none comes."""
-        deadline = time.monotonic() + _WAIT_FOR_WORKER_S
-        while True:
-            try:
-                channel = self._free.get(timeout=max(0.0, deadline - time.monotonic()))
-            except queue.Empty:
-                return None
-            if channel.dead is None:
-                return channel  # a dead worker's seats are dropped as they come up
+    def _free_pipe(self):
+        """A free worker's pipe, waiting up to ``_WAIT_FOR_WORKER_S``; None if none comes."""
+        try:
+            return self._free.get(timeout=_WAIT_FOR_WORKER_S)
+        except queue.Empty:
+            return None
 
     def close(self, timeout: float = 5.0) -> None:
         self._broken = True  # late callers compute in-process
