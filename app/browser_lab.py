@@ -17,6 +17,7 @@ lines thicker.
 from __future__ import annotations
 
 import logging
+import threading
 
 import numpy as np
 
@@ -27,21 +28,28 @@ from scenes import Rig, list_scenes, load_scene
 
 from . import controls as ctl
 from .lab.cameras import random_camera
+from .lab.limits import RateLimit
 from .lab.result import LabResult
 from .lab.session import LabSession
 from .lab.state import LabState
 from .views import derivation_panel, experiment_tab, image_view, results_table, scene3d, status
 from .views import influence_table, instruments_view, lessons_tab, opencv_panel, photo_view
 from .views.style import COLORS, canvas_share, esc, page_css
-from .viser_private import UploadGuard, guard_gui_updates, read_in_small_chunks
+from .viser_private import UploadGuard, guard_gui_updates, limit_gui_updates, pace_messages, read_in_small_chunks
 
-__all__ = ["BrowserLab", "MAX_UPLOAD_BYTES", "MAX_FILE_POINTS"]
+__all__ = ["BrowserLab", "MAX_UPLOAD_BYTES", "MAX_FILE_POINTS", "VALUES_PER_S"]
 
 log = logging.getLogger(__name__)
 
 # Uploads are bounded: a points file of 20,000 lines is ~1 MB; more would only slow the lab.
 MAX_UPLOAD_BYTES = 2 * 1024 * 1024
 MAX_FILE_POINTS = 20_000
+# Control values a browser may send a second (a drag sends about 20 of one control), and at once; beyond
+# that the newest value of each control waits its turn and the others are dropped (viser_private).
+VALUES_PER_S, VALUES_AT_ONCE = 40.0, 40
+# Messages of any kind (values, the 3D view's camera, uploads' parts) the server reads from a browser a
+# second: several times what a browser sends; a script's flood waits in its own socket.
+MESSAGES_PER_S, MESSAGES_AT_ONCE = 200.0, 200
 # Checked as the parts arrive, before viser buffers them; one guard for all labs: the server's memory is one.
 _UPLOADS = UploadGuard(max_bytes=MAX_UPLOAD_BYTES)
 # Panel widths in CSS pixels for viser's own layout model: the page's CSS sizes the docked regions
@@ -154,6 +162,11 @@ class BrowserLab:
                                            n_points=len(self._rig(state).points_world_mm))
         _UPLOADS.install(client, on_refused=self._file_refused)
         guard_gui_updates(client, on_refused=self._refuse_value)  # a value viser cannot cast: one line, no traceback
+        self._said_limited = RateLimit(per_s=0.2, burst=1)  # the page says so at most every 5 s
+        limit_gui_updates(client, RateLimit(VALUES_PER_S, VALUES_AT_ONCE).allow, retry_s=1.0 / VALUES_PER_S,
+                          on_limited=self._values_limited)
+        pace_messages(client, RateLimit(MESSAGES_PER_S, MESSAGES_AT_ONCE).allow, retry_s=1.0 / MESSAGES_PER_S)
+        self._experiment_asked = threading.Lock()  # held while a run waits or runs: more clicks ask for nothing
         read_in_small_chunks(client)
         # The image and the status, top left.
         self.image_panel = gui.add_panel()
@@ -235,6 +248,11 @@ class BrowserLab:
     def _refuse_value(self, field: str, message: str) -> None:
         self.session.refuse(field, message)
 
+    def _values_limited(self) -> None:
+        if self._said_limited.allow():
+            self.session.refuse("values", f"this page sent more than {VALUES_PER_S:.0f} values a second; the "
+                                "newest of each control is used, the others are dropped")
+
     def _show_alert(self, message: str | None) -> None:
         self.alert.content = "" if message is None else f'<div class="cl"><p class="cl-error" data-calib="alert">{esc(message)}</p></div>'
 
@@ -298,7 +316,9 @@ class BrowserLab:
         self.session.submit(lambda: self._load(name, content))
 
     def run_experiment(self) -> None:
-        self.session.submit(self._experiment)
+        """Run the experiment in the lab's worker, unless a run is already waiting or running (one per lab)."""
+        if self._experiment_asked.acquire(blocking=False):  # atomic: clicks' callbacks run in viser's threads
+            self.session.submit(self._experiment)
 
     def close(self) -> None:
         _UPLOADS.release_client(self.client.client_id)
@@ -361,6 +381,12 @@ class BrowserLab:
         opencv_panel.show(self.opencv, words, result)
 
     def _experiment(self) -> None:
+        try:
+            self._run_experiment()
+        finally:
+            self._experiment_asked.release()
+
+    def _run_experiment(self) -> None:
         h = self.experiment
         state = self.session.state
         try:

@@ -25,6 +25,9 @@ viser's public API builds and updates a GUI; two things Calib Lab needs are not 
   while the loop may be adding or removing one;
 - reading each browser's socket in chunks of at most :data:`READ_CHUNK_BYTES`
   (:func:`read_in_small_chunks`) instead of asyncio's 256 KiB;
+- holding back a browser's control values beyond a rate (:func:`limit_gui_updates`):
+  viser passes every value on, however many a script sends; and reading a
+  browser's messages no faster than a rate (:func:`pace_messages`);
 - setting a control's value without running its callbacks
   (:func:`set_value_quietly`): a class's follower gets the lecturer's value
   in each of its controls on every lecturer update, and viser's setter would
@@ -52,7 +55,7 @@ log = logging.getLogger(__name__)
 __all__ = ["WEBSOCKET_SUBPROTOCOL", "stop_cross_client_sync", "control_id", "viewer_camera_message",
            "gui_update_message", "UploadGuard", "upload_start_message", "upload_part_message",
            "use_cached_prop_casts", "guard_gui_updates", "set_value_quietly", "read_in_small_chunks",
-           "READ_CHUNK_BYTES", "wake_from_the_loop_only"]
+           "READ_CHUNK_BYTES", "wake_from_the_loop_only", "limit_gui_updates", "pace_messages"]
 
 # The subprotocol viser's client asks for when it opens the websocket; the server
 # refuses a connection that names another viser version.
@@ -251,6 +254,7 @@ class _Transfer:
     declared_bytes: int
     received_bytes: int
     started: float
+    gui: object  # the browser's GuiApi, whose buffer holds the parts
 
 
 class UploadGuard:
@@ -269,9 +273,11 @@ class UploadGuard:
 
     - on the first message: the declared size at most ``max_bytes``, the part
       count at most ``max_parts`` (and no more parts than bytes), fewer than
-      ``per_client`` uploads of this browser and ``overall`` uploads of all
-      browsers in flight (an upload silent for ``stale_s`` seconds no longer
-      counts, and is dropped);
+      ``per_client`` uploads of this browser in flight (its own slots: the
+      other browsers' uploads never block it), and the bytes declared by all
+      uploads in flight at most ``overall_bytes`` (the server's memory);
+      an upload holds its slot at most ``max_held_s`` seconds from its first
+      message, whatever it sends meanwhile, and is then dropped;
     - on every part: the bytes so far at most the declared size; an upload
       over it is dropped at once (its parts released from viser's buffer);
     - every message of that browser at most ``max_message_bytes`` (websockets
@@ -280,11 +286,12 @@ class UploadGuard:
     A refused upload is told to ``on_refused(line)`` (the lab's page) and logged once per browser.
     """
 
-    def __init__(self, *, max_bytes: int, max_parts: int = 64, per_client: int = 1, overall: int = 4,
-                 max_message_bytes: int = 4 * 1024 * 1024, stale_s: float = 60.0):
+    def __init__(self, *, max_bytes: int, max_parts: int = 64, per_client: int = 1,
+                 overall_bytes: int = 64 * 1024 * 1024, max_message_bytes: int = 4 * 1024 * 1024,
+                 max_held_s: float = 20.0):
         self.max_bytes, self.max_parts = int(max_bytes), int(max_parts)
-        self.per_client, self.overall = int(per_client), int(overall)
-        self.max_message_bytes, self.stale_s = int(max_message_bytes), float(stale_s)
+        self.per_client, self.overall_bytes = int(per_client), int(overall_bytes)
+        self.max_message_bytes, self.max_held_s = int(max_message_bytes), float(max_held_s)
         self._lock = threading.Lock()
         self._active: dict[str, _Transfer] = {}
         self.refused = 0
@@ -306,15 +313,15 @@ class UploadGuard:
         mine = sum(t.client_id == client_id for t in self._active.values())
         if mine >= self.per_client:
             return "another upload from this page is still arriving; wait for it"
-        if len(self._active) >= self.overall:
-            return "the server is receiving other files right now; try again in a moment"
+        if sum(t.declared_bytes for t in self._active.values()) + size_bytes > self.overall_bytes:
+            return "the server is receiving many files right now; try again in a moment"
         return None
 
-    def _sweep(self, gui) -> None:  # holds self._lock
+    def _sweep(self) -> None:  # holds self._lock
+        """Drop every upload that has held its slot ``max_held_s``: its parts released from its browser's buffer."""
         now = time.monotonic()
-        for tid in [tid for tid, t in self._active.items() if now - t.started > self.stale_s]:
-            self._active.pop(tid)
-            gui._current_file_upload_states.pop(tid, None)
+        for tid in [tid for tid, t in self._active.items() if now - t.started > self.max_held_s]:
+            self._active.pop(tid).gui._current_file_upload_states.pop(tid, None)
 
     def release_client(self, client_id: int) -> None:
         """Forget a browser's uploads (it left)."""
@@ -348,11 +355,11 @@ class UploadGuard:
             if message.source_component_uuid not in gui._gui_input_handle_from_uuid:
                 return  # not one of this page's upload buttons: viser ignores it too
             with self._lock:
-                self._sweep(gui)
+                self._sweep()
                 reason = self._refusal(client_id, message.part_count, message.size_bytes)
                 if reason is None:
                     self._active[message.transfer_uuid] = _Transfer(client_id, message.size_bytes, 0,
-                                                                    time.monotonic())
+                                                                    time.monotonic(), gui)
             if reason is not None:
                 refuse(message.filename, reason)
                 return
@@ -367,12 +374,14 @@ class UploadGuard:
                     return  # an upload not started (or refused, or dropped): nothing is kept
                 transfer.received_bytes += len(message.content)
                 over = transfer.received_bytes > transfer.declared_bytes
-                if over:
+                late = time.monotonic() - transfer.started > self.max_held_s
+                if over or late:
                     self._active.pop(tid)
                     state = gui._current_file_upload_states.pop(tid, None)  # its parts, released now
-            if over:
+            if over or late:
                 name = state["filename"] if state else "a file"
-                refuse(name, f"it sent more than the {transfer.declared_bytes} bytes it declared")
+                refuse(name, f"it sent more than the {transfer.declared_bytes} bytes it declared" if over
+                       else f"it took more than {self.max_held_s:.0f} s")
                 return
             original_part(client_id, message)
             self._release_if_done(gui, tid)
@@ -441,6 +450,86 @@ def guard_gui_updates(client, on_refused: Callable[[str, str], None]) -> None:
 
     iface.unregister_handler(GuiUpdateMessage, original)
     iface.register_handler(GuiUpdateMessage, guarded)
+
+
+def limit_gui_updates(client, allow: Callable[[], bool], *, retry_s: float,
+                      on_limited: Callable[[], None]) -> None:
+    """Pass ``client``'s control values on while ``allow()``; beyond it, the newest of each control waits.
+
+    Why: one script can send thousands of values a second, and every one
+    would go through viser's handler and the lab's callback (issue 28: 19,135
+    values in 5 s gave the other browsers' drags a p95 of 1.3 s). The client's
+    ``GuiUpdateMessage`` handlers (``GuiApi._websock_interface``, viser's and
+    :func:`guard_gui_updates`' if installed first) are wrapped: a value
+    ``allow()`` refuses replaces the one of its control waiting (the others are
+    dropped), and the waiting values are passed on every ``retry_s`` as
+    ``allow()`` lets them, so a control always ends on the last value sent.
+    ``on_limited()`` is called once per stretch of values held back.
+    """
+    from viser._messages import GuiUpdateMessage
+
+    iface = client.gui._websock_interface
+    handlers = list(iface._incoming_handlers.get(GuiUpdateMessage, []))
+    waiting: dict = {}  # control id -> (client id, its newest message), oldest first
+
+    async def deliver(client_id, message) -> None:
+        for handler in handlers:
+            out = handler(client_id, message)
+            if asyncio.iscoroutine(out):
+                await out
+
+    def release() -> None:
+        while waiting and allow():
+            uuid = next(iter(waiting))
+            asyncio.ensure_future(deliver(*waiting.pop(uuid)))
+        if waiting:
+            asyncio.get_running_loop().call_later(retry_s, release)
+
+    async def limited(client_id, message) -> None:
+        if not waiting and allow():
+            await deliver(client_id, message)
+            return
+        if not waiting:  # a stretch begins: told once, released from the loop until it ends
+            asyncio.get_running_loop().call_later(retry_s, release)
+            try:
+                on_limited()
+            except Exception:  # the page may be gone: nothing more to tell
+                log.debug("could not say that values were held back", exc_info=True)
+        waiting.pop(message.uuid, None)
+        waiting[message.uuid] = (client_id, message)  # the newest, queued behind the other controls'
+
+    for handler in handlers:
+        iface.unregister_handler(GuiUpdateMessage, handler)
+    iface.register_handler(GuiUpdateMessage, limited)
+
+
+def pace_messages(client, allow: Callable[[], bool], *, retry_s: float) -> bool:
+    """Read ``client``'s next message only once ``allow()``; meanwhile the rest wait in its socket.
+
+    Why: :func:`limit_gui_updates` drops a flood's values, but only after the
+    server has read, decoded and dispatched each one (a few tens of
+    microseconds of the one GIL each: a script's 18,000 values a second are
+    most of a core). viser's ``_message_consumer`` (``viser/infra/_infra.py``)
+    awaits ``recv()`` of the browser's websockets connection
+    (``ViserServer._websock_server._live_connections[client_id]``) in a loop;
+    that connection's ``recv`` is wrapped to wait for ``allow()`` first. While
+    it waits, websockets stops reading the socket once its queue is full, and
+    the sender's own socket blocks: the flood costs the server nothing more.
+    Returns whether it is in use (no such connection: left as it is).
+    """
+    server = client._viser_server
+    connection = server._websock_server._live_connections.get(client.client_id)
+    original = getattr(connection, "recv", None)
+    if original is None:
+        return False
+
+    async def recv(*args, **kwargs):
+        while not allow():
+            await asyncio.sleep(retry_s)
+        return await original(*args, **kwargs)
+
+    connection.recv = recv
+    return True
 
 
 def read_in_small_chunks(client, chunk_bytes: int = READ_CHUNK_BYTES) -> bool:
@@ -518,8 +607,3 @@ def wake_from_the_loop_only() -> bool:
     cls.__init__ = __init__
     return True
 
-
-# Every lab assigns through viser's property setter: the cheaper cast is in use wherever this module is.
-use_cached_prop_casts()
-# Every lab's threads queue messages: the buffers are built safe for them wherever this module is.
-wake_from_the_loop_only()
