@@ -148,3 +148,14 @@ def test_the_workers_give_way_to_this_process(pool):
         assert os.sched_getscheduler(pid) == os.SCHED_BATCH
         assert os.getpriority(os.PRIO_PROCESS, pid) == min(19, here + pool_module.WORKER_NICENESS)
     assert os.sched_getscheduler(0) == os.SCHED_OTHER
+
+
+def test_serve_computes_in_its_own_process_for_this_machine_and_in_workers_for_a_class_or_network():
+    from app.cli.serve import _compute_workers
+    from app.server import COMPUTE_WORKERS
+
+    for host in ("127.0.0.1", "localhost", "::1", "127.0.0.2"):
+        assert _compute_workers(host, None) == 0
+        assert _compute_workers(host, object()) == COMPUTE_WORKERS  # a class on this machine
+    for host in ("0.0.0.0", "::", "192.0.2.1", "lab.example"):
+        assert _compute_workers(host, None) == COMPUTE_WORKERS

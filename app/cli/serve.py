@@ -46,7 +46,8 @@ def run(args: argparse.Namespace) -> int:
     lesson = _lesson(args, data)
     try:
         server = LabServer(host=args.host, port=args.port, scene=args.scene, data=data, classroom=classroom,
-                           present=getattr(args, "present", False), lesson=lesson)
+                           present=getattr(args, "present", False), lesson=lesson,
+                           compute_workers=_compute_workers(args.host, classroom))
     except OSError as exc:
         raise CalibError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}") from None
     print(f"Calib Lab is running: open {server.url} in a browser", flush=True)
@@ -61,6 +62,24 @@ def run(args: argparse.Namespace) -> int:
             time.sleep(3600)
     finally:
         server.stop()
+
+
+def _compute_workers(host: str, classroom) -> int:
+    """Worker processes for the labs: none for this machine's own browser, two for a class or a network.
+
+    One browser computes faster in the server's process: CPU per render 5.3
+    against 6.1 ms, p95 33 against 42 ms (``calib-lab bench --only machinery``,
+    one client); the workers pay off once many browsers drag at once.
+    """
+    import ipaddress
+
+    from app.server import COMPUTE_WORKERS
+
+    try:
+        local = host == "localhost" or ipaddress.ip_address(host).is_loopback
+    except ValueError:  # a name: perhaps a network's
+        local = False
+    return 0 if local and classroom is None else COMPUTE_WORKERS
 
 
 def _classroom(args):
