@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 
-from .harness import clients_in_child, latencies_of_increasing, percentile
+from .harness import clients_in_child, latencies_of_increasing, percentile, record_alpha_renders
 
 __all__ = ["run", "flood"]
 
@@ -92,15 +92,7 @@ def flood(n_benign: int = N_BENIGN, duration_s: float = 12.0, **server_options) 
     server = LabServer(host="127.0.0.1", port=0, **server_options)
     with clients_in_child(server, _clients_process, n_benign + 1, duration_s, timeout_s=_CONNECT_TIMEOUT_S) as (
             here, labs):
-        shown: list[list[tuple[float, float]]] = [[] for _ in labs]
-        for i, lab in enumerate(labs):
-            real = lab._render
-
-            def render(result, real=real, out=shown[i]):
-                real(result)
-                out.append((result.state.alpha, time.perf_counter()))
-
-            lab.session._render = render
+        shown = record_alpha_renders(labs)
         here.send([control_id(lab.controls.inputs["alpha"]) for lab in labs])
         cpu = _cpu_at(time.perf_counter() + 0.2, duration_s)
         if not here.poll(duration_s + _CONNECT_TIMEOUT_S):

@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-__all__ = ["clients_in_child", "pool_cpu_s", "percentile", "latencies_of_increasing"]
+__all__ = ["clients_in_child", "pool_cpu_s", "percentile", "latencies_of_increasing", "record_alpha_renders"]
 
 
 @contextlib.contextmanager
@@ -53,6 +53,20 @@ def clients_in_child(server, target, n_clients: int, duration_s: float, *, n_lab
         child.join(10.0)
         if child.is_alive():
             child.terminate()
+
+
+def record_alpha_renders(labs) -> list[list[tuple[float, float]]]:
+    """From now on, per lab: (alpha shown, time.perf_counter() at its end) of each render, appended as it ends."""
+    shown: list[list[tuple[float, float]]] = [[] for _ in labs]
+    for i, lab in enumerate(labs):
+        real = lab._render
+
+        def render(result, real=real, out=shown[i]):
+            real(result)
+            out.append((result.state.alpha, time.perf_counter()))
+
+        lab.session._render = render
+    return shown
 
 
 def pool_cpu_s(server) -> float:

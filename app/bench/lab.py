@@ -25,7 +25,7 @@ import numpy as np
 
 from scenes import Rig, load_scene
 
-from .harness import clients_in_child, latencies_of_increasing, percentile, pool_cpu_s
+from .harness import clients_in_child, latencies_of_increasing, percentile, pool_cpu_s, record_alpha_renders
 
 __all__ = ["run", "rig_with", "drag"]
 
@@ -98,16 +98,7 @@ def drag(n_clients: int, n_points: int, duration_s: float) -> dict:
     server = LabServer(host="127.0.0.1", port=0, rig=rig_with(n_points))
     with clients_in_child(server, _clients_process, n_clients, duration_s, timeout_s=_CONNECT_TIMEOUT_S) as (
             here, labs):
-        # Record when each render ends, and which alpha it showed.
-        shown: list[list[tuple[float, float]]] = [[] for _ in labs]
-        for i, lab in enumerate(labs):
-            real = lab._render
-
-            def render(result, real=real, out=shown[i]):
-                real(result)
-                out.append((result.state.alpha, time.perf_counter()))
-
-            lab.session._render = render
+        shown = record_alpha_renders(labs)
         cpu0, pool0 = time.process_time(), pool_cpu_s(server)
         here.send([control_id(lab.controls.inputs["alpha"]) for lab in labs])
         if not here.poll(duration_s + _CONNECT_TIMEOUT_S):
