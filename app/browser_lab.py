@@ -35,7 +35,7 @@ from .lab.state import LabState
 from .views import derivation_panel, experiment_tab, image_view, results_table, scene3d, status
 from .views import influence_table, instruments_view, lessons_tab, opencv_panel, photo_view
 from .views.style import COLORS, canvas_share, esc, page_css
-from .viser_private import UploadGuard, guard_gui_updates, limit_gui_updates, pace_messages, read_in_small_chunks
+from .viser_private import UploadGuard, guard_gui_updates, limit_gui_updates, pace_messages
 
 __all__ = ["BrowserLab", "MAX_UPLOAD_BYTES", "MAX_FILE_POINTS", "VALUES_PER_S"]
 
@@ -167,7 +167,6 @@ class BrowserLab:
                           on_limited=self._values_limited)
         pace_messages(client, RateLimit(MESSAGES_PER_S, MESSAGES_AT_ONCE).allow, retry_s=1.0 / MESSAGES_PER_S)
         self._experiment_asked = threading.Lock()  # held while a run waits or runs: more clicks ask for nothing
-        read_in_small_chunks(client)
         # The image and the status, top left.
         self.image_panel = gui.add_panel()
         with self.image_panel.add_tab("Image the camera sees"):

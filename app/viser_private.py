@@ -23,8 +23,6 @@ viser's public API builds and updates a GUI; two things Calib Lab needs are not 
   (:func:`wake_from_the_loop_only`): viser's ``push`` calls ``asyncio.Event.set``
   from whichever thread queues a message, which iterates the event's waiters
   while the loop may be adding or removing one;
-- reading each browser's socket in chunks of at most :data:`READ_CHUNK_BYTES`
-  (:func:`read_in_small_chunks`) instead of asyncio's 256 KiB;
 - holding back a browser's control values beyond a rate (:func:`limit_gui_updates`):
   viser passes every value on, however many a script sends; and reading a
   browser's messages no faster than a rate (:func:`pace_messages`);
@@ -54,14 +52,11 @@ log = logging.getLogger(__name__)
 
 __all__ = ["WEBSOCKET_SUBPROTOCOL", "stop_cross_client_sync", "control_id", "viewer_camera_message",
            "gui_update_message", "UploadGuard", "upload_start_message", "upload_part_message",
-           "use_cached_prop_casts", "guard_gui_updates", "set_value_quietly", "read_in_small_chunks",
-           "READ_CHUNK_BYTES", "wake_from_the_loop_only", "limit_gui_updates", "pace_messages"]
+           "use_cached_prop_casts", "guard_gui_updates", "set_value_quietly", "wake_from_the_loop_only", "limit_gui_updates", "pace_messages"]
 
 # The subprotocol viser's client asks for when it opens the websocket; the server
 # refuses a connection that names another viser version.
 WEBSOCKET_SUBPROTOCOL = f"viser-v{viser.__version__}"
-# A slider's message is about 150 bytes; an upload's parts arrive in as many reads as they need.
-READ_CHUNK_BYTES = 16 * 1024
 
 
 def stop_cross_client_sync(handle) -> None:
@@ -529,29 +524,6 @@ def pace_messages(client, allow: Callable[[], bool], *, retry_s: float) -> bool:
         return await original(*args, **kwargs)
 
     connection.recv = recv
-    return True
-
-
-def read_in_small_chunks(client, chunk_bytes: int = READ_CHUNK_BYTES) -> bool:
-    """Read ``client``'s socket ``chunk_bytes`` at a time; True where the transport takes the setting.
-
-    asyncio's selector transport reads up to its ``max_size`` (256 KiB) into a
-    new bytes object for every message that arrives, then shrinks it. With
-    the server's large buffers taken by ``mmap`` (:mod:`app.lab.allocator`)
-    each 150-byte value of a drag cost an ``mmap``, a page fault and an
-    ``mremap``: 600 values a second under the 30-client soak, 7 % of the time
-    the server holds its GIL (py-spy). Read in 16 KiB chunks, the server's CPU
-    per value sent fell from 0.116-0.134 ms to 0.083-0.089 ms (a simulated
-    browser's 3000 values 1.5 ms apart, handler switched off). The transport
-    is websockets' ``ServerConnection.transport``; ``max_size`` is asyncio's
-    ``_SelectorSocketTransport`` attribute, read on every read.
-    """
-    server = client._viser_server
-    connection = server._websock_server._live_connections.get(client.client_id)
-    transport = getattr(connection, "transport", None)
-    if transport is None or not hasattr(transport, "max_size"):  # another event loop's transport: left as it is
-        return False
-    transport.max_size = int(chunk_bytes)
     return True
 
 

@@ -135,21 +135,6 @@ def test_callers_of_a_worker_killed_mid_computation_get_their_results(caplog):
         pool.close()
 
 
-@pytest.mark.skipif(not hasattr(os, "SCHED_BATCH"), reason="SCHED_BATCH is Linux's: elsewhere the workers keep the default policy")
-def test_the_workers_give_way_to_this_process(pool):
-    """Batch tasks, and nicer than the server by WORKER_NICENESS (pool._schedule_in_the_background)."""
-    # Calls at once: both workers serve (and so have set their policy first).
-    out, threads = _ask_together(pool, [900.0 + k for k in range(4)])
-    for t in threads:
-        t.join(WAIT_S)
-    assert len(out) == 4 and all(r.error is None for r in out.values())
-    here = os.getpriority(os.PRIO_PROCESS, 0)
-    for pid in pool.pids:
-        assert os.sched_getscheduler(pid) == os.SCHED_BATCH
-        assert os.getpriority(os.PRIO_PROCESS, pid) == min(19, here + pool_module.WORKER_NICENESS)
-    assert os.sched_getscheduler(0) == os.SCHED_OTHER
-
-
 def test_serve_computes_in_its_own_process_for_this_machine_and_in_workers_for_a_class_or_network():
     from app.cli.serve import _compute_workers
     from app.server import COMPUTE_WORKERS

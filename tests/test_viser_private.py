@@ -267,28 +267,35 @@ def test_a_quiet_value_reaches_the_browser_without_the_callbacks(server):
         slider.remove()
 
 
-def test_a_browser_s_socket_is_read_in_small_chunks_and_large_messages_still_arrive(server):
-    """read_in_small_chunks sets asyncio's per-read size on the browser's transport; a 200 KB value arrives whole."""
-    import asyncio.selector_events
+def test_a_browser_s_messages_paced_and_its_values_limited_still_arrive_in_order(server):
+    """pace_messages wraps the connection's recv; limit_gui_updates wraps the client's GuiUpdateMessage handlers."""
+    import inspect
 
-    from app.viser_private import READ_CHUNK_BYTES, read_in_small_chunks
+    from viser._messages import GuiUpdateMessage
 
-    assert isinstance(getattr(asyncio.selector_events._SelectorSocketTransport, "max_size", None), int), \
-        "asyncio's _SelectorSocketTransport.max_size (its bytes per read) is gone"
-    got = []
+    from app.viser_private import limit_gui_updates, pace_messages
+
+    got, limited = [], []
 
     def build(client):
-        text = client.gui.add_text("long", "")
-        text.on_update(lambda event: got.append(text.value))
-        return client, text, read_in_small_chunks(client)
-
-    with _browser(server, build) as (browser, (client, text, took)):
+        iface = client.gui._websock_interface
+        assert iface._incoming_handlers.get(GuiUpdateMessage), \
+            "viser internal changed: a client's GuiApi._websock_interface._incoming_handlers[GuiUpdateMessage]"
         connection = server._websock_server._live_connections[client.client_id]
-        assert took and connection.transport.max_size == READ_CHUNK_BYTES
-        long_value = "x" * (12 * READ_CHUNK_BYTES + 5)
-        browser.send_gui_update(control_id(text), long_value)
-        _wait_until(lambda: got, "a value 12 read chunks long to reach its callback")
-        assert got == [long_value]
+        assert inspect.iscoroutinefunction(connection.recv), "websockets' ServerConnection.recv is not async"
+        text = client.gui.add_text("paced", "")
+        text.on_update(lambda event: got.append(text.value))
+        allow = iter([True] * 3 + [False] * 5 + [True] * 10_000).__next__
+        limit_gui_updates(client, allow, retry_s=0.01, on_limited=lambda: limited.append(1))
+        return client, text, pace_messages(client, lambda: True, retry_s=0.01)
+
+    with _browser(server, build) as (browser, (client, text, paced)):
+        assert paced
+        for k in range(6):
+            browser.send_gui_update(control_id(text), f"v{k}")
+        _wait_until(lambda: len(got) == 4, "three values and the newest held back to arrive")
+        time.sleep(0.2)
+        assert len(got) == 4 and text.value == "v5" and limited == [1]  # v3 and v4 dropped, told once
 
 
 def test_every_message_buffer_is_set_from_its_loop_only_and_threads_messages_still_arrive(server):

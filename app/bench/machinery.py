@@ -24,8 +24,7 @@ import numpy as np
 __all__ = ["run", "PIECES", "measure"]
 
 # The pieces still in the code, and how a run switches each off in its own process.
-PIECES = ("scheduling", "allocator", "read size", "allocator and read size", "prop casts",
-          "loop-only wake", "cross-client sync", "prerendering")
+PIECES = ("allocator", "prop casts", "loop-only wake", "cross-client sync", "prerendering")
 _SECONDS, _QUICK_SECONDS = 40.0, 8.0
 _CLIENTS, _QUICK_CLIENTS = 30, 4
 
@@ -35,19 +34,10 @@ def _switch_off(piece: str) -> dict:
     from app import server
     from app.lab import pool
 
-    if piece == "scheduling":
-        server.ComputePool = functools.partial(pool.ComputePool, background=False)
-    elif piece == "allocator":
+    if piece == "allocator":
         server.ComputePool = functools.partial(pool.ComputePool, large_buffers_returned=False)
         server.return_large_buffers = lambda: False
         server.trim_periodically = lambda stop: None
-    elif piece == "read size":
-        from app import browser_lab
-
-        browser_lab.read_in_small_chunks = lambda client: False
-    elif piece == "allocator and read size":
-        _switch_off("allocator")
-        _switch_off("read size")
     elif piece == "prop casts":
         server.use_cached_prop_casts = lambda: False
     elif piece == "cross-client sync":

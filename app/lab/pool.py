@@ -40,14 +40,12 @@ from .result import LabResult
 from .session import FairSlots
 from .state import LabState
 
-__all__ = ["ComputePool", "RESTARTS_PER_MINUTE", "MAX_BACKOFF_S", "WORKER_NICENESS", "backoff_s"]
+__all__ = ["ComputePool", "RESTARTS_PER_MINUTE", "MAX_BACKOFF_S", "backoff_s"]
 
 # A worker dies of a kill or of memory; more than a few a minute means something kills them on purpose:
 # beyond these, each restart waits twice as long as the one before (backoff_s), at most MAX_BACKOFF_S.
 RESTARTS_PER_MINUTE = 5
 MAX_BACKOFF_S = 30.0
-# How much a worker gives way to the server's threads when both want a core (see _schedule_in_the_background).
-WORKER_NICENESS = 6
 
 log = logging.getLogger(__name__)
 
@@ -95,33 +93,6 @@ def backoff_s(recent: int) -> float:
     return 0.0 if excess < 0 else min(MAX_BACKOFF_S, 2.0 ** min(excess, 16))
 
 
-def _schedule_in_the_background() -> None:
-    """Give way to the server's threads: ``SCHED_BATCH`` (Linux) and a niceness of :data:`WORKER_NICENESS`.
-
-    Why: the server's threads wait on sockets and the GIL and are on every
-    update's path (the state sent, the result read, the views rendered, the
-    messages to the browsers); the workers only need the CPU the server
-    leaves, which is most of it (the server is one GIL: under a core). As
-    batch tasks, a worker woken by a request no longer preempts the server's
-    threads, and runs in longer slices (warmer caches); niceness makes the
-    server win when both want a core (and the lecturer's browser, on the
-    same laptop). Under the 30-client soak (p95, renders per client per 30 s):
-    181-201 ms and 206-214 before, 169-173 ms and 227-233 as batch, 150.6 ms
-    and 235 with niceness 6 too (155 ms with 3 and with 10).
-    Where a call is refused or missing (macOS has no SCHED_BATCH, Windows neither), the rest still applies.
-    """
-    if hasattr(os, "sched_setscheduler") and hasattr(os, "SCHED_BATCH"):
-        try:
-            os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
-        except OSError:  # refused (a sandbox): the default policy serves as before
-            pass
-    if hasattr(os, "nice"):
-        try:
-            os.nice(WORKER_NICENESS)
-        except OSError:
-            pass
-
-
 def _work(state: LabState, data: _Ref | None, rig: _Ref | None, prerender=None, draft: bool = False):
     """In a worker: compute (and prerender), and return the result without its rig (the caller has it)."""
     try:
@@ -138,12 +109,14 @@ def _work(state: LabState, data: _Ref | None, rig: _Ref | None, prerender=None, 
     return dataclasses.replace(result, rig=None, prerendered=pages), result.rig is not None
 
 
-def _serve(conn, background: bool = True, large_buffers_returned: bool = True) -> None:
-    """A worker process: compute what arrives on ``conn`` until it closes."""
+def _serve(conn, large_buffers_returned: bool = True) -> None:
+    """A worker process: compute what arrives on ``conn`` until it closes.
+
+    (Run as batch tasks with a niceness of 6, the workers bought nothing measurable: CPU per render
+    2 % and 21 % lower without, p95 17 % higher and 12 % lower in two runs of ``bench --only machinery``.)
+    """
     if large_buffers_returned:
         return_large_buffers()  # its memory levels off as the server's does
-    if background:
-        _schedule_in_the_background()
     while True:
         try:
             request = conn.recv()
@@ -198,11 +171,10 @@ class ComputePool:
     process (slower, never wrong).
     """
 
-    def __init__(self, workers: int = 2, *, prerender=None, background: bool = True,
-                 large_buffers_returned: bool = True):
+    def __init__(self, workers: int = 2, *, prerender=None, large_buffers_returned: bool = True):
         self.workers = int(workers)
         self._prerender = prerender
-        self._worker_args = (bool(background), bool(large_buffers_returned))
+        self._worker_args = (bool(large_buffers_returned),)
         self.slots = FairSlots(self.workers)  # LabSession's compute_slots: one lab per worker
         self._ctx = multiprocessing.get_context("spawn")  # not fork: the server's threads (viser's loop) are running
         self._free: queue.SimpleQueue = queue.SimpleQueue()  # the pipes of the workers free now
