@@ -69,10 +69,9 @@ def stop_cross_client_sync(handle) -> None:
     (``viser/_gui_api.py``, ``_create_gui_input``) is the hook that queues it;
     with it None the handle's value and its callbacks are updated as before.
 
-    What it bought: it was part of one change (with compute in worker
-    processes, the image-plane dots as a point cloud and async slider
-    callbacks) that brought ``calib-lab bench --only lab``'s 30-client p95 from
-    about 200 to about 150 ms; its own share was not measured apart.
+    What it buys, measured apart (``calib-lab bench --only machinery``, 30
+    clients, switched off in alternation with all-on runs): without it p95
+    rose 32 % and 25 % in two runs (CPU per render -2 % and +18 %).
 
     A viser without the hook leaves the control as it is (the lab still works,
     only that copy is queued again); the test names the change.
@@ -106,6 +105,9 @@ def use_cached_prop_casts() -> bool:
     hint and remembered; the cast itself is viser's: a dtype cast for a float
     array hint, viser's ``colors_to_uint8`` for a uint8 colour, the value as
     it is otherwise, and viser's own function for a tuple (its recursive case).
+
+    What it buys (``calib-lab bench --only machinery``, 30 clients): without
+    it CPU per render rose 4.9 % and 4.7 %, p95 42 % and 25 %, in two runs.
 
     Returns whether it is in use: a viser without that method keeps its own
     (the test names the change).
@@ -468,10 +470,13 @@ def limit_gui_updates(client, allow: Callable[[], bool], *, retry_s: float,
     waiting: dict = {}  # control id -> (client id, its newest message), oldest first
 
     async def deliver(client_id, message) -> None:
-        for handler in handlers:
-            out = handler(client_id, message)
-            if asyncio.iscoroutine(out):
-                await out
+        try:
+            for handler in handlers:
+                out = handler(client_id, message)
+                if asyncio.iscoroutine(out):
+                    await out
+        except RuntimeError:  # a value released as the server stops: viser's thread pool is shut
+            log.debug("a held-back value arrived as the server stopped", exc_info=True)
 
     def release() -> None:
         while waiting and allow():
@@ -537,6 +542,8 @@ class _LoopThreadEvent(asyncio.Event):
     thread may add or remove one in ``wait``, and under the 30-client soak on a
     slow machine a lab's render thread got "RuntimeError: deque mutated during
     iteration" (3 in about 210,000 renders). The second alone wakes the sender.
+    It is a fix, not a speed-up (switched off: CPU per render 2.7 % lower, p95
+    22 % higher, in one run of ``calib-lab bench --only machinery``).
     """
 
     _viser_loop: asyncio.AbstractEventLoop
