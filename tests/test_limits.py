@@ -1,4 +1,4 @@
-"""Limits that keep one browser from costing the others (issue 28, item 5), on a real server over websockets.
+"""Limits that keep one browser from costing the others (issue 28, item 5), on a real server.
 
 - one client's flood of control values: the benign clients' p95 during it within
   2x of theirs before it, in the same run (:mod:`app.bench.flood`);
@@ -27,7 +27,7 @@ from waiting import until as _until
 
 @pytest.fixture
 def labs(request):
-    """A server computing in-process (lighter on a shared machine) and ``request.param`` connected labs."""
+    """A server computing in-process (lighter on a shared machine), ``request.param`` labs."""
     server = LabServer(host="127.0.0.1", port=0, compute_workers=0)
     clients = []
     try:
@@ -52,7 +52,9 @@ def _points_file() -> bytes:
 def _hold_an_upload(client: HeadlessClient, lab) -> str:
     """Start an upload of 1 MB in 4 parts and send one: it holds its slot."""
     button, tid = control_id(lab.controls.upload), uuid.uuid4().hex
-    client._ws.send(upload_start_message(button, tid, "held.txt", part_count=4, size_bytes=1_000_000))
+    client._ws.send(
+        upload_start_message(button, tid, "held.txt", part_count=4, size_bytes=1_000_000)
+    )
     client._ws.send(upload_part_message(button, tid, 0, b"1" * 250_000))
     return tid
 
@@ -67,7 +69,7 @@ def _upload(client: HeadlessClient, lab, content: bytes, name: str = "mine.txt")
 
 @pytest.mark.parametrize("labs", [6], indirect=True)
 def test_held_upload_slots_do_not_block_another_client(labs):
-    """Five browsers each hold an upload (four took every slot of the server before); a sixth still uploads."""
+    """Five browsers hold an upload (four took every slot of the server before); a sixth uploads."""
     clients, labs = labs
     for client, lab in zip(clients[:5], labs[:5]):
         _hold_an_upload(client, lab)
@@ -77,7 +79,10 @@ def test_held_upload_slots_do_not_block_another_client(labs):
     assert len(labs[5].session.data.points_world_mm) == 40
     # A browser's own slot is its own: a second upload of a holder waits for its first.
     _upload(clients[0], labs[0], _points_file(), "second.txt")
-    _until(lambda: "another upload from this page" in labs[0].alert.content, "the holder's second upload refused")
+    _until(
+        lambda: "another upload from this page" in labs[0].alert.content,
+        "the holder's second upload refused",
+    )
     assert labs[0].session.data is None
 
 
@@ -87,9 +92,14 @@ def test_a_held_slot_is_dropped_after_its_time_bound(labs, monkeypatch):
     monkeypatch.setattr(browser_lab._UPLOADS, "max_held_s", 1.0)
     tid = _hold_an_upload(clients[0], labs[0])
     gui = labs[0].client.gui
-    _until(lambda: tid in gui._current_file_upload_states, "viser to buffer the held upload's first part")
+    _until(
+        lambda: tid in gui._current_file_upload_states,
+        "viser to buffer the held upload's first part",
+    )
     time.sleep(1.2)
-    clients[0]._ws.send(upload_part_message(control_id(labs[0].controls.upload), tid, 1, b"1" * 250_000))
+    clients[0]._ws.send(
+        upload_part_message(control_id(labs[0].controls.upload), tid, 1, b"1" * 250_000)
+    )
     _until(lambda: "took more than 1 s" in labs[0].alert.content, "the late part refused")
     assert tid not in gui._current_file_upload_states  # its parts released
     assert browser_lab._UPLOADS.in_flight() == 0
@@ -129,10 +139,12 @@ def test_values_beyond_the_rate_are_dropped_but_the_newest_wins_with_one_line(la
     clients, labs = labs
     lab, alpha = labs[0], control_id(labs[0].controls.inputs["alpha"])
     seen, lines = [], []
-    lab.session.update = (lambda real: lambda **changes: (seen.append(changes), real(**changes))[1])(
-        lab.session.update)
+    lab.session.update = (
+        lambda real: lambda **changes: (seen.append(changes), real(**changes))[1]
+    )(lab.session.update)
     lab.session._report_error = (lambda real: lambda line: (lines.append(line), real(line)))(
-        lab.session._report_error)
+        lab.session._report_error
+    )
     values = [900.0 + k / 10 for k in range(2_000)]
     for v in values:
         clients[0].send_gui_update(alpha, v)
@@ -142,11 +154,13 @@ def test_values_beyond_the_rate_are_dropped_but_the_newest_wins_with_one_line(la
     assert passed[-1] == values[-1] and passed == sorted(passed)  # in order, the newest last
     assert len(passed) < len(values) // 4  # the excess dropped
     said = [line for line in lines if line and "more than 40 values a second" in line]
-    assert 1 <= len(said) <= 10, lines  # the page's one alert line, said now and then, not once per value
+    assert 1 <= len(said) <= 10, (
+        lines
+    )  # the page's one alert line, said now and then, not once per value
 
 
 def test_one_client_flooding_values_keeps_the_others_p95_within_twice_their_own():
-    """Six clients drag alpha; a seventh floods alpha from the middle on: their p95 during over before <= 2."""
+    """Six clients drag alpha; a seventh floods halfway on: their p95 during / before <= 2."""
     from app.bench.flood import flood
 
     out = flood(6, 12.0)
@@ -154,6 +168,6 @@ def test_one_client_flooding_values_keeps_the_others_p95_within_twice_their_own(
     assert out["flooded"] > 2_000  # a flood: far above the 40 values a second a page may send
     assert out["errors"] == 0 and len(out["during_s"]) > 100
     assert during <= 2.0 * before, (before, during, out["flooded"])
-    # What makes it so, and holds however loaded the machine: the flood costs the server little of its CPU
+    # What makes it so, and holds however loaded the machine: the flood costs the server little CPU
     # (read as it came, each value decoded and passed on: 2.7-5.3 times the CPU of the half before).
     assert out["server_cpu_during_s"] <= 2.0 * out["server_cpu_before_s"], out

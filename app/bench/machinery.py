@@ -1,4 +1,4 @@
-"""Bench section ``machinery``: what each piece of the server's machinery buys, each switched off in turn.
+"""Bench section ``machinery``: what each piece of the server's machinery buys, switched off.
 
 Every run is the soak's classroom (:func:`app.bench.soak.soak`: 30 clients
 dragging, all methods and scenes) in a fresh process, so that a process-wide
@@ -68,10 +68,12 @@ def _one(piece: str, n_clients: int, seconds: float, conn) -> None:
 
 
 def measure(piece: str, n_clients: int, seconds: float) -> dict:
-    """One soak with ``piece`` off ("all on": nothing off) in a fresh process; its summary and the load."""
+    """A soak with ``piece`` off ("all on": none) in a fresh process; its summary and the load."""
     ctx = mp.get_context("spawn")
     here, there = ctx.Pipe()
-    proc = ctx.Process(target=_one, args=(piece, n_clients, seconds, there))  # not a daemon: it has a child
+    proc = ctx.Process(
+        target=_one, args=(piece, n_clients, seconds, there)
+    )  # not a daemon: it has a child
     proc.start()
     try:
         row = here.recv()
@@ -87,24 +89,38 @@ def _cpu(row: dict) -> float:
 
 def _compare(piece: str, off: dict, on: list[dict], n_clients: int) -> dict:
     cpu_on, p95_on = float(np.mean([_cpu(r) for r in on])), float(np.mean([r["p95_s"] for r in on]))
-    return {"case": f"{piece} off, {n_clients} clients", "n": n_clients,
-            "cpu_ms_per_render_on": round(cpu_on, 2), "cpu_ms_per_render_off": round(_cpu(off), 2),
-            "p95_on_s": p95_on, "p95_off_s": off["p95_s"],
-            "gain_cpu": round(_cpu(off) / cpu_on - 1.0, 3), "gain_p95": round(off["p95_s"] / p95_on - 1.0, 3),
-            "renders_on": int(np.mean([r["rendered"] for r in on])), "renders_off": off["rendered"],
-            "errors_off": off["errors"], "load_avg": off["load_avg"],
-            "load_avg_on": ", ".join(r["load_avg"] for r in on)}
+    return {
+        "case": f"{piece} off, {n_clients} clients",
+        "n": n_clients,
+        "cpu_ms_per_render_on": round(cpu_on, 2),
+        "cpu_ms_per_render_off": round(_cpu(off), 2),
+        "p95_on_s": p95_on,
+        "p95_off_s": off["p95_s"],
+        "gain_cpu": round(_cpu(off) / cpu_on - 1.0, 3),
+        "gain_p95": round(off["p95_s"] / p95_on - 1.0, 3),
+        "renders_on": int(np.mean([r["rendered"] for r in on])),
+        "renders_off": off["rendered"],
+        "errors_off": off["errors"],
+        "load_avg": off["load_avg"],
+        "load_avg_on": ", ".join(r["load_avg"] for r in on),
+    }
 
 
 def run(quick: bool, pieces=PIECES) -> list[dict]:
     n, seconds = (_QUICK_CLIENTS, _QUICK_SECONDS) if quick else (_CLIENTS, _SECONDS)
     rows = []
     on = [measure("all on", n, seconds)]
-    for k in range(0, len(pieces), 2):  # all on, two pieces off, all on, ...: each beside an all-on run
-        offs = {piece: measure(piece, n, seconds) for piece in pieces[k:k + 2]}
+    for k in range(
+        0, len(pieces), 2
+    ):  # all on, two pieces off, all on, ...: each beside an all-on run
+        offs = {piece: measure(piece, n, seconds) for piece in pieces[k : k + 2]}
         on.append(measure("all on", n, seconds))
         rows.extend(_compare(piece, off, on[-2:], n) for piece, off in offs.items())
     # One browser on this machine: the workers against computing in the server's process.
-    single = [measure("all on", 1, seconds), measure("workers", 1, seconds), measure("all on", 1, seconds)]
+    single = [
+        measure("all on", 1, seconds),
+        measure("workers", 1, seconds),
+        measure("all on", 1, seconds),
+    ]
     rows.append(_compare("workers", single[1], [single[0], single[2]], 1))
     return rows
