@@ -44,11 +44,11 @@ log = logging.getLogger(__name__)
 # Uploads are bounded: a points file of 20,000 lines is ~1 MB; more would only slow the lab.
 MAX_UPLOAD_BYTES = 2 * 1024 * 1024
 MAX_FILE_POINTS = 20_000
-# Control values a browser may send a second (a drag sends about 20 of one control), and at once; beyond
-# that the newest value of each control waits its turn and the others are dropped (viser_private).
+# Control values a browser may send a second (a drag sends about 20 of one control), and at once;
+# beyond that the newest value of each control waits its turn and the others are dropped.
 VALUES_PER_S, VALUES_AT_ONCE = 40.0, 40
-# Messages of any kind (values, the 3D view's camera, uploads' parts) the server reads from a browser a
-# second: several times what a browser sends; a script's flood waits in its own socket.
+# Messages of any kind (values, the 3D view's camera, uploads' parts) the server reads from a
+# browser a second: several times what a browser sends; a script's flood waits in its own socket.
 MESSAGES_PER_S, MESSAGES_AT_ONCE = 200.0, 200
 # Checked as the parts arrive, before viser buffers them; one guard for all labs: the server's memory is one.
 _UPLOADS = UploadGuard(max_bytes=MAX_UPLOAD_BYTES)
@@ -163,10 +163,11 @@ class BrowserLab:
         _UPLOADS.install(client, on_refused=self._file_refused)
         guard_gui_updates(client, on_refused=self._refuse_value)  # a value viser cannot cast: one line, no traceback
         self._said_limited = RateLimit(per_s=0.2, burst=1)  # the page says so at most every 5 s
-        limit_gui_updates(client, RateLimit(VALUES_PER_S, VALUES_AT_ONCE).allow, retry_s=1.0 / VALUES_PER_S,
-                          on_limited=self._values_limited)
-        pace_messages(client, RateLimit(MESSAGES_PER_S, MESSAGES_AT_ONCE).allow, retry_s=1.0 / MESSAGES_PER_S)
-        self._experiment_asked = threading.Lock()  # held while a run waits or runs: more clicks ask for nothing
+        limit_gui_updates(client, RateLimit(VALUES_PER_S, VALUES_AT_ONCE).allow,
+                          retry_s=1.0 / VALUES_PER_S, on_limited=self._values_limited)
+        pace_messages(client, RateLimit(MESSAGES_PER_S, MESSAGES_AT_ONCE).allow,
+                      retry_s=1.0 / MESSAGES_PER_S)
+        self._experiment_asked = threading.Lock()  # held while a run waits or runs
         # The image and the status, top left.
         self.image_panel = gui.add_panel()
         with self.image_panel.add_tab("Image the camera sees"):
@@ -249,8 +250,8 @@ class BrowserLab:
 
     def _values_limited(self) -> None:
         if self._said_limited.allow():
-            self.session.refuse("values", f"this page sent more than {VALUES_PER_S:.0f} values a second; the "
-                                "newest of each control is used, the others are dropped")
+            self.session.refuse("values", f"this page sent more than {VALUES_PER_S:.0f} values a "
+                                "second; the newest of each control is used, the others are dropped")
 
     def _show_alert(self, message: str | None) -> None:
         self.alert.content = "" if message is None else f'<div class="cl"><p class="cl-error" data-calib="alert">{esc(message)}</p></div>'
@@ -315,8 +316,8 @@ class BrowserLab:
         self.session.submit(lambda: self._load(name, content))
 
     def run_experiment(self) -> None:
-        """Run the experiment in the lab's worker, unless a run is already waiting or running (one per lab)."""
-        if self._experiment_asked.acquire(blocking=False):  # atomic: clicks' callbacks run in viser's threads
+        """Run the experiment in the lab's worker, unless a run already waits or runs (one per lab)."""
+        if self._experiment_asked.acquire(blocking=False):  # atomic: clicks run in viser's threads
             self.session.submit(self._experiment)
 
     def close(self) -> None:

@@ -89,7 +89,7 @@ class LabServer:
         self.present = bool(present)
         self.pool = ComputePool(compute_workers, prerender=prerender) if compute_workers > 0 else None
         self._lock = threading.Lock()
-        # Before the ViserServer: its message buffers are built with it (app.viser_private says why).
+        # Before the ViserServer: its message buffers are built with it (see app.viser_private).
         wake_from_the_loop_only()
         use_cached_prop_casts()
         self.server = viser.ViserServer(host=host, port=port, label="Calib Lab", verbose=verbose)

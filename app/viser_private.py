@@ -52,7 +52,8 @@ log = logging.getLogger(__name__)
 
 __all__ = ["WEBSOCKET_SUBPROTOCOL", "stop_cross_client_sync", "control_id", "viewer_camera_message",
            "gui_update_message", "UploadGuard", "upload_start_message", "upload_part_message",
-           "use_cached_prop_casts", "guard_gui_updates", "set_value_quietly", "wake_from_the_loop_only", "limit_gui_updates", "pace_messages"]
+           "use_cached_prop_casts", "guard_gui_updates", "set_value_quietly", "wake_from_the_loop_only",
+           "limit_gui_updates", "pace_messages"]
 
 # The subprotocol viser's client asks for when it opens the websocket; the server
 # refuses a connection that names another viser version.
@@ -315,7 +316,7 @@ class UploadGuard:
         return None
 
     def _sweep(self) -> None:  # holds self._lock
-        """Drop every upload that has held its slot ``max_held_s``: its parts released from its browser's buffer."""
+        """Drop every upload that has held its slot ``max_held_s``, its parts released from its buffer."""
         now = time.monotonic()
         for tid in [tid for tid, t in self._active.items() if now - t.started > self.max_held_s]:
             self._active.pop(tid).gui._current_file_upload_states.pop(tid, None)
@@ -377,8 +378,9 @@ class UploadGuard:
                     state = gui._current_file_upload_states.pop(tid, None)  # its parts, released now
             if over or late:
                 name = state["filename"] if state else "a file"
-                refuse(name, f"it sent more than the {transfer.declared_bytes} bytes it declared" if over
+                why = (f"it sent more than the {transfer.declared_bytes} bytes it declared" if over
                        else f"it took more than {self.max_held_s:.0f} s")
+                refuse(name, why)
                 return
             original_part(client_id, message)
             self._release_if_done(gui, tid)
@@ -451,7 +453,7 @@ def guard_gui_updates(client, on_refused: Callable[[str, str], None]) -> None:
 
 def limit_gui_updates(client, allow: Callable[[], bool], *, retry_s: float,
                       on_limited: Callable[[], None]) -> None:
-    """Pass ``client``'s control values on while ``allow()``; beyond it, the newest of each control waits.
+    """Pass ``client``'s control values on while ``allow()``; beyond, the newest of each control waits.
 
     Why: one script can send thousands of values a second, and every one
     would go through viser's handler and the lab's callback (issue 28: 19,135
@@ -496,7 +498,7 @@ def limit_gui_updates(client, allow: Callable[[], bool], *, retry_s: float,
             except Exception:  # the page may be gone: nothing more to tell
                 log.debug("could not say that values were held back", exc_info=True)
         waiting.pop(message.uuid, None)
-        waiting[message.uuid] = (client_id, message)  # the newest, queued behind the other controls'
+        waiting[message.uuid] = (client_id, message)  # the newest, behind the other controls'
 
     for handler in handlers:
         iface.unregister_handler(GuiUpdateMessage, handler)

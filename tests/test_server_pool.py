@@ -75,7 +75,7 @@ def pid_prerender(result) -> dict:
 
 
 def test_seven_kills_in_a_minute_end_with_workers_serving_again(caplog):
-    """Beyond RESTARTS_PER_MINUTE deaths a restart waits (1 s, then 2 s) but comes: the pool heals."""
+    """Beyond RESTARTS_PER_MINUTE deaths a restart waits (1 s, then 2 s) but comes: it heals."""
     pool = ComputePool(workers=2, prerender=pid_prerender)
     state = LabState.from_scene()
     try:
@@ -86,11 +86,13 @@ def test_seven_kills_in_a_minute_end_with_workers_serving_again(caplog):
                 _kill(pid)
                 while pid in pool.pids:  # a call finds it dead (and computes here, never wrong)
                     assert pool.compute(state.replace(alpha=900.0 + k)).error is None
-        _until(lambda: pool.restarted == 7 and len(pool.pids) == 2, "both workers to be back", timeout_s=30.0)
-        served = {pool.compute(state.replace(alpha=1000.0 + k)).prerendered.get("pid") for k in range(8)}
-        assert served == {str(pid) for pid in pool.pids}  # both new workers serve; none in this process
-        waits = [re.search(r"starting another (now|in \d+ s)", r.getMessage()).group(1) for r in caplog.records
-                 if "is gone" in r.getMessage()]
+        _until(lambda: pool.restarted == 7 and len(pool.pids) == 2, "both workers to be back",
+               timeout_s=30.0)
+        served = {pool.compute(state.replace(alpha=1000.0 + k)).prerendered.get("pid")
+                  for k in range(8)}
+        assert served == {str(pid) for pid in pool.pids}  # both new workers serve; none here
+        waits = [re.search(r"starting another (now|in \d+ s)", r.getMessage()).group(1)
+                 for r in caplog.records if "is gone" in r.getMessage()]
         assert waits == ["now"] * pool_module.RESTARTS_PER_MINUTE + ["in 1 s", "in 2 s"]
     finally:
         pool.close()

@@ -268,7 +268,7 @@ def test_a_quiet_value_reaches_the_browser_without_the_callbacks(server):
 
 
 def test_a_browser_s_messages_paced_and_its_values_limited_still_arrive_in_order(server):
-    """pace_messages wraps the connection's recv; limit_gui_updates wraps the client's GuiUpdateMessage handlers."""
+    """pace_messages wraps a connection's recv; limit_gui_updates a client's GuiUpdateMessage handlers."""
     import inspect
 
     from viser._messages import GuiUpdateMessage
@@ -280,9 +280,9 @@ def test_a_browser_s_messages_paced_and_its_values_limited_still_arrive_in_order
     def build(client):
         iface = client.gui._websock_interface
         assert iface._incoming_handlers.get(GuiUpdateMessage), \
-            "viser internal changed: a client's GuiApi._websock_interface._incoming_handlers[GuiUpdateMessage]"
+            "viser internal changed: GuiApi._websock_interface._incoming_handlers[GuiUpdateMessage]"
         connection = server._websock_server._live_connections[client.client_id]
-        assert inspect.iscoroutinefunction(connection.recv), "websockets' ServerConnection.recv is not async"
+        assert inspect.iscoroutinefunction(connection.recv), "websockets' recv is not async"
         text = client.gui.add_text("paced", "")
         text.on_update(lambda event: got.append(text.value))
         allow = iter([True] * 3 + [False] * 5 + [True] * 10_000).__next__
@@ -295,7 +295,7 @@ def test_a_browser_s_messages_paced_and_its_values_limited_still_arrive_in_order
             browser.send_gui_update(control_id(text), f"v{k}")
         _wait_until(lambda: len(got) == 4, "three values and the newest held back to arrive")
         time.sleep(0.2)
-        assert len(got) == 4 and text.value == "v5" and limited == [1]  # v3 and v4 dropped, told once
+        assert len(got) == 4 and text.value == "v5" and limited == [1]  # v3, v4 dropped; told once
 
 
 def test_every_message_buffer_is_set_from_its_loop_only_and_threads_messages_still_arrive(server):

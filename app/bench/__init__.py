@@ -51,9 +51,9 @@ SECTIONS: dict[str, Section] = {
     "class": _lazy("classroom"),  # the lecturer's drag to 1, 30, 100 followers' views; server CPU per update
     "lab": _lazy("lab"),  # slider change to all views sent: p50/p95, 491 and 10,000 points, 1 and 30 clients
     "photo": _lazy("photo"),  # render + detect of a 768 x 576 photo (target 50 ms), the lab's compute in photo mode
-    "soak": _lazy("soak"),  # 30 clients for 6 minutes, all methods, scenes, kappa, noise: p95 / bound, errors, slope
-    "machinery": _lazy("machinery"),  # the server's machinery switched off piece by piece: CPU per render, p95
-    "flood": _lazy("flood"),  # one client floods values: the others' p95 during it over before it (target <= 2)
+    "soak": _lazy("soak"),  # 30 clients, 6 minutes, all methods and scenes: p95 / bound, errors, slope
+    "machinery": _lazy("machinery"),  # the server's machinery switched off piece by piece
+    "flood": _lazy("flood"),  # one client floods values: the others' p95 during over before (<= 2)
     "browser": _lazy("browser"),  # 3D redraws per second while dragging, headless Chromium at 1280 x 720
 }
 

@@ -14,7 +14,8 @@ import time
 
 import numpy as np
 
-__all__ = ["clients_in_child", "pool_cpu_s", "percentile", "latencies_of_increasing", "record_alpha_renders"]
+__all__ = ["clients_in_child", "pool_cpu_s", "percentile", "latencies_of_increasing",
+           "record_alpha_renders"]
 
 
 @contextlib.contextmanager
@@ -56,7 +57,7 @@ def clients_in_child(server, target, n_clients: int, duration_s: float, *, n_lab
 
 
 def record_alpha_renders(labs) -> list[list[tuple[float, float]]]:
-    """From now on, per lab: (alpha shown, time.perf_counter() at its end) of each render, appended as it ends."""
+    """From now on, per lab: (alpha shown, time.perf_counter() at its end) of each render."""
     shown: list[list[tuple[float, float]]] = [[] for _ in labs]
     for i, lab in enumerate(labs):
         real = lab._render

@@ -25,7 +25,8 @@ import numpy as np
 
 from scenes import Rig, load_scene
 
-from .harness import clients_in_child, latencies_of_increasing, percentile, pool_cpu_s, record_alpha_renders
+from .harness import (clients_in_child, latencies_of_increasing, percentile, pool_cpu_s,
+                      record_alpha_renders)
 
 __all__ = ["run", "rig_with", "drag"]
 

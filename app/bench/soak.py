@@ -228,7 +228,7 @@ def _latencies(sent, shown: list[_Renders]) -> list[float]:
 
 
 def soak(n_clients: int, duration_s: float, *, steady_after_s: float, **server_options) -> dict:
-    """Run the classroom; every figure of the section, unrounded (``server_options``: to the LabServer)."""
+    """Run the classroom; every figure of the section, unrounded (``server_options``: LabServer's)."""
     from app.server import LabServer
     from app.viser_private import control_id
 
@@ -292,8 +292,9 @@ def soak(n_clients: int, duration_s: float, *, steady_after_s: float, **server_o
         stop.set()
 
 
-def fair_share_bound_ms(n_clients: int, cpu_ms_per_render: float, service_ms: float, cores: int) -> float:
-    """The latency a fair machine gives a value when every client drags at once: a round of the others, then its own.
+def fair_share_bound_ms(n_clients: int, cpu_ms_per_render: float, service_ms: float,
+                        cores: int) -> float:
+    """The latency a fair machine gives a value when every client drags at once.
 
     With both cores full, a render costs ``cpu_ms_per_render`` of CPU (the
     server's and the workers'); one render for each of ``n_clients`` takes
@@ -306,7 +307,7 @@ def fair_share_bound_ms(n_clients: int, cpu_ms_per_render: float, service_ms: fl
 
 
 def summary(out: dict) -> dict:
-    """The figures of one soak, rounded for a row: latencies, CPU per render, the bound and the slopes."""
+    """The figures of one soak, rounded for a row: latencies, CPU per render, bound, slopes."""
     lat, n, rendered = out["latencies_s"], out["clients"], max(out["rendered"], 1)
     server_ms, workers_ms = out["server_cpu_s"] / rendered * 1e3, out["pool_cpu_s"] / rendered * 1e3
     service = np.asarray(out["compute_ms"]) + np.asarray(out["render_ms"])
@@ -320,28 +321,31 @@ def summary(out: dict) -> dict:
         "bound_ms": round(bound_ms, 1), "p95_over_bound": round(p95_ms / bound_ms, 2),
         "errors": out["errors"], "sent": out["sent"], "rendered": out["rendered"],
         "renders_per_client_per_30s": round(out["rendered"] / n / out["duration_s"] * 30.0, 1),
-        # CPU per render: what moves a classroom's latency from one machine to another (the cores are full).
-        "server_cpu_ms_per_render": round(server_ms, 2), "workers_cpu_ms_per_render": round(workers_ms, 2),
+        # CPU per render: what moves a classroom's latency from one machine to another.
+        "server_cpu_ms_per_render": round(server_ms, 2),
+        "workers_cpu_ms_per_render": round(workers_ms, 2),
         "service_ms": round(service_ms, 2), "cores": cores,
         "compute_p50_s": percentile(out["compute_ms"], 50) / 1e3,
         "render_p50_s": percentile(out["render_ms"], 50) / 1e3,
         "server_cpu_s": round(out["server_cpu_s"], 1), "pool_cpu_s": round(out["pool_cpu_s"], 1),
         "clients_cpu_s": round(out["clients_cpu_s"], 1), "MB_sent": round(out["bytes"] / 1e6, 1),
-        "server_MB_per_min": round(out["slope_server"], 2), "workers_MB_per_min": round(out["slope_workers"], 2),
-        "server_rss_MB": round(out["rss_server_mb"], 0), "workers_rss_MB": round(out["rss_workers_mb"], 0),
+        "server_MB_per_min": round(out["slope_server"], 2),
+        "workers_MB_per_min": round(out["slope_workers"], 2),
+        "server_rss_MB": round(out["rss_server_mb"], 0),
+        "workers_rss_MB": round(out["rss_workers_mb"], 0),
         "worker_restarts": out["restarts"],
     }
 
 
 def met(row: dict) -> bool:
-    """Issue 26's targets: zero errors, p95 within 1.25 x the bound, memory slopes under 1.5 MB/min."""
+    """The targets: zero errors, p95 within 1.25 x the bound, memory slopes under 1.5 MB/min."""
     slopes = (row["server_MB_per_min"], row["workers_MB_per_min"])
     return bool(row["errors"] == 0 and row["p95_over_bound"] <= TARGET_P95_OVER_BOUND
                 and all(np.isfinite(slopes)) and max(slopes) < TARGET_SLOPE_MB_PER_MIN)
 
 
 def run(quick: bool, duration_s: float | None = None) -> list[dict]:
-    """The section's row; ``duration_s`` shortens (or lengthens) the run (``calib-lab bench --soak-seconds``)."""
+    """The section's row; ``duration_s`` sets the run's length (``bench --soak-seconds``)."""
     # Six minutes: the slope after the first minute is fitted over five. The server's heaps fill for about
     # three (glibc's free chunks of 16-64 KB between the live ones); a three-minute run measured only
     # that (1.6-1.8 MB/min where the same classroom's six minutes gave 0.83, levelling off).
@@ -350,7 +354,8 @@ def run(quick: bool, duration_s: float | None = None) -> list[dict]:
         duration, steady = float(duration_s), min(60.0, float(duration_s) / 2)
     out = soak(n_clients, duration, steady_after_s=steady)
     load1, load5, _ = os.getloadavg()
-    row = {"case": f"soak: {n_clients} clients, {duration:.0f} s, 4 methods, {len(SCENES)} scenes, kappa and noise",
+    case = f"soak: {n_clients} clients, {duration:.0f} s, 4 methods, {len(SCENES)} scenes, kappa, noise"
+    row = {"case": case,
            "n": n_clients, "clients": n_clients, **summary(out), "slope_after_s": steady,
            "load_avg": f"{load1:.1f} {load5:.1f}", "target_p95_over_bound": TARGET_P95_OVER_BOUND,
            "target_MB_per_min": TARGET_SLOPE_MB_PER_MIN}

@@ -33,8 +33,8 @@ COVERAGE_EXPECTED = math.erf(1 / math.sqrt(2))
 # and the class's bars are drawn on one scale.
 _BINS_PER_SIGMA = 2
 _HALF_WIDTH_SIGMA = 4
-# Bounds (issue 28: one estimate alpha = 1e7 made 10 M bins, 1e9 a MemoryError): at most this many bars,
-# and an estimate beyond Tukey's far fences (3 IQR) or this many bins from the truth is counted apart.
+# Bounds (one estimate alpha = 1e7 made 10 M bins, 1e9 a MemoryError): at most this many bars, and
+# an estimate beyond Tukey's far fences (3 IQR) or this many bins from the truth is counted apart.
 _MAX_BINS = 64
 _FAR_IQR = 3.0
 _FAR_BINS = 10_000
@@ -95,7 +95,7 @@ class ParamPool:
 
 
 def _core(values: np.ndarray) -> np.ndarray:
-    """The values inside Tukey's far fences (Q1 - 3 IQR, Q3 + 3 IQR); all of them below four values."""
+    """The values inside Tukey's far fences (Q1 - 3 IQR, Q3 + 3 IQR); all below four values."""
     if len(values) < 4:
         return values
     q1, q3 = np.percentile(values, [25, 75])
@@ -104,7 +104,7 @@ def _core(values: np.ndarray) -> np.ndarray:
 
 
 def histogram_edges(truth: float, predicted: float, values: np.ndarray) -> np.ndarray:
-    """Bin edges about the truth, of width predicted / 2, over +-4 predicted and the class's estimates but outliers.
+    """Bin edges about the truth, width predicted / 2, over +-4 predicted and the class but outliers.
 
     An estimate beyond Tukey's far fences of the class, or farther than
     :data:`_FAR_BINS` bins from the truth, is outlying: it widens no bin and is
@@ -123,7 +123,8 @@ def histogram_edges(truth: float, predicted: float, values: np.ndarray) -> np.nd
     hi = max(truth + half, float(np.max(core))) if len(core) else truth + half
     k_lo, k_hi = math.floor((lo - truth) / width), math.ceil((hi - truth) / width)
     merge = max(1, math.ceil((k_hi - k_lo) / _MAX_BINS))
-    k_lo, k_hi = math.floor(k_lo / merge), max(math.ceil(k_hi / merge), math.floor(k_lo / merge) + 1)
+    k_lo = math.floor(k_lo / merge)
+    k_hi = max(math.ceil(k_hi / merge), k_lo + 1)
     return truth + width * merge * np.arange(k_lo, k_hi + 1, dtype=float)
 
 
@@ -134,7 +135,7 @@ def _pool_one(name: str, truth: float, reports: list[Report]) -> ParamPool:
     values = np.array([x for x, _ in pairs], dtype=float)
     sigmas = np.array([s for _, s in pairs], dtype=float)
     n = len(values)
-    with np.errstate(over="ignore", invalid="ignore"):  # an estimate near 1e308: the mean and spread say inf
+    with np.errstate(over="ignore", invalid="ignore"):  # an estimate near 1e308: mean, spread inf
         mean = float(np.mean(values)) if n else math.nan
         sd = float(np.std(values, ddof=1)) if n > 1 else math.nan
     predicted = float(np.median(sigmas)) if n else math.nan
@@ -143,7 +144,8 @@ def _pool_one(name: str, truth: float, reports: list[Report]) -> ParamPool:
     inside = (values >= edges[0]) & (values <= edges[-1])
     counts = np.histogram(values[inside], bins=edges)[0]
     below, above = int(np.sum(values < edges[0])), int(np.sum(values > edges[-1]))
-    return ParamPool(name, float(truth), values, sigmas, mean, sd, predicted, coverage, edges, counts, below, above)
+    return ParamPool(name, float(truth), values, sigmas, mean, sd, predicted, coverage, edges, counts,
+                     below, above)
 
 
 def pool_reports(reports, truth: dict[str, float], names) -> dict[str, ParamPool]:

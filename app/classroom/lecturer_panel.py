@@ -137,8 +137,9 @@ def _outside(pool: ParamPool) -> str:
     """The outlying estimates, drawn in no bar: how many, on which side."""
     if not pool.below and not pool.above:
         return ""
-    return (f'<p class="cl-note" data-calib="class-outside" data-below="{pool.below}" data-above="{pool.above}">'
-            f'Outside the plot: {pool.below} below, {pool.above} above (far from the rest of the class).</p>')
+    return (f'<p class="cl-note" data-calib="class-outside" data-below="{pool.below}" '
+            f'data-above="{pool.above}">Outside the plot: {pool.below} below, {pool.above} above '
+            "(far from the rest of the class).</p>")
 
 
 # The pooled round in the docked panel (its upper half at 1280 x 720): headings and legend small

@@ -22,7 +22,8 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--only", metavar="NAME[,NAME]", help="run only these sections (default: all)")
     parser.add_argument("--quick", action="store_true", help="fewer sizes and repeats: a few seconds")
     parser.add_argument("--soak-seconds", type=float, metavar="S",
-                        help="the soak's length (default 360; the memory slope is fitted after min(60, S/2) s)")
+                        help="the soak's length (default 360; the memory slope is fitted after "
+                             "min(60, S/2) s)")
 
 
 def _sections(only: str | None) -> list[str]:
@@ -93,7 +94,8 @@ def run(args: argparse.Namespace) -> int:
     with contextlib.redirect_stdout(sys.stderr):
         for name in names:
             options = {"duration_s": soak_s} if name == "soak" and soak_s is not None else {}
-            rows.extend({"section": name, **row} for row in SECTIONS[name](bool(args.quick), **options))
+            rows.extend({"section": name, **row}
+                        for row in SECTIONS[name](bool(args.quick), **options))
     if args.json:
         print(json.dumps({"results": rows, "sections": names, "quick": bool(args.quick),
                           "machine": {"python": platform.python_version(), "numpy": np.__version__,

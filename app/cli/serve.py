@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _compute_workers(host: str, classroom) -> int:
-    """Worker processes for the labs: none for this machine's own browser, two for a class or a network.
+    """Worker processes for the labs: none for this machine's own browser, two for a class or LAN.
 
     One browser computes faster in the server's process: CPU per render 5.3
     against 6.1 ms, p95 33 against 42 ms (``calib-lab bench --only machinery``,

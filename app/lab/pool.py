@@ -42,8 +42,9 @@ from .state import LabState
 
 __all__ = ["ComputePool", "RESTARTS_PER_MINUTE", "MAX_BACKOFF_S", "backoff_s"]
 
-# A worker dies of a kill or of memory; more than a few a minute means something kills them on purpose:
-# beyond these, each restart waits twice as long as the one before (backoff_s), at most MAX_BACKOFF_S.
+# A worker dies of a kill or of memory; more than a few a minute means something kills them on
+# purpose: beyond these, each restart waits twice as long as the one before (backoff_s), at most
+# MAX_BACKOFF_S.
 RESTARTS_PER_MINUTE = 5
 MAX_BACKOFF_S = 30.0
 
@@ -84,7 +85,7 @@ def _resolve(ref: _Ref | None):
 
 
 def backoff_s(recent: int) -> float:
-    """How long a restart waits after ``recent`` deaths within the last minute: 0, then 1, 2, 4 ... s, never forever.
+    """How long a restart waits after ``recent`` deaths in the last minute: 0, then 1, 2, 4 ... s.
 
     >>> [backoff_s(n) for n in (0, 4, 5, 6, 7, 50)]
     [0.0, 0.0, 1.0, 2.0, 4.0, 30.0]
@@ -112,8 +113,9 @@ def _work(state: LabState, data: _Ref | None, rig: _Ref | None, prerender=None, 
 def _serve(conn, large_buffers_returned: bool = True) -> None:
     """A worker process: compute what arrives on ``conn`` until it closes.
 
-    (Run as batch tasks with a niceness of 6, the workers bought nothing measurable: CPU per render
-    2 % and 21 % lower without, p95 17 % higher and 12 % lower in two runs of ``bench --only machinery``.)
+    (Run as batch tasks with a niceness of 6, the workers bought nothing measurable: CPU per
+    render 2 % and 21 % lower without, p95 17 % higher and 12 % lower, in two runs of
+    ``calib-lab bench --only machinery``.)
     """
     if large_buffers_returned:
         return_large_buffers()  # its memory levels off as the server's does
@@ -195,7 +197,8 @@ class ComputePool:
     def _start_worker(self):
         """A new worker process; returns this end of its pipe."""
         here, there = self._ctx.Pipe()
-        proc = self._ctx.Process(target=_serve, args=(there, *self._worker_args), name="calib-lab-compute", daemon=True)
+        proc = self._ctx.Process(target=_serve, args=(there, *self._worker_args),
+                                 name="calib-lab-compute", daemon=True)
         proc.start()
         there.close()
         with self._lock:
@@ -208,7 +211,7 @@ class ComputePool:
             return [p.pid for p in self._proc_of.values()]
 
     def _replace(self, pipe, exc: BaseException) -> None:
-        """``pipe``'s worker is dead: forget it and start another in the background, after :func:`backoff_s`."""
+        """``pipe``'s worker is dead: forget it, start another in the background after :func:`backoff_s`."""
         with self._lock:
             proc = self._proc_of.pop(pipe)
             self._alive -= 1
@@ -220,13 +223,15 @@ class ComputePool:
         pipe.close()
         pid = proc.pid
         proc.join(0.1)  # reaped: no zombie
-        log.warning("calib-lab: compute worker %s is gone (%r); starting another %s (%d serving meanwhile%s)",
-                    pid, exc, f"in {delay:.0f} s, {len(self._restarts)} gone in a minute" if delay else "now",
+        when = f"in {delay:.0f} s, {len(self._restarts)} gone in a minute" if delay else "now"
+        log.warning("calib-lab: compute worker %s is gone (%r); starting another %s "
+                    "(%d serving meanwhile%s)", pid, exc, when,
                     self._alive, "" if self._alive else ": computing in the server process")
-        threading.Thread(target=self._restart, args=(delay,), name="calib-lab-compute-restart", daemon=True).start()
+        threading.Thread(target=self._restart, args=(delay,), name="calib-lab-compute-restart",
+                         daemon=True).start()
 
     def _restart(self, delay: float) -> None:
-        """Start a worker after ``delay`` s; one that cannot start is tried again later, until the pool closes."""
+        """Start a worker after ``delay`` s; one that cannot start is tried again later, till close."""
         attempt = 0
         while not self._closing.wait(delay):
             with self._lock:
@@ -238,7 +243,8 @@ class ComputePool:
                     self._alive -= 1
                 attempt += 1
                 delay = backoff_s(RESTARTS_PER_MINUTE + attempt)
-                log.exception("calib-lab: could not start a compute worker; trying again in %.0f s", delay)
+                log.exception("calib-lab: could not start a compute worker; trying again in %.0f s",
+                              delay)
                 continue
             with self._lock:
                 self.restarted += 1

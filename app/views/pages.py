@@ -5,7 +5,8 @@ right after :func:`app.lab.compute.compute`: the image view's SVG, the status,
 the derivation and the results table are pure functions of the result, so the
 server process only sends the strings (about 1.2 ms of its one GIL less per
 update; rendered in the server instead, under 30 clients the CPU per render
-rose 26 % and p95 tripled: ``calib-lab bench --only machinery``). Each view's ``update`` uses ``result.prerendered[NAME]`` when present
+rose 26 % and p95 tripled: ``calib-lab bench --only machinery``). Each view's ``update`` uses
+``result.prerendered[NAME]`` when present
 and renders itself otherwise; both give the same string.
 """
 
