@@ -314,6 +314,9 @@ def summary(out: dict) -> dict:
     service_ms = percentile(service, 50)
     cores = os.cpu_count() or 1
     bound_ms = fair_share_bound_ms(n, server_ms + workers_ms, service_ms, cores)
+    # On a shared machine the lab gets less than its cores: the cores it did get (the server's, the
+    # workers' and the clients' CPU over the run) give the bound it could have met.
+    cores_had = (out["server_cpu_s"] + out["pool_cpu_s"] + out["clients_cpu_s"]) / out["duration_s"]
     p95_ms = percentile(lat, 95) * 1e3
     return {
         "p50_s": percentile(lat, 50), "p95_s": p95_ms / 1e3, "p99_s": percentile(lat, 99),
@@ -324,7 +327,9 @@ def summary(out: dict) -> dict:
         # CPU per render: what moves a classroom's latency from one machine to another.
         "server_cpu_ms_per_render": round(server_ms, 2),
         "workers_cpu_ms_per_render": round(workers_ms, 2),
-        "service_ms": round(service_ms, 2), "cores": cores,
+        "service_ms": round(service_ms, 2), "cores": cores, "cores_had": round(cores_had, 2),
+        "bound_on_cores_had_ms": round(
+            fair_share_bound_ms(n, server_ms + workers_ms, service_ms, min(cores, cores_had)), 1),
         "compute_p50_s": percentile(out["compute_ms"], 50) / 1e3,
         "render_p50_s": percentile(out["render_ms"], 50) / 1e3,
         "server_cpu_s": round(out["server_cpu_s"], 1), "pool_cpu_s": round(out["pool_cpu_s"], 1),
