@@ -14,6 +14,11 @@ What smaller buffers leave free inside the heaps is handed back every few
 seconds by ``malloc_trim(0)`` (:func:`trim_periodically`, one thread per
 server: a few milliseconds each time).
 
+What it buys, this release (``calib-lab bench --only machinery``'s pieces, 30
+clients for 3 minutes each, one after the other): the server's memory slope
+2.67 MB/min with it against 4.55 without, its resident size 194 against
+218 MB at the end; CPU per render within the runs' spread (-4 % and +6 %).
+
 Elsewhere (macOS, musl, Windows) nothing is changed.
 """
 
