@@ -37,3 +37,24 @@ def test_a_value_reset_by_a_scene_switch_is_served_by_the_new_scenes_first_rende
     renders.add(state(0.0, new), 4.00, 0.0, 0.0)
     renders.add(state(-0.3, new), 7.10, 0.0, 0.0)  # message 2
     assert np.allclose(_latencies(sent, [renders]), [0.02, 0.25, 0.10])
+
+
+def test_the_soak_is_judged_against_its_own_fair_share_bound(capsys):
+    """bound = clients x CPU per render / cores + the median service; p95 over it; the targets of issue 26."""
+    from app.bench.soak import met, summary
+    from app.cli.main import main
+
+    out = {"latencies_s": list(np.linspace(0.0, 0.2, 101)), "clients": 30, "rendered": 1000,
+           "server_cpu_s": 2.0, "pool_cpu_s": 3.0, "clients_cpu_s": 0.5, "duration_s": 10.0,
+           "compute_ms": np.full(1000, 3.0), "render_ms": np.full(1000, 1.0), "errors": 0, "sent": 1,
+           "bytes": 0, "slope_server": 1.0, "slope_workers": 0.2, "rss_server_mb": 1.0,
+           "rss_workers_mb": 1.0, "restarts": 0}
+    row = summary(out)
+    cores = row["cores"]
+    assert row["bound_ms"] == round(30 * 5.0 / cores + 4.0, 1)  # 5 ms of CPU per render, 4 ms service
+    assert row["p95_over_bound"] == round(190.0 / row["bound_ms"], 2)
+    assert row["cores_had"] == 0.55
+    assert met(row) == (row["p95_over_bound"] <= 1.25)
+    assert not met({**row, "errors": 1}) and not met({**row, "server_MB_per_min": 1.6})
+    assert main(["bench", "--only", "soak", "--soak-seconds", "1"]) == 2
+    assert capsys.readouterr().err.startswith("error: --soak-seconds must lie in 10..3600")
