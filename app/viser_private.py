@@ -108,7 +108,9 @@ def use_cached_prop_casts() -> bool:
     it is otherwise, and viser's own function for a tuple (its recursive case).
 
     What it buys (``calib-lab bench --only machinery``, 30 clients): without
-    it CPU per render rose 4.9 % and 4.7 %, p95 42 % and 25 %, in two runs.
+    it CPU per render rose 4.9 %, 4.7 % and 0.5 %, p95 42 %, 25 % and -9 %, in
+    three runs; in a class of 30 followers (``follow_drag``) the broadcast's CPU
+    per round rose 33 % (3.7 against 2.6-2.9 ms).
 
     Returns whether it is in use: a viser without that method keeps its own
     (the test names the change).

@@ -4,8 +4,11 @@
 right after :func:`app.lab.compute.compute`: the image view's SVG, the status,
 the derivation and the results table are pure functions of the result, so the
 server process only sends the strings (about 1.2 ms of its one GIL less per
-update; rendered in the server instead, under 30 clients the CPU per render
-rose 26 % and p95 tripled: ``calib-lab bench --only machinery``). Each view's ``update`` uses
+update). Rendered in the server instead: in a class of 30 followers the
+server's CPU per lecturer update 29 against 14-17 ms, the broadcast's per
+round 23 against 3 ms (``app.bench.classroom.follow_drag``); under the 30-client
+soak it rose 26 % with the old pool and fell 4.5 % with today's (``calib-lab
+bench --only machinery``): it earns its place in a class. Each view's ``update`` uses
 ``result.prerendered[NAME]`` when present
 and renders itself otherwise; both give the same string.
 """
