@@ -20,7 +20,8 @@ from .lab.allocator import return_large_buffers, trim_periodically
 from .lab.pool import ComputePool
 from .connections import MAX_CONNECTIONS, MAX_CONNECTIONS_PER_ADDRESS, Admission
 from .views.pages import prerender
-from .viser_private import close_share_tunnel, gated_handshakes
+from .viser_private import (close_share_tunnel, gated_handshakes, use_cached_prop_casts,
+                            wake_from_the_loop_only)
 
 __all__ = ["LabServer"]
 
@@ -108,6 +109,9 @@ class LabServer:
         self.pool = ComputePool(compute_workers, prerender=prerender) if compute_workers > 0 else None
         self._lock = threading.Lock()
         self._gone: dict[int, bool] = {}  # browsers that left before their lab was in self.labs
+        # Before the ViserServer: its message buffers are built with it (see app.viser_private).
+        wake_from_the_loop_only()
+        use_cached_prop_casts()
         with gated_handshakes(self.admission.check, max_message_bytes=MAX_MESSAGE_BYTES) as gated:
             self.server = viser.ViserServer(host=host, port=port, label="Calib Lab",
                                             verbose=verbose)

@@ -1,14 +1,15 @@
 """A self-healing compute pool: a killed worker is replaced, the survivor serves meanwhile, the log says so once.
 
 Real worker processes (:class:`app.lab.pool.ComputePool`), killed with SIGKILL
-as the out-of-memory killer or a student's script would; a worker holds its
-next request in its pipe while it computes, and each caller gets its own answer.
+as the out-of-memory killer or a student's script would; each caller gets its
+own answer.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import re
 import signal
 import threading
 import time
@@ -57,42 +58,50 @@ def test_a_killed_worker_is_replaced_and_the_pool_serves_from_two_again(pool, ca
     now = pool.pids
     assert first[0] not in now and first[1] in now
     assert all(_alive(pid) for pid in now)
-    # Both workers serve: the pool's free seats (PIPELINE_DEPTH per worker) reach the two processes.
-    seats = [pool._free.get(timeout=WAIT_S) for _ in range(2 * pool_module.PIPELINE_DEPTH)]
-    for channel in seats:
-        pool._free.put(channel)
-    assert sorted(pool._proc_of[c].pid for c in seats) == sorted(now * pool_module.PIPELINE_DEPTH)
+    # Both workers serve: the pool's free pipes are the two processes'.
+    pipes = [pool._free.get(timeout=WAIT_S) for _ in range(2)]
+    for pipe in pipes:
+        pool._free.put(pipe)
+    assert sorted(pool._proc_of[p].pid for p in pipes) == sorted(now)
     for k in range(4):
         assert pool.compute(state.replace(alpha=1000.0 + k)).error is None
     gone = [r for r in caplog.records if "is gone" in r.getMessage()]
     assert len(gone) == 1, [r.getMessage() for r in gone]
 
 
-def test_a_worker_that_keeps_dying_is_not_restarted_in_a_loop(pool, monkeypatch, caplog):
-    monkeypatch.setattr(pool_module, "RESTARTS_PER_MINUTE", 1)
+def pid_prerender(result) -> dict:
+    """What a worker adds to each result: its process id (which process served a call)."""
+    return {"pid": str(os.getpid())}
+
+
+def test_seven_kills_in_a_minute_end_with_workers_serving_again(caplog):
+    """Beyond RESTARTS_PER_MINUTE deaths a restart waits (1 s, then 2 s) but comes: it heals."""
+    pool = ComputePool(workers=2, prerender=pid_prerender)
     state = LabState.from_scene()
-    with caplog.at_level(logging.WARNING, logger="app.lab.pool"):
-        for _ in range(2):
-            pids = pool.pids
-            for pid in pids:
+    try:
+        with caplog.at_level(logging.WARNING, logger="app.lab.pool"):
+            for k in range(7):
+                _until(lambda: pool.pids, "a worker to kill")
+                pid = pool.pids[0]
                 _kill(pid)
-            for _ in range(4):
-                assert pool.compute(state).error is None  # never wrong: computed here when no worker is left
-            _until(lambda: pool._alive == len(pool.pids), "the restart budget to settle")
-    assert pool.restarted == 1
-    assert pool._alive <= 1
-    assert pool.compute(state).error is None
+                while pid in pool.pids:  # a call finds it dead (and computes here, never wrong)
+                    assert pool.compute(state.replace(alpha=900.0 + k)).error is None
+        _until(lambda: pool.restarted == 7 and len(pool.pids) == 2, "both workers to be back",
+               timeout_s=30.0)
+        served = {pool.compute(state.replace(alpha=1000.0 + k)).prerendered.get("pid")
+                  for k in range(8)}
+        assert served == {str(pid) for pid in pool.pids}  # both new workers serve; none here
+        waits = [re.search(r"starting another (now|in \d+ s)", r.getMessage()).group(1)
+                 for r in caplog.records if "is gone" in r.getMessage()]
+        assert waits == ["now"] * pool_module.RESTARTS_PER_MINUTE + ["in 1 s", "in 2 s"]
+    finally:
+        pool.close()
 
 
 def slow_prerender(result) -> dict:
-    """A prerender that keeps the worker busy, so that the next request waits in its pipe."""
+    """A prerender that keeps the worker busy, so that the next caller waits for it."""
     time.sleep(0.3)
     return {}
-
-
-def _in_flight(pool: ComputePool) -> int:
-    (channel,) = pool._proc_of
-    return channel._sent - channel._read
 
 
 def _ask_together(pool: ComputePool, alphas) -> tuple[dict, list[threading.Thread]]:
@@ -108,28 +117,13 @@ def _ask_together(pool: ComputePool, alphas) -> tuple[dict, list[threading.Threa
     return out, threads
 
 
-def test_a_worker_takes_its_next_request_while_it_computes_and_answers_each_caller_its_own():
+def test_callers_of_a_worker_killed_mid_computation_get_their_results(caplog):
     pool = ComputePool(workers=1, prerender=slow_prerender)
     try:
-        alphas = [900.0 + k for k in range(6)]
-        out, threads = _ask_together(pool, alphas)
-        seen = 0
-        while any(t.is_alive() for t in threads):
-            seen = max(seen, _in_flight(pool))
-            time.sleep(0.01)
-        assert seen == pool_module.PIPELINE_DEPTH  # the next state waited in the pipe, never more
-        assert {a: r.state.alpha for a, r in out.items()} == {a: a for a in alphas}
-        assert all(r.error is None for r in out.values())
-    finally:
-        pool.close()
-
-
-def test_both_callers_of_a_worker_killed_mid_computation_get_their_results(caplog):
-    pool = ComputePool(workers=1, prerender=slow_prerender)
-    try:
+        assert pool.compute(LabState.from_scene()).error is None  # the worker is up
         with caplog.at_level(logging.WARNING, logger="app.lab.pool"):
             out, threads = _ask_together(pool, [950.0, 960.0])
-            _until(lambda: _in_flight(pool) == 2, "two requests in the worker's pipe")
+            _until(lambda: pool._free.empty(), "a caller to be in the worker")
             _kill(pool.pids[0])
             for t in threads:
                 t.join(WAIT_S)
@@ -143,16 +137,12 @@ def test_both_callers_of_a_worker_killed_mid_computation_get_their_results(caplo
         pool.close()
 
 
-@pytest.mark.skipif(not hasattr(os, "SCHED_BATCH"), reason="SCHED_BATCH is Linux's: elsewhere the workers keep the default policy")
-def test_the_workers_give_way_to_this_process(pool):
-    """Batch tasks, and nicer than the server by WORKER_NICENESS (pool._schedule_in_the_background)."""
-    # Calls at once: the first seats are one per worker, so each worker has served (and so has set its policy).
-    out, threads = _ask_together(pool, [900.0 + k for k in range(2 * pool_module.PIPELINE_DEPTH)])
-    for t in threads:
-        t.join(WAIT_S)
-    assert len(out) == 2 * pool_module.PIPELINE_DEPTH and all(r.error is None for r in out.values())
-    here = os.getpriority(os.PRIO_PROCESS, 0)
-    for pid in pool.pids:
-        assert os.sched_getscheduler(pid) == os.SCHED_BATCH
-        assert os.getpriority(os.PRIO_PROCESS, pid) == min(19, here + pool_module.WORKER_NICENESS)
-    assert os.sched_getscheduler(0) == os.SCHED_OTHER
+def test_serve_computes_in_its_own_process_for_this_machine_and_in_workers_for_a_class_or_network():
+    from app.cli.serve import _compute_workers
+    from app.server import COMPUTE_WORKERS
+
+    for host in ("127.0.0.1", "localhost", "::1", "127.0.0.2"):
+        assert _compute_workers(host, None) == 0
+        assert _compute_workers(host, object()) == COMPUTE_WORKERS  # a class on this machine
+    for host in ("0.0.0.0", "::", "192.0.2.1", "lab.example"):
+        assert _compute_workers(host, None) == COMPUTE_WORKERS

@@ -59,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         server = LabServer(host=args.host, port=args.port, scene=args.scene, data=data, classroom=classroom,
                            present=getattr(args, "present", False), lesson=lesson,
-                           allowed_origins=getattr(args, "allow_origin", []), **caps)
+                           allowed_origins=getattr(args, "allow_origin", []), **caps,
+                           compute_workers=_compute_workers(args.host, classroom))
     except OSError as exc:
         raise CalibError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}") from None
     except UnicodeError:  # the IDNA codec refuses the name (an empty label, one too long)
@@ -93,6 +94,24 @@ def _connection_caps(args) -> dict:
             raise CalibError(f"{flag} must lie in 1..100000, got {value}")
         caps[name] = value
     return caps
+
+
+def _compute_workers(host: str, classroom) -> int:
+    """Worker processes for the labs: none for this machine's own browser, two for a class or LAN.
+
+    One browser computes faster in the server's process: CPU per render 5.3
+    against 6.1 ms, p95 33 against 42 ms (``calib-lab bench --only machinery``,
+    one client); the workers pay off once many browsers drag at once.
+    """
+    import ipaddress
+
+    from app.server import COMPUTE_WORKERS
+
+    try:
+        local = host == "localhost" or ipaddress.ip_address(host).is_loopback
+    except ValueError:  # a name: perhaps a network's
+        local = False
+    return 0 if local and classroom is None else COMPUTE_WORKERS
 
 
 def _classroom(args):

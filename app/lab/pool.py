@@ -40,17 +40,13 @@ from .result import LabResult
 from .session import FairSlots
 from .state import LabState
 
-__all__ = ["ComputePool", "RESTARTS_PER_MINUTE", "PIPELINE_DEPTH", "WORKER_NICENESS"]
+__all__ = ["ComputePool", "RESTARTS_PER_MINUTE", "MAX_BACKOFF_S", "backoff_s"]
 
-# A worker dies of a kill or of memory; more than a few a minute means something kills them on purpose.
+# A worker dies of a kill or of memory; more than a few a minute means something kills them on
+# purpose: beyond these, each restart waits twice as long as the one before (backoff_s), at most
+# MAX_BACKOFF_S.
 RESTARTS_PER_MINUTE = 5
-# Requests a worker has at once: the one it computes and the next, already in its pipe. With one, a
-# worker waited after each result for the server's threads (the GIL) to send it the next state: under
-# the 30-client soak the workers were busy 51 % of the time; the next request waiting in the pipe costs
-# that lab a state older by one computation (about 6 ms).
-PIPELINE_DEPTH = 2
-# How much a worker gives way to the server's threads when both want a core (see _schedule_in_the_background).
-WORKER_NICENESS = 6
+MAX_BACKOFF_S = 30.0
 
 log = logging.getLogger(__name__)
 
@@ -88,31 +84,14 @@ def _resolve(ref: _Ref | None):
     return _cache[ref.key]
 
 
-def _schedule_in_the_background() -> None:
-    """Give way to the server's threads: ``SCHED_BATCH`` (Linux) and a niceness of :data:`WORKER_NICENESS`.
+def backoff_s(recent: int) -> float:
+    """How long a restart waits after ``recent`` deaths in the last minute: 0, then 1, 2, 4 ... s.
 
-    Why: the server's threads wait on sockets and the GIL and are on every
-    update's path (the state sent, the result read, the views rendered, the
-    messages to the browsers); the workers only need the CPU the server
-    leaves, which is most of it (the server is one GIL: under a core). As
-    batch tasks, a worker woken by a request no longer preempts the server's
-    threads, and runs in longer slices (warmer caches); niceness makes the
-    server win when both want a core (and the lecturer's browser, on the
-    same laptop). Under the 30-client soak (p95, renders per client per 30 s):
-    181-201 ms and 206-214 before, 169-173 ms and 227-233 as batch, 150.6 ms
-    and 235 with niceness 6 too (155 ms with 3 and with 10).
-    Where a call is refused or missing (macOS has no SCHED_BATCH, Windows neither), the rest still applies.
+    >>> [backoff_s(n) for n in (0, 4, 5, 6, 7, 50)]
+    [0.0, 0.0, 1.0, 2.0, 4.0, 30.0]
     """
-    if hasattr(os, "sched_setscheduler") and hasattr(os, "SCHED_BATCH"):
-        try:
-            os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
-        except OSError:  # refused (a sandbox): the default policy serves as before
-            pass
-    if hasattr(os, "nice"):
-        try:
-            os.nice(WORKER_NICENESS)
-        except OSError:
-            pass
+    excess = recent - RESTARTS_PER_MINUTE
+    return 0.0 if excess < 0 else min(MAX_BACKOFF_S, 2.0 ** min(excess, 16))
 
 
 def _work(state: LabState, data: _Ref | None, rig: _Ref | None, prerender=None, draft: bool = False):
@@ -131,10 +110,15 @@ def _work(state: LabState, data: _Ref | None, rig: _Ref | None, prerender=None, 
     return dataclasses.replace(result, rig=None, prerendered=pages), result.rig is not None
 
 
-def _serve(conn) -> None:
-    """A worker process: compute what arrives on ``conn`` until it closes."""
-    return_large_buffers()  # its memory levels off as the server's does
-    _schedule_in_the_background()
+def _serve(conn, large_buffers_returned: bool = True) -> None:
+    """A worker process: compute what arrives on ``conn`` until it closes.
+
+    (Run as batch tasks with a niceness of 6, the workers bought nothing measurable: CPU per
+    render 2 % and 21 % lower without, p95 17 % higher and 12 % lower, in two runs of
+    ``calib-lab bench --only machinery``.)
+    """
+    if large_buffers_returned:
+        return_large_buffers()  # its memory levels off as the server's does
     while True:
         try:
             request = conn.recv()
@@ -156,65 +140,17 @@ class ComputeWorkerError(RuntimeError):
     """An unexpected exception inside a compute worker (a bug), with its message."""
 
 
-class _Channel:
-    """One worker's pipe, shared by the callers it serves in turn (:data:`PIPELINE_DEPTH` at once).
-
-    A worker answers in the order it was asked: each caller takes a ticket as
-    it sends and reads the answer with its ticket's number, in turn, so no
-    thread sits between the pipe and the caller. Once the worker is gone
-    (``dead``) every caller, waiting or to come, gets the same exception.
-    """
-
-    def __init__(self, conn):
-        self.conn = conn
-        self._send_lock = threading.Lock()
-        self._turn = threading.Condition()
-        self._sent = 0
-        self._read = 0
-        self.dead: BaseException | None = None
-
-    def ask(self, request):
-        """Send ``request`` and return the worker's answer to it (raises EOFError/OSError once the worker is gone)."""
-        with self._send_lock:
-            if self.dead is not None:
-                raise self.dead
-            try:
-                self.conn.send(request)
-            except (EOFError, OSError) as exc:
-                self._die(exc)
-                raise
-            ticket, self._sent = self._sent, self._sent + 1
-        with self._turn:
-            while self._read != ticket and self.dead is None:
-                self._turn.wait()
-            if self.dead is not None:
-                raise self.dead
-        try:
-            return self.conn.recv()  # only this ticket's caller reads now
-        except (EOFError, OSError) as exc:
-            self._die(exc)
-            raise
-        finally:
-            with self._turn:
-                self._read += 1
-                self._turn.notify_all()
-
-    def _die(self, exc: BaseException) -> None:
-        with self._turn:
-            if self.dead is None:
-                self.dead = exc
-            self._turn.notify_all()
-
-
 class ComputePool:
     """``compute(state, data, rig=rig)`` in ``workers`` processes; a drop-in for :func:`compute`.
 
-    Each worker is a process with a pipe; a call takes one of a worker's
-    :data:`PIPELINE_DEPTH` seats, sends the state and waits on the pipe
-    (this process's GIL is free meanwhile), so that a worker finds its next
-    request waiting when it finishes one. A plain pipe per worker instead of
-    ``concurrent.futures``: its manager and feeder threads cost about 0.8 ms
-    of this process per call under the 30-client benchmark.
+    Each worker is a process with a pipe; a call takes a free worker's pipe
+    (:attr:`slots` holds a lab to one call per worker), sends the state and
+    waits on the pipe (this process's GIL is free meanwhile). A plain pipe
+    per worker instead of ``concurrent.futures``: its manager and feeder
+    threads cost about 0.8 ms of this process per call under the 30-client
+    benchmark. (A second request waiting in each worker's pipe, tried to
+    keep the workers busy, cost 11 % more CPU per render and tripled the
+    soak's p95: ``calib-lab bench --only machinery``.)
 
     Parameters
     ----------
@@ -230,92 +166,90 @@ class ComputePool:
     A worker that dies (killed, out of memory) is replaced: the call that
     found it dead computes in the calling process, a new worker is started
     in the background, and the other workers serve meanwhile; the log says so
-    once per death. At most :data:`RESTARTS_PER_MINUTE` replacements a minute:
-    a worker that keeps dying is not restarted in a loop, and with no worker
-    left every call computes in the calling process (slower, never wrong).
+    once per death. Beyond :data:`RESTARTS_PER_MINUTE` deaths a minute each
+    restart waits longer (:func:`backoff_s`, at most :data:`MAX_BACKOFF_S`):
+    a worker that keeps dying is not restarted in a loop, yet the pool always
+    heals; with no worker left meanwhile every call computes in the calling
+    process (slower, never wrong).
     """
 
-    def __init__(self, workers: int = 2, *, prerender=None):
+    def __init__(self, workers: int = 2, *, prerender=None, large_buffers_returned: bool = True):
         self.workers = int(workers)
         self._prerender = prerender
-        self.slots = FairSlots(self.workers * PIPELINE_DEPTH)  # LabSession's compute_slots: one lab per seat
+        self._worker_args = (bool(large_buffers_returned),)
+        self.slots = FairSlots(self.workers)  # LabSession's compute_slots: one lab per worker
         self._ctx = multiprocessing.get_context("spawn")  # not fork: the server's threads (viser's loop) are running
-        self._free: queue.SimpleQueue = queue.SimpleQueue()  # free seats: a channel once per seat
-        self._proc_of: dict[_Channel, multiprocessing.process.BaseProcess] = {}  # a worker's channel -> its process
+        self._free: queue.SimpleQueue = queue.SimpleQueue()  # the pipes of the workers free now
+        self._proc_of: dict = {}  # a worker's pipe (this end) -> its process
         self._keys: dict[int, tuple[object, int]] = {}  # id(obj) -> (obj, key); obj kept so the id stays its own
         self._lock = threading.Lock()
         self._counter = itertools.count(1)
         self._broken = False
+        self._closing = threading.Event()  # close(): no restart waits or starts any more
         self._alive = 0  # workers serving or starting
         self._restarts: collections.deque[float] = collections.deque()
         self.restarted = 0
-        channels = [self._start_worker() for _ in range(self.workers)]
-        self._alive = len(channels)
-        self._seat(*channels)
+        pipes = [self._start_worker() for _ in range(self.workers)]
+        self._alive = len(pipes)
+        for pipe in pipes:
+            self._free.put(pipe)
 
-    def _start_worker(self) -> _Channel:
-        """A new worker process; returns the channel to it."""
+    def _start_worker(self):
+        """A new worker process; returns this end of its pipe."""
         here, there = self._ctx.Pipe()
-        proc = self._ctx.Process(target=_serve, args=(there,), name="calib-lab-compute", daemon=True)
+        proc = self._ctx.Process(target=_serve, args=(there, *self._worker_args),
+                                 name="calib-lab-compute", daemon=True)
         proc.start()
         there.close()
-        channel = _Channel(here)
         with self._lock:
-            self._proc_of[channel] = proc
-        return channel
-
-    def _seat(self, *channels: _Channel) -> None:
-        """Each channel's PIPELINE_DEPTH seats made free, a seat of each in turn (the first calls spread over them)."""
-        for _ in range(PIPELINE_DEPTH):
-            for channel in channels:
-                self._free.put(channel)
+            self._proc_of[here] = proc
+        return here
 
     @property
     def pids(self) -> list[int]:
         with self._lock:
             return [p.pid for p in self._proc_of.values()]
 
-    def _replace(self, channel: _Channel, exc: BaseException) -> None:
-        """``channel``'s worker is dead: forget it and, within the restart budget, start another in the background.
-
-        Each of its callers comes here; the first one does it.
-        """
+    def _replace(self, pipe, exc: BaseException) -> None:
+        """``pipe``'s worker is dead: forget it, start another in the background after :func:`backoff_s`."""
         with self._lock:
-            if channel not in self._proc_of:
-                return
-            proc = self._proc_of.pop(channel)
+            proc = self._proc_of.pop(pipe)
             self._alive -= 1
             now = time.monotonic()
             while self._restarts and now - self._restarts[0] > 60.0:
                 self._restarts.popleft()
-            allowed = not self._broken and len(self._restarts) < RESTARTS_PER_MINUTE
-            if allowed:
-                self._restarts.append(now)
-                self._alive += 1
-        channel.conn.close()
+            delay = backoff_s(len(self._restarts))
+            self._restarts.append(now)
+        pipe.close()
         pid = proc.pid
         proc.join(0.1)  # reaped: no zombie
-        if not allowed:
-            log.error("calib-lab: compute worker %s is gone (%r); not replaced (%d restarts in the last minute); "
-                      "%d worker(s) left%s", pid, exc, RESTARTS_PER_MINUTE, self._alive,
-                      "" if self._alive else ": computing in the server process")
-            return
-        log.warning("calib-lab: compute worker %s is gone (%r); starting another (the others serve meanwhile)",
-                    pid, exc)
+        when = f"in {delay:.0f} s, {len(self._restarts)} gone in a minute" if delay else "now"
+        log.warning("calib-lab: compute worker %s is gone (%r); starting another %s "
+                    "(%d serving meanwhile%s)", pid, exc, when,
+                    self._alive, "" if self._alive else ": computing in the server process")
+        threading.Thread(target=self._restart, args=(delay,), name="calib-lab-compute-restart",
+                         daemon=True).start()
 
-        def start() -> None:
+    def _restart(self, delay: float) -> None:
+        """Start a worker after ``delay`` s; one that cannot start is tried again later, till close."""
+        attempt = 0
+        while not self._closing.wait(delay):
+            with self._lock:
+                self._alive += 1
             try:
                 new = self._start_worker()
-            except Exception:  # cannot start a process (out of memory, too many processes): one worker fewer
+            except Exception:  # cannot start a process (out of memory, too many processes): later
                 with self._lock:
                     self._alive -= 1
-                log.exception("calib-lab: could not start a compute worker")
-                return
+                attempt += 1
+                delay = backoff_s(RESTARTS_PER_MINUTE + attempt)
+                log.exception("calib-lab: could not start a compute worker; trying again in %.0f s",
+                              delay)
+                continue
             with self._lock:
                 self.restarted += 1
-            self._seat(new)
-
-        threading.Thread(target=start, name="calib-lab-compute-restart", daemon=True).start()
+            self._free.put(new)
+            return
 
     def _ref(self, obj) -> _Ref | None:
         if obj is None:
@@ -335,12 +269,13 @@ class ComputePool:
             return compute(state, data, rig=rig, draft=draft)
         data_ref = self._ref(data if state.use_file else None)
         rig_ref = self._ref(rig)
-        channel = self._seat_taken()
-        if channel is None:  # every worker died or is starting: do not keep the lab waiting
+        pipe = self._free_pipe()
+        if pipe is None:  # every worker died or is starting: do not keep the lab waiting
             return compute(state, data, rig=rig, draft=draft)
         try:
             for _ in range(3):  # at most: the data missing, then the rig missing
-                out = channel.ask((state, data_ref, rig_ref, self._prerender, draft))
+                pipe.send((state, data_ref, rig_ref, self._prerender, draft))
+                out = pipe.recv()
                 if not isinstance(out, _Missing):
                     break
                 if data_ref is not None and out.key == data_ref.key:
@@ -351,12 +286,12 @@ class ComputePool:
                 raise ComputeWorkerError("a compute worker kept losing the objects it was sent")
         except (EOFError, OSError) as exc:  # the worker died, or the pool was closed
             if not self._broken:
-                self._replace(channel, exc)
+                self._replace(pipe, exc)
             return compute(state, data, rig=rig, draft=draft)
         except BaseException:  # a bug (or an object that does not pickle): the worker itself is fine
-            self._free.put(channel)
+            self._free.put(pipe)
             raise
-        self._free.put(channel)
+        self._free.put(pipe)
         if isinstance(out, _Failed):
             raise ComputeWorkerError(out.message)
         result, had_rig = out
@@ -365,19 +300,16 @@ class ComputePool:
             result = dataclasses.replace(result, rig=own.with_depth(state.rig_depth))  # as compute drew it
         return result
 
-    def _seat_taken(self) -> _Channel | None:
-        """A free seat of a live worker, waiting up to ``_WAIT_FOR_WORKER_S``; None if none comes."""
-        deadline = time.monotonic() + _WAIT_FOR_WORKER_S
-        while True:
-            try:
-                channel = self._free.get(timeout=max(0.0, deadline - time.monotonic()))
-            except queue.Empty:
-                return None
-            if channel.dead is None:
-                return channel  # a dead worker's seats are dropped as they come up
+    def _free_pipe(self):
+        """A free worker's pipe, waiting up to ``_WAIT_FOR_WORKER_S``; None if none comes."""
+        try:
+            return self._free.get(timeout=_WAIT_FOR_WORKER_S)
+        except queue.Empty:
+            return None
 
     def close(self, timeout: float = 5.0) -> None:
         self._broken = True  # late callers compute in-process
+        self._closing.set()
         with self._lock:
             procs = list(self._proc_of.values())
         for proc in procs:
