@@ -43,6 +43,7 @@ __all__ = [
     "write_opencv",
     "read_opencv",
     "calibrate_opencv",
+    "calibrate_opencv_views",
     "EXPORT_SUFFIXES",
 ]
 
@@ -85,11 +86,13 @@ class OpenCVCalibration:
 
 
 def _fit_k(kappa: tuple[float, ...], r_max: float) -> np.ndarray:
-    """k1, k2, k3 of OpenCV's model closest to the inverse of lambda over observed radii [0, r_max]."""
+    """k1, k2, k3 of OpenCV's model closest to the inverse of lambda over observed radii
+    [0, r_max]."""
     d = np.linspace(0.0, r_max, _FIT_SAMPLES)[1:]
     lam = 1.0 + sum(k * d ** (2 * p) for p, k in enumerate(kappa, start=1))
     r = d * lam  # the ideal radius of each observed one
-    # d = r (1 + k1 r^2 + k2 r^4 + k3 r^6), weighted by r so that the error is in radius (pixels / f).
+    # d = r (1 + k1 r^2 + k2 r^4 + k3 r^6), weighted by r so that the error is in radius
+    # (pixels / f).
     A = np.column_stack([r ** (2 * j + 1) for j in range(1, 4)])
     k, *_ = np.linalg.lstsq(A, d - r, rcond=None)
     return k
@@ -148,7 +151,8 @@ def to_opencv(
         )
     if not np.allclose(camera.distortion_center_px, (camera.u0, camera.v0), atol=1e-9):
         raise CalibError(
-            "OpenCV's distortion is centered on the principal point; this camera's distortion center "
+            "OpenCV's distortion is centered on the principal point; this camera's distortion "
+            "center "
             f"{camera.distortion_center_px.round(3).tolist()} is elsewhere (use refine)"
         )
     q = len(camera.kappa)
@@ -203,7 +207,8 @@ def opencv_text(calibration: OpenCVCalibration, name: str = "calibration.yml") -
 
 
 def write_opencv(path, calibration: OpenCVCalibration, *, overwrite: bool = True) -> None:
-    """Write :func:`opencv_text` to the regular file ``path`` (an existing one with ``overwrite``)."""
+    """Write :func:`opencv_text` to the regular file ``path`` (an existing one with
+    ``overwrite``)."""
     path = Path(path)
     write_output_file(
         path, opencv_text(calibration, path.name), "OpenCV calibration", overwrite=overwrite
@@ -211,7 +216,8 @@ def write_opencv(path, calibration: OpenCVCalibration, *, overwrite: bool = True
 
 
 def read_opencv(path) -> dict[str, np.ndarray | float | int]:
-    """Read a file of :func:`write_opencv` (or any with the same keys) through ``cv2.FileStorage``."""
+    """Read a file of :func:`write_opencv` (or any with the same keys) through
+    ``cv2.FileStorage``."""
     import cv2
 
     path = Path(path)
@@ -278,3 +284,32 @@ def calibrate_opencv(
             f"OpenCV's calibrateCamera failed: {str(exc).strip().splitlines()[-1]}"
         ) from None
     return float(rms), K, dist.ravel()[:5], rvecs[0].ravel(), tvecs[0].ravel()
+
+
+def calibrate_opencv_views(board_mm, views_px, image_size_px: tuple[int, int]):
+    """``cv2.calibrateCamera`` on several views of a flat board, with its own start and model.
+
+    OpenCV's default: its closed-form start for planar targets, k1, k2, p1, p2, k3, zero skew;
+    stopped as :data:`CRITERIA_EPS` says (tighter than its default, so that the optimum is
+    reproducible to ~1e-9 px).
+
+    Returns
+    -------
+    rms_px, K, dist (5,), rvecs (N, 3), tvecs (N, 3)
+    """
+    import cv2
+
+    board = np.asarray(board_mm, dtype=np.float64)[:, :2]
+    X = np.column_stack([board, np.zeros(len(board))]).reshape(-1, 1, 3)
+    uv = [np.asarray(v, dtype=np.float32).reshape(-1, 1, 2) for v in views_px]
+    criteria = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, CRITERIA_COUNT, CRITERIA_EPS)
+    try:
+        rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(
+            [X.astype(np.float32)] * len(uv), uv, tuple(int(s) for s in image_size_px), None,
+            None, criteria=criteria)
+    except cv2.error as exc:
+        raise CalibError(
+            f"OpenCV's calibrateCamera failed: {str(exc).strip().splitlines()[-1]}"
+        ) from None
+    return (float(rms), K, dist.ravel()[:5],
+            np.array([r.ravel() for r in rvecs]), np.array([t.ravel() for t in tvecs]))

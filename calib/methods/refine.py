@@ -92,7 +92,8 @@ from . import rim
 __all__ = [
     "solve", "parameter_names", "free_mask", "params_from_camera", "camera_from_params",
     "pinhole", "distort_normalized", "to_pixels", "model_and_jacobian",
-    "circle_model_and_jacobian", "jacobian_at", "mirrored_pairing", "loss_weights", "LOSSES",
+    "circle_model_and_jacobian", "jacobian_at", "pinhole_jacobian", "intrinsics_jacobian",
+    "intrinsic_block", "least_squares_fit", "mirrored_pairing", "loss_weights", "LOSSES",
     "DEFAULT_DISTORTION_TERMS", "START_METHODS", "MIN_POINTS",
 ]
 
@@ -231,14 +232,14 @@ def model_and_jacobian(params, points_world_mm, distortion_terms: int, *,
         return pixels, None
     K2 = intrinsic_block(alpha, beta, theta)
     dm_dn, dm_dkappa = _distortion_jacobian(m, kappa)
-    dp_dXc = K2 @ dm_dn @ _pinhole_jacobian(Xc)  # (n, 2, 3)
+    dp_dXc = K2 @ dm_dn @ pinhole_jacobian(Xc)  # (n, 2, 3)
     dXc_dw = -cross_matrix(RX) @ J_left  # (n, 3, 3)
-    J = np.concatenate([_intrinsics_jacobian(m, alpha, beta, theta), dp_dXc @ dXc_dw, dp_dXc,
+    J = np.concatenate([intrinsics_jacobian(m, alpha, beta, theta), dp_dXc @ dXc_dw, dp_dXc,
                         K2 @ dm_dkappa], axis=-1)
     return pixels, J
 
 
-def _pinhole_jacobian(points_cam_mm: np.ndarray) -> np.ndarray:
+def pinhole_jacobian(points_cam_mm: np.ndarray) -> np.ndarray:
     """dn / dX_c, rows (1, 0, -x/z) / z and (0, 1, -y/z) / z, (n, 2, 3)."""
     x, y, z = points_cam_mm.T
     J = np.zeros((len(z), 2, 3))
@@ -265,7 +266,7 @@ def _distortion_jacobian(m: np.ndarray, kappa) -> tuple[np.ndarray, np.ndarray]:
     return A_inv, -(A_inv @ m[:, :, None]) * powers[:, None, :]
 
 
-def _intrinsics_jacobian(m: np.ndarray, alpha: float, beta: float, theta: float) -> np.ndarray:
+def intrinsics_jacobian(m: np.ndarray, alpha: float, beta: float, theta: float) -> np.ndarray:
     """dp / d(alpha, beta, theta, u0, v0) of p = c + K2 m, (n, 2, 5)."""
     mx, my = m[:, 0], m[:, 1]
     sin_t, cos_t = np.sin(theta), np.cos(theta)
@@ -357,7 +358,7 @@ def solve(
         Centers of round dots of this radius on plates with these normals, whose image
         centroids were measured (:func:`circle_model_and_jacobian`).
     fit : callable, optional
-        A stand-in for :func:`_least_squares` under the linear loss without circles,
+        A stand-in for :func:`least_squares_fit` under the linear loss without circles,
         ``fit(X, uv, q, x0, free) -> dict`` of the same entries or None: the lab passes the
         Monte Carlo's batched Levenberg-Marquardt (:func:`calib.study.batched_refine.fit`).
 
@@ -495,10 +496,10 @@ def _fit(fit, model, X, uv, q, x0, free, start, loss, loss_scale_px) -> dict:
         raise CalibError(f"the {start} start puts points behind the camera or outside the "
                          "distortion model's reach; start from m34 or homogeneous instead",
                          parameter="start")
-    return _least_squares(model, x0, free, uv, loss, loss_scale_px)
+    return least_squares_fit(model, x0, free, uv, loss, loss_scale_px)
 
 
-def _least_squares(model, x0, free, uv, loss, loss_scale_px) -> dict:
+def least_squares_fit(model, x0, free, uv, loss, loss_scale_px) -> dict:
     """min over the free parameters of sum rho(|p_i - p_hat_i(x)|^2) by scipy's least_squares.
 
     Returns the parameters ``x``, the model's ``pixels`` and Jacobian ``J`` (2n, p) there,
