@@ -44,6 +44,8 @@ __all__ = [
     "read_opencv",
     "calibrate_opencv",
     "calibrate_opencv_views",
+    "board_text",
+    "write_board",
     "EXPORT_SUFFIXES",
 ]
 
@@ -191,19 +193,43 @@ def check_export_path(path, *, overwrite: bool = True) -> Path:
 
 def opencv_text(calibration: OpenCVCalibration, name: str = "calibration.yml") -> str:
     """``calibration`` as ``cv2.FileStorage`` writes it: YAML or JSON by ``name``'s extension."""
+    return _storage_text(name, [
+        ("image_width", calibration.image_width), ("image_height", calibration.image_height),
+        ("camera_matrix", calibration.camera_matrix),
+        ("distortion_coefficients", calibration.distortion_coefficients.reshape(1, 5)),
+        ("rvec", calibration.rvec.reshape(3, 1)), ("tvec", calibration.tvec.reshape(3, 1)),
+        ("rms", calibration.rms), ("model_mismatch_px", calibration.mismatch_px)])
+
+
+def _storage_text(name: str, entries) -> str:
+    """(key, value) entries as ``cv2.FileStorage`` writes them, YAML or JSON by ``name``."""
     import cv2
 
     _check_suffix(Path(name))
     fs = cv2.FileStorage(Path(name).name, cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_MEMORY)
-    fs.write("image_width", calibration.image_width)
-    fs.write("image_height", calibration.image_height)
-    fs.write("camera_matrix", calibration.camera_matrix)
-    fs.write("distortion_coefficients", calibration.distortion_coefficients.reshape(1, 5))
-    fs.write("rvec", calibration.rvec.reshape(3, 1))
-    fs.write("tvec", calibration.tvec.reshape(3, 1))
-    fs.write("rms", calibration.rms)
-    fs.write("model_mismatch_px", calibration.mismatch_px)
+    for key, value in entries:
+        fs.write(key, value)
     return fs.releaseAndGetString()
+
+
+def board_text(K, distortion, rvecs, tvecs, image_size_px, rms_px: float,
+               name: str = "calibration.yml") -> str:
+    """A many-view calibration (Zhang's) as OpenCV's calibration sample writes one.
+
+    camera_matrix, distortion_coefficients (k1, k2, p1, p2, k3), image size, rms and
+    extrinsic_parameters: one row (rvec, tvec) per view, as the sample's.
+    """
+    extrinsics = np.column_stack([np.asarray(rvecs, float), np.asarray(tvecs, float)])
+    return _storage_text(name, [
+        ("image_width", int(image_size_px[0])), ("image_height", int(image_size_px[1])),
+        ("nr_of_frames", len(extrinsics)), ("camera_matrix", np.asarray(K, float)),
+        ("distortion_coefficients", np.asarray(distortion, float).reshape(1, 5)),
+        ("avg_reprojection_error", float(rms_px)), ("extrinsic_parameters", extrinsics)])
+
+
+def write_board(path, text: str, *, overwrite: bool = True) -> None:
+    """Write :func:`board_text` to the regular file ``path``."""
+    write_output_file(Path(path), text, "OpenCV calibration", overwrite=overwrite)
 
 
 def write_opencv(path, calibration: OpenCVCalibration, *, overwrite: bool = True) -> None:

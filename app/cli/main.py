@@ -28,6 +28,7 @@ from calib.errors import CalibError  # noqa: E402
 SUBCOMMANDS = {
     "serve": "start the browser lab (the default)",
     "solve": "calibrate from a points file (X Y Z u v a line)",
+    "solve-board": "calibrate from photographs of a flat board in several poses (Zhang)",
     "bench": "time the methods (and the lab) and print figures and ratios",
     "experiment": "Monte Carlo: bias and spread of every method versus noise",
     "homework": "generate, key, check and grade the lecture's homework",
@@ -50,6 +51,7 @@ FLAGS: dict[str, str] = {
     "loss": "--loss", "loss_scale_px": "--loss-scale", "circle_radius_mm": "--circle-radius",
     "normals_world": "--normals", "mirror_world": "--mirror-world", "delimiter": "--delimiter",
     "columns": "--columns",
+    "board": "--board", "square": "--square",
     "blur_px": "--blur", "dot_radius_mm": "--radius", "polarity": "--polarity",
 }
 
@@ -58,6 +60,11 @@ def error_line(exc: CalibError) -> str:
     """``error: --flag: message`` for an error about a parameter with a flag, else ``error: message``."""
     flag = FLAGS.get(exc.parameter or "")
     return f"error: {flag}: {exc}" if flag else f"error: {exc}"
+
+
+def _module(command: str) -> str:
+    """The module of a subcommand: ``solve-board`` lives in ``app/cli/solve_board.py``."""
+    return command.replace("-", "_")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -69,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="calib-lab", description="Calib Lab: linear camera calibration from a known 3D rig.")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
     for name, help_text in SUBCOMMANDS.items():
-        module = importlib.import_module(f"app.cli.{name}")
+        module = importlib.import_module(f"app.cli.{_module(name)}")
         module.add_parser(sub.add_parser(name, help=help_text, description=help_text))
     return parser
 
@@ -81,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv or ["serve"])
     except SystemExit as exc:  # a bad option has had its one line (status 2); --help its text (0)
         return int(exc.code or 0)
-    module = importlib.import_module(f"app.cli.{args.command}")
+    module = importlib.import_module(f"app.cli.{_module(args.command)}")
     try:
         return int(module.run(args) or 0)
     except CalibError as exc:

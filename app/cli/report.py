@@ -18,6 +18,19 @@ def _fmt(value) -> str:
     return str(value)
 
 
+def format_steps(steps) -> list[str]:
+    """Each step: its number, equation, title, values and note, a line each."""
+    lines = []
+    for i, step in enumerate(steps, start=1):
+        eq = f"eq. ({step.eq})" if step.eq else "check"
+        lines.append(f"[{i}] {eq}: {step.title}")
+        for name, value in step.values.items():
+            lines.append(f"    {name} = {_fmt(value)}")
+        if step.note:
+            lines.append(f"    note: {step.note}")
+    return lines
+
+
 def format_report(derivation: Derivation, source: str = "", image_axes: str = "v-down", *,
                   warnings: list[str] | None = None, mirror_world: str | None = None) -> str:
     """The steps, the estimate and the warnings (``warnings``: the derivation's, or these instead)."""
@@ -26,13 +39,7 @@ def format_report(derivation: Derivation, source: str = "", image_axes: str = "v
     mirrored = f", world axis {mirror_world} mirrored" if mirror_world else ""
     lines = [f"Calib Lab: method {derivation.method!r} on {source or 'input'} "
              f"({len(est.residuals_px)} points, image axes {image_axes}{mirrored})", ""]
-    for i, step in enumerate(derivation.steps, start=1):
-        eq = f"eq. ({step.eq})" if step.eq else "check"
-        lines.append(f"[{i}] {eq}: {step.title}")
-        for name, value in step.values.items():
-            lines.append(f"    {name} = {_fmt(value)}")
-        if step.note:
-            lines.append(f"    note: {step.note}")
+    lines += format_steps(derivation.steps)
     lines += ["", "Estimate",
               f"  alpha = {cam.alpha:.4f} px   beta = {cam.beta:.4f} px   theta = {cam.theta_deg:.4f} deg",
               f"  u0 = {cam.u0:.4f} px   v0 = {cam.v0:.4f} px",

@@ -209,9 +209,12 @@ def refine(board_mm, views_px, K, R, t, *, fix=("skew",)) -> dict:
         warnings.append(f"the Jacobian has rank {cov.rank} < {len(free_names)} free parameters:"
                         " the views do not determine every parameter (fix some distortion "
                         "terms, or add views)")
+    K = _K(x)
+    if not free[names.index("theta")]:
+        K[0, 1] = 0.0  # theta = pi/2 exactly: remove cot's round-off
     poses = x[_SHARED:].reshape(n_views, 6)
     reprojected = np.split(fit["pixels"], n_views)
-    return {"steps": steps, "K": _K(x), "distortion": x[5:_SHARED].copy(),
+    return {"steps": steps, "K": K, "distortion": x[5:_SHARED].copy(),
             "rvecs": poses[:, :3].copy(), "tvecs": poses[:, 3:].copy(),
             "reprojected": reprojected, "sigma": sigma, "covariance": cov.covariance,
             "sigma_names": free_names, "warnings": warnings}

@@ -29,6 +29,7 @@ __all__ = [
     "photo_size_from_header",
     "check_photo_bytes",
     "read_photo_grey",
+    "decode_photo_grey",
     "MAX_PHOTO_PIXELS",
     "MAX_PHOTO_BYTES",
 ]
@@ -131,12 +132,24 @@ def read_photo_grey(
     a PNG or JPEG whose header declares at most ``max_pixels`` pixels; then
     ``cv2.imdecode`` of the bytes read once (no second open to race with).
     """
+    data = read_file_bytes(path, "photograph", max_bytes=max_bytes)
+    return decode_photo_grey(data, str(Path(path)), max_pixels=max_pixels, max_bytes=max_bytes)
+
+
+def decode_photo_grey(
+    data: bytes, name: str, *, max_pixels: int = MAX_PHOTO_PIXELS, max_bytes: int = MAX_PHOTO_BYTES
+) -> np.ndarray:
+    """The photograph in ``data`` (a file's or an upload's bytes) as an 8-bit grey image.
+
+    At most ``max_bytes``, its header's size checked (:func:`check_photo_bytes`), then
+    ``cv2.imdecode``; a truncated or damaged file is refused by ``name``, in one line.
+    """
     import cv2
 
-    data = read_file_bytes(path, "photograph", max_bytes=max_bytes)
-    p = Path(path)
-    check_photo_bytes(data, str(p), max_pixels=max_pixels)
+    if len(data) > max_bytes:
+        raise CalibError(f"{name}: larger than {max_bytes / 2**20:g} MB; a photograph is smaller")
+    check_photo_bytes(data, name, max_pixels=max_pixels)
     image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
     if image is None:
-        raise CalibError(f"{p}: not an image OpenCV can read (a damaged PNG or JPEG?)")
+        raise CalibError(f"{name}: not an image OpenCV can read (a damaged PNG or JPEG?)")
     return image
