@@ -52,7 +52,8 @@ SECTIONS: dict[str, Section] = {
     "lab": _lazy("lab"),  # slider change to all views sent: p50/p95, 491 and 10,000 points, 1 and 30 clients
     "photo": _lazy("photo"),  # render + detect of a 768 x 576 photo (target 50 ms), the lab's compute in photo mode
     "soak": _lazy("soak"),  # 30 clients for 3 minutes, all methods, scenes, kappa, noise: p95, errors, memory slope
-    "browser": _lazy("browser"),  # 3D redraws per second while dragging, headless Chromium at 1280 x 720
+    "browser": _lazy("browser"),
+    "board": _lazy("board"),  # Zhang on 13 photographs: detection per image, the solve beside calibrateCamera  # 3D redraws per second while dragging, headless Chromium at 1280 x 720
 }
 
 
