@@ -34,6 +34,7 @@ from .lab.session import LabSession
 from .lab.state import LabState
 from .views import derivation_panel, experiment_tab, image_view, results_table, scene3d, status
 from .views import influence_table, instruments_view, lessons_tab, opencv_panel, photo_view
+from .views import board_tab
 from .views.style import COLORS, canvas_share, esc, page_css
 from .viser_private import UploadGuard, guard_gui_updates, read_in_small_chunks
 
@@ -188,6 +189,8 @@ class BrowserLab:
         with self.info_panel.add_tab("Photo"):
             self.photo = photo_view.build(
                 gui, lambda source: self.act(lambda: self.update(points_source=source)))
+        with self.info_panel.add_tab("Board"):
+            self.board = board_tab.build(gui, client, self)
         if lesson is None:
             self._build_lessons(gui, data)
         gui.main_panel.dock_right()
