@@ -244,7 +244,7 @@ def _derivation(derivation_or_result) -> tuple[Derivation, Any]:
     return derivation, derivation_or_result
 
 
-def expected_answer(question: Question, derivation_or_result) -> float:
+def expected_answer(question: Question, derivation_or_result, answers=None) -> float:
     """The value the lab computes for ``question.answer``.
 
     Parameters
@@ -252,13 +252,16 @@ def expected_answer(question: Question, derivation_or_result) -> float:
     question : Question
     derivation_or_result : Derivation or app.lab.compute.LabResult
         A result also gives the truth (``error_*``, ``true_*`` answers).
+    answers : dict, optional
+        The quantities by name; :data:`ANSWERS` by default (another lab's table, e.g. the
+        board lesson's :data:`app.lessons.board_lesson.BOARD_ANSWERS`).
 
     Raises
     ------
     QuestionError
         When the quantity is not in this derivation (another method, a failed solve).
     """
-    quantity = ANSWERS.get(question.answer)
+    quantity = (ANSWERS if answers is None else answers).get(question.answer)
     if quantity is None:
         raise QuestionError(f"unknown answer name {question.answer!r}")
     derivation, result = _derivation(derivation_or_result)
@@ -308,7 +311,7 @@ def typed_answer(value: float, tolerance: Tolerance, digits: int = 4) -> str:
     return repr(float(value))
 
 
-def check_answer(question: Question, given_text: str, result) -> tuple[bool, str]:
+def check_answer(question: Question, given_text: str, result, answers=None) -> tuple[bool, str]:
     """Check a student's answer against the lab's value.
 
     Returns
@@ -325,7 +328,7 @@ def check_answer(question: Question, given_text: str, result) -> tuple[bool, str
         shown = str(given_text).strip()
         return False, (f"{shown!r} is not a number: type digits only, e.g. 970.3, -0.25 or 1.2e-3"
                        if shown else "type a number first")
-    expected = expected_answer(question, result)
+    expected = expected_answer(question, result, answers)
     shown_expected = typed_answer(expected, question.tolerance, digits=6)
     if question.tolerance.accepts(given, expected):
         return True, f"Right: the lab computes {question.answer} = {shown_expected}."

@@ -54,6 +54,10 @@ class BoardTab:
     last: BoardResult | None = None
     nodes: list = field(default_factory=list)  # the 3D scene's handles under /board
     gui: object = None
+    lesson: object = None
+    lesson_text: HtmlViewHandles | None = None
+    lesson_check: HtmlViewHandles | None = None
+    step: int | None = None
 
 
 def build(gui, client, lab) -> BoardTab:
@@ -92,7 +96,88 @@ def build(gui, client, lab) -> BoardTab:
                                                            - 1)))
     c["show3d"].on_update(lambda _e: lab.act(lambda: _submit(tab, lab)))
     tab.gui = gui
+    _build_lesson(gui, tab, lab)
     return tab
+
+
+# --- the lesson "one plane fails, many planes succeed" --------------------------------------------
+
+_LESSON_OFF = "(no lesson)"
+
+
+def _build_lesson(gui, tab: BoardTab, lab) -> None:
+    """A step picker, the step's words, an answer box and its check, in a folder."""
+    from app.lessons.board_lesson import load_board_lesson
+
+    lesson = load_board_lesson()
+    labels = [_LESSON_OFF] + [f"{i}. {s.title}" for i, s in enumerate(lesson.steps, start=1)]
+    c = tab.controls
+    with gui.add_folder(f"Lesson: {lesson.title}"):
+        c["lesson_step"] = gui.add_dropdown("lesson step", labels, initial_value=_LESSON_OFF)
+        tab.lesson_text = build_html(gui, "board-lesson", esc(lesson.summary))
+        c["answer"] = gui.add_text("board answer", "")
+        c["check"] = gui.add_button("Check the answer")
+        tab.lesson_check = build_html(gui, "board-lesson-check", "")
+    tab.lesson = lesson
+
+    def on_step(_event):
+        index = labels.index(c["lesson_step"].value) - 1
+        lab.act(lambda: _open_step(tab, lab, index))
+
+    def on_check(_event):
+        text = str(c["answer"].value)
+        lab.act(lambda: lab.session.submit(lambda: _check(tab, text)))
+
+    c["lesson_step"].on_update(on_step)
+    c["check"].on_click(on_check)
+
+
+def _open_step(tab: BoardTab, lab, index: int) -> None:
+    from app.lessons.board_lesson import setting_of
+
+    if index < 0:
+        show(tab.lesson_text, esc(tab.lesson.summary))
+        return
+    step = tab.lesson.steps[index]
+    with tab.lock:
+        tab.setting = setting_of(tab.lesson, index)
+        tab.step = index
+    show(tab.lesson_text, _step_html(index, step))
+    show(tab.lesson_check, "")
+    _submit(tab, lab)
+    # The controls show the step's setting (their callbacks set the same values again).
+    for name in ("n_views", "tilt_deg", "noise_px", "k1", "parallel", "cols", "rows", "mode"):
+        tab.controls[name].value = getattr(tab.setting, name)
+
+
+def _step_html(index: int, step) -> str:
+    from app.lessons.loader import split_math
+    from app.mathml import to_mathml
+
+    words = "".join(esc(t) if kind == "text" else to_mathml(t, display="inline")
+                    for kind, t in split_math(step.text))
+    ask = (f'<p data-calib="board-question"><b>Question:</b> {esc(step.question.prompt)}</p>'
+           if step.question else "")
+    return (f'<div class="cl" data-calib="board-lesson" data-step="{index + 1}">'
+            f'<h4>{index + 1}. {esc(step.title)}</h4><p>{words}</p>'
+            f'<p class="cl-note">Watch: {esc(step.watch)}</p>{ask}</div>')
+
+
+def _check(tab: BoardTab, text: str) -> None:
+    """The answer against the live derivation of the step's setting (this tab's last result)."""
+    from app.lessons.board_lesson import BOARD_ANSWERS
+    from app.lessons.questions import QuestionError, check_answer
+
+    step = tab.lesson.steps[tab.step] if tab.step is not None else None
+    if step is None or step.question is None:
+        message, ok = "This step asks no question: choose a step with one.", False
+    else:
+        try:
+            ok, message = check_answer(step.question, text, tab.last, BOARD_ANSWERS)
+        except QuestionError as exc:
+            ok, message = False, f"Cannot check here: {exc}"
+    show(tab.lesson_check, f'<div class="cl" data-calib="board-lesson-check" '
+                           f'data-ok="{str(ok).lower()}"><p>{esc(message)}</p></div>')
 
 
 def _photo_controls(tab: BoardTab, lab) -> None:

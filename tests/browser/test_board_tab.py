@@ -83,3 +83,28 @@ def test_board_in_poses_then_photographs_uploaded_then_hostile_ones(page, tmp_pa
     # The camera and the boards in the 3D view: the lab keeps going.
     page.get_by_label("boards in the 3D view", exact=True).first.click()
     _status(page, "s.dataset.views === '13'", "the lab after the 3D view")
+
+
+def test_the_lesson_steps_set_the_board_and_check_answers_against_the_live_derivation(
+        page, lab_server):
+    import time
+
+    page.get_by_role("tab", name="Board").click()
+    _choose(page, "lesson step", "1. One view of a board: the lecture's planar rig")
+    _status(page, "s.dataset.failed === 'true'", "one view refused")
+    assert "rank 2" in page.locator('[data-calib="board-error"]').first.text_content()
+    _choose(page, "lesson step", "2. Two views: K with zero skew")
+    _status(page, "s.dataset.views === '2'", "two views solved")
+    lab = max(lab_server.labs.values(), key=lambda lab: lab.client.client_id)  # this page's
+    row = page.locator('xpath=//label[normalize-space(.)="board answer"]/ancestor::div'
+                       '[contains(@class, "mantine-Flex-root")][1]')
+    box = row.locator("input, textarea").first
+    for text, ok in (("4", "false"), ("5", "true")):
+        box.fill(text)
+        deadline = time.monotonic() + 60
+        while lab.board.controls["answer"].value != text:  # through viser's 50 ms send throttle
+            assert time.monotonic() < deadline, "the typed answer did not reach the server"
+            time.sleep(0.05)
+        page.get_by_role("button", name="Check the answer").click()
+        page.locator(f'[data-calib="board-lesson-check"][data-ok="{ok}"]').first.wait_for(
+            timeout=TIMEOUT_S * 1e3)
