@@ -52,6 +52,9 @@ class _Scene:
     def __init__(self):
         self.meshes, self.frustums = {}, []
 
+    def add_frame(self, name, **kw):
+        return _Node()
+
     def add_camera_frustum(self, name, **kw):
         self.frustums.append(name)
         return _Node()

@@ -34,6 +34,8 @@ _GAIN = 20.0  # residual vectors drawn this many times their length
 _MAX_PHOTOS = MAX_VIEWS
 _DISPLAY_WIDTH_PX = 640
 MM = 1e-3  # the 3D scene is drawn in metres
+_CAMERA_AT_M = (0.1, -0.45, 0.1)  # beside the lab's rig (about 0.3 m across)
+_CAMERA_WXYZ = (np.sqrt(0.5), -np.sqrt(0.5), 0.0, 0.0)  # -90 deg about x: camera z -> world y
 
 
 @dataclass
@@ -359,7 +361,7 @@ def render_derivation(result: BoardResult) -> str:
 def _render_3d(tab: BoardTab, result: BoardResult) -> None:
     """The camera and every board pose under /board (only with "boards in the 3D view")."""
     scene = tab.scene
-    for node in tab.nodes:
+    for node in reversed(tab.nodes):  # the frame last: its children first
         node.remove()
     tab.nodes = []
     if not tab.controls["show3d"].value:
@@ -369,6 +371,9 @@ def _render_3d(tab: BoardTab, result: BoardResult) -> None:
          else result.truth["K"] if result.truth else None)
     if K is None:
         return
+    # The camera's frame, beside the lab's rig: looking along world +y, its v axis down.
+    tab.nodes.append(scene.add_frame("/board", position=_CAMERA_AT_M, wxyz=_CAMERA_WXYZ,
+                                     show_axes=False))
     fov = float(2 * np.arctan(h / 2 / K[1, 1]))
     tab.nodes.append(scene.add_camera_frustum("/board/camera", fov=fov, aspect=w / h, scale=0.05,
                                               color=(40, 40, 40)))
