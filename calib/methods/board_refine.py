@@ -156,7 +156,7 @@ def _K(x) -> np.ndarray:
     return K
 
 
-def refine(board_mm, views_px, K, R, t, *, fix=("skew",)) -> dict:
+def refine(board_mm, views_px, K, R, t, *, fix=("skew",), view_names=None) -> dict:
     """Least squares over K, the distortion and every pose, from the closed-form estimate.
 
     Returns a dict: ``steps`` (model, lm, covariance, sigma), ``K``, ``distortion`` (5,),
@@ -165,7 +165,8 @@ def refine(board_mm, views_px, K, R, t, *, fix=("skew",)) -> dict:
     """
     fix = tuple(fix.split(",")) if isinstance(fix, str) else tuple(fix)
     n_views = len(views_px)
-    view_names = [f"{j + 1}" for j in range(n_views)]
+    view_names = (list(view_names) if view_names is not None
+                  else [f"{j + 1}" for j in range(n_views)])
     names = parameter_names(view_names)
     free = _free_mask(fix, names)
     uv = np.concatenate([np.asarray(v, float) for v in views_px])

@@ -389,7 +389,7 @@ def solve(board_mm, views_px, *, view_names=None, image_size_px: tuple[int, int]
         warnings.append(ZERO_SKEW_NOTE)
     if refine:
         fit = board_refine.refine(lin["board"], lin["views"], lin["K"], lin["R"], lin["t"],
-                                  fix=fix)
+                                  fix=fix, view_names=lin["names"])
         steps = lin["steps"] + fit["steps"]
         K, dist, rvecs, tvecs = fit["K"], fit["distortion"], fit["rvecs"], fit["tvecs"]
         reprojected, sigma, cov, sigma_names = (fit["reprojected"], fit["sigma"],
