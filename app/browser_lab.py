@@ -39,6 +39,7 @@ from .lab.session import LabSession
 from .lab.state import LabState
 from .views import derivation_panel, experiment_tab, image_view, results_table, scene3d, status
 from .views import influence_table, instruments_view, lessons_tab, opencv_panel, photo_view, stage
+from .views import board_tab
 from .views.sortable import SORTABLE_HTML
 from .views.style import COLORS, canvas_share, esc, page_css
 from .viser_private import UploadGuard, guard_gui_updates, limit_gui_updates, pace_messages
@@ -227,6 +228,8 @@ class BrowserLab:
         with self._panel("photo", "Photo"):
             self.photo = photo_view.build(
                 gui, lambda source: self.act(lambda: self.update(points_source=source)))
+        with self._panel("board", "Board"):
+            self.board = board_tab.build(gui, client, self)
         gui.main_panel.dock_right()
         gui.main_panel.set_width(_CONTROLS_WIDTH)
         self.panels["image"].set_width(_LEFT_WIDTH)

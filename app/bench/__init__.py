@@ -55,6 +55,7 @@ SECTIONS: dict[str, Section] = {
     "machinery": _lazy("machinery"),  # the server's machinery switched off piece by piece
     "flood": _lazy("flood"),  # one client floods values: the others' p95 during over before (<= 2)
     "browser": _lazy("browser"),  # 3D redraws per second while dragging, headless Chromium at 1280 x 720
+    "board": _lazy("board"),  # Zhang on 13 photographs: detection per image, the solve beside calibrateCamera
 }
 
 

@@ -45,11 +45,12 @@ STAGES = (
     Stage("experiment", "Experiment", ("experiment",)),
     Stage("homework", "Homework", ("homework",)),
     Stage("photo", "Photo", ("photo",)),
+    Stage("board", "Board", ("board",)),
     Stage("class", "Class", ("class",)),
 )
 _BY_KEY = {s.key: s for s in STAGES}
 LABELS = {s.key: s.label for s in STAGES}
-KEYS = "1234567890-"  # the keys of the buttons, in order
+KEYS = "1234567890-="  # the keys of the buttons, in order
 LABEL = "on stage"
 # The panels in the left column, each known by the mark it holds (panel_mark).
 PANELS = ("image", "derivation", "lessons", "results", "experiment", "homework", "photo", "class")
