@@ -147,9 +147,12 @@ def shoot_sizes(browser, url: str, out: Path) -> list[Path]:
     return files
 
 
-def text_box(page, label: str):
-    """A text input by its label (viser 1.1.1 does not tie the two for ``get_by_label``)."""
-    return page.locator(f'xpath=//label[normalize-space(.)="{label}"]/ancestor::div'
+def text_box(page, label: str, under: str = ""):
+    """A text input by its label (viser 1.1.1 does not tie the two for ``get_by_label``).
+
+    ``page`` may be a locator, with ``under="."`` to search only inside it.
+    """
+    return page.locator(f'xpath={under}//label[normalize-space(.)="{label}"]/ancestor::div'
                         f'[contains(@class, "mantine-Flex-root")][1]').locator("input, textarea").first
 
 

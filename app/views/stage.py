@@ -53,7 +53,7 @@ LABELS = {s.key: s.label for s in STAGES}
 KEYS = "1234567890-="  # the keys of the buttons, in order
 LABEL = "on stage"
 # The panels in the left column, each known by the mark it holds (panel_mark).
-PANELS = ("image", "derivation", "lessons", "results", "experiment", "homework", "photo", "class")
+PANELS = ("image", "derivation", "lessons", "results", "experiment", "homework", "photo", "board", "class")
 # The image's share of the stage beside the derivation: both readable at 1280 x 720.
 _SIDE_SPLIT = 0.55
 

@@ -8,7 +8,7 @@ import zlib
 
 import pytest
 
-from app.bench.screenshots import wait_for
+from app.bench.screenshots import show_panel, wait_for
 from tests.conftest import DATA_DIR
 
 from .test_lab_browser import set_slider
@@ -38,7 +38,7 @@ def test_board_in_poses_then_photographs_uploaded_then_hostile_ones(page, tmp_pa
     files = sorted(PHOTOS_DIR.glob("left*.jpg"))
     if len(files) != 13:
         pytest.skip(f"OpenCV's chessboard photographs not found at {PHOTOS_DIR} (CALIB_LAB_DATA)")
-    page.get_by_role("tab", name="Board").click()
+    show_panel(page, "board")
     # Synthetic: one view fails with the rank, in one line.
     page.get_by_label("parallel boards", exact=True).first.click()
     _status(page, "s.dataset.failed === 'true'", "the parallel boards refused")
@@ -77,7 +77,7 @@ def test_board_in_poses_then_photographs_uploaded_then_hostile_ones(page, tmp_pa
     # The picker shows one view at a time: the second, the worst.
     image = "document.querySelector('[data-calib=\"board-image\"]')"
     assert page.evaluate(f"{image}.dataset.view") == "left01.jpg"
-    set_slider(page, "view shown", 2)
+    set_slider(page, "view shown", 2, region="left")
     wait_for(page, f"{image}.dataset.view === 'left02.jpg'", TIMEOUT_S, "the second view shown")
     assert "1.22" in page.locator('[data-calib="board-image"]').first.text_content()
     # The camera and the boards in the 3D view: the lab keeps going.
@@ -89,7 +89,7 @@ def test_the_lesson_steps_set_the_board_and_check_answers_against_the_live_deriv
         page, lab_server):
     import time
 
-    page.get_by_role("tab", name="Board").click()
+    show_panel(page, "board")
     _choose(page, "lesson step", "1. One view of a board: the lecture's planar rig")
     _status(page, "s.dataset.failed === 'true'", "one view refused")
     assert "rank 2" in page.locator('[data-calib="board-error"]').first.text_content()

@@ -28,7 +28,7 @@ import cv2
 import numpy as np
 import pytest
 
-from app.bench.screenshots import lead, open_lab, text_box, wait_for
+from app.bench.screenshots import lead, open_lab, show_panel, text_box, wait_for
 from waiting import holds
 
 from .test_lab_browser import ALPHA_JS, TIMEOUT_S, _slider_id, poll, set_slider
@@ -267,23 +267,32 @@ def _handins(page) -> str:
 
 def _hand_out_and_get_a_problem(lecturer, student, name: str) -> None:
     """The lecturer hands out the homework; the student claims ``name`` and gets a problem."""
+    show_panel(lecturer, "class")
     _tab(lecturer, "Lead")
     _click(lecturer, "Hand out this homework")
     _tab(student, "Class homework")
     text_box(student, "your name").fill(name)
     student.wait_for_timeout(300)
     _click(student, "Get my problem")
-    _shown(student, "homework-problem", "the student's problem")
+    _shown(student, "homework-problem", "the student's problem", CLASS_TAB)
 
 
-def _shown(page, calib: str, what: str) -> None:
-    """Wait for the element ``data-calib=calib`` in ``page``."""
-    wait_for(page, f"document.querySelector('[data-calib=\"{calib}\"]') !== null", TIMEOUT_S, what)
+# The Class homework tab (the nearest box around its own identity line and a feedback): the
+# lab's own Homework panel, on the stage, holds elements of
+# the same names (every panel stays in the page).
+CLASS_TAB = ("(() => { let a = document.querySelector('[data-calib=class-identity]');"
+             " while (a && !a.querySelector('[data-calib=homework-feedback]')) a = a.parentElement;"
+             " return a; })()")
 
 
-def _text_of(page, calib: str, has: str, what: str) -> None:
-    """Wait until the text of the element ``data-calib=calib`` holds ``has``."""
-    poll(page, f"document.querySelector('[data-calib=\"{calib}\"]')?.textContent",
+def _shown(page, calib: str, what: str, root: str = "document") -> None:
+    """Wait for the element ``data-calib=calib`` in ``page`` (under ``root``, a JS expression)."""
+    wait_for(page, f"({root})?.querySelector('[data-calib=\"{calib}\"]') != null", TIMEOUT_S, what)
+
+
+def _text_of(page, calib: str, has: str, what: str, root: str = "document") -> None:
+    """Wait until the text of the element ``data-calib=calib`` (under ``root``) holds ``has``."""
+    poll(page, f"({root})?.querySelector('[data-calib=\"{calib}\"]')?.textContent",
          f"x && x.includes({has!r})", what)
 
 
@@ -361,16 +370,18 @@ def test_a_second_lecturer_page_is_announced_to_both_and_a_taken_name_is_refused
             page.wait_for_timeout(300)
             _click(page, "Get my problem")
         _shown(anna, "class-code", "Anna's code")
-        _text_of(other, "homework-feedback", "is taken in this class", "the second Anna refused")
-        assert other.locator('[data-calib="homework-problem"]').count() == 0
+        _text_of(other, "homework-feedback", "is taken in this class", "the second Anna refused",
+                 CLASS_TAB)
+        assert other.evaluate(f"({CLASS_TAB}).querySelectorAll('[data-calib=homework-problem]')"
+                              ".length") == 0
         code = anna.locator('[data-calib="class-code"]').first.text_content()
         text_box(other, "your name").fill("anna")
         text_box(other, "your code").fill(code)
         other.wait_for_timeout(300)
         _click(other, "Get my problem")  # Anna on her second device: her own problem, resumed
-        _shown(other, "homework-problem", "Anna's problem on her second device")
-        problem = '[data-calib="homework-problem"]'
-        ids = [p.locator(problem).first.get_attribute("data-problem") for p in (anna, other)]
+        _shown(other, "homework-problem", "Anna's problem on her second device", CLASS_TAB)
+        ids = [p.evaluate(f"({CLASS_TAB}).querySelector('[data-calib=homework-problem]')"
+                          ".dataset.problem") for p in (anna, other)]
         assert ids[0] == ids[1]
     finally:
         for page in (first, second, anna, other):
@@ -387,9 +398,9 @@ def test_a_followers_next_detaches_it_and_a_partial_hand_in_scores_alike(browser
     student = open_lab(browser, class_server.url, width=1280, height=800)
     try:
         lead(lecturer, cls.token, TIMEOUT_S)
-        _tab(lecturer, "Lessons")
+        show_panel(lecturer, "lessons")
         _click(lecturer, "Open the lesson")
-        _tab(student, "Lessons")
+        show_panel(student, "lessons")
         student.get_by_role("button", name="Next ▶", exact=True).wait_for(timeout=TIMEOUT_S * 1e3)
         assert _follow_state(student)["following"] == "true"
         _server_idle(class_server)
@@ -404,13 +415,12 @@ def test_a_followers_next_detaches_it_and_a_partial_hand_in_scores_alike(browser
         key = key_for(lab.problem)
         pasted = "\n".join(f"{n} = {format_value(v, 12)}".replace("\n", " ")
                            for n, v in key.values.items() if n != "alpha")  # the key's format
-        text_box(student, "or paste answers").fill(pasted)
+        text_box(student.locator("[data-dock-region=right]"), "or paste answers", ".").fill(pasted)
         student.wait_for_timeout(300)
         _click(student, "Check and hand in")
-        feedback = '[data-calib="homework-feedback"]'
-        poll(student, f"document.querySelector('{feedback}')?.dataset.correct", "x === '10'",
-             "10 of 11 on the student's page")
-        assert "Not answered yet: alpha" in student.locator(feedback).first.text_content()
+        feedback = f"({CLASS_TAB}).querySelector('[data-calib=homework-feedback]')"
+        poll(student, f"{feedback}?.dataset.correct", "x === '10'", "10 of 11 on the student's page")
+        assert "Not answered yet: alpha" in student.evaluate(f"{feedback}.textContent")
         _tab(lecturer, "Hand-ins")
         rows = "document.querySelectorAll('[data-calib=\"class-homework-row\"]')"
         poll(lecturer, f"Array.from({rows}).map(e => e.textContent).find(t => t.includes('Émile'))",

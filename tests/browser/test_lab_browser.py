@@ -30,15 +30,19 @@ ALPHA_JS = ("(() => { const c = Array.from(document.querySelectorAll('[data-cali
 SOURCE_JS = "document.querySelector('[data-calib=\"derivation\"] h3').textContent"
 
 
-def _slider_id(page, label: str) -> str:
-    loc = page.locator("[data-dock-region=right]").locator(f'xpath=.//label[normalize-space(.)="{label}"]').first
+def _slider_id(page, label: str, region: str = "right") -> str:
+    loc = page.locator(f"[data-dock-region={region}]").locator(
+        f'xpath=.//label[normalize-space(.)="{label}"]').first
     loc.wait_for(timeout=TIMEOUT_S * 1e3)
     return loc.get_attribute("for")
 
 
-def set_slider(page, label: str, value: float) -> None:
-    """Type into the number box beside the slider (one callback), as a student can."""
-    box = page.locator(f'[id="{_slider_id(page, label)}"] + div input')
+def set_slider(page, label: str, value: float, region: str = "right") -> None:
+    """Type into the number box beside the slider (one callback), as a student can.
+
+    ``region``: the docked region holding it (the controls, or "left": a panel's own slider).
+    """
+    box = page.locator(f'[id="{_slider_id(page, label, region)}"] + div input')
     box.fill(str(value))
     box.press("Enter")
 
