@@ -44,6 +44,8 @@ from ..conventions import mirror_world
 from ..decompose import MIRRORED_PAIRING
 from ..derivation import Derivation, reprojection
 from ..errors import CalibError
+from ..parameters import parameter_names
+from ..uncertainty import covariance_from_jacobian
 
 __all__ = ["review", "MAX_RELATIVE_SIGMA", "MIN_REDUNDANCY", "MAX_LINEAR_RATIO", "MIRROR_GAIN"]
 
@@ -78,6 +80,50 @@ def _relative_sigma(derivation: Derivation) -> float:
     return float(max(ratios, default=0.0))
 
 
+def focal_spread(camera, points_world_mm, pixels_px, distortion_terms: int,
+                 fixed: tuple[str, ...] = ()) -> float:
+    """One standard deviation of alpha or beta as a fraction of it, at ``camera`` (the larger).
+
+    refine's first-order covariance sigma^2 (J^T J)^-1 (:mod:`calib.uncertainty`) with J
+    refine's Jacobian at this camera (its q kappa terms, the parameters ``fixed`` left out) and
+    sigma^2 the camera's own residuals' sum of squares over 2n - p: what the data support of the
+    focal length wherever the camera came from. inf where nothing is determined (no redundancy,
+    a camera that cannot project the points).
+    """
+    from .refine import jacobian_at
+
+    X = np.asarray(points_world_mm, dtype=float)
+    names = parameter_names(distortion_terms)
+    keep = [i for i, name in enumerate(names) if name not in fixed]
+    with np.errstate(all="ignore"):
+        try:
+            residuals = camera.project(X)[0] - np.asarray(pixels_px, dtype=float)
+            J = jacobian_at(camera, X, distortion_terms)[:, keep]
+        except (CalibError, ValueError):
+            return float("inf")
+        if not (np.all(np.isfinite(J)) and np.all(np.isfinite(residuals))):
+            return float("inf")
+        cov = covariance_from_jacobian(J, residuals)
+        if cov.dof <= 0 or cov.rank < len(keep):
+            return float("inf")
+        sd = np.sqrt(np.abs(np.diag(cov.covariance)[:2]))
+        spread = float(max(sd[0] / abs(camera.alpha), sd[1] / abs(camera.beta)))
+    return spread if np.isfinite(spread) else float("inf")
+
+
+def _percent(spread: float) -> str:
+    return "unbounded" if not np.isfinite(spread) else f"{100 * spread:.3g} % of it"
+
+
+def _spread_words(spread: float, n: int, rms_px: float, who: str) -> str:
+    """The words of a focal length the points do not fix."""
+    return (
+        f"the points do not fix {who} camera: one standard deviation of the focal length is "
+        f"{_percent(spread)} ({n} points, RMS {rms_px:.3g} px), so other cameras fit about as "
+        "well and points left out can be far off"
+    )
+
+
 def _refine_doubt(derivation: Derivation) -> str | None:
     """What is implausible about a refine result, in words, or None."""
     est = derivation.estimate
@@ -96,11 +142,7 @@ def _refine_doubt(derivation: Derivation) -> str | None:
             f"{start_rms:.3g} px: a wrong minimum"
         )
     if spread > MAX_RELATIVE_SIGMA:
-        return (
-            f"the points do not fix the camera: one standard deviation of the focal length is "
-            f"{100 * spread:.3g} % of it ({len(est.residuals_px)} points, RMS {est.rms_px:.3g} "
-            "px), so other cameras fit about as well and points left out can be far off"
-        )
+        return _spread_words(spread, len(est.residuals_px), est.rms_px, "the")
     return None
 
 
@@ -145,7 +187,11 @@ def _radial_cross_check(
     if rival is None:
         mirrored = _solved(radial.solve, mirror_world(X[every], "Z"), np.asarray(uv)[every], subset)
         mirrored_rms = np.inf if mirrored is None else _rms_over(mirrored, mirror_world(X, "Z"), uv)
-        if not mirrored_rms < MIRROR_GAIN * rms:
+        if not (
+            mirrored_rms < MIRROR_GAIN * rms
+            and _radial_spread(mirrored, mirror_world(X[every], "Z"), np.asarray(uv)[every])
+            <= MAX_RELATIVE_SIGMA
+        ):  # a nearly affine camera fits the mirrored rig too, at any focal length
             return derivation, False
         said = (
             f"refine's camera (alpha = {derivation.estimate.camera.alpha:.4g} px, RMS {rms:.3g} "
@@ -183,16 +229,28 @@ def _rms_over(derivation: Derivation, X, uv) -> float:
         return float("inf")
 
 
-def _radial_doubt(derivation: Derivation, linear: Derivation | None) -> str | None:
-    """What is implausible about a radial result against the DLT's, in words, or None.
+def _radial_spread(derivation: Derivation, X, uv) -> float:
+    """:func:`focal_spread` of radial's camera, its principal point (the center) and skew fixed."""
+    q = int(derivation.options.get("distortion_terms", 0))
+    return focal_spread(derivation.estimate.camera, X, uv, q, fixed=("theta", "u0", "v0"))
 
-    Both must hold: alpha or beta far from the DLT's, and a worse fit than the
+
+def _radial_doubt(derivation: Derivation, linear: Derivation | None, X, uv) -> str | None:
+    """What is implausible about a radial result, in words, or None.
+
+    First the focal length's spread at radial's camera (:func:`focal_spread`): a nearly affine
+    camera fits a rig mirrored or not, at any focal length. Then against the DLT's; both must
+    hold: alpha or beta far from the DLT's, and a worse fit than the
     DLT's (a far camera with kappa near its limit can put the DLT 1000 times
     off while radial is exact).
     """
+    est = derivation.estimate
+    spread = _radial_spread(derivation, X, uv)
+    if spread > MAX_RELATIVE_SIGMA:
+        return _spread_words(spread, len(est.residuals_px), est.rms_px, "radial's")
     if linear is None:
         return None
-    est, lin = derivation.estimate, linear.estimate
+    lin = linear.estimate
     cam, lin_cam = est.camera, lin.camera
     ratio = max(
         cam.alpha / lin_cam.alpha,
@@ -235,26 +293,72 @@ def review(derivation: Derivation, solve, points_world_mm, pixels_px, options: d
         derivation, mirror_named = _radial_cross_check(derivation, X, pixels_px, options, solve)
         if mirror_named:
             return derivation
+        derivation, mirror_named = _mirrored_start(derivation, X, pixels_px, options, solve)
+        if mirror_named:
+            return derivation
 
-        def doubt_of(d):
+        def doubt_of(d, X):
             return _refine_doubt(d)
     elif derivation.method == "radial":
         linear_options = {k: options[k] for k in ("labels", "image_size_px") if k in options}
         # The DLT's alpha and beta are the same for the rig mirrored (a column of M negated).
         linear = _solved(homogeneous.solve, X, pixels_px, linear_options)
 
-        def doubt_of(d):
-            return _radial_doubt(d, linear)
+        def doubt_of(d, X):
+            return _radial_doubt(d, linear, X, pixels_px)
     else:
         return derivation
-    doubt = doubt_of(derivation)
+    doubt = doubt_of(derivation, X)
     if doubt is None:
         return derivation
-    flipped = _solved(solve, mirror_world(X, "Z"), pixels_px, options)
+    flipped_X = mirror_world(X, "Z")
+    flipped = _solved(solve, flipped_X, pixels_px, options)
     if (
         flipped is not None
         and flipped.estimate.rms_px < MIRROR_GAIN * derivation.estimate.rms_px
-        and doubt_of(flipped) is None
+        and doubt_of(flipped, flipped_X) is None
     ):
         doubt = f"{doubt}; {_mirror_words(flipped.estimate.rms_px, flipped)}"
     return dataclasses.replace(derivation, warnings=derivation.warnings + (doubt,))
+
+
+def _mirrored_start(
+    derivation: Derivation, X, uv, options: dict, solve
+) -> tuple[Derivation, bool]:
+    """(refine with a true warning where its linear start was mirrored, a mirror named?).
+
+    The DLT fits a rig and its mirror image equally well (a column of M negated), so its
+    det R = -1 says little where the camera is nearly affine: its sign is then the noise's.
+    refine, whose camera has a rotation, is solved again with one world axis negated: where that
+    fits clearly better (and fixes its focal length), the rig is mirrored; where about as well,
+    the points cannot tell the handedness (nor, mostly, the focal length); where clearly worse,
+    refine's right-handed camera stands and the start's sign was wrong: nothing is said.
+    """
+    try:
+        mirrored = bool(derivation.value("start_mirrored"))
+    except KeyError:
+        mirrored = False
+    rms = derivation.estimate.rms_px
+    if not mirrored or rms < _EXACT_RMS_PX:
+        return derivation, False
+    flipped_X = mirror_world(X, "Z")
+    flipped = _solved(solve, flipped_X, uv, options)
+    flipped_rms = np.inf if flipped is None else flipped.estimate.rms_px
+    start = derivation.options.get("start", "homogeneous")
+    if flipped_rms < MIRROR_GAIN * rms and _refine_doubt(flipped) is None:
+        said = (
+            f"refine's camera (alpha = {derivation.estimate.camera.alpha:.4g} px, RMS {rms:.3g} "
+            f"px) is not these points' camera: {_mirror_words(flipped_rms, flipped)}"
+        )
+        return dataclasses.replace(derivation, warnings=derivation.warnings + (said,)), True
+    if flipped_rms * MIRROR_GAIN > rms:
+        return derivation, False
+    said = (
+        f"the {start} start was mirrored (det R = -1) and refine's right-handed camera fits to "
+        f"RMS {rms:.3g} px, but the rig mirrored (one world axis negated) fits about as well "
+        f"({flipped_rms:.3g} px, alpha = {flipped.estimate.camera.alpha:.4g} px): the camera sees "
+        f"the rig almost affinely, so these points cannot tell whether it is mirrored (one "
+        f"standard deviation of refine's focal length: {_percent(_relative_sigma(derivation))}); "
+        "a deeper rig or a closer camera can"
+    )
+    return dataclasses.replace(derivation, warnings=derivation.warnings + (said,)), False

@@ -420,8 +420,9 @@ def _derivation(fit: dict, linear: Derivation, X, uv, labels, image_size_px, fre
     uncertainty_steps, cov, sigma, free_names = _uncertainty(fit, weights, free, q)
     steps.extend(uncertainty_steps)
     steps.append(SHEET.step("rms", {**residual_summary(residuals),
-                                    "start_rms_px": float(linear.estimate.rms_px)}))
-    warnings = _warnings(camera, cov, free_names, fit, start, start_mirrored, rms, q)
+                                    "start_rms_px": float(linear.estimate.rms_px),
+                                    "start_mirrored": bool(start_mirrored)}))
+    warnings = _warnings(camera, cov, free_names, fit, q)
     estimate = Estimate(camera=camera, M=camera.M, reprojected_px=fit["pixels"],
                         residuals_px=residuals, rms_px=rms, sigma=sigma,
                         covariance=cov.covariance, sigma_names=free_names)
@@ -591,13 +592,11 @@ def _uncertainty(fit: dict, weights, free, q):
     return steps, cov, sigma, free_names
 
 
-def _warnings(camera, cov, free_names, fit, start, start_mirrored, rms, q) -> list[str]:
+def _warnings(camera, cov, free_names, fit, q) -> list[str]:
     """What the student should know about this fit, in words."""
+    # A mirrored start that ended right-handed is judged by calib.methods.plausibility (it solves
+    # the rig mirrored to tell a far camera's undetermined handedness from a bent start).
     warnings = []
-    if start_mirrored:
-        warnings.append(f"the {start} start was mirrored (det R = -1), yet refine found a "
-                        f"right-handed camera (alpha, beta > 0) fitting to RMS {rms:.3g} px: "
-                        "outliers bent the start; see the points with the largest residuals")
     if not fit["converged"]:
         warnings.append(f"Levenberg-Marquardt stopped before converging "
                         f"({fit['evaluations']} evaluations)")
