@@ -16,8 +16,14 @@ theta, u0, v0, the rotation vector, t), at the estimated camera,
 and the principal point is unresolved when sqrt(Cov[u0, u0]) or
 sqrt(Cov[v0, v0]) exceeds a fraction of the image's larger side
 (:data:`MAX_FRACTION`). The noise sigma is the caller's (the residuals' RMS per
-coordinate); it is never taken below a pixel's quantization, 1 / sqrt(12) px,
-so that noise-free synthetic data still gets the warning a real image would.
+coordinate), as it is: noise-free data fix the principal point of any camera
+with some perspective, and a warning there would be false (issue 24).
+
+:func:`judgement` is the one call of every front end (the command line, its
+JSON, the lab): the method's own warnings and plausibility review
+(:mod:`calib.methods.plausibility`: the focal length's spread, the rig's shape),
+then this principal-point check where the method estimates u0, v0, its cause
+named from the rig's geometry.
 
 Only two entries of (J^T J)^-1 are needed, so it is taken from the 11 x 11
 normal matrix of the column-scaled J_s = J D^-1 (D the column norms, the
@@ -51,10 +57,10 @@ from .camera import Camera
 from .uncertainty import inverse_normal_matrix
 
 __all__ = [
+    "judgement",
     "principal_point_warning",
     "principal_point_sigma_px",
     "MAX_FRACTION",
-    "QUANTIZATION_SIGMA_PX",
     "SCREEN_POINTS",
     "SCREEN_FROM_POINTS",
     "NORMAL_EQUATIONS_RTOL",
@@ -63,8 +69,6 @@ __all__ = [
 # One standard deviation of u0 or v0 above 2 % of the image (15 px at 768) is no longer a
 # measurement.
 MAX_FRACTION = 0.02
-# The standard deviation of a uniform rounding to whole pixels.
-QUANTIZATION_SIGMA_PX = 1.0 / np.sqrt(12.0)
 # About this many points (evenly spread over the given order) screen the check (module docstring)...
 SCREEN_POINTS = 64
 # ... from this many points on; below, the whole Jacobian costs less than twice the subset's.
@@ -110,7 +114,7 @@ def principal_point_sigma_px(
 
 
 def _noise(sigma_px: float) -> float:
-    return max(float(sigma_px) if np.isfinite(sigma_px) else 0.0, QUANTIZATION_SIGMA_PX)
+    return float(sigma_px) if np.isfinite(sigma_px) and sigma_px > 0 else 0.0
 
 
 def _principal_point_sd(
@@ -151,6 +155,32 @@ def _principal_point_variances(J: np.ndarray) -> tuple[np.ndarray, int]:
     return np.array([inv[3, 3], inv[4, 4]]), int(rank)
 
 
+def judgement(derivation, points_world_mm, sigma_px: float | None = None) -> list[str]:
+    """Every warning of ``derivation``, then the principal point's where it applies.
+
+    Parameters
+    ----------
+    derivation : Derivation
+        From :func:`calib.methods.solve` (its plausibility review done).
+    points_world_mm : (N, 3) array_like
+        The points it was solved from.
+    sigma_px : float, optional
+        Noise per pixel coordinate; default the residuals' RMS / sqrt(2).
+
+    Returns
+    -------
+    list of str
+        Radial fixes u0, v0 at its distortion center: they are not estimated, so not judged.
+    """
+    said = list(derivation.warnings)
+    est = derivation.estimate
+    if derivation.method == "radial":
+        return said
+    sigma = est.rms_px / np.sqrt(2.0) if sigma_px is None else sigma_px
+    line = principal_point_warning(est.camera, points_world_mm, sigma)
+    return said + ([] if line is None else [line])
+
+
 def principal_point_warning(camera: Camera, points_world_mm, sigma_px: float) -> str | None:
     """A one-line warning when u0, v0 are not resolved by these points at this noise, else None.
 
@@ -183,7 +213,20 @@ def principal_point_warning(camera: Camera, points_world_mm, sigma_px: float) ->
         f"the principal point is not resolved: u0 and v0 are known only to ±{sd_u0:.3g} and "
         f"±{sd_v0:.3g} px "
         f"(1 sigma at {_noise(sigma_px):.2g} px noise; more than {MAX_FRACTION:.0%} of "
-        "the image): the rig's depth is too small against its distance for perspective to fix "
-        "them; "
-        "bring the camera closer or use a deeper rig"
+        f"the image): {_why_unresolved(camera, X)}"
     )
+
+
+def _why_unresolved(camera: Camera, X: np.ndarray) -> str:
+    """The cause of an unresolved principal point that holds for this rig and view, in words."""
+    from .methods.plausibility import rig_geometry
+
+    geometry = rig_geometry(X, camera)
+    if geometry.affine:
+        return (f"the rig's depth is too small against its distance for perspective to fix them "
+                f"(it varies by {100 * geometry.depth_ratio:.2g} % of the distance); bring the "
+                "camera closer or use a deeper rig")
+    causes = geometry.causes()
+    if causes:
+        return "; ".join(causes)
+    return "these points and this noise do not fix them; use more points spread over the image"

@@ -110,7 +110,13 @@ def condition_number(A: np.ndarray, *, rank: int) -> float:
     in the complement of its last ``A.shape[1] - rank`` singular directions
     (one null vector for eqs. 2 and 20, none for eq. 12)."""
     s = np.linalg.svd(np.asarray(A, dtype=float), compute_uv=False)
-    return float(s[0] / s[rank - 1])
+    # A rank-deficient system (one point off a plane leaves eq. 12 a null vector): unbounded.
+    return float(s[0] / s[rank - 1]) if s[rank - 1] > 0 else float("inf")
+
+
+def _ratio(before: float, after: float) -> float:
+    """before / after, NaN where both are unbounded (no warning from inf / inf)."""
+    return float(before / after) if np.isfinite(after) else float("nan")
 
 
 @dataclass(frozen=True, eq=False)
@@ -166,7 +172,7 @@ def normalization_step(
             "T_px": norm.T_px,
             "condition_before": float(condition_before),
             "condition_after": float(condition_after),
-            "condition_ratio": float(condition_before / condition_after),
+            "condition_ratio": _ratio(condition_before, condition_after),
         },
         note=(text + " " + note).strip(),
     )

@@ -71,9 +71,14 @@ def test_a_camera_at_a_million_mm_is_warned_of_its_unresolved_principal_point(di
     assert "\n" not in line
 
 
-def test_noise_free_data_is_judged_at_a_pixels_quantization():
+def test_noise_free_data_fix_the_principal_point_and_are_not_warned():
+    """Issue 24: noise-free points of a far camera gave "not resolved" (judged at 0.29 px), false:
+    the DLT recovers u0, v0 from them (the truth), so nothing is said."""
     rig, camera = _camera(1e6)
-    assert principal_point_warning(camera, rig.points_world_mm, 0.0) is not None
+    X = rig.points_world_mm
+    d = solve("homogeneous", X, camera.project(X)[0], normalize=True)
+    assert abs(d.estimate.camera.u0 - camera.u0) < 1e-3 and abs(d.estimate.camera.v0 - camera.v0) < 1e-3
+    assert principal_point_warning(d.estimate.camera, X, d.estimate.rms_px / np.sqrt(2)) is None
 
 
 @settings(max_examples=40, deadline=None)

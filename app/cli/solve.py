@@ -2,7 +2,7 @@
 
 Beside the derivation: the points with the largest residuals and the largest
 influence (:func:`calib.influence.diagnose`), by the file's line numbers; the
-conditioning warning (:func:`calib.conditioning.principal_point_warning`);
+conditioning judgement (:func:`calib.conditioning.judgement`);
 ``--export`` writes the calibration for OpenCV (:mod:`calib.opencv`);
 ``--compare opencv`` runs OpenCV's calibrateCamera on the same points, seeded
 with the linear K, and prints both side by side.
@@ -156,7 +156,7 @@ def _compare_opencv(points, pixels, derivation, image_size) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
-    from calib.conditioning import principal_point_warning
+    from calib.conditioning import judgement
 
     from .report import format_comparison, format_diagnostics, format_export, format_report
 
@@ -172,10 +172,7 @@ def run(args: argparse.Namespace) -> int:
     options = _options(args, len(points))
     derivation = solve(args.method, points, pixels, labels=pf.labels, image_size_px=(width, height), **options)
     est = derivation.estimate
-    warnings = list(derivation.warnings) + size_notes
-    conditioning = principal_point_warning(est.camera, points, est.rms_px / np.sqrt(2.0))
-    if conditioning is not None:
-        warnings.append(conditioning)
+    warnings = judgement(derivation, points) + size_notes
     diagnostics = _diagnostics(derivation, points, pf.labels)
     export = comparison = None
     if args.export is not None:

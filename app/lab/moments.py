@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from calib.camera import Camera
-from calib.conditioning import principal_point_warning
+from calib.conditioning import judgement
 from calib.conventions import ImageAxes
 from calib.derivation import Derivation
 from calib.errors import CalibError, DegenerateRigError, TooFewPointsError
@@ -264,8 +264,9 @@ def _conditioning_moments(derivation: Derivation, points_world_mm: np.ndarray | 
     """The principal point not resolved by these points at this noise (:mod:`calib.conditioning`)."""
     if points_world_mm is None or len(points_world_mm) == 0:
         return []
-    line = principal_point_warning(derivation.estimate.camera, points_world_mm, sigma_px)
-    return [] if line is None else [line[0].upper() + line[1:] + "."]
+    # The derivation's own warnings are shown apart: only what the judgement adds.
+    lines = judgement(derivation, points_world_mm, sigma_px)[len(derivation.warnings):]
+    return [line[0].upper() + line[1:] + "." for line in lines]
 
 
 def radial_fraction(residuals_px: np.ndarray, observed_px: np.ndarray, center_px: np.ndarray) -> float:

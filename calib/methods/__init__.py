@@ -28,6 +28,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
+import numpy as np
+
 from ..derivation import Derivation
 from ..errors import CalibError
 from . import homogeneous, m34, plausibility, radial, refine
@@ -114,6 +116,19 @@ def solve(method: str, points_world_mm, pixels_px, **options) -> Derivation:
         As :func:`check_options`, and whatever the method raises.
     """
     entry = check_options(method, options)
-    derivation = entry.solve(points_world_mm, pixels_px, **options)
-    # Radial's and refine's camera checked against the linear estimate and the mirror.
-    return plausibility.review(derivation, entry.solve, points_world_mm, pixels_px, options)
+    # Nearly degenerate rigs overflow and divide by zero on the way to an answer that the review
+    # judges (or a refusal): numpy's floating-point warnings are not a user's business, and a
+    # LAPACK that gives up is one line like any other refusal.
+    with np.errstate(all="ignore"):
+        try:
+            derivation = entry.solve(points_world_mm, pixels_px, **options)
+            # Every method's camera judged by what the points support (plausibility).
+            return plausibility.review(derivation, entry.solve, points_world_mm, pixels_px,
+                                       options)
+        except CalibError as exc:
+            raise plausibility.with_cause(exc, points_world_mm) from None
+        except np.linalg.LinAlgError as exc:
+            raise CalibError(
+                f"the {method} method's linear algebra gave up ({exc}): the points are too "
+                f"nearly degenerate for it; {plausibility.geometry_words(points_world_mm)}"
+            ) from None

@@ -60,7 +60,14 @@ def _least_squares(A: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, int, np.nd
     scale[scale == 0] = 1.0  # an all-zero column (impossible for a rig with depth) stays as it is
     m_scaled, _, rank, singular_scaled = np.linalg.lstsq(A / scale, U, rcond=None)
     singular = np.linalg.svd(A, compute_uv=False)
-    return m_scaled / scale, int(rank), singular, float(singular_scaled[0] / singular_scaled[-1])
+    smallest = singular_scaled[-1]
+    condition = float(singular_scaled[0] / smallest) if smallest > 0 else float("inf")
+    return m_scaled / scale, int(rank), singular, condition
+
+
+def _condition(singular: np.ndarray) -> float:
+    """sigma_1 / sigma_11 of A, unbounded where A is rank-deficient."""
+    return float(singular[0] / singular[-1]) if singular[-1] > 0 else float("inf")
 
 
 def solve(
@@ -117,8 +124,8 @@ def solve(
         m = M.reshape(-1)[:11]
     steps.append(SHEET.step("12", {
         "m": m, "M": M, "rank": int(rank), "singular_values": singular,
-        "condition": float(singular[0] / singular[-1]),
-        "condition_of_normal_equations": float((singular[0] / singular[-1]) ** 2),
+        "condition": _condition(singular),
+        "condition_of_normal_equations": _condition(singular) ** 2,
         "condition_columns_scaled": condition_scaled,
         "algebraic_residual_norm": float(np.linalg.norm(residual)), **extra}))
 

@@ -60,12 +60,119 @@ MIN_REDUNDANCY = 2
 MAX_LINEAR_RATIO = 1000.0
 # The mirrored rig fits this much better (RMS ratio) before a warning says the cause is a mirror.
 MIRROR_GAIN = 0.5
+# Every warning that a camera is not fixed by its points begins so (front ends add no second one).
+UNFIXED_WORDS = "the points do not fix"
+# The rig thinner than this fraction of its extent is "nearly planar" (a warning's cause).
+THIN_RATIO = 0.02
+# The points' depths in the camera spread over less than this fraction of their distance: the
+# camera sees them almost affinely (a warning's cause).
+AFFINE_DEPTH_RATIO = 0.05
+# The points' bounding box covers less than this fraction of the image (a warning's cause).
+MIN_COVERAGE = 0.05
 # Radial's cross-check of refine solves at most this many points (an even subset of more).
 CROSS_CHECK_POINTS = 48
 # A refine RMS above its start's by more than rounding.
 _RMS_SLACK = 1e-6
 # Below this RMS a fit is exact (noise-free points): no other minimum fits better.
 _EXACT_RMS_PX = 1e-9
+
+
+@dataclasses.dataclass(frozen=True)
+class RigGeometry:
+    """What of a rig's shape and view bears on whether its points fix a camera.
+
+    Attributes
+    ----------
+    thickness_mm, extent_mm : float
+        The rig's range along its thinnest and its widest principal axis.
+    n_points, n_off_plane : int
+        The points, and those more than a quarter of the thickness from the median plane.
+    depth_ratio : float
+        The range of the points' depths in the camera over their mean depth (NaN: no camera).
+    coverage : float
+        The area of the pixels' bounding box over the image's (NaN: no image size).
+    """
+
+    thickness_mm: float
+    extent_mm: float
+    n_points: int
+    n_off_plane: int
+    depth_ratio: float = float("nan")
+    coverage: float = float("nan")
+
+    @property
+    def thin(self) -> bool:
+        return self.thickness_mm < THIN_RATIO * self.extent_mm
+
+    @property
+    def affine(self) -> bool:
+        return bool(self.depth_ratio < AFFINE_DEPTH_RATIO)
+
+    @property
+    def small(self) -> bool:
+        return bool(self.coverage < MIN_COVERAGE)
+
+    def causes(self) -> list[str]:
+        """Each cause that holds, in words with its number."""
+        said = []
+        if self.thin:
+            verb = "lies" if self.n_off_plane == 1 else "lie"
+            off = (f", and only {self.n_off_plane} of its {self.n_points} points {verb} off the "
+                   "plane of the others" if self.n_off_plane <= 3 else "")
+            said.append(f"the rig is nearly planar: {self.thickness_mm:.3g} mm thick against "
+                        f"{self.extent_mm:.3g} mm across ({self.thickness_mm / self.extent_mm:.2g})"
+                        f"{off}")
+        if self.affine:
+            said.append(f"the camera sees the rig almost affinely: its depth varies by "
+                        f"{100 * self.depth_ratio:.2g} % of its distance")
+        if self.small:
+            said.append(f"the points cover {100 * self.coverage:.2g} % of the image")
+        return said
+
+
+def rig_geometry(points_world_mm, camera=None, pixels_px=None) -> RigGeometry:
+    """The :class:`RigGeometry` of these points, seen by ``camera`` in its image if given."""
+    X = np.asarray(points_world_mm, dtype=float)
+    centered = X - X.mean(axis=0)
+    _, _, Vt = np.linalg.svd(centered, full_matrices=False)
+    along = centered @ Vt.T
+    thickness = float(np.ptp(along[:, 2])) if along.shape[1] > 2 else 0.0
+    off = int(np.sum(np.abs(along[:, 2] - np.median(along[:, 2])) > thickness / 4)) if thickness \
+        else 0
+    depth_ratio = coverage = float("nan")
+    if camera is not None:
+        z = camera.to_camera(X)[:, 2]
+        if np.all(np.isfinite(z)) and np.mean(z) > 0:
+            depth_ratio = float(np.ptp(z) / np.mean(z))
+        if pixels_px is not None:
+            uv = np.asarray(pixels_px, dtype=float)
+            coverage = float(np.prod(np.ptp(uv, axis=0)) / (camera.width_px * camera.height_px))
+    return RigGeometry(thickness, float(np.ptp(along[:, 0])), len(X), off, depth_ratio, coverage)
+
+
+def with_cause(exc: CalibError, points_world_mm) -> CalibError:
+    """``exc`` with the rig's nearly planar shape added where it holds and is not yet said.
+
+    A linear method on such a rig can put half the points behind its camera; "check those
+    correspondences" alone would send a student after a typo that is not there.
+    """
+    try:
+        X = np.asarray(points_world_mm, dtype=float)
+        thin = X.ndim == 2 and X.shape[1] == 3 and len(X) >= 4 and np.all(np.isfinite(X)) and (
+            rig_geometry(X).thin)
+    except (ValueError, TypeError, np.linalg.LinAlgError):
+        thin = False
+    if not thin or "planar" in str(exc):
+        return exc
+    return type(exc)(f"{exc}; {geometry_words(X)}, which alone can do this",
+                     parameter=exc.parameter, evidence=exc.evidence, steps=exc.steps)
+
+
+def geometry_words(points_world_mm, camera=None, pixels_px=None) -> str:
+    """The causes :func:`rig_geometry` finds, joined, or a sentence saying none of them holds."""
+    causes = rig_geometry(points_world_mm, camera, pixels_px).causes()
+    return "; ".join(causes) if causes else (
+        "the rig is not thin, and nothing of the view explains it: check the correspondences")
 
 
 def _relative_sigma(derivation: Derivation) -> float:
@@ -81,14 +188,14 @@ def _relative_sigma(derivation: Derivation) -> float:
 
 
 def focal_spread(camera, points_world_mm, pixels_px, distortion_terms: int,
-                 fixed: tuple[str, ...] = ()) -> float:
+                 fixed: tuple[str, ...] = (), residuals_px=None) -> float:
     """One standard deviation of alpha or beta as a fraction of it, at ``camera`` (the larger).
 
     refine's first-order covariance sigma^2 (J^T J)^-1 (:mod:`calib.uncertainty`) with J
     refine's Jacobian at this camera (its q kappa terms, the parameters ``fixed`` left out) and
     sigma^2 the camera's own residuals' sum of squares over 2n - p: what the data support of the
-    focal length wherever the camera came from. inf where nothing is determined (no redundancy,
-    a camera that cannot project the points).
+    focal length wherever the camera came from (``residuals_px``: a linear method's own, of its
+    M). inf where nothing is determined (no redundancy, a camera that cannot project the points).
     """
     from .refine import jacobian_at
 
@@ -97,7 +204,8 @@ def focal_spread(camera, points_world_mm, pixels_px, distortion_terms: int,
     keep = [i for i, name in enumerate(names) if name not in fixed]
     with np.errstate(all="ignore"):
         try:
-            residuals = camera.project(X)[0] - np.asarray(pixels_px, dtype=float)
+            residuals = (camera.project(X)[0] - np.asarray(pixels_px, dtype=float)
+                         if residuals_px is None else np.asarray(residuals_px, dtype=float))
             J = jacobian_at(camera, X, distortion_terms)[:, keep]
         except (CalibError, ValueError):
             return float("inf")
@@ -115,16 +223,21 @@ def _percent(spread: float) -> str:
     return "unbounded" if not np.isfinite(spread) else f"{100 * spread:.3g} % of it"
 
 
-def _spread_words(spread: float, n: int, rms_px: float, who: str) -> str:
-    """The words of a focal length the points do not fix."""
+def _spread_words(spread: float, n: int, rms_px: float, who: str, cause: str = "") -> str:
+    """The words of a focal length the points do not fix, with the cause where one is found."""
     return (
-        f"the points do not fix {who} camera: one standard deviation of the focal length is "
+        f"{UNFIXED_WORDS} {who} camera: one standard deviation of the focal length is "
         f"{_percent(spread)} ({n} points, RMS {rms_px:.3g} px), so other cameras fit about as "
-        "well and points left out can be far off"
+        "well and points left out can be far off" + (f" ({cause})" if cause else "")
     )
 
 
-def _refine_doubt(derivation: Derivation) -> str | None:
+def _cause(derivation: Derivation, X, uv) -> str:
+    """The geometric causes that hold for this derivation's camera and points, joined."""
+    return "; ".join(rig_geometry(X, derivation.estimate.camera, uv).causes())
+
+
+def _refine_doubt(derivation: Derivation, X, uv) -> str | None:
     """What is implausible about a refine result, in words, or None."""
     est = derivation.estimate
     start_rms = float(derivation.value("start_rms_px"))
@@ -142,7 +255,8 @@ def _refine_doubt(derivation: Derivation) -> str | None:
             f"{start_rms:.3g} px: a wrong minimum"
         )
     if spread > MAX_RELATIVE_SIGMA:
-        return _spread_words(spread, len(est.residuals_px), est.rms_px, "the")
+        return _spread_words(spread, len(est.residuals_px), est.rms_px, "the",
+                             _cause(derivation, X, uv))
     return None
 
 
@@ -247,7 +361,8 @@ def _radial_doubt(derivation: Derivation, linear: Derivation | None, X, uv) -> s
     est = derivation.estimate
     spread = _radial_spread(derivation, X, uv)
     if spread > MAX_RELATIVE_SIGMA:
-        return _spread_words(spread, len(est.residuals_px), est.rms_px, "radial's")
+        return _spread_words(spread, len(est.residuals_px), est.rms_px, "radial's",
+                             _cause(derivation, X, uv))
     if linear is None:
         return None
     lin = linear.estimate
@@ -265,6 +380,22 @@ def _radial_doubt(derivation: Derivation, linear: Derivation | None, X, uv) -> s
         f"homogeneous estimate's ({lin_cam.alpha:.4g} px) and fits worse (RMS {est.rms_px:.3g} px "
         f"against {lin.rms_px:.3g}): not a camera these points describe"
     )
+
+
+def _linear_doubt(derivation: Derivation, X, uv) -> str | None:
+    """A linear method's camera whose focal length the points do not fix, in words, or None.
+
+    The DLT's 11 degrees of freedom are the pinhole camera's (m34's without skew), so the
+    first-order spread of that camera's alpha and beta (:func:`focal_spread`, the method's own
+    residuals) is what its points support.
+    """
+    est = derivation.estimate
+    fixed = ("theta",) if derivation.method == "m34" else ()
+    spread = focal_spread(est.camera, X, uv, 0, fixed, residuals_px=est.residuals_px)
+    if spread <= MAX_RELATIVE_SIGMA:
+        return None
+    return _spread_words(spread, len(est.residuals_px), est.rms_px,
+                         f"the {derivation.method} method's", _cause(derivation, X, uv))
 
 
 def _solved(solve, X, uv, options) -> Derivation | None:
@@ -298,7 +429,7 @@ def review(derivation: Derivation, solve, points_world_mm, pixels_px, options: d
             return derivation
 
         def doubt_of(d, X):
-            return _refine_doubt(d)
+            return _refine_doubt(d, X, pixels_px)
     elif derivation.method == "radial":
         linear_options = {k: options[k] for k in ("labels", "image_size_px") if k in options}
         # The DLT's alpha and beta are the same for the rig mirrored (a column of M negated).
@@ -307,7 +438,10 @@ def review(derivation: Derivation, solve, points_world_mm, pixels_px, options: d
         def doubt_of(d, X):
             return _radial_doubt(d, linear, X, pixels_px)
     else:
-        return derivation
+        doubt = _linear_doubt(derivation, X, pixels_px)
+        if doubt is None:
+            return derivation
+        return dataclasses.replace(derivation, warnings=derivation.warnings + (doubt,))
     doubt = doubt_of(derivation, X)
     if doubt is None:
         return derivation
@@ -345,7 +479,7 @@ def _mirrored_start(
     flipped = _solved(solve, flipped_X, uv, options)
     flipped_rms = np.inf if flipped is None else flipped.estimate.rms_px
     start = derivation.options.get("start", "homogeneous")
-    if flipped_rms < MIRROR_GAIN * rms and _refine_doubt(flipped) is None:
+    if flipped_rms < MIRROR_GAIN * rms and _refine_doubt(flipped, flipped_X, uv) is None:
         said = (
             f"refine's camera (alpha = {derivation.estimate.camera.alpha:.4g} px, RMS {rms:.3g} "
             f"px) is not these points' camera: {_mirror_words(flipped_rms, flipped)}"

@@ -224,7 +224,13 @@ def _stage2(m12, dec: RadialDecomposition, Xh, x_px,
     rho0, tz0 = _initial_rho_tz(m12, R, Xh, x_px, eps)
     steps = [SHEET.step("27", {"rho_start": rho0, "tz_start": tz0,
                                "alpha_start": rho0 * dec.alpha_over_rho})]
-    if not np.isfinite(rho0) or rho0 <= 0:
+    if not np.isfinite(rho0):
+        raise CalibError(
+            "the radial method's first stage does not fix the rig's rotation: eqs. (20)-(26) give "
+            f"no finite scale (rho = {rho0:.3g}, R {'finite' if np.all(np.isfinite(R)) else 'NaN'}"
+            "), so the points do not determine m1 and m2; spread them over the image and over "
+            "more depth")
+    if rho0 <= 0:
         raise CalibError(
             "the radial method's first stage does not fit: with kappa = 0, eq. (27) gives the "
             "scale "
