@@ -8,7 +8,8 @@ import numpy as np
 
 from .errors import CalibError, DegenerateRigError, TooFewPointsError
 
-__all__ = ["check_correspondences", "check_rig_geometry", "check_in_front", "homogeneous"]
+__all__ = ["check_correspondences", "check_rig_geometry", "check_in_front", "homogeneous",
+           "PLANAR_TOL"]
 
 # Relative size of the rig's smallest singular value (centered points) below which it counts as
 # planar. Exact planes read from a points file (9 significant digits) measure ~1e-9. Thin rigs
@@ -17,6 +18,7 @@ __all__ = ["check_correspondences", "check_rig_geometry", "check_in_front", "hom
 # thick (4.5 um), by at most 4e-4 from 3e-5 on and 1.7e-4 from 1e-4 on; with real noise a rig
 # that thin fails far sooner. No rig with two faces is within 1e-4 of a plane (20 um across 200 mm).
 _FLAT_TOL = 1e-4
+PLANAR_TOL = _FLAT_TOL  # the same, for the linear methods' check of all points but one
 # No rig (1e15 mm is 6,700 au) or image is this large; far below it, squares and products of the
 # coordinates (P, Q, their SVDs) stay finite, where values near 1e300 made numpy's SVD fail.
 MAX_ABS_COORD = 1e15
@@ -83,7 +85,8 @@ def check_correspondences(
             f"the {method} method needs at least {min_points} points ({why}); got {len(X)}",
             evidence={"needed": int(min_points), "got": len(X)},
         )
-    # A sum is finite unless some value is not (or it overflows): the row-by-row search runs only then.
+    # A sum is finite unless some value is not (or it overflows): the row-by-row search runs only
+    # then.
     if not np.isfinite(X.sum() + uv.sum()):
         bad = ~(np.isfinite(X).all(axis=1) & np.isfinite(uv).all(axis=1))
         if bad.any():
@@ -158,9 +161,10 @@ def check_rig_geometry(points_world_mm: np.ndarray) -> np.ndarray:
         )
     if rel[2] < _FLAT_TOL:
         raise DegenerateRigError(
-            f"the rig is planar (relative singular values {shown}, the smallest below {_FLAT_TOL:g}): "
-            "every plane equation n.X = d gives P m = 0 for m in the m1, m2 or m3 block, so eq. (2) has a "
-            "4-dimensional null space and m is not unique; use a rig with two or more faces",
+            f"the rig is planar (relative singular values {shown}, the smallest below "
+            f"{_FLAT_TOL:g}): every plane equation n.X = d gives P m = 0 for m in the m1, m2 or m3 "
+            "block, so eq. (2) has a 4-dimensional null space and m is not unique; use a rig with "
+            "two or more faces",
             evidence={"kind": "planar", "rig_singular_values_relative": rel},
         )
     return rel
@@ -178,6 +182,6 @@ def check_in_front(depth: np.ndarray, labels: Sequence[str] | None = None) -> No
             " ..." if behind.size > 5 else ""
         )
         raise CalibError(
-            f"{behind.size} point(s) lie behind the recovered camera ({names}) while the others are in front: "
-            "a camera sees only what is in front of it; check those correspondences"
+            f"{behind.size} point(s) lie behind the recovered camera ({names}) while the others "
+            "are in front: a camera sees only what is in front of it; check those correspondences"
         )

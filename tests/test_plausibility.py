@@ -278,9 +278,10 @@ def test_the_warnings_are_not_on_everything():
 def test_well_posed_cases_get_no_plausibility_warning(scenario, kappa, noise, seed):
     """A realistic camera, 30-80 points, mild distortion, noise to 0.5 px: nothing added.
 
-    Well-posed: the points fix the focal length (its Cramer-Rao bound at the truth, refine's
-    model, below 3 %; a narrow view of a small rig can leave it at 14 % with 30 points, and the
-    check rightly says so), and the method itself has nothing to say.
+    Well-posed: the points fix the camera (the Cramer-Rao bound at the truth, refine's model,
+    below 1.5 % of alpha and of the image's half-size for u0 and v0, well inside the check's 4 %,
+    which issue 24's 10 % truth test sets; a narrow view of a small rig can leave alpha at 14 %
+    with 30 points, and the check rightly says so), and the method itself has nothing to say.
     """
     from calib.methods.refine import jacobian_at
     from calib.uncertainty import predicted_covariance
@@ -290,7 +291,9 @@ def test_well_posed_cases_get_no_plausibility_warning(scenario, kappa, noise, se
     )
     X = scenario.points_world_mm
     bound = predicted_covariance(jacobian_at(cam.replace(kappa=(kappa, 0.0)), X, 2), noise)
-    assume(np.sqrt(bound[0, 0]) < 0.03 * cam.alpha)  # alpha is refine's first parameter
+    sd = np.sqrt(np.diag(bound))  # refine's order: alpha, beta, theta, u0, v0, ...
+    assume(sd[0] < 0.015 * cam.alpha and sd[1] < 0.015 * cam.beta)
+    assume(sd[3] < 0.015 * cam.width_px / 2 and sd[4] < 0.015 * cam.height_px / 2)
     uv = cam.project(X)[0] + noise * np.random.default_rng(seed).standard_normal((len(X), 2))
     for method in ("radial", "refine"):
         raw = METHODS[method].solve(X, uv, image_size_px=(cam.width_px, cam.height_px))

@@ -35,7 +35,7 @@ from ..decompose import decompose_homogeneous
 from ..derivation import Derivation, Step
 from ..errors import DegenerateRigError
 from ..sheets.homogeneous import SHEET
-from ..validate import check_correspondences, homogeneous
+from ..validate import PLANAR_TOL, check_correspondences, homogeneous
 from ._linear import estimate_from
 
 __all__ = ["solve", "design_matrix", "null_vector", "degenerate_rig_error", "MIN_POINTS"]
@@ -162,10 +162,42 @@ def check_input(points_world_mm, pixels_px, min_points: int, method: str, why: s
     Shared by the linear methods (see :func:`degenerate_rig_error`).
     """
     try:
-        return check_correspondences(points_world_mm, pixels_px, min_points=min_points,
-                                     method=method, why=why, labels=labels)
+        X3, uv = check_correspondences(points_world_mm, pixels_px, min_points=min_points,
+                                       method=method, why=why, labels=labels)
     except DegenerateRigError as exc:
         raise degenerate_rig_error(exc, points_world_mm, pixels_px) from None
+    try:
+        _check_two_off_plane(X3, labels)
+    except DegenerateRigError as exc:
+        raise _with_evidence(exc, X3, uv, _build_steps(X3, uv)) from None
+    return X3, uv
+
+
+def _check_two_off_plane(X3: np.ndarray, labels) -> None:
+    """Fail where every point but one lies on a plane: eq. (2) (and 11) has a second solution.
+
+    The plane's equation n . X = d, placed in m's blocks, is satisfied by all points but that one,
+    whose two rows alone then meet the three coefficients of n's direction (the Z columns of a
+    plane Z = 0): an exact null vector beside the camera's, whatever the noise. With noise it is
+    even the smaller, and the DLT returned alpha = 1e-15 px (issue 24).
+    """
+    def axes(points):  # (ascending relative singular values, the plane's normal) by a 3 x 3 eigh
+        centered = points - points.mean(axis=0)
+        values, vectors = np.linalg.eigh(centered.T @ centered)
+        s = np.sqrt(np.maximum(values, 0.0))
+        return (s / s[-1] if s[-1] > 0 else s), vectors[:, 0], centered
+
+    _, normal, centered = axes(X3)
+    lone = int(np.argmax(np.abs(centered @ normal)))
+    rest, _, _ = axes(np.delete(X3, lone, axis=0))
+    if rest[1] >= PLANAR_TOL and rest[0] < PLANAR_TOL:  # the rest planar, not collinear
+        name = labels[lone] if labels is not None else f"point {lone + 1}"
+        raise DegenerateRigError(
+            f"every point but one ({name}) lies on a plane: its two equations alone meet the "
+            "plane normal's columns of eq. (2), which gives it a second exact null vector: m is "
+            "not unique and the camera not fixed; raise a second point off the plane, or spread "
+            "the points over two faces",
+            evidence={"kind": "not-unique", "lone_point": lone}) from None
 
 
 def _check_unique(P: np.ndarray, singular: np.ndarray, v11: np.ndarray, X3, uv, steps) -> None:
@@ -195,11 +227,15 @@ def degenerate_rig_error(exc: DegenerateRigError, points_world_mm, pixels_px) ->
         return exc
     X3 = np.asarray(points_world_mm, dtype=float)  # validated up to the rig's shape
     uv = np.asarray(pixels_px, dtype=float)
+    return _with_evidence(exc, X3, uv, _build_steps(X3, uv))
+
+
+def _build_steps(X3: np.ndarray, uv: np.ndarray) -> list[Step]:
+    """Eqs. (1) and (2) built, for a failure's derivation."""
     n = len(X3)
     first_rows = design_matrix(homogeneous(X3[:2]), uv[:2])
-    build = [SHEET.step("1", {"n_points": n}),
-             SHEET.step("2", {"shape": [2 * n, 12], "first_rows": first_rows}, rows=2 * n)]
-    return _with_evidence(exc, X3, uv, build)
+    return [SHEET.step("1", {"n_points": n}),
+            SHEET.step("2", {"shape": [2 * n, 12], "first_rows": first_rows}, rows=2 * n)]
 
 
 def _with_evidence(exc: DegenerateRigError, X3, uv, build: list[Step]) -> DegenerateRigError:

@@ -40,7 +40,6 @@ import dataclasses
 
 import numpy as np
 
-from ..conventions import mirror_world
 from ..decompose import MIRRORED_PAIRING
 from ..derivation import Derivation, reprojection
 from ..errors import CalibError
@@ -49,10 +48,12 @@ from ..uncertainty import covariance_from_jacobian
 
 __all__ = ["review", "MAX_RELATIVE_SIGMA", "MIN_REDUNDANCY", "MAX_LINEAR_RATIO", "MIRROR_GAIN"]
 
-# One standard deviation of alpha or beta above 10 % of it: the points do not fix the focal length
-# (on Oulu it is 0.02 %, on the lab's default view with 0.5 px of noise 0.2 %; noise-free fuzzed
-# cases that recover the camera, below 1e-11).
-MAX_RELATIVE_SIGMA = 0.1
+# One standard deviation of alpha or beta above 4 % of it, or of u0 or v0 above 4 % of the image's
+# half-size: the points do not fix the camera. 10 % off (issue 24's test against the truth) is then
+# 2.5 standard deviations, so a silent answer is that far off in about 1 % of the borderline cases
+# (on Oulu the spread is 0.02 %, on the lab's default view with 0.5 px of noise 0.2 %; noise-free
+# fuzzed cases that recover the camera, below 1e-11).
+MAX_RELATIVE_SIGMA = 0.04
 # Fewer equations than this beyond the free parameters (2n - p): the residuals check nothing
 # (7 points for refine's 13: one; the fuzz's wrong cameras there had sigma_alpha 7-9 % from it).
 MIN_REDUNDANCY = 2
@@ -64,6 +65,8 @@ MIRROR_GAIN = 0.5
 UNFIXED_WORDS = "the points do not fix"
 # The rig thinner than this fraction of its extent is "nearly planar" (a warning's cause).
 THIN_RATIO = 0.02
+# At most this many points off the plane of the others is "few" (a warning's cause).
+MAX_FEW_OFF_PLANE = 3
 # The points' depths in the camera spread over less than this fraction of their distance: the
 # camera sees them almost affinely (a warning's cause).
 AFFINE_DEPTH_RATIO = 0.05
@@ -115,19 +118,44 @@ class RigGeometry:
     def causes(self) -> list[str]:
         """Each cause that holds, in words with its number."""
         said = []
+        verb = "lies" if self.n_off_plane == 1 else "lie"
+        few = 0 < self.n_off_plane <= MAX_FEW_OFF_PLANE
+        off = (f"only {self.n_off_plane} of its {self.n_points} points {verb} off the plane of "
+               "the others")
         if self.thin:
-            verb = "lies" if self.n_off_plane == 1 else "lie"
-            off = (f", and only {self.n_off_plane} of its {self.n_points} points {verb} off the "
-                   "plane of the others" if self.n_off_plane <= 3 else "")
             said.append(f"the rig is nearly planar: {self.thickness_mm:.3g} mm thick against "
                         f"{self.extent_mm:.3g} mm across ({self.thickness_mm / self.extent_mm:.2g})"
-                        f"{off}")
+                        + (f", and {off}" if few else ""))
+        elif few:
+            said.append(f"{off} ({self.thickness_mm:.3g} mm from it): they alone fix the "
+                        "perspective")
         if self.affine:
             said.append(f"the camera sees the rig almost affinely: its depth varies by "
                         f"{100 * self.depth_ratio:.2g} % of its distance")
         if self.small:
             said.append(f"the points cover {100 * self.coverage:.2g} % of the image")
         return said
+
+    def leading(self) -> str:
+        """:meth:`causes`, or else the one of them nearest its threshold, said with its number.
+
+        Where the covariance says the camera is not fixed and no threshold is crossed, the
+        weakest part of the geometry is still what to change.
+        """
+        causes = self.causes()
+        if causes:
+            return "; ".join(causes)
+        nearness = {"thin": self.thickness_mm / self.extent_mm / THIN_RATIO,
+                    "affine": self.depth_ratio / AFFINE_DEPTH_RATIO,
+                    "small": self.coverage / MIN_COVERAGE}
+        nearest = min((v, k) for k, v in nearness.items() if np.isfinite(v))[1]
+        return {
+            "thin": f"the rig is thin for this view: {self.thickness_mm:.3g} mm thick against "
+                    f"{self.extent_mm:.3g} mm across ({self.thickness_mm / self.extent_mm:.2g})",
+            "affine": f"the rig's depth varies by only {100 * self.depth_ratio:.2g} % of its "
+                      "distance",
+            "small": f"the points cover only {100 * self.coverage:.2g} % of the image",
+        }[nearest]
 
 
 def rig_geometry(points_world_mm, camera=None, pixels_px=None) -> RigGeometry:
@@ -175,58 +203,90 @@ def geometry_words(points_world_mm, camera=None, pixels_px=None) -> str:
         "the rig is not thin, and nothing of the view explains it: check the correspondences")
 
 
-def _relative_sigma(derivation: Derivation) -> float:
-    """The larger of sigma_alpha / alpha and sigma_beta / beta (0 where neither is free)."""
+Spread = tuple  # (the worst ratio, the parameter's name, its standard deviation)
+
+
+def _worst(sd: dict, camera) -> Spread:
+    """The parameter whose standard deviation is the largest share of its scale (:data:`Spread`).
+
+    alpha and beta against themselves, u0 and v0 against the image's half-width and
+    half-height (where the principal point is): the 10 % of issue 24's truth test.
+    """
+    scales = {"alpha": abs(camera.alpha), "beta": abs(camera.beta),
+              "u0": camera.width_px / 2, "v0": camera.height_px / 2}
+    worst = (0.0, "alpha", 0.0)
+    for name, scale in scales.items():
+        if name in sd:
+            ratio = sd[name] / scale if scale else float("inf")
+            ratio = ratio if np.isfinite(ratio) else float("inf")
+            if ratio > worst[0] or not np.isfinite(ratio):
+                worst = (ratio, name, float(sd[name]))
+    return worst
+
+
+def _relative_sigma(derivation: Derivation) -> Spread:
+    """:func:`_worst` of refine's own sigma ((0, ...) where none of them is free).
+
+    Unbounded where its Jacobian is rank-deficient: the pseudo-inverse's sigma is then only that
+    of the determined combinations (5e-10 on a plane plus one point, alpha 376 px off).
+    """
     est = derivation.estimate
-    cam = est.camera
-    ratios = [
-        est.sigma[k] / abs(v)
-        for k, v in (("alpha", cam.alpha), ("beta", cam.beta))
-        if est.sigma and k in est.sigma and v
-    ]
-    return float(max(ratios, default=0.0))
+    try:
+        deficient = int(derivation.value("rank")) < int(derivation.value("n_free"))
+    except KeyError:
+        deficient = False
+    if deficient:
+        return (float("inf"), "alpha", float("inf"))
+    return _worst(dict(est.sigma or {}), est.camera)
 
 
 def focal_spread(camera, points_world_mm, pixels_px, distortion_terms: int,
-                 fixed: tuple[str, ...] = (), residuals_px=None) -> float:
-    """One standard deviation of alpha or beta as a fraction of it, at ``camera`` (the larger).
+                 fixed: tuple[str, ...] = (), residuals_px=None) -> Spread:
+    """The intrinsic parameter least fixed by the points at ``camera`` (:data:`Spread`).
 
     refine's first-order covariance sigma^2 (J^T J)^-1 (:mod:`calib.uncertainty`) with J
     refine's Jacobian at this camera (its q kappa terms, the parameters ``fixed`` left out) and
-    sigma^2 the camera's own residuals' sum of squares over 2n - p: what the data support of the
-    focal length wherever the camera came from (``residuals_px``: a linear method's own, of its
-    M). inf where nothing is determined (no redundancy, a camera that cannot project the points).
+    sigma^2 the camera's own residuals' sum of squares over 2n - p: what the data support of
+    alpha, beta, u0 and v0 wherever the camera came from (``residuals_px``: a linear method's
+    own, of its M). inf where nothing is determined (no redundancy, a camera that cannot
+    project the points, a rank-deficient J).
     """
     from .refine import jacobian_at
 
     X = np.asarray(points_world_mm, dtype=float)
     names = parameter_names(distortion_terms)
     keep = [i for i, name in enumerate(names) if name not in fixed]
+    unbounded = (float("inf"), "alpha", float("inf"))
     with np.errstate(all="ignore"):
         try:
             residuals = (camera.project(X)[0] - np.asarray(pixels_px, dtype=float)
                          if residuals_px is None else np.asarray(residuals_px, dtype=float))
             J = jacobian_at(camera, X, distortion_terms)[:, keep]
         except (CalibError, ValueError):
-            return float("inf")
+            return unbounded
         if not (np.all(np.isfinite(J)) and np.all(np.isfinite(residuals))):
-            return float("inf")
+            return unbounded
         cov = covariance_from_jacobian(J, residuals)
         if cov.dof <= 0 or cov.rank < len(keep):
-            return float("inf")
-        sd = np.sqrt(np.abs(np.diag(cov.covariance)[:2]))
-        spread = float(max(sd[0] / abs(camera.alpha), sd[1] / abs(camera.beta)))
-    return spread if np.isfinite(spread) else float("inf")
+            return unbounded
+        sd = np.sqrt(np.abs(np.diag(cov.covariance)))
+        return _worst({names[k]: float(v) for k, v in zip(keep, sd)}, camera)
 
 
-def _percent(spread: float) -> str:
-    return "unbounded" if not np.isfinite(spread) else f"{100 * spread:.3g} % of it"
+def _percent(spread: Spread) -> str:
+    ratio, name, sd = spread
+    if not np.isfinite(ratio):
+        return f"of {name} is unbounded"
+    if name in ("alpha", "beta"):
+        return f"of {name} is {100 * ratio:.3g} % of it"
+    side = "half-width" if name == "u0" else "half-height"
+    return f"of {name} is {sd:.3g} px, {100 * ratio:.3g} % of the image's {side}"
 
 
-def _spread_words(spread: float, n: int, rms_px: float, who: str, cause: str = "") -> str:
-    """The words of a focal length the points do not fix, with the cause where one is found."""
+def _spread_words(spread: Spread, n: int, rms_px: float, who: str, cause: str = "") -> str:
+    """The words of a camera the points do not fix, with the cause where one is found."""
     return (
-        f"{UNFIXED_WORDS} {who} camera: one standard deviation of the focal length is "
+        f"{UNFIXED_WORDS} {who} camera: one standard deviation "
         f"{_percent(spread)} ({n} points, RMS {rms_px:.3g} px), so other cameras fit about as "
         "well and points left out can be far off" + (f" ({cause})" if cause else "")
     )
@@ -234,7 +294,7 @@ def _spread_words(spread: float, n: int, rms_px: float, who: str, cause: str = "
 
 def _cause(derivation: Derivation, X, uv) -> str:
     """The geometric causes that hold for this derivation's camera and points, joined."""
-    return "; ".join(rig_geometry(X, derivation.estimate.camera, uv).causes())
+    return rig_geometry(X, derivation.estimate.camera, uv).leading()
 
 
 def _refine_doubt(derivation: Derivation, X, uv) -> str | None:
@@ -254,7 +314,7 @@ def _refine_doubt(derivation: Derivation, X, uv) -> str | None:
             f"refine ended at an RMS of {est.rms_px:.3g} px, above its linear start's "
             f"{start_rms:.3g} px: a wrong minimum"
         )
-    if spread > MAX_RELATIVE_SIGMA:
+    if spread[0] > MAX_RELATIVE_SIGMA:
         return _spread_words(spread, len(est.residuals_px), est.rms_px, "the",
                              _cause(derivation, X, uv))
     return None
@@ -299,12 +359,13 @@ def _radial_cross_check(
     rival = _solved(radial.solve, X[every], np.asarray(uv)[every], subset)
     rival_rms = np.inf if rival is None else _rms_over(rival, X, uv)
     if rival is None:
-        mirrored = _solved(radial.solve, mirror_world(X[every], "Z"), np.asarray(uv)[every], subset)
-        mirrored_rms = np.inf if mirrored is None else _rms_over(mirrored, mirror_world(X, "Z"), uv)
+        X_mirror = reflected(X)
+        mirrored = _solved(radial.solve, X_mirror[every], np.asarray(uv)[every], subset)
+        mirrored_rms = np.inf if mirrored is None else _rms_over(mirrored, X_mirror, uv)
         if not (
             mirrored_rms < MIRROR_GAIN * rms
-            and _radial_spread(mirrored, mirror_world(X[every], "Z"), np.asarray(uv)[every])
-            <= MAX_RELATIVE_SIGMA
+            and _radial_spread(mirrored, X_mirror[every], np.asarray(uv)[every])
+            [0] <= MAX_RELATIVE_SIGMA
         ):  # a nearly affine camera fits the mirrored rig too, at any focal length
             return derivation, False
         said = (
@@ -327,6 +388,19 @@ def _radial_cross_check(
     return dataclasses.replace(again, warnings=again.warnings + (said,)), False
 
 
+def reflected(X: np.ndarray) -> np.ndarray:
+    """The rig mirrored across the plane through its centroid normal to its widest axis.
+
+    Any mirror undoes a mirror (up to a rigid motion, which no camera fit sees), so this is one
+    world axis negated; but negating Z of a rig nearly in the plane Z = 0 gives nearly the same
+    rig, and its fit says nothing. Across the widest axis the mirror image is always distinct.
+    """
+    X = np.asarray(X, dtype=float)
+    c = X.mean(axis=0)
+    axis = np.linalg.eigh((X - c).T @ (X - c))[1][:, -1]
+    return X - 2.0 * np.outer((X - c) @ axis, axis)
+
+
 def _mirror_words(rms_px: float, flipped: Derivation) -> str:
     """The warning's end where the rig with one world axis negated fits clearly better."""
     return (
@@ -343,7 +417,7 @@ def _rms_over(derivation: Derivation, X, uv) -> float:
         return float("inf")
 
 
-def _radial_spread(derivation: Derivation, X, uv) -> float:
+def _radial_spread(derivation: Derivation, X, uv) -> Spread:
     """:func:`focal_spread` of radial's camera, its principal point (the center) and skew fixed."""
     q = int(derivation.options.get("distortion_terms", 0))
     return focal_spread(derivation.estimate.camera, X, uv, q, fixed=("theta", "u0", "v0"))
@@ -360,7 +434,7 @@ def _radial_doubt(derivation: Derivation, linear: Derivation | None, X, uv) -> s
     """
     est = derivation.estimate
     spread = _radial_spread(derivation, X, uv)
-    if spread > MAX_RELATIVE_SIGMA:
+    if spread[0] > MAX_RELATIVE_SIGMA:
         return _spread_words(spread, len(est.residuals_px), est.rms_px, "radial's",
                              _cause(derivation, X, uv))
     if linear is None:
@@ -382,6 +456,47 @@ def _radial_doubt(derivation: Derivation, linear: Derivation | None, X, uv) -> s
     )
 
 
+def _linear_mirror(derivation: Derivation, X, uv) -> Derivation:
+    """A linear method's mirror advice kept only where mirroring a world axis would fix the fit.
+
+    eq. (9)'s det R = -1 is the DLT's sign, and a rig and its mirror image fit the DLT equally
+    well, so on a thin rig or a far camera the sign is the noise's (issue 24: following the advice
+    gave alpha 10.9 px). refine (no distortion), whose camera is a rotation, judges: the rig as
+    given and with one axis negated; only where the negated one fits clearly better
+    (:data:`MIRROR_GAIN`) is the advice true. Otherwise it is replaced by what was found.
+    """
+    said = [w for w in derivation.warnings if MIRRORED_PAIRING in w]
+    if not said:
+        return derivation
+    from . import refine
+
+    cam = derivation.estimate.camera
+    options = {"image_size_px": (cam.width_px, cam.height_px), "distortion_terms": 0}
+
+    def best(points):
+        fits = [_solved(refine.solve, points, uv, {**options, "start": start})
+                for start in ("homogeneous", "m34")]
+        fits = [f for f in fits if f is not None]
+        return min(fits, key=lambda f: f.estimate.rms_px, default=None)
+
+    X_mirror = reflected(X)
+    right_fit, flipped_fit = best(X), best(X_mirror)
+    right, flipped = (float("inf") if f is None else f.estimate.rms_px
+                      for f in (right_fit, flipped_fit))
+    if flipped < MIRROR_GAIN * right and _refine_doubt(flipped_fit, X_mirror, uv) is None:
+        return derivation  # the mirrored rig fits clearly better, with a camera it fixes
+    fits = (f"a right-handed camera fits these points to RMS {right:.3g} px (refine), the rig "
+            f"with one axis negated to {flipped:.3g} px" if np.isfinite(flipped) else
+            "refine finds no camera for the rig with one axis negated either")
+    instead = (
+        f"eq. (9) gives det R = -1 here, yet no mirror is shown to be the cause: {fits}, so "
+        "negating an axis would not help; the sign is the noise's where the points fix the camera "
+        "this poorly"
+    )
+    kept = tuple(w for w in derivation.warnings if w not in said) + (instead,)
+    return dataclasses.replace(derivation, warnings=kept)
+
+
 def _linear_doubt(derivation: Derivation, X, uv) -> str | None:
     """A linear method's camera whose focal length the points do not fix, in words, or None.
 
@@ -392,7 +507,7 @@ def _linear_doubt(derivation: Derivation, X, uv) -> str | None:
     est = derivation.estimate
     fixed = ("theta",) if derivation.method == "m34" else ()
     spread = focal_spread(est.camera, X, uv, 0, fixed, residuals_px=est.residuals_px)
-    if spread <= MAX_RELATIVE_SIGMA:
+    if spread[0] <= MAX_RELATIVE_SIGMA:
         return None
     return _spread_words(spread, len(est.residuals_px), est.rms_px,
                          f"the {derivation.method} method's", _cause(derivation, X, uv))
@@ -438,6 +553,7 @@ def review(derivation: Derivation, solve, points_world_mm, pixels_px, options: d
         def doubt_of(d, X):
             return _radial_doubt(d, linear, X, pixels_px)
     else:
+        derivation = _linear_mirror(derivation, X, pixels_px)
         doubt = _linear_doubt(derivation, X, pixels_px)
         if doubt is None:
             return derivation
@@ -445,7 +561,7 @@ def review(derivation: Derivation, solve, points_world_mm, pixels_px, options: d
     doubt = doubt_of(derivation, X)
     if doubt is None:
         return derivation
-    flipped_X = mirror_world(X, "Z")
+    flipped_X = reflected(X)
     flipped = _solved(solve, flipped_X, pixels_px, options)
     if (
         flipped is not None
@@ -475,7 +591,7 @@ def _mirrored_start(
     rms = derivation.estimate.rms_px
     if not mirrored or rms < _EXACT_RMS_PX:
         return derivation, False
-    flipped_X = mirror_world(X, "Z")
+    flipped_X = reflected(X)
     flipped = _solved(solve, flipped_X, uv, options)
     flipped_rms = np.inf if flipped is None else flipped.estimate.rms_px
     start = derivation.options.get("start", "homogeneous")
@@ -492,7 +608,7 @@ def _mirrored_start(
         f"RMS {rms:.3g} px, but the rig mirrored (one world axis negated) fits about as well "
         f"({flipped_rms:.3g} px, alpha = {flipped.estimate.camera.alpha:.4g} px): the camera sees "
         f"the rig almost affinely, so these points cannot tell whether it is mirrored (one "
-        f"standard deviation of refine's focal length: {_percent(_relative_sigma(derivation))}); "
+        f"standard deviation {_percent(_relative_sigma(derivation))}); "
         "a deeper rig or a closer camera can"
     )
     return dataclasses.replace(derivation, warnings=derivation.warnings + (said,)), False
