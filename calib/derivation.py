@@ -197,7 +197,9 @@ class Derivation:
             "warnings": list(self.warnings),
         }
         if self.estimate.sigma is not None:
-            out["sigma"] = {k: float(v) for k, v in self.estimate.sigma.items()}
+            # An undetermined parameter's sigma is inf: null in JSON (which has no infinity).
+            out["sigma"] = {k: float(v) if np.isfinite(v) else None
+                            for k, v in self.estimate.sigma.items()}
         return out
 
     def to_dict(self) -> dict:

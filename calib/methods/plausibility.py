@@ -42,7 +42,7 @@ import numpy as np
 
 from ..decompose import MIRRORED_PAIRING
 from ..derivation import Derivation, reprojection
-from ..errors import CalibError
+from ..errors import CalibError, DegenerateRigError
 from ..parameters import parameter_names
 from ..uncertainty import covariance_from_jacobian
 
@@ -190,7 +190,7 @@ def with_cause(exc: CalibError, points_world_mm) -> CalibError:
             rig_geometry(X).thin)
     except (ValueError, TypeError, np.linalg.LinAlgError):
         thin = False
-    if not thin or "planar" in str(exc):
+    if not thin or isinstance(exc, DegenerateRigError) or "planar" in str(exc):
         return exc
     return type(exc)(f"{exc}; {geometry_words(X)}, which alone can do this",
                      parameter=exc.parameter, evidence=exc.evidence, steps=exc.steps)

@@ -584,12 +584,33 @@ def _uncertainty(fit: dict, weights, free, q):
     free_names = tuple(k for k, f in zip(names, free) if f)
     # Standard deviations: sigma_j = sqrt(Sigma_jj).
     sigma = standard_deviations(cov.covariance, free_names)
+    if cov.rank < len(free_names):
+        sigma = _undetermined(sigma, sw[:, None] * J, free_names, cov.rank)
     x = fit["x"]
     steps = [SHEET.step("covariance", {"sigma_px": cov.sigma_px, "dof": cov.dof, "rank": cov.rank,
                                        "n_free": len(free_names)}),
              SHEET.step("sigma", {"estimate": {k: float(x[names.index(k)]) for k in free_names},
                                   "sigma": sigma})]
     return steps, cov, sigma, free_names
+
+
+def _undetermined(sigma: dict, J: np.ndarray, free_names, rank: int) -> dict:
+    """``sigma`` with inf for every parameter in the Jacobian's null space.
+
+    The pseudo-inverse's sigma covers only the determined combinations: a plane plus one point
+    gave alpha 376 px off with sigma 5e-10 (issue 24). A parameter with any share in a direction
+    the data do not fix is not known at all.
+    """
+    scale = np.linalg.norm(J, axis=0)
+    Vt = np.linalg.svd(J / np.where(scale > 0, scale, 1.0), full_matrices=True)[2]
+    null = np.abs(Vt[rank:]).max(axis=0) > 1e-6
+    out = dict(sigma)
+    for name, undetermined in zip(free_names, null):
+        if undetermined:
+            out[name] = float("inf")
+            if name == "theta":
+                out["theta_deg"] = float("inf")
+    return out
 
 
 def _warnings(camera, cov, free_names, fit, q) -> list[str]:

@@ -1,0 +1,151 @@
+"""Issue 24's numbered cases 1-3, each with the words it now gives (truth: the camera made).
+
+1. A 100 mm plane of 120 points plus one point raised 100 um, 0.5 px noise: the DLT gave
+   alpha = 8e-15 with no warning; now refused in one line that names the lone point.
+2. m34 --normalize on it crashed (LinAlgError) and leaked a divide-by-zero warning.
+3. Wrong advice: mirror advice on right-handed thin rigs, the principal point blamed for
+   radial (which fixes it) and for noise-free rigs, rho = nan called a mirror, and a
+   sigma far below the error.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+
+from app.cli.main import main
+from calib.camera import Camera
+from calib.conditioning import judgement
+from calib.errors import CalibError
+from calib.methods import solve
+from calib.pointsfile import format_points
+from calib.rotation import pose_from_orbit
+
+W, H = 768, 576
+
+
+def _camera(distance_mm=400.0):
+    R, t = pose_from_orbit(np.zeros(3), azimuth_deg=20, elevation_deg=30,
+                           distance_mm=distance_mm)
+    return Camera(alpha=1000, beta=1000, u0=384, v0=288, R_cam_world=R, t_cam_world_mm=t)
+
+
+def plane_plus_one(raise_mm=0.1, noise_px=0.5, seed=1):
+    """The lead's /tmp/plane1.py: 120 grid points of a 100 mm plane, one point raised."""
+    rng = np.random.default_rng(seed)
+    g = np.linspace(-50, 50, 11)
+    X = np.array([(x, y, 0.0) for x in g for y in g])[:120]
+    X = np.vstack([X, [0, 0, raise_mm]])
+    uv = _camera().project(X)[0] + rng.normal(0, noise_px, (len(X), 2))
+    return X, uv
+
+
+def thin_rig(thick_mm, noise_px, seed=0, distance_mm=400.0):
+    rng = np.random.default_rng(seed)
+    g = np.linspace(-50, 50, 7)
+    X = np.array([(x, y, 0.0) for x in g for y in g])
+    X[:, 2] = rng.uniform(-thick_mm / 2, thick_mm / 2, len(X))
+    cam = _camera(distance_mm)
+    return X, cam.project(X)[0] + noise_px * rng.standard_normal((len(X), 2)), cam
+
+
+@pytest.fixture
+def plane_file(tmp_path):
+    path = tmp_path / "plane1.txt"
+    path.write_text(format_points(*plane_plus_one()))
+    return str(path)
+
+
+@pytest.mark.parametrize("method", ["homogeneous", "m34"])
+def test_case_1_and_2_a_plane_plus_one_point_is_refused_in_one_line(plane_file, method, capsys):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no numpy warning reaches the user
+        for extra in ([], ["--normalize"]):
+            assert main(["solve", plane_file, "--method", method, *extra]) == 2
+            err = capsys.readouterr().err.strip()
+            assert err.count("\n") == 0 and err.startswith("error: ")
+            assert "every point but one (plane1.txt line 122) lies on a plane" in err
+            assert "m is not unique" in err and "raise a second point off the plane" in err
+
+
+@pytest.mark.parametrize("method", ["radial", "refine"])
+def test_case_1_the_other_methods_refuse_it_too_without_a_traceback(plane_file, method, capsys):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert main(["solve", plane_file, "--method", method]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and err.startswith("error: ")
+    assert "mirror" not in err  # rho = nan is not a mirror
+
+
+def test_case_1_a_second_raised_point_is_answered_or_warned_with_its_cause():
+    X, uv = plane_plus_one()
+    X = np.vstack([X, [30, -20, 0.1]])
+    uv = np.vstack([uv, _camera().project(X[-1:])[0]])
+    for method in ("homogeneous", "m34"):
+        for normalize in (False, True):
+            try:
+                d = solve(method, X, uv, normalize=normalize, image_size_px=(W, H))
+            except CalibError:
+                continue
+            said = judgement(d, X)
+            c = d.estimate.camera
+            assert max(abs(c.alpha / 1000 - 1), abs(c.v0 / 288 - 1)) > 0.1  # wrong: say so
+            assert any("the points do not fix" in w and "off the plane of the others" in w
+                       for w in said), said
+
+
+def test_case_3_thin_rigs_get_no_mirror_advice_but_their_cause():
+    """11-15 um thick rigs, 0.5 px: the only warning was the mirror message, false (a
+    right-handed rig); following it gave alpha 10.9 px. Now: the cause, and no mirror."""
+    seen = 0
+    for seed in range(6):
+        X, uv, cam = thin_rig(0.013, 0.5, seed)
+        try:
+            d = solve("homogeneous", X, uv, image_size_px=(W, H))
+        except CalibError as exc:
+            assert "pair through a mirror" not in str(exc)
+            continue
+        seen += 1
+        said = judgement(d, X)
+        assert not any("pair through a mirror" in w for w in said), said
+        if abs(d.estimate.camera.alpha / cam.alpha - 1) > 0.1:
+            assert any("nearly planar" in w and "thick against" in w for w in said), said
+    assert seen
+
+
+def test_case_3_radial_is_not_told_of_a_principal_point_it_fixes():
+    X, uv, cam = thin_rig(1.0, 0.5, seed=2)
+    d = solve("radial", X, uv, image_size_px=(W, H))
+    said = judgement(d, X)
+    assert not any("principal point is not resolved" in w for w in said), said
+    error = abs(d.estimate.camera.alpha / cam.alpha - 1)
+    assert error < 0.1 or any("the points do not fix radial's camera" in w for w in said)
+
+
+@pytest.mark.parametrize("thick_mm", [1.0, 10.0])
+@pytest.mark.parametrize("method", ["homogeneous", "m34", "refine"])
+def test_case_3_noise_free_rigs_resolve_their_principal_point(thick_mm, method):
+    X, uv, cam = thin_rig(thick_mm, 0.0)
+    d = solve(method, X, uv, image_size_px=(W, H))
+    assert abs(d.estimate.camera.u0 - cam.u0) < 1e-3  # the truth: resolved
+    assert not any("principal point is not resolved" in w for w in judgement(d, X))
+
+
+def test_case_3_an_undetermined_parameter_has_no_small_sigma(tmp_path, capsys):
+    """A far camera, noise-free: refine's Jacobian rank-deficient. The pseudo-inverse's sigma
+    covered only what is determined; now an undetermined parameter's sigma is inf (JSON null)."""
+    rng = np.random.default_rng(4)
+    X = rng.uniform(-0.5, 0.5, (10, 3))
+    R, t = pose_from_orbit(np.zeros(3), azimuth_deg=0, elevation_deg=11, distance_mm=6600)
+    cam = Camera(alpha=1e6, beta=1e6, u0=384, v0=288, R_cam_world=R, t_cam_world_mm=t)
+    uv = cam.project(X)[0]
+    d = solve("refine", X, uv, image_size_px=(W, H), distortion_terms=0)
+    if int(d.value("rank")) < int(d.value("n_free")):
+        assert any(np.isinf(v) for v in d.estimate.sigma.values())
+        assert None in json.loads(json.dumps(d.summary()))["sigma"].values()
+    error = abs(d.estimate.camera.alpha / cam.alpha - 1)
+    assert error < 0.1 or any("the points do not fix" in w for w in d.warnings), d.warnings
