@@ -72,6 +72,13 @@ class OpenCVCalibration:
         The largest distance over the image between OpenCV's projection with
         these coefficients and the lecture's model (0 for a pinhole camera
         without skew).
+    world_axis_negated : str
+        "X", "Y" or "Z" where the rig was solved with that axis negated (rvec and
+        tvec map the mirrored rig: negate it in your points first); "" for none.
+    image_axes : str
+        The pixels' frame: "v-down" (OpenCV's) or "v-up" (v' = height - v).
+    limits : tuple of str
+        What the export does not carry of the fit, one sentence each.
     """
 
     camera_matrix: np.ndarray
@@ -82,14 +89,31 @@ class OpenCVCalibration:
     image_height: int
     rms: float
     mismatch_px: float
+    world_axis_negated: str = ""
+    image_axes: str = "v-down"
+    limits: tuple[str, ...] = ()
+
+    def frame_words(self) -> list[str]:
+        """The frame and the limits, one line each, as the file's comments and the report say."""
+        lines = []
+        if self.world_axis_negated:
+            lines.append(f"rvec and tvec map the rig with its {self.world_axis_negated} axis "
+                         f"negated (--mirror-world {self.world_axis_negated}): negate "
+                         f"{self.world_axis_negated} of your points before cv2.projectPoints")
+        if self.image_axes != "v-down":
+            lines.append(f"pixels in the {self.image_axes} frame (v' = image_height - v), not "
+                         "OpenCV's v-down: map projected v back by image_height - v")
+        return lines + list(self.limits)
 
 
 def _fit_k(kappa: tuple[float, ...], r_max: float) -> np.ndarray:
-    """k1, k2, k3 of OpenCV's model closest to the inverse of lambda over observed radii [0, r_max]."""
+    """k1, k2, k3 of OpenCV's model closest to the inverse of lambda over observed radii
+    [0, r_max]."""
     d = np.linspace(0.0, r_max, _FIT_SAMPLES)[1:]
     lam = 1.0 + sum(k * d ** (2 * p) for p, k in enumerate(kappa, start=1))
     r = d * lam  # the ideal radius of each observed one
-    # d = r (1 + k1 r^2 + k2 r^4 + k3 r^6), weighted by r so that the error is in radius (pixels / f).
+    # d = r (1 + k1 r^2 + k2 r^4 + k3 r^6), weighted by r so that the error is in radius
+    # (pixels / f).
     A = np.column_stack([r ** (2 * j + 1) for j in range(1, 4)])
     k, *_ = np.linalg.lstsq(A, d - r, rcond=None)
     return k
@@ -116,6 +140,9 @@ def to_opencv(
     *,
     M: np.ndarray | None = None,
     points_world_mm: np.ndarray | None = None,
+    world_axis_negated: str | None = None,
+    image_axes: str = "v-down",
+    limits: tuple[str, ...] = (),
 ) -> OpenCVCalibration:
     """The calibration in OpenCV's layout, with k1..k3 fitted and the mismatch measured.
 
@@ -127,6 +154,9 @@ def to_opencv(
         The estimate's projection matrix and the points it used: a linear method
         forces det R = +1 on a mirrored pairing (and warns), so its camera alone
         does not show the mirror; M does (:func:`calib.decompose.mirrored_pairing`).
+    world_axis_negated, image_axes, limits : optional
+        The frame the camera was solved in and what the export leaves out
+        (:class:`OpenCVCalibration`): recorded in the file.
 
     Raises
     ------
@@ -148,8 +178,8 @@ def to_opencv(
         )
     if not np.allclose(camera.distortion_center_px, (camera.u0, camera.v0), atol=1e-9):
         raise CalibError(
-            "OpenCV's distortion is centered on the principal point; this camera's distortion center "
-            f"{camera.distortion_center_px.round(3).tolist()} is elsewhere (use refine)"
+            "OpenCV's distortion is centered on the principal point; this camera's distortion "
+            f"center {camera.distortion_center_px.round(3).tolist()} is elsewhere (use refine)"
         )
     q = len(camera.kappa)
     k = _fit_k(camera.kappa, camera.corner_radius()) if q and any(camera.kappa) else np.zeros(3)
@@ -167,6 +197,11 @@ def to_opencv(
         int(camera.height_px),
         float(rms_px),
         mismatch,
+        world_axis_negated or "",
+        str(image_axes),
+        tuple(limits) + ((f"k1..k3 are fitted to the lecture's lambda: OpenCV's projection "
+                          f"differs from it by up to {mismatch:.3g} px over the image",)
+                         if mismatch > 0.01 else ()),
     )
 
 
@@ -199,11 +234,16 @@ def opencv_text(calibration: OpenCVCalibration, name: str = "calibration.yml") -
     fs.write("tvec", calibration.tvec.reshape(3, 1))
     fs.write("rms", calibration.rms)
     fs.write("model_mismatch_px", calibration.mismatch_px)
+    fs.write("world_axis_negated", calibration.world_axis_negated or "none")
+    fs.write("image_axes", calibration.image_axes)
+    for i, line in enumerate(calibration.frame_words(), start=1):
+        fs.write(f"note_{i}", line)
     return fs.releaseAndGetString()
 
 
 def write_opencv(path, calibration: OpenCVCalibration, *, overwrite: bool = True) -> None:
-    """Write :func:`opencv_text` to the regular file ``path`` (an existing one with ``overwrite``)."""
+    """Write :func:`opencv_text` to the regular file ``path`` (an existing one with
+    ``overwrite``)."""
     path = Path(path)
     write_output_file(
         path, opencv_text(calibration, path.name), "OpenCV calibration", overwrite=overwrite
@@ -211,7 +251,8 @@ def write_opencv(path, calibration: OpenCVCalibration, *, overwrite: bool = True
 
 
 def read_opencv(path) -> dict[str, np.ndarray | float | int]:
-    """Read a file of :func:`write_opencv` (or any with the same keys) through ``cv2.FileStorage``."""
+    """Read a file of :func:`write_opencv` (or any with the same keys) through
+    ``cv2.FileStorage``."""
     import cv2
 
     path = Path(path)

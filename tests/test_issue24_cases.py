@@ -149,3 +149,55 @@ def test_case_3_an_undetermined_parameter_has_no_small_sigma(tmp_path, capsys):
         assert None in json.loads(json.dumps(d.summary()))["sigma"].values()
     error = abs(d.estimate.camera.alpha / cam.alpha - 1)
     assert error < 0.1 or any("the points do not fix" in w for w in d.warnings), d.warnings
+
+
+def _mirrored_file(tmp_path):
+    """The two-faces rig measured with Z into it (a mirrored pairing), 0.3 px noise."""
+    from strategies import scene_camera
+
+    from scenes import load_scene
+
+    X = np.array(load_scene("two-faces").points_world_mm)
+    cam = scene_camera("two-faces")
+    uv = cam.project(X)[0] + 0.3 * np.random.default_rng(0).standard_normal((len(X), 2))
+    path = tmp_path / "mirrored.txt"
+    path.write_text(format_points(X * [1, 1, -1], uv, (cam.width_px, cam.height_px)))
+    return path, X * [1, 1, -1], uv
+
+
+def test_case_5_an_export_records_its_mirrored_frame(tmp_path, capsys):
+    """The export of a --mirror-world Z solve is in the mirrored frame: the file says so, and
+    what it says is what makes cv2.projectPoints reproduce the pixels (623.8 px without it)."""
+    import cv2
+
+    from calib.opencv import read_opencv
+
+    path, X, uv = _mirrored_file(tmp_path)
+    out = tmp_path / "cal.yml"
+    assert main(["solve", str(path), "--method", "refine", "--distortion-terms", "0",
+                 "--mirror-world", "Z", "--export", str(out)]) == 0
+    report = capsys.readouterr().out
+    assert "note: rvec and tvec map the rig with its Z axis negated" in report
+    text = out.read_text()
+    assert "world_axis_negated: Z" in text and "negate Z of your points" in text
+    cal = read_opencv(out)
+
+    def rms(points):
+        p = cv2.projectPoints(points.reshape(-1, 1, 3), cal["rvec"], cal["tvec"],
+                              cal["camera_matrix"], cal["distortion_coefficients"])[0][:, 0]
+        return float(np.sqrt(np.mean(np.sum((p - uv) ** 2, axis=1))))
+
+    assert rms(X * [1, 1, -1]) < 1.0 < 100 < rms(X)  # the note is the frame the numbers are in
+
+
+def test_case_5_compare_opencv_notes_a_solution_behind_the_camera(tmp_path, capsys):
+    path, X, _ = _mirrored_file(tmp_path)
+    assert main(["solve", str(path), "--compare", "opencv", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    import cv2
+
+    R = cv2.Rodrigues(np.asarray(out["opencv"]["rvec"]))[0]
+    behind = int(np.sum(X @ R[2] + out["opencv"]["tvec"][2] <= 0))  # checked here, by hand
+    assert behind == out["opencv"]["points_behind"] > 0
+    assert any(f"OpenCV's solution puts {behind} of {len(X)} points behind its camera" in w
+               for w in out["warnings"])

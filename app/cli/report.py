@@ -69,7 +69,8 @@ def format_export(path: str, cal) -> str:
     return "\n".join(["", f"Exported for OpenCV: {path}",
                       f"  k1 = {k1:.6g}, k2 = {k2:.6g}, k3 = {k3:.6g} (p1 = p2 = 0), fitted to the lecture's "
                       "lambda over the whole image",
-                      f"  largest mismatch against the lecture's model over the image: {cal.mismatch_px:.3g} px"])
+                      f"  largest mismatch against the lecture's model over the image: {cal.mismatch_px:.3g} px",
+                      *(f"  note: {line}" for line in cal.frame_words())])
 
 
 def format_comparison(derivation: Derivation, opencv: dict) -> str:

@@ -155,6 +155,28 @@ def _compare_opencv(points, pixels, derivation, image_size) -> dict:
             "tvec": tvec.tolist(), "distortion_terms": min(q, 3)}
 
 
+def _export_limits(derivation, points, pixels) -> tuple[str, ...]:
+    """What an OpenCV export leaves out of this fit, in words with the number behind them."""
+    if derivation.options.get("circle_radius_mm") is None:
+        return ()
+    from calib.derivation import reprojection
+
+    centres = reprojection(pixels, derivation.estimate.camera.project(points)[0])[1]
+    return (f"the fit modelled each round dot's image centroid (--circle-radius "
+            f"{derivation.options['circle_radius_mm']:g} mm); OpenCV projects the dots' centres, "
+            f"which miss the measured centroids by RMS {centres:.4g} px against the fit's "
+            f"{derivation.estimate.rms_px:.4g} px",)
+
+
+def _behind(comparison: dict, points) -> int:
+    """How many points OpenCV's solution puts at negative depth."""
+    import cv2
+
+    R = cv2.Rodrigues(np.asarray(comparison["rvec"], dtype=float))[0]
+    depth = np.asarray(points, dtype=float) @ R[2] + comparison["tvec"][2]
+    return int(np.sum(depth <= 0))
+
+
 def run(args: argparse.Namespace) -> int:
     from calib.conditioning import judgement
 
@@ -178,10 +200,18 @@ def run(args: argparse.Namespace) -> int:
     if args.export is not None:
         from calib.opencv import to_opencv, write_opencv
 
-        export = to_opencv(est.camera, est.rms_px, M=est.M, points_world_mm=points)
+        export = to_opencv(est.camera, est.rms_px, M=est.M, points_world_mm=points,
+                           world_axis_negated=args.mirror_world, image_axes=args.image_axes,
+                           limits=_export_limits(derivation, points, pixels))
         write_opencv(args.export, export, overwrite=args.force)
     if args.compare == "opencv":
         comparison = _compare_opencv(points, pixels, derivation, (width, height))
+        behind = _behind(comparison, points)
+        comparison["points_behind"] = behind
+        if behind:
+            warnings.append(f"OpenCV's solution puts {behind} of {len(points)} points behind its "
+                            f"camera (negative depth): its RMS {comparison['rms_px']:.4g} px is of "
+                            "a camera that cannot see them, not a rival answer")
     if args.json:
         out = derivation.summary()
         out["image_axes"] = args.image_axes
@@ -192,7 +222,9 @@ def run(args: argparse.Namespace) -> int:
         out.update(diagnostics)
         if export is not None:
             out["export"] = {"file": args.export, "distortion_coefficients": export.distortion_coefficients.tolist(),
-                             "mismatch_px": export.mismatch_px}
+                             "mismatch_px": export.mismatch_px,
+                             "world_axis_negated": export.world_axis_negated or None,
+                             "image_axes": export.image_axes, "notes": export.frame_words()}
         if comparison is not None:
             out["opencv"] = comparison
         print(json.dumps(out, indent=2))
