@@ -201,3 +201,27 @@ def test_case_5_compare_opencv_notes_a_solution_behind_the_camera(tmp_path, caps
     assert behind == out["opencv"]["points_behind"] > 0
     assert any(f"OpenCV's solution puts {behind} of {len(X)} points behind its camera" in w
                for w in out["warnings"])
+
+
+def test_case_6_outliers_suggest_the_robust_loss_by_name():
+    """5 % gross outliers: plain refine said nothing beyond its list of worst points. Now the
+    residuals name them and the loss that helps; with it, the truth is met (and nothing said)."""
+    from strategies import scene_camera
+
+    from calib.observations import observe
+    from scenes import load_scene
+
+    cam = scene_camera("two-faces")
+    obs = observe(cam, np.array(load_scene("two-faces").points_world_mm), sigma_px=0.5, seed=0,
+                  outlier_fraction=0.05)
+    plain = solve("refine", obs.points_world_mm, obs.pixels_px)
+    (said,) = [w for w in plain.warnings if "outliers" in w]
+    assert "refine with a robust loss (loss huber" in said and "--loss huber" in said
+    robust = solve("refine", obs.points_world_mm, obs.pixels_px, loss="huber")
+    assert abs(robust.estimate.camera.alpha / cam.alpha - 1) < abs(
+        plain.estimate.camera.alpha / cam.alpha - 1)
+    assert not any("outliers" in w for w in robust.warnings)
+    clean = observe(cam, np.array(load_scene("two-faces").points_world_mm), sigma_px=0.5, seed=0)
+    for method in ("homogeneous", "m34", "radial", "refine"):
+        assert not any("outliers" in w for w in solve(method, clean.points_world_mm,
+                                                      clean.pixels_px).warnings)

@@ -65,6 +65,13 @@ MIRROR_GAIN = 0.5
 UNFIXED_WORDS = "the points do not fix"
 # The rig thinner than this fraction of its extent is "nearly planar" (a warning's cause).
 THIN_RATIO = 0.02
+# A point whose residual is beyond this many robust standard deviations of the rest (a model that
+# misses something reached 7 on clean data in tests/test_plausibility.py), and beyond
+# OUTLIER_FLOOR_PX, is an outlier; outliers are named where they are at most OUTLIER_SHARE of the
+# points (more is not a few bad points but a bad model or bad data).
+OUTLIER_SIGMAS = 10.0
+OUTLIER_FLOOR_PX = 2.0
+OUTLIER_SHARE = 0.3
 # At most this many points off the plane of the others is "few" (a warning's cause).
 MAX_FEW_OFF_PLANE = 3
 # The points' depths in the camera spread over less than this fraction of their distance: the
@@ -520,7 +527,45 @@ def _solved(solve, X, uv, options) -> Derivation | None:
         return None
 
 
+def outlier_words(derivation: Derivation) -> str | None:
+    """Where the residuals say outliers, the robust loss suggested by name; else None.
+
+    The noise is estimated robustly from the median residual (a point's residual length
+    is Rayleigh-distributed for Gaussian noise, median sigma sqrt(2 ln 2)), so the outliers
+    themselves do not inflate it. A refine already under a robust loss is not told.
+    """
+    if derivation.options.get("loss", "linear") != "linear":
+        return None
+    r = np.linalg.norm(np.asarray(derivation.estimate.residuals_px, dtype=float), axis=1)
+    if not (len(r) and np.all(np.isfinite(r))):
+        return None
+    sigma = float(np.median(r)) / np.sqrt(2.0 * np.log(2.0))
+    limit = max(OUTLIER_SIGMAS * sigma, OUTLIER_FLOOR_PX)
+    far = int(np.sum(r > limit))
+    if not 0 < far <= OUTLIER_SHARE * len(r):
+        return None
+    return (
+        f"{far} of {len(r)} points reproject more than {limit:.3g} px off ({OUTLIER_SIGMAS:g} "
+        f"times the rest's noise of {sigma:.3g} px; the worst {r.max():.3g} px): outliers, if "
+        "the model is right, and they pull least squares toward them; refine with a robust loss "
+        "(loss huber, soft_l1 or cauchy; on the command line --method refine --loss huber) "
+        "down-weights them"
+    )
+
+
 def review(derivation: Derivation, solve, points_world_mm, pixels_px, options: dict) -> Derivation:
+    """``derivation`` with a warning where its camera is implausible, and where outliers pull it.
+
+    :func:`_review` (module docstring), then :func:`outlier_words`.
+    """
+    reviewed = _review(derivation, solve, points_world_mm, pixels_px, options)
+    said = outlier_words(reviewed)
+    if said is None:
+        return reviewed
+    return dataclasses.replace(reviewed, warnings=reviewed.warnings + (said,))
+
+
+def _review(derivation: Derivation, solve, points_world_mm, pixels_px, options: dict) -> Derivation:
     """``derivation`` with a warning if its camera is implausible (module docstring).
 
     Parameters
