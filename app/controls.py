@@ -15,7 +15,15 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from app import url_state
-from app.lab.state import IMAGE_SIZES, MIRRORS, POINT_SOURCE_LABELS, RADIAL_CENTERS, RANGES, LabState
+from app.lab.state import (
+    IMAGE_SIZES,
+    LOSSES,
+    MIRRORS,
+    POINT_SOURCE_LABELS,
+    RADIAL_CENTERS,
+    RANGES,
+    LabState,
+)
 from app.viser_private import stop_cross_client_sync
 from calib.parameters import MAX_KAPPA_TERMS
 
@@ -60,6 +68,7 @@ class Controls:
     scene: object = None
     method: object = None
     distortion_terms: object = None
+    loss: object = None  # refine's robust loss (shown for refine)
     points_used: object = None
     reset: object = None
     random: object = None
@@ -167,6 +176,10 @@ def build_controls(gui, lab: LabActions, state: LabState, *, scenes: list[str], 
         c.distortion_terms = gui.add_dropdown("kappa terms q", ["1", "2", "3"],
                                               initial_value=str(state.distortion_terms),
                                               hint="how many kappa a distortion method estimates")
+        c.loss = gui.add_dropdown("robust loss", list(LOSSES), initial_value=state.loss,
+                                  hint="refine: linear is least squares; huber, soft_l1 and cauchy "
+                                       "down-weight residuals beyond 1 px (the CLI's --loss)",
+                                  visible=False)  # shown for refine (show_method_options)
         c.radial_center = gui.add_dropdown("distortion center", list(RADIAL_CENTERS),
                                            initial_value=state.radial_center, hint=_RADIAL_CENTER_HINT,
                                            visible=False)  # shown for radial (show_method_options)
@@ -228,6 +241,7 @@ def _bind(c: Controls, lab: LabActions) -> None:
     c.method.on_update(user(lambda: lab.update(method=str(c.method.value))))
     c.distortion_terms.on_update(
         user(lambda: lab.update(distortion_terms=_terms_field(c.distortion_terms.value))))
+    c.loss.on_update(user(lambda: lab.update(loss=str(c.loss.value))))
     c.points_used.on_update(user(points_used))
     c.use_file.on_update(user(lambda: lab.set_use_file(bool(c.use_file.value))))
     c.rig_depth.on_update(user(lambda: lab.update(rig_depth=c.rig_depth.value / 100.0)))
@@ -260,6 +274,8 @@ def sync_controls(c: Controls, state: LabState, *, n_points: int | None = None) 
         c.method.value = state.method
     if c.distortion_terms.value != str(state.distortion_terms):
         c.distortion_terms.value = str(state.distortion_terms)
+    if c.loss is not None and c.loss.value != state.loss:
+        c.loss.value = state.loss
     if n_points is not None and c.points_used.max != max(n_points, 4):
         c.points_used.max = max(n_points, 4)
     want = state.max_points or c.points_used.max
@@ -304,6 +320,7 @@ def show_method_options(c: Controls, names: tuple[str, ...]) -> None:
     takes_center = "center_from" in names or "center" in names
     for handle, visible in ((c.inputs["normalize"], "normalize" in names),
                             (c.distortion_terms, "distortion_terms" in names),
+                            (c.loss, "loss" in names),
                             (c.radial_center, takes_center),
                             (c.inputs["radial_center_u"], "center" in names),
                             (c.inputs["radial_center_v"], "center" in names)):

@@ -78,10 +78,24 @@ class Observations:
         hidden = self.behind | self.outside
         return ~(hidden | self.away) if self.away is not None else ~hidden
 
-    def used(self, max_points: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """(points_world_mm, pixels_px) of the visible points, the first ``max_points`` of them."""
-        idx = np.flatnonzero(self.visible)[:max_points]
+    def used(self, max_points: int | None = None,
+             order: str = "first") -> tuple[np.ndarray, np.ndarray]:
+        """(points_world_mm, pixels_px) of ``max_points`` visible points (:meth:`used_indices`)."""
+        idx = self.used_indices(max_points, order)
         return self.points_world_mm[idx], self.pixels_px[idx]
+
+    def used_indices(self, max_points: int | None = None, order: str = "first") -> np.ndarray:
+        """The indices of ``max_points`` of the visible points, in the rig's order.
+
+        ``order="first"``: the first ones (a rig stores its faces one after another, so few
+        points lie on one face); ``"spread"``: a fixed draw (seed 0) over all of them, so that
+        every face is used and six points are in general position, as the lecture's n >= 6
+        assumes (an even stride over a grid would put them on its diagonal, a line).
+        """
+        idx = np.flatnonzero(self.visible)
+        if max_points is None or max_points >= len(idx) or order == "first":
+            return idx[:max_points]
+        return np.sort(idx[np.random.default_rng(0).permutation(len(idx))[:max_points]])
 
     def messages(self) -> list[str]:
         """What a student should be told about the points left out."""

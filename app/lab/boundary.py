@@ -42,7 +42,16 @@ from calib.methods import METHODS
 from calib.parameters import MAX_KAPPA_TERMS
 from scenes import list_scenes, load_scene
 
-from .state import IMAGE_SIZES, MIRRORS, POINT_SOURCES, RADIAL_CENTERS, RANGES, LabState
+from .state import (
+    IMAGE_SIZES,
+    LOSSES,
+    MIRRORS,
+    POINT_SOURCES,
+    POINTS_ORDERS,
+    RADIAL_CENTERS,
+    RANGES,
+    LabState,
+)
 
 __all__ = ["Note", "check_state", "MAX_SEED", "MAX_POINTS_USED"]
 
@@ -124,6 +133,8 @@ _CHOICES = {
     "radial_center": lambda: RADIAL_CENTERS,
     "mirror_world": lambda: MIRRORS,
     "points_source": lambda: POINT_SOURCES,
+    "points_order": lambda: POINTS_ORDERS,
+    "loss": lambda: LOSSES,
     "method": lambda: tuple(METHODS),
     "image_axes": lambda: tuple(a.value for a in ImageAxes),
     "scene": lambda: tuple(list_scenes()),

@@ -46,7 +46,7 @@ __all__ = ["LabResult", "ParamRow", "METHODS", "LAB_OPTIONS", "compute", "true_c
            "comparison_rows"]
 
 # The method options the lab has controls for (a method gets those among its own options).
-LAB_OPTIONS = ("normalize", "distortion_terms", "center_from", "center")
+LAB_OPTIONS = ("normalize", "distortion_terms", "center_from", "center", "loss")
 # How many points the diagnosis names (largest residuals, largest influence).
 DIAGNOSED_POINTS = 5
 
@@ -89,7 +89,8 @@ def _options_for(state: LabState) -> tuple[dict, tuple[str, ...]]:
     given = state.radial_center == "given"
     values = {"normalize": bool(state.normalize), "distortion_terms": int(state.distortion_terms),
               "center_from": None if given else state.radial_center,
-              "center": (float(state.radial_center_u), float(state.radial_center_v)) if given else None}
+              "center": (float(state.radial_center_u), float(state.radial_center_v)) if given else None,
+              "loss": state.loss}
     names = tuple(n for n in LAB_OPTIONS if n in takes and values[n] is not None)
     return {n: values[n] for n in names}, names
 
@@ -130,8 +131,8 @@ def _compute_scene(state: LabState, rig: Rig, draft: bool) -> LabResult:
         return LabResult(state, source, rig, camera, None, None, np.zeros((0, 3)), np.zeros((0, 2)),
                          None, None, rows=comparison_rows(state, camera, None), error=str(exc),
                          moments=(NOT_INVERTIBLE,))
-    X, uv = obs.used(state.max_points or None)
-    used = np.flatnonzero(obs.visible)[: len(X)]  # the same selection as Observations.used
+    used = obs.used_indices(state.max_points or None, state.points_order)
+    X, uv = obs.points_world_mm[used], obs.pixels_px[used]
     photo = None
     if state.points_source == "photo":
         photo = photograph(camera, rig, state, used)

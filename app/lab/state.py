@@ -67,6 +67,11 @@ MIRRORS = ("none", *WORLD_AXES)  # a points file's world axis to negate (a left-
 # The method sees the exact projections, or the dots found in a photo; the words the page shows for each.
 POINT_SOURCE_LABELS = {"exact": "exact projections (+ noise)", "photo": "the photograph's dots"}
 POINT_SOURCES = tuple(POINT_SOURCE_LABELS)
+# Which visible points "points used" keeps: a fixed even draw over the whole rig (every face),
+# or the first in the rig's order (one face first: the degenerate-rigs lesson's plane plus a dot).
+POINTS_ORDERS = ("spread", "first")
+# refine's loss in the page, as the command line's --loss (calib.methods.refine.LOSSES).
+LOSSES = ("linear", "huber", "soft_l1", "cauchy")
 
 # Image sizes offered (W, H); 768 x 576 is the lecture's (Figure 1.17).
 IMAGE_SIZES: tuple[tuple[int, int], ...] = ((768, 576), (640, 480), (1024, 768), (1280, 960), (1920, 1080))
@@ -96,7 +101,12 @@ class LabState:
     outlier_fraction : float
         Fraction of the visible points given a gross error.
     max_points : int
-        Use only the first ``max_points`` visible points; 0 uses them all.
+        Use only ``max_points`` of the visible points (``points_order``); 0 uses them all.
+    points_order : str
+        ``"spread"``: a fixed draw spread over the whole rig, every face; ``"first"``: the
+        first in the rig's order (:data:`POINTS_ORDERS`).
+    loss : str
+        refine's loss (:data:`LOSSES`): ``"linear"`` least squares, or a robust one.
     use_file : bool
         Calibrate from the loaded points file instead of the synthetic scene.
     method : str
@@ -144,6 +154,8 @@ class LabState:
     seed: int = 0
     outlier_fraction: float = 0.0
     max_points: int = 0
+    points_order: str = "spread"
+    loss: str = "linear"
     use_file: bool = False
     method: str = "homogeneous"
     normalize: bool = False

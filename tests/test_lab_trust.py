@@ -1,0 +1,47 @@
+"""Issue 24 item 7 in the lab: "points used" spread over every face, refine's robust loss.
+
+Truth: the scene's own camera (noise-free where the lecture's count is the point).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from app.lab.compute import compute
+from app.lab.state import LabState
+
+
+@pytest.mark.parametrize("n", [6, 7, 9, 12, 16, 40, 200])
+def test_points_used_show_the_lectures_n_of_six_on_the_two_faces_rig(n):
+    """6-16 points said "collinear" and 17-256 "planar" on the two-faces rig (the first n lie
+    on one face). Spread over the rig, any n >= 6 recovers the camera without noise."""
+    state = LabState.from_scene("two-faces", sigma_px=0.0, max_points=n)
+    result = compute(state)
+    assert result.error is None, result.error
+    assert len(result.points_world_mm) == n
+    X = result.points_world_mm
+    s = np.linalg.svd(X - X.mean(axis=0), compute_uv=False)
+    assert s[2] > 0.05 * s[0]  # off one face: both faces are in use
+    cam = result.derivation.estimate.camera
+    assert cam.alpha == pytest.approx(state.alpha, rel=1e-6)
+    assert cam.u0 == pytest.approx(state.u0, abs=1e-4)
+
+
+def test_the_degenerate_rigs_lesson_keeps_its_plane_plus_one_dot():
+    """Lesson 05's setting names the rig's order: one face and one dot, refused as before."""
+    state = LabState.from_scene("two-faces", sigma_px=0.0, max_points=257, points_order="first")
+    result = compute(state)
+    assert result.derivation is None and "not unique" in result.error
+
+
+def test_the_page_offers_refines_robust_loss_and_suggests_it():
+    state = LabState.from_scene("two-faces", method="refine", outlier_fraction=0.05, seed=0)
+    plain = compute(state)
+    said = [m for m in plain.moments if "robust loss" in m]
+    assert said, plain.moments
+    robust = compute(state.replace(loss="huber"))
+    assert robust.options.get("loss") == "huber"
+    error = [abs(r.derivation.estimate.camera.alpha / state.alpha - 1) for r in (plain, robust)]
+    assert error[1] < error[0]
+    assert not any("robust loss" in m for m in robust.moments)
