@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from app.lab.compute import compute
-from app.lab.moments import CENTER_FAR_PX, PLANAR_PLAIN
+from app.lab.moments import CENTER_FAR_PX, PLANAR_AT_FULL_DEPTH, PLANAR_PLAIN
 from app.lab.state import LabState
 
 
@@ -19,8 +19,19 @@ def _said(result, *words) -> list[str]:
     return [m for m in result.moments if all(w in m for w in words)]
 
 
+def test_distortion_the_residuals_show_is_not_said_to_be_hidden():
+    """Issue 24: kappa -0.2 at 0.5-1 px said "the noise hides it" while 61-71 % of the residuals
+    were radial (noise alone 50 +- 1.6 % over 512 points) and alpha 6.6 % off the truth."""
+    for sigma in (0.5, 1.0):
+        r = compute(LabState.from_scene(kappa1=-0.2, sigma_px=sigma))
+        assert not _said(r, "noise hides it")
+        (m,) = _said(r, "the residuals show it")
+        off = r.derivation.estimate.camera.alpha / r.state.alpha - 1
+        assert f"alpha is {off:+.1%} off the truth" in m and abs(off) > 0.05
+
+
 def test_distortion_hidden_by_noise_is_said_with_what_to_try():
-    r = compute(LabState.from_scene(kappa1=-0.2, sigma_px=1.0))
+    r = compute(LabState.from_scene(kappa1=-0.05, sigma_px=1.0))  # alpha within 2 % of the truth
     (m,) = _said(r, "noise hides it")
     assert "Lower the noise" in m and "radial" in m
     rms = r.rms_px
@@ -42,7 +53,7 @@ def test_the_radial_share_is_shown_for_linear_methods_at_any_noise(method):
 
 
 def test_radial_center_far_from_the_true_principal_point_is_said():
-    s = LabState.from_scene(kappa1=-0.2, sigma_px=0.0, method="radial")
+    s = LabState.from_scene(kappa1=-0.2, sigma_px=0.0, method="radial", radial_center="image")
     pp = np.array([s.u0, s.v0])
     center = np.array([s.width_px / 2, s.height_px / 2])
     far = np.linalg.norm(center - pp)
@@ -64,7 +75,10 @@ def test_radial_center_far_from_the_true_principal_point_is_said():
 
 def test_planar_rig_says_why_in_plain_words_first_then_the_singular_values():
     r = compute(LabState.from_scene(scene="plane"))
-    assert r.error and r.moments[0] == PLANAR_PLAIN
+    # The plane scene is at full rig depth: raising it cannot help, so it is not advised.
+    assert r.error and r.moments[0] == PLANAR_AT_FULL_DEPTH and "rig depth" not in r.moments[0]
+    flattened = compute(LabState.from_scene(scene="two-faces", rig_depth=0.0))
+    assert flattened.error and flattened.moments[0] == PLANAR_PLAIN
     assert "collapse" in r.moments[1]
     assert any(s.eq == "2" for s in r.failed_steps)  # the derivation up to eq. (2) is kept
 
@@ -97,7 +111,7 @@ def test_planar_failure_panels_teach_plain_sentence_then_the_collapsed_values():
 
     r = compute(LabState.from_scene(scene="plane"))
     html = status.render_html(r)
-    assert html.index(PLANAR_PLAIN[:30]) < html.index("The method says")  # plain words before the jargon
+    assert html.index(PLANAR_AT_FULL_DEPTH[:30]) < html.index("The method says")  # plain words before the jargon
     panel = derivation_panel.render_html(r)
     assert 'data-calib="failure-why"' in panel and 'data-eq="2"' in panel
     rel = np.asarray(next(s.values["singular_values_relative"] for s in r.failed_steps

@@ -45,3 +45,25 @@ def test_the_page_offers_refines_robust_loss_and_suggests_it():
     error = [abs(r.derivation.estimate.camera.alpha / state.alpha - 1) for r in (plain, robust)]
     assert error[1] < error[0]
     assert not any("robust loss" in m for m in robust.moments)
+
+
+def test_radial_at_its_default_center_works_on_the_default_scene():
+    """Radial's default looked broken (RMS 0.974 against homogeneous's 0.683, the image center
+    16 px off). Its default center is now the scene's principal point; 'image' keeps the lesson."""
+    state = LabState.from_scene("two-faces", method="radial")
+    radial = compute(state)
+    linear = compute(state.replace(method="homogeneous"))
+    assert abs(radial.derivation.estimate.camera.alpha / state.alpha - 1) < 0.005
+    assert radial.derivation.estimate.rms_px < 1.05 * linear.derivation.estimate.rms_px
+    assert not any("assumes the distortion center" in m for m in radial.moments)
+    wrong = compute(state.replace(radial_center="image"))
+    assert any("assumes the distortion center" in m for m in wrong.moments)
+
+
+def test_a_flattened_rig_far_off_is_warned_with_its_cause():
+    """Rig depth 5 %: alpha +19 % at RMS 0.70 px, with no warning. Now the judgement says it."""
+    state = LabState.from_scene("two-faces", rig_depth=0.05, sigma_px=0.5)
+    r = compute(state)
+    cam = r.derivation.estimate.camera
+    assert abs(cam.alpha / state.alpha - 1) > 0.1  # the truth: far off
+    assert any("the points do not fix" in m and "thick against" in m for m in r.moments)

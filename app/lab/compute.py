@@ -105,7 +105,8 @@ def _solve(state: LabState, X: np.ndarray, uv_vdown: np.ndarray, labels=None, dr
                   **options)
     except CalibError as exc:
         return (dict(derivation=None, reprojected_px=None, error=str(exc), failed_steps=tuple(exc.steps),
-                     options=options, method_options=names), failure_moments(state.method, exc, state.max_points))
+                     options=options, method_options=names), failure_moments(state.method, exc, state.max_points,
+                                                               state.rig_depth))
     reprojected = pixels_in_axes(d.estimate.reprojected_px, state.height_px, state.image_axes)
     return dict(derivation=d, reprojected_px=reprojected, options=options, method_options=names,
                 diagnosis=None if draft else _diagnosis(d, X)), []

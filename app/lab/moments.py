@@ -25,7 +25,7 @@ from calib.observations import Observations, facing_away
 from .state import LabState
 
 __all__ = ["NOT_INVERTIBLE", "observation_moments", "failure_moments", "success_moments", "file_moments",
-           "radial_fraction", "PLANAR_PLAIN", "CENTER_FAR_PX", "ROUNDING_RMS_PX"]
+           "radial_fraction", "PLANAR_PLAIN", "PLANAR_AT_FULL_DEPTH", "CENTER_FAR_PX", "ROUNDING_RMS_PX"]
 
 # A radial residual pattern is reported when the RMS exceeds what the noise alone explains by
 # this factor (the noise alone gives about sqrt(2) sigma per point) plus a floor for sigma = 0.
@@ -38,6 +38,9 @@ _FEW_POINTS = 12
 # Singular values below this fraction of the largest count as "collapsed". In Hartley's frame the
 # units of X and u, v drop out: a real rig's smallest ones stay near 1e-2.
 _COLLAPSED_REL = 1e-6
+# The standard deviation of one point's radial share of noise (cos^2 of a uniform angle): over n
+# points the share is 50 % within 3 of these / sqrt(n), beyond which distortion shows.
+_SHARE_SD_PER_POINT = float(np.sqrt(1.0 / 8.0))
 # How many of the smallest singular values a moment quotes.
 _QUOTED = 5
 # radial's assumed distortion center this far (px) from the principal point biases kappa and alpha
@@ -47,6 +50,8 @@ CENTER_FAR_PX = 5.0
 # The planar rig's lesson in one plain sentence, before the singular values that prove it.
 PLANAR_PLAIN = ("All the dots lie on one plane, and then many different cameras explain this image equally "
                 "well: the method cannot choose one. Use a rig with two faces (or raise 'rig depth').")
+# The same where 'rig depth' is already at its maximum (a planar scene): raising it cannot help.
+PLANAR_AT_FULL_DEPTH = PLANAR_PLAIN.replace(" (or raise 'rig depth')", "")
 
 NOT_INVERTIBLE = ("Eq. (17) must be invertible across the image: each observed point needs exactly "
                   "one ideal point, so lambda(d) d must keep increasing out to the image corners. "
@@ -123,7 +128,8 @@ _WHY_POINTS = {"radial": "Each point gives one equation (eq. 20) for the 8 entri
 _WHY_POINTS_LINEAR = "Each point gives two equations (eq. 2) and M has 11 unknowns up to scale"
 
 
-def failure_moments(method: str, error: CalibError, max_points: int = 0) -> list[str]:
+def failure_moments(method: str, error: CalibError, max_points: int = 0,
+                    rig_depth: float = 0.0) -> list[str]:
     """Why ``method`` could not run, in the lecture's terms, from the evidence ``error`` carries.
 
     ``max_points`` is the 'points used' control (0: all), so that the advice for
@@ -136,7 +142,8 @@ def failure_moments(method: str, error: CalibError, max_points: int = 0) -> list
                 f"only {evidence['got']} are used. {_more_points(max_points, int(evidence['got']))}"]
     if isinstance(error, DegenerateRigError) and evidence.get("kind") in _DEGENERATE:
         said = _DEGENERATE[evidence["kind"]](method, evidence)
-        return [PLANAR_PLAIN, said] if evidence["kind"] == "planar" else [said]
+        plain = PLANAR_AT_FULL_DEPTH if rig_depth >= 1.0 else PLANAR_PLAIN
+        return [plain, said] if evidence["kind"] == "planar" else [said]
     return []
 
 
@@ -227,6 +234,12 @@ def _distortion_moments(state: LabState, camera: Camera, derivation: Derivation,
                 f"energy is radial) and the RMS, {rms:.2f} px, is far above the noise "
                 f"({noise_rms:.2f} px). Try a method that estimates kappa (eqs. 17-28)."]
     extra = np.sqrt(max(rms**2 - noise_rms**2, 0.0))
+    if frac > 0.5 + 3 * _SHARE_SD_PER_POINT / np.sqrt(max(len(observed_px), 1)):
+        alpha_off = derivation.estimate.camera.alpha / camera.alpha - 1
+        return [f"Radial distortion (kappa = {kappa}) barely raises the RMS ({rms:.2f} px against the "
+                f"noise's own {noise_rms:.2f} px), but the residuals show it: {frac:.0%} of their energy "
+                f"is radial (noise alone: about 50 %), and alpha is {alpha_off:+.1%} off the truth. A "
+                "linear method has no kappa: choose radial or refine."]
     return [f"The true camera has radial distortion (kappa = {kappa}), but the noise hides it: the RMS, "
             f"{rms:.2f} px, is close to the noise's own {noise_rms:.2f} px (sqrt 2 sigma), the distortion adds "
             f"only about {extra:.2f} px, and the residuals are {frac:.0%} radial (noise alone: about 50 %). "

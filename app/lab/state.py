@@ -125,7 +125,8 @@ class LabState:
         The rig's depth as built (1) down to a plane (0): :meth:`scenes.Rig.with_depth`.
     radial_center : str
         The radial method's distortion center: ``"image"`` (W/2, H/2), ``"linear"``
-        (the homogeneous estimate's u0, v0) or ``"given"`` (``radial_center_u, _v``).
+        (the homogeneous estimate's u0, v0) or ``"given"`` (``radial_center_u, _v``; by
+        default a scene's own principal point).
     radial_center_u, radial_center_v : float
         The given center, pixels.
     mirror_world : str
@@ -164,7 +165,7 @@ class LabState:
     residual_gain: float = 20.0
     show_rays: bool = False
     rig_depth: float = 1.0
-    radial_center: str = "image"
+    radial_center: str = "given"  # at the scene's principal point (with_scene): radial works
     radial_center_u: float = DEFAULT_WIDTH_PX / 2
     radial_center_v: float = DEFAULT_HEIGHT_PX / 2
     mirror_world: str = "none"
@@ -187,7 +188,9 @@ class LabState:
             azimuth_deg=float(view["azimuth_deg"]), elevation_deg=float(view["elevation_deg"]),
             distance_mm=float(view["distance_mm"]), roll_deg=float(view.get("roll_deg", 0.0)),
             kappa1=0.0, kappa2=0.0, kappa3=0.0, max_points=0, rig_depth=1.0,
-            radial_center_u=int(intr["width_px"]) / 2, radial_center_v=int(intr["height_px"]) / 2,
+            # The given center at the scene's principal point, where radial's eq. (17) holds
+            # (the image center, 16 px off on the default scene, is the wrong-center lesson).
+            radial_center_u=float(intr["u0"]), radial_center_v=float(intr["v0"]),
         )
 
     def replace(self, **changes) -> "LabState":
