@@ -375,6 +375,8 @@ class BrowserLab:
         self._show_alert(None)
         self.session.set_data(data, use_file=True, max_points=0)
         self._show_file(data)
+        if getattr(self, "lessons", None) is not None:
+            lessons_tab.offer(self.lessons, data)  # an uploaded Oulu file: Figure 1.17's lesson
         self._sync(self.session.state)
 
     def _file_refused(self, reason: str) -> None:

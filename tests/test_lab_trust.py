@@ -67,3 +67,21 @@ def test_a_flattened_rig_far_off_is_warned_with_its_cause():
     cam = r.derivation.estimate.camera
     assert abs(cam.alpha / state.alpha - 1) > 0.1  # the truth: far off
     assert any("the points do not fix" in m and "thick against" in m for m in r.moments)
+
+
+@pytest.mark.oulu
+def test_an_uploaded_oulu_file_is_offered_the_figure_1_17_lesson(oulu):
+    """Only --data at start was offered it; an upload under any name now is (its points say)."""
+    from types import SimpleNamespace
+
+    from app.lessons import list_lessons
+    from app.views.lessons_tab import LessonPlayer, LessonsHandles, offer, oulu_file
+    from calib.pointsfile import parse_points
+
+    h = LessonsHandles(LessonPlayer(list_lessons(have=set())), *(SimpleNamespace(
+        options=None, content="") for _ in range(9)))
+    assert "figure-1-17" not in h.player.names()
+    upload = parse_points(oulu_file().read_text(), source="my_upload.txt")
+    assert offer(h, upload) and "figure-1-17" in h.player.names()
+    assert h.choose.options == h.player.names() and "Figure 1.17" in h.view.content
+    assert not offer(h, upload)  # nothing new the second time

@@ -42,7 +42,7 @@ from calib.pointsfile import read_points
 from .derivation_panel import step_html as derivation_step_html
 from .style import esc
 
-__all__ = ["LessonPlayer", "LessonsHandles", "available", "build", "update", "step_html", "list_html",
+__all__ = ["LessonPlayer", "LessonsHandles", "available", "build", "offer", "update", "step_html", "list_html",
            "highlight_css", "HIGHLIGHT_CLASS"]
 
 # The mark on the derivation's highlighted step (the rule is sent only while a lesson is open).
@@ -306,6 +306,22 @@ class LessonsHandles:
     leave_button: object
     result: LabResult | None = None
     last: str = ""
+
+
+def offer(h: LessonsHandles, data) -> bool:
+    """Offer the lessons a lab with ``data`` can run (an uploaded Oulu file adds Figure 1.17).
+
+    Returns whether the list changed; an open lesson stays open either way.
+    """
+    lessons = list_lessons(have=available(data))
+    if [lesson.name for lesson in lessons] == h.player.names():
+        return False
+    with h.player._lock:
+        h.player.lessons = list(lessons)
+    h.choose.options = h.player.names()
+    if h.player.lesson is None:
+        h.view.content = list_html(h.player.lessons)
+    return True
 
 
 def build(gui, lab, *, data=None, lessons: Sequence[Lesson] | None = None) -> LessonsHandles:
