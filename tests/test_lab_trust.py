@@ -85,3 +85,16 @@ def test_an_uploaded_oulu_file_is_offered_the_figure_1_17_lesson(oulu):
     assert offer(h, upload) and "figure-1-17" in h.player.names()
     assert h.choose.options == h.player.names() and "Figure 1.17" in h.view.content
     assert not offer(h, upload)  # nothing new the second time
+
+
+@pytest.mark.oulu
+def test_data_mode_in_the_lectures_axes_is_presented_as_success(oulu):
+    """v-up reproduced the lecture's K, then a long mirror warning citing command-line flags."""
+    result = compute(LabState.from_scene(use_file=True, image_axes="v-up"), oulu)
+    cam = result.derivation.estimate.camera
+    assert cam.alpha == pytest.approx(970.28, abs=0.01)  # the lecture's K (Figure 1.17)
+    (said,) = [m for m in result.moments if m.startswith("As in the lecture")]
+    assert f"alpha {cam.alpha:.2f}" in said
+    assert not any("--mirror-world" in m or "--image-axes" in m for m in result.moments)
+    down = compute(LabState.from_scene(use_file=True, image_axes="v-down"), oulu)
+    assert not any(m.startswith("As in the lecture") for m in down.moments)

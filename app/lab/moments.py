@@ -18,6 +18,7 @@ import numpy as np
 from calib.camera import Camera
 from calib.conditioning import judgement
 from calib.conventions import ImageAxes
+from calib.decompose import MIRRORED_PAIRING
 from calib.derivation import Derivation
 from calib.errors import CalibError, DegenerateRigError, TooFewPointsError
 from calib.observations import Observations, facing_away
@@ -203,7 +204,26 @@ def file_moments(state: LabState, derivation: Derivation, points_world_mm: np.nd
     est = derivation.estimate.camera
     out += _center_moments(derivation, np.array([est.u0, est.v0]), "the estimated principal point")
     out += _conditioning_moments(derivation, points_world_mm, float(derivation.estimate.rms_px) / np.sqrt(2.0))
-    return out + list(derivation.warnings)
+    return out + _lecture_axes(state, derivation)
+
+
+def _lecture_axes(state: LabState, derivation: Derivation) -> list[str]:
+    """The derivation's warnings, the mirror's said as the success it is in the lecture's v-up frame.
+
+    In Figure 1.17's frame (v up) the Oulu rig pairs with the image through a mirror: the lecture
+    works so, eq. (9) forces det R = +1 and K comes out as the lecture's. The command line's
+    mirror advice (its flags) read there as "I did it wrong"; the lab says what happened.
+    """
+    warnings = list(derivation.warnings)
+    mirror = [w for w in warnings if MIRRORED_PAIRING in w]
+    if ImageAxes(state.image_axes) is not ImageAxes.V_UP or not mirror:
+        return warnings
+    cam = derivation.estimate.camera
+    said = (f"As in the lecture: in Figure 1.17's v-up frame the rig and the image pair through a "
+            f"mirror (det R = -1), and eq. (9), which forces det R = +1, negates r1 and leaves K as "
+            f"the lecture's (alpha {cam.alpha:.2f}, beta {cam.beta:.2f}, u0 {cam.u0:.2f}, "
+            f"v0 {cam.v0:.2f} px). For a camera with a rotation (refine, an OpenCV export) use v-down.")
+    return [w for w in warnings if w not in mirror] + [said]
 
 
 def _radial_share_line(frac: float, center: str) -> str:
