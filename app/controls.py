@@ -22,6 +22,7 @@ from app.lab.state import (
     POINT_SOURCE_LABELS,
     RADIAL_CENTERS,
     RANGES,
+    RESIDUAL_SCALES,
     LabState,
 )
 from app.viser_private import stop_cross_client_sync
@@ -191,6 +192,10 @@ def build_controls(gui, lab: LabActions, state: LabState, *, scenes: list[str], 
     with gui.add_folder("Display"):
         c.inputs["residual_gain"] = _slider(gui, "residual magnification", "residual_gain", state,
                                             "residual vectors in the image view, times this")
+        c.inputs["residual_scale"] = gui.add_dropdown(
+            "residual scale", list(RESIDUAL_SCALES), initial_value=state.residual_scale,
+            hint="auto: the median residual drawn about 25 px long, times the magnification; "
+                 "fixed: the magnification alone, so more noise draws longer")
         c.inputs["show_rays"] = gui.add_checkbox("rays to the points", bool(state.show_rays))
     with gui.add_folder("Share this setting", expand_by_default=False):
         gui.add_markdown("The page's address holds this setting (after **?**): copy it to hand out, and a "

@@ -55,7 +55,7 @@ FOREIGN = [
     ("mirror_world", "w"), ("method", "unknown"), ("distortion_terms", "abc"),
     ("radial_center", "nowhere"), ("radial_center_u", "abc"), ("radial_center_v", NAN),
     ("image_axes", "sideways"), ("residual_gain", 1e308), ("setting", "seed=1e400"),
-    ("loss", "quadratic"),
+    ("loss", "quadratic"), ("residual_scale", "huge"),
 ]
 
 

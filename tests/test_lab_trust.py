@@ -98,3 +98,23 @@ def test_data_mode_in_the_lectures_axes_is_presented_as_success(oulu):
     assert not any("--mirror-world" in m or "--image-axes" in m for m in result.moments)
     down = compute(LabState.from_scene(use_file=True, image_axes="v-down"), oulu)
     assert not any(m.startswith("As in the lecture") for m in down.moments)
+
+
+def test_a_fixed_residual_scale_shows_noise_as_it_is():
+    """The automatic gain drew 0.1 px and 3 px of noise alike; the fixed scale draws them
+    30 times apart (the residual vectors' drawn length, measured in the SVG)."""
+    import re
+
+    from app.views.image_view import render_svg
+
+    def drawn(sigma, scale):
+        state = LabState.from_scene("two-faces", sigma_px=sigma, residual_scale=scale)
+        svg = render_svg(compute(state))
+        path = re.search(r'class="cl-m cl-m-residual"[^>]* d="([^"]*)"', svg).group(1)
+        segments = re.findall(r"M(-?\d+) (-?\d+)L(-?\d+) (-?\d+)", path)
+        lengths = [np.hypot(int(x2) - int(x1), int(y2) - int(y1)) for x1, y1, x2, y2 in segments]
+        return float(np.median(lengths)) if lengths else 0.0
+
+    auto = drawn(3.0, "auto") / drawn(0.1, "auto")
+    fixed = drawn(3.0, "fixed") / drawn(0.1, "fixed")
+    assert auto < 2 and 15 < fixed < 60, (auto, fixed)

@@ -50,6 +50,7 @@ from .state import (
     POINTS_ORDERS,
     RADIAL_CENTERS,
     RANGES,
+    RESIDUAL_SCALES,
     LabState,
 )
 
@@ -135,6 +136,7 @@ _CHOICES = {
     "points_source": lambda: POINT_SOURCES,
     "points_order": lambda: POINTS_ORDERS,
     "loss": lambda: LOSSES,
+    "residual_scale": lambda: RESIDUAL_SCALES,
     "method": lambda: tuple(METHODS),
     "image_axes": lambda: tuple(a.value for a in ImageAxes),
     "scene": lambda: tuple(list_scenes()),

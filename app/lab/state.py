@@ -72,6 +72,10 @@ POINT_SOURCES = tuple(POINT_SOURCE_LABELS)
 POINTS_ORDERS = ("spread", "first")
 # refine's loss in the page, as the command line's --loss (calib.methods.refine.LOSSES).
 LOSSES = ("linear", "huber", "soft_l1", "cauchy")
+# The residual vectors' scale in the image view: the automatic gain (the median residual about
+# 25 px long, whatever the noise) times the magnification, or the magnification alone, fixed,
+# so that 0.1 px and 3 px of noise look as different as they are.
+RESIDUAL_SCALES = ("auto", "fixed")
 
 # Image sizes offered (W, H); 768 x 576 is the lecture's (Figure 1.17).
 IMAGE_SIZES: tuple[tuple[int, int], ...] = ((768, 576), (640, 480), (1024, 768), (1280, 960), (1920, 1080))
@@ -119,6 +123,9 @@ class LabState:
         ``"v-down"`` (default) or ``"v-up"`` (the lecture's Figure 1.17 frame).
     residual_gain : float
         How much the image view magnifies residual vectors.
+    residual_scale : str
+        ``"auto"``: ``residual_gain`` times the automatic gain; ``"fixed"``: it alone
+        (:data:`RESIDUAL_SCALES`).
     show_rays : bool
         Draw the rays from the true camera to the points in the 3D view.
     rig_depth : float
@@ -163,6 +170,7 @@ class LabState:
     distortion_terms: int = 2
     image_axes: str = ImageAxes.V_DOWN.value
     residual_gain: float = 20.0
+    residual_scale: str = "auto"
     show_rays: bool = False
     rig_depth: float = 1.0
     radial_center: str = "given"  # at the scene's principal point (with_scene): radial works

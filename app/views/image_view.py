@@ -199,7 +199,8 @@ def render_svg(result: LabResult) -> str:
             unused = np.setdiff1d(np.flatnonzero(obs.visible), result.used_index)
             parts.append(_marks(_circles(obs.pixels_px[unused][_subset(len(unused))], _CIRCLE_R * s), "unused"))
     rep_all = result.reprojected_px
-    gain = residual_gain(typical_residual_px(result) / s, gain_multiplier(result.state))
+    gain = (float(result.state.residual_gain) if result.state.residual_scale == "fixed"
+            else residual_gain(typical_residual_px(result) / s, gain_multiplier(result.state)))
     if rep_all is not None and len(idx):
         rep = rep_all[idx]
         tip = rep + gain * (observed[idx] - rep)
@@ -247,6 +248,8 @@ def _legend(result: LabResult, drawn: int, gain: float, ringed: int = 0) -> str:
     """What the marks are, and the points left out: HTML under the image, wrapping at a narrow panel."""
     n = len(result.observed_px)
     auto = "auto" if gain_multiplier(result.state) == 1.0 else f"auto × {gain_multiplier(result.state):g}"
+    if result.state.residual_scale == "fixed":
+        auto = "fixed"
     items = [("observed", f"○ observed ({n})")]
     if result.reprojected_px is not None:  # no estimate: no dots, no residuals
         items += [("reprojected", "● reprojected"), ("residual", f"— residuals × {gain:g} ({auto})")]
