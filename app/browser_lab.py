@@ -31,7 +31,7 @@ from . import controls as ctl
 from .lab.cameras import random_camera
 from .lab.result import LabResult
 from .lab.session import LabSession
-from .lab.state import LabState
+from .lab.state import LabState, data_size_fields
 from .views import derivation_panel, experiment_tab, image_view, results_table, scene3d, status
 from .views import influence_table, instruments_view, lessons_tab, opencv_panel, photo_view
 from .views.style import COLORS, canvas_share, esc, page_css
@@ -143,7 +143,7 @@ class BrowserLab:
         gui = client.gui
         gui.configure_theme(show_share_button=False, control_width="large", dark_mode=False,
                             brand_color=(31, 78, 158))
-        state = LabState.from_scene(scene, use_file=data is not None)
+        state = LabState.from_scene(scene, use_file=data is not None, **data_size_fields(data))
         # The controls panel (viser's main panel), docked right.
         self.style = gui.add_html(f"<style>{page_css(present)}</style>")
         self.intro = gui.add_html(INTRO_HTML)
@@ -373,7 +373,7 @@ class BrowserLab:
             self._file_refused(str(exc))
             return
         self._show_alert(None)
-        self.session.set_data(data, use_file=True, max_points=0)
+        self.session.set_data(data, use_file=True, max_points=0, **data_size_fields(data))
         self._show_file(data)
         if getattr(self, "lessons", None) is not None:
             lessons_tab.offer(self.lessons, data)  # an uploaded Oulu file: Figure 1.17's lesson

@@ -271,6 +271,8 @@ def sync_controls(c: Controls, state: LabState, *, n_points: int | None = None) 
     label = size_label(state.width_px, state.height_px)
     if label not in c.size.options:
         c.size.options = [label, *c.size.options]
+    if label not in c.size.options:  # a points file's own size (its comment, or its extent)
+        c.size.options = [label, *(size_label(w, h) for w, h in IMAGE_SIZES)]
     if c.size.value != label:
         c.size.value = label
     if c.scene.value != state.scene:

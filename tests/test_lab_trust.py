@@ -118,3 +118,23 @@ def test_a_fixed_residual_scale_shows_noise_as_it_is():
     auto = drawn(3.0, "auto") / drawn(0.1, "auto")
     fixed = drawn(3.0, "fixed") / drawn(0.1, "fixed")
     assert auto < 2 and 15 < fixed < 60, (auto, fixed)
+
+
+def test_the_page_takes_the_size_its_data_comes_with():
+    """3000 x 3000 data: the page offered at most 1920 x 1080 and its image view was empty.
+    The lab now takes the file's stated size, or its points' extent, and computes there."""
+    from app.lab.state import data_size_fields
+    from calib.pointsfile import parse_points
+
+    rng = np.random.default_rng(0)
+    X = rng.uniform(-50, 50, (26, 3))
+    uv = rng.uniform(100, 2900, (26, 2))
+    text = "\n".join(" ".join(f"{v:.6f}" for v in row) for row in np.column_stack([X, uv]))
+    data = parse_points(text, source="big.txt")
+    fields = data_size_fields(data)
+    assert fields["width_px"] > uv[:, 0].max() and fields["height_px"] > uv[:, 1].max()  # extent
+    stated = parse_points("# image size: 3000 x 3000\n" + text, source="big.txt")
+    assert data_size_fields(stated) == {"width_px": 3000, "height_px": 3000}
+    state = LabState.from_scene(use_file=True, **data_size_fields(stated))
+    result = compute(state, stated)
+    assert result.derivation.estimate.camera.width_px == 3000

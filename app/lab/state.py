@@ -81,6 +81,18 @@ RESIDUAL_SCALES = ("auto", "fixed")
 IMAGE_SIZES: tuple[tuple[int, int], ...] = ((768, 576), (640, 480), (1024, 768), (1280, 960), (1920, 1080))
 
 
+def data_size_fields(data) -> dict:
+    """The image size a points file comes with (its comment, else the lecture's 768 x 576 where
+    every point fits, else its points' extent: :func:`calib.pointsfile.image_size_for`), as the
+    state's fields; {} without a file. The page then shows the whole rig, at the file's size."""
+    if data is None:
+        return {}
+    from calib.pointsfile import image_size_for
+
+    (width, height), _ = image_size_for(data.pixels_px, data.image_size_px)
+    return {"width_px": int(width), "height_px": int(height)}
+
+
 @dataclass(frozen=True)
 class LabState:
     """Every control of one lab.
