@@ -527,12 +527,15 @@ def _solved(solve, X, uv, options) -> Derivation | None:
         return None
 
 
-def outlier_words(derivation: Derivation) -> str | None:
+def outlier_words(derivation: Derivation, X=None, uv=None) -> str | None:
     """Where the residuals say outliers, the robust loss suggested by name; else None.
 
     The noise is estimated robustly from the median residual (a point's residual length
     is Rayleigh-distributed for Gaussian noise, median sigma sqrt(2 ln 2)), so the outliers
-    themselves do not inflate it. A refine already under a robust loss is not told.
+    themselves do not inflate it. A refine already under a robust loss is not told. With the
+    points (``X``, ``uv``) the verdict is checked: refine under the huber loss must leave the
+    suspects as far off; a model that only missed something (a wrong distortion center, a
+    linear method on a distorted image) fits them there, and nothing is said.
     """
     if derivation.options.get("loss", "linear") != "linear":
         return None
@@ -541,8 +544,11 @@ def outlier_words(derivation: Derivation) -> str | None:
         return None
     sigma = float(np.median(r)) / np.sqrt(2.0 * np.log(2.0))
     limit = max(OUTLIER_SIGMAS * sigma, OUTLIER_FLOOR_PX)
-    far = int(np.sum(r > limit))
+    suspects = r > limit
+    far = int(np.sum(suspects))
     if not 0 < far <= OUTLIER_SHARE * len(r):
+        return None
+    if X is not None and not _still_far(derivation, X, uv, suspects, limit):
         return None
     return (
         f"{far} of {len(r)} points reproject more than {limit:.3g} px off ({OUTLIER_SIGMAS:g} "
@@ -553,13 +559,29 @@ def outlier_words(derivation: Derivation) -> str | None:
     )
 
 
+def _still_far(derivation: Derivation, X, uv, suspects: np.ndarray, limit: float) -> bool:
+    """Whether refine under the huber loss (its scale a third of ``limit``) leaves the suspects
+    beyond ``limit`` while the rest fit: outliers, not a model's miss."""
+    from . import refine
+
+    cam = derivation.estimate.camera
+    q = max(int(derivation.options.get("distortion_terms", 0) or 0), 2)
+    robust = _solved(refine.solve, np.asarray(X, dtype=float), uv, {
+        "image_size_px": (cam.width_px, cam.height_px), "distortion_terms": q,
+        "loss": "huber", "loss_scale_px": limit / 3})
+    if robust is None:
+        return True  # nothing better found: the residuals' word stands
+    r = np.linalg.norm(np.asarray(robust.estimate.residuals_px, dtype=float), axis=1)
+    return bool(np.any(r[suspects] > limit))
+
+
 def review(derivation: Derivation, solve, points_world_mm, pixels_px, options: dict) -> Derivation:
     """``derivation`` with a warning where its camera is implausible, and where outliers pull it.
 
     :func:`_review` (module docstring), then :func:`outlier_words`.
     """
     reviewed = _review(derivation, solve, points_world_mm, pixels_px, options)
-    said = outlier_words(reviewed)
+    said = outlier_words(reviewed, points_world_mm, pixels_px)
     if said is None:
         return reviewed
     return dataclasses.replace(reviewed, warnings=reviewed.warnings + (said,))
