@@ -225,3 +225,28 @@ def test_case_6_outliers_suggest_the_robust_loss_by_name():
     for method in ("homogeneous", "m34", "radial", "refine"):
         assert not any("outliers" in w for w in solve(method, clean.points_world_mm,
                                                       clean.pixels_px).warnings)
+
+
+@pytest.mark.oulu
+def test_case_5_a_circle_corrected_export_says_it_reprojects_centres(oulu_path, tmp_path, capsys):
+    """The export reprojected centres, not centroids (0.0934 against 0.0590), and said nothing.
+    Its note now gives both figures; the centres' one is checked here with cv2.projectPoints."""
+    import cv2
+
+    from calib.opencv import read_opencv
+    from calib.pointsfile import read_points
+
+    out = tmp_path / "circles.yml"
+    assert main(["solve", str(oulu_path), "--method", "refine", "--circle-radius", "5",
+                 "--normals", str(oulu_path.parent / "normals.csv"), "--export", str(out),
+                 "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    (note,) = [n for n in summary["export"]["notes"] if "centroid" in n]
+    assert note in out.read_text().replace("\\'", "'")
+    pf, cal = read_points(oulu_path), read_opencv(out)
+    p = cv2.projectPoints(pf.points_world_mm.reshape(-1, 1, 3), cal["rvec"], cal["tvec"],
+                          cal["camera_matrix"], cal["distortion_coefficients"])[0][:, 0]
+    centres = float(np.sqrt(np.mean(np.sum((p - pf.pixels_px) ** 2, axis=1))))
+    said = float(note.split("by RMS ")[1].split(" px")[0])  # the lecture's model, not OpenCV's
+    assert said == pytest.approx(centres, abs=0.01)
+    assert centres > summary["rms_px"] * 1.2  # the centres miss by more than the fit's centroids
