@@ -36,7 +36,7 @@ from .lab.limits import RateLimit
 from .mathml import FIT_HTML
 from .lab.result import LabResult
 from .lab.session import LabSession
-from .lab.state import LabState
+from .lab.state import LabState, data_size_fields
 from .views import derivation_panel, experiment_tab, image_view, results_table, scene3d, status
 from .views import influence_table, instruments_view, lessons_tab, opencv_panel, photo_view, stage
 from .views import board_tab
@@ -169,7 +169,7 @@ class BrowserLab:
         gui = client.gui
         gui.configure_theme(show_share_button=False, control_width="large", dark_mode=False,
                             brand_color=(31, 78, 158))
-        state = LabState.from_scene(scene, use_file=data is not None)
+        state = LabState.from_scene(scene, use_file=data is not None, **data_size_fields(data))
         # The controls panel (viser's main panel), docked right.
         self.style = gui.add_html(f"<style>{page_css(present)}</style>")
         gui.add_html(FIT_HTML)  # every formula whole: a wide one shrinks to its panel
@@ -495,8 +495,10 @@ class BrowserLab:
             self._file_refused(str(exc))
             return
         self._show_alert(None)
-        self.session.set_data(data, use_file=True, max_points=0)
+        self.session.set_data(data, use_file=True, max_points=0, **data_size_fields(data))
         self._show_file(data)
+        if getattr(self, "lessons", None) is not None:
+            lessons_tab.offer(self.lessons, data)  # an uploaded Oulu file: Figure 1.17's lesson
         self._sync(self.session.state)
 
     def _file_refused(self, reason: str) -> None:

@@ -15,7 +15,16 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from app import url_state
-from app.lab.state import IMAGE_SIZES, MIRRORS, POINT_SOURCE_LABELS, RADIAL_CENTERS, RANGES, LabState
+from app.lab.state import (
+    IMAGE_SIZES,
+    LOSSES,
+    MIRRORS,
+    POINT_SOURCE_LABELS,
+    RADIAL_CENTERS,
+    RANGES,
+    RESIDUAL_SCALES,
+    LabState,
+)
 from app.viser_private import stop_cross_client_sync
 from calib.parameters import MAX_KAPPA_TERMS
 
@@ -60,6 +69,7 @@ class Controls:
     scene: object = None
     method: object = None
     distortion_terms: object = None
+    loss: object = None  # refine's robust loss (shown for refine)
     points_used: object = None
     reset: object = None
     random: object = None
@@ -170,6 +180,10 @@ def build_controls(gui, lab: LabActions, state: LabState, *, scenes: list[str], 
         c.distortion_terms = gui.add_dropdown("kappa terms q", ["1", "2", "3"],
                                               initial_value=str(state.distortion_terms),
                                               hint="how many kappa a distortion method estimates")
+        c.loss = gui.add_dropdown("robust loss", list(LOSSES), initial_value=state.loss,
+                                  hint="refine: linear is least squares; huber, soft_l1 and cauchy "
+                                       "down-weight residuals beyond 1 px (the CLI's --loss)",
+                                  visible=False)  # shown for refine (show_method_options)
         c.radial_center = gui.add_dropdown("distortion center", list(RADIAL_CENTERS),
                                            initial_value=state.radial_center, hint=_RADIAL_CENTER_HINT,
                                            visible=False)  # shown for radial (show_method_options)
@@ -183,6 +197,10 @@ def build_controls(gui, lab: LabActions, state: LabState, *, scenes: list[str], 
         c.inputs["residual_gain"] = _slider(gui, RESIDUAL_LABEL, "residual_gain", state,
                                             "the image view's residual vectors: 20 draws them at the legend's "
                                             "automatic gain, 40 twice as long")
+        c.inputs["residual_scale"] = gui.add_dropdown(
+            "residual scale", list(RESIDUAL_SCALES), initial_value=state.residual_scale,
+            hint="auto: the median residual drawn about 25 px long, times the magnification; "
+                 "fixed: the magnification alone, so more noise draws longer")
         c.inputs["show_rays"] = gui.add_checkbox("rays to the points", bool(state.show_rays))
     with gui.add_folder("Share this setting", expand_by_default=False):
         gui.add_markdown("The page's address holds this setting (after **?**): copy it to hand out, and a "
@@ -233,6 +251,7 @@ def _bind(c: Controls, lab: LabActions) -> None:
     c.method.on_update(user(lambda: lab.update(method=str(c.method.value))))
     c.distortion_terms.on_update(
         user(lambda: lab.update(distortion_terms=_terms_field(c.distortion_terms.value))))
+    c.loss.on_update(user(lambda: lab.update(loss=str(c.loss.value))))
     c.points_used.on_update(user(points_used))
     c.use_file.on_update(user(lambda: lab.set_use_file(bool(c.use_file.value))))
     c.rig_depth.on_update(user(lambda: lab.update(rig_depth=c.rig_depth.value / 100.0)))
@@ -257,6 +276,8 @@ def sync_controls(c: Controls, state: LabState, *, n_points: int | None = None) 
     label = size_label(state.width_px, state.height_px)
     if label not in c.size.options:
         c.size.options = [label, *c.size.options]
+    if label not in c.size.options:  # a points file's own size (its comment, or its extent)
+        c.size.options = [label, *(size_label(w, h) for w, h in IMAGE_SIZES)]
     if c.size.value != label:
         c.size.value = label
     if c.scene.value != state.scene:
@@ -265,6 +286,8 @@ def sync_controls(c: Controls, state: LabState, *, n_points: int | None = None) 
         c.method.value = state.method
     if c.distortion_terms.value != str(state.distortion_terms):
         c.distortion_terms.value = str(state.distortion_terms)
+    if c.loss is not None and c.loss.value != state.loss:
+        c.loss.value = state.loss
     if n_points is not None and c.points_used.max != max(n_points, 4):
         c.points_used.max = max(n_points, 4)
     want = state.max_points or c.points_used.max
@@ -309,6 +332,7 @@ def show_method_options(c: Controls, names: tuple[str, ...]) -> None:
     takes_center = "center_from" in names or "center" in names
     for handle, visible in ((c.inputs["normalize"], "normalize" in names),
                             (c.distortion_terms, "distortion_terms" in names),
+                            (c.loss, "loss" in names),
                             (c.radial_center, takes_center),
                             (c.inputs["radial_center_u"], "center" in names),
                             (c.inputs["radial_center_v"], "center" in names)):

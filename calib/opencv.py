@@ -75,6 +75,13 @@ class OpenCVCalibration:
         The largest distance over the image between OpenCV's projection with
         these coefficients and the lecture's model (0 for a pinhole camera
         without skew).
+    world_axis_negated : str
+        "X", "Y" or "Z" where the rig was solved with that axis negated (rvec and
+        tvec map the mirrored rig: negate it in your points first); "" for none.
+    image_axes : str
+        The pixels' frame: "v-down" (OpenCV's) or "v-up" (v' = height - v).
+    limits : tuple of str
+        What the export does not carry of the fit, one sentence each.
     """
 
     camera_matrix: np.ndarray
@@ -85,6 +92,21 @@ class OpenCVCalibration:
     image_height: int
     rms: float
     mismatch_px: float
+    world_axis_negated: str = ""
+    image_axes: str = "v-down"
+    limits: tuple[str, ...] = ()
+
+    def frame_words(self) -> list[str]:
+        """The frame and the limits, one line each, as the file's comments and the report say."""
+        lines = []
+        if self.world_axis_negated:
+            lines.append(f"rvec and tvec map the rig with its {self.world_axis_negated} axis "
+                         f"negated (--mirror-world {self.world_axis_negated}): negate "
+                         f"{self.world_axis_negated} of your points before cv2.projectPoints")
+        if self.image_axes != "v-down":
+            lines.append(f"pixels in the {self.image_axes} frame (v' = image_height - v), not "
+                         "OpenCV's v-down: map projected v back by image_height - v")
+        return lines + list(self.limits)
 
 
 def _fit_k(kappa: tuple[float, ...], r_max: float) -> np.ndarray:
@@ -121,6 +143,9 @@ def to_opencv(
     *,
     M: np.ndarray | None = None,
     points_world_mm: np.ndarray | None = None,
+    world_axis_negated: str | None = None,
+    image_axes: str = "v-down",
+    limits: tuple[str, ...] = (),
 ) -> OpenCVCalibration:
     """The calibration in OpenCV's layout, with k1..k3 fitted and the mismatch measured.
 
@@ -132,6 +157,9 @@ def to_opencv(
         The estimate's projection matrix and the points it used: a linear method
         forces det R = +1 on a mirrored pairing (and warns), so its camera alone
         does not show the mirror; M does (:func:`calib.decompose.mirrored_pairing`).
+    world_axis_negated, image_axes, limits : optional
+        The frame the camera was solved in and what the export leaves out
+        (:class:`OpenCVCalibration`): recorded in the file.
 
     Raises
     ------
@@ -154,8 +182,7 @@ def to_opencv(
     if not np.allclose(camera.distortion_center_px, (camera.u0, camera.v0), atol=1e-9):
         raise CalibError(
             "OpenCV's distortion is centered on the principal point; this camera's distortion "
-            "center "
-            f"{camera.distortion_center_px.round(3).tolist()} is elsewhere (use refine)"
+            f"center {camera.distortion_center_px.round(3).tolist()} is elsewhere (use refine)"
         )
     q = len(camera.kappa)
     k = _fit_k(camera.kappa, camera.corner_radius()) if q and any(camera.kappa) else np.zeros(3)
@@ -173,6 +200,11 @@ def to_opencv(
         int(camera.height_px),
         float(rms_px),
         mismatch,
+        world_axis_negated or "",
+        str(image_axes),
+        tuple(limits) + ((f"k1..k3 are fitted to the lecture's lambda: OpenCV's projection "
+                          f"differs from it by up to {mismatch:.3g} px over the image",)
+                         if mismatch > 0.01 else ()),
     )
 
 
@@ -198,7 +230,10 @@ def opencv_text(calibration: OpenCVCalibration, name: str = "calibration.yml") -
         ("camera_matrix", calibration.camera_matrix),
         ("distortion_coefficients", calibration.distortion_coefficients.reshape(1, 5)),
         ("rvec", calibration.rvec.reshape(3, 1)), ("tvec", calibration.tvec.reshape(3, 1)),
-        ("rms", calibration.rms), ("model_mismatch_px", calibration.mismatch_px)])
+        ("rms", calibration.rms), ("model_mismatch_px", calibration.mismatch_px),
+        ("world_axis_negated", calibration.world_axis_negated or "none"),
+        ("image_axes", calibration.image_axes),
+        *((f"note_{i}", line) for i, line in enumerate(calibration.frame_words(), start=1))])
 
 
 def _storage_text(name: str, entries) -> str:

@@ -16,8 +16,9 @@ from __future__ import annotations
 import numpy as np
 
 from calib.camera import Camera
-from calib.conditioning import principal_point_warning
+from calib.conditioning import judgement
 from calib.conventions import ImageAxes
+from calib.decompose import MIRRORED_PAIRING
 from calib.derivation import Derivation
 from calib.errors import CalibError, DegenerateRigError, TooFewPointsError
 from calib.observations import Observations, facing_away
@@ -25,7 +26,7 @@ from calib.observations import Observations, facing_away
 from .state import LabState
 
 __all__ = ["NOT_INVERTIBLE", "observation_moments", "failure_moments", "success_moments", "file_moments",
-           "radial_fraction", "PLANAR_PLAIN", "CENTER_FAR_PX", "ROUNDING_RMS_PX"]
+           "radial_fraction", "PLANAR_PLAIN", "PLANAR_AT_FULL_DEPTH", "CENTER_FAR_PX", "ROUNDING_RMS_PX"]
 
 # A radial residual pattern is reported when the RMS exceeds what the noise alone explains by
 # this factor (the noise alone gives about sqrt(2) sigma per point) plus a floor for sigma = 0.
@@ -38,6 +39,9 @@ _FEW_POINTS = 12
 # Singular values below this fraction of the largest count as "collapsed". In Hartley's frame the
 # units of X and u, v drop out: a real rig's smallest ones stay near 1e-2.
 _COLLAPSED_REL = 1e-6
+# The standard deviation of one point's radial share of noise (cos^2 of a uniform angle): over n
+# points the share is 50 % within 3 of these / sqrt(n), beyond which distortion shows.
+_SHARE_SD_PER_POINT = float(np.sqrt(1.0 / 8.0))
 # How many of the smallest singular values a moment quotes.
 _QUOTED = 5
 # radial's assumed distortion center this far (px) from the principal point biases kappa and alpha
@@ -47,6 +51,8 @@ CENTER_FAR_PX = 5.0
 # The planar rig's lesson in one plain sentence, before the singular values that prove it.
 PLANAR_PLAIN = ("All the dots lie on one plane, and then many different cameras explain this image equally "
                 "well: the method cannot choose one. Use a rig with two faces (or raise 'rig depth').")
+# The same where 'rig depth' is already at its maximum (a planar scene): raising it cannot help.
+PLANAR_AT_FULL_DEPTH = PLANAR_PLAIN.replace(" (or raise 'rig depth')", "")
 
 NOT_INVERTIBLE = ("Eq. (17) must be invertible across the image: each observed point needs exactly "
                   "one ideal point, so lambda(d) d must keep increasing out to the image corners. "
@@ -123,7 +129,8 @@ _WHY_POINTS = {"radial": "Each point gives one equation (eq. 20) for the 8 entri
 _WHY_POINTS_LINEAR = "Each point gives two equations (eq. 2) and M has 11 unknowns up to scale"
 
 
-def failure_moments(method: str, error: CalibError, max_points: int = 0) -> list[str]:
+def failure_moments(method: str, error: CalibError, max_points: int = 0,
+                    rig_depth: float = 0.0) -> list[str]:
     """Why ``method`` could not run, in the lecture's terms, from the evidence ``error`` carries.
 
     ``max_points`` is the 'points used' control (0: all), so that the advice for
@@ -136,7 +143,8 @@ def failure_moments(method: str, error: CalibError, max_points: int = 0) -> list
                 f"only {evidence['got']} are used. {_more_points(max_points, int(evidence['got']))}"]
     if isinstance(error, DegenerateRigError) and evidence.get("kind") in _DEGENERATE:
         said = _DEGENERATE[evidence["kind"]](method, evidence)
-        return [PLANAR_PLAIN, said] if evidence["kind"] == "planar" else [said]
+        plain = PLANAR_AT_FULL_DEPTH if rig_depth >= 1.0 else PLANAR_PLAIN
+        return [plain, said] if evidence["kind"] == "planar" else [said]
     return []
 
 
@@ -196,7 +204,26 @@ def file_moments(state: LabState, derivation: Derivation, points_world_mm: np.nd
     est = derivation.estimate.camera
     out += _center_moments(derivation, np.array([est.u0, est.v0]), "the estimated principal point")
     out += _conditioning_moments(derivation, points_world_mm, float(derivation.estimate.rms_px) / np.sqrt(2.0))
-    return out + list(derivation.warnings)
+    return out + _lecture_axes(state, derivation)
+
+
+def _lecture_axes(state: LabState, derivation: Derivation) -> list[str]:
+    """The derivation's warnings, the mirror's said as the success it is in the lecture's v-up frame.
+
+    In Figure 1.17's frame (v up) the Oulu rig pairs with the image through a mirror: the lecture
+    works so, eq. (9) forces det R = +1 and K comes out as the lecture's. The command line's
+    mirror advice (its flags) read there as "I did it wrong"; the lab says what happened.
+    """
+    warnings = list(derivation.warnings)
+    mirror = [w for w in warnings if MIRRORED_PAIRING in w]
+    if ImageAxes(state.image_axes) is not ImageAxes.V_UP or not mirror:
+        return warnings
+    cam = derivation.estimate.camera
+    said = (f"As in the lecture: in Figure 1.17's v-up frame the rig and the image pair through a "
+            f"mirror (det R = -1), and eq. (9), which forces det R = +1, negates r1 and leaves K as "
+            f"the lecture's (alpha {cam.alpha:.2f}, beta {cam.beta:.2f}, u0 {cam.u0:.2f}, "
+            f"v0 {cam.v0:.2f} px). For a camera with a rotation (refine, an OpenCV export) use v-down.")
+    return [w for w in warnings if w not in mirror] + [said]
 
 
 def _radial_share_line(frac: float, center: str) -> str:
@@ -227,6 +254,12 @@ def _distortion_moments(state: LabState, camera: Camera, derivation: Derivation,
                 f"energy is radial) and the RMS, {rms:.2f} px, is far above the noise "
                 f"({noise_rms:.2f} px). Try a method that estimates kappa (eqs. 17-28)."]
     extra = np.sqrt(max(rms**2 - noise_rms**2, 0.0))
+    if frac > 0.5 + 3 * _SHARE_SD_PER_POINT / np.sqrt(max(len(observed_px), 1)):
+        alpha_off = derivation.estimate.camera.alpha / camera.alpha - 1
+        return [f"Radial distortion (kappa = {kappa}) barely raises the RMS ({rms:.2f} px against the "
+                f"noise's own {noise_rms:.2f} px), but the residuals show it: {frac:.0%} of their energy "
+                f"is radial (noise alone: about 50 %), and alpha is {alpha_off:+.1%} off the truth. A "
+                "linear method has no kappa: choose radial or refine."]
     return [f"The true camera has radial distortion (kappa = {kappa}), but the noise hides it: the RMS, "
             f"{rms:.2f} px, is close to the noise's own {noise_rms:.2f} px (sqrt 2 sigma), the distortion adds "
             f"only about {extra:.2f} px, and the residuals are {frac:.0%} radial (noise alone: about 50 %). "
@@ -264,8 +297,9 @@ def _conditioning_moments(derivation: Derivation, points_world_mm: np.ndarray | 
     """The principal point not resolved by these points at this noise (:mod:`calib.conditioning`)."""
     if points_world_mm is None or len(points_world_mm) == 0:
         return []
-    line = principal_point_warning(derivation.estimate.camera, points_world_mm, sigma_px)
-    return [] if line is None else [line[0].upper() + line[1:] + "."]
+    # The derivation's own warnings are shown apart: only what the judgement adds.
+    lines = judgement(derivation, points_world_mm, sigma_px)[len(derivation.warnings):]
+    return [line[0].upper() + line[1:] + "." for line in lines]
 
 
 def radial_fraction(residuals_px: np.ndarray, observed_px: np.ndarray, center_px: np.ndarray) -> float:

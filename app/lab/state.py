@@ -67,9 +67,30 @@ MIRRORS = ("none", *WORLD_AXES)  # a points file's world axis to negate (a left-
 # The method sees the exact projections, or the dots found in a photo; the words the page shows for each.
 POINT_SOURCE_LABELS = {"exact": "exact projections (+ noise)", "photo": "the photograph's dots"}
 POINT_SOURCES = tuple(POINT_SOURCE_LABELS)
+# Which visible points "points used" keeps: a fixed even draw over the whole rig (every face),
+# or the first in the rig's order (one face first: the degenerate-rigs lesson's plane plus a dot).
+POINTS_ORDERS = ("spread", "first")
+# refine's loss in the page, as the command line's --loss (calib.methods.refine.LOSSES).
+LOSSES = ("linear", "huber", "soft_l1", "cauchy")
+# The residual vectors' scale in the image view: the automatic gain (the median residual about
+# 25 px long, whatever the noise) times the magnification, or the magnification alone, fixed,
+# so that 0.1 px and 3 px of noise look as different as they are.
+RESIDUAL_SCALES = ("auto", "fixed")
 
 # Image sizes offered (W, H); 768 x 576 is the lecture's (Figure 1.17).
 IMAGE_SIZES: tuple[tuple[int, int], ...] = ((768, 576), (640, 480), (1024, 768), (1280, 960), (1920, 1080))
+
+
+def data_size_fields(data) -> dict:
+    """The image size a points file comes with (its comment, else the lecture's 768 x 576 where
+    every point fits, else its points' extent: :func:`calib.pointsfile.image_size_for`), as the
+    state's fields; {} without a file. The page then shows the whole rig, at the file's size."""
+    if data is None:
+        return {}
+    from calib.pointsfile import image_size_for
+
+    (width, height), _ = image_size_for(data.pixels_px, data.image_size_px)
+    return {"width_px": int(width), "height_px": int(height)}
 
 
 @dataclass(frozen=True)
@@ -96,7 +117,12 @@ class LabState:
     outlier_fraction : float
         Fraction of the visible points given a gross error.
     max_points : int
-        Use only the first ``max_points`` visible points; 0 uses them all.
+        Use only ``max_points`` of the visible points (``points_order``); 0 uses them all.
+    points_order : str
+        ``"spread"``: a fixed draw spread over the whole rig, every face; ``"first"``: the
+        first in the rig's order (:data:`POINTS_ORDERS`).
+    loss : str
+        refine's loss (:data:`LOSSES`): ``"linear"`` least squares, or a robust one.
     use_file : bool
         Calibrate from the loaded points file instead of the synthetic scene.
     method : str
@@ -109,13 +135,17 @@ class LabState:
         ``"v-down"`` (default) or ``"v-up"`` (the lecture's Figure 1.17 frame).
     residual_gain : float
         How much the image view magnifies residual vectors.
+    residual_scale : str
+        ``"auto"``: ``residual_gain`` times the automatic gain; ``"fixed"``: it alone
+        (:data:`RESIDUAL_SCALES`).
     show_rays : bool
         Draw the rays from the true camera to the points in the 3D view.
     rig_depth : float
         The rig's depth as built (1) down to a plane (0): :meth:`scenes.Rig.with_depth`.
     radial_center : str
         The radial method's distortion center: ``"image"`` (W/2, H/2), ``"linear"``
-        (the homogeneous estimate's u0, v0) or ``"given"`` (``radial_center_u, _v``).
+        (the homogeneous estimate's u0, v0) or ``"given"`` (``radial_center_u, _v``; by
+        default a scene's own principal point).
     radial_center_u, radial_center_v : float
         The given center, pixels.
     mirror_world : str
@@ -144,15 +174,18 @@ class LabState:
     seed: int = 0
     outlier_fraction: float = 0.0
     max_points: int = 0
+    points_order: str = "spread"
+    loss: str = "linear"
     use_file: bool = False
     method: str = "homogeneous"
     normalize: bool = False
     distortion_terms: int = 2
     image_axes: str = ImageAxes.V_DOWN.value
     residual_gain: float = 20.0
+    residual_scale: str = "auto"
     show_rays: bool = False
     rig_depth: float = 1.0
-    radial_center: str = "image"
+    radial_center: str = "given"  # at the scene's principal point (with_scene): radial works
     radial_center_u: float = DEFAULT_WIDTH_PX / 2
     radial_center_v: float = DEFAULT_HEIGHT_PX / 2
     mirror_world: str = "none"
@@ -175,7 +208,9 @@ class LabState:
             azimuth_deg=float(view["azimuth_deg"]), elevation_deg=float(view["elevation_deg"]),
             distance_mm=float(view["distance_mm"]), roll_deg=float(view.get("roll_deg", 0.0)),
             kappa1=0.0, kappa2=0.0, kappa3=0.0, max_points=0, rig_depth=1.0,
-            radial_center_u=int(intr["width_px"]) / 2, radial_center_v=int(intr["height_px"]) / 2,
+            # The given center at the scene's principal point, where radial's eq. (17) holds
+            # (the image center, 16 px off on the default scene, is the wrong-center lesson).
+            radial_center_u=float(intr["u0"]), radial_center_v=float(intr["v0"]),
         )
 
     def replace(self, **changes) -> "LabState":

@@ -421,8 +421,9 @@ def _derivation(fit: dict, linear: Derivation, X, uv, labels, image_size_px, fre
     uncertainty_steps, cov, sigma, free_names = _uncertainty(fit, weights, free, q)
     steps.extend(uncertainty_steps)
     steps.append(SHEET.step("rms", {**residual_summary(residuals),
-                                    "start_rms_px": float(linear.estimate.rms_px)}))
-    warnings = _warnings(camera, cov, free_names, fit, start, start_mirrored, rms, q)
+                                    "start_rms_px": float(linear.estimate.rms_px),
+                                    "start_mirrored": bool(start_mirrored)}))
+    warnings = _warnings(camera, cov, free_names, fit, q)
     estimate = Estimate(camera=camera, M=camera.M, reprojected_px=fit["pixels"],
                         residuals_px=residuals, rms_px=rms, sigma=sigma,
                         covariance=cov.covariance, sigma_names=free_names)
@@ -584,6 +585,8 @@ def _uncertainty(fit: dict, weights, free, q):
     free_names = tuple(k for k, f in zip(names, free) if f)
     # Standard deviations: sigma_j = sqrt(Sigma_jj).
     sigma = standard_deviations(cov.covariance, free_names)
+    if cov.rank < len(free_names):
+        sigma = _undetermined(sigma, sw[:, None] * J, free_names, cov.rank)
     x = fit["x"]
     steps = [SHEET.step("covariance", {"sigma_px": cov.sigma_px, "dof": cov.dof, "rank": cov.rank,
                                        "n_free": len(free_names)}),
@@ -592,13 +595,30 @@ def _uncertainty(fit: dict, weights, free, q):
     return steps, cov, sigma, free_names
 
 
-def _warnings(camera, cov, free_names, fit, start, start_mirrored, rms, q) -> list[str]:
+def _undetermined(sigma: dict, J: np.ndarray, free_names, rank: int) -> dict:
+    """``sigma`` with inf for every parameter in the Jacobian's null space.
+
+    The pseudo-inverse's sigma covers only the determined combinations: a plane plus one point
+    gave alpha 376 px off with sigma 5e-10 (issue 24). A parameter with any share in a direction
+    the data do not fix is not known at all.
+    """
+    scale = np.linalg.norm(J, axis=0)
+    Vt = np.linalg.svd(J / np.where(scale > 0, scale, 1.0), full_matrices=True)[2]
+    null = np.abs(Vt[rank:]).max(axis=0) > 1e-6
+    out = dict(sigma)
+    for name, undetermined in zip(free_names, null):
+        if undetermined:
+            out[name] = float("inf")
+            if name == "theta":
+                out["theta_deg"] = float("inf")
+    return out
+
+
+def _warnings(camera, cov, free_names, fit, q) -> list[str]:
     """What the student should know about this fit, in words."""
+    # A mirrored start that ended right-handed is judged by calib.methods.plausibility (it solves
+    # the rig mirrored to tell a far camera's undetermined handedness from a bent start).
     warnings = []
-    if start_mirrored:
-        warnings.append(f"the {start} start was mirrored (det R = -1), yet refine found a "
-                        f"right-handed camera (alpha, beta > 0) fitting to RMS {rms:.3g} px: "
-                        "outliers bent the start; see the points with the largest residuals")
     if not fit["converged"]:
         warnings.append(f"Levenberg-Marquardt stopped before converging "
                         f"({fit['evaluations']} evaluations)")
