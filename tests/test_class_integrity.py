@@ -414,3 +414,21 @@ def test_a_lesson_every_page_opens_on_does_not_detach_a_follower(school):
     assert all(_wait(lambda lab=lab: lab.lessons.player.where() == (name, 0)) for lab in s.labs)
     assert s.labs[1].session.wait_idle(30) and s.labs[1].following
     assert s.cls.roster.counts() == (2, 2)
+
+
+def test_who_has_not_handed_in_this_round_is_listed(tmp_path):
+    """The lecturer's table lists the claimed names without a hand-in of the current round."""
+    from app.classroom.lecturer_panel import homework_html
+
+    hw = ClassHomework(load_scene, tmp_path / "class")
+    ada, _ = hw.claim("Ada")
+    hw.claim("bob")
+    assert hw.missing(hw.rows()) == ()  # nothing handed out: nobody is late
+    hw.hand_out("decompose-m34")
+    problem = hw.problem_for(ada)
+    hw.submit(ada, problem, {k: np.asarray(v, float) for k, v in key_for(problem).values.items()})
+    assert hw.missing(hw.rows()) == ("bob",)
+    hw.hand_out("decompose-m34")  # a new round: Ada's earlier hand-in does not count for it
+    assert hw.missing(hw.rows()) == ("Ada", "bob")
+    html = homework_html(hw.rows(), missing=hw.missing(hw.rows()))
+    assert "Not handed in yet (2):" in html and 'data-missing="true"' in html

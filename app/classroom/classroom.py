@@ -321,7 +321,8 @@ class Classroom:
             pools = self.pools(names)
             panel.pooled.content = lecturer_panel.pool_html(pools, heading)
             rows = self.homework.rows()
-            panel.table.content = lecturer_panel.homework_html(rows)
+            panel.table.content = lecturer_panel.homework_html(rows,
+                                                               missing=self.homework.missing(rows))
         else:
             names = lecturer_panel.ROUND_PARAMETERS[:4]
             pools = self.pools(names)

@@ -47,7 +47,7 @@ from calib.homework import KINDS, Problem, items_of, new_problem
 from calib.homework.problems import MAX_ABS_NUMBER
 from calib.homework.grade import SEPARATOR, GradeRow, grade_directory, grade_submission, report_text
 
-from .identity import Claim, Claims
+from .identity import Claim, Claims, name_key
 from .roster import RateLimit
 
 __all__ = ["ClassHomework", "clean_name", "class_seed", "MAX_NAME_CHARS", "MAX_HANDINS_PER_ROUND"]
@@ -158,6 +158,18 @@ class ClassHomework:
         with self._lock:
             rows = list(self._rows.values())
         return sorted(rows, key=lambda r: (r.student.lower(), r.file))
+
+    def missing(self, rows: list[GradeRow]) -> tuple[str, ...]:
+        """The claimed names with no hand-in of this round among ``rows`` (:meth:`rows`), sorted.
+
+        Before the first hand-out nobody is missing.
+        """
+        if self.kind is None:
+            return ()
+        this_round = f"-r{self.round}-"
+        handed = {name_key(r.student) for r in rows if this_round in r.problem_id}
+        return tuple(sorted((n for n in self.claims.names() if name_key(n) not in handed),
+                            key=str.lower))
 
     def report_csv(self) -> str:
         """The class report: the CSV ``calib-lab homework grade`` writes for the same hand-ins."""

@@ -112,6 +112,11 @@ class Claims:
         with self._lock:
             return len(self._by_key)
 
+    def names(self) -> list[str]:
+        """The claimed names, as first typed."""
+        with self._lock:
+            return [c.name for c in self._by_key.values()]
+
     # -- the class folder -------------------------------------------------------------------
     def _restore(self) -> None:
         if self._path is None or not self._path.is_file():
