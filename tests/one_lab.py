@@ -1,4 +1,5 @@
-"""A real lab server with one browser-less client connected and its lab computed (shared by tests)."""
+"""A real lab server with one browser-less client connected and its lab computed (shared by
+tests)."""
 
 from __future__ import annotations
 
@@ -26,7 +27,8 @@ def one_lab(**server_kwargs):
 
 @contextlib.contextmanager
 def a_new_lab(server, what: str):
-    """A headless client connects to ``server`` and a lab is built for it; closed after the block."""
+    """A headless client connects to ``server`` and a lab is built for it; closed after the
+    block."""
     before = set(server.labs)
     client = HeadlessClient(server.port)
     try:

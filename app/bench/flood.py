@@ -16,7 +16,6 @@ import socket
 import threading
 import time
 
-import numpy as np
 
 from .harness import clients_in_child, latencies_of_increasing, percentile, record_alpha_renders
 

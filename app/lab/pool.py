@@ -26,7 +26,6 @@ import dataclasses
 import itertools
 import logging
 import multiprocessing
-import os
 import queue
 import threading
 import time

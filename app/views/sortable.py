@@ -23,11 +23,13 @@ _APPLY_JS = ("if(!window.__calibLabSort){window.__calibLabSort={};var busy=0;"
              "var s=window.__calibLabSort[t.dataset.sortable];if(!s)return;"
              "var r=Array.from(t.querySelectorAll('tr[data-sort-row]'));"
              "var key=function(e){var c=e.cells[s[0]];return c?(c.dataset.key||c.textContent):''};"
-             "var sorted=r.slice().sort(function(a,b){var x=key(a),y=key(b),nx=parseFloat(x),ny=parseFloat(y);"
+             "var sorted=r.slice().sort(function(a,b){"
+             "var x=key(a),y=key(b),nx=parseFloat(x),ny=parseFloat(y);"
              "return s[1]*((isNaN(nx)||isNaN(ny))?x.localeCompare(y):nx-ny)});"
              "if(sorted.some(function(e,i){return e!==r[i]}))"
              "sorted.forEach(function(e){e.parentNode.appendChild(e)})})};"
-             "new MutationObserver(function(){if(!busy){busy=1;requestAnimationFrame(window.__calibLabSortApply)}})"
+             "new MutationObserver(function(){if(!busy){busy=1;"
+             "requestAnimationFrame(window.__calibLabSortApply)}})"
              ".observe(document.body,{childList:true,subtree:true});}")
 SORTABLE_HTML = (f'<img alt="" src="data:," style="display:none" data-calib="sortable" '
                  f'onerror="{html.escape(_APPLY_JS)}">')
@@ -39,4 +41,5 @@ _CLICK_JS = ("var t=this.closest('table[data-sortable]'),n=t.dataset.sortable,"
 def heading_cells(names) -> str:
     """``<th>`` cells, one per name (escaped), each sorting its table by its column when clicked."""
     return "".join(f'<th style="cursor:pointer" title="sort by {html.escape(str(n))}" '
-                   f'onclick="{html.escape(_CLICK_JS)}">{html.escape(str(n))} ⇅</th>' for n in names)
+                   f'onclick="{html.escape(_CLICK_JS)}">{html.escape(str(n))} ⇅</th>'
+                   for n in names)

@@ -1,4 +1,5 @@
-"""The projector's stage: one panel fills the area left of the controls, the others a click or a key away.
+"""The projector's stage: one panel fills the area left of the controls, the others a click
+or a key away.
 
 A lab's views are docked panels of one column on the left (:mod:`app.browser_lab`); the stage
 shows one of them, or the image and the derivation side by side, or gives the whole area to the
@@ -21,7 +22,8 @@ from app.viser_private import button_keys_html, marked_button_css, stage_layout_
 
 from .style import SHARES
 
-__all__ = ["Stage", "STAGES", "KEYS", "LABEL", "LABELS", "known", "default", "by_label", "css", "keys_html", "panel_mark",
+__all__ = ["Stage", "STAGES", "KEYS", "LABEL", "LABELS", "known", "default", "by_label", "css",
+           "keys_html", "panel_mark",
            "canvas_share"]
 
 
@@ -53,13 +55,15 @@ LABELS = {s.key: s.label for s in STAGES}
 KEYS = "1234567890-="  # the keys of the buttons, in order
 LABEL = "on stage"
 # The panels in the left column, each known by the mark it holds (panel_mark).
-PANELS = ("image", "derivation", "lessons", "results", "experiment", "homework", "photo", "board", "class")
+PANELS = ("image", "derivation", "lessons", "results", "experiment", "homework", "photo", "board",
+          "class")
 # The image's share of the stage beside the derivation: both readable at 1280 x 720.
 _SIDE_SPLIT = 0.55
 
 
 def default(present: bool) -> str:
-    """The stage when the user has chosen none: the desk, or in presentation mode image + derivation."""
+    """The stage when the user has chosen none: the desk, or in presentation mode
+    image + derivation."""
     return "side" if present else "desk"
 
 
@@ -74,14 +78,17 @@ def panel_mark(key: str) -> str:
 
 
 def css(key: str, present: bool, buttons=None, stages: tuple[str, ...] | None = None) -> str:
-    """The stage's CSS: the panels of ``key`` shown, its button (of the group ``buttons``) marked."""
+    """The stage's CSS: the panels of ``key`` shown, its button (of the group ``buttons``)
+    marked."""
     stage = _BY_KEY[key]
     left, _, split = SHARES[present]
     marks = {name: f'[data-stage-panel="{name}"]' for name in PANELS}
     rules = [stage_layout_css(marks, stage.shown, side_by_side=stage.side_by_side, full=stage.full,
-                              left=f"{100 * left:g}vw", split=_SIDE_SPLIT if stage.side_by_side else split)]
+                              left=f"{100 * left:g}vw",
+                              split=_SIDE_SPLIT if stage.side_by_side else split)]
     # The image's height: its share of the column on the desk, the whole panel elsewhere.
-    share = split if stage.shown[:1] == ("image",) and len(stage.shown) > 1 and not stage.side_by_side else 1
+    share = (split if stage.shown[:1] == ("image",) and len(stage.shown) > 1
+             and not stage.side_by_side else 1)
     rules.append(f":root {{ --cl-split-share: {share:g} !important; }}")
     if buttons is not None:
         order = list(stages) if stages is not None else [s.key for s in STAGES]

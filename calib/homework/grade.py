@@ -87,7 +87,8 @@ def _skipped_because(path: Path) -> str | None:
 
 
 def load_problems(problems_dir) -> tuple[dict[str, Problem], list[str]]:
-    """Every ``*.json`` problem in ``problems_dir``, by id and by file stem, and warnings for bad ones.
+    """Every ``*.json`` problem in ``problems_dir``, by id and by file stem, and warnings for
+    bad ones.
 
     Raises
     ------
@@ -140,7 +141,8 @@ def _find_problem(raw, from_file: str, problems: dict[str, Problem]) -> Problem:
         if not matches:
             raise CalibError(f"names seed {seed}, but no problem in the folder has it")
         raise CalibError(
-            f"seed {seed} is ambiguous ({', '.join(sorted(matches))}): add a 'problem' or 'kind' key"
+            f"seed {seed} is ambiguous ({', '.join(sorted(matches))}): "
+            "add a 'problem' or 'kind' key"
         )
     if from_file:
         if from_file in problems:

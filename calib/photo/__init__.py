@@ -1,4 +1,5 @@
-"""From the photograph: render the rig as the camera sees it, find the dots, model the circle-center bias.
+"""From the photograph: render the rig as the camera sees it, find the dots, model the
+circle-center bias.
 
 - :mod:`calib.photo.render`: :func:`render_photo`, an 8-bit photo of a dotted rig
   (distortion, shading, gradient, blur, noise), and :func:`dot_visibility`.

@@ -171,14 +171,16 @@ class ExperimentResult:
 
     @property
     def std_error(self) -> float:
-        """Relative standard error of a standard deviation estimated from the trials, ~1 / sqrt(2 (T - 1))."""
+        """Relative standard error of a standard deviation estimated from the trials,
+        ~1 / sqrt(2 (T - 1))."""
         return float(1.0 / np.sqrt(2.0 * max(self.trials - 1, 1)))
 
     def caption(self) -> str:
         """One line: the run's size, the rig, the seed, the time, and radial's distortion center."""
         total = sum(self.elapsed_s.values())
         text = (
-            f"{self.trials} trials x {len(self.noise_px)} noise levels x {len(self.methods)} methods "
+            f"{self.trials} trials x {len(self.noise_px)} noise levels x "
+            f"{len(self.methods)} methods "
             f"({', '.join(self.methods)}) on {self.scene or 'the rig'} ({self.n_points} points), "
             f"seed {self.seed}: {total:.2f} s"
         )
@@ -208,7 +210,8 @@ def _rotvec_near(R: np.ndarray, reference: np.ndarray) -> np.ndarray:
 
 
 def _rows(names, p: dict, w_true: np.ndarray, kappa=None) -> np.ndarray:
-    """(T, P) estimates in the order of ``names`` from stacked parameters (``R`` rotations or NaN)."""
+    """(T, P) estimates in the order of ``names`` from stacked parameters (``R`` rotations
+    or NaN)."""
     T = len(p["alpha"])
     out = np.full((T, len(names)), np.nan)
     out[:, 0:5] = np.column_stack([p[k] for k in ("alpha", "beta", "theta", "u0", "v0")])
@@ -225,7 +228,8 @@ def _rows(names, p: dict, w_true: np.ndarray, kappa=None) -> np.ndarray:
 def _bound(
     camera: Camera, X: np.ndarray, q: int, free: np.ndarray, noise_px: np.ndarray
 ) -> np.ndarray:
-    """(L, P) predicted standard deviations at the truth: sigma sqrt(diag((J^T J)^-1)), NaN where fixed.
+    """(L, P) predicted standard deviations at the truth: sigma sqrt(diag((J^T J)^-1)),
+    NaN where fixed.
 
     The parameters are refine's own (rx, ry, rz its rotation vector), so its
     covariance bounds them directly.
@@ -246,14 +250,16 @@ def _radial_center(radial_center, camera: Camera) -> tuple[str, tuple[float, flo
         if radial_center == "principal-point":
             return "principal-point", (float(camera.u0), float(camera.v0))
         raise CalibError(
-            f"radial_center must be one of {', '.join(RADIAL_CENTERS)} or a point (u, v) in pixels, "
+            f"radial_center must be one of {', '.join(RADIAL_CENTERS)} "
+            "or a point (u, v) in pixels, "
             f"got {radial_center!r}",
             parameter="radial_center",
         )
     uv = np.asarray(radial_center, dtype=float).ravel()
     if uv.shape != (2,) or not np.all(np.isfinite(uv)):
         raise CalibError(
-            f"radial_center must be one of {', '.join(RADIAL_CENTERS)} or a point (u, v) in pixels, "
+            f"radial_center must be one of {', '.join(RADIAL_CENTERS)} "
+            "or a point (u, v) in pixels, "
             f"got {radial_center!r}",
             parameter="radial_center",
         )
@@ -422,7 +428,8 @@ class _Study:
     radial_options: dict
 
     def solve_level(self, methods, uv: np.ndarray, out: np.ndarray, elapsed: dict) -> None:
-        """Fill ``out`` (M, T, P) for one level's images ``uv`` (T, n, 2); add each method's time."""
+        """Fill ``out`` (M, T, P) for one level's images ``uv`` (T, n, 2); add each method's
+        time."""
         homog = None
         for mi, method in enumerate(methods):
             t0 = time.perf_counter()
@@ -442,7 +449,8 @@ class _Study:
             elapsed[method] += time.perf_counter() - t0
 
     def _refine(self, start: dict, uv: np.ndarray) -> np.ndarray:
-        """refine_batch from the homogeneous estimates; rotation vectors re-branched as the linear ones."""
+        """refine_batch from the homogeneous estimates; rotation vectors re-branched as the
+        linear ones."""
         T, q = len(uv), self.q
         R0 = nearest_rotation(np.nan_to_num(start["R"]))
         x0 = np.column_stack(
@@ -466,7 +474,8 @@ class _Study:
         return _rows(self.names, p, self.truth[_ROTATION], kappa=x[:, 11:])
 
     def _radial(self, uv: np.ndarray) -> np.ndarray:
-        """The radial method for every trial at once (:func:`calib.study.batched_radial.radial_batch`)."""
+        """The radial method for every trial at once
+        (:func:`calib.study.batched_radial.radial_batch`)."""
         size = (self.camera.width_px, self.camera.height_px)
         qr, center = self.radial_options["distortion_terms"], self.radial_options["center_px"]
         p = radial_batch(self.X, uv, image_size_px=size, distortion_terms=qr, center_px=center)

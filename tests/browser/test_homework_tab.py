@@ -48,7 +48,7 @@ def lab_server(homework_tabs):
 @pytest.fixture(scope="module")
 def lab_page(browser, lab_server):
     """One lab page for the module (opening the lab is the slow part); each test sets kind and seed."""
-    from app.bench.screenshots import open_lab, show_panel
+    from app.bench.screenshots import open_lab
 
     page = open_lab(browser, lab_server.url)
     try:

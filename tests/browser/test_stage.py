@@ -33,14 +33,16 @@ TIMEOUT_MS = 90_000
 VISER_LABEL_EM_PX = 12.0
 
 # Every MathML element: its box, whether it lies inside the window and every clipping ancestor
-# (complete), and whether an ancestor that hides overflow without scrolling cuts it (or it cuts itself).
+# (complete), and whether an ancestor that hides overflow without scrolling cuts it (or it cuts
+# itself).
 _FORMULAS_JS = """() => {
   const out = [];
   for (const m of document.querySelectorAll('math')) {
     if (m.offsetParent === null && getComputedStyle(m).position !== 'fixed') continue;
     const r = m.getBoundingClientRect();
     if (r.width === 0 && r.height === 0) continue;
-    let inside = r.left >= -0.5 && r.top >= -0.5 && r.right <= innerWidth + 0.5 && r.bottom <= innerHeight + 0.5;
+    let inside = r.left >= -0.5 && r.top >= -0.5 && r.right <= innerWidth + 0.5 \
+&& r.bottom <= innerHeight + 0.5;
     let cut = m.parentElement.closest('math') === null && m.scrollWidth > m.clientWidth + 1
               && getComputedStyle(m).display !== 'inline';
     let nearest = true;
@@ -61,7 +63,8 @@ _FORMULAS_JS = """() => {
 }"""
 
 _FONT_JS = """(sel) => Array.from(document.querySelectorAll(sel))
-  .filter(e => e.offsetParent !== null && e.textContent.trim() && e.getBoundingClientRect().width > 0)
+  .filter(e => e.offsetParent !== null && e.textContent.trim() \
+&& e.getBoundingClientRect().width > 0)
   .map(e => [e.textContent.trim().slice(0, 30), parseFloat(getComputedStyle(e).fontSize)])"""
 
 
@@ -83,7 +86,8 @@ def _stage(page, key: str) -> None:
 
 def _method(page, lab, method: str) -> None:
     lab.update(method=method)
-    wait_for(page, f"document.querySelector('[data-calib=derivation][data-method={method}]') !== null",
+    wait_for(page, f"document.querySelector('[data-calib=derivation][data-method={method}]')"
+             " !== null",
              what=f"the derivation of {method}")
     page.wait_for_timeout(600)
 
@@ -98,7 +102,8 @@ def staged(request, browser, lab_server):
     page.evaluate("localStorage.clear()")
     if present:
         page.get_by_label("presentation mode").click()
-        wait_for(page, "document.querySelector('[data-calib=page-style]')?.dataset.present === 'true'",
+        wait_for(page, "document.querySelector('[data-calib=page-style]')?.dataset.present"
+                 " === 'true'",
                  what="presentation mode")
     try:
         yield page, width, height, present
@@ -128,7 +133,8 @@ def test_the_stage_at_a_projectors_size(staged, lab_server):
     # Every panel on stage in turn, then the first stage again: the image view has its box back.
     for key in lab.stages:
         _stage(page, key)
-        assert not [f for f in page.evaluate(_FORMULAS_JS) if f["cut"]], f"a formula is cut on stage {key}"
+        assert not [f for f in page.evaluate(_FORMULAS_JS)
+                    if f["cut"]], f"a formula is cut on stage {key}"
     _stage(page, first)
     assert _box(page, ".cl-imgbox") == pytest.approx(image_before, abs=1.0)
 
@@ -137,7 +143,8 @@ def test_the_stage_at_a_projectors_size(staged, lab_server):
     page.get_by_role("button", name="Open the lesson", exact=True).click()
     page.locator('[data-calib="lesson"][data-step="1"]').wait_for()
     text = _box(page, '[data-calib="lesson-step-title"] + *')
-    assert text["y"] >= 0 and text["y"] + text["height"] <= height and text["x"] + text["width"] <= width, text
+    assert (text["y"] >= 0 and text["y"] + text["height"] <= height
+            and text["x"] + text["width"] <= width), text
 
     # Presentation mode and the stage come back after a reload.
     _stage(page, "results")
@@ -155,7 +162,8 @@ def test_presentation_words_reach_the_back_row(browser, lab_server):
     page = open_lab(browser, lab_server.url + "/", page=context.new_page())
     try:
         page.get_by_label("presentation mode").click()
-        wait_for(page, "document.querySelector('[data-calib=page-style]')?.dataset.present === 'true'",
+        wait_for(page, "document.querySelector('[data-calib=page-style]')?.dataset.present"
+                 " === 'true'",
                  what="presentation mode")
         page.wait_for_timeout(500)
         for what, sel in (("control labels", "[data-dock-region=right] label"),
@@ -165,7 +173,8 @@ def test_presentation_words_reach_the_back_row(browser, lab_server):
             sizes = page.evaluate(_FONT_JS, sel)
             if what == "control values":
                 sizes = page.evaluate("""(sel) => Array.from(document.querySelectorAll(sel))
-                    .filter(e => e.offsetParent !== null).map(e => [e.value, parseFloat(getComputedStyle(e).fontSize)])""",
+                    .filter(e => e.offsetParent !== null)\
+.map(e => [e.value, parseFloat(getComputedStyle(e).fontSize)])""",
                                       sel)
             assert len(sizes) >= 2, f"no {what} found"
             small = [s for s in sizes if s[1] < 20.0]
@@ -176,7 +185,8 @@ def test_presentation_words_reach_the_back_row(browser, lab_server):
         # One key away: 5 puts the 3D view on stage (its button is the fifth), 4 the derivation.
         for press, key in (("5", "3d"), ("4", "derivation")):
             page.keyboard.press(press)  # the focus is still on the presentation-mode box
-            wait_for(page, f"document.querySelector('[data-calib=page-style]')?.dataset.stage === '{key}'",
+            wait_for(page, f"document.querySelector('[data-calib=page-style]')?.dataset.stage"
+                     f" === '{key}'",
                      what=f"key {press}")
     finally:
         context.close()
@@ -186,7 +196,8 @@ def test_the_hand_ins_sort_by_a_heading_and_keep_their_order_when_sent_anew(brow
     from app.classroom.lecturer_panel import homework_html
     from calib.homework.grade import GradeRow
 
-    rows = [GradeRow(name, f"{name}.json", f"p{i}", "dlt", None, "") for i, name in enumerate(("Cleo", "Ada", "Bo"))]
+    rows = [GradeRow(name, f"{name}.json", f"p{i}", "dlt", None, "")
+            for i, name in enumerate(("Cleo", "Ada", "Bo"))]
     page = open_lab(browser, lab_server.url + "/", width=1280, height=720)
     try:
         lab = _lab(lab_server)
@@ -195,15 +206,20 @@ def test_the_hand_ins_sort_by_a_heading_and_keep_their_order_when_sent_anew(brow
         _stage(page, "class")
         box = _box(page, "table[data-sortable=hand-ins]")
         assert box["width"] >= 0.6 * 1280  # the class's table has the stage's width
-        names_js = ("Array.from(document.querySelectorAll('table[data-sortable=hand-ins] tr[data-sort-row]'))"
+        names_js = ("Array.from(document.querySelectorAll("
+                    "'table[data-sortable=hand-ins] tr[data-sort-row]'))"
                     ".map(r => r.cells[0].textContent)")
         wait_for(page, f"{names_js}.length === 4", what="the table")
-        assert page.evaluate(names_js) == ["Cleo", "Ada", "Bo", "Dan"]  # as sent: the missing one last
+        # as sent: the missing one last
+        assert page.evaluate(names_js) == ["Cleo", "Ada", "Bo", "Dan"]
         page.locator("table[data-sortable=hand-ins] th", has_text="name").click()
         wait_for(page, f"{names_js}.join() === 'Ada,Bo,Cleo,Dan'", what="sorted by name")
         page.locator("table[data-sortable=hand-ins] th", has_text="name").click()
-        wait_for(page, f"{names_js}.join() === 'Dan,Cleo,Bo,Ada'", what="sorted by name the other way")
-        table.content = homework_html(rows + [GradeRow("Eve", "e.json", "p9", "dlt", None, "")], missing=("Dan",))
-        wait_for(page, f"{names_js}.join() === 'Eve,Dan,Cleo,Bo,Ada'", what="the order kept for a new table")
+        wait_for(page, f"{names_js}.join() === 'Dan,Cleo,Bo,Ada'",
+                 what="sorted by name the other way")
+        table.content = homework_html(rows + [GradeRow("Eve", "e.json", "p9", "dlt", None, "")],
+                                      missing=("Dan",))
+        wait_for(page, f"{names_js}.join() === 'Eve,Dan,Cleo,Bo,Ada'",
+                 what="the order kept for a new table")
     finally:
         page.close()
