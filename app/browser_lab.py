@@ -223,6 +223,7 @@ class BrowserLab:
             self.instruments = instruments_view.build(gui)
         with self._panel("experiment", "Experiment"):
             self.experiment = experiment_tab.build(gui, self.run_experiment)
+            experiment_tab.set_present(self.experiment, bool(self.present.value))
         with self._panel("homework", "Homework"):
             self._build_homework(gui, homework)
         with self._panel("photo", "Photo"):
@@ -388,6 +389,8 @@ class BrowserLab:
             return
         if hasattr(self, "scene"):  # else the page is being built: its end shows the view
             scene3d.set_presentation(self.scene, bool(on))
+        if hasattr(self, "experiment"):
+            experiment_tab.set_present(self.experiment, bool(on))
         self._show_view()
 
     def _show_view(self) -> None:

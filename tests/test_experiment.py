@@ -230,3 +230,19 @@ def test_the_bound_of_the_rotation_is_refines_sigma():
     for name in ("rx", "ry", "rz"):
         j = res.parameters.index(name)
         assert res.bound[0, j] == pytest.approx(d.estimate.sigma[name], rel=0.2)
+
+
+def test_the_panels_figure_in_presentation_mode_has_its_own_larger_ticks():
+    """The lab's panel figure: its tick labels at tick_size_pt, larger in presentation mode."""
+    from calib.study.plot import experiment_figure, tick_size_pt
+
+    rig = load_scene("corner")
+    result = run_experiment(scene_camera(rig), rig.points_world_mm, noise_px=(0.5, 1.0), trials=4,
+                            seed=1, methods=("homogeneous",))
+    sizes = {}
+    for present in (False, True):
+        fig = experiment_figure(result, ("alpha", "beta"), for_panel=True, present=present)
+        sizes[present] = {t.get_fontsize() for ax in fig.axes if ax.get_visible()
+                          for t in ax.get_xticklabels() + ax.get_yticklabels()}
+        assert sizes[present] == {tick_size_pt(present=present)}
+    assert min(sizes[True]) >= 1.5 * max(sizes[False])

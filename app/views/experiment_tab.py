@@ -18,6 +18,7 @@ import numpy as np
 from .style import esc
 
 __all__ = ["ExperimentHandles", "ExperimentFigures", "build", "show_running", "show_figure", "show_error", "run",
+           "set_present",
            "LAB_NOISE_PX", "LAB_TRIALS"]
 
 _PLACEHOLDER = np.full((8, 8, 3), 255, np.uint8)
@@ -35,6 +36,7 @@ class ExperimentFigures:
     groups: dict[str, np.ndarray]
     full: np.ndarray
     conclusion: str
+    present_groups: dict[str, np.ndarray] | None = None  # the same, drawn for presentation mode
 
 
 @dataclass
@@ -48,6 +50,7 @@ class ExperimentHandles:
     gui: object = None
     figures: ExperimentFigures | None = None
     modal: list = field(default_factory=list)
+    present: bool = False  # presentation mode: its figures (larger fonts)
 
 
 def build(gui, on_run: Callable[[], None]) -> ExperimentHandles:
@@ -101,7 +104,15 @@ def _show_group(h: ExperimentHandles) -> None:
     if h.figures is None:
         return
     name = h.group.value if h.group is not None and h.group.value in h.figures.groups else next(iter(h.figures.groups))
-    h.image.image = h.figures.groups[name]
+    groups = h.figures.present_groups if h.present and h.figures.present_groups else h.figures.groups
+    h.image.image = groups[name]
+
+
+def set_present(h: ExperimentHandles, present: bool) -> None:
+    """Presentation mode on or off: the figure drawn for it (ticks of 18 px and more) or the normal one."""
+    if h.present != bool(present):
+        h.present = bool(present)
+        _show_group(h)
 
 
 def _open_full(h: ExperimentHandles) -> None:
@@ -135,5 +146,7 @@ def run(state, rig) -> tuple[ExperimentFigures, str]:
 
     result = run_experiment(true_camera(state, rig), rig.points_world_mm, noise_px=LAB_NOISE_PX, trials=LAB_TRIALS,
                             methods=default_methods(), seed=int(state.seed), scene=rig.name)
-    groups = {", ".join(group): experiment_image(result, group, for_panel=True) for group in parameter_groups(result)}
-    return ExperimentFigures(groups, experiment_image(result), conclusion(result)), result.caption()
+    names = [(", ".join(group), group) for group in parameter_groups(result)]
+    groups = {name: experiment_image(result, group, for_panel=True) for name, group in names}
+    present = {name: experiment_image(result, group, for_panel=True, present=True) for name, group in names}
+    return ExperimentFigures(groups, experiment_image(result), conclusion(result), present), result.caption()

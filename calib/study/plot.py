@@ -39,6 +39,7 @@ __all__ = [
     "conclusion",
     "GROUP_SIZE",
     "PANEL_INCHES",
+    "tick_size_pt",
 ]
 
 BAND_STANDARD_ERRORS = 2.0  # half-width of the bound's band, in standard errors of a std estimate
@@ -53,6 +54,9 @@ TITLE_CHARACTERS = 150  # per line of the title, which fits the four panels' wid
 GROUP_SIZE = 4
 LAB_FIGURE_INCHES = (6.4, 5.2)
 _LAB_FONTS = {"title": 13, "label": 11, "ticks": 11, "legend": 11}
+# Presentation mode shows the panel's figure narrower (about 0.72 of its pixels against 0.83):
+# these keep its ticks at 18 px or more for a back row.
+_PRESENT_FONTS = {"title": 20, "label": 19, "ticks": 19, "legend": 18}
 _FULL_FONTS = {"title": 10, "label": 8, "ticks": 7, "legend": 9}
 
 
@@ -129,19 +133,24 @@ def _panel(ax, result: ExperimentResult, j: int, fonts: dict) -> None:
 
 
 def experiment_figure(
-    result: ExperimentResult, parameters: tuple[str, ...] | None = None, *, for_panel: bool = False
+    result: ExperimentResult,
+    parameters: tuple[str, ...] | None = None,
+    *,
+    for_panel: bool = False,
+    present: bool = False,
 ) -> Figure:
     """The figure: a grid of panels, one per parameter (``parameters``: a subset, by name).
 
     ``for_panel`` draws the lab's version: two columns, :data:`LAB_FIGURE_INCHES`,
-    larger fonts, the caption left to the page.
+    larger fonts, the caption left to the page; with ``present`` its fonts are
+    presentation mode's.
     """
     names = tuple(result.parameters) if parameters is None else tuple(parameters)
     index = [result.parameters.index(n) for n in names]
     P = len(index)
     columns = min(2 if for_panel else COLUMNS, P)
     rows = int(np.ceil(P / columns))
-    fonts = _LAB_FONTS if for_panel else _FULL_FONTS
+    fonts = (_PRESENT_FONTS if present else _LAB_FONTS) if for_panel else _FULL_FONTS
     size = (
         LAB_FIGURE_INCHES
         if for_panel
@@ -208,10 +217,19 @@ def experiment_figure_png(result: ExperimentResult) -> bytes:
 
 
 def experiment_image(
-    result: ExperimentResult, parameters: tuple[str, ...] | None = None, *, for_panel: bool = False
+    result: ExperimentResult,
+    parameters: tuple[str, ...] | None = None,
+    *,
+    for_panel: bool = False,
+    present: bool = False,
 ) -> np.ndarray:
     """The figure as an (H, W, 3) uint8 RGB image (for ``gui.add_image``)."""
-    fig = experiment_figure(result, parameters, for_panel=for_panel)
+    fig = experiment_figure(result, parameters, for_panel=for_panel, present=present)
     canvas = fig.canvas
     canvas.draw()
     return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+def tick_size_pt(*, present: bool = False) -> float:
+    """The tick labels' size (points) of the lab's panel figure, normal or presentation mode."""
+    return float((_PRESENT_FONTS if present else _LAB_FONTS)["ticks"])
