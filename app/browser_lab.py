@@ -5,7 +5,7 @@ every student has their own camera; dropped in ``on_client_disconnect``.
 
 Layout: the controls docked right (a quarter of the width), after a collapsible
 "what you are looking at / try this", the presentation-mode switch and the stage's
-buttons (:mod:`app.views.stage`, keys 1-9 and 0). Every view (the image, the
+buttons (:mod:`app.views.stage`, keys 1-9, 0 and -). Every view (the image, the
 derivation, the lessons, results, experiment, homework, photo; the lecturer's class
 views) is a docked panel of one column on the left, and the stage shows one of them
 over the whole area left of the controls, or the image beside the derivation
@@ -180,10 +180,10 @@ class BrowserLab:
                                         hint="Larger words, dots and lines, for the back row of a lecture hall")
         self.present.on_update(
             lambda event: self.act(lambda: self.set_presentation(self.present.value)))
-        # The stage: which panel is big (app.views.stage); a button each, keys 1-9 and 0.
+        # The stage: which panel is big (app.views.stage); a button each, keys 1-9, 0 and -.
         self.stage_choice: str | None = "lessons" if lesson is not None else None
         self.stages = tuple(s.key for s in stage.STAGES if s.key != "class")
-        gui.add_html('<div class="cl cl-stage-head">On stage <span>(keys 1-9, 0)</span></div>')
+        gui.add_html('<div class="cl cl-stage-head">On stage <span>(keys 1-9, 0, -)</span></div>')
         self.stage_buttons = gui.add_button_group(stage.LABEL, [stage.LABELS[k] for k in self.stages])
         self.stage_buttons.on_click(lambda event: self.act(
             lambda: self.set_stage(stage.by_label(str(self.stage_buttons.value)))))

@@ -4,7 +4,7 @@ or a key away.
 A lab's views are docked panels of one column on the left (:mod:`app.browser_lab`); the stage
 shows one of them, or the image and the derivation side by side, or gives the whole area to the
 3D view, or (the desk) the image over the derivation beside the 3D view. The choice is a
-button group at the top of the controls, keys 1-9 and 0 press its buttons, and it is part of the
+button group at the top of the controls, keys 1-9, 0 and - press its buttons, and it is part of the
 setting in the address (:mod:`app.url_state`). Presentation mode's stage is "image +
 derivation"; the normal mode's the desk, until the user chooses.
 
