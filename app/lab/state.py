@@ -65,7 +65,7 @@ RANGES: dict[str, Range] = {
 RADIAL_CENTERS = ("image", "linear", "given")  # as the command line's --center-from / --center
 MIRRORS = ("none", *WORLD_AXES)  # a points file's world axis to negate (a left-handed rig)
 # The method sees the exact projections, or the dots found in a photo; the words the page shows for each.
-POINT_SOURCE_LABELS = {"exact": "exact projections (+ noise)", "photo": "the photograph's dots"}
+POINT_SOURCE_LABELS = {"exact": "projections + noise", "photo": "the photograph's dots"}
 POINT_SOURCES = tuple(POINT_SOURCE_LABELS)
 # Which visible points "points used" keeps: a fixed even draw over the whole rig (every face),
 # or the first in the rig's order (one face first: the degenerate-rigs lesson's plane plus a dot).

@@ -46,5 +46,5 @@ def test_the_photo_tab_turns_on_shows_the_photograph_and_follows_alpha(page):
     set_slider(page, "alpha (px)", 1100)
     _poll(page, IMAGE_HREF_JS, f"x && x.length > 100 && x !== {before!r}", "a new photograph after alpha")
 
-    choose(page, "calibrate from", "exact projections (+ noise)")
+    choose(page, "calibrate from", "projections + noise")
     _poll(page, PHOTO_STATE_JS, "x === 'off'", "the Photo view off again")
