@@ -17,7 +17,6 @@ board, 0.3 px noise, distortion) runs everywhere, photographs or not.
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
@@ -27,14 +26,14 @@ __all__ = ["run", "main"]
 
 REPEATS = 15
 QUICK_REPEATS = 3
-REPO = Path(__file__).resolve().parents[2]
 PATTERN = (9, 6)
 SQUARE_MM = 25.0
 
 
 def _photos() -> list[Path]:
-    root = Path(os.environ.get("CALIB_LAB_DATA", REPO.parent / "shared" / "data"))
-    return sorted((root / "opencv-chessboard").glob("left*.jpg"))
+    from app.data_folder import data_dir
+
+    return sorted((data_dir() / "opencv-chessboard").glob("left*.jpg"))
 
 
 def _solve_rows(case: str, board, views, names, size, repeats: int) -> dict:

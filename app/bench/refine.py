@@ -19,7 +19,6 @@ point); ``measure()`` the figures by name and ``report(figures)`` them as text
 from __future__ import annotations
 
 import os
-from pathlib import Path
 
 import numpy as np
 
@@ -27,7 +26,6 @@ TITLE = "refine versus OpenCV calibrateCamera"
 # Many short alternating runs: on a shared machine a median of a few is at the mercy of the load.
 REPEATS = 25
 QUICK_REPEATS = 5
-REPO = Path(__file__).resolve().parents[2]
 # OpenCV stops on the iteration count rather than its default epsilon, as in the tests,
 # so both optimizers reach the same minimum.
 CV_CRITERIA_COUNT = 300
@@ -37,7 +35,9 @@ CV_CRITERIA_EPS = 1e-15
 def _data() -> tuple[np.ndarray, np.ndarray, str]:
     from calib.pointsfile import read_points
 
-    path = Path(os.environ.get("CALIB_LAB_DATA", REPO.parent / "shared" / "data")) / "oulu" / "points.csv"
+    from app.data_folder import data_dir
+
+    path = data_dir() / "oulu" / "points.csv"
     if path.is_file():
         pf = read_points(path)
         return pf.points_world_mm, pf.pixels_px, "Oulu"

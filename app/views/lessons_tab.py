@@ -23,7 +23,6 @@ step of one equation, and may ask a question whose answer the lab computes.
 from __future__ import annotations
 
 import html
-import os
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -53,8 +52,9 @@ _MARK_STYLE = "background: #fff4cc; box-shadow: inset 5px 0 0 #e0a800; padding-l
 def oulu_file() -> Path:
     """Where the Oulu points file of the lecture's Figure 1.17 is looked for: ``$CALIB_LAB_DATA/oulu/points.csv``
     (by default ``../shared/data``, beside the repository)."""
-    root = Path(__file__).resolve().parents[2]
-    return Path(os.environ.get("CALIB_LAB_DATA", root.parent / "shared" / "data")) / "oulu" / "points.csv"
+    from app.data_folder import data_dir
+
+    return data_dir() / "oulu" / "points.csv"
 
 
 def available(data) -> set[str]:
