@@ -22,7 +22,8 @@ import numpy as np
 
 from app.lab.board import TRUE_K, BoardSetting
 
-from .loader import Lesson, LessonError, Step, _paragraphs, _text, _tolerance, _unknown
+from .loader import (Lesson, LessonError, Step, paragraphs, refuse_unknown_keys, text_field,
+                     tolerance_of)
 from .questions import Quantity, Question, QuestionError
 
 __all__ = ["BOARD_ANSWERS", "BOARD_LESSON", "load_board_lesson", "setting_of"]
@@ -82,29 +83,30 @@ def _setting(data, where: str) -> dict:
 def _question(data, where: str) -> Question:
     if not isinstance(data, dict):
         raise LessonError(f"{where}: question must be a table")
-    _unknown(data, _QUESTION_KEYS, where, "question")
+    refuse_unknown_keys(data, _QUESTION_KEYS, where, "question")
     if data.get("answer") not in BOARD_ANSWERS:
         raise LessonError(f"{where}: unknown answer name {data.get('answer')!r} (see "
                           "app.lessons.board_lesson.BOARD_ANSWERS)")
-    return Question(_text(data, "prompt", where), data["answer"],
-                    _tolerance(data.get("tolerance"), where), _text(data, "explain", where))
+    return Question(text_field(data, "prompt", where), data["answer"],
+                    tolerance_of(data.get("tolerance"), where), text_field(data, "explain", where))
 
 
 def load_board_lesson(path: Path = BOARD_LESSON) -> Lesson:
     """The board lesson, validated (an unknown key, setting or answer name is refused)."""
     data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
     where = Path(path).name
-    _unknown(data, _LESSON_KEYS, where, "lesson")
+    refuse_unknown_keys(data, _LESSON_KEYS, where, "lesson")
     steps = []
     for i, s in enumerate(data.get("steps", []), start=1):
         at = f"{where} step {i}"
-        _unknown(s, _STEP_KEYS, at, "step")
+        refuse_unknown_keys(s, _STEP_KEYS, at, "step")
         question = _question(s["question"], at) if "question" in s else None
-        steps.append(Step(_text(s, "title", at), _paragraphs(_text(s, "text", at)),
-                          _text(s, "watch", at, one_line=True), _setting(s.get("setting", {}), at),
+        steps.append(Step(text_field(s, "title", at), paragraphs(text_field(s, "text", at)),
+                          text_field(s, "watch", at, one_line=True),
+                          _setting(s.get("setting", {}), at),
                           None, question, bool(s.get("expect_error", False))))
-    return Lesson("one-plane-many-planes", _text(data, "title", where),
-                  _text(data, "summary", where), tuple(steps),
+    return Lesson("one-plane-many-planes", text_field(data, "title", where),
+                  text_field(data, "summary", where), tuple(steps),
                   _setting(data.get("setting", {}), where), (), Path(path))
 
 

@@ -48,7 +48,8 @@ from scenes import list_scenes
 from .questions import ANSWERS, Question, Tolerance
 
 __all__ = ["Lesson", "Step", "Question", "StepSetting", "LessonError", "LESSONS_DIR", "TABS", "EXTRA_FIELDS",
-           "REQUIREMENTS", "list_lessons", "load_lesson", "parse_lesson", "step_setting", "split_math"]
+           "REQUIREMENTS", "list_lessons", "load_lesson", "parse_lesson", "step_setting", "split_math",
+           "refuse_unknown_keys", "text_field", "paragraphs", "tolerance_of"]
 
 LESSONS_DIR = Path(__file__).resolve().parent
 # The lab's tabs a step may open.
@@ -192,9 +193,9 @@ def parse_lesson(text: str, path: Path | str = "lesson.toml") -> Lesson:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise LessonError(f"{where}: not valid TOML: {exc}") from None
-    _unknown(data, _LESSON_KEYS, where, "lesson")
-    title = _text(data, "title", where)
-    summary = _text(data, "summary", where)
+    refuse_unknown_keys(data, _LESSON_KEYS, where, "lesson")
+    title = text_field(data, "title", where)
+    summary = text_field(data, "summary", where)
     requires = data.get("requires", [])
     if not isinstance(requires, list) or any(r not in REQUIREMENTS for r in requires):
         raise LessonError(f"{where}: requires must be a list of {sorted(REQUIREMENTS)}, got {requires!r}")
@@ -206,13 +207,13 @@ def parse_lesson(text: str, path: Path | str = "lesson.toml") -> Lesson:
     return Lesson(_name_of(path), title, summary, steps, MappingProxyType(base), tuple(requires), path)
 
 
-def _unknown(table: Mapping, allowed: set[str], where: str, what: str) -> None:
+def refuse_unknown_keys(table: Mapping, allowed: set[str], where: str, what: str) -> None:
     extra = sorted(set(table) - allowed)
     if extra:
         raise LessonError(f"{where}: unknown {what} key(s) {', '.join(extra)}; allowed: {', '.join(sorted(allowed))}")
 
 
-def _text(table: Mapping, key: str, where: str, *, one_line: bool = False) -> str:
+def text_field(table: Mapping, key: str, where: str, *, one_line: bool = False) -> str:
     value = table.get(key)
     if not isinstance(value, str) or not value.strip():
         raise LessonError(f"{where}: {key} must be a non-empty string")
@@ -223,7 +224,7 @@ def _text(table: Mapping, key: str, where: str, *, one_line: bool = False) -> st
     return value.strip()
 
 
-def _paragraphs(text: str) -> str:
+def paragraphs(text: str) -> str:
     """A text's lines joined into paragraphs (a blank line separates two)."""
     return "\n\n".join(" ".join(p.split()) for p in re.split(r"\n\s*\n", text))
 
@@ -231,8 +232,8 @@ def _paragraphs(text: str) -> str:
 def _step(data: Any, where: str) -> Step:
     if not isinstance(data, dict):
         raise LessonError(f"{where}: a step must be a table")
-    _unknown(data, _STEP_KEYS, where, "step")
-    title = _text(data, "title", where, one_line=True)
+    refuse_unknown_keys(data, _STEP_KEYS, where, "step")
+    title = text_field(data, "title", where, one_line=True)
     where = f"{where} ({title})"
     highlight = data.get("highlight")
     if highlight is not None:
@@ -246,23 +247,23 @@ def _step(data: Any, where: str) -> Step:
     question = _question(data["question"], where) if "question" in data else None
     if question is not None and expect_error:
         raise LessonError(f"{where}: a step that expects an error has no derivation to ask about")
-    return Step(title, _paragraphs(_text(data, "text", where)), _text(data, "watch", where, one_line=True),
+    return Step(title, paragraphs(text_field(data, "text", where)), text_field(data, "watch", where, one_line=True),
                 MappingProxyType(_setting(data.get("setting", {}), where)), highlight, question, expect_error)
 
 
 def _question(data: Any, where: str) -> Question:
     if not isinstance(data, dict):
         raise LessonError(f"{where}: question must be a table")
-    _unknown(data, _QUESTION_KEYS, where, "question")
+    refuse_unknown_keys(data, _QUESTION_KEYS, where, "question")
     answer = data.get("answer")
     if answer not in ANSWERS:
         raise LessonError(f"{where}: unknown answer name {answer!r} (a quantity the lab computes; see "
                           "app.lessons.questions.ANSWERS)")
-    return Question(_text(data, "prompt", where), answer, _tolerance(data.get("tolerance"), where),
-                    _text(data, "explain", where))
+    return Question(text_field(data, "prompt", where), answer, tolerance_of(data.get("tolerance"), where),
+                    text_field(data, "explain", where))
 
 
-def _tolerance(value: Any, where: str) -> Tolerance:
+def tolerance_of(value: Any, where: str) -> Tolerance:
     if isinstance(value, str) and re.fullmatch(r"\s*\d+(\.\d+)?\s*%\s*", value):
         return Tolerance("relative", float(value.strip().rstrip("%")) / 100.0)
     if isinstance(value, (int, float)) and not isinstance(value, bool) and value >= 0:
