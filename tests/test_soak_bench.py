@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from app.bench.soak import DRAG_HZ, DRAGS, SWEEP_UPDATES, dragged_value
+from app.bench.soak import DRAG_HZ, DRAGS, SWEEP_UPDATES, dragged_value, sweep_start
 from app.lab.state import RANGES
 
 
@@ -18,6 +18,29 @@ def test_a_drag_sweeps_its_range_back_and_forth_and_never_repeats_a_value():
             assert values.min() < low + 1e-4 and values.max() > high - 1e-4
             turns = np.flatnonzero(np.diff(np.sign(np.diff(values))))  # back and forth, at the sweep's ends
             assert len(turns) >= updates // SWEEP_UPDATES - 1
+
+
+def test_the_clients_are_not_in_step_their_drags_spread_over_the_range():
+    """At any update count, 30 clients' values of one control cover its range, evenly: the load is steady."""
+    n = 30
+    for name, low, high in DRAGS:
+        for k in (0, 37, 500):
+            values = np.array([dragged_value(low, high, sweep_start(c, n) + k, c) for c in range(n)])
+            fractions = np.sort((values - low) / (high - low))
+            assert fractions[0] < 0.1 and fractions[-1] > 0.9
+            assert abs(np.mean(fractions) - 0.5) < 0.05
+    assert sweep_start(0, n) == 0 and len({sweep_start(c, n) for c in range(n)}) == n
+
+
+def test_the_clients_on_one_method_drag_different_controls_and_each_client_does_every_pair():
+    from app.bench.soak import METHODS, _plan
+
+    for phase in range(16):
+        for method in METHODS:
+            drags = {_plan(i, phase)[2][0] for i in range(30) if _plan(i, phase)[0] == method}
+            assert len(drags) >= 3
+    for i in (0, 7, 29):
+        assert len({(_plan(i, p)[0], _plan(i, p)[2][0]) for p in range(16)}) == len(METHODS) * len(DRAGS)
 
 
 def test_a_value_reset_by_a_scene_switch_is_served_by_the_new_scenes_first_render():

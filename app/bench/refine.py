@@ -3,11 +3,15 @@
 On the Oulu data (``$CALIB_LAB_DATA/oulu/points.csv``, default
 ``../shared/data`` beside the repository; a synthetic two-faces image with
 distortion where it is absent): the median wall time of the lab's ``refine``
-(q = 2; :func:`calib.study.batched_refine.solve`, the batched
-Levenberg-Marquardt on one image), of the plain one a student reads
-(:func:`calib.methods.refine.solve`, scipy's least_squares), and of
-``cv2.calibrateCamera`` with k1, k2 (USE_INTRINSIC_GUESS, zero
-tangential, fixed k3, one 3D view), their ratio and their RMS; the same for
+(q = 2; :func:`calib.methods.refine.solve` with ``fit=``
+:func:`calib.study.batched_refine.fit`, the batched Levenberg-Marquardt on one
+image: the linear start, the fit, the covariance and every step), of the same
+followed by the plausibility review that :func:`calib.methods.solve` gives
+every method (``reviewed``: for refine with q >= 1 a radial solve on 48 points
+and a reprojection, about 1 ms, which calibrateCamera has no counterpart of),
+of the plain one a student reads (``plain``, scipy's least_squares, reviewed),
+and of ``cv2.calibrateCamera`` with k1, k2 (USE_INTRINSIC_GUESS, zero
+tangential, fixed k3, one 3D view), their ratios and their RMS; the same for
 the models made equal (no distortion, no skew); and the radial method's RMS
 with its center at the image center and at refine's principal point.
 
@@ -71,34 +75,35 @@ def measure(repeats: int = REPEATS) -> dict:
     in :mod:`app.cli.main`): on a busy two-core machine OpenBLAS's thread pool
     makes the small SVDs of ``least_squares`` many times slower.
     """
-    from calib.methods import METHODS
+    from calib.methods import METHODS, refine
     from calib.methods import solve as plain_solve
-    from calib.study.batched_refine import solve
+    from calib.study.batched_refine import fit, solve
 
     from . import median_times_s
 
     X, uv, source = _data()
     K0 = solve("homogeneous", X, uv).estimate.camera.K
     figures = {"data": source, "n_points": len(X)}
-    # Each pair is timed alternately (median_times_s), so both see the same load; then run once for the results.
-    refine_q2 = lambda: solve("refine", X, uv, distortion_terms=2)  # noqa: E731
-    plain_q2 = lambda: plain_solve("refine", X, uv, distortion_terms=2)  # noqa: E731
-    opencv_k1k2 = lambda: _opencv(X, uv, K0, True)  # noqa: E731
-    t = median_times_s({"refine": refine_q2, "plain": plain_q2, "opencv": opencv_k1k2},
-                       repeats=repeats)
-    t_ref, t_cv, d, rms_cv = t["refine"], t["opencv"], refine_q2(), opencv_k1k2()
-    figures.update(refine_q2_s=t_ref, opencv_k1k2_s=t_cv, ratio_refine_over_opencv=t_ref / t_cv,
+
+    def timed(options: dict, distortion: bool) -> dict:
+        """The four, timed alternately (median_times_s) so all see the same load."""
+        return median_times_s({
+            "refine": lambda: refine.solve(X, uv, fit=fit, **options),
+            "reviewed": lambda: solve("refine", X, uv, **options),
+            "plain": lambda: plain_solve("refine", X, uv, **options),
+            "opencv": lambda: _opencv(X, uv, K0, distortion)}, repeats=repeats)
+
+    q2, pinhole = {"distortion_terms": 2}, {"distortion_terms": 0, "fix": ("theta",)}
+    t = timed(q2, True)
+    d, rms_cv = solve("refine", X, uv, **q2), _opencv(X, uv, K0, True)
+    figures.update(refine_q2_s=t["refine"], reviewed_q2_s=t["reviewed"], opencv_k1k2_s=t["opencv"],
                    plain_q2_s=t["plain"],
                    refine_q2_rms_px=d.estimate.rms_px, opencv_k1k2_rms_px=rms_cv,
                    refine_iterations=len(d.value("cost_per_iteration")) - 1)
-    refine_pinhole = lambda: solve("refine", X, uv, distortion_terms=0, fix=("theta",))  # noqa: E731
-    plain_pinhole = lambda: plain_solve("refine", X, uv, distortion_terms=0,  # noqa: E731
-                                        fix=("theta",))
-    opencv_pinhole = lambda: _opencv(X, uv, K0, False)  # noqa: E731
-    t = median_times_s({"refine": refine_pinhole, "plain": plain_pinhole,
-                        "opencv": opencv_pinhole}, repeats=repeats)
-    t_ref0, t_cv0, d0, rms_cv0 = t["refine"], t["opencv"], refine_pinhole(), opencv_pinhole()
-    figures.update(refine_pinhole_s=t_ref0, plain_pinhole_s=t["plain"], opencv_pinhole_s=t_cv0, ratio_pinhole=t_ref0 / t_cv0,
+    t = timed(pinhole, False)
+    d0, rms_cv0 = solve("refine", X, uv, **pinhole), _opencv(X, uv, K0, False)
+    figures.update(refine_pinhole_s=t["refine"], reviewed_pinhole_s=t["reviewed"],
+                   plain_pinhole_s=t["plain"], opencv_pinhole_s=t["opencv"],
                    refine_pinhole_rms_px=d0.estimate.rms_px, opencv_pinhole_rms_px=rms_cv0,
                    pinhole_rms_difference_px=abs(d0.estimate.rms_px - rms_cv0),
                    load_average=os.getloadavg()[0])
@@ -113,20 +118,23 @@ def measure(repeats: int = REPEATS) -> dict:
 
 def run(quick: bool = False) -> list[dict]:
     """Rows for ``calib-lab bench`` (``ratio`` = OpenCV's time / the lab's refine's: above 1,
-    refine is faster; ``plain_s`` the plain least_squares path a student reads)."""
+    refine is faster; ``ratio_reviewed`` with the plausibility review; ``plain_s`` the plain
+    least_squares path a student reads)."""
     f = measure(repeats=QUICK_REPEATS if quick else REPEATS)
     n = f["n_points"]
     rows = []
     rows.append({"case": "refine q=2 vs OpenCV k1,k2", "n": n,
-                 "refine_s": f["refine_q2_s"], "plain_s": f["plain_q2_s"],
-                 "opencv_s": f["opencv_k1k2_s"],
+                 "refine_s": f["refine_q2_s"], "reviewed_s": f["reviewed_q2_s"],
+                 "plain_s": f["plain_q2_s"], "opencv_s": f["opencv_k1k2_s"],
                  "ratio": f["opencv_k1k2_s"] / f["refine_q2_s"],
+                 "ratio_reviewed": f["opencv_k1k2_s"] / f["reviewed_q2_s"],
                  "refine_rms_px": f["refine_q2_rms_px"], "opencv_rms_px": f["opencv_k1k2_rms_px"],
                  "iterations": f["refine_iterations"], "data": f["data"]})
     rows.append({"case": "refine vs OpenCV, no distortion, no skew", "n": n,
-                 "refine_s": f["refine_pinhole_s"], "plain_s": f["plain_pinhole_s"],
-                 "opencv_s": f["opencv_pinhole_s"],
+                 "refine_s": f["refine_pinhole_s"], "reviewed_s": f["reviewed_pinhole_s"],
+                 "plain_s": f["plain_pinhole_s"], "opencv_s": f["opencv_pinhole_s"],
                  "ratio": f["opencv_pinhole_s"] / f["refine_pinhole_s"],
+                 "ratio_reviewed": f["opencv_pinhole_s"] / f["reviewed_pinhole_s"],
                  "refine_rms_px": f["refine_pinhole_rms_px"], "opencv_rms_px": f["opencv_pinhole_rms_px"],
                  "rms_difference_px": f["pinhole_rms_difference_px"], "load_average": f["load_average"]})
     if "radial_rms_about_image_center_px" in f:
@@ -144,11 +152,13 @@ def report(f: dict) -> str:
              f"  refine q=2:       {1e3 * f['refine_q2_s']:8.2f} ms  RMS {f['refine_q2_rms_px']:.6f} px "
              f"({f['refine_iterations']} iterations)",
              f"  OpenCV k1,k2:     {1e3 * f['opencv_k1k2_s']:8.2f} ms  RMS {f['opencv_k1k2_rms_px']:.6f} px",
-             f"  ratio refine / OpenCV: {f['ratio_refine_over_opencv']:.2f}",
+             f"  ratio OpenCV / refine: {f['opencv_k1k2_s'] / f['refine_q2_s']:.2f}",
+             f"  refine q=2 with the plausibility review: {1e3 * f['reviewed_q2_s']:8.2f} ms",
              f"  plain refine q=2 (least_squares): {1e3 * f['plain_q2_s']:8.2f} ms",
              f"  refine pinhole, no skew: {1e3 * f['refine_pinhole_s']:8.2f} ms  RMS {f['refine_pinhole_rms_px']:.9f} px",
              f"  OpenCV pinhole:          {1e3 * f['opencv_pinhole_s']:8.2f} ms  RMS {f['opencv_pinhole_rms_px']:.9f} px",
-             f"  ratio (pinhole): {f['ratio_pinhole']:.2f}, |RMS difference| {f['pinhole_rms_difference_px']:.1e} px",
+             f"  ratio (pinhole): {f['opencv_pinhole_s'] / f['refine_pinhole_s']:.2f}, "
+             f"|RMS difference| {f['pinhole_rms_difference_px']:.1e} px",
              f"  load average (1 min): {f['load_average']:.2f}"]
     if "radial_rms_about_image_center_px" in f:
         u0, v0 = f["refined_principal_point_px"]

@@ -42,7 +42,7 @@ import numpy as np
 
 from .harness import clients_in_child, percentile, pool_cpu_s
 
-__all__ = ["run", "soak", "dragged_value", "SCENE_SWITCH"]
+__all__ = ["run", "soak", "dragged_value", "sweep_start", "SCENE_SWITCH"]
 
 DRAG_HZ = 20.0
 PHASE_S = 3.0  # one control dragged, one method, for this long
@@ -64,10 +64,15 @@ _SAMPLE_S = 2.0
 
 
 def _plan(i: int, phase: int) -> tuple[str, str | None, tuple[str, float, float]]:
-    """Client ``i``'s method, scene switch (or None) and dragged control in ``phase``: all four methods in turn."""
+    """Client ``i``'s method, scene switch (or None) and dragged control in ``phase``: all four methods in turn.
+
+    The clients on one method at once drag different controls (``i // 4`` in the
+    control's index): with ``i`` there, every refine lab dragged the same
+    control for 12 s, the noise's among them, and the classroom's cost came in waves.
+    """
     method = METHODS[(i + phase) % len(METHODS)]
     scene = SCENES[(i + phase // 4) % len(SCENES)] if phase % 4 == 0 else None
-    return method, scene, DRAGS[(i + phase + phase // 4) % len(DRAGS)]
+    return method, scene, DRAGS[(i // len(METHODS) + phase + phase // 4) % len(DRAGS)]
 
 
 def dragged_value(low: float, high: float, count: int, client: int) -> float:
@@ -81,6 +86,18 @@ def dragged_value(low: float, high: float, count: int, client: int) -> float:
     leg, k = divmod(count, SWEEP_UPDATES)
     fraction = k / SWEEP_UPDATES if leg % 2 == 0 else 1.0 - k / SWEEP_UPDATES
     return low + (high - low) * fraction + 1e-9 * count + 1e-7 * client
+
+
+def sweep_start(client: int, n_clients: int) -> int:
+    """Where client ``client``'s sweeps start: the clients spread evenly over one sweep (there and back).
+
+    Students are not in step. Started together, the 30 clients dragged sigma
+    (or the distance) to its far end at the same moment, and the classroom's
+    cost per render swung between 3.9 and 9.9 ms from one 3-s window to the
+    next (the far, noisy cloud is refine's slowest case): a round's length
+    then varied by a factor of two, though its mean stayed that of the run.
+    """
+    return (client * 2 * SWEEP_UPDATES) // max(n_clients, 1)
 
 
 def _clients_process(port: int, n_clients: int, duration_s: float, conn) -> None:
@@ -99,7 +116,7 @@ def _clients_process(port: int, n_clients: int, duration_s: float, conn) -> None
         rng = np.random.default_rng(i)
         t0 = time.perf_counter() + rng.uniform(0, PHASE_S)  # the students do not move in step
         n_phases = int(duration_s / PHASE_S)
-        count = {name: 0 for name, _, _ in DRAGS}
+        count = {name: sweep_start(i, n_clients) for name, _, _ in DRAGS}
         phase = -1
         try:
             for phase in range(n_phases):

@@ -44,8 +44,8 @@ def _cell(key: str, value) -> str:
         return str(value)
     if key.endswith("_s"):
         return f"{value * 1e3:.3f}"  # shown in ms
-    if key == "ratio":
-        return f"{value:.1f}x"
+    if key == "ratio" or key.startswith("ratio_"):
+        return f"{value:.2f}x"
     if isinstance(value, int):
         return f"{value:,}"
     return f"{value:.3g}"

@@ -62,7 +62,10 @@ CENTERS = ("image", "linear")
 # Stage 2 is a small, smooth problem; tight tolerances let noise-free data come back to
 # rounding, and cost only a few more iterations.
 _TOL = 1e-15
-_MAX_NFEV = 2000
+# A fit of a rig that eq. (27) fits at all converges in 5-30 evaluations (99 % of the lab's within
+# 120); every one seen beyond 200 ran off to a degenerate scale (rho -> 0 or -> 1e8) at an RMS of
+# hundreds of pixels, and the 2000 it was once given cost 110 ms for the same refusal.
+_MAX_NFEV = 200
 
 
 def design_matrix(points_h: np.ndarray, centered_px: np.ndarray) -> np.ndarray:
