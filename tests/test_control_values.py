@@ -16,7 +16,6 @@ from __future__ import annotations
 import logging
 import math
 import threading
-import time
 
 import pytest
 import websockets.sync.client
@@ -119,8 +118,9 @@ def test_a_share_link_value_beyond_any_number_is_one_line(field, text):
 def test_a_class_lab_s_first_value_waits_for_its_panel_and_is_not_lost(capfd, monkeypatch):
     """The page types a link's setting into its box once the box exists, before the class panel.
 
-    The class panel's building is held until the value has arrived (and its
-    callback had time to run), so that the value surely comes before the panel.
+    The class panel's building is held until the box's callback has run and its
+    action waits for the lab (``BrowserLab.act``), so that the value surely comes
+    before the panel.
     """
     from app.classroom import Classroom, student_panel
 
@@ -129,7 +129,7 @@ def test_a_class_lab_s_first_value_waits_for_its_panel_and_is_not_lost(capfd, mo
 
     def held_build(gui, lab):
         until(lambda: lab.controls.setting.value == text, "the early value to arrive")
-        time.sleep(0.3)  # viser runs the box's callback in its thread pool: it has run by now
+        until(lambda: lab._early, "the box's callback to hold its action for the lab")
         return build(gui, lab)
 
     monkeypatch.setattr(student_panel, "build", held_build)
