@@ -87,7 +87,7 @@ from ..rotation import nearest_rotation, rotvec_from_matrix
 from ..sheets.refine import KAPPA_START, KAPPA_START_DEFAULT, SHEET
 from ..uncertainty import covariance_from_jacobian, standard_deviations
 from ..validate import check_correspondences, check_in_front
-from . import rim
+from . import homogeneous, m34, radial, rim
 
 __all__ = [
     "solve", "parameter_names", "free_mask", "params_from_camera", "camera_from_params",
@@ -98,7 +98,7 @@ __all__ = [
 ]
 
 DEFAULT_DISTORTION_TERMS = 2
-START_METHODS = ("homogeneous", "m34", "radial")
+START_METHODS = {"homogeneous": homogeneous, "m34": m34, "radial": radial}  # the linear starts
 MIN_POINTS = 6  # the linear start needs them
 LOSSES = ("linear", "huber", "soft_l1", "cauchy")
 
@@ -464,13 +464,10 @@ def _model(X: np.ndarray, q: int, radius_mm: float | None, normals_world):
 
 
 def _start(start: str, X, uv, labels, image_size_px) -> Derivation:
-    from . import METHODS  # the registry imports this module
-
-    if start not in START_METHODS or start not in METHODS:
-        known = ", ".join(s for s in START_METHODS if s in METHODS)
-        raise CalibError(f"unknown start {start!r} for refine; choose one of {known}",
-                         parameter="start")
-    return METHODS[start].solve(X, uv, labels=labels, image_size_px=image_size_px)
+    if start not in START_METHODS:
+        raise CalibError(f"unknown start {start!r} for refine; choose one of "
+                         f"{', '.join(START_METHODS)}", parameter="start")
+    return START_METHODS[start].solve(X, uv, labels=labels, image_size_px=image_size_px)
 
 
 def _start_steps(start, linear: Derivation, x0, free, q, n, circle_radius_mm) -> list:
