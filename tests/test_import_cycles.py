@@ -35,7 +35,8 @@ def test_calib_has_no_import_circle():
 
 
 def test_a_lazy_import_back_is_found(tmp_path):
-    shutil.copytree(ROOT / "calib", tmp_path / "calib", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(ROOT / "calib", tmp_path / "calib",
+                    ignore=shutil.ignore_patterns("__pycache__"))
     rotation = tmp_path / "calib" / "rotation.py"
     rotation.write_text(rotation.read_text() + "\n\ndef _planted():\n"
                         "    from .methods import refine  # refine imports rotation\n")
