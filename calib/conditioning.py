@@ -211,9 +211,8 @@ def principal_point_warning(camera: Camera, points_world_mm, sigma_px: float) ->
         return None
     return (
         f"the principal point is not resolved: u0 and v0 are known only to ±{sd_u0:.3g} and "
-        f"±{sd_v0:.3g} px "
-        f"(1 sigma at {_noise(sigma_px):.2g} px noise; more than {MAX_FRACTION:.0%} of "
-        f"the image): {_why_unresolved(camera, X)}"
+        f"±{sd_v0:.3g} px (1 sigma at {_noise(sigma_px):.2g} px noise; more than "
+        f"{MAX_FRACTION:.0%} of the image): {_why_unresolved(camera, X)}"
     )
 
 

@@ -234,9 +234,8 @@ def _checks(K, R, t, scale, M, sheet) -> tuple[Step, list[str]]:
     elif err > 1e-6:
         warnings.append(
             f"K [R | t] does not reproduce the scaled M (relative error {err:.1e}): eq. (9) forces "
-            "det R = +1 "
-            "(r2 = r3 x r1), so r1 comes out negated (K is unaffected), and M has det R = -1: "
-            f"{MIRRORED_PAIRING}"
+            "det R = +1 (r2 = r3 x r1), so r1 comes out negated (K is unaffected), and M has "
+            f"det R = -1: {MIRRORED_PAIRING}"
         )
     values = {"max_abs_RtR_minus_I": ortho, "det_R": det, "relative_reproduction_error": err}
     return sheet.step("checks", values), warnings

@@ -244,9 +244,8 @@ def decompose_radial(
     if values.get("far_points_disagreeing", 0):
         warnings.append(
             f"{values['far_points_disagreeing']} point(s) away from the distortion center lie on "
-            "the side opposite "
-            "to the one epsilon predicts (lambda < 0): the center or those correspondences may be "
-            "wrong"
+            "the side opposite to the one epsilon predicts (lambda < 0): the center or those "
+            "correspondences may be wrong"
         )
     return RadialDecomposition(
         theta,

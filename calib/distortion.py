@@ -237,8 +237,7 @@ def observed_radius(r_ideal: np.ndarray, kappa, r_max=None) -> np.ndarray:
     if np.any(r_ideal > f_ok[0] * (1 + 1e-12)):
         raise CalibError(
             f"kappa = {list(kappa)} cannot produce some points: their ideal radius exceeds the "
-            "largest "
-            f"the distortion reaches ({f_ok[0]:.3f}, normalized)"
+            f"largest the distortion reaches ({f_ok[0]:.3f}, normalized)"
         )
     r = _newton(r_ideal, kappa, r_ok)
     return _safeguarded_newton(r_ideal, kappa, r_ok) if r is None else r

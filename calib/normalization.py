@@ -157,16 +157,15 @@ def normalization_step(
     """The derivation's "Hartley normalization" step: both transforms and both condition numbers."""
     text = (
         f"The condition of {system} drops from {condition_before:.3g} to {condition_after:.3g}; "
-        "the "
-        "singular values shown next are the normalized system's, and M is mapped back by "
+        "the singular values shown next are the normalized system's, and M is mapped back by "
         "M = T_px^-1 M' T_world."
     )
     return Step(
         "",
-        "Hartley normalization: points to centroid 0, mean distance sqrt(3); pixels to mean "
-        "distance sqrt(2)",
-        r"\mathbf{P}' = T_w\mathbf{P},\quad \mathbf{p}' = T_p\mathbf{p},\quad \mathcal{M} = "
-        r"T_p^{-1}\mathcal{M}'T_w",
+        "Hartley normalization: points to centroid 0, mean distance sqrt(3); "
+        "pixels to mean distance sqrt(2)",
+        r"\mathbf{P}' = T_w\mathbf{P},\quad \mathbf{p}' = T_p\mathbf{p},\quad "
+        r"\mathcal{M} = T_p^{-1}\mathcal{M}'T_w",
         {
             "T_world": norm.T_world,
             "T_px": norm.T_px,

@@ -102,14 +102,13 @@ class Observations:
         out = []
         if self.behind.any():
             out.append(
-                f"{int(self.behind.sum())} point(s) are behind the camera (z <= 0) and cannot be "
-                "seen"
+                f"{int(self.behind.sum())} point(s) are behind the camera (z <= 0) "
+                "and cannot be seen"
             )
         if self.away is not None and self.away.any():
             out.append(
                 f"{int(self.away.sum())} point(s) are on the back of a plate (it faces away from "
-                "the "
-                "camera) and are hidden by it"
+                "the camera) and are hidden by it"
             )
         if self.outside.any():
             out.append(

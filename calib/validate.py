@@ -103,8 +103,8 @@ def check_correspondences(
     if extent < MIN_RIG_EXTENT_MM:
         raise CalibError(
             f"the rig spans {extent:.3g} mm: below {MIN_RIG_EXTENT_MM:g} mm (a nanometre) "
-            "no rig is measured, and the products of eq. (2) lose their digits (are the "
-            "units right?)"
+            "no rig is measured, and the products of eq. (2) lose their digits "
+            "(are the units right?)"
         )
     repeated = _first_repeated_pair(X)
     if repeated is not None:
@@ -162,9 +162,9 @@ def check_rig_geometry(points_world_mm: np.ndarray) -> np.ndarray:
     if rel[2] < _FLAT_TOL:
         raise DegenerateRigError(
             f"the rig is planar (relative singular values {shown}, the smallest below "
-            f"{_FLAT_TOL:g}): every plane equation n.X = d gives P m = 0 for m in the m1, m2 or m3 "
-            "block, so eq. (2) has a 4-dimensional null space and m is not unique; use a rig with "
-            "two or more faces",
+            f"{_FLAT_TOL:g}): every plane equation n.X = d gives P m = 0 "
+            "for m in the m1, m2 or m3 block, so eq. (2) has a 4-dimensional null space "
+            "and m is not unique; use a rig with two or more faces",
             evidence={"kind": "planar", "rig_singular_values_relative": rel},
         )
     return rel

@@ -159,8 +159,8 @@ KIND_ITEMS: dict[str, tuple[Item, ...]] = {
             12,
             "up-to-scale",
             "the unit m minimising |P m|: the right singular vector of P's smallest singular value "
-            "(eq. 2); "
-            "forming P^T P squares P's condition number and can cost the digits checked here",
+            "(eq. 2); forming P^T P squares P's condition number "
+            "and can cost the digits checked here",
         ),
         *_INTRINSICS_HOMOGENEOUS,
         *_R_ITEMS_HOMOGENEOUS,

@@ -93,11 +93,9 @@ MISTAKES: tuple[Mistake, ...] = (
         "m34_sign",
         "m34 with the wrong sign: the camera behind the rig",
         "14",
-        "Eq. (14) gives only |m34| = 1/|m3|; the sign is that of t_z = m34 (eq. 16). The world "
-        "origin is in front "
-        "of the camera, so t_z > 0 and m34 = +1/|m3|. With m34 < 0 every r_i and t flip sign: the "
-        "rig would be "
-        "behind the camera (z < 0).",
+        "Eq. (14) gives only |m34| = 1/|m3|; the sign is that of t_z = m34 (eq. 16). "
+        "The world origin is in front of the camera, so t_z > 0 and m34 = +1/|m3|. "
+        "With m34 < 0 every r_i and t flip sign: the rig would be behind the camera (z < 0).",
         ("decompose-m34",),
         _m34_sign,
     ),
@@ -105,12 +103,10 @@ MISTAKES: tuple[Mistake, ...] = (
         "epsilon_sign",
         "epsilon with the wrong sign: the camera behind the rig",
         "5",
-        "epsilon = +1 or -1 in rho = epsilon/|a3| (eq. 5) is fixed by the known sign of t_z: t = "
-        "rho K^-1 b gives "
-        "t_z = rho b3, so epsilon = sign(b3) for t_z > 0. The other sign flips rho, r3 and t, and "
-        "r2 = r3 x r1 "
-        "with them (r1 of eq. 9 has no rho): det R is still +1 but the rig would be behind the "
-        "camera.",
+        "epsilon = +1 or -1 in rho = epsilon/|a3| (eq. 5) is fixed by the known sign of t_z: "
+        "t = rho K^-1 b gives t_z = rho b3, so epsilon = sign(b3) for t_z > 0. "
+        "The other sign flips rho, r3 and t, and r2 = r3 x r1 with them (r1 of eq. 9 has no rho): "
+        "det R is still +1 but the rig would be behind the camera.",
         _HOMOGENEOUS,
         _epsilon_sign,
     ),
@@ -119,9 +115,8 @@ MISTAKES: tuple[Mistake, ...] = (
         "alpha, beta, u0, v0 without the factor m34^2",
         "15",
         "M was divided by m34 (eq. 14), so a cross or dot product of two of its rows carries "
-        "1/m34^2: "
-        "alpha = m34^2 |m1 x m3|, beta = m34^2 |m2 x m3|, u0 = m34^2 m1 . m3, v0 = m34^2 m2 . m3 "
-        "(eq. 15).",
+        "1/m34^2: alpha = m34^2 |m1 x m3|, beta = m34^2 |m2 x m3|, u0 = m34^2 m1 . m3, "
+        "v0 = m34^2 m2 . m3 (eq. 15).",
         ("decompose-m34",),
         lambda v: _scale(v, ("alpha", "beta", "u0", "v0"), 1.0 / v["m34"] ** 2),
     ),
@@ -130,8 +125,7 @@ MISTAKES: tuple[Mistake, ...] = (
         "alpha, beta, u0, v0 with m34 instead of m34^2",
         "15",
         "Each of m1 and m3 carries a factor 1/m34, so their cross and dot products carry 1/m34^2: "
-        "the factor in "
-        "eq. (15) is m34^2, not m34.",
+        "the factor in eq. (15) is m34^2, not m34.",
         ("decompose-m34",),
         lambda v: _scale(v, ("alpha", "beta", "u0", "v0"), 1.0 / v["m34"]),
     ),
@@ -140,8 +134,7 @@ MISTAKES: tuple[Mistake, ...] = (
         "r1, r2, r3 without the factor m34",
         "15-16",
         "r3 = m34 m3 (eq. 15), r1 = m34/alpha (m1 - u0 m3), r2 = m34/beta (m2 - v0 m3) (eq. 16): "
-        "without m34 "
-        "the rows of R are not unit vectors (check |r3| = 1).",
+        "without m34 the rows of R are not unit vectors (check |r3| = 1).",
         ("decompose-m34",),
         lambda v: _scale(v, ("r1", "r2", "r3"), 1.0 / v["m34"]),
     ),
@@ -149,9 +142,8 @@ MISTAKES: tuple[Mistake, ...] = (
         "t_without_m34",
         "t without the factor m34",
         "16",
-        "t_x = m34/alpha (m14 - u0), t_y = m34/beta (m24 - v0) and t_z = m34 (eq. 16): the "
-        "translation keeps the "
-        "scale m34 that eq. (14) divided out; t_z is m34 itself, not 1.",
+        "t_x = m34/alpha (m14 - u0), t_y = m34/beta (m24 - v0) and t_z = m34 (eq. 16): "
+        "the translation keeps the scale m34 that eq. (14) divided out; t_z is m34 itself, not 1.",
         ("decompose-m34",),
         lambda v: {**_scale(v, ("tx", "ty"), 1.0 / v["m34"]), "tz": 1.0},
     ),
@@ -160,9 +152,8 @@ MISTAKES: tuple[Mistake, ...] = (
         "alpha, beta, u0, v0 without the factor rho^2",
         "5, 8",
         "rho (A b) = K (R t) (eq. 3): A is K R divided by rho, so a product of two rows of A "
-        "carries 1/rho^2. "
-        "u0 = rho^2 a1 . a3, v0 = rho^2 a2 . a3 (eq. 5), alpha = rho^2 |a1 x a3| sin theta, "
-        "beta = rho^2 |a2 x a3| sin theta (eq. 8).",
+        "carries 1/rho^2. u0 = rho^2 a1 . a3, v0 = rho^2 a2 . a3 (eq. 5), "
+        "alpha = rho^2 |a1 x a3| sin theta, beta = rho^2 |a2 x a3| sin theta (eq. 8).",
         ("decompose-homogeneous",),
         lambda v: _scale(v, ("alpha", "beta", "u0", "v0"), 1.0 / v["rho"] ** 2),
     ),
@@ -170,10 +161,9 @@ MISTAKES: tuple[Mistake, ...] = (
         "t_without_rho",
         "t without the factor rho",
         "after 9",
-        "Eq. (3), rho (A b) = K (R t), gives K t = rho b, so t = rho K^-1 b (after eq. 9): K^-1 b "
-        "alone is t "
-        "divided by rho, the scale of the unit-norm M (|t| would come out near 1 instead of in "
-        "millimetres).",
+        "Eq. (3), rho (A b) = K (R t), gives K t = rho b, so t = rho K^-1 b (after eq. 9): "
+        "K^-1 b alone is t divided by rho, the scale of the unit-norm M (|t| would come out near 1 "
+        "instead of in millimetres).",
         ("decompose-homogeneous",),
         lambda v: _scale(v, ("t",), 1.0 / v["rho"]),
     ),
@@ -182,8 +172,8 @@ MISTAKES: tuple[Mistake, ...] = (
         "theta in degrees where radians are asked",
         "8",
         "theta of eq. (8), the arccos of the cosine, is asked in radians (the library's unit; "
-        "degrees are only "
-        "for display): a value near 90 is degrees. Multiply by pi/180 (90 deg = 1.5708 rad).",
+        "degrees are only for display): a value near 90 is degrees. Multiply by pi/180 "
+        "(90 deg = 1.5708 rad).",
         _HOMOGENEOUS,
         lambda v: {"theta": float(np.degrees(v["theta"]))},
     ),
@@ -192,8 +182,8 @@ MISTAKES: tuple[Mistake, ...] = (
         "the minus sign of cos theta dropped",
         "8",
         "cos theta = -(a1 x a3) . (a2 x a3) / (|a1 x a3| |a2 x a3|) (eq. 8): the minus comes from "
-        "eq. (6), where "
-        "rho^2 (a1 x a3) = -alpha r2 - alpha cot theta r1. Without it theta becomes pi - theta.",
+        "eq. (6), where rho^2 (a1 x a3) = -alpha r2 - alpha cot theta r1. "
+        "Without it theta becomes pi - theta.",
         _HOMOGENEOUS,
         lambda v: {"theta": float(np.pi - v["theta"])},
     ),
@@ -202,10 +192,9 @@ MISTAKES: tuple[Mistake, ...] = (
         "r1 and r2 swapped",
         "9, 16",
         "r1 is the camera's x axis (image u, to the right) and r2 its y axis (image v, down): in "
-        "eq. (14) r1 "
-        "goes with alpha and u0 (the first row of M), r2 with beta and v0 (the second). In eq. (9) "
-        "r1 comes "
-        "from a2 x a3 (eq. 6: rho^2 (a2 x a3) = beta/sin theta r1).",
+        "eq. (14) r1 goes with alpha and u0 (the first row of M), r2 with beta and v0 "
+        "(the second). In eq. (9) r1 comes from a2 x a3 "
+        "(eq. 6: rho^2 (a2 x a3) = beta/sin theta r1).",
         _ALL,
         lambda v: {"r1": v["r2"], "r2": v["r1"]},
     ),
@@ -213,10 +202,9 @@ MISTAKES: tuple[Mistake, ...] = (
         "r1_sign",
         "r1 with the wrong sign",
         "9, 16",
-        "r1 = m34/alpha (m1 - u0 m3) in eq. (16), r1 = (a2 x a3)/|a2 x a3| in eq. (9): keep the "
-        "order of the "
-        "difference and of the cross product. Check that r1 x r2 = r3 (R is a rotation, det R = "
-        "+1).",
+        "r1 = m34/alpha (m1 - u0 m3) in eq. (16), r1 = (a2 x a3)/|a2 x a3| in eq. (9): "
+        "keep the order of the difference and of the cross product. Check that r1 x r2 = r3 "
+        "(R is a rotation, det R = +1).",
         _ALL,
         lambda v: {"r1": -v["r1"]},
     ),
@@ -225,8 +213,7 @@ MISTAKES: tuple[Mistake, ...] = (
         "r2 with the wrong sign",
         "9, 16",
         "r2 = m34/beta (m2 - v0 m3) in eq. (16), r2 = r3 x r1 (not r1 x r3) in eq. (9). Check that "
-        "r1 x r2 = r3 "
-        "(R is a rotation, det R = +1).",
+        "r1 x r2 = r3 (R is a rotation, det R = +1).",
         _ALL,
         lambda v: {"r2": -v["r2"]},
     ),
@@ -234,9 +221,8 @@ MISTAKES: tuple[Mistake, ...] = (
         "R_transposed",
         "the columns of R given for its rows",
         "13",
-        "r1, r2, r3 are the rows of R (eq. 13: X_cam = R X_world + t, so r_i^T is row i); the "
-        "columns of R are "
-        "the world axes seen from the camera.",
+        "r1, r2, r3 are the rows of R (eq. 13: X_cam = R X_world + t, so r_i^T is row i); "
+        "the columns of R are the world axes seen from the camera.",
         _ALL,
         _transposed,
     ),
@@ -244,9 +230,8 @@ MISTAKES: tuple[Mistake, ...] = (
         "u0_v0_swapped_in_r",
         "r1 or t_x computed with v0 (r2 or t_y with u0)",
         "16",
-        "In eq. (16) r1 = m34/alpha (m1 - u0 m3) and t_x = m34/alpha (m14 - u0) use u0, from the "
-        "first row of "
-        "eq. (14); r2 and t_y use v0, from the second row.",
+        "In eq. (16) r1 = m34/alpha (m1 - u0 m3) and t_x = m34/alpha (m14 - u0) use u0, "
+        "from the first row of eq. (14); r2 and t_y use v0, from the second row.",
         ("decompose-m34",),
         _principal_swapped_in_r,
     ),
@@ -254,9 +239,8 @@ MISTAKES: tuple[Mistake, ...] = (
         "u0_v0_swapped",
         "u0 and v0 swapped",
         "5, 15",
-        "u0 comes from the first row of M (m1 or a1) with m3 or a3, v0 from the second (eqs. 5, "
-        "15); u0 is the "
-        "horizontal coordinate of the principal point.",
+        "u0 comes from the first row of M (m1 or a1) with m3 or a3, v0 from the second "
+        "(eqs. 5, 15); u0 is the horizontal coordinate of the principal point.",
         _ALL,
         lambda v: {"u0": v["v0"], "v0": v["u0"]},
     ),
@@ -265,8 +249,7 @@ MISTAKES: tuple[Mistake, ...] = (
         "alpha and beta swapped",
         "8, 15",
         "alpha (the horizontal focal length) comes from the first row of M (m1 x m3 or a1 x a3), "
-        "beta from the "
-        "second (eqs. 8, 15).",
+        "beta from the second (eqs. 8, 15).",
         _ALL,
         lambda v: {"alpha": v["beta"], "beta": v["alpha"]},
     ),

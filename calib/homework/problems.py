@@ -249,32 +249,25 @@ def _random_camera(rng: np.random.Generator, load_rig: RigLoader, *, skew: bool)
 _STATEMENTS = {
     "decompose-m34": (
         "The lecture's homework (eqs. 13-16). A camera without skew was calibrated by the m34 "
-        "method: "
-        "M is scaled so that m34 = 1, with rows (m1^T m14), (m2^T m24), (m3^T 1) given below. "
-        "From m34 [m1^T m14; m2^T m24; m3^T 1] = [alpha r1^T + u0 r3^T, alpha t_x + u0 t_z; "
-        "beta r2^T + v0 r3^T, beta t_y + v0 t_z; r3^T, t_z] (eq. 14), derive m34, the intrinsic "
-        "parameters "
-        "alpha, beta, u0, v0 (pixels) and the extrinsic ones r1, r2, r3 (the rows of R) and t_x, "
-        "t_y, t_z (mm). "
+        "method: M is scaled so that m34 = 1, with rows (m1^T m14), (m2^T m24), (m3^T 1) "
+        "given below. From m34 [m1^T m14; m2^T m24; m3^T 1] = [alpha r1^T + u0 r3^T, "
+        "alpha t_x + u0 t_z; beta r2^T + v0 r3^T, beta t_y + v0 t_z; r3^T, t_z] (eq. 14), "
+        "derive m34, the intrinsic parameters alpha, beta, u0, v0 (pixels) and the extrinsic ones "
+        "r1, r2, r3 (the rows of R) and t_x, t_y, t_z (mm). "
         "The world origin is in front of the camera (t_z > 0)."
     ),
     "decompose-homogeneous": (
         "A camera was calibrated by the homogeneous method: M = (A b) below has unit Frobenius "
-        "norm and is "
-        "known up to its sign. With rho (A b) = K (R t) (eq. 3), derive rho and epsilon (eq. 5), "
-        "u0, v0, "
-        "theta (in radians), alpha, beta (eqs. 5-8), the rows r1, r2, r3 of R (eqs. 5, 9) and t = "
-        "rho K^-1 b (mm). "
-        "The world origin is in front of the camera (t_z > 0), which fixes epsilon."
+        "norm and is known up to its sign. With rho (A b) = K (R t) (eq. 3), derive rho and "
+        "epsilon (eq. 5), u0, v0, theta (in radians), alpha, beta (eqs. 5-8), the rows r1, r2, r3 "
+        "of R (eqs. 5, 9) and t = rho K^-1 b (mm). The world origin is in front of the camera "
+        "(t_z > 0), which fixes epsilon."
     ),
     "dlt": (
         "The 3D points (mm, world frame) and their pixels (u right, v down, origin top-left) below "
-        "are exact "
-        "projections of one camera. Compute M (eq. 2: the unit m minimising |P m|, by the SVD of "
-        "P; any scale or "
-        "sign is accepted) "
-        "and from it, by eqs. (5)-(9), u0, v0, theta (in radians), alpha, beta, the rows r1, r2, "
-        "r3 of R and t (mm), "
+        "are exact projections of one camera. Compute M (eq. 2: the unit m minimising |P m|, by "
+        "the SVD of P; any scale or sign is accepted) and from it, by eqs. (5)-(9), u0, v0, theta "
+        "(in radians), alpha, beta, the rows r1, r2, r3 of R and t (mm), "
         "with the rig in front of the camera."
     ),
 }
@@ -441,8 +434,8 @@ def problem_from_dict(data: Any, source: str = "problem") -> Problem:
     kind = data.get("kind")
     if kind not in KINDS:
         raise CalibError(
-            f"{source}: 'kind' must be one of {', '.join(KINDS)}, got {kind!r} (is this a problem "
-            "file?)"
+            f"{source}: 'kind' must be one of {', '.join(KINDS)}, got {kind!r} "
+            "(is this a problem file?)"
         )
     shapes = _GIVEN_SHAPES[kind]
     missing = [k for k in shapes if k not in data]
@@ -462,8 +455,8 @@ def problem_from_dict(data: Any, source: str = "problem") -> Problem:
     if kind == "dlt":
         if len(given["points_world_mm"]) != len(given["pixels_px"]):
             raise CalibError(
-                f"{source}: {len(given['points_world_mm'])} points but {len(given['pixels_px'])} "
-                "pixels"
+                f"{source}: {len(given['points_world_mm'])} points but "
+                f"{len(given['pixels_px'])} pixels"
             )
         given["image_size_px"] = _image_size(given["image_size_px"], source)
     seed = data.get("seed", -1)
@@ -490,8 +483,7 @@ def _bounded_int(text: str) -> int:
     if len(text.lstrip("-")) > 16 or abs(int(text)) > MAX_ABS_NUMBER:
         raise _Refused(
             f"the number {text[:20]}{'...' if len(text) > 20 else ''} ({len(text)} digits) is "
-            "beyond "
-            f"{MAX_ABS_NUMBER:g}, more than any homework number"
+            f"beyond {MAX_ABS_NUMBER:g}, more than any homework number"
         )
     return int(text)
 
@@ -501,8 +493,7 @@ def _bounded_float(text: str) -> float:
     if not abs(x) <= MAX_ABS_NUMBER:
         raise _Refused(
             f"the number {text[:20]}{'...' if len(text) > 20 else ''} is beyond "
-            f"{MAX_ABS_NUMBER:g}, "
-            "more than any homework number"
+            f"{MAX_ABS_NUMBER:g}, more than any homework number"
         )
     return x
 

@@ -204,8 +204,8 @@ def refine(board_mm, views_px, K, R, t, *, fix=("skew",), view_names=None) -> di
                                    "sigma": sigma})]
     warnings = []
     if not fit["converged"]:
-        warnings.append(f"Levenberg-Marquardt stopped before converging ({fit['evaluations']} "
-                        "evaluations)")
+        warnings.append("Levenberg-Marquardt stopped before converging "
+                        f"({fit['evaluations']} evaluations)")
     if cov.rank < len(free_names):
         warnings.append(f"the Jacobian has rank {cov.rank} < {len(free_names)} free parameters:"
                         " the views do not determine every parameter (fix some distortion "

@@ -127,15 +127,15 @@ class RigGeometry:
         said = []
         verb = "lies" if self.n_off_plane == 1 else "lie"
         few = 0 < self.n_off_plane <= MAX_FEW_OFF_PLANE
-        off = (f"only {self.n_off_plane} of its {self.n_points} points {verb} off the plane of "
-               "the others")
+        off = (f"only {self.n_off_plane} of its {self.n_points} points {verb} "
+               "off the plane of the others")
         if self.thin:
             said.append(f"the rig is nearly planar: {self.thickness_mm:.3g} mm thick against "
                         f"{self.extent_mm:.3g} mm across ({self.thickness_mm / self.extent_mm:.2g})"
                         + (f", and {off}" if few else ""))
         elif few:
-            said.append(f"{off} ({self.thickness_mm:.3g} mm from it): they alone fix the "
-                        "perspective")
+            said.append(f"{off} ({self.thickness_mm:.3g} mm from it): "
+                        "they alone fix the perspective")
         if self.affine:
             said.append(f"the camera sees the rig almost affinely: its depth varies by "
                         f"{100 * self.depth_ratio:.2g} % of its distance")
@@ -159,8 +159,8 @@ class RigGeometry:
         return {
             "thin": f"the rig is thin for this view: {self.thickness_mm:.3g} mm thick against "
                     f"{self.extent_mm:.3g} mm across ({self.thickness_mm / self.extent_mm:.2g})",
-            "affine": f"the rig's depth varies by only {100 * self.depth_ratio:.2g} % of its "
-                      "distance",
+            "affine": "the rig's depth varies by only "
+                      f"{100 * self.depth_ratio:.2g} % of its distance",
             "small": f"the points cover only {100 * self.coverage:.2g} % of the image",
         }[nearest]
 
@@ -674,8 +674,8 @@ def _mirrored_start(
         f"the {start} start was mirrored (det R = -1) and refine's right-handed camera fits to "
         f"RMS {rms:.3g} px, but the rig mirrored (one world axis negated) fits about as well "
         f"({flipped_rms:.3g} px, alpha = {flipped.estimate.camera.alpha:.4g} px): the camera sees "
-        f"the rig almost affinely, so these points cannot tell whether it is mirrored (one "
-        f"standard deviation {_percent(_relative_sigma(derivation))}); "
+        "the rig almost affinely, so these points cannot tell whether it is mirrored "
+        f"(one standard deviation {_percent(_relative_sigma(derivation))}); "
         "a deeper rig or a closer camera can"
     )
     return dataclasses.replace(derivation, warnings=derivation.warnings + (said,)), False

@@ -230,16 +230,14 @@ def _stage2(m12, dec: RadialDecomposition, Xh, x_px,
     if not np.isfinite(rho0):
         raise CalibError(
             "the radial method's first stage does not fix the rig's rotation: eqs. (20)-(26) give "
-            f"no finite scale (rho = {rho0:.3g}, R {'finite' if np.all(np.isfinite(R)) else 'NaN'}"
-            "), so the points do not determine m1 and m2; spread them over the image and over "
-            "more depth")
+            f"no finite scale (rho = {rho0:.3g}, "
+            f"R {'finite' if np.all(np.isfinite(R)) else 'NaN'}), so the points do not determine "
+            "m1 and m2; spread them over the image and over more depth")
     if rho0 <= 0:
         raise CalibError(
             "the radial method's first stage does not fit: with kappa = 0, eq. (27) gives the "
-            "scale "
-            f"rho = {rho0:.3g}, which puts the rig behind the camera; a wrong distortion center "
-            "does "
-            f"this, and so does a mirrored pairing: {MIRRORED_PAIRING}")
+            f"scale rho = {rho0:.3g}, which puts the rig behind the camera; a wrong "
+            f"distortion center does this, and so does a mirrored pairing: {MIRRORED_PAIRING}")
     # Eqs. (27)-(28): nonlinear least squares in rho, t_z and kappa.
     eq27 = Eq27(m12, R, Xh, x_px, eps)
     fit = least_squares(eq27.residual, np.concatenate([[rho0, tz0], np.zeros(q)]),
@@ -265,8 +263,8 @@ def reproject(camera: Camera, X3: np.ndarray) -> tuple[np.ndarray, list[str]]:
         ideal, _ = camera.project_ideal(X3)
         observed = distort(ideal, camera.distortion_center_px, camera.kappa, camera.alpha,
                            camera.beta, camera.theta)
-        return observed, ["the fitted kappa is valid for the points but not up to the image "
-                          f"corners: {exc}"]
+        return observed, ["the fitted kappa is valid for the points "
+                          f"but not up to the image corners: {exc}"]
 
 
 def solve(

@@ -630,6 +630,6 @@ def _warnings(camera, cov, free_names, fit, q) -> list[str]:
         r_ok = max_invertible_radius(camera.kappa, corner * 2.0)
         if r_ok < corner:
             warnings.append(f"the refined kappa makes the distortion non-invertible beyond "
-                            f"normalized radius {r_ok:.3f}, inside the image (corner at "
-                            f"{corner:.3f})")
+                            f"normalized radius {r_ok:.3f}, inside the image "
+                            f"(corner at {corner:.3f})")
     return warnings

@@ -46,8 +46,8 @@ def plate_basis(normals_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n = np.atleast_2d(np.asarray(normals_world, dtype=float))
     length = np.linalg.norm(n, axis=1)
     if not np.all(np.isfinite(length)) or np.any(length <= 0):
-        raise CalibError("every dot needs its plate's normal (a zero or non-finite normal has no "
-                         "disk)",
+        raise CalibError("every dot needs its plate's normal "
+                         "(a zero or non-finite normal has no disk)",
                          parameter="normals")
     n = n / length[:, None]
     # Cross with the world axis least aligned with n: never parallel to it.

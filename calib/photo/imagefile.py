@@ -106,8 +106,8 @@ def check_photo_bytes(
     found = photo_size_from_header(data)
     if found is None:
         raise CalibError(
-            f"{name}: not an image read here (a PNG or JPEG photograph, whose header gives "
-            "its size)"
+            f"{name}: not an image read here "
+            "(a PNG or JPEG photograph, whose header gives its size)"
         )
     kind, width, height = found
     if width == 0 or height == 0:

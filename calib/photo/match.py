@@ -200,8 +200,8 @@ def _match_once(
                 unmatched.append(
                     (
                         k,
-                        f"no rig point predicted within {gate_px:.1f} px (nearest {d_det[k]:.1f} "
-                        "px)",
+                        f"no rig point predicted within {gate_px:.1f} px "
+                        f"(nearest {d_det[k]:.1f} px)",
                     )
                 )
             else:

@@ -29,8 +29,7 @@ SHEET = Sheet(
             "11",
             "Divide out z and set m34 = 1: the {rows} x 11 system K m = U",
             r"P_{ix}m_{11} + P_{iy}m_{12} + P_{iz}m_{13} + m_{14} - u_iP_{ix}m_{31} - "
-            r"u_iP_{iy}m_{32} "
-            r"- u_iP_{iz}m_{33} = u_i m_{34}",
+            r"u_iP_{iy}m_{32} - u_iP_{iz}m_{33} = u_i m_{34}",
         ),
         "12": Line(
             "12",
@@ -46,8 +45,7 @@ SHEET = Sheet(
             r"m_{34}\begin{bmatrix}\mathbf{m}_1^T & m_{14}\\ \mathbf{m}_2^T & m_{24}\\ "
             r"\mathbf{m}_3^T & 1\end{bmatrix} = \begin{bmatrix}\alpha & 0 & u_0 & 0\\ "
             r"0 & \beta & v_0 & 0\\ 0 & 0 & 1 & 0\end{bmatrix}\begin{bmatrix}\mathbf{r}_1^T & "
-            r"t_x\\ "
-            r"\mathbf{r}_2^T & t_y\\ \mathbf{r}_3^T & t_z\\ \mathbf{0}^T & 1\end{bmatrix}",
+            r"t_x\\ \mathbf{r}_2^T & t_y\\ \mathbf{r}_3^T & t_z\\ \mathbf{0}^T & 1\end{bmatrix}",
         ),
         "14": Line(
             "14",
@@ -58,8 +56,8 @@ SHEET = Sheet(
         "15": Line(
             "15",
             "r3, focal lengths and principal point",
-            r"\mathbf{r}_3 = m_{34}\mathbf{m}_3,\ \alpha = "
-            r"m_{34}^2|\mathbf{m}_1\times\mathbf{m}_3|,\ "
+            r"\mathbf{r}_3 = m_{34}\mathbf{m}_3,\ "
+            r"\alpha = m_{34}^2|\mathbf{m}_1\times\mathbf{m}_3|,\ "
             r"\beta = m_{34}^2|\mathbf{m}_2\times\mathbf{m}_3|,\ "
             r"u_0 = m_{34}^2\,\mathbf{m}_1^T\mathbf{m}_3,\ "
             r"v_0 = m_{34}^2\,\mathbf{m}_2^T\mathbf{m}_3",

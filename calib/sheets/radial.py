@@ -32,8 +32,7 @@ SHEET = Sheet(
         "19": Line(
             "19",
             "Radial alignment: lambda scales (u, v) alike, so the observed point is on the line "
-            "from the "
-            "center through the ideal one",
+            "from the center through the ideal one",
             r"\lambda\begin{pmatrix}u\\ v\end{pmatrix} = \begin{pmatrix}\frac{"
             + _M1P
             + r"}{\mathbf{m}_3\cdot"
@@ -52,20 +51,18 @@ SHEET = Sheet(
         "20": Line(
             "20",
             "Stack them: the {n} x 8 system Q n = 0",
-            r"\mathcal{Q} = \begin{pmatrix}v_1\mathbf{P}_1^T & -u_1\mathbf{P}_1^T\\ \vdots & "
-            r"\vdots\\ "
-            r"v_n\mathbf{P}_n^T & -u_n\mathbf{P}_n^T\end{pmatrix},\quad \mathbf{n} = "
-            r"\begin{pmatrix}\mathbf{m}_1\\ \mathbf{m}_2\end{pmatrix}",
+            r"\mathcal{Q} = \begin{pmatrix}v_1\mathbf{P}_1^T & -u_1\mathbf{P}_1^T\\ "
+            r"\vdots & \vdots\\ v_n\mathbf{P}_n^T & -u_n\mathbf{P}_n^T\end{pmatrix},\quad "
+            r"\mathbf{n} = \begin{pmatrix}\mathbf{m}_1\\ \mathbf{m}_2\end{pmatrix}",
         ),
         "20-solve": Line(
             "20",
-            "Unit n = (m1, m2) minimising |Q n|: the right singular vector of the smallest "
-            "singular value",
+            "Unit n = (m1, m2) minimising |Q n|: "
+            "the right singular vector of the smallest singular value",
             r"\min_{|\mathbf{n}|=1}|\mathcal{Q}\mathbf{n}|^2,\quad \mathbf{n} = \mathbf{v}_8,\quad "
             r"\mathcal{Q} = U\Sigma V^T",
             "The smallest singular value is |Q n|: zero for exact data. A second one near zero "
-            "would mean the "
-            "rig does not fix m1, m2 (e.g. a planar rig).",
+            "would mean the rig does not fix m1, m2 (e.g. a planar rig).",
         ),
         "21": Line(
             "21",
@@ -74,13 +71,11 @@ SHEET = Sheet(
             + _A1
             + "^T\\\\ "
             + _A2
-            + r"^T\end{pmatrix} = \begin{pmatrix}\alpha"
-            r"\mathbf{r}_1^T - \alpha\cot\theta\,\mathbf{r}_2^T + u_0\mathbf{r}_3^T\\ "
-            r"\frac{\beta}{\sin\theta}"
-            r"\mathbf{r}_2^T + v_0\mathbf{r}_3^T\end{pmatrix}",
+            + r"^T\end{pmatrix} = \begin{pmatrix}\alpha\mathbf{r}_1^T - "
+            r"\alpha\cot\theta\,\mathbf{r}_2^T + u_0\mathbf{r}_3^T\\ "
+            r"\frac{\beta}{\sin\theta}\mathbf{r}_2^T + v_0\mathbf{r}_3^T\end{pmatrix}",
             "u0 = v0 = 0 because the pixels are measured from the distortion center, which the "
-            "lecture's model "
-            "takes as the principal point.",
+            "lecture's model takes as the principal point.",
         ),
         "22": Line(
             "22",
@@ -125,15 +120,14 @@ SHEET = Sheet(
             + r"|}"
             + _A2
             + r",\quad \mathbf{r}_3 = \mathbf{r}_1\times\mathbf{r}_2",
-            "r3 is the same for both signs: the two candidates differ by a turn of pi about the "
-            "optical axis.",
+            "r3 is the same for both signs: "
+            "the two candidates differ by a turn of pi about the optical axis.",
         ),
         "25": Line(
             "25",
             "Two of the translations from b = (b1, b2)",
             r"\begin{pmatrix}\alpha t_x - \alpha\cot\theta\,t_y\\ "
-            r"\frac{\beta}{\sin\theta}t_y\end{pmatrix} = "
-            r"\rho\begin{pmatrix}b_1\\ b_2\end{pmatrix}",
+            r"\frac{\beta}{\sin\theta}t_y\end{pmatrix} = \rho\begin{pmatrix}b_1\\ b_2\end{pmatrix}",
         ),
         "26": Line(
             "26",
@@ -173,18 +167,14 @@ SHEET = Sheet(
             + r"\times"
             + _A2
             + r"|^2},\quad \min_{\rho, t_z, \kappa}\sum_i\left\|\lambda(d_i^2)\begin{pmatrix}u_i\\ "
-            r"v_i"
-            r"\end{pmatrix} - \frac{\rho}{\mathbf{r}_3\cdot\mathbf{P}_i + "
-            r"t_z}\begin{pmatrix}\mathbf{m}_1\cdot"
-            r"\mathbf{P}_i\\ \mathbf{m}_2\cdot\mathbf{P}_i\end{pmatrix}\right\|^2",
+            r"v_i\end{pmatrix} - \frac{\rho}{\mathbf{r}_3\cdot\mathbf{P}_i + t_z}"
+            r"\begin{pmatrix}\mathbf{m}_1\cdot\mathbf{P}_i\\ "
+            r"\mathbf{m}_2\cdot\mathbf{P}_i\end{pmatrix}\right\|^2",
             "Eq. (27) divided by m3 . P, so the residual is the gap, in pixels, between the "
-            "undistorted "
-            "observation lambda (u, v) and the pinhole projection; scipy.optimize.least_squares "
-            "(Levenberg-Marquardt, MINPACK's, the columns of J scaled) searches over rho, t_z and "
-            "kappa "
-            "from eq. (27)'s start with the Jacobian written out. rho is the lecture's epsilon "
-            "rho, made "
-            "positive.",
+            "undistorted observation lambda (u, v) and the pinhole projection; "
+            "scipy.optimize.least_squares (Levenberg-Marquardt, MINPACK's, "
+            "the columns of J scaled) searches over rho, t_z and kappa from eq. (27)'s start "
+            "with the Jacobian written out. rho is the lecture's epsilon rho, made positive.",
         ),
         "checks": Line(
             "",
@@ -204,21 +194,18 @@ SHEET = Sheet(
 # Added to the Hartley normalization step (calib.normalization.normalization_step) when normalize is
 # on.
 NORMALIZATION_NOTE = (
-    "Here the pixels are only scaled, about the distortion center: a translation would break eq. "
-    "(19). "
-    "The scale multiplies Q by s and leaves its condition as it is; the gain is the rig's."
+    "Here the pixels are only scaled, about the distortion center: a translation would break "
+    "eq. (19). The scale multiplies Q by s and leaves its condition as it is; "
+    "the gain is the rig's."
 )
 
 # The note of the "sign" step; filled with S, epsilon, the points agreeing and their number.
 SIGN_NOTE = (
     "S = sum_i (u_i m1.P_i + v_i m2.P_i) = {S:+.4g}, so epsilon = {epsilon:+d}: then the ideal "
-    "point "
-    "rho (m1.P, m2.P) / z lies on the observed point's side of the center (lambda > 0, z > 0) for "
-    "{agree} "
-    "of {n} points. epsilon = {other:+d} satisfies eq. (20) equally well: it is the same camera "
-    "turned "
-    "by pi about its optical axis (r1, r2, t_x, t_y change sign, r3 does not), whose image is the "
-    "point "
-    "reflection of this one, so it would need lambda close to -1"
+    "point rho (m1.P, m2.P) / z lies on the observed point's side of the center "
+    "(lambda > 0, z > 0) for {agree} of {n} points. epsilon = {other:+d} satisfies eq. (20) "
+    "equally well: it is the same camera turned by pi about its optical axis "
+    "(r1, r2, t_x, t_y change sign, r3 does not), whose image is the point reflection of this "
+    "one, so it would need lambda close to -1"
 )
 SIGN_UNRESOLVED_NOTE = "no points given: epsilon = +1 taken (the sign is not resolved)"

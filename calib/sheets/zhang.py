@@ -89,8 +89,7 @@ SHEET = Sheet(
         ),
         "lm": Line(
             "",
-            "Nonlinear least squares over K, distortion and {n_views} poses ({n_free} "
-            "parameters)",
+            "Nonlinear least squares over K, distortion and {n_views} poses ({n_free} parameters)",
             r"\min_{K, \mathbf{k}, \{R_j, \mathbf{t}_j\}}\ \tfrac12\sum_{j}\sum_i "
             r"|\mathbf{p}_{ij} - \hat{\mathbf{p}}_{ij}|^2",
             "scipy.optimize.least_squares, Levenberg-Marquardt, from the closed-form K, zero "
@@ -107,8 +106,8 @@ SHEET = Sheet(
             "",
             "One standard deviation per intrinsic and distortion parameter",
             r"\sigma_j = \sqrt{\Sigma_{jj}}",
-            "The poses' sigmas are in the covariance too; listed here are K's and the "
-            "distortion's.",
+            "The poses' sigmas are in the covariance too; "
+            "listed here are K's and the distortion's.",
         ),
         "views": Line(
             "",

@@ -200,8 +200,7 @@ def conclusion(result: ExperimentResult) -> str:
     best = ranked[0]
     text = (
         f"At σ = {sigma}, {best} comes nearest the bound (its error {ratios[best]:.1f} × the "
-        "smallest "
-        f"possible, median over the parameters)"
+        "smallest possible, median over the parameters)"
     )
     if len(ranked) > 1:
         worst = ranked[-1]

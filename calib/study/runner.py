@@ -180,9 +180,8 @@ class ExperimentResult:
         total = sum(self.elapsed_s.values())
         text = (
             f"{self.trials} trials x {len(self.noise_px)} noise levels x "
-            f"{len(self.methods)} methods "
-            f"({', '.join(self.methods)}) on {self.scene or 'the rig'} ({self.n_points} points), "
-            f"seed {self.seed}: {total:.2f} s"
+            f"{len(self.methods)} methods ({', '.join(self.methods)}) on {self.scene or 'the rig'} "
+            f"({self.n_points} points), seed {self.seed}: {total:.2f} s"
         )
         if self.radial_options:
             u, v = self.radial_options["center_px"]
@@ -251,16 +250,14 @@ def _radial_center(radial_center, camera: Camera) -> tuple[str, tuple[float, flo
             return "principal-point", (float(camera.u0), float(camera.v0))
         raise CalibError(
             f"radial_center must be one of {', '.join(RADIAL_CENTERS)} "
-            "or a point (u, v) in pixels, "
-            f"got {radial_center!r}",
+            f"or a point (u, v) in pixels, got {radial_center!r}",
             parameter="radial_center",
         )
     uv = np.asarray(radial_center, dtype=float).ravel()
     if uv.shape != (2,) or not np.all(np.isfinite(uv)):
         raise CalibError(
             f"radial_center must be one of {', '.join(RADIAL_CENTERS)} "
-            "or a point (u, v) in pixels, "
-            f"got {radial_center!r}",
+            f"or a point (u, v) in pixels, got {radial_center!r}",
             parameter="radial_center",
         )
     try:
