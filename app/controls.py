@@ -28,23 +28,25 @@ from app.lab.state import (
 from app.viser_private import stop_cross_client_sync
 from calib.parameters import MAX_KAPPA_TERMS
 
-__all__ = ["Controls", "LabActions", "build_controls", "sync_controls", "show_method_options", "show_data_mode",
+__all__ = ["Controls", "LabActions", "build_controls", "sync_controls", "show_method_options",
+           "show_data_mode",
            "show_setting",
            "size_label", "SYNTHETIC_ONLY", "POINT_SOURCE_LABELS", "DATA_MODE_NOTE"]
 
 # The controls a points file makes meaningless (they shape the synthetic camera and its image):
 # disabled in data mode, back when the file is dropped.
-SYNTHETIC_ONLY = ("alpha", "beta", "theta_deg", "u0", "v0", "azimuth_deg", "elevation_deg", "distance_mm",
-                  "roll_deg", "kappa1", "kappa2", "kappa3", "sigma_px", "seed", "outlier_fraction",
-                  "points_source")
-DATA_MODE_NOTE = ("**Calibrating from the points file.** The synthetic camera, its pose, distortion, noise, "
-                  "outliers, rig depth, photograph and scene do nothing now and are disabled; untick "
-                  "*use the points file* to get them back.")
-# viser 1.1.1 disables a slider's track but not the number box beside it: grey it out and out of reach too.
-_DISABLED_SLIDER_CSS = (".mantine-Slider-root:has([aria-disabled='true']) + div input { pointer-events: none; "
-                        "opacity: 0.45; background: #eee; }")
-_RADIAL_CENTER_HINT = ("where eq. (17) measures d from: the image center, the homogeneous estimate's (u0, v0), "
-                       "or a point you give")
+SYNTHETIC_ONLY = ("alpha", "beta", "theta_deg", "u0", "v0", "azimuth_deg", "elevation_deg",
+                  "distance_mm", "roll_deg", "kappa1", "kappa2", "kappa3", "sigma_px", "seed",
+                  "outlier_fraction", "points_source")
+DATA_MODE_NOTE = ("**Calibrating from the points file.** The synthetic camera, its pose, "
+                  "distortion, noise, outliers, rig depth, photograph and scene do nothing now "
+                  "and are disabled; untick *use the points file* to get them back.")
+# viser 1.1.1 disables a slider's track but not the number box beside it: grey it out and out of
+# reach too.
+_DISABLED_SLIDER_CSS = (".mantine-Slider-root:has([aria-disabled='true']) + div input { "
+                        "pointer-events: none; opacity: 0.45; background: #eee; }")
+_RADIAL_CENTER_HINT = ("where eq. (17) measures d from: the image center, the homogeneous "
+                       "estimate's (u0, v0), or a point you give")
 
 
 class LabActions(Protocol):
@@ -111,7 +113,8 @@ def _terms_field(text):
 
 def _slider(gui, label: str, name: str, state: LabState, hint: str):
     r = RANGES[name]
-    return gui.add_slider(label, min=r.min, max=r.max, step=r.step, initial_value=getattr(state, name), hint=hint)
+    return gui.add_slider(label, min=r.min, max=r.max, step=r.step,
+                          initial_value=getattr(state, name), hint=hint)
 
 
 def build_controls(gui, lab: LabActions, state: LabState, *, scenes: list[str], methods: list[str],
@@ -146,17 +149,22 @@ def build_controls(gui, lab: LabActions, state: LabState, *, scenes: list[str], 
             c.inputs[name] = _slider(gui, label, name, state, hint)
     with gui.add_folder("Radial distortion (eq. 17)", expand_by_default=False):
         for p in (1, 2, 3):
-            c.inputs[f"kappa{p}"] = _slider(gui, f"kappa{p}", f"kappa{p}", state,
-                                            "lambda = 1 + sum kappa_p d^(2p); d in normalized coordinates")
+            c.inputs[f"kappa{p}"] = _slider(
+                gui, f"kappa{p}", f"kappa{p}", state,
+                "lambda = 1 + sum kappa_p d^(2p); d in normalized coordinates")
     with gui.add_folder("Data"):
-        c.scene = gui.add_dropdown("scene", scenes, initial_value=state.scene, hint="the calibration rig")
+        c.scene = gui.add_dropdown("scene", scenes, initial_value=state.scene,
+                                   hint="the calibration rig")
         c.rig_depth = gui.add_slider("rig depth (%)", min=0.0, max=100.0, step=1.0,
                                      initial_value=round(100 * state.rig_depth),
-                                     hint="the rig as built (100 %) flattened toward its best plane (0 %: planar)")
+                                     hint="the rig as built (100 %) flattened toward its best "
+                                          "plane (0 %: planar)")
         c.points_source = gui.add_dropdown("points from", list(POINT_SOURCE_LABELS.values()),
                                            initial_value=POINT_SOURCE_LABELS[state.points_source],
-                                           hint="the exact projections, or the dots found in a rendered photograph")
-        c.inputs["sigma_px"] = _slider(gui, "noise sigma (px)", "sigma_px", state, "Gaussian noise per coordinate")
+                                           hint="the exact projections, or the dots found in a "
+                                                "rendered photograph")
+        c.inputs["sigma_px"] = _slider(gui, "noise sigma (px)", "sigma_px", state,
+                                       "Gaussian noise per coordinate")
         c.inputs["seed"] = gui.add_number("seed", int(state.seed), min=0, max=10**6, step=1,
                                           hint="another draw of the same noise")
         c.inputs["outlier_fraction"] = _slider(gui, "outlier fraction", "outlier_fraction", state,
@@ -164,19 +172,26 @@ def build_controls(gui, lab: LabActions, state: LabState, *, scenes: list[str], 
         c.points_used = gui.add_slider("points used", min=3, max=max(n_points, 4), step=1,
                                        initial_value=state.max_points or max(n_points, 4),
                                        hint="the first n visible points; the maximum uses them all")
-        c.upload = gui.add_upload_button("Load a points file (X Y Z u v)", icon=None, mime_type="text/*",
-                                         hint="one 'X Y Z u v' a line, mm and pixels; '#' starts a comment")
+        c.upload = gui.add_upload_button("Load a points file (X Y Z u v)", icon=None,
+                                         mime_type="text/*",
+                                         hint="one 'X Y Z u v' a line, mm and pixels; "
+                                              "'#' starts a comment")
         c.use_file = gui.add_checkbox("use the points file", bool(state.use_file), disabled=True,
-                                      hint="calibrate from the loaded file instead of the synthetic scene")
-        c.mirror_world = gui.add_dropdown("mirror world axis", list(MIRRORS), initial_value=state.mirror_world,
-                                          hint="negate one world axis of the file's points (a left-handed rig)")
+                                      hint="calibrate from the loaded file instead of the "
+                                           "synthetic scene")
+        c.mirror_world = gui.add_dropdown("mirror world axis", list(MIRRORS),
+                                          initial_value=state.mirror_world,
+                                          hint="negate one world axis of the file's points "
+                                               "(a left-handed rig)")
         c.file_status = gui.add_markdown("No points file loaded.")
         c.data_note = gui.add_markdown(DATA_MODE_NOTE, visible=bool(state.use_file))
     with gui.add_folder("Method"):
-        c.method = gui.add_dropdown("method", methods, initial_value=state.method if state.method in methods
+        c.method = gui.add_dropdown("method", methods,
+                                    initial_value=state.method if state.method in methods
                                     else methods[0])
-        c.inputs["normalize"] = gui.add_checkbox("Hartley normalization", bool(state.normalize),
-                                                 hint="center and scale points and pixels before solving")
+        c.inputs["normalize"] = gui.add_checkbox(
+            "Hartley normalization", bool(state.normalize),
+            hint="center and scale points and pixels before solving")
         c.distortion_terms = gui.add_dropdown("kappa terms q", ["1", "2", "3"],
                                               initial_value=str(state.distortion_terms),
                                               hint="how many kappa a distortion method estimates")
@@ -185,26 +200,30 @@ def build_controls(gui, lab: LabActions, state: LabState, *, scenes: list[str], 
                                        "down-weight residuals beyond 1 px (the CLI's --loss)",
                                   visible=False)  # shown for refine (show_method_options)
         c.radial_center = gui.add_dropdown("distortion center", list(RADIAL_CENTERS),
-                                           initial_value=state.radial_center, hint=_RADIAL_CENTER_HINT,
+                                           initial_value=state.radial_center,
+                                           hint=_RADIAL_CENTER_HINT,
                                            visible=False)  # shown for radial (show_method_options)
-        for name, label in (("radial_center_u", "center u (px)"), ("radial_center_v", "center v (px)")):
+        for name, label in (("radial_center_u", "center u (px)"),
+                            ("radial_center_v", "center v (px)")):
             c.inputs[name] = _slider(gui, label, name, state, "the given distortion center")
             c.inputs[name].visible = False  # shown when the center is given (show_method_options)
-        c.inputs["image_axes"] = gui.add_dropdown("image axes", ["v-down", "v-up"], initial_value=state.image_axes,
-                                                  hint="v-down: origin top-left; v-up: Figure 1.17's frame")
+        c.inputs["image_axes"] = gui.add_dropdown(
+            "image axes", ["v-down", "v-up"], initial_value=state.image_axes,
+            hint="v-down: origin top-left; v-up: Figure 1.17's frame")
     with gui.add_folder("Display"):
-        # The image's legend gives the gain drawn ("x 45 (auto)"): the control says its 20 is that auto gain.
+        # The image's legend gives the gain drawn ("x 45 (auto)"): the control says its 20 is that
+        # auto gain.
         c.inputs["residual_gain"] = _slider(gui, RESIDUAL_LABEL, "residual_gain", state,
-                                            "the image view's residual vectors: 20 draws them at the legend's "
-                                            "automatic gain, 40 twice as long")
+                                            "the image view's residual vectors: 20 draws them at "
+                                            "the legend's automatic gain, 40 twice as long")
         c.inputs["residual_scale"] = gui.add_dropdown(
             "residual scale", list(RESIDUAL_SCALES), initial_value=state.residual_scale,
             hint="auto: the median residual drawn about 25 px long, times the magnification; "
                  "fixed: the magnification alone, so more noise draws longer")
         c.inputs["show_rays"] = gui.add_checkbox("rays to the points", bool(state.show_rays))
     with gui.add_folder("Share this setting", expand_by_default=False):
-        gui.add_markdown("The page's address holds this setting (after **?**): copy it to hand out, and a "
-                         "reload keeps it. Or paste a setting here:")
+        gui.add_markdown("The page's address holds this setting (after **?**): copy it to hand "
+                         "out, and a reload keeps it. Or paste a setting here:")
         c.setting = gui.add_text(url_state.PASTE_LABEL, url_state.encode(state),
                                  hint="name=value pairs joined by &, as after ? in the address")
     _bind(c, lab)
@@ -256,8 +275,8 @@ def _bind(c: Controls, lab: LabActions) -> None:
     c.use_file.on_update(user(lambda: lab.set_use_file(bool(c.use_file.value))))
     c.rig_depth.on_update(user(lambda: lab.update(rig_depth=c.rig_depth.value / 100.0)))
     sources = {label: name for name, label in POINT_SOURCE_LABELS.items()}
-    c.points_source.on_update(user(lambda: lab.update(points_source=sources.get(str(c.points_source.value),
-                                                                                str(c.points_source.value)))))
+    c.points_source.on_update(user(lambda: lab.update(
+        points_source=sources.get(str(c.points_source.value), str(c.points_source.value)))))
     c.radial_center.on_update(user(lambda: lab.update(radial_center=str(c.radial_center.value))))
     c.mirror_world.on_update(user(lambda: lab.update(mirror_world=str(c.mirror_world.value))))
     c.setting.on_update(user(lambda: lab.apply_setting(str(c.setting.value))))
@@ -296,15 +315,18 @@ def sync_controls(c: Controls, state: LabState, *, n_points: int | None = None) 
     if c.use_file.value != state.use_file:
         c.use_file.value = state.use_file
     for handle, value in ((c.rig_depth, round(100 * state.rig_depth)),
-                          (c.points_source, POINT_SOURCE_LABELS.get(state.points_source, state.points_source)),
-                          (c.radial_center, state.radial_center), (c.mirror_world, state.mirror_world)):
+                          (c.points_source,
+                           POINT_SOURCE_LABELS.get(state.points_source, state.points_source)),
+                          (c.radial_center, state.radial_center),
+                          (c.mirror_world, state.mirror_world)):
         if handle.value != value:
             handle.value = value
     show_data_mode(c, bool(state.use_file))
 
 
 def show_setting(c: Controls, state: LabState, view: dict | None = None) -> None:
-    """The setting's text (``view``: the page's part) in its box, the address and local storage, when changed."""
+    """The setting's text (``view``: the page's part) in its box, the address and local storage,
+    when changed."""
     text = url_state.encode(state, view)
     if c.setting.value != text:
         c.setting.value = text
@@ -314,7 +336,8 @@ def show_setting(c: Controls, state: LabState, view: dict | None = None) -> None
 
 
 def show_data_mode(c: Controls, use_file: bool) -> None:
-    """Disable the controls a points file makes meaningless (with a line saying why), or enable them."""
+    """Disable the controls a points file makes meaningless (with a line saying why), or enable
+    them."""
     handles = [c.inputs[n] for n in SYNTHETIC_ONLY if n in c.inputs]
     handles += [c.rig_depth, c.points_source, c.scene, c.reset, c.random]
     for handle in handles:

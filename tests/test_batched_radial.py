@@ -45,7 +45,8 @@ def test_batch_equals_radial_solve_trial_by_trial(q, kappa, sigma_px):
     failed = 0
     for k in range(len(uv)):
         try:
-            cam = radial.solve(X, uv[k], distortion_terms=q, center=truth.center_px, image_size_px=size)
+            cam = radial.solve(X, uv[k], distortion_terms=q, center=truth.center_px,
+                               image_size_px=size)
         except CalibError:
             failed += 1
             assert all(np.isnan(v[k]).all() for v in batch.values()), k
@@ -71,7 +72,8 @@ def test_a_rig_the_method_refuses_fails_every_trial():
     X, ideal = observe(truth, rig.points_world_mm).used()
     with pytest.raises(CalibError):
         radial.solve(X, ideal, center=(truth.u0, truth.v0))
-    batch = radial_batch(X, np.stack([ideal, ideal]), image_size_px=(truth.width_px, truth.height_px),
+    batch = radial_batch(X, np.stack([ideal, ideal]),
+                         image_size_px=(truth.width_px, truth.height_px),
                          distortion_terms=2, center_px=(truth.u0, truth.v0))
     assert all(np.isnan(v).all() for v in batch.values())
 
@@ -96,7 +98,8 @@ def test_eqs_22_to_26_on_a_stack_are_those_of_each_decomposition():
     for k in range(6):
         dec = decompose_radial(m12[k])
         chosen = dec.candidates[int(eps[k])]
-        assert stacked["theta"][k] == dec.theta and stacked["alpha_over_rho"][k] == dec.alpha_over_rho
+        assert (stacked["theta"][k] == dec.theta
+                and stacked["alpha_over_rho"][k] == dec.alpha_over_rho)
         assert stacked["beta_over_alpha"][k] == dec.beta_over_alpha
         np.testing.assert_array_equal(stacked["R"][k], chosen["R"])
         assert (stacked["tx"][k], stacked["ty"][k]) == (chosen["tx"], chosen["ty"])

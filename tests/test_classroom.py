@@ -1,4 +1,5 @@
-"""The classroom with real websocket clients (app.bench.headless_client): follow, detach, token, rounds, homework.
+"""The classroom with real websocket clients (app.bench.headless_client): follow, detach, token,
+rounds, homework.
 
 The pooling is checked against the students' reports recomputed independently
 (numpy on the reported numbers); the class CSV against ``calib-lab homework
@@ -50,7 +51,8 @@ def school(tmp_path):
         labs = [srv.labs[k] for k in sorted(srv.labs)]
         for lab in labs:
             assert lab.session.wait_idle(60)
-        send = lambda i, handle, value: clients[i].send_gui_update(control_id(handle), value)  # noqa: E731
+        send = lambda i, handle, value: clients[i].send_gui_update(  # noqa: E731
+            control_id(handle), value)
         send(0, labs[0].student.token, cls.token)
         time.sleep(0.15)  # text boxes: the value arrives before the click
         send(0, labs[0].student.enter, True)
@@ -67,21 +69,24 @@ def test_lecturer_slider_moves_followers_and_detached_student_stays(school):
     assert cls.roster.counts() == (2, 2)
     send(0, lec.controls.inputs["alpha"], 1111.0)
     assert _wait(lambda: all(s.controls.inputs["alpha"].value == 1111.0 for s in (a, b)))
-    assert _wait(lambda: "1111" in a.derivation.html.content if hasattr(a.derivation, "html") else True)
+    assert _wait(lambda: "1111" in a.derivation.html.content if hasattr(a.derivation, "html")
+                 else True)
     send(2, b.student.detach, True)
     assert _wait(lambda: cls.roster.counts() == (2, 1))
     send(0, lec.controls.inputs["alpha"], 1234.0)
     assert _wait(lambda: a.controls.inputs["alpha"].value == 1234.0)
     assert cls.broadcast.wait_idle(30)
     b.session.wait_idle(30)
-    assert b.controls.inputs["alpha"].value == 1111.0 and b.session.state.alpha == 1111.0  # not moved
+    # not moved
+    assert b.controls.inputs["alpha"].value == 1111.0 and b.session.state.alpha == 1111.0
     send(2, b.student.attach, True)  # back to the lecturer: the lecturer's newest setting
     assert _wait(lambda: b.controls.inputs["alpha"].value == 1234.0)
     assert cls.roster.counts() == (2, 2)
 
 
 def test_followers_share_one_scene_drawn_once_per_lecturer_result(school, monkeypatch):
-    """Five followers: the class's scene is drawn once per broadcast round, no follower's own scene at all."""
+    """Five followers: the class's scene is drawn once per broadcast round, no follower's own
+    scene at all."""
     from app.bench.headless_client import HeadlessClient
     from app.views import scene3d
 
@@ -112,19 +117,21 @@ def test_followers_share_one_scene_drawn_once_per_lecturer_result(school, monkey
         assert all(drawn[id(f.scene)] == 0 for f in followers)
         # The shared scene shows the lecturer's camera (its pyramid's apex is the camera's center).
         cam = lec.session.last_result.true_camera
-        np.testing.assert_allclose(cls.scene.nodes["pyramid_true"].points[0, 0], cam.center_world_mm * scene3d.MM,
-                                   atol=1e-5)
+        np.testing.assert_allclose(cls.scene.nodes["pyramid_true"].points[0, 0],
+                                   cam.center_world_mm * scene3d.MM, atol=1e-5)
         # Each follower's gate is open and its own scene hidden; the lecturer sees its own.
         assert all(f.gate.visible and not f.scene.nodes["root"].visible for f in followers)
         assert not lec.gate.visible and lec.scene.nodes["root"].visible
 
-        send(2, b.student.detach, True)  # explore: the own scene, drawn in its own lab, the gate shut
+        # explore: the own scene, drawn in its own lab, the gate shut
+        send(2, b.student.detach, True)
         assert _wait(lambda: not b.gate.visible and b.scene.nodes["root"].visible)
         assert b.session.wait_idle(30) and drawn[id(b.scene)] >= 1 and "mesh" in b.scene.nodes
         send(2, b.student.attach, True)
         assert _wait(lambda: b.gate.visible and not b.scene.nodes["root"].visible)
 
-        # Nobody follows: the class's scene is not drawn (no messages to every browser for no one) ...
+        # Nobody follows: the class's scene is not drawn (no messages to every browser for no
+        # one) ...
         for f in followers:
             f.detach()
         assert _wait(lambda: cls.roster.counts()[1] == 0) and cls.broadcast.wait_idle(30)
@@ -136,7 +143,8 @@ def test_followers_share_one_scene_drawn_once_per_lecturer_result(school, monkey
         b.attach()
         assert _wait(lambda: b.controls.inputs["alpha"].value == 1404.0 and b.gate.visible)
         assert drawn[id(cls.scene)] == drawn_before + 1
-        for key in ("pyramid_true", "image_dots"):  # what the lecturer's own scene shows (alpha moved them)
+        # what the lecturer's own scene shows (alpha moved them)
+        for key in ("pyramid_true", "image_dots"):
             np.testing.assert_array_equal(cls.scene.nodes[key].points, lec.scene.nodes[key].points)
     finally:
         for c in more:
@@ -183,7 +191,8 @@ def test_class_experiment_pools_the_students_reports(school):
         x = np.array([r.estimate[name] for r in reports])
         s = np.array([r.sigma[name] for r in reports])
         covered = int(np.sum(np.abs(x - truth[name]) <= s))
-        assert f'data-param="{name}" data-n="2" data-covered="{covered}"' in lec.lecturer.pooled.content
+        assert (f'data-param="{name}" data-n="2" data-covered="{covered}"'
+                in lec.lecturer.pooled.content)
         assert f'data-mean="{np.mean(x):.12g}"' in lec.lecturer.pooled.content
     assert _wait(lambda: "where you are" in a.student.position.content)
 
@@ -191,7 +200,8 @@ def test_class_experiment_pools_the_students_reports(school):
 def test_pooling_matches_an_independent_count():
     rng = np.random.default_rng(4)
     truth = {"alpha": 970.0}
-    reports = [Report(str(i), {"alpha": 970.0 + rng.normal(0, 2.0)}, {"alpha": 2.0}) for i in range(500)]
+    reports = [Report(str(i), {"alpha": 970.0 + rng.normal(0, 2.0)}, {"alpha": 2.0})
+               for i in range(500)]
     p = pool_reports(reports, truth, ("alpha",))["alpha"]
     x = np.array([r.estimate["alpha"] for r in reports])
     assert p.n == 500 and p.counts.sum() == 500
@@ -200,7 +210,8 @@ def test_pooling_matches_an_independent_count():
     assert abs(p.coverage - COVERAGE_EXPECTED) < 0.07  # Gaussian with the right sigma: about 68 %
     assert np.array_equal(p.counts, np.histogram(np.clip(x, p.edges[0], p.edges[-1]), p.edges)[0])
     assert position(p, 970.0) == pytest.approx(np.mean(x < 970.0))
-    biased = pool_reports([Report("b", {"alpha": 980.0}, {"alpha": 2.0})], truth, ("alpha",))["alpha"]
+    biased = pool_reports([Report("b", {"alpha": 980.0}, {"alpha": 2.0})], truth,
+                          ("alpha",))["alpha"]
     assert biased.coverage == 0.0 and math.isnan(biased.sd)
 
 
@@ -212,8 +223,10 @@ def test_hostile_name_is_text_and_bounded():
     from app.classroom.lecturer_panel import homework_html
     from calib.homework.grade import GradeRow
 
-    html = homework_html([GradeRow("<img src=x onerror=alert(1)>", "f", "p<b>", "dlt", None, "<script>")])
-    assert "<img" not in html and "&lt;img src=x onerror=alert(1)&gt;" in html and "<script>" not in html
+    html = homework_html([GradeRow("<img src=x onerror=alert(1)>", "f", "p<b>", "dlt", None,
+                                   "<script>")])
+    assert ("<img" not in html and "&lt;img src=x onerror=alert(1)&gt;" in html
+            and "<script>" not in html)
     assert class_seed(b"k", 1, "s-1") == class_seed(b"k", 1, "s-1") != class_seed(b"k", 2, "s-1")
     assert class_seed(b"k", 1, "s-1") != class_seed(b"j", 1, "s-1")  # the secret makes the seed
 
@@ -240,11 +253,13 @@ def test_homework_csv_equals_homework_grade_and_survives_a_restart(tmp_path):
         if i == 0:
             hw.submit(claims[name], p, _answers(p, wrong=True))  # twice: the latest counts
     out = tmp_path / "grade.csv"
-    run = subprocess.run([sys.executable, "-m", "app.cli.main", "homework", "grade", str(folder / "problems"),
-                          str(folder / "submissions"), "--out", str(out)], capture_output=True, text=True)
+    run = subprocess.run([sys.executable, "-m", "app.cli.main", "homework", "grade",
+                          str(folder / "problems"), str(folder / "submissions"), "--out",
+                          str(out)], capture_output=True, text=True)
     assert run.returncode in (0, 1), run.stderr
     assert hw.report_csv().encode("utf-8") == out.read_bytes()  # byte for byte: CRLF in both
-    assert len((folder / "submissions.jsonl").read_text().splitlines()) == 4  # every hand-in, as it arrived
+    # every hand-in, as it arrived
+    assert len((folder / "submissions.jsonl").read_text().splitlines()) == 4
     again = ClassHomework(load_scene, folder)  # a restarted server on the same folder
     assert again.kind == "decompose-m34" and again.round == 1
     assert again.report_csv() == hw.report_csv()
@@ -257,7 +272,8 @@ def test_homework_csv_equals_homework_grade_and_survives_a_restart(tmp_path):
 
 
 def test_followers_lessons_tab_follows_the_lecturers_lesson_and_step(school):
-    """The lecturer opens a lesson and steps on: every follower's Lessons tab stands there too; a detached one stays."""
+    """The lecturer opens a lesson and steps on: every follower's Lessons tab stands there too; a
+    detached one stays."""
     cls, srv, (lec, a, b), send = school
     send(2, b.student.detach, True)
     assert _wait(lambda: cls.roster.counts() == (2, 1))
@@ -270,7 +286,8 @@ def test_followers_lessons_tab_follows_the_lecturers_lesson_and_step(school):
     send(0, lec.lessons.steps, lessons_tab.NEXT)
     assert _wait(lambda: lec.lessons.player.where() == (name, 1))
     assert _wait(lambda: a.lessons.player.where() == (name, 1) and a.lessons.steps.visible)
-    assert _wait(lambda: a.lessons.last == lessons_tab.step_html(a.lessons.player, a.lessons.result))
+    assert _wait(lambda: a.lessons.last == lessons_tab.step_html(a.lessons.player,
+                                                                 a.lessons.result))
     assert cls.broadcast.wait_idle(30)
     assert b.lessons.player.where() == (None, 0)  # exploring on their own: not moved
     send(0, lec.lessons.leave_button, True)

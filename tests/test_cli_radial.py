@@ -1,4 +1,5 @@
-"""``calib-lab solve --method radial`` and the options of the radial method and of Hartley normalization."""
+"""``calib-lab solve --method radial`` and the options of the radial method and of Hartley
+normalization."""
 
 from __future__ import annotations
 
@@ -20,15 +21,16 @@ CENTRE_PX = (372.0, 277.0)
 @pytest.fixture(scope="module")
 def truth() -> Camera:
     v = load_scene("two-faces").view
-    R, t = pose_from_orbit(v["target_mm"], v["azimuth_deg"], v["elevation_deg"], v["distance_mm"], v["roll_deg"],
-                           v["up"], v["forward"])
-    return Camera(alpha=970.0, beta=963.0, u0=CENTRE_PX[0], v0=CENTRE_PX[1], R_cam_world=R, t_cam_world_mm=t,
-                  kappa=KAPPA, center_px=CENTRE_PX)
+    R, t = pose_from_orbit(v["target_mm"], v["azimuth_deg"], v["elevation_deg"], v["distance_mm"],
+                           v["roll_deg"], v["up"], v["forward"])
+    return Camera(alpha=970.0, beta=963.0, u0=CENTRE_PX[0], v0=CENTRE_PX[1], R_cam_world=R,
+                  t_cam_world_mm=t, kappa=KAPPA, center_px=CENTRE_PX)
 
 
 @pytest.fixture(scope="module")
 def points_file(tmp_path_factory, truth):
-    """Noise-free distorted observations of the two-faces rig, written as 'X Y Z u v' lines (17 digits)."""
+    """Noise-free distorted observations of the two-faces rig, written as 'X Y Z u v' lines (17
+    digits)."""
     X, uv = observe(truth, load_scene("two-faces").points_world_mm).used()
     path = tmp_path_factory.mktemp("radial") / "points.txt"
     lines = ["# X Y Z u v: two-faces rig, kappa = (-0.2, 0.05) about (372, 277)"]
@@ -56,8 +58,8 @@ def _assert_one_error_line(rc, out, err, *words):
 
 
 def test_json_keeps_kappa_and_the_center(capsys, points_file, truth):
-    rc, out, _ = _run(capsys, points_file, "--method", "radial", "--center", *CENTRE_PX, "--distortion-terms", 2,
-                      "--json")
+    rc, out, _ = _run(capsys, points_file, "--method", "radial", "--center", *CENTRE_PX,
+                      "--distortion-terms", 2, "--json")
     assert rc == 0
     d = json.loads(out)
     assert d["method"] == "radial"
@@ -69,8 +71,8 @@ def test_json_keeps_kappa_and_the_center(capsys, points_file, truth):
 
 
 def test_distortion_terms_and_center_from_linear(capsys, points_file):
-    rc, out, _ = _run(capsys, points_file, "--method", "radial", "--distortion-terms", 3, "--center-from", "linear",
-                      "--json")
+    rc, out, _ = _run(capsys, points_file, "--method", "radial", "--distortion-terms", 3,
+                      "--center-from", "linear", "--json")
     assert rc == 0
     d = json.loads(out)
     assert len(d["kappa"]) == 3 and d["options"]["center_from"] == "linear"
@@ -85,24 +87,31 @@ def test_report_shows_kappa_and_the_normalization(capsys, points_file):
 
 @pytest.mark.parametrize("q", [0, 4])
 def test_distortion_terms_out_of_range(capsys, points_file, q):
-    _assert_one_error_line(*_run(capsys, points_file, "--method", "radial", "--distortion-terms", q),
+    _assert_one_error_line(*_run(capsys, points_file, "--method", "radial",
+                                 "--distortion-terms", q),
                            "distortion terms q must be one of 1, 2, 3")
 
 
 def test_options_a_method_does_not_take(capsys, points_file):
-    _assert_one_error_line(*_run(capsys, points_file, "--method", "homogeneous", "--distortion-terms", 2),
+    _assert_one_error_line(*_run(capsys, points_file, "--method", "homogeneous",
+                                 "--distortion-terms", 2),
                            "homogeneous", "--distortion-terms")
-    _assert_one_error_line(*_run(capsys, points_file, "--method", "m34", "--center", 1, 2), "m34", "--center")
-    _assert_one_error_line(*_run(capsys, points_file, "--method", "m34", "--center-from", "linear"), "--center-from")
+    _assert_one_error_line(*_run(capsys, points_file, "--method", "m34", "--center", 1, 2),
+                           "m34", "--center")
+    _assert_one_error_line(*_run(capsys, points_file, "--method", "m34", "--center-from", "linear"),
+                           "--center-from")
 
 
 def test_bad_center_arguments(capsys, points_file):
-    _assert_one_error_line(*_run(capsys, points_file, "--method", "radial", "--center", 1, 2, "--center-from",
-                                 "linear"), "not both")
-    _assert_one_error_line(*_run(capsys, points_file, "--method", "radial", "--center-from", "middle"),
+    _assert_one_error_line(*_run(capsys, points_file, "--method", "radial", "--center", 1, 2,
+                                 "--center-from", "linear"), "not both")
+    _assert_one_error_line(*_run(capsys, points_file, "--method", "radial", "--center-from",
+                                 "middle"),
                            "--center-from")
-    _assert_one_error_line(*_run(capsys, points_file, "--method", "radial", "--center", 1), "--center")
-    _assert_one_error_line(*_run(capsys, points_file, "--method", "radial", "--distortion-terms", "two"),
+    _assert_one_error_line(*_run(capsys, points_file, "--method", "radial", "--center", 1),
+                           "--center")
+    _assert_one_error_line(*_run(capsys, points_file, "--method", "radial", "--distortion-terms",
+                                 "two"),
                            "--distortion-terms")
 
 
@@ -115,7 +124,8 @@ def test_normalize_for_the_linear_methods(capsys, tmp_path, method):
     cam = Camera(alpha=900.0, beta=880.0, u0=380.0, v0=290.0, R_cam_world=R, t_cam_world_mm=t)
     X, uv = observe(cam, rig.points_world_mm).used()
     path = tmp_path / "pinhole.txt"
-    path.write_text("\n".join(" ".join(f"{x:.17g}" for x in row) for row in np.column_stack([X, uv])) + "\n")
+    path.write_text("\n".join(" ".join(f"{x:.17g}" for x in row)
+                              for row in np.column_stack([X, uv])) + "\n")
     results = []
     for extra in ((), ("--normalize",)):
         rc, out, _ = _run(capsys, path, "--method", method, "--json", *extra)
@@ -124,8 +134,10 @@ def test_normalize_for_the_linear_methods(capsys, tmp_path, method):
     plain, normalized = results
     assert normalized["options"]["normalize"] is True and "normalize" not in plain["options"]
     for name in ("alpha", "beta", "u0", "v0"):
-        assert normalized[name] == pytest.approx(plain[name], rel=1e-8) == pytest.approx(getattr(cam, name), rel=1e-8)
-    np.testing.assert_allclose(normalized["M"], plain["M"], rtol=0, atol=1e-8 * np.abs(plain["M"]).max())
+        assert (normalized[name] == pytest.approx(plain[name], rel=1e-8)
+                == pytest.approx(getattr(cam, name), rel=1e-8))
+    np.testing.assert_allclose(normalized["M"], plain["M"], rtol=0,
+                               atol=1e-8 * np.abs(plain["M"]).max())
 
 
 def test_oulu_radial(capsys, oulu_path):

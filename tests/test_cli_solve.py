@@ -1,4 +1,5 @@
-"""``calib-lab solve``: the report, its flags (--json, --method, --image-axes, --image-size), its errors.
+"""``calib-lab solve``: the report, its flags (--json, --method, --image-axes, --image-size), its
+errors.
 
 Synthetic files from a known camera, so every printed number has a truth.
 """
@@ -40,7 +41,8 @@ def cli(capsys, *argv: str) -> str:
 def test_report_lists_the_lectures_steps_and_the_truth(corner_file, capsys):
     path, cam = corner_file
     out = cli(capsys, "solve", str(path))
-    assert out.startswith("Calib Lab: method 'homogeneous' on corner.txt (300 points, image axes v-down)")
+    assert out.startswith("Calib Lab: method 'homogeneous' on corner.txt (300 points, image axes "
+                          "v-down)")
     eqs = re.findall(r"^\[\d+\] eq\. \((\d+)\)", out, flags=re.M)
     assert eqs == ["1", "2", "2", "3", "5", "6", "7", "8", "9", "1"]
     assert f"alpha = {cam.alpha:.4f} px" in out and f"beta = {cam.beta:.4f} px" in out
@@ -59,21 +61,22 @@ def test_json_is_the_derivations_summary(corner_file, capsys, method):
     summary = json.loads(json.dumps(expected))
     assert {k: out[k] for k in summary} == summary
     assert out["image_axes"] == "v-down" and out["mirror_world"] is None
-    assert set(out) - set(summary) == {"image_axes", "mirror_world", "largest_residuals", "largest_influence",
-                                       "image_size_px", "image_size_from"}
+    assert set(out) - set(summary) == {"image_axes", "mirror_world", "largest_residuals",
+                                       "largest_influence", "image_size_px", "image_size_from"}
     assert out["image_size_px"] == [768, 576] and out["image_size_from"] == "default"
     assert out["alpha"] == pytest.approx(cam.alpha, rel=1e-8)
     assert np.allclose(out["R"], cam.R_cam_world, atol=1e-8)
     # The file holds 9 digits: t is right to ~1e-9 of its length (its small components are not).
-    assert np.allclose(out["t"], cam.t_cam_world_mm, rtol=0, atol=1e-8 * np.linalg.norm(cam.t_cam_world_mm))
+    assert np.allclose(out["t"], cam.t_cam_world_mm, rtol=0,
+                       atol=1e-8 * np.linalg.norm(cam.t_cam_world_mm))
 
 
 @pytest.mark.parametrize("height", [576, 600])
 def test_v_up_flips_v0_about_the_image_height(corner_file, capsys, height):
     """--image-axes v-up reads v' = H - v, with H from --image-size."""
     path, cam = corner_file
-    out = json.loads(cli(capsys, "solve", str(path), "--image-axes", "v-up", "--image-size", "768", str(height),
-                         "--json"))
+    out = json.loads(cli(capsys, "solve", str(path), "--image-axes", "v-up", "--image-size", "768",
+                         str(height), "--json"))
     assert out["image_axes"] == "v-up"
     assert out["v0"] == pytest.approx(height - cam.v0, rel=1e-8)
     assert out["u0"] == pytest.approx(cam.u0, rel=1e-8)
@@ -85,7 +88,8 @@ def test_commas_comments_and_blank_lines(corner_file, tmp_path, capsys):
     path, cam = corner_file
     rows = path.read_text().splitlines()[1:]
     text = "# my rig, measured by hand\n\n" + "\n".join(
-        ", ".join(r.split()) + ("   # a dot" if i % 7 == 0 else "") for i, r in enumerate(rows)) + "\n"
+        ", ".join(r.split()) + ("   # a dot" if i % 7 == 0 else "")
+        for i, r in enumerate(rows)) + "\n"
     csv = tmp_path / "corner.csv"
     csv.write_text(text)
     out = json.loads(cli(capsys, "solve", str(csv), "--json"))
@@ -120,9 +124,11 @@ def test_image_size_must_be_positive(tmp_path, capsys, size):
 
 
 @pytest.mark.parametrize("parameter, flag", [("distortion_terms", "--distortion-terms"),
-                                             ("center_from", "--center-from"), ("image_size_px", "--image-size"),
+                                             ("center_from", "--center-from"),
+                                             ("image_size_px", "--image-size"),
                                              ("fix", "--fix")])
-def test_a_library_error_names_the_flag_of_its_parameter(corner_file, capsys, monkeypatch, parameter, flag):
+def test_a_library_error_names_the_flag_of_its_parameter(corner_file, capsys, monkeypatch,
+                                                         parameter, flag):
     from calib.errors import CalibError
 
     def failing_solve(*args, **kwargs):
@@ -133,7 +139,8 @@ def test_a_library_error_names_the_flag_of_its_parameter(corner_file, capsys, mo
     assert capsys.readouterr().err == f"error: {flag}: must be one of 1, 2, 3, got 5\n"
 
 
-def test_an_error_about_no_parameter_or_one_without_a_flag_is_printed_as_it_is(corner_file, capsys, monkeypatch):
+def test_an_error_about_no_parameter_or_one_without_a_flag_is_printed_as_it_is(
+        corner_file, capsys, monkeypatch):
     from calib.errors import CalibError
 
     for parameter in (None, "points_world_mm"):
@@ -162,12 +169,15 @@ def test_every_flag_of_the_table_is_a_flag_of_the_command_line():
 
 
 def test_a_bad_distortion_terms_names_its_flag_once(corner_file, capsys):
-    assert main(["solve", str(corner_file[0]), "--method", "radial", "--distortion-terms", "5"]) == 2
+    assert main(["solve", str(corner_file[0]), "--method", "radial", "--distortion-terms",
+                 "5"]) == 2
     err = capsys.readouterr().err.splitlines()
-    assert len(err) == 1 and err[0].startswith("error: --distortion-terms") and err[0].count("--distortion-terms") == 1
+    assert (len(err) == 1 and err[0].startswith("error: --distortion-terms")
+            and err[0].count("--distortion-terms") == 1)
 
 
-# --- the image size: stated by the file, taken from the points, or points outside it (issue 24.3) --
+# --- the image size: stated by the file, taken from the points, or points outside it
+# (issue 24.3) --
 
 @pytest.fixture(scope="module")
 def large_image_file(tmp_path_factory):
@@ -212,4 +222,5 @@ def test_points_outside_a_given_image_are_named(large_image_file, capsys):
     n_out = int(np.sum((uv[:, 0] >= 768) | (uv[:, 1] >= 576)))
     assert out["image_size_from"] == "option" and n_out > 0
     (note,) = [x for x in out["warnings"] if "outside" in x]
-    assert note.startswith(f"{n_out} of {len(uv)} points lie outside the 768 x 576 image (--image-size)")
+    assert note.startswith(f"{n_out} of {len(uv)} points lie outside the 768 x 576 image "
+                           "(--image-size)")

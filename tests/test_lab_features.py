@@ -1,4 +1,5 @@
-"""The lab's instruments: rig depth, radial's distortion center, a mirrored file's axis, the photograph."""
+"""The lab's instruments: rig depth, radial's distortion center, a mirrored file's axis, the
+photograph."""
 
 from __future__ import annotations
 
@@ -14,7 +15,8 @@ from scenes import load_scene
 
 
 def test_flattening_the_rig_collapses_the_smallest_singular_values():
-    """Depth 1 -> 0: the three singular values of eq. (2) beside the camera's fall toward zero, then it fails."""
+    """Depth 1 -> 0: the three singular values of eq. (2) beside the camera's fall toward zero,
+    then it fails."""
     tails = []
     for depth in (1.0, 0.3, 0.1, 0.01):
         r = compute(LabState.from_scene("two-faces", rig_depth=depth, sigma_px=0.0, normalize=True))
@@ -38,7 +40,8 @@ def test_flattened_rig_keeps_its_size_and_centroid():
 
 
 def test_radial_with_the_linear_center_recovers_alpha():
-    """The default camera's principal point (372, 277) is off the image center; the linear (u0, v0) finds it."""
+    """The default camera's principal point (372, 277) is off the image center; the linear (u0,
+    v0) finds it."""
     state = LabState.from_scene("two-faces", method="radial", radial_center="linear", sigma_px=0.5)
     r = compute(state)
     assert r.error is None and r.options["center_from"] == "linear"
@@ -49,8 +52,10 @@ def test_radial_with_the_linear_center_recovers_alpha():
 
 def test_radial_about_the_true_center_recovers_kappa_the_linear_center_does_not():
     """With distortion the linear (u0, v0) is itself biased: radial then needs the true center."""
-    state = LabState.from_scene("two-faces", method="radial", kappa1=-0.2, sigma_px=0.5, distortion_terms=1)
-    given = compute(state.replace(radial_center="given", radial_center_u=state.u0, radial_center_v=state.v0))
+    state = LabState.from_scene("two-faces", method="radial", kappa1=-0.2, sigma_px=0.5,
+                                distortion_terms=1)
+    given = compute(state.replace(radial_center="given", radial_center_u=state.u0,
+                                  radial_center_v=state.v0))
     assert given.options["center"] == (state.u0, state.v0)
     assert given.derivation.estimate.camera.alpha == pytest.approx(state.alpha, rel=5e-3)
     assert given.derivation.estimate.camera.kappa[0] == pytest.approx(-0.2, abs=0.01)
@@ -59,7 +64,8 @@ def test_radial_about_the_true_center_recovers_kappa_the_linear_center_does_not(
 
 
 def test_mirrored_world_axis_gives_the_unmirrored_camera():
-    """A rig measured with Z into it (left-handed) calibrates, once mirrored back, as the true camera."""
+    """A rig measured with Z into it (left-handed) calibrates, once mirrored back, as the true
+    camera."""
     state = LabState.from_scene("two-faces", sigma_px=0.0)
     truth = compute(state)
     X, uv = truth.points_world_mm, truth.observed_px
@@ -68,10 +74,11 @@ def test_mirrored_world_axis_gives_the_unmirrored_camera():
     fixed = compute(state.replace(use_file=True, mirror_world="Z"), data)
     assert fixed.error is None
     cam, ref = fixed.derivation.estimate.camera, truth.derivation.estimate.camera
-    np.testing.assert_allclose([cam.alpha, cam.beta, cam.u0, cam.v0], [ref.alpha, ref.beta, ref.u0, ref.v0],
-                               rtol=1e-8)
+    np.testing.assert_allclose([cam.alpha, cam.beta, cam.u0, cam.v0],
+                               [ref.alpha, ref.beta, ref.u0, ref.v0], rtol=1e-8)
     np.testing.assert_allclose(cam.R_cam_world, ref.R_cam_world, atol=1e-8)
-    assert mirrored.derivation is None or mirrored.derivation.warnings  # the mirror is said, never silent
+    # the mirror is said, never silent
+    assert mirrored.derivation is None or mirrored.derivation.warnings
 
 
 def test_the_photograph_gives_the_method_detected_dots_and_their_bias():
@@ -80,14 +87,16 @@ def test_the_photograph_gives_the_method_detected_dots_and_their_bias():
     assert r.error is None and r.photo is not None
     assert r.photo.image.shape == (state.height_px, state.width_px)
     assert len(r.photo.used) > 400 and len(r.points_world_mm) == len(r.photo.used)
-    # The bias is real (sub-pixel, not zero) and the calibration from the photo is close to the truth.
+    # The bias is real (sub-pixel, not zero) and the calibration from the photo is close to the
+    # truth.
     n = np.linalg.norm(r.photo.bias_px, axis=1)
     assert 0.005 < np.median(n) < 0.5
     assert r.derivation.estimate.camera.alpha == pytest.approx(state.alpha, rel=2e-3)
     assert any("centroid of a dot's image" in m for m in r.moments)
 
 
-@pytest.mark.parametrize("field, value", [("rig_depth", 2.0), ("rig_depth", float("nan")), ("radial_center", "moon"),
+@pytest.mark.parametrize("field, value", [("rig_depth", 2.0), ("rig_depth", float("nan")),
+                                          ("radial_center", "moon"),
                                           ("mirror_world", "W"), ("points_source", "x-ray"),
                                           ("radial_center_u", -5.0)])
 def test_the_boundary_checks_the_new_controls(field, value):
@@ -99,7 +108,8 @@ def test_the_boundary_checks_the_new_controls(field, value):
 
 
 def test_the_pool_returns_the_flattened_rig_it_computed_with():
-    """The worker drops the rig (its mesh) from the result; the server puts back the one compute used."""
+    """The worker drops the rig (its mesh) from the result; the server puts back the one compute
+    used."""
     from app.lab.pool import ComputePool
 
     state = LabState.from_scene("two-faces", rig_depth=0.3)

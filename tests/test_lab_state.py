@@ -20,10 +20,11 @@ def test_defaults_are_the_scene_files_view_and_intrinsics(name):
     spec = json.loads((DATA_DIR / f"{name}.json").read_text())
     s = LabState.from_scene(name)
     intr, view = spec["intrinsics"], spec["view"]
-    assert (s.alpha, s.beta, s.theta_deg, s.u0, s.v0) == (intr["alpha"], intr["beta"], intr["theta_deg"],
-                                                          intr["u0"], intr["v0"])
+    assert (s.alpha, s.beta, s.theta_deg, s.u0, s.v0) == (intr["alpha"], intr["beta"],
+                                                          intr["theta_deg"], intr["u0"], intr["v0"])
     assert (s.width_px, s.height_px) == (intr["width_px"], intr["height_px"])
-    assert (s.azimuth_deg, s.elevation_deg, s.distance_mm) == (view["azimuth_deg"], view["elevation_deg"],
+    assert (s.azimuth_deg, s.elevation_deg, s.distance_mm) == (view["azimuth_deg"],
+                                                               view["elevation_deg"],
                                                                view["distance_mm"])
     assert s.scene == name and s.kappa == ()
 
@@ -37,8 +38,8 @@ def test_every_default_lies_within_its_slider(name):
 
 
 def test_with_scene_resets_the_camera_and_keeps_noise_method_display():
-    s = LabState.from_scene("two-faces").replace(alpha=1500.0, kappa1=0.2, sigma_px=2.0, method="m34",
-                                                 residual_gain=50.0, seed=7)
+    s = LabState.from_scene("two-faces").replace(alpha=1500.0, kappa1=0.2, sigma_px=2.0,
+                                                 method="m34", residual_gain=50.0, seed=7)
     t = s.with_scene("cloud")
     assert t.scene == "cloud" and t.alpha == LabState.from_scene("cloud").alpha and t.kappa == ()
     assert (t.sigma_px, t.method, t.residual_gain, t.seed) == (2.0, "m34", 50.0, 7)
@@ -82,12 +83,15 @@ def test_camera_sliders_span_the_parameters_limits():
               "kappa1": "kappa1", "kappa2": "kappa2", "kappa3": "kappa3"}
     assert PARAMETERS["theta"].unit == "deg"
     for field, name in fields.items():
-        assert (RANGES[field].min, RANGES[field].max) == (PARAMETERS[name].low, PARAMETERS[name].high), field
+        assert (RANGES[field].min, RANGES[field].max) == (PARAMETERS[name].low,
+                                                          PARAMETERS[name].high), field
 
 
 _FIELDS = [f.name for f in dataclasses.fields(LabState)]
-_ANY_VALUE = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**6, 10**6), st.booleans(),
-                       st.sampled_from(["v-up", "sideways", "refine", "two-faces", "../x", "", "given"]), st.none())
+_ANY_VALUE = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10**6, 10**6),
+                       st.booleans(),
+                       st.sampled_from(["v-up", "sideways", "refine", "two-faces", "../x", "",
+                                        "given"]), st.none())
 
 
 @settings(max_examples=200, deadline=None)
@@ -104,4 +108,5 @@ def test_replace_is_dataclasses_replace(changes):
 def test_checking_only_the_changed_field_gives_what_checking_all_gives(name, value, has_data):
     old = LabState.from_scene("two-faces")
     asked = old.replace(**{name: value})
-    assert check_state(old, asked, has_data=has_data, fields=(name,)) == check_state(old, asked, has_data=has_data)
+    assert (check_state(old, asked, has_data=has_data, fields=(name,))
+            == check_state(old, asked, has_data=has_data))

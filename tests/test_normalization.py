@@ -1,4 +1,5 @@
-"""Hartley normalization (calib/normalization.py) and the ``normalize`` option of the three linear solves."""
+"""Hartley normalization (calib/normalization.py) and the ``normalize`` option of the three linear
+solves."""
 
 from __future__ import annotations
 
@@ -38,13 +39,15 @@ def test_similarities_put_the_data_in_hartleys_frame(X, uv):
     # The pure scale keeps 0 where it is (the distortion center of the radial method).
     T = hartley.scaling_2d(uv)
     np.testing.assert_array_equal(T[:2, 2], 0.0)
-    assert np.linalg.norm(hartley.apply(T, uv), axis=1).mean() == pytest.approx(np.sqrt(2.0), rel=1e-9)
+    assert (np.linalg.norm(hartley.apply(T, uv), axis=1).mean()
+            == pytest.approx(np.sqrt(2.0), rel=1e-9))
 
 
 @settings(max_examples=50, deadline=None)
 @given(scenarios())
 def test_denormalize_inverts_the_change_of_frames(s):
-    """M' = T_px M T_world^-1 projects normalized points to normalized pixels; denormalize gives M back."""
+    """M' = T_px M T_world^-1 projects normalized points to normalized pixels; denormalize gives M
+    back."""
     M = s.camera.M
     norm = hartley.normalize(s.points_world_mm, s.pixels_px)
     M_normalized = norm.T_px @ M @ np.linalg.inv(norm.T_world)
@@ -64,7 +67,8 @@ def _same_camera(a: Camera, b: Camera, rel=TOL):
     for name in ("alpha", "beta", "theta", "u0", "v0"):
         assert getattr(a, name) == pytest.approx(getattr(b, name), rel=rel), name
     np.testing.assert_allclose(a.R_cam_world, b.R_cam_world, atol=rel)
-    np.testing.assert_allclose(a.t_cam_world_mm, b.t_cam_world_mm, atol=rel * np.linalg.norm(b.t_cam_world_mm))
+    np.testing.assert_allclose(a.t_cam_world_mm, b.t_cam_world_mm,
+                               atol=rel * np.linalg.norm(b.t_cam_world_mm))
 
 
 @settings(max_examples=50, deadline=None)
@@ -88,10 +92,12 @@ def test_m34_noise_free_unchanged_and_m34_is_one(s):
     normalized = m34.solve(s.points_world_mm, s.pixels_px, normalize=True)
     M = normalized.estimate.M
     assert M[2, 3] == 1.0  # m34 = 1 in the original frame, not only in the normalized one
-    np.testing.assert_allclose(M, plain.estimate.M, rtol=0, atol=TOL * np.abs(plain.estimate.M).max())
+    np.testing.assert_allclose(M, plain.estimate.M, rtol=0,
+                               atol=TOL * np.abs(plain.estimate.M).max())
     _same_camera(normalized.estimate.camera, plain.estimate.camera)
     # ... and decomposed by eqs. (13)-(16): their m34 is the recovered t_z.
-    assert normalized.value("m34") == pytest.approx(normalized.estimate.camera.t_cam_world_mm[2], rel=1e-12)
+    assert normalized.value("m34") == pytest.approx(normalized.estimate.camera.t_cam_world_mm[2],
+                                                    rel=1e-12)
     assert normalized.value("M_normalized")[2, 3] == 1.0
 
 
@@ -100,10 +106,12 @@ def test_m34_noise_free_unchanged_and_m34_is_one(s):
 def test_radial_noise_free_unchanged(s, q):
     c = (s.camera.u0, s.camera.v0)
     plain = radial.solve(s.points_world_mm, s.pixels_px, distortion_terms=q, center=c)
-    normalized = radial.solve(s.points_world_mm, s.pixels_px, distortion_terms=q, center=c, normalize=True)
+    normalized = radial.solve(s.points_world_mm, s.pixels_px, distortion_terms=q, center=c,
+                              normalize=True)
     _same_camera(normalized.estimate.camera, plain.estimate.camera)
-    # kappa_p matters through kappa_p d^(2p): compare each term at the image corner's radius, where it is
-    # largest (a far camera sees d ~ 0.2, and kappa3 then moves the image by ~1e-7 px per 1e-6).
+    # kappa_p matters through kappa_p d^(2p): compare each term at the image corner's radius, where
+    # it is largest (a far camera sees d ~ 0.2, and kappa3 then moves the image by ~1e-7 px per
+    # 1e-6).
     r = plain.estimate.camera.corner_radius()
     powers = r ** (2 * np.arange(1, q + 1))
     np.testing.assert_allclose(np.array(normalized.estimate.camera.kappa) * powers,
@@ -111,8 +119,9 @@ def test_radial_noise_free_unchanged(s, q):
 
 
 def test_m34_normalized_fixes_the_centroid_depth_not_the_origins():
-    """With noise, m34 = 1 fixes the depth of the world origin, so moving the origin changes the answer;
-    normalized, m34' = 1 fixes that of the rig's centroid, so it does not (up to rounding)."""
+    """With noise, m34 = 1 fixes the depth of the world origin, so moving the origin changes the
+    answer; normalized, m34' = 1 fixes that of the rig's centroid, so it does not (up to
+    rounding)."""
     rig = load_scene("corner")
     v = rig.view
     R, t = pose_from_orbit(v["target_mm"], v["azimuth_deg"], v["elevation_deg"], v["distance_mm"])
@@ -147,5 +156,6 @@ def test_oulu_condition_drops_by_orders_of_magnitude(oulu, method, at_least):
     plain = solve(method, X, uv).estimate.camera
     assert d.estimate.camera.alpha == pytest.approx(plain.alpha, rel=1e-3)
     if method == "m34":  # the un-normalized system is full rank: a second opinion from numpy
-        assert before == pytest.approx(np.linalg.cond(m34.design_matrix(np.column_stack([X, np.ones(len(X))]), uv)[0]),
-                                       rel=1e-9)
+        assert before == pytest.approx(
+            np.linalg.cond(m34.design_matrix(np.column_stack([X, np.ones(len(X))]), uv)[0]),
+            rel=1e-9)

@@ -1,4 +1,5 @@
-"""The circle-center bias (calib.photo.circles): two independent computations of a dot's image centroid.
+"""The circle-center bias (calib.photo.circles): two independent computations of a dot's image
+centroid.
 
 Truths: the integral over the disk (exact_centroid_px), the rim integral through refine's model
 (centroid_offsets), and, without distortion, the center of the conic that is the circle's image.
@@ -20,9 +21,10 @@ AGREE_PX = 1e-6  # the two computations; both are spectrally accurate (~1e-10 me
 
 
 def _camera(kappa=(), azimuth_deg=40.0) -> Camera:
-    R, t = pose_from_orbit(np.array([60.0, 120.0, 60.0]), azimuth_deg, 20.0, 450.0, up_world=(0, -1, 0),
-                           forward_world=(-1, 0, 0))
-    return Camera(alpha=970.0, beta=963.0, u0=372.0, v0=277.0, R_cam_world=R, t_cam_world_mm=t, kappa=kappa)
+    R, t = pose_from_orbit(np.array([60.0, 120.0, 60.0]), azimuth_deg, 20.0, 450.0,
+                           up_world=(0, -1, 0), forward_world=(-1, 0, 0))
+    return Camera(alpha=970.0, beta=963.0, u0=372.0, v0=277.0, R_cam_world=R, t_cam_world_mm=t,
+                  kappa=kappa)
 
 
 def _dots():
@@ -48,13 +50,15 @@ def test_rim_integral_agrees_with_the_disk_integral(kappa):
 
 
 def test_without_distortion_the_centroid_is_the_center_of_the_image_conic():
-    """The image of a circle under the plate's homography H is the conic H^-T diag(1, 1, -r^2) H^-1."""
+    """The image of a circle under the plate's homography H is the conic H^-T diag(1, 1, -r^2)
+    H^-1."""
     cam = _camera()
     X, N = _dots()
     a, b = plate_basis(N)
     exact = exact_centroid_px(cam, X, N, RADIUS_MM)
     for i in range(len(X)):
-        H = cam.K @ np.column_stack([cam.R_cam_world @ a[i], cam.R_cam_world @ b[i], cam.to_camera(X[i:i + 1])[0]])
+        H = cam.K @ np.column_stack([cam.R_cam_world @ a[i], cam.R_cam_world @ b[i],
+                                     cam.to_camera(X[i:i + 1])[0]])
         Hinv = np.linalg.inv(H)
         C = Hinv.T @ np.diag([1.0, 1.0, -RADIUS_MM**2]) @ Hinv
         center = -np.linalg.solve(C[:2, :2], C[:2, 2])

@@ -1,4 +1,5 @@
-"""The Photo view's HTML against independent truth: the photo itself, the true camera, the exact centroid.
+"""The Photo view's HTML against independent truth: the photo itself, the true camera, the exact
+centroid.
 
 The view draws from ``LabResult.photo``; these tests read back what it drew (the
 JPEG decoded by OpenCV, the bias vectors' coordinates, the zoom's outline) and
@@ -25,7 +26,8 @@ from calib.photo import exact_centroid_px
 
 @pytest.fixture(scope="module")
 def result():
-    return compute(LabState.from_scene("two-faces", points_source="photo", kappa1=-0.2, method="refine"))
+    return compute(LabState.from_scene("two-faces", points_source="photo", kappa1=-0.2,
+                                       method="refine"))
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +41,8 @@ def _paths(html: str, color: str) -> list[str]:
 
 def test_without_a_photo_it_says_how_to_turn_it_on():
     text = photo_view.render_html(compute(LabState.from_scene("two-faces")))
-    assert 'data-photo="off"' in text and "calibrate from" in text and esc(photo_view.SOURCES["photo"]) in text
+    assert ('data-photo="off"' in text and "calibrate from" in text
+            and esc(photo_view.SOURCES["photo"]) in text)
     assert "<img" not in text and "base64" not in text
 
 
@@ -54,15 +57,18 @@ def test_the_image_is_the_photograph_downscaled(result, html):
     uri = re.search(r'href="data:image/jpeg;base64,([^"]+)"', html).group(1)
     shown = cv2.imdecode(np.frombuffer(base64.b64decode(uri), np.uint8), cv2.IMREAD_GRAYSCALE)
     H, W = result.photo.image.shape
-    assert shown.shape[1] == photo_view.MAX_WIDTH_PX and abs(shown.shape[0] - H * shown.shape[1] / W) <= 1
+    assert (shown.shape[1] == photo_view.MAX_WIDTH_PX
+            and abs(shown.shape[0] - H * shown.shape[1] / W) <= 1)
     truth = cv2.resize(result.photo.image, shown.shape[::-1], interpolation=cv2.INTER_AREA)
     assert np.abs(shown.astype(float) - truth).mean() < 3.0  # JPEG's loss only
 
 
-def test_the_bias_vectors_start_at_the_projected_centers_and_show_centroid_minus_center(result, html):
+def test_the_bias_vectors_start_at_the_projected_centers_and_show_centroid_minus_center(
+        result, html):
     gain = float(re.search(r'data-gain="([^"]+)"', html).group(1))
     (d,) = _paths(html, photo_view.BIAS_COLOR)
-    seg = np.array(re.findall(r"M(-?\d+) (-?\d+)L(-?\d+) (-?\d+)", d), float) / 10.0  # tenths of a pixel
+    # tenths of a pixel
+    seg = np.array(re.findall(r"M(-?\d+) (-?\d+)L(-?\d+) (-?\d+)", d), float) / 10.0
     photo, camera = result.photo, result.true_camera
     center = camera.project(result.rig.points_world_mm[photo.used])[0]
     assert len(seg) == len(photo.used)
@@ -92,14 +98,16 @@ def test_the_zoom_outlines_the_projected_disk_and_marks_the_exact_centroid(resul
     assert np.abs(centroid - exact).max() < 2e-3
     # Its figures: detected and exact centroid minus the projected center, as drawn.
     center = result.true_camera.project(X)[0][0]
-    shown = [float(v) for v in re.findall(r'class="cl-num">([-+]\d+\.\d+), ([-+]\d+\.\d+)', html)[1]]
+    shown = [float(v) for v in
+             re.findall(r'class="cl-num">([-+]\d+\.\d+), ([-+]\d+\.\d+)', html)[1]]
     assert np.allclose(shown, exact - center, atol=1e-3)
     # It is the dot with the largest bias.
     assert zoom.point == result.photo.used[np.argmax(np.linalg.norm(result.photo.bias_px, axis=1))]
 
 
 def test_detections_and_refusals_are_drawn(result, html):
-    dots = _paths(html, photo_view.DETECTED_COLOR)[0]  # the photo's (the zoom's cross has the same colour)
+    # the photo's (the zoom's cross has the same colour)
+    dots = _paths(html, photo_view.DETECTED_COLOR)[0]
     assert dots.count("h0") == result.photo.n_detected
     assert "Refused blobs:" in html and f"× refused ({result.photo.n_rejected})" in html
 

@@ -7,7 +7,8 @@ import shlex
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-# What .ci/run may do besides the README's command: shell options, go to the repository, set variables.
+# What .ci/run may do besides the README's command: shell options, go to the repository, set
+# variables.
 SETUP = re.compile(r"^(set( [-+]?\w+)+|cd .+|export \w+=\S*)$")
 # ... and after it, the linter the test command installed (its settings in pyproject.toml).
 LINT = re.compile(r"^\.venv/bin/ruff check( [\w./-]+)*$")
@@ -18,14 +19,17 @@ def bash_blocks(markdown: str) -> list[str]:
 
 
 def ci_commands(script: str) -> list[str]:
-    """The script's commands: no shebang, comments or blank lines; backslash continuations joined."""
+    """The script's commands: no shebang, comments or blank lines; backslash continuations
+    joined."""
     joined = re.sub(r"\\\n\s*", " ", script)
-    return [ln.strip() for ln in joined.splitlines() if ln.strip() and not ln.strip().startswith("#")]
+    return [ln.strip() for ln in joined.splitlines()
+            if ln.strip() and not ln.strip().startswith("#")]
 
 
 def test_ci_runs_the_readme_test_command():
     blocks = bash_blocks((REPO / "README.md").read_text(encoding="utf-8"))
-    assert len(blocks) >= 2, "README.md: expected a bash block to run the lab, then one to run the tests"
+    assert len(blocks) >= 2, ("README.md: expected a bash block to run the lab, then one to run "
+                              "the tests")
     readme_command = " ".join(blocks[1].split())
     commands = ci_commands((REPO / ".ci" / "run").read_text(encoding="utf-8"))
     runs = [i for i, line in enumerate(commands) if " ".join(line.split()) == readme_command]
@@ -75,17 +79,21 @@ def layout_paths(markdown: str) -> list[str]:
 
 def test_the_layout_names_files_that_exist():
     paths = layout_paths((REPO / "README.md").read_text(encoding="utf-8"))
-    assert {"calib/methods/homogeneous.py", "calib/decompose.py", "app/controls.py", "calib/homework/check.py",
-            "calib/study/", "app/viser_private.py"} <= set(paths)
+    assert {"calib/methods/homogeneous.py", "calib/decompose.py", "app/controls.py",
+            "calib/homework/check.py", "calib/study/", "app/viser_private.py"} <= set(paths)
     missing = [p for p in paths if not (REPO / p).exists() and p not in NOT_YET_MERGED]
     assert not missing, f"README.md's Layout names files that do not exist: {missing}"
     merged = sorted(p for p in NOT_YET_MERGED if (REPO / p).exists())
-    assert not merged, f"{merged} exist now: delete them from NOT_YET_MERGED in tests/test_readme.py"
+    assert not merged, (f"{merged} exist now: delete them from NOT_YET_MERGED in "
+                        "tests/test_readme.py")
 
 
 def test_the_layout_says_where_a_reader_finds_things():
-    section = (REPO / "README.md").read_text(encoding="utf-8").split("\n## Layout\n", 1)[1].split("\n## ", 1)[0]
-    for what, where in (("DLT", "calib/methods/homogeneous.py"), ("decomposition", "calib/decompose.py"),
-                        ("slider wiring", "app/controls.py"), ("homework checker", "calib/homework/check.py"),
+    section = ((REPO / "README.md").read_text(encoding="utf-8").split("\n## Layout\n", 1)[1]
+               .split("\n## ", 1)[0])
+    for what, where in (("DLT", "calib/methods/homogeneous.py"),
+                        ("decomposition", "calib/decompose.py"),
+                        ("slider wiring", "app/controls.py"),
+                        ("homework checker", "calib/homework/check.py"),
                         ("Monte Carlo study", "calib/study/")):
         assert re.search(rf"{what}[^\n]*`{re.escape(where)}`", section), (what, where)

@@ -16,7 +16,8 @@ from strategies import scene_camera
 
 @pytest.mark.parametrize("name", list(METHODS))
 def test_registry_matches_the_solve_it_names(name):
-    """options are exactly solve's keyword-only parameters beyond labels and image size; min_points its module's."""
+    """options are exactly solve's keyword-only parameters beyond labels and image size;
+    min_points its module's."""
     method = METHODS[name]
     assert method.name == name
     params = inspect.signature(method.solve).parameters
@@ -37,7 +38,8 @@ def test_the_registry_lists_the_four_methods():
 def test_an_option_the_method_does_not_take(name, option):
     X = np.array(load_scene("two-faces").points_world_mm)
     uv = scene_camera("two-faces").project(X)[0]
-    with pytest.raises(CalibError, match=f"the {name} method does not take the parameter {option}") as info:
+    with pytest.raises(CalibError,
+                       match=f"the {name} method does not take the parameter {option}") as info:
         solve(name, X, uv, **{option: 1})
     assert info.value.parameter == option
     assert "--" not in str(info.value)

@@ -38,7 +38,8 @@ def unit_up_to_sign(m: np.ndarray) -> np.ndarray:
 
 
 def svd_m(points_h: np.ndarray, pixels_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The readable path, written out here: the last right singular vector of P and the singular values."""
+    """The readable path, written out here: the last right singular vector of P and the singular
+    values."""
     _, s, Vt = np.linalg.svd(design_matrix(points_h, pixels_px))
     return unit_up_to_sign(Vt[-1]), s
 
@@ -56,17 +57,21 @@ def test_fast_null_vector_equals_svd(s, sigma_px, seed):
     assert abs(singular[-1] - s_svd[-1]) < 1e-8 * s_svd[0]
 
 
-def thin_rig(thickness_mm: float, rng: np.random.Generator, n: int = 80) -> tuple[np.ndarray, Camera]:
-    """n points over 200 x 200 mm and ``thickness_mm`` deep, and a camera looking at them obliquely."""
+def thin_rig(thickness_mm: float, rng: np.random.Generator,
+             n: int = 80) -> tuple[np.ndarray, Camera]:
+    """n points over 200 x 200 mm and ``thickness_mm`` deep, and a camera looking at them
+    obliquely."""
     X = np.column_stack([rng.uniform(0.0, 200.0, (n, 2)), rng.uniform(0.0, thickness_mm, n)])
-    R, t = pose_from_orbit([100.0, 100.0, 0.0], rng.uniform(0.0, 360.0), rng.uniform(20.0, 70.0), 700.0)
+    R, t = pose_from_orbit([100.0, 100.0, 0.0], rng.uniform(0.0, 360.0), rng.uniform(20.0, 70.0),
+                           700.0)
     return X, Camera(alpha=1000.0, beta=990.0, u0=384.0, v0=288.0, R_cam_world=R, t_cam_world_mm=t)
 
 
 @settings(max_examples=40, deadline=None)
 @given(thickness_um=st.floats(0.3, 10.0), seed=st.integers(0, 2**16))
 def test_thin_rigs_fall_back_to_the_svd(thickness_um, seed):
-    """Rigs 0.3-10 um thick over 200 mm: the Gram path cannot match the SVD, sees it and takes the SVD."""
+    """Rigs 0.3-10 um thick over 200 mm: the Gram path cannot match the SVD, sees it and takes the
+    SVD."""
     X, camera = thin_rig(thickness_um * 1e-3, np.random.default_rng(seed))
     Xh, uv = to_h(X), camera.project(X)[0]
     m, _, path = null_vector(Xh, uv)
@@ -94,9 +99,11 @@ def test_batched_null_vectors_fall_back_per_trial():
 
 
 @PROPERTY
-@given(s=scenarios(skew=False), sigma_px=st.sampled_from([0.0, 0.5, 2.0]), seed=st.integers(0, 2**16))
+@given(s=scenarios(skew=False), sigma_px=st.sampled_from([0.0, 0.5, 2.0]),
+       seed=st.integers(0, 2**16))
 def test_batched_m34_least_squares_equals_lstsq(s, sigma_px, seed):
-    """m of eq. (12) equals numpy.linalg.lstsq(K, U): to rounding on unit columns, to cond(K) eps raw."""
+    """m of eq. (12) equals numpy.linalg.lstsq(K, U): to rounding on unit columns, to cond(K) eps
+    raw."""
     Xh = to_h(s.points_world_mm)
     rng = np.random.default_rng(seed)
     uv = s.pixels_px + sigma_px * rng.standard_normal((2,) + s.pixels_px.shape)
@@ -142,8 +149,10 @@ def _assert_same_refine(fast, plain, q, *, sigma_too: bool = True):
 
 
 @settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(s=scenarios(min_points=20), kappa=st.sampled_from([(), (-0.2,), (-0.25, 0.08), (0.1, -0.05, 0.01)]),
-       fix=st.sampled_from([(), ("theta",), ("u0", "v0")]), sigma_px=st.sampled_from([0.05, 0.1, 0.3]),
+@given(s=scenarios(min_points=20),
+       kappa=st.sampled_from([(), (-0.2,), (-0.25, 0.08), (0.1, -0.05, 0.01)]),
+       fix=st.sampled_from([(), ("theta",), ("u0", "v0")]),
+       sigma_px=st.sampled_from([0.05, 0.1, 0.3]),
        seed=st.integers(0, 2**16))
 def test_the_labs_refine_equals_the_plain_one_on_random_cameras(s, kappa, fix, sigma_px, seed):
     """batched_refine.solve (the lab's path) and refine.solve (least_squares) on one noisy image.
@@ -186,7 +195,8 @@ def test_the_labs_refine_equals_the_plain_one_on_oulu(oulu, q, fix):
 @pytest.mark.parametrize("kappa, fix", [((), ()), ((-0.2,), ()), ((), ("theta",)),
                                         ((-0.2, 0.05), ("u0", "v0"))])
 def test_refine_batch_equals_refine_solve(kappa, fix):
-    """The batched Levenberg-Marquardt on a stack of trials reaches refine.solve's optimum on each."""
+    """The batched Levenberg-Marquardt on a stack of trials reaches refine.solve's optimum on
+    each."""
     rig = load_scene("corner")
     camera = rig.default_camera(kappa=kappa)
     X = rig.points_world_mm

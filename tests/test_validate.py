@@ -12,7 +12,8 @@ from calib.validate import _first_repeated_pair, check_rig_geometry
 
 
 def brute_force_first_repeat(X: np.ndarray):
-    """The pair (i, j), i < j, of equal rows with the smallest j (the first repeat read top-down)."""
+    """The pair (i, j), i < j, of equal rows with the smallest j (the first repeat read
+    top-down)."""
     for j in range(len(X)):
         for i in range(j):
             if np.all(X[i] == X[j]):

@@ -55,7 +55,8 @@ def _on_next_client(server, cb) -> None:
 
 @contextlib.contextmanager
 def _browser(server, build):
-    """A headless browser on ``server``, and what ``build(client)`` returned, run for its client before it is used."""
+    """A headless browser on ``server``, and what ``build(client)`` returned, run for its client
+    before it is used."""
     from app.bench.headless_client import HeadlessClient
 
     built, ready = {}, threading.Event()
@@ -75,13 +76,16 @@ def _browser(server, build):
 
 def test_a_controls_state_holds_its_id_and_the_sync_hook(server):
     slider = server.gui.add_slider("s", min=0.0, max=10.0, step=0.1, initial_value=1.0)
-    assert hasattr(slider, "_impl"), f"viser {viser.__version__}: GuiInputHandle._impl (a control's state) is gone"
+    assert hasattr(slider, "_impl"), (f"viser {viser.__version__}: GuiInputHandle._impl "
+                                      "(a control's state) is gone")
     impl = slider._impl
     assert isinstance(getattr(impl, "uuid", None), str) and impl.uuid, \
-        f"viser {viser.__version__}: _GuiHandleState.uuid (a control's message id) is gone or not a string"
+        (f"viser {viser.__version__}: _GuiHandleState.uuid (a control's message id) is gone or "
+         "not a string")
     assert control_id(slider) == impl.uuid
     assert callable(getattr(impl, "sync_cb", None)), \
-        f"viser {viser.__version__}: _GuiHandleState.sync_cb (the cross-client copy of a change) is gone or unset"
+        (f"viser {viser.__version__}: _GuiHandleState.sync_cb (the cross-client copy of a "
+         "change) is gone or unset")
     stop_cross_client_sync(slider)
     assert impl.sync_cb is None
 
@@ -98,11 +102,13 @@ def test_a_simulated_browser_moves_a_control_without_the_sync_hook(server):
     client = HeadlessClient(server.get_port())
     try:
         # viser._messages.ViewerCameraMessage and the "viser-v<version>" subprotocol.
-        assert connected.wait(TIMEOUT_S), (f"viser {viser.__version__} did not take the simulated browser's "
+        assert connected.wait(TIMEOUT_S), (f"viser {viser.__version__} did not take the "
+                                           "simulated browser's "
                                            "ViewerCameraMessage (viser._messages) as a connection")
         client.send_gui_update(control_id(slider), 7.5)  # viser._messages.GuiUpdateMessage
         _wait_until(lambda: slider.value == 7.5 and seen,
-                    f"viser {viser.__version__} to apply a GuiUpdateMessage (viser._messages) without sync_cb")
+                    f"viser {viser.__version__} to apply a GuiUpdateMessage (viser._messages) "
+                    "without sync_cb")
     finally:
         client.close()
     assert seen[-1] == 7.5
@@ -123,31 +129,38 @@ def test_no_other_file_reaches_a_private_name_of_viser():
 
 
 def test_the_upload_internals_the_guard_wraps_are_there(server):
-    """UploadGuard swaps two handlers of a client's GuiApi and reads its upload buffer and its socket."""
+    """UploadGuard swaps two handlers of a client's GuiApi and reads its upload buffer and its
+    socket."""
     from viser._gui_api import GuiApi
     from viser._messages import FileTransferPart, FileTransferStartUpload
 
     for name in ("_handle_file_transfer_start", "_handle_file_transfer_part"):
-        assert callable(getattr(GuiApi, name, None)), f"viser {viser.__version__}: GuiApi.{name} is gone"
-    for cls, fields in ((FileTransferStartUpload, {"source_component_uuid", "transfer_uuid", "filename",
-                                                   "part_count", "size_bytes"}),
-                        (FileTransferPart, {"source_component_uuid", "transfer_uuid", "part_index", "content"})):
+        assert callable(getattr(GuiApi, name, None)), (f"viser {viser.__version__}: "
+                                                       f"GuiApi.{name} is gone")
+    for cls, fields in ((FileTransferStartUpload, {"source_component_uuid", "transfer_uuid",
+                                                   "filename", "part_count", "size_bytes"}),
+                        (FileTransferPart, {"source_component_uuid", "transfer_uuid",
+                                            "part_index", "content"})):
         missing = fields - set(cls.__dataclass_fields__)
         assert not missing, f"viser {viser.__version__}: {cls.__name__} lost {missing}"
     gui = server.gui
-    for name in ("_current_file_upload_states", "_gui_input_handle_from_uuid", "_websock_interface"):
+    for name in ("_current_file_upload_states", "_gui_input_handle_from_uuid",
+                 "_websock_interface"):
         assert hasattr(gui, name), f"viser {viser.__version__}: GuiApi.{name} is gone"
     handlers = gui._websock_interface._incoming_handlers
     assert gui._handle_file_transfer_start in handlers.get(FileTransferStartUpload, []), \
-        f"viser {viser.__version__}: the upload start is no longer handled by GuiApi._handle_file_transfer_start"
+        (f"viser {viser.__version__}: the upload start is no longer handled by "
+         "GuiApi._handle_file_transfer_start")
     assert gui._handle_file_transfer_part in handlers.get(FileTransferPart, []), \
-        f"viser {viser.__version__}: an upload part is no longer handled by GuiApi._handle_file_transfer_part"
+        (f"viser {viser.__version__}: an upload part is no longer handled by "
+         "GuiApi._handle_file_transfer_part")
     assert hasattr(server._websock_server, "_live_connections"), \
         f"viser {viser.__version__}: WebsockServer._live_connections (a client's socket) is gone"
 
 
 def test_the_gui_update_handler_the_value_guard_wraps_is_there(server):
-    """guard_gui_updates swaps a GuiApi's GuiUpdateMessage handler, which raises on a value it cannot cast."""
+    """guard_gui_updates swaps a GuiApi's GuiUpdateMessage handler, which raises on a value it
+    cannot cast."""
     import asyncio
 
     from viser._messages import GuiUpdateMessage
@@ -155,16 +168,19 @@ def test_the_gui_update_handler_the_value_guard_wraps_is_there(server):
     gui = server.gui
     handlers = gui._websock_interface._incoming_handlers
     assert gui._handle_gui_updates in handlers.get(GuiUpdateMessage, []), \
-        f"viser {viser.__version__}: GUI updates are no longer handled by GuiApi._handle_gui_updates"
+        (f"viser {viser.__version__}: GUI updates are no longer handled by "
+         "GuiApi._handle_gui_updates")
     slider = gui.add_slider("guarded", 0.0, 10.0, 0.1, 1.0)
     with pytest.raises((TypeError, ValueError)):  # what the guard is for: viser's own cast raises
-        asyncio.run(gui._handle_gui_updates(0, GuiUpdateMessage(slider._impl.uuid, {"value": "abc"})))
+        asyncio.run(gui._handle_gui_updates(0, GuiUpdateMessage(slider._impl.uuid,
+                                                                {"value": "abc"})))
     assert slider.value == 1.0
     slider.remove()
 
 
 def test_the_guard_drops_a_lying_upload_and_lets_an_honest_one_through(server):
-    """On a real server: the guard's checks happen, viser's buffer stays empty, an honest upload arrives."""
+    """On a real server: the guard's checks happen, viser's buffer stays empty, an honest upload
+    arrives."""
     import uuid
 
     from app.viser_private import UploadGuard, upload_part_message, upload_start_message
@@ -189,8 +205,10 @@ def test_the_guard_drops_a_lying_upload_and_lets_an_honest_one_through(server):
         ws.send(upload_part_message(bid, lie, 1, b"x" * 80))  # 160 > the 100 declared: dropped here
         _wait_until(lambda: refused, "the guard to refuse an upload over its declared size")
         _wait_until(lambda: guard.in_flight() == 0, "the dropped upload to be released")
-        assert lie not in client.gui._current_file_upload_states, "viser still buffers a dropped upload"
-        ws.send(upload_start_message(bid, uuid.uuid4().hex, "big.txt", part_count=1, size_bytes=10**6))
+        assert lie not in client.gui._current_file_upload_states, (
+            "viser still buffers a dropped upload")
+        ws.send(upload_start_message(bid, uuid.uuid4().hex, "big.txt", part_count=1,
+                                     size_bytes=10**6))
         _wait_until(lambda: len(refused) == 2, "the guard to refuse a declared size over its bound")
         good = uuid.uuid4().hex
         ws.send(upload_start_message(bid, good, "good.txt", part_count=2, size_bytes=6))
@@ -201,14 +219,16 @@ def test_the_guard_drops_a_lying_upload_and_lets_an_honest_one_through(server):
 
 
 def test_the_cached_prop_casts_give_viser_s_own_casts(server):
-    """Each kind of hint viser casts (float arrays, uint8 colours, tuples, plain values): the same value and type."""
+    """Each kind of hint viser casts (float arrays, uint8 colours, tuples, plain values): the same
+    value and type."""
     import numpy as np
     import numpy.typing as npt
     from viser import _assignable_props_api as api
 
     from app.viser_private import use_cached_prop_casts
 
-    assert use_cached_prop_casts(), "viser internal changed: AssignablePropsBase._cast_value_recursive"
+    assert use_cached_prop_casts(), ("viser internal changed: "
+                                     "AssignablePropsBase._cast_value_recursive")
     cast = api.AssignablePropsBase._cast_value_recursive
     assert getattr(cast, "calib_cached", False)
     original = cast.original
@@ -232,7 +252,8 @@ def test_the_cached_prop_casts_give_viser_s_own_casts(server):
 
 
 def test_a_quiet_value_reaches_the_browser_without_the_callbacks(server):
-    """set_value_quietly: the value is stored and sent (a headless browser receives it), no callback runs."""
+    """set_value_quietly: the value is stored and sent (a headless browser receives it), no
+    callback runs."""
     from app.bench.headless_client import HeadlessClient
     from app.viser_private import set_value_quietly
 
@@ -247,7 +268,8 @@ def test_a_quiet_value_reaches_the_browser_without_the_callbacks(server):
     impl = slider._impl
     for name in ("value", "uuid", "update_timestamp", "gui_api"):
         assert hasattr(impl, name), f"viser {viser.__version__}: _GuiHandleState.{name} is gone"
-    assert hasattr(impl.gui_api, "_websock_interface"), f"viser {viser.__version__}: GuiApi._websock_interface is gone"
+    assert hasattr(impl.gui_api, "_websock_interface"), (f"viser {viser.__version__}: "
+                                                         "GuiApi._websock_interface is gone")
     client = HeadlessClient(server.get_port())
     try:
         _wait_until(lambda: len(server.get_clients()) > 0, "the headless client")
@@ -268,7 +290,8 @@ def test_a_quiet_value_reaches_the_browser_without_the_callbacks(server):
 
 
 def test_a_browser_s_messages_paced_and_its_values_limited_still_arrive_in_order(server):
-    """pace_messages wraps a connection's recv; limit_gui_updates a client's GuiUpdateMessage handlers."""
+    """pace_messages wraps a connection's recv; limit_gui_updates a client's GuiUpdateMessage
+    handlers."""
     import inspect
 
     from viser._messages import GuiUpdateMessage
@@ -299,8 +322,8 @@ def test_a_browser_s_messages_paced_and_its_values_limited_still_arrive_in_order
 
 
 def test_every_message_buffer_is_set_from_its_loop_only_and_threads_messages_still_arrive(server):
-    """wake_from_the_loop_only, installed before the server: a set() from another thread leaves the event alone; viser's
-    own wake-up delivers what four threads queue."""
+    """wake_from_the_loop_only, installed before the server: a set() from another thread leaves
+    the event alone; viser's own wake-up delivers what four threads queue."""
     import asyncio
     import dataclasses
 
@@ -308,20 +331,23 @@ def test_every_message_buffer_is_set_from_its_loop_only_and_threads_messages_sti
 
     from app.viser_private import wake_from_the_loop_only
 
-    assert {"message_event", "event_loop"} <= {f.name for f in dataclasses.fields(AsyncMessageBuffer)}, \
+    assert ({"message_event", "event_loop"}
+            <= {f.name for f in dataclasses.fields(AsyncMessageBuffer)}), \
         f"viser {viser.__version__}: AsyncMessageBuffer.message_event or .event_loop is gone"
     assert wake_from_the_loop_only(), "viser internal changed: AsyncMessageBuffer"
     assert wake_from_the_loop_only()  # twice: installed once
     assert not getattr(AsyncMessageBuffer.__init__.original, "calib_wakes_from_the_loop", False)
     with _browser(server, lambda client: (client, client.gui.add_text("from threads", ""))) as (
             browser, (client, text)):
-        for buffer in (server._websock_server.get_message_buffer(), client._websock_connection.get_message_buffer()):
+        for buffer in (server._websock_server.get_message_buffer(),
+                       client._websock_connection.get_message_buffer()):
             event = buffer.message_event  # the server's (built after the import) and this browser's
             assert isinstance(event, asyncio.Event) and type(event) is not asyncio.Event
             event.clear()
             event.set()  # this thread runs no loop: nothing happens here
             assert not event.is_set()
-            woken = asyncio.run_coroutine_threadsafe(_set_in_loop(event), buffer.event_loop).result(TIMEOUT_S)
+            woken = asyncio.run_coroutine_threadsafe(_set_in_loop(event),
+                                                     buffer.event_loop).result(TIMEOUT_S)
             assert woken  # in its loop it is an asyncio.Event
         before = browser.bytes_received
         values = [f"value {k}" for k in range(400)]
@@ -338,7 +364,8 @@ def test_every_message_buffer_is_set_from_its_loop_only_and_threads_messages_sti
         _wait_until(lambda: browser.bytes_received > before, "the threads' messages to be sent")
         text.value = "last"
         b = browser.bytes_received
-        _wait_until(lambda: browser.bytes_received > b, "a message queued from this thread to be sent")
+        _wait_until(lambda: browser.bytes_received > b,
+                    "a message queued from this thread to be sent")
 
 
 async def _set_in_loop(event) -> bool:

@@ -1,4 +1,5 @@
-"""Waiting in tests for what a server's threads do: a condition polled until it holds, or a clear failure."""
+"""Waiting in tests for what a server's threads do: a condition polled until it holds, or a clear
+failure."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ WAIT_S = 60.0
 
 
 def until(predicate, what: str, timeout_s: float = WAIT_S) -> None:
-    """Poll ``predicate()`` every 20 ms until it is true; fail naming ``what`` after ``timeout_s``."""
+    """Poll ``predicate()`` every 20 ms until it is true; fail naming ``what`` after
+    ``timeout_s``."""
     deadline = time.monotonic() + timeout_s
     while not predicate():
         assert time.monotonic() < deadline, f"timed out waiting for {what}"

@@ -42,13 +42,14 @@ COUNTER_JS = """(() => {
     new PerformanceObserver((list) => { for (const e of list.getEntries()) w.__clLong.push(e.duration); })
       .observe({entryTypes: ['longtask']});
   } catch (e) {}
-})();"""
+})();"""  # noqa: E501
 
 _READ_JS = "({frames: window.__clFrames, draws: window.__clDraws, long: window.__clLong.slice()})"
 
 
 def _alpha_thumb(page):
-    label = page.locator("[data-dock-region=right]").locator('xpath=.//label[normalize-space(.)="alpha (px)"]').first
+    label = page.locator("[data-dock-region=right]").locator(
+        'xpath=.//label[normalize-space(.)="alpha (px)"]').first
     label.wait_for(timeout=90_000)
     return page.locator(f'[id="{label.get_attribute("for")}"] [role="slider"]')
 
@@ -79,7 +80,8 @@ def measure(page, *, seconds: float = 4.0, step_px: float = 6.0) -> dict:
     canvas = page.evaluate("(() => { const c = document.querySelector('canvas[data-engine]'); "
                            "return c ? [c.width, c.height] : [0, 0]; })()")
     return {"redraws_per_sec": (after["frames"] - before["frames"]) / elapsed,
-            "draw_calls_per_frame": (after["draws"] - before["draws"]) / max(1, after["frames"] - before["frames"]),
+            "draw_calls_per_frame": (after["draws"] - before["draws"])
+            / max(1, after["frames"] - before["frames"]),
             "long_tasks": len(longs), "longest_task_ms": max(longs, default=0.0),
             "canvas_px": f"{canvas[0]}x{canvas[1]}"}
 
@@ -92,7 +94,8 @@ def run(quick: bool) -> list[dict]:
     except ImportError:
         return [{"case": "3D redraws while dragging", "n": 0, "note": "skipped: no playwright"}]
     if not os.path.exists(CHROMIUM):
-        return [{"case": "3D redraws while dragging", "n": 0, "note": f"skipped: no Chromium at {CHROMIUM}"}]
+        return [{"case": "3D redraws while dragging", "n": 0,
+                 "note": f"skipped: no Chromium at {CHROMIUM}"}]
     from app.server import LabServer
 
     server = LabServer(host="127.0.0.1", port=0)

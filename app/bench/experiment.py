@@ -57,9 +57,11 @@ def measure(trials: int = TRIALS, repeats: int = REPEATS, loop_trials: int = LOO
         walls.append(time.perf_counter() - t0)
         per_method.append(res.elapsed_s)
     figures = {"trials": trials, "levels": levels, "n_points": res.n_points, "methods": methods,
-               "wall_s": statistics.median(walls), "radial_batched": runner.radial_batch is not None,
+               "wall_s": statistics.median(walls),
+               "radial_batched": runner.radial_batch is not None,
                "loop_trials": loop_trials}
-    uv = camera.project(X)[0] + NOISE_PX * np.random.default_rng(0).standard_normal((loop_trials, len(X), 2))
+    uv = camera.project(X)[0] + NOISE_PX * np.random.default_rng(0).standard_normal(
+        (loop_trials, len(X), 2))
     for method, solve in _single_solves(camera, X).items():
         batched = statistics.median(e[method] for e in per_method)
         solve(uv[0])  # warm-up: the first call pays for imports and caches
@@ -77,22 +79,28 @@ def run(quick: bool = False) -> list[dict]:
                 loop_trials=QUICK_LOOP_TRIALS if quick else LOOP_TRIALS)
     rows = [{"case": f"Monte Carlo, batched {'+'.join(f['methods'])}, {f['levels']} noise levels",
              "n": f["trials"], "points": f["n_points"], "wall_s": f["wall_s"],
-             **{f"{m}_s": f[m]["batched_s"] for m in f["methods"]}, "radial_batched": f["radial_batched"]}]
+             **{f"{m}_s": f[m]["batched_s"] for m in f["methods"]},
+             "radial_batched": f["radial_batched"]}]
     for m in f["methods"]:
-        rows.append({"case": f"{m} per trial: single solve vs batched", "n": f["trials"] * f["levels"],
-                     "single_s": f[m]["looped_per_trial_s"], "batched_s": f[m]["batched_per_trial_s"],
+        rows.append({"case": f"{m} per trial: single solve vs batched",
+                     "n": f["trials"] * f["levels"],
+                     "single_s": f[m]["looped_per_trial_s"],
+                     "batched_s": f[m]["batched_per_trial_s"],
                      "ratio": f[m]["looped_per_trial_s"] / f[m]["batched_per_trial_s"],
                      "single_timed_on": f["loop_trials"]})
     return rows
 
 
 def report(f: dict) -> str:
-    lines = [f"[{TITLE}] {SCENE} ({f['n_points']} points), {f['trials']} trials x {f['levels']} noise levels",
+    lines = [f"[{TITLE}] {SCENE} ({f['n_points']} points), {f['trials']} trials x "
+             f"{f['levels']} noise levels",
              f"  all four methods: {f['wall_s']:.3f} s wall (median of {REPEATS})"
-             + ("" if f["radial_batched"] else "; radial trial by trial (calib.study.batched_radial absent)")]
+             + ("" if f["radial_batched"]
+                else "; radial trial by trial (calib.study.batched_radial absent)")]
     for m in f["methods"]:
         g = f[m]
-        lines.append(f"    {m:12s} {g['batched_s']:.3f} s batched ({1e3 * g['batched_per_trial_s']:.3f} ms a trial); "
+        lines.append(f"    {m:12s} {g['batched_s']:.3f} s batched "
+                     f"({1e3 * g['batched_per_trial_s']:.3f} ms a trial); "
                      f"single solve {1e3 * g['looped_per_trial_s']:.2f} ms a trial: ratio "
                      f"{g['looped_per_trial_s'] / g['batched_per_trial_s']:.1f}")
     return "\n".join(lines)

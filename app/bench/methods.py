@@ -70,7 +70,8 @@ def synthetic_view(n: int, *, seed: int = SEED) -> tuple[np.ndarray, np.ndarray]
     """n points in a 250 mm box seen whole by a 768 x 576 camera (the lecture's), 0.5 px noise."""
     rng = np.random.default_rng(seed)
     X = rng.uniform(0.0, 250.0, (n, 3))
-    R, t = pose_from_orbit(np.full(3, 125.0), azimuth_deg=40.0, elevation_deg=20.0, distance_mm=700.0)
+    R, t = pose_from_orbit(np.full(3, 125.0), azimuth_deg=40.0, elevation_deg=20.0,
+                           distance_mm=700.0)
     camera = Camera(alpha=970.0, beta=963.0, u0=372.0, v0=277.0, R_cam_world=R, t_cam_world_mm=t)
     return X, camera.project(X)[0] + NOISE_PX * rng.standard_normal((n, 2))
 
@@ -82,7 +83,8 @@ def _unit(m: np.ndarray) -> np.ndarray:
 
 
 def fast_homogeneous(points_world_mm: np.ndarray, pixels_px: np.ndarray) -> tuple[np.ndarray, str]:
-    """Eq. (2) by the Gram fast path, then the decomposition and RMS; returns M (unit norm) and the path."""
+    """Eq. (2) by the Gram fast path, then the decomposition and RMS; returns M (unit norm) and
+    the path."""
     Xh = homogeneous(points_world_mm)
     m, _, path = null_vector(Xh, pixels_px)
     M = m.reshape(3, 4)
@@ -110,7 +112,8 @@ def fast_m34(points_world_mm: np.ndarray, pixels_px: np.ndarray) -> tuple[np.nda
 
 
 def textbook_m34(points_world_mm: np.ndarray, pixels_px: np.ndarray) -> np.ndarray:
-    """Eq. (12) by ``lstsq`` on the raw columns, then the library's decomposition and RMS; returns M."""
+    """Eq. (12) by ``lstsq`` on the raw columns, then the library's decomposition and RMS;
+    returns M."""
     Xh = homogeneous(points_world_mm)
     A, U = m34_method.design_matrix(Xh, pixels_px)
     m = np.linalg.lstsq(A, U, rcond=None)[0]
@@ -126,7 +129,8 @@ CASES = {
 
 
 def run(quick: bool) -> list[dict]:
-    """One row per (method, n): the fast path's time, the textbook's, their ratio and the difference in m.
+    """One row per (method, n): the fast path's time, the textbook's, their ratio and the
+    difference in m.
 
     Timed on one BLAS thread, as ``calib-lab`` runs (``OPENBLAS_NUM_THREADS=1``,
     set in :mod:`app.cli.main`): on a busy two-core machine OpenBLAS's threads
@@ -140,13 +144,16 @@ def run(quick: bool) -> list[dict]:
         for case, (ours, textbook, solve) in CASES.items():
             ours_M, path = ours(X, uv)
             textbook_M = textbook(X, uv)
-            fns = {"ours": lambda: ours(X, uv), "textbook": lambda: textbook(X, uv), "solve": lambda: solve(X, uv)}
+            fns = {"ours": lambda: ours(X, uv), "textbook": lambda: textbook(X, uv),
+                   "solve": lambda: solve(X, uv)}
             t = median_times_s(fns, repeats=repeats, number=NUMBER[n])
             cold = median_times_s({k: fns[k] for k in ("ours", "textbook")}, repeats=repeats)
             rows.append({
                 "case": case, "n": n, "ratio": t["textbook"] / t["ours"], "ours_s": t["ours"],
-                "textbook_s": t["textbook"], "solve_s": t["solve"], "ratio_cold": cold["textbook"] / cold["ours"],
-                "max_abs_diff_m": float(np.max(np.abs(_unit(ours_M) - _unit(textbook_M)))), "path": path,
+                "textbook_s": t["textbook"], "solve_s": t["solve"],
+                "ratio_cold": cold["textbook"] / cold["ours"],
+                "max_abs_diff_m": float(np.max(np.abs(_unit(ours_M) - _unit(textbook_M)))),
+                "path": path,
                 "repeats": repeats, "blas_threads": 1,
             })
     return rows

@@ -5,10 +5,11 @@ views' HTML prerendered there); :meth:`Broadcast.publish` hands the result
 here and returns at once. One thread takes the *newest* result, draws it
 once in the class's shared 3D scene (``shared``: viser sends it to every
 browser), and shows it in every follower's page (their controls set to the
-lecturer's values, their views written from the same prerendered strings). A result superseded while a
-round of rendering runs is never shown (latest value wins), so with many
-followers the views skip intermediate values of a drag rather than fall
-behind. One follower's failure is logged and shown to nobody else.
+lecturer's values, their views written from the same prerendered strings). A
+result superseded while a round of rendering runs is never shown (latest
+value wins), so with many followers the views skip intermediate values of a
+drag rather than fall behind. One follower's failure is logged and shown to
+nobody else.
 """
 
 from __future__ import annotations
@@ -46,7 +47,8 @@ class Broadcast:
         self._closed = False
         self.rounds = 0
         self.shown = 0
-        self.cpu_s = 0.0  # this thread's CPU time in rounds (``shared_cpu_s`` of it drawing ``shared``)
+        # this thread's CPU time in rounds (``shared_cpu_s`` of it drawing ``shared``)
+        self.cpu_s = 0.0
         self.shared_cpu_s = 0.0
         self._thread = threading.Thread(target=self._run, name="calib-lab-follow", daemon=True)
         self._thread.start()
@@ -63,7 +65,8 @@ class Broadcast:
             self._cond.notify_all()
 
     def refresh(self) -> None:
-        """A round with the newest value again (a follower joined or came back: it and ``shared`` catch up)."""
+        """A round with the newest value again (a follower joined or came back: it and
+        ``shared`` catch up)."""
         with self._cond:
             if self._value is not None:
                 self._version += 1
@@ -95,19 +98,22 @@ class Broadcast:
                 value, version = self._value, self._version
             t0 = time.thread_time()
             targets = self._targets()
-            if self._shared is not None and targets:  # nobody to show it to: no messages to every browser
+            # nobody to show it to: no messages to every browser
+            if self._shared is not None and targets:
                 t1 = time.thread_time()
                 try:
                     self._shared(value)
                 except Exception:  # the followers' views still follow
-                    log.exception("calib-lab class: could not draw the lecturer's view in the class's scene")
+                    log.exception("calib-lab class: could not draw the lecturer's view in the "
+                                  "class's scene")
                 self.shared_cpu_s += time.thread_time() - t1
             for target in targets:
                 try:
                     target.show_followed(value)
                     self.shown += 1
                 except Exception:  # one follower's page must not stop the others
-                    log.exception("calib-lab class: could not show the lecturer's view to a follower")
+                    log.exception("calib-lab class: could not show the lecturer's view to a "
+                                  "follower")
             self.cpu_s += time.thread_time() - t0
             with self._cond:
                 self._done = version

@@ -108,7 +108,8 @@ class ClassHomework:
 
     def __init__(self, load_rig, directory=None):
         self._load_rig = load_rig
-        self._tmp = None if directory is not None else tempfile.TemporaryDirectory(prefix="calib-lab-class-")
+        self._tmp = (None if directory is not None
+                     else tempfile.TemporaryDirectory(prefix="calib-lab-class-"))
         self.directory = Path(directory if directory is not None else self._tmp.name)
         self.problems_dir = self.directory / "problems"
         self.submissions_dir = self.directory / "submissions"
@@ -116,7 +117,8 @@ class ClassHomework:
             self.problems_dir.mkdir(parents=True, exist_ok=True)
             self.submissions_dir.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise CalibError(f"{self.directory}: cannot use it as the class folder ({exc.strerror})") from None
+            raise CalibError(f"{self.directory}: cannot use it as the class folder "
+                             f"({exc.strerror})") from None
         self._lock = threading.Lock()
         self.kind: str | None = None
         self.round = 0
@@ -154,7 +156,8 @@ class ClassHomework:
             return self.kind is None or self.closed
 
     def rows(self) -> list[GradeRow]:
-        """The latest hand-in of each student and problem, ordered as ``homework grade`` orders them."""
+        """The latest hand-in of each student and problem, ordered as ``homework grade`` orders
+        them."""
         with self._lock:
             rows = list(self._rows.values())
         return sorted(rows, key=lambda r: (r.student.lower(), r.file))
@@ -272,7 +275,8 @@ class ClassHomework:
         self._write_text(path, json.dumps(data, indent=1))
 
     def _write_text(self, path: Path, text: str) -> None:
-        """Write whole or not at all (a temporary file renamed), so a crash never leaves half a file."""
+        """Write whole or not at all (a temporary file renamed), so a crash never leaves half a
+        file."""
         tmp = path.with_name(f".{path.name}.tmp")
         try:
             tmp.write_text(text, encoding="utf-8")

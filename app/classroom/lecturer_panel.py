@@ -51,16 +51,19 @@ class LecturerPanel:
 
 
 def build(panel, gui, lab) -> LecturerPanel:
-    """Add the lecturer's tabs to ``panel`` (in ``gui``, the lecturer's own); callbacks call ``lab``."""
+    """Add the lecturer's tabs to ``panel`` (in ``gui``, the lecturer's own); callbacks call
+    ``lab``."""
     with panel.add_tab("Lead"):
         counts = gui.add_html(counts_html(0, 0))
-        start = gui.add_button("Start a class experiment round", color="blue",
-                               hint="every student solves your camera and method with their own noise")
+        start = gui.add_button(
+            "Start a class experiment round", color="blue",
+            hint="every student solves your camera and method with their own noise")
         chosen = {name: gui.add_checkbox(f"pool {PARAMETERS[name].symbol}", name in _DEFAULT_CHOSEN)
                   for name in ROUND_PARAMETERS}
         round_status = gui.add_html("")
         kind = gui.add_dropdown("homework kind", KINDS, initial_value=KINDS[0])
-        hand_out = gui.add_button("Hand out this homework", hint="each student gets a problem of their own")
+        hand_out = gui.add_button("Hand out this homework",
+                                  hint="each student gets a problem of their own")
         close = gui.add_button("Close the homework",
                                hint="no more hand-ins; the worked keys may be shown")
         homework_status = gui.add_html("")
@@ -84,7 +87,8 @@ def build(panel, gui, lab) -> LecturerPanel:
 def counts_html(connected: int, following: int) -> str:
     return (f'<div class="cl" data-calib="class-counts" data-connected="{int(connected)}" '
             f'data-following="{int(following)}"><p class="cl-big">{int(connected)} connected, '
-            f'{int(following)} follow you</p><p>You are the lecturer: your setting is mirrored to every '
+            f'{int(following)} follow you</p><p>You are the lecturer: your setting is mirrored '
+            'to every '
             f'student who follows.</p></div>')
 
 
@@ -93,7 +97,8 @@ def _shown(name: str, value: float) -> float:
 
 
 def histogram_svg(pool: ParamPool) -> str:
-    """The class's estimates as bars, the predicted spread as a bell, the truth and the mean as lines."""
+    """The class's estimates as bars, the predicted spread as a bell, the truth and the mean as
+    lines."""
     p = PARAMETERS[pool.name]
     edges = np.array([_shown(pool.name, e) for e in pool.edges])
     lo, hi = float(edges[0]), float(edges[-1])
@@ -102,27 +107,35 @@ def histogram_svg(pool: ParamPool) -> str:
     predicted = _shown(pool.name, pool.predicted) if np.isfinite(pool.predicted) else math.nan
     truth = _shown(pool.name, pool.truth)
     grid = np.linspace(lo, hi, 121)
-    bell = (pool.n * width * np.exp(-0.5 * ((grid - truth) / predicted) ** 2) / (predicted * math.sqrt(2 * math.pi))
+    bell = (pool.n * width * np.exp(-0.5 * ((grid - truth) / predicted) ** 2)
+            / (predicted * math.sqrt(2 * math.pi))
             if np.isfinite(predicted) and predicted > 0 else np.zeros_like(grid))
     top = max(float(np.max(pool.counts, initial=0)), float(np.max(bell, initial=0)), 1.0)
     y = lambda c: _H - _PAD - c / top * (_H - 2 * _PAD)  # noqa: E731
-    bars = "".join(f'<rect x="{x(edges[i]):.1f}" y="{y(c):.1f}" width="{max(x(edges[i + 1]) - x(edges[i]) - 1, 1):.1f}" '
+    bars = "".join(f'<rect x="{x(edges[i]):.1f}" y="{y(c):.1f}" '
+                   f'width="{max(x(edges[i + 1]) - x(edges[i]) - 1, 1):.1f}" '
                    f'height="{y(0) - y(c):.1f}" fill="#1f4e9e" opacity="0.75"/>'
                    for i, c in enumerate(pool.counts) if c > 0)
     curve = " ".join(f"{x(g):.1f},{y(b):.1f}" for g, b in zip(grid, bell))
-    lines = f'<line x1="{x(truth):.1f}" x2="{x(truth):.1f}" y1="{_PAD - 8}" y2="{y(0):.1f}" stroke="#1b7f3b" stroke-width="2.5"/>'
+    lines = (f'<line x1="{x(truth):.1f}" x2="{x(truth):.1f}" y1="{_PAD - 8}" y2="{y(0):.1f}" '
+             'stroke="#1b7f3b" stroke-width="2.5"/>')
     if np.isfinite(pool.mean):
         m = _shown(pool.name, pool.mean)
-        lines += (f'<line x1="{x(m):.1f}" x2="{x(m):.1f}" y1="{_PAD - 8}" y2="{y(0):.1f}" stroke="#d62728" '
+        lines += (f'<line x1="{x(m):.1f}" x2="{x(m):.1f}" y1="{_PAD - 8}" y2="{y(0):.1f}" '
+                  'stroke="#d62728" '
                   f'stroke-width="2" stroke-dasharray="5,3"/>')
     unit = f" ({esc(p.unit)})" if p.unit else ""
-    return (f'<svg viewBox="0 0 {_W} {_H}" width="100%" data-calib="class-histogram" data-param="{esc(pool.name)}" '
+    return (f'<svg viewBox="0 0 {_W} {_H}" width="100%" data-calib="class-histogram" '
+            f'data-param="{esc(pool.name)}" '
             f'data-counts="{",".join(str(int(c)) for c in pool.counts)}" role="img">'
-            f'<line x1="{_PAD}" x2="{_W - _PAD}" y1="{y(0):.1f}" y2="{y(0):.1f}" stroke="#333"/>{bars}'
+            f'<line x1="{_PAD}" x2="{_W - _PAD}" y1="{y(0):.1f}" y2="{y(0):.1f}" '
+            f'stroke="#333"/>{bars}'
             f'<polyline points="{curve}" fill="none" stroke="#e07b00" stroke-width="2"/>{lines}'
             f'<text x="{_PAD}" y="{_H - 8}" font-size="12">{fmt_num(lo, 6)}</text>'
-            f'<text x="{_W - _PAD}" y="{_H - 8}" font-size="12" text-anchor="end">{fmt_num(hi, 6)}</text>'
-            f'<text x="{_W / 2}" y="{_H - 8}" font-size="13" text-anchor="middle">{esc(p.symbol)}{unit}</text></svg>')
+            f'<text x="{_W - _PAD}" y="{_H - 8}" font-size="12" '
+            f'text-anchor="end">{fmt_num(hi, 6)}</text>'
+            f'<text x="{_W / 2}" y="{_H - 8}" font-size="13" '
+            f'text-anchor="middle">{esc(p.symbol)}{unit}</text></svg>')
 
 
 def _pool_block(pool: ParamPool) -> str:
@@ -131,11 +144,16 @@ def _pool_block(pool: ParamPool) -> str:
     cov = "—" if not np.isfinite(pool.coverage) else f"{100 * pool.coverage:.0f} %"
     mean = "—" if not np.isfinite(pool.mean) else fmt_num(_shown(pool.name, pool.mean), 7)
     sd = "—" if not np.isfinite(pool.sd) else fmt_num(_shown(pool.name, pool.sd), 3)
-    pred = "—" if not np.isfinite(pool.predicted) else fmt_num(_shown(pool.name, pool.predicted), 3)
-    return (f'<div class="cl-step" data-calib="class-pool" data-param="{esc(pool.name)}" data-n="{pool.n}" '
-            f'data-covered="{pool.n_covered}" data-coverage="{pool.coverage:.6g}" data-mean="{pool.mean:.12g}">'
-            f'<h4>{esc(p.symbol)}: mean {mean}{unit} (truth {fmt_num(_shown(pool.name, pool.truth), 7)}{unit}); '
-            f'spread {sd} against {pred} predicted; within ±1σ of the truth: {pool.n_covered}/{pool.n} = {cov}</h4>'
+    pred = ("—" if not np.isfinite(pool.predicted)
+            else fmt_num(_shown(pool.name, pool.predicted), 3))
+    return (f'<div class="cl-step" data-calib="class-pool" data-param="{esc(pool.name)}" '
+            f'data-n="{pool.n}" '
+            f'data-covered="{pool.n_covered}" data-coverage="{pool.coverage:.6g}" '
+            f'data-mean="{pool.mean:.12g}">'
+            f'<h4>{esc(p.symbol)}: mean {mean}{unit} '
+            f'(truth {fmt_num(_shown(pool.name, pool.truth), 7)}{unit}); '
+            f'spread {sd} against {pred} predicted; within ±1σ of the truth: '
+            f'{pool.n_covered}/{pool.n} = {cov}</h4>'
             f'{_outside(pool)}{histogram_svg(pool)}</div>')
 
 
@@ -149,42 +167,58 @@ def _outside(pool: ParamPool) -> str:
 
 
 # The pooled round in the docked panel (its upper half at 1280 x 720): headings and legend small
-# enough that the first histogram shows without scrolling. Relative sizes: presentation mode scales them.
-_POOL_CSS = ("<style>.cl[data-calib=class-experiment] h3 { font-size: 1.0em; margin: 0.1em 0 0.2em; } "
-             ".cl[data-calib=class-experiment] h4 { font-size: 0.82em; font-weight: 600; margin: 0.3em 0 0.1em; } "
-             ".cl[data-calib=class-experiment] .cl-note { font-size: 0.8em; margin: 0.1em 0; }</style>")
+# enough that the first histogram shows without scrolling. Relative sizes: presentation mode
+# scales them.
+_POOL_CSS = ("<style>.cl[data-calib=class-experiment] h3 { font-size: 1.0em; "
+             "margin: 0.1em 0 0.2em; } "
+             ".cl[data-calib=class-experiment] h4 { font-size: 0.82em; font-weight: 600; "
+             "margin: 0.3em 0 0.1em; } "
+             ".cl[data-calib=class-experiment] .cl-note { font-size: 0.8em; "
+             "margin: 0.1em 0; }</style>")
 
 
 def pool_html(pools: dict[str, ParamPool], heading: str | None) -> str:
     """The pooled round: one histogram per chosen parameter, the coverage against 68 %."""
     if heading is None:
-        return ('<div class="cl" data-calib="class-experiment"><p>No round yet. <b>Start a class experiment '
-                'round</b> (tab Lead): every student solves your camera with their own noise, and their '
-                'estimates gather here.</p></div>')
-    legend = ('<p class="cl-note"><span style="color:#1f4e9e">bars</span>: the class; <span style="color:#e07b00">'
-              'curve</span>: the predicted spread about the truth; <span style="color:#1b7f3b">green</span>: the '
-              f'truth; <span style="color:#d62728">dashed</span>: the class mean. ±1σ should hold the truth for '
+        return ('<div class="cl" data-calib="class-experiment"><p>No round yet. <b>Start a '
+                'class experiment round</b> (tab Lead): every student solves your camera with '
+                'their own noise, and their estimates gather here.</p></div>')
+    legend = ('<p class="cl-note"><span style="color:#1f4e9e">bars</span>: the class; '
+              '<span style="color:#e07b00">curve</span>: the predicted spread about the truth; '
+              '<span style="color:#1b7f3b">green</span>: the truth; '
+              '<span style="color:#d62728">dashed</span>: the class mean. '
+              '±1σ should hold the truth for '
               f'{100 * COVERAGE_EXPECTED:.0f} % of the class.</p>')
-    return (f'<div class="cl" data-calib="class-experiment">{_POOL_CSS}<h3>{esc(heading)}</h3>{legend}'
+    return ('<div class="cl" '
+            f'data-calib="class-experiment">{_POOL_CSS}<h3>{esc(heading)}</h3>{legend}'
             + "".join(_pool_block(p) for p in pools.values()) + "</div>")
 
 
-def homework_html(rows: list[GradeRow], heading: str = "", missing: tuple[str, ...] = ()) -> str:
+def homework_html(rows: list[GradeRow], heading: str = "",
+                  missing: tuple[str, ...] = ()) -> str:
     """The live table: name, score, the named mistakes (every cell escaped); sortable by any column.
 
-    ``missing``: the students who have not handed in, listed in the table (score "—") and above it.
+    ``missing``: the students who have not handed in, listed in the table (score "—") and
+    above it.
     """
     body = []
     for r in rows[:_MAX_TABLE_ROWS]:
         mistakes = row_detail(r)  # as homework grade prints it: wrong, not answered, the mistakes
-        body.append(f'<tr data-calib="class-homework-row" data-sort-row><td class="cl-words">{esc(r.student)}</td>'
-                    f'<td class="cl-words">{esc(r.problem_id)}</td><td data-key="{r.score / max(r.out_of, 1):.6f}">'
+        body.append('<tr data-calib="class-homework-row" data-sort-row><td '
+                    f'class="cl-words">{esc(r.student)}</td>'
+                    f'<td class="cl-words">{esc(r.problem_id)}</td><td '
+                    f'data-key="{r.score / max(r.out_of, 1):.6f}">'
                     f'{r.score}/{r.out_of}</td><td class="cl-words">{esc(mistakes)}</td></tr>')
-    body += [f'<tr data-calib="class-homework-row" data-sort-row data-missing="true"><td class="cl-words">{esc(name)}</td>'
-             f'<td class="cl-words">—</td><td data-key="-1">not handed in</td><td></td></tr>' for name in missing]
-    more = f"<p>… and {len(rows) - _MAX_TABLE_ROWS} more (in the CSV).</p>" if len(rows) > _MAX_TABLE_ROWS else ""
-    table = (f'{TABLE_CSS}<table class="cl-results cl-class" data-sortable="hand-ins">{colgroup(25, 25, 16, 34)}'
-             f'<tr>{heading_cells(("name", "problem", "score", "mistakes"))}</tr>' + "".join(body) + "</table>"
+    body += ['<tr data-calib="class-homework-row" data-sort-row data-missing="true"><td '
+             f'class="cl-words">{esc(name)}</td>'
+             f'<td class="cl-words">—</td><td data-key="-1">not handed in</td><td></td></tr>'
+             for name in missing]
+    more = (f"<p>… and {len(rows) - _MAX_TABLE_ROWS} more (in the CSV).</p>"
+            if len(rows) > _MAX_TABLE_ROWS else "")
+    table = (f'{TABLE_CSS}<table class="cl-results cl-class" '
+             f'data-sortable="hand-ins">{colgroup(25, 25, 16, 34)}'
+             f'<tr>{heading_cells(("name", "problem", "score", "mistakes"))}</tr>'
+             + "".join(body) + "</table>"
              ) if body else "<p>No hand-ins yet.</p>"
     waiting = (f'<p data-calib="class-missing"><b>Not handed in yet ({len(missing)}):</b> '
                f'{esc(", ".join(missing))}</p>' if missing else "")

@@ -1,1 +1,2 @@
-"""The ``calib-lab`` command and its subcommands, one module each (thin: parse, call calib/, print)."""
+"""The ``calib-lab`` command and its subcommands, one module each (thin: parse, call calib/,
+print)."""

@@ -49,13 +49,16 @@ def _glibc():
 
 
 def return_large_buffers(threshold_bytes: int = MMAP_THRESHOLD_BYTES) -> bool:
-    """Serve allocations of ``threshold_bytes`` and more by ``mmap`` in this process; True where it took effect."""
+    """Serve allocations of ``threshold_bytes`` and more by ``mmap`` in this process; True where
+    it took effect."""
     libc = _glibc()
     return libc is not None and bool(libc.mallopt(_M_MMAP_THRESHOLD, int(threshold_bytes)))
 
 
-def trim_periodically(stop: threading.Event, interval_s: float = TRIM_INTERVAL_S) -> threading.Thread | None:
-    """A daemon thread that gives the heaps' free pages back every ``interval_s`` until ``stop`` is set."""
+def trim_periodically(stop: threading.Event,
+                      interval_s: float = TRIM_INTERVAL_S) -> threading.Thread | None:
+    """A daemon thread that gives the heaps' free pages back every ``interval_s`` until ``stop``
+    is set."""
     libc = _glibc()
     if libc is None:
         return None

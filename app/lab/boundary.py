@@ -1,4 +1,5 @@
-"""The lab's boundary: every value a browser sends, checked against its control's own range or options.
+"""The lab's boundary: every value a browser sends, checked against its control's own range or
+options.
 
 A browser (or a script pretending to be one) can send any value for any
 control: the slider ranges and the dropdowns' options are drawn in the page,
@@ -56,14 +57,16 @@ from .state import (
 
 __all__ = ["Note", "check_state", "MAX_SEED", "MAX_POINTS_USED"]
 
-# The seed control's bounds (a number input, 0 .. 10**6 in the page) and "points used" (0: all of them).
+# The seed control's bounds (a number input, 0 .. 10**6 in the page) and "points used" (0: all of
+# them).
 MAX_SEED = 10**6
 MAX_POINTS_USED = 10**6
 
 
 @dataclass(frozen=True)
 class Note:
-    """What the boundary did to one field: ``"clamped"`` to its range or ``"refused"`` (the old value kept)."""
+    """What the boundary did to one field: ``"clamped"`` to its range or ``"refused"`` (the old
+    value kept)."""
 
     field: str
     action: str
@@ -92,20 +95,25 @@ def _ranged(name: str, value, old):
     r = RANGES[name]
     x = _real(value)
     if x is None:
-        return old, Note(name, "refused", f"{name} = {_show(value)} is not a finite number; kept {old:g}")
+        return old, Note(name, "refused",
+                         f"{name} = {_show(value)} is not a finite number; kept {old:g}")
     clipped = r.clip(x)
     if clipped != x:
-        return clipped, Note(name, "clamped", f"{name} = {x:g} is outside {r.min:g} .. {r.max:g}; set to {clipped:g}")
+        return clipped, Note(name, "clamped",
+                             f"{name} = {x:g} is outside {r.min:g} .. {r.max:g}; "
+                             f"set to {clipped:g}")
     return x, None
 
 
 def _counted(name: str, value, old, high: int):
     n = _whole(value)
     if n is None:
-        return old, Note(name, "refused", f"{name} = {_show(value)} is not a whole number; kept {old}")
+        return old, Note(name, "refused",
+                         f"{name} = {_show(value)} is not a whole number; kept {old}")
     clipped = min(max(n, 0), high)
     if clipped != n:
-        return clipped, Note(name, "clamped", f"{name} = {n} is outside 0 .. {high}; set to {clipped}")
+        return clipped, Note(name, "clamped",
+                             f"{name} = {n} is outside 0 .. {high}; set to {clipped}")
     return n, None
 
 
@@ -119,14 +127,16 @@ def _chosen(name: str, value, old, options) -> tuple:
 def _switch(name: str, value, old):
     if isinstance(value, bool):
         return value, None
-    return old, Note(name, "refused", f"{name} = {_show(value)} is neither true nor false; kept {old}")
+    return old, Note(name, "refused",
+                     f"{name} = {_show(value)} is neither true nor false; kept {old}")
 
 
 def _terms(value, old):
     q = _whole(value)
     if q is None or not 1 <= q <= MAX_KAPPA_TERMS:
         return old, Note("distortion_terms", "refused",
-                         f"distortion_terms = {_show(value)} is not 1 .. {MAX_KAPPA_TERMS}; kept {old}")
+                         f"distortion_terms = {_show(value)} is not 1 .. {MAX_KAPPA_TERMS}; "
+                         f"kept {old}")
     return q, None
 
 
@@ -173,12 +183,14 @@ def _check_field(name: str, value, old):
         return _switch(name, value, old)
     if name == "distortion_terms":
         return _terms(value, old)
-    raise KeyError(f"the lab's boundary has no rule for the field {name!r}")  # a new field: add its rule
+    # a new field: add its rule
+    raise KeyError(f"the lab's boundary has no rule for the field {name!r}")
 
 
-def check_state(old: LabState, new: LabState, *, has_data: bool = True, scene_allowed=None, fields=None
-                ) -> tuple[LabState, list[Note]]:
-    """``new`` with each field that differs from ``old`` checked: clamped, refused (old value), or kept.
+def check_state(old: LabState, new: LabState, *, has_data: bool = True, scene_allowed=None,
+                fields=None) -> tuple[LabState, list[Note]]:
+    """``new`` with each field that differs from ``old`` checked: clamped, refused (old value), or
+    kept.
 
     Parameters
     ----------
@@ -211,7 +223,8 @@ def check_state(old: LabState, new: LabState, *, has_data: bool = True, scene_al
             continue
         checked, note = _check_field(name, value, before)
         if name == "use_file" and checked and not has_data:
-            checked, note = before, Note(name, "refused", "use_file: no points file is loaded; load one first")
+            checked, note = before, Note(name, "refused",
+                                         "use_file: no points file is loaded; load one first")
         if checked is not value:
             fixed[name] = checked
         if note is not None:

@@ -1,4 +1,5 @@
-"""The results table's model: true versus recovered, one row per parameter of :mod:`calib.parameters`.
+"""The results table's model: true versus recovered, one row per parameter of
+:mod:`calib.parameters`.
 
 Rows are keyed by the library's names (alpha, beta, theta, u0, v0, rx, ry, rz,
 tx, ty, tz, kappa1..3) and hold values in the unit each parameter is shown in
@@ -27,7 +28,8 @@ import numpy as np
 from calib.camera import Camera
 from calib.conventions import ImageAxes
 from calib.derivation import Derivation
-from calib.parameters import CAMERA_PARAMETERS, PARAMETERS, ROTATION, TRANSLATION, kappa_names, label
+from calib.parameters import (CAMERA_PARAMETERS, PARAMETERS, ROTATION, TRANSLATION, kappa_names,
+                              label)
 from calib.rotation import nearest_rotation, rotvec_from_matrix
 
 from .state import LabState
@@ -41,13 +43,15 @@ NEAR_ZERO = 1e-3
 
 @dataclass(frozen=True)
 class ParamRow:
-    """One row of the results table: a parameter's truth (if known), estimate and sigma, shown units."""
+    """One row of the results table: a parameter's truth (if known), estimate and sigma, shown
+    units."""
 
     name: str
     true: float | None
     estimate: float | None
     sigma: float | None = None
-    scale: float | None = None  # the size its truth is compared with (|t| for t_x); None: |true| itself
+    # the size its truth is compared with (|t| for t_x); None: |true| itself
+    scale: float | None = None
 
     @property
     def unit(self) -> str:
@@ -75,7 +79,8 @@ class ParamRow:
 
 @functools.lru_cache(maxsize=256)
 def _rotation_vector(R_bytes: bytes) -> tuple[float, float, float]:
-    """rx, ry, rz (radians) of a 3 x 3 matrix as float64 bytes (the true pose repeats while K moves)."""
+    """rx, ry, rz (radians) of a 3 x 3 matrix as float64 bytes (the true pose repeats while K
+    moves)."""
     R = nearest_rotation(np.frombuffer(R_bytes).reshape(3, 3))
     return tuple(float(w) for w in rotvec_from_matrix(R))
 
@@ -85,7 +90,8 @@ def shown_parameters(camera: Camera) -> dict[str, float]:
     w = _rotation_vector(np.ascontiguousarray(camera.R_cam_world, dtype=float).tobytes())
     t = camera.t_cam_world_mm
     library = {"alpha": camera.alpha, "beta": camera.beta, "theta": camera.theta, "u0": camera.u0,
-               "v0": camera.v0, "rx": w[0], "ry": w[1], "rz": w[2], "tx": t[0], "ty": t[1], "tz": t[2]}
+               "v0": camera.v0, "rx": w[0], "ry": w[1], "rz": w[2], "tx": t[0], "ty": t[1],
+               "tz": t[2]}
     return {name: PARAMETERS[name].shown(library[name]) for name in CAMERA_PARAMETERS}
 
 
@@ -112,8 +118,10 @@ def _padded(kappa: tuple[float, ...], q: int, known: bool) -> list[float | None]
 
 def comparison_rows(state: LabState, camera: Camera | None,
                     derivation: Derivation | None) -> tuple[ParamRow, ...]:
-    """True versus recovered, every parameter (truth None for a points file, estimate None on failure)."""
-    truth = _truth_in_axes(state, camera) if camera is not None else dict.fromkeys(CAMERA_PARAMETERS)
+    """True versus recovered, every parameter (truth None for a points file, estimate None on
+    failure)."""
+    truth = (_truth_in_axes(state, camera) if camera is not None
+             else dict.fromkeys(CAMERA_PARAMETERS))
     est: dict[str, float | None] = dict.fromkeys(CAMERA_PARAMETERS)
     sigma: dict[str, float] = {}
     est_kappa: tuple[float, ...] = ()
@@ -135,7 +143,8 @@ def comparison_rows(state: LabState, camera: Camera | None,
 
 
 def _scales(truth: dict[str, float | None], names: tuple[str, ...]) -> dict[str, float]:
-    """What "about zero" is measured against: a vector's components by the vector's length, kappa by 1.
+    """What "about zero" is measured against: a vector's components by the vector's length, kappa
+    by 1.
 
     t_x, t_y, t_z by |t| and rx, ry, rz by |omega| (a component of a vector is
     small only against the vector); kappa_p by 1, its range's size.

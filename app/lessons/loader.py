@@ -47,8 +47,9 @@ from scenes import list_scenes
 
 from .questions import ANSWERS, Question, Tolerance
 
-__all__ = ["Lesson", "Step", "Question", "StepSetting", "LessonError", "LESSONS_DIR", "TABS", "EXTRA_FIELDS",
-           "REQUIREMENTS", "list_lessons", "load_lesson", "parse_lesson", "step_setting", "split_math",
+__all__ = ["Lesson", "Step", "Question", "StepSetting", "LessonError", "LESSONS_DIR", "TABS",
+           "EXTRA_FIELDS", "REQUIREMENTS", "list_lessons", "load_lesson", "parse_lesson",
+           "step_setting", "split_math",
            "refuse_unknown_keys", "text_field", "paragraphs", "tolerance_of"]
 
 LESSONS_DIR = Path(__file__).resolve().parent
@@ -97,7 +98,8 @@ class Lesson:
     path: Path | None = None
 
     def settings(self, index: int) -> dict[str, Any]:
-        """The accumulated setting of step ``index`` (0-based): the lesson's, then each step's up to it."""
+        """The accumulated setting of step ``index`` (0-based): the lesson's, then each step's up
+        to it."""
         merged = dict(self.setting)
         for step in self.steps[: index + 1]:
             merged.update(step.setting)
@@ -106,7 +108,8 @@ class Lesson:
 
 @dataclass(frozen=True)
 class StepSetting:
-    """What a step sets: the lab's state, the tab to open, and keys this LabState does not have yet."""
+    """What a step sets: the lab's state, the tab to open, and keys this LabState does not have
+    yet."""
 
     state: LabState
     tab: str | None
@@ -146,7 +149,8 @@ def _files() -> list[Path]:
 def _name_of(path: Path) -> str:
     m = _NAME.match(path.stem)
     if not m:
-        raise LessonError(f"{path.name}: a lesson file is named NN-name.toml (lowercase, digits, hyphens)")
+        raise LessonError(f"{path.name}: a lesson file is named NN-name.toml "
+                          "(lowercase, digits, hyphens)")
     return m.group(1)
 
 
@@ -177,7 +181,8 @@ def list_lessons(have: Iterable[str] | None = None) -> list[Lesson]:
 
 
 def load_lesson(name: str) -> Lesson:
-    """The lesson called ``name`` (its file name without the order prefix, e.g. ``degenerate-rigs``)."""
+    """The lesson called ``name`` (its file name without the order prefix, e.g.
+    ``degenerate-rigs``)."""
     for path in _files():
         if name in (_name_of(path), path.stem):
             return parse_lesson(path.read_text(encoding="utf-8"), path)
@@ -186,7 +191,8 @@ def load_lesson(name: str) -> Lesson:
 
 
 def parse_lesson(text: str, path: Path | str = "lesson.toml") -> Lesson:
-    """Read and validate one lesson's TOML text (``path`` names it in messages and gives its name)."""
+    """Read and validate one lesson's TOML text (``path`` names it in messages and gives its
+    name)."""
     path = Path(path)
     where = path.name
     try:
@@ -198,19 +204,22 @@ def parse_lesson(text: str, path: Path | str = "lesson.toml") -> Lesson:
     summary = text_field(data, "summary", where)
     requires = data.get("requires", [])
     if not isinstance(requires, list) or any(r not in REQUIREMENTS for r in requires):
-        raise LessonError(f"{where}: requires must be a list of {sorted(REQUIREMENTS)}, got {requires!r}")
+        raise LessonError(f"{where}: requires must be a list of {sorted(REQUIREMENTS)}, "
+                          f"got {requires!r}")
     base = _setting(data.get("setting", {}), where)
     steps_data = data.get("steps")
     if not isinstance(steps_data, list) or not steps_data:
         raise LessonError(f"{where}: a lesson needs at least one [[steps]]")
     steps = tuple(_step(s, f"{where}: step {i}") for i, s in enumerate(steps_data, 1))
-    return Lesson(_name_of(path), title, summary, steps, MappingProxyType(base), tuple(requires), path)
+    return Lesson(_name_of(path), title, summary, steps, MappingProxyType(base), tuple(requires),
+                  path)
 
 
 def refuse_unknown_keys(table: Mapping, allowed: set[str], where: str, what: str) -> None:
     extra = sorted(set(table) - allowed)
     if extra:
-        raise LessonError(f"{where}: unknown {what} key(s) {', '.join(extra)}; allowed: {', '.join(sorted(allowed))}")
+        raise LessonError(f"{where}: unknown {what} key(s) {', '.join(extra)}; "
+                          f"allowed: {', '.join(sorted(allowed))}")
 
 
 def text_field(table: Mapping, key: str, where: str, *, one_line: bool = False) -> str:
@@ -238,7 +247,8 @@ def _step(data: Any, where: str) -> Step:
     highlight = data.get("highlight")
     if highlight is not None:
         if isinstance(highlight, bool) or str(highlight) not in {str(k) for k in _EQUATIONS}:
-            raise LessonError(f"{where}: highlight must be one of the lecture's equation numbers 1-28, "
+            raise LessonError(f"{where}: highlight must be one of the lecture's equation "
+                              "numbers 1-28, "
                               f"got {highlight!r}")
         highlight = str(highlight)
     expect_error = data.get("expect_error", False)
@@ -247,8 +257,10 @@ def _step(data: Any, where: str) -> Step:
     question = _question(data["question"], where) if "question" in data else None
     if question is not None and expect_error:
         raise LessonError(f"{where}: a step that expects an error has no derivation to ask about")
-    return Step(title, paragraphs(text_field(data, "text", where)), text_field(data, "watch", where, one_line=True),
-                MappingProxyType(_setting(data.get("setting", {}), where)), highlight, question, expect_error)
+    return Step(title, paragraphs(text_field(data, "text", where)),
+                text_field(data, "watch", where, one_line=True),
+                MappingProxyType(_setting(data.get("setting", {}), where)), highlight, question,
+                expect_error)
 
 
 def _question(data: Any, where: str) -> Question:
@@ -257,9 +269,11 @@ def _question(data: Any, where: str) -> Question:
     refuse_unknown_keys(data, _QUESTION_KEYS, where, "question")
     answer = data.get("answer")
     if answer not in ANSWERS:
-        raise LessonError(f"{where}: unknown answer name {answer!r} (a quantity the lab computes; see "
+        raise LessonError(f"{where}: unknown answer name {answer!r} (a quantity the lab "
+                          "computes; see "
                           "app.lessons.questions.ANSWERS)")
-    return Question(text_field(data, "prompt", where), answer, tolerance_of(data.get("tolerance"), where),
+    return Question(text_field(data, "prompt", where), answer,
+                    tolerance_of(data.get("tolerance"), where),
                     text_field(data, "explain", where))
 
 
@@ -268,7 +282,8 @@ def tolerance_of(value: Any, where: str) -> Tolerance:
         return Tolerance("relative", float(value.strip().rstrip("%")) / 100.0)
     if isinstance(value, (int, float)) and not isinstance(value, bool) and value >= 0:
         return Tolerance("absolute", float(value))
-    raise LessonError(f"{where}: tolerance must be a number >= 0 (absolute) or a percentage like \"1%\" "
+    raise LessonError(f"{where}: tolerance must be a number >= 0 (absolute) or a "
+                      "percentage like \"1%\" "
                       f"(relative), got {value!r}")
 
 
@@ -283,12 +298,14 @@ def _setting(data: Any, where: str) -> dict[str, Any]:
                 raise LessonError(f"{where}: tab must be one of {', '.join(TABS)}, got {value!r}")
         elif key == "rig_depth":
             if not _is_number(value) or not 0.0 <= value <= 1.0:
-                raise LessonError(f"{where}: rig_depth is a fraction from 0 (flat) to 1 (as built), got {value!r}")
+                raise LessonError(f"{where}: rig_depth is a fraction from 0 (flat) to 1 "
+                                  f"(as built), got {value!r}")
             value = float(value)
         elif key in fields:
             value = _field_value(key, value, type(fields[key].default), where)
         else:
-            raise LessonError(f"{where}: unknown state field {key!r} in setting (LabState's fields, "
+            raise LessonError(f"{where}: unknown state field {key!r} in setting "
+                              "(LabState's fields, "
                               f"{' and '.join(EXTRA_FIELDS)})")
         out[key] = value
     return out
@@ -311,10 +328,12 @@ def _field_value(key: str, value: Any, kind: type, where: str) -> Any:
         ok = isinstance(value, str)
     if not ok:
         raise LessonError(f"{where}: {key} must be a {kind.__name__}, got {value!r}")
-    choices = {"scene": list_scenes(), "method": list(METHODS), "image_axes": [a.value for a in ImageAxes]}
+    choices = {"scene": list_scenes(), "method": list(METHODS),
+               "image_axes": [a.value for a in ImageAxes]}
     if key in choices and value not in choices[key]:
         raise LessonError(f"{where}: {key} must be one of {', '.join(choices[key])}, got {value!r}")
     if key in RANGES and not RANGES[key].min <= value <= RANGES[key].max:
         r = RANGES[key]
-        raise LessonError(f"{where}: {key} = {value!r} is outside the control's range {r.min:g}..{r.max:g}")
+        raise LessonError(f"{where}: {key} = {value!r} is outside the control's range "
+                          f"{r.min:g}..{r.max:g}")
     return value

@@ -36,7 +36,8 @@ _ARRAY_DIGITS = 5  # significant digits in vectors and matrices (scalars: 6)
 _ARRAY_FORMAT = f"%.{_ARRAY_DIGITS}g"
 # Matrices shown as the slides print them: K to four decimals.
 _FIXED_FORMATS = {"K": "%.4f"}
-# Singular values below this fraction of the largest have collapsed (as app.lab.moments counts them).
+# Singular values below this fraction of the largest have collapsed (as app.lab.moments counts
+# them).
 _COLLAPSED_REL = 1e-6
 _SINGULAR = ("singular_values", "singular_values_relative")
 
@@ -46,13 +47,15 @@ def build(gui) -> HtmlViewHandles:
 
 
 def update(handles: HtmlViewHandles, result: LabResult) -> None:
-    show(handles, result.prerendered.get(NAME) or render_html(result))  # rendered in a compute worker, or here
+    # rendered in a compute worker, or here
+    show(handles, result.prerendered.get(NAME) or render_html(result))
 
 
 def render_html(result: LabResult) -> str:
     """The panel for ``result``: a header, the steps, the warnings (or the error)."""
     d = result.derivation
-    head = (f'<h3>Method <span data-calib="method">{esc(result.state.method)}</span> on {esc(result.source)}, '
+    head = (f'<h3>Method <span data-calib="method">{esc(result.state.method)}</span> '
+            f'on {esc(result.source)}, '
             f'{len(result.points_world_mm)} points</h3>')
     if d is None:
         steps = result.failed_steps
@@ -60,14 +63,19 @@ def render_html(result: LabResult) -> str:
         why = (f'<p class="cl-moment" data-calib="failure-why">{esc(result.moments[0])}</p>'
                if result.moments else "")
         collapsed = any(k in _SINGULAR for s in steps for k in s.values)
-        where = (" The singular values in red have collapsed to zero: that is where it fails." if collapsed else "")
-        body = (f'{why}<p>The method stopped after {len(steps)} step(s); here they are.{where}</p>{done}' if steps
-                else f'{why}<p>No derivation: the method stopped before its first step (see the message above).</p>')
-        return (f'<div class="cl" data-calib="derivation" data-steps="{len(steps)}" data-failed="true" '
+        where = (" The singular values in red have collapsed to zero: that is where it fails."
+                 if collapsed else "")
+        body = (f'{why}<p>The method stopped after {len(steps)} step(s); '
+                f'here they are.{where}</p>{done}' if steps
+                else f'{why}<p>No derivation: the method stopped before its first step '
+                     '(see the message above).</p>')
+        return (f'<div class="cl" data-calib="derivation" data-steps="{len(steps)}" '
+                'data-failed="true" '
                 f'data-method="{esc(result.state.method)}">{head}{body}</div>')
     options = ", ".join(f"{k} = {v}" for k, v in result.options.items())
     if options:  # on the heading's line: the formulas start higher
-        head = head[:-len("</h3>")] + f'<span class="cl-options">; options: {esc(options)}</span></h3>'
+        head = (head[:-len("</h3>")]
+                + f'<span class="cl-options">; options: {esc(options)}</span></h3>')
     steps = "".join(step_html(i, s) for i, s in enumerate(d.steps, start=1))
     warnings = "".join(f'<p class="cl-note">Warning (also above): {esc(w)}</p>' for w in d.warnings)
     return (f'<div class="cl" data-calib="derivation" data-steps="{len(d.steps)}" '
@@ -100,7 +108,8 @@ def _note_html(note: str) -> str:
     """A step's note, escaped, its matrix rows written as text rendered as MathML (inline)."""
     out, at = [], 0
     for m in _ROW_IN_NOTE.finditer(note):
-        entries = re.findall(r"\S.*?\^T", m.group(1))  # an entry ends at its transpose: "-v_i P_i^T"
+        # an entry ends at its transpose: "-v_i P_i^T"
+        entries = re.findall(r"\S.*?\^T", m.group(1))
         latex = r"\begin{pmatrix}" + " & ".join(_POINT.sub(r"\\mathbf{P}_\1", e) for e in entries) \
             + r"\end{pmatrix}"
         out += [esc(note[at:m.start()]), to_mathml(latex, display="inline")]
@@ -109,8 +118,10 @@ def _note_html(note: str) -> str:
 
 
 def _data(name: str, value) -> str:
-    """data-name / data-value on a scalar's cell, so that a test (or a script) reads the full number."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+    """data-name / data-value on a scalar's cell, so that a test (or a script) reads the full
+    number."""
+    if (isinstance(value, (bool, np.bool_))
+            or not isinstance(value, (int, float, np.integer, np.floating))):
         return f' data-name="{esc(name)}"'
     return f' data-name="{esc(name)}" data-value="{float(value):.12g}"'
 
@@ -133,7 +144,8 @@ def _value_html(name: str, value) -> str:
         return esc(", ".join(f"{k} {_num(v) if np.isscalar(v) else v}" for k, v in value.items()))
     arr = np.asarray(value) if isinstance(value, (list, tuple, np.ndarray)) else None
     if arr is None:
-        return f'<span class="cl-num">{esc(_num(value))}</span>' if np.isscalar(value) else esc(value)
+        return (f'<span class="cl-num">{esc(_num(value))}</span>' if np.isscalar(value)
+                else esc(value))
     if arr.dtype.kind not in "fiub":
         return esc(value)
     if name == "shape" and arr.ndim == 1:
@@ -148,7 +160,8 @@ def _value_html(name: str, value) -> str:
 
 
 def _nums(arr: np.ndarray, fmt: str | None = None) -> list[str]:
-    """Array entries as text (_ARRAY_DIGITS significant digits, or ``fmt``; integers as integers), fast."""
+    """Array entries as text (_ARRAY_DIGITS significant digits, or ``fmt``; integers as integers),
+    fast."""
     if arr.dtype.kind in "iub":
         return [str(int(x)) for x in arr.tolist()]
     if fmt is not None:
@@ -171,7 +184,8 @@ def _vector_html(name: str, arr: np.ndarray) -> str:
 
 
 def _matrix_html(arr: np.ndarray, fmt: str | None = None) -> str:
-    """The first rows; of a matrix wider than _MAX_COLS, the first columns, an ellipsis and the last one."""
+    """The first rows; of a matrix wider than _MAX_COLS, the first columns, an ellipsis and the
+    last one."""
     wide = arr.shape[1] > _MAX_COLS
     rows = arr[:_MAX_ROWS, list(range(_MAX_COLS - 1)) + [-1]] if wide else arr[:_MAX_ROWS]
     cells = [_nums(row, fmt) for row in rows]
@@ -180,5 +194,6 @@ def _matrix_html(arr: np.ndarray, fmt: str | None = None) -> str:
     body = "".join("<tr><td>" + "</td><td>".join(c) + "</td></tr>" for c in cells)
     more = ""
     if arr.shape[0] > _MAX_ROWS or arr.shape[1] > _MAX_COLS:
-        more = f'<div class="cl-note">first {len(rows)} of {arr.shape[0]} rows ({arr.shape[0]} × {arr.shape[1]})</div>'
+        more = (f'<div class="cl-note">first {len(rows)} of {arr.shape[0]} rows '
+                f'({arr.shape[0]} × {arr.shape[1]})</div>')
     return f'<div style="overflow-x:auto"><table class="cl-mat">{body}</table></div>{more}'

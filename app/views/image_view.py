@@ -34,8 +34,8 @@ from calib.conventions import ImageAxes
 from .html_view import HtmlViewHandles, build_html, show
 from .style import COLORS, esc
 
-__all__ = ["build", "update", "render_svg", "residual_gain", "typical_residual_px", "pulling_points",
-           "MAX_DRAWN_POINTS", "AUTO_TARGET_PX", "MAX_GAIN", "RINGED_POINTS"]
+__all__ = ["build", "update", "render_svg", "residual_gain", "typical_residual_px",
+           "pulling_points", "MAX_DRAWN_POINTS", "AUTO_TARGET_PX", "MAX_GAIN", "RINGED_POINTS"]
 
 NAME = "image"  # its key in LabResult.prerendered (app.views.pages)
 
@@ -46,11 +46,12 @@ MAX_DRAWN_POINTS = 2500
 _CIRCLE_R = 5.5
 # A mark's kind -> its colour in COLORS (the others are named alike).
 _MARK_COLOR = {"dot": "reprojected"}
-# The rings around the points that pull the fit most: how many, and their radius in observed circles.
+# The rings around the points that pull the fit most: how many, and their radius in observed
+# circles.
 RINGED_POINTS = 3
 _RING_SCALE = 3.0
-# A pull under this (px, RMS over the rig) moves nothing a student could see: such points are not ringed
-# (at noise 0 every influence is round-off).
+# A pull under this (px, RMS over the rig) moves nothing a student could see: such points are not
+# ringed (at noise 0 every influence is round-off).
 _MIN_PULL_PX = 0.01
 # The margin around the image, a fraction of its size: crosses for points just outside show there.
 _PAD = 0.05
@@ -68,7 +69,8 @@ def build(gui) -> HtmlViewHandles:
 
 
 def update(handles: HtmlViewHandles, result: LabResult) -> None:
-    show(handles, result.prerendered.get(NAME) or render_svg(result))  # rendered in a compute worker, or here
+    # rendered in a compute worker, or here
+    show(handles, result.prerendered.get(NAME) or render_svg(result))
 
 
 def _subset(n: int) -> np.ndarray:
@@ -84,7 +86,8 @@ _TENTHS = 10
 
 def _ints(p: np.ndarray) -> tuple:
     q = np.rint(np.asarray(p, float) * _TENTHS)
-    if not np.isfinite(q).all():  # rare: the row filter (a reduction over an axis) only then, 15 us a call
+    # rare: the row filter (a reduction over an axis) only then, 15 us a call
+    if not np.isfinite(q).all():
         q = q[np.isfinite(q).all(axis=1)]
     return tuple(q.astype(np.int64).ravel().tolist())
 
@@ -127,7 +130,8 @@ def _marks(d: str, kind: str, extra: str = "", clip: bool = False) -> str:
     colour is also an attribute, for the SVG seen without the page.
     """
     color = COLORS[_MARK_COLOR.get(kind, kind)]
-    path = (f'<path class="cl-m cl-m-{kind}" transform="scale({1 / _TENTHS:g})" d="{d}" stroke="{color}" '
+    path = (f'<path class="cl-m cl-m-{kind}" transform="scale({1 / _TENTHS:g})" d="{d}" '
+            f'stroke="{color}" '
             f'fill="none" {extra}/>')
     return f'<g clip-path="url(#cl-clip)">{path}</g>' if clip else path
 
@@ -146,7 +150,8 @@ def typical_residual_px(result: LabResult) -> float:
 
 
 def residual_gain(typical_px: float, multiplier: float = 1.0) -> float:
-    """The drawn magnification: the typical residual drawn ``AUTO_TARGET_PX`` long, times ``multiplier``.
+    """The drawn magnification: the typical residual drawn ``AUTO_TARGET_PX`` long, times
+    ``multiplier``.
 
     ``gain = multiplier * AUTO_TARGET_PX / typical``, rounded to two significant
     digits (a number a student can read), and at most ``MAX_GAIN``: residuals at
@@ -160,16 +165,19 @@ def residual_gain(typical_px: float, multiplier: float = 1.0) -> float:
 
 
 def gain_multiplier(state) -> float:
-    """The lab's residual control read as a multiplier of the automatic gain (its default value = x 1)."""
+    """The lab's residual control read as a multiplier of the automatic gain (its default value =
+    x 1)."""
     return float(state.residual_gain) / _DEFAULT_GAIN
 
 
 def _image_frame(W: int, H: int, v_up: bool) -> str:
-    """Axis labels around the image box, as HTML placed in % of the box (the page's CSS sets their size)."""
+    """Axis labels around the image box, as HTML placed in % of the box (the page's CSS sets their
+    size)."""
     def lab(text: str, x: float, y: float, cls: str) -> str:
         return f'<span class="cl-ax {cls}" style="left:{x:.2f}%;top:{y:.2f}%">{esc(text)}</span>'
 
-    px, py = 100 * _PAD / (1 + 2 * _PAD), 100 * _PAD / (1 + 2 * _PAD)  # the image's corners in % of the box
+    # the image's corners in % of the box
+    px, py = 100 * _PAD / (1 + 2 * _PAD), 100 * _PAD / (1 + 2 * _PAD)
     return (lab("0", px, 0, "cl-ax-top") + lab("u →", 50, 0, "cl-ax-top cl-ax-mid")
             + lab(f"u = {W}", 100 - px, 0, "cl-ax-top cl-ax-end")
             + lab("0", 0, 100 - py if v_up else py, "cl-ax-left")
@@ -178,7 +186,8 @@ def _image_frame(W: int, H: int, v_up: bool) -> str:
 
 
 def render_svg(result: LabResult) -> str:
-    """The image view of ``result`` as one HTML string: the marks as an SVG, the words as HTML around it."""
+    """The image view of ``result`` as one HTML string: the marks as an SVG, the words as HTML
+    around it."""
     W, H = result.width_px, result.height_px
     s = W / 768.0  # marker scale (image pixels)
     mx, my = _PAD * W, _PAD * H
@@ -187,9 +196,11 @@ def render_svg(result: LabResult) -> str:
     idx = _subset(len(observed))
     parts = [f'<svg viewBox="{-mx:.1f} {-my:.1f} {W + 2 * mx:.1f} {H + 2 * my:.1f}" '
              'xmlns="http://www.w3.org/2000/svg" preserveAspectRatio="none">',
-             f'<defs><clipPath id="cl-clip"><rect x="{-mx:.0f}" y="{-my:.0f}" width="{W + 2 * mx:.0f}" '
+             f'<defs><clipPath id="cl-clip"><rect x="{-mx:.0f}" y="{-my:.0f}" '
+             f'width="{W + 2 * mx:.0f}" '
              f'height="{H + 2 * my:.0f}"/></clipPath></defs>',
-             f'<rect class="cl-m-frame" x="0" y="0" width="{W}" height="{H}" fill="#ffffff" stroke="#222"/>']
+             f'<rect class="cl-m-frame" x="0" y="0" width="{W}" height="{H}" fill="#ffffff" '
+             'stroke="#222"/>']
     obs = result.observations
     if obs is not None:
         out = obs.ideal_px[obs.outside]
@@ -197,7 +208,8 @@ def render_svg(result: LabResult) -> str:
             parts.append(_marks(_crosses(out[_subset(len(out))], 4 * s), "outside", clip=True))
         if result.used_index is not None and len(result.used_index) < int(obs.visible.sum()):
             unused = np.setdiff1d(np.flatnonzero(obs.visible), result.used_index)
-            parts.append(_marks(_circles(obs.pixels_px[unused][_subset(len(unused))], _CIRCLE_R * s), "unused"))
+            parts.append(_marks(_circles(obs.pixels_px[unused][_subset(len(unused))],
+                                         _CIRCLE_R * s), "unused"))
     rep_all = result.reprojected_px
     gain = (float(result.state.residual_gain) if result.state.residual_scale == "fixed"
             else residual_gain(typical_residual_px(result) / s, gain_multiplier(result.state)))
@@ -221,19 +233,23 @@ def render_svg(result: LabResult) -> str:
     parts.append("</svg>")
     rms = result.rms_px
     # The RMS in the corner on a white plate; a failure draws nothing there (the status says it).
-    plate = "" if rms is None else f'<div class="cl-rms" data-calib="rms-svg">{esc(f"RMS {rms:.3f} px")}</div>'
+    plate = ("" if rms is None
+             else f'<div class="cl-rms" data-calib="rms-svg">{esc(f"RMS {rms:.3f} px")}</div>')
     aspect = f"{(W + 2 * mx) / (H + 2 * my):.4f}"
-    box = (f'<div class="cl-imgframe"><div class="cl-imgbox" style="--cl-aspect:{aspect}">' + "".join(parts)
+    box = (f'<div class="cl-imgframe"><div class="cl-imgbox" style="--cl-aspect:{aspect}">'
+           + "".join(parts)
            + _image_frame(W, H, v_up) + plate + "</div></div>")
     value = "" if rms is None else f"{rms:.6g}"
-    return (f'<div class="cl cl-imageview" data-calib="image-view" data-rms="{value}" data-n="{len(observed)}" '
+    return (f'<div class="cl cl-imageview" data-calib="image-view" data-rms="{value}" '
+            f'data-n="{len(observed)}" '
             f'data-gain="{gain:g}">'
             f'<span data-calib="rms" data-value="{value}" hidden></span>' + box
             + _legend(result, len(idx), gain, len(pulling)) + "</div>")
 
 
 def pulling_points(result: LabResult) -> np.ndarray:
-    """Indices (into the points given to the method) of the ``RINGED_POINTS`` that pull the fit most.
+    """Indices (into the points given to the method) of the ``RINGED_POINTS`` that pull the fit
+    most.
 
     Read from ``result.diagnosis`` (largest leave-one-out influence first);
     a point whose pull is under ``_MIN_PULL_PX`` is not named.
@@ -241,27 +257,32 @@ def pulling_points(result: LabResult) -> np.ndarray:
     if result.diagnosis is None or result.reprojected_px is None:
         return np.zeros(0, int)
     _, by_influence = result.diagnosis
-    return np.array([p.index for p in by_influence[:RINGED_POINTS] if p.shift_px >= _MIN_PULL_PX], int)
+    return np.array([p.index for p in by_influence[:RINGED_POINTS] if p.shift_px >= _MIN_PULL_PX],
+                    int)
 
 
 def _legend(result: LabResult, drawn: int, gain: float, ringed: int = 0) -> str:
-    """What the marks are, and the points left out: HTML under the image, wrapping at a narrow panel."""
+    """What the marks are, and the points left out: HTML under the image, wrapping at a narrow
+    panel."""
     n = len(result.observed_px)
-    auto = "auto" if gain_multiplier(result.state) == 1.0 else f"auto × {gain_multiplier(result.state):g}"
+    auto = ("auto" if gain_multiplier(result.state) == 1.0
+            else f"auto × {gain_multiplier(result.state):g}")
     if result.state.residual_scale == "fixed":
         auto = "fixed"
     items = [("observed", f"○ observed ({n})")]
     if result.reprojected_px is not None:  # no estimate: no dots, no residuals
-        items += [("reprojected", "● reprojected"), ("residual", f"— residuals × {gain:g} ({auto})")]
+        items += [("reprojected", "● reprojected"),
+                  ("residual", f"— residuals × {gain:g} ({auto})")]
     obs = result.observations
     if obs is not None and obs.outlier.any():
         items.append(("outlier", f"○ outliers ({int(obs.outlier.sum())})"))
     if ringed:
         items.append(("influence", f"◯ pulls the fit most ({ringed})"))
     elif result.draft and result.rms_px is not None and result.rms_px > ROUNDING_RMS_PX:
-        # A draft has no diagnosis: the entry waits for the rest in the same room, so the legend (and the
-        # panel's scrollbar at 1280 x 720) does not change height when a drag starts and ends. At round-off
-        # no point pulls the fit visibly: no rings at rest either, so no entry waits.
+        # A draft has no diagnosis: the entry waits for the rest in the same room, so the legend
+        # (and the panel's scrollbar at 1280 x 720) does not change height when a drag starts and
+        # ends. At round-off no point pulls the fit visibly: no rings at rest either, so no entry
+        # waits.
         items.append(("influence", "◯ pulls the fit most (…)"))
     second = [("text", f"{result.source}, {result.state.method}")]
     if obs is not None:  # said only when there are any
@@ -274,7 +295,8 @@ def _legend(result: LabResult, drawn: int, gain: float, ringed: int = 0) -> str:
 
     def line(entries, cls):
         return (f'<div class="cl-legend {cls}">'
-                + "".join(f'<span style="color:{COLORS[k]}"{_gain_attr(k)}>{esc(t)}</span>' for k, t in entries)
+                + "".join(f'<span style="color:{COLORS[k]}"{_gain_attr(k)}>{esc(t)}</span>'
+                          for k, t in entries)
                 + "</div>")
 
     return line(items, "cl-legend-marks") + line(second, "cl-legend-counts")

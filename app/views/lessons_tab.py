@@ -41,8 +41,8 @@ from calib.pointsfile import read_points
 from .derivation_panel import step_html as derivation_step_html
 from .style import esc
 
-__all__ = ["LessonPlayer", "LessonsHandles", "available", "build", "offer", "update", "step_html", "list_html",
-           "highlight_css", "HIGHLIGHT_CLASS"]
+__all__ = ["LessonPlayer", "LessonsHandles", "available", "build", "offer", "update", "step_html",
+           "list_html", "highlight_css", "HIGHLIGHT_CLASS"]
 
 # The mark on the derivation's highlighted step (the rule is sent only while a lesson is open).
 HIGHLIGHT_CLASS = "cl-lesson-mark"
@@ -50,8 +50,8 @@ _MARK_STYLE = "background: #fff4cc; box-shadow: inset 5px 0 0 #e0a800; padding-l
 
 
 def oulu_file() -> Path:
-    """Where the Oulu points file of the lecture's Figure 1.17 is looked for: ``$CALIB_LAB_DATA/oulu/points.csv``
-    (by default ``../shared/data``, beside the repository)."""
+    """Where the Oulu points file of the lecture's Figure 1.17 is looked for:
+    ``$CALIB_LAB_DATA/oulu/points.csv`` (by default ``../shared/data``, beside the repository)."""
     from app.data_folder import data_dir
 
     return data_dir() / "oulu" / "points.csv"
@@ -135,7 +135,8 @@ class LessonPlayer:
         return self.state()
 
     def go(self, delta: int) -> LabState | None:
-        """Move ``delta`` steps (clamped to the lesson); the new step's state, or None if it did not move."""
+        """Move ``delta`` steps (clamped to the lesson); the new step's state, or None if it did
+        not move."""
         with self._lock:
             if self.lesson is None:
                 return None
@@ -146,7 +147,8 @@ class LessonPlayer:
         return self.state()
 
     def state(self) -> LabState:
-        """The current step's state (its setting on the scene's defaults: :func:`app.lessons.step_setting`)."""
+        """The current step's state (its setting on the scene's defaults:
+        :func:`app.lessons.step_setting`)."""
         if self.lesson is None:
             raise CalibError("no lesson is open")
         return step_setting(self.lesson, self.index).state
@@ -160,7 +162,8 @@ class LessonPlayer:
             return (None if self.lesson is None else self.lesson.name), self.index
 
     def place(self, name: str | None, index: int) -> bool:
-        """Stand at lesson ``name``, step ``index`` (a class follower: the lecturer's place); True if it moved.
+        """Stand at lesson ``name``, step ``index`` (a class follower: the lecturer's place); True
+        if it moved.
 
         No setting is applied or remembered: a follower's setting is the
         lecturer's already, and leaving gives nothing back. A lesson this lab
@@ -175,13 +178,15 @@ class LessonPlayer:
         with self._lock:
             if lesson is self.lesson and (lesson is None or index == self.index):
                 return False
-            self.lesson, self.index, self.saved, self.feedback = lesson, (index if lesson else 0), None, None
+            self.lesson, self.index, self.saved, self.feedback = (
+                lesson, (index if lesson else 0), None, None)
         return True
 
     def leave(self) -> LabState | None:
         """Close the lesson; the student's setting from before it (None if none was open)."""
         with self._lock:
-            saved, self.lesson, self.index, self.saved, self.feedback = self.saved, None, 0, None, None
+            saved, self.lesson, self.index, self.saved, self.feedback = (
+                self.saved, None, 0, None, None)
         return saved
 
     @property
@@ -212,7 +217,8 @@ def _rich(text: str) -> str:
     """A step's words: paragraphs, with the LaTeX between $...$ as inline MathML."""
     paragraphs = []
     for para in text.split("\n\n"):
-        parts = [to_mathml(s, display="inline") if kind == "math" else esc(s) for kind, s in split_math(para)]
+        parts = [to_mathml(s, display="inline") if kind == "math" else esc(s)
+                 for kind, s in split_math(para)]
         paragraphs.append(f"<p>{''.join(parts)}</p>")
     return "".join(paragraphs)
 
@@ -222,21 +228,25 @@ def highlight_css(eq: str | None) -> str:
     if not eq:
         return ""
     sel = f'.cl-step[data-eq="{html.escape(eq, quote=True)}"]'
-    return f"<style>{sel} {{ {_MARK_STYLE} }} {sel} .cl-eq::after {{ content: ' ◀ lesson'; color: #a06d00; }}</style>"
+    return (f"<style>{sel} {{ {_MARK_STYLE} }} {sel} .cl-eq::after "
+            f"{{ content: ' ◀ lesson'; color: #a06d00; }}</style>")
 
 
 def list_html(lessons: Sequence[Lesson]) -> str:
     """The lessons on offer: name, title, summary."""
-    rows = "".join(f'<tr data-lesson="{esc(le.name)}"><td><b>{esc(le.title)}</b><br><code>{esc(le.name)}</code> · '
+    rows = "".join(f'<tr data-lesson="{esc(le.name)}"><td><b>{esc(le.title)}</b><br>'
+                   f'<code>{esc(le.name)}</code> · '
                    f"{len(le.steps)} steps</td><td>{esc(le.summary)}</td></tr>" for le in lessons)
     return (f'<div class="cl" data-calib="lessons" data-count="{len(lessons)}"><h3>Lessons</h3>'
-            "<p>Guided experiments through the lecture: choose one and press <i>Open the lesson</i>. "
+            "<p>Guided experiments through the lecture: choose one and press "
+            "<i>Open the lesson</i>. "
             "Your own setting is kept and given back when you leave.</p>"
             f'<table class="cl-results cl-lesson-list">{rows}</table></div>')
 
 
 def _watch_html(eq: str | None, result: LabResult | None) -> str:
-    """The derivation's steps of equation ``eq`` from ``result``, live, as the derivation panel draws them."""
+    """The derivation's steps of equation ``eq`` from ``result``, live, as the derivation panel
+    draws them."""
     if not eq or result is None:
         return ""
     steps = result.derivation.steps if result.derivation is not None else result.failed_steps
@@ -247,33 +257,41 @@ def _watch_html(eq: str | None, result: LabResult | None) -> str:
 
 
 def step_html(player: LessonPlayer, result: LabResult | None) -> str:
-    """The open lesson's current step (or the list when none is open), with ``result``'s live numbers."""
+    """The open lesson's current step (or the list when none is open), with ``result``'s live
+    numbers."""
     lesson, step = player.lesson, player.step
     if lesson is None or step is None:
         return list_html(player.lessons)
     i, n = player.index + 1, len(lesson.steps)
     eq = step.highlight
-    marked = (f'<p class="cl-note">In the Derivation tab, eq. ({esc(eq)}) is marked; here it is, live:</p>'
+    marked = (f'<p class="cl-note">In the Derivation tab, eq. ({esc(eq)}) is marked; '
+              'here it is, live:</p>'
               if eq else "")
     tab = player.tab()
     go_tab = ""
     if tab and tab != "lessons":  # the lesson stays on stage: say which panel to put there
-        go_tab = (f'<p class="cl-note">Put the <b>{esc(tab.capitalize())}</b> on stage (its button above the '
+        go_tab = (f'<p class="cl-note">Put the <b>{esc(tab.capitalize())}</b> on stage '
+                  '(its button above the '
                   "controls), then come back to the Lesson.</p>")
     failure = ""
     if result is not None and result.error:
         kind = "cl-moment" if step.expect_error else "cl-error"
-        failure = f'<p class="{kind}">{"As expected: " if step.expect_error else ""}{esc(result.error)}</p>'
+        failure = (f'<p class="{kind}">{"As expected: " if step.expect_error else ""}'
+                   f'{esc(result.error)}</p>')
     question = ""
     if step.question is not None:
         question = (f'<p class="cl-question" data-calib="lesson-question"><b>Question.</b> '
                     f"{esc(step.question.prompt)}</p>")
-    return (f'<div class="cl cl-lesson" data-calib="lesson" data-lesson="{esc(lesson.name)}" data-step="{i}" '
+    return (f'<div class="cl cl-lesson" data-calib="lesson" data-lesson="{esc(lesson.name)}" '
+            f'data-step="{i}" '
             f'data-steps="{n}" data-highlight="{esc(eq or "")}">{highlight_css(eq)}'
-            f'<h3>{esc(lesson.title)}</h3><p data-calib="lesson-position"><b>Step {i} of {n}</b></p>'
+            f'<h3>{esc(lesson.title)}</h3><p '
+            f'data-calib="lesson-position"><b>Step {i} of {n}</b></p>'
             f'<h4 data-calib="lesson-step-title">{esc(step.title)}</h4>{_rich(step.text)}'
-            f'<p><b>Watch:</b> {esc(step.watch)}</p>{go_tab}{failure}{question}{marked}{_watch_html(eq, result)}'
-            '<p class="cl-note">Try it yourself: every control stays live. <i>Back to this step</i> sets the '
+            '<p><b>Watch:</b> '
+            f'{esc(step.watch)}</p>{go_tab}{failure}{question}{marked}{_watch_html(eq, result)}'
+            '<p class="cl-note">Try it yourself: every control stays live. '
+            '<i>Back to this step</i> sets the '
             "step again; <i>Leave the lesson</i> gives your own setting back.</p></div>")
 
 
@@ -293,7 +311,8 @@ PREVIOUS, NEXT = "◀ Previous", "Next ▶"
 
 @dataclass
 class LessonsHandles:
-    """The tab's handles, its player, and the last result shown (for re-rendering on a step change)."""
+    """The tab's handles, its player, and the last result shown (for re-rendering on a step
+    change)."""
 
     player: LessonPlayer
     choose: object
@@ -352,7 +371,8 @@ def build(gui, lab, *, data=None, lessons: Sequence[Lesson] | None = None) -> Le
         feedback=gui.add_html(feedback_html(None)),
         again_button=gui.add_button("Back to this step", visible=False,
                                     hint="set the lab to this step's setting again"),
-        leave_button=gui.add_button("Leave the lesson", visible=False, hint="your own setting comes back"),
+        leave_button=gui.add_button("Leave the lesson", visible=False,
+                                    hint="your own setting comes back"),
     )
 
     def touched() -> None:  # a class follower detaches before its own move (app.classroom)
@@ -399,7 +419,8 @@ def check(h: LessonsHandles, lab, text: str) -> tuple[bool, str]:
 
 
 def follow(h: LessonsHandles, where: tuple[str | None, int]) -> None:
-    """Show the lesson and step ``where`` (the lecturer's :meth:`LessonPlayer.where`) without touching the setting."""
+    """Show the lesson and step ``where`` (the lecturer's :meth:`LessonPlayer.where`) without
+    touching the setting."""
     if h.player.place(*where):
         h.answer.value = ""
         _show(h)

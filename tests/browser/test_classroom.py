@@ -62,7 +62,8 @@ def _canvas(page) -> np.ndarray:
     return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR).astype(int)
 
 
-# The probe's colour, lit by the scene's lights: red and blue alike and high, no green (nothing else is so).
+# The probe's colour, lit by the scene's lights: red and blue alike and high, no green (nothing
+# else is so).
 _PROBE = (255, 0, 255)
 
 
@@ -102,14 +103,16 @@ def _settled(page) -> np.ndarray:
 
 
 def _server_idle(server) -> None:
-    """Every lab's worker and the class's broadcast idle: what the pages will draw has all been sent."""
+    """Every lab's worker and the class's broadcast idle: what the pages will draw has all been
+    sent."""
     for lab in list(server.labs.values()):
         assert lab.session.wait_idle(TIMEOUT_S)
     assert server.classroom.broadcast.wait_idle(TIMEOUT_S)
 
 
 def _moved(a: np.ndarray, b: np.ndarray, shift: int = 0) -> float:
-    """The share of pixels that changed between two canvases; with ``shift``, a nudge of the view forgiven.
+    """The share of pixels that changed between two canvases; with ``shift``, a nudge of the view
+    forgiven.
 
     With ``shift`` a pixel counts as changed only when no pixel of ``b`` within ``shift`` px of it
     matches: for "this view did not change", where the page's layout can nudge the canvas by a pixel
@@ -128,30 +131,36 @@ def test_lecturer_leads_a_student_follows(browser, class_server):
     student = open_lab(browser, class_server.url, width=1280, height=800)
     lecturer = open_lab(browser, class_server.url, width=1920, height=1080)
     try:
-        assert lecturer.locator('[data-calib="class-counts"]').count() == 0  # no token: no lecturer panel
+        # no token: no lecturer panel
+        assert lecturer.locator('[data-calib="class-counts"]').count() == 0
         lead(lecturer, class_server.classroom.token, TIMEOUT_S)
         _tab(lecturer, "Lead")
-        wait_for(lecturer, "document.querySelector('[data-calib=\"class-counts\"][data-following=\"1\"]') !== null",
+        wait_for(lecturer,
+                 "document.querySelector('[data-calib=\"class-counts\"][data-following=\"1\"]') "
+                 "!== null",
                  TIMEOUT_S, "the lecturer panel with one follower")
         lecturer.wait_for_timeout(500)
         assert class_server.classroom.token not in lecturer.content()  # the token left the page
         set_slider(lecturer, "alpha (px)", 1111)
-        thumb = f'document.querySelector(\'[id="{_slider_id(student, "alpha (px)")}"] [role="slider"]\')'
-        poll(student, f"Number({thumb}.getAttribute('aria-valuenow'))", "x === 1111", "the student's alpha slider")
+        thumb = (f'document.querySelector(\'[id="{_slider_id(student, "alpha (px)")}"] '
+                 '[role="slider"]\')')
+        poll(student, f"Number({thumb}.getAttribute('aria-valuenow'))", "x === 1111",
+             "the student's alpha slider")
         poll(student, ALPHA_JS, "Math.abs(x - 1111) < 10", "the student's recovered alpha")
         assert student.locator('[data-calib="class-counts"]').count() == 0
 
         _tab(lecturer, "Lead")
         _click(lecturer, "Start a class experiment round")
         _tab(lecturer, "Class experiment")
-        poll(lecturer, "document.querySelector('[data-calib=\"class-pool\"][data-param=\"alpha\"]')?.dataset.n",
+        poll(lecturer,
+             "document.querySelector('[data-calib=\"class-pool\"][data-param=\"alpha\"]')?.dataset.n",
              "x === '1'", "the pooled round")
 
         _hand_out_and_get_a_problem(lecturer, student, HOSTILE)
         _click(student, "Check and hand in")
         _tab(lecturer, "Hand-ins")
-        poll(lecturer, "document.querySelector('[data-calib=\"class-homework\"]')?.dataset.rows", "x === '1'",
-             "the hand-in in the lecturer's table")
+        poll(lecturer, "document.querySelector('[data-calib=\"class-homework\"]')?.dataset.rows",
+             "x === '1'", "the hand-in in the lecturer's table")
         cell = lecturer.locator('[data-calib="class-homework-row"] td').first
         assert cell.text_content() == HOSTILE  # shown as text
         assert lecturer.locator('[data-calib="class-homework"] img').count() == 0
@@ -174,14 +183,17 @@ def test_followers_see_the_class_scene_through_their_own_gate(browser, class_ser
     try:
         lead(lecturer, cls.token, TIMEOUT_S)
         set_slider(lecturer, "alpha (px)", 1100)
-        thumb = f'document.querySelector(\'[id="{_slider_id(student, "alpha (px)")}"] [role="slider"]\')'
-        poll(student, f"Number({thumb}.getAttribute('aria-valuenow'))", "x === 1100", "the student's alpha")
+        thumb = (f'document.querySelector(\'[id="{_slider_id(student, "alpha (px)")}"] '
+                 '[role="slider"]\')')
+        poll(student, f"Number({thumb}.getAttribute('aria-valuenow'))", "x === 1100",
+             "the student's alpha")
         assert cls.broadcast.wait_idle(TIMEOUT_S)
-        # A probe in the class's shared scene (the server's scene), in the true camera's pyramid (framed in
-        # every follower's view): only a browser whose gate is open draws it.
-        target = np.asarray(cls.scene.nodes["pyramid_true"].points, float).reshape(-1, 3).mean(axis=0)
-        probe = class_server.server.scene.add_icosphere(cls.scene.name("probe"), radius=0.06, color=_PROBE,
-                                                        position=tuple(target))
+        # A probe in the class's shared scene (the server's scene), in the true camera's pyramid
+        # (framed in every follower's view): only a browser whose gate is open draws it.
+        target = (np.asarray(cls.scene.nodes["pyramid_true"].points, float)
+                  .reshape(-1, 3).mean(axis=0))
+        probe = class_server.server.scene.add_icosphere(cls.scene.name("probe"), radius=0.06,
+                                                        color=_PROBE, position=tuple(target))
         # A browser that joins now gets the shared nodes before its own gate frame exists.
         late = open_lab(browser, class_server.url, width=1920, height=1080)
         for page, what in ((student, "a follower"), (late, "a follower who joined late")):
@@ -199,11 +211,13 @@ def test_followers_see_the_class_scene_through_their_own_gate(browser, class_ser
         # The lecturer turns the camera: the followers' views move with it.
         before = _settled(student)
         set_slider(lecturer, "azimuth (deg)", -30)
-        _wait_canvas(student, lambda px: _moved(before, px) > 0.01, "the lecturer's new pose on a follower")
+        _wait_canvas(student, lambda px: _moved(before, px) > 0.01,
+                     "the lecturer's new pose on a follower")
 
-        # Explore on my own: the student's own scene; its own change shows, the lecturer's next does not.
-        probe = class_server.server.scene.add_icosphere(cls.scene.name("probe"), radius=0.06, color=_PROBE,
-                                                        position=tuple(target))
+        # Explore on my own: the student's own scene; its own change shows, the lecturer's next
+        # does not.
+        probe = class_server.server.scene.add_icosphere(cls.scene.name("probe"), radius=0.06,
+                                                        color=_PROBE, position=tuple(target))
         _probe_shown(student, True, "a follower, before exploring")
         _click(student, "Explore on my own")
         _probe_shown(student, False, "a student exploring on their own")
@@ -212,18 +226,23 @@ def test_followers_see_the_class_scene_through_their_own_gate(browser, class_ser
         own = _settled(student)
         set_slider(student, "azimuth (deg)", 60)
         _wait_canvas(student, lambda px: _moved(own, px) > 0.01, "the student's own pose")
-        _server_idle(class_server)  # the student's own update all sent (on a loaded machine it comes in parts)
+        # the student's own update all sent (on a loaded machine it comes in parts)
+        _server_idle(class_server)
         own = _settled(student)
         others = _settled(late)
         set_slider(lecturer, "azimuth (deg)", 10)
-        _wait_canvas(late, lambda px: _moved(others, px) > 0.01, "the lecturer's pose on a follower")
+        _wait_canvas(late, lambda px: _moved(others, px) > 0.01,
+                     "the lecturer's pose on a follower")
         student.wait_for_timeout(1500)
-        assert _moved(own, _settled(student), shift=2) < 0.002, "the lecturer's change moved a detached student's view"
+        assert _moved(own, _settled(student), shift=2) < 0.002, (
+            "the lecturer's change moved a detached student's view")
 
         _click(student, "Back to the lecturer")
         _wait_canvas(student, lambda px: _moved(own, px) > 0.01, "the lecturer's view again")
-        thumb = f'document.querySelector(\'[id="{_slider_id(student, "azimuth (deg)")}"] [role="slider"]\')'
-        poll(student, f"Number({thumb}.getAttribute('aria-valuenow'))", "x === 10", "the student's azimuth, back")
+        thumb = (f'document.querySelector(\'[id="{_slider_id(student, "azimuth (deg)")}"] '
+                 '[role="slider"]\')')
+        poll(student, f"Number({thumb}.getAttribute('aria-valuenow'))", "x === 10",
+             "the student's azimuth, back")
     finally:
         for page in (student, lecturer, late):
             if page is not None:
@@ -234,10 +253,11 @@ _REPO = Path(__file__).resolve().parents[2]
 
 
 def _serve(folder: Path, port: int):
-    """``calib-lab serve --class --class-dir folder --port port`` (this tree's), its address and token."""
-    proc = subprocess.Popen([sys.executable, "-m", "app.cli.main", "serve", "--class", "--class-dir", str(folder),
-                             "--port", str(port)], cwd=_REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True)
+    """``calib-lab serve --class --class-dir folder --port port`` (this tree's), its address and
+    token."""
+    proc = subprocess.Popen([sys.executable, "-m", "app.cli.main", "serve", "--class",
+                             "--class-dir", str(folder), "--port", str(port)], cwd=_REPO,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines: queue.Queue = queue.Queue()
     threading.Thread(target=lambda: [lines.put(line) for line in proc.stdout], daemon=True).start()
     url = token = None
@@ -261,8 +281,8 @@ def _free_port() -> int:
 
 def _handins(page) -> str:
     _tab(page, "Hand-ins")
-    return poll(page, "document.querySelector('[data-calib=\"class-homework\"]')?.dataset.rows", "Number(x) > 0",
-                "the hand-ins in the lecturer's table")
+    return poll(page, "document.querySelector('[data-calib=\"class-homework\"]')?.dataset.rows",
+                "Number(x) > 0", "the hand-ins in the lecturer's table")
 
 
 def _hand_out_and_get_a_problem(lecturer, student, name: str) -> None:
@@ -310,7 +330,8 @@ def test_a_killed_and_restarted_class_server_still_has_every_submission(browser,
         assert _handins(lecturer) == "1"
         before = lecturer.locator('[data-calib="class-homework-row"]').first.text_content()
     finally:
-        proc.send_signal(signal.SIGKILL)  # no shutdown of any kind: what was handed in must be on disk already
+        # no shutdown of any kind: what was handed in must be on disk already
+        proc.send_signal(signal.SIGKILL)
         proc.wait(30)
         for page in pages:
             page.close()
@@ -419,7 +440,8 @@ def test_a_followers_next_detaches_it_and_a_partial_hand_in_scores_alike(browser
         student.wait_for_timeout(300)
         _click(student, "Check and hand in")
         feedback = f"({CLASS_TAB}).querySelector('[data-calib=homework-feedback]')"
-        poll(student, f"{feedback}?.dataset.correct", "x === '10'", "10 of 11 on the student's page")
+        poll(student, f"{feedback}?.dataset.correct", "x === '10'",
+             "10 of 11 on the student's page")
         assert "Not answered yet: alpha" in student.evaluate(f"{feedback}.textContent")
         _tab(lecturer, "Hand-ins")
         rows = "document.querySelectorAll('[data-calib=\"class-homework-row\"]')"

@@ -49,7 +49,8 @@ def set_slider(page, label: str, value: float, region: str = "right") -> None:
 
 def poll(page, js: str, cond: str, what: str):
     """Wait until ``cond`` holds for x = the value of ``js``; return x."""
-    return wait_for(page, f"(() => {{ const x = {js}; return ({cond}) ? x : false; }})()", TIMEOUT_S, what)
+    return wait_for(page, f"(() => {{ const x = {js}; return ({cond}) ? x : false; }})()",
+                    TIMEOUT_S, what)
 
 
 def choose(page, label: str, option: str) -> None:
@@ -99,7 +100,8 @@ def test_dragging_alpha_updates_while_it_moves(page):
     moved = poll(page, ALPHA_JS, "x > 1000", "alpha to change during the drag")
     page.mouse.up()
     final = float(thumb.get_attribute("aria-valuenow"))
-    poll(page, ALPHA_JS, f"Math.abs(x - {final}) < 0.02 * {final}", "alpha to settle on the last value")
+    poll(page, ALPHA_JS, f"Math.abs(x - {final}) < 0.02 * {final}",
+         "alpha to settle on the last value")
     assert moved > 1000
 
 
@@ -112,11 +114,11 @@ def test_rms_follows_the_noise(page):
 
 
 def test_switching_methods_changes_the_derivation(page):
-    poll(page, "document.querySelector('[data-calib=\"derivation\"]').dataset.method", "x === 'homogeneous'",
-         "the homogeneous derivation")
+    poll(page, "document.querySelector('[data-calib=\"derivation\"]').dataset.method",
+         "x === 'homogeneous'", "the homogeneous derivation")
     choose(page, "method", "m34")
-    poll(page, "document.querySelector('[data-calib=\"derivation\"]').dataset.method", "x === 'm34'",
-         "the m34 derivation")
+    poll(page, "document.querySelector('[data-calib=\"derivation\"]').dataset.method",
+         "x === 'm34'", "the m34 derivation")
     eqs = page.evaluate("Array.from(document.querySelectorAll('.cl-step')).map(e => e.dataset.eq)")
     assert {"10", "11", "12", "13", "14", "15", "16"} <= set(eqs)
     assert page.locator("math").count() >= 7  # the formulas are MathML
@@ -125,8 +127,8 @@ def test_switching_methods_changes_the_derivation(page):
 def _points_file(tmp_path, name="made.txt"):
     rig = load_scene("corner")
     v = rig.view
-    R, t = pose_from_orbit(v["target_mm"], v["azimuth_deg"], v["elevation_deg"], v["distance_mm"], 0.0,
-                           up_world=v["up"], forward_world=v["forward"])
+    R, t = pose_from_orbit(v["target_mm"], v["azimuth_deg"], v["elevation_deg"], v["distance_mm"],
+                           0.0, up_world=v["up"], forward_world=v["forward"])
     cam = Camera(alpha=1100.0, beta=1090.0, u0=380.0, v0=290.0, R_cam_world=R, t_cam_world_mm=t)
     uv, _ = cam.project(rig.points_world_mm)
     path = tmp_path / name
@@ -147,7 +149,8 @@ def test_uploading_a_file_then_a_broken_one(page, tmp_path):
          "x.includes('broken.txt line 2')", "the message about the bad file")
     # Nothing else is lost: the previous file and its result stay.
     assert "points file made.txt" in page.evaluate(SOURCE_JS)
-    assert page.evaluate(ALPHA_JS) == pytest.approx(alpha) and page.evaluate(RMS_JS) == pytest.approx(rms)
+    assert (page.evaluate(ALPHA_JS) == pytest.approx(alpha)
+            and page.evaluate(RMS_JS) == pytest.approx(rms))
 
 
 def test_two_browsers_have_independent_labs(browser, lab_server):

@@ -1,4 +1,5 @@
-"""The lab's setting in the address and local storage, in a real browser: a link opens it, a reload keeps it."""
+"""The lab's setting in the address and local storage, in a real browser: a link opens it, a
+reload keeps it."""
 
 from __future__ import annotations
 
@@ -11,7 +12,8 @@ pytestmark = pytest.mark.browser
 TIMEOUT_S = 90.0
 ALPHA_JS = ("(() => { const c = Array.from(document.querySelectorAll('[data-calib=\"derivation\"] "
             "[data-name=\"alpha\"]')).pop(); return c ? Number(c.dataset.value) : NaN; })()")
-METHOD_JS = "(document.querySelector('[data-calib=\"derivation\"] [data-calib=\"method\"]') || {}).textContent"
+METHOD_JS = ("(document.querySelector('[data-calib=\"derivation\"] [data-calib=\"method\"]') "
+             "|| {}).textContent")
 
 
 def _open(browser_page, url: str) -> None:
@@ -31,8 +33,8 @@ def test_a_link_opens_its_setting_and_a_reload_keeps_it(browser, lab_server):
         assert "alpha=1234" in stored and "method=m34" in stored and page.url.endswith("?" + stored)
         # a reload of the bare address: local storage brings the setting back
         _open(page, lab_server.url + "/")
-        wait_for(page, f"(() => {{ const a = {ALPHA_JS}; return Math.abs(a - 1234) < 1e-3; }})()", TIMEOUT_S,
-                 "the stored setting after a reload")
+        wait_for(page, f"(() => {{ const a = {ALPHA_JS}; return Math.abs(a - 1234) < 1e-3; }})()",
+                 TIMEOUT_S, "the stored setting after a reload")
         assert page.evaluate(METHOD_JS) == "m34"
     finally:
         context.close()
@@ -45,7 +47,7 @@ def test_a_bad_link_says_so_and_the_lab_runs(browser, lab_server):
         _open(page, lab_server.url + "/?alpha=many&wings=2")
         wait_for(page, "(document.querySelector('[data-calib=\"alert\"]') || {}).textContent || ''",
                  TIMEOUT_S, "the message about the bad setting")
-        wait_for(page, f"(() => {{ const a = {ALPHA_JS}; return Math.abs(a - 970) < 20; }})()", TIMEOUT_S,
-                 "the default lab")
+        wait_for(page, f"(() => {{ const a = {ALPHA_JS}; return Math.abs(a - 970) < 20; }})()",
+                 TIMEOUT_S, "the default lab")
     finally:
         context.close()
