@@ -59,9 +59,9 @@ log = logging.getLogger(__name__)
 
 __all__ = ["WEBSOCKET_SUBPROTOCOL", "stop_cross_client_sync", "control_id", "viewer_camera_message",
            "gui_update_message", "UploadGuard", "upload_start_message", "upload_part_message",
-           "use_cached_prop_casts", "guard_gui_updates", "set_value_quietly", "wake_from_the_loop_only",
-           "limit_gui_updates", "pace_messages", "stage_layout_css", "marked_button_css",
-           "button_keys_html"]
+           "use_cached_prop_casts", "guard_gui_updates", "set_value_quietly",
+           "wake_from_the_loop_only", "limit_gui_updates", "pace_messages", "stage_layout_css",
+           "marked_button_css", "button_keys_html"]
 
 # The subprotocol viser's client asks for when it opens the websocket; the server
 # refuses a connection that names another viser version.
@@ -91,7 +91,8 @@ def stop_cross_client_sync(handle) -> None:
 
 
 def _cast_kind(hint):
-    """What viser's ``_cast_value_recursive`` does for ``hint``: a dtype to cast to, "uint8" or None (as is)."""
+    """What viser's ``_cast_value_recursive`` does for ``hint``: a dtype to cast to, "uint8" or None
+    (as is)."""
     import numpy as np
     import numpy.typing as npt
 
@@ -157,7 +158,8 @@ def use_cached_prop_casts() -> bool:
 
 
 def set_value_quietly(handle, value) -> None:
-    """``handle.value = value`` for the browsers, without running the handle's ``on_update`` callbacks.
+    """``handle.value = value`` for the browsers, without running the handle's ``on_update``
+    callbacks.
 
     Why: viser's setter (``_GuiInputHandle.value``, ``viser/_gui_handles.py``)
     queues a ``GuiUpdateMessage``, stores the value and then calls every
@@ -200,8 +202,9 @@ def control_id(handle) -> str:
     try:
         return str(handle._impl.uuid)
     except AttributeError:
-        raise RuntimeError("viser internal changed: GuiInputHandle._impl.uuid (a control's message id) "
-                           f"is gone in viser {viser.__version__}; see app/viser_private.py") from None
+        raise RuntimeError("viser internal changed: GuiInputHandle._impl.uuid (a control's message "
+                           f"id) is gone in viser {viser.__version__}; see "
+                           "app/viser_private.py") from None
 
 
 # -- what a browser may not make the server do --------------------------------------------------
@@ -342,8 +345,9 @@ def viewer_camera_message() -> bytes:
     """
     from viser._messages import ViewerCameraMessage
 
-    return _encode(ViewerCameraMessage(wxyz=(1.0, 0.0, 0.0, 0.0), position=(1.0, 1.0, 1.0), fov=1.0, near=0.01,
-                                       far=100.0, image_height=1080, image_width=1920, look_at=(0.0, 0.0, 0.0),
+    return _encode(ViewerCameraMessage(wxyz=(1.0, 0.0, 0.0, 0.0), position=(1.0, 1.0, 1.0),
+                                       fov=1.0, near=0.01, far=100.0, image_height=1080,
+                                       image_width=1920, look_at=(0.0, 0.0, 0.0),
                                        up_direction=(0.0, 0.0, 1.0)))
 
 
@@ -356,7 +360,8 @@ def gui_update_message(uuid: str, value=None, *, updates: dict | None = None) ->
     """
     from viser._messages import GuiUpdateMessage
 
-    return _encode(GuiUpdateMessage(uuid=uuid, updates={"value": value} if updates is None else dict(updates)))
+    return _encode(GuiUpdateMessage(uuid=uuid,
+                                    updates={"value": value} if updates is None else dict(updates)))
 
 
 def upload_start_message(button_id: str, transfer_id: str, filename: str, *, part_count: int,
@@ -364,8 +369,9 @@ def upload_start_message(button_id: str, transfer_id: str, filename: str, *, par
     """What a browser sends to begin an upload (``FileTransferStartUpload``): what it *declares*."""
     from viser._messages import FileTransferStartUpload
 
-    return _encode(FileTransferStartUpload(source_component_uuid=button_id, transfer_uuid=transfer_id,
-                                           filename=filename, mime_type="text/plain", part_count=part_count,
+    return _encode(FileTransferStartUpload(source_component_uuid=button_id,
+                                           transfer_uuid=transfer_id, filename=filename,
+                                           mime_type="text/plain", part_count=part_count,
                                            size_bytes=size_bytes))
 
 
@@ -432,13 +438,16 @@ class UploadGuard:
 
     def _refusal(self, client_id: int, part_count, size_bytes) -> str | None:
         """Why an upload may not start (None: it may), from what its first message declares."""
-        if not isinstance(size_bytes, int) or not isinstance(part_count, int) or size_bytes < 0 or part_count < 0:
+        if (not isinstance(size_bytes, int) or not isinstance(part_count, int) or size_bytes < 0
+                or part_count < 0):
             return "its first message declares no valid size"
         if size_bytes > self.max_bytes:
             return (f"{size_bytes / 1e6:.1f} MB is more than the {self.max_bytes / 1e6:.0f} MB "
                     "a file may have here")
-        if part_count > self.max_parts or part_count > size_bytes or (size_bytes and not part_count):
-            return f"it is sent in {part_count} parts for {size_bytes} bytes (at most {self.max_parts})"
+        if (part_count > self.max_parts or part_count > size_bytes
+                or (size_bytes and not part_count)):
+            return (f"it is sent in {part_count} parts for {size_bytes} bytes (at most "
+                    f"{self.max_parts})")
         mine = sum(t.client_id == client_id for t in self._active.values())
         if mine >= self.per_client:
             return "another upload from this page is still arriving; wait for it"
@@ -447,7 +456,8 @@ class UploadGuard:
         return None
 
     def _sweep(self) -> None:  # holds self._lock
-        """Drop every upload that has held its slot ``max_held_s``, its parts released from its buffer."""
+        """Drop every upload that has held its slot ``max_held_s``, its parts released from its
+        buffer."""
         now = time.monotonic()
         for tid in [tid for tid, t in self._active.items() if now - t.started > self.max_held_s]:
             self._active.pop(tid).gui._current_file_upload_states.pop(tid, None)
@@ -460,12 +470,14 @@ class UploadGuard:
 
     # -- viser's handlers, wrapped ------------------------------------------------------------
     def install(self, client, on_refused: Callable[[str], None]) -> None:
-        """Check every upload of ``client`` (a ``viser.ClientHandle``) here before viser buffers it."""
+        """Check every upload of ``client`` (a ``viser.ClientHandle``) here before viser buffers
+        it."""
         from viser._messages import FileTransferPart, FileTransferStartUpload
 
         gui = client.gui
         iface = gui._websock_interface
-        original_start, original_part = gui._handle_file_transfer_start, gui._handle_file_transfer_part
+        original_start, original_part = (gui._handle_file_transfer_start,
+                                         gui._handle_file_transfer_part)
         told: set[str] = set()
 
         def refuse(filename, reason: str) -> None:
@@ -487,8 +499,8 @@ class UploadGuard:
                 self._sweep()
                 reason = self._refusal(client_id, message.part_count, message.size_bytes)
                 if reason is None:
-                    self._active[message.transfer_uuid] = _Transfer(client_id, message.size_bytes, 0,
-                                                                    time.monotonic(), gui)
+                    self._active[message.transfer_uuid] = _Transfer(client_id, message.size_bytes,
+                                                                    0, time.monotonic(), gui)
             if reason is not None:
                 refuse(message.filename, reason)
                 return
@@ -506,7 +518,8 @@ class UploadGuard:
                 late = time.monotonic() - transfer.started > self.max_held_s
                 if over or late:
                     self._active.pop(tid)
-                    state = gui._current_file_upload_states.pop(tid, None)  # its parts, released now
+                    # its parts, released now
+                    state = gui._current_file_upload_states.pop(tid, None)
             if over or late:
                 name = state["filename"] if state else "a file"
                 why = (f"it sent more than the {transfer.declared_bytes} bytes it declared" if over
@@ -543,7 +556,8 @@ class UploadGuard:
 
 
 def guard_gui_updates(client, on_refused: Callable[[str, str], None]) -> None:
-    """Refuse a value from ``client`` that viser cannot cast to its control's type: ``on_refused(label, line)``.
+    """Refuse a value from ``client`` that viser cannot cast to its control's type:
+    ``on_refused(label, line)``.
 
     viser's ``GuiApi._handle_gui_updates`` casts each value with the type of the
     control's current one (``float("abc")``) and lets the exception escape into
@@ -562,7 +576,8 @@ def guard_gui_updates(client, on_refused: Callable[[str, str], None]) -> None:
     def refuse(message, why: str) -> None:
         handle = gui._gui_input_handle_from_uuid.get(message.uuid)
         label = str(getattr(handle, "label", None) or "a control")
-        sent = ", ".join(f"{str(k)[:20]} = {str(v)[:40]!r}" for k, v in list(message.updates.items())[:3])
+        sent = ", ".join(f"{str(k)[:20]} = {str(v)[:40]!r}"
+                         for k, v in list(message.updates.items())[:3])
         try:
             on_refused(label, f"{label}: {sent} {why}")
         except Exception:  # the page may be gone: nothing more to tell
@@ -584,7 +599,8 @@ def guard_gui_updates(client, on_refused: Callable[[str, str], None]) -> None:
 
 def limit_gui_updates(client, allow: Callable[[], bool], *, retry_s: float,
                       on_limited: Callable[[], None]) -> None:
-    """Pass ``client``'s control values on while ``allow()``; beyond, the newest of each control waits.
+    """Pass ``client``'s control values on while ``allow()``; beyond, the newest of each control
+    waits.
 
     Why: one script can send thousands of values a second, and every one
     would go through viser's handler and the lab's callback (issue 28: 19,135
@@ -731,8 +747,8 @@ def wake_from_the_loop_only() -> bool:
 # (today a hidden panel leaves its split weight), a column's direction (stacked or side by side),
 # widths as shares of the window, and a keyboard shortcut on a button.
 
-def stage_layout_css(marks: dict[str, str], shown: tuple[str, ...], *, side_by_side: bool, full: bool,
-                     left: str, split: float) -> str:
+def stage_layout_css(marks: dict[str, str], shown: tuple[str, ...], *, side_by_side: bool,
+                     full: bool, left: str, split: float) -> str:
     """CSS that shows only the docked panels ``shown`` (keys of ``marks``) of the left column.
 
     ``marks`` maps a panel's key to a CSS selector of an element only that panel holds.
@@ -751,7 +767,8 @@ def stage_layout_css(marks: dict[str, str], shown: tuple[str, ...], *, side_by_s
              f"{region} [data-dock-divider] {{ display: none !important; }}",
              f"{region} [data-dock-scroll] {{ display: flex !important; "
              f"flex-direction: {'row' if side_by_side else 'column'} !important; }}"]
-    if len(shown) == 1:  # a panel of one tab alone: its name is on the chosen button, its header's room its own
+    # a panel of one tab alone: its name is on the chosen button, its header's room its own
+    if len(shown) == 1:
         rules.append(f"{region} [data-dock-strip]:not(:has([data-dock-tab] ~ [data-dock-tab])) "
                      "{ display: none !important; }")
     for key, mark in marks.items():
@@ -761,20 +778,23 @@ def stage_layout_css(marks: dict[str, str], shown: tuple[str, ...], *, side_by_s
             continue
         grow = split if key == shown[0] and len(shown) > 1 else (1 - split if len(shown) > 1 else 1)
         basis = "width" if side_by_side else "height"
-        rules.append(f"{sel} {{ display: flex !important; flex: {grow:g} 1 0 !important; "
-                     f"min-{basis}: 0 !important; "
-                     f"{'height: auto !important; ' if side_by_side else 'width: 100% !important; '}"
-                     f"max-{basis}: none !important; }}")
+        rules.append(
+            f"{sel} {{ display: flex !important; flex: {grow:g} 1 0 !important; "
+            f"min-{basis}: 0 !important; "
+            f"{'height: auto !important; ' if side_by_side else 'width: 100% !important; '}"
+            f"max-{basis}: none !important; }}")
     return "\n".join(rules)
 
 
 def _group_row(handle) -> str:
-    """A selector of a labelled control's row: viser 1.1.1 puts ``<label for=uuid>`` in its first cell."""
+    """A selector of a labelled control's row: viser 1.1.1 puts ``<label for=uuid>`` in its first
+    cell."""
     return f'div:has(> div > p > label[for="{control_id(handle)}"])'
 
 
 def marked_button_css(handle, index: int, css: str) -> str:
-    """CSS giving the ``index``-th button (0-based) of a button group ``handle`` the declarations ``css``.
+    """CSS giving the ``index``-th button (0-based) of a button group ``handle`` the declarations
+    ``css``.
 
     viser 1.1.1's button group shows no chosen option. Its label's cell is hidden too (the page
     says what the buttons are above them), so that the buttons have the panel's width.
@@ -785,7 +805,8 @@ def marked_button_css(handle, index: int, css: str) -> str:
 
 
 def button_keys_html(handle, keys: str) -> str:
-    """An element that binds the keys ``keys`` (one character each) to the buttons of ``handle`` in order.
+    """An element that binds the keys ``keys`` (one character each) to the buttons of ``handle`` in
+    order.
 
     A key pressed outside a text box (a ticked checkbox may have the focus), without Ctrl, Alt
     or Meta, clicks that button (the click goes to the server as viser's own). Bound once per
@@ -798,9 +819,11 @@ def button_keys_html(handle, keys: str) -> str:
     js = ("if(!window.__calibLabKeys){window.__calibLabKeys=1;"
           "document.addEventListener('keydown',function(e){"
           "if(e.ctrlKey||e.altKey||e.metaKey||e.repeat)return;"
-          "var t=e.target;if(t&&(t.isContentEditable||/^(TEXTAREA|SELECT)$/.test(t.tagName)||(t.tagName==='INPUT'"
+          "var t=e.target;"
+          "if(t&&(t.isContentEditable||/^(TEXTAREA|SELECT)$/.test(t.tagName)||(t.tagName==='INPUT'"
           "&&!/^(checkbox|radio|button)$/.test(t.type))))return;"
           f"var k={json.dumps(keys)}.indexOf(e.key);if(k<0||e.key.length!==1)return;"
           f"var b=document.querySelectorAll({json.dumps(buttons)});"
           "if(b[k]){b[k].click();e.preventDefault();}});}")
-    return f'<img alt="" src="data:," style="display:none" data-calib="stage-keys" onerror="{html.escape(js)}">'
+    return ('<img alt="" src="data:," style="display:none" data-calib="stage-keys" '
+            f'onerror="{html.escape(js)}">')

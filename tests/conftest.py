@@ -31,7 +31,8 @@ OULU_POINTS = DATA_DIR / "oulu" / "points.csv"
 def oulu_path() -> Path:
     """The Oulu points file (lecture Figure 1.17), or a skip saying where it was looked for."""
     if not OULU_POINTS.is_file():
-        pytest.skip(f"Oulu data not found at {OULU_POINTS} (set CALIB_LAB_DATA to the folder holding oulu/)")
+        pytest.skip(f"Oulu data not found at {OULU_POINTS} (set CALIB_LAB_DATA to the folder "
+                    "holding oulu/)")
     return OULU_POINTS
 
 
@@ -51,7 +52,8 @@ def rng() -> np.random.Generator:
 # The Monte Carlo experiment, the lab session and the worker pool tests: 30 of the suite's 50 s
 # without a browser (a session test alone takes 6 s). Marked here, by file, so that
 # `pytest -m "not slow and not browser"` is a quick everyday run; the README's command runs all.
-SLOW_FILES = ("test_experiment.py", "test_lab_session.py", "test_lab_pool.py", "test_server_pool.py")
+SLOW_FILES = ("test_experiment.py", "test_lab_session.py", "test_lab_pool.py",
+              "test_server_pool.py")
 
 
 def pytest_collection_modifyitems(config, items):

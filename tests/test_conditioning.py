@@ -1,4 +1,5 @@
-"""The principal point's conditioning warning against a Monte Carlo of real solves (independent truth).
+"""The principal point's conditioning warning against a Monte Carlo of real solves (independent
+truth).
 
 A camera on the two-faces rig at the scene's distance (520 mm) and at 1e4 and
 1e6 mm, its focal length scaled so that the rig fills the image as before:
@@ -15,7 +16,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from calib.conditioning import MAX_FRACTION, SCREEN_FROM_POINTS, principal_point_sigma_px, principal_point_warning
+from calib.conditioning import (MAX_FRACTION, SCREEN_FROM_POINTS, principal_point_sigma_px,
+                                principal_point_warning)
 from calib.methods import solve
 from calib.observations import observe
 from calib.rotation import pose_from_orbit
@@ -32,7 +34,8 @@ def _camera(distance_mm: float):
                            up_world=v["up"], forward_world=v["forward"])
     scale = distance_mm / v["distance_mm"]
     base = rig.default_camera()
-    return rig, base.replace(R_cam_world=R, t_cam_world_mm=t, alpha=base.alpha * scale, beta=base.beta * scale)
+    return rig, base.replace(R_cam_world=R, t_cam_world_mm=t, alpha=base.alpha * scale,
+                             beta=base.beta * scale)
 
 
 def _u0_spread(rig, camera) -> tuple[float, object]:
@@ -77,14 +80,17 @@ def test_noise_free_data_fix_the_principal_point_and_are_not_warned():
     rig, camera = _camera(1e6)
     X = rig.points_world_mm
     d = solve("homogeneous", X, camera.project(X)[0], normalize=True)
-    assert abs(d.estimate.camera.u0 - camera.u0) < 1e-3 and abs(d.estimate.camera.v0 - camera.v0) < 1e-3
+    assert (abs(d.estimate.camera.u0 - camera.u0) < 1e-3
+            and abs(d.estimate.camera.v0 - camera.v0) < 1e-3)
     assert principal_point_warning(d.estimate.camera, X, d.estimate.rms_px / np.sqrt(2)) is None
 
 
 @settings(max_examples=40, deadline=None)
-@given(distance_mm=st.floats(300.0, 3e6), azimuth_deg=st.floats(-60.0, 60.0), sigma_px=st.floats(0.0, 3.0))
+@given(distance_mm=st.floats(300.0, 3e6), azimuth_deg=st.floats(-60.0, 60.0),
+       sigma_px=st.floats(0.0, 3.0))
 def test_the_screened_check_says_what_all_the_points_say(distance_mm, azimuth_deg, sigma_px):
-    """The subset screen never hides a warning: its verdict is the whole Jacobian's, over distances near and far."""
+    """The subset screen never hides a warning: its verdict is the whole Jacobian's, over distances
+    near and far."""
     rig = load_scene("two-faces")
     # The rig's points three times, 2 mm apart: enough points for the screen to be in play.
     points = np.vstack([rig.points_world_mm + [0.0, 0.0, dz] for dz in (0.0, 2.0, 4.0)])
@@ -94,7 +100,8 @@ def test_the_screened_check_says_what_all_the_points_say(distance_mm, azimuth_de
                            up_world=v["up"], forward_world=v["forward"])
     base = rig.default_camera()
     scale = distance_mm / v["distance_mm"]
-    camera = base.replace(R_cam_world=R, t_cam_world_mm=t, alpha=base.alpha * scale, beta=base.beta * scale)
+    camera = base.replace(R_cam_world=R, t_cam_world_mm=t, alpha=base.alpha * scale,
+                          beta=base.beta * scale)
     sd_u0, sd_v0 = principal_point_sigma_px(camera, points, sigma_px)  # every point, no screen
     unresolved = max(sd_u0, sd_v0) > MAX_FRACTION * max(camera.width_px, camera.height_px)
     line = principal_point_warning(camera, points, sigma_px)
@@ -104,7 +111,8 @@ def test_the_screened_check_says_what_all_the_points_say(distance_mm, azimuth_de
 @settings(max_examples=40, deadline=None)
 @given(distance_mm=st.floats(300.0, 3e6), azimuth_deg=st.floats(-60.0, 60.0))
 def test_the_normal_equations_give_the_svds_variances(distance_mm, azimuth_deg):
-    """The 11 x 11 shortcut for (J^T J)^-1's u0, v0 entries agrees with the SVD's pseudo-inverse, or defers to it."""
+    """The 11 x 11 shortcut for (J^T J)^-1's u0, v0 entries agrees with the SVD's pseudo-inverse, or
+    defers to it."""
     from calib.conditioning import _jacobian, _principal_point_variances
     from calib.uncertainty import inverse_normal_matrix
 

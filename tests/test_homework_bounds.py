@@ -1,4 +1,5 @@
-"""Homework input bounded: hostile numbers, nesting and seeds get one line and exit 2; grade goes on.
+"""Homework input bounded: hostile numbers, nesting and seeds get one line and exit 2; grade goes
+on.
 
 Issue 14's cases: a 400-digit integer (OverflowError before), 5000 digits
 (ValueError), 100k-deep nesting (RecursionError), ``"seed": NaN`` (ValueError),
@@ -59,7 +60,8 @@ def test_a_hostile_problem_file_is_one_line_and_exit_2(tmp_path, capsys, name):
     _one_error_line(capsys, main(["homework", "key", str(path)]))
 
 
-def test_a_csv_answer_beyond_a_sane_magnitude_or_in_pythons_syntax_is_refused(problem, tmp_path, capsys):
+def test_a_csv_answer_beyond_a_sane_magnitude_or_in_pythons_syntax_is_refused(problem, tmp_path,
+                                                                              capsys):
     for text in ("u0," + "9" * 400, "u0,1_0", "u0,1e300"):
         answers = tmp_path / "a.csv"
         answers.write_text(f"problem,dlt-3\n{text}\n")
@@ -79,9 +81,11 @@ def test_a_dlt_problem_with_a_negative_image_size_is_refused(problem, tmp_path, 
 
 def test_a_seed_range_too_large_is_refused_before_it_is_built(tmp_path, capsys):
     start = time.process_time()
-    code = main(["homework", "new", "--kind", "dlt", "--seed", "1-100000000000", "--out", str(tmp_path / "x")])
+    code = main(["homework", "new", "--kind", "dlt", "--seed", "1-100000000000", "--out",
+                 str(tmp_path / "x")])
     assert "a range of 1 to" in _one_error_line(capsys, code)
-    assert time.process_time() - start < 5.0  # a list of 1e11 seeds would never finish (not a timing figure)
+    # a list of 1e11 seeds would never finish (not a timing figure)
+    assert time.process_time() - start < 5.0
     assert not (tmp_path / "x").exists()
 
 
@@ -101,9 +105,11 @@ def test_grade_gives_every_entry_a_row_and_writes_its_report(problem, tmp_path, 
     report = tmp_path / "report.csv"
     assert main(["homework", "grade", str(problems), str(subs), "--out", str(report)]) == 0
     rows = {r["file"]: r for r in csv.DictReader(report.open())}
-    assert set(rows) == {*(f"{n}__dlt-3.json" for n in HOSTILE), "good__dlt-3.json", "folder", "dangling.json"}
+    assert set(rows) == {*(f"{n}__dlt-3.json" for n in HOSTILE), "good__dlt-3.json", "folder",
+                         "dangling.json"}
     assert rows["good__dlt-3.json"]["status"] == "all correct"
     for name in HOSTILE:
-        assert rows[f"{name}__dlt-3.json"]["status"] == "error" and rows[f"{name}__dlt-3.json"]["error"]
+        assert (rows[f"{name}__dlt-3.json"]["status"] == "error"
+                and rows[f"{name}__dlt-3.json"]["error"])
     assert rows["folder"]["status"] == "skipped" and "folder" in rows["folder"]["error"]
     assert rows["dangling.json"]["status"] == "skipped" and "link" in rows["dangling.json"]["error"]

@@ -20,7 +20,8 @@ from app.views.image_view import AUTO_TARGET_PX, MAX_GAIN, pulling_points, rende
 
 def _drawn_lengths_px(html: str) -> np.ndarray:
     path = re.search(r'class="cl-m cl-m-residual"[^>]*d="([^"]*)"', html).group(1)
-    v = np.array([[float(x) for x in m] for m in re.findall(r"M(-?\d+) (-?\d+)L(-?\d+) (-?\d+)", path)]) / 10.0
+    v = np.array([[float(x) for x in m]
+                  for m in re.findall(r"M(-?\d+) (-?\d+)L(-?\d+) (-?\d+)", path)]) / 10.0
     return np.hypot(v[:, 2] - v[:, 0], v[:, 3] - v[:, 1])
 
 
@@ -29,7 +30,8 @@ def _gain(html: str) -> float:
 
 
 @pytest.mark.parametrize("changes", [dict(sigma_px=0.1), dict(sigma_px=1.0), dict(sigma_px=4.0),
-                                     dict(sigma_px=0.0, kappa1=-0.2), dict(sigma_px=2.0, kappa1=-0.2)])
+                                     dict(sigma_px=0.0, kappa1=-0.2),
+                                     dict(sigma_px=2.0, kappa1=-0.2)])
 def test_the_median_residual_is_drawn_about_25_px_whatever_the_noise(changes):
     result = compute(LabState.from_scene("two-faces").replace(**changes))
     html = render_svg(result)
@@ -57,9 +59,11 @@ def test_the_residual_control_multiplies_the_automatic_gain():
 
 
 def _ring_centers_px(html: str) -> np.ndarray:
-    """The centres of the influence rings: each ring is ``M x y m-r 0a...``, its centre at (x, y)."""
+    """The centres of the influence rings: each ring is ``M x y m-r 0a...``, its centre at (x,
+    y)."""
     path = re.search(r'class="cl-m cl-m-influence"[^>]*d="([^"]*)"', html).group(1)
-    return np.array([[float(x), float(y)] for x, y in re.findall(r"M(-?\d+) (-?\d+)m", path)]) / 10.0
+    return np.array([[float(x), float(y)]
+                     for x, y in re.findall(r"M(-?\d+) (-?\d+)m", path)]) / 10.0
 
 
 def test_a_failed_method_draws_no_words_over_the_dots():
@@ -78,7 +82,8 @@ def test_a_swapped_pair_of_points_is_ringed_as_pulling_the_fit():
     base = LabState.from_scene(sigma_px=0.3)
     r0 = compute(base)
     uv = r0.observed_px.copy()
-    far = np.argsort(np.linalg.norm(uv - uv.mean(axis=0), axis=1))[-2:]  # two points far apart, swapped
+    # two points far apart, swapped
+    far = np.argsort(np.linalg.norm(uv - uv.mean(axis=0), axis=1))[-2:]
     uv[far] = uv[far[::-1]]
     text = "\n".join(" ".join(f"{x:.6f}" for x in (*X, *p)) for X, p in zip(r0.points_world_mm, uv))
     result = compute(base.replace(use_file=True), parse_points(text, source="swapped.txt"))
@@ -99,7 +104,8 @@ def test_the_rings_read_the_results_diagnosis():
     planted = tuple(PointInfluence(i, 1.0, shift) for i, shift in ((7, 3.0), (3, 2.0), (11, 1.0)))
     html = render_svg(dataclasses.replace(result, diagnosis=((), planted)))
     assert re.search(r'cl-m-influence"[^>]*data-points="7 3 11"', html)
-    assert np.allclose(_ring_centers_px(html), np.round(result.observed_px[[7, 3, 11]], 1), atol=0.051)
+    assert np.allclose(_ring_centers_px(html), np.round(result.observed_px[[7, 3, 11]], 1),
+                       atol=0.051)
 
 
 def test_no_rings_where_no_point_pulls_visibly():
@@ -108,7 +114,8 @@ def test_no_rings_where_no_point_pulls_visibly():
 
 
 def test_a_drafts_legend_keeps_the_rings_entry_waiting():
-    """While a control moves there is no diagnosis: no rings, but their legend entry keeps its place."""
+    """While a control moves there is no diagnosis: no rings, but their legend entry keeps its
+    place."""
     state = LabState.from_scene(sigma_px=0.5)
     full, draft = render_svg(compute(state)), render_svg(compute(state, draft=True))
     assert "cl-m-influence" in full and "cl-m-influence" not in draft

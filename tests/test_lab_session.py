@@ -1,4 +1,5 @@
-"""LabSession without a browser: latest state wins, stale states are dropped, errors stay in their lab.
+"""LabSession without a browser: latest state wins, stale states are dropped, errors stay in their
+lab.
 
 The last tests use a real ViserServer with two browser-less websocket clients
 (:class:`app.bench.headless_client.HeadlessClient`): each gets its own BrowserLab on
@@ -40,7 +41,8 @@ def make_lab():
 
     def make(**kwargs):
         rec = Recorder()
-        lab = LabSession(LabState.from_scene(), render=rec.render, report_error=rec.report, **kwargs).start()
+        lab = LabSession(LabState.from_scene(), render=rec.render, report_error=rec.report,
+                         **kwargs).start()
         labs.append(lab)
         return lab, rec
 
@@ -93,12 +95,15 @@ def test_a_drag_is_drawn_in_drafts_and_ends_on_the_full_result(make_lab):
         lab.update(alpha=1001.0 + k)
     assert lab.wait_idle(WAIT_S)  # waits for the full result too
     during = rec.results[shown:-1]
-    assert during and all(r.draft and r.diagnosis is None for r in during[1:])  # the first may be whole
+    # the first may be whole
+    assert during and all(r.draft and r.diagnosis is None for r in during[1:])
     last = rec.results[-1]
     assert last.state.alpha == 1012.0 and not last.draft and last.diagnosis is not None
     assert lab.settled == settled + 1 and lab.last_result is last
-    assert asked[-1][:2] == (1012.0, False) and asked[-2][:2] == (1012.0, True)  # the same state, then in full
-    assert asked[-1][2] - t_last >= SETTLE_S  # in full only once the control rested (an order, not a speed)
+    # the same state, then in full
+    assert asked[-1][:2] == (1012.0, False) and asked[-2][:2] == (1012.0, True)
+    # in full only once the control rested (an order, not a speed)
+    assert asked[-1][2] - t_last >= SETTLE_S
 
 
 def test_an_internal_error_is_reported_in_its_lab_and_the_worker_goes_on(make_lab):
@@ -132,7 +137,8 @@ def test_a_failing_view_does_not_stop_the_lab(make_lab):
         assert lab.wait_idle(WAIT_S)
         lab.update(alpha=800.0)
         assert lab.wait_idle(WAIT_S)
-        assert calls[-1] == 800.0 and lab.errors == 1 and "a view broke" in errors[0] and errors[-1] is None
+        assert (calls[-1] == 800.0 and lab.errors == 1 and "a view broke" in errors[0]
+                and errors[-1] is None)
     finally:
         lab.close()
 
@@ -175,7 +181,8 @@ def test_close_stops_the_worker():
 
 
 def test_a_lab_closed_while_waiting_for_its_slot_computes_nothing():
-    """A browser that left mid-drag: its worker hands the slot on instead of computing for a gone page."""
+    """A browser that left mid-drag: its worker hands the slot on instead of computing for a gone
+    page."""
     from app.lab.session import FairSlots
 
     slots, calls = FairSlots(1), []
@@ -190,7 +197,7 @@ def test_a_lab_closed_while_waiting_for_its_slot_computes_nothing():
     assert calls == []
     assert slots._free == 1 and not slots._waiting  # the slot came back
 
-# -- real viser handles, browser-less websocket clients -------------------------------------------------
+# -- real viser handles, browser-less websocket clients --------------------------------------------
 @pytest.fixture
 def server():
     from app.server import LabServer
@@ -271,15 +278,17 @@ def test_the_experiment_runs_in_the_worker_and_shows_its_figure(server):
 
 
 def test_a_setting_that_arrives_while_the_page_is_built_is_kept(server, monkeypatch):
-    """The page writes its address's setting into the share box as soon as the box exists: that value
-    reaches the lab while the rest of the page is still being built, and is neither an error nor lost."""
+    """The page writes its address's setting into the share box as soon as the box exists: that
+    value reaches the lab while the rest of the page is still being built, and is neither an error
+    nor lost."""
     import app.browser_lab as bl
 
     real = bl.BrowserLab._build_lessons
 
     def build_then_send(lab, gui, data):
         real(lab, gui, data)
-        lab.apply_setting("method=m34&alpha=1001")  # the browser's first message, before the 3D scene exists
+        # the browser's first message, before the 3D scene exists
+        lab.apply_setting("method=m34&alpha=1001")
 
     monkeypatch.setattr(bl.BrowserLab, "_build_lessons", build_then_send)
     srv, clients = server

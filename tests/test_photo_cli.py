@@ -27,8 +27,8 @@ REL_TOL = 2e-3  # the bias moves alpha by ~1e-4 relative here; noise of 1 grey l
 def photo_and_points(tmp_path_factory):
     folder = tmp_path_factory.mktemp("photo")
     photo, points = folder / "photo.png", folder / "points.csv"
-    assert main(["render", "--scene", "two-faces", f"--kappa={KAPPA}", "--noise", "1", "--blur", "0.5",
-                 "--out", str(photo)]) == 0
+    assert main(["render", "--scene", "two-faces", f"--kappa={KAPPA}", "--noise", "1", "--blur",
+                 "0.5", "--out", str(photo)]) == 0
     # A guess 1 % off in focal length and without distortion: the refits find the rest.
     assert main(["detect", str(photo), "--scene", "two-faces", "--alpha", "980",
                  "--out", str(points)]) == 0
@@ -38,8 +38,10 @@ def photo_and_points(tmp_path_factory):
 def test_the_photo_is_the_scene_cameras_8_bit_image(photo_and_points):
     image = cv2.imread(str(photo_and_points[0]), cv2.IMREAD_UNCHANGED)
     rig = load_scene("two-faces")
-    assert image.dtype == np.uint8 and image.shape == (rig.intrinsics["height_px"], rig.intrinsics["width_px"])
-    # The PNG holds exactly the library's photo of that camera (the command line only parses and writes).
+    assert image.dtype == np.uint8 and image.shape == (rig.intrinsics["height_px"],
+                                                       rig.intrinsics["width_px"])
+    # The PNG holds exactly the library's photo of that camera (the command line only parses and
+    # writes).
     camera = rig.default_camera(kappa=tuple(float(k) for k in KAPPA.split(",")))
     expected = render_photo(camera, rig, noise=1.0, blur_px=0.5, rng=np.random.default_rng(0))
     assert np.array_equal(image, expected)

@@ -23,10 +23,12 @@ def test_separators_comments_and_blank_lines():
             "   # an indented comment\n"
             "-1.5e2 +2 .5 4. 1E-3\r\n")
     pf = parse_points(text, source="t.txt")
-    assert pf.points_world_mm.tolist() == [[1, 2, 3], [6, 7, 8], [11, 12, 13], [16, 17, 18], [-150, 2, 0.5]]
+    assert pf.points_world_mm.tolist() == [[1, 2, 3], [6, 7, 8], [11, 12, 13], [16, 17, 18],
+                                           [-150, 2, 0.5]]
     assert pf.pixels_px.tolist() == [[4, 5], [9, 10], [14, 15], [19, 20], [4, 0.001]]
     assert pf.line_numbers == (2, 4, 5, 6, 8)
-    assert pf.labels == ["t.txt line 2", "t.txt line 4", "t.txt line 5", "t.txt line 6", "t.txt line 8"]
+    assert pf.labels == ["t.txt line 2", "t.txt line 4", "t.txt line 5", "t.txt line 6",
+                         "t.txt line 8"]
     assert pf.source == "t.txt"
 
 
@@ -44,10 +46,11 @@ def _lines(sep: str, rows=ROWS, decimal: str = ".") -> list[str]:
     return [sep.join(f"{x:g}".replace(".", decimal) for x in row) for row in rows]
 
 
-@pytest.mark.parametrize("sep, decimal", [(";", "."), (";", ","), ("\t", "."), (",", "."), (" ", "."),
-                                          ("; ", ",")])
+@pytest.mark.parametrize("sep, decimal", [(";", "."), (";", ","), ("\t", "."), (",", "."),
+                                          (" ", "."), ("; ", ",")])
 def test_separators_detected(sep, decimal):
-    """Semicolon (a European spreadsheet: decimal commas too), tab, comma or space, found from the data."""
+    """Semicolon (a European spreadsheet: decimal commas too), tab, comma or space, found from the
+    data."""
     pf = parse_points("\n".join(_lines(sep, decimal=decimal)) + "\n")
     assert np.array_equal(np.column_stack([pf.points_world_mm, pf.pixels_px]), ROWS)
 
@@ -68,7 +71,8 @@ def test_columns_pick_five_of_a_stereo_pair():
     by_number = parse_points(body, columns=(1, 2, 3, 6, 7))
     by_name = parse_points("X Y Z u1 v1 u2 v2\n" + body, columns=("x", "y", "z", "u2", "v2"))
     for pf in (by_number, by_name):
-        assert np.array_equal(pf.pixels_px, right) and np.array_equal(pf.points_world_mm, ROWS[:, :3])
+        assert (np.array_equal(pf.pixels_px, right)
+                and np.array_equal(pf.points_world_mm, ROWS[:, :3]))
     with pytest.raises(CalibError, match="expected 5 numbers X Y Z u v, got 7 .*columns"):
         parse_points(body)
     with pytest.raises(CalibError, match="column 8 does not exist: the lines have 7"):
@@ -107,14 +111,17 @@ def test_errors_name_the_line(line, message):
     text = "# header\n1 2 3 4 5\n\n" + line + "\n6 7 8 9 10\n"
     with pytest.raises(CalibError) as info:
         parse_points(text, source="f.txt")
-    assert str(info.value) == f"f.txt line 4: {message}" or str(info.value).startswith(f"f.txt line 4: {message}")
+    assert (str(info.value) == f"f.txt line 4: {message}"
+            or str(info.value).startswith(f"f.txt line 4: {message}"))
     assert "\n" not in str(info.value)
 
 
 @settings(max_examples=50, deadline=None)
-@given(st.integers(0, 40), st.integers(0, 40), st.sampled_from(["1 2 3", "a b c d e", "1 2 3 4 5 6 7"]))
+@given(st.integers(0, 40), st.integers(0, 40),
+       st.sampled_from(["1 2 3", "a b c d e", "1 2 3 4 5 6 7"]))
 def test_the_named_line_is_the_bad_one(n_before, n_comments, bad):
-    """Whatever comes before it (points, comments, blank lines), the message names the bad line's number."""
+    """Whatever comes before it (points, comments, blank lines), the message names the bad line's
+    number."""
     lines = ["1 2 3 4 5"] * n_before + ["# c", ""] * n_comments
     rng = np.random.default_rng(n_before * 41 + n_comments)
     lines = list(rng.permutation(lines)) if lines else []
@@ -133,13 +140,14 @@ def test_empty_and_limits():
 
 
 @settings(max_examples=50, deadline=None)
-@given(st.lists(st.tuples(*[st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)] * 5), min_size=1,
-                max_size=30))
+@given(st.lists(st.tuples(*[st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)] * 5),
+                min_size=1, max_size=30))
 def test_format_then_parse_round_trip(rows):
     data = np.array(rows, dtype=float)
     pf = parse_points(format_points(data[:, :3], data[:, 3:]))
     # format_points writes 9 significant digits.
-    assert np.allclose(np.column_stack([pf.points_world_mm, pf.pixels_px]), data, rtol=1e-8, atol=1e-300)
+    assert np.allclose(np.column_stack([pf.points_world_mm, pf.pixels_px]), data, rtol=1e-8,
+                       atol=1e-300)
     assert pf.line_numbers == tuple(range(2, len(rows) + 2))  # line 1 is the header
 
 
@@ -175,7 +183,7 @@ def test_files_are_read_with_a_size_cap(tmp_path):
     assert read_text_file(big, "points", max_bytes=3000).count("\n") == 300
 
 
-# --- files as spreadsheets and the Oulu toolbox write them (issue 24, item 8) ----------------------
+# --- files as spreadsheets and the Oulu toolbox write them (issue 24, item 8) --------------------
 
 def test_quoted_header_and_fields_are_read():
     pf = parse_points('"X","Y","Z","u","v"\n"1.5","2","3","400.25","300"\n')

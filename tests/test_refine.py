@@ -24,17 +24,18 @@ REL = 1e-6  # the acceptance bound for noise-free data
 
 def _camera(*, kappa=(-0.25, 0.08), theta_deg=89.5, roll_deg=20.0, scene="two-faces") -> Camera:
     v = load_scene(scene).view
-    R, t = pose_from_orbit(v["target_mm"], v["azimuth_deg"], v["elevation_deg"], v["distance_mm"], roll_deg,
-                           v["up"], v["forward"])
-    return Camera(alpha=970.0, beta=963.0, u0=380.0, v0=270.0, theta=np.radians(theta_deg), R_cam_world=R,
-                  t_cam_world_mm=t, kappa=kappa)
+    R, t = pose_from_orbit(v["target_mm"], v["azimuth_deg"], v["elevation_deg"], v["distance_mm"],
+                           roll_deg, v["up"], v["forward"])
+    return Camera(alpha=970.0, beta=963.0, u0=380.0, v0=270.0, theta=np.radians(theta_deg),
+                  R_cam_world=R, t_cam_world_mm=t, kappa=kappa)
 
 
 def _assert_recovers(est: Camera, truth: Camera, rel: float = REL):
     for name in ("alpha", "beta", "theta", "u0", "v0"):
         assert getattr(est, name) == pytest.approx(getattr(truth, name), rel=rel), name
     np.testing.assert_allclose(est.R_cam_world, truth.R_cam_world, atol=rel)
-    np.testing.assert_allclose(est.t_cam_world_mm, truth.t_cam_world_mm, atol=rel * np.linalg.norm(truth.t_cam_world_mm))
+    np.testing.assert_allclose(est.t_cam_world_mm, truth.t_cam_world_mm,
+                               atol=rel * np.linalg.norm(truth.t_cam_world_mm))
     np.testing.assert_allclose(est.kappa, truth.kappa, rtol=rel)
 
 
@@ -45,7 +46,8 @@ def test_registered():
 @pytest.mark.parametrize("kappa", [(), (-0.3,), (-0.25, 0.08), (0.2, -0.1, 0.05)])
 @pytest.mark.parametrize("start", ["homogeneous", "m34"])
 def test_noise_free_recovers_every_parameter(kappa, start):
-    """Pixels made by Camera.project (calib.distortion.distort in pixels): everything back to 1e-6."""
+    """Pixels made by Camera.project (calib.distortion.distort in pixels): everything back to
+    1e-6."""
     truth = _camera(kappa=kappa)
     X = load_scene("two-faces").points_world_mm
     uv = truth.project(X)[0]
@@ -56,7 +58,8 @@ def test_noise_free_recovers_every_parameter(kappa, start):
 
 
 def test_start_from_radial_seeds_kappa():
-    """start="radial": the radial method's kappa (about the image center) seeds kappa; same optimum."""
+    """start="radial": the radial method's kappa (about the image center) seeds kappa; same
+    optimum."""
     truth = _camera(kappa=(-0.25, 0.08))
     X = load_scene("two-faces").points_world_mm
     uv = truth.project(X)[0]
@@ -65,7 +68,8 @@ def test_start_from_radial_seeds_kappa():
     _assert_recovers(d.estimate.camera, truth)
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@settings(max_examples=40, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(scenarios(min_points=30, max_points=120), st.floats(-0.3, 0.3, allow_subnormal=False),
        st.floats(-0.1, 0.1, allow_subnormal=False))
 def test_noise_free_random_cameras(s, kappa1, kappa2):
@@ -79,13 +83,15 @@ def test_noise_free_random_cameras(s, kappa1, kappa2):
     for name in ("alpha", "beta", "theta", "u0", "v0"):
         assert getattr(est, name) == pytest.approx(getattr(truth, name), rel=REL), name
     np.testing.assert_allclose(est.R_cam_world, truth.R_cam_world, atol=REL)
-    # kappa is dimensionless, of size ~0.1: compare absolutely at the same 1e-6 relative to its scale.
+    # kappa is dimensionless, of size ~0.1: compare absolutely at the same 1e-6 relative to its
+    # scale.
     np.testing.assert_allclose(est.kappa, truth.kappa, atol=REL * 0.3)
     assert d.estimate.rms_px < 1e-6
 
 
 def test_jacobian_matches_central_differences():
-    """The analytic Jacobian (implicit differentiation) against central differences, every column."""
+    """The analytic Jacobian (implicit differentiation) against central differences, every
+    column."""
     truth = _camera(kappa=(-0.25, 0.08, 0.03), theta_deg=87.0)
     X = load_scene("two-faces").points_world_mm[::7]
     q = 3
@@ -137,9 +143,11 @@ def test_iterations_recorded_and_decreasing():
     costs = np.asarray(d.value("cost_per_iteration"))
     rms = np.asarray(d.value("rms_px_per_iteration"))
     assert len(costs) >= 3 and np.all(np.diff(costs) <= 1e-12 * costs[0])
-    assert rms[0] == pytest.approx(d.value("start_rms_px"), rel=1e-9)  # the start's RMS, recomputed by the model
+    # the start's RMS, recomputed by the model
+    assert rms[0] == pytest.approx(d.value("start_rms_px"), rel=1e-9)
     assert rms[-1] == pytest.approx(d.estimate.rms_px, rel=1e-9)
-    assert d.estimate.rms_px < 0.5 * d.value("start_rms_px")  # distortion the linear start cannot model
+    # distortion the linear start cannot model
+    assert d.estimate.rms_px < 0.5 * d.value("start_rms_px")
 
 
 def test_fix_holds_parameters():
@@ -154,12 +162,14 @@ def test_fix_holds_parameters():
     assert "theta" not in d.estimate.sigma and "kappa2" not in d.estimate.sigma
     start = solve("homogeneous", X, uv).estimate.camera
     d = solve("refine", X, uv, fix=("rotation", "t", "principal_point"), distortion_terms=2)
-    np.testing.assert_allclose(d.estimate.camera.t_cam_world_mm, start.t_cam_world_mm, rtol=0, atol=0)
+    np.testing.assert_allclose(d.estimate.camera.t_cam_world_mm, start.t_cam_world_mm, rtol=0,
+                               atol=0)
     assert (d.estimate.camera.u0, d.estimate.camera.v0) == (start.u0, start.v0)
     assert d.estimate.sigma_names == ("alpha", "beta", "theta", "kappa1", "kappa2")
 
 
-@pytest.mark.parametrize("fix, needle", [(("gamma",), "cannot fix 'gamma'"), (("kappa3",), "2 kappa terms")])
+@pytest.mark.parametrize("fix, needle", [(("gamma",), "cannot fix 'gamma'"),
+                                         (("kappa3",), "2 kappa terms")])
 def test_fix_unknown_name(fix, needle):
     truth = _camera()
     X = load_scene("two-faces").points_world_mm
@@ -198,12 +208,14 @@ def test_cli_refine_json(tmp_path, capsys):
     uv = truth.project(X)[0] + 0.1 * np.random.default_rng(1).standard_normal((len(X), 2))
     path = tmp_path / "pts.txt"
     path.write_text(format_points(X, uv))
-    assert main(["solve", str(path), "--method", "refine", "--fix", "theta,kappa2", "--start", "m34", "--json"]) == 0
+    assert main(["solve", str(path), "--method", "refine", "--fix", "theta,kappa2", "--start",
+                 "m34", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["method"] == "refine" and out["theta_deg"] == 90.0
     assert len(out["kappa"]) == 2 and out["kappa"][1] == 0.0
     assert out["kappa"][0] == pytest.approx(-0.25, abs=5 * out["sigma"]["kappa1"])
-    assert set(out["sigma"]) >= {"alpha", "beta", "u0", "v0", "rx", "ry", "rz", "tx", "ty", "tz", "kappa1"}
+    assert set(out["sigma"]) >= {"alpha", "beta", "u0", "v0", "rx", "ry", "rz", "tx", "ty", "tz",
+                                 "kappa1"}
     assert out["options"]["fix"] == ["theta", "kappa2"] and out["options"]["start"] == "m34"
 
 
@@ -215,8 +227,10 @@ def test_cli_bad_fix_is_one_line(tmp_path, capsys):
     assert main(["solve", str(path), "--method", "refine", "--fix", "nope"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and "cannot fix 'nope'" in err and err.count("\n") == 1
-    assert main(["solve", str(path), "--fix", "theta"]) == 2  # the homogeneous method takes no --fix
-    assert capsys.readouterr().err.startswith("error: --fix: the homogeneous method does not take the parameter fix")
+    # the homogeneous method takes no --fix
+    assert main(["solve", str(path), "--fix", "theta"]) == 2
+    assert capsys.readouterr().err.startswith("error: --fix: the homogeneous method does not take "
+                                              "the parameter fix")
 
 
 def _dot_rig() -> tuple[np.ndarray, np.ndarray]:
@@ -225,12 +239,14 @@ def _dot_rig() -> tuple[np.ndarray, np.ndarray]:
     a, b = np.meshgrid(g, g)
     face_z = np.column_stack([a.ravel(), b.ravel(), np.zeros(a.size)])  # plate Z = 0
     face_x = np.column_stack([np.zeros(a.size), b.ravel(), -a.ravel()])  # plate X = 0
-    normals = np.vstack([np.tile([0.0, 0.0, -1.0], (a.size, 1)), np.tile([-1.0, 0.0, 0.0], (a.size, 1))])
+    normals = np.vstack([np.tile([0.0, 0.0, -1.0], (a.size, 1)),
+                         np.tile([-1.0, 0.0, 0.0], (a.size, 1))])
     return np.vstack([face_z, face_x]), normals
 
 
 def test_circle_correction_recovers_the_camera_from_exact_centroids():
-    """Observations: the exact area centroid of each 5 mm dot's image (calib.photo.circles.exact_centroid_px).
+    """Observations: the exact area centroid of each 5 mm dot's image
+    (calib.photo.circles.exact_centroid_px).
 
     Refine with the correction recovers the camera to 1e-4 relative; without it, the bias shows.
     """
@@ -249,14 +265,16 @@ def test_circle_correction_recovers_the_camera_from_exact_centroids():
                    kappa=(-0.2, 0.05))
     assert np.all(truth.to_camera(C)[:, 2] > 0)
     uv = exact_centroid_px(truth, C, normals, 5.0)
-    corrected = solve("refine", C, uv, circle_radius_mm=5.0, normals_world=normals, fix=("theta",)).estimate
+    corrected = solve("refine", C, uv, circle_radius_mm=5.0, normals_world=normals,
+                      fix=("theta",)).estimate
     plain = solve("refine", C, uv, fix=("theta",)).estimate
     truth90 = truth.replace(theta=np.pi / 2)
     _assert_recovers(corrected.camera, truth90, rel=1e-4)
     assert corrected.rms_px < 1e-4
     # Without the correction: pixels off by the centroid bias, and the camera with them.
     assert plain.rms_px > 100 * corrected.rms_px
-    worst = max(abs(getattr(plain.camera, k) / getattr(truth, k) - 1) for k in ("alpha", "beta", "u0", "v0"))
+    worst = max(abs(getattr(plain.camera, k) / getattr(truth, k) - 1)
+                for k in ("alpha", "beta", "u0", "v0"))
     assert worst > 1e-4
 
 
@@ -287,7 +305,8 @@ def test_a_far_noisy_camera_converges_to_minpacks_minimum():
 
     rig = load_scene("cloud")
     v = rig.view
-    R, t = pose_from_orbit(v["target_mm"], v["azimuth_deg"], v["elevation_deg"], 1300.0, 0.0, v["up"], v["forward"])
+    R, t = pose_from_orbit(v["target_mm"], v["azimuth_deg"], v["elevation_deg"], 1300.0, 0.0,
+                           v["up"], v["forward"])
     truth = rig.default_camera().replace(R_cam_world=R, t_cam_world_mm=t, kappa=(0.1,))
     X = rig.points_world_mm
     uv, _ = truth.project(X)
@@ -299,7 +318,8 @@ def test_a_far_noisy_camera_converges_to_minpacks_minimum():
     def residuals(p):
         return (refine.model_and_jacobian(p, X, 2, jacobian=False)[0] - uv).ravel()
 
-    best = least_squares(residuals, x, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, x_scale="jac")
+    best = least_squares(residuals, x, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15,
+                         x_scale="jac")
     assert 0.5 * np.sum(residuals(x) ** 2) <= best.cost * (1 + 1e-9)
     sigma = d.estimate.sigma
     for j, name in enumerate(refine.parameter_names(2)):

@@ -1,4 +1,5 @@
-"""The results table: short numbers, no meaningless relative errors, R's angles with sigma, the influence list.
+"""The results table: short numbers, no meaningless relative errors, R's angles with sigma, the
+influence list.
 
 Truth: the synthetic camera (its t_x is zero up to rounding for the default
 pose), the method's own residuals recomputed here, the outliers the lab drew.
@@ -68,7 +69,8 @@ def test_points_file_table_has_no_truth_and_no_influence_failure():
 
     s = LabState.from_scene(sigma_px=0.3)
     r0 = compute(s)
-    text = "\n".join(" ".join(f"{x:.6f}" for x in (*X, *uv)) for X, uv in zip(r0.points_world_mm, r0.observed_px))
+    text = "\n".join(" ".join(f"{x:.6f}" for x in (*X, *uv))
+                     for X, uv in zip(r0.points_world_mm, r0.observed_px))
     r = compute(s.replace(use_file=True), parse_points(text, source="t.txt"))
     html = render_html(r)
     assert "Real data" in html and 'data-kind="true"' not in html
@@ -81,14 +83,16 @@ def test_the_influence_list_reads_the_results_diagnosis():
     from calib.influence import PointInfluence, diagnose
 
     r = compute(LabState.from_scene(sigma_px=0.5))
-    by_residual, by_influence = diagnose(r.derivation, r.points_world_mm, 5)  # what compute stored, independently
+    # what compute stored, independently
+    by_residual, by_influence = diagnose(r.derivation, r.points_world_mm, 5)
     assert [p.index for p in r.diagnosis[1]] == [p.index for p in by_influence]
     assert [p.index for p in r.diagnosis[0]] == [p.index for p in by_residual]
     planted = (PointInfluence(4, 2.5, 0.25),)
     html = influence_table.render_html(dataclasses.replace(r, diagnosis=(planted, planted)))
-    assert re.findall(r'data-kind="(residual|influence)" data-point="(\d+)"', html) == [("residual", "4"),
-                                                                                       ("influence", "4")]
-    assert "Largest influence" not in influence_table.render_html(dataclasses.replace(r, diagnosis=None))
+    assert re.findall(r'data-kind="(residual|influence)" data-point="(\d+)"', html) == [
+        ("residual", "4"), ("influence", "4")]
+    assert "Largest influence" not in influence_table.render_html(
+        dataclasses.replace(r, diagnosis=None))
 
 
 def test_radials_principal_point_is_said_to_be_assumed_not_recovered():
@@ -98,8 +102,10 @@ def test_radials_principal_point_is_said_to_be_assumed_not_recovered():
 
     radial = render_html(compute(LabState.from_scene(method="radial", radial_center="image")))
     for name in ("u0", "v0"):
-        assert f'data-param="{name}" data-kind="assumed"' in radial and "assumed: the image center" in radial
+        assert (f'data-param="{name}" data-kind="assumed"' in radial
+                and "assumed: the image center" in radial)
         assert f'data-param="{name}" data-kind="rel"' not in radial
-    assert 'data-param="alpha" data-kind="rel"' in radial  # what radial does recover keeps its errors
+    # what radial does recover keeps its errors
+    assert 'data-param="alpha" data-kind="rel"' in radial
     plain = render_html(compute(LabState.from_scene(method="homogeneous")))
     assert 'data-kind="assumed"' not in plain and 'data-param="u0" data-kind="rel"' in plain

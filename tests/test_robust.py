@@ -65,7 +65,8 @@ def test_the_json_names_them_too(swapped, capsys):
 @pytest.mark.oulu
 @pytest.mark.parametrize("loss", ["huber", "soft_l1", "cauchy"])
 def test_a_robust_loss_lists_the_pair_and_resists_it(oulu, swapped, loss):
-    """The pair comes first among the down-weighted; the fit stays near the clean data's, least squares does not."""
+    """The pair comes first among the down-weighted; the fit stays near the clean data's, least
+    squares does not."""
     _, uv = swapped
     X = oulu.points_world_mm
     clean = solve("refine", X, oulu.pixels_px).estimate
@@ -74,12 +75,14 @@ def test_a_robust_loss_lists_the_pair_and_resists_it(oulu, swapped, loss):
     indices = d.value("down_weighted_indices")
     assert set(indices[:2]) == set(PAIR)
     weights = d.value("down_weighted_weights")
-    assert np.all(np.diff(weights) >= 0) and weights[0] < 0.1  # lowest weight first; the pair's near zero
+    # lowest weight first; the pair's near zero
+    assert np.all(np.diff(weights) >= 0) and weights[0] < 0.1
     assert d.value("down_weighted_labels")[0] == f"point {indices[0] + 1}"
 
     def moved(est) -> float:  # how far the rig's reprojection is from the clean fit's (px, RMS)
         keep = np.setdiff1d(np.arange(len(X)), PAIR)
-        return float(np.sqrt(np.mean(np.sum((est.reprojected_px[keep] - clean.reprojected_px[keep]) ** 2, axis=1))))
+        return float(np.sqrt(np.mean(np.sum(
+            (est.reprojected_px[keep] - clean.reprojected_px[keep]) ** 2, axis=1))))
 
     assert moved(d.estimate) < 0.2 * moved(plain)
     assert d.estimate.camera.alpha == pytest.approx(clean.camera.alpha, rel=1e-3)
@@ -112,8 +115,9 @@ def test_least_squares_lists_no_down_weighted_step():
     assert d.options["loss"] == "linear"
 
 
-@pytest.mark.parametrize("options, flag", [({"loss": "l1"}, "loss"), ({"loss": "huber", "loss_scale_px": 0.0},
-                                                                       "loss_scale_px")])
+@pytest.mark.parametrize("options, flag", [({"loss": "l1"}, "loss"),
+                                           ({"loss": "huber", "loss_scale_px": 0.0},
+                                            "loss_scale_px")])
 def test_bad_loss_options(options, flag):
     from scenes import load_scene
     from strategies import scene_camera
@@ -131,6 +135,7 @@ def test_cli_loss_scale_names_its_flag(tmp_path, capsys):
     X = np.array(load_scene("two-faces").points_world_mm)
     path = tmp_path / "p.txt"
     path.write_text(format_points(X, scene_camera("two-faces").project(X)[0]))
-    assert main(["solve", str(path), "--method", "refine", "--loss", "huber", "--loss-scale", "-1"]) == 2
+    assert main(["solve", str(path), "--method", "refine", "--loss", "huber", "--loss-scale",
+                 "-1"]) == 2
     # argparse bounds it, naming the flag
     assert capsys.readouterr().err.startswith("error: argument --loss-scale: ")

@@ -8,8 +8,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from calib.rotation import (cross_matrix, euler_xyz_deg_from_matrix, left_jacobian, matrix_from_rotvec,
-                            nearest_rotation, orthonormality_error, pose_from_orbit, rotvec_from_matrix)
+from calib.rotation import (cross_matrix, euler_xyz_deg_from_matrix, left_jacobian,
+                            matrix_from_rotvec, orthonormality_error, pose_from_orbit,
+                            rotvec_from_matrix)
 
 PROPERTY = settings(max_examples=80, deadline=None)
 rotvecs = st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3).map(np.array)
@@ -41,8 +42,8 @@ def test_euler_xyz_is_Rz_Ry_Rx(a, b, c):
 
 
 @PROPERTY
-@given(st.floats(0, 360), st.floats(-85, 85), st.floats(100, 5000), st.floats(-180, 180), unit_vectors,
-       unit_vectors)
+@given(st.floats(0, 360), st.floats(-85, 85), st.floats(100, 5000), st.floats(-180, 180),
+       unit_vectors, unit_vectors)
 def test_orbit_camera_looks_at_the_target(az, el, distance, roll, up, other):
     forward = np.cross(up, other)
     if np.linalg.norm(forward) < 1e-3:
@@ -58,7 +59,8 @@ def test_orbit_camera_looks_at_the_target(az, el, distance, roll, up, other):
     e1 /= np.linalg.norm(e1)
     direction = (center - target) / distance
     assert direction @ up == pytest.approx(np.sin(np.radians(el)), abs=1e-9)
-    assert direction @ e1 == pytest.approx(np.cos(np.radians(el)) * np.cos(np.radians(az)), abs=1e-9)
+    assert direction @ e1 == pytest.approx(np.cos(np.radians(el)) * np.cos(np.radians(az)),
+                                           abs=1e-9)
 
 
 @PROPERTY
@@ -74,7 +76,8 @@ def test_without_roll_up_is_up_in_the_image(az, el):
 def test_roll_turns_about_the_optical_axis():
     R0, t0 = pose_from_orbit(np.zeros(3), 30, 20, 800)
     R1, t1 = pose_from_orbit(np.zeros(3), 30, 20, 800, roll_deg=90)
-    assert np.allclose(R1[2], R0[2]) and np.allclose(t1, t0 * [0, 0, 1] + [t0[1], -t0[0], 0], atol=1e-9)
+    assert np.allclose(R1[2], R0[2]) and np.allclose(t1, t0 * [0, 0, 1] + [t0[1], -t0[0], 0],
+                                                     atol=1e-9)
     assert np.allclose(R1[0], R0[1]) and np.allclose(R1[1], -R0[0])
 
 
@@ -107,7 +110,8 @@ def test_cross_matrix_is_the_cross_product():
 
 
 def test_left_jacobian_near_zero_and_large_angles():
-    """J_l's series branch and closed form agree across the switch; at 170 degrees, against differences.
+    """J_l's series branch and closed form agree across the switch; at 170 degrees, against
+    differences.
 
     exp([w + h e_j]) exp([w])^T = exp([h J_l(w) e_j]) to first order in h.
     """
@@ -118,7 +122,8 @@ def test_left_jacobian_near_zero_and_large_angles():
     w = axis * np.radians(170.0)
     h = 1e-6
     fd = np.column_stack([
-        (Rotation.from_rotvec(w + h * e) * Rotation.from_rotvec(w - h * e).inv()).as_rotvec() / (2 * h)
+        (Rotation.from_rotvec(w + h * e) * Rotation.from_rotvec(w - h * e).inv()).as_rotvec()
+        / (2 * h)
         for e in np.eye(3)])
     np.testing.assert_allclose(left_jacobian(w), fd, atol=1e-8)
     np.testing.assert_allclose(left_jacobian(np.stack([w, axis * 1e-4]))[0], left_jacobian(w))

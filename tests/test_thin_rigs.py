@@ -1,4 +1,5 @@
-"""Nearly planar rigs (issue 8): the homogeneous method recovers alpha or refuses the rig in one line.
+"""Nearly planar rigs (issue 8): the homogeneous method recovers alpha or refuses the rig in one
+line.
 
 A noise-free rig a few micrometres thick over 200 mm has depth, but only
 just: the plane's three near-null vectors of P (eq. 2) crowd the camera's m.
@@ -33,7 +34,8 @@ PROPERTY = settings(max_examples=100, deadline=None, suppress_health_check=[Heal
 
 
 def thin_rig(rng: np.random.Generator, thickness_mm: float, n: int) -> np.ndarray:
-    """n points in a slab RIG_SIZE_MM across and ``thickness_mm`` thick, turned and moved at random."""
+    """n points in a slab RIG_SIZE_MM across and ``thickness_mm`` thick, turned and moved at
+    random."""
     half = RIG_SIZE_MM / 2
     local = np.column_stack([rng.uniform(-half, half, (n, 2)),
                              rng.uniform(-thickness_mm / 2, thickness_mm / 2, n)])
@@ -50,19 +52,22 @@ def thin_scenarios(draw, thickness_um: tuple[float, float]):
     X = thin_rig(rng, 10.0**log_um * 1e-3, draw(st.integers(12, 120)))
     k = draw(intrinsics(skew=True))
     centroid = X.mean(axis=0)
-    radius = max(float(np.max(np.linalg.norm(X - centroid, axis=1))), float(np.linalg.norm(centroid)))
+    radius = max(float(np.max(np.linalg.norm(X - centroid, axis=1))),
+                 float(np.linalg.norm(centroid)))
     cot, sin = abs(np.cos(k["theta"]) / np.sin(k["theta"])), np.sin(k["theta"])
     half_u, half_v = min(k["u0"], k["width_px"] - k["u0"]), min(k["v0"], k["height_px"] - k["v0"])
     q = 0.8 * min(half_u / (k["alpha"] * (1.0 + cot)), half_v / (k["beta"] / sin))
     R, t = pose_from_orbit(centroid, azimuth_deg=draw(st.floats(0.0, 360.0)),
-                           elevation_deg=draw(st.floats(-75.0, 75.0)), distance_mm=radius * (1.0 + 1.0 / q),
+                           elevation_deg=draw(st.floats(-75.0, 75.0)),
+                           distance_mm=radius * (1.0 + 1.0 / q),
                            roll_deg=draw(st.floats(-180.0, 180.0)))
     camera = Camera(R_cam_world=R, t_cam_world_mm=t, **k)
     return camera, X, camera.project(X)[0]
 
 
 def through_a_file(X: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The points as ``calib-lab solve`` reads them back from a points file (9 significant digits)."""
+    """The points as ``calib-lab solve`` reads them back from a points file (9 significant
+    digits)."""
     data = parse_points(format_points(X, uv))
     return data.points_world_mm, data.pixels_px
 
@@ -91,7 +96,8 @@ def test_thin_rig_recovers_alpha_or_is_refused(scenario):
 @PROPERTY
 @given(thin_scenarios((0.3, 300.0)))
 def test_thin_rig_read_from_a_file_recovers_alpha_or_is_refused(scenario):
-    """A file's 9 digits are noise of ~1e-9 relative: the thinnest rigs lose alpha to it, so they are refused."""
+    """A file's 9 digits are noise of ~1e-9 relative: the thinnest rigs lose alpha to it, so they
+    are refused."""
     camera, X, uv = scenario
     assert_recovers_or_refuses(camera, *through_a_file(X, uv))
 
@@ -104,14 +110,16 @@ def test_a_refused_thin_rig_carries_the_singular_values_of_P(scenario):
         solve("homogeneous", X, uv)
     relative = info.value.evidence["singular_values_relative"]
     assert relative[0] == 1.0 and np.all(np.diff(relative) <= 0)
-    # The plane's three near-null vectors beside the camera's: four small singular values in Hartley's frame.
+    # The plane's three near-null vectors beside the camera's: four small singular values in
+    # Hartley's frame.
     assert relative[-4] < 1e-3 < relative[-5]
     assert [s.eq for s in info.value.steps] == ["1", "2", "2"]
 
 
 @pytest.mark.parametrize("thickness_um", [0.3, 1.0, 3.0, 10.0])
 def test_cli_on_a_thin_rig(thickness_um, tmp_path):
-    """``calib-lab solve FILE``: exit 0 with alpha right, or exit 2 with one ``error:`` line; no numpy warning."""
+    """``calib-lab solve FILE``: exit 0 with alpha right, or exit 2 with one ``error:`` line; no
+    numpy warning."""
     rng = np.random.default_rng(int(thickness_um * 10))
     X = thin_rig(rng, thickness_um * 1e-3, 60)
     R, t = pose_from_orbit(X.mean(axis=0), azimuth_deg=30.0, elevation_deg=40.0, distance_mm=900.0,

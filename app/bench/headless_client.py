@@ -30,13 +30,16 @@ class HeadlessClient:
             compression=None, proxy=None, open_timeout=open_timeout_s)
         # viser counts a client as connected after its first camera message (as a browser sends it).
         self._ws.send(viewer_camera_message())
-        self._thread = threading.Thread(target=self._drain, name=f"headless-client-{port}", daemon=True)
+        self._thread = threading.Thread(target=self._drain, name=f"headless-client-{port}",
+                                        daemon=True)
         self._thread.start()
 
     def send_gui_update(self, uuid: str, value=None, *, updates: dict | None = None) -> None:
-        """What a browser sends when a control moves (its id from :func:`app.viser_private.control_id`).
+        """What a browser sends when a control moves (its id from
+        :func:`app.viser_private.control_id`).
 
-        ``updates``: other properties of the control instead of its value (what a hostile script may send).
+        ``updates``: other properties of the control instead of its value (what a hostile script
+        may send).
         """
         self._ws.send(gui_update_message(uuid, value, updates=updates))
 

@@ -40,7 +40,8 @@ warnings.filterwarnings("ignore", message="Queued a GuiUpdateMessage on a closed
 
 
 def rig_with(n_points: int) -> Rig:
-    """The two-faces rig with ``n_points`` dots (its first ones, or a denser grid on the same faces)."""
+    """The two-faces rig with ``n_points`` dots (its first ones, or a denser grid on the same
+    faces)."""
     base = load_scene("two-faces")
     if n_points <= len(base.points_world_mm):
         idx = slice(0, n_points)
@@ -52,13 +53,15 @@ def rig_with(n_points: int) -> Rig:
     z0 = np.column_stack([a, b, np.zeros_like(a)])  # the Z = 0 face
     x0 = np.column_stack([np.zeros_like(a), a, b])  # the X = 0 face
     pts = np.concatenate([z0, x0])[:n_points]
-    normals = np.concatenate([np.tile([0.0, 0.0, -1.0], (len(z0), 1)), np.tile([-1.0, 0.0, 0.0], (len(x0), 1))])
-    return Rig(f"two-faces-{n_points}", base.title, base.description, pts, normals[:n_points], base.mesh,
-               base.view, base.intrinsics)
+    normals = np.concatenate([np.tile([0.0, 0.0, -1.0], (len(z0), 1)),
+                              np.tile([-1.0, 0.0, 0.0], (len(x0), 1))])
+    return Rig(f"two-faces-{n_points}", base.title, base.description, pts, normals[:n_points],
+               base.mesh, base.view, base.intrinsics)
 
 
 def _clients_process(port: int, n_clients: int, duration_s: float, conn) -> None:
-    """In a child process: connect ``n_clients`` headless browsers, drag alpha when told, report when."""
+    """In a child process: connect ``n_clients`` headless browsers, drag alpha when told, report
+    when."""
     from app.bench.headless_client import HeadlessClient
 
     clients = [HeadlessClient(port) for _ in range(n_clients)]  # in order: client ids 0, 1, ...
@@ -72,8 +75,10 @@ def _clients_process(port: int, n_clients: int, duration_s: float, conn) -> None
         t0 = time.perf_counter() + rng.uniform(0, 1 / DRAG_HZ)  # the students do not move in step
         for k in range(n_steps):
             time.sleep(max(0.0, t0 + k / DRAG_HZ - time.perf_counter()))
-            value = 800.0 + 2.0 * k + 1e-3 * i  # increasing: the value shown tells which were included
-            sent[i].append((value, time.perf_counter()))  # CLOCK_MONOTONIC: the same clock in both processes
+            # increasing: the value shown tells which were included
+            value = 800.0 + 2.0 * k + 1e-3 * i
+            # CLOCK_MONOTONIC: the same clock in both processes
+            sent[i].append((value, time.perf_counter()))
             clients[i].send_gui_update(uuids[i], value)
 
     threads = [threading.Thread(target=drive, args=(i,)) for i in range(len(clients))]
@@ -99,8 +104,8 @@ def drag(n_clients: int, n_points: int, duration_s: float) -> dict:
     # Every simulated browser comes from 127.0.0.1: the caps sized for them (app.connections).
     server = LabServer(host="127.0.0.1", port=0, rig=rig_with(n_points),
                        max_connections=n_clients + 10, max_connections_per_address=n_clients + 10)
-    with clients_in_child(server, _clients_process, n_clients, duration_s, timeout_s=_CONNECT_TIMEOUT_S) as (
-            here, labs):
+    with clients_in_child(server, _clients_process, n_clients, duration_s,
+                          timeout_s=_CONNECT_TIMEOUT_S) as (here, labs):
         shown = record_alpha_renders(labs)
         cpu0, pool0 = time.process_time(), pool_cpu_s(server)
         here.send([control_id(lab.controls.inputs["alpha"]) for lab in labs])
@@ -110,8 +115,10 @@ def drag(n_clients: int, n_points: int, duration_s: float) -> dict:
         for lab in labs:
             lab.session.wait_idle(_CONNECT_TIMEOUT_S)
         cpu_s, pool_cpu_s_used = time.process_time() - cpu0, pool_cpu_s(server) - pool0
-        latencies = [x for i in range(len(labs)) for x in latencies_of_increasing(sent[i], shown[i])]
-        computes = [lab.session.last_result.compute_ms / 1e3 for lab in labs if lab.session.last_result is not None]
+        latencies = [x for i in range(len(labs))
+                     for x in latencies_of_increasing(sent[i], shown[i])]
+        computes = [lab.session.last_result.compute_ms / 1e3 for lab in labs
+                    if lab.session.last_result is not None]
         rendered = sum(len(r) for r in shown)
         return {"latencies_s": latencies, "sent": sum(len(s) for s in sent), "rendered": rendered,
                 "compute_s": statistics.median(computes) if computes else float("nan"),
@@ -126,7 +133,8 @@ def run(quick: bool) -> list[dict]:
     for n_clients, n_points in cases:
         out = drag(n_clients, n_points, duration)
         lat = out["latencies_s"]
-        row = {"case": f"slider drag to views sent, {n_clients} client{'s' if n_clients > 1 else ''}",
+        row = {"case": f"slider drag to views sent, {n_clients} "
+                       f"client{'s' if n_clients > 1 else ''}",
                "n": n_points, "clients": n_clients,
                "p50_s": percentile(lat, 50), "p95_s": percentile(lat, 95),
                "compute_s": out["compute_s"], "sent": out["sent"], "rendered": out["rendered"],

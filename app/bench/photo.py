@@ -13,7 +13,7 @@ centroid from the exact centroid of its projected disk.
 
 ``python -m app.bench.photo --screenshots docs`` takes the Photo view's
 screenshots (``docs/photo-1280x720.png``, ``docs/photo-1920x1080.png``, ``docs/photo-view.png``).
-"""
+"""  # noqa: E501
 
 from __future__ import annotations
 
@@ -52,32 +52,38 @@ def run(quick: bool) -> list[dict]:
     repeats = QUICK_REPEATS if quick else REPEATS
 
     def render():
-        return render_photo(camera, rig, dot_radius_mm=lab_photo.DOT_RADIUS_MM, blur_px=lab_photo.BLUR_PX,
-                            noise=lab_photo.NOISE_GREY, gradient=lab_photo.GRADIENT, rng=np.random.default_rng(0))
+        return render_photo(camera, rig, dot_radius_mm=lab_photo.DOT_RADIUS_MM,
+                            blur_px=lab_photo.BLUR_PX, noise=lab_photo.NOISE_GREY,
+                            gradient=lab_photo.GRADIENT, rng=np.random.default_rng(0))
 
     image = render()
     times = median_times_s({"render": render, "detect": lambda: detect_dots(image),
                             "both": lambda: detect_dots(render())}, repeats=repeats)
-    # The CPU time of this thread for both: steadier than the wall time on a machine shared with other jobs.
+    # The CPU time of this thread for both: steadier than the wall time on a machine shared with
+    # other jobs.
     cpu = []
     for _ in range(repeats):
         start = time.thread_time()
         detect_dots(render())
         cpu.append(time.thread_time() - start)
     compute_ms = {source: float(np.median([compute(state.replace(points_source=source)).compute_ms
-                                           for _ in range(repeats)])) for source in ("photo", "exact")}
+                                           for _ in range(repeats)]))
+                  for source in ("photo", "exact")}
     # The accuracy on a clean photo (the tests' tolerance: 0.02 px).
     clean = render_photo(camera, rig, dot_radius_mm=lab_photo.DOT_RADIUS_MM)
     centroids, _ = detect_dots(clean)
-    m = match_dots(centroids, rig.points_world_mm, camera, normals_world=rig.normals_world, refit_rounds=0)
-    exact = exact_centroid_px(camera, rig.points_world_mm[m.point_index], rig.normals_world[m.point_index],
-                              lab_photo.DOT_RADIUS_MM)
+    m = match_dots(centroids, rig.points_world_mm, camera, normals_world=rig.normals_world,
+                   refit_rounds=0)
+    exact = exact_centroid_px(camera, rig.points_world_mm[m.point_index],
+                              rig.normals_world[m.point_index], lab_photo.DOT_RADIUS_MM)
     error = float(np.abs(centroids[m.detection_index] - exact).max())
-    return [{"case": "768 x 576, two-faces, kappa1 -0.2, the lab's blur/noise/gradient", "n": len(centroids),
+    return [{"case": "768 x 576, two-faces, kappa1 -0.2, the lab's blur/noise/gradient",
+             "n": len(centroids),
              "render_s": times["render"], "detect_s": times["detect"], "total_s": times["both"],
              "total_cpu_s": float(np.median(cpu)),
              "target_total_ms": 50.0, "lab_compute_photo_s": compute_ms["photo"] / 1e3,
-             "lab_compute_exact_s": compute_ms["exact"] / 1e3, "clean_max_centroid_error_px": round(error, 5)}]
+             "lab_compute_exact_s": compute_ms["exact"] / 1e3,
+             "clean_max_centroid_error_px": round(error, 5)}]
 
 
 def _photo_mode(browser, url: str, width: int, height: int):
@@ -88,13 +94,15 @@ def _photo_mode(browser, url: str, width: int, height: int):
     show_panel(page, "photo")
     page.get_by_label("calibrate from", exact=True).first.click()
     page.get_by_role("option", name="the photo's dots", exact=True).click()
-    wait_for(page, "document.querySelector('[data-calib=\"photo-view\"][data-photo=\"on\"]')", what="the Photo view")
+    wait_for(page, "document.querySelector('[data-calib=\"photo-view\"][data-photo=\"on\"]')",
+             what="the Photo view")
     return page
 
 
 def screenshots(out: Path) -> list[Path]:
-    """The lab in photo mode in headless Chromium: the window at each of :data:`SIZES` (the Photo tab
-    scrolled to the photograph), and the whole Photo view in a tall window (``photo-view.png``)."""
+    """The lab in photo mode in headless Chromium: the window at each of :data:`SIZES` (the Photo
+    tab scrolled to the photograph), and the whole Photo view in a tall window
+    (``photo-view.png``)."""
     from playwright.sync_api import sync_playwright
 
     from app.bench.screenshots import launch, visible_rect
@@ -115,10 +123,12 @@ def screenshots(out: Path) -> list[Path]:
                     page.screenshot(path=str(files[-1]))
                     page.close()
                 page = _photo_mode(browser, server.url, *SIZES[-1])
-                page.set_viewport_size({"width": SIZES[-1][0], "height": TALL_PX})  # the whole view at once
+                # the whole view at once
+                page.set_viewport_size({"width": SIZES[-1][0], "height": TALL_PX})
                 time.sleep(2.5)
                 files.append(out / "photo-view.png")
-                page.screenshot(path=str(files[-1]), clip=visible_rect(page, '[data-calib="photo-view"]'))
+                page.screenshot(path=str(files[-1]),
+                                clip=visible_rect(page, '[data-calib="photo-view"]'))
                 page.close()
             finally:
                 browser.close()
@@ -129,7 +139,8 @@ def screenshots(out: Path) -> list[Path]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--screenshots", metavar="DIR", help="write the Photo view's screenshots there")
+    parser.add_argument("--screenshots", metavar="DIR",
+                        help="write the Photo view's screenshots there")
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args(argv)
     if args.screenshots:

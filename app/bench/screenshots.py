@@ -27,13 +27,15 @@ import sys
 import time
 from pathlib import Path
 
-__all__ = ["CHROMIUM", "LAUNCH_ARGS", "SHOTS", "launch", "open_lab", "wait_for", "visible_rect", "set_presentation", "show_panel",
-           "shoot_sizes", "STAGE_SHOTS", "shoot_class", "text_box", "lead", "main"]
+__all__ = ["CHROMIUM", "LAUNCH_ARGS", "SHOTS", "launch", "open_lab", "wait_for", "visible_rect",
+           "set_presentation", "show_panel", "shoot_sizes", "STAGE_SHOTS", "shoot_class",
+           "text_box", "lead", "main"]
 
 CHROMIUM = os.environ.get("CALIB_LAB_CHROMIUM", "/usr/bin/chromium")
 # What Chromium needs as root in a container without a GPU (see the viser notes).
-LAUNCH_ARGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--disable-background-networking",
-               "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-dev-shm-usage"]
+LAUNCH_ARGS = ["--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
+               "--disable-background-networking", "--disable-component-update", "--disable-sync",
+               "--no-first-run", "--disable-dev-shm-usage"]
 # Hides viser's "software WebGL" toast, which would cover part of a screenshot.
 HIDE_TOASTS_CSS = ".mantine-Notifications-root { display: none !important; }"
 # A loaded 2-core machine can take long to start a browser and render: waits are generous.
@@ -63,7 +65,8 @@ def wait_for(page, js: str, timeout_s: float = READY_TIMEOUT_S, what: str = "the
 
 def open_lab(browser, url: str, *, width: int = 1920, height: int = 1080, page=None):
     """A new page (or ``page``) on ``url``, ready: the image view shows a computed result."""
-    page = page if page is not None else browser.new_page(viewport={"width": width, "height": height})
+    page = page if page is not None else browser.new_page(
+        viewport={"width": width, "height": height})
     page.goto(url, wait_until="domcontentloaded", timeout=READY_TIMEOUT_S * 1e3)
     page.add_style_tag(content=HIDE_TOASTS_CSS)
     wait_for(page, "document.querySelector('[data-calib=\"image-view\"][data-rms]') !== null")
@@ -83,8 +86,10 @@ _VISIBLE_RECT_JS = """(sel) => {
              b: Math.min(box.b, q.bottom)};
     }
   }
-  box = {l: Math.max(box.l, 0), t: Math.max(box.t, 0), r: Math.min(box.r, innerWidth), b: Math.min(box.b, innerHeight)};
-  return {x: box.l, y: box.t, width: Math.max(1, box.r - box.l), height: Math.max(1, box.b - box.t)};
+  box = {l: Math.max(box.l, 0), t: Math.max(box.t, 0), r: Math.min(box.r, innerWidth),
+         b: Math.min(box.b, innerHeight)};
+  return {x: box.l, y: box.t, width: Math.max(1, box.r - box.l),
+          height: Math.max(1, box.b - box.t)};
 }"""
 
 
@@ -111,12 +116,14 @@ def set_presentation(page, on: bool) -> None:
     box = page.get_by_label("presentation mode")
     if box.is_checked() != on:
         box.click()
-    wait_for(page, f"document.querySelector('[data-calib=page-style]')?.dataset.present === '{str(on).lower()}'",
+    wait_for(page, "document.querySelector('[data-calib=page-style]')?.dataset.present "
+                   f"=== '{str(on).lower()}'",
              what="presentation mode")
 
 
 def show_panel(page, key: str) -> None:
-    """Put the panel ``key`` (app.views.stage: "results", "derivation", ...) on stage and wait for it."""
+    """Put the panel ``key`` (app.views.stage: "results", "derivation", ...) on stage and wait for
+    it."""
     from app.views.stage import LABELS
 
     page.get_by_role("button", name=LABELS[key], exact=True).first.click()
@@ -129,7 +136,8 @@ STAGE_SHOTS = (("stage-derivation-1280.png", "derivation"), ("stage-3d-1280.png"
 
 
 def shoot_sizes(browser, url: str, out: Path) -> list[Path]:
-    """``lab-<size>.png`` for every entry of :data:`SHOTS` (each mode's own stage), then :data:`STAGE_SHOTS`."""
+    """``lab-<size>.png`` for every entry of :data:`SHOTS` (each mode's own stage), then
+    :data:`STAGE_SHOTS`."""
     files = []
     for suffix, width, height, present in SHOTS:
         page = open_lab(browser, url, width=width, height=height)
@@ -153,11 +161,13 @@ def text_box(page, label: str, under: str = ""):
     ``page`` may be a locator, with ``under="."`` to search only inside it.
     """
     return page.locator(f'xpath={under}//label[normalize-space(.)="{label}"]/ancestor::div'
-                        f'[contains(@class, "mantine-Flex-root")][1]').locator("input, textarea").first
+                        f'[contains(@class, "mantine-Flex-root")][1]'
+                        ).locator("input, textarea").first
 
 
 def lead(page, token: str, timeout_s: float = READY_TIMEOUT_S) -> None:
-    """Type the lecturer's token in a class page and wait for the lecturer's panel (its Lead tab)."""
+    """Type the lecturer's token in a class page and wait for the lecturer's panel (its Lead
+    tab)."""
     page.get_by_text("I am the lecturer", exact=True).first.click()
     text_box(page, "lecturer token").fill(token)
     page.wait_for_timeout(300)  # text boxes: the value arrives before the click
@@ -168,7 +178,8 @@ def lead(page, token: str, timeout_s: float = READY_TIMEOUT_S) -> None:
 
 
 def shoot_class(browser, out: Path, students: int = 30, sigma_px: float = 1.0) -> Path:
-    """``class-lecturer.png``: the lecturer's pooled round over ``students`` headless students' estimates."""
+    """``class-lecturer.png``: the lecturer's pooled round over ``students`` headless students'
+    estimates."""
     from app.bench.headless_client import HeadlessClient
     from app.classroom import Classroom
     from app.server import LabServer
@@ -181,9 +192,11 @@ def shoot_class(browser, out: Path, students: int = 30, sigma_px: float = 1.0) -
         clients = [HeadlessClient(server.port) for _ in range(students)]
         lead(page, classroom.token)
         page.get_by_role("tab", name="Lead", exact=True).first.click()
-        wait_for(page, f"document.querySelector('[data-calib=\"class-counts\"][data-connected=\"{students}\"]')",
+        wait_for(page, "document.querySelector('[data-calib=\"class-counts\"]"
+                       f"[data-connected=\"{students}\"]')",
                  what=f"{students} students connected")
-        box = page.locator("[data-dock-region=right]").locator('xpath=.//label[normalize-space(.)="noise sigma (px)"]').first
+        box = page.locator("[data-dock-region=right]").locator(
+            'xpath=.//label[normalize-space(.)="noise sigma (px)"]').first
         number = page.locator(f'[id="{box.get_attribute("for")}"] + div input')
         number.fill(f"{sigma_px:g}")
         number.press("Enter")
@@ -194,8 +207,10 @@ def shoot_class(browser, out: Path, students: int = 30, sigma_px: float = 1.0) -
                 raise TimeoutError("the lecturer's noise was not applied")
         page.get_by_role("button", name="Start a class experiment round", exact=True).first.click()
         page.get_by_role("tab", name="Class experiment", exact=True).first.click()
-        wait_for(page, f"document.querySelector('[data-calib=\"class-pool\"][data-param=\"alpha\"]')?.dataset.n "
-                       f"=== '{students}'", READY_TIMEOUT_S * 2, f"the pooled round of {students} students")
+        wait_for(page, "document.querySelector('[data-calib=\"class-pool\"]"
+                       "[data-param=\"alpha\"]')?.dataset.n "
+                       f"=== '{students}'", READY_TIMEOUT_S * 2,
+                 f"the pooled round of {students} students")
         time.sleep(3.0)  # the 3D canvas's frames (software WebGL)
         return _shoot(page, out / "class-lecturer.png")
     finally:
@@ -209,9 +224,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="docs")
     parser.add_argument("--width", type=int, default=1920)
     parser.add_argument("--height", type=int, default=1080)
-    parser.add_argument("--sizes-only", action="store_true", help="only the classroom sizes (lab-<size>.png)")
+    parser.add_argument("--sizes-only", action="store_true",
+                        help="only the classroom sizes (lab-<size>.png)")
     parser.add_argument("--class-only", action="store_true",
-                        help="only the class's screenshot (class-lecturer.png), with --students headless students")
+                        help="only the class's screenshot (class-lecturer.png), with --students "
+                             "headless students")
     parser.add_argument("--students", type=int, default=30)
     args = parser.parse_args(argv)
     from playwright.sync_api import sync_playwright
@@ -244,7 +261,8 @@ def main(argv: list[str] | None = None) -> int:
                     show_panel(page, "derivation")
                     page.set_viewport_size({"width": args.width, "height": DERIVATION_SHOT_HEIGHT})
                     time.sleep(2.0)
-                    files.append(_shoot(page, out / "lab-derivation.png", '[data-calib="derivation"]'))
+                    files.append(_shoot(page, out / "lab-derivation.png",
+                                        '[data-calib="derivation"]'))
             finally:
                 browser.close()
     finally:

@@ -41,7 +41,8 @@ from .roster import RateLimit
 
 __all__ = ["ClassLab", "CLASS_GATE", "lead_html"]
 
-CLASS_GATE = "/class"  # each browser's own frame above the class's shared scene (its root: CLASS_GATE + "/w")
+# each browser's own frame above the class's shared scene (its root: CLASS_GATE + "/w")
+CLASS_GATE = "/class"
 
 log = logging.getLogger(__name__)
 
@@ -54,7 +55,8 @@ _last_diff: tuple = (None, None, frozenset())
 
 
 def _changed_fields(old: LabState, new: LabState) -> frozenset[str]:
-    """The names of the fields in which two states differ (computed once per pair for the whole class)."""
+    """The names of the fields in which two states differ (computed once per pair for the whole
+    class)."""
     global _last_diff
     a, b, changed = _last_diff
     if a is old and b is new:
@@ -65,12 +67,14 @@ def _changed_fields(old: LabState, new: LabState) -> frozenset[str]:
 
 
 class ClassLab(BrowserLab):
-    """One browser's lab in a class (``classroom``: the :class:`app.classroom.classroom.Classroom`)."""
+    """One browser's lab in a class (``classroom``: the
+    :class:`app.classroom.classroom.Classroom`)."""
 
     def __init__(self, client, *, classroom, pool=None, **kwargs):
         self.classroom = classroom
         self.following = True  # before the lab starts: its first result may arrive at once
-        self._follow_lock = threading.Lock()  # following, the gate and what is shown change together
+        # following, the gate and what is shown change together
+        self._follow_lock = threading.Lock()
         self._gated = False  # the class's scene shown (the gate open, the own scene hidden)
         self._synced = None  # the lecturer's state last shown in this page's controls
         self._framed = None  # what this browser's viewer was last aimed at (scene3d.framing_key)
@@ -117,27 +121,33 @@ class ClassLab(BrowserLab):
             self._gate(False)
 
     def _show_own(self) -> None:
-        """A job: the own scene again after following (the state may not have changed: no new result)."""
+        """A job: the own scene again after following (the state may not have changed: no new
+        result)."""
         with self._follow_lock:
-            if not self.following and self._gated:  # else a new result of its own was shown meanwhile
+            # else a new result of its own was shown meanwhile
+            if not self.following and self._gated:
                 self._render_own(self.session.last_result)
 
     def show_followed(self, result: LabResult) -> None:
-        """Show the lecturer's result and setting (in the broadcast thread, after the class's scene)."""
+        """Show the lecturer's result and setting (in the broadcast thread, after the class's
+        scene)."""
         if result is None:
             return
         with self._follow_lock:
             if not self.following:
                 return
-            with self.client.atomic():  # the controls and the views in one window: one wake-up of viser's loop
+            # the controls and the views in one window: one wake-up of viser's loop
+            with self.client.atomic():
                 self._sync_followed(result)
                 shared = self.classroom.scene
-                if shared is None:  # a class without a server's scene (no LabServer): this page's own
+                # a class without a server's scene (no LabServer): this page's own
+                if shared is None:
                     BrowserLab._render(self, result)
                 else:
                     self._render_views(result)
                 where = self.classroom.lesson_place()
-                if where is not None:  # the lecturer's lesson and step (the setting came with the result)
+                # the lecturer's lesson and step (the setting came with the result)
+                if where is not None:
                     lessons_tab.follow(self.lessons, where)
                 if shared is None:
                     return
@@ -155,12 +165,14 @@ class ClassLab(BrowserLab):
         return super().shown_result()
 
     def lesson_moved(self) -> None:
-        """The lecturer opened, left or stepped through a lesson: the followers' Lessons tabs follow now."""
+        """The lecturer opened, left or stepped through a lesson: the followers' Lessons tabs
+        follow now."""
         if self.is_lecturer:
             self.classroom.broadcast.refresh()
 
     def _sync_followed(self, result: LabResult) -> None:
-        """The lecturer's setting in this page's controls, touching only what changed since the last one shown.
+        """The lecturer's setting in this page's controls, touching only what changed since the
+        last one shown.
 
         While a page follows, its controls are only ever set from here (a user's
         touch detaches first), so a drag of one slider writes that slider only;
@@ -176,11 +188,13 @@ class ClassLab(BrowserLab):
             for name in changed:  # no callback to run: they ignore a change that is not a user's
                 set_value_quietly(inputs[name], getattr(state, name))
         else:
-            ctl.sync_controls(self.controls, state, n_points=len(result.points_world_mm) if state.use_file else None)
+            ctl.sync_controls(self.controls, state,
+                              n_points=len(result.points_world_mm) if state.use_file else None)
         self._synced = state
 
     def _gate(self, on: bool) -> None:
-        """The class's scene shown for this browser (its own hidden), or the reverse; under ``_follow_lock``."""
+        """The class's scene shown for this browser (its own hidden), or the reverse; under
+        ``_follow_lock``."""
         if on == self._gated:
             return
         self._gated = on
@@ -198,7 +212,8 @@ class ClassLab(BrowserLab):
         self.classroom.roster.set_following(self.client_id, False)
         latest = self.classroom.broadcast.latest
         if latest is not None:
-            self.session.transform(lambda s: latest.state.replace(use_file=False) if not s.use_file else latest.state)
+            self.session.transform(lambda s: latest.state.replace(use_file=False)
+                                   if not s.use_file else latest.state)
         self.session.submit(self._show_own)
         self._show_follow()
 
@@ -209,7 +224,8 @@ class ClassLab(BrowserLab):
             self._synced = self._framed = None  # the controls and the viewer were the student's own
         self.classroom.roster.set_following(self.client_id, True)
         self._show_follow()
-        self.classroom.broadcast.refresh()  # a round with the lecturer's newest view: this page catches up
+        # a round with the lecturer's newest view: this page catches up
+        self.classroom.broadcast.refresh()
 
     def _show_follow(self) -> None:
         s = self.student
@@ -315,7 +331,8 @@ class ClassLab(BrowserLab):
 
     # -- a round of the class experiment, in this lab's worker ---------------------------------
     def solve_round(self, number: int, state, rig, bound: dict[str, float]) -> None:
-        """Solve the lecturer's camera and method with this lab's own noise; report it to the class."""
+        """Solve the lecturer's camera and method with this lab's own noise; report it to the
+        class."""
         def job() -> None:
             own = state.replace(seed=secrets.randbelow(_SEED_RANGE))
             solve = self._pool.compute if self._pool is not None else compute
@@ -325,7 +342,8 @@ class ClassLab(BrowserLab):
                 return
             est = result.derivation.estimate
             params = est.camera.parameters()
-            sigma = {k: float(est.sigma[k]) if est.sigma and k in est.sigma else bound.get(k, float("nan"))
+            sigma = {k: float(est.sigma[k]) if est.sigma and k in est.sigma
+                     else bound.get(k, float("nan"))
                      for k in params}
             self.classroom.report(self, number, Report(str(self.client_id), params, sigma), None)
 

@@ -12,7 +12,8 @@ Monte Carlo run of thirty trials. For every chosen parameter p the pool holds
   Gaussian estimate with the right s it is P(|Z| <= 1) = 68.3 %; a bias (a linear
   method with distortion) or an s too small shows as less.
 
->>> r = [Report("a", {"alpha": 970.5}, {"alpha": 1.0}), Report("b", {"alpha": 968.0}, {"alpha": 1.0})]
+>>> r = [Report("a", {"alpha": 970.5}, {"alpha": 1.0}),
+...      Report("b", {"alpha": 968.0}, {"alpha": 1.0})]
 >>> p = pool_reports(r, {"alpha": 970.0}, ("alpha",))["alpha"]
 >>> p.n, p.mean, p.coverage
 (2, 969.25, 0.5)
@@ -25,7 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Report", "ParamPool", "pool_reports", "position", "COVERAGE_EXPECTED", "histogram_edges"]
+__all__ = ["Report", "ParamPool", "pool_reports", "position", "COVERAGE_EXPECTED",
+           "histogram_edges"]
 
 # P(|Z| <= 1) for a standard normal Z: what the coverage of +-1 sigma should be.
 COVERAGE_EXPECTED = math.erf(1 / math.sqrt(2))
@@ -42,7 +44,8 @@ _FAR_BINS = 10_000
 
 @dataclass(frozen=True)
 class Report:
-    """One student's result in a round: estimates and predicted sigmas by parameter (library units)."""
+    """One student's result in a round: estimates and predicted sigmas by parameter (library
+    units)."""
 
     student: str
     estimate: dict[str, float]
@@ -104,7 +107,8 @@ def _core(values: np.ndarray) -> np.ndarray:
 
 
 def histogram_edges(truth: float, predicted: float, values: np.ndarray) -> np.ndarray:
-    """Bin edges about the truth, width predicted / 2, over +-4 predicted and the class but outliers.
+    """Bin edges about the truth, width predicted / 2, over +-4 predicted and the class but
+    outliers.
 
     An estimate beyond Tukey's far fences of the class, or farther than
     :data:`_FAR_BINS` bins from the truth, is outlying: it widens no bin and is
@@ -144,18 +148,20 @@ def _pool_one(name: str, truth: float, reports: list[Report]) -> ParamPool:
     inside = (values >= edges[0]) & (values <= edges[-1])
     counts = np.histogram(values[inside], bins=edges)[0]
     below, above = int(np.sum(values < edges[0])), int(np.sum(values > edges[-1]))
-    return ParamPool(name, float(truth), values, sigmas, mean, sd, predicted, coverage, edges, counts,
-                     below, above)
+    return ParamPool(name, float(truth), values, sigmas, mean, sd, predicted, coverage, edges,
+                     counts, below, above)
 
 
 def pool_reports(reports, truth: dict[str, float], names) -> dict[str, ParamPool]:
-    """Pool the students' reports for each parameter in ``names`` (a report missing one is left out of it)."""
+    """Pool the students' reports for each parameter in ``names`` (a report missing one is left
+    out of it)."""
     reports = list(reports)
     return {name: _pool_one(name, float(truth[name]), reports) for name in names}
 
 
 def position(pool: ParamPool, value: float) -> float:
-    """The share of the class whose estimate lies below ``value`` (ties count half): 0.5 is the middle."""
+    """The share of the class whose estimate lies below ``value`` (ties count half): 0.5 is the
+    middle."""
     if pool.n == 0 or not np.isfinite(value):
         return math.nan
     below = np.sum(pool.values < value) + 0.5 * np.sum(pool.values == value)

@@ -83,7 +83,8 @@ class ClassHomeworkTab(HomeworkTab):
         return values, errors + box_errors
 
     def say(self, message: str) -> None:
-        self.feedback.content = f'<div class="cl" data-calib="homework-feedback"><p class="cl-error">{esc(message)}</p></div>'
+        self.feedback.content = ('<div class="cl" data-calib="homework-feedback"><p '
+                                 f'class="cl-error">{esc(message)}</p></div>')
 
     def not_handed_in(self, errors: list[str]) -> None:
         """The check's feedback stays; above it, why nothing was handed in."""
@@ -161,42 +162,51 @@ def follow_html(following: bool) -> str:
     if following:
         text = "You follow the lecturer: your lab shows the lecturer's setting."
     else:
-        text = "You explore on your own: your setting is yours. <b>Back to the lecturer</b> follows again."
-    return f'<div class="cl" data-calib="follow-state" data-following="{str(following).lower()}"><p>{text}</p></div>'
+        text = ("You explore on your own: your setting is yours. <b>Back to the lecturer</b> "
+                "follows again.")
+    return ('<div class="cl" data-calib="follow-state" '
+            f'data-following="{str(following).lower()}"><p>{text}</p></div>')
 
 
 # The class's tables fit the docked panel (a quarter of a 1280 px window): fixed columns (each
 # table's <colgroup>) whose long words wrap, and smaller figures. Sent inside each table's HTML,
 # so it is there whichever tab shows it.
 TABLE_CSS = ("<style>.cl table.cl-results.cl-class { table-layout: fixed; } "
-             ".cl table.cl-results.cl-class th, .cl table.cl-results.cl-class td { overflow-wrap: anywhere; "
+             ".cl table.cl-results.cl-class th, .cl table.cl-results.cl-class td { "
+             "overflow-wrap: anywhere; "
              "padding: 0.15em 0.2em; font-size: 0.8em; vertical-align: top; } "
              ".cl table.cl-results.cl-class th { vertical-align: bottom; } "
-             ".cl table.cl-results.cl-class td { white-space: nowrap; overflow: hidden; text-overflow: ellipsis; } "
-             ".cl table.cl-results.cl-class td.cl-words { white-space: normal; font-family: inherit; text-align: left; }"
+             ".cl table.cl-results.cl-class td { white-space: nowrap; overflow: hidden; "
+             "text-overflow: ellipsis; } "
+             ".cl table.cl-results.cl-class td.cl-words { white-space: normal; "
+             "font-family: inherit; text-align: left; }"
              "</style>")
 
 
 def colgroup(*widths_pct: int) -> str:
     """The columns' shares of a ``cl-class`` table's width."""
-    return "<colgroup>" + "".join(f'<col style="width:{int(w)}%">' for w in widths_pct) + "</colgroup>"
+    return ("<colgroup>" + "".join(f'<col style="width:{int(w)}%">' for w in widths_pct)
+            + "</colgroup>")
 
 
 def position_html(pools: dict[str, ParamPool], mine: dict[str, float] | None, heading: str) -> str:
     """Where this student's estimate lies in the class, parameter by parameter."""
     if mine is None:
-        return (f'<div class="cl" data-calib="class-position"><p>{esc(heading)}: your lab is solving the '
-                f'lecturer\'s camera with its own noise…</p></div>')
+        return (f'<div class="cl" data-calib="class-position"><p>{esc(heading)}: your lab is '
+                'solving the lecturer\'s camera with its own noise…</p></div>')
     rows = []
     for name, pool in pools.items():
         p = PARAMETERS[name]
         x = mine.get(name)
         share = position(pool, x) if x is not None else float("nan")
         where = "—" if not np.isfinite(share) else f"{100 * share:.0f} % below you"
-        rows.append(f'<tr data-param="{esc(name)}"><td>{esc(p.symbol)}</td><td>{fmt_num(p.shown(x), 5)}</td>'
+        rows.append(f'<tr data-param="{esc(name)}"><td>{esc(p.symbol)}</td>'
+                    f'<td>{fmt_num(p.shown(x), 5)}</td>'
                     f'<td>{fmt_num(p.shown(pool.mean), 5) if pool.n else "—"}</td>'
-                    f'<td>{fmt_num(p.shown(pool.truth), 5)}</td><td class="cl-words">{esc(where)}</td></tr>')
+                    f'<td>{fmt_num(p.shown(pool.truth), 5)}</td>'
+                    f'<td class="cl-words">{esc(where)}</td></tr>')
     return (f'<div class="cl" data-calib="class-position">{TABLE_CSS}<h4>{esc(heading)}</h4>'
             f'<table class="cl-results cl-class">{colgroup(7, 25, 25, 20, 23)}'
-            '<tr><th></th><th>yours</th><th>class mean</th><th>truth</th><th>where you are</th></tr>'
+            '<tr><th></th><th>yours</th><th>class mean</th><th>truth</th>'
+            '<th>where you are</th></tr>'
             + "".join(rows) + "</table></div>")

@@ -1,4 +1,5 @@
-"""``calib-lab bench``: time the methods (and whatever else registers a section) and print figures and ratios.
+"""``calib-lab bench``: time the methods (and whatever else registers a section) and print figures
+and ratios.
 
 Sections are listed in :data:`app.bench.SECTIONS`; ``--only NAME[,NAME]``
 runs some of them. ``--json`` prints one object,
@@ -18,9 +19,12 @@ from calib.errors import CalibError
 
 
 def add_parser(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
-    parser.add_argument("--only", metavar="NAME[,NAME]", help="run only these sections (default: all)")
-    parser.add_argument("--quick", action="store_true", help="fewer sizes and repeats: a few seconds")
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object instead of the table")
+    parser.add_argument("--only", metavar="NAME[,NAME]",
+                        help="run only these sections (default: all)")
+    parser.add_argument("--quick", action="store_true",
+                        help="fewer sizes and repeats: a few seconds")
     parser.add_argument("--soak-seconds", type=float, metavar="S",
                         help="the soak's length (default 360; the memory slope is fitted after "
                              "min(60, S/2) s)")
@@ -68,7 +72,8 @@ def format_table(rows: list[dict]) -> str:
 
 
 def _cpu_model() -> str:
-    """The processor's name as the kernel gives it (Linux), else the platform's: the figures depend on it."""
+    """The processor's name as the kernel gives it (Linux), else the platform's: the figures depend
+    on it."""
     try:
         with open("/proc/cpuinfo") as f:
             for line in f:
@@ -89,8 +94,8 @@ def run(args: argparse.Namespace) -> int:
     if soak_s is not None and not 10.0 <= soak_s <= 3600.0:
         raise CalibError(f"--soak-seconds must lie in 10..3600, got {soak_s:g}")
     rows = []
-    # What the sections' servers print (viser's banner, "Server stopped") goes to stderr: stdout is the
-    # table, or with --json exactly one JSON object.
+    # What the sections' servers print (viser's banner, "Server stopped") goes to stderr: stdout is
+    # the table, or with --json exactly one JSON object.
     with contextlib.redirect_stdout(sys.stderr):
         for name in names:
             options = {"duration_s": soak_s} if name == "soak" and soak_s is not None else {}

@@ -24,7 +24,8 @@ def run(args: argparse.Namespace) -> int:
     width = max(len(lesson.name) for lesson in lessons)
     for lesson in lessons:
         print(f"{lesson.name:<{width}}  {lesson.title} ({len(lesson.steps)} steps)")
-        summary = lesson.summary + "".join(f" Needs {REQUIREMENTS[r]} (serve --data)." for r in lesson.requires)
+        summary = lesson.summary + "".join(f" Needs {REQUIREMENTS[r]} (serve --data)."
+                                           for r in lesson.requires)
         print(textwrap.fill(summary, width=100, initial_indent=" " * (width + 2),
                             subsequent_indent=" " * (width + 2)))
     print("\nOpen one: calib-lab serve --lesson NAME")

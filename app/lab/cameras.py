@@ -28,10 +28,11 @@ _RANDOM_TRIES = 60
 def true_camera(state: LabState, rig: Rig) -> Camera:
     """The camera of ``state``: intrinsics (eq. 4), an orbit pose about the rig, kappa (eq. 17)."""
     view = rig.view
-    R, t = pose_from_orbit(view["target_mm"], state.azimuth_deg, state.elevation_deg, state.distance_mm,
-                           state.roll_deg, up_world=view["up"], forward_world=view["forward"])
-    return Camera(alpha=state.alpha, beta=state.beta, u0=state.u0, v0=state.v0, R_cam_world=R, t_cam_world_mm=t,
-                  theta=float(np.radians(state.theta_deg)), kappa=state.kappa,
+    R, t = pose_from_orbit(view["target_mm"], state.azimuth_deg, state.elevation_deg,
+                           state.distance_mm, state.roll_deg, up_world=view["up"],
+                           forward_world=view["forward"])
+    return Camera(alpha=state.alpha, beta=state.beta, u0=state.u0, v0=state.v0, R_cam_world=R,
+                  t_cam_world_mm=t, theta=float(np.radians(state.theta_deg)), kappa=state.kappa,
                   width_px=int(state.width_px), height_px=int(state.height_px))
 
 
@@ -52,9 +53,10 @@ def random_camera(state: LabState, rng: np.random.Generator, *, rig: Rig | None 
             u0=float(np.round(state.width_px / 2 + rng.uniform(-0.08, 0.08) * state.width_px, 1)),
             v0=float(np.round(state.height_px / 2 + rng.uniform(-0.08, 0.08) * state.height_px, 1)),
             azimuth_deg=float(np.round(base.azimuth_deg + rng.uniform(-30.0, 30.0), 1)),
-            elevation_deg=RANGES["elevation_deg"].clip(float(np.round(base.elevation_deg + rng.uniform(-15, 20), 1))),
-            distance_mm=RANGES["distance_mm"].clip(float(np.round(base.distance_mm * alpha / base.alpha
-                                                                  * rng.uniform(1.0, 1.3), 0))),
+            elevation_deg=RANGES["elevation_deg"].clip(
+                float(np.round(base.elevation_deg + rng.uniform(-15, 20), 1))),
+            distance_mm=RANGES["distance_mm"].clip(
+                float(np.round(base.distance_mm * alpha / base.alpha * rng.uniform(1.0, 1.3), 0))),
             roll_deg=float(np.round(rng.uniform(-15.0, 15.0), 1)),
         )
         try:

@@ -7,7 +7,8 @@ evidence (``TooFewPointsError.evidence`` holds ``needed`` and ``got``;
 of the method's system), so nothing here recomputes a failed step.
 
 >>> from calib.errors import TooFewPointsError
->>> failure_moments("m34", TooFewPointsError("too few", evidence={"needed": 6, "got": 5}), 5)[0][-62:]
+>>> failure_moments("m34", TooFewPointsError("too few", evidence={"needed": 6, "got": 5}),
+...                 5)[0][-62:]
 "needs at least 6 points; only 5 are used. Raise 'points used'."
 """
 
@@ -25,8 +26,9 @@ from calib.observations import Observations, facing_away
 
 from .state import LabState
 
-__all__ = ["NOT_INVERTIBLE", "observation_moments", "failure_moments", "success_moments", "file_moments",
-           "radial_fraction", "PLANAR_PLAIN", "PLANAR_AT_FULL_DEPTH", "CENTER_FAR_PX", "ROUNDING_RMS_PX"]
+__all__ = ["NOT_INVERTIBLE", "observation_moments", "failure_moments", "success_moments",
+           "file_moments", "radial_fraction", "PLANAR_PLAIN", "PLANAR_AT_FULL_DEPTH",
+           "CENTER_FAR_PX", "ROUNDING_RMS_PX"]
 
 # A radial residual pattern is reported when the RMS exceeds what the noise alone explains by
 # this factor (the noise alone gives about sqrt(2) sigma per point) plus a floor for sigma = 0.
@@ -49,8 +51,9 @@ _QUOTED = 5
 CENTER_FAR_PX = 5.0
 
 # The planar rig's lesson in one plain sentence, before the singular values that prove it.
-PLANAR_PLAIN = ("All the dots lie on one plane, and then many different cameras explain this image equally "
-                "well: the method cannot choose one. Use a rig with two faces (or raise 'rig depth').")
+PLANAR_PLAIN = ("All the dots lie on one plane, and then many different cameras explain this image "
+                "equally well: the method cannot choose one. Use a rig with two faces (or raise "
+                "'rig depth').")
 # The same where 'rig depth' is already at its maximum (a planar scene): raising it cannot help.
 PLANAR_AT_FULL_DEPTH = PLANAR_PLAIN.replace(" (or raise 'rig depth')", "")
 
@@ -60,7 +63,8 @@ NOT_INVERTIBLE = ("Eq. (17) must be invertible across the image: each observed p
 
 
 def observation_moments(obs: Observations, camera: Camera | None = None, rig=None) -> list[str]:
-    """The points left out (behind the camera, outside the image), a camera looking away, dots seen through a plate.
+    """The points left out (behind the camera, outside the image), a camera looking away, dots seen
+    through a plate.
 
     A dot on a plate that faces away from the camera is still given to the
     method (the lessons use such views), but the status says that a real
@@ -71,9 +75,9 @@ def observation_moments(obs: Observations, camera: Camera | None = None, rig=Non
     if camera is not None and normals is not None:
         through = int(np.sum(obs.visible & facing_away(camera, obs.points_world_mm, normals)))
         if through:
-            out.append(f"{through} of the dots used are on the back of a plate that faces away from the camera: "
-                       "a real camera would not see them through the opaque plate (the synthetic one does). "
-                       "Turn the camera toward the printed side.")
+            out.append(f"{through} of the dots used are on the back of a plate that faces away "
+                       "from the camera: a real camera would not see them through the opaque plate "
+                       "(the synthetic one does). Turn the camera toward the printed side.")
     if obs.behind.all():
         out.append("The camera looks away from the rig: every point is behind it (z <= 0). "
                    "Turn the camera back with azimuth and elevation.")
@@ -81,7 +85,8 @@ def observation_moments(obs: Observations, camera: Camera | None = None, rig=Non
 
 
 def _system(method: str) -> tuple[str, tuple[str, ...]]:
-    """The homogeneous system a method solves, and its blocks: P of eq. (2), or radial's Q of eq. (20)."""
+    """The homogeneous system a method solves, and its blocks: P of eq. (2), or radial's Q of eq.
+    (20)."""
     if method == "radial":
         return "Q (eq. 20)", ("m1", "m2")
     return "P (eq. 2)", ("m1", "m2", "m3")
@@ -92,7 +97,8 @@ def _singular_values(method: str, rel) -> tuple[str, int]:
     rel = np.asarray(rel, dtype=float)
     tail = ", ".join(f"{x:.1e}" for x in rel[-_QUOTED:])
     system = _system(method)[0]
-    return (f"the smallest singular values of {system} (normalized, relative to the largest) are {tail}",
+    return (f"the smallest singular values of {system} (normalized, relative to the largest) are "
+            f"{tail}",
             int(np.sum(rel < _COLLAPSED_REL)))
 
 
@@ -140,7 +146,8 @@ def failure_moments(method: str, error: CalibError, max_points: int = 0,
     if isinstance(error, TooFewPointsError) and {"needed", "got"} <= evidence.keys():
         why = _WHY_POINTS.get(method, _WHY_POINTS_LINEAR)
         return [f"Too few points: {why}, so {method} needs at least {evidence['needed']} points; "
-                f"only {evidence['got']} are used. {_more_points(max_points, int(evidence['got']))}"]
+                f"only {evidence['got']} are used. "
+                f"{_more_points(max_points, int(evidence['got']))}"]
     if isinstance(error, DegenerateRigError) and evidence.get("kind") in _DEGENERATE:
         said = _DEGENERATE[evidence["kind"]](method, evidence)
         plain = PLANAR_AT_FULL_DEPTH if rig_depth >= 1.0 else PLANAR_PLAIN
@@ -164,23 +171,27 @@ def _more_points(max_points: int, n_used: int) -> str:
 def success_moments(state: LabState, camera: Camera, obs: Observations, derivation: Derivation,
                     observed_px: np.ndarray, reprojected_px: np.ndarray,
                     points_world_mm: np.ndarray | None = None) -> list[str]:
-    """What a synthetic lab's estimate shows: distortion absorbed or hidden, outliers, few points, skew, exact data."""
+    """What a synthetic lab's estimate shows: distortion absorbed or hidden, outliers, few points,
+    skew, exact data."""
     out = _distortion_moments(state, camera, derivation, observed_px, reprojected_px)
     if state.outlier_fraction > 0 and obs.outlier.any():
-        out.append(f"{int(obs.outlier.sum())} outlier(s) with errors of 5-50 px pull the least-squares "
-                   "solution: every point counts with the square of its residual.")
+        out.append(f"{int(obs.outlier.sum())} outlier(s) with errors of 5-50 px pull the "
+                   "least-squares solution: every point counts with the square of its residual.")
     n = len(observed_px)
     if n < _FEW_POINTS and state.sigma_px > 0:
-        compare = ("Compare the errors with 'points used' at its maximum." if not all_points_used(state.max_points, n)
-                   else "Every point in view is used: bring more of the rig into the image to average more.")
-        out.append(f"Only {n} points: {2 * n} equations for 11 unknowns, so the noise is barely averaged out. "
+        compare = ("Compare the errors with 'points used' at its maximum."
+                   if not all_points_used(state.max_points, n)
+                   else "Every point in view is used: bring more of the rig into the image to "
+                        "average more.")
+        out.append(f"Only {n} points: {2 * n} equations for 11 unknowns, so the noise is barely "
+                   "averaged out. "
                    + compare)
     if state.method == "m34" and abs(state.theta_deg - 90.0) > 0.05:
-        out.append(f"The m34 decomposition (eqs. 13-16) assumes no skew (theta = 90 deg); the true theta "
-                   f"is {state.theta_deg:g} deg, so its alpha, u0 and R absorb the skew.")
+        out.append("The m34 decomposition (eqs. 13-16) assumes no skew (theta = 90 deg); the true "
+                   f"theta is {state.theta_deg:g} deg, so its alpha, u0 and R absorb the skew.")
     if state.sigma_px == 0 and not camera.kappa and state.outlier_fraction == 0:
-        out.append("No noise: the data fit M exactly, so the smallest singular value and the RMS are at "
-                   "rounding level and every parameter is recovered to many digits.")
+        out.append("No noise: the data fit M exactly, so the smallest singular value and the RMS "
+                   "are at rounding level and every parameter is recovered to many digits.")
     truth_pp = _principal_point_in_axes(state, camera)
     out += _center_moments(derivation, truth_pp, "the true principal point")
     out += _conditioning_moments(derivation, points_world_mm, state.sigma_px)
@@ -188,9 +199,10 @@ def success_moments(state: LabState, camera: Camera, obs: Observations, derivati
     return out
 
 
-def file_moments(state: LabState, derivation: Derivation, points_world_mm: np.ndarray, observed_px: np.ndarray,
-                 reprojected_px: np.ndarray) -> list[str]:
-    """What an estimate from a points file shows: the residuals' radial share, radial's center, conditioning.
+def file_moments(state: LabState, derivation: Derivation, points_world_mm: np.ndarray,
+                 observed_px: np.ndarray, reprojected_px: np.ndarray) -> list[str]:
+    """What an estimate from a points file shows: the residuals' radial share, radial's center,
+    conditioning.
 
     There is no truth: the rays start at the image center, radial's center is
     compared with the estimate's own principal point, and the noise is taken
@@ -199,16 +211,19 @@ def file_moments(state: LabState, derivation: Derivation, points_world_mm: np.nd
     out = []
     if not any(derivation.estimate.camera.kappa) and derivation.estimate.rms_px > ROUNDING_RMS_PX:
         center = np.array([state.width_px / 2, state.height_px / 2])
-        out.append(_radial_share_line(radial_fraction(observed_px - reprojected_px, observed_px, center),
+        out.append(_radial_share_line(radial_fraction(observed_px - reprojected_px, observed_px,
+                                                      center),
                                       "the image center"))
     est = derivation.estimate.camera
     out += _center_moments(derivation, np.array([est.u0, est.v0]), "the estimated principal point")
-    out += _conditioning_moments(derivation, points_world_mm, float(derivation.estimate.rms_px) / np.sqrt(2.0))
+    out += _conditioning_moments(derivation, points_world_mm,
+                                 float(derivation.estimate.rms_px) / np.sqrt(2.0))
     return out + _lecture_axes(state, derivation)
 
 
 def _lecture_axes(state: LabState, derivation: Derivation) -> list[str]:
-    """The derivation's warnings, the mirror's said as the success it is in the lecture's v-up frame.
+    """The derivation's warnings, the mirror's said as the success it is in the lecture's v-up
+    frame.
 
     In Figure 1.17's frame (v up) the Oulu rig pairs with the image through a mirror: the lecture
     works so, eq. (9) forces det R = +1 and K comes out as the lecture's. The command line's
@@ -220,20 +235,22 @@ def _lecture_axes(state: LabState, derivation: Derivation) -> list[str]:
         return warnings
     cam = derivation.estimate.camera
     said = (f"As in the lecture: in Figure 1.17's v-up frame the rig and the image pair through a "
-            f"mirror (det R = -1), and eq. (9), which forces det R = +1, negates r1 and leaves K as "
-            f"the lecture's (alpha {cam.alpha:.2f}, beta {cam.beta:.2f}, u0 {cam.u0:.2f}, "
-            f"v0 {cam.v0:.2f} px). For a camera with a rotation (refine, an OpenCV export) use v-down.")
+            f"mirror (det R = -1), and eq. (9), which forces det R = +1, negates r1 and leaves K "
+            f"as the lecture's (alpha {cam.alpha:.2f}, beta {cam.beta:.2f}, u0 {cam.u0:.2f}, "
+            f"v0 {cam.v0:.2f} px). For a camera with a rotation (refine, an OpenCV export) use "
+            "v-down.")
     return [w for w in warnings if w not in mirror] + [said]
 
 
 def _radial_share_line(frac: float, center: str) -> str:
-    return (f"The residuals are {frac:.0%} radial (their energy along rays from {center}): noise alone gives "
-            "about 50 %, distortion a linear method cannot model gives nearly 100 %.")
+    return (f"The residuals are {frac:.0%} radial (their energy along rays from {center}): noise "
+            "alone gives about 50 %, distortion a linear method cannot model gives nearly 100 %.")
 
 
 def _distortion_moments(state: LabState, camera: Camera, derivation: Derivation,
                         observed_px: np.ndarray, reprojected_px: np.ndarray) -> list[str]:
-    """A linear method's residuals: their radial share always; distortion absorbed, or hidden by the noise.
+    """A linear method's residuals: their radial share always; distortion absorbed, or hidden by
+    the noise.
 
     With noise sigma per coordinate the RMS of a correct model is about
     sqrt(2) sigma; distortion the model lacks adds in quadrature, so
@@ -249,22 +266,22 @@ def _distortion_moments(state: LabState, camera: Camera, derivation: Derivation,
         return [_radial_share_line(frac, "the distortion center")] if rms > ROUNDING_RMS_PX else []
     kappa = ", ".join(f"{k:g}" for k in camera.kappa)
     if unexplained:
-        return [f"Radial distortion (kappa = {kappa}) is absorbed by a linear method: its model has no "
-                f"kappa. The residuals point along rays from the image center ({frac:.0%} of their "
-                f"energy is radial) and the RMS, {rms:.2f} px, is far above the noise "
+        return [f"Radial distortion (kappa = {kappa}) is absorbed by a linear method: its model "
+                f"has no kappa. The residuals point along rays from the image center ({frac:.0%} "
+                f"of their energy is radial) and the RMS, {rms:.2f} px, is far above the noise "
                 f"({noise_rms:.2f} px). Try a method that estimates kappa (eqs. 17-28)."]
     extra = np.sqrt(max(rms**2 - noise_rms**2, 0.0))
     if frac > 0.5 + 3 * _SHARE_SD_PER_POINT / np.sqrt(max(len(observed_px), 1)):
         alpha_off = derivation.estimate.camera.alpha / camera.alpha - 1
-        return [f"Radial distortion (kappa = {kappa}) barely raises the RMS ({rms:.2f} px against the "
-                f"noise's own {noise_rms:.2f} px), but the residuals show it: {frac:.0%} of their energy "
-                f"is radial (noise alone: about 50 %), and alpha is {alpha_off:+.1%} off the truth. A "
-                "linear method has no kappa: choose radial or refine."]
-    return [f"The true camera has radial distortion (kappa = {kappa}), but the noise hides it: the RMS, "
-            f"{rms:.2f} px, is close to the noise's own {noise_rms:.2f} px (sqrt 2 sigma), the distortion adds "
-            f"only about {extra:.2f} px, and the residuals are {frac:.0%} radial (noise alone: about 50 %). "
-            "Lower the noise to see the radial pattern, or choose radial or refine and compare their RMS "
-            "with the noise level."]
+        return [f"Radial distortion (kappa = {kappa}) barely raises the RMS ({rms:.2f} px against "
+                f"the noise's own {noise_rms:.2f} px), but the residuals show it: {frac:.0%} of "
+                f"their energy is radial (noise alone: about 50 %), and alpha is {alpha_off:+.1%} "
+                "off the truth. A linear method has no kappa: choose radial or refine."]
+    return [f"The true camera has radial distortion (kappa = {kappa}), but the noise hides it: the "
+            f"RMS, {rms:.2f} px, is close to the noise's own {noise_rms:.2f} px (sqrt 2 sigma), "
+            f"the distortion adds only about {extra:.2f} px, and the residuals are {frac:.0%} "
+            "radial (noise alone: about 50 %). Lower the noise to see the radial pattern, or "
+            "choose radial or refine and compare their RMS with the noise level."]
 
 
 def _principal_point_in_axes(state: LabState, camera: Camera) -> np.ndarray:
@@ -274,7 +291,8 @@ def _principal_point_in_axes(state: LabState, camera: Camera) -> np.ndarray:
 
 
 def _center_moments(derivation: Derivation, principal_px: np.ndarray, whose: str) -> list[str]:
-    """radial's assumed distortion center against a principal point: far means biased kappa and alpha."""
+    """radial's assumed distortion center against a principal point: far means biased kappa and
+    alpha."""
     est = derivation.estimate.camera
     if derivation.method != "radial" or est.center_px is None:
         return []
@@ -283,18 +301,20 @@ def _center_moments(derivation: Derivation, principal_px: np.ndarray, whose: str
     if far <= CENTER_FAR_PX:
         return []
     if derivation.options.get("center_from") == "linear":
-        why = ("The homogeneous estimate's (u0, v0) is itself pulled by the distortion it cannot model: "
-               "give the center (refine's u0, v0, or the true one) instead.")
+        why = ("The homogeneous estimate's (u0, v0) is itself pulled by the distortion it cannot "
+               "model: give the center (refine's u0, v0, or the true one) instead.")
     else:
-        why = "Choose the distortion center 'linear' (the homogeneous estimate's u0, v0) or give it."
-    return [f"radial assumes the distortion center at ({c[0]:.1f}, {c[1]:.1f}) px, {far:.1f} px from {whose} "
-            f"({principal_px[0]:.1f}, {principal_px[1]:.1f}): eq. (17) then measures d from the wrong point, "
-            f"so kappa and alpha come out biased. {why}"]
+        why = ("Choose the distortion center 'linear' (the homogeneous estimate's u0, v0) or give "
+               "it.")
+    return [f"radial assumes the distortion center at ({c[0]:.1f}, {c[1]:.1f}) px, {far:.1f} px "
+            f"from {whose} ({principal_px[0]:.1f}, {principal_px[1]:.1f}): eq. (17) then measures "
+            f"d from the wrong point, so kappa and alpha come out biased. {why}"]
 
 
 def _conditioning_moments(derivation: Derivation, points_world_mm: np.ndarray | None,
                           sigma_px: float) -> list[str]:
-    """The principal point not resolved by these points at this noise (:mod:`calib.conditioning`)."""
+    """The principal point not resolved by these points at this noise
+    (:mod:`calib.conditioning`)."""
     if points_world_mm is None or len(points_world_mm) == 0:
         return []
     # The derivation's own warnings are shown apart: only what the judgement adds.
@@ -302,8 +322,10 @@ def _conditioning_moments(derivation: Derivation, points_world_mm: np.ndarray | 
     return [line[0].upper() + line[1:] + "." for line in lines]
 
 
-def radial_fraction(residuals_px: np.ndarray, observed_px: np.ndarray, center_px: np.ndarray) -> float:
-    """Share of the residuals' squared length along the rays from ``center_px`` (1: purely radial)."""
+def radial_fraction(residuals_px: np.ndarray, observed_px: np.ndarray,
+                    center_px: np.ndarray) -> float:
+    """Share of the residuals' squared length along the rays from ``center_px`` (1: purely
+    radial)."""
     d = observed_px - center_px
     norm = np.linalg.norm(d, axis=1, keepdims=True)
     unit = np.divide(d, norm, out=np.zeros_like(d), where=norm > 0)

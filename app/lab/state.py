@@ -35,7 +35,8 @@ class Range:
 
 
 def _camera(name: str, step: float) -> Range:
-    """A camera parameter's slider: the limits of :mod:`calib.parameters` (shown units), the lab's step."""
+    """A camera parameter's slider: the limits of :mod:`calib.parameters` (shown units), the lab's
+    step."""
     p = PARAMETERS[name]
     return Range(p.low, p.high, step)
 
@@ -50,7 +51,8 @@ RANGES: dict[str, Range] = {
     "v0": _camera("v0", 0.5),
     "azimuth_deg": Range(-180.0, 180.0, 0.5),
     "elevation_deg": Range(-85.0, 85.0, 0.5),
-    "distance_mm": Range(40.0, 4000.0, 5.0),  # below ~250 mm the camera is inside the rig: points behind it
+    # below ~250 mm the camera is inside the rig: points behind it
+    "distance_mm": Range(40.0, 4000.0, 5.0),
     "roll_deg": Range(-180.0, 180.0, 0.5),
     **{name: _camera(name, 0.005) for name in kappa_names(MAX_KAPPA_TERMS)},
     "sigma_px": Range(0.0, 5.0, 0.05),
@@ -64,7 +66,8 @@ RANGES: dict[str, Range] = {
 # The choices of the lab's dropdowns that are not names of scenes, methods or image axes.
 RADIAL_CENTERS = ("image", "linear", "given")  # as the command line's --center-from / --center
 MIRRORS = ("none", *WORLD_AXES)  # a points file's world axis to negate (a left-handed rig)
-# The method sees the exact projections, or the dots found in a photo; the words the page shows for each.
+# The method sees the exact projections, or the dots found in a photo; the words the page shows for
+# each.
 POINT_SOURCE_LABELS = {"exact": "projections + noise", "photo": "the photograph's dots"}
 POINT_SOURCES = tuple(POINT_SOURCE_LABELS)
 # Which visible points "points used" keeps: a fixed even draw over the whole rig (every face),
@@ -78,7 +81,8 @@ LOSSES = ("linear", "huber", "soft_l1", "cauchy")
 RESIDUAL_SCALES = ("auto", "fixed")
 
 # Image sizes offered (W, H); 768 x 576 is the lecture's (Figure 1.17).
-IMAGE_SIZES: tuple[tuple[int, int], ...] = ((768, 576), (640, 480), (1024, 768), (1280, 960), (1920, 1080))
+IMAGE_SIZES: tuple[tuple[int, int], ...] = ((768, 576), (640, 480), (1024, 768), (1280, 960),
+                                            (1920, 1080))
 
 
 def data_size_fields(data) -> dict:
@@ -202,7 +206,8 @@ class LabState:
         view, intr = rig.view, rig.intrinsics
         return self.replace(
             scene=name,
-            alpha=float(intr["alpha"]), beta=float(intr["beta"]), theta_deg=float(intr["theta_deg"]),
+            alpha=float(intr["alpha"]), beta=float(intr["beta"]),
+            theta_deg=float(intr["theta_deg"]),
             u0=float(intr["u0"]), v0=float(intr["v0"]),
             width_px=int(intr["width_px"]), height_px=int(intr["height_px"]),
             azimuth_deg=float(view["azimuth_deg"]), elevation_deg=float(view["elevation_deg"]),

@@ -6,10 +6,10 @@ computes a question's answer from the derivation of the step's setting and
 checks a student's text against it (:func:`expected_answer`, :func:`check_answer`).
 """
 
-from .loader import (EXTRA_FIELDS, REQUIREMENTS, TABS, Lesson, LessonError, Step, StepSetting, list_lessons,
-                     load_lesson, parse_lesson, split_math, step_setting)
+from .loader import (EXTRA_FIELDS, REQUIREMENTS, TABS, Lesson, LessonError, Step, StepSetting,
+                     list_lessons, load_lesson, parse_lesson, split_math, step_setting)
 from .questions import ANSWERS, Question, QuestionError, Tolerance, check_answer, expected_answer
 
-__all__ = ["Lesson", "Step", "Question", "Tolerance", "StepSetting", "LessonError", "QuestionError", "ANSWERS",
-           "TABS", "EXTRA_FIELDS", "REQUIREMENTS", "list_lessons", "load_lesson", "parse_lesson", "step_setting", "split_math",
-           "expected_answer", "check_answer"]
+__all__ = ["Lesson", "Step", "Question", "Tolerance", "StepSetting", "LessonError", "QuestionError",
+           "ANSWERS", "TABS", "EXTRA_FIELDS", "REQUIREMENTS", "list_lessons", "load_lesson",
+           "parse_lesson", "step_setting", "split_math", "expected_answer", "check_answer"]

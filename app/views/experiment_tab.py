@@ -17,7 +17,8 @@ import numpy as np
 
 from .style import esc
 
-__all__ = ["ExperimentHandles", "ExperimentFigures", "build", "show_running", "show_figure", "show_error", "run",
+__all__ = ["ExperimentHandles", "ExperimentFigures", "build", "show_running", "show_figure",
+           "show_error", "run",
            "set_present",
            "LAB_NOISE_PX", "LAB_TRIALS"]
 
@@ -31,7 +32,8 @@ _GROUP_LABEL = "parameters"
 
 @dataclass
 class ExperimentFigures:
-    """What one run shows: the panel's figures (group name -> RGB image), the full figure, the conclusion."""
+    """What one run shows: the panel's figures (group name -> RGB image), the full figure, the
+    conclusion."""
 
     groups: dict[str, np.ndarray]
     full: np.ndarray
@@ -55,10 +57,11 @@ class ExperimentHandles:
 
 def build(gui, on_run: Callable[[], None]) -> ExperimentHandles:
     """The tab's content; ``on_run`` asks the lab to run the experiment (in its worker)."""
-    gui.add_html('<div class="cl"><p>Monte Carlo: for the current camera and rig, many noisy images at '
-                 'several noise levels; the bias and the spread of each method\'s estimates.</p></div>')
-    status = gui.add_html('<div class="cl" data-calib="experiment-status"><p>Press the button: it takes a few '
-                          'seconds.</p></div>')
+    gui.add_html('<div class="cl"><p>Monte Carlo: for the current camera and rig, many noisy '
+                 'images at several noise levels; the bias and the spread of each method\'s '
+                 'estimates.</p></div>')
+    status = gui.add_html('<div class="cl" data-calib="experiment-status"><p>Press the button: it '
+                          'takes a few seconds.</p></div>')
     button = gui.add_button("Run experiment")
     button.on_click(lambda event: on_run())
     group = gui.add_dropdown(_GROUP_LABEL, options=("-",), visible=False)
@@ -72,7 +75,8 @@ def build(gui, on_run: Callable[[], None]) -> ExperimentHandles:
 
 
 def show_running(h: ExperimentHandles, text: str) -> None:
-    h.status.content = f'<div class="cl" data-calib="experiment-status" data-state="running"><p>{esc(text)}</p></div>'
+    h.status.content = ('<div class="cl" data-calib="experiment-status" data-state="running">'
+                        f'<p>{esc(text)}</p></div>')
     h.button.disabled = True
 
 
@@ -91,32 +95,38 @@ def show_figure(h: ExperimentHandles, figures: ExperimentFigures | np.ndarray, t
     _show_group(h)
     h.image.visible = True
     if h.conclusion is not None:
-        h.conclusion.content = (f'<div class="cl" data-calib="experiment-conclusion"><p><b>{esc(figures.conclusion)}'
+        h.conclusion.content = ('<div class="cl" data-calib="experiment-conclusion"><p><b>'
+                                f'{esc(figures.conclusion)}'
                                 '</b></p></div>')
         h.conclusion.visible = bool(figures.conclusion)
     if h.full_button is not None:
         h.full_button.visible = True
-    h.status.content = f'<div class="cl" data-calib="experiment-status" data-state="done"><p>{esc(text)}</p></div>'
+    h.status.content = ('<div class="cl" data-calib="experiment-status" data-state="done">'
+                        f'<p>{esc(text)}</p></div>')
     h.button.disabled = False
 
 
 def _show_group(h: ExperimentHandles) -> None:
     if h.figures is None:
         return
-    name = h.group.value if h.group is not None and h.group.value in h.figures.groups else next(iter(h.figures.groups))
-    groups = h.figures.present_groups if h.present and h.figures.present_groups else h.figures.groups
+    name = (h.group.value if h.group is not None and h.group.value in h.figures.groups
+            else next(iter(h.figures.groups)))
+    groups = (h.figures.present_groups if h.present and h.figures.present_groups
+              else h.figures.groups)
     h.image.image = groups[name]
 
 
 def set_present(h: ExperimentHandles, present: bool) -> None:
-    """Presentation mode on or off: the figure drawn for it (ticks of 18 px and more) or the normal one."""
+    """Presentation mode on or off: the figure drawn for it (ticks of 18 px and more) or the normal
+    one."""
     if h.present != bool(present):
         h.present = bool(present)
         _show_group(h)
 
 
 def _open_full(h: ExperimentHandles) -> None:
-    """A window over the page with every parameter's panel (the command line's figure) and a Close button."""
+    """A window over the page with every parameter's panel (the command line's figure) and a Close
+    button."""
     if h.figures is None or h.gui is None or h.modal:
         return
     modal = h.gui.add_modal("The experiment, every parameter")
@@ -144,9 +154,12 @@ def run(state, rig) -> tuple[ExperimentFigures, str]:
     from calib.study import default_methods, run_experiment
     from calib.study.plot import conclusion, experiment_image, parameter_groups
 
-    result = run_experiment(true_camera(state, rig), rig.points_world_mm, noise_px=LAB_NOISE_PX, trials=LAB_TRIALS,
-                            methods=default_methods(), seed=int(state.seed), scene=rig.name)
+    result = run_experiment(true_camera(state, rig), rig.points_world_mm, noise_px=LAB_NOISE_PX,
+                            trials=LAB_TRIALS, methods=default_methods(), seed=int(state.seed),
+                            scene=rig.name)
     names = [(", ".join(group), group) for group in parameter_groups(result)]
     groups = {name: experiment_image(result, group, for_panel=True) for name, group in names}
-    present = {name: experiment_image(result, group, for_panel=True, present=True) for name, group in names}
-    return ExperimentFigures(groups, experiment_image(result), conclusion(result), present), result.caption()
+    present = {name: experiment_image(result, group, for_panel=True, present=True)
+               for name, group in names}
+    return (ExperimentFigures(groups, experiment_image(result), conclusion(result), present),
+            result.caption())

@@ -16,7 +16,8 @@ import threading
 import numpy as np
 
 from calib.errors import CalibError
-from calib.homework import KINDS, Problem, RawAnswers, check_answers, items_of, key_for, new_problem, parse_answers
+from calib.homework import (KINDS, Problem, RawAnswers, check_answers, items_of, key_for,
+                            new_problem, parse_answers)
 from calib.homework import load_answers_text
 from calib.homework.check import CORRECT, MISSING, CheckResult
 from calib.homework.items import short_tolerance
@@ -26,7 +27,8 @@ from app.mathml import to_mathml
 from calib.parameters import symbol
 from scenes import load_scene
 
-from .derivation_panel import step_html  # the one rendering of a derivation step (MathML and values)
+# the one rendering of a derivation step (MathML and values)
+from .derivation_panel import step_html
 from .style import esc
 
 __all__ = ["HomeworkTab", "build", "problem_for", "MAX_BOX_CHARS", "MAX_PASTE_CHARS"]
@@ -43,16 +45,20 @@ MAX_PASTE_CHARS = 20_000
 _SPLIT = re.compile(r"[\s,;\[\]()]+")
 # The mistakes by their plain names (the verdicts never show an identifier like m34_not_squared).
 _MISTAKE_TITLES = {m.name: m.title for m in MISTAKES}
-# Each kind's relation, as the lecture writes it (MathML in the page; the statement says it in words).
+# Each kind's relation, as the lecture writes it (MathML in the page; the statement says it in
+# words).
 _RELATION_LATEX = {
     "decompose-m34": (r"m_{34}\begin{pmatrix}\mathbf{m}_1^T & m_{14}\\ \mathbf{m}_2^T & m_{24}\\ "
-                      r"\mathbf{m}_3^T & 1\end{pmatrix} = \begin{pmatrix}\alpha\mathbf{r}_1^T + u_0\mathbf{r}_3^T "
-                      r"& \alpha t_x + u_0 t_z\\ \beta\mathbf{r}_2^T + v_0\mathbf{r}_3^T & \beta t_y + v_0 t_z\\ "
+                      r"\mathbf{m}_3^T & 1\end{pmatrix} = \begin{pmatrix}\alpha\mathbf{r}_1^T + "
+                      r"u_0\mathbf{r}_3^T & \alpha t_x + u_0 t_z\\ \beta\mathbf{r}_2^T + "
+                      r"v_0\mathbf{r}_3^T & \beta t_y + v_0 t_z\\ "
                       r"\mathbf{r}_3^T & t_z\end{pmatrix}"),
-    "decompose-homogeneous": r"\rho\begin{pmatrix}A & \mathbf{b}\end{pmatrix} = K\begin{pmatrix}R & \mathbf{t}\end{pmatrix}",
+    "decompose-homogeneous": (r"\rho\begin{pmatrix}A & \mathbf{b}\end{pmatrix} = "
+                              r"K\begin{pmatrix}R & \mathbf{t}\end{pmatrix}"),
     "dlt": r"P\mathbf{m} = \mathbf{0},\quad \min_{|\mathbf{m}|=1} |P\mathbf{m}|",
 }
-# Given matrices and vectors up to this many rows are typeset; longer ones (dlt's points) stay as text.
+# Given matrices and vectors up to this many rows are typeset; longer ones (dlt's points) stay as
+# text.
 _TYPESET_ROWS = 4
 
 
@@ -70,27 +76,31 @@ class HomeworkTab:
 
     def __init__(self, gui):
         self.gui = gui
-        self.lock = threading.Lock()  # callbacks run in a thread pool; one action at a time per browser
+        # callbacks run in a thread pool; one action at a time per browser
+        self.lock = threading.Lock()
         self.problem: Problem | None = None
         self.key = None
         self.boxes: dict = {}
-        gui.add_html('<div class="cl"><p>The lecture\'s homework and its cousins: draw a problem, work it out '
-                     '(on paper, in numpy), type your answers, and <b>Check</b>. The feedback names the usual '
-                     'mistakes and the equation they concern.</p></div>')
+        gui.add_html('<div class="cl"><p>The lecture\'s homework and its cousins: draw a problem, '
+                     'work it out (on paper, in numpy), type your answers, and <b>Check</b>. The '
+                     'feedback names the usual mistakes and the equation they concern.</p></div>')
         self.kind = gui.add_dropdown("kind", KINDS, initial_value=_DEFAULT_KIND,
                                      hint="decompose-m34 is the lecture's homework (eqs. 13-16)")
         self.seed = gui.add_number("seed", _DEFAULT_SEED, min=0, max=_MAX_SEED, step=1,
-                                   hint="each seed is a different problem; your teacher may give you one")
+                                   hint="each seed is a different problem; your teacher may give "
+                                        "you one")
         self.new_button = gui.add_button("New problem")
         self.problem_html = gui.add_html("")
-        self.problem_json_folder = gui.add_folder("Problem file (JSON, for calib-lab homework check)",
-                                                  expand_by_default=False)
+        self.problem_json_folder = gui.add_folder(
+            "Problem file (JSON, for calib-lab homework check)", expand_by_default=False)
         with self.problem_json_folder:
             self.problem_json = gui.add_text("problem JSON", "", multiline=True,
-                                             hint="copy into a file: calib-lab homework check FILE ANSWERS")
+                                             hint="copy into a file: calib-lab homework check "
+                                                  "FILE ANSWERS")
         self.answers_folder = gui.add_folder("Your answers")
         self.paste = gui.add_text("or paste answers", "", multiline=True,
-                                  hint="a JSON object or key,value lines; Check moves it into the boxes")
+                                  hint="a JSON object or key,value lines; Check moves it into the "
+                                       "boxes")
         self.check_button = gui.add_button("Check", color="blue")
         self.feedback = gui.add_html('<div class="cl" data-calib="homework-feedback"></div>')
         self.key_button = gui.add_button("Show the worked key")
@@ -179,8 +189,10 @@ class HomeworkTab:
         for name, box in self.boxes.items():
             if name in raw.fields:
                 value = raw.fields[name]
-                box.value = ", ".join(map(str, _flatten(value))) if isinstance(value, list) else str(value)
-        self.paste.value = ""  # it is in the boxes now; a later edit of a box must not be overwritten
+                box.value = (", ".join(map(str, _flatten(value))) if isinstance(value, list)
+                             else str(value))
+        # it is in the boxes now; a later edit of a box must not be overwritten
+        self.paste.value = ""
         return []
 
     def _read_boxes(self) -> tuple[dict, list[str]]:
@@ -199,7 +211,8 @@ class HomeworkTab:
             words = [c for c in cells if not _is_number(c)]
             if words:
                 errors.append(f"the {name} box: {text[:40]!r} is not a number" if len(cells) <= 2 or
-                              len(words) == len(cells) else f"the {name} box: {words[0][:30]!r} is not a number")
+                              len(words) == len(cells)
+                              else f"the {name} box: {words[0][:30]!r} is not a number")
                 continue
             raw = RawAnswers({name: cells}, f"the {name} box")
             try:
@@ -227,7 +240,8 @@ def _flatten(value) -> list:
 
 
 def _error_html(message: str) -> str:
-    return f'<div class="cl" data-calib="homework-feedback"><p class="cl-error">{esc(message)}</p></div>'
+    return ('<div class="cl" data-calib="homework-feedback"><p '
+            f'class="cl-error">{esc(message)}</p></div>')
 
 
 def _problem_html(problem: Problem) -> str:
@@ -239,9 +253,10 @@ def _problem_html(problem: Problem) -> str:
             f'<h3>Problem {esc(problem.id)}</h3><p>{esc(problem.statement)}</p>'
             f'{to_mathml(relation) if relation else ""}'
             f'<div data-calib="homework-given-math" style="overflow-x:auto">{typeset}</div>'
-            f'<pre class="cl-num" data-calib="homework-given" style="white-space:pre-wrap;user-select:text">'
-            f'{esc(given)}</pre><p>Hand in: {items}. Vectors as <code>x, y, z</code>; M as 12 numbers, row by '
-            f'row.</p></div>')
+            '<pre class="cl-num" data-calib="homework-given" '
+            'style="white-space:pre-wrap;user-select:text">'
+            f'{esc(given)}</pre><p>Hand in: {items}. Vectors as <code>x, y, z</code>; M as 12 '
+            'numbers, row by row.</p></div>')
 
 
 def _sci(x) -> str:
@@ -299,10 +314,12 @@ def _feedback_html(result: CheckResult, key, errors: list[str]) -> str:
         cls = "cl-ok" if v.status == CORRECT else "cl-min"
         # What the server received, shown so that a student sees which number was checked.
         gave = format_value(v.given, _GIVEN_DIGITS).replace("\n", "")
-        rows.append(f'<tr data-item="{esc(v.name)}" data-status="{v.status}"><td>{esc(symbol(v.name))}'
-                    f'</td><td>{esc(gave)}</td><td class="{cls}">{esc(verdict)}</td><td title="{esc(v.rule)}">'
+        rows.append(f'<tr data-item="{esc(v.name)}" data-status="{v.status}">'
+                    f'<td>{esc(symbol(v.name))}</td><td>{esc(gave)}</td>'
+                    f'<td class="{cls}">{esc(verdict)}</td><td title="{esc(v.rule)}">'
                     f'{esc(short_tolerance(items[v.name], key.values))}</td></tr>')
-    table = ('<div style="overflow-x:auto"><table class="cl-results"><tr><th>item</th><th>you gave</th><th>verdict</th><th>tolerance</th></tr>'
+    table = ('<div style="overflow-x:auto"><table class="cl-results"><tr><th>item</th>'
+             '<th>you gave</th><th>verdict</th><th>tolerance</th></tr>'
              + "".join(rows) + "</table></div>") if rows else ""
     missing = [v.name for v in result.items if v.status == MISSING]
     left = f'<p>Not answered yet: {esc(", ".join(missing))}.</p>' if missing else ""
@@ -312,17 +329,21 @@ def _feedback_html(result: CheckResult, key, errors: list[str]) -> str:
         for f in result.mistakes)
     hints = "".join(f'<p class="cl-note">{esc(v.name)} is wrong; it is found by {esc(v.hint)}.</p>'
                     for v in result.items if v.hint)
-    bad = "".join(f'<p class="cl-error" data-calib="homework-input-error">{esc(e)}</p>' for e in errors)
-    return (f'<div class="cl" data-calib="homework-feedback" data-all-correct="{str(result.all_correct).lower()}" '
+    bad = "".join(f'<p class="cl-error" data-calib="homework-input-error">{esc(e)}</p>'
+                  for e in errors)
+    return ('<div class="cl" data-calib="homework-feedback" '
+            f'data-all-correct="{str(result.all_correct).lower()}" '
             f'data-correct="{result.n_correct}">{bad}{head}{table}{left}{mistakes}{hints}</div>')
 
 
 def _key_html(key) -> str:
     steps = "".join(step_html(i, s) for i, s in enumerate(key.steps, start=1))
-    answers = "\n".join(f"{it.name} = {format_value(key.values[it.name])}" for it in items_of(key.kind))
+    answers = "\n".join(f"{it.name} = {format_value(key.values[it.name])}"
+                        for it in items_of(key.kind))
     warnings = "".join(f'<p class="cl-moment">Warning: {esc(w)}</p>' for w in key.warnings)
     return (f'<div class="cl" data-calib="homework-key" data-steps="{len(key.steps)}"><h3>Key of '
-            f'{esc(key.problem.id)}</h3>{steps}<h4>Answers</h4><pre class="cl-num" style="white-space:pre-wrap">{esc(answers)}</pre>'
+            f'{esc(key.problem.id)}</h3>{steps}<h4>Answers</h4><pre class="cl-num" '
+            f'style="white-space:pre-wrap">{esc(answers)}</pre>'
             f'{warnings}</div>')
 
 

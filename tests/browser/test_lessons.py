@@ -55,34 +55,39 @@ def _next(page) -> None:
 
 def _singular_values(page) -> list[float]:
     """The singular values of eq. (2) as the derivation panel shows them (5 significant digits)."""
-    text = page.locator('[data-calib="derivation"] td[data-name="singular_values"]').first.inner_text()
+    text = page.locator('[data-calib="derivation"] td[data-name="singular_values"]'
+                        ).first.inner_text()
     return [float(x) for x in re.findall(r"[-+]?\d+\.?\d*(?:e[-+]?\d+)?", text)]
 
 
 def _derivation_for(page, state, timeout_s: float = 90.0) -> list[float]:
-    """Open the Derivation tab and wait until it shows the derivation of ``state``; its singular values."""
+    """Open the Derivation tab and wait until it shows the derivation of ``state``; its singular
+    values."""
     from app.lab.compute import compute
 
     want = compute(state).derivation.value("singular_values")
     show_panel(page, "derivation")
     deadline = time.monotonic() + timeout_s
     while True:
-        got = _singular_values(page) if page.locator('[data-calib="derivation"] td[data-name="singular_values"]'
-                                                      ).count() else []
-        if len(got) == len(want) and all(abs(g - w) <= 1e-4 * abs(w) + 1e-9 for g, w in zip(got, want)):
+        got = _singular_values(page) if page.locator(
+            '[data-calib="derivation"] td[data-name="singular_values"]').count() else []
+        if len(got) == len(want) and all(abs(g - w) <= 1e-4 * abs(w) + 1e-9
+                                         for g, w in zip(got, want)):
             return got
         assert time.monotonic() < deadline, f"the derivation panel shows {got}, not {list(want)}"
         time.sleep(0.2)
 
 
-def test_the_lesson_opens_and_flattening_the_rig_collapses_the_smallest_singular_values(lesson_page):
+def test_the_lesson_opens_and_flattening_the_rig_collapses_the_smallest_singular_values(
+        lesson_page):
     from app.lessons import load_lesson, step_setting
 
     page = lesson_page
     lesson = load_lesson(LESSON)
     n = len(lesson.steps)
     assert page.locator('[data-calib="lesson-position"]').inner_text().strip() == f"Step 1 of {n}"
-    depth_steps = [i for i, s in enumerate(lesson.steps) if "rig_depth" in s.setting and not s.expect_error]
+    depth_steps = [i for i, s in enumerate(lesson.steps)
+                   if "rig_depth" in s.setting and not s.expect_error]
     assert len(depth_steps) >= 3
     seen = []
     for i in depth_steps:
@@ -90,11 +95,13 @@ def test_the_lesson_opens_and_flattening_the_rig_collapses_the_smallest_singular
             _next(page)
         state = step_setting(lesson, i).state
         values = _derivation_for(page, state)
-        smallest = float(page.locator('[data-calib="derivation"] td[data-name="smallest_singular_value"]')
+        smallest = float(page.locator('[data-calib="derivation"] '
+                                      'td[data-name="smallest_singular_value"]')
                          .first.get_attribute("data-value"))
         assert smallest == pytest.approx(values[-1], rel=1e-4)
         # The lesson marks the derivation's step of eq. (2) (a page-wide rule from the Lessons tab).
-        marked = page.locator(f'[data-calib="derivation"] .cl-step[data-eq="{lesson.steps[i].highlight}"]').first
+        marked = page.locator('[data-calib="derivation"] '
+                              f'.cl-step[data-eq="{lesson.steps[i].highlight}"]').first
         assert marked.evaluate("e => getComputedStyle(e).backgroundColor") == "rgb(255, 244, 204)"
         seen.append((state.rig_depth, values[-2], smallest))
         show_panel(page, "lessons")
@@ -116,13 +123,16 @@ def test_a_question_answered_wrongly_then_rightly(lesson_page, lab_server):
     question = lesson.steps[i].question
     assert question is not None  # step 1 asks
     truth = expected_answer(question, compute(step_setting(lesson, i).state))
-    lab = max(lab_server.labs.values(), key=lambda lab: lab.client.client_id)  # this page's lab: the newest
+    # this page's lab: the newest
+    lab = max(lab_server.labs.values(), key=lambda lab: lab.client.client_id)
     box = page.locator('xpath=//label[normalize-space(.)="your answer"]/ancestor::div'
-                       '[contains(@class, "mantine-Flex-root")][1]').locator("input, textarea").first
+                       '[contains(@class, "mantine-Flex-root")][1]'
+                       ).locator("input, textarea").first
     for text, ok in ((f"{truth * 1.3:.5g}", "false"), (f"{truth:.6g}", "true")):
         box.fill(text)
         deadline = time.monotonic() + 60
-        while lab.lessons.answer.value != text:  # the server has what was typed (a 50 ms send throttle)
+        # the server has what was typed (a 50 ms send throttle)
+        while lab.lessons.answer.value != text:
             assert time.monotonic() < deadline, "the typed answer did not reach the server"
             time.sleep(0.05)
         page.get_by_role("button", name="Check my answer").click()
