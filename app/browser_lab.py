@@ -58,7 +58,8 @@ VALUES_PER_S, VALUES_AT_ONCE = 40.0, 40
 # Messages of any kind (values, the 3D view's camera, uploads' parts) the server reads from a
 # browser a second: several times what a browser sends; a script's flood waits in its own socket.
 MESSAGES_PER_S, MESSAGES_AT_ONCE = 200.0, 200
-# Checked as the parts arrive, before viser buffers them; one guard for all labs: the server's memory is one.
+# Checked as the parts arrive, before viser buffers them; one guard for all labs: the server's
+# memory is one.
 _UPLOADS = UploadGuard(max_bytes=MAX_UPLOAD_BYTES)
 # Panel widths in CSS pixels for viser's own layout model: the page's CSS sizes the docked regions
 # in shares of the window (app.views.style.LAYOUT_CSS); these are its shares of a 1920 px window,
@@ -72,36 +73,50 @@ def _swatch(key: str, words: str) -> str:
 
 
 # The colours named here are the views' own (app.views.style.COLORS), so words and drawing agree.
-_SYNTHETIC_LOOK = f"""<p><b>What you are looking at.</b> In 3D, the {_swatch("true_camera", "true camera")} (a dark blue
-pyramid) photographs a rig of dots; the {_swatch("recovered_camera", "estimate")} (the orange pyramid, drawn a little
+_SYNTHETIC_LOOK = f"""<p><b>What you are looking at.</b> In 3D, the \
+{_swatch("true_camera", "true camera")} (a dark blue
+pyramid) photographs a rig of dots; the {_swatch("recovered_camera", "estimate")} (the orange \
+pyramid, drawn a little
 larger so that both show when they agree) is what the method recovers. Left, top: the image.
-{_swatch("observed", "Blue circles")} are the observed dots (with noise), {_swatch("reprojected", "red dots")}
-are where the estimate puts them, and {_swatch("residual", "green lines")} are the residuals, magnified (the
+{_swatch("observed", "Blue circles")} are the observed dots (with noise), \
+{_swatch("reprojected", "red dots")}
+are where the estimate puts them, and {_swatch("residual", "green lines")} are the residuals, \
+magnified (the
 gain is in the legend). Left, below: the lecture's derivation with the live numbers.</p>
-<p><b>Try this.</b> Drag <i>alpha</i> and watch α of eq. (8) follow it. Raise the <i>noise</i>: the RMS and
-the smallest singular value grow. Set <i>kappa1</i> = 0.3: a linear method cannot fit distortion (see the
+<p><b>Try this.</b> Drag <i>alpha</i> and watch α of eq. (8) follow it. Raise the <i>noise</i>: \
+the RMS and
+the smallest singular value grow. Set <i>kappa1</i> = 0.3: a linear method cannot fit \
+distortion (see the
 radial residuals). Choose the scene <i>plane</i>: a planar rig breaks eq. (2).</p>"""
 
 
 def _file_look(source: str) -> str:
-    return (f"""<p><b>What you are looking at.</b> Measured correspondences from <b>{esc(source)}</b>: no true
+    return (f"""<p><b>What you are looking at.</b> Measured correspondences from \
+<b>{esc(source)}</b>: no true
 camera exists, so nothing is compared with a truth. In 3D, the file's rig points and the
-{_swatch("recovered_camera", "estimate")} (the orange pyramid) that the method recovers from them. Left, top: the
-image. {_swatch("observed", "Blue circles")} are the file's pixels, {_swatch("reprojected", "red dots")} are where
-the estimate puts the rig points, and {_swatch("residual", "green lines")} are the residuals, magnified (the gain
+{_swatch("recovered_camera", "estimate")} (the orange pyramid) that the method recovers from them. \
+Left, top: the
+image. {_swatch("observed", "Blue circles")} are the file's pixels, \
+{_swatch("reprojected", "red dots")} are where
+the estimate puts the rig points, and {_swatch("residual", "green lines")} are the residuals, \
+magnified (the gain
 is in the legend): they are the only evidence of how good the calibration is.</p>
-<p><b>Try this.</b> Switch the <i>method</i> and compare the RMS; under <i>refine</i>, add distortion terms and
-see whether the residuals lose their radial pattern. Untick <i>use the points file</i> to go back to the
+<p><b>Try this.</b> Switch the <i>method</i> and compare the RMS; under <i>refine</i>, add \
+distortion terms and
+see whether the residuals lose their radial pattern. Untick <i>use the points file</i> \
+to go back to the
 synthetic camera.</p>""")
 
 
 def intro_html(source: str | None = None) -> str:
-    """The collapsible "what am I looking at?", for the synthetic camera or for the points file ``source``.
+    """The collapsible "what am I looking at?", for the synthetic camera or for the points file
+    ``source``.
 
     With a file in use a line above it says so, visible with the intro closed.
     """
     head = ("" if source is None else
-            f'<p class="cl-note" data-calib="intro-file">Calibrating from the points file <b>{esc(source)}</b>: '
+            '<p class="cl-note" data-calib="intro-file">Calibrating from the points file '
+            f'<b>{esc(source)}</b>: '
             "there is no true camera.</p>")
     body = _SYNTHETIC_LOOK if source is None else _file_look(source)
     return (f'<div class="cl">{head}<details class="cl-intro" data-calib="intro" '
@@ -113,10 +128,12 @@ INTRO_HTML = intro_html()
 
 
 def _window_aspect(client) -> float:
-    """The browser window's width / height: its first camera message came before any panel was docked."""
+    """The browser window's width / height: its first camera message came before any panel was
+    docked."""
     try:
         return float(client.camera.aspect)
-    except (AssertionError, AttributeError, ZeroDivisionError):  # no camera message (a headless client)
+    except (AssertionError, AttributeError, ZeroDivisionError):
+        # no camera message (a headless client)
         return 16 / 9
 
 
@@ -155,8 +172,8 @@ class BrowserLab:
         A lesson to open on (``calib-lab serve --lesson``; its tab comes first).
     """
 
-    def __init__(self, client, *, scene: str, data: PointsFile | None = None, rig: Rig | None = None,
-                 homework=None, pool=None, present: bool = False,
+    def __init__(self, client, *, scene: str, data: PointsFile | None = None,
+                 rig: Rig | None = None, homework=None, pool=None, present: bool = False,
                  lesson: str | None = None):
         self.client = client
         self.rig = rig
@@ -173,41 +190,46 @@ class BrowserLab:
         # The controls panel (viser's main panel), docked right.
         self.style = gui.add_html(f"<style>{page_css(present)}</style>")
         gui.add_html(FIT_HTML)  # every formula whole: a wide one shrinks to its panel
-        gui.add_html(SORTABLE_HTML)  # tables sorted by a click on a heading keep their order when sent anew
+        # tables sorted by a click on a heading keep their order when sent anew
+        gui.add_html(SORTABLE_HTML)
         self.intro = gui.add_html(INTRO_HTML)
         self.intro_source: str | None = None
         self.present = gui.add_checkbox("presentation mode", initial_value=bool(present),
-                                        hint="Larger words, dots and lines, for the back row of a lecture hall")
+                                        hint="Larger words, dots and lines, for the back row "
+                                             "of a lecture hall")
         self.present.on_update(
             lambda event: self.act(lambda: self.set_presentation(self.present.value)))
         # The stage: which panel is big (app.views.stage); a button each, keys 1-9, 0 and -.
         self.stage_choice: str | None = "lessons" if lesson is not None else None
         self.stages = tuple(s.key for s in stage.STAGES if s.key != "class")
         gui.add_html('<div class="cl cl-stage-head">On stage <span>(keys 1-9, 0, -)</span></div>')
-        self.stage_buttons = gui.add_button_group(stage.LABEL, [stage.LABELS[k] for k in self.stages])
+        self.stage_buttons = gui.add_button_group(stage.LABEL,
+                                                  [stage.LABELS[k] for k in self.stages])
         self.stage_buttons.on_click(lambda event: self.act(
             lambda: self.set_stage(stage.by_label(str(self.stage_buttons.value)))))
         gui.add_html(stage.keys_html(self.stage_buttons, len(stage.STAGES)))
         self._window_aspect = _window_aspect(client)
         self.alert = gui.add_html("")
-        # The session exists before any control: a browser's first value (the setting its address holds,
-        # written into the share box by the page) can arrive while the rest of the page is being built.
-        # Nothing is computed or rendered before ``start`` below.
+        # The session exists before any control: a browser's first value (the setting its address
+        # holds, written into the share box by the page) can arrive while the rest of the page is
+        # being built. Nothing is computed or rendered before ``start`` below.
         remote = {} if pool is None else {"compute_fn": pool.compute, "compute_slots": pool.slots}
-        self.session = LabSession(state, render=self._render, report_error=self._show_alert, data=data, rig=rig,
-                                  name=f"client {client.client_id}", **remote)
-        self.controls = ctl.build_controls(gui, self, state, scenes=list_scenes(), methods=list(METHODS),
+        self.session = LabSession(state, render=self._render, report_error=self._show_alert,
+                                  data=data, rig=rig, name=f"client {client.client_id}", **remote)
+        self.controls = ctl.build_controls(gui, self, state, scenes=list_scenes(),
+                                           methods=list(METHODS),
                                            n_points=len(self._rig(state).points_world_mm))
         _UPLOADS.install(client, on_refused=self._file_refused)
-        guard_gui_updates(client, on_refused=self._refuse_value)  # a value viser cannot cast: one line, no traceback
+        # a value viser cannot cast: one line, no traceback
+        guard_gui_updates(client, on_refused=self._refuse_value)
         self._said_limited = RateLimit(per_s=0.2, burst=1)  # the page says so at most every 5 s
         limit_gui_updates(client, RateLimit(VALUES_PER_S, VALUES_AT_ONCE).allow,
                           retry_s=1.0 / VALUES_PER_S, on_limited=self._values_limited)
         pace_messages(client, RateLimit(MESSAGES_PER_S, MESSAGES_AT_ONCE).allow,
                       retry_s=1.0 / MESSAGES_PER_S)
         self._experiment_asked = threading.Lock()  # held while a run waits or runs
-        # The views, each a docked panel of one column on the left; the stage (app.views.stage) shows
-        # one of them, or two, and gives the rest of the width to the 3D view or to them.
+        # The views, each a docked panel of one column on the left; the stage (app.views.stage)
+        # shows one of them, or two, and gives the rest of the width to the 3D view or to them.
         self.panels: dict = {}
         with self._panel("image", "Image the camera sees"):
             self.image = image_view.build(gui)
@@ -218,8 +240,9 @@ class BrowserLab:
         with self._panel("results", "Results"):
             self.results = results_table.build(gui)
             self.influence = influence_table.build(gui)
-            self.opencv = opencv_panel.build(gui, on_download=lambda: self.session.submit(self._download_opencv),
-                                             on_compare=lambda: self.session.submit(self._compare_opencv))
+            self.opencv = opencv_panel.build(
+                gui, on_download=lambda: self.session.submit(self._download_opencv),
+                on_compare=lambda: self.session.submit(self._compare_opencv))
             self.instruments = instruments_view.build(gui)
         with self._panel("experiment", "Experiment"):
             self.experiment = experiment_tab.build(gui, self.run_experiment)
@@ -287,7 +310,8 @@ class BrowserLab:
             scene3d.update(self.scene, result)
 
     def _render_views(self, result: LabResult) -> None:
-        """Everything of ``result`` but the 3D scene: the GUI views and the controls' options and setting."""
+        """Everything of ``result`` but the 3D scene: the GUI views and the controls' options and
+        setting."""
         with self.client.atomic():
             self._show_intro(result)
             image_view.update(self.image, result)
@@ -304,9 +328,11 @@ class BrowserLab:
                 ctl.show_setting(self.controls, result.state, self.view_setting())
 
     def _show_intro(self, result: LabResult) -> None:
-        """The intro speaks of the points file while one is in use, of the synthetic camera otherwise."""
+        """The intro speaks of the points file while one is in use, of the synthetic camera
+        otherwise."""
         data = self.session.data
-        source = data.source if result.state.use_file and result.rig is None and data is not None else None
+        source = (data.source if result.state.use_file and result.rig is None and data is not None
+                  else None)
         if source != self.intro_source:
             self.intro.content = intro_html(source)
             self.intro_source = source
@@ -317,10 +343,13 @@ class BrowserLab:
     def _values_limited(self) -> None:
         if self._said_limited.allow():
             self.session.refuse("values", f"this page sent more than {VALUES_PER_S:.0f} values a "
-                                "second; the newest of each control is used, the others are dropped")
+                                "second; the newest of each control is used, the others are "
+                                "dropped")
 
     def _show_alert(self, message: str | None) -> None:
-        self.alert.content = "" if message is None else f'<div class="cl"><p class="cl-error" data-calib="alert">{esc(message)}</p></div>'
+        self.alert.content = ("" if message is None else
+                              '<div class="cl"><p class="cl-error" data-calib="alert">'
+                              f'{esc(message)}</p></div>')
 
     def _build_homework(self, gui, build) -> None:
         """The Homework tab; a failure there shows a message and never breaks the lab."""
@@ -332,7 +361,8 @@ class BrowserLab:
             self.homework = build(gui)
         except Exception as exc:  # a broken tab must not take the lab down
             log.exception("the homework tab failed to build")
-            gui.add_html(f'<div class="cl"><p class="cl-error" data-calib="homework-error">The homework tab could '
+            gui.add_html('<div class="cl"><p class="cl-error" data-calib="homework-error">'
+                         'The homework tab could '
                          f'not be built: {esc(type(exc).__name__)}: {esc(exc)}</p></div>')
 
     def _build_lessons(self, gui, data: PointsFile | None) -> None:
@@ -341,7 +371,8 @@ class BrowserLab:
 
     @contextlib.contextmanager
     def _panel(self, key: str, title: str):
-        """A docked panel of the left column, below the last one, holding the stage's mark for ``key``."""
+        """A docked panel of the left column, below the last one, holding the stage's mark for
+        ``key``."""
         gui = self.client.gui
         panel = gui.add_panel()
         with panel.add_tab(title):
@@ -372,11 +403,13 @@ class BrowserLab:
     # -- the stage and presentation mode -------------------------------------------------------
     @property
     def stage(self) -> str:
-        """The stage shown: the user's choice, or presentation mode's or the normal mode's default."""
+        """The stage shown: the user's choice, or presentation mode's or the normal mode's
+        default."""
         return self.stage_choice or stage.default(bool(self.present.value))
 
     def set_stage(self, key: str | None) -> None:
-        """Put ``key`` on stage (None: the mode's default); the page's CSS, the 3D view's width, the address."""
+        """Put ``key`` on stage (None: the mode's default); the page's CSS, the 3D view's width, the
+        address."""
         if key is not None and key not in self.stages:
             return
         self.stage_choice = key
@@ -394,11 +427,13 @@ class BrowserLab:
         self._show_view()
 
     def _show_view(self) -> None:
-        if not hasattr(self, "scene"):  # a setting that arrives while the page is built: shown at its end
+        # a setting that arrives while the page is built: shown at its end
+        if not hasattr(self, "scene"):
             return
         on = bool(self.present.value)
         key = self.stage
-        content = (f'<style data-calib="page-style" data-stage="{key}" data-present="{str(on).lower()}">'
+        content = (f'<style data-calib="page-style" data-stage="{key}" '
+                   f'data-present="{str(on).lower()}">'
                    f"{page_css(on)}\n{stage.css(key, on, self.stage_buttons, self.stages)}</style>")
         if self.style.content != content:
             self.style.content = content
@@ -428,17 +463,20 @@ class BrowserLab:
     def update(self, **changes) -> None:
         state = self.session.update(**changes)
         if any(getattr(state, name) != value for name, value in changes.items()):
-            self._sync(state)  # clamped or refused at the boundary: the control shows what the lab uses
+            # clamped or refused at the boundary: the control shows what the lab uses
+            self._sync(state)
 
     def set_use_file(self, flag: bool) -> None:
         self._sync(self.session.update(use_file=bool(flag), max_points=0))
 
     def apply_state(self, state: LabState) -> None:
-        """Set the whole state (a lesson's step, or the student's setting back) and show it in the controls."""
+        """Set the whole state (a lesson's step, or the student's setting back) and show it in the
+        controls."""
         self._sync(self.session.transform(lambda s: state))
 
     def apply_setting(self, text: str) -> None:
-        """A setting's text (from the page's address, local storage or pasted): its fields, checked."""
+        """A setting's text (from the page's address, local storage or pasted): its fields,
+        checked."""
         from . import url_state
 
         try:
@@ -452,7 +490,8 @@ class BrowserLab:
         self._sync(self.session.transform(lambda s: url_state.apply(s, changes)))
 
     def reset(self) -> None:
-        self._sync(self.session.transform(lambda s: s.with_scene(s.scene).replace(max_points=s.max_points)))
+        self._sync(self.session.transform(
+            lambda s: s.with_scene(s.scene).replace(max_points=s.max_points)))
 
     def choose_scene(self, name: str) -> None:
         self._sync(self.session.transform(lambda s: s.with_scene(name).replace(use_file=False)))
@@ -469,7 +508,8 @@ class BrowserLab:
         self.session.submit(lambda: self._load(name, content))
 
     def run_experiment(self) -> None:
-        """Run the experiment in the lab's worker, unless a run already waits or runs (one per lab)."""
+        """Run the experiment in the lab's worker, unless a run already waits or runs (one per
+        lab)."""
         if self._experiment_asked.acquire(blocking=False):  # atomic: clicks run in viser's threads
             self.session.submit(self._experiment)
 
@@ -480,7 +520,8 @@ class BrowserLab:
     # -- jobs, in the lab's worker ------------------------------------------------------------
     def _sync(self, state: LabState) -> None:
         data = self.session.data
-        n = len(data.points_world_mm) if state.use_file and data is not None else len(self._rig(state).points_world_mm)
+        n = (len(data.points_world_mm) if state.use_file and data is not None
+             else len(self._rig(state).points_world_mm))
         ctl.sync_controls(self.controls, state, n_points=n)
 
     def _load(self, name: str, content: bytes) -> None:
@@ -509,7 +550,8 @@ class BrowserLab:
         self._show_alert(f"The file was not loaded: {reason}. The lab keeps its previous data.")
 
     def _show_file(self, data: PointsFile) -> None:
-        self.controls.file_status.content = (f"Loaded **{data.source}**: {len(data.points_world_mm)} points. "
+        self.controls.file_status.content = (f"Loaded **{data.source}**: "
+                                             f"{len(data.points_world_mm)} points. "
                                              "There is no truth for real data.")
         self.controls.use_file.disabled = False
         self.controls.use_file.value = self.session.state.use_file

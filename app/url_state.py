@@ -1,4 +1,5 @@
-"""The lab's setting in the page's address (``/?alpha=1000&kappa1=-0.2``) and the browser's local storage.
+"""The lab's setting in the page's address (``/?alpha=1000&kappa1=-0.2``) and the browser's local
+storage.
 
 A reload keeps a student's setting, and a lecturer hands out a link that opens
 one exact setting. viser 1.1.1 gives the server no page address: its client
@@ -55,8 +56,8 @@ from calib.errors import CalibError
 
 from .lab.state import LabState
 
-__all__ = ["encode", "decode", "apply", "split_view", "store_html", "restore_html", "PASTE_LABEL", "STORAGE_KEY",
-           "VIEW_FIELDS"]
+__all__ = ["encode", "decode", "apply", "split_view", "store_html", "restore_html", "PASTE_LABEL",
+           "STORAGE_KEY", "VIEW_FIELDS"]
 
 PASTE_LABEL = "paste a setting"
 STORAGE_KEY = "calib-lab-setting"
@@ -76,16 +77,19 @@ def _text(value) -> str:
     return str(value)
 
 
-@functools.lru_cache(maxsize=256)  # a class's followers all show the lecturer's state: encoded once per update
+# a class's followers all show the lecturer's state: encoded once per update
+@functools.lru_cache(maxsize=256)
 def _encode_state(state: LabState) -> str:
     base = LabState.from_scene(state.scene)
     pairs = [("scene", state.scene)] + [(name, getattr(state, name)) for name in _FIELDS
-                                        if name != "scene" and getattr(state, name) != getattr(base, name)]
+                                        if name != "scene"
+                                        and getattr(state, name) != getattr(base, name)]
     return urllib.parse.urlencode([(k, _text(v)) for k, v in pairs], safe="-,")
 
 
 def encode(state: LabState, view: dict | None = None) -> str:
-    """``scene=..&field=value..``: the scene, the fields that differ from its defaults, then ``view``'s.
+    """``scene=..&field=value..``: the scene, the fields that differ from its defaults, then
+    ``view``'s.
 
     ``view`` (the page's part: ``present``, ``stage``) adds presentation mode when on and a
     stage when one was chosen (not None).
@@ -110,11 +114,13 @@ def _typed(name: str, text: str):
             return int(number) if math.isfinite(number) and number.is_integer() else number
         return kind(text)
     except ValueError:
-        raise CalibError(f"setting: {name}={text[:30]!r} is not a {kind.__name__}", parameter=name) from None
+        raise CalibError(f"setting: {name}={text[:30]!r} is not a {kind.__name__}",
+                         parameter=name) from None
 
 
 def decode(text: str) -> dict:
-    """The fields of a setting's text (or of a whole link: everything after '?' or '#'); one line for a bad one."""
+    """The fields of a setting's text (or of a whole link: everything after '?' or '#'); one line
+    for a bad one."""
     text = str(text).strip()
     if len(text) > _MAX_TEXT:
         raise CalibError(f"setting: {len(text)} characters is not a setting (at most {_MAX_TEXT})")
@@ -137,7 +143,8 @@ def split_view(changes: dict) -> tuple[dict, dict]:
 
 
 def apply(state: LabState, changes: dict) -> LabState:
-    """``state`` with a setting applied: its scene first (with that scene's camera), then its fields."""
+    """``state`` with a setting applied: its scene first (with that scene's camera), then its
+    fields."""
     changes = split_view(changes)[0]
     scene = changes.get("scene", state.scene)
     rest = {k: v for k, v in changes.items() if k != "scene"}
@@ -145,7 +152,8 @@ def apply(state: LabState, changes: dict) -> LabState:
 
 
 def store_html(text: str) -> str:
-    """An element that puts ``text`` in the address's query string and local storage (once restored)."""
+    """An element that puts ``text`` in the address's query string and local storage (once
+    restored)."""
     js = (f"if(window.__calibLabRestored!==undefined){{var s={json.dumps(text)};"
           f"try{{localStorage.setItem({json.dumps(STORAGE_KEY)},s)}}catch(e){{}}"
           "history.replaceState(null,'','?'+s);}")
@@ -154,16 +162,19 @@ def store_html(text: str) -> str:
 
 
 def restore_html() -> str:
-    """An element that, once, types the address's (or else the stored) setting into the paste box."""
+    """An element that, once, types the address's (or else the stored) setting into the paste
+    box."""
     js = ("if(window.__calibLabRestored===undefined){"
           "var s=(location.search||'').slice(1);"
           f"if(!s){{try{{s=localStorage.getItem({json.dumps(STORAGE_KEY)})||''}}catch(e){{s=''}}}}"
           "window.__calibLabRestored=s;var n=0;"
           "var put=function(){var l=Array.from(document.querySelectorAll('label')).find("
           f"function(e){{return e.textContent.trim()==={json.dumps(PASTE_LABEL)}}});"
-          "var i=null,e=l;for(var k=0;e&&!i&&k<4;k++){e=e.parentElement;i=e&&e.querySelector('input,textarea')}"
+          "var i=null,e=l;"
+          "for(var k=0;e&&!i&&k<4;k++){e=e.parentElement;i=e&&e.querySelector('input,textarea')}"
           "if(!i){if(n++<100){setTimeout(put,100)}return}"
           "var set=Object.getOwnPropertyDescriptor(window.HTMLInputElement.prototype,'value').set;"
           "set.call(i,s);i.dispatchEvent(new Event('input',{bubbles:true}));};"
           "if(s){put()}}")
-    return f'<img alt="" src="data:," style="display:none" data-calib="setting-restore" onerror="{html.escape(js)}">'
+    return ('<img alt="" src="data:," style="display:none" data-calib="setting-restore" '
+            f'onerror="{html.escape(js)}">')

@@ -43,7 +43,8 @@ from hypothesis import strategies as st
 from calib.camera import Camera
 from calib.rotation import matrix_from_rotvec, pose_from_orbit
 
-__all__ = ["Scenario", "intrinsics", "rigs", "scenarios", "scene_camera", "IMAGE_SIZES_PX", "SCENES_3D"]
+__all__ = ["Scenario", "intrinsics", "rigs", "scenarios", "scene_camera", "IMAGE_SIZES_PX",
+           "SCENES_3D"]
 
 # Image sizes of real cameras (the lecture's 768 x 576 first).
 IMAGE_SIZES_PX = ((768, 576), (640, 480), (1280, 720), (1920, 1080))
@@ -149,7 +150,8 @@ def rigs(draw, min_points: int = 12, max_points: int = 120) -> np.ndarray:
         from scenes import load_scene
 
         rig = load_scene(kind)
-        idx = rng.choice(len(rig.points_world_mm), size=min(n, len(rig.points_world_mm)), replace=False)
+        idx = rng.choice(len(rig.points_world_mm), size=min(n, len(rig.points_world_mm)),
+                         replace=False)
         points = rig.points_world_mm[idx]
         # All but one or two points on one face is a critical configuration
         # (a plane and a line through the camera center hold them all): P m = 0
@@ -182,7 +184,8 @@ def scenarios(draw, skew: bool = True, min_points: int = 12, max_points: int = 1
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     target = centroid + 0.2 * spread * rng.uniform(-1, 1, 3)  # not always the centroid
     # Everything the camera must have in front: the rig and the world origin.
-    radius = max(float(np.max(np.linalg.norm(points - target, axis=1))), float(np.linalg.norm(target)))
+    radius = max(float(np.max(np.linalg.norm(points - target, axis=1))),
+                 float(np.linalg.norm(target)))
     fill = draw(st.floats(0.5, 0.95))
     cot, sin = abs(np.cos(k["theta"]) / np.sin(k["theta"])), np.sin(k["theta"])
     half_u = min(k["u0"], k["width_px"] - k["u0"])

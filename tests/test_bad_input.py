@@ -61,7 +61,8 @@ def test_too_few_points(good, method, tmp_path, capsys):
     X, uv = good
     with pytest.raises(CalibError, match=rf"the {method} method needs at least 6 points .*got 5"):
         solve(method, X[:5], uv[:5])
-    code, out, err = run_cli(capsys, "solve", "--method", method, write(tmp_path, "five.txt", X[:5], uv[:5]))
+    code, out, err = run_cli(capsys, "solve", "--method", method,
+                             write(tmp_path, "five.txt", X[:5], uv[:5]))
     assert_one_line_error(code, out, err, "at least 6 points", "got 5")
 
 
@@ -94,7 +95,8 @@ def test_radial_center_far_away(good, tmp_path, capsys):
 
 
 def test_distort_a_point_at_infinity():
-    """An optimizer's trial can put a point at z = 0: a CalibError (refine rejects the step), not numpy's."""
+    """An optimizer's trial can put a point at z = 0: a CalibError (refine rejects the step), not
+    numpy's."""
     from calib.distortion import distort
 
     with pytest.raises(CalibError, match="non-finite ideal pixel"):
@@ -134,7 +136,8 @@ def test_coplanar_rig(method, tmp_path, capsys):
     uv = scene_camera("plane").project(X)[0]
     with pytest.raises(CalibError, match="the rig is planar"):
         solve(method, X, uv)
-    code, out, err = run_cli(capsys, "solve", "--method", method, write(tmp_path, "plane.txt", X, uv))
+    code, out, err = run_cli(capsys, "solve", "--method", method,
+                             write(tmp_path, "plane.txt", X, uv))
     assert_one_line_error(code, out, err, "planar", "not unique")
 
 
@@ -149,12 +152,14 @@ def test_tilted_plane_is_planar_too(good):
 
 
 def test_planar_rig_from_a_file_is_still_planar(tmp_path, capsys):
-    """A file rounds coordinates to 9 digits: a tilted plane is then flat only to ~1e-9 of its size."""
+    """A file rounds coordinates to 9 digits: a tilted plane is then flat only to ~1e-9 of its
+    size."""
     rng = np.random.default_rng(4)
     a, b = np.linalg.qr(rng.standard_normal((3, 3)))[0][:, :2].T
     s = rng.uniform(-100, 100, (40, 2))
     X = np.array([300.0, -200.0, 900.0]) + s[:, :1] * a + s[:, 1:] * b
-    code, out, err = run_cli(capsys, "solve", write(tmp_path, "tilted.txt", X, rng.uniform(0, 500, (40, 2))))
+    code, out, err = run_cli(capsys, "solve",
+                             write(tmp_path, "tilted.txt", X, rng.uniform(0, 500, (40, 2))))
     assert_one_line_error(code, out, err, "the rig is planar")
 
 
@@ -165,7 +170,8 @@ def test_collinear_rig(method, tmp_path, capsys):
     uv = scene_camera("two-faces").project(X)[0]
     with pytest.raises(CalibError, match="the rig is collinear"):
         solve(method, X, uv)
-    code, out, err = run_cli(capsys, "solve", "--method", method, write(tmp_path, "line.txt", X, uv))
+    code, out, err = run_cli(capsys, "solve", "--method", method,
+                             write(tmp_path, "line.txt", X, uv))
     assert_one_line_error(code, out, err, "collinear")
 
 
@@ -191,10 +197,13 @@ def _with_points_behind(X, camera, k: int):
 def test_points_behind_the_camera(good, method, tmp_path, capsys):
     X, _ = good
     allX, uv = _with_points_behind(X[:60], scene_camera("two-faces"), 3)
-    with pytest.raises(CalibError, match=r"3 point\(s\) lie behind the recovered camera \(point 61, point 62, point 63\)"):
+    with pytest.raises(CalibError, match=r"3 point\(s\) lie behind the recovered camera "
+                                         r"\(point 61, point 62, point 63\)"):
         solve(method, allX, uv)
-    code, out, err = run_cli(capsys, "solve", "--method", method, write(tmp_path, "behind.txt", allX, uv))
-    assert_one_line_error(code, out, err, "behind the recovered camera", "behind.txt line 62", "check those")
+    code, out, err = run_cli(capsys, "solve", "--method", method,
+                             write(tmp_path, "behind.txt", allX, uv))
+    assert_one_line_error(code, out, err, "behind the recovered camera", "behind.txt line 62",
+                          "check those")
 
 
 def test_many_points_behind_are_listed_briefly(good):
@@ -215,7 +224,8 @@ def test_malformed_line_named(tmp_path, capsys):
     path.write_text("1 2 3 4 5\n1 2 3 4 5 6\n")
     assert_one_line_error(*run_cli(capsys, "solve", str(path)), "bad.txt line 2", "got 6")
     path.write_text("1 2 3 4 5\n1 2 3 4 5\n1 2 3 u 5\n")
-    assert_one_line_error(*run_cli(capsys, "solve", str(path)), "bad.txt line 3", "'u' is not a number")
+    assert_one_line_error(*run_cli(capsys, "solve", str(path)), "bad.txt line 3",
+                          "'u' is not a number")
 
 
 @pytest.mark.parametrize("text", ["", "\n\n   \n", "# only a comment\n# X Y Z u v\n"])
@@ -246,7 +256,8 @@ def test_binary_file(content, tmp_path, capsys):
 
 def test_unknown_method(good, tmp_path, capsys):
     X, uv = good
-    with pytest.raises(CalibError, match=r"unknown method 'dlt'; choose one of " + ", ".join(METHODS)):
+    with pytest.raises(CalibError,
+                       match=r"unknown method 'dlt'; choose one of " + ", ".join(METHODS)):
         solve("dlt", X, uv)
     code, out, err = run_cli(capsys, "solve", "--method", "dlt", write(tmp_path, "p.txt", X, uv))
     assert_one_line_error(code, out, err, "invalid choice: 'dlt'")
@@ -254,10 +265,12 @@ def test_unknown_method(good, tmp_path, capsys):
 
 def test_option_a_method_does_not_take(good):
     X, uv = good
-    with pytest.raises(CalibError, match="the homogeneous method does not take the parameter fix") as info:
+    with pytest.raises(CalibError,
+                       match="the homogeneous method does not take the parameter fix") as info:
         solve("homogeneous", X, uv, fix=("u0",))
     assert info.value.parameter == "fix"
-    assert "--" not in str(info.value)  # the library speaks of parameters; the command line of flags
+    # the library speaks of parameters; the command line of flags
+    assert "--" not in str(info.value)
 
 
 def test_shape_errors(good):
@@ -277,8 +290,8 @@ def test_console_command_has_no_traceback(tmp_path):
     assert proc.returncode == 2
     assert proc.stdout == ""
     assert proc.stderr.strip().splitlines() == [
-        "error: the homogeneous method needs at least 6 points (2n equations for the 11 degrees of freedom "
-        "of M up to scale); got 1"]
+        "error: the homogeneous method needs at least 6 points (2n equations for the 11 degrees of "
+        "freedom of M up to scale); got 1"]
 
 
 def test_all_points_but_one_on_a_plane_is_not_unique():
@@ -292,15 +305,19 @@ def test_all_points_but_one_on_a_plane_is_not_unique():
         solve("homogeneous", X, uv)
     # Two points off the plane fix it again.
     idx2 = np.r_[np.flatnonzero(on_face), np.flatnonzero(~on_face)[:2]]
-    d = solve("homogeneous", rig.points_world_mm[idx2], scene_camera("two-faces").project(rig.points_world_mm[idx2])[0])
+    d = solve("homogeneous", rig.points_world_mm[idx2],
+              scene_camera("two-faces").project(rig.points_world_mm[idx2])[0])
     assert d.estimate.rms_px < 1e-6
 
 
 def test_serve_on_an_address_not_of_this_machine():
-    """viser retries ports forever on such an address: serve says so at once (192.0.2.1: TEST-NET-1)."""
-    proc = subprocess.run([sys.executable, "-m", "app.cli.main", "serve", "--host", "192.0.2.1", "--port", "0"],
+    """viser retries ports forever on such an address: serve says so at once (192.0.2.1:
+    TEST-NET-1)."""
+    proc = subprocess.run([sys.executable, "-m", "app.cli.main", "serve", "--host", "192.0.2.1",
+                           "--port", "0"],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert proc.stdout == ""
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: cannot listen on 192.0.2.1:0"), proc.stderr
+    assert (len(lines) == 1
+            and lines[0].startswith("error: cannot listen on 192.0.2.1:0")), proc.stderr

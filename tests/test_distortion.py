@@ -23,8 +23,8 @@ def image_grid(n: int = 15) -> np.ndarray:
 
 
 def corner_radius(theta: float) -> float:
-    cam = Camera(alpha=ALPHA, beta=BETA, theta=theta, u0=CENTRE[0], v0=CENTRE[1], R_cam_world=np.eye(3),
-                 t_cam_world_mm=np.zeros(3))
+    cam = Camera(alpha=ALPHA, beta=BETA, theta=theta, u0=CENTRE[0], v0=CENTRE[1],
+                 R_cam_world=np.eye(3), t_cam_world_mm=np.zeros(3))
     return cam.corner_radius()
 
 
@@ -35,7 +35,8 @@ thetas = st.floats(np.radians(80.0), np.radians(100.0))
 @PROPERTY
 @given(st.floats(-500, 500), st.floats(-500, 500), thetas)
 def test_d2_is_eq_18_in_both_forms(u, v, theta):
-    """d^2 = u^2/alpha^2 + v^2/beta^2 + 2uv cos(theta)/(alpha beta) = u_hat^2 + v_hat^2 (the slide's derivation)."""
+    """d^2 = u^2/alpha^2 + v^2/beta^2 + 2uv cos(theta)/(alpha beta) = u_hat^2 + v_hat^2 (the slide's
+    derivation)."""
     d2 = distortion.d2_from_centered(np.array([[u, v]]), ALPHA, BETA, theta)[0]
     u_hat = u / ALPHA + v * np.cos(theta) / BETA
     v_hat = v * np.sin(theta) / BETA
@@ -48,7 +49,8 @@ def test_normalizing_matrix_inverts_K():
     from calib.camera import intrinsic_matrix
 
     K = intrinsic_matrix(ALPHA, BETA, np.radians(85.0), 0.0, 0.0)
-    assert np.allclose(distortion.normalizing_matrix(ALPHA, BETA, np.radians(85.0)) @ K[:2, :2], np.eye(2))
+    assert np.allclose(distortion.normalizing_matrix(ALPHA, BETA, np.radians(85.0)) @ K[:2, :2],
+                       np.eye(2))
 
 
 @PROPERTY
@@ -73,13 +75,16 @@ def test_round_trip_to_1e_10_px(kappa, theta):
 @PROPERTY
 @given(kappas, thetas, st.floats(0.05, 1.0))
 def test_distorted_point_satisfies_eq_17(kappa, theta, fraction):
-    """p - c = (p_ideal - c) / lambda(d^2 of p): on the ray from c, with lambda of the observed point."""
+    """p - c = (p_ideal - c) / lambda(d^2 of p): on the ray from c, with lambda of the observed
+    point."""
     r_corner = corner_radius(theta)
     assume(distortion.max_invertible_radius(kappa, 10 * r_corner) > r_corner * 1.05)
-    ideal_in = distortion.undistort(image_grid(7), CENTRE, kappa, ALPHA, BETA, theta)  # reachable ideals
+    # reachable ideals
+    ideal_in = distortion.undistort(image_grid(7), CENTRE, kappa, ALPHA, BETA, theta)
     ideal = CENTRE + fraction * (ideal_in - CENTRE)
     p = distortion.distort(ideal, CENTRE, kappa, ALPHA, BETA, theta)
-    lam = distortion.lambda_from_d2(distortion.d2_from_centered(p - CENTRE, ALPHA, BETA, theta), kappa)
+    lam = distortion.lambda_from_d2(distortion.d2_from_centered(p - CENTRE, ALPHA, BETA, theta),
+                                    kappa)
     assert np.allclose((p - CENTRE) * lam[:, None], ideal - CENTRE, rtol=0, atol=1e-9)
 
 
@@ -90,7 +95,8 @@ def test_no_kappa_is_the_identity():
 
 
 def _first_nonincreasing_radius(kappa, r_limit: float, n: int = 200_001) -> float:
-    """Dense numerical check: the first r where f(r) = r lambda(r^2) stops increasing (finite differences)."""
+    """Dense numerical check: the first r where f(r) = r lambda(r^2) stops increasing (finite
+    differences)."""
     r = np.linspace(0.0, r_limit, n)
     f = r * distortion.lambda_from_d2(r * r, kappa)
     bad = np.flatnonzero(np.diff(f) <= 0)
@@ -116,13 +122,16 @@ def test_max_invertible_radius_closed_form_q1(kappa1, root):
 
 def test_non_invertible_inside_the_image_is_a_calib_error():
     cam = Camera(alpha=ALPHA, beta=BETA, u0=CENTRE[0], v0=CENTRE[1], R_cam_world=np.eye(3),
-                 t_cam_world_mm=np.array([0.0, 0.0, 500.0]), kappa=(-2.0,))  # f' = 0 at r = 0.41 < corner 0.51
-    with pytest.raises(CalibError, match=r"non-invertible inside the image: .* at normalized radius 0\.408 < 0\.513 \(the image corner\)"):
+                 t_cam_world_mm=np.array([0.0, 0.0, 500.0]),
+                 kappa=(-2.0,))  # f' = 0 at r = 0.41 < corner 0.51
+    with pytest.raises(CalibError, match=r"non-invertible inside the image: .* at normalized "
+                                         r"radius 0\.408 < 0\.513 \(the image corner\)"):
         cam.project(np.array([[10.0, 10.0, 0.0]]))
 
 
 def test_unreachable_ideal_point_is_a_calib_error():
-    """Beyond f(r_ok) no observed point maps to the ideal one (kappa1 < 0 without an image bound)."""
+    """Beyond f(r_ok) no observed point maps to the ideal one (kappa1 < 0 without an image
+    bound)."""
     far = CENTRE + np.array([[5 * ALPHA, 0.0]])  # normalized ideal radius 5
     with pytest.raises(CalibError, match="cannot produce some points"):
         distortion.distort(far, CENTRE, (-0.3,), ALPHA, BETA, np.pi / 2)
@@ -131,7 +140,8 @@ def test_unreachable_ideal_point_is_a_calib_error():
 @settings(max_examples=200, deadline=None)
 @given(st.lists(st.floats(-0.6, 0.6), min_size=1, max_size=3), st.floats(0.01, 1.5))
 def test_plain_newton_agrees_with_the_safeguarded_search(kappa, r_top):
-    """The fast path (plain Newton) finds the root the bisection-safeguarded search finds, or hands over."""
+    """The fast path (plain Newton) finds the root the bisection-safeguarded search finds, or hands
+    over."""
     from calib.distortion import _newton, _safeguarded_newton, max_invertible_radius
 
     kappa = tuple(kappa)

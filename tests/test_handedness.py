@@ -1,4 +1,5 @@
-"""A mirrored pairing of rig and image (det R = -1): explained, never a camera with alpha or beta <= 0.
+"""A mirrored pairing of rig and image (det R = -1): explained, never a camera with alpha or
+beta <= 0.
 
 Two causes, one symptom: the image's v axis points up (``--image-axes v-up``
 on v-down pixels, or the reverse), or the rig's axes are left-handed (one
@@ -33,7 +34,8 @@ def test_oulu_v_up_refine_stops_with_both_causes(oulu_path, capsys):
     """Today's bug: refine returned alpha = -1037.5 silently; now exit 2 naming both fixes."""
     assert main(["solve", str(oulu_path), "--method", "refine", "--image-axes", "v-up"]) == 2
     out, err = capsys.readouterr()
-    assert out == "" and err.startswith("error: refine: the rig and the image pair through a mirror")
+    assert out == "" and err.startswith("error: refine: the rig and the image pair through a "
+                                        "mirror")
     assert err.count("\n") == 1
     _both_options_named(err)
 
@@ -57,8 +59,10 @@ def _outcome(method: str, X: np.ndarray, uv: np.ndarray) -> tuple[float, float] 
     return cam.alpha, cam.beta
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
-@given(scenario=scenarios(min_points=20, max_points=60), axis=st.sampled_from(WORLD_AXES + ("v-up",)))
+@settings(max_examples=12, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(scenario=scenarios(min_points=20, max_points=60),
+       axis=st.sampled_from(WORLD_AXES + ("v-up",)))
 def test_no_method_returns_a_negative_focal_length_for_a_mirrored_pairing(scenario, axis):
     """Each world axis mirrored, or v flipped: every method refuses or returns alpha, beta > 0."""
     X, uv = scenario.points_world_mm, scenario.pixels_px
@@ -75,9 +79,11 @@ def test_no_method_returns_a_negative_focal_length_for_a_mirrored_pairing(scenar
 
 @pytest.mark.parametrize("axis", WORLD_AXES)
 def test_mirror_world_gives_the_unmirrored_camera(axis, tmp_path, capsys):
-    """A rig written with one axis negated, solved with --mirror-world of that axis: the rig's own camera to 1e-8.
+    """A rig written with one axis negated, solved with --mirror-world of that axis: the rig's own
+    camera to 1e-8.
 
-    The rig's own camera: the same pixels (as written, to the file's digits) with the rig as measured.
+    The rig's own camera: the same pixels (as written, to the file's digits) with the rig as
+    measured.
     """
     from scenes import load_scene
     from strategies import scene_camera
@@ -90,16 +96,19 @@ def test_mirror_world_gives_the_unmirrored_camera(axis, tmp_path, capsys):
     plain.write_text(format_points(X, truth.project(X)[0]))
     assert main(["solve", str(plain), "--method", "refine", "--json"]) == 0
     own = json.loads(capsys.readouterr().out)
-    assert main(["solve", str(path), "--method", "refine"]) == 2  # the mirrored rig as it is: refused
+    # the mirrored rig as it is: refused
+    assert main(["solve", str(path), "--method", "refine"]) == 2
     _both_options_named(capsys.readouterr().err)
     assert main(["solve", str(path), "--method", "refine", "--mirror-world", axis, "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["mirror_world"] == axis
     np.testing.assert_allclose(out["K"], own["K"], rtol=1e-8, atol=1e-8 * truth.alpha)
     np.testing.assert_allclose(out["R"], own["R"], atol=1e-8)
-    np.testing.assert_allclose(out["t"], own["t"], rtol=1e-8, atol=1e-8 * np.linalg.norm(truth.t_cam_world_mm))
+    np.testing.assert_allclose(out["t"], own["t"], rtol=1e-8,
+                               atol=1e-8 * np.linalg.norm(truth.t_cam_world_mm))
     np.testing.assert_allclose(out["kappa"], own["kappa"], atol=1e-8)
-    np.testing.assert_allclose(out["K"], truth.K, rtol=1e-5, atol=1e-5 * truth.alpha)  # and near the truth
+    # and near the truth
+    np.testing.assert_allclose(out["K"], truth.K, rtol=1e-5, atol=1e-5 * truth.alpha)
 
 
 def test_mirror_world_refuses_an_unknown_axis(tmp_path, capsys):

@@ -18,8 +18,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from calib.errors import CalibError
-from calib.homework import (KINDS, RIG_NAMES, check, items_of, key_for, load_answers_text, mistakes_for,
-                            new_problem, problem_from_dict)
+from calib.homework import (KINDS, RIG_NAMES, check, items_of, key_for, load_answers_text,
+                            mistakes_for, new_problem, problem_from_dict)
 from calib.homework.mistakes import predict
 from calib.homework.problems import camera_of
 from scenes import load_scene
@@ -43,7 +43,8 @@ def test_each_seed_gives_a_different_problem_and_the_same_seed_the_same(kind):
 
 @pytest.mark.parametrize("seed", range(6))
 def test_the_rig_is_the_callers(seed):
-    # The generator asks the caller for rigs by name, and a dlt problem's points are the given rig's.
+    # The generator asks the caller for rigs by name, and a dlt problem's points are the given
+    # rig's.
     asked = []
 
     def load_rig(name):
@@ -78,11 +79,13 @@ def test_the_m34_problem_has_the_keys_the_homework_names():
     for name in ("m1", "m2", "m3"):
         assert len(data[name]) == 3 and all(isinstance(x, float) for x in data[name])
     assert isinstance(data["m14"], float) and isinstance(data["m24"], float)
-    assert data["kind"] == "decompose-m34" and data["seed"] == 0 and data["version"] == 1 and data["statement"]
+    assert (data["kind"] == "decompose-m34" and data["seed"] == 0 and data["version"] == 1
+            and data["statement"])
 
 
 def test_the_homogeneous_problems_draw_both_signs_of_M():
-    signs = {int(np.sign(new_problem("decompose-homogeneous", s, load_scene).given["M"][2, 3])) for s in range(12)}
+    signs = {int(np.sign(new_problem("decompose-homogeneous", s, load_scene).given["M"][2, 3]))
+             for s in range(12)}
     assert signs == {-1, 1}
 
 
@@ -91,7 +94,8 @@ def test_the_homogeneous_problems_draw_both_signs_of_M():
 @settings(max_examples=40, deadline=None)
 @given(seed=SEEDS, kind=st.sampled_from(KINDS))
 def test_the_key_passes_its_own_check(seed, kind):
-    problem = problem_from_dict(json.loads(new_problem(kind, seed, load_scene).to_json()))  # through the file format
+    # through the file format
+    problem = problem_from_dict(json.loads(new_problem(kind, seed, load_scene).to_json()))
     key = key_for(problem)
     result = check(problem, _as_json(key.answers_dict()))
     assert result.all_correct, result.wrong
@@ -103,14 +107,16 @@ def test_the_key_recovers_the_camera_the_problem_was_drawn_from(seed, kind):
     cam = camera_of(kind, seed, load_scene)
     v = key_for(new_problem(kind, seed, load_scene)).values
     # The given M carries 10 significant digits: the key is the camera to ~1e-8. The dlt pixels are
-    # rounded to 1e-6 px, which a 10-point rig amplifies to ~1e-6 (measured worst 8e-7 over 150 seeds).
+    # rounded to 1e-6 px, which a 10-point rig amplifies to ~1e-6 (measured worst 8e-7 over 150
+    # seeds).
     rel = 1e-5 if kind == "dlt" else 1e-7
     for name in ("alpha", "beta", "u0", "v0"):
         assert v[name] == pytest.approx(getattr(cam, name), rel=rel)
     R = np.stack([v["r1"], v["r2"], v["r3"]])
     np.testing.assert_allclose(R, cam.R_cam_world, atol=rel)
     t = v["t"] if "t" in v else np.array([v["tx"], v["ty"], v["tz"]])
-    np.testing.assert_allclose(t, cam.t_cam_world_mm, rtol=0, atol=10 * rel * np.linalg.norm(cam.t_cam_world_mm))
+    np.testing.assert_allclose(t, cam.t_cam_world_mm, rtol=0,
+                               atol=10 * rel * np.linalg.norm(cam.t_cam_world_mm))
     if "theta" in v:
         assert v["theta"] == pytest.approx(cam.theta, abs=rel)
     if kind == "decompose-m34":
@@ -146,7 +152,8 @@ def test_a_dlt_problem_fixes_its_camera_uniquely():
     # key's M put 9 points behind the camera. The generator now redraws such a subset.
     problem = new_problem("dlt", 232256, load_scene)
     key = key_for(problem)
-    assert key.values["alpha"] == pytest.approx(camera_of("dlt", 232256, load_scene).alpha, rel=1e-5)
+    assert key.values["alpha"] == pytest.approx(camera_of("dlt", 232256, load_scene).alpha,
+                                                rel=1e-5)
     assert check(problem, key.answers_dict()).all_correct
 
 
@@ -154,7 +161,8 @@ def test_the_dlt_key_reads_the_homogeneous_derivation():
     key = key_for(new_problem("dlt", 2, load_scene))
     assert [s.eq for s in key.steps][:3] == ["1", "2", "2"]
     assert np.linalg.norm(key.values["M"]) == pytest.approx(1.0)
-    assert key.step_for("M").eq == "2" and key.step_for("theta").eq == "8" and key.step_for("r1").eq == "9"
+    assert (key.step_for("M").eq == "2" and key.step_for("theta").eq == "8"
+            and key.step_for("r1").eq == "9")
 
 
 def test_the_m34_key_reads_every_answer_from_the_step_of_its_equation():
@@ -235,7 +243,8 @@ def _student_m34(problem, *, m34_sign=1, square=2, r_scale=True, t_scale=True, r
         r1, r2, r3 = np.stack([r1, r2, r3]).T
     k = m34 if t_scale else 1.0
     tx, ty, tz = k / alpha * (g["m14"] - u0), k / beta * (g["m24"] - v0), k
-    return _as_json(dict(m34=m34, alpha=alpha, beta=beta, u0=u0, v0=v0, r1=r1, r2=r2, r3=r3, tx=tx, ty=ty, tz=tz))
+    return _as_json(dict(m34=m34, alpha=alpha, beta=beta, u0=u0, v0=v0, r1=r1, r2=r2, r3=r3,
+                         tx=tx, ty=ty, tz=tz))
 
 
 def _student_homogeneous(problem, *, epsilon_flip=False, degrees=False, no_rho2=False) -> dict:
@@ -254,7 +263,8 @@ def _student_homogeneous(problem, *, epsilon_flip=False, degrees=False, no_rho2=
     r2 = np.cross(r3, r1)
     K = np.array([[alpha, -alpha / np.tan(theta), u0], [0, beta / np.sin(theta), v0], [0, 0, 1]])
     t = rho * np.linalg.solve(K, b)
-    return _as_json(dict(rho=rho, epsilon=int(eps), u0=u0, v0=v0, theta=np.degrees(theta) if degrees else theta,
+    return _as_json(dict(rho=rho, epsilon=int(eps), u0=u0, v0=v0,
+                         theta=np.degrees(theta) if degrees else theta,
                          alpha=alpha, beta=beta, r1=r1, r2=r2, r3=r3, t=t))
 
 
@@ -272,7 +282,8 @@ M34_BY_HAND = [
 ]
 
 
-@pytest.mark.parametrize("mistakes,expected", M34_BY_HAND, ids=[e or "none" for _, e in M34_BY_HAND])
+@pytest.mark.parametrize("mistakes,expected", M34_BY_HAND,
+                         ids=[e or "none" for _, e in M34_BY_HAND])
 @pytest.mark.parametrize("seed", [0, 11, 222])
 def test_mistakes_made_by_hand_in_the_lecture_homework_are_named(mistakes, expected, seed):
     problem = new_problem("decompose-m34", seed, load_scene)
@@ -290,20 +301,24 @@ def test_forgetting_m34_squared_propagates_yet_is_named_once():
     assert set(result.mistakes[0].items) == {"alpha", "beta", "u0", "v0"}
 
 
-HOMOGENEOUS_BY_HAND = [({}, None), ({"epsilon_flip": True}, "epsilon_sign"), ({"degrees": True}, "theta_in_degrees"),
+HOMOGENEOUS_BY_HAND = [({}, None), ({"epsilon_flip": True}, "epsilon_sign"),
+                       ({"degrees": True}, "theta_in_degrees"),
                        ({"no_rho2": True}, "rho_squared_forgotten")]
 
 
-@pytest.mark.parametrize("mistakes,expected", HOMOGENEOUS_BY_HAND, ids=[e or "none" for _, e in HOMOGENEOUS_BY_HAND])
+@pytest.mark.parametrize("mistakes,expected", HOMOGENEOUS_BY_HAND,
+                         ids=[e or "none" for _, e in HOMOGENEOUS_BY_HAND])
 @pytest.mark.parametrize("seed", [0, 5, 77])
 def test_mistakes_made_by_hand_in_eqs_5_to_9_are_named(mistakes, expected, seed):
     problem = new_problem("decompose-homogeneous", seed, load_scene)
     result = check(problem, _student_homogeneous(problem, **mistakes))
     names = [f.mistake.name for f in result.mistakes]
-    if expected == "rho_squared_forgotten":  # t = rho K^-1 b with the wrong K is wrong too, unexplained
+    # t = rho K^-1 b with the wrong K is wrong too, unexplained
+    if expected == "rho_squared_forgotten":
         assert names == [expected]
     else:
-        assert names == ([expected] if expected else []) and result.all_correct == (expected is None)
+        assert (names == ([expected] if expected else [])
+                and result.all_correct == (expected is None))
 
 
 def test_two_mistakes_at_once_are_both_named():
@@ -311,9 +326,11 @@ def test_two_mistakes_at_once_are_both_named():
     result = check(problem, _student_m34(problem, m34_sign=-1, swap_r=True))
     assert {f.mistake.name for f in result.mistakes} >= {"m34_sign"}
     problem = new_problem("decompose-homogeneous", 9, load_scene)
-    answers = {**_student_homogeneous(problem, degrees=True), "u0": _student_homogeneous(problem)["v0"],
+    answers = {**_student_homogeneous(problem, degrees=True),
+               "u0": _student_homogeneous(problem)["v0"],
                "v0": _student_homogeneous(problem)["u0"]}
-    assert {f.mistake.name for f in check(problem, answers).mistakes} == {"theta_in_degrees", "u0_v0_swapped"}
+    assert ({f.mistake.name for f in check(problem, answers).mistakes}
+            == {"theta_in_degrees", "u0_v0_swapped"})
 
 
 def test_a_mistake_is_named_only_when_the_answer_matches_it_at_its_own_scale():
@@ -324,7 +341,8 @@ def test_a_mistake_is_named_only_when_the_answer_matches_it_at_its_own_scale():
     for factor, named in [(1.0, ["m34_squared_forgotten"]), (1 + 3e-4, []), (3.0, [])]:
         result = check(problem, {**key.answers_dict(), "alpha": unscaled * factor})
         assert [f.mistake.name for f in result.mistakes] == named
-        assert result.verdict("alpha").hint == ("" if named else "alpha = m34^2 |m1 x m3|  (eq. 15)")
+        assert result.verdict("alpha").hint == ("" if named
+                                                else "alpha = m34^2 |m1 x m3|  (eq. 15)")
 
 
 def test_messages_teach_with_an_equation_number():
@@ -346,10 +364,10 @@ def test_csv_answers_are_the_same_as_json():
 
 MALFORMED = [
     ('{"m34": 1}', "missing alpha"),
-    ('{"m34": 1, "alpha": 1, "beta": 1, "u0": 1, "v0": 1, "r1": [1, 2], "r2": [1, 2, 3], "r3": [1, 2, 3], '
-     '"tx": 1, "ty": 1, "tz": 1}', "'r1' must be 3 numbers, got 2 values"),
-    ('{"m34": "abc", "alpha": 1, "beta": 1, "u0": 1, "v0": 1, "r1": [1, 2, 3], "r2": [1, 2, 3], "r3": [1, 2, 3], '
-     '"tx": 1, "ty": 1, "tz": 1}', "'m34' must be a number, got the text 'abc'"),
+    ('{"m34": 1, "alpha": 1, "beta": 1, "u0": 1, "v0": 1, "r1": [1, 2], "r2": [1, 2, 3], '
+     '"r3": [1, 2, 3], "tx": 1, "ty": 1, "tz": 1}', "'r1' must be 3 numbers, got 2 values"),
+    ('{"m34": "abc", "alpha": 1, "beta": 1, "u0": 1, "v0": 1, "r1": [1, 2, 3], "r2": [1, 2, 3], '
+     '"r3": [1, 2, 3], "tx": 1, "ty": 1, "tz": 1}', "'m34' must be a number, got the text 'abc'"),
     ("", "empty"),
     ("[1, 2]", "must be a JSON object"),
     ("{oops", "not valid JSON"),
@@ -369,7 +387,8 @@ def test_a_csv_with_a_bad_line_names_the_line():
         load_answers_text("m34,1\nalpha,2\njust-a-word\n", "a.csv", csv=True)
     problem = new_problem("decompose-m34", 0, load_scene)
     text = "\n".join(f"{it.name}," + ",".join(["1"] * it.size) for it in items_of("decompose-m34"))
-    with pytest.raises(CalibError, match=r"a.csv line 2: 'alpha' must be a number, got the text 'x1'"):
+    with pytest.raises(CalibError,
+                       match=r"a.csv line 2: 'alpha' must be a number, got the text 'x1'"):
         check(problem, load_answers_text(text.replace("alpha,1", "alpha,x1"), "a.csv", csv=True))
 
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from calib.camera import Camera
-from calib.instruments import (back_project, correlation_matrix, image_grid, projection_uncertainty_map,
-                               rig_depth_mm)
+from calib.instruments import (back_project, correlation_matrix, image_grid,
+                               projection_uncertainty_map, rig_depth_mm)
 from calib.methods import refine
 from calib.observations import observe
 from calib.rotation import pose_from_orbit
@@ -60,11 +60,13 @@ def test_back_project_inverts_the_model(setup):
     pixels, _ = refine.model_and_jacobian(truth, Xw, Q, jacobian=False)
     np.testing.assert_allclose(pixels, grid, atol=1e-9)
     np.testing.assert_allclose(camera.to_camera(Xw)[:, 2], depth, rtol=1e-12)
-    np.testing.assert_allclose(camera.project(Xw)[0], grid, atol=1e-6)  # the library's own projection agrees
+    # the library's own projection agrees
+    np.testing.assert_allclose(camera.project(Xw)[0], grid, atol=1e-6)
 
 
 def test_uncertainty_map_matches_monte_carlo_at_the_truth(setup, monte_carlo):
-    """The Cramer-Rao covariance at the truth, propagated, against the spread of refine's reprojections."""
+    """The Cramer-Rao covariance at the truth, propagated, against the spread of refine's
+    reprojections."""
     _, _, X, truth, grid = setup
     mc, _ = monte_carlo
     _, J = refine.model_and_jacobian(truth, X, Q)
@@ -72,7 +74,8 @@ def test_uncertainty_map_matches_monte_carlo_at_the_truth(setup, monte_carlo):
     predicted = projection_uncertainty_map(truth, C, Q, rig_depth_mm(truth, X), grid)
     ratio = predicted / mc
     assert np.all(np.abs(ratio - 1.0) < MAP_TOLERANCE), (ratio.min(), ratio.max())
-    assert predicted.max() > 3.0 * predicted.min()  # the map has structure: small where the rig was seen
+    # the map has structure: small where the rig was seen
+    assert predicted.max() > 3.0 * predicted.min()
 
 
 def test_uncertainty_map_from_an_estimate_matches_monte_carlo(setup, monte_carlo):
@@ -95,7 +98,8 @@ def test_uncertainty_map_modes_and_fixed_parameters(setup):
     worst = projection_uncertainty_map(truth, C, Q, depth, grid, mode="max")
     rms = projection_uncertainty_map(truth, C, Q, depth, grid, mode="rms")
     assert np.all(rms <= worst + 1e-12) and np.all(worst <= np.sqrt(2.0) * rms + 1e-12)
-    # Only the intrinsics uncertain (a sub-covariance by name): never more than with every parameter.
+    # Only the intrinsics uncertain (a sub-covariance by name): never more than with every
+    # parameter.
     names = refine.parameter_names(Q)[:5]
     part = projection_uncertainty_map(truth, C[:5, :5], Q, depth, grid, names=names)
     assert np.all(part > 0) and not np.allclose(part, worst)
@@ -137,8 +141,9 @@ def _alpha_tz_correlation(distance_mm: float) -> float:
                            up_world=v["up"], forward_world=v["forward"])
     zoom = distance_mm / v["distance_mm"]
     intr = rig.intrinsics
-    camera = Camera(alpha=intr["alpha"] * zoom, beta=intr["beta"] * zoom, u0=intr["u0"], v0=intr["v0"],
-                    R_cam_world=R, t_cam_world_mm=t, width_px=intr["width_px"], height_px=intr["height_px"])
+    camera = Camera(alpha=intr["alpha"] * zoom, beta=intr["beta"] * zoom, u0=intr["u0"],
+                    v0=intr["v0"], R_cam_world=R, t_cam_world_mm=t, width_px=intr["width_px"],
+                    height_px=intr["height_px"])
     q = 2
     x = refine.params_from_camera(camera, q)
     _, J = refine.model_and_jacobian(x, rig.points_world_mm, q)

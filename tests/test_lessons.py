@@ -1,4 +1,5 @@
-"""Lessons: every file loads, every step's setting computes, every question is answered by the lab."""
+"""Lessons: every file loads, every step's setting computes, every question is answered by the
+lab."""
 
 from __future__ import annotations
 
@@ -10,8 +11,9 @@ import pytest
 
 from app.lab.compute import compute
 from app.lab.state import LabState
-from app.lessons import (ANSWERS, EXTRA_FIELDS, TABS, LessonError, Question, QuestionError, Tolerance, check_answer,
-                         expected_answer, list_lessons, load_lesson, parse_lesson, split_math, step_setting)
+from app.lessons import (ANSWERS, EXTRA_FIELDS, TABS, LessonError, Question, QuestionError,
+                         Tolerance, check_answer, expected_answer, list_lessons, load_lesson,
+                         parse_lesson, split_math, step_setting)
 from app.lessons.questions import parse_number, typed_answer
 
 LESSONS = list_lessons()
@@ -19,12 +21,14 @@ LESSONS = list_lessons()
 
 def _case(lesson, index: int):
     """A (lesson, step) parameter, marked ``oulu`` where the lesson needs the data."""
-    return pytest.param(lesson.name, index, marks=[pytest.mark.oulu] if "oulu" in lesson.requires else [],
+    return pytest.param(lesson.name, index,
+                        marks=[pytest.mark.oulu] if "oulu" in lesson.requires else [],
                         id=f"{lesson.name}-{index + 1}")
 
 
 STEPS = [_case(lesson, i) for lesson in LESSONS for i in range(len(lesson.steps))]
-QUESTIONS = [_case(lesson, i) for lesson in LESSONS for i, step in enumerate(lesson.steps) if step.question]
+QUESTIONS = [_case(lesson, i) for lesson in LESSONS for i, step in enumerate(lesson.steps)
+             if step.question]
 # The lessons issue 11 asks for, by the lecture's order.
 SHIPPED = ("projection", "null-vector", "decomposition", "m34", "degenerate-rigs", "distortion",
            "radial-alignment", "refinement", "figure-1-17")
@@ -58,7 +62,8 @@ def test_the_issue_lessons_ship_in_order():
     names = [lesson.name for lesson in LESSONS]
     assert tuple(names) == SHIPPED
     assert len(set(names)) == len(names)
-    assert [lesson.name for lesson in list_lessons(have=())] == list(SHIPPED[:-1])  # no data: no Figure 1.17
+    # no data: no Figure 1.17
+    assert [lesson.name for lesson in list_lessons(have=())] == list(SHIPPED[:-1])
 
 
 def test_every_lesson_loads_with_words():
@@ -70,7 +75,8 @@ def test_every_lesson_loads_with_words():
 
 
 def test_every_formula_converts_to_mathml():
-    """Formulas are rendered like the derivation's; the converter must read each one (no silent fallback)."""
+    """Formulas are rendered like the derivation's; the converter must read each one (no silent
+    fallback)."""
     converter = pytest.importorskip("latex2mathml.converter")
     for lesson in LESSONS:
         for step in lesson.steps:
@@ -94,7 +100,8 @@ def test_step_setting_computes(name, index, step_result):
         if key in LAB_FIELDS:
             assert getattr(setting.state, key) == value
     if step.expect_error:
-        if setting.pending:  # the failure is the pending control's (rig_depth = 0): not on this branch yet
+        # the failure is the pending control's (rig_depth = 0): not on this branch yet
+        if setting.pending:
             assert "rig_depth" in setting.pending
         else:
             assert result.error is not None, f"{name} step {index + 1} expects a failure"
@@ -102,7 +109,8 @@ def test_step_setting_computes(name, index, step_result):
     assert result.error is None, f"{name} step {index + 1}: {result.error}"
     if step.highlight is not None:
         assert step.highlight in {s.eq for s in result.derivation.steps}, \
-            f"{name} step {index + 1} highlights eq. ({step.highlight}), not in the {result.derivation.method} derivation"
+            f"{name} step {index + 1} highlights eq. ({step.highlight}), not in the " \
+            f"{result.derivation.method} derivation"
 
 
 def _derivation_value(derivation, name: str):
@@ -122,10 +130,12 @@ def test_question_is_answered_by_the_lab(name, index, step_result):
     direct = _derivation_value(result.derivation, question.answer)
     if direct is not None and question.answer not in ("alpha", "beta", "u0", "v0", "theta_deg"):
         assert expected == direct
-    if not question.answer.startswith(("error_", "true_")):  # those need the truth, i.e. the lab's result
+    # those need the truth, i.e. the lab's result
+    if not question.answer.startswith(("error_", "true_")):
         assert expected_answer(question, result.derivation) == expected
 
-    typed = typed_answer(expected, question.tolerance)  # 4 significant digits where the tolerance allows
+    # 4 significant digits where the tolerance allows
+    typed = typed_answer(expected, question.tolerance)
     ok, message = check_answer(question, typed, result)
     assert ok, message
     if question.tolerance.accepts(float(f"{expected:.4g}"), expected):
@@ -139,8 +149,10 @@ def test_question_is_answered_by_the_lab(name, index, step_result):
 
 
 def test_answer_names_are_validated():
-    text = _minimal(question='[steps.question]\nprompt = "?"\nanswer = "alpah"\ntolerance = "1%"\nexplain = "."\n')
-    with pytest.raises(LessonError, match=r"^x\.toml: step 1 \(A step\): unknown answer name 'alpah'"):
+    text = _minimal(question='[steps.question]\nprompt = "?"\nanswer = "alpah"\ntolerance = "1%"\n'
+                             'explain = "."\n')
+    with pytest.raises(LessonError,
+                       match=r"^x\.toml: step 1 \(A step\): unknown answer name 'alpah'"):
         parse_lesson(text, "x.toml")
 
 
@@ -160,19 +172,24 @@ def _minimal(setting: str = "", extra: str = "", question: str = "", head: str =
     (_minimal(setting='setting = { use_file = 1 }\n'), r"use_file must be a bool"),
     (_minimal(setting='setting = { sigma_px = 50.0 }\n'), r"outside the control's range"),
     (_minimal(extra='colour = "red"\n'), r"unknown step key\(s\) colour"),
-    (_minimal(extra='highlight = 29\n'), r"highlight must be one of the lecture's equation numbers"),
+    (_minimal(extra='highlight = 29\n'),
+     r"highlight must be one of the lecture's equation numbers"),
     (_minimal(extra='expect_error = "yes"\n'), r"expect_error must be true or false"),
     (_minimal(extra='expect_error = true\n',
-              question='[steps.question]\nprompt = "?"\nanswer = "alpha"\ntolerance = 1\nexplain = "."\n'),
+              question='[steps.question]\nprompt = "?"\nanswer = "alpha"\ntolerance = 1\n'
+                       'explain = "."\n'),
      r"expects an error has no derivation"),
-    (_minimal(question='[steps.question]\nprompt = "?"\nanswer = "alpha"\ntolerance = "one"\nexplain = "."\n'),
+    (_minimal(question='[steps.question]\nprompt = "?"\nanswer = "alpha"\ntolerance = "one"\n'
+                       'explain = "."\n'),
      r"tolerance must be"),
-    (_minimal(question='[steps.question]\nprompt = "?"\nanswer = "alpha"\ntolerance = 1\nexplain = "."\nvalue = 970\n'),
+    (_minimal(question='[steps.question]\nprompt = "?"\nanswer = "alpha"\ntolerance = 1\n'
+                       'explain = "."\nvalue = 970\n'),
      r"unknown question key\(s\) value"),
     (_minimal(head='author = "me"\n'), r"^x\.toml: unknown lesson key\(s\) author"),
     (_minimal(head='requires = ["tsai"]\n'), r"requires must be a list of"),
     ('title = "T"\nsummary = "S"\n', r"at least one \[\[steps\]\]"),
-    ('title = "T"\nsummary = "S"\n[[steps]]\ntitle = "A step"\ntext = "$x"\nwatch = "w"\n', r"unmatched \$"),
+    ('title = "T"\nsummary = "S"\n[[steps]]\ntitle = "A step"\ntext = "$x"\nwatch = "w"\n',
+     r"unmatched \$"),
     ('title = "T"\nsummary = ', r"not valid TOML"),
 ])
 def test_invalid_lessons_are_refused_in_one_line(text, match):
@@ -191,7 +208,8 @@ def test_unknown_lesson_names_the_known_ones():
 def test_settings_accumulate_from_the_scene_defaults():
     lesson = load_lesson("degenerate-rigs")
     first = step_setting(lesson, 0)
-    assert first.state == LabState.from_scene("two-faces", method="homogeneous", sigma_px=0.5, normalize=True)
+    assert first.state == LabState.from_scene("two-faces", method="homogeneous", sigma_px=0.5,
+                                              normalize=True)
     assert first.tab == "derivation"
     third = step_setting(lesson, 2)
     assert third.state.max_points == 257 and third.state.sigma_px == 0.0 and third.state.normalize
@@ -222,7 +240,8 @@ def test_truth_answers_need_the_true_camera():
     error = expected_answer(Question("?", "error_alpha", Tolerance("absolute", 1e-6), "."), result)
     assert error == pytest.approx(result.derivation.estimate.camera.alpha - 970.0, abs=1e-12)
     with pytest.raises(QuestionError, match="synthetic scene"):
-        expected_answer(Question("?", "error_alpha", Tolerance("absolute", 1.0), "."), result.derivation)
+        expected_answer(Question("?", "error_alpha", Tolerance("absolute", 1.0), "."),
+                        result.derivation)
 
 
 def test_every_answer_name_has_a_description():
@@ -232,14 +251,16 @@ def test_every_answer_name_has_a_description():
 
 
 @pytest.mark.parametrize("text, value", [
-    ("970.3", 970.3), (" -0.25 ", -0.25), ("1.2e-3", 1.2e-3), ("1.2E-3", 1.2e-3), ("0,5", 0.5), ("+3", 3.0),
-    ("\u22120.5", -0.5), ("1.2 x 10^-3", 1.2e-3), ("1.2 \u00d7 10^{-3}", 1.2e-3), ("1 024", 1024.0), (".5", 0.5),
+    ("970.3", 970.3), (" -0.25 ", -0.25), ("1.2e-3", 1.2e-3), ("1.2E-3", 1.2e-3), ("0,5", 0.5),
+    ("+3", 3.0), ("\u22120.5", -0.5), ("1.2 x 10^-3", 1.2e-3), ("1.2 \u00d7 10^{-3}", 1.2e-3),
+    ("1 024", 1024.0), (".5", 0.5),
 ])
 def test_parse_number_reads_what_students_type(text, value):
     assert parse_number(text) == pytest.approx(value)
 
 
-@pytest.mark.parametrize("text", ["", "abc", "nan", "inf", "1.2.3", "970 px", "1,2,3", "0x10", "1e400"])
+@pytest.mark.parametrize("text", ["", "abc", "nan", "inf", "1.2.3", "970 px", "1,2,3", "0x10",
+                                  "1e400"])
 def test_parse_number_refuses_the_rest(text):
     assert parse_number(text) is None
 

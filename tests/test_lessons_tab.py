@@ -18,7 +18,6 @@
 from __future__ import annotations
 
 import re
-import time
 
 import numpy as np
 import pytest
@@ -66,14 +65,16 @@ def test_navigation_moves_one_step_and_stops_at_both_ends(player):
     assert player.go(-1) == step_setting(lesson, len(lesson.steps) - 2).state
     # The lesson flattens the rig: its depth falls over the steps that set it.
     depths = [s.rig_depth for s in seen]
-    assert depths[0] == 1.0 and depths[-1] == 0.0 and all(a >= b for a, b in zip(depths, depths[1:]))
+    assert (depths[0] == 1.0 and depths[-1] == 0.0
+            and all(a >= b for a, b in zip(depths, depths[1:])))
 
 
 def test_leaving_restores_the_setting_from_before_the_first_lesson(player):
     student = _student()
     player.open(LESSON, student)
     player.go(+1)
-    player.open("null-vector", player.state())  # another lesson: the student's setting is still the first one
+    # another lesson: the student's setting is still the first one
+    player.open("null-vector", player.state())
     assert player.lesson.name == "null-vector" and player.index == 0
     assert player.leave() == student
     assert player.lesson is None and player.saved is None and player.leave() is None
@@ -120,10 +121,12 @@ def test_the_figure_lesson_is_offered_only_with_the_oulu_data(oulu):
     def names(data):
         return [le.name for le in list_lessons(have=available(data))]
 
-    other = PointsFile(oulu.points_world_mm[:-1], oulu.pixels_px[:-1], oulu.line_numbers[:-1], "mine.txt")
+    other = PointsFile(oulu.points_world_mm[:-1], oulu.pixels_px[:-1], oulu.line_numbers[:-1],
+                       "mine.txt")
     renamed = PointsFile(oulu.points_world_mm, oulu.pixels_px, oulu.line_numbers, "upload.csv")
     assert "figure-1-17" not in names(None) and "figure-1-17" not in names(other)
-    assert "figure-1-17" in names(oulu) and "figure-1-17" in names(renamed)  # by its points, whatever its name
+    # by its points, whatever its name
+    assert "figure-1-17" in names(oulu) and "figure-1-17" in names(renamed)
 
 
 def _attr(html: str, name: str) -> list[str]:
@@ -168,8 +171,8 @@ def test_the_heat_map_shows_the_covariances_correlations_by_symbol(refined):
     corr = cov / np.outer(sd, sd)
     page = instruments_view.render_html(refined)
     svg = re.search(r'<svg data-calib="correlation-map".*?</svg>', page, re.S).group(0)
-    cells = re.findall(r'<rect x="[^"]*" y="[^"]*" width="30" height="30" fill="[^"]*" data-i="(\d+)" '
-                       r'data-j="(\d+)" data-value="([^"]*)"', svg)
+    cells = re.findall(r'<rect x="[^"]*" y="[^"]*" width="30" height="30" fill="[^"]*" '
+                       r'data-i="(\d+)" data-j="(\d+)" data-value="([^"]*)"', svg)
     k = len(est.sigma_names)
     assert len(cells) == k * k
     for i, j, v in cells:
@@ -184,7 +187,8 @@ def test_the_uncertainty_map_is_the_instruments_one_sigma_per_cell(refined):
     q = len(cam.kappa)
     p = params_from_camera(cam, q)
     grid, (rows, cols) = image_grid(cam.width_px, cam.height_px, instruments_view.GRID_STEP_PX)
-    want = projection_uncertainty_map(p, est.covariance, q, rig_depth_mm(p, refined.points_world_mm), grid,
+    want = projection_uncertainty_map(p, est.covariance, q,
+                                      rig_depth_mm(p, refined.points_world_mm), grid,
                                       names=est.sigma_names)
     page = instruments_view.render_html(refined)
     svg = re.search(r'<svg data-calib="uncertainty-map".*?</svg>', page, re.S).group(0)
@@ -198,11 +202,12 @@ def test_the_uncertainty_map_is_the_instruments_one_sigma_per_cell(refined):
 
 
 def test_a_linear_method_has_no_instruments():
-    page = instruments_view.render_html(compute(LabState.from_scene("two-faces", method="homogeneous")))
+    page = instruments_view.render_html(
+        compute(LabState.from_scene("two-faces", method="homogeneous")))
     assert 'data-available="false"' in page and "refine" in page
 
 
-# ---- a real server, a browser-less client ---------------------------------------------------------
+# ---- a real server, a browser-less client -------------------------------------------------------
 
 def test_serve_on_a_lesson_steps_set_the_lab_and_leaving_restores_it():
     from app.bench.headless_client import HeadlessClient
@@ -227,13 +232,17 @@ def test_serve_on_a_lesson_steps_set_the_lab_and_leaving_restores_it():
         for _ in range(target):
             lab.session.submit(lambda: lessons_tab._apply(h, lab, h.player.go(+1)))
         assert lab.session.wait_idle(60.0)
-        assert lab.session.state.rig_depth == 0.1 and lab.session.state == step_setting(lesson, target).state
+        assert (lab.session.state.rig_depth == 0.1
+                and lab.session.state == step_setting(lesson, target).state)
         assert lab.session.last_result.state.rig_depth == 0.1
-        assert lab.controls.inputs["sigma_px"].value == lab.session.state.sigma_px  # the controls follow
+        # the controls follow
+        assert lab.controls.inputs["sigma_px"].value == lab.session.state.sigma_px
         assert f'data-step="{target + 1}"' in h.view.content
-        # Try it yourself, then check the question: the answer is the step's, not the tried setting's.
+        # Try it yourself, then check the question: the answer is the step's, not the tried
+        # setting's.
         lab.update(sigma_px=3.0)
-        truth = expected_answer(lesson.steps[target].question, compute(step_setting(lesson, target).state))
+        truth = expected_answer(lesson.steps[target].question,
+                                compute(step_setting(lesson, target).state))
         assert lessons_tab.check(h, lab, f"{truth * 2:.6g}")[0] is False
         assert 'data-ok="false"' in h.feedback.content
         assert lessons_tab.check(h, lab, f"{truth:.8g}")[0] is True
@@ -242,7 +251,8 @@ def test_serve_on_a_lesson_steps_set_the_lab_and_leaving_restores_it():
         lab.session.submit(lambda: lessons_tab.leave_lesson(h, lab))
         assert lab.session.wait_idle(60.0)
         assert lab.session.state == opened_from and h.player.lesson is None
-        assert 'data-calib="lessons"' in h.view.content and not h.leave_button.visible and h.open_button.visible
+        assert ('data-calib="lessons"' in h.view.content and not h.leave_button.visible
+                and h.open_button.visible)
         # The instruments view is in the page and says it needs refine.
         assert 'data-available="false"' in lab.instruments.last
     finally:
@@ -271,14 +281,16 @@ def test_serve_with_an_unknown_lesson_is_one_line_and_exit_2(capsys):
 
 
 def test_in_the_v_up_frame_refine_refuses_and_the_maps_stay_away():
-    """v-up pixels of a right-handed rig are a mirrored pairing: refine says so and draws no map (no wrong one)."""
+    """v-up pixels of a right-handed rig are a mirrored pairing: refine says so and draws no map (no
+    wrong one)."""
     result = compute(LabState.from_scene("two-faces", method="refine", image_axes="v-up"))
     assert result.derivation is None and "mirror" in result.error
     html = instruments_view.render_html(result)
     assert 'data-calib="uncertainty-map"' not in html and 'data-calib="correlation-map"' not in html
 
 
-def test_the_figure_lesson_on_the_oulu_data_opens_and_its_question_is_the_files_derivation(oulu_path):
+def test_the_figure_lesson_on_the_oulu_data_opens_and_its_question_is_the_files_derivation(
+        oulu_path):
     from app.bench.headless_client import HeadlessClient
     from app.browser_lab import MAX_FILE_POINTS
     from app.server import LabServer
@@ -296,11 +308,13 @@ def test_the_figure_lesson_on_the_oulu_data_opens_and_its_question_is_the_files_
         _until(lambda: h.player.lesson is not None, "the lesson to open")
         assert lab.session.wait_idle(60.0)
         result = lab.session.last_result
-        assert result.state.use_file and result.derivation is not None and len(result.points_world_mm) == len(
-            data.points_world_mm)
+        assert (result.state.use_file and result.derivation is not None
+                and len(result.points_world_mm) == len(data.points_world_mm))
         lesson = load_lesson("figure-1-17")
-        truth = expected_answer(lesson.steps[0].question, compute(step_setting(lesson, 0).state, data))
-        assert lessons_tab.check(h, lab, f"{truth:.8g}")[0] and not lessons_tab.check(h, lab, f"{truth + 5:.8g}")[0]
+        truth = expected_answer(lesson.steps[0].question,
+                                compute(step_setting(lesson, 0).state, data))
+        assert (lessons_tab.check(h, lab, f"{truth:.8g}")[0]
+                and not lessons_tab.check(h, lab, f"{truth + 5:.8g}")[0])
     finally:
         if client is not None:
             client.close()

@@ -56,7 +56,8 @@ def test_ideal_is_the_projection():
 @pytest.mark.parametrize("fraction", [0.0, 0.1, 0.25, 1.0])
 def test_outlier_fraction_and_size(fraction):
     X = cloud_in_view(200)
-    obs = observe(CAMERA, X, sigma_px=0.0, seed=5, outlier_fraction=fraction, outlier_px=(5.0, 50.0))
+    obs = observe(CAMERA, X, sigma_px=0.0, seed=5, outlier_fraction=fraction,
+                  outlier_px=(5.0, 50.0))
     assert obs.outlier.sum() == round(fraction * 200)
     err = np.linalg.norm(obs.pixels_px - obs.ideal_px, axis=1)
     assert np.all((err[obs.outlier] >= 5.0) & (err[obs.outlier] <= 50.0))
@@ -105,7 +106,8 @@ def test_bad_arguments():
 
 
 def test_dots_on_a_plate_facing_away_are_hidden_and_said():
-    """From behind the rig (azimuth -135 deg) the two faces turn their backs: their dots are not seen.
+    """From behind the rig (azimuth -135 deg) the two faces turn their backs: their dots are not
+    seen.
 
     Truth: calib.photo.dot_visibility, the photograph's own test of which dots a camera sees.
     """

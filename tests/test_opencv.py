@@ -33,8 +33,8 @@ from scenes import load_scene
 from strategies import scenarios, scene_camera
 
 # A 3D rig needs the intrinsic guess; the lecture's linear model has no distortion.
-CALIB_FLAGS = (cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_FIX_K1 | cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_K3
-               | cv2.CALIB_ZERO_TANGENT_DIST)
+CALIB_FLAGS = (cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_FIX_K1 | cv2.CALIB_FIX_K2
+               | cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST)
 # Converge to rounding, so that OpenCV's answer is the optimum and not its stopping point.
 CALIB_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 500, 1e-16)
 # Noise levels, each twice the last, for the "gap proportional to sigma" check (small enough
@@ -44,7 +44,8 @@ SIGMAS_PX = (0.025, 0.05, 0.1, 0.2)
 
 @pytest.fixture(scope="module", autouse=True)
 def one_opencv_thread():
-    """OpenCV's default engine sums per-view terms in parallel; one thread makes the runs repeatable."""
+    """OpenCV's default engine sums per-view terms in parallel; one thread makes the runs
+    repeatable."""
     before = cv2.getNumThreads()
     cv2.setNumThreads(1)
     yield
@@ -80,11 +81,13 @@ def test_decompose_projection_matrix_agrees(s, sigma_px, seed):
     K, R, t = opencv_decompose(rho_M)
     assert np.allclose(K, cam.K, rtol=0, atol=1e-9 * cam.alpha)
     assert np.allclose(R, cam.R_cam_world, rtol=0, atol=1e-9)
-    assert np.allclose(t, cam.t_cam_world_mm, rtol=0, atol=1e-9 * np.linalg.norm(cam.t_cam_world_mm))
+    assert np.allclose(t, cam.t_cam_world_mm, rtol=0,
+                       atol=1e-9 * np.linalg.norm(cam.t_cam_world_mm))
 
 
 def test_decompose_projection_matrix_keeps_the_sign_of_the_scale():
-    """OpenCV does not choose epsilon (eq. 5): for -M its K[2, 2] < 0 and R is turned 180 deg about z.
+    """OpenCV does not choose epsilon (eq. 5): for -M its K[2, 2] < 0 and R is turned 180 deg about
+    z.
 
     That is why the comparison above passes rho M, whose sign puts the rig in front.
     """
@@ -131,12 +134,14 @@ def optimum_11_rms_px(X, uv, M0) -> float:
         h = Xh @ np.insert(p, k, m0[k]).reshape(3, 4).T
         return (h[:, :2] / h[:, 2:3] - uv).ravel()
 
-    fit = least_squares(residuals, np.delete(m0, k), method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    fit = least_squares(residuals, np.delete(m0, k), method="lm", xtol=1e-15, ftol=1e-15,
+                        gtol=1e-15)
     return float(np.sqrt(np.mean(np.sum(fit.fun.reshape(-1, 2) ** 2, axis=1))))
 
 
 def parameter_gap(cam, K, rvec, tvec) -> float:
-    """Largest relative difference: focal lengths, principal point (in focal lengths), rotation (rad), t."""
+    """Largest relative difference: focal lengths, principal point (in focal lengths), rotation
+    (rad), t."""
     R = cv2.Rodrigues(rvec)[0]
     return max(abs(cam.alpha - K[0, 0]) / K[0, 0], abs(cam.beta - K[1, 1]) / K[1, 1],
                abs(cam.u0 - K[0, 2]) / K[0, 0], abs(cam.v0 - K[1, 2]) / K[1, 1],
@@ -146,7 +151,8 @@ def parameter_gap(cam, K, rvec, tvec) -> float:
 
 @pytest.fixture(scope="module", params=["two-faces", "corner", "cloud"])
 def sweep(request):
-    """Linear and OpenCV estimates on one noise draw, scaled to each sigma (so the gap is linear in it)."""
+    """Linear and OpenCV estimates on one noise draw, scaled to each sigma (so the gap is linear in
+    it)."""
     cam = scene_camera(request.param)
     X = np.array(load_scene(request.param).points_world_mm)
     ideal = cam.project(X)[0]
@@ -155,16 +161,19 @@ def sweep(request):
     for sigma in (0.0,) + SIGMAS_PX:
         uv = ideal + sigma * z
         d = solve("homogeneous", X, uv)
-        rms, K, rvec, tvec = opencv_calibrate(X, uv, d.estimate.camera.K, (cam.width_px, cam.height_px))
-        rows.append({"sigma": sigma, "X": X, "uv": uv, "linear": d, "cv_rms": rms, "K": K, "rvec": rvec,
-                     "tvec": tvec, "gap": parameter_gap(d.estimate.camera, K, rvec, tvec)})
+        rms, K, rvec, tvec = opencv_calibrate(X, uv, d.estimate.camera.K,
+                                              (cam.width_px, cam.height_px))
+        rows.append({"sigma": sigma, "X": X, "uv": uv, "linear": d, "cv_rms": rms, "K": K,
+                     "rvec": rvec, "tvec": tvec,
+                     "gap": parameter_gap(d.estimate.camera, K, rvec, tvec)})
     return request.param, cam, rows
 
 
 def test_both_exact_without_noise(sweep):
     _, cam, rows = sweep
     row = rows[0]
-    # The plain SVD of P on raw coordinates (the slide) loses digits to P's column range: ~2e-9 px here.
+    # The plain SVD of P on raw coordinates (the slide) loses digits to P's column range: ~2e-9 px
+    # here.
     assert row["cv_rms"] < 1e-9 and row["linear"].estimate.rms_px < 1e-8
     assert row["K"][0, 0] == pytest.approx(cam.alpha, rel=1e-9)
     assert row["gap"] < 1e-9
@@ -178,7 +187,8 @@ def test_linear_approaches_opencv_in_proportion_to_sigma(sweep):
 
 
 def test_rms_order(sweep):
-    """optimum(11) <= linear, optimum(11) <= OpenCV (a 10-parameter subset), OpenCV <= linear without skew."""
+    """optimum(11) <= linear, optimum(11) <= OpenCV (a 10-parameter subset), OpenCV <= linear
+    without skew."""
     for r in sweep[2][1:]:
         d = r["linear"]
         best = optimum_11_rms_px(r["X"], r["uv"], d.estimate.M)
@@ -190,7 +200,8 @@ def test_rms_order(sweep):
         K_no_skew[0, 1] = 0.0
         assert r["cv_rms"] <= rms_px(r["X"], r["uv"], K_no_skew, rvec, lin.t_cam_world_mm)
         # OpenCV's own figure is the RMS of its reprojections (per point, Euclidean, as ours).
-        assert r["cv_rms"] == pytest.approx(rms_px(r["X"], r["uv"], r["K"], r["rvec"], r["tvec"]), rel=1e-9)
+        assert r["cv_rms"] == pytest.approx(rms_px(r["X"], r["uv"], r["K"], r["rvec"], r["tvec"]),
+                                            rel=1e-9)
 
 
 def test_opencv_is_a_minimum_of_its_model(sweep):
@@ -198,7 +209,8 @@ def test_opencv_is_a_minimum_of_its_model(sweep):
     r = sweep[2][-1]
     X, uv, K, rvec, tvec = r["X"], r["uv"], r["K"], r["rvec"], r["tvec"]
     base = rms_px(X, uv, K, rvec, tvec)
-    step = 1e-3  # px for K, mrad-ish for the rotation, um-ish for t: well above rounding, well inside the bowl
+    # px for K, mrad-ish for the rotation, um-ish for t: well above rounding, well inside the bowl
+    step = 1e-3
     for which, index in [("K", (0, 0)), ("K", (1, 1)), ("K", (0, 2)), ("K", (1, 2))] + \
             [("r", i) for i in range(3)] + [("t", i) for i in range(3)]:
         for sign in (1.0, -1.0):

@@ -1,4 +1,5 @@
-"""OpenCV out and in: the export read back by cv2.FileStorage and reprojected by cv2.projectPoints."""
+"""OpenCV out and in: the export read back by cv2.FileStorage and reprojected by
+cv2.projectPoints."""
 
 from __future__ import annotations
 
@@ -23,7 +24,8 @@ def _reproject(path, X):
 @pytest.mark.oulu
 @pytest.mark.parametrize("suffix", [".yml", ".json"])
 def test_oulu_export_reprojects_as_the_lab_does(oulu, tmp_path, suffix):
-    """refine, q = 2, no skew (OpenCV has none): OpenCV's projection of the export is the lab's to 0.01 px."""
+    """refine, q = 2, no skew (OpenCV has none): OpenCV's projection of the export is the lab's to
+    0.01 px."""
     d = solve("refine", oulu.points_world_mm, oulu.pixels_px, fix=("theta",))
     calibration = to_opencv(d.estimate.camera, d.estimate.rms_px)
     path = tmp_path / f"oulu{suffix}"
@@ -63,7 +65,8 @@ def test_pinhole_export_is_exact(tmp_path):
 @pytest.mark.parametrize("kappa", [(-0.2,), (0.1, -0.05), (0.05, 0.02, -0.01)])
 def test_fitted_coefficients_invert_the_lecture_model(kappa):
     R, t = pose_from_orbit([0, 0, 0], 30, 20, 600)
-    cam = Camera(alpha=900.0, beta=880.0, u0=384.0, v0=288.0, R_cam_world=R, t_cam_world_mm=t, kappa=kappa)
+    cam = Camera(alpha=900.0, beta=880.0, u0=384.0, v0=288.0, R_cam_world=R, t_cam_world_mm=t,
+                 kappa=kappa)
     assert to_opencv(cam, 0.0).mismatch_px < 0.05
 
 
@@ -82,8 +85,8 @@ def test_refusals(tmp_path):
 def test_opencv_seeded_with_the_linear_k_solves_the_3d_rig(oulu):
     """calibrateCamera refuses a 3D rig without an initial K; the linear method's is that K."""
     lin = solve("homogeneous", oulu.points_world_mm, oulu.pixels_px)
-    rms, K, dist, rvec, tvec = calibrate_opencv(oulu.points_world_mm, oulu.pixels_px, lin.estimate.camera.K,
-                                                (768, 576), 2)
+    rms, K, dist, rvec, tvec = calibrate_opencv(oulu.points_world_mm, oulu.pixels_px,
+                                                lin.estimate.camera.K, (768, 576), 2)
     ref = solve("refine", oulu.points_world_mm, oulu.pixels_px, fix=("theta",))
     # Both minimise the same pixel error over (nearly) the same model: their RMS agree closely.
     assert abs(rms - ref.estimate.rms_px) < 0.002
@@ -93,10 +96,12 @@ def test_opencv_seeded_with_the_linear_k_solves_the_3d_rig(oulu):
 
 @pytest.mark.oulu
 def test_a_linear_estimate_of_a_mirrored_pairing_is_not_exported(oulu):
-    """v-up pixels: eq. (9) forces det R = +1 (and warns), so the camera looks fine; M shows the mirror."""
+    """v-up pixels: eq. (9) forces det R = +1 (and warns), so the camera looks fine; M shows the
+    mirror."""
     uv = oulu.pixels_px.copy()
     uv[:, 1] = 576 - uv[:, 1]
     d = solve("homogeneous", oulu.points_world_mm, uv)
     assert np.linalg.det(d.estimate.camera.R_cam_world) > 0
     with pytest.raises(CalibError, match="mirrored"):
-        to_opencv(d.estimate.camera, d.estimate.rms_px, M=d.estimate.M, points_world_mm=oulu.points_world_mm)
+        to_opencv(d.estimate.camera, d.estimate.rms_px, M=d.estimate.M,
+                  points_world_mm=oulu.points_world_mm)

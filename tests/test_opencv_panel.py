@@ -1,4 +1,5 @@
-"""The Results tab's OpenCV panel: the download read back by cv2.FileStorage, the refusals, the comparison.
+"""The Results tab's OpenCV panel: the download read back by cv2.FileStorage, the refusals, the
+comparison.
 
 Truth: the lab's own estimate (what the file must carry), cv2.projectPoints on
 the file's numbers against the lecture's reprojection, and the synthetic
@@ -51,8 +52,8 @@ def test_the_download_is_the_estimate_in_opencvs_layout(tmp_path):
 @pytest.mark.parametrize("changes, words", [(dict(scene="plane"), "method failed"),
                                             (dict(image_axes="v-up"), "pair through a mirror")])
 def test_a_failed_method_or_a_mirrored_camera_is_refused_in_one_line(changes, words):
-    result = compute(LabState.from_scene(**{k: v for k, v in changes.items() if k == "scene"}).replace(
-        **{k: v for k, v in changes.items() if k != "scene"}))
+    result = compute(LabState.from_scene(**{k: v for k, v in changes.items() if k == "scene"})
+                     .replace(**{k: v for k, v in changes.items() if k != "scene"}))
     for action in (opencv_panel.export, opencv_panel.compare):
         with pytest.raises(CalibError, match=words) as info:
             action(result)
@@ -60,11 +61,13 @@ def test_a_failed_method_or_a_mirrored_camera_is_refused_in_one_line(changes, wo
 
 
 def test_compare_shows_opencv_beside_the_lab_and_both_find_the_camera():
-    result = compute(LabState.from_scene(method="refine", sigma_px=0.0, theta_deg=90.0, distortion_terms=1))
+    result = compute(LabState.from_scene(method="refine", sigma_px=0.0, theta_deg=90.0,
+                                         distortion_terms=1))
     true = result.true_camera
     html = opencv_panel.compare(result)
     lab, cv = _cells(html, "lab"), _cells(html, "opencv")
-    for name, (i, j) in {"fx = K11": (0, 0), "fy = K22": (1, 1), "cx = K13": (0, 2), "cy = K23": (1, 2)}.items():
+    for name, (i, j) in {"fx = K11": (0, 0), "fy = K22": (1, 1), "cx = K13": (0, 2),
+                         "cy = K23": (1, 2)}.items():
         assert cv[name] == pytest.approx(true.K[i, j], abs=1e-3)
         assert lab[name] == pytest.approx(true.K[i, j], abs=1e-3)
     assert cv["RMS (px)"] < 1e-4 and lab["RMS (px)"] < 1e-4

@@ -24,7 +24,8 @@ pytestmark = pytest.mark.oulu
 LECTURE_K = np.array([[970.2841, 0.0986, 372.0050], [0.0, 963.3466, 299.2921], [0.0, 0.0, 1.0]])
 LECTURE_RMS_PX = 0.96
 HEIGHT_PX = 576
-JSON_KEYS = {"method", "n_points", "K", "R", "t", "M", "alpha", "beta", "theta_deg", "u0", "v0", "kappa", "rms_px"}
+JSON_KEYS = {"method", "n_points", "K", "R", "t", "M", "alpha", "beta", "theta_deg", "u0", "v0",
+             "kappa", "rms_px"}
 
 
 def _pixels(oulu, axes: str) -> np.ndarray:
@@ -53,7 +54,8 @@ def test_v_up_reproduces_the_lectures_K_to_its_printed_decimals(oulu):
 
 
 def test_v_down_K_differs_as_the_flip_predicts(oulu):
-    """v' = H - v maps K's v0 to H - v0 and the skew entry to minus itself (alpha, beta unchanged)."""
+    """v' = H - v maps K's v0 to H - v0 and the skew entry to minus itself (alpha, beta
+    unchanged)."""
     down = solve("homogeneous", oulu.points_world_mm, _pixels(oulu, "v-down")).estimate.camera
     up = solve("homogeneous", oulu.points_world_mm, _pixels(oulu, "v-up")).estimate.camera
     assert down.v0 == pytest.approx(HEIGHT_PX - up.v0, abs=0.05)
@@ -83,15 +85,18 @@ def test_cli_json_m34(oulu_path, capsys):
 
 
 def test_v_up_warns_homogeneous_R_does_not_reproduce_M(oulu, oulu_path, capsys):
-    """In the left-handed v-up frame eq. (9) still builds a right-handed R: K is right, r1 is negated."""
+    """In the left-handed v-up frame eq. (9) still builds a right-handed R: K is right, r1 is
+    negated."""
     d = solve("homogeneous", oulu.points_world_mm, _pixels(oulu, "v-up"))
     (warning,) = d.warnings
-    assert "does not reproduce the scaled M" in warning and "v axis points up" in warning and "r1 comes out negated" in warning
+    assert ("does not reproduce the scaled M" in warning and "v axis points up" in warning
+            and "r1 comes out negated" in warning)
     R_up = d.estimate.camera.R_cam_world
     assert np.linalg.det(R_up) == pytest.approx(1.0)
-    # The camera that made the v-up M is the v-down one mirrored, diag(1, -1, 1) R (det -1); eq. (9) returns
-    # that with r1 negated too, i.e. the v-down R turned half a turn about the optical axis.
-    R_down = solve("homogeneous", oulu.points_world_mm, _pixels(oulu, "v-down")).estimate.camera.R_cam_world
+    # The camera that made the v-up M is the v-down one mirrored, diag(1, -1, 1) R (det -1); eq. (9)
+    # returns that with r1 negated too, i.e. the v-down R turned half a turn about the optical axis.
+    R_down = solve("homogeneous", oulu.points_world_mm,
+                   _pixels(oulu, "v-down")).estimate.camera.R_cam_world
     np.testing.assert_allclose(R_up, np.diag([-1.0, -1.0, 1.0]) @ R_down, atol=2e-3)
     assert solve("homogeneous", oulu.points_world_mm, _pixels(oulu, "v-down")).warnings == ()
     # ... and the student sees it in the report.
@@ -103,12 +108,13 @@ def test_v_up_m34_has_det_R_minus_one(oulu, oulu_path, capsys):
     """Eq. (16) builds r2 from m2 directly, so the flip shows as det R = -1."""
     d = solve("m34", oulu.points_world_mm, _pixels(oulu, "v-up"))
     assert np.linalg.det(d.estimate.camera.R_cam_world) == pytest.approx(-1.0, abs=1e-3)
-    assert any("det R = -1.000 < 0: the rig and the image pair through a mirror" in w for w in d.warnings)
+    assert any("det R = -1.000 < 0: the rig and the image pair through a mirror" in w
+               for w in d.warnings)
     down = solve("m34", oulu.points_world_mm, _pixels(oulu, "v-down"))
     assert np.linalg.det(down.estimate.camera.R_cam_world) == pytest.approx(1.0, abs=1e-3)
     # v-up R is v-down R with r2 negated (v' = H - v flips the camera's y axis).
-    assert np.allclose(d.estimate.camera.R_cam_world, np.diag([1, -1, 1]) @ down.estimate.camera.R_cam_world,
-                       atol=1e-4)
+    assert np.allclose(d.estimate.camera.R_cam_world,
+                       np.diag([1, -1, 1]) @ down.estimate.camera.R_cam_world, atol=1e-4)
     assert main(["solve", str(oulu_path), "--method", "m34", "--image-axes", "v-up"]) == 0
     assert "warning: det R = -1.000 < 0" in capsys.readouterr().out
 

@@ -1,4 +1,5 @@
-"""The 3D view's geometry of a result is computed once for every browser that shows it (a class's followers).
+"""The 3D view's geometry of a result is computed once for every browser that shows it (a class's
+followers).
 
 Two scenes (two real viser servers, as two browsers) show the same result:
 each gets the pyramids back-projected from the cameras independently of the
@@ -37,7 +38,8 @@ def _project(cam, X_world_mm: np.ndarray) -> np.ndarray:
 def test_two_browsers_share_one_geometry_of_a_result(scenes, monkeypatch):
     calls = []
     real = scene3d.pyramid_segments
-    monkeypatch.setattr(scene3d, "pyramid_segments", lambda cam, depth: calls.append(depth) or real(cam, depth))
+    monkeypatch.setattr(scene3d, "pyramid_segments",
+                        lambda cam, depth: calls.append(depth) or real(cam, depth))
     result = compute(LabState.from_scene("two-faces", use_file=False))
     for h in scenes:
         scene3d.update(h, result)
@@ -50,5 +52,6 @@ def test_two_browsers_share_one_geometry_of_a_result(scenes, monkeypatch):
     corners = np.asarray(a, float)[:4, 1] / scene3d.MM
     W, H = cam.width_px, cam.height_px
     assert np.allclose(_project(cam, corners), [[0, 0], [W, 0], [W, H], [0, H]], atol=1e-3)
-    scene3d.update(scenes[0], compute(LabState.from_scene("two-faces", use_file=False).replace(alpha=cam.alpha + 50)))
+    scene3d.update(scenes[0], compute(LabState.from_scene("two-faces", use_file=False)
+                                      .replace(alpha=cam.alpha + 50)))
     assert len(calls) == 2 * n_cameras  # a new result: its own geometry

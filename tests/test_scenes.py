@@ -1,4 +1,5 @@
-"""Stored rigs: every scene loads, has depth (except ``plane``), a valid body, and a default view that sees it all."""
+"""Stored rigs: every scene loads, has depth (except ``plane``), a valid body, and a default view
+that sees it all."""
 
 from __future__ import annotations
 
@@ -75,7 +76,8 @@ def test_default_camera_sees_every_point(name):
     assert obs.visible.all()
     px = obs.ideal_px
     assert np.all((px >= 0) & (px <= [cam.width_px, cam.height_px]))
-    if np.any(rig.normals_world):  # faces turned towards the camera: the dots are not seen from behind
+    # faces turned towards the camera: the dots are not seen from behind
+    if np.any(rig.normals_world):
         to_camera = cam.center_world_mm - rig.points_world_mm
         assert np.all(np.sum(to_camera * rig.normals_world, axis=1) > 0)
 
@@ -89,12 +91,14 @@ def test_default_view_calibrates(name):
 
 
 def test_unknown_scene():
-    with pytest.raises(CalibError, match="unknown scene 'cube'; choose one of cloud, corner, plane, two-faces"):
+    with pytest.raises(CalibError, match="unknown scene 'cube'; choose one of cloud, corner, "
+                                         "plane, two-faces"):
         load_scene("cube")
 
 
-@pytest.mark.parametrize("name", ["../scenes/data/two-faces", "../../../../tmp/x/evil", "/etc/passwd",
-                                  "two-faces.json", "", "two-faces/../corner", None, 3])
+@pytest.mark.parametrize("name", ["../scenes/data/two-faces", "../../../../tmp/x/evil",
+                                  "/etc/passwd", "two-faces.json", "", "two-faces/../corner",
+                                  None, 3])
 def test_a_scene_is_a_shipped_name_never_a_path(name):
     """A browser can send any string as the scene: none of them reaches the file system."""
     with pytest.raises(CalibError, match=r"^unknown scene .*; choose one of .*two-faces"):

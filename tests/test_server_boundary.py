@@ -94,13 +94,15 @@ def test_a_clamped_value_is_shown_back_in_its_control(classroom):
     lab = labs[0]
     slider = lab.controls.inputs["outlier_fraction"]
     clients[0].send_gui_update(control_id(slider), 2.0)
-    _until(lambda: lab.session.state.outlier_fraction != 2.0 and slider.value == lab.session.state.outlier_fraction,
+    _until(lambda: (lab.session.state.outlier_fraction != 2.0
+                    and slider.value == lab.session.state.outlier_fraction),
            "the clamped value in the control")
     assert slider.value <= slider.max
 
 
 @pytest.mark.parametrize("name,value", HOSTILE, ids=[f"{n}={v}" for n, v in HOSTILE])
-def test_a_hostile_control_value_gets_a_line_in_the_page_and_no_traceback(classroom, name, value, caplog):
+def test_a_hostile_control_value_gets_a_line_in_the_page_and_no_traceback(classroom, name, value,
+                                                                          caplog):
     server, clients, labs = classroom
     lab = labs[0]
     lab._show_alert(None)
@@ -108,7 +110,8 @@ def test_a_hostile_control_value_gets_a_line_in_the_page_and_no_traceback(classr
     errors_before = lab.session.errors
     with caplog.at_level(logging.WARNING):
         clients[0].send_gui_update(control_id(_control(lab, name)), value)
-        _until(lambda: "Not applied" in lab.alert.content, f"a line in the page for {name} = {value!r}")
+        _until(lambda: "Not applied" in lab.alert.content,
+               f"a line in the page for {name} = {value!r}")
         assert lab.session.wait_idle(WAIT_S)
     assert lab.session.errors == errors_before, lab.alert.content  # no "Internal error"
     assert "Internal error" not in lab.alert.content
@@ -121,7 +124,8 @@ def test_a_hostile_control_value_gets_a_line_in_the_page_and_no_traceback(classr
         assert state.scene == before.scene
     # The lab still computes: a good value is applied and shown.
     clients[0].send_gui_update(control_id(lab.controls.inputs["alpha"]), 1234.0)
-    _until(lambda: lab.session.last_result is not None and lab.session.last_result.state.alpha == 1234.0,
+    _until(lambda: (lab.session.last_result is not None
+                    and lab.session.last_result.state.alpha == 1234.0),
            "the lab to compute a good value after a hostile one")
 
 
@@ -140,20 +144,23 @@ def test_a_failure_is_logged_once_per_lab_and_kind(classroom, caplog):
 
 
 def _liar(port: int, conn) -> None:
-    """In another process: declare 100 parts (100 MB), send 60 x 1 MB; then 2 MB in 4 parts, send 60 x 1 MB."""
+    """In another process: declare 100 parts (100 MB), send 60 x 1 MB; then 2 MB in 4 parts, send
+    60 x 1 MB."""
     import websockets.sync.client
 
     from app.viser_private import WEBSOCKET_SUBPROTOCOL, viewer_camera_message
 
-    ws = websockets.sync.client.connect(f"ws://127.0.0.1:{port}", subprotocols=[WEBSOCKET_SUBPROTOCOL],
-                                        max_size=None, compression=None, proxy=None, open_timeout=60)
+    ws = websockets.sync.client.connect(f"ws://127.0.0.1:{port}",
+                                        subprotocols=[WEBSOCKET_SUBPROTOCOL], max_size=None,
+                                        compression=None, proxy=None, open_timeout=60)
     ws.send(viewer_camera_message())
     conn.send("connected")
     button_id = conn.recv()
     part = b"x" * (1024 * 1024)
     for declared_parts, declared_bytes in ((100, 100 * 1024 * 1024), (4, 2 * 1024 * 1024)):
         tid = uuid.uuid4().hex
-        ws.send(upload_start_message(button_id, tid, "big.txt", part_count=declared_parts, size_bytes=declared_bytes))
+        ws.send(upload_start_message(button_id, tid, "big.txt", part_count=declared_parts,
+                                     size_bytes=declared_bytes))
         for i in range(60):
             ws.send(upload_part_message(button_id, tid, i, part))
     conn.send("sent")
@@ -176,7 +183,8 @@ def test_a_lying_upload_is_dropped_before_it_is_buffered_and_the_others_work_on(
         rss0 = _rss_mb()
         here.send(control_id(liar.controls.upload))
         assert here.poll(WAIT_S * 2) and here.recv() == "sent"
-        _until(lambda: "more than the" in liar.alert.content, "the liar's page to say its upload was dropped")
+        _until(lambda: "more than the" in liar.alert.content,
+               "the liar's page to say its upload was dropped")
         time.sleep(1.0)  # the last parts have been read off the socket (and dropped)
         rss1 = _rss_mb()
         assert rss1 - rss0 < 20.0, f"the server grew by {rss1 - rss0:.0f} MB"
@@ -184,7 +192,8 @@ def test_a_lying_upload_is_dropped_before_it_is_buffered_and_the_others_work_on(
         # Another lab keeps working meanwhile.
         other = labs[1]
         clients[1].send_gui_update(control_id(other.controls.inputs["alpha"]), 1111.0)
-        _until(lambda: other.session.last_result is not None and other.session.last_result.state.alpha == 1111.0,
+        _until(lambda: (other.session.last_result is not None
+                        and other.session.last_result.state.alpha == 1111.0),
                "the other lab to compute")
     finally:
         here.send("done")

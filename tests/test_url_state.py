@@ -1,4 +1,5 @@
-"""The setting's text: every state survives encode -> decode -> apply; bad text is one line, never a traceback."""
+"""The setting's text: every state survives encode -> decode -> apply; bad text is one line, never a
+traceback."""
 
 from __future__ import annotations
 
@@ -16,7 +17,8 @@ from scenes import list_scenes
 
 
 @settings(max_examples=30, deadline=None)
-@given(st.integers(0, 2**31), st.sampled_from(list_scenes()), st.sampled_from(["homogeneous", "m34", "radial"]),
+@given(st.integers(0, 2**31), st.sampled_from(list_scenes()),
+       st.sampled_from(["homogeneous", "m34", "radial"]),
        st.floats(0.0, 5.0), st.sampled_from(["image", "linear", "given"]), st.booleans())
 def test_every_setting_survives_the_round_trip(seed, scene, method, sigma, center, rays):
     s = random_camera(LabState.from_scene(scene), np.random.default_rng(seed)).replace(
@@ -47,7 +49,8 @@ def test_bad_settings_are_one_line(text, words):
 def test_out_of_range_values_meet_the_boundary():
     old = LabState()
     new, notes = check_state(old, apply(old, decode("sigma_px=-3&method=magic")))
-    assert new.sigma_px == 0.0 and new.method == old.method and {n.field for n in notes} == {"sigma_px", "method"}
+    assert (new.sigma_px == 0.0 and new.method == old.method
+            and {n.field for n in notes} == {"sigma_px", "method"})
 
 
 def test_the_page_snippets_carry_the_text_escaped():
@@ -56,7 +59,8 @@ def test_the_page_snippets_carry_the_text_escaped():
     assert "location.search" in restore_html()
 
 
-@pytest.mark.parametrize("view", [{}, {"present": True}, {"stage": "derivation"}, {"present": True, "stage": "3d"},
+@pytest.mark.parametrize("view", [{}, {"present": True}, {"stage": "derivation"},
+                                  {"present": True, "stage": "3d"},
                                   {"present": False, "stage": None}])
 def test_the_pages_part_travels_beside_the_labs(view):
     from app.url_state import split_view
@@ -64,8 +68,10 @@ def test_the_pages_part_travels_beside_the_labs(view):
     s = LabState.from_scene(alpha=1001.0, method="m34")
     text = encode(s, view)
     lab, page = split_view(decode(text))
-    assert apply(LabState(), lab) == s and apply(LabState(), decode(text)) == s  # the lab ignores the page's part
-    assert page == {k: v for k, v in view.items() if v}  # only what differs from the defaults is written
+    # the lab ignores the page's part
+    assert apply(LabState(), lab) == s and apply(LabState(), decode(text)) == s
+    # only what differs from the defaults is written
+    assert page == {k: v for k, v in view.items() if v}
 
 
 def test_a_stage_that_is_not_one_is_refused_by_the_page_not_the_parser():

@@ -1,4 +1,5 @@
-"""Bench section ``class``: the lecturer's drag to every follower's views, and the server's CPU per update.
+"""Bench section ``class``: the lecturer's drag to every follower's views, and the server's CPU
+per update.
 
 A real class server (:class:`app.server.LabServer` with an
 :class:`app.classroom.Classroom`) and browser-less websocket clients in another
@@ -33,8 +34,6 @@ import os
 import threading
 import time
 
-import numpy as np
-
 from .harness import clients_in_child, latencies_of_increasing, percentile, pool_cpu_s
 from .lab import DRAG_HZ
 
@@ -45,7 +44,8 @@ _TIMEOUT_S = 180.0
 
 
 def _clients_process(port: int, n_followers: int, duration_s: float, conn) -> None:
-    """In a child process: the lecturer and the followers connect; the lecturer claims, then drags."""
+    """In a child process: the lecturer and the followers connect; the lecturer claims, then
+    drags."""
     from app.bench.headless_client import HeadlessClient
 
     lecturer = HeadlessClient(port)
@@ -71,7 +71,8 @@ def _clients_process(port: int, n_followers: int, duration_s: float, conn) -> No
 
 
 def follow_drag(n_followers: int, duration_s: float) -> dict:
-    """One lecturer drags alpha for ``duration_s`` with ``n_followers`` following; latencies in seconds."""
+    """One lecturer drags alpha for ``duration_s`` with ``n_followers`` following; latencies in
+    seconds."""
     from app.classroom import Classroom
     from app.server import LabServer
     from app.viser_private import control_id
@@ -87,7 +88,8 @@ def follow_drag(n_followers: int, duration_s: float) -> dict:
         join_cpu_s, join_bytes = time.process_time() - join_cpu0, _rss_bytes() - join_rss0
         deadline = time.monotonic() + _TIMEOUT_S
         lecturer, followers = labs[0], labs[1:]
-        here.send((control_id(lecturer.student.token), control_id(lecturer.student.enter), classroom.token))
+        here.send((control_id(lecturer.student.token), control_id(lecturer.student.enter),
+                   classroom.token))
         while lecturer.lecturer is None:
             if time.monotonic() > deadline:
                 raise RuntimeError("the lecturer's token was not accepted")
@@ -119,7 +121,8 @@ def follow_drag(n_followers: int, duration_s: float) -> dict:
         updates = max(lecturer.session.computed - computed0, 1)
         return {"latencies_s": latencies, "sent": len(sent), "lecturer_updates": updates,
                 "broadcast_rounds": classroom.broadcast.rounds - published0,
-                "server_cpu_s": cpu_s, "pool_cpu_s": pool_s, "follow_cpu_s": classroom.broadcast.cpu_s - follow0,
+                "server_cpu_s": cpu_s, "pool_cpu_s": pool_s,
+                "follow_cpu_s": classroom.broadcast.cpu_s - follow0,
                 "shared_scene_cpu_s": classroom.broadcast.shared_cpu_s - shared0,
                 "clients_cpu_s": clients_cpu_s,
                 "bytes": n_bytes, "join_cpu_s_per_page": join_cpu_s / len(labs),
@@ -143,9 +146,12 @@ def run(quick: bool) -> list[dict]:
         out = follow_drag(n, duration)
         lat = out["latencies_s"]
         rounds = max(out["broadcast_rounds"], 1)
-        row = {"case": f"lecturer's drag to every follower's views, {n} follower{'s' if n > 1 else ''}",
-               "n": n, "followers": n, "p50_ms": percentile(lat, 50) * 1e3, "p95_ms": percentile(lat, 95) * 1e3,
-               "lecturer_updates": out["lecturer_updates"], "broadcast_rounds": out["broadcast_rounds"],
+        row = {"case": ("lecturer's drag to every follower's views, "
+                        f"{n} follower{'s' if n > 1 else ''}"),
+               "n": n, "followers": n, "p50_ms": percentile(lat, 50) * 1e3,
+               "p95_ms": percentile(lat, 95) * 1e3,
+               "lecturer_updates": out["lecturer_updates"],
+               "broadcast_rounds": out["broadcast_rounds"],
                "server_cpu_ms_per_update": 1e3 * out["server_cpu_s"] / out["lecturer_updates"],
                "pool_cpu_ms_per_update": 1e3 * out["pool_cpu_s"] / out["lecturer_updates"],
                "follow_cpu_ms_per_round": 1e3 * out["follow_cpu_s"] / rounds,

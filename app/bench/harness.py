@@ -1,4 +1,5 @@
-"""What the benchmarks that drive simulated browsers share: the child process, the CPU clocks, the latencies.
+"""What the benchmarks that drive simulated browsers share: the child process, the CPU clocks, the
+latencies.
 
 The browsers (:class:`app.bench.headless_client.HeadlessClient`) run in another
 process, as browsers run on other machines: the server's process spends its
@@ -19,8 +20,8 @@ __all__ = ["clients_in_child", "pool_cpu_s", "percentile", "latencies_of_increas
 
 
 @contextlib.contextmanager
-def clients_in_child(server, target, n_clients: int, duration_s: float, *, n_labs: int | None = None,
-                     timeout_s: float = 120.0):
+def clients_in_child(server, target, n_clients: int, duration_s: float, *,
+                     n_labs: int | None = None, timeout_s: float = 120.0):
     """Run ``target(port, n_clients, duration_s, conn)`` in a child process against ``server``.
 
     The child sends ``"connected"`` once its clients are up; this waits for it
@@ -30,7 +31,8 @@ def clients_in_child(server, target, n_clients: int, duration_s: float, *, n_lab
     """
     ctx = mp.get_context("spawn")  # not fork: the server's threads are running
     here, there = ctx.Pipe()
-    child = ctx.Process(target=target, args=(server.port, n_clients, duration_s, there), daemon=True)
+    child = ctx.Process(target=target, args=(server.port, n_clients, duration_s, there),
+                        daemon=True)
     child.start()
     try:
         if not here.poll(timeout_s) or here.recv() != "connected":
@@ -71,7 +73,8 @@ def record_alpha_renders(labs) -> list[list[tuple[float, float]]]:
 
 
 def pool_cpu_s(server) -> float:
-    """CPU time (user + system) of the server's compute processes so far, from /proc (0 without them)."""
+    """CPU time (user + system) of the server's compute processes so far, from /proc (0 without
+    them)."""
     pool = getattr(server, "pool", None)
     total = 0.0
     for pid in (pool.pids if pool is not None else []):
@@ -88,8 +91,10 @@ def percentile(values, q: float) -> float:
     return float(np.percentile(np.asarray(values), q)) if len(values) else float("nan")
 
 
-def latencies_of_increasing(sent: list[tuple[float, float]], renders: list[tuple[float, float]]) -> list[float]:
-    """Per value sent (value, time), the time to the first render (value shown, time) that includes it.
+def latencies_of_increasing(sent: list[tuple[float, float]],
+                            renders: list[tuple[float, float]]) -> list[float]:
+    """Per value sent (value, time), the time to the first render (value shown, time) that includes
+    it.
 
     The values of a drag increase, so a render includes a value when it shows
     that value or a later one; a value dropped for a newer one counts until the

@@ -47,24 +47,28 @@ __all__ = ["run", "soak", "dragged_value", "sweep_start", "SCENE_SWITCH"]
 DRAG_HZ = 20.0
 PHASE_S = 3.0  # one control dragged, one method, for this long
 METHODS = ("homogeneous", "m34", "radial", "refine")
-SCENES = ("two-faces", "corner", "cloud")  # not "plane": it is the planar failure of eq. 2 on purpose
-# The dragged controls: (name, low, high). A student drags back and forth: from low to high and back in
-# SWEEP_UPDATES updates each way, so the classroom is the same in every minute of the run (a one-way
-# drift, the first version of this bench, put every client's every control at its far end together by
-# the third minute: a far, noisy, long-focal camera for all, refine's evaluations up 3-5 times, and the
-# figures depended on the run's length). The ranges are those the drift covered in 3 minutes.
+# not "plane": it is the planar failure of eq. 2 on purpose
+SCENES = ("two-faces", "corner", "cloud")
+# The dragged controls: (name, low, high). A student drags back and forth: from low to high and back
+# in SWEEP_UPDATES updates each way, so the classroom is the same in every minute of the run (a
+# one-way drift, the first version of this bench, put every client's every control at its far end
+# together by the third minute: a far, noisy, long-focal camera for all, refine's evaluations up 3-5
+# times, and the figures depended on the run's length). The ranges are those the drift covered in 3
+# minutes.
 DRAGS = (("alpha", 800.0, 1670.0), ("kappa1", -0.3, 0.135), ("sigma_px", 0.2, 1.94),
          ("distance_mm", 450.0, 1320.0))
 SWEEP_UPDATES = 116  # two phases of one control: low to high in about 6 s of dragging
 TARGET_P95_OVER_BOUND = 1.25
 TARGET_SLOPE_MB_PER_MIN = 1.5
 _CONNECT_TIMEOUT_S = 180.0
-SCENE_SWITCH = "scene"  # its entries in a client's record of what it sent: (SCENE_SWITCH, index in SCENES, t)
+# its entries in a client's record of what it sent: (SCENE_SWITCH, index in SCENES, t)
+SCENE_SWITCH = "scene"
 _SAMPLE_S = 2.0
 
 
 def _plan(i: int, phase: int) -> tuple[str, str | None, tuple[str, float, float]]:
-    """Client ``i``'s method, scene switch (or None) and dragged control in ``phase``: all four methods in turn.
+    """Client ``i``'s method, scene switch (or None) and dragged control in ``phase``: all four
+    methods in turn.
 
     The clients on one method at once drag different controls (``i // 4`` in the
     control's index): with ``i`` there, every refine lab dragged the same
@@ -76,7 +80,8 @@ def _plan(i: int, phase: int) -> tuple[str, str | None, tuple[str, float, float]
 
 
 def dragged_value(low: float, high: float, count: int, client: int) -> float:
-    """Update ``count`` of a sweep from ``low`` to ``high`` and back (:data:`SWEEP_UPDATES` each way).
+    """Update ``count`` of a sweep from ``low`` to ``high`` and back (:data:`SWEEP_UPDATES` each
+    way).
 
     A value never repeats within a client and control (the latencies match a
     render to the message whose value it shows): every update adds 1e-9 and
@@ -89,7 +94,8 @@ def dragged_value(low: float, high: float, count: int, client: int) -> float:
 
 
 def sweep_start(client: int, n_clients: int) -> int:
-    """Where client ``client``'s sweeps start: the clients spread evenly over one sweep (there and back).
+    """Where client ``client``'s sweeps start: the clients spread evenly over one sweep (there and
+    back).
 
     Students are not in step. Started together, the 30 clients dragged sigma
     (or the distance) to its far end at the same moment, and the classroom's
@@ -123,7 +129,8 @@ def _clients_process(port: int, n_clients: int, duration_s: float, conn) -> None
                 start = t0 + phase * PHASE_S
                 time.sleep(max(0.0, start - time.perf_counter()))
                 method, scene, (name, low, high) = _plan(i, phase)
-                if scene is not None:  # it resets the camera's controls to the scene's: recorded (_latencies)
+                # it resets the camera's controls to the scene's: recorded (_latencies)
+                if scene is not None:
                     sent[i].append((SCENE_SWITCH, float(SCENES.index(scene)), time.perf_counter()))
                     clients[i].send_gui_update(ids[i]["scene"], scene)
                 clients[i].send_gui_update(ids[i]["method"], method)
@@ -131,11 +138,13 @@ def _clients_process(port: int, n_clients: int, duration_s: float, conn) -> None
                     time.sleep(max(0.0, start + (k + 1) / DRAG_HZ - time.perf_counter()))
                     value = dragged_value(low, high, count[name], i)
                     count[name] += 1
-                    sent[i].append((name, value, time.perf_counter()))  # CLOCK_MONOTONIC: same in both processes
+                    # CLOCK_MONOTONIC: same in both processes
+                    sent[i].append((name, value, time.perf_counter()))
                     clients[i].send_gui_update(ids[i][name], value)
         except Exception as exc:  # a connection failed: counted as an error, and said
             failed[0] += 1
-            print(f"soak: client {i}'s connection failed in phase {phase}: {type(exc).__name__}: {exc}",
+            print(f"soak: client {i}'s connection failed in phase {phase}: "
+                  f"{type(exc).__name__}: {exc}",
                   file=sys.stderr, flush=True)
 
     threads = [threading.Thread(target=drive, args=(i,)) for i in range(len(clients))]
@@ -205,12 +214,14 @@ class _Renders:
 
 
 def _capacity(duration_s: float) -> int:
-    """Renders one lab can make: at most one per message its client sends (a drag's, a method's, a scene's)."""
+    """Renders one lab can make: at most one per message its client sends (a drag's, a method's, a
+    scene's)."""
     return int(duration_s * (DRAG_HZ + 2.0 / PHASE_S)) + 64
 
 
 def _latencies(sent, shown: list[_Renders]) -> list[float]:
-    """Per value sent: time to the first render showing it, a later value of its control, or the next scene.
+    """Per value sent: time to the first render showing it, a later value of its control, or the
+    next scene.
 
     Values never repeat within a client and control, so a render shows message
     ``j`` of a control when the value it holds is that of message ``j`` or a
@@ -227,7 +238,8 @@ def _latencies(sent, shown: list[_Renders]) -> list[float]:
         for name in {m[0] for m in msgs} - {SCENE_SWITCH}:
             seq = [(value, t) for field, value, t in msgs if field == name]
             index = {value: j for j, (value, _) in enumerate(seq)}
-            shows = [(index.get(value, -1), t_end, scene) for value, t_end, scene in renders.shows(name)]
+            shows = [(index.get(value, -1), t_end, scene)
+                     for value, t_end, scene in renders.shows(name)]
             r, s = 0, 0
             for j, (_, t_sent) in enumerate(seq):
                 while s < len(switches) and switches[s][0] < t_sent:
@@ -235,7 +247,8 @@ def _latencies(sent, shown: list[_Renders]) -> list[float]:
                 t_switch, new_scene = switches[s] if s < len(switches) else (float("inf"), -2)
                 while r < len(shows):
                     shown_j, t_end, scene = shows[r]
-                    if t_end >= t_sent and (shown_j >= j or (t_end >= t_switch and scene == new_scene)):
+                    if t_end >= t_sent and (shown_j >= j
+                                            or (t_end >= t_switch and scene == new_scene)):
                         break
                     r += 1
                 if r == len(shows):
@@ -245,7 +258,8 @@ def _latencies(sent, shown: list[_Renders]) -> list[float]:
 
 
 def soak(n_clients: int, duration_s: float, *, steady_after_s: float, **server_options) -> dict:
-    """Run the classroom; every figure of the section, unrounded (``server_options``: LabServer's)."""
+    """Run the classroom; every figure of the section, unrounded (``server_options``:
+    LabServer's)."""
     from app.server import LabServer
     from app.viser_private import control_id
 
@@ -255,8 +269,8 @@ def soak(n_clients: int, duration_s: float, *, steady_after_s: float, **server_o
     samples: dict[str, list[tuple[float, float]]] = {"server": [], "workers": []}
     stop = threading.Event()
     try:
-        with clients_in_child(server, _clients_process, n_clients, duration_s, timeout_s=_CONNECT_TIMEOUT_S) as (
-                here, labs):
+        with clients_in_child(server, _clients_process, n_clients, duration_s,
+                              timeout_s=_CONNECT_TIMEOUT_S) as (here, labs):
             shown = [_Renders(_capacity(duration_s)) for _ in labs]
             for i, lab in enumerate(labs):
                 real = lab._render
@@ -283,12 +297,14 @@ def soak(n_clients: int, duration_s: float, *, steady_after_s: float, **server_o
             sampler.start()
             cpu0, pool0 = time.process_time(), pool_cpu_s(server)
             here.send([{name: control_id(lab.controls.inputs[name]) for name, _, _ in DRAGS}
-                       | {"method": control_id(lab.controls.method), "scene": control_id(lab.controls.scene)}
+                       | {"method": control_id(lab.controls.method),
+                          "scene": control_id(lab.controls.scene)}
                        for lab in labs])
             if not here.poll(duration_s + _CONNECT_TIMEOUT_S):
                 raise RuntimeError("the headless clients did not finish")
             # The clients are done: the memory samples end before their record of what was sent
-            # (about 70,000 tuples, 10 MB once unpickled) arrives, which is the bench's, not the server's.
+            # (about 70,000 tuples, 10 MB once unpickled) arrives, which is the bench's, not the
+            # server's.
             stop.set()
             sampler.join(5.0)
             sent, failed, n_bytes, clients_cpu_s = here.recv()
@@ -296,16 +312,20 @@ def soak(n_clients: int, duration_s: float, *, steady_after_s: float, **server_o
                 lab.session.wait_idle(_CONNECT_TIMEOUT_S)
             n_sent = sum(m[0] != SCENE_SWITCH for s in sent for m in s)
             return {"latencies_s": _latencies(sent, shown), "sent": n_sent,
-                    "rendered": sum(r.n + r.extra for r in shown), "clients": n_clients, "duration_s": duration_s,
+                    "rendered": sum(r.n + r.extra for r in shown), "clients": n_clients,
+                    "duration_s": duration_s,
                     "errors": sum(lab.session.errors for lab in labs) - errors0 + failed,
                     "render_ms": np.concatenate([r.column(2) for r in shown]),
                     "compute_ms": np.concatenate([r.column(1) for r in shown]), "bytes": n_bytes,
-                    "server_cpu_s": time.process_time() - cpu0, "pool_cpu_s": pool_cpu_s(server) - pool0,
+                    "server_cpu_s": time.process_time() - cpu0,
+                    "pool_cpu_s": pool_cpu_s(server) - pool0,
                     "clients_cpu_s": clients_cpu_s,
                     "slope_server": _slope_mb_per_min(samples["server"], steady_after_s),
                     "slope_workers": _slope_mb_per_min(samples["workers"], steady_after_s),
-                    "rss_server_mb": samples["server"][-1][1] if samples["server"] else float("nan"),
-                    "rss_workers_mb": samples["workers"][-1][1] if samples["workers"] else float("nan"),
+                    "rss_server_mb": (samples["server"][-1][1] if samples["server"]
+                                      else float("nan")),
+                    "rss_workers_mb": (samples["workers"][-1][1] if samples["workers"]
+                                       else float("nan")),
                     "restarts": server.pool.restarted if server.pool else 0}
     finally:
         stop.set()
@@ -370,15 +390,17 @@ def met(row: dict) -> bool:
 
 def run(quick: bool, duration_s: float | None = None) -> list[dict]:
     """The section's row; ``duration_s`` sets the run's length (``bench --soak-seconds``)."""
-    # Six minutes: the slope after the first minute is fitted over five. The server's heaps fill for about
-    # three (glibc's free chunks of 16-64 KB between the live ones); a three-minute run measured only
-    # that (1.6-1.8 MB/min where the same classroom's six minutes gave 0.83, levelling off).
+    # Six minutes: the slope after the first minute is fitted over five. The server's heaps fill for
+    # about three (glibc's free chunks of 16-64 KB between the live ones); a three-minute run
+    # measured only that (1.6-1.8 MB/min where the same classroom's six minutes gave 0.83, levelling
+    # off).
     n_clients, duration, steady = (6, 12.0, 6.0) if quick else (30, 360.0, 60.0)
     if duration_s is not None:
         duration, steady = float(duration_s), min(60.0, float(duration_s) / 2)
     out = soak(n_clients, duration, steady_after_s=steady)
     load1, load5, _ = os.getloadavg()
-    case = f"soak: {n_clients} clients, {duration:.0f} s, 4 methods, {len(SCENES)} scenes, kappa, noise"
+    case = (f"soak: {n_clients} clients, {duration:.0f} s, 4 methods, {len(SCENES)} scenes, "
+            "kappa, noise")
     row = {"case": case,
            "n": n_clients, "clients": n_clients, **summary(out), "slope_after_s": steady,
            "load_avg": f"{load1:.1f} {load5:.1f}", "target_p95_over_bound": TARGET_P95_OVER_BOUND,

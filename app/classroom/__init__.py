@@ -1,4 +1,5 @@
-"""The classroom: ``calib-lab serve --class``. The lecturer leads, the class follows, the class is the experiment.
+"""The classroom: ``calib-lab serve --class``. The lecturer leads, the class follows, the class is
+the experiment.
 
 - :mod:`.token`: the lecturer's token (constant-time comparison, never shown in full);
 - :mod:`.roster`: who is connected, who follows; a rate limit;

@@ -1,14 +1,15 @@
-"""Classroom: the class's shared state: the token, who is here, follow-me, the experiment, the homework.
+"""Classroom: the class's shared state: the token, who is here, follow-me, the experiment, the
+homework.
 
 One object per ``calib-lab serve --class``. The followers' 3D view is one
 scene for the whole class (:attr:`Classroom.scene`, on the server's scene
 API once the server is bound: :meth:`Classroom.bind`), drawn once per
 lecturer result by the broadcast thread before it writes each follower's
-controls and views. Every lecturer action checks the caller's role here (a student's browser has no lecturer controls, and a call
-from one is refused). The lead is handed over, never lost: a page that types the token takes
-it, the page that led is told so and offered "Take back the lead" (any page that typed the
-token may take it back). A round pools one report per page connected now (a page that leaves
-takes its report with it). The lecturer's panel and the students' "where you are"
+controls and views. Every lecturer action checks the caller's role here (a student's browser has no
+lecturer controls, and a call from one is refused). The lead is handed over, never lost: a page that
+types the token takes it, the page that led is told so and offered "Take back the lead" (any page
+that typed the token may take it back). A round pools one report per page connected now (a page that
+leaves takes its report with it). The lecturer's panel and the students' "where you are"
 are refreshed by one thread, at most a few times a second, from the newest
 class state.
 """
@@ -58,7 +59,8 @@ class Classroom:
         self._proven: set[int] = set()  # pages that typed the token: each may take the lead back
         self.homework = ClassHomework(load_scene, class_dir)
         self.scene: scene3d.Scene3DHandles | None = None  # the followers' shared 3D scene (bind)
-        self.scene_updates = 0  # how often it was drawn: once per lecturer result shown, whatever the class size
+        # how often it was drawn: once per lecturer result shown, whatever the class size
+        self.scene_updates = 0
         self.broadcast = Broadcast(self._followers, shared=self._draw_scene)
         self._lock = threading.Lock()
         self.round_no = 0
@@ -67,12 +69,14 @@ class Classroom:
         self.round_heading = None
         self._dirty = threading.Event()
         self._closed = False
-        self._refresher = threading.Thread(target=self._refresh_loop, name="calib-lab-class", daemon=True)
+        self._refresher = threading.Thread(target=self._refresh_loop, name="calib-lab-class",
+                                           daemon=True)
         self._refresher.start()
 
     # -- the server's hooks -------------------------------------------------------------------
     def bind(self, server, present: bool = False) -> None:
-        """The class's shared 3D scene on ``server`` (a ``viser.ViserServer``: its scene reaches every browser).
+        """The class's shared 3D scene on ``server`` (a ``viser.ViserServer``: its scene reaches
+        every browser).
 
         Every browser gets its messages once (viser's broadcast buffer; a browser
         that joins later gets them replayed); each shows or hides it with its own
@@ -115,7 +119,8 @@ class Classroom:
 
     # -- follow me ----------------------------------------------------------------------------
     def _draw_scene(self, result) -> None:
-        """The lecturer's result in the shared scene (in the broadcast thread, before the followers' views)."""
+        """The lecturer's result in the shared scene (in the broadcast thread, before the followers'
+        views)."""
         if self.scene is not None and result is not None:
             scene3d.update(self.scene, result)
             self.scene_updates += 1
@@ -126,7 +131,8 @@ class Classroom:
         return [labs[k] for k in self.roster.followers() if k in labs]
 
     def lesson_place(self) -> tuple[str | None, int] | None:
-        """The lecturer's lesson and step (:meth:`app.views.lessons_tab.LessonPlayer.where`); None without a lecturer."""
+        """The lecturer's lesson and step (:meth:`app.views.lessons_tab.LessonPlayer.where`); None
+        without a lecturer."""
         with self._lock:
             lecturer = self.labs.get(self.lecturer_id) if self.lecturer_id is not None else None
         lessons = getattr(lecturer, "lessons", None)
@@ -194,15 +200,18 @@ class Classroom:
         state, result = lab.session.state, lab.session.last_result
         try:
             if state.use_file or result is None or result.true_camera is None:
-                raise CalibError("a class experiment needs a synthetic scene (a points file has no truth)")
+                raise CalibError("a class experiment needs a synthetic scene "
+                                 "(a points file has no truth)")
             if state.sigma_px <= 0:
-                raise CalibError("set the noise above 0: with none every student gets the same estimate")
+                raise CalibError("set the noise above 0: with none every student gets the same "
+                                 "estimate")
             cam = result.true_camera
             visible = result.points_world_mm
-            bound_run = run_experiment(cam, visible, noise_px=[state.sigma_px], trials=2, methods=["homogeneous"],
-                                       distortion_terms=len(cam.kappa))
+            bound_run = run_experiment(cam, visible, noise_px=[state.sigma_px], trials=2,
+                                       methods=["homogeneous"], distortion_terms=len(cam.kappa))
         except CalibError as exc:
-            panel.round_status.content = f'<div class="cl"><p class="cl-error">{lecturer_panel.esc(exc)}</p></div>'
+            panel.round_status.content = ('<div class="cl"><p class="cl-error">'
+                                          f'{lecturer_panel.esc(exc)}</p></div>')
             return
         bound = {name: float(b) for name, b in zip(bound_run.parameters, bound_run.bound[0])}
         with self._lock:
@@ -210,10 +219,11 @@ class Classroom:
             self.round_state, self.round_rig, self.round_bound = state, result.rig, bound
             self.round_truth = cam.parameters()
             self.round_reports = {}
-            self.round_heading = (f"Round {self.round_no}: {state.method}, noise {state.sigma_px:g} px, "
-                                  f"{len(visible)} points")
-            number, labs = self.round_no, [self.labs[k] for k in self.roster.students() if k in self.labs]
-        panel.round_status.content = f'<div class="cl"><p>{lecturer_panel.esc(self.round_heading)} started.</p></div>'
+            self.round_heading = (f"Round {self.round_no}: {state.method}, "
+                                  f"noise {state.sigma_px:g} px, {len(visible)} points")
+            labs = [self.labs[k] for k in self.roster.students() if k in self.labs]
+        panel.round_status.content = (
+            f'<div class="cl"><p>{lecturer_panel.esc(self.round_heading)} started.</p></div>')
         for student in labs:
             self._join_round(student)
         self.changed()
@@ -233,7 +243,8 @@ class Classroom:
             if report is not None:
                 self.round_reports[lab.client_id] = report
         if error is not None:
-            lab.student.position.content = f'<div class="cl"><p class="cl-error">{student_panel.esc(error)}</p></div>'
+            lab.student.position.content = ('<div class="cl"><p class="cl-error">'
+                                            f'{student_panel.esc(error)}</p></div>')
         self.changed()
 
     def pools(self, names) -> dict:
@@ -254,7 +265,8 @@ class Classroom:
             student.student.homework.key_button.visible = False  # a new round: its keys secret
             student.student.homework.key_html.content = ""
             student.student.homework.problem_html.content = (
-                f'<div class="cl"><p class="cl-big">The lecturer handed out a {lecturer_panel.esc(kind)} homework: '
+                '<div class="cl"><p class="cl-big">The lecturer handed out a '
+                f'{lecturer_panel.esc(kind)} homework: '
                 'type your name and <b>Get my problem</b>.</p></div>')
         self.changed()
 
@@ -332,6 +344,7 @@ class Classroom:
             lab = labs.get(client_id)
             if lab is not None:
                 try:
-                    lab.student.position.content = student_panel.position_html(pools, report.estimate, heading)
+                    lab.student.position.content = student_panel.position_html(
+                        pools, report.estimate, heading)
                 except Exception:  # that browser left: the others go on
                     log.exception("calib-lab class: could not update a student's position")

@@ -34,19 +34,24 @@ _LISTED = 8
 def add_parser(parser: argparse.ArgumentParser) -> None:
     from scenes import DEFAULT_SCENE
 
-    parser.add_argument("photo", help="the photograph (a grey or colour image file, e.g. calib-lab render's PNG)")
-    parser.add_argument("--scene", default=DEFAULT_SCENE, help="the rig photographed (default %(default)s)")
-    parser.add_argument("--out", required=True, metavar="FILE", help="the matched points, 'X Y Z u v' a line")
+    parser.add_argument("photo", help="the photograph (a grey or colour image file, "
+                                      "e.g. calib-lab render's PNG)")
+    parser.add_argument("--scene", default=DEFAULT_SCENE,
+                        help="the rig photographed (default %(default)s)")
+    parser.add_argument("--out", required=True, metavar="FILE",
+                        help="the matched points, 'X Y Z u v' a line")
     parser.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     parser.add_argument("--polarity", choices=("dark", "bright"), default="dark",
                         help="dark dots on bright plates (default), or the reverse")
     parser.add_argument("--refit-rounds", type=whole(0, 20), default=3,
-                        help="refit the guess to the pairs and match again, at most this often (default 3)")
+                        help="refit the guess to the pairs and match again, at most this often "
+                             "(default 3)")
     add_camera_options(parser, "the camera guess (for the matching)")
 
 
 def _by_reason(reasons: list[str]) -> str:
-    """'3 too small, 1 not an ellipse': counts by kind (a reason less its figures after ':' or in brackets)."""
+    """'3 too small, 1 not an ellipse': counts by kind (a reason less its figures after ':' or in
+    brackets)."""
     kinds = Counter(re.sub(r"\s*\(.*?\)", "", r.split(":")[0]) for r in reasons)
     return ", ".join(f"{n} {kind}" for kind, n in kinds.most_common())
 
@@ -69,13 +74,15 @@ def run(args: argparse.Namespace) -> int:
                           refit_rounds=args.refit_rounds)
     matched, pixels = matching.by_point(centroids)
     points = rig.points_world_mm[matched]
-    print(f"{path.name}: {width} x {height} px; {len(centroids)} dots found, {len(info.rejected)} blobs rejected; "
+    print(f"{path.name}: {width} x {height} px; {len(centroids)} dots found, "
+          f"{len(info.rejected)} blobs rejected; "
           f"{len(points)} of the {len(rig.points_world_mm)} points of scene {rig.name} matched "
           f"(gate {matching.gate_px:.1f} px, {matching.rounds} refit(s) of the guess)")
     if info.rejected:
         print(f"rejected: {_by_reason([r.reason for r in info.rejected])}")
         for r in info.rejected[:_LISTED]:
-            print(f"  blob at ({r.centroid_px[0]:.1f}, {r.centroid_px[1]:.1f}), area {r.area_px:.0f} px: {r.reason}")
+            print(f"  blob at ({r.centroid_px[0]:.1f}, {r.centroid_px[1]:.1f}), "
+                  f"area {r.area_px:.0f} px: {r.reason}")
     if matching.missed:
         print(f"missed: {_by_reason([reason for _, reason in matching.missed])}")
         for i, reason in matching.missed[:_LISTED]:
@@ -85,8 +92,10 @@ def run(args: argparse.Namespace) -> int:
         for k, reason in matching.unmatched[:_LISTED]:
             print(f"  dot at ({centroids[k, 0]:.1f}, {centroids[k, 1]:.1f}): {reason}")
     if not len(points):
-        raise CalibError(f"{path.name}: no dot matched a rig point (is --scene right? the camera guess?)")
+        raise CalibError(f"{path.name}: no dot matched a rig point "
+                         "(is --scene right? the camera guess?)")
     write_output_file(args.out, format_points(points, pixels), "points", overwrite=args.force)
-    print(f"wrote {args.out}: {len(points)} points (X Y Z u v); calibrate with: calib-lab solve {args.out} "
+    print(f"wrote {args.out}: {len(points)} points (X Y Z u v); "
+          f"calibrate with: calib-lab solve {args.out} "
           "--method refine")
     return 0

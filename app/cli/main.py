@@ -45,7 +45,8 @@ FLAGS: dict[str, str] = {
     "center": "--center", "center_from": "--center-from",
     "fix": "--fix", "start": "--start", "normalize": "--normalize",
     "image_size_px": "--image-size", "image_axes": "--image-axes",
-    "noise_px": "--noise", "trials": "--trials", "kappa": "--kappa", "scene": "--scene", "seed": "--seed",
+    "noise_px": "--noise", "trials": "--trials", "kappa": "--kappa", "scene": "--scene",
+    "seed": "--seed",
     "kind": "--kind", "radial_center": "--radial-center",
     "lesson": "--lesson",
     "loss": "--loss", "loss_scale_px": "--loss-scale", "circle_radius_mm": "--circle-radius",
@@ -57,7 +58,8 @@ FLAGS: dict[str, str] = {
 
 
 def error_line(exc: CalibError) -> str:
-    """``error: --flag: message`` for an error about a parameter with a flag, else ``error: message``."""
+    """``error: --flag: message`` for an error about a parameter with a flag, else
+    ``error: message``."""
     flag = FLAGS.get(exc.parameter or "")
     return f"error: {flag}: {exc}" if flag else f"error: {exc}"
 
@@ -73,7 +75,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="calib-lab", description="Calib Lab: linear camera calibration from a known 3D rig.")
+    parser = _Parser(prog="calib-lab",
+                     description="Calib Lab: linear camera calibration from a known 3D rig.")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
     for name, help_text in SUBCOMMANDS.items():
         module = importlib.import_module(f"app.cli.{_module(name)}")

@@ -27,59 +27,67 @@ MAX_IMAGE_SIDE_PX = 1_000_000  # beyond any sensor; the size only places the cen
 
 
 def add_parser(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("file", help="points file: one 'X Y Z u v' a line (mm, pixels), separated by spaces, "
-                                     "commas, semicolons or tabs; an optional header naming the columns; "
-                                     "'#' starts a comment")
+    parser.add_argument("file", help="points file: one 'X Y Z u v' a line (mm, pixels), separated "
+                                     "by spaces, commas, semicolons or tabs; an optional header "
+                                     "naming the columns; '#' starts a comment")
     parser.add_argument("--method", default="homogeneous", choices=list(METHODS))
-    parser.add_argument("--json", action="store_true", help="print one JSON object instead of the report")
+    parser.add_argument("--json", action="store_true",
+                        help="print one JSON object instead of the report")
     parser.add_argument("--delimiter", default="auto", choices=list(DELIMITERS),
                         help="the column separator (default: detected from the first data line)")
     parser.add_argument("--columns", metavar="C,C,C,C,C",
-                        help="the X, Y, Z, u, v columns by number from 1 (e.g. 1,2,3,6,7: a stereo file's second "
-                             "camera) or by the header's names (e.g. X,Y,Z,u2,v2)")
-    parser.add_argument("--image-axes", default=ImageAxes.V_DOWN.value, choices=[a.value for a in ImageAxes],
-                        help="v-down: the file's pixels as they are (origin top-left); v-up: v' = height - v, "
-                             "the frame of the lecture's Figure 1.17")
+                        help="the X, Y, Z, u, v columns by number from 1 (e.g. 1,2,3,6,7: a stereo "
+                             "file's second camera) or by the header's names (e.g. X,Y,Z,u2,v2)")
+    parser.add_argument("--image-axes", default=ImageAxes.V_DOWN.value,
+                        choices=[a.value for a in ImageAxes],
+                        help="v-down: the file's pixels as they are (origin top-left); "
+                             "v-up: v' = height - v, the frame of the lecture's Figure 1.17")
     parser.add_argument("--mirror-world", choices=WORLD_AXES, metavar="X|Y|Z",
-                        help="negate one world axis of the rig (a rig measured with left-handed axes, e.g. Z "
-                             "into the rig, pairs with the image only through a mirror: det R = -1)")
+                        help="negate one world axis of the rig (a rig measured with left-handed "
+                             "axes, e.g. Z into the rig, pairs with the image only through a "
+                             "mirror: det R = -1)")
     parser.add_argument("--image-size", nargs=2, type=whole(1, MAX_IMAGE_SIDE_PX, "px"),
                         metavar=("W", "H"),
-                        help="the image's size in pixels (default: the file's '# image size: W x H' "
-                             "comment; else 768 x 576 where every point fits, else the points' extent; "
-                             "the report says which)")
+                        help="the image's size in pixels (default: the file's "
+                             "'# image size: W x H' comment; else 768 x 576 where every point "
+                             "fits, else the points' extent; the report says which)")
     parser.add_argument("--fix", metavar="NAME,...",
-                        help="refine: parameters held fixed, e.g. theta (no skew), kappa2, u0, rotation, t")
+                        help="refine: parameters held fixed, e.g. theta (no skew), kappa2, u0, "
+                             "rotation, t")
     parser.add_argument("--start", choices=("homogeneous", "m34", "radial"),
                         help="refine: the linear method it starts from (default homogeneous)")
     parser.add_argument("--distortion-terms", type=int, metavar="q",
-                        help="radial, refine: the number q of kappa terms (radial 1..3, refine 0..3; default 2)")
+                        help="radial, refine: the number q of kappa terms (radial 1..3, "
+                             "refine 0..3; default 2)")
     parser.add_argument("--loss", choices=("linear", "huber", "soft_l1", "cauchy"),
-                        help="refine: the robust loss (default linear: least squares); the others down-weight "
-                             "residuals beyond --loss-scale")
+                        help="refine: the robust loss (default linear: least squares); the others "
+                             "down-weight residuals beyond --loss-scale")
     parser.add_argument("--loss-scale", type=real(1e-6, 1e6, "px"), metavar="PX",
-                        help="refine: the residual (px) beyond which a robust loss down-weights (default 1)")
+                        help="refine: the residual (px) beyond which a robust loss down-weights "
+                             "(default 1)")
     parser.add_argument("--circle-radius", type=real(1e-6, 1e6, "mm"), metavar="MM",
-                        help="refine: the points are centers of round dots of this radius, whose image centroids "
-                             "were measured (needs --normals)")
+                        help="refine: the points are centers of round dots of this radius, whose "
+                             "image centroids were measured (needs --normals)")
     parser.add_argument("--normals", metavar="FILE",
-                        help="refine with --circle-radius: each dot's plate normal, one 'nx ny nz' a line in the "
-                             "points' order")
+                        help="refine with --circle-radius: each dot's plate normal, one 'nx ny nz' "
+                             "a line in the points' order")
     parser.add_argument("--center", nargs=2, type=float, metavar=("U", "V"),
                         help="radial: the distortion center in pixels (instead of --center-from)")
     parser.add_argument("--center-from", choices=("image", "linear"),
-                        help="radial: the distortion center is the image center (default) or the homogeneous "
-                             "estimate's (u0, v0)")
+                        help="radial: the distortion center is the image center (default) or the "
+                             "homogeneous estimate's (u0, v0)")
     parser.add_argument("--normalize", action="store_true",
-                        help="homogeneous, m34, radial: Hartley-normalize points and pixels before the linear solve")
+                        help="homogeneous, m34, radial: Hartley-normalize points and pixels before "
+                             "the linear solve")
     parser.add_argument("--export", metavar="FILE",
-                        help="write the calibration for OpenCV (.yml, .yaml or .json: camera_matrix, "
-                             "distortion_coefficients with k1..k3 fitted to the lecture's model, rvec, tvec, ...)")
+                        help="write the calibration for OpenCV (.yml, .yaml or .json: "
+                             "camera_matrix, distortion_coefficients with k1..k3 fitted to the "
+                             "lecture's model, rvec, tvec, ...)")
     parser.add_argument("--force", action="store_true",
                         help="overwrite the --export file if it exists")
     parser.add_argument("--compare", choices=("opencv",),
-                        help="also run OpenCV's calibrateCamera on the same points, seeded with the linear K, "
-                             "and print both side by side")
+                        help="also run OpenCV's calibrateCamera on the same points, seeded with "
+                             "the linear K, and print both side by side")
 
 
 def _columns(text: str | None):
@@ -116,7 +124,8 @@ def _options(args: argparse.Namespace, n_points: int) -> dict:
 
 
 def _diagnostics(derivation, points_world_mm, labels) -> dict:
-    """The points with the largest residuals and the largest influence, named by their file lines."""
+    """The points with the largest residuals and the largest influence, named by their file
+    lines."""
     from calib.influence import diagnose
 
     by_residual, by_influence = diagnose(derivation, points_world_mm, DIAGNOSED_POINTS)
@@ -136,11 +145,12 @@ def _image_size_notes(pf, size: tuple[int, int], size_from: str, *, given: bool)
                      f"{size[0]} x {size[1]} from their extent (give --image-size W H)")
     outside = np.flatnonzero(outside_image(pf.pixels_px, size))
     if outside.size:
-        lines = ", ".join(str(pf.line_numbers[i]) for i in outside[:5]) + (", ..." if outside.size > 5 else "")
+        lines = (", ".join(str(pf.line_numbers[i]) for i in outside[:5])
+                 + (", ..." if outside.size > 5 else ""))
         said = {"option": "--image-size", "stated": "the file's image size", "default": "768 x 576",
                 "extent": "the points' extent"}["option" if given else size_from]
-        notes.append(f"{outside.size} of {len(pf.line_numbers)} points lie outside the {size[0]} x {size[1]} "
-                     f"image ({said}): lines {lines}")
+        notes.append(f"{outside.size} of {len(pf.line_numbers)} points lie outside the "
+                     f"{size[0]} x {size[1]} image ({said}): lines {lines}")
     return notes
 
 
@@ -151,8 +161,8 @@ def _compare_opencv(points, pixels, derivation, image_size) -> dict:
     K0 = solve("homogeneous", points, pixels, image_size_px=image_size).estimate.camera.K
     q = len(derivation.estimate.camera.kappa)
     rms, K, dist, rvec, tvec = calibrate_opencv(points, pixels, K0, image_size, min(q, 3))
-    return {"rms_px": rms, "K": K.tolist(), "distortion_coefficients": dist.tolist(), "rvec": rvec.tolist(),
-            "tvec": tvec.tolist(), "distortion_terms": min(q, 3)}
+    return {"rms_px": rms, "K": K.tolist(), "distortion_coefficients": dist.tolist(),
+            "rvec": rvec.tolist(), "tvec": tvec.tolist(), "distortion_terms": min(q, 3)}
 
 
 def _export_limits(derivation, points, pixels) -> tuple[str, ...]:
@@ -188,11 +198,13 @@ def run(args: argparse.Namespace) -> int:
         check_export_path(args.export, overwrite=args.force)
     pf = read_points(args.file, delimiter=args.delimiter, columns=_columns(args.columns))
     (width, height), size_from = image_size_for(pf.pixels_px, args.image_size or pf.image_size_px)
-    size_notes = _image_size_notes(pf, (width, height), size_from, given=args.image_size is not None)
+    size_notes = _image_size_notes(pf, (width, height), size_from,
+                                   given=args.image_size is not None)
     pixels = pixels_in_axes(pf.pixels_px, height, args.image_axes)
     points = mirror_world(pf.points_world_mm, args.mirror_world)
     options = _options(args, len(points))
-    derivation = solve(args.method, points, pixels, labels=pf.labels, image_size_px=(width, height), **options)
+    derivation = solve(args.method, points, pixels, labels=pf.labels,
+                       image_size_px=(width, height), **options)
     est = derivation.estimate
     warnings = judgement(derivation, points) + size_notes
     diagnostics = _diagnostics(derivation, points, pf.labels)
@@ -221,7 +233,8 @@ def run(args: argparse.Namespace) -> int:
         out["warnings"] = warnings
         out.update(diagnostics)
         if export is not None:
-            out["export"] = {"file": args.export, "distortion_coefficients": export.distortion_coefficients.tolist(),
+            out["export"] = {"file": args.export,
+                             "distortion_coefficients": export.distortion_coefficients.tolist(),
                              "mismatch_px": export.mismatch_px,
                              "world_axis_negated": export.world_axis_negated or None,
                              "image_axes": export.image_axes, "notes": export.frame_words()}
@@ -229,8 +242,8 @@ def run(args: argparse.Namespace) -> int:
             out["opencv"] = comparison
         print(json.dumps(out, indent=2))
         return 0
-    text = format_report(derivation, source=pf.source, image_axes=args.image_axes, warnings=warnings,
-                         mirror_world=args.mirror_world)
+    text = format_report(derivation, source=pf.source, image_axes=args.image_axes,
+                         warnings=warnings, mirror_world=args.mirror_world)
     parts = [text, format_diagnostics(diagnostics)]
     if export is not None:
         parts.append(format_export(args.export, export))

@@ -108,7 +108,8 @@ class Photo:
     error: str | None = None
 
 
-def _zoom(camera: Camera, rig: Rig, used: np.ndarray, pixels: np.ndarray, bias: np.ndarray) -> Zoom | None:
+def _zoom(camera: Camera, rig: Rig, used: np.ndarray, pixels: np.ndarray,
+          bias: np.ndarray) -> Zoom | None:
     """The matched dot whose centroid is farthest from its center's projection."""
     if not len(used):
         return None
@@ -124,27 +125,33 @@ def photograph(camera: Camera, rig: Rig, state: LabState, visible: np.ndarray) -
     """Render, detect and match; the true camera is the matching's guess (the lab knows it)."""
     rng = np.random.default_rng(int(state.seed))
     try:
-        image = render_photo(camera, rig, dot_radius_mm=DOT_RADIUS_MM, blur_px=BLUR_PX, noise=NOISE_GREY,
-                             gradient=GRADIENT, rng=rng)
-    except CalibError as exc:  # a rig without plates (a point cloud): no photo, so no points; the lab says why
-        return Photo(np.zeros((camera.height_px, camera.width_px), np.uint8), np.zeros((0, 2)), np.zeros(0, int),
-                     np.zeros((0, 2)), 0, 0, (), (f"No photograph: {exc}.",), error=str(exc))
+        image = render_photo(camera, rig, dot_radius_mm=DOT_RADIUS_MM, blur_px=BLUR_PX,
+                             noise=NOISE_GREY, gradient=GRADIENT, rng=rng)
+    except CalibError as exc:
+        # a rig without plates (a point cloud): no photo, so no points; the lab says why
+        return Photo(np.zeros((camera.height_px, camera.width_px), np.uint8), np.zeros((0, 2)),
+                     np.zeros(0, int), np.zeros((0, 2)), 0, 0, (), (f"No photograph: {exc}.",),
+                     error=str(exc))
     centroids, info = detect_dots(image)
-    matching = match_dots(centroids, rig.points_world_mm, camera, normals_world=rig.normals_world, refit_rounds=0)
+    matching = match_dots(centroids, rig.points_world_mm, camera, normals_world=rig.normals_world,
+                          refit_rounds=0)
     used, pixels = matching.by_point(centroids)
     projected = camera.project(rig.points_world_mm[used])[0]
     bias = pixels - projected
     n_bias = np.linalg.norm(bias, axis=1)
-    said = [f"From the photograph: {len(used)} dots found and matched ({len(info.rejected)} blobs rejected, "
+    said = [f"From the photograph: {len(used)} dots found and matched "
+            f"({len(info.rejected)} blobs rejected, "
             f"{len(matching.missed)} expected dots missed)."]
     if len(used):
-        said[0] += (f" The centroid of a dot's image is not the image of its center: here they differ by "
-                    f"{np.median(n_bias):.3f} px typically and {n_bias.max():.3f} px at most, a bias no amount "
-                    "of averaging removes.")
+        said[0] += (" The centroid of a dot's image is not the image of its center: here they "
+                    f"differ by {np.median(n_bias):.3f} px typically and {n_bias.max():.3f} px at "
+                    "most, a bias no amount of averaging removes.")
     # Where the dots the camera should have shown project (not those hidden or out of the image).
-    missed_at = np.array([i for i, reason in matching.missed if reason.startswith(_IN_VIEW_MISSES)], dtype=int)
+    missed_at = np.array([i for i, reason in matching.missed if reason.startswith(_IN_VIEW_MISSES)],
+                         dtype=int)
     rejected = info.rejected
-    return Photo(image, pixels, used, bias, len(centroids), len(rejected), tuple(matching.missed), tuple(said),
+    return Photo(image, pixels, used, bias, len(centroids), len(rejected), tuple(matching.missed),
+                 tuple(said),
                  detected_px=np.asarray(centroids, float).reshape(-1, 2),
                  rejected_px=np.array([r.centroid_px for r in rejected], float).reshape(-1, 2),
                  rejected_reasons=tuple(r.reason for r in rejected),

@@ -1,4 +1,5 @@
-"""ComputePool: :func:`app.lab.compute.compute` in worker processes, so that the server's GIL renders and sends.
+"""ComputePool: :func:`app.lab.compute.compute` in worker processes, so that the server's GIL
+renders and sends.
 
 One server process holds one GIL: with 30 browsers dragging a slider, the
 computations (about 2 ms each), the rendering of the views and viser's sending
@@ -49,7 +50,8 @@ MAX_BACKOFF_S = 30.0
 
 log = logging.getLogger(__name__)
 
-# How long a call waits for a free worker before computing in the calling process (a worker restarting).
+# How long a call waits for a free worker before computing in the calling process (a worker
+# restarting).
 _WAIT_FOR_WORKER_S = 2.0
 # Objects (rigs, points files) a worker keeps by key: a few labs' files and the benchmark's rigs.
 _WORKER_CACHE_SIZE = 16
@@ -93,8 +95,10 @@ def backoff_s(recent: int) -> float:
     return 0.0 if excess < 0 else min(MAX_BACKOFF_S, 2.0 ** min(excess, 16))
 
 
-def _work(state: LabState, data: _Ref | None, rig: _Ref | None, prerender=None, draft: bool = False):
-    """In a worker: compute (and prerender), and return the result without its rig (the caller has it)."""
+def _work(state: LabState, data: _Ref | None, rig: _Ref | None, prerender=None,
+          draft: bool = False):
+    """In a worker: compute (and prerender), and return the result without its rig (the caller has
+    it)."""
     try:
         data_obj, rig_obj = _resolve(data), _resolve(rig)
     except KeyError as exc:
@@ -177,10 +181,12 @@ class ComputePool:
         self._prerender = prerender
         self._worker_args = (bool(large_buffers_returned),)
         self.slots = FairSlots(self.workers)  # LabSession's compute_slots: one lab per worker
-        self._ctx = multiprocessing.get_context("spawn")  # not fork: the server's threads (viser's loop) are running
+        # not fork: the server's threads (viser's loop) are running
+        self._ctx = multiprocessing.get_context("spawn")
         self._free: queue.SimpleQueue = queue.SimpleQueue()  # the pipes of the workers free now
         self._proc_of: dict = {}  # a worker's pipe (this end) -> its process
-        self._keys: dict[int, tuple[object, int]] = {}  # id(obj) -> (obj, key); obj kept so the id stays its own
+        # id(obj) -> (obj, key); obj kept so the id stays its own
+        self._keys: dict[int, tuple[object, int]] = {}
         self._lock = threading.Lock()
         self._counter = itertools.count(1)
         self._broken = False
@@ -210,7 +216,8 @@ class ComputePool:
             return [p.pid for p in self._proc_of.values()]
 
     def _replace(self, pipe, exc: BaseException) -> None:
-        """``pipe``'s worker is dead: forget it, start another in the background after :func:`backoff_s`."""
+        """``pipe``'s worker is dead: forget it, start another in the background after
+        :func:`backoff_s`."""
         with self._lock:
             proc = self._proc_of.pop(pipe)
             self._alive -= 1
@@ -230,7 +237,8 @@ class ComputePool:
                          daemon=True).start()
 
     def _restart(self, delay: float) -> None:
-        """Start a worker after ``delay`` s; one that cannot start is tried again later, till close."""
+        """Start a worker after ``delay`` s; one that cannot start is tried again later, till
+        close."""
         attempt = 0
         while not self._closing.wait(delay):
             with self._lock:
@@ -258,7 +266,8 @@ class ComputePool:
             if entry is None or entry[0] is not obj:
                 entry = (obj, next(self._counter))
                 self._keys[id(obj)] = entry
-                while len(self._keys) > 4 * _WORKER_CACHE_SIZE:  # forget the oldest (dicts keep order)
+                # forget the oldest (dicts keep order)
+                while len(self._keys) > 4 * _WORKER_CACHE_SIZE:
                     self._keys.pop(next(iter(self._keys)))
         return _Ref(entry[1])
 
@@ -287,7 +296,8 @@ class ComputePool:
             if not self._broken:
                 self._replace(pipe, exc)
             return compute(state, data, rig=rig, draft=draft)
-        except BaseException:  # a bug (or an object that does not pickle): the worker itself is fine
+        except BaseException:
+            # a bug (or an object that does not pickle): the worker itself is fine
             self._free.put(pipe)
             raise
         self._free.put(pipe)
@@ -296,7 +306,8 @@ class ComputePool:
         result, had_rig = out
         if had_rig:
             own = rig if rig is not None else load_scene(state.scene)
-            result = dataclasses.replace(result, rig=own.with_depth(state.rig_depth))  # as compute drew it
+            # as compute drew it
+            result = dataclasses.replace(result, rig=own.with_depth(state.rig_depth))
         return result
 
     def _free_pipe(self):

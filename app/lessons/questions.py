@@ -27,8 +27,8 @@ import numpy as np
 from calib.derivation import Derivation
 from calib.instruments import correlation_matrix
 
-__all__ = ["Tolerance", "Question", "Quantity", "ANSWERS", "QuestionError", "expected_answer", "check_answer",
-           "parse_number", "typed_answer", "MAX_ANSWER_CHARS"]
+__all__ = ["Tolerance", "Question", "Quantity", "ANSWERS", "QuestionError", "expected_answer",
+           "check_answer", "parse_number", "typed_answer", "MAX_ANSWER_CHARS"]
 
 
 class QuestionError(ValueError):
@@ -54,7 +54,8 @@ class Tolerance:
 
 @dataclass(frozen=True)
 class Question:
-    """A step's question: the prompt, the NAME of the computed answer, its tolerance, why when wrong."""
+    """A step's question: the prompt, the NAME of the computed answer, its tolerance, why when
+    wrong."""
 
     prompt: str
     answer: str
@@ -87,8 +88,8 @@ def _singular(index: int) -> Callable[[Derivation, Any], float]:
     def read(d: Derivation, _result) -> float:
         s = np.asarray(_array(d, "singular_values"))
         if d.method != "homogeneous" or len(s) != 12:
-            raise QuestionError(f"sigma_{index + 1} is a singular value of the 2n x 12 system of eq. (2): "
-                                f"use the homogeneous method (this is {d.method})")
+            raise QuestionError(f"sigma_{index + 1} is a singular value of the 2n x 12 system of "
+                                f"eq. (2): use the homogeneous method (this is {d.method})")
         return float(s[index])
     return read
 
@@ -130,7 +131,8 @@ def _sigma(name: str) -> Callable[[Derivation, Any], float]:
     def read(d: Derivation, _result) -> float:
         sigma = d.estimate.sigma or {}
         if name not in sigma:
-            raise QuestionError(f"sigma of {name} comes from refine's covariance (this is {d.method}"
+            raise QuestionError(f"sigma of {name} comes from refine's covariance "
+                                f"(this is {d.method}"
                                 + (", where it is held fixed)" if sigma else ")"))
         return float(sigma[name])
     return read
@@ -154,8 +156,9 @@ def _row(name: str, what: str) -> Callable[[Derivation, Any], float]:
         row = rows.get(name)
         value = None if row is None else (row.abs_error if what == "error" else row.true)
         if value is None:
-            raise QuestionError(f"{name}'s {'error' if what == 'error' else 'true value'} needs a synthetic "
-                                "scene (the true camera) and a lab result, not a points file")
+            raise QuestionError(f"{name}'s {'error' if what == 'error' else 'true value'} "
+                                "needs a synthetic scene (the true camera) and a lab result, "
+                                "not a points file")
         return float(value)
     return read
 
@@ -164,7 +167,8 @@ def _build() -> dict[str, Quantity]:
     plain = {
         "n_points": "points used (eq. 1 or 10)",
         "smallest_singular_value": "sigma_12 of P (eq. 2), |P m| at the solution",
-        "condition_sigma1_over_sigma11": "sigma_1 / sigma_11 of P (eq. 2): how well m is pinned down",
+        "condition_sigma1_over_sigma11": "sigma_1 / sigma_11 of P (eq. 2): how well m is "
+                                         "pinned down",
         "condition_before": "sigma_1 / sigma_11 of P before Hartley normalization",
         "condition_after": "sigma_1 / sigma_11 of P after Hartley normalization",
         "condition_ratio": "how much Hartley normalization divides the condition number by",
@@ -198,7 +202,8 @@ def _build() -> dict[str, Quantity]:
     }
     answers = {name: Quantity(desc, _value(name)) for name, desc in plain.items()}
     answers.update({
-        "n_equations": Quantity("rows of the method's linear system (2n for eqs. 2 and 12, n for eq. 20)", _shape(0)),
+        "n_equations": Quantity("rows of the method's linear system (2n for eqs. 2 and 12, "
+                                "n for eq. 20)", _shape(0)),
         "n_columns": Quantity("columns of the method's linear system (12, 11 or 8)", _shape(1)),
         "sigma_1": Quantity("largest singular value of P (eq. 2)", _singular(0)),
         "sigma_11": Quantity("second smallest singular value of P (eq. 2)", _singular(10)),
@@ -218,12 +223,12 @@ def _build() -> dict[str, Quantity]:
     })
     for p in (1, 2, 3):
         answers[f"kappa{p}"] = Quantity(f"estimated kappa_{p}", _kappa(p))
-    for name, unit in (("alpha", "px"), ("beta", "px"), ("theta_deg", "deg"), ("u0", "px"), ("v0", "px"),
-                       ("tx", "mm"), ("ty", "mm"), ("tz", "mm"), ("kappa1", "")):
-        answers[f"sigma_{name}"] = Quantity(f"one sigma of {name} from refine's covariance {unit}".rstrip(),
-                                            _sigma(name))
-    for name, row in (("alpha", "alpha"), ("beta", "beta"), ("theta_deg", "theta_deg"), ("u0", "u0"),
-                      ("v0", "v0"), ("tz", "tz_mm")):
+    for name, unit in (("alpha", "px"), ("beta", "px"), ("theta_deg", "deg"), ("u0", "px"),
+                       ("v0", "px"), ("tx", "mm"), ("ty", "mm"), ("tz", "mm"), ("kappa1", "")):
+        answers[f"sigma_{name}"] = Quantity(
+            f"one sigma of {name} from refine's covariance {unit}".rstrip(), _sigma(name))
+    for name, row in (("alpha", "alpha"), ("beta", "beta"), ("theta_deg", "theta_deg"),
+                      ("u0", "u0"), ("v0", "v0"), ("tz", "tz_mm")):
         answers[f"error_{name}"] = Quantity(f"estimate minus truth of {name}", _row(row, "error"))
         answers[f"true_{name}"] = Quantity(f"the true camera's {name}", _row(row, "true"))
     return answers
@@ -240,7 +245,8 @@ def _derivation(derivation_or_result) -> tuple[Derivation, Any]:
     derivation = getattr(derivation_or_result, "derivation", None)
     if derivation is None:
         error = getattr(derivation_or_result, "error", None)
-        raise QuestionError(f"no derivation to answer from: {error}" if error else "no derivation to answer from")
+        raise QuestionError(f"no derivation to answer from: {error}" if error
+                            else "no derivation to answer from")
     return derivation, derivation_or_result
 
 
@@ -303,7 +309,8 @@ def parse_number(text: str) -> float | None:
 
 
 def typed_answer(value: float, tolerance: Tolerance, digits: int = 4) -> str:
-    """``value`` as a student would type it: ``digits`` significant digits, more if the tolerance needs them."""
+    """``value`` as a student would type it: ``digits`` significant digits, more if the tolerance
+    needs them."""
     for k in range(digits, 17):
         text = f"{value:.{k}g}"
         if tolerance.accepts(float(text), value):
@@ -333,5 +340,6 @@ def check_answer(question: Question, given_text: str, result, answers=None) -> t
     if question.tolerance.accepts(given, expected):
         return True, f"Right: the lab computes {question.answer} = {shown_expected}."
     direction = "high" if given > expected else "low"
-    return False, f"Not quite: {given_text.strip()} is too {direction} (tolerance {question.tolerance}). " \
+    return False, f"Not quite: {given_text.strip()} is too {direction} " \
+                  f"(tolerance {question.tolerance}). " \
                   f"{question.explain}".rstrip()

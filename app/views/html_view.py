@@ -22,8 +22,10 @@ class HtmlViewHandles:
 
 
 def build_html(gui, data_calib: str, placeholder: str = "starting…") -> HtmlViewHandles:
-    """An HTML view in the current container of ``gui``, marked ``data-calib`` for tests and styles."""
-    return HtmlViewHandles(gui.add_html(f'<div class="cl" data-calib="{data_calib}">{placeholder}</div>'))
+    """An HTML view in the current container of ``gui``, marked ``data-calib`` for tests and
+    styles."""
+    return HtmlViewHandles(gui.add_html(f'<div class="cl" data-calib="{data_calib}">'
+                                        f'{placeholder}</div>'))
 
 
 def show(handles: HtmlViewHandles, content: str) -> None:
@@ -35,11 +37,13 @@ def show(handles: HtmlViewHandles, content: str) -> None:
 
 
 def hold(handles: HtmlViewHandles) -> None:
-    """Keep what is shown, marked as the last resting setting's (sent once per drag; nothing shown: nothing to hold)."""
+    """Keep what is shown, marked as the last resting setting's (sent once per drag; nothing shown:
+    nothing to hold)."""
     if handles.held or not handles.last:
         return
-    # The line overlays the content (no layout shift below the view when a drag starts or ends), and sticks
-    # to the top of the panel while the view is scrolled under it (a long list is never dimmed unexplained).
+    # The line overlays the content (no layout shift below the view when a drag starts or ends), and
+    # sticks to the top of the panel while the view is scrolled under it (a long list is never
+    # dimmed unexplained).
     handles.html.content = (f'<div class="cl cl-held" data-calib="held"><p class="cl-held-note">'
                             f'<span>{HELD_NOTE}</span></p>'
                             f'<div class="cl-held-body">{handles.last}</div></div>')
@@ -47,8 +51,10 @@ def hold(handles: HtmlViewHandles) -> None:
 
 
 def show_or_hold(handles: HtmlViewHandles, result, name: str, render) -> None:
-    """A view a draft does not redo: a draft holds it, a full result shows its content (prerendered or ``render``)."""
+    """A view a draft does not redo: a draft holds it, a full result shows its content (prerendered
+    or ``render``)."""
     if result.draft:
         hold(handles)
     else:
-        show(handles, result.prerendered.get(name) or render(result))  # rendered in a compute worker, or here
+        # rendered in a compute worker, or here
+        show(handles, result.prerendered.get(name) or render(result))

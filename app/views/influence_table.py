@@ -1,4 +1,5 @@
-"""The points that pull the fit: the largest residuals and the largest influence, under the results table.
+"""The points that pull the fit: the largest residuals and the largest influence, under the results
+table.
 
 Read from ``LabResult.diagnosis`` (:func:`calib.influence.diagnose`, computed
 once in :mod:`app.lab.compute`). A draft (a control moving) has no diagnosis:
@@ -30,7 +31,8 @@ def update(handles: HtmlViewHandles, result: LabResult) -> None:
 
 
 def _point_name(result: LabResult, i: int) -> str:
-    """Point i of those given to the method, as the rig numbers it (and whether it is an outlier)."""
+    """Point i of those given to the method, as the rig numbers it (and whether it is an
+    outlier)."""
     if result.used_index is None or i >= len(result.used_index):
         return f"point {i}"
     j = int(result.used_index[i])
@@ -50,8 +52,10 @@ def render_html(result: LabResult) -> str:
     by_residual, by_influence = result.diagnosis
 
     def rows(infos, kind: str) -> str:
-        return "".join(f'<tr data-kind="{kind}" data-point="{p.index}"><td>{esc(_point_name(result, p.index))}</td>'
-                       f"<td>{p.residual_px:.2f}</td><td>{_shift(p.shift_px)}</td></tr>" for p in infos)
+        return "".join(f'<tr data-kind="{kind}" data-point="{p.index}">'
+                       f'<td>{esc(_point_name(result, p.index))}</td>'
+                       f"<td>{p.residual_px:.2f}</td><td>{_shift(p.shift_px)}</td></tr>"
+                       for p in infos)
 
     head = "<tr><th>point</th><th>residual (px)</th><th>influence (px)</th></tr>"
     return ('<div data-calib="influence"><h4>Largest residuals</h4>'
@@ -59,9 +63,9 @@ def render_html(result: LabResult) -> str:
             f'{rows(by_residual, "residual")}</table></div><h4>Largest influence</h4>'
             f'<div style="overflow-x:auto"><table class="cl-results" style="{TABLE_STYLE}">{head}'
             f'{rows(by_influence, "influence")}</table></div>'
-            '<p class="cl-note">Influence: how far the rig\'s reprojection moves (RMS) when the point is left out. '
-            'A large residual with a small influence is outvoted by the others; a large influence is a point '
-            'the fit leans on.</p></div>')
+            '<p class="cl-note">Influence: how far the rig\'s reprojection moves (RMS) when the '
+            'point is left out. A large residual with a small influence is outvoted by the others; '
+            'a large influence is a point the fit leans on.</p></div>')
 
 
 def _shift(x: float) -> str:

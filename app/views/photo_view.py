@@ -46,7 +46,8 @@ NAME = "photo"
 
 
 def _path(d: str, color: str, width: float, extra: str = "") -> str:
-    """One path of the image view's marks (coordinates in tenths), its stroke ``width`` in image pixels.
+    """One path of the image view's marks (coordinates in tenths), its stroke ``width`` in image
+    pixels.
 
     Unlike the image view's marks, whose widths follow the page's CSS in screen pixels, the
     photo's marks are sized with the photo itself (they sit on its pixels).
@@ -75,14 +76,18 @@ class PhotoViewHandles:
 
 def build(gui, on_source: Callable[[str], None]) -> PhotoViewHandles:
     """The Photo tab's content: the switch "calibrate from", then the view."""
-    dropdown = gui.add_dropdown("calibrate from", list(SOURCES.values()), initial_value=SOURCES["exact"],
-                                hint="the method sees the exact projections, or the dots found in the photograph")
+    dropdown = gui.add_dropdown("calibrate from", list(SOURCES.values()),
+                                initial_value=SOURCES["exact"],
+                                hint="the method sees the exact projections, or the dots found in "
+                                     "the photograph")
     handles = PhotoViewHandles(build_html(gui, "photo-view", ""), dropdown, on_source)
 
     @dropdown.on_update
     def _(event) -> None:
-        source = {v: k for k, v in SOURCES.items()}.get(dropdown.value)  # a forged value is none of them
-        if event.client is not None and source is not None:  # a value set by update() is not a user's choice
+        # a forged value is none of them
+        source = {v: k for k, v in SOURCES.items()}.get(dropdown.value)
+        # a value set by update() is not a user's choice
+        if event.client is not None and source is not None:
             on_source(source)
 
     return handles
@@ -99,13 +104,15 @@ def photo_jpeg(image: np.ndarray, max_width_px: int = MAX_WIDTH_PX) -> bytes:
     """The photo as JPEG bytes, downscaled by pixel area to at most ``max_width_px`` wide."""
     H, W = image.shape[:2]
     if W > max_width_px:
-        image = cv2.resize(image, (max_width_px, max(1, round(H * max_width_px / W))), interpolation=cv2.INTER_AREA)
+        image = cv2.resize(image, (max_width_px, max(1, round(H * max_width_px / W))),
+                           interpolation=cv2.INTER_AREA)
     ok, data = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, _JPEG_QUALITY])
     return data.tobytes() if ok else b""
 
 
 def bias_gain(bias_px: np.ndarray, width_px: int) -> float:
-    """A round magnification (1, 2 or 5 times a power of ten) drawing the larger bias vectors ~20 px long."""
+    """A round magnification (1, 2 or 5 times a power of ten) drawing the larger bias vectors ~20 px
+    long."""
     length = np.linalg.norm(np.asarray(bias_px, float).reshape(-1, 2), axis=1)
     typical = float(np.percentile(length, 90)) if len(length) else 0.0
     if not typical > 0:
@@ -120,7 +127,8 @@ def _data_uri(mime: str, data: bytes) -> str:
 
 
 def _counted(reasons) -> str:
-    """'73 too small, 1 too large': the reasons counted by their kind (the words before the figures)."""
+    """'73 too small, 1 too large': the reasons counted by their kind (the words before the
+    figures)."""
     kinds = Counter(str(r).split(":")[0].split(" (")[0] for r in reasons)
     return ", ".join(f"{n} {esc(kind)}" for kind, n in kinds.most_common())
 
@@ -129,18 +137,21 @@ def render_html(result: LabResult) -> str:
     """The Photo view of ``result`` as one HTML string."""
     photo = result.photo
     if photo is None:
-        why = ("a points file has no photograph: its pixels were measured elsewhere" if result.state.use_file
+        why = ("a points file has no photograph: its pixels were measured elsewhere"
+               if result.state.use_file
                else "the lab calibrates from the exact projections of the dots' centers")
-        return (f'<div class="cl" data-calib="photo-view" data-photo="off"><p>No photograph: {esc(why)}. Choose '
-                f'<b>calibrate from: {esc(SOURCES["photo"])}</b> above to render the rig as the camera sees it, '
+        return ('<div class="cl" data-calib="photo-view" data-photo="off"><p>No photograph: '
+                f'{esc(why)}. Choose <b>calibrate from: {esc(SOURCES["photo"])}</b> above to '
+                'render the rig as the camera sees it, '
                 'find its dots in the pixels and calibrate from their centroids.</p></div>')
     if photo.error is not None:
-        return (f'<div class="cl" data-calib="photo-view" data-photo="error"><p class="cl-error">No photograph: '
-                f'{esc(photo.error)}.</p></div>')
+        return ('<div class="cl" data-calib="photo-view" data-photo="error"><p class="cl-error">'
+                f'No photograph: {esc(photo.error)}.</p></div>')
     W, H = result.width_px, result.height_px
     gain = bias_gain(photo.bias_px, W)
     parts = [f'<div class="cl" data-calib="photo-view" data-photo="on" data-n="{len(photo.used)}" '
-             f'data-gain="{gain:g}">', _summary(photo), _photo_svg(photo, W, H, gain), _legend(photo, gain)]
+             f'data-gain="{gain:g}">', _summary(photo), _photo_svg(photo, W, H, gain),
+             _legend(photo, gain)]
     if photo.zoom is not None:
         parts.append(_zoom_block(photo.image, photo.zoom))
     parts.append(_refusals(photo))
@@ -151,19 +162,21 @@ def _summary(photo: Photo) -> str:
     n = np.linalg.norm(photo.bias_px, axis=1)
     bias = f"; bias median {np.median(n):.3f} px, max {n.max():.3f} px" if len(n) else ""
     return (f'<p data-calib="photo-summary"><b>{len(photo.used)}</b> dots found and matched of '
-            f'{photo.n_detected} detected; {photo.n_rejected} blobs refused, {len(photo.missed)} dots '
-            f'missed{bias}.</p>')
+            f'{photo.n_detected} detected; {photo.n_rejected} blobs refused, '
+            f'{len(photo.missed)} dots missed{bias}.</p>')
 
 
 def _photo_svg(photo: Photo, W: int, H: int, gain: float) -> str:
     s = W / 768.0
     uri = _data_uri("image/jpeg", photo_jpeg(photo.image))
     center = photo.pixels_px - photo.bias_px
-    parts = [f'<svg viewBox="0 0 {W} {H}" width="100%" xmlns="http://www.w3.org/2000/svg" data-calib="photo-svg" '
-             'style="display:block; max-height: calc(60vh - 120px)">',
-             f'<image href="{uri}" x="0" y="0" width="{W}" height="{H}" preserveAspectRatio="none"/>']
+    parts = [f'<svg viewBox="0 0 {W} {H}" width="100%" xmlns="http://www.w3.org/2000/svg" '
+             'data-calib="photo-svg" style="display:block; max-height: calc(60vh - 120px)">',
+             f'<image href="{uri}" x="0" y="0" width="{W}" height="{H}" '
+             'preserveAspectRatio="none"/>']
     small = np.array(["too large" not in r for r in photo.rejected_reasons], bool)
-    if small.any():  # the plates' own blob ("too large") would be a cross in the middle of everything
+    # the plates' own blob ("too large") would be a cross in the middle of everything
+    if small.any():
         parts.append(_path(_crosses(photo.rejected_px[small], 3 * s), COLORS["outlier"], 1.2 * s))
     if len(photo.missed_px):
         parts.append(_path(_circles(photo.missed_px, 7 * s), COLORS["error"], 2.0 * s))
@@ -174,7 +187,8 @@ def _photo_svg(photo: Photo, W: int, H: int, gain: float) -> str:
     if photo.zoom is not None:
         z = photo.zoom.center_px
         parts.append(f'<rect x="{z[0] - 14 * s:.1f}" y="{z[1] - 14 * s:.1f}" width="{28 * s:.1f}" '
-                     f'height="{28 * s:.1f}" fill="none" stroke="#ffd400" stroke-width="{2 * s:.1f}"/>')
+                     f'height="{28 * s:.1f}" fill="none" stroke="#ffd400" '
+                     f'stroke-width="{2 * s:.1f}"/>')
     return "".join(parts) + "</svg>"
 
 
@@ -185,11 +199,13 @@ def _legend(photo: Photo, gain: float) -> str:
              (COLORS["error"], f"○ missed ({len(photo.missed)})"),
              ("#8a6d00", "□ the dot up close")]
     return ('<p data-calib="photo-legend" style="margin:0.2em 0">'
-            + " &nbsp; ".join(f'<span style="color:{c}">{esc(t)}</span>' for c, t in items) + "</p>")
+            + " &nbsp; ".join(f'<span style="color:{c}">{esc(t)}</span>' for c, t in items)
+            + "</p>")
 
 
 def _zoom_block(image: np.ndarray, zoom: Zoom) -> str:
-    """The zoomed dot: its pixels (PNG, drawn pixelated), outline, projected center and centroids."""
+    """The zoomed dot: its pixels (PNG, drawn pixelated), outline, projected center and
+    centroids."""
     H, W = image.shape
     rim = zoom.rim_px[np.all(np.isfinite(zoom.rim_px), axis=1)]
     if not len(rim):
@@ -204,36 +220,41 @@ def _zoom_block(image: np.ndarray, zoom: Zoom) -> str:
     ring = " ".join(f"{u:.3f},{v:.3f}" for u, v in rim)
     scale = 'vector-effect="non-scaling-stroke"'
     c, d, e = zoom.center_px, zoom.detected_px, zoom.exact_px
-    # The centroids are ~0.1 px from the center: drawn as vectors from it, magnified ZOOM_GAIN times.
+    # The centroids are ~0.1 px from the center: drawn as vectors from it, magnified ZOOM_GAIN
+    # times.
     g = ZOOM_GAIN
     d_tip, e_tip = c + g * (d - c), c + g * (e - c)
     r = 0.5  # mark size, image pixels
-    svg = (f'<svg viewBox="{x0} {y0} {w} {h}" xmlns="http://www.w3.org/2000/svg" data-calib="photo-zoom" '
+    svg = (f'<svg viewBox="{x0} {y0} {w} {h}" xmlns="http://www.w3.org/2000/svg" '
+           'data-calib="photo-zoom" '
            'style="width: 15em; max-width: 45%; flex: none; display:block; border: 1px solid #222">'
-           f'<image href="{_data_uri("image/png", png.tobytes()) if ok else ""}" x="{x0}" y="{y0}" width="{w}" '
-           f'height="{h}" style="image-rendering: pixelated" preserveAspectRatio="none"/>'
+           f'<image href="{_data_uri("image/png", png.tobytes()) if ok else ""}" x="{x0}" y="{y0}" '
+           f'width="{w}" height="{h}" style="image-rendering: pixelated" '
+           'preserveAspectRatio="none"/>'
            f'<polygon points="{ring}" fill="none" stroke="#ffd400" stroke-width="2" {scale}/>'
            f'<path d="M{c[0]:.3f} {c[1]:.3f}L{e_tip[0]:.3f} {e_tip[1]:.3f}" stroke="{ZOOM_EXACT}" '
            f'stroke-width="2.5" {scale}/>'
-           f'<circle cx="{e_tip[0]:.3f}" cy="{e_tip[1]:.3f}" r="{r:.2f}" fill="none" stroke="{ZOOM_EXACT}" '
-           f'stroke-width="2.5" {scale}/>'
-           f'<path d="M{c[0]:.3f} {c[1]:.3f}L{d_tip[0]:.3f} {d_tip[1]:.3f}M{d_tip[0] - r:.3f} {d_tip[1] - r:.3f}'
-           f'l{2 * r} {2 * r}m0 -{2 * r}l-{2 * r} {2 * r}" stroke="{ZOOM_DETECTED}" stroke-width="2.5" {scale}/>'
+           f'<circle cx="{e_tip[0]:.3f}" cy="{e_tip[1]:.3f}" r="{r:.2f}" fill="none" '
+           f'stroke="{ZOOM_EXACT}" stroke-width="2.5" {scale}/>'
+           f'<path d="M{c[0]:.3f} {c[1]:.3f}L{d_tip[0]:.3f} {d_tip[1]:.3f}'
+           f'M{d_tip[0] - r:.3f} {d_tip[1] - r:.3f}l{2 * r} {2 * r}m0 -{2 * r}l-{2 * r} {2 * r}" '
+           f'stroke="{ZOOM_DETECTED}" stroke-width="2.5" {scale}/>'
            f'<path d="M{c[0] - r:.3f} {c[1]:.3f}h{2 * r}M{c[0]:.3f} {c[1] - r:.3f}v{2 * r}" '
            f'stroke="{ZOOM_CENTER}" stroke-width="3" {scale}/></svg>')
     b, x = d - c, e - c
-    text = (f'<div><b>Dot {zoom.point} up close</b> ({w} x {h} px). Its outline is the projected rim '
-            '(an ellipse in perspective, bent further by any distortion); the centroid of its image is '
-            'not the image of its center.'
+    text = (f'<div><b>Dot {zoom.point} up close</b> ({w} x {h} px). Its outline is the projected '
+            'rim (an ellipse in perspective, bent further by any distortion); the centroid of its '
+            'image is not the image of its center.'
             f'<br><span style="color:{ZOOM_CENTER}"><b>+</b> projected center</span> '
             f'({c[0]:.2f}, {c[1]:.2f}); from it, magnified × {g:g}:'
             f'<br><span style="color:{ZOOM_DETECTED}"><b>×</b> detected centroid</span> '
             f'<span class="cl-num">{b[0]:+.3f}, {b[1]:+.3f}</span> px'
             f'<br><span style="color:{ZOOM_EXACT}"><b>○</b> exact centroid</span> '
             f'<span class="cl-num">{x[0]:+.3f}, {x[1]:+.3f}</span> px (the disk integrated)'
-            f'<br>detected − exact: <span class="cl-num">{np.linalg.norm(d - e):.3f}</span> px (noise, blur)</div>')
-    return f'<div data-calib="photo-zoom-block" style="display:flex; gap:0.8em; align-items:flex-start; ' \
-           f'margin:0.4em 0">{svg}{text}</div>'
+            f'<br>detected − exact: <span class="cl-num">{np.linalg.norm(d - e):.3f}</span> px '
+            '(noise, blur)</div>')
+    return '<div data-calib="photo-zoom-block" style="display:flex; gap:0.8em; ' \
+           f'align-items:flex-start; margin:0.4em 0">{svg}{text}</div>'
 
 
 def _refusals(photo: Photo) -> str:

@@ -36,7 +36,8 @@ def lab_server():
 @pytest.fixture(scope="module")
 def browser():
     if not os.path.exists(CHROMIUM):
-        pytest.skip(f"no Chromium at {CHROMIUM} (apt-get install chromium, or set CALIB_LAB_CHROMIUM)")
+        pytest.skip(f"no Chromium at {CHROMIUM} "
+                    "(apt-get install chromium, or set CALIB_LAB_CHROMIUM)")
     sync_api = pytest.importorskip("playwright.sync_api")
     pw = sync_api.sync_playwright().start()
     try:

@@ -1,4 +1,5 @@
-"""The Photo tab in a real headless Chromium: off by default, on with the switch, following the sliders.
+"""The Photo tab in a real headless Chromium: off by default, on with the switch, following the
+sliders.
 
 Truth: the page itself (the view's state attributes, the pixels Chromium drew)
 and the lab's own compute for the camera the page was set to.
@@ -15,11 +16,13 @@ from .test_lab_browser import TIMEOUT_S, choose, set_slider
 
 VIEW = '[data-calib="photo-view"]'
 PHOTO_STATE_JS = f"(document.querySelector('{VIEW}') || {{dataset: {{}}}}).dataset.photo"
-IMAGE_HREF_JS = f"(document.querySelector('{VIEW} image') || {{getAttribute: () => ''}}).getAttribute('href')"
+IMAGE_HREF_JS = (f"(document.querySelector('{VIEW} image') || {{getAttribute: () => ''}})"
+                 ".getAttribute('href')")
 
 
 def _poll(page, js: str, cond: str, what: str):
-    return wait_for(page, f"(() => {{ const x = {js}; return ({cond}) ? x : false; }})()", TIMEOUT_S, what)
+    return wait_for(page, f"(() => {{ const x = {js}; return ({cond}) ? x : false; }})()",
+                    TIMEOUT_S, what)
 
 
 def test_the_photo_tab_turns_on_shows_the_photograph_and_follows_alpha(page):
@@ -44,7 +47,8 @@ def test_the_photo_tab_turns_on_shows_the_photograph_and_follows_alpha(page):
     # A slider moves the camera: a new photograph is sent.
     before = page.evaluate(IMAGE_HREF_JS)
     set_slider(page, "alpha (px)", 1100)
-    _poll(page, IMAGE_HREF_JS, f"x && x.length > 100 && x !== {before!r}", "a new photograph after alpha")
+    _poll(page, IMAGE_HREF_JS, f"x && x.length > 100 && x !== {before!r}",
+          "a new photograph after alpha")
 
     choose(page, "calibrate from", "projections + noise")
     _poll(page, PHOTO_STATE_JS, "x === 'off'", "the Photo view off again")
