@@ -82,10 +82,10 @@ class LabServer:
     """
 
     def __init__(self, *, host: str = "127.0.0.1", port: int = 8080, scene: str = DEFAULT_SCENE,
-                 data: PointsFile | None = None, rig: Rig | None = None, verbose: bool = False, homework=None,
-                 compute_workers: int = COMPUTE_WORKERS, classroom=None, present: bool = False,
-                 lesson: str | None = None, allowed_origins: Sequence[str] = (),
-                 max_connections: int = MAX_CONNECTIONS,
+                 data: PointsFile | None = None, rig: Rig | None = None, verbose: bool = False,
+                 homework=None, compute_workers: int = COMPUTE_WORKERS, classroom=None,
+                 present: bool = False, lesson: str | None = None,
+                 allowed_origins: Sequence[str] = (), max_connections: int = MAX_CONNECTIONS,
                  max_connections_per_address: int = MAX_CONNECTIONS_PER_ADDRESS):
         import viser
 
@@ -106,7 +106,8 @@ class LabServer:
         self._new_lab = BrowserLab if classroom is None else classroom.lab
         self.labs: dict[int, BrowserLab] = {}
         self.present = bool(present)
-        self.pool = ComputePool(compute_workers, prerender=prerender) if compute_workers > 0 else None
+        self.pool = (ComputePool(compute_workers, prerender=prerender) if compute_workers > 0
+                     else None)
         self._lock = threading.Lock()
         self._gone: dict[int, bool] = {}  # browsers that left before their lab was in self.labs
         # Before the ViserServer: its message buffers are built with it (see app.viser_private).
@@ -148,8 +149,9 @@ class LabServer:
             if self._gone.pop(client.client_id, None):  # it left before its lab was begun
                 return
         try:
-            lab = self._new_lab(client, scene=self.scene, data=self.data, rig=self.rig, homework=self.homework,
-                                pool=self.pool, present=self.present, lesson=self.lesson)
+            lab = self._new_lab(client, scene=self.scene, data=self.data, rig=self.rig,
+                                homework=self.homework, pool=self.pool, present=self.present,
+                                lesson=self.lesson)
         except Exception:  # one page that cannot be built must not stop the server
             log.exception("could not build the lab of client %s", client.client_id)
             return

@@ -1,4 +1,5 @@
-"""app.lab.allocator: freed large buffers go back to the system (what keeps a long class's memory level)."""
+"""app.lab.allocator: freed large buffers go back to the system (what keeps a long
+class's memory level)."""
 
 from __future__ import annotations
 
@@ -41,7 +42,8 @@ _SCRIPT = textwrap.dedent("""
 
 
 def _given_back_mb(mode: str) -> float:
-    out = subprocess.run([sys.executable, "-c", _SCRIPT, mode], capture_output=True, text=True, timeout=60, check=True)
+    out = subprocess.run([sys.executable, "-c", _SCRIPT, mode], capture_output=True, text=True,
+                         timeout=60, check=True)
     return float(out.stdout.strip())
 
 

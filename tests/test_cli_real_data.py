@@ -45,7 +45,8 @@ def test_file_forms_load(truth, tmp_path, capsys, form):
     elif form == "tab":
         text = "\n".join(_rows(X, uv, "\t"))
     elif form == "header":  # columns in another order, named
-        text = "v,u,Z,Y,X\n" + "\n".join(",".join(f"{v:.10f}" for v in (q[1], q[0], p[2], p[1], p[0]))
+        text = "v,u,Z,Y,X\n" + "\n".join(",".join(f"{v:.10f}"
+                                                  for v in (q[1], q[0], p[2], p[1], p[0]))
                                         for p, q in zip(X, uv))
     elif form == "bom-crlf":
         text = "\ufeff# X Y Z u v\r\n" + "\r\n".join(_rows(X, uv, " ")) + "\r\n"
@@ -91,16 +92,19 @@ def test_a_bad_column_names_its_flag(truth, tmp_path, capsys):
 
 @pytest.mark.oulu
 @pytest.mark.parametrize("suffix", [".yml", ".json"])
-def test_export_reads_back_in_opencv_and_reprojects_as_the_lab(oulu, oulu_path, tmp_path, capsys, suffix):
+def test_export_reads_back_in_opencv_and_reprojects_as_the_lab(oulu, oulu_path, tmp_path, capsys,
+                                                               suffix):
     import cv2
 
     path = tmp_path / f"oulu{suffix}"
-    # No skew: OpenCV's projection reads fx, fy, cx, cy only (with skew the mismatch says what that costs).
-    assert main(["solve", str(oulu_path), "--method", "refine", "--fix", "theta", "--export", str(path)]) == 0
+    # No skew: OpenCV's projection reads fx, fy, cx, cy only (with skew the mismatch
+    # says what that costs).
+    assert main(["solve", str(oulu_path), "--method", "refine", "--fix", "theta", "--export",
+                 str(path)]) == 0
     text = capsys.readouterr().out
     assert f"Exported for OpenCV: {path}" in text and "largest mismatch" in text and "k1 = " in text
-    out = _json(capsys, str(oulu_path), "--method", "refine", "--fix", "theta", "--export", str(path),
-                "--force")  # the same file again: overwritten only when asked
+    out = _json(capsys, str(oulu_path), "--method", "refine", "--fix", "theta", "--export",
+                str(path), "--force")  # the same file again: overwritten only when asked
     fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
     K, dist = fs.getNode("camera_matrix").mat(), fs.getNode("distortion_coefficients").mat().ravel()
     rvec, tvec = fs.getNode("rvec").mat().ravel(), fs.getNode("tvec").mat().ravel()
@@ -108,10 +112,12 @@ def test_export_reads_back_in_opencv_and_reprojects_as_the_lab(oulu, oulu_path, 
     assert int(fs.getNode("image_width").real()) == 768
     fs.release()
     np.testing.assert_allclose(dist, out["export"]["distortion_coefficients"], rtol=1e-12)
-    projected = cv2.projectPoints(oulu.points_world_mm.reshape(-1, 1, 3), rvec, tvec, K, dist)[0][:, 0]
+    projected = cv2.projectPoints(oulu.points_world_mm.reshape(-1, 1, 3), rvec, tvec, K,
+                                  dist)[0][:, 0]
     from calib.methods import solve
 
-    lab = solve("refine", oulu.points_world_mm, oulu.pixels_px, fix=("theta",)).estimate.reprojected_px
+    lab = solve("refine", oulu.points_world_mm, oulu.pixels_px,
+                fix=("theta",)).estimate.reprojected_px
     gap = np.max(np.linalg.norm(projected - lab, axis=1))
     assert gap < 0.01
     assert gap <= out["export"]["mismatch_px"] + 1e-9 and out["export"]["mismatch_px"] < 0.01
@@ -131,21 +137,24 @@ def test_compare_opencv_prints_both_and_opencvs_rms_is_opencvs(oulu, oulu_path, 
     K0[0, 1] = 0.0
     flags = cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K3
     rms = cv2.calibrateCamera([oulu.points_world_mm.reshape(-1, 1, 3).astype(np.float64)],
-                              [oulu.pixels_px.reshape(-1, 1, 2).astype(np.float64)], (768, 576), K0, np.zeros(5),
-                              flags=flags, criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 500, 1e-15))[0]
+                              [oulu.pixels_px.reshape(-1, 1, 2).astype(np.float64)], (768, 576), K0,
+                              np.zeros(5), flags=flags,
+                              criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 500,
+                                        1e-15))[0]
     assert out["opencv"]["rms_px"] == pytest.approx(rms, rel=1e-9)
     assert f"{out['opencv']['rms_px']:.6f}" in text and f"{out['rms_px']:.6f}" in text
 
 
 @pytest.mark.oulu
 def test_conditioning_warning_reaches_the_json(tmp_path, capsys):
-    """A far camera: the principal point unresolved, said in the warnings (calib.conditioning's own test has the truth)."""
+    """A far camera: the principal point unresolved, said in the warnings (calib.conditioning's own
+    test has the truth)."""
     from calib.camera import Camera
 
     X = np.array(load_scene("two-faces").points_world_mm)
     cam = scene_camera("two-faces")
-    far = Camera(alpha=cam.alpha * 2000, beta=cam.beta * 2000, u0=cam.u0, v0=cam.v0, R_cam_world=cam.R_cam_world,
-                 t_cam_world_mm=cam.t_cam_world_mm * 2000)
+    far = Camera(alpha=cam.alpha * 2000, beta=cam.beta * 2000, u0=cam.u0, v0=cam.v0,
+                 R_cam_world=cam.R_cam_world, t_cam_world_mm=cam.t_cam_world_mm * 2000)
     uv = far.project(X)[0] + 0.3 * np.random.default_rng(0).standard_normal((len(X), 2))
     path = tmp_path / "far.txt"
     path.write_text(format_points(X, uv))

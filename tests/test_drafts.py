@@ -34,9 +34,11 @@ def test_a_drag_holds_the_diagnosis_and_the_instruments_until_the_slider_rests(l
     _until(lambda: lab.session.state.method == "refine", "refine")
     assert lab.session.wait_idle(WAIT_S)
     at_rest = lab.instruments.last
-    assert 'data-calib="instruments"' in at_rest and 'data-calib="held"' not in lab.instruments.html.content
+    assert ('data-calib="instruments"' in at_rest
+            and 'data-calib="held"' not in lab.instruments.html.content)
 
-    seen = []  # per render: draft?, the instruments' and the influence list's page content, the share box
+    seen = []  # per render: draft?, the instruments' and the influence list's page content,
+               # the share box
     lock = threading.Lock()
     real = lab.session._render
 
@@ -58,12 +60,14 @@ def test_a_drag_holds_the_diagnosis_and_the_instruments_until_the_slider_rests(l
         last = seen[-1]
     assert drafts, "no render of the drag was a draft"
     for _, _, instruments, influence, setting in drafts:
-        assert 'data-calib="held"' in instruments and at_rest in instruments  # the resting maps, marked
+        assert 'data-calib="held"' in instruments and at_rest in instruments  # the resting
+                                                                              # maps, marked
         assert 'data-calib="held"' in influence
         assert "alpha=914" not in setting  # the share box waits for the rest
     draft, alpha_shown, instruments, influence, setting = last
     assert not draft and alpha_shown == 914.0
-    assert 'data-calib="held"' not in instruments and instruments != at_rest  # redrawn for the new camera
+    assert 'data-calib="held"' not in instruments and instruments != at_rest  # redrawn for
+                                                                              # the new camera
     assert 'data-calib="held"' not in influence and "Largest influence" in influence
     assert setting == url_state.encode(lab.session.state)
     assert lab.session.last_result.diagnosis is not None

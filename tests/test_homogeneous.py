@@ -36,8 +36,10 @@ def unit_up_to_sign(m: np.ndarray) -> np.ndarray:
     return m if m[np.argmax(np.abs(m))] > 0 else -m
 
 
-def assert_recovers(estimate: Camera, truth: Camera, M: np.ndarray, *, tol: float = EXACT_REL) -> None:
-    """alpha, beta, theta, u0, v0 relative; R absolute (unit rows); t relative to |t|; M up to scale."""
+def assert_recovers(estimate: Camera, truth: Camera, M: np.ndarray, *,
+                    tol: float = EXACT_REL) -> None:
+    """alpha, beta, theta, u0, v0 relative; R absolute (unit rows); t relative to |t|;
+    M up to scale."""
     for name in ("alpha", "beta", "theta", "u0", "v0"):
         assert rel_err(getattr(estimate, name), getattr(truth, name)) < tol, name
     assert np.max(np.abs(estimate.R_cam_world - truth.R_cam_world)) < tol
@@ -80,8 +82,10 @@ def test_minimal_six_points(seed):
     """
     rng = np.random.default_rng(seed)
     X = rng.uniform(-150.0, 150.0, (6, 3))
-    R, t = pose_from_orbit(np.zeros(3), rng.uniform(0, 360), rng.uniform(-60, 60), 900.0, rng.uniform(-180, 180))
-    cam = Camera(alpha=950.0, beta=930.0, theta=np.radians(87.0), u0=390.0, v0=280.0, R_cam_world=R, t_cam_world_mm=t)
+    R, t = pose_from_orbit(np.zeros(3), rng.uniform(0, 360), rng.uniform(-60, 60), 900.0,
+                           rng.uniform(-180, 180))
+    cam = Camera(alpha=950.0, beta=930.0, theta=np.radians(87.0), u0=390.0, v0=280.0, R_cam_world=R,
+                 t_cam_world_mm=t)
     d = solve("homogeneous", X, cam.project(X)[0])
     assert_recovers(d.estimate.camera, cam, d.estimate.M, tol=1e-6)
 
@@ -98,7 +102,8 @@ def test_null_vector_equals_full_svd(s, sigma_px, seed):
     assert np.max(np.abs(m - unit_up_to_sign(Vt[-1]))) < 1e-8
     assert np.linalg.norm(m) == pytest.approx(1.0, abs=1e-14)
     assert np.allclose(singular, svd_singular, rtol=0, atol=1e-12 * svd_singular[0])
-    assert singular[-1] == pytest.approx(np.linalg.norm(P @ m), rel=1e-9, abs=1e-14 * svd_singular[0])
+    assert singular[-1] == pytest.approx(np.linalg.norm(P @ m), rel=1e-9,
+                                         abs=1e-14 * svd_singular[0])
 
 
 def test_null_vector_sign_is_fixed():
@@ -110,7 +115,8 @@ def test_null_vector_sign_is_fixed():
 
 
 def test_design_matrix_is_eq_2_element_by_element():
-    """Each point's u-row is (P^T, 0^T, -u P^T) and its v-row (0^T, P^T, -v P^T) (the full listing)."""
+    """Each point's u-row is (P^T, 0^T, -u P^T) and its v-row (0^T, P^T, -v P^T)
+    (the full listing)."""
     P_i = np.array([10.0, -20.0, 30.0, 1.0])
     u, v = 400.0, 250.0
     P = design_matrix(P_i[None], np.array([[u, v]]))
@@ -157,7 +163,8 @@ def test_derivation_steps_follow_the_lecture():
 
 
 def test_bench_methods_section_and_cli(capsys):
-    """``calib-lab bench --quick --json --only methods``: the rows' shape and the accuracy figure (no timing asserted)."""
+    """``calib-lab bench --quick --json --only methods``: the rows' shape and the accuracy figure
+    (no timing asserted)."""
     import json
 
     from app.bench import SECTIONS
@@ -167,24 +174,29 @@ def test_bench_methods_section_and_cli(capsys):
     assert main(["bench", "--quick", "--json", "--only", "methods"]) == 0
     out = json.loads(capsys.readouterr().out)
     rows = out["results"]
-    assert {(r["case"], r["n"]) for r in rows} == {(c, n) for c in ("homogeneous", "m34") for n in (491, 10_000)}
+    assert {(r["case"], r["n"]) for r in rows} == {(c, n) for c in ("homogeneous", "m34")
+                                                   for n in (491, 10_000)}
     for r in rows:
         assert r["section"] == "methods"
         assert r["ratio"] == pytest.approx(r["textbook_s"] / r["ours_s"])
         assert r["solve_s"] > 0 and r["path"] == "gram"  # a rig with depth: the fast path holds
-        # The study's fast m is the textbook's (full SVD, or lstsq on the raw columns for m34) to rounding.
+        # The study's fast m is the textbook's (full SVD, or lstsq on the raw columns
+        # for m34) to rounding.
         assert r["max_abs_diff_m"] < 1e-8
     assert main(["bench", "--only", "methods,nope"]) == 2
-    assert capsys.readouterr().err.startswith("error: unknown bench section 'nope'; choose from methods")
+    assert capsys.readouterr().err.startswith("error: unknown bench section 'nope'; "
+                                              "choose from methods")
 
 
 @pytest.mark.parametrize("method", ["homogeneous", "m34"])
 @pytest.mark.parametrize("sigma_px, collapsed", [(0.5, 3), (0.0, 4)])
 def test_planar_rig_carries_the_singular_values_of_P(method, sigma_px, collapsed):
-    """Theory: a plane n.X = d gives (n, -d) in each of the m1, m2, m3 blocks, exact null vectors of P
-    whatever the noise; with exact data the camera's own m is a fourth. The error says so by itself."""
+    """Theory: a plane n.X = d gives (n, -d) in each of the m1, m2, m3 blocks, exact null vectors of
+    P whatever the noise; with exact data the camera's own m is a fourth. The error
+    says so by itself."""
     X = np.array(load_scene("plane").points_world_mm)
-    uv = scene_camera("plane").project(X)[0] + sigma_px * np.random.default_rng(0).standard_normal((len(X), 2))
+    uv = (scene_camera("plane").project(X)[0]
+          + sigma_px * np.random.default_rng(0).standard_normal((len(X), 2)))
     with pytest.raises(DegenerateRigError, match="the rig is planar") as info:
         solve(method, X, uv)
     evidence = info.value.evidence
@@ -193,7 +205,8 @@ def test_planar_rig_carries_the_singular_values_of_P(method, sigma_px, collapsed
     relative = evidence["singular_values_relative"]
     assert relative[0] == 1.0
     assert np.sum(relative < 1e-8) == collapsed and relative[-collapsed - 1] > 1e-4
-    # The derivation up to eq. (2): the build step, and the solve step showing those singular values.
+    # The derivation up to eq. (2): the build step, and the solve step showing
+    # those singular values.
     steps = info.value.steps
     assert [s.eq for s in steps] == ["1", "2", "2"]
     assert steps[1].values["shape"] == [2 * len(X), 12]
@@ -216,7 +229,8 @@ def test_second_null_vector_carries_its_evidence():
     assert [s.eq for s in info.value.steps] == ["1", "2", "2"]
 
 
-@pytest.mark.parametrize("method, needed", [("homogeneous", 6), ("m34", 6), ("radial", 8), ("refine", 6)])
+@pytest.mark.parametrize("method, needed",
+                         [("homogeneous", 6), ("m34", 6), ("radial", 8), ("refine", 6)])
 def test_too_few_points_says_how_many(method, needed):
     X = np.random.default_rng(0).uniform(0, 100, (needed - 1, 3))
     with pytest.raises(TooFewPointsError) as info:
@@ -226,7 +240,8 @@ def test_too_few_points_says_how_many(method, needed):
 
 @pytest.mark.parametrize("normalize", [False, True])
 def test_one_svd_of_the_system_solved(normalize, monkeypatch):
-    """The solve takes one full SVD (of P, or of P in Hartley's frame); its check reads the same one."""
+    """The solve takes one full SVD (of P, or of P in Hartley's frame); its check
+    reads the same one."""
     rng = np.random.default_rng(5)
     X = rng.uniform(0, 200, (40, 3))
     R, t = pose_from_orbit(np.full(3, 100.0), 30, 20, 800, 0)

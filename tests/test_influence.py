@@ -1,4 +1,5 @@
-"""The points that pull the fit: a planted swap is named first; first-order influence against exact re-solves."""
+"""The points that pull the fit: a planted swap is named first; first-order influence
+against exact re-solves."""
 
 from __future__ import annotations
 
@@ -18,13 +19,15 @@ METHODS = ("homogeneous", "m34", "radial", "refine")
 @pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("seed", range(4))
 def test_a_swapped_pair_is_named_first(oulu, method, seed):
-    """Two points' pixels swapped in 491 (a hand-clicking slip): they lead the residuals, for every method."""
+    """Two points' pixels swapped in 491 (a hand-clicking slip): they lead the residuals,
+    for every method."""
     pair = tuple(int(i) for i in np.random.default_rng(seed).choice(491, 2, replace=False))
     uv = oulu.pixels_px.copy()
     uv[list(pair)] = uv[list(pair[::-1])]
     try:
         d = solve(method, oulu.points_world_mm, uv)
-    except CalibError:  # the two-stage radial method may refuse such data (its lambda > 0 test): said, not wrong
+    except CalibError:  # the two-stage radial method may refuse such data (its lambda > 0 test):
+                        # said, not wrong
         assert method == "radial"
         return
     by_residual, by_influence = diagnose(d, oulu.points_world_mm, k=3)
@@ -40,15 +43,18 @@ def test_a_swapped_pair_moves_the_fit_most(oulu, method, pair):
     uv[list(pair)] = uv[list(pair[::-1])]
     try:
         d = solve(method, oulu.points_world_mm, uv)
-    except CalibError as exc:  # (12, 480) bends the linear start into a mirror: refine refuses, says so
-        assert method == "refine" and pair == (12, 480) and "outliers bent the homogeneous start" in str(exc)
+    except CalibError as exc:  # (12, 480) bends the linear start into a mirror:
+                               # refine refuses, says so
+        assert (method == "refine" and pair == (12, 480)
+                and "outliers bent the homogeneous start" in str(exc))
         return
     _, by_influence = diagnose(d, oulu.points_world_mm, k=2)
     assert {p.index for p in by_influence} == set(pair)
 
 
 def test_first_order_influence_matches_leaving_each_point_out():
-    """Small noise, no outlier: the first-order shift is the exact leave-one-out shift to within 10 %."""
+    """Small noise, no outlier: the first-order shift is the exact leave-one-out
+    shift to within 10 %."""
     rig = load_scene("corner")
     camera = rig.default_camera()
     obs = observe(camera, rig.points_world_mm, sigma_px=0.5, seed=3)
@@ -59,7 +65,8 @@ def test_first_order_influence_matches_leaving_each_point_out():
     for i in rng.choice(len(X), 8, replace=False):
         keep = np.arange(len(X)) != i
         cam = solve("refine", X[keep], uv[keep], distortion_terms=0).estimate.camera
-        exact = np.sqrt(np.mean(np.sum((cam.project(X)[0] - d.estimate.reprojected_px) ** 2, axis=1)))
+        exact = np.sqrt(np.mean(np.sum((cam.project(X)[0] - d.estimate.reprojected_px) ** 2,
+                                       axis=1)))
         assert shift[i] == pytest.approx(exact, rel=0.1)
 
 

@@ -1,4 +1,5 @@
-"""compute(state, data): against synthetic truth, the noise model, the lecture's Oulu figures, and theory."""
+"""compute(state, data): against synthetic truth, the noise model, the lecture's Oulu figures,
+and theory."""
 
 from __future__ import annotations
 
@@ -10,7 +11,6 @@ from hypothesis import strategies as st
 from app.lab import compute as compute_module
 from app.lab.compute import METHODS, compute, random_camera, true_camera
 from app.lab.state import RANGES, LabState
-from calib import methods as calib_methods
 from calib.errors import CalibError, DegenerateRigError, TooFewPointsError
 from calib.pointsfile import parse_points, format_points
 from scenes import list_scenes, load_scene
@@ -29,8 +29,8 @@ def test_noise_free_recovers_the_true_camera(scene, method):
     assert r.error is None and r.has_truth
     truth = r.true_camera
     est = r.derivation.estimate.camera
-    np.testing.assert_allclose([est.alpha, est.beta, est.u0, est.v0], [truth.alpha, truth.beta, truth.u0, truth.v0],
-                               rtol=1e-7)
+    np.testing.assert_allclose([est.alpha, est.beta, est.u0, est.v0],
+                               [truth.alpha, truth.beta, truth.u0, truth.v0], rtol=1e-7)
     np.testing.assert_allclose(est.R_cam_world, truth.R_cam_world, atol=1e-8)
     np.testing.assert_allclose(est.t_cam_world_mm, truth.t_cam_world_mm, atol=1e-5)
     assert r.rms_px < 1e-6
@@ -39,11 +39,13 @@ def test_noise_free_recovers_the_true_camera(scene, method):
 
 
 @settings(max_examples=40, deadline=None)
-@given(alpha=st.floats(600, 2000), aspect=st.floats(0.9, 1.1), u0=st.floats(300, 460), v0=st.floats(220, 350),
-       az=st.floats(20, 70), el=st.floats(0, 35), roll=st.floats(-30, 30), theta=st.floats(80, 100))
+@given(alpha=st.floats(600, 2000), aspect=st.floats(0.9, 1.1), u0=st.floats(300, 460),
+       v0=st.floats(220, 350), az=st.floats(20, 70), el=st.floats(0, 35), roll=st.floats(-30, 30),
+       theta=st.floats(80, 100))
 def test_homogeneous_recovers_any_camera_without_noise(alpha, aspect, u0, v0, az, el, roll, theta):
-    s = LabState.from_scene("two-faces", alpha=alpha, beta=alpha * aspect, u0=u0, v0=v0, theta_deg=theta,
-                            azimuth_deg=az, elevation_deg=el, roll_deg=roll, distance_mm=520 * alpha / 970, **EXACT)
+    s = LabState.from_scene("two-faces", alpha=alpha, beta=alpha * aspect, u0=u0, v0=v0,
+                            theta_deg=theta, azimuth_deg=az, elevation_deg=el, roll_deg=roll,
+                            distance_mm=520 * alpha / 970, **EXACT)
     r = compute(s)
     assert r.error is None, r.error
     est = r.derivation.estimate.camera
@@ -65,7 +67,8 @@ def test_rms_matches_the_noise_model():
 def test_more_noise_means_larger_errors():
     errs = []
     for sigma in (0.1, 1.0, 4.0):
-        e = [abs(_row(compute(LabState.from_scene(sigma_px=sigma, seed=s)), "alpha").abs_error) for s in range(6)]
+        e = [abs(_row(compute(LabState.from_scene(sigma_px=sigma, seed=s)), "alpha").abs_error)
+             for s in range(6)]
         errs.append(np.mean(e))
     assert errs[0] < errs[1] < errs[2]
 
@@ -77,8 +80,9 @@ def test_planar_rig_is_an_error():
 
 def test_planar_rig_says_which_singular_values_collapse_and_keeps_the_steps_to_eq_2():
     r = compute(LabState.from_scene("plane"))
-    # Theory: a plane n.X = d gives (n, -d) in each of the m1, m2, m3 blocks, exact null vectors whatever the
-    # noise; with exact data the camera's own m is a fourth, with noise it stays at the noise level.
+    # Theory: a plane n.X = d gives (n, -d) in each of the m1, m2, m3 blocks, exact null vectors
+    # whatever the noise; with exact data the camera's own m is a fourth, with noise it
+    # stays at the noise level.
     assert any("3 of them collapse" in m for m in r.moments), r.moments
     assert "2" in [s.eq for s in r.failed_steps]
     exact = compute(LabState.from_scene("plane", sigma_px=0.0))
@@ -99,10 +103,12 @@ def test_too_few_points_says_how_many_are_needed():
 def test_a_linear_method_absorbing_distortion_is_said_and_radial():
     r = compute(LabState.from_scene(kappa1=0.3, sigma_px=0.1))
     (moment,) = [m for m in r.moments if m.startswith("Radial distortion")]
-    frac = float(moment.split("(")[2].split("%")[0]) / 100  # "...rays from the image center (75% of ..."
+    frac = float(moment.split("(")[2].split("%")[0]) / 100  # "...rays from the
+                                                            # image center (75% of ..."
     assert frac > 0.5
     assert r.rms_px > 3 * np.sqrt(2) * 0.1
-    assert not any(m.startswith("Radial distortion") for m in compute(LabState.from_scene(sigma_px=0.1)).moments)
+    assert not any(m.startswith("Radial distortion")
+                   for m in compute(LabState.from_scene(sigma_px=0.1)).moments)
 
 
 def test_kappa_past_invertibility_is_an_error_with_the_reason():
@@ -149,15 +155,18 @@ def test_a_points_file_has_no_truth_but_the_same_derivation():
     assert not r.has_truth and r.rig is None and r.source == "points file made.txt"
     assert all(row.true is None and row.estimate is not None for row in r.rows)
     assert r.derivation.estimate.camera.alpha == pytest.approx(cam.alpha, rel=1e-7)
-    assert compute(s.replace(use_file=False), data).has_truth  # the switch decides, not the data's presence
+    assert compute(s.replace(use_file=False), data).has_truth  # the switch decides,
+                                                               # not the data's presence
 
 
 @pytest.mark.oulu
 def test_oulu_file_gives_the_lectures_K_and_rms(oulu):
-    # The lecture: K = [[970.2841, 0.0986, 372.0050], [0, 963.3466, 299.2921]], RMS 0.96 px (v-up frame).
+    # The lecture: K = [[970.2841, 0.0986, 372.0050], [0, 963.3466, 299.2921]],
+    # RMS 0.96 px (v-up frame).
     r = compute(LabState.from_scene(use_file=True, image_axes="v-up"), oulu)
     K = r.derivation.estimate.camera.K
-    np.testing.assert_allclose(K[:2], [[970.2841, 0.0986, 372.0050], [0, 963.3466, 299.2921]], atol=6e-5)
+    np.testing.assert_allclose(K[:2], [[970.2841, 0.0986, 372.0050], [0, 963.3466, 299.2921]],
+                               atol=6e-5)
     assert round(r.rms_px, 2) == 0.96
     assert len(r.points_world_mm) == 491
 
@@ -165,7 +174,8 @@ def test_oulu_file_gives_the_lectures_K_and_rms(oulu):
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 10**6), scene=st.sampled_from(["two-faces", "cloud", "corner"]))
 def test_random_camera_sees_the_whole_rig_within_the_sliders(seed, scene):
-    s = random_camera(LabState.from_scene(scene, sigma_px=1.25, method="m34"), np.random.default_rng(seed))
+    s = random_camera(LabState.from_scene(scene, sigma_px=1.25, method="m34"),
+                      np.random.default_rng(seed))
     assert (s.sigma_px, s.method, s.scene) == (1.25, "m34", scene)
     for field, r in RANGES.items():
         assert r.min <= getattr(s, field) <= r.max, field
@@ -198,7 +208,8 @@ def test_the_registry_says_what_each_method_takes_and_needs(method):
     k = METHODS[method].min_points
     # refine's 2k equations must also exceed its 11 + q unknowns: at the minimum, without kappa.
     options = {"distortion_terms": 0} if method == "refine" else {}
-    assert solve_fn(X[:k], uv[:k], **options).estimate.camera.alpha == pytest.approx(s.alpha, rel=1e-6)
+    assert (solve_fn(X[:k], uv[:k], **options).estimate.camera.alpha
+            == pytest.approx(s.alpha, rel=1e-6))
     with pytest.raises(CalibError, match=f"at least {k}"):
         solve_fn(X[: k - 1], uv[: k - 1])
 
@@ -209,7 +220,8 @@ def test_a_failure_keeps_the_errors_steps_and_reads_its_evidence(monkeypatch):
     from app.views import derivation_panel
     from calib.derivation import Step
 
-    steps = (Step("1", "Projection", "u = 1", {"n_points": 9}), Step("2", "Stack them", "P m = 0", {"rank": 8}))
+    steps = (Step("1", "Projection", "u = 1", {"n_points": 9}),
+             Step("2", "Stack them", "P m = 0", {"rank": 8}))
     rel = np.array([1.0, 0.3, 0.1, 2e-3, 4e-9, 3e-10, 1e-12])
 
     def degenerate(method, *args, **kwargs):
@@ -243,8 +255,8 @@ def test_planar_moment_counts_the_collapsed_singular_values(values):
     from app.lab.moments import failure_moments
 
     rel = np.sort(np.asarray(values))[::-1] / max(values)
-    plain, m = failure_moments("m34", DegenerateRigError("planar", evidence={"kind": "planar",
-                                                                             "singular_values_relative": rel}))
+    plain, m = failure_moments("m34", DegenerateRigError(
+        "planar", evidence={"kind": "planar", "singular_values_relative": rel}))
     assert "one plane" in plain and "equally well" in plain  # the plain sentence first
     assert f"{int(np.sum(rel < 1e-6))} of them collapse" in m
     assert m.count("e-") + m.count("e+") >= min(5, len(rel))  # the five smallest are quoted
@@ -262,7 +274,8 @@ def test_degenerate_moments_by_kind_and_method():
     (_, bare) = moments("homogeneous", kind="planar")
     assert bare.startswith("A planar rig") and "collapse" not in bare
     assert moments("homogeneous", kind="collinear")[0].startswith("A collinear rig")
-    (unique,) = moments("homogeneous", kind="not-unique", singular_values_relative=[1.0, 0.1, 1e-9, 1e-11])
+    (unique,) = moments("homogeneous", kind="not-unique",
+                        singular_values_relative=[1.0, 0.1, 1e-9, 1e-11])
     assert "2 collapse" in unique and "not unique" in unique
     assert moments("homogeneous", kind="something else") == []
     assert failure_moments("homogeneous", CalibError("a bad file")) == []
@@ -276,14 +289,17 @@ def test_table_rows_are_the_parameters_in_their_shown_units():
 
     from app.views import results_table
 
-    s = LabState.from_scene(theta_deg=87.5, kappa1=0.05, method="radial", distortion_terms=2, **EXACT)
+    s = LabState.from_scene(theta_deg=87.5, kappa1=0.05, method="radial", distortion_terms=2,
+                            **EXACT)
     r = compute(s)
     assert [row.name for row in r.rows] == list(CAMERA_PARAMETERS) + ["kappa1", "kappa2"]
     assert _row(r, "theta").true == pytest.approx(87.5) and _row(r, "theta").unit == "deg"
     # rx, ry, rz: the rotation vector of the true R, in degrees (Rodrigues' formula gives R back).
     w_deg = [_row(r, n).true for n in ("rx", "ry", "rz")]
-    np.testing.assert_allclose(matrix_from_rotvec(np.radians(w_deg)), r.true_camera.R_cam_world, atol=1e-12)
-    np.testing.assert_allclose([_row(r, n).true for n in ("tx", "ty", "tz")], r.true_camera.t_cam_world_mm)
+    np.testing.assert_allclose(matrix_from_rotvec(np.radians(w_deg)), r.true_camera.R_cam_world,
+                               atol=1e-12)
+    np.testing.assert_allclose([_row(r, n).true for n in ("tx", "ty", "tz")],
+                               r.true_camera.t_cam_world_mm)
     assert (_row(r, "kappa1").true, _row(r, "kappa2").true) == (0.05, 0.0)
     html = results_table.render_html(r)
     for row in r.rows:
@@ -303,4 +319,5 @@ def test_refine_sigma_is_shown_in_each_parameters_unit():
     from scipy.spatial.transform import Rotation
 
     w = Rotation.from_matrix(r.derivation.estimate.camera.R_cam_world).as_rotvec()
-    np.testing.assert_allclose([_row(r, n).estimate for n in ("rx", "ry", "rz")], np.degrees(w), atol=1e-9)
+    np.testing.assert_allclose([_row(r, n).estimate for n in ("rx", "ry", "rz")], np.degrees(w),
+                               atol=1e-9)

@@ -1,4 +1,5 @@
-"""The teaching moments at realistic settings: each lesson is said where the student looks (the status).
+"""The teaching moments at realistic settings: each lesson is said where the
+student looks (the status).
 
 Truth is the synthetic camera: a moment is expected exactly when the lab's own
 ground truth has the property it names (distortion present, a center far from
@@ -60,7 +61,8 @@ def test_radial_center_far_from_the_true_principal_point_is_said():
     assert far > CENTER_FAR_PX  # the default camera's principal point is off the image center
     (m,) = _said(compute(s), "distortion center")
     assert f"{far:.1f} px" in m and "biased" in m
-    # with distortion the homogeneous (u0, v0) is pulled too: the moment says so, not "choose linear"
+    # with distortion the homogeneous (u0, v0) is pulled too: the moment says so,
+    # not "choose linear"
     (pulled,) = _said(compute(s.replace(radial_center="linear")), "assumes the distortion center")
     assert "itself pulled" in pulled
     # the done-when of issue 9: on the default camera, the linear center gives alpha within 0.5 %
@@ -87,7 +89,8 @@ def test_too_few_points_advice_depends_on_the_slider():
     r = compute(LabState.from_scene(max_points=5))
     assert _said(r, "Raise 'points used'")
     visible = int(compute(LabState.from_scene()).observations.visible.sum())
-    # all there are, with a camera so far that few points remain: never advise the slider at its maximum
+    # all there are, with a camera so far that few points remain: never advise the
+    # slider at its maximum
     far = LabState.from_scene(max_points=0, alpha=200.0, beta=200.0, distance_mm=4000.0)
     r = compute(far)
     assert not _said(r, "Raise 'points used'"), r.moments
@@ -99,7 +102,8 @@ def test_the_principal_point_warning_reaches_the_status():
 
     for s in (LabState.from_scene(rig_depth=0.1, sigma_px=2.0), LabState.from_scene()):
         r = compute(s)
-        expected = principal_point_warning(r.derivation.estimate.camera, r.points_world_mm, s.sigma_px)
+        expected = principal_point_warning(r.derivation.estimate.camera, r.points_world_mm,
+                                           s.sigma_px)
         assert (expected is not None) == bool(_said(r, "principal point is not resolved"))
     assert expected is None  # the default rig resolves it; the flattened one (first) did not
 
@@ -111,7 +115,8 @@ def test_planar_failure_panels_teach_plain_sentence_then_the_collapsed_values():
 
     r = compute(LabState.from_scene(scene="plane"))
     html = status.render_html(r)
-    assert html.index(PLANAR_AT_FULL_DEPTH[:30]) < html.index("The method says")  # plain words before the jargon
+    assert (html.index(PLANAR_AT_FULL_DEPTH[:30])
+            < html.index("The method says"))  # plain words before the jargon
     panel = derivation_panel.render_html(r)
     assert 'data-calib="failure-why"' in panel and 'data-eq="2"' in panel
     rel = np.asarray(next(s.values["singular_values_relative"] for s in r.failed_steps
@@ -139,7 +144,8 @@ def test_dots_seen_through_a_plate_are_said():
 
     for az in (45.0, -135.0):
         r = compute(LabState.from_scene(azimuth_deg=az))
-        through = int(np.sum(r.observations.visible & facing_away(r.true_camera, r.rig.points_world_mm,
+        through = int(np.sum(r.observations.visible & facing_away(r.true_camera,
+                                                                  r.rig.points_world_mm,
                                                                   r.rig.normals_world)))
         assert bool(_said(r, "opaque plate")) == (through > 0)
     assert through > 0  # from behind the rig (-135 deg) every dot is on the back of its plate

@@ -28,26 +28,32 @@ def pool():
 
 
 def test_a_worker_computes_what_this_process_computes(pool):
-    rig = rig_with(1000)  # not a stored scene (a denser grid on both faces): sent to the worker once, then named by its key
+    rig = rig_with(1000)  # not a stored scene (a denser grid on both faces): sent to the worker
+                          # once, then named by its key
     for alpha in (900.0, 1234.5):
         state = LabState.from_scene("two-faces", alpha=alpha, sigma_px=0.3, seed=4)
         here, there = compute(state, rig=rig), pool.compute(state, rig=rig)
         assert there.rig is rig and there.error is None
-        np.testing.assert_allclose(there.derivation.estimate.camera.K, here.derivation.estimate.camera.K, rtol=1e-12)
+        np.testing.assert_allclose(there.derivation.estimate.camera.K,
+                                   here.derivation.estimate.camera.K, rtol=1e-12)
         np.testing.assert_array_equal(there.observed_px, here.observed_px)
         # The HTML came from the worker and is what the views would render here.
-        assert set(there.prerendered) == {"image", "status", "derivation", "results", "influence", "instruments"}
+        assert set(there.prerendered) == {"image", "status", "derivation", "results", "influence",
+                                          "instruments"}
         assert there.prerendered == pages.prerender(here)
         assert f'data-value="{alpha:.10g}"' in there.prerendered["results"]
 
 
 def test_a_draft_is_the_full_result_without_the_diagnosis_and_the_instruments(pool):
-    state = LabState.from_scene("two-faces", method="refine", alpha=1010.0, sigma_px=0.4, seed=2, kappa1=-0.1)
+    state = LabState.from_scene("two-faces", method="refine", alpha=1010.0, sigma_px=0.4, seed=2,
+                                kappa1=-0.1)
     full, draft = pool.compute(state), pool.compute(state, draft=True)
     assert not full.draft and draft.draft
     assert full.diagnosis is not None and draft.diagnosis is None
-    np.testing.assert_array_equal(draft.derivation.estimate.camera.K, full.derivation.estimate.camera.K)
-    assert [s.values.keys() for s in draft.derivation.steps] == [s.values.keys() for s in full.derivation.steps]
+    np.testing.assert_array_equal(draft.derivation.estimate.camera.K,
+                                  full.derivation.estimate.camera.K)
+    assert [s.values.keys() for s in draft.derivation.steps] == [s.values.keys()
+                                                                 for s in full.derivation.steps]
     assert draft.moments == full.moments and draft.rows == full.rows
     # What the eye follows is the full result's; the held views are not rendered at all.
     assert set(draft.prerendered) == {"image", "status", "derivation", "results"}
@@ -64,7 +70,8 @@ def test_a_stored_scene_and_a_points_file(pool):
     X = np.random.default_rng(1).uniform(-200, 200, (30, 3))
     uv, _ = cam.project(X)
     rows = np.hstack([X, uv])
-    data = parse_points("\n".join(" ".join(f"{float(v):.9f}" for v in row) for row in rows), source="f.txt")
+    data = parse_points("\n".join(" ".join(f"{float(v):.9f}" for v in row) for row in rows),
+                        source="f.txt")
     state = LabState.from_scene("two-faces", use_file=True)
     for _ in range(2):  # the file is sent once, then named
         r = pool.compute(state, data)
@@ -77,4 +84,6 @@ def test_a_closed_pool_computes_in_this_process():
     p.close()
     state = LabState.from_scene("two-faces", alpha=1000.0)
     r = p.compute(state)
-    assert r.prerendered == {} and abs(r.derivation.estimate.camera.alpha - compute(state).derivation.estimate.camera.alpha) < 1e-9
+    assert (r.prerendered == {}
+            and abs(r.derivation.estimate.camera.alpha
+                    - compute(state).derivation.estimate.camera.alpha) < 1e-9)

@@ -23,14 +23,16 @@ def test_noise_free_recovery_without_skew(s):
     d = solve("m34", s.points_world_mm, s.pixels_px)
     assert_recovers(d.estimate.camera, s.camera, d.estimate.M)
     assert d.estimate.M[2, 3] == 1.0  # eq. (12): m34 = 1
-    assert d.value("m34") == pytest.approx(s.camera.t_cam_world_mm[2], rel=EXACT_REL)  # eq. (16): t_z = m34
+    assert d.value("m34") == pytest.approx(s.camera.t_cam_world_mm[2],
+                                           rel=EXACT_REL)  # eq. (16): t_z = m34
     assert d.warnings == ()
 
 
 @PROPERTY
 @given(scenarios(skew=False))
 def test_agrees_with_homogeneous_without_noise(s):
-    """Both exact without noise; homogeneous in Hartley's frame, where it keeps every digit (RAW_SVD_REL)."""
+    """Both exact without noise; homogeneous in Hartley's frame, where it keeps every
+    digit (RAW_SVD_REL)."""
     a = solve("m34", s.points_world_mm, s.pixels_px).estimate.camera
     b = solve("homogeneous", s.points_world_mm, s.pixels_px, normalize=True).estimate.camera
     assert np.allclose(a.K, b.K, rtol=0, atol=EXACT_REL * a.alpha)
@@ -50,7 +52,8 @@ def test_skew_is_reported_with_the_implied_theta(s):
         (warning,) = [w for w in d.warnings if "no skew" in w]
         assert f"theta = {theta_deg:.4f} deg" in warning
         assert "use the homogeneous method" in warning
-    # What m34 can represent: the focal lengths absorb 1 / sin(theta) (alpha' = alpha / sin theta) ...
+    # What m34 can represent: the focal lengths absorb 1 / sin(theta)
+    # (alpha' = alpha / sin theta) ...
     cam = d.estimate.camera
     assert cam.theta == np.pi / 2
     assert cam.alpha == pytest.approx(s.camera.alpha / np.sin(s.camera.theta), rel=EXACT_REL)
@@ -65,7 +68,8 @@ def test_skew_warning_on_the_default_view():
 
     X = np.array(load_scene("two-faces").points_world_mm)
     d = solve("m34", X, cam.project(X)[0])
-    assert any(re.search(r"implies theta = 80\.0000 deg, which eq\. \(13\) cannot represent", w) for w in d.warnings)
+    assert any(re.search(r"implies theta = 80\.0000 deg, which eq\. \(13\) cannot represent", w)
+               for w in d.warnings)
     assert any("R is not orthonormal" in w for w in d.warnings)
 
 
@@ -88,7 +92,8 @@ def test_least_squares_equals_normal_equations_on_a_well_scaled_system():
     uv = cam.project(X)[0] + 0.5 * np.random.default_rng(2).standard_normal((len(X), 2))
     d = solve("m34", X, uv)
     A, U = design_matrix(to_h(X), uv)
-    scale = np.linalg.norm(A, axis=0)  # column scaling keeps the normal equations solvable in doubles
+    scale = np.linalg.norm(A, axis=0)  # column scaling keeps the normal
+                                       # equations solvable in doubles
     As = A / scale
     m_normal = np.linalg.solve(As.T @ As, As.T @ U) / scale
     assert np.allclose(d.value("m"), m_normal, rtol=1e-6, atol=0)

@@ -23,17 +23,18 @@ REL = 1e-6  # the acceptance bound for noise-free data
 
 def _two_faces_camera(*, kappa=(-0.2, 0.05), theta_deg=89.5, roll_deg=0.0) -> Camera:
     v = load_scene("two-faces").view
-    R, t = pose_from_orbit(v["target_mm"], v["azimuth_deg"], v["elevation_deg"], v["distance_mm"], roll_deg,
-                           v["up"], v["forward"])
-    return Camera(alpha=970.0, beta=963.0, u0=372.0, v0=277.0, theta=np.radians(theta_deg), R_cam_world=R,
-                  t_cam_world_mm=t, kappa=kappa, center_px=(372.0, 277.0))
+    R, t = pose_from_orbit(v["target_mm"], v["azimuth_deg"], v["elevation_deg"], v["distance_mm"],
+                           roll_deg, v["up"], v["forward"])
+    return Camera(alpha=970.0, beta=963.0, u0=372.0, v0=277.0, theta=np.radians(theta_deg),
+                  R_cam_world=R, t_cam_world_mm=t, kappa=kappa, center_px=(372.0, 277.0))
 
 
 def _assert_recovers(est: Camera, truth: Camera, rel: float = REL, kappa_atol: tuple | None = None):
     for name in ("alpha", "beta", "theta"):
         assert getattr(est, name) == pytest.approx(getattr(truth, name), rel=rel), name
     np.testing.assert_allclose(est.R_cam_world, truth.R_cam_world, atol=rel)
-    np.testing.assert_allclose(est.t_cam_world_mm, truth.t_cam_world_mm, atol=rel * np.linalg.norm(truth.t_cam_world_mm))
+    np.testing.assert_allclose(est.t_cam_world_mm, truth.t_cam_world_mm,
+                               atol=rel * np.linalg.norm(truth.t_cam_world_mm))
     assert (est.u0, est.v0) == tuple(truth.distortion_center_px)
     np.testing.assert_allclose(est.distortion_center_px, truth.distortion_center_px)
     assert len(est.kappa) == len(truth.kappa)
@@ -44,18 +45,21 @@ def _assert_recovers(est: Camera, truth: Camera, rel: float = REL, kappa_atol: t
         assert np.all(error <= kappa_atol), (est.kappa, truth.kappa, kappa_atol)
 
 
-@pytest.mark.parametrize("kappa", [(-0.2,), (-0.2, 0.05), (-0.2, 0.05, 0.02)], ids=["q1", "q2", "q3"])
+@pytest.mark.parametrize("kappa", [(-0.2,), (-0.2, 0.05), (-0.2, 0.05, 0.02)],
+                         ids=["q1", "q2", "q3"])
 @pytest.mark.parametrize("normalize", [False, True])
 @pytest.mark.parametrize("roll_deg", [0.0, 180.0])
 def test_noise_free_recovers_every_parameter(kappa, normalize, roll_deg):
     truth = _two_faces_camera(kappa=kappa, roll_deg=roll_deg)
     X, uv = observe(truth, load_scene("two-faces").points_world_mm).used()
-    d = radial.solve(X, uv, distortion_terms=len(kappa), center=truth.center_px, normalize=normalize)
+    d = radial.solve(X, uv, distortion_terms=len(kappa), center=truth.center_px,
+                     normalize=normalize)
     _assert_recovers(d.estimate.camera, truth)
     assert d.estimate.rms_px < 1e-9
     # The residuals are those of the full model, Camera.project.
     np.testing.assert_allclose(d.estimate.reprojected_px, d.estimate.camera.project(X)[0])
-    assert d.options["distortion_terms"] == len(kappa) and d.summary()["kappa"] == list(d.estimate.camera.kappa)
+    assert (d.options["distortion_terms"] == len(kappa)
+            and d.summary()["kappa"] == list(d.estimate.camera.kappa))
 
 
 def test_derivation_shows_each_equation_and_both_signs():
@@ -74,7 +78,8 @@ def test_derivation_shows_each_equation_and_both_signs():
 
 
 def test_decompose_radial_of_a_true_m_is_exact():
-    """Eqs. (21)-(26) on K_c [R | t] (centered K), at any scale and sign: R, t_x, t_y, theta, beta / alpha."""
+    """Eqs. (21)-(26) on K_c [R | t] (centered K), at any scale and sign: R, t_x, t_y, theta,
+    beta / alpha."""
     truth = _two_faces_camera(theta_deg=93.0)
     X = load_scene("two-faces").points_world_mm
     Xh = np.column_stack([X, np.ones(len(X))])
@@ -91,7 +96,8 @@ def test_decompose_radial_of_a_true_m_is_exact():
 
 @st.composite
 def _distorted(draw):
-    """A hypothesis scenario with q kappa terms, each moving the image corner by at most 5 % of its radius.
+    """A hypothesis scenario with q kappa terms, each moving the image corner by at
+    most 5 % of its radius.
 
     With |kappa_p r^(2p)| <= 0.05 at the corner radius r, f'(r) = 1 + sum (2p + 1) kappa_p r^(2p)
     stays above 1 - 0.05 (3 + 5 + 7) = 0.25: the model is invertible over the whole image.
@@ -114,12 +120,14 @@ def test_hypothesis_noise_free_random_cameras(case):
     assume(len(X_used) >= radial.MIN_POINTS)
     d = radial.solve(X_used, uv, distortion_terms=q, center=truth.center_px,
                      image_size_px=(truth.width_px, truth.height_px))
-    # kappa_p is seen through its effect kappa_p d^(2p) at the largest radius d the rig reaches (a kappa_3
-    # on a rig that covers a fifth of the image moves its points by ~1e-6 of their radius): compare there.
+    # kappa_p is seen through its effect kappa_p d^(2p) at the largest radius d the rig reaches (a
+    # kappa_3 on a rig that covers a fifth of the image moves its points by ~1e-6 of their radius):
+    # compare there.
     x_px = uv - truth.distortion_center_px
     d_max = np.sqrt(distortion.d2_from_centered(x_px, truth.alpha, truth.beta, truth.theta).max())
     effect_atol = 1e-9  # of the radius: ~1e-7 px here
-    _assert_recovers(d.estimate.camera, truth, kappa_atol=effect_atol / d_max ** (2 * np.arange(1, q + 1)))
+    _assert_recovers(d.estimate.camera, truth,
+                     kappa_atol=effect_atol / d_max ** (2 * np.arange(1, q + 1)))
     assert d.estimate.rms_px < 1e-6
 
 
@@ -134,7 +142,8 @@ def test_planar_rig():
     rig = load_scene("plane")
     v = rig.view
     R, t = pose_from_orbit(v["target_mm"], v["azimuth_deg"], v["elevation_deg"], v["distance_mm"])
-    cam = Camera(alpha=900.0, beta=900.0, u0=384.0, v0=288.0, R_cam_world=R, t_cam_world_mm=t, kappa=(0.1,))
+    cam = Camera(alpha=900.0, beta=900.0, u0=384.0, v0=288.0, R_cam_world=R, t_cam_world_mm=t,
+                 kappa=(0.1,))
     X, uv = observe(cam, rig.points_world_mm).used()
     with pytest.raises(CalibError, match="planar"):
         solve("radial", X, uv)
@@ -182,9 +191,11 @@ def test_default_center_is_the_image_center_and_linear_uses_the_homogeneous_esti
 
 
 def test_error_shrinks_with_the_noise():
-    """Same noise pattern, scaled: to first order the error is proportional to sigma, so it vanishes with it.
+    """Same noise pattern, scaled: to first order the error is proportional to sigma, so
+    it vanishes with it.
 
-    (At sigma = 1 px the kappa_2 error is no longer linear in sigma on this rig: kappa_2 is weakly determined.)
+    (At sigma = 1 px the kappa_2 error is no longer linear in sigma on this rig: kappa_2
+    is weakly determined.)
     """
     truth = _two_faces_camera()
     X = load_scene("two-faces").points_world_mm
@@ -213,9 +224,9 @@ def test_wrong_image_frame_is_a_clear_error():
 def test_oulu_radial_q2_about_the_image_center(oulu):
     """The issue: the linear focal length is several percent short of the distortion-aware one.
 
-    Second opinion: OpenCV's calibrateCamera with k1, k2, no tangential terms and the principal point
-    fixed at the same image center (a different distortion model, d of the ideal point, and a full
-    nonlinear refinement; to first order kappa_1 = -k1 and the focal lengths agree).
+    Second opinion: OpenCV's calibrateCamera with k1, k2, no tangential terms and the principal
+    point fixed at the same image center (a different distortion model, d of the ideal point, and a
+    full nonlinear refinement; to first order kappa_1 = -k1 and the focal lengths agree).
     """
     cv2 = pytest.importorskip("cv2")
     X, uv = oulu.points_world_mm, oulu.pixels_px
@@ -229,8 +240,8 @@ def test_oulu_radial_q2_about_the_image_center(oulu):
     K0 = np.array([[lin.alpha, 0.0, 384.0], [0.0, lin.beta, 288.0], [0.0, 0.0, 1.0]])
     flags = (cv2.CALIB_USE_INTRINSIC_GUESS | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K3
              | cv2.CALIB_FIX_PRINCIPAL_POINT)
-    _, K_cv, dist_cv, _, t_cv = cv2.calibrateCamera([X.astype(np.float32)], [uv.astype(np.float32)], (768, 576),
-                                                     K0, None, flags=flags)
+    _, K_cv, dist_cv, _, t_cv = cv2.calibrateCamera([X.astype(np.float32)], [uv.astype(np.float32)],
+                                                     (768, 576), K0, None, flags=flags)
     assert cam.alpha == pytest.approx(K_cv[0, 0], rel=5e-3)
     assert cam.beta == pytest.approx(K_cv[1, 1], rel=5e-3)
     assert cam.kappa[0] == pytest.approx(-dist_cv.ravel()[0], rel=0.1)
@@ -239,20 +250,23 @@ def test_oulu_radial_q2_about_the_image_center(oulu):
 
 @pytest.mark.parametrize("n_reflected", [1, 5])
 def test_points_on_the_wrong_side_of_the_center_are_named(n_reflected):
-    """A point reflected through the center still satisfies eq. (19), but needs lambda < 0: stage 1 sees it
-    (epsilon stays right), and when stage 2 then fails, the message says what stage 1 saw."""
+    """A point reflected through the center still satisfies eq. (19), but needs lambda < 0:
+    stage 1 sees it (epsilon stays right), and when stage 2 then fails, the message says what
+    stage 1 saw."""
     truth = _two_faces_camera()
     X, uv = observe(truth, load_scene("two-faces").points_world_mm).used()
     c = np.asarray(truth.center_px)
     far = np.argsort(np.linalg.norm(uv - c, axis=1))[-n_reflected:]
     uv = uv.copy()
     uv[far] = 2 * c - uv[far]
-    with pytest.raises(CalibError, match=f"behind the recovered camera.*; {n_reflected} point.*opposite"):
+    with pytest.raises(CalibError,
+                       match=f"behind the recovered camera.*; {n_reflected} point.*opposite"):
         radial.solve(X, uv, center=truth.center_px)
 
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(q=st.integers(1, 3), rho_scale=st.floats(0.9, 1.1), tz_scale=st.floats(0.9, 1.1), seed=st.integers(0, 10**6))
+@given(q=st.integers(1, 3), rho_scale=st.floats(0.9, 1.1), tz_scale=st.floats(0.9, 1.1),
+       seed=st.integers(0, 10**6))
 def test_stage2_jacobian_matches_finite_differences(q, rho_scale, tz_scale, seed):
     """Eq. (27)'s Jacobian over (rho, t_z, kappa) against central differences of its residual."""
     truth = _two_faces_camera(kappa=(-0.2, 0.05, 0.02)[:q])

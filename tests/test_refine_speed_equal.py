@@ -16,7 +16,8 @@ from calib.study import batched_refine
 
 
 def _stack(rng: np.random.Generator, q: int) -> np.ndarray:
-    x = np.tile([900.0, 890.0, np.pi / 2 + 0.01, 380.0, 290.0, 0.3, -0.2, 0.1, 5.0, -3.0, 700.0], (5, 1))
+    x = np.tile([900.0, 890.0, np.pi / 2 + 0.01, 380.0, 290.0, 0.3, -0.2, 0.1, 5.0, -3.0, 700.0],
+                (5, 1))
     x = np.hstack([x, np.tile([-0.2, 0.05, 0.01][:q], (5, 1))])
     x[:, 5:8] *= rng.uniform(0.5, 1.5, (5, 1))
     x[1, 5:8] = [3e-4, -2e-4, 1e-4]  # below the series' angle
@@ -51,12 +52,14 @@ def test_a_stack_of_trials_equals_each_trial_alone_and_the_plain_model():
 
 
 def test_the_concave_positivity_branch_never_hides_a_root():
-    """kappa_1 > 0 against a large negative kappa_2 (and a kappa_3 of either sign): the value at the end decides."""
+    """kappa_1 > 0 against a large negative kappa_2 (and a kappa_3 of either sign): the value
+    at the end decides."""
     rng = np.random.default_rng(9)
     x = np.linspace(0.0, 1.0, 20001)
     claimed = 0
     for _ in range(3000):
-        coeffs = [1.0, rng.uniform(0.0, 3.0), -rng.uniform(0.0, 6.0), rng.uniform(-1.0, 1.0)][:rng.integers(3, 5)]
+        coeffs = [1.0, rng.uniform(0.0, 3.0), -rng.uniform(0.0, 6.0),
+                  rng.uniform(-1.0, 1.0)][:rng.integers(3, 5)]
         if _positive_on_unit_interval(coeffs):
             claimed += 1
             assert np.polyval(coeffs[::-1], x).min() > 0, coeffs

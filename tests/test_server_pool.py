@@ -1,4 +1,5 @@
-"""A self-healing compute pool: a killed worker is replaced, the survivor serves meanwhile, the log says so once.
+"""A self-healing compute pool: a killed worker is replaced, the survivor serves meanwhile,
+the log says so once.
 
 Real worker processes (:class:`app.lab.pool.ComputePool`), killed with SIGKILL
 as the out-of-memory killer or a student's script would; each caller gets its
@@ -51,10 +52,12 @@ def test_a_killed_worker_is_replaced_and_the_pool_serves_from_two_again(pool, ca
     assert len(first) == 2
     with caplog.at_level(logging.WARNING, logger="app.lab.pool"):
         _kill(first[0])
-        # The next calls go on: one finds the dead worker (and computes here), the survivor serves the rest.
+        # The next calls go on: one finds the dead worker (and computes here), the
+        # survivor serves the rest.
         for k in range(6):
             assert pool.compute(state.replace(alpha=900.0 + k)).error is None
-        _until(lambda: len(pool.pids) == 2 and pool.restarted == 1, "the dead worker to be replaced")
+        _until(lambda: len(pool.pids) == 2 and pool.restarted == 1,
+               "the dead worker to be replaced")
     now = pool.pids
     assert first[0] not in now and first[1] in now
     assert all(_alive(pid) for pid in now)
@@ -105,7 +108,8 @@ def slow_prerender(result) -> dict:
 
 
 def _ask_together(pool: ComputePool, alphas) -> tuple[dict, list[threading.Thread]]:
-    """``pool.compute`` of each alpha, from a thread each (started); the results by alpha, and the threads."""
+    """``pool.compute`` of each alpha, from a thread each (started); the results by alpha,
+    and the threads."""
     out = {}
 
     def ask(alpha: float) -> None:
@@ -129,7 +133,8 @@ def test_callers_of_a_worker_killed_mid_computation_get_their_results(caplog):
                 t.join(WAIT_S)
             assert {a: r.state.alpha for a, r in out.items()} == {950.0: 950.0, 960.0: 960.0}
             assert all(r.error is None for r in out.values())  # computed here meanwhile
-            _until(lambda: len(pool.pids) == 1 and pool.restarted == 1, "the dead worker to be replaced")
+            _until(lambda: len(pool.pids) == 1 and pool.restarted == 1,
+                   "the dead worker to be replaced")
         assert pool.compute(LabState.from_scene()).error is None
         gone = [r for r in caplog.records if "is gone" in r.getMessage()]
         assert len(gone) == 1, [r.getMessage() for r in gone]

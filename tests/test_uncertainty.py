@@ -14,14 +14,15 @@ from scenes import load_scene
 
 def _camera() -> Camera:
     v = load_scene("two-faces").view
-    R, t = pose_from_orbit(v["target_mm"], v["azimuth_deg"], v["elevation_deg"], v["distance_mm"], 10.0,
-                           v["up"], v["forward"])
-    return Camera(alpha=970.0, beta=963.0, u0=380.0, v0=270.0, theta=np.radians(89.8), R_cam_world=R,
-                  t_cam_world_mm=t, kappa=(-0.2, 0.05))
+    R, t = pose_from_orbit(v["target_mm"], v["azimuth_deg"], v["elevation_deg"], v["distance_mm"],
+                           10.0, v["up"], v["forward"])
+    return Camera(alpha=970.0, beta=963.0, u0=380.0, v0=270.0, theta=np.radians(89.8),
+                  R_cam_world=R, t_cam_world_mm=t, kappa=(-0.2, 0.05))
 
 
 def test_straight_line_fit_closed_form():
-    """y = a + b x: Var(b) = s^2 / sum (x - xbar)^2 and Var(a) = s^2 sum x^2 / (n sum (x - xbar)^2)."""
+    """y = a + b x: Var(b) = s^2 / sum (x - xbar)^2 and
+    Var(a) = s^2 sum x^2 / (n sum (x - xbar)^2)."""
     rng = np.random.default_rng(0)
     x = rng.uniform(0, 1000, 50)  # badly scaled columns on purpose
     y = 3.0 + 0.01 * x + rng.standard_normal(50)
@@ -67,7 +68,8 @@ def test_refine_sigma_table():
     np.testing.assert_allclose(est.covariance, est.covariance.T, rtol=1e-12, atol=0)
     assert np.linalg.eigvalsh(est.covariance).min() > 0
     np.testing.assert_allclose(np.sqrt(np.diag(est.covariance)), [est.sigma[n] for n in names])
-    # The estimated noise per coordinate is the one put in (2n - p = 1011 degrees of freedom: ~2% scatter).
+    # The estimated noise per coordinate is the one put in (2n - p = 1011 degrees of freedom:
+    # ~2% scatter).
     assert d.value("sigma_px") == pytest.approx(sigma_px, rel=0.1)
     # The truth lies within a few standard deviations of the estimate.
     x_true = refine.params_from_camera(truth, 2)
@@ -79,7 +81,8 @@ def test_refine_sigma_table():
 
 
 def test_sigma_scales_with_the_noise():
-    """Same noise pattern, twice the size: the same fit direction, twice the estimated sigma (to first order)."""
+    """Same noise pattern, twice the size: the same fit direction, twice the estimated sigma
+    (to first order)."""
     truth = _camera()
     X = load_scene("two-faces").points_world_mm
     z = np.random.default_rng(5).standard_normal((len(X), 2))
@@ -91,7 +94,8 @@ def test_sigma_scales_with_the_noise():
 
 
 def test_a_jacobian_lapack_cannot_decompose_is_undetermined_not_an_exception():
-    """A fit run off to a camera at 1e17 px left NaN in J: SVD did not converge (a traceback) before."""
+    """A fit run off to a camera at 1e17 px left NaN in J: SVD did not converge (a
+    traceback) before."""
     J = np.random.default_rng(0).standard_normal((3, 20, 4))
     J[1, 5, 2] = np.nan
     inv, rank = inverse_normal_matrix(J)

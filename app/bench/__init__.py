@@ -46,16 +46,24 @@ def _lazy(module: str) -> Section:
 
 SECTIONS: dict[str, Section] = {
     "methods": _lazy("methods"),  # each linear solve beside the textbook SVD, n = 491 .. 100,000
-    "refine": _lazy("refine"),  # refine beside OpenCV calibrateCamera on the Oulu data (and the radial centers)
-    "experiment": _lazy("experiment"),  # Monte Carlo: 100 trials x 8 noise levels, batched versus trial by trial
-    "class": _lazy("classroom"),  # the lecturer's drag to 1, 30, 100 followers' views; server CPU per update
-    "lab": _lazy("lab"),  # slider change to all views sent: p50/p95, 491 and 10,000 points, 1 and 30 clients
-    "photo": _lazy("photo"),  # render + detect of a 768 x 576 photo (target 50 ms), the lab's compute in photo mode
-    "soak": _lazy("soak"),  # 30 clients, 6 minutes, all methods and scenes: p95 / bound, errors, slope
+    "refine": _lazy("refine"),  # refine beside OpenCV calibrateCamera on the Oulu data
+                                # (and the radial centers)
+    "experiment": _lazy("experiment"),  # Monte Carlo: 100 trials x 8 noise levels, batched
+                                        # versus trial by trial
+    "class": _lazy("classroom"),  # the lecturer's drag to 1, 30, 100 followers' views;
+                                  # server CPU per update
+    "lab": _lazy("lab"),  # slider change to all views sent: p50/p95, 491 and 10,000 points,
+                          # 1 and 30 clients
+    "photo": _lazy("photo"),  # render + detect of a 768 x 576 photo (target 50 ms), the lab's
+                              # compute in photo mode
+    "soak": _lazy("soak"),  # 30 clients, 6 minutes, all methods and scenes: p95 / bound,
+                            # errors, slope
     "machinery": _lazy("machinery"),  # the server's machinery switched off piece by piece
     "flood": _lazy("flood"),  # one client floods values: the others' p95 during over before (<= 2)
-    "browser": _lazy("browser"),  # 3D redraws per second while dragging, headless Chromium at 1280 x 720
-    "board": _lazy("board"),  # Zhang on 13 photographs: detection per image, the solve beside calibrateCamera
+    "browser": _lazy("browser"),  # 3D redraws per second while dragging, headless
+                                  # Chromium at 1280 x 720
+    "board": _lazy("board"),  # Zhang on 13 photographs: detection per image, the solve
+                              # beside calibrateCamera
 }
 
 

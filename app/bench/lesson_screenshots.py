@@ -32,7 +32,8 @@ def _to_step(page, step: int) -> None:
 
 
 def _maps_alone(browser, result, path: Path) -> Path:
-    """The instruments' HTML of ``result`` on a page of its own, with the lab's CSS (the two maps in full)."""
+    """The instruments' HTML of ``result`` on a page of its own, with the lab's CSS (the
+    two maps in full)."""
     from app.views import instruments_view
     from app.views.style import PAGE_CSS
 
@@ -68,15 +69,18 @@ def main(argv: list[str] | None = None) -> int:
                     files.append(out / f"lesson-{w}x{h}.png")
                     page.screenshot(path=str(files[-1]))
                     lab = _lab(server)
-                    lab.session.submit(lambda: lab.apply_state(lab.session.state.replace(method="refine")))
+                    lab.session.submit(
+                        lambda: lab.apply_state(lab.session.state.replace(method="refine")))
                     show_panel(page, "results")
-                    page.locator('[data-calib="instruments"][data-available="true"]').wait_for(timeout=90_000)
+                    page.locator('[data-calib="instruments"][data-available="true"]').wait_for(
+                        timeout=90_000)
                     page.locator('[data-calib="instruments"] h3').first.scroll_into_view_if_needed()
                     time.sleep(1.0)
                     files.append(out / f"maps-{w}x{h}.png")
                     page.screenshot(path=str(files[-1]))
                     if (w, h) == SIZES[-1]:
-                        files.append(_maps_alone(browser, lab.session.last_result, out / "maps.png"))
+                        files.append(_maps_alone(browser, lab.session.last_result,
+                                                 out / "maps.png"))
                     page.close()
             finally:
                 browser.close()

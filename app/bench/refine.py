@@ -63,8 +63,9 @@ def _opencv(X, uv, K0, distortion: bool):
     K0 = np.array(K0, dtype=float)
     K0[0, 1] = 0.0
     criteria = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, CV_CRITERIA_COUNT, CV_CRITERIA_EPS)
-    rms, K, dist, rvecs, tvecs = cv2.calibrateCamera([X.reshape(-1, 1, 3)], [uv.reshape(-1, 1, 2)], (768, 576), K0,
-                                                     np.zeros(5), flags=flags, criteria=criteria)
+    rms, K, dist, rvecs, tvecs = cv2.calibrateCamera([X.reshape(-1, 1, 3)], [uv.reshape(-1, 1, 2)],
+                                                     (768, 576), K0, np.zeros(5), flags=flags,
+                                                     criteria=criteria)
     return float(rms)
 
 
@@ -135,12 +136,14 @@ def run(quick: bool = False) -> list[dict]:
                  "plain_s": f["plain_pinhole_s"], "opencv_s": f["opencv_pinhole_s"],
                  "ratio": f["opencv_pinhole_s"] / f["refine_pinhole_s"],
                  "ratio_reviewed": f["opencv_pinhole_s"] / f["reviewed_pinhole_s"],
-                 "refine_rms_px": f["refine_pinhole_rms_px"], "opencv_rms_px": f["opencv_pinhole_rms_px"],
-                 "rms_difference_px": f["pinhole_rms_difference_px"], "load_average": f["load_average"]})
+                 "refine_rms_px": f["refine_pinhole_rms_px"],
+                 "opencv_rms_px": f["opencv_pinhole_rms_px"],
+                 "rms_difference_px": f["pinhole_rms_difference_px"],
+                 "load_average": f["load_average"]})
     if "radial_rms_about_image_center_px" in f:
         u0, v0 = f["refined_principal_point_px"]
-        rows.append({"case": "radial q=2: center at the image center / at refine's (u0, v0)", "n": n,
-                     "rms_image_center_px": f["radial_rms_about_image_center_px"],
+        rows.append({"case": "radial q=2: center at the image center / at refine's (u0, v0)",
+                     "n": n, "rms_image_center_px": f["radial_rms_about_image_center_px"],
                      "rms_refined_center_px": f["radial_rms_about_refined_principal_point_px"],
                      "refined_u0_px": u0, "refined_v0_px": v0})
     return rows
@@ -149,20 +152,24 @@ def run(quick: bool = False) -> list[dict]:
 def report(f: dict) -> str:
     """The figures of :func:`measure` as text (``python -m app.bench.refine``)."""
     lines = [f"[{TITLE}] data: {f['data']}, {f['n_points']} points, median of {REPEATS} runs",
-             f"  refine q=2:       {1e3 * f['refine_q2_s']:8.2f} ms  RMS {f['refine_q2_rms_px']:.6f} px "
-             f"({f['refine_iterations']} iterations)",
-             f"  OpenCV k1,k2:     {1e3 * f['opencv_k1k2_s']:8.2f} ms  RMS {f['opencv_k1k2_rms_px']:.6f} px",
+             f"  refine q=2:       {1e3 * f['refine_q2_s']:8.2f} ms  RMS "
+             f"{f['refine_q2_rms_px']:.6f} px ({f['refine_iterations']} iterations)",
+             f"  OpenCV k1,k2:     {1e3 * f['opencv_k1k2_s']:8.2f} ms  RMS "
+             f"{f['opencv_k1k2_rms_px']:.6f} px",
              f"  ratio OpenCV / refine: {f['opencv_k1k2_s'] / f['refine_q2_s']:.2f}",
              f"  refine q=2 with the plausibility review: {1e3 * f['reviewed_q2_s']:8.2f} ms",
              f"  plain refine q=2 (least_squares): {1e3 * f['plain_q2_s']:8.2f} ms",
-             f"  refine pinhole, no skew: {1e3 * f['refine_pinhole_s']:8.2f} ms  RMS {f['refine_pinhole_rms_px']:.9f} px",
-             f"  OpenCV pinhole:          {1e3 * f['opencv_pinhole_s']:8.2f} ms  RMS {f['opencv_pinhole_rms_px']:.9f} px",
+             f"  refine pinhole, no skew: {1e3 * f['refine_pinhole_s']:8.2f} ms  RMS "
+             f"{f['refine_pinhole_rms_px']:.9f} px",
+             f"  OpenCV pinhole:          {1e3 * f['opencv_pinhole_s']:8.2f} ms  RMS "
+             f"{f['opencv_pinhole_rms_px']:.9f} px",
              f"  ratio (pinhole): {f['opencv_pinhole_s'] / f['refine_pinhole_s']:.2f}, "
              f"|RMS difference| {f['pinhole_rms_difference_px']:.1e} px",
              f"  load average (1 min): {f['load_average']:.2f}"]
     if "radial_rms_about_image_center_px" in f:
         u0, v0 = f["refined_principal_point_px"]
-        lines.append(f"  radial q=2 RMS: about the image center {f['radial_rms_about_image_center_px']:.4f} px, "
+        lines.append("  radial q=2 RMS: about the image center "
+                     f"{f['radial_rms_about_image_center_px']:.4f} px, "
                      f"about refine's principal point ({u0:.2f}, {v0:.2f}) "
                      f"{f['radial_rms_about_refined_principal_point_px']:.4f} px")
     return "\n".join(lines)

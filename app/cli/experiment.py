@@ -37,7 +37,8 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
                         metavar="LIST",
                         help="noise levels, px per coordinate, comma-separated (default "
                              + ",".join(f"{x:g}" for x in DEFAULT_NOISE_PX) + ")")
-    parser.add_argument("--scene", default=DEFAULT_SCENE, help="rig and its default camera (default %(default)s)")
+    parser.add_argument("--scene", default=DEFAULT_SCENE,
+                        help="rig and its default camera (default %(default)s)")
     parser.add_argument("--method", type=_names, default=None, metavar="LIST",
                         help=f"methods, comma-separated (default: {','.join(METHODS)})")
     parser.add_argument("--out", action="append", default=[], metavar="FILE.png|FILE.csv",
@@ -46,14 +47,17 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=SEED, default=0,
                         help="seed of the noise (default %(default)s)")
     parser.add_argument("--kappa", type=reals(), default=[], metavar="LIST",
-                        help="give the scene's camera radial distortion kappa1[,kappa2,...] (eq. 17)")
+                        help="give the scene's camera radial distortion "
+                             "kappa1[,kappa2,...] (eq. 17)")
     parser.add_argument("--distortion-terms", type=int, default=None, metavar="q",
-                        help="refine's and radial's number of kappa terms (default: as many as --kappa)")
+                        help="refine's and radial's number of kappa terms (default: "
+                             "as many as --kappa)")
     parser.add_argument("--fix", type=_names, default=[], metavar="NAME,...",
                         help="parameters refine holds fixed, e.g. theta")
-    parser.add_argument("--radial-center", type=_center, default="image", metavar="image|principal-point|U,V",
-                        help="the radial method's distortion center: the image center (default), the true "
-                             "principal point, or U,V in pixels")
+    parser.add_argument("--radial-center", type=_center, default="image",
+                        metavar="image|principal-point|U,V",
+                        help="the radial method's distortion center: the image center (default), "
+                             "the true principal point, or U,V in pixels")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -65,14 +69,16 @@ def run(args: argparse.Namespace) -> int:
     outputs = [Path(p) for p in args.out]
     for path in outputs:
         if path.suffix.lower() not in (".png", ".csv"):
-            raise CalibError(f"--out {path}: the file must end in .png (the plot) or .csv (the table)")
+            raise CalibError(f"--out {path}: the file must end in "
+                             ".png (the plot) or .csv (the table)")
         check_output_file(path, "experiment", overwrite=args.force)
     if len({p.resolve() for p in outputs}) < len(outputs):
         raise CalibError("--out names the same file twice")
     rig = load_scene(args.scene)
     camera = rig.default_camera(kappa=checked_kappa(args.kappa))
     result = run_experiment(camera, rig.points_world_mm, noise_px=args.noise, trials=args.trials,
-                            methods=args.method, seed=args.seed, distortion_terms=args.distortion_terms,
+                            methods=args.method, seed=args.seed,
+                            distortion_terms=args.distortion_terms,
                             fix=tuple(args.fix), radial_center=args.radial_center, scene=rig.name)
     for path in outputs:  # files first: a closed pipe on the table must not lose them
         if path.suffix.lower() == ".png":

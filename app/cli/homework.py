@@ -3,7 +3,8 @@
     calib-lab homework new --kind decompose-m34 --seed 7 --out p7.json
     calib-lab homework new --kind dlt --seed 1-30 --out problems/      (a class set)
     calib-lab homework key p7.json [--json]
-    calib-lab homework check p7.json answers.json [--json]   # exit 0 all right, 1 some wrong, 2 unreadable
+    calib-lab homework check p7.json answers.json [--json]   # exit 0 all right, 1 some wrong,
+                                                             # 2 unreadable
     calib-lab homework grade problems/ submissions/ [--out report.csv]   # no --out: CSV on stdout
 
 Thin: parsing, then one call into :mod:`calib.homework`.
@@ -29,17 +30,23 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="homework_command", metavar="{new,key,check,grade}")
     new = sub.add_parser("new", help="write a problem as JSON (a different one for each seed)")
     new.add_argument("--kind", required=True, choices=KINDS)
-    new.add_argument("--seed", required=True, help="a whole number, or a range A-B with --out a folder")
-    new.add_argument("--out", help="the problem file (default: print it); a folder for a range of seeds")
+    new.add_argument("--seed", required=True,
+                     help="a whole number, or a range A-B with --out a folder")
+    new.add_argument("--out",
+                     help="the problem file (default: print it); a folder for a range of seeds")
     new.add_argument("--force", action="store_true", help="overwrite problem files that exist")
     key = sub.add_parser("key", help="print the worked answer with every step of the derivation")
     key.add_argument("problem")
-    key.add_argument("--json", action="store_true", help="one JSON object (itself a valid answer file)")
-    chk = sub.add_parser("check", help="check answers (JSON or key,value CSV): exit 0 all right, 1 some wrong")
+    key.add_argument("--json", action="store_true",
+                     help="one JSON object (itself a valid answer file)")
+    chk = sub.add_parser("check",
+                         help="check answers (JSON or key,value CSV): exit 0 all right, "
+                              "1 some wrong")
     chk.add_argument("problem")
     chk.add_argument("answers")
     chk.add_argument("--json", action="store_true")
-    grade = sub.add_parser("grade", help="grade every submission in a folder; one CSV row per submission")
+    grade = sub.add_parser("grade",
+                           help="grade every submission in a folder; one CSV row per submission")
     grade.add_argument("problems_dir")
     grade.add_argument("submissions_dir")
     grade.add_argument("--out", help="the report, CSV (default: the CSV on standard output, "
@@ -48,14 +55,17 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
 
 
 def _seeds(text: str) -> range:
-    """The seeds of ``--seed N`` or ``--seed A-B``, the range's size checked before anything is built."""
+    """The seeds of ``--seed N`` or ``--seed A-B``, the range's size checked before
+    anything is built."""
     first, sep, last = text.partition("-")
     try:
-        if len(text) > 40:  # a seed is a short whole number; int() of 5000 digits is slow and then refused
+        if len(text) > 40:  # a seed is a short whole number; int() of 5000 digits is
+                            # slow and then refused
             raise ValueError(text)
         low, high = (int(first), int(last)) if sep else (int(first), int(first))
     except ValueError:
-        raise CalibError(f"--seed must be a whole number or a range A-B, got {text[:40]!r}") from None
+        raise CalibError("--seed must be a whole number or a range A-B, "
+                         f"got {text[:40]!r}") from None
     if high < low or high - low + 1 > _MAX_CLASS:
         raise CalibError(f"--seed {text}: a range of 1 to {_MAX_CLASS} seeds, low-high")
     return range(low, high + 1)
@@ -86,7 +96,8 @@ def _new(args) -> int:
         problem = new_problem(args.kind, seed, load_scene)
         write_output_file(folder / f"{problem.id}.json", problem.to_json(), "problem",
                           overwrite=args.force)
-    print(f"wrote {len(seeds)} problems to {folder}/ ({args.kind}-{seeds[0]}.json ... {args.kind}-{seeds[-1]}.json)")
+    print(f"wrote {len(seeds)} problems to {folder}/ ({args.kind}-{seeds[0]}.json ... "
+          f"{args.kind}-{seeds[-1]}.json)")
     return 0
 
 
@@ -137,5 +148,6 @@ def _grade(args) -> int:
 def run(args: argparse.Namespace) -> int:
     handlers = {"new": _new, "key": _key, "check": _check, "grade": _grade}
     if args.homework_command is None:
-        raise CalibError("say what to do: calib-lab homework {new,key,check,grade} (see 'calib-lab homework --help')")
+        raise CalibError("say what to do: calib-lab homework {new,key,check,grade} "
+                         "(see 'calib-lab homework --help')")
     return handlers[args.homework_command](args)

@@ -20,7 +20,8 @@ from .numbers import SEED, real, reals, whole
 __all__ = ["add_parser", "run", "add_camera_options", "camera_from_args", "checked_kappa",
            "CAMERA_OPTIONS"]
 
-# Flag -> (LabState field, help). The values are the lab's sliders' (app.lab.state.RANGES bounds them).
+# Flag -> (LabState field, help). The values are the lab's sliders'
+# (app.lab.state.RANGES bounds them).
 CAMERA_OPTIONS = {
     "--alpha": ("alpha", "focal length in u, pixels"),
     "--beta": ("beta", "focal length in v, pixels"),
@@ -65,7 +66,8 @@ def checked_kappa(kappa: list[float]) -> tuple[float, ...]:
 
 
 def camera_from_args(args: argparse.Namespace, size_px: tuple[int, int] | None = None):
-    """The scene's rig and the camera the flags describe (the scene's own where a flag is absent)."""
+    """The scene's rig and the camera the flags describe (the scene's own where
+    a flag is absent)."""
     from app.lab.cameras import true_camera
     from app.lab.state import RANGES, LabState
     from calib.errors import CalibError
@@ -93,7 +95,8 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     from scenes import DEFAULT_SCENE
 
     parser.add_argument("--scene", default=DEFAULT_SCENE, help="the rig (default %(default)s)")
-    parser.add_argument("--out", required=True, metavar="FILE.png", help="the photograph (8-bit grey PNG)")
+    parser.add_argument("--out", required=True, metavar="FILE.png",
+                        help="the photograph (8-bit grey PNG)")
     parser.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     parser.add_argument("--image-size", nargs=2, type=whole(1, MAX_SIDE_PX, "px"), default=None,
                         metavar=("W", "H"),
@@ -107,10 +110,12 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     photo.add_argument("--noise", type=real(0.0, 255.0, "grey levels"), default=0.0,
                        help="sensor noise, grey levels (standard deviation)")
     photo.add_argument("--gradient", type=real(-1.0, 1.0), default=0.0,
-                       help="illumination change from the top-left corner to the bottom-right one (0.3: 30 %%)")
+                       help="illumination change from the top-left corner to the "
+                            "bottom-right one (0.3: 30 %%)")
     photo.add_argument("--flat", action="store_true", help="no shading: every plate equally lit")
-    photo.add_argument("--polarity", choices=("dark", "bright"), default="dark", help="dark dots on bright plates, "
-                       "or the reverse")
+    photo.add_argument("--polarity", choices=("dark", "bright"), default="dark",
+                       help="dark dots on bright plates, "
+                            "or the reverse")
     photo.add_argument("--seed", type=SEED, default=0,
                        help="seed of the noise (default %(default)s)")
 
@@ -133,9 +138,9 @@ def run(args: argparse.Namespace) -> int:
         raise CalibError(f"--image-size {width} {height} is {width * height / 1e6:.0f} megapixels; "
                          f"at most {MAX_PHOTO_PIXELS / 1e6:g} (what calib-lab detect reads)")
     rig, camera = camera_from_args(args, tuple(args.image_size) if args.image_size else None)
-    image = render_photo(camera, rig, dot_radius_mm=args.radius, blur_px=args.blur, noise=args.noise,
-                         gradient=args.gradient, shading=not args.flat, polarity=args.polarity,
-                         rng=np.random.default_rng(args.seed))
+    image = render_photo(camera, rig, dot_radius_mm=args.radius, blur_px=args.blur,
+                         noise=args.noise, gradient=args.gradient, shading=not args.flat,
+                         polarity=args.polarity, rng=np.random.default_rng(args.seed))
     encoded, png = cv2.imencode(".png", image)
     if not encoded:
         raise CalibError(f"--out {out}: could not encode the photograph as PNG")

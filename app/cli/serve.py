@@ -18,18 +18,23 @@ from .numbers import whole
 
 def add_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--host", default="127.0.0.1",
-                        help="address to listen on (default 127.0.0.1: this machine; 0.0.0.0: every network)")
+                        help="address to listen on (default 127.0.0.1: this machine; 0.0.0.0: "
+                             "every network)")
     parser.add_argument("--port", type=whole(0, 65535), default=8080,
                         help="port (default 8080; the next free one if busy; 0: any free port)")
-    parser.add_argument("--scene", default=DEFAULT_SCENE, choices=list_scenes(), help="the rig each lab starts on")
+    parser.add_argument("--scene", default=DEFAULT_SCENE, choices=list_scenes(),
+                        help="the rig each lab starts on")
     parser.add_argument("--data", metavar="FILE",
-                        help="a points file ('X Y Z u v' a line) each lab starts on (no truth: real data)")
+                        help="a points file ('X Y Z u v' a line) each lab starts on "
+                             "(no truth: real data)")
     parser.add_argument("--lesson", metavar="NAME",
                         help="open every lab on this lesson (calib-lab lessons lists them)")
     parser.add_argument("--class", dest="class_mode", action="store_true",
-                        help="a class: the lecturer (with the printed token) leads, the students follow")
+                        help="a class: the lecturer (with the printed token) leads, "
+                             "the students follow")
     parser.add_argument("--class-dir", metavar="DIR",
-                        help="with --class: keep every homework hand-in in DIR as it arrives (a restart keeps them)")
+                        help="with --class: keep every homework hand-in in DIR as it arrives "
+                             "(a restart keeps them)")
     parser.add_argument("--allow-origin", metavar="URL", action="append", default=[],
                         help="also let pages of URL open the lab (repeatable; e.g. a reverse "
                              "proxy's https://lab.example.edu); this server's pages always may")
@@ -39,7 +44,8 @@ def add_parser(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-connections-per-address", metavar="N", type=int, default=None,
                         help="browsers connected at once from one address, at most (default 16)")
     parser.add_argument("--present", action="store_true",
-                        help="start every lab in presentation mode (large words and dots for a lecture hall)")
+                        help="start every lab in presentation mode (large words and "
+                             "dots for a lecture hall)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -57,17 +63,19 @@ def run(args: argparse.Namespace) -> int:
     classroom = _classroom(args)
     lesson = _lesson(args, data)
     try:
-        server = LabServer(host=args.host, port=args.port, scene=args.scene, data=data, classroom=classroom,
-                           present=getattr(args, "present", False), lesson=lesson,
-                           allowed_origins=getattr(args, "allow_origin", []), **caps,
+        server = LabServer(host=args.host, port=args.port, scene=args.scene, data=data,
+                           classroom=classroom, present=getattr(args, "present", False),
+                           lesson=lesson, allowed_origins=getattr(args, "allow_origin", []), **caps,
                            compute_workers=_compute_workers(args.host, classroom))
     except OSError as exc:
-        raise CalibError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}") from None
+        raise CalibError(f"cannot listen on {args.host}:{args.port}: "
+                         f"{exc.strerror or exc}") from None
     except UnicodeError:  # the IDNA codec refuses the name (an empty label, one too long)
         raise CalibError(f"--host {args.host!r}: not a host name or address") from None
     print(f"Calib Lab is running: open {server.url} in a browser", flush=True)
     if args.host in ("0.0.0.0", "::"):
-        print(f"  (listening on every network: students open http://<this machine's address>:{server.port})",
+        print("  (listening on every network: students open "
+              f"http://<this machine's address>:{server.port})",
               flush=True)
     if classroom is not None:
         _print_class(server, classroom, args)
@@ -147,15 +155,18 @@ def _print_class(server, classroom, args) -> None:
     if not everywhere and args.host in ("127.0.0.1", "localhost", "::1"):
         print(f"                     ({args.host} is this machine only: no other machine can "
               "reach it; for a class start with --host 0.0.0.0)", flush=True)
-    print(f"  lecturer opens:    {server.url}  and types the lecturer token {classroom.token}", flush=True)
-    print("                     (tab Class, 'I am the lecturer'; do not show this terminal on the projector)",
+    print(f"  lecturer opens:    {server.url}  and types the lecturer token {classroom.token}",
+          flush=True)
+    print("                     (tab Class, 'I am the lecturer'; do not show this "
+          "terminal on the projector)",
           flush=True)
     if args.class_dir:
         print(f"  hand-ins are kept in {classroom.homework.directory}", flush=True)
 
 
 def _lesson(args, data) -> str | None:
-    """The lesson of ``--lesson`` (None without it); an unknown one, or one whose data is absent, is an error."""
+    """The lesson of ``--lesson`` (None without it); an unknown one, or one whose data is absent,
+    is an error."""
     from app.lessons import REQUIREMENTS, LessonError, load_lesson
     from app.views.lessons_tab import available
     from calib.errors import CalibError
@@ -169,6 +180,7 @@ def _lesson(args, data) -> str | None:
         raise CalibError(str(exc), parameter="lesson") from None
     missing = set(lesson.requires) - available(data)
     if missing:
-        raise CalibError(f"lesson {lesson.name!r} needs {', '.join(REQUIREMENTS[m] for m in sorted(missing))}: "
+        raise CalibError(f"lesson {lesson.name!r} needs "
+                         f"{', '.join(REQUIREMENTS[m] for m in sorted(missing))}: "
                          "add --data FILE", parameter="lesson")
     return lesson.name

@@ -37,13 +37,14 @@ from scenes import Rig, load_scene
 
 from .cameras import random_camera, true_camera
 from .photo import photograph
-from .moments import NOT_INVERTIBLE, failure_moments, file_moments, observation_moments, success_moments
+from .moments import (NOT_INVERTIBLE, failure_moments, file_moments, observation_moments,
+                      success_moments)
 from .result import LabResult
 from .state import LabState
 from .table import ParamRow, comparison_rows
 
-__all__ = ["LabResult", "ParamRow", "METHODS", "LAB_OPTIONS", "compute", "true_camera", "random_camera",
-           "comparison_rows"]
+__all__ = ["LabResult", "ParamRow", "METHODS", "LAB_OPTIONS", "compute", "true_camera",
+           "random_camera", "comparison_rows"]
 
 # The method options the lab has controls for (a method gets those among its own options).
 LAB_OPTIONS = ("normalize", "distortion_terms", "center_from", "center", "loss")
@@ -89,7 +90,8 @@ def _options_for(state: LabState) -> tuple[dict, tuple[str, ...]]:
     given = state.radial_center == "given"
     values = {"normalize": bool(state.normalize), "distortion_terms": int(state.distortion_terms),
               "center_from": None if given else state.radial_center,
-              "center": (float(state.radial_center_u), float(state.radial_center_v)) if given else None,
+              "center": (float(state.radial_center_u),
+                         float(state.radial_center_v)) if given else None,
               "loss": state.loss}
     names = tuple(n for n in LAB_OPTIONS if n in takes and values[n] is not None)
     return {n: values[n] for n in names}, names
@@ -97,23 +99,25 @@ def _options_for(state: LabState) -> tuple[dict, tuple[str, ...]]:
 
 def _solve(state: LabState, X: np.ndarray, uv_vdown: np.ndarray, labels=None, draft: bool = False
            ) -> tuple[dict, list[str]]:
-    """Solve in the chosen image axes: LabResult's fields from ``derivation`` on; a failure's moments."""
+    """Solve in the chosen image axes: LabResult's fields from ``derivation`` on; a
+    failure's moments."""
     options, names = _options_for(state)
     uv = pixels_in_axes(uv_vdown, state.height_px, state.image_axes)
     try:
-        d = solve(state.method, X, uv, labels=labels, image_size_px=(state.width_px, state.height_px),
-                  **options)
+        d = solve(state.method, X, uv, labels=labels,
+                  image_size_px=(state.width_px, state.height_px), **options)
     except CalibError as exc:
-        return (dict(derivation=None, reprojected_px=None, error=str(exc), failed_steps=tuple(exc.steps),
-                     options=options, method_options=names), failure_moments(state.method, exc, state.max_points,
-                                                               state.rig_depth))
+        return (dict(derivation=None, reprojected_px=None, error=str(exc),
+                     failed_steps=tuple(exc.steps), options=options, method_options=names),
+                failure_moments(state.method, exc, state.max_points, state.rig_depth))
     reprojected = pixels_in_axes(d.estimate.reprojected_px, state.height_px, state.image_axes)
     return dict(derivation=d, reprojected_px=reprojected, options=options, method_options=names,
                 diagnosis=None if draft else _diagnosis(d, X)), []
 
 
 def _diagnosis(d, X: np.ndarray):
-    """The points that pull the fit (:func:`calib.influence.diagnose`), or None where it cannot be had."""
+    """The points that pull the fit (:func:`calib.influence.diagnose`), or None where
+    it cannot be had."""
     if not len(X):
         return None
     try:
@@ -139,12 +143,14 @@ def _compute_scene(state: LabState, rig: Rig, draft: bool) -> LabResult:
         photo = photograph(camera, rig, state, used)
         used, X, uv = photo.used, rig.points_world_mm[photo.used], photo.pixels_px
     fields, failure = _solve(state, X, uv, draft=draft)
-    said = observation_moments(obs, camera, rig) + failure + (list(photo.moments) if photo is not None else [])
+    said = observation_moments(obs, camera, rig) + failure + (list(photo.moments)
+                                                              if photo is not None else [])
     d = fields["derivation"]
     if d is not None:
         said += success_moments(state, camera, obs, d, uv, fields["reprojected_px"], X)
     return LabResult(state, source, rig, camera, obs, used, X, uv,
-                     rows=comparison_rows(state, camera, d), moments=tuple(said), photo=photo, **fields)
+                     rows=comparison_rows(state, camera, d), moments=tuple(said), photo=photo,
+                     **fields)
 
 
 def _compute_file(state: LabState, data: PointsFile, draft: bool) -> LabResult:

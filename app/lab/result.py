@@ -1,4 +1,5 @@
-"""LabResult: everything the views of one lab show, computed once from one state (:mod:`app.lab.compute`)."""
+"""LabResult: everything the views of one lab show, computed once from one state
+(:mod:`app.lab.compute`)."""
 
 from __future__ import annotations
 

@@ -62,8 +62,9 @@ log = logging.getLogger(__name__)
 # Latencies kept for the benchmark (a few minutes of dragging at 20 updates per second).
 _LATENCY_HISTORY = 20_000
 
-# A change within this long of the one before is part of a movement (a drag: a browser sends a slider's
-# values 10-60 times a second); the full result comes once no change has come for this long.
+# A change within this long of the one before is part of a movement (a drag: a browser sends a
+# slider's values 10-60 times a second); the full result comes once no change
+# has come for this long.
 SETTLE_S = 0.25
 
 # How many labs may compute and render at once, across all browsers. Each lab keeps its own
@@ -160,28 +161,33 @@ class LabSession:
         self._version = 1  # the initial state is pending
         self._done = 0
         self._pending_since: float | None = time.perf_counter()
-        self._changed_at = (-float("inf"), -float("inf"))  # the last two changes (perf_counter): a movement?
-        self._draft_of: int | None = None  # the version last shown as a draft, until its full result is shown
+        self._changed_at = (-float("inf"), -float("inf"))  # the last two changes
+                                                           # (perf_counter): a movement?
+        self._draft_of: int | None = None  # the version last shown as a draft, until its
+                                           # full result is shown
         self._jobs: collections.deque[Callable[[], None]] = collections.deque()
         self._busy = False
         self._closed = False
         self._error_shown = False
-        self._notice: tuple[str, int] | None = None  # a boundary's line, and the version it belongs to
-        self._logged: set[tuple[str, str]] = set()  # (kind, detail) already in the log: once per lab
+        self._notice: tuple[str, int] | None = None  # a boundary's line, and the
+                                                     # version it belongs to
+        self._logged: set[tuple[str, str]] = set()  # (kind, detail) already in the log:
+                                                    # once per lab
         self._thread = threading.Thread(target=self._run, name=f"calib-lab-{name}", daemon=True)
         self.computed = 0
         self.rendered = 0
         self.settled = 0  # of those rendered: a shown draft's full result, once its control rested
         self.errors = 0
-        # Written in place (no allocation per render: a deque of floats grew the server 0.2 MB a minute
-        # under the 30-client soak until full); read through latencies_ms.
+        # Written in place (no allocation per render: a deque of floats grew the server 0.2 MB a
+        # minute under the 30-client soak until full); read through latencies_ms.
         self._latency_ring_ms = np.full(_LATENCY_HISTORY, np.nan)
         self._latency_count = 0
         self.last_result: LabResult | None = None
 
     @property
     def latencies_ms(self) -> np.ndarray:
-        """The last (at most ``_LATENCY_HISTORY``) times from a change to its render's end, oldest first (ms)."""
+        """The last (at most ``_LATENCY_HISTORY``) times from a change to its render's end,
+        oldest first (ms)."""
         n, ring = self._latency_count, self._latency_ring_ms
         return ring[:n].copy() if n <= len(ring) else np.roll(ring, -(n % len(ring)))
 
@@ -224,18 +230,21 @@ class LabSession:
                 new, notes = old, [Note("change", "refused", str(exc))]
             else:
                 new, notes = check_state(old, asked, has_data=self._data is not None, fields=fields,
-                                         scene_allowed=None if self._rig is None else (lambda name: True))
+                                         scene_allowed=None if self._rig is None
+                                         else (lambda name: True))
             if new != old:
                 self._state = new
                 self._mark_dirty()
             if notes:
-                self._notice = ("Not applied as sent: " + "; ".join(n.message for n in notes) + ".", self._version)
+                self._notice = ("Not applied as sent: " + "; ".join(n.message for n in notes) + ".",
+                                self._version)
         if notes:
             self._tell(notes)
         return new
 
     def refuse(self, field: str, message: str) -> None:
-        """A browser's value refused before it could become a state (viser could not read it): said as the boundary's."""
+        """A browser's value refused before it could become a state (viser could not read it): said
+        as the boundary's."""
         with self._cond:
             self._notice = (f"Not applied as sent: {message}.", self._version)
         self._tell([Note(field, "refused", message)])
@@ -254,10 +263,12 @@ class LabSession:
             self._cond.notify()
 
     def wait_idle(self, timeout: float = 30.0) -> bool:
-        """Block until every change and job so far is done, in full (tests, benchmark); False on timeout."""
+        """Block until every change and job so far is done, in full (tests, benchmark);
+        False on timeout."""
         deadline = time.monotonic() + timeout
         with self._cond:
-            while self._busy or self._jobs or self._done != self._version or self._draft_of == self._version:
+            while (self._busy or self._jobs or self._done != self._version
+                   or self._draft_of == self._version):
                 left = deadline - time.monotonic()
                 if left <= 0 or self._closed:
                     return False
@@ -282,7 +293,8 @@ class LabSession:
         self._cond.notify()
 
     def _full_due_in(self) -> float | None:  # holds self._cond
-        """Seconds until the shown draft is due its full result (<= 0: now); None: no draft waits."""
+        """Seconds until the shown draft is due its full result (<= 0: now); None:
+        no draft waits."""
         if self._draft_of != self._version:
             return None
         return self._changed_at[1] + SETTLE_S - time.perf_counter()
@@ -299,7 +311,8 @@ class LabSession:
                     return
                 self._busy = True
                 due = self._full_due_in()
-                # the newest state first (the views stay live), and a rested draft's full result before any job
+                # the newest state first (the views stay live), and a rested draft's full
+                # result before any job
                 recompute = self._done != self._version or (due is not None and due <= 0)
                 job = None if recompute else self._jobs.popleft()
             version = None
@@ -328,16 +341,18 @@ class LabSession:
             return self._state, self._data, self._version, since, draft
 
     def _recompute(self) -> int | None:
-        """Compute and render the newest state; returns the version shown (None: closed meanwhile)."""
+        """Compute and render the newest state; returns the version shown (None:
+        closed meanwhile)."""
         # The state is taken once the slot is granted, so it is as fresh as can be. Computed in this
-        # process, the one CPU_SLOTS slot covers computing and rendering (they share its GIL). Computed
-        # in a worker process, the slot (the worker) is given back before the rendering: the worker
-        # takes the next lab while this one renders (30 clients dragging: 8,800 renders in 40 s instead
-        # of 7,700-8,100, p95 144-159 ms instead of 160-169). A separate render slot made the shown
-        # values older (p95 450 ms instead of 250).
+        # process, the one CPU_SLOTS slot covers computing and rendering (they share its GIL).
+        # Computed in a worker process, the slot (the worker) is given back before the rendering:
+        # the worker takes the next lab while this one renders (30 clients dragging: 8,800 renders
+        # in 40 s instead of 7,700-8,100, p95 144-159 ms instead of 160-169). A separate render slot
+        # made the shown values older (p95 450 ms instead of 250).
         in_process = self._compute_slots is None
         with CPU_SLOTS if in_process else self._compute_slots:
-            if self._closed:  # the browser left while this lab waited: give the slot to the next one
+            if self._closed:  # the browser left while this lab waited: give the
+                              # slot to the next one
                 return None
             state, data, version, since, draft = self._take_state()
             result = self._computed(state, data, draft)
@@ -351,18 +366,22 @@ class LabSession:
             self._draft_of = version if getattr(result, "draft", False) else None
         return version
 
-    def _computed(self, state: LabState, data: PointsFile | None, draft: bool = False) -> LabResult | None:
-        result = self._guarded("the computation", lambda: self._compute(state, data, rig=self._rig, draft=draft))
+    def _computed(self, state: LabState, data: PointsFile | None,
+                  draft: bool = False) -> LabResult | None:
+        result = self._guarded("the computation",
+                               lambda: self._compute(state, data, rig=self._rig, draft=draft))
         if result is not None:
             self.computed += 1
         return result
 
     def _tell(self, notes: list[Note]) -> None:
-        """Show a boundary's line now (a refused value changes nothing: no render will follow) and log it once."""
+        """Show a boundary's line now (a refused value changes nothing: no render will
+        follow) and log it once."""
         for note in notes:
             if (note.action, note.field) not in self._logged:
                 self._logged.add((note.action, note.field))
-                log.warning("calib-lab %s: %s a value from the browser: %s (not logged again for this lab)",
+                log.warning("calib-lab %s: %s a value from the browser: %s "
+                            "(not logged again for this lab)",
                             self._name, note.action, note.message)
         with self._cond:
             notice = self._notice
@@ -375,16 +394,19 @@ class LabSession:
             self.rendered += 1
             self.last_result = result
             if since is not None:
-                self._latency_ring_ms[self._latency_count % _LATENCY_HISTORY] = (time.perf_counter() - since) * 1e3
+                self._latency_ring_ms[self._latency_count % _LATENCY_HISTORY] = (
+                    time.perf_counter() - since) * 1e3
                 self._latency_count += 1
             with self._cond:
                 notice, self._notice = self._notice, None
-                if notice is not None and version < notice[1]:  # an older state: the line stays for the next
+                if notice is not None and version < notice[1]:  # an older state: the
+                                                                # line stays for the next
                     self._notice, notice = notice, None
                     keep = True
                 else:
                     keep = False
-            if notice is not None:  # the state the line speaks of is shown: the line stays until the next
+            if notice is not None:  # the state the line speaks of is shown: the line
+                                    # stays until the next
                 self._error_shown = True
                 self._call_report(notice[0])
             elif self._error_shown and not keep:
@@ -399,10 +421,11 @@ class LabSession:
         except Exception as exc:  # one lab's bug must not stop the others: report it and go on
             self.errors += 1
             kind = (what, type(exc).__name__)
-            if kind not in self._logged:  # the traceback once per lab and kind: not once per update of a drag
+            if kind not in self._logged:  # the traceback once per lab and kind: not once
+                                          # per update of a drag
                 self._logged.add(kind)
-                log.exception("calib-lab %s: error in %s (the same kind of error is not logged again for "
-                              "this lab)", self._name, what)
+                log.exception("calib-lab %s: error in %s (the same kind of error is not logged "
+                              "again for this lab)", self._name, what)
             self._error_shown = True
             self._call_report(f"Internal error in {what}: {type(exc).__name__}: {exc}. "
                               "The lab keeps running; change a control to retry.")

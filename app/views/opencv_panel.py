@@ -1,4 +1,5 @@
-"""The Results tab's way to OpenCV: the estimate as a download, and OpenCV's own calibration beside it.
+"""The Results tab's way to OpenCV: the estimate as a download, and OpenCV's own
+calibration beside it.
 
 Two buttons under the results table:
 
@@ -38,8 +39,8 @@ from calib.opencv import OpenCVCalibration, calibrate_opencv, to_opencv, write_o
 from .html_view import HtmlViewHandles, build_html, show as show_html
 from .style import esc
 
-__all__ = ["OpenCVPanelHandles", "build", "update", "export", "compare", "show", "show_error", "DOWNLOAD_LABEL",
-           "COMPARE_LABEL"]
+__all__ = ["OpenCVPanelHandles", "build", "update", "export", "compare", "show", "show_error",
+           "DOWNLOAD_LABEL", "COMPARE_LABEL"]
 
 DOWNLOAD_LABEL = "Download for OpenCV (.yml)"
 COMPARE_LABEL = "Compare with OpenCV"
@@ -58,13 +59,15 @@ class OpenCVPanelHandles:
     shown_for: object = None  # the LabState the panel's words were made for
 
 
-def build(gui, *, on_download: Callable[[], None], on_compare: Callable[[], None]) -> OpenCVPanelHandles:
+def build(gui, *, on_download: Callable[[], None],
+          on_compare: Callable[[], None]) -> OpenCVPanelHandles:
     """The two buttons and the panel they write to, in the current container of ``gui``."""
     download = gui.add_button(DOWNLOAD_LABEL, icon="download",
                               hint="The current estimate in OpenCV's FileStorage layout (YAML)")
     download.on_click(lambda _: on_download())
     cmp = gui.add_button(COMPARE_LABEL, icon="git-compare",
-                         hint="OpenCV's calibrateCamera on the same points, seeded with the linear K")
+                         hint="OpenCV's calibrateCamera on the same points, "
+                              "seeded with the linear K")
     cmp.on_click(lambda _: on_compare())
     return OpenCVPanelHandles(download, cmp, build_html(gui, "opencv", placeholder=""))
 
@@ -103,7 +106,8 @@ def _estimate(result: LabResult | None):
 
 
 def _k_text(cal: OpenCVCalibration) -> str:
-    return ", ".join(f"k{j} = {cal.distortion_coefficients[i]:.6g}" for j, i in enumerate(_K_INDEX, start=1))
+    return ", ".join(f"k{j} = {cal.distortion_coefficients[i]:.6g}"
+                     for j, i in enumerate(_K_INDEX, start=1))
 
 
 def export(result: LabResult | None) -> tuple[str, bytes, str]:
@@ -119,21 +123,26 @@ def export(result: LabResult | None) -> tuple[str, bytes, str]:
     est = _estimate(result)
     cal = to_opencv(est.camera, est.rms_px)
     name = f"calib-lab-{result.derivation.method}.yml"
-    with tempfile.TemporaryDirectory(prefix="calib-lab-") as tmp:  # cv2.FileStorage writes files only
+    with tempfile.TemporaryDirectory(prefix="calib-lab-") as tmp:  # cv2.FileStorage writes
+                                                                   # files only
         path = Path(tmp) / name
         write_opencv(path, cal)
         content = path.read_bytes()
-    words = (f'<div class="cl" data-calib="opencv" data-kind="export" data-mismatch="{cal.mismatch_px:.6g}">'
-             f"<p>Sent <b>{esc(name)}</b> (camera_matrix, distortion_coefficients, rvec, tvec, image size, rms).</p>"
-             f'<p data-calib="opencv-k">OpenCV distortion {esc(_k_text(cal))} (p1 = p2 = 0), fitted to the '
-             "lecture's λ over the whole image.</p>"
-             f'<p>Largest mismatch against the lecture\'s model over the image: <b>{cal.mismatch_px:.3g} px</b>.</p>'
+    words = ('<div class="cl" data-calib="opencv" data-kind="export" '
+             f'data-mismatch="{cal.mismatch_px:.6g}">'
+             f"<p>Sent <b>{esc(name)}</b> (camera_matrix, distortion_coefficients, rvec, tvec, "
+             "image size, rms).</p>"
+             f'<p data-calib="opencv-k">OpenCV distortion {esc(_k_text(cal))} (p1 = p2 = 0), '
+             "fitted to the lecture's λ over the whole image.</p>"
+             '<p>Largest mismatch against the lecture\'s model over the image: '
+             f'<b>{cal.mismatch_px:.3g} px</b>.</p>'
              "</div>")
     return name, content, words
 
 
 def _opencv_run(result: LabResult, terms: int) -> tuple[float, np.ndarray, np.ndarray]:
-    """calibrateCamera on the lab's points (in the method's image axes), seeded with the homogeneous K."""
+    """calibrateCamera on the lab's points (in the method's image axes), seeded with
+    the homogeneous K."""
     size = (result.width_px, result.height_px)
     X = result.points_world_mm
     uv = pixels_in_axes(result.observed_px, result.height_px, result.state.image_axes)
@@ -165,7 +174,8 @@ def compare(result: LabResult | None) -> str:
     rms, K, dist = _opencv_run(result, terms)
     # (name, Calib Lab's, OpenCV's, format): K to the slide's four decimals, k to six digits.
     rows = [(f"{name} = K{i + 1}{j + 1}", camera.K[i, j], K[i, j], ".4f")
-            for name, i, j in (("fx", 0, 0), ("fy", 1, 1), ("cx", 0, 2), ("cy", 1, 2), ("skew", 0, 1))]
+            for name, i, j in (("fx", 0, 0), ("fy", 1, 1), ("cx", 0, 2), ("cy", 1, 2),
+                               ("skew", 0, 1))]
     rows += [(f"k{j}", None if mine is None else mine.distortion_coefficients[i], dist[i], ".6g")
              for j, i in enumerate(_K_INDEX, start=1)]
     rows.append(("RMS (px)", est.rms_px, rms, ".6f"))
@@ -173,19 +183,24 @@ def compare(result: LabResult | None) -> str:
     def cell(x, spec: str) -> str:
         return "–" if x is None else format(float(x), spec)
 
-    body = "".join(f'<tr data-row="{esc(name)}"><td>{esc(name)}</td><td data-kind="lab">{cell(a, spec)}</td>'
+    body = "".join(f'<tr data-row="{esc(name)}"><td>{esc(name)}</td>'
+                   f'<td data-kind="lab">{cell(a, spec)}</td>'
                    f'<td data-kind="opencv">{cell(b, spec)}</td></tr>' for name, a, b, spec in rows)
     kappa = ", ".join(f"{k:.6g}" for k in camera.kappa)
     if mine is None:
         lab_k = f"the lab's κ = {kappa or 'none'}; no OpenCV k for it: {why}"
     else:  # the mismatch includes the skew's share: OpenCV's projection has no skew
-        lab_k = (f"the lab's κ = {kappa} as OpenCV's polynomial" if kappa else "the lab's model has no distortion")
-        lab_k += f"; OpenCV's projection of the lab's camera is off by up to {mine.mismatch_px:.3g} px over the image"
+        lab_k = (f"the lab's κ = {kappa} as OpenCV's polynomial" if kappa
+                 else "the lab's model has no distortion")
+        lab_k += (f"; OpenCV's projection of the lab's camera is off by up to "
+                  f"{mine.mismatch_px:.3g} px over the image")
     free = f"k1..k{terms} free" if terms else "no distortion terms (k1..k3 held at 0)"
     return (f'<div class="cl" data-calib="opencv" data-kind="compare" data-rms-opencv="{rms:.10g}">'
             f"<h4>Beside OpenCV calibrateCamera</h4>"
             f'<table class="cl-results" style="white-space:nowrap"><tr><th></th>'
-            f"<th>Calib Lab ({esc(result.derivation.method)})</th><th>OpenCV</th></tr>{body}</table>"
-            f'<p class="cl-note">The same {len(result.points_world_mm)} points, OpenCV seeded with the '
-            f"{_SEED_METHOD} method's K; {free}, tangential terms and skew held at 0. Calib Lab's k1..k3: {esc(lab_k)}."
+            f"<th>Calib Lab ({esc(result.derivation.method)})</th><th>OpenCV</th></tr>"
+            f"{body}</table>"
+            f'<p class="cl-note">The same {len(result.points_world_mm)} points, OpenCV seeded '
+            f"with the {_SEED_METHOD} method's K; {free}, tangential terms and skew held at 0. "
+            f"Calib Lab's k1..k3: {esc(lab_k)}."
             "</p></div>")

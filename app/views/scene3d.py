@@ -49,8 +49,8 @@ from scenes import Rig
 
 from .style import RGB
 
-__all__ = ["Scene3DHandles", "build", "update", "set_presentation", "frame_viewer", "frame", "framing_key",
-           "set_shown", "pyramid_segments", "label_position", "LABELS"]
+__all__ = ["Scene3DHandles", "build", "update", "set_presentation", "frame_viewer", "frame",
+           "framing_key", "set_shown", "pyramid_segments", "label_position", "LABELS"]
 
 MM = 1e-3  # metres per millimetre: the scene is drawn in metres
 # The image plane's picture (its frame): small, it is seen from afar.
@@ -59,7 +59,8 @@ _TEXTURE_W = 256
 # 256-texel-wide picture looked (viser draws 1.8 mm as blots that touch), lifted off the plane.
 _DOT_SIZE_M = 0.0007
 _DOT_LIFT_M = 0.001
-# More dots than this on a plane this small are a blur (and 12 bytes each per update): an even subset.
+# More dots than this on a plane this small are a blur (and 12 bytes each per update):
+# an even subset.
 _MAX_IMAGE_DOTS = 2500
 _TEXTURE_BACKGROUND = (226, 234, 246)
 # The pyramid's depth as a fraction of the camera's distance to the rig.
@@ -81,7 +82,8 @@ _GEOMETRY: "weakref.WeakKeyDictionary[LabResult, dict]" = weakref.WeakKeyDiction
 
 
 def _shared(result: LabResult, key, make):
-    """``make()``, computed once per ``result`` and ``key`` for every browser that shows that result.
+    """``make()``, computed once per ``result`` and ``key`` for every browser
+    that shows that result.
 
     The value must not be changed by its users: every browser gets the same object (its arrays
     are read-only: :func:`_frozen`).
@@ -114,8 +116,10 @@ class Scene3DHandles:
     viewer_rotation: np.ndarray = field(default_factory=lambda: np.eye(3))  # world -> viser (z up)
     framed_key: object = None
     rig: Rig | None = None  # the rig drawn (None for a points file)
-    canvas_aspect: float = 0.8  # the 3D view's width / height, for framing (the page's layout sets it)
-    root: str = "/w"  # the scene-tree name every node hangs under (a class's shared scene: "/class/w")
+    canvas_aspect: float = 0.8  # the 3D view's width / height, for framing (the
+                                # page's layout sets it)
+    root: str = "/w"  # the scene-tree name every node hangs under (a class's
+                      # shared scene: "/class/w")
 
     def name(self, path: str) -> str:
         """A node's scene-tree name: ``path`` under this scene's root."""
@@ -127,7 +131,8 @@ class Scene3DHandles:
         return f"{self.root.rsplit('/', 1)[0]}/grid"
 
 
-def build(scene, client=None, present: bool = False, canvas_aspect: float = 0.8, root: str = "/w") -> Scene3DHandles:
+def build(scene, client=None, present: bool = False, canvas_aspect: float = 0.8,
+          root: str = "/w") -> Scene3DHandles:
     """The world frame (its axes) and the cameras' labels; :func:`update` fills in the rest.
 
     ``canvas_aspect`` is the 3D view's expected width / height, which the framing fits.
@@ -136,16 +141,20 @@ def build(scene, client=None, present: bool = False, canvas_aspect: float = 0.8,
     messages once; a class's followers share it under ``root="/class/w"``,
     with no ``client`` to aim: :func:`frame` aims each one's viewer).
     """
-    h = Scene3DHandles(scene, client, present=bool(present), canvas_aspect=float(canvas_aspect), root=root)
-    # Software WebGL (a classroom PC): no shadow-map pass and no environment map to sample per pixel;
-    # the default lights show the rig's faces well enough (``calib-lab bench --only browser``).
+    h = Scene3DHandles(scene, client, present=bool(present), canvas_aspect=float(canvas_aspect),
+                       root=root)
+    # Software WebGL (a classroom PC): no shadow-map pass and no environment map to sample per
+    # pixel; the default lights show the rig's faces well enough
+    # (``calib-lab bench --only browser``).
     scene.configure_default_lights(enabled=True, cast_shadow=False)
     scene.configure_environment_map(None)
     h.nodes["root"] = scene.add_frame(root, show_axes=False)
     h.nodes["axes"] = scene.add_frame(h.name("axes"), axes_length=0.1, axes_radius=0.002)
-    # On the pyramids' bases (label_position): over the true one's top edge, under the estimate's bottom edge.
+    # On the pyramids' bases (label_position): over the true one's top edge, under the
+    # estimate's bottom edge.
     for key, anchor in (("true", "bottom-center"), ("estimate", "top-center")):
-        h.nodes[f"label_{key}"] = scene.add_label(h.name(f"labels/{key}"), LABELS[key], anchor=anchor, visible=False,
+        h.nodes[f"label_{key}"] = scene.add_label(h.name(f"labels/{key}"), LABELS[key],
+                                                 anchor=anchor, visible=False,
                                                  font_screen_scale=_LABEL_SCALE[h.present])
     return h
 
@@ -158,7 +167,8 @@ def set_presentation(h: Scene3DHandles, on: bool) -> None:
             h.nodes[key].thickness = _LINE_PX[h.present][i]
     for key in LABELS:
         h.nodes[f"label_{key}"].font_screen_scale = _LABEL_SCALE[h.present]
-    if h.client is not None and h.rig is not None:  # the 3D view's width changed: frame the rig again
+    if h.client is not None and h.rig is not None:  # the 3D view's width changed:
+                                                    # frame the rig again
         _aim_viewer(h.client, h.rig, h.viewer_rotation, h.canvas_aspect)
 
 
@@ -201,10 +211,13 @@ def _rig_nodes(h: Scene3DHandles, rig: Rig) -> None:
     A = viewer_from_world(rig)
     h.nodes["root"].wxyz = tuple(tf.SO3.from_matrix(A).wxyz)
     h.nodes["mesh"] = s.add_mesh_trimesh(h.name("rig/body"), _scaled_mesh(rig))
-    pts = (rig.points_world_mm + 2.0 * rig.normals_world) * MM  # just off the face, so they are not hidden
+    pts = (rig.points_world_mm + 2.0 * rig.normals_world) * MM  # just off the face,
+                                                                # so they are not hidden
     h.nodes["fiducials"] = s.add_point_cloud(h.name("rig/fiducials"), pts.astype(np.float32),
-                                            colors=np.tile(np.array(RGB["observed"], np.uint8), (len(pts), 1)),
-                                            point_size=_FIDUCIAL_SIZE_M, point_shape="circle", precision="float32")
+                                            colors=np.tile(np.array(RGB["observed"], np.uint8),
+                                                           (len(pts), 1)),
+                                            point_size=_FIDUCIAL_SIZE_M, point_shape="circle",
+                                            precision="float32")
     h.last_colors = None
     # The floor: a grid under the rig, in viser's frame (z up).
     floor = float(np.min(rig.points_world_mm @ A[2])) * MM
@@ -218,7 +231,8 @@ def _rig_nodes(h: Scene3DHandles, rig: Rig) -> None:
 
 
 def _aim_viewer(client, rig: Rig, A: np.ndarray, canvas_aspect: float) -> None:
-    """Look over the default camera's shoulder at the rig, framing the rig and the camera's pyramid."""
+    """Look over the default camera's shoulder at the rig, framing the rig and the
+    camera's pyramid."""
     from calib.rotation import pose_from_orbit
 
     v = rig.view
@@ -227,7 +241,8 @@ def _aim_viewer(client, rig: Rig, A: np.ndarray, canvas_aspect: float) -> None:
                            up_world=v["up"], forward_world=v["forward"])
     center = -R.T @ t
     up = A[2]
-    # From behind the camera, lifted and a little to its right: the pyramid, its image and the rig show.
+    # From behind the camera, lifted and a little to its right: the pyramid, its
+    # image and the rig show.
     direction = (center - target) / np.linalg.norm(center - target) + 0.45 * up + 0.45 * R[0]
     seen = np.vstack([rig.points_world_mm, center, center + _PYRAMID_FRACTION * (target - center)])
     frame_viewer(client, seen @ A.T * MM, A @ direction, canvas_aspect)
@@ -242,7 +257,8 @@ def _fov_rad(client) -> float:
 
 
 def frame_viewer(client, points_m: np.ndarray, direction: np.ndarray, canvas_aspect: float) -> None:
-    """Aim the viewer from ``direction`` at ``points_m`` (viser's frame, metres) so that all of them show.
+    """Aim the viewer from ``direction`` at ``points_m`` (viser's frame, metres) so
+    that all of them show.
 
     The points' bounding sphere (center c, radius r) fits in the narrower of
     the vertical field of view phi_v and the horizontal one,
@@ -269,7 +285,8 @@ def pyramid_segments(camera: Camera, depth_mm: float) -> np.ndarray:
     estimate R may be slightly non-orthonormal; its inverse is used as it is.
     """
     W, H = camera.width_px, camera.height_px
-    X_cam = depth_mm * _rays_cam(camera, np.array([0.0, W, W, 0.0, camera.u0]), np.array([0.0, 0.0, H, H, camera.v0]))
+    X_cam = depth_mm * _rays_cam(camera, np.array([0.0, W, W, 0.0, camera.u0]),
+                                 np.array([0.0, 0.0, H, H, camera.v0]))
     R_inv = np.linalg.inv(camera.R_cam_world)
     t = camera.t_cam_world_mm
     ends = np.empty((6, 3))
@@ -283,7 +300,8 @@ _PYRAMID_ENDS = np.array([[0, 1], [0, 2], [0, 3], [0, 4], [1, 2], [2, 3], [3, 4]
 
 
 def _rays_cam(camera: Camera, u_px: np.ndarray, v_px: np.ndarray) -> np.ndarray:
-    """K^-1 (u, v, 1) for pixels (n,), as (n, 3) with z = 1: N (p - (u0, v0)), N = K[:2, :2]^-1 of eq. (18).
+    """K^-1 (u, v, 1) for pixels (n,), as (n, 3) with z = 1: N (p - (u0, v0)),
+    N = K[:2, :2]^-1 of eq. (18).
 
     One 2 x 2 product instead of a linear solve per call (the 3D view asks for three per update).
     """
@@ -295,7 +313,8 @@ def _rays_cam(camera: Camera, u_px: np.ndarray, v_px: np.ndarray) -> np.ndarray:
 
 @functools.lru_cache(maxsize=8)
 def _blank_texture(tw: int, th: int) -> np.ndarray:
-    """The empty image: a light blue-grey (the page is white) with a dark frame; the dots are drawn over it."""
+    """The empty image: a light blue-grey (the page is white) with a dark frame; the dots
+    are drawn over it."""
     img = np.empty((th, tw, 3), np.uint8)
     img[:] = _TEXTURE_BACKGROUND
     cv2.rectangle(img, (0, 0), (tw - 1, th - 1), (40, 40, 40), 2)
@@ -311,7 +330,8 @@ def _texture(result: LabResult) -> np.ndarray:
 
 @functools.lru_cache(maxsize=256)
 def _wxyz(R_bytes: bytes) -> tuple[float, float, float, float]:
-    """viser's quaternion of R^T (camera to world) for R given as float64 bytes (the pose repeats while K moves)."""
+    """viser's quaternion of R^T (camera to world) for R given as float64 bytes (the pose
+    repeats while K moves)."""
     from viser import transforms as tf
 
     R = np.frombuffer(R_bytes).reshape(3, 3)
@@ -319,7 +339,8 @@ def _wxyz(R_bytes: bytes) -> tuple[float, float, float, float]:
 
 
 def label_position(key: str, segments: np.ndarray) -> np.ndarray:
-    """Where a camera's label goes: the middle of its pyramid's top edge (true) or bottom edge (estimate).
+    """Where a camera's label goes: the middle of its pyramid's top edge (true) or
+    bottom edge (estimate).
 
     ``segments`` are :func:`pyramid_segments`' (9, 2, 3): segments 4-7 are
     the base's edges, starting with the one through the image's corners
@@ -332,14 +353,15 @@ def label_position(key: str, segments: np.ndarray) -> np.ndarray:
     return edge.mean(axis=0)
 
 
-def _pyramid(key: str, cam: Camera, depth_mm: float) -> tuple[np.ndarray, tuple[float, float, float]]:
+def _pyramid(key: str, cam: Camera,
+             depth_mm: float) -> tuple[np.ndarray, tuple[float, float, float]]:
     """A camera's pyramid in metres (float32, as sent) and its label's position."""
     segs = _frozen((pyramid_segments(cam, depth_mm) * MM).astype(np.float32))
     return segs, tuple(float(x) for x in label_position(key, segs))
 
 
-def _camera_nodes(h: Scene3DHandles, result: LabResult, true_cam: Camera | None, estimate: Camera | None,
-                  depth_mm: float) -> None:
+def _camera_nodes(h: Scene3DHandles, result: LabResult, true_cam: Camera | None,
+                  estimate: Camera | None, depth_mm: float) -> None:
     """The two pyramids (one line-segments node each: their widths differ) and their labels.
 
     The estimate's pyramid is ``_ESTIMATE_SCALE`` times deeper, so that it
@@ -358,9 +380,11 @@ def _camera_nodes(h: Scene3DHandles, result: LabResult, true_cam: Camera | None,
         segs, position = _shared(result, ("pyramid", key, depth), lambda: _pyramid(key, cam, depth))
         if node is None:
             h.nodes[f"pyramid_{key}"] = h.scene.add_line_segments(
-                h.name(f"cameras/{key}"), segs, colors=color, thickness=_LINE_PX[h.present][i], thickness_units="screen")
+                h.name(f"cameras/{key}"), segs, colors=color, thickness=_LINE_PX[h.present][i],
+                thickness_units="screen")
         else:
-            if node.points is not segs and not np.array_equal(node.points, segs):  # a message only when it moved
+            if node.points is not segs and not np.array_equal(node.points, segs):  # a message only
+                                                                                   # when it moved
                 node.points = segs
             _show(node)
         if tuple(label.position) != position:
@@ -385,8 +409,9 @@ def _image_node(h: Scene3DHandles, result: LabResult, camera: Camera, depth_mm: 
     node = h.nodes.get("image")
     pose = (tuple(pos), wxyz)
     if node is None:
-        h.nodes["image"] = h.scene.add_image(h.name("true/image"), tex, width_m, height_m, format="jpeg",
-                                             jpeg_quality=80, position=pose[0], wxyz=wxyz)
+        h.nodes["image"] = h.scene.add_image(h.name("true/image"), tex, width_m, height_m,
+                                             format="jpeg", jpeg_quality=80, position=pose[0],
+                                             wxyz=wxyz)
     else:  # every property assignment is a message: send only what changed
         if node.image is not tex:
             node.image = tex
@@ -405,7 +430,8 @@ def _image_node(h: Scene3DHandles, result: LabResult, camera: Camera, depth_mm: 
 
 
 def _image_plane(result: LabResult, camera: Camera, depth_mm: float) -> tuple:
-    """The image quad's center (m), its ``wxyz``, its width and height (m), and its dots (float32, m)."""
+    """The image quad's center (m), its ``wxyz``, its width and height (m), and its
+    dots (float32, m)."""
     W, H = camera.width_px, camera.height_px
     R = camera.R_cam_world
     center_cam = depth_mm * _rays_cam(camera, np.array([W / 2]), np.array([H / 2]))[0]
@@ -420,23 +446,26 @@ def _image_plane(result: LabResult, camera: Camera, depth_mm: float) -> tuple:
 
 def _dots_on_plane(result: LabResult, R: np.ndarray, center_m: np.ndarray, width_m: float,
                    height_m: float) -> np.ndarray:
-    """The observed points inside the image, on the image plane (just in front of the quad), float32 m.
+    """The observed points inside the image, on the image plane (just in front of
+    the quad), float32 m.
 
-    A pixel (u, v) lies at ((u / W - 1/2) width, (v / H - 1/2) height, -lift) in the camera's axes from
-    the quad's center: R^T of that, the rows of R being the camera's axes in the world.
+    A pixel (u, v) lies at ((u / W - 1/2) width, (v / H - 1/2) height, -lift) in the camera's axes
+    from the quad's center: R^T of that, the rows of R being the camera's axes in the world.
     """
     W, H = result.width_px, result.height_px
     p = np.asarray(result.observed_px, float).reshape(-1, 2)
     p = p[(p[:, 0] >= 0) & (p[:, 0] < W) & (p[:, 1] >= 0) & (p[:, 1] < H)]
     if len(p) > _MAX_IMAGE_DOTS:
         p = p[np.linspace(0, len(p) - 1, _MAX_IMAGE_DOTS).round().astype(int)]
-    # As many dots in every update of a rig (its points, at most _MAX_IMAGE_DOTS), the last one repeated
-    # (drawn twice, seen once): a count that changed (a point leaving the image) replaced the node, three
-    # messages and a new point cloud instead of one update.
-    capacity = min(len(result.rig.points_world_mm) if result.rig is not None else 0, _MAX_IMAGE_DOTS)
+    # As many dots in every update of a rig (its points, at most _MAX_IMAGE_DOTS), the last one
+    # repeated (drawn twice, seen once): a count that changed (a point leaving the image) replaced
+    # the node, three messages and a new point cloud instead of one update.
+    capacity = min(len(result.rig.points_world_mm) if result.rig is not None else 0,
+                   _MAX_IMAGE_DOTS)
     if 0 < len(p) < capacity:
         p = p[np.minimum(np.arange(capacity), len(p) - 1)]
-    axes = R[:2] * np.array([[width_m / W], [height_m / H]])  # a pixel's step along u and v, in the world (m)
+    axes = R[:2] * np.array([[width_m / W], [height_m / H]])  # a pixel's step along u and v,
+                                                              # in the world (m)
     # towards the camera's center, so the quad does not hide them
     origin = np.asarray(center_m) - 0.5 * (width_m * R[0] + height_m * R[1]) - _DOT_LIFT_M * R[2]
     return _frozen((p @ axes + origin).astype(np.float32))
@@ -451,9 +480,9 @@ def _image_dots(h: Scene3DHandles, pts: np.ndarray) -> None:
         return
     if node is not None:
         node.remove()
-    h.nodes["image_dots"] = h.scene.add_point_cloud(h.name("true/image_dots"), pts, colors=RGB["observed"],
-                                                    point_size=_DOT_SIZE_M, point_shape="circle",
-                                                    precision="float32")
+    h.nodes["image_dots"] = h.scene.add_point_cloud(h.name("true/image_dots"), pts,
+                                                    colors=RGB["observed"], point_size=_DOT_SIZE_M,
+                                                    point_shape="circle", precision="float32")
 
 
 def _show(node, visible: bool = True) -> None:
@@ -482,7 +511,8 @@ def update(h: Scene3DHandles, result: LabResult) -> None:
         h.rig_key = None
         h.rig = None
         est = result.derivation.estimate.camera if result.derivation is not None else None
-        depth = _PYRAMID_FRACTION * float(np.linalg.norm(est.t_cam_world_mm)) if est is not None else 0.0
+        depth = (_PYRAMID_FRACTION * float(np.linalg.norm(est.t_cam_world_mm)) if est is not None
+                 else 0.0)
         _camera_nodes(h, result, None, est, depth)
         _file_points(h, result)
         _frame_file(h, result, est)
@@ -503,7 +533,8 @@ def update(h: Scene3DHandles, result: LabResult) -> None:
     _camera_nodes(h, result, cam, est, depth)
     if result.observations is not None:
         colors = _shared(result, "colors", lambda: _frozen(_fiducial_colors(result)))
-        if h.last_colors is not colors and (h.last_colors is None or not np.array_equal(colors, h.last_colors)):
+        if h.last_colors is not colors and (h.last_colors is None
+                                            or not np.array_equal(colors, h.last_colors)):
             h.nodes["fiducials"].colors = colors
             h.last_colors = colors
     _rays(h, result, cam)
@@ -517,7 +548,8 @@ def _rays(h: Scene3DHandles, result: LabResult, cam: Camera) -> None:
         return
     segs = _shared(result, "rays", lambda: _ray_segments(result, cam))
     if node is None:
-        h.nodes["rays"] = h.scene.add_line_segments(h.name("true/rays"), segs, colors=(120, 140, 190), thickness=1.0,
+        h.nodes["rays"] = h.scene.add_line_segments(h.name("true/rays"), segs,
+                                                    colors=(120, 140, 190), thickness=1.0,
                                                     thickness_units="screen")
     else:
         node.points = segs
@@ -541,14 +573,15 @@ def _file_points(h: Scene3DHandles, result: LabResult) -> None:
         if node is not None:
             node.remove()
         h.nodes["file_points"] = h.scene.add_point_cloud(h.name("file/points"), pts, colors=colors,
-                                                         point_size=_FIDUCIAL_SIZE_M, point_shape="circle",
-                                                         precision="float32")
+                                                         point_size=_FIDUCIAL_SIZE_M,
+                                                         point_shape="circle", precision="float32")
     else:
         _show(node)
 
 
 def _frame_file(h: Scene3DHandles, result: LabResult, estimate: Camera | None) -> None:
-    """Aim the viewer at a points file's points and its recovered camera, once per file (:func:`framing_key`)."""
+    """Aim the viewer at a points file's points and its recovered camera, once per file
+    (:func:`framing_key`)."""
     pts = np.asarray(result.points_world_mm, float)
     if not len(pts):
         return
@@ -560,7 +593,8 @@ def _frame_file(h: Scene3DHandles, result: LabResult, estimate: Camera | None) -
         _frame_points(h.client, h.viewer_rotation, h.canvas_aspect, pts, estimate)
 
 
-def _frame_points(client, A: np.ndarray, canvas_aspect: float, pts: np.ndarray, estimate: Camera | None) -> None:
+def _frame_points(client, A: np.ndarray, canvas_aspect: float, pts: np.ndarray,
+                  estimate: Camera | None) -> None:
     """Aim the viewer at a file's points ``pts`` (mm) and its recovered camera.
 
     A file's world frame is its own (no rig says which way is up): the viewer
@@ -569,18 +603,21 @@ def _frame_points(client, A: np.ndarray, canvas_aspect: float, pts: np.ndarray, 
     """
     center = pts.mean(axis=0)
     seen = pts if estimate is None else np.vstack([pts, estimate.center_world_mm])
-    away = A @ (estimate.center_world_mm - center) if estimate is not None else np.array([1.0, -1.0, 0.0])
+    away = (A @ (estimate.center_world_mm - center) if estimate is not None
+            else np.array([1.0, -1.0, 0.0]))
     away = away / (np.linalg.norm(away) or 1.0) + np.array([0.0, 0.0, 0.45])
     frame_viewer(client, seen @ A.T * MM, away, canvas_aspect)
 
 
 def framing_key(h: Scene3DHandles) -> object:
-    """What the viewer is framed on after the last :func:`update`: the rig drawn, or the points file."""
+    """What the viewer is framed on after the last :func:`update`: the rig drawn,
+    or the points file."""
     return ("rig", h.rig_key) if h.rig is not None else ("file", h.framed_key)
 
 
 def frame(h: Scene3DHandles, client, canvas_aspect: float, result: LabResult) -> None:
-    """Aim ``client``'s viewer at what ``h`` shows of ``result`` (after :func:`update`), as ``h``'s own client is.
+    """Aim ``client``'s viewer at what ``h`` shows of ``result`` (after :func:`update`), as
+    ``h``'s own client is.
 
     For a scene many browsers share (a class's): each one's viewer is its
     own, aimed once per :func:`framing_key` (its window's ``canvas_aspect``).
@@ -595,7 +632,8 @@ def frame(h: Scene3DHandles, client, canvas_aspect: float, result: LabResult) ->
 
 
 def set_shown(h: Scene3DHandles, visible: bool) -> None:
-    """Show or hide everything ``h`` draws (its root and its floor): a follower hides its own scene."""
+    """Show or hide everything ``h`` draws (its root and its floor): a follower
+    hides its own scene."""
     for node in (h.nodes.get("root"), h.nodes.get("grid")):
         if node is not None:
             _show(node, visible)

@@ -47,7 +47,8 @@ def lab_server(homework_tabs):
 
 @pytest.fixture(scope="module")
 def lab_page(browser, lab_server):
-    """One lab page for the module (opening the lab is the slow part); each test sets kind and seed."""
+    """One lab page for the module (opening the lab is the slow part); each test
+    sets kind and seed."""
     from app.bench.screenshots import open_lab
 
     page = open_lab(browser, lab_server.url)
@@ -63,8 +64,10 @@ def hw(lab_page, homework_tabs):
     page = lab_page
     page.set_default_timeout(TIMEOUT_MS)
     show_panel(page, "homework")
-    # The innermost scroll area holding the problem: the Homework tab's content (ancestors come first).
-    panel = page.locator(".mantine-ScrollArea-viewport").filter(has=page.locator('[data-calib="homework-problem"]')).last
+    # The innermost scroll area holding the problem: the Homework tab's content
+    # (ancestors come first).
+    panel = page.locator(".mantine-ScrollArea-viewport").filter(
+        has=page.locator('[data-calib="homework-problem"]')).last
     panel.wait_for()
     return panel, homework_tabs[-1]
 
@@ -77,7 +80,8 @@ def _box(panel, label: str):
     box (its ``<label for>`` names an id the input does not have).
     """
     return panel.locator(f'xpath=.//label[normalize-space(.)="{label}"]/ancestor::div'
-                         f'[contains(@class, "mantine-Flex-root")][1]').locator("input, textarea").first
+                         '[contains(@class, '
+                         '"mantine-Flex-root")][1]').locator("input, textarea").first
 
 
 def _fill(panel, label: str, text: str) -> None:
@@ -88,7 +92,8 @@ def _fill(panel, label: str, text: str) -> None:
 
 
 def _wait_until(condition, timeout_s: float = TIMEOUT_MS / 1000) -> None:
-    """The browser sends a typed text a little later (it debounces): wait until the server has it."""
+    """The browser sends a typed text a little later (it debounces): wait until
+    the server has it."""
     deadline = time.monotonic() + timeout_s
     while not condition():
         if time.monotonic() > deadline:
@@ -108,7 +113,8 @@ def _draw(panel, tab, kind: str, seed: int) -> None:
 
 
 def _answers_text(key) -> dict[str, str]:
-    return {name: ", ".join(repr(float(x)) for x in np.ravel(value)) for name, value in key.values.items()}
+    return {name: ", ".join(repr(float(x)) for x in np.ravel(value))
+            for name, value in key.values.items()}
 
 
 def test_draw_type_check_all_correct_and_show_the_key(hw):
@@ -121,11 +127,13 @@ def test_draw_type_check_all_correct_and_show_the_key(hw):
     given = panel.locator('[data-calib="homework-given"]').inner_text()
     assert f"m14 = {problem.given['m14']:.10g}" in given  # the given numbers are shown, readable
     stated = panel.locator('[data-calib="homework-problem"]')
-    assert stated.locator("math").count() >= 1 + len(problem.given)  # eq. (14) and the givens, typeset
+    assert stated.locator("math").count() >= 1 + len(problem.given)  # eq. (14)
+                                                                     # and the givens, typeset
 
     key = key_for(problem)
     answers = _answers_text(key)
-    labels = {it.name: f"{it.name} ({it.unit})" if it.unit else it.name for it in items_of("decompose-m34")}
+    labels = {it.name: f"{it.name} ({it.unit})" if it.unit else it.name
+              for it in items_of("decompose-m34")}
     for name, text in answers.items():
         typed = text if name != "alpha" else "about 1000"
         _fill(panel, labels[name], typed)
@@ -173,5 +181,6 @@ def test_a_usual_mistake_is_named_in_the_page(hw):
     assert "eq. 8" in mistake.inner_text() and "radians" in mistake.inner_text()
     assert panel.locator('[data-item="theta"]').get_attribute("data-status") == "wrong"
     verdict = panel.locator('[data-item="theta"]').inner_text()
-    assert "degrees where radians are asked" in verdict and "theta_in_degrees" not in verdict  # plain words
+    assert ("degrees where radians are asked" in verdict
+            and "theta_in_degrees" not in verdict)  # plain words
     assert _box(panel, "theta (rad)").input_value() == answers["theta"]

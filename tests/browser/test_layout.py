@@ -22,14 +22,16 @@ pytestmark = pytest.mark.browser
 SIZES = [(1280, 720), (1920, 1080)]
 TIMEOUT_MS = 90_000
 
-# For the tab's scroll area holding ``sel``: its scroll width and box width; and the widest element inside.
-# Also the widest formula's need for a scroll bar of its own (a formula cut off at the panel's edge).
+# For the tab's scroll area holding ``sel``: its scroll width and box width; and the widest element
+# inside. Also the widest formula's need for a scroll bar of its own (a formula cut off
+# at the panel's edge).
 _OVERFLOW_JS = """(sel) => {
   const el = document.querySelector(sel);
   const area = el.closest('.mantine-ScrollArea-viewport');
   const cut = Math.max(0, ...Array.from(el.querySelectorAll('math[display=block], table'))
                                 .map(m => m.scrollWidth - m.clientWidth));
-  return {scroll: area.scrollWidth, client: area.clientWidth, own: el.scrollWidth - el.clientWidth, cut: cut};
+  return {scroll: area.scrollWidth, client: area.clientWidth, own: el.scrollWidth - el.clientWidth,
+          cut: cut};
 }"""
 
 
@@ -52,10 +54,12 @@ def sized_page(request, browser, lab_server):
 def test_no_panel_overflows_and_the_image_is_large(sized_page):
     page, width, height = sized_page
     box = page.locator(".cl-imgbox").bounding_box()
-    assert box["height"] >= 0.4 * height, f"the image is {box['height']:.0f} px of a {height} px window"
+    assert box["height"] >= 0.4 * height, (f"the image is {box['height']:.0f} px of a "
+                                           f"{height} px window")
     assert box["x"] >= 0 and box["x"] + box["width"] <= width
 
-    wait_for(page, "document.querySelectorAll('[data-calib=\"derivation\"] math').length >= 5", what="the formulas")
+    wait_for(page, "document.querySelectorAll('[data-calib=\"derivation\"] math').length >= 5",
+             what="the formulas")
     o = {"derivation": _overflow(page, '[data-calib="derivation"]')}
     show_panel(page, "results")
     o["results"] = _overflow(page, '[data-calib="results"]')
@@ -74,18 +78,23 @@ def test_presentation_mode_is_readable_from_the_back_row(browser, lab_server):
     page = open_lab(browser, lab_server.url, width=1280, height=720)
     try:
         set_presentation(page, True)
-        sizes = page.evaluate("""Array.from(document.querySelectorAll('[data-calib=image-view] span, '
+        sizes = page.evaluate("""Array.from(
+                                 document.querySelectorAll('[data-calib=image-view] span, '
                                  + '[data-calib=image-view] div'))
-            .filter(e => e.offsetParent !== null && e.childElementCount === 0 && e.textContent.trim())
+            .filter(e => e.offsetParent !== null && e.childElementCount === 0
+                         && e.textContent.trim())
             .map(e => parseFloat(getComputedStyle(e).fontSize))""")
         assert len(sizes) >= 8 and min(sizes) >= 18.0, sizes
-        dot = page.evaluate("(() => { const p = document.querySelector('[data-calib=image-view] path.cl-m-dot'); "
+        dot = page.evaluate("(() => { const p = "
+                            "document.querySelector('[data-calib=image-view] path.cl-m-dot'); "
                             "const s = getComputedStyle(p); return [parseFloat(s.strokeWidth), "
                             "s.vectorEffect]; })()")
         assert dot[0] >= 5.0 and dot[1] == "non-scaling-stroke"
-        big = page.evaluate("parseFloat(getComputedStyle(document.querySelector('[data-calib=derivation]')).fontSize)")
+        big = page.evaluate("parseFloat(getComputedStyle("
+                            "document.querySelector('[data-calib=derivation]')).fontSize)")
         set_presentation(page, False)
-        normal = page.evaluate("parseFloat(getComputedStyle(document.querySelector('[data-calib=derivation]'))"
+        normal = page.evaluate("parseFloat(getComputedStyle("
+                               "document.querySelector('[data-calib=derivation]'))"
                                ".fontSize)")
         assert big > normal
     finally:
@@ -104,13 +113,16 @@ def test_the_3d_view_labels_both_cameras(browser, lab_server):
         lab = lab_server.labs[max(lab_server.labs)]  # the newest browser's lab: this page's
         result = lab.session.last_result
         nodes = lab.scene.nodes
-        for key, camera in (("true", result.true_camera), ("estimate", result.derivation.estimate.camera)):
+        for key, camera in (("true", result.true_camera),
+                            ("estimate", result.derivation.estimate.camera)):
             label, pyramid = nodes[f"label_{key}"], nodes[f"pyramid_{key}"]
             assert label.text == LABELS[key] and label.visible and pyramid.visible
             # On its own pyramid, whose apex is the camera's center.
             np.testing.assert_allclose(pyramid.points[0, 0], camera.center_world_mm * MM, atol=1e-5)
-            np.testing.assert_allclose(label.position, label_position(key, pyramid.points), atol=1e-6)
-        # Drawn on the canvas: hiding the labels changes the pixels, showing them again restores them.
+            np.testing.assert_allclose(label.position, label_position(key, pyramid.points),
+                                       atol=1e-6)
+        # Drawn on the canvas: hiding the labels changes the pixels, showing them
+        # again restores them.
         page.wait_for_timeout(3000)
         shown = _canvas_gray(page)
         for key in LABELS:
