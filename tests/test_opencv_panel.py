@@ -21,8 +21,8 @@ from calib.opencv import read_opencv
 
 
 def _cells(html: str, kind: str) -> dict[str, float]:
-    rows = re.findall(rf'<tr data-row="([^"]+)"><td>[^<]*</td><td data-kind="lab">([^<]*)</td>'
-                      rf'<td data-kind="opencv">([^<]*)</td>', html)
+    rows = re.findall(r'<tr data-row="([^"]+)"><td>[^<]*</td><td data-kind="lab">([^<]*)</td>'
+                      r'<td data-kind="opencv">([^<]*)</td>', html)
     col = 1 if kind == "lab" else 2
     return {r[0]: (np.nan if r[col] == "–" else float(r[col])) for r in rows}
 
