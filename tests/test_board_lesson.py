@@ -49,3 +49,9 @@ def test_a_bad_board_lesson_is_refused(tmp_path):
                    'watch = "c"\nsetting = { n_viewz = 3 }\n')
     with pytest.raises(LessonError, match="unknown setting n_viewz"):
         load_board_lesson(bad)
+    bad.write_text('title = "t"\nsummary = "s"\n[[steps]]\ntitle = "a"\ntext = "b"\n'
+                   'watch = "c"\n[steps.question]\nprompt = "p"\nanswer = "alpha"\n'
+                   'tolerance = "1%"\nexplain = "e"\n')
+    # "alpha" is a lab's answer, not the board's: the board's own table is named
+    with pytest.raises(LessonError, match=r"unknown answer name 'alpha' .*BOARD_ANSWERS"):
+        load_board_lesson(bad)

@@ -22,16 +22,15 @@ import numpy as np
 
 from app.lab.board import TRUE_K, BoardSetting
 
-from .loader import (Lesson, LessonError, Step, paragraphs, refuse_unknown_keys, text_field,
-                     tolerance_of)
-from .questions import Quantity, Question, QuestionError
+from .loader import (Lesson, LessonError, Step, paragraphs, question_of, refuse_unknown_keys,
+                     text_field)
+from .questions import Quantity, QuestionError
 
 __all__ = ["BOARD_ANSWERS", "BOARD_LESSON", "load_board_lesson", "setting_of"]
 
 BOARD_LESSON = Path(__file__).resolve().parent / "board" / "10-one-plane-many-planes.toml"
 _LESSON_KEYS = {"title", "summary", "setting", "steps"}
 _STEP_KEYS = {"title", "text", "setting", "watch", "question", "expect_error"}
-_QUESTION_KEYS = {"prompt", "answer", "tolerance", "explain"}
 
 
 def _value(name: str, index=None):
@@ -80,17 +79,6 @@ def _setting(data, where: str) -> dict:
     return dict(data)
 
 
-def _question(data, where: str) -> Question:
-    if not isinstance(data, dict):
-        raise LessonError(f"{where}: question must be a table")
-    refuse_unknown_keys(data, _QUESTION_KEYS, where, "question")
-    if data.get("answer") not in BOARD_ANSWERS:
-        raise LessonError(f"{where}: unknown answer name {data.get('answer')!r} (see "
-                          "app.lessons.board_lesson.BOARD_ANSWERS)")
-    return Question(text_field(data, "prompt", where), data["answer"],
-                    tolerance_of(data.get("tolerance"), where), text_field(data, "explain", where))
-
-
 def load_board_lesson(path: Path = BOARD_LESSON) -> Lesson:
     """The board lesson, validated (an unknown key, setting or answer name is refused)."""
     data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
@@ -100,7 +88,9 @@ def load_board_lesson(path: Path = BOARD_LESSON) -> Lesson:
     for i, s in enumerate(data.get("steps", []), start=1):
         at = f"{where} step {i}"
         refuse_unknown_keys(s, _STEP_KEYS, at, "step")
-        question = _question(s["question"], at) if "question" in s else None
+        question = (question_of(s["question"], at, BOARD_ANSWERS,
+                                "app.lessons.board_lesson.BOARD_ANSWERS")
+                    if "question" in s else None)
         steps.append(Step(text_field(s, "title", at), paragraphs(text_field(s, "text", at)),
                           text_field(s, "watch", at, one_line=True),
                           _setting(s.get("setting", {}), at),

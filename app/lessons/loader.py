@@ -50,7 +50,7 @@ from .questions import ANSWERS, Question, Tolerance
 __all__ = ["Lesson", "Step", "Question", "StepSetting", "LessonError", "LESSONS_DIR", "TABS",
            "EXTRA_FIELDS", "REQUIREMENTS", "list_lessons", "load_lesson", "parse_lesson",
            "step_setting", "split_math",
-           "refuse_unknown_keys", "text_field", "paragraphs", "tolerance_of"]
+           "refuse_unknown_keys", "text_field", "paragraphs", "tolerance_of", "question_of"]
 
 LESSONS_DIR = Path(__file__).resolve().parent
 # The lab's tabs a step may open.
@@ -254,7 +254,7 @@ def _step(data: Any, where: str) -> Step:
     expect_error = data.get("expect_error", False)
     if not isinstance(expect_error, bool):
         raise LessonError(f"{where}: expect_error must be true or false")
-    question = _question(data["question"], where) if "question" in data else None
+    question = question_of(data["question"], where) if "question" in data else None
     if question is not None and expect_error:
         raise LessonError(f"{where}: a step that expects an error has no derivation to ask about")
     return Step(title, paragraphs(text_field(data, "text", where)),
@@ -263,15 +263,16 @@ def _step(data: Any, where: str) -> Step:
                 expect_error)
 
 
-def _question(data: Any, where: str) -> Question:
+def question_of(data: Any, where: str, answers=ANSWERS,
+                table: str = "app.lessons.questions.ANSWERS") -> Question:
+    """A step's ``[question]`` table; its answer is one of ``answers`` (``table`` names them)."""
     if not isinstance(data, dict):
         raise LessonError(f"{where}: question must be a table")
     refuse_unknown_keys(data, _QUESTION_KEYS, where, "question")
     answer = data.get("answer")
-    if answer not in ANSWERS:
+    if answer not in answers:
         raise LessonError(f"{where}: unknown answer name {answer!r} (a quantity the lab "
-                          "computes; see "
-                          "app.lessons.questions.ANSWERS)")
+                          f"computes; see {table})")
     return Question(text_field(data, "prompt", where), answer,
                     tolerance_of(data.get("tolerance"), where),
                     text_field(data, "explain", where))
