@@ -414,19 +414,19 @@ class UploadGuard:
       an upload holds its slot at most ``max_held_s`` seconds from its first
       message, whatever it sends meanwhile, and is then dropped;
     - on every part: the bytes so far at most the declared size; an upload
-      over it is dropped at once (its parts released from viser's buffer);
-    - every message of that browser at most ``max_message_bytes`` (websockets
-      closes its connection, not the server, beyond it).
+      over it is dropped at once (its parts released from viser's buffer).
+
+    A message's own size is bounded before any of this, from the connection's
+    first byte (:func:`gated_handshakes`, installed by ``LabServer``).
 
     A refused upload is told to ``on_refused(line)`` (the lab's page) and logged once per browser.
     """
 
     def __init__(self, *, max_bytes: int, max_parts: int = 64, per_client: int = 1,
-                 overall_bytes: int = 64 * 1024 * 1024, max_message_bytes: int = 4 * 1024 * 1024,
-                 max_held_s: float = 20.0):
+                 overall_bytes: int = 64 * 1024 * 1024, max_held_s: float = 20.0):
         self.max_bytes, self.max_parts = int(max_bytes), int(max_parts)
         self.per_client, self.overall_bytes = int(per_client), int(overall_bytes)
-        self.max_message_bytes, self.max_held_s = int(max_message_bytes), float(max_held_s)
+        self.max_held_s = float(max_held_s)
         self._lock = threading.Lock()
         self._active: dict[str, _Transfer] = {}
         self.refused = 0
@@ -533,26 +533,12 @@ class UploadGuard:
         iface.unregister_handler(FileTransferPart, original_part)
         iface.register_handler(FileTransferStartUpload, start)
         iface.register_handler(FileTransferPart, part)
-        self._bound_messages(client)
 
     def _release_if_done(self, gui, tid: str) -> None:
         """viser removes a finished upload's state: then it is no longer in flight here either."""
         if tid not in gui._current_file_upload_states:
             with self._lock:
                 self._active.pop(tid, None)
-
-    def _bound_messages(self, client) -> None:
-        """At most ``max_message_bytes`` per message from this browser (viser allows 50 MB).
-
-        ``ViserServer._websock_server._live_connections[client_id]`` is the
-        browser's websockets connection; its protocol's ``max_message_size``
-        is read for every frame received.
-        """
-        server = client._viser_server
-        connection = server._websock_server._live_connections.get(client.client_id)
-        if connection is not None:
-            connection.protocol.max_message_size = self.max_message_bytes
-
 
 
 def guard_gui_updates(client, on_refused: Callable[[str, str], None]) -> None:

@@ -195,9 +195,6 @@ def test_the_guard_drops_a_lying_upload_and_lets_an_honest_one_through(server):
         return client, button
 
     with _browser(server, build) as (browser, (client, button)):
-        connection = server._websock_server._live_connections[client.client_id]
-        assert connection.protocol.max_message_size == guard.max_message_bytes, \
-            "websockets' protocol.max_message_size did not bound the client's messages"
         bid, ws = control_id(button), browser._ws
         lie = uuid.uuid4().hex
         ws.send(upload_start_message(bid, lie, "lie.txt", part_count=2, size_bytes=100))
