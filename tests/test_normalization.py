@@ -18,7 +18,7 @@ from scenes import load_scene
 from strategies import scenarios
 
 TOL = 1e-8  # the acceptance bound: normalization leaves noise-free answers unchanged
-PLAIN_TOL = 3e-8  # the raw homogeneous solve's own accuracy on noise-free data (see its test)
+PLAIN_GAIN = 1e3  # the raw solve's error over eps sigma_1 / sigma_11 (at most 325 measured)
 
 
 def _points(dim):
@@ -76,9 +76,13 @@ def _same_camera(a: Camera, b: Camera, rel=TOL):
 def test_homogeneous_noise_free_unchanged(s):
     plain = homogeneous.solve(s.points_world_mm, s.pixels_px)
     normalized = homogeneous.solve(s.points_world_mm, s.pixels_px, normalize=True)
-    # The raw P's SVD (the slide's) is good to cond(P) eps: measured at worst 1.3e-8 over 1,500
-    # noise-free scenarios (median 2.5e-10); normalized, 4e-13. So the two agree to PLAIN_TOL.
-    _same_camera(normalized.estimate.camera, plain.estimate.camera, rel=PLAIN_TOL)
+    # The raw P's SVD (the slide's) gives its null vector to about eps sigma_1 / sigma_11 (the gap
+    # to the next singular value: Wedin's bound), and the camera follows: over 1,500 noise-free
+    # scenarios the two agreed within 325 times that (and within 2.5e-8 at worst, 4e-13
+    # normalized). A far camera's P is that much worse conditioned, so the bound scales with it.
+    sigma = np.asarray(plain.value("singular_values"))
+    plain_accuracy = PLAIN_GAIN * np.finfo(float).eps * sigma[0] / sigma[-2]
+    _same_camera(normalized.estimate.camera, plain.estimate.camera, rel=max(TOL, plain_accuracy))
     _same_camera(normalized.estimate.camera, s.camera, rel=1e-6)
     M = normalized.estimate.M
     assert np.linalg.norm(M) == pytest.approx(1.0, rel=1e-14)  # unit norm, as without
