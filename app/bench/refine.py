@@ -108,6 +108,10 @@ def measure(repeats: int = REPEATS) -> dict:
                    refine_pinhole_rms_px=d0.estimate.rms_px, opencv_pinhole_rms_px=rms_cv0,
                    pinhole_rms_difference_px=abs(d0.estimate.rms_px - rms_cv0),
                    load_average=os.getloadavg()[0])
+    for case, cv in (("q2", "opencv_k1k2_s"), ("pinhole", "opencv_pinhole_s")):
+        # OpenCV's time over ours: above 1, ours is faster (the bench's ratio)
+        figures[f"ratio_{case}"] = figures[cv] / figures[f"refine_{case}_s"]
+        figures[f"ratio_reviewed_{case}"] = figures[cv] / figures[f"reviewed_{case}_s"]
     if "radial" in METHODS:
         cam = d.estimate.camera
         figures["radial_rms_about_image_center_px"] = solve("radial", X, uv).estimate.rms_px
@@ -127,15 +131,15 @@ def run(quick: bool = False) -> list[dict]:
     rows.append({"case": "refine q=2 vs OpenCV k1,k2", "n": n,
                  "refine_s": f["refine_q2_s"], "reviewed_s": f["reviewed_q2_s"],
                  "plain_s": f["plain_q2_s"], "opencv_s": f["opencv_k1k2_s"],
-                 "ratio": f["opencv_k1k2_s"] / f["refine_q2_s"],
-                 "ratio_reviewed": f["opencv_k1k2_s"] / f["reviewed_q2_s"],
+                 "ratio": f["ratio_q2"],
+                 "ratio_reviewed": f["ratio_reviewed_q2"],
                  "refine_rms_px": f["refine_q2_rms_px"], "opencv_rms_px": f["opencv_k1k2_rms_px"],
                  "iterations": f["refine_iterations"], "data": f["data"]})
     rows.append({"case": "refine vs OpenCV, no distortion, no skew", "n": n,
                  "refine_s": f["refine_pinhole_s"], "reviewed_s": f["reviewed_pinhole_s"],
                  "plain_s": f["plain_pinhole_s"], "opencv_s": f["opencv_pinhole_s"],
-                 "ratio": f["opencv_pinhole_s"] / f["refine_pinhole_s"],
-                 "ratio_reviewed": f["opencv_pinhole_s"] / f["reviewed_pinhole_s"],
+                 "ratio": f["ratio_pinhole"],
+                 "ratio_reviewed": f["ratio_reviewed_pinhole"],
                  "refine_rms_px": f["refine_pinhole_rms_px"],
                  "opencv_rms_px": f["opencv_pinhole_rms_px"],
                  "rms_difference_px": f["pinhole_rms_difference_px"],
@@ -156,14 +160,14 @@ def report(f: dict) -> str:
              f"{f['refine_q2_rms_px']:.6f} px ({f['refine_iterations']} iterations)",
              f"  OpenCV k1,k2:     {1e3 * f['opencv_k1k2_s']:8.2f} ms  RMS "
              f"{f['opencv_k1k2_rms_px']:.6f} px",
-             f"  ratio OpenCV / refine: {f['opencv_k1k2_s'] / f['refine_q2_s']:.2f}",
+             f"  ratio OpenCV / refine: {f['ratio_q2']:.2f}",
              f"  refine q=2 with the plausibility review: {1e3 * f['reviewed_q2_s']:8.2f} ms",
              f"  plain refine q=2 (least_squares): {1e3 * f['plain_q2_s']:8.2f} ms",
              f"  refine pinhole, no skew: {1e3 * f['refine_pinhole_s']:8.2f} ms  RMS "
              f"{f['refine_pinhole_rms_px']:.9f} px",
              f"  OpenCV pinhole:          {1e3 * f['opencv_pinhole_s']:8.2f} ms  RMS "
              f"{f['opencv_pinhole_rms_px']:.9f} px",
-             f"  ratio (pinhole): {f['opencv_pinhole_s'] / f['refine_pinhole_s']:.2f}, "
+             f"  ratio (pinhole): {f['ratio_pinhole']:.2f}, "
              f"|RMS difference| {f['pinhole_rms_difference_px']:.1e} px",
              f"  load average (1 min): {f['load_average']:.2f}"]
     if "radial_rms_about_image_center_px" in f:
